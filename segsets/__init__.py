@@ -1,0 +1,24 @@
+"""segsets — exact polyhedral sets, finite-time MPC and Chernoff-bound AMS for
+multi-robot segregation (Gupta, Kumar, Tripathy, Shah), with certified bounds.
+"""
+
+from __future__ import annotations
+
+from segsets.errors import (
+    DimensionError,
+    EmptySetError,
+    InfeasibleError,
+    SegsetsError,
+    SolverError,
+    UnboundedSetError,
+)
+
+__all__ = [
+    "DimensionError",
+    "EmptySetError",
+    "InfeasibleError",
+    "SegsetsError",
+    "SolverError",
+    "UnboundedSetError",
+]
+__version__ = "0.1.0"

@@ -1,0 +1,41 @@
+"""The exception tree of segsets.
+
+Every public function raises one of these at its boundary, with a message that
+names the argument, what was expected and what was given. The CLI turns them into
+one line on stderr and exit status 2.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "DimensionError",
+    "EmptySetError",
+    "InfeasibleError",
+    "SegsetsError",
+    "SolverError",
+    "UnboundedSetError",
+]
+
+
+class SegsetsError(Exception):
+    """Base class of every error raised on purpose by segsets."""
+
+
+class DimensionError(SegsetsError, ValueError):
+    """An argument has the wrong shape, dimension, or a non-finite entry."""
+
+
+class EmptySetError(SegsetsError, ValueError):
+    """A set that must be non-empty is empty."""
+
+
+class UnboundedSetError(SegsetsError, ValueError):
+    """A set that must be bounded is not."""
+
+
+class InfeasibleError(SegsetsError, ValueError):
+    """A problem (a start, a horizon, a target) admits no feasible solution."""
+
+
+class SolverError(SegsetsError, RuntimeError):
+    """A numerical solver failed or returned a status other than optimal."""
