@@ -12,11 +12,14 @@ from segsets.errors import (
     SolverError,
     UnboundedSetError,
 )
+from segsets.polytope import Ball, Polytope
 
 __all__ = [
+    "Ball",
     "DimensionError",
     "EmptySetError",
     "InfeasibleError",
+    "Polytope",
     "SegsetsError",
     "SolverError",
     "UnboundedSetError",

@@ -1,0 +1,943 @@
+"""The ``Polytope`` value: bounded convex polytopes in any dimension and their algebra.
+
+A :class:`Polytope` is an immutable, hashable value ``{x : A x <= b}`` whose rows are
+normalised to unit Euclidean norm, so that a slack ``b_i - a_i x`` is a distance.
+Vertices, the Chebyshev ball and emptiness are computed on first use and cached;
+caches never change an answer. ``repr`` never solves an LP or enumerates vertices.
+
+The H-representation is primary. Vertices come from qhull
+(:class:`scipy.spatial.HalfspaceIntersection`), hulls from
+:class:`scipy.spatial.ConvexHull`, and LPs from HiGHS (:func:`scipy.optimize.linprog`).
+qhull's convention ``[A, -b]`` (``A x - b <= 0``) is converted in exactly one place,
+:func:`_qhull_equations_to_hrep`.
+
+Operators are thin sugar over the named functions:
+
+======================  ===========================================================
+``P + Q``               :func:`minkowski_sum` (``P + v`` translates by a vector)
+``P - Q``               :func:`pontryagin_difference`, ``{x : x + Q ⊆ P}`` — **not**
+                        ``P + (-Q)``; ``P - v`` translates by ``-v``
+``M @ P``               :func:`image` ``{M x : x ∈ P}``
+``P.preimage(M)``       ``{x : M x ∈ P}``
+``a * P``               scaling about the origin
+``P & Q``               :func:`intersection`
+``x in P``              membership (permissive by :data:`~segsets.tolerance.GEOM_TOL`)
+``P <= Q``              :func:`is_subset` (permissive by the same tolerance)
+======================  ===========================================================
+
+``P | Q`` (a union is not convex), ``P < Q`` and ``bool(P)`` raise :class:`TypeError`.
+``P == Q`` compares the stored representations exactly (cheap, hashable);
+:meth:`Polytope.equals` compares the sets, within a tolerance.
+
+Examples
+--------
+>>> from segsets import Polytope
+>>> P = Polytope.box([-1, -1], [1, 1])
+>>> P
+Polytope(dim=2, halfspaces=4)
+>>> P.vertices.shape
+(4, 2)
+>>> [0.5, 0.5] in P, [2, 0] in P
+(True, False)
+>>> Q = P + Polytope.box([-0.5, -0.5], [0.5, 0.5])
+>>> float(Q.support([1, 0]))
+1.5
+>>> R = P - Polytope.box([-0.5, -0.5], [0.5, 0.5])
+>>> round(R.volume(), 12)
+1.0
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import linprog
+from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
+
+from segsets._validate import as_matrix, as_scalar, as_vector
+from segsets.errors import DimensionError, EmptySetError, SolverError, UnboundedSetError
+from segsets.tolerance import FLAT_TOL, GEOM_TOL
+
+__all__ = [
+    "Ball",
+    "Polytope",
+    "cartesian_product",
+    "image",
+    "intersection",
+    "is_subset",
+    "minkowski_sum",
+    "pontryagin_difference",
+]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Ball:
+    """A Euclidean ball: the Chebyshev ball of a polytope (largest inscribed ball)."""
+
+    center: FloatArray
+    radius: float
+
+
+# --------------------------------------------------------------------------- LP helper
+
+
+def _lp(c: FloatArray, A_ub: FloatArray, b_ub: FloatArray, bounds: Any = None,
+        A_eq: FloatArray | None = None, b_eq: FloatArray | None = None) -> Any:
+    """Solve an LP with HiGHS; return the result, or ``None`` when infeasible.
+
+    Any status other than optimal or infeasible (unbounded, iteration limit,
+    numerical trouble) raises :class:`SolverError` with HiGHS's own message.
+    """
+    n = c.shape[0]
+    if bounds is None:
+        bounds = [(None, None)] * n
+    res = linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=bounds, method="highs")
+    if res.status == 0:
+        return res
+    if res.status == 2:
+        return None
+    raise SolverError(f"LP failed (HiGHS status {res.status}): {res.message}")
+
+
+# --------------------------------------------------------------------- H/V conversions
+
+
+def _normalise(A: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Scale rows to unit norm; drop zero rows that hold (``0 <= b``), keep an infeasible one."""
+    norms = np.linalg.norm(A, axis=1)
+    zero = norms <= 1e-14
+    if np.any(zero):
+        if np.any(b[zero] < -GEOM_TOL):
+            # 0 <= b with b < 0: the set is empty; keep one canonical infeasible row.
+            n = A.shape[1]
+            e = np.zeros((2, n))
+            e[0, 0], e[1, 0] = 1.0, -1.0
+            return e, np.array([-1.0, -1.0])
+        A, b, norms = A[~zero], b[~zero], norms[~zero]
+    return A / norms[:, None], b / norms
+
+
+def _qhull_equations_to_hrep(equations: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Convert qhull's facet equations ``[a, c]`` (``a x + c <= 0``) to ``A x <= b``.
+
+    This is the only place where qhull's sign convention is turned round. qhull
+    triangulates facets in dimension >= 3, so coplanar facets are merged here.
+    """
+    A = equations[:, :-1]
+    b = -equations[:, -1]
+    A, b = _normalise(A, b)
+    keys = np.round(np.hstack([A, b[:, None]]), 9)
+    _, idx = np.unique(keys, axis=0, return_index=True)
+    idx.sort()
+    return A[idx], b[idx]
+
+
+def _affine_basis(points: FloatArray, tol: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Affine hull of ``points``: origin, orthonormal basis (n×d), normal complement (n×(n-d))."""
+    x0 = points.mean(axis=0)
+    X = points - x0
+    scale = max(1.0, float(np.abs(points).max()))
+    _, s, Vt = np.linalg.svd(X, full_matrices=True)
+    d = int(np.sum(s > tol * scale * max(1, points.shape[0]) ** 0.5))
+    return x0, Vt[:d].T, Vt[d:].T
+
+
+def _hrep_from_points(points: FloatArray, tol: float = FLAT_TOL) -> tuple[FloatArray, FloatArray]:
+    """H-representation of the convex hull of ``points`` (any affine dimension)."""
+    n = points.shape[1]
+    if n == 1:
+        lo, hi = float(points.min()), float(points.max())
+        return np.array([[1.0], [-1.0]]), np.array([hi, -lo])
+    x0, basis, normals = _affine_basis(points, tol)
+    d = basis.shape[1]
+    if d == n:
+        try:
+            hull = ConvexHull(points)
+        except QhullError as exc:  # pragma: no cover - qhull failing on a full-dim set
+            raise SolverError(f"qhull failed on the hull of {len(points)} points: {exc}") from exc
+        return _qhull_equations_to_hrep(hull.equations)
+    rows_A: list[FloatArray] = []
+    rows_b: list[FloatArray] = []
+    if d > 0:
+        Z = (points - x0) @ basis
+        Ad, bd = _hrep_from_points(Z, tol)
+        # z = basisᵀ (x - x0):  Ad basisᵀ x <= bd + Ad basisᵀ x0
+        rows_A.append(Ad @ basis.T)
+        rows_b.append(bd + Ad @ basis.T @ x0)
+    W = normals.T
+    rows_A += [W, -W]
+    rows_b += [W @ x0, -(W @ x0)]
+    A, b = np.vstack(rows_A), np.concatenate(rows_b)
+    return _normalise(A, b)
+
+
+def _extreme_points(points: FloatArray, tol: float = FLAT_TOL) -> FloatArray:
+    """The extreme points of ``conv(points)``; in 2-D in counter-clockwise order."""
+    if len(points) == 0:
+        return points
+    n = points.shape[1]
+    if n == 1:
+        lo, hi = points.min(), points.max()
+        return np.array([[lo], [hi]]) if hi - lo > tol else np.array([[lo]])
+    x0, basis, _ = _affine_basis(points, tol)
+    d = basis.shape[1]
+    if d == 0:
+        return x0[None, :]
+    if d == n:
+        try:
+            hull = ConvexHull(points)
+        except QhullError as exc:  # pragma: no cover
+            raise SolverError(f"qhull failed on the hull of {len(points)} points: {exc}") from exc
+        return points[hull.vertices]
+    Z = (points - x0) @ basis
+    ext = _extreme_points(Z, tol)
+    return x0 + ext @ basis.T
+
+
+# ------------------------------------------------------------------------- the value
+
+
+class Polytope:
+    """A bounded convex polytope ``{x ∈ R^n : A x <= b}`` (immutable, hashable).
+
+    Do not call the constructor; use :meth:`from_halfspaces`, :meth:`from_vertices`,
+    :meth:`box` or :meth:`cube`. The set may be empty (an intersection can be), but is
+    always bounded: a public constructor refuses an unbounded H-representation.
+
+    Attributes
+    ----------
+    A : ndarray, shape (m, n), read-only
+        Rows of unit Euclidean norm.
+    b : ndarray, shape (m,), read-only
+    """
+
+    __slots__ = ("_A", "__weakref__", "_b", "_cache")
+    __array_ufunc__ = None  # let ``ndarray @ Polytope`` reach __rmatmul__
+
+    def __init__(self, A: FloatArray, b: FloatArray, *, _vertices: FloatArray | None = None,
+                 _token: object = None) -> None:
+        if _token is not _PRIVATE:
+            raise TypeError(
+                "Polytope() is not called directly; use Polytope.from_halfspaces(A, b), "
+                "Polytope.from_vertices(V), Polytope.box(lower, upper) or Polytope.cube(n, r)"
+            )
+        A = np.array(A, dtype=float)
+        b = np.array(b, dtype=float)
+        A.setflags(write=False)
+        b.setflags(write=False)
+        object.__setattr__(self, "_A", A)
+        object.__setattr__(self, "_b", b)
+        cache: dict[str, Any] = {}
+        if _vertices is not None:
+            V = np.array(_vertices, dtype=float)
+            V.setflags(write=False)
+            cache["vertices"] = V
+        object.__setattr__(self, "_cache", cache)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        raise AttributeError("Polytope is immutable")
+
+    # ---------------------------------------------------------------- constructors
+
+    @classmethod
+    def _trusted(cls, A: FloatArray, b: FloatArray, vertices: FloatArray | None = None,
+                 normalised: bool = False) -> Polytope:
+        """Build from rows known to describe a bounded set (internal use)."""
+        if not normalised:
+            A, b = _normalise(A, b)
+        return cls(A, b, _vertices=vertices, _token=_PRIVATE)
+
+    @classmethod
+    def from_halfspaces(cls, A: ArrayLike, b: ArrayLike) -> Polytope:
+        """The polytope ``{x : A x <= b}``.
+
+        Parameters
+        ----------
+        A : array_like, shape (m, n)
+        b : array_like, shape (m,)
+
+        Raises
+        ------
+        DimensionError
+            Shapes disagree, or an entry is NaN or infinite.
+        UnboundedSetError
+            The set is non-empty and unbounded.
+
+        Examples
+        --------
+        >>> P = Polytope.from_halfspaces([[1, 0], [-1, 0], [0, 2], [0, -2]], [1, 1, 2, 2])
+        >>> P.b.tolist()
+        [1.0, 1.0, 1.0, 1.0]
+        """
+        Am = as_matrix("A", A)
+        bv = as_vector("b", b, Am.shape[0])
+        if Am.shape[1] < 1:
+            raise DimensionError(f"A: expected at least one column, got shape {Am.shape}")
+        An, bn = _normalise(Am, bv)
+        P = cls(An, bn, _token=_PRIVATE)
+        if not _is_bounded_rows(An) and _lp(np.zeros(An.shape[1]), An, bn) is not None:
+            raise UnboundedSetError(
+                f"A, b: expected a bounded polytope, got an unbounded set in R^{Am.shape[1]} "
+                f"described by {Am.shape[0]} half-spaces"
+            )
+        return P
+
+    @classmethod
+    def from_vertices(cls, V: ArrayLike) -> Polytope:
+        """The convex hull of the rows of ``V`` (shape (k, n), k >= 1).
+
+        Examples
+        --------
+        >>> T = Polytope.from_vertices([[0, 0], [1, 0], [0, 1], [0.2, 0.2]])
+        >>> len(T.vertices)
+        3
+        """
+        Vm = as_matrix("V", V)
+        if Vm.shape[0] < 1 or Vm.shape[1] < 1:
+            raise EmptySetError(f"V: expected at least one point, got shape {Vm.shape}")
+        ext = _extreme_points(Vm)
+        A, b = _hrep_from_points(ext)
+        return cls(A, b, _vertices=ext, _token=_PRIVATE)
+
+    @classmethod
+    def box(cls, lower: ArrayLike, upper: ArrayLike) -> Polytope:
+        """The axis-aligned box ``{x : lower <= x <= upper}``.
+
+        Examples
+        --------
+        >>> Polytope.box([0, 0], [2, 1]).volume()
+        2.0
+        """
+        lo = as_vector("lower", lower)
+        hi = as_vector("upper", upper, lo.shape[0])
+        if np.any(hi < lo):
+            raise EmptySetError(f"upper: expected upper >= lower elementwise, got {lo} and {hi}")
+        n = lo.shape[0]
+        A = np.vstack([np.eye(n), -np.eye(n)])
+        b = np.concatenate([hi, -lo])
+        V = None
+        if n <= 12:
+            corners = np.array(np.meshgrid(*[[l, h] for l, h in zip(lo, hi)], indexing="ij"))
+            V = _extreme_points(corners.reshape(n, -1).T) if n <= 2 else (
+                np.unique(corners.reshape(n, -1).T, axis=0))
+        return cls(A, b, _vertices=V, _token=_PRIVATE)
+
+    @classmethod
+    def cube(cls, n: int, radius: float, *, center: ArrayLike | None = None) -> Polytope:
+        """The ∞-norm ball ``{x : ‖x - center‖∞ <= radius}`` in ``R^n``.
+
+        Examples
+        --------
+        >>> Polytope.cube(2, 0.5).volume()
+        1.0
+        """
+        if int(n) != n or n < 1:
+            raise DimensionError(f"n: expected a positive integer, got {n!r}")
+        r = as_scalar("radius", radius, low=0.0)
+        c = np.zeros(int(n)) if center is None else as_vector("center", center, int(n))
+        return cls.box(c - r, c + r)
+
+    # ------------------------------------------------------------------ basic data
+
+    @property
+    def A(self) -> FloatArray:
+        return self._A
+
+    @property
+    def b(self) -> FloatArray:
+        return self._b
+
+    @property
+    def dim(self) -> int:
+        """Dimension ``n`` of the ambient space."""
+        return int(self._A.shape[1])
+
+    @property
+    def n_halfspaces(self) -> int:
+        return int(self._A.shape[0])
+
+    def __repr__(self) -> str:
+        extra = ""
+        V = self._cache.get("vertices")
+        if V is not None:
+            extra = f", vertices={len(V)}"
+        return f"Polytope(dim={self.dim}, halfspaces={self.n_halfspaces}{extra})"
+
+    def __eq__(self, other: object) -> bool:
+        """Exact equality of the stored representations (no LP). See :meth:`equals`."""
+        if not isinstance(other, Polytope):
+            return NotImplemented
+        return (self._A.shape == other._A.shape and bool(np.array_equal(self._A, other._A))
+                and bool(np.array_equal(self._b, other._b)))
+
+    def __hash__(self) -> int:
+        return hash((self._A.shape, self._A.tobytes(), self._b.tobytes()))
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (_rebuild, (self._A, self._b, self._cache.get("vertices")))
+
+    # ----------------------------------------------------------- cached properties
+
+    def chebyshev_ball(self) -> Ball:
+        """The largest inscribed Euclidean ball (one LP, cached).
+
+        Raises
+        ------
+        EmptySetError
+            The polytope is empty.
+
+        Examples
+        --------
+        >>> B = Polytope.box([0, 0], [4, 2]).chebyshev_ball()
+        >>> B.radius
+        1.0
+        """
+        ball = self._chebyshev()
+        if ball is None:
+            raise EmptySetError("polytope: expected a non-empty set, got an empty one")
+        return ball
+
+    def _chebyshev(self) -> Ball | None:
+        if "cheb" not in self._cache:
+            n = self.dim
+            c = np.zeros(n + 1)
+            c[-1] = -1.0
+            A_ub = np.hstack([self._A, np.ones((self.n_halfspaces, 1))])
+            bounds = [(None, None)] * n + [(0.0, None)]
+            res = _lp(c, A_ub, self._b, bounds=bounds)
+            ball = None
+            if res is not None:
+                ball = Ball(center=np.asarray(res.x[:n]), radius=float(res.x[-1]))
+                ball.center.setflags(write=False)
+            self._cache["cheb"] = ball
+        return self._cache["cheb"]
+
+    @property
+    def is_empty(self) -> bool:
+        """``True`` when no point satisfies every row (one LP, cached)."""
+        if "vertices" in self._cache:
+            return len(self._cache["vertices"]) == 0
+        return self._chebyshev() is None
+
+    @property
+    def is_bounded(self) -> bool:
+        """Always ``True``: public constructors refuse unbounded sets."""
+        return True
+
+    @property
+    def is_full_dimensional(self) -> bool:
+        """``True`` when the Chebyshev radius exceeds :data:`~segsets.tolerance.FLAT_TOL`."""
+        ball = self._chebyshev()
+        return ball is not None and ball.radius > FLAT_TOL
+
+    @property
+    def vertices(self) -> FloatArray:
+        """Vertices, shape (k, n), read-only; in 2-D in counter-clockwise order.
+
+        Computed on first use (qhull) and cached. An empty polytope has ``k = 0``.
+        """
+        V = self._cache.get("vertices")
+        if V is None:
+            V = _compute_vertices(self)
+            V.setflags(write=False)
+            self._cache["vertices"] = V
+        return V
+
+    def interior_point(self) -> FloatArray:
+        """The Chebyshev centre (a point of the relative interior when the set is flat)."""
+        return self.chebyshev_ball().center
+
+    # ------------------------------------------------------------------ predicates
+
+    def contains(self, x: ArrayLike, *, tol: float = GEOM_TOL) -> bool | NDArray[np.bool_]:
+        """Membership of one point (shape (n,)) or many (shape (k, n)), vectorised.
+
+        Permissive: a point whose worst violation is at most ``tol`` counts as inside.
+
+        Examples
+        --------
+        >>> P = Polytope.cube(2, 1.0)
+        >>> P.contains([[0, 0], [1, 1], [1.1, 0]]).tolist()
+        [True, True, False]
+        """
+        X = np.asarray(x, dtype=float)
+        single = X.ndim == 1
+        X2 = np.atleast_2d(X)
+        if X2.ndim != 2 or X2.shape[1] != self.dim:
+            raise DimensionError(
+                f"x: expected a point of length {self.dim} or an array (k, {self.dim}), "
+                f"got shape {X.shape}")
+        if not np.all(np.isfinite(X2)):
+            raise DimensionError("x: expected finite coordinates, got NaN or inf")
+        ok = np.all(X2 @ self._A.T - self._b <= tol, axis=1)
+        return bool(ok[0]) if single else ok
+
+    def __contains__(self, x: ArrayLike) -> bool:
+        return bool(self.contains(x))
+
+    def support(self, d: ArrayLike) -> float | FloatArray:
+        """Support function ``h_P(d) = max_{x ∈ P} d·x`` of one direction or many.
+
+        Exact from the vertices; ``-inf`` for an empty polytope.
+
+        Examples
+        --------
+        >>> float(Polytope.cube(2, 1.0).support([1, 1]))
+        2.0
+        """
+        D = np.asarray(d, dtype=float)
+        single = D.ndim == 1
+        D2 = np.atleast_2d(D)
+        if D2.shape[1] != self.dim:
+            raise DimensionError(
+                f"d: expected direction(s) of length {self.dim}, got shape {D.shape}")
+        V = self.vertices
+        if len(V) == 0:
+            out = np.full(D2.shape[0], -np.inf)
+        else:
+            out = (D2 @ V.T).max(axis=1)
+        return float(out[0]) if single else out
+
+    def is_subset(self, other: Polytope, *, tol: float = GEOM_TOL) -> bool:
+        """``self ⊆ other``: every vertex of ``self`` within ``tol`` of ``other``'s rows.
+
+        Permissive by ``tol`` (a query, not a safety claim; certified containment is
+        :func:`segsets.exact.subset_check`).
+        """
+        return is_subset(self, other, tol=tol)
+
+    def __le__(self, other: Polytope) -> bool:
+        if not isinstance(other, Polytope):
+            return NotImplemented
+        return is_subset(self, other)
+
+    def __ge__(self, other: Polytope) -> bool:
+        if not isinstance(other, Polytope):
+            return NotImplemented
+        return is_subset(other, self)
+
+    def __lt__(self, other: object) -> bool:
+        raise TypeError("P < Q is ambiguous for sets; use P <= Q and not P.equals(Q)")
+
+    def __gt__(self, other: object) -> bool:
+        raise TypeError("P > Q is ambiguous for sets; use P >= Q and not P.equals(Q)")
+
+    def __bool__(self) -> bool:
+        raise TypeError("the truth value of a Polytope is ambiguous; use P.is_empty")
+
+    def __or__(self, other: object) -> Polytope:
+        raise TypeError("a union of polytopes is not convex; use Polytope.from_vertices on both "
+                        "vertex sets for the convex hull")
+
+    __ror__ = __or__
+
+    def equals(self, other: Polytope, *, tol: float = GEOM_TOL) -> bool:
+        """Set equality within ``tol``: ``self ⊆ other`` and ``other ⊆ self`` (permissive)."""
+        return is_subset(self, other, tol=tol) and is_subset(other, self, tol=tol)
+
+    # ------------------------------------------------------------------- algebra
+
+    def __and__(self, other: Polytope) -> Polytope:
+        if not isinstance(other, Polytope):
+            return NotImplemented
+        return intersection(self, other)
+
+    def __add__(self, other: Any) -> Polytope:
+        if isinstance(other, Polytope):
+            return minkowski_sum(self, other)
+        try:
+            v = as_vector("v", other, self.dim)
+        except DimensionError:
+            return NotImplemented
+        return self.translate(v)
+
+    __radd__ = __add__
+
+    def __sub__(self, other: Any) -> Polytope:
+        if isinstance(other, Polytope):
+            return pontryagin_difference(self, other)
+        try:
+            v = as_vector("v", other, self.dim)
+        except DimensionError:
+            return NotImplemented
+        return self.translate(-v)
+
+    def __rmatmul__(self, M: Any) -> Polytope:
+        return image(M, self)
+
+    def __mul__(self, a: Any) -> Polytope:
+        if isinstance(a, (int, float, np.integer, np.floating)):
+            return self.scale(float(a))
+        return NotImplemented
+
+    __rmul__ = __mul__
+
+    def __neg__(self) -> Polytope:
+        return self.scale(-1.0)
+
+    def translate(self, v: ArrayLike) -> Polytope:
+        """``{x + v : x ∈ P}``."""
+        t = as_vector("v", v, self.dim)
+        V = self._cache.get("vertices")
+        return Polytope._trusted(self._A, self._b + self._A @ t,
+                                 None if V is None else V + t, normalised=True)
+
+    def scale(self, a: float, *, about: ArrayLike | None = None) -> Polytope:
+        """``{c + a (x - c) : x ∈ P}`` with ``c = about`` (the origin by default).
+
+        Examples
+        --------
+        >>> Polytope.cube(2, 1.0).scale(0.5, about=[1, 1]).vertices.min(axis=0).tolist()
+        [0.0, 0.0]
+        """
+        a = as_scalar("a", a)
+        if about is not None:
+            c = as_vector("about", about, self.dim)
+            return self.translate(-c).scale(a).translate(c)
+        V = self._cache.get("vertices")
+        if a == 0.0:
+            if self.is_empty:
+                return self
+            return Polytope.from_vertices(np.zeros((1, self.dim)))
+        if a > 0:
+            return Polytope._trusted(self._A, a * self._b, None if V is None else a * V,
+                                     normalised=True)
+        return Polytope._trusted(-self._A, -a * self._b, None if V is None else a * V,
+                                 normalised=True)
+
+    def preimage(self, M: ArrayLike) -> Polytope:
+        """``{x : M x ∈ P}`` for ``M`` of shape (n, k); raises if that set is unbounded."""
+        Mm = as_matrix("M", M, (self.dim, None))
+        return Polytope.from_halfspaces(self._A @ Mm, self._b)
+
+    def product(self, other: Polytope) -> Polytope:
+        """Cartesian product ``P × Q``; see :func:`cartesian_product`."""
+        return cartesian_product(self, other)
+
+    def project(self, dims: ArrayLike) -> Polytope:
+        """Exact orthogonal projection onto the coordinates ``dims`` (vertex enumeration).
+
+        Examples
+        --------
+        >>> Polytope.box([0, 1, 2], [1, 2, 3]).project([2]).vertices.ravel().tolist()
+        [2.0, 3.0]
+        """
+        idx = np.asarray(dims, dtype=int).ravel()
+        if idx.size == 0 or np.any(idx < 0) or np.any(idx >= self.dim) or len(set(idx)) != idx.size:
+            raise DimensionError(f"dims: expected distinct coordinates in 0..{self.dim - 1}, got "
+                                 f"{idx.tolist()}")
+        V = self.vertices
+        if len(V) == 0:
+            return _empty(idx.size)
+        return Polytope.from_vertices(V[:, idx])
+
+    def minimal(self, *, tol: float = GEOM_TOL) -> Polytope:
+        """The same set with redundant rows removed (irredundant H-representation).
+
+        For a full-dimensional set a row is kept when the vertices on it span a facet
+        (affine rank ``n - 1``), once per facet; a flat set gets the hull's rows.
+        """
+        if "minimal" in self._cache:
+            return self._cache["minimal"]
+        V = self.vertices
+        n = self.dim
+        if len(V) == 0:
+            out = self
+        elif not self.is_full_dimensional or n == 1:
+            A, b = _hrep_from_points(V)
+            out = Polytope._trusted(A, b, V, normalised=True)
+        else:
+            scale = max(1.0, float(np.abs(V).max()))
+            slack = self._b[:, None] - self._A @ V.T  # (m, k)
+            tight = slack <= tol * scale * 10
+            keep: list[int] = []
+            seen: set[bytes] = set()
+            for i in range(self.n_halfspaces):
+                on = V[tight[i]]
+                if len(on) < n:
+                    continue
+                if n > 1 and np.linalg.matrix_rank(on[1:] - on[0], tol=1e-9 * scale) < n - 1:
+                    continue
+                key = np.packbits(tight[i]).tobytes()
+                if key in seen:
+                    continue
+                seen.add(key)
+                keep.append(i)
+            out = Polytope._trusted(self._A[keep], self._b[keep], V, normalised=True)
+        self._cache["minimal"] = out
+        return out
+
+    # ---------------------------------------------------------------- measurements
+
+    def volume(self) -> float:
+        """Lebesgue measure in ``R^n`` (length in 1-D, area in 2-D); 0 for a flat set."""
+        V = self.vertices
+        if len(V) == 0:
+            return 0.0
+        if self.dim == 1:
+            return float(V.max() - V.min())
+        if not self.is_full_dimensional:
+            return 0.0
+        return float(ConvexHull(V).volume)
+
+    def bounding_box(self) -> Polytope:
+        """The smallest axis-aligned box containing the set."""
+        V = self.vertices
+        if len(V) == 0:
+            raise EmptySetError("polytope: expected a non-empty set for its bounding box")
+        return Polytope.box(V.min(axis=0), V.max(axis=0))
+
+    def project_point(self, x: ArrayLike) -> FloatArray:
+        """The point of the set nearest to ``x`` in the Euclidean norm.
+
+        Exact in 1-D and 2-D (closed-form projection on the edges); a QP (Clarabel)
+        in higher dimension.
+
+        Examples
+        --------
+        >>> Polytope.cube(2, 1.0).project_point([3, 0.5]).tolist()
+        [1.0, 0.5]
+        """
+        p = as_vector("x", x, self.dim)
+        V = self.vertices
+        if len(V) == 0:
+            raise EmptySetError("polytope: cannot project onto an empty set")
+        if np.all(self._A @ p - self._b <= 0.0):
+            return p.copy()
+        if self.dim == 1:
+            return np.clip(p, V.min(), V.max())
+        if self.dim == 2:
+            return _project_polygon(V, p)
+        return _project_qp(self._A, self._b, p)
+
+    def distance(self, x: ArrayLike) -> float:
+        """Euclidean distance from ``x`` to the set (0 inside)."""
+        p = as_vector("x", x, self.dim)
+        return float(np.linalg.norm(p - self.project_point(p)))
+
+
+_PRIVATE = object()
+
+
+def _rebuild(A: FloatArray, b: FloatArray, V: FloatArray | None) -> Polytope:
+    return Polytope(A, b, _vertices=V, _token=_PRIVATE)
+
+
+def _empty(n: int) -> Polytope:
+    A = np.zeros((2, n))
+    A[0, 0], A[1, 0] = 1.0, -1.0
+    return Polytope(A, np.array([-1.0, -1.0]), _vertices=np.zeros((0, n)), _token=_PRIVATE)
+
+
+def _is_bounded_rows(A: FloatArray) -> bool:
+    """Bounded iff rank A = n and some y >= 1 has Aᵀ y = 0 (Stiemke's alternative)."""
+    m, n = A.shape
+    if m <= n or np.linalg.matrix_rank(A) < n:
+        return False
+    res = _lp(np.zeros(m), np.zeros((1, m)), np.zeros(1), bounds=[(1.0, None)] * m,
+              A_eq=A.T, b_eq=np.zeros(n))
+    return res is not None
+
+
+def _compute_vertices(P: Polytope) -> FloatArray:
+    n = P.dim
+    A, b = P.A, P.b
+    ball = P._chebyshev()
+    if ball is None:
+        return np.zeros((0, n))
+    if n == 1:
+        a = A[:, 0]
+        hi = np.min(b[a > 0] / a[a > 0])
+        lo = np.max(b[a < 0] / a[a < 0])
+        return np.array([[lo], [hi]]) if hi - lo > FLAT_TOL else np.array([[0.5 * (lo + hi)]])
+    if ball.radius > FLAT_TOL:
+        try:
+            hs = HalfspaceIntersection(np.hstack([A, -b[:, None]]), ball.center)
+        except QhullError as exc:  # pragma: no cover - radius check makes this rare
+            raise SolverError(f"qhull failed to enumerate vertices: {exc}") from exc
+        pts = hs.intersections
+        pts = pts[np.all(np.isfinite(pts), axis=1)]
+        return _extreme_points(pts)
+    return _flat_vertices(P, ball.center)
+
+
+def _flat_vertices(P: Polytope, x0: FloatArray) -> FloatArray:
+    """Vertices of a non-empty, lower-dimensional polytope via its affine hull."""
+    A, b = P.A, P.b
+    n = P.dim
+    eq: list[int] = []
+    for i in range(P.n_halfspaces):
+        res = _lp(A[i], A, b)
+        if res is None:  # pragma: no cover - P is non-empty
+            return np.zeros((0, n))
+        if b[i] - res.fun <= 10 * FLAT_TOL * max(1.0, abs(b[i])):
+            eq.append(i)
+    Aeq = A[eq]
+    _, s, Vt = np.linalg.svd(Aeq, full_matrices=True)
+    rank = int(np.sum(s > 1e-9))
+    N = Vt[rank:].T  # basis of the affine hull directions
+    # a point of the affine hull: least squares on the equalities from x0
+    x0 = x0 - np.linalg.pinv(Aeq) @ (Aeq @ x0 - b[eq])
+    if N.shape[1] == 0:
+        return x0[None, :]
+    Az = A @ N
+    bz = b - A @ x0
+    keep = np.linalg.norm(Az, axis=1) > 1e-9
+    sub = Polytope._trusted(Az[keep], bz[keep])
+    Z = sub.vertices
+    return x0 + Z @ N.T
+
+
+def _project_polygon(V: FloatArray, p: FloatArray) -> FloatArray:
+    """Nearest point to ``p`` on the convex polygon with ccw vertices ``V`` (p outside)."""
+    if len(V) == 1:
+        return V[0].copy()
+    P0 = V
+    P1 = np.roll(V, -1, axis=0)
+    if len(V) == 2:
+        P0, P1 = V[:1], V[1:]
+    D = P1 - P0
+    L2 = np.einsum("ij,ij->i", D, D)
+    t = np.clip(np.einsum("ij,ij->i", p - P0, D) / np.where(L2 > 0, L2, 1.0), 0.0, 1.0)
+    Q = P0 + t[:, None] * D
+    k = int(np.argmin(np.linalg.norm(Q - p, axis=1)))
+    return Q[k]
+
+
+def _project_qp(A: FloatArray, b: FloatArray, p: FloatArray) -> FloatArray:
+    import clarabel
+    from scipy import sparse
+
+    n = p.shape[0]
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    settings.tol_gap_abs = settings.tol_gap_rel = 1e-12
+    settings.tol_feas = 1e-12
+    solver = clarabel.DefaultSolver(sparse.identity(n, format="csc"), -p, sparse.csc_matrix(A), b,
+                                    [clarabel.NonnegativeConeT(A.shape[0])], settings)
+    sol = solver.solve()
+    if str(sol.status) not in ("Solved", "AlmostSolved"):
+        raise SolverError(f"projection QP failed (Clarabel status {sol.status})")
+    return np.asarray(sol.x)
+
+
+# --------------------------------------------------------------- free functions
+
+
+def _same_dim(P: Polytope, Q: Polytope, what: str) -> None:
+    if not isinstance(P, Polytope) or not isinstance(Q, Polytope):
+        raise TypeError(f"{what}: expected two Polytope values, got {type(P).__name__} and "
+                        f"{type(Q).__name__}")
+    if P.dim != Q.dim:
+        raise DimensionError(f"{what}: expected polytopes of the same dimension, got {P.dim} and "
+                             f"{Q.dim}")
+
+
+def intersection(P: Polytope, Q: Polytope) -> Polytope:
+    """``P ∩ Q`` (rows concatenated; call :meth:`Polytope.minimal` to prune)."""
+    _same_dim(P, Q, "intersection")
+    return Polytope._trusted(np.vstack([P.A, Q.A]), np.concatenate([P.b, Q.b]), normalised=True)
+
+
+def minkowski_sum(P: Polytope, Q: Polytope) -> Polytope:
+    """``P ⊕ Q = {p + q}``: the hull of the pairwise vertex sums.
+
+    Examples
+    --------
+    >>> S = minkowski_sum(Polytope.cube(2, 1.0), Polytope.cube(2, 0.5))
+    >>> S.equals(Polytope.cube(2, 1.5))
+    True
+    """
+    _same_dim(P, Q, "minkowski_sum")
+    VP, VQ = P.vertices, Q.vertices
+    if len(VP) == 0 or len(VQ) == 0:
+        return _empty(P.dim)
+    if len(VQ) == 1:
+        return P.translate(VQ[0])
+    if len(VP) == 1:
+        return Q.translate(VP[0])
+    if P.dim == 2 and P.is_full_dimensional and Q.is_full_dimensional:
+        return _minkowski_2d(VP, VQ)
+    S = (VP[:, None, :] + VQ[None, :, :]).reshape(-1, P.dim)
+    return Polytope.from_vertices(S)
+
+
+def _minkowski_2d(VP: FloatArray, VQ: FloatArray) -> Polytope:
+    """Minkowski sum of two convex polygons (ccw vertices) by the rows of both.
+
+    For polygons, the facet normals of P ⊕ Q are those of P and of Q, and the support
+    value of a normal is the sum of the supports: ``h_{P⊕Q}(a) = h_P(a) + h_Q(a)``.
+    """
+    def normals(V: FloatArray) -> FloatArray:
+        E = np.roll(V, -1, axis=0) - V
+        N = np.column_stack([E[:, 1], -E[:, 0]])
+        return N / np.linalg.norm(N, axis=1, keepdims=True)
+
+    N = np.vstack([normals(VP), normals(VQ)])
+    b = (N @ VP.T).max(axis=1) + (N @ VQ.T).max(axis=1)
+    S = (VP[:, None, :] + VQ[None, :, :]).reshape(-1, 2)
+    V = _extreme_points(S)
+    keys = np.round(np.hstack([N, b[:, None]]), 12)
+    _, idx = np.unique(keys, axis=0, return_index=True)
+    idx.sort()
+    return Polytope._trusted(N[idx], b[idx], V, normalised=True)
+
+
+def pontryagin_difference(P: Polytope, Q: Polytope) -> Polytope:
+    """``P ⊖ Q = {x : x + Q ⊆ P}``, i.e. rows ``a_i x <= b_i - h_Q(a_i)``.
+
+    This is **not** ``P ⊕ (-Q)``. The result may be empty.
+
+    Examples
+    --------
+    >>> pontryagin_difference(Polytope.cube(2, 1.0), Polytope.cube(2, 0.25)).equals(
+    ...     Polytope.cube(2, 0.75))
+    True
+    """
+    _same_dim(P, Q, "pontryagin_difference")
+    if Q.is_empty:
+        raise EmptySetError("Q: expected a non-empty subtrahend, got an empty set")
+    h = Q.support(P.A)
+    return Polytope._trusted(P.A, P.b - h, normalised=True)
+
+
+def image(M: ArrayLike, P: Polytope) -> Polytope:
+    """``{M x : x ∈ P}`` for ``M`` of shape (k, n).
+
+    An invertible square ``M`` maps the rows (``A M⁻¹``); otherwise the vertices.
+    """
+    Mm = as_matrix("M", M, (None, P.dim))
+    if Mm.shape[0] == Mm.shape[1] and np.linalg.cond(Mm) < 1e10:
+        Minv = np.linalg.inv(Mm)
+        V = P._cache.get("vertices")
+        return Polytope._trusted(P.A @ Minv, P.b, None if V is None else V @ Mm.T)
+    V = P.vertices
+    if len(V) == 0:
+        return _empty(Mm.shape[0])
+    return Polytope.from_vertices(V @ Mm.T)
+
+
+def cartesian_product(P: Polytope, Q: Polytope) -> Polytope:
+    """``P × Q ⊂ R^{n+m}``."""
+    if not isinstance(P, Polytope) or not isinstance(Q, Polytope):
+        raise TypeError("cartesian_product: expected two Polytope values")
+    n, m = P.dim, Q.dim
+    A = np.block([[P.A, np.zeros((P.n_halfspaces, m))], [np.zeros((Q.n_halfspaces, n)), Q.A]])
+    return Polytope._trusted(A, np.concatenate([P.b, Q.b]), normalised=True)
+
+
+def is_subset(P: Polytope, Q: Polytope, *, tol: float = GEOM_TOL) -> bool:
+    """``P ⊆ Q``, checked at the vertices of ``P`` against the rows of ``Q``.
+
+    Permissive: a vertex violating a row of ``Q`` by at most ``tol`` counts as inside.
+    """
+    _same_dim(P, Q, "is_subset")
+    V = P.vertices
+    if len(V) == 0:
+        return True
+    return bool(np.all(V @ Q.A.T - Q.b <= tol))
