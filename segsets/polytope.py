@@ -34,7 +34,7 @@ Examples
 >>> from segsets import Polytope
 >>> P = Polytope.box([-1, -1], [1, 1])
 >>> P
-Polytope(dim=2, halfspaces=4)
+Polytope(dim=2, halfspaces=4, vertices=4)
 >>> P.vertices.shape
 (4, 2)
 >>> [0.5, 0.5] in P, [2, 0] in P
