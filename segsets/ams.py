@@ -1,0 +1,1445 @@
+"""Chernoff-bound Asynchronous Motion Smoothing (AMS): the statistics of Sec. IV.
+
+The letter's Sec. IV was mostly lost in extraction; this module implements the
+reconstruction described in ``paper/README.md``:
+
+* the **deviation** of robot *i* at step *k*,
+  ``δ̄_i[k] = ‖ē_i[k] − e_i[1|k−1]‖`` (measured error minus the one-step
+  prediction made at *k − 1*) — :func:`deviation`;
+* **windows** ``d = [δ̄[k−w+1], …, δ̄[k]]`` (oldest first) of the last *w*
+  deviations — :func:`windows`, :func:`stack_windows`;
+* their sample **mean and covariance**, estimated offline from nominal runs —
+  :func:`estimate_window_stats`;
+* the **statistic** ``χ = (d − μ̂)ᵀ M (d − μ̂)`` — :func:`chi_statistic`;
+* the **Chernoff threshold**: for ``d − μ̂ ~ N(0, Σ)`` and
+  ``0 < ζ < 1/(2 λ_max(MΣ))``,
+  ``P[χ ≥ α] ≤ exp(−ζα) / √det(I − 2ζMΣ)``; the threshold
+  ``α = min_ζ −(1/ζ) ln(γ √det(I − 2ζMΣ))`` makes that bound equal to γ —
+  :func:`chernoff_threshold`;
+* the baselines of Table IV: a fixed heuristic threshold on δ̄
+  (:data:`HEURISTIC_THRESHOLD`) and a mean-based Hoeffding threshold
+  (:func:`hoeffding_threshold`);
+* step-by-step **triggers** a simulator can call once per control step
+  (:class:`DecentralisedChernoff`, :class:`CentralisedChernoff`,
+  :class:`HeuristicTrigger`, :class:`HoeffdingTrigger`, :class:`AlwaysMeasured`);
+  ``True`` for robot *i* means "feed the MPC the measured state of robot *i*
+  this step", ``False`` means "feed it the prediction ``e_i[1|k−1]``";
+* the offline **calibration** :func:`calibrate_from_deviations` and its result
+  :class:`AMSBounds`, stored as JSON.
+
+Conventions
+-----------
+* A window is ordered oldest first. A stacked (centralised) window is
+  robot-major: ``[d_1, d_2, …, d_n]`` with each ``d_i`` of length *w*, so a
+  block-diagonal weight ``diag(P, …, P)`` lines up with the robots.
+* Every trigger fires on ``statistic ≥ threshold`` (the paper: "χ ≥ α generates
+  triggers").
+* Window-based triggers (Chernoff, Hoeffding) never fire until their window is
+  full, i.e. during the first ``w − 1`` updates; their ``last_statistic`` is NaN
+  then. A trigger does not clear its window when it fires, so one large
+  perturbation keeps the statistic high for up to *w* steps (the persistence the
+  paper describes for Fig. 4(c)).
+* A covariance with no positive eigenvalue (Σ = 0, or ``MΣ = 0``) is refused by
+  :func:`chernoff_threshold` with :class:`~segsets.errors.DimensionError`:
+  χ ≡ 0 then, every α > 0 satisfies ``P[χ ≥ α] = 0 ≤ γ`` but α = 0 does not
+  (``P[χ ≥ 0] = 1``), so the minimal threshold does not exist.
+* Randomness enters only through an ``rng: numpy.random.Generator`` argument;
+  nothing in this module draws random numbers itself.
+
+Examples
+--------
+>>> import numpy as np
+>>> thr = chernoff_threshold(np.eye(3), 0.01)
+>>> round(thr.alpha, 4)
+17.5013
+>>> bool(abs(thr.alpha - np.trace(np.linalg.inv(np.eye(3) - 2 * thr.zeta * np.eye(3)))) < 1e-8)
+True
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from collections.abc import Sequence
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import brentq, minimize_scalar
+
+from segsets.errors import DimensionError
+
+__all__ = [
+    "COV_TOL",
+    "HEURISTIC_THRESHOLD",
+    "IDENTITY_RTOL",
+    "AMSBounds",
+    "AlwaysMeasured",
+    "CentralisedChernoff",
+    "ChernoffThreshold",
+    "DecentralisedChernoff",
+    "HeuristicTrigger",
+    "HoeffdingTrigger",
+    "Trigger",
+    "WindowStats",
+    "calibrate_from_deviations",
+    "chernoff_tail_bound",
+    "chernoff_threshold",
+    "chi_statistic",
+    "deviation",
+    "estimate_window_stats",
+    "hoeffding_threshold",
+    "stack_windows",
+    "windows",
+]
+
+#: The paper's fixed heuristic threshold on δ̄ (Table IV, method of its ref. [9]).
+HEURISTIC_THRESHOLD: float = 3.0
+
+#: Relative tolerance of the symmetry and PSD checks on Σ and M: an entry of
+#: ``Σ − Σᵀ`` or a negative eigenvalue up to ``COV_TOL · max|·|`` is accepted as
+#: rounding (permissive; the matrix is then symmetrised and clipped to PSD).
+COV_TOL: float = 1e-9
+
+#: Relative tolerance of the optimality identity ``α = tr(MΣ(I − 2ζ*MΣ)⁻¹)``
+#: checked after the bounded minimisation; beyond it ζ* is refined by root finding.
+IDENTITY_RTOL: float = 1e-9
+
+_FORMAT = "segsets.AMSBounds"
+_FORMAT_VERSION = 1
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+
+# --------------------------------------------------------------------------- validation
+
+
+def _as_float_array(x: ArrayLike, name: str) -> FloatArray:
+    """Return ``x`` as a float64 array, refusing non-numeric or non-finite input."""
+    try:
+        a = np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise DimensionError(f"{name} must be a real numeric array; got {x!r}") from exc
+    if not np.all(np.isfinite(a)):
+        raise DimensionError(f"{name} must be finite; got non-finite entries (NaN or inf)")
+    return a
+
+
+def _check_window_length(w: Any, name: str = "w") -> int:
+    if isinstance(w, bool) or not isinstance(w, int | np.integer):
+        raise DimensionError(f"{name} must be an integer window length >= 1; got {w!r}")
+    if w < 1:
+        raise DimensionError(f"{name} must be >= 1; got {w}")
+    return int(w)
+
+
+def _check_gamma(gamma: Any) -> float:
+    try:
+        g = float(gamma)
+    except (TypeError, ValueError) as exc:
+        raise DimensionError(f"gamma must be a number in (0, 1); got {gamma!r}") from exc
+    if not 0.0 < g < 1.0:  # NaN fails this comparison too
+        raise DimensionError(f"gamma must lie in the open interval (0, 1); got {gamma!r}")
+    return g
+
+
+def _readonly(a: FloatArray) -> FloatArray:
+    a = np.array(a, dtype=np.float64, copy=True)
+    a.setflags(write=False)
+    return a
+
+
+def _symmetric_psd(S: ArrayLike, name: str, d: int | None, tol: float) -> FloatArray:
+    """Validate a symmetric PSD matrix (within ``tol``, relative) and return it symmetrised."""
+    A = _as_float_array(S, name)
+    if A.ndim != 2 or A.shape[0] != A.shape[1] or A.shape[0] == 0:
+        raise DimensionError(f"{name} must be a non-empty square matrix; got shape {A.shape}")
+    if d is not None and A.shape[0] != d:
+        raise DimensionError(f"{name} must have shape ({d}, {d}); got {A.shape}")
+    scale = float(np.max(np.abs(A)))
+    asym = float(np.max(np.abs(A - A.T)))
+    if asym > tol * scale:
+        raise DimensionError(
+            f"{name} must be symmetric; max |{name} - {name}.T| = {asym:.3g} "
+            f"exceeds {tol:.1g} * max|{name}| = {tol * scale:.3g}"
+        )
+    A = 0.5 * (A + A.T)
+    lam_min = float(np.linalg.eigvalsh(A)[0])
+    if lam_min < -tol * scale:
+        raise DimensionError(
+            f"{name} must be positive semidefinite; its smallest eigenvalue is {lam_min:.6g}"
+        )
+    return A
+
+
+def _sqrt_psd(M: FloatArray) -> FloatArray:
+    lam, V = np.linalg.eigh(M)
+    return (V * np.sqrt(np.clip(lam, 0.0, None))) @ V.T
+
+
+def _spectrum(Sigma: ArrayLike, M: ArrayLike | None, tol: float) -> FloatArray:
+    """Eigenvalues (descending, clipped at 0) of ``M^{1/2} Σ M^{1/2}``, i.e. of ``MΣ``."""
+    S = _symmetric_psd(Sigma, "Sigma", None, tol)
+    if M is not None:
+        Mm = _symmetric_psd(M, "M", S.shape[0], tol)
+        R = _sqrt_psd(Mm)
+        S = R @ S @ R
+        S = 0.5 * (S + S.T)
+    lam = np.linalg.eigvalsh(S)[::-1]
+    return np.clip(lam, 0.0, None)
+
+
+# --------------------------------------------------------------------------- deviations, windows
+
+
+def deviation(measured_error: ArrayLike, predicted_error: ArrayLike) -> FloatArray:
+    """Deviation ``δ̄ = ‖ē[k] − e[1|k−1]‖`` (Euclidean norm over the last axis).
+
+    Parameters
+    ----------
+    measured_error, predicted_error : array_like, shape (..., m)
+        Measured error ``ē[k]`` and the one-step prediction ``e[1|k−1]`` made at
+        the previous step; identical shapes, the error vector on the last axis.
+        Leading axes (robots, steps, runs) are kept.
+
+    Returns
+    -------
+    numpy.ndarray, shape (...)
+        Non-negative deviations.
+
+    Raises
+    ------
+    DimensionError
+        Shapes differ, an input is a scalar, or an entry is not finite.
+
+    Examples
+    --------
+    >>> float(deviation([3.0, 4.0], [0.0, 0.0]))
+    5.0
+    >>> deviation([[1.0, 1.0], [0.0, 2.0]], [[1.0, 0.0], [0.0, 0.0]])
+    array([1., 2.])
+    """
+    a = _as_float_array(measured_error, "measured_error")
+    b = _as_float_array(predicted_error, "predicted_error")
+    if a.shape != b.shape:
+        raise DimensionError(
+            f"measured_error and predicted_error must have the same shape; "
+            f"got {a.shape} and {b.shape}"
+        )
+    if a.ndim == 0:
+        raise DimensionError("measured_error must have at least one axis (the error vector)")
+    return np.asarray(np.linalg.norm(a - b, axis=-1))
+
+
+def windows(series: ArrayLike, w: int) -> FloatArray:
+    """All length-``w`` sliding windows of a deviation series, oldest sample first.
+
+    Parameters
+    ----------
+    series : array_like, shape (T,) or (T, n)
+        Deviations of one robot, or of *n* robots over the same *T* steps.
+    w : int
+        Window length, ``1 <= w <= T``.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape ``(T − w + 1, w)`` for a 1-D series, ``(T − w + 1, n, w)`` for a
+        2-D one; window ``j`` holds steps ``j, …, j + w − 1``.
+
+    Raises
+    ------
+    DimensionError
+        ``w`` is not an integer in ``[1, T]``, the series is not 1-D or 2-D, or it
+        has a non-finite entry.
+
+    Examples
+    --------
+    >>> windows([1.0, 2.0, 3.0, 4.0], 3)
+    array([[1., 2., 3.],
+           [2., 3., 4.]])
+    >>> windows([[1.0, 10.0], [2.0, 20.0], [3.0, 30.0]], 2).shape
+    (2, 2, 2)
+    """
+    x = _as_float_array(series, "series")
+    w = _check_window_length(w)
+    if x.ndim not in (1, 2):
+        raise DimensionError(
+            f"series must be 1-D (steps,) or 2-D (steps, robots); got shape {x.shape}"
+        )
+    T = x.shape[0]
+    if w > T:
+        raise DimensionError(f"w = {w} exceeds the series length {T}")
+    v = np.lib.stride_tricks.sliding_window_view(x, w, axis=0)
+    return np.ascontiguousarray(v)
+
+
+def _per_robot_matrix(per_robot_series: ArrayLike | Sequence[ArrayLike], name: str) -> FloatArray:
+    if isinstance(per_robot_series, np.ndarray):
+        x = _as_float_array(per_robot_series, name)
+        if x.ndim == 1:
+            x = x[:, None]
+        if x.ndim != 2:
+            raise DimensionError(f"{name} must be 2-D (steps, robots); got shape {x.shape}")
+        return x
+    cols = [_as_float_array(s, f"{name}[{i}]") for i, s in enumerate(per_robot_series)]
+    if not cols:
+        raise DimensionError(f"{name} must hold at least one robot's series")
+    for i, c in enumerate(cols):
+        if c.ndim != 1:
+            raise DimensionError(f"{name}[{i}] must be a 1-D series; got shape {c.shape}")
+    lengths = [c.shape[0] for c in cols]
+    if len(set(lengths)) != 1:
+        raise DimensionError(
+            f"{name}: every robot's series must cover the same steps; got lengths {lengths}"
+        )
+    return np.stack(cols, axis=1)
+
+
+def stack_windows(per_robot_series: ArrayLike | Sequence[ArrayLike], w: int) -> FloatArray:
+    """Time-aligned windows of all robots stacked into ``n·w``-vectors (centralised trigger).
+
+    Parameters
+    ----------
+    per_robot_series : numpy.ndarray of shape (T, n), or sequence of n 1-D series of length T
+        Deviations of *n* robots over the same *T* steps. A NumPy array is read
+        as ``(steps, robots)``; a list or tuple as one series per robot (so a
+        nested list is never silently transposed).
+    w : int
+        Window length.
+
+    Returns
+    -------
+    numpy.ndarray, shape (T − w + 1, n·w)
+        Row *j* is ``[d_1, …, d_n]`` (robot-major), every ``d_i`` covering steps
+        ``j, …, j + w − 1``.
+
+    Raises
+    ------
+    DimensionError
+        Robots' series differ in length, or as :func:`windows`.
+
+    Examples
+    --------
+    >>> stack_windows(np.array([[1.0, 10.0], [2.0, 20.0], [3.0, 30.0]]), 2)
+    array([[ 1.,  2., 10., 20.],
+           [ 2.,  3., 20., 30.]])
+    >>> stack_windows([[1.0, 2.0, 3.0], [10.0, 20.0, 30.0]], 2).shape
+    (2, 4)
+    """
+    x = _per_robot_matrix(per_robot_series, "per_robot_series")
+    W = windows(x, w)
+    return W.reshape(W.shape[0], -1)
+
+
+# --------------------------------------------------------------------------- window statistics
+
+
+class _ArrayRecord:
+    """Mixin: field-wise equality that compares arrays by value (records are not hashable)."""
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __eq__(self, other: object) -> bool:
+        if type(other) is not type(self):
+            return NotImplemented
+        for f in fields(self):  # type: ignore[arg-type]
+            a, b = getattr(self, f.name), getattr(other, f.name)
+            if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+                if not np.array_equal(np.asarray(a), np.asarray(b)):
+                    return False
+            elif a != b:
+                return False
+        return True
+
+
+@dataclass(frozen=True, eq=False)
+class WindowStats(_ArrayRecord):
+    """Sample mean and covariance of windows of deviations.
+
+    Attributes
+    ----------
+    mean : numpy.ndarray, shape (d,)
+        Sample mean ``μ̂`` (read-only).
+    cov : numpy.ndarray, shape (d, d)
+        Unbiased sample covariance ``Σ`` (divisor ``n_windows − 1``; read-only, symmetric).
+    n_windows : int
+        Number of windows used.
+    w : int
+        Window length.
+    robots : int
+        Number of robots stacked in one window; ``d = robots · w``.
+    """
+
+    mean: FloatArray
+    cov: FloatArray
+    n_windows: int
+    w: int
+    robots: int = 1
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "mean", _readonly(self.mean))
+        object.__setattr__(self, "cov", _readonly(self.cov))
+
+    @property
+    def dim(self) -> int:
+        """Window dimension ``d = robots · w``."""
+        return self.robots * self.w
+
+
+def estimate_window_stats(windows: ArrayLike, *, robots: int = 1) -> WindowStats:
+    """Sample mean and unbiased covariance of a set of windows.
+
+    Overlapping windows of one series are dependent; the estimates are still
+    consistent for a stationary series, which is how the offline calibration
+    uses them.
+
+    Parameters
+    ----------
+    windows : array_like, shape (N, d) or (N, n, w)
+        *N* windows. A 3-D array (as returned by :func:`windows` for a 2-D
+        series) is stacked robot-major into ``(N, n·w)``.
+    robots : int, keyword-only
+        For 2-D input, the number of robots stacked in each row; ``d`` must be a
+        multiple of it (ignored for 3-D input, which carries it in its shape).
+
+    Returns
+    -------
+    WindowStats
+
+    Raises
+    ------
+    DimensionError
+        Fewer than two windows, wrong number of axes, ``d`` not divisible by
+        ``robots``, or non-finite entries.
+
+    Examples
+    --------
+    >>> s = estimate_window_stats([[0.0, 1.0], [2.0, 2.0], [1.0, 3.0]])
+    >>> s.mean
+    array([1., 2.])
+    >>> s.cov
+    array([[1. , 0.5],
+           [0.5, 1. ]])
+    """
+    X = _as_float_array(windows, "windows")
+    robots = _check_window_length(robots, "robots")
+    if X.ndim == 3:
+        robots = X.shape[1]
+        X = X.reshape(X.shape[0], -1)
+    elif X.ndim != 2:
+        raise DimensionError(
+            f"windows must be 2-D (n_windows, d) or 3-D (n_windows, robots, w); got {X.shape}"
+        )
+    N, d = X.shape
+    if N < 2:
+        raise DimensionError(f"need at least 2 windows to estimate a covariance; got {N}")
+    if d == 0 or d % robots:
+        raise DimensionError(f"window dimension {d} is not a positive multiple of robots={robots}")
+    mu = X.mean(axis=0)
+    C = X - mu
+    S = C.T @ C / (N - 1)
+    S = 0.5 * (S + S.T)
+    return WindowStats(mean=mu, cov=S, n_windows=N, w=d // robots, robots=robots)
+
+
+# --------------------------------------------------------------------------- Chernoff threshold
+
+
+@dataclass(frozen=True, eq=False)
+class ChernoffThreshold(_ArrayRecord):
+    """Result of :func:`chernoff_threshold`.
+
+    Attributes
+    ----------
+    alpha : float
+        Threshold α: ``exp(−ζα)/√det(I − 2ζMΣ) = γ`` at ``ζ = zeta``, so
+        ``P[χ ≥ alpha] ≤ gamma`` for Gaussian windows.
+    zeta : float
+        Minimiser ζ* in ``(0, 1/(2 λ_max))``.
+    gamma : float
+        Tail probability γ.
+    eigenvalues : numpy.ndarray
+        Eigenvalues of ``MΣ`` (those of ``M^{1/2} Σ M^{1/2}``), descending, clipped at 0.
+    t : float
+        ``ζ* · 2 λ_max`` in ``(0, 1)``: how close ζ* sits to the pole.
+    identity_residual : float
+        ``|α − tr(MΣ(I − 2ζ*MΣ)⁻¹)| / α`` at the returned ζ*.
+    refined : bool
+        Whether the bounded minimisation missed :data:`IDENTITY_RTOL` and ζ* was
+        refined by root finding on the optimality condition.
+    """
+
+    alpha: float
+    zeta: float
+    gamma: float
+    eigenvalues: FloatArray
+    t: float
+    identity_residual: float
+    refined: bool
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "eigenvalues", _readonly(self.eigenvalues))
+
+    @property
+    def lambda_max(self) -> float:
+        """Largest eigenvalue of ``MΣ``."""
+        return float(self.eigenvalues[0])
+
+    @property
+    def trace(self) -> float:
+        """``tr(MΣ) = E[χ]``."""
+        return float(self.eigenvalues.sum())
+
+
+def _alpha_of_t(t: float, nu: FloatArray, two_L: float, lam_max: float) -> float:
+    """Chernoff objective ``α(ζ)`` with ``ζ = t/(2λ_max)`` and ``ν = λ/λ_max``."""
+    if not 0.0 < t < 1.0:
+        return math.inf
+    return lam_max * (two_L - float(np.sum(np.log1p(-t * nu)))) / t
+
+
+def _trace_identity(t: float, nu: FloatArray, lam_max: float) -> float:
+    """``tr(MΣ(I − 2ζMΣ)⁻¹) = λ_max Σ ν/(1 − tν)``."""
+    return lam_max * float(np.sum(nu / (1.0 - t * nu)))
+
+
+def chernoff_threshold(
+    Sigma: ArrayLike, gamma: float, M: ArrayLike | None = None, *, tol: float = COV_TOL
+) -> ChernoffThreshold:
+    """Chernoff threshold α for the Gaussian quadratic form ``χ = dᵀ M d``, ``d ~ N(0, Σ)``.
+
+    For ``0 < ζ < 1/(2 λ_max(MΣ))`` the moment generating function gives
+    ``P[χ ≥ α] ≤ exp(−ζα) / √det(I − 2ζMΣ)``. Setting the bound to γ and
+    minimising over ζ,
+
+        α = min_ζ −(1/ζ) ln(γ √det(I − 2ζMΣ)),
+
+    a smooth, unimodal problem whose minimiser satisfies
+    ``α = tr(MΣ(I − 2ζ*MΣ)⁻¹)``. The log-determinant is evaluated as
+    ``Σ_i log1p(−2ζλ_i)`` over the eigenvalues λ_i of ``M^{1/2} Σ M^{1/2}``; ζ is
+    searched as ``ζ = t/(2λ_max)``, ``t ∈ (0, 1)``, by
+    ``scipy.optimize.minimize_scalar(method="bounded")``, then the identity is
+    checked and, if it misses :data:`IDENTITY_RTOL`, ζ* is refined by a root
+    search on it. The returned α is the objective at the returned ζ, so it is a
+    valid threshold even if ζ were slightly suboptimal (it errs conservative).
+
+    Parameters
+    ----------
+    Sigma : array_like, shape (d, d)
+        Covariance Σ of the centred window; symmetric PSD within ``tol``.
+    gamma : float
+        Tail probability γ in (0, 1).
+    M : array_like, shape (d, d), optional
+        Symmetric PSD weight; the identity when omitted.
+    tol : float, keyword-only
+        Relative tolerance of the symmetry/PSD checks (:data:`COV_TOL`).
+
+    Returns
+    -------
+    ChernoffThreshold
+
+    Raises
+    ------
+    DimensionError
+        Σ not square, not symmetric, not PSD or not finite; M of another shape or
+        not PSD; γ outside (0, 1); or ``MΣ`` has no positive eigenvalue (χ ≡ 0:
+        every α > 0 is valid but none is minimal, so no threshold is returned).
+
+    Examples
+    --------
+    >>> thr = chernoff_threshold([[1.0]], 0.01)   # χ = z², z ~ N(0, 1)
+    >>> round(thr.alpha, 4)
+    12.7564
+    >>> round(chernoff_threshold([[4.0]], 0.01).alpha / thr.alpha, 12)  # α is 1-homogeneous in Σ
+    4.0
+    """
+    g = _check_gamma(gamma)
+    lam = _spectrum(Sigma, M, tol)
+    lam_max = float(lam[0])
+    if not lam_max > 0.0:
+        raise DimensionError(
+            "M Σ has no positive eigenvalue (Σ = 0 or M annihilates it): χ ≡ 0, "
+            "every α > 0 satisfies the bound and no minimal threshold exists"
+        )
+    nu = lam / lam_max
+    nu[0] = 1.0
+    two_L = -2.0 * math.log(g)
+
+    def objective(t: float) -> float:
+        return _alpha_of_t(t, nu, two_L, lam_max)
+
+    res = minimize_scalar(objective, bounds=(0.0, 1.0), method="bounded",
+                          options={"xatol": 1e-13, "maxiter": 1000})
+    t = float(res.x)
+    alpha = objective(t)
+    resid = abs(alpha - _trace_identity(t, nu, lam_max)) / alpha
+    refined = False
+    if not resid <= IDENTITY_RTOL:
+        t_ref = _refine_t(nu, two_L, lam_max, t)
+        a_ref = objective(t_ref)
+        if a_ref <= alpha * (1.0 + 1e-15):
+            t, alpha = t_ref, a_ref
+            resid = abs(alpha - _trace_identity(t, nu, lam_max)) / alpha
+        refined = True
+    return ChernoffThreshold(
+        alpha=float(alpha),
+        zeta=t / (2.0 * lam_max),
+        gamma=g,
+        eigenvalues=lam,
+        t=t,
+        identity_residual=float(resid),
+        refined=refined,
+    )
+
+
+def _refine_t(nu: FloatArray, two_L: float, lam_max: float, t0: float) -> float:
+    """Root of ``tr(MΣ(I−2ζMΣ)⁻¹) − α(ζ)`` in t, which changes sign once on (0, 1)."""
+
+    def F(t: float) -> float:
+        return _trace_identity(t, nu, lam_max) - _alpha_of_t(t, nu, two_L, lam_max)
+
+    lo, hi = min(t0, 0.5), max(t0, 0.5)
+    while F(lo) > 0.0:
+        lo *= 0.5
+    while F(hi) < 0.0:
+        hi = 0.5 * (1.0 + hi)
+        if hi >= 1.0:  # pragma: no cover - the trace term diverges first
+            return t0
+    return float(brentq(F, lo, hi, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=500))
+
+
+def chernoff_tail_bound(
+    Sigma: ArrayLike, alpha: float, M: ArrayLike | None = None, *, tol: float = COV_TOL
+) -> float:
+    """Tightest Chernoff bound ``min_ζ exp(−ζα)/√det(I − 2ζMΣ)`` on ``P[χ ≥ α]``.
+
+    The inverse of :func:`chernoff_threshold`: ``chernoff_tail_bound(Σ,
+    chernoff_threshold(Σ, γ).alpha) == γ`` up to rounding. For ``α ≤ tr(MΣ)`` the
+    best ζ is 0 and the bound is 1. For ``MΣ = 0`` (χ ≡ 0) it is 0 for α > 0.
+
+    Parameters
+    ----------
+    Sigma : array_like, shape (d, d)
+        Covariance Σ, symmetric PSD.
+    alpha : float
+        Threshold α.
+    M : array_like, shape (d, d), optional
+        PSD weight (identity when omitted).
+    tol : float, keyword-only
+        Relative tolerance of the symmetry/PSD checks.
+
+    Returns
+    -------
+    float
+        A bound in ``[0, 1]``.
+
+    Raises
+    ------
+    DimensionError
+        As :func:`chernoff_threshold`, or α not finite.
+
+    Examples
+    --------
+    >>> a = chernoff_threshold([[2.0, 0.5], [0.5, 1.0]], 0.05).alpha
+    >>> round(chernoff_tail_bound([[2.0, 0.5], [0.5, 1.0]], a), 10)
+    0.05
+    >>> chernoff_tail_bound([[1.0]], 0.5)
+    1.0
+    """
+    a = float(_as_float_array(alpha, "alpha"))
+    lam = _spectrum(Sigma, M, tol)
+    lam_max = float(lam[0])
+    if not lam_max > 0.0:
+        return 0.0 if a > 0.0 else 1.0
+    if a <= float(lam.sum()):
+        return 1.0
+    nu = lam / lam_max
+    nu[0] = 1.0
+
+    def F(t: float) -> float:  # d/dζ of the log bound, times −1: tr(...) − α
+        return _trace_identity(t, nu, lam_max) - a
+
+    hi = 0.5
+    while F(hi) < 0.0:
+        nxt = 0.5 * (1.0 + hi)
+        if nxt >= 1.0:  # α beyond ~1e16 λ_max: any t gives a valid bound, take the last one
+            break
+        hi = nxt
+    if F(hi) < 0.0:
+        t = hi
+    else:
+        t = float(brentq(F, 0.0, hi, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=500))
+    zeta = t / (2.0 * lam_max)
+    log_bound = -zeta * a - 0.5 * float(np.sum(np.log1p(-t * nu)))
+    return float(min(1.0, math.exp(log_bound)))
+
+
+# --------------------------------------------------------------------------- statistic, baselines
+
+
+def chi_statistic(window: ArrayLike, mu: ArrayLike, M: ArrayLike | None = None) -> FloatArray:
+    """Quadratic statistic ``χ = (d − μ̂)ᵀ M (d − μ̂)``, vectorised over leading axes.
+
+    Parameters
+    ----------
+    window : array_like, shape (..., d)
+        One window or many (last axis the window).
+    mu : array_like, shape (d,) or broadcastable to ``window`` with last axis d
+        Mean μ̂ used to centre (the calibration mean, also online); e.g. shape
+        ``(n, w)`` against windows ``(N, n, w)`` centres each robot with its own μ̂_i.
+    M : array_like, shape (d, d), optional
+        Weight; the identity when omitted (M is not checked for PSD here).
+
+    Returns
+    -------
+    numpy.ndarray, shape (...)
+
+    Raises
+    ------
+    DimensionError
+        Shapes disagree or entries are not finite.
+
+    Examples
+    --------
+    >>> float(chi_statistic([1.0, 2.0, 3.0], [1.0, 1.0, 1.0]))
+    5.0
+    >>> chi_statistic([[1.0, 1.0], [2.0, 0.0]], [0.0, 0.0], M=[[2.0, 0.0], [0.0, 1.0]])
+    array([3., 8.])
+    """
+    d = _as_float_array(window, "window")
+    m = _as_float_array(mu, "mu")
+    if m.ndim < 1 or d.ndim < 1 or d.shape[-1] != m.shape[-1]:
+        raise DimensionError(
+            f"window and mu must end in axes of the same length; got shapes {d.shape}, {m.shape}"
+        )
+    try:
+        c = d - m
+    except ValueError as exc:
+        raise DimensionError(f"window {d.shape} and mu {m.shape} do not broadcast") from exc
+    if M is None:
+        return np.asarray(np.einsum("...i,...i->...", c, c))
+    Mm = _as_float_array(M, "M")
+    if Mm.shape != (m.shape[-1], m.shape[-1]):
+        raise DimensionError(f"M must have shape {(m.shape[-1],) * 2}; got {Mm.shape}")
+    return np.asarray(np.einsum("...i,ij,...j->...", c, Mm, c))
+
+
+def hoeffding_threshold(
+    mu: ArrayLike, a: ArrayLike, b: ArrayLike, gamma: float, w: int
+) -> FloatArray:
+    """Mean-based Hoeffding threshold ``μ̂ + (b − a) √(ln(1/γ)/(2w))``.
+
+    Hoeffding's inequality for the mean of *w* independent samples in ``[a, b]``
+    gives ``P[mean − μ ≥ t] ≤ exp(−2wt²/(b − a)²)``; the threshold sets that to γ.
+    Consecutive deviations are correlated, so for them this is a heuristic
+    baseline (Table IV), not a guarantee.
+
+    Parameters
+    ----------
+    mu : array_like
+        Mean deviation μ̂ (per robot, or a scalar).
+    a, b : array_like
+        Range ``[a, b]`` of the observed deviations, ``a ≤ b``; broadcast with ``mu``.
+    gamma : float
+        Tail probability in (0, 1).
+    w : int
+        Window length (number of samples averaged).
+
+    Returns
+    -------
+    numpy.ndarray
+        Threshold(s) on the window mean, broadcast shape of ``mu, a, b``.
+
+    Raises
+    ------
+    DimensionError
+        ``a > b`` somewhere, γ outside (0, 1), ``w < 1``, non-finite entries, or
+        shapes that do not broadcast.
+
+    Examples
+    --------
+    >>> round(float(hoeffding_threshold(1.0, 0.0, 2.0, 0.01, 3)), 4)  # 1 + 2 sqrt(ln 100 / 6)
+    2.7522
+    """
+    g = _check_gamma(gamma)
+    w = _check_window_length(w)
+    m = _as_float_array(mu, "mu")
+    lo = _as_float_array(a, "a")
+    hi = _as_float_array(b, "b")
+    try:
+        m, lo, hi = np.broadcast_arrays(m, lo, hi)
+    except ValueError as exc:
+        raise DimensionError(
+            f"mu, a, b must broadcast; got shapes {m.shape}, {lo.shape}, {hi.shape}"
+        ) from exc
+    if np.any(lo > hi):
+        raise DimensionError("the deviation range must satisfy a <= b")
+    return np.asarray(m + (hi - lo) * math.sqrt(-math.log(g) / (2.0 * w)))
+
+
+# --------------------------------------------------------------------------- triggers
+
+
+@runtime_checkable
+class Trigger(Protocol):
+    """What a simulator calls once per control step.
+
+    ``update(deviations_k)`` takes ``δ̄_i[k]`` for every robot (shape
+    ``(n_robots,)``) and returns a bool array of that shape: ``True`` for robot
+    *i* means "feed the MPC the measured state of robot *i* this step",
+    ``False`` "feed it the prediction ``e_i[1|k−1]``". ``last_statistic`` holds
+    the statistic computed by the last update (for plotting χ against α), and
+    ``reset()`` empties any window.
+    """
+
+    last_statistic: FloatArray
+
+    def update(self, deviations_k: ArrayLike) -> BoolArray:  # pragma: no cover - protocol
+        """Consume one step of deviations, return which robots trigger."""
+        ...
+
+    def reset(self) -> None:  # pragma: no cover - protocol
+        """Forget every deviation seen."""
+        ...
+
+
+class _Ring:
+    """Fixed-size ring buffer of the last ``w`` deviation vectors (one column per step)."""
+
+    def __init__(self, n: int, w: int) -> None:
+        self.n, self.w = n, w
+        self._data = np.zeros((n, w))
+        self._head = 0
+        self._count = 0
+
+    def push(self, x: FloatArray) -> None:
+        self._data[:, self._head] = x
+        self._head = (self._head + 1) % self.w
+        self._count = min(self._count + 1, self.w)
+
+    @property
+    def full(self) -> bool:
+        return self._count == self.w
+
+    def ordered(self) -> FloatArray:
+        """Contents ``(n, count)``, oldest first."""
+        if self.full:
+            return np.roll(self._data, -self._head, axis=1)
+        return self._data[:, : self._count].copy()
+
+    def clear(self) -> None:
+        self._data[:] = 0.0
+        self._head = 0
+        self._count = 0
+
+
+def _check_step(deviations_k: ArrayLike, n: int | None) -> FloatArray:
+    x = _as_float_array(deviations_k, "deviations_k")
+    if x.ndim != 1 or (n is not None and x.shape[0] != n):
+        want = f"({n},)" if n is not None else "(n_robots,)"
+        raise DimensionError(f"deviations_k must have shape {want}; got {x.shape}")
+    return x
+
+
+class _WindowTrigger:
+    """Shared ring-buffer handling of the window-based triggers."""
+
+    def __init__(self, n: int, w: int) -> None:
+        self._n = n
+        self._w = w
+        self._ring = _Ring(n, w)
+        self.last_statistic: FloatArray = np.full(self._stat_shape(), np.nan)
+
+    def _stat_shape(self) -> tuple[int, ...]:
+        return (self._n,)
+
+    @property
+    def n_robots(self) -> int:
+        """Number of robots the trigger watches."""
+        return self._n
+
+    @property
+    def w(self) -> int:
+        """Window length."""
+        return self._w
+
+    @property
+    def window(self) -> FloatArray | None:
+        """Current window ``(n_robots, w)``, oldest first, or None until it is full."""
+        return self._ring.ordered() if self._ring.full else None
+
+    def reset(self) -> None:
+        """Empty the window; the next ``w − 1`` updates cannot fire."""
+        self._ring.clear()
+        self.last_statistic = np.full(self._stat_shape(), np.nan)
+
+    def update(self, deviations_k: ArrayLike) -> BoolArray:
+        """Push ``δ̄[k]`` (shape ``(n_robots,)``) and return which robots trigger.
+
+        Nothing fires, and ``last_statistic`` is NaN, until the window is full.
+        """
+        x = _check_step(deviations_k, self._n)
+        self._ring.push(x)
+        if not self._ring.full:
+            self.last_statistic = np.full(self._stat_shape(), np.nan)
+            return np.zeros(self._n, dtype=bool)
+        stat = self._statistic(self._ring.ordered())
+        self.last_statistic = stat
+        return self._fire(stat)
+
+    def _statistic(self, window: FloatArray) -> FloatArray:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _fire(self, stat: FloatArray) -> BoolArray:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+
+def _per_robot_weights(M: ArrayLike | None, n: int, w: int) -> FloatArray | None:
+    if M is None:
+        return None
+    Mm = _as_float_array(M, "M")
+    if Mm.shape == (w, w):
+        Mm = np.broadcast_to(Mm, (n, w, w))
+    if Mm.shape != (n, w, w):
+        raise DimensionError(f"M must have shape ({w}, {w}) or ({n}, {w}, {w}); got {Mm.shape}")
+    return np.array(Mm)
+
+
+class DecentralisedChernoff(_WindowTrigger):
+    """Sec. IV-A: robot *i* triggers itself when ``χ_i ≥ α_i``.
+
+    ``χ_i = (d_i − μ̂_i)ᵀ M_i (d_i − μ̂_i)`` over robot *i*'s own last *w*
+    deviations. Does not fire before *w* updates.
+
+    Parameters
+    ----------
+    alpha : array_like, shape (n,)
+        Per-robot thresholds α_i (positive).
+    mu : array_like, shape (n, w)
+        Per-robot window means μ̂_i.
+    w : int
+        Window length.
+    M : array_like, shape (w, w) or (n, w, w), optional, keyword-only
+        Weights (identity when omitted).
+
+    Examples
+    --------
+    >>> trig = DecentralisedChernoff([1.0, 1.0], [[0.0, 0.0], [0.0, 0.0]], 2)
+    >>> trig.update([0.1, 0.9]).tolist()   # window not full yet
+    [False, False]
+    >>> trig.update([0.1, 0.9]).tolist()   # χ = [0.02, 1.62]
+    [False, True]
+    >>> trig.last_statistic
+    array([0.02, 1.62])
+    """
+
+    def __init__(self, alpha: ArrayLike, mu: ArrayLike, w: int, *, M: ArrayLike | None = None):
+        w = _check_window_length(w)
+        a = _as_float_array(alpha, "alpha")
+        if a.ndim != 1 or a.size == 0:
+            raise DimensionError(f"alpha must have shape (n_robots,); got {a.shape}")
+        if np.any(a <= 0.0):
+            raise DimensionError("alpha must be positive for every robot")
+        m = _as_float_array(mu, "mu")
+        if m.shape != (a.shape[0], w):
+            raise DimensionError(f"mu must have shape ({a.shape[0]}, {w}); got {m.shape}")
+        self.alpha = _readonly(a)
+        self.mu = _readonly(m)
+        self.M = _per_robot_weights(M, a.shape[0], w)
+        super().__init__(a.shape[0], w)
+
+    def _statistic(self, window: FloatArray) -> FloatArray:
+        c = window - self.mu
+        if self.M is None:
+            return np.einsum("ij,ij->i", c, c)
+        return np.einsum("ij,ijk,ik->i", c, self.M, c)
+
+    def _fire(self, stat: FloatArray) -> BoolArray:
+        return stat >= self.alpha
+
+
+class CentralisedChernoff(_WindowTrigger):
+    """Sec. IV-B: one χ over the stacked window of all robots; all trigger together.
+
+    ``χ = (d − μ̂)ᵀ M (d − μ̂)`` with ``d = [d_1, …, d_n]`` robot-major (as
+    :func:`stack_windows`). ``last_statistic`` is a 0-d array. Does not fire
+    before *w* updates.
+
+    Parameters
+    ----------
+    alpha : float
+        Threshold α (positive).
+    mu : array_like, shape (n·w,)
+        Stacked window mean.
+    w : int
+        Window length; ``n = len(mu) / w``.
+    M : array_like, shape (n·w, n·w), optional, keyword-only
+        Weight (identity when omitted).
+
+    Examples
+    --------
+    >>> trig = CentralisedChernoff(1.0, [0.0, 0.0, 0.0, 0.0], 2)
+    >>> trig.update([0.5, 0.0]).tolist(), trig.update([0.5, 0.5]).tolist()
+    ([False, False], [False, False])
+    >>> trig.update([0.5, 0.5]).tolist()   # χ = 4 · 0.25
+    [True, True]
+    """
+
+    def __init__(self, alpha: float, mu: ArrayLike, w: int, *, M: ArrayLike | None = None):
+        w = _check_window_length(w)
+        a = float(_as_float_array(alpha, "alpha"))
+        if not a > 0.0:
+            raise DimensionError(f"alpha must be positive; got {a}")
+        m = _as_float_array(mu, "mu")
+        if m.ndim != 1 or m.size == 0 or m.size % w:
+            raise DimensionError(
+                f"mu must be a stacked vector of length n_robots * w (w = {w}); got {m.shape}"
+            )
+        d = m.size
+        self.alpha = a
+        self.mu = _readonly(m)
+        if M is not None:
+            Mm = _as_float_array(M, "M")
+            if Mm.shape != (d, d):
+                raise DimensionError(f"M must have shape ({d}, {d}); got {Mm.shape}")
+            self.M: FloatArray | None = _readonly(Mm)
+        else:
+            self.M = None
+        super().__init__(d // w, w)
+
+    def _stat_shape(self) -> tuple[int, ...]:
+        return ()
+
+    def _statistic(self, window: FloatArray) -> FloatArray:
+        return chi_statistic(window.reshape(-1), self.mu, self.M)
+
+    def _fire(self, stat: FloatArray) -> BoolArray:
+        return np.full(self._n, bool(stat >= self.alpha))
+
+
+class HoeffdingTrigger(_WindowTrigger):
+    """Baseline: robot *i* triggers when the mean of its last *w* deviations ≥ its threshold.
+
+    Thresholds come from :func:`hoeffding_threshold`. Does not fire before *w*
+    updates; ``last_statistic`` is the window mean.
+
+    Parameters
+    ----------
+    thresholds : array_like, shape (n,)
+        Per-robot thresholds on the window mean.
+    w : int
+        Window length.
+
+    Examples
+    --------
+    >>> trig = HoeffdingTrigger([1.0], 2)
+    >>> [trig.update([x]).item() for x in (0.5, 0.9, 1.5, 0.1)]  # means -, 0.7, 1.2, 0.8
+    [False, False, True, False]
+    """
+
+    def __init__(self, thresholds: ArrayLike, w: int):
+        w = _check_window_length(w)
+        t = _as_float_array(thresholds, "thresholds")
+        if t.ndim != 1 or t.size == 0:
+            raise DimensionError(f"thresholds must have shape (n_robots,); got {t.shape}")
+        self.thresholds = _readonly(t)
+        super().__init__(t.shape[0], w)
+
+    def _statistic(self, window: FloatArray) -> FloatArray:
+        return window.mean(axis=1)
+
+    def _fire(self, stat: FloatArray) -> BoolArray:
+        return stat >= self.thresholds
+
+
+class HeuristicTrigger:
+    """Baseline of the paper's ref. [9]: robot *i* triggers when ``δ̄_i[k] ≥ threshold``.
+
+    No window: it can fire from the first update. The number of robots is fixed
+    by the first update unless given.
+
+    Parameters
+    ----------
+    threshold : float, keyword-only
+        Fixed threshold on δ̄ (default :data:`HEURISTIC_THRESHOLD` = 3).
+    n_robots : int, optional, keyword-only
+        Number of robots; inferred from the first update when omitted.
+
+    Examples
+    --------
+    >>> trig = HeuristicTrigger()
+    >>> trig.update([0.5, 3.0, 4.0]).tolist()
+    [False, True, True]
+    """
+
+    def __init__(self, *, threshold: float = HEURISTIC_THRESHOLD, n_robots: int | None = None):
+        th = float(_as_float_array(threshold, "threshold"))
+        self.threshold = th
+        self._n0 = None if n_robots is None else _check_window_length(n_robots, "n_robots")
+        self._n = self._n0
+        self.last_statistic: FloatArray = np.full((self._n or 0,), np.nan)
+
+    @property
+    def n_robots(self) -> int | None:
+        """Number of robots (None before the first update when not given)."""
+        return self._n
+
+    def update(self, deviations_k: ArrayLike) -> BoolArray:
+        """Return ``δ̄[k] ≥ threshold`` per robot."""
+        x = _check_step(deviations_k, self._n)
+        self._n = x.shape[0]
+        self.last_statistic = x.copy()
+        return x >= self.threshold
+
+    def reset(self) -> None:
+        """Forget the last statistic (and an inferred robot count)."""
+        self._n = self._n0
+        self.last_statistic = np.full((self._n or 0,), np.nan)
+
+
+class AlwaysMeasured:
+    """No AMS: every robot is fed its measured state at every step.
+
+    Examples
+    --------
+    >>> AlwaysMeasured().update([0.0, 7.0]).tolist()
+    [True, True]
+    """
+
+    def __init__(self) -> None:
+        self.last_statistic: FloatArray = np.full((0,), np.nan)
+
+    def update(self, deviations_k: ArrayLike) -> BoolArray:
+        """Return all True (``last_statistic`` is the deviations themselves)."""
+        x = _check_step(deviations_k, None)
+        self.last_statistic = x.copy()
+        return np.ones(x.shape[0], dtype=bool)
+
+    def reset(self) -> None:
+        """Nothing to forget."""
+        self.last_statistic = np.full((0,), np.nan)
+
+
+# --------------------------------------------------------------------------- calibration
+
+
+@dataclass(frozen=True, eq=False)
+class AMSBounds(_ArrayRecord):
+    """Offline calibration of every AMS trigger from nominal deviation runs.
+
+    Attributes
+    ----------
+    gamma : float
+        Tail probability γ.
+    w : int
+        Window length.
+    alpha : numpy.ndarray, shape (n,)
+        Decentralised Chernoff thresholds α_i.
+    mu : numpy.ndarray, shape (n, w)
+        Per-robot window means μ̂_i.
+    Sigma : numpy.ndarray, shape (n, w, w)
+        Per-robot window covariances Σ_i.
+    alpha_central : float
+        Centralised Chernoff threshold α.
+    mu_central : numpy.ndarray, shape (n·w,)
+        Stacked (robot-major) window mean.
+    Sigma_central : numpy.ndarray, shape (n·w, n·w)
+        Stacked window covariance.
+    hoeffding : numpy.ndarray, shape (n,)
+        Hoeffding thresholds on the window mean.
+    hoeffding_range : numpy.ndarray, shape (n, 2)
+        Observed deviation range ``[a_i, b_i]`` per robot.
+    mean_deviation : numpy.ndarray, shape (n,)
+        Mean deviation per robot (the μ̂ of the Hoeffding threshold).
+    n_windows : int
+        Windows per robot used (summed over runs).
+    n_runs : int
+        Number of nominal runs.
+    seed : int or None
+        Seed of the generator that produced the nominal runs, recorded for
+        provenance only (calibration itself is deterministic).
+    notes : str
+        Free text.
+    """
+
+    gamma: float
+    w: int
+    alpha: FloatArray
+    mu: FloatArray
+    Sigma: FloatArray
+    alpha_central: float
+    mu_central: FloatArray
+    Sigma_central: FloatArray
+    hoeffding: FloatArray
+    hoeffding_range: FloatArray
+    mean_deviation: FloatArray
+    n_windows: int
+    n_runs: int
+    seed: int | None = None
+    notes: str = field(default="")
+
+    def __post_init__(self) -> None:
+        _check_gamma(self.gamma)
+        object.__setattr__(self, "gamma", float(self.gamma))
+        w = _check_window_length(self.w, "w")
+        arrays = {}
+        for name in ("alpha", "mu", "Sigma", "mu_central", "Sigma_central", "hoeffding",
+                     "hoeffding_range", "mean_deviation"):
+            arrays[name] = _as_float_array(getattr(self, name), name)
+        n = arrays["alpha"].shape[0] if arrays["alpha"].ndim == 1 else -1
+        if n < 1:
+            raise DimensionError(f"alpha must have shape (n_robots,); got {arrays['alpha'].shape}")
+        expected = {
+            "mu": (n, w),
+            "Sigma": (n, w, w),
+            "mu_central": (n * w,),
+            "Sigma_central": (n * w, n * w),
+            "hoeffding": (n,),
+            "hoeffding_range": (n, 2),
+            "mean_deviation": (n,),
+        }
+        for name, shape in expected.items():
+            if arrays[name].shape != shape:
+                raise DimensionError(
+                    f"{name} must have shape {shape} (n_robots={n}, w={w}); "
+                    f"got {arrays[name].shape}"
+                )
+        if np.any(arrays["alpha"] <= 0.0):
+            raise DimensionError("alpha must be positive for every robot")
+        ac = float(_as_float_array(self.alpha_central, "alpha_central"))
+        if not ac > 0.0:
+            raise DimensionError(f"alpha_central must be positive; got {ac}")
+        for i in range(n):
+            _symmetric_psd(arrays["Sigma"][i], f"Sigma[{i}]", w, COV_TOL)
+        _symmetric_psd(arrays["Sigma_central"], "Sigma_central", n * w, COV_TOL)
+        if np.any(arrays["hoeffding_range"][:, 0] > arrays["hoeffding_range"][:, 1]):
+            raise DimensionError("hoeffding_range rows must be [a, b] with a <= b")
+        for key in ("n_windows", "n_runs"):
+            v = getattr(self, key)
+            if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 1:
+                raise DimensionError(f"{key} must be a positive integer; got {v!r}")
+            object.__setattr__(self, key, int(v))
+        if self.seed is not None and (
+            isinstance(self.seed, bool) or not isinstance(self.seed, int | np.integer)
+        ):
+            raise DimensionError(f"seed must be an integer or None; got {self.seed!r}")
+        if not isinstance(self.notes, str):
+            raise DimensionError(f"notes must be a string; got {type(self.notes).__name__}")
+        object.__setattr__(self, "w", w)
+        object.__setattr__(self, "alpha_central", ac)
+        for name, arr in arrays.items():
+            object.__setattr__(self, name, _readonly(arr))
+
+    @property
+    def n_robots(self) -> int:
+        """Number of robots."""
+        return int(self.alpha.shape[0])
+
+    def decentralised_trigger(self) -> DecentralisedChernoff:
+        """A fresh :class:`DecentralisedChernoff` with these α_i, μ̂_i and w."""
+        return DecentralisedChernoff(self.alpha, self.mu, self.w)
+
+    def centralised_trigger(self) -> CentralisedChernoff:
+        """A fresh :class:`CentralisedChernoff` with this α, stacked μ̂ and w."""
+        return CentralisedChernoff(self.alpha_central, self.mu_central, self.w)
+
+    def hoeffding_trigger(self) -> HoeffdingTrigger:
+        """A fresh :class:`HoeffdingTrigger` with these thresholds and w."""
+        return HoeffdingTrigger(self.hoeffding, self.w)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-ready dictionary (arrays as nested lists)."""
+        out: dict[str, Any] = {"format": _FORMAT, "version": _FORMAT_VERSION}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            out[f.name] = v.tolist() if isinstance(v, np.ndarray) else v
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> AMSBounds:
+        """Inverse of :meth:`to_dict`, validating every field."""
+        if not isinstance(data, dict):
+            raise DimensionError(f"AMS bounds must be a JSON object; got {type(data).__name__}")
+        if data.get("format") != _FORMAT:
+            raise DimensionError(f"format must be {_FORMAT!r}; got {data.get('format')!r}")
+        if data.get("version") != _FORMAT_VERSION:
+            raise DimensionError(
+                f"version must be {_FORMAT_VERSION}; got {data.get('version')!r}"
+            )
+        names = [f.name for f in fields(cls)]
+        required = [f.name for f in fields(cls) if f.name not in ("seed", "notes")]
+        missing = [k for k in required if k not in data]
+        if missing:
+            raise DimensionError(f"AMS bounds are missing field(s): {', '.join(missing)}")
+        unknown = sorted(set(data) - set(names) - {"format", "version"})
+        if unknown:
+            raise DimensionError(f"AMS bounds have unknown field(s): {', '.join(unknown)}")
+        kwargs = {k: data[k] for k in names if k in data}
+        for key in ("w", "n_windows", "n_runs"):
+            if isinstance(kwargs[key], float) and kwargs[key].is_integer():
+                raise DimensionError(f"{key} must be an integer; got {kwargs[key]!r}")
+        return cls(**kwargs)
+
+    def to_json(self, path: str | os.PathLike[str]) -> None:
+        """Write the bounds as JSON, atomically (temporary file in the same folder, then replace).
+
+        Examples
+        --------
+        >>> import tempfile, pathlib
+        >>> rng = np.random.default_rng(0)
+        >>> b = calibrate_from_deviations([rng.normal(1.0, 0.1, (50, 2))], 0.01, 3)
+        >>> with tempfile.TemporaryDirectory() as d:
+        ...     p = pathlib.Path(d) / "ams.json"
+        ...     b.to_json(p)
+        ...     AMSBounds.from_json(p) == b
+        True
+        """
+        p = Path(path)
+        text = json.dumps(self.to_dict(), indent=2, allow_nan=False)
+        fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent or ".")
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8") as fh:
+                fh.write(text + "\n")
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, p)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
+
+    @classmethod
+    def from_json(cls, path: str | os.PathLike[str]) -> AMSBounds:
+        """Read bounds written by :meth:`to_json`, validating every field.
+
+        Raises
+        ------
+        DimensionError
+            The file is not valid JSON, or a field is missing, unknown, of the
+            wrong shape or out of range (the message names the field).
+        """
+        try:
+            data = json.loads(Path(path).read_text(encoding="utf-8"))
+        except json.JSONDecodeError as exc:
+            raise DimensionError(f"{path}: not valid JSON ({exc})") from exc
+        return cls.from_dict(data)
+
+
+def _as_runs(per_robot_series_list: Sequence[ArrayLike]) -> list[FloatArray]:
+    if isinstance(per_robot_series_list, np.ndarray):
+        raise DimensionError(
+            "per_robot_series_list must be a list of runs (each steps x robots); "
+            "wrap a single run as [run]"
+        )
+    runs = []
+    for r, run in enumerate(per_robot_series_list):
+        x = _as_float_array(run, f"run {r}")
+        if x.ndim == 1:
+            x = x[:, None]
+        if x.ndim != 2:
+            raise DimensionError(f"run {r} must be 2-D (steps, robots); got shape {x.shape}")
+        runs.append(x)
+    if not runs:
+        raise DimensionError("per_robot_series_list must hold at least one run")
+    n = {x.shape[1] for x in runs}
+    if len(n) != 1:
+        raise DimensionError(f"every run must have the same number of robots; got {sorted(n)}")
+    return runs
+
+
+def calibrate_from_deviations(
+    per_robot_series_list: Sequence[ArrayLike],
+    gamma: float,
+    w: int,
+    seed: int | None = None,
+    *,
+    notes: str = "",
+) -> AMSBounds:
+    """Calibrate every AMS trigger from nominal deviation runs.
+
+    Windows are built within each run, never across two runs, then pooled. Per
+    robot: window mean μ̂_i, covariance Σ_i and ``α_i = chernoff_threshold(Σ_i,
+    γ)``; centralised: the same over the robot-major stacked windows; Hoeffding:
+    the mean deviation and the observed range ``[min, max]`` of each robot.
+
+    Parameters
+    ----------
+    per_robot_series_list : sequence of array_like, each shape (T_r, n)
+        Nominal runs: deviations δ̄ of *n* robots over ``T_r`` steps (a 1-D run
+        counts as one robot). Every run needs ``T_r ≥ w``.
+    gamma : float
+        Tail probability γ in (0, 1).
+    w : int
+        Window length.
+    seed : int, optional
+        Seed that generated the runs, recorded in the result for provenance.
+    notes : str, keyword-only
+        Free text stored with the bounds.
+
+    Returns
+    -------
+    AMSBounds
+
+    Raises
+    ------
+    DimensionError
+        No run, runs with different robot counts, a run shorter than ``w``, fewer
+        than two windows in all, non-finite data, or a robot whose windows have
+        zero covariance (then no Chernoff threshold exists).
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(1)
+    >>> runs = [np.abs(rng.normal(0.0, 0.2, (40, 3))) for _ in range(5)]
+    >>> b = calibrate_from_deviations(runs, 0.01, 3, seed=1)
+    >>> b.alpha.shape, b.mu.shape, b.Sigma_central.shape, b.n_windows
+    ((3,), (3, 3), (9, 9), 190)
+    """
+    g = _check_gamma(gamma)
+    w = _check_window_length(w)
+    runs = _as_runs(per_robot_series_list)
+    for r, x in enumerate(runs):
+        if x.shape[0] < w:
+            raise DimensionError(f"run {r} has {x.shape[0]} steps, fewer than w = {w}")
+    W = np.concatenate([windows(x, w) for x in runs], axis=0)  # (N, n, w)
+    N, n, _ = W.shape
+    if N < 2:
+        raise DimensionError(f"need at least 2 windows in all; got {N}")
+    per_robot = []
+    for i in range(n):
+        st = estimate_window_stats(W[:, i, :])
+        try:
+            thr = chernoff_threshold(st.cov, g)
+        except DimensionError as exc:
+            raise DimensionError(f"robot {i}: {exc}") from exc
+        per_robot.append((st, thr))
+    central = estimate_window_stats(W)
+    try:
+        thr_c = chernoff_threshold(central.cov, g)
+    except DimensionError as exc:
+        raise DimensionError(f"centralised window: {exc}") from exc
+    allx = np.concatenate(runs, axis=0)
+    lo, hi, mean = allx.min(axis=0), allx.max(axis=0), allx.mean(axis=0)
+    return AMSBounds(
+        gamma=g,
+        w=w,
+        alpha=np.array([t.alpha for _, t in per_robot]),
+        mu=np.stack([s.mean for s, _ in per_robot]),
+        Sigma=np.stack([s.cov for s, _ in per_robot]),
+        alpha_central=thr_c.alpha,
+        mu_central=central.mean,
+        Sigma_central=central.cov,
+        hoeffding=hoeffding_threshold(mean, lo, hi, g, w),
+        hoeffding_range=np.stack([lo, hi], axis=1),
+        mean_deviation=mean,
+        n_windows=N,
+        n_runs=len(runs),
+        seed=seed,
+        notes=notes,
+    )
