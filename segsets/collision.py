@@ -75,6 +75,9 @@ __all__ = [
 #: than ``r`` by :func:`math.dist` is missed because the tree rounds differently.
 _SEARCH_SLACK: float = 1e-9
 
+#: Smallest search radius of the k-d tree: below it squared distances underflow.
+_SEARCH_FLOOR: float = 1e-150
+
 
 # --------------------------------------------------------------------------- checking
 
@@ -158,7 +161,8 @@ def _close_pairs(points: NDArray, r: float) -> tuple[NDArray[np.intp], NDArray[n
     if points.shape[0] < 2:
         return np.empty((0, 2), dtype=np.intp), np.empty(0)
     tree = cKDTree(points)
-    cand = tree.query_pairs(r * (1.0 + _SEARCH_SLACK), output_type="ndarray")
+    radius = max(r * (1.0 + _SEARCH_SLACK), _SEARCH_FLOOR)
+    cand = tree.query_pairs(radius, output_type="ndarray")
     if cand.shape[0] == 0:
         return np.empty((0, 2), dtype=np.intp), np.empty(0)
     cand = np.sort(cand, axis=1)
@@ -205,9 +209,13 @@ def pairwise_min_distance(positions: ArrayLike) -> float:
     pts = _array("positions", positions, "an array of shape (n, d)", 2)
     if pts.shape[0] < 2:
         return math.inf
-    dist, idx = cKDTree(pts).query(pts, k=2)
-    a = int(np.argmin(dist[:, 1]))
-    return math.dist(pts[a], pts[idx[a, 1]])
+    tree = cKDTree(pts)
+    nearest = float(tree.query(pts, k=2)[0][:, 1].min())
+    # Re-measure with math.dist every pair the tree puts within rounding of its minimum,
+    # so that the answer is exactly the all-pairs minimum of math.dist.
+    radius = max(nearest * (1.0 + 4 * _SEARCH_SLACK), _SEARCH_FLOOR)
+    cand = tree.query_pairs(radius, output_type="ndarray")
+    return min(math.dist(pts[a], pts[b]) for a, b in cand)
 
 
 # --------------------------------------------------------------------------- detection
