@@ -574,8 +574,9 @@ def chernoff_threshold(
     def objective(t: float) -> float:
         return _alpha_of_t(t, nu, two_L, lam_max)
 
-    res = minimize_scalar(objective, bounds=(0.0, 1.0), method="bounded",
-                          options={"xatol": 1e-13, "maxiter": 1000})
+    res = minimize_scalar(
+        objective, bounds=(0.0, 1.0), method="bounded", options={"xatol": 1e-13, "maxiter": 1000}
+    )
     t = float(res.x)
     alpha = objective(t)
     resid = abs(alpha - _trace_identity(t, nu, lam_max)) / alpha
@@ -908,7 +909,7 @@ def _per_robot_weights(M: ArrayLike | None, n: int, w: int) -> FloatArray | None
         Mm = np.broadcast_to(Mm, (n, w, w))
     if Mm.shape != (n, w, w):
         raise DimensionError(f"M must have shape ({w}, {w}) or ({n}, {w}, {w}); got {Mm.shape}")
-    return np.array(Mm)
+    return _readonly(Mm)
 
 
 class DecentralisedChernoff(_WindowTrigger):
@@ -1189,8 +1190,16 @@ class AMSBounds(_ArrayRecord):
         object.__setattr__(self, "gamma", float(self.gamma))
         w = _check_window_length(self.w, "w")
         arrays = {}
-        for name in ("alpha", "mu", "Sigma", "mu_central", "Sigma_central", "hoeffding",
-                     "hoeffding_range", "mean_deviation"):
+        for name in (
+            "alpha",
+            "mu",
+            "Sigma",
+            "mu_central",
+            "Sigma_central",
+            "hoeffding",
+            "hoeffding_range",
+            "mean_deviation",
+        ):
             arrays[name] = _as_float_array(getattr(self, name), name)
         n = arrays["alpha"].shape[0] if arrays["alpha"].ndim == 1 else -1
         if n < 1:
@@ -1269,9 +1278,7 @@ class AMSBounds(_ArrayRecord):
         if data.get("format") != _FORMAT:
             raise DimensionError(f"format must be {_FORMAT!r}; got {data.get('format')!r}")
         if data.get("version") != _FORMAT_VERSION:
-            raise DimensionError(
-                f"version must be {_FORMAT_VERSION}; got {data.get('version')!r}"
-            )
+            raise DimensionError(f"version must be {_FORMAT_VERSION}; got {data.get('version')!r}")
         names = [f.name for f in fields(cls)]
         required = [f.name for f in fields(cls) if f.name not in ("seed", "notes")]
         missing = [k for k in required if k not in data]

@@ -557,9 +557,7 @@ def test_centralised_statistic_equals_chi_of_stacked_windows():
     for k in range(15):
         trig.update(x[k])
         if k >= 1:
-            assert float(trig.last_statistic) == pytest.approx(
-                float(chi_statistic(S[k - 1], mu))
-            )
+            assert float(trig.last_statistic) == pytest.approx(float(chi_statistic(S[k - 1], mu)))
 
 
 def test_heuristic_fires_on_threshold_from_first_step():
@@ -842,9 +840,7 @@ def test_property_principal_submatrix_lowers_alpha(S, gamma, data):
     d = S.shape[0]
     keep = data.draw(st.lists(st.integers(0, d - 1), min_size=1, max_size=d - 1, unique=True))
     sub = S[np.ix_(keep, keep)]
-    assert chernoff_threshold(sub, gamma).alpha <= chernoff_threshold(S, gamma).alpha * (
-        1 + 1e-12
-    )
+    assert chernoff_threshold(sub, gamma).alpha <= chernoff_threshold(S, gamma).alpha * (1 + 1e-12)
 
 
 @given(psd_matrices(), psd_matrices(), gammas)
