@@ -915,7 +915,11 @@ def image(M: ArrayLike, P: Polytope) -> Polytope:
     if Mm.shape[0] == Mm.shape[1] and np.linalg.cond(Mm) < 1e10:
         Minv = np.linalg.inv(Mm)
         V = P._cache.get("vertices")
-        return Polytope._trusted(P.A @ Minv, P.b, None if V is None else V @ Mm.T)
+        if V is not None:
+            V = V @ Mm.T
+            if Mm.shape[0] == 2 and np.linalg.det(Mm) < 0:
+                V = V[::-1]  # a reflection turns ccw into cw; 2-D vertices are kept ccw
+        return Polytope._trusted(P.A @ Minv, P.b, V)
     V = P.vertices
     if len(V) == 0:
         return _empty(Mm.shape[0])
