@@ -376,7 +376,8 @@ class Polytope:
                 and bool(np.array_equal(self._b, other._b)))
 
     def __hash__(self) -> int:
-        return hash((self._A.shape, self._A.tobytes(), self._b.tobytes()))
+        # + 0.0 turns -0.0 into 0.0: == (array_equal) does not tell them apart, so neither may hash
+        return hash((self._A.shape, (self._A + 0.0).tobytes(), (self._b + 0.0).tobytes()))
 
     def __reduce__(self) -> tuple[Any, ...]:
         return (_rebuild, (self._A, self._b, self._cache.get("vertices")))
