@@ -1,0 +1,1081 @@
+r"""Finite-time MPC of Sec. III-A (eqs. (3)–(8)) with the collision room of (10)/(11).
+
+This is the only module of segsets that builds cvxpy problems. One
+:class:`FiniteTimeMPC` per robot is compiled once (DPP); afterwards only
+:class:`cvxpy.Parameter` values change: the current error ``e[0|k]``, the desired
+points of the literal cost, and the ``S`` collision slots.
+
+The problem :math:`\mathcal P(e[k], \Omega_e)` solved at step ``k`` is
+
+.. math::
+
+    \min_{U_k}\ \mathbf V(e[k], \Omega_e; U_k) \quad\text{s.t.}\quad
+    e[j+1|k] = A e[j|k] + B u_e[j|k] \ (3),\quad u_e[j|k] \in \mathcal U,\
+    e[j+1|k] \in \mathcal E,\ e[N|k] \in \Omega_e \ (8),\quad
+    \textstyle\sum_j G_s[j]\, e[j|k] \le c_s \ (10)/(11).
+
+Cost (7), two readings (``cost=``)
+----------------------------------
+The paper's (5) defines the desired error ``e_kd[j]`` as the point of Ω_e closest to
+``e[0|k]`` — the same point for every ``j`` — and (6) the desired input as the point of
+Φ(Ω_e) closest to ``u_e[0|k]``, approximated by ``u_e[1|k-1]``. Both readings are offered
+(see ``/paper/README.md``, "Cost (7)"):
+
+``"literal"``
+    fixed desired points computed outside cvxpy by :meth:`Polytope.project_point`,
+    ``e_kd = Π_Ω(e[0|k])`` and ``u_kd = Π_Φ(u_prev)`` with ``u_prev = u_e[1|k-1]``
+    (at ``k = 0``, when there is no previous plan, ``u_kd = Π_Φ(0)``)::
+
+        V = Σ_{j=1}^N (e_kd − e[j|k])ᵀ Q (·) + (u_kd − u_e[j−1|k])ᵀ R (·).
+
+``"set"``
+    the desired-set cost of the paper's ref. [15]: the projection points become decision
+    variables ``y_j ∈ Ω_e`` (j = 1..N) and ``v_j ∈ Φ(Ω_e)`` (j = 0..N−1)::
+
+        V = Σ_{j=1}^N (e[j|k] − y_j)ᵀ Q (·) + (u_e[j−1|k] − v_{j−1})ᵀ R (·),
+
+    i.e. the sum of the Q- and R-weighted squared distances of the plan to Ω_e and Φ(Ω_e)
+    (Euclidean distances times q, r when ``Q = qI``, ``R = rI``). A convex QP, no
+    approximation; zero exactly when the plan enters Ω_e at ``j = 1`` with inputs in Φ.
+
+The model
+---------
+The problem is condensed by the stacked prediction (4), ``E_k = Υ e[0|k] + Ψ U_k``: the
+decision variable is ``U_k`` (literal) or ``[U_k; Y; Vp]`` (set), cost (7) is one
+``quad_form`` with a constant PSD block matrix plus a parameter-affine linear term, and the
+constraints (8) are rows in ``U_k`` whose right-hand sides are affine in ``e[0|k]``. Rows
+of ``e ∈ E`` implied by the others and, for the set cost, ``Vp`` when ``U ⊆ Φ`` are left
+out (exact reductions, see :meth:`FiniteTimeMPC._build`). :attr:`MPCSolution.V` is (7)
+evaluated on the returned plan (:meth:`FiniteTimeMPC.cost_of`), the same on both paths.
+
+Solving: the fast path
+----------------------
+cvxpy stays the modelling layer. At construction the compiled Clarabel data of the
+problem is read through the public :meth:`cvxpy.Problem.get_problem_data`. DPP makes
+that data (``P, q, A, b``) *affine* in the vector θ of parameter values, so the map
+θ ↦ (q, b, A) is recovered **exactly** by evaluating the data at θ = 0 and at the unit
+vectors of θ (p + 1 evaluations, each a sparse product inside cvxpy; no fitting). The
+sparsity pattern of ``A`` is the union over those evaluations, kept with explicit zeros so
+that Clarabel's ``update`` can change values. ``P`` and the cone sizes must not depend on
+θ (they do not for this model; the build checks it). One :class:`clarabel.DefaultSolver`
+is then created and reused: each solve updates ``q`` and ``b`` (and ``A`` after
+:meth:`FiniteTimeMPC.set_collision`) and calls ``solve``. The plan is read from the
+solver's ``x`` at the column offset of the model's variable in the compiled problem
+(``data["param_prob"].var_id_to_col``, a cvxpy internal), and the cones are made by
+cvxpy's own ``clarabel_conif.dims_to_solver_cones``.
+
+The path is accepted only after (i) the map reproduces ``get_problem_data`` at the test
+parameter values to 1e-12 and (ii) status and applied input of a fast solve agree with
+``problem.solve(solver=CLARABEL)`` to 1e-6 at two test points. Otherwise the controller
+falls back to ``problem.solve`` and says why in :attr:`FiniteTimeMPC.path_note`. Both paths
+use the same Clarabel settings (:func:`_clarabel_options`), so they take the same path
+through the same data and agree even where the minimiser is not unique.
+
+Examples
+--------
+The paper's leader: ``A = I``, ``B = 0.2 I``, ``U`` the box 2.5, ``E`` the box 50,
+Ω_e the box 0.5 (ρ = 0.5, λ = 0.65, so Φ(Ω_e) = U):
+
+>>> import numpy as np
+>>> from types import SimpleNamespace
+>>> from segsets import Polytope
+>>> U = Polytope.cube(2, 2.5)
+>>> leader = SimpleNamespace(A=np.eye(2), B=0.2 * np.eye(2), U=U, E=Polytope.cube(2, 50.0))
+>>> mpc = FiniteTimeMPC(leader, Polytope.cube(2, 0.5), U, np.eye(2), np.eye(2), 10)
+>>> mpc.path
+'fast'
+>>> sol = mpc.solve([3.0, 2.0])
+>>> sol.status, sol.u0.round(6).tolist()
+('optimal', [-2.5, -2.5])
+>>> bool(np.all(np.abs(sol.E[-1]) <= 0.5 + 1e-7))
+True
+>>> mpc.solve([9.0, 0.0]).status          # outside Θ_10 = box 5.5: a status, no exception
+'infeasible'
+>>> mpc.first_solve([9.0, 0.0])
+Traceback (most recent call last):
+    ...
+segsets.errors.InfeasibleError: e0: [9.0, 0.0] is not in Θ_10(Ω, U): ... horizon is N = 17
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any, Literal, Protocol
+
+import cvxpy as cp
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import linprog
+
+from segsets._validate import as_matrix, as_scalar, as_vector
+from segsets.errors import DimensionError, EmptySetError, InfeasibleError, SolverError
+from segsets.polytope import Polytope
+
+__all__ = [
+    "FiniteTimeMPC",
+    "MPCSolution",
+    "min_horizon",
+    "stacked_prediction",
+]
+
+FloatArray = NDArray[np.float64]
+CostReading = Literal["literal", "set"]
+
+#: Clarabel's status words mapped to the explicit statuses of :class:`MPCSolution`
+#: (cvxpy's vocabulary, so both paths speak the same language).
+CLARABEL_STATUS: dict[str, str] = {
+    "Solved": "optimal",
+    "AlmostSolved": "optimal_inaccurate",
+    "PrimalInfeasible": "infeasible",
+    "AlmostPrimalInfeasible": "infeasible_inaccurate",
+    "DualInfeasible": "unbounded",
+    "AlmostDualInfeasible": "unbounded_inaccurate",
+    "MaxIterations": "user_limit",
+    "MaxTime": "user_limit",
+    "NumericalError": "solver_error",
+    "InsufficientProgress": "solver_error",
+    "Unsolved": "solver_error",
+    "CallbackTerminated": "user_limit",
+}
+
+#: Statuses that come with a primal solution.
+SOLUTION_STATUSES = frozenset({"optimal", "optimal_inaccurate"})
+
+#: Agreement of the fast path's applied input with ``problem.solve()`` required at build.
+FAST_PATH_CHECK_TOL: float = 1e-6
+
+#: Agreement of the affine data map with ``get_problem_data`` required at build.
+DATA_MAP_TOL: float = 1e-12
+
+
+class _System(Protocol):
+    A: Any
+    B: Any
+    U: Polytope
+    E: Polytope
+
+
+# ------------------------------------------------------------------- prediction (4)
+
+
+def stacked_prediction(A: ArrayLike, B: ArrayLike, N: int) -> tuple[FloatArray, FloatArray]:
+    """Υ and Ψ of the stacked prediction (4), ``E_k = Υ e[0|k] + Ψ U_k``.
+
+    ``E_k = [e[1|k]; …; e[N|k]]`` (N n) and ``U_k = [u[0|k]; …; u[N−1|k]]`` (N m) stack the
+    predictions of (3): block row ``j`` of Υ is ``A^{j+1}``, block ``(j, i)`` of Ψ is
+    ``A^{j−i} B`` for ``i <= j`` and zero above the diagonal.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+    B : array_like, shape (n, m)
+    N : int
+        Prediction horizon, ``N >= 1``.
+
+    Returns
+    -------
+    Upsilon : ndarray, shape (N n, n)
+    Psi : ndarray, shape (N n, N m)
+
+    Examples
+    --------
+    >>> Y, P = stacked_prediction([[1.0]], [[0.5]], 3)
+    >>> Y.ravel().tolist(), P.tolist()
+    ([1.0, 1.0, 1.0], [[0.5, 0.0, 0.0], [0.5, 0.5, 0.0], [0.5, 0.5, 0.5]])
+    """
+    Am = as_matrix("A", A)
+    n = Am.shape[0]
+    if Am.shape != (n, n):
+        raise DimensionError(f"A: expected a square matrix, got shape {Am.shape}")
+    Bm = as_matrix("B", B, (n, None))
+    N = _check_horizon(N)
+    m = Bm.shape[1]
+    powers = [np.eye(n)]
+    for _ in range(N):
+        powers.append(Am @ powers[-1])
+    Upsilon = np.vstack(powers[1:])
+    Psi = np.zeros((N * n, N * m))
+    for j in range(N):
+        for i in range(j + 1):
+            Psi[j * n:(j + 1) * n, i * m:(i + 1) * m] = powers[j - i] @ Bm
+    return Upsilon, Psi
+
+
+def _check_horizon(N: Any, name: str = "N") -> int:
+    if isinstance(N, bool) or not isinstance(N, int | np.integer) or N < 1:
+        raise DimensionError(f"{name}: expected an integer horizon >= 1, got {N!r}")
+    return int(N)
+
+
+# ------------------------------------------------------------- smallest horizon
+
+
+def _horizon_feasible(A: FloatArray, B: FloatArray, U: Polytope, E: Polytope, Omega: Polytope,
+                      e0: FloatArray, k: int) -> bool:
+    """Is the admissible set (8) with horizon ``k`` non-empty at ``e0``? (one LP, HiGHS)."""
+    Y, P = stacked_prediction(A, B, k)
+    n, m = B.shape
+    free = Y @ e0
+    rows = [np.kron(np.eye(k), U.A)]
+    rhs = [np.tile(U.b, k)]
+    if k > 1:
+        EA = np.kron(np.eye(k - 1), E.A)
+        rows.append(EA @ P[: (k - 1) * n])
+        rhs.append(np.tile(E.b, k - 1) - EA @ free[: (k - 1) * n])
+    T = np.vstack([E.A, Omega.A])
+    rows.append(T @ P[(k - 1) * n:])
+    rhs.append(np.concatenate([E.b, Omega.b]) - T @ free[(k - 1) * n:])
+    res = linprog(np.zeros(k * m), A_ub=np.vstack(rows), b_ub=np.concatenate(rhs),
+                  bounds=[(None, None)] * (k * m), method="highs")
+    if res.status == 0:
+        return True
+    if res.status == 2:
+        return False
+    raise SolverError(f"horizon LP failed (HiGHS status {res.status}): {res.message}")
+
+
+def min_horizon(system: _System, Omega: Polytope, e0: ArrayLike, *, K: int = 200) -> int:
+    """The smallest horizon ``N <= K`` for which the admissible set (8) is non-empty at ``e0``.
+
+    That is the smallest ``N`` with ``e0 ∈ Θ_N(Ω, U)`` in the sense of (8): some input
+    sequence in ``U`` keeps ``e[1..N]`` in ``E`` and ends in Ω at step ``N``. When
+    :func:`segsets.sets.min_steps` is importable its answer (the smallest ``k`` with
+    ``e0 ∈ Θ_k``, a lower bound) starts the scan; each candidate is confirmed by an LP.
+    For a control-invariant Ω both agree; for other Ω the LP has the last word.
+
+    Raises
+    ------
+    InfeasibleError
+        No horizon up to ``K`` is feasible.
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace
+    >>> sys = SimpleNamespace(A=np.eye(2), B=0.2 * np.eye(2), U=Polytope.cube(2, 2.5),
+    ...                       E=Polytope.cube(2, 50.0))
+    >>> min_horizon(sys, Polytope.cube(2, 0.5), [5.0, -2.0])
+    9
+    """
+    A, B, U, E = _system_data(system)
+    x0 = as_vector("e0", e0, A.shape[0])
+    K = _check_horizon(K, "K")
+    start = 1
+    try:  # sets.py may be unfinished or absent: its lower bound is only a shortcut
+        from segsets.sets import min_steps
+    except ImportError:
+        min_steps = None
+    if min_steps is not None and E.contains(x0):
+        try:
+            start = max(1, int(min_steps(system, Omega, x0, K).steps))
+        except InfeasibleError:
+            start = K + 1
+        except Exception:  # an unfinished sets.py must not break the MPC
+            start = 1
+    for k in range(start, K + 1):
+        if _horizon_feasible(A, B, U, E, Omega, x0, k):
+            return k
+    raise InfeasibleError(
+        f"e0: {x0.tolist()} cannot reach Omega within any horizon N <= K = {K} "
+        f"(e0 ∉ Θ_K(Ω, U))")
+
+
+def _implied_error_rows(A: FloatArray, B: FloatArray, U: Polytope, E: Polytope, Omega: Polytope,
+                        N: int) -> NDArray[np.bool_]:
+    """Which rows of ``e[j|k] ∈ E`` (j = 1..N) the rest of (8) does not imply: ``keep[j-1, i]``.
+
+    Any admissible ``e[j|k]`` reaches Ω in ``k = N − j`` steps with inputs in ``U``, so for
+    invertible ``A`` it lies in ``A^{-k} Ω ⊕ ⨁_t (−A^{-1-t} B U)``, whose support in the
+    direction ``a_i`` is ``h_Ω(A^{-kᵀ} a_i) + Σ_{t<k} h_U(−(A^{-1-t} B)ᵀ a_i)`` (exact, from
+    the vertices). A row with support below ``b_i`` by a margin is implied and may be left
+    out without changing (8). With ``A`` (nearly) singular every row is kept.
+    """
+    keep = np.ones((N, E.n_halfspaces), dtype=bool)
+    if np.linalg.cond(A) > 1e8 or len(Omega.vertices) == 0 or len(U.vertices) == 0:
+        return keep
+    Ainv = np.linalg.inv(A)
+    margin = 1e-9 * max(1.0, float(np.abs(E.b).max()))
+    D = E.A.T.copy()          # columns: A^{-kᵀ} a_i
+    hU = np.zeros(E.n_halfspaces)
+    M = Ainv @ B              # A^{-1-t} B, t = 0, 1, …
+    for k in range(N):        # block j = N − k
+        h = Omega.support(D.T) + hU
+        keep[N - 1 - k] = h > E.b - margin
+        hU = hU + U.support(-(M.T @ E.A.T).T)
+        M = Ainv @ M
+        D = Ainv.T @ D
+    return keep
+
+
+# ----------------------------------------------------------------------- solution
+
+
+@dataclass(frozen=True, eq=False)
+class MPCSolution:
+    """One solve of the finite-time MPC.
+
+    Attributes
+    ----------
+    status : str
+        ``"optimal"``, ``"optimal_inaccurate"``, ``"infeasible"``, ``"infeasible_inaccurate"``,
+        ``"unbounded"``, ``"user_limit"`` or ``"solver_error"`` (cvxpy's words).
+    solver_status : str
+        The solver's own word (Clarabel's ``SolverStatus`` on the fast path; cvxpy's status,
+        or the text of cvxpy's ``SolverError``, on the cvxpy path).
+    U : ndarray (N, m) or None
+        Inputs ``u_e[0|k] … u_e[N−1|k]``; ``None`` unless :attr:`ok`.
+    E : ndarray (N+1, n) or None
+        Errors ``e[0|k] … e[N|k]``; row 0 is ``e0``.
+    V : float
+        The optimal cost (7) in the chosen reading, evaluated on the returned plan
+        (:meth:`FiniteTimeMPC.cost_of`; for the set cost with the returned ``Y``, ``Vp``);
+        NaN unless :attr:`ok`.
+    u0 : ndarray (m,) or None
+        The applied input ``u_e[0|k]`` (= ``U[0]``).
+    Y, Vp : ndarray or None
+        Set cost only: the projection points ``y_1..y_N`` ∈ Ω (N×n) and
+        ``v_0..v_{N−1}`` ∈ Φ (N×m).
+    e_kd, u_kd : ndarray or None
+        Literal cost only: the desired points (5) and (6) used in this solve.
+    solve_time : float
+        Wall-clock seconds of the whole call (parameter update, solve, recovery).
+    iterations : int
+        Interior-point iterations (−1 if unknown).
+    path : str
+        ``"fast"`` (direct Clarabel) or ``"cvxpy"`` (``problem.solve``).
+    """
+
+    status: str
+    solver_status: str
+    U: FloatArray | None
+    E: FloatArray | None
+    V: float
+    u0: FloatArray | None
+    Y: FloatArray | None
+    Vp: FloatArray | None
+    e_kd: FloatArray | None
+    u_kd: FloatArray | None
+    solve_time: float
+    iterations: int
+    path: str
+
+    @property
+    def ok(self) -> bool:
+        """A primal solution is present (status optimal or optimal_inaccurate)."""
+        return self.status in SOLUTION_STATUSES
+
+
+# ------------------------------------------------------------------- validation
+
+
+def _system_data(system: Any) -> tuple[FloatArray, FloatArray, Polytope, Polytope]:
+    for attr in ("A", "B", "U", "E"):
+        if not hasattr(system, attr):
+            raise DimensionError(f"system: expected an object with A, B, U, E (a LinearSystem), "
+                                 f"got {type(system).__name__} without {attr!r}")
+    A = as_matrix("system.A", system.A)
+    n = A.shape[0]
+    if A.shape != (n, n):
+        raise DimensionError(f"system.A: expected a square matrix, got shape {A.shape}")
+    B = as_matrix("system.B", system.B, (n, None))
+    m = B.shape[1]
+    for name, P, dim in (("system.U", system.U, m), ("system.E", system.E, n)):
+        if not isinstance(P, Polytope):
+            raise DimensionError(f"{name}: expected a Polytope, got {type(P).__name__}")
+        if P.dim != dim:
+            raise DimensionError(f"{name}: expected a polytope in R^{dim}, got R^{P.dim}")
+    return A, B, system.U, system.E
+
+
+def _weight_factor(name: str, W: ArrayLike, k: int, *, definite: bool) -> FloatArray:
+    """Check a weight (symmetric, PSD or PD) and return ``L`` with ``LᵀL = W`` (rank rows)."""
+    M = as_matrix(name, W)
+    if M.shape != (k, k):
+        raise DimensionError(f"{name}: expected shape ({k}, {k}), got {M.shape}")
+    scale = max(1.0, float(np.abs(M).max()))
+    if not np.allclose(M, M.T, rtol=0.0, atol=1e-12 * scale):
+        raise DimensionError(f"{name}: expected a symmetric matrix, got asymmetry "
+                             f"{float(np.abs(M - M.T).max()):.3g}")
+    M = 0.5 * (M + M.T)
+    w, V = np.linalg.eigh(M)
+    floor = 1e-12 * scale
+    if definite and w[0] <= floor:
+        raise DimensionError(f"{name}: expected a positive definite matrix (R ≻ 0), got smallest "
+                             f"eigenvalue {w[0]:.3g}")
+    if not definite and w[0] < -floor:
+        raise DimensionError(f"{name}: expected a positive semidefinite matrix (Q ⪰ 0), got "
+                             f"smallest eigenvalue {w[0]:.3g}")
+    if definite:
+        return np.linalg.cholesky(M).T
+    keep = w > floor
+    return np.sqrt(w[keep])[:, None] * V[:, keep].T
+
+
+def _check_set(name: str, P: Any, dim: int) -> Polytope:
+    if not isinstance(P, Polytope):
+        raise DimensionError(f"{name}: expected a Polytope, got {type(P).__name__}")
+    if P.dim != dim:
+        raise DimensionError(f"{name}: expected a polytope in R^{dim}, got R^{P.dim}")
+    if P.is_empty:
+        raise EmptySetError(f"{name}: expected a non-empty polytope, got an empty one")
+    return P
+
+
+def _projector(P: Polytope) -> Any:
+    """Euclidean projection onto ``P``: clipping for an axis-aligned box, else ``project_point``."""
+    A = P.A
+    nz = np.abs(A) > 0
+    if np.all(nz.sum(axis=1) == 1) and np.allclose(np.abs(A[nz]), 1.0, rtol=0, atol=1e-15):
+        axis = np.argmax(nz, axis=1)
+        sign = A[np.arange(len(A)), axis]
+        hi = np.full(P.dim, np.inf)
+        lo = np.full(P.dim, -np.inf)
+        for i, (k, sg) in enumerate(zip(axis, sign)):
+            if sg > 0:
+                hi[k] = min(hi[k], P.b[i])
+            else:
+                lo[k] = max(lo[k], -P.b[i])
+        if np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(lo <= hi):
+            return lambda x: np.minimum(np.maximum(x, lo), hi)
+    return P.project_point
+
+
+# --------------------------------------------------------------------- the MPC
+
+
+class FiniteTimeMPC:
+    """The per-robot finite-time MPC of Sec. III-A, compiled once, re-solved by parameters.
+
+    Parameters
+    ----------
+    system : LinearSystem
+        Anything with ``A`` (n×n), ``B`` (n×m), ``U`` (Polytope in R^m), ``E`` (in R^n):
+        the prediction model (3) and the sets of (8).
+    Omega : Polytope
+        Ω_e ⊂ R^n: terminal set of (8) and target of the cost.
+    Phi : Polytope
+        Φ(Ω_e) ⊂ R^m: the desired input set of (6) and of the set cost.
+    Q : array_like (n, n)
+        Symmetric, positive semidefinite (may be singular).
+    R : array_like (m, m)
+        Symmetric, positive definite.
+    N : int
+        Prediction horizon, ``N >= 1``.
+    cost : {"set", "literal"}, keyword-only
+        The reading of cost (7), see the module docstring.
+    collision_slots : int, keyword-only
+        Number ``S`` of half-space slots ``Σ_j G_s[j]·e[j|k] <= c_s`` (10)/(11); inactive
+        slots are ``0 <= 1``.
+    solver_tol : float, keyword-only
+        Clarabel's ``tol_gap_abs``, ``tol_gap_rel`` and ``tol_feas`` (both paths).
+
+    Attributes
+    ----------
+    problem : cvxpy.Problem
+        The compiled problem (DPP); never rebuilt.
+    build_count : int
+        How many times a cvxpy problem was built by this object (always 1).
+    path : str
+        ``"fast"`` or ``"cvxpy"``; :attr:`path_note` says why when it is ``"cvxpy"``.
+    reductions : dict
+        The exact reductions applied (see :meth:`_build`).
+    Upsilon, Psi : ndarray
+        The stacked prediction (4) used by the model.
+
+    Raises
+    ------
+    DimensionError
+        Shapes, symmetry or definiteness of ``Q``, ``R``; ``N``; ``cost``; ``collision_slots``.
+    EmptySetError
+        Ω or Φ is empty.
+    """
+
+    def __init__(self, system: _System, Omega: Polytope, Phi: Polytope, Q: ArrayLike,
+                 R: ArrayLike, N: int, *, cost: CostReading = "set", collision_slots: int = 0,
+                 solver_tol: float = 1e-9) -> None:
+        A, B, U, E = _system_data(system)
+        n, m = B.shape
+        self._system = system
+        self.A, self.B, self.U, self.E = A, B, U, E
+        self.n, self.m = n, m
+        self.N = _check_horizon(N)
+        self.Omega = _check_set("Omega", Omega, n)
+        self.Phi = _check_set("Phi", Phi, m)
+        self._proj_Omega = _projector(self.Omega)
+        self._proj_Phi = _projector(self.Phi)
+        LQ = _weight_factor("Q", Q, n, definite=False)
+        LR = _weight_factor("R", R, m, definite=True)
+        self.Q = LQ.T @ LQ
+        self.R = LR.T @ LR
+        if cost not in ("literal", "set"):
+            raise DimensionError(f"cost: expected 'literal' or 'set', got {cost!r}")
+        self.cost: CostReading = cost
+        S = collision_slots
+        if isinstance(S, bool) or not isinstance(S, int | np.integer) or S < 0:
+            raise DimensionError(f"collision_slots: expected an integer >= 0, got {S!r}")
+        self.S = int(S)
+        self.solver_tol = as_scalar("solver_tol", solver_tol, low=0.0, high=1.0, low_open=True,
+                                    high_open=True)
+        self.Upsilon, self.Psi = stacked_prediction(A, B, self.N)
+        self.build_count = 0
+        self._G = np.zeros((self.S, self.N * n))
+        self._c = np.ones(self.S)
+        self._build()
+        self._fast: _FastPath | None = None
+        self._fast, self.path_note = _FastPath.try_build(self)
+
+    # ----------------------------------------------------------------- building
+
+    def _build(self) -> None:
+        """Build the cvxpy problem (called once, from ``__init__``).
+
+        The model is condensed by (4): ``E_k = Υ e0 + Ψ U_k`` is an expression, and the
+        decision variable is ``x = [U_k; Y; Vp]`` (set cost) or ``U_k`` (literal). Cost (7)
+        is then one ``quad_form(x, H)`` with a constant block matrix, PSD by construction,
+        plus a linear term affine in the parameters; its parameter-quadratic constant is
+        not DPP and is left out of cvxpy — :attr:`MPCSolution.V` is (7) evaluated on the
+        returned plan instead. cvxpy adds no auxiliary variables. Two exact reductions
+        shrink the QP (recorded in :attr:`reductions`):
+
+        * rows of ``e[j|k] ∈ E`` implied by the terminal constraint and ``u ∈ U``
+          (:func:`_implied_error_rows`) are left out — the admissible set (8) is unchanged;
+        * for the set cost, when ``U ⊆ Φ`` (the paper's leader: Φ = U) the input term
+          vanishes on every admissible plan and ``Vp`` is dropped (then ``Vp = U``).
+
+        The collision slots need ``G Υ e0``, a product of two parameters (not DPP): it is
+        the parameter ``g0``, computed outside cvxpy like the desired points.
+        """
+        n, m, N = self.n, self.m, self.N
+        self.build_count += 1
+        nu, ne = N * m, N * n
+        Ups, Psi = self.Upsilon, self.Psi
+        self._e0 = cp.Parameter(n, name="e0")
+        self._e0.value = np.zeros(n)
+        keepE = _implied_error_rows(self.A, self.B, self.U, self.E, self.Omega, N).ravel()
+        self._drop_v = self.cost == "set" and self.U.is_subset(self.Phi)
+        self.reductions = {"implied_E_rows": int(keepE.size - keepE.sum()),
+                           "dropped_Vp": bool(self._drop_v)}
+        blocks = {"U": nu}
+        if self.cost == "set":
+            blocks["Y"] = ne
+            if not self._drop_v:
+                blocks["Vp"] = nu
+        self._slices, o = {}, 0
+        for k, size in blocks.items():
+            self._slices[k] = slice(o, o + size)
+            o += size
+        x = cp.Variable(o, name="x")
+        self._x = x
+        Uf = x[self._slices["U"]]
+        eye = np.eye(N)
+        # (8): u ∈ U, e ∈ E (rows not implied), e[N] ∈ Ω, with e = Υ e0 + Ψ U  (4)
+        cons = [sp.kron(eye, self.U.A, format="csc") @ Uf <= np.tile(self.U.b, N)]
+        EA = np.kron(eye, self.E.A)[keepE]
+        if EA.shape[0]:
+            cons.append(EA @ Psi @ Uf + (EA @ Ups) @ self._e0 <= np.tile(self.E.b, N)[keepE])
+        last = slice((N - 1) * n, N * n)
+        cons.append(self.Omega.A @ Psi[last] @ Uf + (self.Omega.A @ Ups[last]) @ self._e0
+                    <= self.Omega.b)
+        if self.S:                                                    # (10)/(11)
+            self._Gp = cp.Parameter((self.S, ne), name="G")
+            self._cp = cp.Parameter(self.S, name="c")
+            self._g0 = cp.Parameter(self.S, name="g0")               # G Υ e0
+            self._Gp.value = self._G
+            self._cp.value = self._c
+            self._g0.value = np.zeros(self.S)
+            cons.append(self._Gp @ (Psi @ Uf) + self._g0 <= self._cp)
+        Qs = np.kron(eye, self.Q)
+        Rs = np.kron(eye, self.R)
+        QsPsi = Qs @ Psi
+        H = np.zeros((o, o))
+        su = self._slices["U"]
+        H[su, su] = Psi.T @ QsPsi
+        if not self._drop_v:
+            H[su, su] += Rs
+        if self.cost == "literal":
+            # (7) = Uᵀ(ΨᵀQsΨ + Rs)U + 2(Υe0 − 1⊗e_kd)ᵀQsΨ U − 2(1⊗u_kd)ᵀRs U + const
+            self._ekd = cp.Parameter(n, name="e_kd")
+            self._ukd = cp.Parameter(m, name="u_kd")
+            self._ekd.value = np.zeros(n)
+            self._ukd.value = np.zeros(m)
+            Tn = np.kron(np.ones((N, 1)), np.eye(n))
+            Tm = np.kron(np.ones((N, 1)), np.eye(m))
+            lin = 2 * ((self._e0 @ (Ups.T @ QsPsi) - self._ekd @ (Tn.T @ QsPsi)) @ Uf
+                       - self._ukd @ (Tm.T @ Rs) @ Uf)
+        else:
+            # (7), set reading: (ΨU + Υe0 − Y)ᵀQs(·) + (U − Vp)ᵀRs(·)
+            sy = self._slices["Y"]
+            Yf = x[sy]
+            H[su, sy] = -QsPsi.T
+            H[sy, su] = -QsPsi
+            H[sy, sy] = Qs
+            cons.append(sp.kron(eye, self.Omega.A, format="csc") @ Yf
+                        <= np.tile(self.Omega.b, N))
+            lin = 2 * (self._e0 @ (Ups.T @ QsPsi) @ Uf - self._e0 @ (Ups.T @ Qs) @ Yf)
+            if not self._drop_v:
+                sv = self._slices["Vp"]
+                H[su, sv] = -Rs
+                H[sv, su] = -Rs
+                H[sv, sv] = Rs
+                cons.append(sp.kron(eye, self.Phi.A, format="csc") @ x[sv]
+                            <= np.tile(self.Phi.b, N))
+        self._H = sp.csc_matrix(H)
+        obj = cp.quad_form(x, cp.psd_wrap(self._H)) + lin
+        self.problem = cp.Problem(cp.Minimize(obj), cons)
+        if not self.problem.is_dpp():  # pragma: no cover - a bug in this module
+            raise SolverError("internal: the MPC problem is not DPP")
+
+    def _plan(self, xv: FloatArray, e0: FloatArray) -> dict[str, FloatArray]:
+        """Split the solver's ``x`` into the plan; ``E`` by the prediction (4)."""
+        N, n, m = self.N, self.n, self.m
+        U = xv[self._slices["U"]]
+        out = {"U": U.reshape(N, m),
+               "E": np.vstack([e0[None, :], (self.Upsilon @ e0 + self.Psi @ U).reshape(N, n)])}
+        if self.cost == "set":
+            out["Y"] = xv[self._slices["Y"]].reshape(N, n)
+            out["Vp"] = (out["U"].copy() if self._drop_v
+                         else xv[self._slices["Vp"]].reshape(N, m))
+        return out
+
+    def cost_of(self, U: ArrayLike, E: ArrayLike, *, Y: ArrayLike | None = None,
+                Vp: ArrayLike | None = None, e_kd: ArrayLike | None = None,
+                u_kd: ArrayLike | None = None) -> float:
+        """Cost (7) of a plan in this controller's reading.
+
+        ``U`` (N×m), ``E`` (N+1×n, row 0 = e0). Literal: needs ``e_kd``, ``u_kd``;
+        set: needs the projection points ``Y`` (N×n), ``Vp`` (N×m).
+        """
+        U = np.asarray(U, dtype=float).reshape(self.N, self.m)
+        E = np.asarray(E, dtype=float).reshape(self.N + 1, self.n)
+        if self.cost == "literal":
+            de = np.asarray(e_kd, dtype=float)[None, :] - E[1:]
+            du = np.asarray(u_kd, dtype=float)[None, :] - U
+        else:
+            de = E[1:] - np.asarray(Y, dtype=float).reshape(self.N, self.n)
+            du = U - np.asarray(Vp, dtype=float).reshape(self.N, self.m)
+        return float(((de @ self.Q) * de).sum() + ((du @ self.R) * du).sum())
+
+    # ------------------------------------------------------------ parameters
+
+    @property
+    def path(self) -> str:
+        """``"fast"`` when the direct Clarabel path is active, else ``"cvxpy"``."""
+        return "fast" if self._fast is not None else "cvxpy"
+
+    @property
+    def parameters(self) -> list[cp.Parameter]:
+        """The parameters, in the order of the vector θ of the fast path."""
+        ps = [self._e0]
+        if self.cost == "literal":
+            ps += [self._ekd, self._ukd]
+        if self.S:
+            ps += [self._g0, self._Gp, self._cp]
+        return ps
+
+    def set_collision(self, G: ArrayLike, c: ArrayLike) -> None:
+        """Fill the ``S`` collision slots: ``Σ_j G[s, j] · e[j+1|k] <= c[s]`` (10)/(11).
+
+        Row ``j`` of ``G[s]`` acts on ``e[j+1|k]`` (block ``j`` of ``E_k``), the layout of
+        :class:`segsets.collision.CollisionSlots`. An inactive slot is ``G[s] = 0, c[s] = 1``.
+        Only parameter values change; nothing is rebuilt.
+
+        Parameters
+        ----------
+        G : array_like, shape (S, N, n)
+        c : array_like, shape (S,)
+        """
+        Ga = np.asarray(G, dtype=float)
+        if Ga.shape != (self.S, self.N, self.n):
+            raise DimensionError(f"G: expected shape ({self.S}, {self.N}, {self.n}), got "
+                                 f"{Ga.shape}")
+        if not np.all(np.isfinite(Ga)):
+            raise DimensionError("G: expected finite numbers, got NaN or inf")
+        ca = as_vector("c", c, self.S)
+        if self.S == 0:
+            return
+        self._G = Ga.reshape(self.S, self.N * self.n).copy()
+        self._c = ca.copy()
+        self._Gp.value = self._G
+        self._cp.value = self._c
+        if self._fast is not None:
+            self._fast.collision_changed(self)
+
+    def clear_collision(self) -> None:
+        """Make every slot inactive (``G = 0``, ``c = 1``)."""
+        self.set_collision(np.zeros((self.S, self.N, self.n)), np.ones(self.S))
+
+    @property
+    def collision(self) -> tuple[FloatArray, FloatArray]:
+        """The current slot values ``(G (S, N, n), c (S,))`` (copies)."""
+        return self._G.reshape(self.S, self.N, self.n).copy(), self._c.copy()
+
+    def desired_points(self, e0: ArrayLike, u_prev: ArrayLike | None = None
+                       ) -> tuple[FloatArray, FloatArray]:
+        """The literal cost's ``(e_kd, u_kd)``: (5) ``Π_Ω(e0)`` and (6) ``Π_Φ(u_prev)``.
+
+        ``u_prev`` is ``u_e[1|k−1]`` (the previous plan's second input, the paper's
+        approximation of ``u_e[0|k]``); ``None`` (at ``k = 0``) projects the origin.
+        Euclidean projections, equal to :meth:`Polytope.project_point` (an axis-aligned box
+        is projected by clipping, which is the same point).
+        """
+        x0 = as_vector("e0", e0, self.n)
+        up = np.zeros(self.m) if u_prev is None else as_vector("u_prev", u_prev, self.m)
+        return self._proj_Omega(x0), self._proj_Phi(up)
+
+    def _desired(self, e0: FloatArray, u_prev: ArrayLike | None
+                 ) -> tuple[FloatArray | None, FloatArray | None]:
+        if self.cost != "literal":
+            if u_prev is not None:
+                as_vector("u_prev", u_prev, self.m)
+            return None, None
+        return self.desired_points(e0, u_prev)
+
+    def _push_parameters(self, e0: FloatArray, ekd: FloatArray | None,
+                         ukd: FloatArray | None) -> None:
+        """Write the per-solve values into the cvxpy Parameters (cvxpy path only)."""
+        self._e0.value = e0
+        if self.cost == "literal":
+            self._ekd.value = ekd
+            self._ukd.value = ukd
+        if self.S:
+            self._g0.value = self._G @ (self.Upsilon @ e0)
+
+    # ----------------------------------------------------------------- solving
+
+    def solve(self, e0: ArrayLike, *, u_prev: ArrayLike | None = None,
+              path: Literal["auto", "cvxpy"] = "auto") -> MPCSolution:
+        """Solve 𝒫(e[k], Ω_e) at ``e[0|k] = e0``; never raises on infeasibility.
+
+        Parameters
+        ----------
+        e0 : array_like (n,)
+            The current error ``e[0|k]`` (measured or, under AMS, predicted).
+        u_prev : array_like (m,), optional, keyword-only
+            Literal cost: ``u_e[1|k−1]`` for (6); ``None`` at ``k = 0`` (then ``u_kd = Π_Φ(0)``).
+            Checked but unused by the set cost.
+        path : {"auto", "cvxpy"}, keyword-only
+            ``"auto"`` uses the fast path when active; ``"cvxpy"`` forces ``problem.solve``.
+
+        Returns
+        -------
+        MPCSolution
+            With an explicit ``status``; arrays are ``None`` unless ``status`` is optimal.
+            ``V`` is (7) evaluated on the returned plan (:meth:`cost_of`).
+        """
+        if path not in ("auto", "cvxpy"):
+            raise DimensionError(f"path: expected 'auto' or 'cvxpy', got {path!r}")
+        t0 = time.perf_counter()
+        x0 = as_vector("e0", e0, self.n)
+        ekd, ukd = self._desired(x0, u_prev)
+        if path == "auto" and self._fast is not None:
+            status, word, xv, iters = self._fast.solve(self, x0, ekd, ukd)
+            p = "fast"
+        else:
+            status, word, xv, iters = self._solve_cvxpy(x0, ekd, ukd)
+            p = "cvxpy"
+        if xv is None:
+            return MPCSolution(status, word, None, None, math.nan, None, None, None, ekd, ukd,
+                               time.perf_counter() - t0, iters, p)
+        plan = self._plan(xv, x0)
+        V = self.cost_of(plan["U"], plan["E"], Y=plan.get("Y"), Vp=plan.get("Vp"),
+                         e_kd=ekd, u_kd=ukd)
+        return MPCSolution(status, word, plan["U"], plan["E"], V, plan["U"][0].copy(),
+                           plan.get("Y"), plan.get("Vp"), ekd, ukd, time.perf_counter() - t0,
+                           iters, p)
+
+    def _solve_cvxpy(self, e0: FloatArray, ekd: FloatArray | None, ukd: FloatArray | None
+                     ) -> tuple[str, str, FloatArray | None, int]:
+        self._push_parameters(e0, ekd, ukd)
+        try:
+            self.problem.solve(solver=cp.CLARABEL, **_clarabel_options(self.solver_tol))
+            if str(self.problem.status) not in ("optimal", "infeasible"):
+                # the same retry as the fast path
+                self.problem.solve(solver=cp.CLARABEL,
+                                   **_clarabel_options(self.solver_tol, retry=True))
+        except cp.error.SolverError as exc:
+            return "solver_error", str(exc), None, -1
+        status = str(self.problem.status)
+        stats = self.problem.solver_stats
+        iters = -1 if stats is None or stats.num_iters is None else int(stats.num_iters)
+        if status not in SOLUTION_STATUSES:
+            return status, status, None, iters
+        return status, status, np.asarray(self._x.value, dtype=float), iters
+
+    def first_solve(self, e0: ArrayLike, *, u_prev: ArrayLike | None = None,
+                    K: int = 200) -> MPCSolution:
+        """:meth:`solve` that refuses a start outside Θ_N(Ω, U) (Theorem 1's hypothesis).
+
+        Raises
+        ------
+        InfeasibleError
+            The problem is infeasible at ``e0``; the message names the smallest feasible
+            horizon (:func:`min_horizon`, up to ``K``), or says that the active collision
+            slots, not the horizon, make it infeasible.
+        SolverError
+            The solver failed for another reason (status other than optimal/infeasible).
+        """
+        x0 = as_vector("e0", e0, self.n)
+        sol = self.solve(x0, u_prev=u_prev)
+        if sol.ok:
+            return sol
+        if not sol.status.startswith("infeasible"):
+            raise SolverError(f"e0: the MPC at {x0.tolist()} returned status {sol.status!r} "
+                              f"({sol.solver_status})")
+        try:
+            k = min_horizon(self._system, self.Omega, x0, K=K)
+        except InfeasibleError as exc:
+            raise InfeasibleError(
+                f"e0: {x0.tolist()} is not in Θ_{self.N}(Ω, U) and no horizon up to K = {K} "
+                f"reaches Ω from it") from exc
+        if k <= self.N and self.S and np.any(self._G):
+            raise InfeasibleError(
+                f"e0: {x0.tolist()} is in Θ_{self.N}(Ω, U) but the active collision slots make "
+                f"the problem infeasible (status {sol.status!r})")
+        raise InfeasibleError(
+            f"e0: {x0.tolist()} is not in Θ_{self.N}(Ω, U): horizon N = {self.N} is infeasible; "
+            f"the smallest feasible horizon is N = {k}")
+
+    def __repr__(self) -> str:
+        return (f"FiniteTimeMPC(n={self.n}, m={self.m}, N={self.N}, cost={self.cost!r}, "
+                f"collision_slots={self.S}, path={self.path!r})")
+
+
+def _clarabel_options(tol: float, *, retry: bool = False) -> dict[str, Any]:
+    """Clarabel settings of both paths.
+
+    Tight tolerances; presolve off (keeps data updates allowed); equilibration off,
+    because Clarabel keeps the scaling computed at setup through ``update``, so a
+    reused solver would otherwise follow a different path than a fresh one (the cvxpy
+    path) and, where the minimiser is not unique (the set cost from inside Θ_1), stop at
+    a different point of the optimal face; iterative refinement off (a third of a solve
+    on these small QPs). A solve that ends neither ``Solved`` nor ``PrimalInfeasible`` is
+    retried once with both turned back on (``retry=True``).
+    """
+    return {"tol_gap_abs": tol, "tol_gap_rel": tol, "tol_feas": tol,
+            "presolve_enable": False, "equilibrate_enable": retry,
+            "iterative_refinement_enable": retry}
+
+
+# ------------------------------------------------------------------ fast path
+
+
+class _FastPath:
+    """Direct Clarabel on the compiled data of :attr:`FiniteTimeMPC.problem`.
+
+    Holds the exact affine map θ ↦ (q, b, A-values) (see the module docstring), one
+    :class:`clarabel.DefaultSolver`, and the offset of the variable ``x`` in its ``x``.
+    θ = [e0, (e_kd, u_kd), (g0)] ‖ [G, c]: the first group changes every solve and may
+    move only ``q`` and ``b``; the second (collision slots) may also move ``A``.
+    """
+
+    def __init__(self) -> None:
+        self.solver: Any = None
+        self.retry: Any = None
+
+    # ---- construction
+
+    @classmethod
+    def try_build(cls, mpc: FiniteTimeMPC) -> tuple[_FastPath | None, str]:
+        try:
+            import clarabel  # noqa: F401
+        except ImportError:  # pragma: no cover - clarabel is a dependency
+            return None, "clarabel is not importable"
+        saved = [p.value.copy() for p in mpc.parameters]
+        fp: _FastPath | None = cls()
+        try:
+            note = fp._build(mpc)
+        except Exception as exc:  # any failure means: use problem.solve
+            note = f"fast path unavailable ({type(exc).__name__}: {exc})"
+        finally:
+            for p, v in zip(mpc.parameters, saved):
+                p.value = v
+        if not note:
+            fp.collision_changed(mpc)
+            note = fp._check(mpc)
+        return (None, note) if note else (fp, "")
+
+    @staticmethod
+    def _data(mpc: FiniteTimeMPC) -> tuple[Any, ...]:
+        data, _, _ = mpc.problem.get_problem_data(cp.CLARABEL, enforce_dpp=True)
+        return (sp.csc_matrix(data["P"]), np.asarray(data["c"], dtype=float),
+                sp.csc_matrix(data["A"]), np.asarray(data["b"], dtype=float), data)
+
+    def _build(self, mpc: FiniteTimeMPC) -> str:
+        import clarabel
+
+        params = mpc.parameters
+        sizes = [int(np.prod(p.shape)) for p in params]
+        n_fast = 1 + (2 if mpc.cost == "literal" else 0) + (1 if mpc.S else 0)
+        self.split = int(sum(sizes[:n_fast]))
+        p_tot = int(sum(sizes))
+        offs = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
+
+        def set_theta(theta: FloatArray) -> None:
+            for k, p in enumerate(params):
+                p.value = theta[offs[k]:offs[k + 1]].reshape(p.shape)
+
+        set_theta(np.zeros(p_tot))
+        P0, q0, A0, b0, data = self._data(mpc)
+        dims = str(data["dims"])
+        evals = [(q0, A0, b0)]
+        for i in range(p_tot):
+            th = np.zeros(p_tot)
+            th[i] = 1.0
+            set_theta(th)
+            Pi, qi, Ai, bi, di = self._data(mpc)
+            if Pi.shape != P0.shape or abs(Pi - P0).max() > 0 or Ai.shape != A0.shape:
+                return "fast path unavailable: P or the shape of A depends on the parameters"
+            if str(di["dims"]) != dims:
+                return "fast path unavailable: the cone sizes depend on the parameters"
+            evals.append((qi, Ai, bi))
+        # union sparsity pattern of A in CSC order (column major), explicit zeros kept
+        nrows, ncols = A0.shape
+        coos = []
+        for _, Ai, _ in evals:
+            c = Ai.tocoo()
+            c.sum_duplicates()
+            coos.append((c.col.astype(np.int64) * nrows + c.row, c.data))
+        keys = np.unique(np.concatenate([k for k, _ in coos]))
+        vals = np.zeros((len(keys), p_tot + 1))
+        for j, (k, v) in enumerate(coos):
+            vals[np.searchsorted(keys, k), j] = v
+        MA = vals[:, 1:] - vals[:, :1]
+        if np.any(MA[:, :self.split]):
+            return "fast path unavailable: A depends on e0 or the desired points"
+        cols, rows = np.divmod(keys, nrows)
+        self.A_indices = rows.astype(np.int64)
+        self.A_indptr = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=ncols))]
+                                       ).astype(np.int64)
+        self.A_shape = (nrows, ncols)
+        self.A0 = vals[:, 0].copy()
+        self.MA_c = sp.csr_matrix(MA[:, self.split:])
+        Qm = np.column_stack([e[0] for e in evals])
+        Bm = np.column_stack([e[2] for e in evals])
+        self.q0, Mq = Qm[:, 0].copy(), Qm[:, 1:] - Qm[:, :1]
+        self.b0, Mb = Bm[:, 0].copy(), Bm[:, 1:] - Bm[:, :1]
+        self.Mq_f, self.Mq_c = Mq[:, :self.split].copy(), Mq[:, self.split:].copy()
+        self.Mb_f, self.Mb_c = Mb[:, :self.split].copy(), Mb[:, self.split:].copy()
+        self.P = sp.triu(P0).tocsc()
+        # offset of mpc's x in the solver's x (cvxpy internal: ParamConeProg.var_id_to_col);
+        # x must be the only variable and come through with its size
+        col = data["param_prob"].var_id_to_col
+        if mpc._x.id not in col or P0.shape[0] != mpc._x.size:
+            return "fast path unavailable: cvxpy changed the variables of the problem"
+        self.x_slice = slice(col[mpc._x.id], col[mpc._x.id] + mpc._x.size)
+        from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import dims_to_solver_cones
+        self.cones = dims_to_solver_cones(data["dims"])
+        self.settings = clarabel.DefaultSettings()
+        self.settings.verbose = False
+        for k, v in _clarabel_options(mpc.solver_tol).items():
+            setattr(self.settings, k, v)
+        self.settings_retry = clarabel.DefaultSettings()
+        self.settings_retry.verbose = False
+        for k, v in _clarabel_options(mpc.solver_tol, retry=True).items():
+            setattr(self.settings_retry, k, v)
+        return ""
+
+    def _theta_fast(self, mpc: FiniteTimeMPC, e0: FloatArray, ekd: FloatArray | None,
+                    ukd: FloatArray | None) -> FloatArray:
+        parts = [e0]
+        if ekd is not None:
+            parts += [ekd, ukd]
+        if mpc.S:
+            parts.append(mpc._G @ (mpc.Upsilon @ e0))
+        return np.concatenate(parts) if len(parts) > 1 else e0
+
+    def _verify_map(self, mpc: FiniteTimeMPC) -> str:
+        """The map at the current parameter values against cvxpy's own data."""
+        theta = np.concatenate([np.ravel(p.value) for p in mpc.parameters])
+        P, q, A, b, _ = self._data(mpc)
+        tf, tc = theta[:self.split], theta[self.split:]
+        qm = self.q0 + self.Mq_f @ tf + self.Mq_c @ tc
+        bm = self.b0 + self.Mb_f @ tf + self.Mb_c @ tc
+        Am = sp.csc_matrix((self.A0 + self.MA_c @ tc, self.A_indices, self.A_indptr),
+                           shape=self.A_shape)
+        err = max(np.abs(qm - q).max(initial=0.0), np.abs(bm - b).max(initial=0.0),
+                  abs(Am - A).max(), abs(sp.triu(P) - self.P).max())
+        scale = max(1.0, np.abs(b).max(initial=0.0), np.abs(q).max(initial=0.0))
+        if err > DATA_MAP_TOL * scale:
+            return f"fast path rejected: the affine data map misses cvxpy's data by {err:.3g}"
+        return ""
+
+    def _check(self, mpc: FiniteTimeMPC) -> str:
+        """Compare with ``problem.solve`` at test points; an empty string means accepted."""
+        saved = [p.value.copy() for p in mpc.parameters]
+        try:
+            centre = mpc.Omega.chebyshev_ball().center
+            uc = mpc.Phi.chebyshev_ball().center
+            lo = mpc.U.vertices.min(axis=0)
+            # Ω's centre, and a start one half-input step away from it
+            for x0 in (centre - mpc.B @ (0.5 * (lo - uc)), centre):
+                ekd, ukd = mpc._desired(x0, None)
+                if ekd is not None:
+                    ekd, ukd = mpc.desired_points(x0, uc + 0.3 * (lo - uc))
+                mpc._push_parameters(x0, ekd, ukd)
+                note = self._verify_map(mpc)
+                if note:
+                    return note
+                fast = self.solve(mpc, x0, ekd, ukd)
+                ref = mpc._solve_cvxpy(x0, ekd, ukd)
+                if fast[0] != ref[0]:
+                    return (f"fast path rejected: status {fast[0]!r} but problem.solve says "
+                            f"{ref[0]!r} at e0 = {x0.tolist()}")
+                if fast[2] is None or ref[2] is None:
+                    continue
+                su = mpc._slices["U"]
+                dev = float(np.abs(fast[2][su][:mpc.m] - ref[2][su][:mpc.m]).max())
+                if dev > FAST_PATH_CHECK_TOL:
+                    return (f"fast path rejected: applied input differs from problem.solve by "
+                            f"{dev:.3g} at e0 = {x0.tolist()}")
+            return ""
+        finally:
+            for p, v in zip(mpc.parameters, saved):
+                p.value = v
+
+    # ---- per solve
+
+    def collision_changed(self, mpc: FiniteTimeMPC) -> None:
+        """Recompute the collision part of (q, b, A) and push ``A`` into the solver."""
+        import clarabel
+
+        th = np.concatenate([mpc._G.ravel(), mpc._c]) if mpc.S else np.zeros(0)
+        self.qc = self.q0 + self.Mq_c @ th
+        self.bc = self.b0 + self.Mb_c @ th
+        self.Avals = self.A0 + self.MA_c @ th
+        if self.solver is None:
+            A = sp.csc_matrix((self.Avals, self.A_indices, self.A_indptr), shape=self.A_shape)
+            self.solver = clarabel.DefaultSolver(self.P, self.qc, A, self.bc, self.cones,
+                                                 self.settings)
+        else:
+            self.solver.update(A=self.Avals)
+        if self.retry is not None:
+            self.retry.update(A=self.Avals)
+
+    def solve(self, mpc: FiniteTimeMPC, e0: FloatArray, ekd: FloatArray | None,
+              ukd: FloatArray | None) -> tuple[str, str, FloatArray | None, int]:
+        th = self._theta_fast(mpc, e0, ekd, ukd)
+        q = self.qc + self.Mq_f @ th
+        b = self.bc + self.Mb_f @ th
+        self.solver.update(q=q, b=b)
+        sol = self.solver.solve()
+        word = str(sol.status)
+        if word not in ("Solved", "PrimalInfeasible"):
+            sol = self._retry(q, b)
+            word = str(sol.status)
+        status = CLARABEL_STATUS.get(word, "solver_error")
+        if status not in SOLUTION_STATUSES:
+            return status, word, None, int(sol.iterations)
+        return status, word, np.asarray(sol.x)[self.x_slice], int(sol.iterations)
+
+    def _retry(self, q: FloatArray, b: FloatArray) -> Any:
+        """Solve again with iterative refinement on (a second solver, created on demand)."""
+        import clarabel
+
+        if self.retry is None:
+            A = sp.csc_matrix((self.Avals, self.A_indices, self.A_indptr), shape=self.A_shape)
+            self.retry = clarabel.DefaultSolver(self.P, q, A, b, self.cones, self.settings_retry)
+        else:
+            self.retry.update(q=q, b=b)
+        return self.retry.solve()
