@@ -11,6 +11,7 @@ __all__ = [
     "DimensionError",
     "EmptySetError",
     "InfeasibleError",
+    "ParameterError",
     "SegsetsError",
     "SolverError",
     "UnboundedSetError",
@@ -23,6 +24,10 @@ class SegsetsError(Exception):
 
 class DimensionError(SegsetsError, ValueError):
     """An argument has the wrong shape, dimension, or a non-finite entry."""
+
+
+class ParameterError(SegsetsError, ValueError):
+    """A scalar parameter is outside its admissible range (γ ∉ (0, 1), r_min <= 0, ...)."""
 
 
 class EmptySetError(SegsetsError, ValueError):

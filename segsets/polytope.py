@@ -86,17 +86,24 @@ class Ball:
 # --------------------------------------------------------------------------- LP helper
 
 
+_TIGHT = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10}
+
+
 def _lp(c: FloatArray, A_ub: FloatArray, b_ub: FloatArray, bounds: Any = None,
-        A_eq: FloatArray | None = None, b_eq: FloatArray | None = None) -> Any:
+        A_eq: FloatArray | None = None, b_eq: FloatArray | None = None,
+        tight: bool = False) -> Any:
     """Solve an LP with HiGHS; return the result, or ``None`` when infeasible.
 
-    Any status other than optimal or infeasible (unbounded, iteration limit,
-    numerical trouble) raises :class:`SolverError` with HiGHS's own message.
+    ``tight=True`` lowers HiGHS's feasibility tolerances to 1e-10 (for witnesses that
+    an exact checker will re-verify). Any status other than optimal or infeasible
+    (unbounded, iteration limit, numerical trouble) raises :class:`SolverError` with
+    HiGHS's own message.
     """
     n = c.shape[0]
     if bounds is None:
         bounds = [(None, None)] * n
-    res = linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=bounds, method="highs")
+    res = linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=bounds, method="highs",
+                  options=_TIGHT if tight else None)
     if res.status == 0:
         return res
     if res.status == 2:

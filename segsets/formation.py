@@ -1,0 +1,423 @@
+"""A formation read from TOML: dynamics, sets, groups, robots (Sec. II and V of the paper).
+
+Schema (every key is checked; unknown keys are refused so that a typo never passes
+silently)::
+
+    [scenario]                     # optional
+    name = "paper_simulation"
+    description = "..."
+
+    [dynamics]                     # either h (A = I, B = h I, the paper's model) ...
+    h = 0.2
+    # A = [[1, 0], [0, 1]]         # ... or A and B explicitly
+    # B = [[0.2, 0], [0, 0.2]]
+
+    [constraints]
+    u_max = 2.5                    # U = {u : ‖u‖∞ <= u_max}
+    e_max = 60.0                   # E = {e : ‖e‖∞ <= e_max} (scalar or one per axis)
+
+    [sets]
+    lam = 0.65                     # λ of the λ-CIS, in (0, 1]
+    rho = 0.1                      # half-width of Ω̃_e (Remark 1), > 0
+
+    [mpc]
+    horizon = 10                   # N
+    cost = "set"                   # "set" or "literal" (see segsets.mpc)
+
+    [formation]
+    r = 0.4                        # leader–follower distance ‖e_s‖ for followers
+    r_min = 0.4                    # minimum inter-robot distance (2)
+    slot_offset_deg = 0.0          # optional: angle of the first follower slot
+
+    [[groups]]
+    leader = 1
+    goal = [20.0, 10.0]            # x_s of the leader
+    followers = [2]
+
+    [[robots]]
+    id = 1
+    initial_error = [20.0, 5.0]    # e[0] = x_d − x ... or: position = [x, y]
+    Q = 15.0                       # scalar (Q·I) or a matrix
+    R = 10.0
+
+Follower slots
+--------------
+‖e_s‖ = r fixes a follower's distance to its leader, not its direction. The ``n_f``
+followers of a group get the slots ``e_s = r (cos θ_j, sin θ_j)`` with
+``θ_j = θ_0 + 2π j / n_f``, so neighbouring slots are ``2 r sin(π / n_f)`` apart; a
+group whose slots would be closer than ``r_min`` is refused. Followers are assigned
+to slots by a minimum-cost matching (:func:`scipy.optimize.linear_sum_assignment`) of
+the squared distance between each follower's initial error and each slot.
+With the error ``e = x_d − x`` and a follower's desired state its leader's position,
+a follower at its slot sits at ``x_leader − e_s``.
+
+Starts
+------
+``initial_error`` gives ``e[0]`` directly. ``position`` gives ``x[0]``; then a leader's
+error is ``x_s − x[0]`` and a follower's is ``x_leader[0] − x[0]`` (its leader's start,
+itself derived first).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import linear_sum_assignment
+
+from segsets.errors import SegsetsError
+from segsets.polytope import Polytope
+from segsets.sets import LinearSystem
+
+__all__ = ["Formation", "FormationError", "RobotSpec", "load_formation", "parse_formation"]
+
+FloatArray = NDArray[np.float64]
+
+
+class FormationError(SegsetsError, ValueError):
+    """A formation file is malformed, incomplete, or describes an impossible formation."""
+
+
+@dataclass(frozen=True, eq=False)
+class RobotSpec:
+    """One robot of a formation."""
+
+    id: int
+    role: str  # "leader" or "follower"
+    group: int  # index into Formation.groups
+    leader: int  # id of its leader (itself for a leader)
+    e_s: FloatArray  # steady error: 0 for leaders, r (cos θ, sin θ) for followers
+    e0: FloatArray  # initial error e[0] = x_d[0] − x[0]
+    x0: FloatArray  # initial position
+    Q: FloatArray
+    R: FloatArray
+
+
+@dataclass(frozen=True, eq=False)
+class Group:
+    leader: int
+    goal: FloatArray
+    followers: tuple[int, ...]
+
+
+@dataclass(frozen=True, eq=False)
+class Formation:
+    """A validated formation: one :class:`~segsets.sets.LinearSystem` shared by all robots."""
+
+    name: str
+    description: str
+    system: LinearSystem
+    h: float | None
+    u_max: float
+    e_max: FloatArray
+    lam: float
+    rho: float
+    horizon: int
+    cost: str
+    r: float
+    r_min: float
+    groups: tuple[Group, ...]
+    robots: tuple[RobotSpec, ...]
+    source: str = ""
+
+    def robot(self, rid: int) -> RobotSpec:
+        for rb in self.robots:
+            if rb.id == rid:
+                return rb
+        raise FormationError(f"robot: no robot with id {rid}")
+
+    def with_horizon(self, N: int) -> Formation:
+        from dataclasses import replace
+
+        return replace(self, horizon=int(N))
+
+
+_TOP = {"scenario", "dynamics", "constraints", "sets", "mpc", "formation", "groups", "robots"}
+_KEYS = {
+    "scenario": {"name", "description"},
+    "dynamics": {"h", "A", "B"},
+    "constraints": {"u_max", "e_max"},
+    "sets": {"lam", "rho"},
+    "mpc": {"horizon", "cost"},
+    "formation": {"r", "r_min", "slot_offset_deg"},
+}
+_ROBOT_KEYS = {"id", "initial_error", "position", "Q", "R"}
+_GROUP_KEYS = {"leader", "goal", "followers"}
+
+
+def load_formation(path: str | Path) -> Formation:
+    """Read and validate a formation TOML file.
+
+    Raises
+    ------
+    FormationError
+        With one line saying what is wrong and where (file and key).
+    """
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise FormationError(f"{p}: cannot read the formation file ({exc.strerror})") from exc
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise FormationError(f"{p}: malformed TOML: {exc}") from exc
+    return parse_formation(data, source=str(p))
+
+
+def _num(where: str, x: Any, *, positive: bool = False, low: float | None = None,
+         high: float | None = None) -> float:
+    if isinstance(x, bool) or not isinstance(x, (int, float)):
+        raise FormationError(f"{where}: expected a number, got {x!r}")
+    v = float(x)
+    if not math.isfinite(v):
+        raise FormationError(f"{where}: expected a finite number, got {v}")
+    if positive and v <= 0:
+        raise FormationError(f"{where}: expected a positive number, got {v}")
+    if (low is not None and v < low) or (high is not None and v > high):
+        raise FormationError(f"{where}: expected a number in [{low}, {high}], got {v}")
+    return v
+
+
+def _arr(where: str, x: Any, shape: tuple[int, ...] | None = None) -> FloatArray:
+    try:
+        a = np.array(x, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise FormationError(f"{where}: expected numbers, got {x!r}") from exc
+    if a.dtype == object or not np.all(np.isfinite(a)):
+        raise FormationError(f"{where}: expected finite numbers, got {x!r}")
+    if shape is not None and a.shape != shape:
+        raise FormationError(f"{where}: expected shape {shape}, got {a.shape}")
+    return a
+
+
+def _weight(where: str, x: Any, n: int, *, definite: bool) -> FloatArray:
+    if isinstance(x, (int, float)) and not isinstance(x, bool):
+        M = _num(where, x) * np.eye(n)
+    else:
+        M = _arr(where, x, (n, n))
+    if not np.allclose(M, M.T, atol=1e-12):
+        raise FormationError(f"{where}: expected a symmetric matrix, got {M.tolist()}")
+    ev = np.linalg.eigvalsh(M)
+    if definite and ev.min() <= 0:
+        raise FormationError(f"{where}: expected a positive definite matrix, got eigenvalues "
+                             f"{ev.round(6).tolist()}")
+    if not definite and ev.min() < -1e-12:
+        raise FormationError(f"{where}: expected a positive semi-definite matrix, got "
+                             f"eigenvalues {ev.round(6).tolist()}")
+    return M
+
+
+def _table(data: dict[str, Any], key: str, src: str, required: bool = True) -> dict[str, Any]:
+    t = data.get(key)
+    if t is None:
+        if required:
+            raise FormationError(f"{src}: missing table [{key}]")
+        return {}
+    if not isinstance(t, dict):
+        raise FormationError(f"{src}: [{key}] must be a table, got {type(t).__name__}")
+    unknown = set(t) - _KEYS[key]
+    if unknown:
+        raise FormationError(f"{src}: [{key}] has unknown key(s) {sorted(unknown)}; allowed: "
+                             f"{sorted(_KEYS[key])}")
+    return t
+
+
+def _req(t: dict[str, Any], key: str, where: str) -> Any:
+    if key not in t:
+        raise FormationError(f"{where}: missing key '{key}'")
+    return t[key]
+
+
+def parse_formation(data: dict[str, Any], *, source: str = "<formation>") -> Formation:
+    """Validate a parsed TOML document (see the module docstring for the schema)."""
+    src = source
+    if not isinstance(data, dict):
+        raise FormationError(f"{src}: expected a TOML document")
+    unknown = set(data) - _TOP
+    if unknown:
+        raise FormationError(f"{src}: unknown top-level key(s) {sorted(unknown)}; allowed: "
+                             f"{sorted(_TOP)}")
+    sc = _table(data, "scenario", src, required=False)
+    dyn = _table(data, "dynamics", src)
+    con = _table(data, "constraints", src)
+    st = _table(data, "sets", src)
+    mp = _table(data, "mpc", src)
+    fm = _table(data, "formation", src)
+
+    # dynamics
+    h: float | None = None
+    if "h" in dyn:
+        if "A" in dyn or "B" in dyn:
+            raise FormationError(f"{src}: [dynamics] give either h or A and B, not both")
+        h = _num(f"{src}: dynamics.h", dyn["h"], positive=True)
+        A, B = np.eye(2), h * np.eye(2)
+    else:
+        if "A" not in dyn or "B" not in dyn:
+            raise FormationError(f"{src}: [dynamics] needs h, or both A and B")
+        A = _arr(f"{src}: dynamics.A", dyn["A"])
+        if A.ndim != 2 or A.shape[0] != A.shape[1]:
+            raise FormationError(
+                f"{src}: dynamics.A: expected a square matrix, got shape {A.shape}")
+        B = _arr(f"{src}: dynamics.B", dyn["B"])
+        if B.ndim != 2 or B.shape[0] != A.shape[0]:
+            raise FormationError(f"{src}: dynamics.B: expected shape ({A.shape[0]}, m), got "
+                                 f"{B.shape}")
+    n, m = A.shape[0], B.shape[1]
+    if n != 2:
+        raise FormationError(f"{src}: dynamics: robots move in the plane, so A must be 2×2 "
+                             f"(positions), got {n}×{n}")
+
+    u_max = _num(f"{src}: constraints.u_max", _req(con, "u_max", f"{src}: [constraints]"),
+                 positive=True)
+    em_raw = _req(con, "e_max", f"{src}: [constraints]")
+    if isinstance(em_raw, list):
+        e_max = _arr(f"{src}: constraints.e_max", em_raw, (n,))
+    else:
+        e_max = np.full(n, _num(f"{src}: constraints.e_max", em_raw))
+    if np.any(e_max <= 0):
+        raise FormationError(f"{src}: constraints.e_max: expected positive values, got "
+                             f"{e_max.tolist()}")
+    system = LinearSystem(A, B, Polytope.cube(m, u_max), Polytope.box(-e_max, e_max))
+
+    lam = _num(f"{src}: sets.lam", _req(st, "lam", f"{src}: [sets]"))
+    if not 0 < lam <= 1:
+        raise FormationError(f"{src}: sets.lam: expected a number in (0, 1], got {lam}")
+    rho = _num(f"{src}: sets.rho", _req(st, "rho", f"{src}: [sets]"), positive=True)
+
+    N_raw = _req(mp, "horizon", f"{src}: [mpc]")
+    if isinstance(N_raw, bool) or not isinstance(N_raw, int) or N_raw < 1:
+        raise FormationError(f"{src}: mpc.horizon: expected a positive integer, got {N_raw!r}")
+    cost = mp.get("cost", "set")
+    if cost not in ("set", "literal"):
+        raise FormationError(f"{src}: mpc.cost: expected 'set' or 'literal', got {cost!r}")
+
+    r = _num(f"{src}: formation.r", _req(fm, "r", f"{src}: [formation]"), positive=True)
+    r_min = _num(f"{src}: formation.r_min", _req(fm, "r_min", f"{src}: [formation]"),
+                 positive=True)
+    offset = math.radians(_num(f"{src}: formation.slot_offset_deg",
+                               fm.get("slot_offset_deg", 0.0)))
+
+    # robots
+    robots_raw = data.get("robots")
+    if not isinstance(robots_raw, list) or not robots_raw:
+        raise FormationError(f"{src}: expected at least one [[robots]] entry")
+    specs: dict[int, dict[str, Any]] = {}
+    for i, rb in enumerate(robots_raw):
+        where = f"{src}: robots[{i}]"
+        if not isinstance(rb, dict):
+            raise FormationError(f"{where}: expected a table")
+        unknown = set(rb) - _ROBOT_KEYS
+        if unknown:
+            raise FormationError(f"{where}: unknown key(s) {sorted(unknown)}; allowed: "
+                                 f"{sorted(_ROBOT_KEYS)}")
+        rid = _req(rb, "id", where)
+        if isinstance(rid, bool) or not isinstance(rid, int):
+            raise FormationError(f"{where}.id: expected an integer, got {rid!r}")
+        if rid in specs:
+            raise FormationError(f"{where}.id: duplicate robot id {rid}")
+        has_e, has_x = "initial_error" in rb, "position" in rb
+        if has_e == has_x:
+            raise FormationError(f"{where}: give exactly one of initial_error or position")
+        start = _arr(f"{where}.{'initial_error' if has_e else 'position'}",
+                     rb["initial_error" if has_e else "position"], (n,))
+        Q = _weight(f"{where}.Q", _req(rb, "Q", where), n, definite=False)
+        R = _weight(f"{where}.R", _req(rb, "R", where), m, definite=True)
+        specs[rid] = {"start": start, "is_error": has_e, "Q": Q, "R": R, "where": where}
+
+    # groups
+    groups_raw = data.get("groups")
+    if not isinstance(groups_raw, list) or not groups_raw:
+        raise FormationError(f"{src}: expected at least one [[groups]] entry")
+    groups: list[Group] = []
+    owner: dict[int, tuple[int, str]] = {}
+    for g, gr in enumerate(groups_raw):
+        where = f"{src}: groups[{g}]"
+        if not isinstance(gr, dict):
+            raise FormationError(f"{where}: expected a table")
+        unknown = set(gr) - _GROUP_KEYS
+        if unknown:
+            raise FormationError(f"{where}: unknown key(s) {sorted(unknown)}; allowed: "
+                                 f"{sorted(_GROUP_KEYS)}")
+        lead = _req(gr, "leader", where)
+        goal = _arr(f"{where}.goal", _req(gr, "goal", where), (n,))
+        fol = gr.get("followers", [])
+        if not isinstance(fol, list) or any(isinstance(f, bool) or not isinstance(f, int)
+                                            for f in fol):
+            raise FormationError(f"{where}.followers: expected a list of robot ids, got {fol!r}")
+        for rid, role in [(lead, "leader"), *[(f, "follower") for f in fol]]:
+            if rid not in specs:
+                raise FormationError(f"{where}: robot {rid!r} is not defined in [[robots]]")
+            if rid in owner:
+                raise FormationError(f"{where}: robot {rid} already belongs to group "
+                                     f"{owner[rid][0]}")
+            owner[rid] = (g, role)
+        groups.append(Group(int(lead), goal, tuple(int(f) for f in fol)))
+    missing = set(specs) - set(owner)
+    if missing:
+        raise FormationError(f"{src}: robot(s) {sorted(missing)} belong to no group")
+
+    # starts, slots
+    robots: list[RobotSpec] = []
+    E = system.E
+    for g, gr in enumerate(groups):
+        s = specs[gr.leader]
+        e0 = s["start"] if s["is_error"] else gr.goal - s["start"]
+        x0 = gr.goal - e0
+        _check_in_E(E, e0, s["where"])
+        robots.append(RobotSpec(gr.leader, "leader", g, gr.leader, np.zeros(n), e0, x0,
+                                s["Q"], s["R"]))
+        nf = len(gr.followers)
+        if nf == 0:
+            continue
+        if nf >= 2 and 2 * r * math.sin(math.pi / nf) < r_min - 1e-12:
+            raise FormationError(
+                f"{src}: groups[{g}]: {nf} followers cannot sit at distance r = {r} from their "
+                f"leader and {r_min} (r_min) apart: neighbouring slots are 2 r sin(π/{nf}) = "
+                f"{2 * r * math.sin(math.pi / nf):.4g} apart; at most "
+                f"{_max_followers(r, r_min)} fit")
+        if r < r_min - 1e-12:
+            raise FormationError(f"{src}: formation.r = {r} is smaller than r_min = {r_min}: a "
+                                 f"follower at its slot would collide with its leader")
+        th = offset + 2 * math.pi * np.arange(nf) / nf
+        slots = r * np.column_stack([np.cos(th), np.sin(th)])
+        slots[np.abs(slots) < 1e-15 * r] = 0.0  # cos(π/2) is 6e-17, not 0
+        e0s = []
+        for f in gr.followers:
+            sf = specs[f]
+            e0s.append(sf["start"] if sf["is_error"] else x0 - sf["start"])
+        C = np.array([[float(np.sum((e - sl) ** 2)) for sl in slots] for e in e0s])
+        rows, cols = linear_sum_assignment(C)
+        for i, j in zip(rows, cols):
+            f = gr.followers[i]
+            sf = specs[f]
+            e0 = e0s[i]
+            _check_in_E(E, e0, sf["where"])
+            robots.append(RobotSpec(f, "follower", g, gr.leader, slots[j], e0, x0 - e0,
+                                    sf["Q"], sf["R"]))
+    robots.sort(key=lambda rb: rb.id)
+    for rb in robots:
+        if not E.contains(rb.e_s):
+            raise FormationError(f"{src}: robot {rb.id}: its steady error {rb.e_s.tolist()} lies "
+                                 f"outside E")
+    return Formation(
+        name=str(sc.get("name", Path(source).stem)), description=str(sc.get("description", "")),
+        system=system, h=h, u_max=u_max, e_max=e_max, lam=lam, rho=rho, horizon=int(N_raw),
+        cost=cost, r=r, r_min=r_min, groups=tuple(groups), robots=tuple(robots), source=source)
+
+
+def _max_followers(r: float, r_min: float) -> int:
+    if r_min > 2 * r:
+        return 1
+    return max(1, int(math.floor(math.pi / math.asin(min(1.0, r_min / (2 * r))) + 1e-9)))
+
+
+def _check_in_E(E: Polytope, e0: FloatArray, where: str) -> None:
+    if not E.contains(e0):
+        raise FormationError(f"{where}: initial error {e0.tolist()} lies outside the error set E "
+                             f"(constraints.e_max)")
