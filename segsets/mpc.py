@@ -631,8 +631,10 @@ class FiniteTimeMPC:
         """Split the solver's ``x`` into the plan; ``E`` by the prediction (4)."""
         N, n, m = self.N, self.n, self.m
         U = xv[self._slices["U"]]
-        out = {"U": U.reshape(N, m),
-               "E": np.vstack([e0[None, :], (self.Upsilon @ e0 + self.Psi @ U).reshape(N, n)])}
+        E = np.empty((N + 1, n))
+        E[0] = e0
+        E[1:] = (self.Upsilon @ e0 + self.Psi @ U).reshape(N, n)
+        out = {"U": U.reshape(N, m), "E": E}
         if self.cost == "set":
             out["Y"] = xv[self._slices["Y"]].reshape(N, n)
             out["Vp"] = (out["U"].copy() if self._drop_v
@@ -646,15 +648,27 @@ class FiniteTimeMPC:
 
         ``U`` (N×m), ``E`` (N+1×n, row 0 = e0). Literal: needs ``e_kd``, ``u_kd``;
         set: needs the projection points ``Y`` (N×n), ``Vp`` (N×m).
+
+        Raises
+        ------
+        DimensionError
+            A shape does not match, or a point the reading needs is missing.
         """
-        U = np.asarray(U, dtype=float).reshape(self.N, self.m)
-        E = np.asarray(E, dtype=float).reshape(self.N + 1, self.n)
+        N, n, m = self.N, self.n, self.m
+        Ua = as_matrix("U", U, (N, m))
+        Ea = as_matrix("E", E, (N + 1, n))
         if self.cost == "literal":
-            de = np.asarray(e_kd, dtype=float)[None, :] - E[1:]
-            du = np.asarray(u_kd, dtype=float)[None, :] - U
-        else:
-            de = E[1:] - np.asarray(Y, dtype=float).reshape(self.N, self.n)
-            du = U - np.asarray(Vp, dtype=float).reshape(self.N, self.m)
+            if e_kd is None or u_kd is None:
+                raise DimensionError("e_kd, u_kd: the literal cost needs both desired points")
+            return self._cost(Ua, Ea, as_vector("e_kd", e_kd, n), as_vector("u_kd", u_kd, m))
+        if Y is None or Vp is None:
+            raise DimensionError("Y, Vp: the set cost needs both sets of projection points")
+        return self._cost(Ua, Ea, as_matrix("Y", Y, (N, n)), as_matrix("Vp", Vp, (N, m)))
+
+    def _cost(self, U: FloatArray, E: FloatArray, pe: FloatArray, pu: FloatArray) -> float:
+        """(7) with ``pe``/``pu`` the targets: points (literal) or per-step points (set)."""
+        de = E[1:] - pe
+        du = U - pu
         return float(((de @ self.Q) * de).sum() + ((du @ self.R) * du).sum())
 
     # ------------------------------------------------------------ parameters
@@ -779,8 +793,10 @@ class FiniteTimeMPC:
             return MPCSolution(status, word, None, None, math.nan, None, None, None, ekd, ukd,
                                time.perf_counter() - t0, iters, p)
         plan = self._plan(xv, x0)
-        V = self.cost_of(plan["U"], plan["E"], Y=plan.get("Y"), Vp=plan.get("Vp"),
-                         e_kd=ekd, u_kd=ukd)
+        if ekd is None:
+            V = self._cost(plan["U"], plan["E"], plan["Y"], plan["Vp"])
+        else:
+            V = self._cost(plan["U"], plan["E"], ekd, ukd)
         return MPCSolution(status, word, plan["U"], plan["E"], V, plan["U"][0].copy(),
                            plan.get("Y"), plan.get("Vp"), ekd, ukd, time.perf_counter() - t0,
                            iters, p)

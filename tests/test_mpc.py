@@ -517,3 +517,18 @@ def test_problem_solve_is_the_reference():
     sol = m.solve([2.0, -1.0], u_prev=[1.0, 1.0], path="cvxpy")
     assert m.problem.status == cp.OPTIMAL
     np.testing.assert_allclose(sol.U.ravel(), m._x.value[m._slices["U"]])
+
+
+def test_cost_of_matches_solution_and_refuses_missing_points(leaders, small_phi):
+    """cost_of(plan) is the reported V; a reading's missing points are refused by name."""
+    lit, st_ = leaders["literal"], small_phi["set"]
+    a = lit.solve([2.0, 1.0], u_prev=[0.5, 0.5])
+    assert lit.cost_of(a.U, a.E, e_kd=a.e_kd, u_kd=a.u_kd) == pytest.approx(a.V, rel=1e-12)
+    b = st_.solve([1.0, -1.0])
+    assert st_.cost_of(b.U, b.E, Y=b.Y, Vp=b.Vp) == pytest.approx(b.V, rel=1e-12)
+    with pytest.raises(DimensionError, match="e_kd, u_kd"):
+        lit.cost_of(a.U, a.E)
+    with pytest.raises(DimensionError, match="Y, Vp"):
+        st_.cost_of(b.U, b.E)
+    with pytest.raises(DimensionError, match=r"U: expected shape \(10, 2\)"):
+        st_.cost_of(b.U[:3], b.E, Y=b.Y, Vp=b.Vp)
