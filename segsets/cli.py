@@ -1,0 +1,219 @@
+"""The ``segsets`` command line.
+
+Every command turns a :class:`~segsets.errors.SegsetsError` (bad input, impossible
+formation, infeasible start, solver failure) into one line on stderr and exit status 2,
+with no traceback; nothing is written unless the whole command succeeded.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Callable, Sequence
+from fractions import Fraction
+from typing import Any
+
+import numpy as np
+
+from segsets.errors import SegsetsError
+
+__all__ = ["main"]
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, status 2
+        self.exit(2, f"segsets: error: {message} (see 'segsets --help')\n")
+
+
+def _frac(x: Fraction | None) -> float | None:
+    return None if x is None else float(x)
+
+
+# ---------------------------------------------------------------------------- certify
+
+
+def certify_formation(path: str, horizon: str | None = None,
+                      progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """The data of ``segsets certify``: one entry per robot (see the README for fields)."""
+    from segsets.bound import certify, nominal_run
+    from segsets.formation import load_formation
+    from segsets.mpc import FiniteTimeMPC
+    from segsets.sets import desired_sets, min_steps
+
+    fm = load_formation(path)
+    system = fm.system
+    cache: dict[tuple[float, ...], Any] = {}
+
+    def sets_for(e_s: np.ndarray) -> Any:
+        key = tuple(np.round(e_s, 12))
+        if key not in cache:
+            cache[key] = desired_sets(system, e_s, fm.rho, fm.lam)
+        return cache[key]
+
+    needs: dict[int, int | None] = {}
+    for rb in fm.robots:
+        ds = sets_for(rb.e_s)
+        try:
+            needs[rb.id] = min_steps(system, ds.Omega, rb.e0, 2000).steps
+        except SegsetsError:
+            needs[rb.id] = None
+    N = fm.horizon
+    auto = False
+    if horizon not in (None, "", "file"):
+        if horizon == "auto":
+            if any(v is None for v in needs.values()):
+                bad = [k for k, v in needs.items() if v is None]
+                raise SegsetsError(f"--horizon auto: robot(s) {bad} cannot reach Ω_e within 2000 "
+                                   f"steps from their start")
+            N = max(1, max(int(v) for v in needs.values()))
+            auto = True
+        else:
+            try:
+                N = int(horizon)
+            except ValueError:
+                raise SegsetsError(f"--horizon: expected a positive integer or 'auto', got "
+                                   f"{horizon!r}") from None
+            if N < 1:
+                raise SegsetsError(f"--horizon: expected a positive integer, got {N}")
+    robots = []
+    for rb in fm.robots:
+        if progress:
+            progress(f"robot {rb.id}")
+        ds = sets_for(rb.e_s)
+        cert = certify(system, ds, rb.Q, rb.R, N, rb.e0, cost=fm.cost)
+        tau_obs = None
+        if cert.in_feasible_set:
+            mpc = FiniteTimeMPC(system, ds.Omega, ds.phi, rb.Q, rb.R, N, cost=fm.cost)
+            run = nominal_run(mpc, rb.e0, omega=ds.Omega, theta1=ds.theta1,
+                              max_steps=max(400, 4 * (needs[rb.id] or 0)))
+            tau_obs = run.tau
+        robots.append({
+            "id": rb.id,
+            "role": rb.role,
+            "leader": rb.leader,
+            "e_s": rb.e_s.tolist(),
+            "initial_error": rb.e0.tolist(),
+            "horizon": N,
+            "in_feasible_set": cert.in_feasible_set,
+            "min_steps": needs[rb.id],
+            "V0": cert.V0,
+            "V0_upper": _frac(cert.V0_upper),
+            "d_m": cert.d_m,
+            "lambda_min_Q_lower": _frac(cert.q_lower),
+            "tau_paper": cert.tau_paper,
+            "tau_certified": cert.tau_certified,
+            "certified": cert.certified,
+            "tau_observed": tau_obs,
+            "reasons": list(cert.reasons),
+        })
+    return {
+        "formation": fm.name,
+        "source": path,
+        "cost": fm.cost,
+        "horizon": N,
+        "horizon_from": "auto" if auto else ("file" if horizon in (None, "", "file") else "cli"),
+        "lambda": fm.lam,
+        "rho": fm.rho,
+        "theorem": "corrected Theorem 1: tau <= floor(V*(e0) / (lambda_min(Q) d_m^2)) + 2 "
+                   "(set reading of (7)); tau_paper is the printed V*/d_m^2 + 1",
+        "robots": robots,
+    }
+
+
+def _fmt(v: Any, nd: int = 3) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        return f"{v:.{nd}f}" if abs(v) < 1e6 else f"{v:.3e}"
+    return str(v)
+
+
+def _table(out: dict[str, Any]) -> str:
+    cols = [("id", "id"), ("role", "role"), ("initial_error", "e0"), ("min_steps", "min_steps"),
+            ("in_feasible_set", "in Θ_N"), ("V0", "V0"), ("d_m", "d_m"),
+            ("tau_paper", "τ paper"), ("tau_certified", "τ certified"),
+            ("tau_observed", "τ observed")]
+    rows = []
+    for r in out["robots"]:
+        cells = []
+        for key, _ in cols:
+            v = r[key]
+            if key == "initial_error":
+                v = "(" + ", ".join(f"{x:g}" for x in v) + ")"
+            cells.append(_fmt(v))
+        rows.append(cells)
+    head = [h for _, h in cols]
+    w = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(head)]
+    lines = [f"{out['formation']}: horizon N = {out['horizon']} ({out['horizon_from']}), "
+             f"cost reading '{out['cost']}', λ = {out['lambda']}, ρ = {out['rho']}",
+             "  ".join(h.rjust(w[i]) for i, h in enumerate(head)),
+             "  ".join("-" * x for x in w)]
+    lines += ["  ".join(c.rjust(w[i]) for i, c in enumerate(r)) for r in rows]
+    notes = [f"  robot {r['id']}: {'; '.join(r['reasons'])}" for r in out["robots"]
+             if r["reasons"]]
+    if notes:
+        lines += ["", "not certified:", *notes]
+    lines += ["", out["theorem"]]
+    return "\n".join(lines)
+
+
+def _cmd_certify(args: argparse.Namespace) -> int:
+    out = certify_formation(args.formation, args.horizon,
+                            progress=(lambda s: print(f"certifying {s} ...", file=sys.stderr))
+                            if not args.json and sys.stderr.isatty() else None)
+    if args.json:
+        print(json.dumps(out, indent=2))
+    else:
+        print(_table(out))
+    return 0
+
+
+# ------------------------------------------------------------------------------ main
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="segsets", description="Finite-time MPC segregation with certified bounds.")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    c = sub.add_parser("certify", help="certified convergence bounds τ for every robot of a "
+                                       "formation")
+    c.add_argument("formation", help="formation TOML file")
+    c.add_argument("--json", action="store_true", help="print a JSON object instead of a table")
+    c.add_argument("--horizon", default=None,
+                   help="horizon N (an integer) or 'auto' (smallest N that makes every robot "
+                        "feasible); default: the file's")
+    c.set_defaults(func=_cmd_certify)
+    _register_more(sub)
+    return p
+
+
+def _register_more(sub: Any) -> None:
+    """Hook for the simulate / ams commands (added by segsets.cli_sim when present)."""
+    try:
+        from segsets import cli_sim
+    except ImportError:  # pragma: no cover - optional until the simulator lands
+        return
+    cli_sim.register(sub)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except SegsetsError as exc:
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        print(f"segsets: error: {msg}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("segsets: interrupted; nothing written", file=sys.stderr)
+        return 130
+    except (OSError, ValueError) as exc:
+        print(f"segsets: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
