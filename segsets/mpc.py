@@ -674,6 +674,11 @@ class FiniteTimeMPC:
     # ------------------------------------------------------------ parameters
 
     @property
+    def system(self) -> _System:
+        """The system the controller was built for."""
+        return self._system
+
+    @property
     def path(self) -> str:
         """``"fast"`` when the direct Clarabel path is active, else ``"cvxpy"``."""
         return "fast" if self._fast is not None else "cvxpy"

@@ -182,6 +182,7 @@ def test_tight_error_set_is_enforced():
     """With E = box 3 (not implied), the plan from a start near E's edge stays in E."""
     sys_ = integrator(e_max=3.0)
     m = FiniteTimeMPC(sys_, Polytope.cube(2, 0.5), phi_closed_form(0.5), Q15, R10, N)
+    assert m.system is sys_
     assert m.reductions["implied_E_rows"] < 40
     sol = m.solve([2.9, -2.9])
     assert sol.ok
