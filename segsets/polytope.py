@@ -183,15 +183,24 @@ def _hrep_from_points(points: FloatArray, tol: float = FLAT_TOL) -> tuple[FloatA
     return _normalise(A, b)
 
 
-def _extreme_points(points: FloatArray, tol: float = FLAT_TOL) -> FloatArray:
-    """The extreme points of ``conv(points)``; in 2-D in counter-clockwise order."""
+def _extreme_points(points: FloatArray, tol: float = FLAT_TOL, *,
+                    full_dim: bool = False) -> FloatArray:
+    """The extreme points of ``conv(points)``; in 2-D in counter-clockwise order.
+
+    ``full_dim=True`` says the hull is known to be full-dimensional (the points are the
+    vertices of a set whose Chebyshev radius exceeds ``FLAT_TOL``): the affine-rank test,
+    whose threshold is not the radius test, is then skipped.
+    """
     if len(points) == 0:
         return points
     n = points.shape[1]
     if n == 1:
         lo, hi = points.min(), points.max()
         return np.array([[lo], [hi]]) if hi - lo > tol else np.array([[lo]])
-    x0, basis, _ = _affine_basis(points, tol)
+    if full_dim:
+        x0, basis = points[0], np.eye(n)
+    else:
+        x0, basis, _ = _affine_basis(points, tol)
     d = basis.shape[1]
     if d == 0:
         return x0[None, :]
@@ -770,7 +779,7 @@ def _compute_vertices(P: Polytope) -> FloatArray:
             raise SolverError(f"qhull failed to enumerate vertices: {exc}") from exc
         pts = hs.intersections
         pts = pts[np.all(np.isfinite(pts), axis=1)]
-        return _extreme_points(pts)
+        return _extreme_points(pts, full_dim=True)
     return _flat_vertices(P, ball.center)
 
 
