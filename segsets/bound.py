@@ -281,7 +281,8 @@ def certify(system: LinearSystem, sets: DesiredSets, Q: ArrayLike, R: ArrayLike,
     V0 = float(sol.V) if sol.ok else None
     tau_paper = paper_bound(V0, sets.d_m.d_m) if V0 is not None else None
 
-    q = exact.lambda_min_lower_bound(Qm)
+    Qs = 0.5 * (Qm + Qm.T)  # xᵀQx only sees the symmetric part
+    q = exact.lambda_min_lower_bound(Qs)
     checks["Q_positive_definite"] = q > 0
     if q <= 0:
         reasons.append("Q is not positive definite: the corrected theorem needs λ_min(Q) > 0")

@@ -354,8 +354,9 @@ def certify_lambda_cis(system: LinearSystem, Omega: Polytope, lam: float, e_s: F
     cU = system.U.chebyshev_ball().center
     note = ""
     chk = None
-    for eps in (0.0, CERT_MARGIN, 1e2 * CERT_MARGIN, 1e3 * CERT_MARGIN):
-        lam_f = Fraction(lam) * (1 + Fraction(eps))
+    for eps in (0.0, CERT_MARGIN, 1e2 * CERT_MARGIN, 1e3 * CERT_MARGIN, 1e4 * CERT_MARGIN):
+        # pulling a witness by ε moves its successor by O(ε); λ grows by 100 ε to absorb it
+        lam_f = Fraction(lam) * (1 + 100 * Fraction(eps))
         if lam_f > 1 and eps > 0:
             break
         W = (1.0 - eps) * witnesses + eps * cU
@@ -364,7 +365,8 @@ def certify_lambda_cis(system: LinearSystem, Omega: Polytope, lam: float, e_s: F
         if chk.ok:
             if eps > 0:
                 note = (f"exact check missed by rounding; certified with witnesses pulled by "
-                        f"{eps:g} toward U's centre and λ enlarged to {float(lam_f):.12g}")
+                        f"{eps:g} toward U's centre and λ enlarged to {float(lam_f):.12g} (the "
+                        f"iteration stops within {FIXPOINT_TOL:g} of its fixed point)")
             return True, lam_f, V, W, note
     detail = chk.detail if chk is not None else "λ = 1 leaves no room for rounding"
     return False, None, V, witnesses, f"exact λ-CIS check failed: {detail}"

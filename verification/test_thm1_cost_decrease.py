@@ -1,0 +1,67 @@
+"""Theorem 1, proof step 2: the optimal cost decreases along the closed loop.
+
+Printed claim: V*(e[k+1]) − V*(e[k]) <= −(e_kd[1] − e*[1|k])ᵀ Q (e_kd[1] − e*[1|k]).
+
+* Set reading of (7) (e_kd[1] = the projection witness y_1 ∈ Ω): holds — the shifted
+  sequence costs V*(k) minus the first stage, and its appended stage costs 0.
+* Literal reading (fixed desired points from e[0|k] and u_e[1|k−1]): **refuted**. The
+  desired points of (5), (6) are recomputed at every k, so the shifted sequence is priced
+  against different targets and the cost can rise above the claimed decrement. The
+  counterexample is the paper's own leader and weights; it is kept below.
+"""
+
+from __future__ import annotations
+
+import pytest
+from hypothesis import example, given, settings
+
+from verification._support import (
+    SOLVER_SLACK,
+    general_instances,
+    integrator_instances,
+    paper_leader,
+    stage_term,
+)
+
+
+def _violations(inst, cost):
+    mpc, run = inst.run(cost)
+    bad = []
+    for k in range(len(run.values) - 1):
+        lhs = run.values[k + 1] - run.values[k]
+        rhs = -stage_term(mpc, run.plans[k])
+        if lhs > rhs + SOLVER_SLACK * max(1.0, abs(run.values[k])):
+            bad.append((k, lhs, rhs))
+    return run, bad
+
+
+@settings(max_examples=20)
+@given(inst=integrator_instances())
+@example(inst=paper_leader([0.27, 0.0], N=5))
+def test_set_reading_cost_decreases_integrator(inst):
+    """Set reading: V*(k+1) − V*(k) <= −(y_1 − e*[1|k])ᵀQ(·) at every closed-loop step."""
+    run, bad = _violations(inst, "set")
+    assert run.tau is not None, "the closed loop never reached Ω"
+    assert not bad, f"decrease violated at (k, ΔV, −stage) = {bad[:3]}"
+
+
+@settings(max_examples=12)
+@given(inst=general_instances())
+def test_set_reading_cost_decreases_general(inst):
+    """Set reading, non-identity A and B: the same decrease holds."""
+    run, bad = _violations(inst, "set")
+    assert run.tau is not None
+    assert not bad, f"decrease violated at (k, ΔV, −stage) = {bad[:3]}"
+
+
+@pytest.mark.parametrize("e0", [(0.27, 0.0), (1.0, 0.5)])
+def test_literal_reading_cost_decrease_is_refuted(e0):
+    """Counterexample (kept): literal reading, the paper's leader and weights (Q = 15I,
+    R = 10I, λ = 0.65, ρ = 0.1, N = 5): the printed decrease fails at k = 1 and 2.
+
+    Corrected statement: the decrease holds for the set reading (tests above); for the
+    literal reading no Lyapunov decrease of this form is available.
+    """
+    run, bad = _violations(paper_leader(e0, N=5), "literal")
+    ks = [k for k, _, _ in bad]
+    assert 1 in ks and 2 in ks, f"expected the printed decrease to fail at k = 1, 2; got {bad}"
