@@ -62,6 +62,6 @@ def test_literal_reading_cost_decrease_is_refuted(e0):
     Corrected statement: the decrease holds for the set reading (tests above); for the
     literal reading no Lyapunov decrease of this form is available.
     """
-    run, bad = _violations(paper_leader(e0, N=5), "literal")
+    _, bad = _violations(paper_leader(e0, N=5), "literal")
     ks = [k for k, _, _ in bad]
     assert 1 in ks and 2 in ks, f"expected the printed decrease to fail at k = 1, 2; got {bad}"
