@@ -1,0 +1,59 @@
+"""`segsets certify`: table and JSON output, --horizon, one-line errors with exit status 2."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from segsets.cli import main
+
+FIELDS = {"id", "role", "initial_error", "horizon", "in_feasible_set", "min_steps", "V0", "d_m",
+          "tau_paper", "tau_certified", "certified", "tau_observed"}
+
+
+def test_certify_as_printed_reports_infeasible(capsys):
+    """As printed (N = 10), every start is outside Θ_N; the JSON says so robot by robot."""
+    assert main(["certify", "scenarios/paper_simulation.toml", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert len(out["robots"]) == 5
+    for r in out["robots"]:
+        assert FIELDS <= set(r)
+        assert r["in_feasible_set"] is False and r["certified"] is False
+        assert r["tau_certified"] is None
+    assert [r["min_steps"] for r in out["robots"]] == [40, 20, 40, 19, 21]
+
+
+def test_certify_auto_horizon(capsys):
+    """--horizon auto picks the largest min_steps; every robot is then certified and
+    τ_observed <= τ_certified."""
+    assert main(["certify", "scenarios/paper_simulation.toml", "--json", "--horizon", "auto"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["horizon"] == 40 and out["horizon_from"] == "auto"
+    for r in out["robots"]:
+        assert r["in_feasible_set"] and r["certified"], r["reasons"]
+        assert r["min_steps"] <= r["tau_observed"] <= r["tau_certified"]
+
+
+def test_certify_table(capsys):
+    assert main(["certify", "scenarios/paper_experiment.toml", "--horizon", "auto"]) == 0
+    out = capsys.readouterr().out
+    assert "τ certified" in out and "paper_experiment" in out
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["certify", "missing.toml"], "cannot read"),
+    (["certify", "scenarios/paper_simulation.toml", "--horizon", "x"], "--horizon"),
+    (["certify", "scenarios/paper_simulation.toml", "--horizon", "0"], "positive"),
+])
+def test_certify_errors(capsys, argv, match):
+    """Bad input: exit status 2, one line on stderr, nothing on stdout."""
+    assert main(argv) == 2
+    cap = capsys.readouterr()
+    assert match in cap.err and cap.err.count("\n") == 1 and cap.out == ""
+
+
+def test_unknown_command_exit_2(capsys):
+    with pytest.raises(SystemExit) as ei:
+        main(["frobnicate"])
+    assert ei.value.code == 2
