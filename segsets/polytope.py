@@ -149,7 +149,9 @@ def _affine_basis(points: FloatArray, tol: float) -> tuple[FloatArray, FloatArra
     x0 = points.mean(axis=0)
     X = points - x0
     scale = max(1.0, float(np.abs(points).max()))
-    _, s, Vt = np.linalg.svd(X, full_matrices=True)
+    # Only Vt (n×n) is needed: full_matrices=True would also build U, a k×k matrix.
+    # With k < n the reduced Vt lacks rows of the complement, so ask for the full one.
+    _, s, Vt = np.linalg.svd(X, full_matrices=X.shape[0] < X.shape[1])
     d = int(np.sum(s > tol * scale * max(1, points.shape[0]) ** 0.5))
     return x0, Vt[:d].T, Vt[d:].T
 
