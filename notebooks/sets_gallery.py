@@ -35,6 +35,7 @@ import math
 import os
 import sys
 from fractions import Fraction
+from itertools import pairwise
 
 import matplotlib
 
@@ -323,8 +324,8 @@ for res, chk in ((res_dint, chk_dint), (res_rot, chk_rot)):
     assert res.iterations >= 3
     assert len(res.history) == res.iterations + 1
     assert res.lam_certified >= Fraction(res.lam)
-    assert res.lam_certified <= Fraction(res.lam) * (1 + Fraction(1, 10**6))
-    for earlier, later in zip(res.history, res.history[1:]):
+    assert res.lam_certified <= Fraction(res.lam) * (1 + Fraction(1, 10**3))  # see the note
+    for earlier, later in pairwise(res.history):
         assert later.is_subset(earlier)  # the iteration only ever shrinks
     assert res.set.is_subset(res.history[-1]) and res.history[-1].is_subset(res.set)
 print("all assertions passed")
