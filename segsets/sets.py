@@ -354,7 +354,7 @@ def certify_lambda_cis(system: LinearSystem, Omega: Polytope, lam: float, e_s: F
     cU = system.U.chebyshev_ball().center
     note = ""
     chk = None
-    for eps in (0.0, CERT_MARGIN, 1e2 * CERT_MARGIN, 1e3 * CERT_MARGIN, 1e4 * CERT_MARGIN):
+    for eps in (0.0, *(f * CERT_MARGIN for f in (1, 3, 10, 30, 100, 1e3, 1e4))):
         # pulling a witness by ε moves its successor by O(ε); λ grows by 100 ε to absorb it
         lam_f = Fraction(lam) * (1 + 100 * Fraction(eps))
         if lam_f > 1 and eps > 0:
