@@ -428,10 +428,14 @@ class Polytope:
             c[-1] = -1.0
             A_ub = np.hstack([self._A, np.ones((self.n_halfspaces, 1))])
             bounds = [(None, None)] * n + [(0.0, None)]
-            res = _lp(c, A_ub, self._b, bounds=bounds)
+            res = _lp(c, A_ub, self._b, bounds=bounds, tight=True)
             ball = None
             if res is not None:
-                ball = Ball(center=np.asarray(res.x[:n]), radius=float(res.x[-1]))
+                x = np.asarray(res.x[:n])
+                # HiGHS's solution is feasible to a tolerance only: take the radius the
+                # centre really has (rows are unit vectors: the least slack is that radius).
+                r = float(np.min(self._b - self._A @ x)) if self.n_halfspaces else 0.0
+                ball = Ball(center=x, radius=max(0.0, min(r, float(res.x[-1]))))
                 ball.center.setflags(write=False)
             self._cache["cheb"] = ball
         return self._cache["cheb"]
