@@ -1,0 +1,994 @@
+"""Tests of segsets.polytope: closed forms, operators, value semantics, bad input, properties.
+
+Random polytopes are built by construction (hulls of random points together with the
+corners of a small box, random boxes, random half-spaces around a ball inside a box),
+never filtered with ``assume``. Vertex sets are compared without regard to order.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import pickle
+
+import numpy as np
+import pytest
+from hypothesis import example, given
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
+
+from segsets import Polytope
+from segsets.errors import DimensionError, EmptySetError, ParameterError, UnboundedSetError
+from segsets.polytope import (
+    cartesian_product,
+    image,
+    intersection,
+    is_subset,
+    minkowski_sum,
+    pontryagin_difference,
+)
+
+TOL = 1e-7  # for chains of float operations (qhull, LPs, QPs)
+
+
+# ----------------------------------------------------------------------------- helpers
+
+
+def same_points(V: np.ndarray, W: np.ndarray, tol: float = TOL) -> bool:
+    """Two point sets are equal up to order: same count, each point near one of the other."""
+    V, W = np.asarray(V, float), np.asarray(W, float)
+    if V.shape != W.shape:
+        return False
+    if len(V) == 0:
+        return True
+    D = np.linalg.norm(V[:, None, :] - W[None, :, :], axis=2)
+    return bool(np.all(D.min(axis=1) <= tol) and np.all(D.min(axis=0) <= tol))
+
+
+def same_vertex_set(V: np.ndarray, W: np.ndarray, tol: float = TOL) -> bool:
+    """Vertex lists of one set agree up to order and up to ``tol``-redundant vertices.
+
+    A vertex of one list that is near no vertex of the other must lie (within ``tol``) in
+    the hull of the remaining vertices of its own list. This is the order-free comparison
+    that survives nearly parallel facets, where a vertex's place along an edge is
+    ill-conditioned although the set moves by less than ``tol``.
+    """
+    V, W = np.asarray(V, float), np.asarray(W, float)
+    if (len(V) == 0) != (len(W) == 0):
+        return False
+    if len(V) == 0:
+        return True
+    D = np.linalg.norm(V[:, None, :] - W[None, :, :], axis=2)
+    for X, far in ((V, D.min(axis=1) > tol), (W, D.min(axis=0) > tol)):
+        for i in np.flatnonzero(far):
+            rest = np.delete(X, i, axis=0)
+            if not Polytope.from_vertices(rest).contains(X[i], tol=tol):
+                return False
+    return True
+
+
+def fresh(P: Polytope) -> Polytope:
+    """The same H-representation without any cached vertices (forces a new enumeration)."""
+    return Polytope.from_halfspaces(P.A, P.b)
+
+
+def assert_consistent(P: Polytope, tol: float = TOL) -> None:
+    """The stored rows and the stored vertices describe the same set.
+
+    The rows are re-enumerated from scratch and compared with the hull of the cached
+    vertices (whose rows qhull recomputes): a wrong row that the cached vertices still
+    satisfy is caught, unlike with ``P.equals(fresh(P))``.
+    """
+    rows = fresh(P)
+    hull = Polytope.from_vertices(P.vertices) if len(P.vertices) else rows
+    assert rows.equals(hull, tol=tol), (
+        f"rows give vertices\n{rows.vertices}\nbut the cache holds\n{P.vertices}")
+    assert same_vertex_set(rows.vertices, P.vertices, tol)
+
+
+def simplex(n: int) -> Polytope:
+    """conv(0, e_1, ..., e_n)."""
+    return Polytope.from_vertices(np.vstack([np.zeros(n), np.eye(n)]))
+
+
+def triangle() -> Polytope:
+    return Polytope.from_vertices([[0, 0], [1, 0], [0, 1]])
+
+
+def box_corners(lo, hi) -> np.ndarray:
+    return np.array(list(itertools.product(*zip(lo, hi))), dtype=float)
+
+
+# ------------------------------------------------------------------------ strategies
+
+coord = st.floats(-1.0, 1.0, allow_nan=False, allow_infinity=False)
+width = st.floats(0.05, 1.0)
+dims = st.integers(1, 4)
+
+
+@st.composite
+def hull_polytopes(draw, n: int) -> Polytope:
+    """conv(random points ∪ corners of a box of half-width >= 0.05): full-dimensional."""
+    k = draw(st.integers(0, 8))
+    pts = draw(hnp.arrays(np.float64, (k, n), elements=coord))
+    c = draw(hnp.arrays(np.float64, (n,), elements=coord))
+    w = draw(width)
+    return Polytope.from_vertices(np.vstack([pts, box_corners(c - w, c + w)]))
+
+
+@st.composite
+def boxes(draw, n: int) -> Polytope:
+    lo = draw(hnp.arrays(np.float64, (n,), elements=coord))
+    w = draw(hnp.arrays(np.float64, (n,), elements=st.floats(0.05, 2.0)))
+    return Polytope.box(lo, lo + w)
+
+
+@st.composite
+def halfspace_polytopes(draw, n: int) -> Polytope:
+    """Random half-spaces at distance >= 0.1 from a centre, clipped by a box (so bounded)."""
+    k = draw(st.integers(0, 8))
+    N = draw(hnp.arrays(np.float64, (k, n), elements=coord))
+    N = np.vstack([N, np.eye(n)[None, 0]]) if k == 0 else N
+    # rows with a tiny norm would be far away after normalisation: keep the norm >= 0.1
+    norms = np.linalg.norm(N, axis=1)
+    N = np.where(norms[:, None] < 0.1, np.eye(n)[0] + N, N)
+    off = draw(hnp.arrays(np.float64, (len(N),), elements=st.floats(0.1, 1.0)))
+    b = off * np.linalg.norm(N, axis=1)
+    c = draw(hnp.arrays(np.float64, (n,), elements=coord))
+    A = np.vstack([N, np.eye(n), -np.eye(n)])
+    bb = np.concatenate([b, np.full(2 * n, 1.5)])
+    return Polytope.from_halfspaces(A, bb).translate(c)
+
+
+def polytopes(n: int) -> st.SearchStrategy[Polytope]:
+    return st.one_of(hull_polytopes(n), boxes(n), halfspace_polytopes(n))
+
+
+@st.composite
+def pairs(draw, max_dim: int = 4) -> tuple[Polytope, Polytope]:
+    n = draw(st.integers(1, max_dim))
+    return draw(polytopes(n)), draw(polytopes(n))
+
+
+@st.composite
+def invertible(draw, n: int) -> np.ndarray:
+    """A diagonally dominant matrix with random diagonal signs (det may be negative)."""
+    R = draw(hnp.arrays(np.float64, (n, n), elements=coord))
+    signs = np.array(draw(st.lists(st.sampled_from([-1.0, 1.0]), min_size=n, max_size=n)))
+    return R + np.diag(signs * (np.abs(R).sum(axis=1) + 0.5))
+
+
+# ========================================================================= closed forms
+
+
+class TestBox:
+    P = Polytope.box([0, 0], [2, 1])
+
+    def test_rows_are_unit_and_read_only(self):
+        """Rows have unit norm; A and b cannot be written."""
+        np.testing.assert_allclose(np.linalg.norm(self.P.A, axis=1), 1.0)
+        assert not self.P.A.flags.writeable and not self.P.b.flags.writeable
+        with pytest.raises(ValueError):
+            self.P.A[0, 0] = 5.0
+
+    def test_vertices_ccw(self):
+        """A 2-D box has its four corners, counter-clockwise."""
+        V = self.P.vertices
+        assert same_points(V, [[0, 0], [2, 0], [2, 1], [0, 1]])
+        area2 = np.sum(V[:, 0] * np.roll(V[:, 1], -1) - np.roll(V[:, 0], -1) * V[:, 1])
+        assert area2 > 0
+
+    def test_measurements(self):
+        """Volume 2, Chebyshev ball (1, 0.5) radius 0.5, bounding box is itself."""
+        assert self.P.volume() == pytest.approx(2.0)
+        ball = self.P.chebyshev_ball()
+        assert ball.radius == pytest.approx(0.5)
+        assert ball.center[1] == pytest.approx(0.5)
+        assert 0.5 <= ball.center[0] <= 1.5
+        assert self.P.bounding_box().equals(self.P)
+        assert self.P.interior_point() in self.P
+
+    def test_support(self):
+        """h(d) = max over corners."""
+        assert self.P.support([1, 1]) == pytest.approx(3.0)
+        np.testing.assert_allclose(self.P.support([[1, 0], [-1, 0], [0, -1]]), [2, 0, 0])
+
+    def test_contains(self):
+        """Vectorised membership, permissive by tol."""
+        X = [[1, 0.5], [2, 1], [2 + 1e-12, 1], [2.1, 0], [-1, -1]]
+        assert self.P.contains(X).tolist() == [True, True, True, False, False]
+        assert not self.P.contains([2 + 1e-6, 0])
+        assert self.P.contains([2 + 1e-6, 0], tol=1e-5)
+
+    def test_project_point_and_distance(self):
+        """Nearest point of a box is the clipped point."""
+        np.testing.assert_allclose(self.P.project_point([3, 3]), [2, 1])
+        np.testing.assert_allclose(self.P.project_point([1, -2]), [1, 0])
+        np.testing.assert_allclose(self.P.project_point([1, 0.5]), [1, 0.5])
+        assert self.P.distance([3, 3]) == pytest.approx(math.sqrt(5))
+        assert self.P.distance([1, 0.5]) == 0.0
+
+    def test_minimal_keeps_four_rows(self):
+        """Doubled rows and a redundant row are pruned to the four facets."""
+        A = np.vstack([self.P.A, self.P.A, [[1, 1]]])
+        b = np.concatenate([self.P.b, self.P.b, [10]])
+        M = Polytope.from_halfspaces(A, b).minimal()
+        assert M.n_halfspaces == 4
+        assert M.equals(self.P)
+
+    def test_cube(self):
+        """cube(n, r, center) is the ∞-ball."""
+        C = Polytope.cube(3, 0.5, center=[1, 1, 1])
+        assert C.equals(Polytope.box([0.5] * 3, [1.5] * 3))
+        assert C.volume() == pytest.approx(1.0)
+
+    def test_degenerate_box_is_flat(self):
+        """lower == upper on one axis gives a flat box of zero volume."""
+        F = Polytope.box([0, 0, 0], [1, 1, 0])
+        assert not F.is_full_dimensional
+        assert F.volume() == 0.0
+        assert same_points(F.vertices, box_corners([0, 0, 0], [1, 1, 0])[[0, 2, 4, 6]])
+
+
+class TestTriangle:
+    T = triangle()
+
+    def test_vertices(self):
+        """The three corners; an interior generator point is dropped."""
+        assert same_points(self.T.vertices, [[0, 0], [1, 0], [0, 1]])
+        T2 = Polytope.from_vertices([[0, 0], [1, 0], [0, 1], [0.2, 0.2], [0.5, 0.5]])
+        assert len(T2.vertices) == 3 and T2.equals(self.T)
+
+    def test_area_and_inradius(self):
+        """Area 1/2; incircle radius (2 - √2)/2 at (r, r)."""
+        r = (2 - math.sqrt(2)) / 2
+        assert self.T.volume() == pytest.approx(0.5)
+        ball = self.T.chebyshev_ball()
+        assert ball.radius == pytest.approx(r)
+        np.testing.assert_allclose(ball.center, [r, r], atol=1e-9)
+
+    def test_project_point(self):
+        """Projection on the hypotenuse, on a vertex, on a leg."""
+        np.testing.assert_allclose(self.T.project_point([1, 1]), [0.5, 0.5])
+        np.testing.assert_allclose(self.T.project_point([2, -1]), [1, 0])
+        np.testing.assert_allclose(self.T.project_point([-1, 0.5]), [0, 0.5])
+        assert self.T.distance([1, 1]) == pytest.approx(math.sqrt(2) / 2)
+
+    def test_minkowski_with_box(self):
+        """T ⊕ [-1/2, 1/2]² is [-1/2, 3/2]² less the corner above x + y = 2: area 4 − 1/2."""
+        S = self.T + Polytope.cube(2, 0.5)
+        assert same_points(S.vertices, [[-0.5, -0.5], [1.5, -0.5], [1.5, 0.5], [0.5, 1.5],
+                                        [-0.5, 1.5]])
+        assert S.volume() == pytest.approx(3.5)
+        assert_consistent(S)
+
+    def test_pontryagin_with_box(self):
+        """T ⊖ [0, 0.1]² = {x >= 0, y >= 0, x + y <= 0.8} (closed form)."""
+        D = self.T - Polytope.box([0, 0], [0.1, 0.1])
+        assert same_points(D.vertices, [[0, 0], [0.8, 0], [0, 0.8]])
+
+    def test_reflection_keeps_ccw_order(self):
+        """diag(1, -1) @ T has counter-clockwise vertices like every 2-D polytope."""
+        R = np.diag([1.0, -1.0]) @ self.T
+        V = R.vertices
+        area2 = np.sum(V[:, 0] * np.roll(V[:, 1], -1) - np.roll(V[:, 0], -1) * V[:, 1])
+        assert area2 > 0
+
+    def test_reflection_then_minkowski(self):
+        """(diag(1,-1) T) ⊕ Q has the right rows: (0.5, 0.5) is not in it.
+
+        Found by hand: the reflected triangle's cached vertices were clockwise, so the
+        2-D Minkowski sum built its facet normals pointing inwards.
+        """
+        R = np.diag([1.0, -1.0]) @ self.T
+        Q = Polytope.from_vertices([[0, 0], [0.1, 0.05], [0.05, 0.1]])
+        S = R + Q
+        assert [0.5, 0.5] not in S
+        assert_consistent(S)
+        ref = Polytope.from_vertices((R.vertices[:, None] + Q.vertices[None]).reshape(-1, 2))
+        assert same_points(fresh(S).vertices, ref.vertices)
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4])
+def test_simplex_closed_forms(n):
+    """conv(0, e_i): n+1 vertices, volume 1/n!, support of 1 is 1, inradius 1/(n + √n)."""
+    S = simplex(n)
+    assert len(S.vertices) == n + 1
+    assert S.volume() == pytest.approx(1 / math.factorial(n))
+    assert S.support(np.ones(n)) == pytest.approx(1.0)
+    assert S.chebyshev_ball().radius == pytest.approx(1 / (n + math.sqrt(n)))
+    assert S.minimal().n_halfspaces == n + 1
+    assert_consistent(S)
+
+
+class TestInterval:
+    I = Polytope.box([-1], [3])
+
+    def test_basics(self):
+        """[-1, 3]: length 4, ends, Chebyshev (1, 2)."""
+        assert self.I.volume() == pytest.approx(4.0)
+        assert same_points(self.I.vertices, [[-1], [3]])
+        ball = self.I.chebyshev_ball()
+        assert (ball.center[0], ball.radius) == pytest.approx((1.0, 2.0))
+        assert 0 in self.I and 3.5 not in self.I
+
+    def test_algebra(self):
+        """Sum, difference, image, translation and projection of intervals."""
+        J = Polytope.box([0], [1])
+        assert (self.I + J).equals(Polytope.box([-1], [4]))
+        assert (self.I - Polytope.box([-1], [1])).equals(Polytope.box([0], [2]))
+        assert (np.array([[-2.0]]) @ self.I).equals(Polytope.box([-6], [2]))
+        assert (self.I + 1).equals(Polytope.box([0], [4]))
+        assert self.I.project_point([5]).tolist() == [3.0]
+        assert self.I.distance([-3]) == pytest.approx(2.0)
+        assert (self.I & Polytope.box([2], [9])).equals(Polytope.box([2], [3]))
+
+    def test_from_halfspaces_and_point(self):
+        """Rows 2x <= 6, -x <= 1 give [-1, 3]; a degenerate interval is a point."""
+        P = Polytope.from_halfspaces([[2], [-1]], [6, 1])
+        assert P.equals(self.I) and P.b.tolist() == [3.0, 1.0]
+        pt = Polytope.from_halfspaces([[1], [-1]], [2, -2])
+        assert same_points(pt.vertices, [[2]])
+        assert pt.volume() == 0.0 and not pt.is_full_dimensional
+
+
+@pytest.mark.parametrize("n", [3, 4])
+def test_boxes_3d_4d(n):
+    """Boxes in R^3, R^4: 2^n corners, product of widths, projection, Minkowski, difference."""
+    lo = np.arange(n, dtype=float)
+    hi = lo + np.arange(1, n + 1)
+    P = Polytope.box(lo, hi)
+    assert same_points(P.vertices, box_corners(lo, hi))
+    assert P.volume() == pytest.approx(math.factorial(n))
+    assert fresh(P).volume() == pytest.approx(math.factorial(n))
+    assert P.project([0, n - 1]).equals(Polytope.box(lo[[0, n - 1]], hi[[0, n - 1]]))
+    assert (P + Polytope.cube(n, 0.5)).equals(Polytope.box(lo - 0.5, hi + 0.5))
+    assert (P - Polytope.cube(n, 0.25)).equals(Polytope.box(lo + 0.25, hi - 0.25))
+    assert P.support(np.ones(n)) == pytest.approx(hi.sum())
+    ball = P.chebyshev_ball()
+    assert ball.radius == pytest.approx(0.5)
+    np.testing.assert_allclose(P.project_point(hi + 1), hi, atol=1e-7)
+    assert P.distance(hi + 1) == pytest.approx(math.sqrt(n), rel=1e-7)
+
+
+class TestFlat:
+    def test_segment_2d(self):
+        """A segment in R^2: two vertices, zero area, radius 0, nearest points."""
+        S = Polytope.from_vertices([[0, 0], [1, 1], [0.5, 0.5]])
+        assert same_points(S.vertices, [[0, 0], [1, 1]])
+        assert not S.is_full_dimensional and not S.is_empty
+        assert S.volume() == 0.0
+        assert S.chebyshev_ball().radius == pytest.approx(0.0, abs=1e-9)
+        assert [0.25, 0.25] in S and [0.25, 0.3] not in S
+        np.testing.assert_allclose(S.project_point([1, 0]), [0.5, 0.5])
+        np.testing.assert_allclose(S.project_point([3, 3]), [1, 1])
+        assert S.support([1, 0]) == pytest.approx(1.0)
+        assert S.minimal().equals(S)
+        assert_consistent(S)
+
+    def test_segment_sums(self):
+        """Two crossing segments sum to a square; segment ⊕ box is a hexagon (closed form)."""
+        S1 = Polytope.from_vertices([[0, 0], [1, 0]])
+        S2 = Polytope.from_vertices([[0, 0], [0, 1]])
+        assert (S1 + S2).equals(Polytope.box([0, 0], [1, 1]))
+        assert (S1 + S2).volume() == pytest.approx(1.0)
+        D = Polytope.from_vertices([[0, 0], [1, 1]]) + Polytope.cube(2, 0.5)
+        assert D.volume() == pytest.approx(1 + math.sqrt(2) * math.sqrt(2))  # square + strip
+        assert_consistent(D)
+
+    def test_box_minus_segment(self):
+        """[0, 2]² ⊖ [0, 1]×{0} = [0, 1]×[0, 2]."""
+        D = Polytope.box([0, 0], [2, 2]) - Polytope.from_vertices([[0, 0], [1, 0]])
+        assert D.equals(Polytope.box([0, 0], [1, 2]))
+
+    def test_flat_from_halfspaces_3d(self):
+        """{0 <= x <= 1, y = 0, z = 0} from rows: a segment in R^3."""
+        A = np.vstack([np.eye(3), -np.eye(3)])
+        S = Polytope.from_halfspaces(A, [1, 0, 0, 0, 0, 0])
+        assert same_points(S.vertices, [[0, 0, 0], [1, 0, 0]])
+        assert S.volume() == 0.0 and not S.is_full_dimensional
+        np.testing.assert_allclose(S.project_point([2, 1, 1]), [1, 0, 0], atol=1e-7)
+        assert S.distance([0.5, 0, 3]) == pytest.approx(3.0, rel=1e-7)
+        assert S.minimal().equals(S)
+        assert S.minimal().n_halfspaces <= S.n_halfspaces
+
+    def test_square_in_3d(self):
+        """A unit square in the plane z = 1 of R^3 (from vertices and from rows)."""
+        V = [[0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1]]
+        S = Polytope.from_vertices(V)
+        assert same_points(S.vertices, V)
+        assert_consistent(S)
+        assert S.project([0, 1]).equals(Polytope.box([0, 0], [1, 1]))
+        assert S.project([0, 1]).volume() == pytest.approx(1.0)
+        assert (S + Polytope.box([0, 0, -1], [0, 0, 0])).volume() == pytest.approx(1.0)
+
+    @pytest.mark.parametrize("pt", [[2.0, -1.0], [1.0, 2.0, 3.0]])
+    def test_point(self, pt):
+        """A single point: one vertex, zero volume, sums translate, distance is the norm."""
+        n = len(pt)
+        P = Polytope.from_vertices([pt])
+        assert same_points(P.vertices, [pt])
+        assert P.volume() == 0.0 and not P.is_full_dimensional
+        assert (P + Polytope.cube(n, 1.0)).equals(Polytope.cube(n, 1.0, center=pt))
+        assert (Polytope.cube(n, 1.0) + P).equals(Polytope.cube(n, 1.0, center=pt))
+        assert P.distance(np.zeros(n)) == pytest.approx(np.linalg.norm(pt), rel=1e-7)
+        Q = Polytope.from_halfspaces(np.vstack([np.eye(n), -np.eye(n)]),
+                                     np.concatenate([pt, np.negative(pt)]))
+        assert same_points(Q.vertices, [pt])
+        assert Q.equals(P)
+        assert_consistent(P)
+
+
+def test_tiny_full_dimensional_set_keeps_its_vertices():
+    """A thin triangle of inradius 1.05e-9 (> FLAT_TOL) is full-dimensional: 3 vertices, area.
+
+    Found by hypothesis (scaling by ~1e-9): the vertex enumeration re-tested the affine rank
+    of qhull's points with another threshold, kept 2 of the 3 vertices, and volume() then
+    raised a QhullError.
+    """
+    h = 2.1e-9  # conv{(0, 0), (1, 0), (0.5, h)}
+    P = Polytope.from_halfspaces([[0, -1], [-h, 0.5], [h, 0.5]], [0, 0, h])
+    assert P.chebyshev_ball().radius == pytest.approx(h / 2, rel=1e-6)
+    assert P.is_full_dimensional
+    assert same_points(P.vertices, [[0, 0], [1, 0], [0.5, h]], tol=1e-12)
+    assert P.volume() == pytest.approx(h / 2, rel=1e-9)
+
+
+def test_chebyshev_ball_is_inside_to_rounding():
+    """The Chebyshev ball is inside P to rounding, not to HiGHS's 1e-7 feasibility tolerance.
+
+    Found by hypothesis: for this square with a bottom kinked by 7.7e-8, HiGHS returned a
+    centre and radius that overshot the right facet by 7.7e-8.
+    """
+    A = [[7.70096206e-08, -1], [0, 1], [1, 0], [-1, 0], [-7.70096325e-08, -1]]
+    b = [7.70096206e-08, 2, 1, 1, 7.70096325e-08]
+    P = Polytope.from_halfspaces(A, b)
+    ball = P.chebyshev_ball()
+    assert np.all(P.A @ ball.center + ball.radius <= P.b + 1e-12)
+    assert ball.radius == pytest.approx(1.0, abs=1e-7)
+
+
+def test_hull_of_many_points_does_not_build_a_k_by_k_matrix():
+    """conv of 5000 points in R^3 allocates far less than the 200 MB of a 5000×5000 matrix.
+
+    Found by the λ-CIS benchmark: the affine-hull SVD asked for full_matrices=True, so the
+    hull of k vertex sums built a k×k U (7 GB for the 4-D double integrator's sums).
+    """
+    import tracemalloc
+
+    pts = np.random.default_rng(0).normal(size=(5000, 3))
+    tracemalloc.start()
+    try:
+        P = Polytope.from_vertices(pts)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 50e6
+    assert np.all(P.contains(pts, tol=1e-9))
+
+
+class TestEmpty:
+    E = Polytope.cube(2, 1.0) & Polytope.cube(2, 1.0, center=[5, 5])
+
+    def test_empty_properties(self):
+        """No vertices, zero volume, support -inf, subset of anything."""
+        assert self.E.is_empty
+        assert self.E.vertices.shape == (0, 2)
+        assert self.E.volume() == 0.0
+        assert self.E.support([1, 0]) == -math.inf
+        assert self.E <= Polytope.cube(2, 1.0)
+        assert not Polytope.cube(2, 1.0) <= self.E
+        assert [0, 0] not in self.E
+
+    def test_algebra_with_empty(self):
+        """⊕ with ∅ is ∅; ∅ ⊖ Q is ∅; image and projection of ∅ are ∅."""
+        B = Polytope.cube(2, 1.0)
+        assert (B + self.E).is_empty and (self.E + B).is_empty
+        assert (self.E - B).is_empty
+        assert (np.ones((1, 2)) @ self.E).is_empty
+        assert self.E.project([0]).is_empty
+        assert self.E.minimal().is_empty
+
+    @pytest.mark.parametrize("call", [
+        lambda E: E.chebyshev_ball(),
+        lambda E: E.interior_point(),
+        lambda E: E.bounding_box(),
+        lambda E: E.project_point([0, 0]),
+        lambda E: Polytope.cube(2, 1.0) - E,
+    ], ids=["chebyshev", "interior_point", "bounding_box", "project_point", "pontryagin"])
+    def test_needs_non_empty(self, call):
+        """Operations that need a point raise EmptySetError naming the set."""
+        with pytest.raises(EmptySetError, match="empty"):
+            call(self.E)
+
+    def test_infeasible_zero_row(self):
+        """A row 0·x <= -1 makes the set empty (even when the other rows are unbounded)."""
+        P = Polytope.from_halfspaces([[0, 0], [1, 0]], [-1, 1])
+        assert P.is_empty
+
+
+# ============================================================================ operators
+
+
+B2 = Polytope.cube(2, 1.0)
+H2 = Polytope.cube(2, 0.5)
+
+
+@pytest.mark.parametrize(("expr", "expected"), [
+    (lambda: B2 + H2, Polytope.cube(2, 1.5)),
+    (lambda: minkowski_sum(B2, H2), Polytope.cube(2, 1.5)),
+    (lambda: B2 - H2, Polytope.cube(2, 0.5)),
+    (lambda: pontryagin_difference(B2, H2), Polytope.cube(2, 0.5)),
+    (lambda: B2 + np.array([1.0, 2.0]), Polytope.box([0, 1], [2, 3])),
+    (lambda: np.array([1.0, 2.0]) + B2, Polytope.box([0, 1], [2, 3])),
+    (lambda: [1.0, 2.0] + B2, Polytope.box([0, 1], [2, 3])),  # noqa: RUF005
+    (lambda: B2 - [1.0, 2.0], Polytope.box([-2, -3], [0, -1])),
+    (lambda: np.diag([2.0, 3.0]) @ B2, Polytope.box([-2, -3], [2, 3])),
+    (lambda: image(np.diag([2.0, 3.0]), B2), Polytope.box([-2, -3], [2, 3])),
+    (lambda: np.array([[1.0, 1.0]]) @ B2, Polytope.box([-2], [2])),
+    (lambda: B2.preimage(np.diag([2.0, 4.0])), Polytope.box([-0.5, -0.25], [0.5, 0.25])),
+    (lambda: 3 * B2, Polytope.cube(2, 3.0)),
+    (lambda: B2 * 3, Polytope.cube(2, 3.0)),
+    (lambda: np.float64(0.5) * B2, Polytope.cube(2, 0.5)),
+    (lambda: -Polytope.box([0, 0], [1, 2]), Polytope.box([-1, -2], [0, 0])),
+    (lambda: 0 * B2, Polytope.from_vertices([[0.0, 0.0]])),
+    (lambda: B2 & Polytope.box([0, 0], [5, 5]), Polytope.box([0, 0], [1, 1])),
+    (lambda: intersection(B2, Polytope.box([0, 0], [5, 5])), Polytope.box([0, 0], [1, 1])),
+    (lambda: B2.translate([1, 1]), Polytope.box([0, 0], [2, 2])),
+    (lambda: B2.scale(2.0, about=[1, 1]), Polytope.box([-3, -3], [1, 1])),
+    (lambda: B2.product(Polytope.box([5], [6])), Polytope.box([-1, -1, 5], [1, 1, 6])),
+    (lambda: cartesian_product(Polytope.box([5], [6]), B2), Polytope.box([5, -1, -1], [6, 1, 1])),
+    (lambda: Polytope.box([0, 1, 2], [1, 2, 3]).project([2, 0]), Polytope.box([2, 0], [3, 1])),
+], ids=lambda x: "")
+def test_operator_closed_forms(expr, expected):
+    """Each operator and named function against a closed form; the rows agree with vertices."""
+    R = expr()
+    assert isinstance(R, Polytope)
+    assert R.equals(expected, tol=1e-9)
+    assert_consistent(R)
+
+
+def test_predicates_as_operators():
+    """<=, >=, in, is_subset, equals."""
+    small = Polytope.cube(2, 0.5)
+    assert small <= B2 and B2 >= small
+    assert not B2 <= small and not small >= B2
+    assert is_subset(small, B2) and small.is_subset(B2)
+    assert [0.9, -0.9] in B2 and (0.9, 2) not in B2
+    assert B2.equals(Polytope.from_vertices(B2.vertices[::-1]))
+    assert not B2.equals(small)
+    assert (B2 + Polytope.cube(2, 1e-12)).equals(B2)  # permissive by GEOM_TOL
+    assert not (B2 + Polytope.cube(2, 1e-6)).equals(B2)
+
+
+@pytest.mark.parametrize(("expr", "hint"), [
+    (lambda: B2 | H2, "union"),
+    (lambda: 3 | B2, "union"),
+    (lambda: B2 < H2, "<="),
+    (lambda: B2 > H2, ">="),
+    (lambda: bool(B2), "is_empty"),
+    (lambda: B2 if B2 else None, "is_empty"),
+    (lambda: not B2, "is_empty"),
+], ids=["or", "ror", "lt", "gt", "bool", "if", "not"])
+def test_refused_operators(expr, hint):
+    """|, <, > and truthiness raise TypeError with a hint of what to use instead."""
+    with pytest.raises(TypeError, match=hint):
+        expr()
+
+
+@pytest.mark.parametrize("expr", [
+    lambda: B2 & 3,
+    lambda: B2 + "a",
+    lambda: B2 + [1, 2, 3],  # noqa: RUF005
+    lambda: B2 * B2,
+    lambda: B2 * "x",
+    lambda: [1, 2] - B2,
+    lambda: B2 <= 3,
+    lambda: B2 >= 3,
+    lambda: B2 + Polytope.cube(3, 1.0),
+    lambda: B2 - Polytope.cube(3, 1.0),
+    lambda: B2 & Polytope.cube(3, 1.0),
+    lambda: B2 <= Polytope.cube(3, 1.0),
+])
+def test_foreign_operands(expr):
+    """Foreign operand types give TypeError; dimension mismatches give DimensionError."""
+    with pytest.raises((TypeError, DimensionError)):
+        expr()
+
+
+def test_dimension_mismatch_messages():
+    """A dimension mismatch names the operation and both dimensions."""
+    with pytest.raises(DimensionError, match=r"minkowski_sum.*2 and 3"):
+        B2 + Polytope.cube(3, 1.0)
+    with pytest.raises(DimensionError, match=r"pontryagin_difference.*2 and 3"):
+        B2 - Polytope.cube(3, 1.0)
+    with pytest.raises(DimensionError, match=r"M: expected shape \('\*', 2\), got \(2, 3\)"):
+        np.ones((2, 3)) @ B2
+    with pytest.raises(DimensionError, match="x: expected a point of length 2"):
+        B2.contains([1, 2, 3])
+    with pytest.raises(DimensionError, match="d: expected direction"):
+        B2.support([1, 2, 3])
+    with pytest.raises(DimensionError, match="dims: expected distinct coordinates"):
+        B2.project([0, 0])
+    with pytest.raises(DimensionError, match="dims"):
+        B2.project([2])
+
+
+# ======================================================================= value semantics
+
+
+def test_structural_equality_and_hash():
+    """== compares the stored rows exactly; equal values hash equal; same set, other rows ≠."""
+    P = Polytope.box([0, 0], [1, 1])
+    Q = Polytope.box([0, 0], [1, 1])
+    assert P == Q and hash(P) == hash(Q) and len({P, Q}) == 1
+    R = Polytope.from_halfspaces(P.A[::-1], P.b[::-1])
+    assert R != P and R.equals(P)
+    assert P != "box" and P != 1
+    assert (P == "box") is False
+
+
+def test_hash_agrees_with_eq_on_signed_zeros():
+    """Equal values hash equal even when one stores -0.0 where the other stores 0.0.
+
+    Found by hand: -box gives rows with -0.0 entries; the same rows built by
+    from_halfspaces hold 0.0; == said equal but the hashes differed.
+    """
+    N = -Polytope.box([0, 0], [1, 2])
+    Q = Polytope.from_halfspaces(N.A + 0.0, N.b + 0.0)
+    assert N == Q
+    assert hash(N) == hash(Q)
+    assert len({N, Q}) == 1
+
+
+def test_immutable():
+    """Attributes cannot be set or deleted; arrays and cached vertices are read-only."""
+    P = Polytope.box([0, 0], [1, 1])
+    with pytest.raises(AttributeError):
+        P.A = np.eye(2)
+    with pytest.raises(AttributeError):
+        P.foo = 1
+    with pytest.raises(ValueError):
+        P.b[0] = 3.0
+    with pytest.raises(ValueError):
+        P.vertices[0, 0] = 3.0
+    F = Polytope.from_halfspaces(P.A, P.b)
+    with pytest.raises(ValueError):
+        F.vertices[0, 0] = 3.0
+    with pytest.raises(ValueError):
+        F.chebyshev_ball().center[0] = 3.0
+
+
+def test_input_arrays_are_copied():
+    """Changing the caller's arrays afterwards does not change the polytope."""
+    A = np.vstack([np.eye(2), -np.eye(2)])
+    b = np.ones(4)
+    V = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+    P = Polytope.from_halfspaces(A, b)
+    T = Polytope.from_vertices(V)
+    A[0, 0], b[0], V[1, 0] = 9.0, 9.0, 9.0
+    assert P.equals(Polytope.cube(2, 1.0)) and T.equals(triangle())
+
+
+def test_constructor_is_private():
+    """Polytope() directly raises TypeError naming the public constructors."""
+    with pytest.raises(TypeError, match="from_halfspaces"):
+        Polytope(np.eye(2), np.ones(2))
+
+
+def test_repr_never_computes():
+    """repr of a fresh from_halfspaces polytope leaves the cache empty (no LP, no qhull)."""
+    P = Polytope.from_halfspaces(np.vstack([np.eye(3), -np.eye(3)]), np.ones(6))
+    assert P._cache == {}
+    assert repr(P) == "Polytope(dim=3, halfspaces=6)"
+    assert P._cache == {}
+    _ = P.vertices
+    assert repr(P) == "Polytope(dim=3, halfspaces=6, vertices=8)"
+
+
+@pytest.mark.parametrize("P", [
+    Polytope.box([0, 0], [1, 2]),
+    Polytope.from_halfspaces([[1, 0], [0, 1], [-1, -1]], [1, 1, 1]),
+    Polytope.from_vertices([[0, 0, 0], [1, 0, 0], [0, 0, 1]]),
+    Polytope.cube(2, 1.0) & Polytope.cube(2, 1.0, center=[5, 5]),
+], ids=["box", "hrep", "flat3d", "empty"])
+def test_pickle_round_trip(P):
+    """pickle gives back an equal value with the same hash and the same set."""
+    Q = pickle.loads(pickle.dumps(P))
+    assert Q == P and hash(Q) == hash(P)
+    assert same_points(Q.vertices, P.vertices)
+    assert not Q.A.flags.writeable and not Q.vertices.flags.writeable
+    with pytest.raises(AttributeError):
+        Q.foo = 1
+
+
+def test_caches_never_change_an_answer():
+    """Answers before and after vertices/ball are cached are the same."""
+    A = [[1, 2], [-1, 0.5], [0, -1], [1, -1]]
+    b = [2, 1, 1, 1.5]
+    P1 = Polytope.from_halfspaces(A, b)
+    P2 = Polytope.from_halfspaces(A, b)
+    pts = np.random.default_rng(0).uniform(-3, 3, size=(50, 2))
+    before = P1.contains(pts)
+    P1.vertices, P1.chebyshev_ball(), P1.minimal()
+    np.testing.assert_array_equal(P1.contains(pts), before)
+    assert P1.volume() == pytest.approx(P2.volume())
+    assert P1 == P2
+
+
+# ============================================================================ bad input
+
+
+@pytest.mark.parametrize(("call", "exc", "match"), [
+    (lambda: Polytope.from_halfspaces([[1, np.nan], [0, 1]], [1, 1]), DimensionError,
+     r"A: expected finite numbers"),
+    (lambda: Polytope.from_halfspaces([[1, 0], [0, 1]], [1, np.inf]), DimensionError,
+     r"b: expected finite numbers"),
+    (lambda: Polytope.from_halfspaces([[1, 0], [0, 1]], [1, 1, 1]), DimensionError,
+     r"b: expected length 2, got length 3"),
+    (lambda: Polytope.from_halfspaces([1, 0], [1]), DimensionError,
+     r"A: expected a 2-D matrix, got an array of shape \(2,\)"),
+    (lambda: Polytope.from_halfspaces([["a", 0]], [1]), DimensionError,
+     r"A: expected a matrix of numbers"),
+    (lambda: Polytope.from_halfspaces(np.zeros((4, 0)), np.zeros(4)), DimensionError,
+     r"A: expected at least one column"),
+    (lambda: Polytope.from_halfspaces([[1, 0], [-1, 0]], [1, 1]), UnboundedSetError,
+     r"A, b: expected a bounded polytope, got an unbounded set in R\^2 described by 2"),
+    (lambda: Polytope.from_halfspaces(np.zeros((0, 3)), np.zeros(0)), UnboundedSetError,
+     r"R\^3 described by 0 half-spaces"),
+    (lambda: Polytope.from_vertices([[0, np.nan]]), DimensionError, r"V: expected finite"),
+    (lambda: Polytope.from_vertices(np.zeros((0, 2))), EmptySetError,
+     r"V: expected at least one point, got shape \(0, 2\)"),
+    (lambda: Polytope.from_vertices([1, 2, 3]), DimensionError, r"V: expected a 2-D matrix"),
+    (lambda: Polytope.box([0, 0], [1]), DimensionError, r"upper: expected length 2, got length 1"),
+    (lambda: Polytope.box([0, 2], [1, 1]), EmptySetError, r"upper: expected upper >= lower"),
+    (lambda: Polytope.box([0, np.nan], [1, 1]), DimensionError, r"lower: expected finite"),
+    (lambda: Polytope.cube(0, 1.0), DimensionError, r"n: expected a positive integer, got 0"),
+    (lambda: Polytope.cube(2.5, 1.0), DimensionError, r"n: expected a positive integer"),
+    (lambda: Polytope.cube(2, -1.0), ParameterError, r"radius: expected a number in \[0.0"),
+    (lambda: Polytope.cube(2, 1.0, center=[0, 0, 0]), DimensionError, r"center: expected length"),
+    (lambda: B2.translate([1, np.nan]), DimensionError, r"v: expected finite"),
+    (lambda: B2.scale(np.inf), DimensionError, r"a: expected a finite number"),
+    (lambda: B2.scale(2.0, about=[1]), DimensionError, r"about: expected length 2"),
+    (lambda: B2.contains([np.nan, 0]), DimensionError, r"x: expected finite"),
+    (lambda: B2.project_point([np.nan, 0]), DimensionError, r"x: expected finite"),
+    (lambda: B2.project_point([0, 0, 0]), DimensionError, r"x: expected length 2, got length 3"),
+    (lambda: B2.preimage(np.ones((3, 2))), DimensionError,
+     r"M: expected shape \(2, '\*'\), got \(3, 2\)"),
+    (lambda: B2.preimage(np.array([[1.0], [1.0]])), None, None),
+    (lambda: B2.preimage(np.array([[1.0, 1.0], [1.0, 1.0]])), UnboundedSetError,
+     r"expected a bounded polytope"),
+    (lambda: np.array([[1.0, np.inf], [0, 1]]) @ B2, DimensionError, r"M: expected finite"),
+], ids=lambda x: "")
+def test_bad_input(call, exc, match):
+    """Bad input raises the documented error whose message names the argument."""
+    if exc is None:
+        call()
+        return
+    with pytest.raises(exc, match=match):
+        call()
+
+
+def test_errors_are_value_errors():
+    """The error tree subclasses ValueError so generic handlers catch it."""
+    for exc in (DimensionError, EmptySetError, ParameterError, UnboundedSetError):
+        assert issubclass(exc, ValueError)
+
+
+# ============================================================================ cvxpy check
+
+
+@pytest.mark.parametrize(("n", "seed"), [(2, 0), (3, 1), (3, 2), (4, 3)])
+def test_project_point_matches_cvxpy(n, seed):
+    """project_point agrees with a cvxpy QP (cvxpy is used only here, in the test)."""
+    cp = pytest.importorskip("cvxpy")
+    rng = np.random.default_rng(seed)
+    P = Polytope.from_vertices(rng.uniform(-1, 1, size=(12, n)))
+    for x in rng.uniform(-3, 3, size=(4, n)):
+        y = cp.Variable(n)
+        cp.Problem(cp.Minimize(cp.sum_squares(y - x)), [P.A @ y <= P.b]).solve()
+        np.testing.assert_allclose(P.project_point(x), y.value, atol=1e-5)
+
+
+# ============================================================================ properties
+
+
+@given(pairs())
+def test_minkowski_commutative(PQ):
+    """P ⊕ Q and Q ⊕ P are the same set, and both have rows that match their vertices."""
+    P, Q = PQ
+    S, T = P + Q, Q + P
+    assert S.equals(T, tol=TOL)
+    assert fresh(S).equals(fresh(T), tol=TOL)
+    assert_consistent(S)
+
+
+@given(pairs(), hnp.arrays(np.float64, (5, 4), elements=coord))
+def test_support_additive(PQ, D):
+    """h_{P⊕Q}(d) = h_P(d) + h_Q(d), evaluated from the rows of P ⊕ Q (fresh vertices)."""
+    P, Q = PQ
+    D = D[:, : P.dim]
+    S = fresh(P + Q)
+    np.testing.assert_allclose(S.support(D), P.support(D) + Q.support(D), atol=TOL)
+
+
+@given(pairs(), st.floats(0.1, 0.6))
+def test_pontryagin_then_minkowski_inside(PQ, s):
+    """(P ⊖ Q) ⊕ Q ⊆ P, with Q shrunk so that the difference is often non-empty."""
+    P, Q = PQ
+    Q = Q.scale(s)
+    D = P - Q
+    assert (D + Q).is_subset(P, tol=TOL)
+
+
+@given(pairs(), st.floats(0.1, 0.6))
+def test_minkowski_then_pontryagin_contains(PQ, s):
+    """(P ⊕ Q) ⊖ Q ⊇ P."""
+    P, Q = PQ
+    Q = Q.scale(s)
+    assert P.is_subset((P + Q) - Q, tol=TOL)
+
+
+@given(pairs(), hnp.arrays(np.float64, (6, 4), elements=st.floats(-2, 2)), st.floats(0.1, 0.6))
+def test_pontryagin_membership(PQ, X, s):
+    """x ∈ P ⊖ Q ⇔ x + Q ⊆ P: the worst row violation is the same on both sides."""
+    P, Q = PQ
+    Q = Q.scale(s)
+    X = X[:, : P.dim]
+    D = P - Q
+    viol_D = (X @ D.A.T - D.b).max(axis=1)
+    viol_shift = np.array([((x + Q.vertices) @ P.A.T - P.b).max() for x in X])
+    np.testing.assert_allclose(viol_D, viol_shift, atol=1e-9)
+    for x, v in zip(X, viol_D):
+        if abs(v) > 1e-6:  # away from the boundary both tests answer the same
+            assert (x in D) == bool(np.all(P.contains(x + Q.vertices)))
+    if not D.is_empty:  # the Chebyshev centre of D is inside; shifting Q there stays in P
+        c = D.chebyshev_ball().center
+        assert np.all(P.contains(c + Q.vertices, tol=TOL))
+
+
+@given(dims.flatmap(polytopes))
+def test_vertex_facet_round_trip(P):
+    """from_vertices(P.vertices) equals P; from_halfspaces(P.A, P.b) has the same vertices."""
+    assert Polytope.from_vertices(P.vertices).equals(P, tol=TOL)
+    assert same_vertex_set(fresh(P).vertices, P.vertices)
+    assert same_vertex_set(Polytope.from_vertices(P.vertices).vertices, P.vertices)
+
+
+@given(dims.flatmap(polytopes))
+def test_minimal(P):
+    """minimal() is the same set with no more rows, each row a facet, and idempotent."""
+    M = P.minimal()
+    assert M.n_halfspaces <= P.n_halfspaces
+    assert M.equals(P, tol=TOL)
+    assert fresh(M).equals(P, tol=TOL)
+    V = P.vertices
+    tight = np.abs(V @ M.A.T - M.b) <= 1e-7
+    assert np.all(tight.sum(axis=0) >= P.dim)  # every row touches at least n vertices
+    assert M.minimal().n_halfspaces == M.n_halfspaces
+
+
+@st.composite
+def polytope_and_matrix(draw):
+    n = draw(dims)
+    return draw(polytopes(n)), draw(invertible(n))
+
+
+@given(polytope_and_matrix())
+def test_image_inverse(PM):
+    """M⁻¹(M P) = P for invertible M (including reflections); rows match vertices."""
+    P, M = PM
+    R = M @ P
+    assert_consistent(R)
+    assert (np.linalg.inv(M) @ R).equals(P, tol=TOL)
+    assert R.volume() == pytest.approx(abs(np.linalg.det(M)) * P.volume(), rel=1e-6, abs=1e-9)
+
+
+@given(polytope_and_matrix())
+def test_preimage_is_image_of_inverse(PM):
+    """P.preimage(M) = M⁻¹ P."""
+    P, M = PM
+    assert P.preimage(M).equals(np.linalg.inv(M) @ P, tol=TOL)
+
+
+@given(polytope_and_matrix(), st.integers(0, 2))
+@example(  # shrunk: a reflection made the cached 2-D vertices clockwise (fixed in image)
+    (Polytope.from_vertices([[0, 0], [1.5, 0.5], [1.5, 1.5], [0.5, 1.5]]), np.diag([-0.5, 0.5])),
+    0,
+)
+def test_image_then_minkowski(PM, k):
+    """(M P) ⊕ Q computed by the operator matches the hull of vertex sums (any det sign)."""
+    P, M = PM
+    Q = Polytope.from_vertices(0.1 * np.vstack([np.zeros(P.dim), np.eye(P.dim)]) + k * 0.01)
+    R = M @ P
+    S = R + Q
+    ref = Polytope.from_vertices((R.vertices[:, None] + Q.vertices[None]).reshape(-1, P.dim))
+    assert fresh(S).equals(ref, tol=TOL)
+
+
+@st.composite
+def product_factors(draw):
+    n = draw(st.integers(1, 3))
+    m = draw(st.integers(1, 4 - n))
+    return draw(polytopes(n)), draw(polytopes(m))
+
+
+@given(product_factors())
+def test_project_product(PQ):
+    """Projecting P × Q on the first n (last m) coordinates gives back P (Q)."""
+    P, Q = PQ
+    n, m = P.dim, Q.dim
+    X = P.product(Q)
+    assert X.project(range(n)).equals(P, tol=TOL)
+    assert X.project(range(n, n + m)).equals(Q, tol=TOL)
+    assert len(X.vertices) == len(P.vertices) * len(Q.vertices)
+
+
+@given(product_factors())
+def test_product_volume(PQ):
+    """vol(P × Q) = vol(P) vol(Q), for boxes (bounding boxes) and for the polytopes themselves."""
+    P, Q = PQ
+    B1, B2 = P.bounding_box(), Q.bounding_box()
+    assert B1.product(B2).volume() == pytest.approx(B1.volume() * B2.volume(), rel=1e-9)
+    assert cartesian_product(P, Q).volume() == pytest.approx(P.volume() * Q.volume(), rel=1e-6)
+
+
+@given(dims.flatmap(polytopes))
+@example(Polytope.from_halfspaces(  # shrunk: HiGHS's centre overshot a facet by 7.7e-8 (fixed)
+    [[7.70096206e-08, -1], [0, 1], [1, 0], [-1, 0], [-7.70096325e-08, -1]],
+    [7.70096206e-08, 2, 1, 1, 7.70096325e-08]))
+def test_chebyshev_ball_inside(P):
+    """The Chebyshev ball lies in P: every row's slack at the centre is at least the radius."""
+    ball = P.chebyshev_ball()
+    assert ball.radius > 0.01
+    assert np.all(P.A @ ball.center + ball.radius <= P.b + 1e-12)
+    assert ball.center in P
+
+
+@st.composite
+def polytope_and_points(draw):
+    n = draw(dims)
+    P = draw(polytopes(n))
+    X = draw(hnp.arrays(np.float64, (4, n), elements=st.floats(-3, 3)))
+    return P, X
+
+
+@given(polytope_and_points())
+def test_project_point_is_nearest(PX):
+    """y = proj_P(x) ∈ P and (x − y)·(v − y) <= 0 for every vertex v (the optimality test)."""
+    P, X = PX
+    scale = 1e-9 if P.dim <= 2 else 1e-6  # closed form in 1-D/2-D, a QP above
+    for x in X:
+        y = P.project_point(x)
+        assert P.contains(y, tol=scale)
+        assert np.all((P.vertices - y) @ (x - y) <= scale * max(1.0, np.linalg.norm(x - y)))
+        dist_v = np.linalg.norm(P.vertices - x, axis=1).min()
+        assert P.distance(x) <= dist_v + scale
+
+
+@given(polytope_and_points(), st.floats(-2, 2))
+@example(  # shrunk: a 1e-9 copy lost vertices to a second flatness test (fixed)
+    (Polytope.from_halfspaces(np.vstack([[[1.0, -1.0]], np.eye(2), -np.eye(2)]),
+                              [0.1, 1.5, 1.5, 1.5, 1.5]), np.zeros((4, 2))),
+    1e-9,
+)
+def test_scale_about_point(PX, a):
+    """P.scale(a, about=c) has vertices c + a (V − c); volume scales by |a|^n."""
+    P, X = PX
+    c = X[0]
+    S = P.scale(a, about=c)
+    expected = c + a * (P.vertices - c)
+    assert Polytope.from_vertices(expected).equals(S, tol=TOL)
+    assert fresh(S).equals(S, tol=TOL)
+    assert S.volume() == pytest.approx(abs(a) ** P.dim * P.volume(), rel=1e-6, abs=1e-12)
+
+
+@given(pairs())
+def test_intersection_is_greatest_lower_bound(PQ):
+    """P ∩ Q ⊆ P, P ∩ Q ⊆ Q, and vertices of P inside Q are in P ∩ Q."""
+    P, Q = PQ
+    R = P & Q
+    assert R <= P and R <= Q
+    inside = P.vertices[Q.contains(P.vertices)]
+    assert np.all(R.contains(inside))
+    assert R.is_empty == (len(R.vertices) == 0)
