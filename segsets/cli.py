@@ -191,6 +191,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _register_more(sub: Any) -> None:
     """Hook for the simulate / ams commands (added by segsets.cli_sim when present)."""
+    from segsets import cli_campaign  # segsets campaign (imports dask only when run)
+
+    cli_campaign.register(sub)
     try:
         from segsets import cli_sim
     except ImportError:  # pragma: no cover - optional until the simulator lands
