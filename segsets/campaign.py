@@ -1200,6 +1200,14 @@ def run_campaign(spec_or_path: CampaignSpec | str | Path | Mapping[str, Any],
         A bad spec or argument (before any task starts), or an unreachable scheduler.
     StoreError
         The store is corrupt, or another run is writing it.
+
+    Notes
+    -----
+    The local cluster starts worker *processes* (spawned), so a script that calls this at
+    import time needs the usual ``if __name__ == "__main__":`` guard. Workers of a cluster
+    given by address must have the same segsets installed. Cells run in a worker-local
+    cache of formations and desired sets, keyed on their inputs (a cache never changes an
+    answer). A cell kind defined in a notebook is shipped to the workers by value.
     """
     t0 = time.perf_counter()
     spec = _as_spec(spec_or_path)
@@ -1228,16 +1236,17 @@ def run_campaign(spec_or_path: CampaignSpec | str | Path | Mapping[str, Any],
     bar = _bar(progress, spec, len(finished))
     try:
         if todo:
-            with _connect(client, workers) as cl:
-                for rec in _stream(cl, spec, todo):
+            with _connect(client, workers) as cl, contextlib.closing(_stream(cl, spec, todo)) \
+                    as records:
+                for rec in records:
                     writer.append(rec)
                     written += 1
                     if rec["status"] in counts:
                         counts[rec["status"]] += 1
-                    bar.update(1 if rec["status"] != "lost" else 0)
                     bar.set_postfix(failed=counts["error"],
                                     left=spec.n_cells - counts["ok"] - counts["error"],
                                     refresh=False)
+                    bar.update(1 if rec["status"] != "lost" else 0)
                     if on_record is not None:
                         on_record(rec)
     finally:
@@ -1255,8 +1264,10 @@ def run_campaign(spec_or_path: CampaignSpec | str | Path | Mapping[str, Any],
 def _bar(progress: bool, spec: CampaignSpec, initial: int) -> Any:
     from tqdm import tqdm
 
-    return tqdm(total=spec.n_cells, initial=initial, desc=spec.name, unit="cell",
-                file=sys.stderr, disable=not progress, dynamic_ncols=True)
+    bar = tqdm(total=spec.n_cells, initial=initial, desc=spec.name, unit="cell",
+               file=sys.stderr, disable=not progress, dynamic_ncols=True)
+    bar.set_postfix(left=spec.n_cells - initial, refresh=False)
+    return bar
 
 
 def _stream(client: Any, spec: CampaignSpec, todo: Sequence[Cell]) -> Iterator[dict[str, Any]]:

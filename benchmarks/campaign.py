@@ -1,0 +1,106 @@
+"""Benchmark: one 2-D certify sweep serially and on a local Dask cluster.
+
+Prints cells/s for both, the speed-up, and the engine's per-cell overhead: the wall time
+the cluster spends per cell beyond the cell's own time (measured inside the task),
+``(workers · wall − Σ own) / cells``, as a share of the mean own time. Goals: speed-up
+>= 1.7× with 2 workers, overhead < 10 %.
+
+Both runs are warm: the serial process and every worker first run one cell, so imports
+(cvxpy) and the desired-set cache are paid before the clock starts; the cold costs
+(cluster start, first cell) are printed separately.
+
+    python benchmarks/campaign.py [--n 7] [--workers 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+from segsets import campaign as cp
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _spec(n: int, d: Path) -> cp.CampaignSpec:
+    p = d / "bench.toml"
+    p.write_text(f"""
+[campaign]
+name = "bench_grid"
+formation = "{(ROOT / 'scenarios' / 'paper_simulation_positions.toml').as_posix()}"
+kind = "certify"
+robot = 1
+[axes]
+e0 = {{grid = {{x = [-5.0, 5.0, {n}], y = [-5.0, 5.0, {n}]}}}}
+""", encoding="utf-8")
+    return cp.load_spec(p)
+
+
+def _warm(ctx: cp.CellContext, params: dict) -> float:
+    t0 = time.perf_counter()
+    cp._execute(cp.certify_cell, ctx, -1, params)
+    return time.perf_counter() - t0
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=7, help="grid points per axis (default 7)")
+    ap.add_argument("--workers", type=int, default=2)
+    args = ap.parse_args()
+    from distributed import Client, LocalCluster
+
+    with tempfile.TemporaryDirectory() as tmp:
+        d = Path(tmp)
+        spec = _spec(args.n, d)
+        cells = spec.cells()
+        n = len(cells)
+        print(f"{n} certify cells ({args.n}×{args.n} grid of e0, robot 1 of "
+              f"paper_simulation_positions, N = {spec.formation.horizon}), "
+              f"{args.workers} workers")
+
+        cold = _warm(spec.context, dict(cells[0].params))
+        t0 = time.perf_counter()
+        serial = [cp.run_cell(spec, c) for c in cells]
+        t_serial = time.perf_counter() - t0
+        own_serial = sum(r["duration"] for r in serial)
+
+        t0 = time.perf_counter()
+        cluster = LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True,
+                               host="127.0.0.1", dashboard_address=None,
+                               silence_logs=logging.ERROR)
+        client = Client(cluster)
+        t_start = time.perf_counter() - t0
+        try:
+            t0 = time.perf_counter()
+            warm = client.run(_warm, spec.context, dict(cells[0].params))
+            t_warm = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            res = cp.run_campaign(spec, d / "store", client=client, progress=False,
+                                  heatmap=False)
+            t_par = time.perf_counter() - t0
+        finally:
+            client.close()
+            cluster.close()
+        assert res.complete
+        same = all(r["result"] == s["result"] for r, s in zip(res.records, serial))
+        own_par = sum(r["duration"] for r in res.records)
+        over = (args.workers * t_par - own_par) / n
+        mean_own = own_par / n
+        print(f"cold: serial first cell {cold:.2f} s; cluster start {t_start:.2f} s; worker "
+              f"first cell {statistics.mean(warm.values()):.2f} s (all workers: {t_warm:.2f} s)")
+        print(f"serial : {t_serial:7.2f} s  {n / t_serial:6.2f} cells/s  (own time "
+              f"{own_serial / n * 1e3:.0f} ms/cell)")
+        print(f"dask   : {t_par:7.2f} s  {n / t_par:6.2f} cells/s  (own time "
+              f"{mean_own * 1e3:.0f} ms/cell in the workers)")
+        print(f"speed-up {t_serial / t_par:.2f}× with {args.workers} workers (goal >= 1.7×)")
+        print(f"engine overhead {over * 1e3:.1f} ms/cell = {100 * over / mean_own:.1f} % of the "
+              f"cell's own time (goal < 10 %)")
+        print(f"results identical to serial: {same}")
+
+
+if __name__ == "__main__":
+    main()
