@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from segsets.errors import DimensionError
+from segsets.errors import DimensionError, ParameterError
 
 __all__ = ["as_matrix", "as_scalar", "as_vector", "check_lambda"]
 
@@ -70,7 +70,7 @@ def as_scalar(name: str, x: Any, *, low: float | None = None, high: float | None
         lo = "(" if low_open else "["
         hi = ")" if high_open else "]"
         rng = f"{lo}{'-inf' if low is None else low}, {'inf' if high is None else high}{hi}"
-        raise DimensionError(f"{name}: expected a number in {rng}, got {v}")
+        raise ParameterError(f"{name}: expected a number in {rng}, got {v}")
     return v
 
 

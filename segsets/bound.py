@@ -130,7 +130,7 @@ def nominal_run(mpc, e0: ArrayLike, *, omega: Polytope, theta1: Polytope | None 
     ``mpc`` is a :class:`segsets.mpc.FiniteTimeMPC`. Arrival uses ``omega.contains`` with
     ``tol`` (permissive, matching the solver's accuracy).
     """
-    system = mpc._system
+    system = mpc.system
     e = as_vector("e0", e0, system.n)
     errs, ins, vals, plans, stats = [e], [], [], [], []
     tau = t1 = None

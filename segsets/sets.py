@@ -59,6 +59,9 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 
+#: For λ = 1 the iteration runs with λ = 1 − LAMBDA_ONE_MARGIN (see lambda_contractive_set).
+LAMBDA_ONE_MARGIN: float = 1e-7
+
 
 # ----------------------------------------------------------------------------- system
 
@@ -246,8 +249,7 @@ def input_set(system: LinearSystem, Omega: Polytope, lam: float, *,
     A, B = system.A, system.B
     if B.shape[0] == B.shape[1] and np.linalg.cond(B) < 1e10:
         S = minkowski_sum(T, (-A) @ Omega if np.linalg.cond(A) < 1e10 else image(-A, Omega))
-        Phi = image(np.linalg.inv(B), S)
-        return _clip(Phi, system.U)
+        return _with_rows(image(np.linalg.inv(B), S), system.U, "Phi")
     n, m = system.n, system.m
     Al = np.vstack([
         np.hstack([Omega.A, np.zeros((Omega.n_halfspaces, m))]),
@@ -255,10 +257,22 @@ def input_set(system: LinearSystem, Omega: Polytope, lam: float, *,
         np.hstack([np.zeros((system.U.n_halfspaces, n)), system.U.A]),
     ])
     bl = np.concatenate([Omega.b, T.b, system.U.b])
-    Phi = _project_lifted(Al, bl, np.arange(n, n + m))
-    if Phi.is_empty:
-        raise EmptySetError("Phi: no admissible input keeps any point of Omega in λ·Omega")
-    return Phi
+    return _with_rows(_project_lifted(Al, bl, np.arange(n, n + m)), system.U, "Phi")
+
+
+def _with_rows(S: Polytope, C: Polytope, name: str) -> Polytope:
+    """``S ∩ C`` keeping every row of ``C``, so exact vertices satisfy ``C`` exactly.
+
+    (Pruning ``C``'s rows as redundant within a tolerance would let a vertex sit one ulp
+    outside ``C``, and an exact ``S ⊆ C`` check would then fail.)
+    """
+    M = S.minimal() if not S.is_empty else S
+    out = Polytope._trusted(np.vstack([M.A, C.A]), np.concatenate([M.b, C.b]), normalised=True)
+    if out.is_empty:
+        what = ("no admissible input keeps any point of Omega in λ·Omega" if name == "Phi"
+                else "the set is empty")
+        raise EmptySetError(f"{name}: {what}")
+    return out
 
 
 # ---------------------------------------------------------------- λ-CIS and witnesses
@@ -412,6 +426,10 @@ def lambda_contractive_set(system: LinearSystem, X: Polytope | None = None, lam:
     if X.dim != system.n:
         raise DimensionError(f"X: expected a polytope in R^{system.n}, got R^{X.dim}")
     us = system.equilibrium_input(es)
+    # For λ = 1 the exact check has no room for rounding (λ cannot be enlarged); iterate with
+    # λ_it = 1 − LAMBDA_ONE_MARGIN instead: the result is a (1 − margin)-contractive set, hence
+    # control invariant, a hair inside the maximal CIS, and certifiable.
+    lam_it = lam if lam < 1.0 else 1.0 - LAMBDA_ONE_MARGIN
     Omega = intersection(X, system.E).minimal()
     if Omega.is_empty or not Omega.contains(es):
         raise InfeasibleError(f"e_s: expected a point of X ∩ E, got {es.tolist()}")
@@ -419,7 +437,7 @@ def lambda_contractive_set(system: LinearSystem, X: Polytope | None = None, lam:
     converged = False
     it = 0
     for it in range(max_iter + 1):
-        P = pre(system, _contraction_target(Omega, lam, es))
+        P = pre(system, _contraction_target(Omega, lam_it, es))
         if Omega.is_subset(P, tol=tol):
             converged = True
             break
@@ -438,6 +456,11 @@ def lambda_contractive_set(system: LinearSystem, X: Polytope | None = None, lam:
                                   False, None, f"did not converge in {max_iter} iterations",
                                   tuple(history))
     ok, lam_c, V, W, note = certify_lambda_cis(system, Omega, lam, es)
+    if not ok and lam_it != lam:
+        ok, lam_c, V, W, note = certify_lambda_cis(system, Omega, lam_it, es)
+    if lam_it != lam and it > 0:
+        note = (f"λ = 1: iterated with λ = 1 − {LAMBDA_ONE_MARGIN:g}, so the set is control "
+                f"invariant with room for rounding, a hair inside the maximal CIS. {note}").strip()
     return InvariantSetResult(Omega.minimal(), lam, es, us, True, it, V, W, ok, lam_c, note,
                               tuple(history))
 
@@ -696,8 +719,8 @@ def desired_sets(system: LinearSystem, e_s: ArrayLike, rho: float, lam: float) -
     if not om.converged:
         raise InfeasibleError(f"rho: the λ-CIS iteration did not converge ({om.note})")
     Omega = om.set
-    Phi = input_set(system, Omega, lam, e_s=om.e_s).minimal()
-    theta1 = controllable_set(system, Omega, 1, inputs=Phi).minimal()
+    Phi = input_set(system, Omega, lam, e_s=om.e_s)
+    theta1 = _with_rows(controllable_set(system, Omega, 1, inputs=Phi), system.E, "theta1")
     ok, note = _certify_theta1(system, Omega, Phi, theta1, om)
     certified_theta1 = theta1
     if not ok and om.certified:

@@ -380,7 +380,7 @@ def test_box_is_a_cis_for_lambda_one():
     system = LinearSystem.integrator(h=0.2, u_max=0.1, e_max=50.0)
     res = small_lambda_cis(system, [1.0, 2.0], 3.0, 1.0)
     assert res.converged and res.iterations == 0 and res.certified
-    assert res.lam_certified == 1
+    assert res.lam_certified <= 1  # λ = 1 is iterated as 1 − LAMBDA_ONE_MARGIN (documented)
     assert recheck_cis(system, res).ok
 
 
@@ -414,15 +414,15 @@ BAD_INPUT = [
     ("E empty", lambda: LinearSystem(np.eye(2), np.eye(2), cube(2, 1), EMPTY2),
      EmptySetError, "E"),
     ("h <= 0", lambda: LinearSystem.integrator(h=0.0, u_max=1.0, e_max=1.0),
-     DimensionError, "h"),
+     ParameterError, "h"),
     ("u_max NaN", lambda: LinearSystem.integrator(h=0.1, u_max=np.nan, e_max=1.0),
      DimensionError, "u_max"),
     ("e_max <= 0", lambda: LinearSystem.integrator(h=0.1, u_max=1.0, e_max=[1.0, -1.0]),
      DimensionError, "e_max"),
-    ("lam = 0", lambda: lambda_contractive_set(paper_system(), None, 0.0), DimensionError, "lam"),
+    ("lam = 0", lambda: lambda_contractive_set(paper_system(), None, 0.0), ParameterError, "lam"),
     ("lam > 1", lambda: small_lambda_cis(paper_system(), [0, 0], 0.1, 1.5),
-     DimensionError, "lam"),
-    ("lam < 0", lambda: input_set(paper_system(), cube(2, 0.1), -0.5), DimensionError, "lam"),
+     ParameterError, "lam"),
+    ("lam < 0", lambda: input_set(paper_system(), cube(2, 0.1), -0.5), ParameterError, "lam"),
     ("lam NaN", lambda: desired_sets(paper_system(), [0, 0], 0.1, np.nan),
      DimensionError, "lam"),
     ("e_s no equilibrium", lambda: _unstable().equilibrium_input([1.0, 0.0]),
@@ -443,7 +443,7 @@ BAD_INPUT = [
     ("e_s NaN", lambda: input_set(paper_system(), cube(2, 0.1), 0.5, e_s=[np.nan, 0]),
      DimensionError, "e_s"),
     ("rho <= 0", lambda: small_lambda_cis(paper_system(), [0, 0], 0.0, 0.5),
-     DimensionError, "rho"),
+     ParameterError, "rho"),
     ("X dim", lambda: lambda_contractive_set(paper_system(), cube(3, 1), 0.5),
      DimensionError, "X"),
     ("target outside E", lambda: controllable_sets(paper_system(), cube(2, 1, [50, 0]), 2),
@@ -491,10 +491,6 @@ def test_bad_input_raises_named_error(call, exc, name):
     assert name in named, str(err)
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "bug: a scalar outside its range (lam ∉ (0, 1], rho <= 0) raises DimensionError, whose "
-    "doc is 'wrong shape, dimension or non-finite entry'; errors.ParameterError is the "
-    "documented error for 'a scalar parameter outside its admissible range'"))
 def test_lambda_out_of_range_is_a_parameter_error():
     """λ = 1.5 is a parameter out of range, not a dimension problem."""
     with pytest.raises(SegsetsError, match="lam") as info:
@@ -502,9 +498,6 @@ def test_lambda_out_of_range_is_a_parameter_error():
     assert isinstance(info.value, ParameterError), type(info.value).__name__
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "bug: input_set returns an empty Φ silently when B is square and invertible, but raises "
-    "EmptySetError('Phi: ...') for any other B (sets.py, the two branches of input_set)"))
 def test_empty_input_set_raises_for_square_B():
     """Φ(Ω) = ∅ is refused alike whatever the shape of B (here Ω is far from e_s = 0)."""
     Omega = cube(2, 0.1, [10.0, 10.0])
@@ -689,18 +682,16 @@ def test_unconverged_iteration_claims_nothing():
     assert res.iterations == 1
 
 
-def test_lambda_one_uncertified_result_says_why():
+def test_lambda_one_is_certified_as_control_invariant():
     """λ = 1 (a plain CIS, the default λ): the maximal CIS's vertices need exactly extreme
-    inputs, so the exact check can miss by 1e-16 and no λ enlargement is allowed. Whatever
-    the verdict, it is honest: certified re-checks exactly; uncertified names the miss."""
+    inputs, so an exact check of the maximal set itself could miss by 1e-16 with no room to
+    enlarge λ. segsets iterates with λ = 1 − LAMBDA_ONE_MARGIN instead, so the returned set is
+    control invariant *and certified*, a hair inside the maximal CIS, and its note says so."""
     for system in (double_integrator_2d(), rotation_system()):
         res = lambda_contractive_set(system, None)
-        assert res.lam == 1.0 and res.converged
-        if res.certified:
-            assert res.lam_certified == 1 and recheck_cis(system, res).ok
-        else:
-            assert res.lam_certified is None
-            assert "exact λ-CIS check failed" in res.note and "violates" in res.note
+        assert res.lam == 1.0 and res.converged and res.certified, res.note
+        assert res.lam_certified <= 1 and recheck_cis(system, res).ok
+        assert "λ = 1" in res.note
 
 
 def test_cis_about_a_non_zero_equilibrium():
@@ -750,10 +741,6 @@ def test_desired_sets_recheck_exactly(case):
     assert Fraction(ds.d_m.d_m) ** 2 * (1 + Fraction(1, 10**12)) >= ds.d_m.d_m_sq_lower
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "bug: input_set's lifted-projection branch (B not square) returns Φ up to one ulp outside "
-    "U (here Φ's vertex −1 − 2.2e-16 with U = [−1, 1]); desired_sets then checks Φ ⊆ U "
-    "exactly, fails, and its retry only shrinks Θ_1, so a true Θ_1 is left uncertified"))
 def test_desired_sets_certified_when_phi_touches_U():
     """Rotation system, ρ = 1, λ = 0.95: Φ = U = [−1, 1] (the input saturates) and Θ_1 holds Ω
     in its interior (d_m = 0.05), so everything should certify."""

@@ -7,7 +7,7 @@ Printed: τ <= V*(e[0], Ω_e)/d_m² + 1.   **Refuted** (counterexamples kept bel
 2. for any Q: a start just outside Θ_1(Ω, U) needs two steps under every admissible
    controller, while V* -> 0 as the start approaches Θ_1(Ω, U) (ρ = 0.5 so Φ = U);
 3. Remark 2 ("τ increases with larger Q, R") holds for the printed bound only: scaling Q and
-   R together by c leaves the closed loop unchanged and scales V*, hence the bound, by c.
+   R together by c leaves the minimisers unchanged and scales V*, hence the bound, by c.
 
 Corrected (segsets.bound.corrected_bound): under the set reading of (7), Q ≻ 0, R ≻ 0,
 nominal dynamics, Ω a λ-CIS with invariance inputs in Φ ⊆ U, Ω in the interior of Θ_1 and
@@ -37,7 +37,6 @@ def test_printed_bound_refuted_for_any_Q():
     """Counterexample 2 (kept): e0 just outside Θ_1(Ω, U) — τ >= 2 for every controller
     (min_steps = 2), yet V*/d_m² + 1 < 2, even with Q = 100 I."""
     for q in (1.0, 15.0, 100.0):
-        inst = paper_leader([0.6 + 0.01, 0.0], rho=0.1, lam=0.65, Q=q, R=10.0, N=3)
         inst = paper_leader([1.0 + 0.002, 0.0], rho=0.5, lam=0.65, Q=q, R=10.0, N=3)
         assert min_steps(inst.system, inst.sets.Omega, inst.e0).steps == 2
         _, run = inst.run("set")
@@ -45,16 +44,22 @@ def test_printed_bound_refuted_for_any_Q():
         assert paper_bound(run.values[0], inst.sets.d_m.d_m) < 2
 
 
-def test_remark2_scaling_leaves_closed_loop_unchanged():
-    """Remark 2 refined: Q, R -> cQ, cR scales V* and the printed bound by c; τ is unchanged."""
+def test_remark2_scaling_scales_cost_not_dynamics():
+    """Remark 2 refined: Q, R -> cQ, cR leaves the optimisation's minimisers unchanged and
+    multiplies V* by c at every error, so the printed bound grows with c while the set of
+    optimal closed loops (hence the achievable τ) does not change. (The set-reading QP can
+    have several optimal plans; we compare optimal values, which are unique.)"""
     a = paper_leader([2.0, -1.0], Q=15.0, R=10.0, N=8)
     b = paper_leader([2.0, -1.0], Q=150.0, R=100.0, N=8)
     _, ra = a.run("set")
-    _, rb = b.run("set")
-    assert ra.tau == rb.tau
-    assert np.isclose(rb.values[0], 10 * ra.values[0], rtol=1e-5)
-    pa, pb = paper_bound(ra.values[0], a.sets.d_m.d_m), paper_bound(rb.values[0], b.sets.d_m.d_m)
-    assert pb > pa
+    mb = b.mpc("set")
+    for e in ra.errors[: ra.tau]:
+        vb = mb.solve(e).V
+        va = a.mpc("set").solve(e).V
+        assert np.isclose(vb, 10 * va, rtol=1e-5, atol=1e-7)
+    pa = paper_bound(ra.values[0], a.sets.d_m.d_m)
+    pb = paper_bound(mb.solve(b.e0).V, b.sets.d_m.d_m)
+    assert pb > 9 * (pa - 1)
 
 
 def _corrected(inst, cost="set"):
