@@ -7,15 +7,18 @@ the cluster spends per cell beyond the cell's own time (measured inside the task
 
 Both runs are warm: the serial process and every worker first run one cell, so imports
 (cvxpy) and the desired-set cache are paid before the clock starts; the cold costs
-(cluster start, first cell) are printed separately.
+(cluster start, first cell) are printed separately. Serial and cluster runs alternate and
+the best of ``--repeats`` is kept for each, so a busy host (other jobs on the 2 cores)
+spoils fewer of the numbers.
 
-    python benchmarks/campaign.py [--n 7] [--workers 2]
+    python benchmarks/campaign.py [--n 7] [--workers 2] [--repeats 3]
 """
 
 from __future__ import annotations
 
 import argparse
 import logging
+import math
 import statistics
 import tempfile
 import time
@@ -50,6 +53,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=7, help="grid points per axis (default 7)")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--repeats", type=int, default=3, help="best of this many (default 3)")
     args = ap.parse_args()
     from distributed import Client, LocalCluster
 
@@ -64,28 +68,31 @@ def main() -> None:
 
         cold = _warm(spec.context, dict(cells[0].params))
         t0 = time.perf_counter()
-        serial = [cp.run_cell(spec, c) for c in cells]
-        t_serial = time.perf_counter() - t0
-        own_serial = sum(r["duration"] for r in serial)
-
-        t0 = time.perf_counter()
         cluster = LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True,
                                host="127.0.0.1", dashboard_address=None,
                                silence_logs=logging.ERROR)
         client = Client(cluster)
         t_start = time.perf_counter() - t0
+        t_serial = t_par = math.inf
         try:
             t0 = time.perf_counter()
             warm = client.run(_warm, spec.context, dict(cells[0].params))
             t_warm = time.perf_counter() - t0
-            t0 = time.perf_counter()
-            res = cp.run_campaign(spec, d / "store", client=client, progress=False,
-                                  heatmap=False)
-            t_par = time.perf_counter() - t0
+            for k in range(args.repeats):  # alternate, keep the best of each (a busy host)
+                t0 = time.perf_counter()
+                ser = [cp.run_cell(spec, c) for c in cells]
+                if (t := time.perf_counter() - t0) < t_serial:
+                    t_serial, serial = t, ser
+                t0 = time.perf_counter()
+                r = cp.run_campaign(spec, d / f"store{k}", client=client, progress=False,
+                                    heatmap=False)
+                if (t := time.perf_counter() - t0) < t_par:
+                    t_par, res = t, r
         finally:
             client.close()
             cluster.close()
         assert res.complete
+        own_serial = sum(r["duration"] for r in serial)
         same = all(r["result"] == s["result"] for r, s in zip(res.records, serial))
         own_par = sum(r["duration"] for r in res.records)
         over = (args.workers * t_par - own_par) / n
