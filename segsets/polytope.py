@@ -466,7 +466,8 @@ class Polytope:
         """
         V = self._cache.get("vertices")
         if V is None:
-            V = _compute_vertices(self)
+            source = self._cache.pop("vertices_from", None)
+            V = np.array(source()) if source is not None else _compute_vertices(self)
             V.setflags(write=False)
             self._cache["vertices"] = V
         return V
@@ -937,12 +938,18 @@ def image(M: ArrayLike, P: Polytope) -> Polytope:
     Mm = as_matrix("M", M, (None, P.dim))
     if Mm.shape[0] == Mm.shape[1] and np.linalg.cond(Mm) < 1e10:
         Minv = np.linalg.inv(Mm)
-        V = P._cache.get("vertices")
-        if V is not None:
-            V = V @ Mm.T
-            if Mm.shape[0] == 2 and np.linalg.det(Mm) < 0:
-                V = V[::-1]  # a reflection turns ccw into cw; 2-D vertices are kept ccw
-        return Polytope._trusted(P.A @ Minv, P.b, V)
+        reflect = Mm.shape[0] == 2 and np.linalg.det(Mm) < 0
+
+        def mapped() -> FloatArray:
+            V = P.vertices @ Mm.T
+            return V[::-1] if reflect else V  # a reflection turns ccw into cw; keep ccw
+
+        out = Polytope._trusted(P.A @ Minv, P.b, mapped() if "vertices" in P._cache else None)
+        if "vertices" not in P._cache:
+            # Vertices on demand from P's (cached on P, so an image of the same input set
+            # taken again, as in a recursion X ⊕ (−B U), enumerates U once, not each time).
+            out._cache["vertices_from"] = mapped
+        return out
     V = P.vertices
     if len(V) == 0:
         return _empty(Mm.shape[0])
