@@ -428,7 +428,12 @@ class Polytope:
             c[-1] = -1.0
             A_ub = np.hstack([self._A, np.ones((self.n_halfspaces, 1))])
             bounds = [(None, None)] * n + [(0.0, None)]
-            res = _lp(c, A_ub, self._b, bounds=bounds, tight=True)
+            try:
+                res = _lp(c, A_ub, self._b, bounds=bounds, tight=True)
+            except SolverError:
+                # HiGHS can stall at its tightest tolerances (status 4); its default ones
+                # do, and the radius below is re-derived from the centre either way.
+                res = _lp(c, A_ub, self._b, bounds=bounds)
             ball = None
             if res is not None:
                 x = np.asarray(res.x[:n])
