@@ -890,31 +890,49 @@ def minkowski_sum(P: Polytope, Q: Polytope) -> Polytope:
         return P.translate(VQ[0])
     if len(VP) == 1:
         return Q.translate(VP[0])
-    if P.dim == 2 and P.is_full_dimensional and Q.is_full_dimensional:
+    if P.dim == 2 and len(VP) >= 3 and len(VQ) >= 3:
+        # 2-D vertex lists of 3 or more are hull output: proper ccw polygons (no LP needed)
         return _minkowski_2d(VP, VQ)
     S = (VP[:, None, :] + VQ[None, :, :]).reshape(-1, P.dim)
     return Polytope.from_vertices(S)
 
 
 def _minkowski_2d(VP: FloatArray, VQ: FloatArray) -> Polytope:
-    """Minkowski sum of two convex polygons (ccw vertices) by the rows of both.
+    """Minkowski sum of two convex polygons (ccw vertices) by merging their edges.
 
-    For polygons, the facet normals of P ⊕ Q are those of P and of Q, and the support
-    value of a normal is the sum of the supports: ``h_{P⊕Q}(a) = h_P(a) + h_Q(a)``.
+    The edges of P ⊕ Q are those of P and of Q sorted by angle (parallel ones joined), so
+    walking them from the sum of the two lowest vertices gives the vertices in ccw order,
+    and each edge gives a facet: normal ``(e_y, −e_x)/‖e‖`` through its first vertex. This
+    is linear in the number of vertices and needs neither qhull nor an LP.
     """
-    def normals(V: FloatArray) -> FloatArray:
-        E = np.roll(V, -1, axis=0) - V
-        N = np.column_stack([E[:, 1], -E[:, 0]])
-        return N / np.linalg.norm(N, axis=1, keepdims=True)
+    def edges_from_lowest(V: FloatArray) -> tuple[FloatArray, FloatArray]:
+        i = int(np.lexsort((V[:, 0], V[:, 1]))[0])  # lowest, then leftmost
+        W = np.concatenate([V[i:], V[:i + 1]])  # closed walk from the lowest vertex
+        return W[0], W[1:] - W[:-1]
 
-    N = np.vstack([normals(VP), normals(VQ)])
-    b = (N @ VP.T).max(axis=1) + (N @ VQ.T).max(axis=1)
-    S = (VP[:, None, :] + VQ[None, :, :]).reshape(-1, 2)
-    V = _extreme_points(S)
-    keys = np.round(np.hstack([N, b[:, None]]), 12)
-    _, idx = np.unique(keys, axis=0, return_index=True)
-    idx.sort()
-    return Polytope._trusted(N[idx], b[idx], V, normalised=True)
+    p0, EP = edges_from_lowest(VP)
+    q0, EQ = edges_from_lowest(VQ)
+    E = np.vstack([EP, EQ])
+    E = E[np.abs(E).max(axis=1) > 0.0]
+    # From the lowest vertex the edge angles increase through [0, 2π): the first edge
+    # has e_y >= 0 and the last e_y <= 0, exactly, so no edge wraps round.
+    ang = np.arctan2(E[:, 1], E[:, 0])
+    ang = np.where(ang < 0.0, ang + 2.0 * np.pi, ang)
+    order = np.argsort(ang, kind="stable")
+    E, ang = E[order], ang[order]
+    starts = np.flatnonzero(np.concatenate([[True], np.diff(ang) > 1e-12]))
+    first = ang[starts]
+    E = np.add.reduceat(E, starts, axis=0)  # join parallel edges
+    start = p0 + q0
+    if len(E) > 3 and (2.0 * np.pi - first[-1]) + first[0] <= 1e-12:
+        # the last edge (just below 2π) is parallel to the first (just above 0): join them
+        start = start - E[-1]
+        E = np.vstack([E[-1] + E[0], E[1:-1]])
+    V = start + np.vstack([np.zeros((1, 2)), np.cumsum(E[:-1], axis=0)])
+    N = np.column_stack([E[:, 1], -E[:, 0]])
+    N /= np.linalg.norm(N, axis=1, keepdims=True)
+    b = np.einsum("ij,ij->i", N, V)
+    return Polytope._trusted(N, b, V, normalised=True)
 
 
 def pontryagin_difference(P: Polytope, Q: Polytope) -> Polytope:
