@@ -1,0 +1,1190 @@
+r"""Closed loop of a whole formation: every robot runs its finite-time MPC at every step.
+
+One :class:`~segsets.mpc.FiniteTimeMPC` per robot is built once (with ``S`` collision slots
+as parameters) and re-solved at every step; :func:`simulate` returns a :class:`SimResult`
+holding the complete log.
+
+Models and coordinates
+----------------------
+State in positions, control in error coordinates (eq. (1)). Robot ``i`` has position
+``x_i`` and applies the velocity ``u_i``; the position model is ``x⁺ = A x + B u`` (the
+paper: ``A = I``, ``B = hI``, i.e. ``x⁺ = x + h u``).
+
+* A **leader** tracks its goal: ``x_d = x_s`` (constant) and ``u_d`` the input that keeps
+  ``x_s`` still (``(I − A) x_s = B u_d``; ``u_d = 0`` for ``A = I``).
+* A **follower** tracks its leader: ``x_d = x_L`` (the leader's position) and ``u_d = u_L``
+  (the leader's *applied* velocity).
+
+With ``e = x_d − x`` and ``u_e = u_d − u`` the error obeys ``e[k+1] = A e[k] + B u_e[k]``
+**exactly**, for leaders and followers alike, whatever the leader does. The MPC decides
+``u_e``; the robot applies ``u = u_d − u_e``. (``U`` bounds ``u_e``, as in the paper, not
+``u``: a follower's velocity ``u_L − u_e`` may reach twice ``u_max``.)
+
+Timing within step ``k`` (decided here)
+---------------------------------------
+1. **Relocations** scheduled for step ``k`` move positions (``x ← x + p``); the log's
+   ``positions[k]`` is the position *after* them. Remark 3 is then checked on the new
+   error of every robot whose error changed (the perturbed robot, and the followers of a
+   perturbed leader): ``min_steps(e) <= N``, i.e. still in Θ_N(Ω_e, U).
+2. **Measurement**: ``x̄ = x + ν``, ``ν ~ N(0, σ² I)`` drawn from ``rng`` (positions are
+   measured; a follower's measured error ``x̄_L − x̄_f`` carries both noises; a leader's
+   ``x_s − x̄``).
+3. **Trigger** (the AMS hook): from ``k >= 1``, the deviations
+   ``δ̄_i[k] = ‖ē_i[k] − e_i[1|k−1]‖`` of all robots go to ``trigger.update``, which
+   returns, per robot, ``True`` = feed the MPC the measured ``ē_i[k]``, ``False`` = feed
+   the prediction ``e_i[1|k−1]``. At ``k = 0`` there is no prediction: every robot is fed
+   its measurement and the trigger is not called. The default trigger,
+   :class:`segsets.ams.AlwaysMeasured`, always feeds the measurement.
+   ``e_i[1|k−1]`` is the first predicted error of whatever robot ``i`` applied at
+   ``k − 1`` (its MPC plan, or its fallback, see below).
+4. **Collision slots** (Sec. III-C, :mod:`segsets.collision`): :func:`~segsets.collision.
+   detect` on the positions predicted at ``k − 1`` (robot i's first predicted conflict
+   step k_c,i, every neighbour closer than r_min there; ``detection="pair"`` takes each
+   pair's own first conflict step instead); every detected neighbour gives one half-space
+   on ``e_i[k_c|k]`` (the module's corrected sign; the neighbour frozen at its position
+   predicted for time k−1+k_c; ``timing="derived"`` puts it on ``e_i[k_c−1|k]``, the
+   same time as the neighbour, the paper's derivation before its "one step after"
+   choice), the ``S`` nearest kept; none when nothing is predicted (nor at ``k = 0``).
+   For a follower the half-space uses its desired position at the constrained time, the
+   leader's position predicted at this step. Every half-space is logged
+   (:class:`CollisionRecord`). What this scheme does and does not guarantee in closed
+   loop is established in ``verification/test_closed_loop_collisions.py``: each plan
+   keeps its half-spaces, but pairs can still come closer than r_min.
+5. **Leaders solve first, then followers**. A follower's error dynamics do not depend
+   on its leader's input, so its *optimisation* needs nothing from the leader except,
+   when collision constraints are active, its desired trajectory ``x_d[j|k]`` — the
+   leader's predicted positions, which the leaders' solves of this very step provide.
+   The follower's *applied* velocity is ``u_f = u_L[k] − u_e,f[k]`` with ``u_L[k]`` the
+   leader's **applied** input of the same step (not its plan): that is what makes the
+   follower's error obey (1) exactly, even when the leader falls back on a tail or holds
+   still. (This needs the leader's command at zero latency — a central computer, as in
+   the paper's experiment.)
+6. **Prediction for the next step**: positions ``x_i[j|k] = x_d,i[j|k] − e_i[j|k]``, with
+   ``x_d[j|k] = x_s`` for a leader and the leader's predicted positions for a follower.
+7. **Move**: ``x[k+1] = A x[k] + B u[k]``.
+
+Solve failures (never a crash)
+------------------------------
+A solve without a solution at ``k >= 1`` (e.g. collision slots that contradict the
+terminal set) makes the robot follow the **shifted tail** of its last feasible plan
+(from step ``k0``: ``u_e = U_{k0}[k − k0]``) while ``k − k0 < N``; the event is logged
+(``mode = "tail"``). With no tail left the robot **holds still**: ``u = 0``, i.e.
+``u_e = u_d``, logged as ``mode = "hold"`` and listed in :attr:`SimResult.held`. The
+robot keeps solving at every step and resumes when a solve succeeds. The *first* solve
+(``k = 0``) is different: it checks Theorem 1's hypothesis ``e[0] ∈ Θ_N`` and raises
+:class:`~segsets.errors.InfeasibleError` naming the smallest feasible horizon
+(:meth:`~segsets.mpc.FiniteTimeMPC.first_solve`). The paper's scenario as printed
+(N = 10) raises; pass ``horizon=`` (e.g. :func:`auto_horizon`).
+
+Controllers are compiled once per process for each distinct (system, Ω_e, Φ, Q, R, N,
+cost, S) and shared by the robots and runs with that data (:func:`_controller`); the
+simulator rewrites a controller's slots before every solve, so sharing never changes an
+answer.
+
+Examples
+--------
+>>> from segsets.formation import parse_formation
+>>> fm = parse_formation({
+...     "dynamics": {"h": 0.2}, "constraints": {"u_max": 2.5, "e_max": 20.0},
+...     "sets": {"lam": 0.65, "rho": 0.1}, "mpc": {"horizon": 8},
+...     "formation": {"r": 0.4, "r_min": 0.4},
+...     "groups": [{"leader": 1, "goal": [0.0, 0.0], "followers": [2]}],
+...     "robots": [{"id": 1, "position": [2.0, 1.0], "Q": 15.0, "R": 10.0},
+...                {"id": 2, "position": [3.0, 2.0], "Q": 25.0, "R": 10.0}]})
+>>> res = simulate(fm, steps=20)
+>>> res.positions.shape, res.plans.shape
+((21, 2, 2), (20, 2, 9, 2))
+>>> bool(res.in_omega(-1).all()), res.held
+(True, ())
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+import sys
+import tempfile
+import time
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from segsets.collision import Detection, close_pairs, constraint, detect, to_slots
+from segsets.errors import DimensionError, InfeasibleError, ParameterError, SegsetsError
+from segsets.formation import Formation
+from segsets.mpc import FiniteTimeMPC
+from segsets.polytope import Polytope
+from segsets.sets import DesiredSets, controllable_sets, desired_sets, min_steps
+
+__all__ = [
+    "DEFAULT_MAX_STEPS",
+    "DEFAULT_SLOTS",
+    "MEMBER_TOL",
+    "PAPER_PERTURBATION",
+    "SETTLE_STEPS",
+    "AutoHorizon",
+    "CollisionRecord",
+    "Perturbation",
+    "PerturbationSpec",
+    "Remark3Check",
+    "SimEvent",
+    "SimResult",
+    "auto_horizon",
+    "formation_sets",
+    "load_log",
+    "parse_perturbation_spec",
+    "simulate",
+]
+
+FloatArray = NDArray[np.float64]
+
+#: Collision slots per robot (half-spaces available to Sec. III-C at each step).
+DEFAULT_SLOTS: int = 4
+
+#: With ``steps=None``: stop once every robot has been in Ω_e for this many consecutive
+#: states after the last relocation ...
+SETTLE_STEPS: int = 5
+
+#: ... or after this many steps at most.
+DEFAULT_MAX_STEPS: int = 400
+
+#: Membership tolerance of "in Ω_e" / "in Θ_1" for logged errors (permissive: the QP
+#: solver meets the terminal constraint to ~1e-9; the same value as bound.nominal_run).
+MEMBER_TOL: float = 1e-7
+
+
+# --------------------------------------------------------------------- perturbations
+
+
+@dataclass(frozen=True)
+class Perturbation:
+    """A relocation: robot ``robot`` (its id) jumps by ``displacement`` at step ``step``.
+
+    Applied at the start of step ``step``, before measuring (see the module docstring).
+    """
+
+    step: int
+    robot: int
+    displacement: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        if isinstance(self.step, bool) or not isinstance(self.step, int | np.integer) \
+                or self.step < 0:
+            raise ParameterError(f"step: expected an integer >= 0, got {self.step!r}")
+        if isinstance(self.robot, bool) or not isinstance(self.robot, int | np.integer):
+            raise ParameterError(f"robot: expected a robot id (int), got {self.robot!r}")
+        d = tuple(float(v) for v in np.atleast_1d(np.asarray(self.displacement, dtype=float)))
+        if not all(math.isfinite(v) for v in d):
+            raise ParameterError(f"displacement: expected finite numbers, got {d}")
+        object.__setattr__(self, "step", int(self.step))
+        object.__setattr__(self, "robot", int(self.robot))
+        object.__setattr__(self, "displacement", d)
+
+
+@dataclass(frozen=True)
+class PerturbationSpec:
+    """Random relocations: every robot of ``robots`` at every step of ``steps``.
+
+    Each displacement is drawn from ``numpy.random.default_rng(seed)`` in the order
+    steps (ascending) × robots (as listed): ``kind="box"`` draws it uniformly from the
+    ∞-norm ball ``‖p‖∞ <= size`` (the paper's "p : ‖p‖∞ <= 0.6"); ``kind="edge"`` on its
+    boundary (one coordinate ``±size``, the other uniform), so every jump has
+    ``‖p‖∞ = size`` exactly. ``robots=None`` means every robot of the formation.
+
+    Examples
+    --------
+    >>> spec = parse_perturbation_spec("robots=2,4;steps=8,10,12;size=0.6;seed=0")
+    >>> spec.robots, spec.steps, spec.size, spec.seed, spec.kind
+    ((2, 4), (8, 10, 12), 0.6, 0, 'box')
+    >>> [(p.step, p.robot) for p in spec.draw([1, 2, 3, 4, 5])][:3]
+    [(8, 2), (8, 4), (10, 2)]
+    """
+
+    robots: tuple[int, ...] | None
+    steps: tuple[int, ...]
+    size: float
+    seed: int = 0
+    kind: str = "box"
+
+    def __post_init__(self) -> None:
+        if not self.steps or any(isinstance(s, bool) or int(s) != s or s < 0
+                                 for s in self.steps):
+            raise ParameterError(f"steps: expected integers >= 0, got {self.steps!r}")
+        if len(set(self.steps)) != len(self.steps):
+            raise ParameterError(f"steps: expected distinct steps, got {self.steps!r}")
+        if self.robots is not None and (not self.robots or
+                                        len(set(self.robots)) != len(self.robots)):
+            raise ParameterError(f"robots: expected distinct robot ids, got {self.robots!r}")
+        if not (isinstance(self.size, int | float) and math.isfinite(self.size)
+                and self.size > 0):
+            raise ParameterError(f"size: expected a positive number, got {self.size!r}")
+        if self.kind not in ("box", "edge"):
+            raise ParameterError(f"kind: expected 'box' or 'edge', got {self.kind!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ParameterError(f"seed: expected an integer >= 0, got {self.seed!r}")
+
+    def draw(self, robot_ids: Sequence[int]) -> tuple[Perturbation, ...]:
+        """The concrete relocations for a formation whose robots have ``robot_ids``.
+
+        Raises
+        ------
+        ParameterError
+            A robot of the spec is not in ``robot_ids``.
+        """
+        ids = [int(i) for i in robot_ids]
+        robots = tuple(ids) if self.robots is None else self.robots
+        unknown = [r for r in robots if r not in ids]
+        if unknown:
+            raise ParameterError(f"--perturb robots: no robot with id {unknown} in the "
+                                 f"formation (ids: {ids})")
+        rng = np.random.default_rng(self.seed)
+        out = []
+        for k in sorted(self.steps):
+            for r in robots:
+                p = rng.uniform(-self.size, self.size, 2)
+                if self.kind == "edge":
+                    axis = int(rng.integers(2))
+                    p[axis] = self.size if rng.uniform() < 0.5 else -self.size
+                out.append(Perturbation(int(k), int(r), tuple(p.tolist())))
+        return tuple(out)
+
+    def describe(self) -> str:
+        rob = "all" if self.robots is None else ",".join(map(str, self.robots))
+        return (f"robots={rob};steps={','.join(map(str, self.steps))};size={self.size:g};"
+                f"seed={self.seed};kind={self.kind}")
+
+
+#: The paper's Scenario 1 (Sec. V-A): "perturbations p : ‖p‖∞ <= 0.6 at k = 8, 10, 12".
+#: The text does not say which robots: every robot is perturbed here (Fig. 4 marks
+#: perturbation instants for every robot); drawn uniformly in the box, seed 0.
+PAPER_PERTURBATION = PerturbationSpec(robots=None, steps=(8, 10, 12), size=0.6, seed=0)
+
+
+def _int_list(key: str, text: str) -> tuple[int, ...]:
+    try:
+        vals = tuple(int(v) for v in text.split(",") if v.strip() != "")
+    except ValueError:
+        raise ParameterError(f"--perturb {key}: expected comma-separated integers, got "
+                             f"{text!r}") from None
+    if not vals:
+        raise ParameterError(f"--perturb {key}: expected at least one integer, got {text!r}")
+    return vals
+
+
+def parse_perturbation_spec(spec: str) -> PerturbationSpec:
+    """Parse ``--perturb``: ``"paper"`` or ``"key=value;key=value;..."``.
+
+    Keys: ``robots`` (comma-separated ids, or ``all``; default ``all``), ``steps``
+    (comma-separated steps >= 0; required), ``size`` (``‖p‖∞`` bound > 0; required),
+    ``seed`` (integer >= 0; default 0), ``kind`` (``box`` or ``edge``; default ``box``).
+    ``"paper"`` is :data:`PAPER_PERTURBATION`.
+
+    Raises
+    ------
+    ParameterError
+        Unknown, repeated or missing keys, or bad values; the message names the key.
+
+    Examples
+    --------
+    >>> parse_perturbation_spec("paper") == PAPER_PERTURBATION
+    True
+    >>> parse_perturbation_spec("steps=3;size=0.5").describe()
+    'robots=all;steps=3;size=0.5;seed=0;kind=box'
+    >>> parse_perturbation_spec("steps=3;size=-1")
+    Traceback (most recent call last):
+        ...
+    segsets.errors.ParameterError: size: expected a positive number, got -1.0
+    """
+    if not isinstance(spec, str) or not spec.strip():
+        raise ParameterError(f"--perturb: expected 'paper' or 'key=value;...', got {spec!r}")
+    s = spec.strip()
+    if s == "paper":
+        return PAPER_PERTURBATION
+    allowed = ("robots", "steps", "size", "seed", "kind")
+    kv: dict[str, str] = {}
+    for part in s.split(";"):
+        if not part.strip():
+            continue
+        if "=" not in part:
+            raise ParameterError(f"--perturb: expected key=value, got {part.strip()!r} "
+                                 f"(keys: {', '.join(allowed)})")
+        k, v = (t.strip() for t in part.split("=", 1))
+        if k not in allowed:
+            raise ParameterError(f"--perturb: unknown key {k!r} (keys: {', '.join(allowed)})")
+        if k in kv:
+            raise ParameterError(f"--perturb: key {k!r} given twice")
+        kv[k] = v
+    for k in ("steps", "size"):
+        if k not in kv:
+            raise ParameterError(f"--perturb: missing key {k!r} in {spec!r}")
+    robots = None if kv.get("robots", "all") == "all" else _int_list("robots", kv["robots"])
+    try:
+        size = float(kv["size"])
+    except ValueError:
+        raise ParameterError(f"--perturb size: expected a number, got {kv['size']!r}") from None
+    seed = _int_list("seed", kv.get("seed", "0"))
+    if len(seed) != 1:
+        raise ParameterError(f"--perturb seed: expected one integer, got {kv['seed']!r}")
+    return PerturbationSpec(robots, _int_list("steps", kv["steps"]), size, seed[0],
+                            kv.get("kind", "box"))
+
+
+# ------------------------------------------------------------------------- records
+
+
+@dataclass(frozen=True)
+class SimEvent:
+    """Something worth reporting: ``kind`` is ``"perturbation"``, ``"tail"``, ``"hold"``,
+    ``"resumed"`` or ``"slots_dropped"``; ``robot`` is an id."""
+
+    step: int
+    robot: int
+    kind: str
+    detail: str
+
+
+@dataclass(frozen=True)
+class CollisionRecord:
+    """One collision half-space given to robot ``robot``'s MPC at step ``step``.
+
+    It acts on ``e[k_c|k]`` (``k_c`` = ``constrained_step``): ``g @ e <= c``, which keeps
+    the planned position ``x_d[k_c|k] − e`` at least r_min from ``neighbour_position``
+    (the neighbour's position predicted at step − 1, frozen). ``distance`` is the
+    predicted distance that triggered it.
+    """
+
+    step: int
+    robot: int
+    neighbour: int
+    constrained_step: int
+    distance: float
+    neighbour_position: tuple[float, ...]
+    g: tuple[float, ...]
+    c: float
+
+
+@dataclass(frozen=True)
+class Remark3Check:
+    """Remark 3 after a relocation: is the robot's new error still in Θ_N(Ω_e, U)?
+
+    ``steps`` is ``min_steps`` of the new error (``None``: more than ``N``);
+    ``in_theta_N`` is ``steps is not None`` (i.e. ``steps <= N``).
+    """
+
+    step: int
+    robot: int
+    error: tuple[float, ...]
+    steps: int | None
+    in_theta_N: bool  # noqa: N815 - the paper's Θ_N
+
+
+@dataclass(frozen=True)
+class AutoHorizon:
+    """The smallest horizon that puts every robot's start in Θ_N (``--horizon auto``).
+
+    ``needs[id]`` is ``min_steps`` of that robot's initial error; ``horizon`` their maximum;
+    ``outside`` the ids that are not in Θ_N for the formation file's own horizon.
+    """
+
+    horizon: int
+    file_horizon: int
+    needs: dict[int, int]
+    outside: tuple[int, ...]
+
+    @property
+    def file_feasible(self) -> bool:
+        return not self.outside
+
+
+def formation_sets(formation: Formation) -> dict[int, DesiredSets]:
+    """Ω_e, Φ(Ω_e), Θ_1 of every robot (computed once per distinct steady error ``e_s``)."""
+    cache: dict[tuple[float, ...], DesiredSets] = {}
+    out: dict[int, DesiredSets] = {}
+    for rb in formation.robots:
+        key = tuple(np.round(rb.e_s, 12).tolist())
+        if key not in cache:
+            cache[key] = desired_sets(formation.system, rb.e_s, formation.rho, formation.lam)
+        out[rb.id] = cache[key]
+    return out
+
+
+def auto_horizon(formation: Formation, *, sets: dict[int, DesiredSets] | None = None,
+                 K: int = 2000) -> AutoHorizon:
+    """The smallest N with every ``e_i[0] ∈ Θ_N(Ω_e,i, U)``: ``max_i min_steps(e_i[0])``.
+
+    Raises
+    ------
+    InfeasibleError
+        Some robot cannot reach its Ω_e within ``K`` steps.
+
+    Examples
+    --------
+    The paper's leader 1 (Sec. V-A: e[0] = (20, 5), ‖u_e‖∞ <= 2.5, h = 0.2, ρ = 0.1) with
+    the printed N = 10 needs ⌈(20 − 0.1) / 0.5⌉ = 40 steps:
+
+    >>> from segsets.formation import parse_formation
+    >>> fm = parse_formation({
+    ...     "dynamics": {"h": 0.2}, "constraints": {"u_max": 2.5, "e_max": 60.0},
+    ...     "sets": {"lam": 0.65, "rho": 0.1}, "mpc": {"horizon": 10},
+    ...     "formation": {"r": 0.4, "r_min": 0.4},
+    ...     "groups": [{"leader": 1, "goal": [20.0, 10.0]}],
+    ...     "robots": [{"id": 1, "initial_error": [20.0, 5.0], "Q": 15.0, "R": 10.0}]})
+    >>> ah = auto_horizon(fm)
+    >>> ah.horizon, ah.file_horizon, ah.outside
+    (40, 10, (1,))
+    """
+    S = formation_sets(formation) if sets is None else sets
+    needs: dict[int, int] = {}
+    for rb in formation.robots:
+        try:
+            needs[rb.id] = int(min_steps(formation.system, S[rb.id].Omega, rb.e0, K).steps)
+        except InfeasibleError:
+            raise InfeasibleError(f"robot {rb.id}: its start e[0] = {rb.e0.tolist()} cannot "
+                                  f"reach Ω_e within {K} steps") from None
+    N = max(1, max(needs.values()))
+    outside = tuple(i for i, v in needs.items() if v > formation.horizon)
+    return AutoHorizon(N, formation.horizon, needs, outside)
+
+
+# --------------------------------------------------------------------------- result
+
+
+def _ro(a: Any) -> Any:
+    a = np.asarray(a)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class SimResult:
+    """The log of one closed-loop run (``T`` control steps, ``n`` robots, horizon ``N``).
+
+    Robots are in the formation's order (ascending id); arrays are read-only. State
+    arrays have ``T + 1`` rows (states 0..T); per-step arrays ``T`` rows (steps 0..T−1).
+
+    Attributes
+    ----------
+    ids, roles, leaders, groups : ndarray (n,)
+        Robot id, ``"leader"``/``"follower"``, its leader's id, its group index.
+    goals : ndarray (n, 2)
+        ``x_s`` of each robot's group (a follower's target moves with its leader).
+    e_s : ndarray (n, 2)
+        Steady errors (slots).
+    positions : ndarray (T+1, n, 2)
+        Positions, after the relocations of that step.
+    errors : ndarray (T+1, n, 2)
+        True errors ``e = x_d − x``.
+    measured, fed : ndarray (T, n, 2)
+        Measured error ``ē[k]`` and the error given to the MPC (measured or ``e[1|k−1]``).
+    u, u_e : ndarray (T, n, m)
+        Applied velocity ``u_i`` and error input ``u_e = u_d − u_i``.
+    plans : ndarray (T, n, N+1, 2)
+        Predicted errors ``e[0..N|k]`` of what the robot applied (MPC plan or fallback).
+    predicted_positions : ndarray (T, n, N+1, 2)
+        ``x_d[j|k] − e[j|k]``.
+    n_constraints : ndarray (T, n) of int
+        Active collision slots in the solve.
+    status : ndarray (T, n) of str
+        The MPC's status (cvxpy's words).
+    mode : ndarray (T, n) of str
+        ``"mpc"``, ``"tail"`` or ``"hold"``.
+    solve_time : ndarray (T, n)
+        Seconds of the MPC call.
+    trigger : ndarray (T, n) of bool
+        True = the measured error was fed.
+    deviation : ndarray (T, n)
+        ``δ̄[k] = ‖ē[k] − e[1|k−1]‖`` (NaN at ``k = 0``).
+    step_time : ndarray (T,)
+        Wall-clock seconds of each step (everything, solves included).
+    perturbations : tuple of Perturbation
+    remark3 : tuple of Remark3Check
+    collisions : tuple of CollisionRecord
+        Every half-space given to an MPC (robot ids, not indices).
+    events : tuple of SimEvent
+    omegas, theta1s : tuple of Polytope
+        Each robot's Ω_e and Θ_1(Ω_e, Φ(Ω_e)) (not saved in the log).
+    """
+
+    name: str
+    source: str
+    horizon: int
+    h: float
+    r: float
+    r_min: float
+    rho: float
+    collision: bool
+    collision_slots: int
+    noise_std: float
+    trigger_name: str
+    ids: NDArray[np.int64]
+    roles: NDArray[np.str_]
+    leaders: NDArray[np.int64]
+    groups: NDArray[np.int64]
+    goals: FloatArray
+    e_s: FloatArray
+    positions: FloatArray
+    errors: FloatArray
+    measured: FloatArray
+    fed: FloatArray
+    u: FloatArray
+    u_e: FloatArray
+    plans: FloatArray
+    predicted_positions: FloatArray
+    n_constraints: NDArray[np.int64]
+    status: NDArray[np.str_]
+    mode: NDArray[np.str_]
+    solve_time: FloatArray
+    trigger: NDArray[np.bool_]
+    deviation: FloatArray
+    step_time: FloatArray
+    perturbations: tuple[Perturbation, ...]
+    remark3: tuple[Remark3Check, ...]
+    collisions: tuple[CollisionRecord, ...]
+    events: tuple[SimEvent, ...]
+    omegas: tuple[Polytope, ...] = field(repr=False)
+    theta1s: tuple[Polytope, ...] = field(repr=False)
+    wall_time: float = 0.0
+
+    @property
+    def steps(self) -> int:
+        """Number of control steps ``T``."""
+        return int(self.u.shape[0])
+
+    @property
+    def n_robots(self) -> int:
+        return int(self.ids.shape[0])
+
+    @property
+    def held(self) -> tuple[int, ...]:
+        """Ids of robots that had to hold still at some step (no plan, no tail)."""
+        return tuple(int(i) for i in self.ids[(self.mode == "hold").any(axis=0)])
+
+    @property
+    def n_fallbacks(self) -> int:
+        """Number of (step, robot) without a solution of the MPC (tail or hold)."""
+        return int((self.mode != "mpc").sum())
+
+    def index(self, robot_id: int) -> int:
+        """Position of robot ``robot_id`` in the arrays."""
+        hit = np.flatnonzero(self.ids == robot_id)
+        if hit.size == 0:
+            raise ParameterError(f"robot_id: no robot with id {robot_id} (ids: "
+                                 f"{self.ids.tolist()})")
+        return int(hit[0])
+
+    def in_omega(self, k: int, *, tol: float = MEMBER_TOL) -> NDArray[np.bool_]:
+        """Per robot: is the true error of state ``k`` in its Ω_e (permissive by ``tol``)?"""
+        return np.array([bool(O.contains(e, tol=tol)) for O, e in zip(self.omegas,
+                                                                       self.errors[k])])
+
+    # ---------------------------------------------------------------- saving
+
+    def arrays(self) -> dict[str, NDArray]:
+        """Everything of the log as plain arrays (what :meth:`save` writes to ``log.npz``)."""
+        ev = self.events
+        pt = self.perturbations
+        r3 = self.remark3
+        cl = self.collisions
+        d = int(self.positions.shape[-1])
+        return {
+            "ids": np.asarray(self.ids), "roles": np.asarray(self.roles),
+            "leaders": np.asarray(self.leaders), "groups": np.asarray(self.groups),
+            "goals": np.asarray(self.goals), "e_s": np.asarray(self.e_s),
+            "positions": np.asarray(self.positions), "errors": np.asarray(self.errors),
+            "measured": np.asarray(self.measured), "fed": np.asarray(self.fed),
+            "u": np.asarray(self.u), "u_e": np.asarray(self.u_e),
+            "plans": np.asarray(self.plans),
+            "predicted_positions": np.asarray(self.predicted_positions),
+            "n_constraints": np.asarray(self.n_constraints),
+            "status": np.asarray(self.status), "mode": np.asarray(self.mode),
+            "solve_time": np.asarray(self.solve_time), "trigger": np.asarray(self.trigger),
+            "deviation": np.asarray(self.deviation), "step_time": np.asarray(self.step_time),
+            "perturbation_step": np.array([p.step for p in pt], dtype=np.int64),
+            "perturbation_robot": np.array([p.robot for p in pt], dtype=np.int64),
+            "perturbation_displacement": np.array([p.displacement for p in pt],
+                                                  dtype=float).reshape(len(pt), d),
+            "collision_step": np.array([c.step for c in cl], dtype=np.int64),
+            "collision_robot": np.array([c.robot for c in cl], dtype=np.int64),
+            "collision_neighbour": np.array([c.neighbour for c in cl], dtype=np.int64),
+            "collision_constrained_step": np.array([c.constrained_step for c in cl],
+                                                   dtype=np.int64),
+            "collision_distance": np.array([c.distance for c in cl], dtype=float),
+            "collision_q": np.array([c.neighbour_position for c in cl],
+                                    dtype=float).reshape(len(cl), d),
+            "collision_g": np.array([c.g for c in cl], dtype=float).reshape(len(cl), d),
+            "collision_c": np.array([c.c for c in cl], dtype=float),
+            "remark3_step": np.array([c.step for c in r3], dtype=np.int64),
+            "remark3_robot": np.array([c.robot for c in r3], dtype=np.int64),
+            "remark3_steps": np.array([-1 if c.steps is None else c.steps for c in r3],
+                                      dtype=np.int64),
+            "remark3_in_theta_N": np.array([c.in_theta_N for c in r3], dtype=bool),
+            "event_step": np.array([e.step for e in ev], dtype=np.int64),
+            "event_robot": np.array([e.robot for e in ev], dtype=np.int64),
+            "event_kind": np.array([e.kind for e in ev], dtype=np.str_),
+            "event_detail": np.array([e.detail for e in ev], dtype=np.str_),
+            "meta_name": np.array(self.name), "meta_source": np.array(self.source),
+            "meta_trigger": np.array(self.trigger_name),
+            "meta_scalars": np.array([self.horizon, self.h, self.r, self.r_min, self.rho,
+                                      float(self.collision), self.collision_slots,
+                                      self.noise_std, self.wall_time]),
+        }
+
+    def summary_rows(self, *, tol: float = MEMBER_TOL) -> list[dict[str, Any]]:
+        """One row per robot: final state, fallbacks, collision work, solve times."""
+        final_in = self.in_omega(self.steps, tol=tol)
+        rows = []
+        for i in range(self.n_robots):
+            st = self.solve_time[:, i]
+            rows.append({
+                "id": int(self.ids[i]), "role": str(self.roles[i]),
+                "leader": int(self.leaders[i]), "group": int(self.groups[i]),
+                "final_x": float(self.positions[-1, i, 0]),
+                "final_y": float(self.positions[-1, i, 1]),
+                "final_ex": float(self.errors[-1, i, 0]),
+                "final_ey": float(self.errors[-1, i, 1]),
+                "final_in_omega": bool(final_in[i]),
+                "steps_tail": int((self.mode[:, i] == "tail").sum()),
+                "steps_hold": int((self.mode[:, i] == "hold").sum()),
+                "steps_with_constraints": int((self.n_constraints[:, i] > 0).sum()),
+                "measured_fed": int(self.trigger[:, i].sum()),
+                "solve_ms_mean": float(1e3 * st.mean()) if st.size else math.nan,
+                "solve_ms_max": float(1e3 * st.max()) if st.size else math.nan,
+            })
+        return rows
+
+    def save(self, directory: str | os.PathLike[str]) -> tuple[Path, Path]:
+        """Write ``log.npz`` and ``summary.csv`` into ``directory`` (created if missing).
+
+        Each file is written to a temporary file in the same directory and moved into
+        place with :func:`os.replace`, so an interrupted save leaves either the complete
+        new file or none (no half-written file, no temporary left behind).
+        """
+        d = Path(directory)
+        d.mkdir(parents=True, exist_ok=True)
+        arrays = self.arrays()
+
+        def write_npz(fh: Any) -> None:
+            np.savez_compressed(fh, **arrays)
+
+        buf = io.StringIO()
+        rows = self.summary_rows()
+        w = csv.DictWriter(buf, fieldnames=list(rows[0]) if rows else ["id"],
+                           lineterminator="\n")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (f"{v:.9g}" if isinstance(v, float) else v) for k, v in r.items()})
+        text = buf.getvalue().encode("utf-8")
+        p_log = atomic_write(d / "log.npz", write_npz)
+        p_sum = atomic_write(d / "summary.csv", lambda fh: fh.write(text))
+        return p_log, p_sum
+
+
+def atomic_write(path: str | os.PathLike[str], writer: Any) -> Path:
+    """Call ``writer(binary_file)`` on a temporary file next to ``path``, then rename it.
+
+    On any exception (or ``KeyboardInterrupt``) the temporary file is removed and
+    ``path`` is untouched.
+    """
+    p = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            writer(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, p)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    return p
+
+
+def load_log(directory: str | os.PathLike[str]) -> dict[str, NDArray]:
+    """The arrays of a saved ``log.npz`` (no pickles)."""
+    with np.load(Path(directory) / "log.npz", allow_pickle=False) as z:
+        return {k: z[k] for k in z.files}
+
+
+# ------------------------------------------------------------------------ simulate
+
+
+@dataclass
+class _Robot:
+    """Mutable per-robot state of one run (internal)."""
+
+    idx: int
+    id: int
+    leader_idx: int
+    is_leader: bool
+    mpc: FiniteTimeMPC
+    sets: DesiredSets
+    goal: FloatArray
+    u_d_const: FloatArray          # leaders: the input that keeps x_s still
+    last_plan: FloatArray | None = None
+    last_k: int = -1
+    mode: str = "mpc"
+    theta_seq: list[Polytope] | None = None
+
+
+#: Controllers built so far, by their exact data (:func:`_controller`).
+_CONTROLLERS: dict[tuple, FiniteTimeMPC] = {}
+
+#: At most this many controllers are kept (the oldest is dropped first).
+_CONTROLLER_CACHE_SIZE: int = 256
+
+
+def _controller(system: Any, ds: DesiredSets, Q: FloatArray, R: FloatArray, N: int, cost: str,
+                S: int) -> FiniteTimeMPC:
+    """A compiled :class:`FiniteTimeMPC` for this data, built once per process.
+
+    Building one with collision slots costs ~(S·N·n) cvxpy data evaluations (the fast
+    path's exact affine map), about 2 s at N = 40, S = 4; the solve itself is a pure
+    function of its parameters (e0 and the slots, which the simulator rewrites before
+    every solve), so robots and runs with identical data (system, Ω, Φ, Q, R, N, cost, S)
+    share one object.
+    """
+    def b(a: Any) -> bytes:
+        return np.ascontiguousarray(a, dtype=float).tobytes()
+
+    key = (b(system.A), b(system.B), b(system.U.A), b(system.U.b), b(system.E.A),
+           b(system.E.b), b(ds.Omega.A), b(ds.Omega.b), b(ds.phi.A), b(ds.phi.b), b(Q), b(R),
+           int(N), str(cost), int(S))
+    mpc = _CONTROLLERS.get(key)
+    if mpc is None:
+        mpc = FiniteTimeMPC(system, ds.Omega, ds.phi, Q, R, N, cost=cost, collision_slots=S)
+        if len(_CONTROLLERS) >= _CONTROLLER_CACHE_SIZE:
+            _CONTROLLERS.pop(next(iter(_CONTROLLERS)))
+        _CONTROLLERS[key] = mpc
+    return mpc
+
+
+def _check_int(name: str, v: Any, low: int) -> int:
+    if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < low:
+        raise ParameterError(f"{name}: expected an integer >= {low}, got {v!r}")
+    return int(v)
+
+
+def _make_rng(rng: Any) -> np.random.Generator | None:
+    if rng is None or isinstance(rng, np.random.Generator):
+        return rng
+    if isinstance(rng, int | np.integer) and not isinstance(rng, bool):
+        return np.random.default_rng(int(rng))
+    raise ParameterError(f"rng: expected a numpy Generator or an integer seed, got {rng!r}")
+
+
+def _leader_hold_input(formation: Formation, goal: FloatArray) -> FloatArray:
+    """``u_d`` of a leader: ``(I − A) x_s = B u_d`` (zero for the integrator)."""
+    A, B = formation.system.A, formation.system.B
+    rhs = goal - A @ goal
+    if np.allclose(rhs, 0.0, atol=1e-14):
+        return np.zeros(B.shape[1])
+    u, *_ = np.linalg.lstsq(B, rhs, rcond=None)
+    if np.abs(B @ u - rhs).max() > 1e-9 * max(1.0, float(np.abs(goal).max())):
+        raise InfeasibleError(f"goal: {goal.tolist()} is not an equilibrium of the position "
+                              f"model x⁺ = A x + B u, so a leader cannot stay there")
+    return u
+
+
+def _roll(A: FloatArray, B: FloatArray, e0: FloatArray, U: FloatArray) -> FloatArray:
+    E = np.empty((U.shape[0] + 1, e0.shape[0]))
+    E[0] = e0
+    for j in range(U.shape[0]):
+        E[j + 1] = A @ E[j] + B @ U[j]
+    return E
+
+
+def simulate(formation: Formation, *, steps: int | None = None, collision: bool = True,
+             perturbations: Iterable[Perturbation] = (), noise_std: float = 0.0,
+             rng: np.random.Generator | int | None = None, trigger: Any = None,
+             progress: bool = False, horizon: int | None = None,
+             collision_slots: int = DEFAULT_SLOTS, max_steps: int = DEFAULT_MAX_STEPS,
+             sets: dict[int, DesiredSets] | None = None, detection: str = "robot",
+             timing: str = "paper") -> SimResult:
+    """Run the formation's closed loop (see the module docstring for the timing).
+
+    Parameters
+    ----------
+    formation : Formation
+    steps : int, optional
+        Number of control steps ``T``. ``None``: until every robot has been in Ω_e for
+        :data:`SETTLE_STEPS` consecutive states after the last relocation, at most
+        ``max_steps``.
+    collision : bool
+        On-demand collision avoidance (Sec. III-C) on or off.
+    perturbations : iterable of Perturbation
+        Relocations (e.g. ``PAPER_PERTURBATION.draw(ids)``); each step must be < ``steps``.
+    noise_std : float
+        Standard deviation of the Gaussian noise on measured positions (needs ``rng``).
+    rng : numpy.random.Generator or int, optional
+        The only source of randomness (an int is a seed).
+    trigger : object with ``update(deviations) -> bool array``, optional
+        The AMS hook (:mod:`segsets.ams`); default :class:`~segsets.ams.AlwaysMeasured`.
+    progress : bool
+        A tqdm progress bar on stderr.
+    horizon : int, optional
+        MPC horizon N; default the formation's.
+    collision_slots : int
+        ``S``, half-spaces available per robot and step.
+    max_steps : int
+        Cap for ``steps=None``.
+    sets : dict, optional
+        Precomputed :func:`formation_sets` (saves recomputing them).
+    detection : {"robot", "pair"}
+        Conflict detection: :func:`segsets.collision.detect` (robot i's first conflict
+        step) or each pair's first conflict step.
+    timing : {"paper", "derived"}
+        Constrain ``e_i[k_c|k]`` (the paper) or ``e_i[k_c−1|k]`` (time-consistent with the
+        frozen neighbour; ``k_c = 1`` stays on ``e_i[1|k]``).
+
+    Returns
+    -------
+    SimResult
+
+    Raises
+    ------
+    InfeasibleError
+        A robot's first solve is infeasible: its start is outside Θ_N (the message names
+        the robot and the smallest feasible horizon).
+    ParameterError, DimensionError
+        Bad arguments (the message names the argument).
+    """
+    from segsets.ams import AlwaysMeasured
+
+    if not isinstance(formation, Formation):
+        raise ParameterError(f"formation: expected a Formation (segsets.formation), got "
+                             f"{type(formation).__name__}")
+    T_fixed = None if steps is None else _check_int("steps", steps, 1)
+    cap = T_fixed if T_fixed is not None else _check_int("max_steps", max_steps, 1)
+    N = formation.horizon if horizon is None else _check_int("horizon", horizon, 1)
+    S = _check_int("collision_slots", collision_slots, 0)
+    try:
+        sigma = float(noise_std)
+    except (TypeError, ValueError):
+        raise ParameterError(f"noise_std: expected a number >= 0, got {noise_std!r}") from None
+    if not math.isfinite(sigma) or sigma < 0:
+        raise ParameterError(f"noise_std: expected a finite number >= 0, got {noise_std!r}")
+    gen = _make_rng(rng)
+    if sigma > 0 and gen is None:
+        raise ParameterError("rng: measurement noise (noise_std > 0) needs a random generator "
+                             "(rng=numpy.random.default_rng(seed) or an integer seed)")
+    if detection not in ("robot", "pair"):
+        raise ParameterError(f"detection: expected 'robot' or 'pair', got {detection!r}")
+    if timing not in ("paper", "derived"):
+        raise ParameterError(f"timing: expected 'paper' or 'derived', got {timing!r}")
+    trig = AlwaysMeasured() if trigger is None else trigger
+    if not callable(getattr(trig, "update", None)):
+        raise ParameterError(f"trigger: expected an object with update(deviations), got "
+                             f"{type(trig).__name__}")
+    sys_ = formation.system
+    A, B = np.asarray(sys_.A), np.asarray(sys_.B)
+    n_dim, m = B.shape
+    specs = formation.robots
+    n = len(specs)
+    ids = [rb.id for rb in specs]
+    pos_of = {rid: i for i, rid in enumerate(ids)}
+    perts = tuple(perturbations)
+    for p in perts:
+        if not isinstance(p, Perturbation):
+            raise ParameterError(f"perturbations: expected Perturbation items, got "
+                                 f"{type(p).__name__}")
+        if p.robot not in pos_of:
+            raise ParameterError(f"perturbations: no robot with id {p.robot} (ids: {ids})")
+        if len(p.displacement) != n_dim:
+            raise DimensionError(f"perturbations: expected displacements of length {n_dim}, "
+                                 f"got {len(p.displacement)} for robot {p.robot}")
+        if p.step >= cap:
+            raise ParameterError(f"perturbations: step {p.step} (robot {p.robot}) is not "
+                                 f"before the end of the run ({cap} steps)")
+    by_step: dict[int, list[Perturbation]] = {}
+    for p in perts:
+        by_step.setdefault(p.step, []).append(p)
+    last_pert = max(by_step) if by_step else -1
+
+    dsets = formation_sets(formation) if sets is None else sets
+    goals = {g: np.asarray(gr.goal, dtype=float) for g, gr in enumerate(formation.groups)}
+    robots: list[_Robot] = []
+    for i, rb in enumerate(specs):
+        ds = dsets[rb.id]
+        mpc = _controller(sys_, ds, rb.Q, rb.R, N, formation.cost, S if collision else 0)
+        mpc.clear_collision()
+        lead = rb.role == "leader"
+        goal = goals[rb.group]
+        robots.append(_Robot(i, rb.id, pos_of[rb.leader], lead, mpc, ds, goal,
+                             _leader_hold_input(formation, goal) if lead else np.zeros(m)))
+    leaders = [r for r in robots if r.is_leader]
+    followers = [r for r in robots if not r.is_leader]
+    lidx = np.array([r.leader_idx for r in robots])
+    is_lead = np.array([r.is_leader for r in robots])
+    goal_arr = np.array([r.goal for r in robots])
+    followers_of: dict[int, list[int]] = {r.idx: [] for r in robots}
+    for r in followers:
+        followers_of[r.leader_idx].append(r.idx)
+
+    def desired_now(x: FloatArray) -> FloatArray:
+        return np.where(is_lead[:, None], goal_arr, x[lidx])
+
+    # logs
+    x = np.array([rb.x0 for rb in specs], dtype=float)
+    X = [x.copy()]
+    Etrue: list[FloatArray] = []
+    L_meas, L_fed, L_u, L_ue, L_plan, L_pp = [], [], [], [], [], []
+    L_nc, L_st, L_mode, L_time, L_trig, L_dev, L_step = [], [], [], [], [], [], []
+    events: list[SimEvent] = []
+    remark3: list[Remark3Check] = []
+    coll_log: list[CollisionRecord] = []
+    applied: list[Perturbation] = []
+    e_pred = np.zeros((n, n_dim))
+    paths_prev: FloatArray | None = None
+    active: dict[int, bool] = {}
+    settled = 0
+    t_run = time.perf_counter()
+
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=cap, file=sys.stderr, desc=formation.name or "simulate", unit="step",
+                   leave=False)
+    try:
+        for k in range(cap):
+            t_step = time.perf_counter()
+            # 1. relocations
+            touched: list[int] = []
+            for p in by_step.get(k, ()):
+                i = pos_of[p.robot]
+                x[i] += np.asarray(p.displacement)
+                applied.append(p)
+                events.append(SimEvent(k, p.robot, "perturbation",
+                                       f"displaced by {list(np.round(p.displacement, 6))}"))
+                touched.append(i)
+                if robots[i].is_leader:
+                    touched.extend(followers_of[i])
+            X[-1] = x.copy()                       # positions[k] is after the relocation
+            e_true = desired_now(x) - x
+            Etrue.append(e_true.copy())
+            for i in sorted(set(touched)):
+                remark3.append(_remark3(robots[i], sys_, e_true[i], N, k))
+            # 2. measurement
+            if sigma > 0:
+                xm = x + gen.normal(0.0, sigma, size=x.shape)
+            else:
+                xm = x
+            e_meas = desired_now(xm) - xm
+            # 3. trigger
+            if k == 0:
+                dev = np.full(n, np.nan)
+                feed = np.ones(n, dtype=bool)
+            else:
+                dev = np.linalg.norm(e_meas - e_pred, axis=1)
+                feed = np.asarray(trig.update(dev), dtype=bool)
+                if feed.shape != (n,):
+                    raise DimensionError(f"trigger.update: expected a bool array of shape "
+                                         f"({n},), got shape {feed.shape}")
+            e_fed = np.where(feed[:, None], e_meas, e_pred)
+            # 4. detections
+            dets_by: dict[int, list] = {}
+            if collision and S and paths_prev is not None:
+                for d in _detections(paths_prev, formation.r_min, detection, timing):
+                    dets_by.setdefault(d.robot, []).append(d)
+            # 5. solves, leaders first
+            U_app = np.zeros((n, m))
+            Ue_app = np.zeros((n, m))
+            plans = np.zeros((n, N + 1, n_dim))
+            ppos = np.zeros((n, N + 1, n_dim))
+            nc = np.zeros(n, dtype=np.int64)
+            st = np.empty(n, dtype=object)
+            md = np.empty(n, dtype=object)
+            tsolve = np.zeros(n)
+            # leaders first (followers need their plans); within each role the robots
+            # without detections solve first, so a controller shared by several robots is
+            # cleared at most once per step
+            for r in sorted(leaders, key=lambda q: q.idx in dets_by) + \
+                    sorted(followers, key=lambda q: q.idx in dets_by):
+                i = r.idx
+                if r.is_leader:
+                    xd_traj = np.broadcast_to(r.goal, (N + 1, n_dim))
+                    u_d = r.u_d_const
+                else:
+                    xd_traj = ppos[r.leader_idx]
+                    u_d = U_app[r.leader_idx]
+                if collision and S:
+                    # controllers may be shared by robots with identical data: the slots
+                    # are (re)written before every solve that needs them, cleared otherwise
+                    dl = dets_by.get(i, [])
+                    if dl:
+                        cons = [constraint(d, xd_traj, formation.r_min) for d in dl]
+                        sl = to_slots(cons, S, N, n_dim)
+                        r.mpc.set_collision(sl.G, sl.c)
+                        active[id(r.mpc)] = True
+                        nc[i] = sl.n_active
+                        for it in sl.kept:
+                            dd = it.detection
+                            coll_log.append(CollisionRecord(
+                                k, r.id, ids[dd.neighbour], it.step, dd.distance,
+                                dd.neighbour_position, it.halfspace.g, it.halfspace.c))
+                        if sl.dropped:
+                            events.append(SimEvent(k, r.id, "slots_dropped",
+                                                   f"{sl.dropped} farther constraint(s) did "
+                                                   f"not fit in {S} slots"))
+                    elif active.get(id(r.mpc), False):
+                        r.mpc.clear_collision()
+                        active[id(r.mpc)] = False
+                if k == 0:
+                    try:
+                        sol = r.mpc.first_solve(e_fed[i])
+                    except InfeasibleError as exc:
+                        raise InfeasibleError(f"robot {r.id} ({specs[i].role}): {exc}") from None
+                else:
+                    sol = r.mpc.solve(e_fed[i])
+                tsolve[i] = sol.solve_time
+                st[i] = sol.status
+                if sol.ok:
+                    u_e = sol.U[0]
+                    E = sol.E
+                    if r.mode != "mpc":
+                        events.append(SimEvent(k, r.id, "resumed", f"MPC solved again "
+                                               f"({sol.status}) after {r.mode}"))
+                    r.mode = "mpc"
+                    r.last_plan, r.last_k = sol.U, k
+                    md[i] = "mpc"
+                else:
+                    j = k - r.last_k
+                    if r.last_plan is not None and j < N:
+                        u_e = r.last_plan[j]
+                        tail = np.vstack([r.last_plan[j:], np.zeros((j, m))])
+                        E = _roll(A, B, e_fed[i], tail)
+                        if r.mode != "tail":
+                            events.append(SimEvent(k, r.id, "tail",
+                                                   f"MPC status {sol.status!r}: following "
+                                                   f"the tail of the plan of step {r.last_k}"))
+                        r.mode = "tail"
+                    else:
+                        u_e = np.asarray(u_d, dtype=float).copy()      # u_i = 0
+                        E = None
+                        if r.mode != "hold":
+                            events.append(SimEvent(k, r.id, "hold",
+                                                   f"MPC status {sol.status!r} and no tail "
+                                                   f"left: holding still (u = 0)"))
+                        r.mode = "hold"
+                    md[i] = r.mode
+                u_i = np.asarray(u_d, dtype=float) - u_e
+                U_app[i] = u_i
+                Ue_app[i] = u_e
+                if E is None:
+                    # holding still: u = 0 from now on, x[j+1] = A x[j]
+                    xs = np.empty((N + 1, n_dim))
+                    xs[0] = xd_traj[0] - e_fed[i]
+                    for jj in range(N):
+                        xs[jj + 1] = A @ xs[jj]
+                    E = xd_traj - xs
+                    E[0] = e_fed[i]
+                plans[i] = E
+                ppos[i] = xd_traj - E
+            # 6./7. bookkeeping and motion
+            e_pred = plans[:, 1, :].copy()
+            paths_prev = ppos
+            L_meas.append(e_meas)
+            L_fed.append(e_fed)
+            L_u.append(U_app)
+            L_ue.append(Ue_app)
+            L_plan.append(plans)
+            L_pp.append(ppos)
+            L_nc.append(nc)
+            L_st.append(st.astype(str))
+            L_mode.append(md.astype(str))
+            L_time.append(tsolve)
+            L_trig.append(feed)
+            L_dev.append(dev)
+            x = x @ A.T + U_app @ B.T
+            X.append(x.copy())
+            L_step.append(time.perf_counter() - t_step)
+            if bar is not None:
+                bar.update(1)
+            if T_fixed is None:
+                e_next = desired_now(x) - x
+                inside = all(r.sets.Omega.contains(e_next[r.idx], tol=MEMBER_TOL)
+                             for r in robots)
+                settled = settled + 1 if inside else 0
+                if settled >= SETTLE_STEPS and k + 1 > last_pert:
+                    break
+    finally:
+        if bar is not None:
+            bar.close()
+    Etrue.append(desired_now(x) - x)
+    T = len(L_u)
+    return SimResult(
+        name=formation.name, source=formation.source, horizon=N,
+        h=float(formation.h) if formation.h is not None else 1.0,
+        r=formation.r, r_min=formation.r_min, rho=formation.rho, collision=bool(collision),
+        collision_slots=S if collision else 0, noise_std=sigma,
+        trigger_name=type(trig).__name__,
+        ids=_ro(np.array(ids, dtype=np.int64)),
+        roles=_ro(np.array([rb.role for rb in specs], dtype=np.str_)),
+        leaders=_ro(np.array([rb.leader for rb in specs], dtype=np.int64)),
+        groups=_ro(np.array([rb.group for rb in specs], dtype=np.int64)),
+        goals=_ro(goal_arr), e_s=_ro(np.array([rb.e_s for rb in specs], dtype=float)),
+        positions=_ro(np.array(X)), errors=_ro(np.array(Etrue)),
+        measured=_ro(np.array(L_meas).reshape(T, n, n_dim)),
+        fed=_ro(np.array(L_fed).reshape(T, n, n_dim)),
+        u=_ro(np.array(L_u).reshape(T, n, m)), u_e=_ro(np.array(L_ue).reshape(T, n, m)),
+        plans=_ro(np.array(L_plan).reshape(T, n, N + 1, n_dim)),
+        predicted_positions=_ro(np.array(L_pp).reshape(T, n, N + 1, n_dim)),
+        n_constraints=_ro(np.array(L_nc, dtype=np.int64).reshape(T, n)),
+        status=_ro(np.array(L_st, dtype=np.str_).reshape(T, n)),
+        mode=_ro(np.array(L_mode, dtype=np.str_).reshape(T, n)),
+        solve_time=_ro(np.array(L_time).reshape(T, n)),
+        trigger=_ro(np.array(L_trig, dtype=bool).reshape(T, n)),
+        deviation=_ro(np.array(L_dev).reshape(T, n)),
+        step_time=_ro(np.array(L_step)),
+        perturbations=tuple(applied), remark3=tuple(remark3), collisions=tuple(coll_log),
+        events=tuple(events),
+        omegas=tuple(r.sets.Omega for r in robots),
+        theta1s=tuple(r.sets.theta1 for r in robots),
+        wall_time=time.perf_counter() - t_run,
+    )
+
+
+def _detections(paths: FloatArray, r_min: float, mode: str, timing: str) -> list[Detection]:
+    """Detections on the previous step's predicted positions (see :func:`simulate`).
+
+    ``mode="robot"``: :func:`segsets.collision.detect` (robot i's first conflict step
+    k_c,i and every neighbour closer than r_min at that step). ``mode="pair"``: for every
+    pair its own first conflict step. ``timing="derived"`` moves each constraint from
+    e_i[k_c|k] to e_i[k_c−1|k] (when k_c >= 2), the time of the frozen neighbour.
+    """
+    if mode == "robot":
+        dets = detect(paths, r_min)
+    else:
+        first: dict[tuple[int, int], Detection] = {}
+        for j in range(1, paths.shape[1]):
+            pts = paths[:, j]
+            for a, b in close_pairs(pts, r_min).tolist():
+                if (a, b) in first:
+                    continue
+                dist = math.dist(pts[a], pts[b])
+                pa, pb = tuple(pts[a].tolist()), tuple(pts[b].tolist())
+                first[(a, b)] = Detection(a, b, j, dist, pa, pb)
+                first[(b, a)] = Detection(b, a, j, dist, pb, pa)
+        dets = sorted(first.values(), key=lambda d: (d.robot, d.neighbour))
+    if timing == "derived":
+        dets = [replace(d, step=d.step - 1) if d.step >= 2 else d for d in dets]
+    return dets
+
+
+def _remark3(r: _Robot, system: Any, e: FloatArray, N: int, k: int) -> Remark3Check:
+    """Remark 3: ``min_steps(e) <= N`` for the relocated error (Θ_1..Θ_N cached per robot)."""
+    if r.theta_seq is None:
+        r.theta_seq = controllable_sets(system, r.sets.Omega, N)
+    try:
+        s: int | None = int(min_steps(system, r.sets.Omega, e, N, sets=r.theta_seq).steps)
+    except SegsetsError:
+        s = None
+    return Remark3Check(k, r.id, tuple(float(v) for v in e), s, s is not None)
