@@ -1,0 +1,376 @@
+"""``segsets simulate``: the closed loop of a formation file, with logs, metrics and a figure.
+
+::
+
+    segsets simulate SCENARIO.toml --out DIR [--no-collision] [--perturb SPEC] [--steps K]
+                     [--noise STD] [--seed S] [--horizon N|auto] [--force]
+
+Writes into ``DIR``: ``log.npz`` and ``summary.csv`` (:meth:`segsets.sim.SimResult.save`),
+``metrics.json`` (:mod:`segsets.metrics` plus the settings, the relocations, Remark 3,
+fallback events and every change made to the scenario) and ``trajectory.png``.
+Everything is written into a temporary directory next to ``DIR`` and renamed into place
+at the very end: an error or an interrupt leaves nothing behind. ``DIR`` must not exist,
+or be empty, unless ``--force`` (then it is replaced).
+
+The horizon
+-----------
+Theorem 1 needs every start in Θ_N(Ω_e, U). Without ``--horizon`` the file's N is used
+when it satisfies that; when it does not (the paper's scenario as printed: N = 10, the
+leaders need 40 steps), the command **says so** and runs the closest faithful variant:
+the smallest horizon that makes every robot feasible (``--horizon auto``), naming the
+change on stdout and under ``"changes"`` in ``metrics.json``. ``--horizon N`` is taken
+as given: a start outside Θ_N is then an error (exit status 2).
+
+``--perturb``
+-------------
+``paper`` (Sec. V-A, Scenario 1: every robot, k = 8, 10, 12, ‖p‖∞ <= 0.6, seed 0) or
+``"robots=2,4;steps=8,10,12;size=0.6;seed=0"`` (keys: robots (ids or ``all``), steps,
+size, seed, kind = ``box`` | ``edge``; see :func:`segsets.sim.parse_perturbation_spec`).
+
+Errors
+------
+As for ``segsets certify``: a :class:`~segsets.errors.SegsetsError` (bad file, bad
+option, infeasible start, ...) becomes one line on stderr and exit status 2, no traceback.
+
+Adding options
+--------------
+Append a function ``f(parser)`` to :data:`ARGUMENTS` to add command-line options, and a
+function ``g(args, formation, sets) -> trigger | None`` to :data:`TRIGGERS` to build an
+AMS trigger from them (the first non-None wins; none means
+:class:`segsets.ams.AlwaysMeasured`). Every option lands in ``metrics.json["settings"]``
+automatically.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import shutil
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from segsets.errors import ParameterError
+
+__all__ = ["ARGUMENTS", "TRIGGERS", "SimulateRun", "register", "run_simulate"]
+
+
+# ----------------------------------------------------------------------- options
+
+
+def _positive_int(name: str) -> Callable[[str], int]:
+    def conv(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name}: expected a positive integer, got "
+                                             f"{text!r}") from None
+        if v < 1:
+            raise argparse.ArgumentTypeError(f"{name}: expected a positive integer, got {v}")
+        return v
+    return conv
+
+
+def _nonneg_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--seed: expected an integer >= 0, got {text!r}"
+                                         ) from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"--seed: expected an integer >= 0, got {v}")
+    return v
+
+
+def _nonneg_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--noise: expected a number >= 0, got {text!r}"
+                                         ) from None
+    if not math.isfinite(v) or v < 0:
+        raise argparse.ArgumentTypeError(f"--noise: expected a finite number >= 0, got {v}")
+    return v
+
+
+def _horizon(text: str) -> str | int:
+    if text == "auto":
+        return "auto"
+    return _positive_int("--horizon")(text)
+
+
+def _core_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("formation", help="formation TOML file")
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="output directory (must not exist or be empty, unless --force)")
+    p.add_argument("--force", action="store_true", help="replace DIR if it exists")
+    p.add_argument("--no-collision", dest="collision", action="store_false",
+                   help="disable on-demand collision avoidance (Sec. III-C)")
+    p.add_argument("--perturb", metavar="SPEC", default=None,
+                   help="relocations: 'paper' or 'robots=2,4;steps=8,10,12;size=0.6;seed=0'")
+    p.add_argument("--steps", type=_positive_int("--steps"), default=None, metavar="K",
+                   help="number of control steps (default: until settled in Ω_e, at most "
+                        "400)")
+    p.add_argument("--noise", type=_nonneg_float, default=0.0, metavar="STD",
+                   help="std of Gaussian noise on measured positions (default 0)")
+    p.add_argument("--seed", type=_nonneg_int, default=0, metavar="S",
+                   help="seed of the measurement noise (default 0)")
+    p.add_argument("--horizon", type=_horizon, default=None, metavar="N|auto",
+                   help="MPC horizon; default: the file's if every start is in Θ_N, "
+                        "else the smallest feasible one (said in the output)")
+
+
+#: Functions ``f(parser)`` adding options to ``segsets simulate`` (the AMS options go here).
+ARGUMENTS: list[Callable[[argparse.ArgumentParser], None]] = [_core_arguments]
+
+#: Functions ``g(args, formation, sets) -> trigger | None``; the first non-None is used.
+TRIGGERS: list[Callable[[argparse.Namespace, Any, Any], Any]] = []
+
+
+def register(sub: Any) -> None:
+    """Add ``simulate`` to the ``segsets`` sub-command parsers."""
+    p = sub.add_parser("simulate", help="closed loop of a formation: logs, metrics, figure",
+                       description=__doc__.split("\n\n")[0])
+    for add in ARGUMENTS:
+        add(p)
+    p.set_defaults(func=_cmd_simulate)
+
+
+# ----------------------------------------------------------------------- the run
+
+
+@dataclass(frozen=True)
+class SimulateRun:
+    """What :func:`run_simulate` did: the result, its metrics, and the report."""
+
+    result: Any
+    metrics: Any
+    report: dict[str, Any]
+    notice: str
+
+
+def _json_safe(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {str(k): _json_safe(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_json_safe(v) for v in x]
+    if isinstance(x, np.generic):
+        return _json_safe(x.item())
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, Path):
+        return str(x)
+    return x
+
+
+def _settings(args: argparse.Namespace) -> dict[str, Any]:
+    return {k: v for k, v in sorted(vars(args).items())
+            if k not in ("func", "command") and not callable(v)}
+
+
+def run_simulate(args: argparse.Namespace, *, progress: bool = False,
+                 on_notice: Callable[[str], None] | None = None) -> SimulateRun:
+    """Everything of ``segsets simulate`` except writing files (for the CLI and tests).
+
+    ``on_notice`` receives, before the run starts, the line saying what was changed to
+    make the scenario runnable (if anything).
+    """
+    from segsets.formation import load_formation
+    from segsets.metrics import evaluate
+    from segsets.sim import (
+        DEFAULT_MAX_STEPS,
+        auto_horizon,
+        formation_sets,
+        parse_perturbation_spec,
+        simulate,
+    )
+
+    spec = parse_perturbation_spec(args.perturb) if args.perturb is not None else None
+    fm = load_formation(args.formation)
+    sets = formation_sets(fm)
+    ah = auto_horizon(fm, sets=sets)
+    changes: list[dict[str, Any]] = []
+    notice = ""
+    if args.horizon is None:
+        N, source = fm.horizon, "file"
+        if ah.outside:
+            N, source = ah.horizon, "auto (file horizon infeasible)"
+            need = ", ".join(f"robot {i}: {ah.needs[i]}" for i in ah.outside)
+            why = (f"the scenario as given cannot run as the theory requires: with the file's "
+                   f"horizon N = {fm.horizon}, robot(s) {list(ah.outside)} start outside "
+                   f"Θ_N(Ω_e, U) (min_steps {need}), so the first MPC problem is infeasible "
+                   f"(Theorem 1 assumes e[0] ∈ Θ_N). Closest faithful variant: the smallest "
+                   f"horizon that makes every robot feasible, N = {ah.horizon}; nothing "
+                   f"else changed")
+            changes.append({"what": "mpc.horizon", "from": fm.horizon, "to": ah.horizon,
+                            "why": why})
+            notice = (f"note: {fm.name}: horizon N = {fm.horizon} (file) is infeasible — "
+                      f"robot(s) {list(ah.outside)} start outside Θ_{fm.horizon} "
+                      f"(min_steps {need}); running the closest faithful variant with "
+                      f"N = {ah.horizon} (the smallest feasible horizon); nothing else changed")
+    elif args.horizon == "auto":
+        N, source = ah.horizon, "auto (--horizon auto)"
+        if N != fm.horizon:
+            changes.append({"what": "mpc.horizon", "from": fm.horizon, "to": N,
+                            "why": "--horizon auto: max over robots of min_steps(e[0])"})
+    else:
+        N, source = int(args.horizon), "--horizon"
+        if N != fm.horizon:
+            changes.append({"what": "mpc.horizon", "from": fm.horizon, "to": N,
+                            "why": "--horizon given on the command line"})
+    if notice and on_notice is not None:
+        on_notice(notice)
+    ids = [rb.id for rb in fm.robots]
+    perts = spec.draw(ids) if spec is not None else ()
+    cap = args.steps if args.steps is not None else DEFAULT_MAX_STEPS
+    late = [p for p in perts if p.step >= cap]
+    if late:
+        raise ParameterError(f"--perturb: step {late[0].step} is not before the end of the run "
+                             f"({cap} steps; see --steps)")
+    trigger = None
+    for make in TRIGGERS:
+        trigger = make(args, fm, sets)
+        if trigger is not None:
+            break
+    rng = np.random.default_rng(args.seed)
+    t0 = time.perf_counter()
+    res = simulate(fm, steps=args.steps, collision=args.collision, perturbations=perts,
+                   noise_std=args.noise, rng=rng, trigger=trigger, progress=progress,
+                   horizon=N, sets=sets)
+    wall = time.perf_counter() - t0
+    met = evaluate(res)
+    ev_counts: dict[str, int] = {}
+    for e in res.events:
+        ev_counts[e.kind] = ev_counts.get(e.kind, 0) + 1
+    report = {
+        "scenario": fm.name,
+        "source": str(args.formation),
+        "horizon": {"file": fm.horizon, "used": N, "source": source},
+        "changes": changes,
+        "min_steps": {str(k): v for k, v in ah.needs.items()},
+        "settings": {**_settings(args), "perturb_resolved": spec.describe() if spec else None,
+                     "trigger": res.trigger_name, "collision_slots": res.collision_slots,
+                     "steps_cap": cap},
+        "steps": res.steps,
+        "perturbations": [{"step": p.step, "robot": p.robot, "displacement": list(p.displacement)}
+                          for p in res.perturbations],
+        "remark3": [{"step": c.step, "robot": c.robot, "min_steps": c.steps,
+                     "in_theta_N": c.in_theta_N} for c in res.remark3],
+        "remark3_all_in_theta_N": all(c.in_theta_N for c in res.remark3),
+        "events": ev_counts,
+        "event_log": [{"step": e.step, "robot": e.robot, "kind": e.kind, "detail": e.detail}
+                      for e in res.events if e.kind != "perturbation"],
+        "fallback_steps": res.n_fallbacks,
+        "held": list(res.held),
+        "metrics": met.to_dict(),
+        "timing": {"wall_s": wall, "step_ms_mean": 1e3 * float(np.mean(res.step_time)),
+                   "solve_share": float(res.solve_time.sum() / max(res.step_time.sum(),
+                                                                      1e-12))},
+    }
+    return SimulateRun(res, met, _json_safe(report), notice)
+
+
+def summary_text(run: SimulateRun, out: Path) -> str:
+    r, m = run.report, run.metrics
+    lines = [f"{r['scenario']}: {r['steps']} steps, horizon N = {r['horizon']['used']} "
+             f"({r['horizon']['source']}), collision avoidance "
+             f"{'on' if r['settings']['collision'] else 'off'}, "
+             f"{len(r['perturbations'])} relocation(s), noise σ = {r['settings']['noise']:g}"]
+    for c in r["changes"]:
+        lines.append(f"  changed: {c['what']} {c['from']} -> {c['to']}")
+
+    def f(v: Any) -> str:
+        return "-" if v is None else str(v)
+
+    lines.append(f"  convergence (first step staying in the set, max per type): leaders Θ_1 "
+                 f"{f(m.leaders_theta1)}, Ω_e {f(m.leaders_omega)}; followers Θ_1 "
+                 f"{f(m.followers_theta1)}, Ω_e {f(m.followers_omega)}")
+    md = m.min_distance
+    lines.append(f"  min distance {md.distance:.4g} (robots {md.pair[0]}, {md.pair[1]} at step "
+                 f"{md.step}); r_min = {m.r_min:g}; N_c actual {m.n_c_actual}, predicted "
+                 f"{m.n_c_predicted}")
+    if r["fallback_steps"]:
+        lines.append(f"  MPC without solution at {r['fallback_steps']} (step, robot): "
+                     f"{r['events'].get('tail', 0)} tail start(s), held robots {r['held']}")
+    if r["remark3"]:
+        lines.append(f"  Remark 3 after relocations: every relocated error in Θ_N: "
+                     f"{'yes' if r['remark3_all_in_theta_N'] else 'NO'}")
+    if not m.all_converged:
+        lines.append("  NOT every robot converged within the run")
+    lines.append(f"  wrote {out}/: log.npz summary.csv metrics.json trajectory.png")
+    return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------- files
+
+
+def _existing_ancestor(p: Path) -> Path:
+    q = p.parent
+    while not q.exists():
+        q = q.parent
+    return q
+
+
+def _check_out(out: Path, force: bool) -> None:
+    if out.exists():
+        if not out.is_dir():
+            raise ParameterError(f"--out: {out} exists and is not a directory")
+        if any(out.iterdir()) and not force:
+            raise ParameterError(f"--out: {out} exists and is not empty (use --force to "
+                                 f"replace it)")
+    anc = _existing_ancestor(out)
+    if not os.access(anc, os.W_OK):
+        raise ParameterError(f"--out: cannot write under {anc}")
+
+
+def _install(tmp: Path, out: Path) -> None:
+    """Move the finished temporary directory to ``out`` (replacing an old one last)."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    old = None
+    if out.exists():
+        old = out.with_name(f".{out.name}.old-{os.getpid()}")
+        os.replace(out, old)
+    try:
+        os.replace(tmp, out)
+    except BaseException:
+        if old is not None:
+            os.replace(old, out)
+        raise
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def write_outputs(run: SimulateRun, directory: Path) -> None:
+    """``log.npz``, ``summary.csv``, ``metrics.json``, ``trajectory.png`` into ``directory``."""
+    from segsets.plot import save_figure, trajectory_figure
+    from segsets.sim import atomic_write
+
+    run.result.save(directory)
+    text = json.dumps(run.report, indent=2, allow_nan=False).encode("utf-8")
+    atomic_write(directory / "metrics.json", lambda fh: fh.write(text))
+    save_figure(trajectory_figure(run.result), directory / "trajectory.png")
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    out = Path(args.out)
+    _check_out(out, args.force)
+    run = run_simulate(args, progress=sys.stderr.isatty(),
+                       on_notice=lambda s: print(s, flush=True))
+    anc = _existing_ancestor(out)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=anc))
+    try:
+        write_outputs(run, tmp)
+        _install(tmp, out)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+    print(summary_text(run, out))
+    return 0

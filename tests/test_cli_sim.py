@@ -1,0 +1,208 @@
+"""Tests of ``segsets simulate`` (segsets.cli_sim): outputs, the horizon rule, error rules.
+
+Every bad input must give exit status 2, one line on stderr, and write nothing at all.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import segsets.cli_sim as cli_sim
+from segsets.cli import main
+from segsets.sim import load_log
+
+ROOT = Path(__file__).resolve().parent.parent
+PAPER = str(ROOT / "scenarios" / "paper_simulation.toml")
+
+SMALL = """
+[scenario]
+name = "small"
+[dynamics]
+h = 0.2
+[constraints]
+u_max = 2.5
+e_max = 20.0
+[sets]
+lam = 0.65
+rho = 0.1
+[mpc]
+horizon = 8
+[formation]
+r = 0.4
+r_min = 0.4
+[[groups]]
+leader = 1
+goal = [0.0, 0.0]
+followers = [2]
+[[robots]]
+id = 1
+position = [2.0, 1.0]
+Q = 15.0
+R = 10.0
+[[robots]]
+id = 2
+position = [3.0, 2.5]
+Q = 25.0
+R = 10.0
+"""
+
+
+@pytest.fixture
+def small(tmp_path: Path) -> Path:
+    p = tmp_path / "small.toml"
+    p.write_text(SMALL)
+    return p
+
+
+def _listing(d: Path) -> list[str]:
+    return sorted(str(p.relative_to(d)) for p in d.rglob("*"))
+
+
+def test_simulate_writes_everything(small, tmp_path, capsys):
+    out = tmp_path / "runs" / "a"
+    rc = main(["simulate", str(small), "--out", str(out), "--steps", "14",
+               "--perturb", "robots=2;steps=5;size=0.3;seed=1"])
+    assert rc == 0
+    assert sorted(p.name for p in out.iterdir()) == ["log.npz", "metrics.json", "summary.csv",
+                                                    "trajectory.png"]
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["horizon"] == {"file": 8, "used": 8, "source": "file"} and m["changes"] == []
+    assert m["steps"] == 14 and m["perturbations"][0]["robot"] == 2
+    assert m["settings"]["perturb_resolved"].startswith("robots=2;steps=5;size=0.3;seed=1")
+    assert m["settings"]["trigger"] == "AlwaysMeasured"
+    assert {"leaders_omega", "n_c_actual", "n_c_predicted", "min_distance"} <= set(m["metrics"])
+    assert m["remark3"] and m["remark3"][0]["in_theta_N"] is True
+    assert load_log(out)["positions"].shape == (15, 2, 2)
+    assert (out / "trajectory.png").read_bytes()[:4] == b"\x89PNG"
+    text = capsys.readouterr().out
+    assert "small: 14 steps" in text and "wrote" in text
+    assert not [p for p in tmp_path.rglob(".*tmp*")]          # no temporary left
+
+
+def test_paper_scenario_says_what_it_changed(tmp_path, capsys):
+    """As printed (N = 10) every start is outside Θ_N: the command says so, runs N = 40,
+    and records the change."""
+    out = tmp_path / "paper"
+    rc = main(["simulate", PAPER, "--out", str(out), "--no-collision", "--steps", "3"])
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert "infeasible" in text and "N = 40" in text and "changed: mpc.horizon 10 -> 40" in text
+    m = json.loads((out / "metrics.json").read_text())
+    (ch,) = m["changes"]
+    assert (ch["what"], ch["from"], ch["to"]) == ("mpc.horizon", 10, 40)
+    assert "Θ_N" in ch["why"] and m["horizon"]["used"] == 40
+    assert m["min_steps"] == {"1": 40, "2": 20, "3": 40, "4": 19, "5": 21}
+
+
+def test_horizon_auto(small, tmp_path):
+    out = tmp_path / "o"
+    assert main(["simulate", str(small), "--out", str(out), "--steps", "2",
+                 "--horizon", "auto"]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["horizon"]["source"].startswith("auto") and m["horizon"]["used"] <= 8
+
+
+BAD = [
+    (["--horizon", "10", "--steps", "2"], "robot 1"),                 # infeasible, as given
+    (["--perturb", "steps=3"], "missing key 'size'"),
+    (["--perturb", "robots=9;steps=1;size=0.5"], "no robot with id"),
+    (["--perturb", "paper", "--steps", "5"], "not before the end of the run"),
+]
+
+
+@pytest.mark.parametrize("extra, match", BAD)
+def test_bad_input_exit_2_nothing_written(tmp_path, capsys, extra, match):
+    before = _listing(tmp_path)
+    out = tmp_path / "out"
+    rc = main(["simulate", PAPER, "--out", str(out), *extra])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert err.count("\n") == 1 and err.startswith("segsets: error:") and match in err
+    assert "Traceback" not in err
+    assert _listing(tmp_path) == before and not out.exists()
+
+
+def test_bad_file_exit_2(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[dynamics\n")
+    for path in (bad, tmp_path / "missing.toml"):
+        rc = main(["simulate", str(path), "--out", str(tmp_path / "o")])
+        err = capsys.readouterr().err
+        assert rc == 2 and err.count("\n") == 1 and not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("extra", [["--noise", "-1"], ["--steps", "0"], ["--horizon", "x"],
+                                   ["--seed", "-2"], []])
+def test_bad_options_exit_2(small, tmp_path, capsys, extra):
+    argv = ["simulate", str(small), *extra]
+    if extra:
+        argv += ["--out", str(tmp_path / "o")]       # else: --out is missing
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err.strip().splitlines()[-1].startswith("segsets: error:")
+    assert not (tmp_path / "o").exists()
+
+
+def test_existing_directory_needs_force(small, tmp_path, capsys):
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "keep.txt").write_text("x")
+    rc = main(["simulate", str(small), "--out", str(out), "--steps", "2"])
+    assert rc == 2 and "--force" in capsys.readouterr().err
+    assert _listing(out) == ["keep.txt"]
+    assert main(["simulate", str(small), "--out", str(out), "--steps", "2", "--force"]) == 0
+    assert "keep.txt" not in _listing(out) and "metrics.json" in _listing(out)
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert main(["simulate", str(small), "--out", str(empty), "--steps", "2"]) == 0
+
+
+def test_interrupt_writes_nothing(small, tmp_path, monkeypatch, capsys):
+    """An interrupt while writing: exit 130, no DIR, no temporary directory."""
+    def boom(run, directory):
+        (directory / "log.npz").write_bytes(b"partial")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli_sim, "write_outputs", boom)
+    before = _listing(tmp_path)
+    rc = main(["simulate", str(small), "--out", str(tmp_path / "o"), "--steps", "2"])
+    assert rc == 130 and "nothing written" in capsys.readouterr().err
+    assert _listing(tmp_path) == before
+
+
+def test_noise_and_seed_are_recorded_and_reproducible(small, tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    for d in (a, b):
+        assert main(["simulate", str(small), "--out", str(d), "--steps", "5", "--noise",
+                     "0.01", "--seed", "3"]) == 0
+    assert np.array_equal(load_log(a)["measured"], load_log(b)["measured"])
+    m = json.loads((a / "metrics.json").read_text())
+    assert m["settings"]["noise"] == 0.01 and m["settings"]["seed"] == 3
+
+
+def test_extension_points(small, tmp_path, monkeypatch):
+    """An added option reaches metrics.json; an added trigger factory is used."""
+    from segsets.ams import HeuristicTrigger
+
+    def add(p):
+        p.add_argument("--demo-threshold", type=float, default=None)
+
+    def make(args, formation, sets):
+        if args.demo_threshold is None:
+            return None
+        return HeuristicTrigger(threshold=args.demo_threshold)
+
+    monkeypatch.setattr(cli_sim, "ARGUMENTS", [*cli_sim.ARGUMENTS, add])
+    monkeypatch.setattr(cli_sim, "TRIGGERS", [make])
+    out = tmp_path / "o"
+    assert main(["simulate", str(small), "--out", str(out), "--steps", "3",
+                 "--demo-threshold", "3"]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["settings"]["demo_threshold"] == 3.0 and m["settings"]["trigger"] == \
+        "HeuristicTrigger"
