@@ -500,6 +500,10 @@ class SimResult:
         True = the measured error was fed.
     deviation : ndarray (T, n)
         ``δ̄[k] = ‖ē[k] − e[1|k−1]‖`` (NaN at ``k = 0``).
+    trigger_statistic : ndarray (T, s)
+        The trigger's ``last_statistic`` after each update (χ per robot for a
+        decentralised trigger, one χ for a centralised one; NaN at ``k = 0`` and where
+        the trigger has none); ``s`` is its largest length.
     step_time : ndarray (T,)
         Wall-clock seconds of each step (everything, solves included).
     perturbations : tuple of Perturbation
@@ -542,6 +546,7 @@ class SimResult:
     solve_time: FloatArray
     trigger: NDArray[np.bool_]
     deviation: FloatArray
+    trigger_statistic: FloatArray
     step_time: FloatArray
     perturbations: tuple[Perturbation, ...]
     remark3: tuple[Remark3Check, ...]
@@ -605,6 +610,7 @@ class SimResult:
             "status": np.asarray(self.status), "mode": np.asarray(self.mode),
             "solve_time": np.asarray(self.solve_time), "trigger": np.asarray(self.trigger),
             "deviation": np.asarray(self.deviation), "step_time": np.asarray(self.step_time),
+            "trigger_statistic": np.asarray(self.trigger_statistic),
             "perturbation_step": np.array([p.step for p in pt], dtype=np.int64),
             "perturbation_robot": np.array([p.robot for p in pt], dtype=np.int64),
             "perturbation_displacement": np.array([p.displacement for p in pt],
@@ -938,6 +944,7 @@ def simulate(formation: Formation, *, steps: int | None = None, collision: bool 
     Etrue: list[FloatArray] = []
     L_meas, L_fed, L_u, L_ue, L_plan, L_pp = [], [], [], [], [], []
     L_nc, L_st, L_mode, L_time, L_trig, L_dev, L_step = [], [], [], [], [], [], []
+    L_stat: list[FloatArray] = []
     events: list[SimEvent] = []
     remark3: list[Remark3Check] = []
     coll_log: list[CollisionRecord] = []
@@ -985,6 +992,9 @@ def simulate(formation: Formation, *, steps: int | None = None, collision: bool 
             else:
                 dev = np.linalg.norm(e_meas - e_pred, axis=1)
                 feed = np.asarray(trig.update(dev), dtype=bool)
+                stat = getattr(trig, "last_statistic", None)
+                L_stat.append(np.atleast_1d(np.asarray(stat, dtype=float)).ravel()
+                              if stat is not None else np.zeros(0))
                 if feed.shape != (n,):
                     raise DimensionError(f"trigger.update: expected a bool array of shape "
                                          f"({n},), got shape {feed.shape}")
@@ -1143,6 +1153,7 @@ def simulate(formation: Formation, *, steps: int | None = None, collision: bool 
         solve_time=_ro(np.array(L_time).reshape(T, n)),
         trigger=_ro(np.array(L_trig, dtype=bool).reshape(T, n)),
         deviation=_ro(np.array(L_dev).reshape(T, n)),
+        trigger_statistic=_ro(_pad_rows(L_stat, T)),
         step_time=_ro(np.array(L_step)),
         perturbations=tuple(applied), remark3=tuple(remark3), collisions=tuple(coll_log),
         events=tuple(events),
@@ -1177,6 +1188,15 @@ def _detections(paths: FloatArray, r_min: float, mode: str, timing: str) -> list
     if timing == "derived":
         dets = [replace(d, step=d.step - 1) if d.step >= 2 else d for d in dets]
     return dets
+
+
+def _pad_rows(rows: list[FloatArray], T: int) -> FloatArray:
+    """Stack per-step statistics of steps 1..T−1 into (T, s), NaN-padded (row 0 all NaN)."""
+    s = max((len(r) for r in rows), default=0)
+    out = np.full((T, s), np.nan)
+    for k, r in enumerate(rows, start=1):
+        out[k, :len(r)] = r
+    return out
 
 
 def _remark3(r: _Robot, system: Any, e: FloatArray, N: int, k: int) -> Remark3Check:

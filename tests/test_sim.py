@@ -407,3 +407,19 @@ def test_collision_records_and_slots():
     off = simulate(fm, collision=False)
     assert off.collisions == () and off.collision_slots == 0
     assert (off.n_constraints == 0).all()
+
+
+def test_ams_triggers_plug_in_and_their_statistic_is_logged(fm):
+    """segsets.ams triggers work as the hook; χ is logged per step (NaN until the window fills)."""
+    from segsets.ams import CentralisedChernoff, DecentralisedChernoff
+
+    dec = DecentralisedChernoff([1e-6] * 3, np.zeros((3, 2)), 2)
+    res = simulate(fm, steps=6, noise_std=0.01, rng=2, trigger=dec)
+    assert res.trigger_statistic.shape == (6, 3)
+    assert np.isnan(res.trigger_statistic[:2]).all()          # k = 0, and the first update
+    assert np.isfinite(res.trigger_statistic[2:]).all()
+    assert res.trigger[2:].all() and not res.trigger[1].any()  # tiny α: fires once full
+    cen = CentralisedChernoff(1e9, np.zeros(3 * 2), 2)
+    res = simulate(fm, steps=4, noise_std=0.01, rng=2, trigger=cen)
+    assert res.trigger_statistic.shape[0] == 4 and not res.trigger[1:].any()
+    assert res.arrays()["trigger_statistic"].shape == res.trigger_statistic.shape
