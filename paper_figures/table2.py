@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from paper_figures import ROOT, fast_mode, paper_run
+from segsets.errors import SegsetsError
 from segsets.metrics import evaluate
 from segsets.sets import min_steps
 from segsets.sim import atomic_write
@@ -83,7 +84,7 @@ def lower_bound(system: Any, target: Any, e0: np.ndarray,
         try:
             if min_steps(system, target, e, tau if tau > 0 else 1).steps <= tau:
                 return tau
-        except Exception:  # not reachable within tau steps
+        except SegsetsError:  # not reachable within tau steps
             continue
     raise ValueError(f"not reachable within {K} steps")
 

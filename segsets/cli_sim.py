@@ -115,7 +115,8 @@ def _core_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-collision", dest="collision", action="store_false",
                    help="disable on-demand collision avoidance (Sec. III-C)")
     p.add_argument("--perturb", metavar="SPEC", default=None,
-                   help="relocations: 'paper' or 'robots=2,4;steps=8,10,12;size=0.6;seed=0'")
+                   help="relocations: 'paper' (every robot, k = 8, 10, 12, |p|inf <= 0.6, "
+                        "seed 0) or 'robots=2,4;steps=8,10,12;size=0.6;seed=0[;kind=box|edge]'")
     p.add_argument("--steps", type=_positive_int("--steps"), default=None, metavar="K",
                    help="number of control steps (default: until settled in Ω_e, at most "
                         "400)")
@@ -138,7 +139,8 @@ TRIGGERS: list[Callable[[argparse.Namespace, Any, Any], Any]] = []
 def register(sub: Any) -> None:
     """Add ``simulate`` to the ``segsets`` sub-command parsers."""
     p = sub.add_parser("simulate", help="closed loop of a formation: logs, metrics, figure",
-                       description=__doc__.split("\n\n")[0])
+                       description="Run the closed loop of a formation file; write log.npz, "
+                                   "summary.csv, metrics.json and trajectory.png into DIR.")
     for add in ARGUMENTS:
         add(p)
     p.set_defaults(func=_cmd_simulate)
