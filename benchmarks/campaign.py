@@ -9,7 +9,8 @@ Both runs are warm: the serial process and every worker first run one cell, so i
 (cvxpy) and the desired-set cache are paid before the clock starts; the cold costs
 (cluster start, first cell) are printed separately. Serial and cluster runs alternate and
 the best of ``--repeats`` is kept for each, so a busy host (other jobs on the 2 cores)
-spoils fewer of the numbers.
+spoils fewer of the numbers; the speed-up the host allows at all is calibrated with pure
+CPU work on the same workers, before and after, and printed beside it.
 
     python benchmarks/campaign.py [--n 7] [--workers 2] [--repeats 3]
 """
@@ -49,6 +50,26 @@ def _warm(ctx: cp.CellContext, params: dict) -> float:
     return time.perf_counter() - t0
 
 
+def _burn(n: int = 3_000_000) -> float:
+    """Pure-Python CPU work: calibrates how much parallelism the host gives right now."""
+    t0 = time.perf_counter()
+    s = 0
+    for i in range(n):
+        s += i * i
+    return time.perf_counter() - t0
+
+
+def _headroom(client, workers: int) -> float:
+    """Speed-up of ``workers`` copies of :func:`_burn` on the workers over one after another."""
+    t0 = time.perf_counter()
+    for _ in range(workers):
+        _burn()
+    t_one = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    client.run(_burn)
+    return t_one / (time.perf_counter() - t0)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=7, help="grid points per axis (default 7)")
@@ -78,6 +99,7 @@ def main() -> None:
             t0 = time.perf_counter()
             warm = client.run(_warm, spec.context, dict(cells[0].params))
             t_warm = time.perf_counter() - t0
+            head = [_headroom(client, args.workers)]
             for k in range(args.repeats):  # alternate, keep the best of each (a busy host)
                 t0 = time.perf_counter()
                 ser = [cp.run_cell(spec, c) for c in cells]
@@ -88,6 +110,7 @@ def main() -> None:
                                     heatmap=False)
                 if (t := time.perf_counter() - t0) < t_par:
                     t_par, res = t, r
+            head.append(_headroom(client, args.workers))
         finally:
             client.close()
             cluster.close()
@@ -103,7 +126,9 @@ def main() -> None:
               f"{own_serial / n * 1e3:.0f} ms/cell)")
         print(f"dask   : {t_par:7.2f} s  {n / t_par:6.2f} cells/s  (own time "
               f"{mean_own * 1e3:.0f} ms/cell in the workers)")
-        print(f"speed-up {t_serial / t_par:.2f}× with {args.workers} workers (goal >= 1.7×)")
+        print(f"speed-up {t_serial / t_par:.2f}× with {args.workers} workers (goal >= 1.7×); the "
+              f"host's own ceiling (pure CPU work, before/after): "
+              f"{head[0]:.2f}× / {head[1]:.2f}×")
         print(f"engine overhead {over * 1e3:.1f} ms/cell = {100 * over / mean_own:.1f} % of the "
               f"cell's own time (goal < 10 %)")
         print(f"results identical to serial: {same}")

@@ -75,8 +75,8 @@ Failure semantics
   cells are pure, so re-running it would fail again (``retry_errors=True`` re-runs them).
 * A worker that dies mid-task: the scheduler re-runs the task elsewhere (up to
   ``distributed.scheduler.allowed-failures`` times; ``retries=2`` covers a task that
-  raised through the wrapper). A task that still cannot finish is recorded as ``"lost"``
-  and re-run on the next resume.
+  raised past the wrapper, e.g. a ``SystemExit``). A task that still cannot finish is
+  recorded as ``"lost"`` and re-run on the next resume.
 * An interrupt (Ctrl-C, or an exception from ``on_record``) cancels the tasks in flight;
   every record already written stays; re-running resumes.
 
