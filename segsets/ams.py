@@ -62,7 +62,7 @@ import json
 import math
 import os
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
@@ -1167,6 +1167,13 @@ class AMSBounds(_ArrayRecord):
         provenance only (calibration itself is deterministic).
     notes : str
         Free text.
+    provenance : mapping, optional
+        How the nominal data set was produced (scenario, robot ids, noise level,
+        horizon, number of runs and steps, seeds, …), as written by
+        :func:`segsets.calibrate.calibrate`. Any JSON object; stored read-only as
+        its JSON round trip, so equality survives :meth:`to_json` /
+        :meth:`from_json`. Empty when the bounds come straight from
+        :func:`calibrate_from_deviations`.
     """
 
     gamma: float
@@ -1184,6 +1191,7 @@ class AMSBounds(_ArrayRecord):
     n_runs: int
     seed: int | None = None
     notes: str = field(default="")
+    provenance: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         _check_gamma(self.gamma)
@@ -1240,6 +1248,7 @@ class AMSBounds(_ArrayRecord):
             raise DimensionError(f"seed must be an integer or None; got {self.seed!r}")
         if not isinstance(self.notes, str):
             raise DimensionError(f"notes must be a string; got {type(self.notes).__name__}")
+        object.__setattr__(self, "provenance", _json_mapping(self.provenance, "provenance"))
         object.__setattr__(self, "w", w)
         object.__setattr__(self, "alpha_central", ac)
         for name, arr in arrays.items():
@@ -1267,7 +1276,11 @@ class AMSBounds(_ArrayRecord):
         out: dict[str, Any] = {"format": _FORMAT, "version": _FORMAT_VERSION}
         for f in fields(self):
             v = getattr(self, f.name)
-            out[f.name] = v.tolist() if isinstance(v, np.ndarray) else v
+            if isinstance(v, np.ndarray):
+                v = v.tolist()
+            elif isinstance(v, Mapping):
+                v = json.loads(json.dumps(dict(v)))
+            out[f.name] = v
         return out
 
     @classmethod
@@ -1280,7 +1293,7 @@ class AMSBounds(_ArrayRecord):
         if data.get("version") != _FORMAT_VERSION:
             raise DimensionError(f"version must be {_FORMAT_VERSION}; got {data.get('version')!r}")
         names = [f.name for f in fields(cls)]
-        required = [f.name for f in fields(cls) if f.name not in ("seed", "notes")]
+        required = [f.name for f in fields(cls) if f.name not in ("seed", "notes", "provenance")]
         missing = [k for k in required if k not in data]
         if missing:
             raise DimensionError(f"AMS bounds are missing field(s): {', '.join(missing)}")
@@ -1338,6 +1351,30 @@ class AMSBounds(_ArrayRecord):
         return cls.from_dict(data)
 
 
+class _FrozenDict(dict):  # type: ignore[type-arg]
+    """A dict that refuses changes after construction (and pickles as one)."""
+
+    def _refuse(self, *args: Any, **kwargs: Any) -> None:
+        raise TypeError("AMSBounds.provenance is read-only")
+
+    __setitem__ = __delitem__ = clear = pop = popitem = setdefault = update = _refuse  # type: ignore[assignment]
+    __ior__ = _refuse  # type: ignore[assignment]
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (_FrozenDict, (dict(self),))
+
+
+def _json_mapping(value: Any, name: str) -> Mapping[str, Any]:
+    """A read-only copy of a JSON object (its ``json`` round trip), refusing anything else."""
+    if not isinstance(value, Mapping):
+        raise DimensionError(f"{name} must be a JSON object (mapping); got {type(value).__name__}")
+    try:
+        data = json.loads(json.dumps(dict(value), allow_nan=False))
+    except (TypeError, ValueError) as exc:
+        raise DimensionError(f"{name} must hold only finite JSON values ({exc})") from exc
+    return _FrozenDict(data)
+
+
 def _as_runs(per_robot_series_list: Sequence[ArrayLike]) -> list[FloatArray]:
     if isinstance(per_robot_series_list, np.ndarray):
         raise DimensionError(
@@ -1367,6 +1404,7 @@ def calibrate_from_deviations(
     seed: int | None = None,
     *,
     notes: str = "",
+    provenance: Mapping[str, Any] | None = None,
 ) -> AMSBounds:
     """Calibrate every AMS trigger from nominal deviation runs.
 
@@ -1388,6 +1426,9 @@ def calibrate_from_deviations(
         Seed that generated the runs, recorded in the result for provenance.
     notes : str, keyword-only
         Free text stored with the bounds.
+    provenance : mapping, optional, keyword-only
+        JSON object describing how the runs were produced (stored as
+        :attr:`AMSBounds.provenance`).
 
     Returns
     -------
@@ -1449,4 +1490,5 @@ def calibrate_from_deviations(
         n_runs=len(runs),
         seed=seed,
         notes=notes,
+        provenance={} if provenance is None else provenance,
     )

@@ -709,6 +709,30 @@ def test_json_round_trip_is_exact(tmp_path):
     assert sorted(os.listdir(tmp_path)) == ["ams.json"]  # no temporary file left behind
 
 
+def test_provenance_round_trips_and_is_read_only(tmp_path):
+    """provenance is stored as its JSON round trip (tuples become lists), survives to_json /
+    from_json and pickling, and its top level cannot be changed."""
+    import pickle
+
+    prov = {"noise_std": 0.05, "robot_ids": (1, 2, 3), "horizon": {"used": 41}}
+    b = calibrate_from_deviations(_runs(), 0.01, 3, provenance=prov)
+    assert b.provenance == {"noise_std": 0.05, "robot_ids": [1, 2, 3], "horizon": {"used": 41}}
+    p = tmp_path / "ams.json"
+    b.to_json(p)
+    assert AMSBounds.from_json(p) == b
+    assert pickle.loads(pickle.dumps(b)) == b
+    with pytest.raises(TypeError, match="read-only"):
+        b.provenance["noise_std"] = 1.0  # type: ignore[index]
+    assert calibrate_from_deviations(_runs(), 0.01, 3).provenance == {}
+
+
+@pytest.mark.parametrize("bad", [[1, 2], {"x": float("nan")}, {"x": object()}])
+def test_provenance_must_be_a_finite_json_object(bad):
+    """A provenance that is not a mapping, or holds NaN or a non-JSON value, is refused."""
+    with pytest.raises(DimensionError, match="provenance"):
+        calibrate_from_deviations(_runs(), 0.01, 3, provenance=bad)
+
+
 def test_json_write_failure_leaves_no_temp_file(tmp_path, monkeypatch):
     """If the final replace fails, the temporary file is removed and the target untouched."""
     b = calibrate_from_deviations(_runs(), 0.01, 3)
