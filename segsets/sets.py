@@ -726,7 +726,7 @@ def desired_sets(system: LinearSystem, e_s: ArrayLike, rho: float, lam: float) -
     if not ok and om.certified:
         # Vertices of Θ_1 need an input on ∂Φ that lands on ∂Ω: exactly tight, so rounding
         # can miss. Certify a slightly smaller Θ_1 instead (d_m shrinks by the same δ).
-        scale = max(1.0, float(np.abs(theta1.b).max()))
+        scale = max(1.0, float(np.abs(theta1.vertices).max()))
         for delta in (1e-9, 1e-7, 1e-6, 1e-5):
             T = Polytope._trusted(theta1.A, theta1.b - delta * scale, normalised=True)
             ok2, _ = _certify_theta1(system, Omega, Phi, T, om)

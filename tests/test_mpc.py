@@ -21,7 +21,7 @@ from hypothesis import strategies as st
 
 import segsets.mpc as mpc_module
 from segsets import Polytope
-from segsets.errors import DimensionError, EmptySetError, InfeasibleError
+from segsets.errors import DimensionError, EmptySetError, InfeasibleError, ParameterError
 from segsets.mpc import (
     CLARABEL_STATUS,
     FiniteTimeMPC,
@@ -466,12 +466,13 @@ def test_min_horizon_unreachable():
     ({"solver_tol": 0.0}, "solver_tol"),
 ])
 def test_bad_arguments_are_refused(kwargs, match):
-    """Every ill-formed argument raises DimensionError naming it."""
+    """Every ill-formed argument raises DimensionError (a scalar out of range: ParameterError)
+    naming it."""
     args = {"system": integrator(), "Omega": Polytope.cube(2, 0.5), "Phi": Polytope.cube(2, 2.5),
             "Q": np.eye(2), "R": np.eye(2), "N": 5}
     args.update(kwargs)
     opts = {k: args.pop(k) for k in ("cost", "collision_slots", "solver_tol") if k in args}
-    with pytest.raises(DimensionError, match=match):
+    with pytest.raises((DimensionError, ParameterError), match=match):
         FiniteTimeMPC(args["system"], args["Omega"], args["Phi"], args["Q"], args["R"],
                       args["N"], **opts)
 
