@@ -1,0 +1,303 @@
+"""``segsets ams calibrate`` and the ``--ams`` options of ``segsets simulate``.
+
+::
+
+    segsets ams calibrate SCENARIO.toml --out bounds.json [--gamma 0.01] [--window 3]
+                          [--runs K] [--noise STD] [--seed S] [--horizon N|auto]
+                          [--steps T] [--spread X] [--workers W] [--no-collision] [--force]
+
+    segsets simulate SCENARIO.toml --out DIR --ams MODE [--bounds bounds.json]
+                     [--heuristic-threshold X] ...
+
+``ams calibrate`` runs :func:`segsets.calibrate.calibrate` (nominal runs with measurement
+noise from varied starts, no relocations) and writes the bounds as JSON, atomically.
+``simulate --ams`` chooses what the AMS unit feeds the MPC:
+
+========================  ===================================================  ==========
+``--ams``                 trigger                                              needs
+========================  ===================================================  ==========
+``off`` (default)         :class:`~segsets.ams.AlwaysMeasured` (no AMS)        —
+``decentralised``         :class:`~segsets.ams.DecentralisedChernoff` (IV-A)   ``--bounds``
+``centralised``           :class:`~segsets.ams.CentralisedChernoff` (IV-B)     ``--bounds``
+``hoeffding``             :class:`~segsets.ams.HoeffdingTrigger` (baseline)    ``--bounds``
+``heuristic``             :class:`~segsets.ams.HeuristicTrigger`, threshold 3  —
+========================  ===================================================  ==========
+
+Errors (one line on stderr, exit status 2, nothing written): γ outside (0, 1), a window
+length < 1, a ``--bounds`` file that is missing or not valid bounds JSON, bounds
+calibrated for other robots than the scenario's, ``--bounds`` missing for a mode that
+needs it or given to one that does not, ``--heuristic-threshold`` without
+``--ams heuristic``, an ``--out`` file that exists (without ``--force``) or cannot be
+written. When the bounds record a noise level other than the run's ``--noise``, a note
+says so on stderr (the run goes ahead: the statistic is then calibrated for other data).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+from segsets.errors import ParameterError
+
+__all__ = ["AMS_MODES", "ams_arguments", "ams_trigger", "load_bounds", "register"]
+
+#: The choices of ``segsets simulate --ams``.
+AMS_MODES = ("off", "decentralised", "centralised", "heuristic", "hoeffding")
+
+_NEEDS_BOUNDS = ("decentralised", "centralised", "hoeffding")
+
+
+# ----------------------------------------------------------------------- converters
+
+
+def _gamma(text: str) -> float:
+    try:
+        g = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--gamma: expected a number in (0, 1), got "
+                                         f"{text!r}") from None
+    if not 0.0 < g < 1.0:
+        raise argparse.ArgumentTypeError(f"--gamma: expected a number in the open interval "
+                                         f"(0, 1), got {text}")
+    return g
+
+
+def _pos_int(name: str) -> Any:
+    def conv(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name}: expected a positive integer, got "
+                                             f"{text!r}") from None
+        if v < 1:
+            raise argparse.ArgumentTypeError(f"{name}: expected a positive integer, got {v}")
+        return v
+    return conv
+
+
+def _nonneg_int(name: str) -> Any:
+    def conv(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name}: expected an integer >= 0, got "
+                                             f"{text!r}") from None
+        if v < 0:
+            raise argparse.ArgumentTypeError(f"{name}: expected an integer >= 0, got {v}")
+        return v
+    return conv
+
+
+def _float(name: str, *, positive: bool) -> Any:
+    def conv(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name}: expected a number, got {text!r}"
+                                             ) from None
+        ok = math.isfinite(v) and (v > 0 if positive else v >= 0)
+        if not ok:
+            raise argparse.ArgumentTypeError(f"{name}: expected a finite number "
+                                             f"{'> 0' if positive else '>= 0'}, got {text}")
+        return v
+    return conv
+
+
+def _horizon(text: str) -> str | int:
+    return "auto" if text == "auto" else _pos_int("--horizon")(text)
+
+
+# ----------------------------------------------------------------------- bounds files
+
+
+def load_bounds(path: str | os.PathLike[str], robot_ids: list[int] | None = None) -> Any:
+    """Read an :class:`~segsets.ams.AMSBounds` file for the CLI, with one-line errors.
+
+    Raises
+    ------
+    ParameterError
+        The file cannot be read, is not valid bounds JSON (the message names the field),
+        or was calibrated for other robots than ``robot_ids``.
+    """
+    from segsets.ams import AMSBounds
+    from segsets.calibrate import check_bounds_match
+    from segsets.errors import SegsetsError
+
+    try:
+        b = AMSBounds.from_json(path)
+    except OSError as exc:
+        raise ParameterError(f"--bounds: cannot read {path}: {exc.strerror or exc}") from None
+    except UnicodeDecodeError:
+        raise ParameterError(f"--bounds: {path} is not a text (JSON) file") from None
+    except SegsetsError as exc:
+        msg = str(exc).splitlines()[0]
+        raise ParameterError(f"--bounds {path}: {msg}") from None
+    if robot_ids is not None:
+        try:
+            check_bounds_match(b, robot_ids)
+        except ParameterError as exc:
+            raise ParameterError(f"--bounds {path}: {exc}") from None
+    return b
+
+
+# ----------------------------------------------------------------------- simulate --ams
+
+
+def ams_arguments(p: argparse.ArgumentParser) -> None:
+    """Add ``--ams``, ``--bounds`` and ``--heuristic-threshold`` to ``segsets simulate``."""
+    g = p.add_argument_group("asynchronous motion smoothing (Sec. IV)")
+    g.add_argument("--ams", choices=AMS_MODES, default="off",
+                   help="what the AMS unit feeds the MPC: off = always the measured state "
+                        "(default); decentralised / centralised = Chernoff triggers; "
+                        "hoeffding / heuristic = the Table IV baselines")
+    g.add_argument("--bounds", metavar="FILE", default=None,
+                   help="AMS bounds JSON from 'segsets ams calibrate' (decentralised, "
+                        "centralised, hoeffding)")
+    g.add_argument("--heuristic-threshold", dest="heuristic_threshold",
+                   type=_float("--heuristic-threshold", positive=True), default=None,
+                   metavar="X", help="threshold on δ̄ of --ams heuristic (default 3, the "
+                                     "paper's)")
+
+
+def ams_trigger(args: argparse.Namespace, formation: Any, sets: Any) -> Any:
+    """The trigger of ``--ams`` (None for ``off``, i.e. always measured).
+
+    Raises
+    ------
+    ParameterError
+        See the module docstring.
+    """
+    from segsets.ams import HEURISTIC_THRESHOLD, HeuristicTrigger
+
+    mode = getattr(args, "ams", "off") or "off"
+    bounds_path = getattr(args, "bounds", None)
+    thr = getattr(args, "heuristic_threshold", None)
+    if thr is not None and mode != "heuristic":
+        raise ParameterError(f"--heuristic-threshold: only used with --ams heuristic (got "
+                             f"--ams {mode})")
+    if mode in _NEEDS_BOUNDS and bounds_path is None:
+        raise ParameterError(f"--ams {mode}: needs --bounds FILE (from 'segsets ams "
+                             f"calibrate')")
+    if mode not in _NEEDS_BOUNDS and bounds_path is not None:
+        raise ParameterError(f"--bounds: only used with --ams "
+                             f"{'|'.join(_NEEDS_BOUNDS)} (got --ams {mode})")
+    if mode == "off":
+        return None
+    if mode == "heuristic":
+        return HeuristicTrigger(threshold=HEURISTIC_THRESHOLD if thr is None else thr,
+                                n_robots=len(formation.robots))
+    b = load_bounds(bounds_path, [rb.id for rb in formation.robots])
+    noise = b.provenance.get("noise_std")
+    run_noise = getattr(args, "noise", None)
+    if noise is not None and run_noise is not None and float(noise) != float(run_noise):
+        print(f"note: --bounds {bounds_path} was calibrated with measurement noise σ = "
+              f"{float(noise):g}; this run uses --noise {float(run_noise):g}", file=sys.stderr)
+    if mode == "decentralised":
+        return b.decentralised_trigger()
+    if mode == "centralised":
+        return b.centralised_trigger()
+    return b.hoeffding_trigger()
+
+
+# ----------------------------------------------------------------------- ams calibrate
+
+
+def _check_out_file(out: Path, force: bool) -> None:
+    if out.exists() and not force:
+        raise ParameterError(f"--out: {out} exists (use --force to replace it)")
+    if out.exists() and out.is_dir():
+        raise ParameterError(f"--out: {out} is a directory")
+    parent = out.parent if str(out.parent) else Path(".")
+    if not parent.is_dir():
+        raise ParameterError(f"--out: the folder {parent} does not exist")
+    if not os.access(parent, os.W_OK):
+        raise ParameterError(f"--out: cannot write in {parent}")
+
+
+def summary(bounds: Any, out: Path) -> str:
+    """What ``segsets ams calibrate`` prints after writing ``out``."""
+    pv = bounds.provenance
+    ids = pv.get("robot_ids", list(range(1, bounds.n_robots + 1)))
+    lines = [f"{pv.get('scenario', '?')}: γ = {bounds.gamma:g}, w = {bounds.w}, "
+             f"{bounds.n_runs} nominal run(s) × {pv.get('steps', '?')} steps, "
+             f"{bounds.n_windows} windows per robot, noise σ = {pv.get('noise_std', '?')}, "
+             f"horizon N = {pv.get('horizon', '?')} ({pv.get('horizon_source', '?')}), "
+             f"seed {bounds.seed}"]
+    lines.append("  robot   α_i (decentralised)   Hoeffding (window mean)")
+    for i, rid in enumerate(ids):
+        lines.append(f"  {rid:>5}   {bounds.alpha[i]:>19.6g}   {bounds.hoeffding[i]:>23.6g}")
+    lines.append(f"  centralised α = {bounds.alpha_central:.6g} (stacked {bounds.n_robots}×"
+                 f"{bounds.w} window)")
+    lines.append(f"  wrote {out}")
+    return "\n".join(lines)
+
+
+def _cmd_calibrate(args: argparse.Namespace) -> int:
+    from segsets.calibrate import calibrate, resolve_horizon
+    from segsets.formation import load_formation
+    from segsets.sim import formation_sets
+
+    out = Path(args.out)
+    _check_out_file(out, args.force)
+    fm = load_formation(args.formation)
+    sets = formation_sets(fm)
+    N, source = resolve_horizon(fm, args.horizon, sets=sets)
+    if source.startswith("auto:"):
+        print(f"note: {fm.name}: {source}; nothing else changed", flush=True)
+    b = calibrate(fm, gamma=args.gamma, window=args.window, runs=args.runs,
+                  noise_std=args.noise, seed=args.seed, horizon=args.horizon, steps=args.steps,
+                  spread=args.spread, collision=args.collision, workers=args.workers,
+                  progress=sys.stderr.isatty(), sets=sets,
+                  notes=f"segsets ams calibrate {args.formation}")
+    assert b.provenance["horizon"] == N
+    b.to_json(out)
+    print(summary(b, out))
+    return 0
+
+
+def register(sub: Any) -> None:
+    """Add ``ams`` (with ``calibrate``) to the ``segsets`` sub-command parsers."""
+    from segsets.calibrate import DEFAULT_NOISE_STD, DEFAULT_START_SPREAD
+
+    p = sub.add_parser("ams", help="asynchronous motion smoothing: calibrate the Chernoff, "
+                                   "Hoeffding bounds",
+                       description="Asynchronous motion smoothing (Sec. IV).")
+    ams_sub = p.add_subparsers(dest="ams_command", required=True, parser_class=type(p))
+    c = ams_sub.add_parser("calibrate", help="bounds from nominal simulations with "
+                                             "measurement noise",
+                           description="Calibrate the AMS bounds (decentralised and "
+                                       "centralised Chernoff α, Hoeffding) from nominal "
+                                       "closed-loop runs with measurement noise, varied "
+                                       "starts and no relocations; write them as JSON.")
+    c.add_argument("formation", help="formation TOML file")
+    c.add_argument("--out", required=True, metavar="FILE", help="bounds JSON to write")
+    c.add_argument("--force", action="store_true", help="replace FILE if it exists")
+    c.add_argument("--gamma", type=_gamma, default=0.01, metavar="γ",
+                   help="tail probability γ in (0, 1) (default 0.01)")
+    c.add_argument("--window", type=_pos_int("--window"), default=3, metavar="W",
+                   help="window length w (default 3)")
+    c.add_argument("--runs", type=_pos_int("--runs"), default=None, metavar="K",
+                   help="nominal runs (default 24; 4 with SEGSETS_FAST=1)")
+    c.add_argument("--steps", type=_pos_int("--steps"), default=None, metavar="T",
+                   help="control steps per run (default 60; 25 with SEGSETS_FAST=1)")
+    c.add_argument("--noise", type=_float("--noise", positive=True), default=DEFAULT_NOISE_STD,
+                   metavar="STD", help=f"std of the noise on measured positions (default "
+                                       f"{DEFAULT_NOISE_STD:g})")
+    c.add_argument("--seed", type=_nonneg_int("--seed"), default=0, metavar="S",
+                   help="base seed of the starts and the noise (default 0)")
+    c.add_argument("--horizon", type=_horizon, default=None, metavar="N|auto",
+                   help="MPC horizon; default: the file's if every start is in Θ_N, else "
+                        "the smallest feasible one (said in the output)")
+    c.add_argument("--spread", type=_float("--spread", positive=False),
+                   default=DEFAULT_START_SPREAD, metavar="X",
+                   help=f"half-width of the box of start displacements (default "
+                        f"{DEFAULT_START_SPREAD:g})")
+    c.add_argument("--workers", type=_pos_int("--workers"), default=None, metavar="W",
+                   help="worker processes (default min(2, cores))")
+    c.add_argument("--no-collision", dest="collision", action="store_false",
+                   help="calibrate without on-demand collision avoidance")
+    c.set_defaults(func=_cmd_calibrate)

@@ -1,0 +1,266 @@
+"""Tests of ``segsets ams calibrate`` and ``segsets simulate --ams`` (segsets.cli_ams).
+
+Every bad input must give exit status 2, one line on stderr, and write nothing at all.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from segsets.ams import AMSBounds
+from segsets.cli import main
+
+SMALL = """
+[scenario]
+name = "small"
+[dynamics]
+h = 0.2
+[constraints]
+u_max = 2.5
+e_max = 20.0
+[sets]
+lam = 0.65
+rho = 0.1
+[mpc]
+horizon = 8
+[formation]
+r = 0.4
+r_min = 0.4
+[[groups]]
+leader = 1
+goal = [0.0, 0.0]
+followers = [2]
+[[robots]]
+id = 1
+position = [2.0, 1.0]
+Q = 15.0
+R = 10.0
+[[robots]]
+id = 2
+position = [3.0, 2.5]
+Q = 25.0
+R = 10.0
+"""
+
+#: One robot only: bounds of SMALL do not fit it.
+SOLO = SMALL.split("[[groups]]")[0] + """
+[[groups]]
+leader = 1
+goal = [0.0, 0.0]
+[[robots]]
+id = 1
+position = [2.0, 1.0]
+Q = 15.0
+R = 10.0
+"""
+
+def run(argv: list[str]) -> int:
+    """``segsets`` exit status, whether the error came from argparse (SystemExit) or not."""
+    try:
+        return main(argv)
+    except SystemExit as exc:
+        return int(exc.code or 0)
+
+
+CAL = ["--runs", "2", "--steps", "12", "--spread", "0.5", "--workers", "1"]
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory) -> dict[str, Path]:
+    d = tmp_path_factory.mktemp("ams_cli")
+    (d / "small.toml").write_text(SMALL)
+    (d / "solo.toml").write_text(SOLO)
+    bounds = d / "bounds.json"
+    assert run(["ams", "calibrate", str(d / "small.toml"), "--out", str(bounds), *CAL]) == 0
+    return {"dir": d, "small": d / "small.toml", "solo": d / "solo.toml", "bounds": bounds}
+
+
+def _one_error_line(capsys, *needles: str) -> str:
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    for n in needles:
+        assert n in err[0], err[0]
+    return err[0]
+
+
+def test_calibrate_writes_bounds(files, tmp_path, capsys):
+    """Exit 0; the JSON reads back as AMSBounds with γ, w, noise and robots recorded; the
+    summary names α_i and the centralised α."""
+    out = tmp_path / "b.json"
+    rc = run(["ams", "calibrate", str(files["small"]), "--out", str(out), "--gamma", "0.001",
+               "--window", "4", "--noise", "0.04", "--seed", "9", *CAL])
+    assert rc == 0
+    b = AMSBounds.from_json(out)
+    assert (b.gamma, b.w, b.seed, b.n_runs) == (0.001, 4, 9, 2)
+    assert b.provenance["noise_std"] == 0.04 and b.provenance["robot_ids"] == [1, 2]
+    assert b.provenance["horizon"] == 8
+    text = capsys.readouterr().out
+    assert "centralised α" in text and f"wrote {out}" in text
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["b.json"]
+
+
+def test_calibrate_says_when_the_file_horizon_is_infeasible(tmp_path, capsys, monkeypatch):
+    """On the paper's scenario (N = 10 infeasible) the command says it runs N = 40."""
+    paper = Path(__file__).resolve().parents[1] / "scenarios" / "paper_simulation.toml"
+    import segsets.calibrate as cal
+
+    seen = {}
+
+    def fake(fm, **kw):  # do not spend time simulating: only the horizon decision matters
+        seen.update(kw)
+        raise cal.ParameterError("stop here")
+
+    monkeypatch.setattr(cal, "calibrate", fake)
+    rc = run(["ams", "calibrate", str(paper), "--out", str(tmp_path / "b.json")])
+    assert rc == 2
+    out = capsys.readouterr().out
+    assert "closest faithful variant" in out and "N = 40" in out
+    assert seen["horizon"] is None and not (tmp_path / "b.json").exists()
+
+
+@pytest.mark.parametrize(
+    ("extra", "needle"),
+    [
+        (["--gamma", "1.5"], "--gamma"),
+        (["--gamma", "0"], "--gamma"),
+        (["--gamma", "x"], "--gamma"),
+        (["--window", "0"], "--window"),
+        (["--noise", "0"], "--noise"),
+        (["--runs", "-1"], "--runs"),
+        (["--horizon", "zero"], "--horizon"),
+    ],
+)
+def test_calibrate_bad_options_exit_2_and_write_nothing(files, tmp_path, capsys, extra,
+                                                        needle):
+    """Bad γ, window, noise, runs or horizon: exit 2, one line, nothing written."""
+    out = tmp_path / "b.json"
+    assert run(["ams", "calibrate", str(files["small"]), "--out", str(out), *extra]) == 2
+    _one_error_line(capsys, needle)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_calibrate_refuses_to_overwrite_without_force(files, tmp_path, capsys):
+    """An existing --out is kept untouched without --force, replaced with it."""
+    out = tmp_path / "b.json"
+    out.write_text("old")
+    assert run(["ams", "calibrate", str(files["small"]), "--out", str(out), *CAL]) == 2
+    _one_error_line(capsys, "exists")
+    assert out.read_text() == "old"
+    assert run(["ams", "calibrate", str(files["small"]), "--out", str(out), *CAL,
+                 "--force"]) == 0
+    assert AMSBounds.from_json(out).n_robots == 2
+
+
+def test_calibrate_missing_folder_or_scenario(files, tmp_path, capsys):
+    """A missing output folder or scenario file: exit 2, nothing written."""
+    assert run(["ams", "calibrate", str(files["small"]), "--out",
+                 str(tmp_path / "no" / "b.json")]) == 2
+    _one_error_line(capsys, "does not exist")
+    assert run(["ams", "calibrate", str(tmp_path / "none.toml"), "--out",
+                 str(tmp_path / "b.json")]) == 2
+    capsys.readouterr()
+    assert list(tmp_path.iterdir()) == []
+
+
+# ----------------------------------------------------------------------- simulate --ams
+
+
+@pytest.mark.parametrize(
+    ("mode", "trigger"),
+    [
+        ("off", "AlwaysMeasured"),
+        ("heuristic", "HeuristicTrigger"),
+        ("decentralised", "DecentralisedChernoff"),
+        ("centralised", "CentralisedChernoff"),
+        ("hoeffding", "HoeffdingTrigger"),
+    ],
+)
+def test_simulate_ams_modes_run(files, tmp_path, mode, trigger):
+    """Every mode runs end to end; metrics.json names the trigger and the options."""
+    out = tmp_path / "run"
+    args = ["simulate", str(files["small"]), "--out", str(out), "--steps", "12", "--noise",
+            "0.05", "--ams", mode, "--perturb", "robots=2;steps=6;size=0.6;seed=1"]
+    if mode in ("decentralised", "centralised", "hoeffding"):
+        args += ["--bounds", str(files["bounds"])]
+    assert run(args) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["settings"]["trigger"] == trigger and m["settings"]["ams"] == mode
+
+
+def test_simulate_heuristic_threshold_is_used(files, tmp_path):
+    """--heuristic-threshold replaces 3: a tiny threshold feeds the measurement every step."""
+    import numpy as np
+
+    from segsets.sim import load_log
+
+    out = tmp_path / "run"
+    assert run(["simulate", str(files["small"]), "--out", str(out), "--steps", "10",
+                 "--noise", "0.05", "--ams", "heuristic", "--heuristic-threshold",
+                 "1e-9"]) == 0
+    trig = load_log(out)["trigger"]
+    assert np.all(trig)
+    out2 = tmp_path / "run2"
+    assert run(["simulate", str(files["small"]), "--out", str(out2), "--steps", "10",
+                 "--noise", "0.05", "--ams", "heuristic"]) == 0
+    assert not np.any(load_log(out2)["trigger"][1:])  # δ̄ ≈ 0.1 never reaches 3
+
+
+def _bad_bounds(d: Path) -> dict[str, Path]:
+    good = json.loads((d / "bounds.json").read_text())
+    out = {}
+    out["not_json"] = d / "not.json"
+    out["not_json"].write_text("{nope")
+    out["wrong"] = d / "wrong.json"
+    out["wrong"].write_text(json.dumps({**good, "gamma": 2.0}))
+    out["binary"] = d / "bin.json"
+    out["binary"].write_bytes(b"\xff\xfe\x00")
+    return out
+
+
+@pytest.mark.parametrize(
+    ("extra", "needle"),
+    [
+        (["--ams", "centralised"], "needs --bounds"),
+        (["--ams", "hoeffding"], "needs --bounds"),
+        (["--ams", "off", "--bounds", "{bounds}"], "only used with"),
+        (["--ams", "heuristic", "--bounds", "{bounds}"], "only used with"),
+        (["--ams", "centralised", "--heuristic-threshold", "2"], "--heuristic-threshold"),
+        (["--ams", "heuristic", "--heuristic-threshold", "-1"], "--heuristic-threshold"),
+        (["--ams", "sometimes"], "--ams"),
+        (["--ams", "decentralised", "--bounds", "{missing}"], "cannot read"),
+        (["--ams", "decentralised", "--bounds", "{not_json}"], "not valid JSON"),
+        (["--ams", "decentralised", "--bounds", "{wrong}"], "gamma"),
+        (["--ams", "decentralised", "--bounds", "{binary}"], "--bounds"),
+    ],
+)
+def test_simulate_ams_errors_exit_2_and_write_nothing(files, tmp_path, capsys, extra, needle):
+    """Missing/invalid bounds, options that do not fit the mode: exit 2, one line, no DIR."""
+    names = {"bounds": files["bounds"], "missing": tmp_path / "missing.json",
+             **_bad_bounds(files["dir"])}
+    extra = [x.format(**{k: str(v) for k, v in names.items()}) for x in extra]
+    out = tmp_path / "run"
+    assert run(["simulate", str(files["small"]), "--out", str(out), "--steps", "6",
+                 *extra]) == 2
+    _one_error_line(capsys, needle)
+    assert not out.exists()
+
+
+def test_simulate_refuses_bounds_of_other_robots(files, tmp_path, capsys):
+    """Bounds calibrated for 2 robots on a 1-robot scenario: exit 2, nothing written."""
+    out = tmp_path / "run"
+    assert run(["simulate", str(files["solo"]), "--out", str(out), "--steps", "6", "--ams",
+                 "decentralised", "--bounds", str(files["bounds"])]) == 2
+    _one_error_line(capsys, "calibrated for 2 robot")
+    assert not out.exists()
+
+
+def test_simulate_notes_a_noise_mismatch(files, tmp_path, capsys):
+    """Bounds calibrated at σ = 0.05 used with --noise 0.02: a note on stderr, the run goes on."""
+    out = tmp_path / "run"
+    assert run(["simulate", str(files["small"]), "--out", str(out), "--steps", "6",
+                 "--noise", "0.02", "--ams", "centralised", "--bounds",
+                 str(files["bounds"])]) == 0
+    assert "calibrated with measurement noise σ = 0.05" in capsys.readouterr().err
