@@ -199,6 +199,11 @@ def _register_more(sub: Any) -> None:
     except ImportError:  # pragma: no cover - optional until the simulator lands
         return
     cli_sim.register(sub)
+    try:  # segsets ams calibrate, and simulate --ams (segsets.cli_ams)
+        from segsets import cli_ams
+    except ImportError:  # pragma: no cover - optional
+        return
+    cli_ams.register(sub)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
