@@ -135,6 +135,12 @@ ARGUMENTS: list[Callable[[argparse.ArgumentParser], None]] = [_core_arguments]
 #: Functions ``g(args, formation, sets) -> trigger | None``; the first non-None is used.
 TRIGGERS: list[Callable[[argparse.Namespace, Any, Any], Any]] = []
 
+# --ams MODE [--bounds FILE] [--heuristic-threshold X] (segsets.cli_ams)
+from segsets.cli_ams import ams_arguments, ams_trigger  # noqa: E402
+
+ARGUMENTS.append(ams_arguments)
+TRIGGERS.append(ams_trigger)
+
 
 def register(sub: Any) -> None:
     """Add ``simulate`` to the ``segsets`` sub-command parsers."""
