@@ -90,6 +90,7 @@ __all__ = [
     "chernoff_tail_bound",
     "chernoff_threshold",
     "chi_statistic",
+    "detection_delay",
     "deviation",
     "estimate_window_stats",
     "hoeffding_threshold",
@@ -1125,6 +1126,49 @@ class AlwaysMeasured:
     def reset(self) -> None:
         """Nothing to forget."""
         self.last_statistic = np.full((0,), np.nan)
+
+
+# --------------------------------------------------------------------------- detection
+
+
+def detection_delay(fired: ArrayLike, step: int) -> int | None:
+    """Detection delay ``D_t``: steps from an event at ``step`` to the first trigger at or after it.
+
+    ``D_t = min{k ≥ step : fired[k]} − step``, or None when nothing fires from ``step``
+    on. With :func:`segsets.sim.simulate`'s timing a relocation at step *k* happens before
+    that step's measurement, so ``D_t = 0`` means "detected in the very step of the
+    perturbation" (the measured state is fed at once).
+
+    Parameters
+    ----------
+    fired : array_like of bool, shape (T,)
+        Per step, whether the robot was triggered (fed its measurement).
+    step : int
+        Step of the event, ``0 <= step < T``.
+
+    Returns
+    -------
+    int or None
+
+    Raises
+    ------
+    DimensionError
+        ``fired`` is not 1-D, or ``step`` is outside ``[0, T)``.
+
+    Examples
+    --------
+    >>> detection_delay([False, False, False, True, True], 1)
+    2
+    >>> detection_delay([True, False, False], 1) is None
+    True
+    """
+    f = np.asarray(fired, dtype=bool)
+    if f.ndim != 1:
+        raise DimensionError(f"fired must be 1-D (steps,); got shape {f.shape}")
+    if isinstance(step, bool) or not isinstance(step, int | np.integer) or not 0 <= step < f.size:
+        raise DimensionError(f"step must be an integer in [0, {f.size}); got {step!r}")
+    hit = np.flatnonzero(f[int(step):])
+    return int(hit[0]) if hit.size else None
 
 
 # --------------------------------------------------------------------------- calibration

@@ -29,6 +29,7 @@ from segsets.ams import (
     chernoff_tail_bound,
     chernoff_threshold,
     chi_statistic,
+    detection_delay,
     deviation,
     estimate_window_stats,
     hoeffding_threshold,
@@ -909,3 +910,29 @@ def test_property_decentralised_trigger_matches_offline_chi(series, w):
     chi = chi_statistic(windows(series, w), mu)
     assert fired[: w - 1] == [False] * (w - 1)
     assert fired[w - 1 :] == (chi >= 2.0).tolist()
+
+
+# --------------------------------------------------------------------------- detection delay
+
+
+@pytest.mark.parametrize(
+    ("fired", "step", "delay"),
+    [
+        ([True, False, True], 0, 0),
+        ([True, False, True], 1, 1),
+        ([True, False, True], 2, 0),
+        ([True, True, False, False], 2, None),
+        ([False] * 5, 0, None),
+    ],
+)
+def test_detection_delay_is_steps_to_first_trigger_at_or_after(fired, step, delay):
+    """D_t = min{k >= step : fired[k]} − step; triggers before the event do not count."""
+    assert detection_delay(fired, step) == delay
+
+
+@pytest.mark.parametrize(("fired", "step"), [([[True]], 0), ([True], 1), ([True], -1),
+                                             ([True], 0.0)])
+def test_detection_delay_refuses_bad_input(fired, step):
+    """A 2-D log or a step outside the log raises DimensionError."""
+    with pytest.raises(DimensionError):
+        detection_delay(fired, step)
