@@ -314,6 +314,23 @@ def _one_run(spec: _RunSpec) -> _RunOut:
                           f"{MAX_REDRAWS} redraws; lower noise_std or raise the horizon")
 
 
+def _warm_up(formation: Formation, N: int, sets: dict[int, DesiredSets],
+             collision: bool) -> None:
+    """Compile the controllers in this process before forking workers (they inherit them).
+
+    Building a controller with collision slots costs seconds (segsets.sim's cache); with
+    the ``fork`` start method the workers receive this process's cache instead of each
+    building its own. Harmless elsewhere (the printed starts may be infeasible: ignored).
+    """
+    from segsets.errors import SegsetsError
+    from segsets.sim import simulate
+
+    try:
+        simulate(formation, steps=1, collision=collision, horizon=N, sets=sets)
+    except SegsetsError:
+        pass
+
+
 @dataclass(frozen=True, eq=False)
 class DeviationData:
     """A nominal deviation data set (see the module docstring for how it is made).
@@ -485,6 +502,7 @@ def nominal_deviations(formation: Formation, *, runs: int | None = None,
                 if bar is not None:
                     bar.update(1)
         else:
+            _warm_up(formation, N, S, bool(collision))
             with ProcessPoolExecutor(max_workers=nw) as pool:
                 futs = [pool.submit(_one_run, sp_) for sp_ in specs]
                 try:
