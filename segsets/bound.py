@@ -63,9 +63,11 @@ from segsets.tolerance import CERT_MARGIN
 __all__ = [
     "BoundCertificate",
     "NominalRun",
+    "certificate_record",
     "certify",
     "corrected_bound",
     "nominal_run",
+    "observed_tau",
     "paper_bound",
 ]
 
@@ -366,3 +368,35 @@ def set_cost_exact(system: LinearSystem, e0: FloatArray, U: FloatArray, Y: Float
 def rc_traj(system: LinearSystem, e0: FloatArray, U: FloatArray) -> list:
     """Exact rollout of ``U`` from ``e0`` (list of exact states, e[0] first)."""
     return exact.rollout(system.A, system.B, e0, U)
+
+
+def observed_tau(system: LinearSystem, sets: DesiredSets, Q: ArrayLike, R: ArrayLike, N: int,
+                 e0: ArrayLike, *, cost: str = "set", min_steps: int | None = None
+                 ) -> int | None:
+    """Steps the nominal closed loop (no collisions, no noise) takes from ``e0`` into Ω."""
+    from segsets.mpc import FiniteTimeMPC
+
+    mpc = FiniteTimeMPC(system, sets.Omega, sets.phi, Q, R, int(N), cost=cost)
+    run = nominal_run(mpc, e0, omega=sets.Omega, theta1=sets.theta1,
+                      max_steps=max(400, 4 * (min_steps or 0)))
+    return run.tau
+
+
+def certificate_record(cert: BoundCertificate, tau_observed: int | None) -> dict:
+    """The JSON-ready fields of ``segsets certify`` (and of a campaign's certify cell)."""
+    def frac(x: Fraction | None) -> float | None:
+        return None if x is None else float(x)
+
+    return {
+        "in_feasible_set": cert.in_feasible_set,
+        "min_steps": cert.min_steps,
+        "V0": cert.V0,
+        "V0_upper": frac(cert.V0_upper),
+        "d_m": cert.d_m,
+        "lambda_min_Q_lower": frac(cert.q_lower),
+        "tau_paper": cert.tau_paper,
+        "tau_certified": cert.tau_certified,
+        "certified": cert.certified,
+        "tau_observed": tau_observed,
+        "reasons": list(cert.reasons),
+    }

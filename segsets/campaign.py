@@ -393,18 +393,13 @@ def _robot_setup(ctx: CellContext, p: Mapping[str, Any]) -> tuple[Any, Any, Any]
     return fm, rb, ds
 
 
-def _frac(x: Fraction | None) -> float | None:
-    return None if x is None else float(x)
-
-
 def certify_cell(ctx: CellContext, p: Mapping[str, Any]) -> dict[str, Any]:
     """``kind = "certify"``: the corrected Theorem 1 for one robot at one cell.
 
     The fields of ``segsets certify`` for that robot, with ``tau_observed`` from a nominal
     closed loop when ``observe`` (and the start is in Θ_N).
     """
-    from segsets.bound import certify, nominal_run
-    from segsets.mpc import FiniteTimeMPC
+    from segsets.bound import certificate_record, certify, observed_tau
 
     fm, rb, ds = _robot_setup(ctx, p)
     Q, R, N = float(p["q_scale"]) * rb.Q, float(p["r_scale"]) * rb.R, int(p["horizon"])
@@ -412,23 +407,9 @@ def certify_cell(ctx: CellContext, p: Mapping[str, Any]) -> dict[str, Any]:
     cert = certify(fm.system, ds, Q, R, N, e0, cost=fm.cost)
     tau_obs = None
     if ctx.option("observe") and cert.in_feasible_set:
-        mpc = FiniteTimeMPC(fm.system, ds.Omega, ds.phi, Q, R, N, cost=fm.cost)
-        run = nominal_run(mpc, e0, omega=ds.Omega, theta1=ds.theta1,
-                          max_steps=max(400, 4 * (cert.min_steps or 0)))
-        tau_obs = run.tau
-    return {
-        "in_feasible_set": cert.in_feasible_set,
-        "min_steps": cert.min_steps,
-        "V0": cert.V0,
-        "V0_upper": _frac(cert.V0_upper),
-        "d_m": cert.d_m,
-        "lambda_min_Q_lower": _frac(cert.q_lower),
-        "tau_paper": cert.tau_paper,
-        "tau_certified": cert.tau_certified,
-        "certified": cert.certified,
-        "tau_observed": tau_obs,
-        "reasons": list(cert.reasons),
-    }
+        tau_obs = observed_tau(fm.system, ds, Q, R, N, e0, cost=fm.cost,
+                               min_steps=cert.min_steps)
+    return certificate_record(cert, tau_obs)
 
 
 def nominal_cell(ctx: CellContext, p: Mapping[str, Any]) -> dict[str, Any]:

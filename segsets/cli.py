@@ -11,7 +11,6 @@ import argparse
 import json
 import sys
 from collections.abc import Callable, Sequence
-from fractions import Fraction
 from typing import Any
 
 import numpy as np
@@ -26,19 +25,14 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"segsets: error: {message} (see 'segsets --help')\n")
 
 
-def _frac(x: Fraction | None) -> float | None:
-    return None if x is None else float(x)
-
-
 # ---------------------------------------------------------------------------- certify
 
 
 def certify_formation(path: str, horizon: str | None = None,
                       progress: Callable[[str], None] | None = None) -> dict[str, Any]:
     """The data of ``segsets certify``: one entry per robot (see the README for fields)."""
-    from segsets.bound import certify, nominal_run
+    from segsets.bound import certificate_record, certify, observed_tau
     from segsets.formation import load_formation
-    from segsets.mpc import FiniteTimeMPC
     from segsets.sets import desired_sets, min_steps
 
     fm = load_formation(path)
@@ -84,10 +78,8 @@ def certify_formation(path: str, horizon: str | None = None,
         cert = certify(system, ds, rb.Q, rb.R, N, rb.e0, cost=fm.cost)
         tau_obs = None
         if cert.in_feasible_set:
-            mpc = FiniteTimeMPC(system, ds.Omega, ds.phi, rb.Q, rb.R, N, cost=fm.cost)
-            run = nominal_run(mpc, rb.e0, omega=ds.Omega, theta1=ds.theta1,
-                              max_steps=max(400, 4 * (needs[rb.id] or 0)))
-            tau_obs = run.tau
+            tau_obs = observed_tau(system, ds, rb.Q, rb.R, N, rb.e0, cost=fm.cost,
+                                   min_steps=needs[rb.id])
         robots.append({
             "id": rb.id,
             "role": rb.role,
@@ -95,17 +87,8 @@ def certify_formation(path: str, horizon: str | None = None,
             "e_s": rb.e_s.tolist(),
             "initial_error": rb.e0.tolist(),
             "horizon": N,
-            "in_feasible_set": cert.in_feasible_set,
+            **certificate_record(cert, tau_obs),
             "min_steps": needs[rb.id],
-            "V0": cert.V0,
-            "V0_upper": _frac(cert.V0_upper),
-            "d_m": cert.d_m,
-            "lambda_min_Q_lower": _frac(cert.q_lower),
-            "tau_paper": cert.tau_paper,
-            "tau_certified": cert.tau_certified,
-            "certified": cert.certified,
-            "tau_observed": tau_obs,
-            "reasons": list(cert.reasons),
         })
     return {
         "formation": fm.name,
