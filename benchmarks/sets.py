@@ -1,0 +1,442 @@
+"""Time segsets' polytope operations against the peers a user would otherwise pick.
+
+Not a test: it prints a table. In one process it times the same operations on the same
+input (the same H-representations, built once from fixed random points) in
+
+* segsets (this package);
+* ``polytope`` (tulip-control) — ``pip install polytope``;
+* ``pytope`` — ``pip install pytope`` (needs ``pycddlib<3``, which builds against the
+  system cddlib: ``apt-get install libcdd-dev libgmp-dev``).
+
+Both peers are in the ``bench`` extra of ``pyproject.toml``; a peer that fails to import
+is reported and skipped. Each timing is the median over ``--repeats`` runs of
+``time.perf_counter``; every run starts from polytopes built from their rows only, so no
+library reuses vertices cached by an earlier run (building them is not timed). The ratio
+is segsets / peer: below 1 means segsets is faster. Where a peer has no such operation the
+row says how it was composed from that peer's own functions; where a peer's own function
+fails on this Python/NumPy/SciPy, the cell says so. Each peer's answer is checked against
+segsets' (volume of the result, or the boolean) and a mismatch is flagged with ``!``.
+
+Run from the repository root::
+
+    python benchmarks/sets.py            # full table
+    python benchmarks/sets.py --quick    # fewer repeats
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import platform
+import statistics
+import time
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import scipy
+from scipy.spatial import ConvexHull
+
+from segsets import Polytope
+
+# ------------------------------------------------------------------------- the inputs
+
+SEED = 20240611
+
+
+def hull_rows(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """H-representation ``A x <= b`` of the hull of ``points`` (qhull, facets merged)."""
+    eq = ConvexHull(points).equations
+    A, b = eq[:, :-1], -eq[:, -1]
+    keys = np.round(np.hstack([A, b[:, None]]), 9)
+    _, idx = np.unique(keys, axis=0, return_index=True)
+    idx.sort()
+    return A[idx], b[idx]
+
+
+def box_rows(half: np.ndarray | float, n: int) -> tuple[np.ndarray, np.ndarray]:
+    h = np.broadcast_to(np.asarray(half, dtype=float), (n,))
+    return np.vstack([np.eye(n), -np.eye(n)]), np.concatenate([h, h])
+
+
+def make_inputs() -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Rows of the test polytopes: random hulls (P big, Q small) in 2-D and 3-D."""
+    rng = np.random.default_rng(SEED)
+    out = {}
+    for n in (2, 3):
+        out[f"P{n}"] = hull_rows(rng.normal(size=(40, n)))
+        out[f"Q{n}"] = hull_rows(0.25 * rng.normal(size=(12, n)))
+    A, b = out["P3"]
+    out["S3"] = (A, 0.5 * b)  # 0.5 P3 (P3 contains the origin): a subset of P3
+    A, b = out["P2"]
+    out["S2"] = (A, 0.5 * b)
+    return out
+
+
+INPUTS = make_inputs()
+
+# The paper's leader: A = I, B = 0.2 I, U = box 2.5, E = box 50, Ω = box 0.5 around 0.
+LEADER = {"h": 0.2, "u": 2.5, "e": 50.0, "omega": 0.5, "K": 40}
+
+# ------------------------------------------------------------------------ the runners
+
+
+@dataclass
+class Op:
+    """One timed operation of one library: ``setup()`` builds inputs, ``run(*inputs)``."""
+
+    setup: Callable[[], tuple[Any, ...]]
+    run: Callable[..., Any]
+    answer: Callable[[Any], float | bool]  # volume of the result, or the boolean
+    note: str = ""
+
+
+@dataclass
+class Library:
+    name: str
+    ops: dict[str, Op] = field(default_factory=dict)
+    error: str = ""
+
+
+def vol(V: np.ndarray) -> float:
+    V = np.asarray(V, dtype=float)
+    if len(V) <= V.shape[1]:
+        return 0.0
+    return float(ConvexHull(V).volume)
+
+
+def leader_theta_segsets(Omega: Polytope, U: Polytope, E: Polytope, B: np.ndarray, K: int,
+                         controllable_sets: Callable[..., list[Polytope]] | None,
+                         system: Any) -> list[Polytope]:
+    if controllable_sets is not None:
+        return controllable_sets(system, Omega, K)
+    BU = (-B) @ U
+    out, T = [], Omega
+    for _ in range(K):
+        T = ((T + BU) & E).minimal()
+        out.append(T)
+    return out
+
+
+def segsets_library() -> Library:
+    lib = Library("segsets")
+    P = Polytope.from_halfspaces
+
+    def two(p: str, q: str) -> Callable[[], tuple[Polytope, Polytope]]:
+        return lambda: (P(*INPUTS[p]), P(*INPUTS[q]))
+
+    for n in (2, 3):
+        lib.ops[f"Minkowski sum {n}-D"] = Op(two(f"P{n}", f"Q{n}"), lambda a, b: a + b,
+                                             lambda R: R.volume())
+        lib.ops[f"Pontryagin difference {n}-D"] = Op(two(f"P{n}", f"Q{n}"),
+                                                     lambda a, b: a - b, lambda R: R.volume())
+        lib.ops[f"subset test {n}-D"] = Op(two(f"S{n}", f"P{n}"), lambda a, b: a <= b,
+                                           lambda r: bool(r))
+    lib.ops["projection 3-D → 2-D"] = Op(lambda: (P(*INPUTS["P3"]),), lambda a: a.project([0, 1]),
+                                         lambda R: R.volume())
+
+    try:
+        from segsets.sets import LinearSystem, controllable_sets
+        how = "segsets.sets.controllable_sets"
+    except ImportError:
+        LinearSystem, controllable_sets = None, None
+        how = "recurrence with Polytope ops (segsets.sets not importable)"
+    L = LEADER
+
+    def theta_setup() -> tuple[Any, ...]:
+        Omega = P(*box_rows(L["omega"], 2))
+        U = P(*box_rows(L["u"], 2))
+        E = P(*box_rows(L["e"], 2))
+        B = L["h"] * np.eye(2)
+        system = LinearSystem(np.eye(2), B, U, E) if LinearSystem is not None else None
+        return Omega, U, E, B, L["K"], controllable_sets, system
+
+    lib.ops["Θ_1…Θ_40 leader 2-D"] = Op(theta_setup, leader_theta_segsets,
+                                        lambda Ts: Ts[-1].volume(), how)
+    return lib
+
+
+def tulip_library() -> Library:
+    lib = Library("polytope")
+    try:
+        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+            import polytope as pc
+    except Exception as exc:  # any import failure: report and skip
+        lib.error = f"import failed: {type(exc).__name__}: {exc}"
+        return lib
+
+    def mk(key: str) -> Any:
+        A, b = INPUTS[key]
+        return pc.Polytope(A.copy(), b.copy())
+
+    def two(p: str, q: str) -> Callable[[], tuple[Any, Any]]:
+        return lambda: (mk(p), mk(q))
+
+    def msum(a: Any, b: Any) -> Any:
+        Va, Vb = pc.extreme(a), pc.extreme(b)
+        return pc.qhull((Va[:, None, :] + Vb[None, :, :]).reshape(-1, Va.shape[1]))
+
+    def pdiff(a: Any, b: Any) -> Any:
+        Vb = pc.extreme(b)
+        return pc.Polytope(a.A, a.b - (a.A @ Vb.T).max(axis=1))
+
+    def pvol(R: Any) -> float:
+        V = pc.extreme(R)
+        return 0.0 if V is None else vol(V)
+
+    composed_sum = "composed: qhull(extreme(P) ⊕ extreme(Q))"
+    composed_diff = "composed: rows b − h_Q(a) from extreme(Q)"
+    for n in (2, 3):
+        lib.ops[f"Minkowski sum {n}-D"] = Op(two(f"P{n}", f"Q{n}"), msum, pvol, composed_sum)
+        lib.ops[f"Pontryagin difference {n}-D"] = Op(two(f"P{n}", f"Q{n}"), pdiff, pvol,
+                                                     composed_diff)
+        lib.ops[f"subset test {n}-D"] = Op(two(f"S{n}", f"P{n}"), lambda a, b: a <= b,
+                                           lambda r: bool(r), "P <= Q (pc.is_subset)")
+    lib.ops["projection 3-D → 2-D"] = Op(lambda: (mk("P3"),),
+                                         lambda a: pc.projection(a, [1, 2]), pvol,
+                                         "pc.projection (Fourier–Motzkin)")
+    L = LEADER
+
+    def theta_setup() -> tuple[Any, ...]:
+        Omega = pc.Polytope(*box_rows(L["omega"], 2))
+        U = pc.Polytope(*box_rows(L["u"], 2))
+        E = pc.Polytope(*box_rows(L["e"], 2))
+        return Omega, U, E
+
+    def theta(Omega: Any, U: Any, E: Any) -> list[Any]:
+        BU = pc.Polytope(U.A, U.b * L["h"])  # −B U = −0.2 U = 0.2 U (U symmetric)
+        out, T = [], Omega
+        for _ in range(L["K"]):
+            T = msum(T, BU).intersect(E)
+            out.append(T)
+        return out
+
+    lib.ops["Θ_1…Θ_40 leader 2-D"] = Op(theta_setup, theta, lambda Ts: pvol(Ts[-1]),
+                                        "composed: qhull of vertex sums, then .intersect(E)")
+    return lib
+
+
+def pytope_library() -> Library:
+    lib = Library("pytope")
+    try:
+        import pytope
+        pytope.Polytope(lb=(0.0, 0.0), ub=(1.0, 1.0)).V  # noqa: B018 - needs a working cdd
+    except Exception as exc:  # any import failure: report and skip
+        lib.error = f"import failed: {type(exc).__name__}: {exc}"
+        return lib
+
+    def mk(key: str) -> Any:
+        A, b = INPUTS[key]
+        return pytope.Polytope(A.copy(), b.copy())
+
+    def two(p: str, q: str) -> Callable[[], tuple[Any, Any]]:
+        return lambda: (mk(p), mk(q))
+
+    def subset(a: Any, b: Any) -> bool:
+        return bool(np.all(a.V @ b.A.T - b.b.ravel() <= 1e-9))
+
+    def pvol(R: Any) -> float:
+        return vol(R.V)
+
+    for n in (2, 3):
+        lib.ops[f"Minkowski sum {n}-D"] = Op(two(f"P{n}", f"Q{n}"), lambda a, b: a + b, pvol)
+        lib.ops[f"Pontryagin difference {n}-D"] = Op(two(f"P{n}", f"Q{n}"),
+                                                     lambda a, b: a - b, pvol)
+        lib.ops[f"subset test {n}-D"] = Op(two(f"S{n}", f"P{n}"), subset, lambda r: bool(r),
+                                           "hand-written: vertices of P against rows of Q")
+    proj = np.hstack([np.eye(2), np.zeros((2, 1))])
+    lib.ops["projection 3-D → 2-D"] = Op(lambda: (mk("P3"),), lambda a: proj * a, pvol,
+                                         "linear map [I 0] · P (vertex based)")
+    L = LEADER
+
+    def theta_setup() -> tuple[Any, ...]:
+        return tuple(pytope.Polytope(*box_rows(L[k], 2)) for k in ("omega", "u", "e"))
+
+    def theta(Omega: Any, U: Any, E: Any) -> list[Any]:
+        BU = (-L["h"] * np.eye(2)) * U
+        out, T = [], Omega
+        for _ in range(L["K"]):
+            T = (T + BU) & E
+            out.append(T)
+        return out
+
+    lib.ops["Θ_1…Θ_40 leader 2-D"] = Op(theta_setup, theta, lambda Ts: pvol(Ts[-1]),
+                                        "P + (−B)*U, then & E")
+    return lib
+
+
+# ------------------------------------------------------------------------- timing
+
+
+def time_op(op: Op, repeats: int) -> tuple[float, Any]:
+    """Median seconds over ``repeats`` runs (inputs rebuilt, untimed, before each run)."""
+    times, result = [], None
+    for _ in range(repeats):
+        args = op.setup()
+        t0 = time.perf_counter()
+        result = op.run(*args)
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times), result
+
+
+def quiet(fn: Callable[[], Any]) -> Any:
+    """Run ``fn`` with the peers' prints and deprecation warnings swallowed."""
+    with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()):
+        warnings.simplefilter("ignore")
+        return fn()
+
+
+def same_answer(a: Any, b: Any) -> bool:
+    if isinstance(a, bool) or isinstance(b, bool):
+        return bool(a) == bool(b)
+    return abs(a - b) <= 1e-6 * max(1.0, abs(a))
+
+
+def _double_integrator() -> tuple[Any, Polytope]:
+    """The 4-D double integrator (two axes, h = 0.1), U = box 1, X = {|p|, |v| <= 1}."""
+    from segsets.sets import LinearSystem
+
+    h = 0.1
+    A = np.kron(np.eye(2), np.array([[1.0, h], [0.0, 1.0]]))
+    B = np.kron(np.eye(2), np.array([[h * h / 2], [h]]))
+    X = Polytope.cube(4, 1.0)
+    return LinearSystem(A, B, Polytope.cube(2, 1.0), X), X
+
+
+def _lambda_cis_child(max_iter: int, out: Any) -> None:
+    """Run the λ-CIS iteration in a child process; send back (seconds, summary or error)."""
+    from segsets.sets import lambda_contractive_set
+
+    system, X = _double_integrator()
+    t0 = time.perf_counter()
+    try:
+        res = lambda_contractive_set(system, X, 0.9, max_iter=max_iter)
+    except Exception as exc:  # report whatever stops it
+        out.put((time.perf_counter() - t0, f"raised {type(exc).__name__}: "
+                 f"{str(exc).splitlines()[0][:100]}"))
+        return
+    t = time.perf_counter() - t0
+    out.put((t, f"{res.iterations} iterations, converged={res.converged}, "
+                f"certified={res.certified}, {res.set.n_halfspaces} facets, "
+                f"{len(res.set.vertices)} vertices"))
+
+
+def lambda_cis_rows(budget: float) -> list[tuple[str, str, str]]:
+    """The 4-D double integrator's maximal λ-CIS (λ = 0.9) with segsets, if sets.py has it.
+
+    Each run goes to a child process that is stopped after ``budget`` seconds. Besides the
+    full run (at most 200 iterations) a 10-iteration run shows the cost per iteration.
+    """
+    try:
+        from segsets.sets import lambda_contractive_set  # noqa: F401
+    except ImportError as exc:
+        return [("λ-CIS 4-D double integrator", "not run",
+                 f"segsets.sets.lambda_contractive_set not importable ({exc})")]
+    import multiprocessing as mp
+
+    rows = []
+    ctx = mp.get_context("fork")
+    for label, max_iter in (("λ-CIS 4-D, 10 iterations", 10),
+                            ("λ-CIS 4-D double integrator", 200)):
+        q = ctx.Queue()
+        proc = ctx.Process(target=_lambda_cis_child, args=(max_iter, q))
+        proc.start()
+        proc.join(budget)
+        if proc.is_alive():
+            proc.terminate()
+            proc.join()
+            rows.append((label, f">{1e3 * budget:.0f}", f"not finished after {budget:.0f} s "
+                                                       f"(max_iter={max_iter})"))
+            continue
+        t, detail = q.get() if not q.empty() else (float("nan"), "child died")
+        rows.append((label, f"{1e3 * t:.1f}", detail))
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--repeats", type=int, default=15, help="runs per timing (median)")
+    ap.add_argument("--quick", action="store_true", help="3 repeats")
+    ap.add_argument("--only", default="", help="run only rows whose name contains this")
+    ap.add_argument("--budget", type=float, default=60.0,
+                    help="seconds allowed to each λ-CIS run (a child process)")
+    args = ap.parse_args(argv)
+    repeats = 3 if args.quick else args.repeats
+
+    libs = [segsets_library(), quiet(tulip_library), quiet(pytope_library)]
+    ours, peers = libs[0], libs[1:]
+    print(f"Python {platform.python_version()}, NumPy {np.__version__}, SciPy {scipy.__version__}"
+          f"; median of {repeats} runs; ratio = segsets / peer (< 1: segsets faster)")
+    for lib in peers:
+        if lib.error:
+            print(f"  {lib.name}: SKIPPED — {lib.error}")
+        else:
+            mod = __import__(lib.name)
+            print(f"  {lib.name} {getattr(mod, '__version__', '?')}")
+    print()
+
+    head = f"{'operation':<28} {'segsets ms':>10}"
+    for lib in peers:
+        head += f" {lib.name + ' ms':>12} {'ratio':>6}"
+    head += "  goal: ≤ fastest peer"
+    print(head)
+    print("-" * len(head))
+    notes: list[str] = []
+    for name, op in ours.ops.items():
+        if args.only and args.only not in name:
+            continue
+        t_ours, r_ours = time_op(op, repeats)
+        a_ours = op.answer(r_ours)
+        line = f"{name:<28} {1e3 * t_ours:>10.2f}"
+        peer_times = []
+        for lib in peers:
+            pop = lib.ops.get(name)
+            if lib.error or pop is None:
+                line += f" {'—':>12} {'':>6}"
+                continue
+            try:
+                t_peer, r_peer = quiet(lambda pop=pop: time_op(pop, repeats))
+                a_peer = quiet(lambda pop=pop, r_peer=r_peer: pop.answer(r_peer))
+            except Exception as exc:  # the peer's own function failed
+                line += f" {'failed':>12} {'':>6}"
+                notes.append(f"{lib.name} / {name}: failed — {type(exc).__name__}: "
+                             f"{str(exc).splitlines()[0][:90]}")
+                continue
+            flag = "" if same_answer(a_ours, a_peer) else "!"
+            if flag:
+                notes.append(f"{lib.name} / {name}: answer {a_peer!r} differs from segsets' "
+                             f"{a_ours!r}")
+            peer_times.append(t_peer)
+            line += f" {1e3 * t_peer:>11.2f}{flag or ' '} {t_ours / t_peer:>6.2f}"
+            if pop.note:
+                notes.append(f"{lib.name} / {name}: {pop.note}")
+        if name.startswith("Θ"):
+            goal = "met" if t_ours < 0.020 else "NOT met"
+            line += f"  < 20 ms: {goal}"
+            if op.note:
+                notes.append(f"segsets / {name}: {op.note}")
+        if peer_times:
+            ok = t_ours <= min(peer_times)
+            line += f"  {'met' if ok else 'NOT met'} ({t_ours / min(peer_times):.2f}× fastest)"
+        print(line)
+
+    if not args.only or "λ" in args.only:
+        for label, ms, detail in lambda_cis_rows(args.budget):
+            goal = ""
+            if label.endswith("integrator") and ms != "not run":
+                ok = not ms.startswith(">") and float(ms) < 2000 and "converged=True" in detail
+                goal = f"  < 2000 ms, converged: {'met' if ok else 'NOT met'}"
+            print(f"{label:<28} {ms:>10}{goal}")
+            notes.append(f"segsets / {label} (λ = 0.9, h = 0.1): {detail}")
+    if notes:
+        print("\nnotes:")
+        for n in notes:
+            print(f"  {n}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
