@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import importlib.metadata
 import io
 import platform
 import statistics
@@ -374,8 +375,11 @@ def main(argv: list[str] | None = None) -> int:
         if lib.error:
             print(f"  {lib.name}: SKIPPED — {lib.error}")
         else:
-            mod = __import__(lib.name)
-            print(f"  {lib.name} {getattr(mod, '__version__', '?')}")
+            try:
+                version = importlib.metadata.version(lib.name)
+            except importlib.metadata.PackageNotFoundError:
+                version = "?"
+            print(f"  {lib.name} {version}")
     print()
 
     head = f"{'operation':<28} {'segsets ms':>10}"
