@@ -26,6 +26,10 @@ ROOT = Path(__file__).resolve().parent.parent
 REGISTRY: dict[str, str] = {
     "table2": "paper_figures.table2",
     "fig2_trajectories": "paper_figures.fig2_trajectories",
+    "table3": "paper_figures.table3",
+    "table4": "paper_figures.table4",
+    "fig3_profiles": "paper_figures.fig3_profiles",
+    "fig4_triggers": "paper_figures.fig4_triggers",
 }
 
 #: Step cap of every run in fast mode.
