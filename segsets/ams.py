@@ -25,7 +25,8 @@ reconstruction described in ``paper/README.md``:
   ``True`` for robot *i* means "feed the MPC the measured state of robot *i*
   this step", ``False`` means "feed it the prediction ``e_i[1|k−1]``";
 * the offline **calibration** :func:`calibrate_from_deviations` and its result
-  :class:`AMSBounds`, stored as JSON.
+  :class:`AMSBounds`, stored as JSON (:mod:`segsets.calibrate` makes the nominal runs);
+* the **detection delay** D_t of Table IV, :func:`detection_delay`.
 
 Conventions
 -----------
