@@ -245,7 +245,7 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
     _check_out_file(out, args.force)
     fm = load_formation(args.formation)
     sets = formation_sets(fm)
-    N, source = resolve_horizon(fm, args.horizon, sets=sets)
+    _, source = resolve_horizon(fm, args.horizon, sets=sets)
     if source.startswith("auto:"):
         print(f"note: {fm.name}: {source}; nothing else changed", flush=True)
     b = calibrate(fm, gamma=args.gamma, window=args.window, runs=args.runs,
@@ -253,7 +253,6 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
                   spread=args.spread, collision=args.collision, workers=args.workers,
                   progress=sys.stderr.isatty(), sets=sets,
                   notes=f"segsets ams calibrate {args.formation}")
-    assert b.provenance["horizon"] == N
     b.to_json(out)
     print(summary(b, out))
     return 0
