@@ -23,6 +23,12 @@ noise from varied starts, no relocations) and writes the bounds as JSON, atomica
 ``heuristic``             :class:`~segsets.ams.HeuristicTrigger`, threshold 3  —
 ========================  ===================================================  ==========
 
+Noise and the horizon: ``simulate`` solves its first MPC problem on the *measured* error.
+On the paper's scenario the smallest feasible horizon, 40, leaves no margin (the leaders'
+printed starts need exactly 40 steps), so with ``--noise 0.05`` about half of the seeds
+are refused ("not in Θ_40 ... smallest feasible horizon is N = 41"); use ``--horizon 41``
+as Tables III–IV do. ``ams calibrate`` redraws such starts itself.
+
 Errors (one line on stderr, exit status 2, nothing written): γ outside (0, 1), a window
 length < 1, a ``--bounds`` file that is missing or not valid bounds JSON, bounds
 calibrated for other robots than the scenario's, ``--bounds`` missing for a mode that
