@@ -41,12 +41,12 @@ says so on stderr (the run goes ahead: the statistic is then calibrated for othe
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import sys
 from pathlib import Path
 from typing import Any
 
+from segsets._argtypes import horizon, nonneg_int, number, positive_int
 from segsets.errors import ParameterError
 
 __all__ = ["AMS_MODES", "ams_arguments", "ams_trigger", "load_bounds", "register"]
@@ -70,51 +70,6 @@ def _gamma(text: str) -> float:
         raise argparse.ArgumentTypeError(f"--gamma: expected a number in the open interval "
                                          f"(0, 1), got {text}")
     return g
-
-
-def _pos_int(name: str) -> Any:
-    def conv(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name}: expected a positive integer, got "
-                                             f"{text!r}") from None
-        if v < 1:
-            raise argparse.ArgumentTypeError(f"{name}: expected a positive integer, got {v}")
-        return v
-    return conv
-
-
-def _nonneg_int(name: str) -> Any:
-    def conv(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name}: expected an integer >= 0, got "
-                                             f"{text!r}") from None
-        if v < 0:
-            raise argparse.ArgumentTypeError(f"{name}: expected an integer >= 0, got {v}")
-        return v
-    return conv
-
-
-def _float(name: str, *, positive: bool) -> Any:
-    def conv(text: str) -> float:
-        try:
-            v = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name}: expected a number, got {text!r}"
-                                             ) from None
-        ok = math.isfinite(v) and (v > 0 if positive else v >= 0)
-        if not ok:
-            raise argparse.ArgumentTypeError(f"{name}: expected a finite number "
-                                             f"{'> 0' if positive else '>= 0'}, got {text}")
-        return v
-    return conv
-
-
-def _horizon(text: str) -> str | int:
-    return "auto" if text == "auto" else _pos_int("--horizon")(text)
 
 
 # ----------------------------------------------------------------------- bounds files
@@ -164,7 +119,7 @@ def ams_arguments(p: argparse.ArgumentParser) -> None:
                    help="AMS bounds JSON from 'segsets ams calibrate' (decentralised, "
                         "centralised, hoeffding)")
     g.add_argument("--heuristic-threshold", dest="heuristic_threshold",
-                   type=_float("--heuristic-threshold", positive=True), default=None,
+                   type=number("--heuristic-threshold", positive=True), default=None,
                    metavar="X", help="threshold on δ̄ of --ams heuristic (default 3, the "
                                      "paper's)")
 
@@ -283,25 +238,25 @@ def register(sub: Any) -> None:
     c.add_argument("--force", action="store_true", help="replace FILE if it exists")
     c.add_argument("--gamma", type=_gamma, default=0.01, metavar="γ",
                    help="tail probability γ in (0, 1) (default 0.01)")
-    c.add_argument("--window", type=_pos_int("--window"), default=3, metavar="W",
+    c.add_argument("--window", type=positive_int("--window"), default=3, metavar="W",
                    help="window length w (default 3)")
-    c.add_argument("--runs", type=_pos_int("--runs"), default=None, metavar="K",
+    c.add_argument("--runs", type=positive_int("--runs"), default=None, metavar="K",
                    help="nominal runs (default 24; 4 with SEGSETS_FAST=1)")
-    c.add_argument("--steps", type=_pos_int("--steps"), default=None, metavar="T",
+    c.add_argument("--steps", type=positive_int("--steps"), default=None, metavar="T",
                    help="control steps per run (default 60; 25 with SEGSETS_FAST=1)")
-    c.add_argument("--noise", type=_float("--noise", positive=True), default=DEFAULT_NOISE_STD,
+    c.add_argument("--noise", type=number("--noise", positive=True), default=DEFAULT_NOISE_STD,
                    metavar="STD", help=f"std of the noise on measured positions (default "
                                        f"{DEFAULT_NOISE_STD:g})")
-    c.add_argument("--seed", type=_nonneg_int("--seed"), default=0, metavar="S",
+    c.add_argument("--seed", type=nonneg_int("--seed"), default=0, metavar="S",
                    help="base seed of the starts and the noise (default 0)")
-    c.add_argument("--horizon", type=_horizon, default=None, metavar="N|auto",
+    c.add_argument("--horizon", type=horizon, default=None, metavar="N|auto",
                    help="MPC horizon; default: the file's if every start is in Θ_N, else "
                         "the smallest feasible one (said in the output)")
-    c.add_argument("--spread", type=_float("--spread", positive=False),
+    c.add_argument("--spread", type=number("--spread", positive=False),
                    default=DEFAULT_START_SPREAD, metavar="X",
                    help=f"half-width of the box of start displacements (default "
                         f"{DEFAULT_START_SPREAD:g})")
-    c.add_argument("--workers", type=_pos_int("--workers"), default=None, metavar="W",
+    c.add_argument("--workers", type=positive_int("--workers"), default=None, metavar="W",
                    help="worker processes (default min(2, cores))")
     c.add_argument("--no-collision", dest="collision", action="store_false",
                    help="calibrate without on-demand collision avoidance")

@@ -58,53 +58,13 @@ from typing import Any
 
 import numpy as np
 
+from segsets._argtypes import horizon, nonneg_int, number, positive_int
 from segsets.errors import ParameterError
 
 __all__ = ["ARGUMENTS", "TRIGGERS", "SimulateRun", "register", "run_simulate"]
 
 
 # ----------------------------------------------------------------------- options
-
-
-def _positive_int(name: str) -> Callable[[str], int]:
-    def conv(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name}: expected a positive integer, got "
-                                             f"{text!r}") from None
-        if v < 1:
-            raise argparse.ArgumentTypeError(f"{name}: expected a positive integer, got {v}")
-        return v
-    return conv
-
-
-def _nonneg_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--seed: expected an integer >= 0, got {text!r}"
-                                         ) from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"--seed: expected an integer >= 0, got {v}")
-    return v
-
-
-def _nonneg_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--noise: expected a number >= 0, got {text!r}"
-                                         ) from None
-    if not math.isfinite(v) or v < 0:
-        raise argparse.ArgumentTypeError(f"--noise: expected a finite number >= 0, got {v}")
-    return v
-
-
-def _horizon(text: str) -> str | int:
-    if text == "auto":
-        return "auto"
-    return _positive_int("--horizon")(text)
 
 
 def _core_arguments(p: argparse.ArgumentParser) -> None:
@@ -117,14 +77,14 @@ def _core_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--perturb", metavar="SPEC", default=None,
                    help="relocations: 'paper' (every robot, k = 8, 10, 12, |p|inf <= 0.6, "
                         "seed 0) or 'robots=2,4;steps=8,10,12;size=0.6;seed=0[;kind=box|edge]'")
-    p.add_argument("--steps", type=_positive_int("--steps"), default=None, metavar="K",
+    p.add_argument("--steps", type=positive_int("--steps"), default=None, metavar="K",
                    help="number of control steps (default: until settled in Ω_e, at most "
                         "400)")
-    p.add_argument("--noise", type=_nonneg_float, default=0.0, metavar="STD",
+    p.add_argument("--noise", type=number("--noise", positive=False), default=0.0, metavar="STD",
                    help="std of Gaussian noise on measured positions (default 0)")
-    p.add_argument("--seed", type=_nonneg_int, default=0, metavar="S",
+    p.add_argument("--seed", type=nonneg_int("--seed"), default=0, metavar="S",
                    help="seed of the measurement noise (default 0)")
-    p.add_argument("--horizon", type=_horizon, default=None, metavar="N|auto",
+    p.add_argument("--horizon", type=horizon, default=None, metavar="N|auto",
                    help="MPC horizon; default: the file's if every start is in Θ_N, "
                         "else the smallest feasible one (said in the output)")
 
