@@ -74,7 +74,25 @@ def make_inputs() -> dict[str, tuple[np.ndarray, np.ndarray]]:
     out["S3"] = (A, 0.5 * b)  # 0.5 P3 (P3 contains the origin): a subset of P3
     A, b = out["P2"]
     out["S2"] = (A, 0.5 * b)
+    out["P4"] = hull_rows(rng.normal(size=(12, 4)))  # small: FM pays one LP per row
+    out["L6"] = lifted_rows()
     return out
+
+
+def lifted_rows() -> tuple[np.ndarray, np.ndarray]:
+    """The lifted ``(e, u)`` rows of ``sets.pre`` for a singular A (4-D e, 2-D u).
+
+    A = I ⊗ [[1, 0.5], [0, 0]], B = I ⊗ [0.125, 0.5]ᵀ, X = E = cube 1, U = cube 0.5.
+    """
+    A = np.kron(np.eye(2), np.array([[1.0, 0.5], [0.0, 0.0]]))
+    B = np.kron(np.eye(2), np.array([[0.125], [0.5]]))
+    XA, Xb = box_rows(1.0, 4)
+    UA, Ub = box_rows(0.5, 2)
+    Al = np.vstack([np.hstack([XA @ A, XA @ B]), np.hstack([np.zeros((4, 4)), UA]),
+                    np.hstack([XA, np.zeros((8, 2))])])
+    n = np.linalg.norm(Al, axis=1)
+    bl = np.concatenate([Xb, Ub, Xb])
+    return Al / n[:, None], bl / n
 
 
 INPUTS = make_inputs()
@@ -138,6 +156,12 @@ def segsets_library() -> Library:
                                            lambda r: bool(r))
     lib.ops["projection 3-D → 2-D"] = Op(lambda: (P(*INPUTS["P3"]),), lambda a: a.project([0, 1]),
                                          lambda R: R.volume())
+    for key, label in (("P3", "3-D"), ("P4", "4-D"), ("L6", "6-D lifted")):
+        for method, short in (("vertices", "vx"), ("fourier-motzkin", "FM")):
+            lib.ops[f"proj {label} → 2-D {short}"] = Op(
+                lambda key=key: (P(*INPUTS[key]),),
+                lambda a, method=method: a.project([0, 1], method=method),
+                lambda R: R.volume(), f"Polytope.project(method={method!r})")
 
     try:
         from segsets.sets import LinearSystem, controllable_sets

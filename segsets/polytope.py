@@ -58,7 +58,13 @@ from scipy.optimize import linprog
 from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 
 from segsets._validate import as_matrix, as_scalar, as_vector
-from segsets.errors import DimensionError, EmptySetError, SolverError, UnboundedSetError
+from segsets.errors import (
+    DimensionError,
+    EmptySetError,
+    ParameterError,
+    SolverError,
+    UnboundedSetError,
+)
 from segsets.tolerance import FLAT_TOL, GEOM_TOL
 
 __all__ = [
@@ -648,22 +654,58 @@ class Polytope:
         """Cartesian product ``P × Q``; see :func:`cartesian_product`."""
         return cartesian_product(self, other)
 
-    def project(self, dims: ArrayLike) -> Polytope:
-        """Exact orthogonal projection onto the coordinates ``dims`` (vertex enumeration).
+    def project(self, dims: ArrayLike, *, method: str = "auto") -> Polytope:
+        """Exact orthogonal projection onto the coordinates ``dims``.
+
+        ``method="vertices"`` enumerates the vertices (qhull) and takes the hull of their
+        coordinates ``dims``; ``"fourier-motzkin"`` eliminates the other coordinates one at
+        a time (:func:`_fourier_motzkin`), removing redundant rows after each step, and
+        never enumerates vertices. ``"auto"`` picks by the measurement below.
+
+        Measured (``python benchmarks/sets.py --only projection``, median ms):
+
+        =============================================  ========  ===============
+        input                                          vertices  fourier-motzkin
+        =============================================  ========  ===============
+        random hull 3-D (40 points, 38 rows) → 2-D          3.5            409
+        random hull 4-D (60 points, 142 rows) → 2-D         4.1          36030
+        random hull 4-D (12 points, 36 rows) → 2-D          3.5            509
+        lifted (e, u) 6-D, 20 rows → 2-D (pre, A sing.)    21.9             78
+        the same lifted set → 4-D (its e-part)              28.7             51
+        cube 8-D (16 rows) → 6-D                           1052             56
+        =============================================  ========  ===============
+
+        Rule (``"auto"``): Fourier–Motzkin for ``dim >= 7`` with at most ``4·dim`` rows
+        and no cached vertices (vertex count grows like ``2^dim`` while FM's rows stay
+        few), vertex enumeration otherwise: below 7-D it won every measured case, by
+        1.8–9000×, since FM pays one HiGHS LP (~1 ms) per candidate row per elimination.
 
         Examples
         --------
         >>> Polytope.box([0, 1, 2], [1, 2, 3]).project([2]).vertices.ravel().tolist()
         [2.0, 3.0]
+        >>> Polytope.box([0, 1, 2], [1, 2, 3]).project([2], method="fourier-motzkin").equals(
+        ...     Polytope.box([2], [3]))
+        True
         """
         idx = np.asarray(dims, dtype=int).ravel()
         if idx.size == 0 or np.any(idx < 0) or np.any(idx >= self.dim) or len(set(idx)) != idx.size:
             raise DimensionError(f"dims: expected distinct coordinates in 0..{self.dim - 1}, got "
                                  f"{idx.tolist()}")
-        V = self.vertices
-        if len(V) == 0:
+        if method not in ("auto", "vertices", "fourier-motzkin"):
+            raise ParameterError(f"method: expected 'auto', 'vertices' or 'fourier-motzkin', "
+                                 f"got {method!r}")
+        if method == "auto":
+            method = _auto_projection_method(self, idx)
+        if method == "vertices":
+            V = self.vertices
+            if len(V) == 0:
+                return _empty(idx.size)
+            return Polytope.from_vertices(V[:, idx])
+        if self.is_empty:
             return _empty(idx.size)
-        return Polytope.from_vertices(V[:, idx])
+        A, b = _fourier_motzkin(self._A, self._b, idx)
+        return Polytope._trusted(A, b)
 
     def minimal(self, *, tol: float = GEOM_TOL) -> Polytope:
         """The same set with redundant rows removed (irredundant H-representation).
@@ -751,6 +793,90 @@ class Polytope:
 
 
 _PRIVATE = object()
+
+
+# ------------------------------------------------------------------- projection (FM)
+
+
+def _auto_projection_method(P: Polytope, idx: NDArray[np.int_]) -> str:
+    """The faster projection method for ``P`` by the rule in :meth:`Polytope.project`."""
+    if P.dim >= 7 and P.n_halfspaces <= 4 * P.dim and "vertices" not in P._cache:
+        return "fourier-motzkin"
+    return "vertices"
+
+
+def _dedup_rows(A: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Normalise rows, drop zero rows (``0 <= b`` holds on a non-empty set) and duplicates.
+
+    Rows with the same direction (to 1e-12) keep only the smallest right-hand side.
+    """
+    norms = np.linalg.norm(A, axis=1)
+    keep = norms > 1e-12
+    A, b = A[keep] / norms[keep, None], b[keep] / norms[keep]
+    if len(A) == 0:
+        return A, b
+    keys = np.round(A, 12)
+    order = np.lexsort((b, *keys.T[::-1]))  # by direction, then by b ascending
+    A, b, keys = A[order], b[order], keys[order]
+    first = np.ones(len(A), dtype=bool)
+    first[1:] = np.any(keys[1:] != keys[:-1], axis=1)
+    return A[first], b[first]
+
+
+def _remove_redundant(A: FloatArray, b: FloatArray, tol: float = GEOM_TOL
+                      ) -> tuple[FloatArray, FloatArray]:
+    """Drop rows implied by the others: row i goes iff ``max a_i x`` over the rest ``<= b_i + tol``.
+
+    The LP keeps row i relaxed to ``a_i x <= b_i + 1`` so that it stays bounded when the
+    remaining rows alone are not; rows found redundant are removed as the scan proceeds.
+    """
+    m = len(A)
+    active = np.ones(m, dtype=bool)
+    scale = max(1.0, float(np.abs(b).max())) if m else 1.0
+    for i in range(m):
+        active[i] = False
+        Ai = np.vstack([A[active], A[i]])
+        bi = np.concatenate([b[active], [b[i] + 1.0]])
+        res = _lp(-A[i], Ai, bi)
+        if res is None or -res.fun > b[i] + tol * scale:
+            active[i] = True
+    return A[active], b[active]
+
+
+def _fourier_motzkin(A: FloatArray, b: FloatArray, idx: NDArray[np.int_]
+                     ) -> tuple[FloatArray, FloatArray]:
+    """Rows of the projection of the non-empty ``{x : A x <= b}`` onto coordinates ``idx``.
+
+    Eliminates the other coordinates one at a time (the one with the fewest new rows
+    ``|pos| · |neg|`` first): each row with a positive coefficient is combined with each
+    row with a negative one so that the coordinate cancels; rows with a zero coefficient
+    are kept. After each elimination duplicates are removed, then redundant rows by LP.
+    The columns of the result are in the order of ``idx``.
+    """
+    A, b = _remove_redundant(*_dedup_rows(np.asarray(A, float), np.asarray(b, float)))
+    cols = list(range(A.shape[1]))
+    elim = [c for c in cols if c not in set(idx.tolist())]
+    while elim:
+        j_best, best = 0, None
+        for j, c in enumerate(elim):
+            k = cols.index(c)
+            cost = int(np.sum(A[:, k] > 1e-12)) * int(np.sum(A[:, k] < -1e-12))
+            if best is None or cost < best:
+                j_best, best = j, cost
+        c = elim.pop(j_best)
+        k = cols.index(c)
+        a = A[:, k]
+        pos, neg, zero = a > 1e-12, a < -1e-12, np.abs(a) <= 1e-12
+        Ap, bp = A[pos] / a[pos, None], b[pos] / a[pos]  # x_k <= bp - (rest)
+        An, bn = A[neg] / -a[neg, None], b[neg] / -a[neg]  # -x_k <= bn - (rest)
+        newA = (Ap[:, None, :] + An[None, :, :]).reshape(-1, A.shape[1])
+        newb = (bp[:, None] + bn[None, :]).ravel()
+        A = np.delete(np.vstack([A[zero], newA]), k, axis=1)
+        b = np.concatenate([b[zero], newb])
+        cols.pop(k)
+        A, b = _remove_redundant(*_dedup_rows(A, b))
+    order = [cols.index(int(c)) for c in idx]
+    return A[:, order], b
 
 
 def _rebuild(A: FloatArray, b: FloatArray, V: FloatArray | None) -> Polytope:

@@ -13,7 +13,7 @@ import pickle
 
 import numpy as np
 import pytest
-from hypothesis import example, given
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
@@ -1084,3 +1084,57 @@ def test_intersection_is_greatest_lower_bound(PQ):
     inside = P.vertices[Q.contains(P.vertices)]
     assert np.all(R.contains(inside))
     assert R.is_empty == (len(R.vertices) == 0)
+
+
+# ------------------------------------------------------------ projection: Fourier–Motzkin
+
+
+def _fm_equals_vertices(P: Polytope, dims: list[int]) -> None:
+    fm = P.project(dims, method="fourier-motzkin")
+    vx = P.project(dims, method="vertices")
+    assert fm.dim == len(dims)
+    assert fm.equals(vx, tol=1e-7)
+
+
+@pytest.mark.parametrize("dims", [[0], [2], [0, 1], [2, 0], [0, 1, 2], [3, 1]])
+def test_fm_projection_box_and_simplex(dims: list[int]) -> None:
+    _fm_equals_vertices(Polytope.box([0, -1, 2, -3], [1, 2, 3, 4]), dims)
+    simplex = Polytope.from_vertices(np.vstack([np.zeros(4), 2.0 * np.eye(4)]))
+    _fm_equals_vertices(simplex, dims)
+
+
+@settings(max_examples=8, deadline=None)
+@given(st.integers(3, 4), st.integers(0, 2**32 - 1), st.data())
+def test_fm_projection_random_hull(n: int, seed: int, data: st.DataObject) -> None:
+    rng = np.random.default_rng(seed)
+    P = Polytope.from_vertices(rng.normal(size=(n + 6, n)))
+    k = data.draw(st.integers(1, min(3, n - 1)))
+    dims = data.draw(st.permutations(range(n)))[:k]
+    _fm_equals_vertices(P, list(dims))
+
+
+def test_fm_projection_lifted_pre_set() -> None:
+    """The lifted (e, u) set of sets.pre for a singular A, projected on e."""
+    A = np.kron(np.eye(2), np.array([[1.0, 0.5], [0.0, 0.0]]))
+    B = np.kron(np.eye(2), np.array([[0.125], [0.5]]))
+    X, U, E = Polytope.cube(4, 1.0), Polytope.cube(2, 0.5), Polytope.cube(4, 1.0)
+    Al = np.vstack([np.hstack([X.A @ A, X.A @ B]), np.hstack([np.zeros((4, 4)), U.A]),
+                    np.hstack([E.A, np.zeros((8, 2))])])
+    bl = np.concatenate([X.b, U.b, E.b])
+    L = Polytope.from_halfspaces(Al, bl)
+    _fm_equals_vertices(L, [0, 1, 2, 3])
+    _fm_equals_vertices(L, [0, 1])
+
+
+def test_fm_projection_empty_and_bad_method() -> None:
+    empty = Polytope.box([0, 0, 0], [1, 1, 1]) & Polytope.box([2, 2, 2], [3, 3, 3])
+    assert empty.project([0, 1], method="fourier-motzkin").is_empty
+    with pytest.raises(ParameterError):
+        Polytope.cube(3, 1.0).project([0], method="qhull")
+
+
+def test_project_auto_uses_fm_in_high_dimension() -> None:
+    P = Polytope.from_halfspaces(Polytope.cube(8, 1.0).A, Polytope.cube(8, 1.0).b)
+    Q = P.project(list(range(6)))
+    assert "vertices" not in P._cache  # FM: the 256 vertices were never enumerated
+    assert Q.equals(Polytope.cube(6, 1.0))
