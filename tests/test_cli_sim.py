@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _formations import SMALL
 
 import segsets.cli_sim as cli_sim
 from segsets.cli import main
@@ -18,37 +19,6 @@ from segsets.sim import load_log
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = str(ROOT / "scenarios" / "paper_simulation.toml")
 
-SMALL = """
-[scenario]
-name = "small"
-[dynamics]
-h = 0.2
-[constraints]
-u_max = 2.5
-e_max = 20.0
-[sets]
-lam = 0.65
-rho = 0.1
-[mpc]
-horizon = 8
-[formation]
-r = 0.4
-r_min = 0.4
-[[groups]]
-leader = 1
-goal = [0.0, 0.0]
-followers = [2]
-[[robots]]
-id = 1
-position = [2.0, 1.0]
-Q = 15.0
-R = 10.0
-[[robots]]
-id = 2
-position = [3.0, 2.5]
-Q = 25.0
-R = 10.0
-"""
 
 
 @pytest.fixture
