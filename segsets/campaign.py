@@ -564,16 +564,11 @@ def load_spec(path: str | Path) -> CampaignSpec:
     CampaignError
         One line naming the file and the key that is wrong.
     """
+    from segsets.formation import read_toml
+
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise CampaignError(f"{p}: cannot read the campaign spec ({exc.strerror})") from exc
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise CampaignError(f"{p}: malformed TOML: {exc}") from exc
-    return parse_spec(data, base_dir=p.parent, source=str(p))
+    return parse_spec(read_toml(p, CampaignError, "campaign spec"), base_dir=p.parent,
+                      source=str(p))
 
 
 def parse_spec(data: Mapping[str, Any], *, base_dir: str | Path = ".",

@@ -158,16 +158,20 @@ def load_formation(path: str | Path) -> Formation:
     FormationError
         With one line saying what is wrong and where (file and key).
     """
+    return parse_formation(read_toml(path, FormationError, "formation file"), source=str(path))
+
+
+def read_toml(path: str | Path, error: type[SegsetsError], what: str) -> dict[str, Any]:
+    """Parse a TOML file, turning I/O and syntax errors into one line of ``error``."""
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8")
     except OSError as exc:
-        raise FormationError(f"{p}: cannot read the formation file ({exc.strerror})") from exc
+        raise error(f"{p}: cannot read the {what} ({exc.strerror})") from exc
     try:
-        data = tomllib.loads(text)
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise FormationError(f"{p}: malformed TOML: {exc}") from exc
-    return parse_formation(data, source=str(p))
+        raise error(f"{p}: malformed TOML: {exc}") from exc
 
 
 def _num(where: str, x: Any, *, positive: bool = False, low: float | None = None,
