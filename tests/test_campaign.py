@@ -11,6 +11,7 @@ import json
 import os
 from pathlib import Path
 
+import distributed
 import numpy as np
 import pytest
 
@@ -18,8 +19,6 @@ from segsets import campaign as cp
 from segsets.campaign import CampaignError, CellKind, StoreError, certify_cell
 from segsets.cli import main
 from segsets.errors import InfeasibleError
-
-distributed = pytest.importorskip("distributed")
 
 ROOT = Path(__file__).resolve().parents[1]
 FORMATION = ROOT / "scenarios" / "paper_simulation_positions.toml"

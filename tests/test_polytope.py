@@ -868,7 +868,7 @@ def test_errors_are_value_errors():
 @pytest.mark.parametrize(("n", "seed"), [(2, 0), (3, 1), (3, 2), (4, 3)])
 def test_project_point_matches_cvxpy(n, seed):
     """project_point agrees with a cvxpy QP (cvxpy is used only here, in the test)."""
-    cp = pytest.importorskip("cvxpy")
+    import cvxpy as cp  # a dependency of segsets: the test must not skip silently
     rng = np.random.default_rng(seed)
     P = Polytope.from_vertices(rng.uniform(-1, 1, size=(12, n)))
     for x in rng.uniform(-3, 3, size=(4, n)):
