@@ -10,8 +10,11 @@ input (the same H-representations, built once from fixed random points) in
 
 Both peers are in the ``bench`` extra of ``pyproject.toml``; a peer that fails to import
 is reported and skipped. Each timing is the median over ``--repeats`` runs of
-``time.perf_counter``; every run starts from polytopes built from their rows only, so no
-library reuses vertices cached by an earlier run (building them is not timed). The ratio
+``time.perf_counter``; every run starts from the same row arrays and builds its polytopes
+from them inside the timed region, so no library reuses vertices cached by an earlier run
+and none hides work in its constructor (segsets' ``from_halfspaces`` decides boundedness
+and, up to 4-D, keeps the vertices that decision found; the peers defer all work to the
+operation). The ratio
 is segsets / peer: below 1 means segsets is faster. Where a peer has no such operation the
 row says how it was composed from that peer's own functions; where a peer's own function
 fails on this Python/NumPy/SciPy, the cell says so. Each peer's answer is checked against
@@ -74,6 +77,18 @@ def make_inputs() -> dict[str, tuple[np.ndarray, np.ndarray]]:
     out["S3"] = (A, 0.5 * b)  # 0.5 P3 (P3 contains the origin): a subset of P3
     A, b = out["P2"]
     out["S2"] = (A, 0.5 * b)
+    # The same 3-D sets moved away from the origin (segsets then takes the least-squares
+    # point of A x = b as qhull's interior point), a long thin box away from the origin
+    # (the same, at a slack ratio of 1e-4), and a hull squashed 1000× along z and moved,
+    # whose least-squares point is outside it: segsets solves the Chebyshev LP (Clarabel).
+    t = np.array([3.0, -2.0, 4.0])
+    for key in ("P3", "Q3", "S3"):
+        A, b = out[key]
+        out[key + "o"] = (A, b + A @ t)
+    A, b = box_rows(np.array([0.05, 500.0, 0.5]), 3)
+    out["K3"] = (A, b + A @ np.array([10.0, 0.0, 0.0]))
+    flat = np.random.default_rng(0).normal(size=(40, 3)) * np.array([1.0, 1.0, 1e-3])
+    out["F3"] = hull_rows(flat + np.array([5.0, -3.0, 2.0]))
     out["P4"] = hull_rows(rng.normal(size=(12, 4)))  # small: FM pays one LP per row
     out["L6"] = lifted_rows()
     return out
@@ -96,6 +111,12 @@ def lifted_rows() -> tuple[np.ndarray, np.ndarray]:
 
 
 INPUTS = make_inputs()
+
+#: Rows beyond the random sets about the origin: the same sets moved, and a thin box.
+EXTRA_SUMS = (("Minkowski sum 3-D moved", "P3o", "Q3o"),
+              ("Minkowski sum 3-D thin box", "K3", "Q3o"),
+              ("Minkowski sum 3-D flat hull", "F3", "Q3o"))
+EXTRA_SUBSET = "subset test 3-D moved"
 
 # The paper's leader: A = I, B = 0.2 I, U = box 2.5, E = box 50, Ω = box 0.5 around 0.
 LEADER = {"h": 0.2, "u": 2.5, "e": 50.0, "omega": 0.5, "K": 40}
@@ -154,6 +175,9 @@ def segsets_library() -> Library:
                                                      lambda a, b: a - b, lambda R: R.volume())
         lib.ops[f"subset test {n}-D"] = Op(two(f"S{n}", f"P{n}"), lambda a, b: a <= b,
                                            lambda r: bool(r))
+    for label, p, q in EXTRA_SUMS:
+        lib.ops[label] = Op(two(p, q), lambda a, b: a + b, lambda R: R.volume())
+    lib.ops[EXTRA_SUBSET] = Op(two("S3o", "P3o"), lambda a, b: a <= b, lambda r: bool(r))
     lib.ops["projection 3-D → 2-D"] = Op(lambda: (P(*INPUTS["P3"]),), lambda a: a.project([0, 1]),
                                          lambda R: R.volume())
     for key, label in (("P3", "3-D"), ("P4", "4-D"), ("L6", "6-D lifted")):
@@ -220,6 +244,10 @@ def tulip_library() -> Library:
                                                      composed_diff)
         lib.ops[f"subset test {n}-D"] = Op(two(f"S{n}", f"P{n}"), lambda a, b: a <= b,
                                            lambda r: bool(r), "P <= Q (pc.is_subset)")
+    for label, p, q in EXTRA_SUMS:
+        lib.ops[label] = Op(two(p, q), msum, pvol, composed_sum)
+    lib.ops[EXTRA_SUBSET] = Op(two("S3o", "P3o"), lambda a, b: a <= b, lambda r: bool(r),
+                               "P <= Q (pc.is_subset)")
     lib.ops["projection 3-D → 2-D"] = Op(lambda: (mk("P3"),),
                                          lambda a: pc.projection(a, [1, 2]), pvol,
                                          "pc.projection (Fourier–Motzkin)")
@@ -272,6 +300,10 @@ def pytope_library() -> Library:
                                                      lambda a, b: a - b, pvol)
         lib.ops[f"subset test {n}-D"] = Op(two(f"S{n}", f"P{n}"), subset, lambda r: bool(r),
                                            "hand-written: vertices of P against rows of Q")
+    for label, p, q in EXTRA_SUMS:
+        lib.ops[label] = Op(two(p, q), lambda a, b: a + b, pvol)
+    lib.ops[EXTRA_SUBSET] = Op(two("S3o", "P3o"), subset, lambda r: bool(r),
+                               "hand-written: vertices of P against rows of Q")
     proj = np.hstack([np.eye(2), np.zeros((2, 1))])
     lib.ops["projection 3-D → 2-D"] = Op(lambda: (mk("P3"),), lambda a: proj * a, pvol,
                                          "linear map [I 0] · P (vertex based)")
@@ -297,12 +329,11 @@ def pytope_library() -> Library:
 
 
 def time_op(op: Op, repeats: int) -> tuple[float, Any]:
-    """Median seconds over ``repeats`` runs (inputs rebuilt, untimed, before each run)."""
+    """Median seconds over ``repeats`` runs, each building its inputs from rows (timed)."""
     times, result = [], None
     for _ in range(repeats):
-        args = op.setup()
         t0 = time.perf_counter()
-        result = op.run(*args)
+        result = op.run(*op.setup())
         times.append(time.perf_counter() - t0)
     return statistics.median(times), result
 

@@ -16,7 +16,7 @@ __all__ = ["as_matrix", "as_scalar", "as_vector", "check_lambda"]
 
 
 def _finite(name: str, arr: NDArray[np.float64]) -> NDArray[np.float64]:
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         raise DimensionError(f"{name}: expected finite numbers, got NaN or inf in {arr.tolist()!r}")
     return arr
 

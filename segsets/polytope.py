@@ -5,11 +5,20 @@ normalised to unit Euclidean norm, so that a slack ``b_i - a_i x`` is a distance
 Vertices, the Chebyshev ball and emptiness are computed on first use and cached;
 caches never change an answer. ``repr`` never solves an LP or enumerates vertices.
 
-The H-representation is primary. Vertices come from qhull
-(:class:`scipy.spatial.HalfspaceIntersection`), hulls from
-:class:`scipy.spatial.ConvexHull`, and LPs from HiGHS (:func:`scipy.optimize.linprog`).
+The H-representation is primary. Hulls come from :class:`scipy.spatial.ConvexHull`
+(2-D: GEOS through shapely) and LPs from HiGHS (:func:`scipy.optimize.linprog`).
 qhull's convention ``[A, -b]`` (``A x - b <= 0``) is converted in exactly one place,
 :func:`_qhull_equations_to_hrep`.
+
+Vertices of ``{x : A x <= b}`` come from one hull of the dual points ``a_i / s_i``, the
+rows scaled by their slacks at an interior point. That point is found without an LP when
+it can be: the origin, or the least-squares point of ``A x = b`` (:func:`_cheap_interior`);
+otherwise Clarabel solves the Chebyshev LP for it, and HiGHS when that fails. Whatever the
+point, qhull's vertices are accepted only when every row holds and every vertex lies on
+``n`` rows (:func:`_checked_vertices`); else the Chebyshev centre from HiGHS and
+:class:`scipy.spatial.HalfspaceIntersection` are used. ``from_halfspaces`` proves
+boundedness by a least-squares certificate (:func:`_bounded_certificate`) before it falls
+back on qhull or the Stiemke LP. Measured in ``benchmarks/sets.py``.
 
 Operators are thin sugar over the named functions:
 
@@ -53,9 +62,10 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import shapely
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import linprog
-from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
+from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError, cKDTree
 
 from segsets._validate import as_matrix, as_scalar, as_vector
 from segsets.errors import (
@@ -122,10 +132,10 @@ def _lp(c: FloatArray, A_ub: FloatArray, b_ub: FloatArray, bounds: Any = None,
 
 def _normalise(A: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Scale rows to unit norm; drop zero rows that hold (``0 <= b``), keep an infeasible one."""
-    norms = np.linalg.norm(A, axis=1)
+    norms = np.sqrt(np.einsum("ij,ij->i", A, A))
     zero = norms <= 1e-14
-    if np.any(zero):
-        if np.any(b[zero] < -GEOM_TOL):
+    if zero.any():
+        if (b[zero] < -GEOM_TOL).any():
             # 0 <= b with b < 0: the set is empty; keep one canonical infeasible row.
             n = A.shape[1]
             e = np.zeros((2, n))
@@ -144,10 +154,13 @@ def _qhull_equations_to_hrep(equations: FloatArray) -> tuple[FloatArray, FloatAr
     A = equations[:, :-1]
     b = -equations[:, -1]
     A, b = _normalise(A, b)
-    keys = np.round(np.hstack([A, b[:, None]]), 9)
-    _, idx = np.unique(keys, axis=0, return_index=True)
-    idx.sort()
-    return A[idx], b[idx]
+    # rows within 1e-9 of an earlier one (coefficients and offset) are the same facet
+    pairs = cKDTree(np.hstack([A, b[:, None]])).query_pairs(1e-9, output_type="ndarray")
+    if len(pairs) == 0:
+        return A, b
+    keep = np.ones(len(b), dtype=bool)
+    keep[pairs[:, 1]] = False
+    return A[keep], b[keep]
 
 
 def _affine_basis(points: FloatArray, tol: float) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -189,6 +202,62 @@ def _hrep_from_points(points: FloatArray, tol: float = FLAT_TOL) -> tuple[FloatA
     rows_b += [W @ x0, -(W @ x0)]
     A, b = np.vstack(rows_A), np.concatenate(rows_b)
     return _normalise(A, b)
+
+
+def _hull_of_points(points: FloatArray, tol: float = FLAT_TOL
+                    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Extreme points (2-D: counter-clockwise) and rows of ``conv(points)``, one hull call.
+
+    A full-dimensional 2-D hull comes from GEOS (shapely), other full-dimensional ones
+    from one qhull call giving both vertices and facets; flat hulls go through their
+    affine hull (:func:`_extreme_points`, :func:`_hrep_from_points`).
+    """
+    n = points.shape[1]
+    if n >= 2 and len(points) > n and _clearly_full_dimensional(points, tol):
+        if n == 2:
+            hull = shapely.convex_hull(shapely.multipoints(points))
+            if isinstance(hull, shapely.Polygon):
+                V = shapely.get_coordinates(hull.exterior)[:-1]
+                if not shapely.is_ccw(hull.exterior):
+                    V = V[::-1]
+                # GEOS keeps points apart by any amount (even 1e-180): one vertex
+                E = np.concatenate([V[1:], V[:1]]) - V
+                V = V[np.hypot(E[:, 0], E[:, 1]) > 1e-12 * max(1.0, float(abs(V).max()))]
+                if len(V) >= 3:
+                    A, b = _polygon_rows(V)
+                    return V, A, b
+        try:
+            hull = ConvexHull(points)
+        except QhullError as exc:  # pragma: no cover - qhull failing on a full-dim set
+            raise SolverError(f"qhull failed on the hull of {len(points)} points: "
+                              f"{exc}") from exc
+        A, b = _qhull_equations_to_hrep(hull.equations)
+        return points[hull.vertices], A, b
+    ext = _extreme_points(points, tol)
+    A, b = _hrep_from_points(ext, tol)
+    return ext, A, b
+
+
+def _clearly_full_dimensional(points: FloatArray, tol: float) -> bool:
+    """``True`` when the points' affine hull is R^n by far more than :func:`_affine_basis`'s
+    threshold, judged from the n×n scatter matrix (no SVD of the k×n points).
+
+    Its eigenvalues are the squared singular values of the centred points, but squaring
+    loses their small end to rounding, so only a margin of 1000× the SVD test's threshold
+    counts; anything closer returns ``False`` and the caller takes the SVD path.
+    """
+    X = points - points.mean(axis=0)
+    w = np.linalg.eigvalsh(X.T @ X)
+    scale = max(1.0, float(abs(points).max()))
+    return float(w[0]) > (1e3 * tol * scale) ** 2 * len(points)
+
+
+def _polygon_rows(V: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Unit rows of a convex polygon from its counter-clockwise vertices (one per edge)."""
+    E = np.concatenate([V[1:], V[:1]]) - V
+    N = np.column_stack([E[:, 1], -E[:, 0]])
+    N /= np.linalg.norm(N, axis=1, keepdims=True)
+    return N, np.einsum("ij,ij->i", N, V)
 
 
 def _extreme_points(points: FloatArray, tol: float = FLAT_TOL, *,
@@ -304,7 +373,19 @@ class Polytope:
             raise DimensionError(f"A: expected at least one column, got shape {Am.shape}")
         An, bn = _normalise(Am, bv)
         P = cls(An, bn, _token=_PRIVATE)
-        if not _is_bounded_rows(An) and _lp(np.zeros(An.shape[1]), An, bn) is not None:
+        if _bounded_certificate(An):
+            return P
+        n = An.shape[1]
+        if 2 <= n <= 4 and (point := _interior(P, solve=True)) is not None:
+            # non-empty, and one qhull call on the dual points decides boundedness; keep
+            # the vertices it found (the dual hull has one facet per vertex: low dim only)
+            V = _checked_vertices(_dual_hull_vertices(An, *point), An, bn)
+            if V is not None:
+                V.setflags(write=False)
+                P._cache["vertices"] = V
+                return P
+        if (not _is_bounded_rows(An)
+                and _lp(np.zeros(An.shape[1]), An, bn) is not None):
             raise UnboundedSetError(
                 f"A, b: expected a bounded polytope, got an unbounded set in R^{Am.shape[1]} "
                 f"described by {Am.shape[0]} half-spaces"
@@ -324,8 +405,7 @@ class Polytope:
         Vm = as_matrix("V", V)
         if Vm.shape[0] < 1 or Vm.shape[1] < 1:
             raise EmptySetError(f"V: expected at least one point, got shape {Vm.shape}")
-        ext = _extreme_points(Vm)
-        A, b = _hrep_from_points(ext)
+        ext, A, b = _hull_of_points(Vm)
         return cls(A, b, _vertices=ext, _token=_PRIVATE)
 
     @classmethod
@@ -456,6 +536,10 @@ class Polytope:
         """``True`` when no point satisfies every row (one LP, cached)."""
         if "vertices" in self._cache:
             return len(self._cache["vertices"]) == 0
+        if self.dim == 1:
+            return len(self.vertices) == 0
+        if _interior(self, solve=True) is not None:
+            return False
         return self._chebyshev() is None
 
     @property
@@ -466,6 +550,8 @@ class Polytope:
     @property
     def is_full_dimensional(self) -> bool:
         """``True`` when the Chebyshev radius exceeds :data:`~segsets.tolerance.FLAT_TOL`."""
+        if self.dim >= 2 and _interior(self, solve=True) is not None:
+            return True  # a point with every slack > FLAT_TOL: the ball about it fits
         ball = self._chebyshev()
         return ball is not None and ball.radius > FLAT_TOL
 
@@ -889,6 +975,38 @@ def _empty(n: int) -> Polytope:
     return Polytope(A, np.array([-1.0, -1.0]), _vertices=np.zeros((0, n)), _token=_PRIVATE)
 
 
+def _bounded_certificate(A: FloatArray) -> bool:
+    """``True`` when a cheap certificate proves ``{x : A x <= b}`` bounded (any ``b``).
+
+    In the plane: the rows' directions leave no angular gap of π or more. Otherwise:
+
+    ``y = 1 − A A⁺ 1`` is the projection of the ones vector onto the null space of ``Aᵀ``.
+    If ``d`` were a direction of recession (``A d <= 0``, ``‖d‖ = 1``), then
+    ``(Aᵀy)·d = Σ y_i a_i·d <= −y_min ‖A d‖₁ <= −y_min σ_min(A)``, so
+    ``y_min σ_min > ‖Aᵀ y‖`` rules every such ``d`` out. The test asks for that with a
+    margin (twice the residual, plus ``1e-9 ‖y‖∞``, so a set bounded only through rows
+    tilted by ~1e-14 goes to the LP); ``False`` means "not proved": ask the Stiemke LP.
+    No LP, no hull: one least-squares solve.
+    """
+    m, n = A.shape
+    if m <= n:
+        return False
+    if n == 2:
+        # in the plane: bounded iff the rows' directions leave no gap of π or more (then
+        # every direction d is within π/2 of some row a_i, and a_i·d > 0)
+        ang = np.arctan2(A[:, 1], A[:, 0])
+        ang.sort()
+        gap = max(float((ang[1:] - ang[:-1]).max()), 2.0 * np.pi - float(ang[-1] - ang[0]))
+        return gap < np.pi - 1e-9
+    w, Q = np.linalg.eigh(A.T @ A)  # σ_i(A)² and the right singular vectors
+    if w[0] <= 1e-12 * w[-1]:
+        return False  # rank-deficient (or nearly): the LP decides
+    z = Q @ ((Q.T @ A.sum(axis=0)) / w)  # least squares of A z = 1
+    y = 1.0 - A @ z
+    resid = float(np.linalg.norm(A.T @ y))
+    return float(y.min()) * float(np.sqrt(w[0])) > 2.0 * resid + 1e-9 * float(np.abs(y).max())
+
+
 def _is_bounded_rows(A: FloatArray) -> bool:
     """Bounded iff rank A = n and some y >= 1 has Aᵀ y = 0 (Stiemke's alternative)."""
     m, n = A.shape
@@ -899,17 +1017,218 @@ def _is_bounded_rows(A: FloatArray) -> bool:
     return res is not None
 
 
+#: A point found without an LP (:func:`_cheap_interior`) is used as qhull's interior point
+#: when its least slack exceeds FLAT_TOL and is at least this fraction of its largest.
+#: A long thin box about its centre has a ratio of (width / length) and qhull's vertices
+#: from there are exact to ~1e-13 (measured down to 2e-8); whatever the ratio, the vertices
+#: qhull returns are accepted only after :func:`_checked_vertices` (every row satisfied,
+#: every vertex on at least n rows, both to GEOM_TOL), and the LPs are used otherwise.
+CHEAP_INTERIOR_RATIO = 1e-8
+
+def _cheap_interior(A: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArray] | None:
+    """A point well inside ``{x : A x <= b}`` found without an LP, with its slacks.
+
+    Tries the origin (inside every set of the paper: errors about ``e_s = 0``), then the
+    least-squares point of ``A x = b`` (the point nearest, in the sum of squared distances,
+    to all facet hyperplanes: the symmedian point of a triangle, translation-equivariant).
+    A candidate is taken when its least slack exceeds :data:`FLAT_TOL` and is at least
+    :data:`CHEAP_INTERIOR_RATIO` times its largest; ``None`` means "use the Chebyshev LP".
+    """
+    m, n = A.shape
+    if m <= n:
+        return None
+    for k in range(2):
+        if k == 0:
+            x = np.zeros(n)
+            s = b
+        else:
+            x = np.linalg.lstsq(A, b, rcond=None)[0]
+            s = b - A @ x
+        lo, hi = float(s.min()), float(s.max())
+        if lo > FLAT_TOL and lo >= CHEAP_INTERIOR_RATIO * hi:
+            return x, s
+    return None
+
+
+def _interior_by_clarabel(A: FloatArray, b: FloatArray) -> FloatArray | None:
+    """A point with every slack above FLAT_TOL from Clarabel's solve of the Chebyshev LP.
+
+    Interior-point iterates end near the centre of the optimal face, a good point for
+    qhull. Only the returned point is used, after its slacks are recomputed here; any
+    status but solved, or a point without clear slack, gives ``None`` (HiGHS decides).
+    """
+    import clarabel
+    from scipy import sparse
+
+    m, n = A.shape
+    G = np.zeros((m + 1, n + 1))
+    G[:m, :n] = A
+    G[:m, n] = 1.0
+    G[m, n] = -1.0
+    q = np.zeros(n + 1)
+    q[n] = -1.0
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    try:
+        solver = clarabel.DefaultSolver(sparse.csc_matrix((n + 1, n + 1)), q,
+                                        sparse.csc_matrix(G), np.append(b, 0.0),
+                                        [clarabel.NonnegativeConeT(m + 1)], settings)
+        sol = solver.solve()
+    except Exception:  # pragma: no cover - any Clarabel failure: HiGHS decides
+        return None
+    if str(sol.status) not in ("Solved", "AlmostSolved"):
+        return None
+    x = np.asarray(sol.x[:n], dtype=float)
+    if not np.isfinite(x).all() or float((b - A @ x).min()) <= FLAT_TOL:
+        return None
+    return x
+
+
+def _interior(P: Polytope, *, solve: bool = False) -> tuple[FloatArray, FloatArray] | None:
+    """A point of ``P`` with every slack above FLAT_TOL, and its slacks, or ``None``; cached.
+
+    :func:`_cheap_interior` first; with ``solve=True`` and no cheap point,
+    :func:`_interior_by_clarabel`. ``None`` then means "ask HiGHS" (P may be empty or flat).
+    """
+    cache = P._cache
+    if "cheap" not in cache:
+        cache["cheap"] = _cheap_interior(P._A, P._b)
+    if cache["cheap"] is None and solve and "clarabel" not in cache:
+        cache["clarabel"] = True
+        x = _interior_by_clarabel(P._A, P._b)
+        if x is not None:
+            cache["cheap"] = (x, P._b - P._A @ x)
+    return cache["cheap"]
+
+
+def _dual_hull_vertices(A: FloatArray, x0: FloatArray, s: FloatArray) -> FloatArray | None:
+    """Vertices of ``{x : A x <= b}`` from one qhull call, given slacks ``s > 0`` at ``x0``.
+
+    The set is ``x0 + {y : (a_i / s_i)·y <= 1}``, the polar of ``conv{a_i / s_i}``: it is
+    bounded exactly when the origin is inside that hull, and then each hull facet
+    ``n·d + c = 0`` (``c < 0``) is the vertex ``x0 + n / (−c)``. Returns ``None`` when the
+    dual hull is degenerate or the origin is not clearly inside it (unbounded, or too close
+    to call): the caller then decides with LPs.
+    """
+    D = A / s[:, None]
+    if D.shape[1] == 2:
+        return _dual_polygon_vertices(D, x0)
+    try:
+        hull = ConvexHull(D)
+    except QhullError:
+        return None
+    eq = hull.equations
+    off = eq[:, -1]
+    # The origin is inside the dual hull by at least this much (qhull's own rounding is
+    # ~1e-15 relative to the dual points' size).
+    if not np.all(off < -1e-9 * float(np.abs(D).max())):
+        return None
+    # qhull triangulates a non-simplicial dual facet into simplices that carry the same
+    # equation: those duplicates are one vertex of P with more than n active rows
+    V = x0 + eq[:, :-1] / (-off)[:, None]
+    return _drop_near_duplicates(V)
+
+
+def _checked_vertices(V: FloatArray | None, A: FloatArray, b: FloatArray
+                      ) -> FloatArray | None:
+    """``V`` if it passes as the vertex list of ``{x : A x <= b}``, else ``None``.
+
+    Every point must satisfy every row, and lie on at least ``n`` of them, within
+    ``GEOM_TOL`` (relative to the set's size): a vertex that qhull's rounding moved off
+    the boundary, or a row it dropped as coplanar in the dual, fails one of the two.
+    """
+    if V is None or len(V) <= A.shape[1]:
+        return None
+    tol = GEOM_TOL * max(1.0, float(abs(V).max()))
+    slack = b - V @ A.T  # (k, m)
+    if (slack < -tol).any():
+        return None
+    if ((slack <= tol).sum(axis=1) < A.shape[1]).any():
+        return None
+    return V
+
+
+def _dual_polygon_vertices(D: FloatArray, x0: FloatArray) -> FloatArray | None:
+    """2-D case of :func:`_dual_hull_vertices`: the dual hull from GEOS (shapely).
+
+    GEOS drops collinear points and returns a ring; turned counter-clockwise, each edge
+    ``d1 → d2`` is the primal vertex ``y`` with ``d1·y = d2·y = 1`` (Cramer's rule), and
+    those come counter-clockwise too. ``None`` when the hull is not a polygon or the origin
+    is not inside it by a clear margin (the set may be unbounded: the caller decides).
+    """
+    hull = shapely.convex_hull(shapely.multipoints(D))
+    if not isinstance(hull, shapely.Polygon):
+        return None
+    ring = hull.exterior
+    R = shapely.get_coordinates(ring)  # closed: the last point is the first
+    if not shapely.is_ccw(ring):
+        R = R[::-1]
+    size = float(abs(D).max())
+    # (plain slicing and array methods here: this runs for every 2-D vertex enumeration)
+    dx, dy = R[1:, 0] - R[:-1, 0], R[1:, 1] - R[:-1, 1]
+    length = np.hypot(dx, dy)
+    if (length <= 1e-12 * size).any():
+        # Rows equal but for rounding give dual points a few ulps apart: one vertex, not
+        # two (their "intersection" would be noise). Keep the first of each such run.
+        R = R[:-1][length > 1e-12 * size]
+        if len(R) < 3:
+            return None
+        R = np.vstack([R, R[:1]])
+        dx, dy = R[1:, 0] - R[:-1, 0], R[1:, 1] - R[:-1, 1]
+        length = np.hypot(dx, dy)
+    det = R[:-1, 0] * R[1:, 1] - R[:-1, 1] * R[1:, 0]  # origin's distance to edge × length
+    if not (det > 1e-9 * size * length).all():
+        return None
+    k = len(det)
+    vx = np.concatenate((dy / det, dy[:2] / det[:2]))  # Cramer: d1·v = d2·v = 1, closed
+    vy = np.concatenate((-dx / det, -dx[:2] / det[:2]))
+    # A vertex of nearly parallel rows is ill-conditioned: accept the polygon only if it is
+    # convex and counter-clockwise (every turn left), as a polygon of vertices must be.
+    ex, ey = vx[1:] - vx[:-1], vy[1:] - vy[:-1]
+    turn = ex[:k] * ey[1:] - ey[:k] * ex[1:]
+    if (turn < -1e-12 * max(float(abs(vx).max()), float(abs(vy).max())) ** 2).any():
+        return None
+    V = np.empty((k, 2))
+    V[:, 0] = vx[:k] + x0[0]
+    V[:, 1] = vy[:k] + x0[1]
+    return V
+
+
+def _drop_near_duplicates(V: FloatArray, tol: float = GEOM_TOL) -> FloatArray:
+    """``V`` without rows within ``tol`` (relative to its scale) of an earlier row."""
+    if len(V) < 2:
+        return V
+    scale = max(1.0, float(np.abs(V).max()))
+    pairs = cKDTree(V).query_pairs(tol * scale, output_type="ndarray")  # rows i < j
+    if len(pairs) == 0:
+        return V
+    drop = np.zeros(len(V), dtype=bool)
+    drop[pairs[:, 1]] = True
+    return V[~drop]
+
+
+def _vertices_1d(A: FloatArray, b: FloatArray) -> FloatArray:
+    a = A[:, 0]
+    hi = np.min(b[a > 0] / a[a > 0]) if np.any(a > 0) else np.inf
+    lo = np.max(b[a < 0] / a[a < 0]) if np.any(a < 0) else -np.inf
+    if hi < lo - FLAT_TOL:
+        return np.zeros((0, 1))
+    return np.array([[lo], [hi]]) if hi - lo > FLAT_TOL else np.array([[0.5 * (lo + hi)]])
+
+
 def _compute_vertices(P: Polytope) -> FloatArray:
     n = P.dim
     A, b = P.A, P.b
+    if n == 1:
+        return _vertices_1d(A, b)
+    point = _interior(P, solve=True)
+    if point is not None:
+        V = _checked_vertices(_dual_hull_vertices(A, *point), A, b)
+        if V is not None:
+            return V
     ball = P._chebyshev()
     if ball is None:
         return np.zeros((0, n))
-    if n == 1:
-        a = A[:, 0]
-        hi = np.min(b[a > 0] / a[a > 0])
-        lo = np.max(b[a < 0] / a[a < 0])
-        return np.array([[lo], [hi]]) if hi - lo > FLAT_TOL else np.array([[0.5 * (lo + hi)]])
     if ball.radius > FLAT_TOL:
         try:
             hs = HalfspaceIntersection(np.hstack([A, -b[:, None]]), ball.center)
@@ -1123,4 +1442,4 @@ def is_subset(P: Polytope, Q: Polytope, *, tol: float = GEOM_TOL) -> bool:
     V = P.vertices
     if len(V) == 0:
         return True
-    return bool(np.all(V @ Q.A.T - Q.b <= tol))
+    return bool((V @ Q.A.T - Q.b <= tol).all())

@@ -46,12 +46,14 @@ def same_points(V: np.ndarray, W: np.ndarray, tol: float = TOL) -> bool:
 
 
 def same_vertex_set(V: np.ndarray, W: np.ndarray, tol: float = TOL) -> bool:
-    """Vertex lists of one set agree up to order and up to ``tol``-redundant vertices.
+    """Vertex lists of one set agree up to order, ``tol``, and ill-conditioned vertices.
 
-    A vertex of one list that is near no vertex of the other must lie (within ``tol``) in
-    the hull of the remaining vertices of its own list. This is the order-free comparison
-    that survives nearly parallel facets, where a vertex's place along an edge is
-    ill-conditioned although the set moves by less than ``tol``.
+    A vertex of one list that is near no vertex of the other must lie within ``tol`` of
+    the other list's hull, and either on its boundary (within ``tol``) or within ``tol``
+    of the hull of the remaining vertices of its own list. The first case is a vertex
+    slid along an edge between nearly parallel facets, where its place is ill-conditioned
+    although the set moves by less than ``tol`` (kept example: ``ILL_CONDITIONED_PAIR``);
+    a spurious vertex strictly inside the other hull fails both.
     """
     V, W = np.asarray(V, float), np.asarray(W, float)
     if (len(V) == 0) != (len(W) == 0):
@@ -59,12 +61,33 @@ def same_vertex_set(V: np.ndarray, W: np.ndarray, tol: float = TOL) -> bool:
     if len(V) == 0:
         return True
     D = np.linalg.norm(V[:, None, :] - W[None, :, :], axis=2)
-    for X, far in ((V, D.min(axis=1) > tol), (W, D.min(axis=0) > tol)):
+    for X, Y, far in ((V, W, D.min(axis=1) > tol), (W, V, D.min(axis=0) > tol)):
+        if not np.any(far):
+            continue
+        other = Polytope.from_vertices(Y)
         for i in np.flatnonzero(far):
+            slack = float(np.min(other.b - other.A @ X[i]))
+            if slack < -tol:
+                return False
+            if slack <= tol:
+                continue  # on the other hull's boundary
             rest = np.delete(X, i, axis=0)
             if not Polytope.from_vertices(rest).contains(X[i], tol=tol):
                 return False
     return True
+
+
+#: Found by hypothesis (``test_minkowski_commutative``): the cube plus a set whose first
+#: three rows are tilted by 8.6e-7 from ``x <= 1``. Where they meet, a vertex's place
+#: along the edge moves by 1.3e-6 between enumerations while the set moves by ~1e-12.
+ILL_CONDITIONED_Q = (
+    [[0.9999999999992559, 8.626058926854295e-07, 8.626058926854295e-07],
+     [0.9999999999996281, 0.0, 8.626051485974663e-07],
+     [0.9999999999992559, 8.626051485971453e-07, 8.626051485971453e-07],
+     [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0],
+     [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]],
+    [1.0, 1.0, 1.0, 1.5, 1.5, 1.5, 1.5, 1.5, 1.5],
+)
 
 
 def fresh(P: Polytope) -> Polytope:
@@ -766,9 +789,10 @@ def test_constructor_is_private():
 def test_repr_never_computes():
     """repr of a fresh from_halfspaces polytope leaves the cache empty (no LP, no qhull)."""
     P = Polytope.from_halfspaces(np.vstack([np.eye(3), -np.eye(3)]), np.ones(6))
-    assert P._cache == {}
+    assert "vertices" not in P._cache and "cheb" not in P._cache
+    cache = dict(P._cache)
     assert repr(P) == "Polytope(dim=3, halfspaces=6)"
-    assert P._cache == {}
+    assert P._cache == cache
     _ = P.vertices
     assert repr(P) == "Polytope(dim=3, halfspaces=6, vertices=8)"
 
@@ -881,6 +905,7 @@ def test_project_point_matches_cvxpy(n, seed):
 
 
 @given(pairs())
+@example(PQ=(Polytope.cube(3, 1.0), Polytope.from_halfspaces(*ILL_CONDITIONED_Q)))
 def test_minkowski_commutative(PQ):
     """P ⊕ Q and Q ⊕ P are the same set, and both have rows that match their vertices."""
     P, Q = PQ
@@ -977,6 +1002,11 @@ def test_image_inverse(PM):
 
 
 @given(polytope_and_matrix())
+@example(  # rows equal but for one ulp of b: their dual points were two hull vertices
+    (Polytope.from_halfspaces([[1, 0], [1, 0], [1, 0], [0, 1], [-1, 0], [0, -1]],
+                              [0.10937499999999999, 0.109375, 1.5, 1.5, 1.5, 1.5]),
+     np.array([[-3.5, -1.0], [-1.0, -3.5]])),
+)
 def test_preimage_is_image_of_inverse(PM):
     """P.preimage(M) = M⁻¹ P."""
     P, M = PM

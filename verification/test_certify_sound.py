@@ -2,7 +2,8 @@
 quantity behind it re-checks.
 
 Claims: (1) certified ⇒ τ_observed <= τ_certified; (2) V0_upper >= V*(e0) (the float
-optimum) up to solver accuracy; (3) d_m_sq_lower <= d_m²; (4) q_lower < λ_min(Q);
+optimum) up to solver accuracy; (3) d_m_sq_lower <= d_m² (the float d_m is exact
+to rounding only: 1e-12 relative); (4) q_lower < λ_min(Q);
 (5) the literal reading is never certified; (6) a start outside Θ_N is reported, not
 certified, and raises nothing.
 """
@@ -28,7 +29,8 @@ def test_certified_bound_covers_observed(inst):
     if cert.certified:
         assert run.tau is not None and run.tau <= cert.tau_certified
         assert float(cert.V0_upper) >= cert.V0 - 1e-6 * max(1.0, cert.V0)
-        assert float(cert.d_m_sq_lower) <= inst.sets.d_m.d_m ** 2
+        # d_m = 0.25 exactly was once returned as 0.24999999999999994 with the bound 1/16
+        assert float(cert.d_m_sq_lower) <= inst.sets.d_m.d_m ** 2 * (1 + 1e-12)
         assert float(cert.q_lower) < lambda_min(inst.Q)
 
 
