@@ -155,8 +155,8 @@ def test_checked_vertices_rejects_off_boundary_and_infeasible_points():
     ([[1, 0], [-1, 0], [0, 1], [0, -1], [1, 1e-12]], [1, 1, 1, 1, 1]),
 ])
 def test_boundedness_agrees_with_stiemke(A, b):
-    """The dual-hull decision of boundedness agrees with the Stiemke LP."""
-    An, bn = pm._normalise(np.array(A, float), np.array(b, float))
+    """from_halfspaces' decision (certificate, dual hull or LP) agrees with Stiemke's LP."""
+    An, _ = pm._normalise(np.array(A, float), np.array(b, float))
     bounded = pm._is_bounded_rows(An)
     if bounded:
         assert Polytope.from_halfspaces(A, b).n_halfspaces == len(b)
