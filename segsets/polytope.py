@@ -65,7 +65,7 @@ import numpy as np
 import shapely
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import linprog
-from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError, cKDTree
+from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 
 from segsets._validate import as_matrix, as_scalar, as_vector
 from segsets.errors import (
@@ -151,16 +151,10 @@ def _qhull_equations_to_hrep(equations: FloatArray) -> tuple[FloatArray, FloatAr
     This is the only place where qhull's sign convention is turned round. qhull
     triangulates facets in dimension >= 3, so coplanar facets are merged here.
     """
-    A = equations[:, :-1]
-    b = -equations[:, -1]
-    A, b = _normalise(A, b)
-    # rows within 1e-9 of an earlier one (coefficients and offset) are the same facet
-    pairs = cKDTree(np.hstack([A, b[:, None]])).query_pairs(1e-9, output_type="ndarray")
-    if len(pairs) == 0:
-        return A, b
-    keep = np.ones(len(b), dtype=bool)
-    keep[pairs[:, 1]] = False
-    return A[keep], b[keep]
+    # qhull's normals have unit length already, and the simplices of one triangulated
+    # facet carry bitwise-equal copies of its equation: keep one
+    equations = equations[_unique_rows(equations)]
+    return equations[:, :-1], -equations[:, -1]
 
 
 def _affine_basis(points: FloatArray, tol: float) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -204,16 +198,19 @@ def _hrep_from_points(points: FloatArray, tol: float = FLAT_TOL) -> tuple[FloatA
     return _normalise(A, b)
 
 
-def _hull_of_points(points: FloatArray, tol: float = FLAT_TOL
+def _hull_of_points(points: FloatArray, tol: float = FLAT_TOL, *, full_dim: bool = False
                     ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Extreme points (2-D: counter-clockwise) and rows of ``conv(points)``, one hull call.
+
+    ``full_dim=True`` says the hull is known to be full-dimensional (e.g. a Minkowski sum
+    with a full-dimensional term), so the affine-rank test is skipped.
 
     A full-dimensional 2-D hull comes from GEOS (shapely), other full-dimensional ones
     from one qhull call giving both vertices and facets; flat hulls go through their
     affine hull (:func:`_extreme_points`, :func:`_hrep_from_points`).
     """
     n = points.shape[1]
-    if n >= 2 and len(points) > n and _clearly_full_dimensional(points, tol):
+    if n >= 2 and len(points) > n and (full_dim or _clearly_full_dimensional(points, tol)):
         if n == 2:
             hull = shapely.convex_hull(shapely.multipoints(points))
             if isinstance(hull, shapely.Polygon):
@@ -787,7 +784,7 @@ class Polytope:
             V = self.vertices
             if len(V) == 0:
                 return _empty(idx.size)
-            return Polytope.from_vertices(V[:, idx])
+            return _from_points(V[:, idx], full_dim=_known_full_dim(self))
         if self.is_empty:
             return _empty(idx.size)
         A, b = _fourier_motzkin(self._A, self._b, idx)
@@ -983,10 +980,11 @@ def _bounded_certificate(A: FloatArray) -> bool:
     ``y = 1 − A A⁺ 1`` is the projection of the ones vector onto the null space of ``Aᵀ``.
     If ``d`` were a direction of recession (``A d <= 0``, ``‖d‖ = 1``), then
     ``(Aᵀy)·d = Σ y_i a_i·d <= −y_min ‖A d‖₁ <= −y_min σ_min(A)``, so
-    ``y_min σ_min > ‖Aᵀ y‖`` rules every such ``d`` out. The test asks for that with a
+    ``y_min σ_min > ‖Aᵀ y‖`` rules every such ``d`` out (σ_min bounded below by
+    ``‖(AᵀA)⁻¹‖_F^{-1/2}``). The test asks for that with a
     margin (twice the residual, plus ``1e-9 ‖y‖∞``, so a set bounded only through rows
     tilted by ~1e-14 goes to the LP); ``False`` means "not proved": ask the Stiemke LP.
-    No LP, no hull: one least-squares solve.
+    No LP, no hull: one n×n inverse.
     """
     m, n = A.shape
     if m <= n:
@@ -998,13 +996,18 @@ def _bounded_certificate(A: FloatArray) -> bool:
         ang.sort()
         gap = max(float((ang[1:] - ang[:-1]).max()), 2.0 * np.pi - float(ang[-1] - ang[0]))
         return gap < np.pi - 1e-9
-    w, Q = np.linalg.eigh(A.T @ A)  # σ_i(A)² and the right singular vectors
-    if w[0] <= 1e-12 * w[-1]:
-        return False  # rank-deficient (or nearly): the LP decides
-    z = Q @ ((Q.T @ A.sum(axis=0)) / w)  # least squares of A z = 1
-    y = 1.0 - A @ z
+    G = A.T @ A
+    try:
+        Gi = np.linalg.inv(G)
+    except np.linalg.LinAlgError:
+        return False
+    # σ_min(A)² = 1/‖G⁻¹‖₂ >= 1/‖G⁻¹‖_F; rank-deficient (or nearly): the LP decides
+    gi = float(np.sqrt((Gi * Gi).sum()))
+    if not np.isfinite(gi) or gi * float(np.trace(G)) > 1e12:
+        return False
+    y = 1.0 - A @ (Gi @ A.sum(axis=0))  # 1 minus the least-squares fit of A z = 1
     resid = float(np.linalg.norm(A.T @ y))
-    return float(y.min()) * float(np.sqrt(w[0])) > 2.0 * resid + 1e-9 * float(np.abs(y).max())
+    return float(y.min()) / np.sqrt(gi) > 2.0 * resid + 1e-9 * float(abs(y).max())
 
 
 def _is_bounded_rows(A: FloatArray) -> bool:
@@ -1042,7 +1045,10 @@ def _cheap_interior(A: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArra
             x = np.zeros(n)
             s = b
         else:
-            x = np.linalg.lstsq(A, b, rcond=None)[0]
+            try:  # normal equations: n×n, and the candidate is checked below anyway
+                x = np.linalg.solve(A.T @ A, A.T @ b)
+            except np.linalg.LinAlgError:
+                return None
             s = b - A @ x
         lo, hi = float(s.min()), float(s.max())
         if lo > FLAT_TOL and lo >= CHEAP_INTERIOR_RATIO * hi:
@@ -1121,12 +1127,27 @@ def _dual_hull_vertices(A: FloatArray, x0: FloatArray, s: FloatArray) -> FloatAr
     off = eq[:, -1]
     # The origin is inside the dual hull by at least this much (qhull's own rounding is
     # ~1e-15 relative to the dual points' size).
-    if not np.all(off < -1e-9 * float(np.abs(D).max())):
+    if not (off < -1e-9 * float(abs(D).max())).all():
         return None
     # qhull triangulates a non-simplicial dual facet into simplices that carry the same
-    # equation: those duplicates are one vertex of P with more than n active rows
-    V = x0 + eq[:, :-1] / (-off)[:, None]
-    return _drop_near_duplicates(V)
+    # equation: those copies are one vertex of P with more than n active rows
+    return _drop_near_duplicates(x0 + eq[:, :-1] / (-off)[:, None])
+
+
+def _drop_near_duplicates(V: FloatArray, tol: float = GEOM_TOL) -> FloatArray:
+    """``V`` without rows within ``tol`` (relative to its scale) of an earlier row.
+
+    Nearly coplanar dual points that qhull keeps apart give two vertices a rounding error
+    apart where P has one vertex on more than n rows.
+    """
+    if len(V) < 2:
+        return V
+    # Rows equal after rounding to a grid of pitch tol, on the grid or on the grid moved by
+    # half a pitch: two points closer than tol/2 in every coordinate share a cell in at
+    # least one of the two. Each group keeps its first row (the sort is stable).
+    G = V / (tol * max(1.0, float(abs(V).max())))
+    keep = _unique_rows(np.round(G)) & _unique_rows(np.round(G + 0.5))
+    return V if keep.all() else V[keep]
 
 
 def _checked_vertices(V: FloatArray | None, A: FloatArray, b: FloatArray
@@ -1165,8 +1186,8 @@ def _dual_polygon_vertices(D: FloatArray, x0: FloatArray) -> FloatArray | None:
         R = R[::-1]
     size = float(abs(D).max())
     # (plain slicing and array methods here: this runs for every 2-D vertex enumeration)
-    dx, dy = R[1:, 0] - R[:-1, 0], R[1:, 1] - R[:-1, 1]
-    length = np.hypot(dx, dy)
+    d = R[1:] - R[:-1]  # the dual edges d1 → d2
+    length = np.hypot(d[:, 0], d[:, 1])
     if (length <= 1e-12 * size).any():
         # Rows equal but for rounding give dual points a few ulps apart: one vertex, not
         # two (their "intersection" would be noise). Keep the first of each such run.
@@ -1174,37 +1195,32 @@ def _dual_polygon_vertices(D: FloatArray, x0: FloatArray) -> FloatArray | None:
         if len(R) < 3:
             return None
         R = np.vstack([R, R[:1]])
-        dx, dy = R[1:, 0] - R[:-1, 0], R[1:, 1] - R[:-1, 1]
-        length = np.hypot(dx, dy)
+        d = R[1:] - R[:-1]
+        length = np.hypot(d[:, 0], d[:, 1])
     det = R[:-1, 0] * R[1:, 1] - R[:-1, 1] * R[1:, 0]  # origin's distance to edge × length
-    if not (det > 1e-9 * size * length).all():
+    if not (det > (1e-9 * size) * length).all():
         return None
     k = len(det)
-    vx = np.concatenate((dy / det, dy[:2] / det[:2]))  # Cramer: d1·v = d2·v = 1, closed
-    vy = np.concatenate((-dx / det, -dx[:2] / det[:2]))
+    V = np.empty((k + 2, 2))  # Cramer: d1·v = d2·v = 1; two more rows close the polygon
+    V[:k, 0] = d[:, 1] / det
+    V[:k, 1] = -d[:, 0] / det
+    V[k:] = V[:2]
     # A vertex of nearly parallel rows is ill-conditioned: accept the polygon only if it is
     # convex and counter-clockwise (every turn left), as a polygon of vertices must be.
-    ex, ey = vx[1:] - vx[:-1], vy[1:] - vy[:-1]
-    turn = ex[:k] * ey[1:] - ey[:k] * ex[1:]
-    if (turn < -1e-12 * max(float(abs(vx).max()), float(abs(vy).max())) ** 2).any():
+    E = V[1:] - V[:-1]
+    turn = E[:-1, 0] * E[1:, 1] - E[:-1, 1] * E[1:, 0]
+    if (turn < -1e-12 * float(abs(V).max()) ** 2).any():
         return None
-    V = np.empty((k, 2))
-    V[:, 0] = vx[:k] + x0[0]
-    V[:, 1] = vy[:k] + x0[1]
-    return V
+    return V[:k] + x0
 
 
-def _drop_near_duplicates(V: FloatArray, tol: float = GEOM_TOL) -> FloatArray:
-    """``V`` without rows within ``tol`` (relative to its scale) of an earlier row."""
-    if len(V) < 2:
-        return V
-    scale = max(1.0, float(np.abs(V).max()))
-    pairs = cKDTree(V).query_pairs(tol * scale, output_type="ndarray")  # rows i < j
-    if len(pairs) == 0:
-        return V
-    drop = np.zeros(len(V), dtype=bool)
-    drop[pairs[:, 1]] = True
-    return V[~drop]
+def _unique_rows(X: FloatArray) -> NDArray[np.bool_]:
+    """Mask keeping the first (lowest index) of each set of equal rows: one stable lexsort."""
+    order = np.lexsort(X.T[::-1])
+    Xs = X[order]
+    dup = np.zeros(len(X), dtype=bool)
+    dup[order[1:]] = (Xs[1:] == Xs[:-1]).all(axis=1)
+    return ~dup
 
 
 def _vertices_1d(A: FloatArray, b: FloatArray) -> FloatArray:
@@ -1339,7 +1355,21 @@ def minkowski_sum(P: Polytope, Q: Polytope) -> Polytope:
         # 2-D vertex lists of 3 or more are hull output: proper ccw polygons (no LP needed)
         return _minkowski_2d(VP, VQ)
     S = (VP[:, None, :] + VQ[None, :, :]).reshape(-1, P.dim)
-    return Polytope.from_vertices(S)
+    return _from_points(S, full_dim=_known_full_dim(P) or _known_full_dim(Q))
+
+
+def _known_full_dim(P: Polytope) -> bool:
+    """``True`` when a cached computation already showed ``P`` full-dimensional."""
+    if P._cache.get("cheap") is not None:
+        return True
+    ball = P._cache.get("cheb")
+    return ball is not None and ball.radius > FLAT_TOL
+
+
+def _from_points(V: FloatArray, *, full_dim: bool = False) -> Polytope:
+    """:meth:`Polytope.from_vertices` for points segsets computed (finite, shape checked)."""
+    ext, A, b = _hull_of_points(V, full_dim=full_dim)
+    return Polytope(A, b, _vertices=ext, _token=_PRIVATE)
 
 
 def _minkowski_2d(VP: FloatArray, VQ: FloatArray) -> Polytope:
