@@ -10,11 +10,11 @@ input (the same H-representations, built once from fixed random points) in
 
 Both peers are in the ``bench`` extra of ``pyproject.toml``; a peer that fails to import
 is reported and skipped. Each timing is the median over ``--repeats`` runs of
-``time.perf_counter``; every run starts from the same row arrays and builds its polytopes
-from them inside the timed region, so no library reuses vertices cached by an earlier run
-and none hides work in its constructor (segsets' ``from_halfspaces`` decides boundedness
-and, up to 4-D, keeps the vertices that decision found; the peers defer all work to the
-operation). The ratio
+``time.perf_counter`` (libraries take turns run by run; see :func:`time_interleaved`).
+Every run starts from the same row arrays and builds its polytopes from them inside the
+timed region, so no library reuses vertices cached by an earlier run and none hides work in
+its constructor (segsets' ``from_halfspaces`` proves boundedness and, when that takes
+qhull, keeps the vertices it found; the peers' constructors store the arrays). The ratio
 is segsets / peer: below 1 means segsets is faster. Where a peer has no such operation the
 row says how it was composed from that peer's own functions; where a peer's own function
 fails on this Python/NumPy/SciPy, the cell says so. Each peer's answer is checked against
@@ -328,14 +328,45 @@ def pytope_library() -> Library:
 # ------------------------------------------------------------------------- timing
 
 
-def time_op(op: Op, repeats: int) -> tuple[float, Any]:
-    """Median seconds over ``repeats`` runs, each building its inputs from rows (timed)."""
-    times, result = [], None
-    for _ in range(repeats):
+#: Operations faster than this get extra interleaved runs, up to FAST_RUNS in all.
+FAST = 5e-3
+FAST_RUNS = 101
+
+
+def time_interleaved(ops: dict[str, Op], repeats: int) -> dict[str, Any]:
+    """Median seconds and last result per library, or the exception its run raised.
+
+    The libraries take turns, run by run, so that a change of machine load between them
+    moves every column alike instead of one ratio. Each run builds its inputs from rows
+    (timed). After ``repeats`` rounds, libraries whose median is under :data:`FAST` go on
+    taking turns until each has :data:`FAST_RUNS` runs: a median of 15 sub-millisecond
+    runs still moves by ±30 % on a shared host.
+    """
+    samples: dict[str, list[float]] = {k: [] for k in ops}
+    results: dict[str, Any] = {}
+    failed: dict[str, Exception] = {}
+
+    def once(key: str) -> None:
+        op = ops[key]
         t0 = time.perf_counter()
-        result = op.run(*op.setup())
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), result
+        results[key] = quiet(lambda: op.run(*op.setup()))
+        samples[key].append(time.perf_counter() - t0)
+
+    for _ in range(repeats):
+        for key in ops:
+            if key in failed:
+                continue
+            try:
+                once(key)
+            except Exception as exc:  # a peer's own function failed
+                failed[key] = exc
+    fast = [k for k in ops if k not in failed and statistics.median(samples[k]) < FAST]
+    if len(fast) > 1 or fast == ["segsets"]:
+        for _ in range(max(0, FAST_RUNS - repeats)):
+            for key in fast:
+                once(key)
+    return {k: failed[k] if k in failed else (statistics.median(samples[k]), results[k])
+            for k in ops}
 
 
 def quiet(fn: Callable[[], Any]) -> Any:
@@ -429,7 +460,8 @@ def main(argv: list[str] | None = None) -> int:
     libs = [segsets_library(), quiet(tulip_library), quiet(pytope_library)]
     ours, peers = libs[0], libs[1:]
     print(f"Python {platform.python_version()}, NumPy {np.__version__}, SciPy {scipy.__version__}"
-          f"; median of {repeats} runs; ratio = segsets / peer (< 1: segsets faster)")
+          f"; median of {repeats} interleaved runs ({FAST_RUNS} where a library's median is "
+          f"under {1e3 * FAST:.0f} ms); ratio = segsets / peer (< 1: segsets faster)")
     for lib in peers:
         if lib.error:
             print(f"  {lib.name}: SKIPPED — {lib.error}")
@@ -451,7 +483,13 @@ def main(argv: list[str] | None = None) -> int:
     for name, op in ours.ops.items():
         if args.only and args.only not in name:
             continue
-        t_ours, r_ours = time_op(op, repeats)
+        runnable = {"segsets": op}
+        runnable.update({lib.name: lib.ops[name] for lib in peers
+                         if not lib.error and name in lib.ops})
+        timed = time_interleaved(runnable, repeats)
+        if isinstance(timed["segsets"], Exception):
+            raise timed["segsets"]
+        t_ours, r_ours = timed["segsets"]
         a_ours = op.answer(r_ours)
         line = f"{name:<28} {1e3 * t_ours:>10.2f}"
         peer_times = []
@@ -461,7 +499,10 @@ def main(argv: list[str] | None = None) -> int:
                 line += f" {'—':>12} {'':>6}"
                 continue
             try:
-                t_peer, r_peer = quiet(lambda pop=pop: time_op(pop, repeats))
+                got = timed[lib.name]
+                if isinstance(got, Exception):
+                    raise got
+                t_peer, r_peer = got
                 a_peer = quiet(lambda pop=pop, r_peer=r_peer: pop.answer(r_peer))
             except Exception as exc:  # the peer's own function failed
                 line += f" {'failed':>12} {'':>6}"

@@ -745,23 +745,29 @@ class Polytope:
         a time (:func:`_fourier_motzkin`), removing redundant rows after each step, and
         never enumerates vertices. ``"auto"`` picks by the measurement below.
 
-        Measured (``python benchmarks/sets.py --only projection``, median ms):
+        Measured (``python benchmarks/sets.py --only proj`` for the first three rows, the
+        cubes by hand, median ms; rows marked (old) are from commit d47e95d, before vertex
+        enumeration stopped paying an LP, so their vertex column is now lower still):
 
-        =============================================  ========  ===============
-        input                                          vertices  fourier-motzkin
-        =============================================  ========  ===============
-        random hull 3-D (40 points, 38 rows) → 2-D          3.5            409
-        random hull 4-D (60 points, 142 rows) → 2-D         4.1          36030
-        random hull 4-D (12 points, 36 rows) → 2-D          3.5            509
-        lifted (e, u) 6-D, 20 rows → 2-D (pre, A sing.)    21.9             78
-        the same lifted set → 4-D (its e-part)              28.7             51
-        cube 8-D (16 rows) → 6-D                           1052             56
-        =============================================  ========  ===============
+        ===============================================  ========  ===============
+        input                                            vertices  fourier-motzkin
+        ===============================================  ========  ===============
+        random hull 3-D (40 points, 38 rows) → 2-D           0.75            762
+        random hull 4-D (12 points, 36 rows) → 2-D           0.94            510
+        lifted (e, u) 6-D, 20 rows → 2-D (pre, A sing.)      0.95            111
+        (old) random hull 4-D (60 points, 142 rows) → 2-D     4.1          36030
+        (old) the same lifted set → 4-D (its e-part)         28.7             51
+        cube 8-D (16 rows) → 6-D                              9.4             64
+        cube 9-D (18 rows) → 7-D                               70             83
+        cube 10-D (20 rows) → 8-D                            1585             75
+        ===============================================  ========  ===============
 
-        Rule (``"auto"``): Fourier–Motzkin for ``dim >= 7`` with at most ``4·dim`` rows
+        Rule (``"auto"``): Fourier–Motzkin for ``dim >= 9`` with at most ``4·dim`` rows
         and no cached vertices (vertex count grows like ``2^dim`` while FM's rows stay
-        few), vertex enumeration otherwise: below 7-D it won every measured case, by
-        1.8–9000×, since FM pays one HiGHS LP (~1 ms) per candidate row per elimination.
+        few: from 9-D to 10-D the vertex path grew 23× and FM's 1.1×), vertex enumeration
+        otherwise: below 9-D it won every measured case, by 1.2–10⁴×, since FM pays one
+        HiGHS LP (~1 ms) per candidate row per elimination. (Before vertex enumeration
+        stopped paying an LP, the 8-D cube took 1052 ms that way and the rule was 7-D.)
 
         Examples
         --------
@@ -883,7 +889,7 @@ _PRIVATE = object()
 
 def _auto_projection_method(P: Polytope, idx: NDArray[np.int_]) -> str:
     """The faster projection method for ``P`` by the rule in :meth:`Polytope.project`."""
-    if P.dim >= 7 and P.n_halfspaces <= 4 * P.dim and "vertices" not in P._cache:
+    if P.dim >= 9 and P.n_halfspaces <= 4 * P.dim and "vertices" not in P._cache:
         return "fourier-motzkin"
     return "vertices"
 

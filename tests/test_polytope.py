@@ -1164,7 +1164,11 @@ def test_fm_projection_empty_and_bad_method() -> None:
 
 
 def test_project_auto_uses_fm_in_high_dimension() -> None:
-    P = Polytope.from_halfspaces(Polytope.cube(8, 1.0).A, Polytope.cube(8, 1.0).b)
-    Q = P.project(list(range(6)))
-    assert "vertices" not in P._cache  # FM: the 256 vertices were never enumerated
-    assert Q.equals(Polytope.cube(6, 1.0))
+    """The measured rule: a 10-D cube by Fourier–Motzkin, an 8-D one by vertices."""
+    P = Polytope.from_halfspaces(Polytope.cube(10, 1.0).A, Polytope.cube(10, 1.0).b)
+    Q = P.project(list(range(8)))
+    assert "vertices" not in P._cache  # FM: the 1024 vertices were never enumerated
+    assert Q.equals(Polytope.cube(8, 1.0))
+    P8 = Polytope.from_halfspaces(Polytope.cube(8, 1.0).A, Polytope.cube(8, 1.0).b)
+    assert P8.project(list(range(6))).equals(Polytope.cube(6, 1.0))
+    assert "vertices" in P8._cache  # 9.4 ms by vertices against 64 ms by FM
