@@ -346,6 +346,11 @@ class Polytope:
     def from_halfspaces(cls, A: ArrayLike, b: ArrayLike) -> Polytope:
         """The polytope ``{x : A x <= b}``.
 
+        Rows are scaled to unit norm. Boundedness is proved by a least-squares certificate
+        (2-D: the rows' directions leave no angular gap of π) with no LP; when that fails,
+        by one qhull call on the dual points (up to 4-D; the vertices found are kept), and
+        last by Stiemke's LP. The set may be empty.
+
         Parameters
         ----------
         A : array_like, shape (m, n)
@@ -530,7 +535,11 @@ class Polytope:
 
     @property
     def is_empty(self) -> bool:
-        """``True`` when no point satisfies every row (one LP, cached)."""
+        """``True`` when no point satisfies every row (cached).
+
+        No LP when the origin or the least-squares point is inside; otherwise Clarabel's
+        Chebyshev point, and HiGHS decides when that finds none.
+        """
         if "vertices" in self._cache:
             return len(self._cache["vertices"]) == 0
         if self.dim == 1:
