@@ -223,3 +223,40 @@ def test_certificate_is_sound(N, one_sided):
         assert pm._is_bounded_rows(A)
     if one_sided:
         assert not pm._bounded_certificate(A)
+
+
+def _cross_polytope(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """{x : Σ ±x_i <= 1}: 2^n rows, 2n vertices, each on 2^(n-1) rows."""
+    import itertools
+
+    A = np.array(list(itertools.product((-1.0, 1.0), repeat=n)))
+    return A, np.ones(len(A))
+
+
+def _degenerate_cases() -> list[tuple[str, np.ndarray, np.ndarray, int]]:
+    """(name, A, b, vertex count) for vertices on more than n rows, and repeated rows."""
+    cube_A = np.vstack([np.eye(3), -np.eye(3)])
+    pyramid_A = np.array([[0, 0, -1], [1, 0, 1], [-1, 0, 1], [0, 1, 1], [0, -1, 1.0]])
+    out = [
+        ("square pyramid (apex on 4 rows)", pyramid_A, np.array([0, 1, 1, 1, 1.0]), 5),
+        ("cube, rows repeated and one ulp apart",
+         np.vstack([cube_A, cube_A[:2]]), np.r_[np.ones(6), 1.0, np.nextafter(1.0, 2.0)], 8),
+        ("cube cut through a corner (x+y+z <= 3)",
+         np.vstack([cube_A, [[1, 1, 1.0]]]), np.r_[np.ones(6), 3.0], 8),
+    ]
+    for n in (3, 4):
+        A, b = _cross_polytope(n)
+        out.append((f"cross-polytope {n}-D", A, b, 2 * n))
+    A, b = _cross_polytope(3)
+    out.append(("cross-polytope 3-D moved", A, b + A @ np.array([4.0, -1.0, 2.5]), 6))
+    return out
+
+
+@pytest.mark.parametrize(("name", "A", "b", "k"), _degenerate_cases(),
+                         ids=[c[0] for c in _degenerate_cases()])
+def test_degenerate_vertices_counted_once(name, A, b, k):
+    """A vertex where more than n rows meet is one vertex, as on the Chebyshev path."""
+    P = Polytope.from_halfspaces(A, b)
+    assert len(P.vertices) == k, name
+    W = lp_path_vertices(A, b)
+    assert same_points(np.asarray(P.vertices), W, 1e-9 * max(1.0, float(np.abs(W).max())))
