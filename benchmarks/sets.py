@@ -141,6 +141,14 @@ class Library:
     error: str = ""
 
 
+def with_rows(R: Any) -> Any:
+    """``R`` after its H-representation has been asked for (``R.A``): pytope's Minkowski
+    sum and linear map return vertices only and compute rows on first access; segsets'
+    results carry their rows already."""
+    R.A  # noqa: B018 - the access is the point
+    return R
+
+
 def vol(V: np.ndarray) -> float:
     V = np.asarray(V, dtype=float)
     if len(V) <= V.shape[1]:
@@ -180,6 +188,14 @@ def segsets_library() -> Library:
     lib.ops[EXTRA_SUBSET] = Op(two("S3o", "P3o"), lambda a, b: a <= b, lambda r: bool(r))
     lib.ops["projection 3-D → 2-D"] = Op(lambda: (P(*INPUTS["P3"]),), lambda a: a.project([0, 1]),
                                          lambda R: R.volume())
+    # "+ rows": the result's H-representation in hand (segsets' results always carry it)
+    for n in (2, 3):
+        lib.ops[f"Minkowski sum {n}-D + rows"] = Op(two(f"P{n}", f"Q{n}"),
+                                                    lambda a, b: with_rows(a + b),
+                                                    lambda R: R.volume())
+    lib.ops["projection 3-D → 2-D + rows"] = Op(lambda: (P(*INPUTS["P3"]),),
+                                                lambda a: with_rows(a.project([0, 1])),
+                                                lambda R: R.volume())
     for key, label in (("P3", "3-D"), ("P4", "4-D"), ("L6", "6-D lifted")):
         for method, short in (("vertices", "vx"), ("fourier-motzkin", "FM")):
             lib.ops[f"proj {label} → 2-D {short}"] = Op(
@@ -251,6 +267,12 @@ def tulip_library() -> Library:
     lib.ops["projection 3-D → 2-D"] = Op(lambda: (mk("P3"),),
                                          lambda a: pc.projection(a, [1, 2]), pvol,
                                          "pc.projection (Fourier–Motzkin)")
+    for n in (2, 3):
+        lib.ops[f"Minkowski sum {n}-D + rows"] = Op(two(f"P{n}", f"Q{n}"), msum, pvol,
+                                                    composed_sum + " (rows come with it)")
+    lib.ops["projection 3-D → 2-D + rows"] = Op(lambda: (mk("P3"),),
+                                                lambda a: pc.projection(a, [1, 2]), pvol,
+                                                "pc.projection (rows come with it)")
     L = LEADER
 
     def theta_setup() -> tuple[Any, ...]:
@@ -307,6 +329,13 @@ def pytope_library() -> Library:
     proj = np.hstack([np.eye(2), np.zeros((2, 1))])
     lib.ops["projection 3-D → 2-D"] = Op(lambda: (mk("P3"),), lambda a: proj * a, pvol,
                                          "linear map [I 0] · P (vertex based)")
+    for n in (2, 3):
+        lib.ops[f"Minkowski sum {n}-D + rows"] = Op(
+            two(f"P{n}", f"Q{n}"), lambda a, b: with_rows(a + b), pvol,
+            "P + Q returns vertices only (extreme points); .A then asks cddlib for the rows")
+    lib.ops["projection 3-D → 2-D + rows"] = Op(
+        lambda: (mk("P3"),), lambda a: with_rows(proj * a), pvol,
+        "[I 0] · P returns the mapped vertices only (not reduced); .A asks cddlib for rows")
     L = LEADER
 
     def theta_setup() -> tuple[Any, ...]:
