@@ -212,17 +212,10 @@ def _hull_of_points(points: FloatArray, tol: float = FLAT_TOL, *, full_dim: bool
     n = points.shape[1]
     if n >= 2 and len(points) > n and (full_dim or _clearly_full_dimensional(points, tol)):
         if n == 2:
-            hull = shapely.convex_hull(shapely.multipoints(points))
-            if isinstance(hull, shapely.Polygon):
-                V = shapely.get_coordinates(hull.exterior)[:-1]
-                if not shapely.is_ccw(hull.exterior):
-                    V = V[::-1]
-                # GEOS keeps points apart by any amount (even 1e-180): one vertex
-                E = np.concatenate([V[1:], V[:1]]) - V
-                V = V[np.hypot(E[:, 0], E[:, 1]) > 1e-12 * max(1.0, float(abs(V).max()))]
-                if len(V) >= 3:
-                    A, b = _polygon_rows(V)
-                    return V, A, b
+            V = _geos_polygon(points)
+            if V is not None:
+                A, b = _polygon_rows(V)
+                return V, A, b
         try:
             hull = ConvexHull(points)
         except QhullError as exc:  # pragma: no cover - qhull failing on a full-dim set
@@ -233,6 +226,40 @@ def _hull_of_points(points: FloatArray, tol: float = FLAT_TOL, *, full_dim: bool
     ext = _extreme_points(points, tol)
     A, b = _hrep_from_points(ext, tol)
     return ext, A, b
+
+
+def _geos_polygon(points: FloatArray) -> FloatArray | None:
+    """Counter-clockwise hull vertices of 2-D points from GEOS, checked; ``None`` if not.
+
+    GEOS keeps points apart by any amount (even 1e-180) and, with subnormal coordinates,
+    has returned a ring that is not convex. So: points closer than GEOM_TOL (relative) are
+    one vertex; a vertex off the line of its neighbours by less than GEOM_TOL is dropped
+    (collinear); a turn to the right by more than that, or an input point outside the
+    result, rejects it (the caller then asks qhull).
+    """
+    hull = shapely.convex_hull(shapely.multipoints(points))
+    if not isinstance(hull, shapely.Polygon):
+        return None
+    V = shapely.get_coordinates(hull.exterior)[:-1]
+    if not shapely.is_ccw(hull.exterior):
+        V = V[::-1]
+    tol = GEOM_TOL * max(1.0, float(abs(points).max()))
+    E = np.concatenate([V[1:], V[:1]]) - V
+    V = V[np.hypot(E[:, 0], E[:, 1]) > tol]
+    if len(V) < 3:
+        return None
+    prev, nxt = np.concatenate([V[-1:], V[:-1]]), np.concatenate([V[1:], V[:1]])
+    a, c = V - prev, nxt - prev
+    off = (c[:, 0] * a[:, 1] - c[:, 1] * a[:, 0]) / np.hypot(c[:, 0], c[:, 1])  # >0: a dent
+    if (off > tol).any():
+        return None
+    V = V[off < -tol]
+    if len(V) < 3:
+        return None
+    A, b = _polygon_rows(V)
+    if not (points @ A.T - b <= tol).all():
+        return None
+    return V
 
 
 def _clearly_full_dimensional(points: FloatArray, tol: float) -> bool:
@@ -1017,7 +1044,8 @@ def _bounded_certificate(A: FloatArray) -> bool:
     except np.linalg.LinAlgError:
         return False
     # σ_min(A)² = 1/‖G⁻¹‖₂ >= 1/‖G⁻¹‖_F; rank-deficient (or nearly): the LP decides
-    gi = float(np.sqrt((Gi * Gi).sum()))
+    with np.errstate(over="ignore", invalid="ignore"):
+        gi = float(np.sqrt((Gi * Gi).sum()))
     if not np.isfinite(gi) or gi * float(np.trace(G)) > 1e12:
         return False
     y = 1.0 - A @ (Gi @ A.sum(axis=0))  # 1 minus the least-squares fit of A z = 1

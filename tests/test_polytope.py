@@ -27,6 +27,7 @@ from segsets.polytope import (
     minkowski_sum,
     pontryagin_difference,
 )
+from segsets.tolerance import FLAT_TOL
 
 TOL = 1e-7  # for chains of float operations (qhull, LPs, QPs)
 
@@ -1036,6 +1037,19 @@ def product_factors(draw):
 
 
 @given(product_factors())
+@example(  # found with 400 examples: hull vertices 1e-10 apart, one in 3-D and two in 2-D
+    (Polytope.from_vertices([[1e-10, 0.0], [1.5, 0.5], [1.5, 1.5], [0.5, 1.5], [0.0, 0.0]]),
+     Polytope.box([-1.0], [1.0])),
+)
+@example(  # GEOS kept (−2.2e-308, 0) between (0, 2) and (0, −1): collinear, not a vertex
+    (Polytope.from_vertices([[2.0, 0.0], [2.0, 2.0], [0.0, 2.0], [-2.2250738585072014e-308, 0.0],
+                             [0.0, -1.0]]), Polytope.box([-1.0], [1.0])),
+)
+@example(  # with that subnormal GEOS returned a ring that is not convex (qhull is asked)
+    (Polytope.from_vertices([[-0.75, -1.25], [0.28321407076881255, 0.28321407076881255],
+                             [-0.75, -0.75], [-2.2250738585072014e-308, 0.0], [-1.25, -0.75],
+                             [-1.25, -1.25]]), Polytope.box([-1.0], [1.0])),
+)
 def test_project_product(PQ):
     """Projecting P × Q on the first n (last m) coordinates gives back P (Q)."""
     P, Q = PQ
@@ -1089,6 +1103,10 @@ def test_project_point_is_nearest(PX):
 
 
 @given(polytope_and_points(), st.floats(-2, 2))
+@example(  # found with 400 examples: a 1-D set scaled to a width of 2.5e-12 is a point
+    (Polytope.from_halfspaces([[1.0], [-1.0], [1.0]], [1.25, 1.25, 2.0]), np.zeros((4, 1))),
+    1e-12,
+)
 @example(  # shrunk: a 1e-9 copy lost vertices to a second flatness test (fixed)
     (Polytope.from_halfspaces(np.vstack([[[1.0, -1.0]], np.eye(2), -np.eye(2)]),
                               [0.1, 1.5, 1.5, 1.5, 1.5]), np.zeros((4, 2))),
@@ -1102,7 +1120,9 @@ def test_scale_about_point(PX, a):
     expected = c + a * (P.vertices - c)
     assert Polytope.from_vertices(expected).equals(S, tol=TOL)
     assert fresh(S).equals(S, tol=TOL)
-    assert S.volume() == pytest.approx(abs(a) ** P.dim * P.volume(), rel=1e-6, abs=1e-12)
+    # a set thinner than FLAT_TOL is flat by the tolerance policy: its volume is 0
+    flat = 2 * FLAT_TOL * max(1.0, float(np.ptp(expected, axis=0).max())) ** (P.dim - 1)
+    assert S.volume() == pytest.approx(abs(a) ** P.dim * P.volume(), rel=1e-6, abs=1e-12 + flat)
 
 
 @given(pairs())

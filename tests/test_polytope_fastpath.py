@@ -54,16 +54,55 @@ def shifted_hulls(draw, n: int) -> tuple[np.ndarray, np.ndarray]:
     return A, b + A @ t
 
 
+#: Found with 400 examples: two facets of a hull tilted 1e-8 from each other. Where they
+#: meet, a vertex's place is ill-conditioned: it moves by 6e-8 between the two paths
+#: while the set moves by ~1e-15.
+NEARLY_COPLANAR = (
+    np.array([[-0.5773502691896258, -0.5773502691896258, -0.5773502691896258],
+              [0.5773502691896258, -0.5773502691896258, -0.5773502691896258],
+              [-0.5773502691896258, -0.5773502691896258, 0.5773502691896258],
+              [0.5773502749250854, -0.5773502749250854, 0.5773502577187063],
+              [0.5773502577187063, -0.5773502749250854, 0.5773502749250854],
+              [0.5773502691896258, 0.5773502691896258, -0.5773502691896258],
+              [-0.5773502691896258, 0.5773502691896258, -0.5773502691896258],
+              [-0.5773502691896258, 0.5773502691896258, 0.5773502691896258],
+              [0.7071067811865475, 0.7071067811865475, 0.0],
+              [0.0, 0.7071067811865475, 0.7071067811865475],
+              [0.7071067811865475, 0.0, 0.7071067811865475],
+              [0.7071067811865475, 0.0, 0.7071067811865475]]),
+    np.array([1.1547005383792517, 3.4641016151377553, 1.1547005383792517, 3.4641016495505124,
+              3.4641016151377544, 3.4641016151377553, 1.1547005383792517, 1.1547005383792517,
+              4.242640687119285, 2.82842712474619, 4.242640687119285, 4.242640687119285]),
+)
+
+
+def hausdorff_within(V: np.ndarray, W: np.ndarray, tol: float) -> bool:
+    """conv(V) and conv(W) within ``tol`` of each other: each list's points satisfy the
+    other hull's rows to ``tol`` (vertex positions themselves may be ill-conditioned)."""
+    for X, Y in ((V, W), (W, V)):
+        H = Polytope.from_vertices(Y)
+        if not (X @ H.A.T - H.b <= tol).all():
+            return False
+    return True
+
+
 @given(st.integers(2, 4).flatmap(shifted_hulls))
 @example((np.vstack([np.eye(3), -np.eye(3)]), np.array([10.1, 500.0, 0.5, -9.9, 500.0, 0.5])))
+@example(NEARLY_COPLANAR)
 def test_vertices_match_the_lp_path(Ab):
-    """Whichever path from_halfspaces takes, its vertices are the Chebyshev path's."""
+    """Whichever path from_halfspaces takes, its vertices describe the Chebyshev path's set,
+    satisfy every row, and, where every vertex is well separated, are the same points."""
     A, b = Ab
     P = Polytope.from_halfspaces(A, b)
     W = lp_path_vertices(A, b)
+    V = np.asarray(P.vertices)
     scale = max(1.0, float(np.abs(W).max()))
-    assert same_points(np.asarray(P.vertices), W, 1e-9 * scale)
-    assert np.all(P.A @ P.vertices.T <= P.b[:, None] + 1e-9 * scale)
+    assert hausdorff_within(V, W, 1e-9 * scale)
+    assert np.all(P.A @ V.T <= P.b[:, None] + 1e-9 * scale)
+    gaps = np.linalg.norm(W[:, None] - W[None], axis=2)
+    np.fill_diagonal(gaps, np.inf)
+    if gaps.min() > 1e-3 * scale:
+        assert same_points(V, W, 1e-6 * scale)
 
 
 def _no_lp(*args, **kwargs):
@@ -209,6 +248,8 @@ def test_from_vertices_2d_merges_points_apart_by_a_subnormal():
     st.booleans())
 @example(np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [1.0, -1e-14], [0.0, 1.0],
                    [1.0, 1.0], [-1.0, 1.0]]), False)
+@example(np.vstack([[1e-106, 1e-106, 0.25, 1e-106]] + [[1.0, 1e-106, 1e-106, 1e-106]] * 5
+                   + [[1e-106, 1.0, 1e-106, 1e-106]]), False)  # no e_4 part: inv overflows
 def test_certificate_is_sound(N, one_sided):
     """The bounded-certificate never says "bounded" where the Stiemke LP says otherwise,
     and always refuses rows that all lie in one closed half-space (a recession direction).
