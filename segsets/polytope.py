@@ -6,7 +6,8 @@ Vertices, the Chebyshev ball and emptiness are computed on first use and cached;
 caches never change an answer. ``repr`` never solves an LP or enumerates vertices.
 
 The H-representation is primary. Hulls come from :class:`scipy.spatial.ConvexHull`
-(2-D: GEOS through shapely) and LPs from HiGHS (:func:`scipy.optimize.linprog`).
+(the 2-D dual hull of vertex enumeration: GEOS through shapely) and LPs from HiGHS
+(:func:`scipy.optimize.linprog`).
 qhull's convention ``[A, -b]`` (``A x - b <= 0``) is converted in exactly one place,
 :func:`_qhull_equations_to_hrep`.
 
@@ -145,6 +146,32 @@ def _normalise(A: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArray]:
     return A / norms[:, None], b / norms
 
 
+#: qhull options tried, in order, when its defaults fail on nearly degenerate points: exact
+#: pre-merges, then wide merges allowed (found: a 4-D Minkowski sum of 1353 points where
+#: the defaults stop with "QH6271 topology error ... wide merge due to dupridge").
+_QHULL_RETRY_OPTIONS = ("Qbb Qc Qx", "Qbb Qc Q12")
+
+
+def _convex_hull(points: FloatArray) -> ConvexHull:
+    """:class:`scipy.spatial.ConvexHull`, retried with :data:`_QHULL_RETRY_OPTIONS`.
+
+    Raises :class:`QhullError` when every attempt fails (e.g. flat input).
+    """
+    try:
+        return ConvexHull(points)
+    except QhullError as first:
+        if "QH6154" in str(first) or "QH6214" in str(first):
+            raise  # flat input, or too few points: no option helps
+        for opt in _QHULL_RETRY_OPTIONS:
+            try:
+                # a copy: with options given explicitly, qhull's "Qbb" rescales the last
+                # coordinate of the array it was handed in place (measured, SciPy 1.17)
+                return ConvexHull(np.array(points, dtype=float), qhull_options=opt)
+            except QhullError:
+                continue
+        raise
+
+
 def _qhull_equations_to_hrep(equations: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Convert qhull's facet equations ``[a, c]`` (``a x + c <= 0``) to ``A x <= b``.
 
@@ -179,7 +206,7 @@ def _hrep_from_points(points: FloatArray, tol: float = FLAT_TOL) -> tuple[FloatA
     d = basis.shape[1]
     if d == n:
         try:
-            hull = ConvexHull(points)
+            hull = _convex_hull(points)
         except QhullError as exc:  # pragma: no cover - qhull failing on a full-dim set
             raise SolverError(f"qhull failed on the hull of {len(points)} points: {exc}") from exc
         return _qhull_equations_to_hrep(hull.equations)
@@ -202,6 +229,8 @@ def _hull_of_points(points: FloatArray, tol: float = FLAT_TOL, *, full_dim: bool
                     ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Extreme points (2-D: counter-clockwise) and rows of ``conv(points)``, one hull call.
 
+    (GEOS was tried for 2-D: once its output was checked, which it needs, since it returned
+    a ring that is not convex for a subnormal coordinate, it was slower than qhull.)
     ``full_dim=True`` says the hull is known to be full-dimensional (e.g. a Minkowski sum
     with a full-dimensional term), so the affine-rank test is skipped.
 
@@ -211,55 +240,26 @@ def _hull_of_points(points: FloatArray, tol: float = FLAT_TOL, *, full_dim: bool
     """
     n = points.shape[1]
     if n >= 2 and len(points) > n and (full_dim or _clearly_full_dimensional(points, tol)):
-        if n == 2:
-            V = _geos_polygon(points)
-            if V is not None:
-                A, b = _polygon_rows(V)
-                return V, A, b
         try:
-            hull = ConvexHull(points)
+            hull = _convex_hull(points)
         except QhullError as exc:  # pragma: no cover - qhull failing on a full-dim set
             raise SolverError(f"qhull failed on the hull of {len(points)} points: "
                               f"{exc}") from exc
+        V = points[hull.vertices]  # 2-D: counter-clockwise
+        if n == 2:
+            # vertices closer than GEOM_TOL (relative) are one, as in _drop_near_duplicates
+            # (else a product with this polygon would count them once, the polygon twice)
+            E = np.concatenate([V[1:], V[:1]]) - V
+            close = np.hypot(E[:, 0], E[:, 1]) <= GEOM_TOL * max(1.0, float(abs(V).max()))
+            if close.any() and len(V) - int(close.sum()) >= 3:
+                V = V[~close]
+                A, b = _polygon_rows(V)
+                return V, A, b
         A, b = _qhull_equations_to_hrep(hull.equations)
-        return points[hull.vertices], A, b
+        return V, A, b
     ext = _extreme_points(points, tol)
     A, b = _hrep_from_points(ext, tol)
     return ext, A, b
-
-
-def _geos_polygon(points: FloatArray) -> FloatArray | None:
-    """Counter-clockwise hull vertices of 2-D points from GEOS, checked; ``None`` if not.
-
-    GEOS keeps points apart by any amount (even 1e-180) and, with subnormal coordinates,
-    has returned a ring that is not convex. So: points closer than GEOM_TOL (relative) are
-    one vertex; a vertex off the line of its neighbours by less than GEOM_TOL is dropped
-    (collinear); a turn to the right by more than that, or an input point outside the
-    result, rejects it (the caller then asks qhull).
-    """
-    hull = shapely.convex_hull(shapely.multipoints(points))
-    if not isinstance(hull, shapely.Polygon):
-        return None
-    V = shapely.get_coordinates(hull.exterior)[:-1]
-    if not shapely.is_ccw(hull.exterior):
-        V = V[::-1]
-    tol = GEOM_TOL * max(1.0, float(abs(points).max()))
-    E = np.concatenate([V[1:], V[:1]]) - V
-    V = V[np.hypot(E[:, 0], E[:, 1]) > tol]
-    if len(V) < 3:
-        return None
-    prev, nxt = np.concatenate([V[-1:], V[:-1]]), np.concatenate([V[1:], V[:1]])
-    a, c = V - prev, nxt - prev
-    off = (c[:, 0] * a[:, 1] - c[:, 1] * a[:, 0]) / np.hypot(c[:, 0], c[:, 1])  # >0: a dent
-    if (off > tol).any():
-        return None
-    V = V[off < -tol]
-    if len(V) < 3:
-        return None
-    A, b = _polygon_rows(V)
-    if not (points @ A.T - b <= tol).all():
-        return None
-    return V
 
 
 def _clearly_full_dimensional(points: FloatArray, tol: float) -> bool:
@@ -307,7 +307,7 @@ def _extreme_points(points: FloatArray, tol: float = FLAT_TOL, *,
         return x0[None, :]
     if d == n:
         try:
-            hull = ConvexHull(points)
+            hull = _convex_hull(points)
         except QhullError as exc:  # pragma: no cover
             raise SolverError(f"qhull failed on the hull of {len(points)} points: {exc}") from exc
         return points[hull.vertices]
@@ -879,7 +879,7 @@ class Polytope:
             return float(V.max() - V.min())
         if not self.is_full_dimensional:
             return 0.0
-        return float(ConvexHull(V).volume)
+        return float(_convex_hull(V).volume)
 
     def bounding_box(self) -> Polytope:
         """The smallest axis-aligned box containing the set."""
@@ -1163,7 +1163,7 @@ def _dual_hull_vertices(A: FloatArray, x0: FloatArray, s: FloatArray) -> FloatAr
     if D.shape[1] == 2:
         return _dual_polygon_vertices(D, x0)
     try:
-        hull = ConvexHull(D)
+        hull = _convex_hull(D)
     except QhullError:
         return None
     eq = hull.equations

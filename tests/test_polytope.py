@@ -925,7 +925,25 @@ def test_support_additive(PQ, D):
     np.testing.assert_allclose(S.support(D), P.support(D) + Q.support(D), atol=TOL)
 
 
+#: Found with 400 examples: (P ⊖ Q) ⊕ Q in 4-D is 1353 points on which qhull's default
+#: options stop with a topology error ("wide merge due to dupridge"); the retry succeeds.
+DUPRIDGE_P = [[-0.9424966226641933, 0.0, 0.8671875, 0.0], [0.0, -0.451171875, -0.0625, 0.0]] + [
+    [x, y, z, w] for x in (-1.2872834748648576, 0.7126965251351425)
+    for y in (9.99999999995449e-06, 1.99999)
+    for z in (-1.4925622271475398, 0.5074177728524603) for w in (-0.99999, 0.99999)]
+DUPRIDGE_Q = (
+    np.vstack([[[0.0, 0.5871680223233905, 0.5723782462501691, 0.5723782462501691],
+                [0.5773502691896257, 0.0, 0.5773502691896257, 0.5773502691896257],
+                [0.5, 0.5, 0.5, 0.5],
+                [-6.942863823122118e-10, 0.5089039297037415, 0.5089039297037415,
+                 -0.6942863823122116]], np.eye(4), -np.eye(4)]),
+    np.array([0.10000000000000002, 0.1, 0.1, 0.58984375, *[1.5] * 8]),
+)
+
+
 @given(pairs(), st.floats(0.1, 0.6))
+@example((Polytope.from_vertices(DUPRIDGE_P), Polytope.from_halfspaces(*DUPRIDGE_Q)),
+         0.3311889677805333)
 def test_pontryagin_then_minkowski_inside(PQ, s):
     """(P ⊖ Q) ⊕ Q ⊆ P, with Q shrunk so that the difference is often non-empty."""
     P, Q = PQ
