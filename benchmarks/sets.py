@@ -390,7 +390,7 @@ def time_interleaved(ops: dict[str, Op], repeats: int) -> dict[str, Any]:
             except Exception as exc:  # a peer's own function failed
                 failed[key] = exc
     fast = [k for k in ops if k not in failed and statistics.median(samples[k]) < FAST]
-    if len(fast) > 1 or fast == ["segsets"]:
+    if fast:
         for _ in range(max(0, FAST_RUNS - repeats)):
             for key in fast:
                 once(key)

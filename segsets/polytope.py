@@ -234,9 +234,9 @@ def _hull_of_points(points: FloatArray, tol: float = FLAT_TOL, *, full_dim: bool
     ``full_dim=True`` says the hull is known to be full-dimensional (e.g. a Minkowski sum
     with a full-dimensional term), so the affine-rank test is skipped.
 
-    A full-dimensional 2-D hull comes from GEOS (shapely), other full-dimensional ones
-    from one qhull call giving both vertices and facets; flat hulls go through their
-    affine hull (:func:`_extreme_points`, :func:`_hrep_from_points`).
+    A full-dimensional hull comes from one qhull call giving both vertices and facets;
+    flat hulls go through their affine hull (:func:`_extreme_points`,
+    :func:`_hrep_from_points`).
     """
     n = points.shape[1]
     if n >= 2 and len(points) > n and (full_dim or _clearly_full_dimensional(points, tol)):
@@ -247,14 +247,13 @@ def _hull_of_points(points: FloatArray, tol: float = FLAT_TOL, *, full_dim: bool
                               f"{exc}") from exc
         V = points[hull.vertices]  # 2-D: counter-clockwise
         if n == 2:
-            # vertices closer than GEOM_TOL (relative) are one, as in _drop_near_duplicates
-            # (else a product with this polygon would count them once, the polygon twice)
-            E = np.concatenate([V[1:], V[:1]]) - V
-            close = np.hypot(E[:, 0], E[:, 1]) <= GEOM_TOL * max(1.0, float(abs(V).max()))
-            if close.any() and len(V) - int(close.sum()) >= 3:
-                V = V[~close]
-                A, b = _polygon_rows(V)
-                return V, A, b
+            # vertices closer than GEOM_TOL (relative) are one, as n-D vertex enumeration
+            # has them (else a product with this polygon would count them once, the
+            # polygon twice); the order is kept, so the rows follow from the edges
+            W = _drop_near_duplicates(V)
+            if len(W) < len(V) and len(W) >= 3:
+                A, b = _polygon_rows(W)
+                return W, A, b
         A, b = _qhull_equations_to_hrep(hull.equations)
         return V, A, b
     ext = _extreme_points(points, tol)
@@ -276,9 +275,14 @@ def _clearly_full_dimensional(points: FloatArray, tol: float) -> bool:
     return float(w[0]) > (1e3 * tol * scale) ** 2 * len(points)
 
 
-def _polygon_rows(V: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Unit rows of a convex polygon from its counter-clockwise vertices (one per edge)."""
-    E = np.concatenate([V[1:], V[:1]]) - V
+def _polygon_rows(V: FloatArray, E: FloatArray | None = None
+                  ) -> tuple[FloatArray, FloatArray]:
+    """Unit rows of a convex polygon from its counter-clockwise vertices, one per edge.
+
+    ``E`` (edge ``i`` runs from ``V[i]`` to ``V[i+1]``) is taken from ``V`` unless given.
+    """
+    if E is None:
+        E = np.concatenate([V[1:], V[:1]]) - V
     N = np.column_stack([E[:, 1], -E[:, 0]])
     N /= np.linalg.norm(N, axis=1, keepdims=True)
     return N, np.einsum("ij,ij->i", N, V)
@@ -1447,9 +1451,7 @@ def _minkowski_2d(VP: FloatArray, VQ: FloatArray) -> Polytope:
         start = start - E[-1]
         E = np.vstack([E[-1] + E[0], E[1:-1]])
     V = start + np.vstack([np.zeros((1, 2)), np.cumsum(E[:-1], axis=0)])
-    N = np.column_stack([E[:, 1], -E[:, 0]])
-    N /= np.linalg.norm(N, axis=1, keepdims=True)
-    b = np.einsum("ij,ij->i", N, V)
+    N, b = _polygon_rows(V, E)
     return Polytope._trusted(N, b, V, normalised=True)
 
 
