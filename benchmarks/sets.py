@@ -91,6 +91,8 @@ def make_inputs() -> dict[str, tuple[np.ndarray, np.ndarray]]:
     out["F3"] = hull_rows(flat + np.array([5.0, -3.0, 2.0]))
     out["P4"] = hull_rows(rng.normal(size=(12, 4)))  # small: FM pays one LP per row
     out["L6"] = lifted_rows()
+    for n in (8, 9, 10):  # cubes, for the dimension where projection switches method
+        out[f"C{n}"] = box_rows(1.0, n)
     return out
 
 
@@ -202,6 +204,12 @@ def segsets_library() -> Library:
                 lambda key=key: (P(*INPUTS[key]),),
                 lambda a, method=method: a.project([0, 1], method=method),
                 lambda R: R.volume(), f"Polytope.project(method={method!r})")
+    for n in (8, 9, 10):
+        for method, short in (("vertices", "vx"), ("fourier-motzkin", "FM")):
+            lib.ops[f"proj cube {n}-D → {n - 2}-D {short}"] = Op(
+                lambda n=n: (P(*INPUTS[f"C{n}"]),),
+                lambda a, n=n, method=method: a.project(range(n - 2), method=method),
+                lambda R: float(R.n_halfspaces), f"Polytope.project(method={method!r})")
 
     try:
         from segsets.sets import LinearSystem, controllable_sets

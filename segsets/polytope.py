@@ -785,9 +785,9 @@ class Polytope:
         a time (:func:`_fourier_motzkin`), removing redundant rows after each step, and
         never enumerates vertices. ``"auto"`` picks by the measurement below.
 
-        Measured (``python benchmarks/sets.py --only proj`` for the first three rows, the
-        cubes by hand, median ms; rows marked (old) are from commit d47e95d, before vertex
-        enumeration stopped paying an LP, so their vertex column is now lower still):
+        Measured (``python benchmarks/sets.py --only proj``, median ms; rows marked (old)
+        are from commit d47e95d, before vertex enumeration stopped paying an LP, so their
+        vertex column is now lower still):
 
         ===============================================  ========  ===============
         input                                            vertices  fourier-motzkin
@@ -797,15 +797,15 @@ class Polytope:
         lifted (e, u) 6-D, 20 rows → 2-D (pre, A sing.)      0.95            111
         (old) random hull 4-D (60 points, 142 rows) → 2-D     4.1          36030
         (old) the same lifted set → 4-D (its e-part)         28.7             51
-        cube 8-D (16 rows) → 6-D                              9.4             64
-        cube 9-D (18 rows) → 7-D                               70             83
-        cube 10-D (20 rows) → 8-D                            1585             75
+        cube 8-D (16 rows) → 6-D                              5.7             72
+        cube 9-D (18 rows) → 7-D                               49             50
+        cube 10-D (20 rows) → 8-D                            1069             70
         ===============================================  ========  ===============
 
         Rule (``"auto"``): Fourier–Motzkin for ``dim >= 9`` with at most ``4·dim`` rows
         and no cached vertices (vertex count grows like ``2^dim`` while FM's rows stay
-        few: from 9-D to 10-D the vertex path grew 23× and FM's 1.1×), vertex enumeration
-        otherwise: below 9-D it won every measured case, by 1.2–10⁴×, since FM pays one
+        few: from 9-D to 10-D the vertex path grew 22× and FM's 1.4×), vertex enumeration
+        otherwise: below 9-D it won every measured case, by 13–10⁴×, since FM pays one
         HiGHS LP (~1 ms) per candidate row per elimination. (Before vertex enumeration
         stopped paying an LP, the 8-D cube took 1052 ms that way and the rule was 7-D.)
 

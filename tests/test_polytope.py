@@ -1209,4 +1209,4 @@ def test_project_auto_uses_fm_in_high_dimension() -> None:
     assert Q.equals(Polytope.cube(8, 1.0))
     P8 = Polytope.from_halfspaces(Polytope.cube(8, 1.0).A, Polytope.cube(8, 1.0).b)
     assert P8.project(list(range(6))).equals(Polytope.cube(6, 1.0))
-    assert "vertices" in P8._cache  # 9.4 ms by vertices against 64 ms by FM
+    assert "vertices" in P8._cache  # 5.7 ms by vertices against 72 ms by FM
