@@ -42,7 +42,7 @@ from typing import Any
 
 import numpy as np
 import scipy
-from scipy.spatial import ConvexHull
+from scipy.spatial import ConvexHull, QhullError
 
 from segsets import Polytope
 
@@ -93,7 +93,25 @@ def make_inputs() -> dict[str, tuple[np.ndarray, np.ndarray]]:
     out["L6"] = lifted_rows()
     for n in (8, 9, 10):  # cubes, for the dimension where projection switches method
         out[f"C{n}"] = box_rows(1.0, n)
+    for n in (2, 3):
+        out[f"T{n}"] = tilted_rows(n, seed=3)
     return out
+
+
+def tilted_rows(n: int, seed: int, eps: float = 2e-7, k: int = 8
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """The cube [-1, 1]^n plus ``k`` copies of its rows tilted and moved by about ``eps``.
+
+    Rows this close to parallel are what the λ-CIS iteration produces (each Pre adds rows
+    near the old ones). cddlib's floating-point arithmetic, which pytope uses, treats
+    differences under its zero tolerance (about 1e-7 here) as zero and returns a wrong
+    vertex set for most seeds: with seed 3, a volume of 2.0 instead of 4.0 in 2-D and 3.84
+    instead of 8.0 in 3-D, with no error raised.
+    """
+    rng = np.random.default_rng(seed)
+    A0 = np.vstack([np.eye(n), -np.eye(n)])
+    T = A0[rng.integers(0, 2 * n, k)] + eps * rng.normal(size=(k, n))
+    return np.vstack([A0, T]), np.concatenate([np.ones(2 * n), 1.0 + eps * rng.normal(size=k)])
 
 
 def lifted_rows() -> tuple[np.ndarray, np.ndarray]:
@@ -113,6 +131,13 @@ def lifted_rows() -> tuple[np.ndarray, np.ndarray]:
 
 
 INPUTS = make_inputs()
+
+#: Vertices from rows (H → V), the step inside every operation above: (label, input).
+VERTEX_ROWS = (("vertices 2-D, 6 rows", "Q2"), ("vertices 2-D, 12 rows", "P2"),
+               ("vertices 3-D box, 6 rows", "K3"), ("vertices 3-D, 14 rows", "Q3"),
+               ("vertices 3-D moved, 14 rows", "Q3o"), ("vertices 3-D flat, 30 rows", "F3"),
+               ("vertices 3-D, 38 rows", "P3"), ("vertices 2-D, tilted rows", "T2"),
+               ("vertices 3-D, tilted rows", "T3"))
 
 #: Rows beyond the random sets about the origin: the same sets moved, and a thin box.
 EXTRA_SUMS = (("Minkowski sum 3-D moved", "P3o", "Q3o"),
@@ -152,10 +177,14 @@ def with_rows(R: Any) -> Any:
 
 
 def vol(V: np.ndarray) -> float:
+    """Volume of conv(V); 0 for points with a flat hull (qhull then refuses them)."""
     V = np.asarray(V, dtype=float)
     if len(V) <= V.shape[1]:
         return 0.0
-    return float(ConvexHull(V).volume)
+    try:
+        return float(ConvexHull(V).volume)
+    except QhullError:
+        return 0.0
 
 
 def leader_theta_segsets(Omega: Polytope, U: Polytope, E: Polytope, B: np.ndarray, K: int,
@@ -198,6 +227,9 @@ def segsets_library() -> Library:
     lib.ops["projection 3-D → 2-D + rows"] = Op(lambda: (P(*INPUTS["P3"]),),
                                                 lambda a: with_rows(a.project([0, 1])),
                                                 lambda R: R.volume())
+    for label, key in VERTEX_ROWS:
+        lib.ops[label] = Op(lambda key=key: (P(*INPUTS[key]),), lambda a: a.vertices,
+                            vol, "Polytope.from_halfspaces(A, b).vertices")
     for key, label in (("P3", "3-D"), ("P4", "4-D"), ("L6", "6-D lifted")):
         for method, short in (("vertices", "vx"), ("fourier-motzkin", "FM")):
             lib.ops[f"proj {label} → 2-D {short}"] = Op(
@@ -281,6 +313,9 @@ def tulip_library() -> Library:
     lib.ops["projection 3-D → 2-D + rows"] = Op(lambda: (mk("P3"),),
                                                 lambda a: pc.projection(a, [1, 2]), pvol,
                                                 "pc.projection (rows come with it)")
+    for label, key in VERTEX_ROWS:
+        lib.ops[label] = Op(lambda key=key: (mk(key),), pc.extreme,
+                            lambda V: 0.0 if V is None else vol(V), "pc.extreme(P)")
     L = LEADER
 
     def theta_setup() -> tuple[Any, ...]:
@@ -344,6 +379,9 @@ def pytope_library() -> Library:
     lib.ops["projection 3-D → 2-D + rows"] = Op(
         lambda: (mk("P3"),), lambda a: with_rows(proj * a), pvol,
         "[I 0] · P returns the mapped vertices only (not reduced); .A asks cddlib for rows")
+    for label, key in VERTEX_ROWS:
+        lib.ops[label] = Op(lambda key=key: (mk(key),), lambda a: a.V, vol,
+                            "P.V (cddlib, floating point)")
     L = LEADER
 
     def theta_setup() -> tuple[Any, ...]:
@@ -484,6 +522,103 @@ def lambda_cis_rows(budget: float) -> list[tuple[str, str, str]]:
     return rows
 
 
+#: Inputs of the breakdown below: the small sets where pytope's cddlib call is fastest.
+STAGE_INPUTS = ("Q2", "P2", "K3", "Q3", "Q3o", "F3", "P3")
+
+
+def stage_ops(key: str) -> dict[str, Op] | None:
+    """Vertices of ``INPUTS[key]`` taken apart: segsets whole, the engines alone, the checks.
+
+    * ``segsets``: ``from_halfspaces(A, b).vertices``, as in the table above;
+    * ``pytope``: ``Polytope(A, b).V`` (cddlib in floating point, unchecked);
+    * ``qhull``: the engine segsets uses, alone: its interior point (the origin, the
+      least-squares point or Clarabel's, found as segsets finds it) and the one hull call on
+      the dual points (GEOS in 2-D), with the merging of qhull's triangulated copies;
+    * ``cddlib``: pycddlib's H → V on the same rows, alone (what pytope calls);
+    * ``checks``: what segsets does that neither engine does: input validation, unit rows,
+      the boundedness proof at construction, and the test of every returned vertex
+      (feasible, on n rows). The vertices tested are segsets' own.
+
+    ``None`` when pytope or pycddlib 2 does not import.
+    """
+    from segsets import polytope as sp
+    from segsets._validate import as_matrix, as_vector
+
+    try:
+        import cdd
+        import pytope
+        cdd.Matrix  # noqa: B018 - the pycddlib 2 API, which pytope needs too
+    except Exception:
+        return None
+    A, b = INPUTS[key]
+    F = Polytope.from_halfspaces(A, b)
+    An, bn, V = F.A, F.b, F.vertices
+
+    def engine() -> Any:
+        fresh = Polytope._trusted(An, bn, normalised=True)
+        x0, s = sp._interior(fresh, solve=True)
+        return sp._dual_hull_vertices(An, x0, s)
+
+    def cddlib() -> np.ndarray:
+        M = cdd.Matrix(np.hstack([b[:, None], -A]), number_type="float")
+        M.rep_type = cdd.RepType.INEQUALITY
+        return np.array(cdd.Polyhedron(M).get_generators())[:, 1:]
+
+    def checks() -> Any:
+        Am = as_matrix("A", A)
+        Ar, br = sp._normalise(Am, as_vector("b", b, Am.shape[0]))
+        return sp._bounded_certificate(Ar), sp._checked_vertices(V, Ar, br)
+
+    none: Callable[[], tuple[Any, ...]] = tuple
+    return {"segsets": Op(lambda: (Polytope.from_halfspaces(A, b),), lambda P: P.vertices, vol),
+            "pytope": Op(lambda: (pytope.Polytope(A.copy(), b.copy()),), lambda P: P.V, vol),
+            "qhull": Op(none, engine, vol), "cddlib": Op(none, cddlib, vol),
+            "checks": Op(none, checks, lambda r: 0.0)}
+
+
+def time_warm(op: Op, number: int = 200, repeat: int = 7) -> float:
+    """Seconds per run of ``op`` in a tight loop: the least mean over ``repeat`` batches.
+
+    Warm caches for every part alike, so that parts timed apart add up (interleaved runs,
+    as in the table above, give each part a cold start of its own).
+    """
+    def batch() -> float:
+        t0 = time.perf_counter()
+        for _ in range(number):
+            op.run(*op.setup())
+        return (time.perf_counter() - t0) / number
+
+    batch()
+    return min(batch() for _ in range(repeat))
+
+
+def stage_table() -> None:
+    """Print where segsets' time goes on small sets, and the least time its checks allow.
+
+    ``floor`` = checks + the faster engine: what segsets would take with no other work at
+    all. Where ``floor / pytope`` exceeds 1, no implementation that keeps the checks can be
+    as fast as pytope's unchecked call to cddlib on that input.
+    """
+    print("\nWhere the time goes: vertices from rows, µs per run in a warm loop "
+          "(least of 7 batches of 200)")
+    head = (f"{'input':<22} {'segsets':>8} {'pytope':>8} {'ratio':>6} "
+            f"{'qhull':>8} {'cddlib':>8} {'checks':>8} {'floor':>8} {'floor/pytope':>12}")
+    print(head)
+    print("-" * len(head))
+    labels = {key: label for label, key in VERTEX_ROWS}
+    for key in STAGE_INPUTS:
+        ops = stage_ops(key)
+        if ops is None:
+            print("  (needs pytope and pycddlib 2: skipped)")
+            return
+        t = {k: 1e6 * quiet(lambda op=op: time_warm(op)) for k, op in ops.items()}
+        floor = t["checks"] + min(t["qhull"], t["cddlib"])
+        label = labels[key].removeprefix("vertices ")
+        print(f"{label:<22} {t['segsets']:>8.0f} {t['pytope']:>8.0f} "
+              f"{t['segsets'] / t['pytope']:>6.2f} {t['qhull']:>8.0f} {t['cddlib']:>8.0f} "
+              f"{t['checks']:>8.0f} {floor:>8.0f} {floor / t['pytope']:>12.2f}")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repeats", type=int, default=15, help="runs per timing (median)")
@@ -572,6 +707,8 @@ def main(argv: list[str] | None = None) -> int:
                 goal = f"  < 2000 ms, converged: {'met' if ok else 'NOT met'}"
             print(f"{label:<28} {ms:>10}{goal}")
             notes.append(f"segsets / {label} (λ = 0.9): {detail}")
+    if not args.only or "stages" in args.only:
+        stage_table()
     if notes:
         print("\nnotes:")
         for n in notes:

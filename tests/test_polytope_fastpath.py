@@ -301,3 +301,28 @@ def test_degenerate_vertices_counted_once(name, A, b, k):
     assert len(P.vertices) == k, name
     W = lp_path_vertices(A, b)
     assert same_points(np.asarray(P.vertices), W, 1e-9 * max(1.0, float(np.abs(W).max())))
+
+
+def tilted_cube(n: int, seed: int, eps: float = 2e-7, k: int = 8):
+    """[-1, 1]^n plus k copies of its rows tilted and moved by about eps (as the λ-CIS
+    iteration makes them); the same construction as ``benchmarks/sets.py``'s."""
+    rng = np.random.default_rng(seed)
+    A0 = np.vstack([np.eye(n), -np.eye(n)])
+    T = A0[rng.integers(0, 2 * n, k)] + eps * rng.normal(size=(k, n))
+    return np.vstack([A0, T]), np.concatenate([np.ones(2 * n), 1.0 + eps * rng.normal(size=k)])
+
+
+@pytest.mark.parametrize("n", [2, 3, 4])
+@pytest.mark.parametrize("seed", range(6))
+def test_rows_tilted_by_1e7_give_the_right_vertices(n, seed):
+    """Rows within 1e-7 of parallel: cddlib's floating-point H → V (pytope's) returns a
+    wrong vertex set for most of these seeds (e.g. half the square's area, no error); the
+    vertices here must match HiGHS' support function in every direction tried."""
+    from scipy.optimize import linprog
+
+    A, b = tilted_cube(n, seed)
+    V = Polytope.from_halfspaces(A, b).vertices
+    assert len(V) >= 2**n
+    for c in np.random.default_rng(100 + seed).normal(size=(12, n)):
+        lp = linprog(-c, A_ub=A, b_ub=b, bounds=[(None, None)] * n, method="highs")
+        assert abs(float((V @ c).max()) + lp.fun) <= 1e-6 * np.abs(c).sum()
