@@ -147,28 +147,35 @@ def _normalise(A: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArray]:
 
 
 #: qhull options tried, in order, when its defaults fail on nearly degenerate points: exact
-#: pre-merges, then wide merges allowed (found: a 4-D Minkowski sum of 1353 points where
-#: the defaults stop with "QH6271 topology error ... wide merge due to dupridge").
-_QHULL_RETRY_OPTIONS = ("Qbb Qc Qx", "Qbb Qc Q12")
+#: pre-merges, then wide merges allowed (found: 4-D Minkowski sums of 80 and 1353 points
+#: where the defaults stop with "QH6271 topology error ... wide merge due to dupridge").
+#: Never "Qbb": it rescales the last coordinate, and SciPy returns the facet equations in
+#: the rescaled coordinates (rows off by 1.0 and 2.7 on those two sums, found at 400
+#: examples), after rescaling the caller's array in place.
+_QHULL_RETRY_OPTIONS = ("Qx", "Q12")
 
 
 def _convex_hull(points: FloatArray) -> ConvexHull:
     """:class:`scipy.spatial.ConvexHull`, retried with :data:`_QHULL_RETRY_OPTIONS`.
 
-    Raises :class:`QhullError` when every attempt fails (e.g. flat input).
+    A retried hull is kept only if every point satisfies its facet equations within
+    GEOM_TOL (relative to the points' size): options that let qhull merge widely can leave
+    points outside. Raises :class:`QhullError` when every attempt fails (e.g. flat input).
     """
     try:
         return ConvexHull(points)
     except QhullError as first:
         if "QH6154" in str(first) or "QH6214" in str(first):
             raise  # flat input, or too few points: no option helps
+        tol = GEOM_TOL * max(1.0, float(abs(points).max()))
         for opt in _QHULL_RETRY_OPTIONS:
             try:
-                # a copy: with options given explicitly, qhull's "Qbb" rescales the last
-                # coordinate of the array it was handed in place (measured, SciPy 1.17)
-                return ConvexHull(np.array(points, dtype=float), qhull_options=opt)
+                hull = ConvexHull(points, qhull_options=opt)
             except QhullError:
                 continue
+            eq = hull.equations
+            if float((points @ eq[:, :-1].T + eq[:, -1]).max()) <= tol:
+                return hull
         raise
 
 

@@ -16,6 +16,7 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
+from scipy.spatial import ConvexHull, QhullError
 
 from segsets import Polytope
 from segsets.errors import DimensionError, EmptySetError, ParameterError, UnboundedSetError
@@ -941,6 +942,31 @@ DUPRIDGE_Q = (
 )
 
 
+#: With the cube of side 2 × 0.6366…, M P ⊕ 0.1·simplex is 80 points in 4-D that stop
+#: qhull's defaults the same way (found at 400 examples with test_image_then_minkowski).
+DUPRIDGE_M = [[-1.187500000001, 0.0, 0.0, 1e-12], [0.0, -0.859375, -0.34375, 0.015625],
+              [-0.34375, -0.34375, -1.1875, 0.0], [-0.625, 0.75, -0.5, -2.375]]
+
+
+@pytest.mark.parametrize("case", ["1353 points", "80 points"])
+def test_retried_hull_rows_hold_every_point(case):
+    """Where qhull's defaults fail (QH6271), the retried hull's rows still contain every
+    summed point: the retry once used "Qbb", whose equations come in rescaled coordinates."""
+    if case == "1353 points":
+        Q = Polytope.from_halfspaces(*DUPRIDGE_Q).scale(0.3311889677805333)
+        P = Polytope.from_vertices(DUPRIDGE_P) - Q
+    else:
+        P = np.array(DUPRIDGE_M) @ Polytope.cube(4, 0.6366132932923638)
+        Q = Polytope.from_vertices(0.1 * np.vstack([np.zeros(4), np.eye(4)]))
+    pts = (P.vertices[:, None] + Q.vertices[None]).reshape(-1, 4)
+    with pytest.raises(QhullError, match="QH6271"):
+        ConvexHull(pts)  # the defaults really fail here, so the retry is what is tested
+    S = P + Q
+    assert (S.A @ pts.T - S.b[:, None]).max() <= 1e-9
+    assert (S.A @ S.vertices.T - S.b[:, None]).max() <= 1e-9
+    assert S.equals(Polytope.from_vertices(pts), tol=TOL)
+
+
 @given(pairs(), st.floats(0.1, 0.6))
 @example((Polytope.from_vertices(DUPRIDGE_P), Polytope.from_halfspaces(*DUPRIDGE_Q)),
          0.3311889677805333)
@@ -1037,6 +1063,9 @@ def test_preimage_is_image_of_inverse(PM):
     (Polytope.from_vertices([[0, 0], [1.5, 0.5], [1.5, 1.5], [0.5, 1.5]]), np.diag([-0.5, 0.5])),
     0,
 )
+@example(  # found with 400 examples: the sum's 80 points stop qhull's defaults (dupridge)
+    #         and the old retry ("Qbb") returned rows that missed points by 2.7
+    (Polytope.cube(4, 0.6366132932923638), np.array(DUPRIDGE_M)), 0)
 def test_image_then_minkowski(PM, k):
     """(M P) ⊕ Q computed by the operator matches the hull of vertex sums (any det sign)."""
     P, M = PM
