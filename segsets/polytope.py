@@ -1223,6 +1223,9 @@ def _checked_vertices(V: FloatArray | None, A: FloatArray, b: FloatArray
     return V
 
 
+_EPS = float(np.finfo(float).eps)
+
+
 def _dual_polygon_vertices(D: FloatArray, x0: FloatArray) -> FloatArray | None:
     """2-D case of :func:`_dual_hull_vertices`: the dual hull from GEOS (shapely).
 
@@ -1246,6 +1249,19 @@ def _dual_polygon_vertices(D: FloatArray, x0: FloatArray) -> FloatArray | None:
         # Rows equal but for rounding give dual points a few ulps apart: one vertex, not
         # two (their "intersection" would be noise). Keep the first of each such run.
         R = R[:-1][length > 1e-12 * size]
+        if len(R) < 3:
+            return None
+        R = np.vstack([R, R[:1]])
+        d = R[1:] - R[:-1]
+        length = np.hypot(d[:, 0], d[:, 1])
+    # A dual point on the line through its neighbours but for rounding (64 ulps of the
+    # size) is a row through their vertex: three rows tilted ~1e-10 apart through one point
+    # gave two copies of it 1.3e-6 apart. Drop it, as qhull merges such points in n-D.
+    dp = d[np.arange(len(d)) - 1]  # the edge into each ring point
+    w = dp + d
+    off = abs(dp[:, 0] * d[:, 1] - dp[:, 1] * d[:, 0]) / np.hypot(w[:, 0], w[:, 1])
+    if (off <= 64 * _EPS * size).any():
+        R = R[:-1][off > 64 * _EPS * size]
         if len(R) < 3:
             return None
         R = np.vstack([R, R[:1]])

@@ -1097,6 +1097,13 @@ def product_factors(draw):
                              [-0.75, -0.75], [-2.2250738585072014e-308, 0.0], [-1.25, -0.75],
                              [-1.25, -1.25]]), Polytope.box([-1.0], [1.0])),
 )
+@example(  # found with 400 examples: three rows tilted 1e-10 apart through one vertex; in
+    #         2-D it came out twice, 1.3e-6 apart (GEOS kept the rounding-collinear dual point)
+    (Polytope.from_halfspaces([[1.0, 0.0], [1.0, 2e-10], [1.0, 9.999999999e-11], [1.0, 0.0],
+                               [0.0, 1.0], [-1.0, -0.0], [-0.0, -1.0]],
+                              [1.09375, 1.09375000001875, 1.093750000009375, 1.59375, 1.59375,
+                               1.40625, 1.40625]), Polytope.box([-1.0], [1.0])),
+)
 def test_project_product(PQ):
     """Projecting P × Q on the first n (last m) coordinates gives back P (Q)."""
     P, Q = PQ
