@@ -115,7 +115,7 @@ for row, (name, (ds, thetas)) in zip(axes, sets.items()):
     draw(ax_zoom, ds.theta1, color="tab:blue", lw=2, label="Θ_1(Ω_e, Φ(Ω_e))")
     draw(ax_zoom, ds.Omega, color="tab:green", fill=True, alpha=0.4, label="Ω_e")
     i = ds.d_m.facet
-    a = ds.theta1.minimal().A[i]
+    a = ds.theta1.A[i]
     # from the middle of Ω_e's face that is extreme along the closest facet's normal a
     V_om = ds.Omega.vertices
     x_om = V_om[np.isclose(V_om @ a, (V_om @ a).max())].mean(axis=0)

@@ -237,7 +237,7 @@ def frame(ax, P, pad=0.1):
 
 def annotate_dm(ax, ds):
     """An arrow of length d_m from Ω's face to the closest facet of Θ_1(Ω, Φ)."""
-    a = ds.theta1.minimal().A[ds.d_m.facet]
+    a = ds.theta1.A[ds.d_m.facet]
     V = ds.Omega.vertices
     x0 = V[np.isclose(V @ a, (V @ a).max())].mean(axis=0)
     x1 = x0 + ds.d_m.d_m * a

@@ -630,7 +630,7 @@ class BoundaryDistance:
     d_m : float
         ``min_i (b_i − h_Ω(a_i))`` over the facets of Θ_1 (rows of unit norm).
     facet : int
-        Index (in ``theta1.minimal()``) of the closest facet.
+        Index of the closest row of ``theta1`` (a facet: no redundant row is closer).
     d_m_sq_lower : Fraction | None
         An exact rational ``q`` with ``q <= d_m²``, from the exact vertices of Ω and the
         rationalised rows of Θ_1; ``None`` if the exact check failed.
@@ -647,7 +647,9 @@ def boundary_distance(theta1: Polytope, omega: Polytope) -> BoundaryDistance:
     """d_m (eq. (9)): the distance from ``∂Θ_1`` to ``Ω`` for convex Ω inside Θ_1.
 
     For Ω in the interior of Θ_1 it is the minimum over facets ``a_iᵀx <= b_i`` of Θ_1 of
-    ``(b_i − h_Ω(a_i)) / ‖a_i‖``.
+    ``(b_i − h_Ω(a_i)) / ‖a_i‖``; it is taken over all rows of ``theta1`` as given, which
+    is the same number (a redundant row is never closer) and keeps the exact lower bound
+    sound for that very set, with no tolerance in choosing facets.
 
     Raises
     ------
@@ -663,7 +665,12 @@ def boundary_distance(theta1: Polytope, omega: Polytope) -> BoundaryDistance:
         raise DimensionError(f"omega: expected dimension {theta1.dim}, got {omega.dim}")
     if omega.is_empty or theta1.is_empty:
         raise EmptySetError("theta1, omega: expected non-empty sets")
-    T = theta1.minimal()
+    # Every row of Θ_1, not only its facets: Ω + rB ⊆ Θ_1 exactly when r <= b_i − h_Ω(a_i)
+    # for each row, so a redundant row is never the closest and the minimum is d_m. (The
+    # irredundant rows of .minimal() are chosen within GEOM_TOL: a row 1.6e-8 from
+    # parallel to another was dropped there, and d_m and its exact bound came out 3.4e-9
+    # too large for the Θ_1 given; found at 400 hypothesis examples.)
+    T = theta1
     margins = T.b - omega.support(T.A)
     i = int(np.argmin(margins))
     d = float(margins[i])

@@ -36,7 +36,7 @@ import numpy as np
 import pytest
 import shapely
 import shapely.ops
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import linprog
 
@@ -573,6 +573,23 @@ def test_lambda_cis_certificate_rechecks_exactly(setup, c, f):
 
 @LIGHT
 @given(star_polygons(), star_polygons(r_lo=0.05, r_hi=0.8, center=0.0))
+@example(  # found with 400 examples: Θ's rows 5 and 6 are 1.6e-8 from parallel; taking
+    #         d_m over .minimal() (which dropped row 6 within GEOM_TOL) made it 3.4e-9 large
+    Polytope.from_vertices([[1.0, 0.0], [0.7071067811865476, 0.7071067811865475],
+                            [2.296212748401287e-17, 0.375],
+                            [-0.22097086912079608, 0.2209708691207961],
+                            [-0.5, 6.123233995736766e-17],
+                            [-0.7071067811865477, -0.7071067811865475],
+                            [-1.8369701987210297e-16, -1.0],
+                            [0.7071067811865474, -0.7071067811865477]]),
+    Polytope.from_vertices([[-0.5, 6.123233995736766e-17],
+                            [-0.35355339059327384, -0.35355339059327373],
+                            [-9.184850993605148e-17, -0.5],
+                            [0.3535533905932737, -0.35355339059327384], [0.5, 0.0],
+                            [0.3535533905932738, 0.35355339059327373],
+                            [2.296212748401287e-17, 0.375],
+                            [-0.22097088647580693, 0.22097085176578393]]),
+)
 def test_dm_equals_the_distance_from_sampled_boundary(Omega, P):
     """d_m ≤ dist(p, Ω) for sampled p ∈ ∂Θ, with equality at the closest point of the
     closest edge (found by shapely, independently); the exact bound is below d_m²."""
