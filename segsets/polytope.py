@@ -253,16 +253,15 @@ def _hull_of_points(points: FloatArray, tol: float = FLAT_TOL, *, full_dim: bool
             raise SolverError(f"qhull failed on the hull of {len(points)} points: "
                               f"{exc}") from exc
         V = points[hull.vertices]  # 2-D: counter-clockwise
-        if n == 2:
-            # vertices closer than GEOM_TOL (relative) are one, as n-D vertex enumeration
-            # has them (else a product with this polygon would count them once, the
-            # polygon twice); the order is kept, so the rows follow from the edges
-            W = _drop_near_duplicates(V)
-            if len(W) < len(V) and len(W) >= 3:
-                A, b = _polygon_rows(W)
-                return W, A, b
+        # vertices closer than GEOM_TOL (relative) are one, as vertex enumeration from
+        # rows has them (else a product with this set would count them once, the set
+        # twice: found in 2-D, then in 3-D with (1e-12, 0, 0) and (0, 0, 0))
+        W = V if _clearly_apart(V) else _drop_near_duplicates(V)
+        if n == 2 and len(W) < len(V) and len(W) >= 3:
+            A, b = _polygon_rows(W)  # the order is kept, so the rows follow from the edges
+            return W, A, b
         A, b = _qhull_equations_to_hrep(hull.equations)
-        return V, A, b
+        return (W if len(W) > n else V), A, b
     ext = _extreme_points(points, tol)
     A, b = _hrep_from_points(ext, tol)
     return ext, A, b
@@ -1186,6 +1185,32 @@ def _dual_hull_vertices(A: FloatArray, x0: FloatArray, s: FloatArray) -> FloatAr
     # qhull triangulates a non-simplicial dual facet into simplices that carry the same
     # equation: those copies are one vertex of P with more than n active rows
     return _drop_near_duplicates(x0 + eq[:, :-1] / (-off)[:, None])
+
+
+#: Weights of :func:`_clearly_apart`: square roots of distinct primes, linearly independent
+#: over the rationals, so lattice-like points (a cube's ±1 corners) project apart.
+_SCREEN = np.sqrt(np.array([2.0, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37]))
+
+
+def _clearly_apart(V: FloatArray, tol: float = GEOM_TOL) -> bool:
+    """``True`` proves that :func:`_drop_near_duplicates` would return ``V`` unchanged.
+
+    Rows closer than its pitch in every coordinate have projections onto ``r`` closer
+    than ``‖r‖₁ pitch``; sorted projections further apart than twice that (rounding is
+    ~1e-16 of the scale, the pitch 1e-9 of it) leave no such pair. One sort instead of
+    two lexsorts, for point sets where near-duplicates are rare (a hull's vertices);
+    ``False`` only means "look closer".
+    """
+    n = V.shape[1]
+    if len(V) < 2:
+        return True
+    if n > len(_SCREEN):
+        return False
+    r = _SCREEN[:n]
+    p = V @ r
+    p.sort()
+    pitch = tol * max(1.0, float(abs(V).max()))
+    return bool((np.diff(p) > 2.0 * float(r.sum()) * pitch).all())
 
 
 def _drop_near_duplicates(V: FloatArray, tol: float = GEOM_TOL) -> FloatArray:

@@ -1084,6 +1084,12 @@ def product_factors(draw):
 
 
 @given(product_factors())
+@example(  # found with 400 examples: the same in 3-D, hull vertices 1e-12 apart
+    (Polytope.from_vertices([[1e-12, 0.0, 0.0], [0.0, 0.0, 0.0], [0.5, 0.5, 1.5],
+                             [0.5, 1.5, 0.5], [0.5, 1.5, 1.5], [1.5, 0.5, 0.5],
+                             [1.5, 0.5, 1.5], [1.5, 1.5, 0.5], [1.5, 1.5, 1.5]]),
+     Polytope.box([-1.0], [1.0])),
+)
 @example(  # found with 400 examples: hull vertices 1e-10 apart, one in 3-D and two in 2-D
     (Polytope.from_vertices([[1e-10, 0.0], [1.5, 0.5], [1.5, 1.5], [0.5, 1.5], [0.0, 0.0]]),
      Polytope.box([-1.0], [1.0])),

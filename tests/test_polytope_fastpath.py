@@ -326,3 +326,36 @@ def test_rows_tilted_by_1e7_give_the_right_vertices(n, seed):
     for c in np.random.default_rng(100 + seed).normal(size=(12, n)):
         lp = linprog(-c, A_ub=A, b_ub=b, bounds=[(None, None)] * n, method="highs")
         assert abs(float((V @ c).max()) + lp.fun) <= 1e-6 * np.abs(c).sum()
+
+
+@st.composite
+def near_duplicate_points(draw: st.DrawFn) -> np.ndarray:
+    """Points in 1–13-D, some repeated, moved by a few ulps, or by about the pitch."""
+    n = draw(st.integers(1, 13))
+    k = draw(st.integers(2, 12))
+    V = draw(hnp.arrays(float, (k, n), elements=st.floats(-3, 3, width=64)))
+    copies = draw(st.lists(st.tuples(st.integers(0, k - 1),
+                                     st.sampled_from([0.0, 1e-15, 3e-10, 2e-9, 1e-6])),
+                           max_size=4))
+    return np.vstack([V] + [V[i] + step * np.arange(1, n + 1) / n for i, step in copies])
+
+
+@given(near_duplicate_points())
+@example(np.array([[1e-12, 0.0, 0.0], [0.0, 0.0, 0.0], [1.5, 1.5, 1.5]]))
+def test_clearly_apart_only_when_nothing_would_merge(V):
+    """The one-sort screen is sound: when it says "apart", no two rows are within the
+    near-duplicate pitch in every coordinate, so the merge would change nothing."""
+    if pm._clearly_apart(V):
+        pitch = pm.GEOM_TOL * max(1.0, float(abs(V).max()))
+        D = abs(V[:, None, :] - V[None, :, :]).max(axis=2)
+        np.fill_diagonal(D, np.inf)
+        assert (D >= pitch).all()
+        assert np.array_equal(pm._drop_near_duplicates(V), V)
+
+
+def test_clearly_apart_settles_distinct_vertices():
+    """A random hull's and a 4-cube's vertices pass the screen; a near-copy does not."""
+    cube = np.array(np.meshgrid(*[[-1.0, 1.0]] * 4)).reshape(4, -1).T
+    assert pm._clearly_apart(np.random.default_rng(5).normal(size=(40, 3)))
+    assert pm._clearly_apart(cube)
+    assert not pm._clearly_apart(np.vstack([cube, cube[:1] + 1e-13]))
