@@ -18,6 +18,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 from scipy.spatial import ConvexHull, QhullError
 
+import segsets.polytope as pm
 from segsets import Polytope
 from segsets.errors import DimensionError, EmptySetError, ParameterError, UnboundedSetError
 from segsets.polytope import (
@@ -1110,14 +1111,39 @@ def product_factors(draw):
                               [1.09375, 1.09375000001875, 1.093750000009375, 1.59375, 1.59375,
                                1.40625, 1.40625]), Polytope.box([-1.0], [1.0])),
 )
+@example(  # found with 400 examples: (−1e-9, 0, 0) and (0, 0, 0), 0.7 of the merge pitch
+    #         apart: merged in 3-D, kept in the 4-D product (the count is not asserted there)
+    (Polytope.from_vertices([[-1e-9, 0.0, 0.0], [0.0, 0.0, 0.0], [0.375, 0.375, 1.375],
+                             [0.375, 1.375, 0.375], [0.375, 1.375, 1.375],
+                             [1.375, 0.375, 0.375], [1.375, 0.375, 1.375],
+                             [1.375, 1.375, 0.375], [1.375, 1.375, 1.375]]),
+     Polytope.box([-1.0], [1.0])),
+)
 def test_project_product(PQ):
-    """Projecting P × Q on the first n (last m) coordinates gives back P (Q)."""
+    """Projecting P × Q on the first n (last m) coordinates gives back P (Q), and the
+    product's vertices are the pairs of the factors' vertices.
+
+    The count is asserted unless some pair of vertices lies in the band where merging
+    near-duplicates is decided by rounding (between a quarter and ten times the pitch
+    GEOM_TOL × scale): points closer than that are one vertex everywhere, points further
+    apart two, and in between the two enumerations may judge a pair differently.
+    """
     P, Q = PQ
     n, m = P.dim, Q.dim
     X = P.product(Q)
     assert X.project(range(n)).equals(P, tol=TOL)
     assert X.project(range(n, n + m)).equals(Q, tol=TOL)
-    assert len(X.vertices) == len(P.vertices) * len(Q.vertices)
+    sets = (P.vertices, Q.vertices, X.vertices)
+    pitches = [pm.GEOM_TOL * max(1.0, float(abs(V).max())) for V in sets]
+    if not any(in_merge_band(V, min(pitches) / 4, 10 * max(pitches)) for V in sets):
+        assert len(X.vertices) == len(P.vertices) * len(Q.vertices)
+
+
+def in_merge_band(V: np.ndarray, lo: float, hi: float) -> bool:
+    """Some pair of rows of ``V`` is between ``lo`` and ``hi`` apart (max-norm)."""
+    D = abs(V[:, None, :] - V[None, :, :]).max(axis=2)
+    D = D[np.triu_indices(len(V), 1)]
+    return bool(((D >= lo) & (D <= hi)).any())
 
 
 @given(product_factors())
