@@ -1390,7 +1390,16 @@ def _project_polygon(V: FloatArray, p: FloatArray) -> FloatArray:
     L2 = np.einsum("ij,ij->i", D, D)
     t = np.clip(np.einsum("ij,ij->i", p - P0, D) / np.where(L2 > 0, L2, 1.0), 0.0, 1.0)
     Q = P0 + t[:, None] * D
-    k = int(np.argmin(np.linalg.norm(Q - p, axis=1)))
+    R = Q - p
+    d2 = np.einsum("ij,ij->i", R, R)
+    # Near a vertex the squared distance is flat: the foot on an edge and the vertex next
+    # to it can tie in floating point while lying 1e-9 apart (found at 400 examples). A
+    # foot inside an edge is never farther than that edge's ends, so among (rounding)
+    # ties it is the projection.
+    m = float(d2.min())
+    tie = d2 <= m * (1.0 + 64 * _EPS)
+    inner = tie & (t > 0.0) & (t < 1.0)
+    k = int(np.argmax(inner)) if inner.any() else int(np.argmin(d2))
     return Q[k]
 
 

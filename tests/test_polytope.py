@@ -1176,6 +1176,8 @@ def polytope_and_points(draw):
 
 
 @given(polytope_and_points())
+@example(  # found with 400 examples: the foot (1, 1e-9) and the vertex (1, 0) tie in distance
+    (Polytope.box([1.0, 0.0], [3.0, 2.0]), np.full((4, 2), 1e-9)))
 def test_project_point_is_nearest(PX):
     """y = proj_P(x) ∈ P and (x − y)·(v − y) <= 0 for every vertex v (the optimality test)."""
     P, X = PX
