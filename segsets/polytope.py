@@ -1093,20 +1093,19 @@ def _cheap_interior(A: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArra
     m, n = A.shape
     if m <= n:
         return None
-    for k in range(2):
-        if k == 0:
-            x = np.zeros(n)
-            s = b
-        else:
-            try:  # normal equations: n×n, and the candidate is checked below anyway
-                x = np.linalg.solve(A.T @ A, A.T @ b)
-            except np.linalg.LinAlgError:
-                return None
-            s = b - A @ x
+
+    def clearly_inside(s: FloatArray) -> bool:
         lo, hi = float(s.min()), float(s.max())
-        if lo > FLAT_TOL and lo >= CHEAP_INTERIOR_RATIO * hi:
-            return x, s
-    return None
+        return lo > FLAT_TOL and lo >= CHEAP_INTERIOR_RATIO * hi
+
+    if clearly_inside(b):  # the origin, whose slacks are b
+        return np.zeros(n), b
+    try:  # normal equations: n×n, and the candidate is checked below anyway
+        x = np.linalg.solve(A.T @ A, A.T @ b)
+    except np.linalg.LinAlgError:
+        return None
+    s = b - A @ x
+    return (x, s) if clearly_inside(s) else None
 
 
 def _interior_by_clarabel(A: FloatArray, b: FloatArray) -> FloatArray | None:
@@ -1270,28 +1269,29 @@ def _dual_polygon_vertices(D: FloatArray, x0: FloatArray) -> FloatArray | None:
     # (plain slicing and array methods here: this runs for every 2-D vertex enumeration)
     d = R[1:] - R[:-1]  # the dual edges d1 → d2
     length = np.hypot(d[:, 0], d[:, 1])
-    if (length <= 1e-12 * size).any():
-        # Rows equal but for rounding give dual points a few ulps apart: one vertex, not
-        # two (their "intersection" would be noise). Keep the first of each such run.
-        R = R[:-1][length > 1e-12 * size]
+    def keep_only(keep: NDArray[np.bool_]) -> bool:
+        """Keep the ring points where ``keep`` holds; ``False`` if no polygon is left."""
+        nonlocal R, d, length
+        R = R[:-1][keep]
         if len(R) < 3:
-            return None
+            return False
         R = np.vstack([R, R[:1]])
         d = R[1:] - R[:-1]
         length = np.hypot(d[:, 0], d[:, 1])
+        return True
+
+    # Rows equal but for rounding give dual points a few ulps apart: one vertex, not two
+    # (their "intersection" would be noise). Keep the first of each such run.
+    if (length <= 1e-12 * size).any() and not keep_only(length > 1e-12 * size):
+        return None
     # A dual point on the line through its neighbours but for rounding (64 ulps of the
     # size) is a row through their vertex: three rows tilted ~1e-10 apart through one point
     # gave two copies of it 1.3e-6 apart. Drop it, as qhull merges such points in n-D.
     dp = d[np.arange(len(d)) - 1]  # the edge into each ring point
     w = dp + d
     off = abs(dp[:, 0] * d[:, 1] - dp[:, 1] * d[:, 0]) / np.hypot(w[:, 0], w[:, 1])
-    if (off <= 64 * _EPS * size).any():
-        R = R[:-1][off > 64 * _EPS * size]
-        if len(R) < 3:
-            return None
-        R = np.vstack([R, R[:1]])
-        d = R[1:] - R[:-1]
-        length = np.hypot(d[:, 0], d[:, 1])
+    if (off <= 64 * _EPS * size).any() and not keep_only(off > 64 * _EPS * size):
+        return None
     det = R[:-1, 0] * R[1:, 1] - R[:-1, 1] * R[1:, 0]  # origin's distance to edge × length
     if not (det > (1e-9 * size) * length).all():
         return None
