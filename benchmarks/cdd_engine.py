@@ -37,17 +37,13 @@ ROWS = ("Minkowski sum 2-D", "subset test 2-D", "Minkowski sum 3-D", "subset tes
 
 def cdd_engine(max_rows: int) -> Any:
     """``_compute_vertices`` with cddlib first for sets of at most ``max_rows`` rows."""
-    import cdd
-
     qhull_engine = sp._compute_vertices
 
     def compute(P: sp.Polytope) -> np.ndarray:
         A, b = P.A, P.b
         n = P.dim
         if n >= 2 and len(A) <= max_rows:
-            M = cdd.Matrix(np.hstack([b[:, None], -A]), number_type="float")
-            M.rep_type = cdd.RepType.INEQUALITY
-            G = np.array(cdd.Polyhedron(M).get_generators())
+            G = bench.cdd_generators(A, b)
             if len(G) and (G[:, 0] == 1).all():  # vertices only, no rays
                 V = sp._checked_vertices(sp._drop_near_duplicates(G[:, 1:]), A, b)
                 if V is not None:

@@ -526,6 +526,16 @@ def lambda_cis_rows(budget: float) -> list[tuple[str, str, str]]:
 STAGE_INPUTS = ("Q2", "P2", "K3", "Q3", "Q3o", "F3", "P3")
 
 
+def cdd_generators(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """pycddlib 2's floating-point H → V of ``{x : A x <= b}``, as pytope calls it: rows
+    ``[t, x]`` with ``t = 1`` for a vertex ``x`` and ``t = 0`` for a ray."""
+    import cdd
+
+    M = cdd.Matrix(np.hstack([b[:, None], -A]), number_type="float")
+    M.rep_type = cdd.RepType.INEQUALITY
+    return np.array(cdd.Polyhedron(M).get_generators())
+
+
 def stage_ops(key: str) -> dict[str, Op] | None:
     """Vertices of ``INPUTS[key]`` taken apart: segsets whole, the engines alone, the checks.
 
@@ -560,9 +570,7 @@ def stage_ops(key: str) -> dict[str, Op] | None:
         return sp._dual_hull_vertices(An, x0, s)
 
     def cddlib() -> np.ndarray:
-        M = cdd.Matrix(np.hstack([b[:, None], -A]), number_type="float")
-        M.rep_type = cdd.RepType.INEQUALITY
-        return np.array(cdd.Polyhedron(M).get_generators())[:, 1:]
+        return cdd_generators(A, b)[:, 1:]
 
     def checks() -> Any:
         Am = as_matrix("A", A)
