@@ -197,7 +197,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SegsetsError as exc:
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         print(f"segsets: error: {msg}", file=sys.stderr)
-        return 2
+        return int(getattr(exc, "exit_status", 2))
     except KeyboardInterrupt:
         print("segsets: interrupted; nothing written", file=sys.stderr)
         return 130

@@ -2,7 +2,9 @@
 
 Every public function raises one of these at its boundary, with a message that
 names the argument, what was expected and what was given. The CLI turns them into
-one line on stderr and exit status 2.
+one line on stderr and exit status 2 — except :class:`RunFailedError` (a run that started
+from good input and then failed, e.g. a lost cluster), which exits 1 with a line saying how
+to resume.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ __all__ = [
     "EmptySetError",
     "InfeasibleError",
     "ParameterError",
+    "RunFailedError",
     "SegsetsError",
     "SolverError",
     "UnboundedSetError",
@@ -44,3 +47,13 @@ class InfeasibleError(SegsetsError, ValueError):
 
 class SolverError(SegsetsError, RuntimeError):
     """A numerical solver failed or returned a status other than optimal."""
+
+
+class RunFailedError(SegsetsError, RuntimeError):
+    """A run that began from valid input failed on the way (a lost scheduler, a dead worker).
+
+    Bad input exits 2 at the CLI; this exits 1, so a script can tell "fix the input" from
+    "run it again". The message should say how to resume.
+    """
+
+    exit_status = 1
