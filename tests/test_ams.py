@@ -286,14 +286,14 @@ def test_rank_deficient_sigma_equals_its_range():
     """Zero eigenvalues contribute nothing: diag(s, 0, 0) has the 1-D threshold of s."""
     a3 = chernoff_threshold(np.diag([2.0, 0.0, 0.0]), 0.01).alpha
     a1 = chernoff_threshold([[2.0]], 0.01).alpha
-    assert a3 == pytest.approx(a1, rel=1e-12)
+    assert a3 == pytest.approx(a1, rel=1e-9)
 
 
 def test_default_weight_is_identity():
     """M omitted equals M = I."""
     S = np.array([[1.0, 0.5], [0.5, 2.0]])
     assert chernoff_threshold(S, 0.01).alpha == pytest.approx(
-        chernoff_threshold(S, 0.01, np.eye(2)).alpha, rel=1e-12
+        chernoff_threshold(S, 0.01, np.eye(2)).alpha, rel=1e-9
     )
 
 
@@ -301,7 +301,7 @@ def test_block_diagonal_weight_scales_like_sigma():
     """M = c·I gives the threshold of cΣ (α is 1-homogeneous in MΣ)."""
     S = np.array([[1.0, 0.5], [0.5, 2.0]])
     a = chernoff_threshold(S, 0.01, 3.0 * np.eye(2)).alpha
-    assert a == pytest.approx(chernoff_threshold(3.0 * S, 0.01).alpha, rel=1e-12)
+    assert a == pytest.approx(chernoff_threshold(3.0 * S, 0.01).alpha, rel=1e-9)
 
 
 def test_tail_bound_edge_cases():

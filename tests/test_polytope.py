@@ -949,23 +949,75 @@ DUPRIDGE_M = [[-1.187500000001, 0.0, 0.0, 1e-12], [0.0, -0.859375, -0.34375, 0.0
               [-0.34375, -0.34375, -1.1875, 0.0], [-0.625, 0.75, -0.5, -2.375]]
 
 
-@pytest.mark.parametrize("case", ["1353 points", "80 points"])
-def test_retried_hull_rows_hold_every_point(case):
-    """Where qhull's defaults fail (QH6271), the retried hull's rows still contain every
-    summed point: the retry once used "Qbb", whose equations come in rescaled coordinates."""
+def _dupridge_case(case):
     if case == "1353 points":
         Q = Polytope.from_halfspaces(*DUPRIDGE_Q).scale(0.3311889677805333)
         P = Polytope.from_vertices(DUPRIDGE_P) - Q
     else:
         P = np.array(DUPRIDGE_M) @ Polytope.cube(4, 0.6366132932923638)
         Q = Polytope.from_vertices(0.1 * np.vstack([np.zeros(4), np.eye(4)]))
+    return P, Q
+
+
+class _DefaultsFail:
+    """``ConvexHull`` whose default options fail with QH6271, as they did on the machine
+    where these inputs were found. Whether they fail depends on the qhull build and the
+    CPU, so the failure is injected: the retry path runs on every machine."""
+
+    def __init__(self):
+        self.calls = []
+
+    def __call__(self, points, qhull_options=None, **kw):
+        self.calls.append(qhull_options)
+        if qhull_options is None:
+            raise QhullError("QH6271 qhull topology error (injected): wide merge due to dupridge")
+        return ConvexHull(points, qhull_options=qhull_options, **kw)
+
+
+@pytest.mark.parametrize("case", ["1353 points", "80 points"])
+def test_retried_hull_rows_hold_every_point(case, monkeypatch):
+    """Where qhull's defaults fail (QH6271, injected), the retried hull's rows still contain
+    every summed point: the retry once used "Qbb", whose equations come in rescaled
+    coordinates."""
+    import segsets.polytope as poly
+
+    P, Q = _dupridge_case(case)
     pts = (P.vertices[:, None] + Q.vertices[None]).reshape(-1, 4)
-    with pytest.raises(QhullError, match="QH6271"):
-        ConvexHull(pts)  # the defaults really fail here, so the retry is what is tested
-    S = P + Q
+    fake = _DefaultsFail()
+    monkeypatch.setattr(poly, "ConvexHull", fake)
+    hull = poly._convex_hull(pts)
+    assert fake.calls[0] is None and fake.calls[1] in poly._QHULL_RETRY_OPTIONS
+    eq = hull.equations
+    assert (pts @ eq[:, :-1].T + eq[:, -1]).max() <= 1e-9
+    S = P + Q  # the whole Minkowski path, through the retry
     assert (S.A @ pts.T - S.b[:, None]).max() <= 1e-9
     assert (S.A @ S.vertices.T - S.b[:, None]).max() <= 1e-9
+    monkeypatch.undo()
     assert S.equals(Polytope.from_vertices(pts), tol=TOL)
+
+
+def test_retry_refuses_a_hull_that_leaves_points_out(monkeypatch):
+    """A retried hull whose rows leave a point outside is not kept: every option is tried,
+    and the first failure is raised (injected failure and an injected bad hull)."""
+    import segsets.polytope as poly
+
+    pts = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1]])
+
+    class BadHull:
+        equations = np.array([[1.0, 0, 0, -0.5]])  # x <= 0.5 leaves (1, 0, 0) out
+
+    calls = []
+
+    def fake(points, qhull_options=None, **kw):
+        calls.append(qhull_options)
+        if qhull_options is None:
+            raise QhullError("QH6271 injected")
+        return BadHull()
+
+    monkeypatch.setattr(poly, "ConvexHull", fake)
+    with pytest.raises(QhullError, match="QH6271 injected"):
+        poly._convex_hull(pts)
+    assert calls == [None, *poly._QHULL_RETRY_OPTIONS]
 
 
 @given(pairs(), st.floats(0.1, 0.6))

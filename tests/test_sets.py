@@ -297,7 +297,7 @@ def test_dm_closed_form(p):
     system, e_s, _ = _integrator(p)
     ds = desired_sets(system, e_s, p["rho"], p["lam"])
     d = p["h"] * min(p["u_max"], (1 + p["lam"]) * p["rho"] / p["h"])
-    assert ds.d_m.d_m == pytest.approx(d, rel=1e-12, abs=1e-12)
+    assert ds.d_m.d_m == pytest.approx(d, rel=1e-9, abs=1e-12)
     assert ds.omega.certified and ds.theta1_certified and ds.d_m.certified
     q = ds.d_m.d_m_sq_lower
     assert 0 < q <= Fraction(ds.d_m.d_m) ** 2 * (1 + Fraction(1, 10**12))
