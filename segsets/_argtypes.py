@@ -10,29 +10,47 @@ import argparse
 import math
 from collections.abc import Callable
 
+from segsets.limits import MAX_MAGNITUDE
+
 __all__ = ["horizon", "nonneg_int", "number", "positive_int"]
 
+#: digits beyond which an integer argument is refused before it is converted (int("9"*5000)
+#: is slow and no count segsets accepts has more than a few digits)
+_MAX_DIGITS = 30
 
-def positive_int(name: str) -> Callable[[str], int]:
+
+def positive_int(name: str, *, limit: int | None = None,
+                 why: str = "see segsets.limits") -> Callable[[str], int]:
+    """A positive integer, at most ``limit`` when given (the message says ``why``)."""
     def conv(text: str) -> int:
         try:
+            if len(text.strip()) > _MAX_DIGITS:
+                raise ValueError
             v = int(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"{name}: expected a positive integer, got "
-                                             f"{text!r}") from None
+                                             f"{_short(text)}") from None
         if v < 1:
             raise argparse.ArgumentTypeError(f"{name}: expected a positive integer, got {v}")
+        if limit is not None and v > limit:
+            raise argparse.ArgumentTypeError(f"{name}: {v} exceeds the limit {limit} ({why})")
         return v
     return conv
+
+
+def _short(text: str) -> str:
+    return repr(text) if len(text) <= 40 else repr(text[:37] + "...")
 
 
 def nonneg_int(name: str) -> Callable[[str], int]:
     def conv(text: str) -> int:
         try:
+            if len(text.strip()) > _MAX_DIGITS:
+                raise ValueError
             v = int(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"{name}: expected an integer >= 0, got "
-                                             f"{text!r}") from None
+                                             f"{_short(text)}") from None
         if v < 0:
             raise argparse.ArgumentTypeError(f"{name}: expected an integer >= 0, got {v}")
         return v
@@ -47,15 +65,34 @@ def number(name: str, *, positive: bool) -> Callable[[str], float]:
         try:
             v = float(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{name}: expected a number {bound}, got {text!r}"
-                                             ) from None
+            raise argparse.ArgumentTypeError(f"{name}: expected a number {bound}, got "
+                                             f"{_short(text)}") from None
         if not (math.isfinite(v) and (v > 0 if positive else v >= 0)):
             raise argparse.ArgumentTypeError(f"{name}: expected a finite number {bound}, got "
-                                             f"{text}")
+                                             f"{_short(text)}")
+        if v > MAX_MAGNITUDE:
+            raise argparse.ArgumentTypeError(f"{name}: {v:g} exceeds the largest magnitude "
+                                             f"segsets computes with, {MAX_MAGNITUDE:g} (see "
+                                             f"segsets.limits)")
         return v
     return conv
 
 
 def horizon(text: str) -> str | int:
-    """``--horizon``: a positive integer or ``auto``."""
-    return "auto" if text == "auto" else positive_int("--horizon")(text)
+    """``--horizon``: a positive integer at most MAX_HORIZON, or ``auto``."""
+    from segsets.errors import ParameterError
+    from segsets.limits import check_horizon
+
+    if text == "auto":
+        return "auto"
+    try:
+        if len(text.strip()) > _MAX_DIGITS:
+            raise ValueError
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--horizon: expected a positive integer or 'auto', "
+                                         f"got {_short(text)}") from None
+    try:
+        return check_horizon(v, name="--horizon")
+    except ParameterError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None

@@ -62,7 +62,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -1367,17 +1366,9 @@ class AMSBounds(_ArrayRecord):
         """
         p = Path(path)
         text = json.dumps(self.to_dict(), indent=2, allow_nan=False)
-        fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent or ".")
-        try:
-            with os.fdopen(fd, "w", encoding="utf-8") as fh:
-                fh.write(text + "\n")
-                fh.flush()
-                os.fsync(fh.fileno())
-            os.replace(tmp, p)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
+        from segsets._io import atomic_write
+
+        atomic_write(p, lambda fh: fh.write((text + "\n").encode("utf-8")))
 
     @classmethod
     def from_json(cls, path: str | os.PathLike[str]) -> AMSBounds:

@@ -89,6 +89,7 @@ from numpy.typing import NDArray
 from segsets.ams import AlwaysMeasured, AMSBounds, calibrate_from_deviations
 from segsets.errors import InfeasibleError, ParameterError
 from segsets.formation import Formation
+from segsets.limits import MAX_RUNS, check_count, check_horizon
 from segsets.sets import DesiredSets, min_steps
 
 __all__ = [
@@ -192,7 +193,7 @@ def resolve_horizon(formation: Formation, horizon: int | str | None = None, *,
     from segsets.sim import auto_horizon
 
     if horizon is not None and horizon != "auto":
-        return _pos_int("horizon", horizon), "given"
+        return check_horizon(_pos_int("horizon", horizon), name="horizon"), "given"
     ah = auto_horizon(formation, sets=sets)
     if horizon == "auto":
         return ah.horizon, "auto (smallest horizon with every start in Θ_N)"
@@ -471,7 +472,8 @@ def nominal_deviations(formation: Formation, *, runs: int | None = None,
 
     if not isinstance(formation, Formation):
         raise ParameterError(f"formation: expected a Formation, got {type(formation).__name__}")
-    n_runs = _pos_int("runs", _default(runs, DEFAULT_RUNS, FAST_RUNS))
+    n_runs = check_count("runs", _pos_int("runs", _default(runs, DEFAULT_RUNS, FAST_RUNS)),
+                         MAX_RUNS, "each run is a whole closed loop; see segsets.limits")
     T = _pos_int("steps", _default(steps, DEFAULT_STEPS, FAST_STEPS))
     if T < 2:
         raise ParameterError(f"steps: expected at least 2 (deviations start at k = 1), got {T}")

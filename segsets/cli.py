@@ -9,19 +9,38 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 
+from segsets._argtypes import horizon as _horizon_arg
 from segsets.errors import SegsetsError
+from segsets.limits import MAX_HORIZON, check_horizon
 
 __all__ = ["main"]
 
 
+class _Formatter(argparse.HelpFormatter):
+    """Help text wrapped at spaces only: a SPEC like 'robots=2,4;size=0.6' is never split."""
+
+    def _split_lines(self, text: str, width: int) -> list[str]:
+        import textwrap
+
+        text = self._whitespace_matcher.sub(" ", text).strip()  # type: ignore[attr-defined]
+        return textwrap.wrap(text, width, break_long_words=False, break_on_hyphens=False)
+
+
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("formatter_class", _Formatter)
+        super().__init__(*args, **kwargs)
+
     def error(self, message: str) -> None:  # one line, status 2
+        # argparse writes "argument --x: " before a converter's message, which names --x
+        message = re.sub(r"^argument (\S+): \1: ", r"\1: ", message)
         self.exit(2, f"segsets: error: {message} (see 'segsets --help')\n")
 
 
@@ -49,7 +68,7 @@ def certify_formation(path: str, horizon: str | None = None,
     for rb in fm.robots:
         ds = sets_for(rb.e_s)
         try:
-            needs[rb.id] = min_steps(system, ds.Omega, rb.e0, 2000).steps
+            needs[rb.id] = min_steps(system, ds.Omega, rb.e0, MAX_HORIZON).steps
         except SegsetsError:
             needs[rb.id] = None
     N = fm.horizon
@@ -58,8 +77,8 @@ def certify_formation(path: str, horizon: str | None = None,
         if horizon == "auto":
             if any(v is None for v in needs.values()):
                 bad = [k for k, v in needs.items() if v is None]
-                raise SegsetsError(f"--horizon auto: robot(s) {bad} cannot reach Ω_e within 2000 "
-                                   f"steps from their start")
+                raise SegsetsError(f"--horizon auto: robot(s) {bad} cannot reach Ω_e within "
+                                   f"{MAX_HORIZON} steps (the horizon limit) from their start")
             N = max(1, max(int(v) for v in needs.values()))
             auto = True
         else:
@@ -68,8 +87,7 @@ def certify_formation(path: str, horizon: str | None = None,
             except ValueError:
                 raise SegsetsError(f"--horizon: expected a positive integer or 'auto', got "
                                    f"{horizon!r}") from None
-            if N < 1:
-                raise SegsetsError(f"--horizon: expected a positive integer, got {N}")
+            N = check_horizon(N, name="--horizon")
     robots = []
     for rb in fm.robots:
         if progress:
@@ -158,13 +176,22 @@ def _cmd_certify(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from segsets import __version__
+
     p = _Parser(prog="segsets", description="Finite-time MPC segregation with certified bounds.")
+    p.add_argument("--version", action="version", version=f"segsets {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     c = sub.add_parser("certify", help="certified convergence bounds τ for every robot of a "
-                                       "formation")
+                                       "formation",
+                       description="Certify, for every robot of a formation, an upper bound τ "
+                                   "on the steps its closed loop needs to reach Ω_e (the "
+                                   "corrected Theorem 1), re-checked in exact rational "
+                                   "arithmetic, next to the printed bound and the observed "
+                                   "steps. Robots whose start is outside Θ_N are reported, "
+                                   "not certified.")
     c.add_argument("formation", help="formation TOML file")
     c.add_argument("--json", action="store_true", help="print a JSON object instead of a table")
-    c.add_argument("--horizon", default=None,
+    c.add_argument("--horizon", type=_horizon_arg, default=None, metavar="N|auto",
                    help="horizon N (an integer) or 'auto' (smallest N that makes every robot "
                         "feasible); default: the file's")
     c.set_defaults(func=_cmd_certify)
@@ -191,7 +218,10 @@ def _register_more(sub: Any) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, --version (0) and usage errors (2), as a status
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
     try:
         return int(args.func(args))
     except SegsetsError as exc:

@@ -48,6 +48,7 @@ from typing import Any
 
 from segsets._argtypes import horizon, nonneg_int, number, positive_int
 from segsets.errors import ParameterError
+from segsets.limits import MAX_RUNS, MAX_STEPS, MAX_WINDOW, MAX_WORKERS
 
 __all__ = ["AMS_MODES", "ams_arguments", "ams_trigger", "load_bounds", "register"]
 
@@ -167,16 +168,10 @@ def ams_trigger(args: argparse.Namespace, formation: Any, sets: Any) -> Any:
 # ----------------------------------------------------------------------- ams calibrate
 
 
-def _check_out_file(out: Path, force: bool) -> None:
-    if out.exists() and not force:
-        raise ParameterError(f"--out: {out} exists (use --force to replace it)")
-    if out.exists() and out.is_dir():
-        raise ParameterError(f"--out: {out} is a directory")
-    parent = out.parent if str(out.parent) else Path(".")
-    if not parent.is_dir():
-        raise ParameterError(f"--out: the folder {parent} does not exist")
-    if not os.access(parent, os.W_OK):
-        raise ParameterError(f"--out: cannot write in {parent}")
+def _check_out_file(out: str | Path, force: bool) -> None:
+    from segsets._io import check_output_file
+
+    check_output_file(out, force=force, option="--out")
 
 
 def summary(bounds: Any, out: Path) -> str:
@@ -203,7 +198,7 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
     from segsets.sim import formation_sets
 
     out = Path(args.out)
-    _check_out_file(out, args.force)
+    _check_out_file(args.out, args.force)
     fm = load_formation(args.formation)
     sets = formation_sets(fm)
     _, source = resolve_horizon(fm, args.horizon, sets=sets)
@@ -238,11 +233,17 @@ def register(sub: Any) -> None:
     c.add_argument("--force", action="store_true", help="replace FILE if it exists")
     c.add_argument("--gamma", type=_gamma, default=0.01, metavar="γ",
                    help="tail probability γ in (0, 1) (default 0.01)")
-    c.add_argument("--window", type=positive_int("--window"), default=3, metavar="W",
+    c.add_argument("--window", type=positive_int("--window", limit=MAX_WINDOW,
+                                                 why="a window spans steps of one run"),
+                   default=3, metavar="W",
                    help="window length w (default 3)")
-    c.add_argument("--runs", type=positive_int("--runs"), default=None, metavar="K",
+    c.add_argument("--runs", type=positive_int("--runs", limit=MAX_RUNS,
+                                               why="each run is a whole closed loop"),
+                   default=None, metavar="K",
                    help="nominal runs (default 24; 4 with SEGSETS_FAST=1)")
-    c.add_argument("--steps", type=positive_int("--steps"), default=None, metavar="T",
+    c.add_argument("--steps", type=positive_int("--steps", limit=MAX_STEPS,
+                                                why="every step logs every robot's plan"),
+                   default=None, metavar="T",
                    help="control steps per run (default 60; 25 with SEGSETS_FAST=1)")
     c.add_argument("--noise", type=number("--noise", positive=True), default=DEFAULT_NOISE_STD,
                    metavar="STD", help=f"std of the noise on measured positions (default "
@@ -256,7 +257,9 @@ def register(sub: Any) -> None:
                    default=DEFAULT_START_SPREAD, metavar="X",
                    help=f"half-width of the box of start displacements (default "
                         f"{DEFAULT_START_SPREAD:g})")
-    c.add_argument("--workers", type=positive_int("--workers"), default=None, metavar="W",
+    c.add_argument("--workers", type=positive_int("--workers", limit=MAX_WORKERS,
+                                                  why="processes on this machine"),
+                   default=None, metavar="W",
                    help="worker processes (default min(2, cores))")
     c.add_argument("--no-collision", dest="collision", action="store_false",
                    help="calibrate without on-demand collision avoidance")

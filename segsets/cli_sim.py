@@ -46,10 +46,8 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import shutil
 import sys
-import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -60,6 +58,7 @@ import numpy as np
 
 from segsets._argtypes import horizon, nonneg_int, number, positive_int
 from segsets.errors import ParameterError
+from segsets.limits import MAX_STEPS
 
 __all__ = ["ARGUMENTS", "TRIGGERS", "SimulateRun", "register", "run_simulate"]
 
@@ -76,10 +75,13 @@ def _core_arguments(p: argparse.ArgumentParser) -> None:
                    help="disable on-demand collision avoidance (Sec. III-C)")
     p.add_argument("--perturb", metavar="SPEC", default=None,
                    help="relocations: 'paper' (every robot, k = 8, 10, 12, |p|inf <= 0.6, "
-                        "seed 0) or 'robots=2,4;steps=8,10,12;size=0.6;seed=0[;kind=box|edge]'")
-    p.add_argument("--steps", type=positive_int("--steps"), default=None, metavar="K",
-                   help="number of control steps (default: until settled in Ω_e, at most "
-                        "400)")
+                        "seed 0) or keys separated by ';', e.g. "
+                        "'robots=2,4;steps=8,10,12;size=0.6;seed=0' (optional kind=box|edge)")
+    p.add_argument("--steps", type=positive_int("--steps", limit=MAX_STEPS,
+                                                why="every step logs every robot's plan"),
+                   default=None, metavar="K",
+                   help=f"number of control steps (default: until settled in Ω_e, at most "
+                        f"400; limit {MAX_STEPS})")
     p.add_argument("--noise", type=number("--noise", positive=False), default=0.0, metavar="STD",
                    help="std of Gaussian noise on measured positions (default 0)")
     p.add_argument("--seed", type=nonneg_int("--seed"), default=0, metavar="S",
@@ -156,6 +158,8 @@ def run_simulate(args: argparse.Namespace, *, progress: bool = False,
     from segsets.sim import (
         DEFAULT_MAX_STEPS,
         auto_horizon,
+        check_noise,
+        check_relocation_size,
         formation_sets,
         parse_perturbation_spec,
         simulate,
@@ -163,6 +167,9 @@ def run_simulate(args: argparse.Namespace, *, progress: bool = False,
 
     spec = parse_perturbation_spec(args.perturb) if args.perturb is not None else None
     fm = load_formation(args.formation)
+    check_noise("--noise", float(args.noise), fm)
+    if spec is not None:
+        check_relocation_size("--perturb size", float(spec.size), fm)
     sets = formation_sets(fm)
     ah = auto_horizon(fm, sets=sets)
     changes: list[dict[str, Any]] = []
@@ -280,42 +287,6 @@ def summary_text(run: SimulateRun, out: Path) -> str:
 # ----------------------------------------------------------------------- files
 
 
-def _existing_ancestor(p: Path) -> Path:
-    q = p.parent
-    while not q.exists():
-        q = q.parent
-    return q
-
-
-def _check_out(out: Path, force: bool) -> None:
-    if out.exists():
-        if not out.is_dir():
-            raise ParameterError(f"--out: {out} exists and is not a directory")
-        if any(out.iterdir()) and not force:
-            raise ParameterError(f"--out: {out} exists and is not empty (use --force to "
-                                 f"replace it)")
-    anc = _existing_ancestor(out)
-    if not os.access(anc, os.W_OK):
-        raise ParameterError(f"--out: cannot write under {anc}")
-
-
-def _install(tmp: Path, out: Path) -> None:
-    """Move the finished temporary directory to ``out`` (replacing an old one last)."""
-    out.parent.mkdir(parents=True, exist_ok=True)
-    old = None
-    if out.exists():
-        old = out.with_name(f".{out.name}.old-{os.getpid()}")
-        os.replace(out, old)
-    try:
-        os.replace(tmp, out)
-    except BaseException:
-        if old is not None:
-            os.replace(old, out)
-        raise
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
-
-
 def write_outputs(run: SimulateRun, directory: Path) -> None:
     """``log.npz``, ``summary.csv``, ``metrics.json``, ``trajectory.png`` into ``directory``."""
     from segsets.plot import save_figure, trajectory_figure
@@ -328,15 +299,15 @@ def write_outputs(run: SimulateRun, directory: Path) -> None:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
+    from segsets._io import install_dir, reserve_output_dir
+
     out = Path(args.out)
-    _check_out(out, args.force)
-    run = run_simulate(args, progress=sys.stderr.isatty(),
-                       on_notice=lambda s: print(s, flush=True))
-    anc = _existing_ancestor(out)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=anc))
+    tmp = reserve_output_dir(args.out, force=args.force)  # checked before any work
     try:
+        run = run_simulate(args, progress=sys.stderr.isatty(),
+                           on_notice=lambda s: print(s, flush=True))
         write_outputs(run, tmp)
-        _install(tmp, out)
+        install_dir(tmp, out)
     finally:
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)

@@ -71,6 +71,15 @@ from numpy.typing import NDArray
 from scipy.optimize import linear_sum_assignment
 
 from segsets.errors import SegsetsError
+from segsets.limits import (
+    MAX_DESCRIPTION,
+    MAX_FILE_BYTES,
+    MAX_MAGNITUDE,
+    MAX_NAME,
+    MAX_WEIGHT,
+    MIN_LENGTH,
+    check_horizon,
+)
 from segsets.polytope import Polytope
 from segsets.sets import LinearSystem
 
@@ -165,46 +174,76 @@ def read_toml(path: str | Path, error: type[SegsetsError], what: str) -> dict[st
     """Parse a TOML file, turning I/O and syntax errors into one line of ``error``."""
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
+        with open(p, "rb") as fh:
+            raw = fh.read(MAX_FILE_BYTES + 1)
     except OSError as exc:
         raise error(f"{p}: cannot read the {what} ({exc.strerror})") from exc
+    if len(raw) > MAX_FILE_BYTES:
+        raise error(f"{p}: the {what} is larger than {MAX_FILE_BYTES // 2**20} MiB; a "
+                    f"formation of 1000 robots is about 100 kB (see segsets.limits)")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise error(f"{p}: the {what} is not UTF-8 text (byte {exc.start}: "
+                    f"{raw[exc.start:exc.start + 1]!r}); TOML files are UTF-8") from None
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise error(f"{p}: malformed TOML: {exc}") from exc
+        raise error(f"{p}: malformed TOML: {str(exc)[:200]}") from None
 
 
 def _num(where: str, x: Any, *, positive: bool = False, low: float | None = None,
-         high: float | None = None) -> float:
+         high: float | None = None, limit: float = MAX_MAGNITUDE) -> float:
     if isinstance(x, bool) or not isinstance(x, (int, float)):
-        raise FormationError(f"{where}: expected a number, got {x!r}")
-    v = float(x)
+        raise FormationError(f"{where}: expected a number, got {_short(x)}")
+    try:
+        v = float(x)
+    except OverflowError:  # an integer beyond any float
+        raise FormationError(f"{where}: expected a finite number, got {_short(x)}") from None
     if not math.isfinite(v):
         raise FormationError(f"{where}: expected a finite number, got {v}")
     if positive and v <= 0:
         raise FormationError(f"{where}: expected a positive number, got {v}")
+    _magnitude(where, v, limit)
+    if positive and v < MIN_LENGTH:
+        raise FormationError(f"{where}: {v:g} is below the smallest positive value segsets "
+                             f"computes with, {MIN_LENGTH:g} (see segsets.limits)")
     if (low is not None and v < low) or (high is not None and v > high):
         raise FormationError(f"{where}: expected a number in [{low}, {high}], got {v}")
     return v
 
 
-def _arr(where: str, x: Any, shape: tuple[int, ...] | None = None) -> FloatArray:
+def _short(x: Any) -> str:
+    text = repr(x)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _magnitude(where: str, v: float, limit: float) -> None:
+    if abs(v) > limit:
+        raise FormationError(f"{where}: {v:g} exceeds the largest magnitude segsets computes "
+                             f"with, {limit:g} (see segsets.limits)")
+
+
+def _arr(where: str, x: Any, shape: tuple[int, ...] | None = None, *,
+         limit: float = MAX_MAGNITUDE) -> FloatArray:
     try:
         a = np.array(x, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise FormationError(f"{where}: expected numbers, got {x!r}") from exc
+    except (TypeError, ValueError, OverflowError):
+        raise FormationError(f"{where}: expected numbers, got {_short(x)}") from None
     if a.dtype == object or not np.all(np.isfinite(a)):
-        raise FormationError(f"{where}: expected finite numbers, got {x!r}")
+        raise FormationError(f"{where}: expected finite numbers, got {_short(x)}")
     if shape is not None and a.shape != shape:
         raise FormationError(f"{where}: expected shape {shape}, got {a.shape}")
+    if a.size:
+        _magnitude(where, float(np.abs(a).max()), limit)
     return a
 
 
 def _weight(where: str, x: Any, n: int, *, definite: bool) -> FloatArray:
     if isinstance(x, (int, float)) and not isinstance(x, bool):
-        M = _num(where, x) * np.eye(n)
+        M = _num(where, x, limit=MAX_WEIGHT) * np.eye(n)
     else:
-        M = _arr(where, x, (n, n))
+        M = _arr(where, x, (n, n), limit=MAX_WEIGHT)
     if not np.allclose(M, M.T, atol=1e-12):
         raise FormationError(f"{where}: expected a symmetric matrix, got {M.tolist()}")
     ev = np.linalg.eigvalsh(M)
@@ -279,6 +318,8 @@ def parse_formation(data: dict[str, Any], *, source: str = "<formation>") -> For
 
     u_max = _num(f"{src}: constraints.u_max", _req(con, "u_max", f"{src}: [constraints]"),
                  positive=True)
+    step = float(np.abs(B).sum(axis=1).max()) * u_max  # largest ‖B u‖∞ over U
+    _magnitude(f"{src}: constraints.u_max × dynamics", step, MAX_MAGNITUDE)
     em_raw = _req(con, "e_max", f"{src}: [constraints]")
     if isinstance(em_raw, list):
         e_max = _arr(f"{src}: constraints.e_max", em_raw, (n,))
@@ -296,7 +337,12 @@ def parse_formation(data: dict[str, Any], *, source: str = "<formation>") -> For
 
     N_raw = _req(mp, "horizon", f"{src}: [mpc]")
     if isinstance(N_raw, bool) or not isinstance(N_raw, int) or N_raw < 1:
-        raise FormationError(f"{src}: mpc.horizon: expected a positive integer, got {N_raw!r}")
+        raise FormationError(f"{src}: mpc.horizon: expected a positive integer, got "
+                             f"{_short(N_raw)}")
+    try:
+        check_horizon(N_raw, name=f"{src}: mpc.horizon")
+    except SegsetsError as exc:
+        raise FormationError(str(exc)) from None
     cost = mp.get("cost", "set")
     if cost not in ("set", "literal"):
         raise FormationError(f"{src}: mpc.cost: expected 'set' or 'literal', got {cost!r}")
@@ -409,10 +455,22 @@ def parse_formation(data: dict[str, Any], *, source: str = "<formation>") -> For
         if not E.contains(rb.e_s):
             raise FormationError(f"{src}: robot {rb.id}: its steady error {rb.e_s.tolist()} lies "
                                  f"outside E")
+    name = _text(f"{src}: scenario.name", sc.get("name", Path(source).stem), MAX_NAME)
+    description = _text(f"{src}: scenario.description", sc.get("description", ""),
+                        MAX_DESCRIPTION)
     return Formation(
-        name=str(sc.get("name", Path(source).stem)), description=str(sc.get("description", "")),
+        name=name, description=description,
         system=system, h=h, u_max=u_max, e_max=e_max, lam=lam, rho=rho, horizon=int(N_raw),
         cost=cost, r=r, r_min=r_min, groups=tuple(groups), robots=tuple(robots), source=source)
+
+
+def _text(where: str, x: Any, limit: int) -> str:
+    if not isinstance(x, str):
+        raise FormationError(f"{where}: expected a string, got {_short(x)}")
+    if len(x) > limit:
+        raise FormationError(f"{where}: {len(x)} characters exceed the limit {limit} (it is "
+                             f"printed in titles and headers; see segsets.limits)")
+    return x
 
 
 def _max_followers(r: float, r_min: float) -> int:

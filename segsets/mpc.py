@@ -112,6 +112,7 @@ from scipy.optimize import linprog
 
 from segsets._validate import as_matrix, as_scalar, as_vector
 from segsets.errors import DimensionError, EmptySetError, InfeasibleError, SolverError
+from segsets.limits import check_horizon
 from segsets.polytope import Polytope
 
 __all__ = [
@@ -207,7 +208,7 @@ def stacked_prediction(A: ArrayLike, B: ArrayLike, N: int) -> tuple[FloatArray, 
 def _check_horizon(N: Any, name: str = "N") -> int:
     if isinstance(N, bool) or not isinstance(N, int | np.integer) or N < 1:
         raise DimensionError(f"{name}: expected an integer horizon >= 1, got {N!r}")
-    return int(N)
+    return check_horizon(int(N), name=name)  # refuses N > MAX_HORIZON before any allocation
 
 
 # ------------------------------------------------------------- smallest horizon

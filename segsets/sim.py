@@ -105,7 +105,6 @@ import io
 import math
 import os
 import sys
-import tempfile
 import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field, replace
@@ -118,6 +117,7 @@ from numpy.typing import NDArray
 from segsets.collision import Detection, close_pairs, constraint, detect, to_slots
 from segsets.errors import DimensionError, InfeasibleError, ParameterError, SegsetsError
 from segsets.formation import Formation
+from segsets.limits import MAX_HORIZON, MAX_STEPS, check_count, check_magnitude
 from segsets.mpc import FiniteTimeMPC
 from segsets.polytope import Polytope
 from segsets.sets import DesiredSets, controllable_sets, desired_sets, min_steps
@@ -136,6 +136,8 @@ __all__ = [
     "SimEvent",
     "SimResult",
     "auto_horizon",
+    "check_noise",
+    "check_relocation_size",
     "formation_sets",
     "load_log",
     "parse_perturbation_spec",
@@ -153,6 +155,28 @@ SETTLE_STEPS: int = 5
 
 #: ... or after this many steps at most.
 DEFAULT_MAX_STEPS: int = 400
+
+
+def check_noise(name: str, sigma: float, formation: Formation) -> float:
+    """Refuse measurement noise whose std exceeds the error set's half-width ``e_max``.
+
+    Beyond it nearly every measured error leaves E, so no MPC problem of the run is
+    meaningful (``--noise 1e300`` once surfaced as an MPC ``solver_error``).
+    """
+    emax = float(np.max(formation.e_max))
+    if sigma > emax:
+        raise ParameterError(f"{name}: {sigma:g} exceeds the error set's half-width e_max = "
+                             f"{emax:g} (constraints.e_max): measured errors would leave E")
+    return sigma
+
+
+def check_relocation_size(name: str, size: float, formation: Formation) -> float:
+    """Refuse relocations larger than the error set's width (``2·e_max`` per axis)."""
+    emax = float(np.max(formation.e_max))
+    if size > 2 * emax:
+        raise ParameterError(f"{name}: {size:g} exceeds the width of the error set E, "
+                             f"2·e_max = {2 * emax:g}: every relocated error would leave E")
+    return size
 
 #: Membership tolerance of "in Ω_e" / "in Θ_1" for logged errors (permissive: the QP
 #: solver meets the terminal constraint to ~1e-9; the same value as bound.nominal_run).
@@ -224,6 +248,7 @@ class PerturbationSpec:
         if not (isinstance(self.size, int | float) and math.isfinite(self.size)
                 and self.size > 0):
             raise ParameterError(f"size: expected a positive number, got {self.size!r}")
+        check_magnitude("size", self.size)
         if self.kind not in ("box", "edge"):
             raise ParameterError(f"kind: expected 'box' or 'edge', got {self.kind!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
@@ -299,7 +324,7 @@ def parse_perturbation_spec(spec: str) -> PerturbationSpec:
     >>> parse_perturbation_spec("steps=3;size=-1")
     Traceback (most recent call last):
         ...
-    segsets.errors.ParameterError: size: expected a positive number, got -1.0
+    segsets.errors.ParameterError: --perturb size: expected a positive number, got -1.0
     """
     if not isinstance(spec, str) or not spec.strip():
         raise ParameterError(f"--perturb: expected 'paper' or 'key=value;...', got {spec!r}")
@@ -331,8 +356,13 @@ def parse_perturbation_spec(spec: str) -> PerturbationSpec:
     seed = _int_list("seed", kv.get("seed", "0"))
     if len(seed) != 1:
         raise ParameterError(f"--perturb seed: expected one integer, got {kv['seed']!r}")
-    return PerturbationSpec(robots, _int_list("steps", kv["steps"]), size, seed[0],
-                            kv.get("kind", "box"))
+    try:
+        return PerturbationSpec(robots, _int_list("steps", kv["steps"]), size, seed[0],
+                                kv.get("kind", "box"))
+    except ParameterError as exc:  # name the option the text came from
+        msg = str(exc)
+        raise ParameterError(msg if msg.startswith("--perturb") else f"--perturb {msg}"
+                             ) from None
 
 
 # ------------------------------------------------------------------------- records
@@ -415,7 +445,7 @@ def formation_sets(formation: Formation) -> dict[int, DesiredSets]:
 
 
 def auto_horizon(formation: Formation, *, sets: dict[int, DesiredSets] | None = None,
-                 K: int = 2000) -> AutoHorizon:
+                 K: int = MAX_HORIZON) -> AutoHorizon:
     """The smallest N with every ``e_i[0] ∈ Θ_N(Ω_e,i, U)``: ``max_i min_steps(e_i[0])``.
 
     Raises
@@ -695,23 +725,11 @@ def atomic_write(path: str | os.PathLike[str], writer: Any) -> Path:
     """Call ``writer(binary_file)`` on a temporary file next to ``path``, then rename it.
 
     On any exception (or ``KeyboardInterrupt``) the temporary file is removed and
-    ``path`` is untouched.
+    ``path`` is untouched; the file's mode follows the umask (see :mod:`segsets._io`).
     """
-    p = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            writer(fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, p)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-    return p
+    from segsets._io import atomic_write as _aw
+
+    return _aw(path, writer)
 
 
 def load_log(directory: str | os.PathLike[str]) -> dict[str, NDArray]:
@@ -870,6 +888,8 @@ def simulate(formation: Formation, *, steps: int | None = None, collision: bool 
                              f"{type(formation).__name__}")
     T_fixed = None if steps is None else _check_int("steps", steps, 1)
     cap = T_fixed if T_fixed is not None else _check_int("max_steps", max_steps, 1)
+    check_count("steps" if T_fixed is not None else "max_steps", cap, MAX_STEPS,
+                "every step logs every robot's plan; see segsets.limits")
     N = formation.horizon if horizon is None else _check_int("horizon", horizon, 1)
     S = _check_int("collision_slots", collision_slots, 0)
     try:
@@ -878,6 +898,7 @@ def simulate(formation: Formation, *, steps: int | None = None, collision: bool 
         raise ParameterError(f"noise_std: expected a number >= 0, got {noise_std!r}") from None
     if not math.isfinite(sigma) or sigma < 0:
         raise ParameterError(f"noise_std: expected a finite number >= 0, got {noise_std!r}")
+    check_noise("noise_std", sigma, formation)
     gen = _make_rng(rng)
     if sigma > 0 and gen is None:
         raise ParameterError("rng: measurement noise (noise_std > 0) needs a random generator "

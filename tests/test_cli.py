@@ -54,6 +54,6 @@ def test_certify_errors(capsys, argv, match):
 
 
 def test_unknown_command_exit_2(capsys):
-    with pytest.raises(SystemExit) as ei:
-        main(["frobnicate"])
-    assert ei.value.code == 2
+    """A usage error is returned as status 2 (main never raises SystemExit)."""
+    assert main(["frobnicate"]) == 2
+    assert capsys.readouterr().err.count("\n") == 1

@@ -111,9 +111,7 @@ def test_bad_options_exit_2(small, tmp_path, capsys, extra):
     argv = ["simulate", str(small), *extra]
     if extra:
         argv += ["--out", str(tmp_path / "o")]       # else: --out is missing
-    with pytest.raises(SystemExit) as exc:
-        main(argv)
-    assert exc.value.code == 2
+    assert main(argv) == 2
     err = capsys.readouterr().err
     assert err.strip().splitlines()[-1].startswith("segsets: error:")
     assert not (tmp_path / "o").exists()
