@@ -20,7 +20,7 @@
 # `d = [δ̄[k−w+1], …, δ̄[k]]`, and triggers when the quadratic statistic
 # `χ = (d − μ̂)ᵀ M (d − μ̂)` reaches a bound `α` computed offline with a Chernoff inequality
 # and a tail probability γ. Most of Sec. IV was lost in the text extraction; this notebook
-# follows the reconstruction of `paper/README.md` (implemented in `segsets.ams`):
+# follows the reconstruction of `docs/paper_notes.md` (implemented in `segsets.ams`):
 #
 # 1. derives the bound and checks its optimality identity numerically;
 # 2. calibrates it on the paper's scenario from nominal closed-loop runs (`segsets.calibrate`);

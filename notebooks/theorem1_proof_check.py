@@ -39,7 +39,7 @@
 # The runs use the paper's simulation model (`A = I`, `B = hI`, `h = 0.2`, `‖u_e‖∞ ≤ 2.5`,
 # `λ = 0.65`, `ρ = 0.1`, `R = 10I`) on a **leader** (`e_s = 0`, `Q = 15I`) and a **follower**
 # (slot `e_s = (0.4, 0)`, `Q = 25I`, the paper's `Q_2`), and **both readings of cost (7)**
-# (see `/paper/README.md` and `segsets.mpc`):
+# (see `docs/paper_notes.md` and `segsets.mpc`):
 #
 # * `"set"` — the desired-set cost of the paper's ref. [15]: `e_kd[j]`, `u_kd[j]` are the
 #   projection points of the plan onto Ω_e and Φ(Ω_e), decision variables `Y`, `Vp`;

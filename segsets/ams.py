@@ -1,7 +1,7 @@
 """Chernoff-bound Asynchronous Motion Smoothing (AMS): the statistics of Sec. IV.
 
 The letter's Sec. IV was mostly lost in extraction; this module implements the
-reconstruction described in ``paper/README.md``:
+reconstruction described in ``docs/paper_notes.md``:
 
 * the **deviation** of robot *i* at step *k*,
   ``δ̄_i[k] = ‖ē_i[k] − e_i[1|k−1]‖`` (measured error minus the one-step

@@ -19,7 +19,7 @@ Cost (7), two readings (``cost=``)
 The paper's (5) defines the desired error ``e_kd[j]`` as the point of Ω_e closest to
 ``e[0|k]`` — the same point for every ``j`` — and (6) the desired input as the point of
 Φ(Ω_e) closest to ``u_e[0|k]``, approximated by ``u_e[1|k-1]``. Both readings are offered
-(see ``/paper/README.md``, "Cost (7)"):
+(see ``docs/paper_notes.md``, "Cost (7)"):
 
 ``"literal"``
     fixed desired points computed outside cvxpy by :meth:`Polytope.project_point`,
