@@ -132,11 +132,14 @@ def nominal_run(mpc, e0: ArrayLike, *, omega: Polytope, theta1: Polytope | None 
     ``mpc`` is a :class:`segsets.mpc.FiniteTimeMPC`. Arrival uses ``omega.contains`` with
     ``tol`` (permissive, matching the solver's accuracy).
     """
+    from segsets.step import Memory, robot_step
+
     system = mpc.system
     e = as_vector("e0", e0, system.n)
     errs, ins, vals, plans, stats = [e], [], [], [], []
     tau = t1 = None
-    u_prev = None
+    memory = Memory()
+    hold = np.zeros(system.m)
     for k in range(max_steps + 1):
         if t1 is None and theta1 is not None and theta1.contains(e, tol=tol):
             t1 = k
@@ -144,16 +147,16 @@ def nominal_run(mpc, e0: ArrayLike, *, omega: Polytope, theta1: Polytope | None 
             tau = k
         if tau is not None and k >= tau + extra:
             break
-        sol = mpc.solve(e, u_prev=u_prev)
-        stats.append(sol.status)
-        if not sol.ok:
+        # the closed loop's own step (segsets.step), as in segsets.sim.simulate
+        out = robot_step(mpc, e, memory, k=k, hold_input=hold)
+        stats.append(out.status)
+        if out.mode != "mpc":  # the nominal run stops at the first failed solve
             break
-        plans.append(sol)
-        vals.append(sol.V)
-        u = sol.U[0]
-        u_prev = sol.U[1] if sol.U.shape[0] > 1 else sol.U[0]
-        ins.append(u)
-        e = system.step(e, u)
+        memory = out.memory
+        plans.append(out.solution)
+        vals.append(out.solution.V)
+        ins.append(out.u_e)
+        e = system.step(e, out.u_e)
         errs.append(e)
     return NominalRun(np.array(errs), np.array(ins).reshape(-1, system.m), np.array(vals),
                       tuple(plans), tuple(stats), tau, t1)

@@ -58,8 +58,9 @@ vectors of θ (p + 1 evaluations, each a sparse product inside cvxpy; no fitting
 sparsity pattern of ``A`` is the union over those evaluations, kept with explicit zeros so
 that Clarabel's ``update`` can change values. ``P`` and the cone sizes must not depend on
 θ (they do not for this model; the build checks it). One :class:`clarabel.DefaultSolver`
-is then created and reused: each solve updates ``q`` and ``b`` (and ``A`` after
-:meth:`FiniteTimeMPC.set_collision`) and calls ``solve``. The plan is read from the
+is then created and reused: each solve updates ``q`` and ``b`` (and ``A`` when the
+collision slots passed to :meth:`FiniteTimeMPC.solve` differ from the last solve's) and
+calls ``solve``. The plan is read from the
 solver's ``x`` at the column offset of the model's variable in the compiled problem
 (``data["param_prob"].var_id_to_col``, a cvxpy internal), and the cones are made by
 cvxpy's own ``clarabel_conif.dims_to_solver_cones``.
@@ -694,18 +695,25 @@ class FiniteTimeMPC:
             ps += [self._g0, self._Gp, self._cp]
         return ps
 
-    def set_collision(self, G: ArrayLike, c: ArrayLike) -> None:
-        """Fill the ``S`` collision slots: ``Σ_j G[s, j] · e[j+1|k] <= c[s]`` (10)/(11).
+    def _collision_data(self, collision: Any) -> tuple[FloatArray, FloatArray]:
+        """``(G (S, N·n), c (S,))`` of a solve's ``collision`` argument, checked.
 
-        Row ``j`` of ``G[s]`` acts on ``e[j+1|k]`` (block ``j`` of ``E_k``), the layout of
-        :class:`segsets.collision.CollisionSlots`. An inactive slot is ``G[s] = 0, c[s] = 1``.
-        Only parameter values change; nothing is rebuilt.
-
-        Parameters
-        ----------
-        G : array_like, shape (S, N, n)
-        c : array_like, shape (S,)
+        ``None`` means every slot inactive (``G = 0, c = 1``). Otherwise a pair ``(G, c)``
+        or an object with ``G`` and ``c`` attributes
+        (:class:`segsets.collision.CollisionSlots`), with ``G`` of shape ``(S, N, n)``:
+        ``Σ_j G[s, j] · e[j+1|k] <= c[s]`` (10)/(11), row ``j`` of ``G[s]`` acting on
+        ``e[j+1|k]`` (block ``j`` of ``E_k``). An inactive slot is ``G[s] = 0, c[s] = 1``.
         """
+        if collision is None:
+            return np.zeros((self.S, self.N * self.n)), np.ones(self.S)
+        if hasattr(collision, "G") and hasattr(collision, "c"):
+            G, c = collision.G, collision.c
+        else:
+            try:
+                G, c = collision
+            except (TypeError, ValueError):
+                raise DimensionError(f"collision: expected None, a pair (G, c) or slots with "
+                                     f"G and c, got {type(collision).__name__}") from None
         Ga = np.asarray(G, dtype=float)
         if Ga.shape != (self.S, self.N, self.n):
             raise DimensionError(f"G: expected shape ({self.S}, {self.N}, {self.n}), got "
@@ -713,23 +721,22 @@ class FiniteTimeMPC:
         if not np.all(np.isfinite(Ga)):
             raise DimensionError("G: expected finite numbers, got NaN or inf")
         ca = as_vector("c", c, self.S)
-        if self.S == 0:
+        return Ga.reshape(self.S, self.N * self.n), ca
+
+    def _write_collision(self, G: FloatArray, c: FloatArray) -> None:
+        """Write the slots into the compiled problem when they differ from the last solve's.
+
+        This is a cache of parameter values, not state: every solve passes its slots, so
+        the answer depends on the arguments only (and controllers may be shared).
+        """
+        if self.S == 0 or (np.array_equal(G, self._G) and np.array_equal(c, self._c)):
             return
-        self._G = Ga.reshape(self.S, self.N * self.n).copy()
-        self._c = ca.copy()
+        self._G = G.copy()
+        self._c = c.copy()
         self._Gp.value = self._G
         self._cp.value = self._c
         if self._fast is not None:
             self._fast.collision_changed(self)
-
-    def clear_collision(self) -> None:
-        """Make every slot inactive (``G = 0``, ``c = 1``)."""
-        self.set_collision(np.zeros((self.S, self.N, self.n)), np.ones(self.S))
-
-    @property
-    def collision(self) -> tuple[FloatArray, FloatArray]:
-        """The current slot values ``(G (S, N, n), c (S,))`` (copies)."""
-        return self._G.reshape(self.S, self.N, self.n).copy(), self._c.copy()
 
     def desired_points(self, e0: ArrayLike, u_prev: ArrayLike | None = None
                        ) -> tuple[FloatArray, FloatArray]:
@@ -765,8 +772,12 @@ class FiniteTimeMPC:
     # ----------------------------------------------------------------- solving
 
     def solve(self, e0: ArrayLike, *, u_prev: ArrayLike | None = None,
+              collision: Any = None,
               path: Literal["auto", "cvxpy"] = "auto") -> MPCSolution:
         """Solve 𝒫(e[k], Ω_e) at ``e[0|k] = e0``; never raises on infeasibility.
+
+        The solve keeps no state between calls: its answer is a function of its arguments
+        (one controller may serve several robots in any order).
 
         Parameters
         ----------
@@ -775,6 +786,9 @@ class FiniteTimeMPC:
         u_prev : array_like (m,), optional, keyword-only
             Literal cost: ``u_e[1|k−1]`` for (6); ``None`` at ``k = 0`` (then ``u_kd = Π_Φ(0)``).
             Checked but unused by the set cost.
+        collision : None, (G, c) or CollisionSlots, keyword-only
+            The collision half-spaces of this solve (10)/(11), ``G`` of shape ``(S, N, n)``
+            and ``c`` of shape ``(S,)``; ``None`` = no active slot.
         path : {"auto", "cvxpy"}, keyword-only
             ``"auto"`` uses the fast path when active; ``"cvxpy"`` forces ``problem.solve``.
 
@@ -789,6 +803,7 @@ class FiniteTimeMPC:
         t0 = time.perf_counter()
         x0 = as_vector("e0", e0, self.n)
         ekd, ukd = self._desired(x0, u_prev)
+        self._write_collision(*self._collision_data(collision))
         if path == "auto" and self._fast is not None:
             status, word, xv, iters = self._fast.solve(self, x0, ekd, ukd)
             p = "fast"
@@ -826,7 +841,7 @@ class FiniteTimeMPC:
         return status, status, np.asarray(self._x.value, dtype=float), iters
 
     def first_solve(self, e0: ArrayLike, *, u_prev: ArrayLike | None = None,
-                    K: int = 200) -> MPCSolution:
+                    collision: Any = None, K: int = 200) -> MPCSolution:
         """:meth:`solve` that refuses a start outside Θ_N(Ω, U) (Theorem 1's hypothesis).
 
         Raises
@@ -839,7 +854,7 @@ class FiniteTimeMPC:
             The solver failed for another reason (status other than optimal/infeasible).
         """
         x0 = as_vector("e0", e0, self.n)
-        sol = self.solve(x0, u_prev=u_prev)
+        sol = self.solve(x0, u_prev=u_prev, collision=collision)
         if sol.ok:
             return sol
         if not sol.status.startswith("infeasible"):
@@ -851,7 +866,7 @@ class FiniteTimeMPC:
             raise InfeasibleError(
                 f"e0: {x0.tolist()} is not in Θ_{self.N}(Ω, U) and no horizon up to K = {K} "
                 f"reaches Ω from it") from exc
-        if k <= self.N and self.S and np.any(self._G):
+        if k <= self.N and self.S and np.any(self._collision_data(collision)[0]):
             raise InfeasibleError(
                 f"e0: {x0.tolist()} is in Θ_{self.N}(Ω, U) but the active collision slots make "
                 f"the problem infeasible (status {sol.status!r})")

@@ -77,9 +77,12 @@ robot keeps solving at every step and resumes when a solve succeeds. The *first*
 (N = 10) raises; pass ``horizon=`` (e.g. :func:`auto_horizon`).
 
 Controllers are compiled once per process for each distinct (system, Ω_e, Φ, Q, R, N,
-cost, S) and shared by the robots and runs with that data (:func:`_controller`); the
-simulator rewrites a controller's slots before every solve, so sharing never changes an
-answer.
+cost, S) and shared by the robots and runs with that data (:func:`_controller`). A solve
+keeps no state (its slots, e0 and u_prev are arguments), so sharing never changes an
+answer. Each robot's step is :func:`segsets.step.robot_step`, the same function that
+:func:`segsets.bound.nominal_run` uses; what a robot carries between steps is its
+:class:`segsets.step.Memory` (the last feasible plan, and the literal cost's
+``u_prev = u_e[1|k−1]`` of eq. (6)).
 
 Examples
 --------
@@ -121,6 +124,7 @@ from segsets.limits import MAX_HORIZON, MAX_STEPS, check_count, check_magnitude
 from segsets.mpc import FiniteTimeMPC
 from segsets.polytope import Polytope
 from segsets.sets import DesiredSets, controllable_sets, desired_sets, min_steps
+from segsets.step import Memory, robot_step
 
 __all__ = [
     "DEFAULT_MAX_STEPS",
@@ -743,7 +747,7 @@ def load_log(directory: str | os.PathLike[str]) -> dict[str, NDArray]:
 
 @dataclass
 class _Robot:
-    """Mutable per-robot state of one run (internal)."""
+    """A robot's fixed data for one run (internal); what changes lives in its Memory."""
 
     idx: int
     id: int
@@ -753,10 +757,28 @@ class _Robot:
     sets: DesiredSets
     goal: FloatArray
     u_d_const: FloatArray          # leaders: the input that keeps x_s still
-    last_plan: FloatArray | None = None
-    last_k: int = -1
-    mode: str = "mpc"
-    theta_seq: list[Polytope] | None = None
+    theta_seq: list[Polytope] | None = None   # Θ_1..Θ_N, computed on first need (Remark 3)
+
+
+class _Log:
+    """The one accumulator of a run's per-step records (internal)."""
+
+    FIELDS = ("measured", "fed", "u", "u_e", "plans", "predicted_positions", "n_constraints",
+              "status", "mode", "solve_time", "trigger", "deviation", "step_time")
+
+    def __init__(self) -> None:
+        self.rows: dict[str, list[Any]] = {f: [] for f in self.FIELDS}
+        self.statistics: list[FloatArray] = []   # steps 1.. (the trigger is not called at 0)
+
+    def append(self, **row: Any) -> None:
+        for f in self.FIELDS:
+            self.rows[f].append(row[f])
+
+    def __len__(self) -> int:
+        return len(self.rows["u"])
+
+    def array(self, f: str, shape: tuple[int, ...], dtype: Any = float) -> NDArray:
+        return _ro(np.array(self.rows[f], dtype=dtype).reshape(len(self), *shape))
 
 
 #: Controllers built so far, by their exact data (:func:`_controller`).
@@ -772,9 +794,8 @@ def _controller(system: Any, ds: DesiredSets, Q: FloatArray, R: FloatArray, N: i
 
     Building one with collision slots costs ~(S·N·n) cvxpy data evaluations (the fast
     path's exact affine map), about 2 s at N = 40, S = 4; the solve itself is a pure
-    function of its parameters (e0 and the slots, which the simulator rewrites before
-    every solve), so robots and runs with identical data (system, Ω, Φ, Q, R, N, cost, S)
-    share one object.
+    function of its arguments (e0, u_prev and the slots), so robots and runs with
+    identical data (system, Ω, Φ, Q, R, N, cost, S) share one object.
     """
     def b(a: Any) -> bytes:
         return np.ascontiguousarray(a, dtype=float).tobytes()
@@ -816,14 +837,6 @@ def _leader_hold_input(formation: Formation, goal: FloatArray) -> FloatArray:
         raise InfeasibleError(f"goal: {goal.tolist()} is not an equilibrium of the position "
                               f"model x⁺ = A x + B u, so a leader cannot stay there")
     return u
-
-
-def _roll(A: FloatArray, B: FloatArray, e0: FloatArray, U: FloatArray) -> FloatArray:
-    E = np.empty((U.shape[0] + 1, e0.shape[0]))
-    E[0] = e0
-    for j in range(U.shape[0]):
-        E[j + 1] = A @ E[j] + B @ U[j]
-    return E
 
 
 def simulate(formation: Formation, *, steps: int | None = None, collision: bool = True,
@@ -941,38 +954,39 @@ def simulate(formation: Formation, *, steps: int | None = None, collision: bool 
     robots: list[_Robot] = []
     for i, rb in enumerate(specs):
         ds = dsets[rb.id]
-        mpc = _controller(sys_, ds, rb.Q, rb.R, N, formation.cost, S if collision else 0)
-        mpc.clear_collision()
         lead = rb.role == "leader"
         goal = goals[rb.group]
-        robots.append(_Robot(i, rb.id, pos_of[rb.leader], lead, mpc, ds, goal,
+        robots.append(_Robot(i, rb.id, pos_of[rb.leader], lead,
+                             _controller(sys_, ds, rb.Q, rb.R, N, formation.cost,
+                                         S if collision else 0),
+                             ds, goal,
                              _leader_hold_input(formation, goal) if lead else np.zeros(m)))
-    leaders = [r for r in robots if r.is_leader]
-    followers = [r for r in robots if not r.is_leader]
+    # leaders first: a follower needs its leader's predicted positions and applied input
+    order = [r for r in robots if r.is_leader] + [r for r in robots if not r.is_leader]
     lidx = np.array([r.leader_idx for r in robots])
     is_lead = np.array([r.is_leader for r in robots])
     goal_arr = np.array([r.goal for r in robots])
     followers_of: dict[int, list[int]] = {r.idx: [] for r in robots}
-    for r in followers:
-        followers_of[r.leader_idx].append(r.idx)
+    for r in robots:
+        if not r.is_leader:
+            followers_of[r.leader_idx].append(r.idx)
 
     def desired_now(x: FloatArray) -> FloatArray:
         return np.where(is_lead[:, None], goal_arr, x[lidx])
 
-    # logs
+    # the run's state: positions, predictions, and each robot's Memory
     x = np.array([rb.x0 for rb in specs], dtype=float)
+    memory = [Memory() for _ in robots]
+    e_pred = np.zeros((n, n_dim))
+    paths_prev: FloatArray | None = None
+    # the run's records
+    log = _Log()
     X = [x.copy()]
     Etrue: list[FloatArray] = []
-    L_meas, L_fed, L_u, L_ue, L_plan, L_pp = [], [], [], [], [], []
-    L_nc, L_st, L_mode, L_time, L_trig, L_dev, L_step = [], [], [], [], [], [], []
-    L_stat: list[FloatArray] = []
     events: list[SimEvent] = []
     remark3: list[Remark3Check] = []
     coll_log: list[CollisionRecord] = []
     applied: list[Perturbation] = []
-    e_pred = np.zeros((n, n_dim))
-    paths_prev: FloatArray | None = None
-    active: dict[int, bool] = {}
     settled = 0
     t_run = time.perf_counter()
 
@@ -984,48 +998,26 @@ def simulate(formation: Formation, *, steps: int | None = None, collision: bool 
     try:
         for k in range(cap):
             t_step = time.perf_counter()
-            # 1. relocations
-            touched: list[int] = []
-            for p in by_step.get(k, ()):
-                i = pos_of[p.robot]
-                x[i] += np.asarray(p.displacement)
-                applied.append(p)
-                events.append(SimEvent(k, p.robot, "perturbation",
-                                       f"displaced by {list(np.round(p.displacement, 6))}"))
-                touched.append(i)
-                if robots[i].is_leader:
-                    touched.extend(followers_of[i])
+            # 1. relocate
+            touched = _relocate(x, by_step.get(k, ()), pos_of, robots, followers_of, k,
+                                applied, events)
             X[-1] = x.copy()                       # positions[k] is after the relocation
             e_true = desired_now(x) - x
             Etrue.append(e_true.copy())
-            for i in sorted(set(touched)):
+            for i in touched:
                 remark3.append(_remark3(robots[i], sys_, e_true[i], N, k))
-            # 2. measurement
-            if sigma > 0:
-                xm = x + gen.normal(0.0, sigma, size=x.shape)
-            else:
-                xm = x
+            # 2. measure
+            xm = x + gen.normal(0.0, sigma, size=x.shape) if sigma > 0 else x
             e_meas = desired_now(xm) - xm
-            # 3. trigger
-            if k == 0:
-                dev = np.full(n, np.nan)
-                feed = np.ones(n, dtype=bool)
-            else:
-                dev = np.linalg.norm(e_meas - e_pred, axis=1)
-                feed = np.asarray(trig.update(dev), dtype=bool)
-                stat = getattr(trig, "last_statistic", None)
-                L_stat.append(np.atleast_1d(np.asarray(stat, dtype=float)).ravel()
-                              if stat is not None else np.zeros(0))
-                if feed.shape != (n,):
-                    raise DimensionError(f"trigger.update: expected a bool array of shape "
-                                         f"({n},), got shape {feed.shape}")
+            # 3. trigger: feed the measurement, or the prediction
+            dev, feed = _trigger(trig, k, e_meas, e_pred, log)
             e_fed = np.where(feed[:, None], e_meas, e_pred)
-            # 4. detections
-            dets_by: dict[int, list] = {}
+            # 4. constrain: half-spaces from last step's predicted paths
+            dets_by: dict[int, list[Detection]] = {}
             if collision and S and paths_prev is not None:
                 for d in _detections(paths_prev, formation.r_min, detection, timing):
                     dets_by.setdefault(d.robot, []).append(d)
-            # 5. solves, leaders first
+            # 5. solve (or fall back), leaders first; 6. predict
             U_app = np.zeros((n, m))
             Ue_app = np.zeros((n, m))
             plans = np.zeros((n, N + 1, n_dim))
@@ -1034,11 +1026,7 @@ def simulate(formation: Formation, *, steps: int | None = None, collision: bool 
             st = np.empty(n, dtype=object)
             md = np.empty(n, dtype=object)
             tsolve = np.zeros(n)
-            # leaders first (followers need their plans); within each role the robots
-            # without detections solve first, so a controller shared by several robots is
-            # cleared at most once per step
-            for r in sorted(leaders, key=lambda q: q.idx in dets_by) + \
-                    sorted(followers, key=lambda q: q.idx in dets_by):
+            for r in order:
                 i = r.idx
                 if r.is_leader:
                     xd_traj = np.broadcast_to(r.goal, (N + 1, n_dim))
@@ -1046,97 +1034,36 @@ def simulate(formation: Formation, *, steps: int | None = None, collision: bool 
                 else:
                     xd_traj = ppos[r.leader_idx]
                     u_d = U_app[r.leader_idx]
-                if collision and S:
-                    # controllers may be shared by robots with identical data: the slots
-                    # are (re)written before every solve that needs them, cleared otherwise
-                    dl = dets_by.get(i, [])
-                    if dl:
-                        cons = [constraint(d, xd_traj, formation.r_min) for d in dl]
-                        sl = to_slots(cons, S, N, n_dim)
-                        r.mpc.set_collision(sl.G, sl.c)
-                        active[id(r.mpc)] = True
-                        nc[i] = sl.n_active
-                        for it in sl.kept:
-                            dd = it.detection
-                            coll_log.append(CollisionRecord(
-                                k, r.id, ids[dd.neighbour], it.step, dd.distance,
-                                dd.neighbour_position, it.halfspace.g, it.halfspace.c))
-                        if sl.dropped:
-                            events.append(SimEvent(k, r.id, "slots_dropped",
-                                                   f"{sl.dropped} farther constraint(s) did "
-                                                   f"not fit in {S} slots"))
-                    elif active.get(id(r.mpc), False):
-                        r.mpc.clear_collision()
-                        active[id(r.mpc)] = False
-                if k == 0:
-                    try:
-                        sol = r.mpc.first_solve(e_fed[i])
-                    except InfeasibleError as exc:
-                        raise InfeasibleError(f"robot {r.id} ({specs[i].role}): {exc}") from None
-                else:
-                    sol = r.mpc.solve(e_fed[i])
-                tsolve[i] = sol.solve_time
-                st[i] = sol.status
-                if sol.ok:
-                    u_e = sol.U[0]
-                    E = sol.E
-                    if r.mode != "mpc":
-                        events.append(SimEvent(k, r.id, "resumed", f"MPC solved again "
-                                               f"({sol.status}) after {r.mode}"))
-                    r.mode = "mpc"
-                    r.last_plan, r.last_k = sol.U, k
-                    md[i] = "mpc"
-                else:
-                    j = k - r.last_k
-                    if r.last_plan is not None and j < N:
-                        u_e = r.last_plan[j]
-                        tail = np.vstack([r.last_plan[j:], np.zeros((j, m))])
-                        E = _roll(A, B, e_fed[i], tail)
-                        if r.mode != "tail":
-                            events.append(SimEvent(k, r.id, "tail",
-                                                   f"MPC status {sol.status!r}: following "
-                                                   f"the tail of the plan of step {r.last_k}"))
-                        r.mode = "tail"
-                    else:
-                        u_e = np.asarray(u_d, dtype=float).copy()      # u_i = 0
-                        E = None
-                        if r.mode != "hold":
-                            events.append(SimEvent(k, r.id, "hold",
-                                                   f"MPC status {sol.status!r} and no tail "
-                                                   f"left: holding still (u = 0)"))
-                        r.mode = "hold"
-                    md[i] = r.mode
-                u_i = np.asarray(u_d, dtype=float) - u_e
-                U_app[i] = u_i
-                Ue_app[i] = u_e
-                if E is None:
-                    # holding still: u = 0 from now on, x[j+1] = A x[j]
-                    xs = np.empty((N + 1, n_dim))
-                    xs[0] = xd_traj[0] - e_fed[i]
-                    for jj in range(N):
-                        xs[jj + 1] = A @ xs[jj]
-                    E = xd_traj - xs
-                    E[0] = e_fed[i]
-                plans[i] = E
-                ppos[i] = xd_traj - E
-            # 6./7. bookkeeping and motion
+                slots = None
+                if dets_by.get(i):
+                    slots = _slots(r, dets_by[i], xd_traj, formation.r_min, S, N, n_dim, k,
+                                   ids, coll_log, events)
+                    nc[i] = slots.n_active
+                try:
+                    out = robot_step(r.mpc, e_fed[i], memory[i], k=k, hold_input=u_d,
+                                     collision=slots, first=k == 0)
+                except InfeasibleError as exc:
+                    raise InfeasibleError(f"robot {r.id} ({specs[i].role}): {exc}") from None
+                memory[i] = out.memory
+                if out.event is not None:
+                    events.append(SimEvent(k, r.id, *out.event))
+                tsolve[i] = out.solution.solve_time
+                st[i] = out.status
+                md[i] = out.mode
+                U_app[i] = np.asarray(u_d, dtype=float) - out.u_e
+                Ue_app[i] = out.u_e
+                plans[i] = out.E if out.E is not None else _held_errors(
+                    A, xd_traj, e_fed[i], N)
+                ppos[i] = xd_traj - plans[i]
             e_pred = plans[:, 1, :].copy()
             paths_prev = ppos
-            L_meas.append(e_meas)
-            L_fed.append(e_fed)
-            L_u.append(U_app)
-            L_ue.append(Ue_app)
-            L_plan.append(plans)
-            L_pp.append(ppos)
-            L_nc.append(nc)
-            L_st.append(st.astype(str))
-            L_mode.append(md.astype(str))
-            L_time.append(tsolve)
-            L_trig.append(feed)
-            L_dev.append(dev)
+            # 7. move
             x = x @ A.T + U_app @ B.T
             X.append(x.copy())
-            L_step.append(time.perf_counter() - t_step)
+            log.append(measured=e_meas, fed=e_fed, u=U_app, u_e=Ue_app, plans=plans,
+                       predicted_positions=ppos, n_constraints=nc, status=st.astype(str),
+                       mode=md.astype(str), solve_time=tsolve, trigger=feed, deviation=dev,
+                       step_time=time.perf_counter() - t_step)
             if bar is not None:
                 bar.update(1)
             if T_fixed is None:
@@ -1150,7 +1077,7 @@ def simulate(formation: Formation, *, steps: int | None = None, collision: bool 
         if bar is not None:
             bar.close()
     Etrue.append(desired_now(x) - x)
-    T = len(L_u)
+    T = len(log)
     return SimResult(
         name=formation.name, source=formation.source, horizon=N,
         h=float(formation.h) if formation.h is not None else 1.0,
@@ -1163,25 +1090,84 @@ def simulate(formation: Formation, *, steps: int | None = None, collision: bool 
         groups=_ro(np.array([rb.group for rb in specs], dtype=np.int64)),
         goals=_ro(goal_arr), e_s=_ro(np.array([rb.e_s for rb in specs], dtype=float)),
         positions=_ro(np.array(X)), errors=_ro(np.array(Etrue)),
-        measured=_ro(np.array(L_meas).reshape(T, n, n_dim)),
-        fed=_ro(np.array(L_fed).reshape(T, n, n_dim)),
-        u=_ro(np.array(L_u).reshape(T, n, m)), u_e=_ro(np.array(L_ue).reshape(T, n, m)),
-        plans=_ro(np.array(L_plan).reshape(T, n, N + 1, n_dim)),
-        predicted_positions=_ro(np.array(L_pp).reshape(T, n, N + 1, n_dim)),
-        n_constraints=_ro(np.array(L_nc, dtype=np.int64).reshape(T, n)),
-        status=_ro(np.array(L_st, dtype=np.str_).reshape(T, n)),
-        mode=_ro(np.array(L_mode, dtype=np.str_).reshape(T, n)),
-        solve_time=_ro(np.array(L_time).reshape(T, n)),
-        trigger=_ro(np.array(L_trig, dtype=bool).reshape(T, n)),
-        deviation=_ro(np.array(L_dev).reshape(T, n)),
-        trigger_statistic=_ro(_pad_rows(L_stat, T)),
-        step_time=_ro(np.array(L_step)),
+        measured=log.array("measured", (n, n_dim)), fed=log.array("fed", (n, n_dim)),
+        u=log.array("u", (n, m)), u_e=log.array("u_e", (n, m)),
+        plans=log.array("plans", (n, N + 1, n_dim)),
+        predicted_positions=log.array("predicted_positions", (n, N + 1, n_dim)),
+        n_constraints=log.array("n_constraints", (n,), np.int64),
+        status=log.array("status", (n,), np.str_), mode=log.array("mode", (n,), np.str_),
+        solve_time=log.array("solve_time", (n,)),
+        trigger=log.array("trigger", (n,), bool), deviation=log.array("deviation", (n,)),
+        trigger_statistic=_ro(_pad_rows(log.statistics, T)),
+        step_time=_ro(np.array(log.rows["step_time"], dtype=float)),
         perturbations=tuple(applied), remark3=tuple(remark3), collisions=tuple(coll_log),
         events=tuple(events),
         omegas=tuple(r.sets.Omega for r in robots),
         theta1s=tuple(r.sets.theta1 for r in robots),
         wall_time=time.perf_counter() - t_run,
     )
+
+
+def _relocate(x: FloatArray, due: Iterable[Perturbation], pos_of: dict[int, int],
+              robots: list[_Robot], followers_of: dict[int, list[int]], k: int,
+              applied: list[Perturbation], events: list[SimEvent]) -> list[int]:
+    """Phase 1: move the relocated robots (in place); the robots whose error changed."""
+    touched: list[int] = []
+    for p in due:
+        i = pos_of[p.robot]
+        x[i] += np.asarray(p.displacement)
+        applied.append(p)
+        events.append(SimEvent(k, p.robot, "perturbation",
+                               f"displaced by {list(np.round(p.displacement, 6))}"))
+        touched.append(i)
+        if robots[i].is_leader:
+            touched.extend(followers_of[i])
+    return sorted(set(touched))
+
+
+def _trigger(trig: Any, k: int, e_meas: FloatArray, e_pred: FloatArray, log: _Log
+             ) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """Phase 3: the deviations and the AMS decision (True = feed the measurement)."""
+    n = e_meas.shape[0]
+    if k == 0:  # no prediction yet: every robot is fed its measurement
+        return np.full(n, np.nan), np.ones(n, dtype=bool)
+    dev = np.linalg.norm(e_meas - e_pred, axis=1)
+    feed = np.asarray(trig.update(dev), dtype=bool)
+    stat = getattr(trig, "last_statistic", None)
+    log.statistics.append(np.atleast_1d(np.asarray(stat, dtype=float)).ravel()
+                          if stat is not None else np.zeros(0))
+    if feed.shape != (n,):
+        raise DimensionError(f"trigger.update: expected a bool array of shape ({n},), got "
+                             f"shape {feed.shape}")
+    return dev, feed
+
+
+def _slots(r: _Robot, dets: list[Detection], xd_traj: FloatArray, r_min: float, S: int,
+           N: int, n_dim: int, k: int, ids: list[int], coll_log: list[CollisionRecord],
+           events: list[SimEvent]) -> Any:
+    """Phase 4 for one robot: its half-spaces, the S nearest in slots, and their records."""
+    cons = [constraint(d, xd_traj, r_min) for d in dets]
+    sl = to_slots(cons, S, N, n_dim)
+    for it in sl.kept:
+        dd = it.detection
+        coll_log.append(CollisionRecord(k, r.id, ids[dd.neighbour], it.step, dd.distance,
+                                        dd.neighbour_position, it.halfspace.g,
+                                        it.halfspace.c))
+    if sl.dropped:
+        events.append(SimEvent(k, r.id, "slots_dropped", f"{sl.dropped} farther "
+                               f"constraint(s) did not fit in {S} slots"))
+    return sl
+
+
+def _held_errors(A: FloatArray, xd_traj: FloatArray, e0: FloatArray, N: int) -> FloatArray:
+    """Predicted errors of a robot holding still: ``u = 0``, ``x[j+1] = A x[j]``."""
+    xs = np.empty((N + 1, e0.shape[0]))
+    xs[0] = xd_traj[0] - e0
+    for jj in range(N):
+        xs[jj + 1] = A @ xs[jj]
+    E = xd_traj - xs
+    E[0] = e0
+    return E
 
 
 def _detections(paths: FloatArray, r_min: float, mode: str, timing: str) -> list[Detection]:

@@ -346,7 +346,8 @@ def test_clarabel_statuses_are_all_mapped():
 @pytest.mark.parametrize("cost", ["set", "literal"])
 def test_collision_slot_activates_and_is_satisfied(cost):
     """An active slot −e_x[3|k] <= −2.2 cuts the free plan (e_x[3] = 1.5 from e0 = (3, 0)),
-    the new plan meets it (tight), both paths agree, and clearing restores the free plan."""
+    the new plan meets it (tight), both paths agree, and a solve without slots gives the
+    free plan again."""
     m = FiniteTimeMPC(integrator(), Polytope.cube(2, 0.5), phi_closed_form(0.5), Q15, R10, N,
                       cost=cost, collision_slots=2)
     e0 = np.array([3.0, 0.0])
@@ -355,16 +356,33 @@ def test_collision_slot_activates_and_is_satisfied(cost):
     G = np.zeros((2, N, 2))
     G[0, 2] = [-1.0, 0.0]           # row j = 2 acts on e[3|k]
     c = np.array([-2.2, 1.0])       # slot 1 stays inactive (G = 0, c = 1)
-    m.set_collision(G, c)
-    cons = m.solve(e0)
-    ref = m.solve(e0, path="cvxpy")
+    cons = m.solve(e0, collision=(G, c))
+    ref = m.solve(e0, collision=(G, c), path="cvxpy")
     assert cons.ok and ref.ok
     slack = c[0] - np.sum(G[0] * cons.E[1:])
     assert -FEAS <= slack <= 1e-6                     # satisfied and active
     assert np.abs(cons.u0 - ref.u0).max() <= 1e-6
-    m.clear_collision()
     again = m.solve(e0)
     np.testing.assert_allclose(again.U, free.U, atol=1e-9)
+
+
+def test_solve_keeps_no_state_between_calls():
+    """A solve depends on its arguments only: interleaving solves with and without slots,
+    at different starts, in any order, gives each call the answer it gets alone."""
+    m = FiniteTimeMPC(integrator(), Polytope.cube(2, 0.5), phi_closed_form(0.5), Q15, R10, N,
+                      collision_slots=1, cost="literal")
+    G = np.zeros((1, N, 2))
+    G[0, 2] = [-1.0, 0.0]
+    calls = [([3.0, 0.0], None, None), ([3.0, 0.0], (G, [-2.2]), None),
+             ([2.0, -1.0], None, [1.0, 0.5]), ([3.0, 0.0], (G, [-2.2]), [0.5, 0.5])]
+    alone = [FiniteTimeMPC(integrator(), Polytope.cube(2, 0.5), phi_closed_form(0.5), Q15,
+                           R10, N, collision_slots=1, cost="literal").solve(
+                               e, collision=col, u_prev=up) for e, col, up in calls]
+    for order in ([0, 1, 2, 3], [3, 1, 0, 2, 1, 3, 0]):
+        for i in order:
+            e, col, up = calls[i]
+            np.testing.assert_allclose(m.solve(e, collision=col, u_prev=up).U, alone[i].U,
+                                       atol=1e-9)
 
 
 def test_slots_do_not_rebuild():
@@ -376,26 +394,24 @@ def test_slots_do_not_rebuild():
     G = np.zeros((3, N, 2))
     G[1, 4] = [0.0, 1.0]
     for _ in range(3):
-        m.set_collision(G, [1.0, 0.5, 1.0])      # e_y[5|k] <= 0.5 (reachable: 2 − 5·0.5)
-        assert m.solve([2.0, 2.0]).ok
-        m.clear_collision()
+        # e_y[5|k] <= 0.5 (reachable: 2 − 5·0.5)
+        assert m.solve([2.0, 2.0], collision=(G, [1.0, 0.5, 1.0])).ok
         assert m.solve([2.0, 2.0]).ok
     assert m.problem is prob and m._fast.solver is solver and m.build_count == 1
-    Gs, cs = m.collision
-    np.testing.assert_array_equal(Gs, 0.0)
-    np.testing.assert_array_equal(cs, 1.0)
 
 
-def test_set_collision_rejects_bad_shapes():
-    """G must be (S, N, n) and c (S,), finite."""
+def test_collision_argument_rejects_bad_shapes():
+    """G must be (S, N, n) and c (S,), finite; anything else is named."""
     m = FiniteTimeMPC(integrator(), Polytope.cube(2, 0.5), phi_closed_form(0.5), Q15, R10, 4,
                       collision_slots=1)
     with pytest.raises(DimensionError, match=r"G: expected shape \(1, 4, 2\)"):
-        m.set_collision(np.zeros((1, 3, 2)), [1.0])
+        m.solve([1.0, 0.0], collision=(np.zeros((1, 3, 2)), [1.0]))
     with pytest.raises(DimensionError, match="c: expected length 1"):
-        m.set_collision(np.zeros((1, 4, 2)), [1.0, 2.0])
+        m.solve([1.0, 0.0], collision=(np.zeros((1, 4, 2)), [1.0, 2.0]))
     with pytest.raises(DimensionError, match="finite"):
-        m.set_collision(np.full((1, 4, 2), np.nan), [1.0])
+        m.solve([1.0, 0.0], collision=(np.full((1, 4, 2), np.nan), [1.0]))
+    with pytest.raises(DimensionError, match="collision: expected None"):
+        m.solve([1.0, 0.0], collision=3.0)
 
 
 # ---------------------------------------------------------------------- infeasibility
@@ -425,9 +441,8 @@ def test_first_solve_blames_collision_slots():
                       collision_slots=1)
     G = np.zeros((1, N, 2))
     G[0, N - 1] = [-1.0, 0.0]
-    m.set_collision(G, [-0.8])             # e_x[N] >= 0.8 contradicts e[N] ∈ Ω
     with pytest.raises(InfeasibleError, match="collision slots"):
-        m.first_solve([1.0, 0.0])
+        m.first_solve([1.0, 0.0], collision=(G, [-0.8]))  # e_x[N] >= 0.8 contradicts Ω
 
 
 @pytest.mark.parametrize("path", ["auto", "cvxpy"])
