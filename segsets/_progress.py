@@ -4,8 +4,9 @@ A bar redrawn with carriage returns is unreadable in a log file or a CI transcri
 printing nothing for minutes looks like a hang. So :func:`progress` returns a reporter that
 
 * draws a tqdm bar when ``file`` is a terminal;
-* otherwise writes one plain line (``desc: 12/400 steps, 3 converged [8 s]``) at most every
-  ``interval`` seconds, plus a last line when it is closed;
+* otherwise writes one plain line (``desc: 12/400 steps, converged 3/5 [8 s]``) at most
+  every ``interval`` seconds, plus a last line when it is closed (not when the ``with``
+  block raised: the error is then the last word);
 * does nothing at all when ``enabled`` is false.
 
 All three have the same small interface: ``update(n=1, **fields)``, ``set(done, **fields)``,
@@ -84,14 +85,18 @@ class Progress:
         elif self.mode == "lines":
             print(line, file=self.file, flush=True)
 
-    def close(self) -> None:
-        """End the report: the bar is removed, and plain mode prints its final count."""
+    def close(self, *, final: bool = True) -> None:
+        """End the report: the bar is removed, and plain mode prints its final count.
+
+        ``final=False`` (what the context manager does when the block raised) skips the
+        final line, so that an error stays the only line a failed command prints.
+        """
         if self._closed:
             return
         self._closed = True
         if self.mode == "bar":
             self._bar.close()
-        elif self.mode == "lines":
+        elif self.mode == "lines" and final:
             self._line(self._clock())
 
     def text(self) -> str:
@@ -107,8 +112,8 @@ class Progress:
     def __enter__(self) -> Progress:
         return self
 
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+    def __exit__(self, exc_type: object, *exc: object) -> None:
+        self.close(final=exc_type is None)
 
 
 def progress(*, total: int | None, desc: str, unit: str = "item", enabled: bool = True,

@@ -48,7 +48,8 @@ Parallelism
 Runs are spread over ``workers`` processes (:class:`concurrent.futures.ProcessPoolExecutor`,
 default 2 or the number of cores if fewer); ``workers=1`` runs them in this process
 (sharing its compiled controllers). Results are put back in run order, so the bounds do
-not depend on ``workers``. A tqdm bar on stderr counts finished runs when ``progress``.
+not depend on ``workers``. Finished runs are reported on stderr when ``progress``
+(:mod:`segsets._progress`).
 
 Fast mode
 ---------
@@ -77,7 +78,6 @@ from __future__ import annotations
 
 import math
 import os
-import sys
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, replace
@@ -427,7 +427,7 @@ def nominal_deviations(formation: Formation, *, runs: int | None = None,
                        noise_std: float = DEFAULT_NOISE_STD, seed: int = 0,
                        horizon: int | str | None = None, steps: int | None = None,
                        spread: float = DEFAULT_START_SPREAD, collision: bool = True,
-                       progress: bool = True, workers: int | None = None,
+                       progress: bool = False, workers: int | None = None,
                        sets: dict[int, DesiredSets] | None = None) -> DeviationData:
     """Generate the nominal deviation data set (see the module docstring).
 
@@ -450,7 +450,8 @@ def nominal_deviations(formation: Formation, *, runs: int | None = None,
     collision : bool
         On-demand collision avoidance in the runs.
     progress : bool
-        tqdm bar on stderr.
+        Report finished runs on stderr (:mod:`segsets._progress`: a bar on a terminal,
+        plain lines otherwise). Off by default in library calls.
     workers : int, optional
         Worker processes (default ``min(2, cores, runs)``; 1 = in this process).
     sets : dict, optional
@@ -490,17 +491,15 @@ def nominal_deviations(formation: Formation, *, runs: int | None = None,
     specs = [_RunSpec(formation, S, r, s0, sigma, N, sp, T, bool(collision))
              for r in range(n_runs)]
     outs: list[_RunOut | None] = [None] * n_runs
-    bar = None
-    if progress:
-        from tqdm import tqdm
-        bar = tqdm(total=n_runs, file=sys.stderr, desc=f"calibrate {formation.name}",
-                   unit="run", leave=False)
-    try:
+    from segsets._progress import progress as _progress
+
+    bar = _progress(total=n_runs, desc=f"calibrate {formation.name}", unit="run",
+                    enabled=bool(progress))
+    with bar:
         if nw == 1:
             for sp_ in specs:
                 outs[sp_.index] = _one_run(sp_)
-                if bar is not None:
-                    bar.update(1)
+                bar.update(1)
         else:
             _warm_up(formation, N, S, bool(collision))
             with ProcessPoolExecutor(max_workers=nw) as pool:
@@ -509,15 +508,11 @@ def nominal_deviations(formation: Formation, *, runs: int | None = None,
                     for f in as_completed(futs):
                         o = f.result()
                         outs[o.index] = o
-                        if bar is not None:
-                            bar.update(1)
+                        bar.update(1)
                 except BaseException:
                     for f in futs:
                         f.cancel()
                     raise
-    finally:
-        if bar is not None:
-            bar.close()
     done = [o for o in outs if o is not None]
     return DeviationData(
         series=tuple(o.deviations for o in done),
@@ -530,7 +525,7 @@ def nominal_deviations(formation: Formation, *, runs: int | None = None,
 
 def calibrate(formation: Formation, *, gamma: float = 0.01, window: int = 3,
               runs: int | None = None, noise_std: float = DEFAULT_NOISE_STD, seed: int = 0,
-              horizon: int | str | None = None, progress: bool = True,
+              horizon: int | str | None = None, progress: bool = False,
               workers: int | None = None, steps: int | None = None,
               spread: float = DEFAULT_START_SPREAD, collision: bool = True,
               sets: dict[int, DesiredSets] | None = None, notes: str = "") -> AMSBounds:

@@ -212,7 +212,7 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
     b = calibrate(fm, gamma=args.gamma, window=args.window, runs=args.runs,
                   noise_std=args.noise, seed=args.seed, horizon=args.horizon, steps=args.steps,
                   spread=args.spread, collision=args.collision, workers=args.workers,
-                  progress=sys.stderr.isatty(), sets=sets,
+                  progress=True, sets=sets,
                   notes=f"segsets ams calibrate {args.formation}")
     b.to_json(out)
     print(summary(b, out))

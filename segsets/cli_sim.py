@@ -48,7 +48,6 @@ import json
 import math
 import os
 import shutil
-import sys
 import tempfile
 import time
 from collections.abc import Callable
@@ -330,7 +329,7 @@ def write_outputs(run: SimulateRun, directory: Path) -> None:
 def _cmd_simulate(args: argparse.Namespace) -> int:
     out = Path(args.out)
     _check_out(out, args.force)
-    run = run_simulate(args, progress=sys.stderr.isatty(),
+    run = run_simulate(args, progress=True,
                        on_notice=lambda s: print(s, flush=True))
     anc = _existing_ancestor(out)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=anc))

@@ -104,7 +104,6 @@ import csv
 import io
 import math
 import os
-import sys
 import tempfile
 import time
 from collections.abc import Iterable, Sequence
@@ -835,7 +834,8 @@ def simulate(formation: Formation, *, steps: int | None = None, collision: bool 
     trigger : object with ``update(deviations) -> bool array``, optional
         The AMS hook (:mod:`segsets.ams`); default :class:`~segsets.ams.AlwaysMeasured`.
     progress : bool
-        A tqdm progress bar on stderr.
+        Report on stderr (:mod:`segsets._progress`): steps done (of ``steps`` when given)
+        and how many robots are in Ω_e; a bar on a terminal, plain lines otherwise.
     horizon : int, optional
         MPC horizon N; default the formation's.
     collision_slots : int
@@ -955,12 +955,13 @@ def simulate(formation: Formation, *, steps: int | None = None, collision: bool 
     settled = 0
     t_run = time.perf_counter()
 
-    bar = None
-    if progress:
-        from tqdm import tqdm
-        bar = tqdm(total=cap, file=sys.stderr, desc=formation.name or "simulate", unit="step",
-                   leave=False)
-    try:
+    from segsets._progress import progress as _progress
+
+    # the step count (of T when fixed; the stopping step is not known in advance) and how
+    # many robots are in Ω_e now: a bar on a terminal, plain lines otherwise
+    bar = _progress(total=T_fixed, desc=formation.name or "simulate", unit="step",
+                    enabled=bool(progress))
+    with bar:
         for k in range(cap):
             t_step = time.perf_counter()
             # 1. relocations
@@ -1116,18 +1117,15 @@ def simulate(formation: Formation, *, steps: int | None = None, collision: bool 
             x = x @ A.T + U_app @ B.T
             X.append(x.copy())
             L_step.append(time.perf_counter() - t_step)
-            if bar is not None:
-                bar.update(1)
-            if T_fixed is None:
+            if T_fixed is None or progress:
                 e_next = desired_now(x) - x
-                inside = all(r.sets.Omega.contains(e_next[r.idx], tol=MEMBER_TOL)
-                             for r in robots)
-                settled = settled + 1 if inside else 0
+                n_in = sum(bool(r.sets.Omega.contains(e_next[r.idx], tol=MEMBER_TOL))
+                           for r in robots)
+                bar.update(1, converged=f"{n_in}/{n}")
+            if T_fixed is None:
+                settled = settled + 1 if n_in == n else 0
                 if settled >= SETTLE_STEPS and k + 1 > last_pert:
                     break
-    finally:
-        if bar is not None:
-            bar.close()
     Etrue.append(desired_now(x) - x)
     T = len(L_u)
     return SimResult(
