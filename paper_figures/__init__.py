@@ -9,6 +9,11 @@ list[Path]`` (the files it wrote); add one with :func:`register` or by adding it
 runs stop after :data:`FAST_MAX_STEPS` steps instead of
 :data:`segsets.sim.DEFAULT_MAX_STEPS`. The closed-loop runs shared by several scripts are
 computed once per process (:func:`paper_run`).
+
+Progress: ``python -m paper_figures`` reports on stderr which script runs and, inside the
+long ones, how many of their runs are done (:func:`reporter`, the project's convention of
+:mod:`segsets._progress`: a bar on a terminal, plain lines in a log). Imported as a
+library the scripts are quiet unless :func:`set_progress` is called.
 """
 
 from __future__ import annotations
@@ -16,8 +21,10 @@ from __future__ import annotations
 import os
 from functools import cache
 from pathlib import Path
+from typing import Any
 
-__all__ = ["FAST_MAX_STEPS", "REGISTRY", "ROOT", "fast_mode", "paper_run", "register"]
+__all__ = ["FAST_MAX_STEPS", "REGISTRY", "ROOT", "fast_mode", "paper_run", "progress_enabled",
+           "register", "reporter", "set_progress"]
 
 #: Repository root (scenarios live in ROOT / "scenarios").
 ROOT = Path(__file__).resolve().parent.parent
@@ -40,6 +47,26 @@ SCENARIOS = {"errors": "paper_simulation.toml", "positions": "paper_simulation_p
 
 #: Table II's simulation rows: (collision avoidance, perturbations).
 ROWS = {"nominal": (False, False), "scenario1": (True, True)}
+
+
+_PROGRESS = {"on": False}
+
+
+def set_progress(on: bool) -> None:
+    """Report progress on stderr from now on (``python -m paper_figures`` does)."""
+    _PROGRESS["on"] = bool(on)
+
+
+def progress_enabled() -> bool:
+    """Whether the scripts report progress (see :func:`set_progress`)."""
+    return _PROGRESS["on"]
+
+
+def reporter(*, total: int | None, desc: str, unit: str = "run") -> Any:
+    """A :func:`segsets._progress.progress` reporter, on when :func:`progress_enabled`."""
+    from segsets._progress import progress
+
+    return progress(total=total, desc=desc, unit=unit, enabled=progress_enabled())
 
 
 def register(name: str, module: str) -> None:

@@ -1,4 +1,8 @@
-"""``python -m paper_figures [--fast] [--out DIR] [--only NAME ...]``: regenerate everything."""
+"""``python -m paper_figures [--fast] [--out DIR] [--only NAME ...]``: regenerate everything.
+
+stdout: one line per script with the files it wrote. stderr: which script starts, and the
+progress inside the long ones (plain lines when stderr is not a terminal).
+"""
 
 from __future__ import annotations
 
@@ -8,7 +12,7 @@ import sys
 import time
 from pathlib import Path
 
-from paper_figures import REGISTRY, ROOT, fast_mode
+from paper_figures import REGISTRY, ROOT, fast_mode, progress_enabled, reporter, set_progress
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -24,12 +28,21 @@ def main(argv: list[str] | None = None) -> int:
     fast = fast_mode(a.fast)
     a.out.mkdir(parents=True, exist_ok=True)
     names = a.only or list(REGISTRY)
-    for name in names:
-        t0 = time.perf_counter()
-        mod = importlib.import_module(REGISTRY[name])
-        files = mod.main(a.out, fast=fast)
-        print(f"{name}: {', '.join(str(f) for f in files)} ({time.perf_counter() - t0:.1f} s"
-              f"{', fast' if fast else ''})")
+    was = progress_enabled()
+    set_progress(True)
+    try:
+        with reporter(total=len(names), desc="paper_figures", unit="script") as bar:
+            for name in names:
+                t0 = time.perf_counter()
+                bar.write(f"paper_figures: {name} ...")
+                mod = importlib.import_module(REGISTRY[name])
+                files = mod.main(a.out, fast=fast)
+                bar.update(1, last=name)
+                print(f"{name}: {', '.join(str(f) for f in files)} "
+                      f"({time.perf_counter() - t0:.1f} s{', fast' if fast else ''})",
+                      flush=True)
+    finally:
+        set_progress(was)
     return 0
 
 

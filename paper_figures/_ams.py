@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from paper_figures import ROOT
+from paper_figures import ROOT, progress_enabled
 
 #: Methods of Table IV / Fig. 3, in table order: key -> label.
 METHODS = {
@@ -92,7 +92,8 @@ def calibration_data(fast: bool) -> Any:
     s = setting()
     runs, steps = FAST_CAL if fast else FULL_CAL
     return nominal_deviations(s.formation, runs=runs, steps=steps, noise_std=s.noise,
-                              seed=CAL_SEED, horizon=s.horizon, progress=False, sets=s.sets)
+                              seed=CAL_SEED, horizon=s.horizon, progress=progress_enabled(),
+                              sets=s.sets)
 
 
 @cache

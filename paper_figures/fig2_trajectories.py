@@ -25,7 +25,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from paper_figures import ROOT, fast_mode, paper_run
+from paper_figures import ROOT, fast_mode, paper_run, reporter
 from segsets.plot import draw_run, save_figure
 
 STYLES = {"nominal": ("black", "-", "no obst., no prtb."),
@@ -33,7 +33,11 @@ STYLES = {"nominal": ("black", "-", "no obst., no prtb."),
 
 
 def figure(reading: str, fast: bool) -> Figure:
-    runs = {row: paper_run(reading, row, fast) for row in STYLES}
+    runs = {}
+    with reporter(total=len(STYLES), desc=f"fig2 ({reading})", unit="run") as bar:
+        for row in STYLES:
+            runs[row] = paper_run(reading, row, fast)
+            bar.update(1)
     fm = runs["nominal"][0]
     fig = Figure(figsize=(11.0, 4.6), dpi=130)
     FigureCanvasAgg(fig)

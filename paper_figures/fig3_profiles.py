@@ -20,7 +20,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from paper_figures import ROOT, fast_mode
+from paper_figures import ROOT, fast_mode, reporter
 from paper_figures._ams import paper_relocations, profiles, scenario2, setting
 from segsets.metrics import rms_profile
 from segsets.plot import save_figure
@@ -32,7 +32,11 @@ ROBOTS = (1, 2)
 
 
 def figure(fast: bool) -> Figure:
-    runs = {m: scenario2(m, fast) for m in STYLES}
+    runs = {}
+    with reporter(total=len(STYLES), desc="fig3", unit="run") as bar:
+        for m in STYLES:
+            runs[m] = scenario2(m, fast)
+            bar.update(1)
     steps = sorted({p.step for p in paper_relocations()})
     fig = Figure(figsize=(10.0, 5.6), dpi=130)
     FigureCanvasAgg(fig)

@@ -39,7 +39,7 @@ from typing import Any
 
 import numpy as np
 
-from paper_figures import ROOT, fast_mode, paper_run
+from paper_figures import ROOT, fast_mode, paper_run, reporter
 from segsets.errors import SegsetsError
 from segsets.metrics import evaluate
 from segsets.sets import min_steps
@@ -92,32 +92,38 @@ def lower_bound(system: Any, target: Any, e0: np.ndarray,
 def compute(fast: bool) -> list[dict[str, Any]]:
     """One record per (reading, row) with the paper's, our and the bound's numbers."""
     rows = []
-    for reading in ("errors", "positions"):
-        for row in ("nominal", "scenario1"):
-            fm, ah, sets, res = paper_run(reading, row, fast)
-            m = evaluate(res)
-            dl = _deltas(fm, res)
-            ours = (m.leaders_theta1, m.leaders_omega, m.followers_theta1, m.followers_omega)
-            bound = []
-            for role, which in COLUMNS:
-                vals = []
-                for rb in fm.robots:
-                    if rb.role != role:
-                        continue
-                    ds = sets[rb.id]
-                    tgt = ds.theta1 if which == "theta1" else ds.Omega
-                    vals.append(lower_bound(fm.system, tgt, rb.e0, dl[rb.id]))
-                bound.append(max(vals))
-            label, paper = PAPER[row]
-            why = [_why(p, o, b, fm) for p, o, b in zip(paper, ours, bound)]
-            rows.append({
-                "reading": reading, "scenario": fm.source, "row": label,
-                "horizon": ah.horizon, "file_horizon": fm.horizon, "steps": res.steps,
-                "extracted_text": EXTRACTED_TEXT[row], "paper": paper, "ours": ours,
-                "min_steps": tuple(bound), "why": why,
-                "n_c_actual": m.n_c_actual, "min_distance": m.min_distance.distance,
-                "fallback_steps": res.n_fallbacks, "converged": m.all_converged,
-            })
+    cases = [(reading, row) for reading in ("errors", "positions")
+             for row in ("nominal", "scenario1")]
+    with reporter(total=len(cases), desc="table2", unit="run") as bar:
+        runs = {}
+        for case in cases:
+            runs[case] = paper_run(*case, fast)
+            bar.update(1)
+    for reading, row in cases:
+        fm, ah, sets, res = runs[(reading, row)]
+        m = evaluate(res)
+        dl = _deltas(fm, res)
+        ours = (m.leaders_theta1, m.leaders_omega, m.followers_theta1, m.followers_omega)
+        bound = []
+        for role, which in COLUMNS:
+            vals = []
+            for rb in fm.robots:
+                if rb.role != role:
+                    continue
+                ds = sets[rb.id]
+                tgt = ds.theta1 if which == "theta1" else ds.Omega
+                vals.append(lower_bound(fm.system, tgt, rb.e0, dl[rb.id]))
+            bound.append(max(vals))
+        label, paper = PAPER[row]
+        why = [_why(p, o, b, fm) for p, o, b in zip(paper, ours, bound)]
+        rows.append({
+            "reading": reading, "scenario": fm.source, "row": label,
+            "horizon": ah.horizon, "file_horizon": fm.horizon, "steps": res.steps,
+            "extracted_text": EXTRACTED_TEXT[row], "paper": paper, "ours": ours,
+            "min_steps": tuple(bound), "why": why,
+            "n_c_actual": m.n_c_actual, "min_distance": m.min_distance.distance,
+            "fallback_steps": res.n_fallbacks, "converged": m.all_converged,
+        })
     return rows
 
 

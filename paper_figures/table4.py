@@ -50,7 +50,7 @@ from typing import Any
 
 import numpy as np
 
-from paper_figures import ROOT, fast_mode
+from paper_figures import ROOT, fast_mode, reporter
 from paper_figures._ams import METHODS, W, bounds, scenario2, setting, setting_note
 from segsets.ams import HEURISTIC_THRESHOLD, detection_delay
 from segsets.metrics import collision_instances, predicted_collision_instances, rms_profile
@@ -181,7 +181,12 @@ def verdict(cl: list[dict[str, Any]]) -> str:
 
 def compute(fast: bool) -> dict[str, Any]:
     seeds = FAST_SEEDS if fast else FULL_SEEDS
-    rows = [row(m, fast, s) for s in seeds for m in METHODS]
+    rows = []
+    with reporter(total=len(seeds) * len(METHODS), desc="table4", unit="run") as bar:
+        for s in seeds:
+            for m in METHODS:
+                rows.append(row(m, fast, s))
+                bar.update(1, seed=s)
     b = bounds(fast)
     return {"rows": rows, "seeds": seeds, "claims": claims(rows, seeds),
             "alpha": b.alpha.tolist(), "alpha_central": b.alpha_central}
