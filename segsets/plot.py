@@ -3,15 +3,25 @@
 Figures are drawn on :class:`matplotlib.figure.Figure` objects with the Agg canvas
 (no pyplot, no global backend switch, no display needed) and written atomically.
 
-Drawn for a :class:`~segsets.sim.SimResult`:
+Drawn for a :class:`~segsets.sim.SimResult` (:func:`trajectory_figure`):
 
-* each robot's trajectory (leaders solid, followers dashed, one colour per group), start
-  (circle) and end (square);
+* each robot's trajectory in its own style (:func:`robot_style`: colour, line style and,
+  past 20 robots, a marker — distinct for :data:`DISTINCT_STYLES` robots); leaders with
+  thicker lines; the legend says "leader of group g" / "follower of robot j";
+* its start (circle) and end (square), both in the legend; the robot's id beside its
+  start, spread apart where several robots start on one point (the paper's scenario as
+  printed puts robots 2 and 4 on (−5, −5));
 * Ω_e in positions: ``x_s − Ω_e`` around a leader's goal, and ``x_L[T] − Ω_e`` around
   the leader's *final* position for a follower (the set a follower's position must
-  reach, since ``x = x_d − e``);
+  reach, since ``x = x_d − e``), shown in one zoom panel per group;
 * relocations: a dashed circle of radius ‖p‖ around the position before the jump and a
-  cross at the position after it, labelled with the step.
+  marker where the robot landed, one marker shape per relocation step, each step in the
+  legend ("relocated at k = 8") — no text labels that could pile up on each other.
+
+Lengths are in :data:`LENGTH_UNIT` (metres): the scenario files carry no unit key; the
+letter gives the sampling time in seconds (h = 0.2 s) and its experiment in metres (a
+3 m × 3 m arena, r = 0.3 m, ‖u‖∞ <= 0.22 m/s); its simulation (Sec. V-A) states no length
+unit, and metres are the reading consistent with both.
 """
 
 from __future__ import annotations
@@ -24,12 +34,70 @@ from typing import Any
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
-from matplotlib.patches import Circle, Polygon
+from matplotlib.lines import Line2D
+from matplotlib.patches import Circle, Patch, Polygon
+from matplotlib.patheffects import withStroke
 
-__all__ = ["draw_run", "save_figure", "trajectory_figure"]
+__all__ = ["DISTINCT_STYLES", "LENGTH_UNIT", "draw_run", "label_offsets", "robot_style",
+           "save_figure", "trajectory_figure"]
+
+#: Unit of every position axis (see the module docstring).
+LENGTH_UNIT = "m"
 
 _COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown",
             "tab:pink", "tab:gray", "tab:olive", "tab:cyan")
+_LINESTYLES = ("-", "--", "-.", ":")
+_MARKERS = ("", "o", "^", "v", "D", "P", "X", "*")
+_CYCLE = 20                    # lcm(len(_COLOURS), len(_LINESTYLES))
+
+#: Robots with pairwise distinct (colour, line style, marker): 20 × len(markers).
+DISTINCT_STYLES = _CYCLE * len(_MARKERS)
+
+#: Marker of the landing point of a relocation, by the rank of its step among the run's
+#: relocation steps (cycled).
+_RELOCATION_MARKERS = ("x", "+", "1", "*", "4", "|", "3", "_")
+
+
+def robot_style(index: int) -> dict[str, Any]:
+    """The line style of the robot at position ``index`` (0-based) of a run.
+
+    Colour and line style cycle together (10 colours × 4 line styles: 20 distinct pairs),
+    and every 20 robots the marker on the line changes, so that the first
+    :data:`DISTINCT_STYLES` robots are pairwise distinct.
+    """
+    i = int(index)
+    if i < 0:
+        raise ValueError(f"index: expected >= 0, got {index}")
+    return {"color": _COLOURS[i % len(_COLOURS)],
+            "linestyle": _LINESTYLES[i % len(_LINESTYLES)],
+            "marker": _MARKERS[(i // _CYCLE) % len(_MARKERS)]}
+
+
+def label_offsets(points: np.ndarray, *, near: float, headings: np.ndarray | None = None,
+                  gap: float = 7.0, step: float = 9.0) -> list[tuple[float, float]]:
+    """Text offsets (points) for labels at ``points``, apart where points coincide.
+
+    A label sits ``gap`` points from its point, opposite its ``heading`` (the direction in
+    which the robot leaves its start, so that the label is not drawn over its own line;
+    up-right when no heading is given or it is zero). Points closer than ``near`` (data
+    units) to an earlier point get their label moved ``step`` points further, across the
+    heading, once per earlier point of the cluster: robots starting on one point get
+    labels side by side instead of on top of each other.
+    """
+    P = np.asarray(points, dtype=float).reshape(-1, 2)
+    H = np.zeros_like(P) if headings is None else np.asarray(headings, dtype=float).reshape(-1, 2)
+    out = []
+    rank = [0] * len(P)
+    for i in range(len(P)):
+        for j in range(i):
+            if np.linalg.norm(P[i] - P[j]) < near:
+                rank[i] = max(rank[i], rank[j] + 1)
+        nrm = float(np.linalg.norm(H[i]))
+        d = -H[i] / nrm if nrm > 0 else np.array([np.sqrt(0.5), np.sqrt(0.5)])
+        perp = np.array([d[1], -d[0]])
+        o = gap * d + step * rank[i] * perp
+        out.append((float(o[0]), float(o[1])))
+    return out
 
 
 def _omega_polygon(centre: np.ndarray, omega: Any) -> np.ndarray:
@@ -38,87 +106,173 @@ def _omega_polygon(centre: np.ndarray, omega: Any) -> np.ndarray:
     return centre[None, :] - V
 
 
+def _robot_label(result: Any, i: int) -> str:
+    rid = int(result.ids[i])
+    if str(result.roles[i]) == "leader":
+        return f"robot {rid}: leader, group {int(result.groups[i]) + 1}"
+    return f"robot {rid}: follower of robot {int(result.leaders[i])}"
+
+
+def _set_centre(result: Any, i: int, P: np.ndarray, by_id: dict[int, int]) -> np.ndarray:
+    if str(result.roles[i]) == "leader":
+        return np.asarray(result.goals[i], dtype=float)
+    return P[-1, by_id[int(result.leaders[i])]]
+
+
 def draw_run(ax: Any, result: Any, *, label: str | None = None, linestyle: str | None = None,
              colour: str | None = None, sets: bool = True, perturbations: bool = True,
-             markers: bool = True, linewidth: float = 1.2) -> None:
+             markers: bool = True, linewidth: float = 1.2, ids: bool = True,
+             only: Sequence[int] | None = None) -> None:
     """Draw one run on ``ax`` (see the module docstring for what is drawn).
 
-    ``linestyle``/``colour`` override the per-role style and the per-group colours (used to
-    overlay several runs as in the paper's Fig. 2).
+    ``linestyle``/``colour`` override the per-robot style (used to overlay several runs
+    in one style each, as in the paper's Fig. 2); ``label`` is then the run's single
+    legend entry (``""``: none). ``ids`` writes each robot's id beside its start;
+    ``only`` restricts the drawing to these robot positions (0-based).
     """
     P = np.asarray(result.positions)
     n = P.shape[1]
     by_id = {int(i): k for k, i in enumerate(result.ids)}
+    span = float(np.ptp(P.reshape(-1, 2), axis=0).max()) if P.size else 1.0
+    lead_in = P[min(P.shape[0] - 1, 5)] - P[0] if P.shape[0] > 1 else np.zeros_like(P[0])
+    offsets = label_offsets(P[0], near=0.03 * max(span, 1e-9), headings=lead_in)
+    which = range(n) if only is None else [int(i) for i in only]
     first = True
-    for i in range(n):
+    for i in which:
         lead = str(result.roles[i]) == "leader"
-        c = colour or _COLOURS[int(result.groups[i]) % len(_COLOURS)]
-        ls = linestyle or ("-" if lead else "--")
+        st = robot_style(i)
+        c = colour or st["color"]
+        ls = linestyle or st["linestyle"]
+        mk = "" if (colour or linestyle) else st["marker"]
         lab = None
-        if label is not None and first:
-            lab, first = label, False
-        elif label is None:
-            lab = f"robot {int(result.ids[i])} ({'L' if lead else 'F'})"
-        ax.plot(P[:, i, 0], P[:, i, 1], ls, color=c, lw=linewidth, label=lab)
+        if label is not None:
+            if first and label:
+                lab = label
+            first = False
+        else:
+            lab = _robot_label(result, i)
+        lw = linewidth * (1.5 if lead and label is None else 1.0)
+        ax.plot(P[:, i, 0], P[:, i, 1], linestyle=ls, color=c, lw=lw, label=lab,
+                marker=mk or None, markevery=max(1, P.shape[0] // 8), ms=3.5)
         if markers:
-            ax.plot(P[0, i, 0], P[0, i, 1], "o", color=c, ms=4)
-            ax.plot(P[-1, i, 0], P[-1, i, 1], "s", color=c, ms=4)
-            ax.annotate(str(int(result.ids[i])), P[0, i], textcoords="offset points",
-                        xytext=(3, 3), fontsize=7, color=c)
+            ax.plot(P[0, i, 0], P[0, i, 1], "o", color=c, ms=4.5, mec="black", mew=0.5,
+                    zorder=3)
+            ax.plot(P[-1, i, 0], P[-1, i, 1], "s", color=c, ms=4.5, mec="black", mew=0.5,
+                    zorder=3)
+            if ids:
+                ax.annotate(str(int(result.ids[i])), P[0, i], textcoords="offset points",
+                            xytext=offsets[i], fontsize=7.5, color=c, fontweight="bold",
+                            ha="center", va="center", zorder=5,
+                            path_effects=[withStroke(linewidth=2.0, foreground="white")],
+                            gid=f"robot-id-{int(result.ids[i])}")
         if sets:
-            centre = (np.asarray(result.goals[i], dtype=float) if lead
-                      else P[-1, by_id[int(result.leaders[i])]])
-            poly = _omega_polygon(centre, result.omegas[i])
+            poly = _omega_polygon(_set_centre(result, i, P, by_id), result.omegas[i])
             ax.add_patch(Polygon(poly, closed=True, fill=False, ec=c, lw=0.8, alpha=0.9))
     if perturbations:
+        steps = sorted({p.step for p in result.perturbations})
         for p in result.perturbations:
             i = by_id[p.robot]
+            if only is not None and i not in which:
+                continue
             after = P[p.step, i]
             d = np.asarray(p.displacement, dtype=float)
             before = after - d
             ax.add_patch(Circle(before, float(np.linalg.norm(d)), fill=False, ls="--",
                                 ec="black", lw=0.7))
-            ax.plot(after[0], after[1], "x", color="black", ms=4)
-            ax.annotate(f"k={p.step}", after, textcoords="offset points", xytext=(3, -8),
-                        fontsize=6)
+            ax.plot(after[0], after[1], linestyle="none", color="black", ms=5, mew=1.0,
+                    marker=_RELOCATION_MARKERS[steps.index(p.step) % len(_RELOCATION_MARKERS)],
+                    zorder=4)
+
+
+def _legend_extras(result: Any, *, sets: bool, perturbations: bool) -> list[Any]:
+    """Proxy legend entries for what :func:`draw_run` draws besides the trajectories."""
+    out: list[Any] = [
+        Line2D([], [], linestyle="none", marker="o", color="0.75", mec="black", mew=0.5,
+               ms=4.5, label="start (robot id beside it)"),
+        Line2D([], [], linestyle="none", marker="s", color="0.75", mec="black", mew=0.5,
+               ms=4.5, label="end"),
+    ]
+    if sets:
+        out.append(Patch(fill=False, ec="0.3", lw=0.8,
+                         label="Ω_e in positions: x_s − Ω_e (leader), x_L[T] − Ω_e (follower)"))
+    if perturbations and result.perturbations:
+        steps = sorted({p.step for p in result.perturbations})
+        out.append(Line2D([], [], linestyle="none", marker="o", mfc="none", mec="black",
+                          ms=8, mew=0.7, label="relocation: radius ‖p‖ around the position "
+                                               "before"))
+        for j, k in enumerate(steps):
+            out.append(Line2D([], [], linestyle="none", color="black", ms=5, mew=1.0,
+                              marker=_RELOCATION_MARKERS[j % len(_RELOCATION_MARKERS)],
+                              label=f"landed after relocation at k = {k}"))
+    return out
+
+
+def _axis_labels(ax: Any, unit: str, *, fontsize: float | None = None) -> None:
+    kw = {} if fontsize is None else {"fontsize": fontsize}
+    ax.set_xlabel(f"x [{unit}]", **kw)
+    ax.set_ylabel(f"y [{unit}]", **kw)
 
 
 def trajectory_figure(result: Any, *, title: str | None = None,
-                      size: tuple[float, float] = (6.0, 6.0), inset: bool = True) -> Figure:
-    """A figure of one run; with ``inset`` a zoom on the goals (where Ω_e is visible)."""
+                      size: tuple[float, float] | None = None, inset: bool = True,
+                      unit: str = LENGTH_UNIT) -> Figure:
+    """A figure of one run; with ``inset`` one zoom panel per group (where Ω_e is visible).
+
+    Zoom panels are drawn for at most 4 groups and 50 robots; the legend (robots, start,
+    end, Ω_e, relocation steps) is drawn below the arena for at most 12 robots.
+    """
+    groups = sorted({int(g) for g in result.groups})
+    zoom = inset and len(groups) <= 4 and result.n_robots <= 50
+    if size is None:
+        size = (10.0, 7.0) if zoom else (6.5, 7.0)
     fig = Figure(figsize=size, dpi=120)
     FigureCanvasAgg(fig)
-    ax = fig.add_subplot(1, 1, 1)
+    if zoom:
+        rows = max(2, len(groups))
+        gs = fig.add_gridspec(rows, 2, width_ratios=[2.3, 1], hspace=0.45, wspace=0.25)
+        ax = fig.add_subplot(gs[:, 0])
+    else:
+        ax = fig.add_subplot(1, 1, 1)
     draw_run(ax, result)
     ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("x")
-    ax.set_ylabel("y")
+    _axis_labels(ax, unit)
     ax.grid(True, lw=0.3)
-    ax.set_title(title or f"{result.name}: N = {result.horizon}, "
-                 f"collision avoidance {'on' if result.collision else 'off'}", fontsize=9)
+    h = f", h = {result.h:g} s" if getattr(result, "h", None) else ""
+    ax.set_title(title or f"{result.name}: {result.steps} steps{h}, N = {result.horizon}, "
+                 f"collision avoidance {'on' if result.collision else 'off'}, "
+                 f"{len(result.perturbations)} relocation(s)", fontsize=9)
     if result.n_robots <= 12:
-        ax.legend(fontsize=7, loc="best")
-    if inset and result.n_robots <= 50:
-        _goal_inset(fig, ax, [result])
+        handles, _ = ax.get_legend_handles_labels()
+        handles += _legend_extras(result, sets=zoom, perturbations=True)
+        ax.legend(handles=handles, fontsize=7, loc="upper center",
+                  bbox_to_anchor=(0.5, -0.09), ncol=2, frameon=False)
+    if zoom:
+        for r, g in enumerate(groups):
+            sub = fig.add_subplot(gs[r, 1])
+            _group_zoom(sub, result, g, unit)
     return fig
 
 
-def _goal_inset(fig: Figure, ax: Any, results: Sequence[Any], **kw: Any) -> None:
-    """A small axis zoomed on every group's final position."""
-    P = np.concatenate([np.asarray(r.positions)[-1] for r in results])
-    lo, hi = P.min(axis=0) - 0.8, P.max(axis=0) + 0.8
-    span = hi - lo
-    if np.any(span > 0.35 * (np.ptp(np.concatenate([np.asarray(r.positions).reshape(-1, 2)
-                                                    for r in results]), axis=0) + 1e-9)):
-        return  # goals are spread over the arena: an inset would not zoom
-    sub = ax.inset_axes([0.58, 0.04, 0.4, 0.4])
-    for r in results:
-        draw_run(sub, r, label="", markers=False, perturbations=False, **kw)
-    sub.set_xlim(lo[0], hi[0])
-    sub.set_ylim(lo[1], hi[1])
-    sub.set_aspect("equal", adjustable="datalim")
-    sub.tick_params(labelsize=6)
-    sub.set_title("goals, Ω_e", fontsize=7)
+def _group_zoom(sub: Any, result: Any, group: int, unit: str) -> None:
+    """A panel zoomed on one group's final positions and Ω_e sets."""
+    P = np.asarray(result.positions)
+    by_id = {int(i): k for k, i in enumerate(result.ids)}
+    members = [i for i in range(result.n_robots) if int(result.groups[i]) == group]
+    pts = [P[-1, members]]
+    for i in members:
+        pts.append(_omega_polygon(_set_centre(result, i, P, by_id), result.omegas[i]))
+    Q = np.concatenate(pts)
+    c = (Q.min(axis=0) + Q.max(axis=0)) / 2
+    half = max(0.5, float(np.ptp(Q, axis=0).max()) / 2 * 1.25)
+    draw_run(sub, result, markers=True, ids=False, perturbations=False, only=members)
+    sub.set_xlim(c[0] - half, c[0] + half)
+    sub.set_ylim(c[1] - half, c[1] + half)
+    sub.set_aspect("equal", adjustable="box")
+    sub.tick_params(labelsize=6.5)
+    sub.grid(True, lw=0.3)
+    _axis_labels(sub, unit, fontsize=7)
+    ids = ", ".join(str(int(result.ids[i])) for i in members)
+    sub.set_title(f"group {group + 1} (robots {ids}) at the end, with Ω_e", fontsize=7.5)
 
 
 def save_figure(fig: Figure, path: str | os.PathLike[str]) -> Path:
