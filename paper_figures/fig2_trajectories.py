@@ -26,7 +26,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from paper_figures import ROOT, fast_mode, paper_run, reporter
-from segsets.plot import draw_run, save_figure
+from segsets.plot import axis_labels, draw_run, legend_extras, save_figure
 
 STYLES = {"nominal": ("black", "-", "no obst., no prtb."),
           "scenario1": ("tab:red", "-.", "obst., prtb., no AMS")}
@@ -39,21 +39,24 @@ def figure(reading: str, fast: bool) -> Figure:
             runs[row] = paper_run(reading, row, fast)
             bar.update(1)
     fm = runs["nominal"][0]
-    fig = Figure(figsize=(11.0, 4.6), dpi=130)
+    fig = Figure(figsize=(11.0, 6.4), dpi=130, layout="constrained")
     FigureCanvasAgg(fig)
     gs = fig.add_gridspec(2, 3, width_ratios=[2.2, 1, 1])
     ax = fig.add_subplot(gs[:, 0])
     zooms = [fig.add_subplot(gs[0, 1 + g]) for g in range(min(2, len(fm.groups)))]
     zooms += [fig.add_subplot(gs[1, 1 + g]) for g in range(min(2, len(fm.groups)))]
-    for row, (col, ls, label) in STYLES.items():
+    for j, (row, (col, ls, label)) in enumerate(STYLES.items()):
         res = runs[row][3]
         draw_run(ax, res, label=f"{label} (N = {res.horizon})", colour=col, linestyle=ls,
-                 sets=False, perturbations=(row == "scenario1"))
+                 sets=False, perturbations=(row == "scenario1"), ids=(j == 0))
+    ax.margins(0.08)            # ids beside starts on the edge stay off the tick labels
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(True, lw=0.3)
-    ax.set_xlabel("x")
-    ax.set_ylabel("y")
-    ax.legend(fontsize=7, loc="upper left")
+    axis_labels(ax)
+    handles, _ = ax.get_legend_handles_labels()
+    handles += legend_extras(runs["scenario1"][3], sets=True, perturbations=True)
+    ax.legend(handles=handles, fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.1),
+              ncol=2, frameon=False)
     ax.set_title(f"(a) {fm.name}: starts read as {reading}", fontsize=9)
     # zooms: top row nominal, bottom row scenario 1, one column per group (first two)
     for r_i, row in enumerate(STYLES):
@@ -72,8 +75,8 @@ def figure(reading: str, fast: bool) -> Figure:
             sub.set_aspect("equal")
             sub.tick_params(labelsize=6)
             sub.grid(True, lw=0.3)
+            axis_labels(sub, fontsize=6.5)
             sub.set_title(f"({'bc'[g]}{r_i + 1}) group {g + 1}, {label}: Ω_e", fontsize=7)
-    fig.tight_layout()
     return fig
 
 

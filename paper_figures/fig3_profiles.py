@@ -7,8 +7,10 @@ k = 8, 10, 12), for no AMS (always measured, red solid), the centralised Chernof
 same noise draw — the paper's Fig. 3(a).
 
 Rows: ``‖u[k]‖`` (applied velocity, k = 0..T−1) and ``‖(u[k+1] − u[k])/h‖`` (acceleration,
-k = 0..T−2); relocation instants as grey vertical lines; each legend gives the run's
-v_rms / a_rms (:func:`segsets.metrics.rms_profile`). Output: ``fig3_profiles.png``.
+k = 0..T−2), in m/s and m/s² (positions in metres, h in seconds; see
+:data:`segsets.plot.LENGTH_UNIT`); relocation instants as grey vertical lines (in the
+legend); each legend gives the run's v_rms / a_rms (:func:`segsets.metrics.rms_profile`).
+Output: ``fig3_profiles.png``.
 """
 
 from __future__ import annotations
@@ -48,21 +50,27 @@ def figure(fast: bool) -> Figure:
             v, a = profiles(res, i)
             vr, ar = rms_profile(res.u[:, i], res.h)
             axes[0, c].plot(np.arange(v.size), v, ls, color=col, lw=1.2,
-                            label=f"{lab}: v_rms {vr:.3f}")
+                            label=f"{lab}: v_rms {vr:.3f} m/s")
             axes[1, c].plot(np.arange(a.size) + 0.5, a, ls, color=col, lw=1.2,
-                            label=f"{lab}: a_rms {ar:.3f}")
+                            label=f"{lab}: a_rms {ar:.3f} m/s²")
         role = str(runs["off"].roles[runs["off"].index(rid)])
-        for r, name in enumerate(("velocity ‖u[k]‖", "acceleration ‖Δu/h‖")):
+        h = runs["off"].h
+        for r, (name, unit) in enumerate((("velocity ‖u[k]‖", "m/s"),
+                                          ("acceleration ‖Δu/h‖", "m/s²"))):
             ax = axes[r, c]
-            for k in steps:
-                ax.axvline(k, color="0.6", lw=0.7, zorder=0)
+            for j, k in enumerate(steps):
+                ax.axvline(k, color="0.6", lw=0.7, zorder=0,
+                           label=(f"relocations, k = {', '.join(map(str, steps))}"
+                                  if j == 0 else None))
             ax.grid(True, lw=0.3)
+            lo, hi = ax.get_ylim()
+            ax.set_ylim(lo, hi + 0.75 * (hi - lo))       # head room: the legend covers no data
             ax.legend(fontsize=6.5, loc="upper right")
-            ax.set_ylabel(name, fontsize=8)
-            ax.tick_params(labelsize=7)
+            ax.set_ylabel(f"{name} [{unit}]", fontsize=8)
+            ax.tick_params(labelsize=7, labelbottom=True)
+            ax.set_xlabel(f"step k (h = {h:g} s)", fontsize=8)
             ax.set_title(f"({('i', 'ii')[r]}) robot {rid} ({role}): {name}",
                          fontsize=8)
-        axes[1, c].set_xlabel("step k", fontsize=8)
     s = setting()
     fig.suptitle(f"Fig. 3(a) reproduced: N = {s.horizon} (printed N = {s.formation.horizon} "
                  f"infeasible; closest faithful variant), σ = {s.noise:g}, relocations at "

@@ -5,14 +5,15 @@ r"""Fig. 4: the statistic χ against its bound α over time, relocation instants
 (:mod:`paper_figures._ams`: N = 41, the closest faithful variant of the printed N = 10;
 σ = 0.05; every robot relocated at k = 8, 10, 12).
 (c) Robot 5 with w = 3, 5, 10 under one relocation of robot 5 only, ‖p‖ = 0.55 at k = 8
-(the paper's Fig. 4(c); direction (1, 1)/√2, not printed), decentralised χ_5 against α_5
-(top) and centralised χ against α (bottom); each bound calibrated on the same nominal data
-set with its own w.
+(the paper's Fig. 4(c); direction (1, 1)/√2, not printed): decentralised χ_5 against α_5
+(row c1) and centralised χ against α (row c2, in panels of their own, not insets); each
+bound calibrated on the same nominal data set with its own w.
 
 Green: χ < α (no trigger); red: χ ≥ α (trigger); black dots on the axis: relocation
 instants of the robot (or of any robot, for the centralised panel); red crosses:
-triggers. χ is NaN (not drawn) until the window is full. Each panel title gives the
-number of triggers N_T (steps k ≥ 1). Output: ``fig4_triggers.png``.
+triggers — all in the figure's legend. χ is NaN (not drawn) until the window is full.
+Each panel title gives the number of triggers N_T (steps k ≥ 1); every panel has its own
+axis labels (χ in m²: deviations are distances and M = I). Output: ``fig4_triggers.png``.
 """
 
 from __future__ import annotations
@@ -43,8 +44,12 @@ def single_relocation() -> tuple[Perturbation, ...]:
     return (Perturbation(P_STEP, ROBOT_C, (d, d)),)
 
 
+#: Unit of χ: deviations δ are distances (m) and M = I, so χ = Σ (δ − μ̂)² is in m².
+CHI_UNIT = "m²"
+
+
 def _panel(ax: Any, chi: np.ndarray, alpha: float, fired: np.ndarray, events: list[int],
-           title: str) -> None:
+           title: str, ylabel: str = "χ(δ̄)", h: float | None = None) -> None:
     k = np.arange(chi.size)
     ok = np.isfinite(chi)
     top = max(float(np.nanmax(chi)) if ok.any() else alpha, alpha) * 3.0
@@ -57,27 +62,58 @@ def _panel(ax: Any, chi: np.ndarray, alpha: float, fired: np.ndarray, events: li
     trig = trig[trig >= 1]
     ax.plot(trig, np.clip(chi[trig], bottom, top) if trig.size else trig, "x", color="tab:red",
             ms=5, mew=1.2)
-    ax.plot(events, np.full(len(events), bottom * 1.15), "o", color="k", ms=3.5)
+    ax.plot(events, np.full(len(events), bottom * 1.15), "o", color="k", ms=3.5, clip_on=False)
     ax.set_yscale("log")
     ax.set_ylim(bottom, top)
+    ax.set_xlim(-0.5, chi.size - 0.5)
     ax.set_title(f"{title}: N_T = {trig.size}", fontsize=7.5)
+    ax.set_xlabel("step k" + (f" (h = {h:g} s)" if h else ""), fontsize=7)
+    ax.set_ylabel(f"{ylabel} [{CHI_UNIT}]", fontsize=7)
     ax.tick_params(labelsize=6.5)
     ax.grid(True, lw=0.3)
 
 
+def legend_handles() -> list[Any]:
+    """What every panel draws, for the figure's legend."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    return [Line2D([], [], color="0.2", lw=1.0, marker=".", ms=3, label="χ (NaN until the "
+                   "window is full)"),
+            Line2D([], [], color="k", lw=0.8, ls="--", label="bound α"),
+            Patch(color="tab:green", alpha=0.25, label="χ < α: no trigger"),
+            Patch(color="tab:red", alpha=0.2, label="χ ≥ α: trigger"),
+            Line2D([], [], color="tab:red", ls="none", marker="x", ms=5, mew=1.2,
+                   label="trigger (fed the measurement), k ≥ 1"),
+            Line2D([], [], color="k", ls="none", marker="o", ms=3.5,
+                   label="relocation instant (of the robot or its leader;\n"
+                         "of any robot in the centralised panels)")]
+
+
 def figure(fast: bool) -> Figure:
+    from paper_figures import reporter
+
     s = setting()
-    fig = Figure(figsize=(12.0, 9.0), dpi=120)
+    fig = Figure(figsize=(12.0, 12.5), dpi=120, layout="constrained")
     FigureCanvasAgg(fig)
-    gs = fig.add_gridspec(4, 6)
-    cen = scenario2("centralised", fast)
-    dec = scenario2("decentralised", fast)
+    gs = fig.add_gridspec(5, 6)
+    pert = single_relocation()
+    with reporter(total=2 + 2 * len(WINDOWS_C), desc="fig4", unit="run") as bar:
+        cen = scenario2("centralised", fast)
+        bar.update(1)
+        dec = scenario2("decentralised", fast)
+        bar.update(1)
+        runs_c = {}
+        for w in WINDOWS_C:
+            runs_c[w] = (scenario2("decentralised", fast, 0, w, pert),
+                         scenario2("centralised", fast, 0, w, pert))
+            bar.update(2)
     b = bounds(fast)
+    h = cen.h
     all_steps = sorted({p.step for p in cen.perturbations})
     ax = fig.add_subplot(gs[0, :3])
     _panel(ax, np.asarray(cen.trigger_statistic[:, 0]), b.alpha_central, cen.trigger[:, 0],
-           all_steps, f"(a) centralised, w = {b.w}, α = {b.alpha_central:.4f}")
-    ax.set_ylabel("χ(δ̄)", fontsize=8)
+           all_steps, f"(a) centralised, w = {b.w}, α = {b.alpha_central:.4f}", h=h)
     for j, rb in enumerate(s.formation.robots):
         i = dec.index(rb.id)
         ev = sorted({p.step for p in dec.perturbations if p.robot in (rb.id, rb.leader)})
@@ -85,34 +121,38 @@ def figure(fast: bool) -> Figure:
         _panel(ax, np.asarray(dec.trigger_statistic[:, i]), float(b.alpha[i]),
                dec.trigger[:, i], ev,
                f"(b)({'i ii iii iv v'.split()[j]}) robot {rb.id}, α_{rb.id} = "
-               f"{b.alpha[i]:.4f}")
+               f"{b.alpha[i]:.4f}", ylabel=f"χ_{rb.id}(δ̄_{rb.id})", h=h)
     ax = fig.add_subplot(gs[0, 3:])
     ax.axis("off")
     ax.text(0, 0.95, f"N = {s.horizon} (printed N = {s.formation.horizon} infeasible; "
                      f"closest faithful variant)\nσ = {s.noise:g}, γ = {GAMMA:g}; "
                      f"(a), (b): every robot relocated at k = "
                      f"{', '.join(map(str, all_steps))}\n(c): robot {ROBOT_C} only, "
-                     f"‖p‖ = {P_NORM} at k = {P_STEP}\ngreen χ < α, red χ ≥ α, "
-                     f"× trigger, • relocation" + ("\nfast mode" if fast else ""),
+                     f"‖p‖ = {P_NORM} at k = {P_STEP}; decentralised χ_{ROBOT_C} (c1) and "
+                     f"centralised χ (c2),\neach bound calibrated with its own w"
+                     + ("\nfast mode" if fast else ""),
             fontsize=8, va="top", transform=ax.transAxes)
-    pert = single_relocation()
+    n_b = len(s.formation.robots)
+    if n_b % 3:
+        leg_ax = fig.add_subplot(gs[1 + n_b // 3, (n_b % 3) * 2:])
+        leg_ax.axis("off")
+        leg_ax.legend(handles=legend_handles(), loc="center", fontsize=7.5, frameon=False)
+    else:  # no free slot: the legend goes under the text
+        ax.legend(handles=legend_handles(), loc="lower left", fontsize=7, frameon=False)
     for c, w in enumerate(WINDOWS_C):
         bw = bounds(fast, GAMMA, w)
-        rd = scenario2("decentralised", fast, 0, w, pert)
-        rc = scenario2("centralised", fast, 0, w, pert)
+        rd, rc = runs_c[w]
         i = rd.index(ROBOT_C)
         ax = fig.add_subplot(gs[3, 2 * c:2 * c + 2])
         _panel(ax, np.asarray(rd.trigger_statistic[:, i]), float(bw.alpha[i]),
                rd.trigger[:, i], [P_STEP],
-               f"(c) robot {ROBOT_C}, dec., w = {w}, α_5 = {bw.alpha[i]:.4f}")
-        inset = ax.inset_axes([0.55, 0.55, 0.43, 0.4])
-        _panel(inset, np.asarray(rc.trigger_statistic[:, 0]), bw.alpha_central,
-               rc.trigger[:, 0], [P_STEP], f"cen., α = {bw.alpha_central:.3f}")
-        inset.title.set_fontsize(6)
-        inset.tick_params(labelsize=5)
-        ax.set_xlabel("step k", fontsize=8)
+               f"(c1) robot {ROBOT_C}, decentralised, w = {w}, α_{ROBOT_C} = "
+               f"{bw.alpha[i]:.4f}", ylabel=f"χ_{ROBOT_C}(δ̄_{ROBOT_C})", h=h)
+        ax = fig.add_subplot(gs[4, 2 * c:2 * c + 2])
+        _panel(ax, np.asarray(rc.trigger_statistic[:, 0]), bw.alpha_central,
+               rc.trigger[:, 0], [P_STEP],
+               f"(c2) centralised, w = {w}, α = {bw.alpha_central:.4f}", h=h)
     fig.suptitle("Fig. 4 reproduced: χ(δ̄) against α, relocations and triggers", fontsize=10)
-    fig.tight_layout()
     return fig
 
 

@@ -5,8 +5,8 @@ printing nothing for minutes looks like a hang. So :func:`progress` returns a re
 
 * draws a tqdm bar when ``file`` is a terminal;
 * otherwise writes one plain line (``desc: 12/400 steps, converged 3/5 [8 s]``) at most
-  every ``interval`` seconds, plus a last line when it is closed (not when the ``with``
-  block raised: the error is then the last word);
+  every ``interval`` seconds, plus a last line when it is closed (unless it would repeat
+  the line before, or the ``with`` block raised: the error is then the last word);
 * does nothing at all when ``enabled`` is false.
 
 All three have the same small interface: ``update(n=1, **fields)``, ``set(done, **fields)``,
@@ -49,6 +49,7 @@ class Progress:
         self._clock = clock
         self._t0 = clock()
         self._last = -float("inf")
+        self._last_text: str | None = None
         self.done = 0
         self.fields: dict[str, Any] = {}
         self._bar: Any = None
@@ -96,7 +97,7 @@ class Progress:
         self._closed = True
         if self.mode == "bar":
             self._bar.close()
-        elif self.mode == "lines" and final:
+        elif self.mode == "lines" and final and self.text() != self._last_text:
             self._line(self._clock())
 
     def text(self) -> str:
@@ -107,6 +108,7 @@ class Progress:
 
     def _line(self, now: float) -> None:
         self._last = now
+        self._last_text = self.text()
         print(f"{self.text()} [{now - self._t0:.0f} s]", file=self.file, flush=True)
 
     def __enter__(self) -> Progress:

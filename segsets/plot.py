@@ -38,8 +38,8 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch, Polygon
 from matplotlib.patheffects import withStroke
 
-__all__ = ["DISTINCT_STYLES", "LENGTH_UNIT", "draw_run", "label_offsets", "robot_style",
-           "save_figure", "trajectory_figure"]
+__all__ = ["DISTINCT_STYLES", "LENGTH_UNIT", "axis_labels", "draw_run", "label_offsets",
+           "legend_extras", "robot_style", "save_figure", "trajectory_figure"]
 
 #: Unit of every position axis (see the module docstring).
 LENGTH_UNIT = "m"
@@ -184,8 +184,12 @@ def draw_run(ax: Any, result: Any, *, label: str | None = None, linestyle: str |
                     zorder=4)
 
 
-def _legend_extras(result: Any, *, sets: bool, perturbations: bool) -> list[Any]:
-    """Proxy legend entries for what :func:`draw_run` draws besides the trajectories."""
+def legend_extras(result: Any, *, sets: bool, perturbations: bool) -> list[Any]:
+    """Proxy legend entries for what :func:`draw_run` draws besides the trajectories.
+
+    Start and end markers, with ``sets`` the Ω_e outlines, with ``perturbations`` (and a
+    run that has relocations) the circle and one marker per relocation step.
+    """
     out: list[Any] = [
         Line2D([], [], linestyle="none", marker="o", color="0.75", mec="black", mew=0.5,
                ms=4.5, label="start (robot id beside it)"),
@@ -207,7 +211,8 @@ def _legend_extras(result: Any, *, sets: bool, perturbations: bool) -> list[Any]
     return out
 
 
-def _axis_labels(ax: Any, unit: str, *, fontsize: float | None = None) -> None:
+def axis_labels(ax: Any, unit: str = LENGTH_UNIT, *, fontsize: float | None = None) -> None:
+    """Label the axes of a position plot ``x [unit]``, ``y [unit]``."""
     kw = {} if fontsize is None else {"fontsize": fontsize}
     ax.set_xlabel(f"x [{unit}]", **kw)
     ax.set_ylabel(f"y [{unit}]", **kw)
@@ -234,8 +239,9 @@ def trajectory_figure(result: Any, *, title: str | None = None,
     else:
         ax = fig.add_subplot(1, 1, 1)
     draw_run(ax, result)
+    ax.margins(0.08)            # ids beside starts on the edge stay off the tick labels
     ax.set_aspect("equal", adjustable="datalim")
-    _axis_labels(ax, unit)
+    axis_labels(ax, unit)
     ax.grid(True, lw=0.3)
     h = f", h = {result.h:g} s" if getattr(result, "h", None) else ""
     ax.set_title(title or f"{result.name}: {result.steps} steps{h}, N = {result.horizon}, "
@@ -243,7 +249,7 @@ def trajectory_figure(result: Any, *, title: str | None = None,
                  f"{len(result.perturbations)} relocation(s)", fontsize=9)
     if result.n_robots <= 12:
         handles, _ = ax.get_legend_handles_labels()
-        handles += _legend_extras(result, sets=zoom, perturbations=True)
+        handles += legend_extras(result, sets=zoom, perturbations=True)
         ax.legend(handles=handles, fontsize=7, loc="upper center",
                   bbox_to_anchor=(0.5, -0.09), ncol=2, frameon=False)
     if zoom:
@@ -270,7 +276,7 @@ def _group_zoom(sub: Any, result: Any, group: int, unit: str) -> None:
     sub.set_aspect("equal", adjustable="box")
     sub.tick_params(labelsize=6.5)
     sub.grid(True, lw=0.3)
-    _axis_labels(sub, unit, fontsize=7)
+    axis_labels(sub, unit, fontsize=7)
     ids = ", ".join(str(int(result.ids[i])) for i in members)
     sub.set_title(f"group {group + 1} (robots {ids}) at the end, with Ω_e", fontsize=7.5)
 
