@@ -16,7 +16,10 @@ Drawn for a :class:`~segsets.sim.SimResult` (:func:`trajectory_figure`):
   reach, since ``x = x_d − e``), shown in one zoom panel per group;
 * relocations: a dashed circle of radius ‖p‖ around the position before the jump and a
   marker where the robot landed, one marker shape per relocation step, each step in the
-  legend ("relocated at k = 8") — no text labels that could pile up on each other.
+  legend ("landed after relocation at k = 8") — no text labels that could pile up on
+  each other;
+* for an AMS run (some robot not fed its measurement at some step), a raster of the
+  steps at which each robot was triggered, with its relocations (:func:`trigger_raster`).
 
 Lengths are in :data:`LENGTH_UNIT` (metres): the scenario files carry no unit key; the
 letter gives the sampling time in seconds (h = 0.2 s) and its experiment in metres (a
@@ -39,7 +42,8 @@ from matplotlib.patches import Circle, Patch, Polygon
 from matplotlib.patheffects import withStroke
 
 __all__ = ["DISTINCT_STYLES", "LENGTH_UNIT", "axis_labels", "draw_run", "label_offsets",
-           "legend_extras", "robot_style", "save_figure", "trajectory_figure"]
+           "legend_extras", "robot_style", "save_figure", "trajectory_figure",
+           "trigger_raster"]
 
 #: Unit of every position axis (see the module docstring).
 LENGTH_UNIT = "m"
@@ -228,13 +232,15 @@ def trajectory_figure(result: Any, *, title: str | None = None,
     """
     groups = sorted({int(g) for g in result.groups})
     zoom = inset and len(groups) <= 4 and result.n_robots <= 50
+    raster = _has_trigger(result) and result.n_robots <= 50
+    side = (len(groups) if zoom else 0) + (1 if raster else 0)
     if size is None:
-        size = (10.0, 7.0) if zoom else (6.5, 7.0)
+        size = (10.0, 7.0 if side <= 2 else 8.5) if side else (6.5, 7.0)
     fig = Figure(figsize=size, dpi=120)
     FigureCanvasAgg(fig)
-    if zoom:
-        rows = max(2, len(groups))
-        gs = fig.add_gridspec(rows, 2, width_ratios=[2.3, 1], hspace=0.45, wspace=0.25)
+    if side:
+        rows = max(2, side)
+        gs = fig.add_gridspec(rows, 2, width_ratios=[2.3, 1], hspace=0.55, wspace=0.25)
         ax = fig.add_subplot(gs[:, 0])
     else:
         ax = fig.add_subplot(1, 1, 1)
@@ -256,7 +262,53 @@ def trajectory_figure(result: Any, *, title: str | None = None,
         for r, g in enumerate(groups):
             sub = fig.add_subplot(gs[r, 1])
             _group_zoom(sub, result, g, unit)
+    if raster:
+        trigger_raster(fig.add_subplot(gs[side - 1, 1]), result)
     return fig
+
+
+def _has_trigger(result: Any) -> bool:
+    """An AMS run: some robot was *not* fed its measurement at some step."""
+    trig = np.asarray(getattr(result, "trigger", np.ones((0, 0), dtype=bool)), dtype=bool)
+    return trig.size > 0 and not bool(trig.all())
+
+
+def trigger_raster(ax: Any, result: Any) -> None:
+    """When each robot was fed its measurement (AMS trigger), and when it was relocated.
+
+    One row per robot (its id), a bar ``|`` in the robot's colour at every step k >= 1 at
+    which it was triggered (k = 0 is always measured), and the run's relocations of that
+    robot with the marker shapes of the arena (one per relocation step).
+    """
+    trig = np.asarray(result.trigger, dtype=bool)
+    ids = [int(i) for i in result.ids]
+    steps = sorted({p.step for p in result.perturbations})
+    for i, rid in enumerate(ids):
+        k = np.flatnonzero(trig[1:, i]) + 1
+        ax.plot(k, np.full(k.size, rid), linestyle="none", marker="|", ms=6, mew=1.2,
+                color=robot_style(i)["color"],
+                label="fed the measurement (AMS trigger)" if i == 0 else None)
+    for p in result.perturbations:        # a third of a row above the robot's triggers
+        ax.plot(p.step, p.robot - 0.38, linestyle="none", color="black", ms=4.5, mew=0.9,
+                zorder=4,
+                marker=_RELOCATION_MARKERS[steps.index(p.step) % len(_RELOCATION_MARKERS)])
+    ax.set_yticks(ids)
+    ax.set_ylim(min(ids) - 0.8, max(ids) + 0.5)
+    ax.set_xlim(-0.5, trig.shape[0] - 0.5)
+    ax.invert_yaxis()
+    h = f" (h = {result.h:g} s)" if getattr(result, "h", None) else ""
+    ax.set_xlabel(f"step k{h}", fontsize=7)
+    ax.set_ylabel("robot id", fontsize=7)
+    ax.tick_params(labelsize=6.5)
+    ax.grid(True, axis="x", lw=0.3)
+    n = int(trig[1:].sum())
+    ax.set_title(f"AMS triggers ({result.trigger_name}): {n} at k ≥ 1", fontsize=7.5)
+    handles, _ = ax.get_legend_handles_labels()
+    if steps:
+        handles.append(Line2D([], [], linestyle="none", color="black", marker="x", ms=4.5,
+                              label="relocation (above the row; shapes as on the arena)"))
+    ax.legend(handles=handles, fontsize=6.5, loc="upper center", bbox_to_anchor=(0.5, -0.3),
+              frameon=False)
 
 
 def _group_zoom(sub: Any, result: Any, group: int, unit: str) -> None:

@@ -87,10 +87,60 @@ def test_relocation_steps_have_distinct_markers_and_no_text_labels(fig):
     assert not any(t.get_text().startswith("k=") for t in ax.texts)
 
 
-def test_every_axis_has_labels_with_a_unit(fig):
-    for ax in fig.axes:
-        for lab in (ax.get_xlabel(), ax.get_ylabel()):
-            assert lab.endswith(f"[{LENGTH_UNIT}]"), (ax.get_title(), lab)
+def test_every_axis_has_labels_with_a_unit(fig, ams_fig):
+    for f in (fig, ams_fig):
+        for ax in f.axes:
+            if ax.get_ylabel() == "robot id":              # the AMS raster: steps of h s
+                assert re.fullmatch(r"step k \(h = [\d.]+ s\)", ax.get_xlabel())
+                continue
+            for lab in (ax.get_xlabel(), ax.get_ylabel()):
+                assert lab.endswith(f"[{LENGTH_UNIT}]"), (ax.get_title(), lab)
+
+
+class _EveryOtherStep:
+    """A stand-in AMS trigger (injected, not a statistic): feeds every robot on even k."""
+
+    def __init__(self) -> None:
+        self.k = 0
+
+    def update(self, deviations):
+        self.k += 1
+        return np.full(len(deviations), self.k % 2 == 0)
+
+
+@pytest.fixture(scope="module")
+def ams_run():
+    fm = load_formation(ROOT / "scenarios" / "paper_simulation.toml")
+    sets = formation_sets(fm)
+    N = auto_horizon(fm, sets=sets).horizon
+    perts = PAPER_PERTURBATION.draw([rb.id for rb in fm.robots])
+    return simulate(fm, horizon=N, sets=sets, perturbations=perts, steps=16,
+                    trigger=_EveryOtherStep())
+
+
+@pytest.fixture(scope="module")
+def ams_fig(ams_run):
+    f = trajectory_figure(ams_run)
+    f.canvas.draw()
+    return f
+
+
+def test_ams_run_shows_its_triggers_apart_from_its_relocations(ams_fig, ams_run, fig):
+    raster = [ax for ax in ams_fig.axes if ax.get_ylabel() == "robot id"]
+    assert len(raster) == 1 and not [ax for ax in fig.axes if ax.get_ylabel() == "robot id"]
+    ax = raster[0]
+    assert [int(t) for t in ax.get_yticks()] == [int(i) for i in ams_run.ids]
+    trig = [ln for ln in ax.get_lines() if ln.get_marker() == "|"]
+    n_marks = sum(len(ln.get_xdata()) for ln in trig)
+    assert n_marks == int(np.asarray(ams_run.trigger)[1:].sum()) > 0
+    trig_xy = {(float(x), float(y)) for ln in trig for x, y in ln.get_xydata()}
+    reloc = [ln for ln in ax.get_lines() if ln.get_marker() != "|"]
+    assert len(reloc) == len(ams_run.perturbations)
+    for ln in reloc:
+        x, y = ln.get_xydata()[0]
+        assert all(abs(y - ty) > 0.2 for tx, ty in trig_xy if tx == x)   # not on a trigger
+    texts = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert any("AMS trigger" in t for t in texts) and any("relocation" in t for t in texts)
 
 
 def test_robot_id_labels_do_not_overlap(fig, paper_run):
@@ -106,15 +156,21 @@ def test_robot_id_labels_do_not_overlap(fig, paper_run):
         assert not ba.overlaps(bb), (a, b)
 
 
-def test_legend_and_zoom_panels_do_not_cover_the_arena(fig):
-    ax = _main_axis(fig)
-    r = fig.canvas.get_renderer()
-    box = ax.get_window_extent(r)
-    assert not ax.get_legend().get_window_extent(r).overlaps(box)
-    for other in fig.axes:
-        if other is not ax:
-            assert not other.get_window_extent(r).overlaps(box)
-            assert "Ω_e" in other.get_title()
+def test_legend_and_side_panels_do_not_cover_the_arena(fig, ams_fig):
+    for f in (fig, ams_fig):
+        ax = _main_axis(f)
+        r = f.canvas.get_renderer()
+        box = ax.get_window_extent(r)
+        assert not ax.get_legend().get_window_extent(r).overlaps(box)
+        others = [o for o in f.axes if o is not ax]
+        assert len(others) == (2 if f is fig else 3)
+        for o in others:
+            assert not o.get_window_extent(r).overlaps(box)
+            assert not o.get_legend() or not o.get_legend().get_window_extent(r).overlaps(box)
+            assert "Ω_e" in o.get_title() or o.get_ylabel() == "robot id"
+        for a, b in itertools.combinations(others, 2):
+            assert not a.get_window_extent(r).overlaps(b.get_window_extent(r))
+            assert not a.title.get_window_extent(r).overlaps(b.get_window_extent(r))
 
 
 def test_label_offsets_spread_coincident_points():
