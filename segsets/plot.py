@@ -227,8 +227,9 @@ def trajectory_figure(result: Any, *, title: str | None = None,
                       unit: str = LENGTH_UNIT) -> Figure:
     """A figure of one run; with ``inset`` one zoom panel per group (where Ω_e is visible).
 
-    Zoom panels are drawn for at most 4 groups and 50 robots; the legend (robots, start,
-    end, Ω_e, relocation steps) is drawn below the arena for at most 12 robots.
+    Zoom panels are drawn for at most 4 groups and 50 robots, the AMS raster
+    (:func:`trigger_raster`) for an AMS run of at most 50 robots. The legend below the
+    arena names the robots (up to 12) and explains start, end, Ω_e and relocation steps.
     """
     groups = sorted({int(g) for g in result.groups})
     zoom = inset and len(groups) <= 4 and result.n_robots <= 50
@@ -253,11 +254,11 @@ def trajectory_figure(result: Any, *, title: str | None = None,
     ax.set_title(title or f"{result.name}: {result.steps} steps{h}, N = {result.horizon}, "
                  f"collision avoidance {'on' if result.collision else 'off'}, "
                  f"{len(result.perturbations)} relocation(s)", fontsize=9)
-    if result.n_robots <= 12:
-        handles, _ = ax.get_legend_handles_labels()
-        handles += legend_extras(result, sets=zoom, perturbations=True)
-        ax.legend(handles=handles, fontsize=7, loc="upper center",
-                  bbox_to_anchor=(0.5, -0.09), ncol=2, frameon=False)
+    # robots by name up to 12; beyond, the markers are still explained
+    handles = ax.get_legend_handles_labels()[0] if result.n_robots <= 12 else []
+    handles += legend_extras(result, sets=zoom, perturbations=True)
+    ax.legend(handles=handles, fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.09),
+              ncol=2, frameon=False)
     if zoom:
         for r, g in enumerate(groups):
             sub = fig.add_subplot(gs[r, 1])
