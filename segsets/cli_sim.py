@@ -47,7 +47,6 @@ import argparse
 import json
 import math
 import shutil
-import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -304,7 +303,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     out = Path(args.out)
     tmp = reserve_output_dir(args.out, force=args.force)  # checked before any work
     try:
-        run = run_simulate(args, progress=sys.stderr.isatty(),
+        run = run_simulate(args, progress=True,
                            on_notice=lambda s: print(s, flush=True))
         write_outputs(run, tmp)
         install_dir(tmp, out)
