@@ -71,7 +71,14 @@ def _core_arguments(p: argparse.ArgumentParser) -> None:
                    help="output directory (must not exist or be empty, unless --force)")
     p.add_argument("--force", action="store_true", help="replace DIR if it exists")
     p.add_argument("--no-collision", dest="collision", action="store_false",
-                   help="disable on-demand collision avoidance (Sec. III-C)")
+                   help="no collision avoidance (the same as --avoidance off)")
+    p.add_argument("--avoidance", choices=("paper", "safe", "off"), default=None,
+                   help="collision avoidance: 'paper' (Sec. III-C as printed, sign of (10) "
+                        "corrected), 'safe' (whole-horizon separating half-spaces with a "
+                        "closed-loop guarantee; segsets.avoidance) or 'off'; default: the "
+                        "file's [avoidance] scheme ('safe' unless it says otherwise)")
+    p.add_argument("--animate", action="store_true",
+                   help="also write trajectory.gif, an animation of the run")
     p.add_argument("--perturb", metavar="SPEC", default=None,
                    help="relocations: 'paper' (every robot, k = 8, 10, 12, |p|inf <= 0.6, "
                         "seed 0) or keys separated by ';', e.g. "
@@ -216,7 +223,8 @@ def run_simulate(args: argparse.Namespace, *, progress: bool = False,
             break
     rng = np.random.default_rng(args.seed)
     t0 = time.perf_counter()
-    res = simulate(fm, steps=args.steps, collision=args.collision, perturbations=perts,
+    res = simulate(fm, steps=args.steps, collision=args.collision,
+                   avoidance=getattr(args, "avoidance", None), perturbations=perts,
                    noise_std=args.noise, rng=rng, trigger=trigger, progress=progress,
                    horizon=N, sets=sets)
     wall = time.perf_counter() - t0
@@ -245,6 +253,11 @@ def run_simulate(args: argparse.Namespace, *, progress: bool = False,
         "fallback_steps": res.n_fallbacks,
         "held": list(res.held),
         "metrics": met.to_dict(),
+        "avoidance": res.avoidance,
+        "obstacles": [{"name": o.name, "kind": o.kind, "clearance": o.clearance,
+                       "moving": o.moving} for o in res.obstacles],
+        **_safety(res),
+        "deadlocks": sum(1 for e in res.events if e.kind == "deadlock"),
         "timing": {"wall_s": wall, "step_ms_mean": 1e3 * float(np.mean(res.step_time)),
                    "solve_share": float(res.solve_time.sum() / max(res.step_time.sum(),
                                                                       1e-12))},
@@ -252,11 +265,24 @@ def run_simulate(args: argparse.Namespace, *, progress: bool = False,
     return SimulateRun(res, met, _json_safe(report), notice)
 
 
+def _safety(res: Any) -> dict[str, Any]:
+    """The exact post-run safety certificate (segsets.avoidance.certify_safety)."""
+    from segsets.avoidance import between_samples, certify_safety
+
+    cert = certify_safety(res.positions, res.ids, res.r_min, res.obstacles)
+    step = np.diff(np.asarray(res.positions), axis=0)
+    delta = float(np.linalg.norm(step, axis=-1).max()) if step.size else 0.0
+    d = cert.to_dict()
+    d["between_samples_lower_bound"] = (between_samples(cert.min_pair_distance, delta)
+                                        if math.isfinite(cert.min_pair_distance) else None)
+    d["max_step_length"] = delta
+    return d
+
+
 def summary_text(run: SimulateRun, out: Path) -> str:
     r, m = run.report, run.metrics
     lines = [f"{r['scenario']}: {r['steps']} steps, horizon N = {r['horizon']['used']} "
-             f"({r['horizon']['source']}), collision avoidance "
-             f"{'on' if r['settings']['collision'] else 'off'}, "
+             f"({r['horizon']['source']}), avoidance '{r['avoidance']}', "
              f"{len(r['perturbations'])} relocation(s), noise σ = {r['settings']['noise']:g}"]
     for c in r["changes"]:
         lines.append(f"  changed: {c['what']} {c['from']} -> {c['to']}")
@@ -271,6 +297,12 @@ def summary_text(run: SimulateRun, out: Path) -> str:
     lines.append(f"  min distance {md.distance:.4g} (robots {md.pair[0]}, {md.pair[1]} at step "
                  f"{md.step}); r_min = {m.r_min:g}; N_c actual {m.n_c_actual}, predicted "
                  f"{m.n_c_predicted}")
+    sc = "yes" if r["safety_certified"] else "NO"
+    lines.append(f"  safety certified (exact, every pair >= r_min and every obstacle clearance "
+                 f"kept at every step): {sc} ({r['pair_violations']} pair and "
+                 f"{r['obstacle_violations']} obstacle violation(s))")
+    if r["deadlocks"]:
+        lines.append(f"  deadlock detected {r['deadlocks']} time(s) (see event_log)")
     if r["fallback_steps"]:
         lines.append(f"  MPC without solution at {r['fallback_steps']} (step, robot): "
                      f"{r['events'].get('tail', 0)} tail start(s), held robots {r['held']}")
@@ -279,7 +311,8 @@ def summary_text(run: SimulateRun, out: Path) -> str:
                      f"{'yes' if r['remark3_all_in_theta_N'] else 'NO'}")
     if not m.all_converged:
         lines.append("  NOT every robot converged within the run")
-    lines.append(f"  wrote {out}/: log.npz summary.csv metrics.json trajectory.png")
+    gif = " trajectory.gif" if run.report["settings"].get("animate") else ""
+    lines.append(f"  wrote {out}/: log.npz summary.csv metrics.json trajectory.png{gif}")
     return "\n".join(lines)
 
 
@@ -295,6 +328,10 @@ def write_outputs(run: SimulateRun, directory: Path) -> None:
     text = json.dumps(run.report, indent=2, allow_nan=False).encode("utf-8")
     atomic_write(directory / "metrics.json", lambda fh: fh.write(text))
     save_figure(trajectory_figure(run.result), directory / "trajectory.png")
+    if run.report["settings"].get("animate"):
+        from segsets.plot import write_animation
+
+        write_animation(run.result, directory / "trajectory.gif")
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:

@@ -40,6 +40,23 @@ silently)::
     Q = 15.0                       # scalar (Q·I) or a matrix
     R = 10.0
 
+    [avoidance]                    # optional
+    scheme = "safe"                # "safe" (default), "paper" (Sec. III-C) or "off"
+    slots = 16                     # optional: half-space slots per robot and step
+
+    [[obstacles]]                  # optional, any number: convex, with a clearance
+    name = "block"
+    polygon = [[4.0, 1.0], [6.0, 1.0], [6.0, 3.0], [4.0, 3.0]]   # ... or:
+    # disc = [5.0, 2.0]            # centre, with
+    # radius = 1.0
+    clearance = 0.2                # distance every robot keeps from it (> 0)
+    velocity = [0.0, -0.5]         # optional: constant velocity (per second; needs h) ...
+    # waypoints = [[0.0, 5.0, 2.0], [4.0, 5.0, -2.0]]   # ... or (t [s], x, y) of its centre
+
+A start closer to an obstacle than its clearance, and a static obstacle that (with its
+clearance) covers a robot's whole target region (a leader's ``x_s − Ω_e``, a follower's
+``x_s − e_s ⊕ 2ρ-box``), are refused.
+
 Follower slots
 --------------
 ‖e_s‖ = r fixes a follower's distance to its leader, not its direction. The ``n_f``
@@ -74,6 +91,7 @@ from segsets.errors import SegsetsError
 from segsets.limits import (
     MAX_DESCRIPTION,
     MAX_FILE_BYTES,
+    MAX_HORIZON,
     MAX_MAGNITUDE,
     MAX_NAME,
     MAX_WEIGHT,
@@ -133,6 +151,9 @@ class Formation:
     groups: tuple[Group, ...]
     robots: tuple[RobotSpec, ...]
     source: str = ""
+    avoidance: str = "safe"
+    avoidance_slots: int | None = None
+    obstacles: tuple[Any, ...] = ()
 
     def robot(self, rid: int) -> RobotSpec:
         for rb in self.robots:
@@ -146,7 +167,8 @@ class Formation:
         return replace(self, horizon=int(N))
 
 
-_TOP = {"scenario", "dynamics", "constraints", "sets", "mpc", "formation", "groups", "robots"}
+_TOP = {"scenario", "dynamics", "constraints", "sets", "mpc", "formation", "groups", "robots",
+        "avoidance", "obstacles"}
 _KEYS = {
     "scenario": {"name", "description"},
     "dynamics": {"h", "A", "B"},
@@ -154,7 +176,9 @@ _KEYS = {
     "sets": {"lam", "rho"},
     "mpc": {"horizon", "cost"},
     "formation": {"r", "r_min", "slot_offset_deg"},
+    "avoidance": {"scheme", "slots"},
 }
+_OBSTACLE_KEYS = {"name", "polygon", "disc", "radius", "clearance", "velocity", "waypoints"}
 _ROBOT_KEYS = {"id", "initial_error", "position", "Q", "R"}
 _GROUP_KEYS = {"leader", "goal", "followers"}
 
@@ -455,13 +479,106 @@ def parse_formation(data: dict[str, Any], *, source: str = "<formation>") -> For
         if not E.contains(rb.e_s):
             raise FormationError(f"{src}: robot {rb.id}: its steady error {rb.e_s.tolist()} lies "
                                  f"outside E")
+    av = _table(data, "avoidance", src, required=False)
+    scheme = av.get("scheme", "safe")
+    if scheme not in ("safe", "paper", "off"):
+        raise FormationError(f"{src}: avoidance.scheme: expected 'safe', 'paper' or 'off', got "
+                             f"{_short(scheme)}")
+    slots = av.get("slots")
+    if slots is not None and (isinstance(slots, bool) or not isinstance(slots, int)
+                              or not 0 <= slots <= 256):
+        raise FormationError(f"{src}: avoidance.slots: expected an integer in [0, 256], got "
+                             f"{_short(slots)}")
+    obstacles = _obstacles(data.get("obstacles", []), src, h)
+    _check_obstacles(obstacles, robots, groups, rho, src)
     name = _text(f"{src}: scenario.name", sc.get("name", Path(source).stem), MAX_NAME)
     description = _text(f"{src}: scenario.description", sc.get("description", ""),
                         MAX_DESCRIPTION)
     return Formation(
         name=name, description=description,
         system=system, h=h, u_max=u_max, e_max=e_max, lam=lam, rho=rho, horizon=int(N_raw),
-        cost=cost, r=r, r_min=r_min, groups=tuple(groups), robots=tuple(robots), source=source)
+        cost=cost, r=r, r_min=r_min, groups=tuple(groups), robots=tuple(robots), source=source,
+        avoidance=str(scheme), avoidance_slots=slots, obstacles=obstacles)
+
+
+def _obstacles(raw: Any, src: str, h: float | None) -> tuple[Any, ...]:
+    """The ``[[obstacles]]`` entries as :class:`segsets.avoidance.Obstacle` (times in steps)."""
+    from segsets.avoidance import Obstacle
+
+    if not isinstance(raw, list):
+        raise FormationError(f"{src}: obstacles: expected [[obstacles]] tables")
+    out = []
+    for o, ob in enumerate(raw):
+        where = f"{src}: obstacles[{o}]"
+        if not isinstance(ob, dict):
+            raise FormationError(f"{where}: expected a table")
+        unknown = set(ob) - _OBSTACLE_KEYS
+        if unknown:
+            raise FormationError(f"{where}: unknown key(s) {sorted(unknown)}; allowed: "
+                                 f"{sorted(_OBSTACLE_KEYS)}")
+        name = _text(f"{where}.name", ob.get("name", f"obstacle {o + 1}"), MAX_NAME)
+        cl = _num(f"{where}.clearance", _req(ob, "clearance", where), positive=True)
+        if ("polygon" in ob) == ("disc" in ob):
+            raise FormationError(f"{where}: give exactly one of polygon or disc")
+        if "velocity" in ob and "waypoints" in ob:
+            raise FormationError(f"{where}: give velocity or waypoints, not both")
+        if ("velocity" in ob or "waypoints" in ob) and h is None:
+            raise FormationError(f"{where}: a moving obstacle's times are in seconds, which "
+                                 f"needs dynamics.h (the sampling time)")
+        if "polygon" in ob:
+            V = _arr(f"{where}.polygon", ob["polygon"])
+            if V.ndim != 2 or V.shape[1] != 2 or len(V) < 3:
+                raise FormationError(f"{where}.polygon: expected at least 3 points [x, y], got "
+                                     f"shape {V.shape}")
+            ref = V.mean(axis=0)
+        else:
+            ref = _arr(f"{where}.disc", ob["disc"], (2,))
+            radius = _num(f"{where}.radius", _req(ob, "radius", where), positive=True)
+        wp = None
+        if "velocity" in ob:
+            v = _arr(f"{where}.velocity", ob["velocity"], (2,))
+            # (t in steps): the reference point moves by h·v per step, far past any run
+            T = 10 * MAX_HORIZON
+            wp = np.array([[0.0, *ref], [float(T), *(ref + T * h * v)]])
+        elif "waypoints" in ob:
+            W = _arr(f"{where}.waypoints", ob["waypoints"])
+            if W.ndim != 2 or W.shape[1] != 3 or len(W) < 1:
+                raise FormationError(f"{where}.waypoints: expected rows [t, x, y], got shape "
+                                     f"{W.shape}")
+            W = W.copy()
+            W[:, 0] = W[:, 0] / h
+            wp = W
+        try:
+            if "polygon" in ob:  # waypoints move its reference point, the vertices' mean
+                out.append(Obstacle.polygon(V, clearance=cl, name=name, waypoints=wp))
+            else:
+                out.append(Obstacle.disc(ref, radius, clearance=cl, name=name, waypoints=wp))
+        except SegsetsError as exc:
+            raise FormationError(f"{where}: {exc}") from None
+    return tuple(out)
+
+
+def _check_obstacles(obstacles: tuple[Any, ...], robots: list[RobotSpec],
+                     groups: list[Group], rho: float, src: str) -> None:
+    """A start within an obstacle's clearance, or a target region it covers, is refused."""
+    for ob in obstacles:
+        for rb in robots:
+            d = ob.distance(rb.x0, 0.0)
+            if d < ob.clearance:
+                raise FormationError(f"{src}: robot {rb.id} starts {d:.4g} from obstacle "
+                                     f"{ob.name!r}, closer than its clearance {ob.clearance:g}")
+        if ob.moving:
+            continue
+        for rb in robots:
+            goal = groups[rb.group].goal
+            centre = goal - rb.e_s
+            half = rho if rb.role == "leader" else 2 * rho
+            corners = centre + half * np.array([[1, 1], [1, -1], [-1, -1], [-1, 1]])
+            if all(ob.distance(c, 0.0) < ob.clearance for c in corners):
+                raise FormationError(f"{src}: obstacle {ob.name!r} (with its clearance "
+                                     f"{ob.clearance:g}) covers robot {rb.id}'s whole target "
+                                     f"region around {centre.round(6).tolist()}: Ω_e is "
+                                     f"unreachable")
 
 
 def _text(where: str, x: Any, limit: int) -> str:

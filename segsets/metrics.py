@@ -282,7 +282,8 @@ def evaluate(result: Any, *, member_tol: float | None = None, nc_tol: float = NC
             k_theta1=convergence_step(E, result.theta1s[i], tol=tol),
             k_omega=convergence_step(E, result.omegas[i], tol=tol),
             final_in_omega=bool(result.omegas[i].contains(E[-1], tol=tol)),
-            v_rms=v, a_rms=a, steps_fallback=int((mode != "mpc").sum()),
+            v_rms=v, a_rms=a,
+            steps_fallback=int(np.isin(mode, ("tail", "hold", "committed")).sum()),
             steps_hold=int((mode == "hold").sum()),
             steps_constrained=int((result.n_constraints[:, i] > 0).sum())))
     lead = [r for r in rows if r.role == "leader"]

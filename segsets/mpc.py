@@ -472,6 +472,16 @@ class FiniteTimeMPC:
         slots are ``0 <= 1``.
     solver_tol : float, keyword-only
         Clarabel's ``tol_gap_abs``, ``tol_gap_rel`` and ``tol_feas`` (both paths).
+    step_slots : int, keyword-only
+        ``K`` half-space slots *per prediction step*: ``h · e[j|k] <= c`` on one
+        ``e[j|k]`` each, ``K`` for every ``j = 1 … N`` (the safe avoidance scheme's rows,
+        :mod:`segsets.avoidance`). They cost ``N·K·(n + 2)`` parameters where a general
+        slot costs ``N·n + 2``, which keeps the fast path's build cheap.
+    terminal : Polytope, keyword-only, optional
+        The terminal set of (8), Ω_e by default. The safe avoidance scheme also builds a
+        *relaxed* controller with ``terminal = E`` (no terminal constraint), for steps at
+        which its half-spaces leave the finite-time problem infeasible
+        (:mod:`segsets.avoidance`); the cost still pulls toward Ω_e.
 
     Attributes
     ----------
@@ -496,7 +506,8 @@ class FiniteTimeMPC:
 
     def __init__(self, system: _System, Omega: Polytope, Phi: Polytope, Q: ArrayLike,
                  R: ArrayLike, N: int, *, cost: CostReading = "set", collision_slots: int = 0,
-                 solver_tol: float = 1e-9) -> None:
+                 solver_tol: float = 1e-9, terminal: Polytope | None = None,
+                 step_slots: int = 0) -> None:
         A, B, U, E = _system_data(system)
         n, m = B.shape
         self._system = system
@@ -504,6 +515,7 @@ class FiniteTimeMPC:
         self.n, self.m = n, m
         self.N = _check_horizon(N)
         self.Omega = _check_set("Omega", Omega, n)
+        self.terminal = self.Omega if terminal is None else _check_set("terminal", terminal, n)
         self.Phi = _check_set("Phi", Phi, m)
         self._proj_Omega = _projector(self.Omega)
         self._proj_Phi = _projector(self.Phi)
@@ -518,12 +530,18 @@ class FiniteTimeMPC:
         if isinstance(S, bool) or not isinstance(S, int | np.integer) or S < 0:
             raise DimensionError(f"collision_slots: expected an integer >= 0, got {S!r}")
         self.S = int(S)
+        K = step_slots
+        if isinstance(K, bool) or not isinstance(K, int | np.integer) or K < 0:
+            raise DimensionError(f"step_slots: expected an integer >= 0, got {K!r}")
+        self.K = int(K)
         self.solver_tol = as_scalar("solver_tol", solver_tol, low=0.0, high=1.0, low_open=True,
                                     high_open=True)
         self.Upsilon, self.Psi = stacked_prediction(A, B, self.N)
         self.build_count = 0
         self._G = np.zeros((self.S, self.N * n))
         self._c = np.ones(self.S)
+        self._Hv = np.zeros((self.N * self.K, n))
+        self._hc = np.ones(self.N * self.K)
         self._build()
         self._fast: _FastPath | None = None
         self._fast, self.path_note = _FastPath.try_build(self)
@@ -555,7 +573,7 @@ class FiniteTimeMPC:
         Ups, Psi = self.Upsilon, self.Psi
         self._e0 = cp.Parameter(n, name="e0")
         self._e0.value = np.zeros(n)
-        keepE = _implied_error_rows(self.A, self.B, self.U, self.E, self.Omega, N).ravel()
+        keepE = _implied_error_rows(self.A, self.B, self.U, self.E, self.terminal, N).ravel()
         self._drop_v = self.cost == "set" and self.U.is_subset(self.Phi)
         self.reductions = {"implied_E_rows": int(keepE.size - keepE.sum()),
                            "dropped_Vp": bool(self._drop_v)}
@@ -578,8 +596,8 @@ class FiniteTimeMPC:
         if EA.shape[0]:
             cons.append(EA @ Psi @ Uf + (EA @ Ups) @ self._e0 <= np.tile(self.E.b, N)[keepE])
         last = slice((N - 1) * n, N * n)
-        cons.append(self.Omega.A @ Psi[last] @ Uf + (self.Omega.A @ Ups[last]) @ self._e0
-                    <= self.Omega.b)
+        T = self.terminal                                              # e[N] ∈ Ω (8)
+        cons.append(T.A @ Psi[last] @ Uf + (T.A @ Ups[last]) @ self._e0 <= T.b)
         if self.S:                                                    # (10)/(11)
             self._Gp = cp.Parameter((self.S, ne), name="G")
             self._cp = cp.Parameter(self.S, name="c")
@@ -588,6 +606,18 @@ class FiniteTimeMPC:
             self._cp.value = self._c
             self._g0.value = np.zeros(self.S)
             cons.append(self._Gp @ (Psi @ Uf) + self._g0 <= self._cp)
+        if self.K:                                                    # per-step slots
+            NK, K = N * self.K, self.K
+            self._Hp = cp.Parameter((NK, n), name="H")
+            self._hcp = cp.Parameter(NK, name="hc")
+            self._h0 = cp.Parameter(NK, name="h0")                   # H · (Υ e0)_j
+            self._Hp.value = self._Hv
+            self._hcp.value = self._hc
+            self._h0.value = np.zeros(NK)
+            for j in range(N):
+                rs = slice(j * K, (j + 1) * K)
+                cons.append(self._Hp[rs] @ (Psi[j * n:(j + 1) * n] @ Uf) + self._h0[rs]
+                            <= self._hcp[rs])
         Qs = np.kron(eye, self.Q)
         Rs = np.kron(eye, self.R)
         QsPsi = Qs @ Psi
@@ -692,7 +722,13 @@ class FiniteTimeMPC:
         if self.cost == "literal":
             ps += [self._ekd, self._ukd]
         if self.S:
-            ps += [self._g0, self._Gp, self._cp]
+            ps += [self._g0]
+        if self.K:
+            ps += [self._h0]
+        if self.S:
+            ps += [self._Gp, self._cp]
+        if self.K:
+            ps += [self._Hp, self._hcp]
         return ps
 
     def _collision_data(self, collision: Any) -> tuple[FloatArray, FloatArray]:
@@ -722,6 +758,54 @@ class FiniteTimeMPC:
             raise DimensionError("G: expected finite numbers, got NaN or inf")
         ca = as_vector("c", c, self.S)
         return Ga.reshape(self.S, self.N * self.n), ca
+
+    def _step_data(self, step_rows: Any) -> tuple[FloatArray, FloatArray]:
+        """``(H (N·K, n), c (N·K,))`` of a solve's ``step_rows = (steps, g, c)``, checked.
+
+        Row ``r`` is ``g[r] · e[steps[r]|k] <= c[r]`` with ``1 <= steps[r] <= N``; at most
+        ``K`` rows per step (:meth:`fits`). Unused slots are ``0 <= 1``.
+        """
+        H, hc = np.zeros((self.N * self.K, self.n)), np.ones(self.N * self.K)
+        if step_rows is None:
+            return H, hc
+        try:
+            st, g, c = step_rows
+        except (TypeError, ValueError):
+            raise DimensionError(f"step_rows: expected None or (steps, g, c), got "
+                                 f"{type(step_rows).__name__}") from None
+        st = np.asarray(st, dtype=np.int64).ravel()
+        g = np.asarray(g, dtype=float).reshape(len(st), self.n) if len(st) else np.zeros(
+            (0, self.n))
+        c = as_vector("step_rows c", c, len(st)) if len(st) else np.zeros(0)
+        if not np.all(np.isfinite(g)):
+            raise DimensionError("step_rows g: expected finite numbers, got NaN or inf")
+        if len(st) and (st.min() < 1 or st.max() > self.N):
+            raise DimensionError(f"step_rows steps: expected 1 <= step <= N = {self.N}")
+        if not self.fits(st):
+            raise DimensionError(f"step_rows: more than K = {self.K} rows on one step")
+        used = np.zeros(self.N, dtype=np.int64)
+        for r in range(len(st)):
+            j = int(st[r]) - 1
+            row = j * self.K + int(used[j])
+            used[j] += 1
+            H[row] = g[r]
+            hc[row] = c[r]
+        return H, hc
+
+    def fits(self, steps: ArrayLike) -> bool:
+        """Do rows on these prediction steps fit in the ``K`` slots per step?"""
+        st = np.asarray(steps, dtype=np.int64).ravel()
+        return bool(len(st) == 0 or np.bincount(st, minlength=self.N + 1).max() <= self.K)
+
+    def _write_step_rows(self, H: FloatArray, hc: FloatArray) -> None:
+        if self.K == 0 or (np.array_equal(H, self._Hv) and np.array_equal(hc, self._hc)):
+            return
+        self._Hv = H.copy()
+        self._hc = hc.copy()
+        self._Hp.value = self._Hv
+        self._hcp.value = self._hc
+        if self._fast is not None:
+            self._fast.collision_changed(self)
 
     def _write_collision(self, G: FloatArray, c: FloatArray) -> None:
         """Write the slots into the compiled problem when they differ from the last solve's.
@@ -768,11 +852,18 @@ class FiniteTimeMPC:
             self._ukd.value = ukd
         if self.S:
             self._g0.value = self._G @ (self.Upsilon @ e0)
+        if self.K:
+            self._h0.value = self._h_free(e0)
+
+    def _h_free(self, e0: FloatArray) -> FloatArray:
+        """``H · (Υ e0)_j`` row by row (the per-step slots' share of the free response)."""
+        free = (self.Upsilon @ e0).reshape(self.N, self.n)
+        return np.einsum("rn,rn->r", self._Hv, np.repeat(free, self.K, axis=0))
 
     # ----------------------------------------------------------------- solving
 
     def solve(self, e0: ArrayLike, *, u_prev: ArrayLike | None = None,
-              collision: Any = None,
+              collision: Any = None, step_rows: Any = None,
               path: Literal["auto", "cvxpy"] = "auto") -> MPCSolution:
         """Solve 𝒫(e[k], Ω_e) at ``e[0|k] = e0``; never raises on infeasibility.
 
@@ -789,6 +880,8 @@ class FiniteTimeMPC:
         collision : None, (G, c) or CollisionSlots, keyword-only
             The collision half-spaces of this solve (10)/(11), ``G`` of shape ``(S, N, n)``
             and ``c`` of shape ``(S,)``; ``None`` = no active slot.
+        step_rows : None or (steps, g, c), keyword-only
+            Rows ``g[r] · e[steps[r]|k] <= c[r]`` for the per-step slots (``step_slots``).
         path : {"auto", "cvxpy"}, keyword-only
             ``"auto"`` uses the fast path when active; ``"cvxpy"`` forces ``problem.solve``.
 
@@ -804,6 +897,11 @@ class FiniteTimeMPC:
         x0 = as_vector("e0", e0, self.n)
         ekd, ukd = self._desired(x0, u_prev)
         self._write_collision(*self._collision_data(collision))
+        if self.K:
+            self._write_step_rows(*self._step_data(step_rows))
+        elif step_rows is not None and len(step_rows[0]):
+            raise DimensionError("step_rows: this controller has no per-step slots "
+                                 "(step_slots=0)")
         if path == "auto" and self._fast is not None:
             status, word, xv, iters = self._fast.solve(self, x0, ekd, ukd)
             p = "fast"
@@ -841,7 +939,8 @@ class FiniteTimeMPC:
         return status, status, np.asarray(self._x.value, dtype=float), iters
 
     def first_solve(self, e0: ArrayLike, *, u_prev: ArrayLike | None = None,
-                    collision: Any = None, K: int = 200) -> MPCSolution:
+                    collision: Any = None, step_rows: Any = None,
+                    K: int = 200) -> MPCSolution:
         """:meth:`solve` that refuses a start outside Θ_N(Ω, U) (Theorem 1's hypothesis).
 
         Raises
@@ -854,7 +953,7 @@ class FiniteTimeMPC:
             The solver failed for another reason (status other than optimal/infeasible).
         """
         x0 = as_vector("e0", e0, self.n)
-        sol = self.solve(x0, u_prev=u_prev, collision=collision)
+        sol = self.solve(x0, u_prev=u_prev, collision=collision, step_rows=step_rows)
         if sol.ok:
             return sol
         if not sol.status.startswith("infeasible"):
@@ -866,7 +965,9 @@ class FiniteTimeMPC:
             raise InfeasibleError(
                 f"e0: {x0.tolist()} is not in Θ_{self.N}(Ω, U) and no horizon up to K = {K} "
                 f"reaches Ω from it") from exc
-        if k <= self.N and self.S and np.any(self._collision_data(collision)[0]):
+        slotted = (self.S and np.any(self._collision_data(collision)[0])) or (
+            step_rows is not None and len(step_rows[0]))
+        if k <= self.N and slotted:
             raise InfeasibleError(
                 f"e0: {x0.tolist()} is in Θ_{self.N}(Ω, U) but the active collision slots make "
                 f"the problem infeasible (status {sol.status!r})")
@@ -944,7 +1045,8 @@ class _FastPath:
 
         params = mpc.parameters
         sizes = [int(np.prod(p.shape)) for p in params]
-        n_fast = 1 + (2 if mpc.cost == "literal" else 0) + (1 if mpc.S else 0)
+        n_fast = (1 + (2 if mpc.cost == "literal" else 0) + (1 if mpc.S else 0)
+                  + (1 if mpc.K else 0))
         self.split = int(sum(sizes[:n_fast]))
         p_tot = int(sum(sizes))
         offs = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
@@ -1020,6 +1122,8 @@ class _FastPath:
             parts += [ekd, ukd]
         if mpc.S:
             parts.append(mpc._G @ (mpc.Upsilon @ e0))
+        if mpc.K:
+            parts.append(mpc._h_free(e0))
         return np.concatenate(parts) if len(parts) > 1 else e0
 
     def _verify_map(self, mpc: FiniteTimeMPC) -> str:
@@ -1077,7 +1181,10 @@ class _FastPath:
         """Recompute the collision part of (q, b, A) and push ``A`` into the solver."""
         import clarabel
 
-        th = np.concatenate([mpc._G.ravel(), mpc._c]) if mpc.S else np.zeros(0)
+        parts = [mpc._G.ravel(), mpc._c] if mpc.S else []
+        if mpc.K:
+            parts += [mpc._Hv.ravel(), mpc._hc]
+        th = np.concatenate(parts) if parts else np.zeros(0)
         self.qc = self.q0 + self.Mq_c @ th
         self.bc = self.b0 + self.Mb_c @ th
         self.Avals = self.A0 + self.MA_c @ th

@@ -172,6 +172,7 @@ def draw_run(ax: Any, result: Any, *, label: str | None = None, linestyle: str |
         if sets:
             poly = _omega_polygon(_set_centre(result, i, P, by_id), result.omegas[i])
             ax.add_patch(Polygon(poly, closed=True, fill=False, ec=c, lw=0.8, alpha=0.9))
+    draw_obstacles(ax, result)
     if perturbations:
         steps = sorted({p.step for p in result.perturbations})
         for p in result.perturbations:
@@ -186,6 +187,36 @@ def draw_run(ax: Any, result: Any, *, label: str | None = None, linestyle: str |
             ax.plot(after[0], after[1], linestyle="none", color="black", ms=5, mew=1.0,
                     marker=_RELOCATION_MARKERS[steps.index(p.step) % len(_RELOCATION_MARKERS)],
                     zorder=4)
+
+
+def draw_obstacles(ax: Any, result: Any, *, step: int | None = None) -> None:
+    """Obstacles: filled grey with their clearance dashed; a moving one at its first and
+    last step of the run with its path dotted (or, with ``step``, where it is then)."""
+    T = int(result.steps)
+    for ob in getattr(result, "obstacles", ()):
+        ks = [step] if step is not None else ([0, T] if ob.moving else [0])
+        for j, k in enumerate(ks):
+            pts = ob.outline(float(k))
+            alpha = 0.55 if (step is not None or j == len(ks) - 1) else 0.25
+            ax.add_patch(Polygon(pts, closed=True, fc="0.55", ec="0.2", lw=0.8, alpha=alpha,
+                                 zorder=1, gid=f"obstacle-{ob.name}"))
+            ring = _clearance_ring(ob, float(k))
+            ax.plot(ring[:, 0], ring[:, 1], ls=":", color="0.3", lw=0.7, zorder=1)
+        if ob.moving and step is None:
+            path = ob.reference(np.linspace(0, T, 50))
+            ax.plot(path[:, 0], path[:, 1], ls="-.", color="0.4", lw=0.8, zorder=1)
+
+
+def _clearance_ring(ob: Any, t: float) -> np.ndarray:
+    """The boundary of the obstacle grown by its clearance (for figures)."""
+    if ob.kind == "disc":
+        c = ob.reference(t)
+        a = np.linspace(0, 2 * np.pi, 64)
+        return c + (ob.radius + ob.clearance) * np.column_stack([np.cos(a), np.sin(a)])
+    from shapely.geometry import Polygon as SPolygon
+
+    ring = SPolygon(ob.outline(t)[:-1]).buffer(ob.clearance, quad_segs=8)
+    return np.asarray(ring.exterior.coords)
 
 
 def legend_extras(result: Any, *, sets: bool, perturbations: bool) -> list[Any]:
@@ -203,6 +234,12 @@ def legend_extras(result: Any, *, sets: bool, perturbations: bool) -> list[Any]:
     if sets:
         out.append(Patch(fill=False, ec="0.3", lw=0.8,
                          label="Ω_e in positions: x_s − Ω_e (leader), x_L[T] − Ω_e (follower)"))
+    if getattr(result, "obstacles", ()):
+        out.append(Patch(fc="0.55", ec="0.2", alpha=0.55, label="obstacle (dotted: its "
+                                                                "clearance)"))
+        if any(ob.moving for ob in result.obstacles):
+            out.append(Line2D([], [], ls="-.", color="0.4", lw=0.8,
+                              label="moving obstacle: path (faint: where it started)"))
     if perturbations and result.perturbations:
         steps = sorted({p.step for p in result.perturbations})
         out.append(Line2D([], [], linestyle="none", marker="o", mfc="none", mec="black",
@@ -251,8 +288,9 @@ def trajectory_figure(result: Any, *, title: str | None = None,
     axis_labels(ax, unit)
     ax.grid(True, lw=0.3)
     h = f", h = {result.h:g} s" if getattr(result, "h", None) else ""
+    scheme = getattr(result, "avoidance", "paper") if result.collision else "off"
     ax.set_title(title or f"{result.name}: {result.steps} steps{h}, N = {result.horizon}, "
-                 f"collision avoidance {'on' if result.collision else 'off'}, "
+                 f"avoidance '{scheme}', "
                  f"{len(result.perturbations)} relocation(s)", fontsize=9)
     # robots by name up to 12; beyond, the markers are still explained
     handles = ax.get_legend_handles_labels()[0] if result.n_robots <= 12 else []
@@ -332,6 +370,85 @@ def _group_zoom(sub: Any, result: Any, group: int, unit: str) -> None:
     axis_labels(sub, unit, fontsize=7)
     ids = ", ".join(str(int(result.ids[i])) for i in members)
     sub.set_title(f"group {group + 1} (robots {ids}) at the end, with Ω_e", fontsize=7.5)
+
+
+def write_animation(result: Any, path: str | os.PathLike[str], *, fps: int = 10,
+                    max_frames: int = 150) -> Path:
+    """An animated GIF of a run (``segsets simulate --animate``), written atomically.
+
+    Each frame shows every robot (its path so far, its position, its Ω_e target outline
+    when it is a leader), the half-spaces a robot was given at that step (its paper-scheme
+    collision records, as short segments), obstacles where they are at that step, and a
+    marker on a robot in the frame it is relocated. At most ``max_frames`` frames (steps
+    are skipped evenly beyond that), drawn with the Pillow writer of matplotlib.
+    """
+    import io
+
+    from matplotlib.animation import PillowWriter
+
+    P = np.asarray(result.positions)
+    T = P.shape[0]
+    frames = np.unique(np.linspace(0, T - 1, min(T, max_frames)).round().astype(int))
+    fig = Figure(figsize=(6.0, 6.0), dpi=80)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(1, 1, 1)
+    lo = P.reshape(-1, 2).min(axis=0)
+    hi = P.reshape(-1, 2).max(axis=0)
+    for ob in getattr(result, "obstacles", ()):
+        for k in (0, T - 1):
+            pts = ob.outline(float(k))
+            lo, hi = np.minimum(lo, pts.min(axis=0)), np.maximum(hi, pts.max(axis=0))
+    pad = 0.08 * float(max(hi - lo)) + 0.5
+    by_step: dict[int, list[Any]] = {}
+    for c in getattr(result, "collisions", ()):
+        by_step.setdefault(int(c.step), []).append(c)
+    relocated = {(int(p.step), int(p.robot)) for p in result.perturbations}
+    by_id = {int(i): k for k, i in enumerate(result.ids)}
+
+    def draw(k: int) -> None:
+        ax.clear()
+        ax.set_xlim(lo[0] - pad, hi[0] + pad)
+        ax.set_ylim(lo[1] - pad, hi[1] + pad)
+        ax.set_aspect("equal")
+        axis_labels(ax)
+        ax.grid(True, lw=0.3)
+        draw_obstacles(ax, result, step=k)
+        for i in range(P.shape[1]):
+            st = robot_style(i)
+            ax.plot(P[:k + 1, i, 0], P[:k + 1, i, 1], color=st["color"], ls=st["linestyle"],
+                    lw=0.9)
+            ax.add_patch(Circle(P[k, i], 0.5 * float(result.r_min), fc=st["color"],
+                                ec="black", lw=0.5, alpha=0.8))
+            if str(result.roles[i]) == "leader" and k == T - 1:
+                poly = _omega_polygon(_set_centre(result, i, P, by_id), result.omegas[i])
+                ax.add_patch(Polygon(poly, closed=True, fill=False, ec=st["color"], lw=0.8))
+            if (k, int(result.ids[i])) in relocated:
+                ax.plot(*P[k, i], marker="*", color="black", ms=12)
+        for c in by_step.get(k, ()):
+            i = by_id[int(c.robot)]
+            g = np.asarray(c.g, dtype=float)
+            t = np.array([-g[1], g[0]]) * float(result.r_min)
+            q = np.asarray(c.neighbour_position, dtype=float)
+            ax.plot([q[0] - t[0], q[0] + t[0]], [q[1] - t[1], q[1] + t[1]], color="red",
+                    lw=0.8)
+        ax.set_title(f"{result.name}: step {k} of {T - 1} (discs: r_min/2 around each "
+                     f"robot; red: half-spaces given)", fontsize=8)
+
+    out = Path(path)
+    tmp = out.with_name(f".{out.stem}.frames-{os.getpid()}.gif")
+    try:
+        writer = PillowWriter(fps=fps)
+        with writer.saving(fig, str(tmp), dpi=80):
+            for k in frames:
+                draw(int(k))
+                writer.grab_frame()
+        data = tmp.read_bytes()
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    from segsets._io import atomic_write
+
+    return atomic_write(out, lambda fh: fh.write(io.BytesIO(data).getvalue()))
 
 
 def save_figure(fig: Figure, path: str | os.PathLike[str]) -> Path:

@@ -116,6 +116,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from segsets.avoidance import AVOIDANCE_SCHEMES, Rows, committed, safe_rows
 from segsets.collision import Detection, close_pairs, constraint, detect, to_slots
 from segsets.errors import DimensionError, InfeasibleError, ParameterError, SegsetsError
 from segsets.formation import Formation
@@ -123,13 +124,16 @@ from segsets.limits import MAX_HORIZON, MAX_STEPS, check_count, check_magnitude
 from segsets.mpc import FiniteTimeMPC
 from segsets.polytope import Polytope
 from segsets.sets import DesiredSets, controllable_sets, desired_sets, min_steps
-from segsets.step import Memory, robot_step
+from segsets.step import Memory, fall_back, robot_step
 
 __all__ = [
+    "DEADLOCK_WINDOW",
     "DEFAULT_MAX_STEPS",
     "DEFAULT_SLOTS",
     "MEMBER_TOL",
+    "OBSTACLE_SLOTS",
     "PAPER_PERTURBATION",
+    "SAFE_SLOTS",
     "SETTLE_STEPS",
     "AutoHorizon",
     "CollisionRecord",
@@ -151,6 +155,20 @@ FloatArray = NDArray[np.float64]
 
 #: Collision slots per robot (half-spaces available to Sec. III-C at each step).
 DEFAULT_SLOTS: int = 4
+
+#: Slots per robot and prediction step of the safe scheme (its rows cover the whole
+#: horizon: a robot rarely has more than two neighbours close enough to bind at one step).
+SAFE_SLOTS: int = 3
+
+#: Slots per prediction step for obstacles under the paper scheme.
+OBSTACLE_SLOTS: int = 2
+
+#: Deadlock: a robot outside Ω_e that moved less than DEADLOCK_MOVE·r_min over the last
+#: DEADLOCK_WINDOW steps is reported, and (safe scheme) the hyperplanes of its pairs are
+#: turned by DEADLOCK_TURN radians for the next DEADLOCK_WINDOW steps (right-hand rule).
+DEADLOCK_WINDOW: int = 15
+DEADLOCK_MOVE: float = 0.05
+DEADLOCK_TURN: float = 0.4
 
 #: With ``steps=None``: stop once every robot has been in Ω_e for this many consecutive
 #: states after the last relocation ...
@@ -588,6 +606,8 @@ class SimResult:
     omegas: tuple[Polytope, ...] = field(repr=False)
     theta1s: tuple[Polytope, ...] = field(repr=False)
     wall_time: float = 0.0
+    avoidance: str = "paper"
+    obstacles: tuple[Any, ...] = field(default=(), repr=False)
 
     @property
     def steps(self) -> int:
@@ -605,8 +625,9 @@ class SimResult:
 
     @property
     def n_fallbacks(self) -> int:
-        """Number of (step, robot) without a solution of the MPC (tail or hold)."""
-        return int((self.mode != "mpc").sum())
+        """Number of (step, robot) that followed no plan of this step (tail, hold, or the
+        safe scheme's committed trajectory); "relaxed" plans are plans, not fallbacks."""
+        return int(np.isin(self.mode, ("tail", "hold", "committed")).sum())
 
     def index(self, robot_id: int) -> int:
         """Position of robot ``robot_id`` in the arrays."""
@@ -669,6 +690,7 @@ class SimResult:
             "event_detail": np.array([e.detail for e in ev], dtype=np.str_),
             "meta_name": np.array(self.name), "meta_source": np.array(self.source),
             "meta_trigger": np.array(self.trigger_name),
+            "meta_avoidance": np.array(self.avoidance),
             "meta_scalars": np.array([self.horizon, self.h, self.r, self.r_min, self.rho,
                                       float(self.collision), self.collision_slots,
                                       self.noise_std, self.wall_time]),
@@ -757,6 +779,7 @@ class _Robot:
     goal: FloatArray
     u_d_const: FloatArray          # leaders: the input that keeps x_s still
     theta_seq: list[Polytope] | None = None   # Θ_1..Θ_N, computed on first need (Remark 3)
+    relaxed: FiniteTimeMPC | None = None      # safe scheme: the same MPC without e[N] ∈ Ω
 
 
 class _Log:
@@ -788,7 +811,7 @@ _CONTROLLER_CACHE_SIZE: int = 256
 
 
 def _controller(system: Any, ds: DesiredSets, Q: FloatArray, R: FloatArray, N: int, cost: str,
-                S: int) -> FiniteTimeMPC:
+                S: int, *, relaxed: bool = False, K: int = 0) -> FiniteTimeMPC:
     """A compiled :class:`FiniteTimeMPC` for this data, built once per process.
 
     Building one with collision slots costs ~(S·N·n) cvxpy data evaluations (the fast
@@ -801,10 +824,11 @@ def _controller(system: Any, ds: DesiredSets, Q: FloatArray, R: FloatArray, N: i
 
     key = (b(system.A), b(system.B), b(system.U.A), b(system.U.b), b(system.E.A),
            b(system.E.b), b(ds.Omega.A), b(ds.Omega.b), b(ds.phi.A), b(ds.phi.b), b(Q), b(R),
-           int(N), str(cost), int(S))
+           int(N), str(cost), int(S), bool(relaxed), int(K))
     mpc = _CONTROLLERS.get(key)
     if mpc is None:
-        mpc = FiniteTimeMPC(system, ds.Omega, ds.phi, Q, R, N, cost=cost, collision_slots=S)
+        mpc = FiniteTimeMPC(system, ds.Omega, ds.phi, Q, R, N, cost=cost, collision_slots=S,
+                            terminal=system.E if relaxed else None, step_slots=K)
         if len(_CONTROLLERS) >= _CONTROLLER_CACHE_SIZE:
             _CONTROLLERS.pop(next(iter(_CONTROLLERS)))
         _CONTROLLERS[key] = mpc
@@ -842,9 +866,9 @@ def simulate(formation: Formation, *, steps: int | None = None, collision: bool 
              perturbations: Iterable[Perturbation] = (), noise_std: float = 0.0,
              rng: np.random.Generator | int | None = None, trigger: Any = None,
              progress: bool = False, horizon: int | None = None,
-             collision_slots: int = DEFAULT_SLOTS, max_steps: int = DEFAULT_MAX_STEPS,
+             collision_slots: int | None = None, max_steps: int = DEFAULT_MAX_STEPS,
              sets: dict[int, DesiredSets] | None = None, detection: str = "robot",
-             timing: str = "paper") -> SimResult:
+             timing: str = "paper", avoidance: str | None = None) -> SimResult:
     """Run the formation's closed loop (see the module docstring for the timing).
 
     Parameters
@@ -855,7 +879,11 @@ def simulate(formation: Formation, *, steps: int | None = None, collision: bool 
         :data:`SETTLE_STEPS` consecutive states after the last relocation, at most
         ``max_steps``.
     collision : bool
-        On-demand collision avoidance (Sec. III-C) on or off.
+        False switches avoidance off (``avoidance="off"``), whatever else is said.
+    avoidance : {"paper", "safe", "off"}, optional
+        The scheme (:mod:`segsets.avoidance`); default the formation's (``[avoidance]
+        scheme``, "safe" unless the file says otherwise). Obstacles of the formation are
+        avoided by "paper" and "safe" alike.
     perturbations : iterable of Perturbation
         Relocations (e.g. ``PAPER_PERTURBATION.draw(ids)``); each step must be < ``steps``.
     noise_std : float
@@ -869,8 +897,10 @@ def simulate(formation: Formation, *, steps: int | None = None, collision: bool 
         and how many robots are in Ω_e; a bar on a terminal, plain lines otherwise.
     horizon : int, optional
         MPC horizon N; default the formation's.
-    collision_slots : int
-        ``S``, half-spaces available per robot and step.
+    collision_slots : int, optional
+        Paper scheme: ``S``, half-spaces per robot and step. Safe scheme: ``K``, half-spaces
+        per robot and *prediction* step. Default the formation's ``avoidance.slots``, else
+        :data:`DEFAULT_SLOTS` (paper) or :data:`SAFE_SLOTS` (safe).
     max_steps : int
         Cap for ``steps=None``.
     sets : dict, optional
@@ -904,7 +934,17 @@ def simulate(formation: Formation, *, steps: int | None = None, collision: bool 
     check_count("steps" if T_fixed is not None else "max_steps", cap, MAX_STEPS,
                 "every step logs every robot's plan; see segsets.limits")
     N = formation.horizon if horizon is None else _check_int("horizon", horizon, 1)
+    scheme = "off" if not collision else (formation.avoidance if avoidance is None
+                                          else avoidance)
+    if scheme not in AVOIDANCE_SCHEMES:
+        raise ParameterError(f"avoidance: expected one of {AVOIDANCE_SCHEMES}, got {scheme!r}")
+    if collision_slots is None:
+        collision_slots = (formation.avoidance_slots if formation.avoidance_slots is not None
+                           else SAFE_SLOTS if scheme == "safe" else DEFAULT_SLOTS)
     S = _check_int("collision_slots", collision_slots, 0)
+    obstacles = tuple(formation.obstacles) if scheme != "off" else ()
+    # per-step slots: the safe scheme's rows, or the paper scheme's obstacle rows
+    K = S if scheme == "safe" else (OBSTACLE_SLOTS if obstacles and scheme == "paper" else 0)
     try:
         sigma = float(noise_std)
     except (TypeError, ValueError):
@@ -958,9 +998,14 @@ def simulate(formation: Formation, *, steps: int | None = None, collision: bool 
         goal = goals[rb.group]
         robots.append(_Robot(i, rb.id, pos_of[rb.leader], lead,
                              _controller(sys_, ds, rb.Q, rb.R, N, formation.cost,
-                                         S if collision else 0),
+                                         S if scheme == "paper" else 0, K=K),
                              ds, goal,
                              _leader_hold_input(formation, goal) if lead else np.zeros(m)))
+    if scheme == "safe" or obstacles:
+        for r in robots:
+            rb = specs[r.idx]
+            r.relaxed = _controller(sys_, r.sets, rb.Q, rb.R, N, formation.cost,
+                                    S if scheme == "paper" else 0, relaxed=True, K=K)
     # leaders first: a follower needs its leader's predicted positions and applied input
     order = [r for r in robots if r.is_leader] + [r for r in robots if not r.is_leader]
     lidx = np.array([r.leader_idx for r in robots])
@@ -974,6 +1019,18 @@ def simulate(formation: Formation, *, steps: int | None = None, collision: bool 
     def desired_now(x: FloatArray) -> FloatArray:
         return np.where(is_lead[:, None], goal_arr, x[lidx])
 
+    if scheme == "safe":
+        if B.shape[0] != B.shape[1] or abs(np.linalg.det(B)) < 1e-12:
+            raise ParameterError("avoidance: the safe scheme needs the position model "
+                                 "x⁺ = A x + B u with B invertible (a robot must be able to "
+                                 "follow its committed path); use 'paper' or 'off'")
+        _check_separated(np.array([rb.x0 for rb in specs]), ids, formation.r_min)
+    # an upper bound on how far a new plan's position at j can stray from the committed one:
+    # a leader moves at most vmax per step, a follower twice that (leader + error); rows
+    # whose committed margin exceeds it cannot be violated (exact pruning)
+    vmax = float(max(np.linalg.norm(B @ v) for v in sys_.U.vertices))
+    reach = 4.0 * vmax * np.arange(N + 1) * (1 + 1e-9) + 1e-9
+    turn_until = np.full(n, -1)
     # the run's state: positions, predictions, and each robot's Memory
     x = np.array([rb.x0 for rb in specs], dtype=float)
     memory = [Memory() for _ in robots]
@@ -1013,11 +1070,25 @@ def simulate(formation: Formation, *, steps: int | None = None, collision: bool 
             # 3. trigger: feed the measurement, or the prediction
             dev, feed = _trigger(trig, k, e_meas, e_pred, log)
             e_fed = np.where(feed[:, None], e_meas, e_pred)
-            # 4. constrain: half-spaces from last step's predicted paths
+            # 4. constrain: half-spaces from last step's predicted paths (paper), or from
+            # everybody's committed trajectory (safe, and obstacles in both schemes)
             dets_by: dict[int, list[Detection]] = {}
-            if collision and S and paths_prev is not None:
+            if scheme == "paper" and S and paths_prev is not None:
                 for d in _detections(paths_prev, formation.r_min, detection, timing):
                     dets_by.setdefault(d.robot, []).append(d)
+            P = None
+            if scheme == "safe" or obstacles:
+                P = committed(paths_prev, x, N)
+                for p_ in by_step.get(k, ()):   # a relocated robot's old path is void
+                    P[pos_of[p_.robot]] = x[pos_of[p_.robot]]
+            if k >= DEADLOCK_WINDOW:
+                stuck = _deadlocked(X, k, e_true, robots, formation.r_min)
+                for i in np.flatnonzero(stuck & (turn_until < k)):
+                    events.append(SimEvent(k, robots[i].id, "deadlock", f"outside Ω_e and "
+                                           f"moved < {DEADLOCK_MOVE:g}·r_min in "
+                                           f"{DEADLOCK_WINDOW} steps"))
+                    turn_until[i] = k + DEADLOCK_WINDOW
+            turning = turn_until >= k
             # 5. solve (or fall back), leaders first; 6. predict
             U_app = np.zeros((n, m))
             Ue_app = np.zeros((n, m))
@@ -1041,8 +1112,17 @@ def simulate(formation: Formation, *, steps: int | None = None, collision: bool 
                                    ids, coll_log, events)
                     nc[i] = slots.n_active
                 try:
-                    out = robot_step(r.mpc, e_fed[i], memory[i], k=k, hold_input=u_d,
-                                     collision=slots, first=k == 0)
+                    if P is None:
+                        out = robot_step(r.mpc, e_fed[i], memory[i], k=k, hold_input=u_d,
+                                         collision=slots, first=k == 0)
+                    else:
+                        rows = safe_rows(P, i, xd_traj, formation.r_min, obstacles, k=k,
+                                         turning=turning, turn=DEADLOCK_TURN,
+                                         pairs=scheme == "safe")
+                        fb = (_committed_fallback(P[i], xd_traj, e_fed[i], A, B)
+                              if scheme == "safe" else None)
+                        out, nc[i] = _solve_with_rows(r.mpc, r.relaxed, rows, slots, e_fed[i],
+                                                      memory[i], k, u_d, fb, S, reach)
                 except InfeasibleError as exc:
                     raise InfeasibleError(f"robot {r.id} ({specs[i].role}): {exc}") from None
                 memory[i] = out.memory
@@ -1079,8 +1159,8 @@ def simulate(formation: Formation, *, steps: int | None = None, collision: bool 
     return SimResult(
         name=formation.name, source=formation.source, horizon=N,
         h=float(formation.h) if formation.h is not None else 1.0,
-        r=formation.r, r_min=formation.r_min, rho=formation.rho, collision=bool(collision),
-        collision_slots=S if collision else 0, noise_std=sigma,
+        r=formation.r, r_min=formation.r_min, rho=formation.rho, collision=scheme != "off",
+        collision_slots=S if scheme != "off" else 0, noise_std=sigma,
         trigger_name=type(trig).__name__,
         ids=_ro(np.array(ids, dtype=np.int64)),
         roles=_ro(np.array([rb.role for rb in specs], dtype=np.str_)),
@@ -1102,8 +1182,106 @@ def simulate(formation: Formation, *, steps: int | None = None, collision: bool 
         events=tuple(events),
         omegas=tuple(r.sets.Omega for r in robots),
         theta1s=tuple(r.sets.theta1 for r in robots),
-        wall_time=time.perf_counter() - t_run,
+        wall_time=time.perf_counter() - t_run, avoidance=scheme, obstacles=obstacles,
     )
+
+
+#: Rounds of constraint generation per robot and step (solve, add the violated rows).
+_ROUNDS: int = 4
+
+#: A row counts as violated by a plan when it misses by more than this (the rows carry
+#: SAFETY_MARGIN already, so the exact certificate still holds).
+_ROW_TOL: float = 1e-9
+
+
+def _solve_with_rows(mpc: FiniteTimeMPC, relaxed: FiniteTimeMPC | None, rows: Rows,
+                     base: Any, e: FloatArray, mem: Memory, k: int, u_d: FloatArray,
+                     fb: tuple[FloatArray, FloatArray] | None, S: int, reach: FloatArray
+                     ) -> tuple[Any, int]:
+    """Phase 5 with the safe scheme's rows (and/or obstacle rows): constraint generation.
+
+    Only rows that can be violated (committed margin below the reach) are candidates; the
+    tightest fill the per-step slots, the plan is checked against every candidate, violated
+    ones are added and the problem solved again. A plan is used only if it keeps every
+    candidate. When the finite-time problem cannot, the ``relaxed`` one (no terminal
+    constraint, mode "relaxed") is tried the same way; otherwise the robot falls back (its
+    committed trajectory under "safe").
+    """
+    nb = base.n_active if base is not None else 0
+    if k == 0:
+        mpc.first_solve(e, collision=base)  # Theorem 1's hypothesis e[0] ∈ Θ_N
+    live = np.flatnonzero(rows.margin < reach[rows.step])
+    live = live[np.argsort(rows.margin[live], kind="stable")]
+    Kj = mpc.K
+    out, why, used = None, "", nb
+    for ctrl in (mpc, relaxed):
+        if ctrl is None:
+            continue
+        count = np.zeros(mpc.N + 1, dtype=np.int64)
+        active: list[int] = []
+        for rr in live:   # the tightest rows first, at most half the slots of each step
+            if count[rows.step[rr]] < max(1, Kj // 2):
+                active.append(int(rr))
+                count[rows.step[rr]] += 1
+        for _ in range(_ROUNDS):
+            a = np.array(active, dtype=np.int64)
+            out = robot_step(ctrl, e, mem, k=k, hold_input=u_d, collision=base,
+                             step_rows=(rows.step[a], rows.g[a], rows.c[a]), fallback=fb)
+            used = nb + len(active)
+            if out.mode != "mpc":
+                why = f"MPC status {out.status!r}"
+                break
+            v = rows.violation(out.E)[live] if len(live) else np.zeros(0)
+            bad = [int(live[j]) for j in np.argsort(-v) if v[j] > _ROW_TOL]
+            bad = [b for b in bad if b not in active]
+            if not bad:
+                if ctrl is relaxed:
+                    out = replace(out, mode="relaxed", memory=replace(out.memory,
+                                                                      mode="relaxed"))
+                return out, used
+            added = 0
+            for b in bad:
+                if count[rows.step[b]] < Kj:
+                    active.append(b)
+                    count[rows.step[b]] += 1
+                    added += 1
+            if added == 0:
+                why = f"its half-spaces do not fit in {Kj} slots per step"
+                break
+        else:
+            why = f"its half-spaces were still violated after {_ROUNDS} rounds"
+    assert out is not None
+    return fall_back(mpc, e, mem, out.solution, k=k, hold_input=u_d, fallback=fb,
+                     why=why), used
+
+
+def _committed_fallback(Pi: FloatArray, xd: FloatArray, e: FloatArray, A: FloatArray,
+                        B: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """A robot's fallback under "safe": the input that takes it to its committed next
+    position, and the errors of its committed trajectory (``e = x_d − P``)."""
+    E = xd - Pi
+    E[0] = e
+    u_e = np.linalg.solve(B, E[1] - A @ e)
+    return u_e, E
+
+
+def _check_separated(x0: FloatArray, ids: list[int], r_min: float) -> None:
+    """The safe scheme's guarantee starts from a start with every pair >= r_min apart."""
+    pairs = close_pairs(x0, r_min)
+    if len(pairs):
+        a, b = pairs[0]
+        raise InfeasibleError(f"avoidance: robots {ids[a]} and {ids[b]} start "
+                              f"{math.dist(x0[a], x0[b]):.4g} apart, closer than r_min = "
+                              f"{r_min:g}: no scheme can keep that pair apart (the safe "
+                              f"scheme's guarantee starts from a separated start)")
+
+
+def _deadlocked(X: list[FloatArray], k: int, e_true: FloatArray, robots: list[_Robot],
+                r_min: float) -> NDArray[np.bool_]:
+    """Robots outside Ω_e that moved less than DEADLOCK_MOVE·r_min in DEADLOCK_WINDOW steps."""
+    moved = np.linalg.norm(X[k] - X[k - DEADLOCK_WINDOW], axis=1)
+    out = np.array([not r.sets.Omega.contains(e_true[r.idx], tol=MEMBER_TOL) for r in robots])
+    return out & (moved < DEADLOCK_MOVE * r_min)
 
 
 def _relocate(x: FloatArray, due: Iterable[Perturbation], pos_of: dict[int, int],

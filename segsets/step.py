@@ -46,7 +46,7 @@ from numpy.typing import ArrayLike, NDArray
 from segsets.errors import DimensionError
 from segsets.mpc import FiniteTimeMPC, MPCSolution
 
-__all__ = ["Memory", "Step", "robot_step", "roll"]
+__all__ = ["Memory", "Step", "fall_back", "robot_step", "roll"]
 
 FloatArray = NDArray[np.float64]
 
@@ -61,7 +61,7 @@ class Memory:
         The input sequence of the last feasible plan, for the shifted-tail fallback.
     k : int
         The step that plan was made at (−1: none yet).
-    mode : {"mpc", "tail", "hold"}
+    mode : {"mpc", "tail", "hold", "committed"}
         What the robot did at the last step.
     u_next : ndarray (m,) or None
         ``u_e[1|k]`` of the sequence the robot followed at step k: the literal cost's
@@ -85,7 +85,7 @@ class Step:
     E : ndarray (N+1, n) or None
         The predicted errors ``e[0..N|k]`` of what the robot follows (its plan or the
         tail); None when it holds still (the caller knows the motion: ``u = 0``).
-    mode : {"mpc", "tail", "hold"}
+    mode : {"mpc", "tail", "hold", "committed"}
     status : str
         The solver's status of this step's solve.
     solution : MPCSolution
@@ -120,7 +120,9 @@ def _second(U: FloatArray) -> FloatArray:
 
 
 def robot_step(mpc: FiniteTimeMPC, e_fed: ArrayLike, memory: Memory, *, k: int,
-               hold_input: ArrayLike, collision: Any = None, first: bool = False) -> Step:
+               hold_input: ArrayLike, collision: Any = None, first: bool = False,
+               fallback: tuple[FloatArray, FloatArray] | None = None,
+               step_rows: Any = None) -> Step:
     """Solve robot's MPC at ``e_fed`` (with ``collision``), or fall back; see the module.
 
     Parameters
@@ -137,8 +139,13 @@ def robot_step(mpc: FiniteTimeMPC, e_fed: ArrayLike, memory: Memory, *, k: int,
         The error input that makes the robot stand still (``u_e = u_d``, so ``u = 0``).
     collision : None, (G, c) or CollisionSlots
         This step's half-spaces (:meth:`FiniteTimeMPC.solve`).
+    step_rows : None or (steps, g, c)
+        This step's per-step rows (the safe scheme's, :meth:`FiniteTimeMPC.solve`).
     first : bool
         Use :meth:`FiniteTimeMPC.first_solve`: refuse a start outside Θ_N.
+    fallback : (u_e (m,), E (N+1, n)), optional
+        What to do if the solve fails, instead of the tail: the safe avoidance scheme's
+        committed trajectory (:mod:`segsets.avoidance`), ``mode = "committed"``.
 
     Raises
     ------
@@ -151,26 +158,47 @@ def robot_step(mpc: FiniteTimeMPC, e_fed: ArrayLike, memory: Memory, *, k: int,
         raise DimensionError(f"hold_input: expected shape ({mpc.m},), got {u_hold.shape}")
     u_prev = memory.u_next if mpc.cost == "literal" else None
     if first:
-        sol = mpc.first_solve(e, u_prev=u_prev, collision=collision)
+        sol = mpc.first_solve(e, u_prev=u_prev, collision=collision, step_rows=step_rows)
     else:
-        sol = mpc.solve(e, u_prev=u_prev, collision=collision)
-    event: tuple[str, str] | None = None
+        sol = mpc.solve(e, u_prev=u_prev, collision=collision, step_rows=step_rows)
     if sol.ok:
         U = sol.U
-        if memory.mode != "mpc":
+        event = None
+        if memory.mode in ("tail", "hold", "committed"):
             event = ("resumed", f"MPC solved again ({sol.status}) after {memory.mode}")
         mem = Memory(U, int(k), "mpc", _second(U))
         return Step(U[0].copy(), sol.E, "mpc", sol.status, sol, event, mem)
+    return fall_back(mpc, e, memory, sol, k=k, hold_input=u_hold, fallback=fallback)
+
+
+def fall_back(mpc: FiniteTimeMPC, e_fed: ArrayLike, memory: Memory, sol: MPCSolution, *,
+              k: int, hold_input: ArrayLike,
+              fallback: tuple[FloatArray, FloatArray] | None = None,
+              why: str | None = None) -> Step:
+    """The step of a robot whose plan is not used (see the module docstring).
+
+    ``fallback`` (the committed trajectory of the safe scheme) wins over the tail; ``why``
+    replaces the solver status in the event text (e.g. "its half-spaces do not fit").
+    """
+    e = np.asarray(e_fed, dtype=float)
+    u_hold = np.asarray(hold_input, dtype=float)
+    reason = why or f"MPC status {sol.status!r}"
+    event: tuple[str, str] | None = None
+    if fallback is not None:
+        u_fb, E_fb = (np.asarray(a, dtype=float) for a in fallback)
+        if memory.mode != "committed":
+            event = ("committed", f"{reason}: following its committed trajectory")
+        mem = Memory(memory.plan, memory.k, "committed", None)
+        return Step(u_fb.copy(), E_fb, "committed", sol.status, sol, event, mem)
     j = int(k) - memory.k
     if memory.plan is not None and j < mpc.N:
         tail = np.vstack([memory.plan[j:], np.zeros((j, mpc.m))])
         if memory.mode != "tail":
-            event = ("tail", f"MPC status {sol.status!r}: following the tail of the plan of "
-                             f"step {memory.k}")
+            event = ("tail", f"{reason}: following the tail of the plan of step {memory.k}")
         mem = Memory(memory.plan, memory.k, "tail", _second(tail))
         return Step(tail[0].copy(), roll(mpc.A, mpc.B, e, tail), "tail", sol.status, sol,
                     event, mem)
     if memory.mode != "hold":
-        event = ("hold", f"MPC status {sol.status!r} and no tail left: holding still (u = 0)")
+        event = ("hold", f"{reason} and no tail left: holding still (u = 0)")
     mem = Memory(memory.plan, memory.k, "hold", None)
     return Step(u_hold.copy(), None, "hold", sol.status, sol, event, mem)

@@ -27,3 +27,8 @@ CERT_MARGIN: float = 1e-9
 
 #: Tolerance used to detect that a set iteration (``Ω ← Ω ∩ Pre(Ω)``) has converged.
 FIXPOINT_TOL: float = 1e-9
+
+#: Margin (relative and absolute) added to r_min and to obstacle clearances in the
+#: constraints of the safe avoidance scheme, so that a plan met to the solver's accuracy
+#: still passes the exact safety certificate at the bare r_min (1 µm for metres).
+SAFETY_MARGIN: float = 1e-6

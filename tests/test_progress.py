@@ -1,4 +1,4 @@
-"""The progress convention: a bar on a terminal, plain periodic lines otherwise, nothing when off."""
+"""The progress convention: a tqdm bar on a terminal, plain periodic lines, or nothing."""
 
 from __future__ import annotations
 

@@ -310,7 +310,7 @@ def test_tail_fallback_when_collision_slots_make_the_problem_infeasible():
         "groups": [{"leader": 1, "goal": [3.0, 0.0]}, {"leader": 2, "goal": [-3.0, 0.0]}],
         "robots": [{"id": 1, "position": [-3.0, 0.0], "Q": 15.0, "R": 10.0},
                    {"id": 2, "position": [3.0, 0.0], "Q": 15.0, "R": 10.0}]})
-    res = simulate(fm)
+    res = simulate(fm, avoidance="paper")
     tails = np.argwhere(res.mode == "tail")
     assert len(tails) > 0 and res.held == ()
     k, i = tails[0]
@@ -339,7 +339,7 @@ def test_hold_when_no_tail_is_left(monkeypatch):
 
     fm = group_formation(horizon=4, followers=0)
     monkeypatch.setattr(FiniteTimeMPC, "solve", flaky)
-    res = simulate(fm, steps=12)
+    res = simulate(fm, steps=12, avoidance="paper")
     assert res.mode[:2, 0].tolist() == ["mpc", "mpc"]
     assert res.mode[2:5, 0].tolist() == ["tail"] * 3              # k − k0 = 1, 2, 3 < N = 4
     assert res.mode[5:8, 0].tolist() == ["hold"] * 3
@@ -395,7 +395,7 @@ def test_collision_records_and_slots():
         "groups": [{"leader": 1, "goal": [3.0, 0.0]}, {"leader": 2, "goal": [0.2, 3.0]}],
         "robots": [{"id": 1, "position": [-3.0, 0.0], "Q": 15.0, "R": 10.0},
                    {"id": 2, "position": [0.2, -3.0], "Q": 15.0, "R": 10.0}]})
-    res = simulate(fm)
+    res = simulate(fm, avoidance="paper")
     assert res.collisions and (res.n_constraints > 0).any()
     for c in res.collisions:
         i = res.index(c.robot)

@@ -63,7 +63,8 @@ def _paper(name: str, *, collision: bool, perturbed: bool):
     sets = formation_sets(fm)
     N = auto_horizon(fm, sets=sets).horizon
     perts = PAPER_PERTURBATION.draw([rb.id for rb in fm.robots]) if perturbed else ()
-    return fm, simulate(fm, horizon=N, collision=collision, perturbations=perts, sets=sets)
+    return fm, simulate(fm, horizon=N, collision=collision, perturbations=perts, sets=sets,
+                        avoidance="paper")
 
 
 def _two_leaders(p1, g1, p2, g2, extra: int):
@@ -102,7 +103,7 @@ def test_constructed_crossing_collides_without_avoidance():
 def test_constructed_crossing_avoided():
     """Holds: with avoidance on, the same encounter keeps >= r_min − TOL; both converge."""
     fm, N = _two_leaders(*SKEWED, extra=5)
-    res = simulate(fm, horizon=N, collision=True)
+    res = simulate(fm, horizon=N, collision=True, avoidance="paper")
     assert _pair_distances(res).min() >= fm.r_min - TOL
     assert res.in_omega(res.steps).all()
     assert len(res.collisions) > 0          # the avoidance actually acted
@@ -112,7 +113,7 @@ def test_counterexample_head_on():
     """Fails: an exactly head-on pair (N = 17) still passes closer than r_min with avoidance on;
     both still converge."""
     fm, N = _two_leaders(*HEAD_ON, extra=5)
-    res = simulate(fm, horizon=N, collision=True)
+    res = simulate(fm, horizon=N, collision=True, avoidance="paper")
     assert _pair_distances(res).min() < fm.r_min - 0.1
     assert res.in_omega(res.steps).all()
 

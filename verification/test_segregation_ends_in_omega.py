@@ -47,7 +47,7 @@ def _run(name: str, collision: bool):
     fm = load_formation(ROOT / "scenarios" / name)
     sets = formation_sets(fm)
     N = auto_horizon(fm, sets=sets).horizon
-    return fm, simulate(fm, horizon=N, collision=collision, sets=sets)
+    return fm, simulate(fm, horizon=N, collision=collision, sets=sets, avoidance="paper")
 
 
 def _final_leader_distances(res) -> dict[int, float]:
@@ -117,7 +117,7 @@ def _inner_approach(collision: bool):
         "groups": [{"leader": 1, "goal": [0.0, 0.0], "followers": [2]}],
         "robots": [{"id": 1, "position": [0.0, 0.0], "Q": 15.0, "R": 10.0},
                    {"id": 2, "initial_error": [0.2, 0.4], "Q": 25.0, "R": 10.0}]})
-    return fm, simulate(fm, collision=collision)
+    return fm, simulate(fm, collision=collision, avoidance="paper")
 
 
 def test_counterexample_follower_in_omega_closer_than_r_min():

@@ -1,0 +1,554 @@
+r"""Collision avoidance with a closed-loop guarantee: the ``safe`` scheme, and obstacles.
+
+Three schemes are offered by :func:`segsets.sim.simulate` (``avoidance=``):
+
+``"paper"``
+    Sec. III-C as printed (with the sign of (10) corrected, :mod:`segsets.collision`): one
+    linearised half-space on the predicted error at the first predicted conflict. It does
+    **not** keep pairs apart in closed loop (``verification/test_closed_loop_collisions.py``).
+``"safe"``
+    The scheme of this module (below). Every robot is constrained over its **whole**
+    horizon by separating half-spaces computed from everybody's *committed* trajectories,
+    with the margin split between the two robots of a pair, and its fallback follows its
+    own committed trajectory, which those half-spaces already keep apart.
+``"off"``
+    No avoidance.
+
+The committed trajectory
+------------------------
+At step ``k`` the committed trajectory of robot ``i`` is what it would do if it never
+solved again: the positions its last step predicted, shifted by one,
+``P_i(k+j) = x_i[j+1|k−1]`` for ``j = 0 … N−1``, then held, ``P_i(k+N) = x_i[N|k−1]``
+(:func:`committed`). At ``k = 0`` it is the start, held. Its first point is the robot's
+position now (nominal dynamics).
+
+The half-spaces (for the single-integrator position model ``x⁺ = x + B u``, ``B``
+invertible)
+---------------------------------------------------------------------------------------
+For every pair ``{i, l}`` and every ``j = 1 … N`` let ``d = P_i(k+j) − P_l(k+j)``,
+``n = d/‖d‖`` and ``m`` the midpoint. Robot ``i`` must keep ``nᵀ(x_i[j|k] − m) >= r/2`` and
+robot ``l`` the mirror image, with ``r = r_min`` plus a tiny margin
+(:data:`~segsets.tolerance.SAFETY_MARGIN`, so that solver rounding never costs the exact
+certificate). If both hold, ``nᵀ(x_i − x_l) >= r``, so ``‖x_i − x_l‖ >= r`` — whatever the two
+robots decide **at the same step**, because both use the same hyperplane. For an obstacle
+``O`` with clearance ``c``, let ``o`` be the point of ``O(k+j)`` closest to ``P_i(k+j)`` and
+``n`` the unit vector from ``o`` to it: robot ``i`` keeps ``nᵀ(x_i[j|k] − o) >= c``, which
+gives ``dist(x_i, O(k+j)) >= c`` since ``O(k+j)`` lies behind its supporting line at ``o``.
+
+With ``x_i[j|k] = x_d,i[j|k] − e_i[j|k]`` each is one affine row on ``e_i[j|k]``
+(:class:`Rows`), a slot of the MPC (10)/(11).
+
+What it guarantees (proved in ``verification/test_safe_avoidance.py``)
+---------------------------------------------------------------------
+Assume nominal dynamics (no measurement noise, no relocation), obstacles that are
+convex (discs and polygons) with known motion, and a start at which every pair is at
+least ``r_min`` apart and every robot at least its clearance from every obstacle. Then at
+every sampled step every pair is ``>= r_min`` apart and every robot ``>= clearance`` from
+every static obstacle, by induction on ``k``: each robot either follows a plan that keeps
+its half-spaces, or its committed trajectory, and committed trajectories are separated
+(they were a step's plans, or committed trajectories, of the step before). A committed
+trajectory ends by holding still, so a **moving** obstacle is avoided while robots
+plan, but nothing can stop a moving obstacle from running into a robot that holds still.
+
+Between samples the robots move on straight segments, and the bound degrades gracefully:
+if every robot moves at most ``δ`` per step, a pair ``>= r`` apart at both ends of a step
+is ``>= sqrt(r² − δ²)`` apart throughout it (:func:`between_samples`; the chord of a
+circle of radius ``r`` of length ``2δ``). Raising ``r`` to ``sqrt(r_min² + δ²)`` keeps
+``r_min`` at all times.
+
+Leaders keep their finite-time convergence: the shifted plan with the held last point
+(``u_e = 0 ∈ Φ``) is feasible for the new half-spaces and the terminal set, so the
+argument of Theorem 1 goes through unchanged. A follower's positions depend on its
+leader's new plan, so its constrained problem can be infeasible; it then follows its
+committed trajectory, which is collision-free. **Deadlock** — robots that stop making
+progress outside Ω_e, each waiting for the other — is possible in every scheme of this
+family; :func:`segsets.sim.simulate` detects it (no progress over a window) and reports it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from fractions import Fraction
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from segsets.errors import DimensionError, ParameterError
+from segsets.tolerance import SAFETY_MARGIN
+
+__all__ = [
+    "AVOIDANCE_SCHEMES",
+    "Obstacle",
+    "Rows",
+    "SafetyCertificate",
+    "between_samples",
+    "certify_safety",
+    "committed",
+    "safe_rows",
+]
+
+FloatArray = NDArray[np.float64]
+
+#: The schemes :func:`segsets.sim.simulate` accepts.
+AVOIDANCE_SCHEMES = ("paper", "safe", "off")
+
+
+# ------------------------------------------------------------------------ obstacles
+
+
+@dataclass(frozen=True, eq=False)
+class Obstacle:
+    """A convex obstacle (a disc or a polygon) with a known motion and a clearance.
+
+    The shape is given relative to a reference point whose position at (possibly
+    fractional) step ``t`` interpolates ``waypoints`` linearly and is constant before the
+    first and after the last one (a static obstacle has one waypoint).
+
+    Attributes
+    ----------
+    name : str
+    kind : {"disc", "polygon"}
+    clearance : float
+        The distance every robot keeps from it (> 0).
+    radius : float
+        Disc only (> 0).
+    vertices : ndarray (p, 2)
+        Polygon only: the vertices relative to the reference point, counter-clockwise.
+    waypoints : ndarray (w, 3)
+        Rows ``(t, x, y)``, ``t`` in steps, increasing.
+    """
+
+    name: str
+    kind: str
+    clearance: float
+    radius: float
+    vertices: FloatArray
+    waypoints: FloatArray
+
+    @staticmethod
+    def disc(center: ArrayLike, radius: float, *, clearance: float, name: str = "disc",
+             waypoints: ArrayLike | None = None) -> Obstacle:
+        """A disc of ``radius`` at ``center`` (static unless ``waypoints`` are given)."""
+        c = _point("center", center)
+        r = _pos("radius", radius)
+        wp = _waypoints(waypoints, c)
+        return Obstacle(name, "disc", _pos("clearance", clearance), r, np.zeros((0, 2)), wp)
+
+    @staticmethod
+    def polygon(vertices: ArrayLike, *, clearance: float, name: str = "polygon",
+                waypoints: ArrayLike | None = None) -> Obstacle:
+        """A convex polygon with these (absolute) ``vertices`` at its first waypoint."""
+        from shapely.geometry import MultiPoint
+
+        V = np.asarray(vertices, dtype=float)
+        if V.ndim != 2 or V.shape[1] != 2 or len(V) < 3 or not np.all(np.isfinite(V)):
+            raise DimensionError(f"{name}: vertices: expected at least 3 finite points (x, y), "
+                                 f"got shape {V.shape}")
+        hull = MultiPoint([tuple(p) for p in V]).convex_hull
+        if hull.geom_type != "Polygon" or hull.area <= 0:
+            raise DimensionError(f"{name}: vertices: the polygon has no area")
+        H = np.asarray(hull.exterior.coords)[:-1]
+        if len(H) != len(V):
+            raise ParameterError(f"{name}: vertices: expected a convex polygon; "
+                                 f"{len(V) - len(H)} of its {len(V)} vertices are not extreme")
+        H = H[::-1] if _signed_area(H) < 0 else H        # counter-clockwise
+        ref = H.mean(axis=0)
+        wp = _waypoints(waypoints, ref)
+        return Obstacle(name, "polygon", _pos("clearance", clearance), 0.0, H - ref, wp)
+
+    def reference(self, t: float | FloatArray) -> FloatArray:
+        """Position of the reference point at step(s) ``t``."""
+        w = self.waypoints
+        t = np.asarray(t, dtype=float)
+        return np.stack([np.interp(t, w[:, 0], w[:, 1]), np.interp(t, w[:, 0], w[:, 2])],
+                        axis=-1)
+
+    @property
+    def moving(self) -> bool:
+        return len(self.waypoints) > 1
+
+    def closest_point(self, p: ArrayLike, t: float) -> FloatArray:
+        """The point of the obstacle at step ``t`` closest to ``p``."""
+        p = np.asarray(p, dtype=float)
+        c = self.reference(t)
+        if self.kind == "disc":
+            d = p - c
+            nd = float(np.hypot(*d))
+            if nd == 0.0:
+                return c + np.array([self.radius, 0.0])
+            return c + self.radius * d / nd
+        return _closest_on_polygon(p, self.vertices + c)
+
+    def support(self, n: ArrayLike, t: float) -> float:
+        """``max over y in the obstacle at step t of n · y``."""
+        n = np.asarray(n, dtype=float)
+        c = self.reference(t)
+        if self.kind == "disc":
+            return float(n @ c) + self.radius * float(np.hypot(*n))
+        return float(np.max((self.vertices + c) @ n))
+
+    def distance(self, p: ArrayLike, t: float) -> float:
+        """Euclidean distance from ``p`` to the obstacle at step ``t`` (0 inside)."""
+        p = np.asarray(p, dtype=float)
+        c = self.reference(t)
+        if self.kind == "disc":
+            return max(0.0, float(np.hypot(*(p - c))) - self.radius)
+        V = self.vertices + c
+        if _inside_polygon(p, V):
+            return 0.0
+        return float(np.hypot(*(p - _closest_on_polygon(p, V))))
+
+    def outline(self, t: float, n: int = 64) -> FloatArray:
+        """Points of the boundary at step ``t`` (for figures)."""
+        c = self.reference(t)
+        if self.kind == "disc":
+            a = np.linspace(0, 2 * math.pi, n)
+            return c + self.radius * np.column_stack([np.cos(a), np.sin(a)])
+        return np.vstack([self.vertices, self.vertices[:1]]) + c
+
+
+def _signed_area(V: FloatArray) -> float:
+    x, y = V[:, 0], V[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+
+
+def _inside_polygon(p: FloatArray, V: FloatArray) -> bool:
+    e = np.roll(V, -1, axis=0) - V
+    w = p - V
+    return bool(np.all(e[:, 0] * w[:, 1] - e[:, 1] * w[:, 0] >= 0))
+
+
+def _closest_on_polygon(p: FloatArray, V: FloatArray) -> FloatArray:
+    a, b = V, np.roll(V, -1, axis=0)
+    e = b - a
+    t = np.clip(np.einsum("ij,ij->i", p - a, e) / np.einsum("ij,ij->i", e, e), 0.0, 1.0)
+    q = a + t[:, None] * e
+    return q[int(np.argmin(np.einsum("ij,ij->i", q - p, q - p)))]
+
+
+def _point(name: str, x: ArrayLike) -> FloatArray:
+    v = np.asarray(x, dtype=float)
+    if v.shape != (2,) or not np.all(np.isfinite(v)):
+        raise DimensionError(f"{name}: expected a finite point (x, y), got {x!r}")
+    return v
+
+
+def _pos(name: str, v: Any) -> float:
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name}: expected a positive number, got {v!r}") from None
+    if not (math.isfinite(f) and f > 0):
+        raise ParameterError(f"{name}: expected a positive number, got {v!r}")
+    return f
+
+
+def _waypoints(w: ArrayLike | None, ref: FloatArray) -> FloatArray:
+    if w is None:
+        return np.array([[0.0, ref[0], ref[1]]])
+    W = np.asarray(w, dtype=float)
+    if W.ndim != 2 or W.shape[1] != 3 or len(W) < 1 or not np.all(np.isfinite(W)):
+        raise DimensionError(f"waypoints: expected rows (t, x, y), got shape {W.shape}")
+    if np.any(np.diff(W[:, 0]) <= 0):
+        raise ParameterError("waypoints: expected strictly increasing times")
+    return W
+
+
+# ------------------------------------------------------------------- committed paths
+
+
+def committed(paths_prev: FloatArray | None, x_now: ArrayLike, N: int) -> FloatArray:
+    """Every robot's committed trajectory ``P[i, j] = P_i(k+j)``, ``j = 0 … N``.
+
+    ``paths_prev[i, j]`` is the position robot ``i`` predicted at step ``k−1`` for time
+    ``k−1+j`` (None at ``k = 0``: everybody holds its start). Row 0 is the position now.
+    """
+    x = np.asarray(x_now, dtype=float)
+    n, d = x.shape
+    if paths_prev is None:
+        return np.broadcast_to(x[:, None, :], (n, N + 1, d)).copy()
+    P = np.empty((n, N + 1, d))
+    P[:, :N] = paths_prev[:, 1:N + 1]
+    P[:, N] = paths_prev[:, N]
+    P[:, 0] = x
+    return P
+
+
+@dataclass(frozen=True, eq=False)
+class Rows:
+    """One robot's affine rows ``g · e[step|k] <= c`` (``g`` unit, so slack is a distance).
+
+    ``other`` is the neighbour's index (``>= 0``) or ``−1 − o`` for obstacle ``o``;
+    ``margin`` is the slack of the committed trajectory (how far the robot may stray).
+    """
+
+    g: FloatArray
+    step: NDArray[np.int64]
+    c: FloatArray
+    other: NDArray[np.int64]
+    margin: FloatArray
+
+    def __len__(self) -> int:
+        return len(self.c)
+
+    def violation(self, E: FloatArray) -> FloatArray:
+        """``g · E[step] − c`` per row for a plan's errors ``E`` (N+1, d); > 0 is violated."""
+        return np.einsum("kd,kd->k", self.g, E[self.step]) - self.c
+
+    def slots(self, idx: ArrayLike, S: int, N: int) -> tuple[FloatArray, FloatArray]:
+        """The rows ``idx`` as the MPC's ``(G (S, N, d), c (S,))``; unused slots ``0 <= 1``."""
+        idx = np.asarray(idx, dtype=np.int64)
+        if len(idx) > S:
+            raise ParameterError(f"slots: {len(idx)} rows do not fit in {S} slots")
+        d = self.g.shape[1] if len(self.g) else 2
+        G = np.zeros((S, N, d))
+        c = np.ones(S)
+        for s, r in enumerate(idx):
+            G[s, self.step[r] - 1] = self.g[r]
+            c[s] = self.c[r]
+        return G, c
+
+
+def safe_rows(P: FloatArray, i: int, xd: FloatArray, r_min: float,
+              obstacles: tuple[Obstacle, ...] = (), *, k: int = 0,
+              turning: NDArray[np.bool_] | None = None, turn: float = 0.0,
+              pairs: bool = True) -> Rows:
+    """Robot ``i``'s half-spaces of the safe scheme at step ``k`` (see the module docstring).
+
+    Parameters
+    ----------
+    P : ndarray (n, N+1, d)
+        Committed trajectories (:func:`committed`).
+    i : int
+        The robot.
+    xd : ndarray (N+1, d)
+        Its desired positions ``x_d,i[j|k]`` (its goal, or its leader's predicted path).
+    r_min : float
+        The distance every pair keeps (split: ``r_min/2`` each, plus SAFETY_MARGIN).
+    obstacles : tuple of Obstacle
+    k : int
+        The step (obstacles move with it).
+    turning, turn : bool array (n,), float
+        Deadlock resolution by a right-hand rule: the hyperplane of every pair with a
+        turning robot is turned counter-clockwise by ``turn`` (limited so that both
+        committed trajectories still satisfy it: both robots of a pair compute the same
+        line, so the pair stays separated; a pair pressed together at ``r`` cannot turn).
+        A turning robot's obstacle lines are turned too, about the obstacle (any supporting
+        line of a convex obstacle keeps it behind, so there is no limit there).
+    pairs : bool
+        False gives the obstacle rows only (the paper scheme's obstacles).
+    """
+    n, N1, d = P.shape
+    N = N1 - 1
+    r = r_min * (1.0 + SAFETY_MARGIN) + SAFETY_MARGIN
+    gs, steps, cs, others, margins = [], [], [], [], []
+    js = np.arange(1, N + 1)
+    if pairs and n > 1:
+        mask = np.arange(n) != i
+        D = P[i, 1:][None] - P[mask, 1:]                 # (n−1, N, d): P_i − P_l
+        dist = np.linalg.norm(D, axis=-1)
+        # committed trajectories that meet (a relocation, or a start closer than r_min):
+        # any line will do, the same for both robots (the pair cannot be kept apart)
+        lower = (np.arange(n)[mask] > i)[:, None, None]
+        fixed = np.where(lower, 1.0, -1.0) * np.eye(d)[0]
+        safe_dist = np.where(dist > 0, dist, 1.0)
+        nrm = np.where((dist > 0)[..., None], D / safe_dist[..., None], fixed)
+        if turn and turning is not None and d == 2:
+            # R(θ)(−ν) = −R(θ)ν: turning both robots' own normals by +θ turns one line
+            lim = np.arccos(np.clip(r / safe_dist, -1.0, 1.0))
+            on = (turning[i] | turning[mask])[:, None]
+            th = np.where(on, np.minimum(turn, lim), 0.0)
+            cth, sth = np.cos(th), np.sin(th)
+            nrm = np.stack([cth * nrm[..., 0] - sth * nrm[..., 1],
+                            sth * nrm[..., 0] + cth * nrm[..., 1]], axis=-1)
+        mid = 0.5 * (P[i, 1:][None] + P[mask, 1:])
+        # n·x_i >= n·m + r/2 with x_i = xd − e  ⇔  n·e <= n·(xd − m) − r/2
+        c = np.einsum("lnd,lnd->ln", nrm, xd[1:][None] - mid) - 0.5 * r
+        marg = np.einsum("lnd,lnd->ln", nrm, P[i, 1:][None] - mid) - 0.5 * r
+        gs.append(nrm.reshape(-1, d))
+        steps.append(np.broadcast_to(js, dist.shape).reshape(-1))
+        cs.append(c.reshape(-1))
+        others.append(np.broadcast_to(np.arange(n)[mask][:, None], dist.shape).reshape(-1))
+        margins.append(marg.reshape(-1))
+    spin = bool(turn and turning is not None and turning[i] and d == 2)
+    rot = np.array([[math.cos(turn), -math.sin(turn)], [math.sin(turn), math.cos(turn)]])
+    for o, ob in enumerate(obstacles):
+        g_o, c_o, m_o = [], [], []
+        cl = ob.clearance * (1.0 + SAFETY_MARGIN) + SAFETY_MARGIN
+        for j in js:
+            p = P[i, j]
+            q = ob.closest_point(p, k + j)
+            v = p - q
+            nv = float(np.hypot(*v))
+            inside = _inside(ob, p, k + j)
+            if nv <= 0:
+                v, nv = np.array([1.0, 0.0]), 1.0
+            nn = v / nv * (-1.0 if inside else 1.0)
+            if spin:  # any supporting line keeps the obstacle behind it: turn it (no limit)
+                nn = rot @ nn
+            # n·x >= h_O(n) + clearance  ⇒  dist(x, O) >= clearance;  x = xd − e
+            hO = ob.support(nn, k + j)
+            g_o.append(nn)
+            c_o.append(float(nn @ xd[j]) - hO - cl)
+            m_o.append(float(nn @ p) - hO - cl)
+        gs.append(np.array(g_o))
+        steps.append(js)
+        cs.append(np.array(c_o))
+        others.append(np.full(N, -1 - o))
+        margins.append(np.array(m_o))
+    if not gs:
+        return Rows(np.zeros((0, d)), np.zeros(0, np.int64), np.zeros(0), np.zeros(0, np.int64),
+                    np.zeros(0))
+    return Rows(np.vstack(gs), np.concatenate(steps).astype(np.int64), np.concatenate(cs),
+                np.concatenate(others).astype(np.int64), np.concatenate(margins))
+
+
+def _inside(ob: Obstacle, p: FloatArray, t: float) -> bool:
+    return ob.distance(p, t) <= 0.0
+
+
+def between_samples(r: float, delta: float) -> float:
+    """Least distance of two robots ``>= r`` apart at both ends of a step, when each moves at
+    most ``delta`` along a straight segment: ``sqrt(r² − δ²)`` (0 when ``δ >= r``).
+
+    The relative position moves along a segment of length at most ``2δ`` whose ends are
+    ``>= r`` from the origin; its point nearest the origin splits it into parts ``a + b <=
+    2δ``, and ``ρ² + min(a, b)² >= r²`` with ``min(a, b) <= δ``.
+
+    Examples
+    --------
+    >>> round(between_samples(0.4, 0.1), 6)
+    0.387298
+    """
+    if delta >= r:
+        return 0.0
+    return math.sqrt(r * r - delta * delta)
+
+
+# -------------------------------------------------------------------- certificate
+
+
+@dataclass(frozen=True)
+class SafetyCertificate:
+    """The exact post-run check of :func:`certify_safety`.
+
+    ``certified`` is True when every pair distance and every robot–obstacle distance at
+    every logged step is at least its bound, decided in rational arithmetic from the logged
+    float positions (no tolerance, no solver). The minimum distances are floats for reading.
+    """
+
+    certified: bool
+    min_pair_distance: float
+    min_pair: tuple[int, int, int] | None          # (step, robot id, robot id)
+    min_obstacle_distance: float | None
+    min_obstacle: tuple[int, int, str] | None      # (step, robot id, obstacle)
+    pair_violations: int
+    obstacle_violations: int
+    steps: int
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"safety_certified": self.certified,
+                "min_pair_distance": self.min_pair_distance,
+                "min_pair": list(self.min_pair) if self.min_pair else None,
+                "min_obstacle_distance": self.min_obstacle_distance,
+                "min_obstacle": list(self.min_obstacle) if self.min_obstacle else None,
+                "pair_violations": self.pair_violations,
+                "obstacle_violations": self.obstacle_violations,
+                "steps_checked": self.steps}
+
+
+def _fr(x: float) -> Fraction:
+    return Fraction(float(x))
+
+
+def _exact_disc_ok(p: FloatArray, c: FloatArray, radius: float, cl: float) -> bool:
+    dx, dy = _fr(p[0]) - _fr(c[0]), _fr(p[1]) - _fr(c[1])
+    return dx * dx + dy * dy >= (_fr(radius) + _fr(cl)) ** 2
+
+
+def _exact_polygon_ok(p: FloatArray, V: FloatArray, cl: float) -> bool:
+    """dist(p, conv V) >= cl, exactly (V counter-clockwise, float vertices as rationals)."""
+    P = [(_fr(v[0]), _fr(v[1])) for v in V]
+    x, y = _fr(p[0]), _fr(p[1])
+    cl2 = _fr(cl) ** 2
+    inside = True
+    best: Fraction | None = None
+    for (ax, ay), (bx, by) in zip(P, P[1:] + P[:1]):
+        ex, ey = bx - ax, by - ay
+        wx, wy = x - ax, y - ay
+        if ex * wy - ey * wx < 0:
+            inside = False
+        ee = ex * ex + ey * ey
+        t = (wx * ex + wy * ey) / ee
+        t = min(max(t, Fraction(0)), Fraction(1))
+        qx, qy = ax + t * ex - x, ay + t * ey - y
+        d2 = qx * qx + qy * qy
+        best = d2 if best is None or d2 < best else best
+    return (not inside) and best is not None and best >= cl2
+
+
+def certify_safety(positions: ArrayLike, ids: ArrayLike, r_min: float,
+                   obstacles: tuple[Obstacle, ...] = (), *, steps: ArrayLike | None = None
+                   ) -> SafetyCertificate:
+    """Exact check that the logged positions keep every bound at every step.
+
+    Pairs: ``‖x_i − x_l‖² >= r_min²`` at every logged step, decided in ``Fraction`` from
+    the float positions (which are exact binary rationals). Obstacles: a disc's
+    ``‖x − c‖² >= (radius + clearance)²``; a polygon's squared distance to its nearest edge,
+    and the point outside, again in ``Fraction``. Float distances prefilter the pairs that
+    could be violated; every pair closer than ``r_min + 1e-6·(1 + r_min)`` in floats is
+    decided exactly (the prefilter errs by far less than that margin).
+
+    Parameters
+    ----------
+    positions : array_like (T, n, 2)
+    ids : array_like (n,)
+    r_min : float
+    obstacles : tuple of Obstacle
+    steps : array_like (T,), optional
+        The step index of each row (default ``0 … T−1``); obstacles move with it.
+    """
+    from segsets.collision import close_pairs
+
+    X = np.asarray(positions, dtype=float)
+    if X.ndim != 3 or X.shape[2] != 2:
+        raise DimensionError(f"positions: expected shape (T, n, 2), got {X.shape}")
+    ids = np.asarray(ids)
+    T, n, _ = X.shape
+    ks = np.arange(T) if steps is None else np.asarray(steps, dtype=float)
+    from scipy.spatial import cKDTree
+
+    screen = r_min + 1e-6 * (1.0 + r_min)
+    r2 = _fr(r_min) ** 2
+    pv = 0
+    best: tuple[float, tuple[int, int, int] | None] = (math.inf, None)
+    for t in range(T):
+        pts = X[t]
+        if n > 1:  # the float minimum, for the report
+            dd, jj = cKDTree(pts).query(pts, k=2)
+            a = int(np.argmin(dd[:, 1]))
+            if dd[a, 1] < best[0]:
+                best = (float(dd[a, 1]), (int(ks[t]), int(ids[a]), int(ids[int(jj[a, 1])])))
+        for a, b in close_pairs(pts, screen).tolist():  # the exact decision
+            dx, dy = _fr(pts[a][0]) - _fr(pts[b][0]), _fr(pts[a][1]) - _fr(pts[b][1])
+            if dx * dx + dy * dy < r2:
+                pv += 1
+    ov = 0
+    obest: tuple[float, tuple[int, int, str] | None] = (math.inf, None)
+    for ob in obstacles:
+        for t in range(T):
+            for a in range(n):
+                p = X[t, a]
+                dist = ob.distance(p, float(ks[t]))
+                if dist < obest[0]:
+                    obest = (dist, (int(ks[t]), int(ids[a]), ob.name))
+                if dist > ob.clearance + 1e-6 * (1.0 + ob.clearance):
+                    continue
+                c = ob.reference(float(ks[t]))
+                ok = (_exact_disc_ok(p, c, ob.radius, ob.clearance) if ob.kind == "disc"
+                      else _exact_polygon_ok(p, ob.vertices + c, ob.clearance))
+                ov += not ok
+    return SafetyCertificate(pv == 0 and ov == 0, float(best[0]), best[1],
+                             float(obest[0]) if obstacles else None, obest[1], pv, ov, T)
