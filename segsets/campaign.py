@@ -89,6 +89,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import hashlib
+import itertools
 import json
 import math
 import os
@@ -109,6 +110,9 @@ import numpy as np
 from segsets.errors import InfeasibleError, SegsetsError
 
 __all__ = [
+    "CONNECT_TIMEOUT",
+    "MAX_CELLS",
+    "MAX_HEATMAPS",
     "STORE_FORMAT",
     "Axis",
     "CampaignError",
@@ -118,10 +122,12 @@ __all__ = [
     "Cell",
     "CellContext",
     "CellKind",
+    "ClusterError",
     "StoreError",
     "axis_values",
     "cell_kinds",
     "certify_cell",
+    "check_store_dir",
     "heatmap_figure",
     "load_results",
     "load_spec",
@@ -135,6 +141,15 @@ __all__ = [
 ]
 
 STORE_FORMAT = "segsets-campaign/1"
+
+#: The most cells a spec may have unless the caller raises it (``cell_limit``, ``--cell-limit``).
+MAX_CELLS = 100_000
+
+#: Seconds to wait for a scheduler given by address before giving up.
+CONNECT_TIMEOUT = 10.0
+
+#: Heat maps written per campaign (one per slice of the non-e0 axes, the first ones).
+MAX_HEATMAPS = 64
 
 
 class CampaignError(SegsetsError, ValueError):
@@ -179,7 +194,12 @@ def _span(where: str, raw: Any, *, count: bool) -> tuple[float, float, int]:
     return lo, hi, n
 
 
-def _float_axis(where: str, raw: Any) -> tuple[float, ...]:
+def _float_form(where: str, raw: Any) -> tuple[int, Callable[[], tuple[float, ...]]]:
+    """Check the form of a float axis; return its number of values and how to make them.
+
+    The count is known before a single value exists, so an axis of 10¹⁸ points is refused
+    (by the cell limit) without allocating it.
+    """
     if isinstance(raw, dict):
         if len(raw) != 1 or next(iter(raw)) not in ("linspace", "geomspace"):
             raise CampaignError(f"{where}: expected a number, a list, {{linspace = [lo, hi, n]}} "
@@ -189,15 +209,20 @@ def _float_axis(where: str, raw: Any) -> tuple[float, ...]:
         if how == "geomspace":
             if lo <= 0:
                 raise CampaignError(f"{where}.geomspace: expected lo > 0, got {lo:g}")
-            return tuple(float(v) for v in np.geomspace(lo, hi, n))
-        return tuple(float(v) for v in np.linspace(lo, hi, n))
+            return n, lambda: tuple(float(v) for v in np.geomspace(lo, hi, n))
+        return n, lambda: tuple(float(v) for v in np.linspace(lo, hi, n))
     vals = raw if isinstance(raw, list) else [raw]
     if not vals:
         raise CampaignError(f"{where}: empty list of values")
-    return tuple(_num(f"{where}[{i}]", v) for i, v in enumerate(vals))
+    return len(vals), lambda: tuple(_num(f"{where}[{i}]", v) for i, v in enumerate(vals))
 
 
-def _int_axis(where: str, raw: Any) -> tuple[int, ...]:
+def _float_axis(where: str, raw: Any) -> tuple[float, ...]:
+    return _float_form(where, raw)[1]()
+
+
+def _int_form(where: str, raw: Any) -> tuple[int, Callable[[], tuple[int, ...]]]:
+    """Check the form of an integer axis; return its number of values and how to make them."""
     if isinstance(raw, dict):
         if set(raw) != {"range"} or not isinstance(raw["range"], list) \
                 or len(raw["range"]) not in (2, 3):
@@ -209,11 +234,23 @@ def _int_axis(where: str, raw: Any) -> tuple[int, ...]:
             raise CampaignError(f"{where}.range: expected a positive step, got {step}")
         if r[0] > r[1]:
             raise CampaignError(f"{where}.range: empty range: lo = {r[0]} > hi = {r[1]}")
-        return tuple(range(r[0], r[1] + 1, step))
+        return (r[1] - r[0]) // step + 1, lambda: tuple(range(r[0], r[1] + 1, step))
     vals = raw if isinstance(raw, list) else [raw]
     if not vals:
         raise CampaignError(f"{where}: empty list of values")
-    return tuple(_int(f"{where}[{i}]", v) for i, v in enumerate(vals))
+    return len(vals), lambda: tuple(_int(f"{where}[{i}]", v) for i, v in enumerate(vals))
+
+
+def _int_axis(where: str, raw: Any) -> tuple[int, ...]:
+    return _int_form(where, raw)[1]()
+
+
+def _float_count(where: str, raw: Any) -> int:
+    return _float_form(where, raw)[0]
+
+
+def _int_count(where: str, raw: Any) -> int:
+    return _int_form(where, raw)[0]
 
 
 def _positive(where: str, v: float) -> None:
@@ -237,7 +274,10 @@ class Axis:
 
     ``parse(where, raw) -> tuple`` reads the TOML value; ``check(where, value)`` raises
     :class:`CampaignError` for a value outside the domain; ``default(formation, robot)``
-    is the value when the spec does not sweep the axis.
+    is the value when the spec does not sweep the axis. ``count(where, raw) -> int``, if
+    given, checks the form and returns the number of values *without making them*, so
+    that a spec over the cell limit is refused before any allocation (without it, the
+    axis is parsed first and then counted).
     """
 
     name: str
@@ -245,6 +285,7 @@ class Axis:
     check: Callable[[str, Any], None]
     default: Callable[[Any, Any], Any]
     description: str = ""
+    count: Callable[[str, Any], int] | None = None
 
 
 _AXES: dict[str, Axis] = {}
@@ -259,11 +300,14 @@ def register_axis(axis: Axis, *, replace: bool = False) -> Axis:
 
 
 for _ax in (
-    Axis("rho", _float_axis, _positive, lambda fm, rb: fm.rho, "half-width ρ of Ω̃_e"),
-    Axis("lam", _float_axis, _lam, lambda fm, rb: fm.lam, "λ of the λ-CIS"),
-    Axis("horizon", _int_axis, _horizon, lambda fm, rb: fm.horizon, "horizon N"),
-    Axis("q_scale", _float_axis, _positive, lambda fm, rb: 1.0, "Q = q_scale · Q_robot"),
-    Axis("r_scale", _float_axis, _positive, lambda fm, rb: 1.0, "R = r_scale · R_robot"),
+    Axis("rho", _float_axis, _positive, lambda fm, rb: fm.rho, "half-width ρ of Ω̃_e",
+         _float_count),
+    Axis("lam", _float_axis, _lam, lambda fm, rb: fm.lam, "λ of the λ-CIS", _float_count),
+    Axis("horizon", _int_axis, _horizon, lambda fm, rb: fm.horizon, "horizon N", _int_count),
+    Axis("q_scale", _float_axis, _positive, lambda fm, rb: 1.0, "Q = q_scale · Q_robot",
+         _float_count),
+    Axis("r_scale", _float_axis, _positive, lambda fm, rb: 1.0, "R = r_scale · R_robot",
+         _float_count),
 ):
     register_axis(_ax)
 del _ax
@@ -469,6 +513,74 @@ class Cell:
     grid_index: tuple[int, int] | None
 
 
+class _GridPoints(Sequence):
+    """The points of an e0 grid, ``ix``-major, made on demand: memory ``O(nx + ny)``."""
+
+    __slots__ = ("xs", "ys")
+
+    def __init__(self, xs: tuple[float, ...], ys: tuple[float, ...]) -> None:
+        self.xs, self.ys = xs, ys
+
+    def __len__(self) -> int:
+        return len(self.xs) * len(self.ys)
+
+    def __getitem__(self, j: Any) -> Any:
+        if isinstance(j, slice):
+            return [self[k] for k in range(*j.indices(len(self)))]
+        j = _index(j, len(self), "e0 point")
+        ix, iy = divmod(j, len(self.ys))
+        return (self.xs[ix], self.ys[iy])
+
+    def __iter__(self) -> Iterator[tuple[float, float]]:
+        return ((x, y) for x in self.xs for y in self.ys)
+
+    def __eq__(self, other: object) -> bool:
+        if isinstance(other, _GridPoints):
+            return (self.xs, self.ys) == (other.xs, other.ys)
+        return NotImplemented
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __repr__(self) -> str:
+        return f"<{len(self.xs)} × {len(self.ys)} grid of e0 points>"
+
+
+def _index(i: Any, n: int, what: str) -> int:
+    if isinstance(i, bool) or not isinstance(i, (int, np.integer)):
+        raise TypeError(f"{what} index: expected an integer, got {i!r}")
+    i = int(i)
+    if i < 0:
+        i += n
+    if not 0 <= i < n:
+        raise IndexError(f"{what} index {i} out of range for {n}")
+    return i
+
+
+class _Cells(Sequence):
+    """Every cell of a spec, in campaign order, each made from its index on demand.
+
+    A cell index is a mixed-radix number: the scalar axes (outermost first) are its high
+    digits and the e0 point its lowest, so nothing is materialised and memory does not
+    grow with the grid.
+    """
+
+    __slots__ = ("_spec",)
+
+    def __init__(self, spec: CampaignSpec) -> None:
+        self._spec = spec
+
+    def __len__(self) -> int:
+        return self._spec.n_cells
+
+    def __getitem__(self, i: Any) -> Any:
+        if isinstance(i, slice):
+            return [self._spec.cell(k) for k in range(*i.indices(len(self)))]
+        return self._spec.cell(i)
+
+    def __iter__(self) -> Iterator[Cell]:
+        return (self._spec.cell(k) for k in range(len(self)))
+
+
 @dataclass(frozen=True, eq=False)
 class CampaignSpec:
     """A validated campaign spec (see the module docstring for the TOML schema).
@@ -477,13 +589,18 @@ class CampaignSpec:
     ----------
     axes : tuple of (name, values)
         The scalar axes in sweep order (outermost first); e0 is innermost.
-    e0_points : tuple of (x, y)
-        The initial errors, in order (grid: ``ix``-major).
+    e0_points : sequence of (x, y)
+        The initial errors, in order (grid: ``ix``-major). For a grid this is a lazy
+        sequence (each point made when indexed), so its memory is that of the two axes.
     e0_grid : tuple of (xs, ys) or None
         The grid coordinates for a grid sweep.
     spec_hash : str
         SHA-256 of everything that determines the results: kind, robot, options, the
-        formation's parsed content, the axes' values and the e0 points.
+        formation's parsed content, the axes' values and the e0 points (the canonical JSON
+        of :attr:`normalised` with ``e0`` as the list of every point, hashed as a stream).
+    normalised : mapping
+        The spec as written to the store's header: ``e0`` is described (mode, count, the
+        grid or sample parameters, the SHA-256 of the point list), never listed.
     """
 
     name: str
@@ -497,7 +614,7 @@ class CampaignSpec:
     options: tuple[tuple[str, Any], ...]
     axes: tuple[tuple[str, tuple], ...]
     e0_mode: str
-    e0_points: tuple[tuple[float, float], ...]
+    e0_points: Sequence[tuple[float, float]]
     e0_grid: tuple[tuple[float, ...], tuple[float, ...]] | None
     heatmap: str | None
     spec_hash: str
@@ -505,7 +622,7 @@ class CampaignSpec:
 
     @property
     def n_cells(self) -> int:
-        return math.prod(len(v) for _, v in self.axes) * len(self.e0_points)
+        return self.n_slices * len(self.e0_points)
 
     @property
     def n_slices(self) -> int:
@@ -517,47 +634,58 @@ class CampaignSpec:
                            self.options)
 
     @functools.cached_property
-    def _cells(self) -> tuple[Cell, ...]:
-        return self._enumerate()
+    def _cells(self) -> _Cells:
+        return _Cells(self)
 
-    def cells(self) -> tuple[Cell, ...]:
-        """Every cell in campaign order (other axes outer, e0 inner)."""
+    def cells(self) -> Sequence[Cell]:
+        """Every cell in campaign order (other axes outer, e0 inner), as a lazy sequence.
+
+        ``len``, indexing and iteration make each :class:`Cell` from its index on demand
+        (:meth:`cell`); nothing is stored.
+        """
         return self._cells
 
-    def _enumerate(self) -> tuple[Cell, ...]:
-        names = [n for n, _ in self.axes]
-        out: list[Cell] = []
-        ny = len(self.e0_grid[1]) if self.e0_grid is not None else 0
-        for s, combo in enumerate(_product([v for _, v in self.axes])):
-            base = dict(zip(names, combo))
-            for j, e0 in enumerate(self.e0_points):
-                params: dict[str, Any] = {}
-                if self.robot is not None:
-                    params["robot"] = self.robot
-                params["e0"] = list(e0)
-                params.update(base)
-                gi = divmod(j, ny) if self.e0_grid is not None else None
-                out.append(Cell(len(out), MappingProxyType(params), s, gi))
-        return tuple(out)
+    def cell(self, index: int) -> Cell:
+        """The cell of campaign index ``index`` (negative counts from the end)."""
+        n_e0 = len(self.e0_points)
+        i = _index(index, self.n_cells, "cell")
+        s, j = divmod(i, n_e0)
+        params: dict[str, Any] = {}
+        if self.robot is not None:
+            params["robot"] = self.robot
+        params["e0"] = list(self.e0_points[j])
+        params.update(self.slice_params(s))
+        gi = divmod(j, len(self.e0_grid[1])) if self.e0_grid is not None else None
+        return Cell(i, MappingProxyType(params), s, gi)
 
     def slice_params(self, s: int) -> dict[str, Any]:
-        """The non-e0 axis values of slice ``s``."""
-        combos = list(_product([v for _, v in self.axes]))
-        return dict(zip([n for n, _ in self.axes], combos[s]))
-
-
-def _product(lists: Sequence[Sequence[Any]]) -> Iterator[tuple]:
-    import itertools
-
-    return itertools.product(*lists)
+        """The non-e0 axis values of slice ``s`` (mixed radix, the last axis fastest)."""
+        s = _index(s, self.n_slices, "slice")
+        digits = []
+        for name, vals in reversed(self.axes):
+            s, k = divmod(s, len(vals))
+            digits.append((name, vals[k]))
+        return dict(reversed(digits))
 
 
 _SPEC_TOP = {"campaign", "axes", "options"}
 _CAMPAIGN_KEYS = {"name", "formation", "kind", "robot", "seed", "heatmap"}
 
 
-def load_spec(path: str | Path) -> CampaignSpec:
+def _check_cell_limit(cell_limit: Any) -> int | None:
+    if cell_limit is None:
+        return None
+    if isinstance(cell_limit, bool) or not isinstance(cell_limit, int) or cell_limit < 1:
+        raise CampaignError(f"cell_limit: expected a positive integer or None, got "
+                            f"{cell_limit!r}")
+    return int(cell_limit)
+
+
+def load_spec(path: str | Path, *, cell_limit: int | None = MAX_CELLS) -> CampaignSpec:
     """Read and validate a campaign spec TOML file (the formation path is relative to it).
+
+    ``cell_limit`` (default :data:`MAX_CELLS`; ``None`` for none) refuses a spec of more
+    cells, before any of them is made (see "Limits" in the module docstring).
 
     Raises
     ------
@@ -566,17 +694,21 @@ def load_spec(path: str | Path) -> CampaignSpec:
     """
     from segsets.formation import read_toml
 
+    limit = _check_cell_limit(cell_limit)
     p = Path(path)
     return parse_spec(read_toml(p, CampaignError, "campaign spec"), base_dir=p.parent,
-                      source=str(p))
+                      source=str(p), cell_limit=limit)
 
 
 def parse_spec(data: Mapping[str, Any], *, base_dir: str | Path = ".",
-               source: str = "<spec>") -> CampaignSpec:
+               source: str = "<spec>", cell_limit: int | None = MAX_CELLS) -> CampaignSpec:
     """Validate a parsed campaign spec (a dict as from :mod:`tomllib`; see the module docstring).
 
-    ``campaign.formation`` is resolved relative to ``base_dir``.
+    ``campaign.formation`` is resolved relative to ``base_dir``. A spec of more than
+    ``cell_limit`` cells (``None``: no limit) is refused from the axes' counts alone,
+    before any value or cell is made.
     """
+    cell_limit = _check_cell_limit(cell_limit)
     from segsets.formation import FormationError, load_formation
 
     src = source
@@ -644,7 +776,7 @@ def parse_spec(data: Mapping[str, Any], *, base_dir: str | Path = ".",
         opts[k] = v
     options = tuple(sorted(opts.items()))
 
-    # axes
+    # axes: first every form and count (nothing made), then the cell limit, then the values
     axes_raw = data.get("axes", {})
     if not isinstance(axes_raw, Mapping):
         raise CampaignError(f"{src}: [axes] must be a table")
@@ -655,30 +787,76 @@ def parse_spec(data: Mapping[str, Any], *, base_dir: str | Path = ".",
         if a not in kind.axes:
             raise CampaignError(f"{src}: axes.{a}: kind {kind_name!r} takes no axis {a!r}; it "
                                 f"takes {list(kind.axes)}")
-    axes: list[tuple[str, tuple]] = []
+    made: dict[str, tuple] = {}
+    counts: list[tuple[str, int]] = []
     for a in (n for n in _AXES if n in kind.axes):
         try:
-            vals = axis_values(a, axes_raw[a]) if a in axes_raw else (_AXES[a].default(fm, rb),)
+            if a not in axes_raw:
+                made[a] = (_AXES[a].default(fm, rb),)
+            elif _AXES[a].count is None:
+                made[a] = axis_values(a, axes_raw[a])
+            else:
+                counts.append((a, _AXES[a].count(f"axes.{a}", axes_raw[a])))
+                continue
         except CampaignError as exc:
             raise CampaignError(f"{src}: {exc}") from None
-        axes.append((a, vals))
+        if len(made[a]) > 1:
+            counts.append((a, len(made[a])))
 
-    mode, points, grid = "default", (), None
+    e0: _E0Form | None = None
     if "e0" in kind.axes:
-        E = fm.system.E
         if "e0" in axes_raw:
-            mode, points, grid = _parse_e0(f"{src}: axes.e0", axes_raw["e0"], seed)
+            e0 = _e0_form(f"{src}: axes.e0", axes_raw["e0"], seed)
         elif rb is not None:
-            points = (tuple(float(v) for v in rb.e0),)
+            pt = tuple(float(v) for v in rb.e0)
+            e0 = _E0Form("default", 1, lambda: ((pt,), None), {"points": 1})
         else:
             raise CampaignError(f"{src}: axes.e0 is required for kind {kind_name!r}")
-        inside = E.contains(np.array(points))
+        counts.append(("e0", e0.count))
+    total = math.prod(n for _, n in counts)
+    if cell_limit is not None and total > cell_limit:
+        parts = " × ".join(
+            f"{e0.describe['x'][2]} × {e0.describe['y'][2]} e0 grid"
+            if name == "e0" and e0 is not None and e0.mode == "grid" else f"{n} {name}"
+            for name, n in counts if n > 1)
+        raise CampaignError(f"{src}: {total:,} cells ({parts}) exceed the cell limit of "
+                            f"{cell_limit:,}; refused before making any (raise the limit with "
+                            f"--cell-limit, or cell_limit= in Python)")
+
+    axes: list[tuple[str, tuple]] = []
+    for a in (n for n in _AXES if n in kind.axes):
+        if a not in made:
+            try:
+                made[a] = axis_values(a, axes_raw[a])
+            except CampaignError as exc:
+                raise CampaignError(f"{src}: {exc}") from None
+        axes.append((a, made[a]))
+
+    mode, points, grid = "default", (), None
+    e0_desc: dict[str, Any] = {"mode": "none", "n": 0}
+    if e0 is not None:
+        E = fm.system.E
+        mode = e0.mode
+        points, grid = e0.make()
+        e0_desc = {"mode": mode, "n": e0.count, **e0.describe}
+        if grid is not None:
+            # E is convex and the grid's corners are grid points: the corners decide
+            xs, ys = grid
+            probe = [(x, y) for x in (xs[0], xs[-1]) for y in (ys[0], ys[-1])]
+            for w, v in (("x", xs), ("y", ys)):
+                if any(a >= b for a, b in itertools.pairwise(v)):
+                    raise CampaignError(f"{src}: axes.e0.grid.{w}: {len(v)} points in "
+                                        f"[{v[0]:g}, {v[-1]:g}] are not distinct in floating "
+                                        f"point (each cell once)")
+        else:
+            probe = list(points)
+            if len(set(points)) != len(points):
+                raise CampaignError(f"{src}: axes.e0: duplicate initial errors (each cell once)")
+        inside = E.contains(np.array(probe))
         if not np.all(inside):
             j = int(np.argmin(inside))
-            raise CampaignError(f"{src}: axes.e0: cell e0 = {list(points[j])} lies outside the "
+            raise CampaignError(f"{src}: axes.e0: cell e0 = {list(probe[j])} lies outside the "
                                 f"error set E (half-widths {fm.e_max.tolist()})")
-        if len(set(points)) != len(points):
-            raise CampaignError(f"{src}: axes.e0: duplicate initial errors (each cell once)")
 
     hm = camp.get("heatmap")
     if hm is not None and hm not in kind.heatmap_fields:
@@ -694,21 +872,32 @@ def parse_spec(data: Mapping[str, Any], *, base_dir: str | Path = ".",
         "options": dict(options),
         "formation_sha256": _sha256(_canonical(tomllib.loads(ftext))),
         "axes": {a: list(v) for a, v in axes},
-        "e0": [list(p) for p in points],
     }
-    spec_hash = _sha256(_canonical(normalised))
+    spec_hash, e0_sha = _spec_hash(normalised, points)
+    normalised["e0"] = {**e0_desc, "sha256": e0_sha}
     return CampaignSpec(name, src, fpath, ftext, fm, kind_name, robot, seed, options,
-                        tuple(axes), mode, tuple(points), grid, hm, spec_hash, normalised)
+                        tuple(axes), mode, points, grid, hm, spec_hash, normalised)
 
 
-def _parse_e0(where: str, raw: Any, seed: int) -> tuple[str, tuple, Any]:
+@dataclass(frozen=True)
+class _E0Form:
+    """A checked e0 axis before its points exist: the mode, the count, how to make them."""
+
+    mode: str
+    count: int
+    make: Callable[[], tuple[Sequence[tuple[float, float]], Any]]
+    describe: Mapping[str, Any]
+
+
+def _e0_form(where: str, raw: Any, seed: int) -> _E0Form:
     def point(w: str, v: Any) -> tuple[float, float]:
         if not isinstance(v, list) or len(v) != 2:
             raise CampaignError(f"{w}: expected a point [x, y], got {v!r}")
         return (_num(w, v[0]), _num(w, v[1]))
 
     if isinstance(raw, list):
-        return "points", (point(where, raw),), None
+        pts = (point(where, raw),)
+        return _E0Form("points", 1, lambda: (pts, None), {})
     forms = ("grid", "sample", "points")
     if not isinstance(raw, Mapping) or len(raw) != 1 or next(iter(raw)) not in forms:
         raise CampaignError(f"{where}: expected [x, y], {{grid = {{x = [lo, hi, n], y = [lo, hi, "
@@ -719,7 +908,8 @@ def _parse_e0(where: str, raw: Any, seed: int) -> tuple[str, tuple, Any]:
     if how == "points":
         if not isinstance(body, list) or not body:
             raise CampaignError(f"{w}: expected a non-empty list of points [x, y]")
-        return "points", tuple(point(f"{w}[{i}]", v) for i, v in enumerate(body)), None
+        pts = tuple(point(f"{w}[{i}]", v) for i, v in enumerate(body))
+        return _E0Form("points", len(pts), lambda: (pts, None), {})
     if not isinstance(body, Mapping):
         raise CampaignError(f"{w}: expected a table, got {body!r}")
     keys = {"x", "y"} if how == "grid" else {"x", "y", "n"}
@@ -729,17 +919,24 @@ def _parse_e0(where: str, raw: Any, seed: int) -> tuple[str, tuple, Any]:
     if how == "grid":
         xl, xh, nx = _span(f"{w}.x", body["x"], count=True)
         yl, yh, ny = _span(f"{w}.y", body["y"], count=True)
-        xs = tuple(float(v) for v in np.linspace(xl, xh, nx))
-        ys = tuple(float(v) for v in np.linspace(yl, yh, ny))
-        return "grid", tuple((x, y) for x in xs for y in ys), (xs, ys)
+
+        def grid() -> tuple[Sequence[tuple[float, float]], Any]:
+            xs = tuple(float(v) for v in np.linspace(xl, xh, nx))
+            ys = tuple(float(v) for v in np.linspace(yl, yh, ny))
+            return _GridPoints(xs, ys), (xs, ys)
+
+        return _E0Form("grid", nx * ny, grid, {"x": [xl, xh, nx], "y": [yl, yh, ny]})
     xl, xh, _ = _span(f"{w}.x", body["x"], count=False)
     yl, yh, _ = _span(f"{w}.y", body["y"], count=False)
     n = _int(f"{w}.n", body["n"])
     if n < 1:
         raise CampaignError(f"{w}.n: empty sample: n = {n}")
-    rng = np.random.default_rng(seed)
-    pts = rng.uniform([xl, yl], [xh, yh], size=(n, 2))
-    return "sample", tuple((float(a), float(b)) for a, b in pts), None
+
+    def sample() -> tuple[Sequence[tuple[float, float]], Any]:
+        pts = np.random.default_rng(seed).uniform([xl, yl], [xh, yh], size=(n, 2))
+        return tuple((float(a), float(b)) for a, b in pts), None
+
+    return _E0Form("sample", n, sample, {"x": [xl, xh], "y": [yl, yh], "seed": seed})
 
 
 def _canonical(obj: Any) -> str:
@@ -749,6 +946,36 @@ def _canonical(obj: Any) -> str:
 
 def _sha256(text: str) -> str:
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def _spec_hash(normalised: Mapping[str, Any], points: Sequence[tuple[float, float]],
+               *, chunk: int = 4096) -> tuple[str, str]:
+    """The spec hash, and the hash of the e0 list, streamed over the points.
+
+    The spec hash is ``_sha256(_canonical({**normalised, "e0": [list(p) for p in points]}))``,
+    exactly as stores of format 1 were named, so existing stores stay valid; but it is fed
+    to SHA-256 a chunk of points at a time, so the point list never exists as one string.
+    """
+    whole, e0 = hashlib.sha256(), hashlib.sha256()
+    body = {**normalised, "e0": None}
+    whole.update(b"{")
+    for i, k in enumerate(sorted(body)):
+        whole.update((b"," if i else b"") + json.dumps(k).encode("ascii") + b":")
+        if k != "e0":
+            whole.update(_canonical(body[k]).encode("utf-8"))
+            continue
+        for h in (whole, e0):
+            h.update(b"[")
+        n = len(points)
+        for start in range(0, n, chunk):
+            part = _canonical([list(points[j]) for j in range(start, min(n, start + chunk))])
+            piece = (b"," if start else b"") + part[1:-1].encode("ascii")
+            for h in (whole, e0):
+                h.update(piece)
+        for h in (whole, e0):
+            h.update(b"]")
+    whole.update(b"}")
+    return whole.hexdigest(), e0.hexdigest()
 
 
 # ------------------------------------------------------------------------- one cell
@@ -880,49 +1107,151 @@ def _read_store(path: Path, spec: CampaignSpec) -> _StoreContents:
 
 
 class _Writer:
-    """The one writer of a store file: exclusive lock, header, durable appends."""
+    """The one writer of a store file: exclusive lock, header, durable appends.
 
-    def __init__(self, path: Path, spec: CampaignSpec, contents: _StoreContents) -> None:
+    Opened only once the cluster is connected, so a run that cannot start leaves nothing.
+    It creates the directory and the file if missing (modes from the umask), takes an
+    exclusive ``flock``, re-reads the file under the lock (a torn last line is cut off, a
+    foreign file refused) and writes the header of a new file. :meth:`discard` removes
+    what this writer created if no cell record was appended.
+    """
+
+    def __init__(self, path: Path, spec: CampaignSpec) -> None:
         import fcntl
 
-        path.parent.mkdir(parents=True, exist_ok=True)
-        new = not path.exists()
         self.path = path
-        self._fh = open(path, "ab+")  # closed by close()
+        self.appended = 0
+        self.created_dirs = _make_dirs(path.parent, "store")
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_EXCL, 0o666)
+            self.created = True
+        except FileExistsError:
+            fd = os.open(path, os.O_RDWR)
+            self.created = False
+        self._fh = os.fdopen(fd, "rb+")  # closed by close()
         try:
             fcntl.flock(self._fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
             self._fh.close()
             raise StoreError(f"{path}: another campaign run is writing this store") from None
+        try:
+            contents = _read_store(path, spec)
+        except BaseException:
+            self.close()
+            raise
         if contents.header is None:
             self._fh.truncate(0)
         elif contents.torn:
             self._fh.truncate(contents.good_bytes)
+        self._fh.seek(0, os.SEEK_END)
         if contents.header is None:
             import segsets
 
-            self.append({"type": "header", "format": STORE_FORMAT, "spec_hash": spec.spec_hash,
+            self._write({"type": "header", "format": STORE_FORMAT, "spec_hash": spec.spec_hash,
                          "name": spec.name, "spec": spec.normalised, "source": spec.source,
                          "formation_source": str(spec.formation_path),
                          "segsets_version": segsets.__version__, "n_cells": spec.n_cells,
                          "created": time.time()})
-        if new:
-            with contextlib.suppress(OSError):
-                fd = os.open(path.parent, os.O_RDONLY)
-                try:
-                    os.fsync(fd)
-                finally:
-                    os.close(fd)
+        if self.created:
+            _fsync_dir(path.parent)
 
     def append(self, rec: Mapping[str, Any]) -> None:
+        self._write(rec)
+        self.appended += 1
+
+    def _write(self, rec: Mapping[str, Any]) -> None:
         line = json.dumps(rec, ensure_ascii=False, allow_nan=False, separators=(",", ":"))
         self._fh.write((line + "\n").encode("utf-8"))
         self._fh.flush()
         os.fsync(self._fh.fileno())
 
+    def discard(self) -> bool:
+        """Remove the file and directories this writer created, if it appended no record."""
+        if self.appended or not self.created or self._fh.closed:
+            return False
+        with contextlib.suppress(OSError):
+            os.unlink(self.path)  # still under the lock: no other run can have used it
+        self.close()
+        for d in reversed(self.created_dirs):
+            with contextlib.suppress(OSError):
+                d.rmdir()
+        return True
+
     def close(self) -> None:
         if not self._fh.closed:
             self._fh.close()
+
+
+def _fsync_dir(d: Path) -> None:
+    with contextlib.suppress(OSError):
+        fd = os.open(d, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+def _make_dirs(d: Path, name: str) -> list[Path]:
+    """``mkdir -p d`` (modes from the umask); return the directories it created, outermost first."""
+    missing = []
+    p = d
+    while not p.exists():
+        missing.append(p)
+        if p.parent == p:
+            break
+        p = p.parent
+    made = []
+    for m in reversed(missing):
+        try:
+            m.mkdir()
+        except FileExistsError:
+            continue
+        except OSError as exc:
+            for x in reversed(made):
+                with contextlib.suppress(OSError):
+                    x.rmdir()
+            raise CampaignError(f"{name}: cannot create directory {str(m)!r} "
+                                f"({exc.strerror or exc})") from None
+        made.append(m)
+    return made
+
+
+def check_store_dir(store: str | Path, *, name: str = "store") -> Path:
+    """Check that ``store`` can be a store directory, writing nothing; return it as a Path.
+
+    Refused (:class:`CampaignError` naming ``name``): an empty path; a path that exists and
+    is not a directory; a path under a regular file; a directory that cannot be created or
+    written (probed by creating and removing a temporary directory in the nearest existing
+    ancestor, which catches ``/proc``, read-only file systems and missing permissions
+    alike, even for root).
+
+    Examples
+    --------
+    >>> check_store_dir("")
+    Traceback (most recent call last):
+    ...
+    segsets.campaign.CampaignError: store: expected a directory path, got ''
+    """
+    import tempfile
+
+    if isinstance(store, str) and not store.strip():
+        raise CampaignError(f"{name}: expected a directory path, got {store!r}")
+    p = Path(store)
+    if p.exists() and not p.is_dir():
+        raise CampaignError(f"{name}: {str(p)!r} exists and is not a directory")
+    anc = Path(os.path.abspath(p))
+    while not anc.exists() and anc.parent != anc:
+        anc = anc.parent
+    if not anc.is_dir():
+        raise CampaignError(f"{name}: cannot create {str(p)!r}: {str(anc)!r} is not a directory")
+    try:
+        probe = tempfile.mkdtemp(prefix=".segsets-probe-", dir=anc)
+    except OSError as exc:
+        where = "" if anc == Path(os.path.abspath(p)) else f" (in {str(anc)!r})"
+        raise CampaignError(f"{name}: cannot create or write {str(p)!r}: "
+                            f"{exc.strerror or exc}{where}") from None
+    os.rmdir(probe)
+    return p
 
 
 # -------------------------------------------------------------------------- results
@@ -1052,24 +1381,27 @@ def _result(spec: CampaignSpec, path: Path, contents: _StoreContents, **kw: Any
                           torn_dropped=contents.torn, **kw)
 
 
-def _as_spec(spec_or_path: CampaignSpec | str | Path | Mapping[str, Any]) -> CampaignSpec:
+def _as_spec(spec_or_path: CampaignSpec | str | Path | Mapping[str, Any], *,
+             cell_limit: int | None = MAX_CELLS) -> CampaignSpec:
     if isinstance(spec_or_path, CampaignSpec):
         return spec_or_path
     if isinstance(spec_or_path, Mapping):
-        return parse_spec(spec_or_path)
-    return load_spec(spec_or_path)
+        return parse_spec(spec_or_path, cell_limit=cell_limit)
+    return load_spec(spec_or_path, cell_limit=cell_limit)
 
 
-def load_results(store: str | Path, spec: CampaignSpec | str | Path | Mapping[str, Any]
-                 ) -> CampaignResult:
+def load_results(store: str | Path, spec: CampaignSpec | str | Path | Mapping[str, Any], *,
+                 cell_limit: int | None = MAX_CELLS) -> CampaignResult:
     """The results of ``spec`` in the store directory ``store`` (read-only; no cluster).
+
+    ``cell_limit`` applies to a spec given as a path or dict (see :func:`load_spec`).
 
     Raises
     ------
     StoreError
         The store has no file for this spec, or the file is corrupt.
     """
-    sp = _as_spec(spec)
+    sp = _as_spec(spec, cell_limit=cell_limit)
     path = store_file(store, sp)
     if not path.exists():
         have = sorted(p.name for p in Path(store).glob("campaign-*.jsonl")) \
@@ -1082,8 +1414,24 @@ def load_results(store: str | Path, spec: CampaignSpec | str | Path | Mapping[st
 # --------------------------------------------------------------------------- running
 
 
+class ClusterError(CampaignError):
+    """The cluster cannot be used: a malformed scheduler address, or none reachable there.
+
+    Bad input (exit status 2): nothing has run and nothing is written. ``detail`` is the
+    message without the argument's name, for the CLI to name its own option.
+    """
+
+    def __init__(self, detail: str, *, name: str = "client") -> None:
+        super().__init__(f"{name}: {detail}")
+        self.detail = detail
+
+
+class _ClusterLostError(Exception):
+    """Raised inside :func:`_stream` when the cluster went away mid-run."""
+
+
 @contextlib.contextmanager
-def _connect(client: Any, workers: int | None) -> Iterator[Any]:
+def _connect(client: Any, workers: int | None, timeout: float) -> Iterator[Any]:
     """A ``distributed.Client``: the caller's, one to an address, or a new local cluster."""
     try:
         from distributed import Client
@@ -1094,24 +1442,53 @@ def _connect(client: Any, workers: int | None) -> Iterator[Any]:
         yield client
         return
     if isinstance(client, str):
+        _check_address(client)
         try:
-            cl = Client(client, timeout="10s")
+            cl = Client(client, timeout=f"{timeout}s")
         except (OSError, TimeoutError) as exc:
-            raise CampaignError(f"scheduler {client}: cannot connect ({exc})") from None
+            raise ClusterError(f"cannot connect to the scheduler {client!r} ({exc})") from None
+        except (ValueError, TypeError) as exc:
+            raise ClusterError(f"not a scheduler address: {client!r} ({exc}); expected "
+                               f"tcp://HOST:PORT") from None
         try:
             yield cl
         finally:
-            cl.close()
+            with contextlib.suppress(Exception):
+                cl.close()
         return
-    cluster = _local_cluster(workers)
+    try:
+        cluster = _local_cluster(workers)
+    except (OSError, TimeoutError, RuntimeError) as exc:
+        raise ClusterError(f"cannot start a local cluster ({type(exc).__name__}: {exc})"
+                           ) from None
     try:
         cl = Client(cluster)
         try:
             yield cl
         finally:
-            cl.close()
+            with contextlib.suppress(Exception):
+                cl.close()
     finally:
-        cluster.close()
+        with contextlib.suppress(Exception):
+            cluster.close()
+
+
+def _check_address(address: str) -> None:
+    """Refuse a malformed scheduler address without making a ``Client``.
+
+    (A ``Client`` that fails in its constructor can leave distributed's shared event loop
+    unusable for the next one in the same process, so a typo is caught here.)
+    """
+    from distributed.comm import parse_address
+    from distributed.comm.addressing import parse_host_port
+
+    try:
+        scheme, loc = parse_address(address)
+        if scheme in ("tcp", "tls", "ws", "wss"):
+            parse_host_port(loc)
+    except (ValueError, TypeError) as exc:
+        raise ClusterError(f"not a scheduler address: {address!r} ({exc}); expected "
+                           f"tcp://HOST:PORT") from None
 
 
 def _local_cluster(workers: int | None) -> Any:
@@ -1132,11 +1509,31 @@ def _lost_record(cell: Cell, exc: BaseException) -> dict[str, Any]:
             "duration": None, "worker": None, "host": None, "pid": None, "finished": time.time()}
 
 
+def _check_not_locked(path: Path) -> None:
+    """Refuse early, before any cluster, when another run holds the store's lock."""
+    import fcntl
+
+    try:
+        fh = open(path, "rb")
+    except FileNotFoundError:
+        return
+    except OSError as exc:
+        raise StoreError(f"{path}: cannot read the store ({exc.strerror or exc})") from None
+    with fh:
+        try:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            raise StoreError(f"{path}: another campaign run is writing this store") from None
+        fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
+
+
 def run_campaign(spec_or_path: CampaignSpec | str | Path | Mapping[str, Any],
                  store: str | Path, *, client: Any = None, workers: int | None = None,
                  progress: bool = True, max_cells: int | None = None,
                  on_record: Callable[[dict[str, Any]], None] | None = None,
-                 retry_errors: bool = False, heatmap: bool = True) -> CampaignResult:
+                 retry_errors: bool = False, heatmap: bool = True,
+                 cell_limit: int | None = MAX_CELLS,
+                 connect_timeout: float | None = None) -> CampaignResult:
     """Run (or resume) a campaign on Dask, streaming each finished cell to ``store``.
 
     Parameters
@@ -1145,7 +1542,8 @@ def run_campaign(spec_or_path: CampaignSpec | str | Path | Mapping[str, Any],
         The spec; a path is read with :func:`load_spec` (the spec is fully validated before
         anything starts).
     store : path
-        The store directory (created); the spec's file is :func:`store_file`.
+        The store directory (checked first, created when the cluster is up); the spec's
+        file is :func:`store_file`.
     client : distributed.Client, str or None, keyword-only
         A client to use as is, a scheduler address (``"tcp://host:8786"``), or None for a
         new local cluster (``workers`` processes, one thread each, on 127.0.0.1), closed at
@@ -1154,7 +1552,8 @@ def run_campaign(spec_or_path: CampaignSpec | str | Path | Mapping[str, Any],
         Workers of the local cluster (default: the number of cores); only with
         ``client=None``.
     progress : bool, keyword-only
-        A tqdm bar on stderr (cells done, failed, left).
+        Report progress on stderr (:func:`segsets._progress.progress`: a bar on a terminal,
+        plain periodic lines otherwise): cells done, failed, left.
     max_cells : int, keyword-only
         Run at most this many of the remaining cells, then return (``complete=False``).
     on_record : callable, keyword-only
@@ -1163,7 +1562,12 @@ def run_campaign(spec_or_path: CampaignSpec | str | Path | Mapping[str, Any],
     retry_errors : bool, keyword-only
         Re-run cells recorded as ``error`` (by default they count as finished).
     heatmap : bool, keyword-only
-        Write heat maps for an e0 grid (:func:`heatmap_figure`) next to the store file.
+        Write heat maps for an e0 grid (:func:`write_heatmaps`) next to the store file.
+    cell_limit : int or None, keyword-only
+        For a spec given as a path or dict: refuse more cells than this (default
+        :data:`MAX_CELLS`; ``None``: no limit). A :class:`CampaignSpec` was checked when made.
+    connect_timeout : float, keyword-only
+        Seconds to wait for a scheduler given by address (default :data:`CONNECT_TIMEOUT`).
 
     Returns
     -------
@@ -1173,9 +1577,13 @@ def run_campaign(spec_or_path: CampaignSpec | str | Path | Mapping[str, Any],
     Raises
     ------
     CampaignError
-        A bad spec or argument (before any task starts), or an unreachable scheduler.
+        A bad spec or argument, an unusable store directory (before any task starts), or
+        an unreachable scheduler (:class:`ClusterError`). Nothing is written.
     StoreError
         The store is corrupt, or another run is writing it.
+    segsets.errors.RunFailedError
+        The run started and then failed (the scheduler was lost, the store could not be
+        written). Every record written so far is kept; running again resumes.
 
     Notes
     -----
@@ -1184,9 +1592,15 @@ def run_campaign(spec_or_path: CampaignSpec | str | Path | Mapping[str, Any],
     given by address must have the same segsets installed. Cells run in a worker-local
     cache of formations and desired sets, keyed on their inputs (a cache never changes an
     answer). A cell kind defined in a notebook is shipped to the workers by value.
+
+    The store directory and file are created only once the cluster is connected; a run
+    that appends no record (it could not connect, it was interrupted at once) removes the
+    file and the directories it created.
     """
+    from segsets._progress import progress as _progress
+
     t0 = time.perf_counter()
-    spec = _as_spec(spec_or_path)
+    spec = _as_spec(spec_or_path, cell_limit=cell_limit)
     if workers is not None:
         if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
             raise CampaignError(f"workers: expected a positive integer, got {workers!r}")
@@ -1196,40 +1610,65 @@ def run_campaign(spec_or_path: CampaignSpec | str | Path | Mapping[str, Any],
     if max_cells is not None and (isinstance(max_cells, bool) or not isinstance(max_cells, int)
                                   or max_cells < 0):
         raise CampaignError(f"max_cells: expected a non-negative integer, got {max_cells!r}")
+    timeout = CONNECT_TIMEOUT if connect_timeout is None else connect_timeout
+    if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) \
+            or not math.isfinite(timeout) or timeout <= 0:
+        raise CampaignError(f"connect_timeout: expected seconds > 0, got {connect_timeout!r}")
+    check_store_dir(store)
     path = store_file(store, spec)
     contents = _read_store(path, spec)
-    writer = _Writer(path, spec, contents)
+    _check_not_locked(path)
     finished = {c for c, r in contents.final.items()
                 if r["status"] == "ok" or (r["status"] == "error" and not retry_errors)}
-    cells = spec.cells()
-    todo = [c for c in cells if c.index not in finished]
-    if max_cells is not None:
-        todo = todo[:max_cells]
+    n_left = spec.n_cells - len(finished)
+    n_todo = n_left if max_cells is None else min(n_left, max_cells)
+    todo = itertools.islice((spec.cell(i) for i in range(spec.n_cells) if i not in finished),
+                            n_todo)
     counts = {"ok": sum(r["status"] == "ok" for r in contents.final.values()),
               "error": sum(r["status"] == "error" and c in finished
                            for c, r in contents.final.items())}
-    written = 0
-    bar = _bar(progress, spec, len(finished))
+    writer: _Writer | None = None
+    rep = None
+    failed = True
     try:
-        if todo:
-            with _connect(client, workers) as cl, contextlib.closing(_stream(cl, spec, todo)) \
-                    as records:
-                for rec in records:
-                    writer.append(rec)
-                    written += 1
-                    if rec["status"] in counts:
-                        counts[rec["status"]] += 1
-                    bar.set_postfix(failed=counts["error"],
-                                    left=spec.n_cells - counts["ok"] - counts["error"],
-                                    refresh=False)
-                    bar.update(1 if rec["status"] != "lost" else 0)
-                    if on_record is not None:
-                        on_record(rec)
+        if n_todo:
+            with _connect(client, workers, float(timeout)) as cl:
+                writer = _Writer(path, spec)
+                rep = _progress(total=spec.n_cells, desc=spec.name, unit="cell",
+                                enabled=progress)
+                rep.set(len(finished), failed=counts["error"], left=n_left)
+                with contextlib.closing(_stream(cl, spec, todo)) as records:
+                    while True:
+                        try:
+                            rec = next(records)
+                        except StopIteration:
+                            break
+                        except SegsetsError:
+                            raise
+                        except Exception as exc:  # the cluster broke: the input was fine
+                            raise _run_failed(spec, path, writer.appended, exc,
+                                              "lost the cluster") from exc
+                        try:
+                            writer.append(rec)
+                        except OSError as exc:
+                            raise _run_failed(spec, path, writer.appended, exc,
+                                              "cannot write the store") from exc
+                        if rec["status"] in counts:
+                            counts[rec["status"]] += 1
+                        rep.set(counts["ok"] + counts["error"], failed=counts["error"],
+                                left=spec.n_cells - counts["ok"] - counts["error"])
+                        if on_record is not None:
+                            on_record(rec)
+        failed = False
     finally:
-        bar.close()
-        writer.close()
-    res = _result(spec, path, _read_store(path, spec), new_records=written,
-                  skipped=len(finished), elapsed=time.perf_counter() - t0)
+        if rep is not None:
+            rep.close()
+        if writer is not None:
+            if failed:
+                writer.discard()
+            writer.close()
+    res = _result(spec, path, _read_store(path, spec), new_records=writer.appended if writer
+                  else 0, skipped=len(finished), elapsed=time.perf_counter() - t0)
     if heatmap and spec.e0_grid is not None and spec.heatmap is not None and res.records:
         from dataclasses import replace
 
@@ -1237,17 +1676,26 @@ def run_campaign(spec_or_path: CampaignSpec | str | Path | Mapping[str, Any],
     return res
 
 
-def _bar(progress: bool, spec: CampaignSpec, initial: int) -> Any:
-    from tqdm import tqdm
+def _run_failed(spec: CampaignSpec, path: Path, appended: int, exc: BaseException,
+                what: str) -> Exception:
+    """The :class:`~segsets.errors.RunFailedError` of a run that broke after it started."""
+    from segsets.errors import RunFailedError
 
-    bar = tqdm(total=spec.n_cells, initial=initial, desc=spec.name, unit="cell",
-               file=sys.stderr, disable=not progress, dynamic_ncols=True)
-    bar.set_postfix(left=spec.n_cells - initial, refresh=False)
-    return bar
+    cause = exc.__cause__ if isinstance(exc, _ClusterLostError) and exc.__cause__ else exc
+    msg = str(cause).splitlines()[0] if str(cause) else ""
+    kept = (f"the {appended} cell(s) finished by this run are kept in {path}" if appended
+            else f"no cell finished in this run; the store {path} is as it was")
+    return RunFailedError(f"campaign {spec.name!r} failed after it started: {what} "
+                          f"({type(cause).__name__}: {msg}); {kept}; run it again to resume")
 
 
-def _stream(client: Any, spec: CampaignSpec, todo: Sequence[Cell]) -> Iterator[dict[str, Any]]:
-    """Submit ``todo`` with a bounded window and yield each record as its task finishes."""
+def _stream(client: Any, spec: CampaignSpec, todo: Iterator[Cell]) -> Iterator[dict[str, Any]]:
+    """Submit ``todo`` with a bounded window and yield each record as its task finishes.
+
+    A task that ends in error (its worker died beyond ``allowed-failures``) gives a
+    ``lost`` record; a task *cancelled* (the client lost its scheduler) stops the stream
+    with :class:`_ClusterLostError`: its cell is not lost, the cluster is.
+    """
     from distributed import as_completed
 
     run, ctx = _KINDS[spec.kind].run, spec.context
@@ -1275,10 +1723,18 @@ def _stream(client: Any, spec: CampaignSpec, todo: Sequence[Cell]) -> Iterator[d
             c = cell_of.pop(fut)
             if fut.status == "finished":
                 rec = fut.result()
+            elif fut.status == "cancelled":
+                try:
+                    fut.result()
+                    raise _ClusterLostError(f"the task of cell {c.index} was cancelled")
+                except _ClusterLostError:
+                    raise
+                except BaseException as exc:
+                    raise _ClusterLostError(str(exc)) from exc
             else:  # the task could not finish (worker deaths beyond allowed-failures, ...)
                 try:
                     exc: BaseException = fut.exception()
-                except BaseException as e:  # cancelled by someone else
+                except BaseException as e:
                     exc = e
                 rec = _lost_record(c, exc)
             fut.release()
@@ -1288,7 +1744,8 @@ def _stream(client: Any, spec: CampaignSpec, todo: Sequence[Cell]) -> Iterator[d
             yield rec
     finally:
         if cell_of:
-            client.cancel(list(cell_of))
+            with contextlib.suppress(Exception):
+                client.cancel(list(cell_of))
 
 
 # --------------------------------------------------------------------------- heat map
@@ -1369,11 +1826,15 @@ def heatmap_figure(result: CampaignResult, slice_index: int = 0, *,
 
 
 def write_heatmaps(result: CampaignResult) -> tuple[Path, ...]:
-    """Write one heat-map PNG per slice next to the store file; return their paths."""
+    """Write one heat-map PNG per slice next to the store file; return their paths.
+
+    At most :data:`MAX_HEATMAPS` (the first slices); :func:`heatmap_figure` draws any
+    other. Each PNG is written to a temporary name and renamed; its mode follows the umask.
+    """
     spec = result.spec
     base = result.store_path.with_suffix("")
     out = []
-    for s in range(spec.n_slices):
+    for s in range(min(spec.n_slices, MAX_HEATMAPS)):
         p = Path(f"{base}.heatmap.png" if spec.n_slices == 1 else f"{base}.heatmap-{s}.png")
         fig = heatmap_figure(result, s)
         tmp = p.with_suffix(".tmp.png")

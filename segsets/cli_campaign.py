@@ -1,24 +1,33 @@
 """``segsets campaign SPEC.toml --out STORE``: run or resume a campaign on Dask.
 
-Registered by :func:`segsets.cli._register_more`. A bad spec fails before any task starts
-(one line, exit status 2, via the CLI's handling of
-:class:`~segsets.errors.SegsetsError`). Unlike the other commands, a campaign writes as it
-goes: an interrupted run (Ctrl-C, exit status 130) keeps every finished cell, and the
-same command resumes.
+Registered by :func:`segsets.cli._register_more`. Bad input fails before any task starts
+and before anything is written (one line, exit status 2, via the CLI's handling of
+:class:`~segsets.errors.SegsetsError`), in this order: the options (``--out`` must be a
+directory that can be created and written), the spec (including its number of cells
+against ``--cell-limit``), then the cluster (``--scheduler`` must be reachable). Unlike
+the other commands, a campaign writes as it goes: an interrupted run (Ctrl-C, exit status
+130) keeps every finished cell, and a run that fails after it started (a lost scheduler:
+:class:`~segsets.errors.RunFailedError`, exit status 1) says so and names the command that
+resumes it — the same command.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import sys
 from typing import Any
+
+from segsets._argtypes import nonneg_int, positive_int
 
 __all__ = ["register"]
 
 
 def register(sub: Any) -> None:
     """Add the ``campaign`` sub-command to the CLI's sub-parsers."""
+    from segsets.campaign import MAX_CELLS
+
     c = sub.add_parser(
         "campaign", help="certify or simulate one robot over a sweep of parameters, on Dask",
         description="Run the cells of a campaign spec (the Cartesian product of its axes) on a "
@@ -29,31 +38,78 @@ def register(sub: Any) -> None:
     c.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="submit to an existing Dask scheduler (tcp://host:port) instead of a "
                         "local cluster")
-    c.add_argument("--workers", type=int, default=None, metavar="K",
+    c.add_argument("--workers", type=positive_int("--workers"), default=None, metavar="K",
                    help="worker processes of the local cluster (default: the number of cores)")
-    c.add_argument("--max-cells", type=int, default=None, metavar="K",
+    c.add_argument("--max-cells", type=nonneg_int("--max-cells"), default=None, metavar="K",
                    help="run at most K of the remaining cells, then stop")
+    c.add_argument("--cell-limit", type=positive_int("--cell-limit"), default=MAX_CELLS,
+                   metavar="N",
+                   help=f"refuse a spec of more than N cells (default {MAX_CELLS:,}: about an "
+                        f"hour of certify cells on 2 cores, a 50 MB store and 0.4 GB of "
+                        f"results in memory; see segsets.campaign)")
     c.add_argument("--retry-errors", action="store_true",
                    help="re-run cells recorded with an error (default: they count as finished)")
-    c.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    c.add_argument("--no-progress", action="store_true",
+                   help="no progress report on stderr (a bar on a terminal, else plain lines)")
     c.add_argument("--no-heatmap", action="store_true", help="do not write heat-map PNGs")
     c.add_argument("--json", action="store_true", help="print the summary as a JSON object")
     c.set_defaults(func=_cmd_campaign)
 
 
+def _resume_command(args: argparse.Namespace) -> str:
+    """The command line that resumes this run (the same options)."""
+    words = ["segsets", "campaign", args.spec, "--out", args.out]
+    if args.scheduler is not None:
+        words += ["--scheduler", args.scheduler]
+    if args.workers is not None:
+        words += ["--workers", str(args.workers)]
+    if args.max_cells is not None:
+        words += ["--max-cells", str(args.max_cells)]
+    if args.cell_limit != _default_limit():
+        words += ["--cell-limit", str(args.cell_limit)]
+    words += [f"--{k.replace('_', '-')}" for k in ("retry_errors", "no_progress", "no_heatmap",
+                                                   "json") if getattr(args, k)]
+    return " ".join(shlex.quote(w) for w in words)
+
+
+def _default_limit() -> int:
+    from segsets.campaign import MAX_CELLS
+
+    return MAX_CELLS
+
+
 def _cmd_campaign(args: argparse.Namespace) -> int:
     from dataclasses import asdict
 
-    from segsets.campaign import CampaignError, load_spec, run_campaign, store_file
+    from segsets.campaign import (
+        CampaignError,
+        ClusterError,
+        check_store_dir,
+        load_spec,
+        run_campaign,
+        store_file,
+    )
+    from segsets.errors import RunFailedError
 
     if args.scheduler is not None and args.workers is not None:
         raise CampaignError("--workers: only for the local cluster; drop it with --scheduler")
-    spec = load_spec(args.spec)  # fails here, before any cluster, for a bad spec
+    if args.scheduler is not None and not args.scheduler.strip():
+        raise CampaignError(f"--scheduler: expected an address tcp://HOST:PORT, got "
+                            f"{args.scheduler!r}")
+    check_store_dir(args.out, name="--out")  # before the spec, the cluster, any write
+    spec = load_spec(args.spec, cell_limit=args.cell_limit)  # before any cluster
     try:
         res = run_campaign(spec, args.out, client=args.scheduler, workers=args.workers,
                            progress=not args.no_progress,
                            max_cells=args.max_cells, retry_errors=args.retry_errors,
                            heatmap=not args.no_heatmap)
+    except ClusterError as exc:
+        name = "--scheduler" if args.scheduler is not None else "local cluster"
+        raise CampaignError(f"{name}: {exc.detail}") from None
+    except RunFailedError as exc:
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise RunFailedError(f"{first.removesuffix('; run it again to resume')}; to resume, "
+                             f"run the same command: {_resume_command(args)}") from exc
     except KeyboardInterrupt:
         print(f"segsets: interrupted; finished cells are kept in {store_file(args.out, spec)}; "
               f"run the same command to resume", file=sys.stderr)
@@ -72,6 +128,8 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
     print(f"  store: {res.store_path}")
     for p in res.heatmaps:
         print(f"  heat map: {p}")
+    if spec.e0_grid is not None and spec.n_slices > len(res.heatmaps) and res.heatmaps:
+        print(f"  heat maps drawn for the first {len(res.heatmaps)} of {spec.n_slices} slices")
     if not res.complete:
         print("  incomplete: run the same command again to resume")
     return 0

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+from contextlib import contextmanager as contextlib_contextmanager
 from pathlib import Path
 
 import distributed
@@ -175,7 +176,7 @@ def test_interrupt_then_resume(client, certify_spec, serial, tmp_path):
 def test_lost_cells_are_rerun_on_resume(client, certify_spec, serial, tmp_path):
     """A cell recorded as lost (its task could not finish) is run again; finished ones not."""
     path = cp.store_file(tmp_path, certify_spec)
-    w = cp._Writer(path, certify_spec, cp._read_store(path, certify_spec))
+    w = cp._Writer(path, certify_spec)
     w.append(cp._lost_record(certify_spec.cells()[0], RuntimeError("KilledWorker")))
     for i in range(1, 9):
         w.append(serial[i])
@@ -264,13 +265,13 @@ def test_bad_campaign_table_fails_before_anything_starts(text, tmp_path, monkeyp
     _assert_refused(_write_spec(tmp_path, "bad", text), tmp_path, monkeypatch, capsys)
 
 
-def _assert_refused(spec: Path, tmp_path: Path, monkeypatch, capsys) -> None:
+def _assert_refused(spec: Path, tmp_path: Path, monkeypatch, capsys, *extra: str) -> None:
     def no_cluster(*a, **k):
         raise AssertionError("a cluster was started for a bad spec")
 
     monkeypatch.setattr(cp, "_local_cluster", no_cluster)
     out = tmp_path / "store"
-    rc = main(["campaign", str(spec), "--out", str(out), "--no-progress"])
+    rc = main(["campaign", str(spec), "--out", str(out), "--no-progress", *extra])
     err = capsys.readouterr().err
     assert rc == 2
     assert err.startswith("segsets: error: ") and err.count("\n") == 1, err
@@ -291,7 +292,7 @@ def test_spec_hash_follows_the_cells_only(tmp_path):
 def test_corrupt_or_foreign_store_is_refused(certify_spec, serial, tmp_path):
     """A corrupt interior line or another spec's header is an error, never merged."""
     path = cp.store_file(tmp_path, certify_spec)
-    w = cp._Writer(path, certify_spec, cp._read_store(path, certify_spec))
+    w = cp._Writer(path, certify_spec)
     w.append(serial[0])
     w.close()
     good = path.read_bytes()
@@ -319,3 +320,304 @@ def test_grid_order_and_sampling_are_reproducible(tmp_path):
     assert np.all((pts[:, 0] >= -1) & (pts[:, 0] <= 1) & (pts[:, 1] >= 0) & (pts[:, 1] <= 2))
     with pytest.raises(CampaignError, match="workers"):
         cp.run_campaign(s1, tmp_path / "st", client="tcp://127.0.0.1:1", workers=2)
+
+
+# ------------------------------------------------- lazy cells and the cell limit (#11)
+
+
+def _grid_spec(d: Path, name: str, axes: str, kind: str = "certify") -> Path:
+    return _write_spec(d, name, f"""
+[campaign]
+formation = "{FORMATION.as_posix()}"
+kind = "{kind}"
+robot = 1
+[axes]
+{axes}
+""")
+
+
+def test_lazy_cells_match_the_cartesian_product(tmp_path):
+    """Cell i from its index (mixed radix) is the i-th element of the eager product."""
+    import itertools
+
+    spec = cp.load_spec(_grid_spec(tmp_path, "mix", "horizon = [8, 10]\nq_scale = [1.0, 2.0, "
+                                   "4.0]\ne0 = {grid = {x = [0.0, 1.0, 2], y = [0.0, 2.0, 3]}}"))
+    xs, ys = spec.e0_grid
+    eager = [(h, q, (x, y)) for h, q, (x, y) in
+             itertools.product((8, 10), (1.0, 2.0, 4.0), itertools.product(xs, ys))]
+    cells = spec.cells()
+    assert len(cells) == spec.n_cells == len(eager) == 36
+    for i, (h, q, e0) in enumerate(eager):
+        c = cells[i]
+        assert c.index == i and c.params["horizon"] == h and c.params["q_scale"] == q
+        assert tuple(c.params["e0"]) == e0
+        assert c.grid_index == (xs.index(e0[0]), ys.index(e0[1]))
+        assert c.slice_index == i // 6
+    assert [c.index for c in cells] == list(range(36)) and cells[-1].index == 35
+    assert spec.slice_params(5) == {**spec.slice_params(5), "horizon": 10, "q_scale": 4.0}
+    with pytest.raises(IndexError):
+        spec.cell(36)
+
+
+def test_spec_hash_is_the_format_1_hash(tmp_path):
+    """The streamed hash equals the hash of the fully listed spec, so old stores stay valid."""
+    spec = cp.load_spec(_grid_spec(tmp_path, "h", "horizon = [8, 10]\n" + GRID))
+    legacy = {**{k: v for k, v in spec.normalised.items() if k != "e0"},
+              "e0": [list(p) for p in spec.e0_points]}
+    assert spec.spec_hash == cp._sha256(cp._canonical(legacy))
+    for chunk in (1, 2, 4, 100):
+        assert cp._spec_hash({k: v for k, v in legacy.items() if k != "e0"},
+                             spec.e0_points, chunk=chunk)[0] == spec.spec_hash
+    e0 = spec.normalised["e0"]
+    assert e0["mode"] == "grid" and e0["n"] == 9 and e0["x"] == [-6.0, 3.0, 3]
+    assert e0["sha256"] == cp._sha256(cp._canonical(legacy["e0"]))
+
+
+def test_memory_does_not_grow_with_the_grid(tmp_path):
+    """A 300 × 300 grid (90 000 cells) is described, not listed: small peak, short header."""
+    import tracemalloc
+
+    path = _grid_spec(tmp_path, "big", "e0 = {grid = {x = [-5.0, 5.0, 300], "
+                      "y = [-5.0, 5.0, 300]}}")
+    cp.load_spec(path)  # imports and caches out of the measurement
+    tracemalloc.start()
+    try:
+        spec = cp.load_spec(path)
+        cells = spec.cells()
+        mid = cells[45_150]
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert spec.n_cells == 90_000 and mid.params["e0"] == [float(spec.e0_grid[0][150]),
+                                                          float(spec.e0_grid[1][150])]
+    # listing the cells took ~1 KB each (90 MB here); two axes of 300 floats take ~20 KB
+    assert peak < 5_000_000, f"peak {peak} bytes"
+    header = json.dumps(spec.normalised)
+    assert len(header) < 1000 and "[-5.0, 5.0, 300]" in header
+
+
+HUGE = {
+    "10^10 grid": "e0 = {grid = {x = [-5, 5, 100000], y = [-5, 5, 100000]}}",
+    "10^18 linspace": "q_scale = {linspace = [1.0, 2.0, 1000000000000000000]}",
+    "10^18 range": "horizon = {range = [1, 1000000000000000000]}",
+    "10^18 sample": "e0 = {sample = {x = [-1.0, 1.0], y = [0.0, 2.0], n = 1000000000000000000}}",
+    "10^36 grid": "e0 = {grid = {x = [-5, 5, 1000000000000000000], "
+                  "y = [-5, 5, 1000000000000000000]}}",
+}
+
+
+@pytest.mark.parametrize("case", sorted(HUGE))
+def test_huge_specs_are_refused_from_their_counts(case, tmp_path, monkeypatch, capsys):
+    """Counts over the limit: one line with the count and the limit, exit 2, no allocation."""
+    import tracemalloc
+
+    spec = _grid_spec(tmp_path, "huge", HUGE[case])
+    with pytest.raises(CampaignError):  # warm the imports
+        cp.load_spec(spec)
+    tracemalloc.start()
+    try:
+        with pytest.raises(CampaignError, match=r"exceed the cell limit of 100,000") as ei:
+            cp.load_spec(spec)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 5_000_000, f"peak {peak} bytes"
+    n = int(str(ei.value).split(": ")[1].split(" cells")[0].replace(",", ""))
+    assert n > cp.MAX_CELLS and n in (10**10, 10**18, 10**36)
+    _assert_refused(spec, tmp_path, monkeypatch, capsys)
+
+
+def test_cell_limit_flag_moves_the_limit(tmp_path, monkeypatch, capsys):
+    """--cell-limit 8 refuses a 9-cell spec (naming both numbers); the API takes cell_limit."""
+    spec = _certify_spec(tmp_path)
+    _assert_refused(spec, tmp_path, monkeypatch, capsys, "--cell-limit", "8")
+    assert cp.load_spec(spec, cell_limit=9).n_cells == 9
+    with pytest.raises(CampaignError, match=r"9 cells .* the cell limit of 8"):
+        cp.load_spec(spec, cell_limit=8)
+    with pytest.raises(CampaignError, match="cell_limit"):
+        cp.load_spec(spec, cell_limit=0)
+    big = _grid_spec(tmp_path, "big", "e0 = {grid = {x = [-5, 5, 400], y = [-5, 5, 400]}}")
+    assert cp.load_spec(big, cell_limit=None).n_cells == 160_000
+    with pytest.raises(SystemExit) as ei:  # argparse: one line, status 2
+        main(["campaign", str(spec), "--out", str(tmp_path / "o"), "--cell-limit", "0"])
+    assert ei.value.code == 2 and "--cell-limit" in capsys.readouterr().err
+
+
+def test_grid_points_not_distinct_in_floating_point(tmp_path):
+    """A grid finer than the floats between lo and hi is refused (each cell once)."""
+    spec = _grid_spec(tmp_path, "fine", "e0 = {grid = {x = [1.0, 1.0000000000000004, 5], "
+                      "y = [0.0, 1.0, 2]}}")
+    with pytest.raises(CampaignError, match=r"grid.x: 5 points .* not distinct"):
+        cp.load_spec(spec)
+
+
+# ------------------------------------------------------- output paths, scheduler (#11)
+
+
+def _bad_outs(tmp_path: Path) -> dict[str, str]:
+    (tmp_path / "afile").write_text("x")
+    outs = {"under a file": str(tmp_path / "afile" / "sub"), "empty": "",
+            "existing file": str(tmp_path / "afile")}
+    if Path("/proc/self").is_dir():
+        outs["/proc"] = "/proc/x"
+    return outs
+
+
+@pytest.mark.parametrize("case", ["under a file", "empty", "existing file", "/proc"])
+def test_bad_out_is_refused_before_any_work(case, tmp_path, monkeypatch, capsys):
+    """--out under a file, '', /proc/x, an existing file: one line naming --out, exit 2."""
+    outs = _bad_outs(tmp_path)
+    if case not in outs:
+        pytest.skip("no /proc here")
+
+    def no_spec(*a, **k):
+        raise AssertionError("the spec was read before --out was checked")
+
+    spec = _certify_spec(tmp_path / "spec")
+    monkeypatch.setattr(cp, "load_spec", no_spec)
+    before = sorted(p.name for p in tmp_path.rglob("*"))
+    rc = main(["campaign", str(spec), "--out", outs[case], "--no-progress"])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.startswith("segsets: error: --out: ") and err.count("\n") == 1, err
+    assert sorted(p.name for p in tmp_path.rglob("*")) == before, "something was written"
+    monkeypatch.undo()
+    with pytest.raises(CampaignError, match=r"^store: "):
+        cp.run_campaign(cp.load_spec(spec), outs[case], client="tcp://127.0.0.1:1",
+                        progress=False)
+
+
+@pytest.mark.parametrize("address", ["not-a-url", "tcp://127.0.0.1:9"])
+def test_unusable_scheduler_leaves_nothing(address, tmp_path, monkeypatch, capsys):
+    """A bad or closed scheduler address: exit 2 naming --scheduler, no store file or folder."""
+    monkeypatch.setattr(cp, "CONNECT_TIMEOUT", 0.5)
+    spec = _certify_spec(tmp_path / "spec")
+    for out in (tmp_path / "new" / "store", tmp_path / "existing"):
+        (tmp_path / "existing").mkdir(exist_ok=True)
+        rc = main(["campaign", str(spec), "--out", str(out), "--scheduler", address])
+        err = capsys.readouterr().err
+        assert rc == 2 and err.startswith("segsets: error: --scheduler: ") \
+            and err.count("\n") == 1, err
+        assert address in err
+    assert not (tmp_path / "new").exists()
+    assert list((tmp_path / "existing").iterdir()) == []
+
+
+# ---------------------------------------------------------- a run that fails (#11)
+
+
+class _DroppingClient:
+    """The test cluster's client, but its stream to the scheduler closes after k submits."""
+
+    def __init__(self, real: distributed.Client, after: int, how: str) -> None:
+        self.real, self.after, self.how, self.n = real, after, how, 0
+
+    def nthreads(self) -> dict:
+        return {"tcp://one": 1}  # a window of 4 tasks, so that the stream can close mid-run
+
+    def submit(self, *a, **k):
+        from tornado.iostream import StreamClosedError
+
+        self.n += 1
+        if self.n <= self.after:
+            return self.real.submit(*a, **k)
+        if self.how == "stream":
+            raise StreamClosedError()  # what a lost scheduler raised: "Stream is closed"
+        fut = self.real.submit(*a, **k)
+        self.real.cancel([fut])  # what a lost connection does to every future in flight
+        return fut
+
+    def cancel(self, futures) -> None:
+        self.real.cancel(futures)
+
+
+def test_lost_scheduler_is_a_failed_run_that_resumes(client, certify_spec, serial, tmp_path,
+                                                     monkeypatch, capsys):
+    """The stream closes after 6 submits: exit 1, records kept, the same command resumes."""
+    from segsets.errors import RunFailedError
+
+    dropping = _DroppingClient(client, 6, "stream")
+
+    @contextlib_contextmanager
+    def connect(cl, workers, timeout):
+        yield dropping
+
+    monkeypatch.setattr(cp, "_connect", connect)
+    spec_path = _certify_spec(tmp_path / "spec")
+    out = tmp_path / "store"
+    argv = ["campaign", str(spec_path), "--out", str(out), "--no-heatmap"]
+    rc = main(argv)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 1, err
+    assert "Stream is closed" in err[-1] and "lost the cluster" in err[-1]
+    assert err[-1].endswith(f"run the same command: segsets campaign {spec_path} --out {out} "
+                            f"--no-heatmap")
+    kept = cp.load_results(out, certify_spec)
+    assert 0 < len(kept.records) < 9 and not kept.complete
+    assert all(_same(r, serial[r["cell"]]) for r in kept.records)
+    with pytest.raises(RunFailedError, match="run it again to resume"):
+        cp.run_campaign(certify_spec, out, client=_DroppingClient(client, 0, "stream"),
+                        progress=False)
+    monkeypatch.undo()
+    done = cp.run_campaign(certify_spec, out, client=client, progress=False, heatmap=False)
+    assert done.complete and done.skipped == len(kept.records)
+    assert sorted(r["cell"] for r in _lines(cp.store_file(out, certify_spec))[1:]) \
+        == list(range(9))
+
+
+def test_cancelled_tasks_are_not_lost_cells(client, certify_spec, tmp_path):
+    """Futures cancelled under the run (a lost connection): RunFailedError, no 'lost' record;
+    a new store with no record is removed again, with the folders this run made."""
+    from segsets.errors import RunFailedError
+
+    out = tmp_path / "a" / "b"
+    with pytest.raises(RunFailedError, match=r"lost the cluster .*no cell finished"):
+        cp.run_campaign(certify_spec, out, client=_DroppingClient(client, 0, "cancel"),
+                        progress=False)
+    assert not (tmp_path / "a").exists()
+    with pytest.raises(RunFailedError, match=r"cell\(s\) finished by this run are kept"):
+        cp.run_campaign(certify_spec, out, client=_DroppingClient(client, 6, "cancel"),
+                        progress=False, max_cells=10**6)
+    recs = _lines(cp.store_file(out, certify_spec))[1:]
+    assert recs and all(r["status"] == "ok" for r in recs)
+
+
+# --------------------------------------------------------- progress and modes (#11)
+
+
+def test_progress_is_plain_lines_off_a_terminal(client, tmp_path, capsys):
+    """stderr is not a terminal: plain lines, no carriage return, the final count last."""
+    spec = cp.load_spec(_grid_spec(tmp_path, "p", GRID, kind="test_fail_left"))
+    cp.run_campaign(spec, tmp_path / "store", client=client, progress=True, heatmap=False)
+    err = capsys.readouterr().err
+    assert "\r" not in err and "\x1b" not in err
+    lines = [s for s in err.splitlines() if s.startswith(f"{spec.name}: ")]
+    assert lines and lines[-1].startswith(f"{spec.name}: 9/9 cells, failed 6, left 0")
+
+
+def test_outputs_follow_the_umask(client, tmp_path):
+    """Store folder, store file and heat map take their modes from the umask (here 027)."""
+    spec = cp.load_spec(_grid_spec(tmp_path, "m", GRID, kind="test_fail_left"))
+    old = os.umask(0o027)
+    try:
+        res = cp.run_campaign(spec, tmp_path / "new" / "store", client=client, progress=False)
+    finally:
+        os.umask(old)
+    assert res.heatmaps
+    modes = {p: p.stat().st_mode & 0o777 for p in
+             (tmp_path / "new", tmp_path / "new" / "store", res.store_path, *res.heatmaps)}
+    assert modes == {**{p: 0o750 for p in modes if p.is_dir()},
+                     **{p: 0o640 for p in modes if p.is_file()}}, modes
+
+
+def test_a_store_of_the_old_format_resumes(client, certify_spec, serial, tmp_path):
+    """A store whose header lists every e0 point (as written before #11) is read and resumed."""
+    path = cp.store_file(tmp_path, certify_spec)
+    old_spec = {**{k: v for k, v in certify_spec.normalised.items() if k != "e0"},
+                "e0": [list(p) for p in certify_spec.e0_points]}
+    header = {"type": "header", "format": cp.STORE_FORMAT, "spec_hash": certify_spec.spec_hash,
+              "name": "x", "spec": old_spec, "source": "x", "formation_source": "x",
+              "segsets_version": "0", "n_cells": 9, "created": 0.0}
+    path.write_text("".join(json.dumps(r) + "\n" for r in (header, serial[0], serial[4])))
+    res = cp.run_campaign(certify_spec, tmp_path, client=client, progress=False, heatmap=False)
+    assert res.skipped == 2 and res.new_records == 7 and res.complete
+    assert _lines(path)[0] == header
