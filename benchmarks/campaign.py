@@ -13,11 +13,20 @@ spoils fewer of the numbers; the speed-up the host allows at all is calibrated w
 CPU work on the same workers, before and after, and printed beside it.
 
     python benchmarks/campaign.py [--n 7] [--workers 2] [--repeats 3]
+
+``--spec-only N`` measures instead what a spec of an N × N e0 grid costs before any
+cell runs (cells are made from their index, so this is the two axes and the streamed
+spec hash): the time and the peak traced memory of ``load_spec`` with the cell limit
+lifted, and the time to make the last cell and to iterate the first 10⁵.
+
+    python benchmarks/campaign.py --spec-only 1000
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
+import json
 import logging
 import math
 import statistics
@@ -31,6 +40,10 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _spec(n: int, d: Path) -> cp.CampaignSpec:
+    return cp.load_spec(_spec_path(n, d))
+
+
+def _spec_path(n: int, d: Path) -> Path:
     p = d / "bench.toml"
     p.write_text(f"""
 [campaign]
@@ -41,7 +54,7 @@ robot = 1
 [axes]
 e0 = {{grid = {{x = [-5.0, 5.0, {n}], y = [-5.0, 5.0, {n}]}}}}
 """, encoding="utf-8")
-    return cp.load_spec(p)
+    return p
 
 
 def _warm(ctx: cp.CellContext, params: dict) -> float:
@@ -70,12 +83,52 @@ def _headroom(client, workers: int) -> float:
     return t_one / (time.perf_counter() - t0)
 
 
+def _spec_only(n: int) -> None:
+    import tracemalloc
+
+    with tempfile.TemporaryDirectory() as tmp:
+        d = Path(tmp)
+        _spec(2, d)  # imports and the formation out of the measurement
+        p = _spec_path(n, d)
+        t0 = time.perf_counter()
+        cp.load_spec(p, cell_limit=None)
+        t_load = time.perf_counter() - t0
+        tracemalloc.start()  # slows Python down: timed apart
+        spec = cp.load_spec(p, cell_limit=None)
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        t0 = time.perf_counter()
+        last = spec.cells()[-1]
+        t_last = time.perf_counter() - t0
+        k = min(spec.n_cells, 100_000)
+        t0 = time.perf_counter()
+        for _ in itertools.islice(spec.cells(), k):
+            pass
+        t_iter = time.perf_counter() - t0
+        header = len(json.dumps(spec.normalised))
+        try:
+            cp.load_spec(p)
+            refused = "accepted"
+        except cp.CampaignError as exc:
+            refused = f"refused at the default limit: {exc}".replace(str(p), "bench.toml")
+    print(f"{n} × {n} = {spec.n_cells:,} cells: load_spec {t_load:.2f} s, peak traced memory "
+          f"{peak / 1e6:.1f} MB, header spec {header} bytes; last cell (index {last.index}) "
+          f"{t_last * 1e6:.0f} µs; {k:,} cells iterated in {t_iter:.2f} s "
+          f"({t_iter / k * 1e6:.1f} µs/cell)")
+    print(refused)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=7, help="grid points per axis (default 7)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--repeats", type=int, default=3, help="best of this many (default 3)")
+    ap.add_argument("--spec-only", type=int, default=None, metavar="N",
+                    help="only measure loading an N × N grid spec (no cluster)")
     args = ap.parse_args()
+    if args.spec_only is not None:
+        _spec_only(args.spec_only)
+        return
     from distributed import Client, LocalCluster
 
     with tempfile.TemporaryDirectory() as tmp:

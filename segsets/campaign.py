@@ -34,15 +34,39 @@ Spec (TOML; every key is checked, unknown keys are refused)::
 e_s). Cells are ordered with ``e0`` innermost, so each slice of the other axes is a
 contiguous block. A spec is refused before any task starts (:class:`CampaignError`, one
 line; the CLI exits with status 2) for: malformed TOML, an unknown table, key, axis or
-kind, an axis a kind does not take, an empty or reversed range, a duplicate value, a
-value outside its domain (q_scale, r_scale, ρ > 0; λ ∈ (0, 1]; horizon >= 1), an
-unknown robot id, and a cell whose e0 lies outside E.
+kind, an axis a kind does not take, an empty or reversed range, a duplicate value (or
+grid points that coincide in floating point), a value outside its domain (q_scale,
+r_scale, ρ > 0; λ ∈ (0, 1]; horizon >= 1), an unknown robot id, a cell whose e0 lies
+outside E, and more cells than the cell limit.
+
+Limits
+------
+Cells are never listed: cell ``i`` is made from its index on demand (a mixed-radix
+number over the axes, e0 the lowest digit; :meth:`CampaignSpec.cell`), so a spec costs
+the memory of its axes' values (``nx + ny`` floats for a grid), not of its cells, and
+the store's header describes e0 instead of listing it. Every axis's count is known
+from its form before any value is made, so a spec of more than ``cell_limit`` cells
+(default :data:`MAX_CELLS` = 100 000; ``--cell-limit N`` on the CLI, ``cell_limit=`` in
+Python, ``None`` for none) is refused from the counts alone, with the count, in
+milliseconds and without allocating — an axis of 10¹⁸ points included.
+
+The default is set by what a campaign costs on the reference machine (2 cores, 24 GiB,
+shared): a certify cell of the paper's leader takes 10–80 ms (0.04 s mean over
+``campaigns/paper_leader_grid.toml``, more at larger N or for ``nominal``), its record
+0.5 KB on disk and ~3.6 KB once loaded. 10⁵ cells are about half an hour to an hour of
+both cores, a 50 MB store and ~0.4 GB of results in the client; 10⁶ would be most of a
+day, 0.5 GB on disk and ~4 GB in memory, which should be asked for explicitly. What
+still grows with the campaign is what it produces: the store, the results loaded from
+it, and the spec hash (streamed, ~2.5 µs per e0 point).
 
 Store: JSON lines, one file per spec hash
 -----------------------------------------
 ``STORE/campaign-<hash16>.jsonl``; the first line is a header (format, full spec hash,
 the normalised spec, the formation's hash and source, segsets version), then one record
-per finished cell::
+per finished cell. The header's ``spec.e0`` describes the points (mode, count, the grid
+or sample parameters, the SHA-256 of the point list); stores written before it listed
+every point there — the hash, the file name and the records are the same, so such
+stores are read and resumed as they are. Then the records::
 
     {"type": "cell", "cell": 17, "status": "ok" | "error" | "lost",
      "params": {"robot": 1, "e0": [..], "q_scale": .., ...}, "result": {..} | null,
@@ -79,6 +103,14 @@ Failure semantics
   recorded as ``"lost"`` and re-run on the next resume.
 * An interrupt (Ctrl-C, or an exception from ``on_record``) cancels the tasks in flight;
   every record already written stays; re-running resumes.
+* The cluster lost mid-run (the stream to the scheduler closes, or the client's futures
+  are cancelled under it): :class:`~segsets.errors.RunFailedError` (CLI exit status 1,
+  with the command that resumes); no cell is recorded as lost for it, and every record
+  already written stays.
+* Nothing is written for bad input: the store directory is checked first (without
+  writing), and the directory and file are created only once the cluster is connected;
+  a run that appended no record removes the file and the directories it created.
+  Directories, stores and heat maps get their modes from the umask.
 
 Cell kinds are a registry (:func:`register_cell_kind`): a kind is a pure top-level
 function ``run(ctx, params) -> dict`` plus the axes and options it takes.
@@ -578,7 +610,17 @@ class _Cells(Sequence):
         return self._spec.cell(i)
 
     def __iter__(self) -> Iterator[Cell]:
-        return (self._spec.cell(k) for k in range(len(self)))
+        sp = self._spec  # the same cells as cell(k) for k in order, made without the radix
+        names = [n for n, _ in sp.axes]
+        ny = len(sp.e0_grid[1]) if sp.e0_grid is not None else 0
+        head = {} if sp.robot is None else {"robot": sp.robot}
+        i = 0
+        for s, combo in enumerate(itertools.product(*(v for _, v in sp.axes))):
+            base = dict(zip(names, combo, strict=True))
+            for j, e0 in enumerate(sp.e0_points):
+                gi = divmod(j, ny) if ny else None
+                yield Cell(i, MappingProxyType({**head, "e0": list(e0), **base}), s, gi)
+                i += 1
 
 
 @dataclass(frozen=True, eq=False)
@@ -966,10 +1008,10 @@ def _spec_hash(normalised: Mapping[str, Any], points: Sequence[tuple[float, floa
             continue
         for h in (whole, e0):
             h.update(b"[")
-        n = len(points)
-        for start in range(0, n, chunk):
-            part = _canonical([list(points[j]) for j in range(start, min(n, start + chunk))])
-            piece = (b"," if start else b"") + part[1:-1].encode("ascii")
+        it, sep = iter(points), b""
+        while part := [list(p) for p in itertools.islice(it, chunk)]:
+            piece = sep + _canonical(part)[1:-1].encode("ascii")
+            sep = b","
             for h in (whole, e0):
                 h.update(piece)
         for h in (whole, e0):
@@ -1063,7 +1105,10 @@ class _StoreContents:
 def _read_store(path: Path, spec: CampaignSpec) -> _StoreContents:
     if not path.exists():
         return _StoreContents(None, {}, 0, 0, 0, False)
-    data = path.read_bytes()
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise StoreError(f"{path}: cannot read the store ({exc.strerror or exc})") from None
     lines = data.split(b"\n")
     tail = lines.pop()  # b"" when the file ends with a newline
     header = None
@@ -1622,8 +1667,7 @@ def run_campaign(spec_or_path: CampaignSpec | str | Path | Mapping[str, Any],
                 if r["status"] == "ok" or (r["status"] == "error" and not retry_errors)}
     n_left = spec.n_cells - len(finished)
     n_todo = n_left if max_cells is None else min(n_left, max_cells)
-    todo = itertools.islice((spec.cell(i) for i in range(spec.n_cells) if i not in finished),
-                            n_todo)
+    todo = itertools.islice((c for c in spec.cells() if c.index not in finished), n_todo)
     counts = {"ok": sum(r["status"] == "ok" for r in contents.final.values()),
               "error": sum(r["status"] == "error" and c in finished
                            for c, r in contents.final.items())}

@@ -353,7 +353,10 @@ def test_lazy_cells_match_the_cartesian_product(tmp_path):
         assert tuple(c.params["e0"]) == e0
         assert c.grid_index == (xs.index(e0[0]), ys.index(e0[1]))
         assert c.slice_index == i // 6
-    assert [c.index for c in cells] == list(range(36)) and cells[-1].index == 35
+    assert [(c.index, dict(c.params), c.slice_index, c.grid_index) for c in cells] \
+        == [(c.index, dict(c.params), c.slice_index, c.grid_index)
+            for c in (spec.cell(i) for i in range(36))]
+    assert cells[-1].index == 35 and [c.index for c in cells[3:6]] == [3, 4, 5]
     assert spec.slice_params(5) == {**spec.slice_params(5), "horizon": 10, "q_scale": 4.0}
     with pytest.raises(IndexError):
         spec.cell(36)
@@ -621,3 +624,32 @@ def test_a_store_of_the_old_format_resumes(client, certify_spec, serial, tmp_pat
     res = cp.run_campaign(certify_spec, tmp_path, client=client, progress=False, heatmap=False)
     assert res.skipped == 2 and res.new_records == 7 and res.complete
     assert _lines(path)[0] == header
+
+
+def test_a_store_that_cannot_be_written_is_a_failed_run(client, certify_spec, tmp_path,
+                                                       monkeypatch):
+    """The disk fills up mid-run (injected): RunFailedError naming the store, not exit 2."""
+    from segsets.errors import RunFailedError
+
+    real = cp._Writer.append
+
+    def append(self, rec):
+        if self.appended == 2:
+            raise OSError(28, "No space left on device")
+        real(self, rec)
+
+    monkeypatch.setattr(cp._Writer, "append", append)
+    with pytest.raises(RunFailedError, match=r"cannot write the store .*No space left"):
+        cp.run_campaign(certify_spec, tmp_path, client=client, progress=False)
+    assert len(cp.load_results(tmp_path, certify_spec).records) == 2
+    monkeypatch.undo()
+    cp.store_file(tmp_path / "x", certify_spec).mkdir(parents=True)  # a folder in its place
+    with pytest.raises(StoreError, match="cannot read the store"):
+        cp.load_results(tmp_path / "x", certify_spec)
+
+
+def test_doctests():
+    """The examples in the module's docstrings run."""
+    import doctest
+
+    assert doctest.testmod(cp, optionflags=doctest.ELLIPSIS).failed == 0
