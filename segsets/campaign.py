@@ -888,7 +888,7 @@ def parse_spec(data: Mapping[str, Any], *, base_dir: str | Path = ".",
             for w, v in (("x", xs), ("y", ys)):
                 if any(a >= b for a, b in itertools.pairwise(v)):
                     raise CampaignError(f"{src}: axes.e0.grid.{w}: {len(v)} points in "
-                                        f"[{v[0]:g}, {v[-1]:g}] are not distinct in floating "
+                                        f"[{v[0]!r}, {v[-1]!r}] are not distinct in floating "
                                         f"point (each cell once)")
         else:
             probe = list(points)
