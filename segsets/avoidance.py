@@ -447,6 +447,7 @@ class SafetyCertificate:
     pair_violations: int
     obstacle_violations: int
     steps: int
+    violations: tuple[tuple[int, int, str], ...] = ()   # (step, robot id, other), first 100
 
     def to_dict(self) -> dict[str, Any]:
         return {"safety_certified": self.certified,
@@ -456,7 +457,8 @@ class SafetyCertificate:
                 "min_obstacle": list(self.min_obstacle) if self.min_obstacle else None,
                 "pair_violations": self.pair_violations,
                 "obstacle_violations": self.obstacle_violations,
-                "steps_checked": self.steps}
+                "steps_checked": self.steps,
+                "violations": [list(v) for v in self.violations]}
 
 
 def _fr(x: float) -> Fraction:
@@ -523,6 +525,7 @@ def certify_safety(positions: ArrayLike, ids: ArrayLike, r_min: float,
     screen = r_min + 1e-6 * (1.0 + r_min)
     r2 = _fr(r_min) ** 2
     pv = 0
+    viol: list[tuple[int, int, str]] = []
     best: tuple[float, tuple[int, int, int] | None] = (math.inf, None)
     for t in range(T):
         pts = X[t]
@@ -535,6 +538,8 @@ def certify_safety(positions: ArrayLike, ids: ArrayLike, r_min: float,
             dx, dy = _fr(pts[a][0]) - _fr(pts[b][0]), _fr(pts[a][1]) - _fr(pts[b][1])
             if dx * dx + dy * dy < r2:
                 pv += 1
+                if len(viol) < 100:
+                    viol.append((int(ks[t]), int(ids[a]), f"robot {int(ids[b])}"))
     ov = 0
     obest: tuple[float, tuple[int, int, str] | None] = (math.inf, None)
     for ob in obstacles:
@@ -549,6 +554,10 @@ def certify_safety(positions: ArrayLike, ids: ArrayLike, r_min: float,
                 c = ob.reference(float(ks[t]))
                 ok = (_exact_disc_ok(p, c, ob.radius, ob.clearance) if ob.kind == "disc"
                       else _exact_polygon_ok(p, ob.vertices + c, ob.clearance))
-                ov += not ok
+                if not ok:
+                    ov += 1
+                    if len(viol) < 100:
+                        viol.append((int(ks[t]), int(ids[a]), ob.name))
     return SafetyCertificate(pv == 0 and ov == 0, float(best[0]), best[1],
-                             float(obest[0]) if obstacles else None, obest[1], pv, ov, T)
+                             float(obest[0]) if obstacles else None, obest[1], pv, ov, T,
+                             tuple(viol))

@@ -78,6 +78,7 @@ itself derived first).
 from __future__ import annotations
 
 import math
+import os
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -199,10 +200,16 @@ def read_toml(path: str | Path, error: type[SegsetsError], what: str) -> dict[st
     p = Path(path)
     try:
         with open(p, "rb") as fh:
-            raw = fh.read(MAX_FILE_BYTES + 1)
+            # the size first: read(n) would allocate n bytes even for a 1 kB file
+            size = os.fstat(fh.fileno()).st_size
+            if size > MAX_FILE_BYTES:
+                raw, too_big = b"", True
+            else:
+                raw = fh.read() if size else fh.read(MAX_FILE_BYTES + 1)
+                too_big = len(raw) > MAX_FILE_BYTES
     except OSError as exc:
         raise error(f"{p}: cannot read the {what} ({exc.strerror})") from exc
-    if len(raw) > MAX_FILE_BYTES:
+    if too_big:
         raise error(f"{p}: the {what} is larger than {MAX_FILE_BYTES // 2**20} MiB; a "
                     f"formation of 1000 robots is about 100 kB (see segsets.limits)")
     try:

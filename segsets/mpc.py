@@ -1058,42 +1058,72 @@ class _FastPath:
         set_theta(np.zeros(p_tot))
         P0, q0, A0, b0, data = self._data(mpc)
         dims = str(data["dims"])
-        evals = [(q0, A0, b0)]
-        for i in range(p_tot):
-            th = np.zeros(p_tot)
-            th[i] = 1.0
+        structured = self._step_slot_columns(mpc, params, offs)
+
+        def probe(th: FloatArray) -> tuple[Any, ...] | str:
             set_theta(th)
             Pi, qi, Ai, bi, di = self._data(mpc)
             if Pi.shape != P0.shape or abs(Pi - P0).max() > 0 or Ai.shape != A0.shape:
                 return "fast path unavailable: P or the shape of A depends on the parameters"
             if str(di["dims"]) != dims:
                 return "fast path unavailable: the cone sizes depend on the parameters"
-            evals.append((qi, Ai, bi))
-        # union sparsity pattern of A in CSC order (column major), explicit zeros kept
+            return qi, Ai, bi
+
+        evals: list[Any] = [(q0, A0, b0)] + [None] * p_tot
+        if structured is not None:
+            got = self._probe_step_slots(mpc, structured, p_tot, probe, (q0, A0, b0))
+            if isinstance(got, str):
+                return got
+            for i, ev in got.items():
+                evals[1 + i] = ev
+        for i in range(p_tot):
+            if evals[1 + i] is not None:
+                continue
+            th = np.zeros(p_tot)
+            th[i] = 1.0
+            ev = probe(th)
+            if isinstance(ev, str):
+                return ev
+            evals[1 + i] = ev
+        # each parameter's change of the data, kept sparse: with hundreds of slot parameters
+        # a dense (entries of A) × (parameters) table took seconds and hundreds of MB
         nrows, ncols = A0.shape
-        coos = []
-        for _, Ai, _ in evals:
-            c = Ai.tocoo()
-            c.sum_duplicates()
-            coos.append((c.col.astype(np.int64) * nrows + c.row, c.data))
-        keys = np.unique(np.concatenate([k for k, _ in coos]))
-        vals = np.zeros((len(keys), p_tot + 1))
-        for j, (k, v) in enumerate(coos):
-            vals[np.searchsorted(keys, k), j] = v
-        MA = vals[:, 1:] - vals[:, :1]
-        if np.any(MA[:, :self.split]):
+        base = A0.tocoo()
+        base.sum_duplicates()
+        bkeys = base.col.astype(np.int64) * nrows + base.row
+        deltas = []
+        for qi, Ai, bi in evals[1:]:
+            d = (Ai - A0).tocoo() if not isinstance(Ai, tuple) else Ai[1]
+            deltas.append((qi - q0, d, bi - b0))
+        dkeys = [d.col.astype(np.int64) * nrows + d.row for _, d, _ in deltas]
+        keys = np.unique(np.concatenate([bkeys, *dkeys]))   # union pattern, zeros kept
+        a0 = np.zeros(len(keys))
+        a0[np.searchsorted(keys, bkeys)] = base.data
+        r_l, c_l, v_l = [], [], []
+        for col_j, ((_, d, _), k) in enumerate(zip(deltas, dkeys)):
+            if len(k):
+                r_l.append(np.searchsorted(keys, k))
+                c_l.append(np.full(len(k), col_j))
+                v_l.append(d.data)
+        if r_l:
+            MA = sp.csc_matrix((np.concatenate(v_l), (np.concatenate(r_l), np.concatenate(c_l))),
+                               shape=(len(keys), p_tot))
+            MA.sum_duplicates()
+            MA.eliminate_zeros()
+        else:
+            MA = sp.csc_matrix((len(keys), p_tot))
+        if MA[:, :self.split].nnz:
             return "fast path unavailable: A depends on e0 or the desired points"
         cols, rows = np.divmod(keys, nrows)
         self.A_indices = rows.astype(np.int64)
         self.A_indptr = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=ncols))]
                                        ).astype(np.int64)
         self.A_shape = (nrows, ncols)
-        self.A0 = vals[:, 0].copy()
+        self.A0 = a0
         self.MA_c = sp.csr_matrix(MA[:, self.split:])
-        Qm = np.column_stack([e[0] for e in evals])
-        Bm = np.column_stack([e[2] for e in evals])
-        self.q0, Mq = Qm[:, 0].copy(), Qm[:, 1:] - Qm[:, :1]
-        self.b0, Mb = Bm[:, 0].copy(), Bm[:, 1:] - Bm[:, :1]
+        Mq = np.column_stack([dq for dq, _, _ in deltas]) if deltas else np.zeros((len(q0), 0))
+        Mb = np.column_stack([db for _, _, db in deltas]) if deltas else np.zeros((len(b0), 0))
+        self.q0, self.b0 = q0.copy(), b0.copy()
         self.Mq_f, self.Mq_c = Mq[:, :self.split].copy(), Mq[:, self.split:].copy()
         self.Mb_f, self.Mb_c = Mb[:, :self.split].copy(), Mb[:, self.split:].copy()
         self.P = sp.triu(P0).tocsc()
@@ -1114,6 +1144,82 @@ class _FastPath:
         for k, v in _clarabel_options(mpc.solver_tol, retry=True).items():
             setattr(self.settings_retry, k, v)
         return ""
+
+    @staticmethod
+    def _step_slot_columns(mpc: FiniteTimeMPC, params: list[Any], offs: Any
+                           ) -> dict[str, int] | None:
+        """Offsets in θ of the per-step slots' parameters (h0, H, hc), if there are any."""
+        if not mpc.K:
+            return None
+        where = {id(p): int(offs[k]) for k, p in enumerate(params)}
+        return {"h0": where[id(mpc._h0)], "H": where[id(mpc._Hp)], "hc": where[id(mpc._hcp)]}
+
+    @staticmethod
+    def _probe_step_slots(mpc: FiniteTimeMPC, at: dict[str, int], p_tot: int,
+                          probe: Any, base: tuple[Any, ...]) -> dict[int, tuple[Any, ...]] | str:
+        """The data of each per-step slot parameter from ``n + 2`` probes instead of one each.
+
+        Slot row ``r`` is one constraint row, touched by ``H[r, :]``, ``hc[r]`` and ``h0[r]``
+        only, and different rows are different rows of the data. So all rows are probed at
+        once: ``hc = 1, 2, …`` (distinct values) finds each slot's data row from ``Δb``;
+        ``h0`` likewise; ``H[:, c] = 1`` for every row gives column ``c`` of every row in one
+        probe, split by data row. The resulting map is still checked against cvxpy's own data
+        before the fast path is used (:meth:`_verify_map`, :meth:`_check`).
+        """
+        q0, A0, b0 = base
+        NK, n = mpc.N * mpc.K, mpc.n
+        vals = np.arange(1.0, NK + 1.0)
+        out: dict[int, tuple[Any, ...]] = {}
+        rows: dict[str, NDArray[np.int64]] = {}
+        for name in ("hc", "h0"):
+            th = np.zeros(p_tot)
+            th[at[name]:at[name] + NK] = vals
+            ev = probe(th)
+            if isinstance(ev, str):
+                return ev
+            qi, Ai, bi = ev
+            db = bi - b0
+            hit = np.flatnonzero(db)
+            if (np.abs(qi - q0).max(initial=0.0) > 0 or abs(Ai - A0).max() > 0
+                    or len(hit) != NK):
+                return "fast path unavailable: per-step slots do not map row by row"
+            r_of = np.rint(np.abs(db[hit])).astype(np.int64) - 1
+            if sorted(r_of.tolist()) != list(range(NK)) or np.any(
+                    np.abs(np.abs(db[hit]) - vals[r_of]) > 0):
+                return "fast path unavailable: per-step slots do not map row by row"
+            row = np.empty(NK, dtype=np.int64)
+            row[r_of] = hit
+            sign = np.sign(db[row])
+            rows[name] = row
+            empty = sp.coo_matrix(A0.shape)
+            for r in range(NK):
+                b = b0.copy()
+                b[row[r]] += sign[r]
+                out[at[name] + r] = (q0, ("delta", empty), b)
+        if not np.array_equal(rows["hc"], rows["h0"]):
+            return "fast path unavailable: per-step slots do not map row by row"
+        data_row = rows["hc"]
+        slot_of = {int(dr): r for r, dr in enumerate(data_row)}
+        for c in range(n):
+            th = np.zeros(p_tot)
+            th[at["H"] + c:at["H"] + NK * n:n] = 1.0
+            ev = probe(th)
+            if isinstance(ev, str):
+                return ev
+            qi, Ai, bi = ev
+            if np.abs(qi - q0).max(initial=0.0) > 0 or np.abs(bi - b0).max(initial=0.0) > 0:
+                return "fast path unavailable: per-step slots do not map row by row"
+            dA = (Ai - A0).tocoo()
+            per: dict[int, list[int]] = {}
+            for k_, rr in enumerate(dA.row.tolist()):
+                if rr not in slot_of:
+                    return "fast path unavailable: per-step slots do not map row by row"
+                per.setdefault(slot_of[rr], []).append(k_)
+            for r in range(NK):
+                ks = per.get(r, [])
+                d = sp.coo_matrix((dA.data[ks], (dA.row[ks], dA.col[ks])), shape=A0.shape)
+                out[at["H"] + r * n + c] = (q0, ("delta", d), b0)
+        return out
 
     def _theta_fast(self, mpc: FiniteTimeMPC, e0: FloatArray, ekd: FloatArray | None,
                     ukd: FloatArray | None) -> FloatArray:

@@ -157,8 +157,9 @@ FloatArray = NDArray[np.float64]
 DEFAULT_SLOTS: int = 4
 
 #: Slots per robot and prediction step of the safe scheme (its rows cover the whole
-#: horizon: a robot rarely has more than two neighbours close enough to bind at one step).
-SAFE_SLOTS: int = 3
+#: horizon). Six neighbours or obstacles can bind at one step of a robot before it must
+#: fall back; a ring of six robots swapping sides needs that many (three were not enough).
+SAFE_SLOTS: int = 6
 
 #: Slots per prediction step for obstacles under the paper scheme.
 OBSTACLE_SLOTS: int = 2
@@ -169,6 +170,11 @@ OBSTACLE_SLOTS: int = 2
 DEADLOCK_WINDOW: int = 15
 DEADLOCK_MOVE: float = 0.05
 DEADLOCK_TURN: float = 0.4
+
+#: ... and a deadlocked robot aims, for DEADLOCK_HOLD steps, at a point this many r_min to
+#: the right of (and half of it behind) its way to its target.
+DEADLOCK_SIDESTEP: float = 1.5
+DEADLOCK_HOLD: int = 6
 
 #: With ``steps=None``: stop once every robot has been in Ω_e for this many consecutive
 #: states after the last relocation ...
@@ -1087,7 +1093,7 @@ def simulate(formation: Formation, *, steps: int | None = None, collision: bool 
                     events.append(SimEvent(k, robots[i].id, "deadlock", f"outside Ω_e and "
                                            f"moved < {DEADLOCK_MOVE:g}·r_min in "
                                            f"{DEADLOCK_WINDOW} steps"))
-                    turn_until[i] = k + DEADLOCK_WINDOW
+                    turn_until[i] = k + DEADLOCK_HOLD
             turning = turn_until >= k
             # 5. solve (or fall back), leaders first; 6. predict
             U_app = np.zeros((n, m))
@@ -1116,13 +1122,22 @@ def simulate(formation: Formation, *, steps: int | None = None, collision: bool 
                         out = robot_step(r.mpc, e_fed[i], memory[i], k=k, hold_input=u_d,
                                          collision=slots, first=k == 0)
                     else:
-                        rows = safe_rows(P, i, xd_traj, formation.r_min, obstacles, k=k,
-                                         turning=turning, turn=DEADLOCK_TURN,
-                                         pairs=scheme == "safe")
                         fb = (_committed_fallback(P[i], xd_traj, e_fed[i], A, B)
                               if scheme == "safe" else None)
-                        out, nc[i] = _solve_with_rows(r.mpc, r.relaxed, rows, slots, e_fed[i],
+                        e_i, xd_i, ctrl = e_fed[i], xd_traj, r.mpc
+                        if turning[i] and r.relaxed is not None:
+                            # right-hand rule: aim at a point beside the robot, to the right
+                            # of its way to the goal (the same error dynamics, shifted goal)
+                            e_i = _sidestep(e_fed[i], specs[i].e_s, formation.r_min)
+                            xd_i = xd_traj + (e_i - e_fed[i])
+                            ctrl = r.relaxed
+                        rows = safe_rows(P, i, xd_i, formation.r_min, obstacles, k=k,
+                                         turning=turning, turn=DEADLOCK_TURN,
+                                         pairs=scheme == "safe")
+                        out, nc[i] = _solve_with_rows(ctrl, r.relaxed, rows, slots, e_i,
                                                       memory[i], k, u_d, fb, S, reach)
+                        if e_i is not e_fed[i] and out.E is not None and out.mode != "committed":
+                            out = replace(out, E=out.E - (e_i - e_fed[i]))
                 except InfeasibleError as exc:
                     raise InfeasibleError(f"robot {r.id} ({specs[i].role}): {exc}") from None
                 memory[i] = out.memory
@@ -1274,6 +1289,17 @@ def _check_separated(x0: FloatArray, ids: list[int], r_min: float) -> None:
                               f"{math.dist(x0[a], x0[b]):.4g} apart, closer than r_min = "
                               f"{r_min:g}: no scheme can keep that pair apart (the safe "
                               f"scheme's guarantee starts from a separated start)")
+
+
+def _sidestep(e: FloatArray, e_s: FloatArray, r_min: float) -> FloatArray:
+    """The error of a point ``DEADLOCK_SIDESTEP·r_min`` to the robot's right (facing its
+    target, which is where the error ``e_s`` would be): ``e' = e_s + s·right``."""
+    g = e - e_s
+    ng = float(np.linalg.norm(g))
+    if ng == 0.0:
+        return e
+    right = np.array([g[1], -g[0]]) / ng
+    return e_s + DEADLOCK_SIDESTEP * r_min * right - 0.5 * DEADLOCK_SIDESTEP * r_min * g / ng
 
 
 def _deadlocked(X: list[FloatArray], k: int, e_true: FloatArray, robots: list[_Robot],

@@ -441,9 +441,9 @@ def test_cell_limit_flag_moves_the_limit(tmp_path, monkeypatch, capsys):
         cp.load_spec(spec, cell_limit=0)
     big = _grid_spec(tmp_path, "big", "e0 = {grid = {x = [-5, 5, 400], y = [-5, 5, 400]}}")
     assert cp.load_spec(big, cell_limit=None).n_cells == 160_000
-    with pytest.raises(SystemExit) as ei:  # argparse: one line, status 2
-        main(["campaign", str(spec), "--out", str(tmp_path / "o"), "--cell-limit", "0"])
-    assert ei.value.code == 2 and "--cell-limit" in capsys.readouterr().err
+    # argparse: one line, status 2 (main returns it)
+    assert main(["campaign", str(spec), "--out", str(tmp_path / "o"), "--cell-limit", "0"]) == 2
+    assert "--cell-limit" in capsys.readouterr().err
 
 
 def test_grid_points_not_distinct_in_floating_point(tmp_path):

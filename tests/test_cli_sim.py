@@ -174,3 +174,44 @@ def test_extension_points(small, tmp_path, monkeypatch):
     m = json.loads((out / "metrics.json").read_text())
     assert m["settings"]["demo_threshold"] == 3.0 and m["settings"]["trigger"] == \
         "HeuristicTrigger"
+
+
+def test_avoidance_flag_and_safety_certificate(tmp_path, capsys):
+    """--avoidance safe on the positions reading: metrics.json says safety_certified true,
+    with the minimum distances, and the summary line says so; the paper scheme is the file's
+    default."""
+    out = tmp_path / "safe"
+    assert main(["simulate", "scenarios/paper_simulation_positions.toml", "--out", str(out),
+                 "--avoidance", "safe", "--steps", "20"]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["avoidance"] == "safe" and m["safety_certified"] is True
+    assert m["min_pair_distance"] >= 0.4 and m["pair_violations"] == 0
+    assert m["between_samples_lower_bound"] <= m["min_pair_distance"]
+    assert "safety certified" in capsys.readouterr().out
+    out2 = tmp_path / "paper"
+    assert main(["simulate", "scenarios/paper_simulation_positions.toml", "--out", str(out2),
+                 "--steps", "3"]) == 0
+    assert json.loads((out2 / "metrics.json").read_text())["avoidance"] == "paper"
+
+
+def test_safe_refuses_the_printed_scenario(tmp_path, capsys):
+    """The scenario as printed starts robots 2 and 4 on one point: "safe" refuses it, naming
+    the pair (no scheme can keep it apart), and writes nothing."""
+    out = tmp_path / "o"
+    assert main(["simulate", "scenarios/paper_simulation.toml", "--out", str(out),
+                 "--avoidance", "safe"]) == 2
+    err = capsys.readouterr().err
+    assert "robots 2 and 4 start 0 apart" in err and err.count("\n") == 1
+    assert not out.exists()
+
+
+def test_animate_writes_a_gif(small, tmp_path, capsys):
+    """--animate adds trajectory.gif (a GIF with several frames) to the outputs."""
+    from PIL import Image
+
+    out = tmp_path / "anim"
+    assert main(["simulate", str(small), "--out", str(out), "--steps", "6", "--animate"]) == 0
+    gif = out / "trajectory.gif"
+    with Image.open(gif) as im:
+        assert im.format == "GIF" and getattr(im, "n_frames", 1) >= 5
+    assert "trajectory.gif" in capsys.readouterr().out

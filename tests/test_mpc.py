@@ -549,3 +549,49 @@ def test_cost_of_matches_solution_and_refuses_missing_points(leaders, small_phi)
         st_.cost_of(b.U, b.E)
     with pytest.raises(DimensionError, match=r"U: expected shape \(10, 2\)"):
         st_.cost_of(b.U[:3], b.E, Y=b.Y, Vp=b.Vp)
+
+
+def test_step_slots_agree_across_paths_and_keep_no_state():
+    """Per-step slots (the safe scheme's rows): the fast path agrees with problem.solve,
+    each row holds on the plan, and a solve without rows is the free plan again."""
+    m = FiniteTimeMPC(integrator(), Polytope.cube(2, 0.5), phi_closed_form(0.5), Q15, R10, N,
+                      step_slots=2)
+    e0 = np.array([3.0, 0.0])
+    free = m.solve(e0)
+    rows = (np.array([3, 3, 5]), np.array([[-1.0, 0.0], [0.0, -1.0], [-1.0, 0.0]]),
+            np.array([-2.2, 0.1, -1.5]))
+    a = m.solve(e0, step_rows=rows)
+    b = m.solve(e0, step_rows=rows, path="cvxpy")
+    assert a.ok and b.ok and np.abs(a.u0 - b.u0).max() <= 1e-6
+    for st_, g, c in zip(*rows):
+        assert g @ a.E[st_] <= c + FEAS
+    assert a.E[3, 0] >= 2.2 - FEAS and free.E[3, 0] < 2.2 - 0.1
+    np.testing.assert_allclose(m.solve(e0).U, free.U, atol=1e-9)
+
+
+def test_step_slots_refuse_overfull_and_bad_rows():
+    """More than K rows on one step, steps outside 1..N, or rows without per-step slots."""
+    m = FiniteTimeMPC(integrator(), Polytope.cube(2, 0.5), phi_closed_form(0.5), Q15, R10, 4,
+                      step_slots=1)
+    two = (np.array([2, 2]), np.ones((2, 2)), np.ones(2))
+    assert not m.fits(two[0]) and m.fits([1, 2, 3, 4])
+    with pytest.raises(DimensionError, match="more than K = 1 rows on one step"):
+        m.solve([1.0, 0.0], step_rows=two)
+    with pytest.raises(DimensionError, match="1 <= step <= N = 4"):
+        m.solve([1.0, 0.0], step_rows=(np.array([5]), np.ones((1, 2)), np.ones(1)))
+    plain = FiniteTimeMPC(integrator(), Polytope.cube(2, 0.5), phi_closed_form(0.5), Q15, R10,
+                          4)
+    with pytest.raises(DimensionError, match="no per-step slots"):
+        plain.solve([1.0, 0.0], step_rows=(np.array([1]), np.ones((1, 2)), np.ones(1)))
+
+
+def test_relaxed_terminal_set():
+    """terminal=E drops e[N] ∈ Ω: a start outside Θ_N is then feasible, and the plan still
+    moves toward Ω (the cost)."""
+    sys_ = integrator()
+    m = FiniteTimeMPC(sys_, Polytope.cube(2, 0.5), phi_closed_form(0.5), Q15, R10, 4,
+                      terminal=sys_.E)
+    strict = FiniteTimeMPC(sys_, Polytope.cube(2, 0.5), phi_closed_form(0.5), Q15, R10, 4)
+    assert not strict.solve([9.0, 0.0]).ok
+    sol = m.solve([9.0, 0.0])
+    assert sol.ok and sol.E[-1, 0] < 9.0 - 1.0

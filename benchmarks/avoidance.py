@@ -1,0 +1,151 @@
+"""Collision avoidance schemes side by side: paper, safe, off, on the same random formations.
+
+    python benchmarks/avoidance.py [--count 200] [--min-robots 5] [--max-robots 200]
+                                   [--seed 0] [--steps 120] [--json FILE]
+
+For a seeded set of random dense formations (``count`` of them, sizes log-uniform in
+[min-robots, max-robots]; robots start at least 1.5 r_min apart in a square arena whose
+side grows with √n, and every group's goal is another group's start region, so paths
+cross), each scheme runs the same closed loop and the script prints, per scheme and size
+band:
+
+* **violations**: runs whose exact safety certificate fails (any pair < r_min at any step);
+* **deadlocks**: runs in which a deadlock was detected (:data:`segsets.sim.DEADLOCK_WINDOW`);
+* **fallbacks**: (step, robot) without a plan of that step (tail, hold, committed);
+* **time to segregation / off**: steps until every robot stays in Ω_e, over the same run
+  without avoidance (only runs where both converged);
+* **not converged**: runs that hit the step cap;
+* **solve ms / step**: wall time in the MPC solves per step, and the whole step.
+
+Ratios are against ``off`` run in the same process on the same formation. Numbers quoted
+in the README come from this script.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from segsets.avoidance import certify_safety  # noqa: E402
+from segsets.formation import parse_formation  # noqa: E402
+from segsets.metrics import evaluate  # noqa: E402
+from segsets.sim import auto_horizon, formation_sets, simulate  # noqa: E402
+
+R_MIN = 0.4
+
+
+def random_formation(n: int, seed: int):
+    """n robots in groups of 1–3, starts >= 1.5 r_min apart, goals across the arena."""
+    rng = np.random.default_rng(seed)
+    side = 1.6 * math.sqrt(n) + 2.0
+    pts: list[np.ndarray] = []
+    while len(pts) < n:
+        p = rng.uniform(0, side, 2)
+        if all(np.linalg.norm(p - q) >= 1.5 * R_MIN for q in pts):
+            pts.append(p)
+    ids = list(range(1, n + 1))
+    rng.shuffle(ids)
+    groups, robots, k = [], [], 0
+    while k < n:
+        size = int(min(n - k, rng.integers(1, 4)))
+        members = ids[k:k + size]
+        k += size
+        lead = members[0]
+        # the goal: the reflection of the leader's start through the arena's centre
+        goal = side - pts[lead - 1] + rng.uniform(-0.3, 0.3, 2)
+        groups.append({"leader": lead, "goal": goal.tolist(), "followers": members[1:]})
+    for i in range(1, n + 1):
+        robots.append({"id": i, "position": pts[i - 1].tolist(), "Q": 15.0, "R": 10.0})
+    data = {"scenario": {"name": f"random-{n}-{seed}"},
+            "dynamics": {"h": 0.2}, "constraints": {"u_max": 2.5, "e_max": 4 * side + 10},
+            "sets": {"lam": 0.65, "rho": 0.1}, "mpc": {"horizon": 10},
+            "formation": {"r": 0.5, "r_min": R_MIN},
+            "groups": groups, "robots": robots}
+    fm = parse_formation(data)
+    sets = formation_sets(fm)
+    N = auto_horizon(fm, sets=sets).horizon
+    return fm.with_horizon(N), sets
+
+
+def run(fm, sets, scheme: str, steps: int) -> dict:
+    t0 = time.perf_counter()
+    res = simulate(fm, sets=sets, avoidance=scheme, max_steps=steps)
+    wall = time.perf_counter() - t0
+    cert = certify_safety(res.positions, res.ids, fm.r_min, res.obstacles)
+    met = evaluate(res)
+    conv = [v for v in (met.leaders_omega, met.followers_omega) if v is not None]
+    return {
+        "violation": not cert.certified,
+        "min_distance": cert.min_pair_distance,
+        "deadlock": any(e.kind == "deadlock" for e in res.events),
+        "fallbacks": res.n_fallbacks,
+        "converged": bool(met.all_converged),
+        "t_seg": max(conv) if conv and met.all_converged else None,
+        "solve_ms_step": 1e3 * float(res.solve_time.sum(axis=1).mean()),
+        "step_ms": 1e3 * float(np.mean(res.step_time)),
+        "steps": res.steps,
+        "wall_s": wall,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--count", type=int, default=200)
+    ap.add_argument("--min-robots", type=int, default=5)
+    ap.add_argument("--max-robots", type=int, default=200)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--steps", type=int, default=120, help="step cap per run")
+    ap.add_argument("--json", type=Path, default=None)
+    a = ap.parse_args(argv)
+    rng = np.random.default_rng(a.seed)
+    lo, hi = math.log(a.min_robots), math.log(a.max_robots)
+    sizes = sorted(int(round(math.exp(rng.uniform(lo, hi)))) for _ in range(a.count))
+    rows = []
+    t_all = time.perf_counter()
+    for j, n in enumerate(sizes):
+        fm, sets = random_formation(n, a.seed * 100003 + j)
+        rec = {"n": n, "horizon": fm.horizon}
+        for scheme in ("off", "paper", "safe"):
+            rec[scheme] = run(fm, sets, scheme, a.steps)
+        rows.append(rec)
+        print(f"[{j + 1}/{len(sizes)}] n = {n:3d}, N = {fm.horizon:2d}: " + ", ".join(
+            f"{s} {'VIOL' if rec[s]['violation'] else 'ok'}"
+            f"{' DEADLOCK' if rec[s]['deadlock'] else ''} fb {rec[s]['fallbacks']}"
+            for s in ("paper", "safe")) + f" [{time.perf_counter() - t_all:.0f} s]",
+            file=sys.stderr, flush=True)
+    bands = [(a.min_robots, 20), (21, 60), (61, a.max_robots)]
+    print(f"\n{len(rows)} random formations, sizes {sizes[0]}–{sizes[-1]} robots "
+          f"(seed {a.seed}, step cap {a.steps})\n")
+    print("| scheme | robots | runs | violations | deadlocks | not converged | fallbacks "
+          "(mean) | t_seg / off (median, max) | solve ms/step | step ms |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for scheme in ("off", "paper", "safe"):
+        for b0, b1 in bands:
+            sel = [r for r in rows if b0 <= r["n"] <= b1]
+            if not sel:
+                continue
+            rs = [r[scheme] for r in sel]
+            ratios = [r[scheme]["t_seg"] / r["off"]["t_seg"] for r in sel
+                      if r[scheme]["t_seg"] and r["off"]["t_seg"]]
+            rt = (f"{np.median(ratios):.2f}, {max(ratios):.2f}" if ratios else "–")
+            print(f"| {scheme} | {b0}–{b1} | {len(rs)} | {sum(x['violation'] for x in rs)} | "
+                  f"{sum(x['deadlock'] for x in rs)} | {sum(not x['converged'] for x in rs)} | "
+                  f"{np.mean([x['fallbacks'] for x in rs]):.1f} | {rt} | "
+                  f"{np.median([x['solve_ms_step'] for x in rs]):.1f} | "
+                  f"{np.median([x['step_ms'] for x in rs]):.1f} |")
+    if a.json:
+        a.json.write_text(json.dumps(rows, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

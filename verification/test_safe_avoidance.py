@@ -1,0 +1,326 @@
+"""The safe avoidance scheme (segsets.avoidance): what it guarantees, proved and then checked.
+
+Claim (stated in :mod:`segsets.avoidance`). Under nominal dynamics (no noise, no relocation),
+for the single-integrator position model, with convex obstacles of known motion and a
+start at which every pair is >= r_min apart and every robot >= its clearance from every
+obstacle: at every sampled step every pair is >= r_min apart and every robot keeps its
+clearance from every static obstacle (and from moving ones while it plans).
+
+Proof (induction on k; each step is a test below).
+
+1. *Shared lines.* Robots i and l build their row at prediction step j from the same two
+   committed points, so the same line: if both keep their rows, nᵀ(x_i − x_l) >= r, so
+   ‖x_i − x_l‖ >= r — whatever both decide at the same step (``test_rows_of_a_pair_...``).
+2. *Committed trajectories keep the rows.* A row's committed slack is (‖d‖ − r)/2 >= 0
+   when the committed points are >= r apart, so a robot that falls back onto its committed
+   trajectory keeps every row it was given (``test_committed_trajectories_keep_...``).
+3. *Induction.* Each robot follows a plan that keeps its rows (the plan is checked against
+   every row that can bind; the rest are pruned exactly by the reach bound) or its
+   committed trajectory; by 1 and 2 every pair of the new step is separated, and the new
+   committed trajectories are the plans (or the committed ones), so the hypothesis holds
+   at k + 1. At k = 0 the committed trajectories are the start, held, separated by
+   assumption.
+4. *Obstacles.* A row n·x >= h_O(n) + c bounds dist(x, O) >= c for convex O, for any unit n.
+
+Between samples (straight segments, steps of length <= δ) a pair keeps
+sqrt(r² − δ²) (``test_between_samples_chord_bound``).
+
+The closed-loop check is a property test over dense random formations (rings swapping
+sides, head-on pairs, crossings, a moving obstacle through the middle): the exact post-run
+certificate (:func:`segsets.avoidance.certify_safety`, Fractions from the logged floats)
+must pass for "safe" on every example; the paper's scheme fails it on a kept example.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import event, example, given
+from hypothesis import strategies as st
+
+from segsets.avoidance import (
+    Obstacle,
+    between_samples,
+    certify_safety,
+    committed,
+    safe_rows,
+)
+from segsets.formation import FormationError, parse_formation
+from segsets.sim import simulate
+
+R_MIN = 0.4
+
+
+# ------------------------------------------------------------------------ proof steps
+
+
+@st.composite
+def _two_committed(draw):
+    """Two committed trajectories >= r apart at every step, with their desired positions."""
+    N = draw(st.integers(2, 6))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    P = np.zeros((2, N + 1, 2))
+    P[0] = np.cumsum(rng.normal(0, 0.3, (N + 1, 2)), axis=0)
+    for j in range(N + 1):
+        a = rng.uniform(0, 2 * math.pi)
+        P[1, j] = P[0, j] + rng.uniform(R_MIN, 1.5) * np.array([math.cos(a), math.sin(a)])
+    xd = rng.normal(0, 2, (2, N + 1, 2))
+    turn = draw(st.sampled_from([0.0, 0.4]))
+    return P, xd, turn
+
+
+@given(_two_committed(), st.integers(0, 2**32 - 1))
+def test_rows_of_a_pair_separate_any_two_plans_that_keep_them(data, seed):
+    """Step 1: any two plans keeping their rows (random, projected onto the rows) are
+    >= r_min apart at every prediction step, with or without the right-hand turn."""
+    P, xd, turn = data
+    N = P.shape[1] - 1
+    rng = np.random.default_rng(seed)
+    turning = np.array([turn > 0, False])
+    X = []
+    for i in (0, 1):
+        rows = safe_rows(P, i, xd[i], R_MIN, turning=turning, turn=turn)
+        x = P[i] + rng.normal(0, 1.0, P[i].shape)          # a random plan in positions
+        for r in range(len(rows)):                          # pushed onto its rows
+            j = rows.step[r]
+            e = xd[i, j] - x[j]
+            v = rows.g[r] @ e - rows.c[r]
+            if v > 0:
+                x[j] = x[j] + v * rows.g[r]
+        E = xd[i] - x
+        assert rows.violation(E).max() <= 1e-12
+        X.append(x)
+    d = np.linalg.norm(X[0][1:] - X[1][1:], axis=-1)
+    event(f"turned: {turn > 0}")
+    assert d.min() >= R_MIN * (1 - 1e-12)
+    assert N >= 2
+
+
+@given(_two_committed())
+def test_committed_trajectories_keep_their_rows(data):
+    """Step 2: each committed trajectory keeps every row built from it (slack >= 0), so a
+    robot falling back onto it is still on its side of every shared line."""
+    P, xd, turn = data
+    turning = np.array([True, True]) if turn else None
+    for i in (0, 1):
+        rows = safe_rows(P, i, xd[i], R_MIN, turning=turning, turn=turn)
+        assert rows.violation(xd[i] - P[i]).max() <= 1e-12
+        assert rows.margin.min() >= -1e-12
+
+
+def test_obstacle_rows_bound_the_distance():
+    """Step 4: a plan keeping an obstacle row is >= the clearance from it (disc and
+    polygon, also after a turn of the line)."""
+    rng = np.random.default_rng(3)
+    obs = (Obstacle.disc([0.0, 0.0], 1.0, clearance=0.3),
+           Obstacle.polygon([[-1, -1], [1, -1], [1.5, 1], [-1, 1]], clearance=0.3))
+    for ob in obs:
+        for turn in (0.0, 0.5):
+            P = np.array([[[3.0, 0.2]] * 4])
+            xd = np.zeros((4, 2))
+            rows = safe_rows(P, 0, xd, R_MIN, (ob,), turning=np.array([True]), turn=turn)
+            for _ in range(200):
+                x = rng.uniform(-4, 4, 2)
+                e = xd - x
+                if all(rows.g[r] @ e[rows.step[r]] <= rows.c[r] for r in range(len(rows))):
+                    assert ob.distance(x, 0.0) >= ob.clearance - 1e-12
+
+
+def test_between_samples_chord_bound():
+    """Two robots >= r apart at both ends of a step, each moving <= δ on a straight
+    segment, stay >= sqrt(r² − δ²) apart (sampled check, worst case attained)."""
+    rng = np.random.default_rng(0)
+    r, delta = 0.4, 0.15
+    worst = math.inf
+    for _ in range(4000):
+        a0 = rng.normal(0, 1, 2)
+        b0 = a0 + r * (1 + rng.uniform(0, 0.2)) * _unit(rng)
+        a1 = a0 + rng.uniform(0, delta) * _unit(rng)
+        b1 = b0 + rng.uniform(0, delta) * _unit(rng)
+        if np.linalg.norm(a1 - b1) < r:
+            continue
+        s = np.linspace(0, 1, 201)[:, None]
+        d = np.linalg.norm((a0 + s * (a1 - a0)) - (b0 + s * (b1 - b0)), axis=1).min()
+        worst = min(worst, d)
+        assert d >= between_samples(r, delta) - 1e-12
+    # attained: a swap of length 2δ about the midpoint
+    assert between_samples(r, delta) == pytest.approx(math.sqrt(r * r - delta * delta))
+    assert worst < r
+
+
+def _unit(rng):
+    a = rng.uniform(0, 2 * math.pi)
+    return np.array([math.cos(a), math.sin(a)])
+
+
+# ------------------------------------------------------------------ the certificate
+
+
+def test_certificate_is_exact_at_r_min():
+    """A pair exactly r_min apart (as floats) passes; one ulp closer fails."""
+    r = 0.4
+    x = np.array([[[0.0, 0.0], [r, 0.0]]])
+    assert certify_safety(x, [1, 2], r).certified
+    y = np.array([[[0.0, 0.0], [np.nextafter(r, 0.0), 0.0]]])
+    c = certify_safety(y, [1, 2], r)
+    assert not c.certified and c.pair_violations == 1
+
+
+def test_certificate_decides_obstacles_exactly():
+    """A point on a polygon's clearance boundary passes, inside fails; discs likewise."""
+    sq = Obstacle.polygon([[0, 0], [1, 0], [1, 1], [0, 1]], clearance=0.5)
+    on = np.array([[[1.5, 0.5]]])
+    assert certify_safety(on, [1], 0.4, (sq,)).certified
+    assert not certify_safety(np.array([[[1.25, 0.5]]]), [1], 0.4, (sq,)).certified
+    assert not certify_safety(np.array([[[0.5, 0.5]]]), [1], 0.4, (sq,)).certified
+    disc = Obstacle.disc([0, 0], 1.0, clearance=0.25)
+    assert certify_safety(np.array([[[1.25, 0.0]]]), [1], 0.4, (disc,)).certified
+    assert not certify_safety(np.array([[[1.2, 0.0]]]), [1], 0.4, (disc,)).certified
+
+
+# -------------------------------------------------------------- closed-loop property
+
+
+def _formation(kind: str, n: int, seed: int, moving: bool, scheme: str):
+    rng = np.random.default_rng(seed)
+    starts, goals = [], []
+    if kind == "ring":            # a ring swapping sides (every path through the middle)
+        ang = 2 * math.pi * np.arange(n) / n + rng.uniform(0, 0.3)
+        R = 2.0
+        for a in ang:
+            p = R * np.array([math.cos(a), math.sin(a)])
+            starts.append(p)
+            goals.append(-p + rng.uniform(-0.15, 0.15, 2))
+    elif kind == "head-on":       # pairs on one line, facing each other
+        for i in range(n):
+            y = 1.1 * (i // 2)
+            s = 2.0 if i % 2 else -2.0
+            starts.append(np.array([s, y]))
+            goals.append(np.array([-s, y + rng.uniform(-0.05, 0.05)]))
+    else:                         # crossing: two streams at right angles
+        for i in range(n):
+            off = 0.9 * (i // 2) - 0.45 * (n // 2)
+            if i % 2:
+                starts.append(np.array([-2.2, off]))
+                goals.append(np.array([2.2, off + rng.uniform(-0.1, 0.1)]))
+            else:
+                starts.append(np.array([off, -2.2]))
+                goals.append(np.array([off + rng.uniform(-0.1, 0.1), 2.2]))
+    obstacles = []
+    if moving:                    # a cart driving through the middle
+        obstacles.append({"name": "cart", "disc": [-5.0, 0.35], "radius": 0.3,
+                          "clearance": 0.2, "velocity": [2.0, 0.0]})
+    return parse_formation({
+        "dynamics": {"h": 0.2}, "constraints": {"u_max": 2.5, "e_max": 30.0},
+        "sets": {"lam": 0.65, "rho": 0.1}, "mpc": {"horizon": 12},
+        "formation": {"r": 0.4, "r_min": R_MIN}, "avoidance": {"scheme": scheme},
+        "groups": [{"leader": i + 1, "goal": g.tolist()} for i, g in enumerate(goals)],
+        "robots": [{"id": i + 1, "position": s.tolist(), "Q": 15.0, "R": 10.0}
+                   for i, s in enumerate(starts)],
+        "obstacles": obstacles})
+
+
+_COVERAGE: dict[str, int] = {"examples": 0, "active": 0}
+
+
+@given(st.sampled_from(["ring", "head-on", "crossing"]), st.integers(2, 6),
+       st.integers(0, 10**6), st.booleans())
+@example("head-on", 2, 0, False)
+@example("ring", 6, 1, True)
+def test_safe_scheme_is_certified_collision_free(kind, n, seed, moving):
+    """The claim, in closed loop: the exact certificate passes for every dense formation,
+    with and without a moving obstacle. (Premise reached: rows were active in a stated
+    share of the examples, checked by the next test.)"""
+    fm = _formation(kind, n, seed, moving, "safe")
+    res = simulate(fm, steps=45)
+    static = tuple(o for o in res.obstacles if not o.moving)
+    cert = certify_safety(res.positions, res.ids, fm.r_min, static)
+    active = bool((res.n_constraints > 0).any())
+    _COVERAGE["examples"] += 1
+    _COVERAGE["active"] += active
+    event(f"{kind}, rows active: {active}")
+    event(f"deadlock: {any(e.kind == 'deadlock' for e in res.events)}")
+    assert cert.certified, cert
+    assert cert.min_pair_distance >= fm.r_min
+    # moving obstacles: kept by every robot that plans; the stated exception is a robot on
+    # its committed trajectory (holding still at its end), which nothing can move away
+    full = certify_safety(res.positions, res.ids, fm.r_min, res.obstacles)
+    for k, rid, _ in full.violations:
+        i = res.index(rid)
+        event("a moving obstacle ran into a robot on its committed trajectory")
+        assert res.mode[k - 1, i] == "committed", (k, rid)
+
+
+def test_safe_scheme_property_reached_its_premise():
+    """At least 80 % of the closed-loop examples above had active half-spaces (a claim about
+    avoidance proves nothing on formations that never come close)."""
+    if _COVERAGE["examples"] == 0:
+        test_safe_scheme_is_certified_collision_free()
+    assert _COVERAGE["active"] >= 0.8 * _COVERAGE["examples"], _COVERAGE
+
+
+def test_paper_scheme_fails_the_certificate_on_a_kept_example():
+    """Kept counterexample: the paper's scheme lets a head-on pair pass closer than r_min
+    (the same formation is certified under "safe", above)."""
+    fm = _formation("head-on", 2, 0, False, "paper")
+    res = simulate(fm, steps=45)
+    cert = certify_safety(res.positions, res.ids, fm.r_min)
+    assert not cert.certified and cert.min_pair_distance < fm.r_min
+    safe = simulate(_formation("head-on", 2, 0, False, "safe"), steps=45)
+    assert certify_safety(safe.positions, safe.ids, fm.r_min).certified
+
+
+def test_leaders_keep_finite_time_convergence():
+    """A head-on pair of leaders under "safe" both reach Ω_e (the shifted plan with the held
+    last point is feasible for the new rows, so Theorem 1's argument goes through)."""
+    res = simulate(_formation("head-on", 2, 0, False, "safe"))
+    assert res.in_omega(res.steps).all()
+
+
+def test_start_closer_than_r_min_is_refused():
+    """The guarantee starts from a separated start: "safe" refuses one that is not."""
+    from segsets.errors import InfeasibleError
+
+    fm = parse_formation({
+        "dynamics": {"h": 0.2}, "constraints": {"u_max": 2.5, "e_max": 30.0},
+        "sets": {"lam": 0.65, "rho": 0.1}, "mpc": {"horizon": 12},
+        "formation": {"r": 0.4, "r_min": R_MIN},
+        "groups": [{"leader": 1, "goal": [2.0, 0.0]}, {"leader": 2, "goal": [-2.0, 0.0]}],
+        "robots": [{"id": 1, "position": [0.0, 0.0], "Q": 15.0, "R": 10.0},
+                   {"id": 2, "position": [0.1, 0.0], "Q": 15.0, "R": 10.0}]})
+    with pytest.raises(InfeasibleError, match=r"robots 1 and 2 start 0\.1 apart"):
+        simulate(fm, steps=2)
+
+
+@pytest.mark.parametrize("extra, match", [
+    ({"disc": [0.0, 0.0], "radius": 0.5, "clearance": 0.2}, "starts 0 from obstacle"),
+    ({"disc": [2.0, 0.0], "radius": 0.5, "clearance": 0.2}, "covers robot 1's whole target"),
+    ({"polygon": [[0, 0], [1, 0], [0.5, 0.2], [1, 1]], "clearance": 0.2}, "convex"),
+    ({"disc": [5.0, 5.0], "radius": 0.5}, "missing key 'clearance'"),
+    ({"disc": [5.0, 5.0], "radius": 0.5, "clearance": 0.2, "polygon": [[0, 0]]},
+     "exactly one of polygon or disc"),
+])
+def test_obstacle_errors(extra, match):
+    """A start inside a clearance, a covered target, a non-convex polygon and malformed
+    entries are refused with one line naming the obstacle."""
+    with pytest.raises(FormationError, match=match):
+        parse_formation({
+            "dynamics": {"h": 0.2}, "constraints": {"u_max": 2.5, "e_max": 30.0},
+            "sets": {"lam": 0.65, "rho": 0.1}, "mpc": {"horizon": 12},
+            "formation": {"r": 0.4, "r_min": R_MIN},
+            "groups": [{"leader": 1, "goal": [2.0, 0.0]}],
+            "robots": [{"id": 1, "position": [0.0, 0.0], "Q": 15.0, "R": 10.0}],
+            "obstacles": [{"name": "o", **extra}]})
+
+
+def test_committed_shifts_and_holds():
+    """committed(): the previous prediction shifted by one, the last point held, row 0 now."""
+    prev = np.arange(2 * 4 * 2, dtype=float).reshape(2, 4, 2)
+    x = np.array([[-1.0, -1.0], [-2.0, -2.0]])
+    P = committed(prev, x, 3)
+    assert np.array_equal(P[:, 0], x)
+    assert np.array_equal(P[:, 1:3], prev[:, 2:4])
+    assert np.array_equal(P[:, 3], prev[:, 3])
+    assert np.array_equal(committed(None, x, 3)[:, 2], x)
