@@ -47,6 +47,7 @@ certified only for the set reading: the literal reading is refuted by the suite.
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import dataclass, field
 from fractions import Fraction
 
@@ -208,21 +209,18 @@ class BoundCertificate:
     v_witness: FloatArray
     checks: dict
     reasons: tuple[str, ...]
+    tau_bounds: dict = field(default_factory=dict)
+    ladder: Ladder | None = field(default=None, repr=False)
 
+    @property
+    def tau_theorem1(self) -> int | None:
+        """The corrected Theorem 1's bound (None unless certified)."""
+        return self.tau_bounds.get(THEOREM1, {}).get("tau")
 
-def _toward(points: FloatArray, center: FloatArray, t: float) -> FloatArray:
-    return (1.0 - t) * points + t * center
-
-
-def _witness_in(P: Polytope, pts: FloatArray) -> tuple[FloatArray, bool]:
-    """Move points (each within rounding of P) toward P's Chebyshev centre until exactly in P."""
-    c = P.chebyshev_ball().center
-    Y = np.array(pts, dtype=float)
-    for t in (0.0, 1e-12, 1e-10, 1e-8, 1e-6, 1e-4):
-        Z = _toward(Y, c, t)
-        if exact.points_in_halfspaces(P.A, P.b, Z).ok:
-            return Z, True
-    return Y, False
+    @property
+    def tau_ladder(self) -> int | None:
+        """The ladder bound (None unless certified)."""
+        return self.tau_bounds.get(LADDER, {}).get("tau")
 
 
 def _shrunk(P: Polytope, delta: float) -> Polytope:
@@ -230,8 +228,15 @@ def _shrunk(P: Polytope, delta: float) -> Polytope:
 
 
 def certify(system: LinearSystem, sets: DesiredSets, Q: ArrayLike, R: ArrayLike, N: int,
-            e0: ArrayLike, *, cost: str = "set", K: int = 400) -> BoundCertificate:
-    """Certified upper bound on the closed-loop steps from ``e0`` into Ω (corrected Thm 1).
+            e0: ArrayLike, *, cost: str = "set", K: int = 400, ladder: bool = True,
+            levels: int = 16, polygon: int = 16, shape: str = "auto",
+            cache: dict | None = None) -> BoundCertificate:
+    """Certified upper bounds on the closed-loop steps from ``e0`` into Ω.
+
+    Two bounds from the same proof, each from exactly re-checked quantities: the
+    corrected Theorem 1 (:func:`corrected_bound`) and the ladder bound
+    (:func:`ladder_descent`, proof in its docstring and in
+    ``notebooks/theorem1_proof_check.py``). ``tau_certified`` is the smaller certified one.
 
     Parameters
     ----------
@@ -246,96 +251,594 @@ def certify(system: LinearSystem, sets: DesiredSets, Q: ArrayLike, R: ArrayLike,
         Initial error.
     cost : {"set", "literal"}
         The reading of (7). Only "set" can be certified (the suite refutes the literal one).
+    K : int, keyword-only
+        Step limit of the ``min_steps`` search.
+    ladder : bool, keyword-only
+        Also compute the ladder bound (default True).
+    levels, polygon, shape : keyword-only
+        Ladder options (:func:`build_ladder`, :class:`_LadderGeometry`).
+    cache : dict, keyword-only
+        Shared between calls to reuse witness plans of robots with the same data.
 
     Returns
     -------
     BoundCertificate
-        ``certified`` only when every exact check passed and the corrected theorem applies.
+        ``certified`` only when every exact check passed and a theorem applies.
         A start outside Θ_N gives ``in_feasible_set=False`` and no bound (no exception).
     """
-    from segsets.mpc import FiniteTimeMPC
-
     x0 = as_vector("e0", e0, system.n)
     Qm = as_matrix("Q", Q, (system.n, system.n))
     Rm = as_matrix("R", R, (system.m, system.m))
-    Omega, Phi = sets.Omega, sets.phi
-    reasons: list[str] = []
-    checks: dict[str, bool] = {
-        "omega_lambda_cis": bool(sets.omega.certified),
-        "theta1_phi": bool(sets.theta1_certified),
-        "d_m": bool(sets.d_m.certified),
-    }
+    ctx = _Context.make(system, sets, Qm, Rm, int(N), cost, cache)
     try:
-        ms = min_steps(system, Omega, x0, K)
+        ms = min_steps(system, sets.Omega, x0, K)
         steps: int | None = ms.steps
     except InfeasibleError:
         steps = None
     feasible = steps is not None and steps <= N
     empty = np.zeros((0, system.m))
     if not feasible:
-        reasons.append(f"e0 is outside Θ_N(Ω, U) for N = {N} (needs "
-                       f"{'more than ' + str(K) if steps is None else steps} steps)")
+        reasons = [f"e0 is outside Θ_N(Ω, U) for N = {N} (needs "
+                   f"{'more than ' + str(K) if steps is None else steps} steps)"]
         return BoundCertificate(x0, int(N), cost, False, steps, None, None, sets.d_m.d_m,
                                 sets.d_m.d_m_sq_lower, None, None, None, False, empty,
-                                np.zeros((0, system.n)), empty, checks, tuple(reasons))
-    mpc = FiniteTimeMPC(system, Omega, Phi, Qm, Rm, int(N), cost=cost)
+                                np.zeros((0, system.n)), empty, dict(ctx.checks),
+                                tuple(reasons), tau_bounds=_no_bounds())
+    from segsets.mpc import FiniteTimeMPC
+
+    mpc = FiniteTimeMPC(system, sets.Omega, sets.phi, Qm, Rm, int(N), cost=cost)
     sol = mpc.solve(x0)
     V0 = float(sol.V) if sol.ok else None
     tau_paper = paper_bound(V0, sets.d_m.d_m) if V0 is not None else None
-
-    Qs = 0.5 * (Qm + Qm.T)  # xᵀQx only sees the symmetric part
-    q = exact.lambda_min_lower_bound(Qs)
-    checks["Q_positive_definite"] = q > 0
-    if q <= 0:
-        reasons.append("Q is not positive definite: the corrected theorem needs λ_min(Q) > 0")
-    if cost != "set":
-        reasons.append("the literal reading of (7) is refuted by the verification suite: no "
-                       "certified bound")
-
-    # witness sequence: solve with constraints tightened by δ so the exact rollout keeps them
-    scale = max(1.0, float(np.abs(system.E.b).max()))
-    delta = 1e3 * CERT_MARGIN * scale
-    sys_t = LinearSystem(system.A, system.B, _shrunk(system.U, delta), _shrunk(system.E, delta))
-    U_w = y_w = v_w = None
-    V_up: Fraction | None = None
-    try:
-        mpc_t = FiniteTimeMPC(sys_t, _shrunk(Omega, delta), Phi, Qm, Rm, int(N), cost="set")
-        st = mpc_t.solve(x0)
-        if st.ok:
-            U_w = np.asarray(st.U)
-    except Exception as exc:
-        reasons.append(f"tightened witness problem failed: {exc}")
-    if U_w is None and sol.ok:
-        U_w = np.asarray(sol.U)
-    if U_w is not None:
-        rc = exact.reach_check(system.A, system.B, x0, U_w, system.U.A, system.U.b, system.E.A,
-                               system.E.b, Omega.A, Omega.b)
-        checks["witness_sequence_admissible"] = rc.ok
-        if not rc.ok:
-            reasons.append(f"witness sequence not admissible exactly: {rc.detail}")
-        traj = np.array([[float(v) for v in s] for s in rc_traj(system, x0, U_w)])
-        Y = np.array([Omega.project_point(e) for e in traj[1:]])
-        Vp = np.array([Phi.project_point(u) for u in U_w])
-        y_w, ok_y = _witness_in(Omega, Y)
-        v_w, ok_v = _witness_in(Phi, Vp)
-        checks["projection_witnesses"] = ok_y and ok_v
-        if ok_y and ok_v:
-            V_up = set_cost_exact(system, x0, U_w, y_w, v_w, Qm, Rm)
-    else:
-        reasons.append("no optimal solution at e0")
-    dsq = sets.d_m.d_m_sq_lower
-    tau_c = None
-    ok = (cost == "set" and q > 0 and V_up is not None and dsq is not None
-          and all(checks.values()))
-    if ok:
-        tau_c = corrected_bound(V_up, dsq, q)
-    elif not reasons:
+    checks = dict(ctx.checks)
+    reasons = list(ctx.reasons)
+    xf = tuple(Fraction(float(v)) for v in x0)
+    V_up, why, U_w, Y_w, Vp_w = ctx.oracle.plan(xf) if ctx.oracle else (None, "", None, None,
+                                                                         None)
+    if V_up is None and sol.ok and ctx.oracle is not None and sol.Y is not None:
+        # the tightened problem failed: try the untightened optimum itself
+        Vp = sol.Vp if sol.Vp is not None else sol.U
+        V_up, why2 = ctx.oracle.cost(xf, np.asarray(sol.U), np.asarray(sol.Y), np.asarray(Vp))
+        if V_up is not None:
+            U_w, Y_w, Vp_w = np.asarray(sol.U), np.asarray(sol.Y), np.asarray(Vp)
+        else:
+            why = why + "; untightened: " + why2
+    checks["witness_plan_exact"] = V_up is not None
+    if V_up is None and ctx.oracle is not None:
+        reasons.append(f"witness plan at e0 not certified: {why}")
+    bounds = _bounds(ctx, V_up, [x0], sets)
+    for name, b in bounds.items():
+        if b.get("reason"):
+            reasons.append(f"{name}: {b['reason']}")
+    certified = [b["tau"] for b in bounds.values() if b["certified"]]
+    tau_c = min(certified) if certified else None
+    if tau_c is not None and steps is not None and tau_c < steps:  # pragma: no cover - a bug
+        reasons.append(f"certified τ {tau_c} < min_steps {steps}: refusing (a bug)")
+        tau_c = None
+    ok = tau_c is not None
+    if not ok and not reasons:
         reasons.append("an exact check failed: " + ", ".join(k for k, v in checks.items() if not v))
     return BoundCertificate(
-        x0, int(N), cost, True, steps, V0, V_up, sets.d_m.d_m, dsq, q if q > 0 else None,
-        tau_paper, tau_c, ok, U_w if U_w is not None else empty,
-        y_w if y_w is not None else np.zeros((0, system.n)),
-        v_w if v_w is not None else empty, checks, tuple(reasons))
+        x0, int(N), cost, True, steps, V0, V_up, sets.d_m.d_m, sets.d_m.d_m_sq_lower,
+        ctx.q if ctx.q > 0 else None, tau_paper, tau_c, ok,
+        U_w if U_w is not None else empty,
+        Y_w if Y_w is not None else np.zeros((0, system.n)),
+        Vp_w if Vp_w is not None else empty, checks, tuple(reasons),
+        tau_bounds={k: {"tau": v["tau"], "certified": v["certified"]} for k, v in bounds.items()},
+        ladder=bounds[LADDER].get("ladder"))
+
+
+def _no_bounds() -> dict:
+    return {THEOREM1: {"tau": None, "certified": False}, LADDER: {"tau": None, "certified": False}}
+
+
+@dataclass
+class _Context:
+    """What the certificates of one robot's data share: checks, λ_min(Q), the witness oracle."""
+
+    system: LinearSystem
+    sets: DesiredSets
+    Q: FloatArray
+    R: FloatArray
+    N: int
+    cost: str
+    q: Fraction
+    checks: dict
+    reasons: list
+    oracle: _WitnessOracle | None
+    geom: dict
+    opts: dict
+
+    @classmethod
+    def make(cls, system: LinearSystem, sets: DesiredSets, Q: FloatArray, R: FloatArray, N: int,
+             cost: str, cache: dict | None, **opts) -> _Context:
+        key = (system.A.tobytes(), system.B.tobytes(), system.U.A.tobytes(),
+               system.U.b.tobytes(), system.E.A.tobytes(), system.E.b.tobytes(),
+               sets.Omega.A.tobytes(), sets.Omega.b.tobytes(), sets.phi.A.tobytes(),
+               sets.phi.b.tobytes(), Q.tobytes(), R.tobytes(), N, cost)
+        if cache is not None and key in cache:
+            return cache[key]
+        checks = {"omega_lambda_cis": bool(sets.omega.certified),
+                  "theta1_phi": bool(sets.theta1_certified),
+                  "d_m": bool(sets.d_m.certified)}
+        reasons = []
+        Qs = 0.5 * (Q + Q.T)  # xᵀQx only sees the symmetric part
+        q = exact.lambda_min_lower_bound(Qs)
+        checks["Q_positive_definite"] = q > 0
+        if q <= 0:
+            reasons.append("Q is not positive definite: the corrected theorem needs "
+                           "λ_min(Q) > 0")
+        if cost != "set":
+            reasons.append("the literal reading of (7) is refuted by the verification suite: "
+                           "no certified bound")
+        oracle = None
+        if cost == "set":
+            try:
+                oracle = _WitnessOracle(system, sets.Omega, sets.phi, Q, R, N)
+            except Exception as exc:  # noqa: BLE001 - any build failure means no witness
+                reasons.append(f"tightened witness problem failed: {exc}")
+        ctx = cls(system, sets, Q, R, N, cost, q, checks, reasons, oracle, {}, opts)
+        if cache is not None:
+            cache[key] = ctx
+        return ctx
+
+    def geometry(self, shape: str, polygon: int) -> _LadderGeometry:
+        k = (shape, polygon)
+        if k not in self.geom:
+            self.geom[k] = _LadderGeometry(self.sets, 0.5 * (self.Q + self.Q.T), shape=shape,
+                                           polygon=polygon)
+        return self.geom[k]
+
+
+def _round_up_3(x: float) -> float:
+    """``x`` rounded up to 3 significant digits (so that symmetric starts share a ladder)."""
+    if x <= 0:
+        return 0.0
+    e = math.floor(math.log10(x)) - 2
+    return math.ceil(x / 10.0 ** e * (1 + 1e-12)) * 10.0 ** e
+
+
+def _bounds(ctx: _Context, V_up: Fraction | None, starts: list, sets: DesiredSets, *,
+            levels: int = 16, polygon: int = 16, shape: str = "auto") -> dict:
+    """Both bounds for every start with ``V* <= V_up`` (starts: to size the ladder)."""
+    base_ok = (ctx.cost == "set" and ctx.q > 0 and V_up is not None
+               and all(ctx.checks.values()))
+    out: dict = {}
+    dsq = sets.d_m.d_m_sq_lower
+    if base_ok and dsq is not None:
+        out[THEOREM1] = {"tau": corrected_bound(V_up, dsq, ctx.q), "certified": True}
+    else:
+        out[THEOREM1] = {"tau": None, "certified": False}
+    out[LADDER] = {"tau": None, "certified": False}
+    if not base_ok:
+        return out
+    try:
+        geom = ctx.geometry(shape, polygon)
+    except (InfeasibleError, DimensionError, exact.ExactCheckError) as exc:
+        out[LADDER]["reason"] = f"no ladder geometry ({exc})"
+        return out
+    r_top = _round_up_3(max(geom.gauge(x) for x in starts))
+    lad = build_ladder(ctx.oracle, geom, r_top=r_top, v_top=V_up, levels=levels)
+    tau = ladder_descent(V_up, lad)
+    if tau is None:
+        out[LADDER] = {"tau": None, "certified": False, "ladder": lad,
+                       "reason": f"worst-case descent exceeded {LADDER_MAX_STEPS} steps"}
+    else:
+        out[LADDER] = {"tau": tau, "certified": True, "ladder": lad}
+    return out
+
+
+# =========================================================== the ladder bound (issue #12)
+
+
+#: Name of the corrected Theorem 1 in ``tau_bounds``.
+THEOREM1 = "theorem1_corrected"
+#: Name of the ladder (worst-case descent) bound in ``tau_bounds``.
+LADDER = "ladder"
+#: Iterations after which the worst-case descent gives up (the bound is then not computed).
+LADDER_MAX_STEPS: int = 200_000
+
+
+def _frac_matrix(M: ArrayLike) -> list[list[Fraction]]:
+    return [[Fraction(float(v)) for v in row] for row in np.asarray(M, dtype=float)]
+
+
+def _solve_exact(M: list[list[Fraction]], rhs: list[Fraction]) -> list[Fraction]:
+    """Solve ``M x = rhs`` exactly (Gauss–Jordan with pivoting on non-zeros)."""
+    n = len(M)
+    a = [list(M[i]) + [rhs[i]] for i in range(n)]
+    for c in range(n):
+        p = next((r for r in range(c, n) if a[r][c] != 0), None)
+        if p is None:
+            raise DimensionError("Q: expected a nonsingular matrix")
+        a[c], a[p] = a[p], a[c]
+        piv = a[c][c]
+        a[c] = [v / piv for v in a[c]]
+        for r in range(n):
+            if r != c and a[r][c] != 0:
+                f = a[r][c]
+                a[r] = [x - f * y for x, y in zip(a[r], a[c])]
+    return [a[i][n] for i in range(n)]
+
+
+def _inv_form(Qf: list[list[Fraction]], g: list[Fraction]) -> Fraction:
+    """Exactly ``gᵀ Q⁻¹ g``."""
+    y = _solve_exact(Qf, g)
+    return sum((gi * yi for gi, yi in zip(g, y)), Fraction(0))
+
+
+def _qform(x: list[Fraction], M: list[list[Fraction]]) -> Fraction:
+    n = len(x)
+    return sum((x[i] * M[i][j] * x[j] for i in range(n) for j in range(n) if M[i][j]),
+               Fraction(0))
+
+
+def _hull2d(points: list[tuple[Fraction, ...]]) -> list[tuple[Fraction, ...]]:
+    """Exact extreme points of a finite planar point set (monotone chain, collinear dropped)."""
+    pts = sorted(set(points))
+    if len(pts) <= 2:
+        return pts
+
+    def cross(o, a, b):
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower: list = []
+    for p in pts:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
+            lower.pop()
+        lower.append(p)
+    upper: list = []
+    for p in reversed(pts):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
+            upper.pop()
+        upper.append(p)
+    return lower[:-1] + upper[:-1]
+
+
+def _sqrt_lower(x: Fraction, bits: int = 40) -> Fraction:
+    """A rational ``s >= 0`` with ``s² <= x`` (within 2**-bits of √x)."""
+    if x <= 0:
+        return Fraction(0)
+    scale = 1 << (2 * bits)
+    return Fraction(math.isqrt(x.numerator * scale // x.denominator), 1 << bits)
+
+
+def _ceil_frac(x: float, bits: int = 40) -> Fraction:
+    """A short rational ``>= x`` (for a float ``x``)."""
+    return Fraction(math.ceil(x * (1 << bits)) + 1, 1 << bits)
+
+
+class _WitnessOracle:
+    """Exact upper bounds on V*(x) (set reading of (7)) at exact rational points ``x``.
+
+    For each point: a tightened MPC (constraints shrunk by a small δ so that the exact
+    rollout keeps them) is solved at ``float(x)``; its inputs ``U`` and its own projection
+    points ``Y`` ∈ Ω, ``Vp`` ∈ Φ — the Q- and R-weighted projections, optimal for the QP —
+    are re-checked in exact arithmetic from the *exact* ``x``: ``U`` in U, the states
+    e[0..N−1] in E, e[N] in Ω, every ``y_j`` in Ω and ``v_j`` in Φ. The exact cost (7) of
+    that plan with those points is then ``>= V*(x)``, because the set-reading cost of a
+    feasible plan is at most the cost with any points of Ω and Φ. A point where the solve or
+    any check fails gets ``None`` (no bound), never a guess.
+    """
+
+    def __init__(self, system: LinearSystem, Omega: Polytope, Phi: Polytope, Q: FloatArray,
+                 R: FloatArray, N: int) -> None:
+        from segsets.mpc import FiniteTimeMPC
+
+        self.system, self.Omega, self.Phi, self.N = system, Omega, Phi, int(N)
+        scale = max(1.0, float(np.abs(system.E.b).max()))
+        delta = 1e3 * CERT_MARGIN * scale
+        sys_t = LinearSystem(system.A, system.B, _shrunk(system.U, delta),
+                             _shrunk(system.E, delta))
+        self.mpc = FiniteTimeMPC(sys_t, _shrunk(Omega, delta), _shrunk(Phi, delta), Q, R,
+                                 int(N), cost="set")
+        self.Am, self.Bm = exact._system(system.A, system.B)
+        self.HU = exact._hrep(system.U.A, system.U.b)
+        self.HE = exact._hrep(system.E.A, system.E.b)
+        self.HO = exact._hrep(Omega.A, Omega.b)
+        self.HP = exact._hrep(Phi.A, Phi.b)
+        self.Qm = exact._matrix(np.asarray(Q, float), "Q")
+        self.Rm = exact._matrix(np.asarray(R, float), "R")
+        self.calls = 0
+        self.memo: dict[tuple, tuple] = {}
+
+    def upper(self, x: tuple[Fraction, ...]) -> tuple[Fraction | None, str]:
+        """``(V_up, "")`` with ``V_up >= V*(x)`` exactly, or ``(None, why)``."""
+        key = tuple(x)
+        if key not in self.memo:
+            self.calls += 1
+            self.memo[key] = self.plan(x)
+        w = self.memo[key]
+        return w[0], w[1]
+
+    def plan(self, x: tuple[Fraction, ...]) -> tuple:
+        """``(V_up | None, why, U, Y, Vp)``: the witness plan at ``x`` and its exact cost."""
+        xf = np.array([float(v) for v in x])
+        sol = self.mpc.solve(xf)
+        if not sol.ok or sol.Y is None:
+            return None, f"no witness plan at {xf.tolist()} ({sol.status})", None, None, None
+        U, Y = np.asarray(sol.U, float), np.asarray(sol.Y, float)
+        Vp = np.asarray(sol.Vp, float) if sol.Vp is not None else U.copy()
+        v, why = self.cost(x, U, Y, Vp)
+        return v, why, U, Y, Vp
+
+    def cost(self, x: tuple[Fraction, ...], U: FloatArray, Y: FloatArray, Vp: FloatArray
+             ) -> tuple[Fraction | None, str]:
+        """Exact cost (7) of the plan ``U`` from ``x`` with points ``Y``, ``Vp``, if admissible."""
+        us, ys, vs = _float_points(U), _float_points(Y), _float_points(Vp)
+        states = exact._rollout(self.Am, self.Bm, exact._pt(x), us)
+        for H, pts, what in ((self.HU, us, "inputs in U"), (self.HE, states[:-1], "states in E"),
+                             (self.HO, states[-1:], "final state in Ω"),
+                             (self.HO, ys, "witness points in Ω"),
+                             (self.HP, vs, "witness inputs in Φ")):
+            if not _all_in(H, pts):
+                c = exact._points_check(H, pts, what, "point")
+                return None, f"{what}: {c.detail}"
+        return (_sum_dist(states[1:], ys, self.Qm) + _sum_dist(us, vs, self.Rm)), ""
+
+
+def _float_points(X: FloatArray) -> list:
+    """Rows of a float array as exact ``(numerators, common denominator)`` points."""
+    out = []
+    for row in np.asarray(X, dtype=float).tolist():
+        rat = [v.as_integer_ratio() for v in row]
+        den = max(d for _, d in rat)  # powers of two: the largest is a common multiple
+        out.append((tuple(nu * (den // d) for nu, d in rat), den))
+    return out
+
+
+def _all_in(H: exact._HRep, pts: list) -> bool:
+    """Every exact point satisfies every row of ``H`` (integer arithmetic only)."""
+    rows = list(zip(H.A, H.b))
+    for num, den in pts:
+        for row, bi in rows:
+            if bi * den < sum(map(operator.mul, row, num)):
+                return False
+    return True
+
+
+def _sum_dist(P: list, Z: list, M: exact._Mat) -> Fraction:
+    """Exactly ``Σ_j (p_j − z_j)ᵀ M (p_j − z_j)`` for exact points given as (nums, den)."""
+    rows = M.rows
+    terms: dict[int, int] = {}
+    for (pn, pd), (zn, zd) in zip(P, Z):
+        d = [a * zd - b * pd for a, b in zip(pn, zn)]  # over pd·zd
+        qf = sum(di * sum(map(operator.mul, r, d)) for di, r in zip(d, rows))
+        if qf:
+            den = (pd * zd) ** 2
+            terms[den] = terms.get(den, 0) + qf
+    if not terms:
+        return Fraction(0)
+    L = math.lcm(*terms)
+    return Fraction(sum(q * (L // dd) for dd, q in terms.items()), M.den * L)
+
+
+@dataclass(frozen=True, eq=False)
+class Ladder:
+    r"""A ladder of sets ``S(r) = T ⊕ r P`` with exact upper bounds of V* on them.
+
+    Attributes
+    ----------
+    shape : str
+        ``"q_polygon"`` (P a polygon circumscribing the ellipse ``zᵀQz <= 1``; n = 2) or
+        ``"theta1"`` (P = T − c, so ``S(r) = c + (1 + r)(T − c)``; any n).
+    radii : tuple of Fraction
+        ``0 = r_0 < r_1 < … < r_L``.
+    M : tuple of Fraction
+        ``M_0 = 0`` and, for ``i >= 1``, an exact upper bound of V* on ``S(r_i)``: the
+        running maximum of the witness costs at the vertices of ``S(r_i)``.
+    D : Fraction
+        ``zᵀ Q z > D r²`` whenever ``z ∉ r P`` (``D = min_k 1/(g_kᵀ Q⁻¹ g_k)`` over the rows
+        ``g_kᵀ z <= 1`` of P).
+    delta_sq : Fraction
+        ``δ²``: the squared Q-distance from Ω to the complement of the interior of T.
+    s : Fraction
+        A rational with ``s² <= D δ²``.
+    n_witnesses : int
+        Witness plans solved and checked.
+    note : str
+        Why the ladder stops where it does.
+    """
+
+    shape: str
+    radii: tuple
+    M: tuple
+    D: Fraction
+    delta_sq: Fraction
+    s: Fraction
+    n_witnesses: int
+    note: str = ""
+
+    def g(self, r: Fraction) -> Fraction:
+        """The certified stage-cost floor ``D r² + 2 s r + δ² <= (√D r + δ)²`` outside S(r)."""
+        return self.D * r * r + 2 * self.s * r + self.delta_sq
+
+    def M_bar(self, r: Fraction) -> Fraction:
+        """Piecewise-linear interpolation of ``M`` at ``r`` (``0 <= r <= r_L``)."""
+        R, M = self.radii, self.M
+        for i in range(len(R) - 1):
+            if r <= R[i + 1]:
+                t = (r - R[i]) / (R[i + 1] - R[i])
+                return M[i] + t * (M[i + 1] - M[i])
+        return M[-1]
+
+
+def ladder_descent(V0: Fraction, ladder: Ladder, *, max_steps: int = LADDER_MAX_STEPS
+                   ) -> int | None:
+    r"""The ladder bound on τ from ``V*(e[0]) <= V0``, in exact arithmetic.
+
+    Runs the worst-case descent ``ṽ_0 = V0``, ``ṽ_{k+1} = M̄(r̂_k)`` with ``r̂_k`` the
+    (rounded-up) smallest radius with ``M̄(r̂) + g(r̂) >= ṽ_k``, or ``ṽ_k − g(r_L)`` above
+    the ladder, or 0 once ``ṽ_k <= δ²``; returns ``T + 1`` with T the first k where
+    ``ṽ_k = 0`` (proof: :func:`ladder_bound`). ``None`` after ``max_steps`` steps.
+
+    Examples
+    --------
+    >>> L = Ladder("theta1", (Fraction(0), Fraction(1)), (Fraction(0), Fraction(10)),
+    ...            Fraction(1), Fraction(1), Fraction(1), 0)
+    >>> ladder_descent(Fraction(0), L), ladder_descent(Fraction(1), L)
+    (1, 2)
+    """
+    if V0 < 0:
+        raise DimensionError(f"V0: expected a nonnegative bound, got {V0}")
+    R, M = ladder.radii, ladder.M
+    rL, gL = R[-1], ladder.g(R[-1])
+    H = [M[i] + ladder.g(R[i]) for i in range(len(R))]
+    v, k = Fraction(V0), 0
+    while v > 0:
+        if k >= max_steps:
+            return None
+        k += 1
+        if v <= ladder.delta_sq:
+            v = Fraction(0)
+            continue
+        if v > H[-1]:
+            v = v - gL
+            continue
+        # smallest segment i with H[i+1] >= v (H increasing since M, g are)
+        i = next(j for j in range(len(R) - 1) if H[j + 1] >= v)
+        r0, r1 = R[i], R[i + 1]
+        slope = (M[i + 1] - M[i]) / (r1 - r0)
+        # solve M_i + slope (r − r0) + D r² + 2 s r + δ² = v for r in [r0, r1] (float), round up
+        a, b = float(ladder.D), float(slope + 2 * ladder.s)
+        c = float(M[i] - slope * r0 + ladder.delta_sq - v)
+        disc = max(b * b - 4 * a * c, 0.0)
+        rf = (-b + math.sqrt(disc)) / (2 * a) if a > 0 else (-c / b if b > 0 else float(r1))
+        rh = min(max(_ceil_frac(rf), r0), r1)
+        if ladder.M_bar(rh) + ladder.g(rh) < v:
+            rh = r1
+        v = min(v, ladder.M_bar(rh))
+    return k + 1
+
+
+def _exact_pts(P: Polytope) -> list[tuple[Fraction, ...]]:
+    return [tuple(v) for v in exact.exact_vertices(P.A, P.b, P.vertices)]
+
+
+def _q_polygon_rows(Qs: FloatArray, m: int) -> FloatArray:
+    """Rows ``g_k`` of a polygon ``{g_kᵀ z <= 1}`` circumscribing the ellipse ``zᵀQz <= 1``.
+
+    The facets touch the ellipse at ``Q^{-1/2} d_k`` for ``m`` equally spaced unit ``d_k``
+    (the first on the first axis of Q's square-root coordinates); the rows are rounded to
+    floats, which is harmless: D is computed exactly from the rows as they are.
+    """
+    w, V = np.linalg.eigh(Qs)
+    Qh = V @ np.diag(np.sqrt(w)) @ V.T
+    ang = 2 * np.pi * (np.arange(m) + 0.5) / m
+    d = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    return d @ Qh  # g_k = Q^{1/2} d_k, so g_kᵀ Q⁻¹ g_k = 1 up to rounding
+
+
+class _LadderGeometry:
+    """T, P, D and δ² of a ladder, and the exact vertices of ``S(r) = T ⊕ r P``."""
+
+    def __init__(self, sets: DesiredSets, Qs: FloatArray, *, shape: str, polygon: int) -> None:
+        T = sets.theta1_cert
+        if T is None:
+            raise InfeasibleError("Θ_1 is not certified: no ladder")
+        n = T.dim
+        if shape == "auto":
+            shape = "q_polygon" if n == 2 else "theta1"
+        if shape == "q_polygon" and n != 2:
+            raise DimensionError(f"shape: 'q_polygon' needs n = 2, got n = {n}")
+        if shape not in ("q_polygon", "theta1"):
+            raise DimensionError(f"shape: expected 'auto', 'q_polygon' or 'theta1', got "
+                                 f"{shape!r}")
+        self.shape = shape
+        self.Qf = _frac_matrix(Qs)
+        self.VT = _exact_pts(T)
+        VO = _exact_pts(sets.Omega.minimal())
+        self.c = tuple(sum(v[i] for v in VO) / len(VO) for i in range(n))
+        TA, Tb = exact.to_fractions(T.A), exact.to_fractions(T.b)
+        # δ²: Q-distance² from Ω to {a_fᵀ z >= b_f}, minimised over the rows of T
+        dsq = None
+        for a, bf in zip(TA, Tb):
+            if not any(a):
+                continue
+            h = max(sum((ai * vi for ai, vi in zip(a, v)), Fraction(0)) for v in VO)
+            if bf - h <= 0:
+                raise InfeasibleError("Ω is not in the interior of the certified Θ_1")
+            val = (bf - h) ** 2 / _inv_form(self.Qf, list(a))
+            dsq = val if dsq is None else min(dsq, val)
+        self.delta_sq = dsq
+        if shape == "q_polygon":
+            G = _q_polygon_rows(Qs, polygon)
+            self.G = [list(r) for r in exact.to_fractions(G)]
+            Pp = Polytope.from_halfspaces(G, np.ones(len(G)))
+            self.VP = [tuple(v) for v in exact.exact_vertices(G, np.ones(len(G)), Pp.vertices)]
+        else:  # P = T − c: rows a_f z <= b_f − a_f c
+            self.G = []
+            for a, bf in zip(TA, Tb):
+                if any(a):
+                    off = bf - sum((ai * ci for ai, ci in zip(a, self.c)), Fraction(0))
+                    self.G.append([ai / off for ai in a])
+            self.VP = [tuple(t[i] - self.c[i] for i in range(n)) for t in self.VT]
+        self.D = min(1 / _inv_form(self.Qf, g) for g in self.G)
+        self.pairs: list[tuple[int, int]] = []
+        if shape == "q_polygon":
+            # The vertices of T ⊕ rP are sums t + r p of the same pairs for every r > 0 (the
+            # normal fan of rP does not depend on r): find them once, exactly, at r = 1.
+            sums = {tuple(t[i] + p[i] for i in range(n)): (a, b)
+                    for a, t in enumerate(self.VT) for b, p in enumerate(self.VP)}
+            self.pairs = [sums[v] for v in _hull2d(list(sums))]
+        self.s = _sqrt_lower(self.D * self.delta_sq)
+
+    def gauge(self, x: ArrayLike) -> float:
+        """A radius r with ``x ∈ c + r P ⊆ T ⊕ r P`` (float, for choosing the ladder's top)."""
+        z = np.asarray(x, float) - np.array([float(v) for v in self.c])
+        G = np.array([[float(v) for v in g] for g in self.G])
+        return float(max(0.0, (G @ z).max()))
+
+    def vertices(self, r: Fraction) -> list[tuple[Fraction, ...]]:
+        n = len(self.c)
+        if self.shape == "theta1":
+            return [tuple(self.c[i] + (1 + r) * (t[i] - self.c[i]) for i in range(n))
+                    for t in self.VT]
+        return [tuple(self.VT[a][i] + r * self.VP[b][i] for i in range(n))
+                for a, b in self.pairs]
+
+
+def build_ladder(oracle: _WitnessOracle, geom: _LadderGeometry, *, r_top: float,
+                 v_top: Fraction, levels: int = 16, power: float = 2.0) -> Ladder:
+    """Exact ladder levels ``r_i = r_top (i/levels)^power`` up to V* >= ``v_top`` or Θ_N's edge.
+
+    Each level's vertices get a witness plan (:class:`_WitnessOracle`); the first level with
+    a vertex that has none (outside Θ_N, or a failed check) ends the ladder, after one
+    bisection towards the previous level.
+    """
+    radii, M, note = [Fraction(0)], [Fraction(0)], ""
+    if r_top <= 0:
+        return Ladder(geom.shape, tuple(radii), tuple(M), geom.D, geom.delta_sq, geom.s,
+                      oracle.calls, "start in Θ_1")
+    grid = [_ceil_frac(r_top * (i / levels) ** power, 30) for i in range(1, levels + 1)]
+
+    def level(r: Fraction) -> tuple[Fraction | None, str]:
+        best = Fraction(0)
+        for x in geom.vertices(r):
+            v, why = oracle.upper(x)
+            if v is None:
+                return None, why
+            best = max(best, v)
+        return best, ""
+
+    for r in grid:
+        if r <= radii[-1]:
+            continue
+        m, why = level(r)
+        if m is None:
+            mid = (radii[-1] + r) / 2
+            m2, _ = level(mid) if mid > 0 else (None, "")
+            if m2 is not None:
+                radii.append(mid)
+                M.append(max(M[-1], m2))
+            note = f"stopped at r = {float(r):.4g}: {why}"
+            break
+        radii.append(r)
+        M.append(max(M[-1], m))
+        if M[-1] >= v_top:
+            break
+    return Ladder(geom.shape, tuple(radii), tuple(M), geom.D, geom.delta_sq, geom.s,
+                  oracle.calls, note)
 
 
 def set_cost_exact(system: LinearSystem, e0: FloatArray, U: FloatArray, Y: FloatArray,
@@ -397,6 +900,7 @@ def certificate_record(cert: BoundCertificate, tau_observed: int | None) -> dict
         "tau_paper": cert.tau_paper,
         "tau_certified": cert.tau_certified,
         "certified": cert.certified,
+        "tau_bounds": {k: dict(v) for k, v in cert.tau_bounds.items()},
         "tau_observed": tau_observed,
         "reasons": list(cert.reasons),
     }

@@ -38,6 +38,7 @@ def certify_formation(path: str, horizon: str | None = None,
     fm = load_formation(path)
     system = fm.system
     cache: dict[tuple[float, ...], Any] = {}
+    witness_cache: dict = {}  # robots with the same data share witness plans
 
     def sets_for(e_s: np.ndarray) -> Any:
         key = tuple(np.round(e_s, 12))
@@ -75,7 +76,7 @@ def certify_formation(path: str, horizon: str | None = None,
         if progress:
             progress(f"robot {rb.id}")
         ds = sets_for(rb.e_s)
-        cert = certify(system, ds, rb.Q, rb.R, N, rb.e0, cost=fm.cost)
+        cert = certify(system, ds, rb.Q, rb.R, N, rb.e0, cost=fm.cost, cache=witness_cache)
         tau_obs = None
         if cert.in_feasible_set:
             tau_obs = observed_tau(system, ds, rb.Q, rb.R, N, rb.e0, cost=fm.cost,
@@ -98,8 +99,11 @@ def certify_formation(path: str, horizon: str | None = None,
         "horizon_from": "auto" if auto else ("file" if horizon in (None, "", "file") else "cli"),
         "lambda": fm.lam,
         "rho": fm.rho,
-        "theorem": "corrected Theorem 1: tau <= floor(V*(e0) / (lambda_min(Q) d_m^2)) + 2 "
-                   "(set reading of (7)); tau_paper is the printed V*/d_m^2 + 1",
+        "theorem": "tau_certified is the smaller of two certified bounds (set reading of (7)): "
+                   "theorem1_corrected, floor(V*(e0) / (lambda_min(Q) d_m^2)) + 2, and "
+                   "ladder, a worst-case descent of V* through sets Theta_1 + rP with exact "
+                   "witness bounds of V* on them; [min_steps, tau_certified] holds every "
+                   "closed-loop arrival step; tau_paper is the printed V*/d_m^2 + 1",
         "robots": robots,
     }
 
@@ -117,15 +121,24 @@ def _fmt(v: Any, nd: int = 3) -> str:
 def _table(out: dict[str, Any]) -> str:
     cols = [("id", "id"), ("role", "role"), ("initial_error", "e0"), ("min_steps", "min_steps"),
             ("in_feasible_set", "in Θ_N"), ("V0", "V0"), ("d_m", "d_m"),
-            ("tau_paper", "τ paper"), ("tau_certified", "τ certified"),
-            ("tau_observed", "τ observed")]
+            ("tau_paper", "τ paper"), ("theorem1_corrected", "τ thm 1"), ("ladder", "τ ladder"),
+            ("tau_certified", "τ certified"), ("tau_observed", "τ observed")]
+    region = any("tau_certified_region" in r for r in out["robots"])
+    if region:
+        cols.append(("tau_certified_region", f"τ region (R = {out.get('region_radius')})"))
     rows = []
     for r in out["robots"]:
         cells = []
         for key, _ in cols:
-            v = r[key]
+            if key in ("theorem1_corrected", "ladder"):
+                b = r.get("tau_bounds", {}).get(key, {})
+                v = b.get("tau") if b.get("certified") else None
+            else:
+                v = r.get(key)
             if key == "initial_error":
                 v = "(" + ", ".join(f"{x:g}" for x in v) + ")"
+            elif key in ("tau_certified", "tau_certified_region") and v is not None:
+                v = f"[{r['min_steps']}, {v}]"
             cells.append(_fmt(v))
         rows.append(cells)
     head = [h for _, h in cols]

@@ -702,6 +702,9 @@ class DesiredSets:
     d_m: BoundaryDistance
     theta1_certified: bool
     note: str = ""
+    #: The Θ_1 polytope the certificate is about (``theta1`` itself, or the slightly shrunk
+    #: one when rounding forced that); ``None`` when Θ_1 is not certified.
+    theta1_cert: Polytope | None = None
 
     @property
     def Omega(self) -> Polytope:
@@ -746,7 +749,8 @@ def desired_sets(system: LinearSystem, e_s: ArrayLike, rho: float, lam: float) -
     if certified_theta1 is not theta1:
         dmc = boundary_distance(certified_theta1, Omega)
         dm = BoundaryDistance(dm.d_m, dm.facet, dmc.d_m_sq_lower, dmc.certified)
-    return DesiredSets(system, om, Phi, theta1, dm, ok, note)
+    return DesiredSets(system, om, Phi, theta1, dm, ok, note,
+                       certified_theta1 if ok else None)
 
 
 def _certify_theta1(system: LinearSystem, Omega: Polytope, Phi: Polytope, theta1: Polytope,

@@ -61,7 +61,8 @@ def test_certificate_rechecks_independently(leader):
     assert exact.points_in_halfspaces(ds.phi.A, ds.phi.b, cert.v_witness).ok
     V = set_cost_exact(system, cert.e0, cert.inputs, cert.y_witness, cert.v_witness, Q, R)
     assert V == cert.V0_upper
-    assert cert.tau_certified == corrected_bound(V, cert.d_m_sq_lower, cert.q_lower)
+    assert cert.tau_theorem1 == corrected_bound(V, cert.d_m_sq_lower, cert.q_lower)
+    assert cert.tau_certified == min(cert.tau_theorem1, cert.tau_ladder)
     assert exact.is_positive_definite(Q - np.eye(2) * float(cert.q_lower))
 
 
