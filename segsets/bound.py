@@ -63,7 +63,13 @@ from segsets.tolerance import CERT_MARGIN
 
 __all__ = [
     "BoundCertificate",
+    "Ladder",
     "NominalRun",
+    "RegionCertificate",
+    "box_region",
+    "build_ladder",
+    "certify_region",
+    "ladder_descent",
     "certificate_record",
     "certify",
     "corrected_bound",
@@ -326,6 +332,122 @@ def certify(system: LinearSystem, sets: DesiredSets, Q: ArrayLike, R: ArrayLike,
         Vp_w if Vp_w is not None else empty, checks, tuple(reasons),
         tau_bounds={k: {"tau": v["tau"], "certified": v["certified"]} for k, v in bounds.items()},
         ladder=bounds[LADDER].get("ladder"))
+
+
+@dataclass(frozen=True, eq=False)
+class RegionCertificate:
+    """One certified τ for **every** start in a polytope of starts.
+
+    Attributes
+    ----------
+    vertices : ndarray
+        The region's vertices (floats of the exact points that were checked).
+    V_upper : Fraction | None
+        ``max`` over the vertices of exact witness-plan costs: since V* is convex on Θ_N
+        and every vertex has an admissible plan (so the region lies in Θ_N), it bounds V*
+        on the whole region.
+    tau_certified : int | None
+        The smaller certified bound; every start in the region reaches Ω within it.
+    tau_bounds : dict
+        Per method, as in :class:`BoundCertificate`.
+    certified : bool
+    reasons : tuple of str
+    note : str
+        How the region was formed (e.g. clipped to Θ_N).
+    """
+
+    vertices: FloatArray
+    V_upper: Fraction | None
+    tau_certified: int | None
+    tau_bounds: dict
+    certified: bool
+    reasons: tuple[str, ...]
+    note: str = ""
+    ladder: Ladder | None = field(default=None, repr=False)
+
+
+def certify_region(system: LinearSystem, sets: DesiredSets, Q: ArrayLike, R: ArrayLike, N: int,
+                   starts: Polytope | ArrayLike, *, cost: str = "set", levels: int = 16,
+                   polygon: int = 16, shape: str = "auto", cache: dict | None = None,
+                   note: str = "") -> RegionCertificate:
+    """Certified τ valid for every start in ``conv(starts)`` (a Polytope, or its points).
+
+    V* is convex on Θ_N, so its maximum over the region is at most the largest exact
+    witness cost at the region's vertices; both bounds then hold from every start with
+    ``V* <= V_upper``. A vertex without a certified witness plan (outside Θ_N, or a failed
+    exact check) leaves the region uncertified.
+    """
+    Qm = as_matrix("Q", Q, (system.n, system.n))
+    Rm = as_matrix("R", R, (system.m, system.m))
+    if isinstance(starts, Polytope):
+        if starts.dim != system.n:
+            raise DimensionError(f"starts: expected a polytope in R^{system.n}, got "
+                                 f"R^{starts.dim}")
+        if starts.is_empty:
+            raise DimensionError("starts: expected a non-empty region, got an empty one")
+        try:
+            pts = [tuple(v) for v in exact.exact_vertices(starts.A, starts.b, starts.vertices)]
+        except exact.ExactCheckError as exc:
+            raise DimensionError(f"starts: no exact vertices ({exc})") from None
+    else:
+        arr = as_matrix("starts", starts, (None, system.n))
+        if arr.shape[0] == 0:
+            raise DimensionError("starts: expected at least one point, got none")
+        pts = [tuple(Fraction(float(v)) for v in row) for row in arr]
+    ctx = _Context.make(system, sets, Qm, Rm, int(N), cost, cache)
+    reasons = list(ctx.reasons)
+    V_up: Fraction | None = Fraction(0)
+    if ctx.oracle is None:
+        V_up = None
+    else:
+        for x in pts:
+            v, why = ctx.oracle.upper(x)
+            if v is None:
+                reasons.append(f"region vertex {[float(c) for c in x]}: {why}")
+                V_up = None
+                break
+            V_up = max(V_up, v)
+    floats = [np.array([float(c) for c in x]) for x in pts]
+    bounds = _bounds(ctx, V_up, floats, sets, levels=levels, polygon=polygon, shape=shape)
+    for name, b in bounds.items():
+        if b.get("reason"):
+            reasons.append(f"{name}: {b['reason']}")
+    certified = [b["tau"] for b in bounds.values() if b["certified"]]
+    tau = min(certified) if certified else None
+    return RegionCertificate(np.array(floats), V_up, tau,
+                             {k: {"tau": v["tau"], "certified": v["certified"]}
+                              for k, v in bounds.items()}, tau is not None, tuple(reasons),
+                             note, bounds[LADDER].get("ladder"))
+
+
+def box_region(system: LinearSystem, sets: DesiredSets, N: int, center: ArrayLike,
+               radius: float) -> tuple[Polytope, str]:
+    """The starts within ∞-distance ``radius`` of ``center``, intersected with Θ_N(Ω, U).
+
+    Θ_N is taken for the slightly tightened constraints the witness plans use
+    (:class:`_WitnessOracle`), so the region returned may be smaller than the exact
+    intersection by that margin (about 1e-6 of E's size per step); the note says whether
+    it was clipped.
+    """
+    from segsets.sets import controllable_set
+
+    c = as_vector("center", center, system.n)
+    if not (isinstance(radius, int | float) and math.isfinite(radius) and radius > 0):
+        raise DimensionError(f"radius: expected a finite number > 0, got {radius!r}")
+    box = Polytope.cube(system.n, float(radius), center=c)
+    scale = max(1.0, float(np.abs(system.E.b).max()))
+    delta = 1e3 * CERT_MARGIN * scale  # as in _WitnessOracle
+    sys_t = LinearSystem(system.A, system.B, _shrunk(system.U, delta), _shrunk(system.E, delta))
+    TN = controllable_set(sys_t, _shrunk(sets.Omega, delta), int(N))
+    TNs = _shrunk(TN, 1e3 * CERT_MARGIN * max(1.0, float(np.abs(TN.b).max())))
+    if bool(np.all(TNs.contains(box.vertices, tol=0.0))):
+        return box, f"box of ∞-radius {radius:g} (inside Θ_{N})"
+    reg = box & TNs
+    if reg.is_empty:
+        raise InfeasibleError(f"region: the box of ∞-radius {radius:g} around {c.tolist()} "
+                              f"does not meet Θ_{N}")
+    return reg, (f"box of ∞-radius {radius:g} clipped to Θ_{N} (of the witness plans' "
+                 f"constraints, tightened by {delta:.1e})")
 
 
 def _no_bounds() -> dict:

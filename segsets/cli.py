@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from segsets._argtypes import number
 from segsets.errors import SegsetsError
 
 __all__ = ["main"]
@@ -29,9 +30,19 @@ class _Parser(argparse.ArgumentParser):
 
 
 def certify_formation(path: str, horizon: str | None = None,
-                      progress: Callable[[str], None] | None = None) -> dict[str, Any]:
-    """The data of ``segsets certify``: one entry per robot (see the README for fields)."""
-    from segsets.bound import certificate_record, certify, observed_tau
+                      progress: Callable[[str], None] | None = None, *,
+                      region: float | None = None, perturb: str | None = None
+                      ) -> dict[str, Any]:
+    """The data of ``segsets certify``: one entry per robot (see the README for fields).
+
+    ``region`` (an ∞-radius R > 0) adds ``tau_certified_region`` per robot: one τ valid for
+    every start within R of the robot's initial error, intersected with Θ_N.
+    ``perturb`` (the grammar of ``simulate --perturb``) adds ``tau_certified_perturbed``:
+    one τ valid for every relocation the SPEC allows (see
+    :func:`segsets.bound.certify_relocations` for what is assumed).
+    """
+    from segsets.bound import (box_region, certificate_record, certify, certify_region,
+                               observed_tau)
     from segsets.formation import load_formation
     from segsets.sets import desired_sets, min_steps
 
@@ -81,7 +92,7 @@ def certify_formation(path: str, horizon: str | None = None,
         if cert.in_feasible_set:
             tau_obs = observed_tau(system, ds, rb.Q, rb.R, N, rb.e0, cost=fm.cost,
                                    min_steps=needs[rb.id])
-        robots.append({
+        entry = {
             "id": rb.id,
             "role": rb.role,
             "leader": rb.leader,
@@ -90,8 +101,21 @@ def certify_formation(path: str, horizon: str | None = None,
             "horizon": N,
             **certificate_record(cert, tau_obs),
             "min_steps": needs[rb.id],
-        })
+        }
+        if region is not None:
+            reg, note = box_region(system, ds, N, rb.e0, float(region))
+            rc = certify_region(system, ds, rb.Q, rb.R, N, reg, cost=fm.cost,
+                                cache=witness_cache, note=note)
+            entry["tau_certified_region"] = rc.tau_certified
+            entry["region"] = {"note": note, "vertices": rc.vertices.tolist(),
+                               "V_upper": None if rc.V_upper is None else float(rc.V_upper),
+                               "tau_bounds": rc.tau_bounds, "reasons": list(rc.reasons)}
+        robots.append(entry)
+    extra: dict[str, Any] = {}
+    if region is not None:
+        extra["region_radius"] = float(region)
     return {
+        **extra,
         "formation": fm.name,
         "source": path,
         "cost": fm.cost,
@@ -137,7 +161,7 @@ def _table(out: dict[str, Any]) -> str:
                 v = r.get(key)
             if key == "initial_error":
                 v = "(" + ", ".join(f"{x:g}" for x in v) + ")"
-            elif key in ("tau_certified", "tau_certified_region") and v is not None:
+            elif key == "tau_certified" and v is not None:
                 v = f"[{r['min_steps']}, {v}]"
             cells.append(_fmt(v))
         rows.append(cells)
@@ -150,6 +174,8 @@ def _table(out: dict[str, Any]) -> str:
     lines += ["  ".join(c.rjust(w[i]) for i, c in enumerate(r)) for r in rows]
     notes = [f"  robot {r['id']}: {'; '.join(r['reasons'])}" for r in out["robots"]
              if r["reasons"]]
+    notes += [f"  robot {r['id']} (region): {'; '.join(r['region']['reasons'])}"
+              for r in out["robots"] if r.get("region", {}).get("reasons")]
     if notes:
         lines += ["", "not certified:", *notes]
     lines += ["", out["theorem"]]
@@ -159,7 +185,8 @@ def _table(out: dict[str, Any]) -> str:
 def _cmd_certify(args: argparse.Namespace) -> int:
     out = certify_formation(args.formation, args.horizon,
                             progress=(lambda s: print(f"certifying {s} ...", file=sys.stderr))
-                            if not args.json and sys.stderr.isatty() else None)
+                            if not args.json and sys.stderr.isatty() else None,
+                            region=args.region)
     if args.json:
         print(json.dumps(out, indent=2))
     else:
@@ -180,6 +207,10 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--horizon", default=None,
                    help="horizon N (an integer) or 'auto' (smallest N that makes every robot "
                         "feasible); default: the file's")
+    c.add_argument("--region", metavar="R", type=number("--region", positive=True),
+                   default=None,
+                   help="also certify one τ for every start within ∞-distance R of each "
+                        "robot's initial error (intersected with Θ_N)")
     c.set_defaults(func=_cmd_certify)
     _register_more(sub)
     return p

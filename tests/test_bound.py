@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from fractions import Fraction
 
 import numpy as np
@@ -71,3 +72,119 @@ def test_certify_singular_Q_not_certified(leader):
     cert = certify(system, ds, np.diag([1.0, 0.0]), np.eye(2), 10, [1.0, 1.0])
     assert not cert.certified
     assert any("positive definite" in r for r in cert.reasons)
+
+
+# ------------------------------------------------------------------ the ladder bound (#12)
+
+from segsets.bound import Ladder, box_region, certify_region, ladder_descent  # noqa: E402
+
+
+def _float_descent(V0: float, lad: Ladder) -> int:
+    """An independent float re-implementation of the worst-case descent, by bisection on w."""
+    R = [float(r) for r in lad.radii]
+    M = [float(m) for m in lad.M]
+    D, d2, s = float(lad.D), float(lad.delta_sq), float(lad.s)
+
+    def rho(w: float) -> float:  # sup{r : M̄(r) < w}
+        if w > M[-1]:
+            return R[-1]
+        return float(np.interp(w, M, R)) if len(R) > 1 else 0.0
+
+    def h(w: float) -> float:
+        r = rho(w)
+        return w + D * r * r + 2 * s * r + d2
+
+    v, k = V0, 0
+    while v > 0:
+        k += 1
+        if v <= d2:
+            v = 0.0
+            continue
+        lo, hi = 0.0, v
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if h(mid) <= v else (lo, mid)
+        v = lo
+    return k + 1
+
+
+def test_ladder_descent_single_level_closed_form():
+    """With no level above Θ_1 the descent is the δ²-step count: ⌈V0/δ²⌉ + 1."""
+    for V0 in (Fraction(0), Fraction(1, 3), Fraction(1), Fraction(7, 2), Fraction(10)):
+        lad = Ladder("theta1", (Fraction(0),), (Fraction(0),), Fraction(1), Fraction(1),
+                     Fraction(1), 0)
+        want = 1 if V0 == 0 else math.ceil(V0) + 1
+        assert ladder_descent(V0, lad) == want
+
+
+@pytest.mark.parametrize("V0", [Fraction(5), Fraction(41), Fraction(50), Fraction(1000)])
+def test_ladder_descent_matches_float_recursion(V0):
+    lad = Ladder("q_polygon", (Fraction(0), Fraction(1), Fraction(2), Fraction(4)),
+                 (Fraction(0), Fraction(10), Fraction(40), Fraction(300)), Fraction(1),
+                 Fraction(1, 4), Fraction(1, 2), 0)
+    exact_tau, float_tau = ladder_descent(V0, lad), _float_descent(float(V0), lad)
+    assert float_tau <= exact_tau <= float_tau + 1
+    assert ladder_descent(V0 + 1, lad) >= exact_tau  # monotone in V0
+
+
+def test_ladder_descent_rejects_negative():
+    lad = Ladder("theta1", (Fraction(0),), (Fraction(0),), Fraction(1), Fraction(1),
+                 Fraction(1), 0)
+    with pytest.raises(DimensionError):
+        ladder_descent(Fraction(-1), lad)
+
+
+def test_nondiagonal_Q_witness_uses_Q_projections():
+    """Issue #12: with Euclidean projections V0_upper was 33.95 for V* = 27.0 here."""
+    system = LinearSystem.integrator(0.2, 2.5, 50.0)
+    ds = desired_sets(system, [0.0, 0.0], 0.5, 0.65)
+    Q = np.array([[10.0, 8.0], [8.0, 10.0]])
+    cert = certify(system, ds, Q, np.eye(2), 10, [3.0, -2.0])
+    assert cert.certified
+    assert cert.V0 <= float(cert.V0_upper) <= cert.V0 * (1 + 1e-3)
+    assert cert.tau_ladder is not None and cert.tau_ladder < cert.tau_theorem1
+
+
+def test_ladder_bound_holds_and_is_tight(leader):
+    system, ds = leader
+    Q, R = 15 * np.eye(2), 10 * np.eye(2)
+    for e0 in ([3.0, -2.0], [1.2, 0.4]):
+        cert = certify(system, ds, Q, R, 10, e0)
+        run = nominal_run(FiniteTimeMPC(system, ds.Omega, ds.phi, Q, R, 10), e0,
+                          omega=ds.Omega)
+        assert cert.tau_bounds["ladder"]["certified"]
+        assert cert.min_steps <= run.tau <= cert.tau_ladder <= 2 * run.tau + 2
+        assert cert.tau_certified == min(cert.tau_ladder, cert.tau_theorem1)
+        lad = cert.ladder
+        assert lad.radii[0] == 0 and lad.M[0] == 0 and list(lad.M) == sorted(lad.M)
+
+
+def test_region_certificate_covers_its_starts(leader):
+    system, ds = leader
+    Q, R = 15 * np.eye(2), 10 * np.eye(2)
+    reg, note = box_region(system, ds, 10, [3.0, -2.0], 0.5)
+    rc = certify_region(system, ds, Q, R, 10, reg, note=note)
+    assert rc.certified and rc.tau_certified == min(
+        b["tau"] for b in rc.tau_bounds.values() if b["certified"])
+    mpc = FiniteTimeMPC(system, ds.Omega, ds.phi, Q, R, 10)
+    rng = np.random.default_rng(0)
+    pts = list(rc.vertices) + [reg.vertices.T @ rng.dirichlet(np.ones(len(reg.vertices)))
+                               for _ in range(4)]
+    for x in pts:
+        assert nominal_run(mpc, x, omega=ds.Omega).tau <= rc.tau_certified
+
+
+def test_region_with_a_start_outside_theta_N_is_not_certified(leader):
+    system, ds = leader
+    rc = certify_region(system, ds, 15 * np.eye(2), 10 * np.eye(2), 3,
+                        np.array([[0.5, 0.0], [9.0, 0.0], [0.5, 1.0]]))
+    assert not rc.certified and rc.tau_certified is None
+    assert any("no witness plan" in r for r in rc.reasons)
+
+
+def test_box_region_clips_to_theta_N(leader):
+    system, ds = leader
+    reg, note = box_region(system, ds, 3, [1.5, 0.0], 1.0)
+    assert "clipped" in note and reg.vertices[:, 0].max() < 1.6
+    with pytest.raises(DimensionError):
+        box_region(system, ds, 3, [1.5, 0.0], 0.0)

@@ -57,3 +57,25 @@ def test_unknown_command_exit_2(capsys):
     with pytest.raises(SystemExit) as ei:
         main(["frobnicate"])
     assert ei.value.code == 2
+
+
+def test_certify_reports_both_bounds_and_region(capsys):
+    """tau_certified is the smaller certified bound of tau_bounds; --region adds one τ per robot
+    for every start within R (each vertex of the region has a witness)."""
+    argv = ["certify", "scenarios/paper_simulation.toml", "--json", "--horizon", "auto",
+            "--region", "0.5"]
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["region_radius"] == 0.5
+    for r in out["robots"]:
+        b = r["tau_bounds"]
+        assert set(b) == {"theorem1_corrected", "ladder"}
+        assert r["tau_certified"] == min(v["tau"] for v in b.values() if v["certified"])
+        assert b["ladder"]["tau"] <= 1.5 * r["tau_observed"]
+        assert r["tau_observed"] <= r["tau_certified_region"]
+
+
+def test_certify_table_prints_interval(capsys):
+    assert main(["certify", "scenarios/paper_experiment.toml", "--horizon", "auto"]) == 0
+    out = capsys.readouterr().out
+    assert "τ ladder" in out and "[" in out
