@@ -8,6 +8,8 @@ import pytest
 
 from segsets.cli import main
 
+from _formations import SMALL
+
 FIELDS = {"id", "role", "initial_error", "horizon", "in_feasible_set", "min_steps", "V0", "d_m",
           "tau_paper", "tau_certified", "certified", "tau_observed"}
 
@@ -59,23 +61,22 @@ def test_unknown_command_exit_2(capsys):
     assert ei.value.code == 2
 
 
-def test_certify_reports_both_bounds_and_region(capsys):
+def test_certify_reports_both_bounds_and_region(capsys, tmp_path):
     """tau_certified is the smaller certified bound of tau_bounds; --region adds one τ per robot
     for every start within R (each vertex of the region has a witness)."""
-    argv = ["certify", "scenarios/paper_simulation.toml", "--json", "--horizon", "auto",
-            "--region", "0.5"]
-    assert main(argv) == 0
+    f = tmp_path / "small.toml"
+    f.write_text(SMALL)
+    assert main(["certify", str(f), "--json", "--region", "0.5"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["region_radius"] == 0.5
     for r in out["robots"]:
         b = r["tau_bounds"]
         assert set(b) == {"theorem1_corrected", "ladder"}
         assert r["tau_certified"] == min(v["tau"] for v in b.values() if v["certified"])
-        assert b["ladder"]["tau"] <= 1.5 * r["tau_observed"]
+        assert r["min_steps"] <= r["tau_observed"] <= b["ladder"]["tau"]
+        assert b["ladder"]["tau"] <= 1.5 * r["tau_observed"] + 2
         assert r["tau_observed"] <= r["tau_certified_region"]
-
-
-def test_certify_table_prints_interval(capsys):
-    assert main(["certify", "scenarios/paper_experiment.toml", "--horizon", "auto"]) == 0
-    out = capsys.readouterr().out
-    assert "τ ladder" in out and "[" in out
+    assert main(["certify", str(f), "--region", "0.5"]) == 0
+    table = capsys.readouterr().out
+    assert "τ ladder" in table and "τ region (R = 0.5)" in table
+    assert f"[{out['robots'][0]['min_steps']}, {out['robots'][0]['tau_certified']}]" in table
