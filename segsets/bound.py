@@ -66,7 +66,10 @@ __all__ = [
     "Ladder",
     "NominalRun",
     "RegionCertificate",
+    "RelocationCertificate",
+    "RELOCATION_ASSUMPTIONS",
     "box_region",
+    "certify_relocations",
     "build_ladder",
     "certify_region",
     "ladder_descent",
@@ -429,17 +432,11 @@ def box_region(system: LinearSystem, sets: DesiredSets, N: int, center: ArrayLik
     intersection by that margin (about 1e-6 of E's size per step); the note says whether
     it was clipped.
     """
-    from segsets.sets import controllable_set
-
     c = as_vector("center", center, system.n)
     if not (isinstance(radius, int | float) and math.isfinite(radius) and radius > 0):
         raise DimensionError(f"radius: expected a finite number > 0, got {radius!r}")
     box = Polytope.cube(system.n, float(radius), center=c)
-    scale = max(1.0, float(np.abs(system.E.b).max()))
-    delta = 1e3 * CERT_MARGIN * scale  # as in _WitnessOracle
-    sys_t = LinearSystem(system.A, system.B, _shrunk(system.U, delta), _shrunk(system.E, delta))
-    TN = controllable_set(sys_t, _shrunk(sets.Omega, delta), int(N))
-    TNs = _shrunk(TN, 1e3 * CERT_MARGIN * max(1.0, float(np.abs(TN.b).max())))
+    TNs, delta = _tight_theta_N(system, sets, N)
     if bool(np.all(TNs.contains(box.vertices, tol=0.0))):
         return box, f"box of ∞-radius {radius:g} (inside Θ_{N})"
     reg = box & TNs
@@ -448,6 +445,94 @@ def box_region(system: LinearSystem, sets: DesiredSets, N: int, center: ArrayLik
                               f"does not meet Θ_{N}")
     return reg, (f"box of ∞-radius {radius:g} clipped to Θ_{N} (of the witness plans' "
                  f"constraints, tightened by {delta:.1e})")
+
+
+def _tight_theta_N(system: LinearSystem, sets: DesiredSets, N: int) -> tuple[Polytope, float]:
+    """Θ_N of the slightly tightened constraints the witness plans use, pulled in a little."""
+    from segsets.sets import controllable_set
+
+    scale = max(1.0, float(np.abs(system.E.b).max()))
+    delta = 1e3 * CERT_MARGIN * scale  # as in _WitnessOracle
+    sys_t = LinearSystem(system.A, system.B, _shrunk(system.U, delta), _shrunk(system.E, delta))
+    TN = controllable_set(sys_t, _shrunk(sets.Omega, delta), int(N))
+    return _shrunk(TN, 1e3 * CERT_MARGIN * max(1.0, float(np.abs(TN.b).max()))), delta
+
+
+@dataclass(frozen=True, eq=False)
+class RelocationCertificate:
+    """One τ for every relocation a perturbation SPEC allows (:func:`certify_relocations`).
+
+    ``tau_certified``: the error is in Ω at every step ``k >= tau_certified``, for every
+    relocation sequence allowed, under :data:`RELOCATION_ASSUMPTIONS`. ``region`` is the
+    polytope that holds the error right after the last relocation (step ``last_step``),
+    and ``region_cert`` its region certificate (τ counted from ``last_step``).
+    """
+
+    last_step: int
+    region: Polytope | None
+    region_cert: RegionCertificate | None
+    tau_certified: int | None
+    certified: bool
+    reasons: tuple[str, ...]
+
+
+#: What :func:`certify_relocations` assumes, stated once (also printed by the CLI).
+RELOCATION_ASSUMPTIONS = (
+    "nominal error dynamics e[k+1] = A e[k] + B u[k] between relocations (no collision "
+    "constraints, no measurement noise), the MPC solved exactly (set reading of (7)); at "
+    "each listed step k the error jumps once, before that step's solve, by a vector of the "
+    "given jump set (for the paper's relocations x <- x + p: −p for the robot itself, +p_L "
+    "for a follower whose leader is relocated, so a box of ∞-radius size, or 2·size when "
+    "both move); Remark 3 holds after each jump (the error is still in Θ_N), which the "
+    "closed loop needs to stay feasible; the bound is on the first step from which the "
+    "error stays in Ω (the metrics' k_omega)")
+
+
+def certify_relocations(system: LinearSystem, sets: DesiredSets, Q: ArrayLike, R: ArrayLike,
+                        N: int, e0: ArrayLike, jumps: dict[int, Polytope], *,
+                        cost: str = "set", cache: dict | None = None, levels: int = 16,
+                        polygon: int = 16, shape: str = "auto") -> RelocationCertificate:
+    """A τ valid for every relocation in ``jumps`` (step → jump set), see
+    :data:`RELOCATION_ASSUMPTIONS`.
+
+    The reachable errors are propagated by polytopes: ``X_0 = {e0}``; at a relocation step,
+    ``X ← (X ⊕ D) ∩ Θ_N`` (Remark 3); between steps ``X ← (A X ⊕ B U) ∩ E ∩ Θ_N`` (any
+    admissible input, so the MPC's own inputs are covered). After the last relocation, at
+    step ``k_L``, the error lies in ``X_{k_L}``; its region certificate τ_R (V* convex:
+    witness plans at the vertices of ``X_{k_L}``) gives ``e[k] ∈ Ω`` for every
+    ``k >= k_L + τ_R`` (once in Ω the optimal plan costs 0 and keeps the error there).
+    """
+    from segsets.polytope import image
+
+    x0 = as_vector("e0", e0, system.n)
+    if not jumps:
+        raise DimensionError("jumps: expected at least one relocation step")
+    for k, D in jumps.items():
+        if isinstance(k, bool) or int(k) != k or k < 0:
+            raise DimensionError(f"jumps: expected steps >= 0, got {k!r}")
+        if not isinstance(D, Polytope) or D.dim != system.n:
+            raise DimensionError(f"jumps[{k}]: expected a polytope in R^{system.n}")
+    TN, _ = _tight_theta_N(system, sets, N)
+    k_last = max(int(k) for k in jumps)
+    BU = image(system.B, system.U)
+    eps = 1e-9 * max(1.0, float(np.abs(x0).max()))
+    X = Polytope.cube(system.n, eps, center=x0)  # {e0}, as a (tiny) full-dimensional box
+    reasons: list[str] = []
+    for k in range(k_last + 1):
+        if k in jumps:
+            X = (X + jumps[k]) & TN
+        if X.is_empty:
+            reasons.append(f"no error can be in Θ_N after the relocation at step {k}")
+            return RelocationCertificate(k_last, None, None, None, False, tuple(reasons))
+        if k < k_last:
+            X = (image(system.A, X) + BU) & system.E & TN
+            X = X.minimal()
+    rc = certify_region(system, sets, Q, R, N, X, cost=cost, levels=levels, polygon=polygon,
+                        shape=shape, cache=cache,
+                        note=f"reachable errors after the relocation at step {k_last}")
+    reasons.extend(rc.reasons)
+    tau = None if rc.tau_certified is None else k_last + rc.tau_certified
+    return RelocationCertificate(k_last, X, rc, tau, tau is not None, tuple(reasons))
 
 
 def _no_bounds() -> dict:

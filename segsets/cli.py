@@ -41,11 +41,14 @@ def certify_formation(path: str, horizon: str | None = None,
     one τ valid for every relocation the SPEC allows (see
     :func:`segsets.bound.certify_relocations` for what is assumed).
     """
-    from segsets.bound import (box_region, certificate_record, certify, certify_region,
-                               observed_tau)
+    from segsets.bound import (RELOCATION_ASSUMPTIONS, box_region, certificate_record, certify,
+                               certify_region, certify_relocations, observed_tau)
+    from segsets.polytope import Polytope
+    from segsets.sim import parse_perturbation_spec
     from segsets.formation import load_formation
     from segsets.sets import desired_sets, min_steps
 
+    spec = parse_perturbation_spec(perturb) if perturb is not None else None
     fm = load_formation(path)
     system = fm.system
     cache: dict[tuple[float, ...], Any] = {}
@@ -110,10 +113,36 @@ def certify_formation(path: str, horizon: str | None = None,
             entry["region"] = {"note": note, "vertices": rc.vertices.tolist(),
                                "V_upper": None if rc.V_upper is None else float(rc.V_upper),
                                "tau_bounds": rc.tau_bounds, "reasons": list(rc.reasons)}
+        if spec is not None:
+            moved = {r.id for r in fm.robots} if spec.robots is None else set(spec.robots)
+            unknown = sorted(moved - {r.id for r in fm.robots})
+            if unknown:
+                raise SegsetsError(f"--perturb robots: no robot with id {unknown} in the "
+                                   f"formation")
+            # x <- x + p moves e = x_d − x by −p (own) and by +p_L (a follower's leader)
+            count = int(rb.id in moved) + int(rb.leader is not None and rb.leader in moved)
+            if count == 0:
+                entry["tau_certified_perturbed"] = entry["tau_certified"]
+                entry["perturbed"] = {"jump_radius": 0.0, "note": "not relocated"}
+            else:
+                D = Polytope.cube(system.n, count * spec.size)
+                pc = certify_relocations(system, ds, rb.Q, rb.R, N, rb.e0,
+                                         {int(k): D for k in spec.steps}, cost=fm.cost,
+                                         cache=witness_cache)
+                entry["tau_certified_perturbed"] = pc.tau_certified
+                entry["perturbed"] = {
+                    "jump_radius": count * spec.size, "last_step": pc.last_step,
+                    "region_vertices": None if pc.region is None else pc.region.vertices.tolist(),
+                    "tau_bounds_after_last": None if pc.region_cert is None
+                    else pc.region_cert.tau_bounds,
+                    "reasons": list(pc.reasons)}
         robots.append(entry)
     extra: dict[str, Any] = {}
     if region is not None:
         extra["region_radius"] = float(region)
+    if spec is not None:
+        extra["perturb"] = spec.describe()
+        extra["perturb_assumptions"] = RELOCATION_ASSUMPTIONS
     return {
         **extra,
         "formation": fm.name,
@@ -150,6 +179,8 @@ def _table(out: dict[str, Any]) -> str:
     region = any("tau_certified_region" in r for r in out["robots"])
     if region:
         cols.append(("tau_certified_region", f"τ region (R = {out.get('region_radius')})"))
+    if "perturb" in out:
+        cols.append(("tau_certified_perturbed", "τ relocated"))
     rows = []
     for r in out["robots"]:
         cells = []
@@ -176,9 +207,14 @@ def _table(out: dict[str, Any]) -> str:
              if r["reasons"]]
     notes += [f"  robot {r['id']} (region): {'; '.join(r['region']['reasons'])}"
               for r in out["robots"] if r.get("region", {}).get("reasons")]
+    notes += [f"  robot {r['id']} (relocated): {'; '.join(r['perturbed']['reasons'])}"
+              for r in out["robots"] if r.get("perturbed", {}).get("reasons")]
     if notes:
         lines += ["", "not certified:", *notes]
     lines += ["", out["theorem"]]
+    if "perturb" in out:
+        lines += ["", f"τ relocated ({out['perturb']}): the error is in Ω_e from that step on, "
+                      f"for every relocation the SPEC allows, assuming {out['perturb_assumptions']}"]
     return "\n".join(lines)
 
 
@@ -186,7 +222,7 @@ def _cmd_certify(args: argparse.Namespace) -> int:
     out = certify_formation(args.formation, args.horizon,
                             progress=(lambda s: print(f"certifying {s} ...", file=sys.stderr))
                             if not args.json and sys.stderr.isatty() else None,
-                            region=args.region)
+                            region=args.region, perturb=args.perturb)
     if args.json:
         print(json.dumps(out, indent=2))
     else:
@@ -211,6 +247,10 @@ def build_parser() -> argparse.ArgumentParser:
                    default=None,
                    help="also certify one τ for every start within ∞-distance R of each "
                         "robot's initial error (intersected with Θ_N)")
+    c.add_argument("--perturb", metavar="SPEC", default=None,
+                   help="also certify one τ valid for every relocation SPEC allows (the "
+                        "grammar of 'simulate --perturb'; sizes up to the bound, at the "
+                        "listed steps), as long as Remark 3 holds after each")
     c.set_defaults(func=_cmd_certify)
     _register_more(sub)
     return p

@@ -188,3 +188,30 @@ def test_box_region_clips_to_theta_N(leader):
     assert "clipped" in note and reg.vertices[:, 0].max() < 1.6
     with pytest.raises(DimensionError):
         box_region(system, ds, 3, [1.5, 0.0], 0.0)
+
+
+def test_relocation_certificate_bounds_simulate_perturb(tmp_path):
+    """`simulate --perturb SPEC` (nominal: no collision constraints, no noise) never settles
+    in Ω later than `certify --perturb SPEC` says, on several seeds and both kinds."""
+    from _formations import SMALL
+
+    from segsets.cli import certify_formation
+    from segsets.formation import load_formation
+    from segsets.metrics import evaluate
+    from segsets.sim import parse_perturbation_spec, simulate
+
+    f = tmp_path / "small.toml"
+    f.write_text(SMALL)
+    spec_text = "robots=all;steps=2,4;size=0.3"
+    out = certify_formation(str(f), perturb=spec_text)
+    bound = {r["id"]: r["tau_certified_perturbed"] for r in out["robots"]}
+    assert all(v is not None for v in bound.values()), out["robots"]
+    assert "Remark 3" in out["perturb_assumptions"]
+    fm = load_formation(str(f))
+    ids = [rb.id for rb in fm.robots]
+    for seed, kind in ((0, "box"), (1, "box"), (2, "edge"), (3, "edge")):
+        spec = parse_perturbation_spec(f"{spec_text};seed={seed};kind={kind}")
+        res = simulate(fm, collision=False, perturbations=spec.draw(ids), horizon=out["horizon"])
+        assert all(c.in_theta_N for c in res.remark3)
+        for rm in evaluate(res).robots:
+            assert rm.k_omega is not None and rm.k_omega <= bound[rm.id], (seed, kind, rm.id)
