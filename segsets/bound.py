@@ -72,6 +72,7 @@ __all__ = [
     "certify_relocations",
     "build_ladder",
     "certify_region",
+    "descent_values",
     "ladder_descent",
     "certificate_record",
     "certify",
@@ -874,10 +875,13 @@ def ladder_descent(V0: Fraction, ladder: Ladder, *, max_steps: int = LADDER_MAX_
                    ) -> int | None:
     r"""The ladder bound on τ from ``V*(e[0]) <= V0``, in exact arithmetic.
 
-    Runs the worst-case descent ``ṽ_0 = V0``, ``ṽ_{k+1} = M̄(r̂_k)`` with ``r̂_k`` the
-    (rounded-up) smallest radius with ``M̄(r̂) + g(r̂) >= ṽ_k``, or ``ṽ_k − g(r_L)`` above
-    the ladder, or 0 once ``ṽ_k <= δ²``; returns ``T + 1`` with T the first k where
-    ``ṽ_k = 0`` (proof: :func:`ladder_bound`). ``None`` after ``max_steps`` steps.
+    Runs the worst-case descent of :func:`descent_values` and returns ``T + 1`` with T the
+    first k where ``ṽ_k = 0``; ``None`` after ``max_steps`` steps.
+
+    Claim (proof in the module docstring, "The ladder bound", and in
+    ``notebooks/theorem1_proof_check.py``): under the corrected theorem's assumptions,
+    ``V*(e[k]) <= ṽ_k`` for every k, so ``V*(e[T]) = 0``, ``e[T] ∈ Θ_1`` and the closed loop
+    is in Ω from step ``T + 1`` on.
 
     Examples
     --------
@@ -886,36 +890,48 @@ def ladder_descent(V0: Fraction, ladder: Ladder, *, max_steps: int = LADDER_MAX_
     >>> ladder_descent(Fraction(0), L), ladder_descent(Fraction(1), L)
     (1, 2)
     """
+    vals = descent_values(V0, ladder, max_steps=max_steps)
+    if vals[-1] != 0:
+        return None
+    return len(vals)  # vals = [ṽ_0, …, ṽ_T]: T + 1 values
+
+
+def descent_values(V0: Fraction, ladder: Ladder, *, max_steps: int = LADDER_MAX_STEPS
+                   ) -> list[Fraction]:
+    r"""The worst-case descent ``ṽ_0 = V0, ṽ_1, …`` down to 0 (or ``max_steps`` values).
+
+    ``ṽ_{k+1} = 0`` if ``ṽ_k <= δ²``; else ``ṽ_k − g(r_L)`` if ``ṽ_k > M_L + g(r_L)`` (above
+    the ladder); else ``min(M̄(r̂), ṽ_k − δ²)`` with ``r̂`` a rational radius such that
+    ``M̄(r̂) + g(r̂) >= ṽ_k`` (the float root, rounded up and checked exactly).
+    """
     if V0 < 0:
         raise DimensionError(f"V0: expected a nonnegative bound, got {V0}")
     R, M = ladder.radii, ladder.M
-    rL, gL = R[-1], ladder.g(R[-1])
+    gL = ladder.g(R[-1])
     H = [M[i] + ladder.g(R[i]) for i in range(len(R))]
-    v, k = Fraction(V0), 0
-    while v > 0:
-        if k >= max_steps:
-            return None
-        k += 1
+    v = Fraction(V0)
+    out = [v]
+    while v > 0 and len(out) <= max_steps:
         if v <= ladder.delta_sq:
             v = Fraction(0)
-            continue
-        if v > H[-1]:
+        elif v > H[-1]:
             v = v - gL
-            continue
-        # smallest segment i with H[i+1] >= v (H increasing since M, g are)
-        i = next(j for j in range(len(R) - 1) if H[j + 1] >= v)
-        r0, r1 = R[i], R[i + 1]
-        slope = (M[i + 1] - M[i]) / (r1 - r0)
-        # solve M_i + slope (r − r0) + D r² + 2 s r + δ² = v for r in [r0, r1] (float), round up
-        a, b = float(ladder.D), float(slope + 2 * ladder.s)
-        c = float(M[i] - slope * r0 + ladder.delta_sq - v)
-        disc = max(b * b - 4 * a * c, 0.0)
-        rf = (-b + math.sqrt(disc)) / (2 * a) if a > 0 else (-c / b if b > 0 else float(r1))
-        rh = min(max(_ceil_frac(rf), r0), r1)
-        if ladder.M_bar(rh) + ladder.g(rh) < v:
-            rh = r1
-        v = min(v, ladder.M_bar(rh))
-    return k + 1
+        else:
+            # smallest segment i with H[i+1] >= v (H increasing since M, g are)
+            i = next(j for j in range(len(R) - 1) if H[j + 1] >= v)
+            r0, r1 = R[i], R[i + 1]
+            slope = (M[i + 1] - M[i]) / (r1 - r0)
+            # M_i + slope (r − r0) + D r² + 2 s r + δ² = v on [r0, r1]: float root, rounded up
+            a, b = float(ladder.D), float(slope + 2 * ladder.s)
+            c = float(M[i] - slope * r0 + ladder.delta_sq - v)
+            disc = max(b * b - 4 * a * c, 0.0)
+            rf = (-b + math.sqrt(disc)) / (2 * a) if a > 0 else float(r1)
+            rh = min(max(_ceil_frac(rf), r0), r1)
+            if ladder.M_bar(rh) + ladder.g(rh) < v:
+                rh = r1
+            v = min(ladder.M_bar(rh), v - ladder.delta_sq)
+        out.append(v)
+    return out
 
 
 def _exact_pts(P: Polytope) -> list[tuple[Fraction, ...]]:
