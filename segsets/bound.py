@@ -74,6 +74,8 @@ __all__ = [
     "certify_region",
     "descent_values",
     "ladder_descent",
+    "recheck_ladder",
+    "PlanChecker",
     "certificate_record",
     "certify",
     "corrected_bound",
@@ -733,6 +735,7 @@ class _WitnessOracle:
                  R: FloatArray, N: int) -> None:
         from segsets.mpc import FiniteTimeMPC
 
+        self.checker = PlanChecker(system, Omega, Phi, Q, R)
         self.system, self.Omega, self.Phi, self.N = system, Omega, Phi, int(N)
         scale = max(1.0, float(np.abs(system.E.b).max()))
         delta = 1e3 * CERT_MARGIN * scale
@@ -740,15 +743,12 @@ class _WitnessOracle:
                              _shrunk(system.E, delta))
         self.mpc = FiniteTimeMPC(sys_t, _shrunk(Omega, delta), _shrunk(Phi, delta), Q, R,
                                  int(N), cost="set")
-        self.Am, self.Bm = exact._system(system.A, system.B)
-        self.HU = exact._hrep(system.U.A, system.U.b)
-        self.HE = exact._hrep(system.E.A, system.E.b)
-        self.HO = exact._hrep(Omega.A, Omega.b)
-        self.HP = exact._hrep(Phi.A, Phi.b)
-        self.Qm = exact._matrix(np.asarray(Q, float), "Q")
-        self.Rm = exact._matrix(np.asarray(R, float), "R")
         self.calls = 0
         self.memo: dict[tuple, tuple] = {}
+
+    def cost(self, x: tuple[Fraction, ...], U: FloatArray, Y: FloatArray, Vp: FloatArray
+             ) -> tuple[Fraction | None, str]:
+        return self.checker.cost(x, U, Y, Vp)
 
     def upper(self, x: tuple[Fraction, ...]) -> tuple[Fraction | None, str]:
         """``(V_up, "")`` with ``V_up >= V*(x)`` exactly, or ``(None, why)``."""
@@ -769,6 +769,27 @@ class _WitnessOracle:
         Vp = np.asarray(sol.Vp, float) if sol.Vp is not None else U.copy()
         v, why = self.cost(x, U, Y, Vp)
         return v, why, U, Y, Vp
+
+
+
+class PlanChecker:
+    """Exact, solver-free check of a witness plan and its cost (7) (set reading).
+
+    From the exact start ``x``: ``U`` in U, the states e[0..N−1] in E, e[N] in Ω, every
+    ``y_j`` in Ω and ``v_j`` in Φ; then the exact cost with those points, which bounds
+    V*(x) from above.
+    """
+
+    def __init__(self, system: LinearSystem, Omega: Polytope, Phi: Polytope, Q: FloatArray,
+                 R: FloatArray) -> None:
+        self.system = system
+        self.Am, self.Bm = exact._system(system.A, system.B)
+        self.HU = exact._hrep(system.U.A, system.U.b)
+        self.HE = exact._hrep(system.E.A, system.E.b)
+        self.HO = exact._hrep(Omega.A, Omega.b)
+        self.HP = exact._hrep(Phi.A, Phi.b)
+        self.Qm = exact._matrix(np.asarray(Q, float), "Q")
+        self.Rm = exact._matrix(np.asarray(R, float), "R")
 
     def cost(self, x: tuple[Fraction, ...], U: FloatArray, Y: FloatArray, Vp: FloatArray
              ) -> tuple[Fraction | None, str]:
@@ -856,6 +877,9 @@ class Ladder:
     s: Fraction
     n_witnesses: int
     note: str = ""
+    #: Per level i >= 1: the witness plans ``(vertex, U, Y, Vp)`` at the vertices of S(r_i).
+    witnesses: tuple = field(default=(), repr=False)
+    polygon: int = 16
 
     def g(self, r: Fraction) -> Fraction:
         """The certified stage-cost floor ``D r² + 2 s r + δ² <= (√D r + δ)²`` outside S(r)."""
@@ -1005,6 +1029,7 @@ class _LadderGeometry:
                     for a, t in enumerate(self.VT) for b, p in enumerate(self.VP)}
             self.pairs = [sums[v] for v in _hull2d(list(sums))]
         self.s = _sqrt_lower(self.D * self.delta_sq)
+        self.polygon = polygon
 
     def gauge(self, x: ArrayLike) -> float:
         """A radius r with ``x ∈ c + r P ⊆ T ⊕ r P`` (float, for choosing the ladder's top)."""
@@ -1030,38 +1055,77 @@ def build_ladder(oracle: _WitnessOracle, geom: _LadderGeometry, *, r_top: float,
     bisection towards the previous level.
     """
     radii, M, note = [Fraction(0)], [Fraction(0)], ""
+    wits: list = []
     if r_top <= 0:
         return Ladder(geom.shape, tuple(radii), tuple(M), geom.D, geom.delta_sq, geom.s,
-                      oracle.calls, "start in Θ_1")
+                      oracle.calls, "start in Θ_1", (), geom.polygon)
     grid = [_ceil_frac(r_top * (i / levels) ** power, 30) for i in range(1, levels + 1)]
 
-    def level(r: Fraction) -> tuple[Fraction | None, str]:
-        best = Fraction(0)
+    def level(r: Fraction) -> tuple[Fraction | None, str, tuple]:
+        best, plans = Fraction(0), []
         for x in geom.vertices(r):
             v, why = oracle.upper(x)
             if v is None:
-                return None, why
+                return None, why, ()
             best = max(best, v)
-        return best, ""
+            w = oracle.memo[tuple(x)]
+            plans.append((tuple(x), w[2], w[3], w[4]))
+        return best, "", tuple(plans)
 
     for r in grid:
         if r <= radii[-1]:
             continue
-        m, why = level(r)
+        m, why, plans = level(r)
         if m is None:
             mid = (radii[-1] + r) / 2
-            m2, _ = level(mid) if mid > 0 else (None, "")
+            m2, _, plans2 = level(mid) if mid > 0 else (None, "", ())
             if m2 is not None:
                 radii.append(mid)
                 M.append(max(M[-1], m2))
+                wits.append(plans2)
             note = f"stopped at r = {float(r):.4g}: {why}"
             break
         radii.append(r)
         M.append(max(M[-1], m))
+        wits.append(plans)
         if M[-1] >= v_top:
             break
     return Ladder(geom.shape, tuple(radii), tuple(M), geom.D, geom.delta_sq, geom.s,
-                  oracle.calls, note)
+                  oracle.calls, note, tuple(wits), geom.polygon)
+
+
+def recheck_ladder(ladder: Ladder, system: LinearSystem, sets: DesiredSets, Q: ArrayLike,
+                   R: ArrayLike) -> dict[str, bool]:
+    """Re-check every ingredient of a ladder in exact arithmetic, with no solver.
+
+    Recomputes the geometry (T's exact vertices, P, D, δ², the vertices of every S(r_i))
+    from ``sets``; checks that each level's stored witness plans sit exactly at those
+    vertices, are admissible (:class:`PlanChecker`) and cost at most ``M_i``; that
+    ``M_0 = 0``, ``r_0 = 0`` and both sequences increase; and that ``s² <= D δ²``.
+    """
+    Qm = as_matrix("Q", Q, (system.n, system.n))
+    Rm = as_matrix("R", R, (system.m, system.m))
+    geom = _LadderGeometry(sets, 0.5 * (Qm + Qm.T), shape=ladder.shape, polygon=ladder.polygon)
+    chk = PlanChecker(system, sets.Omega, sets.phi, Qm, Rm)
+    out = {
+        "D": geom.D == ladder.D and ladder.D > 0,
+        "delta_sq": geom.delta_sq == ladder.delta_sq and ladder.delta_sq > 0,
+        "s": ladder.s >= 0 and ladder.s * ladder.s <= ladder.D * ladder.delta_sq,
+        "start": ladder.radii[0] == 0 and ladder.M[0] == 0,
+        "increasing": all(a < b for a, b in zip(ladder.radii, ladder.radii[1:]))
+        and all(a <= b for a, b in zip(ladder.M, ladder.M[1:])),
+        "one_witness_set_per_level": len(ladder.witnesses) == len(ladder.radii) - 1,
+    }
+    vert_ok, plan_ok = True, True
+    for i, plans in enumerate(ladder.witnesses, start=1):
+        want = set(geom.vertices(ladder.radii[i]))
+        vert_ok &= {p[0] for p in plans} == want
+        for x, U, Y, Vp in plans:
+            v, _ = chk.cost(x, U, Y, Vp)
+            plan_ok &= v is not None and v <= ladder.M[i]
+    out["vertices"] = bool(vert_ok)
+    out["plans_and_costs"] = bool(plan_ok)
+    return out
 
 
 def set_cost_exact(system: LinearSystem, e0: FloatArray, U: FloatArray, Y: FloatArray,

@@ -76,7 +76,13 @@ def test_certify_singular_Q_not_certified(leader):
 
 # ------------------------------------------------------------------ the ladder bound (#12)
 
-from segsets.bound import Ladder, box_region, certify_region, ladder_descent  # noqa: E402
+from segsets.bound import (  # noqa: E402
+    Ladder,
+    box_region,
+    certify_region,
+    ladder_descent,
+    recheck_ladder,
+)
 
 
 def _float_descent(V0: float, lad: Ladder) -> int:
@@ -157,6 +163,27 @@ def test_ladder_bound_holds_and_is_tight(leader):
         assert cert.tau_certified == min(cert.tau_ladder, cert.tau_theorem1)
         lad = cert.ladder
         assert lad.radii[0] == 0 and lad.M[0] == 0 and list(lad.M) == sorted(lad.M)
+        checks = recheck_ladder(lad, system, ds, Q, R)  # exact, no solver
+        assert all(checks.values()), checks
+        assert ladder_descent(cert.V0_upper, lad) == cert.tau_ladder
+
+
+def test_recheck_ladder_catches_a_tampered_level(leader):
+    """The solver-free re-check is not vacuous: a lowered M_i or a moved vertex fails it."""
+    import dataclasses
+
+    system, ds = leader
+    Q, R = 15 * np.eye(2), 10 * np.eye(2)
+    lad = certify(system, ds, Q, R, 10, [3.0, -2.0]).ladder
+    M = list(lad.M)
+    M[-1] = M[-1] / 2
+    assert not recheck_ladder(dataclasses.replace(lad, M=tuple(M)), system, ds, Q, R)[
+        "plans_and_costs"]
+    (x, U, Y, Vp), *rest = lad.witnesses[0]
+    moved = ((tuple(v + Fraction(1, 8) for v in x), U, Y, Vp), *rest)
+    bad = dataclasses.replace(lad, witnesses=(moved, *lad.witnesses[1:]))
+    assert not recheck_ladder(bad, system, ds, Q, R)["vertices"]
+    assert not recheck_ladder(dataclasses.replace(lad, D=lad.D * 2), system, ds, Q, R)["D"]
 
 
 def test_region_certificate_covers_its_starts(leader):
