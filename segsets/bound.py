@@ -42,6 +42,51 @@ rational arithmetic: an admissible input sequence whose exact cost bounds V* fro
 (with witness points in Ω and Φ), the exact lower bound on d_m², an exact lower bound on
 λ_min(Q), and the certificates of Ω (λ-CIS), Φ ⊆ U and Θ_1. The bound is called
 certified only for the set reading: the literal reading is refuted by the suite.
+
+The ladder bound (:func:`ladder_descent`, issue #12)
+-----------------------------------------------------
+The corrected theorem charges every step the decrease of a step just outside Θ_1, so it is
+10³–10⁴ times the observed steps. The ladder bound uses the same two facts more carefully.
+Assumptions: those of the corrected theorem; T is the certified Θ_1 polytope
+(``DesiredSets.theta1_cert``: T ⊆ Θ_1(Ω, Φ), Ω in its interior). Write
+``v_k = V*(e[k])`` and ``ℓ_k = dist_Q(e[k+1], Ω)² + dist_R(u[k], Φ)²``.
+
+F1. ``v_{k+1} <= v_k − ℓ_k`` (step 2 above), and e[k] ∈ Θ_N for every k.
+F2. V* is convex on Θ_N: it is the partial minimum of a jointly convex quadratic over a
+    polyhedron in (e, plan), whose projection Θ_N is convex.
+F3. V* = 0 on T; if ``v_T = 0`` the applied plan costs 0, so e[T+1] ∈ Ω, and then
+    ``v_{T+1} = 0`` again: e[k] ∈ Ω for every k >= T + 1.
+F4. Levels. ``S(r) = T ⊕ rP`` with ``P = {z : g_kᵀz <= 1}`` (a polygon circumscribing
+    the ellipse ``zᵀQz <= 1`` in 2-D, else ``P = T − c``). At radii ``0 = r_0 < … < r_L``
+    every vertex x of ``S(r_i)`` has an exactly admissible witness plan of exact cost c(x):
+    so x ∈ Θ_N, and by F2 ``S(r_i) ⊆ Θ_N`` and ``V* <= M_i := max(M_{i−1}, max_x c(x))`` on
+    it; ``M_0 = 0`` (F3).
+F5. Interpolation. For ``r = (1−t) r_i + t r_{i+1}``, ``S(r) = (1−t) S(r_i) + t S(r_{i+1})``
+    (T, P convex), so by F2 ``V* <= M̄(r)`` on S(r), M̄ the piecewise-linear interpolant.
+F6. Distance. If ``x ∉ S(r)`` then ``dist_Q(x, Ω) >= √D r + δ``, with
+    ``D = min_k 1/(g_kᵀQ⁻¹g_k)`` and ``δ² = min_f (b_f − h_Ω(a_f))² / (a_fᵀQ⁻¹a_f)`` over the
+    rows ``a_fᵀx <= b_f`` of T. Proof: let y be a Q-nearest point of Ω and z the last point
+    of T on the segment [y, x]; z is on a face ``a_fᵀz = b_f``, so by Cauchy–Schwarz
+    ``‖z − y‖_Q >= (b_f − h_Ω(a_f))/‖a_f‖_{Q⁻¹} >= δ``; ``x − z ∉ rP`` (else x ∈ S(r)), so
+    some ``g_kᵀ(x − z) > r`` and ``‖x − z‖_Q > √D r``; the three points are collinear.
+    Squared: ``ℓ >= g(r) := D r² + 2 s r + δ²`` with a rational ``0 <= s <= √(D δ²)``.
+F7. If ``v_{k+1} > 0``: for every r with ``M̄(r) < v_{k+1}``, e[k+1] ∉ S(r) (F5), so
+    ``ℓ_k >= g(r)``; with ``ρ(w) = sup{r <= r_L : M̄(r) < w}`` and F1,
+    ``h(v_{k+1}) := v_{k+1} + g(ρ(v_{k+1})) <= v_k``.
+F8. Comparison. If ``h(w) <= v`` and ``M̄(r̂) + g(r̂) >= v`` then ``w <= M̄(r̂)`` (else
+    ``ρ(w) >= r̂`` and ``h(w) > M̄(r̂) + g(r̂)``); also ``w <= v − δ²``, ``w <= v − g(r_L)``
+    when ``w > M_L``, and no ``w > 0`` has ``h(w) <= v <= δ²``. So :func:`descent_values`
+    maps an upper bound ``ṽ_k >= v_k`` to ``ṽ_{k+1} >= v_{k+1}``; from ``ṽ_0 = V0_upper``,
+    ``v_k <= ṽ_k`` for all k by induction.
+F9. Hence ``ṽ_T = 0`` gives ``v_T = 0`` and (F3) the closed loop is in Ω from step
+    ``T + 1 = len(descent_values(...))`` on: that is :func:`ladder_descent`.
+
+Every number in it is exact: the witness plans' admissibility and costs (in ``Fraction``,
+:class:`PlanChecker`), D, δ², s, the interpolation and the descent (rational radii, each
+root rounded up and checked). :func:`recheck_ladder` re-verifies a ladder with no solver.
+The same argument gives one τ for a polytope of starts (:func:`certify_region`: V* convex,
+witnesses at its vertices) and, through polytope reachable sets, for relocations
+(:func:`certify_relocations`, assumptions in :data:`RELOCATION_ASSUMPTIONS`).
 """
 
 from __future__ import annotations
