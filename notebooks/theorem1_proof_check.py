@@ -69,7 +69,16 @@ from matplotlib.patches import Polygon as PolygonPatch
 
 import segsets.bound
 from segsets import exact
-from segsets.bound import certify, corrected_bound, nominal_run, paper_bound, set_cost_exact
+from segsets.bound import (
+    certify,
+    corrected_bound,
+    descent_values,
+    ladder_descent,
+    nominal_run,
+    paper_bound,
+    recheck_ladder,
+    set_cost_exact,
+)
 from segsets.errors import InfeasibleError
 from segsets.mpc import FiniteTimeMPC
 from segsets.sets import LinearSystem, controllable_sets, desired_sets, min_steps, reach_inputs
@@ -734,8 +743,8 @@ print(f"--- leader, cost = 'literal': certified = {cert_lit.certified}, tau_cert
 # * `0 < d_m_sq_lower <= d_m²` exactly, with d_m² recomputed by `exact.facet_margin_sq` from
 #   the exact vertices of Ω and the rows of Θ_1, and `q_lower < λ_min(Q)` exactly (for
 #   `Q = qI`, λ_min is `q`);
-# * `corrected_bound(V0_upper, d_m_sq_lower, q_lower)` is `tau_certified`, computed in
-#   Fractions.
+# * `corrected_bound(V0_upper, d_m_sq_lower, q_lower)` is `tau_theorem1` (the certificate's
+#   `tau_certified` is the smaller of it and the ladder bound below), computed in Fractions.
 
 # %%
 recheck = {}
@@ -754,10 +763,65 @@ for name, cert in certs.items():
     recheck[name] = dict(reach=reach.ok, y_in=y_in.ok, v_in=v_in.ok, V_same=V_re == cert.V0_upper,
                          V_upper=float(cert.V0_upper) >= cert.V0 - SLACK * max(1.0, cert.V0),
                          d_lower=margin.ok and 0 < cert.d_m_sq_lower <= margin.worst,
-                         q_lower=cert.q_lower < Fraction(q), tau_same=tau_re == cert.tau_certified,
+                         q_lower=cert.q_lower < Fraction(q), tau_same=tau_re == cert.tau_theorem1,
                          fraction_types=all(isinstance(x, Fraction) for x in
                                             (cert.V0_upper, cert.d_m_sq_lower, cert.q_lower)))
     print(f"{name}: {recheck[name]}")
+
+# %% [markdown]
+# ## The ladder bound: the same proof, charged level by level
+#
+# The corrected bound divides V*(e[0]) by the decrease of a step *just* outside Θ_1, so it is
+# orders of magnitude above τ. The ladder bound (`segsets.bound.ladder_descent`, proof F1–F9
+# in the module docstring of `segsets.bound`) uses the same decrease F1,
+# `V*(k+1) <= V*(k) − ℓ_k`, with two more facts:
+#
+# * **V* is convex on Θ_N** (F2: the partial minimum of a jointly convex quadratic over a
+#   polyhedron). So on the level sets `S(r) = T ⊕ rP` (T the certified Θ_1, P a polygon
+#   circumscribing the ellipse `zᵀQz <= 1`) V* is at most the largest exact witness cost at
+#   the vertices, `M_i` at `r_i` (F4), and at most the interpolant `M̄(r)` in between (F5:
+#   `S(r)` is a Minkowski convex combination of the neighbouring levels).
+# * **Outside `S(r)` the error is far from Ω** (F6): `dist_Q(x, Ω) >= √D r + δ`, with
+#   `D = min_k 1/(g_kᵀQ⁻¹g_k)` over P's rows and δ the Q-distance from Ω to ∂T (the segment
+#   from the nearest point of Ω to x leaves T through a face, then travels more than r in P's
+#   gauge). So `ℓ_k >= g(r) = D r² + 2 s r + δ²` whenever `V*(e[k+1]) > M̄(r)` (F7).
+#
+# A worst-case descent `ṽ_{k+1}` = the largest value that can follow `ṽ_k` under F7 then
+# dominates the closed loop, `V*(e[k]) <= ṽ_k` (F8, by induction: the map is monotone); when
+# `ṽ_T = 0`, `e[T] ∈ Θ_1` and the loop is in Ω from `T + 1` on (F9). Below, each step is
+# evaluated along the two closed-loop runs, and each ladder is re-checked exactly without a
+# solver (`recheck_ladder`: geometry, witness plans, their costs, monotonicity, `s² <= Dδ²`).
+
+# %%
+ladder_rows = {}
+ladder_checks = {}
+for name, rb in robots.items():
+    cert, run = certs[name], runs[name, "set"]["run"]
+    lad = cert.ladder
+    q = rb["q"]
+    ladder_checks[name] = recheck_ladder(lad, paper, rb["ds"], q * np.eye(2), R_W * np.eye(2))
+    vt = descent_values(Fraction(cert.V0_upper), lad)
+    R_ = [float(r) for r in lad.radii]
+    M_ = [float(m) for m in lad.M]
+    D, d2, s_ = float(lad.D), float(lad.delta_sq), float(lad.s)
+    rows = []
+    for k in range(len(run.values) - 1):
+        v1 = float(run.values[k + 1])
+        dd = run.errors[k + 1] - run.plans[k].Y[0]
+        ell = float(dd @ (q * np.eye(2)) @ dd)          # ℓ_k >= dist_Q(e[k+1], Ω)²
+        w = v1 - SLACK * max(1.0, v1)
+        rho = R_[-1] if w > M_[-1] else float(np.interp(w, M_, R_))
+        rows.append(dict(k=k, V=float(run.values[k]), v_tilde=float(vt[k]) if k < len(vt) else 0.0,
+                         ell=ell, g_rho=D * rho * rho + 2 * s_ * rho + d2 if v1 > SLACK else 0.0))
+    ladder_rows[name] = rows
+    print(f"--- {name}: {len(lad.radii) - 1} levels, {lad.n_witnesses} witness plans; "
+          f"D = {float(lad.D):.4g}, δ² = {float(lad.delta_sq):.4g}; recheck: "
+          f"{all(ladder_checks[name].values())}")
+    print(f"  τ observed = {run.tau}, ladder bound = {cert.tau_ladder}, corrected Theorem 1 = "
+          f"{cert.tau_theorem1}, min_steps = {cert.min_steps}")
+    print("   k       V*(e[k])   ṽ_k (descent)   ℓ_k   g(ρ(V*(e[k+1])))")
+    for r in rows:
+        print(f"  {r['k']:2d} {r['V']:13.4f} {r['v_tilde']:14.4f} {r['ell']:9.4f} {r['g_rho']:9.4f}")
 
 # %% [markdown]
 # ## A sweep over Θ_N: where the printed bound fails, and that the corrected one never does
@@ -853,6 +917,16 @@ for name in robots:
     assert b["tau"] <= cert.tau_certified, name               # certified bound
     assert all(recheck[name].values()), (name, recheck[name])
     assert cert.min_steps == robots[name]["min_steps"] <= N_HORIZON, name
+# the ladder bound: every step of its proof along the runs, the exact re-check, the bound
+for name in robots:
+    cert, run = certs[name], runs[name, "set"]["run"]
+    assert all(ladder_checks[name].values()), (name, ladder_checks[name])          # F4, F6
+    for r in ladder_rows[name]:
+        assert r["V"] <= r["v_tilde"] + SLACK * max(1.0, r["v_tilde"]), (name, r)    # F8
+        assert r["ell"] >= r["g_rho"] - SLACK * max(1.0, r["ell"]), (name, r)        # F7
+    assert ladder_descent(cert.V0_upper, cert.ladder) == cert.tau_ladder            # F9
+    assert cert.min_steps <= run.tau <= cert.tau_ladder < cert.tau_theorem1, name
+    assert cert.tau_certified == cert.tau_ladder, name
 # the literal reading is never certified
 assert not cert_lit.certified and cert_lit.tau_certified is None
 assert any("literal" in r for r in cert_lit.reasons)
