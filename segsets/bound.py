@@ -363,7 +363,7 @@ def certify(system: LinearSystem, sets: DesiredSets, Q: ArrayLike, R: ArrayLike,
     checks["witness_plan_exact"] = V_up is not None
     if V_up is None and ctx.oracle is not None:
         reasons.append(f"witness plan at e0 not certified: {why}")
-    bounds = _bounds(ctx, V_up, [x0], sets)
+    bounds = _bounds(ctx, V_up, [x0], sets, levels=levels, polygon=polygon, shape=shape)
     for name, b in bounds.items():
         if b.get("reason"):
             reasons.append(f"{name}: {b['reason']}")
@@ -381,7 +381,8 @@ def certify(system: LinearSystem, sets: DesiredSets, Q: ArrayLike, R: ArrayLike,
         U_w if U_w is not None else empty,
         Y_w if Y_w is not None else np.zeros((0, system.n)),
         Vp_w if Vp_w is not None else empty, checks, tuple(reasons),
-        tau_bounds={k: {"tau": v["tau"], "certified": v["certified"]} for k, v in bounds.items()},
+        tau_bounds={k: {kk: v[kk] for kk in ("tau", "certified", "shape") if kk in v}
+                    for k, v in bounds.items()},
         ladder=bounds[LADDER].get("ladder"))
 
 
@@ -466,7 +467,7 @@ def certify_region(system: LinearSystem, sets: DesiredSets, Q: ArrayLike, R: Arr
     certified = [b["tau"] for b in bounds.values() if b["certified"]]
     tau = min(certified) if certified else None
     return RegionCertificate(np.array(floats), V_up, tau,
-                             {k: {"tau": v["tau"], "certified": v["certified"]}
+                             {k: {kk: v[kk] for kk in ("tau", "certified", "shape") if kk in v}
                               for k, v in bounds.items()}, tau is not None, tuple(reasons),
                              note, bounds[LADDER].get("ladder"))
 
@@ -667,19 +668,27 @@ def _bounds(ctx: _Context, V_up: Fraction | None, starts: list, sets: DesiredSet
     out[LADDER] = {"tau": None, "certified": False}
     if not base_ok:
         return out
-    try:
-        geom = ctx.geometry(shape, polygon)
-    except (InfeasibleError, DimensionError, exact.ExactCheckError) as exc:
-        out[LADDER]["reason"] = f"no ladder geometry ({exc})"
-        return out
-    r_top = _round_up_3(max(geom.gauge(x) for x in starts))
-    lad = build_ladder(ctx.oracle, geom, r_top=r_top, v_top=V_up, levels=levels)
-    tau = ladder_descent(V_up, lad)
-    if tau is None:
-        out[LADDER] = {"tau": None, "certified": False, "ladder": lad,
-                       "reason": f"worst-case descent exceeded {LADDER_MAX_STEPS} steps"}
+    n = ctx.system.n
+    shapes = AUTO_SHAPES.get(n, AUTO_SHAPES[None]) if shape == "auto" else (shape,)
+    best, why = None, []
+    for sh in shapes:
+        try:
+            geom = ctx.geometry(sh, polygon)
+        except (InfeasibleError, DimensionError, exact.ExactCheckError) as exc:
+            why.append(f"{sh}: no ladder geometry ({exc})")
+            continue
+        r_top = _round_up_3(max(geom.gauge(x) for x in starts))
+        lad = build_ladder(ctx.oracle, geom, r_top=r_top, v_top=V_up, levels=levels)
+        tau = ladder_descent(V_up, lad)
+        if tau is None:
+            why.append(f"{sh}: worst-case descent exceeded {LADDER_MAX_STEPS} steps")
+        elif best is None or tau < best[0]:
+            best = (tau, lad)
+    if best is None:
+        out[LADDER]["reason"] = "; ".join(why)
     else:
-        out[LADDER] = {"tau": tau, "certified": True, "ladder": lad}
+        out[LADDER] = {"tau": best[0], "certified": True, "ladder": best[1],
+                       "shape": best[1].shape}
     return out
 
 
@@ -690,6 +699,13 @@ def _bounds(ctx: _Context, V_up: Fraction | None, starts: list, sets: DesiredSet
 THEOREM1 = "theorem1_corrected"
 #: Name of the ladder (worst-case descent) bound in ``tau_bounds``.
 LADDER = "ladder"
+#: Ladder shapes: ``T ⊕ rP`` with P a polygon circumscribing ``zᵀQz <= 1`` (2-D), the
+#: scaled ``c + rP`` with that polygon (2-D) or with the parallelotope ``|Q^{1/2} z|∞ <= 1``
+#: (any n), and the scaled ``c + (1 + r)(T − c)`` (any n).
+SHAPES = ("q_polygon", "q_scaled", "q_box", "theta1")
+#: Shapes tried by ``shape="auto"`` (the best certified bound is kept), by dimension. The
+#: scaled shapes are valid but lose the additive δ (benchmarks/certify.py: 2–10× looser).
+AUTO_SHAPES = {2: ("q_polygon",), None: ("theta1",)}
 #: Iterations after which the worst-case descent gives up (the bound is then not computed).
 LADDER_MAX_STEPS: int = 200_000
 
@@ -897,7 +913,7 @@ class Ladder:
         ``"q_polygon"`` (P a polygon circumscribing the ellipse ``zᵀQz <= 1``; n = 2) or
         ``"theta1"`` (P = T − c, so ``S(r) = c + (1 + r)(T − c)``; any n).
     radii : tuple of Fraction
-        ``0 = r_0 < r_1 < … < r_L``.
+        ``r_0 < r_1 < … < r_L``; ``S(r_0) ⊆ T`` (``r_0 = 0`` for ``T ⊕ rP``).
     M : tuple of Fraction
         ``M_0 = 0`` and, for ``i >= 1``, an exact upper bound of V* on ``S(r_i)``: the
         running maximum of the witness costs at the vertices of ``S(r_i)``.
@@ -925,10 +941,22 @@ class Ladder:
     #: Per level i >= 1: the witness plans ``(vertex, U, Y, Vp)`` at the vertices of S(r_i).
     witnesses: tuple = field(default=(), repr=False)
     polygon: int = 16
+    #: Scaled families ``S(r) = c + rP``: per facet of S(r) ``(α_f, β_f, n_f)`` with
+    #: ``dist_Q(x, Ω) >= (α_f + β_f r)/√n_f`` beyond that facet.
+    facets: tuple = ()
 
     def g(self, r: Fraction) -> Fraction:
-        """The certified stage-cost floor ``D r² + 2 s r + δ² <= (√D r + δ)²`` outside S(r)."""
-        return self.D * r * r + 2 * self.s * r + self.delta_sq
+        """The certified stage-cost floor outside S(r) (for ``r >= r_0``).
+
+        ``D r² + 2 s r + δ² <= (√D r + δ)²`` (sum families ``T ⊕ rP``), and for scaled
+        families also ``min_f (α_f + β_f r)²/n_f`` while every ``α_f + β_f r >= 0``.
+        """
+        out = self.D * r * r + 2 * self.s * r + self.delta_sq
+        if self.facets:
+            lin = [(a + b * r, nf) for a, b, nf in self.facets]
+            if all(t >= 0 for t, _ in lin):
+                out = max(out, min(t * t / nf for t, nf in lin))
+        return out
 
     def M_bar(self, r: Fraction) -> Fraction:
         """Piecewise-linear interpolation of ``M`` at ``r`` (``0 <= r <= r_L``)."""
@@ -969,19 +997,30 @@ def descent_values(V0: Fraction, ladder: Ladder, *, max_steps: int = LADDER_MAX_
                    ) -> list[Fraction]:
     r"""The worst-case descent ``ṽ_0 = V0, ṽ_1, …`` down to 0 (or ``max_steps`` values).
 
-    ``ṽ_{k+1} = 0`` if ``ṽ_k <= δ²``; else ``ṽ_k − g(r_L)`` if ``ṽ_k > M_L + g(r_L)`` (above
-    the ladder); else ``min(M̄(r̂), ṽ_k − δ²)`` with ``r̂`` a rational radius such that
-    ``M̄(r̂) + g(r̂) >= ṽ_k`` (the float root, rounded up and checked exactly).
+    ``ṽ_{k+1} = 0`` if ``ṽ_k <= g(r_0)``; else ``ṽ_k − g(r_L)`` if ``ṽ_k > M_L + g(r_L)``
+    (above the ladder); else ``min(M̄(r̂), ṽ_k − g(r_0))`` with ``r̂`` a rational radius such
+    that ``M̄(r̂) + g(r̂) >= ṽ_k`` (a float root, rounded up and checked exactly).
     """
     if V0 < 0:
         raise DimensionError(f"V0: expected a nonnegative bound, got {V0}")
     R, M = ladder.radii, ladder.M
     gL = ladder.g(R[-1])
     H = [M[i] + ladder.g(R[i]) for i in range(len(R))]
+    Df, sf, d2f = float(ladder.D), float(ladder.s), float(ladder.delta_sq)
+    fac = [(float(a), float(b), float(nf)) for a, b, nf in ladder.facets]
+
+    def gf(r: float) -> float:  # float twin of Ladder.g, only to locate the root
+        out = Df * r * r + 2 * sf * r + d2f
+        if fac:
+            lin = [(a + b * r, nf) for a, b, nf in fac]
+            if all(t >= 0 for t, _ in lin):
+                out = max(out, min(t * t / nf for t, nf in lin))
+        return out
+
     v = Fraction(V0)
     out = [v]
     while v > 0 and len(out) <= max_steps:
-        if v <= ladder.delta_sq:
+        if v <= H[0]:  # M_0 = 0: no w > 0 has w + g(ρ(w)) <= v
             v = Fraction(0)
         elif v > H[-1]:
             v = v - gL
@@ -989,16 +1028,20 @@ def descent_values(V0: Fraction, ladder: Ladder, *, max_steps: int = LADDER_MAX_
             # smallest segment i with H[i+1] >= v (H increasing since M, g are)
             i = next(j for j in range(len(R) - 1) if H[j + 1] >= v)
             r0, r1 = R[i], R[i + 1]
-            slope = (M[i + 1] - M[i]) / (r1 - r0)
-            # M_i + slope (r − r0) + D r² + 2 s r + δ² = v on [r0, r1]: float root, rounded up
-            a, b = float(ladder.D), float(slope + 2 * ladder.s)
-            c = float(M[i] - slope * r0 + ladder.delta_sq - v)
-            disc = max(b * b - 4 * a * c, 0.0)
-            rf = (-b + math.sqrt(disc)) / (2 * a) if a > 0 else float(r1)
-            rh = min(max(_ceil_frac(rf), r0), r1)
+            lo0, hi0 = float(r0), float(r1)
+            lo, hi, vf = float(r0), float(r1), float(v)
+            m0, m1 = float(M[i]), float(M[i + 1])
+            for _ in range(60):  # float bisection for M̄(r) + g(r) = v, then round up
+                mid = 0.5 * (lo + hi)
+                mb = m0 + (mid - lo0) / (hi0 - lo0) * (m1 - m0) if hi0 > lo0 else m1
+                if mb + gf(mid) >= vf:
+                    hi = mid
+                else:
+                    lo = mid
+            rh = min(max(_ceil_frac(hi), r0), r1)
             if ladder.M_bar(rh) + ladder.g(rh) < v:
                 rh = r1
-            v = min(ladder.M_bar(rh), v - ladder.delta_sq)
+            v = min(ladder.M_bar(rh), v - H[0])
         out.append(v)
     return out
 
@@ -1031,11 +1074,10 @@ class _LadderGeometry:
         n = T.dim
         if shape == "auto":
             shape = "q_polygon" if n == 2 else "theta1"
-        if shape == "q_polygon" and n != 2:
-            raise DimensionError(f"shape: 'q_polygon' needs n = 2, got n = {n}")
-        if shape not in ("q_polygon", "theta1"):
-            raise DimensionError(f"shape: expected 'auto', 'q_polygon' or 'theta1', got "
-                                 f"{shape!r}")
+        if shape in ("q_polygon", "q_scaled") and n != 2:
+            raise DimensionError(f"shape: {shape!r} needs n = 2, got n = {n}")
+        if shape not in SHAPES:
+            raise DimensionError(f"shape: expected 'auto' or one of {SHAPES}, got {shape!r}")
         self.shape = shape
         self.Qf = _frac_matrix(Qs)
         self.VT = _exact_pts(T)
@@ -1053,8 +1095,15 @@ class _LadderGeometry:
             val = (bf - h) ** 2 / _inv_form(self.Qf, list(a))
             dsq = val if dsq is None else min(dsq, val)
         self.delta_sq = dsq
-        if shape == "q_polygon":
-            G = _q_polygon_rows(Qs, polygon)
+        self.facets: tuple = ()
+        self.r0 = Fraction(0)
+        if shape in ("q_polygon", "q_scaled", "q_box"):
+            if shape == "q_box":  # the parallelotope |g_kᵀ z| <= 1, g_k the rows of Q^{1/2}
+                w, V = np.linalg.eigh(Qs)
+                Qh = V @ np.diag(np.sqrt(w)) @ V.T
+                G = np.vstack([Qh, -Qh])
+            else:
+                G = _q_polygon_rows(Qs, polygon)
             self.G = [list(r) for r in exact.to_fractions(G)]
             Pp = Polytope.from_halfspaces(G, np.ones(len(G)))
             self.VP = [tuple(v) for v in exact.exact_vertices(G, np.ones(len(G)), Pp.vertices)]
@@ -1066,6 +1115,24 @@ class _LadderGeometry:
                     self.G.append([ai / off for ai in a])
             self.VP = [tuple(t[i] - self.c[i] for i in range(n)) for t in self.VT]
         self.D = min(1 / _inv_form(self.Qf, g) for g in self.G)
+        if shape in ("q_scaled", "q_box"):
+            # S(r) = c + rP: beyond its facet g_f(x − c) = r the Q-distance to Ω is at least
+            # (r − max_{y∈Ω} g_f(y − c)) / ‖g_f‖_{Q⁻¹}; S(r_0) ⊆ T for the largest such r_0
+            fac = []
+            for g in self.G:
+                h = max(sum((gi * (vi - ci) for gi, vi, ci in zip(g, v, self.c)), Fraction(0))
+                        for v in VO)
+                fac.append((-h, Fraction(1), _inv_form(self.Qf, g)))
+            self.facets = tuple(fac)
+            r0 = None
+            for a, bf in zip(TA, Tb):
+                off = bf - sum((ai * ci for ai, ci in zip(a, self.c)), Fraction(0))
+                for p in self.VP:
+                    ap = sum((ai * pi for ai, pi in zip(a, p)), Fraction(0))
+                    if ap > 0:
+                        r0 = off / ap if r0 is None else min(r0, off / ap)
+            self.r0 = r0
+            self.D = Fraction(0)
         self.pairs: list[tuple[int, int]] = []
         if shape == "q_polygon":
             # The vertices of T ⊕ rP are sums t + r p of the same pairs for every r > 0 (the
@@ -1084,6 +1151,8 @@ class _LadderGeometry:
 
     def vertices(self, r: Fraction) -> list[tuple[Fraction, ...]]:
         n = len(self.c)
+        if self.shape in ("q_scaled", "q_box"):
+            return [tuple(self.c[i] + r * p[i] for i in range(n)) for p in self.VP]
         if self.shape == "theta1":
             return [tuple(self.c[i] + (1 + r) * (t[i] - self.c[i]) for i in range(n))
                     for t in self.VT]
@@ -1099,12 +1168,14 @@ def build_ladder(oracle: _WitnessOracle, geom: _LadderGeometry, *, r_top: float,
     a vertex that has none (outside Θ_N, or a failed check) ends the ladder, after one
     bisection towards the previous level.
     """
-    radii, M, note = [Fraction(0)], [Fraction(0)], ""
+    radii, M, note = [geom.r0], [Fraction(0)], ""
     wits: list = []
-    if r_top <= 0:
+    r0 = float(geom.r0)
+    if r_top <= r0:
         return Ladder(geom.shape, tuple(radii), tuple(M), geom.D, geom.delta_sq, geom.s,
-                      oracle.calls, "start in Θ_1", (), geom.polygon)
-    grid = [_ceil_frac(r_top * (i / levels) ** power, 30) for i in range(1, levels + 1)]
+                      oracle.calls, "start in S(r_0) ⊆ Θ_1", (), geom.polygon, geom.facets)
+    grid = [_ceil_frac(r0 + (r_top - r0) * (i / levels) ** power, 30)
+            for i in range(1, levels + 1)]
 
     def level(r: Fraction) -> tuple[Fraction | None, str, tuple]:
         best, plans = Fraction(0), []
@@ -1136,7 +1207,7 @@ def build_ladder(oracle: _WitnessOracle, geom: _LadderGeometry, *, r_top: float,
         if M[-1] >= v_top:
             break
     return Ladder(geom.shape, tuple(radii), tuple(M), geom.D, geom.delta_sq, geom.s,
-                  oracle.calls, note, tuple(wits), geom.polygon)
+                  oracle.calls, note, tuple(wits), geom.polygon, geom.facets)
 
 
 def recheck_ladder(ladder: Ladder, system: LinearSystem, sets: DesiredSets, Q: ArrayLike,
@@ -1153,10 +1224,15 @@ def recheck_ladder(ladder: Ladder, system: LinearSystem, sets: DesiredSets, Q: A
     geom = _LadderGeometry(sets, 0.5 * (Qm + Qm.T), shape=ladder.shape, polygon=ladder.polygon)
     chk = PlanChecker(system, sets.Omega, sets.phi, Qm, Rm)
     out = {
-        "D": geom.D == ladder.D and ladder.D > 0,
+        "D": geom.D == ladder.D and (ladder.D > 0 or bool(ladder.facets)),
         "delta_sq": geom.delta_sq == ladder.delta_sq and ladder.delta_sq > 0,
         "s": ladder.s >= 0 and ladder.s * ladder.s <= ladder.D * ladder.delta_sq,
-        "start": ladder.radii[0] == 0 and ladder.M[0] == 0,
+        "start": ladder.radii[0] == geom.r0 and ladder.M[0] == 0,
+        "facets": tuple(ladder.facets) == tuple(geom.facets),
+        "S(r_0) in T": exact.points_in_halfspaces(
+            sets.theta1_cert.A, sets.theta1_cert.b,
+            [list(x) for x in geom.vertices(ladder.radii[0])]).ok
+        if geom.shape in ("q_scaled", "q_box") else ladder.radii[0] == 0,
         "increasing": all(a < b for a, b in zip(ladder.radii, ladder.radii[1:]))
         and all(a <= b for a, b in zip(ladder.M, ladder.M[1:])),
         "one_witness_set_per_level": len(ladder.witnesses) == len(ladder.radii) - 1,
