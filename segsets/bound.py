@@ -78,6 +78,13 @@ F8. Comparison. If ``h(w) <= v`` and ``M̄(r̂) + g(r̂) >= v`` then ``w <= M̄(
     when ``w > M_L``, and no ``w > 0`` has ``h(w) <= v <= δ²``. So :func:`descent_values`
     maps an upper bound ``ṽ_k >= v_k`` to ``ṽ_{k+1} >= v_{k+1}``; from ``ṽ_0 = V0_upper``,
     ``v_k <= ṽ_k`` for all k by induction.
+F4'. Clipped levels (shape ``"q_clip"``, 2-D). Any nested exact polygons S_i with witness
+    plans at their vertices will do, e.g. ``(T ⊕ r_iP) ∩ C`` for a polygon C near Θ_N
+    (C need not be certified: the witnesses show ``S_i ⊆ Θ_N``). Then F6 is replaced by the
+    exact margins d_i (Q-distance from Ω to the edges of S_i, rooted downwards): the
+    Minkowski combination ``(1−t)S_i + tS_{i+1}`` contains
+    ``Ω ⊕ ((1−t)d_i + t d_{i+1})·{zᵀQz <= 1}``, and F5 holds on it as before; g is the
+    square of the running maximum of the interpolated margins.
 F9. Hence ``ṽ_T = 0`` gives ``v_T = 0`` and (F3) the closed loop is in Ω from step
     ``T + 1 = len(descent_values(...))`` on: that is :func:`ladder_descent`.
 
@@ -638,11 +645,21 @@ class _Context:
             cache[key] = ctx
         return ctx
 
-    def geometry(self, shape: str, polygon: int) -> _LadderGeometry:
-        k = (shape, polygon)
+    def geometry(self, shape: str, polygon: int, layer: int = 0) -> _LadderGeometry:
+        k = (shape, polygon, layer)
         if k not in self.geom:
+            clip = P = None
+            if shape == "q_clip":
+                TN, _ = _tight_theta_N(self.system, self.sets, self.N)
+                clip = _exact_pts(TN)
+                if layer > 0:  # P shaped like Θ_layer (the minimum-time level sets)
+                    from segsets.sets import controllable_set
+
+                    K = controllable_set(self.system, self.sets.Omega, layer)
+                    c = self.sets.Omega.vertices.mean(axis=0)
+                    P = K.translate(-c)
             self.geom[k] = _LadderGeometry(self.sets, 0.5 * (self.Q + self.Q.T), shape=shape,
-                                           polygon=polygon)
+                                           polygon=polygon, clip=clip, P=P)
         return self.geom[k]
 
 
@@ -699,13 +716,14 @@ def _bounds(ctx: _Context, V_up: Fraction | None, starts: list, sets: DesiredSet
 THEOREM1 = "theorem1_corrected"
 #: Name of the ladder (worst-case descent) bound in ``tau_bounds``.
 LADDER = "ladder"
-#: Ladder shapes: ``T ⊕ rP`` with P a polygon circumscribing ``zᵀQz <= 1`` (2-D), the
+#: Ladder shapes: ``T ⊕ rP`` with P a polygon circumscribing ``zᵀQz <= 1`` (2-D), the same
+#: clipped to (an inner approximation of) Θ_N with exact per-edge margins (2-D), the
 #: scaled ``c + rP`` with that polygon (2-D) or with the parallelotope ``|Q^{1/2} z|∞ <= 1``
 #: (any n), and the scaled ``c + (1 + r)(T − c)`` (any n).
-SHAPES = ("q_polygon", "q_scaled", "q_box", "theta1")
+SHAPES = ("q_polygon", "q_clip", "q_scaled", "q_box", "theta1")
 #: Shapes tried by ``shape="auto"`` (the best certified bound is kept), by dimension. The
 #: scaled shapes are valid but lose the additive δ (benchmarks/certify.py: 2–10× looser).
-AUTO_SHAPES = {2: ("q_polygon",), None: ("theta1",)}
+AUTO_SHAPES = {2: ("q_clip",), None: ("theta1",)}
 #: Iterations after which the worst-case descent gives up (the bound is then not computed).
 LADDER_MAX_STEPS: int = 200_000
 
@@ -764,6 +782,30 @@ def _hull2d(points: list[tuple[Fraction, ...]]) -> list[tuple[Fraction, ...]]:
             upper.pop()
         upper.append(p)
     return lower[:-1] + upper[:-1]
+
+
+def _clip_polygon(V: list, C: list) -> list:
+    """Exact intersection of two convex polygons (vertex lists; C counter-clockwise)."""
+    poly = _hull2d(V)
+    for j in range(len(C)):
+        p, q = C[j], C[(j + 1) % len(C)]
+
+        def side(x):  # >= 0 inside (left of the directed edge p → q)
+            return (q[0] - p[0]) * (x[1] - p[1]) - (q[1] - p[1]) * (x[0] - p[0])
+
+        out = []
+        for k in range(len(poly)):
+            a, b = poly[k], poly[(k + 1) % len(poly)]
+            sa, sb = side(a), side(b)
+            if sa >= 0:
+                out.append(a)
+            if (sa > 0 > sb) or (sa < 0 < sb):
+                t = sa / (sa - sb)
+                out.append((a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])))
+        poly = out
+        if not poly:
+            return []
+    return poly
 
 
 def _sqrt_lower(x: Fraction, bits: int = 40) -> Fraction:
@@ -910,8 +952,10 @@ class Ladder:
     Attributes
     ----------
     shape : str
-        ``"q_polygon"`` (P a polygon circumscribing the ellipse ``zᵀQz <= 1``; n = 2) or
-        ``"theta1"`` (P = T − c, so ``S(r) = c + (1 + r)(T − c)``; any n).
+        One of :data:`SHAPES`: ``"q_polygon"`` (``T ⊕ rP``, P a polygon circumscribing the
+        ellipse ``zᵀQz <= 1``; n = 2), ``"q_clip"`` (the same clipped to an inner
+        approximation of Θ_N, with per-level margins), ``"q_scaled"``/``"q_box"`` (``c + rP``)
+        or ``"theta1"`` (``S(r) = c + (1 + r)(T − c)``; any n).
     radii : tuple of Fraction
         ``r_0 < r_1 < … < r_L``; ``S(r_0) ⊆ T`` (``r_0 = 0`` for ``T ⊕ rP``).
     M : tuple of Fraction
@@ -944,6 +988,12 @@ class Ladder:
     #: Scaled families ``S(r) = c + rP``: per facet of S(r) ``(α_f, β_f, n_f)`` with
     #: ``dist_Q(x, Ω) >= (α_f + β_f r)/√n_f`` beyond that facet.
     facets: tuple = ()
+    #: Clipped 2-D ladders: per level a rational lower bound d_i of the Q-distance from Ω to
+    #: ∂S_i; between levels S(r) is the Minkowski combination of its neighbours, which
+    #: contains Ω ⊕ d̄(r)·{zᵀQz <= 1} for the interpolated d̄ (then g = max(e_i, d̄)², e_i the
+    #: running maximum of the d_j, j <= i).
+    margins: tuple = ()
+    clip: tuple = ()
 
     def g(self, r: Fraction) -> Fraction:
         """The certified stage-cost floor outside S(r) (for ``r >= r_0``).
@@ -951,6 +1001,16 @@ class Ladder:
         ``D r² + 2 s r + δ² <= (√D r + δ)²`` (sum families ``T ⊕ rP``), and for scaled
         families also ``min_f (α_f + β_f r)²/n_f`` while every ``α_f + β_f r >= 0``.
         """
+        if self.margins:
+            R, d = self.radii, self.margins
+            e = d[0]
+            for i in range(len(R) - 1):
+                if r <= R[i + 1]:
+                    t = (r - R[i]) / (R[i + 1] - R[i])
+                    m = max(e, d[i] + t * (d[i + 1] - d[i]))
+                    return m * m
+                e = max(e, d[i + 1])
+            return e * e
         out = self.D * r * r + 2 * self.s * r + self.delta_sq
         if self.facets:
             lin = [(a + b * r, nf) for a, b, nf in self.facets]
@@ -1009,7 +1069,19 @@ def descent_values(V0: Fraction, ladder: Ladder, *, max_steps: int = LADDER_MAX_
     Df, sf, d2f = float(ladder.D), float(ladder.s), float(ladder.delta_sq)
     fac = [(float(a), float(b), float(nf)) for a, b, nf in ladder.facets]
 
+    Rf = [float(x) for x in R]
+    dmf = [float(x) for x in ladder.margins]
+
     def gf(r: float) -> float:  # float twin of Ladder.g, only to locate the root
+        if dmf:
+            e = dmf[0]
+            for i in range(len(Rf) - 1):
+                if r <= Rf[i + 1]:
+                    t = (r - Rf[i]) / (Rf[i + 1] - Rf[i])
+                    m = max(e, dmf[i] + t * (dmf[i + 1] - dmf[i]))
+                    return m * m
+                e = max(e, dmf[i + 1])
+            return e * e
         out = Df * r * r + 2 * sf * r + d2f
         if fac:
             lin = [(a + b * r, nf) for a, b, nf in fac]
@@ -1067,14 +1139,19 @@ def _q_polygon_rows(Qs: FloatArray, m: int) -> FloatArray:
 class _LadderGeometry:
     """T, P, D and δ² of a ladder, and the exact vertices of ``S(r) = T ⊕ r P``."""
 
-    def __init__(self, sets: DesiredSets, Qs: FloatArray, *, shape: str, polygon: int) -> None:
+    def __init__(self, sets: DesiredSets, Qs: FloatArray, *, shape: str, polygon: int,
+                 clip: list | None = None, P: Polytope | None = None) -> None:
         T = sets.theta1_cert
         if T is None:
             raise InfeasibleError("Θ_1 is not certified: no ladder")
         n = T.dim
         if shape == "auto":
             shape = "q_polygon" if n == 2 else "theta1"
-        if shape in ("q_polygon", "q_scaled") and n != 2:
+        if shape == "q_clip" and clip is None:
+            raise DimensionError("shape: 'q_clip' needs the clip polygon (Θ_N)")
+        self.clip = None if clip is None else _hull2d([tuple(v) for v in clip])
+        self.VO = None
+        if shape in ("q_polygon", "q_scaled", "q_clip") and n != 2:
             raise DimensionError(f"shape: {shape!r} needs n = 2, got n = {n}")
         if shape not in SHAPES:
             raise DimensionError(f"shape: expected 'auto' or one of {SHAPES}, got {shape!r}")
@@ -1097,7 +1174,8 @@ class _LadderGeometry:
         self.delta_sq = dsq
         self.facets: tuple = ()
         self.r0 = Fraction(0)
-        if shape in ("q_polygon", "q_scaled", "q_box"):
+        self.VO = VO
+        if shape in ("q_polygon", "q_scaled", "q_box", "q_clip"):
             if shape == "q_box":  # the parallelotope |g_kᵀ z| <= 1, g_k the rows of Q^{1/2}
                 w, V = np.linalg.eigh(Qs)
                 Qh = V @ np.diag(np.sqrt(w)) @ V.T
@@ -1107,6 +1185,8 @@ class _LadderGeometry:
             self.G = [list(r) for r in exact.to_fractions(G)]
             Pp = Polytope.from_halfspaces(G, np.ones(len(G)))
             self.VP = [tuple(v) for v in exact.exact_vertices(G, np.ones(len(G)), Pp.vertices)]
+            if P is not None:  # a given shape (e.g. Θ_k − c): only its vertices matter here
+                self.VP = [tuple(v) for v in _exact_pts(P)]
         else:  # P = T − c: rows a_f z <= b_f − a_f c
             self.G = []
             for a, bf in zip(TA, Tb):
@@ -1134,7 +1214,7 @@ class _LadderGeometry:
             self.r0 = r0
             self.D = Fraction(0)
         self.pairs: list[tuple[int, int]] = []
-        if shape == "q_polygon":
+        if shape in ("q_polygon", "q_clip"):
             # The vertices of T ⊕ rP are sums t + r p of the same pairs for every r > 0 (the
             # normal fan of rP does not depend on r): find them once, exactly, at r = 1.
             sums = {tuple(t[i] + p[i] for i in range(n)): (a, b)
@@ -1156,8 +1236,29 @@ class _LadderGeometry:
         if self.shape == "theta1":
             return [tuple(self.c[i] + (1 + r) * (t[i] - self.c[i]) for i in range(n))
                     for t in self.VT]
-        return [tuple(self.VT[a][i] + r * self.VP[b][i] for i in range(n))
-                for a, b in self.pairs]
+        V = [tuple(self.VT[a][i] + r * self.VP[b][i] for i in range(n)) for a, b in self.pairs]
+        if self.shape == "q_clip":
+            V = _hull2d(_clip_polygon(V, self.clip))
+        return V
+
+    def margin(self, r: Fraction, V: list) -> Fraction | None:
+        """A rational lower bound on the Q-distance from Ω to ∂S (S = conv V, 2-D), or None.
+
+        ``min_e (b_e − h_Ω(a_e)) / ‖a_e‖_{Q⁻¹}`` over the edges ``a_eᵀx <= b_e`` of the
+        polygon, squared exactly and rooted downwards; ``None`` unless Ω is inside.
+        """
+        P = _hull2d(V)
+        best = None
+        for j in range(len(P)):
+            p, q = P[j], P[(j + 1) % len(P)]
+            a = [q[1] - p[1], p[0] - q[0]]  # outward normal of a counter-clockwise edge
+            b = a[0] * p[0] + a[1] * p[1]
+            h = max(a[0] * v[0] + a[1] * v[1] for v in self.VO)
+            if b - h <= 0:
+                return None
+            val = (b - h) ** 2 / _inv_form(self.Qf, a)
+            best = val if best is None else min(best, val)
+        return None if best is None else _sqrt_lower(best)
 
 
 def build_ladder(oracle: _WitnessOracle, geom: _LadderGeometry, *, r_top: float,
@@ -1170,18 +1271,30 @@ def build_ladder(oracle: _WitnessOracle, geom: _LadderGeometry, *, r_top: float,
     """
     radii, M, note = [geom.r0], [Fraction(0)], ""
     wits: list = []
+    clipped = geom.shape == "q_clip"
+    margins: list = [_sqrt_lower(geom.delta_sq)] if clipped else []
     r0 = float(geom.r0)
     if r_top <= r0:
         return Ladder(geom.shape, tuple(radii), tuple(M), geom.D, geom.delta_sq, geom.s,
-                      oracle.calls, "start in S(r_0) ⊆ Θ_1", (), geom.polygon, geom.facets)
+                      oracle.calls, "start in S(r_0) ⊆ Θ_1", (), geom.polygon, geom.facets,
+                      tuple(margins[:1]) if geom.shape == "q_clip" else (),
+                      tuple(geom.clip or ()))
     grid = [_ceil_frac(r0 + (r_top - r0) * (i / levels) ** power, 30)
             for i in range(1, levels + 1)]
 
     def level(r: Fraction) -> tuple[Fraction | None, str, tuple]:
         best, plans = Fraction(0), []
-        for x in geom.vertices(r):
+        V = geom.vertices(r)
+        if clipped:
+            d = geom.margin(r, V)
+            if d is None:
+                return None, "Ω not inside the clipped level", ()
+            margins.append(d)
+        for x in V:
             v, why = oracle.upper(x)
             if v is None:
+                if clipped:
+                    margins.pop()
                 return None, why, ()
             best = max(best, v)
             w = oracle.memo[tuple(x)]
@@ -1207,7 +1320,8 @@ def build_ladder(oracle: _WitnessOracle, geom: _LadderGeometry, *, r_top: float,
         if M[-1] >= v_top:
             break
     return Ladder(geom.shape, tuple(radii), tuple(M), geom.D, geom.delta_sq, geom.s,
-                  oracle.calls, note, tuple(wits), geom.polygon, geom.facets)
+                  oracle.calls, note, tuple(wits), geom.polygon, geom.facets, tuple(margins),
+                  tuple(geom.clip or ()))
 
 
 def recheck_ladder(ladder: Ladder, system: LinearSystem, sets: DesiredSets, Q: ArrayLike,
@@ -1221,7 +1335,8 @@ def recheck_ladder(ladder: Ladder, system: LinearSystem, sets: DesiredSets, Q: A
     """
     Qm = as_matrix("Q", Q, (system.n, system.n))
     Rm = as_matrix("R", R, (system.m, system.m))
-    geom = _LadderGeometry(sets, 0.5 * (Qm + Qm.T), shape=ladder.shape, polygon=ladder.polygon)
+    geom = _LadderGeometry(sets, 0.5 * (Qm + Qm.T), shape=ladder.shape, polygon=ladder.polygon,
+                           clip=list(ladder.clip) or None)
     chk = PlanChecker(system, sets.Omega, sets.phi, Qm, Rm)
     out = {
         "D": geom.D == ladder.D and (ladder.D > 0 or bool(ladder.facets)),
@@ -1244,6 +1359,10 @@ def recheck_ladder(ladder: Ladder, system: LinearSystem, sets: DesiredSets, Q: A
         for x, U, Y, Vp in plans:
             v, _ = chk.cost(x, U, Y, Vp)
             plan_ok &= v is not None and v <= ladder.M[i]
+    if ladder.shape == "q_clip":
+        want_m = [_sqrt_lower(geom.delta_sq)] + [geom.margin(r, geom.vertices(r))
+                                                 for r in ladder.radii[1:]]
+        out["margins"] = list(ladder.margins) == want_m and all(m is not None for m in want_m)
     out["vertices"] = bool(vert_ok)
     out["plans_and_costs"] = bool(plan_ok)
     return out
