@@ -319,3 +319,20 @@ def test_grid_order_and_sampling_are_reproducible(tmp_path):
     assert np.all((pts[:, 0] >= -1) & (pts[:, 0] <= 1) & (pts[:, 1] >= 0) & (pts[:, 1] <= 2))
     with pytest.raises(CampaignError, match="workers"):
         cp.run_campaign(s1, tmp_path / "st", client="tcp://127.0.0.1:1", workers=2)
+
+
+def test_certify_cells_carry_both_bounds(serial):
+    """Issue #12: every certified cell has both bounds, tau_certified is the smaller, the
+    observed τ is within it, and the flat fields name each bound for the heat map."""
+    seen = 0
+    for rec in serial.values():
+        r = rec["result"]
+        if not r.get("certified"):
+            continue
+        seen += 1
+        b = r["tau_bounds"]
+        assert r["tau_theorem1"] == b["theorem1_corrected"]["tau"]
+        assert r["tau_ladder"] == b["ladder"]["tau"]
+        assert r["tau_certified"] == min(r["tau_theorem1"], r["tau_ladder"])
+        assert r["tau_observed"] <= r["tau_ladder"] <= r["tau_theorem1"]
+    assert seen >= 2
