@@ -553,7 +553,11 @@ def certify_relocations(system: LinearSystem, sets: DesiredSets, Q: ArrayLike, R
 
     The reachable errors are propagated by polytopes: ``X_0 = {e0}``; at a relocation step,
     ``X ← (X ⊕ D) ∩ Θ_N`` (Remark 3); between steps ``X ← (A X ⊕ B U) ∩ E ∩ Θ_N`` (any
-    admissible input, so the MPC's own inputs are covered). After the last relocation, at
+    admissible input, so the MPC's own inputs are covered). For A = I each step is also cut
+    by a polytope containing ``{V* <= ṽ_j}`` (:class:`_ValueCut`), where ``ṽ_j`` is the
+    ladder's worst-case descent j steps after the last relocation, started from the exact
+    witness bound of V* over the vertices of X right after it (V* convex; F8 holds from any
+    start with V* below that bound, and between relocations the loop is nominal). After the last relocation, at
     step ``k_L``, the error lies in ``X_{k_L}``; its region certificate τ_R (V* convex:
     witness plans at the vertices of ``X_{k_L}``) gives ``e[k] ∈ Ω`` for every
     ``k >= k_L + τ_R`` (once in Ω the optimal plan costs 0 and keeps the error there).
@@ -574,21 +578,118 @@ def certify_relocations(system: LinearSystem, sets: DesiredSets, Q: ArrayLike, R
     eps = 1e-9 * max(1.0, float(np.abs(x0).max()))
     X = Polytope.cube(system.n, eps, center=x0)  # {e0}, as a (tiny) full-dimensional box
     reasons: list[str] = []
+    Qm = as_matrix("Q", Q, (system.n, system.n))
+    Rm = as_matrix("R", R, (system.m, system.m))
+    ctx = _Context.make(system, sets, Qm, Rm, int(N), cost, cache)
+    cut = _ValueCut(system, sets, Qm, int(N)) if np.array_equal(system.A,
+                                                                 np.eye(system.n)) else None
+    vt: list[Fraction] = []
+    k_epoch = 0
     for k in range(k_last + 1):
         if k in jumps:
             X = (X + jumps[k]) & TN
         if X.is_empty:
             reasons.append(f"no error can be in Θ_N after the relocation at step {k}")
             return RelocationCertificate(k_last, None, None, None, False, tuple(reasons))
+        if (k == 0 or k in jumps) and k < k_last and cut is not None:
+            # a new epoch: V* <= ṽ_j, j steps after it, for every start in X (ladder descent)
+            vt, k_epoch = _epoch_descent(ctx, sets, X, min(levels, 8), polygon, shape), k
         if k < k_last:
             X = (image(system.A, X) + BU) & system.E & TN
+            j = k + 1 - k_epoch
+            if cut is not None and vt:
+                X = X & cut.polytope(vt[j] if j < len(vt) else Fraction(0))
             X = X.minimal()
+            if X.is_empty:
+                reasons.append(f"the reachable set became empty at step {k + 1} (rounding)")
+                return RelocationCertificate(k_last, None, None, None, False, tuple(reasons))
     rc = certify_region(system, sets, Q, R, N, X, cost=cost, levels=levels, polygon=polygon,
                         shape=shape, cache=cache,
                         note=f"reachable errors after the relocation at step {k_last}")
     reasons.extend(rc.reasons)
     tau = None if rc.tau_certified is None else k_last + rc.tau_certified
     return RelocationCertificate(k_last, X, rc, tau, tau is not None, tuple(reasons))
+
+
+class _ValueCut:
+    r"""Polytopes containing the sublevel sets ``{x : V*(x) <= v}`` (A = I only).
+
+    For a direction a, every plan from x has ``a·e_j >= a·x − j h_{BU}(−a)``, so
+    ``dist_Q(e_j, Ω) >= (a·x − j h_{BU}(−a) − h_Ω(a))_+ / ‖a‖_{Q⁻¹}`` and
+    ``V*(x) >= φ_a(a·x) = Σ_{j=1}^N (a·x − j h_{BU}(−a) − h_Ω(a))_+² / (aᵀQ⁻¹a)``, a
+    nondecreasing function. Hence ``V*(x) <= v`` implies ``a·x <= t_a`` for any ``t_a`` with
+    ``φ_a(t_a) >= v`` (v > 0), or ``t_a = h_Ω(a) + h_{BU}(−a)`` (v = 0). Every quantity is
+    exact; ``t_a`` is rounded up to a float.
+    """
+
+    def __init__(self, system: LinearSystem, sets: DesiredSets, Q: FloatArray, N: int) -> None:
+        n = system.n
+        Qs = 0.5 * (Q + Q.T)
+        ang = 2 * np.pi * np.arange(16) / 16
+        dirs = [np.eye(n)[i] * sg for i in range(n) for sg in (1.0, -1.0)]
+        if n == 2:
+            dirs += [np.array([np.cos(a), np.sin(a)]) for a in ang]
+        self.rows = np.array(dirs)
+        Qf = _frac_matrix(Qs)
+        VO = _exact_pts(sets.Omega.minimal())
+        VU = _exact_pts(system.U)
+        Bf = _frac_matrix(system.B)
+        BU = [tuple(sum((Bf[i][j] * u[j] for j in range(system.m)), Fraction(0))
+                    for i in range(n)) for u in VU]
+        self.N = N
+        self.data = []
+        for a in exact.to_fractions(self.rows):
+            hO = max(sum((ai * vi for ai, vi in zip(a, v)), Fraction(0)) for v in VO)
+            hB = max(-sum((ai * bi for ai, bi in zip(a, b)), Fraction(0)) for b in BU)
+            self.data.append((hO, hB, _inv_form(Qf, list(a))))
+
+    def _phi(self, t: Fraction, hO: Fraction, hB: Fraction, na: Fraction) -> Fraction:
+        tot = Fraction(0)
+        for j in range(1, self.N + 1):
+            z = t - j * hB - hO
+            if z > 0:
+                tot += z * z
+        return tot / na
+
+    def polytope(self, v: Fraction) -> Polytope:
+        b = []
+        for hO, hB, na in self.data:
+            if v <= 0:
+                t = hO + hB
+            else:
+                lo, hi = float(hO + hB), float(hO + hB) + math.sqrt(float(v * na)) + 1.0
+                for _ in range(60):
+                    mid = 0.5 * (lo + hi)
+                    if float(self._phi(Fraction(mid), hO, hB, na)) >= float(v):
+                        hi = mid
+                    else:
+                        lo = mid
+                t = _ceil_frac(hi)
+                while self._phi(t, hO, hB, na) < v:
+                    t = t + (abs(t) + 1) / 1024
+            b.append(np.nextafter(np.nextafter(float(t), np.inf), np.inf))
+        return Polytope.from_halfspaces(self.rows, np.array(b))
+
+
+def _epoch_descent(ctx: _Context, sets: DesiredSets, X: Polytope, levels: int, polygon: int,
+                   shape: str) -> list[Fraction]:
+    """Upper bounds ṽ_0, ṽ_1, … of V* along the closed loop from any start in X (or [])."""
+    try:
+        pts = [tuple(v) for v in exact.exact_vertices(X.A, X.b, X.vertices)]
+    except exact.ExactCheckError:
+        return []
+    V_up = Fraction(0)
+    for x in pts:
+        v, _ = ctx.oracle.upper(x) if ctx.oracle is not None else (None, "")
+        if v is None:
+            return []
+        V_up = max(V_up, v)
+    floats = [np.array([float(c) for c in x]) for x in pts]
+    b = _bounds(ctx, V_up, floats, sets, levels=levels, polygon=polygon, shape=shape)
+    lad = b[LADDER].get("ladder")
+    if not b[LADDER]["certified"] or lad is None:
+        return []
+    return descent_values(V_up, lad)
 
 
 def _no_bounds() -> dict:
