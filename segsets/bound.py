@@ -370,7 +370,8 @@ def certify(system: LinearSystem, sets: DesiredSets, Q: ArrayLike, R: ArrayLike,
     checks["witness_plan_exact"] = V_up is not None
     if V_up is None and ctx.oracle is not None:
         reasons.append(f"witness plan at e0 not certified: {why}")
-    bounds = _bounds(ctx, V_up, [x0], sets, levels=levels, polygon=polygon, shape=shape)
+    bounds = _bounds(ctx, V_up, [x0], sets, levels=levels, polygon=polygon, shape=shape,
+                     ladder=ladder)
     for name, b in bounds.items():
         if b.get("reason"):
             reasons.append(f"{name}: {b['reason']}")
@@ -773,7 +774,8 @@ def _round_up_3(x: float) -> float:
 
 
 def _bounds(ctx: _Context, V_up: Fraction | None, starts: list, sets: DesiredSets, *,
-            levels: int = 16, polygon: int = 16, shape: str = "auto") -> dict:
+            levels: int = 16, polygon: int = 16, shape: str = "auto",
+            ladder: bool = True) -> dict:
     """Both bounds for every start with ``V* <= V_up`` (starts: to size the ladder)."""
     base_ok = (ctx.cost == "set" and ctx.q > 0 and V_up is not None
                and all(ctx.checks.values()))
@@ -784,6 +786,8 @@ def _bounds(ctx: _Context, V_up: Fraction | None, starts: list, sets: DesiredSet
     else:
         out[THEOREM1] = {"tau": None, "certified": False}
     out[LADDER] = {"tau": None, "certified": False}
+    if not ladder:  # not asked for: no reason to report
+        return out
     if not base_ok:
         return out
     n = ctx.system.n

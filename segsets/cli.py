@@ -210,7 +210,7 @@ def _table(out: dict[str, Any]) -> str:
     notes += [f"  robot {r['id']} (relocated): {'; '.join(r['perturbed']['reasons'])}"
               for r in out["robots"] if r.get("perturbed", {}).get("reasons")]
     if notes:
-        lines += ["", "not certified:", *notes]
+        lines += ["", "not certified (a robot, or one of its bounds), and why:", *notes]
     lines += ["", out["theorem"]]
     if "perturb" in out:
         lines += ["", f"τ relocated ({out['perturb']}): the error is in Ω_e from that step on, "
