@@ -821,7 +821,8 @@ for name, rb in robots.items():
           f"{cert.tau_theorem1}, min_steps = {cert.min_steps}")
     print("   k       V*(e[k])   ṽ_k (descent)   ℓ_k   g(ρ(V*(e[k+1])))")
     for r in rows:
-        print(f"  {r['k']:2d} {r['V']:13.4f} {r['v_tilde']:14.4f} {r['ell']:9.4f} {r['g_rho']:9.4f}")
+        print(f"  {r['k']:2d} {r['V']:13.4f} {r['v_tilde']:14.4f} {r['ell']:9.4f} "
+              f"{r['g_rho']:9.4f}")
 
 # %% [markdown]
 # ## A sweep over Θ_N: where the printed bound fails, and that the corrected one never does

@@ -114,26 +114,26 @@ from segsets.sets import DesiredSets, LinearSystem, min_steps
 from segsets.tolerance import CERT_MARGIN
 
 __all__ = [
+    "RELOCATION_ASSUMPTIONS",
     "BoundCertificate",
     "Ladder",
     "NominalRun",
+    "PlanChecker",
     "RegionCertificate",
     "RelocationCertificate",
-    "RELOCATION_ASSUMPTIONS",
     "box_region",
-    "certify_relocations",
     "build_ladder",
-    "certify_region",
-    "descent_values",
-    "ladder_descent",
-    "recheck_ladder",
-    "PlanChecker",
     "certificate_record",
     "certify",
+    "certify_region",
+    "certify_relocations",
     "corrected_bound",
+    "descent_values",
+    "ladder_descent",
     "nominal_run",
     "observed_tau",
     "paper_bound",
+    "recheck_ladder",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -558,9 +558,9 @@ def certify_relocations(system: LinearSystem, sets: DesiredSets, Q: ArrayLike, R
     by a polytope containing ``{V* <= ṽ_j}`` (:class:`_ValueCut`), where ``ṽ_j`` is the
     ladder's worst-case descent j steps after the last relocation, started from the exact
     witness bound of V* over the vertices of X right after it (V* convex; F8 holds from any
-    start with V* below that bound, and between relocations the loop is nominal). After the last relocation, at
-    step ``k_L``, the error lies in ``X_{k_L}``; its region certificate τ_R (V* convex:
-    witness plans at the vertices of ``X_{k_L}``) gives ``e[k] ∈ Ω`` for every
+    start with V* below that bound, and between relocations the loop is nominal). After the
+    last relocation, at step ``k_L``, the error lies in ``X_{k_L}``; its region certificate
+    τ_R (V* convex: witness plans at the vertices of ``X_{k_L}``) gives ``e[k] ∈ Ω`` for every
     ``k >= k_L + τ_R`` (once in Ω the optimal plan costs 0 and keeps the error there).
     """
     from segsets.polytope import image
@@ -740,7 +740,7 @@ class _Context:
         if cost == "set":
             try:
                 oracle = _WitnessOracle(system, sets.Omega, sets.phi, Q, R, N)
-            except Exception as exc:  # noqa: BLE001 - any build failure means no witness
+            except Exception as exc:
                 reasons.append(f"tightened witness problem failed: {exc}")
         ctx = cls(system, sets, Q, R, N, cost, q, checks, reasons, oracle, {}, opts)
         if cache is not None:
@@ -840,7 +840,7 @@ def _frac_matrix(M: ArrayLike) -> list[list[Fraction]]:
 def _solve_exact(M: list[list[Fraction]], rhs: list[Fraction]) -> list[Fraction]:
     """Solve ``M x = rhs`` exactly (Gauss–Jordan with pivoting on non-zeros)."""
     n = len(M)
-    a = [list(M[i]) + [rhs[i]] for i in range(n)]
+    a = [[*M[i], rhs[i]] for i in range(n)]
     for c in range(n):
         p = next((r for r in range(c, n) if a[r][c] != 0), None)
         if p is None:
@@ -895,7 +895,7 @@ def _clip_polygon(V: list, C: list) -> list:
     for j in range(len(C)):
         p, q = C[j], C[(j + 1) % len(C)]
 
-        def side(x):  # >= 0 inside (left of the directed edge p → q)
+        def side(x, p=p, q=q):  # >= 0 inside (left of the directed edge p → q)
             return (q[0] - p[0]) * (x[1] - p[1]) - (q[1] - p[1]) * (x[0] - p[0])
 
         out = []

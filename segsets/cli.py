@@ -41,12 +41,19 @@ def certify_formation(path: str, horizon: str | None = None,
     one τ valid for every relocation the SPEC allows (see
     :func:`segsets.bound.certify_relocations` for what is assumed).
     """
-    from segsets.bound import (RELOCATION_ASSUMPTIONS, box_region, certificate_record, certify,
-                               certify_region, certify_relocations, observed_tau)
-    from segsets.polytope import Polytope
-    from segsets.sim import parse_perturbation_spec
+    from segsets.bound import (
+        RELOCATION_ASSUMPTIONS,
+        box_region,
+        certificate_record,
+        certify,
+        certify_region,
+        certify_relocations,
+        observed_tau,
+    )
     from segsets.formation import load_formation
+    from segsets.polytope import Polytope
     from segsets.sets import desired_sets, min_steps
+    from segsets.sim import parse_perturbation_spec
 
     spec = parse_perturbation_spec(perturb) if perturb is not None else None
     fm = load_formation(path)
@@ -214,7 +221,8 @@ def _table(out: dict[str, Any]) -> str:
     lines += ["", out["theorem"]]
     if "perturb" in out:
         lines += ["", f"τ relocated ({out['perturb']}): the error is in Ω_e from that step on, "
-                      f"for every relocation the SPEC allows, assuming {out['perturb_assumptions']}"]
+                      f"for every relocation the SPEC allows, assuming "
+                      f"{out['perturb_assumptions']}"]
     return "\n".join(lines)
 
 

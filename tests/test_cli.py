@@ -5,10 +5,9 @@ from __future__ import annotations
 import json
 
 import pytest
+from _formations import SMALL
 
 from segsets.cli import main
-
-from _formations import SMALL
 
 FIELDS = {"id", "role", "initial_error", "horizon", "in_feasible_set", "min_steps", "V0", "d_m",
           "tau_paper", "tau_certified", "certified", "tau_observed"}
