@@ -533,6 +533,10 @@ class RelocationCertificate:
     reasons: tuple[str, ...]
 
 
+#: Relative outward padding of each reachable set of :func:`certify_relocations` (the sets
+#: are propagated in floating point; see :data:`RELOCATION_ASSUMPTIONS`).
+PROPAGATION_PAD: float = 1e-9
+
 #: What :func:`certify_relocations` assumes, stated once (also printed by the CLI).
 RELOCATION_ASSUMPTIONS = (
     "nominal error dynamics e[k+1] = A e[k] + B u[k] between relocations (no collision "
@@ -540,9 +544,13 @@ RELOCATION_ASSUMPTIONS = (
     "each listed step k the error jumps once, before that step's solve, by a vector of the "
     "given jump set (for the paper's relocations x <- x + p: −p for the robot itself, +p_L "
     "for a follower whose leader is relocated, so a box of ∞-radius size, or 2·size when "
-    "both move); Remark 3 holds after each jump (the error is still in Θ_N), which the "
-    "closed loop needs to stay feasible; the bound is on the first step from which the "
-    "error stays in Ω (the metrics' k_omega)")
+    "both move); Remark 3 holds after each jump with the witness plans' margin (the error is "
+    "in Θ_N of the constraints tightened by 1e-6 of E's size, about 6e-5 in the paper), "
+    "which the closed loop needs to stay feasible; the bound is on the first step from "
+    "which the error stays in Ω (the metrics' k_omega). The reachable sets are propagated "
+    "in floating point, each padded outwards by 1e-9 of its scale: a rounding safeguard, "
+    "not an exact enclosure (the region certificate applied at the end is exact for the "
+    "polytope it is given)")
 
 
 def certify_relocations(system: LinearSystem, sets: DesiredSets, Q: ArrayLike, R: ArrayLike,
@@ -586,9 +594,17 @@ def certify_relocations(system: LinearSystem, sets: DesiredSets, Q: ArrayLike, R
                                                                  np.eye(system.n)) else None
     vt: list[Fraction] = []
     k_epoch = 0
+    from segsets.sets import controllable_set
+
+    TN_full = controllable_set(system, sets.Omega, int(N))  # the closed loop stays in Θ_N
+
+    def pad(P: Polytope) -> Polytope:  # float rounding of the set operations: pad outwards
+        return Polytope._trusted(P.A, P.b + PROPAGATION_PAD * max(1.0, float(np.abs(P.b).max())),
+                                 normalised=True)
+
     for k in range(k_last + 1):
         if k in jumps:
-            X = (X + jumps[k]) & TN
+            X = pad(X + jumps[k]) & TN  # Remark 3 (with the witnesses' margin, see above)
         if X.is_empty:
             reasons.append(f"no error can be in Θ_N after the relocation at step {k}")
             return RelocationCertificate(k_last, None, None, None, False, tuple(reasons))
@@ -596,7 +612,7 @@ def certify_relocations(system: LinearSystem, sets: DesiredSets, Q: ArrayLike, R
             # a new epoch: V* <= ṽ_j, j steps after it, for every start in X (ladder descent)
             vt, k_epoch = _epoch_descent(ctx, sets, X, min(levels, 8), polygon, shape), k
         if k < k_last:
-            X = (image(system.A, X) + BU) & system.E & TN
+            X = pad((image(system.A, X) + BU) & system.E & TN_full)
             j = k + 1 - k_epoch
             if cut is not None and vt:
                 X = X & cut.polytope(vt[j] if j < len(vt) else Fraction(0))
