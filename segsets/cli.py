@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from segsets._argtypes import horizon as _horizon_arg
+from segsets._argtypes import number
 from segsets.errors import SegsetsError
 from segsets.limits import MAX_HORIZON, check_horizon
 
@@ -48,15 +49,36 @@ class _Parser(argparse.ArgumentParser):
 
 
 def certify_formation(path: str, horizon: str | None = None,
-                      progress: Callable[[str], None] | None = None) -> dict[str, Any]:
-    """The data of ``segsets certify``: one entry per robot (see the README for fields)."""
-    from segsets.bound import certificate_record, certify, observed_tau
-    from segsets.formation import load_formation
-    from segsets.sets import desired_sets, min_steps
+                      progress: Callable[[str], None] | None = None, *,
+                      region: float | None = None, perturb: str | None = None
+                      ) -> dict[str, Any]:
+    """The data of ``segsets certify``: one entry per robot (see the README for fields).
 
+    ``region`` (an ∞-radius R > 0) adds ``tau_certified_region`` per robot: one τ valid for
+    every start within R of the robot's initial error, intersected with Θ_N.
+    ``perturb`` (the grammar of ``simulate --perturb``) adds ``tau_certified_perturbed``:
+    one τ valid for every relocation the SPEC allows (see
+    :func:`segsets.bound.certify_relocations` for what is assumed).
+    """
+    from segsets.bound import (
+        RELOCATION_ASSUMPTIONS,
+        box_region,
+        certificate_record,
+        certify,
+        certify_region,
+        certify_relocations,
+        observed_tau,
+    )
+    from segsets.formation import load_formation
+    from segsets.polytope import Polytope
+    from segsets.sets import desired_sets, min_steps
+    from segsets.sim import parse_perturbation_spec
+
+    spec = parse_perturbation_spec(perturb) if perturb is not None else None
     fm = load_formation(path)
     system = fm.system
     cache: dict[tuple[float, ...], Any] = {}
+    witness_cache: dict = {}  # robots with the same data share witness plans
 
     def sets_for(e_s: np.ndarray) -> Any:
         key = tuple(np.round(e_s, 12))
@@ -93,12 +115,12 @@ def certify_formation(path: str, horizon: str | None = None,
         if progress:
             progress(f"robot {rb.id}")
         ds = sets_for(rb.e_s)
-        cert = certify(system, ds, rb.Q, rb.R, N, rb.e0, cost=fm.cost)
+        cert = certify(system, ds, rb.Q, rb.R, N, rb.e0, cost=fm.cost, cache=witness_cache)
         tau_obs = None
         if cert.in_feasible_set:
             tau_obs = observed_tau(system, ds, rb.Q, rb.R, N, rb.e0, cost=fm.cost,
                                    min_steps=needs[rb.id])
-        robots.append({
+        entry = {
             "id": rb.id,
             "role": rb.role,
             "leader": rb.leader,
@@ -107,8 +129,47 @@ def certify_formation(path: str, horizon: str | None = None,
             "horizon": N,
             **certificate_record(cert, tau_obs),
             "min_steps": needs[rb.id],
-        })
+        }
+        if region is not None:
+            reg, note = box_region(system, ds, N, rb.e0, float(region))
+            rc = certify_region(system, ds, rb.Q, rb.R, N, reg, cost=fm.cost,
+                                cache=witness_cache, note=note)
+            entry["tau_certified_region"] = rc.tau_certified
+            entry["region"] = {"note": note, "vertices": rc.vertices.tolist(),
+                               "V_upper": None if rc.V_upper is None else float(rc.V_upper),
+                               "tau_bounds": rc.tau_bounds, "reasons": list(rc.reasons)}
+        if spec is not None:
+            moved = {r.id for r in fm.robots} if spec.robots is None else set(spec.robots)
+            unknown = sorted(moved - {r.id for r in fm.robots})
+            if unknown:
+                raise SegsetsError(f"--perturb robots: no robot with id {unknown} in the "
+                                   f"formation")
+            # x <- x + p moves e = x_d − x by −p (own) and by +p_L (a follower's leader)
+            count = int(rb.id in moved) + int(rb.leader is not None and rb.leader in moved)
+            if count == 0:
+                entry["tau_certified_perturbed"] = entry["tau_certified"]
+                entry["perturbed"] = {"jump_radius": 0.0, "note": "not relocated"}
+            else:
+                D = Polytope.cube(system.n, count * spec.size)
+                pc = certify_relocations(system, ds, rb.Q, rb.R, N, rb.e0,
+                                         {int(k): D for k in spec.steps}, cost=fm.cost,
+                                         cache=witness_cache)
+                entry["tau_certified_perturbed"] = pc.tau_certified
+                entry["perturbed"] = {
+                    "jump_radius": count * spec.size, "last_step": pc.last_step,
+                    "region_vertices": None if pc.region is None else pc.region.vertices.tolist(),
+                    "tau_bounds_after_last": None if pc.region_cert is None
+                    else pc.region_cert.tau_bounds,
+                    "reasons": list(pc.reasons)}
+        robots.append(entry)
+    extra: dict[str, Any] = {}
+    if region is not None:
+        extra["region_radius"] = float(region)
+    if spec is not None:
+        extra["perturb"] = spec.describe()
+        extra["perturb_assumptions"] = RELOCATION_ASSUMPTIONS
     return {
+        **extra,
         "formation": fm.name,
         "source": path,
         "cost": fm.cost,
@@ -116,8 +177,11 @@ def certify_formation(path: str, horizon: str | None = None,
         "horizon_from": "auto" if auto else ("file" if horizon in (None, "", "file") else "cli"),
         "lambda": fm.lam,
         "rho": fm.rho,
-        "theorem": "corrected Theorem 1: tau <= floor(V*(e0) / (lambda_min(Q) d_m^2)) + 2 "
-                   "(set reading of (7)); tau_paper is the printed V*/d_m^2 + 1",
+        "theorem": "tau_certified is the smaller of two certified bounds (set reading of (7)): "
+                   "theorem1_corrected, floor(V*(e0) / (lambda_min(Q) d_m^2)) + 2, and "
+                   "ladder, a worst-case descent of V* through sets Theta_1 + rP with exact "
+                   "witness bounds of V* on them; [min_steps, tau_certified] holds every "
+                   "closed-loop arrival step; tau_paper is the printed V*/d_m^2 + 1",
         "robots": robots,
     }
 
@@ -135,15 +199,26 @@ def _fmt(v: Any, nd: int = 3) -> str:
 def _table(out: dict[str, Any]) -> str:
     cols = [("id", "id"), ("role", "role"), ("initial_error", "e0"), ("min_steps", "min_steps"),
             ("in_feasible_set", "in Θ_N"), ("V0", "V0"), ("d_m", "d_m"),
-            ("tau_paper", "τ paper"), ("tau_certified", "τ certified"),
-            ("tau_observed", "τ observed")]
+            ("tau_paper", "τ paper"), ("theorem1_corrected", "τ thm 1"), ("ladder", "τ ladder"),
+            ("tau_certified", "τ certified"), ("tau_observed", "τ observed")]
+    region = any("tau_certified_region" in r for r in out["robots"])
+    if region:
+        cols.append(("tau_certified_region", f"τ region (R = {out.get('region_radius')})"))
+    if "perturb" in out:
+        cols.append(("tau_certified_perturbed", "τ relocated"))
     rows = []
     for r in out["robots"]:
         cells = []
         for key, _ in cols:
-            v = r[key]
+            if key in ("theorem1_corrected", "ladder"):
+                b = r.get("tau_bounds", {}).get(key, {})
+                v = b.get("tau") if b.get("certified") else None
+            else:
+                v = r.get(key)
             if key == "initial_error":
                 v = "(" + ", ".join(f"{x:g}" for x in v) + ")"
+            elif key == "tau_certified" and v is not None:
+                v = f"[{r['min_steps']}, {v}]"
             cells.append(_fmt(v))
         rows.append(cells)
     head = [h for _, h in cols]
@@ -155,16 +230,25 @@ def _table(out: dict[str, Any]) -> str:
     lines += ["  ".join(c.rjust(w[i]) for i, c in enumerate(r)) for r in rows]
     notes = [f"  robot {r['id']}: {'; '.join(r['reasons'])}" for r in out["robots"]
              if r["reasons"]]
+    notes += [f"  robot {r['id']} (region): {'; '.join(r['region']['reasons'])}"
+              for r in out["robots"] if r.get("region", {}).get("reasons")]
+    notes += [f"  robot {r['id']} (relocated): {'; '.join(r['perturbed']['reasons'])}"
+              for r in out["robots"] if r.get("perturbed", {}).get("reasons")]
     if notes:
-        lines += ["", "not certified:", *notes]
+        lines += ["", "not certified (a robot, or one of its bounds), and why:", *notes]
     lines += ["", out["theorem"]]
+    if "perturb" in out:
+        lines += ["", f"τ relocated ({out['perturb']}): the error is in Ω_e from that step on, "
+                      f"for every relocation the SPEC allows, assuming "
+                      f"{out['perturb_assumptions']}"]
     return "\n".join(lines)
 
 
 def _cmd_certify(args: argparse.Namespace) -> int:
     out = certify_formation(args.formation, args.horizon,
                             progress=(lambda s: print(f"certifying {s} ...", file=sys.stderr))
-                            if not args.json and sys.stderr.isatty() else None)
+                            if not args.json and sys.stderr.isatty() else None,
+                            region=args.region, perturb=args.perturb)
     if args.json:
         print(json.dumps(out, indent=2))
     else:
@@ -194,6 +278,14 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--horizon", type=_horizon_arg, default=None, metavar="N|auto",
                    help="horizon N (an integer) or 'auto' (smallest N that makes every robot "
                         "feasible); default: the file's")
+    c.add_argument("--region", metavar="R", type=number("--region", positive=True),
+                   default=None,
+                   help="also certify one τ for every start within ∞-distance R of each "
+                        "robot's initial error (intersected with Θ_N)")
+    c.add_argument("--perturb", metavar="SPEC", default=None,
+                   help="also certify one τ valid for every relocation SPEC allows (the "
+                        "grammar of 'simulate --perturb'; sizes up to the bound, at the "
+                        "listed steps), as long as Remark 3 holds after each")
     c.set_defaults(func=_cmd_certify)
     _register_more(sub)
     return p

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from fractions import Fraction
 
 import numpy as np
@@ -61,7 +62,8 @@ def test_certificate_rechecks_independently(leader):
     assert exact.points_in_halfspaces(ds.phi.A, ds.phi.b, cert.v_witness).ok
     V = set_cost_exact(system, cert.e0, cert.inputs, cert.y_witness, cert.v_witness, Q, R)
     assert V == cert.V0_upper
-    assert cert.tau_certified == corrected_bound(V, cert.d_m_sq_lower, cert.q_lower)
+    assert cert.tau_theorem1 == corrected_bound(V, cert.d_m_sq_lower, cert.q_lower)
+    assert cert.tau_certified == min(cert.tau_theorem1, cert.tau_ladder)
     assert exact.is_positive_definite(Q - np.eye(2) * float(cert.q_lower))
 
 
@@ -70,3 +72,173 @@ def test_certify_singular_Q_not_certified(leader):
     cert = certify(system, ds, np.diag([1.0, 0.0]), np.eye(2), 10, [1.0, 1.0])
     assert not cert.certified
     assert any("positive definite" in r for r in cert.reasons)
+
+
+# ------------------------------------------------------------------ the ladder bound (#12)
+
+from segsets.bound import (  # noqa: E402
+    Ladder,
+    box_region,
+    certify_region,
+    ladder_descent,
+    recheck_ladder,
+)
+
+
+def _float_descent(V0: float, lad: Ladder) -> int:
+    """An independent float re-implementation of the worst-case descent, by bisection on w."""
+    R = [float(r) for r in lad.radii]
+    M = [float(m) for m in lad.M]
+    D, d2, s = float(lad.D), float(lad.delta_sq), float(lad.s)
+
+    def rho(w: float) -> float:  # sup{r : M̄(r) < w}
+        if w > M[-1]:
+            return R[-1]
+        return float(np.interp(w, M, R)) if len(R) > 1 else 0.0
+
+    def h(w: float) -> float:
+        r = rho(w)
+        return w + D * r * r + 2 * s * r + d2
+
+    v, k = V0, 0
+    while v > 0:
+        k += 1
+        if v <= d2:
+            v = 0.0
+            continue
+        lo, hi = 0.0, v
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if h(mid) <= v else (lo, mid)
+        v = lo
+    return k + 1
+
+
+def test_ladder_descent_single_level_closed_form():
+    """With no level above Θ_1 the descent is the δ²-step count: ⌈V0/δ²⌉ + 1."""
+    for V0 in (Fraction(0), Fraction(1, 3), Fraction(1), Fraction(7, 2), Fraction(10)):
+        lad = Ladder("theta1", (Fraction(0),), (Fraction(0),), Fraction(1), Fraction(1),
+                     Fraction(1), 0)
+        want = 1 if V0 == 0 else math.ceil(V0) + 1
+        assert ladder_descent(V0, lad) == want
+
+
+@pytest.mark.parametrize("V0", [Fraction(5), Fraction(41), Fraction(50), Fraction(1000)])
+def test_ladder_descent_matches_float_recursion(V0):
+    lad = Ladder("q_polygon", (Fraction(0), Fraction(1), Fraction(2), Fraction(4)),
+                 (Fraction(0), Fraction(10), Fraction(40), Fraction(300)), Fraction(1),
+                 Fraction(1, 4), Fraction(1, 2), 0)
+    exact_tau, float_tau = ladder_descent(V0, lad), _float_descent(float(V0), lad)
+    assert float_tau <= exact_tau <= float_tau + 1
+    assert ladder_descent(V0 + 1, lad) >= exact_tau  # monotone in V0
+
+
+def test_ladder_descent_rejects_negative():
+    lad = Ladder("theta1", (Fraction(0),), (Fraction(0),), Fraction(1), Fraction(1),
+                 Fraction(1), 0)
+    with pytest.raises(DimensionError):
+        ladder_descent(Fraction(-1), lad)
+
+
+def test_nondiagonal_Q_witness_uses_Q_projections():
+    """Issue #12: with Euclidean projections V0_upper was 33.95 for V* = 27.0 here."""
+    system = LinearSystem.integrator(0.2, 2.5, 50.0)
+    ds = desired_sets(system, [0.0, 0.0], 0.5, 0.65)
+    Q = np.array([[10.0, 8.0], [8.0, 10.0]])
+    cert = certify(system, ds, Q, np.eye(2), 10, [3.0, -2.0])
+    assert cert.certified
+    assert cert.V0 <= float(cert.V0_upper) <= cert.V0 * (1 + 1e-3)
+    assert cert.tau_ladder is not None and cert.tau_ladder < cert.tau_theorem1
+
+
+def test_ladder_bound_holds_and_is_tight(leader):
+    system, ds = leader
+    Q, R = 15 * np.eye(2), 10 * np.eye(2)
+    for e0 in ([3.0, -2.0], [1.2, 0.4]):
+        cert = certify(system, ds, Q, R, 10, e0)
+        run = nominal_run(FiniteTimeMPC(system, ds.Omega, ds.phi, Q, R, 10), e0,
+                          omega=ds.Omega)
+        assert cert.tau_bounds["ladder"]["certified"]
+        assert cert.min_steps <= run.tau <= cert.tau_ladder <= 2 * run.tau + 2
+        assert cert.tau_certified == min(cert.tau_ladder, cert.tau_theorem1)
+        lad = cert.ladder
+        assert lad.radii[0] == 0 and lad.M[0] == 0 and list(lad.M) == sorted(lad.M)
+        checks = recheck_ladder(lad, system, ds, Q, R)  # exact, no solver
+        assert all(checks.values()), checks
+        assert ladder_descent(cert.V0_upper, lad) == cert.tau_ladder
+
+
+def test_recheck_ladder_catches_a_tampered_level(leader):
+    """The solver-free re-check is not vacuous: a lowered M_i or a moved vertex fails it."""
+    import dataclasses
+
+    system, ds = leader
+    Q, R = 15 * np.eye(2), 10 * np.eye(2)
+    lad = certify(system, ds, Q, R, 10, [3.0, -2.0]).ladder
+    M = list(lad.M)
+    M[-1] = M[-1] / 2
+    assert not recheck_ladder(dataclasses.replace(lad, M=tuple(M)), system, ds, Q, R)[
+        "plans_and_costs"]
+    (x, U, Y, Vp), *rest = lad.witnesses[0]
+    moved = ((tuple(v + Fraction(1, 8) for v in x), U, Y, Vp), *rest)
+    bad = dataclasses.replace(lad, witnesses=(moved, *lad.witnesses[1:]))
+    assert not recheck_ladder(bad, system, ds, Q, R)["vertices"]
+    assert not recheck_ladder(dataclasses.replace(lad, D=lad.D * 2), system, ds, Q, R)["D"]
+
+
+def test_region_certificate_covers_its_starts(leader):
+    system, ds = leader
+    Q, R = 15 * np.eye(2), 10 * np.eye(2)
+    reg, note = box_region(system, ds, 10, [3.0, -2.0], 0.5)
+    rc = certify_region(system, ds, Q, R, 10, reg, note=note)
+    assert rc.certified and rc.tau_certified == min(
+        b["tau"] for b in rc.tau_bounds.values() if b["certified"])
+    mpc = FiniteTimeMPC(system, ds.Omega, ds.phi, Q, R, 10)
+    rng = np.random.default_rng(0)
+    pts = list(rc.vertices) + [reg.vertices.T @ rng.dirichlet(np.ones(len(reg.vertices)))
+                               for _ in range(4)]
+    for x in pts:
+        assert nominal_run(mpc, x, omega=ds.Omega).tau <= rc.tau_certified
+
+
+def test_region_with_a_start_outside_theta_N_is_not_certified(leader):
+    system, ds = leader
+    rc = certify_region(system, ds, 15 * np.eye(2), 10 * np.eye(2), 3,
+                        np.array([[0.5, 0.0], [9.0, 0.0], [0.5, 1.0]]))
+    assert not rc.certified and rc.tau_certified is None
+    assert any("no witness plan" in r for r in rc.reasons)
+
+
+def test_box_region_clips_to_theta_N(leader):
+    system, ds = leader
+    reg, note = box_region(system, ds, 3, [1.5, 0.0], 1.0)
+    assert "clipped" in note and reg.vertices[:, 0].max() < 1.6
+    with pytest.raises(DimensionError):
+        box_region(system, ds, 3, [1.5, 0.0], 0.0)
+
+
+def test_relocation_certificate_bounds_simulate_perturb(tmp_path):
+    """`simulate --perturb SPEC` (nominal: no collision constraints, no noise) never settles
+    in Ω later than `certify --perturb SPEC` says, on several seeds and both kinds."""
+    from _formations import SMALL
+
+    from segsets.cli import certify_formation
+    from segsets.formation import load_formation
+    from segsets.metrics import evaluate
+    from segsets.sim import parse_perturbation_spec, simulate
+
+    f = tmp_path / "small.toml"
+    f.write_text(SMALL)
+    spec_text = "robots=all;steps=2,4;size=0.3"
+    out = certify_formation(str(f), perturb=spec_text)
+    bound = {r["id"]: r["tau_certified_perturbed"] for r in out["robots"]}
+    assert all(v is not None for v in bound.values()), out["robots"]
+    assert "Remark 3" in out["perturb_assumptions"]
+    fm = load_formation(str(f))
+    ids = [rb.id for rb in fm.robots]
+    for seed, kind in ((0, "box"), (1, "box"), (2, "edge"), (3, "edge")):
+        spec = parse_perturbation_spec(f"{spec_text};seed={seed};kind={kind}")
+        res = simulate(fm, collision=False, perturbations=spec.draw(ids), horizon=out["horizon"])
+        assert all(c.in_theta_N for c in res.remark3)
+        for rm in evaluate(res).robots:
+            assert rm.k_omega is not None and rm.k_omega <= bound[rm.id], (seed, kind, rm.id)

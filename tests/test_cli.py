@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import pytest
+from _formations import SMALL
 
 from segsets.cli import main
 
@@ -57,3 +58,24 @@ def test_unknown_command_exit_2(capsys):
     """A usage error is returned as status 2 (main never raises SystemExit)."""
     assert main(["frobnicate"]) == 2
     assert capsys.readouterr().err.count("\n") == 1
+
+
+def test_certify_reports_both_bounds_and_region(capsys, tmp_path):
+    """tau_certified is the smaller certified bound of tau_bounds; --region adds one τ per robot
+    for every start within R (each vertex of the region has a witness)."""
+    f = tmp_path / "small.toml"
+    f.write_text(SMALL)
+    assert main(["certify", str(f), "--json", "--region", "0.5"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["region_radius"] == 0.5
+    for r in out["robots"]:
+        b = r["tau_bounds"]
+        assert set(b) == {"theorem1_corrected", "ladder"}
+        assert r["tau_certified"] == min(v["tau"] for v in b.values() if v["certified"])
+        assert r["min_steps"] <= r["tau_observed"] <= b["ladder"]["tau"]
+        assert b["ladder"]["tau"] <= 1.5 * r["tau_observed"] + 2
+        assert r["tau_observed"] <= r["tau_certified_region"]
+    assert main(["certify", str(f), "--region", "0.5"]) == 0
+    table = capsys.readouterr().out
+    assert "τ ladder" in table and "τ region (R = 0.5)" in table
+    assert f"[{out['robots'][0]['min_steps']}, {out['robots'][0]['tau_certified']}]" in table
