@@ -205,9 +205,12 @@ print(f"held-out simulated windows ({len(Wh)}): decentralised {np.round(real_dec
 
 # %%
 perts = PAPER_PERTURBATION.draw([rb.id for rb in fm.robots])
-modes = {"no AMS": None, "heuristic (3)": HeuristicTrigger(), "Hoeffding": b.hoeffding_trigger(),
-         "centralised Chernoff": b.centralised_trigger(),
-         "decentralised Chernoff": b.decentralised_trigger()}
+# the paper's feed rule (statistic only); for the default "capped" rule see
+# verification/test_ams_convergence_rule.py
+modes = {"no AMS": None, "heuristic (3)": HeuristicTrigger(rule="paper"),
+         "Hoeffding": b.hoeffding_trigger(rule="paper"),
+         "centralised Chernoff": b.centralised_trigger(rule="paper"),
+         "decentralised Chernoff": b.decentralised_trigger(rule="paper")}
 T = 40 if FAST else 60
 runs = {}
 for name, trig in modes.items():

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cache
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -107,10 +108,11 @@ def make_trigger(method: str, fast: bool, w: int = W) -> Any:
     if method == "off":
         return None
     if method == "heuristic":
-        return HeuristicTrigger()
+        return HeuristicTrigger(rule="paper")
     b = bounds(fast, GAMMA, w)
+    # Table IV and Figs. 3-4 evaluate the paper's feed rule (statistic only)
     return {"hoeffding": b.hoeffding_trigger, "centralised": b.centralised_trigger,
-            "decentralised": b.decentralised_trigger}[method]()
+            "decentralised": b.decentralised_trigger}[method](rule="paper")
 
 
 def paper_relocations() -> tuple:
@@ -136,3 +138,70 @@ def profiles(result: Any, index: int) -> tuple[np.ndarray, np.ndarray]:
     """``‖u[k]‖`` (k = 0..T−1) and ``‖(u[k+1] − u[k]) / h‖`` (k = 0..T−2) of one robot."""
     u = np.asarray(result.u[:, index], dtype=float)
     return np.linalg.norm(u, axis=1), np.linalg.norm(np.diff(u, axis=0) / result.h, axis=1)
+
+
+# --------------------------------------------------------------------------- convergence seeds
+
+
+def readme_convergence(seeds: int = 20, *, rule: str | None = None, fast: bool = False,
+                       trigger: str = "decentralised", threshold: str = "chernoff",
+                       echo: bool = True) -> list[dict[str, Any]]:
+    """The README's AMS example on ``seeds`` noise seeds: does every robot converge?
+
+    ``segsets ams calibrate scenarios/paper_simulation.toml --gamma 0.01 --window 3
+    --horizon 41`` (24 nominal runs × 60 steps, seed 0; fast: 4 × 30), then, for every seed
+    s, ``segsets simulate ... --perturb paper --noise 0.05 --horizon 41 --ams TRIGGER
+    --bounds ... --seed s`` (run until settled, at most 400 steps). ``rule`` is the feed
+    rule (default :data:`segsets.ams.DEFAULT_AMS_RULE`). Returns one row per seed: steps,
+    whether every robot converged, the robots that did not, and the measured feeds.
+    """
+    from segsets.ams import DEFAULT_AMS_RULE
+    from segsets.calibrate import calibrate
+    from segsets.metrics import evaluate
+    from segsets.sim import simulate
+
+    s = setting()
+    runs, steps = FAST_CAL if fast else FULL_CAL
+    b = calibrate(s.formation, gamma=GAMMA, window=W, runs=runs, steps=steps,
+                  noise_std=s.noise, seed=CAL_SEED, horizon=s.horizon, progress=False,
+                  sets=s.sets)
+    rule = DEFAULT_AMS_RULE if rule is None else rule
+    rows = []
+    for seed in range(seeds):
+        trig = b.trigger(trigger, threshold=threshold, rule=rule)
+        res = simulate(s.formation, collision=True, perturbations=paper_relocations(),
+                       noise_std=s.noise, rng=seed, horizon=s.horizon, sets=s.sets,
+                       trigger=trig)
+        met = evaluate(res)
+        bad = [int(r.id) for r in met.robots if r.k_omega is None]
+        row = {"seed": seed, "rule": rule, "trigger": trigger, "threshold": threshold,
+               "steps": int(res.steps), "all_converged": bool(met.all_converged),
+               "not_converged": bad, "measured_share": float(np.mean(res.trigger[1:]))}
+        rows.append(row)
+        if echo:
+            print(f"seed {seed:>2}: {row['steps']:>3} steps, every robot converged: "
+                  f"{'yes' if row['all_converged'] else 'NO ' + str(bad)}, measured fed "
+                  f"{100 * row['measured_share']:.0f}% of robot-steps", flush=True)
+    return rows
+
+
+if __name__ == "__main__":  # pragma: no cover - a script
+    import argparse
+    import json
+
+    ap = argparse.ArgumentParser(description="The README's AMS example on many noise seeds.")
+    ap.add_argument("--seeds", type=int, default=20)
+    ap.add_argument("--rule", default=None)
+    ap.add_argument("--trigger", default="decentralised")
+    ap.add_argument("--threshold", default="chernoff")
+    ap.add_argument("--fast", action="store_true")
+    ap.add_argument("--json", default=None, help="write the rows as JSON here")
+    a = ap.parse_args()
+    out = readme_convergence(a.seeds, rule=a.rule, fast=a.fast, trigger=a.trigger,
+                             threshold=a.threshold)
+    ok = sum(r["all_converged"] for r in out)
+    print(f"{a.trigger} / {a.threshold} / rule {out[0]['rule']}: every robot converged on "
+          f"{ok} of {len(out)} seeds; steps min {min(r['steps'] for r in out)}, max "
+          f"{max(r['steps'] for r in out)}")
+    if a.json:
+        Path(a.json).write_text(json.dumps(out, indent=1))

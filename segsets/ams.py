@@ -24,6 +24,11 @@ reconstruction described in ``docs/paper_notes.md``:
   :class:`HeuristicTrigger`, :class:`HoeffdingTrigger`, :class:`AlwaysMeasured`);
   ``True`` for robot *i* means "feed the MPC the measured state of robot *i*
   this step", ``False`` means "feed it the prediction ``e_i[1|k−1]``";
+* the **feed rule** of every trigger (``rule=``, :data:`AMS_RULES`): ``"paper"`` feeds the
+  measurement only when the statistic fires; ``"capped"`` (the default) also feeds it
+  whenever a robot has been fed ``max_predicted`` predictions in a row — the paper's rule
+  can keep a small offset invisible for ever, the capped one provably cannot
+  (``verification/test_ams_convergence_rule.py``);
 * the offline **calibration** :func:`calibrate_from_deviations` and its result
   :class:`AMSBounds`, stored as JSON (:mod:`segsets.calibrate` makes the nominal runs);
 * the **detection delay** D_t of Table IV, :func:`detection_delay`.
@@ -71,12 +76,16 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import brentq, minimize_scalar
 
-from segsets.errors import DimensionError
+from segsets.errors import DimensionError, ParameterError
 
 __all__ = [
+    "AMS_RULES",
     "COV_TOL",
+    "DEFAULT_AMS_RULE",
+    "DEFAULT_MAX_PREDICTED",
     "HEURISTIC_THRESHOLD",
     "IDENTITY_RTOL",
+    "THRESHOLD_METHODS",
     "AMSBounds",
     "AlwaysMeasured",
     "CentralisedChernoff",
@@ -100,6 +109,24 @@ __all__ = [
 
 #: The paper's fixed heuristic threshold on δ̄ (Table IV, method of its ref. [9]).
 HEURISTIC_THRESHOLD: float = 3.0
+
+#: Feed rules of the triggers (``rule=``). ``"paper"``: feed the measurement only when the
+#: statistic reaches its threshold (Sec. IV as reconstructed) — a small lasting offset between
+#: a robot's true and predicted error can then stay below the threshold for ever and the robot
+#: never re-converges (kept as a test). ``"capped"``: the same, and in addition the measurement
+#: is fed whenever a robot has been fed predictions for ``max_predicted`` steps in a row, so no
+#: prediction is ever fed more than ``max_predicted`` consecutive steps
+#: (``verification/test_ams_convergence_rule.py`` proves what that keeps).
+AMS_RULES: tuple[str, ...] = ("capped", "paper")
+
+#: Threshold methods of the Chernoff-statistic triggers (:meth:`AMSBounds.thresholds`).
+THRESHOLD_METHODS: tuple[str, ...] = ("chernoff", "exact", "empirical")
+
+#: The default feed rule of every trigger.
+DEFAULT_AMS_RULE: str = "capped"
+
+#: Default ``K`` of the capped rule: at most this many predictions in a row per robot.
+DEFAULT_MAX_PREDICTED: int = 5
 
 #: Relative tolerance of the symmetry and PSD checks on Σ and M: an entry of
 #: ``Σ − Σᵀ`` or a negative eigenvalue up to ``COV_TOL · max|·|`` is accepted as
@@ -849,14 +876,75 @@ def _check_step(deviations_k: ArrayLike, n: int | None) -> FloatArray:
     return x
 
 
+def _check_rule(rule: Any, max_predicted: Any) -> tuple[str, int]:
+    """Validate ``rule`` and ``max_predicted`` of a trigger (ParameterError naming the argument)."""
+    if not isinstance(rule, str) or rule not in AMS_RULES:
+        raise ParameterError(f"rule must be one of {', '.join(map(repr, AMS_RULES))}; "
+                             f"got {rule!r}")
+    if isinstance(max_predicted, bool) or not isinstance(max_predicted, int | np.integer):
+        raise ParameterError(f"max_predicted must be an integer >= 0; got {max_predicted!r}")
+    if max_predicted < 0:
+        raise ParameterError(f"max_predicted must be >= 0; got {max_predicted}")
+    return rule, int(max_predicted)
+
+
+class _FeedCap:
+    """The capped rule's counter: consecutive predicted feeds per robot.
+
+    ``apply(fire)`` returns ``fire | (run >= K)`` under ``rule="capped"`` (``fire`` under
+    ``"paper"``), records which robots were fed only because of the cap in
+    ``last_forced``, and advances the counters: 0 for a robot fed its measurement, +1 for
+    one fed its prediction. Hence under ``"capped"`` no robot is fed a prediction in more
+    than ``K`` consecutive updates, whatever the statistic does.
+    """
+
+    def __init__(self, n: int, rule: str, max_predicted: int) -> None:
+        self.rule, self.max_predicted = rule, max_predicted
+        self._run = np.zeros(n, dtype=np.int64)
+        self.last_forced: BoolArray = np.zeros(n, dtype=bool)
+
+    def apply(self, fire: BoolArray) -> BoolArray:
+        fire = np.asarray(fire, dtype=bool)
+        if self.rule == "capped":
+            forced = (self._run >= self.max_predicted) & ~fire
+            fire = fire | forced
+        else:
+            forced = np.zeros_like(fire)
+        self.last_forced = forced
+        self._run = np.where(fire, 0, self._run + 1)
+        return fire
+
+    def reset(self) -> None:
+        self._run[:] = 0
+        self.last_forced = np.zeros_like(self.last_forced)
+
+
 class _WindowTrigger:
     """Shared ring-buffer handling of the window-based triggers."""
 
-    def __init__(self, n: int, w: int) -> None:
+    def __init__(self, n: int, w: int, *, rule: str = DEFAULT_AMS_RULE,
+                 max_predicted: int = DEFAULT_MAX_PREDICTED) -> None:
+        rule, K = _check_rule(rule, max_predicted)
         self._n = n
         self._w = w
         self._ring = _Ring(n, w)
+        self._cap = _FeedCap(n, rule, K)
         self.last_statistic: FloatArray = np.full(self._stat_shape(), np.nan)
+
+    @property
+    def rule(self) -> str:
+        """Feed rule, ``"capped"`` or ``"paper"`` (see :data:`AMS_RULES`)."""
+        return self._cap.rule
+
+    @property
+    def max_predicted(self) -> int:
+        """``K`` of the capped rule (unused under ``"paper"``)."""
+        return self._cap.max_predicted
+
+    @property
+    def last_forced(self) -> BoolArray:
+        """Robots fed their measurement at the last update only because of the cap."""
+        return self._cap.last_forced
 
     def _stat_shape(self) -> tuple[int, ...]:
         return (self._n,)
@@ -877,23 +965,27 @@ class _WindowTrigger:
         return self._ring.ordered() if self._ring.full else None
 
     def reset(self) -> None:
-        """Empty the window; the next ``w − 1`` updates cannot fire."""
+        """Empty the window and the cap's counters; the next ``w − 1`` updates cannot fire
+        on the statistic."""
         self._ring.clear()
+        self._cap.reset()
         self.last_statistic = np.full(self._stat_shape(), np.nan)
 
     def update(self, deviations_k: ArrayLike) -> BoolArray:
-        """Push ``δ̄[k]`` (shape ``(n_robots,)``) and return which robots trigger.
+        """Push ``δ̄[k]`` (shape ``(n_robots,)``) and return which robots are fed their
+        measurement.
 
-        Nothing fires, and ``last_statistic`` is NaN, until the window is full.
+        The statistic cannot fire, and ``last_statistic`` is NaN, until the window is
+        full; under ``rule="capped"`` the cap still applies then.
         """
         x = _check_step(deviations_k, self._n)
         self._ring.push(x)
         if not self._ring.full:
             self.last_statistic = np.full(self._stat_shape(), np.nan)
-            return np.zeros(self._n, dtype=bool)
+            return self._cap.apply(np.zeros(self._n, dtype=bool))
         stat = self._statistic(self._ring.ordered())
         self.last_statistic = stat
-        return self._fire(stat)
+        return self._cap.apply(self._fire(stat))
 
     def _statistic(self, window: FloatArray) -> FloatArray:  # pragma: no cover - abstract
         raise NotImplementedError
@@ -929,6 +1021,10 @@ class DecentralisedChernoff(_WindowTrigger):
         Window length.
     M : array_like, shape (w, w) or (n, w, w), optional, keyword-only
         Weights (identity when omitted).
+    rule : {"capped", "paper"}, keyword-only
+        Feed rule (:data:`AMS_RULES`); default :data:`DEFAULT_AMS_RULE`.
+    max_predicted : int, keyword-only
+        ``K`` of the capped rule (:data:`DEFAULT_MAX_PREDICTED`).
 
     Examples
     --------
@@ -941,7 +1037,8 @@ class DecentralisedChernoff(_WindowTrigger):
     array([0.02, 1.62])
     """
 
-    def __init__(self, alpha: ArrayLike, mu: ArrayLike, w: int, *, M: ArrayLike | None = None):
+    def __init__(self, alpha: ArrayLike, mu: ArrayLike, w: int, *, M: ArrayLike | None = None,
+                 rule: str = DEFAULT_AMS_RULE, max_predicted: int = DEFAULT_MAX_PREDICTED):
         w = _check_window_length(w)
         a = _as_float_array(alpha, "alpha")
         if a.ndim != 1 or a.size == 0:
@@ -954,7 +1051,7 @@ class DecentralisedChernoff(_WindowTrigger):
         self.alpha = _readonly(a)
         self.mu = _readonly(m)
         self.M = _per_robot_weights(M, a.shape[0], w)
-        super().__init__(a.shape[0], w)
+        super().__init__(a.shape[0], w, rule=rule, max_predicted=max_predicted)
 
     def _statistic(self, window: FloatArray) -> FloatArray:
         c = window - self.mu
@@ -983,6 +1080,10 @@ class CentralisedChernoff(_WindowTrigger):
         Window length; ``n = len(mu) / w``.
     M : array_like, shape (n·w, n·w), optional, keyword-only
         Weight (identity when omitted).
+    rule : {"capped", "paper"}, keyword-only
+        Feed rule (:data:`AMS_RULES`); default :data:`DEFAULT_AMS_RULE`.
+    max_predicted : int, keyword-only
+        ``K`` of the capped rule (:data:`DEFAULT_MAX_PREDICTED`).
 
     Examples
     --------
@@ -993,7 +1094,8 @@ class CentralisedChernoff(_WindowTrigger):
     [True, True]
     """
 
-    def __init__(self, alpha: float, mu: ArrayLike, w: int, *, M: ArrayLike | None = None):
+    def __init__(self, alpha: float, mu: ArrayLike, w: int, *, M: ArrayLike | None = None,
+                 rule: str = DEFAULT_AMS_RULE, max_predicted: int = DEFAULT_MAX_PREDICTED):
         w = _check_window_length(w)
         a = float(_as_float_array(alpha, "alpha"))
         if not a > 0.0:
@@ -1013,7 +1115,7 @@ class CentralisedChernoff(_WindowTrigger):
             self.M: FloatArray | None = _readonly(Mm)
         else:
             self.M = None
-        super().__init__(d // w, w)
+        super().__init__(d // w, w, rule=rule, max_predicted=max_predicted)
 
     def _stat_shape(self) -> tuple[int, ...]:
         return ()
@@ -1037,6 +1139,10 @@ class HoeffdingTrigger(_WindowTrigger):
         Per-robot thresholds on the window mean.
     w : int
         Window length.
+    rule : {"capped", "paper"}, keyword-only
+        Feed rule (:data:`AMS_RULES`); default :data:`DEFAULT_AMS_RULE`.
+    max_predicted : int, keyword-only
+        ``K`` of the capped rule (:data:`DEFAULT_MAX_PREDICTED`).
 
     Examples
     --------
@@ -1045,13 +1151,14 @@ class HoeffdingTrigger(_WindowTrigger):
     [False, False, True, False]
     """
 
-    def __init__(self, thresholds: ArrayLike, w: int):
+    def __init__(self, thresholds: ArrayLike, w: int, *, rule: str = DEFAULT_AMS_RULE,
+                 max_predicted: int = DEFAULT_MAX_PREDICTED):
         w = _check_window_length(w)
         t = _as_float_array(thresholds, "thresholds")
         if t.ndim != 1 or t.size == 0:
             raise DimensionError(f"thresholds must have shape (n_robots,); got {t.shape}")
         self.thresholds = _readonly(t)
-        super().__init__(t.shape[0], w)
+        super().__init__(t.shape[0], w, rule=rule, max_predicted=max_predicted)
 
     def _statistic(self, window: FloatArray) -> FloatArray:
         return window.mean(axis=1)
@@ -1072,6 +1179,10 @@ class HeuristicTrigger:
         Fixed threshold on δ̄ (default :data:`HEURISTIC_THRESHOLD` = 3).
     n_robots : int, optional, keyword-only
         Number of robots; inferred from the first update when omitted.
+    rule : {"capped", "paper"}, keyword-only
+        Feed rule (:data:`AMS_RULES`); default :data:`DEFAULT_AMS_RULE`.
+    max_predicted : int, keyword-only
+        ``K`` of the capped rule (:data:`DEFAULT_MAX_PREDICTED`).
 
     Examples
     --------
@@ -1080,11 +1191,14 @@ class HeuristicTrigger:
     [False, True, True]
     """
 
-    def __init__(self, *, threshold: float = HEURISTIC_THRESHOLD, n_robots: int | None = None):
+    def __init__(self, *, threshold: float = HEURISTIC_THRESHOLD, n_robots: int | None = None,
+                 rule: str = DEFAULT_AMS_RULE, max_predicted: int = DEFAULT_MAX_PREDICTED):
         th = float(_as_float_array(threshold, "threshold"))
         self.threshold = th
+        self.rule, self.max_predicted = _check_rule(rule, max_predicted)
         self._n0 = None if n_robots is None else _check_window_length(n_robots, "n_robots")
         self._n = self._n0
+        self._cap: _FeedCap | None = None
         self.last_statistic: FloatArray = np.full((self._n or 0,), np.nan)
 
     @property
@@ -1092,16 +1206,24 @@ class HeuristicTrigger:
         """Number of robots (None before the first update when not given)."""
         return self._n
 
+    @property
+    def last_forced(self) -> BoolArray:
+        """Robots fed their measurement at the last update only because of the cap."""
+        return self._cap.last_forced if self._cap is not None else np.zeros(self._n or 0, bool)
+
     def update(self, deviations_k: ArrayLike) -> BoolArray:
         """Return ``δ̄[k] ≥ threshold`` per robot."""
         x = _check_step(deviations_k, self._n)
         self._n = x.shape[0]
+        if self._cap is None:
+            self._cap = _FeedCap(self._n, self.rule, self.max_predicted)
         self.last_statistic = x.copy()
-        return x >= self.threshold
+        return self._cap.apply(x >= self.threshold)
 
     def reset(self) -> None:
-        """Forget the last statistic (and an inferred robot count)."""
+        """Forget the last statistic, the cap's counters (and an inferred robot count)."""
         self._n = self._n0
+        self._cap = None
         self.last_statistic = np.full((self._n or 0,), np.nan)
 
 
@@ -1303,17 +1425,54 @@ class AMSBounds(_ArrayRecord):
         """Number of robots."""
         return int(self.alpha.shape[0])
 
-    def decentralised_trigger(self) -> DecentralisedChernoff:
-        """A fresh :class:`DecentralisedChernoff` with these α_i, μ̂_i and w."""
-        return DecentralisedChernoff(self.alpha, self.mu, self.w)
+    def decentralised_trigger(self, *, threshold: str = "chernoff",
+                              rule: str = DEFAULT_AMS_RULE,
+                              max_predicted: int = DEFAULT_MAX_PREDICTED
+                              ) -> DecentralisedChernoff:
+        """A fresh :class:`DecentralisedChernoff` with these α_i (of ``threshold``), μ̂_i, w."""
+        alpha, mu = self.thresholds(threshold, central=False)
+        return DecentralisedChernoff(alpha, mu, self.w, rule=rule,
+                                     max_predicted=max_predicted)
 
-    def centralised_trigger(self) -> CentralisedChernoff:
-        """A fresh :class:`CentralisedChernoff` with this α, stacked μ̂ and w."""
-        return CentralisedChernoff(self.alpha_central, self.mu_central, self.w)
+    def centralised_trigger(self, *, threshold: str = "chernoff",
+                            rule: str = DEFAULT_AMS_RULE,
+                            max_predicted: int = DEFAULT_MAX_PREDICTED) -> CentralisedChernoff:
+        """A fresh :class:`CentralisedChernoff` with this α (of ``threshold``), stacked μ̂, w."""
+        alpha, mu = self.thresholds(threshold, central=True)
+        return CentralisedChernoff(alpha, mu, self.w, rule=rule, max_predicted=max_predicted)
 
-    def hoeffding_trigger(self) -> HoeffdingTrigger:
+    def hoeffding_trigger(self, *, rule: str = DEFAULT_AMS_RULE,
+                          max_predicted: int = DEFAULT_MAX_PREDICTED) -> HoeffdingTrigger:
         """A fresh :class:`HoeffdingTrigger` with these thresholds and w."""
-        return HoeffdingTrigger(self.hoeffding, self.w)
+        return HoeffdingTrigger(self.hoeffding, self.w, rule=rule, max_predicted=max_predicted)
+
+    def trigger(self, kind: str, *, threshold: str = "chernoff", rule: str = DEFAULT_AMS_RULE,
+                max_predicted: int = DEFAULT_MAX_PREDICTED) -> Any:
+        """A fresh trigger of ``kind`` ("decentralised", "centralised" or "hoeffding")."""
+        if kind == "decentralised":
+            return self.decentralised_trigger(threshold=threshold, rule=rule,
+                                              max_predicted=max_predicted)
+        if kind == "centralised":
+            return self.centralised_trigger(threshold=threshold, rule=rule,
+                                            max_predicted=max_predicted)
+        if kind == "hoeffding":
+            return self.hoeffding_trigger(rule=rule, max_predicted=max_predicted)
+        raise ParameterError(f"kind must be 'decentralised', 'centralised' or 'hoeffding'; "
+                             f"got {kind!r}")
+
+    def thresholds(self, threshold: str = "chernoff", *, central: bool = False
+                   ) -> tuple[Any, FloatArray]:
+        """``(α, μ̂)`` of one threshold method, per robot or (``central``) stacked.
+
+        Raises
+        ------
+        ParameterError
+            ``threshold`` is not one of :data:`THRESHOLD_METHODS`.
+        """
+        if threshold == "chernoff":
+            return (self.alpha_central, self.mu_central) if central else (self.alpha, self.mu)
+        raise ParameterError(f"threshold must be one of {', '.join(map(repr, THRESHOLD_METHODS))}"
+                             f"; got {threshold!r}")
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-ready dictionary (arrays as nested lists)."""

@@ -7,6 +7,7 @@
                           [--steps T] [--spread X] [--workers W] [--no-collision] [--force]
 
     segsets simulate SCENARIO.toml --out DIR --ams MODE [--bounds bounds.json]
+                     [--ams-rule capped|paper] [--max-predicted K]
                      [--heuristic-threshold X] ...
 
 ``ams calibrate`` runs :func:`segsets.calibrate.calibrate` (nominal runs with measurement
@@ -22,6 +23,13 @@ noise from varied starts, no relocations) and writes the bounds as JSON, atomica
 ``hoeffding``             :class:`~segsets.ams.HoeffdingTrigger` (baseline)    ``--bounds``
 ``heuristic``             :class:`~segsets.ams.HeuristicTrigger`, threshold 3  —
 ========================  ===================================================  ==========
+
+Feed rule (``--ams-rule``): ``capped`` (default) feeds the measurement whenever the statistic
+fires *and* whenever a robot has been fed predictions for ``--max-predicted`` K (default 5)
+steps in a row, which keeps every robot's convergence (proof and assumptions in
+``verification/test_ams_convergence_rule.py``); ``paper`` feeds it only when the statistic
+fires — a small lasting offset can then stay invisible for ever and the robot ends outside
+Ω_e.
 
 Noise and the horizon: ``simulate`` solves its first MPC problem on the *measured* error.
 On the paper's scenario the smallest feasible horizon, 40, leaves no margin (the leaders'
@@ -119,6 +127,14 @@ def ams_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--bounds", metavar="FILE", default=None,
                    help="AMS bounds JSON from 'segsets ams calibrate' (decentralised, "
                         "centralised, hoeffding)")
+    g.add_argument("--ams-rule", dest="ams_rule", choices=("capped", "paper"), default="capped",
+                   help="feed rule: capped = also feed the measurement after K predictions in "
+                        "a row (default; keeps convergence, see "
+                        "verification/test_ams_convergence_rule.py); paper = only when the "
+                        "statistic fires")
+    g.add_argument("--max-predicted", dest="max_predicted",
+                   type=nonneg_int("--max-predicted"), default=None, metavar="K",
+                   help="K of --ams-rule capped (default 5)")
     g.add_argument("--heuristic-threshold", dest="heuristic_threshold",
                    type=number("--heuristic-threshold", positive=True), default=None,
                    metavar="X", help="threshold on δ̄ of --ams heuristic (default 3, the "
@@ -133,9 +149,15 @@ def ams_trigger(args: argparse.Namespace, formation: Any, sets: Any) -> Any:
     ParameterError
         See the module docstring.
     """
-    from segsets.ams import HEURISTIC_THRESHOLD, HeuristicTrigger
+    from segsets.ams import DEFAULT_MAX_PREDICTED, HEURISTIC_THRESHOLD, HeuristicTrigger
 
     mode = getattr(args, "ams", "off") or "off"
+    rule = getattr(args, "ams_rule", "capped") or "capped"
+    K = getattr(args, "max_predicted", None)
+    if K is not None and rule != "capped":
+        raise ParameterError(f"--max-predicted: only used with --ams-rule capped (got "
+                             f"--ams-rule {rule})")
+    feed = {"rule": rule, "max_predicted": DEFAULT_MAX_PREDICTED if K is None else K}
     bounds_path = getattr(args, "bounds", None)
     thr = getattr(args, "heuristic_threshold", None)
     if thr is not None and mode != "heuristic":
@@ -151,18 +173,14 @@ def ams_trigger(args: argparse.Namespace, formation: Any, sets: Any) -> Any:
         return None
     if mode == "heuristic":
         return HeuristicTrigger(threshold=HEURISTIC_THRESHOLD if thr is None else thr,
-                                n_robots=len(formation.robots))
+                                n_robots=len(formation.robots), **feed)
     b = load_bounds(bounds_path, [rb.id for rb in formation.robots])
     noise = b.provenance.get("noise_std")
     run_noise = getattr(args, "noise", None)
     if noise is not None and run_noise is not None and float(noise) != float(run_noise):
         print(f"note: --bounds {bounds_path} was calibrated with measurement noise σ = "
               f"{float(noise):g}; this run uses --noise {float(run_noise):g}", file=sys.stderr)
-    if mode == "decentralised":
-        return b.decentralised_trigger()
-    if mode == "centralised":
-        return b.centralised_trigger()
-    return b.hoeffding_trigger()
+    return b.trigger(mode, **feed)
 
 
 # ----------------------------------------------------------------------- ams calibrate

@@ -463,7 +463,7 @@ def test_every_trigger_satisfies_the_protocol():
 
 def test_decentralised_waits_for_full_window_then_fires_per_robot():
     """Nothing fires in the first w − 1 steps; then robot i fires iff χ_i ≥ α_i."""
-    trig = DecentralisedChernoff([1.0, 1.0], np.zeros((2, 3)), 3)
+    trig = DecentralisedChernoff([1.0, 1.0], np.zeros((2, 3)), 3, rule="paper")
     seq = [[5.0, 0.0], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0], [0.0, 1.0]]
     fired = [trig.update(x).tolist() for x in seq]
     # The spike of robot 0 at step 0 is inside the first full window (step 2) only.
@@ -479,7 +479,7 @@ def test_decentralised_waits_for_full_window_then_fires_per_robot():
 
 def test_decentralised_nan_statistic_until_full():
     """last_statistic is NaN before the window is full, then the χ values."""
-    trig = DecentralisedChernoff([1.0], [[0.0, 0.0, 0.0]], 3)
+    trig = DecentralisedChernoff([1.0], [[0.0, 0.0, 0.0]], 3, rule="paper")
     trig.update([1.0])
     assert np.isnan(trig.last_statistic).all()
     assert trig.window is None
@@ -491,7 +491,7 @@ def test_decentralised_nan_statistic_until_full():
 def test_perturbation_persists_for_w_steps():
     """A trigger does not clear its window: one spike keeps χ ≥ α for exactly w steps."""
     w = 4
-    trig = DecentralisedChernoff([1.0], np.zeros((1, w)), w)
+    trig = DecentralisedChernoff([1.0], np.zeros((1, w)), w, rule="paper")
     seq = [0.0] * 5 + [2.0] + [0.0] * 8
     fired = [bool(trig.update([x])[0]) for x in seq]
     assert sum(fired) == w
@@ -500,7 +500,7 @@ def test_perturbation_persists_for_w_steps():
 
 def test_ring_buffer_keeps_last_w_oldest_first_across_wraps():
     """After many pushes the window is the last w inputs, oldest first."""
-    trig = DecentralisedChernoff([1e9, 1e9], np.zeros((2, 3)), 3)
+    trig = DecentralisedChernoff([1e9, 1e9], np.zeros((2, 3)), 3, rule="paper")
     for k in range(11):
         trig.update([k, 100 + k])
     np.testing.assert_array_equal(trig.window, [[8.0, 9.0, 10.0], [108.0, 109.0, 110.0]])
@@ -513,7 +513,7 @@ def test_decentralised_statistic_equals_chi_of_windows():
     mu = rng.normal(size=(3, 4))
     A = rng.normal(size=(3, 4, 4))
     M = A @ np.swapaxes(A, 1, 2)
-    trig = DecentralisedChernoff([1.0, 2.0, 3.0], mu, 4, M=M)
+    trig = DecentralisedChernoff([1.0, 2.0, 3.0], mu, 4, M=M, rule="paper")
     W = windows(x, 4)
     for k in range(20):
         fired = trig.update(x[k])
@@ -527,7 +527,7 @@ def test_decentralised_statistic_equals_chi_of_windows():
 
 def test_reset_empties_the_window():
     """After reset the trigger waits w − 1 steps again."""
-    trig = DecentralisedChernoff([0.5], [[0.0, 0.0]], 2)
+    trig = DecentralisedChernoff([0.5], [[0.0, 0.0]], 2, rule="paper")
     trig.update([1.0])
     assert trig.update([1.0]).all()
     trig.reset()
@@ -538,7 +538,7 @@ def test_reset_empties_the_window():
 def test_centralised_fires_all_together_on_stacked_window():
     """One χ over [d_1, …, d_n] (robot-major) against one α triggers every robot."""
     mu = np.array([1.0, 2.0, 10.0, 20.0])  # robot 0 window mean (1, 2), robot 1 (10, 20)
-    trig = CentralisedChernoff(0.5, mu, 2)
+    trig = CentralisedChernoff(0.5, mu, 2, rule="paper")
     assert not trig.update([1.0, 10.0]).any()
     assert trig.last_statistic.shape == ()
     assert not trig.update([2.0, 20.0]).any()  # exactly the mean: χ = 0
@@ -553,7 +553,7 @@ def test_centralised_statistic_equals_chi_of_stacked_windows():
     rng = np.random.default_rng(12)
     x = rng.normal(size=(15, 3))
     mu = rng.normal(size=6)
-    trig = CentralisedChernoff(1.0, mu, 2)
+    trig = CentralisedChernoff(1.0, mu, 2, rule="paper")
     S = stack_windows(x, 2)
     for k in range(15):
         trig.update(x[k])
@@ -563,7 +563,7 @@ def test_centralised_statistic_equals_chi_of_stacked_windows():
 
 def test_heuristic_fires_on_threshold_from_first_step():
     """The heuristic has no window: δ̄_i ≥ 3 fires at once, equality included."""
-    trig = HeuristicTrigger()
+    trig = HeuristicTrigger(rule="paper")
     assert trig.update([3.0, 2.999]).tolist() == [True, False]
     np.testing.assert_array_equal(trig.last_statistic, [3.0, 2.999])
     assert trig.n_robots == 2
@@ -574,7 +574,7 @@ def test_heuristic_fires_on_threshold_from_first_step():
 
 def test_hoeffding_fires_on_window_mean():
     """The Hoeffding trigger compares the mean of the last w deviations with its threshold."""
-    trig = HoeffdingTrigger([1.0, 2.0], 3)
+    trig = HoeffdingTrigger([1.0, 2.0], 3, rule="paper")
     seq = [[3.0, 3.0], [0.0, 3.0], [0.0, 0.0], [0.0, 6.0]]
     fired = [trig.update(x).tolist() for x in seq]
     assert fired == [[False, False], [False, False], [True, True], [False, True]]
@@ -902,7 +902,7 @@ def test_property_rotation_invariance(S, gamma, seed):
 def test_property_decentralised_trigger_matches_offline_chi(series, w):
     """Fed a series step by step, the trigger fires exactly when the offline χ of the window ≥ α."""
     mu = np.full(w, 1.0)
-    trig = DecentralisedChernoff([2.0], mu[None], w)
+    trig = DecentralisedChernoff([2.0], mu[None], w, rule="paper")
     fired = [bool(trig.update([x])[0]) for x in series]
     if len(series) < w:
         assert not any(fired)

@@ -173,8 +173,37 @@ def test_simulate_heuristic_threshold_is_used(files, tmp_path):
     assert np.all(trig)
     out2 = tmp_path / "run2"
     assert run(["simulate", str(files["small"]), "--out", str(out2), "--steps", "10",
-                 "--noise", "0.05", "--ams", "heuristic"]) == 0
+                 "--noise", "0.05", "--ams", "heuristic", "--ams-rule", "paper"]) == 0
     assert not np.any(load_log(out2)["trigger"][1:])  # δ̄ ≈ 0.1 never reaches 3
+
+
+@pytest.mark.parametrize("K", [0, 2])
+def test_simulate_ams_rule_capped_feeds_the_measurement_every_K_plus_1_steps(files, tmp_path,
+                                                                             K):
+    """--ams-rule capped (the default) with a threshold that never fires: the measurement
+    is fed exactly when a robot has been fed K predictions in a row; the rule is recorded."""
+    import numpy as np
+
+    from segsets.sim import load_log
+
+    out = tmp_path / "run"
+    assert run(["simulate", str(files["small"]), "--out", str(out), "--steps", "12",
+                 "--noise", "0.05", "--ams", "heuristic", "--heuristic-threshold", "1e4",
+                 "--max-predicted", str(K)]) == 0
+    trig = load_log(out)["trigger"]
+    want = np.array([k % (K + 1) == 0 for k in range(12)])
+    assert (trig == want[:, None]).all()
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["settings"]["ams_rule"] == "capped" and m["settings"]["max_predicted"] == K
+
+
+def test_simulate_max_predicted_needs_the_capped_rule(files, tmp_path, capsys):
+    """--max-predicted with --ams-rule paper: exit 2, one line, nothing written."""
+    out = tmp_path / "run"
+    assert run(["simulate", str(files["small"]), "--out", str(out), "--steps", "6", "--ams",
+                 "heuristic", "--ams-rule", "paper", "--max-predicted", "3"]) == 2
+    _one_error_line(capsys, "--max-predicted")
+    assert not out.exists()
 
 
 def _bad_bounds(d: Path) -> dict[str, Path]:

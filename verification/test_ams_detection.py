@@ -58,7 +58,7 @@ def edge_relocations(ids: list[int], seed: int) -> tuple[Perturbation, ...]:
 def _trigger(mode: str):
     b = sup.bounds()
     return {"decentralised": b.decentralised_trigger, "centralised": b.centralised_trigger,
-            "hoeffding": b.hoeffding_trigger, "heuristic": HeuristicTrigger}[mode]()
+            "hoeffding": b.hoeffding_trigger, "heuristic": HeuristicTrigger}[mode](rule="paper")
 
 
 SEEDS = (0,) if sup.fast() else (0, 1, 2)

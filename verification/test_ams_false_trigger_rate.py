@@ -81,7 +81,7 @@ def test_a1_nominal_deviation_is_a_difference_of_measurement_noises():
     np.testing.assert_allclose(res.deviation[1:], np.linalg.norm(nu[1:] - nu[:-1], axis=-1),
                                rtol=0, atol=1e-9)
     blind = simulate(fm, steps=30, noise_std=sup.NOISE, rng=5, horizon=sup.horizon(), sets=sets,
-                     trigger=HeuristicTrigger(threshold=1e9))
+                     trigger=HeuristicTrigger(threshold=1e9, rule="paper"))
     nu = _noise_of_errors(blind)
     np.testing.assert_allclose(blind.deviation[1:], np.linalg.norm(nu[1:] - nu[0], axis=-1),
                                rtol=0, atol=1e-9)
@@ -116,7 +116,7 @@ def test_a3_in_loop_false_trigger_rate_below_gamma(mode):
     runs, steps = (3, 40) if sup.fast() else (6, 60)
     fired = []
     for r in range(runs):
-        trig = b.decentralised_trigger() if mode == "decentralised" else b.centralised_trigger()
+        trig = b.trigger(mode, rule="paper")   # the statistic's own rate, no cap
         rng = np.random.default_rng(np.random.SeedSequence(sup.HELD_OUT_SEED + 1, spawn_key=(r,)))
         res = simulate(fm, steps=steps, noise_std=sup.NOISE, rng=rng, horizon=sup.horizon(),
                        sets=sets, trigger=trig)
