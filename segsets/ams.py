@@ -68,7 +68,7 @@ import json
 import math
 import os
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
@@ -91,6 +91,7 @@ __all__ = [
     "CentralisedChernoff",
     "ChernoffThreshold",
     "DecentralisedChernoff",
+    "ExactThreshold",
     "HeuristicTrigger",
     "HoeffdingTrigger",
     "Trigger",
@@ -99,9 +100,13 @@ __all__ = [
     "chernoff_tail_bound",
     "chernoff_threshold",
     "chi_statistic",
+    "conformal_min_windows",
+    "conformal_rank",
     "detection_delay",
     "deviation",
+    "empirical_threshold",
     "estimate_window_stats",
+    "exact_threshold",
     "hoeffding_threshold",
     "stack_windows",
     "windows",
@@ -138,7 +143,11 @@ COV_TOL: float = 1e-9
 IDENTITY_RTOL: float = 1e-9
 
 _FORMAT = "segsets.AMSBounds"
-_FORMAT_VERSION = 1
+_FORMAT_VERSION = 2
+_READ_VERSIONS = (1, 2)
+#: Fields added by version 2 (optional when reading).
+_V2_FIELDS = ("alpha_exact", "alpha_central_exact", "mu_empirical", "alpha_empirical",
+              "mu_central_empirical", "alpha_central_empirical", "n_conformal", "horizon")
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -148,9 +157,21 @@ BoolArray = NDArray[np.bool_]
 
 
 def _as_float_array(x: ArrayLike, name: str) -> FloatArray:
-    """Return ``x`` as a float64 array, refusing non-numeric or non-finite input."""
+    """Return ``x`` as a float64 array, refusing non-numeric (strings, booleans, complex
+    numbers: a complex Σ would otherwise lose its imaginary part with only a warning) or
+    non-finite input."""
     try:
-        a = np.asarray(x, dtype=np.float64)
+        raw = np.asarray(x)
+    except (TypeError, ValueError) as exc:
+        raise DimensionError(f"{name} must be a real numeric array; got {x!r}") from exc
+    if np.iscomplexobj(raw):
+        raise DimensionError(f"{name} must be real; got a complex array (dtype {raw.dtype})")
+    if raw.dtype.kind in "USVb" or (raw.dtype.kind == "O" and any(
+            isinstance(v, str | bytes | bool | complex) for v in raw.ravel().tolist())):
+        raise DimensionError(f"{name} must be a real numeric array; got dtype {raw.dtype} "
+                             f"({x!r:.60})")
+    try:
+        a = np.asarray(raw, dtype=np.float64)
     except (TypeError, ValueError) as exc:
         raise DimensionError(f"{name} must be a real numeric array; got {x!r}") from exc
     if not np.all(np.isfinite(a)):
@@ -167,12 +188,13 @@ def _check_window_length(w: Any, name: str = "w") -> int:
 
 
 def _check_gamma(gamma: Any) -> float:
-    try:
-        g = float(gamma)
-    except (TypeError, ValueError) as exc:
-        raise DimensionError(f"gamma must be a number in (0, 1); got {gamma!r}") from exc
+    """γ: a real number (not a string, not a bool) in the open interval (0, 1)."""
+    if isinstance(gamma, bool) or not isinstance(gamma, int | float | np.integer | np.floating):
+        raise ParameterError(f"gamma must be a number in (0, 1); got {gamma!r} "
+                             f"({type(gamma).__name__})")
+    g = float(gamma)
     if not 0.0 < g < 1.0:  # NaN fails this comparison too
-        raise DimensionError(f"gamma must lie in the open interval (0, 1); got {gamma!r}")
+        raise ParameterError(f"gamma must lie in the open interval (0, 1); got {gamma!r}")
     return g
 
 
@@ -180,6 +202,18 @@ def _readonly(a: FloatArray) -> FloatArray:
     a = np.array(a, dtype=np.float64, copy=True)
     a.setflags(write=False)
     return a
+
+
+def _check_tol(tol: Any) -> float:
+    """``tol`` of the symmetry/PSD checks: a finite number in [0, 1) (NaN would switch them off)."""
+    if isinstance(tol, bool) or not isinstance(tol, int | float | np.integer | np.floating):
+        raise ParameterError(f"tol must be a real number in [0, 1); got {tol!r}")
+    t = float(tol)
+    if not (math.isfinite(t) and 0.0 <= t < 1.0):
+        raise ParameterError(
+            f"tol must be a finite relative tolerance in [0, 1) (e.g. the default "
+            f"COV_TOL = {COV_TOL:g}); got {tol!r}")
+    return t
 
 
 def _symmetric_psd(S: ArrayLike, name: str, d: int | None, tol: float) -> FloatArray:
@@ -190,18 +224,27 @@ def _symmetric_psd(S: ArrayLike, name: str, d: int | None, tol: float) -> FloatA
     if d is not None and A.shape[0] != d:
         raise DimensionError(f"{name} must have shape ({d}, {d}); got {A.shape}")
     scale = float(np.max(np.abs(A)))
+    if scale > 0.0:  # work on A / 2^e (exact) so that A + Aᵀ and the eigensolver cannot overflow
+        A = np.ldexp(A, -math.frexp(scale)[1])
     asym = float(np.max(np.abs(A - A.T)))
-    if asym > tol * scale:
+    s2 = float(np.max(np.abs(A)))
+    if asym > tol * s2:
         raise DimensionError(
             f"{name} must be symmetric; max |{name} - {name}.T| = {asym:.3g} "
             f"exceeds {tol:.1g} * max|{name}| = {tol * scale:.3g}"
         )
     A = 0.5 * (A + A.T)
     lam_min = float(np.linalg.eigvalsh(A)[0])
-    if lam_min < -tol * scale:
+    if lam_min < -tol * s2:
         raise DimensionError(
-            f"{name} must be positive semidefinite; its smallest eigenvalue is {lam_min:.6g}"
+            f"{name} must be positive semidefinite; its smallest eigenvalue is "
+            f"{lam_min * scale / s2 if s2 else lam_min:.6g}"
         )
+    if scale > 0.0:
+        with np.errstate(over="ignore"):
+            A = np.ldexp(A, math.frexp(scale)[1])
+        if not np.all(np.isfinite(A)):  # pragma: no cover - A was finite and only rescaled
+            raise ParameterError(f"{name}: entries too large for double precision")
     return A
 
 
@@ -210,16 +253,35 @@ def _sqrt_psd(M: FloatArray) -> FloatArray:
     return (V * np.sqrt(np.clip(lam, 0.0, None))) @ V.T
 
 
-def _spectrum(Sigma: ArrayLike, M: ArrayLike | None, tol: float) -> FloatArray:
-    """Eigenvalues (descending, clipped at 0) of ``M^{1/2} Σ M^{1/2}``, i.e. of ``MΣ``."""
+def _spectrum(Sigma: ArrayLike, M: ArrayLike | None, tol: Any) -> FloatArray:
+    """Eigenvalues (descending, clipped at 0) of ``M^{1/2} Σ M^{1/2}``, i.e. of ``MΣ``.
+
+    Raises ParameterError when ``tol`` is not a finite number in [0, 1), or when an
+    eigenvalue overflows double precision (Σ or M too large; rescale the data).
+    """
+    tol = _check_tol(tol)
     S = _symmetric_psd(Sigma, "Sigma", None, tol)
     if M is not None:
         Mm = _symmetric_psd(M, "M", S.shape[0], tol)
         R = _sqrt_psd(Mm)
-        S = R @ S @ R
-        S = 0.5 * (S + S.T)
-    lam = np.linalg.eigvalsh(S)[::-1]
+        with np.errstate(over="ignore", invalid="ignore"):
+            S = R @ S @ R
+            S = 0.5 * S + 0.5 * S.T
+    with np.errstate(over="ignore", invalid="ignore"):
+        e = math.frexp(float(np.max(np.abs(S))) or 1.0)[1] if np.all(np.isfinite(S)) else 0
+        lam = np.ldexp(np.linalg.eigvalsh(np.ldexp(S, -e)), e)[::-1] \
+            if np.all(np.isfinite(S)) else np.array([np.inf])
+    if not np.all(np.isfinite(lam)):
+        raise ParameterError("Sigma: an eigenvalue of M Σ exceeds double precision (about "
+                             "1.8e308); rescale the deviations")
     return np.clip(lam, 0.0, None)
+
+
+def _finite_alpha(alpha: float) -> float:
+    if not math.isfinite(alpha):
+        raise ParameterError(f"Sigma: the threshold α = {alpha} overflows double precision "
+                             f"(Σ of magnitude near 1e308); rescale the deviations")
+    return alpha
 
 
 # --------------------------------------------------------------------------- deviations, windows
@@ -599,25 +661,29 @@ def chernoff_threshold(
     nu[0] = 1.0
     two_L = -2.0 * math.log(g)
 
+    # solved for MΣ/λ_max (α is 1-homogeneous in Σ), scaled back at the end, so that
+    # no intermediate overflows for Σ near the double range
     def objective(t: float) -> float:
-        return _alpha_of_t(t, nu, two_L, lam_max)
+        return _alpha_of_t(t, nu, two_L, 1.0)
 
     res = minimize_scalar(
         objective, bounds=(0.0, 1.0), method="bounded", options={"xatol": 1e-13, "maxiter": 1000}
     )
     t = float(res.x)
     alpha = objective(t)
-    resid = abs(alpha - _trace_identity(t, nu, lam_max)) / alpha
+    resid = abs(alpha - _trace_identity(t, nu, 1.0)) / alpha
     refined = False
     if not resid <= IDENTITY_RTOL:
-        t_ref = _refine_t(nu, two_L, lam_max, t)
+        t_ref = _refine_t(nu, two_L, 1.0, t)
         a_ref = objective(t_ref)
         if a_ref <= alpha * (1.0 + 1e-15):
             t, alpha = t_ref, a_ref
-            resid = abs(alpha - _trace_identity(t, nu, lam_max)) / alpha
+            resid = abs(alpha - _trace_identity(t, nu, 1.0)) / alpha
         refined = True
+    with np.errstate(over="ignore"):
+        alpha = float(alpha) * lam_max
     return ChernoffThreshold(
-        alpha=float(alpha),
+        alpha=_finite_alpha(alpha),
         zeta=t / (2.0 * lam_max),
         gamma=g,
         eigenvalues=lam,
@@ -686,7 +752,9 @@ def chernoff_tail_bound(
     lam_max = float(lam[0])
     if not lam_max > 0.0:
         return 0.0 if a > 0.0 else 1.0
-    if a <= float(lam.sum()):
+    with np.errstate(over="ignore"):
+        trace = float(lam.sum())
+    if a <= trace:
         return 1.0
     nu = lam / lam_max
     nu[0] = 1.0
@@ -707,6 +775,282 @@ def chernoff_tail_bound(
     zeta = t / (2.0 * lam_max)
     log_bound = -zeta * a - 0.5 * float(np.sum(np.log1p(-t * nu)))
     return float(min(1.0, math.exp(log_bound)))
+
+
+# --------------------------------------------------------------------------- exact quantile
+
+#: Eigenvalue floor ratio of :func:`exact_threshold`: eigenvalues below ``λ_max / EXACT_KAPPA``
+#: are raised to it for the upper bound (χ only grows) and dropped for the lower bound (χ
+#: only shrinks), so both series converge with ratio at most ``1 − 1/EXACT_KAPPA``.
+EXACT_KAPPA: float = 1e3
+
+#: Ruben series: stop once the neglected mixture mass is below ``EXACT_MASS_RTOL · γ``.
+EXACT_MASS_RTOL: float = 1e-4
+
+#: Absolute allowance for floating-point rounding added to every upper tail bound of
+#: :func:`exact_threshold` (the χ² survival functions and the series sum are evaluated in
+#: double precision with relative error far below this at the γ used here, γ >= 1e-8).
+EXACT_FP_MARGIN: float = 1e-12
+
+#: Largest number of Ruben terms :func:`exact_threshold` computes.
+EXACT_MAX_TERMS: int = 200_000
+
+
+@dataclass(frozen=True, eq=False)
+class ExactThreshold(_ArrayRecord):
+    """Result of :func:`exact_threshold`.
+
+    Attributes
+    ----------
+    alpha : float
+        Threshold with ``P[χ ≥ alpha] <= tail_upper <= gamma`` for ``χ = Σ λ_i z_i²``.
+    alpha_lower : float
+        The true (1 − γ)-quantile ``q`` satisfies ``alpha_lower <= q <= alpha``.
+    gamma : float
+    tail_upper : float
+        The rigorous upper bound on ``P[χ ≥ alpha]`` (series, floor and rounding allowance).
+    eigenvalues : numpy.ndarray
+        Eigenvalues of ``MΣ``, descending, clipped at 0.
+    terms : int
+        Ruben terms used for the upper bound.
+    """
+
+    alpha: float
+    alpha_lower: float
+    gamma: float
+    tail_upper: float
+    eigenvalues: FloatArray
+    terms: int
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "eigenvalues", _readonly(self.eigenvalues))
+
+    @property
+    def rel_gap(self) -> float:
+        """``(alpha − alpha_lower) / alpha``: how far above the true quantile α may lie."""
+        return (self.alpha - self.alpha_lower) / self.alpha
+
+
+class _Ruben:
+    """Ruben's (1962) mixture ``P[Σ λ_j z_j² <= x] = Σ_k a_k F_{d+2k}(x/β)``, ``β = min λ``.
+
+    With ``g_j = 1 − β/λ_j ∈ [0, 1)``: ``a_0 = Π (β/λ_j)^{1/2}``,
+    ``a_k = (1/(2k)) Σ_{m=1}^{k} b_m a_{k−m}``, ``b_m = Σ_j g_j^m`` — the power-series
+    coefficients of ``a_0 Π (1 − g_j s)^{−1/2}``, all >= 0 and summing to 1. Since
+    ``S_{d+2k}`` (the χ² survival function) grows with k, for K terms and neglected mass
+    ``R = 1 − Σ_{k<K} a_k``:
+    ``Σ_{k<K} a_k S_{d+2k}(y) + R S_{d+2K}(y) <= P[χ >= x] <= Σ_{k<K} a_k S_{d+2k}(y) + R``.
+    """
+
+    def __init__(self, lam: FloatArray, mass_tol: float) -> None:
+        from scipy.special import chdtrc
+
+        self._chdtrc = chdtrc
+        lam = np.asarray(lam, dtype=float)
+        self.beta = float(lam.min())
+        self.d = lam.size
+        g = 1.0 - self.beta / lam
+        g[g < 0.0] = 0.0
+        cap = 1024
+        a = np.zeros(cap)
+        brev = np.zeros(cap)          # b_m stored at index cap − m (reversed), see below
+        a[0] = math.exp(0.5 * float(np.sum(np.log(self.beta / lam))))
+        gm = np.ones_like(g)
+        total = float(a[0])
+        k = 0
+        while 1.0 - total > mass_tol:
+            k += 1
+            if k >= EXACT_MAX_TERMS:
+                raise ParameterError(
+                    f"exact threshold: the Ruben series needs more than {EXACT_MAX_TERMS} "
+                    f"terms (eigenvalue spread too large); use threshold='chernoff'")
+            if k >= cap:
+                a = np.concatenate([a, np.zeros(cap)])
+                brev = np.concatenate([np.zeros(cap), brev])
+                cap *= 2
+            gm = gm * g
+            brev[cap - k] = float(gm.sum())
+            # a_k = (1/2k) Σ_{m=1}^{k} b_m a_{k−m}: b_k..b_1 sit at brev[cap−k : cap]
+            a[k] = float(np.dot(brev[cap - k:cap], a[:k])) / (2 * k)
+            total += a[k]
+        self.a = a[:k + 1].copy()
+        self.rest = max(0.0, 1.0 - math.fsum(self.a))
+        self.nu = self.d + 2.0 * np.arange(self.a.size)
+
+    def tail_bounds(self, x: float) -> tuple[float, float]:
+        y = x / self.beta
+        head = float(np.dot(self.a, self._chdtrc(self.nu, y)))
+        nxt = float(self._chdtrc(self.d + 2.0 * self.a.size, y))
+        return head + self.rest * nxt, head + self.rest
+
+
+def exact_threshold(
+    Sigma: ArrayLike, gamma: float, M: ArrayLike | None = None, *, tol: float = COV_TOL,
+    rtol: float = 1e-6
+) -> ExactThreshold:
+    """The (1 − γ)-quantile of ``χ = dᵀ M d``, ``d ~ N(0, Σ)``, bracketed with rigorous bounds.
+
+    ``χ = Σ λ_i z_i²`` with λ the eigenvalues of ``MΣ`` and z i.i.d. N(0, 1). Its tail is
+    evaluated by **Ruben's chi-square mixture** (Ruben 1962; see :class:`_Ruben`), whose
+    partial sums give *two-sided* bounds with an explicit remainder — no quadrature error
+    to estimate. Eigenvalues below ``λ_max/EXACT_KAPPA`` are raised to that floor for the
+    upper bound (χ grows stochastically, so the tail only grows) and dropped for the lower
+    bound. The returned ``alpha`` is the root of the upper bound at
+    γ (Brent's method to ``rtol``, then stepped up until the bound is verified at the
+    returned point); ``alpha_lower`` likewise for the lower bound, stepped down.
+
+    Guarantee: ``P[χ ≥ alpha] <= tail_upper <= γ`` (up to double-precision evaluation of
+    the χ² survival functions, covered by :data:`EXACT_FP_MARGIN`), and the true quantile
+    lies in ``[alpha_lower, alpha]``.
+
+    Parameters
+    ----------
+    Sigma, gamma, M, tol
+        As :func:`chernoff_threshold`.
+    rtol : float, keyword-only
+        Relative accuracy of the two root searches (the series' own gap comes on top;
+        :attr:`ExactThreshold.rel_gap` reports the total).
+
+    Returns
+    -------
+    ExactThreshold
+
+    Raises
+    ------
+    DimensionError, ParameterError
+        As :func:`chernoff_threshold`; ParameterError if the series needs more than
+        :data:`EXACT_MAX_TERMS` terms.
+
+    Examples
+    --------
+    >>> from scipy.stats import chi2
+    >>> t = exact_threshold([[1.0]], 0.01)      # z² ~ χ²_1: q = 6.6349
+    >>> bool(t.alpha_lower <= chi2.isf(0.01, 1) <= t.alpha), round(t.alpha, 4)
+    (True, 6.6349)
+    >>> round(chernoff_threshold([[1.0]], 0.01).alpha / t.alpha, 3)   # Chernoff's excess
+    1.923
+    """
+    g = _check_gamma(gamma)
+    lam = _spectrum(Sigma, M, _check_tol(tol))
+    lam_max = float(lam[0])
+    if not lam_max > 0.0:
+        raise DimensionError(
+            "M Σ has no positive eigenvalue (Σ = 0 or M annihilates it): χ ≡ 0, "
+            "every α > 0 satisfies P[χ ≥ α] <= γ and no minimal threshold exists"
+        )
+    lam_n = lam / lam_max          # solved for MΣ/λ_max, scaled back at the end
+    lam_n[0] = 1.0
+    floor = 1.0 / EXACT_KAPPA
+    up = _Ruben(np.maximum(lam_n, floor), EXACT_MASS_RTOL * g)
+    lo = _Ruben(lam_n[lam_n >= floor], EXACT_MASS_RTOL * g)
+
+    def upper(x: float) -> float:
+        return up.tail_bounds(x)[1] + EXACT_FP_MARGIN
+
+    def lower(x: float) -> float:
+        return lo.tail_bounds(x)[0]
+
+    # bracket: the Chernoff α is an upper bound of the quantile of the floored form
+    hi = chernoff_threshold(np.diag(np.maximum(lam_n, floor)), g).alpha
+    while upper(hi) > g:
+        hi *= 1.5
+    # alpha: a point with upper(alpha) <= γ within rtol of the root of upper(x) = γ
+    # (upper is decreasing); Brent's method, then stepped up until the bound is verified
+    xt = 0.25 * rtol * hi
+    if upper(0.0) <= g:  # pragma: no cover - upper(0) = 1 > γ
+        alpha = 0.0
+    else:
+        alpha = float(brentq(lambda x: upper(x) - g, 0.0, hi, xtol=xt, maxiter=200)) + xt
+        while upper(alpha) > g:
+            alpha += xt
+    tail_up = upper(alpha)
+    # alpha_lower: a point with lower(alpha_lower) >= γ, so the quantile is >= it
+    if lower(alpha) >= g:
+        a_lo = alpha
+    else:
+        a_lo = float(brentq(lambda x: lower(x) - g, 0.0, alpha, xtol=xt, maxiter=200)) - xt
+        while a_lo > 0.0 and lower(a_lo) < g:
+            a_lo -= xt
+        a_lo = max(a_lo, 0.0)
+    with np.errstate(over="ignore"):
+        alpha, a_lo = float(alpha) * lam_max, float(a_lo) * lam_max
+    return ExactThreshold(alpha=_finite_alpha(alpha), alpha_lower=a_lo, gamma=g,
+                          tail_upper=float(tail_up), eigenvalues=lam, terms=int(up.a.size))
+
+
+# --------------------------------------------------------------------------- empirical quantile
+
+
+def conformal_rank(n: int, gamma: float) -> int:
+    """``k = ⌈(n + 1)(1 − γ)⌉``, computed exactly (γ read as its exact binary value).
+
+    Examples
+    --------
+    >>> conformal_rank(99, 0.01), conformal_rank(1000, 0.01)
+    (99, 991)
+    """
+    from fractions import Fraction
+
+    k = (Fraction(n + 1) * (1 - Fraction(float(gamma))))
+    return int(math.ceil(k))
+
+
+def conformal_min_windows(gamma: float) -> int:
+    """Fewest calibration scores for which :func:`empirical_threshold` exists at γ.
+
+    Examples
+    --------
+    >>> conformal_min_windows(0.01), conformal_min_windows(0.001)
+    (99, 999)
+    """
+    g = _check_gamma(gamma)
+    n = max(1, int(math.floor(1.0 / g)) - 2)
+    while conformal_rank(n, g) > n:
+        n += 1
+    return n
+
+
+def empirical_threshold(scores: ArrayLike, gamma: float) -> float:
+    """Split-conformal threshold: fire on ``χ ≥ α`` with ``P[χ ≥ α] <= γ``, distribution-free.
+
+    With the n calibration scores sorted, ``s_(1) <= … <= s_(n)``, and
+    ``k = ⌈(n + 1)(1 − γ)⌉`` (:func:`conformal_rank`), returns the next float above
+    ``s_(k)``, so the trigger fires exactly when ``χ > s_(k)``.
+
+    Guarantee (split conformal): if a new score and the n calibration scores are
+    **exchangeable** (e.g. i.i.d.) and the score function was fixed without looking at
+    the calibration scores (here: μ̂ from *other* runs), then at most ``n − k`` of the
+    ``n + 1`` scores can exceed the ``k``-th smallest of the others, so
+    ``P[χ_new > s_(k)] <= (n + 1 − k)/(n + 1) <= γ``, with ties too. No Gaussian or
+    other distributional assumption. Windows of one run overlap and are dependent, so
+    pooled windows are exchangeable only approximately; the held-out table measures what
+    that costs.
+
+    Raises
+    ------
+    ParameterError
+        Fewer than :func:`conformal_min_windows` scores (then ``k > n`` and no finite
+        threshold has the guarantee).
+    DimensionError
+        Scores not a non-empty 1-D finite array; γ outside (0, 1).
+
+    Examples
+    --------
+    >>> a = empirical_threshold(np.arange(1.0, 100.0), 0.01)   # n = 99, k = 99
+    >>> bool(a > 99.0 and a - 99.0 < 1e-12)
+    True
+    """
+    g = _check_gamma(gamma)
+    s = _as_float_array(scores, "scores")
+    if s.ndim != 1 or s.size == 0:
+        raise DimensionError(f"scores must be a non-empty 1-D array; got shape {s.shape}")
+    n = s.size
+    k = conformal_rank(n, g)
+    if k > n:
+        raise ParameterError(
+            f"empirical threshold at γ = {g:g} needs at least {conformal_min_windows(g)} "
+            f"calibration windows; got {n} (calibrate with more runs or steps)")
+    return float(np.nextafter(np.sort(s)[k - 1], np.inf))
 
 
 # --------------------------------------------------------------------------- statistic, baselines
@@ -1340,6 +1684,23 @@ class AMSBounds(_ArrayRecord):
         its JSON round trip, so equality survives :meth:`to_json` /
         :meth:`from_json`. Empty when the bounds come straight from
         :func:`calibrate_from_deviations`.
+    alpha_exact : numpy.ndarray, shape (n,), optional
+        Per-robot Gaussian (1 − γ)-quantiles of χ_i (:func:`exact_threshold`).
+    alpha_central_exact : float, optional
+        The same for the stacked window.
+    mu_empirical, alpha_empirical : numpy.ndarray, shapes (n, w) and (n,), optional
+        Split-conformal per-robot μ̂ and threshold (:func:`empirical_threshold`); None
+        when the calibration had too few windows for γ.
+    mu_central_empirical, alpha_central_empirical : optional
+        The same for the stacked window.
+    n_conformal : int, optional
+        Windows per robot in the conformal half of the runs.
+    horizon : int, optional
+        MPC horizon N of the calibration runs (None if unknown).
+
+    Files of format version 1 (before the exact and empirical thresholds) are still read:
+    the exact thresholds are then computed from Σ on reading, the empirical ones stay
+    None, and ``horizon`` comes from ``provenance["horizon"]``.
     """
 
     gamma: float
@@ -1358,6 +1719,14 @@ class AMSBounds(_ArrayRecord):
     seed: int | None = None
     notes: str = field(default="")
     provenance: Mapping[str, Any] = field(default_factory=dict)
+    alpha_exact: FloatArray | None = None
+    alpha_central_exact: float | None = None
+    mu_empirical: FloatArray | None = None
+    alpha_empirical: FloatArray | None = None
+    mu_central_empirical: FloatArray | None = None
+    alpha_central_empirical: float | None = None
+    n_conformal: int | None = None
+    horizon: int | None = None
 
     def __post_init__(self) -> None:
         _check_gamma(self.gamma)
@@ -1415,6 +1784,40 @@ class AMSBounds(_ArrayRecord):
         if not isinstance(self.notes, str):
             raise DimensionError(f"notes must be a string; got {type(self.notes).__name__}")
         object.__setattr__(self, "provenance", _json_mapping(self.provenance, "provenance"))
+        optional = {"alpha_exact": (n,), "mu_empirical": (n, w), "alpha_empirical": (n,),
+                    "mu_central_empirical": (n * w,)}
+        for name, shape in optional.items():
+            v = getattr(self, name)
+            if v is None:
+                continue
+            a = _as_float_array(v, name)
+            if a.shape != shape:
+                raise DimensionError(f"{name} must have shape {shape} (n_robots={n}, w={w}); "
+                                     f"got {a.shape}")
+            if name.startswith("alpha") and np.any(a <= 0.0):
+                raise DimensionError(f"{name} must be positive for every robot")
+            object.__setattr__(self, name, _readonly(a))
+        for name in ("alpha_central_exact", "alpha_central_empirical"):
+            v = getattr(self, name)
+            if v is not None:
+                a = float(_as_float_array(v, name))
+                if not a > 0.0:
+                    raise DimensionError(f"{name} must be positive; got {a}")
+                object.__setattr__(self, name, a)
+        emp = [self.mu_empirical, self.alpha_empirical, self.mu_central_empirical,
+               self.alpha_central_empirical]
+        if any(v is None for v in emp) and any(v is not None for v in emp):
+            raise DimensionError("mu_empirical, alpha_empirical, mu_central_empirical and "
+                                 "alpha_central_empirical must be given together or not at all")
+        if (self.alpha_exact is None) != (self.alpha_central_exact is None):
+            raise DimensionError("alpha_exact and alpha_central_exact must be given together")
+        for key in ("n_conformal", "horizon"):
+            v = getattr(self, key)
+            if v is not None:
+                if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 0:
+                    raise DimensionError(f"{key} must be a non-negative integer or None; "
+                                         f"got {v!r}")
+                object.__setattr__(self, key, int(v))
         object.__setattr__(self, "w", w)
         object.__setattr__(self, "alpha_central", ac)
         for name, arr in arrays.items():
@@ -1471,6 +1874,21 @@ class AMSBounds(_ArrayRecord):
         """
         if threshold == "chernoff":
             return (self.alpha_central, self.mu_central) if central else (self.alpha, self.mu)
+        if threshold == "exact":
+            if self.alpha_exact is None:
+                raise ParameterError("threshold 'exact': these bounds carry no exact quantile")
+            return ((self.alpha_central_exact, self.mu_central) if central
+                    else (self.alpha_exact, self.mu))
+        if threshold == "empirical":
+            if self.alpha_empirical is None:
+                need = conformal_min_windows(self.gamma)
+                raise ParameterError(
+                    f"threshold 'empirical': at γ = {self.gamma:g} the split-conformal "
+                    f"threshold needs at least {need} windows in the conformal half of the "
+                    f"calibration runs; these bounds had {self.n_conformal or 0} (calibrate "
+                    f"with more runs or steps)")
+            return ((self.alpha_central_empirical, self.mu_central_empirical) if central
+                    else (self.alpha_empirical, self.mu_empirical))
         raise ParameterError(f"threshold must be one of {', '.join(map(repr, THRESHOLD_METHODS))}"
                              f"; got {threshold!r}")
 
@@ -1493,10 +1911,12 @@ class AMSBounds(_ArrayRecord):
             raise DimensionError(f"AMS bounds must be a JSON object; got {type(data).__name__}")
         if data.get("format") != _FORMAT:
             raise DimensionError(f"format must be {_FORMAT!r}; got {data.get('format')!r}")
-        if data.get("version") != _FORMAT_VERSION:
-            raise DimensionError(f"version must be {_FORMAT_VERSION}; got {data.get('version')!r}")
+        if data.get("version") not in _READ_VERSIONS:
+            raise DimensionError(f"version must be one of {list(_READ_VERSIONS)}; got "
+                                 f"{data.get('version')!r}")
         names = [f.name for f in fields(cls)]
-        required = [f.name for f in fields(cls) if f.name not in ("seed", "notes", "provenance")]
+        optional = ("seed", "notes", "provenance", *_V2_FIELDS)
+        required = [f.name for f in fields(cls) if f.name not in optional]
         missing = [k for k in required if k not in data]
         if missing:
             raise DimensionError(f"AMS bounds are missing field(s): {', '.join(missing)}")
@@ -1504,9 +1924,19 @@ class AMSBounds(_ArrayRecord):
         if unknown:
             raise DimensionError(f"AMS bounds have unknown field(s): {', '.join(unknown)}")
         kwargs = {k: data[k] for k in names if k in data}
-        for key in ("w", "n_windows", "n_runs"):
-            if isinstance(kwargs[key], float) and kwargs[key].is_integer():
-                raise DimensionError(f"{key} must be an integer; got {kwargs[key]!r}")
+        for key in ("w", "n_windows", "n_runs", "n_conformal", "horizon"):
+            v = kwargs.get(key)
+            if isinstance(v, float) and v.is_integer():
+                raise DimensionError(f"{key} must be an integer; got {v!r}")
+        if data["version"] == 1:
+            # version 1 (before #14): no exact or empirical thresholds, horizon in provenance
+            out = cls(**kwargs)
+            g = out.gamma
+            ex = [exact_threshold(S, g).alpha for S in out.Sigma]
+            hz = out.provenance.get("horizon")
+            return replace(out, alpha_exact=np.array(ex),
+                           alpha_central_exact=exact_threshold(out.Sigma_central, g).alpha,
+                           horizon=hz if isinstance(hz, int) else None)
         return cls(**kwargs)
 
     def to_json(self, path: str | os.PathLike[str]) -> None:
@@ -1600,6 +2030,7 @@ def calibrate_from_deviations(
     *,
     notes: str = "",
     provenance: Mapping[str, Any] | None = None,
+    horizon: int | None = None,
 ) -> AMSBounds:
     """Calibrate every AMS trigger from nominal deviation runs.
 
@@ -1624,6 +2055,18 @@ def calibrate_from_deviations(
     provenance : mapping, optional, keyword-only
         JSON object describing how the runs were produced (stored as
         :attr:`AMSBounds.provenance`).
+    horizon : int, optional, keyword-only
+        MPC horizon N of the runs (default ``provenance["horizon"]``); a simulation refuses
+        bounds calibrated at another N.
+
+    Thresholds
+    ----------
+    Three per robot and for the stacked window (:meth:`AMSBounds.thresholds`):
+    ``chernoff`` (:func:`chernoff_threshold`, the paper's), ``exact`` (the Gaussian
+    (1 − γ)-quantile of the same Σ, :func:`exact_threshold`), and ``empirical``
+    (:func:`empirical_threshold`: split conformal, μ̂ from runs 0, 2, 4, … and the scores
+    from runs 1, 3, 5, …; ``None`` with fewer than two runs or fewer conformal windows
+    than :func:`conformal_min_windows` needs).
 
     Returns
     -------
@@ -1669,6 +2112,11 @@ def calibrate_from_deviations(
         raise DimensionError(f"centralised window: {exc}") from exc
     allx = np.concatenate(runs, axis=0)
     lo, hi, mean = allx.min(axis=0), allx.max(axis=0), allx.mean(axis=0)
+    ex = [exact_threshold(st.cov, g).alpha for st, _ in per_robot]
+    ex_c = exact_threshold(central.cov, g).alpha
+    emp = _split_conformal(runs, g, w)
+    pv = {} if provenance is None else provenance
+    hz = horizon if horizon is not None or not isinstance(pv, Mapping) else pv.get("horizon")
     return AMSBounds(
         gamma=g,
         w=w,
@@ -1685,5 +2133,35 @@ def calibrate_from_deviations(
         n_runs=len(runs),
         seed=seed,
         notes=notes,
-        provenance={} if provenance is None else provenance,
+        provenance=pv,
+        alpha_exact=np.array(ex),
+        alpha_central_exact=ex_c,
+        horizon=hz if isinstance(hz, int | np.integer) and not isinstance(hz, bool) else None,
+        **emp,
     )
+
+
+def _split_conformal(runs: list[FloatArray], gamma: float, w: int) -> dict[str, Any]:
+    """Empirical thresholds: μ̂ from the even-numbered runs, conformal scores from the odd.
+
+    Returns the AMSBounds keyword arguments (the empirical ones ``None`` when there are
+    fewer than two runs, or too few conformal windows for γ), always with ``n_conformal``.
+    """
+    none = {"mu_empirical": None, "alpha_empirical": None, "mu_central_empirical": None,
+            "alpha_central_empirical": None}
+    fit = [x for r, x in enumerate(runs) if r % 2 == 0]
+    cal = [x for r, x in enumerate(runs) if r % 2 == 1]
+    if not cal:
+        return {**none, "n_conformal": 0}
+    Wf = np.concatenate([windows(x, w) for x in fit], axis=0)   # (Nf, n, w)
+    Wc = np.concatenate([windows(x, w) for x in cal], axis=0)
+    Nc, n, _ = Wc.shape
+    if conformal_rank(Nc, gamma) > Nc:
+        return {**none, "n_conformal": int(Nc)}
+    mu = Wf.mean(axis=0)                                          # (n, w)
+    scores = np.einsum("kij,kij->ki", Wc - mu, Wc - mu)           # (Nc, n)
+    alpha = np.array([empirical_threshold(scores[:, i], gamma) for i in range(n)])
+    mu_c = mu.reshape(-1)
+    sc = np.einsum("ki,ki->k", Wc.reshape(Nc, -1) - mu_c, Wc.reshape(Nc, -1) - mu_c)
+    return {"mu_empirical": mu, "alpha_empirical": alpha, "mu_central_empirical": mu_c,
+            "alpha_central_empirical": empirical_threshold(sc, gamma), "n_conformal": int(Nc)}

@@ -31,6 +31,11 @@ steps in a row, which keeps every robot's convergence (proof and assumptions in
 fires — a small lasting offset can then stay invisible for ever and the robot ends outside
 Ω_e.
 
+Threshold (``--threshold``, decentralised and centralised only): ``chernoff`` (default, the
+paper's), ``exact`` (the Gaussian quantile of χ, :func:`segsets.ams.exact_threshold`) or
+``empirical`` (split conformal, :func:`segsets.ams.empirical_threshold`); ``ams calibrate``
+prints all three side by side.
+
 Noise and the horizon: ``simulate`` solves its first MPC problem on the *measured* error.
 On the paper's scenario the smallest feasible horizon, 40, leaves no margin (the leaders'
 printed starts need exactly 40 steps), so with ``--noise 0.05`` about half of the seeds
@@ -42,7 +47,8 @@ length < 1, a ``--bounds`` file that is missing or not valid bounds JSON, bounds
 calibrated for other robots than the scenario's, ``--bounds`` missing for a mode that
 needs it or given to one that does not, ``--heuristic-threshold`` without
 ``--ams heuristic``, an ``--out`` file that exists (without ``--force``) or cannot be
-written. When the bounds record a noise level other than the run's ``--noise``, a note
+written, bounds calibrated at another horizon N than the run's. When the bounds record a
+noise level other than the run's ``--noise``, a note
 says so on stderr (the run goes ahead: the statistic is then calibrated for other data).
 """
 
@@ -132,6 +138,11 @@ def ams_arguments(p: argparse.ArgumentParser) -> None:
                         "a row (default; keeps convergence, see "
                         "verification/test_ams_convergence_rule.py); paper = only when the "
                         "statistic fires")
+    g.add_argument("--threshold", dest="ams_threshold",
+                   choices=("chernoff", "exact", "empirical"), default=None,
+                   help="threshold of --ams decentralised / centralised: chernoff (the "
+                        "paper's, default), exact (Gaussian quantile) or empirical (split "
+                        "conformal)")
     g.add_argument("--max-predicted", dest="max_predicted",
                    type=nonneg_int("--max-predicted"), default=None, metavar="K",
                    help="K of --ams-rule capped (default 5)")
@@ -158,6 +169,10 @@ def ams_trigger(args: argparse.Namespace, formation: Any, sets: Any) -> Any:
         raise ParameterError(f"--max-predicted: only used with --ams-rule capped (got "
                              f"--ams-rule {rule})")
     feed = {"rule": rule, "max_predicted": DEFAULT_MAX_PREDICTED if K is None else K}
+    threshold = getattr(args, "ams_threshold", None)
+    if threshold is not None and mode not in ("decentralised", "centralised"):
+        raise ParameterError(f"--threshold: only used with --ams decentralised|centralised "
+                             f"(got --ams {mode})")
     bounds_path = getattr(args, "bounds", None)
     thr = getattr(args, "heuristic_threshold", None)
     if thr is not None and mode != "heuristic":
@@ -175,12 +190,31 @@ def ams_trigger(args: argparse.Namespace, formation: Any, sets: Any) -> Any:
         return HeuristicTrigger(threshold=HEURISTIC_THRESHOLD if thr is None else thr,
                                 n_robots=len(formation.robots), **feed)
     b = load_bounds(bounds_path, [rb.id for rb in formation.robots])
+    _check_horizon(b, bounds_path, args, formation, sets)
+    if mode != "hoeffding":
+        b.thresholds(threshold or "chernoff")        # refuse a missing threshold first
     noise = b.provenance.get("noise_std")
     run_noise = getattr(args, "noise", None)
     if noise is not None and run_noise is not None and float(noise) != float(run_noise):
         print(f"note: --bounds {bounds_path} was calibrated with measurement noise σ = "
               f"{float(noise):g}; this run uses --noise {float(run_noise):g}", file=sys.stderr)
-    return b.trigger(mode, **feed)
+    if mode == "hoeffding":
+        return b.trigger(mode, **feed)
+    return b.trigger(mode, threshold=threshold or "chernoff", **feed)
+
+
+def _check_horizon(b: Any, path: Any, args: argparse.Namespace, formation: Any,
+                   sets: Any) -> None:
+    """Refuse bounds calibrated at another horizon than the run's (χ's scale depends on N)."""
+    from segsets.calibrate import resolve_horizon
+
+    if b.horizon is None:
+        return
+    N, _ = resolve_horizon(formation, getattr(args, "horizon", None), sets=sets)
+    if int(N) != int(b.horizon):
+        raise ParameterError(f"--bounds {path}: calibrated at horizon N = {b.horizon}, this run "
+                             f"uses N = {N}; calibrate with --horizon {N} (or run with "
+                             f"--horizon {b.horizon})")
 
 
 # ----------------------------------------------------------------------- ams calibrate
@@ -201,11 +235,27 @@ def summary(bounds: Any, out: Path) -> str:
              f"{bounds.n_windows} windows per robot, noise σ = {pv.get('noise_std', '?')}, "
              f"horizon N = {pv.get('horizon', '?')} ({pv.get('horizon_source', '?')}), "
              f"seed {bounds.seed}"]
-    lines.append("  robot   α_i (decentralised)   Hoeffding (window mean)")
+    emp = bounds.alpha_empirical
+    ex = bounds.alpha_exact
+
+    def cell(v: Any) -> str:
+        return "—" if v is None else f"{float(v):.6g}"
+
+    lines.append("  robot   α chernoff    α exact   α empirical   Hoeffding (window mean)")
     for i, rid in enumerate(ids):
-        lines.append(f"  {rid:>5}   {bounds.alpha[i]:>19.6g}   {bounds.hoeffding[i]:>23.6g}")
-    lines.append(f"  centralised α = {bounds.alpha_central:.6g} (stacked {bounds.n_robots}×"
-                 f"{bounds.w} window)")
+        e_i = cell(None if ex is None else ex[i])
+        m_i = cell(None if emp is None else emp[i])
+        lines.append(f"  {rid:>5}   {bounds.alpha[i]:>10.6g} {e_i:>10}   {m_i:>11}   "
+                     f"{bounds.hoeffding[i]:>23.6g}")
+    lines.append(f"  centralised ({bounds.n_robots}×{bounds.w} window): chernoff "
+                 f"{bounds.alpha_central:.6g}, exact {cell(bounds.alpha_central_exact)}, "
+                 f"empirical {cell(bounds.alpha_central_empirical)}")
+    if emp is None:
+        from segsets.ams import conformal_min_windows
+
+        lines.append(f"  empirical: needs {conformal_min_windows(bounds.gamma)} windows in the "
+                     f"conformal half of the runs at γ = {bounds.gamma:g}, had "
+                     f"{bounds.n_conformal or 0} (more --runs or --steps)")
     lines.append(f"  wrote {out}")
     return "\n".join(lines)
 

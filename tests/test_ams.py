@@ -36,7 +36,7 @@ from segsets.ams import (
     stack_windows,
     windows,
 )
-from segsets.errors import DimensionError, SegsetsError
+from segsets.errors import DimensionError, ParameterError, SegsetsError
 
 # --------------------------------------------------------------------------- helpers
 
@@ -346,8 +346,9 @@ GOOD = np.eye(2)
     ],
 )
 def test_chernoff_threshold_rejects_bad_input(Sigma, gamma, M, match):
-    """Malformed Σ, γ outside (0, 1), a mismatched or non-PSD M, and χ ≡ 0 all raise."""
-    with pytest.raises(DimensionError, match=match):
+    """Malformed Σ, a mismatched or non-PSD M, and χ ≡ 0 raise DimensionError; γ outside
+    (0, 1) ParameterError (errors.py: a scalar parameter out of range)."""
+    with pytest.raises(ParameterError if match == "gamma" else DimensionError, match=match):
         chernoff_threshold(Sigma, gamma, M)
 
 
@@ -435,8 +436,10 @@ def test_hoeffding_threshold_formula_and_broadcast():
     ],
 )
 def test_hoeffding_threshold_rejects_bad_input(mu, a, b, gamma, w):
-    """a > b, γ outside (0, 1), w < 1, non-broadcasting shapes, NaN raise DimensionError."""
-    with pytest.raises(DimensionError):
+    """a > b, w < 1, non-broadcasting shapes, NaN raise DimensionError; γ outside (0, 1)
+    ParameterError."""
+    bad_gamma = not 0.0 < gamma < 1.0
+    with pytest.raises(ParameterError if bad_gamma else DimensionError):
         hoeffding_threshold(mu, a, b, gamma, w)
 
 
@@ -782,7 +785,7 @@ def _edited(tmp_path, edit) -> str:
 )
 def test_from_json_names_the_bad_field(tmp_path, edit, match):
     """Loading validates every field and the error names the field at fault."""
-    with pytest.raises(DimensionError, match=match):
+    with pytest.raises(ParameterError if match == "gamma" else DimensionError, match=match):
         AMSBounds.from_json(_edited(tmp_path, edit))
 
 
@@ -936,3 +939,199 @@ def test_detection_delay_refuses_bad_input(fired, step):
     """A 2-D log or a step outside the log raises DimensionError."""
     with pytest.raises(DimensionError):
         detection_delay(fired, step)
+
+
+# --------------------------------------------------------------------------- exact threshold (#14)
+
+
+@given(lam=st.floats(1e-3, 1e3), gamma=st.floats(-6.0, -0.5).map(lambda e: 10.0**e),
+       d=st.integers(1, 12))
+def test_exact_threshold_brackets_the_isotropic_quantile(lam, gamma, d):
+    """Σ = λ I_d: χ/λ ~ χ²_d, so the quantile is λ·chi2.isf(γ, d); exact_threshold brackets
+    it within a relative gap of 1e-5, with its tail bound <= γ."""
+    from segsets.ams import exact_threshold
+
+    t = exact_threshold(lam * np.eye(d), gamma)
+    q = lam * chi2.isf(gamma, d)
+    assert t.alpha_lower <= q * (1 + 1e-12) and q <= t.alpha * (1 + 1e-12)
+    assert t.rel_gap <= 1e-5 and t.tail_upper <= gamma
+
+
+@given(Sigma=psd_matrices(max_dim=5), gamma=st.floats(-4.0, -1.0).map(lambda e: 10.0**e))
+def test_exact_threshold_never_exceeds_chernoff(Sigma, gamma):
+    """The Chernoff α bounds the tail, so the quantile (and the exact α, to its gap) is
+    below it; the exact α is also above the mean tr(Σ) for γ <= 0.1."""
+    from segsets.ams import exact_threshold
+
+    t = exact_threshold(Sigma, gamma)
+    c = chernoff_threshold(Sigma, gamma)
+    assert t.alpha_lower <= c.alpha and t.alpha <= c.alpha * (1 + 1e-5)
+    assert t.alpha > np.trace(Sigma)
+
+
+def test_exact_threshold_rank_deficient_and_weighted():
+    """A zero eigenvalue contributes nothing (the floor only widens the bracket); M enters as
+    the spectrum of MΣ (diag(2, 0)·I = diag(2, 0): 2·chi2.isf(γ, 1))."""
+    from segsets.ams import exact_threshold
+
+    t = exact_threshold(np.diag([1.0, 0.0]), 0.01, np.diag([2.0, 1.0]))
+    q = 2.0 * chi2.isf(0.01, 1)
+    assert t.alpha_lower <= q <= t.alpha and t.rel_gap < 1e-2
+
+
+# --------------------------------------------------------------------------- empirical (#14)
+
+
+def test_conformal_rank_is_exact_and_refuses_too_few():
+    """k = ⌈(n+1)(1−γ)⌉ in exact arithmetic; fewer than conformal_min_windows(γ) scores
+    are refused with ParameterError naming how many are needed."""
+    from segsets.ams import conformal_min_windows, conformal_rank, empirical_threshold
+
+    assert conformal_rank(99, 0.01) == 99 and conformal_rank(98, 0.01) == 99
+    assert conformal_rank(9999, 1e-4) == 9999
+    for g in (0.5, 0.1, 0.01, 1e-3, 1e-4, 0.3):
+        n = conformal_min_windows(g)
+        assert conformal_rank(n, g) <= n and conformal_rank(n - 1, g) > n - 1
+    with pytest.raises(ParameterError, match="needs at least 99"):
+        empirical_threshold(np.arange(98.0), 0.01)
+    a = empirical_threshold(np.arange(99.0)[::-1], 0.01)
+    assert a > 98.0 and np.nextafter(98.0, np.inf) == a   # fires exactly on χ > s_(k)
+
+
+def test_empirical_threshold_with_ties_keeps_the_guarantee():
+    """All scores equal: the threshold sits just above them, so a new equal score (ties)
+    does not fire."""
+    from segsets.ams import empirical_threshold
+
+    assert empirical_threshold(np.ones(200), 0.01) > 1.0
+
+
+def test_calibration_stores_exact_and_split_conformal_thresholds(tmp_path):
+    """calibrate_from_deviations: exact α per robot and stacked equal exact_threshold(Σ);
+    the empirical α is the conformal quantile of the odd-numbered runs' χ around the
+    even-numbered runs' μ̂; all survive JSON; the triggers take threshold=."""
+    from segsets.ams import conformal_rank, exact_threshold
+
+    rng = np.random.default_rng(4)
+    runs = [np.abs(rng.normal(0.1, 0.05, (60, 2))) for _ in range(4)]
+    b = calibrate_from_deviations(runs, 0.01, 3, horizon=12)
+    assert b.horizon == 12 and b.n_conformal == 2 * 58
+    for i in range(2):
+        assert b.alpha_exact[i] == exact_threshold(b.Sigma[i], 0.01).alpha
+        assert b.alpha_exact[i] < b.alpha[i]
+    assert b.alpha_central_exact == exact_threshold(b.Sigma_central, 0.01).alpha
+    Wf = np.concatenate([windows(runs[r], 3) for r in (0, 2)])
+    Wc = np.concatenate([windows(runs[r], 3) for r in (1, 3)])
+    mu = Wf.mean(axis=0)
+    sc = ((Wc - mu) ** 2).sum(axis=2)
+    k = conformal_rank(Wc.shape[0], 0.01)
+    for i in range(2):
+        np.testing.assert_allclose(b.alpha_empirical[i], np.sort(sc[:, i])[k - 1], rtol=1e-13)
+        # at most n − k calibration scores reach the threshold: the rank argument's count
+        assert (sc[:, i] >= b.alpha_empirical[i]).sum() <= Wc.shape[0] - k
+    np.testing.assert_array_equal(b.mu_empirical, mu)
+    p = tmp_path / "b.json"
+    b.to_json(p)
+    assert AMSBounds.from_json(p) == b
+    trig = b.decentralised_trigger(threshold="empirical")
+    np.testing.assert_array_equal(trig.alpha, b.alpha_empirical)
+    assert b.centralised_trigger(threshold="exact").alpha == b.alpha_central_exact
+    with pytest.raises(ParameterError, match="threshold"):
+        b.thresholds("gaussian")
+
+
+def test_empirical_refused_with_too_few_windows_or_one_run():
+    """One run, or too few conformal windows for γ: no empirical threshold, and asking for
+    it says how many windows are needed."""
+    rng = np.random.default_rng(5)
+    one = calibrate_from_deviations([np.abs(rng.normal(0.1, 0.05, (60, 2)))], 0.01, 3)
+    assert one.alpha_empirical is None and one.n_conformal == 0
+    few = calibrate_from_deviations([np.abs(rng.normal(0.1, 0.05, (30, 2)))] * 4, 0.01, 3)
+    assert few.alpha_empirical is None and few.n_conformal == 56
+    with pytest.raises(ParameterError, match=r"needs at least 99 windows.*had 56"):
+        few.decentralised_trigger(threshold="empirical")
+
+
+def test_version_1_bounds_files_are_still_read(tmp_path):
+    """A file of format version 1 (no exact/empirical fields, horizon in provenance) reads;
+    its exact thresholds are computed from Σ, the empirical ones are None."""
+    b = calibrate_from_deviations(_runs(), 0.01, 3, provenance={"horizon": 41})
+    d = b.to_dict()
+    for key in ("alpha_exact", "alpha_central_exact", "mu_empirical", "alpha_empirical",
+                "mu_central_empirical", "alpha_central_empirical", "n_conformal", "horizon"):
+        d.pop(key)
+    d["version"] = 1
+    p = tmp_path / "v1.json"
+    p.write_text(json.dumps(d))
+    old = AMSBounds.from_json(p)
+    np.testing.assert_array_equal(old.alpha_exact, b.alpha_exact)
+    assert old.alpha_central_exact == b.alpha_central_exact and old.horizon == 41
+    assert old.alpha_empirical is None
+    d["version"] = 3
+    p.write_text(json.dumps(d))
+    with pytest.raises(DimensionError, match="version"):
+        AMSBounds.from_json(p)
+
+
+# --------------------------------------------------------------------------- edge inputs (#14)
+
+
+@pytest.mark.parametrize("fn", ["chernoff_threshold", "exact_threshold", "chernoff_tail_bound"])
+@pytest.mark.parametrize(
+    ("kwargs", "error", "match"),
+    [
+        ({"Sigma": [[1.0, 2.0], [2.0, 1.0]], "tol": float("nan")}, ParameterError, "tol"),
+        ({"Sigma": np.eye(2), "tol": -1}, ParameterError, r"tol must be a finite .* \[0, 1\)"),
+        ({"Sigma": np.eye(2), "tol": "1e-9"}, ParameterError, "tol"),
+        ({"Sigma": np.eye(2) * (1 + 1j)}, DimensionError, "Sigma must be real"),
+        ({"Sigma": np.eye(2) + 0j}, DimensionError, "Sigma must be real"),
+        ({"Sigma": [["1", "0"], ["0", "1"]]}, DimensionError, "Sigma must be a real numeric"),
+    ],
+)
+def test_edge_inputs_of_the_thresholds(fn, kwargs, error, match):
+    """tol = NaN no longer switches the symmetry/PSD checks off ([[1, 2], [2, 1]] used to give
+    α = 38.27); tol < 0 says what tol must be; a complex or string Σ is refused (not cast
+    with a ComplexWarning)."""
+    import warnings
+
+    import segsets.ams as ams
+
+    f = getattr(ams, fn)
+    second = 5.0 if fn == "chernoff_tail_bound" else 0.01
+    kwargs = dict(kwargs)
+    S = kwargs.pop("Sigma")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(error, match=match):
+            f(S, second, **kwargs)
+
+
+@pytest.mark.parametrize("fn", ["chernoff_threshold", "exact_threshold"])
+@pytest.mark.parametrize(("gamma", "match"), [("0.01", r"number in \(0, 1\); got '0.01'"),
+                                              (True, "got True"), (None, "got None"),
+                                              (2.0, "open interval"), (np.nan, "open interval")])
+def test_gamma_must_be_a_number_in_the_open_unit_interval(fn, gamma, match):
+    """γ as a string or bool is refused (it used to be accepted via float()); every bad γ is
+    a ParameterError, as errors.py documents for scalar parameters."""
+    import segsets.ams as ams
+
+    with pytest.raises(ParameterError, match=match):
+        getattr(ams, fn)(np.eye(2), gamma)
+
+
+@pytest.mark.parametrize("fn", ["chernoff_threshold", "exact_threshold"])
+def test_huge_sigma_is_scaled_not_called_degenerate(fn):
+    """Σ = 1e300·I gives 1e300 × the threshold of I (no overflow inside); Σ = 1e308·I, whose
+    α exceeds the double range, says so instead of "no positive eigenvalue"."""
+    import warnings
+
+    import segsets.ams as ams
+
+    f = getattr(ams, fn)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert f(1e300 * np.eye(2), 0.01).alpha == pytest.approx(1e300 * f(np.eye(2), 0.01).alpha,
+                                                                 rel=1e-9)
+        with pytest.raises(ParameterError, match="overflows double precision"):
+            f(1e308 * np.eye(2), 0.01)
+        assert ams.chernoff_tail_bound(1e308 * np.eye(2), 1e308) == 1.0

@@ -65,9 +65,11 @@ def test_calibrate_writes_bounds(files, tmp_path, capsys):
     b = AMSBounds.from_json(out)
     assert (b.gamma, b.w, b.seed, b.n_runs) == (0.001, 4, 9, 2)
     assert b.provenance["noise_std"] == 0.04 and b.provenance["robot_ids"] == [1, 2]
-    assert b.provenance["horizon"] == 8
+    assert b.provenance["horizon"] == 8 and b.horizon == 8
     text = capsys.readouterr().out
-    assert "centralised α" in text and f"wrote {out}" in text
+    assert "α chernoff" in text and "α exact" in text and "α empirical" in text
+    assert "centralised (2×4 window): chernoff" in text and f"wrote {out}" in text
+    assert "empirical: needs 999 windows" in text    # γ = 0.001 and 2 runs × 12 steps
     assert sorted(p.name for p in tmp_path.iterdir()) == ["b.json"]
 
 
@@ -262,3 +264,53 @@ def test_simulate_notes_a_noise_mismatch(files, tmp_path, capsys):
                  "--noise", "0.02", "--ams", "centralised", "--bounds",
                  str(files["bounds"])]) == 0
     assert "calibrated with measurement noise σ = 0.05" in capsys.readouterr().err
+
+
+def test_simulate_refuses_bounds_of_another_horizon(files, tmp_path, capsys):
+    """Bounds record their horizon (8 here); a run at N = 9 is refused in one line, exit 2,
+    nothing written; at N = 8 it runs."""
+    b = AMSBounds.from_json(files["bounds"])
+    assert b.horizon == 8
+    out = tmp_path / "run"
+    assert run(["simulate", str(files["small"]), "--out", str(out), "--steps", "6", "--ams",
+                 "decentralised", "--bounds", str(files["bounds"]), "--horizon", "9"]) == 2
+    _one_error_line(capsys, "calibrated at horizon N = 8", "this run uses N = 9")
+    assert not out.exists()
+    assert run(["simulate", str(files["small"]), "--out", str(out), "--steps", "6", "--ams",
+                 "decentralised", "--bounds", str(files["bounds"]), "--horizon", "8"]) == 0
+
+
+@pytest.mark.parametrize("threshold", ["chernoff", "exact"])
+def test_simulate_threshold_choice_reaches_the_trigger(files, tmp_path, threshold):
+    """--threshold picks the α the trigger compares with (recorded in metrics.json)."""
+    import numpy as np
+
+    from segsets.sim import load_log
+
+    out = tmp_path / "run"
+    assert run(["simulate", str(files["small"]), "--out", str(out), "--steps", "8", "--noise",
+                 "0.05", "--ams", "decentralised", "--bounds", str(files["bounds"]),
+                 "--threshold", threshold, "--ams-rule", "paper"]) == 0
+    b = AMSBounds.from_json(files["bounds"])
+    alpha = b.thresholds(threshold)[0]
+    log = load_log(out)
+    stat = log["trigger_statistic"][1:]
+    fired = log["trigger"][1:]
+    full = np.isfinite(stat).all(axis=1)
+    assert (fired[full] == (stat[full] >= alpha)).all()
+    assert json.loads((out / "metrics.json").read_text())["settings"]["ams_threshold"] == threshold
+
+
+def test_simulate_empirical_without_enough_windows_and_threshold_misuse(files, tmp_path,
+                                                                        capsys):
+    """--threshold empirical with bounds that have none, or --threshold with --ams hoeffding:
+    exit 2, one line naming the problem."""
+    out = tmp_path / "run"
+    assert run(["simulate", str(files["small"]), "--out", str(out), "--steps", "6", "--ams",
+                 "decentralised", "--bounds", str(files["bounds"]), "--threshold",
+                 "empirical"]) == 2
+    _one_error_line(capsys, "empirical", "needs at least 99 windows")
+    assert run(["simulate", str(files["small"]), "--out", str(out), "--steps", "6", "--ams",
+                 "hoeffding", "--bounds", str(files["bounds"]), "--threshold", "exact"]) == 2
+    _one_error_line(capsys, "--threshold")
+    assert not out.exists()
