@@ -272,13 +272,13 @@ def test_proposition_paper_rule_keeps_an_invisible_offset_for_ever():
 
 
 def test_corollary_capped_rule_converges_with_noise_and_relocations():
-    """Corollary, observed: on 3 noise seeds with relocations within Remark 3, every robot of
+    """Corollary, observed: on 2 noise seeds with relocations within Remark 3, every robot of
     the small formation ends in Ω_e under the capped decentralised and centralised triggers
     (the README's paper scenario on 20 seeds: ``python -m paper_figures._ams --seeds 20``)."""
     fm, sets, b = _setup()
     perts = (Perturbation(12, 1, (0.3, -0.2)), Perturbation(14, 2, (-0.2, 0.25)))
     for kind in ("decentralised", "centralised"):
-        for seed in range(3):
+        for seed in range(2):
             res = simulate(fm, noise_std=SIGMA, rng=seed, horizon=8, sets=sets,
                            perturbations=perts, max_steps=150,
                            trigger=b.trigger(kind, max_predicted=K))

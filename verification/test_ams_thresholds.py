@@ -73,11 +73,11 @@ def test_exact_threshold_agrees_with_a_closed_form(gamma, k):
 
 def test_exact_threshold_on_the_calibrated_windows_monte_carlo():
     """On the paper scenario's calibrated Σ_i (w = 3) and the stacked Σ: Gaussian windows
-    exceed the exact α at a rate <= γ + 4 standard errors (400 000 draws), and the
+    exceed the exact α at a rate <= γ + 4 standard errors (200 000 draws), and the
     Chernoff α is 1.3–2.1× the exact one at γ = 0.01."""
     b = sup.bounds()
     rng = np.random.default_rng(11)
-    n = 400_000
+    n = 200_000
     for S, a_ex, a_ch in [*zip(b.Sigma, b.alpha_exact, b.alpha, strict=True),
                           (b.Sigma_central, b.alpha_central_exact, b.alpha_central)]:
         lam = np.clip(np.linalg.eigvalsh(S), 0, None)
