@@ -104,8 +104,17 @@ def compute(fast: bool) -> dict[str, Any]:
                 for seed in range(cfg["seeds"])]
     det_W = [windows(np.asarray(r.deviation)[1:], W) for r in det_runs]  # window j ends at j+W
     rows = []
+    ratios = []
     for g in GAMMAS:
         b = cal.bounds(g, W)
+        for i, rid in enumerate([rb.id for rb in s.formation.robots] + ["stacked"]):
+            ch = b.alpha[i] if rid != "stacked" else b.alpha_central
+            ex = b.alpha_exact[i] if rid != "stacked" else b.alpha_central_exact
+            em = None
+            if b.alpha_empirical is not None:
+                em = b.alpha_empirical[i] if rid != "stacked" else b.alpha_central_empirical
+            ratios.append({"gamma": g, "robot": rid, "chernoff": float(ch), "exact": float(ex),
+                           "empirical": None if em is None else float(em)})
         for trig in TRIGGERS:
             central = trig == "centralised"
             for m in THRESHOLD_METHODS:
@@ -140,7 +149,7 @@ def compute(fast: bool) -> dict[str, Any]:
                            delay=float(np.mean(delays)) if delays else float("nan"),
                            missed=missed, pairs=len(first) * len(det_W))
                 rows.append(row)
-    return {"rows": rows, "cfg": cfg, "n_held": int(Wh.shape[0]),
+    return {"rows": rows, "ratios": ratios, "cfg": cfg, "n_held": int(Wh.shape[0]),
             "n_cal_runs": cal.n_runs, "noise": s.noise, "horizon": s.horizon}
 
 
@@ -174,6 +183,21 @@ def markdown(d: dict[str, Any], fast: bool) -> str:
         out.append(f"| {r['gamma']:g} | {r['trigger']} | {r['method']} | {r['alpha']:.4g} | "
                    f"{_fmt_rate(r)} ({r['hits']}/{r['n']}) | {'yes' if r['meets'] else '**no**'}"
                    f" | {r['delay']:.2f} | {r['missed']}/{r['pairs']} |")
+    out += ["", "What each method claims: *chernoff* and *exact* bound P[χ ≥ α] for **Gaussian** "
+            "windows (chernoff by the moment bound, exact as the quantile itself, so exact has "
+            "no slack against non-Gaussian tails); *empirical* is distribution-free but its "
+            "P ≤ γ is **marginal** — an average over calibration data sets, for exchangeable "
+            "windows; a single calibration set's rate scatters around (n+1−k)/(n+1) ≈ γ, and "
+            "overlapping windows of one run are not exchangeable."]
+    out += ["", "## Thresholds side by side (α chernoff / exact / empirical, and ratios)", "",
+            "| γ | robot | α chernoff | α exact | α empirical | chernoff / exact | "
+            "chernoff / empirical |", "|---|---|---|---|---|---|---|"]
+    for q in d["ratios"]:
+        em = q["empirical"]
+        em_s = "—" if em is None else f"{em:.4g}"
+        ratio = "—" if em is None else f"{q['chernoff'] / em:.3f}"
+        out.append(f"| {q['gamma']:g} | {q['robot']} | {q['chernoff']:.4g} | {q['exact']:.4g} | "
+                   f"{em_s} | {q['chernoff'] / q['exact']:.3f} | {ratio} |")
     out += ["", "## Checks (computed)", ""]
     for line in checks(d):
         out.append(f"- {line}")

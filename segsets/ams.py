@@ -782,7 +782,7 @@ def chernoff_tail_bound(
 #: Eigenvalue floor ratio of :func:`exact_threshold`: eigenvalues below ``λ_max / EXACT_KAPPA``
 #: are raised to it for the upper bound (χ only grows) and dropped for the lower bound (χ
 #: only shrinks), so both series converge with ratio at most ``1 − 1/EXACT_KAPPA``.
-EXACT_KAPPA: float = 1e3
+EXACT_KAPPA: float = 1e2
 
 #: Ruben series: stop once the neglected mixture mass is below ``EXACT_MASS_RTOL · γ``.
 EXACT_MASS_RTOL: float = 1e-4

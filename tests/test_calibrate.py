@@ -198,7 +198,7 @@ def test_calibrate_refuses_bad_gamma_and_window_before_simulating(fm, gamma, win
         raise AssertionError("simulated")
 
     monkeypatch.setattr(cal, "nominal_deviations", boom)
-    with pytest.raises(DimensionError):
+    with pytest.raises(ParameterError if window >= 1 else DimensionError):
         calibrate(fm, gamma=gamma, window=window, progress=False)
 
 

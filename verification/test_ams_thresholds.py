@@ -32,6 +32,7 @@ import numpy as np
 import pytest
 
 from segsets.ams import (
+    EXACT_KAPPA,
     chernoff_threshold,
     conformal_rank,
     empirical_threshold,
@@ -62,12 +63,12 @@ PAIRS = [np.array([1.0, 0.25]), np.array([1.0, 0.5, 0.2, 0.05]),
 def test_exact_threshold_agrees_with_a_closed_form(gamma, k):
     """Against the closed form of paired eigenvalues (an independent method): the true tail
     at alpha is <= γ and at alpha_lower >= γ; the bracket is narrow (< 1e-5 relative, or
-    < 1e-3 when an eigenvalue lies below the floor λ_max/1000)."""
+    < 1e-2 when an eigenvalue lies below the floor λ_max/EXACT_KAPPA = λ_max/100)."""
     lam = PAIRS[k]
     t = exact_threshold(np.diag(np.repeat(lam, 2)), gamma)
     assert paired_tail(lam, t.alpha) <= gamma * (1 + 1e-9)
     assert paired_tail(lam, t.alpha_lower) >= gamma * (1 - 1e-9)
-    assert t.rel_gap < (1e-5 if lam.max() / lam.min() < 1e3 else 1e-3), t.rel_gap
+    assert t.rel_gap < (1e-5 if lam.max() / lam.min() < EXACT_KAPPA else 1e-2), t.rel_gap
     assert t.alpha < chernoff_threshold(np.diag(np.repeat(lam, 2)), gamma).alpha
 
 
