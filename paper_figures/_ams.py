@@ -134,6 +134,31 @@ def scenario2(method: str, fast: bool, seed: int = 0, w: int = W,
                     sets=s.sets, trigger=make_trigger(method, fast, w))
 
 
+#: Default-rule variants evaluated beside Table IV: key -> (trigger, threshold), label.
+CAPPED = {"off": ((None, None), "No AMS (always measured)"),
+          "decentralised": (("decentralised", "chernoff"), "Dec. Chernoff, capped"),
+          "centralised": (("centralised", "chernoff"), "Cen. Chernoff, capped"),
+          "decentralised_exact": (("decentralised", "exact"), "Dec. exact, capped"),
+          "centralised_exact": (("centralised", "exact"), "Cen. exact, capped")}
+FAST_CAPPED = ("off", "decentralised", "centralised")
+
+
+@cache
+def scenario2_settled(method: str, fast: bool, seed: int = 0) -> Any:
+    """Scenario 2 with the **default** feed rule (capped) of ``method`` (a key of
+    :data:`CAPPED`), run until every robot has settled in Ω_e (at most 400 steps; fast: 40)."""
+    from segsets.ams import DEFAULT_AMS_RULE
+    from segsets.sim import DEFAULT_MAX_STEPS, simulate
+
+    s = setting()
+    (kind, thr), _ = CAPPED[method]
+    trig = None if kind is None else bounds(fast, GAMMA, W).trigger(
+        kind, threshold=thr, rule=DEFAULT_AMS_RULE)
+    return simulate(s.formation, collision=True, perturbations=paper_relocations(),
+                    noise_std=s.noise, rng=seed, horizon=s.horizon, sets=s.sets, trigger=trig,
+                    max_steps=FAST_STEPS if fast else DEFAULT_MAX_STEPS)
+
+
 def profiles(result: Any, index: int) -> tuple[np.ndarray, np.ndarray]:
     """``‖u[k]‖`` (k = 0..T−1) and ``‖(u[k+1] − u[k]) / h‖`` (k = 0..T−2) of one robot."""
     u = np.asarray(result.u[:, index], dtype=float)

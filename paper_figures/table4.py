@@ -179,12 +179,86 @@ def verdict(cl: list[dict[str, Any]]) -> str:
             f"column).")
 
 
+#: Seeds of the default-rule section (fewer than the paper's table: runs go until settled).
+CAPPED_SEEDS = tuple(range(5))
+CAPPED_FAST_SEEDS = (0,)
+
+
+def capped_rows(fast: bool) -> dict[str, Any]:
+    """Table IV's metrics under the **default** feed rule (capped, K = 5), every run until
+    every robot settled; v_rms / a_rms over the first T steps (the paper table's T) so that
+    every method covers the same steps."""
+    from paper_figures._ams import CAPPED, FAST_CAPPED, FAST_STEPS, FULL_STEPS, scenario2_settled
+    from segsets.metrics import evaluate
+
+    seeds = CAPPED_FAST_SEEDS if fast else CAPPED_SEEDS
+    methods = FAST_CAPPED if fast else tuple(CAPPED)
+    T = FAST_STEPS if fast else FULL_STEPS
+    rows = []
+    for seed in seeds:
+        for m in methods:
+            res = scenario2_settled(m, fast, seed)
+            met = evaluate(res)
+            r: dict[str, Any] = {"method": m, "seed": seed, "steps": res.steps,
+                                 "converged": bool(met.all_converged),
+                                 "in_omega": int(res.in_omega(res.steps).sum())}
+            for rid in (1, 2, ROBOT):
+                i = res.index(rid)
+                r[f"v_rms_{rid}"], r[f"a_rms_{rid}"] = rms_profile(res.u[:T, i], res.h)
+                r[f"N_T_{rid}"] = int(res.trigger[1:T, i].sum())
+            r["D_t"] = detection_delay(res.trigger[:, res.index(ROBOT)], FIRST_EVENT)
+            rows.append(r)
+    by = {(r["method"], r["seed"]): r for r in rows}
+    orderings = []
+    for dec, cen in (("decentralised", "centralised"),
+                     ("decentralised_exact", "centralised_exact")):
+        if dec not in methods:
+            continue
+        for rid in (1, 2, ROBOT):
+            ok = sum(by[(dec, s)][f"a_rms_{rid}"] < by[(cen, s)][f"a_rms_{rid}"]
+                     < by[("off", s)][f"a_rms_{rid}"] for s in seeds)
+            orderings.append({"claim": f"a_rms of robot {rid}: {CAPPED[dec][1]} < "
+                                       f"{CAPPED[cen][1]} < no AMS", "holds_in": ok,
+                              "of": len(seeds)})
+    return {"rows": rows, "seeds": seeds, "methods": methods, "T": T, "orderings": orderings,
+            "labels": {m: CAPPED[m][1] for m in methods}}
+
+
 def compute(fast: bool) -> dict[str, Any]:
     seeds = FAST_SEEDS if fast else FULL_SEEDS
     rows = [row(m, fast, s) for s in seeds for m in METHODS]
     b = bounds(fast)
     return {"rows": rows, "seeds": seeds, "claims": claims(rows, seeds),
-            "alpha": b.alpha.tolist(), "alpha_central": b.alpha_central}
+            "alpha": b.alpha.tolist(), "alpha_central": b.alpha_central,
+            "capped": capped_rows(fast)}
+
+
+def capped_markdown(c: dict[str, Any]) -> list[str]:
+    """The default-rule section of table4.md."""
+    out = ["", "## With the default feed rule (capped, K = 5) — every run until settled", "",
+           f"Same scenario, relocations and bounds; the triggers feed the measurement when "
+           f"the statistic fires **or** after 5 predictions in a row "
+           f"(`verification/test_ams_convergence_rule.py`). Each run goes until every robot "
+           f"settled in Ω_e; v_rms, a_rms and N_T of robot 5 over the first T = {c['T']} "
+           f"steps (as above). Mean over {len(c['seeds'])} noise seed(s) {list(c['seeds'])}.",
+           "", "| method | every robot converged | steps to settle (mean) | N_T | v_rms | "
+           "a_rms | D_t |", "|---|---|---|---|---|---|---|"]
+    for m in c["methods"]:
+        rs = [r for r in c["rows"] if r["method"] == m]
+        conv = sum(r["converged"] for r in rs)
+        dts = [r["D_t"] for r in rs]
+        dt = "never" if all(d is None for d in dts) else \
+            f"{np.mean([d for d in dts if d is not None]):.1f}"
+        out.append(f"| {c['labels'][m]} | {conv} of {len(rs)} | "
+                   f"{np.mean([r['steps'] for r in rs]):.1f} | "
+                   f"{np.mean([r[f'N_T_{ROBOT}'] for r in rs]):.1f} | "
+                   f"{np.mean([r[f'v_rms_{ROBOT}'] for r in rs]):.4f} | "
+                   f"{np.mean([r[f'a_rms_{ROBOT}'] for r in rs]):.4f} | {dt} |")
+    out += ["", "The paper's smoothness ordering (decentralised < centralised < no AMS) under "
+            "the default rule:", "", "| claim | holds in |", "|---|---|"]
+    for o in c["orderings"]:
+        out.append(f"| {o['claim']} | {o['holds_in']} of {o['of']} seeds |")
+    return out
 
 
 def _f(v: Any, nd: int = 4) -> str:
@@ -238,6 +312,7 @@ def markdown(data: dict[str, Any], fast: bool) -> str:
     for c in data["claims"]:
         mean = "—" if c["on_means"] is None else ("yes" if c["on_means"] else "no")
         out.append(f"| {c['claim']} | {c['holds_in']} of {c['of']} seeds | {mean} |")
+    out += capped_markdown(data["capped"])
     out += ["", "## Definitions", "",
             "- **Bound**: the threshold each method compares with — 3 on δ̄_5 (heuristic), "
             "robot 5's Hoeffding threshold on its window mean, the centralised α on the "
