@@ -413,8 +413,9 @@ class DeviationData:
 
         Raises
         ------
-        DimensionError
-            Bad γ or w, or runs shorter than ``window`` (as the ams function).
+        DimensionError, ParameterError
+            Bad w or runs shorter than ``window`` (DimensionError), bad γ
+            (ParameterError), as the ams function.
         """
         return calibrate_from_deviations(list(self.series), gamma, window, seed=self.seed,
                                          notes=notes, provenance=self.provenance())
@@ -563,10 +564,10 @@ def calibrate(formation: Formation, *, gamma: float = 0.01, window: int = 3,
     Raises
     ------
     DimensionError
-        γ outside (0, 1), a bad window length, or too little data (from
+        A bad window length, or too little data (from
         :func:`~segsets.ams.calibrate_from_deviations`).
     ParameterError, InfeasibleError
-        As :func:`nominal_deviations`.
+        γ outside (0, 1); otherwise as :func:`nominal_deviations`.
     """
     from segsets.ams import _check_gamma, _check_window_length
 
