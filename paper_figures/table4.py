@@ -34,8 +34,11 @@ N_c
 
 The qualitative claims of Sec. V-A/V-C are evaluated on ``S`` noise seeds (10; fast 2),
 each claim as a strict ordering per seed, reported as "holds in k of S seeds" and on the
-seed means — computed, never tuned. Output: ``table4.md``, ``table4.csv`` (seed 0, the
-paper's columns) and ``table4_seeds.csv`` (every seed, every method, robots 1, 2, 5).
+seed means — computed, never tuned. A last section repeats the comparison under the
+**default** feed rule (capped, K = 5; Chernoff and exact thresholds), each run until every
+robot settled, and counts the paper's smoothness ordering per seed. Output: ``table4.md``,
+``table4.csv`` (seed 0, the paper's columns) and ``table4_seeds.csv`` (every seed, every
+method, robots 1, 2, 5).
 """
 
 from __future__ import annotations
@@ -240,7 +243,8 @@ def capped_markdown(c: dict[str, Any]) -> list[str]:
            f"the statistic fires **or** after 5 predictions in a row "
            f"(`verification/test_ams_convergence_rule.py`). Each run goes until every robot "
            f"settled in Ω_e; v_rms, a_rms and N_T of robot 5 over the first T = {c['T']} "
-           f"steps (as above). Mean over {len(c['seeds'])} noise seed(s) {list(c['seeds'])}.",
+           f"steps (as above; over the whole run when it settled earlier). Mean over "
+           f"{len(c['seeds'])} noise seed(s) {list(c['seeds'])}.",
            "", "| method | every robot converged | steps to settle (mean) | N_T | v_rms | "
            "a_rms | D_t |", "|---|---|---|---|---|---|---|"]
     for m in c["methods"]:
