@@ -37,6 +37,7 @@ REGISTRY: dict[str, str] = {
     "table4": "paper_figures.table4",
     "fig3_profiles": "paper_figures.fig3_profiles",
     "fig4_triggers": "paper_figures.fig4_triggers",
+    "table_false_triggers": "paper_figures.table_false_triggers",
 }
 
 #: Step cap of every run in fast mode.

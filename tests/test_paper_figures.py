@@ -143,7 +143,8 @@ def test_every_output_exists(out):
     names = sorted(p.name for p in out.iterdir())
     assert names == ["fig2_trajectories_errors.png", "fig2_trajectories_positions.png",
                      "fig3_profiles.png", "fig4_triggers.png", "table2.csv", "table2.md",
-                     "table3.csv", "table3.md", "table4.csv", "table4.md", "table4_seeds.csv"]
+                     "table3.csv", "table3.md", "table4.csv", "table4.md", "table4_seeds.csv",
+                     "table_false_triggers.csv", "table_false_triggers.md"]
     for p in out.glob("*.png"):
         assert p.read_bytes()[:4] == b"\x89PNG"
 
