@@ -44,7 +44,12 @@ REGISTRY: dict[str, str] = {
 FAST_MAX_STEPS = 80
 
 #: The scenario files of Sec. V-A: the starts as printed (errors) and read as positions.
-SCENARIOS = {"errors": "paper_simulation.toml", "positions": "paper_simulation_positions.toml"}
+SCENARIOS = {"errors": "paper_simulation.toml", "positions": "paper_simulation_positions.toml",
+             "obstacles": "paper_simulation_obstacles.toml",
+             "obstacles, safe": "paper_simulation_obstacles.toml"}
+
+#: The avoidance scheme of a reading (None: the file's, "paper" for the bundled scenarios).
+AVOIDANCE = {"obstacles, safe": "safe"}
 
 #: Table II's simulation rows: (collision avoidance, perturbations).
 ROWS = {"nominal": (False, False), "scenario1": (True, True)}
@@ -102,5 +107,6 @@ def paper_run(reading: str, row: str, fast: bool):
     collision, perturbed = ROWS[row]
     perts = PAPER_PERTURBATION.draw([rb.id for rb in fm.robots]) if perturbed else ()
     res = simulate(fm, collision=collision, perturbations=perts, horizon=ah.horizon,
-                   max_steps=FAST_MAX_STEPS if fast else DEFAULT_MAX_STEPS, sets=sets)
+                   max_steps=FAST_MAX_STEPS if fast else DEFAULT_MAX_STEPS, sets=sets,
+                   avoidance=AVOIDANCE.get(reading))
     return fm, ah, sets, res

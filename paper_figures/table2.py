@@ -4,7 +4,10 @@ Rows reproduced (Sec. V-A): "No Obst., No Prtb." (collision avoidance off, no re
 and "Obst., Prtb., No AMS" (avoidance on, the paper's Scenario 1 relocations
 :data:`segsets.sim.PAPER_PERTURBATION`), each for the starts as printed
 (``scenarios/paper_simulation.toml``, initial *errors*) and read as initial positions
-(``scenarios/paper_simulation_positions.toml``). Horizon: the smallest that makes every
+(``scenarios/paper_simulation_positions.toml``). The "Obst., Prtb." row is also run with
+obstacles (``scenarios/paper_simulation_obstacles.toml``: positions reading, obstacles
+*chosen by us* across the robots' paths, since the letter prints none), under the paper's
+avoidance scheme and under the safe one. Horizon: the smallest that makes every
 start feasible (:func:`segsets.sim.auto_horizon`); the printed N = 10 is infeasible for
 every robot in both readings.
 
@@ -40,6 +43,7 @@ from typing import Any
 import numpy as np
 
 from paper_figures import ROOT, fast_mode, paper_run, reporter
+from segsets.avoidance import certify_safety
 from segsets.errors import SegsetsError
 from segsets.metrics import evaluate
 from segsets.sets import min_steps
@@ -94,6 +98,8 @@ def compute(fast: bool) -> list[dict[str, Any]]:
     rows = []
     cases = [(reading, row) for reading in ("errors", "positions")
              for row in ("nominal", "scenario1")]
+    # the chosen obstacles (paper_simulation_obstacles.toml), paper scheme and safe scheme
+    cases += [("obstacles", "scenario1"), ("obstacles, safe", "scenario1")]
     with reporter(total=len(cases), desc="table2", unit="run") as bar:
         runs = {}
         for case in cases:
@@ -123,6 +129,9 @@ def compute(fast: bool) -> list[dict[str, Any]]:
             "min_steps": tuple(bound), "why": why,
             "n_c_actual": m.n_c_actual, "min_distance": m.min_distance.distance,
             "fallback_steps": res.n_fallbacks, "converged": m.all_converged,
+            "avoidance": res.avoidance if res.collision else "off",
+            "safety_certified": certify_safety(res.positions, res.ids, fm.r_min,
+                                               res.obstacles).certified,
         })
     return rows
 
@@ -171,9 +180,13 @@ def markdown(rows: list[dict[str, Any]], fast: bool) -> str:
     out += ["", "Run details:", ""]
     for r in rows:
         out.append(f"- {r['reading']} / {r['row']}: {r['steps']} steps, N = {r['horizon']}, "
-                   f"min distance {r['min_distance']:.3f} (r_min = 0.4), N_c actual "
-                   f"{r['n_c_actual']}, MPC without solution at {r['fallback_steps']} "
-                   f"(step, robot), all converged: {r['converged']}")
+                   f"avoidance '{r['avoidance']}', min distance {r['min_distance']:.3f} "
+                   f"(r_min = 0.4), safety certified (exact): {r['safety_certified']}, "
+                   f"N_c actual {r['n_c_actual']}, MPC without solution at "
+                   f"{r['fallback_steps']} (step, robot), all converged: {r['converged']}")
+    out += ["", "The obstacles of the `obstacles` rows are chosen by us (the letter prints "
+            "none): see `scenarios/paper_simulation_obstacles.toml`. Their min_steps ignore "
+            "the obstacles, so they stay lower bounds."]
     return "\n".join(out) + "\n"
 
 
