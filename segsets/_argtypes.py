@@ -23,13 +23,7 @@ def positive_int(name: str, *, limit: int | None = None,
                  why: str = "see segsets.limits") -> Callable[[str], int]:
     """A positive integer, at most ``limit`` when given (the message says ``why``)."""
     def conv(text: str) -> int:
-        try:
-            if len(text.strip()) > _MAX_DIGITS:
-                raise ValueError
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name}: expected a positive integer, got "
-                                             f"{_short(text)}") from None
+        v = _int(text, f"{name}: expected a positive integer")
         if v < 1:
             raise argparse.ArgumentTypeError(f"{name}: expected a positive integer, got {v}")
         if limit is not None and v > limit:
@@ -38,19 +32,23 @@ def positive_int(name: str, *, limit: int | None = None,
     return conv
 
 
+def _int(text: str, expected: str) -> int:
+    """``int(text)``, refusing absurdly long digit strings before converting them."""
+    try:
+        if len(text.strip()) > _MAX_DIGITS:
+            raise ValueError
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{expected}, got {_short(text)}") from None
+
+
 def _short(text: str) -> str:
     return repr(text) if len(text) <= 40 else repr(text[:37] + "...")
 
 
 def nonneg_int(name: str) -> Callable[[str], int]:
     def conv(text: str) -> int:
-        try:
-            if len(text.strip()) > _MAX_DIGITS:
-                raise ValueError
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name}: expected an integer >= 0, got "
-                                             f"{_short(text)}") from None
+        v = _int(text, f"{name}: expected an integer >= 0")
         if v < 0:
             raise argparse.ArgumentTypeError(f"{name}: expected an integer >= 0, got {v}")
         return v
@@ -85,13 +83,7 @@ def horizon(text: str) -> str | int:
 
     if text == "auto":
         return "auto"
-    try:
-        if len(text.strip()) > _MAX_DIGITS:
-            raise ValueError
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--horizon: expected a positive integer or 'auto', "
-                                         f"got {_short(text)}") from None
+    v = _int(text, "--horizon: expected a positive integer or 'auto'")
     try:
         return check_horizon(v, name="--horizon")
     except ParameterError as exc:

@@ -389,14 +389,7 @@ def parse_formation(data: dict[str, Any], *, source: str = "<formation>") -> For
     if not isinstance(robots_raw, list) or not robots_raw:
         raise FormationError(f"{src}: expected at least one [[robots]] entry")
     specs: dict[int, dict[str, Any]] = {}
-    for i, rb in enumerate(robots_raw):
-        where = f"{src}: robots[{i}]"
-        if not isinstance(rb, dict):
-            raise FormationError(f"{where}: expected a table")
-        unknown = set(rb) - _ROBOT_KEYS
-        if unknown:
-            raise FormationError(f"{where}: unknown key(s) {sorted(unknown)}; allowed: "
-                                 f"{sorted(_ROBOT_KEYS)}")
+    for where, rb in _entries(robots_raw, f"{src}: robots", _ROBOT_KEYS):
         rid = _req(rb, "id", where)
         if isinstance(rid, bool) or not isinstance(rid, int):
             raise FormationError(f"{where}.id: expected an integer, got {rid!r}")
@@ -417,14 +410,7 @@ def parse_formation(data: dict[str, Any], *, source: str = "<formation>") -> For
         raise FormationError(f"{src}: expected at least one [[groups]] entry")
     groups: list[Group] = []
     owner: dict[int, tuple[int, str]] = {}
-    for g, gr in enumerate(groups_raw):
-        where = f"{src}: groups[{g}]"
-        if not isinstance(gr, dict):
-            raise FormationError(f"{where}: expected a table")
-        unknown = set(gr) - _GROUP_KEYS
-        if unknown:
-            raise FormationError(f"{where}: unknown key(s) {sorted(unknown)}; allowed: "
-                                 f"{sorted(_GROUP_KEYS)}")
+    for g, (where, gr) in enumerate(_entries(groups_raw, f"{src}: groups", _GROUP_KEYS)):
         lead = _req(gr, "leader", where)
         goal = _arr(f"{where}.goal", _req(gr, "goal", where), (n,))
         fol = gr.get("followers", [])
@@ -508,6 +494,21 @@ def parse_formation(data: dict[str, Any], *, source: str = "<formation>") -> For
         avoidance=str(scheme), avoidance_slots=slots, obstacles=obstacles)
 
 
+def _entries(raw: list[Any], where: str, allowed: set[str]) -> list[tuple[str, dict[str, Any]]]:
+    """The tables of an array of tables, each checked for unknown keys: (where, table)."""
+    out = []
+    for i, t in enumerate(raw):
+        w = f"{where}[{i}]"
+        if not isinstance(t, dict):
+            raise FormationError(f"{w}: expected a table")
+        unknown = set(t) - allowed
+        if unknown:
+            raise FormationError(f"{w}: unknown key(s) {sorted(unknown)}; allowed: "
+                                 f"{sorted(allowed)}")
+        out.append((w, t))
+    return out
+
+
 def _obstacles(raw: Any, src: str, h: float | None) -> tuple[Any, ...]:
     """The ``[[obstacles]]`` entries as :class:`segsets.avoidance.Obstacle` (times in steps)."""
     from segsets.avoidance import Obstacle
@@ -515,14 +516,7 @@ def _obstacles(raw: Any, src: str, h: float | None) -> tuple[Any, ...]:
     if not isinstance(raw, list):
         raise FormationError(f"{src}: obstacles: expected [[obstacles]] tables")
     out = []
-    for o, ob in enumerate(raw):
-        where = f"{src}: obstacles[{o}]"
-        if not isinstance(ob, dict):
-            raise FormationError(f"{where}: expected a table")
-        unknown = set(ob) - _OBSTACLE_KEYS
-        if unknown:
-            raise FormationError(f"{where}: unknown key(s) {sorted(unknown)}; allowed: "
-                                 f"{sorted(_OBSTACLE_KEYS)}")
+    for o, (where, ob) in enumerate(_entries(raw, f"{src}: obstacles", _OBSTACLE_KEYS)):
         name = _text(f"{where}.name", ob.get("name", f"obstacle {o + 1}"), MAX_NAME)
         cl = _num(f"{where}.clearance", _req(ob, "clearance", where), positive=True)
         if ("polygon" in ob) == ("disc" in ob):
