@@ -98,6 +98,8 @@ def small_formation():
         "dynamics": {"h": 0.2}, "constraints": {"u_max": 2.5, "e_max": 20.0},
         "sets": {"lam": 0.65, "rho": 0.1}, "mpc": {"horizon": 8, "cost": "set"},
         "formation": {"r": 0.4, "r_min": 0.4},
+        # the paper's avoidance, as in its scenario (this file is about AMS, not avoidance)
+        "avoidance": {"scheme": "paper"},
         "groups": [{"leader": 1, "goal": [0.0, 0.0], "followers": [2, 3]}],
         "robots": robots})
 
