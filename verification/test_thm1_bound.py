@@ -13,16 +13,28 @@ Corrected (segsets.bound.corrected_bound): under the set reading of (7), Q ≻ 0
 nominal dynamics, Ω a λ-CIS with invariance inputs in Φ ⊆ U, Ω in the interior of Θ_1 and
 e[0] ∈ Θ_N(Ω, U):  τ <= ⌊V*(e[0]) / (λ_min(Q) d_m²)⌋ + 2.   Holds on every draw below; the
 literal reading violates even the corrected bound (counterexample kept).
+
+Checked on the paper's integrator and on general (A, B) (rotations with one and two inputs,
+the 4-D double integrator). Coverage: the corrected bound is at least 2, so it decides
+nothing unless τ >= 3; at least 40% of the examples must have τ >= 3.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import example, given, settings
+from hypothesis import example, given
 
 from segsets.bound import corrected_bound, paper_bound
 from segsets.sets import min_steps
-from verification._support import general_instances, integrator_instances, lambda_min, paper_leader
+from verification._support import (
+    covered,
+    general_instances,
+    integrator_instances,
+    lambda_min,
+    note_instance,
+    paper_leader,
+    premise,
+)
 
 
 def test_printed_bound_refuted_paper_weights():
@@ -69,22 +81,27 @@ def _corrected(inst, cost="set"):
     return run.tau, corrected_bound(run.values[0], inst.sets.d_m.d_m ** 2, q)
 
 
-@settings(max_examples=25)
+def _check_corrected(inst):
+    note_instance(inst)
+    tau, cb = _corrected(inst)
+    premise("tau_above_floor", tau >= 3)
+    assert tau <= cb, (tau, cb)
+
+
+@covered(tau_above_floor=0.4, top_layer=6)
 @given(inst=integrator_instances())
 @example(inst=paper_leader([0.3, 0.0], N=3))
 @example(inst=paper_leader([1.002, 0.0], rho=0.5, N=3))
 def test_corrected_bound_holds_integrator(inst):
     """Corrected Theorem 1 (set reading): τ <= ⌊V*/(λ_min(Q) d_m²)⌋ + 2."""
-    tau, cb = _corrected(inst)
-    assert tau <= cb, (tau, cb)
+    _check_corrected(inst)
 
 
-@settings(max_examples=15)
+@covered(tau_above_floor=0.4, top_layer=5)
 @given(inst=general_instances())
 def test_corrected_bound_holds_general(inst):
-    """Corrected Theorem 1 (set reading) for non-identity A, B."""
-    tau, cb = _corrected(inst)
-    assert tau <= cb, (tau, cb)
+    """Corrected Theorem 1 (set reading) for non-identity A, B (one or two inputs, 2-D, 4-D)."""
+    _check_corrected(inst)
 
 
 def test_literal_reading_violates_corrected_bound():

@@ -8,50 +8,64 @@ Printed claim: V*(e[k+1]) − V*(e[k]) <= −(e_kd[1] − e*[1|k])ᵀ Q (e_kd[1]
   desired points of (5), (6) are recomputed at every k, so the shifted sequence is priced
   against different targets and the cost can rise above the claimed decrement. The
   counterexample is the paper's own leader and weights; it is kept below.
+
+Checked on the paper's integrator and on general (A, B) (rotations with one and two inputs,
+the 4-D double integrator). Coverage: the claim bites at a step whose decrement is strictly
+positive (stage term > SOLVER_SLACK); at least 60% of the examples must check one, and at
+least 35% must check three or more.
 """
 
 from __future__ import annotations
 
 import pytest
-from hypothesis import example, given, settings
+from hypothesis import example, given
 
 from verification._support import (
     SOLVER_SLACK,
+    covered,
     general_instances,
     integrator_instances,
+    note_instance,
     paper_leader,
+    premise,
     stage_term,
 )
 
 
 def _violations(inst, cost):
     mpc, run = inst.run(cost)
-    bad = []
+    bad, biting = [], 0
     for k in range(len(run.values) - 1):
         lhs = run.values[k + 1] - run.values[k]
         rhs = -stage_term(mpc, run.plans[k])
+        biting += rhs < -SOLVER_SLACK
         if lhs > rhs + SOLVER_SLACK * max(1.0, abs(run.values[k])):
             bad.append((k, lhs, rhs))
-    return run, bad
+    return run, bad, biting
 
 
-@settings(max_examples=20)
-@given(inst=integrator_instances())
-@example(inst=paper_leader([0.27, 0.0], N=5))
-def test_set_reading_cost_decreases_integrator(inst):
-    """Set reading: V*(k+1) − V*(k) <= −(y_1 − e*[1|k])ᵀQ(·) at every closed-loop step."""
-    run, bad = _violations(inst, "set")
+def _check_set_decrease(inst):
+    note_instance(inst)
+    run, bad, biting = _violations(inst, "set")
+    premise("positive_decrement", biting >= 1)
+    premise("three_positive_decrements", biting >= 3)
     assert run.tau is not None, "the closed loop never reached Ω"
     assert not bad, f"decrease violated at (k, ΔV, −stage) = {bad[:3]}"
 
 
-@settings(max_examples=12)
+@covered(positive_decrement=0.6, three_positive_decrements=0.35, top_layer=6)
+@given(inst=integrator_instances())
+@example(inst=paper_leader([0.27, 0.0], N=5))
+def test_set_reading_cost_decreases_integrator(inst):
+    """Set reading: V*(k+1) − V*(k) <= −(y_1 − e*[1|k])ᵀQ(·) at every closed-loop step."""
+    _check_set_decrease(inst)
+
+
+@covered(positive_decrement=0.6, three_positive_decrements=0.35, top_layer=5)
 @given(inst=general_instances())
 def test_set_reading_cost_decreases_general(inst):
-    """Set reading, non-identity A and B: the same decrease holds."""
-    run, bad = _violations(inst, "set")
-    assert run.tau is not None
-    assert not bad, f"decrease violated at (k, ΔV, −stage) = {bad[:3]}"
+    """Set reading, non-identity A and B (one or two inputs, 2-D and 4-D): the same decrease."""
+    _check_set_decrease(inst)
 
 
 @pytest.mark.parametrize("e0", [(0.27, 0.0), (1.0, 0.5)])
@@ -62,6 +76,6 @@ def test_literal_reading_cost_decrease_is_refuted(e0):
     Corrected statement: the decrease holds for the set reading (tests above); for the
     literal reading no Lyapunov decrease of this form is available.
     """
-    _, bad = _violations(paper_leader(e0, N=5), "literal")
+    _, bad, _ = _violations(paper_leader(e0, N=5), "literal")
     ks = [k for k, _, _ in bad]
     assert 1 in ks and 2 in ks, f"expected the printed decrease to fail at k = 1, 2; got {bad}"

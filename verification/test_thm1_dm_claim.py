@@ -11,18 +11,27 @@ only >= λ_min(Q)·d_m², which is below d_m² when λ_min(Q) < 1.
 Corrected statement (used by the corrected theorem): if e[1|k] ∉ Θ_1 then
 dist_Q(e[1|k], Ω)² >= λ_min(Q) d_m², because every point outside the convex Θ_1 is at
 Euclidean distance >= d_m from Ω.
+
+Coverage: the corrected claim says something only at a step with e[1|k] ∉ Θ_1; a start in
+layer >= 3 (outside Θ_2(Ω, U)) guarantees one at k = 0. At least 50% of the examples must
+check such a step, on the paper's integrator and on general (A, B) (rotations with one and
+two inputs, the 4-D double integrator). (The previous strategies met it in 0 of 12 general
+and 4 of 20 integrator examples.)
 """
 
 from __future__ import annotations
 
-from hypothesis import given, settings
+from hypothesis import given
 
 from verification._support import (
     SOLVER_SLACK,
+    covered,
     general_instances,
     integrator_instances,
     lambda_min,
+    note_instance,
     paper_leader,
+    premise,
     stage_term,
 )
 
@@ -52,24 +61,27 @@ def test_printed_dm_claim_needs_lambda_min_Q_at_least_one():
 
 
 def _corrected_holds(inst):
+    note_instance(inst)
     mpc, run = inst.run("set")
     q = lambda_min(mpc.Q)
     d2 = inst.sets.d_m.d_m ** 2
-    for k, sol in enumerate(run.plans):
-        if not inst.sets.theta1.contains(sol.E[1], tol=1e-9):
-            st = stage_term(mpc, sol)
-            assert st >= q * d2 - SOLVER_SLACK, (k, st, q * d2)
+    outside = [k for k, sol in enumerate(run.plans)
+               if not inst.sets.theta1.contains(sol.E[1], tol=1e-9)]
+    premise("step_outside_theta1", bool(outside))
+    for k in outside:
+        st = stage_term(mpc, run.plans[k])
+        assert st >= q * d2 - SOLVER_SLACK, (k, st, q * d2)
 
 
-@settings(max_examples=20)
+@covered(step_outside_theta1=0.5, top_layer=6)
 @given(inst=integrator_instances())
 def test_corrected_dm_claim_integrator(inst):
     """Corrected: e[1|k] ∉ Θ_1 ⇒ (y_1 − e[1|k])ᵀQ(·) >= λ_min(Q)·d_m² (integrator family)."""
     _corrected_holds(inst)
 
 
-@settings(max_examples=12)
+@covered(step_outside_theta1=0.5, top_layer=5)
 @given(inst=general_instances())
 def test_corrected_dm_claim_general(inst):
-    """Corrected: the same for non-identity A, B."""
+    """Corrected: the same for non-identity A, B (one or two inputs, 2-D and 4-D)."""
     _corrected_holds(inst)

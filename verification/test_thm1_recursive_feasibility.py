@@ -4,21 +4,28 @@ Claim (printed): if 𝒫(e[k], Ω_e) is feasible with optimum U*_k, then
 U_{k+1} = [u*[1|k], …, u*[N−1|k], u_e[N−1|k+1]] is feasible for 𝒫(e[k+1], Ω_e), where the
 appended input lies in Φ(Ω_e) and keeps e[N|k+1] = A e*[N|k] + B u in Ω_e (Ω_e a λ-CIS).
 The constraints (8) are the same in both readings of the cost, so the claim is checked
-once per reading.
+once per reading, on the paper's integrator and on general (A, B) (rotations with one and
+two inputs, the 4-D double integrator).
+
+Coverage: the shift is exercised in earnest when e[0] starts outside Θ_1(Ω, U) (layer >= 2:
+the optimal plan then needs all of its first steps); at least 50% of the examples must.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import given
 
 from segsets.polytope import _lp
 from verification._support import (
     SOLVER_SLACK,
+    covered,
     general_instances,
     integrator_instances,
+    note_instance,
     paper_leader,
+    premise,
 )
 
 
@@ -32,6 +39,7 @@ def _appended_input(inst, eN):
 
 
 def _check_shift(inst, cost):
+    premise("two_layers_out", note_instance(inst) >= 2)
     mpc = inst.mpc(cost)
     sol = mpc.solve(inst.e0)
     assert sol.ok, f"e0 was built inside Θ_N, yet the MPC says {sol.status}"
@@ -50,7 +58,7 @@ def _check_shift(inst, cost):
 
 
 @pytest.mark.parametrize("cost", ["set", "literal"])
-@settings(max_examples=20)
+@covered(two_layers_out=0.5, top_layer=6)
 @given(inst=integrator_instances())
 def test_shifted_sequence_feasible_integrator(inst, cost):
     """The shifted sequence is admissible at k+1 (A = I, B = hI, drawn h, U, λ, ρ, N, Q, R)."""
@@ -58,10 +66,11 @@ def test_shifted_sequence_feasible_integrator(inst, cost):
 
 
 @pytest.mark.parametrize("cost", ["set", "literal"])
-@settings(max_examples=15)
+@covered(two_layers_out=0.5, top_layer=5)
 @given(inst=general_instances())
 def test_shifted_sequence_feasible_general(inst, cost):
-    """The shifted sequence is admissible at k+1 for non-identity A, B."""
+    """The shifted sequence is admissible at k+1 for non-identity A, B (one or two inputs, 2-D
+    and 4-D)."""
     _check_shift(inst, cost)
 
 

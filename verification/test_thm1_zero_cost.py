@@ -7,37 +7,53 @@ Printed: "Since e*[1|τ] ∈ Ω_e, it can be inferred from (5) and (6) that V*(e
 * Literal reading: **refuted** — the fixed desired point e_kd = Π_Ω(e[0|k]) is one point,
   every predicted error is pulled toward it and inputs toward u_kd, so V* > 0 in Θ_1 \\ Ω
   (and the closed loop approaches the boundary point only asymptotically).
+
+The points are drawn in Θ_1(Ω, Φ) ∖ Ω by construction (``theta1_points``: along a ray from
+e_s, between its exits from Ω and Θ_1), on the paper's integrator and on general (A, B)
+(rotations with one and two inputs, the 4-D double integrator). Coverage: at least 80% of
+the points must lie outside Ω, where V* = 0 is not trivial.
 """
 
 from __future__ import annotations
 
-import numpy as np
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
-from verification._support import SOLVER_SLACK, integrator_instances, paper_leader
+from verification._support import (
+    GENERAL_FAMILIES,
+    SOLVER_SLACK,
+    covered,
+    lambda_min,
+    note_instance,
+    paper_leader,
+    premise,
+    theta1_points,
+)
 
 
-@st.composite
-def _theta1_points(draw):
-    inst = draw(integrator_instances())
-    V = inst.sets.theta1.vertices
-    w = np.array(draw(st.lists(st.floats(0.0, 1.0), min_size=len(V), max_size=len(V)))) + 1e-3
-    e = (w / w.sum()) @ V
-    return inst, e
-
-
-@settings(max_examples=25)
-@given(pair=_theta1_points())
-def test_set_reading_zero_cost_in_theta1(pair):
-    """Set reading: e ∈ Θ_1(Ω, Φ) ⇒ V*(e) = 0 and e[1|k] ∈ Ω."""
-    inst, e = pair
-    if np.linalg.eigvalsh(inst.Q).min() <= 0:
-        return
+def _check_zero_cost(inst, e):
+    note_instance(inst)
+    premise("outside_omega", not inst.sets.Omega.contains(e, tol=1e-9))
+    assert inst.sets.theta1.contains(e, tol=1e-9)
+    assert lambda_min(inst.Q) > 0  # the strategies draw Q ≻ 0, as the claim needs
     sol = inst.mpc("set").solve(e)
     assert sol.ok
     assert sol.V <= SOLVER_SLACK
     assert inst.sets.Omega.contains(sol.E[1], tol=1e-6)
+
+
+@covered(outside_omega=0.8)
+@given(pair=theta1_points("integrator"))
+def test_set_reading_zero_cost_in_theta1(pair):
+    """Set reading: e ∈ Θ_1(Ω, Φ) ⇒ V*(e) = 0 and e[1|k] ∈ Ω (the paper's integrator)."""
+    _check_zero_cost(*pair)
+
+
+@covered(outside_omega=0.8)
+@given(pair=st.one_of(*(theta1_points(f) for f in GENERAL_FAMILIES)))
+def test_set_reading_zero_cost_in_theta1_general(pair):
+    """Set reading, non-identity A, B (one or two inputs, 2-D and 4-D): the same."""
+    _check_zero_cost(*pair)
 
 
 def test_literal_reading_positive_cost_in_theta1():

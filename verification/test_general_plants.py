@@ -1,0 +1,85 @@
+"""The suite's strategies reach their claims, and what building general plants showed.
+
+1. Every family of :mod:`verification._support` builds each start in the layer it drew:
+   ``min_steps(e0) = k`` (recomputed here from scratch, not from the strategy's ladder).
+2. The starts reach far: at least 60% of the examples start two or more layers out (outside
+   Θ_1(Ω, U)), at least 30% three or more, and some start in layer N_MAX − 2 or beyond.
+   (The previous strategies, run backwards from Ω with averaged inputs, reached
+   {0: 13, 1: 23, 2: 4} over 40 draws.)
+3. Two findings on general (A, B), kept as counterexamples:
+
+   * ``desired_sets`` raises ``SolverError`` (HiGHS "model status unknown") for the
+     rotation A = Rot(0.1875), B = 0.2·[[1, 1e-9], [0.078125, 1]], λ = 0.65, ρ = 0.25:
+     the Θ_1 witness LP of ``_certify_theta1`` fails instead of returning "not
+     certified". With the entry 0 or 1e-6 the same plant builds and certifies.
+   * ``desired_sets`` certifies Ω but **not** Θ_1(Ω, Φ) for the 4-D double integrator
+     h = 0.2, u_max = 2, λ = 0.65, ρ = 0.2 (a λ-CIS witness lies 1e-8 outside Φ, and the
+     shrink fallback does not help), so ``certify`` certifies nothing there although
+     Q ≻ 0.
+"""
+
+from __future__ import annotations
+
+import pytest
+from hypothesis import given
+
+from segsets.bound import certify
+from segsets.errors import SolverError
+from segsets.sets import min_steps
+from verification._support import (
+    FAMILIES,
+    N_MAX,
+    covered,
+    instances,
+    note_instance,
+    plant,
+    premise,
+)
+
+
+def _check_layer(inst):
+    k = note_instance(inst)
+    premise("two_layers_out", k >= 2)
+    premise("three_layers_out", k >= 3)
+    assert k <= inst.N
+    ms = min_steps(inst.system, inst.sets.Omega, inst.e0)
+    assert ms.steps == k, (ms.steps, k)
+
+
+@pytest.mark.parametrize("family", FAMILIES)
+def test_starts_lie_in_their_drawn_layer(family):
+    """Claims 1 and 2 for each family (one hypothesis run per family)."""
+    @covered(two_layers_out=0.6, three_layers_out=0.3, top_layer=N_MAX[family] - 2)
+    @given(inst=instances(family))
+    def run(inst):
+        _check_layer(inst)
+
+    run()
+
+
+@pytest.mark.xfail(raises=SolverError, strict=True,
+                   reason="finding: desired_sets lets a HiGHS failure escape (B entry 2e-10)")
+def test_rotation_with_tiny_B_entry_builds():
+    """Finding 1 (kept): this plant should build (certified or not), not raise."""
+    plant("rotation2", (0.1875, 1.0, 1e-09, 0.078125, 0.65, 0.25))
+
+
+def test_rotation_without_tiny_B_entry_builds():
+    """The same plant with the entry 0 or 1e-6 builds and is certified (so finding 1 is
+    the LP, not the plant)."""
+    for b0 in (0.0, 1e-6):
+        p = plant("rotation2", (0.1875, 1.0, b0, 0.078125, 0.65, 0.25))
+        assert p.sets.omega.certified and p.sets.theta1_certified
+
+
+def test_double_integrator_theta1_not_certified():
+    """Finding 2 (kept): Θ_1(Ω, Φ) of this double integrator fails its exact check, so
+    ``certify`` certifies nothing from a start two layers out, although Q = I ≻ 0."""
+    import numpy as np
+
+    p = plant("double_integrator", (0.2, 2.0, 0.65, 0.2))
+    assert p.sets.omega.certified and not p.sets.theta1_certified
+    e0 = 0.5 * (p.layers[1].vertices[0] + p.layers[2].vertices[0])
+    cert = certify(p.system, p.sets, np.eye(4), np.eye(2), 3, e0)
+    assert cert.in_feasible_set and not cert.certified
+    assert any("theta1" in r for r in cert.reasons), cert.reasons
