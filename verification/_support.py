@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from hypothesis import event as _event
+from hypothesis import settings
 from hypothesis import strategies as st
 from hypothesis.control import currently_in_test_context
 
@@ -46,6 +47,11 @@ E_HALF = 60.0  # E: a large box, as in the paper's "closed set containing the or
 #: Every family of plants; :data:`GENERAL_FAMILIES` are those with A ≠ I.
 FAMILIES = ("integrator", "rotation2", "rotation1", "double_integrator")
 GENERAL_FAMILIES = FAMILIES[1:]
+
+#: Each general family's part of the profile's examples. The general tests are parametrised
+#: by family, so that every family is exercised (a mixed ``one_of`` over the families drew
+#: one of them in 0 of 30 examples), and together they draw about one profile count.
+PER_FAMILY = settings(max_examples=max(10, settings.default.max_examples // 3))
 
 #: (h, u_max, λ, ρ) of the double integrator: a grid, as each plant takes 0.3–0.7 s to build.
 DOUBLE_INTEGRATOR_GRID = ((0.5, 1.0, 0.65, 0.2), (0.5, 2.0, 0.65, 0.5), (0.5, 1.0, 0.9, 0.5),
@@ -354,7 +360,8 @@ def covered(*, families: tuple[str, ...] = (), top_layer: int = 1, **shares: flo
     in the same pytest test, so it needs no module-level state shared between tests and
     does not depend on which tests run or in what order (``-k``, ``--lf``, a single
     node id all work). The ``dev`` and ``ci`` profiles are derandomised (and then
-    hypothesis uses no example database), so the share is the same on every run; under
+    hypothesis uses no example database), so the share is the same on every run of one
+    invocation (see the caveat below); under
     ``stress`` it is random, but over 400 examples it stays close to its mean. A failing
     property raises before the check, so shrinking never skews it. ``functools.wraps``
     copies hypothesis' attributes, so the pytest plugin still treats the test as a
@@ -363,11 +370,14 @@ def covered(*, families: tuple[str, ...] = (), top_layer: int = 1, **shares: flo
     ``families``: each must appear in at least one example. ``top_layer``: some example
     must start in this layer or beyond. The counts are printed (``pytest -rP`` shows them).
 
-    Caveat, measured: the same test run in a different process (after other test modules)
-    has drawn different examples — hypothesis reported a different number of invalid
-    examples — so a share moves by up to ~30 points between a solo and a full run. The
-    thresholds are set below the lowest share seen in either; they are lower bounds, not
-    the typical coverage.
+    Caveat, found while calibrating: hypothesis (>= 6.131) sometimes draws "local
+    constants" collected from every non-library module in ``sys.modules``, so the
+    derandomised examples of a test depend on which modules pytest has imported. One
+    invocation (``pytest verification/``, or the whole suite) always draws the same
+    examples, but a single file run alone draws others, and a share moved by up to ~30
+    points between the two. The thresholds are set below the lowest share seen in solo,
+    ``verification/`` and whole-suite runs under ``ci`` and ``dev``: they are lower bounds,
+    not the typical coverage (the printed counts are).
     """
     def deco(test):
         @functools.wraps(test)

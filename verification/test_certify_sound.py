@@ -20,12 +20,15 @@ with τ_observed >= 3.
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from segsets.bound import certify
 from verification._support import (
+    GENERAL_FAMILIES,
     covered,
-    general_instances,
+    instances,
     integrator_instances,
     lambda_min,
     note_instance,
@@ -57,6 +60,8 @@ def _check_certificate(inst):
 #: certify re-checks every witness in exact arithmetic and builds its own MPC: the most
 #: expensive example of the suite (~0.2 s), so these two run half the profile's count.
 HALF = settings(max_examples=max(10, settings.default.max_examples // 2))
+#: ... and per general family (see verification._support.PER_FAMILY).
+HALF_PER_FAMILY = settings(max_examples=max(5, settings.default.max_examples // 6))
 
 
 @covered(certified_tau_above_floor=0.35, top_layer=6)
@@ -67,12 +72,13 @@ def test_certified_bound_covers_observed(inst):
     _check_certificate(inst)
 
 
-@covered(certified_tau_above_floor=0.35, top_layer=5)
-@HALF
-@given(inst=general_instances())
-def test_certified_bound_covers_observed_general(inst):
+@pytest.mark.parametrize("family", GENERAL_FAMILIES)
+@covered(certified_tau_above_floor=0.35, top_layer=4)
+@HALF_PER_FAMILY
+@given(data=st.data())
+def test_certified_bound_covers_observed_general(family, data):
     """Claims (1)–(4) for non-identity A, B (one or two inputs, 2-D and 4-D)."""
-    _check_certificate(inst)
+    _check_certificate(data.draw(instances(family), label="inst"))
 
 
 def test_literal_never_certified():

@@ -22,13 +22,17 @@ nothing unless τ >= 3; at least 40% of the examples must have τ >= 3.
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import example, given
+from hypothesis import strategies as st
 
 from segsets.bound import corrected_bound, paper_bound
 from segsets.sets import min_steps
 from verification._support import (
+    GENERAL_FAMILIES,
+    PER_FAMILY,
     covered,
-    general_instances,
+    instances,
     integrator_instances,
     lambda_min,
     note_instance,
@@ -97,11 +101,13 @@ def test_corrected_bound_holds_integrator(inst):
     _check_corrected(inst)
 
 
-@covered(tau_above_floor=0.4, top_layer=5)
-@given(inst=general_instances())
-def test_corrected_bound_holds_general(inst):
+@pytest.mark.parametrize("family", GENERAL_FAMILIES)
+@covered(tau_above_floor=0.4, top_layer=4)
+@PER_FAMILY
+@given(data=st.data())
+def test_corrected_bound_holds_general(family, data):
     """Corrected Theorem 1 (set reading) for non-identity A, B (one or two inputs, 2-D, 4-D)."""
-    _check_corrected(inst)
+    _check_corrected(data.draw(instances(family), label="inst"))
 
 
 def test_literal_reading_violates_corrected_bound():

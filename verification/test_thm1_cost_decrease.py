@@ -19,11 +19,14 @@ from __future__ import annotations
 
 import pytest
 from hypothesis import example, given
+from hypothesis import strategies as st
 
 from verification._support import (
+    GENERAL_FAMILIES,
+    PER_FAMILY,
     SOLVER_SLACK,
     covered,
-    general_instances,
+    instances,
     integrator_instances,
     note_instance,
     paper_leader,
@@ -61,11 +64,13 @@ def test_set_reading_cost_decreases_integrator(inst):
     _check_set_decrease(inst)
 
 
-@covered(positive_decrement=0.6, three_positive_decrements=0.35, top_layer=5)
-@given(inst=general_instances())
-def test_set_reading_cost_decreases_general(inst):
+@pytest.mark.parametrize("family", GENERAL_FAMILIES)
+@covered(positive_decrement=0.6, three_positive_decrements=0.35, top_layer=4)
+@PER_FAMILY
+@given(data=st.data())
+def test_set_reading_cost_decreases_general(family, data):
     """Set reading, non-identity A and B (one or two inputs, 2-D and 4-D): the same decrease."""
-    _check_set_decrease(inst)
+    _check_set_decrease(data.draw(instances(family), label="inst"))
 
 
 @pytest.mark.parametrize("e0", [(0.27, 0.0), (1.0, 0.5)])

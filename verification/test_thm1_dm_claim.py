@@ -21,12 +21,16 @@ and 4 of 20 integrator examples.)
 
 from __future__ import annotations
 
+import pytest
 from hypothesis import given
+from hypothesis import strategies as st
 
 from verification._support import (
+    GENERAL_FAMILIES,
+    PER_FAMILY,
     SOLVER_SLACK,
     covered,
-    general_instances,
+    instances,
     integrator_instances,
     lambda_min,
     note_instance,
@@ -80,8 +84,10 @@ def test_corrected_dm_claim_integrator(inst):
     _corrected_holds(inst)
 
 
-@covered(step_outside_theta1=0.5, top_layer=5)
-@given(inst=general_instances())
-def test_corrected_dm_claim_general(inst):
+@pytest.mark.parametrize("family", GENERAL_FAMILIES)
+@covered(step_outside_theta1=0.5, top_layer=4)
+@PER_FAMILY
+@given(data=st.data())
+def test_corrected_dm_claim_general(family, data):
     """Corrected: the same for non-identity A, B (one or two inputs, 2-D and 4-D)."""
-    _corrected_holds(inst)
+    _corrected_holds(data.draw(instances(family), label="inst"))

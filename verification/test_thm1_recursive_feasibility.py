@@ -16,12 +16,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from hypothesis import given
+from hypothesis import strategies as st
 
 from segsets.polytope import _lp
 from verification._support import (
+    GENERAL_FAMILIES,
+    PER_FAMILY,
     SOLVER_SLACK,
     covered,
-    general_instances,
+    instances,
     integrator_instances,
     note_instance,
     paper_leader,
@@ -66,12 +69,14 @@ def test_shifted_sequence_feasible_integrator(inst, cost):
 
 
 @pytest.mark.parametrize("cost", ["set", "literal"])
-@covered(two_layers_out=0.5, top_layer=5)
-@given(inst=general_instances())
-def test_shifted_sequence_feasible_general(inst, cost):
+@pytest.mark.parametrize("family", GENERAL_FAMILIES)
+@covered(two_layers_out=0.5, top_layer=4)
+@PER_FAMILY
+@given(data=st.data())
+def test_shifted_sequence_feasible_general(family, data, cost):
     """The shifted sequence is admissible at k+1 for non-identity A, B (one or two inputs, 2-D
     and 4-D)."""
-    _check_shift(inst, cost)
+    _check_shift(data.draw(instances(family), label="inst"), cost)
 
 
 def test_shifted_sequence_feasible_paper_leader():

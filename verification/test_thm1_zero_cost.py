@@ -16,11 +16,13 @@ the points must lie outside Ω, where V* = 0 is not trivial.
 
 from __future__ import annotations
 
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
 from verification._support import (
     GENERAL_FAMILIES,
+    PER_FAMILY,
     SOLVER_SLACK,
     covered,
     lambda_min,
@@ -49,11 +51,13 @@ def test_set_reading_zero_cost_in_theta1(pair):
     _check_zero_cost(*pair)
 
 
+@pytest.mark.parametrize("family", GENERAL_FAMILIES)
 @covered(outside_omega=0.8)
-@given(pair=st.one_of(*(theta1_points(f) for f in GENERAL_FAMILIES)))
-def test_set_reading_zero_cost_in_theta1_general(pair):
+@PER_FAMILY
+@given(data=st.data())
+def test_set_reading_zero_cost_in_theta1_general(family, data):
     """Set reading, non-identity A, B (one or two inputs, 2-D and 4-D): the same."""
-    _check_zero_cost(*pair)
+    _check_zero_cost(*data.draw(theta1_points(family), label="pair"))
 
 
 def test_literal_reading_positive_cost_in_theta1():
