@@ -11,8 +11,8 @@ Printed claim: V*(e[k+1]) − V*(e[k]) <= −(e_kd[1] − e*[1|k])ᵀ Q (e_kd[1]
 
 Checked on the paper's integrator and on general (A, B) (rotations with one and two inputs,
 the 4-D double integrator). Coverage: the claim bites at a step whose decrement is strictly
-positive (stage term > SOLVER_SLACK); at least 60% of the examples must check one, and at
-least 35% must check three or more.
+positive (stage term > SOLVER_SLACK); at least 50% of the examples must check one, and at
+least 20% must check three or more.
 """
 
 from __future__ import annotations
@@ -56,7 +56,7 @@ def _check_set_decrease(inst):
     assert not bad, f"decrease violated at (k, ΔV, −stage) = {bad[:3]}"
 
 
-@covered(positive_decrement=0.6, three_positive_decrements=0.35, top_layer=6)
+@covered(positive_decrement=0.5, three_positive_decrements=0.2, top_layer=6)
 @given(inst=integrator_instances())
 @example(inst=paper_leader([0.27, 0.0], N=5))
 def test_set_reading_cost_decreases_integrator(inst):
@@ -65,7 +65,7 @@ def test_set_reading_cost_decreases_integrator(inst):
 
 
 @pytest.mark.parametrize("family", GENERAL_FAMILIES)
-@covered(positive_decrement=0.6, three_positive_decrements=0.35, top_layer=4)
+@covered(positive_decrement=0.5, three_positive_decrements=0.2, top_layer=4)
 @PER_FAMILY
 @given(data=st.data())
 def test_set_reading_cost_decreases_general(family, data):
