@@ -19,6 +19,9 @@ Families of plants (:data:`FAMILIES`), each any ``(A, B)``:
   ``v⁺ = v + hu`` with ``‖u‖∞ <= u_max``. Its sets take about 0.5 s to build, so its
   parameters come from a small grid and each plant is built once per process.
 
+Every Theorem 1 property runs on the integrator and, parametrised by family, on each of
+:data:`GENERAL_FAMILIES` with :data:`PER_FAMILY` examples (a third of the profile's count).
+
 Coverage: every property test calls :func:`note_instance` and :func:`premise` in every
 example (each also emits a ``hypothesis.event``, shown by ``--hypothesis-show-statistics``),
 and is wrapped by :func:`covered`, which fails the test when a premise held in fewer than the
@@ -280,11 +283,6 @@ def integrator_instances() -> st.SearchStrategy[Instance]:
     return instances("integrator")
 
 
-def general_instances() -> st.SearchStrategy[Instance]:
-    """Non-identity dynamics: every family of :data:`GENERAL_FAMILIES`, mixed."""
-    return st.one_of(*(instances(f) for f in GENERAL_FAMILIES))
-
-
 @st.composite
 def theta1_points(draw, family: str) -> tuple[Instance, np.ndarray]:
     """An instance and a point e of Θ_1(Ω, Φ) ∖ Ω (built between the two, as above)."""
@@ -347,7 +345,7 @@ def premise(name: str, met: bool) -> bool:
     return met
 
 
-def covered(*, families: tuple[str, ...] = (), top_layer: int = 1, **shares: float):
+def covered(*, top_layer: int = 1, **shares: float):
     """Fail the test unless each premise ``name`` held in at least ``shares[name]`` of its examples.
 
     Put it **above** ``@given`` (outermost, under any ``pytest.mark``). Each call of the
@@ -367,8 +365,8 @@ def covered(*, families: tuple[str, ...] = (), top_layer: int = 1, **shares: flo
     copies hypothesis' attributes, so the pytest plugin still treats the test as a
     hypothesis test (statistics, seeds).
 
-    ``families``: each must appear in at least one example. ``top_layer``: some example
-    must start in this layer or beyond. The counts are printed (``pytest -rP`` shows them).
+    ``top_layer``: some example must start in this layer or beyond. The counts are
+    printed (``pytest -rP`` shows them).
 
     Caveat, found while calibrating: hypothesis (>= 6.131) sometimes draws "local
     constants" collected from every non-library module in ``sys.modules``, so the
@@ -390,8 +388,6 @@ def covered(*, families: tuple[str, ...] = (), top_layer: int = 1, **shares: flo
                 _ACTIVE.pop()
             print(f"coverage of {test.__name__}{kwargs or ''}: {cov.summary()}")
             assert cov.examples > 0, "no example called note_instance"
-            missing = [f for f in families if cov.families[f] == 0]
-            assert not missing, f"families never drawn: {missing} ({cov.summary()})"
             assert max(cov.layers) >= top_layer, (
                 f"no start in layer {top_layer} or beyond: {cov.summary()}")
             for name, need in shares.items():

@@ -27,6 +27,7 @@ from hypothesis import strategies as st
 from segsets.bound import certify
 from verification._support import (
     GENERAL_FAMILIES,
+    PER_FAMILY,
     covered,
     instances,
     integrator_instances,
@@ -58,10 +59,11 @@ def _check_certificate(inst):
 
 
 #: certify re-checks every witness in exact arithmetic and builds its own MPC: the most
-#: expensive example of the suite (~0.2 s), so these two run half the profile's count.
+#: expensive example of the suite (~0.2 s), so the integrator test runs half the profile's
+#: count (the general one runs PER_FAMILY, a third per family: fewer would leave a share
+#: decided by one or two examples).
 HALF = settings(max_examples=max(10, settings.default.max_examples // 2))
-#: ... and per general family (see verification._support.PER_FAMILY).
-HALF_PER_FAMILY = settings(max_examples=max(5, settings.default.max_examples // 6))
+
 
 
 @covered(certified_tau_above_floor=0.35, top_layer=6)
@@ -74,7 +76,7 @@ def test_certified_bound_covers_observed(inst):
 
 @pytest.mark.parametrize("family", GENERAL_FAMILIES)
 @covered(certified_tau_above_floor=0.35, top_layer=4)
-@HALF_PER_FAMILY
+@PER_FAMILY
 @given(data=st.data())
 def test_certified_bound_covers_observed_general(family, data):
     """Claims (1)–(4) for non-identity A, B (one or two inputs, 2-D and 4-D)."""

@@ -6,7 +6,9 @@
    Θ_1(Ω, U)), at least 30% three or more, and some start in layer N_MAX − 2 or beyond.
    (The previous strategies, run backwards from Ω with averaged inputs, reached
    {0: 13, 1: 23, 2: 4} over 40 draws.)
-3. Two findings on general (A, B), kept as counterexamples:
+3. ``covered`` can fail: it rejects a run whose premise share is below the stated one, or
+   that never reached the stated layer, and accepts one that meets both.
+4. Two findings on general (A, B), kept as counterexamples:
 
    * ``desired_sets`` raises ``SolverError`` (HiGHS "model status unknown") for the
      rotation A = Rot(0.1875), B = 0.2·[[1, 1e-9], [0.078125, 1]], λ = 0.65, ρ = 0.25:
@@ -20,8 +22,11 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 from hypothesis import given
+from hypothesis import strategies as st
 
 from segsets.bound import certify
 from segsets.errors import SolverError
@@ -32,6 +37,7 @@ from verification._support import (
     covered,
     instances,
     note_instance,
+    paper_leader,
     plant,
     premise,
 )
@@ -55,6 +61,23 @@ def test_starts_lie_in_their_drawn_layer(family):
         _check_layer(inst)
 
     run()
+
+
+def test_covered_fails_below_its_share():
+    """Claim 3: the coverage check is not vacuous (premise met in 1 of 10 draws, 50% asked)."""
+    inst = dataclasses.replace(paper_leader([0.3, 0.0], N=3), layer=2)
+
+    def prop(i):
+        note_instance(inst)
+        premise("hit", i == 0)
+
+    low = covered(hit=0.5)(given(i=st.integers(0, 9))(prop))
+    with pytest.raises(AssertionError, match="below the required 50%"):
+        low()
+    far = covered(hit=0.0, top_layer=3)(given(i=st.integers(0, 9))(prop))
+    with pytest.raises(AssertionError, match="no start in layer 3"):
+        far()
+    covered(hit=0.05, top_layer=2)(given(i=st.integers(0, 9))(prop))()
 
 
 @pytest.mark.xfail(raises=SolverError, strict=True,
