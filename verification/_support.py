@@ -257,13 +257,17 @@ def instances(draw, family: str) -> Instance:
     layer up to N_MAX is drawn, and about two thirds of the starts are three or more out.
     """
     # Two branches, so that hypothesis' lean towards simple and boundary choices cannot
-    # pile the draws onto one layer: branch 0 or 1 (the simplest) gives a far layer
-    # 3 … K (K = N_MAX, counted down from K), branch 2 a near one, 1 … 3.
+    # pile the draws onto one layer: "far" (two draws in three, and the simplest) gives a
+    # layer 3 … K (K = N_MAX, counted down from K), "near" one of 3, 2, 1 (counted down:
+    # early examples often take the simplest value of every later choice, which would
+    # otherwise put them all in layer 1). The branch is a sampled_from, not an
+    # integers(0, 2): hypothesis' mutator copies values between draws of one strategy,
+    # and the offsets below are small integers too.
     K = N_MAX[family]
-    if draw(st.integers(0, 2)) < 2:
+    if draw(st.sampled_from(("far", "near", "far"))) == "far":
         k = K - draw(st.integers(0, K - 3))
     else:
-        k = 1 + draw(st.integers(0, 2))
+        k = 3 - draw(st.integers(0, 2))
     p = plant(family, _plant_params(draw, family))
     n, m = p.system.n, p.system.m
     N = k + draw(st.integers(0, min(2, K - k)))
