@@ -526,7 +526,8 @@ def nominal_cell(ctx: CellContext, p: Mapping[str, Any]) -> dict[str, Any]:
 
 register_cell_kind(CellKind(
     "certify", certify_cell, options=(("observe", True),),
-    heatmap_fields=("tau_certified", "min_steps", "tau_observed", "tau_paper", "V0"),
+    heatmap_fields=("tau_certified", "tau_ladder", "tau_theorem1", "min_steps", "tau_observed",
+                    "tau_paper", "V0"),
     description="segsets.bound.certify of one robot (+ the observed τ of its nominal loop)"))
 register_cell_kind(CellKind(
     "nominal", nominal_cell, options=(("max_steps", 400), ("extra", 2)),
@@ -1801,6 +1802,14 @@ def _stream(client: Any, spec: CampaignSpec, todo: Iterator[Cell]) -> Iterator[d
 # --------------------------------------------------------------------------- heat map
 
 
+#: Colour-bar labels of the heat map's fields (with units).
+_FIELD_LABELS = {
+    "tau_certified": "τ certified [steps] (the smaller certified bound)",
+    "tau_ladder": "τ, ladder bound [steps]",
+    "tau_theorem1": "τ, corrected Theorem 1 [steps]",
+    "tau_observed": "τ observed [steps]",
+}
+
 _SHORT = {"rho": "ρ", "lam": "λ", "horizon": "N", "q_scale": "Q×", "r_scale": "R×"}
 
 
@@ -1860,13 +1869,14 @@ def heatmap_figure(result: CampaignResult, slice_index: int = 0, *,
         else:
             norm = Normalize(lo - 0.5, hi + 0.5) if hi == lo else Normalize(lo, hi)
         mesh = ax.pcolormesh(xe, ye, np.ma.masked_invalid(Z), cmap="viridis", norm=norm)
-        fig.colorbar(mesh, ax=ax, label=fld)
-    ax.set_xlabel("e0_x")
-    ax.set_ylabel("e0_y")
+        fig.colorbar(mesh, ax=ax, label=_FIELD_LABELS.get(fld, fld))
+    ax.set_xlabel("initial error e_x[0] [m]")
+    ax.set_ylabel("initial error e_y[0] [m]")
     ax.set_aspect("equal" if 0.2 < np.ptp(ye) / np.ptp(xe) < 5 else "auto")
     other = ", ".join(f"{_SHORT.get(k, k)} = {v:g}"
                       for k, v in spec.slice_params(slice_index).items())
-    ax.set_title(f"{spec.name}: {fld}, robot {spec.robot}\n{other}", fontsize=8)
+    ax.set_title(f"{spec.name}: {fld}, robot {spec.robot}\n{other} (Q×, R×: scalings of the "
+                 f"file's Q and R)", fontsize=8)
     legend = [Patch(color=colours[k], label=lab) for k, lab in
               ((2, "outside Θ_N"), (3, "no value"), (4, "failed"))
               if np.any(cat == k)]
