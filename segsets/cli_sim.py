@@ -245,7 +245,9 @@ def run_simulate(args: argparse.Namespace, *, progress: bool = False,
         "perturbations": [{"step": p.step, "robot": p.robot, "displacement": list(p.displacement)}
                           for p in res.perturbations],
         "remark3": [{"step": c.step, "robot": c.robot, "min_steps": c.steps,
-                     "in_theta_N": c.in_theta_N} for c in res.remark3],
+                     "in_theta_N": c.in_theta_N, "clear_of_obstacles": c.clear_of_obstacles,
+                     "obstacle": c.obstacle} for c in res.remark3],
+        "remark3_all_clear_of_obstacles": all(c.clear_of_obstacles for c in res.remark3),
         "remark3_all_in_theta_N": all(c.in_theta_N for c in res.remark3),
         "events": ev_counts,
         "event_log": [{"step": e.step, "robot": e.robot, "kind": e.kind, "detail": e.detail}
@@ -308,7 +310,9 @@ def summary_text(run: SimulateRun, out: Path) -> str:
                      f"{r['events'].get('tail', 0)} tail start(s), held robots {r['held']}")
     if r["remark3"]:
         lines.append(f"  Remark 3 after relocations: every relocated error in Θ_N: "
-                     f"{'yes' if r['remark3_all_in_theta_N'] else 'NO'}")
+                     f"{'yes' if r['remark3_all_in_theta_N'] else 'NO'}; every relocated "
+                     f"robot clear of obstacles: "
+                     f"{'yes' if r['remark3_all_clear_of_obstacles'] else 'NO'}")
     if not m.all_converged:
         lines.append("  NOT every robot converged within the run")
     gif = " trajectory.gif" if run.report["settings"].get("animate") else ""

@@ -431,7 +431,9 @@ class Remark3Check:
     """Remark 3 after a relocation: is the robot's new error still in Θ_N(Ω_e, U)?
 
     ``steps`` is ``min_steps`` of the new error (``None``: more than ``N``);
-    ``in_theta_N`` is ``steps is not None`` (i.e. ``steps <= N``).
+    ``in_theta_N`` is ``steps is not None`` (i.e. ``steps <= N``). ``clear_of_obstacles``:
+    the robot's position is at least every obstacle's clearance from it (an obstacle the
+    relocation put it into is named in ``obstacle``).
     """
 
     step: int
@@ -439,6 +441,8 @@ class Remark3Check:
     error: tuple[float, ...]
     steps: int | None
     in_theta_N: bool  # noqa: N815 - the paper's Θ_N
+    clear_of_obstacles: bool = True
+    obstacle: str | None = None
 
 
 @dataclass(frozen=True)
@@ -1069,7 +1073,12 @@ def simulate(formation: Formation, *, steps: int | None = None, collision: bool 
             e_true = desired_now(x) - x
             Etrue.append(e_true.copy())
             for i in touched:
-                remark3.append(_remark3(robots[i], sys_, e_true[i], N, k))
+                check = _remark3(robots[i], sys_, e_true[i], N, k)
+                hit = next((ob.name for ob in formation.obstacles
+                            if ob.distance(x[i], float(k)) < ob.clearance), None)
+                if hit is not None:
+                    check = replace(check, clear_of_obstacles=False, obstacle=hit)
+                remark3.append(check)
             # 2. measure
             xm = x + gen.normal(0.0, sigma, size=x.shape) if sigma > 0 else x
             e_meas = desired_now(xm) - xm

@@ -324,3 +324,22 @@ def test_committed_shifts_and_holds():
     assert np.array_equal(P[:, 1:3], prev[:, 2:4])
     assert np.array_equal(P[:, 3], prev[:, 3])
     assert np.array_equal(committed(None, x, 3)[:, 2], x)
+
+
+def test_remark3_check_covers_obstacles():
+    """A relocation that puts a robot inside an obstacle's clearance is flagged by the
+    Remark 3 check (with the obstacle's name); one that does not is clear."""
+    from segsets.sim import Perturbation
+
+    fm = parse_formation({
+        "dynamics": {"h": 0.2}, "constraints": {"u_max": 2.5, "e_max": 30.0},
+        "sets": {"lam": 0.65, "rho": 0.1}, "mpc": {"horizon": 12},
+        "formation": {"r": 0.4, "r_min": R_MIN},
+        "groups": [{"leader": 1, "goal": [2.0, 0.0]}],
+        "robots": [{"id": 1, "position": [-2.0, 0.0], "Q": 15.0, "R": 10.0}],
+        "obstacles": [{"name": "post", "disc": [-1.0, 3.0], "radius": 0.6, "clearance": 0.2}]})
+    res = simulate(fm, steps=6, perturbations=[Perturbation(2, 1, (0.0, 3.0)),
+                                               Perturbation(4, 1, (0.0, -3.0))])
+    first, second = res.remark3
+    assert not first.clear_of_obstacles and first.obstacle == "post"
+    assert second.clear_of_obstacles and second.obstacle is None
