@@ -36,7 +36,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from segsets import exact
 from segsets._validate import as_matrix, as_scalar, as_vector, check_lambda
-from segsets.errors import DimensionError, EmptySetError, InfeasibleError
+from segsets.errors import DimensionError, EmptySetError, InfeasibleError, SolverError
 from segsets.polytope import Polytope, _lp, image, intersection, minkowski_sum
 from segsets.tolerance import CERT_MARGIN, FIXPOINT_TOL, GEOM_TOL
 
@@ -766,6 +766,8 @@ def _certify_theta1(system: LinearSystem, Omega: Polytope, Phi: Polytope, theta1
         W = _witness_inputs(sysPhi, Omega, 1.0, np.zeros(system.n), Vt_f)
     except InfeasibleError as exc:
         return False, f"a vertex of Θ_1 has no input in Φ into Ω: {exc}"
+    except SolverError as exc:  # no witness, no certificate (found: HiGHS "unknown" status)
+        return False, f"the witness LP of a vertex of Θ_1 failed: {str(exc).splitlines()[0]}"
     checks = [
         exact.reach_check(system.A, system.B, v, w[None, :], Phi.A, Phi.b, system.E.A,
                           system.E.b, Omega.A, Omega.b) for v, w in zip(Vt, W)

@@ -10,10 +10,12 @@
    that never reached the stated layer, and accepts one that meets both.
 4. Two findings on general (A, B), kept as counterexamples:
 
-   * ``desired_sets`` raises ``SolverError`` (HiGHS "model status unknown") for the
-     rotation A = Rot(0.1875), B = 0.2·[[1, 1e-9], [0.078125, 1]], λ = 0.65, ρ = 0.25:
-     the Θ_1 witness LP of ``_certify_theta1`` fails instead of returning "not
-     certified". With the entry 0 or 1e-6 the same plant builds and certifies.
+   * (fixed) ``desired_sets`` raised ``SolverError`` (HiGHS "model status unknown") for
+     the rotation A = Rot(0.1875), B = 0.2·[[1, 1e-9], [0.078125, 1]], λ = 0.65, ρ = 0.25:
+     the Θ_1 witness LP of ``_certify_theta1`` failed instead of returning "not
+     certified". A failed witness LP is now "not certified" for that attempt (tested by
+     injection, since whether HiGHS fails is machine-dependent), and this plant then
+     certifies on the shrunk Θ_1.
    * ``desired_sets`` certifies Ω but **not** Θ_1(Ω, Φ) for the 4-D double integrator
      h = 0.2, u_max = 2, λ = 0.65, ρ = 0.2 (a λ-CIS witness lies 1e-8 outside Φ, and the
      shrink fallback does not help), so ``certify`` certifies nothing there although
@@ -80,11 +82,28 @@ def test_covered_fails_below_its_share():
     covered(hit=0.05, top_layer=2)(given(i=st.integers(0, 9))(prop))()
 
 
-@pytest.mark.xfail(raises=SolverError, strict=True,
-                   reason="finding: desired_sets lets a HiGHS failure escape (B entry 2e-10)")
 def test_rotation_with_tiny_B_entry_builds():
-    """Finding 1 (kept): this plant should build (certified or not), not raise."""
-    plant("rotation2", (0.1875, 1.0, 1e-09, 0.078125, 0.65, 0.25))
+    """Finding 1 (fixed): this plant once made desired_sets raise SolverError (HiGHS
+    "model status unknown" in the Θ_1 witness LP). A failed witness LP now means "not
+    certified" for that attempt; here the retry on the shrunk Θ_1 then certifies."""
+    p = plant("rotation2", (0.1875, 1.0, 1e-09, 0.078125, 0.65, 0.25))
+    assert p.sets.omega.certified and p.sets.theta1_certified
+
+
+def test_theta1_witness_solver_failure_is_not_certified(monkeypatch):
+    """Whether HiGHS fails on an LP depends on the machine, so the failure is injected: a
+    SolverError in the witness LP makes Θ_1 "not certified" with the reason, never a crash."""
+    import segsets.sets as sets_mod
+
+    p = plant("rotation2", (0.1875, 1.0, 0.0, 0.078125, 0.65, 0.25))
+
+    def failing(*a, **k):
+        raise SolverError("witness LP failed (HiGHS status 'unknown', injected)")
+
+    monkeypatch.setattr(sets_mod, "_witness_inputs", failing)
+    ok, why = sets_mod._certify_theta1(p.system, p.sets.Omega, p.sets.phi, p.sets.theta1,
+                                       p.sets.omega)
+    assert not ok and "witness LP" in why and "injected" in why
 
 
 def test_rotation_without_tiny_B_entry_builds():
