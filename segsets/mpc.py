@@ -1058,7 +1058,7 @@ class _FastPath:
         set_theta(np.zeros(p_tot))
         P0, q0, A0, b0, data = self._data(mpc)
         dims = str(data["dims"])
-        structured = self._step_slot_columns(mpc, params, offs)
+        families = self._slot_families(mpc, params, offs)
 
         def probe(th: FloatArray) -> tuple[Any, ...] | str:
             set_theta(th)
@@ -1070,8 +1070,8 @@ class _FastPath:
             return qi, Ai, bi
 
         evals: list[Any] = [(q0, A0, b0)] + [None] * p_tot
-        if structured is not None:
-            got = self._probe_step_slots(mpc, structured, p_tot, probe, (q0, A0, b0))
+        for fam in families:
+            got = self._probe_rows(fam, p_tot, probe, (q0, A0, b0))
             if isinstance(got, str):
                 return got
             for i, ev in got.items():
@@ -1146,34 +1146,44 @@ class _FastPath:
         return ""
 
     @staticmethod
-    def _step_slot_columns(mpc: FiniteTimeMPC, params: list[Any], offs: Any
-                           ) -> dict[str, int] | None:
-        """Offsets in θ of the per-step slots' parameters (h0, H, hc), if there are any."""
-        if not mpc.K:
-            return None
+    def _slot_families(mpc: FiniteTimeMPC, params: list[Any], offs: Any
+                       ) -> list[dict[str, int]]:
+        """The slot parameter families, each a set of rows ``g · x + b0 <= c``.
+
+        The general slots (G, c, g0: ``S`` rows of width ``N·n``) and the per-step slots
+        (H, hc, h0: ``N·K`` rows of width ``n``); offsets in θ, row count and width.
+        """
         where = {id(p): int(offs[k]) for k, p in enumerate(params)}
-        return {"h0": where[id(mpc._h0)], "H": where[id(mpc._Hp)], "hc": where[id(mpc._hcp)]}
+        fams = []
+        if mpc.S:
+            fams.append({"b0": where[id(mpc._g0)], "g": where[id(mpc._Gp)],
+                         "c": where[id(mpc._cp)], "rows": mpc.S, "width": mpc.N * mpc.n})
+        if mpc.K:
+            fams.append({"b0": where[id(mpc._h0)], "g": where[id(mpc._Hp)],
+                         "c": where[id(mpc._hcp)], "rows": mpc.N * mpc.K, "width": mpc.n})
+        return fams
 
     @staticmethod
-    def _probe_step_slots(mpc: FiniteTimeMPC, at: dict[str, int], p_tot: int,
-                          probe: Any, base: tuple[Any, ...]) -> dict[int, tuple[Any, ...]] | str:
-        """The data of each per-step slot parameter from ``n + 2`` probes instead of one each.
+    def _probe_rows(fam: dict[str, int], p_tot: int, probe: Any, base: tuple[Any, ...]
+                    ) -> dict[int, tuple[Any, ...]] | str:
+        """The data of each slot parameter from ``width + 2`` probes instead of one each.
 
-        Slot row ``r`` is one constraint row, touched by ``H[r, :]``, ``hc[r]`` and ``h0[r]``
+        Slot row ``r`` is one constraint row, touched by ``g[r, :]``, ``c[r]`` and ``b0[r]``
         only, and different rows are different rows of the data. So all rows are probed at
-        once: ``hc = 1, 2, …`` (distinct values) finds each slot's data row from ``Δb``;
-        ``h0`` likewise; ``H[:, c] = 1`` for every row gives column ``c`` of every row in one
+        once: ``c = 1, 2, …`` (distinct values) finds each slot's data row from ``Δb``;
+        ``b0`` likewise; ``g[:, j] = 1`` for every row gives column ``j`` of every row in one
         probe, split by data row. The resulting map is still checked against cvxpy's own data
         before the fast path is used (:meth:`_verify_map`, :meth:`_check`).
         """
         q0, A0, b0 = base
-        NK, n = mpc.N * mpc.K, mpc.n
+        NK, n = fam["rows"], fam["width"]
         vals = np.arange(1.0, NK + 1.0)
         out: dict[int, tuple[Any, ...]] = {}
         rows: dict[str, NDArray[np.int64]] = {}
-        for name in ("hc", "h0"):
+        refused = "fast path unavailable: slots do not map row by row"
+        for name in ("c", "b0"):
             th = np.zeros(p_tot)
-            th[at[name]:at[name] + NK] = vals
+            th[fam[name]:fam[name] + NK] = vals
             ev = probe(th)
             if isinstance(ev, str):
                 return ev
@@ -1182,11 +1192,11 @@ class _FastPath:
             hit = np.flatnonzero(db)
             if (np.abs(qi - q0).max(initial=0.0) > 0 or abs(Ai - A0).max() > 0
                     or len(hit) != NK):
-                return "fast path unavailable: per-step slots do not map row by row"
+                return refused
             r_of = np.rint(np.abs(db[hit])).astype(np.int64) - 1
             if sorted(r_of.tolist()) != list(range(NK)) or np.any(
                     np.abs(np.abs(db[hit]) - vals[r_of]) > 0):
-                return "fast path unavailable: per-step slots do not map row by row"
+                return refused
             row = np.empty(NK, dtype=np.int64)
             row[r_of] = hit
             sign = np.sign(db[row])
@@ -1195,30 +1205,29 @@ class _FastPath:
             for r in range(NK):
                 b = b0.copy()
                 b[row[r]] += sign[r]
-                out[at[name] + r] = (q0, ("delta", empty), b)
-        if not np.array_equal(rows["hc"], rows["h0"]):
-            return "fast path unavailable: per-step slots do not map row by row"
-        data_row = rows["hc"]
-        slot_of = {int(dr): r for r, dr in enumerate(data_row)}
+                out[fam[name] + r] = (q0, ("delta", empty), b)
+        if not np.array_equal(rows["c"], rows["b0"]):
+            return refused
+        slot_of = {int(dr): r for r, dr in enumerate(rows["c"])}
         for c in range(n):
             th = np.zeros(p_tot)
-            th[at["H"] + c:at["H"] + NK * n:n] = 1.0
+            th[fam["g"] + c:fam["g"] + NK * n:n] = 1.0
             ev = probe(th)
             if isinstance(ev, str):
                 return ev
             qi, Ai, bi = ev
             if np.abs(qi - q0).max(initial=0.0) > 0 or np.abs(bi - b0).max(initial=0.0) > 0:
-                return "fast path unavailable: per-step slots do not map row by row"
+                return refused
             dA = (Ai - A0).tocoo()
             per: dict[int, list[int]] = {}
             for k_, rr in enumerate(dA.row.tolist()):
                 if rr not in slot_of:
-                    return "fast path unavailable: per-step slots do not map row by row"
+                    return refused
                 per.setdefault(slot_of[rr], []).append(k_)
             for r in range(NK):
                 ks = per.get(r, [])
                 d = sp.coo_matrix((dA.data[ks], (dA.row[ks], dA.col[ks])), shape=A0.shape)
-                out[at["H"] + r * n + c] = (q0, ("delta", d), b0)
+                out[fam["g"] + r * n + c] = (q0, ("delta", d), b0)
         return out
 
     def _theta_fast(self, mpc: FiniteTimeMPC, e0: FloatArray, ekd: FloatArray | None,

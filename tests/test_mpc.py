@@ -595,3 +595,28 @@ def test_relaxed_terminal_set():
     assert not strict.solve([9.0, 0.0]).ok
     sol = m.solve([9.0, 0.0])
     assert sol.ok and sol.E[-1, 0] < 9.0 - 1.0
+
+
+def test_fast_path_probes_slot_rows_together(monkeypatch):
+    """Slot rows are probed all at once (width + 2 compilations per slot family), not one
+    compilation per parameter; the fast path is still accepted and agrees with cvxpy."""
+    from segsets.mpc import _FastPath
+
+    calls = {"n": 0}
+    orig = _FastPath._data
+
+    def counting(mpc):
+        calls["n"] += 1
+        return orig(mpc)
+
+    monkeypatch.setattr(_FastPath, "_data", staticmethod(counting))
+    m = FiniteTimeMPC(integrator(), Polytope.cube(2, 0.5), phi_closed_form(0.5), Q15, R10, N,
+                      collision_slots=4, step_slots=2)
+    per_parameter = 4 * (N * 2 + 2) + N * 2 * (2 + 2)
+    assert m.path == "fast" and calls["n"] < per_parameter // 4
+    G = np.zeros((4, N, 2))
+    G[0, 2] = [-1.0, 0.0]
+    rows = (np.array([4]), np.array([[0.0, -1.0]]), np.array([0.2]))
+    a = m.solve([3.0, 0.0], collision=(G, [-2.2, 1, 1, 1]), step_rows=rows)
+    b = m.solve([3.0, 0.0], collision=(G, [-2.2, 1, 1, 1]), step_rows=rows, path="cvxpy")
+    assert a.ok and b.ok and np.abs(a.u0 - b.u0).max() <= 1e-6
