@@ -166,15 +166,17 @@ OBSTACLE_SLOTS: int = 2
 
 #: Deadlock: a robot outside Ω_e that moved less than DEADLOCK_MOVE·r_min over the last
 #: DEADLOCK_WINDOW steps is reported, and (safe scheme) the hyperplanes of its pairs are
-#: turned by DEADLOCK_TURN radians for the next DEADLOCK_WINDOW steps (right-hand rule).
-DEADLOCK_WINDOW: int = 15
+#: turned by DEADLOCK_TURN radians for the next DEADLOCK_HOLD steps (right-hand rule).
+DEADLOCK_WINDOW: int = 8
 DEADLOCK_MOVE: float = 0.05
 DEADLOCK_TURN: float = 0.4
 
 #: ... and a deadlocked robot aims, for DEADLOCK_HOLD steps, at a point this many r_min to
-#: the right of (and half of it behind) its way to its target.
-DEADLOCK_SIDESTEP: float = 1.5
-DEADLOCK_HOLD: int = 6
+#: the right of (and half of it behind) its way to its target. (Chosen on three random
+#: formations of 16–26 robots among (1.5, 6, 15), (3, 10, 8), (4, 12, 6) and (3, 15, 8) for
+#: (sidestep, hold, window): only the last two converged on all three within 150 steps.)
+DEADLOCK_SIDESTEP: float = 3.0
+DEADLOCK_HOLD: int = 15
 
 #: With ``steps=None``: stop once every robot has been in Ω_e for this many consecutive
 #: states after the last relocation ...
