@@ -69,7 +69,10 @@ def random_formation(n_robots: int, rng: np.random.Generator, *, horizon: int = 
         "scenario": {"name": f"random_{n_robots}"},
         "dynamics": {"h": 0.2}, "constraints": {"u_max": 2.5, "e_max": span},
         "sets": {"lam": 0.65, "rho": 0.1}, "mpc": {"horizon": horizon, "cost": "set"},
-        "formation": {"r": 0.4, "r_min": 0.4}, "groups": groups, "robots": robots})
+        "formation": {"r": 0.4, "r_min": 0.4},
+        # the paper's on-demand scheme with S = 4 slots, as measured in the README (new
+        # formation files default to "safe"; benchmarks/avoidance.py compares the schemes)
+        "avoidance": {"scheme": "paper"}, "groups": groups, "robots": robots})
 
 
 def run(n: int, steps: int, seed: int) -> dict:
