@@ -10,7 +10,8 @@ import argparse
 import math
 from collections.abc import Callable
 
-from segsets.limits import MAX_MAGNITUDE
+from segsets.errors import ParameterError
+from segsets.limits import check_magnitude
 
 __all__ = ["horizon", "nonneg_int", "number", "positive_int"]
 
@@ -68,17 +69,15 @@ def number(name: str, *, positive: bool) -> Callable[[str], float]:
         if not (math.isfinite(v) and (v > 0 if positive else v >= 0)):
             raise argparse.ArgumentTypeError(f"{name}: expected a finite number {bound}, got "
                                              f"{_short(text)}")
-        if v > MAX_MAGNITUDE:
-            raise argparse.ArgumentTypeError(f"{name}: {v:g} exceeds the largest magnitude "
-                                             f"segsets computes with, {MAX_MAGNITUDE:g} (see "
-                                             f"segsets.limits)")
-        return v
+        try:
+            return check_magnitude(name, v)
+        except ParameterError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
     return conv
 
 
 def horizon(text: str) -> str | int:
     """``--horizon``: a positive integer at most MAX_HORIZON, or ``auto``."""
-    from segsets.errors import ParameterError
     from segsets.limits import check_horizon
 
     if text == "auto":

@@ -24,8 +24,8 @@ from typing import IO, Any
 
 from segsets.errors import ParameterError
 
-__all__ = ["atomic_write", "check_output_file", "install_dir", "reserve_output_dir",
-           "umask"]
+__all__ = ["atomic_write", "check_output_file", "check_output_folder", "install_dir",
+           "reserve_output_dir", "umask"]
 
 
 def umask() -> int:
@@ -67,30 +67,46 @@ def atomic_write(path: str | os.PathLike[str], writer: Callable[[IO[bytes]], Any
     return p
 
 
-def _non_empty(option: str, out: str | os.PathLike[str]) -> Path:
+def _non_empty(option: str, out: str | os.PathLike[str],
+               error: type[Exception] = ParameterError) -> Path:
     if not str(out).strip():
-        raise ParameterError(f"{option}: expected a path, got an empty string")
+        raise error(f"{option}: expected a path, got an empty string")
     return Path(out)
 
 
-def _existing_ancestor(option: str, p: Path) -> Path:
+def _existing_ancestor(option: str, p: Path, error: type[Exception] = ParameterError) -> Path:
     q = p.absolute().parent
     while not q.exists():
         q = q.parent
     if not q.is_dir():
-        raise ParameterError(f"{option}: {p} cannot be created: {q} is a file, not a folder")
+        raise error(f"{option}: {p} cannot be created: {q} is a file, not a folder")
     return q
 
 
-def _probe(option: str, folder: Path, p: Path) -> None:
+def _probe(option: str, folder: Path, p: Path, error: type[Exception] = ParameterError) -> None:
     """Create and remove a temporary entry in ``folder``: can ``p`` be made there?"""
     try:
         fd, tmp = tempfile.mkstemp(dir=folder, prefix=".segsets-probe-")
     except OSError as exc:
-        raise ParameterError(f"{option}: cannot write {p} under {folder} "
-                             f"({exc.strerror or exc})") from None
+        raise error(f"{option}: cannot write {p} under {folder} "
+                    f"({exc.strerror or exc})") from None
     os.close(fd)
     os.unlink(tmp)
+
+
+def check_output_folder(out: str | os.PathLike[str], *, option: str = "--out",
+                        error: type[Exception] = ParameterError) -> Path:
+    """Check, before any work and writing nothing, that the folder ``out`` can be used.
+
+    It may exist (as a folder) or not; its nearest existing ancestor must be a folder in
+    which an entry can really be created. Raises ``error`` with one line naming ``option``.
+    """
+    p = _non_empty(option, out, error)
+    if p.exists() and not p.is_dir():
+        raise error(f"{option}: {p} exists and is not a folder")
+    folder = p if p.is_dir() else _existing_ancestor(option, p, error)
+    _probe(option, folder, p, error)
+    return p
 
 
 def check_output_file(out: str | os.PathLike[str], *, force: bool, option: str = "--out"

@@ -1273,37 +1273,21 @@ def check_store_dir(store: str | Path, *, name: str = "store") -> Path:
 
     Refused (:class:`CampaignError` naming ``name``): an empty path; a path that exists and
     is not a directory; a path under a regular file; a directory that cannot be created or
-    written (probed by creating and removing a temporary directory in the nearest existing
-    ancestor, which catches ``/proc``, read-only file systems and missing permissions
-    alike, even for root).
+    written (probed by creating and removing a temporary entry in it or its nearest
+    existing ancestor, which catches ``/proc``, read-only file systems and missing
+    permissions alike, even for root). The check is :func:`segsets._io.check_output_folder`,
+    the one every output folder of segsets goes through.
 
     Examples
     --------
     >>> check_store_dir("")
     Traceback (most recent call last):
     ...
-    segsets.campaign.CampaignError: store: expected a directory path, got ''
+    segsets.campaign.CampaignError: store: expected a path, got an empty string
     """
-    import tempfile
+    from segsets._io import check_output_folder
 
-    if isinstance(store, str) and not store.strip():
-        raise CampaignError(f"{name}: expected a directory path, got {store!r}")
-    p = Path(store)
-    if p.exists() and not p.is_dir():
-        raise CampaignError(f"{name}: {str(p)!r} exists and is not a directory")
-    anc = Path(os.path.abspath(p))
-    while not anc.exists() and anc.parent != anc:
-        anc = anc.parent
-    if not anc.is_dir():
-        raise CampaignError(f"{name}: cannot create {str(p)!r}: {str(anc)!r} is not a directory")
-    try:
-        probe = tempfile.mkdtemp(prefix=".segsets-probe-", dir=anc)
-    except OSError as exc:
-        where = "" if anc == Path(os.path.abspath(p)) else f" (in {str(anc)!r})"
-        raise CampaignError(f"{name}: cannot create or write {str(p)!r}: "
-                            f"{exc.strerror or exc}{where}") from None
-    os.rmdir(probe)
-    return p
+    return check_output_folder(store, option=name, error=CampaignError)
 
 
 # -------------------------------------------------------------------------- results

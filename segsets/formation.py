@@ -98,6 +98,7 @@ from segsets.limits import (
     MAX_WEIGHT,
     MIN_LENGTH,
     check_horizon,
+    check_magnitude,
 )
 from segsets.polytope import Polytope
 from segsets.sets import LinearSystem
@@ -235,10 +236,7 @@ def _num(where: str, x: Any, *, positive: bool = False, low: float | None = None
         raise FormationError(f"{where}: expected a finite number, got {v}")
     if positive and v <= 0:
         raise FormationError(f"{where}: expected a positive number, got {v}")
-    _magnitude(where, v, limit)
-    if positive and v < MIN_LENGTH:
-        raise FormationError(f"{where}: {v:g} is below the smallest positive value segsets "
-                             f"computes with, {MIN_LENGTH:g} (see segsets.limits)")
+    _magnitude(where, v, limit, positive_min=MIN_LENGTH if positive else None)
     if (low is not None and v < low) or (high is not None and v > high):
         raise FormationError(f"{where}: expected a number in [{low}, {high}], got {v}")
     return v
@@ -249,10 +247,13 @@ def _short(x: Any) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
-def _magnitude(where: str, v: float, limit: float) -> None:
-    if abs(v) > limit:
-        raise FormationError(f"{where}: {v:g} exceeds the largest magnitude segsets computes "
-                             f"with, {limit:g} (see segsets.limits)")
+def _magnitude(where: str, v: float, limit: float, *,
+               positive_min: float | None = None) -> None:
+    """:func:`segsets.limits.check_magnitude`, raised as a FormationError."""
+    try:
+        check_magnitude(where, v, limit=limit, positive_min=positive_min)
+    except SegsetsError as exc:
+        raise FormationError(str(exc)) from None
 
 
 def _arr(where: str, x: Any, shape: tuple[int, ...] | None = None, *,
