@@ -297,19 +297,6 @@ class Rows:
         """``g · E[step] − c`` per row for a plan's errors ``E`` (N+1, d); > 0 is violated."""
         return np.einsum("kd,kd->k", self.g, E[self.step]) - self.c
 
-    def slots(self, idx: ArrayLike, S: int, N: int) -> tuple[FloatArray, FloatArray]:
-        """The rows ``idx`` as the MPC's ``(G (S, N, d), c (S,))``; unused slots ``0 <= 1``."""
-        idx = np.asarray(idx, dtype=np.int64)
-        if len(idx) > S:
-            raise ParameterError(f"slots: {len(idx)} rows do not fit in {S} slots")
-        d = self.g.shape[1] if len(self.g) else 2
-        G = np.zeros((S, N, d))
-        c = np.ones(S)
-        for s, r in enumerate(idx):
-            G[s, self.step[r] - 1] = self.g[r]
-            c[s] = self.c[r]
-        return G, c
-
 
 def safe_rows(P: FloatArray, i: int, xd: FloatArray, r_min: float,
               obstacles: tuple[Obstacle, ...] = (), *, k: int = 0,
