@@ -2,6 +2,7 @@
 
     python benchmarks/avoidance.py [--count 200] [--min-robots 5] [--max-robots 200]
                                    [--seed 0] [--steps 120] [--json FILE]
+                                   [--deadlock WINDOW,SIDESTEP,HOLD]
 
 For a seeded set of random dense formations (``count`` of them, sizes log-uniform in
 [min-robots, max-robots]; robots start at least 1.5 r_min apart in a square arena whose
@@ -105,7 +106,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--steps", type=int, default=120, help="step cap per run")
     ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--deadlock", default=None, metavar="WINDOW,SIDESTEP,HOLD",
+                    help="override segsets.sim's DEADLOCK_WINDOW, DEADLOCK_SIDESTEP and "
+                         "DEADLOCK_HOLD (to compare settings on the same formations)")
     a = ap.parse_args(argv)
+    if a.deadlock:
+        import segsets.sim as sim
+
+        w, side, hold = a.deadlock.split(",")
+        sim.DEADLOCK_WINDOW, sim.DEADLOCK_SIDESTEP, sim.DEADLOCK_HOLD = (
+            int(w), float(side), int(hold))
     rng = np.random.default_rng(a.seed)
     lo, hi = math.log(a.min_robots), math.log(a.max_robots)
     sizes = sorted(int(round(math.exp(rng.uniform(lo, hi)))) for _ in range(a.count))

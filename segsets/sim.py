@@ -172,9 +172,9 @@ DEADLOCK_MOVE: float = 0.05
 DEADLOCK_TURN: float = 0.4
 
 #: ... and a deadlocked robot aims, for DEADLOCK_HOLD steps, at a point this many r_min to
-#: the right of (and half of it behind) its way to its target. (Chosen on three random
-#: formations of 16–26 robots among (1.5, 6, 15), (3, 10, 8), (4, 12, 6) and (3, 15, 8) for
-#: (sidestep, hold, window): only the last two converged on all three within 150 steps.)
+#: the right of (and half of it behind) its way to its target. (Settings compared on the
+#: same formations with ``benchmarks/avoidance.py --deadlock WINDOW,SIDESTEP,HOLD``; the
+#: numbers are in the README.)
 DEADLOCK_SIDESTEP: float = 3.0
 DEADLOCK_HOLD: int = 15
 
