@@ -58,7 +58,7 @@ def random_formation(n: int, seed: int):
     groups, robots, k = [], [], 0
     while k < n:
         size = int(min(n - k, rng.integers(1, 4)))
-        members = ids[k:k + size]
+        members = ids[k : k + size]
         k += size
         lead = members[0]
         # the goal: the reflection of the leader's start through the arena's centre
@@ -66,11 +66,16 @@ def random_formation(n: int, seed: int):
         groups.append({"leader": lead, "goal": goal.tolist(), "followers": members[1:]})
     for i in range(1, n + 1):
         robots.append({"id": i, "position": pts[i - 1].tolist(), "Q": 15.0, "R": 10.0})
-    data = {"scenario": {"name": f"random-{n}-{seed}"},
-            "dynamics": {"h": 0.2}, "constraints": {"u_max": 2.5, "e_max": 4 * side + 10},
-            "sets": {"lam": 0.65, "rho": 0.1}, "mpc": {"horizon": 10},
-            "formation": {"r": 0.5, "r_min": R_MIN},
-            "groups": groups, "robots": robots}
+    data = {
+        "scenario": {"name": f"random-{n}-{seed}"},
+        "dynamics": {"h": 0.2},
+        "constraints": {"u_max": 2.5, "e_max": 4 * side + 10},
+        "sets": {"lam": 0.65, "rho": 0.1},
+        "mpc": {"horizon": 10},
+        "formation": {"r": 0.5, "r_min": R_MIN},
+        "groups": groups,
+        "robots": robots,
+    }
     fm = parse_formation(data)
     sets = formation_sets(fm)
     N = auto_horizon(fm, sets=sets).horizon
@@ -106,16 +111,23 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--steps", type=int, default=120, help="step cap per run")
     ap.add_argument("--json", type=Path, default=None)
-    ap.add_argument("--deadlock", default=None, metavar="WINDOW,SIDESTEP,HOLD",
-                    help="override segsets.sim's DEADLOCK_WINDOW, DEADLOCK_SIDESTEP and "
-                         "DEADLOCK_HOLD (to compare settings on the same formations)")
+    ap.add_argument(
+        "--deadlock",
+        default=None,
+        metavar="WINDOW,SIDESTEP,HOLD",
+        help="override segsets.sim's DEADLOCK_WINDOW, DEADLOCK_SIDESTEP and "
+        "DEADLOCK_HOLD (to compare settings on the same formations)",
+    )
     a = ap.parse_args(argv)
     if a.deadlock:
         import segsets.sim as sim
 
         w, side, hold = a.deadlock.split(",")
         sim.DEADLOCK_WINDOW, sim.DEADLOCK_SIDESTEP, sim.DEADLOCK_HOLD = (
-            int(w), float(side), int(hold))
+            int(w),
+            float(side),
+            int(hold),
+        )
     rng = np.random.default_rng(a.seed)
     lo, hi = math.log(a.min_robots), math.log(a.max_robots)
     sizes = sorted(int(round(math.exp(rng.uniform(lo, hi)))) for _ in range(a.count))
@@ -127,16 +139,26 @@ def main(argv: list[str] | None = None) -> int:
         for scheme in ("off", "paper", "safe"):
             rec[scheme] = run(fm, sets, scheme, a.steps)
         rows.append(rec)
-        print(f"[{j + 1}/{len(sizes)}] n = {n:3d}, N = {fm.horizon:2d}: " + ", ".join(
-            f"{s} {'VIOL' if rec[s]['violation'] else 'ok'}"
-            f"{' DEADLOCK' if rec[s]['deadlock'] else ''} fb {rec[s]['fallbacks']}"
-            for s in ("paper", "safe")) + f" [{time.perf_counter() - t_all:.0f} s]",
-            file=sys.stderr, flush=True)
+        print(
+            f"[{j + 1}/{len(sizes)}] n = {n:3d}, N = {fm.horizon:2d}: "
+            + ", ".join(
+                f"{s} {'VIOL' if rec[s]['violation'] else 'ok'}"
+                f"{' DEADLOCK' if rec[s]['deadlock'] else ''} fb {rec[s]['fallbacks']}"
+                for s in ("paper", "safe")
+            )
+            + f" [{time.perf_counter() - t_all:.0f} s]",
+            file=sys.stderr,
+            flush=True,
+        )
     bands = [(a.min_robots, 20), (21, 60), (61, a.max_robots)]
-    print(f"\n{len(rows)} random formations, sizes {sizes[0]}–{sizes[-1]} robots "
-          f"(seed {a.seed}, step cap {a.steps})\n")
-    print("| scheme | robots | runs | violations | deadlocks | not converged | fallbacks "
-          "(mean) | t_seg / off (median, max) | solve ms/step | step ms |")
+    print(
+        f"\n{len(rows)} random formations, sizes {sizes[0]}–{sizes[-1]} robots "
+        f"(seed {a.seed}, step cap {a.steps})\n"
+    )
+    print(
+        "| scheme | robots | runs | violations | deadlocks | not converged | fallbacks "
+        "(mean) | t_seg / off (median, max) | solve ms/step | step ms |"
+    )
     print("|---|---|---|---|---|---|---|---|---|---|")
     for scheme in ("off", "paper", "safe"):
         for b0, b1 in bands:
@@ -144,14 +166,19 @@ def main(argv: list[str] | None = None) -> int:
             if not sel:
                 continue
             rs = [r[scheme] for r in sel]
-            ratios = [r[scheme]["t_seg"] / r["off"]["t_seg"] for r in sel
-                      if r[scheme]["t_seg"] and r["off"]["t_seg"]]
-            rt = (f"{np.median(ratios):.2f}, {max(ratios):.2f}" if ratios else "–")
-            print(f"| {scheme} | {b0}–{b1} | {len(rs)} | {sum(x['violation'] for x in rs)} | "
-                  f"{sum(x['deadlock'] for x in rs)} | {sum(not x['converged'] for x in rs)} | "
-                  f"{np.mean([x['fallbacks'] for x in rs]):.1f} | {rt} | "
-                  f"{np.median([x['solve_ms_step'] for x in rs]):.1f} | "
-                  f"{np.median([x['step_ms'] for x in rs]):.1f} |")
+            ratios = [
+                r[scheme]["t_seg"] / r["off"]["t_seg"]
+                for r in sel
+                if r[scheme]["t_seg"] and r["off"]["t_seg"]
+            ]
+            rt = f"{np.median(ratios):.2f}, {max(ratios):.2f}" if ratios else "–"
+            print(
+                f"| {scheme} | {b0}–{b1} | {len(rs)} | {sum(x['violation'] for x in rs)} | "
+                f"{sum(x['deadlock'] for x in rs)} | {sum(not x['converged'] for x in rs)} | "
+                f"{np.mean([x['fallbacks'] for x in rs]):.1f} | {rt} | "
+                f"{np.median([x['solve_ms_step'] for x in rs]):.1f} | "
+                f"{np.median([x['step_ms'] for x in rs]):.1f} |"
+            )
     if a.json:
         a.json.write_text(json.dumps(rows, indent=1))
     return 0

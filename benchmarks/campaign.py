@@ -45,15 +45,18 @@ def _spec(n: int, d: Path) -> cp.CampaignSpec:
 
 def _spec_path(n: int, d: Path) -> Path:
     p = d / "bench.toml"
-    p.write_text(f"""
+    p.write_text(
+        f"""
 [campaign]
 name = "bench_grid"
-formation = "{(ROOT / 'scenarios' / 'paper_simulation_positions.toml').as_posix()}"
+formation = "{(ROOT / "scenarios" / "paper_simulation_positions.toml").as_posix()}"
 kind = "certify"
 robot = 1
 [axes]
 e0 = {{grid = {{x = [-5.0, 5.0, {n}], y = [-5.0, 5.0, {n}]}}}}
-""", encoding="utf-8")
+""",
+        encoding="utf-8",
+    )
     return p
 
 
@@ -111,10 +114,12 @@ def _spec_only(n: int) -> None:
             refused = "accepted"
         except cp.CampaignError as exc:
             refused = f"refused at the default limit: {exc}".replace(str(p), "bench.toml")
-    print(f"{n} × {n} = {spec.n_cells:,} cells: load_spec {t_load:.2f} s, peak traced memory "
-          f"{peak / 1e6:.1f} MB, header spec {header} bytes; last cell (index {last.index}) "
-          f"{t_last * 1e6:.0f} µs; {k:,} cells iterated in {t_iter:.2f} s "
-          f"({t_iter / k * 1e6:.1f} µs/cell)")
+    print(
+        f"{n} × {n} = {spec.n_cells:,} cells: load_spec {t_load:.2f} s, peak traced memory "
+        f"{peak / 1e6:.1f} MB, header spec {header} bytes; last cell (index {last.index}) "
+        f"{t_last * 1e6:.0f} µs; {k:,} cells iterated in {t_iter:.2f} s "
+        f"({t_iter / k * 1e6:.1f} µs/cell)"
+    )
     print(refused)
 
 
@@ -123,8 +128,13 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=7, help="grid points per axis (default 7)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--repeats", type=int, default=3, help="best of this many (default 3)")
-    ap.add_argument("--spec-only", type=int, default=None, metavar="N",
-                    help="only measure loading an N × N grid spec (no cluster)")
+    ap.add_argument(
+        "--spec-only",
+        type=int,
+        default=None,
+        metavar="N",
+        help="only measure loading an N × N grid spec (no cluster)",
+    )
     args = ap.parse_args()
     if args.spec_only is not None:
         _spec_only(args.spec_only)
@@ -136,15 +146,22 @@ def main() -> None:
         spec = _spec(args.n, d)
         cells = spec.cells()
         n = len(cells)
-        print(f"{n} certify cells ({args.n}×{args.n} grid of e0, robot 1 of "
-              f"paper_simulation_positions, N = {spec.formation.horizon}), "
-              f"{args.workers} workers")
+        print(
+            f"{n} certify cells ({args.n}×{args.n} grid of e0, robot 1 of "
+            f"paper_simulation_positions, N = {spec.formation.horizon}), "
+            f"{args.workers} workers"
+        )
 
         cold = _warm(spec.context, dict(cells[0].params))
         t0 = time.perf_counter()
-        cluster = LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True,
-                               host="127.0.0.1", dashboard_address=None,
-                               silence_logs=logging.ERROR)
+        cluster = LocalCluster(
+            n_workers=args.workers,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+        )
         client = Client(cluster)
         t_start = time.perf_counter() - t0
         t_serial = t_par = math.inf
@@ -159,8 +176,9 @@ def main() -> None:
                 if (t := time.perf_counter() - t0) < t_serial:
                     t_serial, serial = t, ser
                 t0 = time.perf_counter()
-                r = cp.run_campaign(spec, d / f"store{k}", client=client, progress=False,
-                                    heatmap=False)
+                r = cp.run_campaign(
+                    spec, d / f"store{k}", client=client, progress=False, heatmap=False
+                )
                 if (t := time.perf_counter() - t0) < t_par:
                     t_par, res = t, r
             head.append(_headroom(client, args.workers))
@@ -173,17 +191,27 @@ def main() -> None:
         own_par = sum(r["duration"] for r in res.records)
         over = (args.workers * t_par - own_par) / n
         mean_own = own_par / n
-        print(f"cold: serial first cell {cold:.2f} s; cluster start {t_start:.2f} s; worker "
-              f"first cell {statistics.mean(warm.values()):.2f} s (all workers: {t_warm:.2f} s)")
-        print(f"serial : {t_serial:7.2f} s  {n / t_serial:6.2f} cells/s  (own time "
-              f"{own_serial / n * 1e3:.0f} ms/cell)")
-        print(f"dask   : {t_par:7.2f} s  {n / t_par:6.2f} cells/s  (own time "
-              f"{mean_own * 1e3:.0f} ms/cell in the workers)")
-        print(f"speed-up {t_serial / t_par:.2f}× with {args.workers} workers (goal >= 1.7×); the "
-              f"host's own ceiling (pure CPU work, before/after): "
-              f"{head[0]:.2f}× / {head[1]:.2f}×")
-        print(f"engine overhead {over * 1e3:.1f} ms/cell = {100 * over / mean_own:.1f} % of the "
-              f"cell's own time (goal < 10 %)")
+        print(
+            f"cold: serial first cell {cold:.2f} s; cluster start {t_start:.2f} s; worker "
+            f"first cell {statistics.mean(warm.values()):.2f} s (all workers: {t_warm:.2f} s)"
+        )
+        print(
+            f"serial : {t_serial:7.2f} s  {n / t_serial:6.2f} cells/s  (own time "
+            f"{own_serial / n * 1e3:.0f} ms/cell)"
+        )
+        print(
+            f"dask   : {t_par:7.2f} s  {n / t_par:6.2f} cells/s  (own time "
+            f"{mean_own * 1e3:.0f} ms/cell in the workers)"
+        )
+        print(
+            f"speed-up {t_serial / t_par:.2f}× with {args.workers} workers (goal >= 1.7×); the "
+            f"host's own ceiling (pure CPU work, before/after): "
+            f"{head[0]:.2f}× / {head[1]:.2f}×"
+        )
+        print(
+            f"engine overhead {over * 1e3:.1f} ms/cell = {100 * over / mean_own:.1f} % of the "
+            f"cell's own time (goal < 10 %)"
+        )
         print(f"results identical to serial: {same}")
 
 

@@ -31,8 +31,15 @@ import sets as bench
 
 from segsets import polytope as sp
 
-ROWS = ("Minkowski sum 2-D", "subset test 2-D", "Minkowski sum 3-D", "subset test 3-D",
-        "Minkowski sum 3-D thin box", "Minkowski sum 3-D flat hull", "projection 3-D → 2-D")
+ROWS = (
+    "Minkowski sum 2-D",
+    "subset test 2-D",
+    "Minkowski sum 3-D",
+    "subset test 3-D",
+    "Minkowski sum 3-D thin box",
+    "Minkowski sum 3-D flat hull",
+    "projection 3-D → 2-D",
+)
 
 
 def cdd_engine(max_rows: int) -> Any:
@@ -72,8 +79,10 @@ def main(argv: list[str] | None = None) -> int:
     qhull_engine, cdd_compute = cdd_engine(args.max_rows)
     engines = {"qhull": qhull_engine, "cddlib": cdd_compute}
     print(f"median of {args.runs} interleaved runs, ms; cddlib for sets of ≤ {args.max_rows} rows")
-    head = (f"{'operation':<30} {'segsets/qhull':>13} {'segsets/cddlib':>14} {'pytope':>8} "
-            f"{'ratio qhull':>11} {'ratio cddlib':>12}")
+    head = (
+        f"{'operation':<30} {'segsets/qhull':>13} {'segsets/cddlib':>14} {'pytope':>8} "
+        f"{'ratio qhull':>11} {'ratio cddlib':>12}"
+    )
     print(head)
     print("-" * len(head))
     for name in ROWS:
@@ -90,9 +99,11 @@ def main(argv: list[str] | None = None) -> int:
         sp._compute_vertices = qhull_engine
         m = {k: 1e3 * statistics.median(v) for k, v in samples.items()}
         same = bench.same_answer(op.answer(answers["qhull"]), op.answer(answers["cddlib"]))
-        print(f"{name:<30} {m['qhull']:>13.3f} {m['cddlib']:>14.3f} {m['pytope']:>8.3f} "
-              f"{m['qhull'] / m['pytope']:>11.2f} {m['cddlib'] / m['pytope']:>12.2f}"
-              f"{'' if same else '  (answers differ!)'}")
+        print(
+            f"{name:<30} {m['qhull']:>13.3f} {m['cddlib']:>14.3f} {m['pytope']:>8.3f} "
+            f"{m['qhull'] / m['pytope']:>11.2f} {m['cddlib'] / m['pytope']:>12.2f}"
+            f"{'' if same else '  (answers differ!)'}"
+        )
     return 0
 
 

@@ -70,18 +70,20 @@ def draw_instance(rng: np.random.Generator) -> dict:
         A = s * np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
         B = np.array([[0.0], [rng.uniform(0.2, 0.5)]])
         system = LinearSystem(A, B, Polytope.cube(1, 1.0), Polytope.cube(2, 40.0))
-        rho, lam, N, e_s = float(rng.uniform(0.2, 0.5)), 0.9, int(rng.integers(2, 10)), \
-            np.zeros(2)
+        rho, lam, N, e_s = float(rng.uniform(0.2, 0.5)), 0.9, int(rng.integers(2, 10)), np.zeros(2)
     else:
         family = "double4"
         h = float(rng.choice([0.4, 0.6]))
         A1 = np.array([[1.0, h], [0.0, 1.0]])
         B1 = np.array([[h * h / 2], [h]])
         Z, z = np.zeros((2, 2)), np.zeros((2, 1))
-        system = LinearSystem(np.block([[A1, Z], [Z, A1]]), np.block([[B1, z], [z, B1]]),
-                              Polytope.cube(2, 1.0), Polytope.cube(4, 40.0))
-        rho, lam, N, e_s = float(rng.uniform(0.3, 0.6)), 0.9, int(rng.integers(2, 5)), \
-            np.zeros(4)
+        system = LinearSystem(
+            np.block([[A1, Z], [Z, A1]]),
+            np.block([[B1, z], [z, B1]]),
+            Polytope.cube(2, 1.0),
+            Polytope.cube(4, 40.0),
+        )
+        rho, lam, N, e_s = float(rng.uniform(0.3, 0.6)), 0.9, int(rng.integers(2, 5)), np.zeros(4)
     n = system.n
     Q = _spd(rng, n, float(rng.choice([1.0, 15.0, 25.0])))
     R = _spd(rng, system.m, float(rng.choice([0.1, 1.0, 10.0])))
@@ -117,19 +119,34 @@ def paper(levels: int, polygon: int) -> None:
     t1 = time.perf_counter()
     for rb in fm.robots:
         ds = desired_sets(fm.system, rb.e_s, fm.rho, fm.lam)
-        certify(fm.system, ds, rb.Q, rb.R, out["horizon"], rb.e0, cache=cache, levels=levels,
-                polygon=polygon)
+        certify(
+            fm.system,
+            ds,
+            rb.Q,
+            rb.R,
+            out["horizon"],
+            rb.e0,
+            cache=cache,
+            levels=levels,
+            polygon=polygon,
+        )
     t_cert = time.perf_counter() - t1
     print(f"paper scenario, horizon N = {out['horizon']} (auto)")
-    print(f"{'robot':>5} {'τ_obs':>6} {'min_steps':>9} {'theorem1':>9} {'ladder':>7} "
-          f"{'thm1/obs':>9} {'ladder/obs':>10}")
+    print(
+        f"{'robot':>5} {'τ_obs':>6} {'min_steps':>9} {'theorem1':>9} {'ladder':>7} "
+        f"{'thm1/obs':>9} {'ladder/obs':>10}"
+    )
     for r in out["robots"]:
         b = r["tau_bounds"]
         t1b, lb, obs = b[THEOREM1]["tau"], b[LADDER]["tau"], r["tau_observed"]
-        print(f"{r['id']:>5} {obs:>6} {r['min_steps']:>9} {t1b:>9} {lb:>7} {t1b / obs:>9.1f} "
-              f"{lb / obs:>10.3f}")
-    print(f"certifying all five robots: {t_cert:.2f} s (segsets certify with observed runs: "
-          f"{wall:.2f} s)\n")
+        print(
+            f"{r['id']:>5} {obs:>6} {r['min_steps']:>9} {t1b:>9} {lb:>7} {t1b / obs:>9.1f} "
+            f"{lb / obs:>10.3f}"
+        )
+    print(
+        f"certifying all five robots: {t_cert:.2f} s (segsets certify with observed runs: "
+        f"{wall:.2f} s)\n"
+    )
 
 
 def random_set(n_inst: int, seed: int, levels: int, polygon: int) -> None:
@@ -151,8 +168,9 @@ def random_set(n_inst: int, seed: int, levels: int, polygon: int) -> None:
                 continue
             s, ds = inst["system"], inst["ds"]
             t0 = time.perf_counter()
-            cert = certify(s, ds, inst["Q"], inst["R"], inst["N"], inst["e0"], levels=levels,
-                           polygon=polygon)
+            cert = certify(
+                s, ds, inst["Q"], inst["R"], inst["N"], inst["e0"], levels=levels, polygon=polygon
+            )
             times.append(time.perf_counter() - t0)
             mpc = FiniteTimeMPC(s, ds.Omega, ds.phi, inst["Q"], inst["R"], inst["N"])
             cap = 4 * max(cert.tau_ladder or 0, 50)
@@ -171,20 +189,27 @@ def random_set(n_inst: int, seed: int, levels: int, polygon: int) -> None:
                 r = cert.tau_ladder / obs
                 fam_ratio.setdefault(inst["family"], []).append(r)
                 if r > worst[0]:
-                    worst = (r, f"{inst['family']} N={inst['N']} e0={np.round(inst['e0'], 3)}"
-                                f" τ_obs={obs} ladder={cert.tau_ladder} "
-                                f"min_steps={min_steps(s, ds.Omega, inst['e0']).steps}")
+                    worst = (
+                        r,
+                        f"{inst['family']} N={inst['N']} e0={np.round(inst['e0'], 3)}"
+                        f" τ_obs={obs} ladder={cert.tau_ladder} "
+                        f"min_steps={min_steps(s, ds.Omega, inst['e0']).steps}",
+                    )
             bar.update(1, skipped=skipped)
     done = len(times)
     print(f"random set: {done} instances (seed {seed}; {skipped} drawn sets skipped)")
     for m in METHODS:
-        print(f"  {m:>19}: τ_cert/τ_obs {_stats(ratios[m])}   τ_obs > τ_cert: {violations[m]}"
-              f"   not certified: {uncertified[m]}")
+        print(
+            f"  {m:>19}: τ_cert/τ_obs {_stats(ratios[m])}   τ_obs > τ_cert: {violations[m]}"
+            f"   not certified: {uncertified[m]}"
+        )
     for fam, r in sorted(fam_ratio.items()):
         print(f"  ladder, {fam:>10} ({len(r):3d}): {_stats(r)}")
     print(f"  worst ladder ratio: {worst[0]:.3f} ({worst[1]})")
-    print(f"  time per certificate: median {np.median(times):.3f} s, p90 "
-          f"{np.quantile(times, 0.9):.3f} s, max {max(times):.3f} s")
+    print(
+        f"  time per certificate: median {np.median(times):.3f} s, p90 "
+        f"{np.quantile(times, 0.9):.3f} s, max {max(times):.3f} s"
+    )
 
 
 def main(argv: list[str] | None = None) -> int:

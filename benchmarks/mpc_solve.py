@@ -46,7 +46,7 @@ from segsets.mpc import FiniteTimeMPC, _implied_error_rows, stacked_prediction
 
 N = 10
 H_STEP, U_MAX, E_MAX, RHO, LAM = 0.2, 2.5, 50.0, 0.5, 0.65
-Q = 15.0 * np.eye(2)   # the paper's Table II: Q_1 = 15 I, R_1 = 10 I (leader 1)
+Q = 15.0 * np.eye(2)  # the paper's Table II: Q_1 = 15 I, R_1 = 10 I (leader 1)
 R = 10.0 * np.eye(2)
 
 
@@ -54,17 +54,21 @@ def leader() -> tuple[object, Polytope, Polytope, str]:
     """The paper's leader: sets from segsets.sets when it imports, else closed forms."""
     try:
         from segsets.sets import LinearSystem, desired_sets
+
         system = LinearSystem.integrator(H_STEP, U_MAX, E_MAX)
         ds = desired_sets(system, [0.0, 0.0], RHO, LAM)
         return system, ds.Omega, ds.phi, "segsets.sets.desired_sets"
     except Exception as exc:  # sets.py unfinished: the closed forms of the integrator
         U = Polytope.cube(2, U_MAX)
-        system = SimpleNamespace(A=np.eye(2), B=H_STEP * np.eye(2), U=U,
-                                 E=Polytope.cube(2, E_MAX))
+        system = SimpleNamespace(A=np.eye(2), B=H_STEP * np.eye(2), U=U, E=Polytope.cube(2, E_MAX))
         # Ω = box ρ is a λ-CIS ((1−λ)ρ <= h u_max); Φ = U ∩ box((1+λ)ρ/h) = U here
         phi_r = min(U_MAX, (1 + LAM) * RHO / H_STEP)
-        return system, Polytope.cube(2, RHO), Polytope.cube(2, phi_r), (
-            f"closed forms (segsets.sets unavailable: {type(exc).__name__})")
+        return (
+            system,
+            Polytope.cube(2, RHO),
+            Polytope.cube(2, phi_r),
+            (f"closed forms (segsets.sets unavailable: {type(exc).__name__})"),
+        )
 
 
 def box_bounds(P: Polytope) -> tuple[np.ndarray, np.ndarray]:
@@ -92,11 +96,14 @@ def daqp_method(system, Omega, Phi, cost: str, reduced: bool) -> Callable | None
     ylo, yhi = box_bounds(Omega)
     vlo, vhi = box_bounds(Phi)
     drop_v = cost == "set" and reduced and system.U.is_subset(Phi)
-    keep = (_implied_error_rows(A, B, system.U, system.E, Omega, N).ravel() if reduced
-            else np.ones(N * system.E.n_halfspaces, dtype=bool))
+    keep = (
+        _implied_error_rows(A, B, system.U, system.E, Omega, N).ravel()
+        if reduced
+        else np.ones(N * system.E.n_halfspaces, dtype=bool)
+    )
     EA = np.kron(np.eye(N), system.E.A)[keep]
     Eb = np.tile(system.E.b, N)[keep]
-    PsiN = Psi[(N - 1) * n:]
+    PsiN = Psi[(N - 1) * n :]
     nu, ne = N * m, N * n
     if cost == "literal":
         H = 2 * (Psi.T @ Qs @ Psi + Rs)
@@ -107,21 +114,27 @@ def daqp_method(system, Omega, Phi, cost: str, reduced: bool) -> Callable | None
         nz = nu + ne + (0 if drop_v else nu)
         H = np.zeros((nz, nz))
         H[:nu, :nu] = Psi.T @ Qs @ Psi + (0 if drop_v else Rs)
-        H[:nu, nu:nu + ne] = -Psi.T @ Qs
-        H[nu:nu + ne, :nu] = -Qs @ Psi
-        H[nu:nu + ne, nu:nu + ne] = Qs
+        H[:nu, nu : nu + ne] = -Psi.T @ Qs
+        H[nu : nu + ne, :nu] = -Qs @ Psi
+        H[nu : nu + ne, nu : nu + ne] = Qs
         if not drop_v:
-            H[:nu, nu + ne:] = -Rs
-            H[nu + ne:, :nu] = -Rs
-            H[nu + ne:, nu + ne:] = Rs
+            H[:nu, nu + ne :] = -Rs
+            H[nu + ne :, :nu] = -Rs
+            H[nu + ne :, nu + ne :] = Rs
         H *= 2
-        lo_s = np.concatenate([np.tile(ulo, N), np.tile(ylo, N)] + ([] if drop_v else
-                                                                     [np.tile(vlo, N)]))
-        hi_s = np.concatenate([np.tile(uhi, N), np.tile(yhi, N)] + ([] if drop_v else
-                                                                     [np.tile(vhi, N)]))
+        lo_s = np.concatenate(
+            [np.tile(ulo, N), np.tile(ylo, N)] + ([] if drop_v else [np.tile(vlo, N)])
+        )
+        hi_s = np.concatenate(
+            [np.tile(uhi, N), np.tile(yhi, N)] + ([] if drop_v else [np.tile(vhi, N)])
+        )
         Z = np.zeros((1, nz - nu))
-        Arows = np.vstack([np.hstack([EA @ Psi, np.zeros((len(EA), nz - nu))]),
-                           np.hstack([Omega.A @ PsiN, np.repeat(Z, len(Omega.b), axis=0)])])
+        Arows = np.vstack(
+            [
+                np.hstack([EA @ Psi, np.zeros((len(EA), nz - nu))]),
+                np.hstack([Omega.A @ PsiN, np.repeat(Z, len(Omega.b), axis=0)]),
+            ]
+        )
     n_rows = Arows.shape[0]
     model = daqp.Model()
     f0 = np.zeros(nz)
@@ -148,10 +161,10 @@ def daqp_method(system, Omega, Phi, cost: str, reduced: bool) -> Callable | None
             g = Qs @ free
             f = np.zeros(nz)
             f[:nu] = 2 * Psi.T @ g
-            f[nu:nu + ne] = -2 * g
+            f[nu : nu + ne] = -2 * g
             const = free @ g
-        bu[nb:nb + len(Eb)] = Eb - EA @ free
-        bu[nb + len(Eb):] = Omega.b - Omega.A @ free[(N - 1) * n:]
+        bu[nb : nb + len(Eb)] = Eb - EA @ free
+        bu[nb + len(Eb) :] = Omega.b - Omega.A @ free[(N - 1) * n :]
         model.update(f=f, bupper=bu)
         x, fval, exitflag, _ = model.solve()
         if exitflag < 1:
@@ -179,8 +192,9 @@ def quiet_stdout():
             os.close(fd)
 
 
-def casadi_method(system, Omega, Phi, cost: str, solver: str, via_opti: bool = False
-                  ) -> Callable | None:
+def casadi_method(
+    system, Omega, Phi, cost: str, solver: str, via_opti: bool = False
+) -> Callable | None:
     try:
         import casadi as ca
     except ImportError:
@@ -222,10 +236,15 @@ def casadi_method(system, Omega, Phi, cost: str, solver: str, via_opti: bool = F
     if solver == "qpoases":
         opts = {"printLevel": "none", "error_on_fail": False}
     else:
-        opts = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
-                "ipopt.tol": 1e-9, "error_on_fail": False}
-    warm = [np.zeros(n), np.zeros(n), np.zeros(m)][:len(params)]
-    with quiet_stdout():   # qpOASES prints its banner when a solver memory is made
+        opts = {
+            "print_time": False,
+            "ipopt.print_level": 0,
+            "ipopt.sb": "yes",
+            "ipopt.tol": 1e-9,
+            "error_on_fail": False,
+        }
+    warm = [np.zeros(n), np.zeros(n), np.zeros(m)][: len(params)]
+    with quiet_stdout():  # qpOASES prints its banner when a solver memory is made
         opti.solver(solver, opts)
         fn = opti.to_function("mpc", params, [U[:, 0], V])
         for p, v in zip(params, warm):
@@ -234,6 +253,7 @@ def casadi_method(system, Omega, Phi, cost: str, solver: str, via_opti: bool = F
         opti.solve()
 
     if via_opti:
+
         def solve(e, ekd_v=None, ukd_v=None):
             opti.set_value(e0, e)
             if cost == "literal":
@@ -241,6 +261,7 @@ def casadi_method(system, Omega, Phi, cost: str, solver: str, via_opti: bool = F
                 opti.set_value(params[2], ukd_v)
             sol = opti.solve()
             return np.asarray(sol.value(U[:, 0])).ravel(), float(sol.value(V))
+
         return solve
 
     def solve(e, ekd_v=None, ukd_v=None):
@@ -260,15 +281,18 @@ def run(cost: str, instances: int, reps: int, seed: int, solver_tol: float = 1e-
     E0 = rng.uniform(-5.4, 5.4, size=(instances, 2))
     Up = rng.uniform(-U_MAX, U_MAX, size=(instances, 2))
     mpc = FiniteTimeMPC(system, Omega, Phi, Q, R, N, cost=cost, solver_tol=solver_tol)
-    print(f"\n=== cost={cost!r}: {instances} instances x {reps} reps, sets from {origin}; "
-          f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs; "
-          f"solver_tol {solver_tol:g}; fast path: {mpc.path} {mpc.path_note}; "
-          f"reductions {mpc.reductions}")
+    print(
+        f"\n=== cost={cost!r}: {instances} instances x {reps} reps, sets from {origin}; "
+        f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs; "
+        f"solver_tol {solver_tol:g}; fast path: {mpc.path} {mpc.path_note}; "
+        f"reductions {mpc.reductions}"
+    )
 
     def ours(path):
         def solve(e0, ekd=None, ukd=None, up=None):
             s = mpc.solve(e0, u_prev=up, path=path)
             return (s.u0, s.V) if s.ok else (None, np.nan)
+
         return solve
 
     methods: dict[str, Callable] = {"cvxpy": ours("cvxpy"), "fast": ours("auto")}
@@ -301,8 +325,10 @@ def run(cost: str, instances: int, reps: int, seed: int, solver_tol: float = 1e-
                     val[name][i] = v
     unique = np.all(np.abs(E0) >= 1.05, axis=1)
     tf = np.median(times["fast"])
-    print(f"{'method':14s} {'median us':>10s} {'p99 us':>9s} {'/fast':>7s} {'max|du0|':>10s} "
-          f"{'unique-du0':>10s} {'max|dV|/V':>10s} {'failed':>6s}")
+    print(
+        f"{'method':14s} {'median us':>10s} {'p99 us':>9s} {'/fast':>7s} {'max|du0|':>10s} "
+        f"{'unique-du0':>10s} {'max|dV|/V':>10s} {'failed':>6s}"
+    )
     for name in methods:
         t = np.asarray(times[name]) * 1e6
         du = np.abs(u0[name] - u0["fast"]).max(axis=1)
@@ -310,22 +336,30 @@ def run(cost: str, instances: int, reps: int, seed: int, solver_tol: float = 1e-
         fails = int(np.isnan(val[name]).sum())
         ok = ~np.isnan(du)
         uq = ok & unique
-        print(f"{name:14s} {np.median(t):10.1f} {np.percentile(t, 99):9.1f} "
-              f"{np.median(t) / (tf * 1e6):7.2f} {du[ok].max(initial=0):10.2e} "
-              f"{du[uq].max(initial=0) if cost == 'set' else float('nan'):10.2e} "
-              f"{dV[~np.isnan(dV)].max(initial=0):10.2e} {fails:6d}")
+        print(
+            f"{name:14s} {np.median(t):10.1f} {np.percentile(t, 99):9.1f} "
+            f"{np.median(t) / (tf * 1e6):7.2f} {du[ok].max(initial=0):10.2e} "
+            f"{du[uq].max(initial=0) if cost == 'set' else float('nan'):10.2e} "
+            f"{dV[~np.isnan(dV)].max(initial=0):10.2e} {fails:6d}"
+        )
     med = {k: np.median(v) for k, v in times.items()}
     print("goals:")
-    print(f"  fast >= 6x faster than prob.solve():     {med['cvxpy'] / tf:6.2f}x  "
-          f"{'MET' if med['cvxpy'] / tf >= 6 else 'MISSED'}")
+    print(
+        f"  fast >= 6x faster than prob.solve():     {med['cvxpy'] / tf:6.2f}x  "
+        f"{'MET' if med['cvxpy'] / tf >= 6 else 'MISSED'}"
+    )
     if "qpoases" in med:
         best = min(med["qpoases"], med.get("qpoases-opti", np.inf))
-        print(f"  fast >= 4x faster than CasADi+qpOASES:   {best / tf:6.2f}x  "
-              f"{'MET' if best / tf >= 4 else 'MISSED'}")
+        print(
+            f"  fast >= 4x faster than CasADi+qpOASES:   {best / tf:6.2f}x  "
+            f"{'MET' if best / tf >= 4 else 'MISSED'}"
+        )
     for k in ("daqp", "daqp-red"):
         if k in med:
-            print(f"  fast within 6x of {k + ':':21s} {tf / med[k]:6.2f}x  "
-                  f"{'MET' if tf / med[k] <= 6 else 'MISSED'}")
+            print(
+                f"  fast within 6x of {k + ':':21s} {tf / med[k]:6.2f}x  "
+                f"{'MET' if tf / med[k] <= 6 else 'MISSED'}"
+            )
 
 
 def main() -> None:
@@ -334,10 +368,14 @@ def main() -> None:
     ap.add_argument("--reps", type=int, default=3)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--cost", choices=["set", "literal", "both"], default="both")
-    ap.add_argument("--solver-tol", type=float, default=1e-9,
-                    help="FiniteTimeMPC's solver_tol (Clarabel gap and feasibility tolerances)")
+    ap.add_argument(
+        "--solver-tol",
+        type=float,
+        default=1e-9,
+        help="FiniteTimeMPC's solver_tol (Clarabel gap and feasibility tolerances)",
+    )
     a = ap.parse_args()
-    for cost in (["set", "literal"] if a.cost == "both" else [a.cost]):
+    for cost in ["set", "literal"] if a.cost == "both" else [a.cost]:
         run(cost, a.instances, a.reps, a.seed, a.solver_tol)
 
 

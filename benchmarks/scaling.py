@@ -31,8 +31,9 @@ from segsets.formation import parse_formation
 from segsets.sim import formation_sets, simulate
 
 
-def random_formation(n_robots: int, rng: np.random.Generator, *, horizon: int = 10,
-                     group_size: int = 3) -> object:
+def random_formation(
+    n_robots: int, rng: np.random.Generator, *, horizon: int = 10, group_size: int = 3
+) -> object:
     """A random formation of ``n_robots`` robots (see the module docstring)."""
     n_groups = math.ceil(n_robots / group_size)
     cols = math.ceil(math.sqrt(n_groups))
@@ -65,14 +66,21 @@ def random_formation(n_robots: int, rng: np.random.Generator, *, horizon: int = 
             rid += 1
         groups.append({"leader": lead, "goal": list(goals[g]), "followers": fol})
     span = 3.0 * cols + 10.0
-    return parse_formation({
-        "scenario": {"name": f"random_{n_robots}"},
-        "dynamics": {"h": 0.2}, "constraints": {"u_max": 2.5, "e_max": span},
-        "sets": {"lam": 0.65, "rho": 0.1}, "mpc": {"horizon": horizon, "cost": "set"},
-        "formation": {"r": 0.4, "r_min": 0.4},
-        # the paper's on-demand scheme with S = 4 slots, as measured in the README (new
-        # formation files default to "safe"; benchmarks/avoidance.py compares the schemes)
-        "avoidance": {"scheme": "paper"}, "groups": groups, "robots": robots})
+    return parse_formation(
+        {
+            "scenario": {"name": f"random_{n_robots}"},
+            "dynamics": {"h": 0.2},
+            "constraints": {"u_max": 2.5, "e_max": span},
+            "sets": {"lam": 0.65, "rho": 0.1},
+            "mpc": {"horizon": horizon, "cost": "set"},
+            "formation": {"r": 0.4, "r_min": 0.4},
+            # the paper's on-demand scheme with S = 4 slots, as measured in the README (new
+            # formation files default to "safe"; benchmarks/avoidance.py compares the schemes)
+            "avoidance": {"scheme": "paper"},
+            "groups": groups,
+            "robots": robots,
+        }
+    )
 
 
 def run(n: int, steps: int, seed: int) -> dict:
@@ -87,11 +95,16 @@ def run(n: int, steps: int, seed: int) -> dict:
     t_build = time.perf_counter() - t0
     res = simulate(fm, steps=steps, sets=sets)
     st = np.asarray(res.step_time)
-    return {"n": n, "sets_s": t_sets, "build_s": t_build, "mean_ms": 1e3 * st.mean(),
-            "median_ms": 1e3 * float(np.median(st)),
-            "solve_share": float(res.solve_time.sum() / st.sum()),
-            "slots": float((res.n_constraints > 0).mean()),
-            "fallbacks": res.n_fallbacks}
+    return {
+        "n": n,
+        "sets_s": t_sets,
+        "build_s": t_build,
+        "mean_ms": 1e3 * st.mean(),
+        "median_ms": 1e3 * float(np.median(st)),
+        "solve_share": float(res.solve_time.sum() / st.sum()),
+        "slots": float((res.n_constraints > 0).mean()),
+        "fallbacks": res.n_fallbacks,
+    }
 
 
 def main() -> None:
@@ -118,15 +131,19 @@ def main() -> None:
     sizes = [int(s) for s in a.sizes.split(",")]
     rows = [run(n, a.steps, a.seed) for n in sizes]
     print(f"closed loop, {a.steps} steps, N = 10, S = 4, collision avoidance on")
-    print(f"{'robots':>6} {'ms/step':>9} {'median':>8} {'ms/robot':>9} {'in solves':>9} "
-          f"{'w/ slots':>8} {'fallbk':>6} {'growth':>7} {'setup s':>8}")
+    print(
+        f"{'robots':>6} {'ms/step':>9} {'median':>8} {'ms/robot':>9} {'in solves':>9} "
+        f"{'w/ slots':>8} {'fallbk':>6} {'growth':>7} {'setup s':>8}"
+    )
     prev = None
     for r in rows:
         g = "" if prev is None else f"{r['mean_ms'] / prev['mean_ms']:.2f}x"
-        print(f"{r['n']:>6} {r['mean_ms']:>9.1f} {r['median_ms']:>8.1f} "
-              f"{r['mean_ms'] / r['n']:>9.3f} {100 * r['solve_share']:>8.0f}% "
-              f"{100 * r['slots']:>7.0f}% {r['fallbacks']:>6} {g:>7} "
-              f"{r['sets_s'] + r['build_s']:>8.1f}")
+        print(
+            f"{r['n']:>6} {r['mean_ms']:>9.1f} {r['median_ms']:>8.1f} "
+            f"{r['mean_ms'] / r['n']:>9.3f} {100 * r['solve_share']:>8.0f}% "
+            f"{100 * r['slots']:>7.0f}% {r['fallbacks']:>6} {g:>7} "
+            f"{r['sets_s'] + r['build_s']:>8.1f}"
+        )
         prev = r
     by = {r["n"]: r for r in rows}
     if 50 in by and 200 in by:

@@ -98,8 +98,7 @@ def make_inputs() -> dict[str, tuple[np.ndarray, np.ndarray]]:
     return out
 
 
-def tilted_rows(n: int, seed: int, eps: float = 2e-7, k: int = 8
-                ) -> tuple[np.ndarray, np.ndarray]:
+def tilted_rows(n: int, seed: int, eps: float = 2e-7, k: int = 8) -> tuple[np.ndarray, np.ndarray]:
     """The cube [-1, 1]^n plus ``k`` copies of its rows tilted and moved by about ``eps``.
 
     Rows this close to parallel are what the λ-CIS iteration produces (each Pre adds rows
@@ -123,8 +122,13 @@ def lifted_rows() -> tuple[np.ndarray, np.ndarray]:
     B = np.kron(np.eye(2), np.array([[0.125], [0.5]]))
     XA, Xb = box_rows(1.0, 4)
     UA, Ub = box_rows(0.5, 2)
-    Al = np.vstack([np.hstack([XA @ A, XA @ B]), np.hstack([np.zeros((4, 4)), UA]),
-                    np.hstack([XA, np.zeros((8, 2))])])
+    Al = np.vstack(
+        [
+            np.hstack([XA @ A, XA @ B]),
+            np.hstack([np.zeros((4, 4)), UA]),
+            np.hstack([XA, np.zeros((8, 2))]),
+        ]
+    )
     n = np.linalg.norm(Al, axis=1)
     bl = np.concatenate([Xb, Ub, Xb])
     return Al / n[:, None], bl / n
@@ -133,16 +137,24 @@ def lifted_rows() -> tuple[np.ndarray, np.ndarray]:
 INPUTS = make_inputs()
 
 #: Vertices from rows (H → V), the step inside every operation above: (label, input).
-VERTEX_ROWS = (("vertices 2-D, 6 rows", "Q2"), ("vertices 2-D, 12 rows", "P2"),
-               ("vertices 3-D box, 6 rows", "K3"), ("vertices 3-D, 14 rows", "Q3"),
-               ("vertices 3-D moved, 14 rows", "Q3o"), ("vertices 3-D flat, 30 rows", "F3"),
-               ("vertices 3-D, 38 rows", "P3"), ("vertices 2-D, tilted rows", "T2"),
-               ("vertices 3-D, tilted rows", "T3"))
+VERTEX_ROWS = (
+    ("vertices 2-D, 6 rows", "Q2"),
+    ("vertices 2-D, 12 rows", "P2"),
+    ("vertices 3-D box, 6 rows", "K3"),
+    ("vertices 3-D, 14 rows", "Q3"),
+    ("vertices 3-D moved, 14 rows", "Q3o"),
+    ("vertices 3-D flat, 30 rows", "F3"),
+    ("vertices 3-D, 38 rows", "P3"),
+    ("vertices 2-D, tilted rows", "T2"),
+    ("vertices 3-D, tilted rows", "T3"),
+)
 
 #: Rows beyond the random sets about the origin: the same sets moved, and a thin box.
-EXTRA_SUMS = (("Minkowski sum 3-D moved", "P3o", "Q3o"),
-              ("Minkowski sum 3-D thin box", "K3", "Q3o"),
-              ("Minkowski sum 3-D flat hull", "F3", "Q3o"))
+EXTRA_SUMS = (
+    ("Minkowski sum 3-D moved", "P3o", "Q3o"),
+    ("Minkowski sum 3-D thin box", "K3", "Q3o"),
+    ("Minkowski sum 3-D flat hull", "F3", "Q3o"),
+)
 EXTRA_SUBSET = "subset test 3-D moved"
 
 # The paper's leader: A = I, B = 0.2 I, U = box 2.5, E = box 50, Ω = box 0.5 around 0.
@@ -187,9 +199,15 @@ def vol(V: np.ndarray) -> float:
         return 0.0
 
 
-def leader_theta_segsets(Omega: Polytope, U: Polytope, E: Polytope, B: np.ndarray, K: int,
-                         controllable_sets: Callable[..., list[Polytope]] | None,
-                         system: Any) -> list[Polytope]:
+def leader_theta_segsets(
+    Omega: Polytope,
+    U: Polytope,
+    E: Polytope,
+    B: np.ndarray,
+    K: int,
+    controllable_sets: Callable[..., list[Polytope]] | None,
+    system: Any,
+) -> list[Polytope]:
     if controllable_sets is not None:
         return controllable_sets(system, Omega, K)
     BU = (-B) @ U
@@ -208,43 +226,56 @@ def segsets_library() -> Library:
         return lambda: (P(*INPUTS[p]), P(*INPUTS[q]))
 
     for n in (2, 3):
-        lib.ops[f"Minkowski sum {n}-D"] = Op(two(f"P{n}", f"Q{n}"), lambda a, b: a + b,
-                                             lambda R: R.volume())
-        lib.ops[f"Pontryagin difference {n}-D"] = Op(two(f"P{n}", f"Q{n}"),
-                                                     lambda a, b: a - b, lambda R: R.volume())
-        lib.ops[f"subset test {n}-D"] = Op(two(f"S{n}", f"P{n}"), lambda a, b: a <= b,
-                                           lambda r: bool(r))
+        lib.ops[f"Minkowski sum {n}-D"] = Op(
+            two(f"P{n}", f"Q{n}"), lambda a, b: a + b, lambda R: R.volume()
+        )
+        lib.ops[f"Pontryagin difference {n}-D"] = Op(
+            two(f"P{n}", f"Q{n}"), lambda a, b: a - b, lambda R: R.volume()
+        )
+        lib.ops[f"subset test {n}-D"] = Op(
+            two(f"S{n}", f"P{n}"), lambda a, b: a <= b, lambda r: bool(r)
+        )
     for label, p, q in EXTRA_SUMS:
         lib.ops[label] = Op(two(p, q), lambda a, b: a + b, lambda R: R.volume())
     lib.ops[EXTRA_SUBSET] = Op(two("S3o", "P3o"), lambda a, b: a <= b, lambda r: bool(r))
-    lib.ops["projection 3-D → 2-D"] = Op(lambda: (P(*INPUTS["P3"]),), lambda a: a.project([0, 1]),
-                                         lambda R: R.volume())
+    lib.ops["projection 3-D → 2-D"] = Op(
+        lambda: (P(*INPUTS["P3"]),), lambda a: a.project([0, 1]), lambda R: R.volume()
+    )
     # "+ rows": the result's H-representation in hand (segsets' results always carry it)
     for n in (2, 3):
-        lib.ops[f"Minkowski sum {n}-D + rows"] = Op(two(f"P{n}", f"Q{n}"),
-                                                    lambda a, b: with_rows(a + b),
-                                                    lambda R: R.volume())
-    lib.ops["projection 3-D → 2-D + rows"] = Op(lambda: (P(*INPUTS["P3"]),),
-                                                lambda a: with_rows(a.project([0, 1])),
-                                                lambda R: R.volume())
+        lib.ops[f"Minkowski sum {n}-D + rows"] = Op(
+            two(f"P{n}", f"Q{n}"), lambda a, b: with_rows(a + b), lambda R: R.volume()
+        )
+    lib.ops["projection 3-D → 2-D + rows"] = Op(
+        lambda: (P(*INPUTS["P3"]),), lambda a: with_rows(a.project([0, 1])), lambda R: R.volume()
+    )
     for label, key in VERTEX_ROWS:
-        lib.ops[label] = Op(lambda key=key: (P(*INPUTS[key]),), lambda a: a.vertices,
-                            vol, "Polytope.from_halfspaces(A, b).vertices")
+        lib.ops[label] = Op(
+            lambda key=key: (P(*INPUTS[key]),),
+            lambda a: a.vertices,
+            vol,
+            "Polytope.from_halfspaces(A, b).vertices",
+        )
     for key, label in (("P3", "3-D"), ("P4", "4-D"), ("L6", "6-D lifted")):
         for method, short in (("vertices", "vx"), ("fourier-motzkin", "FM")):
             lib.ops[f"proj {label} → 2-D {short}"] = Op(
                 lambda key=key: (P(*INPUTS[key]),),
                 lambda a, method=method: a.project([0, 1], method=method),
-                lambda R: R.volume(), f"Polytope.project(method={method!r})")
+                lambda R: R.volume(),
+                f"Polytope.project(method={method!r})",
+            )
     for n in (8, 9, 10):
         for method, short in (("vertices", "vx"), ("fourier-motzkin", "FM")):
             lib.ops[f"proj cube {n}-D → {n - 2}-D {short}"] = Op(
                 lambda n=n: (P(*INPUTS[f"C{n}"]),),
                 lambda a, n=n, method=method: a.project(range(n - 2), method=method),
-                lambda R: float(R.n_halfspaces), f"Polytope.project(method={method!r})")
+                lambda R: float(R.n_halfspaces),
+                f"Polytope.project(method={method!r})",
+            )
 
     try:
         from segsets.sets import LinearSystem, controllable_sets
+
         how = "segsets.sets.controllable_sets"
     except ImportError:
         LinearSystem, controllable_sets = None, None
@@ -259,8 +290,9 @@ def segsets_library() -> Library:
         system = LinearSystem(np.eye(2), B, U, E) if LinearSystem is not None else None
         return Omega, U, E, B, L["K"], controllable_sets, system
 
-    lib.ops["Θ_1…Θ_40 leader 2-D"] = Op(theta_setup, leader_theta_segsets,
-                                        lambda Ts: Ts[-1].volume(), how)
+    lib.ops["Θ_1…Θ_40 leader 2-D"] = Op(
+        theta_setup, leader_theta_segsets, lambda Ts: Ts[-1].volume(), how
+    )
     return lib
 
 
@@ -296,26 +328,40 @@ def tulip_library() -> Library:
     composed_diff = "composed: rows b − h_Q(a) from extreme(Q)"
     for n in (2, 3):
         lib.ops[f"Minkowski sum {n}-D"] = Op(two(f"P{n}", f"Q{n}"), msum, pvol, composed_sum)
-        lib.ops[f"Pontryagin difference {n}-D"] = Op(two(f"P{n}", f"Q{n}"), pdiff, pvol,
-                                                     composed_diff)
-        lib.ops[f"subset test {n}-D"] = Op(two(f"S{n}", f"P{n}"), lambda a, b: a <= b,
-                                           lambda r: bool(r), "P <= Q (pc.is_subset)")
+        lib.ops[f"Pontryagin difference {n}-D"] = Op(
+            two(f"P{n}", f"Q{n}"), pdiff, pvol, composed_diff
+        )
+        lib.ops[f"subset test {n}-D"] = Op(
+            two(f"S{n}", f"P{n}"), lambda a, b: a <= b, lambda r: bool(r), "P <= Q (pc.is_subset)"
+        )
     for label, p, q in EXTRA_SUMS:
         lib.ops[label] = Op(two(p, q), msum, pvol, composed_sum)
-    lib.ops[EXTRA_SUBSET] = Op(two("S3o", "P3o"), lambda a, b: a <= b, lambda r: bool(r),
-                               "P <= Q (pc.is_subset)")
-    lib.ops["projection 3-D → 2-D"] = Op(lambda: (mk("P3"),),
-                                         lambda a: pc.projection(a, [1, 2]), pvol,
-                                         "pc.projection (Fourier–Motzkin)")
+    lib.ops[EXTRA_SUBSET] = Op(
+        two("S3o", "P3o"), lambda a, b: a <= b, lambda r: bool(r), "P <= Q (pc.is_subset)"
+    )
+    lib.ops["projection 3-D → 2-D"] = Op(
+        lambda: (mk("P3"),),
+        lambda a: pc.projection(a, [1, 2]),
+        pvol,
+        "pc.projection (Fourier–Motzkin)",
+    )
     for n in (2, 3):
-        lib.ops[f"Minkowski sum {n}-D + rows"] = Op(two(f"P{n}", f"Q{n}"), msum, pvol,
-                                                    composed_sum + " (rows come with it)")
-    lib.ops["projection 3-D → 2-D + rows"] = Op(lambda: (mk("P3"),),
-                                                lambda a: pc.projection(a, [1, 2]), pvol,
-                                                "pc.projection (rows come with it)")
+        lib.ops[f"Minkowski sum {n}-D + rows"] = Op(
+            two(f"P{n}", f"Q{n}"), msum, pvol, composed_sum + " (rows come with it)"
+        )
+    lib.ops["projection 3-D → 2-D + rows"] = Op(
+        lambda: (mk("P3"),),
+        lambda a: pc.projection(a, [1, 2]),
+        pvol,
+        "pc.projection (rows come with it)",
+    )
     for label, key in VERTEX_ROWS:
-        lib.ops[label] = Op(lambda key=key: (mk(key),), pc.extreme,
-                            lambda V: 0.0 if V is None else vol(V), "pc.extreme(P)")
+        lib.ops[label] = Op(
+            lambda key=key: (mk(key),),
+            pc.extreme,
+            lambda V: 0.0 if V is None else vol(V),
+            "pc.extreme(P)",
+        )
     L = LEADER
 
     def theta_setup() -> tuple[Any, ...]:
@@ -332,8 +378,12 @@ def tulip_library() -> Library:
             out.append(T)
         return out
 
-    lib.ops["Θ_1…Θ_40 leader 2-D"] = Op(theta_setup, theta, lambda Ts: pvol(Ts[-1]),
-                                        "composed: qhull of vertex sums, then .intersect(E)")
+    lib.ops["Θ_1…Θ_40 leader 2-D"] = Op(
+        theta_setup,
+        theta,
+        lambda Ts: pvol(Ts[-1]),
+        "composed: qhull of vertex sums, then .intersect(E)",
+    )
     return lib
 
 
@@ -341,6 +391,7 @@ def pytope_library() -> Library:
     lib = Library("pytope")
     try:
         import pytope
+
         pytope.Polytope(lb=(0.0, 0.0), ub=(1.0, 1.0)).V  # noqa: B018 - needs a working cdd
     except Exception as exc:  # any import failure: report and skip
         lib.error = f"import failed: {type(exc).__name__}: {exc}"
@@ -361,27 +412,44 @@ def pytope_library() -> Library:
 
     for n in (2, 3):
         lib.ops[f"Minkowski sum {n}-D"] = Op(two(f"P{n}", f"Q{n}"), lambda a, b: a + b, pvol)
-        lib.ops[f"Pontryagin difference {n}-D"] = Op(two(f"P{n}", f"Q{n}"),
-                                                     lambda a, b: a - b, pvol)
-        lib.ops[f"subset test {n}-D"] = Op(two(f"S{n}", f"P{n}"), subset, lambda r: bool(r),
-                                           "hand-written: vertices of P against rows of Q")
+        lib.ops[f"Pontryagin difference {n}-D"] = Op(
+            two(f"P{n}", f"Q{n}"), lambda a, b: a - b, pvol
+        )
+        lib.ops[f"subset test {n}-D"] = Op(
+            two(f"S{n}", f"P{n}"),
+            subset,
+            lambda r: bool(r),
+            "hand-written: vertices of P against rows of Q",
+        )
     for label, p, q in EXTRA_SUMS:
         lib.ops[label] = Op(two(p, q), lambda a, b: a + b, pvol)
-    lib.ops[EXTRA_SUBSET] = Op(two("S3o", "P3o"), subset, lambda r: bool(r),
-                               "hand-written: vertices of P against rows of Q")
+    lib.ops[EXTRA_SUBSET] = Op(
+        two("S3o", "P3o"),
+        subset,
+        lambda r: bool(r),
+        "hand-written: vertices of P against rows of Q",
+    )
     proj = np.hstack([np.eye(2), np.zeros((2, 1))])
-    lib.ops["projection 3-D → 2-D"] = Op(lambda: (mk("P3"),), lambda a: proj * a, pvol,
-                                         "linear map [I 0] · P (vertex based)")
+    lib.ops["projection 3-D → 2-D"] = Op(
+        lambda: (mk("P3"),), lambda a: proj * a, pvol, "linear map [I 0] · P (vertex based)"
+    )
     for n in (2, 3):
         lib.ops[f"Minkowski sum {n}-D + rows"] = Op(
-            two(f"P{n}", f"Q{n}"), lambda a, b: with_rows(a + b), pvol,
-            "P + Q returns vertices only (extreme points); .A then asks cddlib for the rows")
+            two(f"P{n}", f"Q{n}"),
+            lambda a, b: with_rows(a + b),
+            pvol,
+            "P + Q returns vertices only (extreme points); .A then asks cddlib for the rows",
+        )
     lib.ops["projection 3-D → 2-D + rows"] = Op(
-        lambda: (mk("P3"),), lambda a: with_rows(proj * a), pvol,
-        "[I 0] · P returns the mapped vertices only (not reduced); .A asks cddlib for rows")
+        lambda: (mk("P3"),),
+        lambda a: with_rows(proj * a),
+        pvol,
+        "[I 0] · P returns the mapped vertices only (not reduced); .A asks cddlib for rows",
+    )
     for label, key in VERTEX_ROWS:
-        lib.ops[label] = Op(lambda key=key: (mk(key),), lambda a: a.V, vol,
-                            "P.V (cddlib, floating point)")
+        lib.ops[label] = Op(
+            lambda key=key: (mk(key),), lambda a: a.V, vol, "P.V (cddlib, floating point)"
+        )
     L = LEADER
 
     def theta_setup() -> tuple[Any, ...]:
@@ -395,8 +463,9 @@ def pytope_library() -> Library:
             out.append(T)
         return out
 
-    lib.ops["Θ_1…Θ_40 leader 2-D"] = Op(theta_setup, theta, lambda Ts: pvol(Ts[-1]),
-                                        "P + (−B)*U, then & E")
+    lib.ops["Θ_1…Θ_40 leader 2-D"] = Op(
+        theta_setup, theta, lambda Ts: pvol(Ts[-1]), "P + (−B)*U, then & E"
+    )
     return lib
 
 
@@ -440,8 +509,9 @@ def time_interleaved(ops: dict[str, Op], repeats: int) -> dict[str, Any]:
         for _ in range(max(0, FAST_RUNS - repeats)):
             for key in fast:
                 once(key)
-    return {k: failed[k] if k in failed else (statistics.median(samples[k]), results[k])
-            for k in ops}
+    return {
+        k: failed[k] if k in failed else (statistics.median(samples[k]), results[k]) for k in ops
+    }
 
 
 def quiet(fn: Callable[[], Any]) -> Any:
@@ -481,13 +551,22 @@ def _lambda_cis_child(max_iter: int, h: float, u_max: float, out: Any) -> None:
     try:
         res = lambda_contractive_set(system, X, 0.9, max_iter=max_iter)
     except Exception as exc:  # report whatever stops it
-        out.put((time.perf_counter() - t0, f"raised {type(exc).__name__}: "
-                 f"{str(exc).splitlines()[0][:100]}"))
+        out.put(
+            (
+                time.perf_counter() - t0,
+                f"raised {type(exc).__name__}: {str(exc).splitlines()[0][:100]}",
+            )
+        )
         return
     t = time.perf_counter() - t0
-    out.put((t, f"{res.iterations} iterations, converged={res.converged}, "
-                f"certified={res.certified}, {res.set.n_halfspaces} facets, "
-                f"{len(res.set.vertices)} vertices"))
+    out.put(
+        (
+            t,
+            f"{res.iterations} iterations, converged={res.converged}, "
+            f"certified={res.certified}, {res.set.n_halfspaces} facets, "
+            f"{len(res.set.vertices)} vertices",
+        )
+    )
 
 
 def lambda_cis_rows(budget: float) -> list[tuple[str, str, str]]:
@@ -499,14 +578,21 @@ def lambda_cis_rows(budget: float) -> list[tuple[str, str, str]]:
     try:
         from segsets.sets import lambda_contractive_set  # noqa: F401
     except ImportError as exc:
-        return [("λ-CIS 4-D double integrator", "not run",
-                 f"segsets.sets.lambda_contractive_set not importable ({exc})")]
+        return [
+            (
+                "λ-CIS 4-D double integrator",
+                "not run",
+                f"segsets.sets.lambda_contractive_set not importable ({exc})",
+            )
+        ]
     import multiprocessing as mp
 
     rows = []
     ctx = mp.get_context("fork")
-    for label, max_iter, h, u_max in (("λ-CIS 4-D h=0.1, 10 iterations", 10, 0.1, 1.0),
-                                      ("λ-CIS 4-D double integrator", 200, 0.5, 0.5)):
+    for label, max_iter, h, u_max in (
+        ("λ-CIS 4-D h=0.1, 10 iterations", 10, 0.1, 1.0),
+        ("λ-CIS 4-D double integrator", 200, 0.5, 0.5),
+    ):
         q = ctx.Queue()
         proc = ctx.Process(target=_lambda_cis_child, args=(max_iter, h, u_max, q))
         proc.start()
@@ -514,8 +600,13 @@ def lambda_cis_rows(budget: float) -> list[tuple[str, str, str]]:
         if proc.is_alive():
             proc.terminate()
             proc.join()
-            rows.append((label, f">{1e3 * budget:.0f}", f"not finished after {budget:.0f} s "
-                                                       f"(max_iter={max_iter})"))
+            rows.append(
+                (
+                    label,
+                    f">{1e3 * budget:.0f}",
+                    f"not finished after {budget:.0f} s (max_iter={max_iter})",
+                )
+            )
             continue
         t, detail = q.get() if not q.empty() else (float("nan"), "child died")
         rows.append((label, f"{1e3 * t:.1f}", detail))
@@ -557,6 +648,7 @@ def stage_ops(key: str) -> dict[str, Op] | None:
     try:
         import cdd
         import pytope
+
         cdd.Matrix  # noqa: B018 - the pycddlib 2 API, which pytope needs too
     except Exception:
         return None
@@ -578,10 +670,13 @@ def stage_ops(key: str) -> dict[str, Op] | None:
         return sp._bounded_certificate(Ar), sp._checked_vertices(V, Ar, br)
 
     none: Callable[[], tuple[Any, ...]] = tuple
-    return {"segsets": Op(lambda: (Polytope.from_halfspaces(A, b),), lambda P: P.vertices, vol),
-            "pytope": Op(lambda: (pytope.Polytope(A.copy(), b.copy()),), lambda P: P.V, vol),
-            "qhull": Op(none, engine, vol), "cddlib": Op(none, cddlib, vol),
-            "checks": Op(none, checks, lambda r: 0.0)}
+    return {
+        "segsets": Op(lambda: (Polytope.from_halfspaces(A, b),), lambda P: P.vertices, vol),
+        "pytope": Op(lambda: (pytope.Polytope(A.copy(), b.copy()),), lambda P: P.V, vol),
+        "qhull": Op(none, engine, vol),
+        "cddlib": Op(none, cddlib, vol),
+        "checks": Op(none, checks, lambda r: 0.0),
+    }
 
 
 def time_warm(op: Op, number: int = 200, repeat: int = 7) -> float:
@@ -590,6 +685,7 @@ def time_warm(op: Op, number: int = 200, repeat: int = 7) -> float:
     Warm caches for every part alike, so that parts timed apart add up (interleaved runs,
     as in the table above, give each part a cold start of its own).
     """
+
     def batch() -> float:
         t0 = time.perf_counter()
         for _ in range(number):
@@ -607,10 +703,14 @@ def stage_table() -> None:
     all. Where ``floor / pytope`` exceeds 1, no implementation that keeps the checks can be
     as fast as pytope's unchecked call to cddlib on that input.
     """
-    print("\nWhere the time goes: vertices from rows, µs per run in a warm loop "
-          "(least of 7 batches of 200)")
-    head = (f"{'input':<22} {'segsets':>8} {'pytope':>8} {'ratio':>6} "
-            f"{'qhull':>8} {'cddlib':>8} {'checks':>8} {'floor':>8} {'floor/pytope':>12}")
+    print(
+        "\nWhere the time goes: vertices from rows, µs per run in a warm loop "
+        "(least of 7 batches of 200)"
+    )
+    head = (
+        f"{'input':<22} {'segsets':>8} {'pytope':>8} {'ratio':>6} "
+        f"{'qhull':>8} {'cddlib':>8} {'checks':>8} {'floor':>8} {'floor/pytope':>12}"
+    )
     print(head)
     print("-" * len(head))
     labels = {key: label for label, key in VERTEX_ROWS}
@@ -622,9 +722,11 @@ def stage_table() -> None:
         t = {k: 1e6 * quiet(lambda op=op: time_warm(op)) for k, op in ops.items()}
         floor = t["checks"] + min(t["qhull"], t["cddlib"])
         label = labels[key].removeprefix("vertices ")
-        print(f"{label:<22} {t['segsets']:>8.0f} {t['pytope']:>8.0f} "
-              f"{t['segsets'] / t['pytope']:>6.2f} {t['qhull']:>8.0f} {t['cddlib']:>8.0f} "
-              f"{t['checks']:>8.0f} {floor:>8.0f} {floor / t['pytope']:>12.2f}")
+        print(
+            f"{label:<22} {t['segsets']:>8.0f} {t['pytope']:>8.0f} "
+            f"{t['segsets'] / t['pytope']:>6.2f} {t['qhull']:>8.0f} {t['cddlib']:>8.0f} "
+            f"{t['checks']:>8.0f} {floor:>8.0f} {floor / t['pytope']:>12.2f}"
+        )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -632,16 +734,22 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeats", type=int, default=15, help="runs per timing (median)")
     ap.add_argument("--quick", action="store_true", help="3 repeats")
     ap.add_argument("--only", default="", help="run only rows whose name contains this")
-    ap.add_argument("--budget", type=float, default=60.0,
-                    help="seconds allowed to each λ-CIS run (a child process)")
+    ap.add_argument(
+        "--budget",
+        type=float,
+        default=60.0,
+        help="seconds allowed to each λ-CIS run (a child process)",
+    )
     args = ap.parse_args(argv)
     repeats = 3 if args.quick else args.repeats
 
     libs = [segsets_library(), quiet(tulip_library), quiet(pytope_library)]
     ours, peers = libs[0], libs[1:]
-    print(f"Python {platform.python_version()}, NumPy {np.__version__}, SciPy {scipy.__version__}"
-          f"; median of {repeats} interleaved runs ({FAST_RUNS} where a library's median is "
-          f"under {1e3 * FAST:.0f} ms); ratio = segsets / peer (< 1: segsets faster)")
+    print(
+        f"Python {platform.python_version()}, NumPy {np.__version__}, SciPy {scipy.__version__}"
+        f"; median of {repeats} interleaved runs ({FAST_RUNS} where a library's median is "
+        f"under {1e3 * FAST:.0f} ms); ratio = segsets / peer (< 1: segsets faster)"
+    )
     for lib in peers:
         if lib.error:
             print(f"  {lib.name}: SKIPPED — {lib.error}")
@@ -664,8 +772,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.only and args.only not in name:
             continue
         runnable = {"segsets": op}
-        runnable.update({lib.name: lib.ops[name] for lib in peers
-                         if not lib.error and name in lib.ops})
+        runnable.update(
+            {lib.name: lib.ops[name] for lib in peers if not lib.error and name in lib.ops}
+        )
         timed = time_interleaved(runnable, repeats)
         if isinstance(timed["segsets"], Exception):
             raise timed["segsets"]
@@ -686,13 +795,16 @@ def main(argv: list[str] | None = None) -> int:
                 a_peer = quiet(lambda pop=pop, r_peer=r_peer: pop.answer(r_peer))
             except Exception as exc:  # the peer's own function failed
                 line += f" {'failed':>12} {'':>6}"
-                notes.append(f"{lib.name} / {name}: failed — {type(exc).__name__}: "
-                             f"{str(exc).splitlines()[0][:90]}")
+                notes.append(
+                    f"{lib.name} / {name}: failed — {type(exc).__name__}: "
+                    f"{str(exc).splitlines()[0][:90]}"
+                )
                 continue
             flag = "" if same_answer(a_ours, a_peer) else "!"
             if flag:
-                notes.append(f"{lib.name} / {name}: answer {a_peer!r} differs from segsets' "
-                             f"{a_ours!r}")
+                notes.append(
+                    f"{lib.name} / {name}: answer {a_peer!r} differs from segsets' {a_ours!r}"
+                )
             peer_times.append(t_peer)
             line += f" {1e3 * t_peer:>11.2f}{flag or ' '} {t_ours / t_peer:>6.2f}"
             if pop.note:

@@ -98,10 +98,13 @@ MS = Mw @ Sigma
 identity = float(np.trace(MS @ np.linalg.inv(np.eye(6) - 2 * thr.zeta * MS)))
 objective = -math.log(0.01 * math.sqrt(np.linalg.det(np.eye(6) - 2 * thr.zeta * MS))) / thr.zeta
 zgrid = np.linspace(1e-4, 0.999, 2000) / (2 * thr.lambda_max)
-obj_grid = np.array([-math.log(0.01 * math.sqrt(np.linalg.det(np.eye(6) - 2 * z * MS))) / z
-                     for z in zgrid])
-print(f"α* = {thr.alpha:.10f}, objective at ζ* = {objective:.10f}, "
-      f"tr(MΣ(I − 2ζ*MΣ)⁻¹) = {identity:.10f}, grid minimum = {obj_grid.min():.10f}")
+obj_grid = np.array(
+    [-math.log(0.01 * math.sqrt(np.linalg.det(np.eye(6) - 2 * z * MS))) / z for z in zgrid]
+)
+print(
+    f"α* = {thr.alpha:.10f}, objective at ζ* = {objective:.10f}, "
+    f"tr(MΣ(I − 2ζ*MΣ)⁻¹) = {identity:.10f}, grid minimum = {obj_grid.min():.10f}"
+)
 print(f"bound at α*: {chernoff_tail_bound(Sigma, thr.alpha, Mw):.6f} (γ = 0.01)")
 
 # MGF formula by Monte Carlo at ζ = ζ*/2
@@ -128,14 +131,26 @@ sets = formation_sets(fm)
 ah = auto_horizon(fm, sets=sets)
 N = ah.horizon + 1
 SIGMA_NOISE = DEFAULT_NOISE_STD
-print(f"printed N = {fm.horizon}: robots outside Θ_N: {list(ah.outside)} "
-      f"(min_steps {ah.needs}); smallest feasible N = {ah.horizon}; used N = {N}")
+print(
+    f"printed N = {fm.horizon}: robots outside Θ_N: {list(ah.outside)} "
+    f"(min_steps {ah.needs}); smallest feasible N = {ah.horizon}; used N = {N}"
+)
 t = time.perf_counter()
-data = nominal_deviations(fm, runs=4 if FAST else 12, steps=30 if FAST else 60,
-                          noise_std=SIGMA_NOISE, seed=0, horizon=N, progress=False, sets=sets)
+data = nominal_deviations(
+    fm,
+    runs=4 if FAST else 12,
+    steps=30 if FAST else 60,
+    noise_std=SIGMA_NOISE,
+    seed=0,
+    horizon=N,
+    progress=False,
+    sets=sets,
+)
 b = data.bounds(0.01, 3)
-print(f"{data.n_runs} runs × {data.steps} steps, {b.n_windows} windows per robot "
-      f"({time.perf_counter() - t:.1f} s)")
+print(
+    f"{data.n_runs} runs × {data.steps} steps, {b.n_windows} windows per robot "
+    f"({time.perf_counter() - t:.1f} s)"
+)
 print("decentralised α_i:", np.round(b.alpha, 4), " paper: [1.1405 1.2277 1.3173 1.4932 0.7834]")
 print(f"centralised α: {b.alpha_central:.4f}  paper: 2.7395")
 print("Hoeffding thresholds:", np.round(b.hoeffding, 4))
@@ -149,16 +164,26 @@ print("Hoeffding thresholds:", np.round(b.hoeffding, 4))
 
 # %%
 tab = {(g, w): data.bounds(g, w).alpha_central for g in (1e-4, 1e-3, 1e-2) for w in (3, 6)}
-paper3 = {(1e-4, 3): 3.6531, (1e-3, 3): 3.1310, (1e-2, 3): 2.7395,
-          (1e-4, 6): 5.5787, (1e-3, 6): 4.8639, (1e-2, 6): 4.0963}
+paper3 = {
+    (1e-4, 3): 3.6531,
+    (1e-3, 3): 3.1310,
+    (1e-2, 3): 2.7395,
+    (1e-4, 6): 5.5787,
+    (1e-3, 6): 4.8639,
+    (1e-2, 6): 4.0963,
+}
 for w in (3, 6):
     ours = [tab[(g, w)] for g in (1e-2, 1e-3, 1e-4)]
     pap = [paper3[(g, w)] for g in (1e-2, 1e-3, 1e-4)]
-    print(f"w = {w}: α ours {np.round(ours, 4)}, ratio to γ = 0.01 "
-          f"{np.round(np.array(ours) / ours[0], 3)} | paper {pap}, ratio "
-          f"{np.round(np.array(pap) / pap[0], 3)}")
-    print(f"        second difference in ln(1/γ): ours {ours[2] - 2 * ours[1] + ours[0]:+.4f}, "
-          f"paper {pap[2] - 2 * pap[1] + pap[0]:+.4f}")
+    print(
+        f"w = {w}: α ours {np.round(ours, 4)}, ratio to γ = 0.01 "
+        f"{np.round(np.array(ours) / ours[0], 3)} | paper {pap}, ratio "
+        f"{np.round(np.array(pap) / pap[0], 3)}"
+    )
+    print(
+        f"        second difference in ln(1/γ): ours {ours[2] - 2 * ours[1] + ours[0]:+.4f}, "
+        f"paper {pap[2] - 2 * pap[1] + pap[0]:+.4f}"
+    )
 sigma_star = SIGMA_NOISE * math.sqrt(2.7395 / tab[(1e-2, 3)])
 print(f"our α(0.01, 3) would equal the paper's at noise σ* ≈ {sigma_star:.3f}")
 
@@ -175,24 +200,38 @@ print(f"our α(0.01, 3) would equal the paper's at noise σ* ≈ {sigma_star:.3f
 # %%
 n_mc = 100_000 if FAST else 400_000
 mc = {}
-for name, S_, a_ in [("centralised", b.Sigma_central, b.alpha_central)] + \
-        [(f"robot {rid}", b.Sigma[i], b.alpha[i]) for i, rid in enumerate(data.robot_ids)]:
+for name, S_, a_ in [("centralised", b.Sigma_central, b.alpha_central)] + [
+    (f"robot {rid}", b.Sigma[i], b.alpha[i]) for i, rid in enumerate(data.robot_ids)
+]:
     lam, V = np.linalg.eigh(S_)
     dd = rng.standard_normal((n_mc, S_.shape[0])) @ (V * np.sqrt(np.clip(lam, 0, None))).T
     mc[name] = float(np.mean(chi_statistic(dd, np.zeros(S_.shape[0])) >= a_))
 margin_mc = 4 * math.sqrt(0.01 * 0.99 / n_mc)
-print("Gaussian Monte Carlo P[χ ≥ α] / γ:", {k: round(v / 0.01, 3) for k, v in mc.items()},
-      f"(γ = 0.01, margin {margin_mc:.4f})")
+print(
+    "Gaussian Monte Carlo P[χ ≥ α] / γ:",
+    {k: round(v / 0.01, 3) for k, v in mc.items()},
+    f"(γ = 0.01, margin {margin_mc:.4f})",
+)
 
 # real windows of a held-out nominal data set (other seed)
-held = nominal_deviations(fm, runs=3 if FAST else 8, steps=30 if FAST else 60,
-                          noise_std=SIGMA_NOISE, seed=1000, horizon=N, progress=False, sets=sets)
+held = nominal_deviations(
+    fm,
+    runs=3 if FAST else 8,
+    steps=30 if FAST else 60,
+    noise_std=SIGMA_NOISE,
+    seed=1000,
+    horizon=N,
+    progress=False,
+    sets=sets,
+)
 Wh = np.concatenate([windows(x, 3) for x in held.series])
 real_dec = (chi_statistic(Wh, b.mu) >= b.alpha).mean(axis=0)
 real_cen = float(np.mean(chi_statistic(Wh.reshape(len(Wh), -1), b.mu_central) >= b.alpha_central))
 margin_real = 4 * math.sqrt(0.01 * 0.99 * 3 / len(Wh))
-print(f"held-out simulated windows ({len(Wh)}): decentralised {np.round(real_dec, 4)}, "
-      f"centralised {real_cen:.4f} (bound γ + margin = {0.01 + margin_real:.4f})")
+print(
+    f"held-out simulated windows ({len(Wh)}): decentralised {np.round(real_dec, 4)}, "
+    f"centralised {real_cen:.4f} (bound γ + margin = {0.01 + margin_real:.4f})"
+)
 
 # %% [markdown]
 # ## 4. The five trigger modes on identical relocations (Scenario 2)
@@ -207,28 +246,45 @@ print(f"held-out simulated windows ({len(Wh)}): decentralised {np.round(real_dec
 perts = PAPER_PERTURBATION.draw([rb.id for rb in fm.robots])
 # the paper's feed rule (statistic only); for the default "capped" rule see
 # verification/test_ams_convergence_rule.py
-modes = {"no AMS": None, "heuristic (3)": HeuristicTrigger(rule="paper"),
-         "Hoeffding": b.hoeffding_trigger(rule="paper"),
-         "centralised Chernoff": b.centralised_trigger(rule="paper"),
-         "decentralised Chernoff": b.decentralised_trigger(rule="paper")}
+modes = {
+    "no AMS": None,
+    "heuristic (3)": HeuristicTrigger(rule="paper"),
+    "Hoeffding": b.hoeffding_trigger(rule="paper"),
+    "centralised Chernoff": b.centralised_trigger(rule="paper"),
+    "decentralised Chernoff": b.decentralised_trigger(rule="paper"),
+}
 T = 40 if FAST else 60
 runs = {}
 for name, trig in modes.items():
-    runs[name] = simulate(fm, steps=T, perturbations=perts, noise_std=SIGMA_NOISE, rng=11,
-                          horizon=N, sets=sets, trigger=trig)
+    runs[name] = simulate(
+        fm,
+        steps=T,
+        perturbations=perts,
+        noise_std=SIGMA_NOISE,
+        rng=11,
+        horizon=N,
+        sets=sets,
+        trigger=trig,
+    )
 i5 = runs["no AMS"].index(5)
 rows = {}
 print(f"{'mode':24s} {'N_T':>4s} {'v_rms':>7s} {'a_rms':>7s} {'D_t':>5s} {'N_c':>4s}  in Ω_e at T")
 for name, r in runs.items():
     v, a = rms_profile(r.u[:, i5], r.h)
-    rows[name] = {"N_T": int(r.trigger[1:, i5].sum()), "v": v, "a": a,
-                  "D_t": detection_delay(r.trigger[:, i5], 8),
-                  "N_c": collision_instances(r.positions, r.r_min),
-                  "in_omega": int(r.in_omega(r.steps).sum()),
-                  "max_dev": float(np.nanmax(r.deviation))}
+    rows[name] = {
+        "N_T": int(r.trigger[1:, i5].sum()),
+        "v": v,
+        "a": a,
+        "D_t": detection_delay(r.trigger[:, i5], 8),
+        "N_c": collision_instances(r.positions, r.r_min),
+        "in_omega": int(r.in_omega(r.steps).sum()),
+        "max_dev": float(np.nanmax(r.deviation)),
+    }
     x = rows[name]
-    print(f"{name:24s} {x['N_T']:4d} {v:7.3f} {a:7.3f} {x['D_t']!s:>5s} {x['N_c']:4d}  "
-          f"{x['in_omega']}/5")
+    print(
+        f"{name:24s} {x['N_T']:4d} {v:7.3f} {a:7.3f} {x['D_t']!s:>5s} {x['N_c']:4d}  "
+        f"{x['in_omega']}/5"
+    )
 
 # %% [markdown]
 # Reading the table: the Chernoff triggers feed the relocation back at once (D_t ≤ 1 here),

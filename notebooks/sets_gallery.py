@@ -102,9 +102,11 @@ for name, e_s in SLOTS.items():
     ds = desired_sets(paper, e_s, RHO, LAM)
     thetas = controllable_sets(paper, ds.Omega, N_HORIZON)
     sets[name] = (ds, thetas)
-    print(f"{name}: e_s = {e_s.tolist()}, Ω certified = {ds.omega.certified}, "
-          f"Θ_1 certified = {ds.theta1_certified}, d_m = {ds.d_m.d_m:.12g} "
-          f"(closed form hφ = {H * phi_hw:.12g}); note: {ds.note or '-'}")
+    print(
+        f"{name}: e_s = {e_s.tolist()}, Ω certified = {ds.omega.certified}, "
+        f"Θ_1 certified = {ds.theta1_certified}, d_m = {ds.d_m.d_m:.12g} "
+        f"(closed form hφ = {H * phi_hw:.12g}); note: {ds.note or '-'}"
+    )
 
 # %%
 fig, axes = plt.subplots(2, 3, figsize=(14, 9))
@@ -120,8 +122,9 @@ for row, (name, (ds, thetas)) in zip(axes, sets.items()):
     V_om = ds.Omega.vertices
     x_om = V_om[np.isclose(V_om @ a, (V_om @ a).max())].mean(axis=0)
     x_th = x_om + ds.d_m.d_m * a
-    ax_zoom.annotate("", xy=x_th, xytext=x_om,
-                     arrowprops=dict(arrowstyle="<->", color="tab:red", lw=1.5))
+    ax_zoom.annotate(
+        "", xy=x_th, xytext=x_om, arrowprops=dict(arrowstyle="<->", color="tab:red", lw=1.5)
+    )
     ax_zoom.text(*(0.5 * (x_om + x_th) + 0.01), f"d_m = {ds.d_m.d_m:.3f}", color="tab:red")
     ax_zoom.plot(*e_s, "k+")
     frame(ax_zoom, ds.theta1, pad=0.15)
@@ -162,8 +165,18 @@ for name, (ds, _) in sets.items():
     om = ds.omega
     Om = om.set
     Vx = exact.exact_vertices(Om.A, Om.b, om.vertices)
-    cis = exact.lambda_cis_check(paper.A, paper.B, paper.U.A, paper.U.b, Om.A, Om.b,
-                                 om.lam_certified, om.e_s, Vx, om.witnesses)
+    cis = exact.lambda_cis_check(
+        paper.A,
+        paper.B,
+        paper.U.A,
+        paper.U.b,
+        Om.A,
+        Om.b,
+        om.lam_certified,
+        om.e_s,
+        Vx,
+        om.witnesses,
+    )
     # Θ_1 witnesses, vertex by vertex
     T = ds.theta1
     scale = max(1.0, float(np.abs(T.b).max()))
@@ -173,10 +186,14 @@ for name, (ds, _) in sets.items():
     reach = []
     for v in VT:
         w = reach_inputs(sys_phi, Om, np.array([float(c) for c in v]), 1)
-        reach.append(exact.reach_check(paper.A, paper.B, v, w, ds.phi.A, ds.phi.b,
-                                       paper.E.A, paper.E.b, Om.A, Om.b))
-    phi_in_U = exact.subset_check(exact.exact_vertices(ds.phi.A, ds.phi.b, ds.phi.vertices),
-                                  paper.U.A, paper.U.b)
+        reach.append(
+            exact.reach_check(
+                paper.A, paper.B, v, w, ds.phi.A, ds.phi.b, paper.E.A, paper.E.b, Om.A, Om.b
+            )
+        )
+    phi_in_U = exact.subset_check(
+        exact.exact_vertices(ds.phi.A, ds.phi.b, ds.phi.vertices), paper.U.A, paper.U.b
+    )
     # d_m: exact squared margin of Ω in the float Θ_1, and sampled boundary distances
     margin = exact.facet_margin_sq(T.A, T.b, Vx)
     VTf = T.vertices
@@ -184,15 +201,20 @@ for name, (ds, _) in sets.items():
     s = np.linspace(0.0, 1.0, N_EDGE_SAMPLES)
     samples = np.vstack([p + s[:, None] * (q - p) for p, q in edges])
     sampled = np.array([Om.distance(x) for x in samples])
-    checks[name] = dict(cis=cis, reach=reach, phi_in_U=phi_in_U, margin=margin,
-                        sampled_min=float(sampled.min()))
-    print(f"{name}: λ-CIS exact check ok={cis.ok} at λ_cert = {float(om.lam_certified):.12g}; "
-          f"{sum(c.ok for c in reach)}/{len(reach)} Θ_1 vertex witnesses ok; Φ ⊆ U ok="
-          f"{phi_in_U.ok}")
-    print(f"    d_m = {ds.d_m.d_m:.15g}, exact margin² of the float Θ_1 = "
-          f"{float(margin.worst):.15g} (√ = {math.sqrt(margin.worst):.15g}), library lower "
-          f"bound = {float(ds.d_m.d_m_sq_lower):.15g}, sampled min distance = "
-          f"{checks[name]['sampled_min']:.15g}")
+    checks[name] = dict(
+        cis=cis, reach=reach, phi_in_U=phi_in_U, margin=margin, sampled_min=float(sampled.min())
+    )
+    print(
+        f"{name}: λ-CIS exact check ok={cis.ok} at λ_cert = {float(om.lam_certified):.12g}; "
+        f"{sum(c.ok for c in reach)}/{len(reach)} Θ_1 vertex witnesses ok; Φ ⊆ U ok="
+        f"{phi_in_U.ok}"
+    )
+    print(
+        f"    d_m = {ds.d_m.d_m:.15g}, exact margin² of the float Θ_1 = "
+        f"{float(margin.worst):.15g} (√ = {math.sqrt(margin.worst):.15g}), library lower "
+        f"bound = {float(ds.d_m.d_m_sq_lower):.15g}, sampled min distance = "
+        f"{checks[name]['sampled_min']:.15g}"
+    )
 
 # %% [markdown]
 # ### How many steps from the paper's initial errors?
@@ -205,20 +227,37 @@ for name, (ds, _) in sets.items():
 # theorem's hypothesis does not hold at `k = 0` in the paper's own scenario.
 
 # %%
-initial_errors = {1: ([20, 5], "leader"), 2: ([5, 10], "follower"), 3: ([5, 20], "leader"),
-                  4: ([10, 5], "follower"), 5: ([10, -5], "follower")}
+initial_errors = {
+    1: ([20, 5], "leader"),
+    2: ([5, 10], "follower"),
+    3: ([5, 20], "leader"),
+    4: ([10, 5], "follower"),
+    5: ([10, -5], "follower"),
+}
 steps = {}
 for robot, (e0, role) in initial_errors.items():
     ds, thetas = sets[role]
     e0 = np.array(e0, dtype=float)
     ms = min_steps(paper, ds.Omega, e0)
-    chk = exact.reach_check(paper.A, paper.B, e0, ms.inputs_sequence, paper.U.A, paper.U.b,
-                            paper.E.A, paper.E.b, ds.Omega.A, ds.Omega.b)
+    chk = exact.reach_check(
+        paper.A,
+        paper.B,
+        e0,
+        ms.inputs_sequence,
+        paper.U.A,
+        paper.U.b,
+        paper.E.A,
+        paper.E.b,
+        ds.Omega.A,
+        ds.Omega.b,
+    )
     closed = math.ceil((np.abs(e0 - SLOTS[role]).max() - RHO) / (H * U_MAX))
     in_theta_N = bool(thetas[-1].contains(e0))
     steps[robot] = (ms, chk, closed, in_theta_N)
-    print(f"robot {robot} ({role}) e0 = {e0.tolist()}: min steps = {ms.steps} (closed form "
-          f"{closed}), witness exact ok = {chk.ok}, e0 ∈ Θ_{N_HORIZON}: {in_theta_N}")
+    print(
+        f"robot {robot} ({role}) e0 = {e0.tolist()}: min steps = {ms.steps} (closed form "
+        f"{closed}), witness exact ok = {chk.ok}, e0 ∈ Θ_{N_HORIZON}: {in_theta_N}"
+    )
 
 # %% [markdown]
 # ## A maximal λ-CIS that takes several iterations: a double integrator
@@ -228,6 +267,7 @@ for robot, (e0, role) in initial_errors.items():
 # Arrows go from each vertex `v` of the final set to `A v + B w_v`, its witness successor,
 # which lands in `λ Ω`.
 
+
 # %%
 def cis_figure(system, res, title):
     fig, ax = plt.subplots(figsize=(8, 6))
@@ -236,8 +276,14 @@ def cis_figure(system, res, title):
     for k, P in enumerate(res.history):
         draw(ax, P, color=cmap(k / max(1, n)), lw=1, label=f"Ω_{k}")
     draw(ax, res.set, color="k", lw=2.5, label=f"Ω (fixed point, {res.iterations} it.)")
-    draw(ax, res.set.scale(res.lam, about=res.e_s), color="tab:green", fill=True, alpha=0.25,
-         label=f"λΩ, λ = {res.lam}")
+    draw(
+        ax,
+        res.set.scale(res.lam, about=res.e_s),
+        color="tab:green",
+        fill=True,
+        alpha=0.25,
+        label=f"λΩ, λ = {res.lam}",
+    )
     for v, w in zip(res.vertices, res.witnesses):
         y = system.step(v, w)
         ax.annotate("", xy=y, xytext=v, arrowprops=dict(arrowstyle="->", color="0.4", lw=0.8))
@@ -251,19 +297,37 @@ def recheck_cis(system, res):
     """The exact re-check of a λ-CIS certificate, from the set's own rows."""
     Vx = exact.exact_vertices(res.set.A, res.set.b, res.vertices)
     # match each exact vertex to the returned (float) vertex, hence to its witness
-    idx = [int(np.argmin(np.abs(res.vertices - np.array([float(c) for c in v])).sum(axis=1)))
-           for v in Vx]
-    return exact.lambda_cis_check(system.A, system.B, system.U.A, system.U.b, res.set.A,
-                                  res.set.b, res.lam_certified, res.e_s, Vx, res.witnesses[idx])
+    idx = [
+        int(np.argmin(np.abs(res.vertices - np.array([float(c) for c in v])).sum(axis=1)))
+        for v in Vx
+    ]
+    return exact.lambda_cis_check(
+        system.A,
+        system.B,
+        system.U.A,
+        system.U.b,
+        res.set.A,
+        res.set.b,
+        res.lam_certified,
+        res.e_s,
+        Vx,
+        res.witnesses[idx],
+    )
 
 
-dint = LinearSystem(np.array([[1.0, 0.5], [0.0, 1.0]]), np.array([[0.125], [0.5]]),
-                    Polytope.cube(1, 0.5), Polytope.cube(2, 1.0))
+dint = LinearSystem(
+    np.array([[1.0, 0.5], [0.0, 1.0]]),
+    np.array([[0.125], [0.5]]),
+    Polytope.cube(1, 0.5),
+    Polytope.cube(2, 1.0),
+)
 res_dint = lambda_contractive_set(dint, None, 0.9, keep_history=True)
 chk_dint = recheck_cis(dint, res_dint)
-print(f"converged={res_dint.converged} iterations={res_dint.iterations} "
-      f"certified={res_dint.certified} exact re-check ok={chk_dint.ok} "
-      f"λ_cert={float(res_dint.lam_certified):.12g}; {res_dint.note}")
+print(
+    f"converged={res_dint.converged} iterations={res_dint.iterations} "
+    f"certified={res_dint.certified} exact re-check ok={chk_dint.ok} "
+    f"λ_cert={float(res_dint.lam_certified):.12g}; {res_dint.note}"
+)
 fig_dint = cis_figure(dint, res_dint, "double integrator: maximal 0.9-CIS in ‖e‖∞ ≤ 1")
 
 # %% [markdown]
@@ -274,13 +338,19 @@ fig_dint = cis_figure(dint, res_dint, "double integrator: maximal 0.9-CIS in ‖
 
 # %%
 th = 0.3
-rot = LinearSystem(np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]]),
-                   np.array([[0.0], [1.0]]), Polytope.cube(1, 1.0), Polytope.cube(2, 5.0))
+rot = LinearSystem(
+    np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]]),
+    np.array([[0.0], [1.0]]),
+    Polytope.cube(1, 1.0),
+    Polytope.cube(2, 5.0),
+)
 res_rot = lambda_contractive_set(rot, None, 0.9, keep_history=True)
 chk_rot = recheck_cis(rot, res_rot)
-print(f"converged={res_rot.converged} iterations={res_rot.iterations} "
-      f"certified={res_rot.certified} exact re-check ok={chk_rot.ok} "
-      f"λ_cert={float(res_rot.lam_certified):.12g}; {res_rot.note}")
+print(
+    f"converged={res_rot.converged} iterations={res_rot.iterations} "
+    f"certified={res_rot.certified} exact re-check ok={chk_rot.ok} "
+    f"λ_cert={float(res_rot.lam_certified):.12g}; {res_rot.note}"
+)
 fig_rot = cis_figure(rot, res_rot, "rotation by 0.3 rad, one input: maximal 0.9-CIS in E")
 
 # %% [markdown]
@@ -305,7 +375,7 @@ for name, (ds, thetas) in sets.items():
     assert c["phi_in_U"].ok, name
     assert c["margin"].ok, name
     assert ds.d_m.certified and ds.d_m.d_m_sq_lower is not None, name
-    assert 0 < ds.d_m.d_m_sq_lower <= c["margin"].worst, name       # a lower bound of d_m²
+    assert 0 < ds.d_m.d_m_sq_lower <= c["margin"].worst, name  # a lower bound of d_m²
     assert abs(math.sqrt(c["margin"].worst) - ds.d_m.d_m) < 1e-12, name
     assert abs(math.sqrt(ds.d_m.d_m_sq_lower) - ds.d_m.d_m) < 1e-8, name
     # sampled ∂Θ_1: no boundary point is closer than d_m, and the closest one attains it

@@ -155,9 +155,12 @@ def shifted_plan(mpc, ds, sol):
     for u in U:
         E.append(paper.step(E[-1], u))
     E = np.array(E)
-    ok = (all(paper.U.contains(u, tol=MEM_TOL) for u in U)
-          and all(paper.E.contains(e, tol=MEM_TOL) for e in E[1:])
-          and ds.Omega.contains(E[-1], tol=MEM_TOL) and ds.phi.contains(u_new, tol=MEM_TOL))
+    ok = (
+        all(paper.U.contains(u, tol=MEM_TOL) for u in U)
+        and all(paper.E.contains(e, tol=MEM_TOL) for e in E[1:])
+        and ds.Omega.contains(E[-1], tol=MEM_TOL)
+        and ds.phi.contains(u_new, tol=MEM_TOL)
+    )
     if mpc.cost == "set":
         # projection points: the old plan's y_2..y_N, v_1..v_{N−1}, and the new stage's own
         # point (it lies in Ω and its input in Φ, so the appended stage costs 0)
@@ -173,7 +176,7 @@ def shifted_plan(mpc, ds, sol):
 def proof_rows(mpc, ds, run):
     """Every inequality of the proof at every closed-loop step of ``run``."""
     q = q_min(mpc)
-    d2 = ds.d_m.d_m ** 2
+    d2 = ds.d_m.d_m**2
     rows = []
     for k, sol in enumerate(run.plans):
         le, lu = first_stages(mpc, sol)
@@ -183,21 +186,33 @@ def proof_rows(mpc, ds, run):
         tol = SLACK * max(1.0, abs(V))
         in_T1_next = bool(ds.theta1.contains(sol.E[1], tol=1e-9))
         in_T1 = bool(ds.theta1.contains(run.errors[k], tol=1e-9))
-        rows.append(dict(
-            k=k, e=run.errors[k], V=V, l_e=le, l_u=lu, V_shift=V_shift, dV=V_next - V,
-            i=shift_ok,
-            # (ii) as printed, and the two links of its proof: optimality, then the shift
-            ii=(np.isnan(V_next) or V_next - V <= -le + tol),
-            ii_opt=(np.isnan(V_next) or V_next <= V_shift + tol),
-            ii_shift=V_shift <= V - le + tol,
-            in_T1_next=in_T1_next, in_T1=in_T1,
-            # (iii) printed: for k <= τ − 2; corrected: when e[1|k] ∉ Θ_1
-            iii_printed=(None if run.tau is None or k > run.tau - 2 else le >= d2),
-            iii_corrected=(None if in_T1_next else le >= q * d2 - SLACK),
-            # (iv) V* = 0 and e[1|k] ∈ Ω when e[k] ∈ Θ_1
-            iv=(None if not in_T1 else
-                (V <= SLACK and bool(ds.Omega.contains(sol.E[1], tol=1e-6)))),
-        ))
+        rows.append(
+            dict(
+                k=k,
+                e=run.errors[k],
+                V=V,
+                l_e=le,
+                l_u=lu,
+                V_shift=V_shift,
+                dV=V_next - V,
+                i=shift_ok,
+                # (ii) as printed, and the two links of its proof: optimality, then the shift
+                ii=(np.isnan(V_next) or V_next - V <= -le + tol),
+                ii_opt=(np.isnan(V_next) or V_next <= V_shift + tol),
+                ii_shift=V_shift <= V - le + tol,
+                in_T1_next=in_T1_next,
+                in_T1=in_T1,
+                # (iii) printed: for k <= τ − 2; corrected: when e[1|k] ∉ Θ_1
+                iii_printed=(None if run.tau is None or k > run.tau - 2 else le >= d2),
+                iii_corrected=(None if in_T1_next else le >= q * d2 - SLACK),
+                # (iv) V* = 0 and e[1|k] ∈ Ω when e[k] ∈ Θ_1
+                iv=(
+                    None
+                    if not in_T1
+                    else (V <= SLACK and bool(ds.Omega.contains(sol.E[1], tol=1e-6)))
+                ),
+            )
+        )
     return rows
 
 
@@ -206,18 +221,24 @@ def mark(b):
 
 
 def print_rows(rows, limit=None):
-    print(f"{'k':>3} {'e[k]':>17} {'V*(k)':>11} {'ℓ_e(k)':>11} {'ℓ_u(k)':>10} "
-          f"{'V_shift':>11} {'ΔV':>11}   (i) (ii) (ii)s e1∈Θ1 (iii)p (iii)c (iv)")
+    print(
+        f"{'k':>3} {'e[k]':>17} {'V*(k)':>11} {'ℓ_e(k)':>11} {'ℓ_u(k)':>10} "
+        f"{'V_shift':>11} {'ΔV':>11}   (i) (ii) (ii)s e1∈Θ1 (iii)p (iii)c (iv)"
+    )
     shown = rows if limit is None else rows[:limit]
     for r in shown:
         e = f"({r['e'][0]:7.4f},{r['e'][1]:7.4f})"
-        print(f"{r['k']:>3} {e:>17} {r['V']:11.4e} {r['l_e']:11.4e} {r['l_u']:10.3e} "
-              f"{r['V_shift']:11.4e} {r['dV']:11.4e}  {mark(r['i'])} {mark(r['ii'])} "
-              f"{mark(r['ii_shift'])}   {'yes' if r['in_T1_next'] else ' no'}  "
-              f"{mark(r['iii_printed'])}    {mark(r['iii_corrected'])}   {mark(r['iv'])}")
+        print(
+            f"{r['k']:>3} {e:>17} {r['V']:11.4e} {r['l_e']:11.4e} {r['l_u']:10.3e} "
+            f"{r['V_shift']:11.4e} {r['dV']:11.4e}  {mark(r['i'])} {mark(r['ii'])} "
+            f"{mark(r['ii_shift'])}   {'yes' if r['in_T1_next'] else ' no'}  "
+            f"{mark(r['iii_printed'])}    {mark(r['iii_corrected'])}   {mark(r['iv'])}"
+        )
     if limit is not None and len(rows) > limit:
-        print(f"    … {len(rows) - limit} more rows (k = {limit}…{len(rows) - 1}); the summary "
-              f"below counts every row")
+        print(
+            f"    … {len(rows) - limit} more rows (k = {limit}…{len(rows) - 1}); the summary "
+            f"below counts every row"
+        )
 
 
 def summary(rows):
@@ -225,8 +246,10 @@ def summary(rows):
         vals = [r[key] for r in rows if r[key] is not None]
         return sum(bool(v) for v in vals), len(vals)
 
-    return {key: count(key) for key in ("i", "ii", "ii_opt", "ii_shift", "iii_printed",
-                                        "iii_corrected", "iv")}
+    return {
+        key: count(key)
+        for key in ("i", "ii", "ii_opt", "ii_shift", "iii_printed", "iii_corrected", "iv")
+    }
 
 
 def draw(ax, P, **kw):
@@ -272,10 +295,12 @@ for name, (e_s, q) in ROBOTS.items():
     e0 = e_s + START_OFFSET
     ms = min_steps(paper, ds.Omega, e0)
     robots[name] = dict(ds=ds, thetas=thetas, e0=e0, q=q, min_steps=ms.steps)
-    print(f"{name}: e_s = {e_s.tolist()}, Q = {q:g}I, Ω certified = {ds.omega.certified}, "
-          f"Θ_1 certified = {ds.theta1_certified}, d_m = {ds.d_m.d_m:.6g} (d_m² = "
-          f"{ds.d_m.d_m ** 2:.6g}), e0 = {e0.tolist()}, min_steps = {ms.steps}, "
-          f"e0 ∈ Θ_{N_HORIZON}: {thetas[-1].contains(e0)}")
+    print(
+        f"{name}: e_s = {e_s.tolist()}, Q = {q:g}I, Ω certified = {ds.omega.certified}, "
+        f"Θ_1 certified = {ds.theta1_certified}, d_m = {ds.d_m.d_m:.6g} (d_m² = "
+        f"{ds.d_m.d_m**2:.6g}), e0 = {e0.tolist()}, min_steps = {ms.steps}, "
+        f"e0 ∈ Θ_{N_HORIZON}: {thetas[-1].contains(e0)}"
+    )
 
 # %% [markdown]
 # ## Closed-loop runs from inside Θ_N, both readings
@@ -291,9 +316,11 @@ for name, rb in robots.items():
         mpc = controller(rb["ds"], rb["q"], R_W, N_HORIZON, cost)
         run = run_of(mpc, rb["ds"], rb["e0"])
         runs[name, cost] = dict(mpc=mpc, run=run, rows=proof_rows(mpc, rb["ds"], run))
-        print(f"{name:8s} {cost:7s}: τ = {run.tau}, first step in Θ_1 = {run.t_theta1}, "
-              f"V*(e0) = {run.values[0]:.6g}, steps simulated = {len(run.plans)}, "
-              f"statuses = {sorted(set(run.statuses))}")
+        print(
+            f"{name:8s} {cost:7s}: τ = {run.tau}, first step in Θ_1 = {run.t_theta1}, "
+            f"V*(e0) = {run.values[0]:.6g}, steps simulated = {len(run.plans)}, "
+            f"statuses = {sorted(set(run.statuses))}"
+        )
 
 # %%
 fig, axes = plt.subplots(2, 3, figsize=(15, 9.5))
@@ -324,8 +351,9 @@ for row, (name, rb) in zip(axes, robots.items()):
         draw(ax_far, T, color=cmap(k / (N_HORIZON + 1)), lw=1)
     draw(ax_far, ds.Omega, color="tab:green", fill=True)
     for cost in READINGS:
-        ax_far.plot(*runs[name, cost]["run"].errors.T, ".-", color=colors[cost], ms=3, lw=0.8,
-                    label=cost)
+        ax_far.plot(
+            *runs[name, cost]["run"].errors.T, ".-", color=colors[cost], ms=3, lw=0.8, label=cost
+        )
     ax_far.plot(*rb["e0"], "k*", ms=9, label="e[0]")
     frame(ax_far, thetas[-1], pad=0.05)
     ax_far.set_title(f"{name}: Θ_1 … Θ_{N_HORIZON}(Ω_e, U) nested, closed loops")
@@ -354,8 +382,10 @@ fig.tight_layout()
 # %%
 for (name, cost), rr in runs.items():
     ds = robots[name]["ds"]
-    print(f"=== {name}, {cost} reading: τ = {rr['run'].tau}, d_m² = {ds.d_m.d_m ** 2:.6g}, "
-          f"λ_min(Q)·d_m² = {q_min(rr['mpc']) * ds.d_m.d_m ** 2:.6g}")
+    print(
+        f"=== {name}, {cost} reading: τ = {rr['run'].tau}, d_m² = {ds.d_m.d_m**2:.6g}, "
+        f"λ_min(Q)·d_m² = {q_min(rr['mpc']) * ds.d_m.d_m**2:.6g}"
+    )
     print_rows(rr["rows"], limit=None if cost == "set" else 24)
     s = summary(rr["rows"])
     print("  holds / applies: " + ", ".join(f"{k} {a}/{b}" for k, (a, b) in s.items()))
@@ -396,17 +426,19 @@ for col, ((name, cost), rr) in enumerate(runs.items()):
     ax.semilogy(ks, np.maximum(le, floor), "x", ms=4, label="ℓ_e(k)")
     bad = [r["k"] for r in rows if not r["ii"]]
     if bad:
-        ax.semilogy(bad, np.maximum(mdv[bad], floor), "rs", ms=7, mfc="none",
-                    label="(ii) fails: −ΔV < ℓ_e")
+        ax.semilogy(
+            bad, np.maximum(mdv[bad], floor), "rs", ms=7, mfc="none", label="(ii) fails: −ΔV < ℓ_e"
+        )
     ax.set_title(f"(ii) {name}, {cost}")
     ax.set_ylim(1e-9, None)
     ax.legend(fontsize=7)
     ax = axes[1, col]
-    d2, q = ds.d_m.d_m ** 2, q_min(rr["mpc"])
+    d2, q = ds.d_m.d_m**2, q_min(rr["mpc"])
     out = np.array([not r["in_T1_next"] for r in rows])
     ax.semilogy(ks[out], np.maximum(le[out], floor), "o", ms=4, label="ℓ_e, e[1|k] ∉ Θ_1")
-    ax.semilogy(ks[~out], np.maximum(le[~out], floor), "o", ms=4, mfc="none",
-                label="ℓ_e, e[1|k] ∈ Θ_1")
+    ax.semilogy(
+        ks[~out], np.maximum(le[~out], floor), "o", ms=4, mfc="none", label="ℓ_e, e[1|k] ∈ Θ_1"
+    )
     ax.axhline(d2, color="tab:red", lw=1, label="d_m² (printed)")
     ax.axhline(q * d2, color="tab:green", lw=1, ls="--", label="λ_min(Q) d_m² (corrected)")
     if run.tau is not None:
@@ -432,19 +464,23 @@ fig.tight_layout()
 bounds = {}
 for (name, cost), rr in runs.items():
     ds, run, mpc = robots[name]["ds"], rr["run"], rr["mpc"]
-    d2, q = ds.d_m.d_m ** 2, q_min(mpc)
+    d2, q = ds.d_m.d_m**2, q_min(mpc)
     pb = paper_bound(run.values[0], ds.d_m.d_m)
     cb = corrected_bound(run.values[0], d2, q)
     T_lim = run.values[0] / (q * d2) + 1
     bounds[name, cost] = dict(tau=run.tau, T=run.t_theta1, pb=pb, cb=cb, T_lim=T_lim)
-    print(f"{name:8s} {cost:7s}: τ = {run.tau:3d}, T (first in Θ_1) = {run.t_theta1:3d} "
-          f"<= V*/(q d_m²) + 1 = {T_lim:9.2f}; printed bound = {pb:10.2f}, corrected bound = "
-          f"{cb:5d}")
+    print(
+        f"{name:8s} {cost:7s}: τ = {run.tau:3d}, T (first in Θ_1) = {run.t_theta1:3d} "
+        f"<= V*/(q d_m²) + 1 = {T_lim:9.2f}; printed bound = {pb:10.2f}, corrected bound = "
+        f"{cb:5d}"
+    )
 for name, rb in robots.items():
     mpc = runs[name, "literal"]["mpc"]
     taus = {tol: run_of(mpc, rb["ds"], rb["e0"], tol=tol).tau for tol in (1e-5, 1e-7, 1e-9)}
-    print(f"{name} literal: τ by arrival tolerance {taus}  (set reading: "
-          f"{run_of(runs[name, 'set']['mpc'], rb['ds'], rb['e0'], tol=1e-9).tau} at 1e-9)")
+    print(
+        f"{name} literal: τ by arrival tolerance {taus}  (set reading: "
+        f"{run_of(runs[name, 'set']['mpc'], rb['ds'], rb['e0'], tol=1e-9).tau} at 1e-9)"
+    )
 
 # %%
 fig, ax = plt.subplots(figsize=(9, 4))
@@ -473,20 +509,24 @@ fig.tight_layout()
 
 # %%
 ds_L = sets_for((0.0, 0.0))
-d2_L = ds_L.d_m.d_m ** 2
+d2_L = ds_L.d_m.d_m**2
 mpc_L3 = controller(ds_L, 15.0, R_W, 3, "set")
 run_ce1 = run_of(mpc_L3, ds_L, [0.3, 0.0])
 pb_ce1 = paper_bound(run_ce1.values[0], ds_L.d_m.d_m)
 cb_ce1 = corrected_bound(run_ce1.values[0], d2_L, q_min(mpc_L3))
-print(f"CE1 leader   e0 = (0.3, 0), N = 3: V* = {run_ce1.values[0]:.4f}, printed bound = "
-      f"{pb_ce1:.2f} < τ = {run_ce1.tau}; corrected bound = {cb_ce1}")
+print(
+    f"CE1 leader   e0 = (0.3, 0), N = 3: V* = {run_ce1.values[0]:.4f}, printed bound = "
+    f"{pb_ce1:.2f} < τ = {run_ce1.tau}; corrected bound = {cb_ce1}"
+)
 ds_F = sets_for((0.4, 0.0))
 mpc_F3 = controller(ds_F, 25.0, R_W, 3, "set")
 run_ce1f = run_of(mpc_F3, ds_F, [0.4 + 0.27, 0.0])
 pb_ce1f = paper_bound(run_ce1f.values[0], ds_F.d_m.d_m)
-cb_ce1f = corrected_bound(run_ce1f.values[0], ds_F.d_m.d_m ** 2, q_min(mpc_F3))
-print(f"CE1 follower e0 = e_s + (0.27, 0), N = 3: V* = {run_ce1f.values[0]:.3g}, printed bound "
-      f"= {pb_ce1f:.3f} < τ = {run_ce1f.tau}; corrected bound = {cb_ce1f}")
+cb_ce1f = corrected_bound(run_ce1f.values[0], ds_F.d_m.d_m**2, q_min(mpc_F3))
+print(
+    f"CE1 follower e0 = e_s + (0.27, 0), N = 3: V* = {run_ce1f.values[0]:.3g}, printed bound "
+    f"= {pb_ce1f:.3f} < τ = {run_ce1f.tau}; corrected bound = {cb_ce1f}"
+)
 
 # %% [markdown]
 # **CE1' — for any Q** (`test_printed_bound_refuted_for_any_Q`). With `ρ = 0.5`, Φ = U and
@@ -502,9 +542,11 @@ for q in (1.0, 15.0, 100.0):
     run = run_of(mpc, ds_05, [1.002, 0.0])
     ms = min_steps(paper, ds_05.Omega, np.array([1.002, 0.0])).steps
     pb = paper_bound(run.values[0], ds_05.d_m.d_m)
-    ce1b.append((q, ms, run.tau, pb, corrected_bound(run.values[0], ds_05.d_m.d_m ** 2, q)))
-    print(f"CE1' Q = {q:5g}I: min_steps = {ms}, τ = {run.tau}, V* = {run.values[0]:.3g}, "
-          f"printed bound = {pb:.4f} < 2; corrected = {ce1b[-1][-1]}")
+    ce1b.append((q, ms, run.tau, pb, corrected_bound(run.values[0], ds_05.d_m.d_m**2, q)))
+    print(
+        f"CE1' Q = {q:5g}I: min_steps = {ms}, τ = {run.tau}, V* = {run.values[0]:.3g}, "
+        f"printed bound = {pb:.4f} < 2; corrected = {ce1b[-1][-1]}"
+    )
 
 # %% [markdown]
 # **CE2 — the printed decrease fails in the literal reading**
@@ -519,15 +561,19 @@ run_ce2 = run_of(mpc_L5_lit, ds_L, [0.27, 0.0])
 rows_ce2 = proof_rows(mpc_L5_lit, ds_L, run_ce2)
 print_rows(rows_ce2)
 for k, sol in enumerate(run_ce2.plans[:4]):
-    print(f"  k = {k}: e_kd = {np.round(sol.e_kd, 5).tolist()}, u_kd = "
-          f"{np.round(sol.u_kd, 5).tolist()}")
+    print(
+        f"  k = {k}: e_kd = {np.round(sol.e_kd, 5).tolist()}, u_kd = "
+        f"{np.round(sol.u_kd, 5).tolist()}"
+    )
 ce2_fail = [r["k"] for r in rows_ce2 if not r["ii"]]
 print(f"CE2: the printed decrease fails at k = {ce2_fail}")
 mpc_L5_set = controller(ds_L, 15.0, R_W, 5, "set")
 run_ce2s = run_of(mpc_L5_set, ds_L, [0.27, 0.0])
 rows_ce2s = proof_rows(mpc_L5_set, ds_L, run_ce2s)
-print(f"     the set reading from the same start: (ii) holds at "
-      f"{sum(r['ii'] for r in rows_ce2s)}/{len(rows_ce2s)} steps, τ = {run_ce2s.tau}")
+print(
+    f"     the set reading from the same start: (ii) holds at "
+    f"{sum(r['ii'] for r in rows_ce2s)}/{len(rows_ce2s)} steps, τ = {run_ce2s.tau}"
+)
 
 # %% [markdown]
 # **CE3 — the literal reading violates even the corrected bound**
@@ -537,8 +583,10 @@ print(f"     the set reading from the same start: (ii) holds at "
 # %%
 cb_ce3 = corrected_bound(run_ce2.values[0], d2_L, q_min(mpc_L5_lit))
 taus_ce3 = {tol: run_of(mpc_L5_lit, ds_L, [0.27, 0.0], tol=tol).tau for tol in (1e-5, 1e-9, 0.0)}
-print(f"CE3 literal e0 = (0.27, 0), N = 5: V* = {run_ce2.values[0]:.4f}, τ = {run_ce2.tau} > "
-      f"corrected bound {cb_ce3}; τ by arrival tolerance: {taus_ce3}")
+print(
+    f"CE3 literal e0 = (0.27, 0), N = 5: V* = {run_ce2.values[0]:.4f}, τ = {run_ce2.tau} > "
+    f"corrected bound {cb_ce3}; τ by arrival tolerance: {taus_ce3}"
+)
 
 # %% [markdown]
 # **CE4 — `d_m² ≤ ℓ_e` before arrival is false**
@@ -552,9 +600,11 @@ print(f"CE3 literal e0 = (0.27, 0), N = 5: V* = {run_ce2.values[0]:.4f}, τ = {r
 run_ce4 = run_of(mpc_L3, ds_L, [0.27, 0.0])
 le_ce4, _ = first_stages(mpc_L3, run_ce4.plans[0])
 e1_ce4 = run_ce4.plans[0].E[1]
-print(f"CE4: τ = {run_ce4.tau}, e[1|0] = {np.round(e1_ce4, 5).tolist()} (in Θ_1: "
-      f"{ds_L.theta1.contains(e1_ce4)}, in Ω: {ds_L.Omega.contains(e1_ce4, tol=1e-9)}, distance "
-      f"to Ω {ds_L.Omega.distance(e1_ce4):.4f}); ℓ_e(0) = {le_ce4:.3g} vs d_m² = {d2_L:.4g}")
+print(
+    f"CE4: τ = {run_ce4.tau}, e[1|0] = {np.round(e1_ce4, 5).tolist()} (in Θ_1: "
+    f"{ds_L.theta1.contains(e1_ce4)}, in Ω: {ds_L.Omega.contains(e1_ce4, tol=1e-9)}, distance "
+    f"to Ω {ds_L.Omega.distance(e1_ce4):.4f}); ℓ_e(0) = {le_ce4:.3g} vs d_m² = {d2_L:.4g}"
+)
 
 # %% [markdown]
 # **CE5 — the λ_min(Q) ≥ 1 issue** (`test_printed_dm_claim_needs_lambda_min_Q_at_least_one`).
@@ -570,11 +620,13 @@ rows_ce5 = proof_rows(mpc_q005, ds_L, run_ce5)
 out5 = [r for r in rows_ce5 if not r["in_T1_next"]]
 below5 = [r["k"] for r in out5 if r["l_e"] < d2_L]
 cb_ce5 = corrected_bound(run_ce5.values[0], d2_L, 0.05)
-print(f"CE5: {len(out5)} steps with e[1|k] ∉ Θ_1; ℓ_e < d_m² at k = {below5} "
-      f"(min ℓ_e there {min(r['l_e'] for r in out5):.4g} vs d_m² = {d2_L:.4g}, "
-      f"λ_min(Q) d_m² = {0.05 * d2_L:.4g}); corrected (iii) holds at "
-      f"{sum(bool(r['iii_corrected']) for r in out5)}/{len(out5)}; τ = {run_ce5.tau} <= "
-      f"corrected bound {cb_ce5}; printed bound {paper_bound(run_ce5.values[0], ds_L.d_m.d_m):.2f}")
+print(
+    f"CE5: {len(out5)} steps with e[1|k] ∉ Θ_1; ℓ_e < d_m² at k = {below5} "
+    f"(min ℓ_e there {min(r['l_e'] for r in out5):.4g} vs d_m² = {d2_L:.4g}, "
+    f"λ_min(Q) d_m² = {0.05 * d2_L:.4g}); corrected (iii) holds at "
+    f"{sum(bool(r['iii_corrected']) for r in out5)}/{len(out5)}; τ = {run_ce5.tau} <= "
+    f"corrected bound {cb_ce5}; printed bound {paper_bound(run_ce5.values[0], ds_L.d_m.d_m):.2f}"
+)
 
 # %% [markdown]
 # **CE6 — Remark 2 ("τ increases with larger Q, R")**
@@ -592,13 +644,24 @@ print(f"CE5: {len(out5)} steps with e[1|k] ∉ Θ_1; ℓ_e < d_m² at k = {below
 
 # %%
 ce6 = []
-for c in ((0.1, 1.0, 10.0) if FAST else (0.01, 0.1, 1.0, 10.0, 100.0)):
+for c in (0.1, 1.0, 10.0) if FAST else (0.01, 0.1, 1.0, 10.0, 100.0):
     mpc = controller(ds_L, 15.0 * c, R_W * c, 8, "set")
     run = run_of(mpc, ds_L, [2.0, -1.0])
-    ce6.append((c, run.tau, run.values[0], paper_bound(run.values[0], ds_L.d_m.d_m),
-                corrected_bound(run.values[0], d2_L, q_min(mpc)), run.errors, mpc))
-    print(f"CE6 c = {c:6g} (Q = {15 * c:g}I, R = {10 * c:g}I): τ = {run.tau}, V* = "
-          f"{run.values[0]:.6g}, printed bound = {ce6[-1][3]:.1f}, corrected = {ce6[-1][4]}")
+    ce6.append(
+        (
+            c,
+            run.tau,
+            run.values[0],
+            paper_bound(run.values[0], ds_L.d_m.d_m),
+            corrected_bound(run.values[0], d2_L, q_min(mpc)),
+            run.errors,
+            mpc,
+        )
+    )
+    print(
+        f"CE6 c = {c:6g} (Q = {15 * c:g}I, R = {10 * c:g}I): τ = {run.tau}, V* = "
+        f"{run.values[0]:.6g}, printed bound = {ce6[-1][3]:.1f}, corrected = {ce6[-1][4]}"
+    )
 ref6 = next(r for r in ce6 if r[0] == 1.0)
 ce6_scaling = []  # max relative error of V*_c(e) = c V*_1(e) along the c = 1 run
 for c, _, _, _, _, errs, mpc in ce6:
@@ -606,8 +669,10 @@ for c, _, _, _, _, errs, mpc in ce6:
     Vc = np.array([mpc.solve(e).V for e in ref6[5]])
     ce6_scaling.append(float(np.max(np.abs(Vc - c * V1) / np.maximum(1.0, c * V1))))
     n = min(len(errs), len(ref6[5]))
-    print(f"    c = {c:6g}: max |V*_c − c V*_1| / max(1, c V*_1) = {ce6_scaling[-1]:.1e}; "
-          f"trajectory differs from c = 1 by {np.abs(errs[:n] - ref6[5][:n]).max():.1e}")
+    print(
+        f"    c = {c:6g}: max |V*_c − c V*_1| / max(1, c V*_1) = {ce6_scaling[-1]:.1e}; "
+        f"trajectory differs from c = 1 by {np.abs(errs[:n] - ref6[5][:n]).max():.1e}"
+    )
 
 # %% [markdown]
 # **CE7 — "V*(e[τ]) = 0" fails in the literal reading**
@@ -617,9 +682,11 @@ for c, _, _, _, _, errs, mpc in ce6:
 # %%
 sol_ce7 = mpc_L5_lit.solve([0.2, 0.1])
 sol_ce7s = mpc_L5_set.solve([0.2, 0.1])
-print(f"CE7: e = (0.2, 0.1) in Θ_1: {ds_L.theta1.contains(np.array([0.2, 0.1]))}, in Ω: "
-      f"{ds_L.Omega.contains(np.array([0.2, 0.1]))}; literal V* = {sol_ce7.V:.4g}, set V* = "
-      f"{sol_ce7s.V:.3g} (e[1|k] ∈ Ω: {ds_L.Omega.contains(sol_ce7s.E[1], tol=1e-6)})")
+print(
+    f"CE7: e = (0.2, 0.1) in Θ_1: {ds_L.theta1.contains(np.array([0.2, 0.1]))}, in Ω: "
+    f"{ds_L.Omega.contains(np.array([0.2, 0.1]))}; literal V* = {sol_ce7.V:.4g}, set V* = "
+    f"{sol_ce7s.V:.3g} (e[1|k] ∈ Ω: {ds_L.Omega.contains(sol_ce7s.E[1], tol=1e-6)})"
+)
 
 # %%
 fig, axes = plt.subplots(1, 3, figsize=(16, 5))
@@ -630,8 +697,14 @@ draw(ax, theta1_U, color="0.5", ls=":", label="Θ_1(Ω, U)")
 draw(ax, ds_L.Omega, color="tab:green", fill=True, alpha=0.4, label="Ω")
 annotate_dm(ax, ds_L)
 ax.plot(*run_ce1.errors.T, "o-", color="tab:blue", ms=4, label=f"CE1 set, τ = {run_ce1.tau}")
-ax.plot(*run_ce2.errors.T, "s-", color="tab:purple", ms=3, lw=0.8,
-        label=f"CE2/3 literal N=5, τ = {run_ce2.tau}")
+ax.plot(
+    *run_ce2.errors.T,
+    "s-",
+    color="tab:purple",
+    ms=3,
+    lw=0.8,
+    label=f"CE2/3 literal N=5, τ = {run_ce2.tau}",
+)
 ax.plot(*run_ce4.plans[0].E[:2].T, "x--", color="tab:red", ms=7, label="CE4 e[0], e[1|0]")
 ax.plot(0.2, 0.1, "k^", label="CE7 (0.2, 0.1)")
 frame(ax, theta1_U, pad=0.05)
@@ -681,7 +754,7 @@ fig.tight_layout()
 
 # %%
 doc = " ".join(segsets.bound.__doc__.split())
-section = doc[doc.index("Corrected theorem"):doc.index(":func:`certify` evaluates")]
+section = doc[doc.index("Corrected theorem") : doc.index(":func:`certify` evaluates")]
 print(section)
 STATEMENT_FRAGMENTS = [
     "Assume: the *set* reading of (7) with Q ≻ 0 (q = λ_min(Q) > 0) and R ≻ 0; nominal dynamics "
@@ -723,15 +796,24 @@ for name, rb in robots.items():
     print(f"                 ≈ {float(cert.V0_upper)!r}")
     print(f"  d_m            = {cert.d_m!r}")
     print(f"  d_m_sq_lower   = {cert.d_m_sq_lower!r}")
-    print(f"                 ≈ {float(cert.d_m_sq_lower)!r}  (d_m² = {cert.d_m ** 2!r})")
+    print(f"                 ≈ {float(cert.d_m_sq_lower)!r}  (d_m² = {cert.d_m**2!r})")
     print(f"  q_lower        = {cert.q_lower!r}  ≈ {float(cert.q_lower)!r} (λ_min(Q) = {q:g})")
     print(f"  tau_paper      = {cert.tau_paper!r}")
     print(f"  tau_certified  = {cert.tau_certified}   vs τ observed = {tau_obs}")
     print(f"  checks         = {cert.checks}")
-cert_lit = certify(paper, ds_L, 15.0 * np.eye(2), R_W * np.eye(2), N_HORIZON,
-                   robots["leader"]["e0"], cost="literal")
-print(f"--- leader, cost = 'literal': certified = {cert_lit.certified}, tau_certified = "
-      f"{cert_lit.tau_certified}, reasons = {list(cert_lit.reasons)}")
+cert_lit = certify(
+    paper,
+    ds_L,
+    15.0 * np.eye(2),
+    R_W * np.eye(2),
+    N_HORIZON,
+    robots["leader"]["e0"],
+    cost="literal",
+)
+print(
+    f"--- leader, cost = 'literal': certified = {cert_lit.certified}, tau_certified = "
+    f"{cert_lit.tau_certified}, reasons = {list(cert_lit.reasons)}"
+)
 
 # %% [markdown]
 # ### Re-checking the certificate
@@ -750,22 +832,40 @@ print(f"--- leader, cost = 'literal': certified = {cert_lit.certified}, tau_cert
 recheck = {}
 for name, cert in certs.items():
     ds, q = robots[name]["ds"], robots[name]["q"]
-    reach = exact.reach_check(paper.A, paper.B, cert.e0, cert.inputs, paper.U.A, paper.U.b,
-                              paper.E.A, paper.E.b, ds.Omega.A, ds.Omega.b)
+    reach = exact.reach_check(
+        paper.A,
+        paper.B,
+        cert.e0,
+        cert.inputs,
+        paper.U.A,
+        paper.U.b,
+        paper.E.A,
+        paper.E.b,
+        ds.Omega.A,
+        ds.Omega.b,
+    )
     y_in = exact.points_in_halfspaces(ds.Omega.A, ds.Omega.b, cert.y_witness)
     v_in = exact.points_in_halfspaces(ds.phi.A, ds.phi.b, cert.v_witness)
-    V_re = set_cost_exact(paper, cert.e0, cert.inputs, cert.y_witness, cert.v_witness,
-                          q * np.eye(2), R_W * np.eye(2))
+    V_re = set_cost_exact(
+        paper, cert.e0, cert.inputs, cert.y_witness, cert.v_witness, q * np.eye(2), R_W * np.eye(2)
+    )
     # the exact squared margin of Ω (exact vertices) inside the float Θ_1(Ω, Φ)
     Vx = exact.exact_vertices(ds.Omega.A, ds.Omega.b, ds.Omega.vertices)
     margin = exact.facet_margin_sq(ds.theta1.A, ds.theta1.b, Vx)
     tau_re = corrected_bound(cert.V0_upper, cert.d_m_sq_lower, cert.q_lower)
-    recheck[name] = dict(reach=reach.ok, y_in=y_in.ok, v_in=v_in.ok, V_same=V_re == cert.V0_upper,
-                         V_upper=float(cert.V0_upper) >= cert.V0 - SLACK * max(1.0, cert.V0),
-                         d_lower=margin.ok and 0 < cert.d_m_sq_lower <= margin.worst,
-                         q_lower=cert.q_lower < Fraction(q), tau_same=tau_re == cert.tau_theorem1,
-                         fraction_types=all(isinstance(x, Fraction) for x in
-                                            (cert.V0_upper, cert.d_m_sq_lower, cert.q_lower)))
+    recheck[name] = dict(
+        reach=reach.ok,
+        y_in=y_in.ok,
+        v_in=v_in.ok,
+        V_same=V_re == cert.V0_upper,
+        V_upper=float(cert.V0_upper) >= cert.V0 - SLACK * max(1.0, cert.V0),
+        d_lower=margin.ok and 0 < cert.d_m_sq_lower <= margin.worst,
+        q_lower=cert.q_lower < Fraction(q),
+        tau_same=tau_re == cert.tau_theorem1,
+        fraction_types=all(
+            isinstance(x, Fraction) for x in (cert.V0_upper, cert.d_m_sq_lower, cert.q_lower)
+        ),
+    )
     print(f"{name}: {recheck[name]}")
 
 # %% [markdown]
@@ -808,21 +908,33 @@ for name, rb in robots.items():
     for k in range(len(run.values) - 1):
         v1 = float(run.values[k + 1])
         dd = run.errors[k + 1] - run.plans[k].Y[0]
-        ell = float(dd @ (q * np.eye(2)) @ dd)          # ℓ_k >= dist_Q(e[k+1], Ω)²
+        ell = float(dd @ (q * np.eye(2)) @ dd)  # ℓ_k >= dist_Q(e[k+1], Ω)²
         w = v1 - SLACK * max(1.0, v1)
         rho = R_[-1] if w > M_[-1] else float(np.interp(w, M_, R_))
-        rows.append(dict(k=k, V=float(run.values[k]), v_tilde=float(vt[k]) if k < len(vt) else 0.0,
-                         ell=ell, g_rho=D * rho * rho + 2 * s_ * rho + d2 if v1 > SLACK else 0.0))
+        rows.append(
+            dict(
+                k=k,
+                V=float(run.values[k]),
+                v_tilde=float(vt[k]) if k < len(vt) else 0.0,
+                ell=ell,
+                g_rho=D * rho * rho + 2 * s_ * rho + d2 if v1 > SLACK else 0.0,
+            )
+        )
     ladder_rows[name] = rows
-    print(f"--- {name}: {len(lad.radii) - 1} levels, {lad.n_witnesses} witness plans; "
-          f"D = {float(lad.D):.4g}, δ² = {float(lad.delta_sq):.4g}; recheck: "
-          f"{all(ladder_checks[name].values())}")
-    print(f"  τ observed = {run.tau}, ladder bound = {cert.tau_ladder}, corrected Theorem 1 = "
-          f"{cert.tau_theorem1}, min_steps = {cert.min_steps}")
+    print(
+        f"--- {name}: {len(lad.radii) - 1} levels, {lad.n_witnesses} witness plans; "
+        f"D = {float(lad.D):.4g}, δ² = {float(lad.delta_sq):.4g}; recheck: "
+        f"{all(ladder_checks[name].values())}"
+    )
+    print(
+        f"  τ observed = {run.tau}, ladder bound = {cert.tau_ladder}, corrected Theorem 1 = "
+        f"{cert.tau_theorem1}, min_steps = {cert.min_steps}"
+    )
     print("   k       V*(e[k])   ṽ_k (descent)   ℓ_k   g(ρ(V*(e[k+1])))")
     for r in rows:
-        print(f"  {r['k']:2d} {r['V']:13.4f} {r['v_tilde']:14.4f} {r['ell']:9.4f} "
-              f"{r['g_rho']:9.4f}")
+        print(
+            f"  {r['k']:2d} {r['V']:13.4f} {r['v_tilde']:14.4f} {r['ell']:9.4f} {r['g_rho']:9.4f}"
+        )
 
 # %% [markdown]
 # ## A sweep over Θ_N: where the printed bound fails, and that the corrected one never does
@@ -854,17 +966,22 @@ for name, rb in robots.items():
     for e0 in starts:
         run = run_of(mpc, ds, e0)
         pb = paper_bound(run.values[0], ds.d_m.d_m)
-        cb = corrected_bound(run.values[0], ds.d_m.d_m ** 2, q_min(mpc))
-        ms = 0 if ds.Omega.contains(e0) else next(
-            k for k, T in enumerate(rb["thetas"], start=1) if T.contains(e0))
+        cb = corrected_bound(run.values[0], ds.d_m.d_m**2, q_min(mpc))
+        ms = (
+            0
+            if ds.Omega.contains(e0)
+            else next(k for k, T in enumerate(rb["thetas"], start=1) if T.contains(e0))
+        )
         res.append((run.values[0], run.tau, pb, cb, ms))
     sweep[name] = np.array(res, dtype=float)
     arr = sweep[name]
     n_pb, n_cb = int((arr[:, 1] > arr[:, 2]).sum()), int((arr[:, 1] > arr[:, 3]).sum())
-    print(f"{name}: {len(arr)} starts; printed bound violated at {n_pb}, corrected bound "
-          f"violated at {n_cb}; max τ = {int(arr[:, 1].max())}, max τ − min_steps = "
-          f"{int((arr[:, 1] - arr[:, 4]).max())}, starts with τ > N: "
-          f"{int((arr[:, 1] > N_HORIZON).sum())}")
+    print(
+        f"{name}: {len(arr)} starts; printed bound violated at {n_pb}, corrected bound "
+        f"violated at {n_cb}; max τ = {int(arr[:, 1].max())}, max τ − min_steps = "
+        f"{int((arr[:, 1] - arr[:, 4]).max())}, starts with τ > N: "
+        f"{int((arr[:, 1] > N_HORIZON).sum())}"
+    )
 
 # %%
 fig, axes = plt.subplots(1, 2, figsize=(13, 4.5))
@@ -908,24 +1025,24 @@ for name in robots:
     assert all(r["iii_corrected"] for r in rows if r["iii_corrected"] is not None), name
     assert any(r["iii_corrected"] is not None for r in rows), name
     assert all(r["iv"] for r in rows if r["iv"] is not None), (name, "(iv)")
-    assert run.values[run.tau] <= SLACK, name                 # V*(e[τ]) = 0
+    assert run.values[run.tau] <= SLACK, name  # V*(e[τ]) = 0
     b = bounds[name, "set"]
-    assert b["T"] <= b["T_lim"], name                         # first step in Θ_1
+    assert b["T"] <= b["T_lim"], name  # first step in Θ_1
     assert b["tau"] <= b["T"] + 1, name
-    assert b["tau"] <= b["cb"], name                          # corrected bound
+    assert b["tau"] <= b["cb"], name  # corrected bound
     cert = certs[name]
     assert cert.certified and cert.in_feasible_set, (name, cert.reasons)
-    assert b["tau"] <= cert.tau_certified, name               # certified bound
+    assert b["tau"] <= cert.tau_certified, name  # certified bound
     assert all(recheck[name].values()), (name, recheck[name])
     assert cert.min_steps == robots[name]["min_steps"] <= N_HORIZON, name
 # the ladder bound: every step of its proof along the runs, the exact re-check, the bound
 for name in robots:
     cert, run = certs[name], runs[name, "set"]["run"]
-    assert all(ladder_checks[name].values()), (name, ladder_checks[name])          # F4, F6
+    assert all(ladder_checks[name].values()), (name, ladder_checks[name])  # F4, F6
     for r in ladder_rows[name]:
-        assert r["V"] <= r["v_tilde"] + SLACK * max(1.0, r["v_tilde"]), (name, r)    # F8
-        assert r["ell"] >= r["g_rho"] - SLACK * max(1.0, r["ell"]), (name, r)        # F7
-    assert ladder_descent(cert.V0_upper, cert.ladder) == cert.tau_ladder            # F9
+        assert r["V"] <= r["v_tilde"] + SLACK * max(1.0, r["v_tilde"]), (name, r)  # F8
+        assert r["ell"] >= r["g_rho"] - SLACK * max(1.0, r["ell"]), (name, r)  # F7
+    assert ladder_descent(cert.V0_upper, cert.ladder) == cert.tau_ladder  # F9
     assert cert.min_steps <= run.tau <= cert.tau_ladder < cert.tau_theorem1, name
     assert cert.tau_certified == cert.tau_ladder, name
 # the literal reading is never certified
@@ -957,10 +1074,10 @@ leader_rows = runs["leader", "set"]["rows"]
 assert [r["k"] for r in leader_rows if r["iii_printed"] is False] == [8]
 assert below5 and all(bool(r["iii_corrected"]) for r in out5) and run_ce5.tau <= cb_ce5
 taus6 = {r[1] for r in ce6}
-assert len(taus6) == 1, taus6                                  # τ does not move with c
+assert len(taus6) == 1, taus6  # τ does not move with c
 for (c1, _, V1, pb1, *_), (c2, _, V2, pb2, *_) in itertools.pairwise(ce6):
     assert np.isclose(V2 / V1, c2 / c1, rtol=1e-5) and pb2 > pb1
-assert max(ce6_scaling) < 1e-5, ce6_scaling                    # V*_c = c V*_1 everywhere
+assert max(ce6_scaling) < 1e-5, ce6_scaling  # V*_c = c V*_1 everywhere
 
 # %% [markdown]
 # The **literal** reading: recursive feasibility holds, but the printed decrease fails at
@@ -976,10 +1093,10 @@ assert set(taus_ce3.values()) == {7}
 assert sol_ce7.ok and sol_ce7.V > 1e-3 and sol_ce7s.V <= SLACK
 for name in robots:
     rows = runs[name, "literal"]["rows"]
-    assert all(r["i"] for r in rows), name                      # (i) holds
-    assert all(r["ii_opt"] for r in rows), name                 # optimality link holds
+    assert all(r["i"] for r in rows), name  # (i) holds
+    assert all(r["ii_opt"] for r in rows), name  # optimality link holds
     assert sum(not r["ii_shift"] for r in rows) > len(rows) // 2, name  # the shift link fails
-    assert any(r["iv"] is False for r in rows), name            # V* > 0 somewhere in Θ_1
+    assert any(r["iv"] is False for r in rows), name  # V* > 0 somewhere in Θ_1
 assert [r["k"] for r in runs["leader", "literal"]["rows"] if not r["ii"]] == [3, 5]
 elapsed = time.perf_counter() - T_START
 print(f"all assertions passed ({elapsed:.1f} s, SEGSETS_FAST={int(FAST)})")

@@ -23,8 +23,17 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
-__all__ = ["FAST_MAX_STEPS", "REGISTRY", "ROOT", "fast_mode", "paper_run", "progress_enabled",
-           "register", "reporter", "set_progress"]
+__all__ = [
+    "FAST_MAX_STEPS",
+    "REGISTRY",
+    "ROOT",
+    "fast_mode",
+    "paper_run",
+    "progress_enabled",
+    "register",
+    "reporter",
+    "set_progress",
+]
 
 #: Repository root (scenarios live in ROOT / "scenarios").
 ROOT = Path(__file__).resolve().parent.parent
@@ -44,9 +53,12 @@ REGISTRY: dict[str, str] = {
 FAST_MAX_STEPS = 80
 
 #: The scenario files of Sec. V-A: the starts as printed (errors) and read as positions.
-SCENARIOS = {"errors": "paper_simulation.toml", "positions": "paper_simulation_positions.toml",
-             "obstacles": "paper_simulation_obstacles.toml",
-             "obstacles, safe": "paper_simulation_obstacles.toml"}
+SCENARIOS = {
+    "errors": "paper_simulation.toml",
+    "positions": "paper_simulation_positions.toml",
+    "obstacles": "paper_simulation_obstacles.toml",
+    "obstacles, safe": "paper_simulation_obstacles.toml",
+}
 
 #: The avoidance scheme of a reading (None: the file's, "paper" for the bundled scenarios).
 AVOIDANCE = {"obstacles, safe": "safe"}
@@ -106,7 +118,13 @@ def paper_run(reading: str, row: str, fast: bool):
     ah = auto_horizon(fm, sets=sets)
     collision, perturbed = ROWS[row]
     perts = PAPER_PERTURBATION.draw([rb.id for rb in fm.robots]) if perturbed else ()
-    res = simulate(fm, collision=collision, perturbations=perts, horizon=ah.horizon,
-                   max_steps=FAST_MAX_STEPS if fast else DEFAULT_MAX_STEPS, sets=sets,
-                   avoidance=AVOIDANCE.get(reading))
+    res = simulate(
+        fm,
+        collision=collision,
+        perturbations=perts,
+        horizon=ah.horizon,
+        max_steps=FAST_MAX_STEPS if fast else DEFAULT_MAX_STEPS,
+        sets=sets,
+        avoidance=AVOIDANCE.get(reading),
+    )
     return fm, ah, sets, res

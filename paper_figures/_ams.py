@@ -74,15 +74,17 @@ def setting_note(fast: bool) -> str:
     s = setting()
     runs, steps = FAST_CAL if fast else FULL_CAL
     T = FAST_STEPS if fast else FULL_STEPS
-    return (f"Scenario `scenarios/paper_simulation.toml`. **Horizon N = {s.horizon}**: the "
-            f"printed N = {s.formation.horizon} is infeasible (every start outside "
-            f"Θ_{s.formation.horizon}); the smallest feasible horizon is {s.auto}, plus one "
-            f"step so that the noisy first measurement stays in Θ_N — the closest faithful "
-            f"variant. Measurement noise σ = {s.noise:g} on positions (not printed in the "
-            f"paper). Bounds calibrated on {runs} nominal runs × {steps} steps (varied "
-            f"starts, no relocations, seed {CAL_SEED}). Scenario 2 runs: T = {T} steps, "
-            f"collision avoidance on, relocations ‖p‖∞ <= 0.6 of every robot at k = 8, 10, 12 "
-            f"(seed 0)." + (" *Fast mode (SEGSETS_FAST): short runs.*" if fast else ""))
+    return (
+        f"Scenario `scenarios/paper_simulation.toml`. **Horizon N = {s.horizon}**: the "
+        f"printed N = {s.formation.horizon} is infeasible (every start outside "
+        f"Θ_{s.formation.horizon}); the smallest feasible horizon is {s.auto}, plus one "
+        f"step so that the noisy first measurement stays in Θ_N — the closest faithful "
+        f"variant. Measurement noise σ = {s.noise:g} on positions (not printed in the "
+        f"paper). Bounds calibrated on {runs} nominal runs × {steps} steps (varied "
+        f"starts, no relocations, seed {CAL_SEED}). Scenario 2 runs: T = {T} steps, "
+        f"collision avoidance on, relocations ‖p‖∞ <= 0.6 of every robot at k = 8, 10, 12 "
+        f"(seed 0)." + (" *Fast mode (SEGSETS_FAST): short runs.*" if fast else "")
+    )
 
 
 @cache
@@ -92,9 +94,16 @@ def calibration_data(fast: bool) -> Any:
 
     s = setting()
     runs, steps = FAST_CAL if fast else FULL_CAL
-    return nominal_deviations(s.formation, runs=runs, steps=steps, noise_std=s.noise,
-                              seed=CAL_SEED, horizon=s.horizon, progress=progress_enabled(),
-                              sets=s.sets)
+    return nominal_deviations(
+        s.formation,
+        runs=runs,
+        steps=steps,
+        noise_std=s.noise,
+        seed=CAL_SEED,
+        horizon=s.horizon,
+        progress=progress_enabled(),
+        sets=s.sets,
+    )
 
 
 @cache
@@ -112,8 +121,11 @@ def make_trigger(method: str, fast: bool, w: int = W) -> Any:
         return HeuristicTrigger(rule="paper")
     b = bounds(fast, GAMMA, w)
     # Table IV and Figs. 3-4 evaluate the paper's feed rule (statistic only)
-    return {"hoeffding": b.hoeffding_trigger, "centralised": b.centralised_trigger,
-            "decentralised": b.decentralised_trigger}[method](rule="paper")
+    return {
+        "hoeffding": b.hoeffding_trigger,
+        "centralised": b.centralised_trigger,
+        "decentralised": b.decentralised_trigger,
+    }[method](rule="paper")
 
 
 def paper_relocations() -> tuple:
@@ -123,24 +135,35 @@ def paper_relocations() -> tuple:
 
 
 @cache
-def scenario2(method: str, fast: bool, seed: int = 0, w: int = W,
-              relocations: tuple | None = None) -> Any:
+def scenario2(
+    method: str, fast: bool, seed: int = 0, w: int = W, relocations: tuple | None = None
+) -> Any:
     """Scenario 2 with ``method``'s trigger; noise drawn from ``rng`` seed ``seed``."""
     from segsets.sim import simulate
 
     s = setting()
     perts = paper_relocations() if relocations is None else relocations
-    return simulate(s.formation, steps=FAST_STEPS if fast else FULL_STEPS, collision=True,
-                    perturbations=perts, noise_std=s.noise, rng=seed, horizon=s.horizon,
-                    sets=s.sets, trigger=make_trigger(method, fast, w))
+    return simulate(
+        s.formation,
+        steps=FAST_STEPS if fast else FULL_STEPS,
+        collision=True,
+        perturbations=perts,
+        noise_std=s.noise,
+        rng=seed,
+        horizon=s.horizon,
+        sets=s.sets,
+        trigger=make_trigger(method, fast, w),
+    )
 
 
 #: Default-rule variants evaluated beside Table IV: key -> (trigger, threshold), label.
-CAPPED = {"off": ((None, None), "No AMS (always measured)"),
-          "decentralised": (("decentralised", "chernoff"), "Dec. Chernoff, capped"),
-          "centralised": (("centralised", "chernoff"), "Cen. Chernoff, capped"),
-          "decentralised_exact": (("decentralised", "exact"), "Dec. exact, capped"),
-          "centralised_exact": (("centralised", "exact"), "Cen. exact, capped")}
+CAPPED = {
+    "off": ((None, None), "No AMS (always measured)"),
+    "decentralised": (("decentralised", "chernoff"), "Dec. Chernoff, capped"),
+    "centralised": (("centralised", "chernoff"), "Cen. Chernoff, capped"),
+    "decentralised_exact": (("decentralised", "exact"), "Dec. exact, capped"),
+    "centralised_exact": (("centralised", "exact"), "Cen. exact, capped"),
+}
 FAST_CAPPED = ("off", "decentralised", "centralised")
 
 
@@ -153,11 +176,22 @@ def scenario2_settled(method: str, fast: bool, seed: int = 0) -> Any:
 
     s = setting()
     (kind, thr), _ = CAPPED[method]
-    trig = None if kind is None else bounds(fast, GAMMA, W).trigger(
-        kind, threshold=thr, rule=DEFAULT_AMS_RULE)
-    return simulate(s.formation, collision=True, perturbations=paper_relocations(),
-                    noise_std=s.noise, rng=seed, horizon=s.horizon, sets=s.sets, trigger=trig,
-                    max_steps=FAST_STEPS if fast else DEFAULT_MAX_STEPS)
+    trig = (
+        None
+        if kind is None
+        else bounds(fast, GAMMA, W).trigger(kind, threshold=thr, rule=DEFAULT_AMS_RULE)
+    )
+    return simulate(
+        s.formation,
+        collision=True,
+        perturbations=paper_relocations(),
+        noise_std=s.noise,
+        rng=seed,
+        horizon=s.horizon,
+        sets=s.sets,
+        trigger=trig,
+        max_steps=FAST_STEPS if fast else DEFAULT_MAX_STEPS,
+    )
 
 
 def profiles(result: Any, index: int) -> tuple[np.ndarray, np.ndarray]:
@@ -169,9 +203,15 @@ def profiles(result: Any, index: int) -> tuple[np.ndarray, np.ndarray]:
 # --------------------------------------------------------------------------- convergence seeds
 
 
-def readme_convergence(seeds: int = 20, *, rule: str | None = None, fast: bool = False,
-                       trigger: str = "decentralised", threshold: str = "chernoff",
-                       echo: bool = True) -> list[dict[str, Any]]:
+def readme_convergence(
+    seeds: int = 20,
+    *,
+    rule: str | None = None,
+    fast: bool = False,
+    trigger: str = "decentralised",
+    threshold: str = "chernoff",
+    echo: bool = True,
+) -> list[dict[str, Any]]:
     """The README's AMS example on ``seeds`` noise seeds: does every robot converge?
 
     ``segsets ams calibrate scenarios/paper_simulation.toml --gamma 0.01 --window 3
@@ -188,26 +228,52 @@ def readme_convergence(seeds: int = 20, *, rule: str | None = None, fast: bool =
 
     s = setting()
     runs, steps = FAST_CAL if fast else FULL_CAL
-    b = calibrate(s.formation, gamma=GAMMA, window=W, runs=runs, steps=steps,
-                  noise_std=s.noise, seed=CAL_SEED, horizon=s.horizon, progress=False,
-                  sets=s.sets)
+    b = calibrate(
+        s.formation,
+        gamma=GAMMA,
+        window=W,
+        runs=runs,
+        steps=steps,
+        noise_std=s.noise,
+        seed=CAL_SEED,
+        horizon=s.horizon,
+        progress=False,
+        sets=s.sets,
+    )
     rule = DEFAULT_AMS_RULE if rule is None else rule
     rows = []
     for seed in range(seeds):
         trig = b.trigger(trigger, threshold=threshold, rule=rule)
-        res = simulate(s.formation, collision=True, perturbations=paper_relocations(),
-                       noise_std=s.noise, rng=seed, horizon=s.horizon, sets=s.sets,
-                       trigger=trig)
+        res = simulate(
+            s.formation,
+            collision=True,
+            perturbations=paper_relocations(),
+            noise_std=s.noise,
+            rng=seed,
+            horizon=s.horizon,
+            sets=s.sets,
+            trigger=trig,
+        )
         met = evaluate(res)
         bad = [int(r.id) for r in met.robots if r.k_omega is None]
-        row = {"seed": seed, "rule": rule, "trigger": trigger, "threshold": threshold,
-               "steps": int(res.steps), "all_converged": bool(met.all_converged),
-               "not_converged": bad, "measured_share": float(np.mean(res.trigger[1:]))}
+        row = {
+            "seed": seed,
+            "rule": rule,
+            "trigger": trigger,
+            "threshold": threshold,
+            "steps": int(res.steps),
+            "all_converged": bool(met.all_converged),
+            "not_converged": bad,
+            "measured_share": float(np.mean(res.trigger[1:])),
+        }
         rows.append(row)
         if echo:
-            print(f"seed {seed:>2}: {row['steps']:>3} steps, every robot converged: "
-                  f"{'yes' if row['all_converged'] else 'NO ' + str(bad)}, measured fed "
-                  f"{100 * row['measured_share']:.0f}% of robot-steps", flush=True)
+            print(
+                f"seed {seed:>2}: {row['steps']:>3} steps, every robot converged: "
+                f"{'yes' if row['all_converged'] else 'NO ' + str(bad)}, measured fed "
+                f"{100 * row['measured_share']:.0f}% of robot-steps",
+                flush=True,
+            )
     return rows
 
 
@@ -223,11 +289,14 @@ if __name__ == "__main__":  # pragma: no cover - a script
     ap.add_argument("--fast", action="store_true")
     ap.add_argument("--json", default=None, help="write the rows as JSON here")
     a = ap.parse_args()
-    out = readme_convergence(a.seeds, rule=a.rule, fast=a.fast, trigger=a.trigger,
-                             threshold=a.threshold)
+    out = readme_convergence(
+        a.seeds, rule=a.rule, fast=a.fast, trigger=a.trigger, threshold=a.threshold
+    )
     ok = sum(r["all_converged"] for r in out)
-    print(f"{a.trigger} / {a.threshold} / rule {out[0]['rule']}: every robot converged on "
-          f"{ok} of {len(out)} seeds; steps min {min(r['steps'] for r in out)}, max "
-          f"{max(r['steps'] for r in out)}")
+    print(
+        f"{a.trigger} / {a.threshold} / rule {out[0]['rule']}: every robot converged on "
+        f"{ok} of {len(out)} seeds; steps min {min(r['steps'] for r in out)}, max "
+        f"{max(r['steps'] for r in out)}"
+    )
     if a.json:
         Path(a.json).write_text(json.dumps(out, indent=1))

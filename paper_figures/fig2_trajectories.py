@@ -28,8 +28,10 @@ from matplotlib.figure import Figure
 from paper_figures import ROOT, fast_mode, paper_run, reporter
 from segsets.plot import axis_labels, draw_run, legend_extras, save_figure
 
-STYLES = {"nominal": ("black", "-", "no obst., no prtb."),
-          "scenario1": ("tab:red", "-.", "obst., prtb., no AMS")}
+STYLES = {
+    "nominal": ("black", "-", "no obst., no prtb."),
+    "scenario1": ("tab:red", "-.", "obst., prtb., no AMS"),
+}
 
 
 def figure(reading: str, fast: bool) -> Figure:
@@ -47,16 +49,30 @@ def figure(reading: str, fast: bool) -> Figure:
     zooms += [fig.add_subplot(gs[1, 1 + g]) for g in range(min(2, len(fm.groups)))]
     for j, (row, (col, ls, label)) in enumerate(STYLES.items()):
         res = runs[row][3]
-        draw_run(ax, res, label=f"{label} (N = {res.horizon})", colour=col, linestyle=ls,
-                 sets=False, perturbations=(row == "scenario1"), ids=(j == 0))
-    ax.margins(0.08)            # ids beside starts on the edge stay off the tick labels
+        draw_run(
+            ax,
+            res,
+            label=f"{label} (N = {res.horizon})",
+            colour=col,
+            linestyle=ls,
+            sets=False,
+            perturbations=(row == "scenario1"),
+            ids=(j == 0),
+        )
+    ax.margins(0.08)  # ids beside starts on the edge stay off the tick labels
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(True, lw=0.3)
     axis_labels(ax)
     handles, _ = ax.get_legend_handles_labels()
     handles += legend_extras(runs["scenario1"][3], sets=True, perturbations=True)
-    ax.legend(handles=handles, fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.1),
-              ncol=2, frameon=False)
+    ax.legend(
+        handles=handles,
+        fontsize=7,
+        loc="upper center",
+        bbox_to_anchor=(0.5, -0.1),
+        ncol=2,
+        frameon=False,
+    )
     ax.set_title(f"(a) {fm.name}: starts read as {reading}", fontsize=9)
     # zooms: top row nominal, bottom row scenario 1, one column per group (first two)
     for r_i, row in enumerate(STYLES):
@@ -64,8 +80,16 @@ def figure(reading: str, fast: bool) -> Figure:
         res = runs[row][3]
         for g in range(min(2, len(fm.groups))):
             sub = zooms[r_i * min(2, len(fm.groups)) + g]
-            draw_run(sub, res, label="", colour=col, linestyle=ls, sets=True,
-                     perturbations=False, markers=False)
+            draw_run(
+                sub,
+                res,
+                label="",
+                colour=col,
+                linestyle=ls,
+                sets=True,
+                perturbations=False,
+                markers=False,
+            )
             members = np.flatnonzero(np.asarray(res.groups) == g)
             P = np.asarray(res.positions)[-1, members]
             c = P.mean(axis=0)
@@ -83,8 +107,10 @@ def figure(reading: str, fast: bool) -> Figure:
 def main(out: Path, *, fast: bool = False) -> list[Path]:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    return [save_figure(figure(reading, fast), out / f"fig2_trajectories_{reading}.png")
-            for reading in ("errors", "positions")]
+    return [
+        save_figure(figure(reading, fast), out / f"fig2_trajectories_{reading}.png")
+        for reading in ("errors", "positions")
+    ]
 
 
 if __name__ == "__main__":

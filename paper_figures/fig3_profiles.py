@@ -27,9 +27,11 @@ from paper_figures._ams import paper_relocations, profiles, scenario2, setting
 from segsets.metrics import rms_profile
 from segsets.plot import save_figure
 
-STYLES = {"off": ("tab:red", "-", "no AMS"),
-          "centralised": ("tab:green", "--", "centralised Chernoff"),
-          "decentralised": ("tab:blue", ":", "decentralised Chernoff")}
+STYLES = {
+    "off": ("tab:red", "-", "no AMS"),
+    "centralised": ("tab:green", "--", "centralised Chernoff"),
+    "decentralised": ("tab:blue", ":", "decentralised Chernoff"),
+}
 ROBOTS = (1, 2)
 
 
@@ -49,33 +51,46 @@ def figure(fast: bool) -> Figure:
             i = res.index(rid)
             v, a = profiles(res, i)
             vr, ar = rms_profile(res.u[:, i], res.h)
-            axes[0, c].plot(np.arange(v.size), v, ls, color=col, lw=1.2,
-                            label=f"{lab}: v_rms {vr:.3f} m/s")
-            axes[1, c].plot(np.arange(a.size) + 0.5, a, ls, color=col, lw=1.2,
-                            label=f"{lab}: a_rms {ar:.3f} m/s²")
+            axes[0, c].plot(
+                np.arange(v.size), v, ls, color=col, lw=1.2, label=f"{lab}: v_rms {vr:.3f} m/s"
+            )
+            axes[1, c].plot(
+                np.arange(a.size) + 0.5,
+                a,
+                ls,
+                color=col,
+                lw=1.2,
+                label=f"{lab}: a_rms {ar:.3f} m/s²",
+            )
         role = str(runs["off"].roles[runs["off"].index(rid)])
         h = runs["off"].h
-        for r, (name, unit) in enumerate((("velocity ‖u[k]‖", "m/s"),
-                                          ("acceleration ‖Δu/h‖", "m/s²"))):
+        for r, (name, unit) in enumerate(
+            (("velocity ‖u[k]‖", "m/s"), ("acceleration ‖Δu/h‖", "m/s²"))
+        ):
             ax = axes[r, c]
             for j, k in enumerate(steps):
-                ax.axvline(k, color="0.6", lw=0.7, zorder=0,
-                           label=(f"relocations, k = {', '.join(map(str, steps))}"
-                                  if j == 0 else None))
+                ax.axvline(
+                    k,
+                    color="0.6",
+                    lw=0.7,
+                    zorder=0,
+                    label=(f"relocations, k = {', '.join(map(str, steps))}" if j == 0 else None),
+                )
             ax.grid(True, lw=0.3)
             lo, hi = ax.get_ylim()
-            ax.set_ylim(lo, hi + 0.75 * (hi - lo))       # head room: the legend covers no data
+            ax.set_ylim(lo, hi + 0.75 * (hi - lo))  # head room: the legend covers no data
             ax.legend(fontsize=6.5, loc="upper right")
             ax.set_ylabel(f"{name} [{unit}]", fontsize=8)
             ax.tick_params(labelsize=7, labelbottom=True)
             ax.set_xlabel(f"step k (h = {h:g} s)", fontsize=8)
-            ax.set_title(f"({('i', 'ii')[r]}) robot {rid} ({role}): {name}",
-                         fontsize=8)
+            ax.set_title(f"({('i', 'ii')[r]}) robot {rid} ({role}): {name}", fontsize=8)
     s = setting()
-    fig.suptitle(f"Fig. 3(a) reproduced: N = {s.horizon} (printed N = {s.formation.horizon} "
-                 f"infeasible; closest faithful variant), σ = {s.noise:g}, relocations at "
-                 f"k = {', '.join(map(str, steps))} (grey)" + (", fast mode" if fast else ""),
-                 fontsize=9)
+    fig.suptitle(
+        f"Fig. 3(a) reproduced: N = {s.horizon} (printed N = {s.formation.horizon} "
+        f"infeasible; closest faithful variant), σ = {s.noise:g}, relocations at "
+        f"k = {', '.join(map(str, steps))} (grey)" + (", fast mode" if fast else ""),
+        fontsize=9,
+    )
     fig.tight_layout()
     return fig
 

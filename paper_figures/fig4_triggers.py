@@ -48,8 +48,16 @@ def single_relocation() -> tuple[Perturbation, ...]:
 CHI_UNIT = "m²"
 
 
-def _panel(ax: Any, chi: np.ndarray, alpha: float, fired: np.ndarray, events: list[int],
-           title: str, ylabel: str = "χ(δ̄)", h: float | None = None) -> None:
+def _panel(
+    ax: Any,
+    chi: np.ndarray,
+    alpha: float,
+    fired: np.ndarray,
+    events: list[int],
+    title: str,
+    ylabel: str = "χ(δ̄)",
+    h: float | None = None,
+) -> None:
     k = np.arange(chi.size)
     ok = np.isfinite(chi)
     top = max(float(np.nanmax(chi)) if ok.any() else alpha, alpha) * 3.0
@@ -60,8 +68,14 @@ def _panel(ax: Any, chi: np.ndarray, alpha: float, fired: np.ndarray, events: li
     ax.plot(k[ok], chi[ok], "-", color="0.2", lw=1.0, marker=".", ms=3)
     trig = np.flatnonzero(fired)
     trig = trig[trig >= 1]
-    ax.plot(trig, np.clip(chi[trig], bottom, top) if trig.size else trig, "x", color="tab:red",
-            ms=5, mew=1.2)
+    ax.plot(
+        trig,
+        np.clip(chi[trig], bottom, top) if trig.size else trig,
+        "x",
+        color="tab:red",
+        ms=5,
+        mew=1.2,
+    )
     ax.plot(events, np.full(len(events), bottom * 1.15), "o", color="k", ms=3.5, clip_on=False)
     ax.set_yscale("log")
     ax.set_ylim(bottom, top)
@@ -78,16 +92,34 @@ def legend_handles() -> list[Any]:
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
-    return [Line2D([], [], color="0.2", lw=1.0, marker=".", ms=3, label="χ (NaN until the "
-                   "window is full)"),
-            Line2D([], [], color="k", lw=0.8, ls="--", label="bound α"),
-            Patch(color="tab:green", alpha=0.25, label="χ < α: no trigger"),
-            Patch(color="tab:red", alpha=0.2, label="χ ≥ α: trigger"),
-            Line2D([], [], color="tab:red", ls="none", marker="x", ms=5, mew=1.2,
-                   label="trigger (fed the measurement), k ≥ 1"),
-            Line2D([], [], color="k", ls="none", marker="o", ms=3.5,
-                   label="relocation instant (of the robot or its leader;\n"
-                         "of any robot in the centralised panels)")]
+    return [
+        Line2D(
+            [], [], color="0.2", lw=1.0, marker=".", ms=3, label="χ (NaN until the window is full)"
+        ),
+        Line2D([], [], color="k", lw=0.8, ls="--", label="bound α"),
+        Patch(color="tab:green", alpha=0.25, label="χ < α: no trigger"),
+        Patch(color="tab:red", alpha=0.2, label="χ ≥ α: trigger"),
+        Line2D(
+            [],
+            [],
+            color="tab:red",
+            ls="none",
+            marker="x",
+            ms=5,
+            mew=1.2,
+            label="trigger (fed the measurement), k ≥ 1",
+        ),
+        Line2D(
+            [],
+            [],
+            color="k",
+            ls="none",
+            marker="o",
+            ms=3.5,
+            label="relocation instant (of the robot or its leader;\n"
+            "of any robot in the centralised panels)",
+        ),
+    ]
 
 
 def figure(fast: bool) -> Figure:
@@ -105,36 +137,57 @@ def figure(fast: bool) -> Figure:
         bar.update(1)
         runs_c = {}
         for w in WINDOWS_C:
-            runs_c[w] = (scenario2("decentralised", fast, 0, w, pert),
-                         scenario2("centralised", fast, 0, w, pert))
+            runs_c[w] = (
+                scenario2("decentralised", fast, 0, w, pert),
+                scenario2("centralised", fast, 0, w, pert),
+            )
             bar.update(2)
     b = bounds(fast)
     h = cen.h
     all_steps = sorted({p.step for p in cen.perturbations})
     ax = fig.add_subplot(gs[0, :3])
-    _panel(ax, np.asarray(cen.trigger_statistic[:, 0]), b.alpha_central, cen.trigger[:, 0],
-           all_steps, f"(a) centralised, w = {b.w}, α = {b.alpha_central:.4f}", h=h)
+    _panel(
+        ax,
+        np.asarray(cen.trigger_statistic[:, 0]),
+        b.alpha_central,
+        cen.trigger[:, 0],
+        all_steps,
+        f"(a) centralised, w = {b.w}, α = {b.alpha_central:.4f}",
+        h=h,
+    )
     for j, rb in enumerate(s.formation.robots):
         i = dec.index(rb.id)
         ev = sorted({p.step for p in dec.perturbations if p.robot in (rb.id, rb.leader)})
-        ax = fig.add_subplot(gs[1 + j // 3, (j % 3) * 2:(j % 3) * 2 + 2])
-        _panel(ax, np.asarray(dec.trigger_statistic[:, i]), float(b.alpha[i]),
-               dec.trigger[:, i], ev,
-               f"(b)({'i ii iii iv v'.split()[j]}) robot {rb.id}, α_{rb.id} = "
-               f"{b.alpha[i]:.4f}", ylabel=f"χ_{rb.id}(δ̄_{rb.id})", h=h)
+        ax = fig.add_subplot(gs[1 + j // 3, (j % 3) * 2 : (j % 3) * 2 + 2])
+        _panel(
+            ax,
+            np.asarray(dec.trigger_statistic[:, i]),
+            float(b.alpha[i]),
+            dec.trigger[:, i],
+            ev,
+            f"(b)({'i ii iii iv v'.split()[j]}) robot {rb.id}, α_{rb.id} = {b.alpha[i]:.4f}",
+            ylabel=f"χ_{rb.id}(δ̄_{rb.id})",
+            h=h,
+        )
     ax = fig.add_subplot(gs[0, 3:])
     ax.axis("off")
-    ax.text(0, 0.95, f"N = {s.horizon} (printed N = {s.formation.horizon} infeasible; "
-                     f"closest faithful variant)\nσ = {s.noise:g}, γ = {GAMMA:g}; "
-                     f"(a), (b): every robot relocated at k = "
-                     f"{', '.join(map(str, all_steps))}\n(c): robot {ROBOT_C} only, "
-                     f"‖p‖ = {P_NORM} at k = {P_STEP}; decentralised χ_{ROBOT_C} (c1) and "
-                     f"centralised χ (c2),\neach bound calibrated with its own w"
-                     + ("\nfast mode" if fast else ""),
-            fontsize=8, va="top", transform=ax.transAxes)
+    ax.text(
+        0,
+        0.95,
+        f"N = {s.horizon} (printed N = {s.formation.horizon} infeasible; "
+        f"closest faithful variant)\nσ = {s.noise:g}, γ = {GAMMA:g}; "
+        f"(a), (b): every robot relocated at k = "
+        f"{', '.join(map(str, all_steps))}\n(c): robot {ROBOT_C} only, "
+        f"‖p‖ = {P_NORM} at k = {P_STEP}; decentralised χ_{ROBOT_C} (c1) and "
+        f"centralised χ (c2),\neach bound calibrated with its own w"
+        + ("\nfast mode" if fast else ""),
+        fontsize=8,
+        va="top",
+        transform=ax.transAxes,
+    )
     n_b = len(s.formation.robots)
     if n_b % 3:
-        leg_ax = fig.add_subplot(gs[1 + n_b // 3, (n_b % 3) * 2:])
+        leg_ax = fig.add_subplot(gs[1 + n_b // 3, (n_b % 3) * 2 :])
         leg_ax.axis("off")
         leg_ax.legend(handles=legend_handles(), loc="center", fontsize=7.5, frameon=False)
     else:  # no free slot: the legend goes under the text
@@ -143,15 +196,27 @@ def figure(fast: bool) -> Figure:
         bw = bounds(fast, GAMMA, w)
         rd, rc = runs_c[w]
         i = rd.index(ROBOT_C)
-        ax = fig.add_subplot(gs[3, 2 * c:2 * c + 2])
-        _panel(ax, np.asarray(rd.trigger_statistic[:, i]), float(bw.alpha[i]),
-               rd.trigger[:, i], [P_STEP],
-               f"(c1) robot {ROBOT_C}, decentralised, w = {w}, α_{ROBOT_C} = "
-               f"{bw.alpha[i]:.4f}", ylabel=f"χ_{ROBOT_C}(δ̄_{ROBOT_C})", h=h)
-        ax = fig.add_subplot(gs[4, 2 * c:2 * c + 2])
-        _panel(ax, np.asarray(rc.trigger_statistic[:, 0]), bw.alpha_central,
-               rc.trigger[:, 0], [P_STEP],
-               f"(c2) centralised, w = {w}, α = {bw.alpha_central:.4f}", h=h)
+        ax = fig.add_subplot(gs[3, 2 * c : 2 * c + 2])
+        _panel(
+            ax,
+            np.asarray(rd.trigger_statistic[:, i]),
+            float(bw.alpha[i]),
+            rd.trigger[:, i],
+            [P_STEP],
+            f"(c1) robot {ROBOT_C}, decentralised, w = {w}, α_{ROBOT_C} = {bw.alpha[i]:.4f}",
+            ylabel=f"χ_{ROBOT_C}(δ̄_{ROBOT_C})",
+            h=h,
+        )
+        ax = fig.add_subplot(gs[4, 2 * c : 2 * c + 2])
+        _panel(
+            ax,
+            np.asarray(rc.trigger_statistic[:, 0]),
+            bw.alpha_central,
+            rc.trigger[:, 0],
+            [P_STEP],
+            f"(c2) centralised, w = {w}, α = {bw.alpha_central:.4f}",
+            h=h,
+        )
     fig.suptitle("Fig. 4 reproduced: χ(δ̄) against α, relocations and triggers", fontsize=10)
     return fig
 

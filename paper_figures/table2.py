@@ -57,8 +57,7 @@ PAPER = {
 }
 EXTRACTED_TEXT = {"nominal": "27 28 29", "scenario1": "30 31 33"}
 
-COLUMNS = (("leader", "theta1"), ("leader", "omega"), ("follower", "theta1"),
-           ("follower", "omega"))
+COLUMNS = (("leader", "theta1"), ("leader", "omega"), ("follower", "theta1"), ("follower", "omega"))
 LABELS = ("Leaders Θ_1", "Leaders Ω_e", "Followers Θ_1", "Followers Ω_e")
 
 
@@ -68,16 +67,17 @@ def _deltas(fm: Any, res: Any) -> dict[int, list[tuple[int, np.ndarray]]]:
     for p in res.perturbations:
         d = np.asarray(p.displacement)
         rb = fm.robot(p.robot)
-        out[p.robot].append((p.step, -d))            # e = x_d − x: own jump
+        out[p.robot].append((p.step, -d))  # e = x_d − x: own jump
         if rb.role == "leader":
             for f in fm.robots:
                 if f.role == "follower" and f.leader == rb.id:
-                    out[f.id].append((p.step, d))     # x_d of a follower is its leader
+                    out[f.id].append((p.step, d))  # x_d of a follower is its leader
     return out
 
 
-def lower_bound(system: Any, target: Any, e0: np.ndarray,
-                deltas: list[tuple[int, np.ndarray]], K: int = 2000) -> int:
+def lower_bound(
+    system: Any, target: Any, e0: np.ndarray, deltas: list[tuple[int, np.ndarray]], K: int = 2000
+) -> int:
     """The fewest steps to ``target`` from ``e0`` with the error jumps ``deltas`` (A = I)."""
     if not deltas:
         return int(min_steps(system, target, e0, K).steps)
@@ -96,8 +96,9 @@ def lower_bound(system: Any, target: Any, e0: np.ndarray,
 def compute(fast: bool) -> list[dict[str, Any]]:
     """One record per (reading, row) with the paper's, our and the bound's numbers."""
     rows = []
-    cases = [(reading, row) for reading in ("errors", "positions")
-             for row in ("nominal", "scenario1")]
+    cases = [
+        (reading, row) for reading in ("errors", "positions") for row in ("nominal", "scenario1")
+    ]
     # the chosen obstacles (paper_simulation_obstacles.toml), paper scheme and safe scheme
     cases += [("obstacles", "scenario1"), ("obstacles, safe", "scenario1")]
     with reporter(total=len(cases), desc="table2", unit="run") as bar:
@@ -122,34 +123,51 @@ def compute(fast: bool) -> list[dict[str, Any]]:
             bound.append(max(vals))
         label, paper = PAPER[row]
         why = [_why(p, o, b, fm) for p, o, b in zip(paper, ours, bound)]
-        rows.append({
-            "reading": reading, "scenario": fm.source, "row": label,
-            "horizon": ah.horizon, "file_horizon": fm.horizon, "steps": res.steps,
-            "extracted_text": EXTRACTED_TEXT[row], "paper": paper, "ours": ours,
-            "min_steps": tuple(bound), "why": why,
-            "n_c_actual": m.n_c_actual, "min_distance": m.min_distance.distance,
-            "fallback_steps": res.n_fallbacks, "converged": m.all_converged,
-            "avoidance": res.avoidance if res.collision else "off",
-            "safety_certified": certify_safety(res.positions, res.ids, fm.r_min,
-                                               res.obstacles).certified,
-        })
+        rows.append(
+            {
+                "reading": reading,
+                "scenario": fm.source,
+                "row": label,
+                "horizon": ah.horizon,
+                "file_horizon": fm.horizon,
+                "steps": res.steps,
+                "extracted_text": EXTRACTED_TEXT[row],
+                "paper": paper,
+                "ours": ours,
+                "min_steps": tuple(bound),
+                "why": why,
+                "n_c_actual": m.n_c_actual,
+                "min_distance": m.min_distance.distance,
+                "fallback_steps": res.n_fallbacks,
+                "converged": m.all_converged,
+                "avoidance": res.avoidance if res.collision else "off",
+                "safety_certified": certify_safety(
+                    res.positions, res.ids, fm.r_min, res.obstacles
+                ).certified,
+            }
+        )
     return rows
 
 
 def _why(paper: int | None, ours: int | None, bound: int, fm: Any) -> str:
     cons = f"‖u_e‖∞ <= {fm.u_max:g}, h = {fm.h:g}"
     if paper is None:
-        return (f"paper: missing from the extracted text; ours {ours} >= min_steps {bound}"
-                if ours is not None else "paper: missing; ours: not converged in the run")
+        return (
+            f"paper: missing from the extracted text; ours {ours} >= min_steps {bound}"
+            if ours is not None
+            else "paper: missing; ours: not converged in the run"
+        )
     if ours == paper:
         return ""
     if paper < bound:
         return f"min_steps = {bound} > {paper}: unreachable with {cons}"
     if ours is None:
         return f"ours did not converge within the run (min_steps = {bound} <= paper {paper})"
-    return (f"not explained by the bound: min_steps = {bound} <= paper {paper}; ours {ours} "
-            f"({'slower' if ours > paper else 'faster'}) with the printed Q, R and our "
-            f"unprinted choices (ρ = {fm.rho:g}, set cost, N = auto)")
+    return (
+        f"not explained by the bound: min_steps = {bound} <= paper {paper}; ours {ours} "
+        f"({'slower' if ours > paper else 'faster'}) with the printed Q, R and our "
+        f"unprinted choices (ρ = {fm.rho:g}, set cost, N = auto)"
+    )
 
 
 def _cell(v: Any) -> str:
@@ -157,36 +175,59 @@ def _cell(v: Any) -> str:
 
 
 def markdown(rows: list[dict[str, Any]], fast: bool) -> str:
-    out = ["# Table II (simulation rows): convergence time steps", "",
-           "First step from which the error stays in the set; maximum over the robots of each "
-           "type. `paper` = the extracted text (each row shows only three numbers, "
-           "\"27 28 29\" and \"30 31 33\", read as the first three columns; the fourth column, "
-           "Followers Ω_e, is missing from the extraction). `min_steps` = fewest steps any "
-           "admissible controller needs (relocations included for the Obst./Prtb. row). "
-           "Horizon: the smallest feasible one (the printed N = 10 is infeasible).", ""]
+    out = [
+        "# Table II (simulation rows): convergence time steps",
+        "",
+        "First step from which the error stays in the set; maximum over the robots of each "
+        "type. `paper` = the extracted text (each row shows only three numbers, "
+        '"27 28 29" and "30 31 33", read as the first three columns; the fourth column, '
+        "Followers Ω_e, is missing from the extraction). `min_steps` = fewest steps any "
+        "admissible controller needs (relocations included for the Obst./Prtb. row). "
+        "Horizon: the smallest feasible one (the printed N = 10 is infeasible).",
+        "",
+    ]
     if fast:
-        out += ["*fast mode (SEGSETS_FAST): runs capped at "
-                f"{__import__('paper_figures').FAST_MAX_STEPS} steps*", ""]
+        out += [
+            "*fast mode (SEGSETS_FAST): runs capped at "
+            f"{__import__('paper_figures').FAST_MAX_STEPS} steps*",
+            "",
+        ]
     head = ["starts read as", "row", "N", "column", "paper", "ours", "min_steps", "why"]
     out.append("| " + " | ".join(head) + " |")
     out.append("|" + "|".join("---" for _ in head) + "|")
     for r in rows:
         for j, lab in enumerate(LABELS):
-            out.append("| " + " | ".join([
-                r["reading"] if j == 0 else "", r["row"] if j == 0 else "",
-                f"{r['horizon']} (file {r['file_horizon']})" if j == 0 else "", lab,
-                _cell(r["paper"][j]), _cell(r["ours"][j]), _cell(r["min_steps"][j]),
-                r["why"][j]]) + " |")
+            out.append(
+                "| "
+                + " | ".join(
+                    [
+                        r["reading"] if j == 0 else "",
+                        r["row"] if j == 0 else "",
+                        f"{r['horizon']} (file {r['file_horizon']})" if j == 0 else "",
+                        lab,
+                        _cell(r["paper"][j]),
+                        _cell(r["ours"][j]),
+                        _cell(r["min_steps"][j]),
+                        r["why"][j],
+                    ]
+                )
+                + " |"
+            )
     out += ["", "Run details:", ""]
     for r in rows:
-        out.append(f"- {r['reading']} / {r['row']}: {r['steps']} steps, N = {r['horizon']}, "
-                   f"avoidance '{r['avoidance']}', min distance {r['min_distance']:.3f} "
-                   f"(r_min = 0.4), safety certified (exact): {r['safety_certified']}, "
-                   f"N_c actual {r['n_c_actual']}, MPC without solution at "
-                   f"{r['fallback_steps']} (step, robot), all converged: {r['converged']}")
-    out += ["", "The obstacles of the `obstacles` rows are chosen by us (the letter prints "
-            "none): see `scenarios/paper_simulation_obstacles.toml`. Their min_steps ignore "
-            "the obstacles, so they stay lower bounds."]
+        out.append(
+            f"- {r['reading']} / {r['row']}: {r['steps']} steps, N = {r['horizon']}, "
+            f"avoidance '{r['avoidance']}', min distance {r['min_distance']:.3f} "
+            f"(r_min = 0.4), safety certified (exact): {r['safety_certified']}, "
+            f"N_c actual {r['n_c_actual']}, MPC without solution at "
+            f"{r['fallback_steps']} (step, robot), all converged: {r['converged']}"
+        )
+    out += [
+        "",
+        "The obstacles of the `obstacles` rows are chosen by us (the letter prints "
+        "none): see `scenarios/paper_simulation_obstacles.toml`. Their min_steps ignore "
+        "the obstacles, so they stay lower bounds.",
+    ]
     return "\n".join(out) + "\n"
 
 
@@ -195,16 +236,41 @@ def write(rows: list[dict[str, Any]], out: Path, fast: bool) -> list[Path]:
     md = markdown(rows, fast).encode("utf-8")
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["reading", "row", "horizon", "file_horizon", "column", "extracted_text",
-                "paper", "ours", "min_steps", "why"])
+    w.writerow(
+        [
+            "reading",
+            "row",
+            "horizon",
+            "file_horizon",
+            "column",
+            "extracted_text",
+            "paper",
+            "ours",
+            "min_steps",
+            "why",
+        ]
+    )
     for r in rows:
         for j, lab in enumerate(LABELS):
-            w.writerow([r["reading"], r["row"], r["horizon"], r["file_horizon"], lab,
-                        r["extracted_text"], _cell(r["paper"][j]), _cell(r["ours"][j]),
-                        r["min_steps"][j], r["why"][j]])
+            w.writerow(
+                [
+                    r["reading"],
+                    r["row"],
+                    r["horizon"],
+                    r["file_horizon"],
+                    lab,
+                    r["extracted_text"],
+                    _cell(r["paper"][j]),
+                    _cell(r["ours"][j]),
+                    r["min_steps"][j],
+                    r["why"][j],
+                ]
+            )
     data = buf.getvalue().encode("utf-8")
-    return [atomic_write(out / "table2.md", lambda fh: fh.write(md)),
-            atomic_write(out / "table2.csv", lambda fh: fh.write(data))]
+    return [
+        atomic_write(out / "table2.md", lambda fh: fh.write(md)),
+        atomic_write(out / "table2.csv", lambda fh: fh.write(data)),
+    ]
 
 
 def main(out: Path, *, fast: bool = False) -> list[Path]:

@@ -20,9 +20,11 @@ __all__ = ["horizon", "nonneg_int", "number", "positive_int"]
 _MAX_DIGITS = 30
 
 
-def positive_int(name: str, *, limit: int | None = None,
-                 why: str = "see segsets.limits") -> Callable[[str], int]:
+def positive_int(
+    name: str, *, limit: int | None = None, why: str = "see segsets.limits"
+) -> Callable[[str], int]:
     """A positive integer, at most ``limit`` when given (the message says ``why``)."""
+
     def conv(text: str) -> int:
         v = _int(text, f"{name}: expected a positive integer")
         if v < 1:
@@ -30,6 +32,7 @@ def positive_int(name: str, *, limit: int | None = None,
         if limit is not None and v > limit:
             raise argparse.ArgumentTypeError(f"{name}: {v} exceeds the limit {limit} ({why})")
         return v
+
     return conv
 
 
@@ -53,6 +56,7 @@ def nonneg_int(name: str) -> Callable[[str], int]:
         if v < 0:
             raise argparse.ArgumentTypeError(f"{name}: expected an integer >= 0, got {v}")
         return v
+
     return conv
 
 
@@ -64,15 +68,18 @@ def number(name: str, *, positive: bool) -> Callable[[str], float]:
         try:
             v = float(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{name}: expected a number {bound}, got "
-                                             f"{_short(text)}") from None
+            raise argparse.ArgumentTypeError(
+                f"{name}: expected a number {bound}, got {_short(text)}"
+            ) from None
         if not (math.isfinite(v) and (v > 0 if positive else v >= 0)):
-            raise argparse.ArgumentTypeError(f"{name}: expected a finite number {bound}, got "
-                                             f"{_short(text)}")
+            raise argparse.ArgumentTypeError(
+                f"{name}: expected a finite number {bound}, got {_short(text)}"
+            )
         try:
             return check_magnitude(name, v)
         except ParameterError as exc:
             raise argparse.ArgumentTypeError(str(exc)) from None
+
     return conv
 
 

@@ -24,8 +24,14 @@ from typing import IO, Any
 
 from segsets.errors import ParameterError
 
-__all__ = ["atomic_write", "check_output_file", "check_output_folder", "install_dir",
-           "reserve_output_dir", "umask"]
+__all__ = [
+    "atomic_write",
+    "check_output_file",
+    "check_output_folder",
+    "install_dir",
+    "reserve_output_dir",
+    "umask",
+]
 
 
 def umask() -> int:
@@ -67,8 +73,9 @@ def atomic_write(path: str | os.PathLike[str], writer: Callable[[IO[bytes]], Any
     return p
 
 
-def _non_empty(option: str, out: str | os.PathLike[str],
-               error: type[Exception] = ParameterError) -> Path:
+def _non_empty(
+    option: str, out: str | os.PathLike[str], error: type[Exception] = ParameterError
+) -> Path:
     if not str(out).strip():
         raise error(f"{option}: expected a path, got an empty string")
     return Path(out)
@@ -88,14 +95,14 @@ def _probe(option: str, folder: Path, p: Path, error: type[Exception] = Paramete
     try:
         fd, tmp = tempfile.mkstemp(dir=folder, prefix=".segsets-probe-")
     except OSError as exc:
-        raise error(f"{option}: cannot write {p} under {folder} "
-                    f"({exc.strerror or exc})") from None
+        raise error(f"{option}: cannot write {p} under {folder} ({exc.strerror or exc})") from None
     os.close(fd)
     os.unlink(tmp)
 
 
-def check_output_folder(out: str | os.PathLike[str], *, option: str = "--out",
-                        error: type[Exception] = ParameterError) -> Path:
+def check_output_folder(
+    out: str | os.PathLike[str], *, option: str = "--out", error: type[Exception] = ParameterError
+) -> Path:
     """Check, before any work and writing nothing, that the folder ``out`` can be used.
 
     It may exist (as a folder) or not; its nearest existing ancestor must be a folder in
@@ -109,8 +116,7 @@ def check_output_folder(out: str | os.PathLike[str], *, option: str = "--out",
     return p
 
 
-def check_output_file(out: str | os.PathLike[str], *, force: bool, option: str = "--out"
-                      ) -> Path:
+def check_output_file(out: str | os.PathLike[str], *, force: bool, option: str = "--out") -> Path:
     """Check, before any work, that the file ``out`` can be written (replaced with ``force``).
 
     Raises
@@ -127,16 +133,14 @@ def check_output_file(out: str | os.PathLike[str], *, force: bool, option: str =
         raise ParameterError(f"{option}: {p} exists (use --force to replace it)")
     parent = p.absolute().parent
     if parent.exists() and not parent.is_dir():
-        raise ParameterError(f"{option}: {p} cannot be created: {parent} is a file, not a "
-                             f"folder")
+        raise ParameterError(f"{option}: {p} cannot be created: {parent} is a file, not a folder")
     if not parent.is_dir():
         raise ParameterError(f"{option}: the folder {parent} does not exist")
     _probe(option, parent, p)
     return p
 
 
-def reserve_output_dir(out: str | os.PathLike[str], *, force: bool, option: str = "--out"
-                       ) -> Path:
+def reserve_output_dir(out: str | os.PathLike[str], *, force: bool, option: str = "--out") -> Path:
     """Check the output folder ``out`` and create the temporary folder that will become it.
 
     ``out`` must not exist, or be an empty folder, unless ``force`` (then it is replaced at
@@ -153,14 +157,16 @@ def reserve_output_dir(out: str | os.PathLike[str], *, force: bool, option: str 
         if not p.is_dir():
             raise ParameterError(f"{option}: {p} exists and is not a folder")
         if any(p.iterdir()) and not force:
-            raise ParameterError(f"{option}: {p} exists and is not empty (use --force to "
-                                 f"replace it)")
+            raise ParameterError(
+                f"{option}: {p} exists and is not empty (use --force to replace it)"
+            )
     anc = _existing_ancestor(option, p)
     try:
         tmp = Path(tempfile.mkdtemp(prefix=f".{p.absolute().name}.tmp-", dir=anc))
     except OSError as exc:
-        raise ParameterError(f"{option}: cannot create {p} under {anc} "
-                             f"({exc.strerror or exc})") from None
+        raise ParameterError(
+            f"{option}: cannot create {p} under {anc} ({exc.strerror or exc})"
+        ) from None
     os.chmod(tmp, _dir_mode())
     return tmp
 

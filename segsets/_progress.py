@@ -38,13 +38,22 @@ PLAIN_INTERVAL = 10.0
 class Progress:
     """A reporter; see the module docstring. Build it with :func:`progress`."""
 
-    def __init__(self, *, total: int | None, desc: str, unit: str, file: IO[str],
-                 mode: str, interval: float, clock: Callable[[], float]) -> None:
+    def __init__(
+        self,
+        *,
+        total: int | None,
+        desc: str,
+        unit: str,
+        file: IO[str],
+        mode: str,
+        interval: float,
+        clock: Callable[[], float],
+    ) -> None:
         self.total = total
         self.desc = desc
         self.unit = unit
         self.file = file
-        self.mode = mode                      # "bar", "lines" or "off"
+        self.mode = mode  # "bar", "lines" or "off"
         self.interval = float(interval)
         self._clock = clock
         self._t0 = clock()
@@ -57,8 +66,9 @@ class Progress:
         if mode == "bar":
             from tqdm import tqdm
 
-            self._bar = tqdm(total=total, desc=desc, unit=unit, file=file, leave=False,
-                             dynamic_ncols=True)
+            self._bar = tqdm(
+                total=total, desc=desc, unit=unit, file=file, leave=False, dynamic_ncols=True
+            )
 
     # -- reporting
     def update(self, n: int = 1, **fields: Any) -> None:
@@ -118,9 +128,17 @@ class Progress:
         self.close(final=exc_type is None)
 
 
-def progress(*, total: int | None, desc: str, unit: str = "item", enabled: bool = True,
-             file: IO[str] | None = None, interval: float = PLAIN_INTERVAL,
-             clock: Callable[[], float] = time.monotonic, tty: bool | None = None) -> Progress:
+def progress(
+    *,
+    total: int | None,
+    desc: str,
+    unit: str = "item",
+    enabled: bool = True,
+    file: IO[str] | None = None,
+    interval: float = PLAIN_INTERVAL,
+    clock: Callable[[], float] = time.monotonic,
+    tty: bool | None = None,
+) -> Progress:
     """A progress reporter following the project's convention (see the module docstring).
 
     Parameters
@@ -146,5 +164,6 @@ def progress(*, total: int | None, desc: str, unit: str = "item", enabled: bool 
     else:
         is_tty = bool(getattr(f, "isatty", lambda: False)()) if tty is None else bool(tty)
         mode = "bar" if is_tty else "lines"
-    return Progress(total=total, desc=desc, unit=unit, file=f, mode=mode, interval=interval,
-                    clock=clock)
+    return Progress(
+        total=total, desc=desc, unit=unit, file=f, mode=mode, interval=interval, clock=clock
+    )

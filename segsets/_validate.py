@@ -55,8 +55,15 @@ def as_matrix(
     return _finite(name, arr)
 
 
-def as_scalar(name: str, x: Any, *, low: float | None = None, high: float | None = None,
-              low_open: bool = False, high_open: bool = False) -> float:
+def as_scalar(
+    name: str,
+    x: Any,
+    *,
+    low: float | None = None,
+    high: float | None = None,
+    low_open: bool = False,
+    high_open: bool = False,
+) -> float:
     """Return ``x`` as a finite float inside the given interval."""
     try:
         v = float(x)

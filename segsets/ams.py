@@ -146,8 +146,16 @@ _FORMAT = "segsets.AMSBounds"
 _FORMAT_VERSION = 2
 _READ_VERSIONS = (1, 2)
 #: Fields added by version 2 (optional when reading).
-_V2_FIELDS = ("alpha_exact", "alpha_central_exact", "mu_empirical", "alpha_empirical",
-              "mu_central_empirical", "alpha_central_empirical", "n_conformal", "horizon")
+_V2_FIELDS = (
+    "alpha_exact",
+    "alpha_central_exact",
+    "mu_empirical",
+    "alpha_empirical",
+    "mu_central_empirical",
+    "alpha_central_empirical",
+    "n_conformal",
+    "horizon",
+)
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -166,10 +174,13 @@ def _as_float_array(x: ArrayLike, name: str) -> FloatArray:
         raise DimensionError(f"{name} must be a real numeric array; got {x!r}") from exc
     if np.iscomplexobj(raw):
         raise DimensionError(f"{name} must be real; got a complex array (dtype {raw.dtype})")
-    if raw.dtype.kind in "USVb" or (raw.dtype.kind == "O" and any(
-            isinstance(v, str | bytes | bool | complex) for v in raw.ravel().tolist())):
-        raise DimensionError(f"{name} must be a real numeric array; got dtype {raw.dtype} "
-                             f"({x!r:.60})")
+    if raw.dtype.kind in "USVb" or (
+        raw.dtype.kind == "O"
+        and any(isinstance(v, str | bytes | bool | complex) for v in raw.ravel().tolist())
+    ):
+        raise DimensionError(
+            f"{name} must be a real numeric array; got dtype {raw.dtype} ({x!r:.60})"
+        )
     try:
         a = np.asarray(raw, dtype=np.float64)
     except (TypeError, ValueError) as exc:
@@ -190,8 +201,9 @@ def _check_window_length(w: Any, name: str = "w") -> int:
 def _check_gamma(gamma: Any) -> float:
     """γ: a real number (not a string, not a bool) in the open interval (0, 1)."""
     if isinstance(gamma, bool) or not isinstance(gamma, int | float | np.integer | np.floating):
-        raise ParameterError(f"gamma must be a number in (0, 1); got {gamma!r} "
-                             f"({type(gamma).__name__})")
+        raise ParameterError(
+            f"gamma must be a number in (0, 1); got {gamma!r} ({type(gamma).__name__})"
+        )
     g = float(gamma)
     if not 0.0 < g < 1.0:  # NaN fails this comparison too
         raise ParameterError(f"gamma must lie in the open interval (0, 1); got {gamma!r}")
@@ -212,7 +224,8 @@ def _check_tol(tol: Any) -> float:
     if not (math.isfinite(t) and 0.0 <= t < 1.0):
         raise ParameterError(
             f"tol must be a finite relative tolerance in [0, 1) (e.g. the default "
-            f"COV_TOL = {COV_TOL:g}); got {tol!r}")
+            f"COV_TOL = {COV_TOL:g}); got {tol!r}"
+        )
     return t
 
 
@@ -269,18 +282,25 @@ def _spectrum(Sigma: ArrayLike, M: ArrayLike | None, tol: Any) -> FloatArray:
             S = 0.5 * S + 0.5 * S.T
     with np.errstate(over="ignore", invalid="ignore"):
         e = math.frexp(float(np.max(np.abs(S))) or 1.0)[1] if np.all(np.isfinite(S)) else 0
-        lam = np.ldexp(np.linalg.eigvalsh(np.ldexp(S, -e)), e)[::-1] \
-            if np.all(np.isfinite(S)) else np.array([np.inf])
+        lam = (
+            np.ldexp(np.linalg.eigvalsh(np.ldexp(S, -e)), e)[::-1]
+            if np.all(np.isfinite(S))
+            else np.array([np.inf])
+        )
     if not np.all(np.isfinite(lam)):
-        raise ParameterError("Sigma: an eigenvalue of M Σ exceeds double precision (about "
-                             "1.8e308); rescale the deviations")
+        raise ParameterError(
+            "Sigma: an eigenvalue of M Σ exceeds double precision (about "
+            "1.8e308); rescale the deviations"
+        )
     return np.clip(lam, 0.0, None)
 
 
 def _finite_alpha(alpha: float) -> float:
     if not math.isfinite(alpha):
-        raise ParameterError(f"Sigma: the threshold α = {alpha} overflows double precision "
-                             f"(Σ of magnitude near 1e308); rescale the deviations")
+        raise ParameterError(
+            f"Sigma: the threshold α = {alpha} overflows double precision "
+            f"(Σ of magnitude near 1e308); rescale the deviations"
+        )
     return alpha
 
 
@@ -853,7 +873,7 @@ class _Ruben:
         g[g < 0.0] = 0.0
         cap = 1024
         a = np.zeros(cap)
-        brev = np.zeros(cap)          # b_m stored at index cap − m (reversed), see below
+        brev = np.zeros(cap)  # b_m stored at index cap − m (reversed), see below
         a[0] = math.exp(0.5 * float(np.sum(np.log(self.beta / lam))))
         gm = np.ones_like(g)
         total = float(a[0])
@@ -863,7 +883,8 @@ class _Ruben:
             if k >= EXACT_MAX_TERMS:
                 raise ParameterError(
                     f"exact threshold: the Ruben series needs more than {EXACT_MAX_TERMS} "
-                    f"terms (eigenvalue spread too large); use threshold='chernoff'")
+                    f"terms (eigenvalue spread too large); use threshold='chernoff'"
+                )
             if k >= cap:
                 a = np.concatenate([a, np.zeros(cap)])
                 brev = np.concatenate([np.zeros(cap), brev])
@@ -871,9 +892,9 @@ class _Ruben:
             gm = gm * g
             brev[cap - k] = float(gm.sum())
             # a_k = (1/2k) Σ_{m=1}^{k} b_m a_{k−m}: b_k..b_1 sit at brev[cap−k : cap]
-            a[k] = float(np.dot(brev[cap - k:cap], a[:k])) / (2 * k)
+            a[k] = float(np.dot(brev[cap - k : cap], a[:k])) / (2 * k)
             total += a[k]
-        self.a = a[:k + 1].copy()
+        self.a = a[: k + 1].copy()
         self.rest = max(0.0, 1.0 - math.fsum(self.a))
         self.nu = self.d + 2.0 * np.arange(self.a.size)
 
@@ -885,8 +906,12 @@ class _Ruben:
 
 
 def exact_threshold(
-    Sigma: ArrayLike, gamma: float, M: ArrayLike | None = None, *, tol: float = COV_TOL,
-    rtol: float = 1e-6
+    Sigma: ArrayLike,
+    gamma: float,
+    M: ArrayLike | None = None,
+    *,
+    tol: float = COV_TOL,
+    rtol: float = 1e-6,
 ) -> ExactThreshold:
     """The (1 − γ)-quantile of ``χ = dᵀ M d``, ``d ~ N(0, Σ)``, bracketed with rigorous bounds.
 
@@ -938,7 +963,7 @@ def exact_threshold(
             "M Σ has no positive eigenvalue (Σ = 0 or M annihilates it): χ ≡ 0, "
             "every α > 0 satisfies P[χ ≥ α] <= γ and no minimal threshold exists"
         )
-    lam_n = lam / lam_max          # solved for MΣ/λ_max, scaled back at the end
+    lam_n = lam / lam_max  # solved for MΣ/λ_max, scaled back at the end
     lam_n[0] = 1.0
     floor = 1.0 / EXACT_KAPPA
     up = _Ruben(np.maximum(lam_n, floor), EXACT_MASS_RTOL * g)
@@ -974,8 +999,14 @@ def exact_threshold(
         a_lo = max(a_lo, 0.0)
     with np.errstate(over="ignore"):
         alpha, a_lo = float(alpha) * lam_max, float(a_lo) * lam_max
-    return ExactThreshold(alpha=_finite_alpha(alpha), alpha_lower=a_lo, gamma=g,
-                          tail_upper=float(tail_up), eigenvalues=lam, terms=int(up.a.size))
+    return ExactThreshold(
+        alpha=_finite_alpha(alpha),
+        alpha_lower=a_lo,
+        gamma=g,
+        tail_upper=float(tail_up),
+        eigenvalues=lam,
+        terms=int(up.a.size),
+    )
 
 
 # --------------------------------------------------------------------------- empirical quantile
@@ -991,7 +1022,7 @@ def conformal_rank(n: int, gamma: float) -> int:
     """
     from fractions import Fraction
 
-    k = (Fraction(n + 1) * (1 - Fraction(float(gamma))))
+    k = Fraction(n + 1) * (1 - Fraction(float(gamma)))
     return int(math.ceil(k))
 
 
@@ -1049,7 +1080,8 @@ def empirical_threshold(scores: ArrayLike, gamma: float) -> float:
     if k > n:
         raise ParameterError(
             f"empirical threshold at γ = {g:g} needs at least {conformal_min_windows(g)} "
-            f"calibration windows; got {n} (calibrate with more runs or steps)")
+            f"calibration windows; got {n} (calibrate with more runs or steps)"
+        )
     return float(np.nextafter(np.sort(s)[k - 1], np.inf))
 
 
@@ -1223,8 +1255,7 @@ def _check_step(deviations_k: ArrayLike, n: int | None) -> FloatArray:
 def _check_rule(rule: Any, max_predicted: Any) -> tuple[str, int]:
     """Validate ``rule`` and ``max_predicted`` of a trigger (ParameterError naming the argument)."""
     if not isinstance(rule, str) or rule not in AMS_RULES:
-        raise ParameterError(f"rule must be one of {', '.join(map(repr, AMS_RULES))}; "
-                             f"got {rule!r}")
+        raise ParameterError(f"rule must be one of {', '.join(map(repr, AMS_RULES))}; got {rule!r}")
     if isinstance(max_predicted, bool) or not isinstance(max_predicted, int | np.integer):
         raise ParameterError(f"max_predicted must be an integer >= 0; got {max_predicted!r}")
     if max_predicted < 0:
@@ -1266,8 +1297,14 @@ class _FeedCap:
 class _WindowTrigger:
     """Shared ring-buffer handling of the window-based triggers."""
 
-    def __init__(self, n: int, w: int, *, rule: str = DEFAULT_AMS_RULE,
-                 max_predicted: int = DEFAULT_MAX_PREDICTED) -> None:
+    def __init__(
+        self,
+        n: int,
+        w: int,
+        *,
+        rule: str = DEFAULT_AMS_RULE,
+        max_predicted: int = DEFAULT_MAX_PREDICTED,
+    ) -> None:
         rule, K = _check_rule(rule, max_predicted)
         self._n = n
         self._w = w
@@ -1381,8 +1418,16 @@ class DecentralisedChernoff(_WindowTrigger):
     array([0.02, 1.62])
     """
 
-    def __init__(self, alpha: ArrayLike, mu: ArrayLike, w: int, *, M: ArrayLike | None = None,
-                 rule: str = DEFAULT_AMS_RULE, max_predicted: int = DEFAULT_MAX_PREDICTED):
+    def __init__(
+        self,
+        alpha: ArrayLike,
+        mu: ArrayLike,
+        w: int,
+        *,
+        M: ArrayLike | None = None,
+        rule: str = DEFAULT_AMS_RULE,
+        max_predicted: int = DEFAULT_MAX_PREDICTED,
+    ):
         w = _check_window_length(w)
         a = _as_float_array(alpha, "alpha")
         if a.ndim != 1 or a.size == 0:
@@ -1438,8 +1483,16 @@ class CentralisedChernoff(_WindowTrigger):
     [True, True]
     """
 
-    def __init__(self, alpha: float, mu: ArrayLike, w: int, *, M: ArrayLike | None = None,
-                 rule: str = DEFAULT_AMS_RULE, max_predicted: int = DEFAULT_MAX_PREDICTED):
+    def __init__(
+        self,
+        alpha: float,
+        mu: ArrayLike,
+        w: int,
+        *,
+        M: ArrayLike | None = None,
+        rule: str = DEFAULT_AMS_RULE,
+        max_predicted: int = DEFAULT_MAX_PREDICTED,
+    ):
         w = _check_window_length(w)
         a = float(_as_float_array(alpha, "alpha"))
         if not a > 0.0:
@@ -1495,8 +1548,14 @@ class HoeffdingTrigger(_WindowTrigger):
     [False, False, True, False]
     """
 
-    def __init__(self, thresholds: ArrayLike, w: int, *, rule: str = DEFAULT_AMS_RULE,
-                 max_predicted: int = DEFAULT_MAX_PREDICTED):
+    def __init__(
+        self,
+        thresholds: ArrayLike,
+        w: int,
+        *,
+        rule: str = DEFAULT_AMS_RULE,
+        max_predicted: int = DEFAULT_MAX_PREDICTED,
+    ):
         w = _check_window_length(w)
         t = _as_float_array(thresholds, "thresholds")
         if t.ndim != 1 or t.size == 0:
@@ -1535,8 +1594,14 @@ class HeuristicTrigger:
     [False, True, True]
     """
 
-    def __init__(self, *, threshold: float = HEURISTIC_THRESHOLD, n_robots: int | None = None,
-                 rule: str = DEFAULT_AMS_RULE, max_predicted: int = DEFAULT_MAX_PREDICTED):
+    def __init__(
+        self,
+        *,
+        threshold: float = HEURISTIC_THRESHOLD,
+        n_robots: int | None = None,
+        rule: str = DEFAULT_AMS_RULE,
+        max_predicted: int = DEFAULT_MAX_PREDICTED,
+    ):
         th = float(_as_float_array(threshold, "threshold"))
         self.threshold = th
         self.rule, self.max_predicted = _check_rule(rule, max_predicted)
@@ -1633,7 +1698,7 @@ def detection_delay(fired: ArrayLike, step: int) -> int | None:
         raise DimensionError(f"fired must be 1-D (steps,); got shape {f.shape}")
     if isinstance(step, bool) or not isinstance(step, int | np.integer) or not 0 <= step < f.size:
         raise DimensionError(f"step must be an integer in [0, {f.size}); got {step!r}")
-    hit = np.flatnonzero(f[int(step):])
+    hit = np.flatnonzero(f[int(step) :])
     return int(hit[0]) if hit.size else None
 
 
@@ -1784,16 +1849,21 @@ class AMSBounds(_ArrayRecord):
         if not isinstance(self.notes, str):
             raise DimensionError(f"notes must be a string; got {type(self.notes).__name__}")
         object.__setattr__(self, "provenance", _json_mapping(self.provenance, "provenance"))
-        optional = {"alpha_exact": (n,), "mu_empirical": (n, w), "alpha_empirical": (n,),
-                    "mu_central_empirical": (n * w,)}
+        optional = {
+            "alpha_exact": (n,),
+            "mu_empirical": (n, w),
+            "alpha_empirical": (n,),
+            "mu_central_empirical": (n * w,),
+        }
         for name, shape in optional.items():
             v = getattr(self, name)
             if v is None:
                 continue
             a = _as_float_array(v, name)
             if a.shape != shape:
-                raise DimensionError(f"{name} must have shape {shape} (n_robots={n}, w={w}); "
-                                     f"got {a.shape}")
+                raise DimensionError(
+                    f"{name} must have shape {shape} (n_robots={n}, w={w}); got {a.shape}"
+                )
             if name.startswith("alpha") and np.any(a <= 0.0):
                 raise DimensionError(f"{name} must be positive for every robot")
             object.__setattr__(self, name, _readonly(a))
@@ -1804,19 +1874,24 @@ class AMSBounds(_ArrayRecord):
                 if not a > 0.0:
                     raise DimensionError(f"{name} must be positive; got {a}")
                 object.__setattr__(self, name, a)
-        emp = [self.mu_empirical, self.alpha_empirical, self.mu_central_empirical,
-               self.alpha_central_empirical]
+        emp = [
+            self.mu_empirical,
+            self.alpha_empirical,
+            self.mu_central_empirical,
+            self.alpha_central_empirical,
+        ]
         if any(v is None for v in emp) and any(v is not None for v in emp):
-            raise DimensionError("mu_empirical, alpha_empirical, mu_central_empirical and "
-                                 "alpha_central_empirical must be given together or not at all")
+            raise DimensionError(
+                "mu_empirical, alpha_empirical, mu_central_empirical and "
+                "alpha_central_empirical must be given together or not at all"
+            )
         if (self.alpha_exact is None) != (self.alpha_central_exact is None):
             raise DimensionError("alpha_exact and alpha_central_exact must be given together")
         for key in ("n_conformal", "horizon"):
             v = getattr(self, key)
             if v is not None:
                 if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 0:
-                    raise DimensionError(f"{key} must be a non-negative integer or None; "
-                                         f"got {v!r}")
+                    raise DimensionError(f"{key} must be a non-negative integer or None; got {v!r}")
                 object.__setattr__(self, key, int(v))
         object.__setattr__(self, "w", w)
         object.__setattr__(self, "alpha_central", ac)
@@ -1828,43 +1903,60 @@ class AMSBounds(_ArrayRecord):
         """Number of robots."""
         return int(self.alpha.shape[0])
 
-    def decentralised_trigger(self, *, threshold: str = "chernoff",
-                              rule: str = DEFAULT_AMS_RULE,
-                              max_predicted: int = DEFAULT_MAX_PREDICTED
-                              ) -> DecentralisedChernoff:
+    def decentralised_trigger(
+        self,
+        *,
+        threshold: str = "chernoff",
+        rule: str = DEFAULT_AMS_RULE,
+        max_predicted: int = DEFAULT_MAX_PREDICTED,
+    ) -> DecentralisedChernoff:
         """A fresh :class:`DecentralisedChernoff` with these α_i (of ``threshold``), μ̂_i, w."""
         alpha, mu = self.thresholds(threshold, central=False)
-        return DecentralisedChernoff(alpha, mu, self.w, rule=rule,
-                                     max_predicted=max_predicted)
+        return DecentralisedChernoff(alpha, mu, self.w, rule=rule, max_predicted=max_predicted)
 
-    def centralised_trigger(self, *, threshold: str = "chernoff",
-                            rule: str = DEFAULT_AMS_RULE,
-                            max_predicted: int = DEFAULT_MAX_PREDICTED) -> CentralisedChernoff:
+    def centralised_trigger(
+        self,
+        *,
+        threshold: str = "chernoff",
+        rule: str = DEFAULT_AMS_RULE,
+        max_predicted: int = DEFAULT_MAX_PREDICTED,
+    ) -> CentralisedChernoff:
         """A fresh :class:`CentralisedChernoff` with this α (of ``threshold``), stacked μ̂, w."""
         alpha, mu = self.thresholds(threshold, central=True)
         return CentralisedChernoff(alpha, mu, self.w, rule=rule, max_predicted=max_predicted)
 
-    def hoeffding_trigger(self, *, rule: str = DEFAULT_AMS_RULE,
-                          max_predicted: int = DEFAULT_MAX_PREDICTED) -> HoeffdingTrigger:
+    def hoeffding_trigger(
+        self, *, rule: str = DEFAULT_AMS_RULE, max_predicted: int = DEFAULT_MAX_PREDICTED
+    ) -> HoeffdingTrigger:
         """A fresh :class:`HoeffdingTrigger` with these thresholds and w."""
         return HoeffdingTrigger(self.hoeffding, self.w, rule=rule, max_predicted=max_predicted)
 
-    def trigger(self, kind: str, *, threshold: str = "chernoff", rule: str = DEFAULT_AMS_RULE,
-                max_predicted: int = DEFAULT_MAX_PREDICTED) -> Any:
+    def trigger(
+        self,
+        kind: str,
+        *,
+        threshold: str = "chernoff",
+        rule: str = DEFAULT_AMS_RULE,
+        max_predicted: int = DEFAULT_MAX_PREDICTED,
+    ) -> Any:
         """A fresh trigger of ``kind`` ("decentralised", "centralised" or "hoeffding")."""
         if kind == "decentralised":
-            return self.decentralised_trigger(threshold=threshold, rule=rule,
-                                              max_predicted=max_predicted)
+            return self.decentralised_trigger(
+                threshold=threshold, rule=rule, max_predicted=max_predicted
+            )
         if kind == "centralised":
-            return self.centralised_trigger(threshold=threshold, rule=rule,
-                                            max_predicted=max_predicted)
+            return self.centralised_trigger(
+                threshold=threshold, rule=rule, max_predicted=max_predicted
+            )
         if kind == "hoeffding":
             return self.hoeffding_trigger(rule=rule, max_predicted=max_predicted)
-        raise ParameterError(f"kind must be 'decentralised', 'centralised' or 'hoeffding'; "
-                             f"got {kind!r}")
+        raise ParameterError(
+            f"kind must be 'decentralised', 'centralised' or 'hoeffding'; got {kind!r}"
+        )
 
-    def thresholds(self, threshold: str = "chernoff", *, central: bool = False
-                   ) -> tuple[Any, FloatArray]:
+    def thresholds(
+        self, threshold: str = "chernoff", *, central: bool = False
+    ) -> tuple[Any, FloatArray]:
         """``(α, μ̂)`` of one threshold method, per robot or (``central``) stacked.
 
         Raises
@@ -1877,8 +1969,11 @@ class AMSBounds(_ArrayRecord):
         if threshold == "exact":
             if self.alpha_exact is None:
                 raise ParameterError("threshold 'exact': these bounds carry no exact quantile")
-            return ((self.alpha_central_exact, self.mu_central) if central
-                    else (self.alpha_exact, self.mu))
+            return (
+                (self.alpha_central_exact, self.mu_central)
+                if central
+                else (self.alpha_exact, self.mu)
+            )
         if threshold == "empirical":
             if self.alpha_empirical is None:
                 need = conformal_min_windows(self.gamma)
@@ -1886,11 +1981,16 @@ class AMSBounds(_ArrayRecord):
                     f"threshold 'empirical': at γ = {self.gamma:g} the split-conformal "
                     f"threshold needs at least {need} windows in the conformal half of the "
                     f"calibration runs; these bounds had {self.n_conformal or 0} (calibrate "
-                    f"with more runs or steps)")
-            return ((self.alpha_central_empirical, self.mu_central_empirical) if central
-                    else (self.alpha_empirical, self.mu_empirical))
-        raise ParameterError(f"threshold must be one of {', '.join(map(repr, THRESHOLD_METHODS))}"
-                             f"; got {threshold!r}")
+                    f"with more runs or steps)"
+                )
+            return (
+                (self.alpha_central_empirical, self.mu_central_empirical)
+                if central
+                else (self.alpha_empirical, self.mu_empirical)
+            )
+        raise ParameterError(
+            f"threshold must be one of {', '.join(map(repr, THRESHOLD_METHODS))}; got {threshold!r}"
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-ready dictionary (arrays as nested lists)."""
@@ -1912,8 +2012,9 @@ class AMSBounds(_ArrayRecord):
         if data.get("format") != _FORMAT:
             raise DimensionError(f"format must be {_FORMAT!r}; got {data.get('format')!r}")
         if data.get("version") not in _READ_VERSIONS:
-            raise DimensionError(f"version must be one of {list(_READ_VERSIONS)}; got "
-                                 f"{data.get('version')!r}")
+            raise DimensionError(
+                f"version must be one of {list(_READ_VERSIONS)}; got {data.get('version')!r}"
+            )
         names = [f.name for f in fields(cls)]
         optional = ("seed", "notes", "provenance", *_V2_FIELDS)
         required = [f.name for f in fields(cls) if f.name not in optional]
@@ -1934,9 +2035,12 @@ class AMSBounds(_ArrayRecord):
             g = out.gamma
             ex = [exact_threshold(S, g).alpha for S in out.Sigma]
             hz = out.provenance.get("horizon")
-            return replace(out, alpha_exact=np.array(ex),
-                           alpha_central_exact=exact_threshold(out.Sigma_central, g).alpha,
-                           horizon=hz if isinstance(hz, int) else None)
+            return replace(
+                out,
+                alpha_exact=np.array(ex),
+                alpha_central_exact=exact_threshold(out.Sigma_central, g).alpha,
+                horizon=hz if isinstance(hz, int) else None,
+            )
         return cls(**kwargs)
 
     def to_json(self, path: str | os.PathLike[str]) -> None:
@@ -2147,21 +2251,30 @@ def _split_conformal(runs: list[FloatArray], gamma: float, w: int) -> dict[str, 
     Returns the AMSBounds keyword arguments (the empirical ones ``None`` when there are
     fewer than two runs, or too few conformal windows for γ), always with ``n_conformal``.
     """
-    none = {"mu_empirical": None, "alpha_empirical": None, "mu_central_empirical": None,
-            "alpha_central_empirical": None}
+    none = {
+        "mu_empirical": None,
+        "alpha_empirical": None,
+        "mu_central_empirical": None,
+        "alpha_central_empirical": None,
+    }
     fit = [x for r, x in enumerate(runs) if r % 2 == 0]
     cal = [x for r, x in enumerate(runs) if r % 2 == 1]
     if not cal:
         return {**none, "n_conformal": 0}
-    Wf = np.concatenate([windows(x, w) for x in fit], axis=0)   # (Nf, n, w)
+    Wf = np.concatenate([windows(x, w) for x in fit], axis=0)  # (Nf, n, w)
     Wc = np.concatenate([windows(x, w) for x in cal], axis=0)
     Nc, n, _ = Wc.shape
     if conformal_rank(Nc, gamma) > Nc:
         return {**none, "n_conformal": int(Nc)}
-    mu = Wf.mean(axis=0)                                          # (n, w)
-    scores = np.einsum("kij,kij->ki", Wc - mu, Wc - mu)           # (Nc, n)
+    mu = Wf.mean(axis=0)  # (n, w)
+    scores = np.einsum("kij,kij->ki", Wc - mu, Wc - mu)  # (Nc, n)
     alpha = np.array([empirical_threshold(scores[:, i], gamma) for i in range(n)])
     mu_c = mu.reshape(-1)
     sc = np.einsum("ki,ki->k", Wc.reshape(Nc, -1) - mu_c, Wc.reshape(Nc, -1) - mu_c)
-    return {"mu_empirical": mu, "alpha_empirical": alpha, "mu_central_empirical": mu_c,
-            "alpha_central_empirical": empirical_threshold(sc, gamma), "n_conformal": int(Nc)}
+    return {
+        "mu_empirical": mu,
+        "alpha_empirical": alpha,
+        "mu_central_empirical": mu_c,
+        "alpha_central_empirical": empirical_threshold(sc, gamma),
+        "n_conformal": int(Nc),
+    }

@@ -128,8 +128,14 @@ class Obstacle:
     waypoints: FloatArray
 
     @staticmethod
-    def disc(center: ArrayLike, radius: float, *, clearance: float, name: str = "disc",
-             waypoints: ArrayLike | None = None) -> Obstacle:
+    def disc(
+        center: ArrayLike,
+        radius: float,
+        *,
+        clearance: float,
+        name: str = "disc",
+        waypoints: ArrayLike | None = None,
+    ) -> Obstacle:
         """A disc of ``radius`` at ``center`` (static unless ``waypoints`` are given)."""
         c = _point("center", center)
         r = _pos("radius", radius)
@@ -137,23 +143,31 @@ class Obstacle:
         return Obstacle(name, "disc", _pos("clearance", clearance), r, np.zeros((0, 2)), wp)
 
     @staticmethod
-    def polygon(vertices: ArrayLike, *, clearance: float, name: str = "polygon",
-                waypoints: ArrayLike | None = None) -> Obstacle:
+    def polygon(
+        vertices: ArrayLike,
+        *,
+        clearance: float,
+        name: str = "polygon",
+        waypoints: ArrayLike | None = None,
+    ) -> Obstacle:
         """A convex polygon with these (absolute) ``vertices`` at its first waypoint."""
         from shapely.geometry import MultiPoint
 
         V = np.asarray(vertices, dtype=float)
         if V.ndim != 2 or V.shape[1] != 2 or len(V) < 3 or not np.all(np.isfinite(V)):
-            raise DimensionError(f"{name}: vertices: expected at least 3 finite points (x, y), "
-                                 f"got shape {V.shape}")
+            raise DimensionError(
+                f"{name}: vertices: expected at least 3 finite points (x, y), got shape {V.shape}"
+            )
         hull = MultiPoint([tuple(p) for p in V]).convex_hull
         if hull.geom_type != "Polygon" or hull.area <= 0:
             raise DimensionError(f"{name}: vertices: the polygon has no area")
         H = np.asarray(hull.exterior.coords)[:-1]
         if len(H) != len(V):
-            raise ParameterError(f"{name}: vertices: expected a convex polygon; "
-                                 f"{len(V) - len(H)} of its {len(V)} vertices are not extreme")
-        H = H[::-1] if _signed_area(H) < 0 else H        # counter-clockwise
+            raise ParameterError(
+                f"{name}: vertices: expected a convex polygon; "
+                f"{len(V) - len(H)} of its {len(V)} vertices are not extreme"
+            )
+        H = H[::-1] if _signed_area(H) < 0 else H  # counter-clockwise
         ref = H.mean(axis=0)
         wp = _waypoints(waypoints, ref)
         return Obstacle(name, "polygon", _pos("clearance", clearance), 0.0, H - ref, wp)
@@ -162,8 +176,7 @@ class Obstacle:
         """Position of the reference point at step(s) ``t``."""
         w = self.waypoints
         t = np.asarray(t, dtype=float)
-        return np.stack([np.interp(t, w[:, 0], w[:, 1]), np.interp(t, w[:, 0], w[:, 2])],
-                        axis=-1)
+        return np.stack([np.interp(t, w[:, 0], w[:, 1]), np.interp(t, w[:, 0], w[:, 2])], axis=-1)
 
     @property
     def moving(self) -> bool:
@@ -270,7 +283,7 @@ def committed(paths_prev: FloatArray | None, x_now: ArrayLike, N: int) -> FloatA
     if paths_prev is None:
         return np.broadcast_to(x[:, None, :], (n, N + 1, d)).copy()
     P = np.empty((n, N + 1, d))
-    P[:, :N] = paths_prev[:, 1:N + 1]
+    P[:, :N] = paths_prev[:, 1 : N + 1]
     P[:, N] = paths_prev[:, N]
     P[:, 0] = x
     return P
@@ -298,10 +311,18 @@ class Rows:
         return np.einsum("kd,kd->k", self.g, E[self.step]) - self.c
 
 
-def safe_rows(P: FloatArray, i: int, xd: FloatArray, r_min: float,
-              obstacles: tuple[Obstacle, ...] = (), *, k: int = 0,
-              turning: NDArray[np.bool_] | None = None, turn: float = 0.0,
-              pairs: bool = True) -> Rows:
+def safe_rows(
+    P: FloatArray,
+    i: int,
+    xd: FloatArray,
+    r_min: float,
+    obstacles: tuple[Obstacle, ...] = (),
+    *,
+    k: int = 0,
+    turning: NDArray[np.bool_] | None = None,
+    turn: float = 0.0,
+    pairs: bool = True,
+) -> Rows:
     """Robot ``i``'s half-spaces of the safe scheme at step ``k`` (see the module docstring).
 
     Parameters
@@ -334,7 +355,7 @@ def safe_rows(P: FloatArray, i: int, xd: FloatArray, r_min: float,
     js = np.arange(1, N + 1)
     if pairs and n > 1:
         mask = np.arange(n) != i
-        D = P[i, 1:][None] - P[mask, 1:]                 # (n−1, N, d): P_i − P_l
+        D = P[i, 1:][None] - P[mask, 1:]  # (n−1, N, d): P_i − P_l
         dist = np.linalg.norm(D, axis=-1)
         # committed trajectories that meet (a relocation, or a start closer than r_min):
         # any line will do, the same for both robots (the pair cannot be kept apart)
@@ -348,8 +369,10 @@ def safe_rows(P: FloatArray, i: int, xd: FloatArray, r_min: float,
             on = (turning[i] | turning[mask])[:, None]
             th = np.where(on, np.minimum(turn, lim), 0.0)
             cth, sth = np.cos(th), np.sin(th)
-            nrm = np.stack([cth * nrm[..., 0] - sth * nrm[..., 1],
-                            sth * nrm[..., 0] + cth * nrm[..., 1]], axis=-1)
+            nrm = np.stack(
+                [cth * nrm[..., 0] - sth * nrm[..., 1], sth * nrm[..., 0] + cth * nrm[..., 1]],
+                axis=-1,
+            )
         mid = 0.5 * (P[i, 1:][None] + P[mask, 1:])
         # n·x_i >= n·m + r/2 with x_i = xd − e  ⇔  n·e <= n·(xd − m) − r/2
         c = np.einsum("lnd,lnd->ln", nrm, xd[1:][None] - mid) - 0.5 * r
@@ -386,10 +409,16 @@ def safe_rows(P: FloatArray, i: int, xd: FloatArray, r_min: float,
         others.append(np.full(N, -1 - o))
         margins.append(np.array(m_o))
     if not gs:
-        return Rows(np.zeros((0, d)), np.zeros(0, np.int64), np.zeros(0), np.zeros(0, np.int64),
-                    np.zeros(0))
-    return Rows(np.vstack(gs), np.concatenate(steps).astype(np.int64), np.concatenate(cs),
-                np.concatenate(others).astype(np.int64), np.concatenate(margins))
+        return Rows(
+            np.zeros((0, d)), np.zeros(0, np.int64), np.zeros(0), np.zeros(0, np.int64), np.zeros(0)
+        )
+    return Rows(
+        np.vstack(gs),
+        np.concatenate(steps).astype(np.int64),
+        np.concatenate(cs),
+        np.concatenate(others).astype(np.int64),
+        np.concatenate(margins),
+    )
 
 
 def _inside(ob: Obstacle, p: FloatArray, t: float) -> bool:
@@ -428,24 +457,26 @@ class SafetyCertificate:
 
     certified: bool
     min_pair_distance: float
-    min_pair: tuple[int, int, int] | None          # (step, robot id, robot id)
+    min_pair: tuple[int, int, int] | None  # (step, robot id, robot id)
     min_obstacle_distance: float | None
-    min_obstacle: tuple[int, int, str] | None      # (step, robot id, obstacle)
+    min_obstacle: tuple[int, int, str] | None  # (step, robot id, obstacle)
     pair_violations: int
     obstacle_violations: int
     steps: int
-    violations: tuple[tuple[int, int, str], ...] = ()   # (step, robot id, other), first 100
+    violations: tuple[tuple[int, int, str], ...] = ()  # (step, robot id, other), first 100
 
     def to_dict(self) -> dict[str, Any]:
-        return {"safety_certified": self.certified,
-                "min_pair_distance": self.min_pair_distance,
-                "min_pair": list(self.min_pair) if self.min_pair else None,
-                "min_obstacle_distance": self.min_obstacle_distance,
-                "min_obstacle": list(self.min_obstacle) if self.min_obstacle else None,
-                "pair_violations": self.pair_violations,
-                "obstacle_violations": self.obstacle_violations,
-                "steps_checked": self.steps,
-                "violations": [list(v) for v in self.violations]}
+        return {
+            "safety_certified": self.certified,
+            "min_pair_distance": self.min_pair_distance,
+            "min_pair": list(self.min_pair) if self.min_pair else None,
+            "min_obstacle_distance": self.min_obstacle_distance,
+            "min_obstacle": list(self.min_obstacle) if self.min_obstacle else None,
+            "pair_violations": self.pair_violations,
+            "obstacle_violations": self.obstacle_violations,
+            "steps_checked": self.steps,
+            "violations": [list(v) for v in self.violations],
+        }
 
 
 def _fr(x: float) -> Fraction:
@@ -478,9 +509,14 @@ def _exact_polygon_ok(p: FloatArray, V: FloatArray, cl: float) -> bool:
     return (not inside) and best is not None and best >= cl2
 
 
-def certify_safety(positions: ArrayLike, ids: ArrayLike, r_min: float,
-                   obstacles: tuple[Obstacle, ...] = (), *, steps: ArrayLike | None = None
-                   ) -> SafetyCertificate:
+def certify_safety(
+    positions: ArrayLike,
+    ids: ArrayLike,
+    r_min: float,
+    obstacles: tuple[Obstacle, ...] = (),
+    *,
+    steps: ArrayLike | None = None,
+) -> SafetyCertificate:
     """Exact check that the logged positions keep every bound at every step.
 
     Pairs: ``‖x_i − x_l‖² >= r_min²`` at every logged step, decided in ``Fraction`` from
@@ -539,12 +575,23 @@ def certify_safety(positions: ArrayLike, ids: ArrayLike, r_min: float,
                 if dist > ob.clearance + 1e-6 * (1.0 + ob.clearance):
                     continue
                 c = ob.reference(float(ks[t]))
-                ok = (_exact_disc_ok(p, c, ob.radius, ob.clearance) if ob.kind == "disc"
-                      else _exact_polygon_ok(p, ob.vertices + c, ob.clearance))
+                ok = (
+                    _exact_disc_ok(p, c, ob.radius, ob.clearance)
+                    if ob.kind == "disc"
+                    else _exact_polygon_ok(p, ob.vertices + c, ob.clearance)
+                )
                 if not ok:
                     ov += 1
                     if len(viol) < 100:
                         viol.append((int(ks[t]), int(ids[a]), ob.name))
-    return SafetyCertificate(pv == 0 and ov == 0, float(best[0]), best[1],
-                             float(obest[0]) if obstacles else None, obest[1], pv, ov, T,
-                             tuple(viol))
+    return SafetyCertificate(
+        pv == 0 and ov == 0,
+        float(best[0]),
+        best[1],
+        float(obest[0]) if obstacles else None,
+        obest[1],
+        pv,
+        ov,
+        T,
+        tuple(viol),
+    )

@@ -190,8 +190,16 @@ class NominalRun:
     t_theta1: int | None
 
 
-def nominal_run(mpc, e0: ArrayLike, *, omega: Polytope, theta1: Polytope | None = None,
-                max_steps: int = 300, extra: int = 2, tol: float = 1e-7) -> NominalRun:
+def nominal_run(
+    mpc,
+    e0: ArrayLike,
+    *,
+    omega: Polytope,
+    theta1: Polytope | None = None,
+    max_steps: int = 300,
+    extra: int = 2,
+    tol: float = 1e-7,
+) -> NominalRun:
     """Run the MPC on the nominal dynamics from ``e0`` until ``extra`` steps after arrival.
 
     ``mpc`` is a :class:`segsets.mpc.FiniteTimeMPC`. Arrival uses ``omega.contains`` with
@@ -223,8 +231,15 @@ def nominal_run(mpc, e0: ArrayLike, *, omega: Polytope, theta1: Polytope | None 
         ins.append(out.u_e)
         e = system.step(e, out.u_e)
         errs.append(e)
-    return NominalRun(np.array(errs), np.array(ins).reshape(-1, system.m), np.array(vals),
-                      tuple(plans), tuple(stats), tau, t1)
+    return NominalRun(
+        np.array(errs),
+        np.array(ins).reshape(-1, system.m),
+        np.array(vals),
+        tuple(plans),
+        tuple(stats),
+        tau,
+        t1,
+    )
 
 
 # ------------------------------------------------------------------------- certify
@@ -294,10 +309,22 @@ def _shrunk(P: Polytope, delta: float) -> Polytope:
     return Polytope._trusted(P.A, P.b - delta, normalised=True)
 
 
-def certify(system: LinearSystem, sets: DesiredSets, Q: ArrayLike, R: ArrayLike, N: int,
-            e0: ArrayLike, *, cost: str = "set", K: int = 400, ladder: bool = True,
-            levels: int = 16, polygon: int = 16, shape: str = "auto",
-            cache: dict | None = None) -> BoundCertificate:
+def certify(
+    system: LinearSystem,
+    sets: DesiredSets,
+    Q: ArrayLike,
+    R: ArrayLike,
+    N: int,
+    e0: ArrayLike,
+    *,
+    cost: str = "set",
+    K: int = 400,
+    ladder: bool = True,
+    levels: int = 16,
+    polygon: int = 16,
+    shape: str = "auto",
+    cache: dict | None = None,
+) -> BoundCertificate:
     """Certified upper bounds on the closed-loop steps from ``e0`` into Ω.
 
     Two bounds from the same proof, each from exactly re-checked quantities: the
@@ -345,12 +372,31 @@ def certify(system: LinearSystem, sets: DesiredSets, Q: ArrayLike, R: ArrayLike,
     feasible = steps is not None and steps <= N
     empty = np.zeros((0, system.m))
     if not feasible:
-        reasons = [f"e0 is outside Θ_N(Ω, U) for N = {N} (needs "
-                   f"{'more than ' + str(K) if steps is None else steps} steps)"]
-        return BoundCertificate(x0, int(N), cost, False, steps, None, None, sets.d_m.d_m,
-                                sets.d_m.d_m_sq_lower, None, None, None, False, empty,
-                                np.zeros((0, system.n)), empty, dict(ctx.checks),
-                                tuple(reasons), tau_bounds=_no_bounds())
+        reasons = [
+            f"e0 is outside Θ_N(Ω, U) for N = {N} (needs "
+            f"{'more than ' + str(K) if steps is None else steps} steps)"
+        ]
+        return BoundCertificate(
+            x0,
+            int(N),
+            cost,
+            False,
+            steps,
+            None,
+            None,
+            sets.d_m.d_m,
+            sets.d_m.d_m_sq_lower,
+            None,
+            None,
+            None,
+            False,
+            empty,
+            np.zeros((0, system.n)),
+            empty,
+            dict(ctx.checks),
+            tuple(reasons),
+            tau_bounds=_no_bounds(),
+        )
     from segsets.mpc import FiniteTimeMPC
 
     mpc = FiniteTimeMPC(system, sets.Omega, sets.phi, Qm, Rm, int(N), cost=cost)
@@ -360,8 +406,7 @@ def certify(system: LinearSystem, sets: DesiredSets, Q: ArrayLike, R: ArrayLike,
     checks = dict(ctx.checks)
     reasons = list(ctx.reasons)
     xf = tuple(Fraction(float(v)) for v in x0)
-    V_up, why, U_w, Y_w, Vp_w = ctx.oracle.plan(xf) if ctx.oracle else (None, "", None, None,
-                                                                         None)
+    V_up, why, U_w, Y_w, Vp_w = ctx.oracle.plan(xf) if ctx.oracle else (None, "", None, None, None)
     if V_up is None and sol.ok and ctx.oracle is not None and sol.Y is not None:
         # the tightened problem failed: try the untightened optimum itself
         Vp = sol.Vp if sol.Vp is not None else sol.U
@@ -373,8 +418,9 @@ def certify(system: LinearSystem, sets: DesiredSets, Q: ArrayLike, R: ArrayLike,
     checks["witness_plan_exact"] = V_up is not None
     if V_up is None and ctx.oracle is not None:
         reasons.append(f"witness plan at e0 not certified: {why}")
-    bounds = _bounds(ctx, V_up, [x0], sets, levels=levels, polygon=polygon, shape=shape,
-                     ladder=ladder)
+    bounds = _bounds(
+        ctx, V_up, [x0], sets, levels=levels, polygon=polygon, shape=shape, ladder=ladder
+    )
     for name, b in bounds.items():
         if b.get("reason"):
             reasons.append(f"{name}: {b['reason']}")
@@ -387,14 +433,30 @@ def certify(system: LinearSystem, sets: DesiredSets, Q: ArrayLike, R: ArrayLike,
     if not ok and not reasons:
         reasons.append("an exact check failed: " + ", ".join(k for k, v in checks.items() if not v))
     return BoundCertificate(
-        x0, int(N), cost, True, steps, V0, V_up, sets.d_m.d_m, sets.d_m.d_m_sq_lower,
-        ctx.q if ctx.q > 0 else None, tau_paper, tau_c, ok,
+        x0,
+        int(N),
+        cost,
+        True,
+        steps,
+        V0,
+        V_up,
+        sets.d_m.d_m,
+        sets.d_m.d_m_sq_lower,
+        ctx.q if ctx.q > 0 else None,
+        tau_paper,
+        tau_c,
+        ok,
         U_w if U_w is not None else empty,
         Y_w if Y_w is not None else np.zeros((0, system.n)),
-        Vp_w if Vp_w is not None else empty, checks, tuple(reasons),
-        tau_bounds={k: {kk: v[kk] for kk in ("tau", "certified", "shape") if kk in v}
-                    for k, v in bounds.items()},
-        ladder=bounds[LADDER].get("ladder"))
+        Vp_w if Vp_w is not None else empty,
+        checks,
+        tuple(reasons),
+        tau_bounds={
+            k: {kk: v[kk] for kk in ("tau", "certified", "shape") if kk in v}
+            for k, v in bounds.items()
+        },
+        ladder=bounds[LADDER].get("ladder"),
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -429,10 +491,21 @@ class RegionCertificate:
     ladder: Ladder | None = field(default=None, repr=False)
 
 
-def certify_region(system: LinearSystem, sets: DesiredSets, Q: ArrayLike, R: ArrayLike, N: int,
-                   starts: Polytope | ArrayLike, *, cost: str = "set", levels: int = 16,
-                   polygon: int = 16, shape: str = "auto", cache: dict | None = None,
-                   note: str = "") -> RegionCertificate:
+def certify_region(
+    system: LinearSystem,
+    sets: DesiredSets,
+    Q: ArrayLike,
+    R: ArrayLike,
+    N: int,
+    starts: Polytope | ArrayLike,
+    *,
+    cost: str = "set",
+    levels: int = 16,
+    polygon: int = 16,
+    shape: str = "auto",
+    cache: dict | None = None,
+    note: str = "",
+) -> RegionCertificate:
     """Certified τ valid for every start in ``conv(starts)`` (a Polytope, or its points).
 
     V* is convex on Θ_N, so its maximum over the region is at most the largest exact
@@ -444,8 +517,7 @@ def certify_region(system: LinearSystem, sets: DesiredSets, Q: ArrayLike, R: Arr
     Rm = as_matrix("R", R, (system.m, system.m))
     if isinstance(starts, Polytope):
         if starts.dim != system.n:
-            raise DimensionError(f"starts: expected a polytope in R^{system.n}, got "
-                                 f"R^{starts.dim}")
+            raise DimensionError(f"starts: expected a polytope in R^{system.n}, got R^{starts.dim}")
         if starts.is_empty:
             raise DimensionError("starts: expected a non-empty region, got an empty one")
         try:
@@ -477,14 +549,24 @@ def certify_region(system: LinearSystem, sets: DesiredSets, Q: ArrayLike, R: Arr
             reasons.append(f"{name}: {b['reason']}")
     certified = [b["tau"] for b in bounds.values() if b["certified"]]
     tau = min(certified) if certified else None
-    return RegionCertificate(np.array(floats), V_up, tau,
-                             {k: {kk: v[kk] for kk in ("tau", "certified", "shape") if kk in v}
-                              for k, v in bounds.items()}, tau is not None, tuple(reasons),
-                             note, bounds[LADDER].get("ladder"))
+    return RegionCertificate(
+        np.array(floats),
+        V_up,
+        tau,
+        {
+            k: {kk: v[kk] for kk in ("tau", "certified", "shape") if kk in v}
+            for k, v in bounds.items()
+        },
+        tau is not None,
+        tuple(reasons),
+        note,
+        bounds[LADDER].get("ladder"),
+    )
 
 
-def box_region(system: LinearSystem, sets: DesiredSets, N: int, center: ArrayLike,
-               radius: float) -> tuple[Polytope, str]:
+def box_region(
+    system: LinearSystem, sets: DesiredSets, N: int, center: ArrayLike, radius: float
+) -> tuple[Polytope, str]:
     """The starts within ∞-distance ``radius`` of ``center``, intersected with Θ_N(Ω, U).
 
     Θ_N is taken for the slightly tightened constraints the witness plans use
@@ -501,10 +583,13 @@ def box_region(system: LinearSystem, sets: DesiredSets, N: int, center: ArrayLik
         return box, f"box of ∞-radius {radius:g} (inside Θ_{N})"
     reg = box & TNs
     if reg.is_empty:
-        raise InfeasibleError(f"region: the box of ∞-radius {radius:g} around {c.tolist()} "
-                              f"does not meet Θ_{N}")
-    return reg, (f"box of ∞-radius {radius:g} clipped to Θ_{N} (of the witness plans' "
-                 f"constraints, tightened by {delta:.1e})")
+        raise InfeasibleError(
+            f"region: the box of ∞-radius {radius:g} around {c.tolist()} does not meet Θ_{N}"
+        )
+    return reg, (
+        f"box of ∞-radius {radius:g} clipped to Θ_{N} (of the witness plans' "
+        f"constraints, tightened by {delta:.1e})"
+    )
 
 
 def _tight_theta_N(system: LinearSystem, sets: DesiredSets, N: int) -> tuple[Polytope, float]:
@@ -553,13 +638,25 @@ RELOCATION_ASSUMPTIONS = (
     "which the error stays in Ω (the metrics' k_omega). The reachable sets are propagated "
     "in floating point, each padded outwards by 1e-9 of its scale: a rounding safeguard, "
     "not an exact enclosure (the region certificate applied at the end is exact for the "
-    "polytope it is given)")
+    "polytope it is given)"
+)
 
 
-def certify_relocations(system: LinearSystem, sets: DesiredSets, Q: ArrayLike, R: ArrayLike,
-                        N: int, e0: ArrayLike, jumps: dict[int, Polytope], *,
-                        cost: str = "set", cache: dict | None = None, levels: int = 16,
-                        polygon: int = 16, shape: str = "auto") -> RelocationCertificate:
+def certify_relocations(
+    system: LinearSystem,
+    sets: DesiredSets,
+    Q: ArrayLike,
+    R: ArrayLike,
+    N: int,
+    e0: ArrayLike,
+    jumps: dict[int, Polytope],
+    *,
+    cost: str = "set",
+    cache: dict | None = None,
+    levels: int = 16,
+    polygon: int = 16,
+    shape: str = "auto",
+) -> RelocationCertificate:
     """A τ valid for every relocation in ``jumps`` (step → jump set), see
     :data:`RELOCATION_ASSUMPTIONS`.
 
@@ -593,8 +690,9 @@ def certify_relocations(system: LinearSystem, sets: DesiredSets, Q: ArrayLike, R
     Qm = as_matrix("Q", Q, (system.n, system.n))
     Rm = as_matrix("R", R, (system.m, system.m))
     ctx = _Context.make(system, sets, Qm, Rm, int(N), cost, cache)
-    cut = _ValueCut(system, sets, Qm, int(N)) if np.array_equal(system.A,
-                                                                 np.eye(system.n)) else None
+    cut = (
+        _ValueCut(system, sets, Qm, int(N)) if np.array_equal(system.A, np.eye(system.n)) else None
+    )
     vt: list[Fraction] = []
     k_epoch = 0
     from segsets.sets import controllable_set
@@ -602,8 +700,9 @@ def certify_relocations(system: LinearSystem, sets: DesiredSets, Q: ArrayLike, R
     TN_full = controllable_set(system, sets.Omega, int(N))  # the closed loop stays in Θ_N
 
     def pad(P: Polytope) -> Polytope:  # float rounding of the set operations: pad outwards
-        return Polytope._trusted(P.A, P.b + PROPAGATION_PAD * max(1.0, float(np.abs(P.b).max())),
-                                 normalised=True)
+        return Polytope._trusted(
+            P.A, P.b + PROPAGATION_PAD * max(1.0, float(np.abs(P.b).max())), normalised=True
+        )
 
     for k in range(k_last + 1):
         if k in jumps:
@@ -623,9 +722,20 @@ def certify_relocations(system: LinearSystem, sets: DesiredSets, Q: ArrayLike, R
             if X.is_empty:
                 reasons.append(f"the reachable set became empty at step {k + 1} (rounding)")
                 return RelocationCertificate(k_last, None, None, None, False, tuple(reasons))
-    rc = certify_region(system, sets, Q, R, N, X, cost=cost, levels=levels, polygon=polygon,
-                        shape=shape, cache=cache,
-                        note=f"reachable errors after the relocation at step {k_last}")
+    rc = certify_region(
+        system,
+        sets,
+        Q,
+        R,
+        N,
+        X,
+        cost=cost,
+        levels=levels,
+        polygon=polygon,
+        shape=shape,
+        cache=cache,
+        note=f"reachable errors after the relocation at step {k_last}",
+    )
     reasons.extend(rc.reasons)
     tau = None if rc.tau_certified is None else k_last + rc.tau_certified
     return RelocationCertificate(k_last, X, rc, tau, tau is not None, tuple(reasons))
@@ -654,8 +764,10 @@ class _ValueCut:
         VO = _exact_pts(sets.Omega.minimal())
         VU = _exact_pts(system.U)
         Bf = _frac_matrix(system.B)
-        BU = [tuple(sum((Bf[i][j] * u[j] for j in range(system.m)), Fraction(0))
-                    for i in range(n)) for u in VU]
+        BU = [
+            tuple(sum((Bf[i][j] * u[j] for j in range(system.m)), Fraction(0)) for i in range(n))
+            for u in VU
+        ]
         self.N = N
         self.data = []
         for a in exact.to_fractions(self.rows):
@@ -691,8 +803,9 @@ class _ValueCut:
         return Polytope.from_halfspaces(self.rows, np.array(b))
 
 
-def _epoch_descent(ctx: _Context, sets: DesiredSets, X: Polytope, levels: int, polygon: int,
-                   shape: str) -> list[Fraction]:
+def _epoch_descent(
+    ctx: _Context, sets: DesiredSets, X: Polytope, levels: int, polygon: int, shape: str
+) -> list[Fraction]:
     """Upper bounds ṽ_0, ṽ_1, … of V* along the closed loop from any start in X (or [])."""
     try:
         pts = [tuple(v) for v in exact.exact_vertices(X.A, X.b, X.vertices)]
@@ -734,27 +847,51 @@ class _Context:
     opts: dict
 
     @classmethod
-    def make(cls, system: LinearSystem, sets: DesiredSets, Q: FloatArray, R: FloatArray, N: int,
-             cost: str, cache: dict | None, **opts) -> _Context:
-        key = (system.A.tobytes(), system.B.tobytes(), system.U.A.tobytes(),
-               system.U.b.tobytes(), system.E.A.tobytes(), system.E.b.tobytes(),
-               sets.Omega.A.tobytes(), sets.Omega.b.tobytes(), sets.phi.A.tobytes(),
-               sets.phi.b.tobytes(), Q.tobytes(), R.tobytes(), N, cost)
+    def make(
+        cls,
+        system: LinearSystem,
+        sets: DesiredSets,
+        Q: FloatArray,
+        R: FloatArray,
+        N: int,
+        cost: str,
+        cache: dict | None,
+        **opts,
+    ) -> _Context:
+        key = (
+            system.A.tobytes(),
+            system.B.tobytes(),
+            system.U.A.tobytes(),
+            system.U.b.tobytes(),
+            system.E.A.tobytes(),
+            system.E.b.tobytes(),
+            sets.Omega.A.tobytes(),
+            sets.Omega.b.tobytes(),
+            sets.phi.A.tobytes(),
+            sets.phi.b.tobytes(),
+            Q.tobytes(),
+            R.tobytes(),
+            N,
+            cost,
+        )
         if cache is not None and key in cache:
             return cache[key]
-        checks = {"omega_lambda_cis": bool(sets.omega.certified),
-                  "theta1_phi": bool(sets.theta1_certified),
-                  "d_m": bool(sets.d_m.certified)}
+        checks = {
+            "omega_lambda_cis": bool(sets.omega.certified),
+            "theta1_phi": bool(sets.theta1_certified),
+            "d_m": bool(sets.d_m.certified),
+        }
         reasons = []
         Qs = 0.5 * (Q + Q.T)  # xᵀQx only sees the symmetric part
         q = exact.lambda_min_lower_bound(Qs)
         checks["Q_positive_definite"] = q > 0
         if q <= 0:
-            reasons.append("Q is not positive definite: the corrected theorem needs "
-                           "λ_min(Q) > 0")
+            reasons.append("Q is not positive definite: the corrected theorem needs λ_min(Q) > 0")
         if cost != "set":
-            reasons.append("the literal reading of (7) is refuted by the verification suite: "
-                           "no certified bound")
+            reasons.append(
+                "the literal reading of (7) is refuted by the verification suite: "
+                "no certified bound"
+            )
         oracle = None
         if cost == "set":
             try:
@@ -779,8 +916,9 @@ class _Context:
                     K = controllable_set(self.system, self.sets.Omega, layer)
                     c = self.sets.Omega.vertices.mean(axis=0)
                     P = K.translate(-c)
-            self.geom[k] = _LadderGeometry(self.sets, 0.5 * (self.Q + self.Q.T), shape=shape,
-                                           polygon=polygon, clip=clip, P=P)
+            self.geom[k] = _LadderGeometry(
+                self.sets, 0.5 * (self.Q + self.Q.T), shape=shape, polygon=polygon, clip=clip, P=P
+            )
         return self.geom[k]
 
 
@@ -789,15 +927,22 @@ def _round_up_3(x: float) -> float:
     if x <= 0:
         return 0.0
     e = math.floor(math.log10(x)) - 2
-    return math.ceil(x / 10.0 ** e * (1 + 1e-12)) * 10.0 ** e
+    return math.ceil(x / 10.0**e * (1 + 1e-12)) * 10.0**e
 
 
-def _bounds(ctx: _Context, V_up: Fraction | None, starts: list, sets: DesiredSets, *,
-            levels: int = 16, polygon: int = 16, shape: str = "auto",
-            ladder: bool = True) -> dict:
+def _bounds(
+    ctx: _Context,
+    V_up: Fraction | None,
+    starts: list,
+    sets: DesiredSets,
+    *,
+    levels: int = 16,
+    polygon: int = 16,
+    shape: str = "auto",
+    ladder: bool = True,
+) -> dict:
     """Both bounds for every start with ``V* <= V_up`` (starts: to size the ladder)."""
-    base_ok = (ctx.cost == "set" and ctx.q > 0 and V_up is not None
-               and all(ctx.checks.values()))
+    base_ok = ctx.cost == "set" and ctx.q > 0 and V_up is not None and all(ctx.checks.values())
     out: dict = {}
     dsq = sets.d_m.d_m_sq_lower
     if base_ok and dsq is not None:
@@ -828,8 +973,7 @@ def _bounds(ctx: _Context, V_up: Fraction | None, starts: list, sets: DesiredSet
     if best is None:
         out[LADDER]["reason"] = "; ".join(why)
     else:
-        out[LADDER] = {"tau": best[0], "certified": True, "ladder": best[1],
-                       "shape": best[1].shape}
+        out[LADDER] = {"tau": best[0], "certified": True, "ladder": best[1], "shape": best[1].shape}
     return out
 
 
@@ -882,8 +1026,7 @@ def _inv_form(Qf: list[list[Fraction]], g: list[Fraction]) -> Fraction:
 
 def _qform(x: list[Fraction], M: list[list[Fraction]]) -> Fraction:
     n = len(x)
-    return sum((x[i] * M[i][j] * x[j] for i in range(n) for j in range(n) if M[i][j]),
-               Fraction(0))
+    return sum((x[i] * M[i][j] * x[j] for i in range(n) for j in range(n) if M[i][j]), Fraction(0))
 
 
 def _hull2d(points: list[tuple[Fraction, ...]]) -> list[tuple[Fraction, ...]]:
@@ -958,23 +1101,31 @@ class _WitnessOracle:
     any check fails gets ``None`` (no bound), never a guess.
     """
 
-    def __init__(self, system: LinearSystem, Omega: Polytope, Phi: Polytope, Q: FloatArray,
-                 R: FloatArray, N: int) -> None:
+    def __init__(
+        self,
+        system: LinearSystem,
+        Omega: Polytope,
+        Phi: Polytope,
+        Q: FloatArray,
+        R: FloatArray,
+        N: int,
+    ) -> None:
         from segsets.mpc import FiniteTimeMPC
 
         self.checker = PlanChecker(system, Omega, Phi, Q, R)
         self.system, self.Omega, self.Phi, self.N = system, Omega, Phi, int(N)
         scale = max(1.0, float(np.abs(system.E.b).max()))
         delta = 1e3 * CERT_MARGIN * scale
-        sys_t = LinearSystem(system.A, system.B, _shrunk(system.U, delta),
-                             _shrunk(system.E, delta))
-        self.mpc = FiniteTimeMPC(sys_t, _shrunk(Omega, delta), _shrunk(Phi, delta), Q, R,
-                                 int(N), cost="set")
+        sys_t = LinearSystem(system.A, system.B, _shrunk(system.U, delta), _shrunk(system.E, delta))
+        self.mpc = FiniteTimeMPC(
+            sys_t, _shrunk(Omega, delta), _shrunk(Phi, delta), Q, R, int(N), cost="set"
+        )
         self.calls = 0
         self.memo: dict[tuple, tuple] = {}
 
-    def cost(self, x: tuple[Fraction, ...], U: FloatArray, Y: FloatArray, Vp: FloatArray
-             ) -> tuple[Fraction | None, str]:
+    def cost(
+        self, x: tuple[Fraction, ...], U: FloatArray, Y: FloatArray, Vp: FloatArray
+    ) -> tuple[Fraction | None, str]:
         return self.checker.cost(x, U, Y, Vp)
 
     def upper(self, x: tuple[Fraction, ...]) -> tuple[Fraction | None, str]:
@@ -998,7 +1149,6 @@ class _WitnessOracle:
         return v, why, U, Y, Vp
 
 
-
 class PlanChecker:
     """Exact, solver-free check of a witness plan and its cost (7) (set reading).
 
@@ -1007,8 +1157,9 @@ class PlanChecker:
     V*(x) from above.
     """
 
-    def __init__(self, system: LinearSystem, Omega: Polytope, Phi: Polytope, Q: FloatArray,
-                 R: FloatArray) -> None:
+    def __init__(
+        self, system: LinearSystem, Omega: Polytope, Phi: Polytope, Q: FloatArray, R: FloatArray
+    ) -> None:
         self.system = system
         self.Am, self.Bm = exact._system(system.A, system.B)
         self.HU = exact._hrep(system.U.A, system.U.b)
@@ -1018,15 +1169,19 @@ class PlanChecker:
         self.Qm = exact._matrix(np.asarray(Q, float), "Q")
         self.Rm = exact._matrix(np.asarray(R, float), "R")
 
-    def cost(self, x: tuple[Fraction, ...], U: FloatArray, Y: FloatArray, Vp: FloatArray
-             ) -> tuple[Fraction | None, str]:
+    def cost(
+        self, x: tuple[Fraction, ...], U: FloatArray, Y: FloatArray, Vp: FloatArray
+    ) -> tuple[Fraction | None, str]:
         """Exact cost (7) of the plan ``U`` from ``x`` with points ``Y``, ``Vp``, if admissible."""
         us, ys, vs = _float_points(U), _float_points(Y), _float_points(Vp)
         states = exact._rollout(self.Am, self.Bm, exact._pt(x), us)
-        for H, pts, what in ((self.HU, us, "inputs in U"), (self.HE, states[:-1], "states in E"),
-                             (self.HO, states[-1:], "final state in Ω"),
-                             (self.HO, ys, "witness points in Ω"),
-                             (self.HP, vs, "witness inputs in Φ")):
+        for H, pts, what in (
+            (self.HU, us, "inputs in U"),
+            (self.HE, states[:-1], "states in E"),
+            (self.HO, states[-1:], "final state in Ω"),
+            (self.HO, ys, "witness points in Ω"),
+            (self.HP, vs, "witness inputs in Φ"),
+        ):
             if not _all_in(H, pts):
                 c = exact._points_check(H, pts, what, "point")
                 return None, f"{what}: {c.detail}"
@@ -1152,8 +1307,9 @@ class Ladder:
         return M[-1]
 
 
-def ladder_descent(V0: Fraction, ladder: Ladder, *, max_steps: int = LADDER_MAX_STEPS
-                   ) -> int | None:
+def ladder_descent(
+    V0: Fraction, ladder: Ladder, *, max_steps: int = LADDER_MAX_STEPS
+) -> int | None:
     r"""The ladder bound on τ from ``V*(e[0]) <= V0``, in exact arithmetic.
 
     Runs the worst-case descent of :func:`descent_values` and returns ``T + 1`` with T the
@@ -1177,8 +1333,9 @@ def ladder_descent(V0: Fraction, ladder: Ladder, *, max_steps: int = LADDER_MAX_
     return len(vals)  # vals = [ṽ_0, …, ṽ_T]: T + 1 values
 
 
-def descent_values(V0: Fraction, ladder: Ladder, *, max_steps: int = LADDER_MAX_STEPS
-                   ) -> list[Fraction]:
+def descent_values(
+    V0: Fraction, ladder: Ladder, *, max_steps: int = LADDER_MAX_STEPS
+) -> list[Fraction]:
     r"""The worst-case descent ``ṽ_0 = V0, ṽ_1, …`` down to 0 (or ``max_steps`` values).
 
     ``ṽ_{k+1} = 0`` if ``ṽ_k <= g(r_0)``; else ``ṽ_k − g(r_L)`` if ``ṽ_k > M_L + g(r_L)``
@@ -1263,8 +1420,16 @@ def _q_polygon_rows(Qs: FloatArray, m: int) -> FloatArray:
 class _LadderGeometry:
     """T, P, D and δ² of a ladder, and the exact vertices of ``S(r) = T ⊕ r P``."""
 
-    def __init__(self, sets: DesiredSets, Qs: FloatArray, *, shape: str, polygon: int,
-                 clip: list | None = None, P: Polytope | None = None) -> None:
+    def __init__(
+        self,
+        sets: DesiredSets,
+        Qs: FloatArray,
+        *,
+        shape: str,
+        polygon: int,
+        clip: list | None = None,
+        P: Polytope | None = None,
+    ) -> None:
         T = sets.theta1_cert
         if T is None:
             raise InfeasibleError("Θ_1 is not certified: no ladder")
@@ -1324,8 +1489,10 @@ class _LadderGeometry:
             # (r − max_{y∈Ω} g_f(y − c)) / ‖g_f‖_{Q⁻¹}; S(r_0) ⊆ T for the largest such r_0
             fac = []
             for g in self.G:
-                h = max(sum((gi * (vi - ci) for gi, vi, ci in zip(g, v, self.c)), Fraction(0))
-                        for v in VO)
+                h = max(
+                    sum((gi * (vi - ci) for gi, vi, ci in zip(g, v, self.c)), Fraction(0))
+                    for v in VO
+                )
                 fac.append((-h, Fraction(1), _inv_form(self.Qf, g)))
             self.facets = tuple(fac)
             r0 = None
@@ -1341,8 +1508,11 @@ class _LadderGeometry:
         if shape in ("q_polygon", "q_clip"):
             # The vertices of T ⊕ rP are sums t + r p of the same pairs for every r > 0 (the
             # normal fan of rP does not depend on r): find them once, exactly, at r = 1.
-            sums = {tuple(t[i] + p[i] for i in range(n)): (a, b)
-                    for a, t in enumerate(self.VT) for b, p in enumerate(self.VP)}
+            sums = {
+                tuple(t[i] + p[i] for i in range(n)): (a, b)
+                for a, t in enumerate(self.VT)
+                for b, p in enumerate(self.VP)
+            }
             self.pairs = [sums[v] for v in _hull2d(list(sums))]
         self.s = _sqrt_lower(self.D * self.delta_sq)
         self.polygon = polygon
@@ -1358,8 +1528,9 @@ class _LadderGeometry:
         if self.shape in ("q_scaled", "q_box"):
             return [tuple(self.c[i] + r * p[i] for i in range(n)) for p in self.VP]
         if self.shape == "theta1":
-            return [tuple(self.c[i] + (1 + r) * (t[i] - self.c[i]) for i in range(n))
-                    for t in self.VT]
+            return [
+                tuple(self.c[i] + (1 + r) * (t[i] - self.c[i]) for i in range(n)) for t in self.VT
+            ]
         V = [tuple(self.VT[a][i] + r * self.VP[b][i] for i in range(n)) for a, b in self.pairs]
         if self.shape == "q_clip":
             V = _hull2d(_clip_polygon(V, self.clip))
@@ -1385,8 +1556,15 @@ class _LadderGeometry:
         return None if best is None else _sqrt_lower(best)
 
 
-def build_ladder(oracle: _WitnessOracle, geom: _LadderGeometry, *, r_top: float,
-                 v_top: Fraction, levels: int = 16, power: float = 2.0) -> Ladder:
+def build_ladder(
+    oracle: _WitnessOracle,
+    geom: _LadderGeometry,
+    *,
+    r_top: float,
+    v_top: Fraction,
+    levels: int = 16,
+    power: float = 2.0,
+) -> Ladder:
     """Exact ladder levels ``r_i = r_top (i/levels)^power`` up to V* >= ``v_top`` or Θ_N's edge.
 
     Each level's vertices get a witness plan (:class:`_WitnessOracle`); the first level with
@@ -1399,12 +1577,22 @@ def build_ladder(oracle: _WitnessOracle, geom: _LadderGeometry, *, r_top: float,
     margins: list = [_sqrt_lower(geom.delta_sq)] if clipped else []
     r0 = float(geom.r0)
     if r_top <= r0:
-        return Ladder(geom.shape, tuple(radii), tuple(M), geom.D, geom.delta_sq, geom.s,
-                      oracle.calls, "start in S(r_0) ⊆ Θ_1", (), geom.polygon, geom.facets,
-                      tuple(margins[:1]) if geom.shape == "q_clip" else (),
-                      tuple(geom.clip or ()))
-    grid = [_ceil_frac(r0 + (r_top - r0) * (i / levels) ** power, 30)
-            for i in range(1, levels + 1)]
+        return Ladder(
+            geom.shape,
+            tuple(radii),
+            tuple(M),
+            geom.D,
+            geom.delta_sq,
+            geom.s,
+            oracle.calls,
+            "start in S(r_0) ⊆ Θ_1",
+            (),
+            geom.polygon,
+            geom.facets,
+            tuple(margins[:1]) if geom.shape == "q_clip" else (),
+            tuple(geom.clip or ()),
+        )
+    grid = [_ceil_frac(r0 + (r_top - r0) * (i / levels) ** power, 30) for i in range(1, levels + 1)]
 
     def level(r: Fraction) -> tuple[Fraction | None, str, tuple]:
         best, plans = Fraction(0), []
@@ -1443,13 +1631,26 @@ def build_ladder(oracle: _WitnessOracle, geom: _LadderGeometry, *, r_top: float,
         wits.append(plans)
         if M[-1] >= v_top:
             break
-    return Ladder(geom.shape, tuple(radii), tuple(M), geom.D, geom.delta_sq, geom.s,
-                  oracle.calls, note, tuple(wits), geom.polygon, geom.facets, tuple(margins),
-                  tuple(geom.clip or ()))
+    return Ladder(
+        geom.shape,
+        tuple(radii),
+        tuple(M),
+        geom.D,
+        geom.delta_sq,
+        geom.s,
+        oracle.calls,
+        note,
+        tuple(wits),
+        geom.polygon,
+        geom.facets,
+        tuple(margins),
+        tuple(geom.clip or ()),
+    )
 
 
-def recheck_ladder(ladder: Ladder, system: LinearSystem, sets: DesiredSets, Q: ArrayLike,
-                   R: ArrayLike) -> dict[str, bool]:
+def recheck_ladder(
+    ladder: Ladder, system: LinearSystem, sets: DesiredSets, Q: ArrayLike, R: ArrayLike
+) -> dict[str, bool]:
     """Re-check every ingredient of a ladder in exact arithmetic, with no solver.
 
     Recomputes the geometry (T's exact vertices, P, D, δ², the vertices of every S(r_i))
@@ -1459,8 +1660,13 @@ def recheck_ladder(ladder: Ladder, system: LinearSystem, sets: DesiredSets, Q: A
     """
     Qm = as_matrix("Q", Q, (system.n, system.n))
     Rm = as_matrix("R", R, (system.m, system.m))
-    geom = _LadderGeometry(sets, 0.5 * (Qm + Qm.T), shape=ladder.shape, polygon=ladder.polygon,
-                           clip=list(ladder.clip) or None)
+    geom = _LadderGeometry(
+        sets,
+        0.5 * (Qm + Qm.T),
+        shape=ladder.shape,
+        polygon=ladder.polygon,
+        clip=list(ladder.clip) or None,
+    )
     chk = PlanChecker(system, sets.Omega, sets.phi, Qm, Rm)
     out = {
         "D": geom.D == ladder.D and (ladder.D > 0 or bool(ladder.facets)),
@@ -1469,9 +1675,12 @@ def recheck_ladder(ladder: Ladder, system: LinearSystem, sets: DesiredSets, Q: A
         "start": ladder.radii[0] == geom.r0 and ladder.M[0] == 0,
         "facets": tuple(ladder.facets) == tuple(geom.facets),
         "S(r_0) in T": exact.points_in_halfspaces(
-            sets.theta1_cert.A, sets.theta1_cert.b,
-            [list(x) for x in geom.vertices(ladder.radii[0])]).ok
-        if geom.shape in ("q_scaled", "q_box") else ladder.radii[0] == 0,
+            sets.theta1_cert.A,
+            sets.theta1_cert.b,
+            [list(x) for x in geom.vertices(ladder.radii[0])],
+        ).ok
+        if geom.shape in ("q_scaled", "q_box")
+        else ladder.radii[0] == 0,
         "increasing": all(a < b for a, b in zip(ladder.radii, ladder.radii[1:]))
         and all(a <= b for a, b in zip(ladder.M, ladder.M[1:])),
         "one_witness_set_per_level": len(ladder.witnesses) == len(ladder.radii) - 1,
@@ -1484,16 +1693,24 @@ def recheck_ladder(ladder: Ladder, system: LinearSystem, sets: DesiredSets, Q: A
             v, _ = chk.cost(x, U, Y, Vp)
             plan_ok &= v is not None and v <= ladder.M[i]
     if ladder.shape == "q_clip":
-        want_m = [_sqrt_lower(geom.delta_sq)] + [geom.margin(r, geom.vertices(r))
-                                                 for r in ladder.radii[1:]]
+        want_m = [_sqrt_lower(geom.delta_sq)] + [
+            geom.margin(r, geom.vertices(r)) for r in ladder.radii[1:]
+        ]
         out["margins"] = list(ladder.margins) == want_m and all(m is not None for m in want_m)
     out["vertices"] = bool(vert_ok)
     out["plans_and_costs"] = bool(plan_ok)
     return out
 
 
-def set_cost_exact(system: LinearSystem, e0: FloatArray, U: FloatArray, Y: FloatArray,
-                   Vp: FloatArray, Q: FloatArray, R: FloatArray) -> Fraction:
+def set_cost_exact(
+    system: LinearSystem,
+    e0: FloatArray,
+    U: FloatArray,
+    Y: FloatArray,
+    Vp: FloatArray,
+    Q: FloatArray,
+    R: FloatArray,
+) -> Fraction:
     """Exact value of the set-reading cost (7) of the sequence ``U`` with witness points.
 
     ``Σ_{j=1}^N (e_j − y_j)ᵀ Q (e_j − y_j) + (u_{j−1} − v_{j−1})ᵀ R (u_{j−1} − v_{j−1})`` with
@@ -1508,8 +1725,9 @@ def set_cost_exact(system: LinearSystem, e0: FloatArray, U: FloatArray, Y: Float
     Rf = exact.to_fractions(np.asarray(R, dtype=float))
 
     def qf(x: list, M: list) -> Fraction:
-        return sum((x[i] * M[i][j] * x[j] for i in range(len(x)) for j in range(len(x))),
-                   Fraction(0))
+        return sum(
+            (x[i] * M[i][j] * x[j] for i in range(len(x)) for j in range(len(x))), Fraction(0)
+        )
 
     total = Fraction(0)
     for j in range(len(Uf)):
@@ -1524,20 +1742,30 @@ def rc_traj(system: LinearSystem, e0: FloatArray, U: FloatArray) -> list:
     return exact.rollout(system.A, system.B, e0, U)
 
 
-def observed_tau(system: LinearSystem, sets: DesiredSets, Q: ArrayLike, R: ArrayLike, N: int,
-                 e0: ArrayLike, *, cost: str = "set", min_steps: int | None = None
-                 ) -> int | None:
+def observed_tau(
+    system: LinearSystem,
+    sets: DesiredSets,
+    Q: ArrayLike,
+    R: ArrayLike,
+    N: int,
+    e0: ArrayLike,
+    *,
+    cost: str = "set",
+    min_steps: int | None = None,
+) -> int | None:
     """Steps the nominal closed loop (no collisions, no noise) takes from ``e0`` into Ω."""
     from segsets.mpc import FiniteTimeMPC
 
     mpc = FiniteTimeMPC(system, sets.Omega, sets.phi, Q, R, int(N), cost=cost)
-    run = nominal_run(mpc, e0, omega=sets.Omega, theta1=sets.theta1,
-                      max_steps=max(400, 4 * (min_steps or 0)))
+    run = nominal_run(
+        mpc, e0, omega=sets.Omega, theta1=sets.theta1, max_steps=max(400, 4 * (min_steps or 0))
+    )
     return run.tau
 
 
 def certificate_record(cert: BoundCertificate, tau_observed: int | None) -> dict:
     """The JSON-ready fields of ``segsets certify`` (and of a campaign's certify cell)."""
+
     def frac(x: Fraction | None) -> float | None:
         return None if x is None else float(x)
 

@@ -166,8 +166,12 @@ def _seed(v: Any) -> int:
     return int(v)
 
 
-def resolve_horizon(formation: Formation, horizon: int | str | None = None, *,
-                    sets: dict[int, DesiredSets] | None = None) -> tuple[int, str]:
+def resolve_horizon(
+    formation: Formation,
+    horizon: int | str | None = None,
+    *,
+    sets: dict[int, DesiredSets] | None = None,
+) -> tuple[int, str]:
     """The horizon a calibration (or AMS run) uses, and where it comes from.
 
     Parameters
@@ -198,10 +202,12 @@ def resolve_horizon(formation: Formation, horizon: int | str | None = None, *,
     if horizon == "auto":
         return ah.horizon, "auto (smallest horizon with every start in Θ_N)"
     if ah.outside:
-        return ah.horizon, (f"auto: the file's N = {formation.horizon} leaves robot(s) "
-                            f"{list(ah.outside)} outside Θ_N (infeasible as printed); the "
-                            f"closest faithful variant is the smallest feasible N = "
-                            f"{ah.horizon}")
+        return ah.horizon, (
+            f"auto: the file's N = {formation.horizon} leaves robot(s) "
+            f"{list(ah.outside)} outside Θ_N (infeasible as printed); the "
+            f"closest faithful variant is the smallest feasible N = "
+            f"{ah.horizon}"
+        )
     return formation.horizon, "file"
 
 
@@ -231,8 +237,9 @@ def varied_start(formation: Formation, displacement: FloatArray) -> Formation:
     D = np.asarray(displacement, dtype=float)
     n, dim = len(formation.robots), formation.system.n
     if D.shape != (n, dim) or not np.all(np.isfinite(D)):
-        raise ParameterError(f"displacement: expected finite values of shape ({n}, {dim}), "
-                             f"got shape {D.shape}")
+        raise ParameterError(
+            f"displacement: expected finite values of shape ({n}, {dim}), got shape {D.shape}"
+        )
     x0 = {rb.id: rb.x0 + D[i] for i, rb in enumerate(formation.robots)}
     goals = {g: np.asarray(gr.goal, dtype=float) for g, gr in enumerate(formation.groups)}
     robots = []
@@ -242,8 +249,13 @@ def varied_start(formation: Formation, displacement: FloatArray) -> Formation:
     return replace(formation, robots=tuple(robots))
 
 
-def _draw_start(formation: Formation, rng: np.random.Generator, spread: float, N: int,
-                sets: dict[int, DesiredSets]) -> tuple[Formation, int]:
+def _draw_start(
+    formation: Formation,
+    rng: np.random.Generator,
+    spread: float,
+    N: int,
+    sets: dict[int, DesiredSets],
+) -> tuple[Formation, int]:
     """A varied start with every robot in Θ_N (rejection sampling); also the draws rejected."""
     n, dim = len(formation.robots), formation.system.n
     E = formation.system.E
@@ -262,9 +274,11 @@ def _draw_start(formation: Formation, rng: np.random.Generator, spread: float, N
                 break
         if ok:
             return fm, tries
-    raise InfeasibleError(f"no varied start with every robot in Θ_{N} after {MAX_REDRAWS} "
-                          f"draws (spread {spread:g}); use a smaller spread or a larger "
-                          f"horizon")
+    raise InfeasibleError(
+        f"no varied start with every robot in Θ_{N} after {MAX_REDRAWS} "
+        f"draws (spread {spread:g}); use a smaller spread or a larger "
+        f"horizon"
+    )
 
 
 # ----------------------------------------------------------------------- the runs
@@ -302,21 +316,30 @@ def _one_run(spec: _RunSpec) -> _RunOut:
         fm, rejected = _draw_start(spec.formation, rng, spec.spread, spec.horizon, spec.sets)
         redraws += rejected
         try:
-            res = simulate(fm, steps=spec.steps, collision=spec.collision,
-                           noise_std=spec.noise_std, rng=rng, trigger=AlwaysMeasured(),
-                           horizon=spec.horizon, sets=spec.sets)
+            res = simulate(
+                fm,
+                steps=spec.steps,
+                collision=spec.collision,
+                noise_std=spec.noise_std,
+                rng=rng,
+                trigger=AlwaysMeasured(),
+                horizon=spec.horizon,
+                sets=spec.sets,
+            )
         except InfeasibleError:  # the noisy first measurement left Θ_N: redraw the start
             redraws += 1
             continue
         dev = np.asarray(res.deviation[1:], dtype=float)
-        return _RunOut(spec.index, dev, np.array([rb.x0 for rb in fm.robots]), redraws,
-                       res.n_fallbacks)
-    raise InfeasibleError(f"run {spec.index}: every noisy first measurement left Θ_N after "
-                          f"{MAX_REDRAWS} redraws; lower noise_std or raise the horizon")
+        return _RunOut(
+            spec.index, dev, np.array([rb.x0 for rb in fm.robots]), redraws, res.n_fallbacks
+        )
+    raise InfeasibleError(
+        f"run {spec.index}: every noisy first measurement left Θ_N after "
+        f"{MAX_REDRAWS} redraws; lower noise_std or raise the horizon"
+    )
 
 
-def _warm_up(formation: Formation, N: int, sets: dict[int, DesiredSets],
-             collision: bool) -> None:
+def _warm_up(formation: Formation, N: int, sets: dict[int, DesiredSets], collision: bool) -> None:
     """Compile the controllers in this process before forking workers (they inherit them).
 
     Building a controller with collision slots costs seconds (segsets.sim's cache); with
@@ -397,15 +420,23 @@ class DeviationData:
         """JSON object describing the data set (stored in ``AMSBounds.provenance``)."""
         return {
             "generator": "segsets.calibrate.nominal_deviations",
-            "scenario": self.scenario, "source": self.source,
-            "robot_ids": list(self.robot_ids), "noise_std": self.noise_std,
-            "horizon": self.horizon, "horizon_source": self.horizon_source,
-            "runs": self.n_runs, "steps": self.steps,
-            "deviations_per_robot": self.n_samples, "start_spread": self.spread,
-            "collision": self.collision, "perturbations": "none", "trigger": "AlwaysMeasured",
+            "scenario": self.scenario,
+            "source": self.source,
+            "robot_ids": list(self.robot_ids),
+            "noise_std": self.noise_std,
+            "horizon": self.horizon,
+            "horizon_source": self.horizon_source,
+            "runs": self.n_runs,
+            "steps": self.steps,
+            "deviations_per_robot": self.n_samples,
+            "start_spread": self.spread,
+            "collision": self.collision,
+            "perturbations": "none",
+            "trigger": "AlwaysMeasured",
             "seed": self.seed,
             "run_seeds": f"SeedSequence({self.seed}, spawn_key=(r,)) for r = 0..{self.n_runs - 1}",
-            "start_redraws": self.redraws, "fallback_steps": self.fallbacks,
+            "start_redraws": self.redraws,
+            "fallback_steps": self.fallbacks,
         }
 
     def bounds(self, gamma: float = 0.01, window: int = 3, *, notes: str = "") -> AMSBounds:
@@ -417,20 +448,34 @@ class DeviationData:
             Bad w or runs shorter than ``window`` (DimensionError), bad γ
             (ParameterError), as the ams function.
         """
-        return calibrate_from_deviations(list(self.series), gamma, window, seed=self.seed,
-                                         notes=notes, provenance=self.provenance())
+        return calibrate_from_deviations(
+            list(self.series),
+            gamma,
+            window,
+            seed=self.seed,
+            notes=notes,
+            provenance=self.provenance(),
+        )
 
 
 def _default(value: Any, full: int, fast: int) -> int:
     return (fast if fast_mode() else full) if value is None else value
 
 
-def nominal_deviations(formation: Formation, *, runs: int | None = None,
-                       noise_std: float = DEFAULT_NOISE_STD, seed: int = 0,
-                       horizon: int | str | None = None, steps: int | None = None,
-                       spread: float = DEFAULT_START_SPREAD, collision: bool = True,
-                       progress: bool = False, workers: int | None = None,
-                       sets: dict[int, DesiredSets] | None = None) -> DeviationData:
+def nominal_deviations(
+    formation: Formation,
+    *,
+    runs: int | None = None,
+    noise_std: float = DEFAULT_NOISE_STD,
+    seed: int = 0,
+    horizon: int | str | None = None,
+    steps: int | None = None,
+    spread: float = DEFAULT_START_SPREAD,
+    collision: bool = True,
+    progress: bool = False,
+    workers: int | None = None,
+    sets: dict[int, DesiredSets] | None = None,
+) -> DeviationData:
     """Generate the nominal deviation data set (see the module docstring).
 
     Parameters
@@ -474,15 +519,21 @@ def nominal_deviations(formation: Formation, *, runs: int | None = None,
 
     if not isinstance(formation, Formation):
         raise ParameterError(f"formation: expected a Formation, got {type(formation).__name__}")
-    n_runs = check_count("runs", _pos_int("runs", _default(runs, DEFAULT_RUNS, FAST_RUNS)),
-                         MAX_RUNS, "each run is a whole closed loop; see segsets.limits")
+    n_runs = check_count(
+        "runs",
+        _pos_int("runs", _default(runs, DEFAULT_RUNS, FAST_RUNS)),
+        MAX_RUNS,
+        "each run is a whole closed loop; see segsets.limits",
+    )
     T = _pos_int("steps", _default(steps, DEFAULT_STEPS, FAST_STEPS))
     if T < 2:
         raise ParameterError(f"steps: expected at least 2 (deviations start at k = 1), got {T}")
     sigma = _nonneg_float("noise_std", noise_std)
     if sigma == 0:
-        raise ParameterError("noise_std: expected > 0; without measurement noise every nominal "
-                             "deviation is 0 and no Chernoff threshold exists")
+        raise ParameterError(
+            "noise_std: expected > 0; without measurement noise every nominal "
+            "deviation is 0 and no Chernoff threshold exists"
+        )
     sp = _nonneg_float("spread", spread)
     s0 = _seed(seed)
     S = formation_sets(formation) if sets is None else sets
@@ -491,13 +542,13 @@ def nominal_deviations(formation: Formation, *, runs: int | None = None,
         nw = max(1, min(2, os.cpu_count() or 1, n_runs))
     else:
         nw = _pos_int("workers", workers)
-    specs = [_RunSpec(formation, S, r, s0, sigma, N, sp, T, bool(collision))
-             for r in range(n_runs)]
+    specs = [_RunSpec(formation, S, r, s0, sigma, N, sp, T, bool(collision)) for r in range(n_runs)]
     outs: list[_RunOut | None] = [None] * n_runs
     from segsets._progress import progress as _progress
 
-    bar = _progress(total=n_runs, desc=f"calibrate {formation.name}", unit="run",
-                    enabled=bool(progress))
+    bar = _progress(
+        total=n_runs, desc=f"calibrate {formation.name}", unit="run", enabled=bool(progress)
+    )
     with bar:
         if nw == 1:
             for sp_ in specs:
@@ -520,18 +571,38 @@ def nominal_deviations(formation: Formation, *, runs: int | None = None,
     return DeviationData(
         series=tuple(o.deviations for o in done),
         starts=np.stack([o.start for o in done]),
-        robot_ids=tuple(rb.id for rb in formation.robots), scenario=formation.name,
-        source=formation.source, noise_std=sigma, spread=sp, horizon=N, horizon_source=source,
-        steps=T, collision=bool(collision), seed=s0,
-        redraws=sum(o.redraws for o in done), fallbacks=sum(o.fallbacks for o in done))
+        robot_ids=tuple(rb.id for rb in formation.robots),
+        scenario=formation.name,
+        source=formation.source,
+        noise_std=sigma,
+        spread=sp,
+        horizon=N,
+        horizon_source=source,
+        steps=T,
+        collision=bool(collision),
+        seed=s0,
+        redraws=sum(o.redraws for o in done),
+        fallbacks=sum(o.fallbacks for o in done),
+    )
 
 
-def calibrate(formation: Formation, *, gamma: float = 0.01, window: int = 3,
-              runs: int | None = None, noise_std: float = DEFAULT_NOISE_STD, seed: int = 0,
-              horizon: int | str | None = None, progress: bool = False,
-              workers: int | None = None, steps: int | None = None,
-              spread: float = DEFAULT_START_SPREAD, collision: bool = True,
-              sets: dict[int, DesiredSets] | None = None, notes: str = "") -> AMSBounds:
+def calibrate(
+    formation: Formation,
+    *,
+    gamma: float = 0.01,
+    window: int = 3,
+    runs: int | None = None,
+    noise_std: float = DEFAULT_NOISE_STD,
+    seed: int = 0,
+    horizon: int | str | None = None,
+    progress: bool = False,
+    workers: int | None = None,
+    steps: int | None = None,
+    spread: float = DEFAULT_START_SPREAD,
+    collision: bool = True,
+    sets: dict[int, DesiredSets] | None = None,
+    notes: str = "",
+) -> AMSBounds:
     """Calibrate every AMS trigger of ``formation`` from nominal simulations.
 
     :func:`nominal_deviations` then :meth:`DeviationData.bounds`; the returned bounds carry
@@ -568,9 +639,19 @@ def calibrate(formation: Formation, *, gamma: float = 0.01, window: int = 3,
 
     _check_gamma(gamma)  # refuse before spending minutes on simulations
     _check_window_length(window)
-    data = nominal_deviations(formation, runs=runs, noise_std=noise_std, seed=seed,
-                              horizon=horizon, steps=steps, spread=spread, collision=collision,
-                              progress=progress, workers=workers, sets=sets)
+    data = nominal_deviations(
+        formation,
+        runs=runs,
+        noise_std=noise_std,
+        seed=seed,
+        horizon=horizon,
+        steps=steps,
+        spread=spread,
+        collision=collision,
+        progress=progress,
+        workers=workers,
+        sets=sets,
+    )
     return data.bounds(gamma, window, notes=notes)
 
 
@@ -596,9 +677,12 @@ def check_bounds_match(bounds: AMSBounds, robot_ids: Sequence[int]) -> None:
     """
     ids = [int(i) for i in robot_ids]
     if bounds.n_robots != len(ids):
-        raise ParameterError(f"bounds: calibrated for {bounds.n_robots} robot(s), the scenario "
-                             f"has {len(ids)} (ids {ids})")
+        raise ParameterError(
+            f"bounds: calibrated for {bounds.n_robots} robot(s), the scenario "
+            f"has {len(ids)} (ids {ids})"
+        )
     rec = bounds.provenance.get("robot_ids")
     if rec is not None and [int(i) for i in rec] != ids:
-        raise ParameterError(f"bounds: calibrated for robots {list(rec)}, the scenario has "
-                             f"robots {ids}")
+        raise ParameterError(
+            f"bounds: calibrated for robots {list(rec)}, the scenario has robots {ids}"
+        )

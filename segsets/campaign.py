@@ -234,8 +234,10 @@ def _float_form(where: str, raw: Any) -> tuple[int, Callable[[], tuple[float, ..
     """
     if isinstance(raw, dict):
         if len(raw) != 1 or next(iter(raw)) not in ("linspace", "geomspace"):
-            raise CampaignError(f"{where}: expected a number, a list, {{linspace = [lo, hi, n]}} "
-                                f"or {{geomspace = [lo, hi, n]}}, got {raw!r}")
+            raise CampaignError(
+                f"{where}: expected a number, a list, {{linspace = [lo, hi, n]}} "
+                f"or {{geomspace = [lo, hi, n]}}, got {raw!r}"
+            )
         how, spec = next(iter(raw.items()))
         lo, hi, n = _span(f"{where}.{how}", spec, count=True)
         if how == "geomspace":
@@ -256,10 +258,15 @@ def _float_axis(where: str, raw: Any) -> tuple[float, ...]:
 def _int_form(where: str, raw: Any) -> tuple[int, Callable[[], tuple[int, ...]]]:
     """Check the form of an integer axis; return its number of values and how to make them."""
     if isinstance(raw, dict):
-        if set(raw) != {"range"} or not isinstance(raw["range"], list) \
-                or len(raw["range"]) not in (2, 3):
-            raise CampaignError(f"{where}: expected an integer, a list, or "
-                                f"{{range = [lo, hi]}} / {{range = [lo, hi, step]}}, got {raw!r}")
+        if (
+            set(raw) != {"range"}
+            or not isinstance(raw["range"], list)
+            or len(raw["range"]) not in (2, 3)
+        ):
+            raise CampaignError(
+                f"{where}: expected an integer, a list, or "
+                f"{{range = [lo, hi]}} / {{range = [lo, hi, step]}}, got {raw!r}"
+            )
         r = [_int(f"{where}.range", v) for v in raw["range"]]
         step = r[2] if len(r) == 3 else 1
         if step < 1:
@@ -332,14 +339,15 @@ def register_axis(axis: Axis, *, replace: bool = False) -> Axis:
 
 
 for _ax in (
-    Axis("rho", _float_axis, _positive, lambda fm, rb: fm.rho, "half-width ρ of Ω̃_e",
-         _float_count),
+    Axis("rho", _float_axis, _positive, lambda fm, rb: fm.rho, "half-width ρ of Ω̃_e", _float_count),
     Axis("lam", _float_axis, _lam, lambda fm, rb: fm.lam, "λ of the λ-CIS", _float_count),
     Axis("horizon", _int_axis, _horizon, lambda fm, rb: fm.horizon, "horizon N", _int_count),
-    Axis("q_scale", _float_axis, _positive, lambda fm, rb: 1.0, "Q = q_scale · Q_robot",
-         _float_count),
-    Axis("r_scale", _float_axis, _positive, lambda fm, rb: 1.0, "R = r_scale · R_robot",
-         _float_count),
+    Axis(
+        "q_scale", _float_axis, _positive, lambda fm, rb: 1.0, "Q = q_scale · Q_robot", _float_count
+    ),
+    Axis(
+        "r_scale", _float_axis, _positive, lambda fm, rb: 1.0, "R = r_scale · R_robot", _float_count
+    ),
 ):
     register_axis(_ax)
 del _ax
@@ -464,8 +472,13 @@ def _desired(text: str, source: str, e_s: tuple[float, ...], rho: float, lam: fl
 def _robot_setup(ctx: CellContext, p: Mapping[str, Any]) -> tuple[Any, Any, Any]:
     fm = _formation(ctx.formation_text, ctx.formation_source)
     rb = fm.robot(ctx.robot)
-    ds = _desired(ctx.formation_text, ctx.formation_source, tuple(float(v) for v in rb.e_s),
-                  float(p["rho"]), float(p["lam"]))
+    ds = _desired(
+        ctx.formation_text,
+        ctx.formation_source,
+        tuple(float(v) for v in rb.e_s),
+        float(p["rho"]),
+        float(p["lam"]),
+    )
     return fm, rb, ds
 
 
@@ -485,8 +498,7 @@ def certify_cell(ctx: CellContext, p: Mapping[str, Any]) -> dict[str, Any]:
     cert = certify(fm.system, ds, Q, R, N, e0, cost=fm.cost)
     tau_obs = None
     if ctx.option("observe") and cert.in_feasible_set:
-        tau_obs = observed_tau(fm.system, ds, Q, R, N, e0, cost=fm.cost,
-                               min_steps=cert.min_steps)
+        tau_obs = observed_tau(fm.system, ds, Q, R, N, e0, cost=fm.cost, min_steps=cert.min_steps)
     rec = certificate_record(cert, tau_obs)
     for name, key in ((THEOREM1, "tau_theorem1"), (LADDER, "tau_ladder")):
         b = cert.tau_bounds.get(name, {})
@@ -507,32 +519,64 @@ def nominal_cell(ctx: CellContext, p: Mapping[str, Any]) -> dict[str, Any]:
         steps: int | None = min_steps(fm.system, ds.Omega, e0, 400).steps
     except InfeasibleError:
         steps = None
-    out: dict[str, Any] = {"in_feasible_set": steps is not None and steps <= N,
-                           "min_steps": steps, "tau_observed": None, "t_theta1": None,
-                           "V0": None, "steps_run": 0, "final_status": None, "e_final": None}
+    out: dict[str, Any] = {
+        "in_feasible_set": steps is not None and steps <= N,
+        "min_steps": steps,
+        "tau_observed": None,
+        "t_theta1": None,
+        "V0": None,
+        "steps_run": 0,
+        "final_status": None,
+        "e_final": None,
+    }
     if not out["in_feasible_set"]:
         return out
     mpc = FiniteTimeMPC(fm.system, ds.Omega, ds.phi, Q, R, N, cost=fm.cost)
-    run = nominal_run(mpc, e0, omega=ds.Omega, theta1=ds.theta1,
-                      max_steps=max(int(ctx.option("max_steps")), 4 * (steps or 0)),
-                      extra=int(ctx.option("extra")))
-    out.update(tau_observed=run.tau, t_theta1=run.t_theta1,
-               V0=float(run.values[0]) if len(run.values) else None,
-               steps_run=len(run.errors) - 1,
-               final_status=run.statuses[-1] if run.statuses else None,
-               e_final=run.errors[-1].tolist())
+    run = nominal_run(
+        mpc,
+        e0,
+        omega=ds.Omega,
+        theta1=ds.theta1,
+        max_steps=max(int(ctx.option("max_steps")), 4 * (steps or 0)),
+        extra=int(ctx.option("extra")),
+    )
+    out.update(
+        tau_observed=run.tau,
+        t_theta1=run.t_theta1,
+        V0=float(run.values[0]) if len(run.values) else None,
+        steps_run=len(run.errors) - 1,
+        final_status=run.statuses[-1] if run.statuses else None,
+        e_final=run.errors[-1].tolist(),
+    )
     return out
 
 
-register_cell_kind(CellKind(
-    "certify", certify_cell, options=(("observe", True),),
-    heatmap_fields=("tau_certified", "tau_ladder", "tau_theorem1", "min_steps", "tau_observed",
-                    "tau_paper", "V0"),
-    description="segsets.bound.certify of one robot (+ the observed τ of its nominal loop)"))
-register_cell_kind(CellKind(
-    "nominal", nominal_cell, options=(("max_steps", 400), ("extra", 2)),
-    heatmap_fields=("tau_observed", "min_steps", "t_theta1", "V0"),
-    description="segsets.bound.nominal_run of one robot: τ observed"))
+register_cell_kind(
+    CellKind(
+        "certify",
+        certify_cell,
+        options=(("observe", True),),
+        heatmap_fields=(
+            "tau_certified",
+            "tau_ladder",
+            "tau_theorem1",
+            "min_steps",
+            "tau_observed",
+            "tau_paper",
+            "V0",
+        ),
+        description="segsets.bound.certify of one robot (+ the observed τ of its nominal loop)",
+    )
+)
+register_cell_kind(
+    CellKind(
+        "nominal",
+        nominal_cell,
+        options=(("max_steps", 400), ("extra", 2)),
+        heatmap_fields=("tau_observed", "min_steps", "t_theta1", "V0"),
+        description="segsets.bound.nominal_run of one robot: τ observed",
+    )
+)
 
 
 # ------------------------------------------------------------------------------ spec
@@ -679,8 +723,7 @@ class CampaignSpec:
 
     @property
     def context(self) -> CellContext:
-        return CellContext(self.formation_text, str(self.formation_path), self.robot,
-                           self.options)
+        return CellContext(self.formation_text, str(self.formation_path), self.robot, self.options)
 
     @functools.cached_property
     def _cells(self) -> _Cells:
@@ -725,8 +768,7 @@ def _check_cell_limit(cell_limit: Any) -> int | None:
     if cell_limit is None:
         return None
     if isinstance(cell_limit, bool) or not isinstance(cell_limit, int) or cell_limit < 1:
-        raise CampaignError(f"cell_limit: expected a positive integer or None, got "
-                            f"{cell_limit!r}")
+        raise CampaignError(f"cell_limit: expected a positive integer or None, got {cell_limit!r}")
     return int(cell_limit)
 
 
@@ -745,12 +787,21 @@ def load_spec(path: str | Path, *, cell_limit: int | None = MAX_CELLS) -> Campai
 
     limit = _check_cell_limit(cell_limit)
     p = Path(path)
-    return parse_spec(read_toml(p, CampaignError, "campaign spec"), base_dir=p.parent,
-                      source=str(p), cell_limit=limit)
+    return parse_spec(
+        read_toml(p, CampaignError, "campaign spec"),
+        base_dir=p.parent,
+        source=str(p),
+        cell_limit=limit,
+    )
 
 
-def parse_spec(data: Mapping[str, Any], *, base_dir: str | Path = ".",
-               source: str = "<spec>", cell_limit: int | None = MAX_CELLS) -> CampaignSpec:
+def parse_spec(
+    data: Mapping[str, Any],
+    *,
+    base_dir: str | Path = ".",
+    source: str = "<spec>",
+    cell_limit: int | None = MAX_CELLS,
+) -> CampaignSpec:
     """Validate a parsed campaign spec (a dict as from :mod:`tomllib`; see the module docstring).
 
     ``campaign.formation`` is resolved relative to ``base_dir``. A spec of more than
@@ -765,26 +816,31 @@ def parse_spec(data: Mapping[str, Any], *, base_dir: str | Path = ".",
         raise CampaignError(f"{src}: expected a TOML document")
     unknown = set(data) - _SPEC_TOP
     if unknown:
-        raise CampaignError(f"{src}: unknown table(s) {sorted(unknown)}; allowed: "
-                            f"{sorted(_SPEC_TOP)}")
+        raise CampaignError(
+            f"{src}: unknown table(s) {sorted(unknown)}; allowed: {sorted(_SPEC_TOP)}"
+        )
     camp = data.get("campaign")
     if not isinstance(camp, Mapping):
         raise CampaignError(f"{src}: missing table [campaign]")
     unknown = set(camp) - _CAMPAIGN_KEYS
     if unknown:
-        raise CampaignError(f"{src}: [campaign] has unknown key(s) {sorted(unknown)}; allowed: "
-                            f"{sorted(_CAMPAIGN_KEYS)}")
+        raise CampaignError(
+            f"{src}: [campaign] has unknown key(s) {sorted(unknown)}; allowed: "
+            f"{sorted(_CAMPAIGN_KEYS)}"
+        )
     for key in ("formation", "kind"):
         if key not in camp:
             raise CampaignError(f"{src}: [campaign] is missing key '{key}'")
     kind_name = camp["kind"]
     if kind_name not in _KINDS:
-        raise CampaignError(f"{src}: campaign.kind: unknown kind {kind_name!r}; known: "
-                            f"{sorted(_KINDS)}")
+        raise CampaignError(
+            f"{src}: campaign.kind: unknown kind {kind_name!r}; known: {sorted(_KINDS)}"
+        )
     kind = _KINDS[kind_name]
     if not isinstance(camp["formation"], str):
-        raise CampaignError(f"{src}: campaign.formation: expected a path, got "
-                            f"{camp['formation']!r}")
+        raise CampaignError(
+            f"{src}: campaign.formation: expected a path, got {camp['formation']!r}"
+        )
     fpath = Path(base_dir) / camp["formation"]
     try:
         fm = load_formation(fpath)
@@ -804,8 +860,9 @@ def parse_spec(data: Mapping[str, Any], *, base_dir: str | Path = ".",
         robot = _int(f"{src}: campaign.robot", camp["robot"])
         ids = [r.id for r in fm.robots]
         if robot not in ids:
-            raise CampaignError(f"{src}: campaign.robot: unknown robot id {robot}; the formation "
-                                f"{fpath} has {ids}")
+            raise CampaignError(
+                f"{src}: campaign.robot: unknown robot id {robot}; the formation {fpath} has {ids}"
+            )
         rb = fm.robot(robot)
 
     # options
@@ -815,13 +872,16 @@ def parse_spec(data: Mapping[str, Any], *, base_dir: str | Path = ".",
     defaults = dict(kind.options)
     unknown = set(opts_raw) - set(defaults)
     if unknown:
-        raise CampaignError(f"{src}: [options] has unknown key(s) {sorted(unknown)} for kind "
-                            f"{kind_name!r}; allowed: {sorted(defaults)}")
+        raise CampaignError(
+            f"{src}: [options] has unknown key(s) {sorted(unknown)} for kind "
+            f"{kind_name!r}; allowed: {sorted(defaults)}"
+        )
     opts = dict(defaults)
     for k, v in opts_raw.items():
         if type(v) is not type(defaults[k]):
-            raise CampaignError(f"{src}: options.{k}: expected a {type(defaults[k]).__name__}, "
-                                f"got {v!r}")
+            raise CampaignError(
+                f"{src}: options.{k}: expected a {type(defaults[k]).__name__}, got {v!r}"
+            )
         opts[k] = v
     options = tuple(sorted(opts.items()))
 
@@ -831,11 +891,12 @@ def parse_spec(data: Mapping[str, Any], *, base_dir: str | Path = ".",
         raise CampaignError(f"{src}: [axes] must be a table")
     for a in axes_raw:
         if a != "e0" and a not in _AXES:
-            raise CampaignError(f"{src}: axes: unknown axis {a!r}; known: "
-                                f"{sorted(['e0', *_AXES])}")
+            raise CampaignError(f"{src}: axes: unknown axis {a!r}; known: {sorted(['e0', *_AXES])}")
         if a not in kind.axes:
-            raise CampaignError(f"{src}: axes.{a}: kind {kind_name!r} takes no axis {a!r}; it "
-                                f"takes {list(kind.axes)}")
+            raise CampaignError(
+                f"{src}: axes.{a}: kind {kind_name!r} takes no axis {a!r}; it "
+                f"takes {list(kind.axes)}"
+            )
     made: dict[str, tuple] = {}
     counts: list[tuple[str, int]] = []
     for a in (n for n in _AXES if n in kind.axes):
@@ -866,11 +927,16 @@ def parse_spec(data: Mapping[str, Any], *, base_dir: str | Path = ".",
     if cell_limit is not None and total > cell_limit:
         parts = " × ".join(
             f"{e0.describe['x'][2]} × {e0.describe['y'][2]} e0 grid"
-            if name == "e0" and e0 is not None and e0.mode == "grid" else f"{n} {name}"
-            for name, n in counts if n > 1)
-        raise CampaignError(f"{src}: {total:,} cells ({parts}) exceed the cell limit of "
-                            f"{cell_limit:,}; refused before making any (raise the limit with "
-                            f"--cell-limit, or cell_limit= in Python)")
+            if name == "e0" and e0 is not None and e0.mode == "grid"
+            else f"{n} {name}"
+            for name, n in counts
+            if n > 1
+        )
+        raise CampaignError(
+            f"{src}: {total:,} cells ({parts}) exceed the cell limit of "
+            f"{cell_limit:,}; refused before making any (raise the limit with "
+            f"--cell-limit, or cell_limit= in Python)"
+        )
 
     axes: list[tuple[str, tuple]] = []
     for a in (n for n in _AXES if n in kind.axes):
@@ -894,9 +960,11 @@ def parse_spec(data: Mapping[str, Any], *, base_dir: str | Path = ".",
             probe = [(x, y) for x in (xs[0], xs[-1]) for y in (ys[0], ys[-1])]
             for w, v in (("x", xs), ("y", ys)):
                 if any(a >= b for a, b in itertools.pairwise(v)):
-                    raise CampaignError(f"{src}: axes.e0.grid.{w}: {len(v)} points in "
-                                        f"[{v[0]!r}, {v[-1]!r}] are not distinct in floating "
-                                        f"point (each cell once)")
+                    raise CampaignError(
+                        f"{src}: axes.e0.grid.{w}: {len(v)} points in "
+                        f"[{v[0]!r}, {v[-1]!r}] are not distinct in floating "
+                        f"point (each cell once)"
+                    )
         else:
             probe = list(points)
             if len(set(points)) != len(points):
@@ -904,13 +972,16 @@ def parse_spec(data: Mapping[str, Any], *, base_dir: str | Path = ".",
         inside = E.contains(np.array(probe))
         if not np.all(inside):
             j = int(np.argmin(inside))
-            raise CampaignError(f"{src}: axes.e0: cell e0 = {list(probe[j])} lies outside the "
-                                f"error set E (half-widths {fm.e_max.tolist()})")
+            raise CampaignError(
+                f"{src}: axes.e0: cell e0 = {list(probe[j])} lies outside the "
+                f"error set E (half-widths {fm.e_max.tolist()})"
+            )
 
     hm = camp.get("heatmap")
     if hm is not None and hm not in kind.heatmap_fields:
-        raise CampaignError(f"{src}: campaign.heatmap: expected one of "
-                            f"{list(kind.heatmap_fields)}, got {hm!r}")
+        raise CampaignError(
+            f"{src}: campaign.heatmap: expected one of {list(kind.heatmap_fields)}, got {hm!r}"
+        )
     if hm is None and kind.heatmap_fields:
         hm = kind.heatmap_fields[0]
 
@@ -924,8 +995,24 @@ def parse_spec(data: Mapping[str, Any], *, base_dir: str | Path = ".",
     }
     spec_hash, e0_sha = _spec_hash(normalised, points)
     normalised["e0"] = {**e0_desc, "sha256": e0_sha}
-    return CampaignSpec(name, src, fpath, ftext, fm, kind_name, robot, seed, options,
-                        tuple(axes), mode, points, grid, hm, spec_hash, normalised)
+    return CampaignSpec(
+        name,
+        src,
+        fpath,
+        ftext,
+        fm,
+        kind_name,
+        robot,
+        seed,
+        options,
+        tuple(axes),
+        mode,
+        points,
+        grid,
+        hm,
+        spec_hash,
+        normalised,
+    )
 
 
 @dataclass(frozen=True)
@@ -949,9 +1036,11 @@ def _e0_form(where: str, raw: Any, seed: int) -> _E0Form:
         return _E0Form("points", 1, lambda: (pts, None), {})
     forms = ("grid", "sample", "points")
     if not isinstance(raw, Mapping) or len(raw) != 1 or next(iter(raw)) not in forms:
-        raise CampaignError(f"{where}: expected [x, y], {{grid = {{x = [lo, hi, n], y = [lo, hi, "
-                            f"n]}}}}, {{sample = {{x = [lo, hi], y = [lo, hi], n = ..}}}} or "
-                            f"{{points = [[x, y], ..]}}, got {raw!r}")
+        raise CampaignError(
+            f"{where}: expected [x, y], {{grid = {{x = [lo, hi, n], y = [lo, hi, "
+            f"n]}}}}, {{sample = {{x = [lo, hi], y = [lo, hi], n = ..}}}} or "
+            f"{{points = [[x, y], ..]}}, got {raw!r}"
+        )
     how, body = next(iter(raw.items()))
     w = f"{where}.{how}"
     if how == "points":
@@ -963,8 +1052,7 @@ def _e0_form(where: str, raw: Any, seed: int) -> _E0Form:
         raise CampaignError(f"{w}: expected a table, got {body!r}")
     keys = {"x", "y"} if how == "grid" else {"x", "y", "n"}
     if set(body) != keys:
-        raise CampaignError(f"{w}: expected exactly the keys {sorted(keys)}, got "
-                            f"{sorted(body)}")
+        raise CampaignError(f"{w}: expected exactly the keys {sorted(keys)}, got {sorted(body)}")
     if how == "grid":
         xl, xh, nx = _span(f"{w}.x", body["x"], count=True)
         yl, yh, ny = _span(f"{w}.y", body["y"], count=True)
@@ -989,16 +1077,18 @@ def _e0_form(where: str, raw: Any, seed: int) -> _E0Form:
 
 
 def _canonical(obj: Any) -> str:
-    return json.dumps(obj, sort_keys=True, separators=(",", ":"), ensure_ascii=True,
-                      allow_nan=False, default=str)
+    return json.dumps(
+        obj, sort_keys=True, separators=(",", ":"), ensure_ascii=True, allow_nan=False, default=str
+    )
 
 
 def _sha256(text: str) -> str:
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
-def _spec_hash(normalised: Mapping[str, Any], points: Sequence[tuple[float, float]],
-               *, chunk: int = 4096) -> tuple[str, str]:
+def _spec_hash(
+    normalised: Mapping[str, Any], points: Sequence[tuple[float, float]], *, chunk: int = 4096
+) -> tuple[str, str]:
     """The spec hash, and the hash of the e0 list, streamed over the points.
 
     The spec hash is ``_sha256(_canonical({**normalised, "e0": [list(p) for p in points]}))``,
@@ -1061,8 +1151,12 @@ def _worker_name() -> str:
     return "local"
 
 
-def _execute(run: Callable[[CellContext, Mapping[str, Any]], dict[str, Any]],
-             ctx: CellContext, index: int, params: Mapping[str, Any]) -> dict[str, Any]:
+def _execute(
+    run: Callable[[CellContext, Mapping[str, Any]], dict[str, Any]],
+    ctx: CellContext,
+    index: int,
+    params: Mapping[str, Any],
+) -> dict[str, Any]:
     """The task: run one cell and return its record. Never raises for the cell's own errors."""
     t0 = time.perf_counter()
     result: Any = None
@@ -1077,9 +1171,19 @@ def _execute(run: Callable[[CellContext, Mapping[str, Any]], dict[str, Any]],
         if not isinstance(exc, SegsetsError):
             error["traceback"] = traceback.format_exc(limit=-4).splitlines()[-6:]
     duration = time.perf_counter() - t0
-    return {"type": "cell", "cell": int(index), "status": status, "params": _jsonable(params),
-            "result": result, "error": error, "duration": duration, "worker": _worker_name(),
-            "host": socket.gethostname(), "pid": os.getpid(), "finished": time.time()}
+    return {
+        "type": "cell",
+        "cell": int(index),
+        "status": status,
+        "params": _jsonable(params),
+        "result": result,
+        "error": error,
+        "duration": duration,
+        "worker": _worker_name(),
+        "host": socket.gethostname(),
+        "pid": os.getpid(),
+        "finished": time.time(),
+    }
 
 
 def run_cell(spec: CampaignSpec, cell: Cell | int) -> dict[str, Any]:
@@ -1133,22 +1237,32 @@ def _read_store(path: Path, spec: CampaignSpec) -> _StoreContents:
             if i == len(lines) - 1 and not tail:
                 torn = True  # a last line cut short by a crash (its newline written)
                 break
-            raise StoreError(f"{path}: line {i + 1} is corrupt (not a JSON object); only a "
-                             f"torn last line can be recovered") from None
+            raise StoreError(
+                f"{path}: line {i + 1} is corrupt (not a JSON object); only a "
+                f"torn last line can be recovered"
+            ) from None
         pos += len(raw) + 1
         if i == 0:
             if rec.get("type") != "header" or rec.get("spec_hash") != spec.spec_hash:
-                raise StoreError(f"{path}: not the store of this spec (header spec_hash "
-                                 f"{str(rec.get('spec_hash'))[:16]}, spec {spec.spec_hash[:16]})")
+                raise StoreError(
+                    f"{path}: not the store of this spec (header spec_hash "
+                    f"{str(rec.get('spec_hash'))[:16]}, spec {spec.spec_hash[:16]})"
+                )
             header = rec
             continue
         c = rec.get("cell")
-        if rec.get("type") != "cell" or not isinstance(c, int) or not 0 <= c < len(cells) \
-                or rec.get("status") not in _STATUSES:
+        if (
+            rec.get("type") != "cell"
+            or not isinstance(c, int)
+            or not 0 <= c < len(cells)
+            or rec.get("status") not in _STATUSES
+        ):
             raise StoreError(f"{path}: line {i + 1} is not a cell record of this campaign")
         if rec.get("params") != _jsonable(cells[c].params):
-            raise StoreError(f"{path}: line {i + 1}: cell {c} has parameters "
-                             f"{rec.get('params')}, the spec gives {_jsonable(cells[c].params)}")
+            raise StoreError(
+                f"{path}: line {i + 1}: cell {c} has parameters "
+                f"{rec.get('params')}, the spec gives {_jsonable(cells[c].params)}"
+            )
         n += 1
         old = final.get(c)
         if old is not None and old["status"] == "ok":
@@ -1199,11 +1313,20 @@ class _Writer:
         if contents.header is None:
             import segsets
 
-            self._write({"type": "header", "format": STORE_FORMAT, "spec_hash": spec.spec_hash,
-                         "name": spec.name, "spec": spec.normalised, "source": spec.source,
-                         "formation_source": str(spec.formation_path),
-                         "segsets_version": segsets.__version__, "n_cells": spec.n_cells,
-                         "created": time.time()})
+            self._write(
+                {
+                    "type": "header",
+                    "format": STORE_FORMAT,
+                    "spec_hash": spec.spec_hash,
+                    "name": spec.name,
+                    "spec": spec.normalised,
+                    "source": spec.source,
+                    "formation_source": str(spec.formation_path),
+                    "segsets_version": segsets.__version__,
+                    "n_cells": spec.n_cells,
+                    "created": time.time(),
+                }
+            )
         if self.created:
             _fsync_dir(path.parent)
 
@@ -1262,8 +1385,9 @@ def _make_dirs(d: Path, name: str) -> list[Path]:
             for x in reversed(made):
                 with contextlib.suppress(OSError):
                     x.rmdir()
-            raise CampaignError(f"{name}: cannot create directory {str(m)!r} "
-                                f"({exc.strerror or exc})") from None
+            raise CampaignError(
+                f"{name}: cannot create directory {str(m)!r} ({exc.strerror or exc})"
+            ) from None
         made.append(m)
     return made
 
@@ -1321,15 +1445,19 @@ class CampaignSummary:
         share = self.share_in_feasible_set
         pct = "-" if share is None else f"{100 * share:.1f}%"
         lost = f" (of which {self.n_lost} lost)" if self.n_lost else ""
-        out = [f"cells: {self.n_cells} — {self.n_ok} done, {self.n_error} failed, "
-               f"{self.n_left} left{lost}",
-               f"in Θ_N: {self.n_in_feasible_set} of {self.n_ok} ({pct}); certified: "
-               f"{self.n_certified}"]
+        out = [
+            f"cells: {self.n_cells} — {self.n_ok} done, {self.n_error} failed, "
+            f"{self.n_left} left{lost}",
+            f"in Θ_N: {self.n_in_feasible_set} of {self.n_ok} ({pct}); certified: "
+            f"{self.n_certified}",
+        ]
         if self.worst_tau_certified is not None:
             out.append(f"worst certified τ: {self.worst_tau_certified} (cell {self.worst_cell})")
         if self.max_ratio is not None:
-            out.append(f"largest τ_observed / τ_certified: {self.max_ratio:.4g} (cell "
-                       f"{self.max_ratio_cell}); bound violations: {self.n_bound_violations}")
+            out.append(
+                f"largest τ_observed / τ_certified: {self.max_ratio:.4g} (cell "
+                f"{self.max_ratio_cell}); bound violations: {self.n_bound_violations}"
+            )
         return out
 
 
@@ -1341,15 +1469,27 @@ def summarize(records: Sequence[Mapping[str, Any]], n_cells: int) -> CampaignSum
     inside = [r for r in ok if r["result"].get("in_feasible_set")]
     cert = [r for r in ok if r["result"].get("tau_certified") is not None]
     worst = max(cert, key=lambda r: r["result"]["tau_certified"], default=None)
-    ratios = [(r["result"]["tau_observed"] / r["result"]["tau_certified"], r["cell"])
-              for r in cert if r["result"].get("tau_observed") is not None]
+    ratios = [
+        (r["result"]["tau_observed"] / r["result"]["tau_certified"], r["cell"])
+        for r in cert
+        if r["result"].get("tau_observed") is not None
+    ]
     best = max(ratios, default=None)
     return CampaignSummary(
-        n_cells, len(ok), err, lost, n_cells - len(ok) - err, len(inside),
-        len(inside) / len(ok) if ok else None, len(cert),
-        worst["result"]["tau_certified"] if worst else None, worst["cell"] if worst else None,
-        best[0] if best else None, best[1] if best else None,
-        sum(q > 1 for q, _ in ratios))
+        n_cells,
+        len(ok),
+        err,
+        lost,
+        n_cells - len(ok) - err,
+        len(inside),
+        len(inside) / len(ok) if ok else None,
+        len(cert),
+        worst["result"]["tau_certified"] if worst else None,
+        worst["cell"] if worst else None,
+        best[0] if best else None,
+        best[1] if best else None,
+        sum(q > 1 for q, _ in ratios),
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -1401,24 +1541,35 @@ class CampaignResult:
                 else:
                     row[k] = v
             row.update(r["result"] or {})
-            row["error"] = None if r["error"] is None else \
-                f"{r['error']['type']}: {r['error']['message']}"
+            row["error"] = (
+                None if r["error"] is None else f"{r['error']['type']}: {r['error']['message']}"
+            )
             row.update(worker=r["worker"], duration=r["duration"])
             out.append(row)
         return out
 
 
-def _result(spec: CampaignSpec, path: Path, contents: _StoreContents, **kw: Any
-            ) -> CampaignResult:
+def _result(spec: CampaignSpec, path: Path, contents: _StoreContents, **kw: Any) -> CampaignResult:
     recs = tuple(contents.final[c] for c in sorted(contents.final))
     summ = summarize(recs, spec.n_cells)
     complete = summ.n_ok + summ.n_error == spec.n_cells
-    return CampaignResult(spec, path, recs, summ, complete, duplicates=contents.duplicates,
-                          torn_dropped=contents.torn, **kw)
+    return CampaignResult(
+        spec,
+        path,
+        recs,
+        summ,
+        complete,
+        duplicates=contents.duplicates,
+        torn_dropped=contents.torn,
+        **kw,
+    )
 
 
-def _as_spec(spec_or_path: CampaignSpec | str | Path | Mapping[str, Any], *,
-             cell_limit: int | None = MAX_CELLS) -> CampaignSpec:
+def _as_spec(
+    spec_or_path: CampaignSpec | str | Path | Mapping[str, Any],
+    *,
+    cell_limit: int | None = MAX_CELLS,
+) -> CampaignSpec:
     if isinstance(spec_or_path, CampaignSpec):
         return spec_or_path
     if isinstance(spec_or_path, Mapping):
@@ -1426,8 +1577,12 @@ def _as_spec(spec_or_path: CampaignSpec | str | Path | Mapping[str, Any], *,
     return load_spec(spec_or_path, cell_limit=cell_limit)
 
 
-def load_results(store: str | Path, spec: CampaignSpec | str | Path | Mapping[str, Any], *,
-                 cell_limit: int | None = MAX_CELLS) -> CampaignResult:
+def load_results(
+    store: str | Path,
+    spec: CampaignSpec | str | Path | Mapping[str, Any],
+    *,
+    cell_limit: int | None = MAX_CELLS,
+) -> CampaignResult:
     """The results of ``spec`` in the store directory ``store`` (read-only; no cluster).
 
     ``cell_limit`` applies to a spec given as a path or dict (see :func:`load_spec`).
@@ -1440,10 +1595,15 @@ def load_results(store: str | Path, spec: CampaignSpec | str | Path | Mapping[st
     sp = _as_spec(spec, cell_limit=cell_limit)
     path = store_file(store, sp)
     if not path.exists():
-        have = sorted(p.name for p in Path(store).glob("campaign-*.jsonl")) \
-            if Path(store).is_dir() else []
-        raise StoreError(f"{store}: no results for this spec (expected {path.name}; the store "
-                         f"has {have or 'none'})")
+        have = (
+            sorted(p.name for p in Path(store).glob("campaign-*.jsonl"))
+            if Path(store).is_dir()
+            else []
+        )
+        raise StoreError(
+            f"{store}: no results for this spec (expected {path.name}; the store "
+            f"has {have or 'none'})"
+        )
     return _result(sp, path, _read_store(path, sp))
 
 
@@ -1472,8 +1632,9 @@ def _connect(client: Any, workers: int | None, timeout: float) -> Iterator[Any]:
     try:
         from distributed import Client
     except ImportError as exc:  # pragma: no cover - a dependency
-        raise CampaignError("campaigns need dask.distributed: pip install 'dask[distributed]'"
-                            ) from exc
+        raise CampaignError(
+            "campaigns need dask.distributed: pip install 'dask[distributed]'"
+        ) from exc
     if client is not None and not isinstance(client, str):
         yield client
         return
@@ -1484,8 +1645,9 @@ def _connect(client: Any, workers: int | None, timeout: float) -> Iterator[Any]:
         except (OSError, TimeoutError) as exc:
             raise ClusterError(f"cannot connect to the scheduler {client!r} ({exc})") from None
         except (ValueError, TypeError) as exc:
-            raise ClusterError(f"not a scheduler address: {client!r} ({exc}); expected "
-                               f"tcp://HOST:PORT") from None
+            raise ClusterError(
+                f"not a scheduler address: {client!r} ({exc}); expected tcp://HOST:PORT"
+            ) from None
         try:
             yield cl
         finally:
@@ -1495,8 +1657,7 @@ def _connect(client: Any, workers: int | None, timeout: float) -> Iterator[Any]:
     try:
         cluster = _local_cluster(workers)
     except (OSError, TimeoutError, RuntimeError) as exc:
-        raise ClusterError(f"cannot start a local cluster ({type(exc).__name__}: {exc})"
-                           ) from None
+        raise ClusterError(f"cannot start a local cluster ({type(exc).__name__}: {exc})") from None
     try:
         cl = Client(cluster)
         try:
@@ -1523,8 +1684,9 @@ def _check_address(address: str) -> None:
         if scheme in ("tcp", "tls", "ws", "wss"):
             parse_host_port(loc)
     except (ValueError, TypeError) as exc:
-        raise ClusterError(f"not a scheduler address: {address!r} ({exc}); expected "
-                           f"tcp://HOST:PORT") from None
+        raise ClusterError(
+            f"not a scheduler address: {address!r} ({exc}); expected tcp://HOST:PORT"
+        ) from None
 
 
 def _local_cluster(workers: int | None) -> Any:
@@ -1534,15 +1696,33 @@ def _local_cluster(workers: int | None) -> Any:
     from distributed import LocalCluster
 
     n = workers if workers is not None else (os.cpu_count() or 1)
-    return LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                        dashboard_address=None, silence_logs=logging.ERROR)
+    return LocalCluster(
+        n_workers=n,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address=None,
+        silence_logs=logging.ERROR,
+    )
 
 
 def _lost_record(cell: Cell, exc: BaseException) -> dict[str, Any]:
-    return {"type": "cell", "cell": cell.index, "status": "lost", "params": _jsonable(cell.params),
-            "result": None, "error": {"type": type(exc).__name__,
-                                      "message": str(exc).splitlines()[0] if str(exc) else ""},
-            "duration": None, "worker": None, "host": None, "pid": None, "finished": time.time()}
+    return {
+        "type": "cell",
+        "cell": cell.index,
+        "status": "lost",
+        "params": _jsonable(cell.params),
+        "result": None,
+        "error": {
+            "type": type(exc).__name__,
+            "message": str(exc).splitlines()[0] if str(exc) else "",
+        },
+        "duration": None,
+        "worker": None,
+        "host": None,
+        "pid": None,
+        "finished": time.time(),
+    }
 
 
 def _check_not_locked(path: Path) -> None:
@@ -1563,13 +1743,20 @@ def _check_not_locked(path: Path) -> None:
         fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
 
 
-def run_campaign(spec_or_path: CampaignSpec | str | Path | Mapping[str, Any],
-                 store: str | Path, *, client: Any = None, workers: int | None = None,
-                 progress: bool = True, max_cells: int | None = None,
-                 on_record: Callable[[dict[str, Any]], None] | None = None,
-                 retry_errors: bool = False, heatmap: bool = True,
-                 cell_limit: int | None = MAX_CELLS,
-                 connect_timeout: float | None = None) -> CampaignResult:
+def run_campaign(
+    spec_or_path: CampaignSpec | str | Path | Mapping[str, Any],
+    store: str | Path,
+    *,
+    client: Any = None,
+    workers: int | None = None,
+    progress: bool = True,
+    max_cells: int | None = None,
+    on_record: Callable[[dict[str, Any]], None] | None = None,
+    retry_errors: bool = False,
+    heatmap: bool = True,
+    cell_limit: int | None = MAX_CELLS,
+    connect_timeout: float | None = None,
+) -> CampaignResult:
     """Run (or resume) a campaign on Dask, streaming each finished cell to ``store``.
 
     Parameters
@@ -1641,27 +1828,38 @@ def run_campaign(spec_or_path: CampaignSpec | str | Path | Mapping[str, Any],
         if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
             raise CampaignError(f"workers: expected a positive integer, got {workers!r}")
         if client is not None:
-            raise CampaignError("workers: only for the local cluster; the given client or "
-                                "scheduler has its own workers")
-    if max_cells is not None and (isinstance(max_cells, bool) or not isinstance(max_cells, int)
-                                  or max_cells < 0):
+            raise CampaignError(
+                "workers: only for the local cluster; the given client or "
+                "scheduler has its own workers"
+            )
+    if max_cells is not None and (
+        isinstance(max_cells, bool) or not isinstance(max_cells, int) or max_cells < 0
+    ):
         raise CampaignError(f"max_cells: expected a non-negative integer, got {max_cells!r}")
     timeout = CONNECT_TIMEOUT if connect_timeout is None else connect_timeout
-    if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) \
-            or not math.isfinite(timeout) or timeout <= 0:
+    if (
+        isinstance(timeout, bool)
+        or not isinstance(timeout, (int, float))
+        or not math.isfinite(timeout)
+        or timeout <= 0
+    ):
         raise CampaignError(f"connect_timeout: expected seconds > 0, got {connect_timeout!r}")
     check_store_dir(store)
     path = store_file(store, spec)
     contents = _read_store(path, spec)
     _check_not_locked(path)
-    finished = {c for c, r in contents.final.items()
-                if r["status"] == "ok" or (r["status"] == "error" and not retry_errors)}
+    finished = {
+        c
+        for c, r in contents.final.items()
+        if r["status"] == "ok" or (r["status"] == "error" and not retry_errors)
+    }
     n_left = spec.n_cells - len(finished)
     n_todo = n_left if max_cells is None else min(n_left, max_cells)
     todo = itertools.islice((c for c in spec.cells() if c.index not in finished), n_todo)
-    counts = {"ok": sum(r["status"] == "ok" for r in contents.final.values()),
-              "error": sum(r["status"] == "error" and c in finished
-                           for c, r in contents.final.items())}
+    counts = {
+        "ok": sum(r["status"] == "ok" for r in contents.final.values()),
+        "error": sum(r["status"] == "error" and c in finished for c, r in contents.final.items()),
+    }
     writer: _Writer | None = None
     rep = None
     failed = True
@@ -1669,8 +1867,7 @@ def run_campaign(spec_or_path: CampaignSpec | str | Path | Mapping[str, Any],
         if n_todo:
             with _connect(client, workers, float(timeout)) as cl:
                 writer = _Writer(path, spec)
-                rep = _progress(total=spec.n_cells, desc=spec.name, unit="cell",
-                                enabled=progress)
+                rep = _progress(total=spec.n_cells, desc=spec.name, unit="cell", enabled=progress)
                 rep.set(len(finished), failed=counts["error"], left=n_left)
                 with contextlib.closing(_stream(cl, spec, todo)) as records:
                     while True:
@@ -1681,17 +1878,22 @@ def run_campaign(spec_or_path: CampaignSpec | str | Path | Mapping[str, Any],
                         except SegsetsError:
                             raise
                         except Exception as exc:  # the cluster broke: the input was fine
-                            raise _run_failed(spec, path, writer.appended, exc,
-                                              "lost the cluster") from exc
+                            raise _run_failed(
+                                spec, path, writer.appended, exc, "lost the cluster"
+                            ) from exc
                         try:
                             writer.append(rec)
                         except OSError as exc:
-                            raise _run_failed(spec, path, writer.appended, exc,
-                                              "cannot write the store") from exc
+                            raise _run_failed(
+                                spec, path, writer.appended, exc, "cannot write the store"
+                            ) from exc
                         if rec["status"] in counts:
                             counts[rec["status"]] += 1
-                        rep.set(counts["ok"] + counts["error"], failed=counts["error"],
-                                left=spec.n_cells - counts["ok"] - counts["error"])
+                        rep.set(
+                            counts["ok"] + counts["error"],
+                            failed=counts["error"],
+                            left=spec.n_cells - counts["ok"] - counts["error"],
+                        )
                         if on_record is not None:
                             on_record(rec)
         failed = False
@@ -1702,8 +1904,14 @@ def run_campaign(spec_or_path: CampaignSpec | str | Path | Mapping[str, Any],
             if failed:
                 writer.discard()
             writer.close()
-    res = _result(spec, path, _read_store(path, spec), new_records=writer.appended if writer
-                  else 0, skipped=len(finished), elapsed=time.perf_counter() - t0)
+    res = _result(
+        spec,
+        path,
+        _read_store(path, spec),
+        new_records=writer.appended if writer else 0,
+        skipped=len(finished),
+        elapsed=time.perf_counter() - t0,
+    )
     if heatmap and spec.e0_grid is not None and spec.heatmap is not None and res.records:
         from dataclasses import replace
 
@@ -1711,17 +1919,23 @@ def run_campaign(spec_or_path: CampaignSpec | str | Path | Mapping[str, Any],
     return res
 
 
-def _run_failed(spec: CampaignSpec, path: Path, appended: int, exc: BaseException,
-                what: str) -> Exception:
+def _run_failed(
+    spec: CampaignSpec, path: Path, appended: int, exc: BaseException, what: str
+) -> Exception:
     """The :class:`~segsets.errors.RunFailedError` of a run that broke after it started."""
     from segsets.errors import RunFailedError
 
     cause = exc.__cause__ if isinstance(exc, _ClusterLostError) and exc.__cause__ else exc
     msg = str(cause).splitlines()[0] if str(cause) else ""
-    kept = (f"the {appended} cell(s) finished by this run are kept in {path}" if appended
-            else f"no cell finished in this run; the store {path} is as it was")
-    return RunFailedError(f"campaign {spec.name!r} failed after it started: {what} "
-                          f"({type(cause).__name__}: {msg}); {kept}; run it again to resume")
+    kept = (
+        f"the {appended} cell(s) finished by this run are kept in {path}"
+        if appended
+        else f"no cell finished in this run; the store {path} is as it was"
+    )
+    return RunFailedError(
+        f"campaign {spec.name!r} failed after it started: {what} "
+        f"({type(cause).__name__}: {msg}); {kept}; run it again to resume"
+    )
 
 
 def _stream(client: Any, spec: CampaignSpec, todo: Iterator[Cell]) -> Iterator[dict[str, Any]]:
@@ -1746,8 +1960,16 @@ def _stream(client: Any, spec: CampaignSpec, todo: Iterator[Cell]) -> Iterator[d
         c = next(pending, None)
         if c is None:
             return None
-        f = client.submit(_execute, run, ctx, c.index, dict(c.params), retries=2, pure=True,
-                          key=f"segsets-cell-{spec.spec_hash[:12]}-{c.index}-{run_id}")
+        f = client.submit(
+            _execute,
+            run,
+            ctx,
+            c.index,
+            dict(c.params),
+            retries=2,
+            pure=True,
+            key=f"segsets-cell-{spec.spec_hash[:12]}-{c.index}-{run_id}",
+        )
         cell_of[f] = c
         return f
 
@@ -1797,8 +2019,9 @@ _FIELD_LABELS = {
 _SHORT = {"rho": "ρ", "lam": "λ", "horizon": "N", "q_scale": "Q×", "r_scale": "R×"}
 
 
-def heatmap_figure(result: CampaignResult, slice_index: int = 0, *,
-                   field: str | None = None) -> Any:
+def heatmap_figure(
+    result: CampaignResult, slice_index: int = 0, *, field: str | None = None
+) -> Any:
     """A heat map of ``field`` over the e0 grid of one slice (a :class:`matplotlib.figure.Figure`).
 
     Cells outside Θ_N are grey; cells in Θ_N without a value (not certified) are hatched
@@ -1857,13 +2080,18 @@ def heatmap_figure(result: CampaignResult, slice_index: int = 0, *,
     ax.set_xlabel("initial error e_x[0] [m]")
     ax.set_ylabel("initial error e_y[0] [m]")
     ax.set_aspect("equal" if 0.2 < np.ptp(ye) / np.ptp(xe) < 5 else "auto")
-    other = ", ".join(f"{_SHORT.get(k, k)} = {v:g}"
-                      for k, v in spec.slice_params(slice_index).items())
-    ax.set_title(f"{spec.name}: {fld}, robot {spec.robot}\n{other} (Q×, R×: scalings of the "
-                 f"file's Q and R)", fontsize=8)
-    legend = [Patch(color=colours[k], label=lab) for k, lab in
-              ((2, "outside Θ_N"), (3, "no value"), (4, "failed"))
-              if np.any(cat == k)]
+    other = ", ".join(
+        f"{_SHORT.get(k, k)} = {v:g}" for k, v in spec.slice_params(slice_index).items()
+    )
+    ax.set_title(
+        f"{spec.name}: {fld}, robot {spec.robot}\n{other} (Q×, R×: scalings of the file's Q and R)",
+        fontsize=8,
+    )
+    legend = [
+        Patch(color=colours[k], label=lab)
+        for k, lab in ((2, "outside Θ_N"), (3, "no value"), (4, "failed"))
+        if np.any(cat == k)
+    ]
     if legend:
         ax.legend(handles=legend, loc="upper right", fontsize=7, framealpha=0.8)
     return fig

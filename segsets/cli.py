@@ -48,10 +48,14 @@ class _Parser(argparse.ArgumentParser):
 # ---------------------------------------------------------------------------- certify
 
 
-def certify_formation(path: str, horizon: str | None = None,
-                      progress: Callable[[str], None] | None = None, *,
-                      region: float | None = None, perturb: str | None = None
-                      ) -> dict[str, Any]:
+def certify_formation(
+    path: str,
+    horizon: str | None = None,
+    progress: Callable[[str], None] | None = None,
+    *,
+    region: float | None = None,
+    perturb: str | None = None,
+) -> dict[str, Any]:
     """The data of ``segsets certify``: one entry per robot (see the README for fields).
 
     ``region`` (an ∞-radius R > 0) adds ``tau_certified_region`` per robot: one τ valid for
@@ -99,16 +103,19 @@ def certify_formation(path: str, horizon: str | None = None,
         if horizon == "auto":
             if any(v is None for v in needs.values()):
                 bad = [k for k, v in needs.items() if v is None]
-                raise SegsetsError(f"--horizon auto: robot(s) {bad} cannot reach Ω_e within "
-                                   f"{MAX_HORIZON} steps (the horizon limit) from their start")
+                raise SegsetsError(
+                    f"--horizon auto: robot(s) {bad} cannot reach Ω_e within "
+                    f"{MAX_HORIZON} steps (the horizon limit) from their start"
+                )
             N = max(1, max(int(v) for v in needs.values()))
             auto = True
         else:
             try:
                 N = int(horizon)
             except ValueError:
-                raise SegsetsError(f"--horizon: expected a positive integer or 'auto', got "
-                                   f"{horizon!r}") from None
+                raise SegsetsError(
+                    f"--horizon: expected a positive integer or 'auto', got {horizon!r}"
+                ) from None
             N = check_horizon(N, name="--horizon")
     robots = []
     for rb in fm.robots:
@@ -118,8 +125,9 @@ def certify_formation(path: str, horizon: str | None = None,
         cert = certify(system, ds, rb.Q, rb.R, N, rb.e0, cost=fm.cost, cache=witness_cache)
         tau_obs = None
         if cert.in_feasible_set:
-            tau_obs = observed_tau(system, ds, rb.Q, rb.R, N, rb.e0, cost=fm.cost,
-                                   min_steps=needs[rb.id])
+            tau_obs = observed_tau(
+                system, ds, rb.Q, rb.R, N, rb.e0, cost=fm.cost, min_steps=needs[rb.id]
+            )
         entry = {
             "id": rb.id,
             "role": rb.role,
@@ -132,18 +140,22 @@ def certify_formation(path: str, horizon: str | None = None,
         }
         if region is not None:
             reg, note = box_region(system, ds, N, rb.e0, float(region))
-            rc = certify_region(system, ds, rb.Q, rb.R, N, reg, cost=fm.cost,
-                                cache=witness_cache, note=note)
+            rc = certify_region(
+                system, ds, rb.Q, rb.R, N, reg, cost=fm.cost, cache=witness_cache, note=note
+            )
             entry["tau_certified_region"] = rc.tau_certified
-            entry["region"] = {"note": note, "vertices": rc.vertices.tolist(),
-                               "V_upper": None if rc.V_upper is None else float(rc.V_upper),
-                               "tau_bounds": rc.tau_bounds, "reasons": list(rc.reasons)}
+            entry["region"] = {
+                "note": note,
+                "vertices": rc.vertices.tolist(),
+                "V_upper": None if rc.V_upper is None else float(rc.V_upper),
+                "tau_bounds": rc.tau_bounds,
+                "reasons": list(rc.reasons),
+            }
         if spec is not None:
             moved = {r.id for r in fm.robots} if spec.robots is None else set(spec.robots)
             unknown = sorted(moved - {r.id for r in fm.robots})
             if unknown:
-                raise SegsetsError(f"--perturb robots: no robot with id {unknown} in the "
-                                   f"formation")
+                raise SegsetsError(f"--perturb robots: no robot with id {unknown} in the formation")
             # x <- x + p moves e = x_d − x by −p (own) and by +p_L (a follower's leader)
             count = int(rb.id in moved) + int(rb.leader is not None and rb.leader in moved)
             if count == 0:
@@ -151,16 +163,27 @@ def certify_formation(path: str, horizon: str | None = None,
                 entry["perturbed"] = {"jump_radius": 0.0, "note": "not relocated"}
             else:
                 D = Polytope.cube(system.n, count * spec.size)
-                pc = certify_relocations(system, ds, rb.Q, rb.R, N, rb.e0,
-                                         {int(k): D for k in spec.steps}, cost=fm.cost,
-                                         cache=witness_cache)
+                pc = certify_relocations(
+                    system,
+                    ds,
+                    rb.Q,
+                    rb.R,
+                    N,
+                    rb.e0,
+                    {int(k): D for k in spec.steps},
+                    cost=fm.cost,
+                    cache=witness_cache,
+                )
                 entry["tau_certified_perturbed"] = pc.tau_certified
                 entry["perturbed"] = {
-                    "jump_radius": count * spec.size, "last_step": pc.last_step,
+                    "jump_radius": count * spec.size,
+                    "last_step": pc.last_step,
                     "region_vertices": None if pc.region is None else pc.region.vertices.tolist(),
-                    "tau_bounds_after_last": None if pc.region_cert is None
+                    "tau_bounds_after_last": None
+                    if pc.region_cert is None
                     else pc.region_cert.tau_bounds,
-                    "reasons": list(pc.reasons)}
+                    "reasons": list(pc.reasons),
+                }
         robots.append(entry)
     extra: dict[str, Any] = {}
     if region is not None:
@@ -178,10 +201,10 @@ def certify_formation(path: str, horizon: str | None = None,
         "lambda": fm.lam,
         "rho": fm.rho,
         "theorem": "tau_certified is the smaller of two certified bounds (set reading of (7)): "
-                   "theorem1_corrected, floor(V*(e0) / (lambda_min(Q) d_m^2)) + 2, and "
-                   "ladder, a worst-case descent of V* through sets Theta_1 + rP with exact "
-                   "witness bounds of V* on them; [min_steps, tau_certified] holds every "
-                   "closed-loop arrival step; tau_paper is the printed V*/d_m^2 + 1",
+        "theorem1_corrected, floor(V*(e0) / (lambda_min(Q) d_m^2)) + 2, and "
+        "ladder, a worst-case descent of V* through sets Theta_1 + rP with exact "
+        "witness bounds of V* on them; [min_steps, tau_certified] holds every "
+        "closed-loop arrival step; tau_paper is the printed V*/d_m^2 + 1",
         "robots": robots,
     }
 
@@ -197,10 +220,20 @@ def _fmt(v: Any, nd: int = 3) -> str:
 
 
 def _table(out: dict[str, Any]) -> str:
-    cols = [("id", "id"), ("role", "role"), ("initial_error", "e0"), ("min_steps", "min_steps"),
-            ("in_feasible_set", "in Θ_N"), ("V0", "V0"), ("d_m", "d_m"),
-            ("tau_paper", "τ paper"), ("theorem1_corrected", "τ thm 1"), ("ladder", "τ ladder"),
-            ("tau_certified", "τ certified"), ("tau_observed", "τ observed")]
+    cols = [
+        ("id", "id"),
+        ("role", "role"),
+        ("initial_error", "e0"),
+        ("min_steps", "min_steps"),
+        ("in_feasible_set", "in Θ_N"),
+        ("V0", "V0"),
+        ("d_m", "d_m"),
+        ("tau_paper", "τ paper"),
+        ("theorem1_corrected", "τ thm 1"),
+        ("ladder", "τ ladder"),
+        ("tau_certified", "τ certified"),
+        ("tau_observed", "τ observed"),
+    ]
     region = any("tau_certified_region" in r for r in out["robots"])
     if region:
         cols.append(("tau_certified_region", f"τ region (R = {out.get('region_radius')})"))
@@ -223,32 +256,47 @@ def _table(out: dict[str, Any]) -> str:
         rows.append(cells)
     head = [h for _, h in cols]
     w = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(head)]
-    lines = [f"{out['formation']}: horizon N = {out['horizon']} ({out['horizon_from']}), "
-             f"cost reading '{out['cost']}', λ = {out['lambda']}, ρ = {out['rho']}",
-             "  ".join(h.rjust(w[i]) for i, h in enumerate(head)),
-             "  ".join("-" * x for x in w)]
+    lines = [
+        f"{out['formation']}: horizon N = {out['horizon']} ({out['horizon_from']}), "
+        f"cost reading '{out['cost']}', λ = {out['lambda']}, ρ = {out['rho']}",
+        "  ".join(h.rjust(w[i]) for i, h in enumerate(head)),
+        "  ".join("-" * x for x in w),
+    ]
     lines += ["  ".join(c.rjust(w[i]) for i, c in enumerate(r)) for r in rows]
-    notes = [f"  robot {r['id']}: {'; '.join(r['reasons'])}" for r in out["robots"]
-             if r["reasons"]]
-    notes += [f"  robot {r['id']} (region): {'; '.join(r['region']['reasons'])}"
-              for r in out["robots"] if r.get("region", {}).get("reasons")]
-    notes += [f"  robot {r['id']} (relocated): {'; '.join(r['perturbed']['reasons'])}"
-              for r in out["robots"] if r.get("perturbed", {}).get("reasons")]
+    notes = [f"  robot {r['id']}: {'; '.join(r['reasons'])}" for r in out["robots"] if r["reasons"]]
+    notes += [
+        f"  robot {r['id']} (region): {'; '.join(r['region']['reasons'])}"
+        for r in out["robots"]
+        if r.get("region", {}).get("reasons")
+    ]
+    notes += [
+        f"  robot {r['id']} (relocated): {'; '.join(r['perturbed']['reasons'])}"
+        for r in out["robots"]
+        if r.get("perturbed", {}).get("reasons")
+    ]
     if notes:
         lines += ["", "not certified (a robot, or one of its bounds), and why:", *notes]
     lines += ["", out["theorem"]]
     if "perturb" in out:
-        lines += ["", f"τ relocated ({out['perturb']}): the error is in Ω_e from that step on, "
-                      f"for every relocation the SPEC allows, assuming "
-                      f"{out['perturb_assumptions']}"]
+        lines += [
+            "",
+            f"τ relocated ({out['perturb']}): the error is in Ω_e from that step on, "
+            f"for every relocation the SPEC allows, assuming "
+            f"{out['perturb_assumptions']}",
+        ]
     return "\n".join(lines)
 
 
 def _cmd_certify(args: argparse.Namespace) -> int:
-    out = certify_formation(args.formation, args.horizon,
-                            progress=(lambda s: print(f"certifying {s} ...", file=sys.stderr))
-                            if not args.json and sys.stderr.isatty() else None,
-                            region=args.region, perturb=args.perturb)
+    out = certify_formation(
+        args.formation,
+        args.horizon,
+        progress=(lambda s: print(f"certifying {s} ...", file=sys.stderr))
+        if not args.json and sys.stderr.isatty()
+        else None,
+        region=args.region,
+        perturb=args.perturb,
+    )
     if args.json:
         print(json.dumps(out, indent=2))
     else:
@@ -265,27 +313,42 @@ def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="segsets", description="Finite-time MPC segregation with certified bounds.")
     p.add_argument("--version", action="version", version=f"segsets {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    c = sub.add_parser("certify", help="certified convergence bounds τ for every robot of a "
-                                       "formation",
-                       description="Certify, for every robot of a formation, an upper bound τ "
-                                   "on the steps its closed loop needs to reach Ω_e (the "
-                                   "corrected Theorem 1), re-checked in exact rational "
-                                   "arithmetic, next to the printed bound and the observed "
-                                   "steps. Robots whose start is outside Θ_N are reported, "
-                                   "not certified.")
+    c = sub.add_parser(
+        "certify",
+        help="certified convergence bounds τ for every robot of a formation",
+        description="Certify, for every robot of a formation, an upper bound τ "
+        "on the steps its closed loop needs to reach Ω_e (the "
+        "corrected Theorem 1), re-checked in exact rational "
+        "arithmetic, next to the printed bound and the observed "
+        "steps. Robots whose start is outside Θ_N are reported, "
+        "not certified.",
+    )
     c.add_argument("formation", help="formation TOML file")
     c.add_argument("--json", action="store_true", help="print a JSON object instead of a table")
-    c.add_argument("--horizon", type=_horizon_arg, default=None, metavar="N|auto",
-                   help="horizon N (an integer) or 'auto' (smallest N that makes every robot "
-                        "feasible); default: the file's")
-    c.add_argument("--region", metavar="R", type=number("--region", positive=True),
-                   default=None,
-                   help="also certify one τ for every start within ∞-distance R of each "
-                        "robot's initial error (intersected with Θ_N)")
-    c.add_argument("--perturb", metavar="SPEC", default=None,
-                   help="also certify one τ valid for every relocation SPEC allows (the "
-                        "grammar of 'simulate --perturb'; sizes up to the bound, at the "
-                        "listed steps), as long as Remark 3 holds after each")
+    c.add_argument(
+        "--horizon",
+        type=_horizon_arg,
+        default=None,
+        metavar="N|auto",
+        help="horizon N (an integer) or 'auto' (smallest N that makes every robot "
+        "feasible); default: the file's",
+    )
+    c.add_argument(
+        "--region",
+        metavar="R",
+        type=number("--region", positive=True),
+        default=None,
+        help="also certify one τ for every start within ∞-distance R of each "
+        "robot's initial error (intersected with Θ_N)",
+    )
+    c.add_argument(
+        "--perturb",
+        metavar="SPEC",
+        default=None,
+        help="also certify one τ valid for every relocation SPEC allows (the "
+        "grammar of 'simulate --perturb'; sizes up to the bound, at the "
+        "listed steps), as long as Remark 3 holds after each",
+    )
     c.set_defaults(func=_cmd_certify)
     _register_more(sub)
     return p

@@ -79,11 +79,13 @@ def _gamma(text: str) -> float:
     try:
         g = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"--gamma: expected a number in (0, 1), got "
-                                         f"{text!r}") from None
+        raise argparse.ArgumentTypeError(
+            f"--gamma: expected a number in (0, 1), got {text!r}"
+        ) from None
     if not 0.0 < g < 1.0:
-        raise argparse.ArgumentTypeError(f"--gamma: expected a number in the open interval "
-                                         f"(0, 1), got {text}")
+        raise argparse.ArgumentTypeError(
+            f"--gamma: expected a number in the open interval (0, 1), got {text}"
+        )
     return g
 
 
@@ -126,30 +128,55 @@ def load_bounds(path: str | os.PathLike[str], robot_ids: list[int] | None = None
 def ams_arguments(p: argparse.ArgumentParser) -> None:
     """Add ``--ams``, ``--bounds`` and ``--heuristic-threshold`` to ``segsets simulate``."""
     g = p.add_argument_group("asynchronous motion smoothing (Sec. IV)")
-    g.add_argument("--ams", choices=AMS_MODES, default="off",
-                   help="what the AMS unit feeds the MPC: off = always the measured state "
-                        "(default); decentralised / centralised = Chernoff triggers; "
-                        "hoeffding / heuristic = the Table IV baselines")
-    g.add_argument("--bounds", metavar="FILE", default=None,
-                   help="AMS bounds JSON from 'segsets ams calibrate' (decentralised, "
-                        "centralised, hoeffding)")
-    g.add_argument("--ams-rule", dest="ams_rule", choices=("capped", "paper"), default="capped",
-                   help="feed rule: capped = also feed the measurement after K predictions in "
-                        "a row (default; keeps convergence, see "
-                        "verification/test_ams_convergence_rule.py); paper = only when the "
-                        "statistic fires")
-    g.add_argument("--threshold", dest="ams_threshold",
-                   choices=("chernoff", "exact", "empirical"), default=None,
-                   help="threshold of --ams decentralised / centralised: chernoff (the "
-                        "paper's, default), exact (Gaussian quantile) or empirical (split "
-                        "conformal)")
-    g.add_argument("--max-predicted", dest="max_predicted",
-                   type=nonneg_int("--max-predicted"), default=None, metavar="K",
-                   help="K of --ams-rule capped (default 5)")
-    g.add_argument("--heuristic-threshold", dest="heuristic_threshold",
-                   type=number("--heuristic-threshold", positive=True), default=None,
-                   metavar="X", help="threshold on δ̄ of --ams heuristic (default 3, the "
-                                     "paper's)")
+    g.add_argument(
+        "--ams",
+        choices=AMS_MODES,
+        default="off",
+        help="what the AMS unit feeds the MPC: off = always the measured state "
+        "(default); decentralised / centralised = Chernoff triggers; "
+        "hoeffding / heuristic = the Table IV baselines",
+    )
+    g.add_argument(
+        "--bounds",
+        metavar="FILE",
+        default=None,
+        help="AMS bounds JSON from 'segsets ams calibrate' (decentralised, centralised, hoeffding)",
+    )
+    g.add_argument(
+        "--ams-rule",
+        dest="ams_rule",
+        choices=("capped", "paper"),
+        default="capped",
+        help="feed rule: capped = also feed the measurement after K predictions in "
+        "a row (default; keeps convergence, see "
+        "verification/test_ams_convergence_rule.py); paper = only when the "
+        "statistic fires",
+    )
+    g.add_argument(
+        "--threshold",
+        dest="ams_threshold",
+        choices=("chernoff", "exact", "empirical"),
+        default=None,
+        help="threshold of --ams decentralised / centralised: chernoff (the "
+        "paper's, default), exact (Gaussian quantile) or empirical (split "
+        "conformal)",
+    )
+    g.add_argument(
+        "--max-predicted",
+        dest="max_predicted",
+        type=nonneg_int("--max-predicted"),
+        default=None,
+        metavar="K",
+        help="K of --ams-rule capped (default 5)",
+    )
+    g.add_argument(
+        "--heuristic-threshold",
+        dest="heuristic_threshold",
+        type=number("--heuristic-threshold", positive=True),
+        default=None,
+        metavar="X",
+        help="threshold on δ̄ of --ams heuristic (default 3, the paper's)",
+    )
 
 
 def ams_trigger(args: argparse.Namespace, formation: Any, sets: Any) -> Any:
@@ -166,45 +193,53 @@ def ams_trigger(args: argparse.Namespace, formation: Any, sets: Any) -> Any:
     rule = getattr(args, "ams_rule", "capped") or "capped"
     K = getattr(args, "max_predicted", None)
     if K is not None and rule != "capped":
-        raise ParameterError(f"--max-predicted: only used with --ams-rule capped (got "
-                             f"--ams-rule {rule})")
+        raise ParameterError(
+            f"--max-predicted: only used with --ams-rule capped (got --ams-rule {rule})"
+        )
     feed = {"rule": rule, "max_predicted": DEFAULT_MAX_PREDICTED if K is None else K}
     threshold = getattr(args, "ams_threshold", None)
     if threshold is not None and mode not in ("decentralised", "centralised"):
-        raise ParameterError(f"--threshold: only used with --ams decentralised|centralised "
-                             f"(got --ams {mode})")
+        raise ParameterError(
+            f"--threshold: only used with --ams decentralised|centralised (got --ams {mode})"
+        )
     bounds_path = getattr(args, "bounds", None)
     thr = getattr(args, "heuristic_threshold", None)
     if thr is not None and mode != "heuristic":
-        raise ParameterError(f"--heuristic-threshold: only used with --ams heuristic (got "
-                             f"--ams {mode})")
+        raise ParameterError(
+            f"--heuristic-threshold: only used with --ams heuristic (got --ams {mode})"
+        )
     if mode in _NEEDS_BOUNDS and bounds_path is None:
-        raise ParameterError(f"--ams {mode}: needs --bounds FILE (from 'segsets ams "
-                             f"calibrate')")
+        raise ParameterError(f"--ams {mode}: needs --bounds FILE (from 'segsets ams calibrate')")
     if mode not in _NEEDS_BOUNDS and bounds_path is not None:
-        raise ParameterError(f"--bounds: only used with --ams "
-                             f"{'|'.join(_NEEDS_BOUNDS)} (got --ams {mode})")
+        raise ParameterError(
+            f"--bounds: only used with --ams {'|'.join(_NEEDS_BOUNDS)} (got --ams {mode})"
+        )
     if mode == "off":
         return None
     if mode == "heuristic":
-        return HeuristicTrigger(threshold=HEURISTIC_THRESHOLD if thr is None else thr,
-                                n_robots=len(formation.robots), **feed)
+        return HeuristicTrigger(
+            threshold=HEURISTIC_THRESHOLD if thr is None else thr,
+            n_robots=len(formation.robots),
+            **feed,
+        )
     b = load_bounds(bounds_path, [rb.id for rb in formation.robots])
     _check_horizon(b, bounds_path, args, formation, sets)
     if mode != "hoeffding":
-        b.thresholds(threshold or "chernoff")        # refuse a missing threshold first
+        b.thresholds(threshold or "chernoff")  # refuse a missing threshold first
     noise = b.provenance.get("noise_std")
     run_noise = getattr(args, "noise", None)
     if noise is not None and run_noise is not None and float(noise) != float(run_noise):
-        print(f"note: --bounds {bounds_path} was calibrated with measurement noise σ = "
-              f"{float(noise):g}; this run uses --noise {float(run_noise):g}", file=sys.stderr)
+        print(
+            f"note: --bounds {bounds_path} was calibrated with measurement noise σ = "
+            f"{float(noise):g}; this run uses --noise {float(run_noise):g}",
+            file=sys.stderr,
+        )
     if mode == "hoeffding":
         return b.trigger(mode, **feed)
     return b.trigger(mode, threshold=threshold or "chernoff", **feed)
 
 
-def _check_horizon(b: Any, path: Any, args: argparse.Namespace, formation: Any,
-                   sets: Any) -> None:
+def _check_horizon(b: Any, path: Any, args: argparse.Namespace, formation: Any, sets: Any) -> None:
     """Refuse bounds calibrated at another horizon than the run's (χ's scale depends on N)."""
     from segsets.calibrate import resolve_horizon
 
@@ -212,9 +247,11 @@ def _check_horizon(b: Any, path: Any, args: argparse.Namespace, formation: Any,
         return
     N, _ = resolve_horizon(formation, getattr(args, "horizon", None), sets=sets)
     if int(N) != int(b.horizon):
-        raise ParameterError(f"--bounds {path}: calibrated at horizon N = {b.horizon}, this run "
-                             f"uses N = {N}; calibrate with --horizon {N} (or run with "
-                             f"--horizon {b.horizon})")
+        raise ParameterError(
+            f"--bounds {path}: calibrated at horizon N = {b.horizon}, this run "
+            f"uses N = {N}; calibrate with --horizon {N} (or run with "
+            f"--horizon {b.horizon})"
+        )
 
 
 # ----------------------------------------------------------------------- ams calibrate
@@ -230,11 +267,13 @@ def summary(bounds: Any, out: Path) -> str:
     """What ``segsets ams calibrate`` prints after writing ``out``."""
     pv = bounds.provenance
     ids = pv.get("robot_ids", list(range(1, bounds.n_robots + 1)))
-    lines = [f"{pv.get('scenario', '?')}: γ = {bounds.gamma:g}, w = {bounds.w}, "
-             f"{bounds.n_runs} nominal run(s) × {pv.get('steps', '?')} steps, "
-             f"{bounds.n_windows} windows per robot, noise σ = {pv.get('noise_std', '?')}, "
-             f"horizon N = {pv.get('horizon', '?')} ({pv.get('horizon_source', '?')}), "
-             f"seed {bounds.seed}"]
+    lines = [
+        f"{pv.get('scenario', '?')}: γ = {bounds.gamma:g}, w = {bounds.w}, "
+        f"{bounds.n_runs} nominal run(s) × {pv.get('steps', '?')} steps, "
+        f"{bounds.n_windows} windows per robot, noise σ = {pv.get('noise_std', '?')}, "
+        f"horizon N = {pv.get('horizon', '?')} ({pv.get('horizon_source', '?')}), "
+        f"seed {bounds.seed}"
+    ]
     emp = bounds.alpha_empirical
     ex = bounds.alpha_exact
 
@@ -245,17 +284,23 @@ def summary(bounds: Any, out: Path) -> str:
     for i, rid in enumerate(ids):
         e_i = cell(None if ex is None else ex[i])
         m_i = cell(None if emp is None else emp[i])
-        lines.append(f"  {rid:>5}   {bounds.alpha[i]:>10.6g} {e_i:>10}   {m_i:>11}   "
-                     f"{bounds.hoeffding[i]:>23.6g}")
-    lines.append(f"  centralised ({bounds.n_robots}×{bounds.w} window): chernoff "
-                 f"{bounds.alpha_central:.6g}, exact {cell(bounds.alpha_central_exact)}, "
-                 f"empirical {cell(bounds.alpha_central_empirical)}")
+        lines.append(
+            f"  {rid:>5}   {bounds.alpha[i]:>10.6g} {e_i:>10}   {m_i:>11}   "
+            f"{bounds.hoeffding[i]:>23.6g}"
+        )
+    lines.append(
+        f"  centralised ({bounds.n_robots}×{bounds.w} window): chernoff "
+        f"{bounds.alpha_central:.6g}, exact {cell(bounds.alpha_central_exact)}, "
+        f"empirical {cell(bounds.alpha_central_empirical)}"
+    )
     if emp is None:
         from segsets.ams import conformal_min_windows
 
-        lines.append(f"  empirical: needs {conformal_min_windows(bounds.gamma)} windows in the "
-                     f"conformal half of the runs at γ = {bounds.gamma:g}, had "
-                     f"{bounds.n_conformal or 0} (more --runs or --steps)")
+        lines.append(
+            f"  empirical: needs {conformal_min_windows(bounds.gamma)} windows in the "
+            f"conformal half of the runs at γ = {bounds.gamma:g}, had "
+            f"{bounds.n_conformal or 0} (more --runs or --steps)"
+        )
     lines.append(f"  wrote {out}")
     return "\n".join(lines)
 
@@ -272,11 +317,22 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
     _, source = resolve_horizon(fm, args.horizon, sets=sets)
     if source.startswith("auto:"):
         print(f"note: {fm.name}: {source}; nothing else changed", flush=True)
-    b = calibrate(fm, gamma=args.gamma, window=args.window, runs=args.runs,
-                  noise_std=args.noise, seed=args.seed, horizon=args.horizon, steps=args.steps,
-                  spread=args.spread, collision=args.collision, workers=args.workers,
-                  progress=True, sets=sets,
-                  notes=f"segsets ams calibrate {args.formation}")
+    b = calibrate(
+        fm,
+        gamma=args.gamma,
+        window=args.window,
+        runs=args.runs,
+        noise_std=args.noise,
+        seed=args.seed,
+        horizon=args.horizon,
+        steps=args.steps,
+        spread=args.spread,
+        collision=args.collision,
+        workers=args.workers,
+        progress=True,
+        sets=sets,
+        notes=f"segsets ams calibrate {args.formation}",
+    )
     b.to_json(out)
     print(summary(b, out))
     return 0
@@ -286,49 +342,91 @@ def register(sub: Any) -> None:
     """Add ``ams`` (with ``calibrate``) to the ``segsets`` sub-command parsers."""
     from segsets.calibrate import DEFAULT_NOISE_STD, DEFAULT_START_SPREAD
 
-    p = sub.add_parser("ams", help="asynchronous motion smoothing: calibrate the Chernoff, "
-                                   "Hoeffding bounds",
-                       description="Asynchronous motion smoothing (Sec. IV).")
+    p = sub.add_parser(
+        "ams",
+        help="asynchronous motion smoothing: calibrate the Chernoff, Hoeffding bounds",
+        description="Asynchronous motion smoothing (Sec. IV).",
+    )
     ams_sub = p.add_subparsers(dest="ams_command", required=True, parser_class=type(p))
-    c = ams_sub.add_parser("calibrate", help="bounds from nominal simulations with "
-                                             "measurement noise",
-                           description="Calibrate the AMS bounds (decentralised and "
-                                       "centralised Chernoff α, Hoeffding) from nominal "
-                                       "closed-loop runs with measurement noise, varied "
-                                       "starts and no relocations; write them as JSON.")
+    c = ams_sub.add_parser(
+        "calibrate",
+        help="bounds from nominal simulations with measurement noise",
+        description="Calibrate the AMS bounds (decentralised and "
+        "centralised Chernoff α, Hoeffding) from nominal "
+        "closed-loop runs with measurement noise, varied "
+        "starts and no relocations; write them as JSON.",
+    )
     c.add_argument("formation", help="formation TOML file")
     c.add_argument("--out", required=True, metavar="FILE", help="bounds JSON to write")
     c.add_argument("--force", action="store_true", help="replace FILE if it exists")
-    c.add_argument("--gamma", type=_gamma, default=0.01, metavar="γ",
-                   help="tail probability γ in (0, 1) (default 0.01)")
-    c.add_argument("--window", type=positive_int("--window", limit=MAX_WINDOW,
-                                                 why="a window spans steps of one run"),
-                   default=3, metavar="W",
-                   help="window length w (default 3)")
-    c.add_argument("--runs", type=positive_int("--runs", limit=MAX_RUNS,
-                                               why="each run is a whole closed loop"),
-                   default=None, metavar="K",
-                   help="nominal runs (default 24; 4 with SEGSETS_FAST=1)")
-    c.add_argument("--steps", type=positive_int("--steps", limit=MAX_STEPS,
-                                                why="every step logs every robot's plan"),
-                   default=None, metavar="T",
-                   help="control steps per run (default 60; 25 with SEGSETS_FAST=1)")
-    c.add_argument("--noise", type=number("--noise", positive=True), default=DEFAULT_NOISE_STD,
-                   metavar="STD", help=f"std of the noise on measured positions (default "
-                                       f"{DEFAULT_NOISE_STD:g})")
-    c.add_argument("--seed", type=nonneg_int("--seed"), default=0, metavar="S",
-                   help="base seed of the starts and the noise (default 0)")
-    c.add_argument("--horizon", type=horizon, default=None, metavar="N|auto",
-                   help="MPC horizon; default: the file's if every start is in Θ_N, else "
-                        "the smallest feasible one (said in the output)")
-    c.add_argument("--spread", type=number("--spread", positive=False),
-                   default=DEFAULT_START_SPREAD, metavar="X",
-                   help=f"half-width of the box of start displacements (default "
-                        f"{DEFAULT_START_SPREAD:g})")
-    c.add_argument("--workers", type=positive_int("--workers", limit=MAX_WORKERS,
-                                                  why="processes on this machine"),
-                   default=None, metavar="W",
-                   help="worker processes (default min(2, cores))")
-    c.add_argument("--no-collision", dest="collision", action="store_false",
-                   help="calibrate without on-demand collision avoidance")
+    c.add_argument(
+        "--gamma",
+        type=_gamma,
+        default=0.01,
+        metavar="γ",
+        help="tail probability γ in (0, 1) (default 0.01)",
+    )
+    c.add_argument(
+        "--window",
+        type=positive_int("--window", limit=MAX_WINDOW, why="a window spans steps of one run"),
+        default=3,
+        metavar="W",
+        help="window length w (default 3)",
+    )
+    c.add_argument(
+        "--runs",
+        type=positive_int("--runs", limit=MAX_RUNS, why="each run is a whole closed loop"),
+        default=None,
+        metavar="K",
+        help="nominal runs (default 24; 4 with SEGSETS_FAST=1)",
+    )
+    c.add_argument(
+        "--steps",
+        type=positive_int("--steps", limit=MAX_STEPS, why="every step logs every robot's plan"),
+        default=None,
+        metavar="T",
+        help="control steps per run (default 60; 25 with SEGSETS_FAST=1)",
+    )
+    c.add_argument(
+        "--noise",
+        type=number("--noise", positive=True),
+        default=DEFAULT_NOISE_STD,
+        metavar="STD",
+        help=f"std of the noise on measured positions (default {DEFAULT_NOISE_STD:g})",
+    )
+    c.add_argument(
+        "--seed",
+        type=nonneg_int("--seed"),
+        default=0,
+        metavar="S",
+        help="base seed of the starts and the noise (default 0)",
+    )
+    c.add_argument(
+        "--horizon",
+        type=horizon,
+        default=None,
+        metavar="N|auto",
+        help="MPC horizon; default: the file's if every start is in Θ_N, else "
+        "the smallest feasible one (said in the output)",
+    )
+    c.add_argument(
+        "--spread",
+        type=number("--spread", positive=False),
+        default=DEFAULT_START_SPREAD,
+        metavar="X",
+        help=f"half-width of the box of start displacements (default {DEFAULT_START_SPREAD:g})",
+    )
+    c.add_argument(
+        "--workers",
+        type=positive_int("--workers", limit=MAX_WORKERS, why="processes on this machine"),
+        default=None,
+        metavar="W",
+        help="worker processes (default min(2, cores))",
+    )
+    c.add_argument(
+        "--no-collision",
+        dest="collision",
+        action="store_false",
+        help="calibrate without on-demand collision avoidance",
+    )
     c.set_defaults(func=_cmd_calibrate)

@@ -29,28 +29,57 @@ def register(sub: Any) -> None:
     from segsets.campaign import MAX_CELLS
 
     c = sub.add_parser(
-        "campaign", help="certify or simulate one robot over a sweep of parameters, on Dask",
+        "campaign",
+        help="certify or simulate one robot over a sweep of parameters, on Dask",
         description="Run the cells of a campaign spec (the Cartesian product of its axes) on a "
-                    "Dask cluster, streaming results to STORE; re-running resumes.")
+        "Dask cluster, streaming results to STORE; re-running resumes.",
+    )
     c.add_argument("spec", help="campaign spec TOML (see segsets.campaign)")
-    c.add_argument("--out", required=True, metavar="STORE",
-                   help="store directory (created); results go to STORE/campaign-<hash>.jsonl")
-    c.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="submit to an existing Dask scheduler (tcp://host:port) instead of a "
-                        "local cluster")
-    c.add_argument("--workers", type=positive_int("--workers"), default=None, metavar="K",
-                   help="worker processes of the local cluster (default: the number of cores)")
-    c.add_argument("--max-cells", type=nonneg_int("--max-cells"), default=None, metavar="K",
-                   help="run at most K of the remaining cells, then stop")
-    c.add_argument("--cell-limit", type=positive_int("--cell-limit"), default=MAX_CELLS,
-                   metavar="N",
-                   help=f"refuse a spec of more than N cells (default {MAX_CELLS:,}: about an "
-                        f"hour of certify cells on 2 cores, a 50 MB store and 0.4 GB of "
-                        f"results in memory; see segsets.campaign)")
-    c.add_argument("--retry-errors", action="store_true",
-                   help="re-run cells recorded with an error (default: they count as finished)")
-    c.add_argument("--no-progress", action="store_true",
-                   help="no progress report on stderr (a bar on a terminal, else plain lines)")
+    c.add_argument(
+        "--out",
+        required=True,
+        metavar="STORE",
+        help="store directory (created); results go to STORE/campaign-<hash>.jsonl",
+    )
+    c.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="submit to an existing Dask scheduler (tcp://host:port) instead of a local cluster",
+    )
+    c.add_argument(
+        "--workers",
+        type=positive_int("--workers"),
+        default=None,
+        metavar="K",
+        help="worker processes of the local cluster (default: the number of cores)",
+    )
+    c.add_argument(
+        "--max-cells",
+        type=nonneg_int("--max-cells"),
+        default=None,
+        metavar="K",
+        help="run at most K of the remaining cells, then stop",
+    )
+    c.add_argument(
+        "--cell-limit",
+        type=positive_int("--cell-limit"),
+        default=MAX_CELLS,
+        metavar="N",
+        help=f"refuse a spec of more than N cells (default {MAX_CELLS:,}: about an "
+        f"hour of certify cells on 2 cores, a 50 MB store and 0.4 GB of "
+        f"results in memory; see segsets.campaign)",
+    )
+    c.add_argument(
+        "--retry-errors",
+        action="store_true",
+        help="re-run cells recorded with an error (default: they count as finished)",
+    )
+    c.add_argument(
+        "--no-progress",
+        action="store_true",
+        help="no progress report on stderr (a bar on a terminal, else plain lines)",
+    )
     c.add_argument("--no-heatmap", action="store_true", help="do not write heat-map PNGs")
     c.add_argument("--json", action="store_true", help="print the summary as a JSON object")
     c.set_defaults(func=_cmd_campaign)
@@ -67,8 +96,11 @@ def _resume_command(args: argparse.Namespace) -> str:
         words += ["--max-cells", str(args.max_cells)]
     if args.cell_limit != _default_limit():
         words += ["--cell-limit", str(args.cell_limit)]
-    words += [f"--{k.replace('_', '-')}" for k in ("retry_errors", "no_progress", "no_heatmap",
-                                                   "json") if getattr(args, k)]
+    words += [
+        f"--{k.replace('_', '-')}"
+        for k in ("retry_errors", "no_progress", "no_heatmap", "json")
+        if getattr(args, k)
+    ]
     return " ".join(shlex.quote(w) for w in words)
 
 
@@ -94,35 +126,60 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
     if args.scheduler is not None and args.workers is not None:
         raise CampaignError("--workers: only for the local cluster; drop it with --scheduler")
     if args.scheduler is not None and not args.scheduler.strip():
-        raise CampaignError(f"--scheduler: expected an address tcp://HOST:PORT, got "
-                            f"{args.scheduler!r}")
+        raise CampaignError(
+            f"--scheduler: expected an address tcp://HOST:PORT, got {args.scheduler!r}"
+        )
     check_store_dir(args.out, name="--out")  # before the spec, the cluster, any write
     spec = load_spec(args.spec, cell_limit=args.cell_limit)  # before any cluster
     try:
-        res = run_campaign(spec, args.out, client=args.scheduler, workers=args.workers,
-                           progress=not args.no_progress,
-                           max_cells=args.max_cells, retry_errors=args.retry_errors,
-                           heatmap=not args.no_heatmap)
+        res = run_campaign(
+            spec,
+            args.out,
+            client=args.scheduler,
+            workers=args.workers,
+            progress=not args.no_progress,
+            max_cells=args.max_cells,
+            retry_errors=args.retry_errors,
+            heatmap=not args.no_heatmap,
+        )
     except ClusterError as exc:
         name = "--scheduler" if args.scheduler is not None else "local cluster"
         raise CampaignError(f"{name}: {exc.detail}") from None
     except RunFailedError as exc:
         first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise RunFailedError(f"{first.removesuffix('; run it again to resume')}; to resume, "
-                             f"run the same command: {_resume_command(args)}") from exc
+        raise RunFailedError(
+            f"{first.removesuffix('; run it again to resume')}; to resume, "
+            f"run the same command: {_resume_command(args)}"
+        ) from exc
     except KeyboardInterrupt:
-        print(f"segsets: interrupted; finished cells are kept in {store_file(args.out, spec)}; "
-              f"run the same command to resume", file=sys.stderr)
+        print(
+            f"segsets: interrupted; finished cells are kept in {store_file(args.out, spec)}; "
+            f"run the same command to resume",
+            file=sys.stderr,
+        )
         return 130
     if args.json:
-        print(json.dumps({"name": spec.name, "spec_hash": spec.spec_hash,
-                          "store": str(res.store_path), "complete": res.complete,
-                          "new_records": res.new_records, "skipped": res.skipped,
-                          "elapsed": res.elapsed, "heatmaps": [str(p) for p in res.heatmaps],
-                          "summary": asdict(res.summary)}, indent=2))
+        print(
+            json.dumps(
+                {
+                    "name": spec.name,
+                    "spec_hash": spec.spec_hash,
+                    "store": str(res.store_path),
+                    "complete": res.complete,
+                    "new_records": res.new_records,
+                    "skipped": res.skipped,
+                    "elapsed": res.elapsed,
+                    "heatmaps": [str(p) for p in res.heatmaps],
+                    "summary": asdict(res.summary),
+                },
+                indent=2,
+            )
+        )
         return 0
-    print(f"{spec.name}: {spec.n_cells} cells of kind '{spec.kind}' (robot {spec.robot}); "
-          f"{res.new_records} run now, {res.skipped} already in the store")
+    print(
+        f"{spec.name}: {spec.n_cells} cells of kind '{spec.kind}' (robot {spec.robot}); "
+        f"{res.new_records} run now, {res.skipped} already in the store"
+    )
     for line in res.summary.lines():
         print(f"  {line}")
     print(f"  store: {res.store_path}")

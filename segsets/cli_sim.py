@@ -67,34 +67,69 @@ __all__ = ["ARGUMENTS", "TRIGGERS", "SimulateRun", "register", "run_simulate"]
 
 def _core_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("formation", help="formation TOML file")
-    p.add_argument("--out", required=True, metavar="DIR",
-                   help="output directory (must not exist or be empty, unless --force)")
+    p.add_argument(
+        "--out",
+        required=True,
+        metavar="DIR",
+        help="output directory (must not exist or be empty, unless --force)",
+    )
     p.add_argument("--force", action="store_true", help="replace DIR if it exists")
-    p.add_argument("--no-collision", dest="collision", action="store_false",
-                   help="no collision avoidance (the same as --avoidance off)")
-    p.add_argument("--avoidance", choices=("paper", "safe", "off"), default=None,
-                   help="collision avoidance: 'paper' (Sec. III-C as printed, sign of (10) "
-                        "corrected), 'safe' (whole-horizon separating half-spaces with a "
-                        "closed-loop guarantee; segsets.avoidance) or 'off'; default: the "
-                        "file's [avoidance] scheme ('safe' unless it says otherwise)")
-    p.add_argument("--animate", action="store_true",
-                   help="also write trajectory.gif, an animation of the run")
-    p.add_argument("--perturb", metavar="SPEC", default=None,
-                   help="relocations: 'paper' (every robot, k = 8, 10, 12, |p|inf <= 0.6, "
-                        "seed 0) or keys separated by ';', e.g. "
-                        "'robots=2,4;steps=8,10,12;size=0.6;seed=0' (optional kind=box|edge)")
-    p.add_argument("--steps", type=positive_int("--steps", limit=MAX_STEPS,
-                                                why="every step logs every robot's plan"),
-                   default=None, metavar="K",
-                   help=f"number of control steps (default: until settled in Ω_e, at most "
-                        f"400; limit {MAX_STEPS})")
-    p.add_argument("--noise", type=number("--noise", positive=False), default=0.0, metavar="STD",
-                   help="std of Gaussian noise on measured positions (default 0)")
-    p.add_argument("--seed", type=nonneg_int("--seed"), default=0, metavar="S",
-                   help="seed of the measurement noise (default 0)")
-    p.add_argument("--horizon", type=horizon, default=None, metavar="N|auto",
-                   help="MPC horizon; default: the file's if every start is in Θ_N, "
-                        "else the smallest feasible one (said in the output)")
+    p.add_argument(
+        "--no-collision",
+        dest="collision",
+        action="store_false",
+        help="no collision avoidance (the same as --avoidance off)",
+    )
+    p.add_argument(
+        "--avoidance",
+        choices=("paper", "safe", "off"),
+        default=None,
+        help="collision avoidance: 'paper' (Sec. III-C as printed, sign of (10) "
+        "corrected), 'safe' (whole-horizon separating half-spaces with a "
+        "closed-loop guarantee; segsets.avoidance) or 'off'; default: the "
+        "file's [avoidance] scheme ('safe' unless it says otherwise)",
+    )
+    p.add_argument(
+        "--animate", action="store_true", help="also write trajectory.gif, an animation of the run"
+    )
+    p.add_argument(
+        "--perturb",
+        metavar="SPEC",
+        default=None,
+        help="relocations: 'paper' (every robot, k = 8, 10, 12, |p|inf <= 0.6, "
+        "seed 0) or keys separated by ';', e.g. "
+        "'robots=2,4;steps=8,10,12;size=0.6;seed=0' (optional kind=box|edge)",
+    )
+    p.add_argument(
+        "--steps",
+        type=positive_int("--steps", limit=MAX_STEPS, why="every step logs every robot's plan"),
+        default=None,
+        metavar="K",
+        help=f"number of control steps (default: until settled in Ω_e, at most "
+        f"400; limit {MAX_STEPS})",
+    )
+    p.add_argument(
+        "--noise",
+        type=number("--noise", positive=False),
+        default=0.0,
+        metavar="STD",
+        help="std of Gaussian noise on measured positions (default 0)",
+    )
+    p.add_argument(
+        "--seed",
+        type=nonneg_int("--seed"),
+        default=0,
+        metavar="S",
+        help="seed of the measurement noise (default 0)",
+    )
+    p.add_argument(
+        "--horizon",
+        type=horizon,
+        default=None,
+        metavar="N|auto",
+        help="MPC horizon; default: the file's if every start is in Θ_N, "
+        "else the smallest feasible one (said in the output)",
+    )
 
 
 #: Functions ``f(parser)`` adding options to ``segsets simulate`` (the AMS options go here).
@@ -112,9 +147,12 @@ TRIGGERS.append(ams_trigger)
 
 def register(sub: Any) -> None:
     """Add ``simulate`` to the ``segsets`` sub-command parsers."""
-    p = sub.add_parser("simulate", help="closed loop of a formation: logs, metrics, figure",
-                       description="Run the closed loop of a formation file; write log.npz, "
-                                   "summary.csv, metrics.json and trajectory.png into DIR.")
+    p = sub.add_parser(
+        "simulate",
+        help="closed loop of a formation: logs, metrics, figure",
+        description="Run the closed loop of a formation file; write log.npz, "
+        "summary.csv, metrics.json and trajectory.png into DIR.",
+    )
     for add in ARGUMENTS:
         add(p)
     p.set_defaults(func=_cmd_simulate)
@@ -148,12 +186,19 @@ def _json_safe(x: Any) -> Any:
 
 
 def _settings(args: argparse.Namespace) -> dict[str, Any]:
-    return {k: v for k, v in sorted(vars(args).items())
-            if k not in ("func", "command") and not callable(v)}
+    return {
+        k: v
+        for k, v in sorted(vars(args).items())
+        if k not in ("func", "command") and not callable(v)
+    }
 
 
-def run_simulate(args: argparse.Namespace, *, progress: bool = False,
-                 on_notice: Callable[[str], None] | None = None) -> SimulateRun:
+def run_simulate(
+    args: argparse.Namespace,
+    *,
+    progress: bool = False,
+    on_notice: Callable[[str], None] | None = None,
+) -> SimulateRun:
     """Everything of ``segsets simulate`` except writing files (for the CLI and tests).
 
     ``on_notice`` receives, before the run starts, the line saying what was changed to
@@ -185,28 +230,45 @@ def run_simulate(args: argparse.Namespace, *, progress: bool = False,
         if ah.outside:
             N, source = ah.horizon, "auto (file horizon infeasible)"
             need = ", ".join(f"robot {i}: {ah.needs[i]}" for i in ah.outside)
-            why = (f"the scenario as given cannot run as the theory requires: with the file's "
-                   f"horizon N = {fm.horizon}, robot(s) {list(ah.outside)} start outside "
-                   f"Θ_N(Ω_e, U) (min_steps {need}), so the first MPC problem is infeasible "
-                   f"(Theorem 1 assumes e[0] ∈ Θ_N). Closest faithful variant: the smallest "
-                   f"horizon that makes every robot feasible, N = {ah.horizon}; nothing "
-                   f"else changed")
-            changes.append({"what": "mpc.horizon", "from": fm.horizon, "to": ah.horizon,
-                            "why": why})
-            notice = (f"note: {fm.name}: horizon N = {fm.horizon} (file) is infeasible — "
-                      f"robot(s) {list(ah.outside)} start outside Θ_{fm.horizon} "
-                      f"(min_steps {need}); running the closest faithful variant with "
-                      f"N = {ah.horizon} (the smallest feasible horizon); nothing else changed")
+            why = (
+                f"the scenario as given cannot run as the theory requires: with the file's "
+                f"horizon N = {fm.horizon}, robot(s) {list(ah.outside)} start outside "
+                f"Θ_N(Ω_e, U) (min_steps {need}), so the first MPC problem is infeasible "
+                f"(Theorem 1 assumes e[0] ∈ Θ_N). Closest faithful variant: the smallest "
+                f"horizon that makes every robot feasible, N = {ah.horizon}; nothing "
+                f"else changed"
+            )
+            changes.append(
+                {"what": "mpc.horizon", "from": fm.horizon, "to": ah.horizon, "why": why}
+            )
+            notice = (
+                f"note: {fm.name}: horizon N = {fm.horizon} (file) is infeasible — "
+                f"robot(s) {list(ah.outside)} start outside Θ_{fm.horizon} "
+                f"(min_steps {need}); running the closest faithful variant with "
+                f"N = {ah.horizon} (the smallest feasible horizon); nothing else changed"
+            )
     elif args.horizon == "auto":
         N, source = ah.horizon, "auto (--horizon auto)"
         if N != fm.horizon:
-            changes.append({"what": "mpc.horizon", "from": fm.horizon, "to": N,
-                            "why": "--horizon auto: max over robots of min_steps(e[0])"})
+            changes.append(
+                {
+                    "what": "mpc.horizon",
+                    "from": fm.horizon,
+                    "to": N,
+                    "why": "--horizon auto: max over robots of min_steps(e[0])",
+                }
+            )
     else:
         N, source = int(args.horizon), "--horizon"
         if N != fm.horizon:
-            changes.append({"what": "mpc.horizon", "from": fm.horizon, "to": N,
-                            "why": "--horizon given on the command line"})
+            changes.append(
+                {
+                    "what": "mpc.horizon",
+                    "from": fm.horizon,
+                    "to": N,
+                    "why": "--horizon given on the command line",
+                }
+            )
     if notice and on_notice is not None:
         on_notice(notice)
     ids = [rb.id for rb in fm.robots]
@@ -214,8 +276,10 @@ def run_simulate(args: argparse.Namespace, *, progress: bool = False,
     cap = args.steps if args.steps is not None else DEFAULT_MAX_STEPS
     late = [p for p in perts if p.step >= cap]
     if late:
-        raise ParameterError(f"--perturb: step {late[0].step} is not before the end of the run "
-                             f"({cap} steps; see --steps)")
+        raise ParameterError(
+            f"--perturb: step {late[0].step} is not before the end of the run "
+            f"({cap} steps; see --steps)"
+        )
     trigger = None
     for make in TRIGGERS:
         trigger = make(args, fm, sets)
@@ -223,10 +287,19 @@ def run_simulate(args: argparse.Namespace, *, progress: bool = False,
             break
     rng = np.random.default_rng(args.seed)
     t0 = time.perf_counter()
-    res = simulate(fm, steps=args.steps, collision=args.collision,
-                   avoidance=getattr(args, "avoidance", None), perturbations=perts,
-                   noise_std=args.noise, rng=rng, trigger=trigger, progress=progress,
-                   horizon=N, sets=sets)
+    res = simulate(
+        fm,
+        steps=args.steps,
+        collision=args.collision,
+        avoidance=getattr(args, "avoidance", None),
+        perturbations=perts,
+        noise_std=args.noise,
+        rng=rng,
+        trigger=trigger,
+        progress=progress,
+        horizon=N,
+        sets=sets,
+    )
     wall = time.perf_counter() - t0
     met = evaluate(res)
     ev_counts: dict[str, int] = {}
@@ -238,31 +311,52 @@ def run_simulate(args: argparse.Namespace, *, progress: bool = False,
         "horizon": {"file": fm.horizon, "used": N, "source": source},
         "changes": changes,
         "min_steps": {str(k): v for k, v in ah.needs.items()},
-        "settings": {**_settings(args), "perturb_resolved": spec.describe() if spec else None,
-                     "trigger": res.trigger_name, "collision_slots": res.collision_slots,
-                     "steps_cap": cap},
+        "settings": {
+            **_settings(args),
+            "perturb_resolved": spec.describe() if spec else None,
+            "trigger": res.trigger_name,
+            "collision_slots": res.collision_slots,
+            "steps_cap": cap,
+        },
         "steps": res.steps,
-        "perturbations": [{"step": p.step, "robot": p.robot, "displacement": list(p.displacement)}
-                          for p in res.perturbations],
-        "remark3": [{"step": c.step, "robot": c.robot, "min_steps": c.steps,
-                     "in_theta_N": c.in_theta_N, "clear_of_obstacles": c.clear_of_obstacles,
-                     "obstacle": c.obstacle} for c in res.remark3],
+        "perturbations": [
+            {"step": p.step, "robot": p.robot, "displacement": list(p.displacement)}
+            for p in res.perturbations
+        ],
+        "remark3": [
+            {
+                "step": c.step,
+                "robot": c.robot,
+                "min_steps": c.steps,
+                "in_theta_N": c.in_theta_N,
+                "clear_of_obstacles": c.clear_of_obstacles,
+                "obstacle": c.obstacle,
+            }
+            for c in res.remark3
+        ],
         "remark3_all_clear_of_obstacles": all(c.clear_of_obstacles for c in res.remark3),
         "remark3_all_in_theta_N": all(c.in_theta_N for c in res.remark3),
         "events": ev_counts,
-        "event_log": [{"step": e.step, "robot": e.robot, "kind": e.kind, "detail": e.detail}
-                      for e in res.events if e.kind != "perturbation"],
+        "event_log": [
+            {"step": e.step, "robot": e.robot, "kind": e.kind, "detail": e.detail}
+            for e in res.events
+            if e.kind != "perturbation"
+        ],
         "fallback_steps": res.n_fallbacks,
         "held": list(res.held),
         "metrics": met.to_dict(),
         "avoidance": res.avoidance,
-        "obstacles": [{"name": o.name, "kind": o.kind, "clearance": o.clearance,
-                       "moving": o.moving} for o in res.obstacles],
+        "obstacles": [
+            {"name": o.name, "kind": o.kind, "clearance": o.clearance, "moving": o.moving}
+            for o in res.obstacles
+        ],
         **_safety(res),
         "deadlocks": sum(1 for e in res.events if e.kind == "deadlock"),
-        "timing": {"wall_s": wall, "step_ms_mean": 1e3 * float(np.mean(res.step_time)),
-                   "solve_share": float(res.solve_time.sum() / max(res.step_time.sum(),
-                                                                      1e-12))},
+        "timing": {
+            "wall_s": wall,
+            "step_ms_mean": 1e3 * float(np.mean(res.step_time)),
+            "solve_share": float(res.solve_time.sum() / max(res.step_time.sum(), 1e-12)),
+        },
     }
     return SimulateRun(res, met, _json_safe(report), notice)
 
@@ -275,44 +369,59 @@ def _safety(res: Any) -> dict[str, Any]:
     step = np.diff(np.asarray(res.positions), axis=0)
     delta = float(np.linalg.norm(step, axis=-1).max()) if step.size else 0.0
     d = cert.to_dict()
-    d["between_samples_lower_bound"] = (between_samples(cert.min_pair_distance, delta)
-                                        if math.isfinite(cert.min_pair_distance) else None)
+    d["between_samples_lower_bound"] = (
+        between_samples(cert.min_pair_distance, delta)
+        if math.isfinite(cert.min_pair_distance)
+        else None
+    )
     d["max_step_length"] = delta
     return d
 
 
 def summary_text(run: SimulateRun, out: Path) -> str:
     r, m = run.report, run.metrics
-    lines = [f"{r['scenario']}: {r['steps']} steps, horizon N = {r['horizon']['used']} "
-             f"({r['horizon']['source']}), avoidance '{r['avoidance']}', "
-             f"{len(r['perturbations'])} relocation(s), noise σ = {r['settings']['noise']:g}"]
+    lines = [
+        f"{r['scenario']}: {r['steps']} steps, horizon N = {r['horizon']['used']} "
+        f"({r['horizon']['source']}), avoidance '{r['avoidance']}', "
+        f"{len(r['perturbations'])} relocation(s), noise σ = {r['settings']['noise']:g}"
+    ]
     for c in r["changes"]:
         lines.append(f"  changed: {c['what']} {c['from']} -> {c['to']}")
 
     def f(v: Any) -> str:
         return "-" if v is None else str(v)
 
-    lines.append(f"  convergence (first step staying in the set, max per type): leaders Θ_1 "
-                 f"{f(m.leaders_theta1)}, Ω_e {f(m.leaders_omega)}; followers Θ_1 "
-                 f"{f(m.followers_theta1)}, Ω_e {f(m.followers_omega)}")
+    lines.append(
+        f"  convergence (first step staying in the set, max per type): leaders Θ_1 "
+        f"{f(m.leaders_theta1)}, Ω_e {f(m.leaders_omega)}; followers Θ_1 "
+        f"{f(m.followers_theta1)}, Ω_e {f(m.followers_omega)}"
+    )
     md = m.min_distance
-    lines.append(f"  min distance {md.distance:.4g} (robots {md.pair[0]}, {md.pair[1]} at step "
-                 f"{md.step}); r_min = {m.r_min:g}; N_c actual {m.n_c_actual}, predicted "
-                 f"{m.n_c_predicted}")
+    lines.append(
+        f"  min distance {md.distance:.4g} (robots {md.pair[0]}, {md.pair[1]} at step "
+        f"{md.step}); r_min = {m.r_min:g}; N_c actual {m.n_c_actual}, predicted "
+        f"{m.n_c_predicted}"
+    )
     sc = "yes" if r["safety_certified"] else "NO"
-    lines.append(f"  safety certified (exact, every pair >= r_min and every obstacle clearance "
-                 f"kept at every step): {sc} ({r['pair_violations']} pair and "
-                 f"{r['obstacle_violations']} obstacle violation(s))")
+    lines.append(
+        f"  safety certified (exact, every pair >= r_min and every obstacle clearance "
+        f"kept at every step): {sc} ({r['pair_violations']} pair and "
+        f"{r['obstacle_violations']} obstacle violation(s))"
+    )
     if r["deadlocks"]:
         lines.append(f"  deadlock detected {r['deadlocks']} time(s) (see event_log)")
     if r["fallback_steps"]:
-        lines.append(f"  MPC without solution at {r['fallback_steps']} (step, robot): "
-                     f"{r['events'].get('tail', 0)} tail start(s), held robots {r['held']}")
+        lines.append(
+            f"  MPC without solution at {r['fallback_steps']} (step, robot): "
+            f"{r['events'].get('tail', 0)} tail start(s), held robots {r['held']}"
+        )
     if r["remark3"]:
-        lines.append(f"  Remark 3 after relocations: every relocated error in Θ_N: "
-                     f"{'yes' if r['remark3_all_in_theta_N'] else 'NO'}; every relocated "
-                     f"robot clear of obstacles: "
-                     f"{'yes' if r['remark3_all_clear_of_obstacles'] else 'NO'}")
+        lines.append(
+            f"  Remark 3 after relocations: every relocated error in Θ_N: "
+            f"{'yes' if r['remark3_all_in_theta_N'] else 'NO'}; every relocated "
+            f"robot clear of obstacles: "
+            f"{'yes' if r['remark3_all_clear_of_obstacles'] else 'NO'}"
+        )
     if not m.all_converged:
         lines.append("  NOT every robot converged within the run")
     gif = " trajectory.gif" if run.report["settings"].get("animate") else ""
@@ -344,8 +453,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     out = Path(args.out)
     tmp = reserve_output_dir(args.out, force=args.force)  # checked before any work
     try:
-        run = run_simulate(args, progress=True,
-                           on_notice=lambda s: print(s, flush=True))
+        run = run_simulate(args, progress=True, on_notice=lambda s: print(s, flush=True))
         write_outputs(run, tmp)
         install_dir(tmp, out)
     finally:

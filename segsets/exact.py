@@ -175,14 +175,18 @@ def _as_array(x: Any, name: str, ndim: int) -> np.ndarray:
     kind = arr.dtype.kind
     if kind == "f":
         if arr.dtype.itemsize > 8:
-            raise DimensionError(f"{name}: expected float64 or narrower, got dtype {arr.dtype} "
-                                 "(its values are not Python floats)")
+            raise DimensionError(
+                f"{name}: expected float64 or narrower, got dtype {arr.dtype} "
+                "(its values are not Python floats)"
+            )
         arr = arr.astype(np.float64, copy=False)
         bad = ~np.isfinite(arr)
         if bad.any():
             idx = tuple(int(i) for i in np.argwhere(bad)[0])
-            raise DimensionError(f"{name}: expected finite numbers, got {arr[idx]} at "
-                                 f"index {idx if arr.ndim != 1 else idx[0]}")
+            raise DimensionError(
+                f"{name}: expected finite numbers, got {arr[idx]} at "
+                f"index {idx if arr.ndim != 1 else idx[0]}"
+            )
     elif kind in "iub":
         arr = arr.astype(object)
     elif kind == "O":
@@ -191,8 +195,10 @@ def _as_array(x: Any, name: str, ndim: int) -> np.ndarray:
                 continue
             if isinstance(v, float | np.floating) and math.isfinite(v):
                 continue
-            raise DimensionError(f"{name}: expected finite real numbers, got {v!r} at index "
-                                 f"{idx if arr.ndim != 1 else idx[0]}")
+            raise DimensionError(
+                f"{name}: expected finite real numbers, got {v!r} at index "
+                f"{idx if arr.ndim != 1 else idx[0]}"
+            )
     else:
         raise DimensionError(f"{name}: expected real numbers, got dtype {arr.dtype}")
     if arr.ndim != ndim:
@@ -210,7 +216,7 @@ def _fracs_cached(shape: tuple[int, ...], data: bytes) -> tuple:
     if len(shape) <= 1:
         return flat if shape else flat[0]
     n = shape[1]
-    return tuple(flat[i * n:(i + 1) * n] for i in range(shape[0]))
+    return tuple(flat[i * n : (i + 1) * n] for i in range(shape[0]))
 
 
 #: Arrays up to this many entries are converted once and cached by content.
@@ -419,8 +425,19 @@ def _build_hrep(Afr: tuple, bfr: tuple, Af: np.ndarray, bf: np.ndarray) -> _HRep
     bf = np.array(bf, dtype=float)
     Af.setflags(write=False)
     bf.setflags(write=False)
-    return _HRep(len(Afr[0]), tuple(A), tuple(b), tuple(wn), tuple(wd), tuple(erows),
-                 tuple(A[i] for i in erows), tuple(b[i] for i in erows), zero_bad, Af, bf)
+    return _HRep(
+        len(Afr[0]),
+        tuple(A),
+        tuple(b),
+        tuple(wn),
+        tuple(wd),
+        tuple(erows),
+        tuple(A[i] for i in erows),
+        tuple(b[i] for i in erows),
+        zero_bad,
+        Af,
+        bf,
+    )
 
 
 @lru_cache(maxsize=256)
@@ -437,11 +454,14 @@ def _hrep(A: Any, b: Any, names: tuple[str, str] = ("A", "b")) -> _HRep:
     ba = _as_array(b, names[1], 1)
     m, n = Aa.shape
     if m == 0 or n == 0:
-        raise DimensionError(f"{names[0]}: expected at least one row and one column, "
-                             f"got shape {Aa.shape}")
+        raise DimensionError(
+            f"{names[0]}: expected at least one row and one column, got shape {Aa.shape}"
+        )
     if ba.shape != (m,):
-        raise DimensionError(f"{names[1]}: expected shape ({m},) to match {names[0]} of shape "
-                             f"{Aa.shape}, got {ba.shape}")
+        raise DimensionError(
+            f"{names[1]}: expected shape ({m},) to match {names[0]} of shape "
+            f"{Aa.shape}, got {ba.shape}"
+        )
     if _cacheable(Aa, ba):
         return _hrep_cached(Aa.shape, _bytes(Aa), _bytes(ba))
     return _build_hrep(_fracs(Aa), _fracs(ba), Aa.astype(float), ba.astype(float))
@@ -527,12 +547,12 @@ def _null_vector(T: Sequence[Sequence[int]], n: int) -> tuple[int, ...]:
     if n == 1:
         return (1,)
     if n == 2:
-        (p, q), = T
+        ((p, q),) = T
         return (q, -p)
     if n == 3:
         (a1, a2, a3), (b1, b2, b3) = T
         return (a2 * b3 - a3 * b2, a3 * b1 - a1 * b3, a1 * b2 - a2 * b1)
-    return tuple((-1) ** j * _det([r[:j] + r[j + 1:] for r in T]) for j in range(n))
+    return tuple((-1) ** j * _det([r[:j] + r[j + 1 :] for r in T]) for j in range(n))
 
 
 class _Basis:
@@ -616,8 +636,10 @@ def _points_check(H: _HRep, pts: list[_Pt], what: str, noun: str) -> ExactCheck:
             worst, wk, wi = s, k, i
     ok = worst >= 0
     if ok:
-        detail = (f"all {len(pts)} {noun}s satisfy all {m} rows; smallest slack "
-                  f"{_fmt(worst)} ({noun} {wk}, row {wi})")
+        detail = (
+            f"all {len(pts)} {noun}s satisfy all {m} rows; smallest slack "
+            f"{_fmt(worst)} ({noun} {wk}, row {wi})"
+        )
     else:
         detail = f"{noun} {wk} violates row {wi} by {_fmt(-worst)}"
     return ExactCheck(ok, what, worst, detail)
@@ -677,8 +699,7 @@ def subset_check(V_exact_or_float: Any, A_Q: npt.ArrayLike, b_Q: npt.ArrayLike) 
     (True, False)
     """
     H = _hrep(A_Q, b_Q, ("A_Q", "b_Q"))
-    return _points_check(H, _points(V_exact_or_float, "V", H.n), "P ⊆ Q (vertices of P)",
-                         "vertex")
+    return _points_check(H, _points(V_exact_or_float, "V", H.n), "P ⊆ Q (vertices of P)", "vertex")
 
 
 # --------------------------------------------------------------------- vertices
@@ -734,8 +755,15 @@ def _walk_step(H: _HRep, v: _Pt, slack: list[int], d: Sequence[int]) -> _Pt | No
     return _canon([best_g * x + best_s * y for x, y in zip(num, d)], den * best_g)
 
 
-def _vertex_from_hint(H: _HRep, h: np.ndarray, tol: float, Ae: np.ndarray, be: np.ndarray,
-                      norms: np.ndarray, max_tries: int = 64) -> _Pt | None:
+def _vertex_from_hint(
+    H: _HRep,
+    h: np.ndarray,
+    tol: float,
+    Ae: np.ndarray,
+    be: np.ndarray,
+    norms: np.ndarray,
+    max_tries: int = 64,
+) -> _Pt | None:
     """Intersect the rows a float hint seems to lie on; return the exact vertex or None."""
     n = H.n
     fs = np.abs(be - Ae @ h) / norms
@@ -798,18 +826,26 @@ def _brute_force_vertex(H: _HRep, max_subsets: int) -> _Pt:
         raise ExactCheckError(
             f"hint_vertices: expected at least one hint near a vertex, got none usable; the "
             f"exact fallback would try C({me}, {n}) = {total} row subsets, more than "
-            f"max_subsets = {max_subsets}. Pass float vertices as hints, or raise max_subsets")
+            f"max_subsets = {max_subsets}. Pass float vertices as hints, or raise max_subsets"
+        )
     for S in combinations(range(me), n):
         p = _solve([H.EA[k] for k in S], [H.Eb[k] for k in S])
         if p is not None and _feasible(H, p):
             return p
     raise ExactEmptyError(
         f"A, b: expected a non-empty polytope, got an empty one (exactly: the {me} distinct "
-        f"rows have rank {n} and none of their {total} basic solutions satisfies them all)")
+        f"rows have rank {n} and none of their {total} basic solutions satisfies them all)"
+    )
 
 
-def exact_vertices(A: npt.ArrayLike, b: npt.ArrayLike, hint_vertices: npt.ArrayLike | None, *,
-                   tol_hint: float = 1e-7, max_subsets: int = 200_000) -> list[ExactPoint]:
+def exact_vertices(
+    A: npt.ArrayLike,
+    b: npt.ArrayLike,
+    hint_vertices: npt.ArrayLike | None,
+    *,
+    tol_hint: float = 1e-7,
+    max_subsets: int = 200_000,
+) -> list[ExactPoint]:
     """The exact vertex set of the bounded, full-dimensional polytope ``{x : A x <= b}``.
 
     Guided by float hints, proved complete without a solver.
@@ -891,8 +927,9 @@ def exact_vertices(A: npt.ArrayLike, b: npt.ArrayLike, hint_vertices: npt.ArrayL
         raise DimensionError(f"tol_hint: expected a positive finite number, got {tol_hint!r}")
     if H.zero_bad is not None:
         i = H.zero_bad
-        raise ExactEmptyError(f"A, b: expected a non-empty polytope, got row {i} reading "
-                              f"0 <= {float(H.bf[i])!r}")
+        raise ExactEmptyError(
+            f"A, b: expected a non-empty polytope, got row {i} reading 0 <= {float(H.bf[i])!r}"
+        )
     basis = _Basis()
     for a in H.EA:
         if basis.add(a) and len(basis) == n:
@@ -900,15 +937,17 @@ def exact_vertices(A: npt.ArrayLike, b: npt.ArrayLike, hint_vertices: npt.ArrayL
     if len(basis) < n:
         raise ExactUnboundedError(
             f"A: expected rows spanning R^{n} (a bounded set), got rank {len(basis)}; the set "
-            f"contains a line if it is non-empty")
+            f"contains a line if it is non-empty"
+        )
     if hint_vertices is None:
         hints = np.zeros((0, n))
     else:
         try:
             hints = np.asarray(hint_vertices, dtype=float)
         except (TypeError, ValueError) as exc:
-            raise DimensionError(f"hint_vertices: expected a (k, {n}) array of numbers, got "
-                                 f"{hint_vertices!r}") from exc
+            raise DimensionError(
+                f"hint_vertices: expected a (k, {n}) array of numbers, got {hint_vertices!r}"
+            ) from exc
         if hints.size == 0:
             hints = np.zeros((0, n))
         if hints.ndim != 2 or hints.shape[1] != n:
@@ -920,9 +959,14 @@ def exact_vertices(A: npt.ArrayLike, b: npt.ArrayLike, hint_vertices: npt.ArrayL
     norms = np.linalg.norm(Ae, axis=1)
     norms[norms == 0] = 1.0  # a float row may underflow to zero; it is only a hint
     # One exact vertex is all the walk needs: it visits every vertex anyway.
-    start = next((p for h in hints
-                  if (p := _vertex_from_hint(H, h, float(tol_hint), Ae, be, norms)) is not None),
-                 None)
+    start = next(
+        (
+            p
+            for h in hints
+            if (p := _vertex_from_hint(H, h, float(tol_hint), Ae, be, norms)) is not None
+        ),
+        None,
+    )
     if start is None:
         start = next((p for h in hints if (p := _purify(H, _pt(_fracs(h)))) is not None), None)
     if start is None:
@@ -942,7 +986,8 @@ def exact_vertices(A: npt.ArrayLike, b: npt.ArrayLike, hint_vertices: npt.ArrayL
             if w is None:
                 raise ExactUnboundedError(
                     f"A, b: expected a bounded polytope, got an unbounded edge from vertex "
-                    f"{[float(q) for q in _to_exact(v)]} along {list(d)} (no row blocks it)")
+                    f"{[float(q) for q in _to_exact(v)]} along {list(d)} (no row blocks it)"
+                )
             walked.add((w, tuple(-x for x in d)))
             if w not in seen:
                 seen.add(w)
@@ -957,15 +1002,18 @@ def exact_vertices(A: npt.ArrayLike, b: npt.ArrayLike, hint_vertices: npt.ArrayL
     if len(aff) < n:
         raise ExactFlatError(
             f"A, b: expected a full-dimensional polytope, got a flat one: its {len(verts)} exact "
-            f"vertices span an affine subspace of dimension {len(aff)} < {n}", verts)
+            f"vertices span an affine subspace of dimension {len(aff)} < {n}",
+            verts,
+        )
     return verts
 
 
 # ---------------------------------------------------------------------- algebra
 
 
-def affine_image(M: npt.ArrayLike, x: npt.ArrayLike, *, c: npt.ArrayLike | None = None
-                 ) -> ExactPoint:
+def affine_image(
+    M: npt.ArrayLike, x: npt.ArrayLike, *, c: npt.ArrayLike | None = None
+) -> ExactPoint:
     """The exact product ``M x`` (plus ``c`` if given).
 
     Parameters
@@ -1016,8 +1064,9 @@ def _system(A: Any, B: Any) -> tuple[_Mat, _Mat]:
     return Am, Bm
 
 
-def rollout(A: npt.ArrayLike, B: npt.ArrayLike, e0: npt.ArrayLike, inputs: npt.ArrayLike
-            ) -> list[ExactPoint]:
+def rollout(
+    A: npt.ArrayLike, B: npt.ArrayLike, e0: npt.ArrayLike, inputs: npt.ArrayLike
+) -> list[ExactPoint]:
     """Exact states of ``e[k+1] = A e[k] + B u[k]`` from ``e[0] = e0``.
 
     Parameters
@@ -1073,7 +1122,8 @@ def _symmetric(Q: Any) -> _Mat:
                 raise DimensionError(
                     f"Q: expected an exactly symmetric matrix, got Q[{i},{j}] = "
                     f"{Fraction(R[i][j], Qm.den)} != Q[{j},{i}] = {Fraction(R[j][i], Qm.den)}; "
-                    f"symmetrise first, e.g. (Q + Q.T) / 2")
+                    f"symmetrise first, e.g. (Q + Q.T) / 2"
+                )
     return Qm
 
 
@@ -1163,8 +1213,13 @@ def lambda_min_lower_bound(Q: npt.ArrayLike) -> Fraction:
                 return q
             margin *= 16
     R = Qm.rows
-    g = min(Fraction(R[i][i] - sum(abs(R[i][j]) for j in range(n) if j != i), Qm.den)
-            for i in range(n)) - 1
+    g = (
+        min(
+            Fraction(R[i][i] - sum(abs(R[i][j]) for j in range(n) if j != i), Qm.den)
+            for i in range(n)
+        )
+        - 1
+    )
     if not _shifted_pd(Qm, g):  # pragma: no cover - strict diagonal dominance
         raise ExactCheckError("Q: Gershgorin's bound failed the exact check (a bug)")
     return g
@@ -1188,8 +1243,9 @@ def support_exact(V_exact: Any, a: npt.ArrayLike) -> Fraction:
     return max(Fraction(_dot(an, num), ad * den) for num, den in pts)
 
 
-def facet_margin_sq(A_theta: npt.ArrayLike, b_theta: npt.ArrayLike, V_omega_exact: Any
-                    ) -> ExactCheck:
+def facet_margin_sq(
+    A_theta: npt.ArrayLike, b_theta: npt.ArrayLike, V_omega_exact: Any
+) -> ExactCheck:
     """A certified ``d²`` for the distance ``d`` from ``conv(V)`` to the boundary of Θ.
 
     With ``h_i = max_v a_i·v``, returns (in ``worst``) exactly
@@ -1229,8 +1285,9 @@ def facet_margin_sq(A_theta: npt.ArrayLike, b_theta: npt.ArrayLike, V_omega_exac
         nrm = _dot(row, row)
         if nrm == 0:
             if bi < 0:
-                return ExactCheck(False, what, Fraction(-1), f"row {i} reads 0 <= negative "
-                                  "(Θ is empty)")
+                return ExactCheck(
+                    False, what, Fraction(-1), f"row {i} reads 0 <= negative (Θ is empty)"
+                )
             continue
         # min over points of the slack (bi den − row·num) / den, by cross-multiplication
         sn, sd = None, 1
@@ -1244,21 +1301,37 @@ def facet_margin_sq(A_theta: npt.ArrayLike, b_theta: npt.ArrayLike, V_omega_exac
     if best is None:
         raise DimensionError("A_theta: expected at least one non-zero row, got none")
     if best > 0:
-        return ExactCheck(True, what, best, f"smallest margin² {_fmt(best)} at row {bi_} "
-                          f"(margin {math.sqrt(float(best)):.6g})")
-    how = "touches it (margin 0)" if best == 0 else (
-        f"crosses it (signed squared margin {_fmt(best)})")
-    return ExactCheck(False, what, best, f"conv(V) is not in the interior of Θ: at row {bi_} "
-                      f"it {how}")
+        return ExactCheck(
+            True,
+            what,
+            best,
+            f"smallest margin² {_fmt(best)} at row {bi_} (margin {math.sqrt(float(best)):.6g})",
+        )
+    how = (
+        "touches it (margin 0)"
+        if best == 0
+        else (f"crosses it (signed squared margin {_fmt(best)})")
+    )
+    return ExactCheck(
+        False, what, best, f"conv(V) is not in the interior of Θ: at row {bi_} it {how}"
+    )
 
 
 # ------------------------------------------------------------- certificate checks
 
 
-def lambda_cis_check(A: npt.ArrayLike, B: npt.ArrayLike, U_A: npt.ArrayLike,
-                     U_b: npt.ArrayLike, Om_A: npt.ArrayLike, Om_b: npt.ArrayLike,
-                     lam: Fraction | float, e_s: npt.ArrayLike, V_exact: Any,
-                     witnesses: npt.ArrayLike) -> ExactCheck:
+def lambda_cis_check(
+    A: npt.ArrayLike,
+    B: npt.ArrayLike,
+    U_A: npt.ArrayLike,
+    U_b: npt.ArrayLike,
+    Om_A: npt.ArrayLike,
+    Om_b: npt.ArrayLike,
+    lam: Fraction | float,
+    e_s: npt.ArrayLike,
+    V_exact: Any,
+    witnesses: npt.ArrayLike,
+) -> ExactCheck:
     """Exactly check that ``Ω = {Om_A e <= Om_b}`` is λ-contractive about ``e_s``.
 
     For every vertex ``v_k`` of Ω with witness input ``w_k``: ``U_A w_k <= U_b`` and
@@ -1317,15 +1390,25 @@ def lambda_cis_check(A: npt.ArrayLike, B: npt.ArrayLike, U_A: npt.ArrayLike,
     if not cu.ok:
         return ExactCheck(False, what, cu.worst, f"input: {cu.detail}")
     if not co.ok:
-        return ExactCheck(False, what, co.worst * lamq, f"successor (scaled back to Ω): "
-                          f"{co.detail}")
+        return ExactCheck(
+            False, what, co.worst * lamq, f"successor (scaled back to Ω): {co.detail}"
+        )
     worst = min(cu.worst, co.worst * lamq)
     return ExactCheck(True, what, worst, f"inputs: {cu.detail}; successors: {co.detail}")
 
 
-def reach_check(A: npt.ArrayLike, B: npt.ArrayLike, e0: npt.ArrayLike, inputs: npt.ArrayLike,
-                V_A: npt.ArrayLike, V_b: npt.ArrayLike, E_A: npt.ArrayLike, E_b: npt.ArrayLike,
-                T_A: npt.ArrayLike, T_b: npt.ArrayLike) -> ExactCheck:
+def reach_check(
+    A: npt.ArrayLike,
+    B: npt.ArrayLike,
+    e0: npt.ArrayLike,
+    inputs: npt.ArrayLike,
+    V_A: npt.ArrayLike,
+    V_b: npt.ArrayLike,
+    E_A: npt.ArrayLike,
+    E_b: npt.ArrayLike,
+    T_A: npt.ArrayLike,
+    T_b: npt.ArrayLike,
+) -> ExactCheck:
     """Exactly check that ``inputs`` steer ``e0`` into the target inside ``E``.
 
     With the exact rollout ``e[0] = e0, …, e[N]`` (:func:`rollout`): every ``u[k]`` is in
@@ -1347,13 +1430,16 @@ def reach_check(A: npt.ArrayLike, B: npt.ArrayLike, e0: npt.ArrayLike, inputs: n
     HE = _hrep(E_A, E_b, ("E_A", "E_b"))
     HT = _hrep(T_A, T_b, ("T_A", "T_b"))
     if HV.n != p or HE.n != n or HT.n != n:
-        raise DimensionError(f"V_A, E_A, T_A: expected {p}, {n}, {n} columns, got {HV.n}, "
-                             f"{HE.n}, {HT.n}")
+        raise DimensionError(
+            f"V_A, E_A, T_A: expected {p}, {n}, {n} columns, got {HV.n}, {HE.n}, {HT.n}"
+        )
     us = _inputs(inputs, p)
     states = _rollout(Am, Bm, _vector(e0, "e0", n), us)
-    parts = [("inputs in V", _points_check(HV, us, "", "input")),
-             ("states in E", _points_check(HE, states[:-1], "", "state")),
-             ("final state in target", _points_check(HT, states[-1:], "", "state"))]
+    parts = [
+        ("inputs in V", _points_check(HV, us, "", "input")),
+        ("states in E", _points_check(HE, states[:-1], "", "state")),
+        ("final state in target", _points_check(HT, states[-1:], "", "state")),
+    ]
     what = f"{len(us)}-step input sequence reaches the target inside E"
     bad = [(k, c) for k, c in parts if not c.ok]
     worsts = [c.worst for _, c in parts if c.worst is not None]

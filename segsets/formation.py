@@ -169,8 +169,18 @@ class Formation:
         return replace(self, horizon=int(N))
 
 
-_TOP = {"scenario", "dynamics", "constraints", "sets", "mpc", "formation", "groups", "robots",
-        "avoidance", "obstacles"}
+_TOP = {
+    "scenario",
+    "dynamics",
+    "constraints",
+    "sets",
+    "mpc",
+    "formation",
+    "groups",
+    "robots",
+    "avoidance",
+    "obstacles",
+}
 _KEYS = {
     "scenario": {"name", "description"},
     "dynamics": {"h", "A", "B"},
@@ -211,21 +221,32 @@ def read_toml(path: str | Path, error: type[SegsetsError], what: str) -> dict[st
     except OSError as exc:
         raise error(f"{p}: cannot read the {what} ({exc.strerror})") from exc
     if too_big:
-        raise error(f"{p}: the {what} is larger than {MAX_FILE_BYTES // 2**20} MiB; a "
-                    f"formation of 1000 robots is about 100 kB (see segsets.limits)")
+        raise error(
+            f"{p}: the {what} is larger than {MAX_FILE_BYTES // 2**20} MiB; a "
+            f"formation of 1000 robots is about 100 kB (see segsets.limits)"
+        )
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise error(f"{p}: the {what} is not UTF-8 text (byte {exc.start}: "
-                    f"{raw[exc.start:exc.start + 1]!r}); TOML files are UTF-8") from None
+        raise error(
+            f"{p}: the {what} is not UTF-8 text (byte {exc.start}: "
+            f"{raw[exc.start : exc.start + 1]!r}); TOML files are UTF-8"
+        ) from None
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise error(f"{p}: malformed TOML: {str(exc)[:200]}") from None
 
 
-def _num(where: str, x: Any, *, positive: bool = False, low: float | None = None,
-         high: float | None = None, limit: float = MAX_MAGNITUDE) -> float:
+def _num(
+    where: str,
+    x: Any,
+    *,
+    positive: bool = False,
+    low: float | None = None,
+    high: float | None = None,
+    limit: float = MAX_MAGNITUDE,
+) -> float:
     if isinstance(x, bool) or not isinstance(x, (int, float)):
         raise FormationError(f"{where}: expected a number, got {_short(x)}")
     try:
@@ -247,8 +268,7 @@ def _short(x: Any) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
-def _magnitude(where: str, v: float, limit: float, *,
-               positive_min: float | None = None) -> None:
+def _magnitude(where: str, v: float, limit: float, *, positive_min: float | None = None) -> None:
     """:func:`segsets.limits.check_magnitude`, raised as a FormationError."""
     try:
         check_magnitude(where, v, limit=limit, positive_min=positive_min)
@@ -256,8 +276,9 @@ def _magnitude(where: str, v: float, limit: float, *,
         raise FormationError(str(exc)) from None
 
 
-def _arr(where: str, x: Any, shape: tuple[int, ...] | None = None, *,
-         limit: float = MAX_MAGNITUDE) -> FloatArray:
+def _arr(
+    where: str, x: Any, shape: tuple[int, ...] | None = None, *, limit: float = MAX_MAGNITUDE
+) -> FloatArray:
     try:
         a = np.array(x, dtype=float)
     except (TypeError, ValueError, OverflowError):
@@ -280,11 +301,14 @@ def _weight(where: str, x: Any, n: int, *, definite: bool) -> FloatArray:
         raise FormationError(f"{where}: expected a symmetric matrix, got {M.tolist()}")
     ev = np.linalg.eigvalsh(M)
     if definite and ev.min() <= 0:
-        raise FormationError(f"{where}: expected a positive definite matrix, got eigenvalues "
-                             f"{ev.round(6).tolist()}")
+        raise FormationError(
+            f"{where}: expected a positive definite matrix, got eigenvalues {ev.round(6).tolist()}"
+        )
     if not definite and ev.min() < -1e-12:
-        raise FormationError(f"{where}: expected a positive semi-definite matrix, got "
-                             f"eigenvalues {ev.round(6).tolist()}")
+        raise FormationError(
+            f"{where}: expected a positive semi-definite matrix, got "
+            f"eigenvalues {ev.round(6).tolist()}"
+        )
     return M
 
 
@@ -298,8 +322,9 @@ def _table(data: dict[str, Any], key: str, src: str, required: bool = True) -> d
         raise FormationError(f"{src}: [{key}] must be a table, got {type(t).__name__}")
     unknown = set(t) - _KEYS[key]
     if unknown:
-        raise FormationError(f"{src}: [{key}] has unknown key(s) {sorted(unknown)}; allowed: "
-                             f"{sorted(_KEYS[key])}")
+        raise FormationError(
+            f"{src}: [{key}] has unknown key(s) {sorted(unknown)}; allowed: {sorted(_KEYS[key])}"
+        )
     return t
 
 
@@ -316,8 +341,9 @@ def parse_formation(data: dict[str, Any], *, source: str = "<formation>") -> For
         raise FormationError(f"{src}: expected a TOML document")
     unknown = set(data) - _TOP
     if unknown:
-        raise FormationError(f"{src}: unknown top-level key(s) {sorted(unknown)}; allowed: "
-                             f"{sorted(_TOP)}")
+        raise FormationError(
+            f"{src}: unknown top-level key(s) {sorted(unknown)}; allowed: {sorted(_TOP)}"
+        )
     sc = _table(data, "scenario", src, required=False)
     dyn = _table(data, "dynamics", src)
     con = _table(data, "constraints", src)
@@ -338,18 +364,22 @@ def parse_formation(data: dict[str, Any], *, source: str = "<formation>") -> For
         A = _arr(f"{src}: dynamics.A", dyn["A"])
         if A.ndim != 2 or A.shape[0] != A.shape[1]:
             raise FormationError(
-                f"{src}: dynamics.A: expected a square matrix, got shape {A.shape}")
+                f"{src}: dynamics.A: expected a square matrix, got shape {A.shape}"
+            )
         B = _arr(f"{src}: dynamics.B", dyn["B"])
         if B.ndim != 2 or B.shape[0] != A.shape[0]:
-            raise FormationError(f"{src}: dynamics.B: expected shape ({A.shape[0]}, m), got "
-                                 f"{B.shape}")
+            raise FormationError(
+                f"{src}: dynamics.B: expected shape ({A.shape[0]}, m), got {B.shape}"
+            )
     n, m = A.shape[0], B.shape[1]
     if n != 2:
-        raise FormationError(f"{src}: dynamics: robots move in the plane, so A must be 2×2 "
-                             f"(positions), got {n}×{n}")
+        raise FormationError(
+            f"{src}: dynamics: robots move in the plane, so A must be 2×2 (positions), got {n}×{n}"
+        )
 
-    u_max = _num(f"{src}: constraints.u_max", _req(con, "u_max", f"{src}: [constraints]"),
-                 positive=True)
+    u_max = _num(
+        f"{src}: constraints.u_max", _req(con, "u_max", f"{src}: [constraints]"), positive=True
+    )
     step = float(np.abs(B).sum(axis=1).max()) * u_max  # largest ‖B u‖∞ over U
     _magnitude(f"{src}: constraints.u_max × dynamics", step, MAX_MAGNITUDE)
     em_raw = _req(con, "e_max", f"{src}: [constraints]")
@@ -358,8 +388,9 @@ def parse_formation(data: dict[str, Any], *, source: str = "<formation>") -> For
     else:
         e_max = np.full(n, _num(f"{src}: constraints.e_max", em_raw))
     if np.any(e_max <= 0):
-        raise FormationError(f"{src}: constraints.e_max: expected positive values, got "
-                             f"{e_max.tolist()}")
+        raise FormationError(
+            f"{src}: constraints.e_max: expected positive values, got {e_max.tolist()}"
+        )
     system = LinearSystem(A, B, Polytope.cube(m, u_max), Polytope.box(-e_max, e_max))
 
     lam = _num(f"{src}: sets.lam", _req(st, "lam", f"{src}: [sets]"))
@@ -369,8 +400,9 @@ def parse_formation(data: dict[str, Any], *, source: str = "<formation>") -> For
 
     N_raw = _req(mp, "horizon", f"{src}: [mpc]")
     if isinstance(N_raw, bool) or not isinstance(N_raw, int) or N_raw < 1:
-        raise FormationError(f"{src}: mpc.horizon: expected a positive integer, got "
-                             f"{_short(N_raw)}")
+        raise FormationError(
+            f"{src}: mpc.horizon: expected a positive integer, got {_short(N_raw)}"
+        )
     try:
         check_horizon(N_raw, name=f"{src}: mpc.horizon")
     except SegsetsError as exc:
@@ -380,10 +412,8 @@ def parse_formation(data: dict[str, Any], *, source: str = "<formation>") -> For
         raise FormationError(f"{src}: mpc.cost: expected 'set' or 'literal', got {cost!r}")
 
     r = _num(f"{src}: formation.r", _req(fm, "r", f"{src}: [formation]"), positive=True)
-    r_min = _num(f"{src}: formation.r_min", _req(fm, "r_min", f"{src}: [formation]"),
-                 positive=True)
-    offset = math.radians(_num(f"{src}: formation.slot_offset_deg",
-                               fm.get("slot_offset_deg", 0.0)))
+    r_min = _num(f"{src}: formation.r_min", _req(fm, "r_min", f"{src}: [formation]"), positive=True)
+    offset = math.radians(_num(f"{src}: formation.slot_offset_deg", fm.get("slot_offset_deg", 0.0)))
 
     # robots
     robots_raw = data.get("robots")
@@ -399,8 +429,11 @@ def parse_formation(data: dict[str, Any], *, source: str = "<formation>") -> For
         has_e, has_x = "initial_error" in rb, "position" in rb
         if has_e == has_x:
             raise FormationError(f"{where}: give exactly one of initial_error or position")
-        start = _arr(f"{where}.{'initial_error' if has_e else 'position'}",
-                     rb["initial_error" if has_e else "position"], (n,))
+        start = _arr(
+            f"{where}.{'initial_error' if has_e else 'position'}",
+            rb["initial_error" if has_e else "position"],
+            (n,),
+        )
         Q = _weight(f"{where}.Q", _req(rb, "Q", where), n, definite=False)
         R = _weight(f"{where}.R", _req(rb, "R", where), m, definite=True)
         specs[rid] = {"start": start, "is_error": has_e, "Q": Q, "R": R, "where": where}
@@ -415,15 +448,17 @@ def parse_formation(data: dict[str, Any], *, source: str = "<formation>") -> For
         lead = _req(gr, "leader", where)
         goal = _arr(f"{where}.goal", _req(gr, "goal", where), (n,))
         fol = gr.get("followers", [])
-        if not isinstance(fol, list) or any(isinstance(f, bool) or not isinstance(f, int)
-                                            for f in fol):
+        if not isinstance(fol, list) or any(
+            isinstance(f, bool) or not isinstance(f, int) for f in fol
+        ):
             raise FormationError(f"{where}.followers: expected a list of robot ids, got {fol!r}")
         for rid, role in [(lead, "leader"), *[(f, "follower") for f in fol]]:
             if rid not in specs:
                 raise FormationError(f"{where}: robot {rid!r} is not defined in [[robots]]")
             if rid in owner:
-                raise FormationError(f"{where}: robot {rid} already belongs to group "
-                                     f"{owner[rid][0]}")
+                raise FormationError(
+                    f"{where}: robot {rid} already belongs to group {owner[rid][0]}"
+                )
             owner[rid] = (g, role)
         groups.append(Group(int(lead), goal, tuple(int(f) for f in fol)))
     missing = set(specs) - set(owner)
@@ -438,8 +473,9 @@ def parse_formation(data: dict[str, Any], *, source: str = "<formation>") -> For
         e0 = s["start"] if s["is_error"] else gr.goal - s["start"]
         x0 = gr.goal - e0
         _check_in_E(E, e0, s["where"])
-        robots.append(RobotSpec(gr.leader, "leader", g, gr.leader, np.zeros(n), e0, x0,
-                                s["Q"], s["R"]))
+        robots.append(
+            RobotSpec(gr.leader, "leader", g, gr.leader, np.zeros(n), e0, x0, s["Q"], s["R"])
+        )
         nf = len(gr.followers)
         if nf == 0:
             continue
@@ -448,10 +484,13 @@ def parse_formation(data: dict[str, Any], *, source: str = "<formation>") -> For
                 f"{src}: groups[{g}]: {nf} followers cannot sit at distance r = {r} from their "
                 f"leader and {r_min} (r_min) apart: neighbouring slots are 2 r sin(π/{nf}) = "
                 f"{2 * r * math.sin(math.pi / nf):.4g} apart; at most "
-                f"{_max_followers(r, r_min)} fit")
+                f"{_max_followers(r, r_min)} fit"
+            )
         if r < r_min - 1e-12:
-            raise FormationError(f"{src}: formation.r = {r} is smaller than r_min = {r_min}: a "
-                                 f"follower at its slot would collide with its leader")
+            raise FormationError(
+                f"{src}: formation.r = {r} is smaller than r_min = {r_min}: a "
+                f"follower at its slot would collide with its leader"
+            )
         th = offset + 2 * math.pi * np.arange(nf) / nf
         slots = r * np.column_stack([np.cos(th), np.sin(th)])
         slots[np.abs(slots) < 1e-15 * r] = 0.0  # cos(π/2) is 6e-17, not 0
@@ -466,33 +505,52 @@ def parse_formation(data: dict[str, Any], *, source: str = "<formation>") -> For
             sf = specs[f]
             e0 = e0s[i]
             _check_in_E(E, e0, sf["where"])
-            robots.append(RobotSpec(f, "follower", g, gr.leader, slots[j], e0, x0 - e0,
-                                    sf["Q"], sf["R"]))
+            robots.append(
+                RobotSpec(f, "follower", g, gr.leader, slots[j], e0, x0 - e0, sf["Q"], sf["R"])
+            )
     robots.sort(key=lambda rb: rb.id)
     for rb in robots:
         if not E.contains(rb.e_s):
-            raise FormationError(f"{src}: robot {rb.id}: its steady error {rb.e_s.tolist()} lies "
-                                 f"outside E")
+            raise FormationError(
+                f"{src}: robot {rb.id}: its steady error {rb.e_s.tolist()} lies outside E"
+            )
     av = _table(data, "avoidance", src, required=False)
     scheme = av.get("scheme", "safe")
     if scheme not in ("safe", "paper", "off"):
-        raise FormationError(f"{src}: avoidance.scheme: expected 'safe', 'paper' or 'off', got "
-                             f"{_short(scheme)}")
+        raise FormationError(
+            f"{src}: avoidance.scheme: expected 'safe', 'paper' or 'off', got {_short(scheme)}"
+        )
     slots = av.get("slots")
-    if slots is not None and (isinstance(slots, bool) or not isinstance(slots, int)
-                              or not 0 <= slots <= 256):
-        raise FormationError(f"{src}: avoidance.slots: expected an integer in [0, 256], got "
-                             f"{_short(slots)}")
+    if slots is not None and (
+        isinstance(slots, bool) or not isinstance(slots, int) or not 0 <= slots <= 256
+    ):
+        raise FormationError(
+            f"{src}: avoidance.slots: expected an integer in [0, 256], got {_short(slots)}"
+        )
     obstacles = _obstacles(data.get("obstacles", []), src, h)
     _check_obstacles(obstacles, robots, groups, rho, src)
     name = _text(f"{src}: scenario.name", sc.get("name", Path(source).stem), MAX_NAME)
-    description = _text(f"{src}: scenario.description", sc.get("description", ""),
-                        MAX_DESCRIPTION)
+    description = _text(f"{src}: scenario.description", sc.get("description", ""), MAX_DESCRIPTION)
     return Formation(
-        name=name, description=description,
-        system=system, h=h, u_max=u_max, e_max=e_max, lam=lam, rho=rho, horizon=int(N_raw),
-        cost=cost, r=r, r_min=r_min, groups=tuple(groups), robots=tuple(robots), source=source,
-        avoidance=str(scheme), avoidance_slots=slots, obstacles=obstacles)
+        name=name,
+        description=description,
+        system=system,
+        h=h,
+        u_max=u_max,
+        e_max=e_max,
+        lam=lam,
+        rho=rho,
+        horizon=int(N_raw),
+        cost=cost,
+        r=r,
+        r_min=r_min,
+        groups=tuple(groups),
+        robots=tuple(robots),
+        source=source,
+        avoidance=str(scheme),
+        avoidance_slots=slots,
+        obstacles=obstacles,
+    )
 
 
 def _entries(raw: list[Any], where: str, allowed: set[str]) -> list[tuple[str, dict[str, Any]]]:
@@ -504,8 +562,9 @@ def _entries(raw: list[Any], where: str, allowed: set[str]) -> list[tuple[str, d
             raise FormationError(f"{w}: expected a table")
         unknown = set(t) - allowed
         if unknown:
-            raise FormationError(f"{w}: unknown key(s) {sorted(unknown)}; allowed: "
-                                 f"{sorted(allowed)}")
+            raise FormationError(
+                f"{w}: unknown key(s) {sorted(unknown)}; allowed: {sorted(allowed)}"
+            )
         out.append((w, t))
     return out
 
@@ -525,13 +584,16 @@ def _obstacles(raw: Any, src: str, h: float | None) -> tuple[Any, ...]:
         if "velocity" in ob and "waypoints" in ob:
             raise FormationError(f"{where}: give velocity or waypoints, not both")
         if ("velocity" in ob or "waypoints" in ob) and h is None:
-            raise FormationError(f"{where}: a moving obstacle's times are in seconds, which "
-                                 f"needs dynamics.h (the sampling time)")
+            raise FormationError(
+                f"{where}: a moving obstacle's times are in seconds, which "
+                f"needs dynamics.h (the sampling time)"
+            )
         if "polygon" in ob:
             V = _arr(f"{where}.polygon", ob["polygon"])
             if V.ndim != 2 or V.shape[1] != 2 or len(V) < 3:
-                raise FormationError(f"{where}.polygon: expected at least 3 points [x, y], got "
-                                     f"shape {V.shape}")
+                raise FormationError(
+                    f"{where}.polygon: expected at least 3 points [x, y], got shape {V.shape}"
+                )
             ref = V.mean(axis=0)
         else:
             ref = _arr(f"{where}.disc", ob["disc"], (2,))
@@ -545,8 +607,9 @@ def _obstacles(raw: Any, src: str, h: float | None) -> tuple[Any, ...]:
         elif "waypoints" in ob:
             W = _arr(f"{where}.waypoints", ob["waypoints"])
             if W.ndim != 2 or W.shape[1] != 3 or len(W) < 1:
-                raise FormationError(f"{where}.waypoints: expected rows [t, x, y], got shape "
-                                     f"{W.shape}")
+                raise FormationError(
+                    f"{where}.waypoints: expected rows [t, x, y], got shape {W.shape}"
+                )
             W = W.copy()
             W[:, 0] = W[:, 0] / h
             wp = W
@@ -560,15 +623,18 @@ def _obstacles(raw: Any, src: str, h: float | None) -> tuple[Any, ...]:
     return tuple(out)
 
 
-def _check_obstacles(obstacles: tuple[Any, ...], robots: list[RobotSpec],
-                     groups: list[Group], rho: float, src: str) -> None:
+def _check_obstacles(
+    obstacles: tuple[Any, ...], robots: list[RobotSpec], groups: list[Group], rho: float, src: str
+) -> None:
     """A start within an obstacle's clearance, or a target region it covers, is refused."""
     for ob in obstacles:
         for rb in robots:
             d = ob.distance(rb.x0, 0.0)
             if d < ob.clearance:
-                raise FormationError(f"{src}: robot {rb.id} starts {d:.4g} from obstacle "
-                                     f"{ob.name!r}, closer than its clearance {ob.clearance:g}")
+                raise FormationError(
+                    f"{src}: robot {rb.id} starts {d:.4g} from obstacle "
+                    f"{ob.name!r}, closer than its clearance {ob.clearance:g}"
+                )
         if ob.moving:
             continue
         for rb in robots:
@@ -577,18 +643,22 @@ def _check_obstacles(obstacles: tuple[Any, ...], robots: list[RobotSpec],
             half = rho if rb.role == "leader" else 2 * rho
             corners = centre + half * np.array([[1, 1], [1, -1], [-1, -1], [-1, 1]])
             if all(ob.distance(c, 0.0) < ob.clearance for c in corners):
-                raise FormationError(f"{src}: obstacle {ob.name!r} (with its clearance "
-                                     f"{ob.clearance:g}) covers robot {rb.id}'s whole target "
-                                     f"region around {centre.round(6).tolist()}: Ω_e is "
-                                     f"unreachable")
+                raise FormationError(
+                    f"{src}: obstacle {ob.name!r} (with its clearance "
+                    f"{ob.clearance:g}) covers robot {rb.id}'s whole target "
+                    f"region around {centre.round(6).tolist()}: Ω_e is "
+                    f"unreachable"
+                )
 
 
 def _text(where: str, x: Any, limit: int) -> str:
     if not isinstance(x, str):
         raise FormationError(f"{where}: expected a string, got {_short(x)}")
     if len(x) > limit:
-        raise FormationError(f"{where}: {len(x)} characters exceed the limit {limit} (it is "
-                             f"printed in titles and headers; see segsets.limits)")
+        raise FormationError(
+            f"{where}: {len(x)} characters exceed the limit {limit} (it is "
+            f"printed in titles and headers; see segsets.limits)"
+        )
     return x
 
 
@@ -600,5 +670,6 @@ def _max_followers(r: float, r_min: float) -> int:
 
 def _check_in_E(E: Polytope, e0: FloatArray, where: str) -> None:
     if not E.contains(e0):
-        raise FormationError(f"{where}: initial error {e0.tolist()} lies outside the error set E "
-                             f"(constraints.e_max)")
+        raise FormationError(
+            f"{where}: initial error {e0.tolist()} lies outside the error set E (constraints.e_max)"
+        )

@@ -106,8 +106,10 @@ def check_horizon(N: int, *, name: str = "N", n: int = 2, m: int = 2) -> int:
         raise ParameterError(f"{name}: expected a positive integer horizon, got {N}")
     if N > MAX_HORIZON:
         size = _human(prediction_bytes(N, n, m)) if N < 10**12 else "more than any machine has"
-        raise ParameterError(f"{name}: {N} exceeds the limit {MAX_HORIZON} (the prediction "
-                             f"matrices take O(N²·n·m) memory: {size} for Ψ alone at N = {N})")
+        raise ParameterError(
+            f"{name}: {N} exceeds the limit {MAX_HORIZON} (the prediction "
+            f"matrices take O(N²·n·m) memory: {size} for Ψ alone at N = {N})"
+        )
     return N
 
 
@@ -121,8 +123,9 @@ def check_count(name: str, k: int, limit: int, why: str) -> int:
     return k
 
 
-def check_magnitude(name: str, x: Any, *, limit: float = MAX_MAGNITUDE,
-                    positive_min: float | None = None) -> float:
+def check_magnitude(
+    name: str, x: Any, *, limit: float = MAX_MAGNITUDE, positive_min: float | None = None
+) -> float:
     """``float(x)`` if finite with ``|x| <= limit`` (and ``x >= positive_min`` when given).
 
     Examples
@@ -139,9 +142,13 @@ def check_magnitude(name: str, x: Any, *, limit: float = MAX_MAGNITUDE,
     if not math.isfinite(v):
         raise ParameterError(f"{name}: expected a finite number, got {v}")
     if abs(v) > limit:
-        raise ParameterError(f"{name}: {v:g} exceeds the largest magnitude segsets computes "
-                             f"with, {limit:g} (see segsets.limits)")
+        raise ParameterError(
+            f"{name}: {v:g} exceeds the largest magnitude segsets computes "
+            f"with, {limit:g} (see segsets.limits)"
+        )
     if positive_min is not None and v < positive_min:
-        raise ParameterError(f"{name}: {v:g} is below the smallest positive value segsets "
-                             f"computes with, {positive_min:g} (see segsets.limits)")
+        raise ParameterError(
+            f"{name}: {v:g} is below the smallest positive value segsets "
+            f"computes with, {positive_min:g} (see segsets.limits)"
+        )
     return v

@@ -158,8 +158,7 @@ def _count_close(points: FloatArray, r: float) -> set[tuple[int, int]]:
     if r <= 0 or points.shape[0] < 2:
         return set()
     pairs = cKDTree(points).query_pairs(r * (1 + 1e-12), output_type="ndarray")
-    keep = [tuple(sorted(p)) for p in pairs.tolist()
-            if math.dist(points[p[0]], points[p[1]]) < r]
+    keep = [tuple(sorted(p)) for p in pairs.tolist() if math.dist(points[p[0]], points[p[1]]) < r]
     return set(keep)
 
 
@@ -178,8 +177,9 @@ def collision_instances(positions: FloatArray, r_min: float, *, tol: float = NC_
     return int(sum(len(_count_close(P[k], r_min - tol)) for k in range(P.shape[0])))
 
 
-def predicted_collision_instances(predicted: FloatArray, r_min: float, *,
-                                  tol: float = NC_TOL) -> int:
+def predicted_collision_instances(
+    predicted: FloatArray, r_min: float, *, tol: float = NC_TOL
+) -> int:
     """Predicted N_c: (step, pair) whose predicted paths (``(T, n, N+1, d)``, rows 1..N)
     come closer than ``r_min − tol`` at some prediction step."""
     P = np.asarray(predicted, dtype=float)
@@ -251,8 +251,7 @@ def _max_or_none(vals: list[int | None]) -> int | None:
     return max(v for v in vals if v is not None)
 
 
-def evaluate(result: Any, *, member_tol: float | None = None, nc_tol: float = NC_TOL
-             ) -> RunMetrics:
+def evaluate(result: Any, *, member_tol: float | None = None, nc_tol: float = NC_TOL) -> RunMetrics:
     """All metrics of a :class:`~segsets.sim.SimResult`.
 
     Examples
@@ -277,19 +276,26 @@ def evaluate(result: Any, *, member_tol: float | None = None, nc_tol: float = NC
         E = result.errors[:, i]
         v, a = rms_profile(result.u[:, i], result.h)
         mode = result.mode[:, i]
-        rows.append(RobotMetrics(
-            id=int(result.ids[i]), role=str(result.roles[i]),
-            k_theta1=convergence_step(E, result.theta1s[i], tol=tol),
-            k_omega=convergence_step(E, result.omegas[i], tol=tol),
-            final_in_omega=bool(result.omegas[i].contains(E[-1], tol=tol)),
-            v_rms=v, a_rms=a,
-            steps_fallback=int(np.isin(mode, ("tail", "hold", "committed")).sum()),
-            steps_hold=int((mode == "hold").sum()),
-            steps_constrained=int((result.n_constraints[:, i] > 0).sum())))
+        rows.append(
+            RobotMetrics(
+                id=int(result.ids[i]),
+                role=str(result.roles[i]),
+                k_theta1=convergence_step(E, result.theta1s[i], tol=tol),
+                k_omega=convergence_step(E, result.omegas[i], tol=tol),
+                final_in_omega=bool(result.omegas[i].contains(E[-1], tol=tol)),
+                v_rms=v,
+                a_rms=a,
+                steps_fallback=int(np.isin(mode, ("tail", "hold", "committed")).sum()),
+                steps_hold=int((mode == "hold").sum()),
+                steps_constrained=int((result.n_constraints[:, i] > 0).sum()),
+            )
+        )
     lead = [r for r in rows if r.role == "leader"]
     fol = [r for r in rows if r.role == "follower"]
     return RunMetrics(
-        steps=int(result.steps), horizon=int(result.horizon), r_min=float(result.r_min),
+        steps=int(result.steps),
+        horizon=int(result.horizon),
+        r_min=float(result.r_min),
         robots=tuple(rows),
         leaders_theta1=_max_or_none([r.k_theta1 for r in lead]),
         leaders_omega=_max_or_none([r.k_omega for r in lead]),
@@ -297,7 +303,10 @@ def evaluate(result: Any, *, member_tol: float | None = None, nc_tol: float = NC
         followers_omega=_max_or_none([r.k_omega for r in fol]) if fol else None,
         min_distance=min_pair_distance(result.positions, result.ids),
         n_c_actual=collision_instances(result.positions, result.r_min, tol=nc_tol),
-        n_c_predicted=predicted_collision_instances(result.predicted_positions, result.r_min,
-                                                    tol=nc_tol),
-        nc_tol=float(nc_tol), member_tol=tol,
-        all_converged=all(r.k_omega is not None for r in rows))
+        n_c_predicted=predicted_collision_instances(
+            result.predicted_positions, result.r_min, tol=nc_tol
+        ),
+        nc_tol=float(nc_tol),
+        member_tol=tol,
+        all_converged=all(r.k_omega is not None for r in rows),
+    )

@@ -202,7 +202,7 @@ def stacked_prediction(A: ArrayLike, B: ArrayLike, N: int) -> tuple[FloatArray, 
     Psi = np.zeros((N * n, N * m))
     for j in range(N):
         for i in range(j + 1):
-            Psi[j * n:(j + 1) * n, i * m:(i + 1) * m] = powers[j - i] @ Bm
+            Psi[j * n : (j + 1) * n, i * m : (i + 1) * m] = powers[j - i] @ Bm
     return Upsilon, Psi
 
 
@@ -215,8 +215,9 @@ def _check_horizon(N: Any, name: str = "N") -> int:
 # ------------------------------------------------------------- smallest horizon
 
 
-def _horizon_feasible(A: FloatArray, B: FloatArray, U: Polytope, E: Polytope, Omega: Polytope,
-                      e0: FloatArray, k: int) -> bool:
+def _horizon_feasible(
+    A: FloatArray, B: FloatArray, U: Polytope, E: Polytope, Omega: Polytope, e0: FloatArray, k: int
+) -> bool:
     """Is the admissible set (8) with horizon ``k`` non-empty at ``e0``? (one LP, HiGHS)."""
     Y, P = stacked_prediction(A, B, k)
     n, m = B.shape
@@ -228,10 +229,15 @@ def _horizon_feasible(A: FloatArray, B: FloatArray, U: Polytope, E: Polytope, Om
         rows.append(EA @ P[: (k - 1) * n])
         rhs.append(np.tile(E.b, k - 1) - EA @ free[: (k - 1) * n])
     T = np.vstack([E.A, Omega.A])
-    rows.append(T @ P[(k - 1) * n:])
-    rhs.append(np.concatenate([E.b, Omega.b]) - T @ free[(k - 1) * n:])
-    res = linprog(np.zeros(k * m), A_ub=np.vstack(rows), b_ub=np.concatenate(rhs),
-                  bounds=[(None, None)] * (k * m), method="highs")
+    rows.append(T @ P[(k - 1) * n :])
+    rhs.append(np.concatenate([E.b, Omega.b]) - T @ free[(k - 1) * n :])
+    res = linprog(
+        np.zeros(k * m),
+        A_ub=np.vstack(rows),
+        b_ub=np.concatenate(rhs),
+        bounds=[(None, None)] * (k * m),
+        method="highs",
+    )
     if res.status == 0:
         return True
     if res.status == 2:
@@ -280,12 +286,13 @@ def min_horizon(system: _System, Omega: Polytope, e0: ArrayLike, *, K: int = 200
         if _horizon_feasible(A, B, U, E, Omega, x0, k):
             return k
     raise InfeasibleError(
-        f"e0: {x0.tolist()} cannot reach Omega within any horizon N <= K = {K} "
-        f"(e0 ∉ Θ_K(Ω, U))")
+        f"e0: {x0.tolist()} cannot reach Omega within any horizon N <= K = {K} (e0 ∉ Θ_K(Ω, U))"
+    )
 
 
-def _implied_error_rows(A: FloatArray, B: FloatArray, U: Polytope, E: Polytope, Omega: Polytope,
-                        N: int) -> NDArray[np.bool_]:
+def _implied_error_rows(
+    A: FloatArray, B: FloatArray, U: Polytope, E: Polytope, Omega: Polytope, N: int
+) -> NDArray[np.bool_]:
     """Which rows of ``e[j|k] ∈ E`` (j = 1..N) the rest of (8) does not imply: ``keep[j-1, i]``.
 
     Any admissible ``e[j|k]`` reaches Ω in ``k = N − j`` steps with inputs in ``U``, so for
@@ -299,10 +306,10 @@ def _implied_error_rows(A: FloatArray, B: FloatArray, U: Polytope, E: Polytope, 
         return keep
     Ainv = np.linalg.inv(A)
     margin = 1e-9 * max(1.0, float(np.abs(E.b).max()))
-    D = E.A.T.copy()          # columns: A^{-kᵀ} a_i
+    D = E.A.T.copy()  # columns: A^{-kᵀ} a_i
     hU = np.zeros(E.n_halfspaces)
-    M = Ainv @ B              # A^{-1-t} B, t = 0, 1, …
-    for k in range(N):        # block j = N − k
+    M = Ainv @ B  # A^{-1-t} B, t = 0, 1, …
+    for k in range(N):  # block j = N − k
         h = Omega.support(D.T) + hU
         keep[N - 1 - k] = h > E.b - margin
         hU = hU + U.support(-(M.T @ E.A.T).T)
@@ -375,8 +382,10 @@ class MPCSolution:
 def _system_data(system: Any) -> tuple[FloatArray, FloatArray, Polytope, Polytope]:
     for attr in ("A", "B", "U", "E"):
         if not hasattr(system, attr):
-            raise DimensionError(f"system: expected an object with A, B, U, E (a LinearSystem), "
-                                 f"got {type(system).__name__} without {attr!r}")
+            raise DimensionError(
+                f"system: expected an object with A, B, U, E (a LinearSystem), "
+                f"got {type(system).__name__} without {attr!r}"
+            )
     A = as_matrix("system.A", system.A)
     n = A.shape[0]
     if A.shape != (n, n):
@@ -398,17 +407,22 @@ def _weight_factor(name: str, W: ArrayLike, k: int, *, definite: bool) -> FloatA
         raise DimensionError(f"{name}: expected shape ({k}, {k}), got {M.shape}")
     scale = max(1.0, float(np.abs(M).max()))
     if not np.allclose(M, M.T, rtol=0.0, atol=1e-12 * scale):
-        raise DimensionError(f"{name}: expected a symmetric matrix, got asymmetry "
-                             f"{float(np.abs(M - M.T).max()):.3g}")
+        raise DimensionError(
+            f"{name}: expected a symmetric matrix, got asymmetry {float(np.abs(M - M.T).max()):.3g}"
+        )
     M = 0.5 * (M + M.T)
     w, V = np.linalg.eigh(M)
     floor = 1e-12 * scale
     if definite and w[0] <= floor:
-        raise DimensionError(f"{name}: expected a positive definite matrix (R ≻ 0), got smallest "
-                             f"eigenvalue {w[0]:.3g}")
+        raise DimensionError(
+            f"{name}: expected a positive definite matrix (R ≻ 0), got smallest "
+            f"eigenvalue {w[0]:.3g}"
+        )
     if not definite and w[0] < -floor:
-        raise DimensionError(f"{name}: expected a positive semidefinite matrix (Q ⪰ 0), got "
-                             f"smallest eigenvalue {w[0]:.3g}")
+        raise DimensionError(
+            f"{name}: expected a positive semidefinite matrix (Q ⪰ 0), got "
+            f"smallest eigenvalue {w[0]:.3g}"
+        )
     if definite:
         return np.linalg.cholesky(M).T
     keep = w > floor
@@ -504,10 +518,21 @@ class FiniteTimeMPC:
         Ω or Φ is empty.
     """
 
-    def __init__(self, system: _System, Omega: Polytope, Phi: Polytope, Q: ArrayLike,
-                 R: ArrayLike, N: int, *, cost: CostReading = "set", collision_slots: int = 0,
-                 solver_tol: float = 1e-9, terminal: Polytope | None = None,
-                 step_slots: int = 0) -> None:
+    def __init__(
+        self,
+        system: _System,
+        Omega: Polytope,
+        Phi: Polytope,
+        Q: ArrayLike,
+        R: ArrayLike,
+        N: int,
+        *,
+        cost: CostReading = "set",
+        collision_slots: int = 0,
+        solver_tol: float = 1e-9,
+        terminal: Polytope | None = None,
+        step_slots: int = 0,
+    ) -> None:
         A, B, U, E = _system_data(system)
         n, m = B.shape
         self._system = system
@@ -534,8 +559,9 @@ class FiniteTimeMPC:
         if isinstance(K, bool) or not isinstance(K, int | np.integer) or K < 0:
             raise DimensionError(f"step_slots: expected an integer >= 0, got {K!r}")
         self.K = int(K)
-        self.solver_tol = as_scalar("solver_tol", solver_tol, low=0.0, high=1.0, low_open=True,
-                                    high_open=True)
+        self.solver_tol = as_scalar(
+            "solver_tol", solver_tol, low=0.0, high=1.0, low_open=True, high_open=True
+        )
         self.Upsilon, self.Psi = stacked_prediction(A, B, self.N)
         self.build_count = 0
         self._G = np.zeros((self.S, self.N * n))
@@ -575,8 +601,10 @@ class FiniteTimeMPC:
         self._e0.value = np.zeros(n)
         keepE = _implied_error_rows(self.A, self.B, self.U, self.E, self.terminal, N).ravel()
         self._drop_v = self.cost == "set" and self.U.is_subset(self.Phi)
-        self.reductions = {"implied_E_rows": int(keepE.size - keepE.sum()),
-                           "dropped_Vp": bool(self._drop_v)}
+        self.reductions = {
+            "implied_E_rows": int(keepE.size - keepE.sum()),
+            "dropped_Vp": bool(self._drop_v),
+        }
         blocks = {"U": nu}
         if self.cost == "set":
             blocks["Y"] = ne
@@ -596,28 +624,29 @@ class FiniteTimeMPC:
         if EA.shape[0]:
             cons.append(EA @ Psi @ Uf + (EA @ Ups) @ self._e0 <= np.tile(self.E.b, N)[keepE])
         last = slice((N - 1) * n, N * n)
-        T = self.terminal                                              # e[N] ∈ Ω (8)
+        T = self.terminal  # e[N] ∈ Ω (8)
         cons.append(T.A @ Psi[last] @ Uf + (T.A @ Ups[last]) @ self._e0 <= T.b)
-        if self.S:                                                    # (10)/(11)
+        if self.S:  # (10)/(11)
             self._Gp = cp.Parameter((self.S, ne), name="G")
             self._cp = cp.Parameter(self.S, name="c")
-            self._g0 = cp.Parameter(self.S, name="g0")               # G Υ e0
+            self._g0 = cp.Parameter(self.S, name="g0")  # G Υ e0
             self._Gp.value = self._G
             self._cp.value = self._c
             self._g0.value = np.zeros(self.S)
             cons.append(self._Gp @ (Psi @ Uf) + self._g0 <= self._cp)
-        if self.K:                                                    # per-step slots
+        if self.K:  # per-step slots
             NK, K = N * self.K, self.K
             self._Hp = cp.Parameter((NK, n), name="H")
             self._hcp = cp.Parameter(NK, name="hc")
-            self._h0 = cp.Parameter(NK, name="h0")                   # H · (Υ e0)_j
+            self._h0 = cp.Parameter(NK, name="h0")  # H · (Υ e0)_j
             self._Hp.value = self._Hv
             self._hcp.value = self._hc
             self._h0.value = np.zeros(NK)
             for j in range(N):
                 rs = slice(j * K, (j + 1) * K)
-                cons.append(self._Hp[rs] @ (Psi[j * n:(j + 1) * n] @ Uf) + self._h0[rs]
-                            <= self._hcp[rs])
+                cons.append(
+                    self._Hp[rs] @ (Psi[j * n : (j + 1) * n] @ Uf) + self._h0[rs] <= self._hcp[rs]
+                )
         Qs = np.kron(eye, self.Q)
         Rs = np.kron(eye, self.R)
         QsPsi = Qs @ Psi
@@ -634,8 +663,10 @@ class FiniteTimeMPC:
             self._ukd.value = np.zeros(m)
             Tn = np.kron(np.ones((N, 1)), np.eye(n))
             Tm = np.kron(np.ones((N, 1)), np.eye(m))
-            lin = 2 * ((self._e0 @ (Ups.T @ QsPsi) - self._ekd @ (Tn.T @ QsPsi)) @ Uf
-                       - self._ukd @ (Tm.T @ Rs) @ Uf)
+            lin = 2 * (
+                (self._e0 @ (Ups.T @ QsPsi) - self._ekd @ (Tn.T @ QsPsi)) @ Uf
+                - self._ukd @ (Tm.T @ Rs) @ Uf
+            )
         else:
             # (7), set reading: (ΨU + Υe0 − Y)ᵀQs(·) + (U − Vp)ᵀRs(·)
             sy = self._slices["Y"]
@@ -643,16 +674,16 @@ class FiniteTimeMPC:
             H[su, sy] = -QsPsi.T
             H[sy, su] = -QsPsi
             H[sy, sy] = Qs
-            cons.append(sp.kron(eye, self.Omega.A, format="csc") @ Yf
-                        <= np.tile(self.Omega.b, N))
+            cons.append(sp.kron(eye, self.Omega.A, format="csc") @ Yf <= np.tile(self.Omega.b, N))
             lin = 2 * (self._e0 @ (Ups.T @ QsPsi) @ Uf - self._e0 @ (Ups.T @ Qs) @ Yf)
             if not self._drop_v:
                 sv = self._slices["Vp"]
                 H[su, sv] = -Rs
                 H[sv, su] = -Rs
                 H[sv, sv] = Rs
-                cons.append(sp.kron(eye, self.Phi.A, format="csc") @ x[sv]
-                            <= np.tile(self.Phi.b, N))
+                cons.append(
+                    sp.kron(eye, self.Phi.A, format="csc") @ x[sv] <= np.tile(self.Phi.b, N)
+                )
         self._H = sp.csc_matrix(H)
         obj = cp.quad_form(x, cp.psd_wrap(self._H)) + lin
         self.problem = cp.Problem(cp.Minimize(obj), cons)
@@ -669,13 +700,19 @@ class FiniteTimeMPC:
         out = {"U": U.reshape(N, m), "E": E}
         if self.cost == "set":
             out["Y"] = xv[self._slices["Y"]].reshape(N, n)
-            out["Vp"] = (out["U"].copy() if self._drop_v
-                         else xv[self._slices["Vp"]].reshape(N, m))
+            out["Vp"] = out["U"].copy() if self._drop_v else xv[self._slices["Vp"]].reshape(N, m)
         return out
 
-    def cost_of(self, U: ArrayLike, E: ArrayLike, *, Y: ArrayLike | None = None,
-                Vp: ArrayLike | None = None, e_kd: ArrayLike | None = None,
-                u_kd: ArrayLike | None = None) -> float:
+    def cost_of(
+        self,
+        U: ArrayLike,
+        E: ArrayLike,
+        *,
+        Y: ArrayLike | None = None,
+        Vp: ArrayLike | None = None,
+        e_kd: ArrayLike | None = None,
+        u_kd: ArrayLike | None = None,
+    ) -> float:
         """Cost (7) of a plan in this controller's reading.
 
         ``U`` (N×m), ``E`` (N+1×n, row 0 = e0). Literal: needs ``e_kd``, ``u_kd``;
@@ -748,12 +785,15 @@ class FiniteTimeMPC:
             try:
                 G, c = collision
             except (TypeError, ValueError):
-                raise DimensionError(f"collision: expected None, a pair (G, c) or slots with "
-                                     f"G and c, got {type(collision).__name__}") from None
+                raise DimensionError(
+                    f"collision: expected None, a pair (G, c) or slots with "
+                    f"G and c, got {type(collision).__name__}"
+                ) from None
         Ga = np.asarray(G, dtype=float)
         if Ga.shape != (self.S, self.N, self.n):
-            raise DimensionError(f"G: expected shape ({self.S}, {self.N}, {self.n}), got "
-                                 f"{Ga.shape}")
+            raise DimensionError(
+                f"G: expected shape ({self.S}, {self.N}, {self.n}), got {Ga.shape}"
+            )
         if not np.all(np.isfinite(Ga)):
             raise DimensionError("G: expected finite numbers, got NaN or inf")
         ca = as_vector("c", c, self.S)
@@ -771,11 +811,15 @@ class FiniteTimeMPC:
         try:
             st, g, c = step_rows
         except (TypeError, ValueError):
-            raise DimensionError(f"step_rows: expected None or (steps, g, c), got "
-                                 f"{type(step_rows).__name__}") from None
+            raise DimensionError(
+                f"step_rows: expected None or (steps, g, c), got {type(step_rows).__name__}"
+            ) from None
         st = np.asarray(st, dtype=np.int64).ravel()
-        g = np.asarray(g, dtype=float).reshape(len(st), self.n) if len(st) else np.zeros(
-            (0, self.n))
+        g = (
+            np.asarray(g, dtype=float).reshape(len(st), self.n)
+            if len(st)
+            else np.zeros((0, self.n))
+        )
         c = as_vector("step_rows c", c, len(st)) if len(st) else np.zeros(0)
         if not np.all(np.isfinite(g)):
             raise DimensionError("step_rows g: expected finite numbers, got NaN or inf")
@@ -822,8 +866,9 @@ class FiniteTimeMPC:
         if self._fast is not None:
             self._fast.collision_changed(self)
 
-    def desired_points(self, e0: ArrayLike, u_prev: ArrayLike | None = None
-                       ) -> tuple[FloatArray, FloatArray]:
+    def desired_points(
+        self, e0: ArrayLike, u_prev: ArrayLike | None = None
+    ) -> tuple[FloatArray, FloatArray]:
         """The literal cost's ``(e_kd, u_kd)``: (5) ``Π_Ω(e0)`` and (6) ``Π_Φ(u_prev)``.
 
         ``u_prev`` is ``u_e[1|k−1]`` (the previous plan's second input, the paper's
@@ -835,16 +880,18 @@ class FiniteTimeMPC:
         up = np.zeros(self.m) if u_prev is None else as_vector("u_prev", u_prev, self.m)
         return self._proj_Omega(x0), self._proj_Phi(up)
 
-    def _desired(self, e0: FloatArray, u_prev: ArrayLike | None
-                 ) -> tuple[FloatArray | None, FloatArray | None]:
+    def _desired(
+        self, e0: FloatArray, u_prev: ArrayLike | None
+    ) -> tuple[FloatArray | None, FloatArray | None]:
         if self.cost != "literal":
             if u_prev is not None:
                 as_vector("u_prev", u_prev, self.m)
             return None, None
         return self.desired_points(e0, u_prev)
 
-    def _push_parameters(self, e0: FloatArray, ekd: FloatArray | None,
-                         ukd: FloatArray | None) -> None:
+    def _push_parameters(
+        self, e0: FloatArray, ekd: FloatArray | None, ukd: FloatArray | None
+    ) -> None:
         """Write the per-solve values into the cvxpy Parameters (cvxpy path only)."""
         self._e0.value = e0
         if self.cost == "literal":
@@ -862,9 +909,15 @@ class FiniteTimeMPC:
 
     # ----------------------------------------------------------------- solving
 
-    def solve(self, e0: ArrayLike, *, u_prev: ArrayLike | None = None,
-              collision: Any = None, step_rows: Any = None,
-              path: Literal["auto", "cvxpy"] = "auto") -> MPCSolution:
+    def solve(
+        self,
+        e0: ArrayLike,
+        *,
+        u_prev: ArrayLike | None = None,
+        collision: Any = None,
+        step_rows: Any = None,
+        path: Literal["auto", "cvxpy"] = "auto",
+    ) -> MPCSolution:
         """Solve 𝒫(e[k], Ω_e) at ``e[0|k] = e0``; never raises on infeasibility.
 
         The solve keeps no state between calls: its answer is a function of its arguments
@@ -900,8 +953,7 @@ class FiniteTimeMPC:
         if self.K:
             self._write_step_rows(*self._step_data(step_rows))
         elif step_rows is not None and len(step_rows[0]):
-            raise DimensionError("step_rows: this controller has no per-step slots "
-                                 "(step_slots=0)")
+            raise DimensionError("step_rows: this controller has no per-step slots (step_slots=0)")
         if path == "auto" and self._fast is not None:
             status, word, xv, iters = self._fast.solve(self, x0, ekd, ukd)
             p = "fast"
@@ -909,26 +961,53 @@ class FiniteTimeMPC:
             status, word, xv, iters = self._solve_cvxpy(x0, ekd, ukd)
             p = "cvxpy"
         if xv is None:
-            return MPCSolution(status, word, None, None, math.nan, None, None, None, ekd, ukd,
-                               time.perf_counter() - t0, iters, p)
+            return MPCSolution(
+                status,
+                word,
+                None,
+                None,
+                math.nan,
+                None,
+                None,
+                None,
+                ekd,
+                ukd,
+                time.perf_counter() - t0,
+                iters,
+                p,
+            )
         plan = self._plan(xv, x0)
         if ekd is None:
             V = self._cost(plan["U"], plan["E"], plan["Y"], plan["Vp"])
         else:
             V = self._cost(plan["U"], plan["E"], ekd, ukd)
-        return MPCSolution(status, word, plan["U"], plan["E"], V, plan["U"][0].copy(),
-                           plan.get("Y"), plan.get("Vp"), ekd, ukd, time.perf_counter() - t0,
-                           iters, p)
+        return MPCSolution(
+            status,
+            word,
+            plan["U"],
+            plan["E"],
+            V,
+            plan["U"][0].copy(),
+            plan.get("Y"),
+            plan.get("Vp"),
+            ekd,
+            ukd,
+            time.perf_counter() - t0,
+            iters,
+            p,
+        )
 
-    def _solve_cvxpy(self, e0: FloatArray, ekd: FloatArray | None, ukd: FloatArray | None
-                     ) -> tuple[str, str, FloatArray | None, int]:
+    def _solve_cvxpy(
+        self, e0: FloatArray, ekd: FloatArray | None, ukd: FloatArray | None
+    ) -> tuple[str, str, FloatArray | None, int]:
         self._push_parameters(e0, ekd, ukd)
         try:
             self.problem.solve(solver=cp.CLARABEL, **_clarabel_options(self.solver_tol))
             if str(self.problem.status) not in ("optimal", "infeasible"):
                 # the same retry as the fast path
-                self.problem.solve(solver=cp.CLARABEL,
-                                   **_clarabel_options(self.solver_tol, retry=True))
+                self.problem.solve(
+                    solver=cp.CLARABEL, **_clarabel_options(self.solver_tol, retry=True)
+                )
         except cp.error.SolverError as exc:
             return "solver_error", str(exc), None, -1
         status = str(self.problem.status)
@@ -938,9 +1017,15 @@ class FiniteTimeMPC:
             return status, status, None, iters
         return status, status, np.asarray(self._x.value, dtype=float), iters
 
-    def first_solve(self, e0: ArrayLike, *, u_prev: ArrayLike | None = None,
-                    collision: Any = None, step_rows: Any = None,
-                    K: int = 200) -> MPCSolution:
+    def first_solve(
+        self,
+        e0: ArrayLike,
+        *,
+        u_prev: ArrayLike | None = None,
+        collision: Any = None,
+        step_rows: Any = None,
+        K: int = 200,
+    ) -> MPCSolution:
         """:meth:`solve` that refuses a start outside Θ_N(Ω, U) (Theorem 1's hypothesis).
 
         Raises
@@ -957,27 +1042,34 @@ class FiniteTimeMPC:
         if sol.ok:
             return sol
         if not sol.status.startswith("infeasible"):
-            raise SolverError(f"e0: the MPC at {x0.tolist()} returned status {sol.status!r} "
-                              f"({sol.solver_status})")
+            raise SolverError(
+                f"e0: the MPC at {x0.tolist()} returned status {sol.status!r} ({sol.solver_status})"
+            )
         try:
             k = min_horizon(self._system, self.Omega, x0, K=K)
         except InfeasibleError as exc:
             raise InfeasibleError(
                 f"e0: {x0.tolist()} is not in Θ_{self.N}(Ω, U) and no horizon up to K = {K} "
-                f"reaches Ω from it") from exc
+                f"reaches Ω from it"
+            ) from exc
         slotted = (self.S and np.any(self._collision_data(collision)[0])) or (
-            step_rows is not None and len(step_rows[0]))
+            step_rows is not None and len(step_rows[0])
+        )
         if k <= self.N and slotted:
             raise InfeasibleError(
                 f"e0: {x0.tolist()} is in Θ_{self.N}(Ω, U) but the active collision slots make "
-                f"the problem infeasible (status {sol.status!r})")
+                f"the problem infeasible (status {sol.status!r})"
+            )
         raise InfeasibleError(
             f"e0: {x0.tolist()} is not in Θ_{self.N}(Ω, U): horizon N = {self.N} is infeasible; "
-            f"the smallest feasible horizon is N = {k}")
+            f"the smallest feasible horizon is N = {k}"
+        )
 
     def __repr__(self) -> str:
-        return (f"FiniteTimeMPC(n={self.n}, m={self.m}, N={self.N}, cost={self.cost!r}, "
-                f"collision_slots={self.S}, path={self.path!r})")
+        return (
+            f"FiniteTimeMPC(n={self.n}, m={self.m}, N={self.N}, cost={self.cost!r}, "
+            f"collision_slots={self.S}, path={self.path!r})"
+        )
 
 
 def _clarabel_options(tol: float, *, retry: bool = False) -> dict[str, Any]:
@@ -991,9 +1083,14 @@ def _clarabel_options(tol: float, *, retry: bool = False) -> dict[str, Any]:
     on these small QPs). A solve that ends neither ``Solved`` nor ``PrimalInfeasible`` is
     retried once with both turned back on (``retry=True``).
     """
-    return {"tol_gap_abs": tol, "tol_gap_rel": tol, "tol_feas": tol,
-            "presolve_enable": False, "equilibrate_enable": retry,
-            "iterative_refinement_enable": retry}
+    return {
+        "tol_gap_abs": tol,
+        "tol_gap_rel": tol,
+        "tol_feas": tol,
+        "presolve_enable": False,
+        "equilibrate_enable": retry,
+        "iterative_refinement_enable": retry,
+    }
 
 
 # ------------------------------------------------------------------ fast path
@@ -1037,23 +1134,27 @@ class _FastPath:
     @staticmethod
     def _data(mpc: FiniteTimeMPC) -> tuple[Any, ...]:
         data, _, _ = mpc.problem.get_problem_data(cp.CLARABEL, enforce_dpp=True)
-        return (sp.csc_matrix(data["P"]), np.asarray(data["c"], dtype=float),
-                sp.csc_matrix(data["A"]), np.asarray(data["b"], dtype=float), data)
+        return (
+            sp.csc_matrix(data["P"]),
+            np.asarray(data["c"], dtype=float),
+            sp.csc_matrix(data["A"]),
+            np.asarray(data["b"], dtype=float),
+            data,
+        )
 
     def _build(self, mpc: FiniteTimeMPC) -> str:
         import clarabel
 
         params = mpc.parameters
         sizes = [int(np.prod(p.shape)) for p in params]
-        n_fast = (1 + (2 if mpc.cost == "literal" else 0) + (1 if mpc.S else 0)
-                  + (1 if mpc.K else 0))
+        n_fast = 1 + (2 if mpc.cost == "literal" else 0) + (1 if mpc.S else 0) + (1 if mpc.K else 0)
         self.split = int(sum(sizes[:n_fast]))
         p_tot = int(sum(sizes))
         offs = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
 
         def set_theta(theta: FloatArray) -> None:
             for k, p in enumerate(params):
-                p.value = theta[offs[k]:offs[k + 1]].reshape(p.shape)
+                p.value = theta[offs[k] : offs[k + 1]].reshape(p.shape)
 
         set_theta(np.zeros(p_tot))
         P0, q0, A0, b0, data = self._data(mpc)
@@ -1096,7 +1197,7 @@ class _FastPath:
             d = (Ai - A0).tocoo() if not isinstance(Ai, tuple) else Ai[1]
             deltas.append((qi - q0, d, bi - b0))
         dkeys = [d.col.astype(np.int64) * nrows + d.row for _, d, _ in deltas]
-        keys = np.unique(np.concatenate([bkeys, *dkeys]))   # union pattern, zeros kept
+        keys = np.unique(np.concatenate([bkeys, *dkeys]))  # union pattern, zeros kept
         a0 = np.zeros(len(keys))
         a0[np.searchsorted(keys, bkeys)] = base.data
         r_l, c_l, v_l = [], [], []
@@ -1106,26 +1207,29 @@ class _FastPath:
                 c_l.append(np.full(len(k), col_j))
                 v_l.append(d.data)
         if r_l:
-            MA = sp.csc_matrix((np.concatenate(v_l), (np.concatenate(r_l), np.concatenate(c_l))),
-                               shape=(len(keys), p_tot))
+            MA = sp.csc_matrix(
+                (np.concatenate(v_l), (np.concatenate(r_l), np.concatenate(c_l))),
+                shape=(len(keys), p_tot),
+            )
             MA.sum_duplicates()
             MA.eliminate_zeros()
         else:
             MA = sp.csc_matrix((len(keys), p_tot))
-        if MA[:, :self.split].nnz:
+        if MA[:, : self.split].nnz:
             return "fast path unavailable: A depends on e0 or the desired points"
         cols, rows = np.divmod(keys, nrows)
         self.A_indices = rows.astype(np.int64)
-        self.A_indptr = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=ncols))]
-                                       ).astype(np.int64)
+        self.A_indptr = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=ncols))]).astype(
+            np.int64
+        )
         self.A_shape = (nrows, ncols)
         self.A0 = a0
-        self.MA_c = sp.csr_matrix(MA[:, self.split:])
+        self.MA_c = sp.csr_matrix(MA[:, self.split :])
         Mq = np.column_stack([dq for dq, _, _ in deltas]) if deltas else np.zeros((len(q0), 0))
         Mb = np.column_stack([db for _, _, db in deltas]) if deltas else np.zeros((len(b0), 0))
         self.q0, self.b0 = q0.copy(), b0.copy()
-        self.Mq_f, self.Mq_c = Mq[:, :self.split].copy(), Mq[:, self.split:].copy()
-        self.Mb_f, self.Mb_c = Mb[:, :self.split].copy(), Mb[:, self.split:].copy()
+        self.Mq_f, self.Mq_c = Mq[:, : self.split].copy(), Mq[:, self.split :].copy()
+        self.Mb_f, self.Mb_c = Mb[:, : self.split].copy(), Mb[:, self.split :].copy()
         self.P = sp.triu(P0).tocsc()
         # offset of mpc's x in the solver's x (cvxpy internal: ParamConeProg.var_id_to_col);
         # x must be the only variable and come through with its size
@@ -1134,6 +1238,7 @@ class _FastPath:
             return "fast path unavailable: cvxpy changed the variables of the problem"
         self.x_slice = slice(col[mpc._x.id], col[mpc._x.id] + mpc._x.size)
         from cvxpy.reductions.solvers.conic_solvers.clarabel_conif import dims_to_solver_cones
+
         self.cones = dims_to_solver_cones(data["dims"])
         self.settings = clarabel.DefaultSettings()
         self.settings.verbose = False
@@ -1146,8 +1251,7 @@ class _FastPath:
         return ""
 
     @staticmethod
-    def _slot_families(mpc: FiniteTimeMPC, params: list[Any], offs: Any
-                       ) -> list[dict[str, int]]:
+    def _slot_families(mpc: FiniteTimeMPC, params: list[Any], offs: Any) -> list[dict[str, int]]:
         """The slot parameter families, each a set of rows ``g · x + b0 <= c``.
 
         The general slots (G, c, g0: ``S`` rows of width ``N·n``) and the per-step slots
@@ -1156,16 +1260,31 @@ class _FastPath:
         where = {id(p): int(offs[k]) for k, p in enumerate(params)}
         fams = []
         if mpc.S:
-            fams.append({"b0": where[id(mpc._g0)], "g": where[id(mpc._Gp)],
-                         "c": where[id(mpc._cp)], "rows": mpc.S, "width": mpc.N * mpc.n})
+            fams.append(
+                {
+                    "b0": where[id(mpc._g0)],
+                    "g": where[id(mpc._Gp)],
+                    "c": where[id(mpc._cp)],
+                    "rows": mpc.S,
+                    "width": mpc.N * mpc.n,
+                }
+            )
         if mpc.K:
-            fams.append({"b0": where[id(mpc._h0)], "g": where[id(mpc._Hp)],
-                         "c": where[id(mpc._hcp)], "rows": mpc.N * mpc.K, "width": mpc.n})
+            fams.append(
+                {
+                    "b0": where[id(mpc._h0)],
+                    "g": where[id(mpc._Hp)],
+                    "c": where[id(mpc._hcp)],
+                    "rows": mpc.N * mpc.K,
+                    "width": mpc.n,
+                }
+            )
         return fams
 
     @staticmethod
-    def _probe_rows(fam: dict[str, int], p_tot: int, probe: Any, base: tuple[Any, ...]
-                    ) -> dict[int, tuple[Any, ...]] | str:
+    def _probe_rows(
+        fam: dict[str, int], p_tot: int, probe: Any, base: tuple[Any, ...]
+    ) -> dict[int, tuple[Any, ...]] | str:
         """The data of each slot parameter from ``width + 2`` probes instead of one each.
 
         Slot row ``r`` is one constraint row, touched by ``g[r, :]``, ``c[r]`` and ``b0[r]``
@@ -1183,19 +1302,19 @@ class _FastPath:
         refused = "fast path unavailable: slots do not map row by row"
         for name in ("c", "b0"):
             th = np.zeros(p_tot)
-            th[fam[name]:fam[name] + NK] = vals
+            th[fam[name] : fam[name] + NK] = vals
             ev = probe(th)
             if isinstance(ev, str):
                 return ev
             qi, Ai, bi = ev
             db = bi - b0
             hit = np.flatnonzero(db)
-            if (np.abs(qi - q0).max(initial=0.0) > 0 or abs(Ai - A0).max() > 0
-                    or len(hit) != NK):
+            if np.abs(qi - q0).max(initial=0.0) > 0 or abs(Ai - A0).max() > 0 or len(hit) != NK:
                 return refused
             r_of = np.rint(np.abs(db[hit])).astype(np.int64) - 1
             if sorted(r_of.tolist()) != list(range(NK)) or np.any(
-                    np.abs(np.abs(db[hit]) - vals[r_of]) > 0):
+                np.abs(np.abs(db[hit]) - vals[r_of]) > 0
+            ):
                 return refused
             row = np.empty(NK, dtype=np.int64)
             row[r_of] = hit
@@ -1211,7 +1330,7 @@ class _FastPath:
         slot_of = {int(dr): r for r, dr in enumerate(rows["c"])}
         for c in range(n):
             th = np.zeros(p_tot)
-            th[fam["g"] + c:fam["g"] + NK * n:n] = 1.0
+            th[fam["g"] + c : fam["g"] + NK * n : n] = 1.0
             ev = probe(th)
             if isinstance(ev, str):
                 return ev
@@ -1230,8 +1349,9 @@ class _FastPath:
                 out[fam["g"] + r * n + c] = (q0, ("delta", d), b0)
         return out
 
-    def _theta_fast(self, mpc: FiniteTimeMPC, e0: FloatArray, ekd: FloatArray | None,
-                    ukd: FloatArray | None) -> FloatArray:
+    def _theta_fast(
+        self, mpc: FiniteTimeMPC, e0: FloatArray, ekd: FloatArray | None, ukd: FloatArray | None
+    ) -> FloatArray:
         parts = [e0]
         if ekd is not None:
             parts += [ekd, ukd]
@@ -1245,13 +1365,18 @@ class _FastPath:
         """The map at the current parameter values against cvxpy's own data."""
         theta = np.concatenate([np.ravel(p.value) for p in mpc.parameters])
         P, q, A, b, _ = self._data(mpc)
-        tf, tc = theta[:self.split], theta[self.split:]
+        tf, tc = theta[: self.split], theta[self.split :]
         qm = self.q0 + self.Mq_f @ tf + self.Mq_c @ tc
         bm = self.b0 + self.Mb_f @ tf + self.Mb_c @ tc
-        Am = sp.csc_matrix((self.A0 + self.MA_c @ tc, self.A_indices, self.A_indptr),
-                           shape=self.A_shape)
-        err = max(np.abs(qm - q).max(initial=0.0), np.abs(bm - b).max(initial=0.0),
-                  abs(Am - A).max(), abs(sp.triu(P) - self.P).max())
+        Am = sp.csc_matrix(
+            (self.A0 + self.MA_c @ tc, self.A_indices, self.A_indptr), shape=self.A_shape
+        )
+        err = max(
+            np.abs(qm - q).max(initial=0.0),
+            np.abs(bm - b).max(initial=0.0),
+            abs(Am - A).max(),
+            abs(sp.triu(P) - self.P).max(),
+        )
         scale = max(1.0, np.abs(b).max(initial=0.0), np.abs(q).max(initial=0.0))
         if err > DATA_MAP_TOL * scale:
             return f"fast path rejected: the affine data map misses cvxpy's data by {err:.3g}"
@@ -1276,15 +1401,19 @@ class _FastPath:
                 fast = self.solve(mpc, x0, ekd, ukd)
                 ref = mpc._solve_cvxpy(x0, ekd, ukd)
                 if fast[0] != ref[0]:
-                    return (f"fast path rejected: status {fast[0]!r} but problem.solve says "
-                            f"{ref[0]!r} at e0 = {x0.tolist()}")
+                    return (
+                        f"fast path rejected: status {fast[0]!r} but problem.solve says "
+                        f"{ref[0]!r} at e0 = {x0.tolist()}"
+                    )
                 if fast[2] is None or ref[2] is None:
                     continue
                 su = mpc._slices["U"]
-                dev = float(np.abs(fast[2][su][:mpc.m] - ref[2][su][:mpc.m]).max())
+                dev = float(np.abs(fast[2][su][: mpc.m] - ref[2][su][: mpc.m]).max())
                 if dev > FAST_PATH_CHECK_TOL:
-                    return (f"fast path rejected: applied input differs from problem.solve by "
-                            f"{dev:.3g} at e0 = {x0.tolist()}")
+                    return (
+                        f"fast path rejected: applied input differs from problem.solve by "
+                        f"{dev:.3g} at e0 = {x0.tolist()}"
+                    )
             return ""
         finally:
             for p, v in zip(mpc.parameters, saved):
@@ -1305,15 +1434,17 @@ class _FastPath:
         self.Avals = self.A0 + self.MA_c @ th
         if self.solver is None:
             A = sp.csc_matrix((self.Avals, self.A_indices, self.A_indptr), shape=self.A_shape)
-            self.solver = clarabel.DefaultSolver(self.P, self.qc, A, self.bc, self.cones,
-                                                 self.settings)
+            self.solver = clarabel.DefaultSolver(
+                self.P, self.qc, A, self.bc, self.cones, self.settings
+            )
         else:
             self.solver.update(A=self.Avals)
         if self.retry is not None:
             self.retry.update(A=self.Avals)
 
-    def solve(self, mpc: FiniteTimeMPC, e0: FloatArray, ekd: FloatArray | None,
-              ukd: FloatArray | None) -> tuple[str, str, FloatArray | None, int]:
+    def solve(
+        self, mpc: FiniteTimeMPC, e0: FloatArray, ekd: FloatArray | None, ukd: FloatArray | None
+    ) -> tuple[str, str, FloatArray | None, int]:
         th = self._theta_fast(mpc, e0, ekd, ukd)
         q = self.qc + self.Mq_f @ th
         b = self.bc + self.Mb_f @ th

@@ -41,18 +41,37 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch, Polygon
 from matplotlib.patheffects import withStroke
 
-__all__ = ["DISTINCT_STYLES", "LENGTH_UNIT", "axis_labels", "draw_run", "label_offsets",
-           "legend_extras", "robot_style", "save_figure", "trajectory_figure",
-           "trigger_raster"]
+__all__ = [
+    "DISTINCT_STYLES",
+    "LENGTH_UNIT",
+    "axis_labels",
+    "draw_run",
+    "label_offsets",
+    "legend_extras",
+    "robot_style",
+    "save_figure",
+    "trajectory_figure",
+    "trigger_raster",
+]
 
 #: Unit of every position axis (see the module docstring).
 LENGTH_UNIT = "m"
 
-_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown",
-            "tab:pink", "tab:gray", "tab:olive", "tab:cyan")
+_COLOURS = (
+    "tab:blue",
+    "tab:orange",
+    "tab:green",
+    "tab:red",
+    "tab:purple",
+    "tab:brown",
+    "tab:pink",
+    "tab:gray",
+    "tab:olive",
+    "tab:cyan",
+)
 _LINESTYLES = ("-", "--", "-.", ":")
 _MARKERS = ("", "o", "^", "v", "D", "P", "X", "*")
-_CYCLE = 20                    # lcm(len(_COLOURS), len(_LINESTYLES))
+_CYCLE = 20  # lcm(len(_COLOURS), len(_LINESTYLES))
 
 #: Robots with pairwise distinct (colour, line style, marker): 20 × len(markers).
 DISTINCT_STYLES = _CYCLE * len(_MARKERS)
@@ -72,13 +91,21 @@ def robot_style(index: int) -> dict[str, Any]:
     i = int(index)
     if i < 0:
         raise ValueError(f"index: expected >= 0, got {index}")
-    return {"color": _COLOURS[i % len(_COLOURS)],
-            "linestyle": _LINESTYLES[i % len(_LINESTYLES)],
-            "marker": _MARKERS[(i // _CYCLE) % len(_MARKERS)]}
+    return {
+        "color": _COLOURS[i % len(_COLOURS)],
+        "linestyle": _LINESTYLES[i % len(_LINESTYLES)],
+        "marker": _MARKERS[(i // _CYCLE) % len(_MARKERS)],
+    }
 
 
-def label_offsets(points: np.ndarray, *, near: float, headings: np.ndarray | None = None,
-                  gap: float = 7.0, step: float = 9.0) -> list[tuple[float, float]]:
+def label_offsets(
+    points: np.ndarray,
+    *,
+    near: float,
+    headings: np.ndarray | None = None,
+    gap: float = 7.0,
+    step: float = 9.0,
+) -> list[tuple[float, float]]:
     """Text offsets (points) for labels at ``points``, apart where points coincide.
 
     A label sits ``gap`` points from its point, opposite its ``heading`` (the direction in
@@ -123,10 +150,20 @@ def _set_centre(result: Any, i: int, P: np.ndarray, by_id: dict[int, int]) -> np
     return P[-1, by_id[int(result.leaders[i])]]
 
 
-def draw_run(ax: Any, result: Any, *, label: str | None = None, linestyle: str | None = None,
-             colour: str | None = None, sets: bool = True, perturbations: bool = True,
-             markers: bool = True, linewidth: float = 1.2, ids: bool = True,
-             only: Sequence[int] | None = None) -> None:
+def draw_run(
+    ax: Any,
+    result: Any,
+    *,
+    label: str | None = None,
+    linestyle: str | None = None,
+    colour: str | None = None,
+    sets: bool = True,
+    perturbations: bool = True,
+    markers: bool = True,
+    linewidth: float = 1.2,
+    ids: bool = True,
+    only: Sequence[int] | None = None,
+) -> None:
     """Draw one run on ``ax`` (see the module docstring for what is drawn).
 
     ``linestyle``/``colour`` override the per-robot style (used to overlay several runs
@@ -156,19 +193,35 @@ def draw_run(ax: Any, result: Any, *, label: str | None = None, linestyle: str |
         else:
             lab = _robot_label(result, i)
         lw = linewidth * (1.5 if lead and label is None else 1.0)
-        ax.plot(P[:, i, 0], P[:, i, 1], linestyle=ls, color=c, lw=lw, label=lab,
-                marker=mk or None, markevery=max(1, P.shape[0] // 8), ms=3.5)
+        ax.plot(
+            P[:, i, 0],
+            P[:, i, 1],
+            linestyle=ls,
+            color=c,
+            lw=lw,
+            label=lab,
+            marker=mk or None,
+            markevery=max(1, P.shape[0] // 8),
+            ms=3.5,
+        )
         if markers:
-            ax.plot(P[0, i, 0], P[0, i, 1], "o", color=c, ms=4.5, mec="black", mew=0.5,
-                    zorder=3)
-            ax.plot(P[-1, i, 0], P[-1, i, 1], "s", color=c, ms=4.5, mec="black", mew=0.5,
-                    zorder=3)
+            ax.plot(P[0, i, 0], P[0, i, 1], "o", color=c, ms=4.5, mec="black", mew=0.5, zorder=3)
+            ax.plot(P[-1, i, 0], P[-1, i, 1], "s", color=c, ms=4.5, mec="black", mew=0.5, zorder=3)
             if ids:
-                ax.annotate(str(int(result.ids[i])), P[0, i], textcoords="offset points",
-                            xytext=offsets[i], fontsize=7.5, color=c, fontweight="bold",
-                            ha="center", va="center", zorder=5,
-                            path_effects=[withStroke(linewidth=2.0, foreground="white")],
-                            gid=f"robot-id-{int(result.ids[i])}")
+                ax.annotate(
+                    str(int(result.ids[i])),
+                    P[0, i],
+                    textcoords="offset points",
+                    xytext=offsets[i],
+                    fontsize=7.5,
+                    color=c,
+                    fontweight="bold",
+                    ha="center",
+                    va="center",
+                    zorder=5,
+                    path_effects=[withStroke(linewidth=2.0, foreground="white")],
+                    gid=f"robot-id-{int(result.ids[i])}",
+                )
         if sets:
             poly = _omega_polygon(_set_centre(result, i, P, by_id), result.omegas[i])
             ax.add_patch(Polygon(poly, closed=True, fill=False, ec=c, lw=0.8, alpha=0.9))
@@ -182,11 +235,19 @@ def draw_run(ax: Any, result: Any, *, label: str | None = None, linestyle: str |
             after = P[p.step, i]
             d = np.asarray(p.displacement, dtype=float)
             before = after - d
-            ax.add_patch(Circle(before, float(np.linalg.norm(d)), fill=False, ls="--",
-                                ec="black", lw=0.7))
-            ax.plot(after[0], after[1], linestyle="none", color="black", ms=5, mew=1.0,
-                    marker=_RELOCATION_MARKERS[steps.index(p.step) % len(_RELOCATION_MARKERS)],
-                    zorder=4)
+            ax.add_patch(
+                Circle(before, float(np.linalg.norm(d)), fill=False, ls="--", ec="black", lw=0.7)
+            )
+            ax.plot(
+                after[0],
+                after[1],
+                linestyle="none",
+                color="black",
+                ms=5,
+                mew=1.0,
+                marker=_RELOCATION_MARKERS[steps.index(p.step) % len(_RELOCATION_MARKERS)],
+                zorder=4,
+            )
 
 
 def draw_obstacles(ax: Any, result: Any, *, step: int | None = None) -> None:
@@ -198,8 +259,18 @@ def draw_obstacles(ax: Any, result: Any, *, step: int | None = None) -> None:
         for j, k in enumerate(ks):
             pts = ob.outline(float(k))
             alpha = 0.55 if (step is not None or j == len(ks) - 1) else 0.25
-            ax.add_patch(Polygon(pts, closed=True, fc="0.55", ec="0.2", lw=0.8, alpha=alpha,
-                                 zorder=1, gid=f"obstacle-{ob.name}"))
+            ax.add_patch(
+                Polygon(
+                    pts,
+                    closed=True,
+                    fc="0.55",
+                    ec="0.2",
+                    lw=0.8,
+                    alpha=alpha,
+                    zorder=1,
+                    gid=f"obstacle-{ob.name}",
+                )
+            )
             ring = _clearance_ring(ob, float(k))
             ax.plot(ring[:, 0], ring[:, 1], ls=":", color="0.3", lw=0.7, zorder=1)
         if ob.moving and step is None:
@@ -226,29 +297,79 @@ def legend_extras(result: Any, *, sets: bool, perturbations: bool) -> list[Any]:
     run that has relocations) the circle and one marker per relocation step.
     """
     out: list[Any] = [
-        Line2D([], [], linestyle="none", marker="o", color="0.75", mec="black", mew=0.5,
-               ms=4.5, label="start (robot id beside it)"),
-        Line2D([], [], linestyle="none", marker="s", color="0.75", mec="black", mew=0.5,
-               ms=4.5, label="end"),
+        Line2D(
+            [],
+            [],
+            linestyle="none",
+            marker="o",
+            color="0.75",
+            mec="black",
+            mew=0.5,
+            ms=4.5,
+            label="start (robot id beside it)",
+        ),
+        Line2D(
+            [],
+            [],
+            linestyle="none",
+            marker="s",
+            color="0.75",
+            mec="black",
+            mew=0.5,
+            ms=4.5,
+            label="end",
+        ),
     ]
     if sets:
-        out.append(Patch(fill=False, ec="0.3", lw=0.8,
-                         label="Ω_e in positions: x_s − Ω_e (leader), x_L[T] − Ω_e (follower)"))
+        out.append(
+            Patch(
+                fill=False,
+                ec="0.3",
+                lw=0.8,
+                label="Ω_e in positions: x_s − Ω_e (leader), x_L[T] − Ω_e (follower)",
+            )
+        )
     if getattr(result, "obstacles", ()):
-        out.append(Patch(fc="0.55", ec="0.2", alpha=0.55, label="obstacle (dotted: its "
-                                                                "clearance)"))
+        out.append(Patch(fc="0.55", ec="0.2", alpha=0.55, label="obstacle (dotted: its clearance)"))
         if any(ob.moving for ob in result.obstacles):
-            out.append(Line2D([], [], ls="-.", color="0.4", lw=0.8,
-                              label="moving obstacle: path (faint: where it started)"))
+            out.append(
+                Line2D(
+                    [],
+                    [],
+                    ls="-.",
+                    color="0.4",
+                    lw=0.8,
+                    label="moving obstacle: path (faint: where it started)",
+                )
+            )
     if perturbations and result.perturbations:
         steps = sorted({p.step for p in result.perturbations})
-        out.append(Line2D([], [], linestyle="none", marker="o", mfc="none", mec="black",
-                          ms=8, mew=0.7, label="relocation: radius ‖p‖ around the position "
-                                               "before"))
+        out.append(
+            Line2D(
+                [],
+                [],
+                linestyle="none",
+                marker="o",
+                mfc="none",
+                mec="black",
+                ms=8,
+                mew=0.7,
+                label="relocation: radius ‖p‖ around the position before",
+            )
+        )
         for j, k in enumerate(steps):
-            out.append(Line2D([], [], linestyle="none", color="black", ms=5, mew=1.0,
-                              marker=_RELOCATION_MARKERS[j % len(_RELOCATION_MARKERS)],
-                              label=f"landed after relocation at k = {k}"))
+            out.append(
+                Line2D(
+                    [],
+                    [],
+                    linestyle="none",
+                    color="black",
+                    ms=5,
+                    mew=1.0,
+                    marker=_RELOCATION_MARKERS[j % len(_RELOCATION_MARKERS)],
+                    label=f"landed after relocation at k = {k}",
+                )
+            )
     return out
 
 
@@ -259,9 +380,14 @@ def axis_labels(ax: Any, unit: str = LENGTH_UNIT, *, fontsize: float | None = No
     ax.set_ylabel(f"y [{unit}]", **kw)
 
 
-def trajectory_figure(result: Any, *, title: str | None = None,
-                      size: tuple[float, float] | None = None, inset: bool = True,
-                      unit: str = LENGTH_UNIT) -> Figure:
+def trajectory_figure(
+    result: Any,
+    *,
+    title: str | None = None,
+    size: tuple[float, float] | None = None,
+    inset: bool = True,
+    unit: str = LENGTH_UNIT,
+) -> Figure:
     """A figure of one run; with ``inset`` one zoom panel per group (where Ω_e is visible).
 
     Zoom panels are drawn for at most 4 groups and 50 robots, the AMS raster
@@ -283,20 +409,30 @@ def trajectory_figure(result: Any, *, title: str | None = None,
     else:
         ax = fig.add_subplot(1, 1, 1)
     draw_run(ax, result)
-    ax.margins(0.08)            # ids beside starts on the edge stay off the tick labels
+    ax.margins(0.08)  # ids beside starts on the edge stay off the tick labels
     ax.set_aspect("equal", adjustable="datalim")
     axis_labels(ax, unit)
     ax.grid(True, lw=0.3)
     h = f", h = {result.h:g} s" if getattr(result, "h", None) else ""
     scheme = getattr(result, "avoidance", "paper") if result.collision else "off"
-    ax.set_title(title or f"{result.name}: {result.steps} steps{h}, N = {result.horizon}, "
-                 f"avoidance '{scheme}', "
-                 f"{len(result.perturbations)} relocation(s)", fontsize=9)
+    ax.set_title(
+        title
+        or f"{result.name}: {result.steps} steps{h}, N = {result.horizon}, "
+        f"avoidance '{scheme}', "
+        f"{len(result.perturbations)} relocation(s)",
+        fontsize=9,
+    )
     # robots by name up to 12; beyond, the markers are still explained
     handles = ax.get_legend_handles_labels()[0] if result.n_robots <= 12 else []
     handles += legend_extras(result, sets=zoom, perturbations=True)
-    ax.legend(handles=handles, fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.09),
-              ncol=2, frameon=False)
+    ax.legend(
+        handles=handles,
+        fontsize=7,
+        loc="upper center",
+        bbox_to_anchor=(0.5, -0.09),
+        ncol=2,
+        frameon=False,
+    )
     if zoom:
         for r, g in enumerate(groups):
             sub = fig.add_subplot(gs[r, 1])
@@ -324,13 +460,27 @@ def trigger_raster(ax: Any, result: Any) -> None:
     steps = sorted({p.step for p in result.perturbations})
     for i, rid in enumerate(ids):
         k = np.flatnonzero(trig[1:, i]) + 1
-        ax.plot(k, np.full(k.size, rid), linestyle="none", marker="|", ms=6, mew=1.2,
-                color=robot_style(i)["color"],
-                label="fed the measurement (AMS trigger)" if i == 0 else None)
-    for p in result.perturbations:        # a third of a row above the robot's triggers
-        ax.plot(p.step, p.robot - 0.38, linestyle="none", color="black", ms=4.5, mew=0.9,
-                zorder=4,
-                marker=_RELOCATION_MARKERS[steps.index(p.step) % len(_RELOCATION_MARKERS)])
+        ax.plot(
+            k,
+            np.full(k.size, rid),
+            linestyle="none",
+            marker="|",
+            ms=6,
+            mew=1.2,
+            color=robot_style(i)["color"],
+            label="fed the measurement (AMS trigger)" if i == 0 else None,
+        )
+    for p in result.perturbations:  # a third of a row above the robot's triggers
+        ax.plot(
+            p.step,
+            p.robot - 0.38,
+            linestyle="none",
+            color="black",
+            ms=4.5,
+            mew=0.9,
+            zorder=4,
+            marker=_RELOCATION_MARKERS[steps.index(p.step) % len(_RELOCATION_MARKERS)],
+        )
     ax.set_yticks(ids)
     ax.set_ylim(min(ids) - 0.8, max(ids) + 0.5)
     ax.set_xlim(-0.5, trig.shape[0] - 0.5)
@@ -344,10 +494,20 @@ def trigger_raster(ax: Any, result: Any) -> None:
     ax.set_title(f"AMS triggers ({result.trigger_name}): {n} at k ≥ 1", fontsize=7.5)
     handles, _ = ax.get_legend_handles_labels()
     if steps:
-        handles.append(Line2D([], [], linestyle="none", color="black", marker="x", ms=4.5,
-                              label="relocation (above the row; shapes as on the arena)"))
-    ax.legend(handles=handles, fontsize=6.5, loc="upper center", bbox_to_anchor=(0.5, -0.3),
-              frameon=False)
+        handles.append(
+            Line2D(
+                [],
+                [],
+                linestyle="none",
+                color="black",
+                marker="x",
+                ms=4.5,
+                label="relocation (above the row; shapes as on the arena)",
+            )
+        )
+    ax.legend(
+        handles=handles, fontsize=6.5, loc="upper center", bbox_to_anchor=(0.5, -0.3), frameon=False
+    )
 
 
 def _group_zoom(sub: Any, result: Any, group: int, unit: str) -> None:
@@ -372,8 +532,9 @@ def _group_zoom(sub: Any, result: Any, group: int, unit: str) -> None:
     sub.set_title(f"group {group + 1} (robots {ids}) at the end, with Ω_e", fontsize=7.5)
 
 
-def write_animation(result: Any, path: str | os.PathLike[str], *, fps: int = 10,
-                    max_frames: int = 150) -> Path:
+def write_animation(
+    result: Any, path: str | os.PathLike[str], *, fps: int = 10, max_frames: int = 150
+) -> Path:
     """An animated GIF of a run (``segsets simulate --animate``), written atomically.
 
     Each frame shows every robot (its path so far, its position, its Ω_e target outline
@@ -415,10 +576,19 @@ def write_animation(result: Any, path: str | os.PathLike[str], *, fps: int = 10,
         draw_obstacles(ax, result, step=k)
         for i in range(P.shape[1]):
             st = robot_style(i)
-            ax.plot(P[:k + 1, i, 0], P[:k + 1, i, 1], color=st["color"], ls=st["linestyle"],
-                    lw=0.9)
-            ax.add_patch(Circle(P[k, i], 0.5 * float(result.r_min), fc=st["color"],
-                                ec="black", lw=0.5, alpha=0.8))
+            ax.plot(
+                P[: k + 1, i, 0], P[: k + 1, i, 1], color=st["color"], ls=st["linestyle"], lw=0.9
+            )
+            ax.add_patch(
+                Circle(
+                    P[k, i],
+                    0.5 * float(result.r_min),
+                    fc=st["color"],
+                    ec="black",
+                    lw=0.5,
+                    alpha=0.8,
+                )
+            )
             if str(result.roles[i]) == "leader" and k == T - 1:
                 poly = _omega_polygon(_set_centre(result, i, P, by_id), result.omegas[i])
                 ax.add_patch(Polygon(poly, closed=True, fill=False, ec=st["color"], lw=0.8))
@@ -429,10 +599,12 @@ def write_animation(result: Any, path: str | os.PathLike[str], *, fps: int = 10,
             g = np.asarray(c.g, dtype=float)
             t = np.array([-g[1], g[0]]) * float(result.r_min)
             q = np.asarray(c.neighbour_position, dtype=float)
-            ax.plot([q[0] - t[0], q[0] + t[0]], [q[1] - t[1], q[1] + t[1]], color="red",
-                    lw=0.8)
-        ax.set_title(f"{result.name}: step {k} of {T - 1} (discs: r_min/2 around each "
-                     f"robot; red: half-spaces given)", fontsize=8)
+            ax.plot([q[0] - t[0], q[0] + t[0]], [q[1] - t[1], q[1] + t[1]], color="red", lw=0.8)
+        ax.set_title(
+            f"{result.name}: step {k} of {T - 1} (discs: r_min/2 around each "
+            f"robot; red: half-spaces given)",
+            fontsize=8,
+        )
 
     out = Path(path)
     tmp = out.with_name(f".{out.stem}.frames-{os.getpid()}.gif")
@@ -455,5 +627,4 @@ def save_figure(fig: Figure, path: str | os.PathLike[str]) -> Path:
     """Write ``fig`` as PNG atomically (temporary file, then :func:`os.replace`)."""
     from segsets.sim import atomic_write
 
-    return atomic_write(Path(path), lambda fh: fig.savefig(fh, format="png",
-                                                           bbox_inches="tight"))
+    return atomic_write(Path(path), lambda fh: fig.savefig(fh, format="png", bbox_inches="tight"))

@@ -106,9 +106,15 @@ class Ball:
 _TIGHT = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10}
 
 
-def _lp(c: FloatArray, A_ub: FloatArray, b_ub: FloatArray, bounds: Any = None,
-        A_eq: FloatArray | None = None, b_eq: FloatArray | None = None,
-        tight: bool = False) -> Any:
+def _lp(
+    c: FloatArray,
+    A_ub: FloatArray,
+    b_ub: FloatArray,
+    bounds: Any = None,
+    A_eq: FloatArray | None = None,
+    b_eq: FloatArray | None = None,
+    tight: bool = False,
+) -> Any:
     """Solve an LP with HiGHS; return the result, or ``None`` when infeasible.
 
     ``tight=True`` lowers HiGHS's feasibility tolerances to 1e-10 (for witnesses that
@@ -119,8 +125,16 @@ def _lp(c: FloatArray, A_ub: FloatArray, b_ub: FloatArray, bounds: Any = None,
     n = c.shape[0]
     if bounds is None:
         bounds = [(None, None)] * n
-    res = linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=bounds, method="highs",
-                  options=_TIGHT if tight else None)
+    res = linprog(
+        c,
+        A_ub=A_ub,
+        b_ub=b_ub,
+        A_eq=A_eq,
+        b_eq=b_eq,
+        bounds=bounds,
+        method="highs",
+        options=_TIGHT if tight else None,
+    )
     if res.status == 0:
         return res
     if res.status == 2:
@@ -232,8 +246,9 @@ def _hrep_from_points(points: FloatArray, tol: float = FLAT_TOL) -> tuple[FloatA
     return _normalise(A, b)
 
 
-def _hull_of_points(points: FloatArray, tol: float = FLAT_TOL, *, full_dim: bool = False
-                    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+def _hull_of_points(
+    points: FloatArray, tol: float = FLAT_TOL, *, full_dim: bool = False
+) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Extreme points (2-D: counter-clockwise) and rows of ``conv(points)``, one hull call.
 
     (GEOS was tried for 2-D: once its output was checked, which it needs, since it returned
@@ -250,8 +265,7 @@ def _hull_of_points(points: FloatArray, tol: float = FLAT_TOL, *, full_dim: bool
         try:
             hull = _convex_hull(points)
         except QhullError as exc:  # pragma: no cover - qhull failing on a full-dim set
-            raise SolverError(f"qhull failed on the hull of {len(points)} points: "
-                              f"{exc}") from exc
+            raise SolverError(f"qhull failed on the hull of {len(points)} points: {exc}") from exc
         V = points[hull.vertices]  # 2-D: counter-clockwise
         # vertices closer than GEOM_TOL (relative) are one, as vertex enumeration from
         # rows has them (else a product with this set would count them once, the set
@@ -281,8 +295,7 @@ def _clearly_full_dimensional(points: FloatArray, tol: float) -> bool:
     return float(w[0]) > (1e3 * tol * scale) ** 2 * len(points)
 
 
-def _polygon_rows(V: FloatArray, E: FloatArray | None = None
-                  ) -> tuple[FloatArray, FloatArray]:
+def _polygon_rows(V: FloatArray, E: FloatArray | None = None) -> tuple[FloatArray, FloatArray]:
     """Unit rows of a convex polygon from its counter-clockwise vertices, one per edge.
 
     ``E`` (edge ``i`` runs from ``V[i]`` to ``V[i+1]``) is taken from ``V`` unless given.
@@ -294,8 +307,9 @@ def _polygon_rows(V: FloatArray, E: FloatArray | None = None
     return N, np.einsum("ij,ij->i", N, V)
 
 
-def _extreme_points(points: FloatArray, tol: float = FLAT_TOL, *,
-                    full_dim: bool = False) -> FloatArray:
+def _extreme_points(
+    points: FloatArray, tol: float = FLAT_TOL, *, full_dim: bool = False
+) -> FloatArray:
     """The extreme points of ``conv(points)``; in 2-D in counter-clockwise order.
 
     ``full_dim=True`` says the hull is known to be full-dimensional (the points are the
@@ -346,8 +360,14 @@ class Polytope:
     __slots__ = ("_A", "__weakref__", "_b", "_cache")
     __array_ufunc__ = None  # let ``ndarray @ Polytope`` reach __rmatmul__
 
-    def __init__(self, A: FloatArray, b: FloatArray, *, _vertices: FloatArray | None = None,
-                 _token: object = None) -> None:
+    def __init__(
+        self,
+        A: FloatArray,
+        b: FloatArray,
+        *,
+        _vertices: FloatArray | None = None,
+        _token: object = None,
+    ) -> None:
         if _token is not _PRIVATE:
             raise TypeError(
                 "Polytope() is not called directly; use Polytope.from_halfspaces(A, b), "
@@ -372,8 +392,13 @@ class Polytope:
     # ---------------------------------------------------------------- constructors
 
     @classmethod
-    def _trusted(cls, A: FloatArray, b: FloatArray, vertices: FloatArray | None = None,
-                 normalised: bool = False) -> Polytope:
+    def _trusted(
+        cls,
+        A: FloatArray,
+        b: FloatArray,
+        vertices: FloatArray | None = None,
+        normalised: bool = False,
+    ) -> Polytope:
         """Build from rows known to describe a bounded set (internal use)."""
         if not normalised:
             A, b = _normalise(A, b)
@@ -423,8 +448,7 @@ class Polytope:
                 V.setflags(write=False)
                 P._cache["vertices"] = V
                 return P
-        if (not _is_bounded_rows(An)
-                and _lp(np.zeros(An.shape[1]), An, bn) is not None):
+        if not _is_bounded_rows(An) and _lp(np.zeros(An.shape[1]), An, bn) is not None:
             raise UnboundedSetError(
                 f"A, b: expected a bounded polytope, got an unbounded set in R^{Am.shape[1]} "
                 f"described by {Am.shape[0]} half-spaces"
@@ -466,8 +490,11 @@ class Polytope:
         V = None
         if n <= 12:
             corners = np.array(np.meshgrid(*[[l, h] for l, h in zip(lo, hi)], indexing="ij"))
-            V = _extreme_points(corners.reshape(n, -1).T) if n <= 2 else (
-                np.unique(corners.reshape(n, -1).T, axis=0))
+            V = (
+                _extreme_points(corners.reshape(n, -1).T)
+                if n <= 2
+                else (np.unique(corners.reshape(n, -1).T, axis=0))
+            )
         return cls(A, b, _vertices=V, _token=_PRIVATE)
 
     @classmethod
@@ -515,8 +542,11 @@ class Polytope:
         """Exact equality of the stored representations (no LP). See :meth:`equals`."""
         if not isinstance(other, Polytope):
             return NotImplemented
-        return (self._A.shape == other._A.shape and bool(np.array_equal(self._A, other._A))
-                and bool(np.array_equal(self._b, other._b)))
+        return (
+            self._A.shape == other._A.shape
+            and bool(np.array_equal(self._A, other._A))
+            and bool(np.array_equal(self._b, other._b))
+        )
 
     def __hash__(self) -> int:
         # + 0.0 turns -0.0 into 0.0: == (array_equal) does not tell them apart, so neither may hash
@@ -635,7 +665,8 @@ class Polytope:
         if X2.ndim != 2 or X2.shape[1] != self.dim:
             raise DimensionError(
                 f"x: expected a point of length {self.dim} or an array (k, {self.dim}), "
-                f"got shape {X.shape}")
+                f"got shape {X.shape}"
+            )
         if not np.all(np.isfinite(X2)):
             raise DimensionError("x: expected finite coordinates, got NaN or inf")
         ok = np.all(X2 @ self._A.T - self._b <= tol, axis=1)
@@ -659,7 +690,8 @@ class Polytope:
         D2 = np.atleast_2d(D)
         if D2.shape[1] != self.dim:
             raise DimensionError(
-                f"d: expected direction(s) of length {self.dim}, got shape {D.shape}")
+                f"d: expected direction(s) of length {self.dim}, got shape {D.shape}"
+            )
         V = self.vertices
         if len(V) == 0:
             out = np.full(D2.shape[0], -np.inf)
@@ -695,8 +727,10 @@ class Polytope:
         raise TypeError("the truth value of a Polytope is ambiguous; use P.is_empty")
 
     def __or__(self, other: object) -> Polytope:
-        raise TypeError("a union of polytopes is not convex; use Polytope.from_vertices on both "
-                        "vertex sets for the convex hull")
+        raise TypeError(
+            "a union of polytopes is not convex; use Polytope.from_vertices on both "
+            "vertex sets for the convex hull"
+        )
 
     __ror__ = __or__
 
@@ -748,8 +782,9 @@ class Polytope:
         """``{x + v : x ∈ P}``."""
         t = as_vector("v", v, self.dim)
         V = self._cache.get("vertices")
-        return Polytope._trusted(self._A, self._b + self._A @ t,
-                                 None if V is None else V + t, normalised=True)
+        return Polytope._trusted(
+            self._A, self._b + self._A @ t, None if V is None else V + t, normalised=True
+        )
 
     def scale(self, a: float, *, about: ArrayLike | None = None) -> Polytope:
         """``{c + a (x - c) : x ∈ P}`` with ``c = about`` (the origin by default).
@@ -769,10 +804,12 @@ class Polytope:
                 return self
             return Polytope.from_vertices(np.zeros((1, self.dim)))
         if a > 0:
-            return Polytope._trusted(self._A, a * self._b, None if V is None else a * V,
-                                     normalised=True)
-        return Polytope._trusted(-self._A, -a * self._b, None if V is None else a * V,
-                                 normalised=True)
+            return Polytope._trusted(
+                self._A, a * self._b, None if V is None else a * V, normalised=True
+            )
+        return Polytope._trusted(
+            -self._A, -a * self._b, None if V is None else a * V, normalised=True
+        )
 
     def preimage(self, M: ArrayLike) -> Polytope:
         """``{x : M x ∈ P}`` for ``M`` of shape (n, k); raises if that set is unbounded."""
@@ -825,11 +862,13 @@ class Polytope:
         """
         idx = np.asarray(dims, dtype=int).ravel()
         if idx.size == 0 or np.any(idx < 0) or np.any(idx >= self.dim) or len(set(idx)) != idx.size:
-            raise DimensionError(f"dims: expected distinct coordinates in 0..{self.dim - 1}, got "
-                                 f"{idx.tolist()}")
+            raise DimensionError(
+                f"dims: expected distinct coordinates in 0..{self.dim - 1}, got {idx.tolist()}"
+            )
         if method not in ("auto", "vertices", "fourier-motzkin"):
-            raise ParameterError(f"method: expected 'auto', 'vertices' or 'fourier-motzkin', "
-                                 f"got {method!r}")
+            raise ParameterError(
+                f"method: expected 'auto', 'vertices' or 'fourier-motzkin', got {method!r}"
+            )
         if method == "auto":
             method = _auto_projection_method(self, idx)
         if method == "vertices":
@@ -958,8 +997,9 @@ def _dedup_rows(A: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArray]:
     return A[first], b[first]
 
 
-def _remove_redundant(A: FloatArray, b: FloatArray, tol: float = GEOM_TOL
-                      ) -> tuple[FloatArray, FloatArray]:
+def _remove_redundant(
+    A: FloatArray, b: FloatArray, tol: float = GEOM_TOL
+) -> tuple[FloatArray, FloatArray]:
     """Drop rows implied by the others: row i goes iff ``max a_i x`` over the rest ``<= b_i + tol``.
 
     The LP keeps row i relaxed to ``a_i x <= b_i + 1`` so that it stays bounded when the
@@ -978,8 +1018,9 @@ def _remove_redundant(A: FloatArray, b: FloatArray, tol: float = GEOM_TOL
     return A[active], b[active]
 
 
-def _fourier_motzkin(A: FloatArray, b: FloatArray, idx: NDArray[np.int_]
-                     ) -> tuple[FloatArray, FloatArray]:
+def _fourier_motzkin(
+    A: FloatArray, b: FloatArray, idx: NDArray[np.int_]
+) -> tuple[FloatArray, FloatArray]:
     """Rows of the projection of the non-empty ``{x : A x <= b}`` onto coordinates ``idx``.
 
     Eliminates the other coordinates one at a time (the one with the fewest new rows
@@ -1068,8 +1109,14 @@ def _is_bounded_rows(A: FloatArray) -> bool:
     m, n = A.shape
     if m <= n or np.linalg.matrix_rank(A) < n:
         return False
-    res = _lp(np.zeros(m), np.zeros((1, m)), np.zeros(1), bounds=[(1.0, None)] * m,
-              A_eq=A.T, b_eq=np.zeros(n))
+    res = _lp(
+        np.zeros(m),
+        np.zeros((1, m)),
+        np.zeros(1),
+        bounds=[(1.0, None)] * m,
+        A_eq=A.T,
+        b_eq=np.zeros(n),
+    )
     return res is not None
 
 
@@ -1080,6 +1127,7 @@ def _is_bounded_rows(A: FloatArray) -> bool:
 #: qhull returns are accepted only after :func:`_checked_vertices` (every row satisfied,
 #: every vertex on at least n rows, both to GEOM_TOL), and the LPs are used otherwise.
 CHEAP_INTERIOR_RATIO = 1e-8
+
 
 def _cheap_interior(A: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArray] | None:
     """A point well inside ``{x : A x <= b}`` found without an LP, with its slacks.
@@ -1128,9 +1176,14 @@ def _interior_by_clarabel(A: FloatArray, b: FloatArray) -> FloatArray | None:
     settings = clarabel.DefaultSettings()
     settings.verbose = False
     try:
-        solver = clarabel.DefaultSolver(sparse.csc_matrix((n + 1, n + 1)), q,
-                                        sparse.csc_matrix(G), np.append(b, 0.0),
-                                        [clarabel.NonnegativeConeT(m + 1)], settings)
+        solver = clarabel.DefaultSolver(
+            sparse.csc_matrix((n + 1, n + 1)),
+            q,
+            sparse.csc_matrix(G),
+            np.append(b, 0.0),
+            [clarabel.NonnegativeConeT(m + 1)],
+            settings,
+        )
         sol = solver.solve()
     except Exception:  # pragma: no cover - any Clarabel failure: HiGHS decides
         return None
@@ -1228,8 +1281,7 @@ def _drop_near_duplicates(V: FloatArray, tol: float = GEOM_TOL) -> FloatArray:
     return V if keep.all() else V[keep]
 
 
-def _checked_vertices(V: FloatArray | None, A: FloatArray, b: FloatArray
-                      ) -> FloatArray | None:
+def _checked_vertices(V: FloatArray | None, A: FloatArray, b: FloatArray) -> FloatArray | None:
     """``V`` if it passes as the vertex list of ``{x : A x <= b}``, else ``None``.
 
     Every point must satisfy every row, and lie on at least ``n`` of them, within
@@ -1269,6 +1321,7 @@ def _dual_polygon_vertices(D: FloatArray, x0: FloatArray) -> FloatArray | None:
     # (plain slicing and array methods here: this runs for every 2-D vertex enumeration)
     d = R[1:] - R[:-1]  # the dual edges d1 → d2
     length = np.hypot(d[:, 0], d[:, 1])
+
     def keep_only(keep: NDArray[np.bool_]) -> bool:
         """Keep the ring points where ``keep`` holds; ``False`` if no polygon is left."""
         nonlocal R, d, length
@@ -1412,8 +1465,14 @@ def _project_qp(A: FloatArray, b: FloatArray, p: FloatArray) -> FloatArray:
     settings.verbose = False
     settings.tol_gap_abs = settings.tol_gap_rel = 1e-12
     settings.tol_feas = 1e-12
-    solver = clarabel.DefaultSolver(sparse.identity(n, format="csc"), -p, sparse.csc_matrix(A), b,
-                                    [clarabel.NonnegativeConeT(A.shape[0])], settings)
+    solver = clarabel.DefaultSolver(
+        sparse.identity(n, format="csc"),
+        -p,
+        sparse.csc_matrix(A),
+        b,
+        [clarabel.NonnegativeConeT(A.shape[0])],
+        settings,
+    )
     sol = solver.solve()
     if str(sol.status) not in ("Solved", "AlmostSolved"):
         raise SolverError(f"projection QP failed (Clarabel status {sol.status})")
@@ -1425,11 +1484,13 @@ def _project_qp(A: FloatArray, b: FloatArray, p: FloatArray) -> FloatArray:
 
 def _same_dim(P: Polytope, Q: Polytope, what: str) -> None:
     if not isinstance(P, Polytope) or not isinstance(Q, Polytope):
-        raise TypeError(f"{what}: expected two Polytope values, got {type(P).__name__} and "
-                        f"{type(Q).__name__}")
+        raise TypeError(
+            f"{what}: expected two Polytope values, got {type(P).__name__} and {type(Q).__name__}"
+        )
     if P.dim != Q.dim:
-        raise DimensionError(f"{what}: expected polytopes of the same dimension, got {P.dim} and "
-                             f"{Q.dim}")
+        raise DimensionError(
+            f"{what}: expected polytopes of the same dimension, got {P.dim} and {Q.dim}"
+        )
 
 
 def intersection(P: Polytope, Q: Polytope) -> Polytope:
@@ -1484,9 +1545,10 @@ def _minkowski_2d(VP: FloatArray, VQ: FloatArray) -> Polytope:
     and each edge gives a facet: normal ``(e_y, −e_x)/‖e‖`` through its first vertex. This
     is linear in the number of vertices and needs neither qhull nor an LP.
     """
+
     def edges_from_lowest(V: FloatArray) -> tuple[FloatArray, FloatArray]:
         i = int(np.lexsort((V[:, 0], V[:, 1]))[0])  # lowest, then leftmost
-        W = np.concatenate([V[i:], V[:i + 1]])  # closed walk from the lowest vertex
+        W = np.concatenate([V[i:], V[: i + 1]])  # closed walk from the lowest vertex
         return W[0], W[1:] - W[:-1]
 
     p0, EP = edges_from_lowest(VP)

@@ -91,8 +91,9 @@ class LinearSystem:
         if not isinstance(self.U, Polytope) or not isinstance(self.E, Polytope):
             raise DimensionError("U, E: expected Polytope values")
         if self.U.dim != B.shape[1]:
-            raise DimensionError(f"U: expected a polytope in R^{B.shape[1]} (columns of B), got "
-                                 f"R^{self.U.dim}")
+            raise DimensionError(
+                f"U: expected a polytope in R^{B.shape[1]} (columns of B), got R^{self.U.dim}"
+            )
         if self.E.dim != n:
             raise DimensionError(f"E: expected a polytope in R^{n} (rows of A), got R^{self.E.dim}")
         for name, P in (("U", self.U), ("E", self.E)):
@@ -104,8 +105,9 @@ class LinearSystem:
         object.__setattr__(self, "B", B)
 
     @classmethod
-    def integrator(cls, h: float, u_max: float, e_max: float | ArrayLike, n: int = 2
-                   ) -> LinearSystem:
+    def integrator(
+        cls, h: float, u_max: float, e_max: float | ArrayLike, n: int = 2
+    ) -> LinearSystem:
         """The paper's model: ``A = I``, ``B = hI``, ``U = {‖u‖∞ <= u_max}``, ``E`` a box.
 
         ``e_max`` is the half-width of the box ``E`` (scalar or per axis).
@@ -148,12 +150,14 @@ class LinearSystem:
         c[-1] = -1.0
         A_ub = np.hstack([self.U.A, np.ones((self.U.n_halfspaces, 1))])
         A_eq = np.hstack([self.B, np.zeros((self.n, 1))])
-        res = _lp(c, A_ub, self.U.b, A_eq=A_eq, b_eq=rhs,
-                  bounds=[(None, None)] * m + [(None, None)])
+        res = _lp(
+            c, A_ub, self.U.b, A_eq=A_eq, b_eq=rhs, bounds=[(None, None)] * m + [(None, None)]
+        )
         if res is None or res.x[-1] < -GEOM_TOL:
             raise InfeasibleError(
                 f"e_s: expected an equilibrium (A e_s + B u_s = e_s with u_s in U), got "
-                f"e_s = {es.tolist()}, which needs B u_s = {rhs.tolist()} with no admissible u_s")
+                f"e_s = {es.tolist()}, which needs B u_s = {rhs.tolist()} with no admissible u_s"
+            )
         return np.asarray(res.x[:m])
 
     def shifted(self, e_s: FloatArray, u_s: FloatArray) -> LinearSystem:
@@ -192,8 +196,9 @@ def pre(system: LinearSystem, X: Polytope, *, inputs: Polytope | None = None) ->
     """
     V = system.U if inputs is None else inputs
     if X.dim != system.n or V.dim != system.m:
-        raise DimensionError(f"X, inputs: expected dimensions {system.n} and {system.m}, got "
-                             f"{X.dim} and {V.dim}")
+        raise DimensionError(
+            f"X, inputs: expected dimensions {system.n} and {system.m}, got {X.dim} and {V.dim}"
+        )
     if X.is_empty:
         return X
     A, B = system.A, system.B
@@ -204,11 +209,13 @@ def pre(system: LinearSystem, X: Polytope, *, inputs: Polytope | None = None) ->
             S = image(np.linalg.inv(A), S)
         return _clip(S, system.E)
     n, m = system.n, system.m
-    Al = np.vstack([
-        np.hstack([X.A @ A, X.A @ B]),
-        np.hstack([np.zeros((V.n_halfspaces, n)), V.A]),
-        np.hstack([system.E.A, np.zeros((system.E.n_halfspaces, m))]),
-    ])
+    Al = np.vstack(
+        [
+            np.hstack([X.A @ A, X.A @ B]),
+            np.hstack([np.zeros((V.n_halfspaces, n)), V.A]),
+            np.hstack([system.E.A, np.zeros((system.E.n_halfspaces, m))]),
+        ]
+    )
     bl = np.concatenate([X.b, V.b, system.E.b])
     return _project_lifted(Al, bl, np.arange(n))
 
@@ -225,8 +232,9 @@ def _contraction_target(Omega: Polytope, lam: float, e_s: FloatArray) -> Polytop
     return Omega.scale(lam, about=e_s)
 
 
-def input_set(system: LinearSystem, Omega: Polytope, lam: float, *,
-              e_s: ArrayLike | None = None) -> Polytope:
+def input_set(
+    system: LinearSystem, Omega: Polytope, lam: float, *, e_s: ArrayLike | None = None
+) -> Polytope:
     """Φ(Ω) = ``{u ∈ U : ∃ e ∈ Ω, A e + B u ∈ e_s + λ(Ω − e_s)}`` (Sec. II), exactly.
 
     The projection onto ``u`` of a lifted polytope in ``(e, u)``; with ``B`` square and
@@ -251,11 +259,13 @@ def input_set(system: LinearSystem, Omega: Polytope, lam: float, *,
         S = minkowski_sum(T, (-A) @ Omega if np.linalg.cond(A) < 1e10 else image(-A, Omega))
         return _with_rows(image(np.linalg.inv(B), S), system.U, "Phi")
     n, m = system.n, system.m
-    Al = np.vstack([
-        np.hstack([Omega.A, np.zeros((Omega.n_halfspaces, m))]),
-        np.hstack([T.A @ A, T.A @ B]),
-        np.hstack([np.zeros((system.U.n_halfspaces, n)), system.U.A]),
-    ])
+    Al = np.vstack(
+        [
+            np.hstack([Omega.A, np.zeros((Omega.n_halfspaces, m))]),
+            np.hstack([T.A @ A, T.A @ B]),
+            np.hstack([np.zeros((system.U.n_halfspaces, n)), system.U.A]),
+        ]
+    )
     bl = np.concatenate([Omega.b, T.b, system.U.b])
     return _with_rows(_project_lifted(Al, bl, np.arange(n, n + m)), system.U, "Phi")
 
@@ -269,8 +279,11 @@ def _with_rows(S: Polytope, C: Polytope, name: str) -> Polytope:
     M = S.minimal() if not S.is_empty else S
     out = Polytope._trusted(np.vstack([M.A, C.A]), np.concatenate([M.b, C.b]), normalised=True)
     if out.is_empty:
-        what = ("no admissible input keeps any point of Omega in λ·Omega" if name == "Phi"
-                else "the set is empty")
+        what = (
+            "no admissible input keeps any point of Omega in λ·Omega"
+            if name == "Phi"
+            else "the set is empty"
+        )
         raise EmptySetError(f"{name}: {what}")
     return out
 
@@ -319,24 +332,29 @@ class InvariantSetResult:
     history: tuple[Polytope, ...] = field(default=(), repr=False)
 
 
-def _witness_inputs(system: LinearSystem, Omega: Polytope, lam: float, e_s: FloatArray,
-                    V: FloatArray) -> FloatArray:
+def _witness_inputs(
+    system: LinearSystem, Omega: Polytope, lam: float, e_s: FloatArray, V: FloatArray
+) -> FloatArray:
     """For each vertex, the most interior ``u ∈ U`` with ``A v + B u ∈ e_s + λ(Ω − e_s)``."""
     T = _contraction_target(Omega, lam, e_s)
     m = system.m
     W = np.empty((len(V), m))
-    A_ub = np.vstack([
-        np.hstack([T.A @ system.B, np.ones((T.n_halfspaces, 1))]),
-        np.hstack([system.U.A, np.ones((system.U.n_halfspaces, 1))]),
-    ])
+    A_ub = np.vstack(
+        [
+            np.hstack([T.A @ system.B, np.ones((T.n_halfspaces, 1))]),
+            np.hstack([system.U.A, np.ones((system.U.n_halfspaces, 1))]),
+        ]
+    )
     c = np.zeros(m + 1)
     c[-1] = -1.0
     for i, v in enumerate(V):
         b_ub = np.concatenate([T.b - T.A @ (system.A @ v), system.U.b])
         res = _lp(c, A_ub, b_ub, bounds=[(None, None)] * m + [(None, 1.0)], tight=True)
         if res is None:
-            raise InfeasibleError(f"Omega: vertex {v.tolist()} has no admissible input into "
-                                  f"λ·Omega (λ = {lam}); the set is not λ-contractive")
+            raise InfeasibleError(
+                f"Omega: vertex {v.tolist()} has no admissible input into "
+                f"λ·Omega (λ = {lam}); the set is not λ-contractive"
+            )
         W[i] = res.x[:m]
     return W
 
@@ -345,9 +363,13 @@ def _floats(V_exact: list) -> FloatArray:
     return np.array([[float(c) for c in v] for v in V_exact], dtype=float)
 
 
-def certify_lambda_cis(system: LinearSystem, Omega: Polytope, lam: float, e_s: FloatArray,
-                       witnesses: FloatArray | None = None
-                       ) -> tuple[bool, Fraction | None, FloatArray, FloatArray, str]:
+def certify_lambda_cis(
+    system: LinearSystem,
+    Omega: Polytope,
+    lam: float,
+    e_s: FloatArray,
+    witnesses: FloatArray | None = None,
+) -> tuple[bool, Fraction | None, FloatArray, FloatArray, str]:
     """Exactly check that ``Omega`` is λ-contractive about ``e_s``.
 
     Returns ``(certified, lam_certified, vertices, witnesses, note)``. The vertices are
@@ -374,22 +396,31 @@ def certify_lambda_cis(system: LinearSystem, Omega: Polytope, lam: float, e_s: F
         if lam_f > 1 and eps > 0:
             break
         W = (1.0 - eps) * witnesses + eps * cU
-        chk = exact.lambda_cis_check(system.A, system.B, system.U.A, system.U.b, Om.A, Om.b,
-                                     lam_f, e_s, Vx, W)
+        chk = exact.lambda_cis_check(
+            system.A, system.B, system.U.A, system.U.b, Om.A, Om.b, lam_f, e_s, Vx, W
+        )
         if chk.ok:
             if eps > 0:
-                note = (f"exact check missed by rounding; certified with witnesses pulled by "
-                        f"{eps:g} toward U's centre and λ enlarged to {float(lam_f):.12g} (the "
-                        f"iteration stops within {FIXPOINT_TOL:g} of its fixed point)")
+                note = (
+                    f"exact check missed by rounding; certified with witnesses pulled by "
+                    f"{eps:g} toward U's centre and λ enlarged to {float(lam_f):.12g} (the "
+                    f"iteration stops within {FIXPOINT_TOL:g} of its fixed point)"
+                )
             return True, lam_f, V, W, note
     detail = chk.detail if chk is not None else "λ = 1 leaves no room for rounding"
     return False, None, V, witnesses, f"exact λ-CIS check failed: {detail}"
 
 
-def lambda_contractive_set(system: LinearSystem, X: Polytope | None = None, lam: float = 1.0, *,
-                           e_s: ArrayLike | None = None, max_iter: int = 200,
-                           tol: float = FIXPOINT_TOL, keep_history: bool = False
-                           ) -> InvariantSetResult:
+def lambda_contractive_set(
+    system: LinearSystem,
+    X: Polytope | None = None,
+    lam: float = 1.0,
+    *,
+    e_s: ArrayLike | None = None,
+    max_iter: int = 200,
+    tol: float = FIXPOINT_TOL,
+    keep_history: bool = False,
+) -> InvariantSetResult:
     """The maximal λ-contractive (control invariant) set contained in ``X ∩ E``.
 
     Iterates ``Ω_0 = X ∩ E``, ``Ω_{k+1} = Ω_k ∩ Pre(e_s + λ(Ω_k − e_s))`` until
@@ -447,26 +478,42 @@ def lambda_contractive_set(system: LinearSystem, X: Polytope | None = None, lam:
         if Omega.is_empty or not Omega.contains(es, tol=tol):
             raise EmptySetError(
                 f"X: the λ-CIS iteration emptied the set after {it + 1} steps (λ = {lam}); no "
-                f"λ-contractive set around e_s = {es.tolist()} fits inside X")
+                f"λ-contractive set around e_s = {es.tolist()} fits inside X"
+            )
         if keep_history:
             history.append(Omega)
     V = Omega.vertices
     if not converged:
-        return InvariantSetResult(Omega, lam, es, us, False, it, V, np.zeros((0, system.m)),
-                                  False, None, f"did not converge in {max_iter} iterations",
-                                  tuple(history))
+        return InvariantSetResult(
+            Omega,
+            lam,
+            es,
+            us,
+            False,
+            it,
+            V,
+            np.zeros((0, system.m)),
+            False,
+            None,
+            f"did not converge in {max_iter} iterations",
+            tuple(history),
+        )
     ok, lam_c, V, W, note = certify_lambda_cis(system, Omega, lam, es)
     if not ok and lam_it != lam:
         ok, lam_c, V, W, note = certify_lambda_cis(system, Omega, lam_it, es)
     if lam_it != lam and it > 0:
-        note = (f"λ = 1: iterated with λ = 1 − {LAMBDA_ONE_MARGIN:g}, so the set is control "
-                f"invariant with room for rounding, a hair inside the maximal CIS. {note}").strip()
-    return InvariantSetResult(Omega.minimal(), lam, es, us, True, it, V, W, ok, lam_c, note,
-                              tuple(history))
+        note = (
+            f"λ = 1: iterated with λ = 1 − {LAMBDA_ONE_MARGIN:g}, so the set is control "
+            f"invariant with room for rounding, a hair inside the maximal CIS. {note}"
+        ).strip()
+    return InvariantSetResult(
+        Omega.minimal(), lam, es, us, True, it, V, W, ok, lam_c, note, tuple(history)
+    )
 
 
-def small_lambda_cis(system: LinearSystem, e_s: ArrayLike, rho: float, lam: float, *,
-                     max_iter: int = 200) -> InvariantSetResult:
+def small_lambda_cis(
+    system: LinearSystem, e_s: ArrayLike, rho: float, lam: float, *, max_iter: int = 200
+) -> InvariantSetResult:
     """Remark 1: ``Ω_e = e_s ⊕ Ω̃_e``, a small λ-CIS of size ``rho`` around ``e_s``.
 
     Ω̃_e is the maximal λ-contractive set (about ``e_s``) inside the ∞-norm ball of
@@ -498,8 +545,9 @@ def small_lambda_cis(system: LinearSystem, e_s: ArrayLike, rho: float, lam: floa
 # ------------------------------------------------------------------ controllable sets
 
 
-def controllable_set(system: LinearSystem, target: Polytope, k: int = 1, *,
-                     inputs: Polytope | None = None) -> Polytope:
+def controllable_set(
+    system: LinearSystem, target: Polytope, k: int = 1, *, inputs: Polytope | None = None
+) -> Polytope:
     """Θ_k(target, inputs): errors that reach ``target`` in ``k`` steps inside ``E``.
 
     ``inputs`` defaults to ``U`` (Θ_k(Ω, U)); pass Φ(Ω) for the paper's Θ_1(Ω, Φ(Ω)).
@@ -513,8 +561,9 @@ def controllable_set(system: LinearSystem, target: Polytope, k: int = 1, *,
     return controllable_sets(system, target, k, inputs=inputs)[-1]
 
 
-def controllable_sets(system: LinearSystem, target: Polytope, K: int, *,
-                      inputs: Polytope | None = None) -> list[Polytope]:
+def controllable_sets(
+    system: LinearSystem, target: Polytope, K: int, *, inputs: Polytope | None = None
+) -> list[Polytope]:
     """``[Θ_1, …, Θ_K]`` (nested when ``target`` is control invariant under ``inputs``)."""
     if int(K) != K or K < 1:
         raise DimensionError(f"K: expected a positive integer, got {K!r}")
@@ -546,9 +595,16 @@ class MinSteps:
     certified: bool
 
 
-def min_steps(system: LinearSystem, target: Polytope, e0: ArrayLike, K: int = 200, *,
-              inputs: Polytope | None = None, sets: list[Polytope] | None = None,
-              tol: float = GEOM_TOL) -> MinSteps:
+def min_steps(
+    system: LinearSystem,
+    target: Polytope,
+    e0: ArrayLike,
+    K: int = 200,
+    *,
+    inputs: Polytope | None = None,
+    sets: list[Polytope] | None = None,
+    tol: float = GEOM_TOL,
+) -> MinSteps:
     """The smallest ``k <= K`` with ``e0 ∈ Θ_k(target, inputs)`` (``0`` if ``e0 ∈ target``).
 
     A lower bound on the steps any admissible controller needs from ``e0``.
@@ -576,14 +632,21 @@ def min_steps(system: LinearSystem, target: Polytope, e0: ArrayLike, K: int = 20
         X = seq[k - 1] if seq is not None and k <= len(seq) else pre(system, X, inputs=V)
         if X.contains(x0, tol=tol):
             U_seq = reach_inputs(system, target, x0, k, inputs=V)
-            ok = exact.reach_check(system.A, system.B, x0, U_seq, V.A, V.b, system.E.A,
-                                   system.E.b, target.A, target.b).ok
+            ok = exact.reach_check(
+                system.A, system.B, x0, U_seq, V.A, V.b, system.E.A, system.E.b, target.A, target.b
+            ).ok
             return MinSteps(k, U_seq, ok)
     raise InfeasibleError(f"e0: {x0.tolist()} is not reachable within K = {K} steps")
 
 
-def reach_inputs(system: LinearSystem, target: Polytope, e0: FloatArray, k: int, *,
-                 inputs: Polytope | None = None) -> FloatArray:
+def reach_inputs(
+    system: LinearSystem,
+    target: Polytope,
+    e0: FloatArray,
+    k: int,
+    *,
+    inputs: Polytope | None = None,
+) -> FloatArray:
     """An input sequence (k×m) in ``inputs`` taking ``e0`` to ``target`` inside ``E``.
 
     One LP maximising the smallest slack, so the sequence survives an exact re-check.
@@ -598,21 +661,26 @@ def reach_inputs(system: LinearSystem, target: Polytope, e0: FloatArray, k: int,
     for j in range(1, k + 1):
         G = np.zeros((n, k * m))
         for i in range(j):
-            G[:, i * m:(i + 1) * m] = Apow[j - 1 - i] @ B
+            G[:, i * m : (i + 1) * m] = Apow[j - 1 - i] @ B
         free = Apow[j] @ e0
         P = target if j == k else system.E
         rows.append(np.hstack([P.A @ G, np.ones((P.n_halfspaces, 1))]))
         rhs.append(P.b - P.A @ free)
     for i in range(k):
         R = np.zeros((V.n_halfspaces, nv))
-        R[:, i * m:(i + 1) * m] = V.A
+        R[:, i * m : (i + 1) * m] = V.A
         R[:, -1] = 1.0
         rows.append(R)
         rhs.append(V.b)
     c = np.zeros(nv)
     c[-1] = -1.0
-    res = _lp(c, np.vstack(rows), np.concatenate(rhs),
-              bounds=[(None, None)] * (nv - 1) + [(None, 1.0)], tight=True)
+    res = _lp(
+        c,
+        np.vstack(rows),
+        np.concatenate(rhs),
+        bounds=[(None, None)] * (nv - 1) + [(None, 1.0)],
+        tight=True,
+    )
     if res is None or res.x[-1] < -GEOM_TOL:
         raise InfeasibleError(f"e0: {e0.tolist()} cannot reach the target in {k} steps")
     return res.x[:-1].reshape(k, m)
@@ -677,7 +745,8 @@ def boundary_distance(theta1: Polytope, omega: Polytope) -> BoundaryDistance:
     if d <= 0:
         raise InfeasibleError(
             f"omega: expected a set in the interior of Θ_1, got one touching or leaving it "
-            f"(facet {i} margin {d:.3g}); d_m = 0")
+            f"(facet {i} margin {d:.3g}); d_m = 0"
+        )
     Om = omega.minimal()
     try:
         Vx = exact.exact_vertices(Om.A, Om.b, Om.vertices)
@@ -742,19 +811,21 @@ def desired_sets(system: LinearSystem, e_s: ArrayLike, rho: float, lam: float) -
             ok2, _ = _certify_theta1(system, Omega, Phi, T, om)
             if ok2:
                 ok, certified_theta1 = True, T
-                note = (f"Θ_1 certified after shrinking its facets by {delta * scale:.1e} "
-                        f"(rounding); d_m's exact lower bound uses the shrunk Θ_1")
+                note = (
+                    f"Θ_1 certified after shrinking its facets by {delta * scale:.1e} "
+                    f"(rounding); d_m's exact lower bound uses the shrunk Θ_1"
+                )
                 break
     dm = boundary_distance(theta1, Omega)
     if certified_theta1 is not theta1:
         dmc = boundary_distance(certified_theta1, Omega)
         dm = BoundaryDistance(dm.d_m, dm.facet, dmc.d_m_sq_lower, dmc.certified)
-    return DesiredSets(system, om, Phi, theta1, dm, ok, note,
-                       certified_theta1 if ok else None)
+    return DesiredSets(system, om, Phi, theta1, dm, ok, note, certified_theta1 if ok else None)
 
 
-def _certify_theta1(system: LinearSystem, Omega: Polytope, Phi: Polytope, theta1: Polytope,
-                    om: InvariantSetResult) -> tuple[bool, str]:
+def _certify_theta1(
+    system: LinearSystem, Omega: Polytope, Phi: Polytope, theta1: Polytope, om: InvariantSetResult
+) -> tuple[bool, str]:
     try:
         Vt = exact.exact_vertices(theta1.A, theta1.b, theta1.vertices)
         Vp = exact.exact_vertices(Phi.A, Phi.b, Phi.vertices)
@@ -769,8 +840,19 @@ def _certify_theta1(system: LinearSystem, Omega: Polytope, Phi: Polytope, theta1
     except SolverError as exc:  # no witness, no certificate (found: HiGHS "unknown" status)
         return False, f"the witness LP of a vertex of Θ_1 failed: {str(exc).splitlines()[0]}"
     checks = [
-        exact.reach_check(system.A, system.B, v, w[None, :], Phi.A, Phi.b, system.E.A,
-                          system.E.b, Omega.A, Omega.b) for v, w in zip(Vt, W)
+        exact.reach_check(
+            system.A,
+            system.B,
+            v,
+            w[None, :],
+            Phi.A,
+            Phi.b,
+            system.E.A,
+            system.E.b,
+            Omega.A,
+            Omega.b,
+        )
+        for v, w in zip(Vt, W)
     ]
     checks.append(exact.subset_check(Vp, system.U.A, system.U.b))
     checks.append(exact.subset_check(Vt, system.E.A, system.E.b))

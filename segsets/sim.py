@@ -194,8 +194,10 @@ def check_noise(name: str, sigma: float, formation: Formation) -> float:
     """
     emax = float(np.max(formation.e_max))
     if sigma > emax:
-        raise ParameterError(f"{name}: {sigma:g} exceeds the error set's half-width e_max = "
-                             f"{emax:g} (constraints.e_max): measured errors would leave E")
+        raise ParameterError(
+            f"{name}: {sigma:g} exceeds the error set's half-width e_max = "
+            f"{emax:g} (constraints.e_max): measured errors would leave E"
+        )
     return sigma
 
 
@@ -203,9 +205,12 @@ def check_relocation_size(name: str, size: float, formation: Formation) -> float
     """Refuse relocations larger than the error set's width (``2·e_max`` per axis)."""
     emax = float(np.max(formation.e_max))
     if size > 2 * emax:
-        raise ParameterError(f"{name}: {size:g} exceeds the width of the error set E, "
-                             f"2·e_max = {2 * emax:g}: every relocated error would leave E")
+        raise ParameterError(
+            f"{name}: {size:g} exceeds the width of the error set E, "
+            f"2·e_max = {2 * emax:g}: every relocated error would leave E"
+        )
     return size
+
 
 #: Membership tolerance of "in Ω_e" / "in Θ_1" for logged errors (permissive: the QP
 #: solver meets the terminal constraint to ~1e-9; the same value as bound.nominal_run).
@@ -227,8 +232,11 @@ class Perturbation:
     displacement: tuple[float, ...]
 
     def __post_init__(self) -> None:
-        if isinstance(self.step, bool) or not isinstance(self.step, int | np.integer) \
-                or self.step < 0:
+        if (
+            isinstance(self.step, bool)
+            or not isinstance(self.step, int | np.integer)
+            or self.step < 0
+        ):
             raise ParameterError(f"step: expected an integer >= 0, got {self.step!r}")
         if isinstance(self.robot, bool) or not isinstance(self.robot, int | np.integer):
             raise ParameterError(f"robot: expected a robot id (int), got {self.robot!r}")
@@ -266,16 +274,15 @@ class PerturbationSpec:
     kind: str = "box"
 
     def __post_init__(self) -> None:
-        if not self.steps or any(isinstance(s, bool) or int(s) != s or s < 0
-                                 for s in self.steps):
+        if not self.steps or any(isinstance(s, bool) or int(s) != s or s < 0 for s in self.steps):
             raise ParameterError(f"steps: expected integers >= 0, got {self.steps!r}")
         if len(set(self.steps)) != len(self.steps):
             raise ParameterError(f"steps: expected distinct steps, got {self.steps!r}")
-        if self.robots is not None and (not self.robots or
-                                        len(set(self.robots)) != len(self.robots)):
+        if self.robots is not None and (
+            not self.robots or len(set(self.robots)) != len(self.robots)
+        ):
             raise ParameterError(f"robots: expected distinct robot ids, got {self.robots!r}")
-        if not (isinstance(self.size, int | float) and math.isfinite(self.size)
-                and self.size > 0):
+        if not (isinstance(self.size, int | float) and math.isfinite(self.size) and self.size > 0):
             raise ParameterError(f"size: expected a positive number, got {self.size!r}")
         check_magnitude("size", self.size)
         if self.kind not in ("box", "edge"):
@@ -295,8 +302,9 @@ class PerturbationSpec:
         robots = tuple(ids) if self.robots is None else self.robots
         unknown = [r for r in robots if r not in ids]
         if unknown:
-            raise ParameterError(f"--perturb robots: no robot with id {unknown} in the "
-                                 f"formation (ids: {ids})")
+            raise ParameterError(
+                f"--perturb robots: no robot with id {unknown} in the formation (ids: {ids})"
+            )
         rng = np.random.default_rng(self.seed)
         out = []
         for k in sorted(self.steps):
@@ -310,8 +318,10 @@ class PerturbationSpec:
 
     def describe(self) -> str:
         rob = "all" if self.robots is None else ",".join(map(str, self.robots))
-        return (f"robots={rob};steps={','.join(map(str, self.steps))};size={self.size:g};"
-                f"seed={self.seed};kind={self.kind}")
+        return (
+            f"robots={rob};steps={','.join(map(str, self.steps))};size={self.size:g};"
+            f"seed={self.seed};kind={self.kind}"
+        )
 
 
 #: The paper's Scenario 1 (Sec. V-A): "perturbations p : ‖p‖∞ <= 0.6 at k = 8, 10, 12".
@@ -324,8 +334,9 @@ def _int_list(key: str, text: str) -> tuple[int, ...]:
     try:
         vals = tuple(int(v) for v in text.split(",") if v.strip() != "")
     except ValueError:
-        raise ParameterError(f"--perturb {key}: expected comma-separated integers, got "
-                             f"{text!r}") from None
+        raise ParameterError(
+            f"--perturb {key}: expected comma-separated integers, got {text!r}"
+        ) from None
     if not vals:
         raise ParameterError(f"--perturb {key}: expected at least one integer, got {text!r}")
     return vals
@@ -366,8 +377,9 @@ def parse_perturbation_spec(spec: str) -> PerturbationSpec:
         if not part.strip():
             continue
         if "=" not in part:
-            raise ParameterError(f"--perturb: expected key=value, got {part.strip()!r} "
-                                 f"(keys: {', '.join(allowed)})")
+            raise ParameterError(
+                f"--perturb: expected key=value, got {part.strip()!r} (keys: {', '.join(allowed)})"
+            )
         k, v = (t.strip() for t in part.split("=", 1))
         if k not in allowed:
             raise ParameterError(f"--perturb: unknown key {k!r} (keys: {', '.join(allowed)})")
@@ -386,12 +398,12 @@ def parse_perturbation_spec(spec: str) -> PerturbationSpec:
     if len(seed) != 1:
         raise ParameterError(f"--perturb seed: expected one integer, got {kv['seed']!r}")
     try:
-        return PerturbationSpec(robots, _int_list("steps", kv["steps"]), size, seed[0],
-                                kv.get("kind", "box"))
+        return PerturbationSpec(
+            robots, _int_list("steps", kv["steps"]), size, seed[0], kv.get("kind", "box")
+        )
     except ParameterError as exc:  # name the option the text came from
         msg = str(exc)
-        raise ParameterError(msg if msg.startswith("--perturb") else f"--perturb {msg}"
-                             ) from None
+        raise ParameterError(msg if msg.startswith("--perturb") else f"--perturb {msg}") from None
 
 
 # ------------------------------------------------------------------------- records
@@ -477,8 +489,9 @@ def formation_sets(formation: Formation) -> dict[int, DesiredSets]:
     return out
 
 
-def auto_horizon(formation: Formation, *, sets: dict[int, DesiredSets] | None = None,
-                 K: int = MAX_HORIZON) -> AutoHorizon:
+def auto_horizon(
+    formation: Formation, *, sets: dict[int, DesiredSets] | None = None, K: int = MAX_HORIZON
+) -> AutoHorizon:
     """The smallest N with every ``e_i[0] ∈ Θ_N(Ω_e,i, U)``: ``max_i min_steps(e_i[0])``.
 
     Raises
@@ -508,8 +521,10 @@ def auto_horizon(formation: Formation, *, sets: dict[int, DesiredSets] | None = 
         try:
             needs[rb.id] = int(min_steps(formation.system, S[rb.id].Omega, rb.e0, K).steps)
         except InfeasibleError:
-            raise InfeasibleError(f"robot {rb.id}: its start e[0] = {rb.e0.tolist()} cannot "
-                                  f"reach Ω_e within {K} steps") from None
+            raise InfeasibleError(
+                f"robot {rb.id}: its start e[0] = {rb.e0.tolist()} cannot "
+                f"reach Ω_e within {K} steps"
+            ) from None
     N = max(1, max(needs.values()))
     outside = tuple(i for i, v in needs.items() if v > formation.horizon)
     return AutoHorizon(N, formation.horizon, needs, outside)
@@ -645,14 +660,14 @@ class SimResult:
         """Position of robot ``robot_id`` in the arrays."""
         hit = np.flatnonzero(self.ids == robot_id)
         if hit.size == 0:
-            raise ParameterError(f"robot_id: no robot with id {robot_id} (ids: "
-                                 f"{self.ids.tolist()})")
+            raise ParameterError(
+                f"robot_id: no robot with id {robot_id} (ids: {self.ids.tolist()})"
+            )
         return int(hit[0])
 
     def in_omega(self, k: int, *, tol: float = MEMBER_TOL) -> NDArray[np.bool_]:
         """Per robot: is the true error of state ``k`` in its Ω_e (permissive by ``tol``)?"""
-        return np.array([bool(O.contains(e, tol=tol)) for O, e in zip(self.omegas,
-                                                                       self.errors[k])])
+        return np.array([bool(O.contains(e, tol=tol)) for O, e in zip(self.omegas, self.errors[k])])
 
     # ---------------------------------------------------------------- saving
 
@@ -664,48 +679,72 @@ class SimResult:
         cl = self.collisions
         d = int(self.positions.shape[-1])
         return {
-            "ids": np.asarray(self.ids), "roles": np.asarray(self.roles),
-            "leaders": np.asarray(self.leaders), "groups": np.asarray(self.groups),
-            "goals": np.asarray(self.goals), "e_s": np.asarray(self.e_s),
-            "positions": np.asarray(self.positions), "errors": np.asarray(self.errors),
-            "measured": np.asarray(self.measured), "fed": np.asarray(self.fed),
-            "u": np.asarray(self.u), "u_e": np.asarray(self.u_e),
+            "ids": np.asarray(self.ids),
+            "roles": np.asarray(self.roles),
+            "leaders": np.asarray(self.leaders),
+            "groups": np.asarray(self.groups),
+            "goals": np.asarray(self.goals),
+            "e_s": np.asarray(self.e_s),
+            "positions": np.asarray(self.positions),
+            "errors": np.asarray(self.errors),
+            "measured": np.asarray(self.measured),
+            "fed": np.asarray(self.fed),
+            "u": np.asarray(self.u),
+            "u_e": np.asarray(self.u_e),
             "plans": np.asarray(self.plans),
             "predicted_positions": np.asarray(self.predicted_positions),
             "n_constraints": np.asarray(self.n_constraints),
-            "status": np.asarray(self.status), "mode": np.asarray(self.mode),
-            "solve_time": np.asarray(self.solve_time), "trigger": np.asarray(self.trigger),
-            "deviation": np.asarray(self.deviation), "step_time": np.asarray(self.step_time),
+            "status": np.asarray(self.status),
+            "mode": np.asarray(self.mode),
+            "solve_time": np.asarray(self.solve_time),
+            "trigger": np.asarray(self.trigger),
+            "deviation": np.asarray(self.deviation),
+            "step_time": np.asarray(self.step_time),
             "trigger_statistic": np.asarray(self.trigger_statistic),
             "perturbation_step": np.array([p.step for p in pt], dtype=np.int64),
             "perturbation_robot": np.array([p.robot for p in pt], dtype=np.int64),
-            "perturbation_displacement": np.array([p.displacement for p in pt],
-                                                  dtype=float).reshape(len(pt), d),
+            "perturbation_displacement": np.array(
+                [p.displacement for p in pt], dtype=float
+            ).reshape(len(pt), d),
             "collision_step": np.array([c.step for c in cl], dtype=np.int64),
             "collision_robot": np.array([c.robot for c in cl], dtype=np.int64),
             "collision_neighbour": np.array([c.neighbour for c in cl], dtype=np.int64),
-            "collision_constrained_step": np.array([c.constrained_step for c in cl],
-                                                   dtype=np.int64),
+            "collision_constrained_step": np.array(
+                [c.constrained_step for c in cl], dtype=np.int64
+            ),
             "collision_distance": np.array([c.distance for c in cl], dtype=float),
-            "collision_q": np.array([c.neighbour_position for c in cl],
-                                    dtype=float).reshape(len(cl), d),
+            "collision_q": np.array([c.neighbour_position for c in cl], dtype=float).reshape(
+                len(cl), d
+            ),
             "collision_g": np.array([c.g for c in cl], dtype=float).reshape(len(cl), d),
             "collision_c": np.array([c.c for c in cl], dtype=float),
             "remark3_step": np.array([c.step for c in r3], dtype=np.int64),
             "remark3_robot": np.array([c.robot for c in r3], dtype=np.int64),
-            "remark3_steps": np.array([-1 if c.steps is None else c.steps for c in r3],
-                                      dtype=np.int64),
+            "remark3_steps": np.array(
+                [-1 if c.steps is None else c.steps for c in r3], dtype=np.int64
+            ),
             "remark3_in_theta_N": np.array([c.in_theta_N for c in r3], dtype=bool),
             "event_step": np.array([e.step for e in ev], dtype=np.int64),
             "event_robot": np.array([e.robot for e in ev], dtype=np.int64),
             "event_kind": np.array([e.kind for e in ev], dtype=np.str_),
             "event_detail": np.array([e.detail for e in ev], dtype=np.str_),
-            "meta_name": np.array(self.name), "meta_source": np.array(self.source),
+            "meta_name": np.array(self.name),
+            "meta_source": np.array(self.source),
             "meta_trigger": np.array(self.trigger_name),
             "meta_avoidance": np.array(self.avoidance),
-            "meta_scalars": np.array([self.horizon, self.h, self.r, self.r_min, self.rho,
-                                      float(self.collision), self.collision_slots,
-                                      self.noise_std, self.wall_time]),
+            "meta_scalars": np.array(
+                [
+                    self.horizon,
+                    self.h,
+                    self.r,
+                    self.r_min,
+                    self.rho,
+                    float(self.collision),
+                    self.collision_slots,
+                    self.noise_std,
+                    self.wall_time,
+                ]
+            ),
         }
 
     def summary_rows(self, *, tol: float = MEMBER_TOL) -> list[dict[str, Any]]:
@@ -714,21 +753,25 @@ class SimResult:
         rows = []
         for i in range(self.n_robots):
             st = self.solve_time[:, i]
-            rows.append({
-                "id": int(self.ids[i]), "role": str(self.roles[i]),
-                "leader": int(self.leaders[i]), "group": int(self.groups[i]),
-                "final_x": float(self.positions[-1, i, 0]),
-                "final_y": float(self.positions[-1, i, 1]),
-                "final_ex": float(self.errors[-1, i, 0]),
-                "final_ey": float(self.errors[-1, i, 1]),
-                "final_in_omega": bool(final_in[i]),
-                "steps_tail": int((self.mode[:, i] == "tail").sum()),
-                "steps_hold": int((self.mode[:, i] == "hold").sum()),
-                "steps_with_constraints": int((self.n_constraints[:, i] > 0).sum()),
-                "measured_fed": int(self.trigger[:, i].sum()),
-                "solve_ms_mean": float(1e3 * st.mean()) if st.size else math.nan,
-                "solve_ms_max": float(1e3 * st.max()) if st.size else math.nan,
-            })
+            rows.append(
+                {
+                    "id": int(self.ids[i]),
+                    "role": str(self.roles[i]),
+                    "leader": int(self.leaders[i]),
+                    "group": int(self.groups[i]),
+                    "final_x": float(self.positions[-1, i, 0]),
+                    "final_y": float(self.positions[-1, i, 1]),
+                    "final_ex": float(self.errors[-1, i, 0]),
+                    "final_ey": float(self.errors[-1, i, 1]),
+                    "final_in_omega": bool(final_in[i]),
+                    "steps_tail": int((self.mode[:, i] == "tail").sum()),
+                    "steps_hold": int((self.mode[:, i] == "hold").sum()),
+                    "steps_with_constraints": int((self.n_constraints[:, i] > 0).sum()),
+                    "measured_fed": int(self.trigger[:, i].sum()),
+                    "solve_ms_mean": float(1e3 * st.mean()) if st.size else math.nan,
+                    "solve_ms_max": float(1e3 * st.max()) if st.size else math.nan,
+                }
+            )
         return rows
 
     def save(self, directory: str | os.PathLike[str]) -> tuple[Path, Path]:
@@ -747,8 +790,7 @@ class SimResult:
 
         buf = io.StringIO()
         rows = self.summary_rows()
-        w = csv.DictWriter(buf, fieldnames=list(rows[0]) if rows else ["id"],
-                           lineterminator="\n")
+        w = csv.DictWriter(buf, fieldnames=list(rows[0]) if rows else ["id"], lineterminator="\n")
         w.writeheader()
         for r in rows:
             w.writerow({k: (f"{v:.9g}" if isinstance(v, float) else v) for k, v in r.items()})
@@ -789,20 +831,33 @@ class _Robot:
     mpc: FiniteTimeMPC
     sets: DesiredSets
     goal: FloatArray
-    u_d_const: FloatArray          # leaders: the input that keeps x_s still
-    theta_seq: list[Polytope] | None = None   # Θ_1..Θ_N, computed on first need (Remark 3)
-    relaxed: FiniteTimeMPC | None = None      # safe scheme: the same MPC without e[N] ∈ Ω
+    u_d_const: FloatArray  # leaders: the input that keeps x_s still
+    theta_seq: list[Polytope] | None = None  # Θ_1..Θ_N, computed on first need (Remark 3)
+    relaxed: FiniteTimeMPC | None = None  # safe scheme: the same MPC without e[N] ∈ Ω
 
 
 class _Log:
     """The one accumulator of a run's per-step records (internal)."""
 
-    FIELDS = ("measured", "fed", "u", "u_e", "plans", "predicted_positions", "n_constraints",
-              "status", "mode", "solve_time", "trigger", "deviation", "step_time")
+    FIELDS = (
+        "measured",
+        "fed",
+        "u",
+        "u_e",
+        "plans",
+        "predicted_positions",
+        "n_constraints",
+        "status",
+        "mode",
+        "solve_time",
+        "trigger",
+        "deviation",
+        "step_time",
+    )
 
     def __init__(self) -> None:
         self.rows: dict[str, list[Any]] = {f: [] for f in self.FIELDS}
-        self.statistics: list[FloatArray] = []   # steps 1.. (the trigger is not called at 0)
+        self.statistics: list[FloatArray] = []  # steps 1.. (the trigger is not called at 0)
 
     def append(self, **row: Any) -> None:
         for f in self.FIELDS:
@@ -822,8 +877,18 @@ _CONTROLLERS: dict[tuple, FiniteTimeMPC] = {}
 _CONTROLLER_CACHE_SIZE: int = 256
 
 
-def _controller(system: Any, ds: DesiredSets, Q: FloatArray, R: FloatArray, N: int, cost: str,
-                S: int, *, relaxed: bool = False, K: int = 0) -> FiniteTimeMPC:
+def _controller(
+    system: Any,
+    ds: DesiredSets,
+    Q: FloatArray,
+    R: FloatArray,
+    N: int,
+    cost: str,
+    S: int,
+    *,
+    relaxed: bool = False,
+    K: int = 0,
+) -> FiniteTimeMPC:
     """A compiled :class:`FiniteTimeMPC` for this data, built once per process.
 
     Building one with collision slots costs ~(S·N·n) cvxpy data evaluations (the fast
@@ -831,16 +896,43 @@ def _controller(system: Any, ds: DesiredSets, Q: FloatArray, R: FloatArray, N: i
     function of its arguments (e0, u_prev and the slots), so robots and runs with
     identical data (system, Ω, Φ, Q, R, N, cost, S) share one object.
     """
+
     def b(a: Any) -> bytes:
         return np.ascontiguousarray(a, dtype=float).tobytes()
 
-    key = (b(system.A), b(system.B), b(system.U.A), b(system.U.b), b(system.E.A),
-           b(system.E.b), b(ds.Omega.A), b(ds.Omega.b), b(ds.phi.A), b(ds.phi.b), b(Q), b(R),
-           int(N), str(cost), int(S), bool(relaxed), int(K))
+    key = (
+        b(system.A),
+        b(system.B),
+        b(system.U.A),
+        b(system.U.b),
+        b(system.E.A),
+        b(system.E.b),
+        b(ds.Omega.A),
+        b(ds.Omega.b),
+        b(ds.phi.A),
+        b(ds.phi.b),
+        b(Q),
+        b(R),
+        int(N),
+        str(cost),
+        int(S),
+        bool(relaxed),
+        int(K),
+    )
     mpc = _CONTROLLERS.get(key)
     if mpc is None:
-        mpc = FiniteTimeMPC(system, ds.Omega, ds.phi, Q, R, N, cost=cost, collision_slots=S,
-                            terminal=system.E if relaxed else None, step_slots=K)
+        mpc = FiniteTimeMPC(
+            system,
+            ds.Omega,
+            ds.phi,
+            Q,
+            R,
+            N,
+            cost=cost,
+            collision_slots=S,
+            terminal=system.E if relaxed else None,
+            step_slots=K,
+        )
         if len(_CONTROLLERS) >= _CONTROLLER_CACHE_SIZE:
             _CONTROLLERS.pop(next(iter(_CONTROLLERS)))
         _CONTROLLERS[key] = mpc
@@ -869,18 +961,31 @@ def _leader_hold_input(formation: Formation, goal: FloatArray) -> FloatArray:
         return np.zeros(B.shape[1])
     u, *_ = np.linalg.lstsq(B, rhs, rcond=None)
     if np.abs(B @ u - rhs).max() > 1e-9 * max(1.0, float(np.abs(goal).max())):
-        raise InfeasibleError(f"goal: {goal.tolist()} is not an equilibrium of the position "
-                              f"model x⁺ = A x + B u, so a leader cannot stay there")
+        raise InfeasibleError(
+            f"goal: {goal.tolist()} is not an equilibrium of the position "
+            f"model x⁺ = A x + B u, so a leader cannot stay there"
+        )
     return u
 
 
-def simulate(formation: Formation, *, steps: int | None = None, collision: bool = True,
-             perturbations: Iterable[Perturbation] = (), noise_std: float = 0.0,
-             rng: np.random.Generator | int | None = None, trigger: Any = None,
-             progress: bool = False, horizon: int | None = None,
-             collision_slots: int | None = None, max_steps: int = DEFAULT_MAX_STEPS,
-             sets: dict[int, DesiredSets] | None = None, detection: str = "robot",
-             timing: str = "paper", avoidance: str | None = None) -> SimResult:
+def simulate(
+    formation: Formation,
+    *,
+    steps: int | None = None,
+    collision: bool = True,
+    perturbations: Iterable[Perturbation] = (),
+    noise_std: float = 0.0,
+    rng: np.random.Generator | int | None = None,
+    trigger: Any = None,
+    progress: bool = False,
+    horizon: int | None = None,
+    collision_slots: int | None = None,
+    max_steps: int = DEFAULT_MAX_STEPS,
+    sets: dict[int, DesiredSets] | None = None,
+    detection: str = "robot",
+    timing: str = "paper",
+    avoidance: str | None = None,
+) -> SimResult:
     """Run the formation's closed loop (see the module docstring for the timing).
 
     Parameters
@@ -939,20 +1044,29 @@ def simulate(formation: Formation, *, steps: int | None = None, collision: bool 
     from segsets.ams import AlwaysMeasured
 
     if not isinstance(formation, Formation):
-        raise ParameterError(f"formation: expected a Formation (segsets.formation), got "
-                             f"{type(formation).__name__}")
+        raise ParameterError(
+            f"formation: expected a Formation (segsets.formation), got {type(formation).__name__}"
+        )
     T_fixed = None if steps is None else _check_int("steps", steps, 1)
     cap = T_fixed if T_fixed is not None else _check_int("max_steps", max_steps, 1)
-    check_count("steps" if T_fixed is not None else "max_steps", cap, MAX_STEPS,
-                "every step logs every robot's plan; see segsets.limits")
+    check_count(
+        "steps" if T_fixed is not None else "max_steps",
+        cap,
+        MAX_STEPS,
+        "every step logs every robot's plan; see segsets.limits",
+    )
     N = formation.horizon if horizon is None else _check_int("horizon", horizon, 1)
-    scheme = "off" if not collision else (formation.avoidance if avoidance is None
-                                          else avoidance)
+    scheme = "off" if not collision else (formation.avoidance if avoidance is None else avoidance)
     if scheme not in AVOIDANCE_SCHEMES:
         raise ParameterError(f"avoidance: expected one of {AVOIDANCE_SCHEMES}, got {scheme!r}")
     if collision_slots is None:
-        collision_slots = (formation.avoidance_slots if formation.avoidance_slots is not None
-                           else SAFE_SLOTS if scheme == "safe" else DEFAULT_SLOTS)
+        collision_slots = (
+            formation.avoidance_slots
+            if formation.avoidance_slots is not None
+            else SAFE_SLOTS
+            if scheme == "safe"
+            else DEFAULT_SLOTS
+        )
     S = _check_int("collision_slots", collision_slots, 0)
     obstacles = tuple(formation.obstacles) if scheme != "off" else ()
     # per-step slots: the safe scheme's rows, or the paper scheme's obstacle rows
@@ -966,16 +1080,19 @@ def simulate(formation: Formation, *, steps: int | None = None, collision: bool 
     check_noise("noise_std", sigma, formation)
     gen = _make_rng(rng)
     if sigma > 0 and gen is None:
-        raise ParameterError("rng: measurement noise (noise_std > 0) needs a random generator "
-                             "(rng=numpy.random.default_rng(seed) or an integer seed)")
+        raise ParameterError(
+            "rng: measurement noise (noise_std > 0) needs a random generator "
+            "(rng=numpy.random.default_rng(seed) or an integer seed)"
+        )
     if detection not in ("robot", "pair"):
         raise ParameterError(f"detection: expected 'robot' or 'pair', got {detection!r}")
     if timing not in ("paper", "derived"):
         raise ParameterError(f"timing: expected 'paper' or 'derived', got {timing!r}")
     trig = AlwaysMeasured() if trigger is None else trigger
     if not callable(getattr(trig, "update", None)):
-        raise ParameterError(f"trigger: expected an object with update(deviations), got "
-                             f"{type(trig).__name__}")
+        raise ParameterError(
+            f"trigger: expected an object with update(deviations), got {type(trig).__name__}"
+        )
     sys_ = formation.system
     A, B = np.asarray(sys_.A), np.asarray(sys_.B)
     n_dim, m = B.shape
@@ -986,16 +1103,21 @@ def simulate(formation: Formation, *, steps: int | None = None, collision: bool 
     perts = tuple(perturbations)
     for p in perts:
         if not isinstance(p, Perturbation):
-            raise ParameterError(f"perturbations: expected Perturbation items, got "
-                                 f"{type(p).__name__}")
+            raise ParameterError(
+                f"perturbations: expected Perturbation items, got {type(p).__name__}"
+            )
         if p.robot not in pos_of:
             raise ParameterError(f"perturbations: no robot with id {p.robot} (ids: {ids})")
         if len(p.displacement) != n_dim:
-            raise DimensionError(f"perturbations: expected displacements of length {n_dim}, "
-                                 f"got {len(p.displacement)} for robot {p.robot}")
+            raise DimensionError(
+                f"perturbations: expected displacements of length {n_dim}, "
+                f"got {len(p.displacement)} for robot {p.robot}"
+            )
         if p.step >= cap:
-            raise ParameterError(f"perturbations: step {p.step} (robot {p.robot}) is not "
-                                 f"before the end of the run ({cap} steps)")
+            raise ParameterError(
+                f"perturbations: step {p.step} (robot {p.robot}) is not "
+                f"before the end of the run ({cap} steps)"
+            )
     by_step: dict[int, list[Perturbation]] = {}
     for p in perts:
         by_step.setdefault(p.step, []).append(p)
@@ -1008,16 +1130,34 @@ def simulate(formation: Formation, *, steps: int | None = None, collision: bool 
         ds = dsets[rb.id]
         lead = rb.role == "leader"
         goal = goals[rb.group]
-        robots.append(_Robot(i, rb.id, pos_of[rb.leader], lead,
-                             _controller(sys_, ds, rb.Q, rb.R, N, formation.cost,
-                                         S if scheme == "paper" else 0, K=K),
-                             ds, goal,
-                             _leader_hold_input(formation, goal) if lead else np.zeros(m)))
+        robots.append(
+            _Robot(
+                i,
+                rb.id,
+                pos_of[rb.leader],
+                lead,
+                _controller(
+                    sys_, ds, rb.Q, rb.R, N, formation.cost, S if scheme == "paper" else 0, K=K
+                ),
+                ds,
+                goal,
+                _leader_hold_input(formation, goal) if lead else np.zeros(m),
+            )
+        )
     if scheme == "safe" or obstacles:
         for r in robots:
             rb = specs[r.idx]
-            r.relaxed = _controller(sys_, r.sets, rb.Q, rb.R, N, formation.cost,
-                                    S if scheme == "paper" else 0, relaxed=True, K=K)
+            r.relaxed = _controller(
+                sys_,
+                r.sets,
+                rb.Q,
+                rb.R,
+                N,
+                formation.cost,
+                S if scheme == "paper" else 0,
+                relaxed=True,
+                K=K,
+            )
     # leaders first: a follower needs its leader's predicted positions and applied input
     order = [r for r in robots if r.is_leader] + [r for r in robots if not r.is_leader]
     lidx = np.array([r.leader_idx for r in robots])
@@ -1033,9 +1173,11 @@ def simulate(formation: Formation, *, steps: int | None = None, collision: bool 
 
     if scheme == "safe":
         if B.shape[0] != B.shape[1] or abs(np.linalg.det(B)) < 1e-12:
-            raise ParameterError("avoidance: the safe scheme needs the position model "
-                                 "x⁺ = A x + B u with B invertible (a robot must be able to "
-                                 "follow its committed path); use 'paper' or 'off'")
+            raise ParameterError(
+                "avoidance: the safe scheme needs the position model "
+                "x⁺ = A x + B u with B invertible (a robot must be able to "
+                "follow its committed path); use 'paper' or 'off'"
+            )
         _check_separated(np.array([rb.x0 for rb in specs]), ids, formation.r_min)
     # an upper bound on how far a new plan's position at j can stray from the committed one:
     # a leader moves at most vmax per step, a follower twice that (leader + error); rows
@@ -1063,21 +1205,29 @@ def simulate(formation: Formation, *, steps: int | None = None, collision: bool 
 
     # the step count (of T when fixed; the stopping step is not known in advance) and how
     # many robots are in Ω_e now: a bar on a terminal, plain lines otherwise
-    bar = _progress(total=T_fixed, desc=formation.name or "simulate", unit="step",
-                    enabled=bool(progress))
+    bar = _progress(
+        total=T_fixed, desc=formation.name or "simulate", unit="step", enabled=bool(progress)
+    )
     with bar:
         for k in range(cap):
             t_step = time.perf_counter()
             # 1. relocate
-            touched = _relocate(x, by_step.get(k, ()), pos_of, robots, followers_of, k,
-                                applied, events)
-            X[-1] = x.copy()                       # positions[k] is after the relocation
+            touched = _relocate(
+                x, by_step.get(k, ()), pos_of, robots, followers_of, k, applied, events
+            )
+            X[-1] = x.copy()  # positions[k] is after the relocation
             e_true = desired_now(x) - x
             Etrue.append(e_true.copy())
             for i in touched:
                 check = _remark3(robots[i], sys_, e_true[i], N, k)
-                hit = next((ob.name for ob in formation.obstacles
-                            if ob.distance(x[i], float(k)) < ob.clearance), None)
+                hit = next(
+                    (
+                        ob.name
+                        for ob in formation.obstacles
+                        if ob.distance(x[i], float(k)) < ob.clearance
+                    ),
+                    None,
+                )
                 if hit is not None:
                     check = replace(check, clear_of_obstacles=False, obstacle=hit)
                 remark3.append(check)
@@ -1096,14 +1246,21 @@ def simulate(formation: Formation, *, steps: int | None = None, collision: bool 
             P = None
             if scheme == "safe" or obstacles:
                 P = committed(paths_prev, x, N)
-                for p_ in by_step.get(k, ()):   # a relocated robot's old path is void
+                for p_ in by_step.get(k, ()):  # a relocated robot's old path is void
                     P[pos_of[p_.robot]] = x[pos_of[p_.robot]]
             if k >= DEADLOCK_WINDOW:
                 stuck = _deadlocked(X, k, e_true, robots, formation.r_min)
                 for i in np.flatnonzero(stuck & (turn_until < k)):
-                    events.append(SimEvent(k, robots[i].id, "deadlock", f"outside Ω_e and "
-                                           f"moved < {DEADLOCK_MOVE:g}·r_min in "
-                                           f"{DEADLOCK_WINDOW} steps"))
+                    events.append(
+                        SimEvent(
+                            k,
+                            robots[i].id,
+                            "deadlock",
+                            f"outside Ω_e and "
+                            f"moved < {DEADLOCK_MOVE:g}·r_min in "
+                            f"{DEADLOCK_WINDOW} steps",
+                        )
+                    )
                     turn_until[i] = k + DEADLOCK_HOLD
             turning = turn_until >= k
             # 5. solve (or fall back), leaders first; 6. predict
@@ -1125,16 +1282,37 @@ def simulate(formation: Formation, *, steps: int | None = None, collision: bool 
                     u_d = U_app[r.leader_idx]
                 slots = None
                 if dets_by.get(i):
-                    slots = _slots(r, dets_by[i], xd_traj, formation.r_min, S, N, n_dim, k,
-                                   ids, coll_log, events)
+                    slots = _slots(
+                        r,
+                        dets_by[i],
+                        xd_traj,
+                        formation.r_min,
+                        S,
+                        N,
+                        n_dim,
+                        k,
+                        ids,
+                        coll_log,
+                        events,
+                    )
                     nc[i] = slots.n_active
                 try:
                     if P is None:
-                        out = robot_step(r.mpc, e_fed[i], memory[i], k=k, hold_input=u_d,
-                                         collision=slots, first=k == 0)
+                        out = robot_step(
+                            r.mpc,
+                            e_fed[i],
+                            memory[i],
+                            k=k,
+                            hold_input=u_d,
+                            collision=slots,
+                            first=k == 0,
+                        )
                     else:
-                        fb = (_committed_fallback(P[i], xd_traj, e_fed[i], A, B)
-                              if scheme == "safe" else None)
+                        fb = (
+                            _committed_fallback(P[i], xd_traj, e_fed[i], A, B)
+                            if scheme == "safe"
+                            else None
+                        )
                         e_i, xd_i, ctrl = e_fed[i], xd_traj, r.mpc
                         if turning[i] and r.relaxed is not None:
                             # right-hand rule: aim at a point beside the robot, to the right
@@ -1142,11 +1320,20 @@ def simulate(formation: Formation, *, steps: int | None = None, collision: bool 
                             e_i = _sidestep(e_fed[i], specs[i].e_s, formation.r_min)
                             xd_i = xd_traj + (e_i - e_fed[i])
                             ctrl = r.relaxed
-                        rows = safe_rows(P, i, xd_i, formation.r_min, obstacles, k=k,
-                                         turning=turning, turn=DEADLOCK_TURN,
-                                         pairs=scheme == "safe")
-                        out, nc[i] = _solve_with_rows(ctrl, r.relaxed, rows, slots, e_i,
-                                                      memory[i], k, u_d, fb, S, reach)
+                        rows = safe_rows(
+                            P,
+                            i,
+                            xd_i,
+                            formation.r_min,
+                            obstacles,
+                            k=k,
+                            turning=turning,
+                            turn=DEADLOCK_TURN,
+                            pairs=scheme == "safe",
+                        )
+                        out, nc[i] = _solve_with_rows(
+                            ctrl, r.relaxed, rows, slots, e_i, memory[i], k, u_d, fb, S, reach
+                        )
                         if e_i is not e_fed[i] and out.E is not None and out.mode != "committed":
                             out = replace(out, E=out.E - (e_i - e_fed[i]))
                 except InfeasibleError as exc:
@@ -1159,22 +1346,33 @@ def simulate(formation: Formation, *, steps: int | None = None, collision: bool 
                 md[i] = out.mode
                 U_app[i] = np.asarray(u_d, dtype=float) - out.u_e
                 Ue_app[i] = out.u_e
-                plans[i] = out.E if out.E is not None else _held_errors(
-                    A, xd_traj, e_fed[i], N)
+                plans[i] = out.E if out.E is not None else _held_errors(A, xd_traj, e_fed[i], N)
                 ppos[i] = xd_traj - plans[i]
             e_pred = plans[:, 1, :].copy()
             paths_prev = ppos
             # 7. move
             x = x @ A.T + U_app @ B.T
             X.append(x.copy())
-            log.append(measured=e_meas, fed=e_fed, u=U_app, u_e=Ue_app, plans=plans,
-                       predicted_positions=ppos, n_constraints=nc, status=st.astype(str),
-                       mode=md.astype(str), solve_time=tsolve, trigger=feed, deviation=dev,
-                       step_time=time.perf_counter() - t_step)
+            log.append(
+                measured=e_meas,
+                fed=e_fed,
+                u=U_app,
+                u_e=Ue_app,
+                plans=plans,
+                predicted_positions=ppos,
+                n_constraints=nc,
+                status=st.astype(str),
+                mode=md.astype(str),
+                solve_time=tsolve,
+                trigger=feed,
+                deviation=dev,
+                step_time=time.perf_counter() - t_step,
+            )
             if T_fixed is None or progress:
                 e_next = desired_now(x) - x
-                n_in = sum(bool(r.sets.Omega.contains(e_next[r.idx], tol=MEMBER_TOL))
-                           for r in robots)
+                n_in = sum(
+                    bool(r.sets.Omega.contains(e_next[r.idx], tol=MEMBER_TOL)) for r in robots
+                )
                 bar.update(1, converged=f"{n_in}/{n}")
             if T_fixed is None:
                 settled = settled + 1 if n_in == n else 0
@@ -1183,32 +1381,48 @@ def simulate(formation: Formation, *, steps: int | None = None, collision: bool 
     Etrue.append(desired_now(x) - x)
     T = len(log)
     return SimResult(
-        name=formation.name, source=formation.source, horizon=N,
+        name=formation.name,
+        source=formation.source,
+        horizon=N,
         h=float(formation.h) if formation.h is not None else 1.0,
-        r=formation.r, r_min=formation.r_min, rho=formation.rho, collision=scheme != "off",
-        collision_slots=S if scheme != "off" else 0, noise_std=sigma,
+        r=formation.r,
+        r_min=formation.r_min,
+        rho=formation.rho,
+        collision=scheme != "off",
+        collision_slots=S if scheme != "off" else 0,
+        noise_std=sigma,
         trigger_name=type(trig).__name__,
         ids=_ro(np.array(ids, dtype=np.int64)),
         roles=_ro(np.array([rb.role for rb in specs], dtype=np.str_)),
         leaders=_ro(np.array([rb.leader for rb in specs], dtype=np.int64)),
         groups=_ro(np.array([rb.group for rb in specs], dtype=np.int64)),
-        goals=_ro(goal_arr), e_s=_ro(np.array([rb.e_s for rb in specs], dtype=float)),
-        positions=_ro(np.array(X)), errors=_ro(np.array(Etrue)),
-        measured=log.array("measured", (n, n_dim)), fed=log.array("fed", (n, n_dim)),
-        u=log.array("u", (n, m)), u_e=log.array("u_e", (n, m)),
+        goals=_ro(goal_arr),
+        e_s=_ro(np.array([rb.e_s for rb in specs], dtype=float)),
+        positions=_ro(np.array(X)),
+        errors=_ro(np.array(Etrue)),
+        measured=log.array("measured", (n, n_dim)),
+        fed=log.array("fed", (n, n_dim)),
+        u=log.array("u", (n, m)),
+        u_e=log.array("u_e", (n, m)),
         plans=log.array("plans", (n, N + 1, n_dim)),
         predicted_positions=log.array("predicted_positions", (n, N + 1, n_dim)),
         n_constraints=log.array("n_constraints", (n,), np.int64),
-        status=log.array("status", (n,), np.str_), mode=log.array("mode", (n,), np.str_),
+        status=log.array("status", (n,), np.str_),
+        mode=log.array("mode", (n,), np.str_),
         solve_time=log.array("solve_time", (n,)),
-        trigger=log.array("trigger", (n,), bool), deviation=log.array("deviation", (n,)),
+        trigger=log.array("trigger", (n,), bool),
+        deviation=log.array("deviation", (n,)),
         trigger_statistic=_ro(_pad_rows(log.statistics, T)),
         step_time=_ro(np.array(log.rows["step_time"], dtype=float)),
-        perturbations=tuple(applied), remark3=tuple(remark3), collisions=tuple(coll_log),
+        perturbations=tuple(applied),
+        remark3=tuple(remark3),
+        collisions=tuple(coll_log),
         events=tuple(events),
         omegas=tuple(r.sets.Omega for r in robots),
         theta1s=tuple(r.sets.theta1 for r in robots),
-        wall_time=time.perf_counter() - t_run, avoidance=scheme, obstacles=obstacles,
+        wall_time=time.perf_counter() - t_run,
+        avoidance=scheme,
+        obstacles=obstacles,
     )
 
 
@@ -1220,10 +1434,19 @@ _ROUNDS: int = 4
 _ROW_TOL: float = 1e-9
 
 
-def _solve_with_rows(mpc: FiniteTimeMPC, relaxed: FiniteTimeMPC | None, rows: Rows,
-                     base: Any, e: FloatArray, mem: Memory, k: int, u_d: FloatArray,
-                     fb: tuple[FloatArray, FloatArray] | None, S: int, reach: FloatArray
-                     ) -> tuple[Any, int]:
+def _solve_with_rows(
+    mpc: FiniteTimeMPC,
+    relaxed: FiniteTimeMPC | None,
+    rows: Rows,
+    base: Any,
+    e: FloatArray,
+    mem: Memory,
+    k: int,
+    u_d: FloatArray,
+    fb: tuple[FloatArray, FloatArray] | None,
+    S: int,
+    reach: FloatArray,
+) -> tuple[Any, int]:
     """Phase 5 with the safe scheme's rows (and/or obstacle rows): constraint generation.
 
     Only rows that can be violated (committed margin below the reach) are candidates; the
@@ -1245,14 +1468,22 @@ def _solve_with_rows(mpc: FiniteTimeMPC, relaxed: FiniteTimeMPC | None, rows: Ro
             continue
         count = np.zeros(mpc.N + 1, dtype=np.int64)
         active: list[int] = []
-        for rr in live:   # the tightest rows first, at most half the slots of each step
+        for rr in live:  # the tightest rows first, at most half the slots of each step
             if count[rows.step[rr]] < max(1, Kj // 2):
                 active.append(int(rr))
                 count[rows.step[rr]] += 1
         for _ in range(_ROUNDS):
             a = np.array(active, dtype=np.int64)
-            out = robot_step(ctrl, e, mem, k=k, hold_input=u_d, collision=base,
-                             step_rows=(rows.step[a], rows.g[a], rows.c[a]), fallback=fb)
+            out = robot_step(
+                ctrl,
+                e,
+                mem,
+                k=k,
+                hold_input=u_d,
+                collision=base,
+                step_rows=(rows.step[a], rows.g[a], rows.c[a]),
+                fallback=fb,
+            )
             used = nb + len(active)
             if out.mode != "mpc":
                 why = f"MPC status {out.status!r}"
@@ -1262,8 +1493,7 @@ def _solve_with_rows(mpc: FiniteTimeMPC, relaxed: FiniteTimeMPC | None, rows: Ro
             bad = [b for b in bad if b not in active]
             if not bad:
                 if ctrl is relaxed:
-                    out = replace(out, mode="relaxed", memory=replace(out.memory,
-                                                                      mode="relaxed"))
+                    out = replace(out, mode="relaxed", memory=replace(out.memory, mode="relaxed"))
                 return out, used
             added = 0
             for b in bad:
@@ -1277,12 +1507,12 @@ def _solve_with_rows(mpc: FiniteTimeMPC, relaxed: FiniteTimeMPC | None, rows: Ro
         else:
             why = f"its half-spaces were still violated after {_ROUNDS} rounds"
     assert out is not None
-    return fall_back(mpc, e, mem, out.solution, k=k, hold_input=u_d, fallback=fb,
-                     why=why), used
+    return fall_back(mpc, e, mem, out.solution, k=k, hold_input=u_d, fallback=fb, why=why), used
 
 
-def _committed_fallback(Pi: FloatArray, xd: FloatArray, e: FloatArray, A: FloatArray,
-                        B: FloatArray) -> tuple[FloatArray, FloatArray]:
+def _committed_fallback(
+    Pi: FloatArray, xd: FloatArray, e: FloatArray, A: FloatArray, B: FloatArray
+) -> tuple[FloatArray, FloatArray]:
     """A robot's fallback under "safe": the input that takes it to its committed next
     position, and the errors of its committed trajectory (``e = x_d − P``)."""
     E = xd - Pi
@@ -1296,10 +1526,12 @@ def _check_separated(x0: FloatArray, ids: list[int], r_min: float) -> None:
     pairs = close_pairs(x0, r_min)
     if len(pairs):
         a, b = pairs[0]
-        raise InfeasibleError(f"avoidance: robots {ids[a]} and {ids[b]} start "
-                              f"{math.dist(x0[a], x0[b]):.4g} apart, closer than r_min = "
-                              f"{r_min:g}: no scheme can keep that pair apart (the safe "
-                              f"scheme's guarantee starts from a separated start)")
+        raise InfeasibleError(
+            f"avoidance: robots {ids[a]} and {ids[b]} start "
+            f"{math.dist(x0[a], x0[b]):.4g} apart, closer than r_min = "
+            f"{r_min:g}: no scheme can keep that pair apart (the safe "
+            f"scheme's guarantee starts from a separated start)"
+        )
 
 
 def _sidestep(e: FloatArray, e_s: FloatArray, r_min: float) -> FloatArray:
@@ -1313,33 +1545,45 @@ def _sidestep(e: FloatArray, e_s: FloatArray, r_min: float) -> FloatArray:
     return e_s + DEADLOCK_SIDESTEP * r_min * right - 0.5 * DEADLOCK_SIDESTEP * r_min * g / ng
 
 
-def _deadlocked(X: list[FloatArray], k: int, e_true: FloatArray, robots: list[_Robot],
-                r_min: float) -> NDArray[np.bool_]:
+def _deadlocked(
+    X: list[FloatArray], k: int, e_true: FloatArray, robots: list[_Robot], r_min: float
+) -> NDArray[np.bool_]:
     """Robots outside Ω_e that moved less than DEADLOCK_MOVE·r_min in DEADLOCK_WINDOW steps."""
     moved = np.linalg.norm(X[k] - X[k - DEADLOCK_WINDOW], axis=1)
     out = np.array([not r.sets.Omega.contains(e_true[r.idx], tol=MEMBER_TOL) for r in robots])
     return out & (moved < DEADLOCK_MOVE * r_min)
 
 
-def _relocate(x: FloatArray, due: Iterable[Perturbation], pos_of: dict[int, int],
-              robots: list[_Robot], followers_of: dict[int, list[int]], k: int,
-              applied: list[Perturbation], events: list[SimEvent]) -> list[int]:
+def _relocate(
+    x: FloatArray,
+    due: Iterable[Perturbation],
+    pos_of: dict[int, int],
+    robots: list[_Robot],
+    followers_of: dict[int, list[int]],
+    k: int,
+    applied: list[Perturbation],
+    events: list[SimEvent],
+) -> list[int]:
     """Phase 1: move the relocated robots (in place); the robots whose error changed."""
     touched: list[int] = []
     for p in due:
         i = pos_of[p.robot]
         x[i] += np.asarray(p.displacement)
         applied.append(p)
-        events.append(SimEvent(k, p.robot, "perturbation",
-                               f"displaced by {list(np.round(p.displacement, 6))}"))
+        events.append(
+            SimEvent(
+                k, p.robot, "perturbation", f"displaced by {list(np.round(p.displacement, 6))}"
+            )
+        )
         touched.append(i)
         if robots[i].is_leader:
             touched.extend(followers_of[i])
     return sorted(set(touched))
 
 
-def _trigger(trig: Any, k: int, e_meas: FloatArray, e_pred: FloatArray, log: _Log
-             ) -> tuple[FloatArray, NDArray[np.bool_]]:
+def _trigger(
+    trig: Any, k: int, e_meas: FloatArray, e_pred: FloatArray, log: _Log
+) -> tuple[FloatArray, NDArray[np.bool_]]:
     """Phase 3: the deviations and the AMS decision (True = feed the measurement)."""
     n = e_meas.shape[0]
     if k == 0:  # no prediction yet: every robot is fed its measurement
@@ -1347,28 +1591,55 @@ def _trigger(trig: Any, k: int, e_meas: FloatArray, e_pred: FloatArray, log: _Lo
     dev = np.linalg.norm(e_meas - e_pred, axis=1)
     feed = np.asarray(trig.update(dev), dtype=bool)
     stat = getattr(trig, "last_statistic", None)
-    log.statistics.append(np.atleast_1d(np.asarray(stat, dtype=float)).ravel()
-                          if stat is not None else np.zeros(0))
+    log.statistics.append(
+        np.atleast_1d(np.asarray(stat, dtype=float)).ravel() if stat is not None else np.zeros(0)
+    )
     if feed.shape != (n,):
-        raise DimensionError(f"trigger.update: expected a bool array of shape ({n},), got "
-                             f"shape {feed.shape}")
+        raise DimensionError(
+            f"trigger.update: expected a bool array of shape ({n},), got shape {feed.shape}"
+        )
     return dev, feed
 
 
-def _slots(r: _Robot, dets: list[Detection], xd_traj: FloatArray, r_min: float, S: int,
-           N: int, n_dim: int, k: int, ids: list[int], coll_log: list[CollisionRecord],
-           events: list[SimEvent]) -> Any:
+def _slots(
+    r: _Robot,
+    dets: list[Detection],
+    xd_traj: FloatArray,
+    r_min: float,
+    S: int,
+    N: int,
+    n_dim: int,
+    k: int,
+    ids: list[int],
+    coll_log: list[CollisionRecord],
+    events: list[SimEvent],
+) -> Any:
     """Phase 4 for one robot: its half-spaces, the S nearest in slots, and their records."""
     cons = [constraint(d, xd_traj, r_min) for d in dets]
     sl = to_slots(cons, S, N, n_dim)
     for it in sl.kept:
         dd = it.detection
-        coll_log.append(CollisionRecord(k, r.id, ids[dd.neighbour], it.step, dd.distance,
-                                        dd.neighbour_position, it.halfspace.g,
-                                        it.halfspace.c))
+        coll_log.append(
+            CollisionRecord(
+                k,
+                r.id,
+                ids[dd.neighbour],
+                it.step,
+                dd.distance,
+                dd.neighbour_position,
+                it.halfspace.g,
+                it.halfspace.c,
+            )
+        )
     if sl.dropped:
-        events.append(SimEvent(k, r.id, "slots_dropped", f"{sl.dropped} farther "
-                               f"constraint(s) did not fit in {S} slots"))
+        events.append(
+            SimEvent(
+                k,
+                r.id,
+                "slots_dropped",
+                f"{sl.dropped} farther constraint(s) did not fit in {S} slots",
+            )
+        )
     return sl
 
 
@@ -1415,7 +1686,7 @@ def _pad_rows(rows: list[FloatArray], T: int) -> FloatArray:
     s = max((len(r) for r in rows), default=0)
     out = np.full((T, s), np.nan)
     for k, r in enumerate(rows, start=1):
-        out[k, :len(r)] = r
+        out[k, : len(r)] = r
     return out
 
 

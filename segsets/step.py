@@ -119,10 +119,18 @@ def _second(U: FloatArray) -> FloatArray:
     return (U[1] if U.shape[0] > 1 else U[0]).copy()
 
 
-def robot_step(mpc: FiniteTimeMPC, e_fed: ArrayLike, memory: Memory, *, k: int,
-               hold_input: ArrayLike, collision: Any = None, first: bool = False,
-               fallback: tuple[FloatArray, FloatArray] | None = None,
-               step_rows: Any = None) -> Step:
+def robot_step(
+    mpc: FiniteTimeMPC,
+    e_fed: ArrayLike,
+    memory: Memory,
+    *,
+    k: int,
+    hold_input: ArrayLike,
+    collision: Any = None,
+    first: bool = False,
+    fallback: tuple[FloatArray, FloatArray] | None = None,
+    step_rows: Any = None,
+) -> Step:
     """Solve robot's MPC at ``e_fed`` (with ``collision``), or fall back; see the module.
 
     Parameters
@@ -171,10 +179,17 @@ def robot_step(mpc: FiniteTimeMPC, e_fed: ArrayLike, memory: Memory, *, k: int,
     return fall_back(mpc, e, memory, sol, k=k, hold_input=u_hold, fallback=fallback)
 
 
-def fall_back(mpc: FiniteTimeMPC, e_fed: ArrayLike, memory: Memory, sol: MPCSolution, *,
-              k: int, hold_input: ArrayLike,
-              fallback: tuple[FloatArray, FloatArray] | None = None,
-              why: str | None = None) -> Step:
+def fall_back(
+    mpc: FiniteTimeMPC,
+    e_fed: ArrayLike,
+    memory: Memory,
+    sol: MPCSolution,
+    *,
+    k: int,
+    hold_input: ArrayLike,
+    fallback: tuple[FloatArray, FloatArray] | None = None,
+    why: str | None = None,
+) -> Step:
     """The step of a robot whose plan is not used (see the module docstring).
 
     ``fallback`` (the committed trajectory of the safe scheme) wins over the tail; ``why``
@@ -196,8 +211,9 @@ def fall_back(mpc: FiniteTimeMPC, e_fed: ArrayLike, memory: Memory, sol: MPCSolu
         if memory.mode != "tail":
             event = ("tail", f"{reason}: following the tail of the plan of step {memory.k}")
         mem = Memory(memory.plan, memory.k, "tail", _second(tail))
-        return Step(tail[0].copy(), roll(mpc.A, mpc.B, e, tail), "tail", sol.status, sol,
-                    event, mem)
+        return Step(
+            tail[0].copy(), roll(mpc.A, mpc.B, e, tail), "tail", sol.status, sol, event, mem
+        )
     if memory.mode != "hold":
         event = ("hold", f"{reason} and no tail left: holding still (u = 0)")
     mem = Memory(memory.plan, memory.k, "hold", None)

@@ -933,8 +933,9 @@ def test_detection_delay_is_steps_to_first_trigger_at_or_after(fired, step, dela
     assert detection_delay(fired, step) == delay
 
 
-@pytest.mark.parametrize(("fired", "step"), [([[True]], 0), ([True], 1), ([True], -1),
-                                             ([True], 0.0)])
+@pytest.mark.parametrize(
+    ("fired", "step"), [([[True]], 0), ([True], 1), ([True], -1), ([True], 0.0)]
+)
 def test_detection_delay_refuses_bad_input(fired, step):
     """A 2-D log or a step outside the log raises DimensionError."""
     with pytest.raises(DimensionError):
@@ -944,8 +945,11 @@ def test_detection_delay_refuses_bad_input(fired, step):
 # --------------------------------------------------------------------------- exact threshold (#14)
 
 
-@given(lam=st.floats(1e-3, 1e3), gamma=st.floats(-6.0, -0.5).map(lambda e: 10.0**e),
-       d=st.integers(1, 12))
+@given(
+    lam=st.floats(1e-3, 1e3),
+    gamma=st.floats(-6.0, -0.5).map(lambda e: 10.0**e),
+    d=st.integers(1, 12),
+)
 def test_exact_threshold_brackets_the_isotropic_quantile(lam, gamma, d):
     """Σ = λ I_d: χ/λ ~ χ²_d, so the quantile is λ·chi2.isf(γ, d); exact_threshold brackets
     it within a relative gap of 1e-5, with its tail bound <= γ."""
@@ -995,7 +999,7 @@ def test_conformal_rank_is_exact_and_refuses_too_few():
     with pytest.raises(ParameterError, match="needs at least 99"):
         empirical_threshold(np.arange(98.0), 0.01)
     a = empirical_threshold(np.arange(99.0)[::-1], 0.01)
-    assert a > 98.0 and np.nextafter(98.0, np.inf) == a   # fires exactly on χ > s_(k)
+    assert a > 98.0 and np.nextafter(98.0, np.inf) == a  # fires exactly on χ > s_(k)
 
 
 def test_empirical_threshold_with_ties_keeps_the_guarantee():
@@ -1057,8 +1061,16 @@ def test_version_1_bounds_files_are_still_read(tmp_path):
     its exact thresholds are computed from Σ, the empirical ones are None."""
     b = calibrate_from_deviations(_runs(), 0.01, 3, provenance={"horizon": 41})
     d = b.to_dict()
-    for key in ("alpha_exact", "alpha_central_exact", "mu_empirical", "alpha_empirical",
-                "mu_central_empirical", "alpha_central_empirical", "n_conformal", "horizon"):
+    for key in (
+        "alpha_exact",
+        "alpha_central_exact",
+        "mu_empirical",
+        "alpha_empirical",
+        "mu_central_empirical",
+        "alpha_central_empirical",
+        "n_conformal",
+        "horizon",
+    ):
         d.pop(key)
     d["version"] = 1
     p = tmp_path / "v1.json"
@@ -1107,9 +1119,16 @@ def test_edge_inputs_of_the_thresholds(fn, kwargs, error, match):
 
 
 @pytest.mark.parametrize("fn", ["chernoff_threshold", "exact_threshold"])
-@pytest.mark.parametrize(("gamma", "match"), [("0.01", r"number in \(0, 1\); got '0.01'"),
-                                              (True, "got True"), (None, "got None"),
-                                              (2.0, "open interval"), (np.nan, "open interval")])
+@pytest.mark.parametrize(
+    ("gamma", "match"),
+    [
+        ("0.01", r"number in \(0, 1\); got '0.01'"),
+        (True, "got True"),
+        (None, "got None"),
+        (2.0, "open interval"),
+        (np.nan, "open interval"),
+    ],
+)
 def test_gamma_must_be_a_number_in_the_open_unit_interval(fn, gamma, match):
     """γ as a string or bool is refused (it used to be accepted via float()); every bad γ is
     a ParameterError, as errors.py documents for scalar parameters."""
@@ -1130,8 +1149,9 @@ def test_huge_sigma_is_scaled_not_called_degenerate(fn):
     f = getattr(ams, fn)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        assert f(1e300 * np.eye(2), 0.01).alpha == pytest.approx(1e300 * f(np.eye(2), 0.01).alpha,
-                                                                 rel=1e-9)
+        assert f(1e300 * np.eye(2), 0.01).alpha == pytest.approx(
+            1e300 * f(np.eye(2), 0.01).alpha, rel=1e-9
+        )
         with pytest.raises(ParameterError, match="overflows double precision"):
             f(1e308 * np.eye(2), 0.01)
         assert ams.chernoff_tail_bound(1e308 * np.eye(2), 1e308) == 1.0

@@ -48,28 +48,31 @@ def _tree(p: Path) -> list[str]:
 # ------------------------------------------------------------------ sizes (limits)
 
 
-@pytest.mark.parametrize("value", ["100000", "99999999999999999999", "", "0", "-3",
-                                   "9" * 5000])
+@pytest.mark.parametrize("value", ["100000", "99999999999999999999", "", "0", "-3", "9" * 5000])
 @pytest.mark.parametrize("json_flag", [[], ["--json"]])
 def test_certify_horizon_refused(capsys, value, json_flag):
     """--horizon beyond MAX_HORIZON (or empty, zero, negative, absurdly long) is refused
     before any set is computed, naming --horizon and, when too large, the limit."""
-    err = _one_line_error(capsys, main(["certify", PAPER, "--horizon", value, *json_flag]),
-                          "--horizon")
+    err = _one_line_error(
+        capsys, main(["certify", PAPER, "--horizon", value, *json_flag]), "--horizon"
+    )
     if value not in ("", "0", "-3") and len(value) < 30:
         assert str(MAX_HORIZON) in err
 
 
-@pytest.mark.parametrize("extra, name", [
-    (["--horizon", "100000"], "--horizon"),
-    (["--horizon", "99999999999999999999"], "--horizon"),
-    (["--horizon", ""], "--horizon"),
-    (["--steps", "1000000000"], "--steps"),
-    (["--noise", "1e300"], "--noise"),
-    (["--noise", "100"], "--noise"),                  # more than e_max = 20
-    (["--perturb", "robots=1;steps=2;size=1e300"], "--perturb size"),
-    (["--perturb", "robots=1;steps=2;size=100"], "--perturb size"),
-])
+@pytest.mark.parametrize(
+    "extra, name",
+    [
+        (["--horizon", "100000"], "--horizon"),
+        (["--horizon", "99999999999999999999"], "--horizon"),
+        (["--horizon", ""], "--horizon"),
+        (["--steps", "1000000000"], "--steps"),
+        (["--noise", "1e300"], "--noise"),
+        (["--noise", "100"], "--noise"),  # more than e_max = 20
+        (["--perturb", "robots=1;steps=2;size=1e300"], "--perturb size"),
+        (["--perturb", "robots=1;steps=2;size=100"], "--perturb size"),
+    ],
+)
 def test_simulate_refuses_sizes(small, tmp_path, capsys, extra, name):
     """simulate: sizes the machine or the tolerances cannot serve are refused up front."""
     out = tmp_path / "o"
@@ -78,17 +81,19 @@ def test_simulate_refuses_sizes(small, tmp_path, capsys, extra, name):
     assert _tree(tmp_path) == ["small.toml"]
 
 
-@pytest.mark.parametrize("extra, name", [
-    (["--runs", "100000"], "--runs"),
-    (["--steps", "1000000000"], "--steps"),
-    (["--horizon", "100000"], "--horizon"),
-    (["--window", "100000"], "--window"),
-])
+@pytest.mark.parametrize(
+    "extra, name",
+    [
+        (["--runs", "100000"], "--runs"),
+        (["--steps", "1000000000"], "--steps"),
+        (["--horizon", "100000"], "--horizon"),
+        (["--window", "100000"], "--window"),
+    ],
+)
 def test_calibrate_refuses_sizes(small, tmp_path, capsys, extra, name):
     """ams calibrate: run counts, steps, horizons and windows beyond the limits."""
     out = tmp_path / "b.json"
-    _one_line_error(capsys, main(["ams", "calibrate", str(small), "--out", str(out), *extra]),
-                    name)
+    _one_line_error(capsys, main(["ams", "calibrate", str(small), "--out", str(out), *extra]), name)
     assert _tree(tmp_path) == ["small.toml"]
 
 
@@ -99,7 +104,9 @@ def test_library_refuses_huge_horizon_before_allocating():
     with pytest.raises(ParameterError, match=r"N: 100000 exceeds the limit .*GiB"):
         stacked_prediction(np.eye(2), 0.2 * np.eye(2), 100_000)
     assert stacked_prediction(np.eye(2), 0.2 * np.eye(2), MAX_HORIZON)[1].shape == (
-        2 * MAX_HORIZON, 2 * MAX_HORIZON)
+        2 * MAX_HORIZON,
+        2 * MAX_HORIZON,
+    )
 
 
 def test_library_refuses_huge_runs(small):
@@ -123,19 +130,22 @@ def _edit(text: str, key: str, value: str) -> str:
     return new
 
 
-@pytest.mark.parametrize("key, value, name", [
-    ("h", "1e300", "dynamics.h"),
-    ("h", "1e-300", "dynamics.h"),
-    ("rho", "1e300", "sets.rho"),
-    ("rho", "1e-12", "sets.rho"),
-    ("e_max", "1e300", "constraints.e_max"),
-    ("u_max", "1e300", "constraints.u_max"),
-    ("horizon", "100000", "mpc.horizon"),
-    ("horizon", "99999999999999999999", "mpc.horizon"),
-    ("Q", "1e300", "robots[0].Q"),
-    ("position", "[1e300, 0.0]", "robots[0].position"),
-    ("name", '"' + "x" * 10_000 + '"', "scenario.name"),
-])
+@pytest.mark.parametrize(
+    "key, value, name",
+    [
+        ("h", "1e300", "dynamics.h"),
+        ("h", "1e-300", "dynamics.h"),
+        ("rho", "1e300", "sets.rho"),
+        ("rho", "1e-12", "sets.rho"),
+        ("e_max", "1e300", "constraints.e_max"),
+        ("u_max", "1e300", "constraints.u_max"),
+        ("horizon", "100000", "mpc.horizon"),
+        ("horizon", "99999999999999999999", "mpc.horizon"),
+        ("Q", "1e300", "robots[0].Q"),
+        ("position", "[1e300, 0.0]", "robots[0].position"),
+        ("name", '"' + "x" * 10_000 + '"', "scenario.name"),
+    ],
+)
 def test_formation_magnitudes_name_the_key(small, capsys, key, value, name):
     """Magnitudes at which the computation cannot be meaningful are refused, naming the key
     (h = 1e300 once printed RuntimeWarnings and then blamed Ω; ρ = 1e300 a raw qhull
@@ -153,11 +163,14 @@ def test_ten_megabyte_name_is_refused_before_any_work(small, tmp_path, capsys):
     assert not out.exists()
 
 
-@pytest.mark.parametrize("content", [
-    pytest.param(b'[scenario]\nname = "\x80\x81"\n', id="latin-1 byte"),
-    pytest.param(np.random.default_rng(0).bytes(1 << 20), id="1 MiB random bytes"),
-    pytest.param(b"\xff" * (MAX_FILE_BYTES + 1), id="larger than the limit"),
-])
+@pytest.mark.parametrize(
+    "content",
+    [
+        pytest.param(b'[scenario]\nname = "\x80\x81"\n', id="latin-1 byte"),
+        pytest.param(np.random.default_rng(0).bytes(1 << 20), id="1 MiB random bytes"),
+        pytest.param(b"\xff" * (MAX_FILE_BYTES + 1), id="larger than the limit"),
+    ],
+)
 def test_unreadable_formation_names_the_file(tmp_path, capsys, content):
     """Not UTF-8, random bytes or an oversized file: one line that names the file."""
     p = tmp_path / "bad.toml"
@@ -211,8 +224,7 @@ def test_calibrate_out_checked_before_work(small, tmp_path, capsys, monkeypatch)
 
     monkeypatch.setattr(cal, "calibrate", never)
     for out, what in [*_out_cases(tmp_path), (str(tmp_path), "is a folder")]:
-        err = _one_line_error(capsys, main(["ams", "calibrate", str(small), "--out", out]),
-                              "--out")
+        err = _one_line_error(capsys, main(["ams", "calibrate", str(small), "--out", out]), "--out")
         assert what in err
     assert _tree(tmp_path) == ["afile", "small.toml"]
 

@@ -55,8 +55,18 @@ def test_certificate_rechecks_independently(leader):
     cert = certify(system, ds, Q, R, 10, [3.0, -2.0])
     assert cert.certified and cert.tau_certified is not None
     # the witness sequence is admissible in exact arithmetic
-    chk = exact.reach_check(system.A, system.B, cert.e0, cert.inputs, system.U.A, system.U.b,
-                            system.E.A, system.E.b, ds.Omega.A, ds.Omega.b)
+    chk = exact.reach_check(
+        system.A,
+        system.B,
+        cert.e0,
+        cert.inputs,
+        system.U.A,
+        system.U.b,
+        system.E.A,
+        system.E.b,
+        ds.Omega.A,
+        ds.Omega.b,
+    )
     assert chk.ok
     assert exact.points_in_halfspaces(ds.Omega.A, ds.Omega.b, cert.y_witness).ok
     assert exact.points_in_halfspaces(ds.phi.A, ds.phi.b, cert.v_witness).ok
@@ -117,25 +127,31 @@ def _float_descent(V0: float, lad: Ladder) -> int:
 def test_ladder_descent_single_level_closed_form():
     """With no level above Θ_1 the descent is the δ²-step count: ⌈V0/δ²⌉ + 1."""
     for V0 in (Fraction(0), Fraction(1, 3), Fraction(1), Fraction(7, 2), Fraction(10)):
-        lad = Ladder("theta1", (Fraction(0),), (Fraction(0),), Fraction(1), Fraction(1),
-                     Fraction(1), 0)
+        lad = Ladder(
+            "theta1", (Fraction(0),), (Fraction(0),), Fraction(1), Fraction(1), Fraction(1), 0
+        )
         want = 1 if V0 == 0 else math.ceil(V0) + 1
         assert ladder_descent(V0, lad) == want
 
 
 @pytest.mark.parametrize("V0", [Fraction(5), Fraction(41), Fraction(50), Fraction(1000)])
 def test_ladder_descent_matches_float_recursion(V0):
-    lad = Ladder("q_polygon", (Fraction(0), Fraction(1), Fraction(2), Fraction(4)),
-                 (Fraction(0), Fraction(10), Fraction(40), Fraction(300)), Fraction(1),
-                 Fraction(1, 4), Fraction(1, 2), 0)
+    lad = Ladder(
+        "q_polygon",
+        (Fraction(0), Fraction(1), Fraction(2), Fraction(4)),
+        (Fraction(0), Fraction(10), Fraction(40), Fraction(300)),
+        Fraction(1),
+        Fraction(1, 4),
+        Fraction(1, 2),
+        0,
+    )
     exact_tau, float_tau = ladder_descent(V0, lad), _float_descent(float(V0), lad)
     assert float_tau <= exact_tau <= float_tau + 1
     assert ladder_descent(V0 + 1, lad) >= exact_tau  # monotone in V0
 
 
 def test_ladder_descent_rejects_negative():
-    lad = Ladder("theta1", (Fraction(0),), (Fraction(0),), Fraction(1), Fraction(1),
-                 Fraction(1), 0)
+    lad = Ladder("theta1", (Fraction(0),), (Fraction(0),), Fraction(1), Fraction(1), Fraction(1), 0)
     with pytest.raises(DimensionError):
         ladder_descent(Fraction(-1), lad)
 
@@ -156,8 +172,7 @@ def test_ladder_bound_holds_and_is_tight(leader):
     Q, R = 15 * np.eye(2), 10 * np.eye(2)
     for e0 in ([3.0, -2.0], [1.2, 0.4]):
         cert = certify(system, ds, Q, R, 10, e0)
-        run = nominal_run(FiniteTimeMPC(system, ds.Omega, ds.phi, Q, R, 10), e0,
-                          omega=ds.Omega)
+        run = nominal_run(FiniteTimeMPC(system, ds.Omega, ds.phi, Q, R, 10), e0, omega=ds.Omega)
         assert cert.tau_bounds["ladder"]["certified"]
         assert cert.min_steps <= run.tau <= cert.tau_ladder <= 2 * run.tau + 2
         assert cert.tau_certified == min(cert.tau_ladder, cert.tau_theorem1)
@@ -178,7 +193,8 @@ def test_recheck_ladder_catches_a_tampered_level(leader):
     M = list(lad.M)
     M[-1] = M[-1] / 2
     assert not recheck_ladder(dataclasses.replace(lad, M=tuple(M)), system, ds, Q, R)[
-        "plans_and_costs"]
+        "plans_and_costs"
+    ]
     (x, U, Y, Vp), *rest = lad.witnesses[0]
     moved = ((tuple(v + Fraction(1, 8) for v in x), U, Y, Vp), *rest)
     bad = dataclasses.replace(lad, witnesses=(moved, *lad.witnesses[1:]))
@@ -192,19 +208,27 @@ def test_region_certificate_covers_its_starts(leader):
     reg, note = box_region(system, ds, 10, [3.0, -2.0], 0.5)
     rc = certify_region(system, ds, Q, R, 10, reg, note=note)
     assert rc.certified and rc.tau_certified == min(
-        b["tau"] for b in rc.tau_bounds.values() if b["certified"])
+        b["tau"] for b in rc.tau_bounds.values() if b["certified"]
+    )
     mpc = FiniteTimeMPC(system, ds.Omega, ds.phi, Q, R, 10)
     rng = np.random.default_rng(0)
-    pts = list(rc.vertices) + [reg.vertices.T @ rng.dirichlet(np.ones(len(reg.vertices)))
-                               for _ in range(4)]
+    pts = list(rc.vertices) + [
+        reg.vertices.T @ rng.dirichlet(np.ones(len(reg.vertices))) for _ in range(4)
+    ]
     for x in pts:
         assert nominal_run(mpc, x, omega=ds.Omega).tau <= rc.tau_certified
 
 
 def test_region_with_a_start_outside_theta_N_is_not_certified(leader):
     system, ds = leader
-    rc = certify_region(system, ds, 15 * np.eye(2), 10 * np.eye(2), 3,
-                        np.array([[0.5, 0.0], [9.0, 0.0], [0.5, 1.0]]))
+    rc = certify_region(
+        system,
+        ds,
+        15 * np.eye(2),
+        10 * np.eye(2),
+        3,
+        np.array([[0.5, 0.0], [9.0, 0.0], [0.5, 1.0]]),
+    )
     assert not rc.certified and rc.tau_certified is None
     assert any("no witness plan" in r for r in rc.reasons)
 

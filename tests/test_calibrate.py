@@ -29,12 +29,16 @@ from segsets.sim import formation_sets
 
 SMALL = {
     "scenario": {"name": "small"},
-    "dynamics": {"h": 0.2}, "constraints": {"u_max": 2.5, "e_max": 20.0},
-    "sets": {"lam": 0.65, "rho": 0.1}, "mpc": {"horizon": 8},
+    "dynamics": {"h": 0.2},
+    "constraints": {"u_max": 2.5, "e_max": 20.0},
+    "sets": {"lam": 0.65, "rho": 0.1},
+    "mpc": {"horizon": 8},
     "formation": {"r": 0.4, "r_min": 0.4},
     "groups": [{"leader": 1, "goal": [0.0, 0.0], "followers": [2]}],
-    "robots": [{"id": 1, "position": [2.0, 1.0], "Q": 15.0, "R": 10.0},
-               {"id": 2, "position": [3.0, 2.5], "Q": 25.0, "R": 10.0}],
+    "robots": [
+        {"id": 1, "position": [2.0, 1.0], "Q": 15.0, "R": 10.0},
+        {"id": 2, "position": [3.0, 2.5], "Q": 25.0, "R": 10.0},
+    ],
 }
 
 
@@ -50,14 +54,26 @@ def sets(fm):
 
 @pytest.fixture(scope="module")
 def data(fm, sets) -> DeviationData:
-    return nominal_deviations(fm, runs=3, steps=14, spread=0.5, seed=3, workers=1,
-                              progress=False, sets=sets)
+    return nominal_deviations(
+        fm, runs=3, steps=14, spread=0.5, seed=3, workers=1, progress=False, sets=sets
+    )
 
 
 def test_bounds_json_round_trip_from_a_real_calibration(fm, sets, tmp_path):
     """A real (tiny) calibration writes JSON that reads back equal, provenance included."""
-    b = calibrate(fm, gamma=0.01, window=3, runs=2, steps=12, spread=0.5, seed=5, workers=1,
-                  progress=False, sets=sets, notes="tiny")
+    b = calibrate(
+        fm,
+        gamma=0.01,
+        window=3,
+        runs=2,
+        steps=12,
+        spread=0.5,
+        seed=5,
+        workers=1,
+        progress=False,
+        sets=sets,
+        notes="tiny",
+    )
     p = tmp_path / "bounds.json"
     b.to_json(p)
     back = AMSBounds.from_json(p)
@@ -91,13 +107,15 @@ def test_bounds_equal_calibrate_from_deviations_on_the_same_series(data):
 def test_same_seed_same_data_whatever_the_workers(fm, sets, data):
     """Run r is seeded by SeedSequence(seed, spawn_key=(r,)): 2 worker processes give the
     very same data set as 1, and another seed gives different (held-out) data."""
-    two = nominal_deviations(fm, runs=3, steps=14, spread=0.5, seed=3, workers=2,
-                             progress=False, sets=sets)
+    two = nominal_deviations(
+        fm, runs=3, steps=14, spread=0.5, seed=3, workers=2, progress=False, sets=sets
+    )
     for a, b in zip(two.series, data.series):
         np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(two.starts, data.starts)
-    other = nominal_deviations(fm, runs=1, steps=14, spread=0.5, seed=4, workers=1,
-                               progress=False, sets=sets)
+    other = nominal_deviations(
+        fm, runs=1, steps=14, spread=0.5, seed=4, workers=1, progress=False, sets=sets
+    )
     assert not np.array_equal(other.series[0], data.series[0])
 
 
@@ -123,8 +141,7 @@ def test_varied_starts_are_feasible_and_varied(fm, sets, data):
 
 def test_zero_spread_keeps_the_printed_starts(fm, sets):
     """spread = 0: every run starts at the file's positions."""
-    d = nominal_deviations(fm, runs=2, steps=5, spread=0.0, workers=1, progress=False,
-                           sets=sets)
+    d = nominal_deviations(fm, runs=2, steps=5, spread=0.0, workers=1, progress=False, sets=sets)
     x0 = np.array([rb.x0 for rb in fm.robots])
     np.testing.assert_array_equal(d.starts, np.stack([x0, x0]))
 
@@ -146,8 +163,17 @@ def test_deviation_scale_matches_the_noise_model(fm, sets):
     """For A = I, B = hI, δ̄ = ‖ν_e[k] − ν_e[k−1]‖: Rayleigh with scale σ√2 for the leader
     (mean σ√π) and 2σ for the follower (mean σ√(2π)); checked within 4 standard errors."""
     sigma = 0.05
-    d = nominal_deviations(fm, runs=6, steps=30, spread=0.5, seed=11, noise_std=sigma,
-                           workers=1, progress=False, sets=sets)
+    d = nominal_deviations(
+        fm,
+        runs=6,
+        steps=30,
+        spread=0.5,
+        seed=11,
+        noise_std=sigma,
+        workers=1,
+        progress=False,
+        sets=sets,
+    )
     X = np.concatenate(d.series)
     for i, scale in ((0, sigma * math.sqrt(2)), (1, 2 * sigma)):
         mean = scale * math.sqrt(math.pi / 2)
@@ -161,8 +187,7 @@ def test_fast_mode_shrinks_the_defaults(fm, sets, monkeypatch):
     monkeypatch.setenv("SEGSETS_FAST", "1")
     d = nominal_deviations(fm, spread=0.5, workers=1, progress=False, sets=sets)
     assert d.n_runs == FAST_RUNS and d.steps == FAST_STEPS
-    d2 = nominal_deviations(fm, runs=1, steps=6, spread=0.5, workers=1, progress=False,
-                            sets=sets)
+    d2 = nominal_deviations(fm, runs=1, steps=6, spread=0.5, workers=1, progress=False, sets=sets)
     assert (d2.n_runs, d2.steps) == (1, 6)
 
 
@@ -182,15 +207,13 @@ def test_fast_mode_shrinks_the_defaults(fm, sets, monkeypatch):
 )
 def test_bad_arguments_are_refused(fm, sets, kwargs, err, match):
     """Bad arguments raise a named error (an impossible horizon: InfeasibleError)."""
-    base = {"runs": 1, "steps": 5, "spread": 0.5, "workers": 1, "progress": False,
-            "sets": sets}
+    base = {"runs": 1, "steps": 5, "spread": 0.5, "workers": 1, "progress": False, "sets": sets}
     with pytest.raises(err, match=match):
         nominal_deviations(fm, **{**base, **kwargs})
 
 
 @pytest.mark.parametrize(("gamma", "window"), [(0.0, 3), (1.0, 3), (0.01, 0)])
-def test_calibrate_refuses_bad_gamma_and_window_before_simulating(fm, gamma, window,
-                                                                  monkeypatch):
+def test_calibrate_refuses_bad_gamma_and_window_before_simulating(fm, gamma, window, monkeypatch):
     """γ ∉ (0, 1) or w < 1 is refused before any simulation runs."""
     import segsets.calibrate as cal
 
@@ -207,8 +230,9 @@ def test_resolve_horizon_says_when_the_file_is_infeasible():
     says why; "auto" the same; an integer is taken as given."""
     from pathlib import Path
 
-    paper = load_formation(Path(__file__).resolve().parents[1] / "scenarios" /
-                           "paper_simulation.toml")
+    paper = load_formation(
+        Path(__file__).resolve().parents[1] / "scenarios" / "paper_simulation.toml"
+    )
     N, src = resolve_horizon(paper)
     assert N == 40 and "infeasible as printed" in src and "N = 40" in src
     assert resolve_horizon(paper, "auto")[0] == 40

@@ -45,11 +45,18 @@ def _fail_left(ctx: cp.CellContext, p: dict) -> dict:
     return {"in_feasible_set": True, "value": x + 10 * y}
 
 
-cp.register_cell_kind(CellKind("test_die_once", _die_once,
-                               options=(("observe", True), ("marker", "")),
-                               heatmap_fields=("tau_certified",)), replace=True)
-cp.register_cell_kind(CellKind("test_fail_left", _fail_left, axes=("e0",),
-                               heatmap_fields=("value",)), replace=True)
+cp.register_cell_kind(
+    CellKind(
+        "test_die_once",
+        _die_once,
+        options=(("observe", True), ("marker", "")),
+        heatmap_fields=("tau_certified",),
+    ),
+    replace=True,
+)
+cp.register_cell_kind(
+    CellKind("test_fail_left", _fail_left, axes=("e0",), heatmap_fields=("value",)), replace=True
+)
 
 
 # -------------------------------------------------------------------------- fixtures
@@ -62,11 +69,14 @@ def _write_spec(d: Path, name: str, body: str) -> Path:
     return p
 
 
-GRID = 'e0 = {grid = {x = [-6.0, 3.0, 3], y = [-6.0, 3.0, 3]}}'
+GRID = "e0 = {grid = {x = [-6.0, 3.0, 3], y = [-6.0, 3.0, 3]}}"
 
 
 def _certify_spec(d: Path, kind: str = "certify", options: str = "") -> Path:
-    return _write_spec(d, kind, f"""
+    return _write_spec(
+        d,
+        kind,
+        f"""
 [campaign]
 formation = "{FORMATION.as_posix()}"
 kind = "{kind}"
@@ -75,7 +85,8 @@ robot = 1
 {options}
 [axes]
 {GRID}
-""")
+""",
+    )
 
 
 @pytest.fixture(scope="module")
@@ -83,9 +94,14 @@ def client():
     """A local cluster of 2 worker processes (one thread each) on loopback."""
     import logging
 
-    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                       host="127.0.0.1", dashboard_address=None,
-                                       silence_logs=logging.ERROR)
+    cluster = distributed.LocalCluster(
+        n_workers=2,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address=None,
+        silence_logs=logging.ERROR,
+    )
     cl = distributed.Client(cluster)
     yield cl
     cl.close()
@@ -131,8 +147,9 @@ def test_cluster_matches_serial(client, certify_spec, serial, tmp_path):
 def test_worker_death_loses_nothing(client, serial, tmp_path):
     """A worker killed mid-task: the task is re-run elsewhere and the store ends complete."""
     marker = tmp_path / "died"
-    spec = cp.load_spec(_certify_spec(tmp_path / "spec", "test_die_once",
-                                      f'marker = "{marker.as_posix()}"'))
+    spec = cp.load_spec(
+        _certify_spec(tmp_path / "spec", "test_die_once", f'marker = "{marker.as_posix()}"')
+    )
     res = cp.run_campaign(spec, tmp_path / "store", client=client, progress=False)
     assert marker.exists(), "the first attempt did not kill its worker"
     assert res.complete and res.duplicates == 0
@@ -143,8 +160,9 @@ def test_worker_death_loses_nothing(client, serial, tmp_path):
 
 def test_interrupt_then_resume(client, certify_spec, serial, tmp_path):
     """Stop after 2 cells, interrupt after 2 more, tear the last line: resume finishes once."""
-    first = cp.run_campaign(certify_spec, tmp_path, client=client, progress=False,
-                            max_cells=2, heatmap=False)
+    first = cp.run_campaign(
+        certify_spec, tmp_path, client=client, progress=False, max_cells=2, heatmap=False
+    )
     assert first.new_records == 2 and not first.complete
 
     seen: list[dict] = []
@@ -162,14 +180,14 @@ def test_interrupt_then_resume(client, certify_spec, serial, tmp_path):
     with open(path, "ab") as fh:  # a crash in the middle of a write
         fh.write(b'{"type":"cell","cell":8,"status":"ok","par')
     assert cp.load_results(tmp_path, certify_spec).torn_dropped
-    done = cp.run_campaign(certify_spec, tmp_path, client=client, progress=False,
-                           heatmap=False)
+    done = cp.run_campaign(certify_spec, tmp_path, client=client, progress=False, heatmap=False)
     assert done.complete and done.skipped == 4 and done.new_records == 5
     cells = [r["cell"] for r in _lines(path)[1:]]
     assert sorted(cells) == list(range(9)), "every cell exactly once"
     assert all(_same(r, serial[r["cell"]]) for r in done.records)
-    again = cp.run_campaign(certify_spec, tmp_path, client="tcp://127.0.0.1:1",
-                            progress=False, heatmap=False)
+    again = cp.run_campaign(
+        certify_spec, tmp_path, client="tcp://127.0.0.1:1", progress=False, heatmap=False
+    )
     assert again.new_records == 0 and again.complete  # nothing to do: no scheduler contacted
 
 
@@ -182,22 +200,27 @@ def test_lost_cells_are_rerun_on_resume(client, certify_spec, serial, tmp_path):
         w.append(serial[i])
     w.close()
     assert cp.load_results(tmp_path, certify_spec).summary.n_lost == 1
-    res = cp.run_campaign(certify_spec, tmp_path, client=client, progress=False,
-                          heatmap=False)
+    res = cp.run_campaign(certify_spec, tmp_path, client=client, progress=False, heatmap=False)
     assert res.new_records == 1 and res.complete and res.summary.n_lost == 0
     assert all(_same(r, serial[r["cell"]]) for r in res.records)
 
 
 def test_own_errors_are_recorded(client, tmp_path):
     """A cell that raises is recorded with its error; the other cells still finish."""
-    spec = cp.load_spec(_write_spec(tmp_path, "fail", f"""
+    spec = cp.load_spec(
+        _write_spec(
+            tmp_path,
+            "fail",
+            f"""
 [campaign]
 formation = "{FORMATION.as_posix()}"
 kind = "test_fail_left"
 robot = 1
 [axes]
 {GRID}
-"""))
+""",
+        )
+    )
     res = cp.run_campaign(spec, tmp_path / "store", client=client, progress=False)
     assert res.complete and res.summary.n_error == 6 and res.summary.n_ok == 3
     bad = [r for r in res.records if r["status"] == "error"]
@@ -209,18 +232,31 @@ robot = 1
 
 def test_cli_on_existing_scheduler(client, tmp_path, capsys):
     """``segsets campaign --scheduler ADDRESS`` submits there and prints the summary."""
-    spec = _write_spec(tmp_path, "fast", f"""
+    spec = _write_spec(
+        tmp_path,
+        "fast",
+        f"""
 [campaign]
 formation = "{FORMATION.as_posix()}"
 kind = "test_fail_left"
 robot = 1
 [axes]
 e0 = {{grid = {{x = [0.0, 2.0, 3], y = [0.0, 2.0, 3]}}}}
-""")
+""",
+    )
     addr = client.scheduler.address
     assert addr.startswith("tcp://127.0.0.1:")
-    rc = main(["campaign", str(spec), "--out", str(tmp_path / "out"), "--scheduler", addr,
-               "--no-progress"])
+    rc = main(
+        [
+            "campaign",
+            str(spec),
+            "--out",
+            str(tmp_path / "out"),
+            "--scheduler",
+            addr,
+            "--no-progress",
+        ]
+    )
     out = capsys.readouterr().out
     assert rc == 0 and "9 run now" in out and "9 done, 0 failed, 0 left" in out
     assert list((tmp_path / "out").glob("*.heatmap.png"))
@@ -243,23 +279,31 @@ BAD = {
 def test_bad_spec_fails_before_anything_starts(case, tmp_path, monkeypatch, capsys):
     """A bad spec: one line on stderr, exit status 2, no cluster, no store."""
     kind, axes = BAD[case]
-    spec = _write_spec(tmp_path, "bad", f"""
+    spec = _write_spec(
+        tmp_path,
+        "bad",
+        f"""
 [campaign]
 formation = "{FORMATION.as_posix()}"
 kind = "{kind}"
 robot = 1
 [axes]
 {axes}
-""")
+""",
+    )
     _assert_refused(spec, tmp_path, monkeypatch, capsys)
 
 
-@pytest.mark.parametrize("text", [
-    f'[campaign]\nformation = "{FORMATION.as_posix()}"\nkind = "certify"\nrobot = 9\n',
-    '[campaign\nformation = "x"',
-    f'[campaign]\nformation = "{FORMATION.as_posix()}"\nkind = "certify"\nrobot = 1\nseeds = 1\n',
-    '[campaign]\nformation = "missing.toml"\nkind = "certify"\nrobot = 1\n',
-], ids=["unknown robot", "malformed TOML", "unknown key", "missing formation"])
+@pytest.mark.parametrize(
+    "text",
+    [
+        f'[campaign]\nformation = "{FORMATION.as_posix()}"\nkind = "certify"\nrobot = 9\n',
+        '[campaign\nformation = "x"',
+        f'[campaign]\nformation = "{FORMATION.as_posix()}"\nkind = "certify"\nrobot = 1\nseeds = 1\n',
+        '[campaign]\nformation = "missing.toml"\nkind = "certify"\nrobot = 1\n',
+    ],
+    ids=["unknown robot", "malformed TOML", "unknown key", "missing formation"],
+)
 def test_bad_campaign_table_fails_before_anything_starts(text, tmp_path, monkeypatch, capsys):
     """Unknown robot id, malformed TOML, a typo, a missing formation: exit 2, nothing run."""
     _assert_refused(_write_spec(tmp_path, "bad", text), tmp_path, monkeypatch, capsys)
@@ -282,9 +326,14 @@ def test_spec_hash_follows_the_cells_only(tmp_path):
     """Name and heat-map field do not change the hash (same store); a grid change does."""
     base = f'[campaign]\nformation = "{FORMATION.as_posix()}"\nkind = "certify"\nrobot = 1\n'
     a = cp.load_spec(_write_spec(tmp_path, "a", base + f"[axes]\n{GRID}\n"))
-    b = cp.load_spec(_write_spec(tmp_path, "b", base.replace("robot = 1", 'robot = 1\nname = "x"'
-                                                             '\nheatmap = "min_steps"')
-                                 + f"[axes]\n{GRID}\nq_scale = 1.0\n"))
+    b = cp.load_spec(
+        _write_spec(
+            tmp_path,
+            "b",
+            base.replace("robot = 1", 'robot = 1\nname = "x"\nheatmap = "min_steps"')
+            + f"[axes]\n{GRID}\nq_scale = 1.0\n",
+        )
+    )
     c = cp.load_spec(_write_spec(tmp_path, "c", base + "[axes]\n" + GRID.replace("3]", "4]")))
     assert a.spec_hash == b.spec_hash != c.spec_hash
 
@@ -307,12 +356,18 @@ def test_corrupt_or_foreign_store_is_refused(certify_spec, serial, tmp_path):
 def test_grid_order_and_sampling_are_reproducible(tmp_path):
     """Cells put e0 innermost (grid ix-major); a sampled e0 depends only on the seed."""
     base = f'[campaign]\nformation = "{FORMATION.as_posix()}"\nkind = "nominal"\nrobot = 1\n'
-    g = cp.load_spec(_write_spec(tmp_path, "g", base + "[axes]\nhorizon = [8, 10]\n"
-                                 "e0 = {grid = {x = [0.0, 1.0, 2], y = [0.0, 2.0, 3]}}\n"))
+    g = cp.load_spec(
+        _write_spec(
+            tmp_path,
+            "g",
+            base + "[axes]\nhorizon = [8, 10]\n"
+            "e0 = {grid = {x = [0.0, 1.0, 2], y = [0.0, 2.0, 3]}}\n",
+        )
+    )
     cells = g.cells()
     assert len(cells) == 12 and cells[3].params["e0"] == [1.0, 0.0]
     assert cells[3].grid_index == (1, 0) and cells[6].params["horizon"] == 10
-    samp = base + 'seed = 3\n[axes]\ne0 = {sample = {x = [-1.0, 1.0], y = [0.0, 2.0], n = 5}}\n'
+    samp = base + "seed = 3\n[axes]\ne0 = {sample = {x = [-1.0, 1.0], y = [0.0, 2.0], n = 5}}\n"
     s1 = cp.load_spec(_write_spec(tmp_path, "s1", samp))
     s2 = cp.load_spec(_write_spec(tmp_path, "s2", samp))
     pts = np.array(s1.e0_points)
@@ -326,25 +381,37 @@ def test_grid_order_and_sampling_are_reproducible(tmp_path):
 
 
 def _grid_spec(d: Path, name: str, axes: str, kind: str = "certify") -> Path:
-    return _write_spec(d, name, f"""
+    return _write_spec(
+        d,
+        name,
+        f"""
 [campaign]
 formation = "{FORMATION.as_posix()}"
 kind = "{kind}"
 robot = 1
 [axes]
 {axes}
-""")
+""",
+    )
 
 
 def test_lazy_cells_match_the_cartesian_product(tmp_path):
     """Cell i from its index (mixed radix) is the i-th element of the eager product."""
     import itertools
 
-    spec = cp.load_spec(_grid_spec(tmp_path, "mix", "horizon = [8, 10]\nq_scale = [1.0, 2.0, "
-                                   "4.0]\ne0 = {grid = {x = [0.0, 1.0, 2], y = [0.0, 2.0, 3]}}"))
+    spec = cp.load_spec(
+        _grid_spec(
+            tmp_path,
+            "mix",
+            "horizon = [8, 10]\nq_scale = [1.0, 2.0, "
+            "4.0]\ne0 = {grid = {x = [0.0, 1.0, 2], y = [0.0, 2.0, 3]}}",
+        )
+    )
     xs, ys = spec.e0_grid
-    eager = [(h, q, (x, y)) for h, q, (x, y) in
-             itertools.product((8, 10), (1.0, 2.0, 4.0), itertools.product(xs, ys))]
+    eager = [
+        (h, q, (x, y))
+        for h, q, (x, y) in itertools.product((8, 10), (1.0, 2.0, 4.0), itertools.product(xs, ys))
+    ]
     cells = spec.cells()
     assert len(cells) == spec.n_cells == len(eager) == 36
     for i, (h, q, e0) in enumerate(eager):
@@ -353,9 +420,10 @@ def test_lazy_cells_match_the_cartesian_product(tmp_path):
         assert tuple(c.params["e0"]) == e0
         assert c.grid_index == (xs.index(e0[0]), ys.index(e0[1]))
         assert c.slice_index == i // 6
-    assert [(c.index, dict(c.params), c.slice_index, c.grid_index) for c in cells] \
-        == [(c.index, dict(c.params), c.slice_index, c.grid_index)
-            for c in (spec.cell(i) for i in range(36))]
+    assert [(c.index, dict(c.params), c.slice_index, c.grid_index) for c in cells] == [
+        (c.index, dict(c.params), c.slice_index, c.grid_index)
+        for c in (spec.cell(i) for i in range(36))
+    ]
     assert cells[-1].index == 35 and [c.index for c in cells[3:6]] == [3, 4, 5]
     assert spec.slice_params(5) == {**spec.slice_params(5), "horizon": 10, "q_scale": 4.0}
     with pytest.raises(IndexError):
@@ -365,12 +433,18 @@ def test_lazy_cells_match_the_cartesian_product(tmp_path):
 def test_spec_hash_is_the_format_1_hash(tmp_path):
     """The streamed hash equals the hash of the fully listed spec, so old stores stay valid."""
     spec = cp.load_spec(_grid_spec(tmp_path, "h", "horizon = [8, 10]\n" + GRID))
-    legacy = {**{k: v for k, v in spec.normalised.items() if k != "e0"},
-              "e0": [list(p) for p in spec.e0_points]}
+    legacy = {
+        **{k: v for k, v in spec.normalised.items() if k != "e0"},
+        "e0": [list(p) for p in spec.e0_points],
+    }
     assert spec.spec_hash == cp._sha256(cp._canonical(legacy))
     for chunk in (1, 2, 4, 100):
-        assert cp._spec_hash({k: v for k, v in legacy.items() if k != "e0"},
-                             spec.e0_points, chunk=chunk)[0] == spec.spec_hash
+        assert (
+            cp._spec_hash(
+                {k: v for k, v in legacy.items() if k != "e0"}, spec.e0_points, chunk=chunk
+            )[0]
+            == spec.spec_hash
+        )
     e0 = spec.normalised["e0"]
     assert e0["mode"] == "grid" and e0["n"] == 9 and e0["x"] == [-6.0, 3.0, 3]
     assert e0["sha256"] == cp._sha256(cp._canonical(legacy["e0"]))
@@ -380,8 +454,7 @@ def test_memory_does_not_grow_with_the_grid(tmp_path):
     """A 300 × 300 grid (90 000 cells) is described, not listed: small peak, short header."""
     import tracemalloc
 
-    path = _grid_spec(tmp_path, "big", "e0 = {grid = {x = [-5.0, 5.0, 300], "
-                      "y = [-5.0, 5.0, 300]}}")
+    path = _grid_spec(tmp_path, "big", "e0 = {grid = {x = [-5.0, 5.0, 300], y = [-5.0, 5.0, 300]}}")
     cp.load_spec(path)  # imports and caches out of the measurement
     tracemalloc.start()
     try:
@@ -391,8 +464,10 @@ def test_memory_does_not_grow_with_the_grid(tmp_path):
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
-    assert spec.n_cells == 90_000 and mid.params["e0"] == [float(spec.e0_grid[0][150]),
-                                                          float(spec.e0_grid[1][150])]
+    assert spec.n_cells == 90_000 and mid.params["e0"] == [
+        float(spec.e0_grid[0][150]),
+        float(spec.e0_grid[1][150]),
+    ]
     # listing the cells took ~1 KB each (90 MB here); two axes of 300 floats take ~20 KB
     assert peak < 5_000_000, f"peak {peak} bytes"
     header = json.dumps(spec.normalised)
@@ -405,7 +480,7 @@ HUGE = {
     "10^18 range": "horizon = {range = [1, 1000000000000000000]}",
     "10^18 sample": "e0 = {sample = {x = [-1.0, 1.0], y = [0.0, 2.0], n = 1000000000000000000}}",
     "10^36 grid": "e0 = {grid = {x = [-5, 5, 1000000000000000000], "
-                  "y = [-5, 5, 1000000000000000000]}}",
+    "y = [-5, 5, 1000000000000000000]}}",
 }
 
 
@@ -448,8 +523,9 @@ def test_cell_limit_flag_moves_the_limit(tmp_path, monkeypatch, capsys):
 
 def test_grid_points_not_distinct_in_floating_point(tmp_path):
     """A grid finer than the floats between lo and hi is refused (each cell once)."""
-    spec = _grid_spec(tmp_path, "fine", "e0 = {grid = {x = [1.0, 1.0000000000000004, 5], "
-                      "y = [0.0, 1.0, 2]}}")
+    spec = _grid_spec(
+        tmp_path, "fine", "e0 = {grid = {x = [1.0, 1.0000000000000004, 5], y = [0.0, 1.0, 2]}}"
+    )
     with pytest.raises(CampaignError, match=r"grid.x: 5 points .* not distinct"):
         cp.load_spec(spec)
 
@@ -459,8 +535,11 @@ def test_grid_points_not_distinct_in_floating_point(tmp_path):
 
 def _bad_outs(tmp_path: Path) -> dict[str, str]:
     (tmp_path / "afile").write_text("x")
-    outs = {"under a file": str(tmp_path / "afile" / "sub"), "empty": "",
-            "existing file": str(tmp_path / "afile")}
+    outs = {
+        "under a file": str(tmp_path / "afile" / "sub"),
+        "empty": "",
+        "existing file": str(tmp_path / "afile"),
+    }
     if Path("/proc/self").is_dir():
         outs["/proc"] = "/proc/x"
     return outs
@@ -485,8 +564,7 @@ def test_bad_out_is_refused_before_any_work(case, tmp_path, monkeypatch, capsys)
     assert sorted(p.name for p in tmp_path.rglob("*")) == before, "something was written"
     monkeypatch.undo()
     with pytest.raises(CampaignError, match=r"^store: "):
-        cp.run_campaign(cp.load_spec(spec), outs[case], client="tcp://127.0.0.1:1",
-                        progress=False)
+        cp.run_campaign(cp.load_spec(spec), outs[case], client="tcp://127.0.0.1:1", progress=False)
 
 
 @pytest.mark.parametrize("address", ["not-a-url", "tcp://127.0.0.1:9"])
@@ -498,8 +576,9 @@ def test_unusable_scheduler_leaves_nothing(address, tmp_path, monkeypatch, capsy
         (tmp_path / "existing").mkdir(exist_ok=True)
         rc = main(["campaign", str(spec), "--out", str(out), "--scheduler", address])
         err = capsys.readouterr().err
-        assert rc == 2 and err.startswith("segsets: error: --scheduler: ") \
-            and err.count("\n") == 1, err
+        assert (
+            rc == 2 and err.startswith("segsets: error: --scheduler: ") and err.count("\n") == 1
+        ), err
         assert address in err
     assert not (tmp_path / "new").exists()
     assert list((tmp_path / "existing").iterdir()) == []
@@ -533,8 +612,9 @@ class _DroppingClient:
         self.real.cancel(futures)
 
 
-def test_lost_scheduler_is_a_failed_run_that_resumes(client, certify_spec, serial, tmp_path,
-                                                     monkeypatch, capsys):
+def test_lost_scheduler_is_a_failed_run_that_resumes(
+    client, certify_spec, serial, tmp_path, monkeypatch, capsys
+):
     """The stream closes after 6 submits: exit 1, records kept, the same command resumes."""
     from segsets.errors import RunFailedError
 
@@ -552,19 +632,20 @@ def test_lost_scheduler_is_a_failed_run_that_resumes(client, certify_spec, seria
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 1, err
     assert "Stream is closed" in err[-1] and "lost the cluster" in err[-1]
-    assert err[-1].endswith(f"run the same command: segsets campaign {spec_path} --out {out} "
-                            f"--no-heatmap")
+    assert err[-1].endswith(
+        f"run the same command: segsets campaign {spec_path} --out {out} --no-heatmap"
+    )
     kept = cp.load_results(out, certify_spec)
     assert 0 < len(kept.records) < 9 and not kept.complete
     assert all(_same(r, serial[r["cell"]]) for r in kept.records)
     with pytest.raises(RunFailedError, match="run it again to resume"):
-        cp.run_campaign(certify_spec, out, client=_DroppingClient(client, 0, "stream"),
-                        progress=False)
+        cp.run_campaign(
+            certify_spec, out, client=_DroppingClient(client, 0, "stream"), progress=False
+        )
     monkeypatch.undo()
     done = cp.run_campaign(certify_spec, out, client=client, progress=False, heatmap=False)
     assert done.complete and done.skipped == len(kept.records)
-    assert sorted(r["cell"] for r in _lines(cp.store_file(out, certify_spec))[1:]) \
-        == list(range(9))
+    assert sorted(r["cell"] for r in _lines(cp.store_file(out, certify_spec))[1:]) == list(range(9))
 
 
 def test_cancelled_tasks_are_not_lost_cells(client, certify_spec, tmp_path):
@@ -574,12 +655,18 @@ def test_cancelled_tasks_are_not_lost_cells(client, certify_spec, tmp_path):
 
     out = tmp_path / "a" / "b"
     with pytest.raises(RunFailedError, match=r"lost the cluster .*no cell finished"):
-        cp.run_campaign(certify_spec, out, client=_DroppingClient(client, 0, "cancel"),
-                        progress=False)
+        cp.run_campaign(
+            certify_spec, out, client=_DroppingClient(client, 0, "cancel"), progress=False
+        )
     assert not (tmp_path / "a").exists()
     with pytest.raises(RunFailedError, match=r"cell\(s\) finished by this run are kept"):
-        cp.run_campaign(certify_spec, out, client=_DroppingClient(client, 6, "cancel"),
-                        progress=False, max_cells=10**6)
+        cp.run_campaign(
+            certify_spec,
+            out,
+            client=_DroppingClient(client, 6, "cancel"),
+            progress=False,
+            max_cells=10**6,
+        )
     recs = _lines(cp.store_file(out, certify_spec))[1:]
     assert recs and all(r["status"] == "ok" for r in recs)
 
@@ -606,28 +693,44 @@ def test_outputs_follow_the_umask(client, tmp_path):
     finally:
         os.umask(old)
     assert res.heatmaps
-    modes = {p: p.stat().st_mode & 0o777 for p in
-             (tmp_path / "new", tmp_path / "new" / "store", res.store_path, *res.heatmaps)}
-    assert modes == {**{p: 0o750 for p in modes if p.is_dir()},
-                     **{p: 0o640 for p in modes if p.is_file()}}, modes
+    modes = {
+        p: p.stat().st_mode & 0o777
+        for p in (tmp_path / "new", tmp_path / "new" / "store", res.store_path, *res.heatmaps)
+    }
+    assert modes == {
+        **{p: 0o750 for p in modes if p.is_dir()},
+        **{p: 0o640 for p in modes if p.is_file()},
+    }, modes
 
 
 def test_a_store_of_the_old_format_resumes(client, certify_spec, serial, tmp_path):
     """A store whose header lists every e0 point (as written before #11) is read and resumed."""
     path = cp.store_file(tmp_path, certify_spec)
-    old_spec = {**{k: v for k, v in certify_spec.normalised.items() if k != "e0"},
-                "e0": [list(p) for p in certify_spec.e0_points]}
-    header = {"type": "header", "format": cp.STORE_FORMAT, "spec_hash": certify_spec.spec_hash,
-              "name": "x", "spec": old_spec, "source": "x", "formation_source": "x",
-              "segsets_version": "0", "n_cells": 9, "created": 0.0}
+    old_spec = {
+        **{k: v for k, v in certify_spec.normalised.items() if k != "e0"},
+        "e0": [list(p) for p in certify_spec.e0_points],
+    }
+    header = {
+        "type": "header",
+        "format": cp.STORE_FORMAT,
+        "spec_hash": certify_spec.spec_hash,
+        "name": "x",
+        "spec": old_spec,
+        "source": "x",
+        "formation_source": "x",
+        "segsets_version": "0",
+        "n_cells": 9,
+        "created": 0.0,
+    }
     path.write_text("".join(json.dumps(r) + "\n" for r in (header, serial[0], serial[4])))
     res = cp.run_campaign(certify_spec, tmp_path, client=client, progress=False, heatmap=False)
     assert res.skipped == 2 and res.new_records == 7 and res.complete
     assert _lines(path)[0] == header
 
 
-def test_a_store_that_cannot_be_written_is_a_failed_run(client, certify_spec, tmp_path,
-                                                       monkeypatch):
+def test_a_store_that_cannot_be_written_is_a_failed_run(
+    client, certify_spec, tmp_path, monkeypatch
+):
     """The disk fills up mid-run (injected): RunFailedError naming the store, not exit 2."""
     from segsets.errors import RunFailedError
 

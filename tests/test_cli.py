@@ -9,8 +9,20 @@ from _formations import SMALL
 
 from segsets.cli import main
 
-FIELDS = {"id", "role", "initial_error", "horizon", "in_feasible_set", "min_steps", "V0", "d_m",
-          "tau_paper", "tau_certified", "certified", "tau_observed"}
+FIELDS = {
+    "id",
+    "role",
+    "initial_error",
+    "horizon",
+    "in_feasible_set",
+    "min_steps",
+    "V0",
+    "d_m",
+    "tau_paper",
+    "tau_certified",
+    "certified",
+    "tau_observed",
+}
 
 
 def test_certify_as_printed_reports_infeasible(capsys):
@@ -42,11 +54,14 @@ def test_certify_table(capsys):
     assert "τ certified" in out and "paper_experiment" in out
 
 
-@pytest.mark.parametrize("argv, match", [
-    (["certify", "missing.toml"], "cannot read"),
-    (["certify", "scenarios/paper_simulation.toml", "--horizon", "x"], "--horizon"),
-    (["certify", "scenarios/paper_simulation.toml", "--horizon", "0"], "positive"),
-])
+@pytest.mark.parametrize(
+    "argv, match",
+    [
+        (["certify", "missing.toml"], "cannot read"),
+        (["certify", "scenarios/paper_simulation.toml", "--horizon", "x"], "--horizon"),
+        (["certify", "scenarios/paper_simulation.toml", "--horizon", "0"], "positive"),
+    ],
+)
 def test_certify_errors(capsys, argv, match):
     """Bad input: exit status 2, one line on stderr, nothing on stdout."""
     assert main(argv) == 2

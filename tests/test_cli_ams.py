@@ -15,7 +15,9 @@ from segsets.ams import AMSBounds
 from segsets.cli import main
 
 #: One robot only: bounds of SMALL do not fit it.
-SOLO = SMALL.split("[[groups]]")[0] + """
+SOLO = (
+    SMALL.split("[[groups]]")[0]
+    + """
 [[groups]]
 leader = 1
 goal = [0.0, 0.0]
@@ -25,6 +27,8 @@ position = [2.0, 1.0]
 Q = 15.0
 R = 10.0
 """
+)
+
 
 def run(argv: list[str]) -> int:
     """``segsets`` exit status, whether the error came from argparse (SystemExit) or not."""
@@ -59,8 +63,24 @@ def test_calibrate_writes_bounds(files, tmp_path, capsys):
     """Exit 0; the JSON reads back as AMSBounds with γ, w, noise and robots recorded; the
     summary names α_i and the centralised α."""
     out = tmp_path / "b.json"
-    rc = run(["ams", "calibrate", str(files["small"]), "--out", str(out), "--gamma", "0.001",
-               "--window", "4", "--noise", "0.04", "--seed", "9", *CAL])
+    rc = run(
+        [
+            "ams",
+            "calibrate",
+            str(files["small"]),
+            "--out",
+            str(out),
+            "--gamma",
+            "0.001",
+            "--window",
+            "4",
+            "--noise",
+            "0.04",
+            "--seed",
+            "9",
+            *CAL,
+        ]
+    )
     assert rc == 0
     b = AMSBounds.from_json(out)
     assert (b.gamma, b.w, b.seed, b.n_runs) == (0.001, 4, 9, 2)
@@ -69,7 +89,7 @@ def test_calibrate_writes_bounds(files, tmp_path, capsys):
     text = capsys.readouterr().out
     assert "α chernoff" in text and "α exact" in text and "α empirical" in text
     assert "centralised (2×4 window): chernoff" in text and f"wrote {out}" in text
-    assert "empirical: needs 999 windows" in text    # γ = 0.001 and 2 runs × 12 steps
+    assert "empirical: needs 999 windows" in text  # γ = 0.001 and 2 runs × 12 steps
     assert sorted(p.name for p in tmp_path.iterdir()) == ["b.json"]
 
 
@@ -104,8 +124,7 @@ def test_calibrate_says_when_the_file_horizon_is_infeasible(tmp_path, capsys, mo
         (["--horizon", "zero"], "--horizon"),
     ],
 )
-def test_calibrate_bad_options_exit_2_and_write_nothing(files, tmp_path, capsys, extra,
-                                                        needle):
+def test_calibrate_bad_options_exit_2_and_write_nothing(files, tmp_path, capsys, extra, needle):
     """Bad γ, window, noise, runs or horizon: exit 2, one line, nothing written."""
     out = tmp_path / "b.json"
     assert run(["ams", "calibrate", str(files["small"]), "--out", str(out), *extra]) == 2
@@ -120,18 +139,21 @@ def test_calibrate_refuses_to_overwrite_without_force(files, tmp_path, capsys):
     assert run(["ams", "calibrate", str(files["small"]), "--out", str(out), *CAL]) == 2
     _one_error_line(capsys, "exists")
     assert out.read_text() == "old"
-    assert run(["ams", "calibrate", str(files["small"]), "--out", str(out), *CAL,
-                 "--force"]) == 0
+    assert run(["ams", "calibrate", str(files["small"]), "--out", str(out), *CAL, "--force"]) == 0
     assert AMSBounds.from_json(out).n_robots == 2
 
 
 def test_calibrate_missing_folder_or_scenario(files, tmp_path, capsys):
     """A missing output folder or scenario file: exit 2, nothing written."""
-    assert run(["ams", "calibrate", str(files["small"]), "--out",
-                 str(tmp_path / "no" / "b.json")]) == 2
+    assert (
+        run(["ams", "calibrate", str(files["small"]), "--out", str(tmp_path / "no" / "b.json")])
+        == 2
+    )
     _one_error_line(capsys, "does not exist")
-    assert run(["ams", "calibrate", str(tmp_path / "none.toml"), "--out",
-                 str(tmp_path / "b.json")]) == 2
+    assert (
+        run(["ams", "calibrate", str(tmp_path / "none.toml"), "--out", str(tmp_path / "b.json")])
+        == 2
+    )
     capsys.readouterr()
     assert list(tmp_path.iterdir()) == []
 
@@ -152,8 +174,20 @@ def test_calibrate_missing_folder_or_scenario(files, tmp_path, capsys):
 def test_simulate_ams_modes_run(files, tmp_path, mode, trigger):
     """Every mode runs end to end; metrics.json names the trigger and the options."""
     out = tmp_path / "run"
-    args = ["simulate", str(files["small"]), "--out", str(out), "--steps", "12", "--noise",
-            "0.05", "--ams", mode, "--perturb", "robots=2;steps=6;size=0.6;seed=1"]
+    args = [
+        "simulate",
+        str(files["small"]),
+        "--out",
+        str(out),
+        "--steps",
+        "12",
+        "--noise",
+        "0.05",
+        "--ams",
+        mode,
+        "--perturb",
+        "robots=2;steps=6;size=0.6;seed=1",
+    ]
     if mode in ("decentralised", "centralised", "hoeffding"):
         args += ["--bounds", str(files["bounds"])]
     assert run(args) == 0
@@ -168,20 +202,52 @@ def test_simulate_heuristic_threshold_is_used(files, tmp_path):
     from segsets.sim import load_log
 
     out = tmp_path / "run"
-    assert run(["simulate", str(files["small"]), "--out", str(out), "--steps", "10",
-                 "--noise", "0.05", "--ams", "heuristic", "--heuristic-threshold",
-                 "1e-9"]) == 0
+    assert (
+        run(
+            [
+                "simulate",
+                str(files["small"]),
+                "--out",
+                str(out),
+                "--steps",
+                "10",
+                "--noise",
+                "0.05",
+                "--ams",
+                "heuristic",
+                "--heuristic-threshold",
+                "1e-9",
+            ]
+        )
+        == 0
+    )
     trig = load_log(out)["trigger"]
     assert np.all(trig)
     out2 = tmp_path / "run2"
-    assert run(["simulate", str(files["small"]), "--out", str(out2), "--steps", "10",
-                 "--noise", "0.05", "--ams", "heuristic", "--ams-rule", "paper"]) == 0
+    assert (
+        run(
+            [
+                "simulate",
+                str(files["small"]),
+                "--out",
+                str(out2),
+                "--steps",
+                "10",
+                "--noise",
+                "0.05",
+                "--ams",
+                "heuristic",
+                "--ams-rule",
+                "paper",
+            ]
+        )
+        == 0
+    )
     assert not np.any(load_log(out2)["trigger"][1:])  # δ̄ ≈ 0.1 never reaches 3
 
 
 @pytest.mark.parametrize("K", [0, 2])
-def test_simulate_ams_rule_capped_feeds_the_measurement_every_K_plus_1_steps(files, tmp_path,
-                                                                             K):
+def test_simulate_ams_rule_capped_feeds_the_measurement_every_K_plus_1_steps(files, tmp_path, K):
     """--ams-rule capped (the default) with a threshold that never fires: the measurement
     is fed exactly when a robot has been fed K predictions in a row; the rule is recorded."""
     import numpy as np
@@ -189,9 +255,27 @@ def test_simulate_ams_rule_capped_feeds_the_measurement_every_K_plus_1_steps(fil
     from segsets.sim import load_log
 
     out = tmp_path / "run"
-    assert run(["simulate", str(files["small"]), "--out", str(out), "--steps", "12",
-                 "--noise", "0.05", "--ams", "heuristic", "--heuristic-threshold", "1e4",
-                 "--max-predicted", str(K)]) == 0
+    assert (
+        run(
+            [
+                "simulate",
+                str(files["small"]),
+                "--out",
+                str(out),
+                "--steps",
+                "12",
+                "--noise",
+                "0.05",
+                "--ams",
+                "heuristic",
+                "--heuristic-threshold",
+                "1e4",
+                "--max-predicted",
+                str(K),
+            ]
+        )
+        == 0
+    )
     trig = load_log(out)["trigger"]
     want = np.array([k % (K + 1) == 0 for k in range(12)])
     assert (trig == want[:, None]).all()
@@ -202,8 +286,25 @@ def test_simulate_ams_rule_capped_feeds_the_measurement_every_K_plus_1_steps(fil
 def test_simulate_max_predicted_needs_the_capped_rule(files, tmp_path, capsys):
     """--max-predicted with --ams-rule paper: exit 2, one line, nothing written."""
     out = tmp_path / "run"
-    assert run(["simulate", str(files["small"]), "--out", str(out), "--steps", "6", "--ams",
-                 "heuristic", "--ams-rule", "paper", "--max-predicted", "3"]) == 2
+    assert (
+        run(
+            [
+                "simulate",
+                str(files["small"]),
+                "--out",
+                str(out),
+                "--steps",
+                "6",
+                "--ams",
+                "heuristic",
+                "--ams-rule",
+                "paper",
+                "--max-predicted",
+                "3",
+            ]
+        )
+        == 2
+    )
     _one_error_line(capsys, "--max-predicted")
     assert not out.exists()
 
@@ -238,12 +339,14 @@ def _bad_bounds(d: Path) -> dict[str, Path]:
 )
 def test_simulate_ams_errors_exit_2_and_write_nothing(files, tmp_path, capsys, extra, needle):
     """Missing/invalid bounds, options that do not fit the mode: exit 2, one line, no DIR."""
-    names = {"bounds": files["bounds"], "missing": tmp_path / "missing.json",
-             **_bad_bounds(files["dir"])}
+    names = {
+        "bounds": files["bounds"],
+        "missing": tmp_path / "missing.json",
+        **_bad_bounds(files["dir"]),
+    }
     extra = [x.format(**{k: str(v) for k, v in names.items()}) for x in extra]
     out = tmp_path / "run"
-    assert run(["simulate", str(files["small"]), "--out", str(out), "--steps", "6",
-                 *extra]) == 2
+    assert run(["simulate", str(files["small"]), "--out", str(out), "--steps", "6", *extra]) == 2
     _one_error_line(capsys, needle)
     assert not out.exists()
 
@@ -251,8 +354,23 @@ def test_simulate_ams_errors_exit_2_and_write_nothing(files, tmp_path, capsys, e
 def test_simulate_refuses_bounds_of_other_robots(files, tmp_path, capsys):
     """Bounds calibrated for 2 robots on a 1-robot scenario: exit 2, nothing written."""
     out = tmp_path / "run"
-    assert run(["simulate", str(files["solo"]), "--out", str(out), "--steps", "6", "--ams",
-                 "decentralised", "--bounds", str(files["bounds"])]) == 2
+    assert (
+        run(
+            [
+                "simulate",
+                str(files["solo"]),
+                "--out",
+                str(out),
+                "--steps",
+                "6",
+                "--ams",
+                "decentralised",
+                "--bounds",
+                str(files["bounds"]),
+            ]
+        )
+        == 2
+    )
     _one_error_line(capsys, "calibrated for 2 robot")
     assert not out.exists()
 
@@ -260,9 +378,25 @@ def test_simulate_refuses_bounds_of_other_robots(files, tmp_path, capsys):
 def test_simulate_notes_a_noise_mismatch(files, tmp_path, capsys):
     """Bounds calibrated at σ = 0.05 used with --noise 0.02: a note on stderr, the run goes on."""
     out = tmp_path / "run"
-    assert run(["simulate", str(files["small"]), "--out", str(out), "--steps", "6",
-                 "--noise", "0.02", "--ams", "centralised", "--bounds",
-                 str(files["bounds"])]) == 0
+    assert (
+        run(
+            [
+                "simulate",
+                str(files["small"]),
+                "--out",
+                str(out),
+                "--steps",
+                "6",
+                "--noise",
+                "0.02",
+                "--ams",
+                "centralised",
+                "--bounds",
+                str(files["bounds"]),
+            ]
+        )
+        == 0
+    )
     assert "calibrated with measurement noise σ = 0.05" in capsys.readouterr().err
 
 
@@ -272,12 +406,46 @@ def test_simulate_refuses_bounds_of_another_horizon(files, tmp_path, capsys):
     b = AMSBounds.from_json(files["bounds"])
     assert b.horizon == 8
     out = tmp_path / "run"
-    assert run(["simulate", str(files["small"]), "--out", str(out), "--steps", "6", "--ams",
-                 "decentralised", "--bounds", str(files["bounds"]), "--horizon", "9"]) == 2
+    assert (
+        run(
+            [
+                "simulate",
+                str(files["small"]),
+                "--out",
+                str(out),
+                "--steps",
+                "6",
+                "--ams",
+                "decentralised",
+                "--bounds",
+                str(files["bounds"]),
+                "--horizon",
+                "9",
+            ]
+        )
+        == 2
+    )
     _one_error_line(capsys, "calibrated at horizon N = 8", "this run uses N = 9")
     assert not out.exists()
-    assert run(["simulate", str(files["small"]), "--out", str(out), "--steps", "6", "--ams",
-                 "decentralised", "--bounds", str(files["bounds"]), "--horizon", "8"]) == 0
+    assert (
+        run(
+            [
+                "simulate",
+                str(files["small"]),
+                "--out",
+                str(out),
+                "--steps",
+                "6",
+                "--ams",
+                "decentralised",
+                "--bounds",
+                str(files["bounds"]),
+                "--horizon",
+                "8",
+            ]
+        )
+        == 0
+    )
 
 
 @pytest.mark.parametrize("threshold", ["chernoff", "exact"])
@@ -288,9 +456,29 @@ def test_simulate_threshold_choice_reaches_the_trigger(files, tmp_path, threshol
     from segsets.sim import load_log
 
     out = tmp_path / "run"
-    assert run(["simulate", str(files["small"]), "--out", str(out), "--steps", "8", "--noise",
-                 "0.05", "--ams", "decentralised", "--bounds", str(files["bounds"]),
-                 "--threshold", threshold, "--ams-rule", "paper"]) == 0
+    assert (
+        run(
+            [
+                "simulate",
+                str(files["small"]),
+                "--out",
+                str(out),
+                "--steps",
+                "8",
+                "--noise",
+                "0.05",
+                "--ams",
+                "decentralised",
+                "--bounds",
+                str(files["bounds"]),
+                "--threshold",
+                threshold,
+                "--ams-rule",
+                "paper",
+            ]
+        )
+        == 0
+    )
     b = AMSBounds.from_json(files["bounds"])
     alpha = b.thresholds(threshold)[0]
     log = load_log(out)
@@ -301,16 +489,48 @@ def test_simulate_threshold_choice_reaches_the_trigger(files, tmp_path, threshol
     assert json.loads((out / "metrics.json").read_text())["settings"]["ams_threshold"] == threshold
 
 
-def test_simulate_empirical_without_enough_windows_and_threshold_misuse(files, tmp_path,
-                                                                        capsys):
+def test_simulate_empirical_without_enough_windows_and_threshold_misuse(files, tmp_path, capsys):
     """--threshold empirical with bounds that have none, or --threshold with --ams hoeffding:
     exit 2, one line naming the problem."""
     out = tmp_path / "run"
-    assert run(["simulate", str(files["small"]), "--out", str(out), "--steps", "6", "--ams",
-                 "decentralised", "--bounds", str(files["bounds"]), "--threshold",
-                 "empirical"]) == 2
+    assert (
+        run(
+            [
+                "simulate",
+                str(files["small"]),
+                "--out",
+                str(out),
+                "--steps",
+                "6",
+                "--ams",
+                "decentralised",
+                "--bounds",
+                str(files["bounds"]),
+                "--threshold",
+                "empirical",
+            ]
+        )
+        == 2
+    )
     _one_error_line(capsys, "empirical", "needs at least 99 windows")
-    assert run(["simulate", str(files["small"]), "--out", str(out), "--steps", "6", "--ams",
-                 "hoeffding", "--bounds", str(files["bounds"]), "--threshold", "exact"]) == 2
+    assert (
+        run(
+            [
+                "simulate",
+                str(files["small"]),
+                "--out",
+                str(out),
+                "--steps",
+                "6",
+                "--ams",
+                "hoeffding",
+                "--bounds",
+                str(files["bounds"]),
+                "--threshold",
+                "exact",
+            ]
+        )
+        == 2
+    )
     _one_error_line(capsys, "--threshold")
     assert not out.exists()

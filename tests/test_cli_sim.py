@@ -20,7 +20,6 @@ ROOT = Path(__file__).resolve().parent.parent
 PAPER = str(ROOT / "scenarios" / "paper_simulation.toml")
 
 
-
 @pytest.fixture
 def small(tmp_path: Path) -> Path:
     p = tmp_path / "small.toml"
@@ -34,11 +33,25 @@ def _listing(d: Path) -> list[str]:
 
 def test_simulate_writes_everything(small, tmp_path, capsys):
     out = tmp_path / "runs" / "a"
-    rc = main(["simulate", str(small), "--out", str(out), "--steps", "14",
-               "--perturb", "robots=2;steps=5;size=0.3;seed=1"])
+    rc = main(
+        [
+            "simulate",
+            str(small),
+            "--out",
+            str(out),
+            "--steps",
+            "14",
+            "--perturb",
+            "robots=2;steps=5;size=0.3;seed=1",
+        ]
+    )
     assert rc == 0
-    assert sorted(p.name for p in out.iterdir()) == ["log.npz", "metrics.json", "summary.csv",
-                                                    "trajectory.png"]
+    assert sorted(p.name for p in out.iterdir()) == [
+        "log.npz",
+        "metrics.json",
+        "summary.csv",
+        "trajectory.png",
+    ]
     m = json.loads((out / "metrics.json").read_text())
     assert m["horizon"] == {"file": 8, "used": 8, "source": "file"} and m["changes"] == []
     assert m["steps"] == 14 and m["perturbations"][0]["robot"] == 2
@@ -50,7 +63,7 @@ def test_simulate_writes_everything(small, tmp_path, capsys):
     assert (out / "trajectory.png").read_bytes()[:4] == b"\x89PNG"
     text = capsys.readouterr().out
     assert "small: 14 steps" in text and "wrote" in text
-    assert not [p for p in tmp_path.rglob(".*tmp*")]          # no temporary left
+    assert not [p for p in tmp_path.rglob(".*tmp*")]  # no temporary left
 
 
 def test_paper_scenario_says_what_it_changed(tmp_path, capsys):
@@ -70,14 +83,15 @@ def test_paper_scenario_says_what_it_changed(tmp_path, capsys):
 
 def test_horizon_auto(small, tmp_path):
     out = tmp_path / "o"
-    assert main(["simulate", str(small), "--out", str(out), "--steps", "2",
-                 "--horizon", "auto"]) == 0
+    assert (
+        main(["simulate", str(small), "--out", str(out), "--steps", "2", "--horizon", "auto"]) == 0
+    )
     m = json.loads((out / "metrics.json").read_text())
     assert m["horizon"]["source"].startswith("auto") and m["horizon"]["used"] <= 8
 
 
 BAD = [
-    (["--horizon", "10", "--steps", "2"], "robot 1"),                 # infeasible, as given
+    (["--horizon", "10", "--steps", "2"], "robot 1"),  # infeasible, as given
     (["--perturb", "steps=3"], "missing key 'size'"),
     (["--perturb", "robots=9;steps=1;size=0.5"], "no robot with id"),
     (["--perturb", "paper", "--steps", "5"], "not before the end of the run"),
@@ -105,12 +119,13 @@ def test_bad_file_exit_2(tmp_path, capsys):
         assert rc == 2 and err.count("\n") == 1 and not (tmp_path / "o").exists()
 
 
-@pytest.mark.parametrize("extra", [["--noise", "-1"], ["--steps", "0"], ["--horizon", "x"],
-                                   ["--seed", "-2"], []])
+@pytest.mark.parametrize(
+    "extra", [["--noise", "-1"], ["--steps", "0"], ["--horizon", "x"], ["--seed", "-2"], []]
+)
 def test_bad_options_exit_2(small, tmp_path, capsys, extra):
     argv = ["simulate", str(small), *extra]
     if extra:
-        argv += ["--out", str(tmp_path / "o")]       # else: --out is missing
+        argv += ["--out", str(tmp_path / "o")]  # else: --out is missing
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert err.strip().splitlines()[-1].startswith("segsets: error:")
@@ -133,6 +148,7 @@ def test_existing_directory_needs_force(small, tmp_path, capsys):
 
 def test_interrupt_writes_nothing(small, tmp_path, monkeypatch, capsys):
     """An interrupt while writing: exit 130, no DIR, no temporary directory."""
+
     def boom(run, directory):
         (directory / "log.npz").write_bytes(b"partial")
         raise KeyboardInterrupt
@@ -147,8 +163,23 @@ def test_interrupt_writes_nothing(small, tmp_path, monkeypatch, capsys):
 def test_noise_and_seed_are_recorded_and_reproducible(small, tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
     for d in (a, b):
-        assert main(["simulate", str(small), "--out", str(d), "--steps", "5", "--noise",
-                     "0.01", "--seed", "3"]) == 0
+        assert (
+            main(
+                [
+                    "simulate",
+                    str(small),
+                    "--out",
+                    str(d),
+                    "--steps",
+                    "5",
+                    "--noise",
+                    "0.01",
+                    "--seed",
+                    "3",
+                ]
+            )
+            == 0
+        )
     assert np.array_equal(load_log(a)["measured"], load_log(b)["measured"])
     m = json.loads((a / "metrics.json").read_text())
     assert m["settings"]["noise"] == 0.01 and m["settings"]["seed"] == 3
@@ -169,11 +200,12 @@ def test_extension_points(small, tmp_path, monkeypatch):
     monkeypatch.setattr(cli_sim, "ARGUMENTS", [*cli_sim.ARGUMENTS, add])
     monkeypatch.setattr(cli_sim, "TRIGGERS", [make])
     out = tmp_path / "o"
-    assert main(["simulate", str(small), "--out", str(out), "--steps", "3",
-                 "--demo-threshold", "3"]) == 0
+    assert (
+        main(["simulate", str(small), "--out", str(out), "--steps", "3", "--demo-threshold", "3"])
+        == 0
+    )
     m = json.loads((out / "metrics.json").read_text())
-    assert m["settings"]["demo_threshold"] == 3.0 and m["settings"]["trigger"] == \
-        "HeuristicTrigger"
+    assert m["settings"]["demo_threshold"] == 3.0 and m["settings"]["trigger"] == "HeuristicTrigger"
 
 
 def test_avoidance_flag_and_safety_certificate(tmp_path, capsys):
@@ -181,16 +213,40 @@ def test_avoidance_flag_and_safety_certificate(tmp_path, capsys):
     with the minimum distances, and the summary line says so; the paper scheme is the file's
     default."""
     out = tmp_path / "safe"
-    assert main(["simulate", "scenarios/paper_simulation_positions.toml", "--out", str(out),
-                 "--avoidance", "safe", "--steps", "20"]) == 0
+    assert (
+        main(
+            [
+                "simulate",
+                "scenarios/paper_simulation_positions.toml",
+                "--out",
+                str(out),
+                "--avoidance",
+                "safe",
+                "--steps",
+                "20",
+            ]
+        )
+        == 0
+    )
     m = json.loads((out / "metrics.json").read_text())
     assert m["avoidance"] == "safe" and m["safety_certified"] is True
     assert m["min_pair_distance"] >= 0.4 and m["pair_violations"] == 0
     assert m["between_samples_lower_bound"] <= m["min_pair_distance"]
     assert "safety certified" in capsys.readouterr().out
     out2 = tmp_path / "paper"
-    assert main(["simulate", "scenarios/paper_simulation_positions.toml", "--out", str(out2),
-                 "--steps", "3"]) == 0
+    assert (
+        main(
+            [
+                "simulate",
+                "scenarios/paper_simulation_positions.toml",
+                "--out",
+                str(out2),
+                "--steps",
+                "3",
+            ]
+        )
+        == 0
+    )
     assert json.loads((out2 / "metrics.json").read_text())["avoidance"] == "paper"
 
 
@@ -198,8 +254,19 @@ def test_safe_refuses_the_printed_scenario(tmp_path, capsys):
     """The scenario as printed starts robots 2 and 4 on one point: "safe" refuses it, naming
     the pair (no scheme can keep it apart), and writes nothing."""
     out = tmp_path / "o"
-    assert main(["simulate", "scenarios/paper_simulation.toml", "--out", str(out),
-                 "--avoidance", "safe"]) == 2
+    assert (
+        main(
+            [
+                "simulate",
+                "scenarios/paper_simulation.toml",
+                "--out",
+                str(out),
+                "--avoidance",
+                "safe",
+            ]
+        )
+        == 2
+    )
     err = capsys.readouterr().err
     assert "robots 2 and 4 start 0 apart" in err and err.count("\n") == 1
     assert not out.exists()

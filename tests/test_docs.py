@@ -10,8 +10,15 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def _texts() -> list[Path]:
     keep = []
-    for pattern in ("segsets/**/*.py", "notebooks/*.py", "paper_figures/*.py", "*.md",
-                    "docs/*.md", "verification/*.py", "benchmarks/*.py"):
+    for pattern in (
+        "segsets/**/*.py",
+        "notebooks/*.py",
+        "paper_figures/*.py",
+        "*.md",
+        "docs/*.md",
+        "verification/*.py",
+        "benchmarks/*.py",
+    ):
         keep += ROOT.glob(pattern)
     return keep
 

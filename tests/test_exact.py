@@ -179,45 +179,71 @@ def _cross(n):
 CASES = {
     "interval": (*box([-1], [2]), [(-1,), (2,)]),
     "square": (*box([0, 0], [1, 2]), [(0, 0), (1, 0), (0, 2), (1, 2)]),
-    "triangle": (np.array([[-1.0, 0], [0, -1], [1, 1]]), np.array([0.0, 0, 1]),
-                 [(0, 0), (1, 0), (0, 1)]),
+    "triangle": (
+        np.array([[-1.0, 0], [0, -1], [1, 1]]),
+        np.array([0.0, 0, 1]),
+        [(0, 0), (1, 0), (0, 1)],
+    ),
     # non-dyadic vertex: the exact answer is 1/4, not the float nearest to it
-    "thirds": (np.array([[-1.0, 0], [0, -1], [1, 3], [3, 1]]), np.array([0.0, 0, 1, 1]),
-               [(0, 0), (F(1, 3), 0), (0, F(1, 3)), (F(1, 4), F(1, 4))]),
-    "square_redundant": (np.vstack([box([0, 0], [1, 1])[0], [[1, 1], [1, 0], [0.6, 0.8]]]),
-                         np.concatenate([box([0, 0], [1, 1])[1], [5, 3, 10]]),
-                         [(0, 0), (1, 0), (0, 1), (1, 1)]),
+    "thirds": (
+        np.array([[-1.0, 0], [0, -1], [1, 3], [3, 1]]),
+        np.array([0.0, 0, 1, 1]),
+        [(0, 0), (F(1, 3), 0), (0, F(1, 3)), (F(1, 4), F(1, 4))],
+    ),
+    "square_redundant": (
+        np.vstack([box([0, 0], [1, 1])[0], [[1, 1], [1, 0], [0.6, 0.8]]]),
+        np.concatenate([box([0, 0], [1, 1])[1], [5, 3, 10]]),
+        [(0, 0), (1, 0), (0, 1), (1, 1)],
+    ),
     # three rows through (1, 1): x <= 1, y <= 1, x + y <= 2
-    "square_degenerate": (np.vstack([box([0, 0], [1, 1])[0], [[1, 1]]]),
-                          np.concatenate([box([0, 0], [1, 1])[1], [2]]),
-                          [(0, 0), (1, 0), (0, 1), (1, 1)]),
+    "square_degenerate": (
+        np.vstack([box([0, 0], [1, 1])[0], [[1, 1]]]),
+        np.concatenate([box([0, 0], [1, 1])[1], [2]]),
+        [(0, 0), (1, 0), (0, 1), (1, 1)],
+    ),
     # the same halfspace three times, scaled
-    "square_repeated_rows": (np.vstack([box([0, 0], [1, 1])[0], [[2, 0], [0.5, 0]]]),
-                             np.concatenate([box([0, 0], [1, 1])[1], [2, 0.5]]),
-                             [(0, 0), (1, 0), (0, 1), (1, 1)]),
-    "pentagon_cut": (np.vstack([box([0, 0], [1, 1])[0], [[1, 1]]]),
-                     np.concatenate([box([0, 0], [1, 1])[1], [1.5]]),
-                     [(0, 0), (1, 0), (0, 1), (1, F(1, 2)), (F(1, 2), 1)]),
+    "square_repeated_rows": (
+        np.vstack([box([0, 0], [1, 1])[0], [[2, 0], [0.5, 0]]]),
+        np.concatenate([box([0, 0], [1, 1])[1], [2, 0.5]]),
+        [(0, 0), (1, 0), (0, 1), (1, 1)],
+    ),
+    "pentagon_cut": (
+        np.vstack([box([0, 0], [1, 1])[0], [[1, 1]]]),
+        np.concatenate([box([0, 0], [1, 1])[1], [1.5]]),
+        [(0, 0), (1, 0), (0, 1), (1, F(1, 2)), (F(1, 2), 1)],
+    ),
     "cube": (*_cube(3), list(itertools.product([-1, 1], repeat=3))),
-    "simplex3": (np.array([[-1.0, 0, 0], [0, -1, 0], [0, 0, -1], [1, 1, 1]]),
-                 np.array([0.0, 0, 0, 1]),
-                 [(0, 0, 0), (1, 0, 0), (0, 1, 0), (0, 0, 1)]),
+    "simplex3": (
+        np.array([[-1.0, 0, 0], [0, -1, 0], [0, 0, -1], [1, 1, 1]]),
+        np.array([0.0, 0, 0, 1]),
+        [(0, 0, 0), (1, 0, 0), (0, 1, 0), (0, 0, 1)],
+    ),
     # degenerate in 3-D: four facets at each vertex
-    "octahedron": (*_cross(3), [tuple(s * e for e in row) for row in np.eye(3, dtype=int)
-                                for s in (1, -1)]),
+    "octahedron": (
+        *_cross(3),
+        [tuple(s * e for e in row) for row in np.eye(3, dtype=int) for s in (1, -1)],
+    ),
     # degenerate apex: four facets meet at (0, 0, 1)
-    "pyramid": (np.array([[0.0, 0, -1], [1, 0, 1], [-1, 0, 1], [0, 1, 1], [0, -1, 1]]),
-                np.array([0.0, 1, 1, 1, 1]),
-                [(1, 1, 0), (1, -1, 0), (-1, 1, 0), (-1, -1, 0), (0, 0, 1)]),
+    "pyramid": (
+        np.array([[0.0, 0, -1], [1, 0, 1], [-1, 0, 1], [0, 1, 1], [0, -1, 1]]),
+        np.array([0.0, 1, 1, 1, 1]),
+        [(1, 1, 0), (1, -1, 0), (-1, 1, 0), (-1, -1, 0), (0, 0, 1)],
+    ),
     # cube with an extra tight row through the corner (1, 1, 1)
-    "cube_degenerate_corner": (np.vstack([_cube(3)[0], [[1, 1, 1]]]),
-                               np.concatenate([_cube(3)[1], [3]]),
-                               list(itertools.product([-1, 1], repeat=3))),
-    "box4": (*box([0, 0, 0, 0], [1, 2, 3, 4]),
-             list(itertools.product([0, 1], [0, 2], [0, 3], [0, 4]))),
+    "cube_degenerate_corner": (
+        np.vstack([_cube(3)[0], [[1, 1, 1]]]),
+        np.concatenate([_cube(3)[1], [3]]),
+        list(itertools.product([-1, 1], repeat=3)),
+    ),
+    "box4": (
+        *box([0, 0, 0, 0], [1, 2, 3, 4]),
+        list(itertools.product([0, 1], [0, 2], [0, 3], [0, 4])),
+    ),
     # degenerate in 4-D: eight facets at each of the eight vertices
-    "cross4": (*_cross(4), [tuple(s * e for e in row) for row in np.eye(4, dtype=int)
-                            for s in (1, -1)]),
+    "cross4": (
+        *_cross(4),
+        [tuple(s * e for e in row) for row in np.eye(4, dtype=int) for s in (1, -1)],
+    ),
 }
 
 
@@ -276,8 +302,9 @@ def test_exact_vertices_empty():
         with pytest.raises(ex.ExactEmptyError, match="empty"):
             ex.exact_vertices(A, b, hints)
     with pytest.raises(ex.ExactEmptyError, match="row 3"):
-        ex.exact_vertices(np.vstack([box([0], [1])[0], [[0.0], [0.0]]]),
-                          [1.0, 0.0, 0.0, -1.0], None)
+        ex.exact_vertices(
+            np.vstack([box([0], [1])[0], [[0.0], [0.0]]]), [1.0, 0.0, 0.0, -1.0], None
+        )
 
 
 def test_exact_vertices_unbounded():
@@ -327,10 +354,14 @@ def _circle_polygon(k, weights, r, c, phase):
     return A, b, P
 
 
-@given(k=st.integers(3, 12),
-       weights=st.lists(st.floats(1.0, 1.9), min_size=12, max_size=12),
-       r=st.floats(0.5, 10.0), c=st.tuples(st.floats(-5, 5), st.floats(-5, 5)),
-       phase=st.floats(0, 2 * np.pi), mask=st.lists(st.booleans(), min_size=12, max_size=12))
+@given(
+    k=st.integers(3, 12),
+    weights=st.lists(st.floats(1.0, 1.9), min_size=12, max_size=12),
+    r=st.floats(0.5, 10.0),
+    c=st.tuples(st.floats(-5, 5), st.floats(-5, 5)),
+    phase=st.floats(0, 2 * np.pi),
+    mask=st.lists(st.booleans(), min_size=12, max_size=12),
+)
 def test_polygons_agree_with_qhull(k, weights, r, c, phase, mask):
     """Random polygons (rows through consecutive points of a circle): the exact vertices
     match scipy's HalfspaceIntersection within 1e-9, from any subset of hints."""
@@ -358,7 +389,7 @@ def test_sphere_hulls_in_3d(seed, npts, keep):
     assert ex.points_in_halfspaces(A, b, Vx).ok
     # every exact vertex has n independent tight rows (it is a vertex, not just a point)
     for v in Vx[:5]:
-        tight = [i for i in range(len(b)) if ex.halfspace_slack(A[i:i + 1], b[i:i + 1], v) == 0]
+        tight = [i for i in range(len(b)) if ex.halfspace_slack(A[i : i + 1], b[i : i + 1], v) == 0]
         assert np.linalg.matrix_rank(A[tight]) == 3
 
 
@@ -395,8 +426,9 @@ def test_rollout_with_integers_is_integer_exact():
     assert ex.rollout(A, B, [1.0, 2.0], np.zeros((0, 1))) == [(1, 2)]
 
 
-@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 4), p=st.integers(1, 3),
-       N=st.integers(0, 8))
+@given(
+    seed=st.integers(0, 2**32 - 1), n=st.integers(1, 4), p=st.integers(1, 3), N=st.integers(0, 8)
+)
 def test_rollout_matches_float_rollout(seed, n, p, N):
     """The exact rollout agrees with the float recursion to rounding."""
     rng = np.random.default_rng(seed)
@@ -443,8 +475,11 @@ def _sym(seed, n, signs):
     return (Q + Q.T) / 2, lam
 
 
-@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 5),
-       signs=st.lists(st.sampled_from([-1.0, 1.0, 1.0]), min_size=5, max_size=5))
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n=st.integers(1, 5),
+    signs=st.lists(st.sampled_from([-1.0, 1.0, 1.0]), min_size=5, max_size=5),
+)
 def test_sylvester_agrees_with_eigenvalues(seed, n, signs):
     """Exact Sylvester's criterion agrees with numpy's eigenvalues (bounded away from 0)."""
     Q, lam = _sym(seed, n, signs)
@@ -452,8 +487,11 @@ def test_sylvester_agrees_with_eigenvalues(seed, n, signs):
     assert ex.is_positive_definite(Q) == bool(np.linalg.eigvalsh(Q).min() > 0)
 
 
-@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 5),
-       signs=st.lists(st.sampled_from([-1.0, 1.0, 1.0]), min_size=5, max_size=5))
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n=st.integers(1, 5),
+    signs=st.lists(st.sampled_from([-1.0, 1.0, 1.0]), min_size=5, max_size=5),
+)
 def test_lambda_min_lower_bound_is_certified_and_tight(seed, n, signs):
     """Q − qI is exactly positive definite, and q is within 1e-6 of λ_min."""
     Q, _ = _sym(seed, n, signs)
@@ -531,10 +569,13 @@ def test_reach_check_rolls_out_exactly():
 # --------------------------------------------------------------------- internals
 
 
-@given(rows=st.lists(st.lists(st.integers(-10**12, 10**12), min_size=4, max_size=4),
-                     min_size=4, max_size=4),
-       rhs=st.lists(st.integers(-10**12, 10**12), min_size=4, max_size=4),
-       n=st.integers(1, 4))
+@given(
+    rows=st.lists(
+        st.lists(st.integers(-(10**12), 10**12), min_size=4, max_size=4), min_size=4, max_size=4
+    ),
+    rhs=st.lists(st.integers(-(10**12), 10**12), min_size=4, max_size=4),
+    n=st.integers(1, 4),
+)
 def test_fraction_free_solve_and_det(rows, rhs, n):
     """Bareiss elimination: M x = rhs holds exactly by substitution, and det(M) = 0
     exactly when no solution is returned; det agrees with a Fraction elimination."""

@@ -88,19 +88,22 @@ def test_too_many_followers(tmp_path):
         load_formation(_write(tmp_path, text))
 
 
-@pytest.mark.parametrize("edit, match", [
-    (("h = 0.2", "h = nan"), "finite"),
-    (("h = 0.2", 'h = "x"'), "expected a number"),
-    (("lam = 0.65", "lam = 1.5"), r"\(0, 1\]"),
-    (("rho = 0.1", "rho = -1"), "positive"),
-    (("horizon = 10", "horizon = 0"), "positive integer"),
-    (("u_max = 2.5", "u_max = 2.5\nbogus = 1"), "unknown key"),
-    (("followers = [2, 3]", "followers = [2, 9]"), "not defined"),
-    (("position = [1.0, 1.0]", "position = [1.0, 1.0, 3.0]"), "shape"),
-    (("position = [1.0, 1.0]", "position = [100.0, 1.0]"), "outside the error set"),
-    (("R = 10\n[[robots]]\nid = 2", "R = 0\n[[robots]]\nid = 2"), "positive definite"),
-    (("[sets]", "[sets]\n[sets2]"), "unknown top-level"),
-])
+@pytest.mark.parametrize(
+    "edit, match",
+    [
+        (("h = 0.2", "h = nan"), "finite"),
+        (("h = 0.2", 'h = "x"'), "expected a number"),
+        (("lam = 0.65", "lam = 1.5"), r"\(0, 1\]"),
+        (("rho = 0.1", "rho = -1"), "positive"),
+        (("horizon = 10", "horizon = 0"), "positive integer"),
+        (("u_max = 2.5", "u_max = 2.5\nbogus = 1"), "unknown key"),
+        (("followers = [2, 3]", "followers = [2, 9]"), "not defined"),
+        (("position = [1.0, 1.0]", "position = [1.0, 1.0, 3.0]"), "shape"),
+        (("position = [1.0, 1.0]", "position = [100.0, 1.0]"), "outside the error set"),
+        (("R = 10\n[[robots]]\nid = 2", "R = 0\n[[robots]]\nid = 2"), "positive definite"),
+        (("[sets]", "[sets]\n[sets2]"), "unknown top-level"),
+    ],
+)
 def test_bad_files(tmp_path, edit, match):
     """Each malformed file raises FormationError whose one-line message names the key."""
     old, new = edit

@@ -46,7 +46,7 @@ def test_convergence_restarts_after_leaving():
     E = np.array([[2.0, 0.0], [0.5, 0.0], [0.0, 0.0], [1.5, 0.0], [0.9, 0.9], [0.0, 0.2]])
     assert convergence_step(E, box) == 4
     assert convergence_step(E[:4], box) is None
-    assert convergence_step(np.array([[1.0 + 5e-8, 0.0]]), box) == 0     # permissive tol
+    assert convergence_step(np.array([[1.0 + 5e-8, 0.0]]), box) == 0  # permissive tol
     assert convergence_step(np.array([[1.0 + 5e-8, 0.0]]), box, tol=0.0) is None
     with pytest.raises(DimensionError):
         convergence_step(np.zeros((3, 3)), box)
@@ -64,13 +64,20 @@ def test_rms_profile_closed_form():
         rms_profile(u, 0.0)
 
 
-positions = hnp.arrays(float, st.tuples(st.integers(1, 4), st.integers(2, 6), st.just(2)),
-                       elements=st.floats(-2.0, 2.0))
+positions = hnp.arrays(
+    float,
+    st.tuples(st.integers(1, 4), st.integers(2, 6), st.just(2)),
+    elements=st.floats(-2.0, 2.0),
+)
 
 
 def _brute(P: np.ndarray, r: float) -> int:
-    return sum(1 for k in range(P.shape[0]) for i, j in itertools.combinations(range(P.shape[1]), 2)
-               if math.dist(P[k, i], P[k, j]) < r)
+    return sum(
+        1
+        for k in range(P.shape[0])
+        for i, j in itertools.combinations(range(P.shape[1]), 2)
+        if math.dist(P[k, i], P[k, j]) < r
+    )
 
 
 @settings(max_examples=60, deadline=None)
@@ -84,13 +91,17 @@ def test_collision_instances_match_brute_force(P, r):
 @settings(max_examples=60, deadline=None)
 @given(positions)
 def test_min_pair_distance_matches_brute_force(P):
-    best = min((math.dist(P[k, i], P[k, j]), k)
-               for k in range(P.shape[0]) for i, j in itertools.combinations(range(P.shape[1]), 2))
+    best = min(
+        (math.dist(P[k, i], P[k, j]), k)
+        for k in range(P.shape[0])
+        for i, j in itertools.combinations(range(P.shape[1]), 2)
+    )
     got = min_pair_distance(P)
     assert got.distance == pytest.approx(best[0], abs=1e-12)
     i, j = got.pair
-    assert i < j and math.dist(P[got.step, i], P[got.step, j]) == pytest.approx(got.distance,
-                                                                               abs=1e-12)
+    assert i < j and math.dist(P[got.step, i], P[got.step, j]) == pytest.approx(
+        got.distance, abs=1e-12
+    )
 
 
 def test_predicted_instances_count_each_pair_once_per_step():
@@ -108,13 +119,20 @@ def test_predicted_instances_count_each_pair_once_per_step():
 
 @pytest.fixture(scope="module")
 def result():
-    fm = parse_formation({
-        "dynamics": {"h": 0.2}, "constraints": {"u_max": 2.5, "e_max": 20.0},
-        "sets": {"lam": 0.65, "rho": 0.1}, "mpc": {"horizon": 8},
-        "formation": {"r": 0.4, "r_min": 0.4},
-        "groups": [{"leader": 1, "goal": [0.0, 0.0], "followers": [2]}],
-        "robots": [{"id": 1, "position": [2.0, 1.0], "Q": 15.0, "R": 10.0},
-                   {"id": 2, "position": [3.0, 2.5], "Q": 25.0, "R": 10.0}]})
+    fm = parse_formation(
+        {
+            "dynamics": {"h": 0.2},
+            "constraints": {"u_max": 2.5, "e_max": 20.0},
+            "sets": {"lam": 0.65, "rho": 0.1},
+            "mpc": {"horizon": 8},
+            "formation": {"r": 0.4, "r_min": 0.4},
+            "groups": [{"leader": 1, "goal": [0.0, 0.0], "followers": [2]}],
+            "robots": [
+                {"id": 1, "position": [2.0, 1.0], "Q": 15.0, "R": 10.0},
+                {"id": 2, "position": [3.0, 2.5], "Q": 25.0, "R": 10.0},
+            ],
+        }
+    )
     return simulate(fm, steps=25, perturbations=[Perturbation(12, 2, (0.5, 0.0))])
 
 
@@ -124,7 +142,7 @@ def test_evaluate(result):
     lead, fol = m.robots
     assert (lead.role, fol.role) == ("leader", "follower")
     assert m.leaders_omega == lead.k_omega and m.followers_omega == fol.k_omega
-    assert fol.k_omega is not None and fol.k_omega > 12          # the relocation restarted it
+    assert fol.k_omega is not None and fol.k_omega > 12  # the relocation restarted it
     assert lead.k_theta1 <= lead.k_omega
     for r in m.robots:
         v, a = rms_profile(result.u[:, result.index(r.id)], result.h)
@@ -136,12 +154,17 @@ def test_evaluate(result):
 
 
 def test_single_robot_metrics_are_json_ready():
-    fm = parse_formation({
-        "dynamics": {"h": 0.2}, "constraints": {"u_max": 2.5, "e_max": 20.0},
-        "sets": {"lam": 0.65, "rho": 0.1}, "mpc": {"horizon": 8},
-        "formation": {"r": 0.4, "r_min": 0.4},
-        "groups": [{"leader": 1, "goal": [0.0, 0.0]}],
-        "robots": [{"id": 1, "position": [1.0, 0.0], "Q": 15.0, "R": 10.0}]})
+    fm = parse_formation(
+        {
+            "dynamics": {"h": 0.2},
+            "constraints": {"u_max": 2.5, "e_max": 20.0},
+            "sets": {"lam": 0.65, "rho": 0.1},
+            "mpc": {"horizon": 8},
+            "formation": {"r": 0.4, "r_min": 0.4},
+            "groups": [{"leader": 1, "goal": [0.0, 0.0]}],
+            "robots": [{"id": 1, "position": [1.0, 0.0], "Q": 15.0, "R": 10.0}],
+        }
+    )
     m = evaluate(simulate(fm, steps=1))
     d = json.loads(json.dumps(m.to_dict(), allow_nan=False))
     assert d["min_distance"]["distance"] is None and d["robots"][0]["a_rms"] is None

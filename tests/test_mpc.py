@@ -31,14 +31,15 @@ from segsets.mpc import (
 )
 
 H, U_MAX, E_MAX, N = 0.2, 2.5, 50.0, 10
-Q15, R10 = 15.0 * np.eye(2), 10.0 * np.eye(2)   # the paper's leader weights (Table II)
-FEAS = 1e-7   # constraint violation allowed by the interior-point tolerance
+Q15, R10 = 15.0 * np.eye(2), 10.0 * np.eye(2)  # the paper's leader weights (Table II)
+FEAS = 1e-7  # constraint violation allowed by the interior-point tolerance
 
 
 def integrator(u_max: float = U_MAX, e_max: float = E_MAX) -> SimpleNamespace:
     """The paper's error model: A = I, B = hI, U = box u_max, E = box e_max."""
-    return SimpleNamespace(A=np.eye(2), B=H * np.eye(2), U=Polytope.cube(2, u_max),
-                           E=Polytope.cube(2, e_max))
+    return SimpleNamespace(
+        A=np.eye(2), B=H * np.eye(2), U=Polytope.cube(2, u_max), E=Polytope.cube(2, e_max)
+    )
 
 
 def phi_closed_form(rho: float, lam: float = 0.65) -> Polytope:
@@ -49,16 +50,21 @@ def phi_closed_form(rho: float, lam: float = 0.65) -> Polytope:
 def double_integrator() -> SimpleNamespace:
     """A non-identity pair: position/velocity with one input (A upper-triangular, B 2×1)."""
     h = 0.5
-    return SimpleNamespace(A=np.array([[1.0, h], [0.0, 1.0]]), B=np.array([[h * h / 2], [h]]),
-                           U=Polytope.cube(1, 1.0), E=Polytope.cube(2, 20.0))
+    return SimpleNamespace(
+        A=np.array([[1.0, h], [0.0, 1.0]]),
+        B=np.array([[h * h / 2], [h]]),
+        U=Polytope.cube(1, 1.0),
+        E=Polytope.cube(2, 20.0),
+    )
 
 
 def rotation() -> SimpleNamespace:
     """A rotation-like, slightly unstable A with a single input."""
     t = 0.3
     A = 1.02 * np.array([[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]])
-    return SimpleNamespace(A=A, B=np.array([[0.0], [0.5]]), U=Polytope.cube(1, 1.0),
-                           E=Polytope.cube(2, 10.0))
+    return SimpleNamespace(
+        A=A, B=np.array([[0.0], [0.5]]), U=Polytope.cube(1, 1.0), E=Polytope.cube(2, 10.0)
+    )
 
 
 def rollout(A: np.ndarray, B: np.ndarray, e0: np.ndarray, U: np.ndarray) -> np.ndarray:
@@ -69,8 +75,7 @@ def rollout(A: np.ndarray, B: np.ndarray, e0: np.ndarray, U: np.ndarray) -> np.n
     return np.array(E)
 
 
-def backward_start(system, Omega: Polytope, steps: int, rng: np.random.Generator
-                   ) -> np.ndarray:
+def backward_start(system, Omega: Polytope, steps: int, rng: np.random.Generator) -> np.ndarray:
     """A start that reaches Ω in ``steps`` steps with inputs in U (A invertible)."""
     V = Omega.vertices
     w = rng.dirichlet(np.ones(len(V)))
@@ -83,8 +88,9 @@ def backward_start(system, Omega: Polytope, steps: int, rng: np.random.Generator
     return e
 
 
-def weighted_set_cost(sol: MPCSolution, Omega: Polytope, Phi: Polytope, q: float,
-                      r: float) -> float:
+def weighted_set_cost(
+    sol: MPCSolution, Omega: Polytope, Phi: Polytope, q: float, r: float
+) -> float:
     """Σ q·dist(e_j, Ω)² + r·dist(u_j, Φ)², by Polytope.project_point (independent of mpc)."""
     de = [e - Omega.project_point(e) for e in sol.E[1:]]
     du = [u - Phi.project_point(u) for u in sol.U]
@@ -96,8 +102,10 @@ def leaders() -> dict[str, FiniteTimeMPC]:
     """The paper's leader (ρ = 0.5, so Φ = U) under both readings, built once."""
     sys_ = integrator()
     Om = Polytope.cube(2, 0.5)
-    return {c: FiniteTimeMPC(sys_, Om, phi_closed_form(0.5), Q15, R10, N, cost=c)
-            for c in ("set", "literal")}
+    return {
+        c: FiniteTimeMPC(sys_, Om, phi_closed_form(0.5), Q15, R10, N, cost=c)
+        for c in ("set", "literal")
+    }
 
 
 @pytest.fixture(scope="module")
@@ -105,8 +113,12 @@ def small_phi() -> dict[str, FiniteTimeMPC]:
     """ρ = 0.1: Φ = box 0.825 ⊊ U, so the set cost keeps its input term and Vp."""
     sys_ = integrator()
     Om = Polytope.cube(2, 0.1)
-    return {c: FiniteTimeMPC(sys_, Om, phi_closed_form(0.1), 2.0 * np.eye(2),
-                             3.0 * np.eye(2), N, cost=c) for c in ("set", "literal")}
+    return {
+        c: FiniteTimeMPC(
+            sys_, Om, phi_closed_form(0.1), 2.0 * np.eye(2), 3.0 * np.eye(2), N, cost=c
+        )
+        for c in ("set", "literal")
+    }
 
 
 # --------------------------------------------------------------------- prediction (4)
@@ -123,8 +135,12 @@ def test_stacked_prediction_matches_rollout(seed):
     U = rng.normal(size=(Nh, m))
     Ups, Psi = stacked_prediction(A, B, Nh)
     assert Ups.shape == (Nh * n, n) and Psi.shape == (Nh * n, Nh * m)
-    np.testing.assert_allclose((Ups @ e0 + Psi @ U.ravel()).reshape(Nh, n),
-                               rollout(A, B, e0, U)[1:], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(
+        (Ups @ e0 + Psi @ U.ravel()).reshape(Nh, n),
+        rollout(A, B, e0, U)[1:],
+        rtol=1e-12,
+        atol=1e-12,
+    )
 
 
 def test_stacked_prediction_rejects_bad_arguments():
@@ -145,8 +161,16 @@ def test_stacked_prediction_rejects_bad_arguments():
 @pytest.mark.parametrize("slots", [0, 2])
 def test_problem_is_dpp_and_built_once(cost, slots):
     """The problem is DPP, built exactly once, and the fast path is active."""
-    m = FiniteTimeMPC(integrator(), Polytope.cube(2, 0.5), phi_closed_form(0.5), Q15, R10, 6,
-                      cost=cost, collision_slots=slots)
+    m = FiniteTimeMPC(
+        integrator(),
+        Polytope.cube(2, 0.5),
+        phi_closed_form(0.5),
+        Q15,
+        R10,
+        6,
+        cost=cost,
+        collision_slots=slots,
+    )
     assert m.problem.is_dpp()
     assert m.build_count == 1
     assert m.path == "fast", m.path_note
@@ -206,7 +230,8 @@ def test_literal_cost_equals_formula(fixture, request):
         np.testing.assert_allclose(sol.u_kd, ukd, atol=1e-15)
         E = rollout(m.A, m.B, e0, sol.U)
         V = sum((ekd - e) @ m.Q @ (ekd - e) for e in E[1:]) + sum(
-            (ukd - u) @ m.R @ (ukd - u) for u in sol.U)
+            (ukd - u) @ m.R @ (ukd - u) for u in sol.U
+        )
         assert sol.V == pytest.approx(V, rel=1e-9, abs=1e-9)
 
 
@@ -237,7 +262,7 @@ def test_set_cost_keeps_input_term_when_phi_smaller(small_phi):
     assert m.reductions["dropped_Vp"] is False
     sol = m.solve([1.3, 1.3])
     du = sum(np.sum((u - m.Phi.project_point(u)) ** 2) for u in sol.U)
-    assert du > 1e-3          # full-speed inputs (2.5 > 0.825) are worth it here
+    assert du > 1e-3  # full-speed inputs (2.5 > 0.825) are worth it here
     assert sol.V >= m.R[0, 0] * du - 1e-6
 
 
@@ -257,27 +282,35 @@ def test_literal_cost_not_zero_inside_theta1(leaders):
     single point Π_Ω(e0) and inputs to Π_Φ(u_prev) (here 0), which no plan meets."""
     sol = leaders["literal"].solve([0.8, 0.0])
     assert sol.V > 1.0
-    rest = leaders["literal"].solve([0.3, -0.2])      # e0 ∈ Ω, u_prev = None: stay put
+    rest = leaders["literal"].solve([0.3, -0.2])  # e0 ∈ Ω, u_prev = None: stay put
     assert rest.V <= 1e-9
     np.testing.assert_allclose(rest.U, 0.0, atol=1e-6)
 
 
 def test_singular_Q_is_accepted():
     """Q ⪰ 0 may be singular: a weight on the first coordinate only."""
-    m = FiniteTimeMPC(integrator(), Polytope.cube(2, 0.5), phi_closed_form(0.5),
-                      np.diag([1.0, 0.0]), np.eye(2), N, cost="set")
+    m = FiniteTimeMPC(
+        integrator(),
+        Polytope.cube(2, 0.5),
+        phi_closed_form(0.5),
+        np.diag([1.0, 0.0]),
+        np.eye(2),
+        N,
+        cost="set",
+    )
     sol = m.solve([3.0, 3.0])
     assert sol.ok and np.all(np.abs(sol.E[-1]) <= 0.5 + FEAS)
-    assert sol.V == pytest.approx(sum(max(abs(e[0]) - 0.5, 0.0) ** 2 for e in sol.E[1:]),
-                                  abs=1e-6)
+    assert sol.V == pytest.approx(sum(max(abs(e[0]) - 0.5, 0.0) ** 2 for e in sol.E[1:]), abs=1e-6)
 
 
 # ---------------------------------------------------------------- fast path vs cvxpy
 
 
-@given(e=st.tuples(st.floats(-0.98, 0.98), st.floats(-0.98, 0.98)),
-       up=st.tuples(st.floats(-1.0, 1.0), st.floats(-1.0, 1.0)),
-       cost=st.sampled_from(["set", "literal"]))
+@given(
+    e=st.tuples(st.floats(-0.98, 0.98), st.floats(-0.98, 0.98)),
+    up=st.tuples(st.floats(-1.0, 1.0), st.floats(-1.0, 1.0)),
+    cost=st.sampled_from(["set", "literal"]),
+)
 def test_fast_path_agrees_with_problem_solve(leaders, e, up, cost):
     """On random feasible starts (e0 ∈ Θ_10 = box 5.5 by construction) the fast path and
     problem.solve(CLARABEL) agree on status and applied input to 1e-6, and on V."""
@@ -318,14 +351,17 @@ def test_non_identity_system(make, cost):
         else:
             ekd, ukd = Om.project_point(e0), Phi.project_point(up)
             V = 4.0 * sum(np.sum((ekd - e) ** 2) for e in sol.E[1:]) + sum(
-                np.sum((ukd - u) ** 2) for u in sol.U)
+                np.sum((ukd - u) ** 2) for u in sol.U
+            )
             assert sol.V == pytest.approx(V, rel=1e-9, abs=1e-9)
 
 
 def test_fallback_when_fast_path_fails(monkeypatch):
     """If the fast path cannot be built the controller says why and uses problem.solve."""
+
     def broken(self, mpc):
         raise RuntimeError("simulated")
+
     monkeypatch.setattr(mpc_module._FastPath, "_build", broken)
     m = FiniteTimeMPC(integrator(), Polytope.cube(2, 0.5), phi_closed_form(0.5), Q15, R10, 5)
     assert m.path == "cvxpy" and "simulated" in m.path_note
@@ -336,6 +372,7 @@ def test_fallback_when_fast_path_fails(monkeypatch):
 def test_clarabel_statuses_are_all_mapped():
     """Every Clarabel SolverStatus has an explicit status."""
     import clarabel
+
     words = {s for s in dir(clarabel.SolverStatus) if not s.startswith("_")}
     assert words <= set(CLARABEL_STATUS)
 
@@ -348,19 +385,27 @@ def test_collision_slot_activates_and_is_satisfied(cost):
     """An active slot −e_x[3|k] <= −2.2 cuts the free plan (e_x[3] = 1.5 from e0 = (3, 0)),
     the new plan meets it (tight), both paths agree, and a solve without slots gives the
     free plan again."""
-    m = FiniteTimeMPC(integrator(), Polytope.cube(2, 0.5), phi_closed_form(0.5), Q15, R10, N,
-                      cost=cost, collision_slots=2)
+    m = FiniteTimeMPC(
+        integrator(),
+        Polytope.cube(2, 0.5),
+        phi_closed_form(0.5),
+        Q15,
+        R10,
+        N,
+        cost=cost,
+        collision_slots=2,
+    )
     e0 = np.array([3.0, 0.0])
     free = m.solve(e0)
     assert free.E[3, 0] < 2.2 - 0.1
     G = np.zeros((2, N, 2))
-    G[0, 2] = [-1.0, 0.0]           # row j = 2 acts on e[3|k]
-    c = np.array([-2.2, 1.0])       # slot 1 stays inactive (G = 0, c = 1)
+    G[0, 2] = [-1.0, 0.0]  # row j = 2 acts on e[3|k]
+    c = np.array([-2.2, 1.0])  # slot 1 stays inactive (G = 0, c = 1)
     cons = m.solve(e0, collision=(G, c))
     ref = m.solve(e0, collision=(G, c), path="cvxpy")
     assert cons.ok and ref.ok
     slack = c[0] - np.sum(G[0] * cons.E[1:])
-    assert -FEAS <= slack <= 1e-6                     # satisfied and active
+    assert -FEAS <= slack <= 1e-6  # satisfied and active
     assert np.abs(cons.u0 - ref.u0).max() <= 1e-6
     again = m.solve(e0)
     np.testing.assert_allclose(again.U, free.U, atol=1e-9)
@@ -369,27 +414,51 @@ def test_collision_slot_activates_and_is_satisfied(cost):
 def test_solve_keeps_no_state_between_calls():
     """A solve depends on its arguments only: interleaving solves with and without slots,
     at different starts, in any order, gives each call the answer it gets alone."""
-    m = FiniteTimeMPC(integrator(), Polytope.cube(2, 0.5), phi_closed_form(0.5), Q15, R10, N,
-                      collision_slots=1, cost="literal")
+    m = FiniteTimeMPC(
+        integrator(),
+        Polytope.cube(2, 0.5),
+        phi_closed_form(0.5),
+        Q15,
+        R10,
+        N,
+        collision_slots=1,
+        cost="literal",
+    )
     G = np.zeros((1, N, 2))
     G[0, 2] = [-1.0, 0.0]
-    calls = [([3.0, 0.0], None, None), ([3.0, 0.0], (G, [-2.2]), None),
-             ([2.0, -1.0], None, [1.0, 0.5]), ([3.0, 0.0], (G, [-2.2]), [0.5, 0.5])]
-    alone = [FiniteTimeMPC(integrator(), Polytope.cube(2, 0.5), phi_closed_form(0.5), Q15,
-                           R10, N, collision_slots=1, cost="literal").solve(
-                               e, collision=col, u_prev=up) for e, col, up in calls]
+    calls = [
+        ([3.0, 0.0], None, None),
+        ([3.0, 0.0], (G, [-2.2]), None),
+        ([2.0, -1.0], None, [1.0, 0.5]),
+        ([3.0, 0.0], (G, [-2.2]), [0.5, 0.5]),
+    ]
+    alone = [
+        FiniteTimeMPC(
+            integrator(),
+            Polytope.cube(2, 0.5),
+            phi_closed_form(0.5),
+            Q15,
+            R10,
+            N,
+            collision_slots=1,
+            cost="literal",
+        ).solve(e, collision=col, u_prev=up)
+        for e, col, up in calls
+    ]
     for order in ([0, 1, 2, 3], [3, 1, 0, 2, 1, 3, 0]):
         for i in order:
             e, col, up = calls[i]
-            np.testing.assert_allclose(m.solve(e, collision=col, u_prev=up).U, alone[i].U,
-                                       atol=1e-9)
+            np.testing.assert_allclose(
+                m.solve(e, collision=col, u_prev=up).U, alone[i].U, atol=1e-9
+            )
 
 
 def test_slots_do_not_rebuild():
     """Turning slots on and off changes parameter values only: same problem object, same
     solver object, build count 1."""
-    m = FiniteTimeMPC(integrator(), Polytope.cube(2, 0.5), phi_closed_form(0.5), Q15, R10, N,
-                      collision_slots=3)
+    m = FiniteTimeMPC(
+        integrator(), Polytope.cube(2, 0.5), phi_closed_form(0.5), Q15, R10, N, collision_slots=3
+    )
     prob, solver = m.problem, m._fast.solver
     G = np.zeros((3, N, 2))
     G[1, 4] = [0.0, 1.0]
@@ -402,8 +471,9 @@ def test_slots_do_not_rebuild():
 
 def test_collision_argument_rejects_bad_shapes():
     """G must be (S, N, n) and c (S,), finite; anything else is named."""
-    m = FiniteTimeMPC(integrator(), Polytope.cube(2, 0.5), phi_closed_form(0.5), Q15, R10, 4,
-                      collision_slots=1)
+    m = FiniteTimeMPC(
+        integrator(), Polytope.cube(2, 0.5), phi_closed_form(0.5), Q15, R10, 4, collision_slots=1
+    )
     with pytest.raises(DimensionError, match=r"G: expected shape \(1, 4, 2\)"):
         m.solve([1.0, 0.0], collision=(np.zeros((1, 3, 2)), [1.0]))
     with pytest.raises(DimensionError, match="c: expected length 1"):
@@ -437,8 +507,9 @@ def test_first_solve_returns_solution_when_feasible(leaders):
 
 def test_first_solve_blames_collision_slots():
     """Feasible horizon but contradictory slots: the message says the slots are the cause."""
-    m = FiniteTimeMPC(integrator(), Polytope.cube(2, 0.5), phi_closed_form(0.5), Q15, R10, N,
-                      collision_slots=1)
+    m = FiniteTimeMPC(
+        integrator(), Polytope.cube(2, 0.5), phi_closed_form(0.5), Q15, R10, N, collision_slots=1
+    )
     G = np.zeros((1, N, 2))
     G[0, N - 1] = [-1.0, 0.0]
     with pytest.raises(InfeasibleError, match="collision slots"):
@@ -452,7 +523,7 @@ def test_infeasible_mid_run_is_a_status(leaders, path):
     assert sol.status == "infeasible" and not sol.ok
     assert sol.U is None and sol.E is None and sol.u0 is None and np.isnan(sol.V)
     assert sol.solver_status in ("PrimalInfeasible", "infeasible")
-    assert leaders["set"].solve([1.0, 0.0], path=path).ok   # and the next solve is fine
+    assert leaders["set"].solve([1.0, 0.0], path=path).ok  # and the next solve is fine
 
 
 def test_min_horizon_unreachable():
@@ -464,32 +535,42 @@ def test_min_horizon_unreachable():
 # ------------------------------------------------------------------------ bad input
 
 
-@pytest.mark.parametrize("kwargs,match", [
-    ({"Q": np.eye(3)}, r"Q: expected shape \(2, 2\)"),
-    ({"Q": [[1.0, 0.5], [0.0, 1.0]]}, "Q: expected a symmetric"),
-    ({"Q": np.diag([1.0, -1.0])}, "Q: expected a positive semidefinite"),
-    ({"R": np.diag([1.0, 0.0])}, "R: expected a positive definite"),
-    ({"R": np.eye(1)}, r"R: expected shape \(2, 2\)"),
-    ({"R": [[1.0, np.nan], [np.nan, 1.0]]}, "R: expected finite"),
-    ({"N": 0}, "N: expected an integer horizon"),
-    ({"N": 2.5}, "N: expected an integer horizon"),
-    ({"N": True}, "N: expected an integer horizon"),
-    ({"cost": "paper"}, "cost: expected 'literal' or 'set'"),
-    ({"collision_slots": -1}, "collision_slots: expected an integer"),
-    ({"Omega": Polytope.cube(3, 0.5)}, r"Omega: expected a polytope in R\^2"),
-    ({"Phi": Polytope.cube(1, 0.5)}, r"Phi: expected a polytope in R\^2"),
-    ({"solver_tol": 0.0}, "solver_tol"),
-])
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        ({"Q": np.eye(3)}, r"Q: expected shape \(2, 2\)"),
+        ({"Q": [[1.0, 0.5], [0.0, 1.0]]}, "Q: expected a symmetric"),
+        ({"Q": np.diag([1.0, -1.0])}, "Q: expected a positive semidefinite"),
+        ({"R": np.diag([1.0, 0.0])}, "R: expected a positive definite"),
+        ({"R": np.eye(1)}, r"R: expected shape \(2, 2\)"),
+        ({"R": [[1.0, np.nan], [np.nan, 1.0]]}, "R: expected finite"),
+        ({"N": 0}, "N: expected an integer horizon"),
+        ({"N": 2.5}, "N: expected an integer horizon"),
+        ({"N": True}, "N: expected an integer horizon"),
+        ({"cost": "paper"}, "cost: expected 'literal' or 'set'"),
+        ({"collision_slots": -1}, "collision_slots: expected an integer"),
+        ({"Omega": Polytope.cube(3, 0.5)}, r"Omega: expected a polytope in R\^2"),
+        ({"Phi": Polytope.cube(1, 0.5)}, r"Phi: expected a polytope in R\^2"),
+        ({"solver_tol": 0.0}, "solver_tol"),
+    ],
+)
 def test_bad_arguments_are_refused(kwargs, match):
     """Every ill-formed argument raises DimensionError (a scalar out of range: ParameterError)
     naming it."""
-    args = {"system": integrator(), "Omega": Polytope.cube(2, 0.5), "Phi": Polytope.cube(2, 2.5),
-            "Q": np.eye(2), "R": np.eye(2), "N": 5}
+    args = {
+        "system": integrator(),
+        "Omega": Polytope.cube(2, 0.5),
+        "Phi": Polytope.cube(2, 2.5),
+        "Q": np.eye(2),
+        "R": np.eye(2),
+        "N": 5,
+    }
     args.update(kwargs)
     opts = {k: args.pop(k) for k in ("cost", "collision_slots", "solver_tol") if k in args}
     with pytest.raises((DimensionError, ParameterError), match=match):
-        FiniteTimeMPC(args["system"], args["Omega"], args["Phi"], args["Q"], args["R"],
-                      args["N"], **opts)
+        FiniteTimeMPC(
+            args["system"], args["Omega"], args["Phi"], args["Q"], args["R"], args["N"], **opts
+        )
 
 
 def test_empty_and_foreign_sets_are_refused():
@@ -498,8 +579,9 @@ def test_empty_and_foreign_sets_are_refused():
     with pytest.raises(EmptySetError, match="Omega"):
         FiniteTimeMPC(integrator(), empty, Polytope.cube(2, 2.5), np.eye(2), np.eye(2), 5)
     with pytest.raises(DimensionError, match="system"):
-        FiniteTimeMPC(object(), Polytope.cube(2, 0.5), Polytope.cube(2, 2.5), np.eye(2),
-                      np.eye(2), 5)
+        FiniteTimeMPC(
+            object(), Polytope.cube(2, 0.5), Polytope.cube(2, 2.5), np.eye(2), np.eye(2), 5
+        )
 
 
 def test_solve_rejects_bad_arguments(leaders):
@@ -529,8 +611,9 @@ def test_module_doctests():
 
 def test_problem_solve_is_the_reference():
     """problem.solve with Clarabel on the built problem gives the cvxpy-path solution."""
-    m = FiniteTimeMPC(integrator(), Polytope.cube(2, 0.5), phi_closed_form(0.5), Q15, R10, N,
-                      cost="literal")
+    m = FiniteTimeMPC(
+        integrator(), Polytope.cube(2, 0.5), phi_closed_form(0.5), Q15, R10, N, cost="literal"
+    )
     sol = m.solve([2.0, -1.0], u_prev=[1.0, 1.0], path="cvxpy")
     assert m.problem.status == cp.OPTIMAL
     np.testing.assert_allclose(sol.U.ravel(), m._x.value[m._slices["U"]])
@@ -554,12 +637,16 @@ def test_cost_of_matches_solution_and_refuses_missing_points(leaders, small_phi)
 def test_step_slots_agree_across_paths_and_keep_no_state():
     """Per-step slots (the safe scheme's rows): the fast path agrees with problem.solve,
     each row holds on the plan, and a solve without rows is the free plan again."""
-    m = FiniteTimeMPC(integrator(), Polytope.cube(2, 0.5), phi_closed_form(0.5), Q15, R10, N,
-                      step_slots=2)
+    m = FiniteTimeMPC(
+        integrator(), Polytope.cube(2, 0.5), phi_closed_form(0.5), Q15, R10, N, step_slots=2
+    )
     e0 = np.array([3.0, 0.0])
     free = m.solve(e0)
-    rows = (np.array([3, 3, 5]), np.array([[-1.0, 0.0], [0.0, -1.0], [-1.0, 0.0]]),
-            np.array([-2.2, 0.1, -1.5]))
+    rows = (
+        np.array([3, 3, 5]),
+        np.array([[-1.0, 0.0], [0.0, -1.0], [-1.0, 0.0]]),
+        np.array([-2.2, 0.1, -1.5]),
+    )
     a = m.solve(e0, step_rows=rows)
     b = m.solve(e0, step_rows=rows, path="cvxpy")
     assert a.ok and b.ok and np.abs(a.u0 - b.u0).max() <= 1e-6
@@ -571,16 +658,16 @@ def test_step_slots_agree_across_paths_and_keep_no_state():
 
 def test_step_slots_refuse_overfull_and_bad_rows():
     """More than K rows on one step, steps outside 1..N, or rows without per-step slots."""
-    m = FiniteTimeMPC(integrator(), Polytope.cube(2, 0.5), phi_closed_form(0.5), Q15, R10, 4,
-                      step_slots=1)
+    m = FiniteTimeMPC(
+        integrator(), Polytope.cube(2, 0.5), phi_closed_form(0.5), Q15, R10, 4, step_slots=1
+    )
     two = (np.array([2, 2]), np.ones((2, 2)), np.ones(2))
     assert not m.fits(two[0]) and m.fits([1, 2, 3, 4])
     with pytest.raises(DimensionError, match="more than K = 1 rows on one step"):
         m.solve([1.0, 0.0], step_rows=two)
     with pytest.raises(DimensionError, match="1 <= step <= N = 4"):
         m.solve([1.0, 0.0], step_rows=(np.array([5]), np.ones((1, 2)), np.ones(1)))
-    plain = FiniteTimeMPC(integrator(), Polytope.cube(2, 0.5), phi_closed_form(0.5), Q15, R10,
-                          4)
+    plain = FiniteTimeMPC(integrator(), Polytope.cube(2, 0.5), phi_closed_form(0.5), Q15, R10, 4)
     with pytest.raises(DimensionError, match="no per-step slots"):
         plain.solve([1.0, 0.0], step_rows=(np.array([1]), np.ones((1, 2)), np.ones(1)))
 
@@ -589,8 +676,9 @@ def test_relaxed_terminal_set():
     """terminal=E drops e[N] ∈ Ω: a start outside Θ_N is then feasible, and the plan still
     moves toward Ω (the cost)."""
     sys_ = integrator()
-    m = FiniteTimeMPC(sys_, Polytope.cube(2, 0.5), phi_closed_form(0.5), Q15, R10, 4,
-                      terminal=sys_.E)
+    m = FiniteTimeMPC(
+        sys_, Polytope.cube(2, 0.5), phi_closed_form(0.5), Q15, R10, 4, terminal=sys_.E
+    )
     strict = FiniteTimeMPC(sys_, Polytope.cube(2, 0.5), phi_closed_form(0.5), Q15, R10, 4)
     assert not strict.solve([9.0, 0.0]).ok
     sol = m.solve([9.0, 0.0])
@@ -610,8 +698,16 @@ def test_fast_path_probes_slot_rows_together(monkeypatch):
         return orig(mpc)
 
     monkeypatch.setattr(_FastPath, "_data", staticmethod(counting))
-    m = FiniteTimeMPC(integrator(), Polytope.cube(2, 0.5), phi_closed_form(0.5), Q15, R10, N,
-                      collision_slots=4, step_slots=2)
+    m = FiniteTimeMPC(
+        integrator(),
+        Polytope.cube(2, 0.5),
+        phi_closed_form(0.5),
+        Q15,
+        R10,
+        N,
+        collision_slots=4,
+        step_slots=2,
+    )
     per_parameter = 4 * (N * 2 + 2) + N * 2 * (2 + 2)
     assert m.path == "fast" and calls["n"] < per_parameter // 4
     G = np.zeros((4, N, 2))

@@ -57,10 +57,20 @@ def _execute(path: Path, kernel_spec_dir: Path) -> None:
     nb = jupytext.read(path)
     ksm = KernelSpecManager(kernel_dirs=[str(kernel_spec_dir)])
     km = AsyncKernelManager(kernel_name=KERNEL_NAME, kernel_spec_manager=ksm)
-    client = NotebookClient(nb, km=km, kernel_name=KERNEL_NAME, timeout=CELL_TIMEOUT,
-                            allow_errors=False, resources={"metadata": {"path": str(ROOT)}})
-    env = {**os.environ, "SEGSETS_FAST": "1", "MPLBACKEND": "Agg",
-           "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    client = NotebookClient(
+        nb,
+        km=km,
+        kernel_name=KERNEL_NAME,
+        timeout=CELL_TIMEOUT,
+        allow_errors=False,
+        resources={"metadata": {"path": str(ROOT)}},
+    )
+    env = {
+        **os.environ,
+        "SEGSETS_FAST": "1",
+        "MPLBACKEND": "Agg",
+        "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]),
+    }
     try:
         client.execute(env=env, cwd=str(ROOT))
     except (CellExecutionError, CellTimeoutError, DeadKernelError) as exc:
@@ -90,11 +100,14 @@ def test_failing_cell_is_reported(tmp_path: Path, kernel_spec_dir: Path) -> None
     failed, the message would not name the second cell's assertion.
     """
     script = tmp_path / "broken.py"
-    script.write_text("# %%\nimport os\nx = os.environ['SEGSETS_FAST']\n"
-                      f"assert os.getcwd() == {str(ROOT)!r}, os.getcwd()\n"
-                      "assert os.environ['MPLBACKEND'] == 'Agg'\n\n"
-                      "# %%\nassert x == '0', f'boom: SEGSETS_FAST={x}'\n\n"
-                      "# %%\nraise SystemExit('never reached')\n", encoding="utf-8")
+    script.write_text(
+        "# %%\nimport os\nx = os.environ['SEGSETS_FAST']\n"
+        f"assert os.getcwd() == {str(ROOT)!r}, os.getcwd()\n"
+        "assert os.environ['MPLBACKEND'] == 'Agg'\n\n"
+        "# %%\nassert x == '0', f'boom: SEGSETS_FAST={x}'\n\n"
+        "# %%\nraise SystemExit('never reached')\n",
+        encoding="utf-8",
+    )
     with pytest.raises(NotebookError) as info:
         _execute(script, kernel_spec_dir)
     msg = str(info.value)

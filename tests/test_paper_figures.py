@@ -49,7 +49,7 @@ def test_progress_is_reported_per_script_and_inside_the_long_ones(run):
         assert f"paper_figures: {name} ..." in lines
     for desc in ("table2", "table4", "fig3", "fig4", "calibrate paper_simulation"):
         assert any(re.match(rf"{desc}: \d+/\d+ runs", ln) for ln in lines), desc
-    assert not progress_enabled()          # main() restores the library default (quiet)
+    assert not progress_enabled()  # main() restores the library default (quiet)
 
 
 def _data_axes(fig):
@@ -70,8 +70,12 @@ def _legend_covers_no_data(fig, ax):
         xy = xy[np.all(np.isfinite(xy), axis=1)]
         if xy.size:
             pts = ax.transData.transform(xy)
-            inside = ((pts[:, 0] > box.x0) & (pts[:, 0] < box.x1) & (pts[:, 1] > box.y0)
-                      & (pts[:, 1] < box.y1))
+            inside = (
+                (pts[:, 0] > box.x0)
+                & (pts[:, 0] < box.x1)
+                & (pts[:, 1] > box.y0)
+                & (pts[:, 1] < box.y1)
+            )
             assert not inside.any(), (ax.get_title(), ln.get_label())
 
 
@@ -83,9 +87,13 @@ def _panels_apart(fig):
         assert ax.get_subplotspec() is not None, f"inset {ax.get_title()!r}"
     for a, b in itertools.combinations(axes, 2):
         assert not a.get_window_extent(r).overlaps(b.get_window_extent(r)), (
-            a.get_title(), b.get_title())
+            a.get_title(),
+            b.get_title(),
+        )
         assert not a.title.get_window_extent(r).overlaps(b.get_window_extent(r)), (
-            a.get_title(), b.get_title())
+            a.get_title(),
+            b.get_title(),
+        )
 
 
 def test_fig4_every_panel_labelled_no_insets_legend(out):
@@ -135,16 +143,27 @@ def test_fig2_units_and_markers_in_the_legend(out):
     assert any(t.startswith("start") for t in texts) and "end" in texts
     assert sum(t.startswith("landed after relocation at k = ") for t in texts) == 3
     ids = [t for t in main_ax.texts if (t.get_gid() or "").startswith("robot-id-")]
-    assert len(ids) == 5                       # once, not once per overlaid run
+    assert len(ids) == 5  # once, not once per overlaid run
     _panels_apart(fig)
 
 
 def test_every_output_exists(out):
     names = sorted(p.name for p in out.iterdir())
-    assert names == ["fig2_trajectories_errors.png", "fig2_trajectories_positions.png",
-                     "fig3_profiles.png", "fig4_triggers.png", "table2.csv", "table2.md",
-                     "table3.csv", "table3.md", "table4.csv", "table4.md", "table4_seeds.csv",
-                     "table_false_triggers.csv", "table_false_triggers.md"]
+    assert names == [
+        "fig2_trajectories_errors.png",
+        "fig2_trajectories_positions.png",
+        "fig3_profiles.png",
+        "fig4_triggers.png",
+        "table2.csv",
+        "table2.md",
+        "table3.csv",
+        "table3.md",
+        "table4.csv",
+        "table4.md",
+        "table4_seeds.csv",
+        "table_false_triggers.csv",
+        "table_false_triggers.md",
+    ]
     for p in out.glob("*.png"):
         assert p.read_bytes()[:4] == b"\x89PNG"
 
@@ -165,6 +184,12 @@ def test_table2_has_the_paper_ours_and_min_steps(out):
 def test_module_entry_point_help():
     """``python -m paper_figures`` is runnable as a module (registry listed in --only)."""
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    p = subprocess.run([sys.executable, "-m", "paper_figures", "--help"], cwd=ROOT, env=env,
-                       capture_output=True, text=True, timeout=60)
+    p = subprocess.run(
+        [sys.executable, "-m", "paper_figures", "--help"],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert p.returncode == 0 and "table2" in p.stdout and "fig2_trajectories" in p.stdout

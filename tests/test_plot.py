@@ -59,10 +59,11 @@ def test_every_robot_has_its_own_style_and_a_spelled_out_role(fig, paper_run):
     robot_lines = [ln for ln in ax.get_lines() if ln.get_label().startswith("robot ")]
     assert len(robot_lines) == paper_run.n_robots
     styles = {(ln.get_color(), ln.get_linestyle(), ln.get_marker()) for ln in robot_lines}
-    assert len(styles) == paper_run.n_robots          # robots 4 and 5 no longer share one
+    assert len(styles) == paper_run.n_robots  # robots 4 and 5 no longer share one
     for ln in robot_lines:
-        assert re.fullmatch(r"robot \d+: (leader, group \d+|follower of robot \d+)",
-                            ln.get_label()), ln.get_label()
+        assert re.fullmatch(
+            r"robot \d+: (leader, group \d+|follower of robot \d+)", ln.get_label()
+        ), ln.get_label()
 
 
 def test_legend_explains_markers_and_relocations(fig, paper_run):
@@ -75,14 +76,17 @@ def test_legend_explains_markers_and_relocations(fig, paper_run):
     assert steps == [8, 10, 12]
     for k in steps:
         assert f"landed after relocation at k = {k}" in texts
-    assert not any(re.search(r"\b[LF]\)", t) for t in texts)       # no unexplained L/F
+    assert not any(re.search(r"\b[LF]\)", t) for t in texts)  # no unexplained L/F
 
 
 def test_relocation_steps_have_distinct_markers_and_no_text_labels(fig):
     ax = _main_axis(fig)
     leg = ax.get_legend()
-    marks = {t.get_text(): h.get_marker() for t, h in zip(leg.get_texts(), leg.legend_handles)
-             if t.get_text().startswith("landed")}
+    marks = {
+        t.get_text(): h.get_marker()
+        for t, h in zip(leg.get_texts(), leg.legend_handles)
+        if t.get_text().startswith("landed")
+    }
     assert len(set(marks.values())) == len(marks) == 3
     assert not any(t.get_text().startswith("k=") for t in ax.texts)
 
@@ -90,7 +94,7 @@ def test_relocation_steps_have_distinct_markers_and_no_text_labels(fig):
 def test_every_axis_has_labels_with_a_unit(fig, ams_fig):
     for f in (fig, ams_fig):
         for ax in f.axes:
-            if ax.get_ylabel() == "robot id":              # the AMS raster: steps of h s
+            if ax.get_ylabel() == "robot id":  # the AMS raster: steps of h s
                 assert re.fullmatch(r"step k \(h = [\d.]+ s\)", ax.get_xlabel())
                 continue
             for lab in (ax.get_xlabel(), ax.get_ylabel()):
@@ -114,8 +118,9 @@ def ams_run():
     sets = formation_sets(fm)
     N = auto_horizon(fm, sets=sets).horizon
     perts = PAPER_PERTURBATION.draw([rb.id for rb in fm.robots])
-    return simulate(fm, horizon=N, sets=sets, perturbations=perts, steps=16,
-                    trigger=_EveryOtherStep())
+    return simulate(
+        fm, horizon=N, sets=sets, perturbations=perts, steps=16, trigger=_EveryOtherStep()
+    )
 
 
 @pytest.fixture(scope="module")
@@ -138,7 +143,7 @@ def test_ams_run_shows_its_triggers_apart_from_its_relocations(ams_fig, ams_run,
     assert len(reloc) == len(ams_run.perturbations)
     for ln in reloc:
         x, y = ln.get_xydata()[0]
-        assert all(abs(y - ty) > 0.2 for tx, ty in trig_xy if tx == x)   # not on a trigger
+        assert all(abs(y - ty) > 0.2 for tx, ty in trig_xy if tx == x)  # not on a trigger
     texts = [t.get_text() for t in ax.get_legend().get_texts()]
     assert any("AMS trigger" in t for t in texts) and any("relocation" in t for t in texts)
 
@@ -146,11 +151,14 @@ def test_ams_run_shows_its_triggers_apart_from_its_relocations(ams_fig, ams_run,
 def test_robot_id_labels_do_not_overlap(fig, paper_run):
     """Robots 2 and 4 start on (−5, −5): their labels must be side by side, not stacked."""
     P0 = np.asarray(paper_run.positions)[0]
-    assert np.allclose(P0[paper_run.index(2)], P0[paper_run.index(4)])   # the premise
+    assert np.allclose(P0[paper_run.index(2)], P0[paper_run.index(4)])  # the premise
     ax = _main_axis(fig)
     r = fig.canvas.get_renderer()
-    boxes = {t.get_gid(): t.get_window_extent(r) for t in ax.texts
-             if (t.get_gid() or "").startswith("robot-id-")}
+    boxes = {
+        t.get_gid(): t.get_window_extent(r)
+        for t in ax.texts
+        if (t.get_gid() or "").startswith("robot-id-")
+    }
     assert len(boxes) == paper_run.n_robots
     for (a, ba), (b, bb) in itertools.combinations(boxes.items(), 2):
         assert not ba.overlaps(bb), (a, b)

@@ -84,11 +84,17 @@ def same_vertex_set(V: np.ndarray, W: np.ndarray, tol: float = TOL) -> bool:
 #: three rows are tilted by 8.6e-7 from ``x <= 1``. Where they meet, a vertex's place
 #: along the edge moves by 1.3e-6 between enumerations while the set moves by ~1e-12.
 ILL_CONDITIONED_Q = (
-    [[0.9999999999992559, 8.626058926854295e-07, 8.626058926854295e-07],
-     [0.9999999999996281, 0.0, 8.626051485974663e-07],
-     [0.9999999999992559, 8.626051485971453e-07, 8.626051485971453e-07],
-     [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0],
-     [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]],
+    [
+        [0.9999999999992559, 8.626058926854295e-07, 8.626058926854295e-07],
+        [0.9999999999996281, 0.0, 8.626051485974663e-07],
+        [0.9999999999992559, 8.626051485971453e-07, 8.626051485971453e-07],
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.0, 0.0, 1.0],
+        [-1.0, 0.0, 0.0],
+        [0.0, -1.0, 0.0],
+        [0.0, 0.0, -1.0],
+    ],
     [1.0, 1.0, 1.0, 1.5, 1.5, 1.5, 1.5, 1.5, 1.5],
 )
 
@@ -108,7 +114,8 @@ def assert_consistent(P: Polytope, tol: float = TOL) -> None:
     rows = fresh(P)
     hull = Polytope.from_vertices(P.vertices) if len(P.vertices) else rows
     assert rows.equals(hull, tol=tol), (
-        f"rows give vertices\n{rows.vertices}\nbut the cache holds\n{P.vertices}")
+        f"rows give vertices\n{rows.vertices}\nbut the cache holds\n{P.vertices}"
+    )
     assert same_vertex_set(rows.vertices, P.vertices, tol)
 
 
@@ -283,8 +290,9 @@ class TestTriangle:
     def test_minkowski_with_box(self):
         """T ⊕ [-1/2, 1/2]² is [-1/2, 3/2]² less the corner above x + y = 2: area 4 − 1/2."""
         S = self.T + Polytope.cube(2, 0.5)
-        assert same_points(S.vertices, [[-0.5, -0.5], [1.5, -0.5], [1.5, 0.5], [0.5, 1.5],
-                                        [-0.5, 1.5]])
+        assert same_points(
+            S.vertices, [[-0.5, -0.5], [1.5, -0.5], [1.5, 0.5], [0.5, 1.5], [-0.5, 1.5]]
+        )
         assert S.volume() == pytest.approx(3.5)
         assert_consistent(S)
 
@@ -464,8 +472,9 @@ class TestFlat:
         assert (P + Polytope.cube(n, 1.0)).equals(Polytope.cube(n, 1.0, center=pt))
         assert (Polytope.cube(n, 1.0) + P).equals(Polytope.cube(n, 1.0, center=pt))
         assert P.distance(np.zeros(n)) == pytest.approx(np.linalg.norm(pt), rel=1e-7)
-        Q = Polytope.from_halfspaces(np.vstack([np.eye(n), -np.eye(n)]),
-                                     np.concatenate([pt, np.negative(pt)]))
+        Q = Polytope.from_halfspaces(
+            np.vstack([np.eye(n), -np.eye(n)]), np.concatenate([pt, np.negative(pt)])
+        )
         assert same_points(Q.vertices, [pt])
         assert Q.equals(P)
         assert_consistent(P)
@@ -519,52 +528,80 @@ def test_hull_of_many_points_does_not_build_a_k_by_k_matrix():
     assert np.all(P.contains(pts, tol=1e-9))
 
 
-_TIGHT_LP_STALLS_A = np.array([
-    [-1.0, -0.0, 0.0, -0.0],
-    [0.4999999999999999, 0.4999999999999999, 0.4999999999999999, 0.5000000000000003],
-    [-1.0, 0.0, -9.52582057678342e-09, 0.0],
-    [0.0, -0.0, 0.0, -1.0],
-    [0.43643578120549054, 0.43643578120549054, 0.4364357812054898, -0.6546536692409662],
-    [-0.8479983003745803, -0.5299989458119923, -8.077879602007833e-09, 6.276448751599674e-16],
-    [0.0, -4.267213619494706e-09, -4.267213619494706e-09, -1.0],
-    [-0.0, 0.0, -4.267213693509575e-09, -1.0],
-    [0.4850712510797343, 0.48507125107973437, -2.853360284827431e-09, -0.7276068737662411],
-    [0.5240974274638108, 0.32756088908195574, -3.0829260259694782e-09, -0.7861461381127902],
-    [0.6467616681809111, 0.4042260371916849, -5.421384399935034e-09, 0.6467616681809085],
-    [0.5773502691896256, 0.5773502691896256, -4.839553608304361e-09, 0.5773502691896262],
-    [-1.8475208142801356e-10, 0.5773502691896256, 0.5773502691896256, 0.5773502691896262],
-    [-2.2627421977144593e-10, 0.7071067811865475, -7.071067333495583e-10, 0.7071067811865477],
-    [-3.1999999750180524e-10, -1.1999999706692824e-09, -1.00000000636315e-09, 1.0],
-    [5.458563122638896e-16, 3.337104669690566e-16, -1.0, -1.2610739003980753e-15],
-    [-0.0, 0.7071067811865476, 0.7071067811865476, 0.0],
-    [-0.0, 1.0, -0.0, 0.0],
-    [0.543075387480829, 0.3394221126232685, 0.5430753874808288, 0.5430753874808288],
-    [-2.262741682132046e-10, -8.485281134128813e-10, 0.7071067811865472, 0.7071067811865478],
-    [-0.8479983003745803, -0.5299989458119921, -0.0, 0.0],
-    [-0.3544373867492863, 0.5398685453806746, 0.5398685453806746, 0.539868545380675],
-    [-0.3592106034017569, 0.5388159062251674, 0.5388159062251674, 0.5388159062251681],
-    [-0.42640143198440056, 0.6396021493091044, -1.3325044848369492e-09, 0.6396021493091051],
-    [-0.4210723659961343, 0.641364975109499, -1.315851169696533e-09, 0.6413649751094997],
-    [-0.524097424708363, -0.3275608920805313, -1.6378043932249278e-09, 0.786146138700349],
-    [-0.5191270380030824, -0.3244544003741984, -1.622272000138263e-09, 0.7907189516458839],
-    [-0.40720712723403374, -0.2545044557937934, 0.6202458534770346, 0.6202458534770351],
-    [-0.4120209613073341, -0.2575131021046493, 0.6180314432485696, 0.6180314432485704],
-    [0.46420708379891723, 0.2901294246436933, 0.4642070837989167, -0.6963106229677457],
-    [-0.0, -4.267213619494706e-09, -0.0, -1.0],
-    [3.450490902120774e-17, -1.0, 1.5968933251060316e-24, 2.971976253335692e-16],
-    [-0.0, 0.0, 1.0, 0.0],
-])
-_TIGHT_LP_STALLS_B = np.array([
-    0.20000001444498072, 1.9989503817004692, 0.200000002537705, 0.5500000064008206,
-    1.744826941004978, -0.492899020038105, 0.5499999957327866, 0.5500000010668035,
-    1.3329276555208374, 1.194497041969384, 1.474067336219527, 1.586501239406468,
-    1.5011107006147144, 0.9545941546018392, 0.09999999850000008, 0.25000000000000144,
-    1.8384776310850237, 1.35, 1.9165949126219162, 0.9545941544250621,
-    -0.49289900994075503, 1.178030142574132, 1.1764147301818704, 0.5969620062439145,
-    0.5977960833810964, -0.6583973920828072, -0.6569624713765636, 0.2599810474361412,
-    0.2549379712252369, 1.6382567787820046, 0.5500000010668036, 0.2500000000000001,
-    1.35,
-])
+_TIGHT_LP_STALLS_A = np.array(
+    [
+        [-1.0, -0.0, 0.0, -0.0],
+        [0.4999999999999999, 0.4999999999999999, 0.4999999999999999, 0.5000000000000003],
+        [-1.0, 0.0, -9.52582057678342e-09, 0.0],
+        [0.0, -0.0, 0.0, -1.0],
+        [0.43643578120549054, 0.43643578120549054, 0.4364357812054898, -0.6546536692409662],
+        [-0.8479983003745803, -0.5299989458119923, -8.077879602007833e-09, 6.276448751599674e-16],
+        [0.0, -4.267213619494706e-09, -4.267213619494706e-09, -1.0],
+        [-0.0, 0.0, -4.267213693509575e-09, -1.0],
+        [0.4850712510797343, 0.48507125107973437, -2.853360284827431e-09, -0.7276068737662411],
+        [0.5240974274638108, 0.32756088908195574, -3.0829260259694782e-09, -0.7861461381127902],
+        [0.6467616681809111, 0.4042260371916849, -5.421384399935034e-09, 0.6467616681809085],
+        [0.5773502691896256, 0.5773502691896256, -4.839553608304361e-09, 0.5773502691896262],
+        [-1.8475208142801356e-10, 0.5773502691896256, 0.5773502691896256, 0.5773502691896262],
+        [-2.2627421977144593e-10, 0.7071067811865475, -7.071067333495583e-10, 0.7071067811865477],
+        [-3.1999999750180524e-10, -1.1999999706692824e-09, -1.00000000636315e-09, 1.0],
+        [5.458563122638896e-16, 3.337104669690566e-16, -1.0, -1.2610739003980753e-15],
+        [-0.0, 0.7071067811865476, 0.7071067811865476, 0.0],
+        [-0.0, 1.0, -0.0, 0.0],
+        [0.543075387480829, 0.3394221126232685, 0.5430753874808288, 0.5430753874808288],
+        [-2.262741682132046e-10, -8.485281134128813e-10, 0.7071067811865472, 0.7071067811865478],
+        [-0.8479983003745803, -0.5299989458119921, -0.0, 0.0],
+        [-0.3544373867492863, 0.5398685453806746, 0.5398685453806746, 0.539868545380675],
+        [-0.3592106034017569, 0.5388159062251674, 0.5388159062251674, 0.5388159062251681],
+        [-0.42640143198440056, 0.6396021493091044, -1.3325044848369492e-09, 0.6396021493091051],
+        [-0.4210723659961343, 0.641364975109499, -1.315851169696533e-09, 0.6413649751094997],
+        [-0.524097424708363, -0.3275608920805313, -1.6378043932249278e-09, 0.786146138700349],
+        [-0.5191270380030824, -0.3244544003741984, -1.622272000138263e-09, 0.7907189516458839],
+        [-0.40720712723403374, -0.2545044557937934, 0.6202458534770346, 0.6202458534770351],
+        [-0.4120209613073341, -0.2575131021046493, 0.6180314432485696, 0.6180314432485704],
+        [0.46420708379891723, 0.2901294246436933, 0.4642070837989167, -0.6963106229677457],
+        [-0.0, -4.267213619494706e-09, -0.0, -1.0],
+        [3.450490902120774e-17, -1.0, 1.5968933251060316e-24, 2.971976253335692e-16],
+        [-0.0, 0.0, 1.0, 0.0],
+    ]
+)
+_TIGHT_LP_STALLS_B = np.array(
+    [
+        0.20000001444498072,
+        1.9989503817004692,
+        0.200000002537705,
+        0.5500000064008206,
+        1.744826941004978,
+        -0.492899020038105,
+        0.5499999957327866,
+        0.5500000010668035,
+        1.3329276555208374,
+        1.194497041969384,
+        1.474067336219527,
+        1.586501239406468,
+        1.5011107006147144,
+        0.9545941546018392,
+        0.09999999850000008,
+        0.25000000000000144,
+        1.8384776310850237,
+        1.35,
+        1.9165949126219162,
+        0.9545941544250621,
+        -0.49289900994075503,
+        1.178030142574132,
+        1.1764147301818704,
+        0.5969620062439145,
+        0.5977960833810964,
+        -0.6583973920828072,
+        -0.6569624713765636,
+        0.2599810474361412,
+        0.2549379712252369,
+        1.6382567787820046,
+        0.5500000010668036,
+        0.2500000000000001,
+        1.35,
+    ]
+)
 
 
 def test_chebyshev_ball_when_the_tight_lp_stalls():
@@ -602,13 +639,17 @@ class TestEmpty:
         assert self.E.project([0]).is_empty
         assert self.E.minimal().is_empty
 
-    @pytest.mark.parametrize("call", [
-        lambda E: E.chebyshev_ball(),
-        lambda E: E.interior_point(),
-        lambda E: E.bounding_box(),
-        lambda E: E.project_point([0, 0]),
-        lambda E: Polytope.cube(2, 1.0) - E,
-    ], ids=["chebyshev", "interior_point", "bounding_box", "project_point", "pontryagin"])
+    @pytest.mark.parametrize(
+        "call",
+        [
+            lambda E: E.chebyshev_ball(),
+            lambda E: E.interior_point(),
+            lambda E: E.bounding_box(),
+            lambda E: E.project_point([0, 0]),
+            lambda E: Polytope.cube(2, 1.0) - E,
+        ],
+        ids=["chebyshev", "interior_point", "bounding_box", "project_point", "pontryagin"],
+    )
     def test_needs_non_empty(self, call):
         """Operations that need a point raise EmptySetError naming the set."""
         with pytest.raises(EmptySetError, match="empty"):
@@ -627,32 +668,39 @@ B2 = Polytope.cube(2, 1.0)
 H2 = Polytope.cube(2, 0.5)
 
 
-@pytest.mark.parametrize(("expr", "expected"), [
-    (lambda: B2 + H2, Polytope.cube(2, 1.5)),
-    (lambda: minkowski_sum(B2, H2), Polytope.cube(2, 1.5)),
-    (lambda: B2 - H2, Polytope.cube(2, 0.5)),
-    (lambda: pontryagin_difference(B2, H2), Polytope.cube(2, 0.5)),
-    (lambda: B2 + np.array([1.0, 2.0]), Polytope.box([0, 1], [2, 3])),
-    (lambda: np.array([1.0, 2.0]) + B2, Polytope.box([0, 1], [2, 3])),
-    (lambda: [1.0, 2.0] + B2, Polytope.box([0, 1], [2, 3])),  # noqa: RUF005
-    (lambda: B2 - [1.0, 2.0], Polytope.box([-2, -3], [0, -1])),
-    (lambda: np.diag([2.0, 3.0]) @ B2, Polytope.box([-2, -3], [2, 3])),
-    (lambda: image(np.diag([2.0, 3.0]), B2), Polytope.box([-2, -3], [2, 3])),
-    (lambda: np.array([[1.0, 1.0]]) @ B2, Polytope.box([-2], [2])),
-    (lambda: B2.preimage(np.diag([2.0, 4.0])), Polytope.box([-0.5, -0.25], [0.5, 0.25])),
-    (lambda: 3 * B2, Polytope.cube(2, 3.0)),
-    (lambda: B2 * 3, Polytope.cube(2, 3.0)),
-    (lambda: np.float64(0.5) * B2, Polytope.cube(2, 0.5)),
-    (lambda: -Polytope.box([0, 0], [1, 2]), Polytope.box([-1, -2], [0, 0])),
-    (lambda: 0 * B2, Polytope.from_vertices([[0.0, 0.0]])),
-    (lambda: B2 & Polytope.box([0, 0], [5, 5]), Polytope.box([0, 0], [1, 1])),
-    (lambda: intersection(B2, Polytope.box([0, 0], [5, 5])), Polytope.box([0, 0], [1, 1])),
-    (lambda: B2.translate([1, 1]), Polytope.box([0, 0], [2, 2])),
-    (lambda: B2.scale(2.0, about=[1, 1]), Polytope.box([-3, -3], [1, 1])),
-    (lambda: B2.product(Polytope.box([5], [6])), Polytope.box([-1, -1, 5], [1, 1, 6])),
-    (lambda: cartesian_product(Polytope.box([5], [6]), B2), Polytope.box([5, -1, -1], [6, 1, 1])),
-    (lambda: Polytope.box([0, 1, 2], [1, 2, 3]).project([2, 0]), Polytope.box([2, 0], [3, 1])),
-], ids=lambda x: "")
+@pytest.mark.parametrize(
+    ("expr", "expected"),
+    [
+        (lambda: B2 + H2, Polytope.cube(2, 1.5)),
+        (lambda: minkowski_sum(B2, H2), Polytope.cube(2, 1.5)),
+        (lambda: B2 - H2, Polytope.cube(2, 0.5)),
+        (lambda: pontryagin_difference(B2, H2), Polytope.cube(2, 0.5)),
+        (lambda: B2 + np.array([1.0, 2.0]), Polytope.box([0, 1], [2, 3])),
+        (lambda: np.array([1.0, 2.0]) + B2, Polytope.box([0, 1], [2, 3])),
+        (lambda: [1.0, 2.0] + B2, Polytope.box([0, 1], [2, 3])),  # noqa: RUF005
+        (lambda: B2 - [1.0, 2.0], Polytope.box([-2, -3], [0, -1])),
+        (lambda: np.diag([2.0, 3.0]) @ B2, Polytope.box([-2, -3], [2, 3])),
+        (lambda: image(np.diag([2.0, 3.0]), B2), Polytope.box([-2, -3], [2, 3])),
+        (lambda: np.array([[1.0, 1.0]]) @ B2, Polytope.box([-2], [2])),
+        (lambda: B2.preimage(np.diag([2.0, 4.0])), Polytope.box([-0.5, -0.25], [0.5, 0.25])),
+        (lambda: 3 * B2, Polytope.cube(2, 3.0)),
+        (lambda: B2 * 3, Polytope.cube(2, 3.0)),
+        (lambda: np.float64(0.5) * B2, Polytope.cube(2, 0.5)),
+        (lambda: -Polytope.box([0, 0], [1, 2]), Polytope.box([-1, -2], [0, 0])),
+        (lambda: 0 * B2, Polytope.from_vertices([[0.0, 0.0]])),
+        (lambda: B2 & Polytope.box([0, 0], [5, 5]), Polytope.box([0, 0], [1, 1])),
+        (lambda: intersection(B2, Polytope.box([0, 0], [5, 5])), Polytope.box([0, 0], [1, 1])),
+        (lambda: B2.translate([1, 1]), Polytope.box([0, 0], [2, 2])),
+        (lambda: B2.scale(2.0, about=[1, 1]), Polytope.box([-3, -3], [1, 1])),
+        (lambda: B2.product(Polytope.box([5], [6])), Polytope.box([-1, -1, 5], [1, 1, 6])),
+        (
+            lambda: cartesian_product(Polytope.box([5], [6]), B2),
+            Polytope.box([5, -1, -1], [6, 1, 1]),
+        ),
+        (lambda: Polytope.box([0, 1, 2], [1, 2, 3]).project([2, 0]), Polytope.box([2, 0], [3, 1])),
+    ],
+    ids=lambda x: "",
+)
 def test_operator_closed_forms(expr, expected):
     """Each operator and named function against a closed form; the rows agree with vertices."""
     R = expr()
@@ -674,35 +722,42 @@ def test_predicates_as_operators():
     assert not (B2 + Polytope.cube(2, 1e-6)).equals(B2)
 
 
-@pytest.mark.parametrize(("expr", "hint"), [
-    (lambda: B2 | H2, "union"),
-    (lambda: 3 | B2, "union"),
-    (lambda: B2 < H2, "<="),
-    (lambda: B2 > H2, ">="),
-    (lambda: bool(B2), "is_empty"),
-    (lambda: B2 if B2 else None, "is_empty"),
-    (lambda: not B2, "is_empty"),
-], ids=["or", "ror", "lt", "gt", "bool", "if", "not"])
+@pytest.mark.parametrize(
+    ("expr", "hint"),
+    [
+        (lambda: B2 | H2, "union"),
+        (lambda: 3 | B2, "union"),
+        (lambda: B2 < H2, "<="),
+        (lambda: B2 > H2, ">="),
+        (lambda: bool(B2), "is_empty"),
+        (lambda: B2 if B2 else None, "is_empty"),
+        (lambda: not B2, "is_empty"),
+    ],
+    ids=["or", "ror", "lt", "gt", "bool", "if", "not"],
+)
 def test_refused_operators(expr, hint):
     """|, <, > and truthiness raise TypeError with a hint of what to use instead."""
     with pytest.raises(TypeError, match=hint):
         expr()
 
 
-@pytest.mark.parametrize("expr", [
-    lambda: B2 & 3,
-    lambda: B2 + "a",
-    lambda: B2 + [1, 2, 3],  # noqa: RUF005
-    lambda: B2 * B2,
-    lambda: B2 * "x",
-    lambda: [1, 2] - B2,
-    lambda: B2 <= 3,
-    lambda: B2 >= 3,
-    lambda: B2 + Polytope.cube(3, 1.0),
-    lambda: B2 - Polytope.cube(3, 1.0),
-    lambda: B2 & Polytope.cube(3, 1.0),
-    lambda: B2 <= Polytope.cube(3, 1.0),
-])
+@pytest.mark.parametrize(
+    "expr",
+    [
+        lambda: B2 & 3,
+        lambda: B2 + "a",
+        lambda: B2 + [1, 2, 3],  # noqa: RUF005
+        lambda: B2 * B2,
+        lambda: B2 * "x",
+        lambda: [1, 2] - B2,
+        lambda: B2 <= 3,
+        lambda: B2 >= 3,
+        lambda: B2 + Polytope.cube(3, 1.0),
+        lambda: B2 - Polytope.cube(3, 1.0),
+        lambda: B2 & Polytope.cube(3, 1.0),
+        lambda: B2 <= Polytope.cube(3, 1.0),
+    ],
+)
 def test_foreign_operands(expr):
     """Foreign operand types give TypeError; dimension mismatches give DimensionError."""
     with pytest.raises((TypeError, DimensionError)):
@@ -800,12 +855,16 @@ def test_repr_never_computes():
     assert repr(P) == "Polytope(dim=3, halfspaces=6, vertices=8)"
 
 
-@pytest.mark.parametrize("P", [
-    Polytope.box([0, 0], [1, 2]),
-    Polytope.from_halfspaces([[1, 0], [0, 1], [-1, -1]], [1, 1, 1]),
-    Polytope.from_vertices([[0, 0, 0], [1, 0, 0], [0, 0, 1]]),
-    Polytope.cube(2, 1.0) & Polytope.cube(2, 1.0, center=[5, 5]),
-], ids=["box", "hrep", "flat3d", "empty"])
+@pytest.mark.parametrize(
+    "P",
+    [
+        Polytope.box([0, 0], [1, 2]),
+        Polytope.from_halfspaces([[1, 0], [0, 1], [-1, -1]], [1, 1, 1]),
+        Polytope.from_vertices([[0, 0, 0], [1, 0, 0], [0, 0, 1]]),
+        Polytope.cube(2, 1.0) & Polytope.cube(2, 1.0, center=[5, 5]),
+    ],
+    ids=["box", "hrep", "flat3d", "empty"],
+)
 def test_pickle_round_trip(P):
     """pickle gives back an equal value with the same hash and the same set."""
     Q = pickle.loads(pickle.dumps(P))
@@ -833,47 +892,96 @@ def test_caches_never_change_an_answer():
 # ============================================================================ bad input
 
 
-@pytest.mark.parametrize(("call", "exc", "match"), [
-    (lambda: Polytope.from_halfspaces([[1, np.nan], [0, 1]], [1, 1]), DimensionError,
-     r"A: expected finite numbers"),
-    (lambda: Polytope.from_halfspaces([[1, 0], [0, 1]], [1, np.inf]), DimensionError,
-     r"b: expected finite numbers"),
-    (lambda: Polytope.from_halfspaces([[1, 0], [0, 1]], [1, 1, 1]), DimensionError,
-     r"b: expected length 2, got length 3"),
-    (lambda: Polytope.from_halfspaces([1, 0], [1]), DimensionError,
-     r"A: expected a 2-D matrix, got an array of shape \(2,\)"),
-    (lambda: Polytope.from_halfspaces([["a", 0]], [1]), DimensionError,
-     r"A: expected a matrix of numbers"),
-    (lambda: Polytope.from_halfspaces(np.zeros((4, 0)), np.zeros(4)), DimensionError,
-     r"A: expected at least one column"),
-    (lambda: Polytope.from_halfspaces([[1, 0], [-1, 0]], [1, 1]), UnboundedSetError,
-     r"A, b: expected a bounded polytope, got an unbounded set in R\^2 described by 2"),
-    (lambda: Polytope.from_halfspaces(np.zeros((0, 3)), np.zeros(0)), UnboundedSetError,
-     r"R\^3 described by 0 half-spaces"),
-    (lambda: Polytope.from_vertices([[0, np.nan]]), DimensionError, r"V: expected finite"),
-    (lambda: Polytope.from_vertices(np.zeros((0, 2))), EmptySetError,
-     r"V: expected at least one point, got shape \(0, 2\)"),
-    (lambda: Polytope.from_vertices([1, 2, 3]), DimensionError, r"V: expected a 2-D matrix"),
-    (lambda: Polytope.box([0, 0], [1]), DimensionError, r"upper: expected length 2, got length 1"),
-    (lambda: Polytope.box([0, 2], [1, 1]), EmptySetError, r"upper: expected upper >= lower"),
-    (lambda: Polytope.box([0, np.nan], [1, 1]), DimensionError, r"lower: expected finite"),
-    (lambda: Polytope.cube(0, 1.0), DimensionError, r"n: expected a positive integer, got 0"),
-    (lambda: Polytope.cube(2.5, 1.0), DimensionError, r"n: expected a positive integer"),
-    (lambda: Polytope.cube(2, -1.0), ParameterError, r"radius: expected a number in \[0.0"),
-    (lambda: Polytope.cube(2, 1.0, center=[0, 0, 0]), DimensionError, r"center: expected length"),
-    (lambda: B2.translate([1, np.nan]), DimensionError, r"v: expected finite"),
-    (lambda: B2.scale(np.inf), DimensionError, r"a: expected a finite number"),
-    (lambda: B2.scale(2.0, about=[1]), DimensionError, r"about: expected length 2"),
-    (lambda: B2.contains([np.nan, 0]), DimensionError, r"x: expected finite"),
-    (lambda: B2.project_point([np.nan, 0]), DimensionError, r"x: expected finite"),
-    (lambda: B2.project_point([0, 0, 0]), DimensionError, r"x: expected length 2, got length 3"),
-    (lambda: B2.preimage(np.ones((3, 2))), DimensionError,
-     r"M: expected shape \(2, '\*'\), got \(3, 2\)"),
-    (lambda: B2.preimage(np.array([[1.0], [1.0]])), None, None),
-    (lambda: B2.preimage(np.array([[1.0, 1.0], [1.0, 1.0]])), UnboundedSetError,
-     r"expected a bounded polytope"),
-    (lambda: np.array([[1.0, np.inf], [0, 1]]) @ B2, DimensionError, r"M: expected finite"),
-], ids=lambda x: "")
+@pytest.mark.parametrize(
+    ("call", "exc", "match"),
+    [
+        (
+            lambda: Polytope.from_halfspaces([[1, np.nan], [0, 1]], [1, 1]),
+            DimensionError,
+            r"A: expected finite numbers",
+        ),
+        (
+            lambda: Polytope.from_halfspaces([[1, 0], [0, 1]], [1, np.inf]),
+            DimensionError,
+            r"b: expected finite numbers",
+        ),
+        (
+            lambda: Polytope.from_halfspaces([[1, 0], [0, 1]], [1, 1, 1]),
+            DimensionError,
+            r"b: expected length 2, got length 3",
+        ),
+        (
+            lambda: Polytope.from_halfspaces([1, 0], [1]),
+            DimensionError,
+            r"A: expected a 2-D matrix, got an array of shape \(2,\)",
+        ),
+        (
+            lambda: Polytope.from_halfspaces([["a", 0]], [1]),
+            DimensionError,
+            r"A: expected a matrix of numbers",
+        ),
+        (
+            lambda: Polytope.from_halfspaces(np.zeros((4, 0)), np.zeros(4)),
+            DimensionError,
+            r"A: expected at least one column",
+        ),
+        (
+            lambda: Polytope.from_halfspaces([[1, 0], [-1, 0]], [1, 1]),
+            UnboundedSetError,
+            r"A, b: expected a bounded polytope, got an unbounded set in R\^2 described by 2",
+        ),
+        (
+            lambda: Polytope.from_halfspaces(np.zeros((0, 3)), np.zeros(0)),
+            UnboundedSetError,
+            r"R\^3 described by 0 half-spaces",
+        ),
+        (lambda: Polytope.from_vertices([[0, np.nan]]), DimensionError, r"V: expected finite"),
+        (
+            lambda: Polytope.from_vertices(np.zeros((0, 2))),
+            EmptySetError,
+            r"V: expected at least one point, got shape \(0, 2\)",
+        ),
+        (lambda: Polytope.from_vertices([1, 2, 3]), DimensionError, r"V: expected a 2-D matrix"),
+        (
+            lambda: Polytope.box([0, 0], [1]),
+            DimensionError,
+            r"upper: expected length 2, got length 1",
+        ),
+        (lambda: Polytope.box([0, 2], [1, 1]), EmptySetError, r"upper: expected upper >= lower"),
+        (lambda: Polytope.box([0, np.nan], [1, 1]), DimensionError, r"lower: expected finite"),
+        (lambda: Polytope.cube(0, 1.0), DimensionError, r"n: expected a positive integer, got 0"),
+        (lambda: Polytope.cube(2.5, 1.0), DimensionError, r"n: expected a positive integer"),
+        (lambda: Polytope.cube(2, -1.0), ParameterError, r"radius: expected a number in \[0.0"),
+        (
+            lambda: Polytope.cube(2, 1.0, center=[0, 0, 0]),
+            DimensionError,
+            r"center: expected length",
+        ),
+        (lambda: B2.translate([1, np.nan]), DimensionError, r"v: expected finite"),
+        (lambda: B2.scale(np.inf), DimensionError, r"a: expected a finite number"),
+        (lambda: B2.scale(2.0, about=[1]), DimensionError, r"about: expected length 2"),
+        (lambda: B2.contains([np.nan, 0]), DimensionError, r"x: expected finite"),
+        (lambda: B2.project_point([np.nan, 0]), DimensionError, r"x: expected finite"),
+        (
+            lambda: B2.project_point([0, 0, 0]),
+            DimensionError,
+            r"x: expected length 2, got length 3",
+        ),
+        (
+            lambda: B2.preimage(np.ones((3, 2))),
+            DimensionError,
+            r"M: expected shape \(2, '\*'\), got \(3, 2\)",
+        ),
+        (lambda: B2.preimage(np.array([[1.0], [1.0]])), None, None),
+        (
+            lambda: B2.preimage(np.array([[1.0, 1.0], [1.0, 1.0]])),
+            UnboundedSetError,
+            r"expected a bounded polytope",
+        ),
+        (lambda: np.array([[1.0, np.inf], [0, 1]]) @ B2, DimensionError, r"M: expected finite"),
+    ],
+    ids=lambda x: "",
+)
 def test_bad_input(call, exc, match):
     """Bad input raises the documented error whose message names the argument."""
     if exc is None:
@@ -896,6 +1004,7 @@ def test_errors_are_value_errors():
 def test_project_point_matches_cvxpy(n, seed):
     """project_point agrees with a cvxpy QP (cvxpy is used only here, in the test)."""
     import cvxpy as cp  # a dependency of segsets: the test must not skip silently
+
     rng = np.random.default_rng(seed)
     P = Polytope.from_vertices(rng.uniform(-1, 1, size=(12, n)))
     for x in rng.uniform(-3, 3, size=(4, n)):
@@ -930,23 +1039,42 @@ def test_support_additive(PQ, D):
 #: Found with 400 examples: (P ⊖ Q) ⊕ Q in 4-D is 1353 points on which qhull's default
 #: options stop with a topology error ("wide merge due to dupridge"); the retry succeeds.
 DUPRIDGE_P = [[-0.9424966226641933, 0.0, 0.8671875, 0.0], [0.0, -0.451171875, -0.0625, 0.0]] + [
-    [x, y, z, w] for x in (-1.2872834748648576, 0.7126965251351425)
+    [x, y, z, w]
+    for x in (-1.2872834748648576, 0.7126965251351425)
     for y in (9.99999999995449e-06, 1.99999)
-    for z in (-1.4925622271475398, 0.5074177728524603) for w in (-0.99999, 0.99999)]
+    for z in (-1.4925622271475398, 0.5074177728524603)
+    for w in (-0.99999, 0.99999)
+]
 DUPRIDGE_Q = (
-    np.vstack([[[0.0, 0.5871680223233905, 0.5723782462501691, 0.5723782462501691],
+    np.vstack(
+        [
+            [
+                [0.0, 0.5871680223233905, 0.5723782462501691, 0.5723782462501691],
                 [0.5773502691896257, 0.0, 0.5773502691896257, 0.5773502691896257],
                 [0.5, 0.5, 0.5, 0.5],
-                [-6.942863823122118e-10, 0.5089039297037415, 0.5089039297037415,
-                 -0.6942863823122116]], np.eye(4), -np.eye(4)]),
+                [
+                    -6.942863823122118e-10,
+                    0.5089039297037415,
+                    0.5089039297037415,
+                    -0.6942863823122116,
+                ],
+            ],
+            np.eye(4),
+            -np.eye(4),
+        ]
+    ),
     np.array([0.10000000000000002, 0.1, 0.1, 0.58984375, *[1.5] * 8]),
 )
 
 
 #: With the cube of side 2 × 0.6366…, M P ⊕ 0.1·simplex is 80 points in 4-D that stop
 #: qhull's defaults the same way (found at 400 examples with test_image_then_minkowski).
-DUPRIDGE_M = [[-1.187500000001, 0.0, 0.0, 1e-12], [0.0, -0.859375, -0.34375, 0.015625],
-              [-0.34375, -0.34375, -1.1875, 0.0], [-0.625, 0.75, -0.5, -2.375]]
+DUPRIDGE_M = [
+    [-1.187500000001, 0.0, 0.0, 1e-12],
+    [0.0, -0.859375, -0.34375, 0.015625],
+    [-0.34375, -0.34375, -1.1875, 0.0],
+    [-0.625, 0.75, -0.5, -2.375],
+]
 
 
 def _dupridge_case(case):
@@ -1021,8 +1149,9 @@ def test_retry_refuses_a_hull_that_leaves_points_out(monkeypatch):
 
 
 @given(pairs(), st.floats(0.1, 0.6))
-@example((Polytope.from_vertices(DUPRIDGE_P), Polytope.from_halfspaces(*DUPRIDGE_Q)),
-         0.3311889677805333)
+@example(
+    (Polytope.from_vertices(DUPRIDGE_P), Polytope.from_halfspaces(*DUPRIDGE_Q)), 0.3311889677805333
+)
 def test_pontryagin_then_minkowski_inside(PQ, s):
     """(P ⊖ Q) ⊕ Q ⊆ P, with Q shrunk so that the difference is often non-empty."""
     P, Q = PQ
@@ -1033,8 +1162,10 @@ def test_pontryagin_then_minkowski_inside(PQ, s):
 
 @given(pairs(), st.floats(0.1, 0.6))
 @example(  # shrunk: the edge-merging 2-D sum joined two edges that were not parallel
-    (Polytope.from_vertices([[-0.5, 0.5], [-0.5, -0.5], [0, -1], [0.5, -0.5], [0.5, 0.5]]),
-     Polytope.from_vertices([[-0.5, 0.5], [-0.5, -0.5], [0, -1], [0.5, -0.5], [0.5, 0.5]])),
+    (
+        Polytope.from_vertices([[-0.5, 0.5], [-0.5, -0.5], [0, -1], [0.5, -0.5], [0.5, 0.5]]),
+        Polytope.from_vertices([[-0.5, 0.5], [-0.5, -0.5], [0, -1], [0.5, -0.5], [0.5, 0.5]]),
+    ),
     0.5,
 )
 def test_minkowski_then_pontryagin_contains(PQ, s):
@@ -1101,9 +1232,13 @@ def test_image_inverse(PM):
 
 @given(polytope_and_matrix())
 @example(  # rows equal but for one ulp of b: their dual points were two hull vertices
-    (Polytope.from_halfspaces([[1, 0], [1, 0], [1, 0], [0, 1], [-1, 0], [0, -1]],
-                              [0.10937499999999999, 0.109375, 1.5, 1.5, 1.5, 1.5]),
-     np.array([[-3.5, -1.0], [-1.0, -3.5]])),
+    (
+        Polytope.from_halfspaces(
+            [[1, 0], [1, 0], [1, 0], [0, 1], [-1, 0], [0, -1]],
+            [0.10937499999999999, 0.109375, 1.5, 1.5, 1.5, 1.5],
+        ),
+        np.array([[-3.5, -1.0], [-1.0, -3.5]]),
+    ),
 )
 def test_preimage_is_image_of_inverse(PM):
     """P.preimage(M) = M⁻¹ P."""
@@ -1118,7 +1253,9 @@ def test_preimage_is_image_of_inverse(PM):
 )
 @example(  # found with 400 examples: the sum's 80 points stop qhull's defaults (dupridge)
     #         and the old retry ("Qbb") returned rows that missed points by 2.7
-    (Polytope.cube(4, 0.6366132932923638), np.array(DUPRIDGE_M)), 0)
+    (Polytope.cube(4, 0.6366132932923638), np.array(DUPRIDGE_M)),
+    0,
+)
 def test_image_then_minkowski(PM, k):
     """(M P) ⊕ Q computed by the operator matches the hull of vertex sums (any det sign)."""
     P, M = PM
@@ -1138,38 +1275,88 @@ def product_factors(draw):
 
 @given(product_factors())
 @example(  # found with 400 examples: the same in 3-D, hull vertices 1e-12 apart
-    (Polytope.from_vertices([[1e-12, 0.0, 0.0], [0.0, 0.0, 0.0], [0.5, 0.5, 1.5],
-                             [0.5, 1.5, 0.5], [0.5, 1.5, 1.5], [1.5, 0.5, 0.5],
-                             [1.5, 0.5, 1.5], [1.5, 1.5, 0.5], [1.5, 1.5, 1.5]]),
-     Polytope.box([-1.0], [1.0])),
+    (
+        Polytope.from_vertices(
+            [
+                [1e-12, 0.0, 0.0],
+                [0.0, 0.0, 0.0],
+                [0.5, 0.5, 1.5],
+                [0.5, 1.5, 0.5],
+                [0.5, 1.5, 1.5],
+                [1.5, 0.5, 0.5],
+                [1.5, 0.5, 1.5],
+                [1.5, 1.5, 0.5],
+                [1.5, 1.5, 1.5],
+            ]
+        ),
+        Polytope.box([-1.0], [1.0]),
+    ),
 )
 @example(  # found with 400 examples: hull vertices 1e-10 apart, one in 3-D and two in 2-D
-    (Polytope.from_vertices([[1e-10, 0.0], [1.5, 0.5], [1.5, 1.5], [0.5, 1.5], [0.0, 0.0]]),
-     Polytope.box([-1.0], [1.0])),
+    (
+        Polytope.from_vertices([[1e-10, 0.0], [1.5, 0.5], [1.5, 1.5], [0.5, 1.5], [0.0, 0.0]]),
+        Polytope.box([-1.0], [1.0]),
+    ),
 )
 @example(  # GEOS kept (−2.2e-308, 0) between (0, 2) and (0, −1): collinear, not a vertex
-    (Polytope.from_vertices([[2.0, 0.0], [2.0, 2.0], [0.0, 2.0], [-2.2250738585072014e-308, 0.0],
-                             [0.0, -1.0]]), Polytope.box([-1.0], [1.0])),
+    (
+        Polytope.from_vertices(
+            [[2.0, 0.0], [2.0, 2.0], [0.0, 2.0], [-2.2250738585072014e-308, 0.0], [0.0, -1.0]]
+        ),
+        Polytope.box([-1.0], [1.0]),
+    ),
 )
 @example(  # with that subnormal GEOS returned a ring that is not convex (qhull is asked)
-    (Polytope.from_vertices([[-0.75, -1.25], [0.28321407076881255, 0.28321407076881255],
-                             [-0.75, -0.75], [-2.2250738585072014e-308, 0.0], [-1.25, -0.75],
-                             [-1.25, -1.25]]), Polytope.box([-1.0], [1.0])),
+    (
+        Polytope.from_vertices(
+            [
+                [-0.75, -1.25],
+                [0.28321407076881255, 0.28321407076881255],
+                [-0.75, -0.75],
+                [-2.2250738585072014e-308, 0.0],
+                [-1.25, -0.75],
+                [-1.25, -1.25],
+            ]
+        ),
+        Polytope.box([-1.0], [1.0]),
+    ),
 )
 @example(  # found with 400 examples: three rows tilted 1e-10 apart through one vertex; in
     #         2-D it came out twice, 1.3e-6 apart (GEOS kept the rounding-collinear dual point)
-    (Polytope.from_halfspaces([[1.0, 0.0], [1.0, 2e-10], [1.0, 9.999999999e-11], [1.0, 0.0],
-                               [0.0, 1.0], [-1.0, -0.0], [-0.0, -1.0]],
-                              [1.09375, 1.09375000001875, 1.093750000009375, 1.59375, 1.59375,
-                               1.40625, 1.40625]), Polytope.box([-1.0], [1.0])),
+    (
+        Polytope.from_halfspaces(
+            [
+                [1.0, 0.0],
+                [1.0, 2e-10],
+                [1.0, 9.999999999e-11],
+                [1.0, 0.0],
+                [0.0, 1.0],
+                [-1.0, -0.0],
+                [-0.0, -1.0],
+            ],
+            [1.09375, 1.09375000001875, 1.093750000009375, 1.59375, 1.59375, 1.40625, 1.40625],
+        ),
+        Polytope.box([-1.0], [1.0]),
+    ),
 )
 @example(  # found with 400 examples: (−1e-9, 0, 0) and (0, 0, 0), 0.7 of the merge pitch
     #         apart: merged in 3-D, kept in the 4-D product (the count is not asserted there)
-    (Polytope.from_vertices([[-1e-9, 0.0, 0.0], [0.0, 0.0, 0.0], [0.375, 0.375, 1.375],
-                             [0.375, 1.375, 0.375], [0.375, 1.375, 1.375],
-                             [1.375, 0.375, 0.375], [1.375, 0.375, 1.375],
-                             [1.375, 1.375, 0.375], [1.375, 1.375, 1.375]]),
-     Polytope.box([-1.0], [1.0])),
+    (
+        Polytope.from_vertices(
+            [
+                [-1e-9, 0.0, 0.0],
+                [0.0, 0.0, 0.0],
+                [0.375, 0.375, 1.375],
+                [0.375, 1.375, 0.375],
+                [0.375, 1.375, 1.375],
+                [1.375, 0.375, 0.375],
+                [1.375, 0.375, 1.375],
+                [1.375, 1.375, 0.375],
+                [1.375, 1.375, 1.375],
+            ]
+        ),
+        Polytope.box([-1.0], [1.0]),
+    ),
 )
 def test_project_product(PQ):
     """Projecting P × Q on the first n (last m) coordinates gives back P (Q), and the
@@ -1208,9 +1395,12 @@ def test_product_volume(PQ):
 
 
 @given(dims.flatmap(polytopes))
-@example(Polytope.from_halfspaces(  # shrunk: HiGHS's centre overshot a facet by 7.7e-8 (fixed)
-    [[7.70096206e-08, -1], [0, 1], [1, 0], [-1, 0], [-7.70096325e-08, -1]],
-    [7.70096206e-08, 2, 1, 1, 7.70096325e-08]))
+@example(
+    Polytope.from_halfspaces(  # shrunk: HiGHS's centre overshot a facet by 7.7e-8 (fixed)
+        [[7.70096206e-08, -1], [0, 1], [1, 0], [-1, 0], [-7.70096325e-08, -1]],
+        [7.70096206e-08, 2, 1, 1, 7.70096325e-08],
+    )
+)
 def test_chebyshev_ball_inside(P):
     """The Chebyshev ball lies in P: every row's slack at the centre is at least the radius."""
     ball = P.chebyshev_ball()
@@ -1229,7 +1419,8 @@ def polytope_and_points(draw):
 
 @given(polytope_and_points())
 @example(  # found with 400 examples: the foot (1, 1e-9) and the vertex (1, 0) tie in distance
-    (Polytope.box([1.0, 0.0], [3.0, 2.0]), np.full((4, 2), 1e-9)))
+    (Polytope.box([1.0, 0.0], [3.0, 2.0]), np.full((4, 2), 1e-9))
+)
 def test_project_point_is_nearest(PX):
     """y = proj_P(x) ∈ P and (x − y)·(v − y) <= 0 for every vertex v (the optimality test)."""
     P, X = PX
@@ -1248,8 +1439,12 @@ def test_project_point_is_nearest(PX):
     1e-12,
 )
 @example(  # shrunk: a 1e-9 copy lost vertices to a second flatness test (fixed)
-    (Polytope.from_halfspaces(np.vstack([[[1.0, -1.0]], np.eye(2), -np.eye(2)]),
-                              [0.1, 1.5, 1.5, 1.5, 1.5]), np.zeros((4, 2))),
+    (
+        Polytope.from_halfspaces(
+            np.vstack([[[1.0, -1.0]], np.eye(2), -np.eye(2)]), [0.1, 1.5, 1.5, 1.5, 1.5]
+        ),
+        np.zeros((4, 2)),
+    ),
     1e-9,
 )
 def test_scale_about_point(PX, a):
@@ -1308,8 +1503,13 @@ def test_fm_projection_lifted_pre_set() -> None:
     A = np.kron(np.eye(2), np.array([[1.0, 0.5], [0.0, 0.0]]))
     B = np.kron(np.eye(2), np.array([[0.125], [0.5]]))
     X, U, E = Polytope.cube(4, 1.0), Polytope.cube(2, 0.5), Polytope.cube(4, 1.0)
-    Al = np.vstack([np.hstack([X.A @ A, X.A @ B]), np.hstack([np.zeros((4, 4)), U.A]),
-                    np.hstack([E.A, np.zeros((8, 2))])])
+    Al = np.vstack(
+        [
+            np.hstack([X.A @ A, X.A @ B]),
+            np.hstack([np.zeros((4, 4)), U.A]),
+            np.hstack([E.A, np.zeros((8, 2))]),
+        ]
+    )
     bl = np.concatenate([X.b, U.b, E.b])
     L = Polytope.from_halfspaces(Al, bl)
     _fm_equals_vertices(L, [0, 1, 2, 3])

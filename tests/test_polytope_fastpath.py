@@ -58,21 +58,38 @@ def shifted_hulls(draw, n: int) -> tuple[np.ndarray, np.ndarray]:
 #: meet, a vertex's place is ill-conditioned: it moves by 6e-8 between the two paths
 #: while the set moves by ~1e-15.
 NEARLY_COPLANAR = (
-    np.array([[-0.5773502691896258, -0.5773502691896258, -0.5773502691896258],
-              [0.5773502691896258, -0.5773502691896258, -0.5773502691896258],
-              [-0.5773502691896258, -0.5773502691896258, 0.5773502691896258],
-              [0.5773502749250854, -0.5773502749250854, 0.5773502577187063],
-              [0.5773502577187063, -0.5773502749250854, 0.5773502749250854],
-              [0.5773502691896258, 0.5773502691896258, -0.5773502691896258],
-              [-0.5773502691896258, 0.5773502691896258, -0.5773502691896258],
-              [-0.5773502691896258, 0.5773502691896258, 0.5773502691896258],
-              [0.7071067811865475, 0.7071067811865475, 0.0],
-              [0.0, 0.7071067811865475, 0.7071067811865475],
-              [0.7071067811865475, 0.0, 0.7071067811865475],
-              [0.7071067811865475, 0.0, 0.7071067811865475]]),
-    np.array([1.1547005383792517, 3.4641016151377553, 1.1547005383792517, 3.4641016495505124,
-              3.4641016151377544, 3.4641016151377553, 1.1547005383792517, 1.1547005383792517,
-              4.242640687119285, 2.82842712474619, 4.242640687119285, 4.242640687119285]),
+    np.array(
+        [
+            [-0.5773502691896258, -0.5773502691896258, -0.5773502691896258],
+            [0.5773502691896258, -0.5773502691896258, -0.5773502691896258],
+            [-0.5773502691896258, -0.5773502691896258, 0.5773502691896258],
+            [0.5773502749250854, -0.5773502749250854, 0.5773502577187063],
+            [0.5773502577187063, -0.5773502749250854, 0.5773502749250854],
+            [0.5773502691896258, 0.5773502691896258, -0.5773502691896258],
+            [-0.5773502691896258, 0.5773502691896258, -0.5773502691896258],
+            [-0.5773502691896258, 0.5773502691896258, 0.5773502691896258],
+            [0.7071067811865475, 0.7071067811865475, 0.0],
+            [0.0, 0.7071067811865475, 0.7071067811865475],
+            [0.7071067811865475, 0.0, 0.7071067811865475],
+            [0.7071067811865475, 0.0, 0.7071067811865475],
+        ]
+    ),
+    np.array(
+        [
+            1.1547005383792517,
+            3.4641016151377553,
+            1.1547005383792517,
+            3.4641016495505124,
+            3.4641016151377544,
+            3.4641016151377553,
+            1.1547005383792517,
+            1.1547005383792517,
+            4.242640687119285,
+            2.82842712474619,
+            4.242640687119285,
+            4.242640687119285,
+        ]
+    ),
 )
 
 
@@ -187,12 +204,15 @@ def test_checked_vertices_rejects_off_boundary_and_infeasible_points():
     assert pm._checked_vertices(None, C.A, C.b) is None
 
 
-@pytest.mark.parametrize(("A", "b"), [
-    ([[1, 0], [0, 1], [-1, -1]], [1, 1, 5]),          # a triangle: bounded
-    ([[1, 0], [0, 1], [-1, 0]], [1, 1, 1]),           # a half-strip: unbounded
-    ([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1]], [1, 1, 1, 1, 1]),
-    ([[1, 0], [-1, 0], [0, 1], [0, -1], [1, 1e-12]], [1, 1, 1, 1, 1]),
-])
+@pytest.mark.parametrize(
+    ("A", "b"),
+    [
+        ([[1, 0], [0, 1], [-1, -1]], [1, 1, 5]),  # a triangle: bounded
+        ([[1, 0], [0, 1], [-1, 0]], [1, 1, 1]),  # a half-strip: unbounded
+        ([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1]], [1, 1, 1, 1, 1]),
+        ([[1, 0], [-1, 0], [0, 1], [0, -1], [1, 1e-12]], [1, 1, 1, 1, 1]),
+    ],
+)
 def test_boundedness_agrees_with_stiemke(A, b):
     """from_halfspaces' decision (certificate, dual hull or LP) agrees with Stiemke's LP."""
     An, _ = pm._normalise(np.array(A, float), np.array(b, float))
@@ -223,8 +243,9 @@ def test_one_dimensional_closed_form(c):
     lo, hi = sorted(c[:2])
     P = Polytope.from_halfspaces([[1.0], [-1.0], [2.0]], [hi, -lo, 2 * hi + abs(c[2])])
     assert not P.is_empty
-    np.testing.assert_allclose(P.vertices.ravel(), [lo, hi] if hi - lo > 1e-9 else
-                               [0.5 * (lo + hi)], atol=1e-12)
+    np.testing.assert_allclose(
+        P.vertices.ravel(), [lo, hi] if hi - lo > 1e-9 else [0.5 * (lo + hi)], atol=1e-12
+    )
     E = Polytope.from_halfspaces([[1.0], [-1.0]], [lo - 1.0, -hi])
     assert E.is_empty and len(E.vertices) == 0
     with pytest.raises(UnboundedSetError):
@@ -242,14 +263,26 @@ def test_from_vertices_2d_merges_points_apart_by_a_subnormal():
     assert P.equals(Polytope.from_vertices(V[1:]), tol=1e-12)
 
 
-@given(st.integers(2, 4).flatmap(
-    lambda n: hnp.arrays(np.float64, (7, n),
-                         elements=st.floats(-1.0, 1.0, width=64))),
-    st.booleans())
-@example(np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [1.0, -1e-14], [0.0, 1.0],
-                   [1.0, 1.0], [-1.0, 1.0]]), False)
-@example(np.vstack([[1e-106, 1e-106, 0.25, 1e-106]] + [[1.0, 1e-106, 1e-106, 1e-106]] * 5
-                   + [[1e-106, 1.0, 1e-106, 1e-106]]), False)  # no e_4 part: inv overflows
+@given(
+    st.integers(2, 4).flatmap(
+        lambda n: hnp.arrays(np.float64, (7, n), elements=st.floats(-1.0, 1.0, width=64))
+    ),
+    st.booleans(),
+)
+@example(
+    np.array(
+        [[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [1.0, -1e-14], [0.0, 1.0], [1.0, 1.0], [-1.0, 1.0]]
+    ),
+    False,
+)
+@example(
+    np.vstack(
+        [[1e-106, 1e-106, 0.25, 1e-106]]
+        + [[1.0, 1e-106, 1e-106, 1e-106]] * 5
+        + [[1e-106, 1.0, 1e-106, 1e-106]]
+    ),
+    False,
+)  # no e_4 part: inv overflows
 def test_certificate_is_sound(N, one_sided):
     """The bounded-certificate never says "bounded" where the Stiemke LP says otherwise,
     and always refuses rows that all lie in one closed half-space (a recession direction).
@@ -280,10 +313,18 @@ def _degenerate_cases() -> list[tuple[str, np.ndarray, np.ndarray, int]]:
     pyramid_A = np.array([[0, 0, -1], [1, 0, 1], [-1, 0, 1], [0, 1, 1], [0, -1, 1.0]])
     out = [
         ("square pyramid (apex on 4 rows)", pyramid_A, np.array([0, 1, 1, 1, 1.0]), 5),
-        ("cube, rows repeated and one ulp apart",
-         np.vstack([cube_A, cube_A[:2]]), np.r_[np.ones(6), 1.0, np.nextafter(1.0, 2.0)], 8),
-        ("cube cut through a corner (x+y+z <= 3)",
-         np.vstack([cube_A, [[1, 1, 1.0]]]), np.r_[np.ones(6), 3.0], 8),
+        (
+            "cube, rows repeated and one ulp apart",
+            np.vstack([cube_A, cube_A[:2]]),
+            np.r_[np.ones(6), 1.0, np.nextafter(1.0, 2.0)],
+            8,
+        ),
+        (
+            "cube cut through a corner (x+y+z <= 3)",
+            np.vstack([cube_A, [[1, 1, 1.0]]]),
+            np.r_[np.ones(6), 3.0],
+            8,
+        ),
     ]
     for n in (3, 4):
         A, b = _cross_polytope(n)
@@ -293,8 +334,9 @@ def _degenerate_cases() -> list[tuple[str, np.ndarray, np.ndarray, int]]:
     return out
 
 
-@pytest.mark.parametrize(("name", "A", "b", "k"), _degenerate_cases(),
-                         ids=[c[0] for c in _degenerate_cases()])
+@pytest.mark.parametrize(
+    ("name", "A", "b", "k"), _degenerate_cases(), ids=[c[0] for c in _degenerate_cases()]
+)
 def test_degenerate_vertices_counted_once(name, A, b, k):
     """A vertex where more than n rows meet is one vertex, as on the Chebyshev path."""
     P = Polytope.from_halfspaces(A, b)
@@ -334,9 +376,12 @@ def near_duplicate_points(draw: st.DrawFn) -> np.ndarray:
     n = draw(st.integers(1, 13))
     k = draw(st.integers(2, 12))
     V = draw(hnp.arrays(float, (k, n), elements=st.floats(-3, 3, width=64)))
-    copies = draw(st.lists(st.tuples(st.integers(0, k - 1),
-                                     st.sampled_from([0.0, 1e-15, 3e-10, 2e-9, 1e-6])),
-                           max_size=4))
+    copies = draw(
+        st.lists(
+            st.tuples(st.integers(0, k - 1), st.sampled_from([0.0, 1e-15, 3e-10, 2e-9, 1e-6])),
+            max_size=4,
+        )
+    )
     return np.vstack([V] + [V[i] + step * np.arange(1, n + 1) / n for i, step in copies])
 
 

@@ -26,8 +26,10 @@ def test_plain_lines_are_periodic_and_final() -> None:
     lines = buf.getvalue().splitlines()
     # updates at t = 0 and t = 5 print (interval 5 s), then the closing line
     assert [ln.split(" [")[0] for ln in lines] == [
-        "run: 1/10 steps, converged 0", "run: 6/10 steps, converged 1",
-        "run: 10/10 steps, converged 3"]
+        "run: 1/10 steps, converged 0",
+        "run: 6/10 steps, converged 1",
+        "run: 10/10 steps, converged 3",
+    ]
     assert "\r" not in buf.getvalue()
 
 

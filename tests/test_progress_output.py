@@ -77,8 +77,20 @@ def test_cli_simulate_reports_progress_when_not_a_terminal(tmp_path: Path, capsy
 def test_cli_calibrate_reports_progress_when_not_a_terminal(tmp_path: Path, capsys):
     f = tmp_path / "small.toml"
     f.write_text(SMALL)
-    rc = main(["ams", "calibrate", str(f), "--out", str(tmp_path / "b.json"), "--runs", "2",
-               "--steps", "6", "--workers", "1"])
+    rc = main(
+        [
+            "ams",
+            "calibrate",
+            str(f),
+            "--out",
+            str(tmp_path / "b.json"),
+            "--runs",
+            "2",
+            "--steps",
+            "6",
+            "--workers",
+            "1",
+        ]
+    )
     assert rc == 0
-    assert any(ln.startswith("calibrate small: 2/2 runs")
-               for ln in _lines(capsys.readouterr().err))
+    assert any(ln.startswith("calibrate small: 2/2 runs") for ln in _lines(capsys.readouterr().err))

@@ -103,9 +103,18 @@ def recheck_cis(system: LinearSystem, res) -> exact.ExactCheck:
     Vf = to_floats(Vx)
     idx = [int(np.argmin(np.abs(res.vertices - v).sum(axis=1))) for v in Vf]
     assert sorted(idx) == list(range(len(Vx)))
-    return exact.lambda_cis_check(system.A, system.B, system.U.A, system.U.b, res.set.A,
-                                  res.set.b, res.lam_certified, res.e_s, Vx,
-                                  res.witnesses[idx])
+    return exact.lambda_cis_check(
+        system.A,
+        system.B,
+        system.U.A,
+        system.U.b,
+        res.set.A,
+        res.set.b,
+        res.lam_certified,
+        res.e_s,
+        Vx,
+        res.witnesses[idx],
+    )
 
 
 def assert_certificate_sound(system: LinearSystem, res) -> None:
@@ -137,8 +146,9 @@ def pre_member_lp(system: LinearSystem, X: Polytope, V: Polytope, e: np.ndarray)
         return False
     A_ub = np.vstack([V.A, X.A @ system.B])
     b_ub = np.concatenate([V.b, X.b - X.A @ (system.A @ e)])
-    res = linprog(np.zeros(system.m), A_ub=A_ub, b_ub=b_ub,
-                  bounds=[(None, None)] * system.m, method="highs")
+    res = linprog(
+        np.zeros(system.m), A_ub=A_ub, b_ub=b_ub, bounds=[(None, None)] * system.m, method="highs"
+    )
     return res.status == 0
 
 
@@ -152,23 +162,30 @@ def rotation_system() -> LinearSystem:
 
 
 def double_integrator_2d() -> LinearSystem:
-    return LinearSystem(np.array([[1.0, 0.5], [0.0, 1.0]]), np.array([[0.125], [0.5]]),
-                        cube(1, 0.5), cube(2, 1.0))
+    return LinearSystem(
+        np.array([[1.0, 0.5], [0.0, 1.0]]), np.array([[0.125], [0.5]]), cube(1, 0.5), cube(2, 1.0)
+    )
 
 
 def double_integrator_4d(h: float = 0.5) -> LinearSystem:
     Ad = np.array([[1.0, h], [0.0, 1.0]])
     Bd = np.array([[h * h / 2], [h]])
-    return LinearSystem(np.kron(np.eye(2), Ad), np.kron(np.eye(2), Bd), cube(2, 0.5),
-                        cube(4, 1.0))
+    return LinearSystem(np.kron(np.eye(2), Ad), np.kron(np.eye(2), Bd), cube(2, 0.5), cube(4, 1.0))
 
 
 # -------------------------------------------------------------------------- strategies
 
 
 @st.composite
-def star_polygons(draw, *, r_lo: float = 0.3, r_hi: float = 1.5, center: float = 1.0,
-                  k_min: int = 4, k_max: int = 8) -> Polytope:
+def star_polygons(
+    draw,
+    *,
+    r_lo: float = 0.3,
+    r_hi: float = 1.5,
+    center: float = 1.0,
+    k_min: int = 4,
+    k_max: int = 8,
+) -> Polytope:
     """A convex polygon around a centre: hull of k points at angles 2π(i + j_i)/k, |j_i| <= 0.2.
 
     Consecutive angular gaps are at most 0.7π (k >= 4), so the hull holds the disc of radius
@@ -210,7 +227,8 @@ def invariant_setups(draw) -> dict:
     k = draw(st.integers(0, N - 1))
     s = draw(finite(0.3, 0.95))
     T = rotation(draw(finite(0.0, math.pi))) @ np.diag(
-        [draw(finite(0.5, 2.0)), draw(finite(0.5, 2.0))])
+        [draw(finite(0.5, 2.0)), draw(finite(0.5, 2.0))]
+    )
     A = T @ (s * rotation(2 * math.pi * k / N)) @ np.linalg.inv(T)
     m = draw(st.integers(1, 2))
     B = np.array(draw(st.lists(finite(-1.0, 1.0), min_size=2 * m, max_size=2 * m))).reshape(2, m)
@@ -225,26 +243,35 @@ def invariant_setups(draw) -> dict:
     t = 2 * math.pi * np.arange(N) / N
     Vt = np.column_stack([np.cos(t), np.sin(t)]) @ T.T
     R = float(np.abs(Vt).max())
-    return dict(A=A, B=B, U=Polytope.box(lo, hi), u_s=u_s, e_s=e_s, s=s, R=R,
-                omega=Polytope.from_vertices(e_s + Vt))
+    return dict(
+        A=A,
+        B=B,
+        U=Polytope.box(lo, hi),
+        u_s=u_s,
+        e_s=e_s,
+        s=s,
+        R=R,
+        omega=Polytope.from_vertices(e_s + Vt),
+    )
 
 
 def setup_system(setup: dict, half_width: float) -> LinearSystem:
-    return LinearSystem(setup["A"], setup["B"], setup["U"],
-                        cube(2, half_width, setup["e_s"]))
+    return LinearSystem(setup["A"], setup["B"], setup["U"], cube(2, half_width, setup["e_s"]))
 
 
 # ======================================================================= closed forms
 
 
-integrator_params = st.fixed_dictionaries({
-    "n": st.integers(1, 3),
-    "h": finite(0.05, 0.5),
-    "u_max": finite(0.5, 5.0),
-    "rho": finite(0.05, 1.0),
-    "lam": finite(0.1, 1.0),
-    "e_s": st.lists(finite(-2.0, 2.0), min_size=3, max_size=3),
-})
+integrator_params = st.fixed_dictionaries(
+    {
+        "n": st.integers(1, 3),
+        "h": finite(0.05, 0.5),
+        "u_max": finite(0.5, 5.0),
+        "rho": finite(0.05, 1.0),
+        "lam": finite(0.1, 1.0),
+        "e_s": st.lists(finite(-2.0, 2.0), min_size=3, max_size=3),
+    }
+)
 
 
 def _integrator(p: dict, e_max: float = 50.0) -> tuple[LinearSystem, np.ndarray, Polytope]:
@@ -279,7 +306,7 @@ def test_theta1_closed_form(p):
 @given(integrator_params, st.integers(1, 8), finite(0.01, 3.0))
 def test_thetak_closed_form_clipped_by_E(p, k, gap):
     """Θ_k(Ω, U) = (box of half-width ρ + k h u_max about e_s) ∩ E, with E clipping it."""
-    e_max = float(np.abs(p["e_s"][:p["n"]]).max()) + p["rho"] + gap
+    e_max = float(np.abs(p["e_s"][: p["n"]]).max()) + p["rho"] + gap
     system, e_s, Omega = _integrator(p, e_max=e_max)
     thetas = controllable_sets(system, Omega, k)
     assert len(thetas) == k
@@ -323,8 +350,18 @@ def test_min_steps_closed_form(p, k, frac, data):
     ms = min_steps(system, Omega, e0)
     assert ms.steps == k == math.ceil((np.abs(e0 - e_s).max() - p["rho"]) / (p["h"] * p["u_max"]))
     assert ms.inputs_sequence.shape == (k, n)
-    chk = exact.reach_check(system.A, system.B, e0, ms.inputs_sequence, system.U.A, system.U.b,
-                            system.E.A, system.E.b, Omega.A, Omega.b)
+    chk = exact.reach_check(
+        system.A,
+        system.B,
+        e0,
+        ms.inputs_sequence,
+        system.U.A,
+        system.U.b,
+        system.E.A,
+        system.E.b,
+        Omega.A,
+        Omega.b,
+    )
     assert ms.certified and chk.ok, chk.detail
 
 
@@ -335,8 +372,13 @@ def test_min_steps_zero_inside_target():
 
 
 @LIGHT
-@given(finite(0.05, 0.5), finite(0.5, 5.0), finite(0.1, 1.0), finite(0.05, 0.95),
-       st.lists(finite(-2.0, 2.0), min_size=2, max_size=2))
+@given(
+    finite(0.05, 0.5),
+    finite(0.5, 5.0),
+    finite(0.1, 1.0),
+    finite(0.05, 0.95),
+    st.lists(finite(-2.0, 2.0), min_size=2, max_size=2),
+)
 def test_box_is_lambda_contractive_when_slack_allows(h, u_max, lam, q, e_s):
     """(1 − λ)ρ <= h u_max ⇒ the box of half-width ρ about e_s is its own maximal λ-CIS."""
     rho = min(5.0, q * h * u_max / (1 - lam)) if lam < 1 else 5.0 * q
@@ -348,11 +390,14 @@ def test_box_is_lambda_contractive_when_slack_allows(h, u_max, lam, q, e_s):
     assert recheck_cis(system, res).ok
 
 
-@pytest.mark.parametrize(("h", "u_max", "lam", "rho"), [
-    (0.2, 0.5, 0.65, 1.0),    # r* = 0.2857…
-    (0.1, 1.0, 0.5, 0.9),     # r* = 0.2
-    (0.5, 0.2, 0.7, 1.0),     # r* = 0.333…
-])
+@pytest.mark.parametrize(
+    ("h", "u_max", "lam", "rho"),
+    [
+        (0.2, 0.5, 0.65, 1.0),  # r* = 0.2857…
+        (0.1, 1.0, 0.5, 0.9),  # r* = 0.2
+        (0.5, 0.2, 0.7, 1.0),  # r* = 0.333…
+    ],
+)
 def test_box_too_large_shrinks_to_r_star(h, u_max, lam, rho):
     """(1 − λ)ρ > h u_max ⇒ the box is not λ-contractive; the maximal λ-CIS inside it is the
     box of half-width r* = h u_max/(1 − λ), reached within the fixpoint tolerance."""
@@ -363,14 +408,15 @@ def test_box_too_large_shrinks_to_r_star(h, u_max, lam, rho):
     # not λ-contractive: even the best input at the worst vertex (full braking) misses
     Vx = exact.exact_vertices(box.A, box.b, box.vertices)
     W = -u_max * np.sign(to_floats(Vx) - e_s)
-    assert not exact.lambda_cis_check(system.A, system.B, system.U.A, system.U.b, box.A, box.b,
-                                      lam, e_s, Vx, W).ok
+    assert not exact.lambda_cis_check(
+        system.A, system.B, system.U.A, system.U.b, box.A, box.b, lam, e_s, Vx, W
+    ).ok
     res = small_lambda_cis(system, e_s, rho, lam)
     r_star = h * u_max / (1 - lam)
     assert res.converged and res.iterations >= 3
     assert res.set.is_subset(box)
-    assert cube(2, r_star, e_s).is_subset(res.set, tol=1e-12)    # maximal: contains r*'s box
-    assert res.set.is_subset(cube(2, r_star + 1e-6, e_s))          # and not much more
+    assert cube(2, r_star, e_s).is_subset(res.set, tol=1e-12)  # maximal: contains r*'s box
+    assert res.set.is_subset(cube(2, r_star + 1e-6, e_s))  # and not much more
     assert_certificate_sound(system, res)
     assert res.certified  # for λ(1 + O(1e-9)): the iterate is r* + O(tol/(1 − λ))
 
@@ -397,90 +443,189 @@ def _unstable() -> LinearSystem:
 
 
 BAD_INPUT = [
-    ("A not square", lambda: LinearSystem(np.ones((2, 3)), np.eye(2), cube(2, 1), cube(2, 1)),
-     DimensionError, "A"),
-    ("B rows", lambda: LinearSystem(np.eye(2), np.eye(3), cube(3, 1), cube(2, 1)),
-     DimensionError, "B"),
-    ("U dim", lambda: LinearSystem(np.eye(2), np.eye(2), cube(3, 1), cube(2, 1)),
-     DimensionError, "U"),
-    ("E dim", lambda: LinearSystem(np.eye(2), np.eye(2), cube(2, 1), cube(3, 1)),
-     DimensionError, "E"),
-    ("A NaN", lambda: LinearSystem(np.array([[1, np.nan], [0, 1]]), np.eye(2), cube(2, 1),
-                                   cube(2, 1)), DimensionError, "A"),
-    ("B inf", lambda: LinearSystem(np.eye(2), np.array([[np.inf], [0]]), cube(1, 1),
-                                   cube(2, 1)), DimensionError, "B"),
-    ("U empty", lambda: LinearSystem(np.eye(2), np.eye(2), EMPTY2, cube(2, 1)),
-     EmptySetError, "U"),
-    ("E empty", lambda: LinearSystem(np.eye(2), np.eye(2), cube(2, 1), EMPTY2),
-     EmptySetError, "E"),
-    ("h <= 0", lambda: LinearSystem.integrator(h=0.0, u_max=1.0, e_max=1.0),
-     ParameterError, "h"),
-    ("u_max NaN", lambda: LinearSystem.integrator(h=0.1, u_max=np.nan, e_max=1.0),
-     DimensionError, "u_max"),
-    ("e_max <= 0", lambda: LinearSystem.integrator(h=0.1, u_max=1.0, e_max=[1.0, -1.0]),
-     DimensionError, "e_max"),
+    (
+        "A not square",
+        lambda: LinearSystem(np.ones((2, 3)), np.eye(2), cube(2, 1), cube(2, 1)),
+        DimensionError,
+        "A",
+    ),
+    (
+        "B rows",
+        lambda: LinearSystem(np.eye(2), np.eye(3), cube(3, 1), cube(2, 1)),
+        DimensionError,
+        "B",
+    ),
+    (
+        "U dim",
+        lambda: LinearSystem(np.eye(2), np.eye(2), cube(3, 1), cube(2, 1)),
+        DimensionError,
+        "U",
+    ),
+    (
+        "E dim",
+        lambda: LinearSystem(np.eye(2), np.eye(2), cube(2, 1), cube(3, 1)),
+        DimensionError,
+        "E",
+    ),
+    (
+        "A NaN",
+        lambda: LinearSystem(np.array([[1, np.nan], [0, 1]]), np.eye(2), cube(2, 1), cube(2, 1)),
+        DimensionError,
+        "A",
+    ),
+    (
+        "B inf",
+        lambda: LinearSystem(np.eye(2), np.array([[np.inf], [0]]), cube(1, 1), cube(2, 1)),
+        DimensionError,
+        "B",
+    ),
+    ("U empty", lambda: LinearSystem(np.eye(2), np.eye(2), EMPTY2, cube(2, 1)), EmptySetError, "U"),
+    ("E empty", lambda: LinearSystem(np.eye(2), np.eye(2), cube(2, 1), EMPTY2), EmptySetError, "E"),
+    ("h <= 0", lambda: LinearSystem.integrator(h=0.0, u_max=1.0, e_max=1.0), ParameterError, "h"),
+    (
+        "u_max NaN",
+        lambda: LinearSystem.integrator(h=0.1, u_max=np.nan, e_max=1.0),
+        DimensionError,
+        "u_max",
+    ),
+    (
+        "e_max <= 0",
+        lambda: LinearSystem.integrator(h=0.1, u_max=1.0, e_max=[1.0, -1.0]),
+        DimensionError,
+        "e_max",
+    ),
     ("lam = 0", lambda: lambda_contractive_set(paper_system(), None, 0.0), ParameterError, "lam"),
-    ("lam > 1", lambda: small_lambda_cis(paper_system(), [0, 0], 0.1, 1.5),
-     ParameterError, "lam"),
+    ("lam > 1", lambda: small_lambda_cis(paper_system(), [0, 0], 0.1, 1.5), ParameterError, "lam"),
     ("lam < 0", lambda: input_set(paper_system(), cube(2, 0.1), -0.5), ParameterError, "lam"),
-    ("lam NaN", lambda: desired_sets(paper_system(), [0, 0], 0.1, np.nan),
-     DimensionError, "lam"),
-    ("e_s no equilibrium", lambda: _unstable().equilibrium_input([1.0, 0.0]),
-     InfeasibleError, "e_s"),
-    ("e_s no equilibrium (CIS)", lambda: lambda_contractive_set(_unstable(), None, 0.9,
-                                                                e_s=[1.0, 0.0]),
-     InfeasibleError, "e_s"),
-    ("e_s no equilibrium (small CIS)", lambda: small_lambda_cis(_unstable(), [1.0, 0.0], 0.1,
-                                                                0.5), InfeasibleError, "e_s"),
-    ("e_s no equilibrium (desired)", lambda: desired_sets(_unstable(), [1.0, 0.0], 0.1, 0.5),
-     InfeasibleError, "e_s"),
-    ("e_s outside E", lambda: small_lambda_cis(paper_system(), [60.0, 0.0], 0.1, 0.5),
-     InfeasibleError, "e_s"),
-    ("e_s outside X", lambda: lambda_contractive_set(paper_system(), cube(2, 1, [5, 5]), 0.5),
-     InfeasibleError, "e_s"),
-    ("e_s length", lambda: small_lambda_cis(paper_system(), [0, 0, 0], 0.1, 0.5),
-     DimensionError, "e_s"),
-    ("e_s NaN", lambda: input_set(paper_system(), cube(2, 0.1), 0.5, e_s=[np.nan, 0]),
-     DimensionError, "e_s"),
-    ("rho <= 0", lambda: small_lambda_cis(paper_system(), [0, 0], 0.0, 0.5),
-     ParameterError, "rho"),
-    ("X dim", lambda: lambda_contractive_set(paper_system(), cube(3, 1), 0.5),
-     DimensionError, "X"),
-    ("target outside E", lambda: controllable_sets(paper_system(), cube(2, 1, [50, 0]), 2),
-     InfeasibleError, "target"),
-    ("target empty", lambda: controllable_sets(paper_system(), EMPTY2, 2),
-     EmptySetError, "target"),
-    ("target dim", lambda: controllable_set(paper_system(), cube(3, 1), 1),
-     DimensionError, "target"),
+    ("lam NaN", lambda: desired_sets(paper_system(), [0, 0], 0.1, np.nan), DimensionError, "lam"),
+    (
+        "e_s no equilibrium",
+        lambda: _unstable().equilibrium_input([1.0, 0.0]),
+        InfeasibleError,
+        "e_s",
+    ),
+    (
+        "e_s no equilibrium (CIS)",
+        lambda: lambda_contractive_set(_unstable(), None, 0.9, e_s=[1.0, 0.0]),
+        InfeasibleError,
+        "e_s",
+    ),
+    (
+        "e_s no equilibrium (small CIS)",
+        lambda: small_lambda_cis(_unstable(), [1.0, 0.0], 0.1, 0.5),
+        InfeasibleError,
+        "e_s",
+    ),
+    (
+        "e_s no equilibrium (desired)",
+        lambda: desired_sets(_unstable(), [1.0, 0.0], 0.1, 0.5),
+        InfeasibleError,
+        "e_s",
+    ),
+    (
+        "e_s outside E",
+        lambda: small_lambda_cis(paper_system(), [60.0, 0.0], 0.1, 0.5),
+        InfeasibleError,
+        "e_s",
+    ),
+    (
+        "e_s outside X",
+        lambda: lambda_contractive_set(paper_system(), cube(2, 1, [5, 5]), 0.5),
+        InfeasibleError,
+        "e_s",
+    ),
+    (
+        "e_s length",
+        lambda: small_lambda_cis(paper_system(), [0, 0, 0], 0.1, 0.5),
+        DimensionError,
+        "e_s",
+    ),
+    (
+        "e_s NaN",
+        lambda: input_set(paper_system(), cube(2, 0.1), 0.5, e_s=[np.nan, 0]),
+        DimensionError,
+        "e_s",
+    ),
+    ("rho <= 0", lambda: small_lambda_cis(paper_system(), [0, 0], 0.0, 0.5), ParameterError, "rho"),
+    ("X dim", lambda: lambda_contractive_set(paper_system(), cube(3, 1), 0.5), DimensionError, "X"),
+    (
+        "target outside E",
+        lambda: controllable_sets(paper_system(), cube(2, 1, [50, 0]), 2),
+        InfeasibleError,
+        "target",
+    ),
+    ("target empty", lambda: controllable_sets(paper_system(), EMPTY2, 2), EmptySetError, "target"),
+    (
+        "target dim",
+        lambda: controllable_set(paper_system(), cube(3, 1), 1),
+        DimensionError,
+        "target",
+    ),
     ("K = 0", lambda: controllable_sets(paper_system(), cube(2, 1), 0), DimensionError, "K"),
-    ("K fractional", lambda: controllable_sets(paper_system(), cube(2, 1), 1.5),
-     DimensionError, "K"),
-    ("inputs dim", lambda: controllable_sets(paper_system(), cube(2, 1), 1, inputs=cube(3, 1)),
-     DimensionError, "inputs"),
+    (
+        "K fractional",
+        lambda: controllable_sets(paper_system(), cube(2, 1), 1.5),
+        DimensionError,
+        "K",
+    ),
+    (
+        "inputs dim",
+        lambda: controllable_sets(paper_system(), cube(2, 1), 1, inputs=cube(3, 1)),
+        DimensionError,
+        "inputs",
+    ),
     ("Pre X dim", lambda: pre(paper_system(), cube(3, 1)), DimensionError, "X"),
-    ("e0 outside E", lambda: min_steps(paper_system(), cube(2, 0.1), [60.0, 0.0]),
-     InfeasibleError, "e0"),
-    ("e0 unreachable in K", lambda: min_steps(paper_system(), cube(2, 0.1), [40.0, 0.0], K=3),
-     InfeasibleError, "e0"),
-    ("e0 length", lambda: min_steps(paper_system(), cube(2, 0.1), [1.0, 0.0, 0.0]),
-     DimensionError, "e0"),
-    ("e0 NaN", lambda: min_steps(paper_system(), cube(2, 0.1), [np.nan, 0.0]),
-     DimensionError, "e0"),
+    (
+        "e0 outside E",
+        lambda: min_steps(paper_system(), cube(2, 0.1), [60.0, 0.0]),
+        InfeasibleError,
+        "e0",
+    ),
+    (
+        "e0 unreachable in K",
+        lambda: min_steps(paper_system(), cube(2, 0.1), [40.0, 0.0], K=3),
+        InfeasibleError,
+        "e0",
+    ),
+    (
+        "e0 length",
+        lambda: min_steps(paper_system(), cube(2, 0.1), [1.0, 0.0, 0.0]),
+        DimensionError,
+        "e0",
+    ),
+    (
+        "e0 NaN",
+        lambda: min_steps(paper_system(), cube(2, 0.1), [np.nan, 0.0]),
+        DimensionError,
+        "e0",
+    ),
     ("Omega empty", lambda: input_set(paper_system(), EMPTY2, 0.5), EmptySetError, "Omega"),
-    ("Omega dim", lambda: input_set(paper_system(), cube(3, 0.1), 0.5), DimensionError,
-     "Omega"),
-    ("Omega touches Θ_1", lambda: boundary_distance(cube(2, 0.1), cube(2, 0.1)),
-     InfeasibleError, "omega"),
-    ("Omega leaves Θ_1", lambda: boundary_distance(cube(2, 0.1), cube(2, 0.1, [5, 5])),
-     InfeasibleError, "omega"),
-    ("Omega dim (d_m)", lambda: boundary_distance(cube(3, 1), cube(2, 0.1)), DimensionError,
-     "omega"),
+    ("Omega dim", lambda: input_set(paper_system(), cube(3, 0.1), 0.5), DimensionError, "Omega"),
+    (
+        "Omega touches Θ_1",
+        lambda: boundary_distance(cube(2, 0.1), cube(2, 0.1)),
+        InfeasibleError,
+        "omega",
+    ),
+    (
+        "Omega leaves Θ_1",
+        lambda: boundary_distance(cube(2, 0.1), cube(2, 0.1, [5, 5])),
+        InfeasibleError,
+        "omega",
+    ),
+    (
+        "Omega dim (d_m)",
+        lambda: boundary_distance(cube(3, 1), cube(2, 0.1)),
+        DimensionError,
+        "omega",
+    ),
     ("empty (d_m)", lambda: boundary_distance(cube(2, 1), EMPTY2), EmptySetError, "omega"),
 ]
 
 
-@pytest.mark.parametrize(("call", "exc", "name"), [c[1:] for c in BAD_INPUT],
-                         ids=[c[0] for c in BAD_INPUT])
+@pytest.mark.parametrize(
+    ("call", "exc", "name"), [c[1:] for c in BAD_INPUT], ids=[c[0] for c in BAD_INPUT]
+)
 def test_bad_input_raises_named_error(call, exc, name):
     """Bad input raises a named segsets error (a ValueError) whose message names the argument."""
     with pytest.raises(exc) as info:
@@ -503,9 +648,9 @@ def test_empty_input_set_raises_for_square_B():
     Omega = cube(2, 0.1, [10.0, 10.0])
     one_input = LinearSystem(np.eye(2), np.array([[0.2], [0.2]]), cube(1, 2.5), cube(2, 50.0))
     with pytest.raises(EmptySetError, match="Phi"):
-        input_set(one_input, Omega, 0.5)       # non-square B: refused
+        input_set(one_input, Omega, 0.5)  # non-square B: refused
     try:
-        Phi = input_set(paper_system(), Omega, 0.5)   # square B: returns ∅
+        Phi = input_set(paper_system(), Omega, 0.5)  # square B: returns ∅
     except EmptySetError:
         return
     raise AssertionError(f"input_set returned an empty Φ ({Phi.is_empty=}) instead of raising")
@@ -515,8 +660,14 @@ def test_empty_input_set_raises_for_square_B():
 
 
 @LIGHT
-@given(any_systems(), star_polygons(), finite(0.0, 0.8), finite(0.0, 0.8), finite(0.0, 0.8),
-       finite(0.0, 0.8))
+@given(
+    any_systems(),
+    star_polygons(),
+    finite(0.0, 0.8),
+    finite(0.0, 0.8),
+    finite(0.0, 0.8),
+    finite(0.0, 0.8),
+)
 def test_pre_is_monotone(system, X, a1, a2, b1, b2):
     """X ⊆ Y ⇒ Pre(X) ⊆ Pre(Y), with Y = X ⊕ [−a, b] (0 ∈ [−a, b], so X ⊆ Y)."""
     Y = X + Polytope.box([-a1, -a2], [b1, b2])
@@ -526,8 +677,11 @@ def test_pre_is_monotone(system, X, a1, a2, b1, b2):
 
 
 @settings(deadline=None, max_examples=max(10, settings.default.max_examples // 3))
-@given(any_systems(), star_polygons(), st.lists(
-    st.lists(finite(-4.5, 4.5), min_size=2, max_size=2), min_size=8, max_size=8))
+@given(
+    any_systems(),
+    star_polygons(),
+    st.lists(st.lists(finite(-4.5, 4.5), min_size=2, max_size=2), min_size=8, max_size=8),
+)
 def test_pre_agrees_with_an_lp_membership_test(system, X, points):
     """e ∈ Pre(X) ∩ E iff some u ∈ U has A e + B u ∈ X (one scipy LP per point)."""
     P = pre(system, X)
@@ -575,20 +729,30 @@ def test_lambda_cis_certificate_rechecks_exactly(setup, c, f):
 @given(star_polygons(), star_polygons(r_lo=0.05, r_hi=0.8, center=0.0))
 @example(  # found with 400 examples: Θ's rows 5 and 6 are 1.6e-8 from parallel; taking
     #         d_m over .minimal() (which dropped row 6 within GEOM_TOL) made it 3.4e-9 large
-    Polytope.from_vertices([[1.0, 0.0], [0.7071067811865476, 0.7071067811865475],
-                            [2.296212748401287e-17, 0.375],
-                            [-0.22097086912079608, 0.2209708691207961],
-                            [-0.5, 6.123233995736766e-17],
-                            [-0.7071067811865477, -0.7071067811865475],
-                            [-1.8369701987210297e-16, -1.0],
-                            [0.7071067811865474, -0.7071067811865477]]),
-    Polytope.from_vertices([[-0.5, 6.123233995736766e-17],
-                            [-0.35355339059327384, -0.35355339059327373],
-                            [-9.184850993605148e-17, -0.5],
-                            [0.3535533905932737, -0.35355339059327384], [0.5, 0.0],
-                            [0.3535533905932738, 0.35355339059327373],
-                            [2.296212748401287e-17, 0.375],
-                            [-0.22097088647580693, 0.22097085176578393]]),
+    Polytope.from_vertices(
+        [
+            [1.0, 0.0],
+            [0.7071067811865476, 0.7071067811865475],
+            [2.296212748401287e-17, 0.375],
+            [-0.22097086912079608, 0.2209708691207961],
+            [-0.5, 6.123233995736766e-17],
+            [-0.7071067811865477, -0.7071067811865475],
+            [-1.8369701987210297e-16, -1.0],
+            [0.7071067811865474, -0.7071067811865477],
+        ]
+    ),
+    Polytope.from_vertices(
+        [
+            [-0.5, 6.123233995736766e-17],
+            [-0.35355339059327384, -0.35355339059327373],
+            [-9.184850993605148e-17, -0.5],
+            [0.3535533905932737, -0.35355339059327384],
+            [0.5, 0.0],
+            [0.3535533905932738, 0.35355339059327373],
+            [2.296212748401287e-17, 0.375],
+            [-0.22097088647580693, 0.22097085176578393],
+        ]
+    ),
 )
 def test_dm_equals_the_distance_from_sampled_boundary(Omega, P):
     """d_m ≤ dist(p, Ω) for sampled p ∈ ∂Θ, with equality at the closest point of the
@@ -607,10 +771,10 @@ def test_dm_equals_the_distance_from_sampled_boundary(Omega, P):
     assert bd.d_m <= dists.min() + 1e-12
     d_near = np.array([Omega.distance(x) for x in nearest])
     assert bd.d_m == pytest.approx(d_near.min(), abs=1e-9)
-    assert bd.d_m == pytest.approx(shapely.LinearRing(np.asarray(theta.vertices)).distance(om),
-                                   abs=1e-9)
-    assert bd.certified and 0 < bd.d_m_sq_lower <= Fraction(bd.d_m) ** 2 * (1 + Fraction(
-        1, 10**12))
+    assert bd.d_m == pytest.approx(
+        shapely.LinearRing(np.asarray(theta.vertices)).distance(om), abs=1e-9
+    )
+    assert bd.certified and 0 < bd.d_m_sq_lower <= Fraction(bd.d_m) ** 2 * (1 + Fraction(1, 10**12))
     Vx = exact.exact_vertices(Omega.A, Omega.b, Omega.vertices)
     margin = exact.facet_margin_sq(theta.A, theta.b, Vx)
     assert margin.ok and margin.worst >= bd.d_m_sq_lower * (1 - Fraction(1, 10**12))
@@ -637,8 +801,18 @@ def test_min_steps_witness_rechecks(setup, k, data):
     system = setup_system(setup, half)
     ms = min_steps(system, Omega, e0, K=k)
     assert 0 <= ms.steps <= k
-    chk = exact.reach_check(A, B, e0, ms.inputs_sequence.reshape(ms.steps, m), U.A, U.b,
-                            system.E.A, system.E.b, Omega.A, Omega.b)
+    chk = exact.reach_check(
+        A,
+        B,
+        e0,
+        ms.inputs_sequence.reshape(ms.steps, m),
+        U.A,
+        U.b,
+        system.E.A,
+        system.E.b,
+        Omega.A,
+        Omega.b,
+    )
     assert chk.ok and ms.certified, chk.detail
     if ms.steps >= 2:
         before = controllable_set(system, Omega, ms.steps - 1)
@@ -749,8 +923,9 @@ def test_desired_sets_recheck_exactly(case):
     sys_phi = LinearSystem(system.A, system.B, Phi, system.E)
     for v in exact.exact_vertices(T_in.A, T_in.b, T_in.vertices):
         w = reach_inputs(sys_phi, Om, np.array([float(c) for c in v]), 1)
-        chk = exact.reach_check(system.A, system.B, v, w, Phi.A, Phi.b, system.E.A, system.E.b,
-                                Om.A, Om.b)
+        chk = exact.reach_check(
+            system.A, system.B, v, w, Phi.A, Phi.b, system.E.A, system.E.b, Om.A, Om.b
+        )
         assert chk.ok, chk.detail
     d = shapely.LinearRing(np.asarray(T.vertices)).distance(shapely_polygon(Om))
     assert ds.d_m.d_m == pytest.approx(d, abs=1e-9)

@@ -31,20 +31,27 @@ ROOT = Path(__file__).resolve().parent.parent
 H = 0.2
 
 
-def group_formation(*, horizon: int = 8, cost: str = "set", followers: int = 2,
-                    e_max: float = 20.0) -> object:
+def group_formation(
+    *, horizon: int = 8, cost: str = "set", followers: int = 2, e_max: float = 20.0
+) -> object:
     """One leader at (2, 1) going to the origin, followers behind it."""
     robots = [{"id": 1, "position": [2.0, 1.0], "Q": 15.0, "R": 10.0}]
     starts = [[3.0, 2.5], [3.2, -0.5], [1.0, 2.6]]
     for k in range(followers):
         robots.append({"id": 2 + k, "position": starts[k], "Q": 25.0, "R": 10.0})
-    return parse_formation({
-        "dynamics": {"h": H}, "constraints": {"u_max": 2.5, "e_max": e_max},
-        "sets": {"lam": 0.65, "rho": 0.1}, "mpc": {"horizon": horizon, "cost": cost},
-        "formation": {"r": 0.4, "r_min": 0.4},
-        "groups": [{"leader": 1, "goal": [0.0, 0.0],
-                    "followers": list(range(2, 2 + followers))}],
-        "robots": robots})
+    return parse_formation(
+        {
+            "dynamics": {"h": H},
+            "constraints": {"u_max": 2.5, "e_max": e_max},
+            "sets": {"lam": 0.65, "rho": 0.1},
+            "mpc": {"horizon": horizon, "cost": cost},
+            "formation": {"r": 0.4, "r_min": 0.4},
+            "groups": [
+                {"leader": 1, "goal": [0.0, 0.0], "followers": list(range(2, 2 + followers))}
+            ],
+            "robots": robots,
+        }
+    )
 
 
 @pytest.fixture(scope="module")
@@ -70,8 +77,7 @@ def test_shapes(run):
     for a in (run.measured, run.fed, run.u, run.u_e):
         assert a.shape == (T, n, 2)
     assert run.plans.shape == (T, n, N + 1, 2) == run.predicted_positions.shape
-    for a in (run.n_constraints, run.status, run.mode, run.solve_time, run.trigger,
-              run.deviation):
+    for a in (run.n_constraints, run.status, run.mode, run.solve_time, run.trigger, run.deviation):
         assert a.shape == (T, n)
     assert run.step_time.shape == (T,)
     assert not run.positions.flags.writeable
@@ -85,7 +91,7 @@ def test_positions_follow_the_applied_velocity(run):
 def test_error_is_desired_minus_position(run):
     """e = x_d − x: x_s for the leader, the leader's position for followers."""
     P, E = run.positions, run.errors
-    assert np.allclose(E[:, 0], -P[:, 0], atol=1e-12)            # goal (0, 0)
+    assert np.allclose(E[:, 0], -P[:, 0], atol=1e-12)  # goal (0, 0)
     for f in (1, 2):
         assert np.allclose(E[:, f], P[:, 0] - P[:, f], atol=1e-12)
 
@@ -121,7 +127,7 @@ def test_converges_and_settles(fm):
     """steps=None runs until every robot has been in Ω_e for SETTLE_STEPS states."""
     res = simulate(fm)
     inside = np.array([res.in_omega(k) for k in range(res.steps + 1)])
-    assert inside[-sim_module.SETTLE_STEPS:].all()
+    assert inside[-sim_module.SETTLE_STEPS :].all()
     assert not inside[-sim_module.SETTLE_STEPS - 1].all()
     assert res.held == () and res.n_fallbacks == 0
 
@@ -171,11 +177,14 @@ def test_remark3_reports_a_relocation_out_of_theta_N(fm):
     assert not lead.in_theta_N and lead.steps is None
 
 
-@pytest.mark.parametrize("bad, match", [
-    (Perturbation(20, 1, (0.1, 0.1)), "not before the end"),
-    (Perturbation(2, 9, (0.1, 0.1)), "no robot with id 9"),
-    (Perturbation(2, 1, (0.1, 0.1, 0.1)), "length 2"),
-])
+@pytest.mark.parametrize(
+    "bad, match",
+    [
+        (Perturbation(20, 1, (0.1, 0.1)), "not before the end"),
+        (Perturbation(2, 9, (0.1, 0.1)), "no robot with id 9"),
+        (Perturbation(2, 1, (0.1, 0.1, 0.1)), "length 2"),
+    ],
+)
 def test_bad_perturbations_are_refused(fm, bad, match):
     with pytest.raises((ParameterError, DimensionError), match=match):
         simulate(fm, steps=10, perturbations=[bad])
@@ -199,22 +208,25 @@ def test_spec_parsing():
     assert parse_perturbation_spec("robots=all;steps=1;size=0.5").robots is None
 
 
-@pytest.mark.parametrize("spec, match", [
-    ("", "expected 'paper'"),
-    ("steps=1", "missing key 'size'"),
-    ("size=1", "missing key 'steps'"),
-    ("steps=1;size=0.5;foo=1", "unknown key 'foo'"),
-    ("steps=1;steps=2;size=0.5", "given twice"),
-    ("steps=a;size=0.5", "comma-separated integers"),
-    ("steps=1;size=big", "expected a number"),
-    ("steps=1;size=0", "positive"),
-    ("steps=1,1;size=0.5", "distinct"),
-    ("steps=-1;size=0.5", ">= 0"),
-    ("steps=1;size=0.5;kind=ring", "'box' or 'edge'"),
-    ("steps=1;size=0.5;seed=1,2", "one integer"),
-    ("robots=2,2;steps=1;size=0.5", "distinct robot ids"),
-    ("steps 1", "key=value"),
-])
+@pytest.mark.parametrize(
+    "spec, match",
+    [
+        ("", "expected 'paper'"),
+        ("steps=1", "missing key 'size'"),
+        ("size=1", "missing key 'steps'"),
+        ("steps=1;size=0.5;foo=1", "unknown key 'foo'"),
+        ("steps=1;steps=2;size=0.5", "given twice"),
+        ("steps=a;size=0.5", "comma-separated integers"),
+        ("steps=1;size=big", "expected a number"),
+        ("steps=1;size=0", "positive"),
+        ("steps=1,1;size=0.5", "distinct"),
+        ("steps=-1;size=0.5", ">= 0"),
+        ("steps=1;size=0.5;kind=ring", "'box' or 'edge'"),
+        ("steps=1;size=0.5;seed=1,2", "one integer"),
+        ("robots=2,2;steps=1;size=0.5", "distinct robot ids"),
+        ("steps 1", "key=value"),
+    ],
+)
 def test_spec_errors(spec, match):
     with pytest.raises(ParameterError, match=match):
         parse_perturbation_spec(spec)
@@ -230,7 +242,8 @@ def test_spec_draw_is_seeded_and_bounded():
     edge = PerturbationSpec(None, (1, 2), 0.5, 7, "edge").draw(ids)
     assert all(max(map(abs, p.displacement)) == pytest.approx(0.5) for p in edge)
     assert PerturbationSpec(None, (1,), 0.5, 8).draw(ids) != PerturbationSpec(
-        None, (1,), 0.5, 9).draw(ids)
+        None, (1,), 0.5, 9
+    ).draw(ids)
     with pytest.raises(ParameterError, match="no robot with id"):
         PerturbationSpec((7,), (1,), 0.5).draw(ids)
 
@@ -246,7 +259,7 @@ def test_noise_needs_rng_and_is_reproducible(fm):
     c = simulate(fm, steps=6, noise_std=0.01, rng=6)
     assert np.array_equal(a.positions, b.positions)
     assert not np.array_equal(a.positions, c.positions)
-    assert not np.allclose(a.measured, a.errors[:-1])      # measurements are noisy
+    assert not np.allclose(a.measured, a.errors[:-1])  # measurements are noisy
     assert np.all(a.deviation[1:] > 0)
 
 
@@ -287,10 +300,15 @@ def test_bad_trigger(fm):
 
 
 def test_argument_validation(fm):
-    for kw, match in [({"steps": 0}, "steps"), ({"horizon": 0}, "horizon"),
-                      ({"noise_std": -1.0}, "noise_std"), ({"collision_slots": -1}, "slots"),
-                      ({"detection": "all"}, "detection"), ({"timing": "late"}, "timing"),
-                      ({"rng": "seed"}, "rng")]:
+    for kw, match in [
+        ({"steps": 0}, "steps"),
+        ({"horizon": 0}, "horizon"),
+        ({"noise_std": -1.0}, "noise_std"),
+        ({"collision_slots": -1}, "slots"),
+        ({"detection": "all"}, "detection"),
+        ({"timing": "late"}, "timing"),
+        ({"rng": "seed"}, "rng"),
+    ]:
         with pytest.raises(ParameterError, match=match):
             simulate(fm, **kw)
     with pytest.raises(ParameterError, match="Formation"):
@@ -303,13 +321,20 @@ def test_argument_validation(fm):
 def test_tail_fallback_when_collision_slots_make_the_problem_infeasible():
     """Two leaders head-on with the minimal horizon: a constrained problem is infeasible;
     the robot follows the tail of its last plan (logged), never crashes, and converges."""
-    fm = parse_formation({
-        "dynamics": {"h": H}, "constraints": {"u_max": 2.5, "e_max": 30.0},
-        "sets": {"lam": 0.65, "rho": 0.1}, "mpc": {"horizon": 12},
-        "formation": {"r": 0.4, "r_min": 0.4},
-        "groups": [{"leader": 1, "goal": [3.0, 0.0]}, {"leader": 2, "goal": [-3.0, 0.0]}],
-        "robots": [{"id": 1, "position": [-3.0, 0.0], "Q": 15.0, "R": 10.0},
-                   {"id": 2, "position": [3.0, 0.0], "Q": 15.0, "R": 10.0}]})
+    fm = parse_formation(
+        {
+            "dynamics": {"h": H},
+            "constraints": {"u_max": 2.5, "e_max": 30.0},
+            "sets": {"lam": 0.65, "rho": 0.1},
+            "mpc": {"horizon": 12},
+            "formation": {"r": 0.4, "r_min": 0.4},
+            "groups": [{"leader": 1, "goal": [3.0, 0.0]}, {"leader": 2, "goal": [-3.0, 0.0]}],
+            "robots": [
+                {"id": 1, "position": [-3.0, 0.0], "Q": 15.0, "R": 10.0},
+                {"id": 2, "position": [3.0, 0.0], "Q": 15.0, "R": 10.0},
+            ],
+        }
+    )
     res = simulate(fm, avoidance="paper")
     tails = np.argwhere(res.mode == "tail")
     assert len(tails) > 0 and res.held == ()
@@ -332,16 +357,29 @@ def test_hold_when_no_tail_is_left(monkeypatch):
 
     def flaky(self, e0, **kw):
         calls["n"] += 1
-        if 3 <= calls["n"] <= 8:      # steps 2..7 fail
-            return MPCSolution("infeasible", "forced", None, None, math.nan, None, None,
-                               None, None, None, 0.0, 0, "fast")
+        if 3 <= calls["n"] <= 8:  # steps 2..7 fail
+            return MPCSolution(
+                "infeasible",
+                "forced",
+                None,
+                None,
+                math.nan,
+                None,
+                None,
+                None,
+                None,
+                None,
+                0.0,
+                0,
+                "fast",
+            )
         return orig(self, e0, **kw)
 
     fm = group_formation(horizon=4, followers=0)
     monkeypatch.setattr(FiniteTimeMPC, "solve", flaky)
     res = simulate(fm, steps=12, avoidance="paper")
     assert res.mode[:2, 0].tolist() == ["mpc", "mpc"]
-    assert res.mode[2:5, 0].tolist() == ["tail"] * 3              # k − k0 = 1, 2, 3 < N = 4
+    assert res.mode[2:5, 0].tolist() == ["tail"] * 3  # k − k0 = 1, 2, 3 < N = 4
     assert res.mode[5:8, 0].tolist() == ["hold"] * 3
     assert res.mode[8, 0] == "mpc"
     assert np.allclose(res.u[5:8, 0], 0.0) and np.allclose(res.u_e[5:8, 0], 0.0)
@@ -388,13 +426,20 @@ def test_save_is_atomic(run, tmp_path, monkeypatch):
 
 def test_collision_records_and_slots():
     """Detections become logged half-spaces; a solved plan satisfies each of them."""
-    fm = parse_formation({
-        "dynamics": {"h": H}, "constraints": {"u_max": 2.5, "e_max": 30.0},
-        "sets": {"lam": 0.65, "rho": 0.1}, "mpc": {"horizon": 17},
-        "formation": {"r": 0.4, "r_min": 0.4},
-        "groups": [{"leader": 1, "goal": [3.0, 0.0]}, {"leader": 2, "goal": [0.2, 3.0]}],
-        "robots": [{"id": 1, "position": [-3.0, 0.0], "Q": 15.0, "R": 10.0},
-                   {"id": 2, "position": [0.2, -3.0], "Q": 15.0, "R": 10.0}]})
+    fm = parse_formation(
+        {
+            "dynamics": {"h": H},
+            "constraints": {"u_max": 2.5, "e_max": 30.0},
+            "sets": {"lam": 0.65, "rho": 0.1},
+            "mpc": {"horizon": 17},
+            "formation": {"r": 0.4, "r_min": 0.4},
+            "groups": [{"leader": 1, "goal": [3.0, 0.0]}, {"leader": 2, "goal": [0.2, 3.0]}],
+            "robots": [
+                {"id": 1, "position": [-3.0, 0.0], "Q": 15.0, "R": 10.0},
+                {"id": 2, "position": [0.2, -3.0], "Q": 15.0, "R": 10.0},
+            ],
+        }
+    )
     res = simulate(fm, avoidance="paper")
     assert res.collisions and (res.n_constraints > 0).any()
     for c in res.collisions:
@@ -416,7 +461,7 @@ def test_ams_triggers_plug_in_and_their_statistic_is_logged(fm):
     dec = DecentralisedChernoff([1e-6] * 3, np.zeros((3, 2)), 2)
     res = simulate(fm, steps=6, noise_std=0.01, rng=2, trigger=dec)
     assert res.trigger_statistic.shape == (6, 3)
-    assert np.isnan(res.trigger_statistic[:2]).all()          # k = 0, and the first update
+    assert np.isnan(res.trigger_statistic[:2]).all()  # k = 0, and the first update
     assert np.isfinite(res.trigger_statistic[2:]).all()
     assert res.trigger[2:].all() and not res.trigger[1].any()  # tiny α: fires once full
     cen = CentralisedChernoff(1e9, np.zeros(3 * 2), 2)

@@ -14,13 +14,19 @@ from segsets.step import Memory, robot_step
 
 
 def _leader(cost: str, N: int = 12):
-    return parse_formation({
-        "dynamics": {"h": 0.2}, "constraints": {"u_max": 2.5, "e_max": 20.0},
-        "sets": {"lam": 0.65, "rho": 0.1}, "mpc": {"horizon": N, "cost": cost},
-        "formation": {"r": 0.4, "r_min": 0.4},
-        "groups": [{"leader": 1, "goal": [0.0, 0.0]}],
-        "robots": [{"id": 1, "initial_error": [3.3, -1.7], "Q": [[15.0, 4.0], [4.0, 9.0]],
-                    "R": 10.0}]})
+    return parse_formation(
+        {
+            "dynamics": {"h": 0.2},
+            "constraints": {"u_max": 2.5, "e_max": 20.0},
+            "sets": {"lam": 0.65, "rho": 0.1},
+            "mpc": {"horizon": N, "cost": cost},
+            "formation": {"r": 0.4, "r_min": 0.4},
+            "groups": [{"leader": 1, "goal": [0.0, 0.0]}],
+            "robots": [
+                {"id": 1, "initial_error": [3.3, -1.7], "Q": [[15.0, 4.0], [4.0, 9.0]], "R": 10.0}
+            ],
+        }
+    )
 
 
 @pytest.mark.parametrize("cost", ["set", "literal"])
@@ -51,10 +57,8 @@ def test_literal_cost_receives_the_previous_plans_second_input():
     e1 = fm.system.step(rb.e0, s0.u_e)
     s1 = robot_step(mpc, e1, s0.memory, k=1, hold_input=np.zeros(2))
     np.testing.assert_allclose(s0.memory.u_next, s0.solution.U[1])
-    np.testing.assert_allclose(s1.solution.u_kd, ds.phi.project_point(s0.solution.U[1]),
-                               atol=1e-12)
-    np.testing.assert_allclose(s0.solution.u_kd, ds.phi.project_point(np.zeros(2)),
-                               atol=1e-12)
+    np.testing.assert_allclose(s1.solution.u_kd, ds.phi.project_point(s0.solution.U[1]), atol=1e-12)
+    np.testing.assert_allclose(s0.solution.u_kd, ds.phi.project_point(np.zeros(2)), atol=1e-12)
 
 
 def test_fallback_follows_the_tail_then_holds():
@@ -64,16 +68,14 @@ def test_fallback_follows_the_tail_then_holds():
 
     U = Polytope.cube(2, 2.5)
     sys_ = SimpleNamespace(A=np.eye(2), B=0.2 * np.eye(2), U=U, E=Polytope.cube(2, 50.0))
-    mpc = FiniteTimeMPC(sys_, Polytope.cube(2, 0.5), U, np.eye(2), np.eye(2), 3,
-                        collision_slots=1)
+    mpc = FiniteTimeMPC(sys_, Polytope.cube(2, 0.5), U, np.eye(2), np.eye(2), 3, collision_slots=1)
     s0 = robot_step(mpc, [1.0, 0.0], Memory(), k=0, hold_input=np.zeros(2))
     G = np.zeros((1, 3, 2))
     G[0, 2] = [-1.0, 0.0]
     bad = (G, [-0.8])  # e_x[3] >= 0.8 contradicts the terminal set
     mem, modes, events = s0.memory, [], []
     for k in range(1, 6):
-        out = robot_step(mpc, [0.9, 0.0], mem, k=k, hold_input=np.array([0.1, 0.2]),
-                         collision=bad)
+        out = robot_step(mpc, [0.9, 0.0], mem, k=k, hold_input=np.array([0.1, 0.2]), collision=bad)
         mem = out.memory
         modes.append(out.mode)
         events.append(out.event and out.event[0])

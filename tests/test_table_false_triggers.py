@@ -15,8 +15,7 @@ from paper_figures import table_false_triggers as tft
 def out(tmp_path_factory):
     d = tmp_path_factory.mktemp("tft")
     paths = tft.main(d, fast=True)
-    assert sorted(p.name for p in paths) == ["table_false_triggers.csv",
-                                            "table_false_triggers.md"]
+    assert sorted(p.name for p in paths) == ["table_false_triggers.csv", "table_false_triggers.md"]
     return d
 
 
@@ -37,8 +36,11 @@ def test_every_cell_is_present_and_consistent(out):
     rows = list(csv.DictReader((out / "table_false_triggers.csv").open()))
     assert len(rows) == 18
     assert {(r["gamma"], r["trigger"], r["method"]) for r in rows} == {
-        (str(g), t, m) for g in tft.GAMMAS for t in tft.TRIGGERS
-        for m in ("chernoff", "exact", "empirical")}
+        (str(g), t, m)
+        for g in tft.GAMMAS
+        for t in tft.TRIGGERS
+        for m in ("chernoff", "exact", "empirical")
+    }
     by = {(r["gamma"], r["trigger"], r["method"]): r for r in rows}
     for r in rows:
         if r["refused"]:

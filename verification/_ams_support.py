@@ -35,8 +35,10 @@ W = 3
 
 def fast() -> bool:
     """Short runs: SEGSETS_FAST set, or the ``ci`` hypothesis profile."""
-    return (os.environ.get("SEGSETS_FAST", "") not in ("", "0")
-            or os.environ.get("SEGSETS_HYPOTHESIS_PROFILE", "") == "ci")
+    return (
+        os.environ.get("SEGSETS_FAST", "") not in ("", "0")
+        or os.environ.get("SEGSETS_HYPOTHESIS_PROFILE", "") == "ci"
+    )
 
 
 #: (runs, steps) of the calibration and of the held-out data sets.
@@ -61,16 +63,32 @@ def horizon() -> int:
 def calibration_data() -> DeviationData:
     fm, sets = formation()
     (runs, steps), _ = sizes()
-    return nominal_deviations(fm, runs=runs, steps=steps, noise_std=NOISE, seed=CAL_SEED,
-                              horizon=horizon(), progress=False, sets=sets)
+    return nominal_deviations(
+        fm,
+        runs=runs,
+        steps=steps,
+        noise_std=NOISE,
+        seed=CAL_SEED,
+        horizon=horizon(),
+        progress=False,
+        sets=sets,
+    )
 
 
 @cache
 def held_out_data() -> DeviationData:
     fm, sets = formation()
     _, (runs, steps) = sizes()
-    return nominal_deviations(fm, runs=runs, steps=steps, noise_std=NOISE, seed=HELD_OUT_SEED,
-                              horizon=horizon(), progress=False, sets=sets)
+    return nominal_deviations(
+        fm,
+        runs=runs,
+        steps=steps,
+        noise_std=NOISE,
+        seed=HELD_OUT_SEED,
+        horizon=horizon(),
+        progress=False,
+        sets=sets,
+    )
 
 
 @cache
@@ -87,6 +105,7 @@ def error_noise(fm: Formation, nu: np.ndarray) -> np.ndarray:
     pos = {rb.id: i for i, rb in enumerate(fm.robots)}
     out = np.empty_like(nu)
     for i, rb in enumerate(fm.robots):
-        out[..., i, :] = -nu[..., i, :] if rb.role == "leader" else \
-            nu[..., pos[rb.leader], :] - nu[..., i, :]
+        out[..., i, :] = (
+            -nu[..., i, :] if rb.role == "leader" else nu[..., pos[rb.leader], :] - nu[..., i, :]
+        )
     return out

@@ -57,8 +57,13 @@ GENERAL_FAMILIES = FAMILIES[1:]
 PER_FAMILY = settings(max_examples=max(10, settings.default.max_examples // 3))
 
 #: (h, u_max, λ, ρ) of the double integrator: a grid, as each plant takes 0.3–0.7 s to build.
-DOUBLE_INTEGRATOR_GRID = ((0.5, 1.0, 0.65, 0.2), (0.5, 2.0, 0.65, 0.5), (0.5, 1.0, 0.9, 0.5),
-                          (0.2, 2.0, 0.9, 0.2), (0.2, 2.0, 0.65, 0.2))
+DOUBLE_INTEGRATOR_GRID = (
+    (0.5, 1.0, 0.65, 0.2),
+    (0.5, 2.0, 0.65, 0.5),
+    (0.5, 1.0, 0.9, 0.5),
+    (0.2, 2.0, 0.9, 0.2),
+    (0.2, 2.0, 0.65, 0.2),
+)
 
 #: Largest horizon drawn per family (the 4-D sets grow fastest).
 N_MAX = {"integrator": 10, "rotation2": 8, "rotation1": 10, "double_integrator": 6}
@@ -135,16 +140,26 @@ def _plant_params(draw, family: str) -> tuple:
             e_s = (r * np.cos(ang), r * np.sin(ang))
         return (h, u_max, lam, rho, e_s)
     if family == "rotation2":
-        return (draw(st.floats(-0.5, 0.5)), draw(st.floats(0.9, 1.05)),
-                draw(st.floats(-0.3, 0.3)), draw(st.floats(-0.3, 0.3)),
-                draw(st.sampled_from([0.65, 0.9, 1.0])), draw(st.floats(0.1, 0.5)))
+        return (
+            draw(st.floats(-0.5, 0.5)),
+            draw(st.floats(0.9, 1.05)),
+            draw(st.floats(-0.3, 0.3)),
+            draw(st.floats(-0.3, 0.3)),
+            draw(st.sampled_from([0.65, 0.9, 1.0])),
+            draw(st.floats(0.1, 0.5)),
+        )
     if family == "rotation1":
         # θ away from 0 and π keeps (A, B) controllable with one input; λ < 1 keeps Ω in
         # the interior of Θ_1(Ω, Φ) (at λ = 1, d_m is ~1e-8 for these plants).
         th = draw(st.floats(0.2, 0.8)) * draw(st.sampled_from([1.0, -1.0]))
-        return (th, draw(st.floats(0.95, 1.03)), draw(st.floats(0.0, np.pi)),
-                draw(st.floats(0.2, 0.5)), draw(st.sampled_from([0.65, 0.9])),
-                draw(st.floats(0.15, 0.5)))
+        return (
+            th,
+            draw(st.floats(0.95, 1.03)),
+            draw(st.floats(0.0, np.pi)),
+            draw(st.floats(0.2, 0.5)),
+            draw(st.sampled_from([0.65, 0.9])),
+            draw(st.floats(0.15, 0.5)),
+        )
     if family == "double_integrator":
         return draw(st.sampled_from(DOUBLE_INTEGRATOR_GRID))
     raise ValueError(f"family: expected one of {FAMILIES}, got {family!r}")
@@ -166,13 +181,15 @@ class Instance:
     layer: int | None = None
 
     def mpc(self, cost: str) -> FiniteTimeMPC:
-        return FiniteTimeMPC(self.system, self.sets.Omega, self.sets.phi, self.Q, self.R, self.N,
-                             cost=cost)
+        return FiniteTimeMPC(
+            self.system, self.sets.Omega, self.sets.phi, self.Q, self.R, self.N, cost=cost
+        )
 
     def run(self, cost: str, max_steps: int = 200) -> tuple[FiniteTimeMPC, NominalRun]:
         m = self.mpc(cost)
-        return m, nominal_run(m, self.e0, omega=self.sets.Omega, theta1=self.sets.theta1,
-                              max_steps=max_steps)
+        return m, nominal_run(
+            m, self.e0, omega=self.sets.Omega, theta1=self.sets.theta1, max_steps=max_steps
+        )
 
     def start_layer(self) -> int:
         """min_steps(e0) to Ω under U: the layer the start lies in."""
@@ -181,18 +198,35 @@ class Instance:
         return min_steps(self.system, self.sets.Omega, self.e0).steps
 
     def __repr__(self) -> str:  # enough to rebuild a counterexample
-        return (f"Instance({self.label!r}, A={self.system.A.tolist()}, "
-                f"B={self.system.B.tolist()}, Q={self.Q.tolist()}, R={self.R.tolist()}, "
-                f"N={self.N}, e0={self.e0.tolist()}, layer={self.layer})")
+        return (
+            f"Instance({self.label!r}, A={self.system.A.tolist()}, "
+            f"B={self.system.B.tolist()}, Q={self.Q.tolist()}, R={self.R.tolist()}, "
+            f"N={self.N}, e0={self.e0.tolist()}, layer={self.layer})"
+        )
 
 
-def paper_leader(e0, *, rho: float = 0.1, lam: float = 0.65, Q: float = 15.0, R: float = 10.0,
-                 N: int = 10, e_s=(0.0, 0.0)) -> Instance:
+def paper_leader(
+    e0,
+    *,
+    rho: float = 0.1,
+    lam: float = 0.65,
+    Q: float = 15.0,
+    R: float = 10.0,
+    N: int = 10,
+    e_s=(0.0, 0.0),
+) -> Instance:
     """The paper's Sec. V-A robot model (h = 0.2, ‖u‖∞ <= 2.5) with its weights."""
     system = LinearSystem.integrator(0.2, 2.5, E_HALF)
     ds = desired_sets(system, np.asarray(e_s, float), rho, lam)
-    return Instance(system, ds, Q * np.eye(2), R * np.eye(2), N, np.asarray(e0, float),
-                    "paper leader" if not any(e_s) else "paper follower")
+    return Instance(
+        system,
+        ds,
+        Q * np.eye(2),
+        R * np.eye(2),
+        N,
+        np.asarray(e0, float),
+        "paper leader" if not any(e_s) else "paper follower",
+    )
 
 
 def _spd(draw, n: int, scale: float) -> np.ndarray:
@@ -200,8 +234,9 @@ def _spd(draw, n: int, scale: float) -> np.ndarray:
     ev = np.array(draw(st.lists(st.floats(0.2, 3.0), min_size=n, max_size=n)))
     if n == 1:
         return scale * ev.reshape(1, 1)
-    M = np.eye(n) + np.array(draw(st.lists(st.floats(-1.0, 1.0), min_size=n * n,
-                                           max_size=n * n))).reshape(n, n)
+    M = np.eye(n) + np.array(
+        draw(st.lists(st.floats(-1.0, 1.0), min_size=n * n, max_size=n * n))
+    ).reshape(n, n)
     V, _ = np.linalg.qr(M)
     W = scale * (V @ np.diag(ev) @ V.T)
     return 0.5 * (W + W.T)
@@ -310,8 +345,10 @@ class Coverage:
 
     def summary(self) -> str:
         share = {k: f"{self.hits[k]}/{self.seen[k]}" for k in sorted(self.seen)}
-        return (f"{self.examples} examples; premises {share}; layers "
-                f"{dict(sorted(self.layers.items()))}; families {dict(self.families)}")
+        return (
+            f"{self.examples} examples; premises {share}; layers "
+            f"{dict(sorted(self.layers.items()))}; families {dict(self.families)}"
+        )
 
 
 _ACTIVE: list[Coverage] = []
@@ -381,6 +418,7 @@ def covered(*, top_layer: int = 1, **shares: float):
     ``verification/`` and whole-suite runs under ``ci`` and ``dev``: they are lower bounds,
     not the typical coverage (the printed counts are).
     """
+
     def deco(test):
         @functools.wraps(test)
         def wrapper(*args, **kwargs):
@@ -393,15 +431,21 @@ def covered(*, top_layer: int = 1, **shares: float):
             print(f"coverage of {test.__name__}{kwargs or ''}: {cov.summary()}")
             assert cov.examples > 0, "no example called note_instance"
             assert max(cov.layers) >= top_layer, (
-                f"no start in layer {top_layer} or beyond: {cov.summary()}")
+                f"no start in layer {top_layer} or beyond: {cov.summary()}"
+            )
             for name, need in shares.items():
                 assert cov.seen[name] == cov.examples, (
-                    f"premise {name!r} recorded in {cov.seen[name]} of {cov.examples} examples")
+                    f"premise {name!r} recorded in {cov.seen[name]} of {cov.examples} examples"
+                )
                 got = cov.hits[name] / cov.examples
-                assert got >= need, (f"premise {name!r} met in {got:.0%} of the examples, "
-                                     f"below the required {need:.0%}: {cov.summary()}")
+                assert got >= need, (
+                    f"premise {name!r} met in {got:.0%} of the examples, "
+                    f"below the required {need:.0%}: {cov.summary()}"
+                )
+
         wrapper.coverage_shares = dict(shares)
         return wrapper
+
     return deco
 
 

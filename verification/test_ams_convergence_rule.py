@@ -91,17 +91,24 @@ K = 3
 
 def small_formation():
     """One leader at (2, 1) going to the origin and two followers (ρ = 0.1, N = 8)."""
-    robots = [{"id": 1, "position": [2.0, 1.0], "Q": 15.0, "R": 10.0},
-              {"id": 2, "position": [3.0, 2.5], "Q": 25.0, "R": 10.0},
-              {"id": 3, "position": [3.2, -0.5], "Q": 25.0, "R": 10.0}]
-    return parse_formation({
-        "dynamics": {"h": 0.2}, "constraints": {"u_max": 2.5, "e_max": 20.0},
-        "sets": {"lam": 0.65, "rho": 0.1}, "mpc": {"horizon": 8, "cost": "set"},
-        "formation": {"r": 0.4, "r_min": 0.4},
-        # the paper's avoidance, as in its scenario (this file is about AMS, not avoidance)
-        "avoidance": {"scheme": "paper"},
-        "groups": [{"leader": 1, "goal": [0.0, 0.0], "followers": [2, 3]}],
-        "robots": robots})
+    robots = [
+        {"id": 1, "position": [2.0, 1.0], "Q": 15.0, "R": 10.0},
+        {"id": 2, "position": [3.0, 2.5], "Q": 25.0, "R": 10.0},
+        {"id": 3, "position": [3.2, -0.5], "Q": 25.0, "R": 10.0},
+    ]
+    return parse_formation(
+        {
+            "dynamics": {"h": 0.2},
+            "constraints": {"u_max": 2.5, "e_max": 20.0},
+            "sets": {"lam": 0.65, "rho": 0.1},
+            "mpc": {"horizon": 8, "cost": "set"},
+            "formation": {"r": 0.4, "r_min": 0.4},
+            # the paper's avoidance, as in its scenario (this file is about AMS, not avoidance)
+            "avoidance": {"scheme": "paper"},
+            "groups": [{"leader": 1, "goal": [0.0, 0.0], "followers": [2, 3]}],
+            "robots": robots,
+        }
+    )
 
 
 _CACHE: dict = {}
@@ -111,8 +118,17 @@ def _setup():
     if not _CACHE:
         fm = small_formation()
         sets = formation_sets(fm)
-        data = nominal_deviations(fm, runs=3, steps=30, noise_std=SIGMA, seed=0, horizon=8,
-                                  progress=False, sets=sets, workers=1)
+        data = nominal_deviations(
+            fm,
+            runs=3,
+            steps=30,
+            noise_std=SIGMA,
+            seed=0,
+            horizon=8,
+            progress=False,
+            sets=sets,
+            workers=1,
+        )
         _CACHE.update(fm=fm, sets=sets, bounds=data.bounds(0.01, 3))
     return _CACHE["fm"], _CACHE["sets"], _CACHE["bounds"]
 
@@ -133,16 +149,22 @@ def _make(kind: str, rule: str, n: int, w: int, level: float, K_: int):
     return HeuristicTrigger(threshold=level, n_robots=n, rule=rule, max_predicted=K_)
 
 
-@given(kind=st.sampled_from(["decentralised", "centralised", "hoeffding", "heuristic"]),
-       n=st.integers(1, 3), w=st.integers(1, 4), K_=st.integers(0, 6),
-       level=st.floats(0.01, 5.0), data=st.data())
+@given(
+    kind=st.sampled_from(["decentralised", "centralised", "hoeffding", "heuristic"]),
+    n=st.integers(1, 3),
+    w=st.integers(1, 4),
+    K_=st.integers(0, 6),
+    level=st.floats(0.01, 5.0),
+    data=st.data(),
+)
 def test_lemma1_no_prediction_is_fed_more_than_K_steps(kind, n, w, K_, level, data):
     """Lemma 1: under "capped" every run of predicted feeds is at most K long; the same
     trigger under "paper" differs only where its statistic alone left a robot predicted
     for more than K steps (then the cap fed the measurement, and said so in last_forced)."""
     T = data.draw(st.integers(1, 40))
-    devs = data.draw(st.lists(st.lists(st.floats(0.0, 3.0), min_size=n, max_size=n),
-                              min_size=T, max_size=T))
+    devs = data.draw(
+        st.lists(st.lists(st.floats(0.0, 3.0), min_size=n, max_size=n), min_size=T, max_size=T)
+    )
     capped, paper = _make(kind, "capped", n, w, level, K_), _make(kind, "paper", n, w, level, K_)
     run = np.zeros(n, dtype=int)
     paper_run = np.zeros(n, dtype=int)
@@ -152,7 +174,7 @@ def test_lemma1_no_prediction_is_fed_more_than_K_steps(kind, n, w, K_, level, da
         run = np.where(fc, 0, run + 1)
         paper_run = np.where(fp, 0, paper_run + 1)
         assert (run <= K_).all()
-        assert (fc | ~fp).all()                        # the cap only adds measurements
+        assert (fc | ~fp).all()  # the cap only adds measurements
         np.testing.assert_array_equal(capped.last_forced, fc & ~fp)
         assert not paper.last_forced.any()
         used |= bool((fc & ~fp).any())
@@ -191,7 +213,7 @@ def _offsets(res, A, B):
     eps = np.asarray(res.fed) - E[:T]
     nu = np.asarray(res.measured) - E[:T]
     r = np.zeros_like(eps)
-    r[1:] = E[1:T] - (E[:T - 1] @ A.T + np.asarray(res.u_e)[:T - 1] @ B.T)
+    r[1:] = E[1:T] - (E[: T - 1] @ A.T + np.asarray(res.u_e)[: T - 1] @ B.T)
     return eps, nu, r
 
 
@@ -202,12 +224,20 @@ def test_lemma2_and_theorem_on_a_logged_run(rule):
     fm, sets, b = _setup()
     A, B = np.asarray(fm.system.A), np.asarray(fm.system.B)
     perts = (Perturbation(12, 1, (0.3, -0.2)), Perturbation(14, 2, (-0.2, 0.25)))
-    res = simulate(fm, steps=40, noise_std=SIGMA, rng=3, horizon=8, sets=sets, perturbations=perts,
-                   trigger=b.decentralised_trigger(rule=rule, max_predicted=K))
-    assert all(c.in_theta_N for c in res.remark3)                      # (A1)
+    res = simulate(
+        fm,
+        steps=40,
+        noise_std=SIGMA,
+        rng=3,
+        horizon=8,
+        sets=sets,
+        perturbations=perts,
+        trigger=b.decentralised_trigger(rule=rule, max_predicted=K),
+    )
+    assert all(c.in_theta_N for c in res.remark3)  # (A1)
     P1 = np.asarray(res.plans)[:, :, 1, :]
     fed, ue = np.asarray(res.fed), np.asarray(res.u_e)
-    np.testing.assert_allclose(P1, fed @ A.T + ue @ B.T, rtol=0, atol=1e-9)   # (P)
+    np.testing.assert_allclose(P1, fed @ A.T + ue @ B.T, rtol=0, atol=1e-9)  # (P)
     eps, nu, r = _offsets(res, A, B)
     feed = np.asarray(res.trigger)
     assert feed[0].all()
@@ -222,11 +252,11 @@ def test_lemma2_and_theorem_on_a_logged_run(rule):
             for k in range(res.steps):
                 if feed[k, i]:
                     m = k
-                assert k - m <= K                                      # Lemma 1
+                assert k - m <= K  # Lemma 1
                 if k >= k_r + K:
                     np.testing.assert_allclose(eps[k, i], nu[m, i], rtol=0, atol=1e-9)
         eta = np.linalg.norm(nu, axis=-1).max()
-        assert np.linalg.norm(eps[k_r + K:], axis=-1).max() <= eta + 1e-9
+        assert np.linalg.norm(eps[k_r + K :], axis=-1).max() <= eta + 1e-9
     else:
         # the paper's rule: some robot keeps a relocation offset for more than K steps
         longest = 0
@@ -253,17 +283,27 @@ def test_proposition_paper_rule_keeps_an_invisible_offset_for_ever():
     fm, sets, b = _setup()
     c_star = _c_star(np.asarray(b.mu[0]), float(b.alpha[0]))
     rho = fm.rho
-    assert c_star > 1.2 * rho, (c_star, rho)       # the invisible offsets leave Ω_e
+    assert c_star > 1.2 * rho, (c_star, rho)  # the invisible offsets leave Ω_e
     size = 0.5 * (rho + min(c_star, 3 * rho)) * 1.1
     p = Perturbation(30, 1, (size, 0.0))
     out = {}
     for rule in AMS_RULES:
-        res = simulate(fm, steps=80, noise_std=0.0, horizon=8, sets=sets, perturbations=(p,),
-                       trigger=b.decentralised_trigger(rule=rule, max_predicted=K))
+        res = simulate(
+            fm,
+            steps=80,
+            noise_std=0.0,
+            horizon=8,
+            sets=sets,
+            perturbations=(p,),
+            trigger=b.decentralised_trigger(rule=rule, max_predicted=K),
+        )
         i = 0
         dev = np.asarray(res.deviation)[31:, i]
-        out[rule] = (bool(res.omegas[i].contains(np.asarray(res.errors)[-1, i], tol=MEMBER_TOL)),
-                     bool(np.asarray(res.trigger)[31:, i].any()), dev)
+        out[rule] = (
+            bool(res.omegas[i].contains(np.asarray(res.errors)[-1, i], tol=MEMBER_TOL)),
+            bool(np.asarray(res.trigger)[31:, i].any()),
+            dev,
+        )
     in_paper, fired_paper, dev = out["paper"]
     assert not fired_paper and not in_paper
     np.testing.assert_allclose(dev, size, rtol=0, atol=1e-9)  # δ̄ ≡ ‖ε‖, below c*
@@ -281,9 +321,16 @@ def test_corollary_capped_rule_converges_with_noise_and_relocations():
     perts = (Perturbation(12, 1, (0.3, -0.2)), Perturbation(14, 2, (-0.2, 0.25)))
     for kind in ("decentralised", "centralised"):
         for seed in range(2):
-            res = simulate(fm, noise_std=SIGMA, rng=seed, horizon=8, sets=sets,
-                           perturbations=perts, max_steps=150,
-                           trigger=b.trigger(kind, max_predicted=K))
+            res = simulate(
+                fm,
+                noise_std=SIGMA,
+                rng=seed,
+                horizon=8,
+                sets=sets,
+                perturbations=perts,
+                max_steps=150,
+                trigger=b.trigger(kind, max_predicted=K),
+            )
             assert all(c.in_theta_N for c in res.remark3)
             assert evaluate(res).all_converged, (kind, seed)
 

@@ -57,8 +57,12 @@ def edge_relocations(ids: list[int], seed: int) -> tuple[Perturbation, ...]:
 
 def _trigger(mode: str):
     b = sup.bounds()
-    return {"decentralised": b.decentralised_trigger, "centralised": b.centralised_trigger,
-            "hoeffding": b.hoeffding_trigger, "heuristic": HeuristicTrigger}[mode](rule="paper")
+    return {
+        "decentralised": b.decentralised_trigger,
+        "centralised": b.centralised_trigger,
+        "hoeffding": b.hoeffding_trigger,
+        "heuristic": HeuristicTrigger,
+    }[mode](rule="paper")
 
 
 SEEDS = (0,) if sup.fast() else (0, 1, 2)
@@ -68,8 +72,16 @@ MODES = ("decentralised", "centralised", "hoeffding", "heuristic")
 def _run(mode: str, seed: int):
     fm, sets = sup.formation()
     perts = edge_relocations([rb.id for rb in fm.robots], seed)
-    res = simulate(fm, steps=STEPS, noise_std=sup.NOISE, rng=100 + seed, horizon=sup.horizon(),
-                   sets=sets, trigger=_trigger(mode), perturbations=perts)
+    res = simulate(
+        fm,
+        steps=STEPS,
+        noise_std=sup.NOISE,
+        rng=100 + seed,
+        horizon=sup.horizon(),
+        sets=sets,
+        trigger=_trigger(mode),
+        perturbations=perts,
+    )
     assert all(c.in_theta_N for c in res.remark3)  # Remark 3 holds for every relocation
     return res, perts
 
@@ -131,9 +143,19 @@ def test_b4_paper_draw_first_relocation_detected(mode):
     the k = 8 relocation of every robot is detected with D_t <= w − 1."""
     fm, sets = sup.formation()
     perts = PAPER_PERTURBATION.draw([rb.id for rb in fm.robots])
-    res = simulate(fm, steps=20, noise_std=sup.NOISE, rng=7, horizon=sup.horizon(), sets=sets,
-                   trigger=_trigger(mode), perturbations=perts)
+    res = simulate(
+        fm,
+        steps=20,
+        noise_std=sup.NOISE,
+        rng=7,
+        horizon=sup.horizon(),
+        sets=sets,
+        trigger=_trigger(mode),
+        perturbations=perts,
+    )
     d = {rb.id: detection_delay(res.trigger[:, i], 8) for i, rb in enumerate(fm.robots)}
-    print(f"\n(b4) {mode}: D_t from k = 8 per robot {d}; |p| at k = 8: "
-          f"{[round(float(np.linalg.norm(p.displacement)), 3) for p in perts if p.step == 8]}")
+    print(
+        f"\n(b4) {mode}: D_t from k = 8 per robot {d}; |p| at k = 8: "
+        f"{[round(float(np.linalg.norm(p.displacement)), 3) for p in perts if p.step == 8]}"
+    )
     assert all(x is not None and x <= sup.W - 1 for x in d.values()), d

@@ -60,8 +60,9 @@ def offline_rates(bounds, series) -> tuple[np.ndarray, float, int]:
     """False-trigger rates (per robot decentralised, centralised) over all windows."""
     W = np.concatenate([windows(x, bounds.w) for x in series])  # (N, n, w)
     dec = (chi_statistic(W, bounds.mu) >= bounds.alpha).mean(axis=0)
-    cen = float(np.mean(chi_statistic(W.reshape(W.shape[0], -1), bounds.mu_central)
-                        >= bounds.alpha_central))
+    cen = float(
+        np.mean(chi_statistic(W.reshape(W.shape[0], -1), bounds.mu_central) >= bounds.alpha_central)
+    )
     return dec, cen, W.shape[0]
 
 
@@ -78,13 +79,22 @@ def test_a1_nominal_deviation_is_a_difference_of_measurement_noises():
     fm, sets = sup.formation()
     res = simulate(fm, steps=30, noise_std=sup.NOISE, rng=5, horizon=sup.horizon(), sets=sets)
     nu = _noise_of_errors(res)
-    np.testing.assert_allclose(res.deviation[1:], np.linalg.norm(nu[1:] - nu[:-1], axis=-1),
-                               rtol=0, atol=1e-9)
-    blind = simulate(fm, steps=30, noise_std=sup.NOISE, rng=5, horizon=sup.horizon(), sets=sets,
-                     trigger=HeuristicTrigger(threshold=1e9, rule="paper"))
+    np.testing.assert_allclose(
+        res.deviation[1:], np.linalg.norm(nu[1:] - nu[:-1], axis=-1), rtol=0, atol=1e-9
+    )
+    blind = simulate(
+        fm,
+        steps=30,
+        noise_std=sup.NOISE,
+        rng=5,
+        horizon=sup.horizon(),
+        sets=sets,
+        trigger=HeuristicTrigger(threshold=1e9, rule="paper"),
+    )
     nu = _noise_of_errors(blind)
-    np.testing.assert_allclose(blind.deviation[1:], np.linalg.norm(nu[1:] - nu[0], axis=-1),
-                               rtol=0, atol=1e-9)
+    np.testing.assert_allclose(
+        blind.deviation[1:], np.linalg.norm(nu[1:] - nu[0], axis=-1), rtol=0, atol=1e-9
+    )
 
 
 # --------------------------------------------------------------------------- (a2) offline
@@ -98,8 +108,10 @@ def test_a2_held_out_offline_false_trigger_rate_below_gamma():
     assert held.seed != b.seed
     dec, cen, N = offline_rates(b, held.series)
     m = margin(sup.GAMMA, sup.W, N)
-    print(f"\n(a2) N = {N} windows per robot; decentralised {np.round(dec, 4).tolist()}, "
-          f"centralised {cen:.4f}; bound γ + margin = {sup.GAMMA + m:.4f}")
+    print(
+        f"\n(a2) N = {N} windows per robot; decentralised {np.round(dec, 4).tolist()}, "
+        f"centralised {cen:.4f}; bound γ + margin = {sup.GAMMA + m:.4f}"
+    )
     assert np.all(dec <= sup.GAMMA + m), dec
     assert cen <= sup.GAMMA + m, cen
 
@@ -116,17 +128,26 @@ def test_a3_in_loop_false_trigger_rate_below_gamma(mode):
     runs, steps = (3, 40) if sup.fast() else (6, 60)
     fired = []
     for r in range(runs):
-        trig = b.trigger(mode, rule="paper")   # the statistic's own rate, no cap
+        trig = b.trigger(mode, rule="paper")  # the statistic's own rate, no cap
         rng = np.random.default_rng(np.random.SeedSequence(sup.HELD_OUT_SEED + 1, spawn_key=(r,)))
-        res = simulate(fm, steps=steps, noise_std=sup.NOISE, rng=rng, horizon=sup.horizon(),
-                       sets=sets, trigger=trig)
-        ev = np.asarray(res.trigger[sup.W:])          # steps k >= w: window full
+        res = simulate(
+            fm,
+            steps=steps,
+            noise_std=sup.NOISE,
+            rng=rng,
+            horizon=sup.horizon(),
+            sets=sets,
+            trigger=trig,
+        )
+        ev = np.asarray(res.trigger[sup.W :])  # steps k >= w: window full
         fired.append(ev if mode == "decentralised" else ev[:, :1])
     F = np.concatenate(fired)
     rate = F.mean(axis=0)
     m = margin(sup.GAMMA, sup.W, F.shape[0])
-    print(f"\n(a3) {mode}: {F.shape[0]} evaluated steps, rate {np.round(rate, 4).tolist()}, "
-          f"bound {sup.GAMMA + m:.4f}")
+    print(
+        f"\n(a3) {mode}: {F.shape[0]} evaluated steps, rate {np.round(rate, 4).tolist()}, "
+        f"bound {sup.GAMMA + m:.4f}"
+    )
     assert np.all(rate <= sup.GAMMA + m), rate
 
 
@@ -140,13 +161,15 @@ def noise_model_series(fm, rng: np.random.Generator, runs: int, T: int) -> list[
     return list(np.linalg.norm(ne[:, 1:] - ne[:, :-1], axis=-1))
 
 
-def model_rates(fm, bounds, rng: np.random.Generator, runs: int, T: int,
-                chunk: int = 200) -> tuple[np.ndarray, float, int]:
+def model_rates(
+    fm, bounds, rng: np.random.Generator, runs: int, T: int, chunk: int = 200
+) -> tuple[np.ndarray, float, int]:
     """offline_rates over ``runs`` model runs, drawn and counted ``chunk`` runs at a time."""
     hits_d, hits_c, N = np.zeros(len(fm.robots)), 0.0, 0
     for start in range(0, runs, chunk):
-        dec, cen, n = offline_rates(bounds, noise_model_series(fm, rng, min(chunk, runs - start),
-                                                               T))
+        dec, cen, n = offline_rates(
+            bounds, noise_model_series(fm, rng, min(chunk, runs - start), T)
+        )
         hits_d += dec * n
         hits_c += cen * n
         N += n
@@ -167,9 +190,11 @@ def test_a4_tail_holds_at_paper_gamma_and_fails_at_small_gamma():
         dec, cen, N = model_rates(fm, b, rng, runs, 1000)
         m = margin(gamma, sup.W, N)
         report[gamma] = (dec / gamma, cen / gamma, N, m / gamma)
-        print(f"\n(a4) γ = {gamma:g}: N = {N}; rate/γ decentralised "
-              f"{np.round(dec / gamma, 2).tolist()}, centralised {cen / gamma:.2f}; "
-              f"margin/γ {m / gamma:.3f}")
+        print(
+            f"\n(a4) γ = {gamma:g}: N = {N}; rate/γ decentralised "
+            f"{np.round(dec / gamma, 2).tolist()}, centralised {cen / gamma:.2f}; "
+            f"margin/γ {m / gamma:.3f}"
+        )
         if gamma == 1e-2:
             assert np.all(dec <= gamma) and cen <= gamma  # holds, without needing the margin
         if gamma == 1e-4:

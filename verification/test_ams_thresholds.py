@@ -54,8 +54,7 @@ def paired_tail(lam: np.ndarray, x: float) -> float:
 
 
 #: distinct eigenvalues, each used twice (spreads 4, 20 and 1e5: the last meets the floor)
-PAIRS = [np.array([1.0, 0.25]), np.array([1.0, 0.5, 0.2, 0.05]),
-         np.array([1.0, 0.3, 1e-5])]
+PAIRS = [np.array([1.0, 0.25]), np.array([1.0, 0.5, 0.2, 0.05]), np.array([1.0, 0.3, 1e-5])]
 
 
 @pytest.mark.parametrize("gamma", [1e-2, 1e-3, 1e-4])
@@ -79,8 +78,10 @@ def test_exact_threshold_on_the_calibrated_windows_monte_carlo():
     b = sup.bounds()
     rng = np.random.default_rng(11)
     n = 200_000
-    for S, a_ex, a_ch in [*zip(b.Sigma, b.alpha_exact, b.alpha, strict=True),
-                          (b.Sigma_central, b.alpha_central_exact, b.alpha_central)]:
+    for S, a_ex, a_ch in [
+        *zip(b.Sigma, b.alpha_exact, b.alpha, strict=True),
+        (b.Sigma_central, b.alpha_central_exact, b.alpha_central),
+    ]:
         lam = np.clip(np.linalg.eigvalsh(S), 0, None)
         chi = (rng.standard_normal((n, lam.size)) ** 2) @ lam
         rate = float(np.mean(chi >= a_ex))

@@ -42,8 +42,7 @@ def _check_certificate(inst):
     note_instance(inst)
     cert = certify(inst.system, inst.sets, inst.Q, inst.R, inst.N, inst.e0)
     _, run = inst.run("set")
-    premise("certified_tau_above_floor",
-            cert.certified and run.tau is not None and run.tau >= 3)
+    premise("certified_tau_above_floor", cert.certified and run.tau is not None and run.tau >= 3)
     assert cert.in_feasible_set
     if lambda_min(inst.Q) > 0 and inst.sets.theta1_certified:
         # Completeness needs Θ_1(Ω, Φ) certified too: on one double-integrator plant its
@@ -54,7 +53,7 @@ def _check_certificate(inst):
         assert run.tau is not None and run.tau <= cert.tau_certified
         assert float(cert.V0_upper) >= cert.V0 - 1e-6 * max(1.0, cert.V0)
         # d_m = 0.25 exactly was once returned as 0.24999999999999994 with the bound 1/16
-        assert float(cert.d_m_sq_lower) <= inst.sets.d_m.d_m ** 2 * (1 + 1e-12)
+        assert float(cert.d_m_sq_lower) <= inst.sets.d_m.d_m**2 * (1 + 1e-12)
         assert float(cert.q_lower) < lambda_min(inst.Q)
 
 
@@ -63,7 +62,6 @@ def _check_certificate(inst):
 #: count (the general one runs PER_FAMILY, a third per family: fewer would leave a share
 #: decided by one or two examples).
 HALF = settings(max_examples=max(10, settings.default.max_examples // 2))
-
 
 
 @covered(certified_tau_above_floor=0.35, top_layer=6)

@@ -63,18 +63,26 @@ def _paper(name: str, *, collision: bool, perturbed: bool):
     sets = formation_sets(fm)
     N = auto_horizon(fm, sets=sets).horizon
     perts = PAPER_PERTURBATION.draw([rb.id for rb in fm.robots]) if perturbed else ()
-    return fm, simulate(fm, horizon=N, collision=collision, perturbations=perts, sets=sets,
-                        avoidance="paper")
+    return fm, simulate(
+        fm, horizon=N, collision=collision, perturbations=perts, sets=sets, avoidance="paper"
+    )
 
 
 def _two_leaders(p1, g1, p2, g2, extra: int):
-    fm = parse_formation({
-        "dynamics": {"h": 0.2}, "constraints": {"u_max": 2.5, "e_max": 30.0},
-        "sets": {"lam": 0.65, "rho": 0.1}, "mpc": {"horizon": 10},
-        "formation": {"r": 0.4, "r_min": 0.4},
-        "groups": [{"leader": 1, "goal": g1}, {"leader": 2, "goal": g2}],
-        "robots": [{"id": 1, "position": p1, "Q": 15.0, "R": 10.0},
-                   {"id": 2, "position": p2, "Q": 15.0, "R": 10.0}]})
+    fm = parse_formation(
+        {
+            "dynamics": {"h": 0.2},
+            "constraints": {"u_max": 2.5, "e_max": 30.0},
+            "sets": {"lam": 0.65, "rho": 0.1},
+            "mpc": {"horizon": 10},
+            "formation": {"r": 0.4, "r_min": 0.4},
+            "groups": [{"leader": 1, "goal": g1}, {"leader": 2, "goal": g2}],
+            "robots": [
+                {"id": 1, "position": p1, "Q": 15.0, "R": 10.0},
+                {"id": 2, "position": p2, "Q": 15.0, "R": 10.0},
+            ],
+        }
+    )
     return fm, auto_horizon(fm).horizon + extra
 
 
@@ -106,7 +114,7 @@ def test_constructed_crossing_avoided():
     res = simulate(fm, horizon=N, collision=True, avoidance="paper")
     assert _pair_distances(res).min() >= fm.r_min - TOL
     assert res.in_omega(res.steps).all()
-    assert len(res.collisions) > 0          # the avoidance actually acted
+    assert len(res.collisions) > 0  # the avoidance actually acted
 
 
 def test_counterexample_head_on():
@@ -121,8 +129,10 @@ def test_counterexample_head_on():
 @pytest.fixture(scope="module")
 def printed():
     """The paper's scenario as printed, N = 40, avoidance on and off."""
-    return (_paper("paper_simulation.toml", collision=True, perturbed=False),
-            _paper("paper_simulation.toml", collision=False, perturbed=False))
+    return (
+        _paper("paper_simulation.toml", collision=True, perturbed=False),
+        _paper("paper_simulation.toml", collision=False, perturbed=False),
+    )
 
 
 def test_counterexample_printed_scenario_starts_in_collision(printed):
@@ -147,7 +157,7 @@ def test_printed_scenario_corrected_statements(printed):
     for c in on.collisions:
         i = on.index(c.robot)
         if on.mode[c.step, i] != "mpc":
-            continue                      # a robot on its tail does not honour new slots
+            continue  # a robot on its tail does not honour new slots
         e = on.plans[c.step, i, c.constrained_step]
         x = on.predicted_positions[c.step, i, c.constrained_step]
         assert c.c - np.dot(c.g, e) >= -TOL

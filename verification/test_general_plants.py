@@ -57,6 +57,7 @@ def _check_layer(inst):
 @pytest.mark.parametrize("family", FAMILIES)
 def test_starts_lie_in_their_drawn_layer(family):
     """Claims 1 and 2 for each family (one hypothesis run per family)."""
+
     @covered(two_layers_out=0.6, three_layers_out=0.3, top_layer=N_MAX[family] - 2)
     @given(inst=instances(family))
     def run(inst):
@@ -101,8 +102,9 @@ def test_theta1_witness_solver_failure_is_not_certified(monkeypatch):
         raise SolverError("witness LP failed (HiGHS status 'unknown', injected)")
 
     monkeypatch.setattr(sets_mod, "_witness_inputs", failing)
-    ok, why = sets_mod._certify_theta1(p.system, p.sets.Omega, p.sets.phi, p.sets.theta1,
-                                       p.sets.omega)
+    ok, why = sets_mod._certify_theta1(
+        p.system, p.sets.Omega, p.sets.phi, p.sets.theta1, p.sets.omega
+    )
     assert not ok and "witness LP" in why and "injected" in why
 
 

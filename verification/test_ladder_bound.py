@@ -70,8 +70,11 @@ def cases(draw) -> Case:
     if family == "integrator":
         h = draw(st.sampled_from([0.2, 0.5]))
         system = LinearSystem.integrator(h, draw(st.floats(0.5, 2.5)), 30.0)
-        rho, lam, N = draw(st.floats(0.1, 0.5)), draw(st.sampled_from([0.65, 0.9])), \
-            draw(st.integers(2, 8))
+        rho, lam, N = (
+            draw(st.floats(0.1, 0.5)),
+            draw(st.sampled_from([0.65, 0.9])),
+            draw(st.integers(2, 8)),
+        )
     elif family == "rotation1":
         th, s = draw(st.floats(0.15, 0.5)), draw(st.floats(0.95, 1.03))
         A = s * np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
@@ -83,8 +86,12 @@ def cases(draw) -> Case:
         A1 = np.array([[1.0, h], [0.0, 1.0]])
         B1 = np.array([[h * h / 2], [h]])
         Z, z = np.zeros((2, 2)), np.zeros((2, 1))
-        system = LinearSystem(np.block([[A1, Z], [Z, A1]]), np.block([[B1, z], [z, B1]]),
-                              Polytope.cube(2, 1.0), Polytope.cube(4, 30.0))
+        system = LinearSystem(
+            np.block([[A1, Z], [Z, A1]]),
+            np.block([[B1, z], [z, B1]]),
+            Polytope.cube(2, 1.0),
+            Polytope.cube(4, 30.0),
+        )
         rho, lam, N = draw(st.floats(0.3, 0.6)), 0.9, draw(st.integers(2, 4))
     n = system.n
     Q = _spd(draw, n, draw(st.sampled_from([1.0, 15.0])))
@@ -93,8 +100,19 @@ def cases(draw) -> Case:
     d = np.array(draw(st.lists(st.floats(-1.0, 1.0), min_size=n, max_size=n)))
     if np.linalg.norm(d) < 1e-3:
         d = np.eye(n)[0]
-    return Case(family, system, np.zeros(n), rho, lam, Q, R, N, layer,
-                draw(st.floats(0.2, 0.95)), d / np.linalg.norm(d))
+    return Case(
+        family,
+        system,
+        np.zeros(n),
+        rho,
+        lam,
+        Q,
+        R,
+        N,
+        layer,
+        draw(st.floats(0.2, 0.95)),
+        d / np.linalg.norm(d),
+    )
 
 
 def _ray_exit(P: Polytope, c: np.ndarray, d: np.ndarray) -> float:
@@ -158,12 +176,26 @@ def _check(case: Case) -> None:
 
 
 @given(cases())
-@example(Case("rotation1", LinearSystem(1.02 * np.array([[np.cos(0.3), -np.sin(0.3)],
-                                                        [np.sin(0.3), np.cos(0.3)]]),
-                                        np.array([[0.0], [0.3]]), Polytope.cube(1, 1.0),
-                                        Polytope.cube(2, 30.0)),
-              np.zeros(2), 0.3, 0.9, np.array([[2.0, 0.5], [0.5, 1.0]]), np.eye(1), 7, 6,
-              0.9, np.array([1.0, 0.0])))
+@example(
+    Case(
+        "rotation1",
+        LinearSystem(
+            1.02 * np.array([[np.cos(0.3), -np.sin(0.3)], [np.sin(0.3), np.cos(0.3)]]),
+            np.array([[0.0], [0.3]]),
+            Polytope.cube(1, 1.0),
+            Polytope.cube(2, 30.0),
+        ),
+        np.zeros(2),
+        0.3,
+        0.9,
+        np.array([[2.0, 0.5], [0.5, 1.0]]),
+        np.eye(1),
+        7,
+        6,
+        0.9,
+        np.array([1.0, 0.0]),
+    )
+)
 def test_ladder_claims_general(case):
     _check(case)
 

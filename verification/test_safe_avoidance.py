@@ -82,8 +82,8 @@ def test_rows_of_a_pair_separate_any_two_plans_that_keep_them(data, seed):
     X = []
     for i in (0, 1):
         rows = safe_rows(P, i, xd[i], R_MIN, turning=turning, turn=turn)
-        x = P[i] + rng.normal(0, 1.0, P[i].shape)          # a random plan in positions
-        for r in range(len(rows)):                          # pushed onto its rows
+        x = P[i] + rng.normal(0, 1.0, P[i].shape)  # a random plan in positions
+        for r in range(len(rows)):  # pushed onto its rows
             j = rows.step[r]
             e = xd[i, j] - x[j]
             v = rows.g[r] @ e - rows.c[r]
@@ -114,8 +114,10 @@ def test_obstacle_rows_bound_the_distance():
     """Step 4: a plan keeping an obstacle row is >= the clearance from it (disc and
     polygon, also after a turn of the line)."""
     rng = np.random.default_rng(3)
-    obs = (Obstacle.disc([0.0, 0.0], 1.0, clearance=0.3),
-           Obstacle.polygon([[-1, -1], [1, -1], [1.5, 1], [-1, 1]], clearance=0.3))
+    obs = (
+        Obstacle.disc([0.0, 0.0], 1.0, clearance=0.3),
+        Obstacle.polygon([[-1, -1], [1, -1], [1.5, 1], [-1, 1]], clearance=0.3),
+    )
     for ob in obs:
         for turn in (0.0, 0.5):
             P = np.array([[[3.0, 0.2]] * 4])
@@ -186,20 +188,20 @@ def test_certificate_decides_obstacles_exactly():
 def _formation(kind: str, n: int, seed: int, moving: bool, scheme: str):
     rng = np.random.default_rng(seed)
     starts, goals = [], []
-    if kind == "ring":            # a ring swapping sides (every path through the middle)
+    if kind == "ring":  # a ring swapping sides (every path through the middle)
         ang = 2 * math.pi * np.arange(n) / n + rng.uniform(0, 0.3)
         R = 2.0
         for a in ang:
             p = R * np.array([math.cos(a), math.sin(a)])
             starts.append(p)
             goals.append(-p + rng.uniform(-0.15, 0.15, 2))
-    elif kind == "head-on":       # pairs on one line, facing each other
+    elif kind == "head-on":  # pairs on one line, facing each other
         for i in range(n):
             y = 1.1 * (i // 2)
             s = 2.0 if i % 2 else -2.0
             starts.append(np.array([s, y]))
             goals.append(np.array([-s, y + rng.uniform(-0.05, 0.05)]))
-    else:                         # crossing: two streams at right angles
+    else:  # crossing: two streams at right angles
         for i in range(n):
             off = 0.9 * (i // 2) - 0.45 * (n // 2)
             if i % 2:
@@ -209,24 +211,43 @@ def _formation(kind: str, n: int, seed: int, moving: bool, scheme: str):
                 starts.append(np.array([off, -2.2]))
                 goals.append(np.array([off + rng.uniform(-0.1, 0.1), 2.2]))
     obstacles = []
-    if moving:                    # a cart driving through the middle
-        obstacles.append({"name": "cart", "disc": [-5.0, 0.35], "radius": 0.3,
-                          "clearance": 0.2, "velocity": [2.0, 0.0]})
-    return parse_formation({
-        "dynamics": {"h": 0.2}, "constraints": {"u_max": 2.5, "e_max": 30.0},
-        "sets": {"lam": 0.65, "rho": 0.1}, "mpc": {"horizon": 12},
-        "formation": {"r": 0.4, "r_min": R_MIN}, "avoidance": {"scheme": scheme},
-        "groups": [{"leader": i + 1, "goal": g.tolist()} for i, g in enumerate(goals)],
-        "robots": [{"id": i + 1, "position": s.tolist(), "Q": 15.0, "R": 10.0}
-                   for i, s in enumerate(starts)],
-        "obstacles": obstacles})
+    if moving:  # a cart driving through the middle
+        obstacles.append(
+            {
+                "name": "cart",
+                "disc": [-5.0, 0.35],
+                "radius": 0.3,
+                "clearance": 0.2,
+                "velocity": [2.0, 0.0],
+            }
+        )
+    return parse_formation(
+        {
+            "dynamics": {"h": 0.2},
+            "constraints": {"u_max": 2.5, "e_max": 30.0},
+            "sets": {"lam": 0.65, "rho": 0.1},
+            "mpc": {"horizon": 12},
+            "formation": {"r": 0.4, "r_min": R_MIN},
+            "avoidance": {"scheme": scheme},
+            "groups": [{"leader": i + 1, "goal": g.tolist()} for i, g in enumerate(goals)],
+            "robots": [
+                {"id": i + 1, "position": s.tolist(), "Q": 15.0, "R": 10.0}
+                for i, s in enumerate(starts)
+            ],
+            "obstacles": obstacles,
+        }
+    )
 
 
 _COVERAGE: dict[str, int] = {"examples": 0, "active": 0}
 
 
-@given(st.sampled_from(["ring", "head-on", "crossing"]), st.integers(2, 6),
-       st.integers(0, 10**6), st.booleans())
+@given(
+    st.sampled_from(["ring", "head-on", "crossing"]),
+    st.integers(2, 6),
+    st.integers(0, 10**6),
+    st.booleans(),
+)
 @example("head-on", 2, 0, False)
 @example("ring", 6, 1, True)
 def test_safe_scheme_is_certified_collision_free(kind, n, seed, moving):
@@ -283,36 +304,53 @@ def test_start_closer_than_r_min_is_refused():
     """The guarantee starts from a separated start: "safe" refuses one that is not."""
     from segsets.errors import InfeasibleError
 
-    fm = parse_formation({
-        "dynamics": {"h": 0.2}, "constraints": {"u_max": 2.5, "e_max": 30.0},
-        "sets": {"lam": 0.65, "rho": 0.1}, "mpc": {"horizon": 12},
-        "formation": {"r": 0.4, "r_min": R_MIN},
-        "groups": [{"leader": 1, "goal": [2.0, 0.0]}, {"leader": 2, "goal": [-2.0, 0.0]}],
-        "robots": [{"id": 1, "position": [0.0, 0.0], "Q": 15.0, "R": 10.0},
-                   {"id": 2, "position": [0.1, 0.0], "Q": 15.0, "R": 10.0}]})
+    fm = parse_formation(
+        {
+            "dynamics": {"h": 0.2},
+            "constraints": {"u_max": 2.5, "e_max": 30.0},
+            "sets": {"lam": 0.65, "rho": 0.1},
+            "mpc": {"horizon": 12},
+            "formation": {"r": 0.4, "r_min": R_MIN},
+            "groups": [{"leader": 1, "goal": [2.0, 0.0]}, {"leader": 2, "goal": [-2.0, 0.0]}],
+            "robots": [
+                {"id": 1, "position": [0.0, 0.0], "Q": 15.0, "R": 10.0},
+                {"id": 2, "position": [0.1, 0.0], "Q": 15.0, "R": 10.0},
+            ],
+        }
+    )
     with pytest.raises(InfeasibleError, match=r"robots 1 and 2 start 0\.1 apart"):
         simulate(fm, steps=2)
 
 
-@pytest.mark.parametrize("extra, match", [
-    ({"disc": [0.0, 0.0], "radius": 0.5, "clearance": 0.2}, "starts 0 from obstacle"),
-    ({"disc": [2.0, 0.0], "radius": 0.5, "clearance": 0.2}, "covers robot 1's whole target"),
-    ({"polygon": [[0, 0], [1, 0], [0.5, 0.2], [1, 1]], "clearance": 0.2}, "convex"),
-    ({"disc": [5.0, 5.0], "radius": 0.5}, "missing key 'clearance'"),
-    ({"disc": [5.0, 5.0], "radius": 0.5, "clearance": 0.2, "polygon": [[0, 0]]},
-     "exactly one of polygon or disc"),
-])
+@pytest.mark.parametrize(
+    "extra, match",
+    [
+        ({"disc": [0.0, 0.0], "radius": 0.5, "clearance": 0.2}, "starts 0 from obstacle"),
+        ({"disc": [2.0, 0.0], "radius": 0.5, "clearance": 0.2}, "covers robot 1's whole target"),
+        ({"polygon": [[0, 0], [1, 0], [0.5, 0.2], [1, 1]], "clearance": 0.2}, "convex"),
+        ({"disc": [5.0, 5.0], "radius": 0.5}, "missing key 'clearance'"),
+        (
+            {"disc": [5.0, 5.0], "radius": 0.5, "clearance": 0.2, "polygon": [[0, 0]]},
+            "exactly one of polygon or disc",
+        ),
+    ],
+)
 def test_obstacle_errors(extra, match):
     """A start inside a clearance, a covered target, a non-convex polygon and malformed
     entries are refused with one line naming the obstacle."""
     with pytest.raises(FormationError, match=match):
-        parse_formation({
-            "dynamics": {"h": 0.2}, "constraints": {"u_max": 2.5, "e_max": 30.0},
-            "sets": {"lam": 0.65, "rho": 0.1}, "mpc": {"horizon": 12},
-            "formation": {"r": 0.4, "r_min": R_MIN},
-            "groups": [{"leader": 1, "goal": [2.0, 0.0]}],
-            "robots": [{"id": 1, "position": [0.0, 0.0], "Q": 15.0, "R": 10.0}],
-            "obstacles": [{"name": "o", **extra}]})
+        parse_formation(
+            {
+                "dynamics": {"h": 0.2},
+                "constraints": {"u_max": 2.5, "e_max": 30.0},
+                "sets": {"lam": 0.65, "rho": 0.1},
+                "mpc": {"horizon": 12},
+                "formation": {"r": 0.4, "r_min": R_MIN},
+                "groups": [{"leader": 1, "goal": [2.0, 0.0]}],
+                "robots": [{"id": 1, "position": [0.0, 0.0], "Q": 15.0, "R": 10.0}],
+                "obstacles": [{"name": "o", **extra}],
+            }
+        )
 
 
 def test_committed_shifts_and_holds():
@@ -331,15 +369,21 @@ def test_remark3_check_covers_obstacles():
     Remark 3 check (with the obstacle's name); one that does not is clear."""
     from segsets.sim import Perturbation
 
-    fm = parse_formation({
-        "dynamics": {"h": 0.2}, "constraints": {"u_max": 2.5, "e_max": 30.0},
-        "sets": {"lam": 0.65, "rho": 0.1}, "mpc": {"horizon": 12},
-        "formation": {"r": 0.4, "r_min": R_MIN},
-        "groups": [{"leader": 1, "goal": [2.0, 0.0]}],
-        "robots": [{"id": 1, "position": [-2.0, 0.0], "Q": 15.0, "R": 10.0}],
-        "obstacles": [{"name": "post", "disc": [-1.0, 3.0], "radius": 0.6, "clearance": 0.2}]})
-    res = simulate(fm, steps=6, perturbations=[Perturbation(2, 1, (0.0, 3.0)),
-                                               Perturbation(4, 1, (0.0, -3.0))])
+    fm = parse_formation(
+        {
+            "dynamics": {"h": 0.2},
+            "constraints": {"u_max": 2.5, "e_max": 30.0},
+            "sets": {"lam": 0.65, "rho": 0.1},
+            "mpc": {"horizon": 12},
+            "formation": {"r": 0.4, "r_min": R_MIN},
+            "groups": [{"leader": 1, "goal": [2.0, 0.0]}],
+            "robots": [{"id": 1, "position": [-2.0, 0.0], "Q": 15.0, "R": 10.0}],
+            "obstacles": [{"name": "post", "disc": [-1.0, 3.0], "radius": 0.6, "clearance": 0.2}],
+        }
+    )
+    res = simulate(
+        fm, steps=6, perturbations=[Perturbation(2, 1, (0.0, 3.0)), Perturbation(4, 1, (0.0, -3.0))]
+    )
     first, second = res.remark3
     assert not first.clear_of_obstacles and first.obstacle == "post"
     assert second.clear_of_obstacles and second.obstacle is None

@@ -39,8 +39,12 @@ from segsets.sim import MEMBER_TOL, auto_horizon, formation_sets, simulate
 
 ROOT = Path(__file__).resolve().parent.parent
 TOL = 1e-6
-CASES = [("paper_simulation.toml", False), ("paper_simulation.toml", True),
-         ("paper_simulation_positions.toml", False), ("paper_simulation_positions.toml", True)]
+CASES = [
+    ("paper_simulation.toml", False),
+    ("paper_simulation.toml", True),
+    ("paper_simulation_positions.toml", False),
+    ("paper_simulation_positions.toml", True),
+]
 
 
 def _run(name: str, collision: bool):
@@ -91,7 +95,7 @@ def test_follower_leader_distance_corrected_statement(run):
     band = math.sqrt(2) * fm.rho
     for rid, d in _final_leader_distances(res).items():
         assert fm.r - band - MEMBER_TOL <= d <= fm.r + band + MEMBER_TOL, (rid, d)
-        assert d >= fm.r_min - TOL, (rid, d)   # observed in the paper's runs only
+        assert d >= fm.r_min - TOL, (rid, d)  # observed in the paper's runs only
 
 
 def test_omega_admits_followers_closer_than_r_min():
@@ -110,13 +114,20 @@ def test_omega_admits_followers_closer_than_r_min():
 
 def _inner_approach(collision: bool):
     """A follower whose nearest point of Ω_e is on the leader's side (literal cost)."""
-    fm = parse_formation({
-        "dynamics": {"h": 0.2}, "constraints": {"u_max": 2.5, "e_max": 20.0},
-        "sets": {"lam": 0.65, "rho": 0.1}, "mpc": {"horizon": 6, "cost": "literal"},
-        "formation": {"r": 0.4, "r_min": 0.4},
-        "groups": [{"leader": 1, "goal": [0.0, 0.0], "followers": [2]}],
-        "robots": [{"id": 1, "position": [0.0, 0.0], "Q": 15.0, "R": 10.0},
-                   {"id": 2, "initial_error": [0.2, 0.4], "Q": 25.0, "R": 10.0}]})
+    fm = parse_formation(
+        {
+            "dynamics": {"h": 0.2},
+            "constraints": {"u_max": 2.5, "e_max": 20.0},
+            "sets": {"lam": 0.65, "rho": 0.1},
+            "mpc": {"horizon": 6, "cost": "literal"},
+            "formation": {"r": 0.4, "r_min": 0.4},
+            "groups": [{"leader": 1, "goal": [0.0, 0.0], "followers": [2]}],
+            "robots": [
+                {"id": 1, "position": [0.0, 0.0], "Q": 15.0, "R": 10.0},
+                {"id": 2, "initial_error": [0.2, 0.4], "Q": 25.0, "R": 10.0},
+            ],
+        }
+    )
     return fm, simulate(fm, collision=collision, avoidance="paper")
 
 
@@ -128,7 +139,7 @@ def test_counterexample_follower_in_omega_closer_than_r_min():
     d = _final_leader_distances(res)[2]
     assert d < fm.r_min - 0.05, d
     assert d >= fm.r - math.sqrt(2) * fm.rho - MEMBER_TOL
-    assert np.linalg.norm(res.errors[0, 1]) > fm.r_min   # it did not start in collision
+    assert np.linalg.norm(res.errors[0, 1]) > fm.r_min  # it did not start in collision
 
 
 def test_avoidance_keeps_the_constructed_follower_off_its_leader():

@@ -82,7 +82,7 @@ def _corrected(inst, cost="set"):
     mpc, run = inst.run(cost)
     assert run.tau is not None, "no arrival"
     q = lambda_min(mpc.Q)
-    return run.tau, corrected_bound(run.values[0], inst.sets.d_m.d_m ** 2, q)
+    return run.tau, corrected_bound(run.values[0], inst.sets.d_m.d_m**2, q)
 
 
 def _check_corrected(inst):

@@ -49,7 +49,7 @@ def test_printed_dm_claim_is_refuted_with_paper_weights():
     inst = paper_leader([0.27, 0.0], N=3)
     mpc, run = inst.run("set")
     assert run.tau == 2
-    d2 = inst.sets.d_m.d_m ** 2
+    d2 = inst.sets.d_m.d_m**2
     assert stage_term(mpc, run.plans[0]) < 0.05 * d2
 
 
@@ -57,10 +57,13 @@ def test_printed_dm_claim_needs_lambda_min_Q_at_least_one():
     """Counterexample (kept): with Q = 0.05I even a step far outside Θ_1 decreases < d_m²."""
     inst = paper_leader([3.0, 0.0], Q=0.05, R=10.0, N=10)
     mpc, run = inst.run("set")
-    outside = [k for k in range(len(run.plans))
-               if not inst.sets.theta1.contains(run.plans[k].E[1], tol=1e-9)]
+    outside = [
+        k
+        for k in range(len(run.plans))
+        if not inst.sets.theta1.contains(run.plans[k].E[1], tol=1e-9)
+    ]
     assert outside
-    d2 = inst.sets.d_m.d_m ** 2
+    d2 = inst.sets.d_m.d_m**2
     assert any(stage_term(mpc, run.plans[k]) < d2 for k in outside)
 
 
@@ -68,9 +71,10 @@ def _corrected_holds(inst):
     note_instance(inst)
     mpc, run = inst.run("set")
     q = lambda_min(mpc.Q)
-    d2 = inst.sets.d_m.d_m ** 2
-    outside = [k for k, sol in enumerate(run.plans)
-               if not inst.sets.theta1.contains(sol.E[1], tol=1e-9)]
+    d2 = inst.sets.d_m.d_m**2
+    outside = [
+        k for k, sol in enumerate(run.plans) if not inst.sets.theta1.contains(sol.E[1], tol=1e-9)
+    ]
     premise("step_outside_theta1", bool(outside))
     for k in outside:
         st = stage_term(mpc, run.plans[k])
