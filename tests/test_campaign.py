@@ -299,7 +299,8 @@ robot = 1
     [
         f'[campaign]\nformation = "{FORMATION.as_posix()}"\nkind = "certify"\nrobot = 9\n',
         '[campaign\nformation = "x"',
-        f'[campaign]\nformation = "{FORMATION.as_posix()}"\nkind = "certify"\nrobot = 1\nseeds = 1\n',
+        f'[campaign]\nformation = "{FORMATION.as_posix()}"\nkind = "certify"\n'
+        "robot = 1\nseeds = 1\n",
         '[campaign]\nformation = "missing.toml"\nkind = "certify"\nrobot = 1\n',
     ],
     ids=["unknown robot", "malformed TOML", "unknown key", "missing formation"],
