@@ -136,7 +136,21 @@ class Obstacle:
         name: str = "disc",
         waypoints: ArrayLike | None = None,
     ) -> Obstacle:
-        """A disc of ``radius`` at ``center`` (static unless ``waypoints`` are given)."""
+        """A disc of ``radius`` at ``center`` (static unless ``waypoints`` are given).
+
+        Parameters
+        ----------
+        center : array_like, shape (2,)
+            Centre at the first waypoint (the reference point).
+        radius : float
+            Radius (> 0).
+        clearance : float
+            The distance every robot keeps from the disc (> 0).
+        name : str
+            Name used in messages, logs and figures.
+        waypoints : array_like, shape (w, 3), optional
+            Rows ``(t, x, y)`` of the centre's motion, ``t`` in steps, increasing.
+        """
         c = _point("center", center)
         r = _pos("radius", radius)
         wp = _waypoints(waypoints, c)
@@ -150,7 +164,19 @@ class Obstacle:
         name: str = "polygon",
         waypoints: ArrayLike | None = None,
     ) -> Obstacle:
-        """A convex polygon with these (absolute) ``vertices`` at its first waypoint."""
+        """A convex polygon with these (absolute) ``vertices`` at its first waypoint.
+
+        Parameters
+        ----------
+        vertices : array_like, shape (p, 2)
+            The polygon's vertices, p >= 3, every one extreme (either orientation).
+        clearance : float
+            The distance every robot keeps from the polygon (> 0).
+        name : str
+            Name used in messages, logs and figures.
+        waypoints : array_like, shape (w, 3), optional
+            Rows ``(t, x, y)`` of the vertices' centroid, ``t`` in steps, increasing.
+        """
         from shapely.geometry import MultiPoint
 
         V = np.asarray(vertices, dtype=float)
@@ -277,6 +303,15 @@ def committed(paths_prev: FloatArray | None, x_now: ArrayLike, N: int) -> FloatA
 
     ``paths_prev[i, j]`` is the position robot ``i`` predicted at step ``k−1`` for time
     ``k−1+j`` (None at ``k = 0``: everybody holds its start). Row 0 is the position now.
+
+    Parameters
+    ----------
+    paths_prev : ndarray (n, N+1, d) or None
+        Last step's predicted positions of every robot.
+    x_now : array_like (n, d)
+        The positions now.
+    N : int
+        Horizon.
     """
     x = np.asarray(x_now, dtype=float)
     n, d = x.shape
@@ -293,8 +328,18 @@ def committed(paths_prev: FloatArray | None, x_now: ArrayLike, N: int) -> FloatA
 class Rows:
     """One robot's affine rows ``g · e[step|k] <= c`` (``g`` unit, so slack is a distance).
 
-    ``other`` is the neighbour's index (``>= 0``) or ``−1 − o`` for obstacle ``o``;
-    ``margin`` is the slack of the committed trajectory (how far the robot may stray).
+    Attributes
+    ----------
+    g : ndarray (r, d)
+        Unit normals.
+    step : ndarray (r,) of int
+        The prediction step ``j`` each row constrains.
+    c : ndarray (r,)
+        Offsets.
+    other : ndarray (r,) of int
+        The neighbour's index (``>= 0``) or ``−1 − o`` for obstacle ``o``.
+    margin : ndarray (r,)
+        The slack of the committed trajectory (how far the robot may stray).
     """
 
     g: FloatArray
@@ -453,6 +498,25 @@ class SafetyCertificate:
     ``certified`` is True when every pair distance and every robot–obstacle distance at
     every logged step is at least its bound, decided in rational arithmetic from the logged
     float positions (no tolerance, no solver). The minimum distances are floats for reading.
+
+    Attributes
+    ----------
+    certified : bool
+        Every pair and robot–obstacle distance met its bound at every logged step.
+    min_pair_distance : float
+        Smallest distance between two robots.
+    min_pair : (step, robot id, robot id) or None
+        Where it occurred.
+    min_obstacle_distance : float or None
+        Smallest robot–obstacle distance (None without obstacles).
+    min_obstacle : (step, robot id, obstacle name) or None
+        Where it occurred.
+    pair_violations, obstacle_violations : int
+        How many (step, pair) and (step, robot, obstacle) fell short.
+    steps : int
+        Logged steps checked.
+    violations : tuple of (step, robot id, other)
+        The first 100 violations (``other`` a robot id or an obstacle name, as text).
     """
 
     certified: bool

@@ -442,6 +442,15 @@ class DeviationData:
     def bounds(self, gamma: float = 0.01, window: int = 3, *, notes: str = "") -> AMSBounds:
         """:func:`~segsets.ams.calibrate_from_deviations` on this data set, with provenance.
 
+        Parameters
+        ----------
+        gamma : float
+            The false-trigger probability γ in (0, 1).
+        window : int
+            The window length w (steps averaged in δ̄).
+        notes : str
+            Free text stored with the bounds.
+
         Raises
         ------
         DimensionError, ParameterError

@@ -75,8 +75,16 @@ MAX_DESCRIPTION: int = 10_000
 MAX_FILE_BYTES: int = 16 * 2**20
 
 
-def prediction_bytes(N: int, n: int = 2, m: int = 2) -> int:
-    """Bytes of the stacked prediction matrix Ψ of eq. (4): ``8·N²·n·m``."""
+def prediction_bytes(N: int, *, n: int = 2, m: int = 2) -> int:
+    """Bytes of the stacked prediction matrix Ψ of eq. (4): ``8·N²·n·m``.
+
+    Parameters
+    ----------
+    N : int
+        Prediction horizon.
+    n, m : int
+        State and input dimensions.
+    """
     return 8 * int(N) ** 2 * int(n) * int(m)
 
 
@@ -90,6 +98,15 @@ def _human(nbytes: float) -> str:
 
 def check_horizon(N: int, *, name: str = "N", n: int = 2, m: int = 2) -> int:
     """``N`` if ``1 <= N <= MAX_HORIZON``, else a :class:`ParameterError` naming ``name``.
+
+    Parameters
+    ----------
+    N : int
+        The horizon asked for.
+    name : str
+        What the message calls it (a CLI flag or a file key).
+    n, m : int
+        State and input dimensions (only for the memory estimate in the message).
 
     Examples
     --------
@@ -105,7 +122,7 @@ def check_horizon(N: int, *, name: str = "N", n: int = 2, m: int = 2) -> int:
     if N < 1:
         raise ParameterError(f"{name}: expected a positive integer horizon, got {N}")
     if N > MAX_HORIZON:
-        size = _human(prediction_bytes(N, n, m)) if N < 10**12 else "more than any machine has"
+        size = _human(prediction_bytes(N, n=n, m=m)) if N < 10**12 else "more than any machine has"
         raise ParameterError(
             f"{name}: {N} exceeds the limit {MAX_HORIZON} (the prediction "
             f"matrices take O(N²·n·m) memory: {size} for Ψ alone at N = {N})"
@@ -114,7 +131,19 @@ def check_horizon(N: int, *, name: str = "N", n: int = 2, m: int = 2) -> int:
 
 
 def check_count(name: str, k: int, limit: int, why: str) -> int:
-    """``k`` if ``1 <= k <= limit``, else a :class:`ParameterError` saying ``why``."""
+    """``k`` if ``1 <= k <= limit``, else a :class:`ParameterError` saying ``why``.
+
+    Parameters
+    ----------
+    name : str
+        What the message calls the count.
+    k : int
+        The count asked for.
+    limit : int
+        Its largest admissible value.
+    why : str
+        The reason for the limit, quoted in the message.
+    """
     k = int(k)
     if k < 1:
         raise ParameterError(f"{name}: expected a positive integer, got {k}")
@@ -127,6 +156,17 @@ def check_magnitude(
     name: str, x: Any, *, limit: float = MAX_MAGNITUDE, positive_min: float | None = None
 ) -> float:
     """``float(x)`` if finite with ``|x| <= limit`` (and ``x >= positive_min`` when given).
+
+    Parameters
+    ----------
+    name : str
+        What the message calls the value.
+    x : object
+        The value (anything ``float`` accepts; NaN and infinities are refused).
+    limit : float
+        Largest admissible magnitude.
+    positive_min : float, optional
+        When given, the value must be at least this (a positive length or time step).
 
     Examples
     --------

@@ -114,6 +114,19 @@ def label_offsets(
     units) to an earlier point get their label moved ``step`` points further, across the
     heading, once per earlier point of the cluster: robots starting on one point get
     labels side by side instead of on top of each other.
+
+    Parameters
+    ----------
+    points : ndarray (n, 2)
+        Where the labels belong (data units).
+    near : float
+        Points closer than this (data units) form a cluster.
+    headings : ndarray (n, 2), optional
+        Each point's direction of travel; the label goes the other way.
+    gap : float
+        Distance of a label from its point, in typographic points.
+    step : float
+        Extra offset per earlier point of a cluster, in typographic points.
     """
     P = np.asarray(points, dtype=float).reshape(-1, 2)
     H = np.zeros_like(P) if headings is None else np.asarray(headings, dtype=float).reshape(-1, 2)
@@ -170,6 +183,29 @@ def draw_run(
     in one style each, as in the paper's Fig. 2); ``label`` is then the run's single
     legend entry (``""``: none). ``ids`` writes each robot's id beside its start;
     ``only`` restricts the drawing to these robot positions (0-based).
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        Where to draw.
+    result : SimResult
+        The run (:func:`segsets.sim.simulate`, or a loaded log with the same fields).
+    label : str, optional
+        The run's one legend entry when ``linestyle``/``colour`` override the style.
+    linestyle, colour : str, optional
+        One style for every robot instead of the per-robot cycle.
+    sets : bool
+        Draw each robot's Ω_e at its final desired position.
+    perturbations : bool
+        Mark relocations (circle and landing marker).
+    markers : bool
+        Mark starts and ends.
+    linewidth : float
+        Trajectory line width.
+    ids : bool
+        Write each robot's id beside its start.
+    only : sequence of int, optional
+        Draw only these robot positions (0-based).
     """
     P = np.asarray(result.positions)
     n = P.shape[1]
@@ -295,6 +331,15 @@ def legend_extras(result: Any, *, sets: bool, perturbations: bool) -> list[Any]:
 
     Start and end markers, with ``sets`` the Ω_e outlines, with ``perturbations`` (and a
     run that has relocations) the circle and one marker per relocation step.
+
+    Parameters
+    ----------
+    result : SimResult
+        The run drawn.
+    sets : bool
+        Include the Ω_e outline entry.
+    perturbations : bool
+        Include the relocation entries (when the run has relocations).
     """
     out: list[Any] = [
         Line2D(
@@ -373,8 +418,18 @@ def legend_extras(result: Any, *, sets: bool, perturbations: bool) -> list[Any]:
     return out
 
 
-def axis_labels(ax: Any, unit: str = LENGTH_UNIT, *, fontsize: float | None = None) -> None:
-    """Label the axes of a position plot ``x [unit]``, ``y [unit]``."""
+def axis_labels(ax: Any, *, unit: str = LENGTH_UNIT, fontsize: float | None = None) -> None:
+    """Label the axes of a position plot ``x [unit]``, ``y [unit]``.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The axes to label.
+    unit : str
+        Length unit shown in brackets.
+    fontsize : float, optional
+        Label font size (matplotlib's default when None).
+    """
     kw = {} if fontsize is None else {"fontsize": fontsize}
     ax.set_xlabel(f"x [{unit}]", **kw)
     ax.set_ylabel(f"y [{unit}]", **kw)
@@ -393,6 +448,20 @@ def trajectory_figure(
     Zoom panels are drawn for at most 4 groups and 50 robots, the AMS raster
     (:func:`trigger_raster`) for an AMS run of at most 50 robots. The legend below the
     arena names the robots (up to 12) and explains start, end, Ω_e and relocation steps.
+
+    Parameters
+    ----------
+    result : SimResult
+        The run.
+    title : str, optional
+        Figure title (default: the formation's name, steps, h, N, the avoidance scheme and
+        the number of relocations).
+    size : (width, height), optional
+        Figure size in inches (default: from the number of panels).
+    inset : bool
+        Draw the per-group zoom panels.
+    unit : str
+        Length unit of the axis labels.
     """
     groups = sorted({int(g) for g in result.groups})
     zoom = inset and len(groups) <= 4 and result.n_robots <= 50
@@ -411,7 +480,7 @@ def trajectory_figure(
     draw_run(ax, result)
     ax.margins(0.08)  # ids beside starts on the edge stay off the tick labels
     ax.set_aspect("equal", adjustable="datalim")
-    axis_labels(ax, unit)
+    axis_labels(ax, unit=unit)
     ax.grid(True, lw=0.3)
     h = f", h = {result.h:g} s" if getattr(result, "h", None) else ""
     scheme = getattr(result, "avoidance", "paper") if result.collision else "off"
@@ -527,7 +596,7 @@ def _group_zoom(sub: Any, result: Any, group: int, unit: str) -> None:
     sub.set_aspect("equal", adjustable="box")
     sub.tick_params(labelsize=6.5)
     sub.grid(True, lw=0.3)
-    axis_labels(sub, unit, fontsize=7)
+    axis_labels(sub, unit=unit, fontsize=7)
     ids = ", ".join(str(int(result.ids[i])) for i in members)
     sub.set_title(f"group {group + 1} (robots {ids}) at the end, with Ω_e", fontsize=7.5)
 
