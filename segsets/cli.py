@@ -12,7 +12,7 @@ import json
 import re
 import sys
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 
@@ -30,7 +30,7 @@ class _Formatter(argparse.HelpFormatter):
     def _split_lines(self, text: str, width: int) -> list[str]:
         import textwrap
 
-        text = self._whitespace_matcher.sub(" ", text).strip()  # type: ignore[attr-defined]
+        text = self._whitespace_matcher.sub(" ", text).strip()
         return textwrap.wrap(text, width, break_long_words=False, break_on_hyphens=False)
 
 
@@ -39,7 +39,7 @@ class _Parser(argparse.ArgumentParser):
         kwargs.setdefault("formatter_class", _Formatter)
         super().__init__(*args, **kwargs)
 
-    def error(self, message: str) -> None:  # one line, status 2
+    def error(self, message: str) -> NoReturn:  # one line, status 2
         # argparse writes "argument --x: " before a converter's message, which names --x
         message = re.sub(r"^argument (\S+): \1: ", r"\1: ", message)
         self.exit(2, f"segsets: error: {message} (see 'segsets --help')\n")
@@ -107,7 +107,7 @@ def certify_formation(
                     f"--horizon auto: robot(s) {bad} cannot reach Ω_e within "
                     f"{MAX_HORIZON} steps (the horizon limit) from their start"
                 )
-            N = max(1, max(int(v) for v in needs.values()))
+            N = max(1, max(v for v in needs.values() if v is not None))
             auto = True
         else:
             try:
@@ -248,7 +248,7 @@ def _table(out: dict[str, Any]) -> str:
                 v = b.get("tau") if b.get("certified") else None
             else:
                 v = r.get(key)
-            if key == "initial_error":
+            if key == "initial_error" and v is not None:
                 v = "(" + ", ".join(f"{x:g}" for x in v) + ")"
             elif key == "tau_certified" and v is not None:
                 v = f"[{r['min_steps']}, {v}]"
