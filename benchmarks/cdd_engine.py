@@ -7,7 +7,7 @@ point), which does not. This script swaps segsets' engine for cddlib on sets of 
 and on n rows, a clear interior point (the vertices' centroid) — and times chosen rows of
 ``sets.py`` both ways against pytope, libraries taking turns run by run.
 
-The swap is a monkeypatch of the private ``segsets.polytope._compute_vertices`` inside this
+The swap is a monkeypatch of the private ``segsets.polytope._value._compute_vertices`` inside this
 process only; segsets itself is unchanged. Needs pytope and pycddlib 2 (the ``bench`` extra).
 
 Run from the repository root::
@@ -29,7 +29,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import sets as bench
 
-from segsets import polytope as sp
+from segsets import Polytope
+from segsets.polytope import _value, _vertices
+from segsets.tolerance import FLAT_TOL
 
 ROWS = (
     "Minkowski sum 2-D",
@@ -44,19 +46,19 @@ ROWS = (
 
 def cdd_engine(max_rows: int) -> Any:
     """``_compute_vertices`` with cddlib first for sets of at most ``max_rows`` rows."""
-    qhull_engine = sp._compute_vertices
+    qhull_engine = _value._compute_vertices
 
-    def compute(P: sp.Polytope) -> np.ndarray:
+    def compute(P: Polytope) -> np.ndarray:
         A, b = P.A, P.b
         n = P.dim
         if n >= 2 and len(A) <= max_rows:
             G = bench.cdd_generators(A, b)
             if len(G) and (G[:, 0] == 1).all():  # vertices only, no rays
-                V = sp._checked_vertices(sp._drop_near_duplicates(G[:, 1:]), A, b)
+                V = _vertices._checked_vertices(_vertices._drop_near_duplicates(G[:, 1:]), A, b)
                 if V is not None:
                     c = V.mean(axis=0)
                     s = b - A @ c
-                    if s.min() > sp.FLAT_TOL and s.min() >= sp.CHEAP_INTERIOR_RATIO * s.max():
+                    if s.min() > FLAT_TOL and s.min() >= _vertices.CHEAP_INTERIOR_RATIO * s.max():
                         P._cache.setdefault("cheap", (c, s))
                         if n == 2:  # segsets keeps 2-D vertices counter-clockwise
                             V = V[np.argsort(np.arctan2(V[:, 1] - c[1], V[:, 0] - c[0]))]
@@ -91,12 +93,12 @@ def main(argv: list[str] | None = None) -> int:
         answers: dict[str, Any] = {}
         for _ in range(args.runs):
             for key in samples:
-                sp._compute_vertices = engines.get(key, qhull_engine)
+                _value._compute_vertices = engines.get(key, qhull_engine)
                 run = peer if key == "pytope" else op
                 t0 = time.perf_counter()
                 answers[key] = bench.quiet(lambda run=run: run.run(*run.setup()))
                 samples[key].append(time.perf_counter() - t0)
-        sp._compute_vertices = qhull_engine
+        _value._compute_vertices = qhull_engine
         m = {k: 1e3 * statistics.median(v) for k, v in samples.items()}
         same = bench.same_answer(op.answer(answers["qhull"]), op.answer(answers["cddlib"]))
         print(

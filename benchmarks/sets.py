@@ -642,8 +642,8 @@ def stage_ops(key: str) -> dict[str, Op] | None:
 
     ``None`` when pytope or pycddlib 2 does not import.
     """
-    from segsets import polytope as sp
     from segsets._validate import as_matrix, as_vector
+    from segsets.polytope import _bounded, _vertices
 
     try:
         import cdd
@@ -658,16 +658,16 @@ def stage_ops(key: str) -> dict[str, Op] | None:
 
     def engine() -> Any:
         fresh = Polytope._trusted(An, bn, normalised=True)
-        x0, s = sp._interior(fresh, solve=True)
-        return sp._dual_hull_vertices(An, x0, s)
+        x0, s = _vertices._interior(fresh, solve=True)
+        return _vertices._dual_hull_vertices(An, x0, s)
 
     def cddlib() -> np.ndarray:
         return cdd_generators(A, b)[:, 1:]
 
     def checks() -> Any:
         Am = as_matrix("A", A)
-        Ar, br = sp._normalise(Am, as_vector("b", b, Am.shape[0]))
-        return sp._bounded_certificate(Ar), sp._checked_vertices(V, Ar, br)
+        Ar, br = _vertices._normalise(Am, as_vector("b", b, Am.shape[0]))
+        return _bounded._bounded_certificate(Ar), _vertices._checked_vertices(V, Ar, br)
 
     none: Callable[[], tuple[Any, ...]] = tuple
     return {

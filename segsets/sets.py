@@ -37,7 +37,8 @@ from numpy.typing import ArrayLike, NDArray
 from segsets import exact
 from segsets._validate import as_matrix, as_scalar, as_vector, check_lambda
 from segsets.errors import DimensionError, EmptySetError, InfeasibleError, SolverError
-from segsets.polytope import Polytope, _lp, image, intersection, minkowski_sum
+from segsets.polytope import Polytope, image, intersection, minkowski_sum
+from segsets.polytope._solvers import _lp
 from segsets.tolerance import CERT_MARGIN, FIXPOINT_TOL, GEOM_TOL
 
 __all__ = [

@@ -18,7 +18,6 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 from scipy.spatial import ConvexHull, QhullError
 
-import segsets.polytope as pm
 from segsets import Polytope
 from segsets.errors import DimensionError, EmptySetError, ParameterError, UnboundedSetError
 from segsets.polytope import (
@@ -29,7 +28,7 @@ from segsets.polytope import (
     minkowski_sum,
     pontryagin_difference,
 )
-from segsets.tolerance import FLAT_TOL
+from segsets.tolerance import FLAT_TOL, GEOM_TOL
 
 TOL = 1e-7  # for chains of float operations (qhull, LPs, QPs)
 
@@ -1107,7 +1106,7 @@ def test_retried_hull_rows_hold_every_point(case, monkeypatch):
     """Where qhull's defaults fail (QH6271, injected), the retried hull's rows still contain
     every summed point: the retry once used "Qbb", whose equations come in rescaled
     coordinates."""
-    import segsets.polytope as poly
+    import segsets.polytope._vertices as poly
 
     P, Q = _dupridge_case(case)
     pts = (P.vertices[:, None] + Q.vertices[None]).reshape(-1, 4)
@@ -1127,7 +1126,7 @@ def test_retried_hull_rows_hold_every_point(case, monkeypatch):
 def test_retry_refuses_a_hull_that_leaves_points_out(monkeypatch):
     """A retried hull whose rows leave a point outside is not kept: every option is tried,
     and the first failure is raised (injected failure and an injected bad hull)."""
-    import segsets.polytope as poly
+    import segsets.polytope._vertices as poly
 
     pts = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1]])
 
@@ -1373,7 +1372,7 @@ def test_project_product(PQ):
     assert X.project(range(n)).equals(P, tol=TOL)
     assert X.project(range(n, n + m)).equals(Q, tol=TOL)
     sets = (P.vertices, Q.vertices, X.vertices)
-    pitches = [pm.GEOM_TOL * max(1.0, float(abs(V).max())) for V in sets]
+    pitches = [GEOM_TOL * max(1.0, float(abs(V).max())) for V in sets]
     if not any(in_merge_band(V, min(pitches) / 4, 10 * max(pitches)) for V in sets):
         assert len(X.vertices) == len(P.vertices) * len(Q.vertices)
 

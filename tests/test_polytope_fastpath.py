@@ -2,7 +2,7 @@
 
 ``from_halfspaces``, ``vertices``, ``is_empty`` and ``is_full_dimensional`` skip HiGHS when
 the origin or the least-squares point of ``A x = b`` is well inside the set
-(:func:`segsets.polytope._cheap_interior`). These tests check that the shortcut gives the
+(:func:`segsets.polytope._vertices._cheap_interior`). These tests check that the shortcut gives the
 same answers as the Chebyshev-LP path it replaces, that it is really taken (the LP helper
 is made to fail), and that it hands every case it cannot decide back to the LPs.
 """
@@ -15,9 +15,10 @@ from hypothesis import example, given
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-import segsets.polytope as pm
 from segsets import Polytope
 from segsets.errors import UnboundedSetError
+from segsets.polytope import _bounded, _solvers, _vertices
+from segsets.tolerance import GEOM_TOL
 
 coord = st.floats(-3.0, 3.0, allow_nan=False, width=64)
 
@@ -30,7 +31,7 @@ def lp_path_vertices(A: np.ndarray, b: np.ndarray) -> np.ndarray:
     ball = P._chebyshev()
     assert ball is not None and ball.radius > 1e-6
     hs = HalfspaceIntersection(np.hstack([P.A, -P.b[:, None]]), ball.center)
-    return pm._extreme_points(hs.intersections, full_dim=True)
+    return _vertices._extreme_points(hs.intersections, full_dim=True)
 
 
 def same_points(V: np.ndarray, W: np.ndarray, tol: float) -> bool:
@@ -136,7 +137,7 @@ def test_no_lp_when_a_cheap_interior_point_exists(monkeypatch, n, shift):
 
     eq = ConvexHull(rng.normal(size=(30, n))).equations
     A, b = eq[:, :-1], -eq[:, -1] + eq[:, :-1] @ np.full(n, shift)
-    monkeypatch.setattr(pm, "_lp", _no_lp)
+    monkeypatch.setattr(_solvers, "linprog", _no_lp)
     P = Polytope.from_halfspaces(A, b)
     Q = P & Polytope.cube(n, 100.0, center=np.full(n, shift))  # nothing cached
     for X in (P, Q):
@@ -153,10 +154,10 @@ def test_thin_box_far_from_origin_needs_no_lp(monkeypatch):
 
     A = np.vstack([np.eye(3), -np.eye(3)])
     b = np.array([10.05, 500.0, 0.5, -9.95, 500.0, 0.5])
-    x, s = pm._cheap_interior(A, b)
+    x, s = _vertices._cheap_interior(A, b)
     np.testing.assert_allclose(x, [10.0, 0.0, 0.0], atol=1e-12)
     assert s.min() / s.max() < 1e-3
-    monkeypatch.setattr(pm, "_lp", _no_lp)
+    monkeypatch.setattr(_solvers, "linprog", _no_lp)
     P = Polytope.from_halfspaces(A, b)
     corners = np.array(list(itertools.product((9.95, 10.05), (-500, 500), (-0.5, 0.5))))
     assert same_points(np.asarray(P.vertices), corners, 1e-11)
@@ -170,7 +171,7 @@ def _flat_hull_rows(seed: int) -> tuple[np.ndarray, np.ndarray]:
     rng = np.random.default_rng(seed)
     pts = rng.normal(size=(40, 3)) * np.array([1.0, 1.0, 1e-3]) + np.array([5.0, -3.0, 2.0])
     eq = ConvexHull(pts).equations
-    return pm._normalise(eq[:, :-1], -eq[:, -1])
+    return _vertices._normalise(eq[:, :-1], -eq[:, -1])
 
 
 @pytest.mark.parametrize("seed", [0, 2, 3])  # (seed 1: its least-squares point is inside)
@@ -178,15 +179,15 @@ def test_flat_hull_uses_clarabel_then_highs(monkeypatch, seed):
     """No cheap point: Clarabel's Chebyshev point feeds qhull (no HiGHS LP); without
     Clarabel's point, HiGHS's. Both give the vertices of the Chebyshev path."""
     A, b = _flat_hull_rows(seed)
-    assert pm._cheap_interior(A, b) is None
+    assert _vertices._cheap_interior(A, b) is None
     W = lp_path_vertices(A, b)
     tol = 1e-9 * max(1.0, float(np.abs(W).max()))
     with monkeypatch.context() as mp:
-        mp.setattr(pm, "_lp", _no_lp)
+        mp.setattr(_solvers, "linprog", _no_lp)
         P = Polytope.from_halfspaces(A, b)
         assert same_points(np.asarray(P.vertices), W, tol)
         assert not P.is_empty and P.is_full_dimensional  # from the cached point, no LP
-    monkeypatch.setattr(pm, "_interior_by_clarabel", lambda A, b: None)
+    monkeypatch.setattr(_vertices, "_interior_by_clarabel", lambda A, b: None)
     assert same_points(np.asarray(Polytope.from_halfspaces(A, b).vertices), W, tol)
 
 
@@ -194,14 +195,14 @@ def test_checked_vertices_rejects_off_boundary_and_infeasible_points():
     """The acceptance test of qhull's output: all rows hold, each point is on n rows."""
     C = Polytope.cube(2, 1.0)
     V = np.array(C.vertices)
-    assert pm._checked_vertices(V, C.A, C.b) is V
+    assert _vertices._checked_vertices(V, C.A, C.b) is V
     moved_out = V.copy()
     moved_out[0] *= 1.0 + 1e-6
-    assert pm._checked_vertices(moved_out, C.A, C.b) is None
+    assert _vertices._checked_vertices(moved_out, C.A, C.b) is None
     moved_in = V.copy()
     moved_in[0] *= 1.0 - 1e-6
-    assert pm._checked_vertices(moved_in, C.A, C.b) is None
-    assert pm._checked_vertices(None, C.A, C.b) is None
+    assert _vertices._checked_vertices(moved_in, C.A, C.b) is None
+    assert _vertices._checked_vertices(None, C.A, C.b) is None
 
 
 @pytest.mark.parametrize(
@@ -215,8 +216,8 @@ def test_checked_vertices_rejects_off_boundary_and_infeasible_points():
 )
 def test_boundedness_agrees_with_stiemke(A, b):
     """from_halfspaces' decision (certificate, dual hull or LP) agrees with Stiemke's LP."""
-    An, _ = pm._normalise(np.array(A, float), np.array(b, float))
-    bounded = pm._is_bounded_rows(An)
+    An, _ = _vertices._normalise(np.array(A, float), np.array(b, float))
+    bounded = _bounded._is_bounded_rows(An)
     if bounded:
         assert Polytope.from_halfspaces(A, b).n_halfspaces == len(b)
     else:
@@ -227,12 +228,12 @@ def test_boundedness_agrees_with_stiemke(A, b):
 def test_nearly_unbounded_is_handed_to_the_lp():
     """Rows bounded only through a 1e-14 tilt: qhull declines, the Stiemke LP decides."""
     A = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [1.0, -1e-14]])
-    An, bn = pm._normalise(A, np.ones(4))
-    cheap = pm._cheap_interior(An, bn)
+    An, bn = _vertices._normalise(A, np.ones(4))
+    cheap = _vertices._cheap_interior(An, bn)
     assert cheap is not None
-    assert pm._dual_hull_vertices(An, *cheap) is None
-    assert not pm._bounded_certificate(An)
-    assert not pm._is_bounded_rows(An)  # at HiGHS's tolerances: unbounded
+    assert _vertices._dual_hull_vertices(An, *cheap) is None
+    assert not _bounded._bounded_certificate(An)
+    assert not _bounded._is_bounded_rows(An)  # at HiGHS's tolerances: unbounded
     with pytest.raises(UnboundedSetError):
         Polytope.from_halfspaces(A, np.ones(4))
 
@@ -293,10 +294,10 @@ def test_certificate_is_sound(N, one_sided):
     A = N / norms[:, None]
     if one_sided:  # flip rows so that every a_i·d <= 0 for d = e_1
         A = np.where(A[:, :1] > 0, -A, A)
-    if pm._bounded_certificate(A):
-        assert pm._is_bounded_rows(A)
+    if _bounded._bounded_certificate(A):
+        assert _bounded._is_bounded_rows(A)
     if one_sided:
-        assert not pm._bounded_certificate(A)
+        assert not _bounded._bounded_certificate(A)
 
 
 def _cross_polytope(n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -390,17 +391,17 @@ def near_duplicate_points(draw: st.DrawFn) -> np.ndarray:
 def test_clearly_apart_only_when_nothing_would_merge(V):
     """The one-sort screen is sound: when it says "apart", no two rows are within the
     near-duplicate pitch in every coordinate, so the merge would change nothing."""
-    if pm._clearly_apart(V):
-        pitch = pm.GEOM_TOL * max(1.0, float(abs(V).max()))
+    if _vertices._clearly_apart(V):
+        pitch = GEOM_TOL * max(1.0, float(abs(V).max()))
         D = abs(V[:, None, :] - V[None, :, :]).max(axis=2)
         np.fill_diagonal(D, np.inf)
         assert (D >= pitch).all()
-        assert np.array_equal(pm._drop_near_duplicates(V), V)
+        assert np.array_equal(_vertices._drop_near_duplicates(V), V)
 
 
 def test_clearly_apart_settles_distinct_vertices():
     """A random hull's and a 4-cube's vertices pass the screen; a near-copy does not."""
     cube = np.array(np.meshgrid(*[[-1.0, 1.0]] * 4)).reshape(4, -1).T
-    assert pm._clearly_apart(np.random.default_rng(5).normal(size=(40, 3)))
-    assert pm._clearly_apart(cube)
-    assert not pm._clearly_apart(np.vstack([cube, cube[:1] + 1e-13]))
+    assert _vertices._clearly_apart(np.random.default_rng(5).normal(size=(40, 3)))
+    assert _vertices._clearly_apart(cube)
+    assert not _vertices._clearly_apart(np.vstack([cube, cube[:1] + 1e-13]))

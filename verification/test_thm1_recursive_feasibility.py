@@ -18,7 +18,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from segsets.polytope import _lp
+from segsets.polytope._solvers import _lp
 from verification._support import (
     GENERAL_FAMILIES,
     PER_FAMILY,

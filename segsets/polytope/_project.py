@@ -1,0 +1,131 @@
+"""Orthogonal projection: of a set onto coordinates (Fourier–Motzkin), of a point onto a set.
+
+:meth:`Polytope.project <segsets.polytope.Polytope.project>` chooses between vertex
+enumeration and :func:`_fourier_motzkin` by :func:`_auto_projection_method`;
+:meth:`Polytope.project_point <segsets.polytope.Polytope.project_point>` uses the closed
+form :func:`_project_polygon` in 2-D.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from segsets.polytope._solvers import _lp
+from segsets.polytope._vertices import _EPS
+from segsets.tolerance import GEOM_TOL
+
+if TYPE_CHECKING:
+    from segsets.polytope._value import Polytope
+
+FloatArray = NDArray[np.float64]
+
+
+def _auto_projection_method(P: Polytope, idx: NDArray[np.int_]) -> str:
+    """The faster projection method for ``P`` by the rule in :meth:`Polytope.project`."""
+    if P.dim >= 9 and P.n_halfspaces <= 4 * P.dim and "vertices" not in P._cache:
+        return "fourier-motzkin"
+    return "vertices"
+
+
+def _dedup_rows(A: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Normalise rows, drop zero rows (``0 <= b`` holds on a non-empty set) and duplicates.
+
+    Rows with the same direction (to 1e-12) keep only the smallest right-hand side.
+    """
+    norms = np.linalg.norm(A, axis=1)
+    keep = norms > 1e-12
+    A, b = A[keep] / norms[keep, None], b[keep] / norms[keep]
+    if len(A) == 0:
+        return A, b
+    keys = np.round(A, 12)
+    order = np.lexsort((b, *keys.T[::-1]))  # by direction, then by b ascending
+    A, b, keys = A[order], b[order], keys[order]
+    first = np.ones(len(A), dtype=bool)
+    first[1:] = np.any(keys[1:] != keys[:-1], axis=1)
+    return A[first], b[first]
+
+
+def _remove_redundant(
+    A: FloatArray, b: FloatArray, tol: float = GEOM_TOL
+) -> tuple[FloatArray, FloatArray]:
+    """Drop rows implied by the others: row i goes iff ``max a_i x`` over the rest ``<= b_i + tol``.
+
+    The LP keeps row i relaxed to ``a_i x <= b_i + 1`` so that it stays bounded when the
+    remaining rows alone are not; rows found redundant are removed as the scan proceeds.
+    """
+    m = len(A)
+    active = np.ones(m, dtype=bool)
+    scale = max(1.0, float(np.abs(b).max())) if m else 1.0
+    for i in range(m):
+        active[i] = False
+        Ai = np.vstack([A[active], A[i]])
+        bi = np.concatenate([b[active], [b[i] + 1.0]])
+        res = _lp(-A[i], Ai, bi)
+        if res is None or -res.fun > b[i] + tol * scale:
+            active[i] = True
+    return A[active], b[active]
+
+
+def _fourier_motzkin(
+    A: FloatArray, b: FloatArray, idx: NDArray[np.int_]
+) -> tuple[FloatArray, FloatArray]:
+    """Rows of the projection of the non-empty ``{x : A x <= b}`` onto coordinates ``idx``.
+
+    Eliminates the other coordinates one at a time (the one with the fewest new rows
+    ``|pos| · |neg|`` first): each row with a positive coefficient is combined with each
+    row with a negative one so that the coordinate cancels; rows with a zero coefficient
+    are kept. After each elimination duplicates are removed, then redundant rows by LP.
+    The columns of the result are in the order of ``idx``.
+    """
+    A, b = _remove_redundant(*_dedup_rows(np.asarray(A, float), np.asarray(b, float)))
+    cols = list(range(A.shape[1]))
+    elim = [c for c in cols if c not in set(idx.tolist())]
+    while elim:
+        j_best, best = 0, None
+        for j, c in enumerate(elim):
+            k = cols.index(c)
+            cost = int(np.sum(A[:, k] > 1e-12)) * int(np.sum(A[:, k] < -1e-12))
+            if best is None or cost < best:
+                j_best, best = j, cost
+        c = elim.pop(j_best)
+        k = cols.index(c)
+        a = A[:, k]
+        pos, neg, zero = a > 1e-12, a < -1e-12, np.abs(a) <= 1e-12
+        Ap, bp = A[pos] / a[pos, None], b[pos] / a[pos]  # x_k <= bp - (rest)
+        An, bn = A[neg] / -a[neg, None], b[neg] / -a[neg]  # -x_k <= bn - (rest)
+        newA = (Ap[:, None, :] + An[None, :, :]).reshape(-1, A.shape[1])
+        newb = (bp[:, None] + bn[None, :]).ravel()
+        A = np.delete(np.vstack([A[zero], newA]), k, axis=1)
+        b = np.concatenate([b[zero], newb])
+        cols.pop(k)
+        A, b = _remove_redundant(*_dedup_rows(A, b))
+    order = [cols.index(int(c)) for c in idx]
+    return A[:, order], b
+
+
+def _project_polygon(V: FloatArray, p: FloatArray) -> FloatArray:
+    """Nearest point to ``p`` on the convex polygon with ccw vertices ``V`` (p outside)."""
+    if len(V) == 1:
+        return V[0].copy()
+    P0 = V
+    P1 = np.roll(V, -1, axis=0)
+    if len(V) == 2:
+        P0, P1 = V[:1], V[1:]
+    D = P1 - P0
+    L2 = np.einsum("ij,ij->i", D, D)
+    t = np.clip(np.einsum("ij,ij->i", p - P0, D) / np.where(L2 > 0, L2, 1.0), 0.0, 1.0)
+    Q = P0 + t[:, None] * D
+    R = Q - p
+    d2 = np.einsum("ij,ij->i", R, R)
+    # Near a vertex the squared distance is flat: the foot on an edge and the vertex next
+    # to it can tie in floating point while lying 1e-9 apart (found at 400 examples). A
+    # foot inside an edge is never farther than that edge's ends, so among (rounding)
+    # ties it is the projection.
+    m = float(d2.min())
+    tie = d2 <= m * (1.0 + 64 * _EPS)
+    inner = tie & (t > 0.0) & (t < 1.0)
+    k = int(np.argmax(inner)) if inner.any() else int(np.argmin(d2))
+    return Q[k]
