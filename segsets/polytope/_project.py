@@ -1,9 +1,11 @@
-"""Orthogonal projection: of a set onto coordinates (Fourier–Motzkin), of a point onto a set.
+"""Orthogonal projection of a set onto coordinates (Fourier–Motzkin), irredundant rows,
+and the nearest point of a set.
 
 :meth:`Polytope.project <segsets.polytope.Polytope.project>` chooses between vertex
 enumeration and :func:`_fourier_motzkin` by :func:`_auto_projection_method`;
 :meth:`Polytope.project_point <segsets.polytope.Polytope.project_point>` uses the closed
-form :func:`_project_polygon` in 2-D.
+form :func:`_project_polygon` in 2-D. :meth:`Polytope.minimal
+<segsets.polytope.Polytope.minimal>` keeps the rows :func:`_facet_rows` finds.
 """
 
 from __future__ import annotations
@@ -11,8 +13,9 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
+from segsets.errors import DimensionError, ParameterError
 from segsets.polytope._solvers import _lp
 from segsets.polytope._vertices import _EPS
 from segsets.tolerance import GEOM_TOL
@@ -21,6 +24,25 @@ if TYPE_CHECKING:
     from segsets.polytope._value import Polytope
 
 FloatArray = NDArray[np.float64]
+
+
+def _projection_dims(dims: ArrayLike, n: int) -> NDArray[np.int_]:
+    """``dims`` as an index array of distinct coordinates of ``R^n``; else DimensionError."""
+    idx = np.asarray(dims, dtype=int).ravel()
+    if idx.size == 0 or np.any(idx < 0) or np.any(idx >= n) or len(set(idx)) != idx.size:
+        raise DimensionError(
+            f"dims: expected distinct coordinates in 0..{n - 1}, got {idx.tolist()}"
+        )
+    return idx
+
+
+def _projection_method(P: Polytope, idx: NDArray[np.int_], method: str) -> str:
+    """``"vertices"`` or ``"fourier-motzkin"``: ``method``, checked, with ``"auto"`` decided."""
+    if method not in ("auto", "vertices", "fourier-motzkin"):
+        raise ParameterError(
+            f"method: expected 'auto', 'vertices' or 'fourier-motzkin', got {method!r}"
+        )
+    return _auto_projection_method(P, idx) if method == "auto" else method
 
 
 def _auto_projection_method(P: Polytope, idx: NDArray[np.int_]) -> str:
@@ -104,6 +126,36 @@ def _fourier_motzkin(
         A, b = _remove_redundant(*_dedup_rows(A, b))
     order = [cols.index(int(c)) for c in idx]
     return A[:, order], b
+
+
+def _facet_rows(A: FloatArray, b: FloatArray, V: FloatArray, tol: float) -> list[int]:
+    """Rows of the full-dimensional ``{x : A x <= b}`` (vertices ``V``) that carry a facet.
+
+    A row is kept when the vertices on it (within ``tol``, relative to the set's size,
+    times 10) span an affine hyperplane (rank ``n - 1``), once per facet: rows on the same
+    vertices are one facet. :meth:`Polytope.minimal` uses it.
+    """
+    n = A.shape[1]
+    scale = max(1.0, float(np.abs(V).max()))
+    slack = b[:, None] - A @ V.T  # (m, k)
+    tight = slack <= tol * scale * 10
+    keep: list[int] = []
+    seen: set[bytes] = set()
+    for i in range(A.shape[0]):
+        on = V[tight[i]]
+        if len(on) < n:
+            continue
+        if n > 1 and np.linalg.matrix_rank(on[1:] - on[0], tol=1e-9 * scale) < n - 1:
+            continue
+        key = np.packbits(tight[i]).tobytes()
+        if key in seen:
+            continue
+        seen.add(key)
+        keep.append(i)
+    return keep
+
+
+# ------------------------------------------------------------- a point onto a set
 
 
 def _project_polygon(V: FloatArray, p: FloatArray) -> FloatArray:

@@ -3,7 +3,8 @@
 Every LP of the polytope code goes through :func:`_lp` (HiGHS, via
 :func:`scipy.optimize.linprog`); Clarabel gives an interior point for qhull
 (:func:`_interior_by_clarabel`) and the nearest point of a set in 3-D and up
-(:func:`_project_qp`). :mod:`segsets.sets` uses :func:`_lp` for its witness LPs.
+(:func:`_project_qp`). :func:`_chebyshev_lp` is the Chebyshev ball's LP.
+:mod:`segsets.sets` uses :func:`_lp` for its witness LPs.
 No function here knows about :class:`~segsets.polytope.Polytope`: arrays in, arrays out.
 """
 
@@ -61,6 +62,31 @@ def _lp(
 
 
 # --------------------------------------------------------------------- H/V conversions
+
+
+def _chebyshev_lp(A: FloatArray, b: FloatArray) -> tuple[FloatArray, float] | None:
+    """Centre and radius of the largest ball in ``{x : A x <= b}`` (unit rows), or ``None``.
+
+    HiGHS at tight tolerances first, at its defaults when that stalls. The radius returned
+    is the one the centre really has (the least slack, rows being unit vectors), capped by
+    the LP's, since HiGHS's solution is feasible to a tolerance only. ``None``: empty.
+    """
+    m, n = A.shape
+    c = np.zeros(n + 1)
+    c[-1] = -1.0
+    A_ub = np.hstack([A, np.ones((m, 1))])
+    bounds = [(None, None)] * n + [(0.0, None)]
+    try:
+        res = _lp(c, A_ub, b, bounds=bounds, tight=True)
+    except SolverError:
+        # HiGHS can stall at its tightest tolerances (status 4); its default ones
+        # do, and the radius below is re-derived from the centre either way.
+        res = _lp(c, A_ub, b, bounds=bounds)
+    if res is None:
+        return None
+    x = np.asarray(res.x[:n])
+    r = float(np.min(b - A @ x)) if m else 0.0
+    return x, max(0.0, min(r, float(res.x[-1])))
 
 
 def _interior_by_clarabel(A: FloatArray, b: FloatArray) -> FloatArray | None:

@@ -18,17 +18,17 @@ from segsets._validate import as_matrix, as_scalar, as_vector
 from segsets.errors import (
     DimensionError,
     EmptySetError,
-    ParameterError,
-    SolverError,
     UnboundedSetError,
 )
 from segsets.polytope._bounded import _bounded_certificate, _is_bounded_rows
 from segsets.polytope._project import (
-    _auto_projection_method,
+    _facet_rows,
     _fourier_motzkin,
     _project_polygon,
+    _projection_dims,
+    _projection_method,
 )
-from segsets.polytope._solvers import _lp, _project_qp
+from segsets.polytope._solvers import _chebyshev_lp, _lp, _project_qp
 from segsets.polytope._vertices import (
     _checked_vertices,
     _compute_vertices,
@@ -300,24 +300,10 @@ class Polytope:
 
     def _chebyshev(self) -> Ball | None:
         if "cheb" not in self._cache:
-            n = self.dim
-            c = np.zeros(n + 1)
-            c[-1] = -1.0
-            A_ub = np.hstack([self._A, np.ones((self.n_halfspaces, 1))])
-            bounds = [(None, None)] * n + [(0.0, None)]
-            try:
-                res = _lp(c, A_ub, self._b, bounds=bounds, tight=True)
-            except SolverError:
-                # HiGHS can stall at its tightest tolerances (status 4); its default ones
-                # do, and the radius below is re-derived from the centre either way.
-                res = _lp(c, A_ub, self._b, bounds=bounds)
+            found = _chebyshev_lp(self._A, self._b)
             ball = None
-            if res is not None:
-                x = np.asarray(res.x[:n])
-                # HiGHS's solution is feasible to a tolerance only: take the radius the
-                # centre really has (rows are unit vectors: the least slack is that radius).
-                r = float(np.min(self._b - self._A @ x)) if self.n_halfspaces else 0.0
-                ball = Ball(center=x, radius=max(0.0, min(r, float(res.x[-1]))))
+            if found is not None:
+                ball = Ball(center=found[0], radius=found[1])
                 ball.center.setflags(write=False)
             self._cache["cheb"] = ball
         return self._cache["cheb"]
@@ -582,18 +568,8 @@ class Polytope:
         ...     Polytope.box([2], [3]))
         True
         """
-        idx = np.asarray(dims, dtype=int).ravel()
-        if idx.size == 0 or np.any(idx < 0) or np.any(idx >= self.dim) or len(set(idx)) != idx.size:
-            raise DimensionError(
-                f"dims: expected distinct coordinates in 0..{self.dim - 1}, got {idx.tolist()}"
-            )
-        if method not in ("auto", "vertices", "fourier-motzkin"):
-            raise ParameterError(
-                f"method: expected 'auto', 'vertices' or 'fourier-motzkin', got {method!r}"
-            )
-        if method == "auto":
-            method = _auto_projection_method(self, idx)
-        if method == "vertices":
+        idx = _projection_dims(dims, self.dim)
+        if _projection_method(self, idx, method) == "vertices":
             V = self.vertices
             if len(V) == 0:
                 return _empty(idx.size)
@@ -612,29 +588,13 @@ class Polytope:
         if "minimal" in self._cache:
             return self._cache["minimal"]
         V = self.vertices
-        n = self.dim
         if len(V) == 0:
             out = self
-        elif not self.is_full_dimensional or n == 1:
+        elif not self.is_full_dimensional or self.dim == 1:
             A, b = _hrep_from_points(V)
             out = Polytope._trusted(A, b, V, normalised=True)
         else:
-            scale = max(1.0, float(np.abs(V).max()))
-            slack = self._b[:, None] - self._A @ V.T  # (m, k)
-            tight = slack <= tol * scale * 10
-            keep: list[int] = []
-            seen: set[bytes] = set()
-            for i in range(self.n_halfspaces):
-                on = V[tight[i]]
-                if len(on) < n:
-                    continue
-                if n > 1 and np.linalg.matrix_rank(on[1:] - on[0], tol=1e-9 * scale) < n - 1:
-                    continue
-                key = np.packbits(tight[i]).tobytes()
-                if key in seen:
-                    continue
-                seen.add(key)
-                keep.append(i)
+            keep = _facet_rows(self._A, self._b, V, tol)
             out = Polytope._trusted(self._A[keep], self._b[keep], V, normalised=True)
         self._cache["minimal"] = out
         return out
