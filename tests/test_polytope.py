@@ -745,22 +745,85 @@ def test_refused_operators(expr, hint):
     [
         lambda: B2 & 3,
         lambda: B2 + "a",
-        lambda: B2 + [1, 2, 3],  # noqa: RUF005
+        lambda: B2 + None,
         lambda: B2 * B2,
         lambda: B2 * "x",
         lambda: [1, 2] - B2,
+        lambda: B2 @ np.eye(2),
         lambda: B2 <= 3,
         lambda: B2 >= 3,
-        lambda: B2 + Polytope.cube(3, 1.0),
-        lambda: B2 - Polytope.cube(3, 1.0),
-        lambda: B2 & Polytope.cube(3, 1.0),
-        lambda: B2 <= Polytope.cube(3, 1.0),
     ],
+    ids=["and-int", "add-str", "add-none", "mul-set", "mul-str", "rsub", "matmul", "le", "ge"],
 )
 def test_foreign_operands(expr):
-    """Foreign operand types give TypeError; dimension mismatches give DimensionError."""
-    with pytest.raises((TypeError, DimensionError)):
+    """An operand of a type the operator does not take gives TypeError."""
+    with pytest.raises(TypeError):
         expr()
+
+
+@pytest.mark.parametrize(
+    ("expr", "match"),
+    [
+        (lambda: B2 + [1, 2, 3], r"P \+ v: expected a vector v of length 2 .*got shape \(3,\)"),  # noqa: RUF005
+        (lambda: [1, 2, 3] + B2, r"P \+ v: expected a vector v of length 2 .*got shape \(3,\)"),  # noqa: RUF005
+        (lambda: np.ones(3) + B2, r"P \+ v: .*length 2 .*got shape \(3,\)"),
+        (lambda: B2 + 1.0, r"P \+ v: expected a vector v of length 2 .*got a scalar"),
+        (lambda: B2 - [1, 2, 3], r"P - v: expected a vector v of length 2 .*got shape \(3,\)"),
+        (lambda: B2 - np.ones((1, 2)), r"P - v: .*length 2 .*got shape \(1, 2\)"),
+        (lambda: B2 + [1.0, np.inf], r"v: expected finite numbers"),  # noqa: RUF005
+        (lambda: B2 * [1, 2], r"a \* P: expected a scalar factor a, got shape \(2,\)"),
+        (lambda: [1, 2] * B2, r"a \* P: expected a scalar factor a, got shape \(2,\)"),
+        (lambda: np.ones((3, 3)) @ B2, r"M: expected shape \('\*', 2\), got \(3, 3\)"),
+        (lambda: B2 + Polytope.cube(3, 1.0), r"minkowski_sum.*2 and 3"),
+        (lambda: B2 - Polytope.cube(3, 1.0), r"pontryagin_difference.*2 and 3"),
+        (lambda: B2 & Polytope.cube(3, 1.0), r"intersection.*2 and 3"),
+        (lambda: B2 <= Polytope.cube(3, 1.0), r"is_subset.*2 and 3"),
+        (lambda: B2 >= Polytope.cube(3, 1.0), r"is_subset.*3 and 2"),
+        (lambda: B2.equals(Polytope.cube(3, 1.0)), r"is_subset.*2 and 3"),
+        (lambda: [1, 2, 3] in B2, r"x: expected a point of length 2"),
+    ],
+    ids=[
+        "add-list",
+        "radd-list",
+        "radd-array",
+        "add-scalar",
+        "sub-list",
+        "sub-matrix",
+        "add-inf",
+        "mul-list",
+        "rmul-list",
+        "rmatmul",
+        "add-set",
+        "sub-set",
+        "and-set",
+        "le-set",
+        "ge-set",
+        "equals-set",
+        "in",
+    ],
+)
+def test_operand_of_the_wrong_dimension(expr, match):
+    """A numeric operand of the wrong dimension gives DimensionError naming the dimensions,
+    not Python's "unsupported operand type(s)"."""
+    with pytest.raises(DimensionError, match=match):
+        expr()
+
+
+def test_operators_with_numeric_operands():
+    """Translation by lists and arrays from either side, and scaling by a 0-d array."""
+    for v in ([1, 2], (1, 2), np.array([1.0, 2.0])):
+        assert (B2 + v).equals(Polytope.box([0, 1], [2, 3]))
+        assert (v + B2).equals(Polytope.box([0, 1], [2, 3]))
+        assert (B2 - v).equals(Polytope.box([-2, -3], [0, -1]))
+    assert (B2 * np.array(2.0)).equals(Polytope.cube(2, 2.0))
+    assert (np.float64(0.5) * B2).equals(Polytope.cube(2, 0.5))
+
+
+def test_equality_across_dimensions_is_false():
+    """== is value equality: sets of different dimension (or a non-set) are unequal, no error."""
+    assert B2 != Polytope.cube(3, 1.0)
+    assert not (B2 == Polytope.cube(3, 1.0))
+    assert B2 != [1, 2]
 
 
 def test_dimension_mismatch_messages():

@@ -36,6 +36,8 @@ Operators are thin sugar over the named functions:
 ======================  ===========================================================
 
 ``P | Q`` (a union is not convex), ``P < Q`` and ``bool(P)`` raise :class:`TypeError`.
+A vector or factor of the wrong shape (``P + [1, 2, 3]`` on a 2-D set, ``P * [1, 2]``)
+raises :class:`~segsets.errors.DimensionError` naming the dimensions.
 ``P == Q`` compares the stored representations exactly (cheap, hashable);
 :meth:`Polytope.equals` compares the sets, within a tolerance.
 

@@ -453,25 +453,39 @@ class Polytope:
             return NotImplemented
         return intersection(self, other)
 
+    def _shift(self, other: Any, op: str) -> FloatArray | None:
+        """``other`` as the vector of ``P + v`` / ``P - v``; ``None`` when it is not numeric.
+
+        A numeric array of the wrong shape raises :class:`DimensionError` naming both
+        dimensions (rather than falling through to Python's "unsupported operand").
+        """
+        if other is None:
+            return None
+        try:
+            arr = np.asarray(other, dtype=float)
+        except (TypeError, ValueError):
+            return None
+        if arr.ndim > 1 or arr.size != self.dim:  # (a scalar is a vector in 1-D)
+            got = "a scalar" if arr.ndim == 0 else f"shape {arr.shape}"
+            raise DimensionError(
+                f"P {op} v: expected a vector v of length {self.dim} (the dimension of P), "
+                f"got {got}"
+            )
+        return as_vector("v", arr, self.dim)
+
     def __add__(self, other: Any) -> Polytope:
         if isinstance(other, Polytope):
             return minkowski_sum(self, other)
-        try:
-            v = as_vector("v", other, self.dim)
-        except DimensionError:
-            return NotImplemented
-        return self.translate(v)
+        v = self._shift(other, "+")
+        return NotImplemented if v is None else self.translate(v)
 
     __radd__ = __add__
 
     def __sub__(self, other: Any) -> Polytope:
         if isinstance(other, Polytope):
             return pontryagin_difference(self, other)
-        try:
-            v = as_vector("v", other, self.dim)
-        except DimensionError:
-            return NotImplemented
-        return self.translate(-v)
+        v = self._shift(other, "-")
+        return NotImplemented if v is None else self.translate(-v)
 
     def __rmatmul__(self, M: Any) -> Polytope:
         return image(M, self)
@@ -479,6 +493,11 @@ class Polytope:
     def __mul__(self, a: Any) -> Polytope:
         if isinstance(a, (int, float, np.integer, np.floating)):
             return self.scale(float(a))
+        if isinstance(a, np.ndarray) and a.ndim == 0:
+            return self.scale(as_scalar("a", a))
+        if isinstance(a, (list, tuple, np.ndarray)):
+            shape = np.shape(a)
+            raise DimensionError(f"a * P: expected a scalar factor a, got shape {shape}")
         return NotImplemented
 
     __rmul__ = __mul__
