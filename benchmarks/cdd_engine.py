@@ -31,7 +31,7 @@ import sets as bench
 
 from segsets import Polytope
 from segsets.polytope import _value, _vertices
-from segsets.tolerance import FLAT_TOL
+from segsets.tolerance import CHEAP_INTERIOR_RATIO, FLAT_TOL
 
 ROWS = (
     "Minkowski sum 2-D",
@@ -58,7 +58,7 @@ def cdd_engine(max_rows: int) -> Any:
                 if V is not None:
                     c = V.mean(axis=0)
                     s = b - A @ c
-                    if s.min() > FLAT_TOL and s.min() >= _vertices.CHEAP_INTERIOR_RATIO * s.max():
+                    if s.min() > FLAT_TOL and s.min() >= CHEAP_INTERIOR_RATIO * s.max():
                         P._cache.setdefault("cheap", (c, s))
                         if n == 2:  # segsets keeps 2-D vertices counter-clockwise
                             V = V[np.argsort(np.arctan2(V[:, 1] - c[1], V[:, 0] - c[0]))]

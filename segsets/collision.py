@@ -53,6 +53,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
 from segsets.errors import DimensionError
+from segsets.tolerance import SEARCH_FLOOR, SEARCH_SLACK
 
 __all__ = [
     "CollisionConstraint",
@@ -70,14 +71,6 @@ __all__ = [
     "stacked",
     "to_slots",
 ]
-
-#: Relative enlargement of the k-d tree search radius, so that no pair strictly closer
-#: than ``r`` by :func:`math.dist` is missed because the tree rounds differently.
-_SEARCH_SLACK: float = 1e-9
-
-#: Smallest search radius of the k-d tree: below it squared distances underflow.
-_SEARCH_FLOOR: float = 1e-150
-
 
 # --------------------------------------------------------------------------- checking
 
@@ -161,7 +154,7 @@ def _close_pairs(points: NDArray, r: float) -> tuple[NDArray[np.intp], NDArray[n
     if points.shape[0] < 2:
         return np.empty((0, 2), dtype=np.intp), np.empty(0)
     tree = cKDTree(points)
-    radius = max(r * (1.0 + _SEARCH_SLACK), _SEARCH_FLOOR)
+    radius = max(r * (1.0 + SEARCH_SLACK), SEARCH_FLOOR)
     cand = tree.query_pairs(radius, output_type="ndarray")
     if cand.shape[0] == 0:
         return np.empty((0, 2), dtype=np.intp), np.empty(0)
@@ -213,7 +206,7 @@ def pairwise_min_distance(positions: ArrayLike) -> float:
     nearest = float(tree.query(pts, k=2)[0][:, 1].min())
     # Re-measure with math.dist every pair the tree puts within rounding of its minimum,
     # so that the answer is exactly the all-pairs minimum of math.dist.
-    radius = max(nearest * (1.0 + 4 * _SEARCH_SLACK), _SEARCH_FLOOR)
+    radius = max(nearest * (1.0 + 4 * SEARCH_SLACK), SEARCH_FLOOR)
     cand = tree.query_pairs(radius, output_type="ndarray")
     return min(math.dist(pts[a], pts[b]) for a, b in cand)
 

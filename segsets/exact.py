@@ -55,7 +55,7 @@ import numpy as np
 import numpy.typing as npt
 
 from segsets.errors import DimensionError, EmptySetError, SegsetsError, UnboundedSetError
-from segsets.tolerance import CERT_MARGIN
+from segsets.tolerance import CERT_MARGIN, HINT_TOL
 
 __all__ = [
     "ExactCheck",
@@ -843,7 +843,7 @@ def exact_vertices(
     b: npt.ArrayLike,
     hint_vertices: npt.ArrayLike | None,
     *,
-    tol_hint: float = 1e-7,
+    tol_hint: float = HINT_TOL,
     max_subsets: int = 200_000,
 ) -> list[ExactPoint]:
     """The exact vertex set of the bounded, full-dimensional polytope ``{x : A x <= b}``.

@@ -102,6 +102,7 @@ from segsets.limits import (
 )
 from segsets.polytope import Polytope
 from segsets.sets import LinearSystem
+from segsets.tolerance import FLOOR_SLACK, LENGTH_TOL, MATRIX_TOL, SLOT_ZERO
 
 __all__ = ["Formation", "FormationError", "RobotSpec", "load_formation", "parse_formation"]
 
@@ -297,14 +298,14 @@ def _weight(where: str, x: Any, n: int, *, definite: bool) -> FloatArray:
         M = _num(where, x, limit=MAX_WEIGHT) * np.eye(n)
     else:
         M = _arr(where, x, (n, n), limit=MAX_WEIGHT)
-    if not np.allclose(M, M.T, atol=1e-12):
+    if not np.allclose(M, M.T, atol=MATRIX_TOL):
         raise FormationError(f"{where}: expected a symmetric matrix, got {M.tolist()}")
     ev = np.linalg.eigvalsh(M)
     if definite and ev.min() <= 0:
         raise FormationError(
             f"{where}: expected a positive definite matrix, got eigenvalues {ev.round(6).tolist()}"
         )
-    if not definite and ev.min() < -1e-12:
+    if not definite and ev.min() < -MATRIX_TOL:
         raise FormationError(
             f"{where}: expected a positive semi-definite matrix, got "
             f"eigenvalues {ev.round(6).tolist()}"
@@ -479,21 +480,21 @@ def parse_formation(data: dict[str, Any], *, source: str = "<formation>") -> For
         nf = len(gr.followers)
         if nf == 0:
             continue
-        if nf >= 2 and 2 * r * math.sin(math.pi / nf) < r_min - 1e-12:
+        if nf >= 2 and 2 * r * math.sin(math.pi / nf) < r_min - LENGTH_TOL:
             raise FormationError(
                 f"{src}: groups[{g}]: {nf} followers cannot sit at distance r = {r} from their "
                 f"leader and {r_min} (r_min) apart: neighbouring slots are 2 r sin(π/{nf}) = "
                 f"{2 * r * math.sin(math.pi / nf):.4g} apart; at most "
                 f"{_max_followers(r, r_min)} fit"
             )
-        if r < r_min - 1e-12:
+        if r < r_min - LENGTH_TOL:
             raise FormationError(
                 f"{src}: formation.r = {r} is smaller than r_min = {r_min}: a "
                 f"follower at its slot would collide with its leader"
             )
         th = offset + 2 * math.pi * np.arange(nf) / nf
         slots = r * np.column_stack([np.cos(th), np.sin(th)])
-        slots[np.abs(slots) < 1e-15 * r] = 0.0  # cos(π/2) is 6e-17, not 0
+        slots[np.abs(slots) < SLOT_ZERO * r] = 0.0  # cos(π/2) is 6e-17, not 0
         e0s = []
         for f in gr.followers:
             sf = specs[f]
@@ -665,7 +666,7 @@ def _text(where: str, x: Any, limit: int) -> str:
 def _max_followers(r: float, r_min: float) -> int:
     if r_min > 2 * r:
         return 1
-    return max(1, int(math.floor(math.pi / math.asin(min(1.0, r_min / (2 * r))) + 1e-9)))
+    return max(1, int(math.floor(math.pi / math.asin(min(1.0, r_min / (2 * r))) + FLOOR_SLACK)))
 
 
 def _check_in_E(E: Polytope, e0: FloatArray, where: str) -> None:

@@ -10,7 +10,7 @@ Convergence step into a set ``X`` (Table II: "convergence time steps")
     the run: ``k* = min {k : e[j] ∈ X for every j = k, …, T}``; ``None`` when the last
     state ``e[T]`` is outside ``X`` (the robot has not converged within the run).
     Membership is :meth:`Polytope.contains` with ``tol`` (permissive, default
-    :data:`~segsets.sim.MEMBER_TOL` = 1e-7, the solver's accuracy). Computed for Ω_e and
+    :data:`~segsets.tolerance.MEMBER_TOL` = 1e-7, the solver's accuracy). Computed for Ω_e and
     for Θ_1(Ω_e, Φ(Ω_e)); Table II reports, per robot type, the **maximum** over the
     robots of that type (:attr:`RunMetrics.leaders_theta1`, …; ``None`` if any robot of
     the type did not converge). A relocation that throws a robot out of the set restarts
@@ -24,8 +24,8 @@ Collision-prone instances ``N_c`` (Table IV)
     (step ``k``, unordered pair) for which the paths predicted at step ``k``
     (``x_d[j|k] − e[j|k]``, ``j = 1..N``) come closer than ``r_min − tol`` at some
     prediction step ``j``; each pair counts at most once per step. ``tol`` defaults to
-    :data:`NC_TOL` = 1e-6 so that a pair held at exactly ``r_min`` by an active constraint
-    (to solver accuracy) is not counted.
+    :data:`~segsets.tolerance.NC_TOL` = 1e-6 so that a pair held at exactly ``r_min`` by an
+    active constraint (to solver accuracy) is not counted.
 rms velocity and acceleration (Table IV)
     Per robot, over the ``T`` control steps: ``v_rms = sqrt(mean_k ‖u[k]‖²)`` of the
     applied velocity input ``u`` (not of position differences, which would count a
@@ -57,6 +57,7 @@ from scipy.spatial import cKDTree
 
 from segsets.errors import DimensionError
 from segsets.polytope import Polytope
+from segsets.tolerance import MEMBER_TOL, NC_TOL, ROUNDING_TOL
 
 __all__ = [
     "NC_TOL",
@@ -72,9 +73,6 @@ __all__ = [
     "rms_profile",
 ]
 
-#: Tolerance of the N_c counts: a pair counts when closer than ``r_min − NC_TOL``.
-NC_TOL: float = 1e-6
-
 FloatArray = NDArray[np.float64]
 
 
@@ -89,7 +87,9 @@ def first_stay(inside: NDArray[np.bool_]) -> int | None:
     return 0 if out.size == 0 else int(out[-1] + 1)
 
 
-def convergence_step(errors: FloatArray, target: Polytope, *, tol: float = 1e-7) -> int | None:
+def convergence_step(
+    errors: FloatArray, target: Polytope, *, tol: float = MEMBER_TOL
+) -> int | None:
     """First state from which the errors (shape (T+1, n)) stay in ``target``.
 
     Examples
@@ -157,7 +157,7 @@ def min_pair_distance(positions: FloatArray, ids: Any = None) -> PairDistance:
 def _count_close(points: FloatArray, r: float) -> set[tuple[int, int]]:
     if r <= 0 or points.shape[0] < 2:
         return set()
-    pairs = cKDTree(points).query_pairs(r * (1 + 1e-12), output_type="ndarray")
+    pairs = cKDTree(points).query_pairs(r * (1 + ROUNDING_TOL), output_type="ndarray")
     keep = [tuple(sorted(p)) for p in pairs.tolist() if math.dist(points[p[0]], points[p[1]]) < r]
     return set(keep)
 
@@ -268,8 +268,6 @@ def evaluate(result: Any, *, member_tol: float | None = None, nc_tol: float = NC
     >>> m.leaders_omega, m.followers_omega, m.n_c_actual
     (10, None, 0)
     """
-    from segsets.sim import MEMBER_TOL
-
     tol = MEMBER_TOL if member_tol is None else float(member_tol)
     rows = []
     for i in range(result.n_robots):

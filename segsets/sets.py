@@ -39,7 +39,14 @@ from segsets._validate import as_matrix, as_scalar, as_vector, check_lambda
 from segsets.errors import DimensionError, EmptySetError, InfeasibleError, SolverError
 from segsets.polytope import Polytope, image, intersection, minkowski_sum
 from segsets.polytope._solvers import _lp
-from segsets.tolerance import CERT_MARGIN, FIXPOINT_TOL, GEOM_TOL
+from segsets.tolerance import (
+    CERT_MARGIN,
+    EQUILIBRIUM_TOL,
+    FIXPOINT_TOL,
+    GEOM_TOL,
+    LAMBDA_ONE_MARGIN,
+    THETA1_SHRINKS,
+)
 
 __all__ = [
     "BoundaryDistance",
@@ -59,10 +66,6 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
-
-#: For λ = 1 the iteration runs with λ = 1 − LAMBDA_ONE_MARGIN (see lambda_contractive_set).
-LAMBDA_ONE_MARGIN: float = 1e-7
-
 
 # ----------------------------------------------------------------------------- system
 
@@ -143,7 +146,7 @@ class LinearSystem:
         """
         es = as_vector("e_s", e_s, self.n)
         rhs = es - self.A @ es
-        if np.allclose(rhs, 0.0, atol=1e-14) and self.U.contains(np.zeros(self.m)):
+        if np.allclose(rhs, 0.0, atol=EQUILIBRIUM_TOL) and self.U.contains(np.zeros(self.m)):
             return np.zeros(self.m)
         # maximise t s.t. B u = rhs, A_U u + t <= b_U
         m = self.m
@@ -807,7 +810,7 @@ def desired_sets(system: LinearSystem, e_s: ArrayLike, rho: float, lam: float) -
         # Vertices of Θ_1 need an input on ∂Φ that lands on ∂Ω: exactly tight, so rounding
         # can miss. Certify a slightly smaller Θ_1 instead (d_m shrinks by the same δ).
         scale = max(1.0, float(np.abs(theta1.vertices).max()))
-        for delta in (1e-9, 1e-7, 1e-6, 1e-5):
+        for delta in THETA1_SHRINKS:
             T = Polytope._trusted(theta1.A, theta1.b - delta * scale, normalised=True)
             ok2, _ = _certify_theta1(system, Omega, Phi, T, om)
             if ok2:

@@ -16,6 +16,8 @@ slack ``b_i - a_i x`` is a distance and one absolute tolerance fits all rows.
 
 from __future__ import annotations
 
+import sys
+
 #: Default absolute tolerance of geometric predicates (distances, in the units of the set).
 GEOM_TOL: float = 1e-9
 
@@ -32,3 +34,101 @@ FIXPOINT_TOL: float = 1e-9
 #: constraints of the safe avoidance scheme, so that a plan met to the solver's accuracy
 #: still passes the exact safety certificate at the bare r_min (1 µm for metres).
 SAFETY_MARGIN: float = 1e-6
+
+# ----------------------------------------------------------------- runs and their metrics
+
+#: Membership tolerance of "in Ω_e" / "in Θ_1" for logged closed-loop errors (permissive:
+#: the QP solver meets the terminal constraint to ~1e-9). Used by :mod:`segsets.metrics`
+#: (convergence steps), the simulator and the nominal runs of :mod:`segsets.bound`.
+MEMBER_TOL: float = 1e-7
+
+#: Tolerance of the collision counts N_c: a pair counts when closer than ``r_min − NC_TOL``,
+#: so that a pair held at exactly r_min by an active constraint (to solver accuracy) is not.
+NC_TOL: float = 1e-6
+
+# ------------------------------------------------------------------------- the sets
+
+#: For λ = 1 the λ-CIS iteration runs with λ = 1 − LAMBDA_ONE_MARGIN: the result is then
+#: (1 − margin)-contractive, hence control invariant (see ``lambda_contractive_set``).
+LAMBDA_ONE_MARGIN: float = 1e-7
+
+#: Relative shrinks (times the size of Θ_1) tried, in order, when Θ_1's exact certificate
+#: misses by rounding: its vertices need inputs on ∂Φ landing exactly on ∂Ω.
+THETA1_SHRINKS: tuple[float, ...] = (1e-9, 1e-7, 1e-6, 1e-5)
+
+#: Absolute size of ``e_s − A e_s`` below which ``u_s = 0`` is taken as the equilibrium
+#: input (when 0 ∈ U) without solving for one.
+EQUILIBRIUM_TOL: float = 1e-14
+
+#: Default ``tol_hint`` of :func:`segsets.exact.exact_vertices`: the relative slack below
+#: which a row counts as active at a float vertex hint. It only guides the search; no
+#: verdict depends on it.
+HINT_TOL: float = 1e-7
+
+# ------------------------------------------------------------------------- the solvers
+
+#: HiGHS's primal and dual feasibility tolerances for ``tight=True`` LPs (witnesses that an
+#: exact checker re-verifies; HiGHS's defaults are 1e-7).
+LP_TIGHT_TOL: float = 1e-10
+
+#: Clarabel's gap (absolute and relative) and feasibility tolerances for the nearest-point
+#: QP of :meth:`Polytope.project_point <segsets.polytope.Polytope.project_point>` in 3-D and up.
+QP_TOL: float = 1e-12
+
+# ------------------------------------------------- rounding inside the polytope algebra
+# These decide what counts as rounding noise in quantities computed from unit rows; they
+# are relative to the size of the data unless the docstring of the call says otherwise.
+
+#: A row whose Euclidean norm is at most this is a zero row (``0 <= b``).
+ZERO_ROW_TOL: float = 1e-14
+
+#: Relative size below which a quantity computed from unit rows or vertices is rounding:
+#: a zero coefficient or a duplicate direction (Fourier–Motzkin), parallel edges (2-D
+#: Minkowski sums), coincident dual points and right turns (2-D vertex enumeration), and the
+#: radius enlargement of the close-pair search in :mod:`segsets.metrics`.
+ROUNDING_TOL: float = 1e-12
+
+#: 64 units in the last place (relative): points this close to collinear, or distances this
+#: close to equal, are one up to rounding (2-D dual hulls, nearest points on polygons).
+ROUNDING_ULPS: float = 64 * sys.float_info.epsilon
+
+#: Singular values (relative to the data's size where scaled) below this count as zero when
+#: a rank is taken: the affine hull of a flat set, the vertices spanning a facet.
+RANK_TOL: float = 1e-9
+
+#: Relative margin by which a float test that *proves* something must pass: the rows'
+#: angular gap below π and the least-squares certificate of boundedness, the origin inside
+#: the dual hull. Closer calls are handed to an LP.
+PROOF_MARGIN: float = 1e-9
+
+#: A point found without an LP is used as qhull's interior point when its least slack
+#: exceeds FLAT_TOL and is at least this fraction of its largest. A long thin box about its
+#: centre has a ratio of (width / length) and qhull's vertices from there are exact to
+#: ~1e-13 (measured down to 2e-8); whatever the ratio, the vertices qhull returns are
+#: accepted only after every row is checked, and the LPs are used otherwise.
+CHEAP_INTERIOR_RATIO: float = 1e-8
+
+# -------------------------------------------------------------- pairs and formations
+
+#: Relative enlargement of the k-d tree search radius of :mod:`segsets.collision`, so that
+#: no pair strictly closer than ``r`` by :func:`math.dist` is missed because the tree
+#: rounds differently.
+SEARCH_SLACK: float = 1e-9
+
+#: Smallest search radius of that k-d tree: below it squared distances underflow.
+SEARCH_FLOOR: float = 1e-150
+
+#: Weight matrices Q, R count as symmetric when ``|M − Mᵀ| <= MATRIX_TOL`` (absolute), and
+#: as positive semi-definite when no eigenvalue is below ``−MATRIX_TOL``.
+MATRIX_TOL: float = 1e-12
+
+#: Lengths of formation files (slot spacing ``2 r sin(π/n_f)`` and ``r`` against r_min)
+#: that fall short of r_min by at most this (absolute) are rounding, not a violation.
+LENGTH_TOL: float = 1e-12
+
+#: Slot coordinates below ``SLOT_ZERO · r`` are set to 0 (``cos(π/2)`` is 6e-17, not 0).
+SLOT_ZERO: float = 1e-15
+
+#: Added to a float quotient before :func:`math.floor` when it should be an integer
+#: (the number of followers that fit around a leader).
+FLOOR_SLACK: float = 1e-9

@@ -12,6 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from segsets.polytope._solvers import _lp
+from segsets.tolerance import PROOF_MARGIN
 
 FloatArray = NDArray[np.float64]
 
@@ -26,7 +27,7 @@ def _bounded_certificate(A: FloatArray) -> bool:
     ``(Aᵀy)·d = Σ y_i a_i·d <= −y_min ‖A d‖₁ <= −y_min σ_min(A)``, so
     ``y_min σ_min > ‖Aᵀ y‖`` rules every such ``d`` out (σ_min bounded below by
     ``‖(AᵀA)⁻¹‖_F^{-1/2}``). The test asks for that with a
-    margin (twice the residual, plus ``1e-9 ‖y‖∞``, so a set bounded only through rows
+    margin (twice the residual, plus ``PROOF_MARGIN ‖y‖∞``, so a set bounded only through rows
     tilted by ~1e-14 goes to the LP); ``False`` means "not proved": ask the Stiemke LP.
     No LP, no hull: one n×n inverse.
     """
@@ -39,7 +40,7 @@ def _bounded_certificate(A: FloatArray) -> bool:
         ang = np.arctan2(A[:, 1], A[:, 0])
         ang.sort()
         gap = max(float((ang[1:] - ang[:-1]).max()), 2.0 * np.pi - float(ang[-1] - ang[0]))
-        return gap < np.pi - 1e-9
+        return gap < np.pi - PROOF_MARGIN
     G = A.T @ A
     try:
         Gi = np.linalg.inv(G)
@@ -52,7 +53,7 @@ def _bounded_certificate(A: FloatArray) -> bool:
         return False
     y = 1.0 - A @ (Gi @ A.sum(axis=0))  # 1 minus the least-squares fit of A z = 1
     resid = float(np.linalg.norm(A.T @ y))
-    return float(y.min()) / np.sqrt(gi) > 2.0 * resid + 1e-9 * float(abs(y).max())
+    return float(y.min()) / np.sqrt(gi) > 2.0 * resid + PROOF_MARGIN * float(abs(y).max())
 
 
 def _is_bounded_rows(A: FloatArray) -> bool:
@@ -69,8 +70,3 @@ def _is_bounded_rows(A: FloatArray) -> bool:
         b_eq=np.zeros(n),
     )
     return res is not None
-
-
-#: A point found without an LP (:func:`_cheap_interior`) is used as qhull's interior point
-#: when its least slack exceeds FLAT_TOL and is at least this fraction of its largest.
-#: A long thin box about its centre has a ratio of (width / length) and qhull's vertices

@@ -17,8 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from segsets.errors import DimensionError, ParameterError
 from segsets.polytope._solvers import _lp
-from segsets.polytope._vertices import _EPS
-from segsets.tolerance import GEOM_TOL
+from segsets.tolerance import GEOM_TOL, RANK_TOL, ROUNDING_TOL, ROUNDING_ULPS
 
 if TYPE_CHECKING:
     from segsets.polytope._value import Polytope
@@ -55,14 +54,14 @@ def _auto_projection_method(P: Polytope, idx: NDArray[np.int_]) -> str:
 def _dedup_rows(A: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Normalise rows, drop zero rows (``0 <= b`` holds on a non-empty set) and duplicates.
 
-    Rows with the same direction (to 1e-12) keep only the smallest right-hand side.
+    Rows with the same direction (to ROUNDING_TOL) keep only the smallest right-hand side.
     """
     norms = np.linalg.norm(A, axis=1)
-    keep = norms > 1e-12
+    keep = norms > ROUNDING_TOL
     A, b = A[keep] / norms[keep, None], b[keep] / norms[keep]
     if len(A) == 0:
         return A, b
-    keys = np.round(A, 12)
+    keys = np.round(A, 12)  # 12 decimals: ROUNDING_TOL
     order = np.lexsort((b, *keys.T[::-1]))  # by direction, then by b ascending
     A, b, keys = A[order], b[order], keys[order]
     first = np.ones(len(A), dtype=bool)
@@ -109,13 +108,13 @@ def _fourier_motzkin(
         j_best, best = 0, None
         for j, c in enumerate(elim):
             k = cols.index(c)
-            cost = int(np.sum(A[:, k] > 1e-12)) * int(np.sum(A[:, k] < -1e-12))
+            cost = int(np.sum(A[:, k] > ROUNDING_TOL)) * int(np.sum(A[:, k] < -ROUNDING_TOL))
             if best is None or cost < best:
                 j_best, best = j, cost
         c = elim.pop(j_best)
         k = cols.index(c)
         a = A[:, k]
-        pos, neg, zero = a > 1e-12, a < -1e-12, np.abs(a) <= 1e-12
+        pos, neg, zero = a > ROUNDING_TOL, a < -ROUNDING_TOL, np.abs(a) <= ROUNDING_TOL
         Ap, bp = A[pos] / a[pos, None], b[pos] / a[pos]  # x_k <= bp - (rest)
         An, bn = A[neg] / -a[neg, None], b[neg] / -a[neg]  # -x_k <= bn - (rest)
         newA = (Ap[:, None, :] + An[None, :, :]).reshape(-1, A.shape[1])
@@ -145,7 +144,7 @@ def _facet_rows(A: FloatArray, b: FloatArray, V: FloatArray, tol: float) -> list
         on = V[tight[i]]
         if len(on) < n:
             continue
-        if n > 1 and np.linalg.matrix_rank(on[1:] - on[0], tol=1e-9 * scale) < n - 1:
+        if n > 1 and np.linalg.matrix_rank(on[1:] - on[0], tol=RANK_TOL * scale) < n - 1:
             continue
         key = np.packbits(tight[i]).tobytes()
         if key in seen:
@@ -177,7 +176,7 @@ def _project_polygon(V: FloatArray, p: FloatArray) -> FloatArray:
     # foot inside an edge is never farther than that edge's ends, so among (rounding)
     # ties it is the projection.
     m = float(d2.min())
-    tie = d2 <= m * (1.0 + 64 * _EPS)
+    tie = d2 <= m * (1.0 + ROUNDING_ULPS)
     inner = tie & (t > 0.0) & (t < 1.0)
     k = int(np.argmax(inner)) if inner.any() else int(np.argmin(d2))
     return Q[k]

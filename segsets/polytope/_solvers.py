@@ -17,12 +17,12 @@ from numpy.typing import NDArray
 from scipy.optimize import linprog
 
 from segsets.errors import SolverError
-from segsets.tolerance import FLAT_TOL
+from segsets.tolerance import FLAT_TOL, LP_TIGHT_TOL, QP_TOL
 
 FloatArray = NDArray[np.float64]
 
 
-_TIGHT = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10}
+_TIGHT = {"primal_feasibility_tolerance": LP_TIGHT_TOL, "dual_feasibility_tolerance": LP_TIGHT_TOL}
 
 
 def _lp(
@@ -36,8 +36,9 @@ def _lp(
 ) -> Any:
     """Solve an LP with HiGHS; return the result, or ``None`` when infeasible.
 
-    ``tight=True`` lowers HiGHS's feasibility tolerances to 1e-10 (for witnesses that
-    an exact checker will re-verify). Any status other than optimal or infeasible
+    ``tight=True`` lowers HiGHS's feasibility tolerances to
+    :data:`~segsets.tolerance.LP_TIGHT_TOL` (for witnesses that an exact checker will
+    re-verify). Any status other than optimal or infeasible
     (unbounded, iteration limit, numerical trouble) raises :class:`SolverError` with
     HiGHS's own message.
     """
@@ -59,9 +60,6 @@ def _lp(
     if res.status == 2:
         return None
     raise SolverError(f"LP failed (HiGHS status {res.status}): {res.message}")
-
-
-# --------------------------------------------------------------------- H/V conversions
 
 
 def _chebyshev_lp(A: FloatArray, b: FloatArray) -> tuple[FloatArray, float] | None:
@@ -135,8 +133,8 @@ def _project_qp(A: FloatArray, b: FloatArray, p: FloatArray) -> FloatArray:
     n = p.shape[0]
     settings = clarabel.DefaultSettings()
     settings.verbose = False
-    settings.tol_gap_abs = settings.tol_gap_rel = 1e-12
-    settings.tol_feas = 1e-12
+    settings.tol_gap_abs = settings.tol_gap_rel = QP_TOL
+    settings.tol_feas = QP_TOL
     solver = clarabel.DefaultSolver(
         sparse.identity(n, format="csc"),
         -p,
@@ -149,6 +147,3 @@ def _project_qp(A: FloatArray, b: FloatArray, p: FloatArray) -> FloatArray:
     if str(sol.status) not in ("Solved", "AlmostSolved"):
         raise SolverError(f"projection QP failed (Clarabel status {sol.status})")
     return np.asarray(sol.x)
-
-
-# --------------------------------------------------------------- free functions

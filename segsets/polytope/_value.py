@@ -41,7 +41,7 @@ from segsets.polytope._vertices import (
     _normalise,
     _polygon_rows,
 )
-from segsets.tolerance import FLAT_TOL, GEOM_TOL
+from segsets.tolerance import FLAT_TOL, GEOM_TOL, ROUNDING_TOL
 
 __all__ = [
     "Ball",
@@ -759,11 +759,11 @@ def _minkowski_2d(VP: FloatArray, VQ: FloatArray) -> Polytope:
     ang = np.where(ang < 0.0, ang + 2.0 * np.pi, ang)
     order = np.argsort(ang, kind="stable")
     E, ang = E[order], ang[order]
-    starts = np.flatnonzero(np.concatenate([[True], np.diff(ang) > 1e-12]))
+    starts = np.flatnonzero(np.concatenate([[True], np.diff(ang) > ROUNDING_TOL]))
     first = ang[starts]
     E = np.add.reduceat(E, starts, axis=0)  # join parallel edges
     start = p0 + q0
-    if len(E) > 3 and (2.0 * np.pi - first[-1]) + first[0] <= 1e-12:
+    if len(E) > 3 and (2.0 * np.pi - first[-1]) + first[0] <= ROUNDING_TOL:
         # the last edge (just below 2π) is parallel to the first (just above 0): join them
         start = start - E[-1]
         E = np.vstack([E[-1] + E[0], E[1:-1]])

@@ -21,7 +21,16 @@ from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 
 from segsets.errors import SolverError
 from segsets.polytope._solvers import _interior_by_clarabel, _lp
-from segsets.tolerance import FLAT_TOL, GEOM_TOL
+from segsets.tolerance import (
+    CHEAP_INTERIOR_RATIO,
+    FLAT_TOL,
+    GEOM_TOL,
+    PROOF_MARGIN,
+    RANK_TOL,
+    ROUNDING_TOL,
+    ROUNDING_ULPS,
+    ZERO_ROW_TOL,
+)
 
 if TYPE_CHECKING:
     from segsets.polytope._value import Polytope
@@ -32,7 +41,7 @@ FloatArray = NDArray[np.float64]
 def _normalise(A: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Scale rows to unit norm; drop zero rows that hold (``0 <= b``), keep an infeasible one."""
     norms = np.sqrt(np.einsum("ij,ij->i", A, A))
-    zero = norms <= 1e-14
+    zero = norms <= ZERO_ROW_TOL
     if zero.any():
         if (b[zero] < -GEOM_TOL).any():
             # 0 <= b with b < 0: the set is empty; keep one canonical infeasible row.
@@ -224,11 +233,7 @@ def _extreme_points(
     return x0 + ext @ basis.T
 
 
-# ------------------------------------------------------------------------- the value
-
-
-#: every vertex on at least n rows, both to GEOM_TOL), and the LPs are used otherwise.
-CHEAP_INTERIOR_RATIO = 1e-8
+# -------------------------------------------------------------- the interior point
 
 
 def _cheap_interior(A: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArray] | None:
@@ -238,7 +243,8 @@ def _cheap_interior(A: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArra
     least-squares point of ``A x = b`` (the point nearest, in the sum of squared distances,
     to all facet hyperplanes: the symmedian point of a triangle, translation-equivariant).
     A candidate is taken when its least slack exceeds :data:`FLAT_TOL` and is at least
-    :data:`CHEAP_INTERIOR_RATIO` times its largest; ``None`` means "use the Chebyshev LP".
+    :data:`~segsets.tolerance.CHEAP_INTERIOR_RATIO` times its largest; ``None`` means "use
+    the Chebyshev LP".
     """
     m, n = A.shape
     if m <= n:
@@ -295,7 +301,7 @@ def _dual_hull_vertices(A: FloatArray, x0: FloatArray, s: FloatArray) -> FloatAr
     off = eq[:, -1]
     # The origin is inside the dual hull by at least this much (qhull's own rounding is
     # ~1e-15 relative to the dual points' size).
-    if not (off < -1e-9 * float(abs(D).max())).all():
+    if not (off < -PROOF_MARGIN * float(abs(D).max())).all():
         return None
     # qhull triangulates a non-simplicial dual facet into simplices that carry the same
     # equation: those copies are one vertex of P with more than n active rows
@@ -362,9 +368,6 @@ def _checked_vertices(V: FloatArray | None, A: FloatArray, b: FloatArray) -> Flo
     return V
 
 
-_EPS = float(np.finfo(float).eps)
-
-
 def _dual_polygon_vertices(D: FloatArray, x0: FloatArray) -> FloatArray | None:
     """2-D case of :func:`_dual_hull_vertices`: the dual hull from GEOS (shapely).
 
@@ -398,7 +401,7 @@ def _dual_polygon_vertices(D: FloatArray, x0: FloatArray) -> FloatArray | None:
 
     # Rows equal but for rounding give dual points a few ulps apart: one vertex, not two
     # (their "intersection" would be noise). Keep the first of each such run.
-    if (length <= 1e-12 * size).any() and not keep_only(length > 1e-12 * size):
+    if (length <= ROUNDING_TOL * size).any() and not keep_only(length > ROUNDING_TOL * size):
         return None
     # A dual point on the line through its neighbours but for rounding (64 ulps of the
     # size) is a row through their vertex: three rows tilted ~1e-10 apart through one point
@@ -406,10 +409,10 @@ def _dual_polygon_vertices(D: FloatArray, x0: FloatArray) -> FloatArray | None:
     dp = d[np.arange(len(d)) - 1]  # the edge into each ring point
     w = dp + d
     off = abs(dp[:, 0] * d[:, 1] - dp[:, 1] * d[:, 0]) / np.hypot(w[:, 0], w[:, 1])
-    if (off <= 64 * _EPS * size).any() and not keep_only(off > 64 * _EPS * size):
+    if (off <= ROUNDING_ULPS * size).any() and not keep_only(off > ROUNDING_ULPS * size):
         return None
     det = R[:-1, 0] * R[1:, 1] - R[:-1, 1] * R[1:, 0]  # origin's distance to edge × length
-    if not (det > (1e-9 * size) * length).all():
+    if not (det > (PROOF_MARGIN * size) * length).all():
         return None
     k = len(det)
     V = np.empty((k + 2, 2))  # Cramer: d1·v = d2·v = 1; two more rows close the polygon
@@ -420,7 +423,7 @@ def _dual_polygon_vertices(D: FloatArray, x0: FloatArray) -> FloatArray | None:
     # convex and counter-clockwise (every turn left), as a polygon of vertices must be.
     E = V[1:] - V[:-1]
     turn = E[:-1, 0] * E[1:, 1] - E[:-1, 1] * E[1:, 0]
-    if (turn < -1e-12 * float(abs(V).max()) ** 2).any():
+    if (turn < -ROUNDING_TOL * float(abs(V).max()) ** 2).any():
         return None
     return V[:k] + x0
 
@@ -482,7 +485,7 @@ def _flat_vertices(P: Polytope, x0: FloatArray) -> FloatArray:
             eq.append(i)
     Aeq = A[eq]
     _, s, Vt = np.linalg.svd(Aeq, full_matrices=True)
-    rank = int(np.sum(s > 1e-9))
+    rank = int(np.sum(s > RANK_TOL))
     N = Vt[rank:].T  # basis of the affine hull directions
     # a point of the affine hull: least squares on the equalities from x0
     x0 = x0 - np.linalg.pinv(Aeq) @ (Aeq @ x0 - b[eq])
@@ -490,7 +493,7 @@ def _flat_vertices(P: Polytope, x0: FloatArray) -> FloatArray:
         return x0[None, :]
     Az = A @ N
     bz = b - A @ x0
-    keep = np.linalg.norm(Az, axis=1) > 1e-9
+    keep = np.linalg.norm(Az, axis=1) > RANK_TOL
     sub = Polytope._trusted(Az[keep], bz[keep])
     Z = sub.vertices
     return x0 + Z @ N.T
