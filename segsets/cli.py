@@ -355,19 +355,18 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _register_more(sub: Any) -> None:
-    """Hook for the simulate / ams commands (added by segsets.cli_sim when present)."""
+    """The campaign, simulate and ams commands, registered by their own modules.
+
+    No import here is optional: a broken module must fail loudly, not drop its command.
+    """
     from segsets import cli_campaign  # segsets campaign (imports dask only when run)
 
     cli_campaign.register(sub)
-    try:
-        from segsets import cli_sim
-    except ImportError:  # pragma: no cover - optional until the simulator lands
-        return
+    from segsets import cli_sim  # segsets simulate (an import error here must fail loudly)
+
     cli_sim.register(sub)
-    try:  # segsets ams calibrate, and simulate --ams (segsets.cli_ams)
-        from segsets import cli_ams
-    except ImportError:  # pragma: no cover - optional
-        return
+    from segsets import cli_ams  # segsets ams calibrate, and simulate --ams
+
     cli_ams.register(sub)
 
 

@@ -52,7 +52,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
-from segsets.errors import DimensionError
+from segsets.errors import DimensionError, ParameterError
 from segsets.tolerance import SEARCH_FLOOR, SEARCH_SLACK
 
 __all__ = [
@@ -92,22 +92,32 @@ def _array(name: str, value: ArrayLike, expected: str, ndim: int | tuple[int, ..
 
 
 def _positive(name: str, value: float) -> float:
-    """``value`` as a positive finite float; DimensionError if not finite, ValueError if <= 0."""
+    """``value`` as a positive finite float: DimensionError if not a finite number (as
+    :func:`segsets._validate.as_scalar`), ParameterError if <= 0."""
     try:
         v = float(value)
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name}: expected a positive finite number, got {value!r}") from exc
+        raise DimensionError(f"{name}: expected a positive finite number, got {value!r}") from exc
     if not math.isfinite(v):
         raise DimensionError(f"{name}: expected a positive finite number, got {v}")
     if v <= 0.0:
-        raise ValueError(f"{name}: expected a positive finite number, got {v}")
+        raise ParameterError(f"{name}: expected a positive finite number, got {v}")
     return v
 
 
 def _nonnegative(name: str, value: float) -> float:
-    v = float(value)
-    if not math.isfinite(v) or v < 0.0:
-        raise ValueError(f"{name}: expected a non-negative finite number, got {v}")
+    """``value`` as a finite float >= 0: DimensionError if not a finite number, else
+    ParameterError if negative."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError) as exc:
+        raise DimensionError(
+            f"{name}: expected a non-negative finite number, got {value!r}"
+        ) from exc
+    if not math.isfinite(v):
+        raise DimensionError(f"{name}: expected a non-negative finite number, got {v}")
+    if v < 0.0:
+        raise ParameterError(f"{name}: expected a non-negative finite number, got {v}")
     return v
 
 
@@ -604,11 +614,11 @@ def to_slots(constraints: Iterable[CollisionConstraint], S: int, N: int, d: int)
     """
     for name, v, lo in (("S", S, 0), ("N", N, 1), ("d", d, 1)):
         if not isinstance(v, int | np.integer) or isinstance(v, bool) or v < lo:
-            raise ValueError(f"{name}: expected an integer >= {lo}, got {v!r}")
+            raise ParameterError(f"{name}: expected an integer >= {lo}, got {v!r}")
     items: Sequence[CollisionConstraint] = list(constraints)
     robots = {it.detection.robot for it in items}
     if len(robots) > 1:
-        raise ValueError(f"constraints: expected one robot's constraints, got robots {robots}")
+        raise ParameterError(f"constraints: expected one robot's constraints, got robots {robots}")
     for it in items:
         if len(it.halfspace.g) != d:
             raise DimensionError(

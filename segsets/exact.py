@@ -54,7 +54,13 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from segsets.errors import DimensionError, EmptySetError, SegsetsError, UnboundedSetError
+from segsets.errors import (
+    DimensionError,
+    EmptySetError,
+    ParameterError,
+    SegsetsError,
+    UnboundedSetError,
+)
 from segsets.tolerance import CERT_MARGIN, HINT_TOL
 
 __all__ = [
@@ -923,8 +929,10 @@ def exact_vertices(
     """
     H = _hrep(A, b)
     n = H.n
-    if not (isinstance(tol_hint, float | int) and math.isfinite(tol_hint) and tol_hint > 0):
+    if not (isinstance(tol_hint, float | int) and math.isfinite(tol_hint)):
         raise DimensionError(f"tol_hint: expected a positive finite number, got {tol_hint!r}")
+    if tol_hint <= 0:
+        raise ParameterError(f"tol_hint: expected a positive finite number, got {tol_hint!r}")
     if H.zero_bad is not None:
         i = H.zero_bad
         raise ExactEmptyError(
@@ -1369,7 +1377,7 @@ def lambda_cis_check(
         raise DimensionError(f"U_A, Om_A: expected {p} and {n} columns, got {HU.n} and {HO.n}")
     lamq = _frac(to_fractions(lam, name="lam"))
     if not 0 < lamq <= 1:
-        raise DimensionError(f"lam: expected a number in (0, 1], got {lamq}")
+        raise ParameterError(f"lam: expected a number in (0, 1], got {lamq}")
     es = _vector(e_s, "e_s", n)
     V = _points(V_exact, "V_exact", n)
     W = _points(witnesses, "witnesses", p)

@@ -55,7 +55,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
-from segsets.errors import DimensionError
+from segsets.errors import DimensionError, ParameterError
 from segsets.polytope import Polytope
 from segsets.tolerance import MEMBER_TOL, NC_TOL, ROUNDING_TOL
 
@@ -109,8 +109,10 @@ def rms_profile(u: FloatArray, h: float) -> tuple[float, float]:
     U = np.asarray(u, dtype=float)
     if U.ndim != 2:
         raise DimensionError(f"u: expected shape (T, m), got {U.shape}")
-    if not (math.isfinite(h) and h > 0):
+    if not math.isfinite(h):
         raise DimensionError(f"h: expected a positive sampling time, got {h}")
+    if h <= 0:
+        raise ParameterError(f"h: expected a positive sampling time, got {h}")
     v = float(np.sqrt(np.mean(np.sum(U**2, axis=1)))) if len(U) else math.nan
     if len(U) < 2:
         return v, math.nan

@@ -36,7 +36,13 @@ from numpy.typing import ArrayLike, NDArray
 
 from segsets import exact
 from segsets._validate import as_matrix, as_scalar, as_vector, check_lambda
-from segsets.errors import DimensionError, EmptySetError, InfeasibleError, SolverError
+from segsets.errors import (
+    DimensionError,
+    EmptySetError,
+    InfeasibleError,
+    ParameterError,
+    SolverError,
+)
 from segsets.polytope import Polytope, image, intersection, minkowski_sum
 from segsets.polytope._solvers import _lp
 from segsets.tolerance import (
@@ -121,7 +127,7 @@ class LinearSystem:
         em = np.broadcast_to(np.asarray(e_max, dtype=float), (n,))
         em = as_vector("e_max", em, n)
         if np.any(em <= 0):
-            raise DimensionError(f"e_max: expected positive half-widths, got {em.tolist()}")
+            raise ParameterError(f"e_max: expected positive half-widths, got {em.tolist()}")
         return cls(np.eye(n), h * np.eye(n), Polytope.cube(n, u_max), Polytope.box(-em, em))
 
     @property
@@ -570,7 +576,7 @@ def controllable_sets(
 ) -> list[Polytope]:
     """``[Θ_1, …, Θ_K]`` (nested when ``target`` is control invariant under ``inputs``)."""
     if int(K) != K or K < 1:
-        raise DimensionError(f"K: expected a positive integer, got {K!r}")
+        raise ParameterError(f"K: expected a positive integer, got {K!r}")
     if target.dim != system.n:
         raise DimensionError(f"target: expected a polytope in R^{system.n}, got R^{target.dim}")
     if target.is_empty:

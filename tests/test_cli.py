@@ -94,3 +94,18 @@ def test_certify_reports_both_bounds_and_region(capsys, tmp_path):
     table = capsys.readouterr().out
     assert "τ ladder" in table and "τ region (R = 0.5)" in table
     assert f"[{out['robots'][0]['min_steps']}, {out['robots'][0]['tau_certified']}]" in table
+
+
+@pytest.mark.parametrize("module", ["segsets.cli_sim", "segsets.cli_ams"])
+def test_a_broken_command_module_fails_loudly(monkeypatch, module):
+    """An import error in a command's module is raised, not swallowed (the parser used to
+    drop ``segsets simulate`` silently when segsets.cli_sim did not import)."""
+    import sys
+
+    from segsets.cli import build_parser
+
+    assert {"simulate", "ams"} <= set(build_parser()._subparsers._group_actions[0].choices)
+    monkeypatch.setitem(sys.modules, module, None)  # importing it now raises ImportError
+    monkeypatch.delattr("segsets." + module.split(".")[1], raising=False)
+    with pytest.raises(ImportError):
+        build_parser()

@@ -20,7 +20,7 @@ from segsets.collision import (
     stacked,
     to_slots,
 )
-from segsets.errors import DimensionError
+from segsets.errors import DimensionError, ParameterError, SegsetsError
 
 
 def _prediction(A: np.ndarray, B: np.ndarray, N: int) -> tuple[np.ndarray, np.ndarray]:
@@ -310,13 +310,13 @@ def test_slots_reject_mixed_robots_and_bad_steps():
     """to_slots refuses another robot's constraints, steps beyond N, rows of another dimension."""
     mine = _constraints_at([0.5], [1])
     theirs = constraint(Detection(3, 0, 1, 0.5, (0.0, 0.0), (0.5, 0.0)), [0.0, 0.0], 1.0)
-    with pytest.raises(ValueError, match="one robot"):
+    with pytest.raises(ParameterError, match="one robot"):
         to_slots([*mine, theirs], 2, 2, 2)
     with pytest.raises(DimensionError, match=r"step <= N = 1, got 2"):
         to_slots(_constraints_at([0.5], [2]), 2, 1, 2)
     with pytest.raises(DimensionError, match="d = 3, got 2"):
         to_slots(mine, 2, 2, 3)
-    with pytest.raises(ValueError, match=r"S: expected an integer >= 0, got -1"):
+    with pytest.raises(ParameterError, match=r"S: expected an integer >= 0, got -1"):
         to_slots(mine, -1, 2, 2)
 
 
@@ -353,8 +353,12 @@ BAD = [
     (lambda: detect(np.zeros((2, 1, 2)), 1.0), DimensionError, r"paths: .*N >= 1.*\(2, 1, 2\)"),
     (lambda: detect(np.zeros((2, 3, 0)), 1.0), DimensionError, r"paths: .*d >= 1.*\(2, 3, 0\)"),
     (lambda: detect(np.full((2, 3, 2), np.nan), 1.0), DimensionError, "paths: expected finite"),
-    (lambda: detect(np.zeros((2, 3, 2)), 0.0), ValueError, "r_min: expected a positive .* got 0.0"),
-    (lambda: detect(np.zeros((2, 3, 2)), -1.0), ValueError, "r_min: .* got -1.0"),
+    (
+        lambda: detect(np.zeros((2, 3, 2)), 0.0),
+        ParameterError,
+        "r_min: expected a positive .* got 0.0",
+    ),
+    (lambda: detect(np.zeros((2, 3, 2)), -1.0), ParameterError, "r_min: .* got -1.0"),
     (lambda: detect(np.zeros((2, 3, 2)), np.nan), DimensionError, "r_min: .* got nan"),
     (lambda: predicted_positions([0.0, 0.0], np.zeros(3)), DimensionError, r"E_pred: .* \(3,\)"),
     (
@@ -379,7 +383,7 @@ BAD = [
     ),
     (
         lambda: halfspace([0.0, 0.0], [1.0, 0.0], [0.0, 0.0], 1.0, margin=-0.1),
-        ValueError,
+        ParameterError,
         "margin: expected a non-negative",
     ),
     (
@@ -388,7 +392,7 @@ BAD = [
         r"desired: .*N >= 3, got \(3, 2\)",
     ),
     (lambda: close_pairs(np.zeros(4), 1.0), DimensionError, r"positions: .* got shape \(4,\)"),
-    (lambda: close_pairs(np.zeros((3, 2)), -2.0), ValueError, "r: expected a positive"),
+    (lambda: close_pairs(np.zeros((3, 2)), -2.0), ParameterError, "r: expected a positive"),
     (lambda: pairwise_min_distance([[0.0, np.nan]]), DimensionError, "positions: expected finite"),
     (
         lambda: stacked(_a_constraint(1), np.zeros((4, 2)), np.zeros((4, 3)), np.zeros(2)),
@@ -405,6 +409,8 @@ BAD = [
 
 @pytest.mark.parametrize(("call", "error", "message"), BAD)
 def test_bad_input_is_refused_with_a_message(call, error, message):
-    """Every bad argument raises the documented ValueError subclass naming it and both shapes."""
-    with pytest.raises(error, match=message):
+    """Every bad argument raises the documented SegsetsError subclass (a ValueError too),
+    naming it and both shapes."""
+    with pytest.raises(error, match=message) as info:
         call()
+    assert type(info.value) is error and isinstance(info.value, SegsetsError)

@@ -15,7 +15,7 @@ from hypothesis.extra import numpy as hnp
 
 import segsets.metrics as metrics_module
 from segsets import Polytope
-from segsets.errors import DimensionError
+from segsets.errors import DimensionError, ParameterError
 from segsets.formation import parse_formation
 from segsets.metrics import (
     collision_instances,
@@ -60,8 +60,10 @@ def test_rms_profile_closed_form():
     assert a == pytest.approx(math.sqrt(12 / 3))
     v1, a1 = rms_profile(u[:1], 0.5)
     assert v1 == 1.0 and math.isnan(a1)
-    with pytest.raises(DimensionError):
+    with pytest.raises(ParameterError, match="h: expected a positive sampling time"):
         rms_profile(u, 0.0)
+    with pytest.raises(DimensionError, match="h: expected a positive sampling time"):
+        rms_profile(u, math.nan)
 
 
 positions = hnp.arrays(

@@ -491,7 +491,7 @@ BAD_INPUT = [
     (
         "e_max <= 0",
         lambda: LinearSystem.integrator(h=0.1, u_max=1.0, e_max=[1.0, -1.0]),
-        DimensionError,
+        ParameterError,
         "e_max",
     ),
     ("lam = 0", lambda: lambda_contractive_set(paper_system(), None, 0.0), ParameterError, "lam"),
@@ -561,11 +561,11 @@ BAD_INPUT = [
         DimensionError,
         "target",
     ),
-    ("K = 0", lambda: controllable_sets(paper_system(), cube(2, 1), 0), DimensionError, "K"),
+    ("K = 0", lambda: controllable_sets(paper_system(), cube(2, 1), 0), ParameterError, "K"),
     (
         "K fractional",
         lambda: controllable_sets(paper_system(), cube(2, 1), 1.5),
-        DimensionError,
+        ParameterError,
         "K",
     ),
     (
