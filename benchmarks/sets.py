@@ -549,7 +549,7 @@ def _lambda_cis_child(max_iter: int, h: float, u_max: float, out: Any) -> None:
     system, X = _double_integrator(h, u_max)
     t0 = time.perf_counter()
     try:
-        res = lambda_contractive_set(system, X, 0.9, max_iter=max_iter)
+        res = lambda_contractive_set(system, X=X, lam=0.9, max_iter=max_iter)
     except Exception as exc:  # report whatever stops it
         out.put(
             (

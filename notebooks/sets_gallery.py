@@ -321,7 +321,7 @@ dint = LinearSystem(
     Polytope.cube(1, 0.5),
     Polytope.cube(2, 1.0),
 )
-res_dint = lambda_contractive_set(dint, None, 0.9, keep_history=True)
+res_dint = lambda_contractive_set(dint, lam=0.9, keep_history=True)
 chk_dint = recheck_cis(dint, res_dint)
 print(
     f"converged={res_dint.converged} iterations={res_dint.iterations} "
@@ -344,7 +344,7 @@ rot = LinearSystem(
     Polytope.cube(1, 1.0),
     Polytope.cube(2, 5.0),
 )
-res_rot = lambda_contractive_set(rot, None, 0.9, keep_history=True)
+res_rot = lambda_contractive_set(rot, lam=0.9, keep_history=True)
 chk_rot = recheck_cis(rot, res_rot)
 print(
     f"converged={res_rot.converged} iterations={res_rot.iterations} "

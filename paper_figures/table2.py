@@ -80,13 +80,13 @@ def lower_bound(
 ) -> int:
     """The fewest steps to ``target`` from ``e0`` with the error jumps ``deltas`` (A = I)."""
     if not deltas:
-        return int(min_steps(system, target, e0, K).steps)
+        return int(min_steps(system, target, e0, K=K).steps)
     if not np.array_equal(system.A, np.eye(system.n)):
         raise ValueError("the relocation-aware bound is implemented for A = I only")
     for tau in range(K + 1):
         e = e0 + sum((d for k, d in deltas if k <= tau), np.zeros_like(e0))
         try:
-            if min_steps(system, target, e, tau if tau > 0 else 1).steps <= tau:
+            if min_steps(system, target, e, K=tau if tau > 0 else 1).steps <= tau:
                 return tau
         except SegsetsError:  # not reachable within tau steps
             continue

@@ -365,7 +365,7 @@ def certify(
     Rm = as_matrix("R", R, (system.m, system.m))
     ctx = _Context.make(system, sets, Qm, Rm, int(N), cost, cache)
     try:
-        ms = min_steps(system, sets.Omega, x0, K)
+        ms = min_steps(system, sets.Omega, x0, K=K)
         steps: int | None = ms.steps
     except InfeasibleError:
         steps = None

@@ -268,7 +268,7 @@ def _draw_start(
                 ok = False
                 break
             try:
-                min_steps(formation.system, sets[rb.id].Omega, rb.e0, N)
+                min_steps(formation.system, sets[rb.id].Omega, rb.e0, K=N)
             except InfeasibleError:
                 ok = False
                 break

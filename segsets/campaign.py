@@ -516,7 +516,7 @@ def nominal_cell(ctx: CellContext, p: Mapping[str, Any]) -> dict[str, Any]:
     Q, R, N = float(p["q_scale"]) * rb.Q, float(p["r_scale"]) * rb.R, int(p["horizon"])
     e0 = np.asarray(p["e0"], dtype=float)
     try:
-        steps: int | None = min_steps(fm.system, ds.Omega, e0, 400).steps
+        steps: int | None = min_steps(fm.system, ds.Omega, e0, K=400).steps
     except InfeasibleError:
         steps = None
     out: dict[str, Any] = {

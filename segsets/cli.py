@@ -94,7 +94,7 @@ def certify_formation(
     for rb in fm.robots:
         ds = sets_for(rb.e_s)
         try:
-            needs[rb.id] = min_steps(system, ds.Omega, rb.e0, MAX_HORIZON).steps
+            needs[rb.id] = min_steps(system, ds.Omega, rb.e0, K=MAX_HORIZON).steps
         except SegsetsError:
             needs[rb.id] = None
     N = fm.horizon

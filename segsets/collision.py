@@ -421,6 +421,17 @@ def paper_halfspace(
     ``c = -(r_min d - d^2) - b @ e_prev``. Kept to exhibit the sign error: with
     ``e = x_d - x`` it admits positions closer than ``r_min`` (use :func:`halfspace`).
 
+    Parameters
+    ----------
+    position : array_like, shape (d,)
+        The robot's position ``x_i[k]``.
+    neighbour_position : array_like, shape (d,)
+        The neighbour's position ``x_j[k]``.
+    e_prev : array_like, shape (d,)
+        The previous prediction ``e_i[k_c|k-1]``.
+    r_min : float
+        Minimum distance, ``> 0``.
+
     Examples
     --------
     >>> h = paper_halfspace([0.25, 0.0], [-0.25, 0.0], [0.0, 0.0], 1.0)
@@ -534,6 +545,17 @@ def stacked(
     constraint ``g @ e[k_c|k] <= c`` reads ``(G @ Psi) U <= c - G @ Upsilon e0``.
     (The paper's (11) has ``A = -G Psi`` because its (10) is a ``>=``.)
 
+    Parameters
+    ----------
+    item : CollisionConstraint
+        One constraint ``g @ e[k_c|k] <= c`` at prediction step ``k_c``.
+    Upsilon : array_like, shape (N d, d)
+        Free response of the stacked prediction ``E = Upsilon e0 + Psi U``.
+    Psi : array_like, shape (N d, N d)
+        Forced response.
+    e0 : array_like, shape (d,)
+        The current error.
+
     Returns
     -------
     Stacked
@@ -580,7 +602,17 @@ class CollisionSlots:
         return len(self.kept)
 
     def stacked(self, Upsilon: ArrayLike, Psi: ArrayLike, e0: ArrayLike) -> Stacked:
-        """All slots as ``A U <= b`` with ``A`` (S, N d) and ``b`` (S,); unused rows ``0 <= 1``."""
+        """All slots as ``A U <= b`` with ``A`` (S, N d) and ``b`` (S,); unused rows ``0 <= 1``.
+
+        Parameters
+        ----------
+        Upsilon : array_like, shape (N d, d)
+            Free response of the stacked prediction ``E = Upsilon e0 + Psi U``.
+        Psi : array_like, shape (N d, N d)
+            Forced response.
+        e0 : array_like, shape (d,)
+            The current error.
+        """
         S, N, d = self.G.shape
         Y, P, e, n_pred = _check_prediction(Upsilon, Psi, e0, d)
         if n_pred != N:

@@ -113,7 +113,7 @@ class ExactFlatError(ExactCheckError, ValueError):
     found are attached as :attr:`vertices`.
     """
 
-    def __init__(self, message: str, vertices: list[ExactPoint] | None = None) -> None:
+    def __init__(self, message: str, *, vertices: list[ExactPoint] | None = None) -> None:
         super().__init__(message)
         self.vertices = vertices if vertices is not None else []
 
@@ -217,7 +217,7 @@ def _frac(v: Any) -> Fraction:
 
 
 @lru_cache(maxsize=512)
-def _fracs_cached(shape: tuple[int, ...], data: bytes) -> tuple:
+def _fracs_cached(shape: tuple[int, ...], data: bytes) -> Any:
     flat = tuple(map(Fraction, np.frombuffer(data, dtype=np.float64).tolist()))
     if len(shape) <= 1:
         return flat if shape else flat[0]
@@ -250,7 +250,7 @@ def _fracs(arr: np.ndarray) -> Any:
     return tuple(tuple(_frac(v) for v in row) for row in arr.tolist())
 
 
-def to_fractions(x: npt.ArrayLike, *, name: str = "x") -> Fraction | list:
+def to_fractions(x: npt.ArrayLike | Fraction, *, name: str = "x") -> Fraction | list:
     """Convert a float scalar, vector or matrix to exact Fractions.
 
     Every float is a dyadic rational and ``Fraction(float)`` is exact, so nothing is
@@ -545,7 +545,7 @@ def _solve(M: Sequence[Sequence[int]], rhs: Sequence[int]) -> _Pt | None:
     return _canon(y, D)
 
 
-def _null_vector(T: Sequence[Sequence[int]], n: int) -> tuple[int, ...]:
+def _null_vector(T: Sequence[Any], n: int) -> tuple[int, ...]:
     """The generalised cross product of ``n − 1`` integer rows (zero iff they are dependent).
 
     ``d_j = (−1)^j det(T without column j)``, so ``T d = 0``.
@@ -635,11 +635,13 @@ def _points_check(H: _HRep, pts: list[_Pt], what: str, noun: str) -> ExactCheck:
     m = len(H.b)
     if not pts:
         return ExactCheck(True, what, None, f"no {noun}s to check (vacuously true)")
-    worst, wk, wi = None, -1, -1
+    worst: Fraction | None = None
+    wk, wi = -1, -1
     for k, p in enumerate(pts):
         s, i = _min_slack(H, p)
         if worst is None or s < worst:
             worst, wk, wi = s, k, i
+    assert worst is not None  # pts is non-empty
     ok = worst >= 0
     if ok:
         detail = (
@@ -1011,7 +1013,7 @@ def exact_vertices(
         raise ExactFlatError(
             f"A, b: expected a full-dimensional polytope, got a flat one: its {len(verts)} exact "
             f"vertices span an affine subspace of dimension {len(aff)} < {n}",
-            verts,
+            vertices=verts,
         )
     return verts
 
@@ -1269,6 +1271,16 @@ def facet_margin_sq(
     and exact for ``Ω = conv(V)`` (``V`` must contain every vertex of Ω, e.g. from
     :func:`exact_vertices`; extra points of Ω do no harm).
 
+    Parameters
+    ----------
+    A_theta : array_like, shape (m, n)
+        Rows of Θ (any non-zero rows; they need not be facets or unit vectors).
+    b_theta : array_like, shape (m,)
+        Right-hand sides of Θ.
+    V_omega_exact : sequence of points
+        Every vertex of Ω (exact rationals or floats read exactly), e.g. from
+        :func:`exact_vertices`.
+
     Raises
     ------
     DimensionError
@@ -1298,11 +1310,13 @@ def facet_margin_sq(
                 )
             continue
         # min over points of the slack (bi den − row·num) / den, by cross-multiplication
-        sn, sd = None, 1
+        sn: int | None = None
+        sd = 1
         for num, den in pts:
             s = bi * den - _dot(row, num)
             if sn is None or s * sd < sn * den:
                 sn, sd = s, den
+        assert sn is not None  # pts is non-empty (checked above)
         val = Fraction(sn * abs(sn), nrm * sd * sd)
         if best is None or val < best:
             best, bi_ = val, i
@@ -1395,6 +1409,7 @@ def lambda_cis_check(
         nxt.append(_add(es, _canon([x * lamq.denominator for x in dn], dd * lamq.numerator)))
     co = _points_check(HO, nxt, "A v + B w in e_s + λ(Ω − e_s)", "vertex")
     what = f"Ω is λ-contractive about e_s (λ = {float(lamq):.12g}), vertex witnesses"
+    assert cu.worst is not None and co.worst is not None  # V is non-empty (checked above)
     if not cu.ok:
         return ExactCheck(False, what, cu.worst, f"input: {cu.detail}")
     if not co.ok:
@@ -1408,7 +1423,7 @@ def lambda_cis_check(
 def reach_check(
     A: npt.ArrayLike,
     B: npt.ArrayLike,
-    e0: npt.ArrayLike,
+    e0: npt.ArrayLike | Sequence[Fraction],
     inputs: npt.ArrayLike,
     V_A: npt.ArrayLike,
     V_b: npt.ArrayLike,
@@ -1423,6 +1438,23 @@ def reach_check(
     ``V = {V_A u <= V_b}``, the states ``e[0], …, e[N−1]`` are in ``E``, and ``e[N]`` is
     in the target ``{T_A e <= T_b}`` — the definition ``Θ_k = Pre(Θ_{k−1})``, ``Θ_0`` the
     target. With ``N = 0`` only ``e0`` in the target is checked.
+
+    Parameters
+    ----------
+    A, B : array_like, shapes (n, n) and (n, m)
+        The dynamics ``e[k+1] = A e[k] + B u[k]``.
+    e0 : array_like, shape (n,)
+        The initial error.
+    inputs : array_like, shape (N, m)
+        The input sequence to check.
+    V_A, V_b : array_like, shapes (p, m) and (p,)
+        The admissible inputs ``{V_A u <= V_b}``.
+    E_A, E_b : array_like, shapes (q, n) and (q,)
+        The state constraints ``{E_A e <= E_b}``.
+    T_A, T_b : array_like, shapes (r, n) and (r,)
+        The target ``{T_A e <= T_b}``.
+
+    Every number is read exactly (floats as their binary value).
 
     Examples
     --------

@@ -208,7 +208,17 @@ def load_formation(path: str | Path) -> Formation:
 
 
 def read_toml(path: str | Path, error: type[SegsetsError], what: str) -> dict[str, Any]:
-    """Parse a TOML file, turning I/O and syntax errors into one line of ``error``."""
+    """Parse a TOML file, turning I/O and syntax errors into one line of ``error``.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file (at most :data:`~segsets.limits.MAX_FILE_BYTES`).
+    error : type of SegsetsError
+        The error raised for an unreadable, oversized or malformed file.
+    what : str
+        What the file is, for the message (e.g. ``"formation file"``).
+    """
     p = Path(path)
     try:
         with open(p, "rb") as fh:
@@ -421,22 +431,22 @@ def parse_formation(data: dict[str, Any], *, source: str = "<formation>") -> For
     if not isinstance(robots_raw, list) or not robots_raw:
         raise FormationError(f"{src}: expected at least one [[robots]] entry")
     specs: dict[int, dict[str, Any]] = {}
-    for where, rb in _entries(robots_raw, f"{src}: robots", _ROBOT_KEYS):
-        rid = _req(rb, "id", where)
+    for where, rt in _entries(robots_raw, f"{src}: robots", _ROBOT_KEYS):
+        rid = _req(rt, "id", where)
         if isinstance(rid, bool) or not isinstance(rid, int):
             raise FormationError(f"{where}.id: expected an integer, got {rid!r}")
         if rid in specs:
             raise FormationError(f"{where}.id: duplicate robot id {rid}")
-        has_e, has_x = "initial_error" in rb, "position" in rb
+        has_e, has_x = "initial_error" in rt, "position" in rt
         if has_e == has_x:
             raise FormationError(f"{where}: give exactly one of initial_error or position")
         start = _arr(
             f"{where}.{'initial_error' if has_e else 'position'}",
-            rb["initial_error" if has_e else "position"],
+            rt["initial_error" if has_e else "position"],
             (n,),
         )
-        Q = _weight(f"{where}.Q", _req(rb, "Q", where), n, definite=False)
-        R = _weight(f"{where}.R", _req(rb, "R", where), m, definite=True)
+        Q = _weight(f"{where}.Q", _req(rt, "Q", where), n, definite=False)
+        R = _weight(f"{where}.R", _req(rt, "R", where), m, definite=True)
         specs[rid] = {"start": start, "is_error": has_e, "Q": Q, "R": R, "where": where}
 
     # groups
@@ -445,10 +455,10 @@ def parse_formation(data: dict[str, Any], *, source: str = "<formation>") -> For
         raise FormationError(f"{src}: expected at least one [[groups]] entry")
     groups: list[Group] = []
     owner: dict[int, tuple[int, str]] = {}
-    for g, (where, gr) in enumerate(_entries(groups_raw, f"{src}: groups", _GROUP_KEYS)):
-        lead = _req(gr, "leader", where)
-        goal = _arr(f"{where}.goal", _req(gr, "goal", where), (n,))
-        fol = gr.get("followers", [])
+    for g, (where, gt) in enumerate(_entries(groups_raw, f"{src}: groups", _GROUP_KEYS)):
+        lead = _req(gt, "leader", where)
+        goal = _arr(f"{where}.goal", _req(gt, "goal", where), (n,))
+        fol = gt.get("followers", [])
         if not isinstance(fol, list) or any(
             isinstance(f, bool) or not isinstance(f, int) for f in fol
         ):
@@ -521,12 +531,12 @@ def parse_formation(data: dict[str, Any], *, source: str = "<formation>") -> For
         raise FormationError(
             f"{src}: avoidance.scheme: expected 'safe', 'paper' or 'off', got {_short(scheme)}"
         )
-    slots = av.get("slots")
-    if slots is not None and (
-        isinstance(slots, bool) or not isinstance(slots, int) or not 0 <= slots <= 256
+    n_slots = av.get("slots")
+    if n_slots is not None and (
+        isinstance(n_slots, bool) or not isinstance(n_slots, int) or not 0 <= n_slots <= 256
     ):
         raise FormationError(
-            f"{src}: avoidance.slots: expected an integer in [0, 256], got {_short(slots)}"
+            f"{src}: avoidance.slots: expected an integer in [0, 256], got {_short(n_slots)}"
         )
     obstacles = _obstacles(data.get("obstacles", []), src, h)
     _check_obstacles(obstacles, robots, groups, rho, src)
@@ -549,7 +559,7 @@ def parse_formation(data: dict[str, Any], *, source: str = "<formation>") -> For
         robots=tuple(robots),
         source=source,
         avoidance=str(scheme),
-        avoidance_slots=slots,
+        avoidance_slots=n_slots,
         obstacles=obstacles,
     )
 
@@ -602,6 +612,7 @@ def _obstacles(raw: Any, src: str, h: float | None) -> tuple[Any, ...]:
         wp = None
         if "velocity" in ob:
             v = _arr(f"{where}.velocity", ob["velocity"], (2,))
+            assert h is not None  # a moving obstacle without h was refused above
             # (t in steps): the reference point moves by h·v per step, far past any run
             T = 10 * MAX_HORIZON
             wp = np.array([[0.0, *ref], [float(T), *(ref + T * h * v)]])
@@ -611,6 +622,7 @@ def _obstacles(raw: Any, src: str, h: float | None) -> tuple[Any, ...]:
                 raise FormationError(
                     f"{where}.waypoints: expected rows [t, x, y], got shape {W.shape}"
                 )
+            assert h is not None  # a moving obstacle without h was refused above
             W = W.copy()
             W[:, 0] = W[:, 0] / h
             wp = W

@@ -92,6 +92,15 @@ def convergence_step(
 ) -> int | None:
     """First state from which the errors (shape (T+1, n)) stay in ``target``.
 
+    Parameters
+    ----------
+    errors : ndarray, shape (T+1, n)
+        The true errors ``e[0], …, e[T]``.
+    target : Polytope
+        The set, in ``R^n``.
+    tol : float, keyword-only
+        Membership tolerance (permissive; default :data:`~segsets.tolerance.MEMBER_TOL`).
+
     Examples
     --------
     >>> box = Polytope.cube(2, 1.0)
@@ -129,7 +138,7 @@ class PairDistance:
     pair: tuple[int, int]
 
 
-def min_pair_distance(positions: FloatArray, ids: Any = None) -> PairDistance:
+def min_pair_distance(positions: FloatArray, *, ids: Any = None) -> PairDistance:
     """Smallest ``‖x_i[k] − x_j[k]‖`` over states and pairs (``positions`` (T+1, n, d)).
 
     Examples
@@ -167,6 +176,16 @@ def _count_close(points: FloatArray, r: float) -> set[tuple[int, int]]:
 def collision_instances(positions: FloatArray, r_min: float, *, tol: float = NC_TOL) -> int:
     """Actual N_c: (state, pair) with distance ``< r_min − tol`` (``positions`` (T+1, n, d)).
 
+    Parameters
+    ----------
+    positions : ndarray, shape (T+1, n, d)
+        Positions of the ``n`` robots at every state.
+    r_min : float
+        Minimum distance.
+    tol : float, keyword-only
+        A pair counts when closer than ``r_min − tol`` (default
+        :data:`~segsets.tolerance.NC_TOL`).
+
     Examples
     --------
     >>> P = np.array([[[0.0, 0.0], [0.3, 0.0], [5.0, 0.0]], [[0.0, 0.0], [1.0, 0.0], [1.2, 0]]])
@@ -183,7 +202,18 @@ def predicted_collision_instances(
     predicted: FloatArray, r_min: float, *, tol: float = NC_TOL
 ) -> int:
     """Predicted N_c: (step, pair) whose predicted paths (``(T, n, N+1, d)``, rows 1..N)
-    come closer than ``r_min − tol`` at some prediction step."""
+    come closer than ``r_min − tol`` at some prediction step.
+
+    Parameters
+    ----------
+    predicted : ndarray, shape (T, n, N+1, d)
+        The positions predicted at each step (rows 1..N are used).
+    r_min : float
+        Minimum distance.
+    tol : float, keyword-only
+        A pair counts when closer than ``r_min − tol`` (default
+        :data:`~segsets.tolerance.NC_TOL`).
+    """
     P = np.asarray(predicted, dtype=float)
     if P.ndim != 4:
         raise DimensionError(f"predicted: expected shape (T, n, N+1, d), got {P.shape}")
@@ -256,6 +286,16 @@ def _max_or_none(vals: list[int | None]) -> int | None:
 def evaluate(result: Any, *, member_tol: float | None = None, nc_tol: float = NC_TOL) -> RunMetrics:
     """All metrics of a :class:`~segsets.sim.SimResult`.
 
+    Parameters
+    ----------
+    result : SimResult
+        A closed-loop run.
+    member_tol : float, keyword-only
+        Membership tolerance of the convergence steps; ``None`` for
+        :data:`~segsets.tolerance.MEMBER_TOL`.
+    nc_tol : float, keyword-only
+        Tolerance of the N_c counts (default :data:`~segsets.tolerance.NC_TOL`).
+
     Examples
     --------
     >>> from segsets.formation import parse_formation
@@ -301,7 +341,7 @@ def evaluate(result: Any, *, member_tol: float | None = None, nc_tol: float = NC
         leaders_omega=_max_or_none([r.k_omega for r in lead]),
         followers_theta1=_max_or_none([r.k_theta1 for r in fol]) if fol else None,
         followers_omega=_max_or_none([r.k_omega for r in fol]) if fol else None,
-        min_distance=min_pair_distance(result.positions, result.ids),
+        min_distance=min_pair_distance(result.positions, ids=result.ids),
         n_c_actual=collision_instances(result.positions, result.r_min, tol=nc_tol),
         n_c_predicted=predicted_collision_instances(
             result.predicted_positions, result.r_min, tol=nc_tol

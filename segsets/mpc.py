@@ -277,7 +277,7 @@ def min_horizon(system: _System, Omega: Polytope, e0: ArrayLike, *, K: int = 200
         min_steps = None
     if min_steps is not None and E.contains(x0):
         try:
-            start = max(1, int(min_steps(system, Omega, x0, K).steps))
+            start = max(1, int(min_steps(system, Omega, x0, K=K).steps))
         except InfeasibleError:
             start = K + 1
         except Exception:  # an unfinished sets.py must not break the MPC

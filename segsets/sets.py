@@ -116,11 +116,22 @@ class LinearSystem:
 
     @classmethod
     def integrator(
-        cls, h: float, u_max: float, e_max: float | ArrayLike, n: int = 2
+        cls, h: float, u_max: float, e_max: float | ArrayLike, *, n: int = 2
     ) -> LinearSystem:
         """The paper's model: ``A = I``, ``B = hI``, ``U = {‖u‖∞ <= u_max}``, ``E`` a box.
 
         ``e_max`` is the half-width of the box ``E`` (scalar or per axis).
+
+        Parameters
+        ----------
+        h : float
+            Sampling time, ``> 0`` (``B = hI``).
+        u_max : float
+            Bound of the inputs, ``> 0``: ``U = {‖u‖∞ <= u_max}``.
+        e_max : float or array_like, shape (n,)
+            Half-widths of the box ``E``, ``> 0``.
+        n : int, keyword-only
+            Dimension (default 2, the plane).
         """
         h = as_scalar("h", h, low=0.0, low_open=True)
         u_max = as_scalar("u_max", u_max, low=0.0, low_open=True)
@@ -198,6 +209,15 @@ def pre(system: LinearSystem, X: Polytope, *, inputs: Polytope | None = None) ->
     With ``A`` invertible this is ``A⁻¹ (X ⊕ (−B V)) ∩ E`` (exact, vertex based);
     otherwise the projection of the lifted set in ``(e, u)``.
 
+    Parameters
+    ----------
+    system : LinearSystem
+        The dynamics, ``E`` and ``U``.
+    X : Polytope
+        The set to reach in one step, in ``R^n``.
+    inputs : Polytope, keyword-only
+        The admissible inputs ``V``; ``U`` by default.
+
     Examples
     --------
     >>> sys = LinearSystem.integrator(h=0.5, u_max=1.0, e_max=10.0)
@@ -249,6 +269,17 @@ def input_set(
 
     The projection onto ``u`` of a lifted polytope in ``(e, u)``; with ``B`` square and
     invertible, ``U ∩ B⁻¹((e_s + λ(Ω − e_s)) ⊕ (−A Ω))``.
+
+    Parameters
+    ----------
+    system : LinearSystem
+        The dynamics and ``U``.
+    Omega : Polytope
+        The λ-contractive set Ω, in ``R^n``.
+    lam : float
+        λ in (0, 1].
+    e_s : array_like, shape (n,), keyword-only
+        Contraction centre; the origin by default.
 
     Examples
     --------
@@ -378,6 +409,7 @@ def certify_lambda_cis(
     Omega: Polytope,
     lam: float,
     e_s: FloatArray,
+    *,
     witnesses: FloatArray | None = None,
 ) -> tuple[bool, Fraction | None, FloatArray, FloatArray, str]:
     """Exactly check that ``Omega`` is λ-contractive about ``e_s``.
@@ -385,6 +417,20 @@ def certify_lambda_cis(
     Returns ``(certified, lam_certified, vertices, witnesses, note)``. The vertices are
     recomputed exactly (:func:`segsets.exact.exact_vertices`); a rounding miss is retried
     with λ enlarged by :data:`~segsets.tolerance.CERT_MARGIN` (relative), and said.
+
+    Parameters
+    ----------
+    system : LinearSystem
+        The dynamics and ``U``.
+    Omega : Polytope
+        The set to certify.
+    lam : float
+        The claimed λ.
+    e_s : ndarray, shape (n,)
+        Contraction centre.
+    witnesses : ndarray, shape (k, m), keyword-only
+        Inputs, one per vertex of ``Omega`` in the order of the exact vertices; solved for
+        (one LP per vertex) when absent or of another length.
     """
     Om = Omega.minimal()
     try:
@@ -423,9 +469,9 @@ def certify_lambda_cis(
 
 def lambda_contractive_set(
     system: LinearSystem,
+    *,
     X: Polytope | None = None,
     lam: float = 1.0,
-    *,
     e_s: ArrayLike | None = None,
     max_iter: int = 200,
     tol: float = FIXPOINT_TOL,
@@ -457,7 +503,7 @@ def lambda_contractive_set(
     Examples
     --------
     >>> sys = LinearSystem.integrator(h=0.2, u_max=2.5, e_max=1.0)
-    >>> res = lambda_contractive_set(sys, Polytope.cube(2, 0.5), 0.65)
+    >>> res = lambda_contractive_set(sys, X=Polytope.cube(2, 0.5), lam=0.65)
     >>> res.converged, res.certified, res.iterations
     (True, True, 0)
     """
@@ -530,10 +576,23 @@ def small_lambda_cis(
     radius ``rho`` around ``e_s``, intersected with ``E``. For the paper's integrator
     with ``(1 − λ) ρ <= h u_max`` that is the whole box.
 
+    Parameters
+    ----------
+    system : LinearSystem
+        The dynamics, ``E`` and ``U``.
+    e_s : array_like, shape (n,)
+        The steady error (an equilibrium with an input in ``U``), inside ``E``.
+    rho : float
+        Radius (∞-norm) of the box around ``e_s``, ``> 0``.
+    lam : float
+        λ in (0, 1].
+    max_iter : int, keyword-only
+        Cap on the iterations ``Ω ← Ω ∩ Pre(λ Ω)``.
+
     Raises
     ------
-    DimensionError
-        ``rho`` is not positive.
+    ParameterError
+        ``rho`` is not positive, or ``lam`` is not in (0, 1].
     InfeasibleError
         ``e_s`` is no equilibrium, or is not inside ``E``.
 
@@ -549,18 +608,29 @@ def small_lambda_cis(
     if not system.E.contains(es):
         raise InfeasibleError(f"e_s: expected a point inside E, got {es.tolist()}")
     X = Polytope.cube(system.n, rho, center=es)
-    return lambda_contractive_set(system, X, lam, e_s=es, max_iter=max_iter)
+    return lambda_contractive_set(system, X=X, lam=lam, e_s=es, max_iter=max_iter)
 
 
 # ------------------------------------------------------------------ controllable sets
 
 
 def controllable_set(
-    system: LinearSystem, target: Polytope, k: int = 1, *, inputs: Polytope | None = None
+    system: LinearSystem, target: Polytope, k: int, *, inputs: Polytope | None = None
 ) -> Polytope:
     """Θ_k(target, inputs): errors that reach ``target`` in ``k`` steps inside ``E``.
 
     ``inputs`` defaults to ``U`` (Θ_k(Ω, U)); pass Φ(Ω) for the paper's Θ_1(Ω, Φ(Ω)).
+
+    Parameters
+    ----------
+    system : LinearSystem
+        The dynamics and ``E``.
+    target : Polytope
+        Θ_0, in ``R^n``.
+    k : int
+        Number of steps, ``>= 1``.
+    inputs : Polytope, keyword-only
+        Admissible inputs; ``U`` by default.
 
     Examples
     --------
@@ -574,7 +644,19 @@ def controllable_set(
 def controllable_sets(
     system: LinearSystem, target: Polytope, K: int, *, inputs: Polytope | None = None
 ) -> list[Polytope]:
-    """``[Θ_1, …, Θ_K]`` (nested when ``target`` is control invariant under ``inputs``)."""
+    """``[Θ_1, …, Θ_K]`` (nested when ``target`` is control invariant under ``inputs``).
+
+    Parameters
+    ----------
+    system : LinearSystem
+        The dynamics and ``E``.
+    target : Polytope
+        Θ_0, in ``R^n``, non-empty.
+    K : int
+        Number of sets, ``>= 1``.
+    inputs : Polytope, keyword-only
+        Admissible inputs; ``U`` by default.
+    """
     if int(K) != K or K < 1:
         raise ParameterError(f"K: expected a positive integer, got {K!r}")
     if target.dim != system.n:
@@ -609,8 +691,8 @@ def min_steps(
     system: LinearSystem,
     target: Polytope,
     e0: ArrayLike,
-    K: int = 200,
     *,
+    K: int = 200,
     inputs: Polytope | None = None,
     sets: list[Polytope] | None = None,
     tol: float = GEOM_TOL,
@@ -618,6 +700,25 @@ def min_steps(
     """The smallest ``k <= K`` with ``e0 ∈ Θ_k(target, inputs)`` (``0`` if ``e0 ∈ target``).
 
     A lower bound on the steps any admissible controller needs from ``e0``.
+
+    Parameters
+    ----------
+    system : LinearSystem
+        The dynamics, ``E`` and ``U``.
+    target : Polytope
+        The set to reach, in ``R^n``.
+    e0 : array_like, shape (n,)
+        The initial error, inside ``E``.
+    K : int, keyword-only
+        Largest number of steps searched (default 200).
+    inputs : Polytope, keyword-only
+        Admissible inputs; ``U`` by default.
+    sets : list of Polytope, keyword-only
+        ``[Θ_1, Θ_2, …]`` already computed for ``target`` and ``inputs`` (used as far as
+        they go; the rest is computed).
+    tol : float, keyword-only
+        Membership tolerance (permissive; default :data:`~segsets.tolerance.GEOM_TOL`). The
+        returned inputs are re-checked exactly (:attr:`MinSteps.certified`).
 
     Raises
     ------
@@ -660,6 +761,19 @@ def reach_inputs(
     """An input sequence (k×m) in ``inputs`` taking ``e0`` to ``target`` inside ``E``.
 
     One LP maximising the smallest slack, so the sequence survives an exact re-check.
+
+    Parameters
+    ----------
+    system : LinearSystem
+        The dynamics and ``E``.
+    target : Polytope
+        The set to reach.
+    e0 : ndarray, shape (n,)
+        The initial error.
+    k : int
+        Number of steps.
+    inputs : Polytope, keyword-only
+        Admissible inputs; ``U`` by default.
     """
     V = system.U if inputs is None else inputs
     n, m = system.n, system.m
@@ -796,6 +910,17 @@ def desired_sets(system: LinearSystem, e_s: ArrayLike, rho: float, lam: float) -
     Θ_1(Ω, Φ) is certified by per-vertex witnesses ``w ∈ Φ`` with ``A v + B w ∈ Ω``
     (exact), Φ ⊆ U, and the λ-CIS witnesses of Ω lying in Φ (so the zero-cost
     continuation used by the corrected Theorem 1 exists).
+
+    Parameters
+    ----------
+    system : LinearSystem
+        The dynamics, ``E`` and ``U``.
+    e_s : array_like, shape (n,)
+        The robot's steady error (its slot; 0 for a leader).
+    rho : float
+        Size of Ω (Remark 1), ``> 0``.
+    lam : float
+        λ in (0, 1].
 
     Examples
     --------

@@ -519,7 +519,7 @@ def auto_horizon(
     needs: dict[int, int] = {}
     for rb in formation.robots:
         try:
-            needs[rb.id] = int(min_steps(formation.system, S[rb.id].Omega, rb.e0, K).steps)
+            needs[rb.id] = int(min_steps(formation.system, S[rb.id].Omega, rb.e0, K=K).steps)
         except InfeasibleError:
             raise InfeasibleError(
                 f"robot {rb.id}: its start e[0] = {rb.e0.tolist()} cannot "
@@ -1695,7 +1695,7 @@ def _remark3(r: _Robot, system: Any, e: FloatArray, N: int, k: int) -> Remark3Ch
     if r.theta_seq is None:
         r.theta_seq = controllable_sets(system, r.sets.Omega, N)
     try:
-        s: int | None = int(min_steps(system, r.sets.Omega, e, N, sets=r.theta_seq).steps)
+        s: int | None = int(min_steps(system, r.sets.Omega, e, K=N, sets=r.theta_seq).steps)
     except SegsetsError:
         s = None
     return Remark3Check(k, r.id, tuple(float(v) for v in e), s, s is not None)

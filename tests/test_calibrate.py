@@ -136,7 +136,7 @@ def test_varied_starts_are_feasible_and_varied(fm, sets, data):
     for st in data.starts:
         v = varied_start(fm, st - x0)
         for rb in v.robots:
-            assert min_steps(fm.system, sets[rb.id].Omega, rb.e0, 8).steps <= 8
+            assert min_steps(fm.system, sets[rb.id].Omega, rb.e0, K=8).steps <= 8
 
 
 def test_zero_spread_keeps_the_printed_starts(fm, sets):

@@ -494,7 +494,7 @@ BAD_INPUT = [
         ParameterError,
         "e_max",
     ),
-    ("lam = 0", lambda: lambda_contractive_set(paper_system(), None, 0.0), ParameterError, "lam"),
+    ("lam = 0", lambda: lambda_contractive_set(paper_system(), lam=0.0), ParameterError, "lam"),
     ("lam > 1", lambda: small_lambda_cis(paper_system(), [0, 0], 0.1, 1.5), ParameterError, "lam"),
     ("lam < 0", lambda: input_set(paper_system(), cube(2, 0.1), -0.5), ParameterError, "lam"),
     ("lam NaN", lambda: desired_sets(paper_system(), [0, 0], 0.1, np.nan), DimensionError, "lam"),
@@ -506,7 +506,7 @@ BAD_INPUT = [
     ),
     (
         "e_s no equilibrium (CIS)",
-        lambda: lambda_contractive_set(_unstable(), None, 0.9, e_s=[1.0, 0.0]),
+        lambda: lambda_contractive_set(_unstable(), lam=0.9, e_s=[1.0, 0.0]),
         InfeasibleError,
         "e_s",
     ),
@@ -530,7 +530,7 @@ BAD_INPUT = [
     ),
     (
         "e_s outside X",
-        lambda: lambda_contractive_set(paper_system(), cube(2, 1, [5, 5]), 0.5),
+        lambda: lambda_contractive_set(paper_system(), X=cube(2, 1, [5, 5]), lam=0.5),
         InfeasibleError,
         "e_s",
     ),
@@ -547,7 +547,12 @@ BAD_INPUT = [
         "e_s",
     ),
     ("rho <= 0", lambda: small_lambda_cis(paper_system(), [0, 0], 0.0, 0.5), ParameterError, "rho"),
-    ("X dim", lambda: lambda_contractive_set(paper_system(), cube(3, 1), 0.5), DimensionError, "X"),
+    (
+        "X dim",
+        lambda: lambda_contractive_set(paper_system(), X=cube(3, 1), lam=0.5),
+        DimensionError,
+        "X",
+    ),
     (
         "target outside E",
         lambda: controllable_sets(paper_system(), cube(2, 1, [50, 0]), 2),
@@ -639,7 +644,7 @@ def test_bad_input_raises_named_error(call, exc, name):
 def test_lambda_out_of_range_is_a_parameter_error():
     """λ = 1.5 is a parameter out of range, not a dimension problem."""
     with pytest.raises(SegsetsError, match="lam") as info:
-        lambda_contractive_set(paper_system(), None, 1.5)
+        lambda_contractive_set(paper_system(), lam=1.5)
     assert isinstance(info.value, ParameterError), type(info.value).__name__
 
 
@@ -715,7 +720,7 @@ def test_lambda_cis_certificate_rechecks_exactly(setup, c, f):
     e_s = setup["e_s"]
     system = setup_system(setup, 3 * setup["R"])
     X = setup["omega"].scale(c, about=e_s).bounding_box()
-    res = lambda_contractive_set(system, X, lam, e_s=e_s, max_iter=40)
+    res = lambda_contractive_set(system, X=X, lam=lam, e_s=e_s, max_iter=40)
     assert_certificate_sound(system, res)
     if res.converged:
         assert res.certified, res.note
@@ -828,7 +833,7 @@ def test_double_integrator_2d_cis_with_history():
     """The 2-D double integrator's maximal 0.9-CIS in the unit box: a few iterations, every
     iterate kept (Ω_0 = X ∩ E first, each inside the one before), certified exactly."""
     system = double_integrator_2d()
-    res = lambda_contractive_set(system, None, 0.9, keep_history=True)
+    res = lambda_contractive_set(system, lam=0.9, keep_history=True)
     assert res.converged and res.certified and res.iterations >= 3
     assert len(res.history) == res.iterations + 1
     assert res.history[0].equals(system.E)
@@ -844,7 +849,7 @@ def test_rotation_system_cis():
     """Rotation by 0.3 rad with one input: maximal 0.9-CIS in E, several iterations, certified,
     witnesses in U; its controllable sets are nested."""
     system = rotation_system()
-    res = lambda_contractive_set(system, None, 0.9)
+    res = lambda_contractive_set(system, lam=0.9)
     assert res.converged and res.certified and res.iterations >= 3
     assert_certificate_sound(system, res)
     assert res.set.is_subset(system.E)
@@ -858,7 +863,7 @@ def test_double_integrator_4d_cis_needs_several_iterations():
     """Two decoupled double integrators (h = 0.5, U = box 0.5, X = E = box 1, λ = 0.9): the
     maximal λ-CIS takes >= 3 iterations and its certificate re-checks exactly in 4-D."""
     system = double_integrator_4d()
-    res = lambda_contractive_set(system, None, 0.9)
+    res = lambda_contractive_set(system, lam=0.9)
     assert res.converged and res.iterations >= 3 and res.certified
     assert_certificate_sound(system, res)
     assert res.vertices.shape[1] == 4 and res.witnesses.shape == (len(res.vertices), 2)
@@ -867,7 +872,7 @@ def test_double_integrator_4d_cis_needs_several_iterations():
 def test_unconverged_iteration_claims_nothing():
     """max_iter reached: converged=False, certified=False, no witnesses, a note saying so."""
     system = double_integrator_2d()
-    res = lambda_contractive_set(system, None, 0.9, max_iter=1)
+    res = lambda_contractive_set(system, lam=0.9, max_iter=1)
     assert not res.converged and not res.certified and res.lam_certified is None
     assert res.witnesses.shape == (0, 1) and "converge" in res.note
     assert res.iterations == 1
@@ -879,7 +884,7 @@ def test_lambda_one_is_certified_as_control_invariant():
     enlarge λ. segsets iterates with λ = 1 − LAMBDA_ONE_MARGIN instead, so the returned set is
     control invariant *and certified*, a hair inside the maximal CIS, and its note says so."""
     for system in (double_integrator_2d(), rotation_system()):
-        res = lambda_contractive_set(system, None)
+        res = lambda_contractive_set(system)
         assert res.lam == 1.0 and res.converged and res.certified, res.note
         assert res.lam_certified <= 1 and recheck_cis(system, res).ok
         assert "λ = 1" in res.note

@@ -142,7 +142,7 @@ def _rho(lad, w: float) -> float:
 def _check(case: Case) -> None:
     ds = desired_sets(case.system, case.e_s, case.rho, case.lam)
     e0 = _start(case, ds)
-    k0 = min_steps(case.system, ds.Omega, e0, 200).steps
+    k0 = min_steps(case.system, ds.Omega, e0, K=200).steps
     event(f"{case.family}: start layer {min(k0, 5)}{'+' if k0 >= 5 else ''}")
     cert = certify(case.system, ds, case.Q, case.R, case.N, e0, **OPTS)
     rec = {"family": case.family, "layer": k0, "certified": cert.tau_ladder is not None}

@@ -80,6 +80,9 @@ class Polytope:
     """
 
     __slots__ = ("_A", "__weakref__", "_b", "_cache")
+    _A: FloatArray
+    _b: FloatArray
+    _cache: dict[str, Any]
     __array_ufunc__ = None  # let ``ndarray @ Polytope`` reach __rmatmul__
 
     def __init__(
@@ -90,6 +93,17 @@ class Polytope:
         _vertices: FloatArray | None = None,
         _token: object = None,
     ) -> None:
+        """Internal: the public constructors call this with rows already normalised.
+
+        Parameters
+        ----------
+        A, b : ndarray, shapes (m, n) and (m,)
+            Unit rows describing a bounded set (copied and made read-only).
+        _vertices : ndarray, shape (k, n), keyword-only
+            The vertices, when known (cached).
+        _token : object, keyword-only
+            The module's private token; anything else raises :class:`TypeError`.
+        """
         if _token is not _PRIVATE:
             raise TypeError(
                 "Polytope() is not called directly; use Polytope.from_halfspaces(A, b), "
@@ -222,6 +236,15 @@ class Polytope:
     @classmethod
     def cube(cls, n: int, radius: float, *, center: ArrayLike | None = None) -> Polytope:
         """The ∞-norm ball ``{x : ‖x - center‖∞ <= radius}`` in ``R^n``.
+
+        Parameters
+        ----------
+        n : int
+            Dimension (a positive integer).
+        radius : float
+            Half-width, ``>= 0``.
+        center : array_like, shape (n,), keyword-only
+            Centre; the origin by default.
 
         Examples
         --------
@@ -829,6 +852,13 @@ def is_subset(P: Polytope, Q: Polytope, *, tol: float = GEOM_TOL) -> bool:
     """``P ⊆ Q``, checked at the vertices of ``P`` against the rows of ``Q``.
 
     Permissive: a vertex violating a row of ``Q`` by at most ``tol`` counts as inside.
+
+    Parameters
+    ----------
+    P, Q : Polytope
+        Sets of the same dimension.
+    tol : float, keyword-only
+        Permitted violation of a row of ``Q`` (default :data:`~segsets.tolerance.GEOM_TOL`).
     """
     _same_dim(P, Q, "is_subset")
     V = P.vertices

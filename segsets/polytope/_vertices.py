@@ -257,7 +257,7 @@ def _cheap_interior(A: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArra
     if clearly_inside(b):  # the origin, whose slacks are b
         return np.zeros(n), b
     try:  # normal equations: n×n, and the candidate is checked below anyway
-        x = np.linalg.solve(A.T @ A, A.T @ b)
+        x = np.asarray(np.linalg.solve(A.T @ A, A.T @ b), dtype=np.float64)
     except np.linalg.LinAlgError:
         return None
     s = b - A @ x
