@@ -47,6 +47,7 @@ from segsets.polytope import Polytope, image, intersection, minkowski_sum
 from segsets.polytope._solvers import _lp
 from segsets.tolerance import (
     CERT_MARGIN,
+    COND_MAX,
     EQUILIBRIUM_TOL,
     FIXPOINT_TOL,
     GEOM_TOL,
@@ -232,7 +233,7 @@ def pre(system: LinearSystem, X: Polytope, *, inputs: Polytope | None = None) ->
     if X.is_empty:
         return X
     A, B = system.A, system.B
-    if np.linalg.cond(A) < 1e10:
+    if np.linalg.cond(A) < COND_MAX:
         BV = image(-B, V) if B.shape[0] != B.shape[1] else (-B) @ V
         S = minkowski_sum(X, BV)
         if not np.array_equal(A, np.eye(system.n)):
@@ -296,8 +297,8 @@ def input_set(
         raise EmptySetError("Omega: expected a non-empty set, got an empty one")
     T = _contraction_target(Omega, lam, es)
     A, B = system.A, system.B
-    if B.shape[0] == B.shape[1] and np.linalg.cond(B) < 1e10:
-        S = minkowski_sum(T, (-A) @ Omega if np.linalg.cond(A) < 1e10 else image(-A, Omega))
+    if B.shape[0] == B.shape[1] and np.linalg.cond(B) < COND_MAX:
+        S = minkowski_sum(T, (-A) @ Omega if np.linalg.cond(A) < COND_MAX else image(-A, Omega))
         return _with_rows(image(np.linalg.inv(B), S), system.U, "Phi")
     n, m = system.n, system.m
     Al = np.vstack(

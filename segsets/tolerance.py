@@ -101,6 +101,14 @@ RANK_TOL: float = 1e-9
 #: the dual hull. Closer calls are handed to an LP.
 PROOF_MARGIN: float = 1e-9
 
+#: A square matrix whose 2-norm condition number is at least this is treated as singular:
+#: images and preimages then go through vertices or projections instead of its inverse.
+COND_MAX: float = 1e10
+
+#: The least-squares boundedness certificate is not attempted when ``‖(AᵀA)⁻¹‖_F ·
+#: trace(AᵀA)`` (a bound on the Gram matrix's condition number) exceeds this: the LP decides.
+GRAM_COND_MAX: float = 1e12
+
 #: A point found without an LP is used as qhull's interior point when its least slack
 #: exceeds FLAT_TOL and is at least this fraction of its largest. A long thin box about its
 #: centre has a ratio of (width / length) and qhull's vertices from there are exact to

@@ -1,7 +1,8 @@
 """Tolerances live in one place (segsets/tolerance.py): the geometry modules hold none.
 
-A tolerance is any float literal of magnitude below 1e-3 in code (docstrings and comments
-are text, not code). Each one found in the modules below must be a named constant of
+A tolerance is any float literal of magnitude below 1e-3 in code, or a threshold of 1e8 and
+up (a condition number cutoff); docstrings and comments are text, not code. Each one found
+in the modules below must be a named constant of
 :mod:`segsets.tolerance` instead.
 """
 
@@ -22,14 +23,14 @@ MODULES = sorted(
 
 
 def small_literals(path: Path) -> list[tuple[int, float]]:
-    """(line, value) of every float literal with 0 < |value| < 1e-3 in ``path``'s code."""
+    """(line, value) of every float literal with 0 < |value| < 1e-3 or |value| >= 1e8."""
     tree = ast.parse(path.read_text("utf-8"))
     return [
         (node.lineno, node.value)
         for node in ast.walk(tree)
         if isinstance(node, ast.Constant)
         and isinstance(node.value, float)
-        and 0.0 < abs(node.value) < 1e-3
+        and (0.0 < abs(node.value) < 1e-3 or abs(node.value) >= 1e8)
     ]
 
 
@@ -41,8 +42,8 @@ def test_no_bare_tolerance_literals(path):
 def test_the_check_finds_a_literal(tmp_path):
     """The scan is not vacuous: a bare 1e-9 in code is found, one in a docstring is not."""
     f = tmp_path / "m.py"
-    f.write_text('"""Uses 1e-9."""\nx = 1e-9\ny = 2.5\n')
-    assert small_literals(f) == [(2, 1e-9)]
+    f.write_text('"""Uses 1e-9."""\nx = 1e-9\ny = 2.5\nz = cond < 1e10\n')
+    assert small_literals(f) == [(2, 1e-9), (4, 1e10)]
 
 
 def test_tolerances_are_documented_floats():

@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from segsets.polytope._solvers import _lp
-from segsets.tolerance import PROOF_MARGIN
+from segsets.tolerance import GRAM_COND_MAX, PROOF_MARGIN
 
 FloatArray = NDArray[np.float64]
 
@@ -49,7 +49,7 @@ def _bounded_certificate(A: FloatArray) -> bool:
     # σ_min(A)² = 1/‖G⁻¹‖₂ >= 1/‖G⁻¹‖_F; rank-deficient (or nearly): the LP decides
     with np.errstate(over="ignore", invalid="ignore"):
         gi = float(np.sqrt((Gi * Gi).sum()))
-    if not np.isfinite(gi) or gi * float(np.trace(G)) > 1e12:
+    if not np.isfinite(gi) or gi * float(np.trace(G)) > GRAM_COND_MAX:
         return False
     y = 1.0 - A @ (Gi @ A.sum(axis=0))  # 1 minus the least-squares fit of A z = 1
     resid = float(np.linalg.norm(A.T @ y))

@@ -41,7 +41,7 @@ from segsets.polytope._vertices import (
     _normalise,
     _polygon_rows,
 )
-from segsets.tolerance import FLAT_TOL, GEOM_TOL, ROUNDING_TOL
+from segsets.tolerance import COND_MAX, FLAT_TOL, GEOM_TOL, ROUNDING_TOL
 
 __all__ = [
     "Ball",
@@ -819,7 +819,7 @@ def image(M: ArrayLike, P: Polytope) -> Polytope:
     An invertible square ``M`` maps the rows (``A M⁻¹``); otherwise the vertices.
     """
     Mm = as_matrix("M", M, (None, P.dim))
-    if Mm.shape[0] == Mm.shape[1] and np.linalg.cond(Mm) < 1e10:
+    if Mm.shape[0] == Mm.shape[1] and np.linalg.cond(Mm) < COND_MAX:
         Minv = np.linalg.inv(Mm)
         reflect = Mm.shape[0] == 2 and np.linalg.det(Mm) < 0
 
