@@ -84,3 +84,22 @@ def test_three_or_more_parameters_are_documented(name, fn):
     if len(params(fn)) >= 3:
         doc = inspect.getdoc(fn) or ""
         assert "Parameters\n----------" in doc
+
+
+def test_geometry_imports_no_solver_plotting_or_cluster_library():
+    """The geometry and sets modules stand alone: importing them (in a fresh interpreter)
+    loads neither cvxpy, matplotlib nor dask."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "import segsets.polytope, segsets.sets, segsets.exact, segsets.collision\n"
+        "import segsets.tolerance, segsets.formation, segsets.metrics\n"
+        "heavy = ('cvxpy', 'matplotlib', 'dask', 'distributed')\n"
+        "print(sorted(m for m in sys.modules if m.split('.')[0] in heavy))\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    ).stdout
+    assert out.strip() == "[]"
