@@ -1,4 +1,4 @@
-"""The ``Polytope`` value: bounded convex polytopes in any dimension and their algebra.
+"""Sec. II's sets as values: bounded convex polytopes in any dimension and their algebra.
 
 A :class:`Polytope` is an immutable, hashable value ``{x : A x <= b}`` whose rows are
 normalised to unit Euclidean norm, so that a slack ``b_i - a_i x`` is a distance.
@@ -11,15 +11,17 @@ The H-representation is primary. Hulls come from :class:`scipy.spatial.ConvexHul
 qhull's convention ``[A, -b]`` (``A x - b <= 0``) is converted in exactly one place,
 :func:`segsets.polytope._vertices._qhull_equations_to_hrep`.
 
-Vertices of ``{x : A x <= b}`` come from one hull of the dual points ``a_i / s_i``, the
-rows scaled by their slacks at an interior point. That point is found without an LP when
-it can be: the origin, or the least-squares point of ``A x = b`` (:func:`_cheap_interior`);
-otherwise Clarabel solves the Chebyshev LP for it, and HiGHS when that fails. Whatever the
-point, qhull's vertices are accepted only when every row holds and every vertex lies on
-``n`` rows (:func:`_checked_vertices`); else the Chebyshev centre from HiGHS and
-:class:`scipy.spatial.HalfspaceIntersection` are used. ``from_halfspaces`` proves
-boundedness by a least-squares certificate (:func:`_bounded_certificate`) before it falls
-back on qhull or the Stiemke LP. Measured in ``benchmarks/sets.py``.
+Vertices of ``{x : A x <= b}`` come from one hull of the dual points ``a_i / s_i``, the rows
+scaled by their slacks at an interior point. That point is found without an LP when it can
+be: the origin, or the least-squares point of ``A x = b``
+(:func:`~segsets.polytope._vertices._cheap_interior`); otherwise Clarabel solves the
+Chebyshev LP for it, and HiGHS when that fails. Whatever the point, qhull's vertices are
+accepted only when every row holds and every vertex lies on ``n`` rows
+(:func:`~segsets.polytope._vertices._checked_vertices`); else the Chebyshev centre from
+HiGHS and :class:`scipy.spatial.HalfspaceIntersection` are used. ``from_halfspaces`` proves
+boundedness by a least-squares certificate
+(:func:`~segsets.polytope._bounded._bounded_certificate`) before it falls back on qhull or
+the Stiemke LP. Measured in ``benchmarks/sets.py``.
 
 Operators are thin sugar over the named functions:
 
