@@ -94,7 +94,7 @@ def certify_formation(
     for rb in fm.robots:
         ds = sets_for(rb.e_s)
         try:
-            needs[rb.id] = min_steps(system, ds.Omega, rb.e0, MAX_HORIZON).steps
+            needs[rb.id] = min_steps(system, ds.Omega, rb.e0, K=MAX_HORIZON).steps
         except SegsetsError:
             needs[rb.id] = None
     N = fm.horizon
@@ -355,19 +355,18 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _register_more(sub: Any) -> None:
-    """Hook for the simulate / ams commands (added by segsets.cli_sim when present)."""
+    """The campaign, simulate and ams commands, registered by their own modules.
+
+    No import here is optional: a broken module must fail loudly, not drop its command.
+    """
     from segsets import cli_campaign  # segsets campaign (imports dask only when run)
 
     cli_campaign.register(sub)
-    try:
-        from segsets import cli_sim
-    except ImportError:  # pragma: no cover - optional until the simulator lands
-        return
+    from segsets import cli_sim  # segsets simulate (an import error here must fail loudly)
+
     cli_sim.register(sub)
-    try:  # segsets ams calibrate, and simulate --ams (segsets.cli_ams)
-        from segsets import cli_ams
-    except ImportError:  # pragma: no cover - optional
-        return
+    from segsets import cli_ams  # segsets ams calibrate, and simulate --ams
+
     cli_ams.register(sub)
 
 

@@ -52,7 +52,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
-from segsets.errors import DimensionError
+from segsets.errors import DimensionError, ParameterError
+from segsets.tolerance import SEARCH_FLOOR, SEARCH_SLACK
 
 __all__ = [
     "CollisionConstraint",
@@ -70,14 +71,6 @@ __all__ = [
     "stacked",
     "to_slots",
 ]
-
-#: Relative enlargement of the k-d tree search radius, so that no pair strictly closer
-#: than ``r`` by :func:`math.dist` is missed because the tree rounds differently.
-_SEARCH_SLACK: float = 1e-9
-
-#: Smallest search radius of the k-d tree: below it squared distances underflow.
-_SEARCH_FLOOR: float = 1e-150
-
 
 # --------------------------------------------------------------------------- checking
 
@@ -99,22 +92,32 @@ def _array(name: str, value: ArrayLike, expected: str, ndim: int | tuple[int, ..
 
 
 def _positive(name: str, value: float) -> float:
-    """``value`` as a positive finite float; DimensionError if not finite, ValueError if <= 0."""
+    """``value`` as a positive finite float: DimensionError if not a finite number (as
+    :func:`segsets._validate.as_scalar`), ParameterError if <= 0."""
     try:
         v = float(value)
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name}: expected a positive finite number, got {value!r}") from exc
+        raise DimensionError(f"{name}: expected a positive finite number, got {value!r}") from exc
     if not math.isfinite(v):
         raise DimensionError(f"{name}: expected a positive finite number, got {v}")
     if v <= 0.0:
-        raise ValueError(f"{name}: expected a positive finite number, got {v}")
+        raise ParameterError(f"{name}: expected a positive finite number, got {v}")
     return v
 
 
 def _nonnegative(name: str, value: float) -> float:
-    v = float(value)
-    if not math.isfinite(v) or v < 0.0:
-        raise ValueError(f"{name}: expected a non-negative finite number, got {v}")
+    """``value`` as a finite float >= 0: DimensionError if not a finite number, else
+    ParameterError if negative."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError) as exc:
+        raise DimensionError(
+            f"{name}: expected a non-negative finite number, got {value!r}"
+        ) from exc
+    if not math.isfinite(v):
+        raise DimensionError(f"{name}: expected a non-negative finite number, got {v}")
+    if v < 0.0:
+        raise ParameterError(f"{name}: expected a non-negative finite number, got {v}")
     return v
 
 
@@ -161,7 +164,7 @@ def _close_pairs(points: NDArray, r: float) -> tuple[NDArray[np.intp], NDArray[n
     if points.shape[0] < 2:
         return np.empty((0, 2), dtype=np.intp), np.empty(0)
     tree = cKDTree(points)
-    radius = max(r * (1.0 + _SEARCH_SLACK), _SEARCH_FLOOR)
+    radius = max(r * (1.0 + SEARCH_SLACK), SEARCH_FLOOR)
     cand = tree.query_pairs(radius, output_type="ndarray")
     if cand.shape[0] == 0:
         return np.empty((0, 2), dtype=np.intp), np.empty(0)
@@ -213,7 +216,7 @@ def pairwise_min_distance(positions: ArrayLike) -> float:
     nearest = float(tree.query(pts, k=2)[0][:, 1].min())
     # Re-measure with math.dist every pair the tree puts within rounding of its minimum,
     # so that the answer is exactly the all-pairs minimum of math.dist.
-    radius = max(nearest * (1.0 + 4 * _SEARCH_SLACK), _SEARCH_FLOOR)
+    radius = max(nearest * (1.0 + 4 * SEARCH_SLACK), SEARCH_FLOOR)
     cand = tree.query_pairs(radius, output_type="ndarray")
     return min(math.dist(pts[a], pts[b]) for a, b in cand)
 
@@ -418,6 +421,17 @@ def paper_halfspace(
     ``c = -(r_min d - d^2) - b @ e_prev``. Kept to exhibit the sign error: with
     ``e = x_d - x`` it admits positions closer than ``r_min`` (use :func:`halfspace`).
 
+    Parameters
+    ----------
+    position : array_like, shape (d,)
+        The robot's position ``x_i[k]``.
+    neighbour_position : array_like, shape (d,)
+        The neighbour's position ``x_j[k]``.
+    e_prev : array_like, shape (d,)
+        The previous prediction ``e_i[k_c|k-1]``.
+    r_min : float
+        Minimum distance, ``> 0``.
+
     Examples
     --------
     >>> h = paper_halfspace([0.25, 0.0], [-0.25, 0.0], [0.0, 0.0], 1.0)
@@ -531,6 +545,17 @@ def stacked(
     constraint ``g @ e[k_c|k] <= c`` reads ``(G @ Psi) U <= c - G @ Upsilon e0``.
     (The paper's (11) has ``A = -G Psi`` because its (10) is a ``>=``.)
 
+    Parameters
+    ----------
+    item : CollisionConstraint
+        One constraint ``g @ e[k_c|k] <= c`` at prediction step ``k_c``.
+    Upsilon : array_like, shape (N d, d)
+        Free response of the stacked prediction ``E = Upsilon e0 + Psi U``.
+    Psi : array_like, shape (N d, N d)
+        Forced response.
+    e0 : array_like, shape (d,)
+        The current error.
+
     Returns
     -------
     Stacked
@@ -577,7 +602,17 @@ class CollisionSlots:
         return len(self.kept)
 
     def stacked(self, Upsilon: ArrayLike, Psi: ArrayLike, e0: ArrayLike) -> Stacked:
-        """All slots as ``A U <= b`` with ``A`` (S, N d) and ``b`` (S,); unused rows ``0 <= 1``."""
+        """All slots as ``A U <= b`` with ``A`` (S, N d) and ``b`` (S,); unused rows ``0 <= 1``.
+
+        Parameters
+        ----------
+        Upsilon : array_like, shape (N d, d)
+            Free response of the stacked prediction ``E = Upsilon e0 + Psi U``.
+        Psi : array_like, shape (N d, N d)
+            Forced response.
+        e0 : array_like, shape (d,)
+            The current error.
+        """
         S, N, d = self.G.shape
         Y, P, e, n_pred = _check_prediction(Upsilon, Psi, e0, d)
         if n_pred != N:
@@ -611,11 +646,11 @@ def to_slots(constraints: Iterable[CollisionConstraint], S: int, N: int, d: int)
     """
     for name, v, lo in (("S", S, 0), ("N", N, 1), ("d", d, 1)):
         if not isinstance(v, int | np.integer) or isinstance(v, bool) or v < lo:
-            raise ValueError(f"{name}: expected an integer >= {lo}, got {v!r}")
+            raise ParameterError(f"{name}: expected an integer >= {lo}, got {v!r}")
     items: Sequence[CollisionConstraint] = list(constraints)
     robots = {it.detection.robot for it in items}
     if len(robots) > 1:
-        raise ValueError(f"constraints: expected one robot's constraints, got robots {robots}")
+        raise ParameterError(f"constraints: expected one robot's constraints, got robots {robots}")
     for it in items:
         if len(it.halfspace.g) != d:
             raise DimensionError(

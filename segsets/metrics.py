@@ -10,7 +10,7 @@ Convergence step into a set ``X`` (Table II: "convergence time steps")
     the run: ``k* = min {k : e[j] ∈ X for every j = k, …, T}``; ``None`` when the last
     state ``e[T]`` is outside ``X`` (the robot has not converged within the run).
     Membership is :meth:`Polytope.contains` with ``tol`` (permissive, default
-    :data:`~segsets.sim.MEMBER_TOL` = 1e-7, the solver's accuracy). Computed for Ω_e and
+    :data:`~segsets.tolerance.MEMBER_TOL` = 1e-7, the solver's accuracy). Computed for Ω_e and
     for Θ_1(Ω_e, Φ(Ω_e)); Table II reports, per robot type, the **maximum** over the
     robots of that type (:attr:`RunMetrics.leaders_theta1`, …; ``None`` if any robot of
     the type did not converge). A relocation that throws a robot out of the set restarts
@@ -24,8 +24,8 @@ Collision-prone instances ``N_c`` (Table IV)
     (step ``k``, unordered pair) for which the paths predicted at step ``k``
     (``x_d[j|k] − e[j|k]``, ``j = 1..N``) come closer than ``r_min − tol`` at some
     prediction step ``j``; each pair counts at most once per step. ``tol`` defaults to
-    :data:`NC_TOL` = 1e-6 so that a pair held at exactly ``r_min`` by an active constraint
-    (to solver accuracy) is not counted.
+    :data:`~segsets.tolerance.NC_TOL` = 1e-6 so that a pair held at exactly ``r_min`` by an
+    active constraint (to solver accuracy) is not counted.
 rms velocity and acceleration (Table IV)
     Per robot, over the ``T`` control steps: ``v_rms = sqrt(mean_k ‖u[k]‖²)`` of the
     applied velocity input ``u`` (not of position differences, which would count a
@@ -55,8 +55,9 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
-from segsets.errors import DimensionError
+from segsets.errors import DimensionError, ParameterError
 from segsets.polytope import Polytope
+from segsets.tolerance import MEMBER_TOL, NC_TOL, ROUNDING_TOL
 
 __all__ = [
     "NC_TOL",
@@ -72,9 +73,6 @@ __all__ = [
     "rms_profile",
 ]
 
-#: Tolerance of the N_c counts: a pair counts when closer than ``r_min − NC_TOL``.
-NC_TOL: float = 1e-6
-
 FloatArray = NDArray[np.float64]
 
 
@@ -89,8 +87,19 @@ def first_stay(inside: NDArray[np.bool_]) -> int | None:
     return 0 if out.size == 0 else int(out[-1] + 1)
 
 
-def convergence_step(errors: FloatArray, target: Polytope, *, tol: float = 1e-7) -> int | None:
+def convergence_step(
+    errors: FloatArray, target: Polytope, *, tol: float = MEMBER_TOL
+) -> int | None:
     """First state from which the errors (shape (T+1, n)) stay in ``target``.
+
+    Parameters
+    ----------
+    errors : ndarray, shape (T+1, n)
+        The true errors ``e[0], …, e[T]``.
+    target : Polytope
+        The set, in ``R^n``.
+    tol : float, keyword-only
+        Membership tolerance (permissive; default :data:`~segsets.tolerance.MEMBER_TOL`).
 
     Examples
     --------
@@ -109,8 +118,10 @@ def rms_profile(u: FloatArray, h: float) -> tuple[float, float]:
     U = np.asarray(u, dtype=float)
     if U.ndim != 2:
         raise DimensionError(f"u: expected shape (T, m), got {U.shape}")
-    if not (math.isfinite(h) and h > 0):
+    if not math.isfinite(h):
         raise DimensionError(f"h: expected a positive sampling time, got {h}")
+    if h <= 0:
+        raise ParameterError(f"h: expected a positive sampling time, got {h}")
     v = float(np.sqrt(np.mean(np.sum(U**2, axis=1)))) if len(U) else math.nan
     if len(U) < 2:
         return v, math.nan
@@ -127,7 +138,7 @@ class PairDistance:
     pair: tuple[int, int]
 
 
-def min_pair_distance(positions: FloatArray, ids: Any = None) -> PairDistance:
+def min_pair_distance(positions: FloatArray, *, ids: Any = None) -> PairDistance:
     """Smallest ``‖x_i[k] − x_j[k]‖`` over states and pairs (``positions`` (T+1, n, d)).
 
     Examples
@@ -157,13 +168,23 @@ def min_pair_distance(positions: FloatArray, ids: Any = None) -> PairDistance:
 def _count_close(points: FloatArray, r: float) -> set[tuple[int, int]]:
     if r <= 0 or points.shape[0] < 2:
         return set()
-    pairs = cKDTree(points).query_pairs(r * (1 + 1e-12), output_type="ndarray")
+    pairs = cKDTree(points).query_pairs(r * (1 + ROUNDING_TOL), output_type="ndarray")
     keep = [tuple(sorted(p)) for p in pairs.tolist() if math.dist(points[p[0]], points[p[1]]) < r]
     return set(keep)
 
 
 def collision_instances(positions: FloatArray, r_min: float, *, tol: float = NC_TOL) -> int:
     """Actual N_c: (state, pair) with distance ``< r_min − tol`` (``positions`` (T+1, n, d)).
+
+    Parameters
+    ----------
+    positions : ndarray, shape (T+1, n, d)
+        Positions of the ``n`` robots at every state.
+    r_min : float
+        Minimum distance.
+    tol : float, keyword-only
+        A pair counts when closer than ``r_min − tol`` (default
+        :data:`~segsets.tolerance.NC_TOL`).
 
     Examples
     --------
@@ -181,7 +202,18 @@ def predicted_collision_instances(
     predicted: FloatArray, r_min: float, *, tol: float = NC_TOL
 ) -> int:
     """Predicted N_c: (step, pair) whose predicted paths (``(T, n, N+1, d)``, rows 1..N)
-    come closer than ``r_min − tol`` at some prediction step."""
+    come closer than ``r_min − tol`` at some prediction step.
+
+    Parameters
+    ----------
+    predicted : ndarray, shape (T, n, N+1, d)
+        The positions predicted at each step (rows 1..N are used).
+    r_min : float
+        Minimum distance.
+    tol : float, keyword-only
+        A pair counts when closer than ``r_min − tol`` (default
+        :data:`~segsets.tolerance.NC_TOL`).
+    """
     P = np.asarray(predicted, dtype=float)
     if P.ndim != 4:
         raise DimensionError(f"predicted: expected shape (T, n, N+1, d), got {P.shape}")
@@ -254,6 +286,16 @@ def _max_or_none(vals: list[int | None]) -> int | None:
 def evaluate(result: Any, *, member_tol: float | None = None, nc_tol: float = NC_TOL) -> RunMetrics:
     """All metrics of a :class:`~segsets.sim.SimResult`.
 
+    Parameters
+    ----------
+    result : SimResult
+        A closed-loop run.
+    member_tol : float, keyword-only
+        Membership tolerance of the convergence steps; ``None`` for
+        :data:`~segsets.tolerance.MEMBER_TOL`.
+    nc_tol : float, keyword-only
+        Tolerance of the N_c counts (default :data:`~segsets.tolerance.NC_TOL`).
+
     Examples
     --------
     >>> from segsets.formation import parse_formation
@@ -268,8 +310,6 @@ def evaluate(result: Any, *, member_tol: float | None = None, nc_tol: float = NC
     >>> m.leaders_omega, m.followers_omega, m.n_c_actual
     (10, None, 0)
     """
-    from segsets.sim import MEMBER_TOL
-
     tol = MEMBER_TOL if member_tol is None else float(member_tol)
     rows = []
     for i in range(result.n_robots):
@@ -301,7 +341,7 @@ def evaluate(result: Any, *, member_tol: float | None = None, nc_tol: float = NC
         leaders_omega=_max_or_none([r.k_omega for r in lead]),
         followers_theta1=_max_or_none([r.k_theta1 for r in fol]) if fol else None,
         followers_omega=_max_or_none([r.k_omega for r in fol]) if fol else None,
-        min_distance=min_pair_distance(result.positions, result.ids),
+        min_distance=min_pair_distance(result.positions, ids=result.ids),
         n_c_actual=collision_instances(result.positions, result.r_min, tol=nc_tol),
         n_c_predicted=predicted_collision_instances(
             result.predicted_positions, result.r_min, tol=nc_tol
