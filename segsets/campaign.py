@@ -139,6 +139,7 @@ from typing import Any
 
 import numpy as np
 
+from segsets._validate import as_choice, as_int, check_keys
 from segsets.errors import InfeasibleError, SegsetsError
 
 __all__ = [
@@ -201,12 +202,6 @@ def _num(where: str, x: Any) -> float:
     return float(x)
 
 
-def _int(where: str, x: Any) -> int:
-    if isinstance(x, bool) or not isinstance(x, int):
-        raise CampaignError(f"{where}: expected an integer, got {x!r}")
-    return int(x)
-
-
 def _span(where: str, raw: Any, *, count: bool) -> tuple[float, float, int]:
     """``[lo, hi, n]`` (``count``) or ``[lo, hi]``, refusing empty and reversed ranges."""
     want = 3 if count else 2
@@ -214,7 +209,7 @@ def _span(where: str, raw: Any, *, count: bool) -> tuple[float, float, int]:
         form = "[lo, hi, n]" if count else "[lo, hi]"
         raise CampaignError(f"{where}: expected {form}, got {raw!r}")
     lo, hi = _num(where, raw[0]), _num(where, raw[1])
-    n = _int(where, raw[2]) if count else 2
+    n = as_int(where, raw[2], error=CampaignError) if count else 2
     if n < 1:
         raise CampaignError(f"{where}: empty range: n = {n} points")
     if lo > hi:
@@ -267,7 +262,7 @@ def _int_form(where: str, raw: Any) -> tuple[int, Callable[[], tuple[int, ...]]]
                 f"{where}: expected an integer, a list, or "
                 f"{{range = [lo, hi]}} / {{range = [lo, hi, step]}}, got {raw!r}"
             )
-        r = [_int(f"{where}.range", v) for v in raw["range"]]
+        r = [as_int(f"{where}.range", v, error=CampaignError) for v in raw["range"]]
         step = r[2] if len(r) == 3 else 1
         if step < 1:
             raise CampaignError(f"{where}.range: expected a positive step, got {step}")
@@ -277,7 +272,9 @@ def _int_form(where: str, raw: Any) -> tuple[int, Callable[[], tuple[int, ...]]]
     vals = raw if isinstance(raw, list) else [raw]
     if not vals:
         raise CampaignError(f"{where}: empty list of values")
-    return len(vals), lambda: tuple(_int(f"{where}[{i}]", v) for i, v in enumerate(vals))
+    return len(vals), lambda: tuple(
+        as_int(f"{where}[{i}]", v, error=CampaignError) for i, v in enumerate(vals)
+    )
 
 
 def _int_axis(where: str, raw: Any) -> tuple[int, ...]:
@@ -767,9 +764,7 @@ _CAMPAIGN_KEYS = {"name", "formation", "kind", "robot", "seed", "heatmap"}
 def _check_cell_limit(cell_limit: Any) -> int | None:
     if cell_limit is None:
         return None
-    if isinstance(cell_limit, bool) or not isinstance(cell_limit, int) or cell_limit < 1:
-        raise CampaignError(f"cell_limit: expected a positive integer or None, got {cell_limit!r}")
-    return int(cell_limit)
+    return as_int("cell_limit", cell_limit, low=1, error=CampaignError)
 
 
 def load_spec(path: str | Path, *, cell_limit: int | None = MAX_CELLS) -> CampaignSpec:
@@ -814,28 +809,16 @@ def parse_spec(
     src = source
     if not isinstance(data, Mapping):
         raise CampaignError(f"{src}: expected a TOML document")
-    unknown = set(data) - _SPEC_TOP
-    if unknown:
-        raise CampaignError(
-            f"{src}: unknown table(s) {sorted(unknown)}; allowed: {sorted(_SPEC_TOP)}"
-        )
+    check_keys(src, data, _SPEC_TOP, what="table", error=CampaignError)
     camp = data.get("campaign")
     if not isinstance(camp, Mapping):
         raise CampaignError(f"{src}: missing table [campaign]")
-    unknown = set(camp) - _CAMPAIGN_KEYS
-    if unknown:
-        raise CampaignError(
-            f"{src}: [campaign] has unknown key(s) {sorted(unknown)}; allowed: "
-            f"{sorted(_CAMPAIGN_KEYS)}"
-        )
-    for key in ("formation", "kind"):
-        if key not in camp:
-            raise CampaignError(f"{src}: [campaign] is missing key '{key}'")
-    kind_name = camp["kind"]
-    if kind_name not in _KINDS:
-        raise CampaignError(
-            f"{src}: campaign.kind: unknown kind {kind_name!r}; known: {sorted(_KINDS)}"
-        )
+    check_keys(
+        f"{src}: [campaign]", camp, _CAMPAIGN_KEYS, ("formation", "kind"), error=CampaignError
+    )
+    kind_name = as_choice(
+        f"{src}: campaign.kind", camp["kind"], sorted(_KINDS), error=CampaignError
+    )
     kind = _KINDS[kind_name]
     if not isinstance(camp["formation"], str):
         raise CampaignError(
@@ -850,14 +833,14 @@ def parse_spec(
     name = camp.get("name", Path(source).stem)
     if not isinstance(name, str) or not name:
         raise CampaignError(f"{src}: campaign.name: expected a non-empty string, got {name!r}")
-    seed = _int(f"{src}: campaign.seed", camp.get("seed", 0))
+    seed = as_int(f"{src}: campaign.seed", camp.get("seed", 0), error=CampaignError)
 
     robot: int | None = None
     rb = None
     if kind.needs_robot or "robot" in camp:
         if "robot" not in camp:
-            raise CampaignError(f"{src}: [campaign] is missing key 'robot' (kind {kind_name!r})")
-        robot = _int(f"{src}: campaign.robot", camp["robot"])
+            raise CampaignError(f"{src}: [campaign]: missing key 'robot' (kind {kind_name!r})")
+        robot = as_int(f"{src}: campaign.robot", camp["robot"], error=CampaignError)
         ids = [r.id for r in fm.robots]
         if robot not in ids:
             raise CampaignError(
@@ -867,15 +850,14 @@ def parse_spec(
 
     # options
     opts_raw = data.get("options", {})
-    if not isinstance(opts_raw, Mapping):
-        raise CampaignError(f"{src}: [options] must be a table")
     defaults = dict(kind.options)
-    unknown = set(opts_raw) - set(defaults)
-    if unknown:
-        raise CampaignError(
-            f"{src}: [options] has unknown key(s) {sorted(unknown)} for kind "
-            f"{kind_name!r}; allowed: {sorted(defaults)}"
-        )
+    check_keys(
+        f"{src}: [options]",
+        opts_raw,
+        defaults,
+        note=f" for kind {kind_name!r}",
+        error=CampaignError,
+    )
     opts = dict(defaults)
     for k, v in opts_raw.items():
         if type(v) is not type(defaults[k]):
@@ -978,10 +960,8 @@ def parse_spec(
             )
 
     hm = camp.get("heatmap")
-    if hm is not None and hm not in kind.heatmap_fields:
-        raise CampaignError(
-            f"{src}: campaign.heatmap: expected one of {list(kind.heatmap_fields)}, got {hm!r}"
-        )
+    if hm is not None:
+        as_choice(f"{src}: campaign.heatmap", hm, kind.heatmap_fields, error=CampaignError)
     if hm is None and kind.heatmap_fields:
         hm = kind.heatmap_fields[0]
 
@@ -1065,7 +1045,7 @@ def _e0_form(where: str, raw: Any, seed: int) -> _E0Form:
         return _E0Form("grid", nx * ny, grid, {"x": [xl, xh, nx], "y": [yl, yh, ny]})
     xl, xh, _ = _span(f"{w}.x", body["x"], count=False)
     yl, yh, _ = _span(f"{w}.y", body["y"], count=False)
-    n = _int(f"{w}.n", body["n"])
+    n = as_int(f"{w}.n", body["n"], error=CampaignError)
     if n < 1:
         raise CampaignError(f"{w}.n: empty sample: n = {n}")
 
@@ -1825,17 +1805,14 @@ def run_campaign(
     t0 = time.perf_counter()
     spec = _as_spec(spec_or_path, cell_limit=cell_limit)
     if workers is not None:
-        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-            raise CampaignError(f"workers: expected a positive integer, got {workers!r}")
+        as_int("workers", workers, low=1, error=CampaignError)
         if client is not None:
             raise CampaignError(
                 "workers: only for the local cluster; the given client or "
                 "scheduler has its own workers"
             )
-    if max_cells is not None and (
-        isinstance(max_cells, bool) or not isinstance(max_cells, int) or max_cells < 0
-    ):
-        raise CampaignError(f"max_cells: expected a non-negative integer, got {max_cells!r}")
+    if max_cells is not None:
+        as_int("max_cells", max_cells, low=0, error=CampaignError)
     timeout = CONNECT_TIMEOUT if connect_timeout is None else connect_timeout
     if (
         isinstance(timeout, bool)

@@ -88,6 +88,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import linear_sum_assignment
 
+from segsets._validate import check_keys
 from segsets.errors import SegsetsError
 from segsets.limits import (
     MAX_DESCRIPTION,
@@ -320,11 +321,7 @@ def _table(data: dict[str, Any], key: str, src: str, required: bool = True) -> d
         return {}
     if not isinstance(t, dict):
         raise FormationError(f"{src}: [{key}] must be a table, got {type(t).__name__}")
-    unknown = set(t) - _KEYS[key]
-    if unknown:
-        raise FormationError(
-            f"{src}: [{key}] has unknown key(s) {sorted(unknown)}; allowed: {sorted(_KEYS[key])}"
-        )
+    check_keys(f"{src}: [{key}]", t, _KEYS[key], error=FormationError)
     return t
 
 
@@ -339,11 +336,7 @@ def parse_formation(data: dict[str, Any], *, source: str = "<formation>") -> For
     src = source
     if not isinstance(data, dict):
         raise FormationError(f"{src}: expected a TOML document")
-    unknown = set(data) - _TOP
-    if unknown:
-        raise FormationError(
-            f"{src}: unknown top-level key(s) {sorted(unknown)}; allowed: {sorted(_TOP)}"
-        )
+    check_keys(src, data, _TOP, what="top-level key", error=FormationError)
     sc = _table(data, "scenario", src, required=False)
     dyn = _table(data, "dynamics", src)
     con = _table(data, "constraints", src)
@@ -560,11 +553,7 @@ def _entries(raw: list[Any], where: str, allowed: set[str]) -> list[tuple[str, d
         w = f"{where}[{i}]"
         if not isinstance(t, dict):
             raise FormationError(f"{w}: expected a table")
-        unknown = set(t) - allowed
-        if unknown:
-            raise FormationError(
-                f"{w}: unknown key(s) {sorted(unknown)}; allowed: {sorted(allowed)}"
-            )
+        check_keys(w, t, allowed, error=FormationError)
         out.append((w, t))
     return out
 
