@@ -35,6 +35,7 @@ import time
 from pathlib import Path
 
 from segsets import campaign as cp
+from segsets.campaign.cells import _execute
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -62,7 +63,7 @@ e0 = {{grid = {{x = [-5.0, 5.0, {n}], y = [-5.0, 5.0, {n}]}}}}
 
 def _warm(ctx: cp.CellContext, params: dict) -> float:
     t0 = time.perf_counter()
-    cp._execute(cp.certify_cell, ctx, -1, params)
+    _execute(cp.certify_cell, ctx, -1, params)
     return time.perf_counter() - t0
 
 

@@ -17,7 +17,8 @@ import numpy as np
 import pytest
 
 from segsets import campaign as cp
-from segsets.campaign import CampaignError, CellKind, StoreError, certify_cell
+from segsets.campaign import CampaignError, CellKind, StoreError, certify_cell, runner, store
+from segsets.campaign import spec as cspec
 from segsets.cli import main
 from segsets.errors import InfeasibleError
 
@@ -194,8 +195,8 @@ def test_interrupt_then_resume(client, certify_spec, serial, tmp_path):
 def test_lost_cells_are_rerun_on_resume(client, certify_spec, serial, tmp_path):
     """A cell recorded as lost (its task could not finish) is run again; finished ones not."""
     path = cp.store_file(tmp_path, certify_spec)
-    w = cp._Writer(path, certify_spec)
-    w.append(cp._lost_record(certify_spec.cells()[0], RuntimeError("KilledWorker")))
+    w = store._Writer(path, certify_spec)
+    w.append(runner._lost_record(certify_spec.cells()[0], RuntimeError("KilledWorker")))
     for i in range(1, 9):
         w.append(serial[i])
     w.close()
@@ -314,7 +315,7 @@ def _assert_refused(spec: Path, tmp_path: Path, monkeypatch, capsys, *extra: str
     def no_cluster(*a, **k):
         raise AssertionError("a cluster was started for a bad spec")
 
-    monkeypatch.setattr(cp, "_local_cluster", no_cluster)
+    monkeypatch.setattr(runner, "_local_cluster", no_cluster)
     out = tmp_path / "store"
     rc = main(["campaign", str(spec), "--out", str(out), "--no-progress", *extra])
     err = capsys.readouterr().err
@@ -342,7 +343,7 @@ def test_spec_hash_follows_the_cells_only(tmp_path):
 def test_corrupt_or_foreign_store_is_refused(certify_spec, serial, tmp_path):
     """A corrupt interior line or another spec's header is an error, never merged."""
     path = cp.store_file(tmp_path, certify_spec)
-    w = cp._Writer(path, certify_spec)
+    w = store._Writer(path, certify_spec)
     w.append(serial[0])
     w.close()
     good = path.read_bytes()
@@ -438,17 +439,17 @@ def test_spec_hash_is_the_format_1_hash(tmp_path):
         **{k: v for k, v in spec.normalised.items() if k != "e0"},
         "e0": [list(p) for p in spec.e0_points],
     }
-    assert spec.spec_hash == cp._sha256(cp._canonical(legacy))
+    assert spec.spec_hash == cspec._sha256(cspec._canonical(legacy))
     for chunk in (1, 2, 4, 100):
         assert (
-            cp._spec_hash(
+            cspec._spec_hash(
                 {k: v for k, v in legacy.items() if k != "e0"}, spec.e0_points, chunk=chunk
             )[0]
             == spec.spec_hash
         )
     e0 = spec.normalised["e0"]
     assert e0["mode"] == "grid" and e0["n"] == 9 and e0["x"] == [-6.0, 3.0, 3]
-    assert e0["sha256"] == cp._sha256(cp._canonical(legacy["e0"]))
+    assert e0["sha256"] == cspec._sha256(cspec._canonical(legacy["e0"]))
 
 
 def test_memory_does_not_grow_with_the_grid(tmp_path):
@@ -571,7 +572,7 @@ def test_bad_out_is_refused_before_any_work(case, tmp_path, monkeypatch, capsys)
 @pytest.mark.parametrize("address", ["not-a-url", "tcp://127.0.0.1:9"])
 def test_unusable_scheduler_leaves_nothing(address, tmp_path, monkeypatch, capsys):
     """A bad or closed scheduler address: exit 2 naming --scheduler, no store file or folder."""
-    monkeypatch.setattr(cp, "CONNECT_TIMEOUT", 0.5)
+    monkeypatch.setattr(runner, "CONNECT_TIMEOUT", 0.5)
     spec = _certify_spec(tmp_path / "spec")
     for out in (tmp_path / "new" / "store", tmp_path / "existing"):
         (tmp_path / "existing").mkdir(exist_ok=True)
@@ -625,7 +626,7 @@ def test_lost_scheduler_is_a_failed_run_that_resumes(
     def connect(cl, workers, timeout):
         yield dropping
 
-    monkeypatch.setattr(cp, "_connect", connect)
+    monkeypatch.setattr(runner, "_connect", connect)
     spec_path = _certify_spec(tmp_path / "spec")
     out = tmp_path / "store"
     argv = ["campaign", str(spec_path), "--out", str(out), "--no-heatmap"]
@@ -735,14 +736,14 @@ def test_a_store_that_cannot_be_written_is_a_failed_run(
     """The disk fills up mid-run (injected): RunFailedError naming the store, not exit 2."""
     from segsets.errors import RunFailedError
 
-    real = cp._Writer.append
+    real = store._Writer.append
 
     def append(self, rec):
         if self.appended == 2:
             raise OSError(28, "No space left on device")
         real(self, rec)
 
-    monkeypatch.setattr(cp._Writer, "append", append)
+    monkeypatch.setattr(store._Writer, "append", append)
     with pytest.raises(RunFailedError, match=r"cannot write the store .*No space left"):
         cp.run_campaign(certify_spec, tmp_path, client=client, progress=False)
     assert len(cp.load_results(tmp_path, certify_spec).records) == 2
@@ -755,8 +756,19 @@ def test_a_store_that_cannot_be_written_is_a_failed_run(
 def test_doctests():
     """The examples in the module's docstrings run."""
     import doctest
+    import importlib
+    import pkgutil
 
-    assert doctest.testmod(cp, optionflags=doctest.ELLIPSIS).failed == 0
+    mods = [cp] + [
+        importlib.import_module(f"{cp.__name__}.{m.name}")
+        for m in pkgutil.iter_modules(cp.__path__)
+    ]
+    tried = 0
+    for mod in mods:
+        res = doctest.testmod(mod, optionflags=doctest.ELLIPSIS)
+        assert res.failed == 0, mod.__name__
+        tried += res.attempted
+    assert tried >= 4  # axis_values, register_cell_kind, check_store_dir, ...
 
 
 def test_certify_cells_carry_both_bounds(serial):

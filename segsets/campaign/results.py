@@ -1,0 +1,333 @@
+"""What a campaign's store holds, read back: records, a summary, heat maps.
+
+:func:`load_results` reads a store without a cluster; :class:`CampaignResult` carries the
+final record of each finished cell and its :class:`CampaignSummary`.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from segsets.campaign.axes import CampaignError
+from segsets.campaign.spec import MAX_CELLS, CampaignSpec, load_spec, parse_spec
+from segsets.campaign.store import StoreError, _read_store, _StoreContents, store_file
+
+__all__ = [
+    "MAX_HEATMAPS",
+    "CampaignResult",
+    "CampaignSummary",
+    "heatmap_figure",
+    "load_results",
+    "summarize",
+    "write_heatmaps",
+]
+
+#: Heat maps written per campaign (one per slice of the non-e0 axes, the first ones).
+MAX_HEATMAPS = 64
+
+
+@dataclass(frozen=True)
+class CampaignSummary:
+    """What a campaign found, over the cells finished so far.
+
+    ``share_in_feasible_set`` is over the cells with a result; ``worst_tau_certified`` the
+    largest certified τ (and its cell); ``max_ratio`` the largest τ_observed / τ_certified
+    over cells with both (> 1 would refute the corrected bound: ``n_bound_violations``).
+    """
+
+    n_cells: int
+    n_ok: int
+    n_error: int
+    n_lost: int
+    n_left: int
+    n_in_feasible_set: int
+    share_in_feasible_set: float | None
+    n_certified: int
+    worst_tau_certified: int | None
+    worst_cell: int | None
+    max_ratio: float | None
+    max_ratio_cell: int | None
+    n_bound_violations: int
+
+    def lines(self) -> list[str]:
+        """A human summary, one fact per line."""
+        share = self.share_in_feasible_set
+        pct = "-" if share is None else f"{100 * share:.1f}%"
+        lost = f" (of which {self.n_lost} lost)" if self.n_lost else ""
+        out = [
+            f"cells: {self.n_cells} — {self.n_ok} done, {self.n_error} failed, "
+            f"{self.n_left} left{lost}",
+            f"in Θ_N: {self.n_in_feasible_set} of {self.n_ok} ({pct}); certified: "
+            f"{self.n_certified}",
+        ]
+        if self.worst_tau_certified is not None:
+            out.append(f"worst certified τ: {self.worst_tau_certified} (cell {self.worst_cell})")
+        if self.max_ratio is not None:
+            out.append(
+                f"largest τ_observed / τ_certified: {self.max_ratio:.4g} (cell "
+                f"{self.max_ratio_cell}); bound violations: {self.n_bound_violations}"
+            )
+        return out
+
+
+def summarize(records: Sequence[Mapping[str, Any]], n_cells: int) -> CampaignSummary:
+    """The :class:`CampaignSummary` of the final records of a campaign."""
+    ok = [r for r in records if r["status"] == "ok"]
+    err = sum(r["status"] == "error" for r in records)
+    lost = sum(r["status"] == "lost" for r in records)
+    inside = [r for r in ok if r["result"].get("in_feasible_set")]
+    cert = [r for r in ok if r["result"].get("tau_certified") is not None]
+    worst = max(cert, key=lambda r: r["result"]["tau_certified"], default=None)
+    ratios = [
+        (r["result"]["tau_observed"] / r["result"]["tau_certified"], r["cell"])
+        for r in cert
+        if r["result"].get("tau_observed") is not None
+    ]
+    best = max(ratios, default=None)
+    return CampaignSummary(
+        n_cells,
+        len(ok),
+        err,
+        lost,
+        n_cells - len(ok) - err,
+        len(inside),
+        len(inside) / len(ok) if ok else None,
+        len(cert),
+        worst["result"]["tau_certified"] if worst else None,
+        worst["cell"] if worst else None,
+        best[0] if best else None,
+        best[1] if best else None,
+        sum(q > 1 for q, _ in ratios),
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class CampaignResult:
+    """The state of a campaign's store: one final record per finished cell, and a summary.
+
+    Attributes
+    ----------
+    records : tuple of dict
+        The record that counts for each cell with one, by cell index.
+    complete : bool
+        Every cell has an ``ok`` or ``error`` record.
+    new_records, skipped : int
+        Records written by this run; cells already finished when it started.
+    duplicates : int
+        Cells finished more than once in the file (0 unless two runs raced).
+    torn_dropped : bool
+        A torn last line was found (and cut off, when writing).
+    heatmaps : tuple of Path
+        The heat-map PNGs written (e0 grid sweeps).
+    elapsed : float or None
+        Wall time of this run (None for :func:`load_results`).
+    """
+
+    spec: CampaignSpec
+    store_path: Path
+    records: tuple[dict[str, Any], ...]
+    summary: CampaignSummary
+    complete: bool
+    new_records: int = 0
+    skipped: int = 0
+    duplicates: int = 0
+    torn_dropped: bool = False
+    heatmaps: tuple[Path, ...] = ()
+    elapsed: float | None = None
+
+    def rows(self) -> list[dict[str, Any]]:
+        """Flat rows (params, result fields, status, error, worker, duration) for a table.
+
+        ``pandas.DataFrame(result.rows())`` gives one row per finished cell; e0 is split
+        into ``e0_x`` and ``e0_y``.
+        """
+        out = []
+        for r in self.records:
+            row: dict[str, Any] = {"cell": r["cell"], "status": r["status"]}
+            for k, v in r["params"].items():
+                if k == "e0":
+                    row["e0_x"], row["e0_y"] = v
+                else:
+                    row[k] = v
+            row.update(r["result"] or {})
+            row["error"] = (
+                None if r["error"] is None else f"{r['error']['type']}: {r['error']['message']}"
+            )
+            row.update(worker=r["worker"], duration=r["duration"])
+            out.append(row)
+        return out
+
+
+def _result(spec: CampaignSpec, path: Path, contents: _StoreContents, **kw: Any) -> CampaignResult:
+    recs = tuple(contents.final[c] for c in sorted(contents.final))
+    summ = summarize(recs, spec.n_cells)
+    complete = summ.n_ok + summ.n_error == spec.n_cells
+    return CampaignResult(
+        spec,
+        path,
+        recs,
+        summ,
+        complete,
+        duplicates=contents.duplicates,
+        torn_dropped=contents.torn,
+        **kw,
+    )
+
+
+def _as_spec(
+    spec_or_path: CampaignSpec | str | Path | Mapping[str, Any],
+    *,
+    cell_limit: int | None = MAX_CELLS,
+) -> CampaignSpec:
+    if isinstance(spec_or_path, CampaignSpec):
+        return spec_or_path
+    if isinstance(spec_or_path, Mapping):
+        return parse_spec(spec_or_path, cell_limit=cell_limit)
+    return load_spec(spec_or_path, cell_limit=cell_limit)
+
+
+def load_results(
+    store: str | Path,
+    spec: CampaignSpec | str | Path | Mapping[str, Any],
+    *,
+    cell_limit: int | None = MAX_CELLS,
+) -> CampaignResult:
+    """The results of ``spec`` in the store directory ``store`` (read-only; no cluster).
+
+    ``cell_limit`` applies to a spec given as a path or dict (see :func:`load_spec`).
+
+    Raises
+    ------
+    StoreError
+        The store has no file for this spec, or the file is corrupt.
+    """
+    sp = _as_spec(spec, cell_limit=cell_limit)
+    path = store_file(store, sp)
+    if not path.exists():
+        have = (
+            sorted(p.name for p in Path(store).glob("campaign-*.jsonl"))
+            if Path(store).is_dir()
+            else []
+        )
+        raise StoreError(
+            f"{store}: no results for this spec (expected {path.name}; the store "
+            f"has {have or 'none'})"
+        )
+    return _result(sp, path, _read_store(path, sp))
+
+
+# --------------------------------------------------------------------------- heat map
+
+
+#: Colour-bar labels of the heat map's fields (with units).
+_FIELD_LABELS = {
+    "tau_certified": "τ certified [steps] (the smaller certified bound)",
+    "tau_ladder": "τ, ladder bound [steps]",
+    "tau_theorem1": "τ, corrected Theorem 1 [steps]",
+    "tau_observed": "τ observed [steps]",
+}
+
+_SHORT = {"rho": "ρ", "lam": "λ", "horizon": "N", "q_scale": "Q×", "r_scale": "R×"}
+
+
+def heatmap_figure(
+    result: CampaignResult, slice_index: int = 0, *, field: str | None = None
+) -> Any:
+    """A heat map of ``field`` over the e0 grid of one slice (a :class:`matplotlib.figure.Figure`).
+
+    Cells outside Θ_N are grey; cells in Θ_N without a value (not certified) are hatched
+    dark grey; failed or lost cells red; cells not yet run white. A logarithmic colour
+    scale is used when the values span more than a factor of 20.
+    """
+    from matplotlib.colors import ListedColormap, LogNorm, Normalize
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Patch
+
+    spec = result.spec
+    if spec.e0_grid is None:
+        raise CampaignError("heatmap: the campaign does not sweep e0 on a grid")
+    fld = field or spec.heatmap
+    xs, ys = (np.asarray(v) for v in spec.e0_grid)
+    Z = np.full((len(ys), len(xs)), np.nan)
+    cat = np.zeros((len(ys), len(xs)))  # 0 not run, 1 value, 2 outside, 3 no value, 4 failed
+    by_cell = {r["cell"]: r for r in result.records}
+    for c in spec.cells():
+        if c.slice_index != slice_index:
+            continue
+        ix, iy = c.grid_index
+        r = by_cell.get(c.index)
+        if r is None:
+            continue
+        if r["status"] != "ok":
+            cat[iy, ix] = 4
+        elif not r["result"].get("in_feasible_set", True):
+            cat[iy, ix] = 2
+        elif r["result"].get(fld) is None:
+            cat[iy, ix] = 3
+        else:
+            Z[iy, ix] = float(r["result"][fld])
+            cat[iy, ix] = 1
+
+    def edges(v: np.ndarray) -> np.ndarray:
+        if len(v) == 1:
+            return np.array([v[0] - 0.5, v[0] + 0.5])
+        mid = 0.5 * (v[1:] + v[:-1])
+        return np.concatenate([[2 * v[0] - mid[0]], mid, [2 * v[-1] - mid[-1]]])
+
+    xe, ye = edges(xs), edges(ys)
+    fig = Figure(figsize=(6.4, 5.2), layout="constrained")
+    ax = fig.add_subplot()
+    colours = ["white", "white", "0.75", "0.35", "tab:red"]
+    ax.pcolormesh(xe, ye, cat, cmap=ListedColormap(colours), vmin=-0.5, vmax=4.5)
+    vals = Z[np.isfinite(Z)]
+    if vals.size:
+        lo, hi = float(vals.min()), float(vals.max())
+        if lo > 0 and hi / lo > 20:
+            norm: Normalize = LogNorm(lo, hi)
+        else:
+            norm = Normalize(lo - 0.5, hi + 0.5) if hi == lo else Normalize(lo, hi)
+        mesh = ax.pcolormesh(xe, ye, np.ma.masked_invalid(Z), cmap="viridis", norm=norm)
+        fig.colorbar(mesh, ax=ax, label=_FIELD_LABELS.get(fld, fld))
+    ax.set_xlabel("initial error e_x[0] [m]")
+    ax.set_ylabel("initial error e_y[0] [m]")
+    ax.set_aspect("equal" if 0.2 < np.ptp(ye) / np.ptp(xe) < 5 else "auto")
+    other = ", ".join(
+        f"{_SHORT.get(k, k)} = {v:g}" for k, v in spec.slice_params(slice_index).items()
+    )
+    ax.set_title(
+        f"{spec.name}: {fld}, robot {spec.robot}\n{other} (Q×, R×: scalings of the file's Q and R)",
+        fontsize=8,
+    )
+    legend = [
+        Patch(color=colours[k], label=lab)
+        for k, lab in ((2, "outside Θ_N"), (3, "no value"), (4, "failed"))
+        if np.any(cat == k)
+    ]
+    if legend:
+        ax.legend(handles=legend, loc="upper right", fontsize=7, framealpha=0.8)
+    return fig
+
+
+def write_heatmaps(result: CampaignResult) -> tuple[Path, ...]:
+    """Write one heat-map PNG per slice next to the store file; return their paths.
+
+    At most :data:`MAX_HEATMAPS` (the first slices); :func:`heatmap_figure` draws any
+    other. Each PNG is written to a temporary name and renamed; its mode follows the umask.
+    """
+    spec = result.spec
+    base = result.store_path.with_suffix("")
+    out = []
+    for s in range(min(spec.n_slices, MAX_HEATMAPS)):
+        p = Path(f"{base}.heatmap.png" if spec.n_slices == 1 else f"{base}.heatmap-{s}.png")
+        fig = heatmap_figure(result, s)
+        tmp = p.with_suffix(".tmp.png")
+        fig.savefig(tmp, dpi=120)
+        os.replace(tmp, p)
+        out.append(p)
+    return tuple(out)
