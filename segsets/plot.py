@@ -1,4 +1,4 @@
-"""Figures of closed-loop runs. The only module of segsets that imports matplotlib.
+"""Figures of runs and campaigns. The only module of segsets that imports matplotlib.
 
 Figures are drawn on :class:`matplotlib.figure.Figure` objects with the Agg canvas
 (no pyplot, no global backend switch, no display needed) and written atomically.
@@ -20,6 +20,9 @@ Drawn for a :class:`~segsets.sim.SimResult` (:func:`trajectory_figure`):
   each other;
 * for an AMS run (some robot not fed its measurement at some step), a raster of the
   steps at which each robot was triggered, with its relocations (:func:`trigger_raster`).
+
+Drawn for a :class:`~segsets.campaign.CampaignResult` of an e0 grid sweep
+(:func:`campaign_heatmap`): one result field over the grid of one slice of the other axes.
 
 Lengths are in :data:`LENGTH_UNIT` (metres): the scenario files carry no unit key; the
 letter gives the sampling time in seconds (h = 0.2 s) and its experiment in metres (a
@@ -45,6 +48,7 @@ __all__ = [
     "DISTINCT_STYLES",
     "LENGTH_UNIT",
     "axis_labels",
+    "campaign_heatmap",
     "draw_run",
     "label_offsets",
     "legend_extras",
@@ -628,3 +632,99 @@ def save_figure(fig: Figure, path: str | os.PathLike[str]) -> Path:
     from segsets.sim import atomic_write
 
     return atomic_write(Path(path), lambda fh: fig.savefig(fh, format="png", bbox_inches="tight"))
+
+
+# ------------------------------------------------------------------ campaign heat map
+
+
+#: Colour-bar labels of the heat map's fields (with units).
+_HEATMAP_LABELS = {
+    "tau_certified": "τ certified [steps] (the smaller certified bound)",
+    "tau_ladder": "τ, ladder bound [steps]",
+    "tau_theorem1": "τ, corrected Theorem 1 [steps]",
+    "tau_observed": "τ observed [steps]",
+}
+
+_AXIS_SHORT = {"rho": "ρ", "lam": "λ", "horizon": "N", "q_scale": "Q×", "r_scale": "R×"}
+
+
+def campaign_heatmap(result: Any, slice_index: int = 0, *, field: str | None = None) -> Figure:
+    """A heat map of ``field`` over the e0 grid of one slice of a campaign.
+
+    ``result`` is a :class:`segsets.campaign.CampaignResult` of an e0 grid sweep;
+    ``field`` is a result field (default: the spec's ``heatmap``).
+    :func:`segsets.campaign.heatmap_figure` calls this.
+
+    Cells outside Θ_N are grey; cells in Θ_N without a value (not certified) are hatched
+    dark grey; failed or lost cells red; cells not yet run white. A logarithmic colour
+    scale is used when the values span more than a factor of 20.
+    """
+    from matplotlib.colors import ListedColormap, LogNorm, Normalize
+
+    from segsets.errors import ParameterError
+
+    spec = result.spec
+    if spec.e0_grid is None:
+        raise ParameterError("heatmap: the campaign does not sweep e0 on a grid")
+    fld = field or spec.heatmap
+    if fld is None:
+        raise ParameterError("field: the campaign's kind has no heat-map field; name one")
+    xs, ys = (np.asarray(v) for v in spec.e0_grid)
+    Z = np.full((len(ys), len(xs)), np.nan)
+    cat = np.zeros((len(ys), len(xs)))  # 0 not run, 1 value, 2 outside, 3 no value, 4 failed
+    by_cell = {r["cell"]: r for r in result.records}
+    for c in spec.cells():
+        if c.slice_index != slice_index:
+            continue
+        ix, iy = c.grid_index
+        r = by_cell.get(c.index)
+        if r is None:
+            continue
+        if r["status"] != "ok":
+            cat[iy, ix] = 4
+        elif not r["result"].get("in_feasible_set", True):
+            cat[iy, ix] = 2
+        elif r["result"].get(fld) is None:
+            cat[iy, ix] = 3
+        else:
+            Z[iy, ix] = float(r["result"][fld])
+            cat[iy, ix] = 1
+
+    def edges(v: np.ndarray) -> np.ndarray:
+        if len(v) == 1:
+            return np.array([v[0] - 0.5, v[0] + 0.5])
+        mid = 0.5 * (v[1:] + v[:-1])
+        return np.concatenate([[2 * v[0] - mid[0]], mid, [2 * v[-1] - mid[-1]]])
+
+    xe, ye = edges(xs), edges(ys)
+    fig = Figure(figsize=(6.4, 5.2), layout="constrained")
+    ax = fig.add_subplot()
+    colours = ["white", "white", "0.75", "0.35", "tab:red"]
+    ax.pcolormesh(xe, ye, cat, cmap=ListedColormap(colours), vmin=-0.5, vmax=4.5)
+    vals = Z[np.isfinite(Z)]
+    if vals.size:
+        lo, hi = float(vals.min()), float(vals.max())
+        if lo > 0 and hi / lo > 20:
+            norm: Normalize = LogNorm(lo, hi)
+        else:
+            norm = Normalize(lo - 0.5, hi + 0.5) if hi == lo else Normalize(lo, hi)
+        mesh = ax.pcolormesh(xe, ye, np.ma.masked_invalid(Z), cmap="viridis", norm=norm)
+        fig.colorbar(mesh, ax=ax, label=_HEATMAP_LABELS.get(fld, fld))
+    ax.set_xlabel("initial error e_x[0] [m]")
+    ax.set_ylabel("initial error e_y[0] [m]")
+    ax.set_aspect("equal" if 0.2 < np.ptp(ye) / np.ptp(xe) < 5 else "auto")
+    other = ", ".join(
+        f"{_AXIS_SHORT.get(k, k)} = {v:g}" for k, v in spec.slice_params(slice_index).items()
+    )
+    ax.set_title(
+        f"{spec.name}: {fld}, robot {spec.robot}\n{other} (Q×, R×: scalings of the file's Q and R)",
+        fontsize=8,
+    )
+    legend = [
+        Patch(color=colours[k], label=lab)
+        for k, lab in ((2, "outside Θ_N"), (3, "no value"), (4, "failed"))
+        if np.any(cat == k)
+    ]
+    if legend:
+        ax.legend(handles=legend, loc="upper right", fontsize=7, framealpha=0.8)
+    return fig

@@ -6,14 +6,13 @@ final record of each finished cell and its :class:`CampaignSummary`.
 
 from __future__ import annotations
 
-import os
+import functools
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
-import numpy as np
-
+from segsets._io import atomic_write
 from segsets.campaign.axes import CampaignError
 from segsets.campaign.spec import MAX_CELLS, CampaignSpec, load_spec, parse_spec
 from segsets.campaign.store import StoreError, _read_store, _StoreContents, store_file
@@ -225,109 +224,42 @@ def load_results(
 # --------------------------------------------------------------------------- heat map
 
 
-#: Colour-bar labels of the heat map's fields (with units).
-_FIELD_LABELS = {
-    "tau_certified": "τ certified [steps] (the smaller certified bound)",
-    "tau_ladder": "τ, ladder bound [steps]",
-    "tau_theorem1": "τ, corrected Theorem 1 [steps]",
-    "tau_observed": "τ observed [steps]",
-}
-
-_SHORT = {"rho": "ρ", "lam": "λ", "horizon": "N", "q_scale": "Q×", "r_scale": "R×"}
-
-
 def heatmap_figure(
     result: CampaignResult, slice_index: int = 0, *, field: str | None = None
 ) -> Any:
     """A heat map of ``field`` over the e0 grid of one slice (a :class:`matplotlib.figure.Figure`).
 
-    Cells outside Θ_N are grey; cells in Θ_N without a value (not certified) are hatched
-    dark grey; failed or lost cells red; cells not yet run white. A logarithmic colour
-    scale is used when the values span more than a factor of 20.
+    Drawn by :func:`segsets.plot.campaign_heatmap` (the module that imports matplotlib);
+    ``field`` defaults to the spec's ``heatmap``.
+
+    Raises
+    ------
+    CampaignError
+        The campaign does not sweep e0 on a grid.
     """
-    from matplotlib.colors import ListedColormap, LogNorm, Normalize
-    from matplotlib.figure import Figure
-    from matplotlib.patches import Patch
-
-    spec = result.spec
-    if spec.e0_grid is None:
+    if result.spec.e0_grid is None:
         raise CampaignError("heatmap: the campaign does not sweep e0 on a grid")
-    fld = field or spec.heatmap
-    xs, ys = (np.asarray(v) for v in spec.e0_grid)
-    Z = np.full((len(ys), len(xs)), np.nan)
-    cat = np.zeros((len(ys), len(xs)))  # 0 not run, 1 value, 2 outside, 3 no value, 4 failed
-    by_cell = {r["cell"]: r for r in result.records}
-    for c in spec.cells():
-        if c.slice_index != slice_index:
-            continue
-        ix, iy = c.grid_index
-        r = by_cell.get(c.index)
-        if r is None:
-            continue
-        if r["status"] != "ok":
-            cat[iy, ix] = 4
-        elif not r["result"].get("in_feasible_set", True):
-            cat[iy, ix] = 2
-        elif r["result"].get(fld) is None:
-            cat[iy, ix] = 3
-        else:
-            Z[iy, ix] = float(r["result"][fld])
-            cat[iy, ix] = 1
+    from segsets.plot import campaign_heatmap
 
-    def edges(v: np.ndarray) -> np.ndarray:
-        if len(v) == 1:
-            return np.array([v[0] - 0.5, v[0] + 0.5])
-        mid = 0.5 * (v[1:] + v[:-1])
-        return np.concatenate([[2 * v[0] - mid[0]], mid, [2 * v[-1] - mid[-1]]])
+    return campaign_heatmap(result, slice_index, field=field)
 
-    xe, ye = edges(xs), edges(ys)
-    fig = Figure(figsize=(6.4, 5.2), layout="constrained")
-    ax = fig.add_subplot()
-    colours = ["white", "white", "0.75", "0.35", "tab:red"]
-    ax.pcolormesh(xe, ye, cat, cmap=ListedColormap(colours), vmin=-0.5, vmax=4.5)
-    vals = Z[np.isfinite(Z)]
-    if vals.size:
-        lo, hi = float(vals.min()), float(vals.max())
-        if lo > 0 and hi / lo > 20:
-            norm: Normalize = LogNorm(lo, hi)
-        else:
-            norm = Normalize(lo - 0.5, hi + 0.5) if hi == lo else Normalize(lo, hi)
-        mesh = ax.pcolormesh(xe, ye, np.ma.masked_invalid(Z), cmap="viridis", norm=norm)
-        fig.colorbar(mesh, ax=ax, label=_FIELD_LABELS.get(fld, fld))
-    ax.set_xlabel("initial error e_x[0] [m]")
-    ax.set_ylabel("initial error e_y[0] [m]")
-    ax.set_aspect("equal" if 0.2 < np.ptp(ye) / np.ptp(xe) < 5 else "auto")
-    other = ", ".join(
-        f"{_SHORT.get(k, k)} = {v:g}" for k, v in spec.slice_params(slice_index).items()
-    )
-    ax.set_title(
-        f"{spec.name}: {fld}, robot {spec.robot}\n{other} (Q×, R×: scalings of the file's Q and R)",
-        fontsize=8,
-    )
-    legend = [
-        Patch(color=colours[k], label=lab)
-        for k, lab in ((2, "outside Θ_N"), (3, "no value"), (4, "failed"))
-        if np.any(cat == k)
-    ]
-    if legend:
-        ax.legend(handles=legend, loc="upper right", fontsize=7, framealpha=0.8)
-    return fig
+
+def _save_png(fig: Any, fh: IO[bytes]) -> None:
+    fig.savefig(fh, format="png", dpi=120)
 
 
 def write_heatmaps(result: CampaignResult) -> tuple[Path, ...]:
     """Write one heat-map PNG per slice next to the store file; return their paths.
 
     At most :data:`MAX_HEATMAPS` (the first slices); :func:`heatmap_figure` draws any
-    other. Each PNG is written to a temporary name and renamed; its mode follows the umask.
+    other. Each PNG is written by :func:`segsets._io.atomic_write` (a unique temporary
+    file, fsync'd, renamed; its mode follows the umask).
     """
     spec = result.spec
     base = result.store_path.with_suffix("")
     out = []
     for s in range(min(spec.n_slices, MAX_HEATMAPS)):
         p = Path(f"{base}.heatmap.png" if spec.n_slices == 1 else f"{base}.heatmap-{s}.png")
-        fig = heatmap_figure(result, s)
-        tmp = p.with_suffix(".tmp.png")
-        fig.savefig(tmp, dpi=120)
-        os.replace(tmp, p)
+        atomic_write(p, functools.partial(_save_png, heatmap_figure(result, s)))
         out.append(p)
     return tuple(out)

@@ -10,7 +10,7 @@ import itertools
 import math
 import os
 import time
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Generator, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -356,7 +356,9 @@ def _run_failed(
     )
 
 
-def _stream(client: Any, spec: CampaignSpec, todo: Iterator[Cell]) -> Iterator[dict[str, Any]]:
+def _stream(
+    client: Any, spec: CampaignSpec, todo: Iterator[Cell]
+) -> Generator[dict[str, Any], None, None]:
     """Submit ``todo`` with a bounded window and yield each record as its task finishes.
 
     A task that ends in error (its worker died beyond ``allowed-failures``) gives a
@@ -407,11 +409,12 @@ def _stream(client: Any, spec: CampaignSpec, todo: Iterator[Cell]) -> Iterator[d
                 except BaseException as exc:
                     raise _ClusterLostError(str(exc)) from exc
             else:  # the task could not finish (worker deaths beyond allowed-failures, ...)
+                why: BaseException
                 try:
-                    exc: BaseException = fut.exception()
+                    why = fut.exception()
                 except BaseException as e:
-                    exc = e
-                rec = _lost_record(c, exc)
+                    why = e
+                rec = _lost_record(c, why)
             fut.release()
             nxt = submit()
             if nxt is not None:

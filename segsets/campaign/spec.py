@@ -250,7 +250,9 @@ def parse_spec(
             elif _AXES[a].count is None:
                 made[a] = axis_values(a, axes_raw[a])
             else:
-                counts.append((a, _AXES[a].count(f"axes.{a}", axes_raw[a])))
+                count = _AXES[a].count
+                assert count is not None
+                counts.append((a, count(f"axes.{a}", axes_raw[a])))
                 continue
         except CampaignError as exc:
             raise CampaignError(f"{src}: {exc}") from None
@@ -262,8 +264,9 @@ def parse_spec(
         if "e0" in axes_raw:
             e0 = _e0_form(f"{src}: axes.e0", axes_raw["e0"], seed)
         elif rb is not None:
-            pt = tuple(float(v) for v in rb.e0)
-            e0 = _E0Form("default", 1, lambda: ((pt,), None), {"points": 1})
+            pt = (float(rb.e0[0]), float(rb.e0[1]))
+            default: tuple[tuple[float, float], ...] = (pt,)
+            e0 = _E0Form("default", 1, lambda: (default, None), {"points": 1})
         else:
             raise CampaignError(f"{src}: axes.e0 is required for kind {kind_name!r}")
         counts.append(("e0", e0.count))
@@ -291,7 +294,8 @@ def parse_spec(
                 raise CampaignError(f"{src}: {exc}") from None
         axes.append((a, made[a]))
 
-    mode, points, grid = "default", (), None
+    mode, grid = "default", None
+    points: Sequence[tuple[float, float]] = ()
     e0_desc: dict[str, Any] = {"mode": "none", "n": 0}
     if e0 is not None:
         E = fm.system.E
@@ -388,8 +392,8 @@ def _e0_form(where: str, raw: Any, seed: int) -> _E0Form:
     if how == "points":
         if not isinstance(body, list) or not body:
             raise CampaignError(f"{w}: expected a non-empty list of points [x, y]")
-        pts = tuple(point(f"{w}[{i}]", v) for i, v in enumerate(body))
-        return _E0Form("points", len(pts), lambda: (pts, None), {})
+        many = tuple(point(f"{w}[{i}]", v) for i, v in enumerate(body))
+        return _E0Form("points", len(many), lambda: (many, None), {})
     if not isinstance(body, Mapping):
         raise CampaignError(f"{w}: expected a table, got {body!r}")
     keys = {"x", "y"} if how == "grid" else {"x", "y", "n"}

@@ -209,7 +209,7 @@ def _make_dirs(d: Path, name: str) -> list[Path]:
         if p.parent == p:
             break
         p = p.parent
-    made = []
+    made: list[Path] = []
     for m in reversed(missing):
         try:
             m.mkdir()
