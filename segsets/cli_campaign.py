@@ -9,6 +9,11 @@ the other commands, a campaign writes as it goes: an interrupted run (Ctrl-C, ex
 130) keeps every finished cell, and a run that fails after it started (a lost scheduler:
 :class:`~segsets.errors.RunFailedError`, exit status 1) says so and names the command that
 resumes it — the same command.
+
+``segsets campaign export STORE --format parquet|netcdf --out FILE`` writes a store's
+results for analysis (:mod:`segsets.campaign.export`: a tidy Parquet table, or an xarray
+Dataset with one dimension per axis in netCDF). ``export`` is a word, not a spec: a spec
+file named ``export`` is given as ``./export``.
 """
 
 from __future__ import annotations
@@ -34,12 +39,34 @@ def register(sub: Any) -> None:
         description="Run the cells of a campaign spec (the Cartesian product of its axes) on a "
         "Dask cluster, streaming results to STORE; re-running resumes.",
     )
-    c.add_argument("spec", help="campaign spec TOML (see segsets.campaign)")
+    c.add_argument(
+        "spec",
+        help="campaign spec TOML (see segsets.campaign); or the word 'export' "
+        "(then STORE --format F --out FILE)",
+    )
+    c.add_argument(
+        "store",
+        nargs="?",
+        default=None,
+        metavar="STORE",
+        help="with 'export': the store folder (of one campaign) or store file to export",
+    )
     c.add_argument(
         "--out",
         required=True,
-        metavar="STORE",
-        help="store directory (created); results go to STORE/campaign-<hash>.jsonl",
+        metavar="STORE|FILE",
+        help="store directory (created); results go to STORE/campaign-<hash>.jsonl. With "
+        "'export': the file to write",
+    )
+    c.add_argument(
+        "--format",
+        default=None,
+        choices=("parquet", "netcdf"),
+        help="with 'export': a tidy Parquet table (pyarrow) or an xarray Dataset in netCDF-3 "
+        "(one dimension per axis); needs segsets[analysis]",
+    )
+    c.add_argument(
+        "--force", action="store_true", help="with 'export': replace an existing --out file"
     )
     c.add_argument(
         "--scheduler",
@@ -110,6 +137,50 @@ def _default_limit() -> int:
     return MAX_CELLS
 
 
+_RUN_ONLY = {
+    "scheduler": None,
+    "workers": None,
+    "max_cells": None,
+    "retry_errors": False,
+    "no_progress": False,
+    "no_heatmap": False,
+}
+
+
+def _cmd_export(args: argparse.Namespace) -> int:
+    """``segsets campaign export STORE --format F --out FILE``."""
+    from segsets.campaign import CampaignError
+    from segsets.campaign.export import export_store, find_store_file
+    from segsets.campaign.store import read_store_file
+
+    if args.store is None:
+        raise CampaignError("export: expected STORE (a store folder or file) after 'export'")
+    if args.format is None:
+        raise CampaignError("--format: expected parquet or netcdf with 'export'")
+    for k, default in _RUN_ONLY.items():
+        if getattr(args, k) != default:
+            raise CampaignError(f"--{k.replace('_', '-')}: not an option of 'export'")
+    out = export_store(args.store, format=args.format, out=args.out, force=args.force)
+    path = find_store_file(args.store)
+    contents = read_store_file(path)
+    n_cells = (contents.header or {}).get("n_cells")
+    facts = {
+        "store": str(path),
+        "format": args.format,
+        "out": str(out),
+        "finished": len(contents.final),
+        "n_cells": n_cells,
+        "torn_last_line": contents.torn,
+    }
+    if args.json:
+        print(json.dumps(facts, indent=2))
+        return 0
+    print(f"{path}: {len(contents.final)} of {n_cells} cells exported as {args.format} to {out}")
+    if contents.torn:
+        print("  a torn last line (a crash mid-write) was skipped; resuming the run repairs it")
+    return 0
+
+
 def _cmd_campaign(args: argparse.Namespace) -> int:
     from dataclasses import asdict
 
@@ -123,6 +194,14 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
     )
     from segsets.errors import RunFailedError
 
+    if args.spec == "export":
+        return _cmd_export(args)
+    for k in ("store", "format"):
+        if getattr(args, k) is not None:
+            what = f"--{k}" if k == "format" else f"unexpected argument {args.store!r}"
+            raise CampaignError(f"{what}: only with 'segsets campaign export'")
+    if args.force:
+        raise CampaignError("--force: only with 'segsets campaign export'")
     if args.scheduler is not None and args.workers is not None:
         raise CampaignError("--workers: only for the local cluster; drop it with --scheduler")
     if args.scheduler is not None and not args.scheduler.strip():

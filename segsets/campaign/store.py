@@ -9,7 +9,7 @@ import contextlib
 import json
 import os
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -19,7 +19,7 @@ from segsets.campaign.cells import _jsonable
 from segsets.campaign.spec import STORE_FORMAT, CampaignSpec
 from segsets.errors import SegsetsError
 
-__all__ = ["StoreError", "check_store_dir", "store_file"]
+__all__ = ["StoreError", "check_store_dir", "read_store_file", "store_file"]
 
 
 class StoreError(SegsetsError, RuntimeError):
@@ -48,6 +48,66 @@ class _StoreContents:
 
 
 def _read_store(path: Path, spec: CampaignSpec) -> _StoreContents:
+    """The store of ``spec`` at ``path``: its header must be this spec's, every record one
+    of its cells with that cell's parameters."""
+    cells = spec.cells()
+
+    def header_ok(rec: Mapping[str, Any]) -> int:
+        if rec.get("type") != "header" or rec.get("spec_hash") != spec.spec_hash:
+            raise StoreError(
+                f"{path}: not the store of this spec (header spec_hash "
+                f"{str(rec.get('spec_hash'))[:16]}, spec {spec.spec_hash[:16]})"
+            )
+        return len(cells)
+
+    def record_ok(line: int, rec: Mapping[str, Any]) -> None:
+        c = rec["cell"]
+        if rec.get("params") != _jsonable(cells[c].params):
+            raise StoreError(
+                f"{path}: line {line}: cell {c} has parameters "
+                f"{rec.get('params')}, the spec gives {_jsonable(cells[c].params)}"
+            )
+
+    return _scan(path, header_ok, record_ok)
+
+
+def read_store_file(path: str | Path) -> _StoreContents:
+    """Read a store file without its spec (for export): the header and the final records.
+
+    The header must be a campaign store's (``format`` :data:`STORE_FORMAT`); each record
+    must be a cell record with an index below the header's ``n_cells``. A torn last line
+    is skipped (and reported in ``torn``); nothing is written.
+
+    Raises
+    ------
+    StoreError
+        The file is missing, unreadable, not a campaign store, or corrupt.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise StoreError(f"{p}: no campaign store file there")
+
+    def header_ok(rec: Mapping[str, Any]) -> int:
+        n = rec.get("n_cells")
+        if rec.get("type") != "header" or rec.get("format") != STORE_FORMAT:
+            raise StoreError(f"{p}: not a campaign store (no {STORE_FORMAT} header)")
+        if isinstance(n, bool) or not isinstance(n, int) or n < 0:
+            raise StoreError(f"{p}: the header has no cell count (n_cells = {n!r})")
+        return n
+
+    contents = _scan(p, header_ok, lambda line, rec: None)
+    if contents.header is None:
+        raise StoreError(f"{p}: empty store (no header)")
+    return contents
+
+
+def _scan(
+    path: Path,
+    header_ok: Callable[[Mapping[str, Any]], int],
+    record_ok: Callable[[int, Mapping[str, Any]], None],
+) -> _StoreContents:
+    """Read a store file line by line; ``header_ok`` checks the header and returns the
+    number of cells, ``record_ok(line, rec)`` checks a well-formed cell record further."""
     if not path.exists():
         return _StoreContents(None, {}, 0, 0, 0, False)
     try:
@@ -58,8 +118,7 @@ def _read_store(path: Path, spec: CampaignSpec) -> _StoreContents:
     tail = lines.pop()  # b"" when the file ends with a newline
     header = None
     final: dict[int, dict[str, Any]] = {}
-    cells = spec.cells()
-    n = dups = 0
+    n_cells = n = dups = 0
     pos = 0
     torn = bool(tail)
     for i, raw in enumerate(lines):
@@ -77,26 +136,18 @@ def _read_store(path: Path, spec: CampaignSpec) -> _StoreContents:
             ) from None
         pos += len(raw) + 1
         if i == 0:
-            if rec.get("type") != "header" or rec.get("spec_hash") != spec.spec_hash:
-                raise StoreError(
-                    f"{path}: not the store of this spec (header spec_hash "
-                    f"{str(rec.get('spec_hash'))[:16]}, spec {spec.spec_hash[:16]})"
-                )
+            n_cells = header_ok(rec)
             header = rec
             continue
         c = rec.get("cell")
         if (
             rec.get("type") != "cell"
             or not isinstance(c, int)
-            or not 0 <= c < len(cells)
+            or not 0 <= c < n_cells
             or rec.get("status") not in _STATUSES
         ):
             raise StoreError(f"{path}: line {i + 1} is not a cell record of this campaign")
-        if rec.get("params") != _jsonable(cells[c].params):
-            raise StoreError(
-                f"{path}: line {i + 1}: cell {c} has parameters "
-                f"{rec.get('params')}, the spec gives {_jsonable(cells[c].params)}"
-            )
+        record_ok(i + 1, rec)
         n += 1
         old = final.get(c)
         if old is not None and old["status"] == "ok":
