@@ -22,9 +22,10 @@ import argparse
 import json
 import shlex
 import sys
+import warnings
 from typing import Any
 
-from segsets._argtypes import nonneg_int, positive_int
+from segsets._argtypes import nonneg_int, number, positive_int
 
 __all__ = ["register"]
 
@@ -66,7 +67,19 @@ def register(sub: Any) -> None:
         "(one dimension per axis); needs segsets[analysis]",
     )
     c.add_argument(
-        "--force", action="store_true", help="with 'export': replace an existing --out file"
+        "--force",
+        action="store_true",
+        help="resume a store started with other versions of numpy, scipy, cvxpy, clarabel "
+        "or dask (refused by default: results could differ); with 'export': replace an "
+        "existing --out file",
+    )
+    c.add_argument(
+        "--worker-timeout",
+        type=number("--worker-timeout", positive=True),
+        default=None,
+        metavar="S",
+        help="with --scheduler: seconds to wait for a first worker when the cluster has none "
+        "(default 60)",
     )
     c.add_argument(
         "--scheduler",
@@ -121,14 +134,28 @@ def _resume_command(args: argparse.Namespace) -> str:
         words += ["--workers", str(args.workers)]
     if args.max_cells is not None:
         words += ["--max-cells", str(args.max_cells)]
+    if args.worker_timeout is not None:
+        words += ["--worker-timeout", f"{args.worker_timeout:g}"]
     if args.cell_limit != _default_limit():
         words += ["--cell-limit", str(args.cell_limit)]
     words += [
         f"--{k.replace('_', '-')}"
-        for k in ("retry_errors", "no_progress", "no_heatmap", "json")
+        for k in ("retry_errors", "no_progress", "no_heatmap", "json", "force")
         if getattr(args, k)
     ]
     return " ".join(shlex.quote(w) for w in words)
+
+
+def _one_line_warning(
+    message: Warning | str,
+    category: type[Warning],
+    filename: str,
+    lineno: int,
+    file: Any = None,
+    line: str | None = None,
+) -> None:
+    """Print a warning as one line, ``segsets: warning: ...`` (no source line)."""
+    print(f"segsets: warning: {message}", file=sys.stderr if file is None else file)
 
 
 def _default_limit() -> int:
@@ -139,6 +166,7 @@ def _default_limit() -> int:
 
 _RUN_ONLY = {
     "scheduler": None,
+    "worker_timeout": None,
     "workers": None,
     "max_cells": None,
     "retry_errors": False,
@@ -187,6 +215,7 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
     from segsets.campaign import (
         CampaignError,
         ClusterError,
+        StoreVersionWarning,
         check_store_dir,
         load_spec,
         run_campaign,
@@ -200,8 +229,10 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
         if getattr(args, k) is not None:
             what = f"--{k}" if k == "format" else f"unexpected argument {args.store!r}"
             raise CampaignError(f"{what}: only with 'segsets campaign export'")
-    if args.force:
-        raise CampaignError("--force: only with 'segsets campaign export'")
+    if args.worker_timeout is not None and args.scheduler is None:
+        raise CampaignError(
+            "--worker-timeout: only with --scheduler (a local cluster has its workers)"
+        )
     if args.scheduler is not None and args.workers is not None:
         raise CampaignError("--workers: only for the local cluster; drop it with --scheduler")
     if args.scheduler is not None and not args.scheduler.strip():
@@ -211,16 +242,21 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
     check_store_dir(args.out, name="--out")  # before the spec, the cluster, any write
     spec = load_spec(args.spec, cell_limit=args.cell_limit)  # before any cluster
     try:
-        res = run_campaign(
-            spec,
-            args.out,
-            client=args.scheduler,
-            workers=args.workers,
-            progress=not args.no_progress,
-            max_cells=args.max_cells,
-            retry_errors=args.retry_errors,
-            heatmap=not args.no_heatmap,
-        )
+        with warnings.catch_warnings():
+            warnings.simplefilter("always", StoreVersionWarning)
+            warnings.showwarning = _one_line_warning
+            res = run_campaign(
+                spec,
+                args.out,
+                client=args.scheduler,
+                workers=args.workers,
+                progress=not args.no_progress,
+                max_cells=args.max_cells,
+                retry_errors=args.retry_errors,
+                heatmap=not args.no_heatmap,
+                worker_timeout=args.worker_timeout,
+                force=args.force,
+            )
     except ClusterError as exc:
         name = "--scheduler" if args.scheduler is not None else "local cluster"
         raise CampaignError(f"{name}: {exc.detail}") from None
@@ -249,6 +285,8 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
                     "skipped": res.skipped,
                     "elapsed": res.elapsed,
                     "heatmaps": [str(p) for p in res.heatmaps],
+                    "torn_repaired_bytes": res.torn_repaired,
+                    "version_changes": list(res.version_changes),
                     "summary": asdict(res.summary),
                 },
                 indent=2,
@@ -262,6 +300,13 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
     for line in res.summary.lines():
         print(f"  {line}")
     print(f"  store: {res.store_path}")
+    if res.torn_repaired:
+        print(
+            f"  repaired: a torn last line ({res.torn_repaired} bytes, from a crash mid-write) "
+            f"was cut off; its cell was run again"
+        )
+    if res.version_changes:
+        print(f"  resumed under other versions: {'; '.join(res.version_changes)}")
     for p in res.heatmaps:
         print(f"  heat map: {p}")
     if spec.e0_grid is not None and spec.n_slices > len(res.heatmaps) and res.heatmaps:

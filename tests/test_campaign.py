@@ -725,7 +725,8 @@ def test_a_store_of_the_old_format_resumes(client, certify_spec, serial, tmp_pat
         "created": 0.0,
     }
     path.write_text("".join(json.dumps(r) + "\n" for r in (header, serial[0], serial[4])))
-    res = cp.run_campaign(certify_spec, tmp_path, client=client, progress=False, heatmap=False)
+    with pytest.warns(cp.StoreVersionWarning, match="segsets 0 -> "):  # no library versions
+        res = cp.run_campaign(certify_spec, tmp_path, client=client, progress=False, heatmap=False)
     assert res.skipped == 2 and res.new_records == 7 and res.complete
     assert _lines(path)[0] == header
 
@@ -786,3 +787,308 @@ def test_certify_cells_carry_both_bounds(serial):
         assert r["tau_certified"] == min(r["tau_theorem1"], r["tau_ladder"])
         assert r["tau_observed"] <= r["tau_ladder"] <= r["tau_theorem1"]
     assert seen >= 2
+
+
+# ------------------------------------------- versions, repairs, clusters, Ctrl-C (#15)
+
+
+def _fast_spec(tmp_path: Path, name: str = "fast") -> cp.CampaignSpec:
+    return cp.load_spec(_grid_spec(tmp_path, name, GRID, kind="test_fail_left"))
+
+
+def _seed_store(spec: cp.CampaignSpec, where: Path, cells: list[int], **header) -> Path:
+    """A store file of ``spec`` holding the serial records of ``cells`` (header overridden)."""
+    path = cp.store_file(where, spec)
+    w = store._Writer(path, spec)
+    for c in cells:
+        w.append(cp.run_cell(spec, c))
+    w.close()
+    if header:
+        lines = path.read_text(encoding="utf-8").splitlines(keepends=True)
+        lines[0] = json.dumps({**json.loads(lines[0]), **header}) + "\n"
+        path.write_text("".join(lines), encoding="utf-8")
+    return path
+
+
+class _NoCluster:
+    """A client that must not be used."""
+
+    def __getattr__(self, name):
+        raise AssertionError(f"the cluster was used ({name})")
+
+
+def test_header_records_versions_and_commit(tmp_path, monkeypatch):
+    """The header has numpy, scipy, cvxpy, clarabel, dask versions and the git commit (or
+    None, without an error, outside a git checkout or without git)."""
+    import subprocess
+    from importlib import metadata
+
+    spec = _fast_spec(tmp_path)
+    head = _lines(_seed_store(spec, tmp_path / "s", []))[0]
+    assert set(head["versions"]) == {"numpy", "scipy", "cvxpy", "clarabel", "dask"}
+    assert all(v == metadata.version(k) for k, v in head["versions"].items())
+    gc = head["git_commit"]
+    assert gc is None or (len(gc.removesuffix("+dirty")) == 40 and int(gc[:40], 16) >= 0)
+    raw = store.git_commit.__wrapped__  # uncached
+
+    def no_git(*a, **k):
+        raise FileNotFoundError("git")
+
+    monkeypatch.setattr(subprocess, "run", no_git)
+    assert raw() is None
+
+    def elsewhere(args, **k):  # segsets imported from inside another repository
+        return subprocess.CompletedProcess(args, 0, stdout="/somewhere/else\n", stderr="")
+
+    monkeypatch.setattr(subprocess, "run", elsewhere)
+    assert raw() is None
+
+
+def test_resume_under_other_versions_is_refused_without_force(client, tmp_path, capsys):
+    """A store started under numpy 0.0.1 (injected): refused before any cluster, exit 2
+    naming --force; with --force it resumes, warning in one line, and says so."""
+    spec = _fast_spec(tmp_path)
+    now = store.environment_versions()
+    path = _seed_store(spec, tmp_path / "s", [0, 1], versions={**now, "numpy": "0.0.1"})
+    before = path.read_bytes()
+    with pytest.raises(StoreError, match=r"other library versions \(numpy 0\.0\.1 -> "):
+        cp.run_campaign(spec, tmp_path / "s", client=_NoCluster(), progress=False)
+    argv = ["campaign", str(spec.source), "--out", str(tmp_path / "s"), "--no-progress"]
+    rc = main([*argv, "--scheduler", client.scheduler.address, "--no-heatmap"])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and "--force" in err and "numpy 0.0.1" in err, err
+    assert path.read_bytes() == before
+
+    with pytest.warns(cp.StoreVersionWarning, match="numpy 0.0.1 -> "):
+        res = cp.run_campaign(
+            spec, tmp_path / "s", client=client, progress=False, force=True, max_cells=2
+        )
+    assert res.new_records == 2 and any("numpy 0.0.1" in c for c in res.version_changes)
+    rc = main([*argv, "--scheduler", client.scheduler.address, "--no-heatmap", "--force"])
+    out, err = capsys.readouterr()
+    assert rc == 0 and "resumed under other versions: numpy 0.0.1 -> " in out, out
+    assert err.splitlines() == [err.splitlines()[0]] and err.startswith("segsets: warning: ")
+    assert _lines(path)[0]["versions"]["numpy"] == "0.0.1"  # the header says what started it
+
+
+def test_a_torn_last_line_repaired_is_reported(client, tmp_path, capsys):
+    """A crash mid-write (a torn line written by hand): the resume cuts it off and says so,
+    in the text output and in --json, with the bytes cut."""
+    spec = _fast_spec(tmp_path)
+    torn = b'{"type":"cell","cell":2,"status":"ok","par'
+    for mode in ("text", "json"):
+        path = _seed_store(spec, tmp_path / mode, [0, 1])
+        with open(path, "ab") as fh:
+            fh.write(torn)
+        argv = ["campaign", str(spec.source), "--out", str(tmp_path / mode), "--no-progress"]
+        argv += ["--scheduler", client.scheduler.address, "--no-heatmap"]
+        rc = main([*argv, "--json"] if mode == "json" else argv)
+        out = capsys.readouterr().out
+        assert rc == 0
+        if mode == "json":
+            assert json.loads(out)["torn_repaired_bytes"] == len(torn)
+        else:
+            assert f"repaired: a torn last line ({len(torn)} bytes" in out, out
+        assert sorted(r["cell"] for r in _lines(path)[1:]) == list(range(9))
+    rc = main([*argv, "--json"])  # nothing torn now: nothing reported
+    assert rc == 0 and json.loads(capsys.readouterr().out)["torn_repaired_bytes"] == 0
+
+
+def test_the_store_is_read_after_the_lock(client, tmp_path, monkeypatch):
+    """Another run finishes cell 0 between the first look and the lock (injected in the
+    connection): this run takes that record into account and does not run cell 0 again."""
+    spec = _fast_spec(tmp_path)
+    path = _seed_store(spec, tmp_path / "s", [1])
+    late = cp.run_cell(spec, 0)
+    real = runner._connect
+
+    @contextlib_contextmanager
+    def connect(cl, workers, timeout):
+        with open(path, "ab") as fh:  # the other run's append, before our lock
+            fh.write((json.dumps(late) + "\n").encode())
+        with real(cl, workers, timeout) as c:
+            yield c
+
+    monkeypatch.setattr(runner, "_connect", connect)
+    res = cp.run_campaign(spec, tmp_path / "s", client=client, progress=False, heatmap=False)
+    assert res.complete and res.duplicates == 0 and res.new_records == 7
+    assert sorted(r["cell"] for r in _lines(path)[1:]) == list(range(9))
+
+
+class _Workerless:
+    """A client of a scheduler with no worker; ``wait_for_workers`` times out (injected)."""
+
+    def __init__(self, joins: bool = False) -> None:
+        self.waited: list[tuple[int, float]] = []
+        self.joins = joins
+
+    def nthreads(self) -> dict:
+        return {"tcp://w:1": 1} if self.joins and self.waited else {}
+
+    def wait_for_workers(self, n: int, timeout: float) -> None:
+        self.waited.append((n, timeout))
+        if not self.joins:
+            raise TimeoutError(f"only 0/{n} workers arrived after {timeout}")
+
+
+def test_wait_for_workers_on_an_external_cluster(tmp_path, monkeypatch, capsys):
+    """A scheduler without workers: wait_for_workers(1, timeout), then one line naming
+    --scheduler and how to start a worker; nothing written. A worker that joins in time
+    lets the run go on."""
+    spec = _fast_spec(tmp_path)
+    fake = _Workerless()
+    with pytest.raises(cp.ClusterError, match=r"no worker joined the scheduler at the given"):
+        cp.run_campaign(spec, tmp_path / "s", client=fake, progress=False, worker_timeout=0.25)
+    assert fake.waited == [(1, 0.25)] and not (tmp_path / "s").exists()
+
+    @contextlib_contextmanager
+    def connect(cl, workers, timeout):
+        yield fake
+
+    monkeypatch.setattr(runner, "_connect", connect)
+    addr = "tcp://127.0.0.1:8786"
+    rc = main(["campaign", str(spec.source), "--out", str(tmp_path / "s"), "--scheduler", addr])
+    err = capsys.readouterr().err.splitlines()
+    assert rc == 2 and len(err) == 2, err  # the waiting message (progress on), the error
+    assert err[0].startswith(f"segsets: no worker on the cluster at {addr} yet; waiting up to 60")
+    assert err[1].startswith(
+        f"segsets: error: --scheduler: no worker joined the scheduler at {addr}"
+    )
+    assert err[1].endswith(f"start one with: dask worker {addr}")
+    assert not (tmp_path / "s").exists()
+    joins = _Workerless(joins=True)
+    runner._ensure_workers(joins, timeout=5.0, where=addr, progress=False)
+    assert joins.waited == [(1, 5.0)]
+
+
+class _FakeFuture:
+    def __init__(self, owner, rec):
+        self.owner, self.rec, self.status = owner, rec, "finished"
+
+    def result(self):
+        return self.rec
+
+    def release(self):
+        self.owner.in_flight -= 1
+
+
+class _FakeAsCompleted:
+    def __init__(self, futs):
+        from collections import deque
+
+        self.queue = deque(futs)
+
+    def __iter__(self):
+        while self.queue:
+            yield self.queue.popleft()
+
+    def add(self, f):
+        self.queue.append(f)
+
+
+class _Threads:
+    """A client whose cluster's thread count the test sets; it counts tasks in flight."""
+
+    def __init__(self):
+        self.threads, self.in_flight, self.peaks = 1, 0, []
+
+    def nthreads(self):
+        return {f"tcp://w:{i}": 1 for i in range(self.threads)}
+
+    def submit(self, fn, run, ctx, index, params, **kw):
+        self.in_flight += 1
+        self.peaks.append(self.in_flight)
+        return _FakeFuture(self, {"cell": index})
+
+    def cancel(self, futs):
+        pass
+
+
+def test_the_window_follows_the_cluster_thread_count(tmp_path):
+    """1 thread: 4 tasks in flight; 5 threads join: up to 20; they leave: back to 4. The
+    thread count is re-read on the window's clock, not per task (injected clock)."""
+    spec = cp.load_spec(
+        _grid_spec(
+            tmp_path,
+            "w",
+            "e0 = {grid = {x = [-6.0, 3.0, 10], y = [-6.0, 3.0, 10]}}",
+            kind="test_fail_left",
+        )
+    )
+    fake, now = _Threads(), [0.0]
+    win = runner._Window(fake, every=1.0, clock=lambda: now[0])
+    gen = runner._stream(fake, spec, iter(spec.cells()), window=win, as_completed=_FakeAsCompleted)
+    phases: dict[str, list[int]] = {"one": [], "five": [], "gone": []}
+    phase = "one"
+    for i, _rec in enumerate(gen):
+        if i == 10:
+            fake.threads, phase = 5, "five"
+            now[0] += 0.5  # not yet re-read
+        if i == 12:
+            now[0] += 1.0
+        if i == 50:
+            fake.threads, phase = 0, "gone"
+            now[0] += 1.0
+        phases[phase].append(fake.in_flight)
+    assert len(fake.peaks) == 100  # every cell submitted once
+    assert max(phases["one"]) <= 4 and max(fake.peaks[:10]) == 4
+    assert max(phases["five"][:2]) <= 4  # the clock had not moved enough
+    assert max(phases["five"]) == 20 and max(fake.peaks) == 20
+    assert phases["gone"][-1] <= 4 and phases["gone"] == sorted(phases["gone"], reverse=True)
+
+
+def test_ctrl_c_prints_one_line(client, tmp_path, monkeypatch, capfd):
+    """KeyboardInterrupt (injected after 2 records): exit 130, one line on stderr, no
+    traceback; the 2 records are kept."""
+    spec = _fast_spec(tmp_path)
+    real = store._Writer.append
+
+    def append(self, rec):
+        real(self, rec)
+        if self.appended == 2:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(store._Writer, "append", append)
+    argv = ["campaign", str(spec.source), "--out", str(tmp_path / "s"), "--no-progress"]
+    rc = main([*argv, "--scheduler", client.scheduler.address])
+    err = capfd.readouterr().err
+    assert rc == 130 and "Traceback" not in err
+    assert err.splitlines() == [
+        f"segsets: interrupted; finished cells are kept in {cp.store_file(tmp_path / 's', spec)}; "
+        "run the same command to resume"
+    ], err
+    assert len(_lines(cp.store_file(tmp_path / "s", spec))) == 3
+    import logging
+
+    assert logging.getLogger("distributed").level < logging.CRITICAL  # restored
+
+
+def test_local_workers_ignore_sigint(monkeypatch):
+    """The local cluster's workers start with SIGINT ignored (a Ctrl-C reaches the client
+    only), which a child process keeps; the client's handler is restored."""
+    import signal
+    import subprocess
+    import sys
+
+    seen = []
+
+    class FakeCluster:
+        def __init__(self, **kw):
+            seen.append(signal.getsignal(signal.SIGINT))
+
+    monkeypatch.setattr(distributed, "LocalCluster", FakeCluster)
+    before = signal.getsignal(signal.SIGINT)
+    runner._local_cluster(1)
+    assert seen == [signal.SIG_IGN] and signal.getsignal(signal.SIGINT) is before
+    with runner._sigint_ignored():
+        child = subprocess.run(
+            [
+                sys.executable,
+                "-c",
+                "import signal; print(signal.getsignal(signal.SIGINT) == signal.SIG_IGN)",
+            ],
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+    assert child.stdout.strip() == "True"

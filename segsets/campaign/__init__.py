@@ -149,7 +149,13 @@ from segsets.campaign.results import (
     summarize,
     write_heatmaps,
 )
-from segsets.campaign.runner import CONNECT_TIMEOUT, ClusterError, run_campaign
+from segsets.campaign.runner import (
+    CONNECT_TIMEOUT,
+    WORKER_TIMEOUT,
+    ClusterError,
+    StoreVersionWarning,
+    run_campaign,
+)
 from segsets.campaign.spec import MAX_CELLS, STORE_FORMAT, CampaignSpec, load_spec, parse_spec
 from segsets.campaign.store import StoreError, check_store_dir, store_file
 
@@ -158,6 +164,7 @@ __all__ = [
     "MAX_CELLS",
     "MAX_HEATMAPS",
     "STORE_FORMAT",
+    "WORKER_TIMEOUT",
     "Axis",
     "CampaignError",
     "CampaignResult",
@@ -168,6 +175,7 @@ __all__ = [
     "CellKind",
     "ClusterError",
     "StoreError",
+    "StoreVersionWarning",
     "axis_values",
     "cell_kinds",
     "certify_cell",

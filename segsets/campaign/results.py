@@ -122,6 +122,12 @@ class CampaignResult:
         Cells finished more than once in the file (0 unless two runs raced).
     torn_dropped : bool
         A torn last line was found (and cut off, when writing).
+    torn_repaired : int
+        Bytes of a torn last line this run cut off before appending (0: none). Its cell
+        had no record and is run again.
+    version_changes : tuple of str
+        How the versions of this run differ from those that started the store (a resume
+        under other library versions needs ``force``; see :func:`run_campaign`).
     heatmaps : tuple of Path
         The heat-map PNGs written (e0 grid sweeps).
     elapsed : float or None
@@ -137,6 +143,8 @@ class CampaignResult:
     skipped: int = 0
     duplicates: int = 0
     torn_dropped: bool = False
+    torn_repaired: int = 0
+    version_changes: tuple[str, ...] = ()
     heatmaps: tuple[Path, ...] = ()
     elapsed: float | None = None
 
@@ -174,7 +182,7 @@ def _result(spec: CampaignSpec, path: Path, contents: _StoreContents, **kw: Any)
         summ,
         complete,
         duplicates=contents.duplicates,
-        torn_dropped=contents.torn,
+        torn_dropped=contents.torn or bool(kw.get("torn_repaired")),
         **kw,
     )
 

@@ -7,9 +7,14 @@ from __future__ import annotations
 
 import contextlib
 import itertools
+import logging
 import math
 import os
+import signal
+import sys
+import threading
 import time
+import warnings
 from collections.abc import Callable, Generator, Iterator, Mapping
 from pathlib import Path
 from typing import Any
@@ -19,13 +24,41 @@ from segsets.campaign.axes import CampaignError
 from segsets.campaign.cells import _KINDS, Cell, _execute, _jsonable
 from segsets.campaign.results import CampaignResult, _as_spec, _result, write_heatmaps
 from segsets.campaign.spec import MAX_CELLS, CampaignSpec
-from segsets.campaign.store import StoreError, _read_store, _Writer, check_store_dir, store_file
+from segsets.campaign.store import (
+    StoreError,
+    _read_store,
+    _StoreContents,
+    _Writer,
+    check_store_dir,
+    store_file,
+    version_changes,
+)
 from segsets.errors import SegsetsError
 
-__all__ = ["CONNECT_TIMEOUT", "ClusterError", "run_campaign"]
+__all__ = [
+    "CONNECT_TIMEOUT",
+    "WINDOW_REFRESH",
+    "WORKER_TIMEOUT",
+    "ClusterError",
+    "StoreVersionWarning",
+    "run_campaign",
+]
 
 #: Seconds to wait for a scheduler given by address before giving up.
 CONNECT_TIMEOUT = 10.0
+
+#: Seconds to wait for a first worker on a cluster that has none (``wait_for_workers``).
+WORKER_TIMEOUT = 60.0
+
+#: Seconds between two readings of the cluster's thread count (the submission window).
+WINDOW_REFRESH = 2.0
+
+
+class StoreVersionWarning(UserWarning):
+    """A store is resumed by other code or library versions than those that started it."""
+
+
+StoreVersionWarning.__module__ = "segsets.campaign"
 
 
 class ClusterError(CampaignError):
@@ -49,15 +82,21 @@ class _ClusterLostError(Exception):
 
 @contextlib.contextmanager
 def _connect(client: Any, workers: int | None, timeout: float) -> Iterator[Any]:
-    """A ``distributed.Client``: the caller's, one to an address, or a new local cluster."""
+    """A ``distributed.Client``: the caller's, one to an address, or a new local cluster.
+
+    On Ctrl-C inside the block, distributed's loggers are silenced while the client and
+    the cluster are torn down (:class:`_Quiet`), then restored.
+    """
     try:
         from distributed import Client
     except ImportError as exc:  # pragma: no cover - a dependency
         raise CampaignError(
             "campaigns need dask.distributed: pip install 'dask[distributed]'"
         ) from exc
+    quiet = _Quiet()
     if client is not None and not isinstance(client, str):
-        yield client
+        with quiet:
+            yield from quiet.around(client)
         return
     if isinstance(client, str):
         _check_address(client)
@@ -69,26 +108,180 @@ def _connect(client: Any, workers: int | None, timeout: float) -> Iterator[Any]:
             raise ClusterError(
                 f"not a scheduler address: {client!r} ({exc}); expected tcp://HOST:PORT"
             ) from None
-        try:
-            yield cl
-        finally:
-            with contextlib.suppress(Exception):
-                cl.close()
+        with quiet:
+            try:
+                yield from quiet.around(cl)
+            finally:
+                with contextlib.suppress(Exception):
+                    cl.close()
         return
     try:
         cluster = _local_cluster(workers)
     except (OSError, TimeoutError, RuntimeError) as exc:
         raise ClusterError(f"cannot start a local cluster ({type(exc).__name__}: {exc})") from None
-    try:
-        cl = Client(cluster)
+    with quiet:
         try:
-            yield cl
+            cl = Client(cluster)
+            try:
+                yield from quiet.around(cl)
+            finally:
+                with contextlib.suppress(Exception):
+                    cl.close()
         finally:
             with contextlib.suppress(Exception):
-                cl.close()
+                cluster.close()
+
+
+class _Quiet:
+    """A context: if a KeyboardInterrupt passes through it, distributed's loggers are
+    silenced from then until the context exits (the teardown inside it included).
+
+    Closing a client and a cluster with tasks in flight makes distributed log warnings and
+    tracebacks (cancelled tasks, workers killed); after a Ctrl-C the user asked for none of
+    that: the CLI prints one line.
+    """
+
+    NAMES = ("distributed", "tornado", "asyncio")
+
+    def __init__(self) -> None:
+        self.old: dict[str, int] | None = None
+
+    def __enter__(self) -> _Quiet:
+        return self
+
+    def around(self, value: Any) -> Generator[Any, None, None]:
+        """Yield ``value``; a KeyboardInterrupt thrown in silences the loggers, then passes."""
+        try:
+            yield value
+        except KeyboardInterrupt:
+            self.silence()
+            raise
+
+    def silence(self) -> None:
+        if self.old is None:
+            self.old = {n: logging.getLogger(n).level for n in self.NAMES}
+            for n in self.NAMES:
+                logging.getLogger(n).setLevel(logging.CRITICAL + 1)
+
+    def __exit__(self, tp: Any, exc: Any, tb: Any) -> None:
+        if self.old is not None:
+            for n, level in self.old.items():
+                logging.getLogger(n).setLevel(level)
+            self.old = None
+
+
+@contextlib.contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    """Ignore SIGINT while worker processes are started, so that they inherit SIG_IGN.
+
+    A Ctrl-C at a terminal goes to the whole foreground process group: without this, every
+    worker process would print its own KeyboardInterrupt traceback. The client alone gets
+    it, cancels the tasks in flight and closes the cluster (which ends the workers). Off
+    the main thread (where signals cannot be set) this does nothing.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
     finally:
-        with contextlib.suppress(Exception):
-            cluster.close()
+        signal.signal(signal.SIGINT, old)
+
+
+def _ensure_workers(client: Any, *, timeout: float, where: str, progress: bool) -> None:
+    """Wait (``wait_for_workers``) until the cluster has a worker, at most ``timeout`` s.
+
+    A scheduler given by address, or a client given as is, may have no worker yet (a
+    cluster being scaled up) or none at all (a scheduler started alone): tasks submitted
+    there would wait forever. Raises :class:`ClusterError` when none joins in time.
+    """
+    try:
+        threads = sum(client.nthreads().values())
+    except Exception:  # the run itself will report a broken cluster
+        return
+    if threads:
+        return
+    if progress:
+        print(
+            f"segsets: no worker on the cluster at {where} yet; waiting up to {timeout:g} s",
+            file=sys.stderr,
+        )
+    try:
+        client.wait_for_workers(1, timeout=timeout)
+    except (TimeoutError, OSError) as exc:
+        raise ClusterError(
+            f"no worker joined the scheduler at {where} within {timeout:g} s "
+            f"({type(exc).__name__}); start one with: dask worker {where}"
+        ) from None
+
+
+class _Window:
+    """How many tasks to keep in flight: 4 per thread of the cluster, at least 4.
+
+    The thread count is read from the scheduler (``client.nthreads()``) at most every
+    ``every`` seconds of ``clock``, so the window grows as workers join and shrinks as
+    they leave, without a round trip per task.
+    """
+
+    __slots__ = ("_client", "_clock", "_every", "_last", "_size")
+
+    _clock: Callable[[], float]
+    _client: Any
+    _every: float
+    _last: float
+    _size: int
+
+    def __init__(
+        self,
+        client: Any,
+        *,
+        every: float = WINDOW_REFRESH,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self._client, self._every, self._clock = client, every, clock
+        self._last, self._size = -math.inf, 4
+
+    def size(self) -> int:
+        """The window now (re-reading the thread count if ``every`` seconds have passed)."""
+        now = self._clock()
+        if now - self._last >= self._every:
+            self._last = now
+            try:
+                threads = sum(self._client.nthreads().values())
+            except Exception:  # keep the last size; the stream reports a lost cluster
+                return self._size
+            self._size = max(4, 4 * int(threads))
+        return self._size
+
+
+def _check_versions(
+    path: Path, header: Mapping[str, Any] | None, *, force: bool, warn: bool
+) -> list[str]:
+    """Refuse (without ``force``) to resume a store under other library versions.
+
+    Other versions of numpy, scipy, cvxpy, clarabel or dask can change a cell's answer (a
+    solver's tolerance, an LP's vertex), so a store that mixed them would hold results no
+    single run would give: refused with :class:`StoreError` unless ``force``, and then a
+    :class:`StoreVersionWarning`. Another segsets version or git commit only warns (the
+    code changes with every commit while it is developed). Returns the differences;
+    warns only with ``warn`` (the check under the lock; the early one only refuses).
+    """
+    libs, code = version_changes(header)
+    if libs and not force:
+        raise StoreError(
+            f"{path}: the store was started with other library versions "
+            f"({'; '.join(libs)}); resume with --force (force=True) to mix them, or "
+            f"write to a new store"
+        )
+    if warn and (libs or code):
+        warnings.warn(
+            StoreVersionWarning(
+                f"{path}: resuming a store started with other versions: {'; '.join(libs + code)}"
+            ),
+            stacklevel=3,
+        )
+    return libs + code
 
 
 def _check_address(address: str) -> None:
@@ -117,14 +310,15 @@ def _local_cluster(workers: int | None) -> Any:
     from distributed import LocalCluster
 
     n = workers if workers is not None else (os.cpu_count() or 1)
-    return LocalCluster(
-        n_workers=n,
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        dashboard_address=None,
-        silence_logs=logging.ERROR,
-    )
+    with _sigint_ignored():  # the worker processes inherit SIG_IGN: Ctrl-C reaches the client
+        return LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+        )
 
 
 def _lost_record(cell: Cell, exc: BaseException) -> dict[str, Any]:
@@ -177,6 +371,8 @@ def run_campaign(
     heatmap: bool = True,
     cell_limit: int | None = MAX_CELLS,
     connect_timeout: float | None = None,
+    worker_timeout: float | None = None,
+    force: bool = False,
 ) -> CampaignResult:
     """Run (or resume) a campaign on Dask, streaming each finished cell to ``store``.
 
@@ -212,6 +408,14 @@ def run_campaign(
         :data:`MAX_CELLS`; ``None``: no limit). A :class:`CampaignSpec` was checked when made.
     connect_timeout : float, keyword-only
         Seconds to wait for a scheduler given by address (default :data:`CONNECT_TIMEOUT`).
+    worker_timeout : float, keyword-only
+        On a cluster given by address or client that has no worker yet: seconds to wait
+        for one (``wait_for_workers``; default :data:`WORKER_TIMEOUT`), then
+        :class:`ClusterError`.
+    force : bool, keyword-only
+        Resume a store started with other versions of numpy, scipy, cvxpy, clarabel or
+        dask (refused by default: their results could differ); a
+        :class:`StoreVersionWarning` says which.
 
     Returns
     -------
@@ -222,9 +426,11 @@ def run_campaign(
     ------
     CampaignError
         A bad spec or argument, an unusable store directory (before any task starts), or
-        an unreachable scheduler (:class:`ClusterError`). Nothing is written.
+        an unreachable scheduler or one without workers (:class:`ClusterError`). Nothing
+        is written.
     StoreError
-        The store is corrupt, or another run is writing it.
+        The store is corrupt, another run is writing it, or (without ``force``) it was
+        started with other library versions.
     segsets.errors.RunFailedError
         The run started and then failed (the scheduler was lost, the store could not be
         written). Every record written so far is kept; running again resumes.
@@ -240,6 +446,12 @@ def run_campaign(
     The store directory and file are created only once the cluster is connected; a run
     that appends no record (it could not connect, it was interrupted at once) removes the
     file and the directories it created.
+
+    The store is read before connecting only to learn whether there is work (and to refuse
+    a foreign or corrupt store, or other versions, early); which cells run is decided from
+    the store as read *after* its lock is taken, so cells another run finished in between
+    are not run again. A torn last line cut off on the way is reported
+    (:attr:`CampaignResult.torn_repaired`), never silent.
     """
     from segsets._progress import progress as _progress
 
@@ -255,39 +467,38 @@ def run_campaign(
     if max_cells is not None:
         as_int("max_cells", max_cells, low=0, error=CampaignError)
     timeout = CONNECT_TIMEOUT if connect_timeout is None else connect_timeout
-    if (
-        isinstance(timeout, bool)
-        or not isinstance(timeout, (int, float))
-        or not math.isfinite(timeout)
-        or timeout <= 0
+    wait = WORKER_TIMEOUT if worker_timeout is None else worker_timeout
+    for name, given, v in (
+        ("connect_timeout", connect_timeout, timeout),
+        ("worker_timeout", worker_timeout, wait),
     ):
-        raise CampaignError(f"connect_timeout: expected seconds > 0, got {connect_timeout!r}")
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+            raise CampaignError(f"{name}: expected seconds > 0, got {given!r}")
     check_store_dir(store)
     path = store_file(store, spec)
-    contents = _read_store(path, spec)
+    # a first look, before any cluster: is there work; is the store foreign, corrupt, or
+    # of other versions? Which cells run is decided under the lock (below).
+    ahead = _read_store(path, spec)
+    _check_versions(path, ahead.header, force=force, warn=False)
     _check_not_locked(path)
-    finished = {
-        c
-        for c, r in contents.final.items()
-        if r["status"] == "ok" or (r["status"] == "error" and not retry_errors)
-    }
-    n_left = spec.n_cells - len(finished)
-    n_todo = n_left if max_cells is None else min(n_left, max_cells)
-    todo = itertools.islice((c for c in spec.cells() if c.index not in finished), n_todo)
-    counts = {
-        "ok": sum(r["status"] == "ok" for r in contents.final.values()),
-        "error": sum(r["status"] == "error" and c in finished for c, r in contents.final.items()),
-    }
+    plan = _plan(spec, ahead, retry_errors=retry_errors, max_cells=max_cells)
     writer: _Writer | None = None
     rep = None
     failed = True
+    changes: list[str] = []
     try:
-        if n_todo:
+        if plan.n_todo:
             with _connect(client, workers, float(timeout)) as cl:
-                writer = _Writer(path, spec)
+                if client is not None:  # a cluster of someone else's: it may have no worker
+                    where = client if isinstance(client, str) else "the given client"
+                    _ensure_workers(cl, timeout=float(wait), where=where, progress=progress)
+                writer = _Writer(path, spec)  # takes the lock, then reads the store
+                changes = _check_versions(path, writer.contents.header, force=force, warn=True)
+                plan = _plan(spec, writer.contents, retry_errors=retry_errors, max_cells=max_cells)
+                counts = dict(plan.counts)
                 rep = _progress(total=spec.n_cells, desc=spec.name, unit="cell", enabled=progress)
-                rep.set(len(finished), failed=counts["error"], left=n_left)
-                with contextlib.closing(_stream(cl, spec, todo)) as records:
+                rep.set(len(plan.finished), failed=counts["error"], left=plan.n_left)
+                with contextlib.closing(_stream(cl, spec, plan.todo)) as records:
                     while True:
                         try:
                             rec = next(records)
@@ -327,14 +538,57 @@ def run_campaign(
         path,
         _read_store(path, spec),
         new_records=writer.appended if writer else 0,
-        skipped=len(finished),
+        skipped=len(plan.finished),
         elapsed=time.perf_counter() - t0,
+        torn_repaired=writer.torn_bytes if writer else 0,
+        version_changes=tuple(changes),
     )
     if heatmap and spec.e0_grid is not None and spec.heatmap is not None and res.records:
         from dataclasses import replace
 
         res = replace(res, heatmaps=write_heatmaps(res))
     return res
+
+
+class _Plan:
+    """What a run will do, from a reading of the store."""
+
+    __slots__ = ("counts", "finished", "n_left", "n_todo", "todo")
+
+    counts: dict[str, int]
+    finished: set[int]
+    n_left: int
+    n_todo: int
+    todo: Iterator[Cell]
+
+    def __init__(
+        self,
+        finished: set[int],
+        n_left: int,
+        n_todo: int,
+        todo: Iterator[Cell],
+        counts: dict[str, int],
+    ) -> None:
+        self.finished, self.n_left, self.n_todo = finished, n_left, n_todo
+        self.todo, self.counts = todo, counts
+
+
+def _plan(
+    spec: CampaignSpec, contents: _StoreContents, *, retry_errors: bool, max_cells: int | None
+) -> _Plan:
+    finished = {
+        c
+        for c, r in contents.final.items()
+        if r["status"] == "ok" or (r["status"] == "error" and not retry_errors)
+    }
+    n_left = spec.n_cells - len(finished)
+    n_todo = n_left if max_cells is None else min(n_left, max_cells)
+    todo = itertools.islice((c for c in spec.cells() if c.index not in finished), n_todo)
+    counts = {
+        "ok": sum(r["status"] == "ok" for r in contents.final.values()),
+        "error": sum(r["status"] == "error" and c in finished for c, r in contents.final.items()),
+    }
+    return _Plan(finished, n_left, n_todo, todo, counts)
 
 
 def _run_failed(
@@ -357,19 +611,40 @@ def _run_failed(
 
 
 def _stream(
-    client: Any, spec: CampaignSpec, todo: Iterator[Cell]
+    client: Any,
+    spec: CampaignSpec,
+    todo: Iterator[Cell],
+    *,
+    window: _Window | None = None,
+    as_completed: Callable[[list[Any]], Any] | None = None,
 ) -> Generator[dict[str, Any], None, None]:
     """Submit ``todo`` with a bounded window and yield each record as its task finishes.
 
     A task that ends in error (its worker died beyond ``allowed-failures``) gives a
     ``lost`` record; a task *cancelled* (the client lost its scheduler) stops the stream
     with :class:`_ClusterLostError`: its cell is not lost, the cluster is.
+
+    Parameters
+    ----------
+    client : distributed.Client
+        Where the tasks go.
+    spec : CampaignSpec
+        The campaign.
+    todo : iterator of Cell
+        The cells to run, in order.
+    window : _Window, keyword-only
+        Tasks kept in flight (default: 4 per thread of the cluster, followed as workers
+        come and go); after each finished task the flight is topped up to its size.
+    as_completed : callable, keyword-only
+        ``distributed.as_completed`` by default (tests inject their own).
     """
-    from distributed import as_completed
+    if as_completed is None:
+        from distributed import as_completed as ac_default
+
+        as_completed = ac_default
 
     run, ctx = _KINDS[spec.kind].run, spec.context
-    threads = sum(client.nthreads().values()) or 2
-    window = max(4, 4 * threads)
+    win = _Window(client) if window is None else window
     pending = iter(todo)
     cell_of: dict[Any, Cell] = {}
     # keys unique to this run: a key cancelled by an interrupted run may still be known to
@@ -393,7 +668,7 @@ def _stream(
         cell_of[f] = c
         return f
 
-    first = [f for f in (submit() for _ in range(window)) if f is not None]
+    first = [f for f in (submit() for _ in range(win.size())) if f is not None]
     ac = as_completed(first)
     try:
         for fut in ac:
@@ -416,8 +691,10 @@ def _stream(
                     why = e
                 rec = _lost_record(c, why)
             fut.release()
-            nxt = submit()
-            if nxt is not None:
+            while len(cell_of) < win.size():  # top up to the window (it follows the cluster)
+                nxt = submit()
+                if nxt is None:
+                    break
                 ac.add(nxt)
             yield rec
     finally:

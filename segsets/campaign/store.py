@@ -6,6 +6,7 @@ See "Store" in :mod:`segsets.campaign` for the format and why it is JSON lines.
 from __future__ import annotations
 
 import contextlib
+import functools
 import json
 import os
 import time
@@ -19,7 +20,20 @@ from segsets.campaign.cells import _jsonable
 from segsets.campaign.spec import STORE_FORMAT, CampaignSpec
 from segsets.errors import SegsetsError
 
-__all__ = ["StoreError", "check_store_dir", "read_store_file", "store_file"]
+__all__ = [
+    "VERSIONED",
+    "StoreError",
+    "check_store_dir",
+    "environment_versions",
+    "git_commit",
+    "read_store_file",
+    "store_file",
+    "version_changes",
+]
+
+#: The libraries whose versions a store's header records; a resume under other versions of
+#: any of them is refused unless forced (:func:`version_changes`).
+VERSIONED = ("numpy", "scipy", "cvxpy", "clarabel", "dask")
 
 
 class StoreError(SegsetsError, RuntimeError):
@@ -27,6 +41,82 @@ class StoreError(SegsetsError, RuntimeError):
 
 
 StoreError.__module__ = "segsets.campaign"
+
+
+def environment_versions() -> dict[str, str | None]:
+    """The installed versions of :data:`VERSIONED` (None for one not installed), read from
+    the package metadata without importing the packages."""
+    from importlib import metadata
+
+    out: dict[str, str | None] = {}
+    for name in VERSIONED:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = None
+    return out
+
+
+@functools.lru_cache(maxsize=1)
+def git_commit() -> str | None:
+    """The commit of the git checkout segsets is imported from, or None.
+
+    None when segsets is not imported from the top of a git work tree (an installed copy,
+    a tarball), when git is missing, or when it fails; never an error. A checkout with
+    uncommitted changes gets the suffix ``+dirty``.
+    """
+    import subprocess
+
+    root = Path(__file__).resolve().parents[2]  # segsets/campaign/store.py -> the checkout
+
+    def git(*args: str) -> str | None:
+        try:
+            done = subprocess.run(
+                ["git", "-C", str(root), *args],
+                capture_output=True,
+                text=True,
+                timeout=5,
+                check=False,
+            )
+        except (OSError, subprocess.SubprocessError):
+            return None
+        return done.stdout.strip() if done.returncode == 0 else None
+
+    top = git("rev-parse", "--show-toplevel")
+    if top is None or Path(top).resolve() != root:
+        return None
+    head = git("rev-parse", "HEAD")
+    if head is None:
+        return None
+    dirty = git("status", "--porcelain", "--untracked-files=no", "--", "segsets")
+    return f"{head}+dirty" if dirty else head
+
+
+def version_changes(header: Mapping[str, Any] | None) -> tuple[list[str], list[str]]:
+    """How this process differs from the one that started a store.
+
+    Returns ``(libraries, code)``: one phrase per library of :data:`VERSIONED` whose
+    version differs (``"numpy 2.1.0 -> 2.2.1"``), and one per change of segsets itself
+    (its version, its git commit, when both sides record one). A header that records no
+    versions (stores written before they were recorded) gives no differences.
+    """
+    if not header:
+        return [], []
+    libs: list[str] = []
+    then = header.get("versions")
+    if isinstance(then, Mapping):
+        now = environment_versions()
+        libs = [f"{k} {then.get(k)} -> {now[k]}" for k in VERSIONED if then.get(k) != now[k]]
+    code: list[str] = []
+    import segsets
+
+    old_v = header.get("segsets_version")
+    if old_v is not None and old_v != segsets.__version__:
+        code.append(f"segsets {old_v} -> {segsets.__version__}")
+    old_c, new_c = header.get("git_commit"), git_commit()
+    if old_c and new_c and old_c != new_c:
+        code.append(f"git commit {old_c[:12]} -> {new_c[:12]}")
+    return libs, code
 
 
 def store_file(store: str | Path, spec: CampaignSpec) -> Path:
@@ -45,6 +135,12 @@ class _StoreContents:
     duplicates: int
     good_bytes: int  # file length up to the end of the last good line
     torn: bool
+    size: int = 0  # the file's length as read
+
+    @property
+    def torn_bytes(self) -> int:
+        """Bytes after the last good line (a torn last line), 0 if none."""
+        return self.size - self.good_bytes if self.torn else 0
 
 
 def _read_store(path: Path, spec: CampaignSpec) -> _StoreContents:
@@ -154,7 +250,7 @@ def _scan(
             dups += 1  # an ok cell is never re-run: two runs raced
         if old is None or rec["status"] != "lost" or old["status"] == "lost":
             final[c] = rec  # a later record wins, except a lost one over a finished one
-    return _StoreContents(header, final, n, dups, pos, torn)
+    return _StoreContents(header, final, n, dups, pos, torn, len(data))
 
 
 class _Writer:
@@ -186,10 +282,13 @@ class _Writer:
             self._fh.close()
             raise StoreError(f"{path}: another campaign run is writing this store") from None
         try:
-            contents = _read_store(path, spec)
+            contents = _read_store(path, spec)  # under the lock: what counts for this run
         except BaseException:
             self.close()
             raise
+        self.contents = contents
+        #: bytes of a torn last line cut off here (reported by the run, never silent)
+        self.torn_bytes = contents.torn_bytes if contents.header is not None else 0
         if contents.header is None:
             self._fh.truncate(0)
         elif contents.torn:
@@ -208,6 +307,8 @@ class _Writer:
                     "source": spec.source,
                     "formation_source": str(spec.formation_path),
                     "segsets_version": segsets.__version__,
+                    "versions": environment_versions(),
+                    "git_commit": git_commit(),
                     "n_cells": spec.n_cells,
                     "created": time.time(),
                 }
