@@ -31,7 +31,17 @@ def _finite(name: str, arr: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 def as_vector(name: str, x: ArrayLike, n: int | None = None) -> NDArray[np.float64]:
-    """Return ``x`` as a finite float vector of length ``n`` (any length if ``None``)."""
+    """Return ``x`` as a finite float vector of length ``n`` (any length if ``None``).
+
+    Parameters
+    ----------
+    name : str
+        The argument's name (messages start with it).
+    x : array_like
+        The value; a scalar is a vector of length 1.
+    n : int, optional
+        The length required.
+    """
     try:
         arr = np.asarray(x, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -48,7 +58,17 @@ def as_vector(name: str, x: ArrayLike, n: int | None = None) -> NDArray[np.float
 def as_matrix(
     name: str, M: ArrayLike, shape: tuple[int | None, int | None] = (None, None)
 ) -> NDArray[np.float64]:
-    """Return ``M`` as a finite 2-D float array whose shape matches ``shape`` (``None`` = any)."""
+    """Return ``M`` as a finite 2-D float array whose shape matches ``shape`` (``None`` = any).
+
+    Parameters
+    ----------
+    name : str
+        The argument's name (messages start with it).
+    M : array_like
+        The value; a 1-D array is one row when ``shape[0] == 1``.
+    shape : (int or None, int or None), optional
+        The shape required (``None``: any size on that axis).
+    """
     try:
         arr = np.asarray(M, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -73,7 +93,19 @@ def as_scalar(
     low_open: bool = False,
     high_open: bool = False,
 ) -> float:
-    """Return ``x`` as a finite float inside the given interval."""
+    """Return ``x`` as a finite float inside the given interval.
+
+    Parameters
+    ----------
+    name : str
+        The argument's name (messages start with it).
+    x : object
+        The value.
+    low, high : float, optional
+        The interval's ends (``None``: unbounded).
+    low_open, high_open : bool, optional
+        Exclude that end.
+    """
     try:
         v = float(x)
     except (TypeError, ValueError) as exc:
@@ -149,6 +181,17 @@ def as_choice(
     name: str, x: Any, choices: Collection[Any], *, error: type[Exception] = ParameterError
 ) -> Any:
     """Return ``x`` if it is one of ``choices``, else raise ``error`` listing them.
+
+    Parameters
+    ----------
+    name : str
+        The argument's name (messages start with it).
+    x : object
+        The value.
+    choices : collection
+        The values allowed, listed in this order in the message.
+    error : type, optional
+        The exception raised (default :class:`~segsets.errors.ParameterError`).
 
     Examples
     --------

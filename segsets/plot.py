@@ -651,9 +651,16 @@ _AXIS_SHORT = {"rho": "ρ", "lam": "λ", "horizon": "N", "q_scale": "Q×", "r_sc
 def campaign_heatmap(result: Any, slice_index: int = 0, *, field: str | None = None) -> Figure:
     """A heat map of ``field`` over the e0 grid of one slice of a campaign.
 
-    ``result`` is a :class:`segsets.campaign.CampaignResult` of an e0 grid sweep;
-    ``field`` is a result field (default: the spec's ``heatmap``).
     :func:`segsets.campaign.heatmap_figure` calls this.
+
+    Parameters
+    ----------
+    result : segsets.campaign.CampaignResult
+        A campaign over an e0 grid.
+    slice_index : int
+        Which combination of the non-e0 axes.
+    field : str, keyword-only
+        The result field drawn (default: the spec's ``heatmap``).
 
     Cells outside Θ_N are grey; cells in Θ_N without a value (not certified) are hatched
     dark grey; failed or lost cells red; cells not yet run white. A logarithmic colour

@@ -62,11 +62,12 @@ it, and the spec hash (streamed, ~2.5 µs per e0 point).
 Store: JSON lines, one file per spec hash
 -----------------------------------------
 ``STORE/campaign-<hash16>.jsonl``; the first line is a header (format, full spec hash,
-the normalised spec, the formation's hash and source, segsets version), then one record
-per finished cell. The header's ``spec.e0`` describes the points (mode, count, the grid
-or sample parameters, the SHA-256 of the point list); stores written before it listed
-every point there — the hash, the file name and the records are the same, so such
-stores are read and resumed as they are. Then the records::
+the normalised spec, the formation's hash and source, segsets version, the versions of
+numpy, scipy, cvxpy, clarabel and dask, and the git commit segsets runs from or null),
+then one record per finished cell. The header's ``spec.e0`` describes the points (mode,
+count, the grid or sample parameters, the SHA-256 of the point list); stores written
+before it listed every point there — the hash, the file name and the records are the
+same, so such stores are read and resumed as they are. Then the records::
 
     {"type": "cell", "cell": 17, "status": "ok" | "error" | "lost",
      "params": {"robot": 1, "e0": [..], "q_scale": .., ...}, "result": {..} | null,
@@ -77,7 +78,10 @@ stores are read and resumed as they are. Then the records::
 ``duration`` is the cell's own time, measured inside the task. Each record is written
 with one ``write``, then ``flush`` and ``fsync``, by the client only (one writer, held by
 an exclusive ``flock``), so a crash can tear at most the last line; on resume a torn last
-line (no newline, or not JSON) is cut off and its cell recomputed. A line torn anywhere
+line (no newline, or not JSON) is cut off and its cell recomputed, and the run says so
+(``CampaignResult.torn_repaired``; a ``repaired:`` line at the CLI, ``torn_repaired_bytes``
+in ``--json``). Which cells a run computes is decided from the store as read *under* the
+lock, so cells another run finished meanwhile are not run twice. A line torn anywhere
 else, a header for another spec, or a record whose parameters differ from the cell of
 that index are refused (:class:`StoreError`) — never silently merged.
 
@@ -89,8 +93,16 @@ row group, rewritten footer) per record and a crash mid-write corrupts the file.
 records are small and ragged (optional fields, a list of reasons, nested parameters),
 which JSON holds as is; campaigns are 10²–10⁵ cells, which JSON lines loads in well
 under a second; and it needs nothing beyond the standard library and can be read with
-``jq`` or ``pandas.read_json(lines=True)``. :meth:`CampaignResult.rows` gives flat rows
-for a columnar export if one is wanted.
+``jq`` or ``pandas.read_json(lines=True)``. For analysis, ``segsets campaign export``
+(:mod:`segsets.campaign.export`) writes a store as a tidy Parquet table or as an xarray
+Dataset (netCDF) with one dimension per axis.
+
+Versions: a resume under other versions of numpy, scipy, cvxpy, clarabel or dask than the
+header's is refused (:class:`StoreError`, exit status 2) unless ``force=True``
+(``--force``): a solver's version can change a cell's answer, and a store that mixed them
+would hold results no single run gives. Forced, and for another segsets version or git
+commit (which change with every commit during development), it warns
+(:class:`StoreVersionWarning`; one line at the CLI) and the result lists the changes.
 
 Failure semantics
 -----------------
@@ -103,6 +115,14 @@ Failure semantics
   recorded as ``"lost"`` and re-run on the next resume.
 * An interrupt (Ctrl-C, or an exception from ``on_record``) cancels the tasks in flight;
   every record already written stays; re-running resumes.
+* A scheduler given by address (or a client given as is) with no worker: the run waits
+  (``wait_for_workers``) up to ``worker_timeout`` seconds (``--worker-timeout``, default
+  :data:`WORKER_TIMEOUT`), saying so, then fails as a :class:`ClusterError` (exit status 2,
+  nothing written). The submission window (4 tasks per thread) follows the cluster's
+  thread count, re-read every few seconds, as workers come and go.
+* Ctrl-C: the local cluster's workers ignore SIGINT, so only the client sees it; it
+  cancels the tasks in flight, silences distributed's teardown logs, and the CLI prints
+  one line (exit status 130).
 * The cluster lost mid-run (the stream to the scheduler closes, or the client's futures
   are cancelled under it): :class:`~segsets.errors.RunFailedError` (CLI exit status 1,
   with the command that resumes); no cell is recorded as lost for it, and every record
@@ -122,8 +142,9 @@ The package re-exports every public name; the parts are, bottom up:
 :mod:`~segsets.campaign.cells` (cell kinds, cells, running one),
 :mod:`~segsets.campaign.spec` (the TOML spec and its validation),
 :mod:`~segsets.campaign.store` (the JSON-lines store),
-:mod:`~segsets.campaign.results` (reading a store back: summary, heat maps) and
-:mod:`~segsets.campaign.runner` (Dask). The heat map is drawn by
+:mod:`~segsets.campaign.results` (reading a store back: summary, heat maps),
+:mod:`~segsets.campaign.runner` (Dask) and :mod:`~segsets.campaign.export` (Parquet and
+netCDF for analysis; imported on demand, not re-exported). The heat map is drawn by
 :func:`segsets.plot.campaign_heatmap`.
 """
 

@@ -147,6 +147,17 @@ class Axis:
     given, checks the form and returns the number of values *without making them*, so
     that a spec over the cell limit is refused before any allocation (without it, the
     axis is parsed first and then counted).
+
+    Attributes
+    ----------
+    name : str
+        The key under ``[axes]`` and in each cell's parameters.
+    parse, check, default : callable
+        As above.
+    description : str
+        One line for listings.
+    count : callable or None
+        As above.
     """
 
     name: str

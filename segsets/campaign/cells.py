@@ -51,6 +51,17 @@ class CellContext:
 
     Small and picklable: it travels with each task, and workers cache what they derive
     from it (the parsed formation, the desired sets).
+
+    Attributes
+    ----------
+    formation_text : str
+        The formation TOML, as text (parsed once per worker).
+    formation_source : str
+        Its path, for messages.
+    robot : int or None
+        The robot id of ``campaign.robot``.
+    options : tuple of (name, value)
+        The kind's ``[options]`` with defaults filled in; :meth:`option` reads one.
     """
 
     formation_text: str
@@ -81,6 +92,8 @@ class CellKind:
         Result fields that can be drawn over an e0 grid; the first is the default.
     needs_robot : bool
         Whether ``campaign.robot`` is required.
+    description : str
+        One line for listings.
     """
 
     name: str
@@ -245,8 +258,17 @@ register_cell_kind(
 class Cell:
     """One cell: its index in the campaign, its parameters, and where it sits.
 
-    ``slice_index`` numbers the combinations of the non-e0 axes; ``grid_index`` is
-    ``(ix, iy)`` for an e0 grid, else ``None``.
+    Attributes
+    ----------
+    index : int
+        Its campaign index (the store's ``cell``).
+    params : mapping
+        ``robot`` (when the kind takes one), ``e0`` as ``[x, y]``, and one value per
+        scalar axis; read-only.
+    slice_index : int
+        Numbers the combinations of the non-e0 axes.
+    grid_index : (int, int) or None
+        ``(ix, iy)`` for an e0 grid, else ``None``.
     """
 
     index: int

@@ -35,9 +35,25 @@ MAX_HEATMAPS = 64
 class CampaignSummary:
     """What a campaign found, over the cells finished so far.
 
-    ``share_in_feasible_set`` is over the cells with a result; ``worst_tau_certified`` the
-    largest certified τ (and its cell); ``max_ratio`` the largest τ_observed / τ_certified
-    over cells with both (> 1 would refute the corrected bound: ``n_bound_violations``).
+    Attributes
+    ----------
+    n_cells : int
+        Cells of the campaign.
+    n_ok, n_error, n_lost, n_left : int
+        Cells finished with a result, failed for their own reasons, lost with their
+        worker, and not finished (lost ones included).
+    n_in_feasible_set : int
+        Cells with a result whose e0 lies in Θ_N.
+    share_in_feasible_set : float or None
+        ``n_in_feasible_set / n_ok`` (None without results).
+    n_certified : int
+        Cells with a certified τ.
+    worst_tau_certified, worst_cell : int or None
+        The largest certified τ, and its cell.
+    max_ratio, max_ratio_cell : float, int or None
+        The largest τ_observed / τ_certified over cells with both, and its cell.
+    n_bound_violations : int
+        Cells with τ_observed > τ_certified (any would refute the corrected bound).
     """
 
     n_cells: int
@@ -112,6 +128,10 @@ class CampaignResult:
 
     Attributes
     ----------
+    spec : CampaignSpec
+        The campaign.
+    store_path : Path
+        Its store file.
     records : tuple of dict
         The record that counts for each cell with one, by cell index.
     complete : bool
@@ -207,7 +227,14 @@ def load_results(
 ) -> CampaignResult:
     """The results of ``spec`` in the store directory ``store`` (read-only; no cluster).
 
-    ``cell_limit`` applies to a spec given as a path or dict (see :func:`load_spec`).
+    Parameters
+    ----------
+    store : path
+        The store directory.
+    spec : CampaignSpec, path or dict
+        The campaign (a path is read with :func:`load_spec`).
+    cell_limit : int or None, keyword-only
+        Applies to a spec given as a path or dict (see :func:`load_spec`).
 
     Raises
     ------
@@ -237,8 +264,16 @@ def heatmap_figure(
 ) -> Any:
     """A heat map of ``field`` over the e0 grid of one slice (a :class:`matplotlib.figure.Figure`).
 
-    Drawn by :func:`segsets.plot.campaign_heatmap` (the module that imports matplotlib);
-    ``field`` defaults to the spec's ``heatmap``.
+    Drawn by :func:`segsets.plot.campaign_heatmap` (the module that imports matplotlib).
+
+    Parameters
+    ----------
+    result : CampaignResult
+        A campaign over an e0 grid (:func:`run_campaign`, :func:`load_results`).
+    slice_index : int
+        Which combination of the non-e0 axes (:meth:`CampaignSpec.slice_params`).
+    field : str, keyword-only
+        The result field drawn (default: the spec's ``heatmap``).
 
     Raises
     ------

@@ -39,13 +39,35 @@ class CampaignSpec:
 
     Attributes
     ----------
+    name : str
+        ``campaign.name`` (default: the file's stem).
+    source : str
+        Where the spec came from (its path), for messages.
+    formation_path : Path
+        The formation file, resolved relative to the spec.
+    formation_text : str
+        Its text, as the cells receive it.
+    formation : Formation
+        It parsed (:func:`segsets.formation.load_formation`).
+    kind : str
+        The cell kind.
+    robot : int or None
+        ``campaign.robot``.
+    seed : int
+        ``campaign.seed`` (seeds an e0 sample).
+    options : tuple of (name, value)
+        The kind's options, defaults filled in.
     axes : tuple of (name, values)
         The scalar axes in sweep order (outermost first); e0 is innermost.
     e0_points : sequence of (x, y)
         The initial errors, in order (grid: ``ix``-major). For a grid this is a lazy
         sequence (each point made when indexed), so its memory is that of the two axes.
+    e0_mode : str
+        ``"grid"``, ``"sample"``, ``"points"`` or ``"default"`` (the robot's own e0).
     e0_grid : tuple of (xs, ys) or None
         The grid coordinates for a grid sweep.
+    heatmap : str or None
+        The result field drawn over an e0 grid.
     spec_hash : str
         SHA-256 of everything that determines the results: kind, robot, options, the
         formation's parsed content, the axes' values and the e0 points (the canonical JSON
@@ -161,9 +183,26 @@ def parse_spec(
 ) -> CampaignSpec:
     """Validate a parsed campaign spec (a dict as from :mod:`tomllib`; see the module docstring).
 
-    ``campaign.formation`` is resolved relative to ``base_dir``. A spec of more than
-    ``cell_limit`` cells (``None``: no limit) is refused from the axes' counts alone,
-    before any value or cell is made.
+    Parameters
+    ----------
+    data : mapping
+        The TOML document, parsed.
+    base_dir : path, keyword-only
+        ``campaign.formation`` is resolved relative to it.
+    source : str, keyword-only
+        Where ``data`` came from; every message starts with it.
+    cell_limit : int or None, keyword-only
+        A spec of more cells (``None``: no limit) is refused from the axes' counts alone,
+        before any value or cell is made.
+
+    Returns
+    -------
+    CampaignSpec
+
+    Raises
+    ------
+    CampaignError
+        One line naming ``source`` and the key that is wrong.
     """
     cell_limit = _check_cell_limit(cell_limit)
     from segsets.formation import FormationError, load_formation
