@@ -45,7 +45,7 @@ import numpy as np
 from segsets._io import atomic_write, check_output_file
 from segsets._validate import as_choice
 from segsets.campaign.axes import CampaignError
-from segsets.campaign.store import StoreError, read_store_file
+from segsets.campaign.store import StoreError, _StoreContents, read_store_file
 
 __all__ = ["EXPORT_FORMATS", "export_store", "find_store_file", "store_dataset", "store_table"]
 
@@ -180,6 +180,26 @@ def _text(v: Any) -> str:
     return v if isinstance(v, str) else json.dumps(v, ensure_ascii=False)
 
 
+def _open(store: str | Path) -> tuple[Path, _StoreContents, _Layout]:
+    """The store file, what it holds, and where each cell sits."""
+    path = find_store_file(store)
+    contents = read_store_file(path)
+    assert contents.header is not None  # read_store_file refuses a file without one
+    return path, contents, _layout(path, contents.header)
+
+
+def _record_columns(r: Mapping[str, Any]) -> dict[str, Any]:
+    """A record's result fields (nested ones as JSON) and its status, error, worker, time."""
+    err = r.get("error")
+    return {
+        **{k: _flat(v) for k, v in (r.get("result") or {}).items()},
+        "status": r["status"],
+        "error": None if err is None else f"{err['type']}: {err['message']}",
+        "worker": r.get("worker"),
+        "duration": r.get("duration"),
+    }
+
+
 def _rows(path: Path, lay: _Layout, records: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
     rows = []
     for r in records:
@@ -188,11 +208,7 @@ def _rows(path: Path, lay: _Layout, records: Sequence[Mapping[str, Any]]) -> lis
         row: dict[str, Any] = {"cell": r["cell"], "status": r["status"]}
         row.update({name: r["params"].get(name) for name, _ in lay.axes})
         row["e0_x"], row["e0_y"] = e0
-        for k, v in (r.get("result") or {}).items():
-            row[k] = _flat(v)
-        err = r.get("error")
-        row["error"] = None if err is None else f"{err['type']}: {err['message']}"
-        row["worker"], row["duration"] = r.get("worker"), r.get("duration")
+        row.update(_record_columns(r))
         rows.append(row)
     return rows
 
@@ -200,12 +216,8 @@ def _rows(path: Path, lay: _Layout, records: Sequence[Mapping[str, Any]]) -> lis
 def store_table(store: str | Path) -> Any:
     """The store's finished cells as a tidy :class:`pyarrow.Table` (see the module docstring)."""
     pa = _need("pyarrow", "--format parquet")
-    path = find_store_file(store)
-    contents = read_store_file(path)
-    assert contents.header is not None
-    lay = _layout(path, contents.header)
-    recs = [contents.final[c] for c in sorted(contents.final)]
-    rows = _rows(path, lay, recs)
+    path, contents, lay = _open(store)
+    rows = _rows(path, lay, [contents.final[c] for c in sorted(contents.final)])
     names: dict[str, None] = {}
     for row in rows:
         names.update(dict.fromkeys(row))
@@ -243,10 +255,7 @@ def _kind(name: str, vals: Sequence[Any]) -> str:
 def store_dataset(store: str | Path) -> Any:
     """The store as an :class:`xarray.Dataset`, one dimension per axis (module docstring)."""
     xr = _need("xarray", "--format netcdf")
-    path = find_store_file(store)
-    contents = read_store_file(path)
-    assert contents.header is not None
-    lay = _layout(path, contents.header)
+    path, contents, lay = _open(store)
     e0_dims: tuple[str, ...] = ("e0_x", "e0_y") if lay.grid is not None else ("e0",)
     dims = tuple(n for n, _ in lay.axes) + e0_dims
     shape = tuple(len(v) for _, v in lay.axes) + (
@@ -265,15 +274,7 @@ def store_dataset(store: str | Path) -> Any:
         at = where(r["cell"])
         if r["params"].get("e0") is not None:
             e0_seen[lay.place(r["cell"])[1]] = tuple(r["params"]["e0"])  # type: ignore[assignment]
-        err = r.get("error")
-        cols = {
-            **{k: _flat(v) for k, v in (r.get("result") or {}).items()},
-            "status": r["status"],
-            "error": None if err is None else f"{err['type']}: {err['message']}",
-            "worker": r.get("worker"),
-            "duration": r.get("duration"),
-        }
-        for k, v in cols.items():
+        for k, v in _record_columns(r).items():
             fields.setdefault(k, []).append((at, v))
     fields.setdefault("status", [])
 
@@ -307,7 +308,7 @@ def store_dataset(store: str | Path) -> Any:
         coords["e0"] = ("e0", np.arange(lay.n_e0, dtype=np.int32))
         coords["e0_x"] = ("e0", pts[:, 0])
         coords["e0_y"] = ("e0", pts[:, 1])
-    h = contents.header
+    h = contents.header or {}
     attrs: dict[str, str | int] = {
         "segsets_store_format": str(h.get("format")),
         "spec_hash": str(h.get("spec_hash")),
