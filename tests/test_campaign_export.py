@@ -207,3 +207,22 @@ def test_export_arguments(argv, msg, capsys):
     rc = main(["campaign", *argv])
     err = capsys.readouterr().err
     assert rc == 2 and err.count("\n") == 1 and msg in err, err
+
+
+def test_export_reports_a_torn_last_line(tmp_path, capsys):
+    """A store whose last line is torn (written by hand): exported without it, and said so
+    in the text output and in --json; the store file is not changed (export only reads)."""
+    spec = cp.load_spec(README_SPEC)
+    _store(spec, tmp_path / "store", [0, 1])
+    path = cp.store_file(tmp_path / "store", spec)
+    with open(path, "ab") as fh:
+        fh.write(b'{"type":"cell","cell":2,"sta')
+    before = path.read_bytes()
+    argv = ["campaign", "export", str(path), "--format", "parquet", "--out"]
+    assert main([*argv, str(tmp_path / "a.parquet")]) == 0
+    assert "a torn last line (a crash mid-write) was skipped" in capsys.readouterr().out
+    assert main([*argv, str(tmp_path / "b.parquet"), "--json"]) == 0
+    facts = json.loads(capsys.readouterr().out)
+    assert facts["torn_last_line"] is True and facts["finished"] == 2
+    assert pq.read_table(tmp_path / "b.parquet").column("cell").to_pylist() == [0, 1]
+    assert path.read_bytes() == before
