@@ -185,7 +185,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
         raise CampaignError("export: expected STORE (a store folder or file) after 'export'")
     if args.format is None:
         raise CampaignError("--format: expected parquet or netcdf with 'export'")
-    for k, default in _RUN_ONLY.items():
+    for k, default in {**_RUN_ONLY, "cell_limit": _default_limit()}.items():
         if getattr(args, k) != default:
             raise CampaignError(f"--{k.replace('_', '-')}: not an option of 'export'")
     out = export_store(args.store, format=args.format, out=args.out, force=args.force)

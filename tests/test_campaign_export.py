@@ -199,6 +199,7 @@ def test_missing_library_names_the_extra(fmt, module, tmp_path, monkeypatch, cap
         (["export", "S", "--out", "o"], "--format: expected parquet or netcdf"),
         (["export", "--format", "netcdf", "--out", "o"], "export: expected STORE"),
         (["export", "S", "--format", "netcdf", "--out", "o", "--workers", "2"], "--workers"),
+        (["export", "S", "--format", "netcdf", "--out", "o", "--cell-limit", "5"], "--cell-limit"),
         (["spec.toml", "S", "--out", "o"], "unexpected argument 'S'"),
         (["spec.toml", "--out", "o", "--format", "netcdf"], "--format: only with"),
     ],
