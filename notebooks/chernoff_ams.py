@@ -93,7 +93,7 @@ rng = np.random.default_rng(0)
 Q_, _ = np.linalg.qr(rng.normal(size=(6, 6)))
 Sigma = (Q_ * np.array([2.0, 1.0, 0.5, 0.3, 0.1, 0.02])) @ Q_.T
 Mw = np.diag([1.0, 2.0, 1.0, 0.5, 1.0, 1.0])
-thr = chernoff_threshold(Sigma, 0.01, Mw)
+thr = chernoff_threshold(Sigma, 0.01, M=Mw)
 MS = Mw @ Sigma
 identity = float(np.trace(MS @ np.linalg.inv(np.eye(6) - 2 * thr.zeta * MS)))
 objective = -math.log(0.01 * math.sqrt(np.linalg.det(np.eye(6) - 2 * thr.zeta * MS))) / thr.zeta
@@ -105,13 +105,13 @@ print(
     f"α* = {thr.alpha:.10f}, objective at ζ* = {objective:.10f}, "
     f"tr(MΣ(I − 2ζ*MΣ)⁻¹) = {identity:.10f}, grid minimum = {obj_grid.min():.10f}"
 )
-print(f"bound at α*: {chernoff_tail_bound(Sigma, thr.alpha, Mw):.6f} (γ = 0.01)")
+print(f"bound at α*: {chernoff_tail_bound(Sigma, thr.alpha, M=Mw):.6f} (γ = 0.01)")
 
 # MGF formula by Monte Carlo at ζ = ζ*/2
 z = 0.5 * thr.zeta
 lam, V = np.linalg.eigh(Sigma)
 draws = rng.standard_normal((400_000, 6)) @ (V * np.sqrt(lam)).T
-chi_mc = chi_statistic(draws, np.zeros(6), Mw)
+chi_mc = chi_statistic(draws, np.zeros(6), M=Mw)
 mgf_mc = float(np.mean(np.exp(z * chi_mc)))
 mgf = float(np.linalg.det(np.eye(6) - 2 * z * MS) ** -0.5)
 print(f"E[exp(ζχ)]: Monte Carlo {mgf_mc:.4f}, det(I − 2ζMΣ)^(-1/2) = {mgf:.4f}")
@@ -305,7 +305,7 @@ for name, r in runs.items():
 assert abs(thr.alpha - identity) <= 1e-9 * thr.alpha
 assert abs(thr.alpha - objective) <= 1e-9 * thr.alpha
 assert thr.alpha <= obj_grid.min() + 1e-9
-assert abs(chernoff_tail_bound(Sigma, thr.alpha, Mw) - 0.01) < 1e-9
+assert abs(chernoff_tail_bound(Sigma, thr.alpha, M=Mw) - 0.01) < 1e-9
 # the MGF formula (Monte Carlo within 2 %)
 assert abs(mgf_mc / mgf - 1) < 0.02
 # (2) Table III: monotone in γ and w, concave in ln(1/γ) (ours), the paper's w = 3 column is not

@@ -13,7 +13,7 @@ from collections.abc import Callable
 from segsets.errors import ParameterError
 from segsets.limits import check_magnitude
 
-__all__ = ["horizon", "nonneg_int", "number", "positive_int"]
+__all__ = ["horizon", "nonneg_int", "number", "positive_int", "probability"]
 
 #: digits beyond which an integer argument is refused before it is converted (int("9"*5000)
 #: is slow and no count segsets accepts has more than a few digits)
@@ -23,7 +23,17 @@ _MAX_DIGITS = 30
 def positive_int(
     name: str, *, limit: int | None = None, why: str = "see segsets.limits"
 ) -> Callable[[str], int]:
-    """A positive integer, at most ``limit`` when given (the message says ``why``)."""
+    """A positive integer, at most ``limit`` when given (the message says ``why``).
+
+    Parameters
+    ----------
+    name : str
+        Option name used in the messages (``--runs``).
+    limit : int, optional, keyword-only
+        Largest value accepted.
+    why : str, keyword-only
+        Reason for the limit, said when it is exceeded.
+    """
 
     def conv(text: str) -> int:
         v = _int(text, f"{name}: expected a positive integer")
@@ -79,6 +89,25 @@ def number(name: str, *, positive: bool) -> Callable[[str], float]:
             return check_magnitude(name, v)
         except ParameterError as exc:
             raise argparse.ArgumentTypeError(str(exc)) from None
+
+    return conv
+
+
+def probability(name: str) -> Callable[[str], float]:
+    """A number in the open interval (0, 1) (a tail probability such as γ); NaN is refused."""
+
+    def conv(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"{name}: expected a number in (0, 1), got {_short(text)}"
+            ) from None
+        if not 0.0 < v < 1.0:  # NaN fails this comparison too
+            raise argparse.ArgumentTypeError(
+                f"{name}: expected a number in the open interval (0, 1), got {_short(text)}"
+            )
+        return v
 
     return conv
 

@@ -445,8 +445,8 @@ class DeviationData:
         Raises
         ------
         DimensionError, ParameterError
-            Bad w or runs shorter than ``window`` (DimensionError), bad γ
-            (ParameterError), as the ams function.
+            Runs shorter than ``window`` (DimensionError), bad γ or w (ParameterError),
+            as the ams function.
         """
         return calibrate_from_deviations(
             list(self.series),
@@ -630,10 +630,9 @@ def calibrate(
     Raises
     ------
     DimensionError
-        A bad window length, or too little data (from
-        :func:`~segsets.ams.calibrate_from_deviations`).
+        Too little data (from :func:`~segsets.ams.calibrate_from_deviations`).
     ParameterError, InfeasibleError
-        γ outside (0, 1); otherwise as :func:`nominal_deviations`.
+        γ outside (0, 1) or a window length < 1; otherwise as :func:`nominal_deviations`.
     """
     from segsets.ams import _check_gamma, _check_window_length
 

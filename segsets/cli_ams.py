@@ -60,7 +60,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from segsets._argtypes import horizon, nonneg_int, number, positive_int
+from segsets._argtypes import horizon, nonneg_int, number, positive_int, probability
 from segsets.errors import ParameterError
 from segsets.limits import MAX_RUNS, MAX_STEPS, MAX_WINDOW, MAX_WORKERS
 
@@ -72,27 +72,10 @@ AMS_MODES = ("off", "decentralised", "centralised", "heuristic", "hoeffding")
 _NEEDS_BOUNDS = ("decentralised", "centralised", "hoeffding")
 
 
-# ----------------------------------------------------------------------- converters
-
-
-def _gamma(text: str) -> float:
-    try:
-        g = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"--gamma: expected a number in (0, 1), got {text!r}"
-        ) from None
-    if not 0.0 < g < 1.0:
-        raise argparse.ArgumentTypeError(
-            f"--gamma: expected a number in the open interval (0, 1), got {text}"
-        )
-    return g
-
-
 # ----------------------------------------------------------------------- bounds files
 
 
-def load_bounds(path: str | os.PathLike[str], robot_ids: list[int] | None = None) -> Any:
+def load_bounds(path: str | os.PathLike[str], *, robot_ids: list[int] | None = None) -> Any:
     """Read an :class:`~segsets.ams.AMSBounds` file for the CLI, with one-line errors.
 
     Raises
@@ -182,6 +165,15 @@ def ams_arguments(p: argparse.ArgumentParser) -> None:
 def ams_trigger(args: argparse.Namespace, formation: Any, sets: Any) -> Any:
     """The trigger of ``--ams`` (None for ``off``, i.e. always measured).
 
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed ``segsets simulate`` options (``ams``, ``bounds``, ``ams_rule``, ...).
+    formation : Formation
+        The scenario run (its robot ids must match the bounds').
+    sets : dict
+        Its desired sets (to resolve the run's horizon N).
+
     Raises
     ------
     ParameterError
@@ -196,7 +188,10 @@ def ams_trigger(args: argparse.Namespace, formation: Any, sets: Any) -> Any:
         raise ParameterError(
             f"--max-predicted: only used with --ams-rule capped (got --ams-rule {rule})"
         )
-    feed = {"rule": rule, "max_predicted": DEFAULT_MAX_PREDICTED if K is None else K}
+    feed: dict[str, Any] = {
+        "rule": rule,
+        "max_predicted": DEFAULT_MAX_PREDICTED if K is None else K,
+    }
     threshold = getattr(args, "ams_threshold", None)
     if threshold is not None and mode not in ("decentralised", "centralised"):
         raise ParameterError(
@@ -222,7 +217,9 @@ def ams_trigger(args: argparse.Namespace, formation: Any, sets: Any) -> Any:
             n_robots=len(formation.robots),
             **feed,
         )
-    b = load_bounds(bounds_path, [rb.id for rb in formation.robots])
+    b = load_bounds(
+        str(bounds_path), robot_ids=[rb.id for rb in formation.robots]
+    )  # not None: checked above
     _check_horizon(b, bounds_path, args, formation, sets)
     if mode != "hoeffding":
         b.thresholds(threshold or "chernoff")  # refuse a missing threshold first
@@ -361,7 +358,7 @@ def register(sub: Any) -> None:
     c.add_argument("--force", action="store_true", help="replace FILE if it exists")
     c.add_argument(
         "--gamma",
-        type=_gamma,
+        type=probability("--gamma"),
         default=0.01,
         metavar="γ",
         help="tail probability γ in (0, 1) (default 0.01)",

@@ -152,8 +152,10 @@ def test_windows_result_is_writable_copy():
     ],
 )
 def test_windows_rejects_bad_input(series, w):
-    """w outside [1, T] or not an int, wrong rank, or non-finite data raise DimensionError."""
-    with pytest.raises(DimensionError):
+    """w not an integer >= 1 raises ParameterError (a scalar parameter, as errors.py says);
+    w > T, wrong rank, or non-finite data raise DimensionError."""
+    bad_w = isinstance(w, bool) or not isinstance(w, int) or w < 1
+    with pytest.raises(ParameterError if bad_w else DimensionError):
         windows(series, w)
 
 
@@ -226,8 +228,9 @@ def test_window_stats_arrays_are_read_only():
     ],
 )
 def test_estimate_window_stats_rejects_bad_input(X, robots):
-    """Fewer than 2 windows, wrong rank, d not a multiple of robots, NaN raise DimensionError."""
-    with pytest.raises(DimensionError):
+    """Fewer than 2 windows, wrong rank, d not a multiple of robots, NaN raise DimensionError;
+    robots < 1 ParameterError."""
+    with pytest.raises(ParameterError if robots < 1 else DimensionError):
         estimate_window_stats(X, robots=robots)
 
 
@@ -293,14 +296,14 @@ def test_default_weight_is_identity():
     """M omitted equals M = I."""
     S = np.array([[1.0, 0.5], [0.5, 2.0]])
     assert chernoff_threshold(S, 0.01).alpha == pytest.approx(
-        chernoff_threshold(S, 0.01, np.eye(2)).alpha, rel=1e-9
+        chernoff_threshold(S, 0.01, M=np.eye(2)).alpha, rel=1e-9
     )
 
 
 def test_block_diagonal_weight_scales_like_sigma():
     """M = c·I gives the threshold of cΣ (α is 1-homogeneous in MΣ)."""
     S = np.array([[1.0, 0.5], [0.5, 2.0]])
-    a = chernoff_threshold(S, 0.01, 3.0 * np.eye(2)).alpha
+    a = chernoff_threshold(S, 0.01, M=3.0 * np.eye(2)).alpha
     assert a == pytest.approx(chernoff_threshold(3.0 * S, 0.01).alpha, rel=1e-9)
 
 
@@ -349,7 +352,7 @@ def test_chernoff_threshold_rejects_bad_input(Sigma, gamma, M, match):
     """Malformed Σ, a mismatched or non-PSD M, and χ ≡ 0 raise DimensionError; γ outside
     (0, 1) ParameterError (errors.py: a scalar parameter out of range)."""
     with pytest.raises(ParameterError if match == "gamma" else DimensionError, match=match):
-        chernoff_threshold(Sigma, gamma, M)
+        chernoff_threshold(Sigma, gamma, M=M)
 
 
 def test_errors_are_segsets_value_errors():
@@ -381,7 +384,7 @@ def test_chi_statistic_vectorised_equals_loop():
     A = rng.normal(size=(4, 4))
     M = A @ A.T
     chi = chi_statistic(X, mu)
-    chiM = chi_statistic(X, mu, M)
+    chiM = chi_statistic(X, mu, M=M)
     assert chi.shape == (7, 3)
     for idx in np.ndindex(7, 3):
         c = X[idx] - mu
@@ -412,7 +415,7 @@ def test_chi_statistic_per_robot_means_broadcast():
 def test_chi_statistic_rejects_bad_input(window, mu, M):
     """Disagreeing lengths, non-broadcasting means, a wrong M, NaN raise DimensionError."""
     with pytest.raises(DimensionError):
-        chi_statistic(window, mu, M)
+        chi_statistic(window, mu, M=M)
 
 
 def test_hoeffding_threshold_formula_and_broadcast():
@@ -436,10 +439,10 @@ def test_hoeffding_threshold_formula_and_broadcast():
     ],
 )
 def test_hoeffding_threshold_rejects_bad_input(mu, a, b, gamma, w):
-    """a > b, w < 1, non-broadcasting shapes, NaN raise DimensionError; γ outside (0, 1)
+    """a > b, non-broadcasting shapes, NaN raise DimensionError; γ outside (0, 1) or w < 1
     ParameterError."""
-    bad_gamma = not 0.0 < gamma < 1.0
-    with pytest.raises(ParameterError if bad_gamma else DimensionError):
+    bad_scalar = not 0.0 < gamma < 1.0 or w < 1
+    with pytest.raises(ParameterError if bad_scalar else DimensionError):
         hoeffding_threshold(mu, a, b, gamma, w)
 
 
@@ -523,7 +526,7 @@ def test_decentralised_statistic_equals_chi_of_windows():
         if k < 3:
             assert not fired.any()
             continue
-        want = np.array([chi_statistic(W[k - 3, i], mu[i], M[i]) for i in range(3)])
+        want = np.array([chi_statistic(W[k - 3, i], mu[i], M=M[i]) for i in range(3)])
         np.testing.assert_allclose(trig.last_statistic, want)
         np.testing.assert_array_equal(fired, want >= [1.0, 2.0, 3.0])
 
@@ -612,7 +615,6 @@ def test_update_rejects_wrong_shape_or_nan(make, bad):
     [
         lambda: DecentralisedChernoff([1.0, -1.0], np.zeros((2, 2)), 2),
         lambda: DecentralisedChernoff([1.0, 1.0], np.zeros((2, 3)), 2),
-        lambda: DecentralisedChernoff([1.0], np.zeros((1, 2)), 0),
         lambda: DecentralisedChernoff([1.0], np.zeros((1, 2)), 2, M=np.eye(3)),
         lambda: CentralisedChernoff(0.0, np.zeros(4), 2),
         lambda: CentralisedChernoff(1.0, np.zeros(5), 2),
@@ -622,9 +624,15 @@ def test_update_rejects_wrong_shape_or_nan(make, bad):
     ],
 )
 def test_trigger_constructors_reject_bad_parameters(make):
-    """Non-positive α, mismatched μ̂ or M, w < 1, NaN thresholds raise DimensionError."""
+    """Non-positive α, mismatched μ̂ or M, NaN thresholds raise DimensionError."""
     with pytest.raises(DimensionError):
         make()
+
+
+def test_trigger_constructors_refuse_w_below_one():
+    """w = 0 is a scalar parameter out of range: ParameterError (it was DimensionError)."""
+    with pytest.raises(ParameterError, match="w must be >= 1"):
+        DecentralisedChernoff([1.0], np.zeros((1, 2)), 0)
 
 
 # --------------------------------------------------------------------------- calibration, JSON
@@ -785,7 +793,8 @@ def _edited(tmp_path, edit) -> str:
 )
 def test_from_json_names_the_bad_field(tmp_path, edit, match):
     """Loading validates every field and the error names the field at fault."""
-    with pytest.raises(ParameterError if match == "gamma" else DimensionError, match=match):
+    scalar = ("gamma", "w must be", "w must be an integer", "n_windows", "seed")
+    with pytest.raises(ParameterError if match in scalar else DimensionError, match=match):
         AMSBounds.from_json(_edited(tmp_path, edit))
 
 
@@ -881,7 +890,7 @@ def test_property_weight_equals_symmetrised_product(S, Mraw, gamma):
         lam, V = np.linalg.eigh(A)
         return (V * np.sqrt(np.clip(lam, 0, None))) @ V.T
 
-    a = chernoff_threshold(S, gamma, M).alpha
+    a = chernoff_threshold(S, gamma, M=M).alpha
     R, Q = sqrtm(M), sqrtm(S)
     assert a == pytest.approx(chernoff_threshold(R @ S @ R, gamma, tol=1e-7).alpha, rel=1e-7)
     assert a == pytest.approx(chernoff_threshold(Q @ M @ Q, gamma, tol=1e-7).alpha, rel=1e-7)
@@ -978,7 +987,7 @@ def test_exact_threshold_rank_deficient_and_weighted():
     the spectrum of MΣ (diag(2, 0)·I = diag(2, 0): 2·chi2.isf(γ, 1))."""
     from segsets.ams import exact_threshold
 
-    t = exact_threshold(np.diag([1.0, 0.0]), 0.01, np.diag([2.0, 1.0]))
+    t = exact_threshold(np.diag([1.0, 0.0]), 0.01, M=np.diag([2.0, 1.0]))
     q = 2.0 * chi2.isf(0.01, 1)
     assert t.alpha_lower <= q <= t.alpha and t.rel_gap < 1e-2
 

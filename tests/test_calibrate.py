@@ -22,7 +22,7 @@ from segsets.calibrate import (
     resolve_horizon,
     varied_start,
 )
-from segsets.errors import DimensionError, InfeasibleError, ParameterError
+from segsets.errors import InfeasibleError, ParameterError
 from segsets.formation import load_formation, parse_formation
 from segsets.sets import min_steps
 from segsets.sim import formation_sets
@@ -214,14 +214,14 @@ def test_bad_arguments_are_refused(fm, sets, kwargs, err, match):
 
 @pytest.mark.parametrize(("gamma", "window"), [(0.0, 3), (1.0, 3), (0.01, 0)])
 def test_calibrate_refuses_bad_gamma_and_window_before_simulating(fm, gamma, window, monkeypatch):
-    """γ ∉ (0, 1) or w < 1 is refused before any simulation runs."""
+    """γ ∉ (0, 1) or w < 1 is refused (ParameterError) before any simulation runs."""
     import segsets.calibrate as cal
 
     def boom(*a, **k):
         raise AssertionError("simulated")
 
     monkeypatch.setattr(cal, "nominal_deviations", boom)
-    with pytest.raises(ParameterError if window >= 1 else DimensionError):
+    with pytest.raises(ParameterError):
         calibrate(fm, gamma=gamma, window=window, progress=False)
 
 

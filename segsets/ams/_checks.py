@@ -52,10 +52,12 @@ def _as_float_array(x: ArrayLike, name: str) -> FloatArray:
 
 
 def _check_window_length(w: Any, name: str = "w") -> int:
+    """A count (window length, robots): an integer >= 1, else ParameterError (a scalar
+    parameter out of range, as errors.py documents; it used to be DimensionError)."""
     if isinstance(w, bool) or not isinstance(w, int | np.integer):
-        raise DimensionError(f"{name} must be an integer window length >= 1; got {w!r}")
+        raise ParameterError(f"{name} must be an integer window length >= 1; got {w!r}")
     if w < 1:
-        raise DimensionError(f"{name} must be >= 1; got {w}")
+        raise ParameterError(f"{name} must be >= 1; got {w}")
     return int(w)
 
 

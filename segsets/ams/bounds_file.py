@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from segsets._io import atomic_write
 from segsets.ams._checks import (
     COV_TOL,
     FloatArray,
@@ -191,12 +192,12 @@ class AMSBounds(_ArrayRecord):
         for key in ("n_windows", "n_runs"):
             v = getattr(self, key)
             if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 1:
-                raise DimensionError(f"{key} must be a positive integer; got {v!r}")
+                raise ParameterError(f"{key} must be a positive integer; got {v!r}")
             object.__setattr__(self, key, int(v))
         if self.seed is not None and (
             isinstance(self.seed, bool) or not isinstance(self.seed, int | np.integer)
         ):
-            raise DimensionError(f"seed must be an integer or None; got {self.seed!r}")
+            raise ParameterError(f"seed must be an integer or None; got {self.seed!r}")
         if not isinstance(self.notes, str):
             raise DimensionError(f"notes must be a string; got {type(self.notes).__name__}")
         object.__setattr__(self, "provenance", _json_mapping(self.provenance, "provenance"))
@@ -242,7 +243,7 @@ class AMSBounds(_ArrayRecord):
             v = getattr(self, key)
             if v is not None:
                 if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 0:
-                    raise DimensionError(f"{key} must be a non-negative integer or None; got {v!r}")
+                    raise ParameterError(f"{key} must be a non-negative integer or None; got {v!r}")
                 object.__setattr__(self, key, int(v))
         object.__setattr__(self, "w", w)
         object.__setattr__(self, "alpha_central", ac)
@@ -261,7 +262,17 @@ class AMSBounds(_ArrayRecord):
         rule: str = DEFAULT_AMS_RULE,
         max_predicted: int = DEFAULT_MAX_PREDICTED,
     ) -> DecentralisedChernoff:
-        """A fresh :class:`DecentralisedChernoff` with these α_i (of ``threshold``), μ̂_i, w."""
+        """A fresh :class:`DecentralisedChernoff` with these α_i (of ``threshold``), μ̂_i, w.
+
+        Parameters
+        ----------
+        threshold : {"chernoff", "exact", "empirical"}, keyword-only
+            Threshold method (:meth:`thresholds`).
+        rule : {"capped", "paper"}, keyword-only
+            Feed rule (:data:`~segsets.ams.AMS_RULES`).
+        max_predicted : int, keyword-only
+            K of the capped rule.
+        """
         alpha, mu = self.thresholds(threshold, central=False)
         return DecentralisedChernoff(alpha, mu, self.w, rule=rule, max_predicted=max_predicted)
 
@@ -272,7 +283,17 @@ class AMSBounds(_ArrayRecord):
         rule: str = DEFAULT_AMS_RULE,
         max_predicted: int = DEFAULT_MAX_PREDICTED,
     ) -> CentralisedChernoff:
-        """A fresh :class:`CentralisedChernoff` with this α (of ``threshold``), stacked μ̂, w."""
+        """A fresh :class:`CentralisedChernoff` with this α (of ``threshold``), stacked μ̂, w.
+
+        Parameters
+        ----------
+        threshold : {"chernoff", "exact", "empirical"}, keyword-only
+            Threshold method (:meth:`thresholds`).
+        rule : {"capped", "paper"}, keyword-only
+            Feed rule (:data:`~segsets.ams.AMS_RULES`).
+        max_predicted : int, keyword-only
+            K of the capped rule.
+        """
         alpha, mu = self.thresholds(threshold, central=True)
         return CentralisedChernoff(alpha, mu, self.w, rule=rule, max_predicted=max_predicted)
 
@@ -290,7 +311,19 @@ class AMSBounds(_ArrayRecord):
         rule: str = DEFAULT_AMS_RULE,
         max_predicted: int = DEFAULT_MAX_PREDICTED,
     ) -> Any:
-        """A fresh trigger of ``kind`` ("decentralised", "centralised" or "hoeffding")."""
+        """A fresh trigger of ``kind`` ("decentralised", "centralised" or "hoeffding").
+
+        Parameters
+        ----------
+        kind : {"decentralised", "centralised", "hoeffding"}
+            Which trigger.
+        threshold : {"chernoff", "exact", "empirical"}, keyword-only
+            Threshold method (:meth:`thresholds`; not for "hoeffding").
+        rule : {"capped", "paper"}, keyword-only
+            Feed rule (:data:`~segsets.ams.AMS_RULES`).
+        max_predicted : int, keyword-only
+            K of the capped rule.
+        """
         if kind == "decentralised":
             return self.decentralised_trigger(
                 threshold=threshold, rule=rule, max_predicted=max_predicted
@@ -377,7 +410,7 @@ class AMSBounds(_ArrayRecord):
         for key in ("w", "n_windows", "n_runs", "n_conformal", "horizon"):
             v = kwargs.get(key)
             if isinstance(v, float) and v.is_integer():
-                raise DimensionError(f"{key} must be an integer; got {v!r}")
+                raise ParameterError(f"{key} must be an integer; got {v!r}")
         if data["version"] == 1:
             # version 1 (before #14): no exact or empirical thresholds, horizon in provenance
             out = cls(**kwargs)
@@ -409,8 +442,6 @@ class AMSBounds(_ArrayRecord):
         """
         p = Path(path)
         text = json.dumps(self.to_dict(), indent=2, allow_nan=False)
-        from segsets._io import atomic_write
-
         atomic_write(p, lambda fh: fh.write((text + "\n").encode("utf-8")))
 
     @classmethod
@@ -420,8 +451,10 @@ class AMSBounds(_ArrayRecord):
         Raises
         ------
         DimensionError
-            The file is not valid JSON, or a field is missing, unknown, of the
-            wrong shape or out of range (the message names the field).
+            The file is not valid JSON, or a field is missing, unknown or of the
+            wrong shape (the message names the field).
+        ParameterError
+            A scalar field out of range or of the wrong type (γ, w, counts, seed).
         """
         try:
             data = json.loads(Path(path).read_text(encoding="utf-8"))

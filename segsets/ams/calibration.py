@@ -44,8 +44,8 @@ def calibrate_from_deviations(
     per_robot_series_list: Sequence[ArrayLike],
     gamma: float,
     w: int,
-    seed: int | None = None,
     *,
+    seed: int | None = None,
     notes: str = "",
     provenance: Mapping[str, Any] | None = None,
     horizon: int | None = None,
@@ -66,7 +66,7 @@ def calibrate_from_deviations(
         Tail probability γ in (0, 1).
     w : int
         Window length.
-    seed : int, optional
+    seed : int, optional, keyword-only
         Seed that generated the runs, recorded in the result for provenance.
     notes : str, keyword-only
         Free text stored with the bounds.

@@ -100,7 +100,7 @@ def _trace_identity(t: float, nu: FloatArray, lam_max: float) -> float:
 
 
 def chernoff_threshold(
-    Sigma: ArrayLike, gamma: float, M: ArrayLike | None = None, *, tol: float = COV_TOL
+    Sigma: ArrayLike, gamma: float, *, M: ArrayLike | None = None, tol: float = COV_TOL
 ) -> ChernoffThreshold:
     """Chernoff threshold α for the Gaussian quadratic form ``χ = dᵀ M d``, ``d ~ N(0, Σ)``.
 
@@ -125,7 +125,7 @@ def chernoff_threshold(
         Covariance Σ of the centred window; symmetric PSD within ``tol``.
     gamma : float
         Tail probability γ in (0, 1).
-    M : array_like, shape (d, d), optional
+    M : array_like, shape (d, d), optional, keyword-only
         Symmetric PSD weight; the identity when omitted.
     tol : float, keyword-only
         Relative tolerance of the symmetry/PSD checks (:data:`COV_TOL`).
@@ -138,8 +138,11 @@ def chernoff_threshold(
     ------
     DimensionError
         Σ not square, not symmetric, not PSD or not finite; M of another shape or
-        not PSD; γ outside (0, 1); or ``MΣ`` has no positive eigenvalue (χ ≡ 0:
-        every α > 0 is valid but none is minimal, so no threshold is returned).
+        not PSD; or ``MΣ`` has no positive eigenvalue (χ ≡ 0: every α > 0 is valid
+        but none is minimal, so no threshold is returned).
+    ParameterError
+        γ not a number in (0, 1); ``tol`` not in [0, 1); an eigenvalue or α beyond
+        double precision.
 
     Examples
     --------
@@ -210,7 +213,7 @@ def _refine_t(nu: FloatArray, two_L: float, lam_max: float, t0: float) -> float:
 
 
 def chernoff_tail_bound(
-    Sigma: ArrayLike, alpha: float, M: ArrayLike | None = None, *, tol: float = COV_TOL
+    Sigma: ArrayLike, alpha: float, *, M: ArrayLike | None = None, tol: float = COV_TOL
 ) -> float:
     """Tightest Chernoff bound ``min_ζ exp(−ζα)/√det(I − 2ζMΣ)`` on ``P[χ ≥ α]``.
 
@@ -224,7 +227,7 @@ def chernoff_tail_bound(
         Covariance Σ, symmetric PSD.
     alpha : float
         Threshold α.
-    M : array_like, shape (d, d), optional
+    M : array_like, shape (d, d), optional, keyword-only
         PSD weight (identity when omitted).
     tol : float, keyword-only
         Relative tolerance of the symmetry/PSD checks.
@@ -388,8 +391,8 @@ class _Ruben:
 def exact_threshold(
     Sigma: ArrayLike,
     gamma: float,
-    M: ArrayLike | None = None,
     *,
+    M: ArrayLike | None = None,
     tol: float = COV_TOL,
     rtol: float = 1e-6,
 ) -> ExactThreshold:
@@ -521,8 +524,9 @@ def hoeffding_threshold(
     Raises
     ------
     DimensionError
-        ``a > b`` somewhere, γ outside (0, 1), ``w < 1``, non-finite entries, or
-        shapes that do not broadcast.
+        ``a > b`` somewhere, non-finite entries, or shapes that do not broadcast.
+    ParameterError
+        γ outside (0, 1), or ``w`` not an integer >= 1.
 
     Examples
     --------

@@ -65,9 +65,9 @@ def empirical_threshold(scores: ArrayLike, gamma: float) -> float:
     ------
     ParameterError
         Fewer than :func:`conformal_min_windows` scores (then ``k > n`` and no finite
-        threshold has the guarantee).
+        threshold has the guarantee); γ outside (0, 1).
     DimensionError
-        Scores not a non-empty 1-D finite array; γ outside (0, 1).
+        Scores not a non-empty 1-D finite array.
 
     Examples
     --------

@@ -380,7 +380,7 @@ class CentralisedChernoff(_WindowTrigger):
         return ()
 
     def _statistic(self, window: FloatArray) -> FloatArray:
-        return chi_statistic(window.reshape(-1), self.mu, self.M)
+        return chi_statistic(window.reshape(-1), self.mu, M=self.M)
 
     def _fire(self, stat: FloatArray) -> BoolArray:
         return np.full(self._n, bool(stat >= self.alpha))

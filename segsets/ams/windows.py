@@ -89,8 +89,10 @@ def windows(series: ArrayLike, w: int) -> FloatArray:
     Raises
     ------
     DimensionError
-        ``w`` is not an integer in ``[1, T]``, the series is not 1-D or 2-D, or it
+        ``w`` exceeds the series length T, the series is not 1-D or 2-D, or it
         has a non-finite entry.
+    ParameterError
+        ``w`` is not an integer >= 1.
 
     Examples
     --------
@@ -234,6 +236,8 @@ def estimate_window_stats(windows: ArrayLike, *, robots: int = 1) -> WindowStats
     DimensionError
         Fewer than two windows, wrong number of axes, ``d`` not divisible by
         ``robots``, or non-finite entries.
+    ParameterError
+        ``robots`` not an integer >= 1.
 
     Examples
     --------
@@ -268,7 +272,7 @@ def estimate_window_stats(windows: ArrayLike, *, robots: int = 1) -> WindowStats
 # --------------------------------------------------------------------------- statistic, baselines
 
 
-def chi_statistic(window: ArrayLike, mu: ArrayLike, M: ArrayLike | None = None) -> FloatArray:
+def chi_statistic(window: ArrayLike, mu: ArrayLike, *, M: ArrayLike | None = None) -> FloatArray:
     """Quadratic statistic ``χ = (d − μ̂)ᵀ M (d − μ̂)``, vectorised over leading axes.
 
     Parameters
@@ -278,7 +282,7 @@ def chi_statistic(window: ArrayLike, mu: ArrayLike, M: ArrayLike | None = None) 
     mu : array_like, shape (d,) or broadcastable to ``window`` with last axis d
         Mean μ̂ used to centre (the calibration mean, also online); e.g. shape
         ``(n, w)`` against windows ``(N, n, w)`` centres each robot with its own μ̂_i.
-    M : array_like, shape (d, d), optional
+    M : array_like, shape (d, d), optional, keyword-only
         Weight; the identity when omitted (M is not checked for PSD here).
 
     Returns
