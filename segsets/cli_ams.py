@@ -33,8 +33,11 @@ fires — a small lasting offset can then stay invisible for ever and the robot 
 
 Threshold (``--threshold``, decentralised and centralised only): ``chernoff`` (default, the
 paper's), ``exact`` (the Gaussian quantile of χ, :func:`segsets.ams.exact_threshold`) or
-``empirical`` (split conformal, :func:`segsets.ams.empirical_threshold`); ``ams calibrate``
-prints all three side by side.
+``empirical`` (training-conditional conformal, :func:`segsets.ams.pac_threshold`: false-trigger
+rate <= γ with probability >= 1 − δ over the calibration runs, distribution-free); ``ams
+calibrate`` prints all three side by side with what each claims. The exact threshold's P <= γ
+holds for Gaussian windows; it is claimed for the real deviations only where the calibration
+runs verify it (:meth:`segsets.ams.AMSBounds.exact_verified`).
 
 Noise and the horizon: ``simulate`` solves its first MPC problem on the *measured* error.
 On the paper's scenario the smallest feasible horizon, 40, leaves no margin (the leaders'
@@ -223,6 +226,11 @@ def ams_trigger(args: argparse.Namespace, formation: Any, sets: Any) -> Any:
     _check_horizon(b, bounds_path, args, formation, sets)
     if mode != "hoeffding":
         b.thresholds(threshold or "chernoff")  # refuse a missing threshold first
+        if threshold == "exact" and not b.claims_rate("exact", central=mode == "centralised"):
+            print(
+                f"note: --threshold exact: {b.claim('exact', central=mode == 'centralised')}",
+                file=sys.stderr,
+            )
     noise = b.provenance.get("noise_std")
     run_noise = getattr(args, "noise", None)
     if noise is not None and run_noise is not None and float(noise) != float(run_noise):
@@ -290,14 +298,10 @@ def summary(bounds: Any, out: Path) -> str:
         f"{bounds.alpha_central:.6g}, exact {cell(bounds.alpha_central_exact)}, "
         f"empirical {cell(bounds.alpha_central_empirical)}"
     )
-    if emp is None:
-        from segsets.ams import conformal_min_windows
-
-        lines.append(
-            f"  empirical: needs {conformal_min_windows(bounds.gamma)} windows in the "
-            f"conformal half of the runs at γ = {bounds.gamma:g}, had "
-            f"{bounds.n_conformal or 0} (more --runs or --steps)"
-        )
+    lines.append(f"  claims of each threshold on the false-trigger rate P (γ = {bounds.gamma:g}):")
+    for m in ("chernoff", "exact", "empirical"):
+        lines.append(f"    {m}, decentralised: {bounds.claim(m)}")
+        lines.append(f"    {m}, centralised: {bounds.claim(m, central=True)}")
     lines.append(f"  wrote {out}")
     return "\n".join(lines)
 

@@ -1019,30 +1019,35 @@ def test_empirical_threshold_with_ties_keeps_the_guarantee():
     assert empirical_threshold(np.ones(200), 0.01) > 1.0
 
 
-def test_calibration_stores_exact_and_split_conformal_thresholds(tmp_path):
+def test_calibration_stores_exact_and_training_conditional_thresholds(tmp_path):
     """calibrate_from_deviations: exact α per robot and stacked equal exact_threshold(Σ);
-    the empirical α is the conformal quantile of the odd-numbered runs' χ around the
-    even-numbered runs' μ̂; all survive JSON; the triggers take threshold=."""
-    from segsets.ams import conformal_rank, exact_threshold
+    the empirical α is pac_threshold of the χ of the block windows of runs 1, 2, 3, 5, …
+    around the μ̂ of runs 0, 4, …; the exact check counts the blocks reaching α_exact;
+    all survive JSON; the triggers take threshold=."""
+    from segsets.ams import block_windows, exact_threshold, pac_rank
 
     rng = np.random.default_rng(4)
-    runs = [np.abs(rng.normal(0.1, 0.05, (60, 2))) for _ in range(4)]
+    runs = [np.abs(rng.normal(0.1, 0.05, (400, 2))) for _ in range(5)]
     b = calibrate_from_deviations(runs, 0.01, 3, horizon=12)
-    assert b.horizon == 12 and b.n_conformal == 2 * 58
+    # scoring runs 1, 2, 3: windows 0, 4, 8, … of 398 → 100 blocks each
+    assert b.horizon == 12 and b.n_conformal == 3 * 100 and b.delta == 0.05
     for i in range(2):
         assert b.alpha_exact[i] == exact_threshold(b.Sigma[i], 0.01).alpha
         assert b.alpha_exact[i] < b.alpha[i]
     assert b.alpha_central_exact == exact_threshold(b.Sigma_central, 0.01).alpha
-    Wf = np.concatenate([windows(runs[r], 3) for r in (0, 2)])
-    Wc = np.concatenate([windows(runs[r], 3) for r in (1, 3)])
+    Wf = np.concatenate([windows(runs[r], 3) for r in (0, 4)])
+    Wb = np.concatenate([block_windows(runs[r], 3) for r in (1, 2, 3)])
     mu = Wf.mean(axis=0)
-    sc = ((Wc - mu) ** 2).sum(axis=2)
-    k = conformal_rank(Wc.shape[0], 0.01)
+    sc = np.einsum("kij,kij->ki", Wb - mu, Wb - mu)  # the same arithmetic as the calibration
+    k = pac_rank(Wb.shape[0], 0.01, 0.05)
+    assert k == 300  # (0.99)^300 = 0.049 <= δ, and k = 299 has tail 0.197 > δ
     for i in range(2):
-        np.testing.assert_allclose(b.alpha_empirical[i], np.sort(sc[:, i])[k - 1], rtol=1e-13)
-        # at most n − k calibration scores reach the threshold: the rank argument's count
-        assert (sc[:, i] >= b.alpha_empirical[i]).sum() <= Wc.shape[0] - k
+        assert b.alpha_empirical[i] == np.nextafter(np.sort(sc[:, i])[k - 1], np.inf)
+        assert (sc[:, i] >= b.alpha_empirical[i]).sum() <= Wb.shape[0] - k
     np.testing.assert_array_equal(b.mu_empirical, mu)
+    sx = np.einsum("kij,kij->ki", Wb - b.mu, Wb - b.mu)
+    np.testing.assert_array_equal(b.exact_exceedances, (sx >= b.alpha_exact).sum(axis=0))
+    np.testing.assert_array_equal(b.exact_verified(), b.exact_exceedances == 0)
     p = tmp_path / "b.json"
     b.to_json(p)
     assert AMSBounds.from_json(p) == b
@@ -1053,16 +1058,23 @@ def test_calibration_stores_exact_and_split_conformal_thresholds(tmp_path):
         b.thresholds("gaussian")
 
 
-def test_empirical_refused_with_too_few_windows_or_one_run():
-    """One run, or too few conformal windows for γ: no empirical threshold, and asking for
-    it says how many windows are needed."""
+def test_empirical_refused_with_too_few_blocks_or_one_run():
+    """One run, or too few blocks for γ at δ: no empirical threshold; asking for it says how
+    many blocks are needed and the smallest γ the calibration supports; the exact threshold
+    is then not verified and nothing claims P ≤ γ on the real deviations for it."""
+    from segsets.ams import pac_smallest_gamma
+
     rng = np.random.default_rng(5)
     one = calibrate_from_deviations([np.abs(rng.normal(0.1, 0.05, (60, 2)))], 0.01, 3)
     assert one.alpha_empirical is None and one.n_conformal == 0
     few = calibrate_from_deviations([np.abs(rng.normal(0.1, 0.05, (30, 2)))] * 4, 0.01, 3)
-    assert few.alpha_empirical is None and few.n_conformal == 56
-    with pytest.raises(ParameterError, match=r"needs at least 99 windows.*had 56"):
+    assert few.alpha_empirical is None and few.n_conformal == 3 * 7
+    g_min = f"{pac_smallest_gamma(21, 0.05):.3g}"
+    with pytest.raises(ParameterError, match=rf"at least 299 .*had 21; they support γ >= {g_min}"):
         few.decentralised_trigger(threshold="empirical")
+    assert not few.exact_verified().any() and not few.claims_rate("exact")
+    assert few.claims_rate("chernoff") and not few.claims_rate("empirical")
+    assert "NOT verified" in few.claim("exact") and few.claim("empirical").startswith("refused")
 
 
 def test_version_1_bounds_files_are_still_read(tmp_path):
@@ -1079,6 +1091,9 @@ def test_version_1_bounds_files_are_still_read(tmp_path):
         "alpha_central_empirical",
         "n_conformal",
         "horizon",
+        "delta",
+        "exact_exceedances",
+        "exact_central_exceedances",
     ):
         d.pop(key)
     d["version"] = 1
@@ -1087,10 +1102,36 @@ def test_version_1_bounds_files_are_still_read(tmp_path):
     old = AMSBounds.from_json(p)
     np.testing.assert_array_equal(old.alpha_exact, b.alpha_exact)
     assert old.alpha_central_exact == b.alpha_central_exact and old.horizon == 41
-    assert old.alpha_empirical is None
-    d["version"] = 3
+    assert old.alpha_empirical is None and not old.claims_rate("exact")
+    d["version"] = 4
     p.write_text(json.dumps(d))
     with pytest.raises(DimensionError, match="version"):
+        AMSBounds.from_json(p)
+
+
+def test_version_2_files_lose_their_marginal_empirical_thresholds(tmp_path):
+    """A version-2 file (split-conformal thresholds on overlapping windows, whose marginal
+    guarantee did not hold on held-out runs) reads without them and without the exact check."""
+    b = calibrate_from_deviations(_runs(), 0.01, 3)
+    d = b.to_dict()
+    for key in ("delta", "exact_exceedances", "exact_central_exceedances"):
+        d.pop(key)
+    d["version"] = 2
+    d["alpha_empirical"] = [1.0] * b.n_robots
+    d["mu_empirical"] = b.mu.tolist()
+    d["mu_central_empirical"] = b.mu_central.tolist()
+    d["alpha_central_empirical"] = 1.0
+    p = tmp_path / "v2.json"
+    p.write_text(json.dumps(d))
+    old = AMSBounds.from_json(p)
+    assert old.alpha_empirical is None and old.delta is None and old.n_conformal is None
+    np.testing.assert_array_equal(old.alpha_exact, b.alpha_exact)
+    with pytest.raises(ParameterError, match="recalibrate"):
+        old.thresholds("empirical")
+    assert "not checked" in old.claim("exact") and not old.claims_rate("exact")
+    d["delta"] = 0.05
+    p.write_text(json.dumps(d))
+    with pytest.raises(DimensionError, match="cannot carry"):
         AMSBounds.from_json(p)
 
 
@@ -1164,3 +1205,38 @@ def test_huge_sigma_is_scaled_not_called_degenerate(fn):
         with pytest.raises(ParameterError, match="overflows double precision"):
             f(1e308 * np.eye(2), 0.01)
         assert ams.chernoff_tail_bound(1e308 * np.eye(2), 1e308) == 1.0
+
+
+# --------------------------------------------------------------------------- training-conditional
+
+
+@pytest.mark.parametrize("delta", [0.0, 1.0, "0.05", True, float("nan")])
+def test_pac_functions_refuse_a_bad_delta(delta):
+    """δ outside (0, 1), a string or a bool: ParameterError naming delta."""
+    from segsets.ams import pac_min_scores, pac_threshold
+
+    with pytest.raises(ParameterError, match="delta"):
+        pac_threshold(np.arange(1000.0), 0.01, delta=delta)
+    with pytest.raises(ParameterError, match="delta"):
+        pac_min_scores(0.01, delta)
+
+
+def test_pac_threshold_refuses_too_few_scores_and_says_the_supported_gamma():
+    """298 scores at γ = 0.01, δ = 0.05 (299 needed): one error with the count and γ_min."""
+    from segsets.ams import pac_smallest_gamma, pac_threshold
+
+    with pytest.raises(ParameterError, match=r"at least 299 .*got 298 .*γ >= 0\.01"):
+        pac_threshold(np.arange(298.0), 0.01)
+    assert pac_smallest_gamma(298) > 0.01 > pac_smallest_gamma(299)
+    with pytest.raises(DimensionError, match="1-D"):
+        pac_threshold(np.zeros((300, 2)), 0.01)
+
+
+def test_block_windows_never_share_a_step():
+    """Consecutive block windows of one run are w + 1 steps apart and never overlap."""
+    from segsets.ams import block_windows
+
+    x = np.arange(23.0)
+    B = block_windows(x, 4)
+    assert B.shape == (4, 4) and np.all(B[1:, 0] - B[:-1, -1] == 2.0)
+    np.testing.assert_array_equal(B[:, 0], [0.0, 5.0, 10.0, 15.0])

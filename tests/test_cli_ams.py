@@ -89,7 +89,11 @@ def test_calibrate_writes_bounds(files, tmp_path, capsys):
     text = capsys.readouterr().out
     assert "α chernoff" in text and "α exact" in text and "α empirical" in text
     assert "centralised (2×4 window): chernoff" in text and f"wrote {out}" in text
-    assert "empirical: needs 999 windows" in text  # γ = 0.001 and 2 runs × 12 steps
+    # γ = 0.001, δ = 0.05 and 2 runs × 12 steps: run 1's 3 blocks are far too few
+    assert (
+        "empirical, decentralised: refused: at γ = 0.001, δ = 0.05 it needs at least 2995" in text
+    )
+    assert "exact, decentralised: P ≤ γ for Gaussian windows" in text and "NOT verified" in text
     assert sorted(p.name for p in tmp_path.iterdir()) == ["b.json"]
 
 
@@ -512,7 +516,7 @@ def test_simulate_empirical_without_enough_windows_and_threshold_misuse(files, t
         )
         == 2
     )
-    _one_error_line(capsys, "empirical", "needs at least 99 windows")
+    _one_error_line(capsys, "empirical", "needs at least 299 independent calibration blocks")
     assert (
         run(
             [

@@ -22,21 +22,35 @@ by exchangeability each rank has probability 1/(n + 1). ∎ Checked on i.i.d. he
 scores, where it is also nearly tight. Windows of one closed-loop run overlap and are not
 exchangeable; what that costs on real deviations is measured by
 ``paper_figures/table_false_triggers.py``.
+
+**Training-conditional** (:func:`segsets.ams.pac_threshold`, what ``AMSBounds`` calls
+"empirical"). For n independent scores from F and ``k`` the smallest rank with
+``P[Bin(n, 1 − γ) >= k] <= δ``, ``P[1 − F(s_(k)) > γ] <= δ``. *Proof.* With
+``X_j = F⁻¹(U_j)``, ``F(s_(k)) >= U_(k)``, and ``U_(k) < 1 − γ`` iff at least k of the
+``U_j`` lie below ``1 − γ``, a ``Bin(n, 1 − γ)`` count. ∎ Checked: the rank against an
+exact rational binomial tail, and the guarantee on heavy-tailed i.i.d. scores, where the
+marginal rule visibly fails it.
 """
 
 from __future__ import annotations
 
 import math
+from fractions import Fraction
 
 import numpy as np
 import pytest
 
 from segsets.ams import (
     EXACT_KAPPA,
+    check_threshold,
     chernoff_threshold,
     conformal_rank,
     empirical_threshold,
     exact_threshold,
+    pac_min_scores,
+    pac_rank,
+    pac_smallest_gamma,
+    pac_threshold,
 )
 from verification import _ams_support as sup
 
@@ -107,3 +121,70 @@ def test_conformal_guarantee_on_exchangeable_scores(n, gamma):
         hits += s[-1] >= empirical_threshold(s[:-1], gamma)
     se = math.sqrt(exact * (1 - exact) / trials)
     assert abs(hits / trials - exact) <= 4 * se + 1 / trials, (hits / trials, exact)
+
+
+# --------------------------------------------------------------------------- training-conditional
+
+
+def _binom_tail_exact(n: int, q: Fraction, k: int) -> Fraction:
+    """P[Bin(n, q) >= k] in exact rational arithmetic (no scipy)."""
+    return sum(
+        (Fraction(math.comb(n, j)) * q**j * (1 - q) ** (n - j) for j in range(k, n + 1)),
+        Fraction(0),
+    )
+
+
+@pytest.mark.parametrize(
+    ("n", "gamma", "delta"), [(60, 0.05, 0.1), (200, 0.02, 0.05), (40, 0.1, 0.2)]
+)
+def test_pac_rank_is_the_smallest_rank_whose_binomial_tail_is_at_most_delta(n, gamma, delta):
+    """k = pac_rank(n, γ, δ) has P[Bin(n, 1 − γ) >= k] <= δ < P[Bin(n, 1 − γ) >= k − 1],
+    checked in exact rational arithmetic (γ, δ read as their binary values)."""
+    k = pac_rank(n, gamma, delta)
+    q, d = 1 - Fraction(gamma), Fraction(delta)
+    assert k is not None and _binom_tail_exact(n, q, k) <= d
+    assert k == 1 or _binom_tail_exact(n, q, k - 1) > d
+
+
+def test_pac_sizes_agree_with_their_definitions():
+    """pac_min_scores is the least n with (1 − γ)^n <= δ; pac_smallest_gamma(n) the least γ
+    with it (up to the rounding of 1 − γ); pac_rank is None exactly below pac_min_scores."""
+    for g, d in [(0.01, 0.05), (0.001, 0.05), (0.05, 0.1), (1e-4, 0.01)]:
+        n = pac_min_scores(g, d)
+        assert (1 - g) ** n <= d < (1 - g) ** (n - 1)
+        assert pac_rank(n, g, d) is not None and pac_rank(n - 1, g, d) is None
+        gm = pac_smallest_gamma(n, d)
+        assert gm <= g and (1 - gm) ** n <= d
+        assert (1 - gm * (1 - 1e-9)) ** n > d  # minimal up to the rounding of 1 − γ
+
+
+@pytest.mark.parametrize(("n", "gamma", "delta"), [(500, 0.01, 0.1), (2000, 0.005, 0.05)])
+def test_pac_threshold_is_training_conditional_and_the_marginal_rule_is_not(n, gamma, delta):
+    """I.i.d. Pareto scores, P[X > x] = x^(−3) (heavy tailed, no Gaussian anywhere): over 400
+    calibration sets the share whose threshold has true rate > γ is at most δ (within 3
+    binomial standard errors) for pac_threshold; for the marginal split-conformal threshold
+    it is far above δ (its rate is ≈ γ on average, so about half the sets exceed γ)."""
+    rng = np.random.default_rng(11)
+    trials = 400
+    bad_pac = bad_marg = 0
+    for _ in range(trials):
+        s = rng.pareto(3.0, n) + 1.0
+        bad_pac += pac_threshold(s, gamma, delta=delta) ** -3.0 > gamma
+        bad_marg += empirical_threshold(s, gamma) ** -3.0 > gamma
+    se = math.sqrt(delta * (1 - delta) / trials)
+    assert bad_pac / trials <= delta + 3 * se, bad_pac / trials
+    assert bad_marg / trials > 0.3, bad_marg / trials
+
+
+def test_check_threshold_verifies_exactly_the_thresholds_above_the_pac_order_statistic():
+    """check_threshold(s, α).verified ⇔ α > s_(k) (so α >= pac_threshold(s)): the rate of a
+    verified α is at most that of the PAC threshold, on the same 1 − δ event."""
+    rng = np.random.default_rng(2)
+    s = rng.lognormal(0.0, 1.0, 400)
+    k = pac_rank(s.size, 0.01, 0.05)
+    sk = np.sort(s)[k - 1]
+    for a in (sk, float(np.nextafter(sk, np.inf)), 0.5 * sk, 2 * sk, float(s.max()) + 1.0):
+        c = check_threshold(s, a, 0.01, delta=0.05)
+        assert c.verified == (a > sk) and c.allowed == s.size - k
+        assert c.exceedances == int(np.sum(s >= a))
+    assert not check_threshold(s[:100], 1e9, 0.01).verified  # too few scores to tell

@@ -72,7 +72,8 @@ module                     holds
 ``ams.windows``            δ̄, windows d, μ̂ and Σ (:class:`WindowStats`), the statistic χ
 ``ams.chernoff``           the Chernoff threshold (the paper's), the exact Gaussian
                            quantile, Hoeffding's baseline
-``ams.empirical``          the distribution-free (conformal) threshold
+``ams.empirical``          the distribution-free (conformal, PAC) threshold and the
+                           check of any threshold on the calibration runs
 ``ams.triggers``           the step-by-step triggers, feed rules, detection delay D_t
 ``ams.bounds_file``        :class:`AMSBounds` and its JSON file format
 ``ams.calibration``        :func:`calibrate_from_deviations`
@@ -110,7 +111,19 @@ from segsets.ams.chernoff import (
     exact_threshold,
     hoeffding_threshold,
 )
-from segsets.ams.empirical import conformal_min_windows, conformal_rank, empirical_threshold
+from segsets.ams.empirical import (
+    DEFAULT_DELTA,
+    ThresholdCheck,
+    block_windows,
+    check_threshold,
+    conformal_min_windows,
+    conformal_rank,
+    empirical_threshold,
+    pac_min_scores,
+    pac_rank,
+    pac_smallest_gamma,
+    pac_threshold,
+)
 from segsets.ams.triggers import (
     AMS_RULES,
     DEFAULT_AMS_RULE,
@@ -137,6 +150,7 @@ __all__ = [
     "AMS_RULES",
     "COV_TOL",
     "DEFAULT_AMS_RULE",
+    "DEFAULT_DELTA",
     "DEFAULT_MAX_PREDICTED",
     "HEURISTIC_THRESHOLD",
     "IDENTITY_RTOL",
@@ -149,9 +163,12 @@ __all__ = [
     "ExactThreshold",
     "HeuristicTrigger",
     "HoeffdingTrigger",
+    "ThresholdCheck",
     "Trigger",
     "WindowStats",
+    "block_windows",
     "calibrate_from_deviations",
+    "check_threshold",
     "chernoff_tail_bound",
     "chernoff_threshold",
     "chi_statistic",
@@ -163,6 +180,10 @@ __all__ = [
     "estimate_window_stats",
     "exact_threshold",
     "hoeffding_threshold",
+    "pac_min_scores",
+    "pac_rank",
+    "pac_smallest_gamma",
+    "pac_threshold",
     "stack_windows",
     "windows",
 ]

@@ -23,7 +23,7 @@ from segsets.ams._checks import (
     _symmetric_psd,
 )
 from segsets.ams.chernoff import exact_threshold
-from segsets.ams.empirical import conformal_min_windows
+from segsets.ams.empirical import pac_min_scores, pac_rank, pac_smallest_gamma
 from segsets.ams.triggers import (
     DEFAULT_AMS_RULE,
     DEFAULT_MAX_PREDICTED,
@@ -39,8 +39,8 @@ __all__ = ["THRESHOLD_METHODS", "AMSBounds"]
 THRESHOLD_METHODS: tuple[str, ...] = ("chernoff", "exact", "empirical")
 
 _FORMAT = "segsets.AMSBounds"
-_FORMAT_VERSION = 2
-_READ_VERSIONS = (1, 2)
+_FORMAT_VERSION = 3
+_READ_VERSIONS = (1, 2, 3)
 #: Fields added by version 2 (optional when reading).
 _V2_FIELDS = (
     "alpha_exact",
@@ -52,6 +52,15 @@ _V2_FIELDS = (
     "n_conformal",
     "horizon",
 )
+#: Fields added by version 3 (the training-conditional empirical threshold and the check of
+#: the exact one; optional when reading).
+_V3_FIELDS = ("delta", "exact_exceedances", "exact_central_exceedances")
+#: What each threshold method claims (:meth:`AMSBounds.claim`).
+_CLAIMS = {
+    "chernoff": "P ≤ γ for Gaussian windows (the paper's Chernoff bound)",
+    "exact": "P ≤ γ for Gaussian windows (the Gaussian quantile itself)",
+    "empirical": "P(false-trigger rate ≤ γ) ≥ 1 − δ over the calibration runs, distribution-free",
+}
 
 
 # --------------------------------------------------------------------------- calibration
@@ -106,18 +115,30 @@ class AMSBounds(_ArrayRecord):
     alpha_central_exact : float, optional
         The same for the stacked window.
     mu_empirical, alpha_empirical : numpy.ndarray, shapes (n, w) and (n,), optional
-        Split-conformal per-robot μ̂ and threshold (:func:`empirical_threshold`); None
-        when the calibration had too few windows for γ.
+        Training-conditional per-robot μ̂ and threshold (:func:`pac_threshold` of the
+        :func:`block_windows` of the scoring runs, μ̂ from the fitting runs); None when
+        the calibration had too few blocks for γ at δ.
     mu_central_empirical, alpha_central_empirical : optional
         The same for the stacked window.
     n_conformal : int, optional
-        Windows per robot in the conformal half of the runs.
+        Calibration scores (independent blocks) per robot in the scoring runs.
     horizon : int, optional
         MPC horizon N of the calibration runs (None if unknown).
+    delta : float, optional
+        δ of the empirical threshold and of the check of the exact one.
+    exact_exceedances : numpy.ndarray of int, shape (n,), optional
+        Per robot, calibration blocks whose χ (centred at ``mu``) reaches ``alpha_exact``
+        (:func:`check_threshold`; :meth:`exact_verified`).
+    exact_central_exceedances : int, optional
+        The same for the stacked window.
 
     Files of format version 1 (before the exact and empirical thresholds) are still read:
     the exact thresholds are then computed from Σ on reading, the empirical ones stay
-    None, and ``horizon`` comes from ``provenance["horizon"]``.
+    None, and ``horizon`` comes from ``provenance["horizon"]``. Files of version 2 are read
+    without their empirical thresholds: those were split-conformal on overlapping windows,
+    whose marginal guarantee did not hold on held-out runs (1.1–3.7 γ, issue #14);
+    recalibrate to get the training-conditional ones. Neither carries the check of the
+    exact threshold, which then counts as not verified.
     """
 
     gamma: float
@@ -144,6 +165,9 @@ class AMSBounds(_ArrayRecord):
     alpha_central_empirical: float | None = None
     n_conformal: int | None = None
     horizon: int | None = None
+    delta: float | None = None
+    exact_exceedances: Any = None
+    exact_central_exceedances: int | None = None
 
     def __post_init__(self) -> None:
         _check_gamma(self.gamma)
@@ -239,7 +263,28 @@ class AMSBounds(_ArrayRecord):
             )
         if (self.alpha_exact is None) != (self.alpha_central_exact is None):
             raise DimensionError("alpha_exact and alpha_central_exact must be given together")
-        for key in ("n_conformal", "horizon"):
+        if self.delta is not None:
+            dl = self.delta
+            if isinstance(dl, bool) or not isinstance(dl, int | float) or not 0.0 < dl < 1.0:
+                raise ParameterError(f"delta must be a number in (0, 1) or None; got {dl!r}")
+            object.__setattr__(self, "delta", float(dl))
+        if self.exact_exceedances is not None:
+            ee = np.asarray(self.exact_exceedances)
+            if ee.shape != (n,) or ee.dtype.kind not in "iu" or np.any(ee < 0):
+                raise DimensionError(
+                    f"exact_exceedances must be {n} non-negative integers; got {ee!r:.80}"
+                )
+            ee = np.array(ee, dtype=np.int64)
+            ee.setflags(write=False)
+            object.__setattr__(self, "exact_exceedances", ee)
+        ece = self.exact_central_exceedances
+        if ece is not None and (
+            isinstance(ece, bool) or not isinstance(ece, int | np.integer) or ece < 0
+        ):
+            raise ParameterError(
+                f"exact_central_exceedances must be a non-negative integer or None; got {ece!r}"
+            )
+        for key in ("n_conformal", "horizon", "exact_central_exceedances"):
             v = getattr(self, key)
             if v is not None:
                 if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 0:
@@ -358,13 +403,7 @@ class AMSBounds(_ArrayRecord):
             )
         if threshold == "empirical":
             if self.alpha_empirical is None:
-                need = conformal_min_windows(self.gamma)
-                raise ParameterError(
-                    f"threshold 'empirical': at γ = {self.gamma:g} the split-conformal "
-                    f"threshold needs at least {need} windows in the conformal half of the "
-                    f"calibration runs; these bounds had {self.n_conformal or 0} (calibrate "
-                    f"with more runs or steps)"
-                )
+                raise ParameterError(f"threshold 'empirical': {self.empirical_refusal()}")
             return (
                 (self.alpha_central_empirical, self.mu_central_empirical)
                 if central
@@ -398,7 +437,7 @@ class AMSBounds(_ArrayRecord):
                 f"version must be one of {list(_READ_VERSIONS)}; got {data.get('version')!r}"
             )
         names = [f.name for f in fields(cls)]
-        optional = ("seed", "notes", "provenance", *_V2_FIELDS)
+        optional = ("seed", "notes", "provenance", *_V2_FIELDS, *_V3_FIELDS)
         required = [f.name for f in fields(cls) if f.name not in optional]
         missing = [k for k in required if k not in data]
         if missing:
@@ -407,6 +446,8 @@ class AMSBounds(_ArrayRecord):
         if unknown:
             raise DimensionError(f"AMS bounds have unknown field(s): {', '.join(unknown)}")
         kwargs = {k: data[k] for k in names if k in data}
+        if data["version"] < 3 and any(k in data for k in _V3_FIELDS):
+            raise DimensionError(f"version {data['version']} bounds cannot carry {_V3_FIELDS}")
         for key in ("w", "n_windows", "n_runs", "n_conformal", "horizon"):
             v = kwargs.get(key)
             if isinstance(v, float) and v.is_integer():
@@ -423,7 +464,108 @@ class AMSBounds(_ArrayRecord):
                 alpha_central_exact=exact_threshold(out.Sigma_central, g).alpha,
                 horizon=hz if isinstance(hz, int) else None,
             )
+        if data["version"] == 2:
+            # version 2: split-conformal empirical thresholds on overlapping windows (marginal
+            # guarantee, not met on held-out runs) are dropped; recalibrate for the PAC ones
+            for k in ("mu_empirical", "alpha_empirical", "mu_central_empirical"):
+                kwargs[k] = None
+            kwargs["alpha_central_empirical"] = None
+            kwargs["n_conformal"] = None
         return cls(**kwargs)
+
+    # ----------------------------------------------------------------------- claims
+
+    def empirical_refusal(self) -> str:
+        """Why there is no empirical threshold, and the smallest γ the calibration supports."""
+        if self.delta is None:
+            return (
+                "these bounds carry no training-conditional threshold (file version < 3); "
+                "recalibrate"
+            )
+        n = self.n_conformal or 0
+        need = pac_min_scores(self.gamma, self.delta)
+        support = f"; they support γ >= {pac_smallest_gamma(n, self.delta):.3g}" if n >= 1 else ""
+        return (
+            f"at γ = {self.gamma:g}, δ = {self.delta:g} it needs at least {need} independent "
+            f"calibration blocks per robot; these bounds had {n}{support} (calibrate with "
+            f"more runs or steps)"
+        )
+
+    def exact_verified(self, *, central: bool = False) -> Any:
+        """Whether the calibration blocks verify the exact (Gaussian) α on the real deviations.
+
+        Per robot (bool array) or, with ``central``, for the stacked window (bool): True when
+        at most ``n − k`` (:func:`pac_rank`) of the ``n_conformal`` calibration blocks reach
+        α — then α is at least the training-conditional threshold and its false-trigger rate
+        is <= γ with probability >= 1 − δ (:func:`check_threshold`). False when more blocks
+        reach it (the Gaussian model is rejected in the tail) or when there are too few blocks
+        to tell at γ, and for files without the check (version < 3).
+        """
+        n = self.n_conformal or 0
+        ex = self.exact_central_exceedances if central else self.exact_exceedances
+        k = None if (self.delta is None or n < 1) else pac_rank(n, self.gamma, self.delta)
+        if ex is None or k is None:
+            return False if central else np.zeros(self.n_robots, dtype=bool)
+        if central:
+            return bool(ex <= n - k)
+        return np.asarray(ex) <= n - k
+
+    def claim(self, threshold: str, *, central: bool = False) -> str:
+        """What ``threshold`` claims about the false-trigger rate P on these bounds, in words.
+
+        ``"chernoff"``: the paper's bound, for Gaussian windows. ``"exact"``: P ≤ γ for
+        Gaussian windows; on the real deviations only where :meth:`exact_verified` holds
+        (the sentence says which). ``"empirical"``: the training-conditional guarantee, or
+        why it is refused.
+        """
+        if threshold == "chernoff":
+            return _CLAIMS["chernoff"]
+        if threshold == "exact":
+            ok = self.exact_verified(central=central)
+            if self.delta is None:
+                tail = "not checked on the calibration runs (file version < 3)"
+            elif np.all(ok):
+                tail = (
+                    f"verified on the calibration blocks, so also on the real deviations "
+                    f"w.p. >= {1 - self.delta:g}"
+                )
+            else:
+                bad = (
+                    "the stacked window"
+                    if central
+                    else (
+                        "robot(s) " + ", ".join(str(i + 1) for i in np.flatnonzero(~np.asarray(ok)))
+                    )
+                )
+                tail = (
+                    f"NOT verified on the real deviations for {bad} (too many calibration "
+                    f"blocks reach α, or too few blocks to tell at γ = {self.gamma:g})"
+                )
+            return f"{_CLAIMS['exact']}; {tail}"
+        if threshold == "empirical":
+            if self.alpha_empirical is None:
+                return f"refused: {self.empirical_refusal()}"
+            return f"{_CLAIMS['empirical']} (δ = {self.delta:g})"
+        raise ParameterError(
+            f"threshold must be one of {', '.join(map(repr, THRESHOLD_METHODS))}; got {threshold!r}"
+        )
+
+    def claims_rate(self, threshold: str, *, central: bool = False) -> bool:
+        """True when these bounds claim ``false-trigger rate ≤ γ`` on the real deviations.
+
+        ``"chernoff"``: always (the paper's claim, kept so that it is tested). ``"exact"``:
+        only where :meth:`exact_verified` holds for every robot (or the stacked window).
+        ``"empirical"``: whenever it exists (with probability >= 1 − δ).
+        """
+        if threshold == "chernoff":
+            return True
+        if threshold == "exact":
+            return bool(np.all(self.exact_verified(central=central)))
+        if threshold == "empirical":
+            return self.alpha_empirical is not None
+        raise ParameterError(
+            f"threshold must be one of {', '.join(map(repr, THRESHOLD_METHODS))}; got {threshold!r}"
+        )
 
     def to_json(self, path: str | os.PathLike[str]) -> None:
         """Write the bounds as JSON, atomically (temporary file in the same folder, then replace).

@@ -11,7 +11,13 @@ from numpy.typing import ArrayLike
 from segsets.ams._checks import FloatArray, _as_float_array, _check_gamma, _check_window_length
 from segsets.ams.bounds_file import AMSBounds
 from segsets.ams.chernoff import chernoff_threshold, exact_threshold, hoeffding_threshold
-from segsets.ams.empirical import conformal_rank, empirical_threshold
+from segsets.ams.empirical import (
+    DEFAULT_DELTA,
+    _check_delta,
+    block_windows,
+    pac_rank,
+    pac_threshold,
+)
 from segsets.ams.windows import estimate_window_stats, windows
 from segsets.errors import DimensionError
 
@@ -49,6 +55,7 @@ def calibrate_from_deviations(
     notes: str = "",
     provenance: Mapping[str, Any] | None = None,
     horizon: int | None = None,
+    delta: float = DEFAULT_DELTA,
 ) -> AMSBounds:
     """Calibrate every AMS trigger from nominal deviation runs.
 
@@ -76,15 +83,32 @@ def calibrate_from_deviations(
     horizon : int, optional, keyword-only
         MPC horizon N of the runs (default ``provenance["horizon"]``); a simulation refuses
         bounds calibrated at another N.
+    delta : float, keyword-only
+        δ of the empirical threshold and of the check of the exact one
+        (:data:`~segsets.ams.empirical.DEFAULT_DELTA`).
 
     Thresholds
     ----------
     Three per robot and for the stacked window (:meth:`AMSBounds.thresholds`):
     ``chernoff`` (:func:`chernoff_threshold`, the paper's), ``exact`` (the Gaussian
     (1 − γ)-quantile of the same Σ, :func:`exact_threshold`), and ``empirical``
-    (:func:`empirical_threshold`: split conformal, μ̂ from runs 0, 2, 4, … and the scores
-    from runs 1, 3, 5, …; ``None`` with fewer than two runs or fewer conformal windows
-    than :func:`conformal_min_windows` needs).
+    (:func:`pac_threshold`, training-conditional: μ̂ from the *fitting* runs 0, 4, 8, …,
+    scores χ of the :func:`block_windows` of the other, *scoring* runs; ``None`` with fewer
+    than two runs or fewer blocks than :func:`pac_min_scores` needs at γ, δ).
+
+    Guarantee of ``empirical``: with probability at least 1 − δ over the calibration
+    runs, the false-trigger rate of a new nominal run is at most γ. Assumptions: the runs
+    are independent (they are: each draws its own start and noise), the blocks of one run
+    are independent of each other (one step apart, a deviation only shares noise with its
+    neighbour; the closed-loop state couples them weakly), and a new run's windows are
+    spread over the same steps as the blocks. No Gaussian assumption.
+
+    Check of ``exact``: the same scoring blocks, centred at ``mu`` (the exact trigger's
+    own μ̂, which also saw these runs: one mean of all windows), give the number of blocks
+    reaching α_exact (:func:`check_threshold`); :meth:`AMSBounds.exact_verified` is true
+    when that is within the PAC allowance, i.e. the Gaussian quantile holds up in the tail
+    of the real deviations at γ. Only then does anything claim P ≤ γ on the real
+    deviations for it (:meth:`AMSBounds.claims_rate`).
 
     Returns
     -------
@@ -132,7 +156,18 @@ def calibrate_from_deviations(
     lo, hi, mean = allx.min(axis=0), allx.max(axis=0), allx.mean(axis=0)
     ex = [exact_threshold(st.cov, g).alpha for st, _ in per_robot]
     ex_c = exact_threshold(central.cov, g).alpha
-    emp = _split_conformal(runs, g, w)
+    emp = _pac_empirical(runs, g, w, delta)
+    emp.update(
+        _exact_check(
+            emp.pop("_blocks"),
+            np.stack([s.mean for s, _ in per_robot]),
+            central.mean,
+            np.array(ex),
+            ex_c,
+            g,
+            emp["delta"],
+        )
+    )
     pv = {} if provenance is None else provenance
     hz = horizon if horizon is not None or not isinstance(pv, Mapping) else pv.get("horizon")
     return AMSBounds(
@@ -159,36 +194,60 @@ def calibrate_from_deviations(
     )
 
 
-def _split_conformal(runs: list[FloatArray], gamma: float, w: int) -> dict[str, Any]:
-    """Empirical thresholds: μ̂ from the even-numbered runs, conformal scores from the odd.
-
-    Returns the AMSBounds keyword arguments (the empirical ones ``None`` when there are
-    fewer than two runs, or too few conformal windows for γ), always with ``n_conformal``.
-    """
-    none = {
+def _pac_empirical(runs: list[FloatArray], gamma: float, w: int, delta: float) -> dict[str, Any]:
+    """Training-conditional thresholds: μ̂ from the fitting runs (0, 4, 8, …), scores from the
+    :func:`block_windows` of the others. Returns the AMSBounds keyword arguments (the
+    empirical ones None when there are no scoring runs or too few blocks for γ at δ), with
+    ``n_conformal``, ``delta`` and, under ``"_blocks"``, the scoring blocks."""
+    d = _check_delta(delta)
+    none: dict[str, Any] = {
         "mu_empirical": None,
         "alpha_empirical": None,
         "mu_central_empirical": None,
         "alpha_central_empirical": None,
+        "delta": d,
     }
-    fit = [x for r, x in enumerate(runs) if r % 2 == 0]
-    cal = [x for r, x in enumerate(runs) if r % 2 == 1]
+    fit = [x for r, x in enumerate(runs) if r % 4 == 0]
+    cal = [x for r, x in enumerate(runs) if r % 4 != 0]
     if not cal:
-        return {**none, "n_conformal": 0}
+        return {**none, "n_conformal": 0, "_blocks": None}
     Wf = np.concatenate([windows(x, w) for x in fit], axis=0)  # (Nf, n, w)
-    Wc = np.concatenate([windows(x, w) for x in cal], axis=0)
-    Nc, n, _ = Wc.shape
-    if conformal_rank(Nc, gamma) > Nc:
-        return {**none, "n_conformal": int(Nc)}
-    mu = Wf.mean(axis=0)  # (n, w)
-    scores = np.einsum("kij,kij->ki", Wc - mu, Wc - mu)  # (Nc, n)
-    alpha = np.array([empirical_threshold(scores[:, i], gamma) for i in range(n)])
-    mu_c = mu.reshape(-1)
-    sc = np.einsum("ki,ki->k", Wc.reshape(Nc, -1) - mu_c, Wc.reshape(Nc, -1) - mu_c)
+    Wb = np.concatenate([block_windows(x, w) for x in cal], axis=0)  # (Nb, n, w)
+    Nb = int(Wb.shape[0])
+    if pac_rank(Nb, gamma, d) is None:
+        return {**none, "n_conformal": Nb, "_blocks": Wb}
+    m = Wf.mean(axis=0)  # (n, w)
+    scores = np.einsum("kij,kij->ki", Wb - m, Wb - m)  # (Nb, n)
+    alpha = np.array([pac_threshold(scores[:, i], gamma, delta=d) for i in range(m.shape[0])])
+    m_c = m.reshape(-1)
+    Xc = Wb.reshape(Nb, -1) - m_c
     return {
-        "mu_empirical": mu,
+        "mu_empirical": m,
         "alpha_empirical": alpha,
-        "mu_central_empirical": mu_c,
-        "alpha_central_empirical": empirical_threshold(sc, gamma),
-        "n_conformal": int(Nc),
+        "mu_central_empirical": m_c,
+        "alpha_central_empirical": pac_threshold(np.einsum("ki,ki->k", Xc, Xc), gamma, delta=d),
+        "delta": d,
+        "n_conformal": Nb,
+        "_blocks": Wb,
+    }
+
+
+def _exact_check(
+    Wb: FloatArray | None,
+    mu: FloatArray,
+    mu_c: FloatArray,
+    alpha_exact: FloatArray,
+    alpha_c_exact: float,
+    gamma: float,
+    delta: float,
+) -> dict[str, Any]:
+    """Calibration blocks whose χ (centred at the exact trigger's μ̂) reaches α_exact."""
+    if Wb is None:
+        return {"exact_exceedances": None, "exact_central_exceedances": None}
+    sc = np.einsum("kij,kij->ki", Wb - mu, Wb - mu)
+    Xc = Wb.reshape(Wb.shape[0], -1) - mu_c
+    scc = np.einsum("ki,ki->k", Xc, Xc)
+    return {
+        "exact_exceedances": np.sum(sc >= alpha_exact[None, :], axis=0).astype(np.int64),
+        "exact_central_exceedances": int(np.sum(scc >= alpha_c_exact)),
     }
