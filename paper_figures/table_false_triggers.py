@@ -1,8 +1,8 @@
 r"""False triggers and detection delay of the three AMS thresholds (issue #14; not in the paper).
 
 For each threshold method (``chernoff`` — the paper's; ``exact`` — the Gaussian quantile of
-the same statistic; ``empirical`` — split conformal) and trigger (decentralised,
-centralised) at γ ∈ {1e-2, 1e-3, 1e-4}:
+the same statistic; ``empirical`` — training-conditional conformal) and trigger
+(decentralised, centralised) at γ ∈ {1e-2, 1e-3, 1e-4}:
 
 False-trigger rate
     On **held-out** nominal runs (:func:`segsets.calibrate.nominal_deviations`, seed 1000;
@@ -10,8 +10,14 @@ False-trigger rate
     threshold, ``χ_i ≥ α_i`` pooled over robots (decentralised) or ``χ ≥ α`` (centralised),
     given as a multiple of γ with a 95 % Clopper–Pearson interval. Windows of one run
     overlap, so hits are positively correlated and the interval (which assumes independent
-    windows) is too narrow; read it as a lower bound on the uncertainty. A method "meets
-    P ≤ γ" when the interval's lower end is at most γ.
+    windows) is too narrow; read it as a lower bound on the uncertainty.
+Claims and the goal
+    Each cell says whether the method claims P ≤ γ on the real deviations there
+    (:meth:`segsets.ams.AMSBounds.claims_rate`): chernoff always (the paper's claim); exact
+    only where the calibration blocks verify the Gaussian quantile
+    (:meth:`~segsets.ams.AMSBounds.exact_verified`); empirical whenever it exists (with
+    probability ≥ 1 − δ). The goal of issue #14 — every claim met on the held-out runs,
+    within its interval — holds when :func:`goal_failures` is empty.
 Detection delay D_t
     On the paper's relocations (every robot, k = 8, 10, 12, ‖p‖∞ <= 0.6, seed 0) in the
     always-measured loop (so that every method sees the *same* deviations): per robot, the
@@ -19,11 +25,14 @@ Detection delay D_t
     first window with statistic ≥ threshold; mean over robots and noise seeds, and the
     share of (robot, seed) pairs never detected within the run.
 Empirical at small γ
-    The split-conformal threshold needs ``⌈1/γ⌉ − 1`` windows in the conformal half of the
-    calibration runs; where there are fewer it is refused (a row says how many it needs).
+    The training-conditional threshold needs ``n`` independent calibration blocks with
+    ``(1 − γ)^n <= δ`` (:func:`segsets.ams.pac_min_scores`); where there are fewer it is
+    refused, and the row says the smallest γ the calibration supports.
 
 Output: ``table_false_triggers.md`` and ``.csv``. Run:
-``python -m paper_figures.table_false_triggers [--fast] [--out DIR]``.
+``python -m paper_figures.table_false_triggers [--fast] [--out DIR] [--data FILE.npz |
+--save-data FILE.npz]``; ``--data tests/data/ams_false_trigger_runs.npz`` reuses the runs
+of the full table (saved with ``--save-data``) instead of simulating them again.
 """
 
 from __future__ import annotations
@@ -39,9 +48,9 @@ from scipy.stats import beta as beta_dist
 
 from paper_figures import ROOT, fast_mode
 from paper_figures._ams import W, paper_relocations, setting
-from segsets.ams import THRESHOLD_METHODS, conformal_min_windows, windows
+from segsets._io import atomic_write
+from segsets.ams import DEFAULT_DELTA, THRESHOLD_METHODS, pac_rank, windows
 from segsets.errors import ParameterError
-from segsets.sim import atomic_write
 
 GAMMAS = (1e-2, 1e-3, 1e-4)
 TRIGGERS = ("decentralised", "centralised")
@@ -80,7 +89,8 @@ def _first_change(fm: Any, perts: tuple) -> dict[int, int]:
     return out
 
 
-def compute(fast: bool) -> dict[str, Any]:
+def simulate_data(fast: bool) -> dict[str, Any]:
+    """The nominal calibration and held-out deviation runs, and the detection runs' deviations."""
     from segsets.calibrate import nominal_deviations
     from segsets.sim import simulate
 
@@ -98,26 +108,140 @@ def compute(fast: bool) -> dict[str, Any]:
     held = nominal_deviations(
         s.formation, runs=cfg["held"][0], steps=cfg["held"][1], seed=HELD_OUT_SEED, **common
     )
-    Wh = np.concatenate([windows(np.asarray(x), W) for x in held.series], axis=0)
     perts = paper_relocations()
-    first = _first_change(s.formation, perts)
-    det_runs = [
-        simulate(
-            s.formation,
-            steps=cfg["T"],
-            perturbations=perts,
-            noise_std=s.noise,
-            rng=seed,
-            horizon=s.horizon,
-            sets=s.sets,
+    det = [
+        np.asarray(
+            simulate(
+                s.formation,
+                steps=cfg["T"],
+                perturbations=perts,
+                noise_std=s.noise,
+                rng=seed,
+                horizon=s.horizon,
+                sets=s.sets,
+            ).deviation
         )
         for seed in range(cfg["seeds"])
     ]
-    det_W = [windows(np.asarray(r.deviation)[1:], W) for r in det_runs]  # window j ends at j+W
+    return {
+        "cal": [np.asarray(x) for x in cal.series],
+        "held": [np.asarray(x) for x in held.series],
+        "det": det,
+        "cfg": cfg,
+        "noise": s.noise,
+        "horizon": s.horizon,
+    }
+
+
+def save_data(d: dict[str, Any], path: Path) -> None:
+    """Store :func:`simulate_data`'s runs as one ``.npz`` (the cached fixture of the tests)."""
+    buf = io.BytesIO()
+    np.savez_compressed(
+        buf,
+        cal=np.stack(d["cal"]),
+        held=np.stack(d["held"]),
+        det=np.stack(d["det"]),
+        meta=np.array([f"horizon={d['horizon']} noise_std={d['noise']} cfg={d['cfg']}"]),
+    )
+    atomic_write(Path(path), lambda fh: fh.write(buf.getvalue()))
+
+
+def load_data(path: Path) -> dict[str, Any]:
+    """Inverse of :func:`save_data` (the configuration is read back from ``meta``)."""
+    import ast
+
+    z = np.load(Path(path))
+    meta = dict(kv.split("=", 1) for kv in str(z["meta"][0]).split(" ", 2))
+    cfg = ast.literal_eval(meta["cfg"]) if "cfg" in meta else dict(FULL)
+    return {
+        "cal": list(z["cal"]),
+        "held": list(z["held"]),
+        "det": list(z["det"]),
+        "cfg": cfg,
+        "noise": float(meta["noise_std"]),
+        "horizon": int(meta["horizon"]),
+    }
+
+
+def rate_row(
+    gamma: float, trigger: str, method: str, alpha: Any, mu: Any, Wh: np.ndarray, *, claims: bool
+) -> dict[str, Any]:
+    """False-trigger rate on the held-out windows ``Wh`` (N, n, w) of one threshold.
+
+    Parameters
+    ----------
+    gamma, trigger, method : float, str, str
+        The cell.
+    alpha, mu : array_like
+        Threshold(s) and centre of the statistic (per robot, or stacked for "centralised").
+    Wh : numpy.ndarray
+        Held-out windows.
+    claims : bool, keyword-only
+        Whether the method claims P ≤ γ on the real deviations here; ``goal_ok`` is then
+        ``lo <= γ`` (the rate is not shown above γ at 95 %), else True.
+    """
+    central = trigger == "centralised"
+    a = np.asarray(alpha, dtype=float)
+    chi = _statistic(Wh, np.asarray(mu), central)
+    hits = int(np.sum(chi >= (a if central else a[None, :])))
+    n = int(chi.size)
+    lo, hi = clopper_pearson(hits, n)
+    meets = lo <= gamma
+    return {
+        "gamma": gamma,
+        "trigger": trigger,
+        "method": method,
+        "alpha": float(a) if central else float(np.max(a)),
+        "alpha_mean": float(np.mean(a)),
+        "hits": hits,
+        "n": n,
+        "rate": hits / n,
+        "lo": lo,
+        "hi": hi,
+        "meets": meets,
+        "claims": bool(claims),
+        "goal_ok": bool(meets or not claims),
+    }
+
+
+def goal_failures(rows: list[dict[str, Any]]) -> list[str]:
+    """Cells whose method claims P ≤ γ on the real deviations but whose held-out interval
+    lies above γ (issue #14's goal: this list is empty)."""
+    return [
+        f"γ = {r['gamma']:g} {r['trigger']} {r['method']}: {_fmt_rate(r)}"
+        for r in rows
+        if "refused" not in r and r["claims"] and not r["goal_ok"]
+    ]
+
+
+def compute(fast: bool, *, data: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Every cell of the table, from ``data`` (:func:`load_data`) or fresh simulations."""
+    from segsets.ams import calibrate_from_deviations
+
+    d = simulate_data(fast) if data is None else data
+    cfg = d["cfg"]
+    s = setting()
+    Wh = np.concatenate([windows(np.asarray(x), W) for x in d["held"]], axis=0)
+    perts = paper_relocations()
+    first = _first_change(s.formation, perts)
+    det_W = [windows(np.asarray(r)[1:], W) for r in d["det"]]  # window j ends at j+W
     rows = []
     ratios = []
+    checks_exact = []
     for g in GAMMAS:
-        b = cal.bounds(g, W)
+        b = calibrate_from_deviations(d["cal"], g, W, horizon=d["horizon"])
+        checks_exact.append(
+            {
+                "gamma": g,
+                "n_blocks": b.n_conformal,
+                "exceed": None if b.exact_exceedances is None else b.exact_exceedances.tolist(),
+                "exceed_central": b.exact_central_exceedances,
+                "allowed": None
+                if pac_rank(b.n_conformal or 1, g, b.delta or DEFAULT_DELTA) is None
+                else (b.n_conformal or 0)
+                - pac_rank(b.n_conformal or 1, g, b.delta or DEFAULT_DELTA),
+            }
+        )
         for i, rid in enumerate([rb.id for rb in s.formation.robots] + ["stacked"]):
             ch = b.alpha[i] if rid != "stacked" else b.alpha_central
             ex = b.alpha_exact[i] if rid != "stacked" else b.alpha_central_exact
@@ -136,20 +260,21 @@ def compute(fast: bool) -> dict[str, Any]:
         for trig in TRIGGERS:
             central = trig == "centralised"
             for m in THRESHOLD_METHODS:
-                row: dict[str, Any] = {"gamma": g, "trigger": trig, "method": m}
                 try:
                     alpha, mu = b.thresholds(m, central=central)
                 except ParameterError:
-                    row["refused"] = (
-                        f"needs {conformal_min_windows(g)} conformal windows, has {b.n_conformal}"
+                    rows.append(
+                        {
+                            "gamma": g,
+                            "trigger": trig,
+                            "method": m,
+                            "refused": b.empirical_refusal(),
+                            "claims": False,
+                        }
                     )
-                    rows.append(row)
                     continue
+                row = rate_row(g, trig, m, alpha, mu, Wh, claims=b.claims_rate(m, central=central))
                 alpha = np.asarray(alpha, dtype=float)
-                chi = _statistic(Wh, np.asarray(mu), central)
-                hits = int(np.sum(chi >= (alpha if central else alpha[None, :])))
-                n = int(chi.size)
-                lo, hi = clopper_pearson(hits, n)
                 delays, missed = [], 0
                 for Wd in det_W:
                     chd = _statistic(Wd, np.asarray(mu), central)
@@ -163,14 +288,6 @@ def compute(fast: bool) -> dict[str, Any]:
                         else:
                             missed += 1
                 row.update(
-                    alpha=float(np.max(alpha)) if not central else float(alpha),
-                    alpha_mean=float(np.mean(alpha)),
-                    hits=hits,
-                    n=n,
-                    rate=hits / n,
-                    lo=lo,
-                    hi=hi,
-                    meets=lo <= g,
                     delay=float(np.mean(delays)) if delays else float("nan"),
                     missed=missed,
                     pairs=len(first) * len(det_W),
@@ -179,11 +296,13 @@ def compute(fast: bool) -> dict[str, Any]:
     return {
         "rows": rows,
         "ratios": ratios,
+        "checks_exact": checks_exact,
+        "delta": DEFAULT_DELTA,
         "cfg": cfg,
         "n_held": int(Wh.shape[0]),
-        "n_cal_runs": cal.n_runs,
-        "noise": s.noise,
-        "horizon": s.horizon,
+        "n_cal_runs": len(d["cal"]),
+        "noise": d["noise"],
+        "horizon": d["horizon"],
     }
 
 
@@ -194,47 +313,71 @@ def _fmt_rate(r: dict[str, Any]) -> str:
 
 def markdown(d: dict[str, Any], fast: bool) -> str:
     cfg = d["cfg"]
+    dl = d["delta"]
     out = [
         "# False triggers and detection delay of the AMS thresholds",
         "",
         f"Scenario `scenarios/paper_simulation.toml`, N = {d['horizon']}, σ = "
-        f"{d['noise']:g}, w = {W}. Bounds from {cfg['cal'][0]} nominal runs × "
-        f"{cfg['cal'][1]} steps (seed {CAL_SEED}; empirical: μ̂ from the even runs, "
-        f"scores from the odd); false triggers on {cfg['held'][0]} held-out runs × "
-        f"{cfg['held'][1]} steps (seed {HELD_OUT_SEED}, {d['n_held']} windows per robot); "
-        f"detection on the paper's relocations, {cfg['seeds']} noise seed(s), always "
-        f"measured, T = {cfg['T']}." + (" *Fast mode: small data sets.*" if fast else ""),
+        f"{d['noise']:g}, w = {W}. Bounds from {d['n_cal_runs']} nominal runs × "
+        f"{cfg['cal'][1]} steps (seed {CAL_SEED}; empirical: μ̂ from runs 0, 4, 8, …, "
+        f"scores from one window every {W + 1} steps of the other runs); false triggers on "
+        f"{cfg['held'][0]} held-out runs × {cfg['held'][1]} steps (seed {HELD_OUT_SEED}, "
+        f"{d['n_held']} windows per robot); detection on the paper's relocations, "
+        f"{cfg['seeds']} noise seed(s), always measured, T = {cfg['T']}."
+        + (" *Fast mode: small data sets.*" if fast else ""),
         "",
         "Rate as a multiple of γ with its 95 % Clopper–Pearson interval (windows treated "
-        "as independent; they overlap, so the true uncertainty is larger). *Meets* = the "
+        "as independent; they overlap, so the true uncertainty is larger and the goal check "
+        "below is, if anything, too strict). *Claims* = the method claims P ≤ γ on the real "
+        "deviations here (chernoff: the paper's claim, always; exact: only where the "
+        f"calibration blocks verify the Gaussian quantile at δ = {dl:g}; empirical: "
+        f"P(rate ≤ γ) ≥ 1 − δ = {1 - dl:g} whenever it exists). *Goal* = a claiming cell's "
         "interval reaches γ. D_t = mean steps from a robot's first relocation to the first "
         "window over threshold; *missed* = (robot, seed) pairs never detected.",
         "",
-        "| γ | trigger | method | α (max over robots) | false-trigger rate | meets P ≤ γ | "
-        "D_t | missed |",
-        "|---|---|---|---|---|---|---|---|",
+        "| γ | trigger | method | α (max over robots) | false-trigger rate | claims P ≤ γ | "
+        "goal | D_t | missed |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in d["rows"]:
         if "refused" in r:
             out.append(
                 f"| {r['gamma']:g} | {r['trigger']} | {r['method']} | — | refused "
-                f"({r['refused']}) | — | — | — |"
+                f"({r['refused']}) | no | — | — | — |"
             )
             continue
+        goal = ("yes" if r["goal_ok"] else "**no**") if r["claims"] else "—"
         out.append(
             f"| {r['gamma']:g} | {r['trigger']} | {r['method']} | {r['alpha']:.4g} | "
-            f"{_fmt_rate(r)} ({r['hits']}/{r['n']}) | {'yes' if r['meets'] else '**no**'}"
-            f" | {r['delay']:.2f} | {r['missed']}/{r['pairs']} |"
+            f"{_fmt_rate(r)} ({r['hits']}/{r['n']}) | {'yes' if r['claims'] else 'no'} | "
+            f"{goal} | {r['delay']:.2f} | {r['missed']}/{r['pairs']} |"
         )
     out += [
         "",
-        "What each method claims: *chernoff* and *exact* bound P[χ ≥ α] for **Gaussian** "
-        "windows (chernoff by the moment bound, exact as the quantile itself, so exact has "
-        "no slack against non-Gaussian tails); *empirical* is distribution-free but its "
-        "P ≤ γ is **marginal** — an average over calibration data sets, for exchangeable "
-        "windows; a single calibration set's rate scatters around (n+1−k)/(n+1) ≈ γ, and "
-        "overlapping windows of one run are not exchangeable.",
+        "What each method claims: *chernoff* bounds P[χ ≥ α] for **Gaussian** windows by the "
+        "moment bound (the paper's claim; it has slack); *exact* is the Gaussian quantile "
+        "itself, so its P ≤ γ is a statement about the Gaussian model — it is claimed for the "
+        "real deviations only when the calibration runs verify it (below); *empirical* is the "
+        "training-conditional conformal threshold: P(false-trigger rate ≤ γ) ≥ 1 − δ over the "
+        "calibration runs, for independent calibration blocks, no distributional assumption; "
+        "it is refused when the calibration cannot support γ at δ.",
+        "",
+        "## Check of the Gaussian (exact) quantile on the calibration blocks",
+        "",
+        "Blocks reaching α_exact (per robot, then the stacked window) against the most a "
+        f"threshold may have and still be verified at δ = {dl:g} (n − k of the PAC rank; '—': "
+        "too few blocks to verify anything at this γ).",
+        "",
+        "| γ | blocks | reaching α_exact (robots) | stacked | allowed | verified |",
+        "|---|---|---|---|---|---|",
     ]
+    for c in d["checks_exact"]:
+        allowed = "—" if c["allowed"] is None else str(c["allowed"])
+        ok = c["allowed"] is not None and max(c["exceed"] + [c["exceed_central"]]) <= c["allowed"]
+        out.append(
+            f"| {c['gamma']:g} | {c['n_blocks']} | {', '.join(map(str, c['exceed']))} | "
+            f"{c['exceed_central']} | {allowed} | {'yes' if ok else 'no'} |"
+        )
     out += [
         "",
         "## Thresholds side by side (α chernoff / exact / empirical, and ratios)",
@@ -258,15 +401,21 @@ def markdown(d: dict[str, Any], fast: bool) -> str:
 
 
 def checks(d: dict[str, Any]) -> list[str]:
-    """The issue's goals, evaluated: which methods meet P ≤ γ, and exact vs Chernoff delay."""
+    """The issue's goals, evaluated: every claim met on held-out runs; exact vs Chernoff delay."""
     by = {(r["gamma"], r["trigger"], r["method"]): r for r in d["rows"]}
-    lines = []
+    bad = goal_failures(d["rows"])
+    claimed = [r for r in d["rows"] if r.get("claims")]
+    lines = [
+        f"every method that claims P ≤ γ meets it on the held-out runs: "
+        f"{'yes' if not bad else '**no**'} ({len(claimed) - len(bad)} of {len(claimed)} "
+        f"claiming cells" + (f"; not: {'; '.join(bad)}" if bad else "") + ")"
+    ]
     for m in THRESHOLD_METHODS:
         done = [r for r in d["rows"] if r["method"] == m and "refused" not in r]
-        bad = [f"γ = {r['gamma']:g} {r['trigger']}" for r in done if not r["meets"]]
+        over = [f"γ = {r['gamma']:g} {r['trigger']}" for r in done if not r["meets"]]
         lines.append(
-            f"{m}: meets P ≤ γ in {len(done) - len(bad)} of {len(done)} cells"
-            + (f" (not: {', '.join(bad)})" if bad else "")
+            f"{m}: rate not shown above γ in {len(done) - len(over)} of {len(done)} cells"
+            + (f" (above: {', '.join(over)})" if over else "")
         )
     for g in GAMMAS:
         for t in TRIGGERS:
@@ -298,6 +447,8 @@ def write(d: dict[str, Any], out: Path, fast: bool) -> list[Path]:
         "lo",
         "hi",
         "meets",
+        "claims",
+        "goal_ok",
         "delay",
         "missed",
         "pairs",
@@ -312,15 +463,24 @@ def write(d: dict[str, Any], out: Path, fast: bool) -> list[Path]:
     return paths
 
 
-def main(out: Path, *, fast: bool = False) -> list[Path]:
-    return write(compute(fast), Path(out), fast)
+def main(out: Path, *, fast: bool = False, data: Path | None = None) -> list[Path]:
+    return write(compute(fast, data=None if data is None else load_data(data)), Path(out), fast)
 
 
 if __name__ == "__main__":  # pragma: no cover - a script
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--fast", action="store_true")
     ap.add_argument("--out", default=str(ROOT / "runs" / "paper_figures"))
+    ap.add_argument("--data", default=None, help="runs saved by --save-data (skip simulating)")
+    ap.add_argument("--save-data", default=None, help="save the simulated runs to this .npz")
     a = ap.parse_args()
-    for p in main(Path(a.out), fast=fast_mode(a.fast)):
+    fast = fast_mode(a.fast)
+    if a.save_data:
+        sim = simulate_data(fast)
+        save_data(sim, Path(a.save_data))
+        paths = write(compute(fast, data=sim), Path(a.out), fast)
+    else:
+        paths = main(Path(a.out), fast=fast, data=None if a.data is None else Path(a.data))
+    for p in paths:
         print(p)
     print((Path(a.out) / "table_false_triggers.md").read_text())
