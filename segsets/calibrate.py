@@ -439,8 +439,13 @@ class DeviationData:
             "fallback_steps": self.fallbacks,
         }
 
-    def bounds(self, gamma: float = 0.01, window: int = 3, *, notes: str = "") -> AMSBounds:
+    def bounds(
+        self, gamma: float = 0.01, window: int = 3, *, notes: str = "", delta: float | None = None
+    ) -> AMSBounds:
         """:func:`~segsets.ams.calibrate_from_deviations` on this data set, with provenance.
+
+        ``delta`` (default :data:`segsets.ams.DEFAULT_DELTA`) is the δ of the empirical
+        threshold and of the check of the exact one.
 
         Raises
         ------
@@ -455,6 +460,7 @@ class DeviationData:
             seed=self.seed,
             notes=notes,
             provenance=self.provenance(),
+            **({} if delta is None else {"delta": delta}),
         )
 
 
@@ -602,6 +608,7 @@ def calibrate(
     collision: bool = True,
     sets: dict[int, DesiredSets] | None = None,
     notes: str = "",
+    delta: float | None = None,
 ) -> AMSBounds:
     """Calibrate every AMS trigger of ``formation`` from nominal simulations.
 
@@ -622,6 +629,9 @@ def calibrate(
         As :func:`nominal_deviations`.
     notes : str
         Free text stored with the bounds.
+    delta : float, optional
+        δ of the empirical threshold and of the check of the exact one (default
+        :data:`segsets.ams.DEFAULT_DELTA`).
 
     Returns
     -------
@@ -632,12 +642,15 @@ def calibrate(
     DimensionError
         Too little data (from :func:`~segsets.ams.calibrate_from_deviations`).
     ParameterError, InfeasibleError
-        γ outside (0, 1) or a window length < 1; otherwise as :func:`nominal_deviations`.
+        γ or δ outside (0, 1) or a window length < 1; otherwise as :func:`nominal_deviations`.
     """
     from segsets.ams import _check_gamma, _check_window_length
+    from segsets.ams.empirical import _check_delta
 
     _check_gamma(gamma)  # refuse before spending minutes on simulations
     _check_window_length(window)
+    if delta is not None:
+        _check_delta(delta)
     data = nominal_deviations(
         formation,
         runs=runs,
@@ -651,7 +664,7 @@ def calibrate(
         workers=workers,
         sets=sets,
     )
-    return data.bounds(gamma, window, notes=notes)
+    return data.bounds(gamma, window, notes=notes, delta=delta)
 
 
 def check_bounds_match(bounds: AMSBounds, robot_ids: Sequence[int]) -> None:

@@ -5,6 +5,7 @@
     segsets ams calibrate SCENARIO.toml --out bounds.json [--gamma 0.01] [--window 3]
                           [--runs K] [--noise STD] [--seed S] [--horizon N|auto]
                           [--steps T] [--spread X] [--workers W] [--no-collision] [--force]
+                          [--delta δ]
 
     segsets simulate SCENARIO.toml --out DIR --ams MODE [--bounds bounds.json]
                      [--ams-rule capped|paper] [--max-predicted K]
@@ -333,6 +334,7 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
         progress=True,
         sets=sets,
         notes=f"segsets ams calibrate {args.formation}",
+        delta=args.delta,
     )
     b.to_json(out)
     print(summary(b, out))
@@ -366,6 +368,14 @@ def register(sub: Any) -> None:
         default=0.01,
         metavar="γ",
         help="tail probability γ in (0, 1) (default 0.01)",
+    )
+    c.add_argument(
+        "--delta",
+        type=probability("--delta"),
+        default=None,
+        metavar="δ",
+        help="confidence of the empirical threshold: its false-trigger rate is <= γ with "
+        "probability >= 1 − δ over the calibration runs (default 0.05)",
     )
     c.add_argument(
         "--window",

@@ -114,6 +114,9 @@ def test_calibrate_says_when_the_file_horizon_is_infeasible(tmp_path, capsys, mo
     out = capsys.readouterr().out
     assert "closest faithful variant" in out and "N = 40" in out
     assert seen["horizon"] is None and not (tmp_path / "b.json").exists()
+    assert seen["delta"] is None  # the library default δ
+    rc = run(["ams", "calibrate", str(paper), "--out", str(tmp_path / "b.json"), "--delta", "0.2"])
+    assert rc == 2 and seen["delta"] == 0.2
 
 
 @pytest.mark.parametrize(
@@ -122,6 +125,8 @@ def test_calibrate_says_when_the_file_horizon_is_infeasible(tmp_path, capsys, mo
         (["--gamma", "1.5"], "--gamma"),
         (["--gamma", "0"], "--gamma"),
         (["--gamma", "x"], "--gamma"),
+        (["--delta", "1"], "--delta"),
+        (["--delta", "nan"], "--delta"),
         (["--window", "0"], "--window"),
         (["--noise", "0"], "--noise"),
         (["--runs", "-1"], "--runs"),
@@ -453,8 +458,10 @@ def test_simulate_refuses_bounds_of_another_horizon(files, tmp_path, capsys):
 
 
 @pytest.mark.parametrize("threshold", ["chernoff", "exact"])
-def test_simulate_threshold_choice_reaches_the_trigger(files, tmp_path, threshold):
-    """--threshold picks the α the trigger compares with (recorded in metrics.json)."""
+def test_simulate_threshold_choice_reaches_the_trigger(files, tmp_path, capsys, threshold):
+    """--threshold picks the α the trigger compares with (recorded in metrics.json); with
+    exact bounds that the calibration did not verify, a note says P ≤ γ holds only for
+    Gaussian windows (nothing claims it for the real deviations)."""
     import numpy as np
 
     from segsets.sim import load_log
@@ -484,6 +491,9 @@ def test_simulate_threshold_choice_reaches_the_trigger(files, tmp_path, threshol
         == 0
     )
     b = AMSBounds.from_json(files["bounds"])
+    err = capsys.readouterr().err
+    assert not b.claims_rate("exact")  # a 2-run calibration is far too small to verify it
+    assert ("note: --threshold exact: P ≤ γ for Gaussian windows" in err) == (threshold == "exact")
     alpha = b.thresholds(threshold)[0]
     log = load_log(out)
     stat = log["trigger_statistic"][1:]

@@ -16,6 +16,15 @@ reconstruction described in ``docs/paper_notes.md``:
   ``P[χ ≥ α] ≤ exp(−ζα) / √det(I − 2ζMΣ)``; the threshold
   ``α = min_ζ −(1/ζ) ln(γ √det(I − 2ζMΣ))`` makes that bound equal to γ —
   :func:`chernoff_threshold`;
+* two further thresholds of the same statistic, selectable as ``threshold=``
+  (:data:`THRESHOLD_METHODS`): the **exact** Gaussian (1 − γ)-quantile
+  (:func:`exact_threshold`) — its P ≤ γ is a statement about Gaussian windows, claimed for
+  the real deviations only where the calibration runs verify it
+  (:meth:`AMSBounds.exact_verified`, :func:`check_threshold`) — and the **empirical**
+  training-conditional threshold (:func:`pac_threshold`): false-trigger rate ≤ γ with
+  probability ≥ 1 − δ over the calibration runs, no distributional assumption, refused
+  (with the smallest γ supported) when the calibration is too small;
+  :meth:`AMSBounds.claim` says in words what each one claims;
 * the baselines of Table IV: a fixed heuristic threshold on δ̄
   (:data:`HEURISTIC_THRESHOLD`) and a mean-based Hoeffding threshold
   (:func:`hoeffding_threshold`);
