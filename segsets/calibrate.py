@@ -439,7 +439,9 @@ class DeviationData:
             "fallback_steps": self.fallbacks,
         }
 
-    def bounds(self, gamma: float = 0.01, window: int = 3, *, notes: str = "") -> AMSBounds:
+    def bounds(
+        self, gamma: float = 0.01, window: int = 3, *, notes: str = "", delta: float | None = None
+    ) -> AMSBounds:
         """:func:`~segsets.ams.calibrate_from_deviations` on this data set, with provenance.
 
         Parameters
@@ -450,12 +452,15 @@ class DeviationData:
             The window length w (steps averaged in δ̄).
         notes : str
             Free text stored with the bounds.
+        delta : float, optional
+            The δ of the empirical threshold and of the check of the exact one (default
+            :data:`segsets.ams.DEFAULT_DELTA`).
 
         Raises
         ------
         DimensionError, ParameterError
-            Bad w or runs shorter than ``window`` (DimensionError), bad γ
-            (ParameterError), as the ams function.
+            Runs shorter than ``window`` (DimensionError), bad γ or w (ParameterError),
+            as the ams function.
         """
         return calibrate_from_deviations(
             list(self.series),
@@ -464,6 +469,7 @@ class DeviationData:
             seed=self.seed,
             notes=notes,
             provenance=self.provenance(),
+            **({} if delta is None else {"delta": delta}),
         )
 
 
@@ -611,6 +617,7 @@ def calibrate(
     collision: bool = True,
     sets: dict[int, DesiredSets] | None = None,
     notes: str = "",
+    delta: float | None = None,
 ) -> AMSBounds:
     """Calibrate every AMS trigger of ``formation`` from nominal simulations.
 
@@ -631,6 +638,9 @@ def calibrate(
         As :func:`nominal_deviations`.
     notes : str
         Free text stored with the bounds.
+    delta : float, optional
+        δ of the empirical threshold and of the check of the exact one (default
+        :data:`segsets.ams.DEFAULT_DELTA`).
 
     Returns
     -------
@@ -639,15 +649,17 @@ def calibrate(
     Raises
     ------
     DimensionError
-        A bad window length, or too little data (from
-        :func:`~segsets.ams.calibrate_from_deviations`).
+        Too little data (from :func:`~segsets.ams.calibrate_from_deviations`).
     ParameterError, InfeasibleError
-        γ outside (0, 1); otherwise as :func:`nominal_deviations`.
+        γ or δ outside (0, 1) or a window length < 1; otherwise as :func:`nominal_deviations`.
     """
     from segsets.ams import _check_gamma, _check_window_length
+    from segsets.ams.empirical import _check_delta
 
     _check_gamma(gamma)  # refuse before spending minutes on simulations
     _check_window_length(window)
+    if delta is not None:
+        _check_delta(delta)
     data = nominal_deviations(
         formation,
         runs=runs,
@@ -661,7 +673,7 @@ def calibrate(
         workers=workers,
         sets=sets,
     )
-    return data.bounds(gamma, window, notes=notes)
+    return data.bounds(gamma, window, notes=notes, delta=delta)
 
 
 def check_bounds_match(bounds: AMSBounds, robot_ids: Sequence[int]) -> None:

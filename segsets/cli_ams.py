@@ -5,6 +5,7 @@
     segsets ams calibrate SCENARIO.toml --out bounds.json [--gamma 0.01] [--window 3]
                           [--runs K] [--noise STD] [--seed S] [--horizon N|auto]
                           [--steps T] [--spread X] [--workers W] [--no-collision] [--force]
+                          [--delta δ]
 
     segsets simulate SCENARIO.toml --out DIR --ams MODE [--bounds bounds.json]
                      [--ams-rule capped|paper] [--max-predicted K]
@@ -33,8 +34,11 @@ fires — a small lasting offset can then stay invisible for ever and the robot 
 
 Threshold (``--threshold``, decentralised and centralised only): ``chernoff`` (default, the
 paper's), ``exact`` (the Gaussian quantile of χ, :func:`segsets.ams.exact_threshold`) or
-``empirical`` (split conformal, :func:`segsets.ams.empirical_threshold`); ``ams calibrate``
-prints all three side by side.
+``empirical`` (training-conditional conformal, :func:`segsets.ams.pac_threshold`: false-trigger
+rate <= γ with probability >= 1 − δ over the calibration runs, distribution-free); ``ams
+calibrate`` prints all three side by side with what each claims. The exact threshold's P <= γ
+holds for Gaussian windows; it is claimed for the real deviations only where the calibration
+runs verify it (:meth:`segsets.ams.AMSBounds.exact_verified`).
 
 Noise and the horizon: ``simulate`` solves its first MPC problem on the *measured* error.
 On the paper's scenario the smallest feasible horizon, 40, leaves no margin (the leaders'
@@ -60,7 +64,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from segsets._argtypes import horizon, nonneg_int, number, positive_int
+from segsets._argtypes import horizon, nonneg_int, number, positive_int, probability
 from segsets.errors import ParameterError
 from segsets.limits import MAX_RUNS, MAX_STEPS, MAX_WINDOW, MAX_WORKERS
 
@@ -72,27 +76,10 @@ AMS_MODES = ("off", "decentralised", "centralised", "heuristic", "hoeffding")
 _NEEDS_BOUNDS = ("decentralised", "centralised", "hoeffding")
 
 
-# ----------------------------------------------------------------------- converters
-
-
-def _gamma(text: str) -> float:
-    try:
-        g = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"--gamma: expected a number in (0, 1), got {text!r}"
-        ) from None
-    if not 0.0 < g < 1.0:
-        raise argparse.ArgumentTypeError(
-            f"--gamma: expected a number in the open interval (0, 1), got {text}"
-        )
-    return g
-
-
 # ----------------------------------------------------------------------- bounds files
 
 
-def load_bounds(path: str | os.PathLike[str], robot_ids: list[int] | None = None) -> Any:
+def load_bounds(path: str | os.PathLike[str], *, robot_ids: list[int] | None = None) -> Any:
     """Read an :class:`~segsets.ams.AMSBounds` file for the CLI, with one-line errors.
 
     Raises
@@ -182,6 +169,15 @@ def ams_arguments(p: argparse.ArgumentParser) -> None:
 def ams_trigger(args: argparse.Namespace, formation: Any, sets: Any) -> Any:
     """The trigger of ``--ams`` (None for ``off``, i.e. always measured).
 
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed ``segsets simulate`` options (``ams``, ``bounds``, ``ams_rule``, ...).
+    formation : Formation
+        The scenario run (its robot ids must match the bounds').
+    sets : dict
+        Its desired sets (to resolve the run's horizon N).
+
     Raises
     ------
     ParameterError
@@ -196,7 +192,10 @@ def ams_trigger(args: argparse.Namespace, formation: Any, sets: Any) -> Any:
         raise ParameterError(
             f"--max-predicted: only used with --ams-rule capped (got --ams-rule {rule})"
         )
-    feed = {"rule": rule, "max_predicted": DEFAULT_MAX_PREDICTED if K is None else K}
+    feed: dict[str, Any] = {
+        "rule": rule,
+        "max_predicted": DEFAULT_MAX_PREDICTED if K is None else K,
+    }
     threshold = getattr(args, "ams_threshold", None)
     if threshold is not None and mode not in ("decentralised", "centralised"):
         raise ParameterError(
@@ -222,10 +221,17 @@ def ams_trigger(args: argparse.Namespace, formation: Any, sets: Any) -> Any:
             n_robots=len(formation.robots),
             **feed,
         )
-    b = load_bounds(bounds_path, [rb.id for rb in formation.robots])
+    b = load_bounds(
+        str(bounds_path), robot_ids=[rb.id for rb in formation.robots]
+    )  # not None: checked above
     _check_horizon(b, bounds_path, args, formation, sets)
     if mode != "hoeffding":
         b.thresholds(threshold or "chernoff")  # refuse a missing threshold first
+        if threshold == "exact" and not b.claims_rate("exact", central=mode == "centralised"):
+            print(
+                f"note: --threshold exact: {b.claim('exact', central=mode == 'centralised')}",
+                file=sys.stderr,
+            )
     noise = b.provenance.get("noise_std")
     run_noise = getattr(args, "noise", None)
     if noise is not None and run_noise is not None and float(noise) != float(run_noise):
@@ -293,14 +299,10 @@ def summary(bounds: Any, out: Path) -> str:
         f"{bounds.alpha_central:.6g}, exact {cell(bounds.alpha_central_exact)}, "
         f"empirical {cell(bounds.alpha_central_empirical)}"
     )
-    if emp is None:
-        from segsets.ams import conformal_min_windows
-
-        lines.append(
-            f"  empirical: needs {conformal_min_windows(bounds.gamma)} windows in the "
-            f"conformal half of the runs at γ = {bounds.gamma:g}, had "
-            f"{bounds.n_conformal or 0} (more --runs or --steps)"
-        )
+    lines.append(f"  claims of each threshold on the false-trigger rate P (γ = {bounds.gamma:g}):")
+    for m in ("chernoff", "exact", "empirical"):
+        lines.append(f"    {m}, decentralised: {bounds.claim(m)}")
+        lines.append(f"    {m}, centralised: {bounds.claim(m, central=True)}")
     lines.append(f"  wrote {out}")
     return "\n".join(lines)
 
@@ -332,6 +334,7 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
         progress=True,
         sets=sets,
         notes=f"segsets ams calibrate {args.formation}",
+        delta=args.delta,
     )
     b.to_json(out)
     print(summary(b, out))
@@ -361,10 +364,18 @@ def register(sub: Any) -> None:
     c.add_argument("--force", action="store_true", help="replace FILE if it exists")
     c.add_argument(
         "--gamma",
-        type=_gamma,
+        type=probability("--gamma"),
         default=0.01,
         metavar="γ",
         help="tail probability γ in (0, 1) (default 0.01)",
+    )
+    c.add_argument(
+        "--delta",
+        type=probability("--delta"),
+        default=None,
+        metavar="δ",
+        help="confidence of the empirical threshold: its false-trigger rate is <= γ with "
+        "probability >= 1 − δ over the calibration runs (default 0.05)",
     )
     c.add_argument(
         "--window",

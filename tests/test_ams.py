@@ -152,8 +152,10 @@ def test_windows_result_is_writable_copy():
     ],
 )
 def test_windows_rejects_bad_input(series, w):
-    """w outside [1, T] or not an int, wrong rank, or non-finite data raise DimensionError."""
-    with pytest.raises(DimensionError):
+    """w not an integer >= 1 raises ParameterError (a scalar parameter, as errors.py says);
+    w > T, wrong rank, or non-finite data raise DimensionError."""
+    bad_w = isinstance(w, bool) or not isinstance(w, int) or w < 1
+    with pytest.raises(ParameterError if bad_w else DimensionError):
         windows(series, w)
 
 
@@ -226,8 +228,9 @@ def test_window_stats_arrays_are_read_only():
     ],
 )
 def test_estimate_window_stats_rejects_bad_input(X, robots):
-    """Fewer than 2 windows, wrong rank, d not a multiple of robots, NaN raise DimensionError."""
-    with pytest.raises(DimensionError):
+    """Fewer than 2 windows, wrong rank, d not a multiple of robots, NaN raise DimensionError;
+    robots < 1 ParameterError."""
+    with pytest.raises(ParameterError if robots < 1 else DimensionError):
         estimate_window_stats(X, robots=robots)
 
 
@@ -293,14 +296,14 @@ def test_default_weight_is_identity():
     """M omitted equals M = I."""
     S = np.array([[1.0, 0.5], [0.5, 2.0]])
     assert chernoff_threshold(S, 0.01).alpha == pytest.approx(
-        chernoff_threshold(S, 0.01, np.eye(2)).alpha, rel=1e-9
+        chernoff_threshold(S, 0.01, M=np.eye(2)).alpha, rel=1e-9
     )
 
 
 def test_block_diagonal_weight_scales_like_sigma():
     """M = c·I gives the threshold of cΣ (α is 1-homogeneous in MΣ)."""
     S = np.array([[1.0, 0.5], [0.5, 2.0]])
-    a = chernoff_threshold(S, 0.01, 3.0 * np.eye(2)).alpha
+    a = chernoff_threshold(S, 0.01, M=3.0 * np.eye(2)).alpha
     assert a == pytest.approx(chernoff_threshold(3.0 * S, 0.01).alpha, rel=1e-9)
 
 
@@ -349,7 +352,7 @@ def test_chernoff_threshold_rejects_bad_input(Sigma, gamma, M, match):
     """Malformed Σ, a mismatched or non-PSD M, and χ ≡ 0 raise DimensionError; γ outside
     (0, 1) ParameterError (errors.py: a scalar parameter out of range)."""
     with pytest.raises(ParameterError if match == "gamma" else DimensionError, match=match):
-        chernoff_threshold(Sigma, gamma, M)
+        chernoff_threshold(Sigma, gamma, M=M)
 
 
 def test_errors_are_segsets_value_errors():
@@ -381,7 +384,7 @@ def test_chi_statistic_vectorised_equals_loop():
     A = rng.normal(size=(4, 4))
     M = A @ A.T
     chi = chi_statistic(X, mu)
-    chiM = chi_statistic(X, mu, M)
+    chiM = chi_statistic(X, mu, M=M)
     assert chi.shape == (7, 3)
     for idx in np.ndindex(7, 3):
         c = X[idx] - mu
@@ -412,7 +415,7 @@ def test_chi_statistic_per_robot_means_broadcast():
 def test_chi_statistic_rejects_bad_input(window, mu, M):
     """Disagreeing lengths, non-broadcasting means, a wrong M, NaN raise DimensionError."""
     with pytest.raises(DimensionError):
-        chi_statistic(window, mu, M)
+        chi_statistic(window, mu, M=M)
 
 
 def test_hoeffding_threshold_formula_and_broadcast():
@@ -436,10 +439,10 @@ def test_hoeffding_threshold_formula_and_broadcast():
     ],
 )
 def test_hoeffding_threshold_rejects_bad_input(mu, a, b, gamma, w):
-    """a > b, w < 1, non-broadcasting shapes, NaN raise DimensionError; γ outside (0, 1)
+    """a > b, non-broadcasting shapes, NaN raise DimensionError; γ outside (0, 1) or w < 1
     ParameterError."""
-    bad_gamma = not 0.0 < gamma < 1.0
-    with pytest.raises(ParameterError if bad_gamma else DimensionError):
+    bad_scalar = not 0.0 < gamma < 1.0 or w < 1
+    with pytest.raises(ParameterError if bad_scalar else DimensionError):
         hoeffding_threshold(mu, a, b, gamma, w)
 
 
@@ -523,7 +526,7 @@ def test_decentralised_statistic_equals_chi_of_windows():
         if k < 3:
             assert not fired.any()
             continue
-        want = np.array([chi_statistic(W[k - 3, i], mu[i], M[i]) for i in range(3)])
+        want = np.array([chi_statistic(W[k - 3, i], mu[i], M=M[i]) for i in range(3)])
         np.testing.assert_allclose(trig.last_statistic, want)
         np.testing.assert_array_equal(fired, want >= [1.0, 2.0, 3.0])
 
@@ -612,7 +615,6 @@ def test_update_rejects_wrong_shape_or_nan(make, bad):
     [
         lambda: DecentralisedChernoff([1.0, -1.0], np.zeros((2, 2)), 2),
         lambda: DecentralisedChernoff([1.0, 1.0], np.zeros((2, 3)), 2),
-        lambda: DecentralisedChernoff([1.0], np.zeros((1, 2)), 0),
         lambda: DecentralisedChernoff([1.0], np.zeros((1, 2)), 2, M=np.eye(3)),
         lambda: CentralisedChernoff(0.0, np.zeros(4), 2),
         lambda: CentralisedChernoff(1.0, np.zeros(5), 2),
@@ -622,9 +624,15 @@ def test_update_rejects_wrong_shape_or_nan(make, bad):
     ],
 )
 def test_trigger_constructors_reject_bad_parameters(make):
-    """Non-positive α, mismatched μ̂ or M, w < 1, NaN thresholds raise DimensionError."""
+    """Non-positive α, mismatched μ̂ or M, NaN thresholds raise DimensionError."""
     with pytest.raises(DimensionError):
         make()
+
+
+def test_trigger_constructors_refuse_w_below_one():
+    """w = 0 is a scalar parameter out of range: ParameterError (it was DimensionError)."""
+    with pytest.raises(ParameterError, match="w must be >= 1"):
+        DecentralisedChernoff([1.0], np.zeros((1, 2)), 0)
 
 
 # --------------------------------------------------------------------------- calibration, JSON
@@ -785,7 +793,8 @@ def _edited(tmp_path, edit) -> str:
 )
 def test_from_json_names_the_bad_field(tmp_path, edit, match):
     """Loading validates every field and the error names the field at fault."""
-    with pytest.raises(ParameterError if match == "gamma" else DimensionError, match=match):
+    scalar = ("gamma", "w must be", "w must be an integer", "n_windows", "seed")
+    with pytest.raises(ParameterError if match in scalar else DimensionError, match=match):
         AMSBounds.from_json(_edited(tmp_path, edit))
 
 
@@ -881,7 +890,7 @@ def test_property_weight_equals_symmetrised_product(S, Mraw, gamma):
         lam, V = np.linalg.eigh(A)
         return (V * np.sqrt(np.clip(lam, 0, None))) @ V.T
 
-    a = chernoff_threshold(S, gamma, M).alpha
+    a = chernoff_threshold(S, gamma, M=M).alpha
     R, Q = sqrtm(M), sqrtm(S)
     assert a == pytest.approx(chernoff_threshold(R @ S @ R, gamma, tol=1e-7).alpha, rel=1e-7)
     assert a == pytest.approx(chernoff_threshold(Q @ M @ Q, gamma, tol=1e-7).alpha, rel=1e-7)
@@ -978,7 +987,7 @@ def test_exact_threshold_rank_deficient_and_weighted():
     the spectrum of MΣ (diag(2, 0)·I = diag(2, 0): 2·chi2.isf(γ, 1))."""
     from segsets.ams import exact_threshold
 
-    t = exact_threshold(np.diag([1.0, 0.0]), 0.01, np.diag([2.0, 1.0]))
+    t = exact_threshold(np.diag([1.0, 0.0]), 0.01, M=np.diag([2.0, 1.0]))
     q = 2.0 * chi2.isf(0.01, 1)
     assert t.alpha_lower <= q <= t.alpha and t.rel_gap < 1e-2
 
@@ -1010,30 +1019,35 @@ def test_empirical_threshold_with_ties_keeps_the_guarantee():
     assert empirical_threshold(np.ones(200), 0.01) > 1.0
 
 
-def test_calibration_stores_exact_and_split_conformal_thresholds(tmp_path):
+def test_calibration_stores_exact_and_training_conditional_thresholds(tmp_path):
     """calibrate_from_deviations: exact α per robot and stacked equal exact_threshold(Σ);
-    the empirical α is the conformal quantile of the odd-numbered runs' χ around the
-    even-numbered runs' μ̂; all survive JSON; the triggers take threshold=."""
-    from segsets.ams import conformal_rank, exact_threshold
+    the empirical α is pac_threshold of the χ of the block windows of runs 1, 2, 3, 5, …
+    around the μ̂ of runs 0, 4, …; the exact check counts the blocks reaching α_exact;
+    all survive JSON; the triggers take threshold=."""
+    from segsets.ams import block_windows, exact_threshold, pac_rank
 
     rng = np.random.default_rng(4)
-    runs = [np.abs(rng.normal(0.1, 0.05, (60, 2))) for _ in range(4)]
+    runs = [np.abs(rng.normal(0.1, 0.05, (400, 2))) for _ in range(5)]
     b = calibrate_from_deviations(runs, 0.01, 3, horizon=12)
-    assert b.horizon == 12 and b.n_conformal == 2 * 58
+    # scoring runs 1, 2, 3: windows 0, 4, 8, … of 398 → 100 blocks each
+    assert b.horizon == 12 and b.n_conformal == 3 * 100 and b.delta == 0.05
     for i in range(2):
         assert b.alpha_exact[i] == exact_threshold(b.Sigma[i], 0.01).alpha
         assert b.alpha_exact[i] < b.alpha[i]
     assert b.alpha_central_exact == exact_threshold(b.Sigma_central, 0.01).alpha
-    Wf = np.concatenate([windows(runs[r], 3) for r in (0, 2)])
-    Wc = np.concatenate([windows(runs[r], 3) for r in (1, 3)])
+    Wf = np.concatenate([windows(runs[r], 3) for r in (0, 4)])
+    Wb = np.concatenate([block_windows(runs[r], 3) for r in (1, 2, 3)])
     mu = Wf.mean(axis=0)
-    sc = ((Wc - mu) ** 2).sum(axis=2)
-    k = conformal_rank(Wc.shape[0], 0.01)
+    sc = np.einsum("kij,kij->ki", Wb - mu, Wb - mu)  # the same arithmetic as the calibration
+    k = pac_rank(Wb.shape[0], 0.01, 0.05)
+    assert k == 300  # (0.99)^300 = 0.049 <= δ, and k = 299 has tail 0.197 > δ
     for i in range(2):
-        np.testing.assert_allclose(b.alpha_empirical[i], np.sort(sc[:, i])[k - 1], rtol=1e-13)
-        # at most n − k calibration scores reach the threshold: the rank argument's count
-        assert (sc[:, i] >= b.alpha_empirical[i]).sum() <= Wc.shape[0] - k
+        assert b.alpha_empirical[i] == np.nextafter(np.sort(sc[:, i])[k - 1], np.inf)
+        assert (sc[:, i] >= b.alpha_empirical[i]).sum() <= Wb.shape[0] - k
     np.testing.assert_array_equal(b.mu_empirical, mu)
+    sx = np.einsum("kij,kij->ki", Wb - b.mu, Wb - b.mu)
+    np.testing.assert_array_equal(b.exact_exceedances, (sx >= b.alpha_exact).sum(axis=0))
+    np.testing.assert_array_equal(b.exact_verified(), b.exact_exceedances == 0)
     p = tmp_path / "b.json"
     b.to_json(p)
     assert AMSBounds.from_json(p) == b
@@ -1044,16 +1058,23 @@ def test_calibration_stores_exact_and_split_conformal_thresholds(tmp_path):
         b.thresholds("gaussian")
 
 
-def test_empirical_refused_with_too_few_windows_or_one_run():
-    """One run, or too few conformal windows for γ: no empirical threshold, and asking for
-    it says how many windows are needed."""
+def test_empirical_refused_with_too_few_blocks_or_one_run():
+    """One run, or too few blocks for γ at δ: no empirical threshold; asking for it says how
+    many blocks are needed and the smallest γ the calibration supports; the exact threshold
+    is then not verified and nothing claims P ≤ γ on the real deviations for it."""
+    from segsets.ams import pac_smallest_gamma
+
     rng = np.random.default_rng(5)
     one = calibrate_from_deviations([np.abs(rng.normal(0.1, 0.05, (60, 2)))], 0.01, 3)
     assert one.alpha_empirical is None and one.n_conformal == 0
     few = calibrate_from_deviations([np.abs(rng.normal(0.1, 0.05, (30, 2)))] * 4, 0.01, 3)
-    assert few.alpha_empirical is None and few.n_conformal == 56
-    with pytest.raises(ParameterError, match=r"needs at least 99 windows.*had 56"):
+    assert few.alpha_empirical is None and few.n_conformal == 3 * 7
+    g_min = f"{pac_smallest_gamma(21, 0.05):.3g}"
+    with pytest.raises(ParameterError, match=rf"at least 299 .*had 21; they support γ >= {g_min}"):
         few.decentralised_trigger(threshold="empirical")
+    assert not few.exact_verified().any() and not few.claims_rate("exact")
+    assert few.claims_rate("chernoff") and not few.claims_rate("empirical")
+    assert "NOT verified" in few.claim("exact") and few.claim("empirical").startswith("refused")
 
 
 def test_version_1_bounds_files_are_still_read(tmp_path):
@@ -1070,6 +1091,9 @@ def test_version_1_bounds_files_are_still_read(tmp_path):
         "alpha_central_empirical",
         "n_conformal",
         "horizon",
+        "delta",
+        "exact_exceedances",
+        "exact_central_exceedances",
     ):
         d.pop(key)
     d["version"] = 1
@@ -1078,10 +1102,36 @@ def test_version_1_bounds_files_are_still_read(tmp_path):
     old = AMSBounds.from_json(p)
     np.testing.assert_array_equal(old.alpha_exact, b.alpha_exact)
     assert old.alpha_central_exact == b.alpha_central_exact and old.horizon == 41
-    assert old.alpha_empirical is None
-    d["version"] = 3
+    assert old.alpha_empirical is None and not old.claims_rate("exact")
+    d["version"] = 4
     p.write_text(json.dumps(d))
     with pytest.raises(DimensionError, match="version"):
+        AMSBounds.from_json(p)
+
+
+def test_version_2_files_lose_their_marginal_empirical_thresholds(tmp_path):
+    """A version-2 file (split-conformal thresholds on overlapping windows, whose marginal
+    guarantee did not hold on held-out runs) reads without them and without the exact check."""
+    b = calibrate_from_deviations(_runs(), 0.01, 3)
+    d = b.to_dict()
+    for key in ("delta", "exact_exceedances", "exact_central_exceedances"):
+        d.pop(key)
+    d["version"] = 2
+    d["alpha_empirical"] = [1.0] * b.n_robots
+    d["mu_empirical"] = b.mu.tolist()
+    d["mu_central_empirical"] = b.mu_central.tolist()
+    d["alpha_central_empirical"] = 1.0
+    p = tmp_path / "v2.json"
+    p.write_text(json.dumps(d))
+    old = AMSBounds.from_json(p)
+    assert old.alpha_empirical is None and old.delta is None and old.n_conformal is None
+    np.testing.assert_array_equal(old.alpha_exact, b.alpha_exact)
+    with pytest.raises(ParameterError, match="recalibrate"):
+        old.thresholds("empirical")
+    assert "not checked" in old.claim("exact") and not old.claims_rate("exact")
+    d["delta"] = 0.05
+    p.write_text(json.dumps(d))
+    with pytest.raises(DimensionError, match="cannot carry"):
         AMSBounds.from_json(p)
 
 
@@ -1155,3 +1205,38 @@ def test_huge_sigma_is_scaled_not_called_degenerate(fn):
         with pytest.raises(ParameterError, match="overflows double precision"):
             f(1e308 * np.eye(2), 0.01)
         assert ams.chernoff_tail_bound(1e308 * np.eye(2), 1e308) == 1.0
+
+
+# --------------------------------------------------------------------------- training-conditional
+
+
+@pytest.mark.parametrize("delta", [0.0, 1.0, "0.05", True, float("nan")])
+def test_pac_functions_refuse_a_bad_delta(delta):
+    """δ outside (0, 1), a string or a bool: ParameterError naming delta."""
+    from segsets.ams import pac_min_scores, pac_threshold
+
+    with pytest.raises(ParameterError, match="delta"):
+        pac_threshold(np.arange(1000.0), 0.01, delta=delta)
+    with pytest.raises(ParameterError, match="delta"):
+        pac_min_scores(0.01, delta)
+
+
+def test_pac_threshold_refuses_too_few_scores_and_says_the_supported_gamma():
+    """298 scores at γ = 0.01, δ = 0.05 (299 needed): one error with the count and γ_min."""
+    from segsets.ams import pac_smallest_gamma, pac_threshold
+
+    with pytest.raises(ParameterError, match=r"at least 299 .*got 298 .*γ >= 0\.01"):
+        pac_threshold(np.arange(298.0), 0.01)
+    assert pac_smallest_gamma(298) > 0.01 > pac_smallest_gamma(299)
+    with pytest.raises(DimensionError, match="1-D"):
+        pac_threshold(np.zeros((300, 2)), 0.01)
+
+
+def test_block_windows_never_share_a_step():
+    """Consecutive block windows of one run are w + 1 steps apart and never overlap."""
+    from segsets.ams import block_windows
+
+    x = np.arange(23.0)
+    B = block_windows(x, 4)
+    assert B.shape == (4, 4) and np.all(B[1:, 0] - B[:-1, -1] == 2.0)
+    np.testing.assert_array_equal(B[:, 0], [0.0, 5.0, 10.0, 15.0])
