@@ -86,7 +86,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from segsets.ams import AlwaysMeasured, AMSBounds, calibrate_from_deviations
+from segsets.ams import DEFAULT_DELTA, AlwaysMeasured, AMSBounds, calibrate_from_deviations
 from segsets.errors import InfeasibleError, ParameterError
 from segsets.formation import Formation
 from segsets.limits import MAX_RUNS, check_count, check_horizon
@@ -469,7 +469,7 @@ class DeviationData:
             seed=self.seed,
             notes=notes,
             provenance=self.provenance(),
-            **({} if delta is None else {"delta": delta}),
+            delta=DEFAULT_DELTA if delta is None else delta,
         )
 
 

@@ -605,7 +605,7 @@ class AMSBounds(_ArrayRecord):
         return cls.from_dict(data)
 
 
-class _FrozenDict(dict):  # type: ignore[type-arg]
+class _FrozenDict(dict):
     """A dict that refuses changes after construction (and pickles as one)."""
 
     def _refuse(self, *args: Any, **kwargs: Any) -> None:

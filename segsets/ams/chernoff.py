@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.optimize import brentq, minimize_scalar  # type: ignore[import-untyped]
+from scipy.optimize import brentq, minimize_scalar
 
 from segsets.ams._checks import (
     COV_TOL,
@@ -346,7 +346,7 @@ class _Ruben:
     """
 
     def __init__(self, lam: FloatArray, mass_tol: float) -> None:
-        from scipy.special import chdtrc  # type: ignore[import-untyped]
+        from scipy.special import chdtrc
 
         self._chdtrc = chdtrc
         lam = np.asarray(lam, dtype=float)

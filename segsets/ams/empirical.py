@@ -152,7 +152,7 @@ def _check_delta(delta: object) -> float:
 
 def _binom_tail(n: int, q: float, k: int) -> float:
     """``P[Bin(n, q) >= k]``."""
-    from scipy.stats import binom  # type: ignore[import-untyped]
+    from scipy.stats import binom
 
     return float(binom.sf(k - 1, n, q))
 

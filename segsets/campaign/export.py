@@ -273,7 +273,7 @@ def store_dataset(store: str | Path) -> Any:
         _checked(path, lay, r)
         at = where(r["cell"])
         if r["params"].get("e0") is not None:
-            e0_seen[lay.place(r["cell"])[1]] = tuple(r["params"]["e0"])  # type: ignore[assignment]
+            e0_seen[lay.place(r["cell"])[1]] = tuple(r["params"]["e0"])
         for k, v in _record_columns(r).items():
             fields.setdefault(k, []).append((at, v))
     fields.setdefault("status", [])
