@@ -23,6 +23,7 @@ silently)::
     [mpc]
     horizon = 10                   # N
     cost = "set"                   # "set" or "literal" (see segsets.mpc)
+    solver = "clarabel"            # QP backend: "clarabel", "daqp" or "auto" (segsets.mpc)
 
     [formation]
     r = 0.4                        # leader–follower distance ‖e_s‖ for followers
@@ -88,6 +89,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import linear_sum_assignment
 
+from segsets.backends import DEFAULT_SOLVER, SOLVERS
 from segsets.errors import SegsetsError
 from segsets.limits import (
     MAX_DESCRIPTION,
@@ -156,6 +158,7 @@ class Formation:
     avoidance: str = "safe"
     avoidance_slots: int | None = None
     obstacles: tuple[Any, ...] = ()
+    solver: str = DEFAULT_SOLVER
 
     def robot(self, rid: int) -> RobotSpec:
         for rb in self.robots:
@@ -186,7 +189,7 @@ _KEYS = {
     "dynamics": {"h", "A", "B"},
     "constraints": {"u_max", "e_max"},
     "sets": {"lam", "rho"},
-    "mpc": {"horizon", "cost"},
+    "mpc": {"horizon", "cost", "solver"},
     "formation": {"r", "r_min", "slot_offset_deg"},
     "avoidance": {"scheme", "slots"},
 }
@@ -410,6 +413,12 @@ def parse_formation(data: dict[str, Any], *, source: str = "<formation>") -> For
     cost = mp.get("cost", "set")
     if cost not in ("set", "literal"):
         raise FormationError(f"{src}: mpc.cost: expected 'set' or 'literal', got {cost!r}")
+    solver = mp.get("solver", DEFAULT_SOLVER)
+    if not isinstance(solver, str) or solver not in SOLVERS:
+        raise FormationError(
+            f"{src}: mpc.solver: expected one of {', '.join(map(repr, SOLVERS))}, "
+            f"got {_short(solver)}"
+        )
 
     r = _num(f"{src}: formation.r", _req(fm, "r", f"{src}: [formation]"), positive=True)
     r_min = _num(f"{src}: formation.r_min", _req(fm, "r_min", f"{src}: [formation]"), positive=True)
@@ -542,6 +551,7 @@ def parse_formation(data: dict[str, Any], *, source: str = "<formation>") -> For
         rho=rho,
         horizon=int(N_raw),
         cost=cost,
+        solver=solver,
         r=r,
         r_min=r_min,
         groups=tuple(groups),

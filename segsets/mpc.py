@@ -112,6 +112,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import linprog
 
 from segsets._validate import as_matrix, as_scalar, as_vector
+from segsets.backends import DEFAULT_SOLVER, check_solver
 from segsets.errors import DimensionError, EmptySetError, InfeasibleError, SolverError
 from segsets.limits import check_horizon
 from segsets.polytope import Polytope
@@ -148,6 +149,7 @@ SOLUTION_STATUSES = frozenset({"optimal", "optimal_inaccurate"})
 
 #: Agreement of the fast path's applied input with ``problem.solve()`` required at build.
 FAST_PATH_CHECK_TOL: float = 1e-6
+
 
 #: Agreement of the affine data map with ``get_problem_data`` required at build.
 DATA_MAP_TOL: float = 1e-12
@@ -496,6 +498,11 @@ class FiniteTimeMPC:
         *relaxed* controller with ``terminal = E`` (no terminal constraint), for steps at
         which its half-spaces leave the finite-time problem infeasible
         (:mod:`segsets.avoidance`); the cost still pulls toward Ω_e.
+    solver : {"clarabel", "daqp", "auto"}, keyword-only
+        The QP backend (:mod:`segsets.backends`). ``"daqp"``/``"auto"``: DAQP's dual
+        active-set method on the same condensed QP (:class:`_DaqpPath`), checked against
+        Clarabel at build (else Clarabel, with the reason in :attr:`daqp_note`); every
+        solve DAQP does not finish with a solution is solved again by Clarabel.
 
     Attributes
     ----------
@@ -505,6 +512,8 @@ class FiniteTimeMPC:
         How many times a cvxpy problem was built by this object (always 1).
     path : str
         ``"fast"`` or ``"cvxpy"``; :attr:`path_note` says why when it is ``"cvxpy"``.
+    backend : str
+        ``"daqp"`` or ``"clarabel"``: the solver of a default solve.
     reductions : dict
         The exact reductions applied (see :meth:`_build`).
     Upsilon, Psi : ndarray
@@ -532,6 +541,7 @@ class FiniteTimeMPC:
         solver_tol: float = 1e-9,
         terminal: Polytope | None = None,
         step_slots: int = 0,
+        solver: str = DEFAULT_SOLVER,
     ) -> None:
         A, B, U, E = _system_data(system)
         n, m = B.shape
@@ -568,9 +578,18 @@ class FiniteTimeMPC:
         self._c = np.ones(self.S)
         self._Hv = np.zeros((self.N * self.K, n))
         self._hc = np.ones(self.N * self.K)
+        self._params_stale = False
+        self._slots_idle = True  # _G, _c are the inactive slots (a shortcut for collision=None)
+        self._rows_idle = True
         self._build()
         self._fast: _FastPath | None = None
+        self._fast_stale = False
         self._fast, self.path_note = _FastPath.try_build(self)
+        self.solver = check_solver(solver)
+        self._daqp: _DaqpPath | None = None
+        self.daqp_note = ""
+        if self.solver in ("auto", "daqp"):
+            self._daqp, self.daqp_note = _DaqpPath.try_build(self)
 
     # ----------------------------------------------------------------- building
 
@@ -600,6 +619,7 @@ class FiniteTimeMPC:
         self._e0 = cp.Parameter(n, name="e0")
         self._e0.value = np.zeros(n)
         keepE = _implied_error_rows(self.A, self.B, self.U, self.E, self.terminal, N).ravel()
+        self._keepE = keepE
         self._drop_v = self.cost == "set" and self.U.is_subset(self.Phi)
         self.reductions = {
             "implied_E_rows": int(keepE.size - keepE.sum()),
@@ -753,6 +773,15 @@ class FiniteTimeMPC:
         return "fast" if self._fast is not None else "cvxpy"
 
     @property
+    def backend(self) -> str:
+        """The solver of the default solve: ``"daqp"``, or ``"clarabel"`` (fast or cvxpy path).
+
+        ``"daqp"`` only when it was asked for (``solver="daqp"`` or ``"auto"``) and its
+        build check passed; :attr:`daqp_note` says why not otherwise.
+        """
+        return "daqp" if self._daqp is not None else "clarabel"
+
+    @property
     def parameters(self) -> list[cp.Parameter]:
         """The parameters, in the order of the vector θ of the fast path."""
         ps = [self._e0]
@@ -846,10 +875,27 @@ class FiniteTimeMPC:
             return
         self._Hv = H.copy()
         self._hc = hc.copy()
-        self._Hp.value = self._Hv
-        self._hcp.value = self._hc
-        if self._fast is not None:
+        self._rows_idle = False
+        self._params_stale = True  # the cvxpy Parameters are written when cvxpy needs them
+        self._slots_changed()
+
+    def _slots_changed(self) -> None:
+        """Push new slot values into the backend; Clarabel's update waits for its next use
+        when DAQP is the backend (Clarabel then only re-solves what DAQP did not)."""
+        if self._daqp is not None:
+            self._daqp.collision_changed(self)
+            self._fast_stale = self._fast is not None
+        elif self._fast is not None:
             self._fast.collision_changed(self)
+
+    def _fast_solve(
+        self, e0: FloatArray, ekd: FloatArray | None, ukd: FloatArray | None
+    ) -> tuple[str, str, FloatArray | None, int]:
+        assert self._fast is not None
+        if self._fast_stale:
+            self._fast.collision_changed(self)
+            self._fast_stale = False
+        return self._fast.solve(self, e0, ekd, ukd)
 
     def _write_collision(self, G: FloatArray, c: FloatArray) -> None:
         """Write the slots into the compiled problem when they differ from the last solve's.
@@ -861,10 +907,9 @@ class FiniteTimeMPC:
             return
         self._G = G.copy()
         self._c = c.copy()
-        self._Gp.value = self._G
-        self._cp.value = self._c
-        if self._fast is not None:
-            self._fast.collision_changed(self)
+        self._slots_idle = False
+        self._params_stale = True
+        self._slots_changed()
 
     def desired_points(
         self, e0: ArrayLike, u_prev: ArrayLike | None = None
@@ -893,6 +938,14 @@ class FiniteTimeMPC:
         self, e0: FloatArray, ekd: FloatArray | None, ukd: FloatArray | None
     ) -> None:
         """Write the per-solve values into the cvxpy Parameters (cvxpy path only)."""
+        if self._params_stale:  # the slots of this solve (written lazily, see _write_*)
+            if self.S:
+                self._Gp.value = self._G
+                self._cp.value = self._c
+            if self.K:
+                self._Hp.value = self._Hv
+                self._hcp.value = self._hc
+            self._params_stale = False
         self._e0.value = e0
         if self.cost == "literal":
             self._ekd.value = ekd
@@ -917,6 +970,7 @@ class FiniteTimeMPC:
         collision: Any = None,
         step_rows: Any = None,
         path: Literal["auto", "cvxpy"] = "auto",
+        warm_start: ArrayLike | None = None,
     ) -> MPCSolution:
         """Solve 𝒫(e[k], Ω_e) at ``e[0|k] = e0``; never raises on infeasibility.
 
@@ -936,7 +990,13 @@ class FiniteTimeMPC:
         step_rows : None or (steps, g, c), keyword-only
             Rows ``g[r] · e[steps[r]|k] <= c[r]`` for the per-step slots (``step_slots``).
         path : {"auto", "cvxpy"}, keyword-only
-            ``"auto"`` uses the fast path when active; ``"cvxpy"`` forces ``problem.solve``.
+            ``"auto"`` uses the backend (:attr:`backend`: DAQP, else the Clarabel fast path
+            when active); ``"cvxpy"`` forces ``problem.solve``.
+        warm_start : array_like (N, m), optional, keyword-only
+            An input sequence to start the active-set solver from, typically the previous
+            plan shifted by one (:func:`segsets.step.shifted`). Only DAQP uses it (its
+            initial working set is the constraints active there); it changes the work, not
+            the answer where the minimiser is unique. Ignored by Clarabel.
 
         Returns
         -------
@@ -949,13 +1009,22 @@ class FiniteTimeMPC:
         t0 = time.perf_counter()
         x0 = as_vector("e0", e0, self.n)
         ekd, ukd = self._desired(x0, u_prev)
-        self._write_collision(*self._collision_data(collision))
-        if self.K:
+        if collision is not None or not self._slots_idle:
+            self._write_collision(*self._collision_data(collision))
+            self._slots_idle = collision is None
+        if self.K and (step_rows is not None or not self._rows_idle):
             self._write_step_rows(*self._step_data(step_rows))
+            self._rows_idle = step_rows is None
         elif step_rows is not None and len(step_rows[0]):
             raise DimensionError("step_rows: this controller has no per-step slots (step_slots=0)")
-        if path == "auto" and self._fast is not None:
-            status, word, xv, iters = self._fast.solve(self, x0, ekd, ukd)
+        xv = None
+        if path == "auto" and self._daqp is not None:
+            flag, xv, iters = self._daqp.solve(self, x0, ekd, ukd, self._warm_x(warm_start, x0))
+            status, word, p = "optimal", "DAQP exit 1", "daqp"
+        if xv is not None:
+            pass
+        elif path == "auto" and self._fast is not None:
+            status, word, xv, iters = self._fast_solve(x0, ekd, ukd)
             p = "fast"
         else:
             status, word, xv, iters = self._solve_cvxpy(x0, ekd, ukd)
@@ -996,6 +1065,26 @@ class FiniteTimeMPC:
             iters,
             p,
         )
+
+    def _value(
+        self, xv: FloatArray, e0: FloatArray, ekd: FloatArray | None, ukd: FloatArray | None
+    ) -> float:
+        """Cost (7) of the solver's ``x`` (as :attr:`MPCSolution.V`)."""
+        plan = self._plan(xv, e0)
+        if ekd is None:
+            return self._cost(plan["U"], plan["E"], plan["Y"], plan["Vp"])
+        return self._cost(plan["U"], plan["E"], ekd, ukd)
+
+    def _warm_x(self, warm: ArrayLike | None, e0: FloatArray) -> FloatArray | None:
+        """The stacked inputs ``U`` of a warm-start sequence, checked (None: no warm start)."""
+        if warm is None:
+            return None
+        W = np.asarray(warm, dtype=float)
+        if W.shape != (self.N, self.m):
+            raise DimensionError(f"warm_start: expected shape ({self.N}, {self.m}), got {W.shape}")
+        if not np.all(np.isfinite(W)):
+            raise DimensionError("warm_start: expected finite numbers, got NaN or inf")
+        return W.ravel()
 
     def _solve_cvxpy(
         self, e0: FloatArray, ekd: FloatArray | None, ukd: FloatArray | None
@@ -1469,3 +1558,326 @@ class _FastPath:
         else:
             self.retry.update(q=q, b=b)
         return self.retry.solve()
+
+
+# ----------------------------------------------------------------------- DAQP path
+
+#: Exit flags of DAQP (``daqp.solve``/``Model.solve``) in cvxpy's words; only 1 is used as a
+#: solution. Anything else (infeasible included) is re-solved by Clarabel, which keeps the
+#: status semantics of the Clarabel path (an infeasibility verdict near the boundary of Θ_N
+#: is Clarabel's, not the active-set solver's).
+DAQP_STATUS: dict[int, str] = {
+    1: "optimal",
+    2: "optimal",  # soft-optimal: cannot occur (no soft constraints), kept for the name
+    -1: "infeasible",
+    -2: "solver_error",  # cycling
+    -3: "unbounded",
+    -4: "user_limit",  # iteration limit
+    -5: "solver_error",  # non-convex
+    -6: "solver_error",  # over-determined initial active set (a bad warm start)
+}
+
+#: Primal feasibility tolerance given to DAQP (its default is 1e-6; the Clarabel path meets
+#: constraints to ~1e-9, and the applied inputs must agree to 1e-6).
+DAQP_PRIMAL_TOL: float = 1e-9
+
+#: A constraint counts as active at the warm-start point when its slack is below this
+#: (relative to max(1, |bound|)); only used to pick the initial working set.
+WARM_ACTIVE_TOL: float = 1e-7
+
+#: Bound that DAQP treats as infinite (its DAQP_INF).
+_DAQP_INF: float = 1e30
+
+
+def _box(P: Polytope) -> tuple[FloatArray, FloatArray] | None:
+    """``(lo, hi)`` when ``P`` is an axis-aligned box given by unit rows, else None."""
+    A = P.A
+    nz = np.abs(A) > 0
+    if not (np.all(nz.sum(axis=1) == 1) and np.allclose(np.abs(A[nz]), 1.0, rtol=0, atol=1e-15)):
+        return None
+    axis = np.argmax(nz, axis=1)
+    sign = A[np.arange(len(A)), axis]
+    hi = np.full(P.dim, np.inf)
+    lo = np.full(P.dim, -np.inf)
+    for i, (k, sg) in enumerate(zip(axis, sign)):
+        if sg > 0:
+            hi[k] = min(hi[k], P.b[i] / abs(A[i, k]))
+        else:
+            lo[k] = max(lo[k], -P.b[i] / abs(A[i, k]))
+    if np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(lo <= hi):
+        return lo, hi
+    return None
+
+
+class _DaqpPath:
+    """DAQP (dual active-set) on the condensed QP of :meth:`FiniteTimeMPC._build`.
+
+    The same model as the cvxpy problem, written out directly: ``x = [U; Y; Vp]`` (set) or
+    ``U`` (literal), cost ``xᵀHx + fᵀx`` with ``f`` affine in ``(e0, e_kd, u_kd)``, box sets
+    as DAQP's simple bounds, the other rows of (8) with right-hand sides affine in ``e0``,
+    and the same exact reductions (implied E rows out, ``Vp`` dropped when ``U ⊆ Φ``).
+
+    Two DAQP workspaces: one without collision rows (most solves), one with the ``S``
+    general and ``N·K`` per-step slot rows, whose ``A`` is pushed when the slots change
+    (:meth:`collision_changed`). Unused slot rows are a unit row with infinite bounds.
+
+    Stateless: every solve passes DAQP its initial working set explicitly (``sense``), the
+    empty set or the one read off the warm start, so the answer depends on the arguments
+    only, never on which robot used the workspace before.
+    """
+
+    def __init__(self, mpc: FiniteTimeMPC) -> None:
+        import daqp
+
+        N, n, m = mpc.N, mpc.n, mpc.m
+        sl = mpc._slices
+        nz = int(sum(s.stop - s.start for s in sl.values()))
+        self.nz = nz
+        self.H = 2.0 * mpc._H.toarray()
+        Ups, Psi = mpc.Upsilon, mpc.Psi
+        eye = np.eye(N)
+        Qs = np.kron(eye, mpc.Q)
+        QsPsi = Qs @ Psi
+        # linear term f = Fe0 e0 (+ Fekd e_kd + Fukd u_kd): the coefficients of `lin` in _build
+        su = sl["U"]
+        self.Fe0 = np.zeros((nz, n))
+        self.Fe0[su] = 2.0 * (Ups.T @ QsPsi).T
+        self.Fekd: FloatArray | None = None
+        self.Fukd: FloatArray | None = None
+        if mpc.cost == "literal":
+            Rs = np.kron(eye, mpc.R)
+            Tn = np.kron(np.ones((N, 1)), np.eye(n))
+            Tm = np.kron(np.ones((N, 1)), np.eye(m))
+            self.Fekd = np.zeros((nz, n))
+            self.Fekd[su] = -2.0 * (Tn.T @ QsPsi).T
+            self.Fukd = np.zeros((nz, m))
+            self.Fukd[su] = -2.0 * (Tm.T @ Rs).T
+        else:
+            self.Fe0[sl["Y"]] = -2.0 * (Ups.T @ Qs).T
+        # simple bounds (boxes) and the general rows of (8), rhs = r0 + Re0 e0
+        lo = np.full(nz, -_DAQP_INF)
+        hi = np.full(nz, _DAQP_INF)
+        rows: list[FloatArray] = []
+        r0: list[FloatArray] = []
+        re0: list[FloatArray] = []
+        blocks = [("U", mpc.U, m)]
+        if mpc.cost == "set":
+            blocks.append(("Y", mpc.Omega, n))
+            if not mpc._drop_v:
+                blocks.append(("Vp", mpc.Phi, m))
+        for name, P, dim in blocks:
+            s = sl[name]
+            bx = _box(P)
+            if bx is not None:
+                lo[s], hi[s] = np.tile(bx[0], N), np.tile(bx[1], N)
+            else:
+                M = np.zeros((N * P.n_halfspaces, nz))
+                M[:, s] = np.kron(eye, P.A)
+                rows.append(M)
+                r0.append(np.tile(P.b, N))
+                re0.append(np.zeros((N * P.n_halfspaces, n)))
+        keepE = mpc._keepE
+        EA = np.kron(eye, mpc.E.A)[keepE]
+        if EA.shape[0]:
+            M = np.zeros((EA.shape[0], nz))
+            M[:, su] = EA @ Psi
+            rows.append(M)
+            r0.append(np.tile(mpc.E.b, N)[keepE])
+            re0.append(-(EA @ Ups))
+        last = slice((N - 1) * n, N * n)
+        T = mpc.terminal
+        M = np.zeros((T.n_halfspaces, nz))
+        M[:, su] = T.A @ Psi[last]
+        rows.append(M)
+        r0.append(T.b.copy())
+        re0.append(-(T.A @ Ups[last]))
+        self.A_fixed = np.vstack(rows)
+        other = np.ones(nz, dtype=bool)
+        other[su] = False
+        self.u_rows = ~np.any(self.A_fixed[:, other] != 0, axis=1)  # rows on U alone
+        self.r0 = np.concatenate(r0)
+        self.Re0 = np.vstack(re0)
+        self.lo, self.hi = lo, hi
+        self.nb = nz
+        self.n_fixed = self.A_fixed.shape[0]
+        self.n_slot = mpc.S + N * mpc.K
+        self.su = su
+        self.Psi = Psi
+        self.Ups = Ups
+        settings = {"primal_tol": DAQP_PRIMAL_TOL}
+
+        def model(A: FloatArray, bu: FloatArray, bl: FloatArray) -> Any:
+            mdl = daqp.Model()
+            flag = mdl.setup(self.H, np.zeros(nz), A, bu, bl, np.zeros(len(bu), dtype=np.int32))
+            if isinstance(flag, tuple):
+                flag = flag[0]
+            if flag < 0:
+                raise SolverError(f"DAQP setup failed (exit flag {flag})")
+            s = dict(mdl.settings)
+            s.update(settings)
+            mdl.settings = s
+            return mdl
+
+        bu0 = np.concatenate([hi, self.r0])
+        bl0 = np.concatenate([lo, np.full(self.n_fixed, -_DAQP_INF)])
+        self.base = model(self.A_fixed, bu0, bl0)
+        self.slotted = None
+        if self.n_slot:
+            self.A_slot = np.vstack([self.A_fixed, self._idle_rows(self.n_slot)])
+            bu = np.concatenate([bu0, np.full(self.n_slot, _DAQP_INF)])
+            bl = np.concatenate([bl0, np.full(self.n_slot, -_DAQP_INF)])
+            self.slotted = model(self.A_slot, bu, bl)
+        self.active_slots = False
+        self.slot_rows = np.zeros((self.n_slot, nz))
+        self.slot_c = np.full(self.n_slot, _DAQP_INF)
+        self.slot_Re0 = np.zeros((self.n_slot, n))
+
+    @classmethod
+    def try_build(cls, mpc: FiniteTimeMPC) -> tuple[_DaqpPath | None, str]:
+        """The DAQP path, or ``(None, why not)``: DAQP missing, its setup failed, or it
+        disagrees with Clarabel at the build's test points (status, or the optimal value
+        by more than :data:`FAST_PATH_CHECK_TOL` relative)."""
+        try:
+            import daqp  # noqa: F401
+        except ImportError:
+            return None, "DAQP unavailable: daqp is not importable (pip install daqp)"
+        try:
+            dp = cls(mpc)
+            note = dp._check(mpc)
+        except Exception as exc:  # any failure means: stay with Clarabel
+            return None, f"DAQP unavailable ({type(exc).__name__}: {exc})"
+        return (None, note) if note else (dp, "")
+
+    def _check(self, mpc: FiniteTimeMPC) -> str:
+        """DAQP against Clarabel at the Clarabel path's two test points (and a third, one
+        full input step out): same status, same optimal value."""
+        centre = mpc.Omega.chebyshev_ball().center
+        uc = mpc.Phi.chebyshev_ball().center
+        lo = mpc.U.vertices.min(axis=0)
+        for x0 in (centre - mpc.B @ (0.5 * (lo - uc)), centre, centre - mpc.B @ (lo - uc)):
+            ekd, ukd = (None, None)
+            if mpc.cost == "literal":
+                ekd, ukd = mpc.desired_points(x0, uc + 0.3 * (lo - uc))
+            flag, xd, _ = self.solve(mpc, x0, ekd, ukd, None)
+            if mpc._fast is not None:
+                st, _, xr, _ = mpc._fast_solve(x0, ekd, ukd)
+            else:
+                st, _, xr, _ = mpc._solve_cvxpy(x0, ekd, ukd)
+            if (xd is not None) != (st in SOLUTION_STATUSES):
+                return (
+                    f"DAQP rejected: exit flag {flag} but Clarabel says {st!r} at "
+                    f"e0 = {x0.tolist()}"
+                )
+            if xd is None or xr is None:
+                continue
+            vd, vr = (mpc._value(x, x0, ekd, ukd) for x in (xd, xr))
+            if abs(vd - vr) > FAST_PATH_CHECK_TOL * max(1.0, abs(vr)):
+                return (
+                    f"DAQP rejected: optimal value {vd:.9g} but Clarabel's is {vr:.9g} at "
+                    f"e0 = {x0.tolist()}"
+                )
+        return ""
+
+    def _idle_rows(self, k: int) -> FloatArray:
+        R = np.zeros((k, self.nz))
+        R[:, 0] = 1.0
+        return R
+
+    def collision_changed(self, mpc: FiniteTimeMPC) -> None:
+        """Rebuild the slot rows from the controller's current slots; push them."""
+        N, n, K = mpc.N, mpc.n, mpc.K
+        rows = self._idle_rows(self.n_slot)
+        c = np.full(self.n_slot, _DAQP_INF)
+        Re0 = np.zeros((self.n_slot, n))
+        su = self.su
+        if mpc.S:
+            live = np.any(mpc._G != 0, axis=1)
+            GPsi = mpc._G @ self.Psi
+            GUps = mpc._G @ self.Ups
+            idx = np.flatnonzero(live)
+            rows[idx] = 0.0
+            rows[idx, su] = GPsi[idx]
+            c[idx] = mpc._c[idx]
+            Re0[idx] = -GUps[idx]
+        if K:
+            live = np.any(mpc._Hv != 0, axis=1)
+            for r in np.flatnonzero(live):
+                j = r // K
+                blk = slice(j * n, (j + 1) * n)
+                rr = mpc.S + r
+                rows[rr] = 0.0
+                rows[rr, su] = mpc._Hv[r] @ self.Psi[blk]
+                c[rr] = mpc._hc[r]
+                Re0[rr] = -(mpc._Hv[r] @ self.Ups[blk])
+        self.slot_rows, self.slot_c, self.slot_Re0 = rows, c, Re0
+        self.active_slots = bool(np.any(c < _DAQP_INF))
+        if self.active_slots:
+            self.slotted.update(A=np.vstack([self.A_fixed, rows]))
+
+    def _bounds(self, e0: FloatArray) -> tuple[Any, FloatArray, FloatArray, FloatArray]:
+        """The workspace to use, its (A-row part of) upper/lower bounds, and its A."""
+        bu_rows = self.r0 + self.Re0 @ e0
+        if self.active_slots:
+            bs = self.slot_c + self.slot_Re0 @ e0
+            bs[self.slot_c >= _DAQP_INF] = _DAQP_INF
+            bu = np.concatenate([self.hi, bu_rows, bs])
+            bl = np.concatenate([self.lo, np.full(self.n_fixed + self.n_slot, -_DAQP_INF)])
+            return self.slotted, bu, bl, np.vstack([self.A_fixed, self.slot_rows])
+        bu = np.concatenate([self.hi, bu_rows])
+        bl = np.concatenate([self.lo, np.full(self.n_fixed, -_DAQP_INF)])
+        return self.base, bu, bl, self.A_fixed
+
+    def _sense(
+        self, warm: FloatArray | None, A: FloatArray, bu: FloatArray, bl: FloatArray
+    ) -> NDArray[np.int32]:
+        """DAQP's initial working set: empty, or the constraints active at ``warm``.
+
+        ``warm`` is the stacked inputs ``U`` only, so only constraints on ``U`` alone are
+        looked at: the bounds of ``U`` and the rows of (8) and of the slots (all in ``U``).
+        The working set is a start, not a claim: DAQP drops what does not belong.
+        """
+        sense = np.zeros(len(bu), dtype=np.int32)
+        if warm is None:
+            return sense
+        su = self.su
+        nb = self.nb
+        rows = A[: self.n_fixed][self.u_rows] if self.n_fixed else A[:0]
+        idx = np.concatenate([np.arange(su.start, su.stop), nb + np.flatnonzero(self.u_rows)])
+        ax = np.concatenate([warm, rows[:, su] @ warm])
+        if A.shape[0] > self.n_fixed:  # slot rows, all on U
+            idx = np.concatenate([idx, nb + np.arange(self.n_fixed, A.shape[0])])
+            ax = np.concatenate([ax, A[self.n_fixed :, su] @ warm])
+        u, lw = bu[idx], bl[idx]
+        up = (u < _DAQP_INF) & (u - ax <= WARM_ACTIVE_TOL * np.maximum(1.0, np.abs(u)))
+        low = (lw > -_DAQP_INF) & (ax - lw <= WARM_ACTIVE_TOL * np.maximum(1.0, np.abs(lw)))
+        sense[idx[up]] = 1
+        sense[idx[low & ~up]] = 3  # ACTIVE | LOWER
+        act = np.flatnonzero(sense)  # at most nz; bounds come first (always independent)
+        if len(act) > self.nz:
+            sense[act[self.nz :]] = 0
+        return sense
+
+    def solve(
+        self,
+        mpc: FiniteTimeMPC,
+        e0: FloatArray,
+        ekd: FloatArray | None,
+        ukd: FloatArray | None,
+        warm: FloatArray | None,
+    ) -> tuple[int, FloatArray | None, int]:
+        """``(exit flag, x or None, iterations)``; a failed warm start is retried cold."""
+        f = self.Fe0 @ e0
+        if self.Fekd is not None:
+            f = f + self.Fekd @ ekd + self.Fukd @ ukd
+        mdl, bu, bl, A = self._bounds(e0)
+        sense = self._sense(warm, A, bu, bl)
+        mdl.update(f=f, bupper=bu, blower=bl, sense=sense)
+        x, _, flag, info = mdl.solve()
+        iters = int(info.get("iterations", -1)) if isinstance(info, dict) else -1
+        if flag != 1 and warm is not None and sense.any():
+            mdl.update(f=f, bupper=bu, blower=bl, sense=np.zeros(len(bu), dtype=np.int32))
+            x, _, flag, info = mdl.solve()
+            iters += int(info.get("iterations", -1)) if isinstance(info, dict) else 0
+        if flag != 1:
+            return int(flag), None, iters
+        return 1, np.asarray(x, dtype=float), iters

@@ -117,6 +117,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from segsets.avoidance import AVOIDANCE_SCHEMES, Rows, committed, safe_rows
+from segsets.backends import DEFAULT_SOLVER
 from segsets.collision import Detection, close_pairs, constraint, detect, to_slots
 from segsets.errors import DimensionError, InfeasibleError, ParameterError, SegsetsError
 from segsets.formation import Formation
@@ -888,6 +889,7 @@ def _controller(
     *,
     relaxed: bool = False,
     K: int = 0,
+    solver: str = DEFAULT_SOLVER,
 ) -> FiniteTimeMPC:
     """A compiled :class:`FiniteTimeMPC` for this data, built once per process.
 
@@ -918,6 +920,7 @@ def _controller(
         int(S),
         bool(relaxed),
         int(K),
+        str(solver),
     )
     mpc = _CONTROLLERS.get(key)
     if mpc is None:
@@ -932,6 +935,7 @@ def _controller(
             collision_slots=S,
             terminal=system.E if relaxed else None,
             step_slots=K,
+            solver=solver,
         )
         if len(_CONTROLLERS) >= _CONTROLLER_CACHE_SIZE:
             _CONTROLLERS.pop(next(iter(_CONTROLLERS)))
@@ -1137,7 +1141,15 @@ def simulate(
                 pos_of[rb.leader],
                 lead,
                 _controller(
-                    sys_, ds, rb.Q, rb.R, N, formation.cost, S if scheme == "paper" else 0, K=K
+                    sys_,
+                    ds,
+                    rb.Q,
+                    rb.R,
+                    N,
+                    formation.cost,
+                    S if scheme == "paper" else 0,
+                    K=K,
+                    solver=formation.solver,
                 ),
                 ds,
                 goal,
@@ -1157,6 +1169,7 @@ def simulate(
                 S if scheme == "paper" else 0,
                 relaxed=True,
                 K=K,
+                solver=formation.solver,
             )
     # leaders first: a follower needs its leader's predicted positions and applied input
     order = [r for r in robots if r.is_leader] + [r for r in robots if not r.is_leader]

@@ -46,7 +46,7 @@ from numpy.typing import ArrayLike, NDArray
 from segsets.errors import DimensionError
 from segsets.mpc import FiniteTimeMPC, MPCSolution
 
-__all__ = ["Memory", "Step", "fall_back", "robot_step", "roll"]
+__all__ = ["Memory", "Step", "fall_back", "robot_step", "roll", "shifted"]
 
 FloatArray = NDArray[np.float64]
 
@@ -114,6 +114,24 @@ def roll(A: FloatArray, B: FloatArray, e0: FloatArray, U: FloatArray) -> FloatAr
     return E
 
 
+def shifted(memory: Memory, k: int, N: int) -> FloatArray | None:
+    """The last feasible plan shifted to step ``k`` (zeros appended), or None.
+
+    The warm start of the active-set backend (:meth:`FiniteTimeMPC.solve`'s
+    ``warm_start``): ``U_{k0}[k − k0:]`` followed by ``k − k0`` zero inputs, the sequence
+    the shifted-tail fallback would follow. None without a plan or once it is used up.
+    """
+    if memory.plan is None:
+        return None
+    j = int(k) - memory.k
+    if j < 1 or j >= N:
+        return None
+    P = memory.plan
+    out = np.zeros_like(P)
+    out[: N - j] = P[j:]
+    return out
+
+
 def _second(U: FloatArray) -> FloatArray:
     """``u[1]`` of a sequence (``u[0]`` when the horizon is 1, as N = 1 has no second)."""
     return (U[1] if U.shape[0] > 1 else U[0]).copy()
@@ -168,7 +186,8 @@ def robot_step(
     if first:
         sol = mpc.first_solve(e, u_prev=u_prev, collision=collision, step_rows=step_rows)
     else:
-        sol = mpc.solve(e, u_prev=u_prev, collision=collision, step_rows=step_rows)
+        warm = shifted(memory, k, mpc.N) if mpc.backend == "daqp" else None
+        sol = mpc.solve(e, u_prev=u_prev, collision=collision, step_rows=step_rows, warm_start=warm)
     if sol.ok:
         U = sol.U
         event = None
