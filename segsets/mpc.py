@@ -1019,7 +1019,7 @@ class FiniteTimeMPC:
             raise DimensionError("step_rows: this controller has no per-step slots (step_slots=0)")
         xv = None
         if path == "auto" and self._daqp is not None:
-            flag, xv, iters = self._daqp.solve(self, x0, ekd, ukd, self._warm_x(warm_start, x0))
+            _, xv, iters = self._daqp.solve(self, x0, ekd, ukd, self._warm_x(warm_start, x0))
             status, word, p = "optimal", "DAQP exit 1", "daqp"
         if xv is not None:
             pass
@@ -1627,13 +1627,16 @@ class _DaqpPath:
     """
 
     def __init__(self, mpc: FiniteTimeMPC) -> None:
-        import daqp
+        import daqp  # type: ignore[import-not-found]
 
         N, n, m = mpc.N, mpc.n, mpc.m
         sl = mpc._slices
         nz = int(sum(s.stop - s.start for s in sl.values()))
         self.nz = nz
         self.H = 2.0 * mpc._H.toarray()
+        ev = np.linalg.eigvalsh(self.H)
+        self.singular = bool(ev[0] <= 1e-10 * max(1.0, float(ev[-1])))
+        self._daqp_solve = daqp.solve
         Ups, Psi = mpc.Upsilon, mpc.Psi
         eye = np.eye(N)
         Qs = np.kron(eye, mpc.Q)
@@ -1660,12 +1663,12 @@ class _DaqpPath:
         rows: list[FloatArray] = []
         r0: list[FloatArray] = []
         re0: list[FloatArray] = []
-        blocks = [("U", mpc.U, m)]
+        blocks = [("U", mpc.U)]
         if mpc.cost == "set":
-            blocks.append(("Y", mpc.Omega, n))
+            blocks.append(("Y", mpc.Omega))
             if not mpc._drop_v:
-                blocks.append(("Vp", mpc.Phi, m))
-        for name, P, dim in blocks:
+                blocks.append(("Vp", mpc.Phi))
+        for name, P in blocks:
             s = sl[name]
             bx = _box(P)
             if bx is not None:
@@ -1704,6 +1707,8 @@ class _DaqpPath:
         self.su = su
         self.Psi = Psi
         self.Ups = Ups
+        self.Psi3 = Psi.reshape(N, n, N * m)
+        self.Ups3 = Ups.reshape(N, n, n)
         settings = {"primal_tol": DAQP_PRIMAL_TOL}
 
         def model(A: FloatArray, bu: FloatArray, bl: FloatArray) -> Any:
@@ -1721,7 +1726,7 @@ class _DaqpPath:
         bu0 = np.concatenate([hi, self.r0])
         bl0 = np.concatenate([lo, np.full(self.n_fixed, -_DAQP_INF)])
         self.base = model(self.A_fixed, bu0, bl0)
-        self.slotted = None
+        self.slotted: Any = None
         if self.n_slot:
             self.A_slot = np.vstack([self.A_fixed, self._idle_rows(self.n_slot)])
             bu = np.concatenate([bu0, np.full(self.n_slot, _DAQP_INF)])
@@ -1738,7 +1743,7 @@ class _DaqpPath:
         disagrees with Clarabel at the build's test points (status, or the optimal value
         by more than :data:`FAST_PATH_CHECK_TOL` relative)."""
         try:
-            import daqp  # noqa: F401
+            import daqp  # type: ignore[import-not-found]  # noqa: F401
         except ImportError:
             return None, "DAQP unavailable: daqp is not importable (pip install daqp)"
         try:
@@ -1785,34 +1790,33 @@ class _DaqpPath:
 
     def collision_changed(self, mpc: FiniteTimeMPC) -> None:
         """Rebuild the slot rows from the controller's current slots; push them."""
-        N, n, K = mpc.N, mpc.n, mpc.K
+        n, K, S = mpc.n, mpc.K, mpc.S
         rows = self._idle_rows(self.n_slot)
         c = np.full(self.n_slot, _DAQP_INF)
         Re0 = np.zeros((self.n_slot, n))
         su = self.su
-        if mpc.S:
-            live = np.any(mpc._G != 0, axis=1)
-            GPsi = mpc._G @ self.Psi
-            GUps = mpc._G @ self.Ups
-            idx = np.flatnonzero(live)
-            rows[idx] = 0.0
-            rows[idx, su] = GPsi[idx]
-            c[idx] = mpc._c[idx]
-            Re0[idx] = -GUps[idx]
+        if S:
+            idx = np.flatnonzero(np.any(mpc._G != 0, axis=1))
+            if len(idx):
+                G = mpc._G[idx]
+                rows[idx, 0] = 0.0
+                rows[idx, su] = G @ self.Psi
+                c[idx] = mpc._c[idx]
+                Re0[idx] = -(G @ self.Ups)
         if K:
-            live = np.any(mpc._Hv != 0, axis=1)
-            for r in np.flatnonzero(live):
-                j = r // K
-                blk = slice(j * n, (j + 1) * n)
-                rr = mpc.S + r
-                rows[rr] = 0.0
-                rows[rr, su] = mpc._Hv[r] @ self.Psi[blk]
-                c[rr] = mpc._hc[r]
-                Re0[rr] = -(mpc._Hv[r] @ self.Ups[blk])
+            idx = np.flatnonzero(np.any(mpc._Hv != 0, axis=1))
+            if len(idx):
+                j = idx // K
+                h = mpc._Hv[idx]  # row r acts on e[j+1|k]: block j of Ψ and Υ
+                rows[S + idx, 0] = 0.0
+                rows[S + idx, su] = np.einsum("rn,rnu->ru", h, self.Psi3[j])
+                c[S + idx] = mpc._hc[idx]
+                Re0[S + idx] = -np.einsum("rn,rnk->rk", h, self.Ups3[j])
         self.slot_rows, self.slot_c, self.slot_Re0 = rows, c, Re0
         self.active_slots = bool(np.any(c < _DAQP_INF))
-        if self.active_slots:
-            self.slotted.update(A=np.vstack([self.A_fixed, rows]))
+        if self.active_slots and self.slotted is not None:
+            self.A_all = np.vstack([self.A_fixed, rows])
+            self.slotted.update(A=self.A_all)
 
     def _bounds(self, e0: FloatArray) -> tuple[Any, FloatArray, FloatArray, FloatArray]:
         """The workspace to use, its (A-row part of) upper/lower bounds, and its A."""
@@ -1822,7 +1826,7 @@ class _DaqpPath:
             bs[self.slot_c >= _DAQP_INF] = _DAQP_INF
             bu = np.concatenate([self.hi, bu_rows, bs])
             bl = np.concatenate([self.lo, np.full(self.n_fixed + self.n_slot, -_DAQP_INF)])
-            return self.slotted, bu, bl, np.vstack([self.A_fixed, self.slot_rows])
+            return self.slotted, bu, bl, self.A_all
         bu = np.concatenate([self.hi, bu_rows])
         bl = np.concatenate([self.lo, np.full(self.n_fixed, -_DAQP_INF)])
         return self.base, bu, bl, self.A_fixed
@@ -1839,6 +1843,13 @@ class _DaqpPath:
         sense = np.zeros(len(bu), dtype=np.int32)
         if warm is None:
             return sense
+        su = self.su
+        hi, lo = bu[su], bl[su]
+        up = hi - warm <= WARM_ACTIVE_TOL * np.maximum(1.0, np.abs(hi))
+        low = (warm - lo <= WARM_ACTIVE_TOL * np.maximum(1.0, np.abs(lo))) & ~up
+        sense[su][up] = 1
+        sense[su][low] = 3  # ACTIVE | LOWER
+        return sense
         su = self.su
         nb = self.nb
         rows = A[: self.n_fixed][self.u_rows] if self.n_fixed else A[:0]
@@ -1857,6 +1868,24 @@ class _DaqpPath:
             sense[act[self.nz :]] = 0
         return sense
 
+    def _run(
+        self, mdl: Any, f: FloatArray, A: FloatArray, bu: FloatArray, bl: FloatArray, sense: Any
+    ) -> tuple[Any, int, int]:
+        """One DAQP solve. A singular ``H`` (the set cost) is solved by proximal-point
+        iterations that start from the workspace's last iterate, i.e. from another robot's
+        solution, which picks the point of a non-unique optimal face: so it gets a fresh
+        workspace every time (:func:`daqp.solve`), and a solve stays a function of its
+        arguments. A definite ``H`` reuses the workspace, with ``sense`` given explicitly."""
+        if self.singular:
+            x, _, flag, info = self._daqp_solve(
+                self.H, f, A, bu, bl, sense, primal_tol=DAQP_PRIMAL_TOL
+            )
+        else:
+            mdl.update(f=f, bupper=bu, blower=bl, sense=sense)
+            x, _, flag, info = mdl.solve()
+        iters = int(info.get("iterations", -1)) if isinstance(info, dict) else -1
+        return x, int(flag), iters
+
     def solve(
         self,
         mpc: FiniteTimeMPC,
@@ -1867,17 +1896,15 @@ class _DaqpPath:
     ) -> tuple[int, FloatArray | None, int]:
         """``(exit flag, x or None, iterations)``; a failed warm start is retried cold."""
         f = self.Fe0 @ e0
-        if self.Fekd is not None:
+        if self.Fekd is not None and self.Fukd is not None:
+            assert ekd is not None and ukd is not None  # the literal cost's points
             f = f + self.Fekd @ ekd + self.Fukd @ ukd
         mdl, bu, bl, A = self._bounds(e0)
         sense = self._sense(warm, A, bu, bl)
-        mdl.update(f=f, bupper=bu, blower=bl, sense=sense)
-        x, _, flag, info = mdl.solve()
-        iters = int(info.get("iterations", -1)) if isinstance(info, dict) else -1
+        x, flag, iters = self._run(mdl, f, A, bu, bl, sense)
         if flag != 1 and warm is not None and sense.any():
-            mdl.update(f=f, bupper=bu, blower=bl, sense=np.zeros(len(bu), dtype=np.int32))
-            x, _, flag, info = mdl.solve()
-            iters += int(info.get("iterations", -1)) if isinstance(info, dict) else 0
+            x, flag, it2 = self._run(mdl, f, A, bu, bl, np.zeros(len(bu), dtype=np.int32))
+            iters += it2
         if flag != 1:
             return int(flag), None, iters
         return 1, np.asarray(x, dtype=float), iters

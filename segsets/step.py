@@ -186,8 +186,10 @@ def robot_step(
     if first:
         sol = mpc.first_solve(e, u_prev=u_prev, collision=collision, step_rows=step_rows)
     else:
-        warm = shifted(memory, k, mpc.N) if mpc.backend == "daqp" else None
-        sol = mpc.solve(e, u_prev=u_prev, collision=collision, step_rows=step_rows, warm_start=warm)
+        # no warm start: measured on these QPs, DAQP started from the shifted plan saves
+        # about one of ~6 active-set iterations and costs more time than it saves
+        # (benchmarks/scaling.py prints the comparison)
+        sol = mpc.solve(e, u_prev=u_prev, collision=collision, step_rows=step_rows)
     if sol.ok:
         U = sol.U
         event = None
