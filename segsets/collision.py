@@ -257,7 +257,7 @@ def detect(paths: ArrayLike, r_min: float) -> list[Detection]:
 
     For each robot ``i``, ``k_c,i`` is the first step ``j >= 1`` at which some robot
     ``j != i`` is strictly closer than ``r_min``; all such neighbours at that step are
-    reported. Row 0 (time ``k-1``, already past) is never used. One k-d tree per step.
+    reported. Row 0 (time ``k-1``, already past) is never used.
 
     Parameters
     ----------
@@ -270,6 +270,10 @@ def detect(paths: ArrayLike, r_min: float) -> list[Detection]:
     -------
     list of Detection
         Sorted by robot, then neighbour. Robots without conflict are absent.
+
+    One k-d tree query finds every close pair of every step at once (the steps are kept
+    apart by an extra coordinate); the candidates are re-measured with :func:`math.dist`,
+    so the result is that of a pair-by-pair test at every step.
 
     Examples
     --------
@@ -284,26 +288,56 @@ def detect(paths: ArrayLike, r_min: float) -> list[Detection]:
             f"paths: expected shape (n_robots, N+1, d) with N >= 1, got shape {P.shape}"
         )
     r = _positive("r_min", r_min)
-    n = P.shape[0]
-    found: list[Detection] = []
-    pending = np.ones(n, dtype=bool)
-    for step in range(1, P.shape[1]):
-        if not pending.any():
-            break
-        pts = P[:, step]
-        pairs, dist = _close_pairs(pts, r)
-        hit: list[tuple[int, int, float]] = []
-        for (a, b), dab in zip(pairs.tolist(), dist.tolist()):
-            if pending[a]:
-                hit.append((a, b, dab))
-            if pending[b]:
-                hit.append((b, a, dab))
-        for a, b, dab in hit:
-            found.append(Detection(a, b, step, dab, tuple(pts[a].tolist()), tuple(pts[b].tolist())))
-        for a, _, _ in hit:
-            pending[a] = False
-    found.sort(key=lambda h: (h.robot, h.neighbour))
-    return found
+    n, N = P.shape[0], P.shape[1] - 1
+    if n < 2:
+        return []
+    # one k-d tree over every (robot, step) point of the formation: an extra coordinate
+    # step·sep, with sep beyond the search radius, keeps points of different steps apart
+    # (same-step pairs differ by exactly 0 in it, so their tree distance is unchanged)
+    radius = max(r * (1.0 + _SEARCH_SLACK), _SEARCH_FLOOR)
+    sep = 4.0 * radius + 1.0
+    pts = P[:, 1:, :].reshape(n * N, -1)
+    steps = np.tile(np.arange(1, N + 1), n)
+    aug = np.column_stack([pts, steps * sep])
+    cand = cKDTree(aug).query_pairs(radius, output_type="ndarray")
+    if cand.shape[0] == 0:
+        return []
+    ra, rb = cand[:, 0] // N, cand[:, 1] // N
+    st = steps[cand[:, 0]]
+    same = steps[cand[:, 1]] == st
+    ra, rb, st, cand = ra[same], rb[same], st[same], cand[same]
+    # distances as the per-step search measured them: math.dist on (lower, higher) robot
+    lo_first = ra < rb
+    ia = np.where(lo_first, cand[:, 0], cand[:, 1])
+    ib = np.where(lo_first, cand[:, 1], cand[:, 0])
+    dist = np.array([math.dist(pts[a], pts[b]) for a, b in zip(ia.tolist(), ib.tolist())])
+    keep = dist < r
+    if not keep.any():
+        return []
+    ia, ib, st, dist = ia[keep], ib[keep], st[keep], dist[keep]
+    # directed: each robot of a pair sees the other; robot i's k_c is its first such step
+    rob = np.concatenate([ia // N, ib // N])
+    nb = np.concatenate([ib // N, ia // N])
+    own = np.concatenate([ia, ib])
+    other = np.concatenate([ib, ia])
+    stp = np.concatenate([st, st])
+    dd = np.concatenate([dist, dist])
+    first = np.full(n, N + 1)
+    np.minimum.at(first, rob, stp)
+    hit = stp == first[rob]
+    order = np.lexsort((nb[hit], rob[hit]))
+    idx = np.flatnonzero(hit)[order]
+    return [
+        Detection(
+            int(rob[t]),
+            int(nb[t]),
+            int(stp[t]),
+            float(dd[t]),
+            tuple(pts[own[t]].tolist()),
+            tuple(pts[other[t]].tolist()),
+        )
+        for t in idx.tolist()
+    ]
 
 
 # --------------------------------------------------------------------------- half-spaces
