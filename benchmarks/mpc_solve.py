@@ -71,10 +71,10 @@ def leader() -> tuple[object, Polytope, Polytope, str]:
         )
 
 
-def box_bounds(P: Polytope) -> tuple[np.ndarray, np.ndarray]:
+def box_bounds(P: Polytope, *, strict: bool = True) -> tuple[np.ndarray, np.ndarray]:
     V = P.vertices
     lo, hi = V.min(axis=0), V.max(axis=0)
-    if not P.equals(Polytope.box(lo, hi)):
+    if strict and not P.equals(Polytope.box(lo, hi)):
         raise SystemExit("the benchmark's DAQP model needs box sets")
     return lo, hi
 
@@ -82,7 +82,10 @@ def box_bounds(P: Polytope) -> tuple[np.ndarray, np.ndarray]:
 # ---------------------------------------------------------------------------- DAQP
 
 
-def daqp_method(system, Omega, Phi, cost: str, reduced: bool) -> Callable | None:
+def daqp_method(system, Omega, Phi, cost: str, reduced: bool, *, Q=Q, R=R, N=N) -> Callable | None:
+    """DAQP on the condensed QP (see the module docstring); ``Q, R, N`` default to the
+    paper leader's. Box sets are simple bounds; a set that is not a box (a follower's Φ)
+    becomes rows (``benchmarks/scaling.py`` uses this as its floor)."""
     try:
         import daqp
     except ImportError:
@@ -94,7 +97,8 @@ def daqp_method(system, Omega, Phi, cost: str, reduced: bool) -> Callable | None
     Qs, Rs = np.kron(np.eye(N), Q), np.kron(np.eye(N), R)
     ulo, uhi = box_bounds(system.U)
     ylo, yhi = box_bounds(Omega)
-    vlo, vhi = box_bounds(Phi)
+    phi_box = Phi.equals(Polytope.box(*box_bounds(Phi, strict=False)))
+    vlo, vhi = box_bounds(Phi, strict=False) if phi_box else (None, None)
     drop_v = cost == "set" and reduced and system.U.is_subset(Phi)
     keep = (
         _implied_error_rows(A, B, system.U, system.E, Omega, N).ravel()
@@ -122,23 +126,27 @@ def daqp_method(system, Omega, Phi, cost: str, reduced: bool) -> Callable | None
             H[nu + ne :, :nu] = -Rs
             H[nu + ne :, nu + ne :] = Rs
         H *= 2
-        lo_s = np.concatenate(
-            [np.tile(ulo, N), np.tile(ylo, N)] + ([] if drop_v else [np.tile(vlo, N)])
-        )
-        hi_s = np.concatenate(
-            [np.tile(uhi, N), np.tile(yhi, N)] + ([] if drop_v else [np.tile(vhi, N)])
-        )
+        inf = np.full(nu, 1e30)
+        vl = [] if drop_v else [np.tile(vlo, N) if phi_box else -inf]
+        vh = [] if drop_v else [np.tile(vhi, N) if phi_box else inf]
+        lo_s = np.concatenate([np.tile(ulo, N), np.tile(ylo, N), *vl])
+        hi_s = np.concatenate([np.tile(uhi, N), np.tile(yhi, N), *vh])
         Z = np.zeros((1, nz - nu))
-        Arows = np.vstack(
-            [
-                np.hstack([EA @ Psi, np.zeros((len(EA), nz - nu))]),
-                np.hstack([Omega.A @ PsiN, np.repeat(Z, len(Omega.b), axis=0)]),
-            ]
-        )
+        blocks = [
+            np.hstack([EA @ Psi, np.zeros((len(EA), nz - nu))]),
+            np.hstack([Omega.A @ PsiN, np.repeat(Z, len(Omega.b), axis=0)]),
+        ]
+        if not drop_v and not phi_box:  # Φ as rows on Vp
+            PA = np.kron(np.eye(N), Phi.A)
+            blocks.append(np.hstack([np.zeros((len(PA), nu + ne)), PA]))
+        Arows = np.vstack(blocks)
     n_rows = Arows.shape[0]
     model = daqp.Model()
     f0 = np.zeros(nz)
     bu0 = np.concatenate([hi_s, np.zeros(n_rows)])
+    n_term = len(Omega.b)
+    if cost == "set" and not drop_v and not phi_box:
+        bu0[len(hi_s) + len(Eb) + n_term :] = np.tile(Phi.b, N)
     bl0 = np.concatenate([lo_s, np.full(n_rows, -1e30)])
     flag = model.setup(H, f0, Arows, bu0, bl0, np.zeros(len(bu0), dtype=np.int32))
     if isinstance(flag, tuple):
@@ -164,7 +172,7 @@ def daqp_method(system, Omega, Phi, cost: str, reduced: bool) -> Callable | None
             f[nu : nu + ne] = -2 * g
             const = free @ g
         bu[nb : nb + len(Eb)] = Eb - EA @ free
-        bu[nb + len(Eb) :] = Omega.b - Omega.A @ free[(N - 1) * n :]
+        bu[nb + len(Eb) : nb + len(Eb) + n_term] = Omega.b - Omega.A @ free[(N - 1) * n :]
         model.update(f=f, bupper=bu)
         x, fval, exitflag, _ = model.solve()
         if exitflag < 1:

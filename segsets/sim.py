@@ -118,7 +118,14 @@ from numpy.typing import NDArray
 
 from segsets.avoidance import AVOIDANCE_SCHEMES, Rows, committed, safe_rows
 from segsets.backends import DEFAULT_SOLVER
-from segsets.collision import Detection, close_pairs, constraint, detect, to_slots
+from segsets.collision import (
+    CollisionConstraint,
+    CollisionSlots,
+    Detection,
+    HalfSpace,
+    close_pairs,
+    detect,
+)
 from segsets.errors import DimensionError, InfeasibleError, ParameterError, SegsetsError
 from segsets.formation import Formation
 from segsets.limits import MAX_HORIZON, MAX_STEPS, check_count, check_magnitude
@@ -838,7 +845,12 @@ class _Robot:
 
 
 class _Log:
-    """The one accumulator of a run's per-step records (internal)."""
+    """The one accumulator of a run's per-step records (internal).
+
+    Preallocated arrays, one row per step, grown by doubling when a run without a fixed
+    step count goes on (so a step costs no list of per-step arrays, and the result is one
+    slice). :meth:`next` hands out the views of the next row for the step to fill in.
+    """
 
     FIELDS = (
         "measured",
@@ -856,19 +868,49 @@ class _Log:
         "step_time",
     )
 
-    def __init__(self) -> None:
-        self.rows: dict[str, list[Any]] = {f: [] for f in self.FIELDS}
+    def __init__(self, n: int, N: int, d: int, m: int, capacity: int) -> None:
+        self.spec: dict[str, tuple[tuple[int, ...], Any]] = {
+            "measured": ((n, d), float),
+            "fed": ((n, d), float),
+            "u": ((n, m), float),
+            "u_e": ((n, m), float),
+            "plans": ((n, N + 1, d), float),
+            "predicted_positions": ((n, N + 1, d), float),
+            "n_constraints": ((n,), np.int64),
+            "status": ((n,), object),
+            "mode": ((n,), object),
+            "solve_time": ((n,), float),
+            "trigger": ((n,), bool),
+            "deviation": ((n,), float),
+            "step_time": ((), float),
+        }
+        self.size = 0
+        self.capacity = max(1, int(capacity))
+        self.buf = {
+            f: np.zeros((self.capacity, *sh), dtype=dt) for f, (sh, dt) in self.spec.items()
+        }
         self.statistics: list[FloatArray] = []  # steps 1.. (the trigger is not called at 0)
 
-    def append(self, **row: Any) -> None:
-        for f in self.FIELDS:
-            self.rows[f].append(row[f])
+    def next(self) -> dict[str, NDArray]:
+        """Views of the next row (zeroed), to be filled during the step; then :meth:`commit`."""
+        if self.size == self.capacity:
+            self.capacity *= 2
+            for f, (sh, dt) in self.spec.items():
+                grown = np.zeros((self.capacity, *sh), dtype=dt)
+                grown[: self.size] = self.buf[f][: self.size]
+                self.buf[f] = grown
+        return {f: self.buf[f][self.size] for f in self.FIELDS if self.spec[f][0]}
+
+    def commit(self, step_time: float) -> None:
+        self.buf["step_time"][self.size] = step_time
+        self.size += 1
 
     def __len__(self) -> int:
-        return len(self.rows["u"])
+        return self.size
 
-    def array(self, f: str, shape: tuple[int, ...], dtype: Any = float) -> NDArray:
-        return _ro(np.array(self.rows[f], dtype=dtype).reshape(len(self), *shape))
+    def array(self, f: str, dtype: Any = None) -> NDArray:
+        a = self.buf[f][: self.size]
+        return _ro(a.astype(dtype) if dtype is not None else a.copy())
 
 
 #: Controllers built so far, by their exact data (:func:`_controller`).
@@ -1204,7 +1246,7 @@ def simulate(
     e_pred = np.zeros((n, n_dim))
     paths_prev: FloatArray | None = None
     # the run's records
-    log = _Log()
+    log = _Log(n, N, n_dim, m, cap if T_fixed is not None else min(cap, 64))
     X = [x.copy()]
     Etrue: list[FloatArray] = []
     events: list[SimEvent] = []
@@ -1277,14 +1319,10 @@ def simulate(
                     turn_until[i] = k + DEADLOCK_HOLD
             turning = turn_until >= k
             # 5. solve (or fall back), leaders first; 6. predict
-            U_app = np.zeros((n, m))
-            Ue_app = np.zeros((n, m))
-            plans = np.zeros((n, N + 1, n_dim))
-            ppos = np.zeros((n, N + 1, n_dim))
-            nc = np.zeros(n, dtype=np.int64)
-            st = np.empty(n, dtype=object)
-            md = np.empty(n, dtype=object)
-            tsolve = np.zeros(n)
+            rec = log.next()  # this step's row of the log, filled in place
+            U_app, Ue_app = rec["u"], rec["u_e"]
+            plans, ppos = rec["plans"], rec["predicted_positions"]
+            nc, st, md, tsolve = rec["n_constraints"], rec["status"], rec["mode"], rec["solve_time"]
             for r in order:
                 i = r.idx
                 if r.is_leader:
@@ -1366,21 +1404,11 @@ def simulate(
             # 7. move
             x = x @ A.T + U_app @ B.T
             X.append(x.copy())
-            log.append(
-                measured=e_meas,
-                fed=e_fed,
-                u=U_app,
-                u_e=Ue_app,
-                plans=plans,
-                predicted_positions=ppos,
-                n_constraints=nc,
-                status=st.astype(str),
-                mode=md.astype(str),
-                solve_time=tsolve,
-                trigger=feed,
-                deviation=dev,
-                step_time=time.perf_counter() - t_step,
-            )
+            rec["measured"][:] = e_meas
+            rec["fed"][:] = e_fed
+            rec["trigger"][:] = feed
+            rec["deviation"][:] = dev
+            log.commit(time.perf_counter() - t_step)
             if T_fixed is None or progress:
                 e_next = desired_now(x) - x
                 n_in = sum(
@@ -1413,20 +1441,20 @@ def simulate(
         e_s=_ro(np.array([rb.e_s for rb in specs], dtype=float)),
         positions=_ro(np.array(X)),
         errors=_ro(np.array(Etrue)),
-        measured=log.array("measured", (n, n_dim)),
-        fed=log.array("fed", (n, n_dim)),
-        u=log.array("u", (n, m)),
-        u_e=log.array("u_e", (n, m)),
-        plans=log.array("plans", (n, N + 1, n_dim)),
-        predicted_positions=log.array("predicted_positions", (n, N + 1, n_dim)),
-        n_constraints=log.array("n_constraints", (n,), np.int64),
-        status=log.array("status", (n,), np.str_),
-        mode=log.array("mode", (n,), np.str_),
-        solve_time=log.array("solve_time", (n,)),
-        trigger=log.array("trigger", (n,), bool),
-        deviation=log.array("deviation", (n,)),
+        measured=log.array("measured"),
+        fed=log.array("fed"),
+        u=log.array("u"),
+        u_e=log.array("u_e"),
+        plans=log.array("plans"),
+        predicted_positions=log.array("predicted_positions"),
+        n_constraints=log.array("n_constraints"),
+        status=log.array("status", np.str_),
+        mode=log.array("mode", np.str_),
+        solve_time=log.array("solve_time"),
+        trigger=log.array("trigger"),
+        deviation=log.array("deviation"),
         trigger_statistic=_ro(_pad_rows(log.statistics, T)),
-        step_time=_ro(np.array(log.rows["step_time"], dtype=float)),
+        step_time=log.array("step_time"),
         perturbations=tuple(applied),
         remark3=tuple(remark3),
         collisions=tuple(coll_log),
@@ -1627,23 +1655,39 @@ def _slots(
     coll_log: list[CollisionRecord],
     events: list[SimEvent],
 ) -> Any:
-    """Phase 4 for one robot: its half-spaces, the S nearest in slots, and their records."""
-    cons = [constraint(d, xd_traj, r_min) for d in dets]
-    sl = to_slots(cons, S, N, n_dim)
-    for it in sl.kept:
-        dd = it.detection
+    """Phase 4 for one robot: its half-spaces, the S nearest in slots, and their records.
+
+    The arithmetic of :func:`segsets.collision.constraint` and :func:`~segsets.collision.
+    to_slots`, operation for operation (so the same bits), without their argument checks:
+    the detections come from :func:`~segsets.collision.detect` on checked paths.
+    """
+    ranked = sorted(dets, key=lambda d: (d.distance, d.neighbour))
+    kept = []
+    G = np.zeros((S, N, n_dim))
+    c = np.ones(S)
+    for s_, d in enumerate(ranked[:S]):
+        q = np.asarray(d.neighbour_position, dtype=float)
+        b = np.asarray(d.position, dtype=float) - q
+        dist = float(np.linalg.norm(b))
+        if dist > 0.0:
+            nrm = b / dist
+        else:  # coincident: the tie direction of constraint(), ±e_1 by index order
+            nrm = np.zeros(n_dim)
+            nrm[0] = 1.0 if d.robot < d.neighbour else -1.0
+        nrm = nrm / np.linalg.norm(nrm)
+        cs = float(nrm @ (xd_traj[d.step] - q)) - r_min
+        hs = HalfSpace(tuple(nrm.tolist()), cs)
+        kept.append(CollisionConstraint(d, hs))
+        G[s_, d.step - 1] = hs.g
+        c[s_] = cs
         coll_log.append(
             CollisionRecord(
-                k,
-                r.id,
-                ids[dd.neighbour],
-                it.step,
-                dd.distance,
-                dd.neighbour_position,
-                it.halfspace.g,
-                it.halfspace.c,
+                k, r.id, ids[d.neighbour], d.step, d.distance, d.neighbour_position, hs.g, cs
             )
         )
+    G.setflags(write=False)
+    c.setflags(write=False)
+    sl = CollisionSlots(G, c, tuple(kept), len(ranked) - len(kept))
     if sl.dropped:
         events.append(
             SimEvent(
