@@ -1581,6 +1581,12 @@ DAQP_STATUS: dict[int, str] = {
 #: constraints to ~1e-9, and the applied inputs must agree to 1e-6).
 DAQP_PRIMAL_TOL: float = 1e-9
 
+#: Relative weight of the tie-break ``ε‖U‖²`` that makes the set cost's Hessian definite for
+#: DAQP (ε = this × max diag H; see :class:`_DaqpPath`). 1e-9 and 1e-8 left DAQP short of
+#: its optimality test on some instances of the paper's leader; 1e-7 moved the applied input
+#: by < 1e-7 and the value by < 1e-7 relative on 300 of them.
+DAQP_TIKHONOV: float = 1e-7
+
 #: A constraint counts as active at the warm-start point when its slack is below this
 #: (relative to max(1, |bound|)); only used to pick the initial working set.
 WARM_ACTIVE_TOL: float = 1e-7
@@ -1633,16 +1639,26 @@ class _DaqpPath:
         sl = mpc._slices
         nz = int(sum(s.stop - s.start for s in sl.values()))
         self.nz = nz
-        self.H = 2.0 * mpc._H.toarray()
-        ev = np.linalg.eigvalsh(self.H)
-        self.singular = bool(ev[0] <= 1e-10 * max(1.0, float(ev[-1])))
-        self._daqp_solve = daqp.solve
         Ups, Psi = mpc.Upsilon, mpc.Psi
         eye = np.eye(N)
         Qs = np.kron(eye, mpc.Q)
         QsPsi = Qs @ Psi
         # linear term f = Fe0 e0 (+ Fekd e_kd + Fukd u_kd): the coefficients of `lin` in _build
         su = sl["U"]
+        self.H = 2.0 * mpc._H.toarray()
+        ev = np.linalg.eigvalsh(self.H)
+        # The set cost's H is singular (the cost is flat along U and Y moving together):
+        # DAQP would then run proximal-point iterations from the workspace's last iterate,
+        # another robot's solution, and pick the point of a non-unique optimal face by
+        # history. A tie-break ε·‖U‖² (ε = DAQP_TIKHONOV · max diag H) makes H definite, so
+        # every solve is a function of its arguments; it moves the value by at most
+        # ε·‖U*‖² (the returned V is the plan's own cost (7), computed exactly as always).
+        self.tikhonov = 0.0
+        if ev[0] <= 1e-10 * max(1.0, float(ev[-1])):
+            self.tikhonov = DAQP_TIKHONOV * float(np.abs(np.diag(self.H)).max())
+            self.H[su, su] += self.tikhonov * np.eye(su.stop - su.start)
+            if np.linalg.eigvalsh(self.H)[0] <= 0.1 * self.tikhonov:  # Q singular: Y is flat
+                raise SolverError("the cost is flat beyond U (Q singular): left to Clarabel")
         self.Fe0 = np.zeros((nz, n))
         self.Fe0[su] = 2.0 * (Ups.T @ QsPsi).T
         self.Fekd: FloatArray | None = None
@@ -1709,7 +1725,7 @@ class _DaqpPath:
         self.Ups = Ups
         self.Psi3 = Psi.reshape(N, n, N * m)
         self.Ups3 = Ups.reshape(N, n, n)
-        settings = {"primal_tol": DAQP_PRIMAL_TOL}
+        settings = {"primal_tol": DAQP_PRIMAL_TOL, "eps_prox": 0.0}  # no proximal iterations
 
         def model(A: FloatArray, bu: FloatArray, bl: FloatArray) -> Any:
             mdl = daqp.Model()
@@ -1871,18 +1887,11 @@ class _DaqpPath:
     def _run(
         self, mdl: Any, f: FloatArray, A: FloatArray, bu: FloatArray, bl: FloatArray, sense: Any
     ) -> tuple[Any, int, int]:
-        """One DAQP solve. A singular ``H`` (the set cost) is solved by proximal-point
-        iterations that start from the workspace's last iterate, i.e. from another robot's
-        solution, which picks the point of a non-unique optimal face: so it gets a fresh
-        workspace every time (:func:`daqp.solve`), and a solve stays a function of its
-        arguments. A definite ``H`` reuses the workspace, with ``sense`` given explicitly."""
-        if self.singular:
-            x, _, flag, info = self._daqp_solve(
-                self.H, f, A, bu, bl, sense, primal_tol=DAQP_PRIMAL_TOL
-            )
-        else:
-            mdl.update(f=f, bupper=bu, blower=bl, sense=sense)
-            x, _, flag, info = mdl.solve()
+        """One DAQP solve on a reused workspace: ``H`` is definite (see ``tikhonov``) and
+        the initial working set ``sense`` is given every time, so nothing of the previous
+        solve carries over."""
+        mdl.update(f=f, bupper=bu, blower=bl, sense=sense)
+        x, _, flag, info = mdl.solve()
         iters = int(info.get("iterations", -1)) if isinstance(info, dict) else -1
         return x, int(flag), iters
 
