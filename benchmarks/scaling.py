@@ -50,8 +50,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from segsets.formation import parse_formation  # noqa: E402
-from segsets.sim import _controller, formation_sets, simulate  # noqa: E402
+from segsets.formation import parse_formation
+from segsets.sim import _controller, formation_sets, simulate
 
 H_STEP = 0.2
 
