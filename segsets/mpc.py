@@ -72,6 +72,35 @@ falls back to ``problem.solve`` and says why in :attr:`FiniteTimeMPC.path_note`.
 use the same Clarabel settings (:func:`_clarabel_options`), so they take the same path
 through the same data and agree even where the minimiser is not unique.
 
+Backends (``solver=``, :mod:`segsets.backends`)
+---------------------------------------------
+``"clarabel"`` (the default) is the path above. ``"daqp"`` solves the *same* condensed QP,
+with the same exact reductions, by DAQP's dual active-set method (:class:`_DaqpPath`): box
+sets become simple bounds, the other rows of (8) and the collision slots keep their
+right-hand sides affine in ``e0``, and one DAQP workspace per controller is reused (one
+more with the slot rows, whose ``A`` is pushed only when the slots change). It is about 3×
+faster than the Clarabel path on the paper's instances (``benchmarks/scaling.py``).
+What DAQP does not solve to optimality, an infeasible problem included, is solved again by
+Clarabel, so a status other than ``optimal`` is always Clarabel's verdict; a build whose
+DAQP disagrees with Clarabel at test points (status, or the optimal value by more than
+1e-6 relative) stays on Clarabel and says why in :attr:`FiniteTimeMPC.daqp_note`.
+
+Two things keep a DAQP solve a function of its arguments (controllers are shared):
+
+* its initial working set is passed every time (``sense``): empty, or the constraints of
+  ``U`` active at ``warm_start`` (the shifted previous plan, an argument like ``u_prev``);
+* the set cost's Hessian is singular (flat along ``U`` and ``Y`` moving together), and DAQP
+  would then iterate proximal points from the workspace's last iterate, i.e. from another
+  robot's solution. A tie-break ``ε‖U‖²``, ``ε = DAQP_TIKHONOV · max diag H`` (1e-7
+  relative), makes it definite; the value moves by at most ``ε‖U*‖²`` and
+  :attr:`MPCSolution.V` is still the plan's own cost (7).
+
+Where the set cost's minimiser is not unique (a coordinate of ``e0`` within one step of Ω),
+Clarabel and DAQP return different points of the same optimal face, so closed loops differ
+between backends there; where it is unique the applied inputs agree to 1e-6
+(``tests/test_mpc_daqp.py``). Certificates never depend on the backend: every witness is
+re-checked in exact arithmetic (:mod:`segsets.bound`).
+
 Examples
 --------
 The paper's leader: ``A = I``, ``B = 0.2 I``, ``U`` the box 2.5, ``E`` the box 50,
@@ -353,9 +382,9 @@ class MPCSolution:
     solve_time : float
         Wall-clock seconds of the whole call (parameter update, solve, recovery).
     iterations : int
-        Interior-point iterations (−1 if unknown).
+        Interior-point or active-set iterations (−1 if unknown).
     path : str
-        ``"fast"`` (direct Clarabel) or ``"cvxpy"`` (``problem.solve``).
+        ``"daqp"`` (DAQP), ``"fast"`` (direct Clarabel) or ``"cvxpy"`` (``problem.solve``).
     """
 
     status: str
