@@ -12,7 +12,9 @@ does not import cvxpy.
     (an infeasible problem included) is solved again by Clarabel, so the status of a
     solve is always Clarabel's verdict when it is not ``optimal``.
 ``"auto"``
-    DAQP where it builds and passes its check against Clarabel, else Clarabel.
+    DAQP for QPs of at most ``segsets.mpc.DAQP_AUTO_MAX_VARS`` variables where it builds
+    and passes its check against Clarabel (there it measured about 3× faster), else
+    Clarabel (at N = 50 it was no faster).
 """
 
 from __future__ import annotations

@@ -617,7 +617,13 @@ class FiniteTimeMPC:
         self.solver = check_solver(solver)
         self._daqp: _DaqpPath | None = None
         self.daqp_note = ""
-        if self.solver in ("auto", "daqp"):
+        nz = int(self._x.size)
+        if self.solver == "auto" and nz > DAQP_AUTO_MAX_VARS:
+            self.daqp_note = (
+                f"auto: Clarabel, the QP has {nz} variables (> {DAQP_AUTO_MAX_VARS}, where "
+                f"DAQP's dense factorisation stops paying)"
+            )
+        elif self.solver in ("auto", "daqp"):
             self._daqp, self.daqp_note = _DaqpPath.try_build(self)
 
     # ----------------------------------------------------------------- building
@@ -1610,6 +1616,12 @@ DAQP_STATUS: dict[int, str] = {
 #: constraints to ~1e-9, and the applied inputs must agree to 1e-6).
 DAQP_PRIMAL_TOL: float = 1e-9
 
+#: ``solver="auto"`` uses DAQP up to this many QP variables, Clarabel above. Measured
+#: (``benchmarks/scaling.py``, and the paper positions scenario at N = 50, load ~13 on 2
+#: cores): N = 10, 40–60 variables, DAQP's whole solve 3.7× faster than Clarabel's; N = 50,
+#: 150–250 variables, 0.8–1.2× (dense active-set work grows with the square of the size).
+DAQP_AUTO_MAX_VARS: int = 100
+
 #: Relative weight of the tie-break ``ε‖U‖²`` that makes the set cost's Hessian definite for
 #: DAQP (ε = this × max diag H; see :class:`_DaqpPath`). 1e-9 and 1e-8 left DAQP short of
 #: its optimality test on some instances of the paper's leader; 1e-7 moved the applied input
@@ -1686,7 +1698,8 @@ class _DaqpPath:
         if ev[0] <= 1e-10 * max(1.0, float(ev[-1])):
             self.tikhonov = DAQP_TIKHONOV * float(np.abs(np.diag(self.H)).max())
             self.H[su, su] += self.tikhonov * np.eye(su.stop - su.start)
-            if np.linalg.eigvalsh(self.H)[0] <= 0.1 * self.tikhonov:  # Q singular: Y is flat
+            ev = np.linalg.eigvalsh(self.H)
+            if ev[0] <= 1e-12 * ev[-1]:  # Q singular: flat in Y too
                 raise SolverError("the cost is flat beyond U (Q singular): left to Clarabel")
         self.Fe0 = np.zeros((nz, n))
         self.Fe0[su] = 2.0 * (Ups.T @ QsPsi).T

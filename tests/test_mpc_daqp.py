@@ -257,3 +257,26 @@ def test_wrong_witness_from_daqp_is_not_certified(monkeypatch):
     got = _leader_cert()
     assert not got.checks["witness_plan_exact"]
     assert not got.certified
+
+
+def test_auto_picks_by_size():
+    """``auto``: DAQP on the small QP, Clarabel past DAQP_AUTO_MAX_VARS variables."""
+    sys_ = integrator()
+    Om = Polytope.cube(2, 0.5)
+    small = FiniteTimeMPC(sys_, Om, sys_.U, Q15, R10, N, solver="auto")
+    assert small.backend == "daqp"
+    big_N = mpc_module.DAQP_AUTO_MAX_VARS // 4 + 1  # set cost: 4 variables per step here
+    big = FiniteTimeMPC(sys_, Om, sys_.U, Q15, R10, big_N, solver="auto")
+    assert big.backend == "clarabel" and "auto: Clarabel" in big.daqp_note
+    forced = FiniteTimeMPC(sys_, Om, sys_.U, Q15, R10, big_N, solver="daqp")
+    assert forced.backend == "daqp"
+
+
+def test_singular_q_stays_on_clarabel():
+    """Q ⪰ 0 singular: the set cost is flat in Y too, no tie-break on U fixes that."""
+    sys_ = integrator()
+    mpc = FiniteTimeMPC(
+        sys_, Polytope.cube(2, 0.5), sys_.U, np.diag([15.0, 0.0]), R10, N, solver="daqp"
+    )
+    assert mpc.backend == "clarabel" and "Q singular" in mpc.daqp_note
+    assert mpc.solve([3.0, 2.0]).path == "fast"
