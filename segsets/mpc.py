@@ -1636,10 +1636,17 @@ WARM_ACTIVE_TOL: float = 1e-7
 _DAQP_INF: float = 1e30
 
 
+#: Entries of a unit row below this count as zero when a set is read as a box for DAQP's
+#: simple bounds (sets built by segsets.sets carry rounding like 4e-17 in their zeros; the
+#: bound then moves by at most this times the set's extent, far below DAQP_PRIMAL_TOL).
+BOX_ROW_TOL: float = 1e-14
+
+
 def _box(P: Polytope) -> tuple[FloatArray, FloatArray] | None:
-    """``(lo, hi)`` when ``P`` is an axis-aligned box given by unit rows, else None."""
+    """``(lo, hi)`` when ``P`` is an axis-aligned box given by unit rows (entries below
+    :data:`BOX_ROW_TOL` read as zeros; redundant rows allowed), else None."""
     A = P.A
-    nz = np.abs(A) > 0
+    nz = np.abs(A) > BOX_ROW_TOL
     if not (np.all(nz.sum(axis=1) == 1) and np.allclose(np.abs(A[nz]), 1.0, rtol=0, atol=1e-15)):
         return None
     axis = np.argmax(nz, axis=1)
