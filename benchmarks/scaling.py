@@ -266,6 +266,53 @@ def pool_measurement(fm, sets, res, *, reps: int = 3) -> None:
     )
 
 
+def warm_vs_cold(*, runs: int = 30, steps: int = 12, seed: int = 1) -> None:
+    """DAQP started from the shifted previous plan against a cold start, same instances.
+
+    The paper's leader and a follower-like weight (N = 10, ρ = 0.1), closed loops from
+    random starts; at every step both solves are timed (whole ``FiniteTimeMPC.solve``).
+    """
+    from types import SimpleNamespace
+
+    from segsets import Polytope
+    from segsets.mpc import FiniteTimeMPC
+    from segsets.step import Memory, robot_step, shifted
+
+    U = Polytope.cube(2, 2.5)
+    sys_ = SimpleNamespace(A=np.eye(2), B=0.2 * np.eye(2), U=U, E=Polytope.cube(2, 50.0))
+    for cost in ("set", "literal"):
+        mpc = FiniteTimeMPC(
+            sys_,
+            Polytope.cube(2, 0.1),
+            U,
+            15 * np.eye(2),
+            10 * np.eye(2),
+            10,
+            solver="daqp",
+            cost=cost,
+        )
+        rng = np.random.default_rng(seed)
+        stats: dict[str, list] = {"warm": [], "cold": []}
+        for _ in range(runs):
+            e = rng.uniform(-4.9, 4.9, 2)
+            mem = Memory()
+            for k in range(steps):
+                out = robot_step(mpc, e, mem, k=k, hold_input=np.zeros(2), first=k == 0)
+                up = mem.u_next if cost == "literal" else None
+                for name, ws in (("warm", shifted(mem, k, mpc.N)), ("cold", None)):
+                    t0 = time.perf_counter()
+                    sol = mpc.solve(e, u_prev=up, warm_start=ws)
+                    stats[name].append((sol.iterations, time.perf_counter() - t0))
+                mem = out.memory
+                e = e + 0.2 * out.u_e
+        w, c = np.array(stats["warm"]), np.array(stats["cold"])
+        print(
+            f"  warm start, {cost} cost: {w[:, 0].mean():.1f} iterations, "
+            f"{1e6 * np.median(w[:, 1]):.1f} us; cold: {c[:, 0].mean():.1f} iterations, "
+            f"{1e6 * np.median(c[:, 1]):.1f} us ({load()})"
+        )
+
+
 _POOL_STATE: tuple | None = None
 _POOL_CTRL: list | None = None
 
@@ -289,6 +336,7 @@ def main() -> None:
     ap.add_argument("--solvers", default="clarabel,daqp")
     ap.add_argument("--instances", type=int, default=600, help="same-instance timings per size")
     ap.add_argument("--pool", action="store_true", help="measure a process pool and batching")
+    ap.add_argument("--warm", action="store_true", help="measure DAQP's warm start")
     ap.add_argument("--profile", type=int, default=None, metavar="N_ROBOTS")
     a = ap.parse_args()
     solvers = a.solvers.split(",")
@@ -306,6 +354,9 @@ def main() -> None:
         pstats.Stats(pr).sort_stats("tottime").print_stats(25)
         return
     sizes = [int(s) for s in a.sizes.split(",")]
+    if a.warm:
+        print("DAQP warm start from the shifted plan vs cold start (same instances):")
+        warm_vs_cold()
     print(
         f"closed loop, {a.steps} steps, N = 10, S = 4, paper avoidance on; "
         f"{os.cpu_count()} CPUs; every line carries the 1-min load average it was measured at"

@@ -188,7 +188,7 @@ def robot_step(
     else:
         # no warm start: measured on these QPs, DAQP started from the shifted plan saves
         # about one of ~6 active-set iterations and costs more time than it saves
-        # (benchmarks/scaling.py prints the comparison)
+        # (python benchmarks/scaling.py --warm --sizes 10 prints the comparison)
         sol = mpc.solve(e, u_prev=u_prev, collision=collision, step_rows=step_rows)
     if sol.ok:
         U = sol.U
