@@ -14,7 +14,10 @@ shared: read every number with its load):
 * mean and median wall time per step (everything: detection, slot filling, solves,
   bookkeeping; the MPC builds before the first step are excluded), and per robot;
 * the share of the step spent inside the MPC calls;
-* growth: the step time against that of the smallest size (linear is the ratio of sizes).
+* growth: the step time against that of the smallest size (linear is the ratio of sizes);
+* ``cpu ms``: CPU time of this process per step (``time.process_time``, mean over the run).
+  Wall time on a shared machine includes the time the process waits for a core; CPU time
+  does not, so it estimates the step on a core of its own.
 
 Then, on the *same* solve instances of the DAQP run (the errors the robots were fed, the
 instances without collision slots, every robot's own controller), interleaved instance by
@@ -136,10 +139,13 @@ def run(fm, sets, steps: int, solver: str) -> dict:
     t0 = time.perf_counter()
     simulate(f, steps=1, sets=sets)  # builds (and caches) the controllers
     t_build = time.perf_counter() - t0
+    c0 = time.process_time()
     res = simulate(f, steps=steps, sets=sets)
+    cpu = (time.process_time() - c0) / steps
     st = np.asarray(res.step_time)
     return {
         "res": res,
+        "cpu_ms": 1e3 * cpu,
         "build_s": t_build,
         "mean_ms": 1e3 * st.mean(),
         "median_ms": 1e3 * float(np.median(st)),
@@ -363,7 +369,7 @@ def main() -> None:
     )
     print(
         f"{'robots':>6} {'solver':>8} {'ms/step':>8} {'median':>8} {'ms/robot':>8} "
-        f"{'in solves':>9} {'w/ slots':>8} {'fallbk':>6} {'growth':>7} {'load':>5}"
+        f"{'in solves':>9} {'w/ slots':>8} {'fallbk':>6} {'growth':>7} {'cpu ms':>7} {'load':>5}"
     )
     rows: dict[tuple[int, str], dict] = {}
     same: dict[int, dict] = {}
@@ -378,7 +384,8 @@ def main() -> None:
             print(
                 f"{n:>6} {solver:>8} {r['mean_ms']:>8.1f} {r['median_ms']:>8.1f} "
                 f"{r['median_ms'] / n:>8.3f} {100 * r['solve_share']:>8.0f}% "
-                f"{100 * r['slots']:>7.0f}% {r['fallbacks']:>6} {g:>7} {r['load']:>5.2f}",
+                f"{100 * r['slots']:>7.0f}% {r['fallbacks']:>6} {g:>7} {r['cpu_ms']:>7.1f} "
+                f"{r['load']:>5.2f}",
                 flush=True,
             )
         if "daqp" in solvers:
@@ -403,6 +410,14 @@ def main() -> None:
             )
     print("goals:")
     big, small = sizes[-1], sizes[0]
+    for solver in solvers:
+        if (big, solver) in rows:
+            c, ld = rows[(big, solver)]["cpu_ms"], rows[(big, solver)]["load"]
+            print(
+                f"  {solver}: {big} robots CPU time per step {c:.0f} ms (an estimate of the "
+                f"step on an unshared core; goal < {1e3 * H_STEP:.0f} ms: "
+                f"{'met' if c < 1e3 * H_STEP else 'NOT met'}) [load {ld:.2f}]"
+            )
     for solver in solvers:
         if (big, solver) in rows:
             t = rows[(big, solver)]["median_ms"]
