@@ -427,13 +427,14 @@ def main() -> None:
                 f"{v} [load {rows[(big, solver)]['load']:.2f}]"
             )
         if (big, solver) in rows and (small, solver) in rows:
-            gr = rows[(big, solver)]["median_ms"] / rows[(small, solver)]["median_ms"]
             lin = big / small
             lim = 1.1 * lin
-            print(
-                f"  {solver}: growth {small} -> {big}: {gr:.1f}x (linear {lin:.0f}x, goal <= "
-                f"{lim:.0f}x): {'met' if gr <= lim else 'NOT met'}"
-            )
+            for what, key in (("median wall", "median_ms"), ("CPU", "cpu_ms")):
+                gr = rows[(big, solver)][key] / rows[(small, solver)][key]
+                print(
+                    f"  {solver}: growth {small} -> {big} ({what} time per step): {gr:.1f}x "
+                    f"(linear {lin:.0f}x, goal <= {lim:.0f}x): {'met' if gr <= lim else 'NOT met'}"
+                )
     if same:
         m = same[big] if big in same else next(iter(same.values()))
         r = m["daqp"] / m["floor"]
