@@ -132,7 +132,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import Any, Literal, Protocol
+from typing import Any, Literal, Protocol, cast
 
 import cvxpy as cp
 import numpy as np
@@ -142,7 +142,13 @@ from scipy.optimize import linprog
 
 from segsets._validate import as_matrix, as_scalar, as_vector
 from segsets.backends import DEFAULT_SOLVER, check_solver
-from segsets.errors import DimensionError, EmptySetError, InfeasibleError, SolverError
+from segsets.errors import (
+    DimensionError,
+    EmptySetError,
+    InfeasibleError,
+    SegsetsError,
+    SolverError,
+)
 from segsets.limits import check_horizon
 from segsets.polytope import Polytope
 
@@ -302,16 +308,14 @@ def min_horizon(system: _System, Omega: Polytope, e0: ArrayLike, *, K: int = 200
     x0 = as_vector("e0", e0, A.shape[0])
     K = _check_horizon(K, "K")
     start = 1
-    try:  # sets.py may be unfinished or absent: its lower bound is only a shortcut
-        from segsets.sets import min_steps
-    except ImportError:
-        min_steps = None
-    if min_steps is not None and E.contains(x0):
-        try:
-            start = max(1, int(min_steps(system, Omega, x0, K=K).steps))
+    from segsets.sets import min_steps  # (lazy: sets imports nothing of the MPC)
+
+    if E.contains(x0):
+        try:  # a lower bound from the sets: the search below starts there
+            start = max(1, int(min_steps(cast(Any, system), Omega, x0, K=K).steps))
         except InfeasibleError:
             start = K + 1
-        except Exception:  # an unfinished sets.py must not break the MPC
+        except SegsetsError:  # the bound is only a shortcut: search from 1
             start = 1
     for k in range(start, K + 1):
         if _horizon_feasible(A, B, U, E, Omega, x0, k):
@@ -455,9 +459,10 @@ def _weight_factor(name: str, W: ArrayLike, k: int, *, definite: bool) -> FloatA
             f"smallest eigenvalue {w[0]:.3g}"
         )
     if definite:
-        return np.linalg.cholesky(M).T
+        return np.asarray(np.linalg.cholesky(M).T, dtype=np.float64)
     keep = w > floor
-    return np.sqrt(w[keep])[:, None] * V[:, keep].T
+    out: FloatArray = np.sqrt(w[keep])[:, None] * V[:, keep].T
+    return out
 
 
 def _check_set(name: str, P: Any, dim: int) -> Polytope:
@@ -1084,6 +1089,7 @@ class FiniteTimeMPC:
         if ekd is None:
             V = self._cost(plan["U"], plan["E"], plan["Y"], plan["Vp"])
         else:
+            assert ukd is not None  # the literal cost passes both
             V = self._cost(plan["U"], plan["E"], ekd, ukd)
         return MPCSolution(
             status,
@@ -1108,6 +1114,7 @@ class FiniteTimeMPC:
         plan = self._plan(xv, e0)
         if ekd is None:
             return self._cost(plan["U"], plan["E"], plan["Y"], plan["Vp"])
+        assert ukd is not None  # the literal cost passes both
         return self._cost(plan["U"], plan["E"], ekd, ukd)
 
     def _warm_x(self, warm: ArrayLike | None, e0: FloatArray) -> FloatArray | None:
@@ -1241,8 +1248,8 @@ class _FastPath:
             import clarabel  # noqa: F401
         except ImportError:  # pragma: no cover - clarabel is a dependency
             return None, "clarabel is not importable"
-        saved = [p.value.copy() for p in mpc.parameters]
-        fp: _FastPath | None = cls()
+        saved = [np.array(p.value, copy=True) for p in mpc.parameters]
+        fp = cls()
         try:
             note = fp._build(mpc)
         except Exception as exc:  # any failure means: use problem.solve
@@ -1306,10 +1313,10 @@ class _FastPath:
                 continue
             th = np.zeros(p_tot)
             th[i] = 1.0
-            ev = probe(th)
-            if isinstance(ev, str):
-                return ev
-            evals[1 + i] = ev
+            one = probe(th)
+            if isinstance(one, str):
+                return one
+            evals[1 + i] = one
         # each parameter's change of the data, kept sparse: with hundreds of slot parameters
         # a dense (entries of A) × (parameters) table took seconds and hundreds of MB
         nrows, ncols = A0.shape
@@ -1478,6 +1485,7 @@ class _FastPath:
     ) -> FloatArray:
         parts = [e0]
         if ekd is not None:
+            assert ukd is not None  # the literal cost passes both
             parts += [ekd, ukd]
         if mpc.S:
             parts.append(mpc._G @ (mpc.Upsilon @ e0))
@@ -1487,7 +1495,7 @@ class _FastPath:
 
     def _verify_map(self, mpc: FiniteTimeMPC) -> str:
         """The map at the current parameter values against cvxpy's own data."""
-        theta = np.concatenate([np.ravel(p.value) for p in mpc.parameters])
+        theta = np.concatenate([np.ravel(np.asarray(p.value)) for p in mpc.parameters])
         P, q, A, b, _ = self._data(mpc)
         tf, tc = theta[: self.split], theta[self.split :]
         qm = self.q0 + self.Mq_f @ tf + self.Mq_c @ tc
@@ -1508,7 +1516,7 @@ class _FastPath:
 
     def _check(self, mpc: FiniteTimeMPC) -> str:
         """Compare with ``problem.solve`` at test points; an empty string means accepted."""
-        saved = [p.value.copy() for p in mpc.parameters]
+        saved = [np.array(p.value, copy=True) for p in mpc.parameters]
         try:
             centre = mpc.Omega.chebyshev_ball().center
             uc = mpc.Phi.chebyshev_ball().center
@@ -1681,7 +1689,7 @@ class _DaqpPath:
     """
 
     def __init__(self, mpc: FiniteTimeMPC) -> None:
-        import daqp  # type: ignore[import-not-found]
+        import daqp
 
         N, n, m = mpc.N, mpc.n, mpc.m
         sl = mpc._slices
@@ -1808,7 +1816,7 @@ class _DaqpPath:
         disagrees with Clarabel at the build's test points (status, or the optimal value
         by more than :data:`FAST_PATH_CHECK_TOL` relative)."""
         try:
-            import daqp  # type: ignore[import-not-found]  # noqa: F401
+            import daqp  # noqa: F401
         except ImportError:
             return None, "DAQP unavailable: daqp is not importable (pip install daqp)"
         try:

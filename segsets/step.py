@@ -192,6 +192,7 @@ def robot_step(
         sol = mpc.solve(e, u_prev=u_prev, collision=collision, step_rows=step_rows)
     if sol.ok:
         U = sol.U
+        assert U is not None  # a solved problem has a plan
         event = None
         if memory.mode in ("tail", "hold", "committed"):
             event = ("resumed", f"MPC solved again ({sol.status}) after {memory.mode}")
