@@ -132,7 +132,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import Any, Literal, Protocol, cast
+from typing import Any, Literal, Protocol
 
 import cvxpy as cp
 import numpy as np
@@ -308,11 +308,11 @@ def min_horizon(system: _System, Omega: Polytope, e0: ArrayLike, *, K: int = 200
     x0 = as_vector("e0", e0, A.shape[0])
     K = _check_horizon(K, "K")
     start = 1
-    from segsets.sets import min_steps  # (lazy: sets imports nothing of the MPC)
+    from segsets.sets import LinearSystem, min_steps  # (lazy: sets imports nothing of the MPC)
 
-    if E.contains(x0):
+    if isinstance(system, LinearSystem) and E.contains(x0):
         try:  # a lower bound from the sets: the search below starts there
-            start = max(1, int(min_steps(cast(Any, system), Omega, x0, K=K).steps))
+            start = max(1, int(min_steps(system, Omega, x0, K=K).steps))
         except InfeasibleError:
             start = K + 1
         except SegsetsError:  # the bound is only a shortcut: search from 1
