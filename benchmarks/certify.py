@@ -31,13 +31,15 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from segsets._progress import progress  # noqa: E402
-from segsets.bound import LADDER, THEOREM1, certify, nominal_run  # noqa: E402
+from segsets.bound import LADDER, THEOREM1, VALUE_LADDER, certify, nominal_run  # noqa: E402
 from segsets.errors import SegsetsError  # noqa: E402
 from segsets.mpc import FiniteTimeMPC  # noqa: E402
 from segsets.polytope import Polytope  # noqa: E402
 from segsets.sets import LinearSystem, controllable_sets, desired_sets, min_steps  # noqa: E402
 
-METHODS = (THEOREM1, LADDER)
+METHODS = (THEOREM1, LADDER, VALUE_LADDER)
+#: The best certified bound (``tau_certified``), reported beside the methods.
+BEST = "tau_certified"
 
 
 def _spd(rng: np.random.Generator, n: int, scale: float) -> np.ndarray:
@@ -149,12 +151,14 @@ def paper(levels: int, polygon: int) -> None:
     )
 
 
-def random_set(n_inst: int, seed: int, levels: int, polygon: int) -> None:
+def random_set(
+    n_inst: int, seed: int, levels: int, polygon: int, family: str | None = None
+) -> None:
     rng = np.random.default_rng(seed)
-    ratios = {m: [] for m in METHODS}
-    fam_ratio: dict[str, list[float]] = {}
-    violations = {m: 0 for m in METHODS}
-    uncertified = {m: 0 for m in METHODS}
+    ratios: dict[str, list[float]] = {m: [] for m in (*METHODS, BEST)}
+    fam_ratio: dict[tuple[str, str], list[float]] = {}
+    violations = {m: 0 for m in (*METHODS, BEST)}
+    uncertified = {m: 0 for m in (*METHODS, BEST)}
     times, skipped = [], 0
     worst: tuple[float, str] = (0.0, "")
     with progress(total=n_inst, desc="random set", unit="instance") as bar:
@@ -166,6 +170,9 @@ def random_set(n_inst: int, seed: int, levels: int, polygon: int) -> None:
                 bar.update(1, skipped=skipped)
                 print(f"  instance {i}: skipped ({type(exc).__name__}: {exc})", file=sys.stderr)
                 continue
+            if family is not None and inst["family"] != family:
+                bar.update(1, skipped=skipped)
+                continue
             s, ds = inst["system"], inst["ds"]
             t0 = time.perf_counter()
             cert = certify(
@@ -173,11 +180,15 @@ def random_set(n_inst: int, seed: int, levels: int, polygon: int) -> None:
             )
             times.append(time.perf_counter() - t0)
             mpc = FiniteTimeMPC(s, ds.Omega, ds.phi, inst["Q"], inst["R"], inst["N"])
-            cap = 4 * max(cert.tau_ladder or 0, 50)
+            cap = 4 * max(cert.tau_certified or 0, 50)
             run = nominal_run(mpc, inst["e0"], omega=ds.Omega, max_steps=cap)
             obs = run.tau
-            for m in METHODS:
-                b = cert.tau_bounds.get(m, {})
+            for m in (*METHODS, BEST):
+                b = (
+                    {"certified": cert.certified, "tau": cert.tau_certified}
+                    if m == BEST
+                    else cert.tau_bounds.get(m, {})
+                )
                 if not b.get("certified"):
                     uncertified[m] += 1
                     continue
@@ -185,27 +196,27 @@ def random_set(n_inst: int, seed: int, levels: int, polygon: int) -> None:
                     violations[m] += 1
                     continue
                 ratios[m].append(b["tau"] / max(obs, 1))
-            if cert.tau_ladder is not None and obs:
-                r = cert.tau_ladder / obs
-                fam_ratio.setdefault(inst["family"], []).append(r)
+                fam_ratio.setdefault((inst["family"], m), []).append(b["tau"] / max(obs, 1))
+            if cert.tau_certified is not None and obs:
+                r = cert.tau_certified / obs
                 if r > worst[0]:
                     worst = (
                         r,
                         f"{inst['family']} N={inst['N']} e0={np.round(inst['e0'], 3)}"
-                        f" τ_obs={obs} ladder={cert.tau_ladder} "
+                        f" τ_obs={obs} τ_cert={cert.tau_certified} "
                         f"min_steps={min_steps(s, ds.Omega, inst['e0']).steps}",
                     )
             bar.update(1, skipped=skipped)
     done = len(times)
     print(f"random set: {done} instances (seed {seed}; {skipped} drawn sets skipped)")
-    for m in METHODS:
+    for m in (*METHODS, BEST):
         print(
             f"  {m:>19}: τ_cert/τ_obs {_stats(ratios[m])}   τ_obs > τ_cert: {violations[m]}"
             f"   not certified: {uncertified[m]}"
         )
-    for fam, r in sorted(fam_ratio.items()):
-        print(f"  ladder, {fam:>10} ({len(r):3d}): {_stats(r)}")
-    print(f"  worst ladder ratio: {worst[0]:.3f} ({worst[1]})")
+    for (fam, m), r in sorted(fam_ratio.items()):
+        print(f"  {fam:>10}, {m:>19} ({len(r):3d}): {_stats(r)}")
+    print(f"  worst τ_certified ratio: {worst[0]:.3f} ({worst[1]})")
     print(
         f"  time per certificate: median {np.median(times):.3f} s, p90 "
         f"{np.quantile(times, 0.9):.3f} s, max {max(times):.3f} s"
@@ -219,11 +230,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--levels", type=int, default=16, help="ladder levels")
     p.add_argument("--polygon", type=int, default=16, help="facets of the 2-D Q polygon")
     p.add_argument("--skip-paper", action="store_true")
+    p.add_argument(
+        "--family",
+        choices=("integrator", "rotation1", "double4"),
+        help="certify only this family's instances (the draws, and so the seeds, are unchanged)",
+    )
     a = p.parse_args(argv)
     if not a.skip_paper:
         paper(a.levels, a.polygon)
     if a.instances > 0:
-        random_set(a.instances, a.seed, a.levels, a.polygon)
+        random_set(a.instances, a.seed, a.levels, a.polygon, a.family)
     return 0
 
 

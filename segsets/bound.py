@@ -134,6 +134,7 @@ __all__ = [
     "observed_tau",
     "paper_bound",
     "recheck_ladder",
+    "value_ladder",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -293,6 +294,9 @@ class BoundCertificate:
     reasons: tuple[str, ...]
     tau_bounds: dict = field(default_factory=dict)
     ladder: Ladder | None = field(default=None, repr=False)
+    #: Per ladder method (``"ladder"``, ``"value_ladder"``) the certified Ladder, for
+    #: :func:`recheck_ladder`.
+    ladders: dict = field(default_factory=dict, repr=False)
 
     @property
     def tau_theorem1(self) -> int | None:
@@ -303,6 +307,11 @@ class BoundCertificate:
     def tau_ladder(self) -> int | None:
         """The ladder bound (None unless certified)."""
         return self.tau_bounds.get(LADDER, {}).get("tau")
+
+    @property
+    def tau_value_ladder(self) -> int | None:
+        """The value-shaped ladder bound (None unless certified)."""
+        return self.tau_bounds.get(VALUE_LADDER, {}).get("tau")
 
 
 def _shrunk(P: Polytope, delta: float) -> Polytope:
@@ -324,6 +333,7 @@ def certify(
     polygon: int = 16,
     shape: str = "auto",
     cache: dict | None = None,
+    value_levels: str = "auto",
 ) -> BoundCertificate:
     """Certified upper bounds on the closed-loop steps from ``e0`` into Ω.
 
@@ -353,6 +363,11 @@ def certify(
         Ladder options (:func:`build_ladder`, :class:`_LadderGeometry`).
     cache : dict, keyword-only
         Shared between calls to reuse witness plans of robots with the same data.
+    value_levels : {"auto", "always", "never"}, keyword-only
+        When to build the value-shaped ladder (:func:`value_ladder`, 2-D only): ``"auto"``
+        only where it can matter, i.e. when the ladder bound is not certified or exceeds
+        :data:`VALUE_TRIGGER` times ``min_steps`` (τ_obs >= min_steps, so below that the
+        ladder is already within that factor of the observed steps).
 
     Returns
     -------
@@ -418,8 +433,19 @@ def certify(
     checks["witness_plan_exact"] = V_up is not None
     if V_up is None and ctx.oracle is not None:
         reasons.append(f"witness plan at e0 not certified: {why}")
+    if value_levels not in VALUE_LEVELS:
+        raise DimensionError(f"value_levels: expected one of {VALUE_LEVELS}, got {value_levels!r}")
     bounds = _bounds(
-        ctx, V_up, [x0], sets, levels=levels, polygon=polygon, shape=shape, ladder=ladder
+        ctx,
+        V_up,
+        [x0],
+        sets,
+        levels=levels,
+        polygon=polygon,
+        shape=shape,
+        ladder=ladder,
+        value_levels=value_levels,
+        min_steps=steps,
     )
     for name, b in bounds.items():
         if b.get("reason"):
@@ -456,6 +482,7 @@ def certify(
             for k, v in bounds.items()
         },
         ladder=bounds[LADDER].get("ladder"),
+        ladders={k: v["ladder"] for k, v in bounds.items() if v.get("ladder") is not None},
     )
 
 
@@ -489,6 +516,7 @@ class RegionCertificate:
     reasons: tuple[str, ...]
     note: str = ""
     ladder: Ladder | None = field(default=None, repr=False)
+    ladders: dict = field(default_factory=dict, repr=False)
 
 
 def certify_region(
@@ -505,13 +533,16 @@ def certify_region(
     shape: str = "auto",
     cache: dict | None = None,
     note: str = "",
+    value_levels: str = "auto",
 ) -> RegionCertificate:
     """Certified τ valid for every start in ``conv(starts)`` (a Polytope, or its points).
 
     V* is convex on Θ_N, so its maximum over the region is at most the largest exact
-    witness cost at the region's vertices; both bounds then hold from every start with
-    ``V* <= V_upper``. A vertex without a certified witness plan (outside Θ_N, or a failed
-    exact check) leaves the region uncertified.
+    witness cost at the region's vertices; every bound then holds from every start with
+    ``V* <= V_upper``. ``value_levels``: as in :func:`certify`, but ``"auto"`` builds no
+    value ladder here (there is no single ``min_steps``); ``"always"`` does. A vertex without
+    a certified witness plan (outside Θ_N, or a failed exact check) leaves the region
+    uncertified.
     """
     Qm = as_matrix("Q", Q, (system.n, system.n))
     Rm = as_matrix("R", R, (system.m, system.m))
@@ -543,7 +574,18 @@ def certify_region(
                 break
             V_up = max(V_up, v)
     floats = [np.array([float(c) for c in x]) for x in pts]
-    bounds = _bounds(ctx, V_up, floats, sets, levels=levels, polygon=polygon, shape=shape)
+    if value_levels not in VALUE_LEVELS:
+        raise DimensionError(f"value_levels: expected one of {VALUE_LEVELS}, got {value_levels!r}")
+    bounds = _bounds(
+        ctx,
+        V_up,
+        floats,
+        sets,
+        levels=levels,
+        polygon=polygon,
+        shape=shape,
+        value_levels=value_levels,
+    )
     for name, b in bounds.items():
         if b.get("reason"):
             reasons.append(f"{name}: {b['reason']}")
@@ -561,6 +603,7 @@ def certify_region(
         tuple(reasons),
         note,
         bounds[LADDER].get("ladder"),
+        {k: v["ladder"] for k, v in bounds.items() if v.get("ladder") is not None},
     )
 
 
@@ -826,7 +869,7 @@ def _epoch_descent(
 
 
 def _no_bounds() -> dict:
-    return {THEOREM1: {"tau": None, "certified": False}, LADDER: {"tau": None, "certified": False}}
+    return {name: {"tau": None, "certified": False} for name in (THEOREM1, LADDER, VALUE_LADDER)}
 
 
 @dataclass
@@ -940,8 +983,14 @@ def _bounds(
     polygon: int = 16,
     shape: str = "auto",
     ladder: bool = True,
+    value_levels: str = "never",
+    min_steps: int | None = None,
 ) -> dict:
-    """Both bounds for every start with ``V* <= V_up`` (starts: to size the ladder)."""
+    """All bounds for every start with ``V* <= V_up`` (starts: to size the ladder).
+
+    ``value_levels`` as in :func:`certify`; ``"auto"`` without ``min_steps`` (regions,
+    relocations) builds no value ladder.
+    """
     base_ok = ctx.cost == "set" and ctx.q > 0 and V_up is not None and all(ctx.checks.values())
     out: dict = {}
     dsq = sets.d_m.d_m_sq_lower
@@ -950,6 +999,7 @@ def _bounds(
     else:
         out[THEOREM1] = {"tau": None, "certified": False}
     out[LADDER] = {"tau": None, "certified": False}
+    out[VALUE_LADDER] = {"tau": None, "certified": False}
     if not ladder:  # not asked for: no reason to report
         return out
     if not base_ok:
@@ -974,7 +1024,36 @@ def _bounds(
         out[LADDER]["reason"] = "; ".join(why)
     else:
         out[LADDER] = {"tau": best[0], "certified": True, "ladder": best[1], "shape": best[1].shape}
+    lt = out[LADDER]["tau"]
+    want = value_levels == "always" or (
+        value_levels == "auto"
+        and min_steps is not None
+        and n in VALUE_DIMS
+        and (lt is None or lt > VALUE_TRIGGER * max(min_steps, 1))
+    )
+    if want:
+        out[VALUE_LADDER] = _value_bound(ctx, V_up, starts, sets, levels=levels)
     return out
+
+
+def _value_bound(
+    ctx: _Context, V_up: Fraction, starts: list, sets: DesiredSets, *, levels: int
+) -> dict:
+    """The value-shaped ladder bound (:func:`value_ladder`) as a ``tau_bounds`` entry."""
+    try:
+        lad = value_ladder(ctx, sets, V_up, starts, levels=levels)
+    except (InfeasibleError, DimensionError, exact.ExactCheckError) as exc:
+        return {"tau": None, "certified": False, "reason": f"no value ladder ({exc})"}
+    if lad is None:
+        return {"tau": None, "certified": False, "reason": "no value ladder level certified"}
+    tau = ladder_descent(V_up, lad)
+    if tau is None:
+        return {
+            "tau": None,
+            "certified": False,
+            "reason": f"value ladder: worst-case descent exceeded {LADDER_MAX_STEPS} steps",
+        }
+    return {"tau": tau, "certified": True, "ladder": lad, "shape": lad.shape}
 
 
 # =========================================================== the ladder bound (issue #12)
@@ -984,6 +1063,8 @@ def _bounds(
 THEOREM1 = "theorem1_corrected"
 #: Name of the ladder (worst-case descent) bound in ``tau_bounds``.
 LADDER = "ladder"
+#: Name of the value-shaped ladder bound (levels shaped like V*'s sublevel sets).
+VALUE_LADDER = "value_ladder"
 #: Ladder shapes: ``T ⊕ rP`` with P a polygon circumscribing ``zᵀQz <= 1`` (2-D), the same
 #: clipped to (an inner approximation of) Θ_N with exact per-edge margins (2-D), the
 #: scaled ``c + rP`` with that polygon (2-D) or with the parallelotope ``|Q^{1/2} z|∞ <= 1``
@@ -1273,6 +1354,9 @@ class Ladder:
     #: running maximum of the d_j, j <= i).
     margins: tuple = ()
     clip: tuple = ()
+    #: Value-shaped ladders (``"vstar"``): per level i >= 1 the exact H-representation
+    #: ``(A_i, b_i)`` of S_i (rows of Fractions); its vertices carry the witness plans.
+    rows: tuple = field(default=(), repr=False)
 
     def g(self, r: Fraction) -> Fraction:
         """The certified stage-cost floor outside S(r) (for ``r >= r_0``).
@@ -1648,6 +1732,195 @@ def build_ladder(
     )
 
 
+#: Rays of the value-shaped ladder (2-D: equally spaced angles; else fixed directions).
+VALUE_RAYS = {2: 32, None: 48}
+#: ``value_levels`` choices of :func:`certify`.
+VALUE_LEVELS = ("auto", "always", "never")
+#: ``value_levels="auto"`` builds the value ladder when the ladder bound exceeds this many
+#: times ``min_steps`` (the issue's goal ratio).
+VALUE_TRIGGER = Fraction(3, 2)
+#: Dimensions the value ladder is built for. In 4-D it is sound but slow (the exact vertex
+#: walk of a hull of ~100 points) and no tighter: for the double integrator the sublevel sets
+#: of V* come close to Ω (benchmarks/certify.py, notebook), so the one-step floor stays small.
+VALUE_DIMS: tuple[int, ...] = (2,)
+#: Samples of the float V* along each ray (the levels are read off their interpolant).
+VALUE_SAMPLES = 24
+
+
+def _ray_dirs(n: int, starts: list, c: FloatArray) -> FloatArray:
+    """Unit directions from Ω's centre: a fixed spread, plus the directions to the starts."""
+    if n == 2:
+        k = VALUE_RAYS[2]
+        ang = 2 * np.pi * np.arange(k) / k
+        D = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    else:
+        rng = np.random.default_rng(20261216)  # fixed: the ladder must not vary between runs
+        D = np.vstack([np.eye(n), -np.eye(n), rng.normal(size=(VALUE_RAYS[None], n))])
+    extra = [np.asarray(x, float) - c for x in starts]
+    D = np.vstack([D, *[d[None] for d in extra if np.linalg.norm(d) > 0]])
+    return D / np.linalg.norm(D, axis=1, keepdims=True)
+
+
+def _exit(P: Polytope, c: FloatArray, d: FloatArray) -> float:
+    ad = P.A @ d
+    pos = ad > 1e-12
+    return float(((P.b - P.A @ c)[pos] / ad[pos]).min())
+
+
+def _level_rows(points: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Float rows ``A x <= b`` of the convex hull of ``points`` (near-duplicates merged)."""
+    from scipy.spatial import ConvexHull
+
+    eq = ConvexHull(points).equations  # a·x + off <= 0, ‖a‖ = 1
+    A, b = eq[:, :-1], -eq[:, -1]
+    keep: list[int] = []
+    for i in range(len(A)):
+        if all(np.abs(A[i] - A[j]).max() > 1e-9 or abs(b[i] - b[j]) > 1e-9 for j in keep):
+            keep.append(i)
+    return A[keep], b[keep]
+
+
+def _row_margin(A: list, b: list, VO: list, Qf: list) -> Fraction | None:
+    """``min_f (b_f − h_Ω(a_f))² / (a_fᵀQ⁻¹a_f)`` over the rows, exactly (None if Ω not inside)."""
+    best = None
+    for a, bf in zip(A, b):
+        h = max(sum((ai * vi for ai, vi in zip(a, v)), Fraction(0)) for v in VO)
+        if bf - h <= 0:
+            return None
+        val = (bf - h) ** 2 / _inv_form(Qf, list(a))
+        best = val if best is None else min(best, val)
+    return best
+
+
+def value_ladder(
+    ctx: _Context,
+    sets: DesiredSets,
+    v_top: Fraction,
+    starts: list,
+    *,
+    levels: int = 16,
+    power: float = 2.0,
+) -> Ladder | None:
+    r"""A ladder whose levels are shaped like the sublevel sets ``{V* <= c_i}`` (any n).
+
+    The descent of :func:`ladder_descent` loses where its level sets do not follow V*: on a
+    level ``T ⊕ rP`` the largest witness cost M_i sits at one vertex while elsewhere on its
+    boundary V* is far smaller, so a state just outside it may cost little although V* is
+    above M_i (rotations, double integrators). Here the levels are inner polytopes of V*'s
+    own sublevel sets: along fixed rays from Ω's centre (and towards the starts) the float
+    V* of the tightened witness problem is sampled; level i takes, on every ray, the point
+    where the interpolant of the samples reaches ``c_i = v_top (i/levels)^power`` (or the
+    last feasible sample); ``S_i`` is the polytope of the float hull's rows of these points.
+    Nothing of this choice needs to be right: the exact part is the same as for the clipped
+    ladder (F4', proof in the module docstring and the notebook). The exact vertices of
+    ``S_i`` (:func:`segsets.exact.exact_vertices`, proved complete) carry witness plans, so
+    ``S_i ⊆ Θ_N`` and ``V* <= M_i`` on it; the margin ``d_i`` is the exact Q-distance from
+    Ω to the rows of ``S_i``, rooted downwards; level 0 is the certified Θ_1 with margin δ.
+
+    Returns
+    -------
+    Ladder or None
+        Shape ``"vstar"``, radii ``0, 1, …``; None when no level could be certified.
+    """
+    from segsets.sets import controllable_set  # noqa: F401  (Θ_N via _tight_theta_N)
+
+    oracle = ctx.oracle
+    T = sets.theta1_cert
+    if oracle is None or T is None:
+        return None
+    n = ctx.system.n
+    if n not in VALUE_DIMS:
+        raise DimensionError(f"value ladder: implemented for n in {VALUE_DIMS}, got n = {n}")
+    geom = ctx.geometry("theta1", 16)  # δ², Ω's exact vertices, Q as Fractions, Ω's centre
+    c = np.array([float(v) for v in geom.c])
+    TN, _ = _tight_theta_N(ctx.system, sets, ctx.N)
+    dirs = _ray_dirs(n, starts, c)
+    profiles = []  # per ray: increasing t with float V (the first sample on ∂T, V = 0)
+    for d in dirs:
+        t0, t1 = _exit(T, c, d), _exit(TN, c, d)
+        if t1 <= t0:
+            continue
+        ts, vs = [t0], [0.0]
+        for j in range(1, VALUE_SAMPLES + 1):
+            t = t0 + (t1 - t0) * (j / VALUE_SAMPLES) ** 1.5 * (1 - 1e-6)
+            sol = oracle.mpc.solve(c + t * d)
+            if not sol.ok:
+                break
+            ts.append(t)
+            vs.append(max(float(sol.V), vs[-1]))
+        profiles.append((d, np.array(ts), np.array(vs)))
+    if len(profiles) <= n:
+        return None
+    VT = float(v_top)
+    VTf = [np.array([float(v) for v in t]) for t in geom.VT]
+    radii, M = [Fraction(0)], [Fraction(0)]
+    margins = [_sqrt_lower(geom.delta_sq)]
+    wits: list = []
+    rows: list = []
+    note = ""
+    for i in range(1, levels + 1):
+        ci = VT * (i / levels) ** power
+        pts = []
+        for d, ts, vs in profiles:
+            k = int(np.searchsorted(vs, ci))
+            if k >= len(vs):
+                t = ts[-1]
+            elif k == 0:
+                t = ts[0]
+            else:
+                w = (ci - vs[k - 1]) / (vs[k] - vs[k - 1]) if vs[k] > vs[k - 1] else 1.0
+                t = ts[k - 1] + w * (ts[k] - ts[k - 1])
+            pts.append(c + t * d)
+        pts.extend(VTf)  # V* = 0 on T: its vertices keep T (and Ω) inside every level
+        try:
+            Af, bf = _level_rows(np.array(pts))
+            Vx = [tuple(v) for v in exact.exact_vertices(Af, bf, np.array(pts))]
+        except Exception as exc:  # a flat or degenerate float hull: end the ladder here
+            note = f"level {i}: no exact polytope ({type(exc).__name__})"
+            break
+        A_ex = [list(r) for r in exact.to_fractions(Af)]
+        b_ex = list(exact.to_fractions(bf))
+        dsq = _row_margin(A_ex, b_ex, geom.VO, geom.Qf)
+        if dsq is None:
+            note = f"level {i}: Ω not inside"
+            break
+        best, plans, why = Fraction(0), [], ""
+        for x in Vx:
+            v, why = oracle.upper(x)
+            if v is None:
+                break
+            best = max(best, v)
+            w = oracle.memo[tuple(x)]
+            plans.append((tuple(x), w[2], w[3], w[4]))
+        else:
+            radii.append(Fraction(i))
+            M.append(max(M[-1], best))
+            margins.append(_sqrt_lower(dsq))
+            wits.append(tuple(plans))
+            rows.append((tuple(tuple(r) for r in A_ex), tuple(b_ex)))
+            continue
+        note = f"level {i}: {why}"
+        break
+    if len(radii) < 2:
+        return None
+    return Ladder(
+        "vstar",
+        tuple(radii),
+        tuple(M),
+        Fraction(0),
+        geom.delta_sq,
+        Fraction(0),
+        oracle.calls,
+        note,
+        tuple(wits),
+        16,
+        (),
+        tuple(margins),
+        (),
+        tuple(rows),
+    )
+
+
 def recheck_ladder(
     ladder: Ladder, system: LinearSystem, sets: DesiredSets, Q: ArrayLike, R: ArrayLike
 ) -> dict[str, bool]:
@@ -1660,6 +1933,8 @@ def recheck_ladder(
     """
     Qm = as_matrix("Q", Q, (system.n, system.n))
     Rm = as_matrix("R", R, (system.m, system.m))
+    if ladder.shape == "vstar":
+        return _recheck_value_ladder(ladder, system, sets, Qm, Rm)
     geom = _LadderGeometry(
         sets,
         0.5 * (Qm + Qm.T),
@@ -1699,6 +1974,51 @@ def recheck_ladder(
         out["margins"] = list(ladder.margins) == want_m and all(m is not None for m in want_m)
     out["vertices"] = bool(vert_ok)
     out["plans_and_costs"] = bool(plan_ok)
+    return out
+
+
+def _recheck_value_ladder(
+    ladder: Ladder, system: LinearSystem, sets: DesiredSets, Q: FloatArray, R: FloatArray
+) -> dict[str, bool]:
+    """:func:`recheck_ladder` for a value-shaped ladder (``"vstar"``), with no solver.
+
+    From the stored exact rows of every level: the exact vertex set (recomputed by the
+    solver-free walk of :func:`segsets.exact.exact_vertices`, hinted by the stored vertices)
+    equals the vertices carrying the witness plans; every plan is admissible from its vertex
+    (:class:`PlanChecker`) and costs at most ``M_i``; the margin ``d_i`` is at most the exact
+    Q-distance from Ω to the rows (squared, so no root is trusted); ``d_0 = ⌊δ⌋`` of the
+    certified Θ_1; radii increase from 0 and ``M`` is nondecreasing from ``M_0 = 0``.
+    """
+    geom = _LadderGeometry(sets, 0.5 * (Q + Q.T), shape="theta1", polygon=ladder.polygon)
+    chk = PlanChecker(system, sets.Omega, sets.phi, Q, R)
+    L = len(ladder.radii) - 1
+    d = ladder.margins
+    out = {
+        "delta_sq": geom.delta_sq == ladder.delta_sq and ladder.delta_sq > 0,
+        "start": ladder.radii[0] == 0 and ladder.M[0] == 0,
+        "increasing": all(a < b for a, b in zip(ladder.radii, ladder.radii[1:]))
+        and all(a <= b for a, b in zip(ladder.M, ladder.M[1:])),
+        "one_witness_set_per_level": len(ladder.witnesses) == L and len(ladder.rows) == L,
+        "margin_0": len(d) == L + 1 and d[0] >= 0 and d[0] * d[0] <= geom.delta_sq,
+    }
+    vert_ok = plan_ok = marg_ok = bool(out["one_witness_set_per_level"] and len(d) == L + 1)
+    if vert_ok:
+        for i, (plans, (A, b)) in enumerate(zip(ladder.witnesses, ladder.rows), start=1):
+            hint = np.array([[float(c) for c in p[0]] for p in plans])
+            try:
+                want = {tuple(v) for v in exact.exact_vertices(A, b, hint)}
+            except exact.ExactCheckError:
+                vert_ok = False
+                break
+            vert_ok &= {tuple(p[0]) for p in plans} == want
+            for x, U, Y, Vp in plans:
+                v, _ = chk.cost(x, U, Y, Vp)
+                plan_ok &= v is not None and v <= ladder.M[i]
+            msq = _row_margin([list(r) for r in A], list(b), geom.VO, geom.Qf)
+            marg_ok &= msq is not None and d[i] >= 0 and d[i] * d[i] <= msq
+    out["vertices"] = bool(vert_ok)
+    out["plans_and_costs"] = bool(plan_ok)
+    out["margins"] = bool(marg_ok)
     return out
 
 
