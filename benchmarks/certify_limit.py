@@ -2,7 +2,9 @@
 
 A script, not a test::
 
-    python benchmarks/certify_limit.py [--seed 0] [--index 53] [--grid 60] [--rays 300]
+    python benchmarks/certify_limit.py [--seed 0] [--index 5 21 53] [--grid 60] [--rays 300]
+
+(the kept rotation of :func:`kept_rotation` first, then the drawn instances by index).
 
 The ladder bounds of ``segsets.bound`` (``ladder``, ``value_ladder``) are certificates of one
 kind: they know an upper bound on V*(e[0]) and, at each step, only the two facts
@@ -111,27 +113,64 @@ def ideal_steps(V0: float, vals: np.ndarray, dist: np.ndarray, *, tiny: float = 
         T += 1
 
 
+def kept_rotation() -> dict:
+    """The kept instance where no one-step descent certificate is within 3× τ_observed.
+
+    A = 1.02·Rot(0.3), one input B = (0, 0.3)ᵀ, |u| <= 1, E = [−30, 30]², Ω for ρ = 0.3,
+    λ = 0.9 around 0; Q = [[2, 0.5], [0.5, 1]], R = 1, N = 7; e0 on the ray (1, 0) from Ω's
+    centre, 90% of the way from Θ_5 to Θ_6. τ_observed = 7; with a 120 × 120 grid the bound of
+    :func:`ideal_steps` is 26 (3.7×), with 60 × 60 already 24 (notebook
+    ``theorem1_proof_check.py``, "How far any one-step descent can go").
+    """
+    from segsets.sets import LinearSystem, controllable_sets, desired_sets
+
+    th = 0.3
+    A = 1.02 * np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
+    system = LinearSystem(
+        A, np.array([[0.0], [0.3]]), Polytope.cube(1, 1.0), Polytope.cube(2, 30.0)
+    )
+    ds = desired_sets(system, np.zeros(2), 0.3, 0.9)
+    N = 7
+    layers = controllable_sets(system, ds.Omega, N)
+    c, d = ds.Omega.vertices.mean(axis=0), np.array([1.0, 0.0])
+
+    def exit_t(P: Polytope) -> float:
+        ad = P.A @ d
+        return float(((P.b - P.A @ c)[ad > 1e-12] / ad[ad > 1e-12]).min())
+
+    t5, t6 = exit_t(layers[4]), exit_t(layers[5])
+    e0 = c + (t5 + 0.9 * (t6 - t5)) * d
+    Q = np.array([[2.0, 0.5], [0.5, 1.0]])
+    return dict(family="rotation1", system=system, ds=ds, Q=Q, R=np.eye(1), N=N, e0=e0)
+
+
+def report(i: int | str, inst: dict, *, grid: int, rays: int) -> int:
+    """Print and return the lower bound of :func:`ideal_steps` for one instance."""
+    s, ds = inst["system"], inst["ds"]
+    mpc = FiniteTimeMPC(s, ds.Omega, ds.phi, inst["Q"], inst["R"], inst["N"])
+    run = nominal_run(mpc, inst["e0"], omega=ds.Omega, max_steps=300)
+    vals, dist = samples(inst, grid=grid, rays=rays)
+    T = ideal_steps(float(run.values[0]), vals, dist)
+    print(
+        f"instance {i} ({inst['family']}, N = {inst['N']}): τ_obs = {run.tau}, "
+        f"V*(e0) = {run.values[0]:.4g}; any one-step descent certificate >= {T} steps "
+        f"({T / run.tau:.2f}× τ_obs; {len(vals)} samples)"
+    )
+    return T
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--index", type=int, nargs="+", default=[5, 53])
+    p.add_argument("--index", type=int, nargs="*", default=[5, 21, 53])
     p.add_argument("--grid", type=int, default=60, help="grid points per axis (2-D)")
     p.add_argument("--rays", type=int, default=300, help="rays (n > 2)")
     a = p.parse_args(argv)
+    report("kept rotation", kept_rotation(), grid=a.grid, rays=a.rays)
     rng = np.random.default_rng(a.seed)
-    insts = [draw_instance(rng) for _ in range(max(a.index) + 1)]
+    insts = [draw_instance(rng) for _ in range(max(a.index) + 1)] if a.index else []
     for i in a.index:
-        inst = insts[i]
-        s, ds = inst["system"], inst["ds"]
-        mpc = FiniteTimeMPC(s, ds.Omega, ds.phi, inst["Q"], inst["R"], inst["N"])
-        run = nominal_run(mpc, inst["e0"], omega=ds.Omega, max_steps=300)
-        vals, dist = samples(inst, grid=a.grid, rays=a.rays)
-        T = ideal_steps(float(run.values[0]), vals, dist)
-        print(
-            f"instance {i} ({inst['family']}, N = {inst['N']}): τ_obs = {run.tau}, "
-            f"V*(e0) = {run.values[0]:.4g}; any one-step descent certificate >= {T} steps "
-            f"({T / run.tau:.2f}× τ_obs; {len(vals)} samples)"
-        )
+        report(i, insts[i], grid=a.grid, rays=a.rays)
     return 0
 
 

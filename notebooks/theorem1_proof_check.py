@@ -937,6 +937,156 @@ for name, rb in robots.items():
         )
 
 # %% [markdown]
+# ## Value-shaped levels: the same proof, with levels that follow V*
+#
+# Where the ladder loses (a rotation with one input, the 4-D double integrator) its levels
+# do not follow V*: on `S(r) = T ⊕ rP` the largest witness cost `M_i` sits at one vertex,
+# while elsewhere on the boundary V* is far smaller, so a state just outside `S(r_i)` may
+# be close to Ω although V* is above `M_i`. The value-shaped ladder
+# (`segsets.bound.value_ladder`, method `"value_ladder"` of `tau_bounds`) keeps the proof and
+# changes only the levels. **What the proof needs of the levels** (F4' of `segsets.bound`,
+# in any dimension):
+#
+# * `S_0 = T` (the certified Θ_1, V* = 0 on it) with margin `d_0 = ⌊δ⌋`;
+# * for `i >= 1` an exact H-polytope `S_i = {A_i x <= b_i}` whose **exact vertex set**
+#   (`exact.exact_vertices`, proved complete by its solver-free walk) carries witness plans
+#   of exact cost `<= M_i`: then `S_i ⊆ Θ_N` and, V* being convex (F2), `V* <= M_i` on `S_i`;
+#   `M` nondecreasing;
+# * a margin `d_i <= min_f (b_f − h_Ω(a_f)) / ‖a_f‖_{Q⁻¹}` over the rows: by Cauchy–Schwarz,
+#   a point beyond row f is at Q-distance `>= (b_f − h_Ω(a_f))/‖a_f‖_{Q⁻¹}` from Ω, so
+#   `S_i ⊇ Ω ⊕ d_i·{zᵀQz <= 1}`.
+#
+# Nesting is not needed. For `r = i + t` the Minkowski combination `(1−t)S_i + tS_{i+1}`
+# contains `Ω ⊕ ((1−t)d_i + t d_{i+1})·{zᵀQz <= 1}` (Ω and the ellipsoid are convex) and
+# carries `V* <= (1−t)M_i + tM_{i+1}` (convexity of V*); if `V*(x)` exceeds that, x is outside
+# it, and outside every `S_j` with `M_j <=` that value, so its Q-distance to Ω is at least
+# `max(e_i, d̄(r))` (e_i the running maximum of the margins). That is F5–F7 with this `g`;
+# F8–F9 are unchanged. How the rows were chosen (the float V* of the witness problem, sampled
+# along rays from Ω's centre and read off at levels `c_i = V0 (i/L)²`, the hull of those points
+# and of T's vertices) is not part of the proof: a bad choice gives a worse bound, never a
+# wrong one. `recheck_ladder` re-checks a value ladder with no solver: the exact vertices of
+# every stored H-polytope against the witness plans' points, the plans and their costs, each
+# margin (squared, against the exact Q-distance²), `d_0² <= δ²`, and monotonicity.
+#
+# Below: a rotation with one input, the classic and the value-shaped ladders, the closed loop,
+# each step of the proof along it, and the exact re-check.
+
+# %%
+from segsets.bound import VALUE_LADDER  # noqa: E402
+
+sys.path.insert(0, "benchmarks")
+from certify_limit import ideal_steps, kept_rotation, samples  # noqa: E402
+
+kept = kept_rotation()  # A = 1.02·Rot(0.3), B = (0, 0.3)ᵀ, Q = [[2, .5], [.5, 1]], R = 1, N = 7
+rot, ds_rot, Q_rot, R_rot = kept["system"], kept["ds"], kept["Q"], kept["R"]
+N_rot, e0_rot = kept["N"], kept["e0"]  # e0 in layer 6 of Θ_7
+c_rot = ds_rot.Omega.vertices.mean(axis=0)
+cert_rot = certify(rot, ds_rot, Q_rot, R_rot, N_rot, e0_rot, value_levels="always")
+vlad = cert_rot.ladders[VALUE_LADDER]
+run_rot = nominal_run(
+    FiniteTimeMPC(rot, ds_rot.Omega, ds_rot.phi, Q_rot, R_rot, N_rot),
+    e0_rot,
+    omega=ds_rot.Omega,
+    max_steps=200,
+)
+vcheck = recheck_ladder(vlad, rot, ds_rot, Q_rot, R_rot)
+vt_rot = descent_values(Fraction(cert_rot.V0_upper), vlad)
+v_rows = []
+Qs_rot = 0.5 * (Q_rot + Q_rot.T)
+for k in range(len(run_rot.values) - 1):
+    v1 = float(run_rot.values[k + 1])
+    dd = run_rot.errors[k + 1] - run_rot.plans[k].Y[0]
+    ell = float(dd @ Qs_rot @ dd)
+    # the largest level index r with M̄(r) < V*(e[k+1]) (a float search; g is exact)
+    Mv = [float(m) for m in vlad.M]
+    w = v1 - SLACK * max(1.0, v1)
+    if w <= 0:
+        g_here = 0.0
+    elif w > Mv[-1]:
+        g_here = float(vlad.g(vlad.radii[-1]))
+    else:
+        i = next(j for j in range(len(Mv)) if Mv[j] >= w)
+        r = 0.0 if i == 0 else (i - 1) + (w - Mv[i - 1]) / (Mv[i] - Mv[i - 1])
+        g_here = float(vlad.g(Fraction(r)))
+    v_rows.append(
+        dict(
+            k=k,
+            V=float(run_rot.values[k]),
+            vt=float(vt_rot[k]) if k < len(vt_rot) else 0.0,
+            ell=ell,
+            g=g_here,
+        )
+    )
+print(
+    f"rotation, one input: τ observed = {run_rot.tau}, min_steps = {cert_rot.min_steps}, "
+    f"ladder = {cert_rot.tau_ladder}, value ladder = {cert_rot.tau_value_ladder}, "
+    f"corrected Theorem 1 = {cert_rot.tau_theorem1}; τ_certified = {cert_rot.tau_certified}"
+)
+print(f"value ladder: {len(vlad.radii) - 1} levels; exact re-check {vcheck}")
+print("   k       V*(e[k])   ṽ_k (descent)   ℓ_k   g at V*(e[k+1])")
+for r in v_rows:
+    print(f"  {r['k']:2d} {r['V']:13.4f} {r['vt']:14.4f} {r['ell']:9.4f} {r['g']:9.4f}")
+
+fig, ax = plt.subplots(1, 2, figsize=(10, 4.6))
+for a, lad, title in (
+    (ax[0], cert_rot.ladder, "ladder (T ⊕ rP, clipped)"),
+    (ax[1], vlad, "value-shaped"),
+):
+    for plans in lad.witnesses:
+        P = np.array([[float(c) for c in p[0]] for p in plans])
+        ctr = P.mean(axis=0)
+        P = P[np.argsort(np.arctan2(P[:, 1] - ctr[1], P[:, 0] - ctr[0]))]
+        a.add_patch(PolygonPatch(P, fill=False, lw=0.8, color="tab:blue"))
+    a.add_patch(
+        PolygonPatch(
+            ds_rot.Omega.vertices[np.argsort(np.arctan2(*(ds_rot.Omega.vertices - c_rot).T[::-1]))],
+            color="tab:green",
+            alpha=0.5,
+        )
+    )
+    a.plot(run_rot.errors[:, 0], run_rot.errors[:, 1], "k.-", lw=1)
+    a.set_title(title)
+    a.set_aspect("equal")
+    a.autoscale()
+plt.show()
+
+# %% [markdown]
+# ### How far any one-step descent can go
+#
+# Both ladders are certificates of one kind: they use only the V* values and the one-step
+# floor `V*(e[k+1]) <= V*(e[k]) − dist_Q(e[k+1], Ω)²`. However exactly V* is known, their
+# worst case is a sequence `w_{k+1} + m(w_{k+1}) <= w_k` with
+# `m(w) = inf{dist_Q(x, Ω)² : x ∈ Θ_N, V*(x) >= w}`; sampling x gives `m̂ >= m`, so the
+# longest sequence under `m̂` (`benchmarks/certify_limit.py`) is a **lower bound on the τ of
+# every certificate of this kind** (a float computation from solver values, not a
+# certificate). On this instance it exceeds **3× τ_observed** (24 steps from a 60 × 60 grid,
+# 26 from 120 × 120, against τ = 7): the issue's goal "max ratio <= 3" is out of reach for
+# every descent certificate built on the one-step floor, whatever its levels. What is left
+# needs the dynamics over several steps (the cost of M consecutive steps outside a level),
+# not better levels.
+
+# %%
+lim_vals, lim_dist = samples(kept, grid=60 if FAST else 120, rays=0)
+lim_rot = ideal_steps(float(run_rot.values[0]), lim_vals, lim_dist)
+print(
+    f"any one-step descent certificate needs >= {lim_rot} steps here ({len(lim_vals)} samples);"
+    f" τ observed = {run_rot.tau}, value ladder = {cert_rot.tau_value_ladder}"
+)
+
+# %%
+assert all(vcheck.values()), vcheck
+assert cert_rot.certified and cert_rot.tau_bounds[VALUE_LADDER]["certified"]
+for r in v_rows:
+    assert r["V"] <= r["vt"] + SLACK * max(1.0, r["vt"]), r  # F8 with value-shaped levels
+    assert r["ell"] >= r["g"] - SLACK * max(1.0, r["ell"]), r  # F7 with value-shaped levels
+assert cert_rot.min_steps <= run_rot.tau <= cert_rot.tau_certified
+assert cert_rot.tau_certified == min(
+    b["tau"] for b in cert_rot.tau_bounds.values() if b["certified"]
+)
+assert run_rot.tau <= lim_rot <= cert_rot.tau_value_ladder
+assert lim_rot > 3 * run_rot.tau, (lim_rot, run_rot.tau)  # the 3× goal is out of reach here
+
+# %% [markdown]
 # ## A sweep over Θ_N: where the printed bound fails, and that the corrected one never does
 #
 # Set reading, `N = 10`, starts on a grid of Θ_10 (box 5.1 about `e_s`) plus a shell of

@@ -88,6 +88,23 @@ F4'. Clipped levels (shape ``"q_clip"``, 2-D). Any nested exact polygons S_i wit
 F9. Hence ``ṽ_T = 0`` gives ``v_T = 0`` and (F3) the closed loop is in Ω from step
     ``T + 1 = len(descent_values(...))`` on: that is :func:`ladder_descent`.
 
+F10. Value-shaped levels (:func:`value_ladder`, method ``"value_ladder"``). F4' asks
+    nothing of the levels but this, in any dimension: ``S_0 = T`` with margin ``d_0 = ⌊δ⌋``;
+    for i >= 1 an exact H-polytope ``S_i = {A_i x <= b_i}`` whose exact vertex set (proved
+    complete by the solver-free walk of :func:`segsets.exact.exact_vertices`) carries
+    witness plans of cost <= M_i (so ``S_i ⊆ Θ_N`` and ``V* <= M_i`` on it, F2), M
+    nondecreasing, and ``d_i <= min_f (b_f − h_Ω(a_f))/‖a_f‖_{Q⁻¹}`` (Cauchy–Schwarz per row:
+    ``S_i ⊇ Ω ⊕ d_i·{zᵀQz <= 1}``). Nesting is not needed. The Minkowski combination
+    ``(1−t)S_i + tS_{i+1}`` contains ``Ω ⊕ ((1−t)d_i + t d_{i+1})·{zᵀQz <= 1}`` (Ω and the
+    ellipsoid convex) and carries ``V* <= (1−t)M_i + tM_{i+1}``; a point with larger V* is
+    outside it and outside every S_j with ``M_j`` below, so F5–F9 hold with the clipped
+    ladder's g. The rows are chosen from float samples of V* along rays (levels
+    ``c_i = V0 (i/L)²``, hull of the ray points and of T's vertices), which the proof does
+    not use. Limit of the kind: every ladder here uses only V* values and the one-step floor
+    ``dist_Q(e[k+1], Ω)²``; ``benchmarks/certify_limit.py`` computes a lower bound on the τ
+    of *any* certificate of that kind (2.5–2.7× τ_obs on kept double-integrator and
+    one-input rotation instances).
+
 Every number in it is exact: the witness plans' admissibility and costs (in ``Fraction``,
 :class:`PlanChecker`), D, δ², s, the interpolation and the descent (rational radii, each
 root rounded up and checked). :func:`recheck_ladder` re-verifies a ladder with no solver.
@@ -367,7 +384,8 @@ def certify(
         When to build the value-shaped ladder (:func:`value_ladder`, 2-D only): ``"auto"``
         only where it can matter, i.e. when the ladder bound is not certified or exceeds
         :data:`VALUE_TRIGGER` times ``min_steps`` (τ_obs >= min_steps, so below that the
-        ladder is already within that factor of the observed steps).
+        ladder is already within that factor of the observed steps). ``tau_bounds`` has a
+        ``"value_ladder"`` entry exactly when it was built.
 
     Returns
     -------
@@ -869,7 +887,8 @@ def _epoch_descent(
 
 
 def _no_bounds() -> dict:
-    return {name: {"tau": None, "certified": False} for name in (THEOREM1, LADDER, VALUE_LADDER)}
+    # VALUE_LADDER appears in tau_bounds only where it was built (see certify's value_levels)
+    return {name: {"tau": None, "certified": False} for name in (THEOREM1, LADDER)}
 
 
 @dataclass
@@ -999,7 +1018,6 @@ def _bounds(
     else:
         out[THEOREM1] = {"tau": None, "certified": False}
     out[LADDER] = {"tau": None, "certified": False}
-    out[VALUE_LADDER] = {"tau": None, "certified": False}
     if not ladder:  # not asked for: no reason to report
         return out
     if not base_ok:
@@ -1025,6 +1043,7 @@ def _bounds(
     else:
         out[LADDER] = {"tau": best[0], "certified": True, "ladder": best[1], "shape": best[1].shape}
     lt = out[LADDER]["tau"]
+    assert V_up is not None  # base_ok
     want = value_levels == "always" or (
         value_levels == "auto"
         and min_steps is not None
@@ -1769,7 +1788,7 @@ def _exit(P: Polytope, c: FloatArray, d: FloatArray) -> float:
 
 def _level_rows(points: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Float rows ``A x <= b`` of the convex hull of ``points`` (near-duplicates merged)."""
-    from scipy.spatial import ConvexHull
+    from scipy.spatial import ConvexHull  # type: ignore[import-untyped]
 
     eq = ConvexHull(points).equations  # a·x + off <= 0, ‖a‖ = 1
     A, b = eq[:, :-1], -eq[:, -1]
@@ -1832,6 +1851,8 @@ def value_ladder(
     if n not in VALUE_DIMS:
         raise DimensionError(f"value ladder: implemented for n in {VALUE_DIMS}, got n = {n}")
     geom = ctx.geometry("theta1", 16)  # δ², Ω's exact vertices, Q as Fractions, Ω's centre
+    delta_sq, VO = geom.delta_sq, geom.VO
+    assert delta_sq is not None and VO is not None  # set by _LadderGeometry
     c = np.array([float(v) for v in geom.c])
     TN, _ = _tight_theta_N(ctx.system, sets, ctx.N)
     dirs = _ray_dirs(n, starts, c)
@@ -1854,33 +1875,33 @@ def value_ladder(
     VT = float(v_top)
     VTf = [np.array([float(v) for v in t]) for t in geom.VT]
     radii, M = [Fraction(0)], [Fraction(0)]
-    margins = [_sqrt_lower(geom.delta_sq)]
+    margins = [_sqrt_lower(delta_sq)]
     wits: list = []
     rows: list = []
     note = ""
     for i in range(1, levels + 1):
         ci = VT * (i / levels) ** power
-        pts = []
-        for d, ts, vs in profiles:
-            k = int(np.searchsorted(vs, ci))
-            if k >= len(vs):
-                t = ts[-1]
+        pts: list = []
+        for d, tsa, vsa in profiles:
+            k = int(np.searchsorted(vsa, ci))
+            if k >= len(vsa):
+                t = tsa[-1]
             elif k == 0:
-                t = ts[0]
+                t = tsa[0]
             else:
-                w = (ci - vs[k - 1]) / (vs[k] - vs[k - 1]) if vs[k] > vs[k - 1] else 1.0
-                t = ts[k - 1] + w * (ts[k] - ts[k - 1])
+                w = (ci - vsa[k - 1]) / (vsa[k] - vsa[k - 1]) if vsa[k] > vsa[k - 1] else 1.0
+                t = tsa[k - 1] + w * (tsa[k] - tsa[k - 1])
             pts.append(c + t * d)
         pts.extend(VTf)  # V* = 0 on T: its vertices keep T (and Ω) inside every level
         try:
             Af, bf = _level_rows(np.array(pts))
             Vx = [tuple(v) for v in exact.exact_vertices(Af, bf, np.array(pts))]
-        except Exception as exc:  # a flat or degenerate float hull: end the ladder here
+        except (exact.ExactCheckError, ValueError, RuntimeError) as exc:  # QhullError is one
             note = f"level {i}: no exact polytope ({type(exc).__name__})"
             break
-        A_ex = [list(r) for r in exact.to_fractions(Af)]
-        b_ex = list(exact.to_fractions(bf))
-        dsq = _row_margin(A_ex, b_ex, geom.VO, geom.Qf)
+        A_ex: list = [list(r) for r in exact.to_fractions(Af)]  # type: ignore[union-attr]
+        b_ex: list = list(exact.to_fractions(bf))  # type: ignore[arg-type]
+        dsq = _row_margin(A_ex, b_ex, VO, geom.Qf)
         if dsq is None:
             note = f"level {i}: Ω not inside"
             break
@@ -1908,7 +1929,7 @@ def value_ladder(
         tuple(radii),
         tuple(M),
         Fraction(0),
-        geom.delta_sq,
+        delta_sq,
         Fraction(0),
         oracle.calls,
         note,
@@ -1990,6 +2011,8 @@ def _recheck_value_ladder(
     certified Θ_1; radii increase from 0 and ``M`` is nondecreasing from ``M_0 = 0``.
     """
     geom = _LadderGeometry(sets, 0.5 * (Q + Q.T), shape="theta1", polygon=ladder.polygon)
+    VO = geom.VO
+    assert VO is not None  # set by _LadderGeometry
     chk = PlanChecker(system, sets.Omega, sets.phi, Q, R)
     L = len(ladder.radii) - 1
     d = ladder.margins
@@ -2014,7 +2037,7 @@ def _recheck_value_ladder(
             for x, U, Y, Vp in plans:
                 v, _ = chk.cost(x, U, Y, Vp)
                 plan_ok &= v is not None and v <= ladder.M[i]
-            msq = _row_margin([list(r) for r in A], list(b), geom.VO, geom.Qf)
+            msq = _row_margin([list(r) for r in A], list(b), VO, geom.Qf)
             marg_ok &= msq is not None and d[i] >= 0 and d[i] * d[i] <= msq
     out["vertices"] = bool(vert_ok)
     out["plans_and_costs"] = bool(plan_ok)

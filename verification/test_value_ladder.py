@@ -158,6 +158,10 @@ def test_auto_builds_value_ladder_only_when_it_can_matter():
     inst = paper_leader([1.0, -0.6], N=6)
     auto = certify(inst.system, inst.sets, inst.Q, inst.R, inst.N, inst.e0, levels=8)
     lt, ms = auto.tau_ladder, auto.min_steps
-    assert (auto.tau_bounds[VALUE_LADDER]["tau"] is not None) == (lt is None or lt > 1.5 * ms)
+    assert (VALUE_LADDER in auto.tau_bounds) == (lt is None or lt > 1.5 * ms)
+    never = certify(
+        inst.system, inst.sets, inst.Q, inst.R, inst.N, inst.e0, levels=8, value_levels="never"
+    )
+    assert VALUE_LADDER not in never.tau_bounds and never.tau_ladder == lt
     with pytest.raises(SegsetsError, match="value_levels"):
         certify(inst.system, inst.sets, inst.Q, inst.R, inst.N, inst.e0, value_levels="yes")
