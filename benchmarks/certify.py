@@ -131,6 +131,7 @@ def paper(levels: int, polygon: int) -> None:
             cache=cache,
             levels=levels,
             polygon=polygon,
+            value_levels="auto",
         )
     t_cert = time.perf_counter() - t1
     print(f"paper scenario, horizon N = {out['horizon']} (auto)")
@@ -176,7 +177,15 @@ def random_set(
             s, ds = inst["system"], inst["ds"]
             t0 = time.perf_counter()
             cert = certify(
-                s, ds, inst["Q"], inst["R"], inst["N"], inst["e0"], levels=levels, polygon=polygon
+                s,
+                ds,
+                inst["Q"],
+                inst["R"],
+                inst["N"],
+                inst["e0"],
+                levels=levels,
+                polygon=polygon,
+                value_levels="auto",
             )
             times.append(time.perf_counter() - t0)
             mpc = FiniteTimeMPC(s, ds.Omega, ds.phi, inst["Q"], inst["R"], inst["N"])

@@ -350,7 +350,7 @@ def certify(
     polygon: int = 16,
     shape: str = "auto",
     cache: dict | None = None,
-    value_levels: str = "auto",
+    value_levels: str = "never",
 ) -> BoundCertificate:
     """Certified upper bounds on the closed-loop steps from ``e0`` into Ω.
 
@@ -384,8 +384,10 @@ def certify(
         When to build the value-shaped ladder (:func:`value_ladder`, 2-D only): ``"auto"``
         only where it can matter, i.e. when the ladder bound is not certified or exceeds
         :data:`VALUE_TRIGGER` times ``min_steps`` (τ_obs >= min_steps, so below that the
-        ladder is already within that factor of the observed steps). ``tau_bounds`` has a
-        ``"value_ladder"`` entry exactly when it was built.
+        ladder is already within that factor of the observed steps); ``"never"`` (the
+        default, so that ``segsets certify`` and campaigns keep their two bounds until their
+        tests list the third). ``tau_bounds`` has a ``"value_ladder"`` entry exactly when
+        it was built, and ``tau_certified`` is then the best of all three.
 
     Returns
     -------
@@ -551,7 +553,7 @@ def certify_region(
     shape: str = "auto",
     cache: dict | None = None,
     note: str = "",
-    value_levels: str = "auto",
+    value_levels: str = "never",
 ) -> RegionCertificate:
     """Certified τ valid for every start in ``conv(starts)`` (a Polytope, or its points).
 
