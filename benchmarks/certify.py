@@ -14,8 +14,10 @@ A script, not a test::
    follower slot, non-diagonal Q and R), a rotation-like A with one input, and a 4-D double
    integrator (about one instance in eight). Each start lies in an outer layer
    ``Θ_k ∖ Θ_{k−1}`` (k drawn in 1..N, a random direction from Ω's centre). Printed per
-   bound: median, p90 and max of τ_certified/τ_observed, the instances with
-   τ_observed > τ_certified (must be 0), and the time per certificate.
+   bound and family: median, p90 and max of τ_certified/τ_observed, the instances with
+   τ_observed > τ_certified (must be 0), and the time per certificate. The value ladder is
+   asked for with ``value_levels="auto"``: it is built (2-D only) where the ladder exceeds
+   1.5× min_steps ("not built" counts the others). ``--family`` certifies one family only.
 """
 
 from __future__ import annotations
@@ -160,6 +162,7 @@ def random_set(
     fam_ratio: dict[tuple[str, str], list[float]] = {}
     violations = {m: 0 for m in (*METHODS, BEST)}
     uncertified = {m: 0 for m in (*METHODS, BEST)}
+    not_built = {m: 0 for m in (*METHODS, BEST)}
     times, skipped = [], 0
     worst: tuple[float, str] = (0.0, "")
     with progress(total=n_inst, desc="random set", unit="instance") as bar:
@@ -198,6 +201,9 @@ def random_set(
                     if m == BEST
                     else cert.tau_bounds.get(m, {})
                 )
+                if m != BEST and m not in cert.tau_bounds:
+                    not_built[m] += 1  # value_levels="auto" skipped it (or n != 2)
+                    continue
                 if not b.get("certified"):
                     uncertified[m] += 1
                     continue
@@ -221,7 +227,7 @@ def random_set(
     for m in (*METHODS, BEST):
         print(
             f"  {m:>19}: τ_cert/τ_obs {_stats(ratios[m])}   τ_obs > τ_cert: {violations[m]}"
-            f"   not certified: {uncertified[m]}"
+            f"   not certified: {uncertified[m]}   not built: {not_built[m]}"
         )
     for (fam, m), r in sorted(fam_ratio.items()):
         print(f"  {fam:>10}, {m:>19} ({len(r):3d}): {_stats(r)}")
