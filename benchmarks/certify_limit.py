@@ -2,7 +2,7 @@
 
 A script, not a test::
 
-    python benchmarks/certify_limit.py [--seed 0] [--index 5 21 53] [--grid 60] [--rays 300]
+    python benchmarks/certify_limit.py [--seed 0] [--index 5 53 189] [--grid 60] [--rays 300]
 
 (the kept rotation of :func:`kept_rotation` first, then the drawn instances by index).
 
@@ -22,7 +22,11 @@ T + 1 steps**. V* and the distances are float solver values (Clarabel at 1e-9), 
 computation, not a certificate; it shows where the 1.5×/3× goals are out of reach for the
 whole kind, and that the rest needs the dynamics (multi-step costs), not better levels.
 
-Instances are those of ``benchmarks/certify.py`` (same seed, same draws), by index.
+Instances are those of ``benchmarks/certify.py`` (same seed, same draws), by index, after
+the kept rotation of :func:`kept_rotation`. Measured (``--grid 120 --rays 400``): the kept
+rotation τ_obs = 7, bound 26 (3.71×); instance 5 (double integrator, N = 3) τ_obs = 3, bound 8
+(2.67×); instance 189 (double integrator, N = 4, the worst ratio of the benchmark) τ_obs = 4,
+bound 13 (3.25×); instance 53 (one-input rotation) τ_obs = 2, bound 5 (2.5×).
 """
 
 from __future__ import annotations
@@ -162,7 +166,7 @@ def report(i: int | str, inst: dict, *, grid: int, rays: int) -> int:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--index", type=int, nargs="*", default=[5, 21, 53])
+    p.add_argument("--index", type=int, nargs="*", default=[5, 53, 189])
     p.add_argument("--grid", type=int, default=60, help="grid points per axis (2-D)")
     p.add_argument("--rays", type=int, default=300, help="rays (n > 2)")
     a = p.parse_args(argv)

@@ -102,8 +102,10 @@ F10. Value-shaped levels (:func:`value_ladder`, method ``"value_ladder"``). F4' 
     ``c_i = V0 (i/L)²``, hull of the ray points and of T's vertices), which the proof does
     not use. Limit of the kind: every ladder here uses only V* values and the one-step floor
     ``dist_Q(e[k+1], Ω)²``; ``benchmarks/certify_limit.py`` computes a lower bound on the τ
-    of *any* certificate of that kind (2.5–2.7× τ_obs on kept double-integrator and
-    one-input rotation instances).
+    of *any* certificate of that kind: 3.7× τ_obs on a kept one-input rotation
+    (``kept_rotation``, asserted in the notebook), 3.25× on the benchmark's worst double
+    integrator (instance 189 of seed 0), so the issue's "max ratio <= 3" is out of reach for
+    the whole kind; what is left needs costs over several steps of the dynamics.
 
 Every number in it is exact: the witness plans' admissibility and costs (in ``Fraction``,
 :class:`PlanChecker`), D, δ², s, the interpolation and the descent (rational radii, each
