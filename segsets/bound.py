@@ -127,7 +127,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from segsets import exact
 from segsets._validate import as_matrix, as_vector
-from segsets.errors import DimensionError, InfeasibleError
+from segsets.errors import DimensionError, InfeasibleError, ParameterError
 from segsets.polytope import Polytope
 from segsets.sets import DesiredSets, LinearSystem, min_steps
 from segsets.tolerance import CERT_MARGIN
@@ -352,7 +352,7 @@ def certify(
     polygon: int = 16,
     shape: str = "auto",
     cache: dict | None = None,
-    value_levels: str = "never",
+    value_levels: str = "auto",
 ) -> BoundCertificate:
     """Certified upper bounds on the closed-loop steps from ``e0`` into Ω.
 
@@ -386,10 +386,9 @@ def certify(
         When to build the value-shaped ladder (:func:`value_ladder`, 2-D only): ``"auto"``
         only where it can matter, i.e. when the ladder bound is not certified or exceeds
         :data:`VALUE_TRIGGER` times ``min_steps`` (τ_obs >= min_steps, so below that the
-        ladder is already within that factor of the observed steps); ``"never"`` (the
-        default, so that ``segsets certify`` and campaigns keep their two bounds until their
-        tests list the third). ``tau_bounds`` has a ``"value_ladder"`` entry exactly when
-        it was built, and ``tau_certified`` is then the best of all three.
+        ladder is already within that factor of the observed steps; the default);
+        ``"always"``; ``"never"``. ``tau_bounds`` has a ``"value_ladder"`` entry exactly
+        when it was built, and ``tau_certified`` is then the best of all three.
 
     Returns
     -------
@@ -456,7 +455,7 @@ def certify(
     if V_up is None and ctx.oracle is not None:
         reasons.append(f"witness plan at e0 not certified: {why}")
     if value_levels not in VALUE_LEVELS:
-        raise DimensionError(f"value_levels: expected one of {VALUE_LEVELS}, got {value_levels!r}")
+        raise ParameterError(f"value_levels: expected one of {VALUE_LEVELS}, got {value_levels!r}")
     bounds = _bounds(
         ctx,
         V_up,
@@ -555,7 +554,7 @@ def certify_region(
     shape: str = "auto",
     cache: dict | None = None,
     note: str = "",
-    value_levels: str = "never",
+    value_levels: str = "auto",
 ) -> RegionCertificate:
     """Certified τ valid for every start in ``conv(starts)`` (a Polytope, or its points).
 
@@ -597,7 +596,7 @@ def certify_region(
             V_up = max(V_up, v)
     floats = [np.array([float(c) for c in x]) for x in pts]
     if value_levels not in VALUE_LEVELS:
-        raise DimensionError(f"value_levels: expected one of {VALUE_LEVELS}, got {value_levels!r}")
+        raise ParameterError(f"value_levels: expected one of {VALUE_LEVELS}, got {value_levels!r}")
     bounds = _bounds(
         ctx,
         V_up,
@@ -1006,7 +1005,7 @@ def _bounds(
     polygon: int = 16,
     shape: str = "auto",
     ladder: bool = True,
-    value_levels: str = "never",
+    value_levels: str = "auto",
     min_steps: int | None = None,
 ) -> dict:
     """All bounds for every start with ``V* <= V_up`` (starts: to size the ladder).

@@ -231,6 +231,10 @@ def _table(out: dict[str, Any]) -> str:
         ("tau_paper", "τ paper"),
         ("theorem1_corrected", "τ thm 1"),
         ("ladder", "τ ladder"),
+    ]
+    if any("value_ladder" in r.get("tau_bounds", {}) for r in out["robots"]):
+        cols.append(("value_ladder", "τ value ladder"))
+    cols += [
         ("tau_certified", "τ certified"),
         ("tau_observed", "τ observed"),
     ]
@@ -243,7 +247,7 @@ def _table(out: dict[str, Any]) -> str:
     for r in out["robots"]:
         cells = []
         for key, _ in cols:
-            if key in ("theorem1_corrected", "ladder"):
+            if key in ("theorem1_corrected", "ladder", "value_ladder"):
                 b = r.get("tau_bounds", {}).get(key, {})
                 v = b.get("tau") if b.get("certified") else None
             else:

@@ -784,7 +784,8 @@ def test_certify_cells_carry_both_bounds(serial):
         b = r["tau_bounds"]
         assert r["tau_theorem1"] == b["theorem1_corrected"]["tau"]
         assert r["tau_ladder"] == b["ladder"]["tau"]
-        assert r["tau_certified"] == min(r["tau_theorem1"], r["tau_ladder"])
+        assert r["tau_certified"] == min(v["tau"] for v in b.values() if v["certified"])
+        assert r["tau_certified"] <= min(r["tau_theorem1"], r["tau_ladder"])
         assert r["tau_observed"] <= r["tau_ladder"] <= r["tau_theorem1"]
     assert seen >= 2
 

@@ -85,7 +85,16 @@ def test_certify_reports_both_bounds_and_region(capsys, tmp_path):
     assert out["region_radius"] == 0.5
     for r in out["robots"]:
         b = r["tau_bounds"]
-        assert set(b) == {"theorem1_corrected", "ladder"}
+        # the value-shaped ladder is there only where certify's "auto" built it
+        assert (
+            {"theorem1_corrected", "ladder"}
+            <= set(b)
+            <= {
+                "theorem1_corrected",
+                "ladder",
+                "value_ladder",
+            }
+        )
         assert r["tau_certified"] == min(v["tau"] for v in b.values() if v["certified"])
         assert r["min_steps"] <= r["tau_observed"] <= b["ladder"]["tau"]
         assert b["ladder"]["tau"] <= 1.5 * r["tau_observed"] + 2

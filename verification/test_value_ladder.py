@@ -151,8 +151,8 @@ def test_recheck_rejects_tampered_value_ladder():
 
 
 def test_auto_builds_value_ladder_only_when_it_can_matter():
-    """``value_levels="auto"`` skips the value ladder where the ladder is within 1.5× of
-    min_steps, the default ``"never"`` never builds it (same ladder), and certify rejects an
+    """``value_levels="auto"`` (the default) skips the value ladder where the ladder is within
+    1.5× of min_steps, ``"never"`` never builds it (same ladder), and certify rejects an
     unknown choice with a named error."""
     from segsets.errors import SegsetsError
 
@@ -162,7 +162,9 @@ def test_auto_builds_value_ladder_only_when_it_can_matter():
     )
     lt, ms = auto.tau_ladder, auto.min_steps
     assert (VALUE_LADDER in auto.tau_bounds) == (lt is None or lt > 1.5 * ms)
-    never = certify(inst.system, inst.sets, inst.Q, inst.R, inst.N, inst.e0, levels=8)
+    never = certify(
+        inst.system, inst.sets, inst.Q, inst.R, inst.N, inst.e0, levels=8, value_levels="never"
+    )
     assert VALUE_LADDER not in never.tau_bounds and never.tau_ladder == lt
     with pytest.raises(SegsetsError, match="value_levels"):
         certify(inst.system, inst.sets, inst.Q, inst.R, inst.N, inst.e0, value_levels="yes")
