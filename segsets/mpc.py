@@ -191,10 +191,16 @@ DATA_MAP_TOL: float = 1e-12
 
 
 class _System(Protocol):
-    A: Any
-    B: Any
-    U: Polytope
-    E: Polytope
+    """What the MPC reads of a system (read-only: a frozen LinearSystem qualifies)."""
+
+    @property
+    def A(self) -> Any: ...
+    @property
+    def B(self) -> Any: ...
+    @property
+    def U(self) -> Polytope: ...
+    @property
+    def E(self) -> Polytope: ...
 
 
 # ------------------------------------------------------------------- prediction (4)
