@@ -53,6 +53,16 @@ silently)::
     velocity = [0.0, -0.5]         # optional: constant velocity (per second; needs h) ...
     # waypoints = [[0.0, 5.0, 2.0], [4.0, 5.0, -2.0]]   # ... or (t [s], x, y) of its centre
 
+    [robot]                        # optional: the differential-drive robot (segsets.robots)
+    model = "turtlebot3-waffle-pi" # a built-in model, or "custom" with all four below
+    v_max = 0.26                   # optional overrides: |v| (m/s), |ω| (rad/s),
+    omega_max = 1.82               # footprint radius (m), look-ahead offset d > 0 (m)
+    radius = 0.15
+    offset = 0.1429
+
+The ``[robot]`` table is only read by ``segsets simulate --robot`` (and
+:func:`segsets.robots.fold_formation`); the point-model run ignores it.
+
 A start closer to an obstacle than its clearance, and a static obstacle that (with its
 clearance) covers a robot's whole target region (a leader's ``x_s − Ω_e``, a follower's
 ``x_s − e_s ⊕ 2ρ-box``), are refused.
@@ -156,6 +166,7 @@ class Formation:
     avoidance: str = "safe"
     avoidance_slots: int | None = None
     obstacles: tuple[Any, ...] = ()
+    robot_model: Any = None  # segsets.robots.RobotModel of a [robot] table, or None
 
     def robot(self, rid: int) -> RobotSpec:
         for rb in self.robots:
@@ -180,6 +191,7 @@ _TOP = {
     "robots",
     "avoidance",
     "obstacles",
+    "robot",
 }
 _KEYS = {
     "scenario": {"name", "description"},
@@ -189,6 +201,7 @@ _KEYS = {
     "mpc": {"horizon", "cost"},
     "formation": {"r", "r_min", "slot_offset_deg"},
     "avoidance": {"scheme", "slots"},
+    "robot": {"model", "v_max", "omega_max", "radius", "offset"},
 }
 _OBSTACLE_KEYS = {"name", "polygon", "disc", "radius", "clearance", "velocity", "waypoints"}
 _ROBOT_KEYS = {"id", "initial_error", "position", "Q", "R"}
@@ -528,6 +541,7 @@ def parse_formation(data: dict[str, Any], *, source: str = "<formation>") -> For
             f"{src}: avoidance.slots: expected an integer in [0, 256], got {_short(slots)}"
         )
     obstacles = _obstacles(data.get("obstacles", []), src, h)
+    robot = _robot(data, src)
     _check_obstacles(obstacles, robots, groups, rho, src)
     name = _text(f"{src}: scenario.name", sc.get("name", Path(source).stem), MAX_NAME)
     description = _text(f"{src}: scenario.description", sc.get("description", ""), MAX_DESCRIPTION)
@@ -550,7 +564,25 @@ def parse_formation(data: dict[str, Any], *, source: str = "<formation>") -> For
         avoidance=str(scheme),
         avoidance_slots=slots,
         obstacles=obstacles,
+        robot_model=robot,
     )
+
+
+def _robot(data: dict[str, Any], src: str) -> Any:
+    """The ``[robot]`` table as a :class:`segsets.robots.RobotModel` (None without one)."""
+    if "robot" not in data:
+        return None
+    from segsets.robots import DEFAULT_MODEL, resolve_model
+
+    t = _table(data, "robot", src)
+    name = t.get("model", DEFAULT_MODEL)
+    if not isinstance(name, str):
+        raise FormationError(f"{src}: robot.model: expected a model name, got {_short(name)}")
+    ov = {k: _num(f"{src}: robot.{k}", v) for k, v in t.items() if k != "model"}
+    try:
+        return resolve_model(name, ov, where=f"{src}: robot.model")
+    except SegsetsError as exc:
+        raise FormationError(f"{src}: {exc}") from None
 
 
 def _entries(raw: list[Any], where: str, allowed: set[str]) -> list[tuple[str, dict[str, Any]]]:

@@ -985,6 +985,7 @@ def simulate(
     detection: str = "robot",
     timing: str = "paper",
     avoidance: str | None = None,
+    plant: Any = None,
 ) -> SimResult:
     """Run the formation's closed loop (see the module docstring for the timing).
 
@@ -1028,6 +1029,11 @@ def simulate(
     timing : {"paper", "derived"}
         Constrain ``e_i[k_c|k]`` (the paper) or ``e_i[k_c−1|k]`` (time-consistent with the
         frozen neighbour; ``k_c = 1`` stays on ``e_i[1|k]``).
+    plant : segsets.robots.Plant, optional
+        The world the controlled points live in (e.g. :class:`segsets.robots.KinematicPlant`,
+        unicycles carrying look-ahead points, or :class:`segsets.irsim_plant.IRSimPlant`).
+        ``reset`` before step 0, ``relocate`` for each relocation, and phase 7 ("move")
+        becomes ``x = plant.advance(k, u)``. Default: the point model ``x⁺ = A x + B u``.
 
     Returns
     -------
@@ -1200,6 +1206,8 @@ def simulate(
     applied: list[Perturbation] = []
     settled = 0
     t_run = time.perf_counter()
+    if plant is not None:
+        plant.reset(x.copy(), A, B)
 
     from segsets._progress import progress as _progress
 
@@ -1215,6 +1223,9 @@ def simulate(
             touched = _relocate(
                 x, by_step.get(k, ()), pos_of, robots, followers_of, k, applied, events
             )
+            if plant is not None:
+                for p_ in by_step.get(k, ()):
+                    plant.relocate(pos_of[p_.robot], np.asarray(p_.displacement, dtype=float))
             X[-1] = x.copy()  # positions[k] is after the relocation
             e_true = desired_now(x) - x
             Etrue.append(e_true.copy())
@@ -1351,7 +1362,10 @@ def simulate(
             e_pred = plans[:, 1, :].copy()
             paths_prev = ppos
             # 7. move
-            x = x @ A.T + U_app @ B.T
+            if plant is None:
+                x = x @ A.T + U_app @ B.T
+            else:
+                x = np.array(plant.advance(k, U_app.copy()), dtype=float)
             X.append(x.copy())
             log.append(
                 measured=e_meas,
