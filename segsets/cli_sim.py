@@ -132,8 +132,26 @@ def _core_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _robot_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--robot",
+        metavar="MODEL",
+        default=None,
+        help="run differential-drive robots (segsets.robots): a model name "
+        "('turtlebot3-waffle-pi') or 'file' for the formation's [robot] table; U, r_min "
+        "and r are folded so the point-model guarantees hold for the bodies",
+    )
+    p.add_argument(
+        "--plant",
+        choices=("kinematic", "irsim"),
+        default=None,
+        help="the world of a --robot run: 'kinematic' (exact unicycles, default) or "
+        "'irsim' (IR-SIM, whose collision detection counts contacts; needs ir-sim)",
+    )
+
+
 #: Functions ``f(parser)`` adding options to ``segsets simulate`` (the AMS options go here).
-ARGUMENTS: list[Callable[[argparse.ArgumentParser], None]] = [_core_arguments]
+ARGUMENTS: list[Callable[[argparse.ArgumentParser], None]] = [_core_arguments, _robot_arguments]
 
 #: Functions ``g(args, formation, sets) -> trigger | None``; the first non-None is used.
 TRIGGERS: list[Callable[[argparse.Namespace, Any, Any], Any]] = []
@@ -216,8 +234,36 @@ def run_simulate(
         simulate,
     )
 
-    spec = parse_perturbation_spec(args.perturb) if args.perturb is not None else None
+    robot_name = getattr(args, "robot", None)
+    plant_kind = getattr(args, "plant", None)
+    if plant_kind is not None and robot_name is None:
+        robot_name = "file"
+    experiment = args.perturb == "experiment" or (args.perturb is None and robot_name is not None)
+    spec = (
+        parse_perturbation_spec(args.perturb)
+        if args.perturb is not None and args.perturb not in ("experiment", "none")
+        else None
+    )
+    if plant_kind == "irsim":
+        from segsets.irsim_plant import require_irsim
+
+        require_irsim()  # one clear error before any work
     fm = load_formation(args.formation)
+    robot_fold = None
+    if robot_name is not None:
+        from segsets.robots import fold_formation, resolve_model
+
+        if robot_name == "file":
+            if fm.robot_model is None:
+                raise ParameterError(
+                    "--robot file: the formation has no [robot] table (name a model, e.g. "
+                    "--robot turtlebot3-waffle-pi)"
+                )
+            model = fm.robot_model
+        else:
+            model = resolve_model(robot_name, None)
+        point_fm = fm
+        fm, robot_fold = fold_formation(fm, model)
     check_noise("--noise", float(args.noise), fm)
     if spec is not None:
         check_relocation_size("--perturb size", float(spec.size), fm)
@@ -273,6 +319,23 @@ def run_simulate(
         on_notice(notice)
     ids = [rb.id for rb in fm.robots]
     perts = spec.draw(ids) if spec is not None else ()
+    heading = 0.0
+    if experiment and (args.perturb == "experiment" or {2, 4} <= set(ids)):
+        from segsets.experiment import experiment_perturbations
+
+        perts, heading = experiment_perturbations(ids, seed=args.seed)
+    plant = None
+    if robot_fold is not None:
+        from segsets.robots import KinematicPlant, start_targets
+
+        T = start_targets(fm)
+        kw = {"targets": lambda x: T, "heading_noise": heading, "rng": args.seed}
+        if plant_kind == "irsim":
+            from segsets.irsim_plant import IRSimPlant
+
+            plant = IRSimPlant(robot_fold.model, **kw)
+        else:
+            plant = KinematicPlant(robot_fold.model, **kw)
     cap = args.steps if args.steps is not None else DEFAULT_MAX_STEPS
     late = [p for p in perts if p.step >= cap]
     if late:
@@ -299,6 +362,7 @@ def run_simulate(
         progress=progress,
         horizon=N,
         sets=sets,
+        plant=plant,
     )
     wall = time.perf_counter() - t0
     met = evaluate(res)
@@ -358,7 +422,106 @@ def run_simulate(
             "solve_share": float(res.solve_time.sum() / max(res.step_time.sum(), 1e-12)),
         },
     }
+    if robot_fold is not None:
+        report["robot"] = _robot_report(point_fm, robot_fold, plant, plant_kind, met, heading)
     return SimulateRun(res, met, _json_safe(report), notice)
+
+
+def _robot_report(
+    point_fm: Any, fold: Any, plant: Any, kind: str | None, met: Any, heading: float
+) -> dict[str, Any]:
+    """Sec. V-B on robots: the fold, the plant's record, Table II beside the paper's."""
+    from segsets.experiment import PAPER_TABLE2_EXPERIMENT, required_sampling_time
+
+    rows = {}
+    for row, (l1, lo, f1) in PAPER_TABLE2_EXPERIMENT.items():
+        need = required_sampling_time(
+            point_fm, leaders=lo, followers=f1 + 1, v_max=fold.model.v_max
+        )
+        rows[row] = {
+            "paper": [l1, lo, f1],
+            "h_needed_box": need.h_box,
+            "h_needed_speed": need.h_speed,
+            "binding_robot": need.binding,
+        }
+    poses = plant.pose_log()
+    contacts = plant.contact_steps() if hasattr(plant, "contact_steps") else None
+    return {
+        "plant": kind or "kinematic",
+        "fold": fold.to_dict(),
+        "fold_lines": fold.lines(),
+        "heading_perturbation_max": heading,
+        "heading_changes": [[k, i, d] for k, i, d in plant.relocations],
+        "limited_commands": plant.limited,
+        "min_body_gap": plant.min_body_gap(),
+        "irsim_contacts": None if contacts is None else [list(c) for c in contacts],
+        "start_poses": poses[0].tolist(),
+        "final_poses": poses[-1].tolist(),
+        "ours": [met.leaders_theta1, met.leaders_omega, met.followers_theta1],
+        "table2_experiment": rows,
+    }
+
+
+def robot_text(run: SimulateRun) -> list[str]:
+    """The lines ``segsets simulate --robot`` prints before the summary."""
+    rr = run.report.get("robot")
+    if rr is None:
+        return []
+    res = run.result
+    fd = rr["fold"]
+    lines = list(rr["fold_lines"])
+    lines.append(f"  plant: {rr['plant']}; starts (axle x, y, heading) and goals:")
+    for i, rid in enumerate(res.ids):
+        x, y, th = rr["start_poses"][i]
+        lines.append(
+            f"    robot {rid} ({res.roles[i]}): look-ahead point "
+            f"({res.positions[0][i][0]:.2f}, {res.positions[0][i][1]:.2f}), axle "
+            f"({x:.3f}, {y:.3f}), heading {math.degrees(th):.1f}°"
+            + (
+                f", goal ({res.goals[i][0]:.2f}, {res.goals[i][1]:.2f})"
+                if res.roles[i] == "leader"
+                else f", follows robot {res.leaders[i]}"
+            )
+        )
+    for p in res.perturbations:
+        dth = next(
+            (d for k, i, d in rr["heading_changes"] if k == p.step and res.ids[i] == p.robot), 0.0
+        )
+        lines.append(
+            f"  perturbation: robot {p.robot} at step {p.step} by "
+            f"({p.displacement[0]:+.3f}, {p.displacement[1]:+.3f}) m, "
+            f"heading {math.degrees(dth):+.1f}°"
+        )
+    lines.append(
+        f"  limits bound in {rr['limited_commands']} (step, robot) commands; least body gap "
+        f"{rr['min_body_gap']:.4f} m at the samples (guaranteed "
+        f"{fd['body_clearance']:.4f} m at all times"
+        " unless a relocation breaks it)"
+    )
+    if rr["irsim_contacts"] is not None:
+        c = rr["irsim_contacts"]
+        pairs = sorted({(int(res.ids[i]), int(res.ids[j])) for _, i, j in c})
+        lines.append(
+            f"  IR-SIM contacts: {len(c)} (step, pair)" + (f", pairs {pairs}" if c else "")
+        )
+
+    def f(v: Any) -> str:
+        return "-" if v is None else str(v)
+
+    ours = rr["ours"]
+    lines.append("  Table II, experiment (leaders Θ_1, leaders Ω_e, followers Θ_1):")
+    lines.append(
+        f"    ours ({res.avoidance}, h = {res.h:g} s): {f(ours[0])}, {f(ours[1])}, {f(ours[2])}"
+    )
+    for row, d in rr["table2_experiment"].items():
+        p = d["paper"]
+        lines.append(
+            f"    paper '{row}': {p[0]}, {p[1]}, {p[2]} — reachable only with h >= "
+            f"{d['h_needed_box']:.3f} s (printed ‖u_e‖∞ <= "
+            f"{fd['file_u_max']:g}, robot "
+            f"{d['binding_robot']}) and h >= {d['h_needed_speed']:.3f} s at v_max"
+        )
+    return lines
 
 
 def _safety(res: Any) -> dict[str, Any]:
@@ -459,5 +622,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     finally:
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)
+    for line in robot_text(run):
+        print(line)
     print(summary_text(run, out))
     return 0
