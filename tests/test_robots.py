@@ -139,10 +139,10 @@ def test_robot_table_in_a_formation_file():
     with pytest.raises(FormationError, match=r"\[robot\] has unknown key"):
         parse_formation(data)
     data["robot"] = {"model": "nope"}
-    with pytest.raises(FormationError, match="robot.model: unknown robot model"):
+    with pytest.raises(FormationError, match=r"robot\.model: unknown robot model"):
         parse_formation(data)
     data["robot"] = {"model": "turtlebot3-waffle-pi", "offset": 0.0}
-    with pytest.raises(FormationError, match="robot.offset"):
+    with pytest.raises(FormationError, match=r"robot\.offset"):
         parse_formation(data)
 
 
