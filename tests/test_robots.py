@@ -182,8 +182,10 @@ def test_kinematic_plant_follows_the_point_model():
     plant = KinematicPlant(f.model, targets=lambda x: T)
     robot = simulate(fm, steps=12, horizon=N, sets=sets, plant=plant)
     assert plant.limited == 0
-    # the exact inverse reproduces x + h u to rounding; the MPC sees the same states
-    np.testing.assert_allclose(robot.positions, point.positions, rtol=0, atol=1e-6)
+    # the exact inverse reproduces x + h u to rounding; the MPC sees the same states up to
+    # that rounding, which the QP solver (accuracy ~1e-7) may amplify: agreement to 1e-5
+    np.testing.assert_allclose(np.diff(robot.positions, axis=0), fm.h * robot.u, atol=1e-12)
+    np.testing.assert_allclose(robot.positions, point.positions, rtol=0, atol=1e-5)
     np.testing.assert_allclose(
         look_ahead(plant.pose_log()[-1], f.model.offset), robot.positions[-1]
     )
