@@ -25,7 +25,7 @@ def _loop(costs, *, deadline=None, n=2):
 
 
 def test_paced_loop_reproduces_the_kinematic_plant_without_latency():
-    fm, m, clock, fleet, loop = _loop([])
+    fm, m, clock, _fleet, loop = _loop([])
     N = auto_horizon(fm).horizon
     T = start_targets(fm)
     a = simulate(fm, steps=10, horizon=N, plant=loop)
@@ -42,7 +42,7 @@ def test_paced_loop_reproduces_the_kinematic_plant_without_latency():
 def test_computation_time_costs_speed_not_accuracy():
     # 50 ms of computation each step: the command covers the remaining 150 ms and the
     # point still lands on x + h u at the tick
-    fm, m, clock, fleet, loop = _loop([0.05] * 10)
+    fm, _m, clock, _fleet, loop = _loop([0.05] * 10)
     N = auto_horizon(fm).horizon
     res = simulate(fm, steps=10, horizon=N, plant=loop)
     step = np.diff(res.positions, axis=0)
@@ -55,7 +55,7 @@ def test_computation_time_costs_speed_not_accuracy():
 
 def test_deadline_misses_are_reported_and_shift_the_ticks():
     costs = [0.0, 0.25, 0.0, 0.12, 0.0]
-    fm, m, clock, fleet, loop = _loop(costs, deadline=0.1)
+    fm, _m, clock, _fleet, loop = _loop(costs, deadline=0.1)
     N = auto_horizon(fm).horizon
     res = simulate(fm, steps=5, horizon=N, plant=loop)
     rep = loop.report()
@@ -67,7 +67,7 @@ def test_deadline_misses_are_reported_and_shift_the_ticks():
 
 
 def test_fleet_must_start_at_the_formation():
-    fm, m, clock, fleet, loop = _loop([])
+    fm, _m, _clock, fleet, loop = _loop([])
     fleet.pose[0, 0] += 0.1
     with pytest.raises(ParameterError, match="not at the formation's starts"):
         simulate(fm, steps=2, horizon=auto_horizon(fm).horizon, plant=loop)
@@ -100,7 +100,7 @@ def test_relocation_of_a_simulated_fleet_and_refusal_for_a_real_one():
 
 
 def test_bad_fleet_and_clock_arguments():
-    fm, m, clock, fleet, loop = _loop([])
+    _fm, m, clock, fleet, _unused = _loop([])
     with pytest.raises(ParameterError, match="poses"):
         RealtimeLoop(object(), m, clock=clock)
     with pytest.raises(ParameterError, match="deadline"):

@@ -7,10 +7,10 @@ import pytest
 
 pytest.importorskip("irsim")
 
-from segsets.errors import ParameterError  # noqa: E402
-from segsets.fleet import FakeClock, IRSimFleet, RealtimeLoop  # noqa: E402
-from segsets.irsim_plant import IRSimPlant, IRSimWorld, euler_bound  # noqa: E402
-from segsets.robots import (  # noqa: E402
+from segsets.errors import ParameterError
+from segsets.fleet import FakeClock, IRSimFleet, RealtimeLoop
+from segsets.irsim_plant import IRSimPlant, IRSimWorld, euler_bound
+from segsets.robots import (
     MODELS,
     KinematicPlant,
     advance_pose,
@@ -19,8 +19,8 @@ from segsets.robots import (  # noqa: E402
     speed_budget,
     start_targets,
 )
-from segsets.sim import auto_horizon, simulate  # noqa: E402
-from tests._robot_formations import dense_formation  # noqa: E402
+from segsets.sim import auto_horizon, simulate
+from tests._robot_formations import dense_formation
 
 WAFFLE = MODELS["turtlebot3-waffle-pi"]
 
