@@ -318,8 +318,11 @@ def command(
     a = 2.0 * np.arctan2(dy, dx + 2.0 * offset)
     L = (dx * np.cos(a / 2.0) + dy * np.sin(a / 2.0)) / _sinc_half(a)
     v, w = L / h, a / h
-    with np.errstate(divide="ignore"):
-        scale = np.minimum(1.0, np.minimum(v_max / np.abs(v), omega_max / np.abs(w)))
+    av, aw = np.abs(v), np.abs(w)
+    # only commands over a limit are divided (a tiny |v| must not overflow v_max / |v|)
+    sv = np.where(av > v_max, v_max / np.where(av > v_max, av, 1.0), 1.0)
+    sw = np.where(aw > omega_max, omega_max / np.where(aw > omega_max, aw, 1.0), 1.0)
+    scale = np.minimum(sv, sw)
     return np.column_stack([v * scale, w * scale]), scale
 
 
