@@ -187,6 +187,7 @@ class SimulateRun:
     metrics: Any
     report: dict[str, Any]
     notice: str
+    plant: Any = None
 
 
 def _json_safe(x: Any) -> Any:
@@ -424,7 +425,7 @@ def run_simulate(
     }
     if robot_fold is not None:
         report["robot"] = _robot_report(point_fm, robot_fold, plant, plant_kind, met, heading)
-    return SimulateRun(res, met, _json_safe(report), notice)
+    return SimulateRun(res, met, _json_safe(report), notice, plant)
 
 
 def _robot_report(
@@ -588,7 +589,8 @@ def summary_text(run: SimulateRun, out: Path) -> str:
     if not m.all_converged:
         lines.append("  NOT every robot converged within the run")
     gif = " trajectory.gif" if run.report["settings"].get("animate") else ""
-    lines.append(f"  wrote {out}/: log.npz summary.csv metrics.json trajectory.png{gif}")
+    rob = " poses.npy robots.png snapshots.png" if "robot" in r else ""
+    lines.append(f"  wrote {out}/: log.npz summary.csv metrics.json trajectory.png{rob}{gif}")
     return "\n".join(lines)
 
 
@@ -604,10 +606,22 @@ def write_outputs(run: SimulateRun, directory: Path) -> None:
     text = json.dumps(run.report, indent=2, allow_nan=False).encode("utf-8")
     atomic_write(directory / "metrics.json", lambda fh: fh.write(text))
     save_figure(trajectory_figure(run.result), directory / "trajectory.png")
-    if run.report["settings"].get("animate"):
-        from segsets.plot import write_animation
+    robot = run.plant is not None
+    if robot:
+        from segsets.plot import robot_snapshots_figure, robot_trajectory_figure
 
-        write_animation(run.result, directory / "trajectory.gif")
+        poses = run.plant.pose_log()
+        radius = float(run.plant.model.radius)
+        atomic_write(directory / "poses.npy", lambda fh: np.save(fh, poses))
+        save_figure(robot_trajectory_figure(run.result, poses, radius), directory / "robots.png")
+        save_figure(robot_snapshots_figure(run.result, poses, radius), directory / "snapshots.png")
+    if run.report["settings"].get("animate"):
+        from segsets.plot import write_animation, write_robot_animation
+
+        if robot:
+            write_robot_animation(run.result, poses, radius, directory / "trajectory.gif")
+        else:
+            write_animation(run.result, directory / "trajectory.gif")
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:

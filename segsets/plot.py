@@ -628,3 +628,188 @@ def save_figure(fig: Figure, path: str | os.PathLike[str]) -> Path:
     from segsets.sim import atomic_write
 
     return atomic_write(Path(path), lambda fh: fig.savefig(fh, format="png", bbox_inches="tight"))
+
+
+# ----------------------------------------------------------------------- robots
+
+
+def _draw_bodies(ax: Any, poses: np.ndarray, radius: float, *, alpha: float = 0.85) -> None:
+    """Robot bodies (discs of ``radius`` around the axle centres) with heading arrows."""
+    for i, (x, y, th) in enumerate(np.asarray(poses, dtype=float)):
+        st = robot_style(i)
+        ax.add_patch(Circle((x, y), radius, fc=st["color"], ec="black", lw=0.6, alpha=alpha))
+        L = max(radius, 0.05) * 1.3
+        ax.annotate(
+            "",
+            xy=(x + L * np.cos(th), y + L * np.sin(th)),
+            xytext=(x, y),
+            arrowprops={"arrowstyle": "->", "lw": 1.0, "color": "black"},
+        )
+
+
+def _final_groups(ax: Any, result: Any, poses: np.ndarray, radius: float) -> None:
+    """Solid circles around each final group (Fig. 6 of the letter)."""
+    for g in sorted({int(v) for v in result.groups}):
+        idx = [i for i in range(result.n_robots) if int(result.groups[i]) == g]
+        C = np.asarray(poses)[idx, :2]
+        c = C.mean(axis=0)
+        rad = float(np.linalg.norm(C - c, axis=1).max()) + 1.6 * radius
+        ax.add_patch(Circle(c, rad, fill=False, ec="black", lw=1.2))
+
+
+def robot_trajectory_figure(
+    result: Any, poses: Any, radius: float, *, title: str | None = None
+) -> Figure:
+    """Fig. 6 of the letter for a robot run: axle-centre paths, the perturbations (dashed
+    circles where a robot was displaced, an arrow for the jump), final bodies with headings
+    and solid circles around the final groups.
+
+    Parameters
+    ----------
+    result : segsets.sim.SimResult
+    poses : array (T + 1, n, 3)
+        The plant's poses (:meth:`segsets.robots.KinematicPlant.pose_log`).
+    radius : float
+        Footprint radius of the bodies.
+    title : str, optional
+    """
+    P = np.asarray(poses, dtype=float)
+    fig = Figure(figsize=(6.5, 6.5), dpi=120)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(1, 1, 1)
+    by_id = {int(i): k for k, i in enumerate(result.ids)}
+    for i in range(P.shape[1]):
+        st = robot_style(i)
+        ax.plot(P[:, i, 0], P[:, i, 1], color=st["color"], ls=st["linestyle"], lw=1.2,
+                label=_robot_label(result, i))  # fmt: skip
+        ax.plot(*P[0, i, :2], marker="o", color=st["color"], ms=5)
+    for p in result.perturbations:
+        i, k = by_id[int(p.robot)], int(p.step)
+        a, b = P[k - 1, i, :2] if k > 0 else P[0, i, :2], P[k, i, :2]
+        ax.add_patch(Circle(a, 1.6 * radius, fill=False, ec="black", ls="--", lw=1.0))
+        ax.annotate("", xy=b, xytext=a, arrowprops={"arrowstyle": "->", "color": "red", "lw": 1.2})
+    _draw_bodies(ax, P[-1], radius)
+    _final_groups(ax, result, P[-1], radius)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.margins(0.1)
+    axis_labels(ax)
+    ax.grid(True, lw=0.3)
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.08), ncol=3, frameon=False)
+    ax.set_title(
+        title
+        or f"{result.name}: robot paths (axle centres), {result.steps} steps; dashed: "
+        f"perturbations, solid: final groups",
+        fontsize=8,
+    )
+    return fig
+
+
+def robot_snapshots_figure(result: Any, poses: Any, radius: float, *, steps: Any = None) -> Figure:
+    """Fig. 5 of the letter for a robot run: bodies with headings at a few steps (default:
+    the start, each perturbation, halfway, the end), with the paths so far.
+
+    Parameters
+    ----------
+    result : segsets.sim.SimResult
+    poses : array (T + 1, n, 3)
+    radius : float
+    steps : sequence of int, optional
+    """
+    P = np.asarray(poses, dtype=float)
+    T = P.shape[0] - 1
+    if steps is None:
+        ks = {0, T // 2, T} | {int(p.step) for p in result.perturbations}
+        steps = sorted(k for k in ks if 0 <= k <= T)[:6]
+    steps = [int(k) for k in steps]
+    cols = min(3, len(steps))
+    rows = -(-len(steps) // cols)
+    fig = Figure(figsize=(3.3 * cols, 3.3 * rows), dpi=110)
+    FigureCanvasAgg(fig)
+    lo, hi = P[:, :, :2].reshape(-1, 2).min(axis=0), P[:, :, :2].reshape(-1, 2).max(axis=0)
+    pad = 2 * radius + 0.1
+    relocated = {int(p.step): int(p.robot) for p in result.perturbations}
+    for n, k in enumerate(steps):
+        ax = fig.add_subplot(rows, cols, n + 1)
+        for i in range(P.shape[1]):
+            st = robot_style(i)
+            ax.plot(P[: k + 1, i, 0], P[: k + 1, i, 1], color=st["color"], lw=0.8)
+        _draw_bodies(ax, P[k], radius)
+        if k in relocated:
+            ax.set_title(f"step {k}: robot {relocated[k]} perturbed", fontsize=8, color="red")
+        else:
+            ax.set_title(f"step {k}", fontsize=8)
+        if k == T:
+            _final_groups(ax, result, P[k], radius)
+        ax.set_xlim(lo[0] - pad, hi[0] + pad)
+        ax.set_ylim(lo[1] - pad, hi[1] + pad)
+        ax.set_aspect("equal")
+        ax.tick_params(labelsize=6)
+        ax.grid(True, lw=0.3)
+    return fig
+
+
+def write_robot_animation(
+    result: Any,
+    poses: Any,
+    radius: float,
+    path: str | os.PathLike[str],
+    *,
+    fps: int = 10,
+    max_frames: int = 150,
+) -> Path:
+    """An animated GIF of a robot run: bodies with headings, paths, perturbation marks.
+
+    Parameters
+    ----------
+    result : segsets.sim.SimResult
+    poses : array (T + 1, n, 3)
+    radius : float
+    path : path-like
+    fps, max_frames : int
+    """
+    import io
+
+    from matplotlib.animation import PillowWriter
+
+    P = np.asarray(poses, dtype=float)
+    T = P.shape[0]
+    frames = np.unique(np.linspace(0, T - 1, min(T, max_frames)).round().astype(int))
+    fig = Figure(figsize=(6.0, 6.0), dpi=80)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(1, 1, 1)
+    lo, hi = P[:, :, :2].reshape(-1, 2).min(axis=0), P[:, :, :2].reshape(-1, 2).max(axis=0)
+    pad = 2 * radius + 0.2
+    relocated = {(int(p.step), int(p.robot)) for p in result.perturbations}
+
+    def draw(k: int) -> None:
+        ax.clear()
+        ax.set_xlim(lo[0] - pad, hi[0] + pad)
+        ax.set_ylim(lo[1] - pad, hi[1] + pad)
+        ax.set_aspect("equal")
+        axis_labels(ax)
+        ax.grid(True, lw=0.3)
+        for i in range(P.shape[1]):
+            st = robot_style(i)
+            ax.plot(P[: k + 1, i, 0], P[: k + 1, i, 1], color=st["color"], lw=0.9)
+            if (k, int(result.ids[i])) in relocated:
+                ax.plot(*P[k, i, :2], marker="*", color="red", ms=14)
+        _draw_bodies(ax, P[k], radius)
+        if k == T - 1:
+            _final_groups(ax, result, P[k], radius)
+        ax.set_title(f"{result.name}: step {k} of {T - 1} (bodies and headings)", fontsize=8)
+
+    out = Path(path)
+    tmp = out.with_name(f".{out.stem}.frames-{os.getpid()}.gif")
+    try:
+        writer = PillowWriter(fps=fps)
+        with writer.saving(fig, str(tmp), dpi=80):
+            for k in frames:
+                draw(int(k))
+                writer.grab_frame()
+        data = tmp.read_bytes()
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    from segsets._io import atomic_write
+
+    return atomic_write(out, lambda fh: fh.write(io.BytesIO(data).getvalue()))
