@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _robot_formations import dense_formation
 
 from segsets.errors import ParameterError
 from segsets.fleet import FakeClock, RealtimeLoop, SimulatedFleet, WallClock
 from segsets.robots import KinematicPlant, fold_formation, initial_poses, look_ahead, start_targets
 from segsets.sim import Perturbation, auto_horizon, simulate
-from tests._robot_formations import dense_formation
 
 H = 0.2
 

@@ -7,6 +7,8 @@ import pytest
 
 pytest.importorskip("irsim")
 
+from _robot_formations import dense_formation
+
 from segsets.errors import ParameterError
 from segsets.fleet import FakeClock, IRSimFleet, RealtimeLoop
 from segsets.irsim_plant import IRSimPlant, IRSimWorld, euler_bound
@@ -20,7 +22,6 @@ from segsets.robots import (
     start_targets,
 )
 from segsets.sim import auto_horizon, simulate
-from tests._robot_formations import dense_formation
 
 WAFFLE = MODELS["turtlebot3-waffle-pi"]
 

@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from _formations import SMALL
+from _robot_formations import FAST_ROBOT, dense_formation
 
 from segsets.errors import ParameterError
 from segsets.formation import FormationError, load_formation, parse_formation
@@ -26,8 +28,6 @@ from segsets.robots import (
     start_targets,
 )
 from segsets.sim import auto_horizon, formation_sets, simulate
-from tests._formations import SMALL
-from tests._robot_formations import FAST_ROBOT, dense_formation
 
 WAFFLE = MODELS["turtlebot3-waffle-pi"]
 

@@ -1,0 +1,100 @@
+"""``segsets simulate --robot / --plant``: outputs, the Table II report, bad input (exit 2)."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import pytest
+from _formations import SMALL
+
+from segsets.cli import main
+
+ROOT = Path(__file__).resolve().parent.parent
+EXPERIMENT = str(ROOT / "scenarios" / "paper_experiment.toml")
+
+FAST = """
+[robot]
+model = "custom"
+v_max = 1.0
+omega_max = 4.0
+radius = 0.1
+offset = 0.25
+"""
+
+
+@pytest.fixture
+def small_robot(tmp_path: Path) -> Path:
+    p = tmp_path / "small.toml"
+    p.write_text(SMALL.replace("u_max = 2.5", "u_max = 0.35") + FAST)
+    return p
+
+
+def test_robot_run_writes_figures_and_reports(small_robot, tmp_path, capsys):
+    out = tmp_path / "r"
+    rc = main(["simulate", str(small_robot), "--robot", "file", "--out", str(out), "--steps", "4"])
+    assert rc == 0
+    names = sorted(p.name for p in out.iterdir())
+    assert {"poses.npy", "robots.png", "snapshots.png", "metrics.json"} <= set(names)
+    m = json.loads((out / "metrics.json").read_text())
+    rb = m["robot"]
+    assert rb["plant"] == "kinematic" and rb["limited_commands"] == 0
+    assert rb["fold"]["u_max"] < 0.35 and rb["fold"]["r_min"] > 0.4
+    text = capsys.readouterr().out
+    assert "speed budget" in text and "Table II, experiment" in text
+    assert "paper 'Obst., Prtb., No AMS': 15, 16, 17" in text
+
+
+def test_experiment_perturbations_and_the_h_they_need():
+    from segsets.experiment import experiment_perturbations, required_sampling_time
+    from segsets.formation import load_formation
+
+    perts, heading = experiment_perturbations([1, 2, 3, 4, 5], seed=3)
+    assert sorted(p.robot for p in perts) == [2, 4] and heading == pytest.approx(0.7854, abs=1e-4)
+    assert all(5 <= p.step <= 30 for p in perts)
+    assert all(max(abs(v) for v in p.displacement) <= 0.5 for p in perts)
+    assert perts == experiment_perturbations([1, 2, 3, 4, 5], seed=3)[0]  # seeded
+    with pytest.raises(Exception, match="has no robot"):
+        experiment_perturbations([1, 3])
+    fm = load_formation(EXPERIMENT)
+    # leaders in Ω_e by step 16: robot 1 must close 2.35 − ρ per axis at 0.22·h per step
+    need = required_sampling_time(fm, leaders=16, followers=18, v_max=0.26)
+    assert need.binding == 1
+    assert need.h_box == pytest.approx((2.35 - 0.05) / (16 * 0.22))
+    # and at the file's h = 0.2 s the printed U gives min_steps 53 > 16 (segsets certify)
+    assert (2.35 - 0.05) / (0.2 * 0.22) > 16
+
+
+@pytest.mark.parametrize(
+    ("argv", "msg"),
+    [
+        (["--robot", "roomba"], "unknown robot model 'roomba'"),
+        (["--robot", "file"], "no [robot] table"),
+    ],
+)
+def test_bad_robot_input_is_one_line_exit_2(tmp_path, capsys, argv, msg):
+    p = tmp_path / "s.toml"
+    p.write_text(SMALL)
+    out = tmp_path / "o"
+    rc = main(["simulate", str(p), "--out", str(out), *argv])
+    err = capsys.readouterr().err
+    assert rc == 2 and msg in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_bad_robot_table_is_exit_2(tmp_path, capsys):
+    p = tmp_path / "s.toml"
+    p.write_text(SMALL + FAST.replace("offset = 0.25", "offset = -0.25"))
+    rc = main(["simulate", str(p), "--out", str(tmp_path / "o"), "--robot", "file"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "robot.offset" in err and len(err.strip().splitlines()) == 1
+
+
+def test_missing_irsim_is_one_clear_error(small_robot, tmp_path, capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "irsim", None)  # import irsim raises ImportError
+    out = tmp_path / "o"
+    rc = main(["simulate", str(small_robot), "--plant", "irsim", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 2 and "'ir-sim' is not installed" in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()
