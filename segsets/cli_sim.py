@@ -148,6 +148,13 @@ def _robot_arguments(p: argparse.ArgumentParser) -> None:
         help="the world of a --robot run: 'kinematic' (exact unicycles, default) or "
         "'irsim' (IR-SIM, whose collision detection counts contacts; needs ir-sim)",
     )
+    p.add_argument(
+        "--realtime",
+        action="store_true",
+        help="with --robot: pace the loop on the wall clock (segsets.fleet.RealtimeLoop "
+        "over a simulated or IR-SIM fleet) and report computation time per step and "
+        "deadline misses",
+    )
 
 
 #: Functions ``f(parser)`` adding options to ``segsets simulate`` (the AMS options go here).
@@ -331,7 +338,21 @@ def run_simulate(
 
         T = start_targets(fm)
         kw = {"targets": lambda x: T, "heading_noise": heading, "rng": args.seed}
-        if plant_kind == "irsim":
+        if getattr(args, "realtime", False):
+            from segsets.fleet import IRSimFleet, RealtimeLoop, SimulatedFleet, WallClock
+            from segsets.robots import initial_poses
+
+            m = robot_fold.model
+            x0 = np.array([rb.x0 for rb in fm.robots])
+            poses0 = initial_poses(x0, T, m.offset)
+            clock = WallClock()
+            fleet = (
+                IRSimFleet(poses0, clock=clock, model=m, dt=float(fm.h) / 20)
+                if plant_kind == "irsim"
+                else SimulatedFleet(poses0, clock=clock, model=m)
+            )
+            plant = RealtimeLoop(fleet, m, clock=clock)
+        elif plant_kind == "irsim":
             from segsets.irsim_plant import IRSimPlant
 
             plant = IRSimPlant(robot_fold.model, **kw)
@@ -425,6 +446,8 @@ def run_simulate(
     }
     if robot_fold is not None:
         report["robot"] = _robot_report(point_fm, robot_fold, plant, plant_kind, met, heading)
+        if hasattr(plant, "report"):
+            report["robot"]["realtime"] = plant.report()
     return SimulateRun(res, met, _json_safe(report), notice, plant)
 
 
@@ -435,7 +458,8 @@ def _robot_report(
     from segsets.experiment import PAPER_TABLE2_EXPERIMENT, required_sampling_time
 
     rows = {}
-    for row, (l1, lo, f1) in PAPER_TABLE2_EXPERIMENT.items():
+    table = PAPER_TABLE2_EXPERIMENT if point_fm.name.startswith("paper_experiment") else {}
+    for row, (l1, lo, f1) in table.items():
         need = required_sampling_time(
             point_fm, leaders=lo, followers=f1 + 1, v_max=fold.model.v_max
         )
@@ -446,7 +470,7 @@ def _robot_report(
             "binding_robot": need.binding,
         }
     poses = plant.pose_log()
-    contacts = plant.contact_steps() if hasattr(plant, "contact_steps") else None
+    contacts = plant.contact_steps() if kind == "irsim" else None
     return {
         "plant": kind or "kinematic",
         "fold": fold.to_dict(),
@@ -499,6 +523,13 @@ def robot_text(run: SimulateRun) -> list[str]:
         f"{fd['body_clearance']:.4f} m at all times"
         " unless a relocation breaks it)"
     )
+    rt = rr.get("realtime")
+    if rt is not None:
+        lines.append(
+            f"  real time: period {rt['period']:g} s, computation per step mean "
+            f"{1e3 * rt['compute_mean']:.0f} ms, max {1e3 * rt['compute_max']:.0f} ms, "
+            f"{len(rt['misses'])} deadline miss(es) of {rt['steps']} steps"
+        )
     if rr["irsim_contacts"] is not None:
         c = rr["irsim_contacts"]
         pairs = sorted({(int(res.ids[i]), int(res.ids[j])) for _, i, j in c})
@@ -510,6 +541,8 @@ def robot_text(run: SimulateRun) -> list[str]:
         return "-" if v is None else str(v)
 
     ours = rr["ours"]
+    if not rr["table2_experiment"]:
+        return lines
     lines.append("  Table II, experiment (leaders Θ_1, leaders Ω_e, followers Θ_1):")
     lines.append(
         f"    ours ({res.avoidance}, h = {res.h:g} s): {f(ours[0])}, {f(ours[1])}, {f(ours[2])}"

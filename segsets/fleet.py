@@ -250,6 +250,7 @@ class RealtimeLoop:
         self.relocations: list[tuple[int, int, float]] = []
         self._tick = 0.0
         self._x = np.zeros((0, 2))
+        self._contacts: set[tuple[int, int, int]] = set()
 
     def reset(self, x0: FloatArray, A: FloatArray, B: FloatArray) -> None:
         self.h = point_model_step(A, B)
@@ -308,10 +309,14 @@ class RealtimeLoop:
             omega_max=m.omega_max,
         )
         self.limited += int(np.sum(scale < 1.0 - LIMIT_SLACK))
+        world = getattr(self.fleet, "world", None)
+        seen = len(world.contacts) if world is not None else 0
         self.fleet.send(vw)
         self.clock.sleep_until(next_tick)
         self._tick = next_tick
         P = np.asarray(self.fleet.poses(), dtype=float)
+        if world is not None:
+            self._contacts |= {(k, i, j) for _, i, j in world.contacts[seen:]}
         self.poses.append(P)
         self._x = look_ahead(P, m.offset)
         return self._x.copy()
@@ -329,6 +334,10 @@ class RealtimeLoop:
             "misses": list(self.misses),
             "limited_commands": self.limited,
         }
+
+    def contact_steps(self) -> list[tuple[int, int, int]]:
+        """``(step, i, j)``: IR-SIM contacts of an :class:`IRSimFleet` during each step."""
+        return sorted(self._contacts)
 
     # the same reading interface as KinematicPlant
     def pose_log(self) -> FloatArray:

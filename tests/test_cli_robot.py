@@ -42,8 +42,32 @@ def test_robot_run_writes_figures_and_reports(small_robot, tmp_path, capsys):
     assert rb["plant"] == "kinematic" and rb["limited_commands"] == 0
     assert rb["fold"]["u_max"] < 0.35 and rb["fold"]["r_min"] > 0.4
     text = capsys.readouterr().out
-    assert "speed budget" in text and "Table II, experiment" in text
-    assert "paper 'Obst., Prtb., No AMS': 15, 16, 17" in text
+    assert "speed budget" in text and "Table II" not in text  # not the experiment
+
+
+def test_experiment_run_reports_table2_beside_the_paper(tmp_path, capsys):
+    out = tmp_path / "e"
+    argv = ["simulate", EXPERIMENT, "--robot", "turtlebot3-waffle-pi", "--out", str(out)]
+    rc = main([*argv, "--steps", "2", "--avoidance", "off", "--perturb", "none"])
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert "paper 'Obst., Prtb., No AMS': 15, 16, 17 — reachable only with h >= 0.653 s" in text
+    assert "paper 'Obst., Prtb. and AMS': 12, 13, 14 — reachable only with h >= 0.804 s" in text
+    assert "robot 2 (follower): look-ahead point (-0.22, 1.60)" in text
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["robot"]["fold"]["u_max"] == pytest.approx(0.0914, abs=1e-4)
+
+
+def test_realtime_run_reports_misses(small_robot, tmp_path, capsys):
+    out = tmp_path / "rt"
+    rc = main(
+        ["simulate", str(small_robot), "--robot", "file", "--realtime", "--out", str(out),
+         "--steps", "2"]
+    )  # fmt: skip
+    assert rc == 0
+    rt = json.loads((out / "metrics.json").read_text())["robot"]["realtime"]
+    assert rt["steps"] == 2 and len(rt["compute"]) == 2  # times are not asserted
+    assert "real time: period 0.2 s" in capsys.readouterr().out
 
 
 def test_experiment_perturbations_and_the_h_they_need():
