@@ -4,6 +4,7 @@
 
     segsets simulate SCENARIO.toml --out DIR [--no-collision] [--perturb SPEC] [--steps K]
                      [--noise STD] [--seed S] [--horizon N|auto] [--force]
+                     [--robot MODEL|file] [--plant kinematic|irsim] [--realtime]
 
 Writes into ``DIR``: ``log.npz`` and ``summary.csv`` (:meth:`segsets.sim.SimResult.save`),
 ``metrics.json`` (:mod:`segsets.metrics` plus the settings, the relocations, Remark 3,
@@ -26,6 +27,22 @@ as given: a start outside Θ_N is then an error (exit status 2).
 ``paper`` (Sec. V-A, Scenario 1: every robot, k = 8, 10, 12, ‖p‖∞ <= 0.6, seed 0) or
 ``"robots=2,4;steps=8,10,12;size=0.6;seed=0"`` (keys: robots (ids or ``all``), steps,
 size, seed, kind = ``box`` | ``edge``; see :func:`segsets.sim.parse_perturbation_spec`).
+
+Robots (``--robot``)
+--------------------
+``--robot turtlebot3-waffle-pi`` (or ``file``: the formation's ``[robot]`` table) runs
+differential-drive robots (:mod:`segsets.robots`): the formation is folded (``U`` shrunk,
+``r_min`` and ``r`` inflated, printed) so that the point-model guarantees hold for the
+bodies, the robots start facing their first targets, and the world is ``--plant``:
+``kinematic`` (exact unicycles) or ``irsim`` (IR-SIM, :mod:`segsets.irsim_plant`, whose
+collision detection counts contacts). On a formation with robots 2 and 4 and no
+``--perturb``, Sec. V-B's perturbations are drawn from ``--seed``
+(:func:`segsets.experiment.experiment_perturbations`; ``--perturb none`` for none,
+``--perturb experiment`` to ask for them). On ``paper_experiment`` the report puts
+Table II's experiment rows beside ours, with the ``h`` the printed rows would need.
+``--realtime`` paces the loop on the wall clock (:class:`segsets.fleet.RealtimeLoop`).
+Extra outputs: ``poses.npy`` (T + 1, n, 3), ``robots.png`` (Fig. 6 style),
+``snapshots.png`` (Fig. 5 style), and with ``--animate`` the GIF shows bodies and headings.
 
 Errors
 ------
