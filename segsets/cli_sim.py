@@ -472,7 +472,11 @@ def _robot_report(
     point_fm: Any, fold: Any, plant: Any, kind: str | None, met: Any, heading: float
 ) -> dict[str, Any]:
     """Sec. V-B on robots: the fold, the plant's record, Table II beside the paper's."""
-    from segsets.experiment import PAPER_TABLE2_EXPERIMENT, required_sampling_time
+    from segsets.experiment import (
+        PAPER_TABLE2_EXPERIMENT,
+        folded_min_steps,
+        required_sampling_time,
+    )
 
     rows = {}
     table = PAPER_TABLE2_EXPERIMENT if point_fm.name.startswith("paper_experiment") else {}
@@ -501,6 +505,7 @@ def _robot_report(
         "final_poses": poses[-1].tolist(),
         "ours": [met.leaders_theta1, met.leaders_omega, met.followers_theta1],
         "table2_experiment": rows,
+        "folded_min_steps_any_h": folded_min_steps(point_fm, fold.model.offset),
     }
 
 
@@ -572,7 +577,18 @@ def robot_text(run: SimulateRun) -> list[str]:
             f"{fd['file_u_max']:g}, robot "
             f"{d['binding_robot']}) and h >= {d['h_needed_speed']:.3f} s at v_max"
         )
+    fm_steps = rr["folded_min_steps_any_h"]
+    lines.append(
+        f"    folded for the robot (per-step reach <= d/√2 = "
+        f"{fd['model']['offset'] / math.sqrt(2):.4f} m per axis at any h): leaders need >= "
+        f"{max(v for k, v in fm_steps.items() if int(k) in _leader_ids(res))} steps whatever h "
+        f"is (Table II: 16)"
+    )
     return lines
+
+
+def _leader_ids(res: Any) -> set[int]:
+    return {int(i) for i, r in zip(res.ids, res.roles, strict=True) if str(r) == "leader"}
 
 
 def _safety(res: Any) -> dict[str, Any]:

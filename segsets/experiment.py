@@ -24,6 +24,11 @@ it by at most ``h ū`` per axis), so a printed arrival step ``k`` is reachable o
 
 (a necessary condition, perturbations only add to it). A robot that drives at most
 ``v_max`` needs, with the same reading, ``h >= (‖e[0] − e_s‖₂ − √2 ρ) / (k v_max)``.
+
+With the fold of :mod:`segsets.robots` no ``h`` helps beyond a point: a folded step moves an
+error by at most ``h ū'(h) = h s(h) / (2√2) = 2d sin(α(h)) / (2√2) <= d / √2`` per axis
+(``s`` the speed budget), so at least ``(‖e[0] − e_s‖∞ − ρ) / (d/√2)`` steps are needed
+whatever ``h`` is (:func:`folded_min_steps`).
 """
 
 from __future__ import annotations
@@ -41,6 +46,7 @@ __all__ = [
     "PERTURBATION_CHOICES",
     "SamplingTime",
     "experiment_perturbations",
+    "folded_min_steps",
     "required_sampling_time",
 ]
 
@@ -144,3 +150,16 @@ def required_sampling_time(
             d2 = max(0.0, float(np.linalg.norm(e)) - math.sqrt(2.0) * rho)
             h_speed = max(h_speed, d2 / (k * float(v_max)))
     return SamplingTime(h_box, h_speed if v_max is not None else None, binding, need)
+
+
+def folded_min_steps(formation: Any, offset: float) -> dict[int, int]:
+    """Per robot id, the fewest steps to Ω̃_e at *any* ``h`` once folded for a robot with
+    look-ahead ``offset`` (module docstring): ``⌈(‖e[0] − e_s‖∞ − ρ) / (d/√2)⌉``."""
+    if not (isinstance(offset, int | float) and math.isfinite(offset) and offset > 0):
+        raise ParameterError(f"offset: expected a number > 0, got {offset!r}")
+    reach = float(offset) / math.sqrt(2.0)
+    out = {}
+    for rb in formation.robots:
+        e = np.asarray(rb.e0, dtype=float) - np.asarray(rb.e_s, dtype=float)
+        out[rb.id] = math.ceil(max(0.0, float(np.abs(e).max()) - formation.rho) / reach)
+    return out

@@ -53,6 +53,7 @@ def test_experiment_run_reports_table2_beside_the_paper(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "paper 'Obst., Prtb., No AMS': 15, 16, 17 — reachable only with h >= 0.653 s" in text
     assert "paper 'Obst., Prtb. and AMS': 12, 13, 14 — reachable only with h >= 0.804 s" in text
+    assert "leaders need >= 23 steps whatever h is" in text
     assert "robot 2 (follower): look-ahead point (-0.22, 1.60)" in text
     m = json.loads((out / "metrics.json").read_text())
     assert m["robot"]["fold"]["u_max"] == pytest.approx(0.0914, abs=1e-4)
@@ -88,6 +89,15 @@ def test_experiment_perturbations_and_the_h_they_need():
     assert need.h_box == pytest.approx((2.35 - 0.05) / (16 * 0.22))
     # and at the file's h = 0.2 s the printed U gives min_steps 53 > 16 (segsets certify)
     assert (2.35 - 0.05) / (0.2 * 0.22) > 16
+    # folded for the Waffle Pi, a step moves an error <= d/√2 per axis whatever h is
+    from segsets.experiment import folded_min_steps
+    from segsets.robots import MODELS, fold
+
+    d = MODELS["turtlebot3-waffle-pi"].offset
+    assert folded_min_steps(fm, d)[1] == 23
+    for h in (0.1, 0.2, 0.65, 1.0, 2.0, 5.0):
+        f = fold(MODELS["turtlebot3-waffle-pi"], h=h, u_max=0.22, r_min=0.3, r=0.3, rho=0.05)
+        assert h * f.u_max <= d / 2**0.5 + 1e-12
 
 
 @pytest.mark.parametrize(
