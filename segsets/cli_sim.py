@@ -349,7 +349,7 @@ def run_simulate(
         from segsets.experiment import experiment_perturbations
 
         perts, heading = experiment_perturbations(ids, seed=args.seed)
-    plant = None
+    plant: Any = None
     if robot_fold is not None:
         from segsets.robots import KinematicPlant, start_targets
 
@@ -364,7 +364,7 @@ def run_simulate(
             poses0 = initial_poses(x0, T, m.offset)
             clock = WallClock()
             fleet = (
-                IRSimFleet(poses0, clock=clock, model=m, dt=float(fm.h) / 20)
+                IRSimFleet(poses0, clock=clock, model=m, dt=float(fm.h or 0.0) / 20)
                 if plant_kind == "irsim"
                 else SimulatedFleet(poses0, clock=clock, model=m)
             )

@@ -654,7 +654,7 @@ def _final_groups(ax: Any, result: Any, poses: np.ndarray, radius: float) -> Non
         C = np.asarray(poses)[idx, :2]
         c = C.mean(axis=0)
         rad = float(np.linalg.norm(C - c, axis=1).max()) + 1.6 * radius
-        ax.add_patch(Circle(c, rad, fill=False, ec="black", lw=1.2))
+        ax.add_patch(Circle((float(c[0]), float(c[1])), rad, fill=False, ec="black", lw=1.2))
 
 
 def robot_trajectory_figure(
@@ -685,7 +685,9 @@ def robot_trajectory_figure(
         ax.plot(*P[0, i, :2], marker="o", color=st["color"], ms=5)
     for p in result.perturbations:
         i, k = by_id[int(p.robot)], int(p.step)
-        a, b = P[k - 1, i, :2] if k > 0 else P[0, i, :2], P[k, i, :2]
+        # where the jump started: the point moved by p (the axle too, up to the turn)
+        b = (float(P[k, i, 0]), float(P[k, i, 1]))
+        a = (b[0] - float(p.displacement[0]), b[1] - float(p.displacement[1]))
         ax.add_patch(Circle(a, 1.6 * radius, fill=False, ec="black", ls="--", lw=1.0))
         ax.annotate("", xy=b, xytext=a, arrowprops={"arrowstyle": "->", "color": "red", "lw": 1.2})
     _draw_bodies(ax, P[-1], radius)
