@@ -2,12 +2,12 @@
 random formations than the tests run (``tests/test_irsim_plant.py`` runs seeds 0 and 2).
 
     python benchmarks/diffdrive.py [--count 20] [--steps 40] [--plant irsim|kinematic]
-                                   [--json FILE]
+                                   [--avoidance safe|paper|off] [--json FILE]
 
 Each formation (``tests/_robot_formations.dense_formation``: three robots in a 1.8 m square,
 every pair just above the folded r_min apart, leaders sent across the middle) is folded for
 the generic fast robot of that module (v_max 1 m/s, ω_max 4 rad/s, radius 0.1 m, offset
-0.25 m) and run with ``--avoidance safe``. Per run the script prints IR-SIM's contacts
+0.25 m) and run with ``--avoidance safe`` (or the scheme given, for contrast). Per run the script prints IR-SIM's contacts
 (its own collision detection, every sub-step), the commands a limit scaled down, the least
 gap between two bodies at the logged steps, and whether every robot ended in Ω_e; then the
 totals. Numbers quoted in the README come from this script.
@@ -35,6 +35,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--count", type=int, default=20)
     ap.add_argument("--steps", type=int, default=40)
     ap.add_argument("--plant", choices=("irsim", "kinematic"), default="irsim")
+    ap.add_argument("--avoidance", choices=("safe", "paper", "off"), default="safe")
     ap.add_argument("--json", default=None)
     a = ap.parse_args(argv)
     rows = []
@@ -49,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
             plant = KinematicPlant(f.model, targets=lambda x, T=T: T)
         t0 = time.perf_counter()
         res = simulate(
-            fm, steps=a.steps, horizon=auto_horizon(fm).horizon, avoidance="safe", plant=plant
+            fm, steps=a.steps, horizon=auto_horizon(fm).horizon, avoidance=a.avoidance, plant=plant
         )
         contacts = plant.contact_steps() if hasattr(plant, "contact_steps") else []
         row = {
@@ -71,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
             flush=True,
         )
     print(
-        f"{len(rows)} runs: {sum(r['contacts'] for r in rows)} contacts, "
+        f"{a.avoidance}: {len(rows)} runs: {sum(r['contacts'] for r in rows)} contacts, "
         f"{sum(r['limited'] for r in rows)} limited commands, least body gap "
         f"{min(r['min_body_gap'] for r in rows):.4f} m, "
         f"{sum(r['converged'] for r in rows)} converged within {a.steps} steps"
