@@ -10,7 +10,8 @@ the generic fast robot of that module (v_max 1 m/s, ω_max 4 rad/s, radius 0.1 m
 0.25 m) and run with ``--avoidance safe`` (or the scheme given, for contrast). Per run
 the script prints IR-SIM's contacts (its own collision detection, every sub-step), the
 commands a limit scaled down, the least gap between two bodies at the logged steps, and
-whether every robot ended in Ω_e; then the totals. Numbers quoted in the README come from this script.
+whether every robot ended in Ω_e; then the totals. Numbers quoted in the README come from
+this script.
 """
 
 from __future__ import annotations
