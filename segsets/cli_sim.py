@@ -4,6 +4,7 @@
 
     segsets simulate SCENARIO.toml --out DIR [--no-collision] [--perturb SPEC] [--steps K]
                      [--noise STD] [--seed S] [--horizon N|auto] [--force]
+                     [--robot MODEL|file] [--plant kinematic|irsim] [--realtime]
 
 Writes into ``DIR``: ``log.npz`` and ``summary.csv`` (:meth:`segsets.sim.SimResult.save`),
 ``metrics.json`` (:mod:`segsets.metrics` plus the settings, the relocations, Remark 3,
@@ -26,6 +27,22 @@ as given: a start outside Θ_N is then an error (exit status 2).
 ``paper`` (Sec. V-A, Scenario 1: every robot, k = 8, 10, 12, ‖p‖∞ <= 0.6, seed 0) or
 ``"robots=2,4;steps=8,10,12;size=0.6;seed=0"`` (keys: robots (ids or ``all``), steps,
 size, seed, kind = ``box`` | ``edge``; see :func:`segsets.sim.parse_perturbation_spec`).
+
+Robots (``--robot``)
+--------------------
+``--robot turtlebot3-waffle-pi`` (or ``file``: the formation's ``[robot]`` table) runs
+differential-drive robots (:mod:`segsets.robots`): the formation is folded (``U`` shrunk,
+``r_min`` and ``r`` inflated, printed) so that the point-model guarantees hold for the
+bodies, the robots start facing their first targets, and the world is ``--plant``:
+``kinematic`` (exact unicycles) or ``irsim`` (IR-SIM, :mod:`segsets.irsim_plant`, whose
+collision detection counts contacts). On a formation with robots 2 and 4 and no
+``--perturb``, Sec. V-B's perturbations are drawn from ``--seed``
+(:func:`segsets.experiment.experiment_perturbations`; ``--perturb none`` for none,
+``--perturb experiment`` to ask for them). On ``paper_experiment`` the report puts
+Table II's experiment rows beside ours, with the ``h`` the printed rows would need.
+``--realtime`` paces the loop on the wall clock (:class:`segsets.fleet.RealtimeLoop`).
+Extra outputs: ``poses.npy`` (T + 1, n, 3), ``robots.png`` (Fig. 6 style),
+``snapshots.png`` (Fig. 5 style), and with ``--animate`` the GIF shows bodies and headings.
 
 Errors
 ------
@@ -132,8 +149,33 @@ def _core_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _robot_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--robot",
+        metavar="MODEL",
+        default=None,
+        help="run differential-drive robots (segsets.robots): a model name "
+        "('turtlebot3-waffle-pi') or 'file' for the formation's [robot] table; U, r_min "
+        "and r are folded so the point-model guarantees hold for the bodies",
+    )
+    p.add_argument(
+        "--plant",
+        choices=("kinematic", "irsim"),
+        default=None,
+        help="the world of a --robot run: 'kinematic' (exact unicycles, default) or "
+        "'irsim' (IR-SIM, whose collision detection counts contacts; needs ir-sim)",
+    )
+    p.add_argument(
+        "--realtime",
+        action="store_true",
+        help="with --robot: pace the loop on the wall clock (segsets.fleet.RealtimeLoop "
+        "over a simulated or IR-SIM fleet) and report computation time per step and "
+        "deadline misses",
+    )
+
+
 #: Functions ``f(parser)`` adding options to ``segsets simulate`` (the AMS options go here).
-ARGUMENTS: list[Callable[[argparse.ArgumentParser], None]] = [_core_arguments]
+ARGUMENTS: list[Callable[[argparse.ArgumentParser], None]] = [_core_arguments, _robot_arguments]
 
 #: Functions ``g(args, formation, sets) -> trigger | None``; the first non-None is used.
 TRIGGERS: list[Callable[[argparse.Namespace, Any, Any], Any]] = []
@@ -169,6 +211,7 @@ class SimulateRun:
     metrics: Any
     report: dict[str, Any]
     notice: str
+    plant: Any = None
 
 
 def _json_safe(x: Any) -> Any:
@@ -216,8 +259,36 @@ def run_simulate(
         simulate,
     )
 
-    spec = parse_perturbation_spec(args.perturb) if args.perturb is not None else None
+    robot_name = getattr(args, "robot", None)
+    plant_kind = getattr(args, "plant", None)
+    if plant_kind is not None and robot_name is None:
+        robot_name = "file"
+    experiment = args.perturb == "experiment" or (args.perturb is None and robot_name is not None)
+    spec = (
+        parse_perturbation_spec(args.perturb)
+        if args.perturb is not None and args.perturb not in ("experiment", "none")
+        else None
+    )
+    if plant_kind == "irsim":
+        from segsets.irsim_plant import require_irsim
+
+        require_irsim()  # one clear error before any work
     fm = load_formation(args.formation)
+    robot_fold = None
+    if robot_name is not None:
+        from segsets.robots import fold_formation, resolve_model
+
+        if robot_name == "file":
+            if fm.robot_model is None:
+                raise ParameterError(
+                    "--robot file: the formation has no [robot] table (name a model, e.g. "
+                    "--robot turtlebot3-waffle-pi)"
+                )
+            model = fm.robot_model
+        else:
+            model = resolve_model(robot_name, None)
+        point_fm = fm
+        fm, robot_fold = fold_formation(fm, model)
     check_noise("--noise", float(args.noise), fm)
     if spec is not None:
         check_relocation_size("--perturb size", float(spec.size), fm)
@@ -273,6 +344,37 @@ def run_simulate(
         on_notice(notice)
     ids = [rb.id for rb in fm.robots]
     perts = spec.draw(ids) if spec is not None else ()
+    heading = 0.0
+    if experiment and (args.perturb == "experiment" or {2, 4} <= set(ids)):
+        from segsets.experiment import experiment_perturbations
+
+        perts, heading = experiment_perturbations(ids, seed=args.seed)
+    plant: Any = None
+    if robot_fold is not None:
+        from segsets.robots import KinematicPlant, start_targets
+
+        T = start_targets(fm)
+        kw = {"targets": lambda x: T, "heading_noise": heading, "rng": args.seed}
+        if getattr(args, "realtime", False):
+            from segsets.fleet import IRSimFleet, RealtimeLoop, SimulatedFleet, WallClock
+            from segsets.robots import initial_poses
+
+            m = robot_fold.model
+            x0 = np.array([rb.x0 for rb in fm.robots])
+            poses0 = initial_poses(x0, T, m.offset)
+            clock = WallClock()
+            fleet = (
+                IRSimFleet(poses0, clock=clock, model=m, dt=float(fm.h or 0.0) / 20)
+                if plant_kind == "irsim"
+                else SimulatedFleet(poses0, clock=clock, model=m)
+            )
+            plant = RealtimeLoop(fleet, m, clock=clock)
+        elif plant_kind == "irsim":
+            from segsets.irsim_plant import IRSimPlant
+
+            plant = IRSimPlant(robot_fold.model, **kw)
+        else:
+            plant = KinematicPlant(robot_fold.model, **kw)
     cap = args.steps if args.steps is not None else DEFAULT_MAX_STEPS
     late = [p for p in perts if p.step >= cap]
     if late:
@@ -299,6 +401,7 @@ def run_simulate(
         progress=progress,
         horizon=N,
         sets=sets,
+        plant=plant,
     )
     wall = time.perf_counter() - t0
     met = evaluate(res)
@@ -358,7 +461,134 @@ def run_simulate(
             "solve_share": float(res.solve_time.sum() / max(res.step_time.sum(), 1e-12)),
         },
     }
-    return SimulateRun(res, met, _json_safe(report), notice)
+    if robot_fold is not None:
+        report["robot"] = _robot_report(point_fm, robot_fold, plant, plant_kind, met, heading)
+        if hasattr(plant, "report"):
+            report["robot"]["realtime"] = plant.report()
+    return SimulateRun(res, met, _json_safe(report), notice, plant)
+
+
+def _robot_report(
+    point_fm: Any, fold: Any, plant: Any, kind: str | None, met: Any, heading: float
+) -> dict[str, Any]:
+    """Sec. V-B on robots: the fold, the plant's record, Table II beside the paper's."""
+    from segsets.experiment import (
+        PAPER_TABLE2_EXPERIMENT,
+        folded_min_steps,
+        required_sampling_time,
+    )
+
+    rows = {}
+    table = PAPER_TABLE2_EXPERIMENT if point_fm.name.startswith("paper_experiment") else {}
+    for row, (l1, lo, f1) in table.items():
+        need = required_sampling_time(
+            point_fm, leaders=lo, followers=f1 + 1, v_max=fold.model.v_max
+        )
+        rows[row] = {
+            "paper": [l1, lo, f1],
+            "h_needed_box": need.h_box,
+            "h_needed_speed": need.h_speed,
+            "binding_robot": need.binding,
+        }
+    poses = plant.pose_log()
+    contacts = plant.contact_steps() if kind == "irsim" else None
+    return {
+        "plant": kind or "kinematic",
+        "fold": fold.to_dict(),
+        "fold_lines": fold.lines(),
+        "heading_perturbation_max": heading,
+        "heading_changes": [[k, i, d] for k, i, d in plant.relocations],
+        "limited_commands": plant.limited,
+        "min_body_gap": plant.min_body_gap(),
+        "irsim_contacts": None if contacts is None else [list(c) for c in contacts],
+        "start_poses": poses[0].tolist(),
+        "final_poses": poses[-1].tolist(),
+        "ours": [met.leaders_theta1, met.leaders_omega, met.followers_theta1],
+        "table2_experiment": rows,
+        "folded_min_steps_any_h": folded_min_steps(point_fm, fold.model.offset),
+    }
+
+
+def robot_text(run: SimulateRun) -> list[str]:
+    """The lines ``segsets simulate --robot`` prints before the summary."""
+    rr = run.report.get("robot")
+    if rr is None:
+        return []
+    res = run.result
+    fd = rr["fold"]
+    lines = list(rr["fold_lines"])
+    lines.append(f"  plant: {rr['plant']}; starts (axle x, y, heading) and goals:")
+    for i, rid in enumerate(res.ids):
+        x, y, th = rr["start_poses"][i]
+        lines.append(
+            f"    robot {rid} ({res.roles[i]}): look-ahead point "
+            f"({res.positions[0][i][0]:.2f}, {res.positions[0][i][1]:.2f}), axle "
+            f"({x:.3f}, {y:.3f}), heading {math.degrees(th):.1f}°"
+            + (
+                f", goal ({res.goals[i][0]:.2f}, {res.goals[i][1]:.2f})"
+                if res.roles[i] == "leader"
+                else f", follows robot {res.leaders[i]}"
+            )
+        )
+    for p in res.perturbations:
+        dth = next(
+            (d for k, i, d in rr["heading_changes"] if k == p.step and res.ids[i] == p.robot), 0.0
+        )
+        lines.append(
+            f"  perturbation: robot {p.robot} at step {p.step} by "
+            f"({p.displacement[0]:+.3f}, {p.displacement[1]:+.3f}) m, "
+            f"heading {math.degrees(dth):+.1f}°"
+        )
+    lines.append(
+        f"  limits bound in {rr['limited_commands']} (step, robot) commands; least body gap "
+        f"{rr['min_body_gap']:.4f} m at the samples (guaranteed "
+        f"{fd['body_clearance']:.4f} m at all times"
+        " unless a relocation breaks it)"
+    )
+    rt = rr.get("realtime")
+    if rt is not None:
+        lines.append(
+            f"  real time: period {rt['period']:g} s, computation per step mean "
+            f"{1e3 * rt['compute_mean']:.0f} ms, max {1e3 * rt['compute_max']:.0f} ms, "
+            f"{len(rt['misses'])} deadline miss(es) of {rt['steps']} steps"
+        )
+    if rr["irsim_contacts"] is not None:
+        c = rr["irsim_contacts"]
+        pairs = sorted({(int(res.ids[i]), int(res.ids[j])) for _, i, j in c})
+        lines.append(
+            f"  IR-SIM contacts: {len(c)} (step, pair)" + (f", pairs {pairs}" if c else "")
+        )
+
+    def f(v: Any) -> str:
+        return "-" if v is None else str(v)
+
+    ours = rr["ours"]
+    if not rr["table2_experiment"]:
+        return lines
+    lines.append("  Table II, experiment (leaders Θ_1, leaders Ω_e, followers Θ_1):")
+    lines.append(
+        f"    ours ({res.avoidance}, h = {res.h:g} s): {f(ours[0])}, {f(ours[1])}, {f(ours[2])}"
+    )
+    for row, d in rr["table2_experiment"].items():
+        p = d["paper"]
+        lines.append(
+            f"    paper '{row}': {p[0]}, {p[1]}, {p[2]} — reachable only with h >= "
+            f"{d['h_needed_box']:.3f} s (printed ‖u_e‖∞ <= "
+            f"{fd['file_u_max']:g}, robot "
+            f"{d['binding_robot']}) and h >= {d['h_needed_speed']:.3f} s at v_max"
+        )
+    fm_steps = rr["folded_min_steps_any_h"]
+    lines.append(
+        f"    folded for the robot (per-step reach <= d/√2 = "
+        f"{fd['model']['offset'] / math.sqrt(2):.4f} m per axis at any h): leaders need >= "
+        f"{max(v for k, v in fm_steps.items() if int(k) in _leader_ids(res))} steps whatever h "
+        f"is (Table II: 16)"
+    )
+    return lines
+
+
+def _leader_ids(res: Any) -> set[int]:
+    return {int(i) for i, r in zip(res.ids, res.roles, strict=True) if str(r) == "leader"}
 
 
 def _safety(res: Any) -> dict[str, Any]:
@@ -425,7 +655,8 @@ def summary_text(run: SimulateRun, out: Path) -> str:
     if not m.all_converged:
         lines.append("  NOT every robot converged within the run")
     gif = " trajectory.gif" if run.report["settings"].get("animate") else ""
-    lines.append(f"  wrote {out}/: log.npz summary.csv metrics.json trajectory.png{gif}")
+    rob = " poses.npy robots.png snapshots.png" if "robot" in r else ""
+    lines.append(f"  wrote {out}/: log.npz summary.csv metrics.json trajectory.png{rob}{gif}")
     return "\n".join(lines)
 
 
@@ -441,10 +672,22 @@ def write_outputs(run: SimulateRun, directory: Path) -> None:
     text = json.dumps(run.report, indent=2, allow_nan=False).encode("utf-8")
     atomic_write(directory / "metrics.json", lambda fh: fh.write(text))
     save_figure(trajectory_figure(run.result), directory / "trajectory.png")
-    if run.report["settings"].get("animate"):
-        from segsets.plot import write_animation
+    robot = run.plant is not None
+    if robot:
+        from segsets.plot import robot_snapshots_figure, robot_trajectory_figure
 
-        write_animation(run.result, directory / "trajectory.gif")
+        poses = run.plant.pose_log()
+        radius = float(run.plant.model.radius)
+        atomic_write(directory / "poses.npy", lambda fh: np.save(fh, poses))
+        save_figure(robot_trajectory_figure(run.result, poses, radius), directory / "robots.png")
+        save_figure(robot_snapshots_figure(run.result, poses, radius), directory / "snapshots.png")
+    if run.report["settings"].get("animate"):
+        from segsets.plot import write_animation, write_robot_animation
+
+        if robot:
+            write_robot_animation(run.result, poses, radius, directory / "trajectory.gif")
+        else:
+            write_animation(run.result, directory / "trajectory.gif")
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
@@ -459,5 +702,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     finally:
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)
+    for line in robot_text(run):
+        print(line)
     print(summary_text(run, out))
     return 0

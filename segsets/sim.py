@@ -111,7 +111,7 @@ import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -794,7 +794,7 @@ class SimResult:
         arrays = self.arrays()
 
         def write_npz(fh: Any) -> None:
-            np.savez_compressed(fh, **arrays)
+            np.savez_compressed(fh, allow_pickle=False, **arrays)
 
         buf = io.StringIO()
         rows = self.summary_rows()
@@ -973,7 +973,7 @@ def _controller(
             Q,
             R,
             N,
-            cost=cost,
+            cost=_reading(cost),
             collision_slots=S,
             terminal=system.E if relaxed else None,
             step_slots=K,
@@ -983,6 +983,15 @@ def _controller(
             _CONTROLLERS.pop(next(iter(_CONTROLLERS)))
         _CONTROLLERS[key] = mpc
     return mpc
+
+
+def _reading(cost: str) -> Literal["literal", "set"]:
+    """The cost reading of a formation (checked by the parser; checked again for the type)."""
+    if cost == "literal":
+        return "literal"
+    if cost == "set":
+        return "set"
+    raise ParameterError(f"mpc.cost: expected 'set' or 'literal', got {cost!r}")
 
 
 def _check_int(name: str, v: Any, low: int) -> int:
@@ -1005,7 +1014,7 @@ def _leader_hold_input(formation: Formation, goal: FloatArray) -> FloatArray:
     rhs = goal - A @ goal
     if np.allclose(rhs, 0.0, atol=1e-14):
         return np.zeros(B.shape[1])
-    u, *_ = np.linalg.lstsq(B, rhs, rcond=None)
+    u = np.asarray(np.linalg.lstsq(B, rhs, rcond=None)[0], dtype=np.float64)
     if np.abs(B @ u - rhs).max() > 1e-9 * max(1.0, float(np.abs(goal).max())):
         raise InfeasibleError(
             f"goal: {goal.tolist()} is not an equilibrium of the position "
@@ -1031,6 +1040,7 @@ def simulate(
     detection: str = "robot",
     timing: str = "paper",
     avoidance: str | None = None,
+    plant: Any = None,
 ) -> SimResult:
     """Run the formation's closed loop (see the module docstring for the timing).
 
@@ -1074,6 +1084,11 @@ def simulate(
     timing : {"paper", "derived"}
         Constrain ``e_i[k_c|k]`` (the paper) or ``e_i[k_c−1|k]`` (time-consistent with the
         frozen neighbour; ``k_c = 1`` stays on ``e_i[1|k]``).
+    plant : segsets.robots.Plant, optional
+        The world the controlled points live in (e.g. :class:`segsets.robots.KinematicPlant`,
+        unicycles carrying look-ahead points, or :class:`segsets.irsim_plant.IRSimPlant`).
+        ``reset`` before step 0, ``relocate`` for each relocation, and phase 7 ("move")
+        becomes ``x = plant.advance(k, u)``. Default: the point model ``x⁺ = A x + B u``.
 
     Returns
     -------
@@ -1238,7 +1253,7 @@ def simulate(
     # a leader moves at most vmax per step, a follower twice that (leader + error); rows
     # whose committed margin exceeds it cannot be violated (exact pruning)
     vmax = float(max(np.linalg.norm(B @ v) for v in sys_.U.vertices))
-    reach = 4.0 * vmax * np.arange(N + 1) * (1 + 1e-9) + 1e-9
+    reach: FloatArray = 4.0 * vmax * np.arange(N + 1, dtype=float) * (1 + 1e-9) + 1e-9
     turn_until = np.full(n, -1)
     # the run's state: positions, predictions, and each robot's Memory
     x = np.array([rb.x0 for rb in specs], dtype=float)
@@ -1255,6 +1270,8 @@ def simulate(
     applied: list[Perturbation] = []
     settled = 0
     t_run = time.perf_counter()
+    if plant is not None:
+        plant.reset(x.copy(), A, B)
 
     from segsets._progress import progress as _progress
 
@@ -1270,6 +1287,9 @@ def simulate(
             touched = _relocate(
                 x, by_step.get(k, ()), pos_of, robots, followers_of, k, applied, events
             )
+            if plant is not None:
+                for p_ in by_step.get(k, ()):
+                    plant.relocate(pos_of[p_.robot], np.asarray(p_.displacement, dtype=float))
             X[-1] = x.copy()  # positions[k] is after the relocation
             e_true = desired_now(x) - x
             Etrue.append(e_true.copy())
@@ -1287,7 +1307,10 @@ def simulate(
                     check = replace(check, clear_of_obstacles=False, obstacle=hit)
                 remark3.append(check)
             # 2. measure
-            xm = x + gen.normal(0.0, sigma, size=x.shape) if sigma > 0 else x
+            xm = x
+            if sigma > 0:
+                assert gen is not None  # noise needs rng (checked above)
+                xm = x + gen.normal(0.0, sigma, size=x.shape)
             e_meas = desired_now(xm) - xm
             # 3. trigger: feed the measurement, or the prediction
             dev, feed = _trigger(trig, k, e_meas, e_pred, log)
@@ -1305,7 +1328,7 @@ def simulate(
                     P[pos_of[p_.robot]] = x[pos_of[p_.robot]]
             if k >= DEADLOCK_WINDOW:
                 stuck = _deadlocked(X, k, e_true, robots, formation.r_min)
-                for i in np.flatnonzero(stuck & (turn_until < k)):
+                for i in map(int, np.flatnonzero(stuck & (turn_until < k))):
                     events.append(
                         SimEvent(
                             k,
@@ -1402,7 +1425,10 @@ def simulate(
             e_pred = plans[:, 1, :].copy()
             paths_prev = ppos
             # 7. move
-            x = x @ A.T + U_app @ B.T
+            if plant is None:
+                x = x @ A.T + U_app @ B.T
+            else:
+                x = np.array(plant.advance(k, U_app.copy()), dtype=float)
             X.append(x.copy())
             rec["measured"][:] = e_meas
             rec["fed"][:] = e_fed
@@ -1529,6 +1555,7 @@ def _solve_with_rows(
             if out.mode != "mpc":
                 why = f"MPC status {out.status!r}"
                 break
+            assert out.E is not None  # an "mpc" step has a plan
             v = rows.violation(out.E)[live] if len(live) else np.zeros(0)
             bad = [int(live[j]) for j in np.argsort(-v) if v[j] > _ROW_TOL]
             bad = [b for b in bad if b not in active]
