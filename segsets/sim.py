@@ -133,6 +133,14 @@ from segsets.mpc import FiniteTimeMPC
 from segsets.polytope import Polytope
 from segsets.sets import DesiredSets, controllable_sets, desired_sets, min_steps
 from segsets.step import Memory, fall_back, robot_step
+from segsets.tolerance import (
+    EQUILIBRIUM_RESIDUAL,
+    EQUILIBRIUM_TOL,
+    INVERTIBLE_DET_TOL,
+    MEMBER_TOL,
+    REACH_PAD,
+    ROW_TOL,
+)
 
 __all__ = [
     "DEADLOCK_WINDOW",
@@ -218,11 +226,6 @@ def check_relocation_size(name: str, size: float, formation: Formation) -> float
             f"2·e_max = {2 * emax:g}: every relocated error would leave E"
         )
     return size
-
-
-#: Membership tolerance of "in Ω_e" / "in Θ_1" for logged errors (permissive: the QP
-#: solver meets the terminal constraint to ~1e-9; the same value as bound.nominal_run).
-MEMBER_TOL: float = 1e-7
 
 
 # --------------------------------------------------------------------- perturbations
@@ -1012,10 +1015,10 @@ def _leader_hold_input(formation: Formation, goal: FloatArray) -> FloatArray:
     """``u_d`` of a leader: ``(I − A) x_s = B u_d`` (zero for the integrator)."""
     A, B = formation.system.A, formation.system.B
     rhs = goal - A @ goal
-    if np.allclose(rhs, 0.0, atol=1e-14):
+    if np.allclose(rhs, 0.0, atol=EQUILIBRIUM_TOL):
         return np.zeros(B.shape[1])
     u = np.asarray(np.linalg.lstsq(B, rhs, rcond=None)[0], dtype=np.float64)
-    if np.abs(B @ u - rhs).max() > 1e-9 * max(1.0, float(np.abs(goal).max())):
+    if np.abs(B @ u - rhs).max() > EQUILIBRIUM_RESIDUAL * max(1.0, float(np.abs(goal).max())):
         raise InfeasibleError(
             f"goal: {goal.tolist()} is not an equilibrium of the position "
             f"model x⁺ = A x + B u, so a leader cannot stay there"
@@ -1242,7 +1245,7 @@ def simulate(
         return np.where(is_lead[:, None], goal_arr, x[lidx])
 
     if scheme == "safe":
-        if B.shape[0] != B.shape[1] or abs(np.linalg.det(B)) < 1e-12:
+        if B.shape[0] != B.shape[1] or abs(np.linalg.det(B)) < INVERTIBLE_DET_TOL:
             raise ParameterError(
                 "avoidance: the safe scheme needs the position model "
                 "x⁺ = A x + B u with B invertible (a robot must be able to "
@@ -1253,7 +1256,7 @@ def simulate(
     # a leader moves at most vmax per step, a follower twice that (leader + error); rows
     # whose committed margin exceeds it cannot be violated (exact pruning)
     vmax = float(max(np.linalg.norm(B @ v) for v in sys_.U.vertices))
-    reach: FloatArray = 4.0 * vmax * np.arange(N + 1, dtype=float) * (1 + 1e-9) + 1e-9
+    reach: FloatArray = 4.0 * vmax * np.arange(N + 1, dtype=float) * (1 + REACH_PAD) + REACH_PAD
     turn_until = np.full(n, -1)
     # the run's state: positions, predictions, and each robot's Memory
     x = np.array([rb.x0 for rb in specs], dtype=float)
@@ -1496,10 +1499,6 @@ def simulate(
 #: Rounds of constraint generation per robot and step (solve, add the violated rows).
 _ROUNDS: int = 4
 
-#: A row counts as violated by a plan when it misses by more than this (the rows carry
-#: SAFETY_MARGIN already, so the exact certificate still holds).
-_ROW_TOL: float = 1e-9
-
 
 def _solve_with_rows(
     mpc: FiniteTimeMPC,
@@ -1557,7 +1556,7 @@ def _solve_with_rows(
                 break
             assert out.E is not None  # an "mpc" step has a plan
             v = rows.violation(out.E)[live] if len(live) else np.zeros(0)
-            bad = [int(live[j]) for j in np.argsort(-v) if v[j] > _ROW_TOL]
+            bad = [int(live[j]) for j in np.argsort(-v) if v[j] > ROW_TOL]
             bad = [b for b in bad if b not in active]
             if not bad:
                 if ctrl is relaxed:

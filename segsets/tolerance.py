@@ -140,3 +140,21 @@ SLOT_ZERO: float = 1e-15
 #: Added to a float quotient before :func:`math.floor` when it should be an integer
 #: (the number of followers that fit around a leader).
 FLOOR_SLACK: float = 1e-9
+
+# ---- the closed loop (segsets.sim)
+
+#: A leader's goal is an equilibrium of x⁺ = A x + B u when the least-squares input leaves a
+#: residual below this times max(1, |goal|) (it is an exact solve of a small system).
+EQUILIBRIUM_RESIDUAL: float = 1e-9
+
+#: |det B| below this means B is not invertible, so the safe scheme (which needs a robot to
+#: be able to follow its committed path) is refused.
+INVERTIBLE_DET_TOL: float = 1e-12
+
+#: A safe-scheme row counts as violated by a plan when it misses by more than this (the rows
+#: carry SAFETY_MARGIN already, so the exact certificate still holds).
+ROW_TOL: float = 1e-9
+
+#: Relative and absolute padding of the reach bound that prunes safe-scheme rows a new plan
+#: cannot violate (the bound is exact; the pad absorbs the rounding of its float product).
+REACH_PAD: float = 1e-9

@@ -82,14 +82,15 @@ def test_irsim_detects_contact_when_bodies_overlap():
 
 
 def test_safe_scheme_on_the_experiment_scenario_starts_without_contact():
-    """The Waffle Pi experiment (N = 131) is long; the test runs its first steps only (the
-    full run is the README's command and benchmarks/diffdrive.py)."""
+    """The Waffle Pi experiment (N = 131) is long (about 377 steps of a few seconds each); the
+    test runs its first steps under the safe scheme only, where the robots leave their starts.
+    The full run, with 0 IR-SIM contacts, is the README's command (a measurement, not a test)."""
     from segsets.formation import load_formation
 
     fm, f = fold_formation(load_formation("scenarios/paper_experiment.toml"), WAFFLE)
     T = start_targets(fm)
     ir = IRSimPlant(f.model, targets=lambda x: T)
-    simulate(fm, steps=3, horizon=auto_horizon(fm).horizon, avoidance="off", plant=ir)
+    simulate(fm, steps=3, horizon=auto_horizon(fm).horizon, avoidance="safe", plant=ir)
     assert ir.contact_steps() == [] and ir.limited == 0
 
 
