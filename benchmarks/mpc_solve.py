@@ -320,7 +320,7 @@ def run(cost: str, instances: int, reps: int, seed: int, solver_tol: float = 1e-
     for _ in range(reps):
         for i in range(instances):
             e0, up = E0[i], Up[i]
-            ekd, ukd = mpc.desired_points(e0, up) if cost == "literal" else (None, None)
+            ekd, ukd = mpc.desired_points(e0, u_prev=up) if cost == "literal" else (None, None)
             for name, f in methods.items():
                 t = time.perf_counter()
                 if name in ("cvxpy", "fast"):

@@ -168,7 +168,7 @@ def shifted_plan(mpc, ds, sol):
     else:
         # the literal reading prices the same plan against the *new* desired points
         u_prev = sol.U[1] if mpc.N > 1 else sol.U[0]
-        e_kd, u_kd = mpc.desired_points(E[0], u_prev)
+        e_kd, u_kd = mpc.desired_points(E[0], u_prev=u_prev)
         V = mpc.cost_of(U, E, e_kd=e_kd, u_kd=u_kd)
     return bool(ok), float(V)
 

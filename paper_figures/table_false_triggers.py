@@ -237,9 +237,9 @@ def compute(fast: bool, *, data: dict[str, Any] | None = None) -> dict[str, Any]
                 "exceed": None if b.exact_exceedances is None else b.exact_exceedances.tolist(),
                 "exceed_central": b.exact_central_exceedances,
                 "allowed": None
-                if pac_rank(b.n_conformal or 1, g, b.delta or DEFAULT_DELTA) is None
+                if pac_rank(b.n_conformal or 1, g, delta=b.delta or DEFAULT_DELTA) is None
                 else (b.n_conformal or 0)
-                - pac_rank(b.n_conformal or 1, g, b.delta or DEFAULT_DELTA),
+                - pac_rank(b.n_conformal or 1, g, delta=b.delta or DEFAULT_DELTA),
             }
         )
         for i, rid in enumerate([rb.id for rb in s.formation.robots] + ["stacked"]):
@@ -261,7 +261,7 @@ def compute(fast: bool, *, data: dict[str, Any] | None = None) -> dict[str, Any]
             central = trig == "centralised"
             for m in THRESHOLD_METHODS:
                 try:
-                    alpha, mu = b.thresholds(m, central=central)
+                    alpha, mu = b.thresholds(threshold=m, central=central)
                 except ParameterError:
                     rows.append(
                         {

@@ -239,7 +239,7 @@ class Obstacle:
             return 0.0
         return float(np.hypot(*(p - _closest_on_polygon(p, V))))
 
-    def outline(self, t: float, n: int = 64) -> FloatArray:
+    def outline(self, t: float, *, n: int = 64) -> FloatArray:
         """Points of the boundary at step ``t`` (for figures)."""
         c = self.reference(t)
         if self.kind == "disc":
@@ -361,7 +361,7 @@ def safe_rows(
     i: int,
     xd: FloatArray,
     r_min: float,
-    obstacles: tuple[Obstacle, ...] = (),
+    obstacles: tuple[Obstacle, ...],
     *,
     k: int = 0,
     turning: NDArray[np.bool_] | None = None,
@@ -577,7 +577,7 @@ def certify_safety(
     positions: ArrayLike,
     ids: ArrayLike,
     r_min: float,
-    obstacles: tuple[Obstacle, ...] = (),
+    obstacles: tuple[Obstacle, ...],
     *,
     steps: ArrayLike | None = None,
 ) -> SafetyCertificate:

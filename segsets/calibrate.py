@@ -168,8 +168,8 @@ def _seed(v: Any) -> int:
 
 def resolve_horizon(
     formation: Formation,
-    horizon: int | str | None = None,
     *,
+    horizon: int | str | None = None,
     sets: dict[int, DesiredSets] | None = None,
 ) -> tuple[int, str]:
     """The horizon a calibration (or AMS run) uses, and where it comes from.
@@ -440,7 +440,7 @@ class DeviationData:
         }
 
     def bounds(
-        self, gamma: float = 0.01, window: int = 3, *, notes: str = "", delta: float | None = None
+        self, gamma: float, window: int, *, notes: str = "", delta: float | None = None
     ) -> AMSBounds:
         """:func:`~segsets.ams.calibrate_from_deviations` on this data set, with provenance.
 
@@ -552,7 +552,7 @@ def nominal_deviations(
     sp = _nonneg_float("spread", spread)
     s0 = _seed(seed)
     S = formation_sets(formation) if sets is None else sets
-    N, source = resolve_horizon(formation, horizon, sets=S)
+    N, source = resolve_horizon(formation, horizon=horizon, sets=S)
     if workers is None:
         nw = max(1, min(2, os.cpu_count() or 1, n_runs))
     else:

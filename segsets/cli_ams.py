@@ -226,7 +226,7 @@ def ams_trigger(args: argparse.Namespace, formation: Any, sets: Any) -> Any:
     )  # not None: checked above
     _check_horizon(b, bounds_path, args, formation, sets)
     if mode != "hoeffding":
-        b.thresholds(threshold or "chernoff")  # refuse a missing threshold first
+        b.thresholds(threshold=threshold or "chernoff")  # refuse a missing threshold first
         if threshold == "exact" and not b.claims_rate("exact", central=mode == "centralised"):
             print(
                 f"note: --threshold exact: {b.claim('exact', central=mode == 'centralised')}",
@@ -251,7 +251,7 @@ def _check_horizon(b: Any, path: Any, args: argparse.Namespace, formation: Any, 
 
     if b.horizon is None:
         return
-    N, _ = resolve_horizon(formation, getattr(args, "horizon", None), sets=sets)
+    N, _ = resolve_horizon(formation, horizon=getattr(args, "horizon", None), sets=sets)
     if int(N) != int(b.horizon):
         raise ParameterError(
             f"--bounds {path}: calibrated at horizon N = {b.horizon}, this run "
@@ -316,7 +316,7 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
     _check_out_file(args.out, args.force)
     fm = load_formation(args.formation)
     sets = formation_sets(fm)
-    _, source = resolve_horizon(fm, args.horizon, sets=sets)
+    _, source = resolve_horizon(fm, horizon=args.horizon, sets=sets)
     if source.startswith("auto:"):
         print(f"note: {fm.name}: {source}; nothing else changed", flush=True)
     b = calibrate(

@@ -131,7 +131,17 @@ def rms_profile(u: FloatArray, h: float) -> tuple[float, float]:
 
 @dataclass(frozen=True)
 class PairDistance:
-    """The smallest inter-robot distance of a run, where (state ``step``) and who (ids)."""
+    """The smallest inter-robot distance of a run, where (state ``step``) and who (ids).
+
+    Attributes
+    ----------
+    distance : float
+        The smallest ``‖x_i[k] − x_j[k]‖`` (position units); ``inf`` for fewer than two robots.
+    step : int
+        The state index ``k`` (0..T) where it occurs (the first such state on ties).
+    pair : (int, int)
+        The two robots' ids, smaller first; ``(-1, -1)`` for an empty fleet.
+    """
 
     distance: float
     step: int
@@ -228,7 +238,31 @@ def predicted_collision_instances(
 
 @dataclass(frozen=True)
 class RobotMetrics:
-    """One robot's numbers (see the module docstring for the definitions)."""
+    """One robot's numbers (see the module docstring for the definitions).
+
+    Attributes
+    ----------
+    id : int
+        The robot's id.
+    role : str
+        ``"leader"`` or ``"follower"``.
+    k_theta1, k_omega : int or None
+        Convergence step (first state from which the true error stays in the set until the
+        end) into Θ_1 and into Ω_e; ``None`` when the last state is outside.
+    final_in_omega : bool
+        Whether the last true error ``e[T]`` is in Ω_e (with the membership tolerance).
+    v_rms : float
+        rms of the applied velocity input over the ``T`` control steps (velocity units).
+    a_rms : float
+        rms of the input's finite differences divided by ``h`` over ``T − 1`` steps
+        (acceleration units); ``nan`` when ``T < 2``.
+    steps_fallback : int
+        Control steps on a fallback mode (``"tail"``, ``"hold"`` or ``"committed"``).
+    steps_hold : int
+        Control steps on the ``"hold"`` fallback only.
+    steps_constrained : int
+        Control steps whose MPC carried at least one collision constraint.
+    """
 
     id: int
     role: str
@@ -244,7 +278,38 @@ class RobotMetrics:
 
 @dataclass(frozen=True)
 class RunMetrics:
-    """The metrics of one run; ``to_dict()`` is JSON-ready (``None`` for "never")."""
+    """The metrics of one run; ``to_dict()`` is JSON-ready (``None`` for "never").
+
+    Attributes
+    ----------
+    steps : int
+        The number ``T`` of control steps of the run.
+    horizon : int
+        The MPC horizon ``N`` the run used.
+    r_min : float
+        The minimum inter-robot distance of the formation (position units).
+    robots : tuple of RobotMetrics
+        Per-robot numbers, in the run's robot order.
+    leaders_theta1, leaders_omega : int or None
+        Table II: the largest convergence step into Θ_1 (resp. Ω_e) over the leaders;
+        ``None`` if any leader did not converge.
+    followers_theta1, followers_omega : int or None
+        The same over the followers; ``None`` also when there are no followers.
+    min_distance : PairDistance
+        The smallest pairwise distance over all states, with where and who.
+    n_c_actual : int
+        Table IV's actual collision-prone instances: (state, pair) closer than
+        ``r_min − nc_tol``.
+    n_c_predicted : int
+        Table IV's predicted instances: (step, pair) whose predicted paths come closer than
+        ``r_min − nc_tol`` at some prediction step.
+    nc_tol : float
+        The tolerance used for both ``N_c`` counts.
+    member_tol : float
+        The set-membership tolerance used for the convergence steps.
+    all_converged : bool
+        Whether every robot's convergence step into Ω_e exists.
+    """
 
     steps: int
     horizon: int

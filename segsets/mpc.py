@@ -291,6 +291,23 @@ def min_horizon(system: _System, Omega: Polytope, e0: ArrayLike, *, K: int = 200
     ``e0 ∈ Θ_k``, a lower bound) starts the scan; each candidate is confirmed by an LP.
     For a control-invariant Ω both agree; for other Ω the LP has the last word.
 
+    Parameters
+    ----------
+    system : LinearSystem or object with ``A``, ``B``, ``U``, ``E``
+        The error dynamics ``e⁺ = A e + B u`` with input set ``U`` and state set ``E``
+        (a duck-typed object is searched from ``N = 1``, without the sets' lower bound).
+    Omega : Polytope
+        The terminal set Ω the plan must end in at step ``N``.
+    e0 : array_like (n,)
+        The start error.
+    K : int, keyword-only
+        The largest horizon tried (default 200); a positive integer.
+
+    Returns
+    -------
+    int
+        The smallest feasible horizon ``N`` in ``1..K``.
+
     Raises
     ------
     InfeasibleError
@@ -778,6 +795,27 @@ class FiniteTimeMPC:
         ``U`` (N×m), ``E`` (N+1×n, row 0 = e0). Literal: needs ``e_kd``, ``u_kd``;
         set: needs the projection points ``Y`` (N×n), ``Vp`` (N×m).
 
+        Parameters
+        ----------
+        U : array_like (N, m)
+            The input sequence ``u_e[1..N|k]``.
+        E : array_like (N+1, n)
+            The error sequence, row 0 the start ``e[0|k]`` (not costed), rows 1..N costed.
+        Y : array_like (N, n), optional, keyword-only
+            Set cost: the per-step projection points of the errors onto Ω (``None`` for the
+            literal cost).
+        Vp : array_like (N, m), optional, keyword-only
+            Set cost: the per-step projection points of the inputs onto Φ.
+        e_kd : array_like (n,), optional, keyword-only
+            Literal cost: the desired error (5) ``Π_Ω(e0)`` (:meth:`desired_points`).
+        u_kd : array_like (m,), optional, keyword-only
+            Literal cost: the desired input (6) ``Π_Φ(u_prev)``.
+
+        Returns
+        -------
+        float
+            ``Σ_j ‖e[j] − target‖²_Q + ‖u[j] − target‖²_R`` over ``j = 1..N``.
+
         Raises
         ------
         DimensionError
@@ -952,7 +990,7 @@ class FiniteTimeMPC:
         self._slots_changed()
 
     def desired_points(
-        self, e0: ArrayLike, u_prev: ArrayLike | None = None
+        self, e0: ArrayLike, *, u_prev: ArrayLike | None = None
     ) -> tuple[FloatArray, FloatArray]:
         """The literal cost's ``(e_kd, u_kd)``: (5) ``Π_Ω(e0)`` and (6) ``Π_Φ(u_prev)``.
 
@@ -972,7 +1010,7 @@ class FiniteTimeMPC:
             if u_prev is not None:
                 as_vector("u_prev", u_prev, self.m)
             return None, None
-        return self.desired_points(e0, u_prev)
+        return self.desired_points(e0, u_prev=u_prev)
 
     def _push_parameters(
         self, e0: FloatArray, ekd: FloatArray | None, ukd: FloatArray | None
@@ -1158,6 +1196,25 @@ class FiniteTimeMPC:
         K: int = 200,
     ) -> MPCSolution:
         """:meth:`solve` that refuses a start outside Θ_N(Ω, U) (Theorem 1's hypothesis).
+
+        Parameters
+        ----------
+        e0 : array_like (n,)
+            The start error ``e[0|0]``.
+        u_prev : array_like (m,), optional, keyword-only
+            As for :meth:`solve` (literal cost's (6); ``None`` at ``k = 0``).
+        collision : None, (G, c) or CollisionSlots, keyword-only
+            The collision half-spaces of this solve, as for :meth:`solve`.
+        step_rows : None or (steps, g, c), keyword-only
+            Per-step rows, as for :meth:`solve`.
+        K : int, keyword-only
+            The largest horizon :func:`min_horizon` tries when naming the smallest feasible
+            horizon in the error message (default 200).
+
+        Returns
+        -------
+        MPCSolution
+            The optimal solution (``status`` optimal).
 
         Raises
         ------
@@ -1525,7 +1582,7 @@ class _FastPath:
             for x0 in (centre - mpc.B @ (0.5 * (lo - uc)), centre):
                 ekd, ukd = mpc._desired(x0, None)
                 if ekd is not None:
-                    ekd, ukd = mpc.desired_points(x0, uc + 0.3 * (lo - uc))
+                    ekd, ukd = mpc.desired_points(x0, u_prev=uc + 0.3 * (lo - uc))
                 mpc._push_parameters(x0, ekd, ukd)
                 note = self._verify_map(mpc)
                 if note:
@@ -1835,7 +1892,7 @@ class _DaqpPath:
         for x0 in (centre - mpc.B @ (0.5 * (lo - uc)), centre, centre - mpc.B @ (lo - uc)):
             ekd, ukd = (None, None)
             if mpc.cost == "literal":
-                ekd, ukd = mpc.desired_points(x0, uc + 0.3 * (lo - uc))
+                ekd, ukd = mpc.desired_points(x0, u_prev=uc + 0.3 * (lo - uc))
             flag, xd, _ = self.solve(mpc, x0, ekd, ukd, None)
             if mpc._fast is not None:
                 st, _, xr, _ = mpc._fast_solve(x0, ekd, ukd)

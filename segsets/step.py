@@ -106,7 +106,24 @@ class Step:
 
 
 def roll(A: FloatArray, B: FloatArray, e0: FloatArray, U: FloatArray) -> FloatArray:
-    """Errors ``e[0..len(U)]`` of ``e⁺ = A e + B u`` from ``e0`` under the inputs ``U``."""
+    """Errors ``e[0..len(U)]`` of ``e⁺ = A e + B u`` from ``e0`` under the inputs ``U``.
+
+    Parameters
+    ----------
+    A : ndarray (n, n)
+        The error dynamics' state matrix.
+    B : ndarray (n, m)
+        The error dynamics' input matrix.
+    e0 : ndarray (n,)
+        The start error (row 0 of the result).
+    U : ndarray (L, m)
+        The inputs, one row per step.
+
+    Returns
+    -------
+    ndarray (L+1, n)
+        The error sequence, ``e0`` first.
+    """
     E = np.empty((U.shape[0] + 1, e0.shape[0]))
     E[0] = e0
     for j in range(U.shape[0]):
@@ -120,6 +137,22 @@ def shifted(memory: Memory, k: int, N: int) -> FloatArray | None:
     The warm start of the active-set backend (:meth:`FiniteTimeMPC.solve`'s
     ``warm_start``): ``U_{k0}[k − k0:]`` followed by ``k − k0`` zero inputs, the sequence
     the shifted-tail fallback would follow. None without a plan or once it is used up.
+
+    Parameters
+    ----------
+    memory : Memory
+        What the robot carried from its last step; ``memory.plan`` (N, m) is the last
+        feasible plan, computed at step ``memory.k``.
+    k : int
+        The current step index.
+    N : int
+        The horizon (the plan's length).
+
+    Returns
+    -------
+    ndarray (N, m) or None
+        The shifted plan, or None when there is no plan or ``k − memory.k`` is not in
+        ``1..N−1``.
     """
     if memory.plan is None:
         return None
@@ -216,6 +249,30 @@ def fall_back(
 
     ``fallback`` (the committed trajectory of the safe scheme) wins over the tail; ``why``
     replaces the solver status in the event text (e.g. "its half-spaces do not fit").
+
+    Parameters
+    ----------
+    mpc : FiniteTimeMPC
+        The robot's controller (its ``A``, ``B``, ``N``, ``m`` roll the tail).
+    e_fed : array_like (n,)
+        The error the MPC was fed (start of the tail's predicted errors).
+    memory : Memory
+        What the robot carried from the previous step (its last plan and mode).
+    sol : MPCSolution
+        The failed (or unused) solve; its status goes into the step and the event text.
+    k : int, keyword-only
+        The step index (for the tail's offset into the last plan).
+    hold_input : array_like (m,), keyword-only
+        The error input that makes the robot stand still (``u_e = u_d``, so ``u = 0``).
+    fallback : (u_e (m,), E (N+1, n)), optional, keyword-only
+        The safe scheme's committed trajectory; used instead of the tail when given.
+    why : str, optional, keyword-only
+        Replaces ``"MPC status …"`` as the reason in the event text.
+
+    Returns
+    -------
+    Step
+        Mode ``"committed"``, ``"tail"`` or ``"hold"``, with an event on a change of mode.
     """
     e = np.asarray(e_fed, dtype=float)
     u_hold = np.asarray(hold_input, dtype=float)

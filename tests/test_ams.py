@@ -1039,7 +1039,7 @@ def test_calibration_stores_exact_and_training_conditional_thresholds(tmp_path):
     Wb = np.concatenate([block_windows(runs[r], 3) for r in (1, 2, 3)])
     mu = Wf.mean(axis=0)
     sc = np.einsum("kij,kij->ki", Wb - mu, Wb - mu)  # the same arithmetic as the calibration
-    k = pac_rank(Wb.shape[0], 0.01, 0.05)
+    k = pac_rank(Wb.shape[0], 0.01, delta=0.05)
     assert k == 300  # (0.99)^300 = 0.049 <= δ, and k = 299 has tail 0.197 > δ
     for i in range(2):
         assert b.alpha_empirical[i] == np.nextafter(np.sort(sc[:, i])[k - 1], np.inf)
@@ -1055,7 +1055,7 @@ def test_calibration_stores_exact_and_training_conditional_thresholds(tmp_path):
     np.testing.assert_array_equal(trig.alpha, b.alpha_empirical)
     assert b.centralised_trigger(threshold="exact").alpha == b.alpha_central_exact
     with pytest.raises(ParameterError, match="threshold"):
-        b.thresholds("gaussian")
+        b.thresholds(threshold="gaussian")
 
 
 def test_empirical_refused_with_too_few_blocks_or_one_run():
@@ -1069,7 +1069,7 @@ def test_empirical_refused_with_too_few_blocks_or_one_run():
     assert one.alpha_empirical is None and one.n_conformal == 0
     few = calibrate_from_deviations([np.abs(rng.normal(0.1, 0.05, (30, 2)))] * 4, 0.01, 3)
     assert few.alpha_empirical is None and few.n_conformal == 3 * 7
-    g_min = f"{pac_smallest_gamma(21, 0.05):.3g}"
+    g_min = f"{pac_smallest_gamma(21, delta=0.05):.3g}"
     with pytest.raises(ParameterError, match=rf"at least 299 .*had 21; they support γ >= {g_min}"):
         few.decentralised_trigger(threshold="empirical")
     assert not few.exact_verified().any() and not few.claims_rate("exact")
@@ -1127,7 +1127,7 @@ def test_version_2_files_lose_their_marginal_empirical_thresholds(tmp_path):
     assert old.alpha_empirical is None and old.delta is None and old.n_conformal is None
     np.testing.assert_array_equal(old.alpha_exact, b.alpha_exact)
     with pytest.raises(ParameterError, match="recalibrate"):
-        old.thresholds("empirical")
+        old.thresholds(threshold="empirical")
     assert "not checked" in old.claim("exact") and not old.claims_rate("exact")
     d["delta"] = 0.05
     p.write_text(json.dumps(d))
@@ -1218,7 +1218,7 @@ def test_pac_functions_refuse_a_bad_delta(delta):
     with pytest.raises(ParameterError, match="delta"):
         pac_threshold(np.arange(1000.0), 0.01, delta=delta)
     with pytest.raises(ParameterError, match="delta"):
-        pac_min_scores(0.01, delta)
+        pac_min_scores(0.01, delta=delta)
 
 
 def test_pac_threshold_refuses_too_few_scores_and_says_the_supported_gamma():

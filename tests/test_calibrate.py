@@ -235,13 +235,13 @@ def test_resolve_horizon_says_when_the_file_is_infeasible():
     )
     N, src = resolve_horizon(paper)
     assert N == 40 and "infeasible as printed" in src and "N = 40" in src
-    assert resolve_horizon(paper, "auto")[0] == 40
-    assert resolve_horizon(paper, 41) == (41, "given")
+    assert resolve_horizon(paper, horizon="auto")[0] == 40
+    assert resolve_horizon(paper, horizon=41) == (41, "given")
 
 
 def test_check_bounds_match(data):
     """Bounds for other robots (count or recorded ids) are refused with the ids named."""
-    b = data.bounds()
+    b = data.bounds(0.01, 3)
     check_bounds_match(b, [1, 2])
     with pytest.raises(ParameterError, match="calibrated for robots"):
         check_bounds_match(b, [1, 3])

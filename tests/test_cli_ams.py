@@ -494,7 +494,7 @@ def test_simulate_threshold_choice_reaches_the_trigger(files, tmp_path, capsys, 
     err = capsys.readouterr().err
     assert not b.claims_rate("exact")  # a 2-run calibration is far too small to verify it
     assert ("note: --threshold exact: P ≤ γ for Gaussian windows" in err) == (threshold == "exact")
-    alpha = b.thresholds(threshold)[0]
+    alpha = b.thresholds(threshold=threshold)[0]
     log = load_log(out)
     stat = log["trigger_statistic"][1:]
     fired = log["trigger"][1:]

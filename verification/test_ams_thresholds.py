@@ -140,7 +140,7 @@ def _binom_tail_exact(n: int, q: Fraction, k: int) -> Fraction:
 def test_pac_rank_is_the_smallest_rank_whose_binomial_tail_is_at_most_delta(n, gamma, delta):
     """k = pac_rank(n, γ, δ) has P[Bin(n, 1 − γ) >= k] <= δ < P[Bin(n, 1 − γ) >= k − 1],
     checked in exact rational arithmetic (γ, δ read as their binary values)."""
-    k = pac_rank(n, gamma, delta)
+    k = pac_rank(n, gamma, delta=delta)
     q, d = 1 - Fraction(gamma), Fraction(delta)
     assert k is not None and _binom_tail_exact(n, q, k) <= d
     assert k == 1 or _binom_tail_exact(n, q, k - 1) > d
@@ -150,10 +150,10 @@ def test_pac_sizes_agree_with_their_definitions():
     """pac_min_scores is the least n with (1 − γ)^n <= δ; pac_smallest_gamma(n) the least γ
     with it (up to the rounding of 1 − γ); pac_rank is None exactly below pac_min_scores."""
     for g, d in [(0.01, 0.05), (0.001, 0.05), (0.05, 0.1), (1e-4, 0.01)]:
-        n = pac_min_scores(g, d)
+        n = pac_min_scores(g, delta=d)
         assert (1 - g) ** n <= d < (1 - g) ** (n - 1)
-        assert pac_rank(n, g, d) is not None and pac_rank(n - 1, g, d) is None
-        gm = pac_smallest_gamma(n, d)
+        assert pac_rank(n, g, delta=d) is not None and pac_rank(n - 1, g, delta=d) is None
+        gm = pac_smallest_gamma(n, delta=d)
         assert gm <= g and (1 - gm) ** n <= d
         assert (1 - gm * (1 - 1e-9)) ** n > d  # minimal up to the rounding of 1 − γ
 
@@ -181,7 +181,7 @@ def test_check_threshold_verifies_exactly_the_thresholds_above_the_pac_order_sta
     verified α is at most that of the PAC threshold, on the same 1 − δ event."""
     rng = np.random.default_rng(2)
     s = rng.lognormal(0.0, 1.0, 400)
-    k = pac_rank(s.size, 0.01, 0.05)
+    k = pac_rank(s.size, 0.01, delta=0.05)
     sk = np.sort(s)[k - 1]
     for a in (sk, float(np.nextafter(sk, np.inf)), 0.5 * sk, 2 * sk, float(s.max()) + 1.0):
         c = check_threshold(s, a, 0.01, delta=0.05)

@@ -81,7 +81,7 @@ def test_rows_of_a_pair_separate_any_two_plans_that_keep_them(data, seed):
     turning = np.array([turn > 0, False])
     X = []
     for i in (0, 1):
-        rows = safe_rows(P, i, xd[i], R_MIN, turning=turning, turn=turn)
+        rows = safe_rows(P, i, xd[i], R_MIN, (), turning=turning, turn=turn)
         x = P[i] + rng.normal(0, 1.0, P[i].shape)  # a random plan in positions
         for r in range(len(rows)):  # pushed onto its rows
             j = rows.step[r]
@@ -105,7 +105,7 @@ def test_committed_trajectories_keep_their_rows(data):
     P, xd, turn = data
     turning = np.array([True, True]) if turn else None
     for i in (0, 1):
-        rows = safe_rows(P, i, xd[i], R_MIN, turning=turning, turn=turn)
+        rows = safe_rows(P, i, xd[i], R_MIN, (), turning=turning, turn=turn)
         assert rows.violation(xd[i] - P[i]).max() <= 1e-12
         assert rows.margin.min() >= -1e-12
 
@@ -164,9 +164,9 @@ def test_certificate_is_exact_at_r_min():
     """A pair exactly r_min apart (as floats) passes; one ulp closer fails."""
     r = 0.4
     x = np.array([[[0.0, 0.0], [r, 0.0]]])
-    assert certify_safety(x, [1, 2], r).certified
+    assert certify_safety(x, [1, 2], r, ()).certified
     y = np.array([[[0.0, 0.0], [np.nextafter(r, 0.0), 0.0]]])
-    c = certify_safety(y, [1, 2], r)
+    c = certify_safety(y, [1, 2], r, ())
     assert not c.certified and c.pair_violations == 1
 
 
@@ -287,10 +287,10 @@ def test_paper_scheme_fails_the_certificate_on_a_kept_example():
     (the same formation is certified under "safe", above)."""
     fm = _formation("head-on", 2, 0, False, "paper")
     res = simulate(fm, steps=45)
-    cert = certify_safety(res.positions, res.ids, fm.r_min)
+    cert = certify_safety(res.positions, res.ids, fm.r_min, ())
     assert not cert.certified and cert.min_pair_distance < fm.r_min
     safe = simulate(_formation("head-on", 2, 0, False, "safe"), steps=45)
-    assert certify_safety(safe.positions, safe.ids, fm.r_min).certified
+    assert certify_safety(safe.positions, safe.ids, fm.r_min, ()).certified
 
 
 def test_leaders_keep_finite_time_convergence():

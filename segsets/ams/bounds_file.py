@@ -318,7 +318,7 @@ class AMSBounds(_ArrayRecord):
         max_predicted : int, keyword-only
             K of the capped rule.
         """
-        alpha, mu = self.thresholds(threshold, central=False)
+        alpha, mu = self.thresholds(threshold=threshold, central=False)
         return DecentralisedChernoff(alpha, mu, self.w, rule=rule, max_predicted=max_predicted)
 
     def centralised_trigger(
@@ -339,7 +339,7 @@ class AMSBounds(_ArrayRecord):
         max_predicted : int, keyword-only
             K of the capped rule.
         """
-        alpha, mu = self.thresholds(threshold, central=True)
+        alpha, mu = self.thresholds(threshold=threshold, central=True)
         return CentralisedChernoff(alpha, mu, self.w, rule=rule, max_predicted=max_predicted)
 
     def hoeffding_trigger(
@@ -383,7 +383,7 @@ class AMSBounds(_ArrayRecord):
             f"kind must be 'decentralised', 'centralised' or 'hoeffding'; got {kind!r}"
         )
 
-    def thresholds(self, threshold: str = "chernoff", *, central: bool = False) -> tuple[Any, Any]:
+    def thresholds(self, *, threshold: str = "chernoff", central: bool = False) -> tuple[Any, Any]:
         """``(α, μ̂)`` of one threshold method, per robot or (``central``) stacked.
 
         Raises
@@ -483,8 +483,10 @@ class AMSBounds(_ArrayRecord):
                 "recalibrate"
             )
         n = self.n_conformal or 0
-        need = pac_min_scores(self.gamma, self.delta)
-        support = f"; they support γ >= {pac_smallest_gamma(n, self.delta):.3g}" if n >= 1 else ""
+        need = pac_min_scores(self.gamma, delta=self.delta)
+        support = (
+            f"; they support γ >= {pac_smallest_gamma(n, delta=self.delta):.3g}" if n >= 1 else ""
+        )
         return (
             f"at γ = {self.gamma:g}, δ = {self.delta:g} it needs at least {need} independent "
             f"calibration blocks per robot; these bounds had {n}{support} (calibrate with "
@@ -503,7 +505,7 @@ class AMSBounds(_ArrayRecord):
         """
         n = self.n_conformal or 0
         ex = self.exact_central_exceedances if central else self.exact_exceedances
-        k = None if (self.delta is None or n < 1) else pac_rank(n, self.gamma, self.delta)
+        k = None if (self.delta is None or n < 1) else pac_rank(n, self.gamma, delta=self.delta)
         if ex is None or k is None:
             return False if central else np.zeros(self.n_robots, dtype=bool)
         if central:

@@ -214,7 +214,7 @@ def _pac_empirical(runs: list[FloatArray], gamma: float, w: int, delta: float) -
     Wf = np.concatenate([windows(x, w) for x in fit], axis=0)  # (Nf, n, w)
     Wb = np.concatenate([block_windows(x, w) for x in cal], axis=0)  # (Nb, n, w)
     Nb = int(Wb.shape[0])
-    if pac_rank(Nb, gamma, d) is None:
+    if pac_rank(Nb, gamma, delta=d) is None:
         return {**none, "n_conformal": Nb, "_blocks": Wb}
     m = Wf.mean(axis=0)  # (n, w)
     scores = np.einsum("kij,kij->ki", Wb - m, Wb - m)  # (Nb, n)

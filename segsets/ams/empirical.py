@@ -157,7 +157,7 @@ def _binom_tail(n: int, q: float, k: int) -> float:
     return float(binom.sf(k - 1, n, q))
 
 
-def pac_rank(n: int, gamma: float, delta: float = DEFAULT_DELTA) -> int | None:
+def pac_rank(n: int, gamma: float, *, delta: float = DEFAULT_DELTA) -> int | None:
     """Smallest ``k <= n`` with ``P[Bin(n, 1 − γ) >= k] <= δ``; None when there is none.
 
     Parameters
@@ -189,12 +189,12 @@ def pac_rank(n: int, gamma: float, delta: float = DEFAULT_DELTA) -> int | None:
     return k
 
 
-def pac_min_scores(gamma: float, delta: float = DEFAULT_DELTA) -> int:
+def pac_min_scores(gamma: float, *, delta: float = DEFAULT_DELTA) -> int:
     """Fewest calibration scores for which :func:`pac_threshold` exists: ``(1 − γ)^n <= δ``.
 
     Examples
     --------
-    >>> pac_min_scores(0.01), pac_min_scores(0.001), pac_min_scores(0.01, 0.1)
+    >>> pac_min_scores(0.01), pac_min_scores(0.001), pac_min_scores(0.01, delta=0.1)
     (299, 2995, 230)
     """
     g, d = _check_gamma(gamma), _check_delta(delta)
@@ -204,7 +204,7 @@ def pac_min_scores(gamma: float, delta: float = DEFAULT_DELTA) -> int:
     return n
 
 
-def pac_smallest_gamma(n: int, delta: float = DEFAULT_DELTA) -> float:
+def pac_smallest_gamma(n: int, *, delta: float = DEFAULT_DELTA) -> float:
     """Smallest γ that n calibration scores support at δ: ``1 − δ^{1/n}`` (rounded up).
 
     Examples
@@ -277,12 +277,12 @@ def pac_threshold(scores: ArrayLike, gamma: float, *, delta: float = DEFAULT_DEL
     s = _as_float_array(scores, "scores")
     if s.ndim != 1 or s.size == 0:
         raise DimensionError(f"scores must be a non-empty 1-D array; got shape {s.shape}")
-    k = pac_rank(s.size, g, d)
+    k = pac_rank(s.size, g, delta=d)
     if k is None:
         raise ParameterError(
             f"empirical threshold at γ = {g:g}, δ = {d:g} needs at least "
-            f"{pac_min_scores(g, d)} independent calibration windows; got {s.size} (they "
-            f"support γ >= {pac_smallest_gamma(s.size, d):.3g}; calibrate with more runs)"
+            f"{pac_min_scores(g, delta=d)} independent calibration windows; got {s.size} (they "
+            f"support γ >= {pac_smallest_gamma(s.size, delta=d):.3g}; calibrate with more runs)"
         )
     return float(np.nextafter(np.sort(s)[k - 1], np.inf))
 
@@ -339,7 +339,7 @@ def check_threshold(
     if s.ndim != 1 or s.size == 0:
         raise DimensionError(f"scores must be a non-empty 1-D array; got shape {s.shape}")
     a = float(_as_float_array(alpha, "alpha"))
-    k = pac_rank(s.size, g, d)
+    k = pac_rank(s.size, g, delta=d)
     exc = int(np.sum(s >= a))
     allowed = None if k is None else s.size - k
     return ThresholdCheck(
