@@ -609,7 +609,7 @@ def certify_safety(
     ks = np.arange(T) if steps is None else np.asarray(steps, dtype=float)
     from scipy.spatial import cKDTree
 
-    screen = r_min + 1e-6 * (1.0 + r_min)
+    screen = r_min + SAFETY_MARGIN * (1.0 + r_min)
     r2 = _fr(r_min) ** 2
     pv = 0
     viol: list[tuple[int, int, str]] = []
@@ -636,7 +636,7 @@ def certify_safety(
                 dist = ob.distance(p, float(ks[t]))
                 if dist < obest[0]:
                     obest = (dist, (int(ks[t]), int(ids[a]), ob.name))
-                if dist > ob.clearance + 1e-6 * (1.0 + ob.clearance):
+                if dist > ob.clearance + SAFETY_MARGIN * (1.0 + ob.clearance):
                     continue
                 c = ob.reference(float(ks[t]))
                 ok = (

@@ -151,6 +151,22 @@ from segsets.errors import (
 )
 from segsets.limits import check_horizon
 from segsets.polytope import Polytope
+from segsets.tolerance import (
+    BOX_ROW_TOL,
+    DAQP_FLAT_RTOL,
+    DAQP_INF,
+    DAQP_PRIMAL_TOL,
+    DAQP_SINGULAR_RTOL,
+    DAQP_TIKHONOV,
+    DATA_MAP_TOL,
+    FAST_PATH_CHECK_TOL,
+    MATRIX_TOL,
+    PROOF_MARGIN,
+    PRUNE_COND_MAX,
+    SOLVER_TOL,
+    UNIT_ENTRY_TOL,
+    WARM_ACTIVE_TOL,
+)
 
 __all__ = [
     "FiniteTimeMPC",
@@ -181,13 +197,6 @@ CLARABEL_STATUS: dict[str, str] = {
 
 #: Statuses that come with a primal solution.
 SOLUTION_STATUSES = frozenset({"optimal", "optimal_inaccurate"})
-
-#: Agreement of the fast path's applied input with ``problem.solve()`` required at build.
-FAST_PATH_CHECK_TOL: float = 1e-6
-
-
-#: Agreement of the affine data map with ``get_problem_data`` required at build.
-DATA_MAP_TOL: float = 1e-12
 
 
 class _System(Protocol):
@@ -354,10 +363,10 @@ def _implied_error_rows(
     out without changing (8). With ``A`` (nearly) singular every row is kept.
     """
     keep = np.ones((N, E.n_halfspaces), dtype=bool)
-    if np.linalg.cond(A) > 1e8 or len(Omega.vertices) == 0 or len(U.vertices) == 0:
+    if np.linalg.cond(A) > PRUNE_COND_MAX or len(Omega.vertices) == 0 or len(U.vertices) == 0:
         return keep
     Ainv = np.linalg.inv(A)
-    margin = 1e-9 * max(1.0, float(np.abs(E.b).max()))
+    margin = PROOF_MARGIN * max(1.0, float(np.abs(E.b).max()))
     D = E.A.T.copy()  # columns: A^{-kᵀ} a_i
     hU = np.zeros(E.n_halfspaces)
     M = Ainv @ B  # A^{-1-t} B, t = 0, 1, …
@@ -458,13 +467,13 @@ def _weight_factor(name: str, W: ArrayLike, k: int, *, definite: bool) -> FloatA
     if M.shape != (k, k):
         raise DimensionError(f"{name}: expected shape ({k}, {k}), got {M.shape}")
     scale = max(1.0, float(np.abs(M).max()))
-    if not np.allclose(M, M.T, rtol=0.0, atol=1e-12 * scale):
+    if not np.allclose(M, M.T, rtol=0.0, atol=MATRIX_TOL * scale):
         raise DimensionError(
             f"{name}: expected a symmetric matrix, got asymmetry {float(np.abs(M - M.T).max()):.3g}"
         )
     M = 0.5 * (M + M.T)
     w, V = np.linalg.eigh(M)
-    floor = 1e-12 * scale
+    floor = MATRIX_TOL * scale
     if definite and w[0] <= floor:
         raise DimensionError(
             f"{name}: expected a positive definite matrix (R ≻ 0), got smallest "
@@ -496,7 +505,7 @@ def _projector(P: Polytope) -> Any:
     """Euclidean projection onto ``P``: clipping for an axis-aligned box, else ``project_point``."""
     A = P.A
     nz = np.abs(A) > 0
-    if np.all(nz.sum(axis=1) == 1) and np.allclose(np.abs(A[nz]), 1.0, rtol=0, atol=1e-15):
+    if np.all(nz.sum(axis=1) == 1) and np.allclose(np.abs(A[nz]), 1.0, rtol=0, atol=UNIT_ENTRY_TOL):
         axis = np.argmax(nz, axis=1)
         sign = A[np.arange(len(A)), axis]
         hi = np.full(P.dim, np.inf)
@@ -589,7 +598,7 @@ class FiniteTimeMPC:
         *,
         cost: CostReading = "set",
         collision_slots: int = 0,
-        solver_tol: float = 1e-9,
+        solver_tol: float = SOLVER_TOL,
         terminal: Polytope | None = None,
         step_slots: int = 0,
         solver: str = DEFAULT_SOLVER,
@@ -1677,9 +1686,6 @@ DAQP_STATUS: dict[int, str] = {
     -6: "solver_error",  # over-determined initial active set (a bad warm start)
 }
 
-#: Primal feasibility tolerance given to DAQP (its default is 1e-6; the Clarabel path meets
-#: constraints to ~1e-9, and the applied inputs must agree to 1e-6).
-DAQP_PRIMAL_TOL: float = 1e-9
 
 #: ``solver="auto"`` uses DAQP up to this many QP variables, Clarabel above. Measured
 #: (``benchmarks/scaling.py``, and the paper positions scenario at N = 50, load ~13 on 2
@@ -1687,32 +1693,15 @@ DAQP_PRIMAL_TOL: float = 1e-9
 #: 150–250 variables, 0.8–1.2× (dense active-set work grows with the square of the size).
 DAQP_AUTO_MAX_VARS: int = 100
 
-#: Relative weight of the tie-break ``ε‖U‖²`` that makes the set cost's Hessian definite for
-#: DAQP (ε = this × max diag H; see :class:`_DaqpPath`). 1e-9 and 1e-8 left DAQP short of
-#: its optimality test on some instances of the paper's leader; 1e-7 moved the applied input
-#: by < 1e-7 and the value by < 1e-7 relative on 300 of them.
-DAQP_TIKHONOV: float = 1e-7
-
-#: A constraint counts as active at the warm-start point when its slack is below this
-#: (relative to max(1, |bound|)); only used to pick the initial working set.
-WARM_ACTIVE_TOL: float = 1e-7
-
-#: Bound that DAQP treats as infinite (its DAQP_INF).
-_DAQP_INF: float = 1e30
-
-
-#: Entries of a unit row below this count as zero when a set is read as a box for DAQP's
-#: simple bounds (sets built by segsets.sets carry rounding like 4e-17 in their zeros; the
-#: bound then moves by at most this times the set's extent, far below DAQP_PRIMAL_TOL).
-BOX_ROW_TOL: float = 1e-14
-
 
 def _box(P: Polytope) -> tuple[FloatArray, FloatArray] | None:
     """``(lo, hi)`` when ``P`` is an axis-aligned box given by unit rows (entries below
     :data:`BOX_ROW_TOL` read as zeros; redundant rows allowed), else None."""
     A = P.A
     nz = np.abs(A) > BOX_ROW_TOL
-    if not (np.all(nz.sum(axis=1) == 1) and np.allclose(np.abs(A[nz]), 1.0, rtol=0, atol=1e-15)):
+    if not (
+        np.all(nz.sum(axis=1) == 1) and np.allclose(np.abs(A[nz]), 1.0, rtol=0, atol=UNIT_ENTRY_TOL)
+    ):
         return None
     axis = np.argmax(nz, axis=1)
     sign = A[np.arange(len(A)), axis]
@@ -1767,11 +1756,11 @@ class _DaqpPath:
         # every solve is a function of its arguments; it moves the value by at most
         # ε·‖U*‖² (the returned V is the plan's own cost (7), computed exactly as always).
         self.tikhonov = 0.0
-        if ev[0] <= 1e-10 * max(1.0, float(ev[-1])):
+        if ev[0] <= DAQP_SINGULAR_RTOL * max(1.0, float(ev[-1])):
             self.tikhonov = DAQP_TIKHONOV * float(np.abs(np.diag(self.H)).max())
             self.H[su, su] += self.tikhonov * np.eye(su.stop - su.start)
             ev = np.linalg.eigvalsh(self.H)
-            if ev[0] <= 1e-12 * ev[-1]:  # Q singular: flat in Y too
+            if ev[0] <= DAQP_FLAT_RTOL * ev[-1]:  # Q singular: flat in Y too
                 raise SolverError("the cost is flat beyond U (Q singular): left to Clarabel")
         self.Fe0 = np.zeros((nz, n))
         self.Fe0[su] = 2.0 * (Ups.T @ QsPsi).T
@@ -1788,8 +1777,8 @@ class _DaqpPath:
         else:
             self.Fe0[sl["Y"]] = -2.0 * (Ups.T @ Qs).T
         # simple bounds (boxes) and the general rows of (8), rhs = r0 + Re0 e0
-        lo = np.full(nz, -_DAQP_INF)
-        hi = np.full(nz, _DAQP_INF)
+        lo = np.full(nz, -DAQP_INF)
+        hi = np.full(nz, DAQP_INF)
         rows: list[FloatArray] = []
         r0: list[FloatArray] = []
         re0: list[FloatArray] = []
@@ -1854,17 +1843,17 @@ class _DaqpPath:
             return mdl
 
         bu0 = np.concatenate([hi, self.r0])
-        bl0 = np.concatenate([lo, np.full(self.n_fixed, -_DAQP_INF)])
+        bl0 = np.concatenate([lo, np.full(self.n_fixed, -DAQP_INF)])
         self.base = model(self.A_fixed, bu0, bl0)
         self.slotted: Any = None
         if self.n_slot:
             self.A_slot = np.vstack([self.A_fixed, self._idle_rows(self.n_slot)])
-            bu = np.concatenate([bu0, np.full(self.n_slot, _DAQP_INF)])
-            bl = np.concatenate([bl0, np.full(self.n_slot, -_DAQP_INF)])
+            bu = np.concatenate([bu0, np.full(self.n_slot, DAQP_INF)])
+            bl = np.concatenate([bl0, np.full(self.n_slot, -DAQP_INF)])
             self.slotted = model(self.A_slot, bu, bl)
         self.active_slots = False
         self.slot_rows = np.zeros((self.n_slot, nz))
-        self.slot_c = np.full(self.n_slot, _DAQP_INF)
+        self.slot_c = np.full(self.n_slot, DAQP_INF)
         self.slot_Re0 = np.zeros((self.n_slot, n))
 
     @classmethod
@@ -1922,7 +1911,7 @@ class _DaqpPath:
         """Rebuild the slot rows from the controller's current slots; push them."""
         n, K, S = mpc.n, mpc.K, mpc.S
         rows = self._idle_rows(self.n_slot)
-        c = np.full(self.n_slot, _DAQP_INF)
+        c = np.full(self.n_slot, DAQP_INF)
         Re0 = np.zeros((self.n_slot, n))
         su = self.su
         if S:
@@ -1943,7 +1932,7 @@ class _DaqpPath:
                 c[S + idx] = mpc._hc[idx]
                 Re0[S + idx] = -np.einsum("rn,rnk->rk", h, self.Ups3[j])
         self.slot_rows, self.slot_c, self.slot_Re0 = rows, c, Re0
-        self.active_slots = bool(np.any(c < _DAQP_INF))
+        self.active_slots = bool(np.any(c < DAQP_INF))
         if self.active_slots and self.slotted is not None:
             self.A_all = np.vstack([self.A_fixed, rows])
             self.slotted.update(A=self.A_all)
@@ -1953,12 +1942,12 @@ class _DaqpPath:
         bu_rows = self.r0 + self.Re0 @ e0
         if self.active_slots:
             bs = self.slot_c + self.slot_Re0 @ e0
-            bs[self.slot_c >= _DAQP_INF] = _DAQP_INF
+            bs[self.slot_c >= DAQP_INF] = DAQP_INF
             bu = np.concatenate([self.hi, bu_rows, bs])
-            bl = np.concatenate([self.lo, np.full(self.n_fixed + self.n_slot, -_DAQP_INF)])
+            bl = np.concatenate([self.lo, np.full(self.n_fixed + self.n_slot, -DAQP_INF)])
             return self.slotted, bu, bl, self.A_all
         bu = np.concatenate([self.hi, bu_rows])
-        bl = np.concatenate([self.lo, np.full(self.n_fixed, -_DAQP_INF)])
+        bl = np.concatenate([self.lo, np.full(self.n_fixed, -DAQP_INF)])
         return self.base, bu, bl, self.A_fixed
 
     def _sense(
@@ -1989,8 +1978,8 @@ class _DaqpPath:
             idx = np.concatenate([idx, nb + np.arange(self.n_fixed, A.shape[0])])
             ax = np.concatenate([ax, A[self.n_fixed :, su] @ warm])
         u, lw = bu[idx], bl[idx]
-        up = (u < _DAQP_INF) & (u - ax <= WARM_ACTIVE_TOL * np.maximum(1.0, np.abs(u)))
-        low = (lw > -_DAQP_INF) & (ax - lw <= WARM_ACTIVE_TOL * np.maximum(1.0, np.abs(lw)))
+        up = (u < DAQP_INF) & (u - ax <= WARM_ACTIVE_TOL * np.maximum(1.0, np.abs(u)))
+        low = (lw > -DAQP_INF) & (ax - lw <= WARM_ACTIVE_TOL * np.maximum(1.0, np.abs(lw)))
         sense[idx[up]] = 1
         sense[idx[low & ~up]] = 3  # ACTIVE | LOWER
         act = np.flatnonzero(sense)  # at most nz; bounds come first (always independent)

@@ -98,7 +98,8 @@ RANK_TOL: float = 1e-9
 
 #: Relative margin by which a float test that *proves* something must pass: the rows'
 #: angular gap below π and the least-squares certificate of boundedness, the origin inside
-#: the dual hull. Closer calls are handed to an LP.
+#: the dual hull. Closer calls are handed to an LP. The MPC drops a state row as implied
+#: only when its support falls short of ``b_i`` by this times ``max(1, max|b|)``.
 PROOF_MARGIN: float = 1e-9
 
 #: A square matrix whose 2-norm condition number is at least this is treated as singular:
@@ -127,7 +128,9 @@ SEARCH_SLACK: float = 1e-9
 SEARCH_FLOOR: float = 1e-150
 
 #: Weight matrices Q, R count as symmetric when ``|M − Mᵀ| <= MATRIX_TOL`` (absolute), and
-#: as positive semi-definite when no eigenvalue is below ``−MATRIX_TOL``.
+#: as positive semi-definite when no eigenvalue is below ``−MATRIX_TOL``. The MPC's weights
+#: use it relative to ``max(1, max|M|)``: asymmetry and the definiteness floor of R scale
+#: with the matrix.
 MATRIX_TOL: float = 1e-12
 
 #: Lengths of formation files (slot spacing ``2 r sin(π/n_f)`` and ``r`` against r_min)
@@ -140,3 +143,96 @@ SLOT_ZERO: float = 1e-15
 #: Added to a float quotient before :func:`math.floor` when it should be an integer
 #: (the number of followers that fit around a leader).
 FLOOR_SLACK: float = 1e-9
+
+# ------------------------------------------------------------------ the MPC (segsets.mpc)
+
+#: Agreement of the fast path's applied input with ``problem.solve()`` required at build
+#: (absolute, input units): the Clarabel fast path is checked against cvxpy once per
+#: controller; both meet the constraints to ~1e-9, so 1e-6 leaves room for their tie-breaks.
+FAST_PATH_CHECK_TOL: float = 1e-6
+
+#: Agreement of the affine data map (parameters → conic data) with cvxpy's
+#: ``get_problem_data`` required at build: the map is linear algebra on the same numbers,
+#: so only rounding separates them.
+DATA_MAP_TOL: float = 1e-12
+
+#: Clarabel's ``tol_gap_abs``, ``tol_gap_rel`` and ``tol_feas`` (the MPC's ``solver_tol``
+#: default): tight enough that the applied inputs of both paths agree to FAST_PATH_CHECK_TOL.
+SOLVER_TOL: float = 1e-9
+
+#: The error dynamics' ``A`` with a 2-norm condition number above this is not inverted when
+#: the MPC prunes implied state rows (``A^{-k}`` would be inaccurate): every row is kept,
+#: which is always correct, only larger.
+PRUNE_COND_MAX: float = 1e8
+
+#: A nonzero entry of a set's row counts as ±1 when it is within this of 1 (absolute), when
+#: the MPC reads the set as an axis-aligned box (projection by clipping, DAQP's simple
+#: bounds); rows are unit-normalised, so a unit row's entry is 1 to rounding.
+UNIT_ENTRY_TOL: float = 1e-15
+
+#: Primal feasibility tolerance given to DAQP (its default is 1e-6; the Clarabel path meets
+#: constraints to ~1e-9, and the applied inputs must agree to 1e-6).
+DAQP_PRIMAL_TOL: float = 1e-9
+
+#: Relative weight of the tie-break ``ε‖U‖²`` that makes the set cost's Hessian definite for
+#: DAQP (ε = this × max diag H; see :class:`segsets.mpc._DaqpPath`). 1e-9 and 1e-8 left
+#: DAQP short of its optimality test on some instances of the paper's leader; 1e-7 moved the
+#: applied input by < 1e-7 and the value by < 1e-7 relative on 300 of them.
+DAQP_TIKHONOV: float = 1e-7
+
+#: The condensed Hessian counts as singular (and gets the DAQP_TIKHONOV tie-break) when its
+#: smallest eigenvalue is at most this times ``max(1, largest)``.
+DAQP_SINGULAR_RTOL: float = 1e-10
+
+#: After the tie-break, a smallest eigenvalue at most this times the largest means the cost
+#: is flat beyond U too (Q singular): that controller is left to Clarabel.
+DAQP_FLAT_RTOL: float = 1e-12
+
+#: A constraint counts as active at the warm-start point when its slack is below this
+#: (relative to max(1, |bound|)); only used to pick DAQP's initial working set.
+WARM_ACTIVE_TOL: float = 1e-7
+
+#: Entries of a unit row below this count as zero when a set is read as a box for DAQP's
+#: simple bounds (sets built by segsets.sets carry rounding like 4e-17 in their zeros; the
+#: bound then moves by at most this times the set's extent, far below DAQP_PRIMAL_TOL).
+BOX_ROW_TOL: float = 1e-14
+
+#: Bound that DAQP treats as infinite (its ``DAQP_INF``): not a tolerance but a solver
+#: constant, kept here so that the MPC holds no bare threshold.
+DAQP_INF: float = 1e30
+
+# ------------------------------------------------------- the AMS trigger (segsets.ams)
+
+#: Relative tolerance of the symmetry and PSD checks on Σ and M: an entry of
+#: ``Σ − Σᵀ`` or a negative eigenvalue up to ``COV_TOL · max|·|`` is accepted as
+#: rounding (permissive; the matrix is then symmetrised and clipped to PSD).
+COV_TOL: float = 1e-9
+
+#: Relative tolerance of the optimality identity ``α = tr(MΣ(I − 2ζ*MΣ)⁻¹)``
+#: checked after the bounded minimisation; beyond it ζ* is refined by root finding.
+IDENTITY_RTOL: float = 1e-9
+
+#: Absolute tolerance (in ``t = 2ζλ_max ∈ (0, 1)``) of the bounded minimisation of the
+#: Chernoff bound over ζ: far below what moves α at double precision.
+CHERNOFF_XATOL: float = 1e-13
+
+#: Absolute tolerance (in the same ``t``) of the root finding that refines ζ* or solves for
+#: it; ``rtol`` is set to 4 machine epsilons alongside.
+ROOT_XTOL: float = 1e-15
+
+#: The refined ζ* replaces the minimiser's when its α is no larger than the minimiser's by
+#: more than this (relative): one ulp-scale allowance, so a tie goes to the refined point.
+REFINE_ACCEPT_RTOL: float = 1e-15
+
+#: Ruben series: stop once the neglected mixture mass is below ``EXACT_MASS_RTOL · γ``.
+EXACT_MASS_RTOL: float = 1e-4
+
+#: Absolute allowance for floating-point rounding added to every upper tail bound of
+#: :func:`segsets.ams.exact_threshold` (the χ² survival functions and the series sum are
+#: evaluated in double precision with relative error far below this at the γ used here,
+#: γ >= 1e-8).
+EXACT_FP_MARGIN: float = 1e-12
+
+#: Default relative accuracy of the two root searches of :func:`segsets.ams.exact_threshold`
+#: (its ``rtol``; the series' own gap comes on top, reported as ``rel_gap``).
+EXACT_RTOL: float = 1e-6

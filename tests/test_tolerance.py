@@ -1,4 +1,4 @@
-"""Tolerances live in one place (segsets/tolerance.py): the geometry modules hold none.
+"""Tolerances live in one place (segsets/tolerance.py): the geometry, MPC and AMS modules hold none.
 
 A tolerance is any float literal of magnitude below 1e-3 in code, or a threshold of 1e8 and
 up (a condition number cutoff); docstrings and comments are text, not code. Each one found
@@ -19,6 +19,8 @@ ROOT = Path(__file__).resolve().parents[1] / "segsets"
 MODULES = sorted(
     [*(ROOT / "polytope").glob("*.py")]
     + [ROOT / f"{m}.py" for m in ("sets", "exact", "collision", "formation", "metrics")]
+    + [ROOT / f"{m}.py" for m in ("mpc", "step", "avoidance", "calibrate", "cli_ams")]
+    + [*(ROOT / "ams").glob("*.py")]
 )
 
 

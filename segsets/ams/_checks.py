@@ -10,13 +10,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from segsets.errors import DimensionError, ParameterError
+from segsets.tolerance import COV_TOL
 
 __all__: list[str] = []
-
-#: Relative tolerance of the symmetry and PSD checks on Σ and M: an entry of
-#: ``Σ − Σᵀ`` or a negative eigenvalue up to ``COV_TOL · max|·|`` is accepted as
-#: rounding (permissive; the matrix is then symmetrised and clipped to PSD).
-COV_TOL: float = 1e-9
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]

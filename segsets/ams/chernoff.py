@@ -22,6 +22,15 @@ from segsets.ams._checks import (
     _spectrum,
 )
 from segsets.errors import DimensionError, ParameterError
+from segsets.tolerance import (
+    CHERNOFF_XATOL,
+    EXACT_FP_MARGIN,
+    EXACT_MASS_RTOL,
+    EXACT_RTOL,
+    IDENTITY_RTOL,
+    REFINE_ACCEPT_RTOL,
+    ROOT_XTOL,
+)
 
 __all__ = [
     "IDENTITY_RTOL",
@@ -32,10 +41,6 @@ __all__ = [
     "exact_threshold",
     "hoeffding_threshold",
 ]
-
-#: Relative tolerance of the optimality identity ``α = tr(MΣ(I − 2ζ*MΣ)⁻¹)``
-#: checked after the bounded minimisation; beyond it ζ* is refined by root finding.
-IDENTITY_RTOL: float = 1e-9
 
 
 # --------------------------------------------------------------------------- Chernoff threshold
@@ -170,7 +175,10 @@ def chernoff_threshold(
         return _alpha_of_t(t, nu, two_L, 1.0)
 
     res = minimize_scalar(
-        objective, bounds=(0.0, 1.0), method="bounded", options={"xatol": 1e-13, "maxiter": 1000}
+        objective,
+        bounds=(0.0, 1.0),
+        method="bounded",
+        options={"xatol": CHERNOFF_XATOL, "maxiter": 1000},
     )
     t = float(res.x)
     alpha = objective(t)
@@ -179,7 +187,7 @@ def chernoff_threshold(
     if not resid <= IDENTITY_RTOL:
         t_ref = _refine_t(nu, two_L, 1.0, t)
         a_ref = objective(t_ref)
-        if a_ref <= alpha * (1.0 + 1e-15):
+        if a_ref <= alpha * (1.0 + REFINE_ACCEPT_RTOL):
             t, alpha = t_ref, a_ref
             resid = abs(alpha - _trace_identity(t, nu, 1.0)) / alpha
         refined = True
@@ -209,7 +217,7 @@ def _refine_t(nu: FloatArray, two_L: float, lam_max: float, t0: float) -> float:
         hi = 0.5 * (1.0 + hi)
         if hi >= 1.0:  # pragma: no cover - the trace term diverges first
             return t0
-    return float(brentq(F, lo, hi, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=500))
+    return float(brentq(F, lo, hi, xtol=ROOT_XTOL, rtol=4 * np.finfo(float).eps, maxiter=500))
 
 
 def chernoff_tail_bound(
@@ -274,7 +282,7 @@ def chernoff_tail_bound(
     if F(hi) < 0.0:
         t = hi
     else:
-        t = float(brentq(F, 0.0, hi, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=500))
+        t = float(brentq(F, 0.0, hi, xtol=ROOT_XTOL, rtol=4 * np.finfo(float).eps, maxiter=500))
     zeta = t / (2.0 * lam_max)
     log_bound = -zeta * a - 0.5 * float(np.sum(np.log1p(-t * nu)))
     return float(min(1.0, math.exp(log_bound)))
@@ -287,13 +295,6 @@ def chernoff_tail_bound(
 #: only shrinks), so both series converge with ratio at most ``1 − 1/EXACT_KAPPA``.
 EXACT_KAPPA: float = 1e2
 
-#: Ruben series: stop once the neglected mixture mass is below ``EXACT_MASS_RTOL · γ``.
-EXACT_MASS_RTOL: float = 1e-4
-
-#: Absolute allowance for floating-point rounding added to every upper tail bound of
-#: :func:`exact_threshold` (the χ² survival functions and the series sum are evaluated in
-#: double precision with relative error far below this at the γ used here, γ >= 1e-8).
-EXACT_FP_MARGIN: float = 1e-12
 
 #: Largest number of Ruben terms :func:`exact_threshold` computes.
 EXACT_MAX_TERMS: int = 200_000
@@ -394,7 +395,7 @@ def exact_threshold(
     *,
     M: ArrayLike | None = None,
     tol: float = COV_TOL,
-    rtol: float = 1e-6,
+    rtol: float = EXACT_RTOL,
 ) -> ExactThreshold:
     """The (1 − γ)-quantile of ``χ = dᵀ M d``, ``d ~ N(0, Σ)``, bracketed with rigorous bounds.
 
