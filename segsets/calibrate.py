@@ -86,6 +86,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from segsets._validate import as_int
 from segsets.ams import DEFAULT_DELTA, AlwaysMeasured, AMSBounds, calibrate_from_deviations
 from segsets.errors import InfeasibleError, ParameterError
 from segsets.formation import Formation
@@ -144,12 +145,6 @@ def fast_mode() -> bool:
 # ----------------------------------------------------------------------- validation
 
 
-def _pos_int(name: str, v: Any) -> int:
-    if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 1:
-        raise ParameterError(f"{name}: expected an integer >= 1, got {v!r}")
-    return int(v)
-
-
 def _nonneg_float(name: str, v: Any) -> float:
     try:
         x = float(v)
@@ -197,7 +192,7 @@ def resolve_horizon(
     from segsets.sim import auto_horizon
 
     if horizon is not None and horizon != "auto":
-        return check_horizon(_pos_int("horizon", horizon), name="horizon"), "given"
+        return check_horizon(as_int("horizon", horizon, low=1), name="horizon"), "given"
     ah = auto_horizon(formation, sets=sets)
     if horizon == "auto":
         return ah.horizon, "auto (smallest horizon with every start in Θ_N)"
@@ -536,11 +531,11 @@ def nominal_deviations(
         raise ParameterError(f"formation: expected a Formation, got {type(formation).__name__}")
     n_runs = check_count(
         "runs",
-        _pos_int("runs", _default(runs, DEFAULT_RUNS, FAST_RUNS)),
+        as_int("runs", _default(runs, DEFAULT_RUNS, FAST_RUNS), low=1),
         MAX_RUNS,
         "each run is a whole closed loop; see segsets.limits",
     )
-    T = _pos_int("steps", _default(steps, DEFAULT_STEPS, FAST_STEPS))
+    T = as_int("steps", _default(steps, DEFAULT_STEPS, FAST_STEPS), low=1)
     if T < 2:
         raise ParameterError(f"steps: expected at least 2 (deviations start at k = 1), got {T}")
     sigma = _nonneg_float("noise_std", noise_std)
@@ -556,7 +551,7 @@ def nominal_deviations(
     if workers is None:
         nw = max(1, min(2, os.cpu_count() or 1, n_runs))
     else:
-        nw = _pos_int("workers", workers)
+        nw = as_int("workers", workers, low=1)
     specs = [_RunSpec(formation, S, r, s0, sigma, N, sp, T, bool(collision)) for r in range(n_runs)]
     outs: list[_RunOut | None] = [None] * n_runs
     from segsets._progress import progress as _progress

@@ -140,7 +140,7 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import linprog
 
-from segsets._validate import as_matrix, as_scalar, as_vector
+from segsets._validate import as_int, as_matrix, as_scalar, as_vector
 from segsets.backends import DEFAULT_SOLVER, check_solver
 from segsets.errors import (
     DimensionError,
@@ -253,9 +253,9 @@ def stacked_prediction(A: ArrayLike, B: ArrayLike, N: int) -> tuple[FloatArray, 
 
 
 def _check_horizon(N: Any, name: str = "N") -> int:
-    if isinstance(N, bool) or not isinstance(N, int | np.integer) or N < 1:
-        raise DimensionError(f"{name}: expected an integer horizon >= 1, got {N!r}")
-    return check_horizon(int(N), name=name)  # refuses N > MAX_HORIZON before any allocation
+    """A horizon: a positive integer (DimensionError, as the MPC's other shape checks), at
+    most MAX_HORIZON (refused before any allocation)."""
+    return check_horizon(as_int(name, N, low=1, error=DimensionError), name=name)
 
 
 # ------------------------------------------------------------- smallest horizon

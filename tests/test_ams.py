@@ -631,7 +631,7 @@ def test_trigger_constructors_reject_bad_parameters(make):
 
 def test_trigger_constructors_refuse_w_below_one():
     """w = 0 is a scalar parameter out of range: ParameterError (it was DimensionError)."""
-    with pytest.raises(ParameterError, match="w must be >= 1"):
+    with pytest.raises(ParameterError, match="w: expected a positive integer, got 0"):
         DecentralisedChernoff([1.0], np.zeros((1, 2)), 0)
 
 
@@ -778,7 +778,7 @@ def _edited(tmp_path, edit) -> str:
         (lambda d: d.update(format="other"), "format"),
         (lambda d: d.update(version=99), "version"),
         (lambda d: d.update(gamma=1.5), "gamma"),
-        (lambda d: d.update(w=0), "w must be"),
+        (lambda d: d.update(w=0), "w: expected a positive integer"),
         (lambda d: d.update(w=3.0), "w must be an integer"),
         (lambda d: d.update(mu=[[0.0]]), "mu must have shape"),
         (lambda d: d.update(Sigma_central=[[1.0]]), "Sigma_central must have shape"),
@@ -793,7 +793,13 @@ def _edited(tmp_path, edit) -> str:
 )
 def test_from_json_names_the_bad_field(tmp_path, edit, match):
     """Loading validates every field and the error names the field at fault."""
-    scalar = ("gamma", "w must be", "w must be an integer", "n_windows", "seed")
+    scalar = (
+        "gamma",
+        "w: expected a positive integer",
+        "w must be an integer",
+        "n_windows",
+        "seed",
+    )
     with pytest.raises(ParameterError if match in scalar else DimensionError, match=match):
         AMSBounds.from_json(_edited(tmp_path, edit))
 

@@ -150,7 +150,7 @@ def test_stacked_prediction_rejects_bad_arguments():
     with pytest.raises(DimensionError, match="B"):
         stacked_prediction(np.eye(2), np.ones((3, 1)), 3)
     for bad in (0, -1, 2.5, True):
-        with pytest.raises(DimensionError, match="N: expected an integer horizon"):
+        with pytest.raises(DimensionError, match=r"N: expected a(n| positive) integer"):
             stacked_prediction(np.eye(2), np.ones((2, 1)), bad)
 
 
@@ -544,9 +544,9 @@ def test_min_horizon_unreachable():
         ({"R": np.diag([1.0, 0.0])}, "R: expected a positive definite"),
         ({"R": np.eye(1)}, r"R: expected shape \(2, 2\)"),
         ({"R": [[1.0, np.nan], [np.nan, 1.0]]}, "R: expected finite"),
-        ({"N": 0}, "N: expected an integer horizon"),
-        ({"N": 2.5}, "N: expected an integer horizon"),
-        ({"N": True}, "N: expected an integer horizon"),
+        ({"N": 0}, "N: expected a positive integer, got 0"),
+        ({"N": 2.5}, "N: expected an integer, got 2.5"),
+        ({"N": True}, "N: expected an integer, got True"),
         ({"cost": "paper"}, "cost: expected 'literal' or 'set'"),
         ({"collision_slots": -1}, "collision_slots: expected an integer"),
         ({"Omega": Polytope.cube(3, 0.5)}, r"Omega: expected a polytope in R\^2"),

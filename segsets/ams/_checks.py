@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from segsets._validate import as_int
 from segsets.errors import DimensionError, ParameterError
 from segsets.tolerance import COV_TOL
 
@@ -50,11 +51,7 @@ def _as_float_array(x: ArrayLike, name: str) -> FloatArray:
 def _check_window_length(w: Any, name: str = "w") -> int:
     """A count (window length, robots): an integer >= 1, else ParameterError (a scalar
     parameter out of range, as errors.py documents; it used to be DimensionError)."""
-    if isinstance(w, bool) or not isinstance(w, int | np.integer):
-        raise ParameterError(f"{name} must be an integer window length >= 1; got {w!r}")
-    if w < 1:
-        raise ParameterError(f"{name} must be >= 1; got {w}")
-    return int(w)
+    return as_int(name, w, low=1)
 
 
 def _check_gamma(gamma: Any) -> float:
