@@ -155,12 +155,6 @@ def _nonneg_float(name: str, v: Any) -> float:
     return x
 
 
-def _seed(v: Any) -> int:
-    if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 0:
-        raise ParameterError(f"seed: expected an integer >= 0, got {v!r}")
-    return int(v)
-
-
 def resolve_horizon(
     formation: Formation,
     *,
@@ -172,7 +166,9 @@ def resolve_horizon(
     Parameters
     ----------
     formation : Formation
-    horizon : int, ``"auto"`` or None
+        The formation calibrated: its horizon ``N`` and its robots' starts decide the
+        ``None`` case.
+    horizon : int, ``"auto"`` or None, keyword-only
         ``None``: the formation's N if every start is in Θ_N, else the smallest feasible
         horizon (said in the returned source); ``"auto"``: the smallest feasible horizon;
         an integer: taken as given.
@@ -545,7 +541,7 @@ def nominal_deviations(
             "deviation is 0 and no Chernoff threshold exists"
         )
     sp = _nonneg_float("spread", spread)
-    s0 = _seed(seed)
+    s0 = as_int("seed", seed, low=0)
     S = formation_sets(formation) if sets is None else sets
     N, source = resolve_horizon(formation, horizon=horizon, sets=S)
     if workers is None:
