@@ -239,7 +239,7 @@ class Obstacle:
             return 0.0
         return float(np.hypot(*(p - _closest_on_polygon(p, V))))
 
-    def outline(self, t: float, n: int = 64) -> FloatArray:
+    def outline(self, t: float, *, n: int = 64) -> FloatArray:
         """Points of the boundary at step ``t`` (for figures)."""
         c = self.reference(t)
         if self.kind == "disc":
@@ -361,7 +361,7 @@ def safe_rows(
     i: int,
     xd: FloatArray,
     r_min: float,
-    obstacles: tuple[Obstacle, ...] = (),
+    obstacles: tuple[Obstacle, ...],
     *,
     k: int = 0,
     turning: NDArray[np.bool_] | None = None,
@@ -577,7 +577,7 @@ def certify_safety(
     positions: ArrayLike,
     ids: ArrayLike,
     r_min: float,
-    obstacles: tuple[Obstacle, ...] = (),
+    obstacles: tuple[Obstacle, ...],
     *,
     steps: ArrayLike | None = None,
 ) -> SafetyCertificate:
@@ -609,7 +609,7 @@ def certify_safety(
     ks = np.arange(T) if steps is None else np.asarray(steps, dtype=float)
     from scipy.spatial import cKDTree
 
-    screen = r_min + 1e-6 * (1.0 + r_min)
+    screen = r_min + SAFETY_MARGIN * (1.0 + r_min)
     r2 = _fr(r_min) ** 2
     pv = 0
     viol: list[tuple[int, int, str]] = []
@@ -636,7 +636,7 @@ def certify_safety(
                 dist = ob.distance(p, float(ks[t]))
                 if dist < obest[0]:
                     obest = (dist, (int(ks[t]), int(ids[a]), ob.name))
-                if dist > ob.clearance + 1e-6 * (1.0 + ob.clearance):
+                if dist > ob.clearance + SAFETY_MARGIN * (1.0 + ob.clearance):
                     continue
                 c = ob.reference(float(ks[t]))
                 ok = (

@@ -86,6 +86,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from segsets._validate import as_int
 from segsets.ams import DEFAULT_DELTA, AlwaysMeasured, AMSBounds, calibrate_from_deviations
 from segsets.errors import InfeasibleError, ParameterError
 from segsets.formation import Formation
@@ -144,12 +145,6 @@ def fast_mode() -> bool:
 # ----------------------------------------------------------------------- validation
 
 
-def _pos_int(name: str, v: Any) -> int:
-    if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 1:
-        raise ParameterError(f"{name}: expected an integer >= 1, got {v!r}")
-    return int(v)
-
-
 def _nonneg_float(name: str, v: Any) -> float:
     try:
         x = float(v)
@@ -160,16 +155,10 @@ def _nonneg_float(name: str, v: Any) -> float:
     return x
 
 
-def _seed(v: Any) -> int:
-    if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 0:
-        raise ParameterError(f"seed: expected an integer >= 0, got {v!r}")
-    return int(v)
-
-
 def resolve_horizon(
     formation: Formation,
-    horizon: int | str | None = None,
     *,
+    horizon: int | str | None = None,
     sets: dict[int, DesiredSets] | None = None,
 ) -> tuple[int, str]:
     """The horizon a calibration (or AMS run) uses, and where it comes from.
@@ -177,7 +166,9 @@ def resolve_horizon(
     Parameters
     ----------
     formation : Formation
-    horizon : int, ``"auto"`` or None
+        The formation calibrated: its horizon ``N`` and its robots' starts decide the
+        ``None`` case.
+    horizon : int, ``"auto"`` or None, keyword-only
         ``None``: the formation's N if every start is in Θ_N, else the smallest feasible
         horizon (said in the returned source); ``"auto"``: the smallest feasible horizon;
         an integer: taken as given.
@@ -197,7 +188,7 @@ def resolve_horizon(
     from segsets.sim import auto_horizon
 
     if horizon is not None and horizon != "auto":
-        return check_horizon(_pos_int("horizon", horizon), name="horizon"), "given"
+        return check_horizon(as_int("horizon", horizon, low=1), name="horizon"), "given"
     ah = auto_horizon(formation, sets=sets)
     if horizon == "auto":
         return ah.horizon, "auto (smallest horizon with every start in Θ_N)"
@@ -440,7 +431,7 @@ class DeviationData:
         }
 
     def bounds(
-        self, gamma: float = 0.01, window: int = 3, *, notes: str = "", delta: float | None = None
+        self, gamma: float, window: int, *, notes: str = "", delta: float | None = None
     ) -> AMSBounds:
         """:func:`~segsets.ams.calibrate_from_deviations` on this data set, with provenance.
 
@@ -536,11 +527,11 @@ def nominal_deviations(
         raise ParameterError(f"formation: expected a Formation, got {type(formation).__name__}")
     n_runs = check_count(
         "runs",
-        _pos_int("runs", _default(runs, DEFAULT_RUNS, FAST_RUNS)),
+        as_int("runs", _default(runs, DEFAULT_RUNS, FAST_RUNS), low=1),
         MAX_RUNS,
         "each run is a whole closed loop; see segsets.limits",
     )
-    T = _pos_int("steps", _default(steps, DEFAULT_STEPS, FAST_STEPS))
+    T = as_int("steps", _default(steps, DEFAULT_STEPS, FAST_STEPS), low=1)
     if T < 2:
         raise ParameterError(f"steps: expected at least 2 (deviations start at k = 1), got {T}")
     sigma = _nonneg_float("noise_std", noise_std)
@@ -550,13 +541,13 @@ def nominal_deviations(
             "deviation is 0 and no Chernoff threshold exists"
         )
     sp = _nonneg_float("spread", spread)
-    s0 = _seed(seed)
+    s0 = as_int("seed", seed, low=0)
     S = formation_sets(formation) if sets is None else sets
-    N, source = resolve_horizon(formation, horizon, sets=S)
+    N, source = resolve_horizon(formation, horizon=horizon, sets=S)
     if workers is None:
         nw = max(1, min(2, os.cpu_count() or 1, n_runs))
     else:
-        nw = _pos_int("workers", workers)
+        nw = as_int("workers", workers, low=1)
     specs = [_RunSpec(formation, S, r, s0, sigma, N, sp, T, bool(collision)) for r in range(n_runs)]
     outs: list[_RunOut | None] = [None] * n_runs
     from segsets._progress import progress as _progress

@@ -9,14 +9,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from segsets._validate import as_int
 from segsets.errors import DimensionError, ParameterError
+from segsets.tolerance import COV_TOL
 
 __all__: list[str] = []
-
-#: Relative tolerance of the symmetry and PSD checks on Σ and M: an entry of
-#: ``Σ − Σᵀ`` or a negative eigenvalue up to ``COV_TOL · max|·|`` is accepted as
-#: rounding (permissive; the matrix is then symmetrised and clipped to PSD).
-COV_TOL: float = 1e-9
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -54,11 +51,7 @@ def _as_float_array(x: ArrayLike, name: str) -> FloatArray:
 def _check_window_length(w: Any, name: str = "w") -> int:
     """A count (window length, robots): an integer >= 1, else ParameterError (a scalar
     parameter out of range, as errors.py documents; it used to be DimensionError)."""
-    if isinstance(w, bool) or not isinstance(w, int | np.integer):
-        raise ParameterError(f"{name} must be an integer window length >= 1; got {w!r}")
-    if w < 1:
-        raise ParameterError(f"{name} must be >= 1; got {w}")
-    return int(w)
+    return as_int(name, w, low=1)
 
 
 def _check_gamma(gamma: Any) -> float:
