@@ -121,6 +121,7 @@ import math
 import operator
 from dataclasses import dataclass, field
 from fractions import Fraction
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -131,6 +132,9 @@ from segsets.errors import DimensionError, InfeasibleError, ParameterError
 from segsets.polytope import Polytope
 from segsets.sets import DesiredSets, LinearSystem, min_steps
 from segsets.tolerance import CERT_MARGIN
+
+if TYPE_CHECKING:
+    from segsets.mpc import CostReading
 
 __all__ = [
     "RELOCATION_ASSUMPTIONS",
@@ -157,6 +161,15 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
+
+
+def _cost_reading(cost: str) -> CostReading:
+    """``cost`` as a reading of (7) (``'literal'`` or ``'set'``), or a ParameterError."""
+    if cost == "literal":
+        return "literal"
+    if cost == "set":
+        return "set"
+    raise ParameterError(f"cost: expected 'literal' or 'set', got {cost!r}")
 
 
 def paper_bound(V0: float, d_m: float) -> float:
@@ -435,7 +448,7 @@ def certify(
         )
     from segsets.mpc import FiniteTimeMPC
 
-    mpc = FiniteTimeMPC(system, sets.Omega, sets.phi, Qm, Rm, int(N), cost=cost)
+    mpc = FiniteTimeMPC(system, sets.Omega, sets.phi, Qm, Rm, int(N), cost=_cost_reading(cost))
     sol = mpc.solve(x0)
     V0 = float(sol.V) if sol.ok else None
     tau_paper = paper_bound(V0, sets.d_m.d_m) if V0 is not None else None
@@ -583,17 +596,17 @@ def certify_region(
         pts = [tuple(Fraction(float(v)) for v in row) for row in arr]
     ctx = _Context.make(system, sets, Qm, Rm, int(N), cost, cache)
     reasons = list(ctx.reasons)
-    V_up: Fraction | None = Fraction(0)
-    if ctx.oracle is None:
-        V_up = None
-    else:
+    V_up: Fraction | None = None
+    if ctx.oracle is not None:
+        worst = Fraction(0)
         for x in pts:
             v, why = ctx.oracle.upper(x)
             if v is None:
                 reasons.append(f"region vertex {[float(c) for c in x]}: {why}")
-                V_up = None
                 break
-            V_up = max(V_up, v)
+            worst = max(worst, v)
+        else:  # every vertex has an exact upper bound
+            V_up = worst
     floats = [np.array([float(c) for c in x]) for x in pts]
     if value_levels not in VALUE_LEVELS:
         raise ParameterError(f"value_levels: expected one of {VALUE_LEVELS}, got {value_levels!r}")
@@ -834,7 +847,7 @@ class _ValueCut:
         ]
         self.N = N
         self.data = []
-        for a in exact.to_fractions(self.rows):
+        for a in _exact_matrix(self.rows, name="rows"):
             hO = max(sum((ai * vi for ai, vi in zip(a, v)), Fraction(0)) for v in VO)
             hB = max(-sum((ai * bi for ai, bi in zip(a, b)), Fraction(0)) for b in BU)
             self.data.append((hO, hB, _inv_form(Qf, list(a))))
@@ -1013,18 +1026,20 @@ def _bounds(
     ``value_levels`` as in :func:`certify`; ``"auto"`` without ``min_steps`` (regions,
     relocations) builds no value ladder.
     """
-    base_ok = ctx.cost == "set" and ctx.q > 0 and V_up is not None and all(ctx.checks.values())
-    out: dict = {}
+    out: dict = {
+        THEOREM1: {"tau": None, "certified": False},
+        LADDER: {"tau": None, "certified": False},
+    }
+    base_ok = ctx.cost == "set" and ctx.q > 0 and all(ctx.checks.values())
+    if not base_ok or V_up is None:
+        return out
     dsq = sets.d_m.d_m_sq_lower
-    if base_ok and dsq is not None:
+    if dsq is not None:
         out[THEOREM1] = {"tau": corrected_bound(V_up, dsq, ctx.q), "certified": True}
-    else:
-        out[THEOREM1] = {"tau": None, "certified": False}
-    out[LADDER] = {"tau": None, "certified": False}
     if not ladder:  # not asked for: no reason to report
         return out
-    if not base_ok:
-        return out
+    oracle = ctx.oracle
+    assert oracle is not None  # V_up is not None only when the oracle bounded V*
     n = ctx.system.n
     shapes = AUTO_SHAPES.get(n, AUTO_SHAPES[None]) if shape == "auto" else (shape,)
     best, why = None, []
@@ -1035,7 +1050,7 @@ def _bounds(
             why.append(f"{sh}: no ladder geometry ({exc})")
             continue
         r_top = _round_up_3(max(geom.gauge(x) for x in starts))
-        lad = build_ladder(ctx.oracle, geom, r_top=r_top, v_top=V_up, levels=levels)
+        lad = build_ladder(oracle, geom, r_top=r_top, v_top=V_up, levels=levels)
         tau = ladder_descent(V_up, lad)
         if tau is None:
             why.append(f"{sh}: worst-case descent exceeded {LADDER_MAX_STEPS} steps")
@@ -1046,7 +1061,6 @@ def _bounds(
     else:
         out[LADDER] = {"tau": best[0], "certified": True, "ladder": best[1], "shape": best[1].shape}
     lt = out[LADDER]["tau"]
-    assert V_up is not None  # base_ok
     want = value_levels == "always" or (
         value_levels == "auto"
         and min_steps is not None
@@ -1101,6 +1115,26 @@ LADDER_MAX_STEPS: int = 200_000
 
 def _frac_matrix(M: ArrayLike) -> list[list[Fraction]]:
     return [[Fraction(float(v)) for v in row] for row in np.asarray(M, dtype=float)]
+
+
+def _exact_vector(x: ArrayLike, *, name: str = "x") -> list[Fraction]:
+    """A float vector as exact Fractions (:func:`segsets.exact.to_fractions`, 1-D case)."""
+    arr = np.asarray(x)
+    if arr.ndim != 1:
+        raise DimensionError(f"{name}: expected a vector, got shape {arr.shape}")
+    out = exact.to_fractions(arr, name=name)
+    assert isinstance(out, list)  # to_fractions maps a 1-D array to a list
+    return out
+
+
+def _exact_matrix(M: ArrayLike, *, name: str = "M") -> list[list[Fraction]]:
+    """A float matrix as exact Fractions (:func:`segsets.exact.to_fractions`, 2-D case)."""
+    arr = np.asarray(M)
+    if arr.ndim != 2:
+        raise DimensionError(f"{name}: expected a matrix, got shape {arr.shape}")
+    out = exact.to_fractions(arr, name=name)
+    assert isinstance(out, list)  # to_fractions maps a 2-D array to a list of lists
+    return [list(r) for r in out]
 
 
 def _solve_exact(M: list[list[Fraction]], rhs: list[Fraction]) -> list[Fraction]:
@@ -1545,7 +1579,6 @@ class _LadderGeometry:
         if shape == "q_clip" and clip is None:
             raise DimensionError("shape: 'q_clip' needs the clip polygon (Θ_N)")
         self.clip = None if clip is None else _hull2d([tuple(v) for v in clip])
-        self.VO = None
         if shape in ("q_polygon", "q_scaled", "q_clip") and n != 2:
             raise DimensionError(f"shape: {shape!r} needs n = 2, got n = {n}")
         if shape not in SHAPES:
@@ -1554,8 +1587,8 @@ class _LadderGeometry:
         self.Qf = _frac_matrix(Qs)
         self.VT = _exact_pts(T)
         VO = _exact_pts(sets.Omega.minimal())
-        self.c = tuple(sum(v[i] for v in VO) / len(VO) for i in range(n))
-        TA, Tb = exact.to_fractions(T.A), exact.to_fractions(T.b)
+        self.c = tuple(sum((v[i] for v in VO), Fraction(0)) / len(VO) for i in range(n))
+        TA, Tb = _exact_matrix(T.A, name="T.A"), _exact_vector(T.b, name="T.b")
         # δ²: Q-distance² from Ω to {a_fᵀ z >= b_f}, minimised over the rows of T
         dsq = None
         for a, bf in zip(TA, Tb):
@@ -1566,7 +1599,9 @@ class _LadderGeometry:
                 raise InfeasibleError("Ω is not in the interior of the certified Θ_1")
             val = (bf - h) ** 2 / _inv_form(self.Qf, list(a))
             dsq = val if dsq is None else min(dsq, val)
-        self.delta_sq = dsq
+        if dsq is None:  # only a zero row: T would be the whole space, not a certified Θ_1
+            raise InfeasibleError("Θ_1 has no non-zero row: no ladder")
+        self.delta_sq: Fraction = dsq
         self.facets: tuple = ()
         self.r0 = Fraction(0)
         self.VO = VO
@@ -1577,7 +1612,7 @@ class _LadderGeometry:
                 G = np.vstack([Qh, -Qh])
             else:
                 G = _q_polygon_rows(Qs, polygon)
-            self.G = [list(r) for r in exact.to_fractions(G)]
+            self.G = _exact_matrix(G, name="G")
             Pp = Polytope.from_halfspaces(G, np.ones(len(G)))
             self.VP = [tuple(v) for v in exact.exact_vertices(G, np.ones(len(G)), Pp.vertices)]
             if P is not None:  # a given shape (e.g. Θ_k − c): only its vertices matter here
@@ -1608,6 +1643,8 @@ class _LadderGeometry:
                     ap = sum((ai * pi for ai, pi in zip(a, p)), Fraction(0))
                     if ap > 0:
                         r0 = off / ap if r0 is None else min(r0, off / ap)
+            if r0 is None:  # every vertex of P has a·p <= 0 for every row: P is not bounded
+                raise InfeasibleError(f"shape {shape!r}: P has no vertex towards a row of Θ_1")
             self.r0 = r0
             self.D = Fraction(0)
         self.pairs: list[tuple[int, int]] = []
@@ -1639,6 +1676,7 @@ class _LadderGeometry:
             ]
         V = [tuple(self.VT[a][i] + r * self.VP[b][i] for i in range(n)) for a, b in self.pairs]
         if self.shape == "q_clip":
+            assert self.clip is not None  # __init__ refuses 'q_clip' without a clip polygon
             V = _hull2d(_clip_polygon(V, self.clip))
         return V
 
@@ -1791,7 +1829,7 @@ def _exit(P: Polytope, c: FloatArray, d: FloatArray) -> float:
 
 def _level_rows(points: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Float rows ``A x <= b`` of the convex hull of ``points`` (near-duplicates merged)."""
-    from scipy.spatial import ConvexHull  # type: ignore[import-untyped]
+    from scipy.spatial import ConvexHull
 
     eq = ConvexHull(points).equations  # a·x + off <= 0, ‖a‖ = 1
     A, b = eq[:, :-1], -eq[:, -1]
@@ -1902,8 +1940,8 @@ def value_ladder(
         except (exact.ExactCheckError, ValueError, RuntimeError) as exc:  # QhullError is one
             note = f"level {i}: no exact polytope ({type(exc).__name__})"
             break
-        A_ex: list = [list(r) for r in exact.to_fractions(Af)]  # type: ignore[union-attr]
-        b_ex: list = list(exact.to_fractions(bf))  # type: ignore[arg-type]
+        A_ex: list = _exact_matrix(Af, name="A")
+        b_ex: list = _exact_vector(bf, name="b")
         dsq = _row_margin(A_ex, b_ex, VO, geom.Qf)
         if dsq is None:
             note = f"level {i}: Ω not inside"
@@ -1967,6 +2005,8 @@ def recheck_ladder(
         clip=list(ladder.clip) or None,
     )
     chk = PlanChecker(system, sets.Omega, sets.phi, Qm, Rm)
+    T = sets.theta1_cert
+    assert T is not None  # _LadderGeometry raised InfeasibleError otherwise
     out = {
         "D": geom.D == ladder.D and (ladder.D > 0 or bool(ladder.facets)),
         "delta_sq": geom.delta_sq == ladder.delta_sq and ladder.delta_sq > 0,
@@ -1974,8 +2014,8 @@ def recheck_ladder(
         "start": ladder.radii[0] == geom.r0 and ladder.M[0] == 0,
         "facets": tuple(ladder.facets) == tuple(geom.facets),
         "S(r_0) in T": exact.points_in_halfspaces(
-            sets.theta1_cert.A,
-            sets.theta1_cert.b,
+            T.A,
+            T.b,
             [list(x) for x in geom.vertices(ladder.radii[0])],
         ).ok
         if geom.shape in ("q_scaled", "q_box")
@@ -2064,11 +2104,11 @@ def set_cost_exact(
     bounds the optimal set-reading cost from above, because the distances are minima.
     """
     traj = exact.rollout(system.A, system.B, e0, U)
-    Yf = exact.to_fractions(np.asarray(Y, dtype=float))
-    Vf = exact.to_fractions(np.asarray(Vp, dtype=float))
-    Uf = exact.to_fractions(np.asarray(U, dtype=float))
-    Qf = exact.to_fractions(np.asarray(Q, dtype=float))
-    Rf = exact.to_fractions(np.asarray(R, dtype=float))
+    Yf = _exact_matrix(np.asarray(Y, dtype=float), name="Y")
+    Vf = _exact_matrix(np.asarray(Vp, dtype=float), name="Vp")
+    Uf = _exact_matrix(np.asarray(U, dtype=float), name="U")
+    Qf = _exact_matrix(np.asarray(Q, dtype=float), name="Q")
+    Rf = _exact_matrix(np.asarray(R, dtype=float), name="R")
 
     def qf(x: list, M: list) -> Fraction:
         return sum(
@@ -2102,7 +2142,7 @@ def observed_tau(
     """Steps the nominal closed loop (no collisions, no noise) takes from ``e0`` into Ω."""
     from segsets.mpc import FiniteTimeMPC
 
-    mpc = FiniteTimeMPC(system, sets.Omega, sets.phi, Q, R, int(N), cost=cost)
+    mpc = FiniteTimeMPC(system, sets.Omega, sets.phi, Q, R, int(N), cost=_cost_reading(cost))
     run = nominal_run(
         mpc, e0, omega=sets.Omega, theta1=sets.theta1, max_steps=max(400, 4 * (min_steps or 0))
     )
