@@ -190,6 +190,22 @@ def corrected_bound(V0: float | Fraction, d_m_sq: float | Fraction, q: float | F
 
     Exact when given Fractions (``d_m_sq`` is d_m squared, ``q`` a lower bound on λ_min(Q)).
 
+    Parameters
+    ----------
+    V0 : float or Fraction
+        An upper bound on the optimal cost V*(e[0]) of the set reading of (7) (>= 0).
+    d_m_sq : float or Fraction
+        A lower bound on d_m², the squared distance of (13) from Ω to the complement of
+        Θ_1 (squared units of the error), > 0.
+    q : float or Fraction
+        A lower bound on λ_min(Q), > 0.
+
+    Returns
+    -------
+    int
+        The bound on τ; computed in exact arithmetic when all three are Fractions, in floats
+        otherwise.
+
     Examples
     --------
     >>> corrected_bound(Fraction(2), Fraction(1, 4), Fraction(1))
@@ -209,9 +225,23 @@ def corrected_bound(V0: float | Fraction, d_m_sq: float | Fraction, q: float | F
 class NominalRun:
     """A single robot's nominal closed loop in error coordinates (no collisions, no noise).
 
-    ``errors[k]`` is e[k]; ``values[k]`` the optimal cost V*(e[k]); ``plans[k]`` the
-    optimal solution at step k; ``tau`` the first k with e[k] ∈ Ω (None if never);
-    ``t_theta1`` the first k with e[k] ∈ Θ_1.
+    Attributes
+    ----------
+    errors : ndarray of shape (K + 1, n)
+        ``errors[k]`` is e[k], row 0 the start.
+    inputs : ndarray of shape (K, m)
+        ``inputs[k]`` is the input u_e[k] applied at step k.
+    values : ndarray of shape (K,)
+        ``values[k]`` is the solver's optimal cost V*(e[k]) (float).
+    plans : tuple
+        ``plans[k]`` is the MPC's solution object at step k.
+    statuses : tuple of str
+        The solver status of every solve attempted, the failed last one included.
+    tau : int or None
+        The first k with e[k] ∈ Ω (membership tolerance ``tol`` of :func:`nominal_run`);
+        None if the run ended before.
+    t_theta1 : int or None
+        The first k with e[k] ∈ Θ_1; None if never reached or no Θ_1 was given.
     """
 
     errors: FloatArray
@@ -237,6 +267,29 @@ def nominal_run(
 
     ``mpc`` is a :class:`segsets.mpc.FiniteTimeMPC`. Arrival uses ``omega.contains`` with
     ``tol`` (permissive, matching the solver's accuracy).
+
+    Parameters
+    ----------
+    mpc : FiniteTimeMPC
+        The controller; its ``system`` gives the nominal dynamics.
+    e0 : array_like of shape (n,)
+        The initial error.
+    omega : Polytope, keyword-only
+        The target set Ω; ``tau`` is the first step in it.
+    theta1 : Polytope or None, keyword-only
+        Θ_1, for ``t_theta1``; None (the default) does not track it.
+    max_steps : int, keyword-only
+        The most closed-loop steps run (default 300).
+    extra : int, keyword-only
+        Steps run after arrival in Ω before stopping (default 2).
+    tol : float, keyword-only
+        Absolute membership tolerance of the Ω and Θ_1 tests (permissive; default
+        :data:`segsets.tolerance.MEMBER_TOL`).
+
+    Returns
+    -------
+    NominalRun
+        The run; it stops early at the first failed solve.
     """
     from segsets.step import Memory, robot_step
 
@@ -284,11 +337,23 @@ class BoundCertificate:
 
     Attributes
     ----------
+    e0 : ndarray of shape (n,)
+        The initial error certified.
+    horizon : int
+        The MPC horizon N.
+    cost : {"set", "literal"}
+        The reading of (7) used.
+    in_feasible_set : bool
+        False when ``e0`` is outside Θ_N (then nothing else is computed).
+    min_steps : int or None
+        The fewest steps any admissible input sequence needs from ``e0`` into Ω (a lower
+        bound on τ); None when the search found none.
     tau_certified : int | None
-        The corrected Theorem 1 evaluated on exactly re-checked quantities; ``None`` when
-        any check failed or the theorem does not apply (literal cost, singular Q, start
-        outside Θ_N).
+        The smallest certified bound of ``tau_bounds`` (the corrected Theorem 1, the ladder
+        and the value ladder, each evaluated on exactly re-checked quantities); ``None`` when
+        any check failed or no theorem applies (literal cost, singular Q, start outside Θ_N).
     certified : bool
+        True exactly when ``tau_certified`` is not None.
     tau_paper : float | None
         The printed bound ``V0 / d_m² + 1`` with the float V0 (refuted; reported only).
     V0 : float | None
@@ -303,7 +368,14 @@ class BoundCertificate:
     checks : dict[str, bool]
         Each exact check by name.
     reasons : tuple[str, ...]
-        Why ``certified`` is False, if it is.
+        Why ``certified`` is False, if it is, and why a bound was not built.
+    tau_bounds : dict[str, dict]
+        Per method (:data:`THEOREM1`, :data:`LADDER`, :data:`VALUE_LADDER`) a dict with
+        ``"tau"``, ``"certified"`` and, for ladders, ``"shape"``.
+    ladder : Ladder or None
+        The certified ladder of the ladder bound, for :func:`recheck_ladder`.
+    ladders : dict[str, Ladder]
+        Per ladder method (``"ladder"``, ``"value_ladder"``) the certified Ladder.
     """
 
     e0: FloatArray
@@ -377,15 +449,16 @@ def certify(
     Parameters
     ----------
     system : LinearSystem
+        The error dynamics with input set U and state set E.
     sets : DesiredSets
         From :func:`segsets.sets.desired_sets` (certified Ω, Φ, Θ_1, d_m).
     Q, R : array_like
-        Weights of (7); the bound needs Q ≻ 0.
+        Weights of (7), shapes (n, n) and (m, m); the bound needs Q ≻ 0.
     N : int
         Horizon.
-    e0 : array_like
+    e0 : array_like of shape (n,)
         Initial error.
-    cost : {"set", "literal"}
+    cost : {"set", "literal"}, keyword-only
         The reading of (7). Only "set" can be certified (the suite refutes the literal one).
     K : int, keyword-only
         Step limit of the ``min_steps`` search.
@@ -537,9 +610,15 @@ class RegionCertificate:
     tau_bounds : dict
         Per method, as in :class:`BoundCertificate`.
     certified : bool
+        True exactly when ``tau_certified`` is not None.
     reasons : tuple of str
+        Why a bound is missing (a vertex without a witness plan, a failed check).
     note : str
         How the region was formed (e.g. clipped to Θ_N).
+    ladder : Ladder or None
+        The certified ladder of the ladder bound, for :func:`recheck_ladder`.
+    ladders : dict[str, Ladder]
+        Per ladder method (``"ladder"``, ``"value_ladder"``) the certified Ladder.
     """
 
     vertices: FloatArray
@@ -577,6 +656,35 @@ def certify_region(
     value ladder here (there is no single ``min_steps``); ``"always"`` does. A vertex without
     a certified witness plan (outside Θ_N, or a failed exact check) leaves the region
     uncertified.
+
+    Parameters
+    ----------
+    system : LinearSystem
+        The error dynamics with input set U and state set E.
+    sets : DesiredSets
+        From :func:`segsets.sets.desired_sets` (certified Ω, Φ, Θ_1, d_m).
+    Q, R : array_like
+        Weights of (7), shapes (n, n) and (m, m); the bound needs Q ≻ 0.
+    N : int
+        Horizon.
+    starts : Polytope or array_like of shape (k, n)
+        The region: a non-empty polytope in R^n, or points whose convex hull it is.
+    cost : {"set", "literal"}, keyword-only
+        The reading of (7); only "set" can be certified.
+    levels, polygon, shape : keyword-only
+        Ladder options, as in :func:`certify` (:func:`build_ladder`).
+    cache : dict or None, keyword-only
+        Shared between calls to reuse witness plans of robots with the same data; None
+        (the default) shares nothing.
+    note : str, keyword-only
+        Stored as the certificate's ``note`` (how the region was formed).
+    value_levels : {"auto", "always", "never"}, keyword-only
+        When to build the value-shaped ladder; ``"auto"`` (the default) builds none here.
+
+    Returns
+    -------
+    RegionCertificate
+        ``certified`` only when every vertex has a checked witness plan and a bound applies.
     """
     Qm = as_matrix("Q", Q, (system.n, system.n))
     Rm = as_matrix("R", R, (system.m, system.m))
@@ -650,6 +758,26 @@ def box_region(
     (:class:`_WitnessOracle`), so the region returned may be smaller than the exact
     intersection by that margin (about 1e-6 of E's size per step); the note says whether
     it was clipped.
+
+    Parameters
+    ----------
+    system : LinearSystem
+        The error dynamics with input set U and state set E.
+    sets : DesiredSets
+        The desired sets (their Ω is the target of Θ_N).
+    N : int
+        Horizon: the region is clipped to the N-step controllable set Θ_N.
+    center : array_like of shape (n,)
+        The box's centre (an error).
+    radius : float
+        The box's half-width in every coordinate (∞-norm radius, units of the error), > 0.
+
+    Returns
+    -------
+    region : Polytope
+        The box, or its intersection with the tightened Θ_N.
+    note : str
+        How it was formed (for :func:`certify_region`'s ``note``).
     """
     c = as_vector("center", center, system.n)
     if not (isinstance(radius, int | float) and math.isfinite(radius) and radius > 0):
@@ -688,6 +816,22 @@ class RelocationCertificate:
     relocation sequence allowed, under :data:`RELOCATION_ASSUMPTIONS`. ``region`` is the
     polytope that holds the error right after the last relocation (step ``last_step``),
     and ``region_cert`` its region certificate (τ counted from ``last_step``).
+
+    Attributes
+    ----------
+    last_step : int
+        The step of the last relocation, k_L.
+    region : Polytope or None
+        The propagated polytope holding the error right after step ``last_step``; None when
+        the propagation failed (see ``reasons``).
+    region_cert : RegionCertificate or None
+        The region certificate of ``region`` (its τ counts from ``last_step``).
+    tau_certified : int or None
+        ``last_step`` plus the region's certified τ: the error is in Ω from this step on.
+    certified : bool
+        True exactly when ``tau_certified`` is not None.
+    reasons : tuple of str
+        Why ``certified`` is False, if it is.
     """
 
     last_step: int
@@ -747,6 +891,33 @@ def certify_relocations(
     last relocation, at step ``k_L``, the error lies in ``X_{k_L}``; its region certificate
     τ_R (V* convex: witness plans at the vertices of ``X_{k_L}``) gives ``e[k] ∈ Ω`` for every
     ``k >= k_L + τ_R`` (once in Ω the optimal plan costs 0 and keeps the error there).
+
+    Parameters
+    ----------
+    system : LinearSystem
+        The error dynamics with input set U and state set E.
+    sets : DesiredSets
+        From :func:`segsets.sets.desired_sets` (certified Ω, Φ, Θ_1, d_m).
+    Q, R : array_like
+        Weights of (7), shapes (n, n) and (m, m); the bound needs Q ≻ 0.
+    N : int
+        Horizon.
+    e0 : array_like of shape (n,)
+        The initial error.
+    jumps : dict of int to Polytope
+        Per relocation step k >= 0 the set (in R^n) of error jumps applied before that
+        step's solve; at least one.
+    cost : {"set", "literal"}, keyword-only
+        The reading of (7); only "set" can be certified.
+    cache : dict or None, keyword-only
+        Shared between calls to reuse witness plans; None (the default) shares nothing.
+    levels, polygon, shape : keyword-only
+        Ladder options, as in :func:`certify` (:func:`build_ladder`).
+
+    Returns
+    -------
+    RelocationCertificate
+        The bound, the final region and its certificate.
     """
     from segsets.polytope import image
 
@@ -1292,6 +1463,17 @@ class PlanChecker:
     From the exact start ``x``: ``U`` in U, the states e[0..N−1] in E, e[N] in Ω, every
     ``y_j`` in Ω and ``v_j`` in Φ; then the exact cost with those points, which bounds
     V*(x) from above.
+
+    Parameters
+    ----------
+    system : LinearSystem
+        The error dynamics with input set U and state set E.
+    Omega : Polytope
+        The target set Ω (final state and the ``y_j``).
+    Phi : Polytope
+        The input set Φ of (7) (the ``v_j``).
+    Q, R : ndarray
+        Weights of (7), shapes (n, n) and (m, m), read exactly as their floats.
     """
 
     def __init__(
@@ -1309,7 +1491,26 @@ class PlanChecker:
     def cost(
         self, x: tuple[Fraction, ...], U: FloatArray, Y: FloatArray, Vp: FloatArray
     ) -> tuple[Fraction | None, str]:
-        """Exact cost (7) of the plan ``U`` from ``x`` with points ``Y``, ``Vp``, if admissible."""
+        """Exact cost (7) of the plan ``U`` from ``x`` with points ``Y``, ``Vp``, if admissible.
+
+        Parameters
+        ----------
+        x : tuple of Fraction
+            The exact start (length n).
+        U : ndarray of shape (N, m)
+            The plan's inputs.
+        Y : ndarray of shape (N, n)
+            Witness points in Ω paired with the states e[1..N].
+        Vp : ndarray of shape (N, m)
+            Witness points in Φ paired with the inputs.
+
+        Returns
+        -------
+        cost : Fraction or None
+            The exact cost, an upper bound on V*(x); None when a check fails.
+        why : str
+            Which check failed and where (empty when admissible).
+        """
         us, ys, vs = _float_points(U), _float_points(Y), _float_points(Vp)
         states = exact._rollout(self.Am, self.Bm, exact._pt(x), us)
         for H, pts, what in (
@@ -1388,6 +1589,23 @@ class Ladder:
         Witness plans solved and checked.
     note : str
         Why the ladder stops where it does.
+    witnesses : tuple
+        Per level i >= 1: the witness plans ``(vertex, U, Y, Vp)`` at the vertices of
+        S(r_i) (exact vertex; float inputs and projection points), for :func:`recheck_ladder`.
+    polygon : int
+        Number of sides of the polygon P circumscribing the Q-ellipse (2-D shapes).
+    facets : tuple
+        Scaled families ``S(r) = c + rP``: per facet ``(α_f, β_f, n_f)`` with
+        ``dist_Q(x, Ω) >= (α_f + β_f r)/√n_f`` beyond it; empty otherwise.
+    margins : tuple of Fraction
+        Clipped and value-shaped ladders: per level a rational lower bound d_i of the
+        Q-distance from Ω to ∂S_i (level 0: δ); empty otherwise.
+    clip : tuple
+        ``"q_clip"``: the exact vertices of the clip polygon (inner approximation of Θ_N);
+        empty otherwise.
+    rows : tuple
+        Value-shaped ladders (``"vstar"``): per level i >= 1 the exact H-representation
+        ``(A_i, b_i)`` of S_i (rows of Fractions); empty otherwise.
     """
 
     shape: str
@@ -1455,6 +1673,20 @@ def ladder_descent(
     Runs the worst-case descent of :func:`descent_values` and returns ``T + 1`` with T the
     first k where ``ṽ_k = 0``; ``None`` after ``max_steps`` steps.
 
+    Parameters
+    ----------
+    V0 : Fraction
+        An exact upper bound on V*(e[0]) (>= 0).
+    ladder : Ladder
+        A certified ladder (:func:`build_ladder` or :func:`value_ladder`).
+    max_steps : int, keyword-only
+        Descent steps before giving up (default :data:`LADDER_MAX_STEPS`).
+
+    Returns
+    -------
+    int or None
+        The bound on τ, or None when the descent did not reach 0.
+
     Claim (proof in the module docstring, "The ladder bound", and in
     ``notebooks/theorem1_proof_check.py``): under the corrected theorem's assumptions,
     ``V*(e[k]) <= ṽ_k`` for every k, so ``V*(e[T]) = 0``, ``e[T] ∈ Θ_1`` and the closed loop
@@ -1481,6 +1713,20 @@ def descent_values(
     ``ṽ_{k+1} = 0`` if ``ṽ_k <= g(r_0)``; else ``ṽ_k − g(r_L)`` if ``ṽ_k > M_L + g(r_L)``
     (above the ladder); else ``min(M̄(r̂), ṽ_k − g(r_0))`` with ``r̂`` a rational radius such
     that ``M̄(r̂) + g(r̂) >= ṽ_k`` (a float root, rounded up and checked exactly).
+
+    Parameters
+    ----------
+    V0 : Fraction
+        An exact upper bound on V*(e[0]) (>= 0).
+    ladder : Ladder
+        A certified ladder (:func:`build_ladder` or :func:`value_ladder`).
+    max_steps : int, keyword-only
+        The most values returned (default :data:`LADDER_MAX_STEPS`).
+
+    Returns
+    -------
+    list of Fraction
+        ``[ṽ_0, ṽ_1, …]``, ending at the first 0 or after ``max_steps`` values.
     """
     if V0 < 0:
         raise DimensionError(f"V0: expected a nonnegative bound, got {V0}")
@@ -1714,6 +1960,27 @@ def build_ladder(
     Each level's vertices get a witness plan (:class:`_WitnessOracle`); the first level with
     a vertex that has none (outside Θ_N, or a failed check) ends the ladder, after one
     bisection towards the previous level.
+
+    Parameters
+    ----------
+    oracle : _WitnessOracle
+        Exact upper bounds of V* at exact points, with their witness plans.
+    geom : _LadderGeometry
+        The family ``S(r)`` (T, P, D, δ² and the exact vertices of each level).
+    r_top : float, keyword-only
+        The largest radius tried (the gauge of the farthest start, rounded up).
+    v_top : Fraction, keyword-only
+        The ladder stops at the first level whose bound M_i reaches this (the starts' V*).
+    levels : int, keyword-only
+        Number of levels above r_0 (default 16).
+    power : float, keyword-only
+        Spacing exponent of the radii (default 2.0: denser near T, where the descent is
+        slowest).
+
+    Returns
+    -------
+    Ladder
+        The levels certified, with their witness plans.
     """
     radii, M, note = [geom.r0], [Fraction(0)], ""
     wits: list = []
@@ -1877,6 +2144,21 @@ def value_ladder(
     ``S_i ⊆ Θ_N`` and ``V* <= M_i`` on it; the margin ``d_i`` is the exact Q-distance from
     Ω to the rows of ``S_i``, rooted downwards; level 0 is the certified Θ_1 with margin δ.
 
+    Parameters
+    ----------
+    ctx : _Context
+        The robot's shared data: system, weights, horizon and the witness oracle.
+    sets : DesiredSets
+        The desired sets (certified Θ_1 needed).
+    v_top : Fraction
+        The top level's value: an exact upper bound of V* at the starts.
+    starts : list of ndarray of shape (n,)
+        The starts; extra rays point towards them.
+    levels : int, keyword-only
+        Number of levels above Θ_1 (default 16).
+    power : float, keyword-only
+        Spacing exponent of the level values ``c_i`` (default 2.0).
+
     Returns
     -------
     Ladder or None
@@ -1992,6 +2274,22 @@ def recheck_ladder(
     from ``sets``; checks that each level's stored witness plans sit exactly at those
     vertices, are admissible (:class:`PlanChecker`) and cost at most ``M_i``; that
     ``M_0 = 0``, ``r_0 = 0`` and both sequences increase; and that ``s² <= D δ²``.
+
+    Parameters
+    ----------
+    ladder : Ladder
+        The ladder to re-check (e.g. ``BoundCertificate.ladders["ladder"]``).
+    system : LinearSystem
+        The error dynamics the ladder was built for.
+    sets : DesiredSets
+        The desired sets it was built from (certified Θ_1 needed).
+    Q, R : array_like
+        Weights of (7), shapes (n, n) and (m, m).
+
+    Returns
+    -------
+    dict of str to bool
+        Each exact check by name; the ladder is sound when all are True.
     """
     Qm = as_matrix("Q", Q, (system.n, system.n))
     Rm = as_matrix("R", R, (system.m, system.m))
@@ -2139,7 +2437,30 @@ def observed_tau(
     cost: str = "set",
     min_steps: int | None = None,
 ) -> int | None:
-    """Steps the nominal closed loop (no collisions, no noise) takes from ``e0`` into Ω."""
+    """Steps the nominal closed loop (no collisions, no noise) takes from ``e0`` into Ω.
+
+    Parameters
+    ----------
+    system : LinearSystem
+        The error dynamics.
+    sets : DesiredSets
+        The desired sets (Ω, Φ, Θ_1).
+    Q, R : array_like
+        Weights of (7), shapes (n, n) and (m, m).
+    N : int
+        Horizon.
+    e0 : array_like of shape (n,)
+        The initial error.
+    cost : {"set", "literal"}, keyword-only
+        The reading of (7) (default "set").
+    min_steps : int or None, keyword-only
+        A lower bound on τ; the run lasts at least ``4 * min_steps`` steps (and 400).
+
+    Returns
+    -------
+    int or None
+        τ_obs, the first step in Ω; None if not reached.
+    """
     from segsets.mpc import FiniteTimeMPC
 
     mpc = FiniteTimeMPC(system, sets.Omega, sets.phi, Q, R, int(N), cost=_cost_reading(cost))
