@@ -131,7 +131,15 @@ from segsets._validate import as_matrix, as_vector
 from segsets.errors import DimensionError, InfeasibleError, ParameterError
 from segsets.polytope import Polytope
 from segsets.sets import DesiredSets, LinearSystem, min_steps
-from segsets.tolerance import CERT_MARGIN
+from segsets.tolerance import (
+    FACET_MERGE_TOL,
+    MEMBER_TOL,
+    PROPAGATION_PAD,
+    RAY_SAMPLE_BACKOFF,
+    ROUNDING_TOL,
+    START_BOX,
+    WITNESS_TIGHTEN,
+)
 
 if TYPE_CHECKING:
     from segsets.mpc import CostReading
@@ -261,7 +269,7 @@ def nominal_run(
     theta1: Polytope | None = None,
     max_steps: int = 300,
     extra: int = 2,
-    tol: float = 1e-7,
+    tol: float = MEMBER_TOL,
 ) -> NominalRun:
     """Run the MPC on the nominal dynamics from ``e0`` until ``extra`` steps after arrival.
 
@@ -802,10 +810,10 @@ def _tight_theta_N(system: LinearSystem, sets: DesiredSets, N: int) -> tuple[Pol
     from segsets.sets import controllable_set
 
     scale = max(1.0, float(np.abs(system.E.b).max()))
-    delta = 1e3 * CERT_MARGIN * scale  # as in _WitnessOracle
+    delta = WITNESS_TIGHTEN * scale  # as in _WitnessOracle
     sys_t = LinearSystem(system.A, system.B, _shrunk(system.U, delta), _shrunk(system.E, delta))
     TN = controllable_set(sys_t, _shrunk(sets.Omega, delta), int(N))
-    return _shrunk(TN, 1e3 * CERT_MARGIN * max(1.0, float(np.abs(TN.b).max()))), delta
+    return _shrunk(TN, WITNESS_TIGHTEN * max(1.0, float(np.abs(TN.b).max()))), delta
 
 
 @dataclass(frozen=True, eq=False)
@@ -842,9 +850,8 @@ class RelocationCertificate:
     reasons: tuple[str, ...]
 
 
-#: Relative outward padding of each reachable set of :func:`certify_relocations` (the sets
-#: are propagated in floating point; see :data:`RELOCATION_ASSUMPTIONS`).
-PROPAGATION_PAD: float = 1e-9
+# PROPAGATION_PAD (segsets.tolerance, imported above and importable from here): the relative
+# outward padding of each reachable set of certify_relocations.
 
 #: What :func:`certify_relocations` assumes, stated once (also printed by the CLI).
 RELOCATION_ASSUMPTIONS = (
@@ -932,7 +939,7 @@ def certify_relocations(
     TN, _ = _tight_theta_N(system, sets, N)
     k_last = max(int(k) for k in jumps)
     BU = image(system.B, system.U)
-    eps = 1e-9 * max(1.0, float(np.abs(x0).max()))
+    eps = START_BOX * max(1.0, float(np.abs(x0).max()))
     X = Polytope.cube(system.n, eps, center=x0)  # {e0}, as a (tiny) full-dimensional box
     reasons: list[str] = []
     Qm = as_matrix("Q", Q, (system.n, system.n))
@@ -1176,7 +1183,7 @@ def _round_up_3(x: float) -> float:
     if x <= 0:
         return 0.0
     e = math.floor(math.log10(x)) - 2
-    return math.ceil(x / 10.0**e * (1 + 1e-12)) * 10.0**e
+    return math.ceil(x / 10.0**e * (1 + ROUNDING_TOL)) * 10.0**e
 
 
 def _bounds(
@@ -1423,7 +1430,7 @@ class _WitnessOracle:
         self.checker = PlanChecker(system, Omega, Phi, Q, R)
         self.system, self.Omega, self.Phi, self.N = system, Omega, Phi, int(N)
         scale = max(1.0, float(np.abs(system.E.b).max()))
-        delta = 1e3 * CERT_MARGIN * scale
+        delta = WITNESS_TIGHTEN * scale
         sys_t = LinearSystem(system.A, system.B, _shrunk(system.U, delta), _shrunk(system.E, delta))
         self.mpc = FiniteTimeMPC(
             sys_t, _shrunk(Omega, delta), _shrunk(Phi, delta), Q, R, int(N), cost="set"
@@ -2090,7 +2097,7 @@ def _ray_dirs(n: int, starts: list, c: FloatArray) -> FloatArray:
 
 def _exit(P: Polytope, c: FloatArray, d: FloatArray) -> float:
     ad = P.A @ d
-    pos = ad > 1e-12
+    pos = ad > ROUNDING_TOL  # rows (unit) not parallel to the unit ray
     return float(((P.b - P.A @ c)[pos] / ad[pos]).min())
 
 
@@ -2102,7 +2109,10 @@ def _level_rows(points: FloatArray) -> tuple[FloatArray, FloatArray]:
     A, b = eq[:, :-1], -eq[:, -1]
     keep: list[int] = []
     for i in range(len(A)):
-        if all(np.abs(A[i] - A[j]).max() > 1e-9 or abs(b[i] - b[j]) > 1e-9 for j in keep):
+        if all(
+            np.abs(A[i] - A[j]).max() > FACET_MERGE_TOL or abs(b[i] - b[j]) > FACET_MERGE_TOL
+            for j in keep
+        ):
             keep.append(i)
     return A[keep], b[keep]
 
@@ -2186,7 +2196,7 @@ def value_ladder(
             continue
         ts, vs = [t0], [0.0]
         for j in range(1, VALUE_SAMPLES + 1):
-            t = t0 + (t1 - t0) * (j / VALUE_SAMPLES) ** 1.5 * (1 - 1e-6)
+            t = t0 + (t1 - t0) * (j / VALUE_SAMPLES) ** 1.5 * (1 - RAY_SAMPLE_BACKOFF)
             sol = oracle.mpc.solve(c + t * d)
             if not sol.ok:
                 break

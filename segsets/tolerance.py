@@ -116,6 +116,29 @@ GRAM_COND_MAX: float = 1e12
 #: accepted only after every row is checked, and the LPs are used otherwise.
 CHEAP_INTERIOR_RATIO: float = 1e-8
 
+# ------------------------------------------------------ the convergence bounds (bound.py)
+
+#: Relative tightening (times the size of E, or of Θ_N's offsets) of the constraints of the
+#: witness plans of :mod:`segsets.bound`: U, E, Ω and Φ are shrunk by it so that a plan met
+#: to the solver's accuracy still passes the exact re-check (about 1e-6).
+WITNESS_TIGHTEN: float = 1e3 * CERT_MARGIN
+
+#: Relative outward padding of each reachable set of :func:`segsets.bound.certify_relocations`
+#: (the sets are propagated in floating point; see ``RELOCATION_ASSUMPTIONS``).
+PROPAGATION_PAD: float = 1e-9
+
+#: Relative half-width (times ``max(1, ‖e0‖_∞)``) of the tiny box that stands for the start
+#: {e0} in :func:`segsets.bound.certify_relocations` (a full-dimensional set to propagate).
+START_BOX: float = 1e-9
+
+#: Two rows ``(a, b)`` of a float hull (unit normals) count as one facet of a value-ladder
+#: level when neither ``a`` nor ``b`` differ by more than this (absolute).
+FACET_MERGE_TOL: float = 1e-9
+
+#: The last sample of V* along a ray of the value ladder stays this fraction (relative) of
+#: the ray's length inside the tightened Θ_N, where the witness problem is still feasible.
+RAY_SAMPLE_BACKOFF: float = 1e-6
+
 # -------------------------------------------------------------- pairs and formations
 
 #: Relative enlargement of the k-d tree search radius of :mod:`segsets.collision`, so that

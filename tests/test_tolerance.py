@@ -18,7 +18,7 @@ from segsets import tolerance
 ROOT = Path(__file__).resolve().parents[1] / "segsets"
 MODULES = sorted(
     [*(ROOT / "polytope").glob("*.py")]
-    + [ROOT / f"{m}.py" for m in ("sets", "exact", "collision", "formation", "metrics")]
+    + [ROOT / f"{m}.py" for m in ("sets", "exact", "collision", "formation", "metrics", "bound")]
 )
 
 
