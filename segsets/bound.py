@@ -1114,6 +1114,7 @@ class _Context:
         cache: dict | None,
         **opts,
     ) -> _Context:
+        _cost_reading(cost)  # a misspelt reading is an error, not an uncertified "literal" one
         key = (
             system.A.tobytes(),
             system.B.tobytes(),

@@ -266,3 +266,24 @@ def test_relocation_certificate_bounds_simulate_perturb(tmp_path):
         assert all(c.in_theta_N for c in res.remark3)
         for rm in evaluate(res).robots:
             assert rm.k_omega is not None and rm.k_omega <= bound[rm.id], (seed, kind, rm.id)
+
+
+@pytest.mark.parametrize("cost", ["Set", "bogus", ""])
+def test_bad_cost_reading_is_a_parameter_error(leader, cost):
+    """``cost`` is checked as a reading of (7) before the MPC is built: one error naming it."""
+    from segsets.bound import certify_region, observed_tau
+    from segsets.errors import ParameterError
+
+    system, ds = leader
+    with pytest.raises(ParameterError, match=r"^cost: expected 'literal' or 'set'"):
+        certify(system, ds, np.eye(2), np.eye(2), 5, [1.0, 0.0], cost=cost)
+    with pytest.raises(ParameterError, match=r"^cost: "):  # not an uncertified region
+        certify_region(system, ds, np.eye(2), np.eye(2), 5, [[1.0, 0.0], [0.0, 1.0]], cost=cost)
+    with pytest.raises(ParameterError, match=r"^cost: "):
+        observed_tau(system, ds, np.eye(2), np.eye(2), 5, [1.0, 0.0], cost=cost)
+
+
+def test_cost_reading_passes_the_two_readings():
+    from segsets.bound import _cost_reading
+
+    assert _cost_reading("set") == "set" and _cost_reading("literal") == "literal"
