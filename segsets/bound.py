@@ -121,6 +121,7 @@ import math
 import operator
 from dataclasses import dataclass, field
 from fractions import Fraction
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -130,7 +131,18 @@ from segsets._validate import as_matrix, as_vector
 from segsets.errors import DimensionError, InfeasibleError, ParameterError
 from segsets.polytope import Polytope
 from segsets.sets import DesiredSets, LinearSystem, min_steps
-from segsets.tolerance import CERT_MARGIN
+from segsets.tolerance import (
+    FACET_MERGE_TOL,
+    MEMBER_TOL,
+    PROPAGATION_PAD,
+    RAY_SAMPLE_BACKOFF,
+    ROUNDING_TOL,
+    START_BOX,
+    WITNESS_TIGHTEN,
+)
+
+if TYPE_CHECKING:
+    from segsets.mpc import CostReading
 
 __all__ = [
     "RELOCATION_ASSUMPTIONS",
@@ -159,6 +171,15 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 
 
+def _cost_reading(cost: str) -> CostReading:
+    """``cost`` as a reading of (7) (``'literal'`` or ``'set'``), or a ParameterError."""
+    if cost == "literal":
+        return "literal"
+    if cost == "set":
+        return "set"
+    raise ParameterError(f"cost: expected 'literal' or 'set', got {cost!r}")
+
+
 def paper_bound(V0: float, d_m: float) -> float:
     """Theorem 1 as printed: ``V*(e[0]) / d_m² + 1`` (refuted; see the module docstring).
 
@@ -176,6 +197,22 @@ def corrected_bound(V0: float | Fraction, d_m_sq: float | Fraction, q: float | F
     """The corrected Theorem 1: ``⌊V*(e[0]) / (λ_min(Q) d_m²)⌋ + 2``.
 
     Exact when given Fractions (``d_m_sq`` is d_m squared, ``q`` a lower bound on λ_min(Q)).
+
+    Parameters
+    ----------
+    V0 : float or Fraction
+        An upper bound on the optimal cost V*(e[0]) of the set reading of (7) (>= 0).
+    d_m_sq : float or Fraction
+        A lower bound on d_m², the squared distance of (13) from Ω to the complement of
+        Θ_1 (squared units of the error), > 0.
+    q : float or Fraction
+        A lower bound on λ_min(Q), > 0.
+
+    Returns
+    -------
+    int
+        The bound on τ; computed in exact arithmetic when all three are Fractions, in floats
+        otherwise.
 
     Examples
     --------
@@ -196,9 +233,23 @@ def corrected_bound(V0: float | Fraction, d_m_sq: float | Fraction, q: float | F
 class NominalRun:
     """A single robot's nominal closed loop in error coordinates (no collisions, no noise).
 
-    ``errors[k]`` is e[k]; ``values[k]`` the optimal cost V*(e[k]); ``plans[k]`` the
-    optimal solution at step k; ``tau`` the first k with e[k] ∈ Ω (None if never);
-    ``t_theta1`` the first k with e[k] ∈ Θ_1.
+    Attributes
+    ----------
+    errors : ndarray of shape (K + 1, n)
+        ``errors[k]`` is e[k], row 0 the start.
+    inputs : ndarray of shape (K, m)
+        ``inputs[k]`` is the input u_e[k] applied at step k.
+    values : ndarray of shape (K,)
+        ``values[k]`` is the solver's optimal cost V*(e[k]) (float).
+    plans : tuple
+        ``plans[k]`` is the MPC's solution object at step k.
+    statuses : tuple of str
+        The solver status of every solve attempted, the failed last one included.
+    tau : int or None
+        The first k with e[k] ∈ Ω (membership tolerance ``tol`` of :func:`nominal_run`);
+        None if the run ended before.
+    t_theta1 : int or None
+        The first k with e[k] ∈ Θ_1; None if never reached or no Θ_1 was given.
     """
 
     errors: FloatArray
@@ -218,12 +269,35 @@ def nominal_run(
     theta1: Polytope | None = None,
     max_steps: int = 300,
     extra: int = 2,
-    tol: float = 1e-7,
+    tol: float = MEMBER_TOL,
 ) -> NominalRun:
     """Run the MPC on the nominal dynamics from ``e0`` until ``extra`` steps after arrival.
 
     ``mpc`` is a :class:`segsets.mpc.FiniteTimeMPC`. Arrival uses ``omega.contains`` with
     ``tol`` (permissive, matching the solver's accuracy).
+
+    Parameters
+    ----------
+    mpc : FiniteTimeMPC
+        The controller; its ``system`` gives the nominal dynamics.
+    e0 : array_like of shape (n,)
+        The initial error.
+    omega : Polytope, keyword-only
+        The target set Ω; ``tau`` is the first step in it.
+    theta1 : Polytope or None, keyword-only
+        Θ_1, for ``t_theta1``; None (the default) does not track it.
+    max_steps : int, keyword-only
+        The most closed-loop steps run (default 300).
+    extra : int, keyword-only
+        Steps run after arrival in Ω before stopping (default 2).
+    tol : float, keyword-only
+        Absolute membership tolerance of the Ω and Θ_1 tests (permissive; default
+        :data:`segsets.tolerance.MEMBER_TOL`).
+
+    Returns
+    -------
+    NominalRun
+        The run; it stops early at the first failed solve.
     """
     from segsets.step import Memory, robot_step
 
@@ -271,11 +345,23 @@ class BoundCertificate:
 
     Attributes
     ----------
+    e0 : ndarray of shape (n,)
+        The initial error certified.
+    horizon : int
+        The MPC horizon N.
+    cost : {"set", "literal"}
+        The reading of (7) used.
+    in_feasible_set : bool
+        False when ``e0`` is outside Θ_N (then nothing else is computed).
+    min_steps : int or None
+        The fewest steps any admissible input sequence needs from ``e0`` into Ω (a lower
+        bound on τ); None when the search found none.
     tau_certified : int | None
-        The corrected Theorem 1 evaluated on exactly re-checked quantities; ``None`` when
-        any check failed or the theorem does not apply (literal cost, singular Q, start
-        outside Θ_N).
+        The smallest certified bound of ``tau_bounds`` (the corrected Theorem 1, the ladder
+        and the value ladder, each evaluated on exactly re-checked quantities); ``None`` when
+        any check failed or no theorem applies (literal cost, singular Q, start outside Θ_N).
     certified : bool
+        True exactly when ``tau_certified`` is not None.
     tau_paper : float | None
         The printed bound ``V0 / d_m² + 1`` with the float V0 (refuted; reported only).
     V0 : float | None
@@ -290,7 +376,14 @@ class BoundCertificate:
     checks : dict[str, bool]
         Each exact check by name.
     reasons : tuple[str, ...]
-        Why ``certified`` is False, if it is.
+        Why ``certified`` is False, if it is, and why a bound was not built.
+    tau_bounds : dict[str, dict]
+        Per method (:data:`THEOREM1`, :data:`LADDER`, :data:`VALUE_LADDER`) a dict with
+        ``"tau"``, ``"certified"`` and, for ladders, ``"shape"``.
+    ladder : Ladder or None
+        The certified ladder of the ladder bound, for :func:`recheck_ladder`.
+    ladders : dict[str, Ladder]
+        Per ladder method (``"ladder"``, ``"value_ladder"``) the certified Ladder.
     """
 
     e0: FloatArray
@@ -364,15 +457,16 @@ def certify(
     Parameters
     ----------
     system : LinearSystem
+        The error dynamics with input set U and state set E.
     sets : DesiredSets
         From :func:`segsets.sets.desired_sets` (certified Ω, Φ, Θ_1, d_m).
     Q, R : array_like
-        Weights of (7); the bound needs Q ≻ 0.
+        Weights of (7), shapes (n, n) and (m, m); the bound needs Q ≻ 0.
     N : int
         Horizon.
-    e0 : array_like
+    e0 : array_like of shape (n,)
         Initial error.
-    cost : {"set", "literal"}
+    cost : {"set", "literal"}, keyword-only
         The reading of (7). Only "set" can be certified (the suite refutes the literal one).
     K : int, keyword-only
         Step limit of the ``min_steps`` search.
@@ -435,7 +529,7 @@ def certify(
         )
     from segsets.mpc import FiniteTimeMPC
 
-    mpc = FiniteTimeMPC(system, sets.Omega, sets.phi, Qm, Rm, int(N), cost=cost)
+    mpc = FiniteTimeMPC(system, sets.Omega, sets.phi, Qm, Rm, int(N), cost=_cost_reading(cost))
     sol = mpc.solve(x0)
     V0 = float(sol.V) if sol.ok else None
     tau_paper = paper_bound(V0, sets.d_m.d_m) if V0 is not None else None
@@ -524,9 +618,15 @@ class RegionCertificate:
     tau_bounds : dict
         Per method, as in :class:`BoundCertificate`.
     certified : bool
+        True exactly when ``tau_certified`` is not None.
     reasons : tuple of str
+        Why a bound is missing (a vertex without a witness plan, a failed check).
     note : str
         How the region was formed (e.g. clipped to Θ_N).
+    ladder : Ladder or None
+        The certified ladder of the ladder bound, for :func:`recheck_ladder`.
+    ladders : dict[str, Ladder]
+        Per ladder method (``"ladder"``, ``"value_ladder"``) the certified Ladder.
     """
 
     vertices: FloatArray
@@ -564,6 +664,35 @@ def certify_region(
     value ladder here (there is no single ``min_steps``); ``"always"`` does. A vertex without
     a certified witness plan (outside Θ_N, or a failed exact check) leaves the region
     uncertified.
+
+    Parameters
+    ----------
+    system : LinearSystem
+        The error dynamics with input set U and state set E.
+    sets : DesiredSets
+        From :func:`segsets.sets.desired_sets` (certified Ω, Φ, Θ_1, d_m).
+    Q, R : array_like
+        Weights of (7), shapes (n, n) and (m, m); the bound needs Q ≻ 0.
+    N : int
+        Horizon.
+    starts : Polytope or array_like of shape (k, n)
+        The region: a non-empty polytope in R^n, or points whose convex hull it is.
+    cost : {"set", "literal"}, keyword-only
+        The reading of (7); only "set" can be certified.
+    levels, polygon, shape : keyword-only
+        Ladder options, as in :func:`certify` (:func:`build_ladder`).
+    cache : dict or None, keyword-only
+        Shared between calls to reuse witness plans of robots with the same data; None
+        (the default) shares nothing.
+    note : str, keyword-only
+        Stored as the certificate's ``note`` (how the region was formed).
+    value_levels : {"auto", "always", "never"}, keyword-only
+        When to build the value-shaped ladder; ``"auto"`` (the default) builds none here.
+
+    Returns
+    -------
+    RegionCertificate
+        ``certified`` only when every vertex has a checked witness plan and a bound applies.
     """
     Qm = as_matrix("Q", Q, (system.n, system.n))
     Rm = as_matrix("R", R, (system.m, system.m))
@@ -583,17 +712,17 @@ def certify_region(
         pts = [tuple(Fraction(float(v)) for v in row) for row in arr]
     ctx = _Context.make(system, sets, Qm, Rm, int(N), cost, cache)
     reasons = list(ctx.reasons)
-    V_up: Fraction | None = Fraction(0)
-    if ctx.oracle is None:
-        V_up = None
-    else:
+    V_up: Fraction | None = None
+    if ctx.oracle is not None:
+        worst = Fraction(0)
         for x in pts:
             v, why = ctx.oracle.upper(x)
             if v is None:
                 reasons.append(f"region vertex {[float(c) for c in x]}: {why}")
-                V_up = None
                 break
-            V_up = max(V_up, v)
+            worst = max(worst, v)
+        else:  # every vertex has an exact upper bound
+            V_up = worst
     floats = [np.array([float(c) for c in x]) for x in pts]
     if value_levels not in VALUE_LEVELS:
         raise ParameterError(f"value_levels: expected one of {VALUE_LEVELS}, got {value_levels!r}")
@@ -637,6 +766,26 @@ def box_region(
     (:class:`_WitnessOracle`), so the region returned may be smaller than the exact
     intersection by that margin (about 1e-6 of E's size per step); the note says whether
     it was clipped.
+
+    Parameters
+    ----------
+    system : LinearSystem
+        The error dynamics with input set U and state set E.
+    sets : DesiredSets
+        The desired sets (their Ω is the target of Θ_N).
+    N : int
+        Horizon: the region is clipped to the N-step controllable set Θ_N.
+    center : array_like of shape (n,)
+        The box's centre (an error).
+    radius : float
+        The box's half-width in every coordinate (∞-norm radius, units of the error), > 0.
+
+    Returns
+    -------
+    region : Polytope
+        The box, or its intersection with the tightened Θ_N.
+    note : str
+        How it was formed (for :func:`certify_region`'s ``note``).
     """
     c = as_vector("center", center, system.n)
     if not (isinstance(radius, int | float) and math.isfinite(radius) and radius > 0):
@@ -661,10 +810,10 @@ def _tight_theta_N(system: LinearSystem, sets: DesiredSets, N: int) -> tuple[Pol
     from segsets.sets import controllable_set
 
     scale = max(1.0, float(np.abs(system.E.b).max()))
-    delta = 1e3 * CERT_MARGIN * scale  # as in _WitnessOracle
+    delta = WITNESS_TIGHTEN * scale  # as in _WitnessOracle
     sys_t = LinearSystem(system.A, system.B, _shrunk(system.U, delta), _shrunk(system.E, delta))
     TN = controllable_set(sys_t, _shrunk(sets.Omega, delta), int(N))
-    return _shrunk(TN, 1e3 * CERT_MARGIN * max(1.0, float(np.abs(TN.b).max()))), delta
+    return _shrunk(TN, WITNESS_TIGHTEN * max(1.0, float(np.abs(TN.b).max()))), delta
 
 
 @dataclass(frozen=True, eq=False)
@@ -675,6 +824,22 @@ class RelocationCertificate:
     relocation sequence allowed, under :data:`RELOCATION_ASSUMPTIONS`. ``region`` is the
     polytope that holds the error right after the last relocation (step ``last_step``),
     and ``region_cert`` its region certificate (τ counted from ``last_step``).
+
+    Attributes
+    ----------
+    last_step : int
+        The step of the last relocation, k_L.
+    region : Polytope or None
+        The propagated polytope holding the error right after step ``last_step``; None when
+        the propagation failed (see ``reasons``).
+    region_cert : RegionCertificate or None
+        The region certificate of ``region`` (its τ counts from ``last_step``).
+    tau_certified : int or None
+        ``last_step`` plus the region's certified τ: the error is in Ω from this step on.
+    certified : bool
+        True exactly when ``tau_certified`` is not None.
+    reasons : tuple of str
+        Why ``certified`` is False, if it is.
     """
 
     last_step: int
@@ -685,9 +850,8 @@ class RelocationCertificate:
     reasons: tuple[str, ...]
 
 
-#: Relative outward padding of each reachable set of :func:`certify_relocations` (the sets
-#: are propagated in floating point; see :data:`RELOCATION_ASSUMPTIONS`).
-PROPAGATION_PAD: float = 1e-9
+# PROPAGATION_PAD (segsets.tolerance, imported above and importable from here): the relative
+# outward padding of each reachable set of certify_relocations.
 
 #: What :func:`certify_relocations` assumes, stated once (also printed by the CLI).
 RELOCATION_ASSUMPTIONS = (
@@ -734,6 +898,33 @@ def certify_relocations(
     last relocation, at step ``k_L``, the error lies in ``X_{k_L}``; its region certificate
     τ_R (V* convex: witness plans at the vertices of ``X_{k_L}``) gives ``e[k] ∈ Ω`` for every
     ``k >= k_L + τ_R`` (once in Ω the optimal plan costs 0 and keeps the error there).
+
+    Parameters
+    ----------
+    system : LinearSystem
+        The error dynamics with input set U and state set E.
+    sets : DesiredSets
+        From :func:`segsets.sets.desired_sets` (certified Ω, Φ, Θ_1, d_m).
+    Q, R : array_like
+        Weights of (7), shapes (n, n) and (m, m); the bound needs Q ≻ 0.
+    N : int
+        Horizon.
+    e0 : array_like of shape (n,)
+        The initial error.
+    jumps : dict of int to Polytope
+        Per relocation step k >= 0 the set (in R^n) of error jumps applied before that
+        step's solve; at least one.
+    cost : {"set", "literal"}, keyword-only
+        The reading of (7); only "set" can be certified.
+    cache : dict or None, keyword-only
+        Shared between calls to reuse witness plans; None (the default) shares nothing.
+    levels, polygon, shape : keyword-only
+        Ladder options, as in :func:`certify` (:func:`build_ladder`).
+
+    Returns
+    -------
+    RelocationCertificate
+        The bound, the final region and its certificate.
     """
     from segsets.polytope import image
 
@@ -748,7 +939,7 @@ def certify_relocations(
     TN, _ = _tight_theta_N(system, sets, N)
     k_last = max(int(k) for k in jumps)
     BU = image(system.B, system.U)
-    eps = 1e-9 * max(1.0, float(np.abs(x0).max()))
+    eps = START_BOX * max(1.0, float(np.abs(x0).max()))
     X = Polytope.cube(system.n, eps, center=x0)  # {e0}, as a (tiny) full-dimensional box
     reasons: list[str] = []
     Qm = as_matrix("Q", Q, (system.n, system.n))
@@ -834,7 +1025,7 @@ class _ValueCut:
         ]
         self.N = N
         self.data = []
-        for a in exact.to_fractions(self.rows):
+        for a in _exact_matrix(self.rows, name="rows"):
             hO = max(sum((ai * vi for ai, vi in zip(a, v)), Fraction(0)) for v in VO)
             hB = max(-sum((ai * bi for ai, bi in zip(a, b)), Fraction(0)) for b in BU)
             self.data.append((hO, hB, _inv_form(Qf, list(a))))
@@ -923,6 +1114,7 @@ class _Context:
         cache: dict | None,
         **opts,
     ) -> _Context:
+        _cost_reading(cost)  # a misspelt reading is an error, not an uncertified "literal" one
         key = (
             system.A.tobytes(),
             system.B.tobytes(),
@@ -992,7 +1184,7 @@ def _round_up_3(x: float) -> float:
     if x <= 0:
         return 0.0
     e = math.floor(math.log10(x)) - 2
-    return math.ceil(x / 10.0**e * (1 + 1e-12)) * 10.0**e
+    return math.ceil(x / 10.0**e * (1 + ROUNDING_TOL)) * 10.0**e
 
 
 def _bounds(
@@ -1013,18 +1205,20 @@ def _bounds(
     ``value_levels`` as in :func:`certify`; ``"auto"`` without ``min_steps`` (regions,
     relocations) builds no value ladder.
     """
-    base_ok = ctx.cost == "set" and ctx.q > 0 and V_up is not None and all(ctx.checks.values())
-    out: dict = {}
+    out: dict = {
+        THEOREM1: {"tau": None, "certified": False},
+        LADDER: {"tau": None, "certified": False},
+    }
+    base_ok = ctx.cost == "set" and ctx.q > 0 and all(ctx.checks.values())
+    if not base_ok or V_up is None:
+        return out
     dsq = sets.d_m.d_m_sq_lower
-    if base_ok and dsq is not None:
+    if dsq is not None:
         out[THEOREM1] = {"tau": corrected_bound(V_up, dsq, ctx.q), "certified": True}
-    else:
-        out[THEOREM1] = {"tau": None, "certified": False}
-    out[LADDER] = {"tau": None, "certified": False}
     if not ladder:  # not asked for: no reason to report
         return out
-    if not base_ok:
-        return out
+    oracle = ctx.oracle
+    assert oracle is not None  # V_up is not None only when the oracle bounded V*
     n = ctx.system.n
     shapes = AUTO_SHAPES.get(n, AUTO_SHAPES[None]) if shape == "auto" else (shape,)
     best, why = None, []
@@ -1035,7 +1229,7 @@ def _bounds(
             why.append(f"{sh}: no ladder geometry ({exc})")
             continue
         r_top = _round_up_3(max(geom.gauge(x) for x in starts))
-        lad = build_ladder(ctx.oracle, geom, r_top=r_top, v_top=V_up, levels=levels)
+        lad = build_ladder(oracle, geom, r_top=r_top, v_top=V_up, levels=levels)
         tau = ladder_descent(V_up, lad)
         if tau is None:
             why.append(f"{sh}: worst-case descent exceeded {LADDER_MAX_STEPS} steps")
@@ -1046,7 +1240,6 @@ def _bounds(
     else:
         out[LADDER] = {"tau": best[0], "certified": True, "ladder": best[1], "shape": best[1].shape}
     lt = out[LADDER]["tau"]
-    assert V_up is not None  # base_ok
     want = value_levels == "always" or (
         value_levels == "auto"
         and min_steps is not None
@@ -1101,6 +1294,26 @@ LADDER_MAX_STEPS: int = 200_000
 
 def _frac_matrix(M: ArrayLike) -> list[list[Fraction]]:
     return [[Fraction(float(v)) for v in row] for row in np.asarray(M, dtype=float)]
+
+
+def _exact_vector(x: ArrayLike, *, name: str = "x") -> list[Fraction]:
+    """A float vector as exact Fractions (:func:`segsets.exact.to_fractions`, 1-D case)."""
+    arr = np.asarray(x)
+    if arr.ndim != 1:
+        raise DimensionError(f"{name}: expected a vector, got shape {arr.shape}")
+    out = exact.to_fractions(arr, name=name)
+    assert isinstance(out, list)  # to_fractions maps a 1-D array to a list
+    return out
+
+
+def _exact_matrix(M: ArrayLike, *, name: str = "M") -> list[list[Fraction]]:
+    """A float matrix as exact Fractions (:func:`segsets.exact.to_fractions`, 2-D case)."""
+    arr = np.asarray(M)
+    if arr.ndim != 2:
+        raise DimensionError(f"{name}: expected a matrix, got shape {arr.shape}")
+    out = exact.to_fractions(arr, name=name)
+    assert isinstance(out, list)  # to_fractions maps a 2-D array to a list of lists
+    return [list(r) for r in out]
 
 
 def _solve_exact(M: list[list[Fraction]], rhs: list[Fraction]) -> list[Fraction]:
@@ -1218,7 +1431,7 @@ class _WitnessOracle:
         self.checker = PlanChecker(system, Omega, Phi, Q, R)
         self.system, self.Omega, self.Phi, self.N = system, Omega, Phi, int(N)
         scale = max(1.0, float(np.abs(system.E.b).max()))
-        delta = 1e3 * CERT_MARGIN * scale
+        delta = WITNESS_TIGHTEN * scale
         sys_t = LinearSystem(system.A, system.B, _shrunk(system.U, delta), _shrunk(system.E, delta))
         self.mpc = FiniteTimeMPC(
             sys_t, _shrunk(Omega, delta), _shrunk(Phi, delta), Q, R, int(N), cost="set"
@@ -1258,6 +1471,17 @@ class PlanChecker:
     From the exact start ``x``: ``U`` in U, the states e[0..N−1] in E, e[N] in Ω, every
     ``y_j`` in Ω and ``v_j`` in Φ; then the exact cost with those points, which bounds
     V*(x) from above.
+
+    Parameters
+    ----------
+    system : LinearSystem
+        The error dynamics with input set U and state set E.
+    Omega : Polytope
+        The target set Ω (final state and the ``y_j``).
+    Phi : Polytope
+        The input set Φ of (7) (the ``v_j``).
+    Q, R : ndarray
+        Weights of (7), shapes (n, n) and (m, m), read exactly as their floats.
     """
 
     def __init__(
@@ -1275,7 +1499,26 @@ class PlanChecker:
     def cost(
         self, x: tuple[Fraction, ...], U: FloatArray, Y: FloatArray, Vp: FloatArray
     ) -> tuple[Fraction | None, str]:
-        """Exact cost (7) of the plan ``U`` from ``x`` with points ``Y``, ``Vp``, if admissible."""
+        """Exact cost (7) of the plan ``U`` from ``x`` with points ``Y``, ``Vp``, if admissible.
+
+        Parameters
+        ----------
+        x : tuple of Fraction
+            The exact start (length n).
+        U : ndarray of shape (N, m)
+            The plan's inputs.
+        Y : ndarray of shape (N, n)
+            Witness points in Ω paired with the states e[1..N].
+        Vp : ndarray of shape (N, m)
+            Witness points in Φ paired with the inputs.
+
+        Returns
+        -------
+        cost : Fraction or None
+            The exact cost, an upper bound on V*(x); None when a check fails.
+        why : str
+            Which check failed and where (empty when admissible).
+        """
         us, ys, vs = _float_points(U), _float_points(Y), _float_points(Vp)
         states = exact._rollout(self.Am, self.Bm, exact._pt(x), us)
         for H, pts, what in (
@@ -1354,6 +1597,23 @@ class Ladder:
         Witness plans solved and checked.
     note : str
         Why the ladder stops where it does.
+    witnesses : tuple
+        Per level i >= 1: the witness plans ``(vertex, U, Y, Vp)`` at the vertices of
+        S(r_i) (exact vertex; float inputs and projection points), for :func:`recheck_ladder`.
+    polygon : int
+        Number of sides of the polygon P circumscribing the Q-ellipse (2-D shapes).
+    facets : tuple
+        Scaled families ``S(r) = c + rP``: per facet ``(α_f, β_f, n_f)`` with
+        ``dist_Q(x, Ω) >= (α_f + β_f r)/√n_f`` beyond it; empty otherwise.
+    margins : tuple of Fraction
+        Clipped and value-shaped ladders: per level a rational lower bound d_i of the
+        Q-distance from Ω to ∂S_i (level 0: δ); empty otherwise.
+    clip : tuple
+        ``"q_clip"``: the exact vertices of the clip polygon (inner approximation of Θ_N);
+        empty otherwise.
+    rows : tuple
+        Value-shaped ladders (``"vstar"``): per level i >= 1 the exact H-representation
+        ``(A_i, b_i)`` of S_i (rows of Fractions); empty otherwise.
     """
 
     shape: str
@@ -1421,6 +1681,20 @@ def ladder_descent(
     Runs the worst-case descent of :func:`descent_values` and returns ``T + 1`` with T the
     first k where ``ṽ_k = 0``; ``None`` after ``max_steps`` steps.
 
+    Parameters
+    ----------
+    V0 : Fraction
+        An exact upper bound on V*(e[0]) (>= 0).
+    ladder : Ladder
+        A certified ladder (:func:`build_ladder` or :func:`value_ladder`).
+    max_steps : int, keyword-only
+        Descent steps before giving up (default :data:`LADDER_MAX_STEPS`).
+
+    Returns
+    -------
+    int or None
+        The bound on τ, or None when the descent did not reach 0.
+
     Claim (proof in the module docstring, "The ladder bound", and in
     ``notebooks/theorem1_proof_check.py``): under the corrected theorem's assumptions,
     ``V*(e[k]) <= ṽ_k`` for every k, so ``V*(e[T]) = 0``, ``e[T] ∈ Θ_1`` and the closed loop
@@ -1447,6 +1721,20 @@ def descent_values(
     ``ṽ_{k+1} = 0`` if ``ṽ_k <= g(r_0)``; else ``ṽ_k − g(r_L)`` if ``ṽ_k > M_L + g(r_L)``
     (above the ladder); else ``min(M̄(r̂), ṽ_k − g(r_0))`` with ``r̂`` a rational radius such
     that ``M̄(r̂) + g(r̂) >= ṽ_k`` (a float root, rounded up and checked exactly).
+
+    Parameters
+    ----------
+    V0 : Fraction
+        An exact upper bound on V*(e[0]) (>= 0).
+    ladder : Ladder
+        A certified ladder (:func:`build_ladder` or :func:`value_ladder`).
+    max_steps : int, keyword-only
+        The most values returned (default :data:`LADDER_MAX_STEPS`).
+
+    Returns
+    -------
+    list of Fraction
+        ``[ṽ_0, ṽ_1, …]``, ending at the first 0 or after ``max_steps`` values.
     """
     if V0 < 0:
         raise DimensionError(f"V0: expected a nonnegative bound, got {V0}")
@@ -1545,7 +1833,6 @@ class _LadderGeometry:
         if shape == "q_clip" and clip is None:
             raise DimensionError("shape: 'q_clip' needs the clip polygon (Θ_N)")
         self.clip = None if clip is None else _hull2d([tuple(v) for v in clip])
-        self.VO = None
         if shape in ("q_polygon", "q_scaled", "q_clip") and n != 2:
             raise DimensionError(f"shape: {shape!r} needs n = 2, got n = {n}")
         if shape not in SHAPES:
@@ -1554,8 +1841,8 @@ class _LadderGeometry:
         self.Qf = _frac_matrix(Qs)
         self.VT = _exact_pts(T)
         VO = _exact_pts(sets.Omega.minimal())
-        self.c = tuple(sum(v[i] for v in VO) / len(VO) for i in range(n))
-        TA, Tb = exact.to_fractions(T.A), exact.to_fractions(T.b)
+        self.c = tuple(sum((v[i] for v in VO), Fraction(0)) / len(VO) for i in range(n))
+        TA, Tb = _exact_matrix(T.A, name="T.A"), _exact_vector(T.b, name="T.b")
         # δ²: Q-distance² from Ω to {a_fᵀ z >= b_f}, minimised over the rows of T
         dsq = None
         for a, bf in zip(TA, Tb):
@@ -1566,7 +1853,9 @@ class _LadderGeometry:
                 raise InfeasibleError("Ω is not in the interior of the certified Θ_1")
             val = (bf - h) ** 2 / _inv_form(self.Qf, list(a))
             dsq = val if dsq is None else min(dsq, val)
-        self.delta_sq = dsq
+        if dsq is None:  # only a zero row: T would be the whole space, not a certified Θ_1
+            raise InfeasibleError("Θ_1 has no non-zero row: no ladder")
+        self.delta_sq: Fraction = dsq
         self.facets: tuple = ()
         self.r0 = Fraction(0)
         self.VO = VO
@@ -1577,7 +1866,7 @@ class _LadderGeometry:
                 G = np.vstack([Qh, -Qh])
             else:
                 G = _q_polygon_rows(Qs, polygon)
-            self.G = [list(r) for r in exact.to_fractions(G)]
+            self.G = _exact_matrix(G, name="G")
             Pp = Polytope.from_halfspaces(G, np.ones(len(G)))
             self.VP = [tuple(v) for v in exact.exact_vertices(G, np.ones(len(G)), Pp.vertices)]
             if P is not None:  # a given shape (e.g. Θ_k − c): only its vertices matter here
@@ -1608,6 +1897,8 @@ class _LadderGeometry:
                     ap = sum((ai * pi for ai, pi in zip(a, p)), Fraction(0))
                     if ap > 0:
                         r0 = off / ap if r0 is None else min(r0, off / ap)
+            if r0 is None:  # every vertex of P has a·p <= 0 for every row: P is not bounded
+                raise InfeasibleError(f"shape {shape!r}: P has no vertex towards a row of Θ_1")
             self.r0 = r0
             self.D = Fraction(0)
         self.pairs: list[tuple[int, int]] = []
@@ -1639,6 +1930,7 @@ class _LadderGeometry:
             ]
         V = [tuple(self.VT[a][i] + r * self.VP[b][i] for i in range(n)) for a, b in self.pairs]
         if self.shape == "q_clip":
+            assert self.clip is not None  # __init__ refuses 'q_clip' without a clip polygon
             V = _hull2d(_clip_polygon(V, self.clip))
         return V
 
@@ -1676,6 +1968,27 @@ def build_ladder(
     Each level's vertices get a witness plan (:class:`_WitnessOracle`); the first level with
     a vertex that has none (outside Θ_N, or a failed check) ends the ladder, after one
     bisection towards the previous level.
+
+    Parameters
+    ----------
+    oracle : _WitnessOracle
+        Exact upper bounds of V* at exact points, with their witness plans.
+    geom : _LadderGeometry
+        The family ``S(r)`` (T, P, D, δ² and the exact vertices of each level).
+    r_top : float, keyword-only
+        The largest radius tried (the gauge of the farthest start, rounded up).
+    v_top : Fraction, keyword-only
+        The ladder stops at the first level whose bound M_i reaches this (the starts' V*).
+    levels : int, keyword-only
+        Number of levels above r_0 (default 16).
+    power : float, keyword-only
+        Spacing exponent of the radii (default 2.0: denser near T, where the descent is
+        slowest).
+
+    Returns
+    -------
+    Ladder
+        The levels certified, with their witness plans.
     """
     radii, M, note = [geom.r0], [Fraction(0)], ""
     wits: list = []
@@ -1785,19 +2098,22 @@ def _ray_dirs(n: int, starts: list, c: FloatArray) -> FloatArray:
 
 def _exit(P: Polytope, c: FloatArray, d: FloatArray) -> float:
     ad = P.A @ d
-    pos = ad > 1e-12
+    pos = ad > ROUNDING_TOL  # rows (unit) not parallel to the unit ray
     return float(((P.b - P.A @ c)[pos] / ad[pos]).min())
 
 
 def _level_rows(points: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Float rows ``A x <= b`` of the convex hull of ``points`` (near-duplicates merged)."""
-    from scipy.spatial import ConvexHull  # type: ignore[import-untyped]
+    from scipy.spatial import ConvexHull
 
     eq = ConvexHull(points).equations  # a·x + off <= 0, ‖a‖ = 1
     A, b = eq[:, :-1], -eq[:, -1]
     keep: list[int] = []
     for i in range(len(A)):
-        if all(np.abs(A[i] - A[j]).max() > 1e-9 or abs(b[i] - b[j]) > 1e-9 for j in keep):
+        if all(
+            np.abs(A[i] - A[j]).max() > FACET_MERGE_TOL or abs(b[i] - b[j]) > FACET_MERGE_TOL
+            for j in keep
+        ):
             keep.append(i)
     return A[keep], b[keep]
 
@@ -1839,6 +2155,21 @@ def value_ladder(
     ``S_i ⊆ Θ_N`` and ``V* <= M_i`` on it; the margin ``d_i`` is the exact Q-distance from
     Ω to the rows of ``S_i``, rooted downwards; level 0 is the certified Θ_1 with margin δ.
 
+    Parameters
+    ----------
+    ctx : _Context
+        The robot's shared data: system, weights, horizon and the witness oracle.
+    sets : DesiredSets
+        The desired sets (certified Θ_1 needed).
+    v_top : Fraction
+        The top level's value: an exact upper bound of V* at the starts.
+    starts : list of ndarray of shape (n,)
+        The starts; extra rays point towards them.
+    levels : int, keyword-only
+        Number of levels above Θ_1 (default 16).
+    power : float, keyword-only
+        Spacing exponent of the level values ``c_i`` (default 2.0).
+
     Returns
     -------
     Ladder or None
@@ -1866,7 +2197,7 @@ def value_ladder(
             continue
         ts, vs = [t0], [0.0]
         for j in range(1, VALUE_SAMPLES + 1):
-            t = t0 + (t1 - t0) * (j / VALUE_SAMPLES) ** 1.5 * (1 - 1e-6)
+            t = t0 + (t1 - t0) * (j / VALUE_SAMPLES) ** 1.5 * (1 - RAY_SAMPLE_BACKOFF)
             sol = oracle.mpc.solve(c + t * d)
             if not sol.ok:
                 break
@@ -1902,8 +2233,8 @@ def value_ladder(
         except (exact.ExactCheckError, ValueError, RuntimeError) as exc:  # QhullError is one
             note = f"level {i}: no exact polytope ({type(exc).__name__})"
             break
-        A_ex: list = [list(r) for r in exact.to_fractions(Af)]  # type: ignore[union-attr]
-        b_ex: list = list(exact.to_fractions(bf))  # type: ignore[arg-type]
+        A_ex: list = _exact_matrix(Af, name="A")
+        b_ex: list = _exact_vector(bf, name="b")
         dsq = _row_margin(A_ex, b_ex, VO, geom.Qf)
         if dsq is None:
             note = f"level {i}: Ω not inside"
@@ -1954,6 +2285,22 @@ def recheck_ladder(
     from ``sets``; checks that each level's stored witness plans sit exactly at those
     vertices, are admissible (:class:`PlanChecker`) and cost at most ``M_i``; that
     ``M_0 = 0``, ``r_0 = 0`` and both sequences increase; and that ``s² <= D δ²``.
+
+    Parameters
+    ----------
+    ladder : Ladder
+        The ladder to re-check (e.g. ``BoundCertificate.ladders["ladder"]``).
+    system : LinearSystem
+        The error dynamics the ladder was built for.
+    sets : DesiredSets
+        The desired sets it was built from (certified Θ_1 needed).
+    Q, R : array_like
+        Weights of (7), shapes (n, n) and (m, m).
+
+    Returns
+    -------
+    dict of str to bool
+        Each exact check by name; the ladder is sound when all are True.
     """
     Qm = as_matrix("Q", Q, (system.n, system.n))
     Rm = as_matrix("R", R, (system.m, system.m))
@@ -1967,6 +2314,8 @@ def recheck_ladder(
         clip=list(ladder.clip) or None,
     )
     chk = PlanChecker(system, sets.Omega, sets.phi, Qm, Rm)
+    T = sets.theta1_cert
+    assert T is not None  # _LadderGeometry raised InfeasibleError otherwise
     out = {
         "D": geom.D == ladder.D and (ladder.D > 0 or bool(ladder.facets)),
         "delta_sq": geom.delta_sq == ladder.delta_sq and ladder.delta_sq > 0,
@@ -1974,8 +2323,8 @@ def recheck_ladder(
         "start": ladder.radii[0] == geom.r0 and ladder.M[0] == 0,
         "facets": tuple(ladder.facets) == tuple(geom.facets),
         "S(r_0) in T": exact.points_in_halfspaces(
-            sets.theta1_cert.A,
-            sets.theta1_cert.b,
+            T.A,
+            T.b,
             [list(x) for x in geom.vertices(ladder.radii[0])],
         ).ok
         if geom.shape in ("q_scaled", "q_box")
@@ -2064,11 +2413,11 @@ def set_cost_exact(
     bounds the optimal set-reading cost from above, because the distances are minima.
     """
     traj = exact.rollout(system.A, system.B, e0, U)
-    Yf = exact.to_fractions(np.asarray(Y, dtype=float))
-    Vf = exact.to_fractions(np.asarray(Vp, dtype=float))
-    Uf = exact.to_fractions(np.asarray(U, dtype=float))
-    Qf = exact.to_fractions(np.asarray(Q, dtype=float))
-    Rf = exact.to_fractions(np.asarray(R, dtype=float))
+    Yf = _exact_matrix(np.asarray(Y, dtype=float), name="Y")
+    Vf = _exact_matrix(np.asarray(Vp, dtype=float), name="Vp")
+    Uf = _exact_matrix(np.asarray(U, dtype=float), name="U")
+    Qf = _exact_matrix(np.asarray(Q, dtype=float), name="Q")
+    Rf = _exact_matrix(np.asarray(R, dtype=float), name="R")
 
     def qf(x: list, M: list) -> Fraction:
         return sum(
@@ -2099,10 +2448,33 @@ def observed_tau(
     cost: str = "set",
     min_steps: int | None = None,
 ) -> int | None:
-    """Steps the nominal closed loop (no collisions, no noise) takes from ``e0`` into Ω."""
+    """Steps the nominal closed loop (no collisions, no noise) takes from ``e0`` into Ω.
+
+    Parameters
+    ----------
+    system : LinearSystem
+        The error dynamics.
+    sets : DesiredSets
+        The desired sets (Ω, Φ, Θ_1).
+    Q, R : array_like
+        Weights of (7), shapes (n, n) and (m, m).
+    N : int
+        Horizon.
+    e0 : array_like of shape (n,)
+        The initial error.
+    cost : {"set", "literal"}, keyword-only
+        The reading of (7) (default "set").
+    min_steps : int or None, keyword-only
+        A lower bound on τ; the run lasts at least ``4 * min_steps`` steps (and 400).
+
+    Returns
+    -------
+    int or None
+        τ_obs, the first step in Ω; None if not reached.
+    """
     from segsets.mpc import FiniteTimeMPC
 
-    mpc = FiniteTimeMPC(system, sets.Omega, sets.phi, Q, R, int(N), cost=cost)
+    mpc = FiniteTimeMPC(system, sets.Omega, sets.phi, Q, R, int(N), cost=_cost_reading(cost))
     run = nominal_run(
         mpc, e0, omega=sets.Omega, theta1=sets.theta1, max_steps=max(400, 4 * (min_steps or 0))
     )

@@ -18,8 +18,8 @@ from segsets import tolerance
 ROOT = Path(__file__).resolve().parents[1] / "segsets"
 MODULES = sorted(
     [*(ROOT / "polytope").glob("*.py")]
-    + [ROOT / f"{m}.py" for m in ("sets", "exact", "collision", "formation", "metrics")]
-    + [ROOT / f"{m}.py" for m in ("mpc", "step", "avoidance", "calibrate", "cli_ams")]
+    + [ROOT / f"{m}.py" for m in ("sets", "exact", "collision", "formation", "metrics", "bound")]
+    + [ROOT / f"{m}.py" for m in ("mpc", "step", "avoidance", "calibrate", "cli_ams", "sim")]
     + [*(ROOT / "ams").glob("*.py")]
 )
 
