@@ -32,7 +32,7 @@ SOLVERS: tuple[str, ...] = ("auto", "clarabel", "daqp")
 DEFAULT_SOLVER: str = "clarabel"
 
 
-def check_solver(solver: Any, name: str = "solver") -> str:
+def check_solver(solver: Any, *, name: str = "solver") -> str:
     """``solver`` if it is one of :data:`SOLVERS`, else a DimensionError naming ``name``.
 
     Examples

@@ -286,9 +286,9 @@ def run_simulate(
                 )
             model = fm.robot_model
         else:
-            model = resolve_model(robot_name, None)
+            model = resolve_model(robot_name)
         point_fm = fm
-        fm, robot_fold = fold_formation(fm, model)
+        fm, robot_fold = fold_formation(fm, model=model)
     check_noise("--noise", float(args.noise), fm)
     if spec is not None:
         check_relocation_size("--perturb size", float(spec.size), fm)

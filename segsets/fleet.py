@@ -199,7 +199,7 @@ class IRSimFleet(SimulatedFleet):
     def _catch_up(self, t: float) -> None:
         steps = int(math.floor((t - self._t) / self.world.dt + 1e-9))
         if steps > 0:
-            self.world.step(self.vw, steps)
+            self.world.step(self.vw, count=steps)
             self._t += steps * self.world.dt
         self.pose = self.world.poses()
 

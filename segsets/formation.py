@@ -594,7 +594,7 @@ def _robot(data: dict[str, Any], src: str) -> Any:
         raise FormationError(f"{src}: robot.model: expected a model name, got {_short(name)}")
     ov = {k: _num(f"{src}: robot.{k}", v) for k, v in t.items() if k != "model"}
     try:
-        return resolve_model(name, ov, where=f"{src}: robot.model")
+        return resolve_model(name, overrides=ov, where=f"{src}: robot.model")
     except SegsetsError as exc:
         raise FormationError(f"{src}: {exc}") from None
 

@@ -29,7 +29,8 @@ positions each step, so the mismatch enters as a per-step disturbance of at most
 ``e_Euler`` (4.7e-4 m for the Waffle Pi at h = 0.2 s, dt = 0.01 s), not as a drift.
 
 Importing irsim switches the matplotlib backend and prints to stdout; it is imported here
-only, lazily, with stdout captured and the previous backend restored, and its logger set to
+only, lazily, with stdout captured and the previous backend restored
+(:func:`segsets.plot.backend_kept`), and its logger set to
 ``ERROR``. Without the package, :func:`require_irsim` raises one :class:`IRSimMissingError`
 (exit 2 at the CLI) saying how to install it (``pip install "segsets[robots]"``).
 """
@@ -63,21 +64,17 @@ class IRSimMissingError(ParameterError):
 
 def require_irsim() -> Any:
     """Import ``irsim`` quietly (see the module docstring); its module, or one clear error."""
-    import matplotlib
+    from segsets.plot import backend_kept  # the one module that imports matplotlib
 
-    before = matplotlib.get_backend()
     buf = io.StringIO()
     try:
-        with contextlib.redirect_stdout(buf), contextlib.redirect_stderr(buf):
+        with backend_kept(), contextlib.redirect_stdout(buf), contextlib.redirect_stderr(buf):
             import irsim
     except ImportError:
         raise IRSimMissingError(
             "--plant irsim: the optional package 'ir-sim' is not installed "
             "(pip install 'ir-sim>=2.12', or pip install -e '.[robots]')"
         ) from None
-    finally:
-        with contextlib.suppress(Exception):
-            matplotlib.use(before)
     return irsim
 
 
@@ -158,7 +155,7 @@ class IRSimWorld:
         for r, p in zip(self.robots, np.asarray(poses, dtype=float), strict=True):
             r.set_state([float(p[0]), float(p[1]), float(p[2])])
 
-    def step(self, vw: Any, count: int = 1) -> None:
+    def step(self, vw: Any, *, count: int = 1) -> None:
         """``count`` IR-SIM steps with ``(v, ω)`` per robot held; contacts recorded."""
         acts = [np.asarray(a, dtype=float).reshape(2, 1) for a in np.asarray(vw, dtype=float)]
         ids = list(range(self.n))
@@ -221,7 +218,7 @@ class IRSimPlant(KinematicPlant):
 
     def _drive(self, vw: FloatArray) -> None:
         assert self.world is not None
-        self.world.step(vw, self.substeps)
+        self.world.step(vw, count=self.substeps)
         self.pose = self.world.poses()
 
     def reset(self, x0: FloatArray, A: FloatArray, B: FloatArray) -> None:

@@ -32,11 +32,13 @@ unit, and metres are the reading consistent with both.
 
 from __future__ import annotations
 
+import contextlib
 import os
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
+import matplotlib
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
@@ -48,6 +50,7 @@ __all__ = [
     "DISTINCT_STYLES",
     "LENGTH_UNIT",
     "axis_labels",
+    "backend_kept",
     "campaign_heatmap",
     "draw_run",
     "label_offsets",
@@ -60,6 +63,32 @@ __all__ = [
 
 #: Unit of every position axis (see the module docstring).
 LENGTH_UNIT = "m"
+
+
+@contextlib.contextmanager
+def backend_kept() -> Iterator[None]:
+    """Run the body, then switch matplotlib back to the backend it had before.
+
+    For imports that switch the global backend (``irsim`` does, see
+    :func:`segsets.irsim_plant.require_irsim`). The backend is restored however the body
+    ends, an exception included; a failure to restore it is ignored (the body's outcome,
+    or its exception, is what the caller sees).
+
+    Examples
+    --------
+    >>> before = matplotlib.get_backend()
+    >>> with backend_kept():
+    ...     matplotlib.use("svg")
+    >>> matplotlib.get_backend() == before
+    True
+    """
+    before = matplotlib.get_backend()
+    try:
+        yield
+    finally:
+        with contextlib.suppress(Exception):
+            matplotlib.use(before)
+
 
 _COLOURS = (
     "tab:blue",
@@ -717,7 +746,7 @@ _HEATMAP_LABELS = {
 _AXIS_SHORT = {"rho": "ρ", "lam": "λ", "horizon": "N", "q_scale": "Q×", "r_scale": "R×"}
 
 
-def campaign_heatmap(result: Any, slice_index: int = 0, *, field: str | None = None) -> Figure:
+def campaign_heatmap(result: Any, *, slice_index: int = 0, field: str | None = None) -> Figure:
     """A heat map of ``field`` over the e0 grid of one slice of a campaign.
 
     :func:`segsets.campaign.heatmap_figure` calls this.
@@ -726,8 +755,9 @@ def campaign_heatmap(result: Any, slice_index: int = 0, *, field: str | None = N
     ----------
     result : segsets.campaign.CampaignResult
         A campaign over an e0 grid.
-    slice_index : int
-        Which combination of the non-e0 axes.
+    slice_index : int, keyword-only
+        Which combination of the non-e0 axes (``CampaignSpec.slice_params``); default 0, the
+        first.
     field : str, keyword-only
         The result field drawn (default: the spec's ``heatmap``).
 

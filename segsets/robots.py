@@ -195,7 +195,7 @@ DEFAULT_MODEL = "turtlebot3-waffle-pi"
 
 
 def resolve_model(
-    name: str, overrides: dict[str, Any] | None = None, *, where: str = "--robot"
+    name: str, *, overrides: dict[str, Any] | None = None, where: str = "--robot"
 ) -> RobotModel:
     """The model ``name`` (a key of :data:`MODELS`, or ``"custom"``), with ``overrides``.
 
@@ -456,7 +456,7 @@ def fold(
     )  # fmt: skip
 
 
-def fold_formation(formation: Any, model: RobotModel | None = None) -> tuple[Any, Fold]:
+def fold_formation(formation: Any, *, model: RobotModel | None = None) -> tuple[Any, Fold]:
     """The formation the MPC is told for ``model`` (default: the file's ``[robot]``).
 
     ``U``, ``r_min`` and ``r`` become :func:`fold`'s; the followers' slots keep their

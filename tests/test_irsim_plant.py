@@ -38,7 +38,7 @@ def test_same_commands_agree_within_the_euler_bound():
         vw = np.column_stack(
             [rng.uniform(-WAFFLE.v_max, WAFFLE.v_max, 3), rng.uniform(-1.8, 1.8, 3)]
         )
-        world.step(vw, M)
+        world.step(vw, count=M)
         exact = advance_pose(exact, vw, h)
     got = world.poses()
     gap = float(np.linalg.norm(got[:, :2] - exact[:, :2], axis=1).max())
@@ -77,7 +77,7 @@ def test_irsim_detects_contact_when_bodies_overlap():
     """The contact counter can fail: two bodies driven into each other are flagged."""
     P = np.array([[0.0, 0.0, 0.0], [0.5, 0.0, np.pi]])
     world = IRSimWorld(WAFFLE, P, dt=0.01)
-    world.step(np.array([[0.26, 0.0], [0.26, 0.0]]), 100)
+    world.step(np.array([[0.26, 0.0], [0.26, 0.0]]), count=100)
     assert world.contacts and {(i, j) for _, i, j in world.contacts} == {(0, 1)}
 
 
@@ -87,7 +87,7 @@ def test_safe_scheme_on_the_experiment_scenario_starts_without_contact():
     The full run, with 0 IR-SIM contacts, is the README's command (a measurement, not a test)."""
     from segsets.formation import load_formation
 
-    fm, f = fold_formation(load_formation("scenarios/paper_experiment.toml"), WAFFLE)
+    fm, f = fold_formation(load_formation("scenarios/paper_experiment.toml"), model=WAFFLE)
     T = start_targets(fm)
     ir = IRSimPlant(f.model, targets=lambda x: T)
     simulate(fm, steps=3, horizon=auto_horizon(fm).horizon, avoidance="safe", plant=ir)

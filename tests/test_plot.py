@@ -187,3 +187,18 @@ def test_label_offsets_spread_coincident_points():
     assert len({offs[0], offs[1], offs[3]}) == 3
     # opposite the heading: down-left of the point
     assert offs[0][0] < 0 and offs[0][1] < 0
+
+
+def test_backend_kept_restores_the_backend_even_when_the_body_raises():
+    # what require_irsim relies on: importing irsim switches the global backend
+    import matplotlib
+
+    from segsets.plot import backend_kept
+
+    before = matplotlib.get_backend()
+    other = "svg" if before.lower() != "svg" else "pdf"
+    with pytest.raises(ImportError), backend_kept():
+        matplotlib.use(other)
+        assert matplotlib.get_backend().lower() == other
+        raise ImportError("no irsim")
+    assert matplotlib.get_backend() == before

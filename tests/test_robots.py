@@ -91,7 +91,7 @@ def test_fold_values_for_the_experiment():
 
 def test_fold_formation_scales_slots_and_shrinks_U():
     fm = load_formation("scenarios/paper_experiment.toml")
-    ff, f = fold_formation(fm, WAFFLE)
+    ff, f = fold_formation(fm, model=WAFFLE)
     assert ff.u_max == f.u_max and ff.r_min == f.r_min and ff.r == f.r
     for a, b in zip(fm.robots, ff.robots, strict=True):
         if a.role == "follower":
@@ -123,9 +123,9 @@ def test_unknown_model_and_missing_custom_values():
     with pytest.raises(ParameterError, match="unknown robot model 'roomba'"):
         resolve_model("roomba")
     with pytest.raises(ParameterError, match="needs"):
-        resolve_model("custom", {"v_max": 0.2})
+        resolve_model("custom", overrides={"v_max": 0.2})
     with pytest.raises(ParameterError, match="unknown key"):
-        resolve_model("turtlebot3-waffle-pi", {"wheel": 3})
+        resolve_model("turtlebot3-waffle-pi", overrides={"wheel": 3})
 
 
 def test_robot_table_in_a_formation_file():
@@ -174,7 +174,7 @@ def test_plant_hook_is_transparent():
 
 
 def test_kinematic_plant_follows_the_point_model():
-    fm, f = fold_formation(dense_formation(0), resolve_model("custom", _fast()))
+    fm, f = fold_formation(dense_formation(0), model=resolve_model("custom", overrides=_fast()))
     sets = formation_sets(fm)
     N = auto_horizon(fm, sets=sets).horizon
     point = simulate(fm, steps=12, horizon=N, sets=sets)

@@ -260,7 +260,7 @@ def load_results(
 
 
 def heatmap_figure(
-    result: CampaignResult, slice_index: int = 0, *, field: str | None = None
+    result: CampaignResult, *, slice_index: int = 0, field: str | None = None
 ) -> Any:
     """A heat map of ``field`` over the e0 grid of one slice (a :class:`matplotlib.figure.Figure`).
 
@@ -270,8 +270,9 @@ def heatmap_figure(
     ----------
     result : CampaignResult
         A campaign over an e0 grid (:func:`run_campaign`, :func:`load_results`).
-    slice_index : int
-        Which combination of the non-e0 axes (:meth:`CampaignSpec.slice_params`).
+    slice_index : int, keyword-only
+        Which combination of the non-e0 axes (:meth:`CampaignSpec.slice_params`); default 0,
+        the first (the only one when the campaign sweeps e0 alone).
     field : str, keyword-only
         The result field drawn (default: the spec's ``heatmap``).
 
@@ -284,7 +285,7 @@ def heatmap_figure(
         raise CampaignError("heatmap: the campaign does not sweep e0 on a grid")
     from segsets.plot import campaign_heatmap
 
-    return campaign_heatmap(result, slice_index, field=field)
+    return campaign_heatmap(result, slice_index=slice_index, field=field)
 
 
 def _save_png(fig: Any, fh: IO[bytes]) -> None:
@@ -303,6 +304,6 @@ def write_heatmaps(result: CampaignResult) -> tuple[Path, ...]:
     out = []
     for s in range(min(spec.n_slices, MAX_HEATMAPS)):
         p = Path(f"{base}.heatmap.png" if spec.n_slices == 1 else f"{base}.heatmap-{s}.png")
-        atomic_write(p, functools.partial(_save_png, heatmap_figure(result, s)))
+        atomic_write(p, functools.partial(_save_png, heatmap_figure(result, slice_index=s)))
         out.append(p)
     return tuple(out)
