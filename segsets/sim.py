@@ -207,6 +207,25 @@ def check_noise(name: str, sigma: float, formation: Formation) -> float:
 
     Beyond it nearly every measured error leaves E, so no MPC problem of the run is
     meaningful (``--noise 1e300`` once surfaced as an MPC ``solver_error``).
+
+    Parameters
+    ----------
+    name : str
+        The argument named in the error (``"noise_std"``, ``"--noise"``).
+    sigma : float
+        Standard deviation of the measurement noise on positions (length units).
+    formation : Formation
+        Gives ``e_max``, the half-width of the error set E (its largest axis counts).
+
+    Returns
+    -------
+    float
+        ``sigma``, unchanged.
+
+    Raises
+    ------
+    ParameterError
+        ``sigma > max(e_max)``.
     """
     emax = float(np.max(formation.e_max))
     if sigma > emax:
@@ -218,7 +237,27 @@ def check_noise(name: str, sigma: float, formation: Formation) -> float:
 
 
 def check_relocation_size(name: str, size: float, formation: Formation) -> float:
-    """Refuse relocations larger than the error set's width (``2·e_max`` per axis)."""
+    """Refuse relocations larger than the error set's width (``2·e_max`` per axis).
+
+    Parameters
+    ----------
+    name : str
+        The argument named in the error (e.g. ``"--perturb size"``).
+    size : float
+        The relocation's ∞-norm bound ``‖p‖∞ <= size`` (length units).
+    formation : Formation
+        Gives ``e_max``, the half-width of the error set E (its largest axis counts).
+
+    Returns
+    -------
+    float
+        ``size``, unchanged.
+
+    Raises
+    ------
+    ParameterError
+        ``size > 2·max(e_max)``: every relocated error would leave E.
+    """
     emax = float(np.max(formation.e_max))
     if size > 2 * emax:
         raise ParameterError(
@@ -236,6 +275,15 @@ class Perturbation:
     """A relocation: robot ``robot`` (its id) jumps by ``displacement`` at step ``step``.
 
     Applied at the start of step ``step``, before measuring (see the module docstring).
+
+    Attributes
+    ----------
+    step : int
+        The control step (>= 0) at whose start the robot is displaced.
+    robot : int
+        The robot's id (as in the formation file, not its index).
+    displacement : tuple of float
+        The jump ``p`` added to the robot's position (length units; one entry per axis).
     """
 
     step: int
@@ -268,6 +316,19 @@ class PerturbationSpec:
     ∞-norm ball ``‖p‖∞ <= size`` (the paper's "p : ‖p‖∞ <= 0.6"); ``kind="edge"`` on its
     boundary (one coordinate ``±size``, the other uniform), so every jump has
     ``‖p‖∞ = size`` exactly. ``robots=None`` means every robot of the formation.
+
+    Attributes
+    ----------
+    robots : tuple of int or None
+        Ids of the robots relocated (distinct); None: every robot of the formation.
+    steps : tuple of int
+        The control steps (distinct, >= 0) at which each of them is relocated.
+    size : float
+        ``‖p‖∞`` bound of each displacement (positive, length units).
+    seed : int
+        Seed (>= 0) of ``numpy.random.default_rng`` that draws the displacements; default 0.
+    kind : {"box", "edge"}
+        Uniform in the ∞-norm ball (default) or on its boundary (``‖p‖∞ = size``).
 
     Examples
     --------
@@ -422,8 +483,21 @@ def parse_perturbation_spec(spec: str) -> PerturbationSpec:
 
 @dataclass(frozen=True)
 class SimEvent:
-    """Something worth reporting: ``kind`` is ``"perturbation"``, ``"tail"``, ``"hold"``,
-    ``"resumed"`` or ``"slots_dropped"``; ``robot`` is an id."""
+    """Something worth reporting that happened to one robot at one step.
+
+    Attributes
+    ----------
+    step : int
+        The control step.
+    robot : int
+        The robot's id.
+    kind : str
+        What happened: ``"perturbation"`` (relocated), ``"tail"`` (followed the tail of its
+        previous plan), ``"hold"`` (no plan, no tail: held still), ``"resumed"``,
+        ``"slots_dropped"`` (more collision constraints than slots), ``"deadlock"``.
+    detail : str
+        One human-readable line (e.g. the displacement, the solver status).
+    """
 
     step: int
     robot: int
@@ -439,6 +513,25 @@ class CollisionRecord:
     the planned position ``x_d[k_c|k] − e`` at least r_min from ``neighbour_position``
     (the neighbour's position predicted at step − 1, frozen). ``distance`` is the
     predicted distance that triggered it.
+
+    Attributes
+    ----------
+    step : int
+        The control step ``k`` of the solve.
+    robot : int
+        Id of the robot whose MPC got the half-space.
+    neighbour : int
+        Id of the robot it keeps clear of.
+    constrained_step : int
+        ``k_c``: the prediction step (1..N) whose error ``e[k_c|k]`` is constrained.
+    distance : float
+        The predicted distance between the two robots at ``k_c`` that triggered it.
+    neighbour_position : tuple of float
+        The neighbour's frozen predicted position (length units).
+    g : tuple of float
+        The half-space's normal, acting on the error ``e[k_c|k]``.
+    c : float
+        Its offset: the constraint is ``g @ e[k_c|k] <= c``.
     """
 
     step: int
@@ -459,6 +552,23 @@ class Remark3Check:
     ``in_theta_N`` is ``steps is not None`` (i.e. ``steps <= N``). ``clear_of_obstacles``:
     the robot's position is at least every obstacle's clearance from it (an obstacle the
     relocation put it into is named in ``obstacle``).
+
+    Attributes
+    ----------
+    step : int
+        The control step of the relocation.
+    robot : int
+        The relocated robot's id.
+    error : tuple of float
+        Its error ``e = x_d − x`` right after the relocation.
+    steps : int or None
+        ``min_steps`` of that error to Ω_e; None: more than the horizon ``N``.
+    in_theta_N : bool
+        ``steps is not None``: the error is in Θ_N(Ω_e, U) (Remark 3 holds).
+    clear_of_obstacles : bool
+        The new position is clear of every obstacle; default True (also when there are none).
+    obstacle : str or None
+        The name of the obstacle the relocation put the robot into; None when clear.
     """
 
     step: int
@@ -476,6 +586,18 @@ class AutoHorizon:
 
     ``needs[id]`` is ``min_steps`` of that robot's initial error; ``horizon`` their maximum;
     ``outside`` the ids that are not in Θ_N for the formation file's own horizon.
+
+    Attributes
+    ----------
+    horizon : int
+        The smallest sufficient N: ``max(1, max(needs.values()))``.
+    file_horizon : int
+        The formation file's own horizon (``[mpc] horizon``).
+    needs : dict of int to int
+        Robot id -> ``min_steps`` of its initial error to its Ω_e.
+    outside : tuple of int
+        Ids of the robots whose start is not in Θ_N for ``file_horizon`` (empty: the file's
+        horizon is feasible, :attr:`file_feasible`).
     """
 
     horizon: int
@@ -504,6 +626,20 @@ def auto_horizon(
     formation: Formation, *, sets: dict[int, DesiredSets] | None = None, K: int = MAX_HORIZON
 ) -> AutoHorizon:
     """The smallest N with every ``e_i[0] ∈ Θ_N(Ω_e,i, U)``: ``max_i min_steps(e_i[0])``.
+
+    Parameters
+    ----------
+    formation : Formation
+        The robots' initial errors, dynamics and sets.
+    sets : dict of int to DesiredSets, keyword-only, optional
+        Precomputed :func:`formation_sets` by robot id (saves recomputing them); default:
+        computed here.
+    K : int, keyword-only
+        The largest horizon searched (default :data:`MAX_HORIZON`).
+
+    Returns
+    -------
+    AutoHorizon
 
     Raises
     ------
@@ -559,6 +695,27 @@ class SimResult:
 
     Attributes
     ----------
+    name : str
+        The formation's name.
+    source : str
+        Where the formation came from (its file path; ``"<formation>"`` for a parsed table).
+    horizon : int
+        The MPC horizon ``N`` of the run.
+    h : float
+        Sampling time in seconds (1.0 when the formation gives no ``h``: discrete time).
+    r, r_min : float
+        The formation's slot distance ``r`` and minimum distance ``r_min`` (length units).
+    rho : float
+        ``ρ`` (``[sets] rho``): the half-width of the cube around ``e_s`` whose λ-CIS is
+        Ω_e (Remark 1).
+    collision : bool
+        Collision avoidance was on (``avoidance != "off"``).
+    collision_slots : int
+        Half-spaces per robot and step (paper) or per prediction step (safe); 0 when off.
+    noise_std : float
+        Standard deviation of the measurement noise on positions (0: none).
+    trigger_name : str
+        Class name of the AMS trigger (``"AlwaysMeasured"`` by default).
     ids, roles, leaders, groups : ndarray (n,)
         Robot id, ``"leader"``/``"follower"``, its leader's id, its group index.
     goals : ndarray (n, 2)
@@ -602,6 +759,12 @@ class SimResult:
     events : tuple of SimEvent
     omegas, theta1s : tuple of Polytope
         Each robot's Ω_e and Θ_1(Ω_e, Φ(Ω_e)) (not saved in the log).
+    wall_time : float
+        Wall-clock seconds of the whole run (default 0.0: not measured).
+    avoidance : {"paper", "safe", "off"}
+        The collision-avoidance scheme (:mod:`segsets.avoidance`); default ``"paper"``.
+    obstacles : tuple
+        The formation's obstacles avoided in the run (empty when avoidance is off).
     """
 
     name: str
