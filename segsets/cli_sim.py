@@ -205,7 +205,24 @@ def register(sub: Any) -> None:
 
 @dataclass(frozen=True)
 class SimulateRun:
-    """What :func:`run_simulate` did: the result, its metrics, and the report."""
+    """What :func:`run_simulate` did: the result, its metrics, and the report.
+
+    Attributes
+    ----------
+    result : segsets.sim.SimResult
+        The closed-loop run.
+    metrics : segsets.metrics.RunMetrics
+        :func:`segsets.metrics.evaluate` of ``result``.
+    report : dict
+        The JSON-safe report ``segsets simulate`` writes (``report.json``): horizon used and
+        why, changes made to the scenario, settings, relocations, Remark 3 checks, events,
+        metrics, safety and timing.
+    notice : str
+        The line saying what was changed to make the scenario runnable (empty: nothing).
+    plant : segsets.robots.Plant or None
+        The plant the run moved (kinematic, IR-SIM or the paced real-time loop); None for
+        the point model.
+    """
 
     result: Any
     metrics: Any
@@ -246,6 +263,27 @@ def run_simulate(
 
     ``on_notice`` receives, before the run starts, the line saying what was changed to
     make the scenario runnable (if anything).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed ``segsets simulate`` arguments (``formation``, ``steps``, ``horizon``,
+        ``perturb``, ``noise``, ``seed``, ``collision``, and optionally ``avoidance``,
+        ``robot``, ``plant``, ``realtime`` and the trigger options).
+    progress : bool, keyword-only
+        Report the run's progress on stderr (:mod:`segsets._progress`); default False.
+    on_notice : callable of str, keyword-only, optional
+        Called once with the notice line when the scenario had to be changed (the file's
+        horizon infeasible); default None: the notice is only returned.
+
+    Returns
+    -------
+    SimulateRun
+
+    Raises
+    ------
+    ParameterError
+        Bad arguments (one message naming the option).
     """
     from segsets.formation import load_formation
     from segsets.metrics import evaluate

@@ -81,6 +81,17 @@ FloatArray = NDArray[np.float64]
 class LinearSystem:
     """Error dynamics ``e⁺ = A e + B u`` with input set ``U`` and error set ``E``.
 
+    Attributes
+    ----------
+    A : ndarray, shape (n, n)
+        State matrix (read-only).
+    B : ndarray, shape (n, m)
+        Input matrix (read-only).
+    U : Polytope
+        The input set, in R^m (non-empty).
+    E : Polytope
+        The error (state) set, in R^n (non-empty).
+
     Examples
     --------
     >>> sys = LinearSystem.integrator(h=0.2, u_max=2.5, e_max=50.0)
@@ -358,6 +369,11 @@ class InvariantSetResult:
         The λ the exact check proved; equals ``lam`` unless a rounding miss forced a
         slightly larger one, which ``note`` then says.
     note : str
+        What the certificate needed (a larger λ, the λ = 1 margin) or why it failed; empty
+        when there is nothing to say.
+    history : tuple of Polytope
+        The iterates ``Ω_0, Ω_1, …`` of the fixed-point iteration, when
+        ``lambda_contractive_set(..., keep_history=True)``; empty otherwise.
     """
 
     set: Polytope
@@ -488,11 +504,24 @@ def lambda_contractive_set(
     Parameters
     ----------
     system : LinearSystem
+        The dynamics, ``U`` and ``E``.
     X : Polytope, optional
         The set to stay in (default: ``E``).
     lam : float in (0, 1]
+        The contraction factor λ (default 1: a control invariant set).
     e_s : array_like, optional
         Contraction centre (default the origin); must be an equilibrium.
+    max_iter : int, keyword-only
+        Iterations at most (default 200); beyond it the result has ``converged=False``.
+    tol : float, keyword-only
+        Tolerance of the fixed-point test ``Ω_k ⊆ Pre(…)`` and of the centre staying in the
+        set (default :data:`~segsets.tolerance.FIXPOINT_TOL`).
+    keep_history : bool, keyword-only
+        Keep every iterate in :attr:`InvariantSetResult.history` (default False).
+
+    Returns
+    -------
+    InvariantSetResult
 
     Raises
     ------
@@ -681,6 +710,16 @@ class MinSteps:
     ``inputs_sequence`` (k×m) drives ``e0`` into ``target`` through ``E``; ``certified`` means
     the exact rational rollout of that sequence satisfied every constraint. Minimality
     (``e0 ∉ Θ_{k−1}``) is a float membership test, permissive by its tolerance.
+
+    Attributes
+    ----------
+    steps : int
+        The smallest ``k`` (0 when ``e0`` already lies in ``target``).
+    inputs_sequence : ndarray, shape (k, m)
+        The witness inputs ``u[0], …, u[k−1]``, each in the input set.
+    certified : bool
+        The exact rational rollout of ``inputs_sequence`` from ``e0`` satisfied every
+        constraint: inputs in the input set, errors in ``E``, the last one in ``target``.
     """
 
     steps: int
@@ -887,7 +926,31 @@ def boundary_distance(theta1: Polytope, omega: Polytope) -> BoundaryDistance:
 
 @dataclass(frozen=True, eq=False)
 class DesiredSets:
-    """Ω_e, Φ(Ω_e), Θ_1(Ω_e, Φ(Ω_e)) and d_m for one robot (Sec. II, Remark 1, eq. (9))."""
+    """Ω_e, Φ(Ω_e), Θ_1(Ω_e, Φ(Ω_e)) and d_m for one robot (Sec. II, Remark 1, eq. (9)).
+
+    Built by :func:`desired_sets`.
+
+    Attributes
+    ----------
+    system : LinearSystem
+        The dynamics, ``U`` and ``E`` the sets are about.
+    omega : InvariantSetResult
+        Ω_e, the small λ-CIS around the robot's steady error, with its certificate
+        (:attr:`Omega` is its polytope).
+    phi : Polytope
+        Φ(Ω_e) ⊆ U, the inputs that keep Ω_e λ-contractive (:func:`input_set`).
+    theta1 : Polytope
+        Θ_1(Ω_e, Φ(Ω_e)): the errors in E that one input of Φ brings into Ω_e.
+    d_m : BoundaryDistance
+        ``d_m`` of eq. (9), Ω_e's distance to the boundary of Θ_1, with its exact lower bound.
+    theta1_certified : bool
+        Θ_1 passed the exact rational check (per-vertex witnesses in Φ into Ω_e).
+    note : str
+        Why a certificate needed a fallback or failed (empty: nothing to say).
+    theta1_cert : Polytope or None
+        The Θ_1 polytope the certificate is about (``theta1`` itself, or a slightly shrunk
+        one when rounding forced that); None when Θ_1 is not certified.
+    """
 
     system: LinearSystem
     omega: InvariantSetResult
