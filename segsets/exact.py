@@ -1364,10 +1364,22 @@ def lambda_cis_check(
 
     Parameters
     ----------
+    A, B : array_like, shapes (n, n) and (n, p)
+        The dynamics ``e⁺ = A e + B u``.
+    U_A, U_b : array_like, shapes (q, p) and (q,)
+        The admissible inputs ``{U_A u <= U_b}``.
+    Om_A, Om_b : array_like, shapes (r, n) and (r,)
+        The set Ω ``= {Om_A e <= Om_b}`` checked.
     lam : Fraction or float in (0, 1]
+        The contraction factor λ.
+    e_s : array_like, shape (n,)
+        The contraction centre.
     V_exact : sequence of exact points (k, n)
+        The vertices of Ω (e.g. :func:`exact_vertices`); at least one.
     witnesses : array_like, shape (k, p)
         One input per vertex, in the same order.
+
+    Every number is read exactly (floats as their binary value).
 
     Returns
     -------

@@ -128,7 +128,27 @@ class FormationError(SegsetsError, ValueError):
 
 @dataclass(frozen=True, eq=False)
 class RobotSpec:
-    """One robot of a formation."""
+    """One robot of a formation.
+
+    Attributes
+    ----------
+    id : int
+        The robot's id (``[[robots]] id``).
+    role : {"leader", "follower"}
+        Its role in its group.
+    group : int
+        Index of its group in :attr:`Formation.groups`.
+    leader : int
+        Id of its leader (its own id for a leader).
+    e_s : ndarray, shape (n,)
+        Steady error: 0 for a leader, its slot ``r (cos θ, sin θ)`` for a follower.
+    e0 : ndarray, shape (n,)
+        Initial error ``e[0] = x_d[0] − x[0]``.
+    x0 : ndarray, shape (n,)
+        Initial position ``x[0]``.
+    Q, R : ndarray, shapes (n, n) and (m, m)
+        MPC weights of the error and the input (a scalar in the file means ``Q·I``).
+    """
 
     id: int
     role: str  # "leader" or "follower"
@@ -150,7 +170,53 @@ class Group:
 
 @dataclass(frozen=True, eq=False)
 class Formation:
-    """A validated formation: one :class:`~segsets.sets.LinearSystem` shared by all robots."""
+    """A validated formation: one :class:`~segsets.sets.LinearSystem` shared by all robots.
+
+    Read by :func:`load_formation` / :func:`parse_formation` (the schema is in the module
+    docstring); times in seconds.
+
+    Attributes
+    ----------
+    name, description : str
+        ``[scenario] name`` and ``description``.
+    system : segsets.sets.LinearSystem
+        The error dynamics with ``U`` (from ``u_max``) and ``E`` (from ``e_max``).
+    h : float or None
+        Sampling time ``[dynamics] h`` (``A = I, B = hI``); None when A and B are given.
+    u_max : float
+        ``U = {‖u‖∞ <= u_max}``.
+    e_max : ndarray, shape (n,)
+        Half-widths of the box ``E``, per axis.
+    lam : float
+        λ of the λ-CIS Ω_e, in (0, 1].
+    rho : float
+        Half-width of Ω̃_e (Remark 1), ``> 0``.
+    horizon : int
+        The MPC horizon ``N`` of the file.
+    cost : {"set", "literal"}
+        The MPC cost (:mod:`segsets.mpc`).
+    r : float
+        Leader–follower distance ``‖e_s‖`` of the followers.
+    r_min : float
+        Minimum inter-robot distance (the paper's (2)).
+    groups : tuple of Group
+        Each group's leader id, goal ``x_s`` and follower ids.
+    robots : tuple of RobotSpec
+        The robots, in ascending id.
+    source : str
+        Where it was read from (a path; ``"<formation>"`` for a parsed table; default "").
+    avoidance : {"safe", "paper", "off"}
+        ``[avoidance] scheme`` (default "safe", :mod:`segsets.avoidance`).
+    avoidance_slots : int or None
+        ``[avoidance] slots``; None: the scheme's default.
+    obstacles : tuple of segsets.avoidance.Obstacle
+        The ``[[obstacles]]`` (default none).
+    solver : {"clarabel", "daqp", "auto"}
+        ``[mpc] solver``, the QP backend (default :data:`~segsets.backends.DEFAULT_SOLVER`).
+    robot_model : segsets.robots.RobotModel or None
+        The differential-drive model of a ``[robot]`` table (read by ``--robot`` and
+        :func:`segsets.robots.fold_formation`); None without one.
+    """
 
     name: str
     description: str
