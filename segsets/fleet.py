@@ -253,6 +253,23 @@ class RealtimeLoop:
         self._contacts: set[tuple[int, int, int]] = set()
 
     def reset(self, x0: FloatArray, A: FloatArray, B: FloatArray) -> None:
+        """Check that the fleet stands at the formation's starts; start the clock; clear logs.
+
+        The fleet is not moved: its robots' look-ahead points must already be at ``x0``.
+
+        Parameters
+        ----------
+        x0 : ndarray, shape (n, 2)
+            The formation's start positions of the look-ahead points (m).
+        A, B : ndarray, shapes (2, 2)
+            The point model; must be ``A = I, B = hI`` (``h`` becomes the control period, s).
+
+        Raises
+        ------
+        ParameterError
+            Another model, another number of robots, or a look-ahead point farther than
+            ``START_TOL`` from its start.
+        """
         self.h = point_model_step(A, B)
         P = np.asarray(self.fleet.poses(), dtype=float)
         pts = look_ahead(P, self.model.offset)

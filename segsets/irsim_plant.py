@@ -79,7 +79,24 @@ def require_irsim() -> Any:
 
 
 def euler_bound(model: RobotModel, h: float, dt: float) -> float:
-    """Per control step, how far IR-SIM's Euler sub-steps put a point from the exact arc."""
+    """Per control step, how far IR-SIM's Euler sub-steps put a point from the exact arc.
+
+    ``e_Euler = v_max · ω_max · h · dt / 2`` (see the module docstring).
+
+    Parameters
+    ----------
+    model : RobotModel
+        Gives the limits ``v_max`` (m/s) and ``omega_max`` (rad/s).
+    h : float
+        The control step (s).
+    dt : float
+        IR-SIM's step (s), ``h / substeps``.
+
+    Returns
+    -------
+    float
+        The bound (m).
+    """
     return model.v_max * model.omega_max * h * dt / 2.0
 
 
@@ -222,6 +239,18 @@ class IRSimPlant(KinematicPlant):
         self.pose = self.world.poses()
 
     def reset(self, x0: FloatArray, A: FloatArray, B: FloatArray) -> None:
+        """Close any previous IR-SIM world and start a new one with the robots at ``x0``.
+
+        As :meth:`segsets.robots.KinematicPlant.reset`; the world (IR-SIM step
+        ``dt = h / substeps``) is built when the poses are first set.
+
+        Parameters
+        ----------
+        x0 : ndarray, shape (n, 2)
+            Start positions of the look-ahead points (m).
+        A, B : ndarray, shapes (2, 2)
+            The point model; must be ``A = I, B = hI``.
+        """
         if self.world is not None:
             self.world.close()
             self.world = None

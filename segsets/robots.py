@@ -202,6 +202,20 @@ def resolve_model(
     ``overrides`` are the keys of a formation's ``[robot]`` table other than ``model``
     (``v_max``, ``omega_max``, ``radius``, ``offset``); ``"custom"`` needs all four.
 
+    Parameters
+    ----------
+    name : str
+        A key of :data:`MODELS` (e.g. ``"turtlebot3-waffle-pi"``) or ``"custom"``.
+    overrides : dict, keyword-only, optional
+        Values replacing the model's: ``v_max`` (m/s), ``omega_max`` (rad/s), ``radius``
+        (m), ``offset`` (look-ahead distance ``d``, m); default None: none.
+    where : str, keyword-only
+        The argument an unknown ``name`` is reported under (default ``"--robot"``).
+
+    Returns
+    -------
+    RobotModel
+
     Raises
     ------
     ParameterError
@@ -244,7 +258,22 @@ def look_ahead(poses: Any, offset: float) -> FloatArray:
 
 
 def body_centre(points: Any, headings: Any, offset: float) -> FloatArray:
-    """Axle centres of robots whose look-ahead points are ``points`` (the inverse map)."""
+    """Axle centres of robots whose look-ahead points are ``points`` (the inverse map).
+
+    Parameters
+    ----------
+    points : array_like, shape (n, 2)
+        The look-ahead points (m).
+    headings : array_like, shape (n,)
+        Each robot's heading θ (rad).
+    offset : float
+        Look-ahead distance ``d`` (m).
+
+    Returns
+    -------
+    ndarray, shape (n, 2)
+        ``points − d (cos θ, sin θ)``.
+    """
     X, th = np.asarray(points, dtype=float), np.asarray(headings, dtype=float)
     return X - offset * np.column_stack([np.cos(th), np.sin(th)])
 
@@ -255,7 +284,22 @@ def _sinc_half(a: FloatArray) -> FloatArray:
 
 
 def advance_pose(poses: Any, vw: Any, t: float) -> FloatArray:
-    """Poses after ``t`` seconds of constant ``(v, ω)`` per robot (the exact unicycle arc)."""
+    """Poses after ``t`` seconds of constant ``(v, ω)`` per robot (the exact unicycle arc).
+
+    Parameters
+    ----------
+    poses : array_like, shape (n, 3)
+        ``(x, y, θ)`` of each axle centre (m, m, rad).
+    vw : array_like, shape (n, 2)
+        Linear velocity ``v`` (m/s) and turn rate ``ω`` (rad/s) of each robot, held for ``t``.
+    t : float
+        Duration (s).
+
+    Returns
+    -------
+    ndarray, shape (n, 3)
+        The poses at the end of the arcs (headings not wrapped).
+    """
     P = _poses(poses)
     V = np.asarray(vw, dtype=float).reshape(-1, 2)
     th = P[:, 2]
@@ -348,6 +392,20 @@ def initial_poses(points: Any, targets: Any, offset: float) -> FloatArray:
 
     The paper prints no headings; this module's choice: every robot starts facing the
     point it first heads for (heading 0 when it is already there).
+
+    Parameters
+    ----------
+    points : array_like, shape (n, 2)
+        The look-ahead points (the controlled points' starts, m).
+    targets : array_like, shape (n, 2)
+        The point each robot faces (e.g. :func:`start_targets`).
+    offset : float
+        Look-ahead distance ``d`` (m).
+
+    Returns
+    -------
+    ndarray, shape (n, 3)
+        ``(x, y, θ)`` of each axle centre.
     """
     X, T = np.asarray(points, dtype=float), np.asarray(targets, dtype=float)
     d = T - X
@@ -537,7 +595,18 @@ class Plant(Protocol):
     step ``k + 1``.
     """
 
-    def reset(self, x0: FloatArray, A: FloatArray, B: FloatArray) -> None: ...
+    def reset(self, x0: FloatArray, A: FloatArray, B: FloatArray) -> None:
+        """Start a run: the robots' controlled points at ``x0``.
+
+        Parameters
+        ----------
+        x0 : ndarray, shape (n, 2)
+            Start positions of the controlled (look-ahead) points, in the formation's order.
+        A, B : ndarray, shapes (2, 2)
+            The point model the MPC plans with; a robot plant needs ``A = I, B = hI`` and
+            takes its step ``h`` from ``B`` (:func:`point_model_step`).
+        """
+        ...
 
     def relocate(self, i: int, p: FloatArray) -> None: ...
 
@@ -616,6 +685,22 @@ class KinematicPlant:
 
     # the protocol --------------------------------------------------------
     def reset(self, x0: FloatArray, A: FloatArray, B: FloatArray) -> None:
+        """Place the unicycles so that their look-ahead points are at ``x0``; clear the logs.
+
+        Each robot faces its ``targets`` row (heading 0 without ``targets``).
+
+        Parameters
+        ----------
+        x0 : ndarray, shape (n, 2)
+            Start positions of the look-ahead points (m).
+        A, B : ndarray, shapes (2, 2)
+            The point model; must be ``A = I, B = hI`` (``h`` becomes the step, s).
+
+        Raises
+        ------
+        ParameterError
+            Any other model.
+        """
         self.h = point_model_step(A, B)
         X = np.asarray(x0, dtype=float)
         T = X if self.targets is None else np.asarray(self.targets(X), dtype=float)

@@ -136,7 +136,7 @@ def test_robot_table_in_a_formation_file():
     fm = parse_formation(data)
     assert fm.robot_model.offset == 0.1 and fm.robot_model.v_max == 0.26
     data["robot"] = {"model": "turtlebot3-waffle-pi", "offst": 0.1}
-    with pytest.raises(FormationError, match=r"\[robot\] has unknown key"):
+    with pytest.raises(FormationError, match=r"\[robot\]: unknown key"):
         parse_formation(data)
     data["robot"] = {"model": "nope"}
     with pytest.raises(FormationError, match=r"robot\.model: unknown robot model"):
