@@ -134,6 +134,9 @@ class CampaignResult:
         Its store file.
     records : tuple of dict
         The record that counts for each cell with one, by cell index.
+    summary : CampaignSummary
+        What the campaign found over the cells finished so far (cell counts, the share in
+        Θ_N, the worst certified τ and the largest τ_observed / τ_certified).
     complete : bool
         Every cell has an ``ok`` or ``error`` record.
     new_records, skipped : int
