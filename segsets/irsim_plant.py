@@ -29,7 +29,8 @@ positions each step, so the mismatch enters as a per-step disturbance of at most
 ``e_Euler`` (4.7e-4 m for the Waffle Pi at h = 0.2 s, dt = 0.01 s), not as a drift.
 
 Importing irsim switches the matplotlib backend and prints to stdout; it is imported here
-only, lazily, with stdout captured and the previous backend restored, and its logger set to
+only, lazily, with stdout captured and the previous backend restored
+(:func:`segsets.plot.backend_kept`), and its logger set to
 ``ERROR``. Without the package, :func:`require_irsim` raises one :class:`IRSimMissingError`
 (exit 2 at the CLI) saying how to install it (``pip install "segsets[robots]"``).
 """
@@ -63,26 +64,39 @@ class IRSimMissingError(ParameterError):
 
 def require_irsim() -> Any:
     """Import ``irsim`` quietly (see the module docstring); its module, or one clear error."""
-    import matplotlib
+    from segsets.plot import backend_kept  # the one module that imports matplotlib
 
-    before = matplotlib.get_backend()
     buf = io.StringIO()
     try:
-        with contextlib.redirect_stdout(buf), contextlib.redirect_stderr(buf):
+        with backend_kept(), contextlib.redirect_stdout(buf), contextlib.redirect_stderr(buf):
             import irsim
     except ImportError:
         raise IRSimMissingError(
             "--plant irsim: the optional package 'ir-sim' is not installed "
             "(pip install 'ir-sim>=2.12', or pip install -e '.[robots]')"
         ) from None
-    finally:
-        with contextlib.suppress(Exception):
-            matplotlib.use(before)
     return irsim
 
 
 def euler_bound(model: RobotModel, h: float, dt: float) -> float:
-    """Per control step, how far IR-SIM's Euler sub-steps put a point from the exact arc."""
+    """Per control step, how far IR-SIM's Euler sub-steps put a point from the exact arc.
+
+    ``e_Euler = v_max · ω_max · h · dt / 2`` (see the module docstring).
+
+    Parameters
+    ----------
+    model : RobotModel
+        Gives the limits ``v_max`` (m/s) and ``omega_max`` (rad/s).
+    h : float
+        The control step (s).
+    dt : float
+        IR-SIM's step (s), ``h / substeps``.
+
+    Returns
+    -------
+    float
+        The bound (m).
+    """
     return model.v_max * model.omega_max * h * dt / 2.0
 
 
@@ -158,7 +172,7 @@ class IRSimWorld:
         for r, p in zip(self.robots, np.asarray(poses, dtype=float), strict=True):
             r.set_state([float(p[0]), float(p[1]), float(p[2])])
 
-    def step(self, vw: Any, count: int = 1) -> None:
+    def step(self, vw: Any, *, count: int = 1) -> None:
         """``count`` IR-SIM steps with ``(v, ω)`` per robot held; contacts recorded."""
         acts = [np.asarray(a, dtype=float).reshape(2, 1) for a in np.asarray(vw, dtype=float)]
         ids = list(range(self.n))
@@ -221,10 +235,22 @@ class IRSimPlant(KinematicPlant):
 
     def _drive(self, vw: FloatArray) -> None:
         assert self.world is not None
-        self.world.step(vw, self.substeps)
+        self.world.step(vw, count=self.substeps)
         self.pose = self.world.poses()
 
     def reset(self, x0: FloatArray, A: FloatArray, B: FloatArray) -> None:
+        """Close any previous IR-SIM world and start a new one with the robots at ``x0``.
+
+        As :meth:`segsets.robots.KinematicPlant.reset`; the world (IR-SIM step
+        ``dt = h / substeps``) is built when the poses are first set.
+
+        Parameters
+        ----------
+        x0 : ndarray, shape (n, 2)
+            Start positions of the look-ahead points (m).
+        A, B : ndarray, shapes (2, 2)
+            The point model; must be ``A = I, B = hI``.
+        """
         if self.world is not None:
             self.world.close()
             self.world = None

@@ -134,6 +134,9 @@ class CampaignResult:
         Its store file.
     records : tuple of dict
         The record that counts for each cell with one, by cell index.
+    summary : CampaignSummary
+        What the campaign found over the cells finished so far (cell counts, the share in
+        Θ_N, the worst certified τ and the largest τ_observed / τ_certified).
     complete : bool
         Every cell has an ``ok`` or ``error`` record.
     new_records, skipped : int
@@ -260,7 +263,7 @@ def load_results(
 
 
 def heatmap_figure(
-    result: CampaignResult, slice_index: int = 0, *, field: str | None = None
+    result: CampaignResult, *, slice_index: int = 0, field: str | None = None
 ) -> Any:
     """A heat map of ``field`` over the e0 grid of one slice (a :class:`matplotlib.figure.Figure`).
 
@@ -270,8 +273,9 @@ def heatmap_figure(
     ----------
     result : CampaignResult
         A campaign over an e0 grid (:func:`run_campaign`, :func:`load_results`).
-    slice_index : int
-        Which combination of the non-e0 axes (:meth:`CampaignSpec.slice_params`).
+    slice_index : int, keyword-only
+        Which combination of the non-e0 axes (:meth:`CampaignSpec.slice_params`); default 0,
+        the first (the only one when the campaign sweeps e0 alone).
     field : str, keyword-only
         The result field drawn (default: the spec's ``heatmap``).
 
@@ -284,7 +288,7 @@ def heatmap_figure(
         raise CampaignError("heatmap: the campaign does not sweep e0 on a grid")
     from segsets.plot import campaign_heatmap
 
-    return campaign_heatmap(result, slice_index, field=field)
+    return campaign_heatmap(result, slice_index=slice_index, field=field)
 
 
 def _save_png(fig: Any, fh: IO[bytes]) -> None:
@@ -303,6 +307,6 @@ def write_heatmaps(result: CampaignResult) -> tuple[Path, ...]:
     out = []
     for s in range(min(spec.n_slices, MAX_HEATMAPS)):
         p = Path(f"{base}.heatmap.png" if spec.n_slices == 1 else f"{base}.heatmap-{s}.png")
-        atomic_write(p, functools.partial(_save_png, heatmap_figure(result, s)))
+        atomic_write(p, functools.partial(_save_png, heatmap_figure(result, slice_index=s)))
         out.append(p)
     return tuple(out)
