@@ -75,6 +75,7 @@ import numpy as np
 from segsets._argtypes import horizon, nonneg_int, number, positive_int
 from segsets.errors import ParameterError
 from segsets.limits import MAX_STEPS
+from segsets.tolerance import DURATION_FLOOR
 
 __all__ = ["ARGUMENTS", "TRIGGERS", "SimulateRun", "register", "run_simulate"]
 
@@ -496,7 +497,7 @@ def run_simulate(
         "timing": {
             "wall_s": wall,
             "step_ms_mean": 1e3 * float(np.mean(res.step_time)),
-            "solve_share": float(res.solve_time.sum() / max(res.step_time.sum(), 1e-12)),
+            "solve_share": float(res.solve_time.sum() / max(res.step_time.sum(), DURATION_FLOOR)),
         },
     }
     if robot_fold is not None:

@@ -58,6 +58,7 @@ from segsets.robots import (
     look_ahead,
     point_model_step,
 )
+from segsets.tolerance import FLOOR_SLACK, START_TOL
 
 __all__ = [
     "Clock",
@@ -70,9 +71,6 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
-
-#: How far (m) a fleet's look-ahead points may be from the formation's starts at reset.
-START_TOL: float = 1e-6
 
 
 class Clock(Protocol):
@@ -197,7 +195,7 @@ class IRSimFleet(SimulatedFleet):
         self.world = IRSimWorld(model, self.pose, dt=dt)
 
     def _catch_up(self, t: float) -> None:
-        steps = int(math.floor((t - self._t) / self.world.dt + 1e-9))
+        steps = int(math.floor((t - self._t) / self.world.dt + FLOOR_SLACK))
         if steps > 0:
             self.world.step(self.vw, count=steps)
             self._t += steps * self.world.dt

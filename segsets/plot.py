@@ -46,6 +46,8 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch, Polygon
 from matplotlib.patheffects import withStroke
 
+from segsets.tolerance import GEOM_TOL
+
 __all__ = [
     "DISTINCT_STYLES",
     "LENGTH_UNIT",
@@ -245,7 +247,7 @@ def draw_run(
     by_id = {int(i): k for k, i in enumerate(result.ids)}
     span = float(np.ptp(P.reshape(-1, 2), axis=0).max()) if P.size else 1.0
     lead_in = P[min(P.shape[0] - 1, 5)] - P[0] if P.shape[0] > 1 else np.zeros_like(P[0])
-    offsets = label_offsets(P[0], near=0.03 * max(span, 1e-9), headings=lead_in)
+    offsets = label_offsets(P[0], near=0.03 * max(span, GEOM_TOL), headings=lead_in)
     which = range(n) if only is None else [int(i) for i in only]
     first = True
     for i in which:

@@ -105,7 +105,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from segsets.errors import ParameterError
-from segsets.tolerance import GEOM_TOL
+from segsets.tolerance import GEOM_TOL, LIMIT_SLACK, UNIT_ENTRY_TOL
 
 __all__ = [
     "BODY_GAP",
@@ -133,10 +133,6 @@ FloatArray = NDArray[np.float64]
 #: Gap kept between two robot bodies at all times by :func:`fold` (metres): a design
 #: margin, not a numerical tolerance.
 BODY_GAP: float = 0.01
-
-#: A command whose scale factor is below ``1 − LIMIT_SLACK`` counts as "a limit bound"
-#: (the budget is met to rounding, so a factor of 1 − 1e-16 is not a binding limit).
-LIMIT_SLACK: float = 1e-9
 
 
 @dataclass(frozen=True)
@@ -619,7 +615,7 @@ def point_model_step(A: Any, B: Any) -> float:
     h = float(B_[0, 0]) if B_.shape == (2, 2) else float("nan")
     if not (
         A_.shape == (2, 2) and np.array_equal(A_, np.eye(2)) and h > 0
-        and np.allclose(B_, h * np.eye(2), rtol=0, atol=1e-15)
+        and np.allclose(B_, h * np.eye(2), rtol=0, atol=UNIT_ENTRY_TOL)
     ):  # fmt: skip
         raise ParameterError(
             "plant: a robot plant needs the position model x⁺ = x + h u (A = I, B = hI)"

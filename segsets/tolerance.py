@@ -164,7 +164,7 @@ LENGTH_TOL: float = 1e-12
 SLOT_ZERO: float = 1e-15
 
 #: Added to a float quotient before :func:`math.floor` when it should be an integer
-#: (the number of followers that fit around a leader).
+#: (the number of followers that fit around a leader; the IR-SIM substeps in a time span).
 FLOOR_SLACK: float = 1e-9
 
 # ---- the closed loop (segsets.sim)
@@ -277,3 +277,16 @@ EXACT_FP_MARGIN: float = 1e-12
 #: Default relative accuracy of the two root searches of :func:`segsets.ams.exact_threshold`
 #: (its ``rtol``; the series' own gap comes on top, reported as ``rel_gap``).
 EXACT_RTOL: float = 1e-6
+
+# ---- robots, fleets and reports
+
+#: How far (m) a fleet's look-ahead points may be from the formation's starts at reset.
+START_TOL: float = 1e-6
+
+#: A command whose scale factor is below ``1 − LIMIT_SLACK`` counts as "a limit bound"
+#: (the budget is met to rounding, so a factor of 1 − 1e-16 is not a binding limit).
+LIMIT_SLACK: float = 1e-9
+
+#: Floor of a denominator that is a duration in seconds (a share of time spent in solves),
+#: so that an empty run divides by a tiny positive number instead of zero.
+DURATION_FLOOR: float = 1e-12

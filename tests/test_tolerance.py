@@ -1,4 +1,4 @@
-"""Tolerances live in one place (segsets/tolerance.py): the geometry, MPC and AMS modules hold none.
+"""Tolerances live in one place (segsets/tolerance.py): no other module of the package holds one.
 
 A tolerance is any float literal of magnitude below 1e-3 in code, or a threshold of 1e8 and
 up (a condition number cutoff); docstrings and comments are text, not code. Each one found
@@ -16,11 +16,12 @@ import pytest
 from segsets import tolerance
 
 ROOT = Path(__file__).resolve().parents[1] / "segsets"
+#: Every module of the package but the two that define numbers on purpose: the tolerances
+#: themselves and the size limits of segsets.limits (limits, not tolerances).
 MODULES = sorted(
-    [*(ROOT / "polytope").glob("*.py")]
-    + [ROOT / f"{m}.py" for m in ("sets", "exact", "collision", "formation", "metrics", "bound")]
-    + [ROOT / f"{m}.py" for m in ("mpc", "step", "avoidance", "calibrate", "cli_ams", "sim")]
-    + [*(ROOT / "ams").glob("*.py")]
+    p
+    for p in ROOT.rglob("*.py")
+    if p.relative_to(ROOT).as_posix() not in ("tolerance.py", "limits.py")
 )
 
 
