@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from segsets.errors import DimensionError
+from segsets.errors import ParameterError
 
 __all__ = ["DEFAULT_SOLVER", "SOLVERS", "check_solver"]
 
@@ -33,7 +33,7 @@ DEFAULT_SOLVER: str = "clarabel"
 
 
 def check_solver(solver: Any, *, name: str = "solver") -> str:
-    """``solver`` if it is one of :data:`SOLVERS`, else a DimensionError naming ``name``.
+    """``solver`` if it is one of :data:`SOLVERS`, else a ParameterError naming ``name``.
 
     Examples
     --------
@@ -42,10 +42,10 @@ def check_solver(solver: Any, *, name: str = "solver") -> str:
     >>> check_solver("osqp")
     Traceback (most recent call last):
         ...
-    segsets.errors.DimensionError: solver: expected one of 'auto', 'clarabel', 'daqp', got 'osqp'
+    segsets.errors.ParameterError: solver: expected one of 'auto', 'clarabel', 'daqp', got 'osqp'
     """
     if not isinstance(solver, str) or solver not in SOLVERS:
-        raise DimensionError(
+        raise ParameterError(
             f"{name}: expected one of {', '.join(map(repr, SOLVERS))}, got {solver!r}"
         )
     return solver

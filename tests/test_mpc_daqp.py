@@ -23,7 +23,7 @@ import pytest
 
 import segsets.mpc as mpc_module
 from segsets import Polytope
-from segsets.errors import DimensionError
+from segsets.errors import DimensionError, ParameterError
 from segsets.formation import FormationError, parse_formation
 from segsets.mpc import FiniteTimeMPC
 from segsets.step import Memory, robot_step, shifted
@@ -166,7 +166,7 @@ def test_warm_start_same_answer_and_checked():
 
 def test_unknown_solver_refused():
     sys_ = integrator()
-    with pytest.raises(DimensionError, match="solver: expected one of"):
+    with pytest.raises(ParameterError, match="solver: expected one of"):
         FiniteTimeMPC(sys_, Polytope.cube(2, 0.5), sys_.U, Q15, R10, N, solver="osqp")
 
 
