@@ -56,6 +56,7 @@ from segsets.robots import (
     advance_pose,
     command,
     look_ahead,
+    min_body_gap,
     point_model_step,
 )
 from segsets.tolerance import FLOOR_SLACK, START_TOL
@@ -359,10 +360,4 @@ class RealtimeLoop:
         return np.array(self.poses)
 
     def min_body_gap(self) -> float:
-        P = self.pose_log()
-        if P.shape[1] < 2:
-            return math.inf
-        C = P[:, :, :2]
-        d = np.linalg.norm(C[:, :, None, :] - C[:, None, :, :], axis=-1)
-        iu = np.triu_indices(P.shape[1], 1)
-        return float(d[:, iu[0], iu[1]].min() - 2 * self.model.radius)
+        return min_body_gap(self.pose_log(), self.model.radius)

@@ -102,7 +102,7 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from segsets.errors import ParameterError
 from segsets.tolerance import GEOM_TOL, LIMIT_SLACK, UNIT_ENTRY_TOL
@@ -123,6 +123,7 @@ __all__ = [
     "fold_formation",
     "initial_poses",
     "look_ahead",
+    "min_body_gap",
     "resolve_model",
     "speed_budget",
     "start_targets",
@@ -133,6 +134,20 @@ FloatArray = NDArray[np.float64]
 #: Gap kept between two robot bodies at all times by :func:`fold` (metres): a design
 #: margin, not a numerical tolerance.
 BODY_GAP: float = 0.01
+
+
+def min_body_gap(poses: ArrayLike, radius: float) -> float:
+    """Least gap between two body discs of ``radius`` over logged poses (negative: overlap).
+
+    ``poses`` has shape ``(T + 1, n, 3)`` (x, y, θ of the axle centres); ``inf`` for one robot.
+    """
+    P = np.asarray(poses, dtype=float)
+    if P.shape[1] < 2:
+        return math.inf
+    C = P[:, :, :2]
+    d = np.linalg.norm(C[:, :, None, :] - C[:, None, :, :], axis=-1)
+    iu = np.triu_indices(P.shape[1], 1)
+    return float(d[:, iu[0], iu[1]].min() - 2 * radius)
 
 
 @dataclass(frozen=True)
@@ -734,10 +749,4 @@ class KinematicPlant:
 
     def min_body_gap(self) -> float:
         """Least gap between two body discs at the logged steps (negative: overlap)."""
-        P = self.pose_log()
-        if P.shape[1] < 2:
-            return math.inf
-        C = P[:, :, :2]
-        d = np.linalg.norm(C[:, :, None, :] - C[:, None, :, :], axis=-1)
-        iu = np.triu_indices(P.shape[1], 1)
-        return float(d[:, iu[0], iu[1]].min() - 2 * self.model.radius)
+        return min_body_gap(self.pose_log(), self.model.radius)
