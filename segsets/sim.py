@@ -116,6 +116,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from segsets._validate import as_int
 from segsets.avoidance import AVOIDANCE_SCHEMES, Rows, committed, safe_rows
 from segsets.backends import DEFAULT_SOLVER
 from segsets.collision import (
@@ -1160,12 +1161,6 @@ def _reading(cost: str) -> Literal["literal", "set"]:
     raise ParameterError(f"mpc.cost: expected 'set' or 'literal', got {cost!r}")
 
 
-def _check_int(name: str, v: Any, low: int) -> int:
-    if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < low:
-        raise ParameterError(f"{name}: expected an integer >= {low}, got {v!r}")
-    return int(v)
-
-
 def _make_rng(rng: Any) -> np.random.Generator | None:
     if rng is None or isinstance(rng, np.random.Generator):
         return rng
@@ -1274,15 +1269,15 @@ def simulate(
         raise ParameterError(
             f"formation: expected a Formation (segsets.formation), got {type(formation).__name__}"
         )
-    T_fixed = None if steps is None else _check_int("steps", steps, 1)
-    cap = T_fixed if T_fixed is not None else _check_int("max_steps", max_steps, 1)
+    T_fixed = None if steps is None else as_int("steps", steps, low=1)
+    cap = T_fixed if T_fixed is not None else as_int("max_steps", max_steps, low=1)
     check_count(
         "steps" if T_fixed is not None else "max_steps",
         cap,
         MAX_STEPS,
         "every step logs every robot's plan; see segsets.limits",
     )
-    N = formation.horizon if horizon is None else _check_int("horizon", horizon, 1)
+    N = formation.horizon if horizon is None else as_int("horizon", horizon, low=1)
     scheme = "off" if not collision else (formation.avoidance if avoidance is None else avoidance)
     if scheme not in AVOIDANCE_SCHEMES:
         raise ParameterError(f"avoidance: expected one of {AVOIDANCE_SCHEMES}, got {scheme!r}")
@@ -1294,7 +1289,7 @@ def simulate(
             if scheme == "safe"
             else DEFAULT_SLOTS
         )
-    S = _check_int("collision_slots", collision_slots, 0)
+    S = as_int("collision_slots", collision_slots, low=0)
     obstacles = tuple(formation.obstacles) if scheme != "off" else ()
     # per-step slots: the safe scheme's rows, or the paper scheme's obstacle rows
     K = S if scheme == "safe" else (OBSTACLE_SLOTS if obstacles and scheme == "paper" else 0)
