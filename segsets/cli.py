@@ -200,11 +200,13 @@ def certify_formation(
         "horizon_from": "auto" if auto else ("file" if horizon in (None, "", "file") else "cli"),
         "lambda": fm.lam,
         "rho": fm.rho,
-        "theorem": "tau_certified is the smaller of two certified bounds (set reading of (7)): "
-        "theorem1_corrected, floor(V*(e0) / (lambda_min(Q) d_m^2)) + 2, and "
+        "theorem": "tau_certified is the smallest certified bound (set reading of (7)): "
+        "theorem1_corrected, floor(V*(e0) / (lambda_min(Q) d_m^2)) + 2; "
         "ladder, a worst-case descent of V* through sets Theta_1 + rP with exact "
-        "witness bounds of V* on them; [min_steps, tau_certified] holds every "
-        "closed-loop arrival step; tau_paper is the printed V*/d_m^2 + 1",
+        "witness bounds of V* on them; and, where built (2-D, ladder above 1.5 min_steps), "
+        "value_ladder, the same descent through levels shaped like V*'s sublevel sets; "
+        "[min_steps, tau_certified] holds every closed-loop arrival step; "
+        "tau_paper is the printed V*/d_m^2 + 1",
         "robots": robots,
     }
 
