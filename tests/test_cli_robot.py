@@ -59,6 +59,27 @@ def test_experiment_run_reports_table2_beside_the_paper(tmp_path, capsys):
     assert m["robot"]["fold"]["u_max"] == pytest.approx(0.0914, abs=1e-4)
 
 
+def test_ams_runs_on_robots(small_robot, tmp_path, capsys):
+    """AMS and the robot layer combine: bounds calibrated on the formation drive the trigger
+    of a folded differential-drive run (some steps fed the prediction, the first measured)."""
+    import numpy as np
+
+    bounds = tmp_path / "bounds.json"
+    argv = ["ams", "calibrate", str(small_robot), "--gamma", "0.01", "--window", "3"]
+    assert main([*argv, "--out", str(bounds)]) == 0
+    out = tmp_path / "ams"
+    rc = main(
+        ["simulate", str(small_robot), "--robot", "file", "--ams", "decentralised",
+         "--bounds", str(bounds), "--out", str(out), "--steps", "10"]
+    )  # fmt: skip
+    assert rc == 0
+    capsys.readouterr()
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["settings"]["trigger"] == "DecentralisedChernoff" and m["robot"]["fold"]
+    fed = np.load(out / "log.npz")["trigger"]
+    assert fed[0].all() and not fed.all()  # measured at k = 0, predictions fed later
+
+
 def test_realtime_run_reports_misses(small_robot, tmp_path, capsys):
     out = tmp_path / "rt"
     rc = main(
