@@ -636,6 +636,33 @@ def _group_zoom(sub: Any, result: Any, group: int, unit: str) -> None:
     sub.set_title(f"group {group + 1} (robots {ids}) at the end, with Ω_e", fontsize=7.5)
 
 
+def _write_gif(
+    fig: Figure, draw: Any, frames: Any, path: str | os.PathLike[str], *, fps: int
+) -> Path:
+    """Render ``draw(k)`` for each of ``frames`` into a GIF at ``path``, written atomically.
+
+    Pillow needs a file name, so the frames go to a private temporary file first (removed
+    whatever happens); its bytes then go through :func:`segsets._io.atomic_write`.
+    """
+    from matplotlib.animation import PillowWriter
+
+    from segsets._io import atomic_write
+
+    out = Path(path)
+    tmp = out.with_name(f".{out.stem}.frames-{os.getpid()}.gif")
+    try:
+        writer = PillowWriter(fps=fps)
+        with writer.saving(fig, str(tmp), dpi=80):
+            for k in frames:
+                draw(int(k))
+                writer.grab_frame()
+        data = tmp.read_bytes()
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return atomic_write(out, lambda fh: fh.write(data))
+
+
 def write_animation(
     result: Any, path: str | os.PathLike[str], *, fps: int = 10, max_frames: int = 150
 ) -> Path:
@@ -647,9 +674,6 @@ def write_animation(
     marker on a robot in the frame it is relocated. At most ``max_frames`` frames (steps
     are skipped evenly beyond that), drawn with the Pillow writer of matplotlib.
     """
-    import io
-
-    from matplotlib.animation import PillowWriter
 
     P = np.asarray(result.positions)
     T = P.shape[0]
@@ -710,21 +734,7 @@ def write_animation(
             fontsize=8,
         )
 
-    out = Path(path)
-    tmp = out.with_name(f".{out.stem}.frames-{os.getpid()}.gif")
-    try:
-        writer = PillowWriter(fps=fps)
-        with writer.saving(fig, str(tmp), dpi=80):
-            for k in frames:
-                draw(int(k))
-                writer.grab_frame()
-        data = tmp.read_bytes()
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-    from segsets._io import atomic_write
-
-    return atomic_write(out, lambda fh: fh.write(io.BytesIO(data).getvalue()))
+    return _write_gif(fig, draw, frames, path, fps=fps)
 
 
 def save_figure(fig: Figure, path: str | os.PathLike[str]) -> Path:
@@ -977,9 +987,6 @@ def write_robot_animation(
     path : path-like
     fps, max_frames : int
     """
-    import io
-
-    from matplotlib.animation import PillowWriter
 
     P = np.asarray(poses, dtype=float)
     T = P.shape[0]
@@ -1008,18 +1015,4 @@ def write_robot_animation(
             _final_groups(ax, result, P[k], radius)
         ax.set_title(f"{result.name}: step {k} of {T - 1} (bodies and headings)", fontsize=8)
 
-    out = Path(path)
-    tmp = out.with_name(f".{out.stem}.frames-{os.getpid()}.gif")
-    try:
-        writer = PillowWriter(fps=fps)
-        with writer.saving(fig, str(tmp), dpi=80):
-            for k in frames:
-                draw(int(k))
-                writer.grab_frame()
-        data = tmp.read_bytes()
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-    from segsets._io import atomic_write
-
-    return atomic_write(out, lambda fh: fh.write(io.BytesIO(data).getvalue()))
+    return _write_gif(fig, draw, frames, path, fps=fps)
