@@ -127,7 +127,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from segsets import exact
-from segsets._validate import as_matrix, as_vector
+from segsets._validate import as_choice, as_matrix, as_vector
 from segsets.errors import DimensionError, InfeasibleError, ParameterError
 from segsets.polytope import Polytope
 from segsets.sets import DesiredSets, LinearSystem, min_steps
@@ -548,8 +548,7 @@ def certify(
     checks["witness_plan_exact"] = V_up is not None
     if V_up is None and ctx.oracle is not None:
         reasons.append(f"witness plan at e0 not certified: {why}")
-    if value_levels not in VALUE_LEVELS:
-        raise ParameterError(f"value_levels: expected one of {VALUE_LEVELS}, got {value_levels!r}")
+    as_choice("value_levels", value_levels, VALUE_LEVELS)
     bounds = _bounds(
         ctx,
         V_up,
@@ -724,8 +723,7 @@ def certify_region(
         else:  # every vertex has an exact upper bound
             V_up = worst
     floats = [np.array([float(c) for c in x]) for x in pts]
-    if value_levels not in VALUE_LEVELS:
-        raise ParameterError(f"value_levels: expected one of {VALUE_LEVELS}, got {value_levels!r}")
+    as_choice("value_levels", value_levels, VALUE_LEVELS)
     bounds = _bounds(
         ctx,
         V_up,
