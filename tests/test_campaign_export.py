@@ -12,16 +12,15 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pyarrow.parquet as pq  # dev dependencies (the analysis extra): a missing one fails
 import pytest
+import xarray as xr
 
 from segsets import campaign as cp
 from segsets.campaign import CellKind, StoreError
 from segsets.campaign.export import export_store, store_dataset, store_table
 from segsets.campaign.store import _Writer
 from segsets.cli import main
-
-xr = pytest.importorskip("xarray")
-pq = pytest.importorskip("pyarrow.parquet")
 
 ROOT = Path(__file__).resolve().parents[1]
 README_SPEC = ROOT / "campaigns" / "paper_leader_grid.toml"

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-pytest.importorskip("irsim")
-
+# ir-sim is a dev dependency: these tests fail (IRSimMissingError), not skip, without it;
+# the adapter imports it lazily, keeping matplotlib's backend (segsets.plot.backend_kept)
 from _robot_formations import dense_formation
 
 from segsets.errors import ParameterError
