@@ -42,6 +42,7 @@ from segsets.metrics import evaluate  # noqa: E402
 from segsets.sim import auto_horizon, formation_sets, simulate  # noqa: E402
 
 R_MIN = 0.4
+TARGET_GAP = 1.5 * R_MIN  # between target centres of different groups
 
 
 def random_formation(n: int, seed: int):
@@ -56,13 +57,29 @@ def random_formation(n: int, seed: int):
     ids = list(range(1, n + 1))
     rng.shuffle(ids)
     groups, robots, k = [], [], 0
+    targets: list[np.ndarray] = []  # every placed robot's target centre
     while k < n:
         size = int(min(n - k, rng.integers(1, 4)))
         members = ids[k : k + size]
         k += size
         lead = members[0]
-        # the goal: the reflection of the leader's start through the arena's centre
-        goal = side - pts[lead - 1] + rng.uniform(-0.3, 0.3, 2)
+        # the goal: the reflection of the leader's start through the arena's centre, moved
+        # until the group's target centres (goal, and goal − e_s for its slots) keep
+        # TARGET_GAP from every other group's: otherwise no collision-free final
+        # configuration need exist, and a scheme that keeps r_min cannot converge
+        nf = size - 1
+        th = 2 * math.pi * np.arange(nf) / max(nf, 1)
+        slots = 0.5 * np.column_stack([np.cos(th), np.sin(th)])[:nf]
+        spread = 0.3
+        for _ in range(1000):
+            goal = side - pts[lead - 1] + rng.uniform(-spread, spread, 2)
+            mine = [goal] + [goal - s for s in slots]
+            if all(np.linalg.norm(t - q) >= TARGET_GAP for t in mine for q in targets):
+                break
+            spread = min(spread * 1.05, side / 2)
+        else:  # pragma: no cover - the arena always has room at this density
+            raise RuntimeError(f"no goal found for group {len(groups) + 1} of random-{n}-{seed}")
+        targets.extend(mine)
         groups.append({"leader": lead, "goal": goal.tolist(), "followers": members[1:]})
     for i in range(1, n + 1):
         robots.append({"id": i, "position": pts[i - 1].tolist(), "Q": 15.0, "R": 10.0})
