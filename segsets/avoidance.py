@@ -8,9 +8,11 @@ Three schemes are offered by :func:`segsets.sim.simulate` (``avoidance=``):
     **not** keep pairs apart in closed loop (``verification/test_closed_loop_collisions.py``).
 ``"safe"``
     The scheme of this module (below). Every robot is constrained over its **whole**
-    horizon by separating half-spaces computed from everybody's *committed* trajectories,
-    with the margin split between the two robots of a pair, and its fallback follows its
-    own committed trajectory, which those half-spaces already keep apart.
+    horizon by separating half-spaces from the other robots' trajectories, and its
+    fallback follows its own committed trajectory, which those half-spaces already keep
+    apart. The robots plan in turn, each keeping the whole margin from the others'
+    latest trajectories (``planning = "sequential"``, the default), or all at once with
+    the margin split between the two robots of a pair (``"simultaneous"``).
 ``"off"``
     No avoidance.
 
@@ -35,6 +37,22 @@ robots decide **at the same step**, because both use the same hyperplane. For an
 ``n`` the unit vector from ``o`` to it: robot ``i`` keeps ``nᵀ(x_i[j|k] − o) >= c``, which
 gives ``dist(x_i, O(k+j)) >= c`` since ``O(k+j)`` lies behind its supporting line at ``o``.
 
+**Sequential planning** (the default) keeps the whole margin instead. The robots plan
+in a fixed order (leaders first, so that a follower sees its leader's new plan); robot
+``i``'s *latest* view of robot ``l`` is ``L_l``: ``l``'s new plan if ``l`` has already
+planned at this step, else its committed trajectory. Robot ``i`` keeps
+``nᵀ(x_i[j|k] − L_l(k+j)) >= r`` with ``n = (P_i − L_l)/‖P_i − L_l‖``, so
+``‖x_i − L_l‖ >= r``. Before each robot plans the latest trajectories are pairwise ``>= r``
+apart (they start as the committed ones, and each robot replaces its own by a plan that
+keeps its rows, or keeps it), so its committed trajectory keeps all its rows, and after
+the last robot every pair of new plans is separated. The split rule gives each robot of a
+close pair half the slack; the sequential rule gives the first all of it, and the second
+the room the first's new plan leaves. On a leader pushing its own follower ahead of it
+the split rule caps the pair's speed at half the gap's slack per step (the numbers of
+``benchmarks/avoidance.py`` for both rules are in the README). The price is
+an order: on a real fleet, robots within reach of each other must plan in turn (rounds
+of a colouring of the neighbour graph), where the split rule needs one exchange per step.
+
 With ``x_i[j|k] = x_d,i[j|k] − e_i[j|k]`` each is one affine row on ``e_i[j|k]``
 (:class:`Rows`), a slot of the MPC (10)/(11).
 
@@ -46,7 +64,8 @@ least ``r_min`` apart and every robot at least its clearance from every obstacle
 every sampled step every pair is ``>= r_min`` apart and every robot ``>= clearance`` from
 every static obstacle, by induction on ``k``: each robot either follows a plan that keeps
 its half-spaces, or its committed trajectory, and committed trajectories are separated
-(they were a step's plans, or committed trajectories, of the step before). A committed
+(they were a step's plans, or committed trajectories, of the step before) — under either
+way of planning. A committed
 trajectory ends by holding still, so a **moving** obstacle is avoided while robots
 plan, but nothing can stop a moving obstacle from running into a robot that holds still.
 
@@ -367,6 +386,8 @@ def safe_rows(
     turning: NDArray[np.bool_] | None = None,
     turn: float = 0.0,
     pairs: bool = True,
+    latest: FloatArray | None = None,
+    full: NDArray[np.bool_] | None = None,
 ) -> Rows:
     """Robot ``i``'s half-spaces of the safe scheme at step ``k`` (see the module docstring).
 
@@ -392,6 +413,14 @@ def safe_rows(
         line of a convex obstacle keeps it behind, so there is no limit there).
     pairs : bool
         False gives the obstacle rows only (the paper scheme's obstacles).
+    latest : ndarray (n, N+1, d) or None
+        Sequential planning: every other robot's *latest* trajectory (its new plan when it
+        has already planned at this step, else its committed one). Robot ``i`` then keeps
+        the whole ``r`` from it, on the line through its point normal to
+        ``P_i − latest_l``; None: the split rule from the committed trajectories.
+    full : bool array (n,) or None
+        With ``latest``: the robots ``l`` whose pair uses the whole margin from
+        ``latest_l`` (None: all); the other pairs keep the split rule.
     """
     n, N1, d = P.shape
     N = N1 - 1
@@ -400,7 +429,17 @@ def safe_rows(
     js = np.arange(1, N + 1)
     if pairs and n > 1:
         mask = np.arange(n) != i
-        D = P[i, 1:][None] - P[mask, 1:]  # (n−1, N, d): P_i − P_l
+        if latest is None:
+            seq = np.zeros(n - 1, dtype=bool)
+        else:
+            seq = np.ones(n - 1, dtype=bool) if full is None else np.asarray(full)[mask]
+        # the other point of each pair: P_l (split) or latest_l (whole margin)
+        ref = (
+            np.where(seq[:, None, None], latest[mask, 1:], P[mask, 1:])
+            if latest is not None
+            else P[mask, 1:]
+        )
+        D = P[i, 1:][None] - ref  # (n−1, N, d)
         dist = np.linalg.norm(D, axis=-1)
         # committed trajectories that meet (a relocation, or a start closer than r_min):
         # any line will do, the same for both robots (the pair cannot be kept apart)
@@ -418,10 +457,12 @@ def safe_rows(
                 [cth * nrm[..., 0] - sth * nrm[..., 1], sth * nrm[..., 0] + cth * nrm[..., 1]],
                 axis=-1,
             )
-        mid = 0.5 * (P[i, 1:][None] + P[mask, 1:])
+        # split: the midpoint and r/2; whole margin: the other's latest point and r
+        mid = np.where(seq[:, None, None], ref, 0.5 * (P[i, 1:][None] + ref))
+        half = np.where(seq, r, 0.5 * r)[:, None]
         # n·x_i >= n·m + r/2 with x_i = xd − e  ⇔  n·e <= n·(xd − m) − r/2
-        c = np.einsum("lnd,lnd->ln", nrm, xd[1:][None] - mid) - 0.5 * r
-        marg = np.einsum("lnd,lnd->ln", nrm, P[i, 1:][None] - mid) - 0.5 * r
+        c = np.einsum("lnd,lnd->ln", nrm, xd[1:][None] - mid) - half
+        marg = np.einsum("lnd,lnd->ln", nrm, P[i, 1:][None] - mid) - half
         gs.append(nrm.reshape(-1, d))
         steps.append(np.broadcast_to(js, dist.shape).reshape(-1))
         cs.append(c.reshape(-1))

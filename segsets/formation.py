@@ -44,6 +44,7 @@ silently)::
     [avoidance]                    # optional
     scheme = "safe"                # "safe" (default), "paper" (Sec. III-C) or "off"
     slots = 16                     # optional: half-space slots per robot and step
+    planning = "sequential"        # safe scheme: "sequential" (default) or "simultaneous"
 
     [[obstacles]]                  # optional, any number: convex, with a clearance
     name = "block"
@@ -99,7 +100,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import linear_sum_assignment
 
-from segsets._validate import check_keys
+from segsets._validate import as_choice, check_keys
 from segsets.backends import DEFAULT_SOLVER, SOLVERS
 from segsets.errors import SegsetsError
 from segsets.limits import (
@@ -209,6 +210,9 @@ class Formation:
         ``[avoidance] scheme`` (default "safe", :mod:`segsets.avoidance`).
     avoidance_slots : int or None
         ``[avoidance] slots``; None: the scheme's default.
+    avoidance_planning : {"sequential", "simultaneous"}
+        ``[avoidance] planning``: how the safe scheme's robots share a pair's margin
+        (:mod:`segsets.avoidance`); default "sequential".
     obstacles : tuple of segsets.avoidance.Obstacle
         The ``[[obstacles]]`` (default none).
     solver : {"clarabel", "daqp", "auto"}
@@ -235,6 +239,7 @@ class Formation:
     source: str = ""
     avoidance: str = "safe"
     avoidance_slots: int | None = None
+    avoidance_planning: str = "sequential"
     obstacles: tuple[Any, ...] = ()
     solver: str = DEFAULT_SOLVER
     robot_model: Any = None  # segsets.robots.RobotModel of a [robot] table, or None
@@ -271,7 +276,7 @@ _KEYS = {
     "sets": {"lam", "rho"},
     "mpc": {"horizon", "cost", "solver"},
     "formation": {"r", "r_min", "slot_offset_deg"},
-    "avoidance": {"scheme", "slots"},
+    "avoidance": {"scheme", "slots", "planning"},
     "robot": {"model", "v_max", "omega_max", "radius", "offset"},
 }
 _OBSTACLE_KEYS = {"name", "polygon", "disc", "radius", "clearance", "velocity", "waypoints"}
@@ -619,6 +624,12 @@ def parse_formation(data: dict[str, Any], *, source: str = "<formation>") -> For
         raise FormationError(
             f"{src}: avoidance.slots: expected an integer in [0, 256], got {_short(n_slots)}"
         )
+    planning = as_choice(
+        f"{src}: avoidance.planning",
+        av.get("planning", "sequential"),
+        ("sequential", "simultaneous"),
+        error=FormationError,
+    )
     obstacles = _obstacles(data.get("obstacles", []), src, h)
     robot = _robot(data, src)
     _check_obstacles(obstacles, robots, groups, rho, src)
@@ -643,6 +654,7 @@ def parse_formation(data: dict[str, Any], *, source: str = "<formation>") -> For
         source=source,
         avoidance=str(scheme),
         avoidance_slots=n_slots,
+        avoidance_planning=str(planning),
         obstacles=obstacles,
         robot_model=robot,
     )

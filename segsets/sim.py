@@ -1290,6 +1290,7 @@ def simulate(
             else DEFAULT_SLOTS
         )
     S = as_int("collision_slots", collision_slots, low=0)
+    sequential = formation.avoidance_planning == "sequential"
     obstacles = tuple(formation.obstacles) if scheme != "off" else ()
     # per-step slots: the safe scheme's rows, or the paper scheme's obstacle rows
     K = S if scheme == "safe" else (OBSTACLE_SLOTS if obstacles and scheme == "paper" else 0)
@@ -1502,6 +1503,8 @@ def simulate(
                     )
                     turn_until[i] = k + DEADLOCK_HOLD
             turning = turn_until >= k
+            # sequential planning: the others' latest trajectories (new plans once made)
+            latest = P.copy() if P is not None and scheme == "safe" and sequential else None
             # 5. solve (or fall back), leaders first; 6. predict
             rec = log.next()  # this step's row of the log, filled in place
             U_app, Ue_app = rec["u"], rec["u_e"]
@@ -1565,6 +1568,7 @@ def simulate(
                             turning=turning,
                             turn=DEADLOCK_TURN,
                             pairs=scheme == "safe",
+                            latest=latest,
                         )
                         out, nc[i] = _solve_with_rows(
                             ctrl, r.relaxed, rows, slots, e_i, memory[i], k, u_d, fb, S, reach
@@ -1583,6 +1587,8 @@ def simulate(
                 Ue_app[i] = out.u_e
                 plans[i] = out.E if out.E is not None else _held_errors(A, xd_traj, e_fed[i], N)
                 ppos[i] = xd_traj - plans[i]
+                if latest is not None:
+                    latest[i] = ppos[i]
             e_pred = plans[:, 1, :].copy()
             paths_prev = ppos
             # 7. move

@@ -6,7 +6,25 @@ start at which every pair is >= r_min apart and every robot >= its clearance fro
 obstacle: at every sampled step every pair is >= r_min apart and every robot keeps its
 clearance from every static obstacle (and from moving ones while it plans).
 
-Proof (induction on k; each step is a test below).
+Two ways of sharing a pair's margin are offered (``[avoidance] planning``).
+
+*Sequential* (the default). The robots plan in turn at each step; robot i keeps the whole r
+from every other robot's *latest* trajectory L_l (its new plan if it has planned at this
+step, else its committed one), on the line through L_l(j) normal to P_i(j) − L_l(j).
+
+S1. *A row keeps the whole margin.* A plan keeping the row has nᵀ(x_i − L_l) >= r, so
+    ‖x_i − L_l‖ >= r (``test_sequential_rows_keep_the_whole_margin``).
+S2. *The committed trajectory keeps its rows* when it is >= r from every latest trajectory:
+    its slack is ‖P_i − L_l‖ cos θ − r >= 0 for the turn θ allowed
+    (``test_sequential_committed_keeps_its_rows``).
+S3. *Invariant.* Before each robot plans, the latest trajectories are pairwise >= r apart
+    at every prediction step: at the start of a step they are the committed ones; a robot
+    replaces its own by a plan that keeps its rows (S1) or keeps its committed one. So S2
+    applies to every robot in turn, and at the end of the step every pair of new plans is
+    separated (``test_sequential_step_keeps_the_latest_trajectories_apart``, which plays
+    whole steps). The new committed trajectories are those plans, shifted and held.
+
+*Simultaneous* (the split rule, for robots that cannot plan in turn):
 
 1. *Shared lines.* Robots i and l build their row at prediction step j from the same two
    committed points, so the same line: if both keep their rows, nᵀ(x_i − x_l) >= r, so
@@ -110,6 +128,107 @@ def test_committed_trajectories_keep_their_rows(data):
         assert rows.margin.min() >= -1e-12
 
 
+@st.composite
+def _latest_around(draw):
+    """Robot 0's committed trajectory and n − 1 latest trajectories >= r from it."""
+    N = draw(st.integers(2, 6))
+    n = draw(st.integers(2, 5))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    P = np.zeros((n, N + 1, 2))
+    P[0] = np.cumsum(rng.normal(0, 0.3, (N + 1, 2)), axis=0)
+    for l in range(1, n):
+        for j in range(N + 1):
+            a = rng.uniform(0, 2 * math.pi)
+            P[l, j] = P[0, j] + rng.uniform(R_MIN, 1.5) * np.array([math.cos(a), math.sin(a)])
+    xd = rng.normal(0, 2, (N + 1, 2))
+    turn = draw(st.sampled_from([0.0, 0.4]))
+    return P, xd, turn
+
+
+def _pushed(rows, xd, x):
+    """A plan in positions pushed onto its rows one by one (the last row pushed may undo
+    an earlier one; callers check the rows afterwards)."""
+    x = x.copy()
+    for r in range(len(rows)):
+        j = rows.step[r]
+        v = rows.g[r] @ (xd[j] - x[j]) - rows.c[r]
+        if v > 0:
+            x[j] = x[j] + v * rows.g[r]
+    return x
+
+
+_SEQ: dict[str, int] = {"examples": 0, "kept": 0}
+
+
+@given(_latest_around(), st.integers(0, 2**32 - 1))
+def test_sequential_rows_keep_the_whole_margin(data, seed):
+    """S1: a plan of robot 0 that keeps its sequential rows is >= r_min from every other
+    robot's latest trajectory at every prediction step (with or without the turn)."""
+    L, xd, turn = data
+    n = L.shape[0]
+    rng = np.random.default_rng(seed)
+    turning = np.zeros(n, dtype=bool)
+    turning[0] = turn > 0
+    rows = safe_rows(L, 0, xd, R_MIN, (), turning=turning, turn=turn, latest=L)
+    assert len(rows) == (n - 1) * (L.shape[1] - 1)
+    x = _pushed(rows, xd, L[0] + rng.normal(0, 1.0, L[0].shape))
+    kept = rows.violation(xd - x).max() <= 1e-12
+    event(f"the pushed plan keeps every row: {kept}")
+    _SEQ["examples"] += 1
+    _SEQ["kept"] += kept
+    if kept:
+        d = np.linalg.norm(x[None, 1:] - L[1:, 1:], axis=-1)
+        assert d.min() >= R_MIN * (1 - 1e-12)
+
+
+@given(_latest_around())
+def test_sequential_committed_keeps_its_rows(data):
+    """S2: robot 0's committed trajectory keeps every sequential row (slack >= 0) when it is
+    >= r from every latest trajectory, also with the turn (limited to keep it)."""
+    L, xd, turn = data
+    n = L.shape[0]
+    rows = safe_rows(L, 0, xd, R_MIN, (), turning=np.ones(n, dtype=bool), turn=turn, latest=L)
+    assert rows.violation(xd - L[0]).max() <= 1e-12
+    assert rows.margin.min() >= -1e-12
+
+
+@given(st.integers(2, 6), st.integers(0, 2**32 - 1), st.sampled_from([0.0, 0.4]))
+def test_sequential_step_keeps_the_latest_trajectories_apart(n, seed, turn):
+    """S3, played: from committed trajectories pairwise >= r apart, robots plan in turn
+    (a random plan near the committed one, kept only if it keeps its rows, else the
+    committed one); after every robot, and so at the end, all are pairwise >= r_min apart."""
+    rng = np.random.default_rng(seed)
+    N = 4
+    # committed trajectories: robots on a grid 2 r_min apart, drifting together
+    base = np.array([[2 * R_MIN * (i % 3), 2 * R_MIN * (i // 3)] for i in range(n)])
+    drift = np.cumsum(rng.normal(0, 0.1, (N + 1, 2)), axis=0)
+    L = base[:, None, :] + drift[None]
+    xd = L + rng.normal(0, 1.0, L.shape)  # desired positions somewhere else
+    turning = rng.random(n) < 0.5
+    planned = 0
+    for i in rng.permutation(n):
+        rows = safe_rows(L, i, xd[i], R_MIN, (), turning=turning, turn=turn, latest=L)
+        x = _pushed(rows, xd[i], L[i] + rng.normal(0, 0.4, L[i].shape))
+        if rows.violation(xd[i] - x).max() <= 1e-12:
+            L[i] = x
+            planned += 1
+        D = np.linalg.norm(L[:, None, 1:] - L[None, :, 1:], axis=-1)
+        D[np.arange(n), np.arange(n)] = np.inf
+        assert D.min() >= R_MIN * (1 - 1e-12)
+    event(f"robots that took a new plan: {planned > 0}")
+    _SEQ["examples"] += 1
+    _SEQ["kept"] += planned > 0
+
+
+def test_sequential_property_reaches_its_premise():
+    """S1 and S3 assert something only for plans that keep their rows: at least a third of
+    their examples took such a plan (recorded by the two tests above)."""
+    if _SEQ["examples"] == 0:
+        test_sequential_rows_keep_the_whole_margin()
+        test_sequential_step_keeps_the_latest_trajectories_apart()
+    assert _SEQ["kept"] >= _SEQ["examples"] / 3, _SEQ
+
+
 def test_obstacle_rows_bound_the_distance():
     """Step 4: a plan keeping an obstacle row is >= the clearance from it (disc and
     polygon, also after a turn of the line)."""
@@ -185,7 +304,9 @@ def test_certificate_decides_obstacles_exactly():
 # -------------------------------------------------------------- closed-loop property
 
 
-def _formation(kind: str, n: int, seed: int, moving: bool, scheme: str):
+def _formation(
+    kind: str, n: int, seed: int, moving: bool, scheme: str, planning: str = "sequential"
+):
     rng = np.random.default_rng(seed)
     starts, goals = [], []
     if kind == "ring":  # a ring swapping sides (every path through the middle)
@@ -228,7 +349,7 @@ def _formation(kind: str, n: int, seed: int, moving: bool, scheme: str):
             "sets": {"lam": 0.65, "rho": 0.1},
             "mpc": {"horizon": 12},
             "formation": {"r": 0.4, "r_min": R_MIN},
-            "avoidance": {"scheme": scheme},
+            "avoidance": {"scheme": scheme, "planning": planning},
             "groups": [{"leader": i + 1, "goal": g.tolist()} for i, g in enumerate(goals)],
             "robots": [
                 {"id": i + 1, "position": s.tolist(), "Q": 15.0, "R": 10.0}
@@ -247,21 +368,23 @@ _COVERAGE: dict[str, int] = {"examples": 0, "active": 0}
     st.integers(2, 6),
     st.integers(0, 10**6),
     st.booleans(),
+    st.sampled_from(["sequential", "simultaneous"]),
 )
-@example("head-on", 2, 0, False)
-@example("ring", 6, 1, True)
-def test_safe_scheme_is_certified_collision_free(kind, n, seed, moving):
+@example("head-on", 2, 0, False, "sequential")
+@example("ring", 6, 1, True, "sequential")
+@example("ring", 6, 1, True, "simultaneous")
+def test_safe_scheme_is_certified_collision_free(kind, n, seed, moving, planning):
     """The claim, in closed loop: the exact certificate passes for every dense formation,
-    with and without a moving obstacle. (Premise reached: rows were active in a stated
-    share of the examples, checked by the next test.)"""
-    fm = _formation(kind, n, seed, moving, "safe")
+    with and without a moving obstacle, under both ways of planning. (Premise reached:
+    rows were active in a stated share of the examples, checked by the next test.)"""
+    fm = _formation(kind, n, seed, moving, "safe", planning)
     res = simulate(fm, steps=45)
     static = tuple(o for o in res.obstacles if not o.moving)
     cert = certify_safety(res.positions, res.ids, fm.r_min, static)
     active = bool((res.n_constraints > 0).any())
     _COVERAGE["examples"] += 1
     _COVERAGE["active"] += active
-    event(f"{kind}, rows active: {active}")
+    event(f"{kind}, {planning}, rows active: {active}")
     event(f"deadlock: {any(e.kind == 'deadlock' for e in res.events)}")
     assert cert.certified, cert
     assert cert.min_pair_distance >= fm.r_min
