@@ -387,7 +387,6 @@ def safe_rows(
     turn: float = 0.0,
     pairs: bool = True,
     latest: FloatArray | None = None,
-    full: NDArray[np.bool_] | None = None,
 ) -> Rows:
     """Robot ``i``'s half-spaces of the safe scheme at step ``k`` (see the module docstring).
 
@@ -406,9 +405,12 @@ def safe_rows(
         The step (obstacles move with it).
     turning, turn : bool array (n,), float
         Deadlock resolution by a right-hand rule: the hyperplane of every pair with a
-        turning robot is turned counter-clockwise by ``turn`` (limited so that both
-        committed trajectories still satisfy it: both robots of a pair compute the same
-        line, so the pair stays separated; a pair pressed together at ``r`` cannot turn).
+        turning robot is turned counter-clockwise by ``turn``, limited so that the
+        committed trajectories still satisfy it (split rule: both robots of a pair
+        compute the same line, so the pair stays separated; a pair pressed together at
+        ``r`` cannot turn). Turning without the limit (sound under the sequential rule,
+        whose fallback needs no row) left two formations of ``benchmarks/avoidance.py``
+        (31 and 42 robots) unconverged that converge with it.
         A turning robot's obstacle lines are turned too, about the obstacle (any supporting
         line of a convex obstacle keeps it behind, so there is no limit there).
     pairs : bool
@@ -418,9 +420,6 @@ def safe_rows(
         has already planned at this step, else its committed one). Robot ``i`` then keeps
         the whole ``r`` from it, on the line through its point normal to
         ``P_i − latest_l``; None: the split rule from the committed trajectories.
-    full : bool array (n,) or None
-        With ``latest``: the robots ``l`` whose pair uses the whole margin from
-        ``latest_l`` (None: all); the other pairs keep the split rule.
     """
     n, N1, d = P.shape
     N = N1 - 1
@@ -429,16 +428,7 @@ def safe_rows(
     js = np.arange(1, N + 1)
     if pairs and n > 1:
         mask = np.arange(n) != i
-        if latest is None:
-            seq = np.zeros(n - 1, dtype=bool)
-        else:
-            seq = np.ones(n - 1, dtype=bool) if full is None else np.asarray(full)[mask]
-        # the other point of each pair: P_l (split) or latest_l (whole margin)
-        ref = (
-            np.where(seq[:, None, None], latest[mask, 1:], P[mask, 1:])
-            if latest is not None
-            else P[mask, 1:]
-        )
+        ref = P[mask, 1:] if latest is None else latest[mask, 1:]  # the other point
         D = P[i, 1:][None] - ref  # (n−1, N, d)
         dist = np.linalg.norm(D, axis=-1)
         # committed trajectories that meet (a relocation, or a start closer than r_min):
@@ -449,6 +439,7 @@ def safe_rows(
         nrm = np.where((dist > 0)[..., None], D / safe_dist[..., None], fixed)
         if turn and turning is not None and d == 2:
             # R(θ)(−ν) = −R(θ)ν: turning both robots' own normals by +θ turns one line
+            # turned only as far as the committed trajectory keeps the row
             lim = np.arccos(np.clip(r / safe_dist, -1.0, 1.0))
             on = (turning[i] | turning[mask])[:, None]
             th = np.where(on, np.minimum(turn, lim), 0.0)
@@ -457,9 +448,10 @@ def safe_rows(
                 [cth * nrm[..., 0] - sth * nrm[..., 1], sth * nrm[..., 0] + cth * nrm[..., 1]],
                 axis=-1,
             )
-        # split: the midpoint and r/2; whole margin: the other's latest point and r
-        mid = np.where(seq[:, None, None], ref, 0.5 * (P[i, 1:][None] + ref))
-        half = np.where(seq, r, 0.5 * r)[:, None]
+        if latest is None:  # split: the midpoint and r/2
+            mid, half = 0.5 * (P[i, 1:][None] + ref), 0.5 * r
+        else:  # whole margin: the other's latest point and r
+            mid, half = ref, r
         # n·x_i >= n·m + r/2 with x_i = xd − e  ⇔  n·e <= n·(xd − m) − r/2
         c = np.einsum("lnd,lnd->ln", nrm, xd[1:][None] - mid) - half
         marg = np.einsum("lnd,lnd->ln", nrm, P[i, 1:][None] - mid) - half
