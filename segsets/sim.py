@@ -181,9 +181,10 @@ SAFE_SLOTS: int = 6
 #: Slots per prediction step for obstacles under the paper scheme.
 OBSTACLE_SLOTS: int = 2
 
-#: Deadlock: a robot outside Ω_e that moved less than DEADLOCK_MOVE·r_min over the last
-#: DEADLOCK_WINDOW steps is reported, and (safe scheme) the hyperplanes of its pairs are
-#: turned by DEADLOCK_TURN radians for the next DEADLOCK_HOLD steps (right-hand rule).
+#: Deadlock: a robot outside Ω_e that neither moved nor came DEADLOCK_MOVE·r_min closer to
+#: its steady error over the last DEADLOCK_WINDOW steps is reported, and (safe scheme) the
+#: hyperplanes of its pairs are turned by DEADLOCK_TURN radians for the next DEADLOCK_HOLD
+#: steps (right-hand rule).
 DEADLOCK_WINDOW: int = 8
 DEADLOCK_MOVE: float = 0.05
 DEADLOCK_TURN: float = 0.4
@@ -1395,6 +1396,7 @@ def simulate(
     lidx = np.array([r.leader_idx for r in robots])
     is_lead = np.array([r.is_leader for r in robots])
     goal_arr = np.array([r.goal for r in robots])
+    es_arr = np.array([rb.e_s for rb in specs], dtype=float)
     followers_of: dict[int, list[int]] = {r.idx: [] for r in robots}
     for r in robots:
         if not r.is_leader:
@@ -1489,7 +1491,7 @@ def simulate(
                 for p_ in by_step.get(k, ()):  # a relocated robot's old path is void
                     P[pos_of[p_.robot]] = x[pos_of[p_.robot]]
             if k >= DEADLOCK_WINDOW:
-                stuck = _deadlocked(X, k, e_true, robots, formation.r_min)
+                stuck = _deadlocked(X, Etrue, k, robots, es_arr, formation.r_min)
                 for i in map(int, np.flatnonzero(stuck & (turn_until < k))):
                     events.append(
                         SimEvent(
@@ -1497,7 +1499,7 @@ def simulate(
                             robots[i].id,
                             "deadlock",
                             f"outside Ω_e and "
-                            f"moved < {DEADLOCK_MOVE:g}·r_min in "
+                            f"moved and came < {DEADLOCK_MOVE:g}·r_min closer in "
                             f"{DEADLOCK_WINDOW} steps",
                         )
                     )
@@ -1777,12 +1779,22 @@ def _sidestep(e: FloatArray, e_s: FloatArray, r_min: float) -> FloatArray:
 
 
 def _deadlocked(
-    X: list[FloatArray], k: int, e_true: FloatArray, robots: list[_Robot], r_min: float
+    X: list[FloatArray],
+    Etrue: list[FloatArray],
+    k: int,
+    robots: list[_Robot],
+    es: FloatArray,
+    r_min: float,
 ) -> NDArray[np.bool_]:
-    """Robots outside Ω_e that moved less than DEADLOCK_MOVE·r_min in DEADLOCK_WINDOW steps."""
+    """Robots outside Ω_e that neither moved nor came closer to their steady error by
+    DEADLOCK_MOVE·r_min over the last DEADLOCK_WINDOW steps (a follower that waits while its
+    leader closes the gap is progressing, not stuck)."""
     moved = np.linalg.norm(X[k] - X[k - DEADLOCK_WINDOW], axis=1)
-    out = np.array([not r.sets.Omega.contains(e_true[r.idx], tol=MEMBER_TOL) for r in robots])
-    return out & (moved < DEADLOCK_MOVE * r_min)
+    then = np.linalg.norm(Etrue[k - DEADLOCK_WINDOW] - es, axis=1)
+    now = np.linalg.norm(Etrue[k] - es, axis=1)
+    out = np.array([not r.sets.Omega.contains(Etrue[k][r.idx], tol=MEMBER_TOL) for r in robots])
+    small = DEADLOCK_MOVE * r_min
+    return out & (moved < small) & (then - now < small)
 
 
 def _relocate(

@@ -1,0 +1,63 @@
+"""The deadlock detector of segsets.sim: outside Ω_e, neither moving nor coming closer."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+
+import segsets.sim as sim
+from segsets.polytope import Polytope
+
+
+def _robot(idx: int) -> SimpleNamespace:
+    omega = Polytope.box([-0.1, -0.1], [0.1, 0.1])
+    return SimpleNamespace(idx=idx, sets=SimpleNamespace(Omega=omega))
+
+
+def _errors(paths: list[list[float]]) -> list[np.ndarray]:
+    """Per-step error arrays (n, 2) from per-robot x-errors (y = 0)."""
+    steps = len(paths[0])
+    return [np.array([[p[k], 0.0] for p in paths]) for k in range(steps)]
+
+
+def test_no_progress_outside_omega_is_a_deadlock_and_progress_is_not():
+    W = sim.DEADLOCK_WINDOW
+    robots = [_robot(0), _robot(1), _robot(2), _robot(3)]
+    es = np.zeros((4, 2))
+    E = _errors(
+        [
+            [2.0] * (W + 1),  # stuck outside Ω_e: a deadlock
+            list(np.linspace(2.0, 1.0, W + 1)),  # closing in (a follower whose leader comes)
+            [0.05] * (W + 1),  # still, but inside Ω_e: converged
+            list(np.linspace(2.0, 2.0 - 0.5 * sim.DEADLOCK_MOVE * 0.4, W + 1)),  # creeping
+        ]
+    )
+    X = [np.zeros((4, 2))] * (W + 1)  # nobody moves (robot 1's leader closes its gap)
+    stuck = sim._deadlocked(X, E, W, robots, es, r_min=0.4)
+    assert stuck.tolist() == [True, False, False, True]
+    # a robot that moves (a detour) without coming closer is not reported either
+    X = [np.array([[0.1 * k, 0.0]] * 4) for k in range(W + 1)]
+    assert not sim._deadlocked(X, E, W, robots, es, r_min=0.4).any()
+
+
+def test_a_waiting_follower_is_not_flagged_in_closed_loop():
+    """Regression: the detector measured how far a robot *moved*, so a follower that waited
+    for its leader to close the gap (benchmarks/avoidance.py, 19 robots, off) was reported
+    as deadlocked; progress is now measured in its error."""
+    import math
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from avoidance import random_formation
+
+    rng = np.random.default_rng(0)
+    sizes = sorted(int(round(math.exp(rng.uniform(math.log(5), math.log(60))))) for _ in range(20))
+    fm, sets = random_formation(sizes[11], 11)
+    res = sim.simulate(fm, sets=sets, avoidance="off", max_steps=60)
+    W = sim.DEADLOCK_WINDOW
+    still = np.linalg.norm(np.diff(res.positions[:W], axis=0), axis=2) < 1e-6  # (W-1, n)
+    waited = np.flatnonzero(still.sum(axis=0) >= W - 2)
+    assert len(waited), "the premise: some robot stands still over a window"
+    assert not any(e.kind == "deadlock" for e in res.events)
