@@ -2,13 +2,14 @@
 
     python benchmarks/avoidance.py [--count 200] [--min-robots 5] [--max-robots 200]
                                    [--seed 0] [--steps 120] [--json FILE]
-                                   [--deadlock WINDOW,SIDESTEP,HOLD]
+                                   [--deadlock WINDOW,SIDESTEP,HOLD] [--layout reflect|uniform]
 
 For a seeded set of random dense formations (``count`` of them, sizes log-uniform in
 [min-robots, max-robots]; robots start at least 1.5 r_min apart in a square arena whose
 side grows with √n, and every group's goal is another group's start region, so paths
-cross), each scheme runs the same closed loop and the script prints, per scheme and size
-band:
+cross; ``--layout uniform`` puts the goals anywhere in the arena instead of reflecting
+the starts through its centre), each scheme runs the same closed loop and the script
+prints, per scheme and size band:
 
 * **violations**: runs whose exact safety certificate fails (any pair < r_min at any step);
 * **deadlocks**: runs in which a deadlock was detected (:data:`segsets.sim.DEADLOCK_WINDOW`);
@@ -45,8 +46,13 @@ R_MIN = 0.4
 TARGET_GAP = 1.5 * R_MIN  # between target centres of different groups
 
 
-def random_formation(n: int, seed: int):
-    """n robots in groups of 1–3, starts >= 1.5 r_min apart, goals across the arena."""
+LAYOUTS = ("reflect", "uniform")
+
+
+def random_formation(n: int, seed: int, layout: str = "reflect"):
+    """n robots in groups of 1–3, starts >= 1.5 r_min apart; goals across the arena
+    (``"reflect"``: the leader's start reflected through the centre, so every path crosses
+    the middle) or anywhere in it (``"uniform"``)."""
     rng = np.random.default_rng(seed)
     side = 1.6 * math.sqrt(n) + 2.0
     pts: list[np.ndarray] = []
@@ -72,7 +78,10 @@ def random_formation(n: int, seed: int):
         slots = 0.5 * np.column_stack([np.cos(th), np.sin(th)])[:nf]
         spread = 0.3
         for _ in range(1000):
-            goal = side - pts[lead - 1] + rng.uniform(-spread, spread, 2)
+            if layout == "reflect":
+                goal = side - pts[lead - 1] + rng.uniform(-spread, spread, 2)
+            else:
+                goal = rng.uniform(0.5, side - 0.5, 2)
             mine = [goal] + [goal - s for s in slots]
             if all(np.linalg.norm(t - q) >= TARGET_GAP for t in mine for q in targets):
                 break
@@ -129,6 +138,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--steps", type=int, default=120, help="step cap per run")
     ap.add_argument("--json", type=Path, default=None)
     ap.add_argument(
+        "--layout",
+        choices=LAYOUTS,
+        default="reflect",
+        help="goals: reflections of the starts through the centre (every path crosses the "
+        "middle), or uniform in the arena",
+    )
+    ap.add_argument(
         "--deadlock",
         default=None,
         metavar="WINDOW,SIDESTEP,HOLD",
@@ -151,7 +167,7 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     t_all = time.perf_counter()
     for j, n in enumerate(sizes):
-        fm, sets = random_formation(n, a.seed * 100003 + j)
+        fm, sets = random_formation(n, a.seed * 100003 + j, a.layout)
         rec = {"n": n, "horizon": fm.horizon}
         for scheme in ("off", "paper", "safe"):
             rec[scheme] = run(fm, sets, scheme, a.steps)
@@ -169,8 +185,8 @@ def main(argv: list[str] | None = None) -> int:
         )
     bands = [(a.min_robots, 20), (21, 60), (61, a.max_robots)]
     print(
-        f"\n{len(rows)} random formations, sizes {sizes[0]}–{sizes[-1]} robots "
-        f"(seed {a.seed}, step cap {a.steps})\n"
+        f"\n{len(rows)} random formations ({a.layout} goals), sizes {sizes[0]}–{sizes[-1]} "
+        f"robots (seed {a.seed}, step cap {a.steps})\n"
     )
     print(
         "| scheme | robots | runs | violations | deadlocks | not converged | fallbacks "
