@@ -43,7 +43,12 @@ from segsets.metrics import evaluate  # noqa: E402
 from segsets.sim import auto_horizon, formation_sets, simulate  # noqa: E402
 
 R_MIN = 0.4
-TARGET_GAP = 1.5 * R_MIN  # between target centres of different groups
+RHO = 0.1  # the formations' ρ
+#: Between target centres of different groups: a leader ends anywhere in a ρ-box around its
+#: goal and a follower anywhere in a ρ-box around its slot of the leader, so each robot ends
+#: within 2√2ρ of its target centre; with this gap every such final configuration keeps
+#: r_min across groups (1.5 r_min, used first, let converged robots stand on a target).
+TARGET_GAP = R_MIN + 4 * math.sqrt(2) * RHO
 
 
 LAYOUTS = ("reflect", "uniform")
@@ -96,7 +101,7 @@ def random_formation(n: int, seed: int, layout: str = "reflect"):
         "scenario": {"name": f"random-{n}-{seed}"},
         "dynamics": {"h": 0.2},
         "constraints": {"u_max": 2.5, "e_max": 4 * side + 10},
-        "sets": {"lam": 0.65, "rho": 0.1},
+        "sets": {"lam": 0.65, "rho": RHO},
         "mpc": {"horizon": 10},
         "formation": {"r": 0.5, "r_min": R_MIN},
         "groups": groups,

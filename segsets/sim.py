@@ -189,12 +189,15 @@ DEADLOCK_WINDOW: int = 8
 DEADLOCK_MOVE: float = 0.05
 DEADLOCK_TURN: float = 0.4
 
-#: ... and a deadlocked robot aims, for DEADLOCK_HOLD steps, at a point this many r_min to
-#: the right of (and half of it behind) its way to its target. (Settings compared on the
-#: same formations with ``benchmarks/avoidance.py --deadlock WINDOW,SIDESTEP,HOLD``; the
-#: numbers are in the README.)
+#: ... and a deadlocked robot heads, for up to DEADLOCK_HOLD steps, for the escape point of
+#: :func:`_escape_point`, fixed at detection (DEADLOCK_ESCAPE; False: the earlier rule, a
+#: point this many r_min to the right of, and half of it behind, its way to its target,
+#: re-aimed at every step, which is also the escape point of a boxed-in robot). (Settings
+#: compared on the same formations with ``benchmarks/avoidance.py --deadlock
+#: WINDOW,SIDESTEP,HOLD``; the numbers are in the README.)
 DEADLOCK_SIDESTEP: float = 3.0
 DEADLOCK_HOLD: int = 15
+DEADLOCK_ESCAPE: bool = True
 
 #: With ``steps=None``: stop once every robot has been in Ω_e for this many consecutive
 #: states after the last relocation ...
@@ -1419,6 +1422,7 @@ def simulate(
     vmax = float(max(np.linalg.norm(B @ v) for v in sys_.U.vertices))
     reach: FloatArray = 4.0 * vmax * np.arange(N + 1, dtype=float) * (1 + REACH_PAD) + REACH_PAD
     turn_until = np.full(n, -1)
+    aside = np.full((n, n_dim), np.inf)  # a deadlocked robot's escape point (none: inf)
     # the run's state: positions, predictions, and each robot's Memory
     x = np.array([rb.x0 for rb in specs], dtype=float)
     memory = [Memory() for _ in robots]
@@ -1504,6 +1508,13 @@ def simulate(
                         )
                     )
                     turn_until[i] = k + DEADLOCK_HOLD
+                    if DEADLOCK_ESCAPE and n_dim == 2:
+                        target = x[i] + e_true[i] - es_arr[i]
+                        aside[i] = _escape_point(x, i, target, formation.r_min)
+            if DEADLOCK_ESCAPE:
+                reached = np.linalg.norm(x - aside, axis=1) < 0.5 * formation.r_min
+                turn_until[reached & (turn_until >= k)] = k - 1
+                aside[reached] = np.inf
             turning = turn_until >= k
             # sequential planning: the others' latest trajectories (new plans once made)
             latest = P.copy() if P is not None and scheme == "safe" and sequential else None
@@ -1557,7 +1568,10 @@ def simulate(
                         if turning[i] and r.relaxed is not None:
                             # right-hand rule: aim at a point beside the robot, to the right
                             # of its way to the goal (the same error dynamics, shifted goal)
-                            e_i = _sidestep(e_fed[i], specs[i].e_s, formation.r_min)
+                            if DEADLOCK_ESCAPE and np.isfinite(aside[i]).all():
+                                e_i = e_fed[i] + aside[i] - (xd_traj[0] - specs[i].e_s)
+                            else:
+                                e_i = _sidestep(e_fed[i], specs[i].e_s, formation.r_min)
                             xd_i = xd_traj + (e_i - e_fed[i])
                             ctrl = r.relaxed
                         rows = safe_rows(
@@ -1765,6 +1779,32 @@ def _check_separated(x0: FloatArray, ids: list[int], r_min: float) -> None:
             f"{r_min:g}: no scheme can keep that pair apart (the safe "
             f"scheme's guarantee starts from a separated start)"
         )
+
+
+def _escape_point(x: FloatArray, i: int, target: FloatArray, r_min: float) -> FloatArray:
+    """Where a deadlocked robot ``i`` heads for: of the points at 2, 4 and 6 r_min around it
+    (24 directions) whose straight way from it passes every other robot (now) by 1.1 r_min,
+    the one nearest its target; none: the right-hand side step."""
+    p = x[i]
+    others = np.delete(x, i, axis=0)
+    ang = 2 * np.pi * np.arange(24) / 24
+    dirs = np.column_stack([np.cos(ang), np.sin(ang)])
+    best, best_d = None, np.inf
+    for rad in (2.0, 4.0, 6.0):
+        for q in p + rad * r_min * dirs:
+            seg = q - p
+            t = np.clip(((others - p) @ seg) / float(seg @ seg), 0.0, 1.0)
+            clear = np.linalg.norm(others - (p + t[:, None] * seg), axis=1).min(initial=np.inf)
+            if clear >= 1.1 * r_min:
+                dq = float(np.linalg.norm(q - target))
+                if dq < best_d - 1e-9:
+                    best, best_d = q, dq
+    if best is None:
+        g = target - p
+        gh = g / (float(np.linalg.norm(g)) or 1.0)
+        s = DEADLOCK_SIDESTEP * r_min
+        return p + s * np.array([gh[1], -gh[0]]) - 0.5 * s * gh
+    return best
 
 
 def _sidestep(e: FloatArray, e_s: FloatArray, r_min: float) -> FloatArray:

@@ -61,3 +61,47 @@ def test_a_waiting_follower_is_not_flagged_in_closed_loop():
     waited = np.flatnonzero(still.sum(axis=0) >= W - 2)
     assert len(waited), "the premise: some robot stands still over a window"
     assert not any(e.kind == "deadlock" for e in res.events)
+
+
+def test_escape_point_is_the_clear_point_nearest_the_target():
+    """Nothing in the way: the point 6 r_min straight towards the target (the nearest one)."""
+    r = 0.4
+    x = np.array([[0.0, 0.0], [5.0, 5.0]])
+    q = sim._escape_point(x, 0, np.array([10.0, 0.0]), r)
+    assert np.allclose(q, [6 * r, 0.0])
+
+
+def test_escape_point_detours_around_a_wall_towards_the_target():
+    """A wall of robots across the way to the target: the chosen point's straight way keeps
+    1.1 r_min from every robot (checked on 201 points of it), and no other candidate with a
+    clear way (checked the same way) is nearer the target."""
+    r = 0.4
+    wall = np.array([[0.5, y] for y in np.arange(-1.2, 1.21, 0.4)])
+    x = np.vstack([[0.0, 0.0], wall])
+    target = np.array([3.0, 0.0])
+    t = np.linspace(0, 1, 201)[:, None]
+
+    def clear(q):
+        way = t * q[None]
+        return np.linalg.norm(way[:, None] - wall[None], axis=2).min() >= 1.1 * r - 1e-9
+
+    q = sim._escape_point(x, 0, target, r)
+    assert clear(q)
+    assert not clear(np.array([6 * r, 0.0]))  # the premise: the straight way is blocked
+    ang = 2 * np.pi * np.arange(24) / 24
+    cands = [rad * r * np.array([np.cos(a), np.sin(a)]) for rad in (2, 4, 6) for a in ang]
+    best = min(np.linalg.norm(c - target) for c in cands if clear(c))
+    assert np.linalg.norm(q - target) <= best + 1e-9
+
+
+def test_escape_point_boxed_in_falls_back_to_the_right_hand_side_step():
+    """Robots all around at r_min: no way is clear, so the right-hand side step (to the
+    right of, and behind, the way to the target)."""
+    r = 0.4
+    ring = r * np.column_stack(
+        [np.cos(np.arange(12) * np.pi / 6), np.sin(np.arange(12) * np.pi / 6)]
+    )
+    x = np.vstack([[0.0, 0.0], ring])
+    q = sim._escape_point(x, 0, np.array([10.0, 0.0]), r)
+    s = sim.DEADLOCK_SIDESTEP * r
+    assert np.allclose(q, [-0.5 * s, -s])
