@@ -1797,7 +1797,7 @@ def _escape_point(x: FloatArray, i: int, target: FloatArray, r_min: float) -> Fl
             clear = np.linalg.norm(others - (p + t[:, None] * seg), axis=1).min(initial=np.inf)
             if clear >= 1.1 * r_min:
                 dq = float(np.linalg.norm(q - target))
-                if dq < best_d - 1e-9:
+                if dq < best_d:
                     best, best_d = q, dq
     if best is None:
         g = target - p
