@@ -1502,9 +1502,8 @@ def simulate(
                             k,
                             robots[i].id,
                             "deadlock",
-                            f"outside Ω_e and "
-                            f"moved and came < {DEADLOCK_MOVE:g}·r_min closer in "
-                            f"{DEADLOCK_WINDOW} steps",
+                            f"outside Ω_e, moved < {DEADLOCK_MOVE:g}·r_min and came "
+                            f"< {DEADLOCK_MOVE:g}·r_min closer in {DEADLOCK_WINDOW} steps",
                         )
                     )
                     turn_until[i] = k + DEADLOCK_HOLD
@@ -1566,8 +1565,8 @@ def simulate(
                         )
                         e_i, xd_i, ctrl = e_fed[i], xd_traj, r.mpc
                         if turning[i] and r.relaxed is not None:
-                            # right-hand rule: aim at a point beside the robot, to the right
-                            # of its way to the goal (the same error dynamics, shifted goal)
+                            # aim at its escape point (or the right-hand side step): the
+                            # same error dynamics with a shifted goal
                             if DEADLOCK_ESCAPE and np.isfinite(aside[i]).all():
                                 e_i = e_fed[i] + aside[i] - (xd_traj[0] - specs[i].e_s)
                             else:
