@@ -102,6 +102,7 @@ def test_too_many_followers(tmp_path):
         (("position = [1.0, 1.0]", "position = [100.0, 1.0]"), "outside the error set"),
         (("R = 10\n[[robots]]\nid = 2", "R = 0\n[[robots]]\nid = 2"), "positive definite"),
         (("[sets]", "[sets]\n[sets2]"), "unknown top-level"),
+        (("[sets]", '[avoidance]\nplanning = "parallel"\n[sets]'), "avoidance.planning"),
     ],
 )
 def test_bad_files(tmp_path, edit, match):
@@ -111,6 +112,13 @@ def test_bad_files(tmp_path, edit, match):
     with pytest.raises(FormationError, match=match) as ei:
         load_formation(_write(tmp_path, BASE.replace(old, new, 1)))
     assert "\n" not in str(ei.value)
+
+
+def test_avoidance_planning_key(tmp_path):
+    """``[avoidance] planning`` reaches the Formation; sequential is the default."""
+    assert load_formation(_write(tmp_path, BASE)).avoidance_planning == "sequential"
+    text = BASE.replace("[sets]", '[avoidance]\nplanning = "simultaneous"\n[sets]', 1)
+    assert load_formation(_write(tmp_path, text)).avoidance_planning == "simultaneous"
 
 
 def test_malformed_toml(tmp_path):

@@ -1,0 +1,50 @@
+"""The safe scheme's two planning rules on the case that separates them: a leader pushing its
+own follower ahead of it (the follower's slot lies on the leader's way)."""
+
+from __future__ import annotations
+
+import pytest
+
+from segsets.avoidance import certify_safety
+from segsets.formation import parse_formation
+from segsets.metrics import evaluate
+from segsets.sim import simulate
+
+
+def _tandem(planning: str):
+    return parse_formation(
+        {
+            "dynamics": {"h": 0.2},
+            "constraints": {"u_max": 2.5, "e_max": 30.0},
+            "sets": {"lam": 0.65, "rho": 0.1},
+            "mpc": {"horizon": 12},
+            "formation": {"r": 0.5, "r_min": 0.4},
+            "avoidance": {"scheme": "safe", "planning": planning},
+            # the slot e_s = (0.5, 0) puts the follower at x_leader − e_s: ahead, on the way
+            "groups": [{"leader": 1, "goal": [-5.0, 0.0], "followers": [2]}],
+            "robots": [
+                {"id": 1, "position": [0.0, 0.0], "Q": 15.0, "R": 10.0},
+                {"id": 2, "position": [-0.5, 0.0], "Q": 15.0, "R": 10.0},
+            ],
+        }
+    )
+
+
+@pytest.fixture(scope="module")
+def runs():
+    return {p: simulate(_tandem(p), max_steps=150) for p in ("sequential", "simultaneous")}
+
+
+def test_both_rules_are_certified_and_converge(runs):
+    for res in runs.values():
+        assert certify_safety(res.positions, res.ids, 0.4, ()).certified
+        assert evaluate(res).all_converged
+
+
+def test_sequential_planning_lets_the_leader_push_its_follower_at_speed(runs):
+    """The split rule gives each robot half the gap's slack per replan, so the pair creeps;
+    sequential planning gives the leader all of it (measured: 33 against 70 steps)."""
+    seq = evaluate(runs["sequential"]).leaders_omega
+    sim_ = evaluate(runs["simultaneous"]).leaders_omega
+    assert seq is not None and sim_ is not None
+    assert seq <= 0.6 * sim_, (seq, sim_)
