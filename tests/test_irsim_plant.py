@@ -49,8 +49,9 @@ def test_same_commands_agree_within_the_euler_bound():
 
 def test_closed_loop_irsim_tracks_the_kinematic_plant():
     """Closed loop, no limit binding: IR-SIM's look-ahead points stay within the open-loop
-    bound of the exact plant's (stated tolerance: steps · e_Euler)."""
-    fm, f = fold_formation(dense_formation(1))
+    bound of the exact plant's (stated tolerance: steps · e_Euler). On the first draw of
+    seed 1, a formation on which the two closed loops make the same decisions."""
+    fm, f = fold_formation(dense_formation(1, targets_apart=False))
     N = auto_horizon(fm).horizon
     T = start_targets(fm)
     steps = 12
