@@ -38,11 +38,12 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from segsets.avoidance import certify_safety  # noqa: E402
-from segsets.formation import parse_formation  # noqa: E402
+from segsets.formation import follower_slots, parse_formation  # noqa: E402
 from segsets.metrics import evaluate  # noqa: E402
 from segsets.sim import auto_horizon, formation_sets, simulate  # noqa: E402
 
 R_MIN = 0.4
+R_SLOT = 0.5  # the formations' r
 RHO = 0.1  # the formations' ρ
 #: Between target centres of different groups: a leader ends anywhere in a ρ-box around its
 #: goal and a follower anywhere in a ρ-box around its slot of the leader, so each robot ends
@@ -78,9 +79,7 @@ def random_formation(n: int, seed: int, layout: str = "reflect"):
         # until the group's target centres (goal, and goal − e_s for its slots) keep
         # TARGET_GAP from every other group's: otherwise no collision-free final
         # configuration need exist, and a scheme that keeps r_min cannot converge
-        nf = size - 1
-        th = 2 * math.pi * np.arange(nf) / max(nf, 1)
-        slots = 0.5 * np.column_stack([np.cos(th), np.sin(th)])[:nf]
+        slots = follower_slots(size - 1, R_SLOT)
         spread = 0.3
         for _ in range(1000):
             if layout == "reflect":
@@ -103,7 +102,7 @@ def random_formation(n: int, seed: int, layout: str = "reflect"):
         "constraints": {"u_max": 2.5, "e_max": 4 * side + 10},
         "sets": {"lam": 0.65, "rho": RHO},
         "mpc": {"horizon": 10},
-        "formation": {"r": 0.5, "r_min": R_MIN},
+        "formation": {"r": R_SLOT, "r_min": R_MIN},
         "groups": groups,
         "robots": robots,
     }

@@ -118,7 +118,14 @@ from segsets.polytope import Polytope
 from segsets.sets import LinearSystem
 from segsets.tolerance import FLOOR_SLACK, LENGTH_TOL, MATRIX_TOL, SLOT_ZERO
 
-__all__ = ["Formation", "FormationError", "RobotSpec", "load_formation", "parse_formation"]
+__all__ = [
+    "Formation",
+    "FormationError",
+    "RobotSpec",
+    "follower_slots",
+    "load_formation",
+    "parse_formation",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -588,9 +595,7 @@ def parse_formation(data: dict[str, Any], *, source: str = "<formation>") -> For
                 f"{src}: formation.r = {r} is smaller than r_min = {r_min}: a "
                 f"follower at its slot would collide with its leader"
             )
-        th = offset + 2 * math.pi * np.arange(nf) / nf
-        slots = r * np.column_stack([np.cos(th), np.sin(th)])
-        slots[np.abs(slots) < SLOT_ZERO * r] = 0.0  # cos(π/2) is 6e-17, not 0
+        slots = follower_slots(nf, r, offset=offset)
         e0s = []
         for f in gr.followers:
             sf = specs[f]
@@ -782,6 +787,31 @@ def _text(where: str, x: Any, limit: int) -> str:
             f"printed in titles and headers; see segsets.limits)"
         )
     return x
+
+
+def follower_slots(nf: int, r: float, *, offset: float = 0.0) -> FloatArray:
+    """The steady errors of a group's ``nf`` follower slots, ``r (cos θ_j, sin θ_j)`` with
+    ``θ_j = offset + 2π j / nf`` (the module docstring); a follower at slot ``j`` sits at
+    ``x_leader − e_s``.
+
+    Parameters
+    ----------
+    nf : int
+        Number of followers.
+    r : float
+        Distance of a slot from the leader.
+    offset : float, keyword-only
+        ``θ_0`` in radians (``[formation] slot_offset_deg``, converted).
+
+    Examples
+    --------
+    >>> follower_slots(2, 0.5).tolist()
+    [[0.5, 0.0], [-0.5, 0.0]]
+    """
+    th = offset + 2 * math.pi * np.arange(nf) / nf
+    slots = r * np.column_stack([np.cos(th), np.sin(th)])
+    slots[np.abs(slots) < SLOT_ZERO * r] = 0.0  # cos(π/2) is 6e-17, not 0
+    return slots
 
 
 def _max_followers(r: float, r_min: float) -> int:

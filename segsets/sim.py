@@ -1798,11 +1798,8 @@ def _escape_point(x: FloatArray, i: int, target: FloatArray, r_min: float) -> Fl
                 dq = float(np.linalg.norm(q - target))
                 if dq < best_d:
                     best, best_d = q, dq
-    if best is None:
-        g = target - p
-        gh = g / (float(np.linalg.norm(g)) or 1.0)
-        s = DEADLOCK_SIDESTEP * r_min
-        return p + s * np.array([gh[1], -gh[0]]) - 0.5 * s * gh
+    if best is None:  # the side step, as an offset from the robot (e − e_s = target − p)
+        return p + _sidestep(target - p, np.zeros_like(p), r_min)
     return best
 
 
