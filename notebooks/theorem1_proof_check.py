@@ -847,7 +847,15 @@ for name, cert in certs.items():
     y_in = exact.points_in_halfspaces(ds.Omega.A, ds.Omega.b, cert.y_witness)
     v_in = exact.points_in_halfspaces(ds.phi.A, ds.phi.b, cert.v_witness)
     V_re = set_cost_exact(
-        paper, cert.e0, cert.inputs, cert.y_witness, cert.v_witness, q * np.eye(2), R_W * np.eye(2)
+        paper,
+        cert.e0,
+        cert.inputs,
+        cert.y_witness,
+        cert.v_witness,
+        q * np.eye(2),
+        R_W * np.eye(2),
+        omega=ds.Omega,
+        phi=ds.phi,
     )
     # the exact squared margin of Ω (exact vertices) inside the float Θ_1(Ω, Φ)
     Vx = exact.exact_vertices(ds.Omega.A, ds.Omega.b, ds.Omega.vertices)

@@ -1529,6 +1529,11 @@ class PlanChecker:
             if not _all_in(H, pts):
                 c = exact._points_check(H, pts, what, "point")
                 return None, f"{what}: {c.detail}"
+        # A state already in Ω is its own nearest point (term 0), an input in Φ likewise:
+        # any points of Ω and Φ give an upper bound, and these are exact, so a plan that
+        # the float solver left 1e-18 short of cost 0 still proves V*(x) = 0.
+        ys = [s if _all_in(self.HO, [s]) else y for s, y in zip(states[1:], ys)]
+        vs = [u if _all_in(self.HP, [u]) else v for u, v in zip(us, vs)]
         return (_sum_dist(states[1:], ys, self.Qm) + _sum_dist(us, vs, self.Rm)), ""
 
 
@@ -2403,12 +2408,31 @@ def set_cost_exact(
     Vp: FloatArray,
     Q: FloatArray,
     R: FloatArray,
+    *,
+    omega: Polytope | None = None,
+    phi: Polytope | None = None,
 ) -> Fraction:
     """Exact value of the set-reading cost (7) of the sequence ``U`` with witness points.
 
     ``Σ_{j=1}^N (e_j − y_j)ᵀ Q (e_j − y_j) + (u_{j−1} − v_{j−1})ᵀ R (u_{j−1} − v_{j−1})`` with
     the exact rollout ``e_j``. For ``y_j ∈ Ω`` and ``v_j ∈ Φ`` (checked by the caller) it
     bounds the optimal set-reading cost from above, because the distances are minima.
+
+    Parameters
+    ----------
+    system : LinearSystem
+        The error dynamics (A, B).
+    e0 : ndarray of shape (n,)
+        The start (its floats read exactly).
+    U : ndarray of shape (N, m)
+        The inputs.
+    Y, Vp : ndarray of shapes (N, n) and (N, m)
+        The witness points in Ω and Φ.
+    Q, R : ndarray
+        Weights of (7).
+    omega, phi : Polytope, keyword-only
+        When given, a state ``e_j`` exactly in Ω (an input exactly in Φ) is its own witness
+        point and its term is 0, as in :class:`PlanChecker` (``certify``'s V0_upper).
     """
     traj = exact.rollout(system.A, system.B, e0, U)
     Yf = _exact_matrix(np.asarray(Y, dtype=float), name="Y")
@@ -2422,10 +2446,16 @@ def set_cost_exact(
             (x[i] * M[i][j] * x[j] for i in range(len(x)) for j in range(len(x))), Fraction(0)
         )
 
+    def inside(P: Polytope | None, x: list) -> bool:
+        return P is not None and exact.halfspace_slack(P.A, P.b, x) >= 0
+
     total = Fraction(0)
     for j in range(len(Uf)):
-        de = [Fraction(traj[j + 1][i]) - Yf[j][i] for i in range(len(Yf[j]))]
-        du = [Uf[j][i] - Vf[j][i] for i in range(len(Uf[j]))]
+        ej = [Fraction(v) for v in traj[j + 1]]
+        yj = ej if inside(omega, ej) else Yf[j]
+        vj = Uf[j] if inside(phi, Uf[j]) else Vf[j]
+        de = [ej[i] - yj[i] for i in range(len(yj))]
+        du = [Uf[j][i] - vj[i] for i in range(len(Uf[j]))]
         total += qf(de, Qf) + qf(du, Rf)
     return total
 

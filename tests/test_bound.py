@@ -70,7 +70,17 @@ def test_certificate_rechecks_independently(leader):
     assert chk.ok
     assert exact.points_in_halfspaces(ds.Omega.A, ds.Omega.b, cert.y_witness).ok
     assert exact.points_in_halfspaces(ds.phi.A, ds.phi.b, cert.v_witness).ok
-    V = set_cost_exact(system, cert.e0, cert.inputs, cert.y_witness, cert.v_witness, Q, R)
+    V = set_cost_exact(
+        system,
+        cert.e0,
+        cert.inputs,
+        cert.y_witness,
+        cert.v_witness,
+        Q,
+        R,
+        omega=ds.Omega,
+        phi=ds.phi,
+    )
     assert V == cert.V0_upper
     assert cert.tau_theorem1 == corrected_bound(V, cert.d_m_sq_lower, cert.q_lower)
     assert cert.tau_certified == min(cert.tau_theorem1, cert.tau_ladder)
@@ -287,3 +297,62 @@ def test_cost_reading_passes_the_two_readings():
     from segsets.bound import _cost_reading
 
     assert _cost_reading("set") == "set" and _cost_reading("literal") == "literal"
+
+
+def test_state_in_omega_is_its_own_witness_point(leader):
+    """A plan whose states lie in Ω and inputs in Φ costs exactly 0, whatever points it has.
+
+    The condition is injected: the witness points are moved off the states (staying in Ω),
+    as a float solver leaves them, so the cost with the given points would be > 0.
+    """
+    from segsets.bound import PlanChecker
+
+    system, ds = leader
+    Q, R = 15 * np.eye(2), 10 * np.eye(2)
+    chk = PlanChecker(system, ds.Omega, ds.phi, Q, R)
+    x = (Fraction(0), Fraction(0))  # the centre of Ω: zero inputs keep it there
+    U = np.zeros((3, 2))
+    Y = np.full((3, 2), 0.01)  # in Ω (ρ = 0.1) but off the states
+    Vp = np.full((3, 2), 0.01)  # in Φ but off the inputs
+    assert exact.points_in_halfspaces(ds.Omega.A, ds.Omega.b, Y).ok
+    assert exact.points_in_halfspaces(ds.phi.A, ds.phi.b, Vp).ok
+    v, why = chk.cost(x, U, Y, Vp)
+    assert why == "" and v == 0
+    # the independent checker agrees only when told about Ω and Φ
+    e0 = np.zeros(2)
+    assert set_cost_exact(system, e0, U, Y, Vp, Q, R, omega=ds.Omega, phi=ds.phi) == 0
+    assert set_cost_exact(system, e0, U, Y, Vp, Q, R) > 0
+
+
+def test_state_outside_omega_keeps_its_witness_point(leader):
+    """Only states exactly in Ω are paired with themselves: outside, the given point counts."""
+    from segsets.bound import PlanChecker
+
+    system, ds = leader
+    Q, R = 15 * np.eye(2), 10 * np.eye(2)
+    chk = PlanChecker(system, ds.Omega, ds.phi, Q, R)
+    e0 = np.array([0.3, 0.0])  # outside Ω (ρ = 0.1); e[1] = (0.2, 0) outside, e[2] = 0 inside
+    U = np.array([[-0.5, 0.0], [-1.0, 0.0]])  # in U and in Φ (|u| <= 0.825 is not needed)
+    Y = np.array([[0.05, 0.0], [0.05, 0.0]])
+    Vp = np.array([[-0.5, 0.0], [-0.8, 0.0]])
+    v, why = chk.cost(tuple(Fraction(float(t)) for t in e0), U, Y, Vp)
+    assert why == ""
+    # e[1]'s term uses its point; e[2] ∈ Ω and u[0] ∈ Φ cost 0; u[1] ∉ Φ uses its point
+    e1 = Fraction(0.3) + Fraction(0.2) * Fraction(-0.5)
+    want = 15 * (e1 - Fraction(0.05)) ** 2 + 10 * (Fraction(-1.0) - Fraction(-0.8)) ** 2
+    assert v == want == set_cost_exact(system, e0, U, Y, Vp, Q, R, omega=ds.Omega, phi=ds.phi)
+    assert set_cost_exact(system, e0, U, Y, Vp, Q, R) > want  # without: e[2]'s point counts
+
+
+def test_start_one_step_from_omega_certifies_one_step(leader):
+    """A start in Θ_1(Ω, Φ) has V* = 0 exactly, so the certificate is τ <= 1 (not 2)."""
+    system, ds = leader
+    Q, R = 15 * np.eye(2), 10 * np.eye(2)
+    T = ds.theta1_cert
+    c = ds.Omega.vertices.mean(axis=0)
+    e0 = c + 0.5 * (T.vertices[0] - c)  # halfway to a vertex of the certified Θ_1
+    assert not ds.Omega.contains(e0) and T.contains(e0)
+    cert = certify(system, ds, Q, R, 10, e0)
+    assert cert.certified and cert.V0_upper == 0
+    mpc = FiniteTimeMPC(system, ds.Omega, ds.phi, Q, R, 10)
+    assert nominal_run(mpc, e0, omega=ds.Omega).tau == 1 == cert.tau_certified
