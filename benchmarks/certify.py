@@ -36,10 +36,11 @@ from segsets._progress import progress  # noqa: E402
 from segsets.bound import LADDER, THEOREM1, VALUE_LADDER, certify, nominal_run  # noqa: E402
 from segsets.errors import SegsetsError  # noqa: E402
 from segsets.mpc import FiniteTimeMPC  # noqa: E402
+from segsets.multistep import MULTISTEP  # noqa: E402
 from segsets.polytope import Polytope  # noqa: E402
 from segsets.sets import LinearSystem, controllable_sets, desired_sets, min_steps  # noqa: E402
 
-METHODS = (THEOREM1, LADDER, VALUE_LADDER)
+METHODS = (THEOREM1, LADDER, VALUE_LADDER, MULTISTEP)
 #: The best certified bound (``tau_certified``), reported beside the methods.
 BEST = "tau_certified"
 

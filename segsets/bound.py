@@ -129,6 +129,7 @@ from numpy.typing import ArrayLike, NDArray
 from segsets import exact
 from segsets._validate import as_choice, as_matrix, as_vector
 from segsets.errors import DimensionError, InfeasibleError, ParameterError
+from segsets.multistep import MULTISTEP, StartBlock
 from segsets.polytope import Polytope
 from segsets.sets import DesiredSets, LinearSystem, min_steps
 from segsets.tolerance import (
@@ -409,6 +410,9 @@ class BoundCertificate:
     #: Per ladder method (``"ladder"``, ``"value_ladder"``) the certified Ladder, for
     #: :func:`recheck_ladder`.
     ladders: dict = field(default_factory=dict, repr=False)
+    #: The start block of the ``"multistep"`` bound (F11), for
+    #: :func:`segsets.multistep.recheck_start_block`; None when not built.
+    start_block: StartBlock | None = field(default=None, repr=False)
 
     @property
     def tau_theorem1(self) -> int | None:
@@ -424,6 +428,11 @@ class BoundCertificate:
     def tau_value_ladder(self) -> int | None:
         """The value-shaped ladder bound (None unless certified)."""
         return self.tau_bounds.get(VALUE_LADDER, {}).get("tau")
+
+    @property
+    def tau_multistep(self) -> int | None:
+        """The start-block bound (F11; None unless certified)."""
+        return self.tau_bounds.get(MULTISTEP, {}).get("tau")
 
 
 def _shrunk(P: Polytope, delta: float) -> Polytope:
@@ -560,6 +569,7 @@ def certify(
         ladder=ladder,
         value_levels=value_levels,
         min_steps=steps,
+        exact_starts=[xf],
     )
     for name, b in bounds.items():
         if b.get("reason"):
@@ -597,6 +607,7 @@ def certify(
         },
         ladder=bounds[LADDER].get("ladder"),
         ladders={k: v["ladder"] for k, v in bounds.items() if v.get("ladder") is not None},
+        start_block=bounds.get(MULTISTEP, {}).get("block"),
     )
 
 
@@ -637,6 +648,7 @@ class RegionCertificate:
     note: str = ""
     ladder: Ladder | None = field(default=None, repr=False)
     ladders: dict = field(default_factory=dict, repr=False)
+    start_block: StartBlock | None = field(default=None, repr=False)
 
 
 def certify_region(
@@ -733,6 +745,7 @@ def certify_region(
         polygon=polygon,
         shape=shape,
         value_levels=value_levels,
+        exact_starts=pts,
     )
     for name, b in bounds.items():
         if b.get("reason"):
@@ -752,6 +765,7 @@ def certify_region(
         note,
         bounds[LADDER].get("ladder"),
         {k: v["ladder"] for k, v in bounds.items() if v.get("ladder") is not None},
+        bounds.get(MULTISTEP, {}).get("block"),
     )
 
 
@@ -1071,7 +1085,9 @@ def _epoch_descent(
             return []
         V_up = max(V_up, v)
     floats = [np.array([float(c) for c in x]) for x in pts]
-    b = _bounds(ctx, V_up, floats, sets, levels=levels, polygon=polygon, shape=shape)
+    b = _bounds(
+        ctx, V_up, floats, sets, levels=levels, polygon=polygon, shape=shape, multistep=False
+    )
     lad = b[LADDER].get("ladder")
     if not b[LADDER]["certified"] or lad is None:
         return []
@@ -1197,8 +1213,14 @@ def _bounds(
     ladder: bool = True,
     value_levels: str = "auto",
     min_steps: int | None = None,
+    exact_starts: list | None = None,
+    multistep: bool = True,
 ) -> dict:
     """All bounds for every start with ``V* <= V_up`` (starts: to size the ladder).
+
+    ``exact_starts``: the exact points whose convex hull holds every start (the start block
+    of :mod:`segsets.multistep` minimises over it); without them, or with
+    ``multistep=False``, no start block is built.
 
     ``value_levels`` as in :func:`certify`; ``"auto"`` without ``min_steps`` (regions,
     relocations) builds no value ladder.
@@ -1246,7 +1268,31 @@ def _bounds(
     )
     if want:
         out[VALUE_LADDER] = _value_bound(ctx, V_up, starts, sets, levels=levels)
+    if multistep and exact_starts:
+        out[MULTISTEP] = _multistep_bound(ctx, V_up, exact_starts, out)
     return out
+
+
+def _multistep_bound(ctx: _Context, V_up: Fraction, starts: list, out: dict) -> dict:
+    """The start-block bound (F11, :mod:`segsets.multistep`) as a ``tau_bounds`` entry."""
+    from segsets.multistep import start_block
+
+    ladders = {k: v["ladder"] for k, v in out.items() if v.get("certified") and v.get("ladder")}
+    if not ladders:
+        return {"tau": None, "certified": False, "reason": "no certified ladder to descend on"}
+    blk = start_block(
+        ctx.system,
+        ctx.sets,
+        ctx.Q,
+        ctx.R,
+        ctx.N,
+        starts=starts,
+        V_upper=V_up,
+        ladders=ladders,
+    )
+    if blk is None:
+        return {"tau": None, "certified": False, "reason": "no block length gave a bound"}
+    return {"tau": blk.tau, "certified": True, "block": blk, "shape": blk.ladder}
 
 
 def _value_bound(
@@ -1278,6 +1324,7 @@ THEOREM1 = "theorem1_corrected"
 LADDER = "ladder"
 #: Name of the value-shaped ladder bound (levels shaped like V*'s sublevel sets).
 VALUE_LADDER = "value_ladder"
+# MULTISTEP (imported above from segsets.multistep): the start-block bound's name (F11).
 #: Ladder shapes: ``T ⊕ rP`` with P a polygon circumscribing ``zᵀQz <= 1`` (2-D), the same
 #: clipped to (an inner approximation of) Θ_N with exact per-edge margins (2-D), the
 #: scaled ``c + rP`` with that polygon (2-D) or with the parallelotope ``|Q^{1/2} z|∞ <= 1``

@@ -205,6 +205,8 @@ def certify_formation(
         "ladder, a worst-case descent of V* through sets Theta_1 + rP with exact "
         "witness bounds of V* on them; and, where built (2-D, ladder above 1.5 min_steps), "
         "value_ladder, the same descent through levels shaped like V*'s sublevel sets; "
+        "multistep, m + the ladder's descent from V*(e0) - J_m(e0), J_m the least cost of "
+        "any m admissible steps (an exact dual bound); "
         "[min_steps, tau_certified] holds every closed-loop arrival step; "
         "tau_paper is the printed V*/d_m^2 + 1",
         "robots": robots,
@@ -236,6 +238,8 @@ def _table(out: dict[str, Any]) -> str:
     ]
     if any("value_ladder" in r.get("tau_bounds", {}) for r in out["robots"]):
         cols.append(("value_ladder", "τ value ladder"))
+    if any("multistep" in r.get("tau_bounds", {}) for r in out["robots"]):
+        cols.append(("multistep", "τ multistep"))
     cols += [
         ("tau_certified", "τ certified"),
         ("tau_observed", "τ observed"),
@@ -249,7 +253,7 @@ def _table(out: dict[str, Any]) -> str:
     for r in out["robots"]:
         cells = []
         for key, _ in cols:
-            if key in ("theorem1_corrected", "ladder", "value_ladder"):
+            if key in ("theorem1_corrected", "ladder", "value_ladder", "multistep"):
                 b = r.get("tau_bounds", {}).get(key, {})
                 v = b.get("tau") if b.get("certified") else None
             else:

@@ -751,6 +751,7 @@ def save_figure(fig: Figure, path: str | os.PathLike[str]) -> Path:
 _HEATMAP_LABELS = {
     "tau_certified": "τ certified [steps] (the smaller certified bound)",
     "tau_ladder": "τ, ladder bound [steps]",
+    "tau_multistep": "τ, multi-step start block [steps]",
     "tau_theorem1": "τ, corrected Theorem 1 [steps]",
     "tau_observed": "τ observed [steps]",
 }

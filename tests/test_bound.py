@@ -83,7 +83,18 @@ def test_certificate_rechecks_independently(leader):
     )
     assert V == cert.V0_upper
     assert cert.tau_theorem1 == corrected_bound(V, cert.d_m_sq_lower, cert.q_lower)
-    assert cert.tau_certified == min(cert.tau_theorem1, cert.tau_ladder)
+    certified = [b["tau"] for b in cert.tau_bounds.values() if b["certified"]]
+    assert cert.tau_certified == min(certified)
+    assert cert.tau_multistep is not None and cert.tau_multistep < cert.tau_ladder
+    blk = cert.start_block
+    from segsets.bound import recheck_ladder
+    from segsets.multistep import recheck_start_block
+
+    start = [tuple(Fraction(float(v)) for v in cert.e0)]
+    ladder = cert.ladders[blk.ladder]
+    assert all(recheck_ladder(ladder, system, ds, Q, R).values())
+    assert all(recheck_start_block(blk, system, ds, Q, R, start, ladder).values())
+    assert blk.V_upper == cert.V0_upper
     assert exact.is_positive_definite(Q - np.eye(2) * float(cert.q_lower))
 
 
@@ -185,7 +196,10 @@ def test_ladder_bound_holds_and_is_tight(leader):
         run = nominal_run(FiniteTimeMPC(system, ds.Omega, ds.phi, Q, R, 10), e0, omega=ds.Omega)
         assert cert.tau_bounds["ladder"]["certified"]
         assert cert.min_steps <= run.tau <= cert.tau_ladder <= 2 * run.tau + 2
-        assert cert.tau_certified == min(cert.tau_ladder, cert.tau_theorem1)
+        assert cert.tau_certified == min(
+            b["tau"] for b in cert.tau_bounds.values() if b["certified"]
+        )
+        assert run.tau <= cert.tau_certified <= cert.tau_ladder
         lad = cert.ladder
         assert lad.radii[0] == 0 and lad.M[0] == 0 and list(lad.M) == sorted(lad.M)
         checks = recheck_ladder(lad, system, ds, Q, R)  # exact, no solver

@@ -93,6 +93,7 @@ def test_certify_reports_both_bounds_and_region(capsys, tmp_path):
                 "theorem1_corrected",
                 "ladder",
                 "value_ladder",
+                "multistep",
             }
         )
         assert r["tau_certified"] == min(v["tau"] for v in b.values() if v["certified"])

@@ -162,10 +162,11 @@ def certify_cell(ctx: CellContext, p: Mapping[str, Any]) -> dict[str, Any]:
 
     The fields of ``segsets certify`` for that robot (``tau_certified`` the smaller certified
     bound, ``tau_bounds`` per method), with ``tau_observed`` from a nominal closed loop when
-    ``observe`` (and the start is in Θ_N). ``tau_theorem1`` and ``tau_ladder`` repeat the two
-    bounds as flat fields, so a heat map can show either (``heatmap_figure(field=...)``).
+    ``observe`` (and the start is in Θ_N). ``tau_theorem1``, ``tau_ladder`` and
+    ``tau_multistep`` repeat those bounds as flat fields, so a heat map can show any of them
+    (``heatmap_figure(field=...)``).
     """
-    from segsets.bound import LADDER, THEOREM1, certificate_record, certify, observed_tau
+    from segsets.bound import LADDER, MULTISTEP, THEOREM1, certificate_record, certify, observed_tau
 
     fm, rb, ds = _robot_setup(ctx, p)
     Q, R, N = float(p["q_scale"]) * rb.Q, float(p["r_scale"]) * rb.R, int(p["horizon"])
@@ -175,7 +176,11 @@ def certify_cell(ctx: CellContext, p: Mapping[str, Any]) -> dict[str, Any]:
     if ctx.option("observe") and cert.in_feasible_set:
         tau_obs = observed_tau(fm.system, ds, Q, R, N, e0, cost=fm.cost, min_steps=cert.min_steps)
     rec = certificate_record(cert, tau_obs)
-    for name, key in ((THEOREM1, "tau_theorem1"), (LADDER, "tau_ladder")):
+    for name, key in (
+        (THEOREM1, "tau_theorem1"),
+        (LADDER, "tau_ladder"),
+        (MULTISTEP, "tau_multistep"),
+    ):
         b = cert.tau_bounds.get(name, {})
         rec[key] = b.get("tau") if b.get("certified") else None
     return rec
@@ -234,6 +239,7 @@ register_cell_kind(
         heatmap_fields=(
             "tau_certified",
             "tau_ladder",
+            "tau_multistep",
             "tau_theorem1",
             "min_steps",
             "tau_observed",
