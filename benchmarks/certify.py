@@ -17,7 +17,9 @@ A script, not a test::
    bound and family: median, p90 and max of τ_certified/τ_observed, the instances with
    τ_observed > τ_certified (must be 0), and the time per certificate. The value ladder is
    asked for with ``value_levels="auto"``: it is built (2-D only) where the ladder exceeds
-   1.5× min_steps ("not built" counts the others). ``--family`` certifies one family only.
+   1.5× min_steps ("not built" counts the others). The multi-step start block
+   (``"multistep"``, F11 of ``segsets.multistep``) is built wherever a ladder is certified.
+   ``--family`` certifies one family only.
 """
 
 from __future__ import annotations
@@ -140,14 +142,16 @@ def paper(levels: int, polygon: int) -> None:
     print(f"paper scenario, horizon N = {out['horizon']} (auto)")
     print(
         f"{'robot':>5} {'τ_obs':>6} {'min_steps':>9} {'theorem1':>9} {'ladder':>7} "
-        f"{'thm1/obs':>9} {'ladder/obs':>10}"
+        f"{'multistep':>9} {'certified':>9} {'thm1/obs':>9} {'ladder/obs':>10} {'best/obs':>9}"
     )
     for r in out["robots"]:
         b = r["tau_bounds"]
         t1b, lb, obs = b[THEOREM1]["tau"], b[LADDER]["tau"], r["tau_observed"]
+        mb = b.get(MULTISTEP, {}).get("tau")
+        best = r["tau_certified"]
         print(
-            f"{r['id']:>5} {obs:>6} {r['min_steps']:>9} {t1b:>9} {lb:>7} {t1b / obs:>9.1f} "
-            f"{lb / obs:>10.3f}"
+            f"{r['id']:>5} {obs:>6} {r['min_steps']:>9} {t1b:>9} {lb:>7} {mb!s:>9} {best:>9} "
+            f"{t1b / obs:>9.1f} {lb / obs:>10.3f} {best / obs:>9.3f}"
         )
     print(
         f"certifying all five robots: {t_cert:.2f} s (segsets certify with observed runs: "

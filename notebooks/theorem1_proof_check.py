@@ -1070,8 +1070,7 @@ plt.show()
 # certificate). On this instance it exceeds **3× τ_observed** (24 steps from a 60 × 60 grid,
 # 26 from 120 × 120, against τ = 7): the goal "max ratio <= 3" is out of reach for
 # every descent certificate built on the one-step floor, whatever its levels. What is left
-# needs the dynamics over several steps (the cost of M consecutive steps outside a level),
-# not better levels.
+# needs the dynamics over several steps, not better levels: the start block below.
 
 # %%
 lim_vals, lim_dist = samples(kept, grid=60 if FAST else 120, rays=0)
@@ -1093,6 +1092,81 @@ assert cert_rot.tau_certified == min(
 )
 assert run_rot.tau <= lim_rot <= cert_rot.tau_value_ladder
 assert lim_rot > 3 * run_rot.tau, (lim_rot, run_rot.tau)  # the 3× goal is out of reach here
+
+# %% [markdown]
+# ## The multi-step start block (F11, `segsets.multistep`)
+#
+# At the start the state is known, so the first m steps can be charged their **joint** cost
+# instead of m one-step floors. Let
+# `J_m(e0) = min_{u_0..u_{m−1} ∈ U} Σ_{t=1}^{m} dist_Q(e_t, Ω)² + dist_R(u_{t−1}, Φ)²`
+# (free dynamics, no state or terminal constraint: a relaxation).
+#
+# 1. Summing F1 over the first m closed-loop steps: `V*(e[m]) <= V*(e[0]) − Σ_{k<m} ℓ_k`.
+# 2. The closed loop's inputs are in U, so `Σ_{k<m} ℓ_k` is one of the values J_m minimises:
+#    `V*(e[m]) <= V_up − J_m(e0)`, with `V_up` the exact witness bound.
+# 3. Any lower bound of J_m will do. Weak duality gives one for **any** multipliers μ_t, ν_s
+#    (formula in `segsets.multistep`): the Lagrangian's inner minimum separates into
+#    `−¼ μᵀQ⁻¹μ` terms, support functions of Ω and Φ (maxima over their exact vertices), a
+#    linear function of each u_s minimised over U's exact vertices, and `(A e0)ᵀλ_1`. It is
+#    evaluated in `Fraction`s; the float QP only proposes the multipliers
+#    (`μ_t = 2Q y_t`, `ν_s = 2R q_s` at its optimum).
+# 4. The ladder's worst-case descent (F8) holds from any time with V* below its start value,
+#    so from `c = max(0, V_up − J_lower)` at step m: `τ <= m + ladder_descent(c)`.
+#
+# For a region of starts (or the reachable set after the last relocation) the start x joins
+# the inner minimum, a linear function minimised over the region's exact vertices.
+#
+# Below, on the kept rotation: the block's bound for every length m, the two inequalities
+# (2) and (3) along the closed loop, and the solver-free re-check.
+
+# %%
+from segsets.multistep import recheck_start_block, start_block  # noqa: E402
+
+blk = cert_rot.start_block
+start_rot = [tuple(Fraction(float(v)) for v in e0_rot)]
+ms_check = recheck_start_block(
+    blk, rot, ds_rot, Q_rot, R_rot, start_rot, cert_rot.ladders[blk.ladder]
+)
+ell_rot = []
+for k in range(len(run_rot.plans)):
+    pl = run_rot.plans[k]
+    de = run_rot.errors[k + 1] - pl.Y[0]
+    du = pl.U[0] - (pl.Vp[0] if pl.Vp is not None else pl.U[0])
+    ell_rot.append(float(de @ (0.5 * (Q_rot + Q_rot.T)) @ de + du @ R_rot @ du))
+ms_rows = []
+for m in range(1, N_rot + 3):
+    b = start_block(
+        rot,
+        ds_rot,
+        Q_rot,
+        R_rot,
+        N_rot,
+        starts=start_rot,
+        V_upper=cert_rot.V0_upper,
+        ladders=cert_rot.ladders,
+        lengths=[m],
+    )
+    vm = float(run_rot.values[m]) if m < len(run_rot.values) else 0.0
+    ms_rows.append(
+        dict(m=m, J=float(b.J_lower), spent=sum(ell_rot[:m]), V_m=vm, c=float(b.c), tau=b.tau)
+    )
+print(f"tau_obs = {run_rot.tau}; one-step kind >= {lim_rot}; ladder {cert_rot.tau_ladder}")
+print(" m   J_lower   Σ ℓ (loop)   V*(e[m])   c = V_up − J   τ <= m + descent(c)")
+for r in ms_rows:
+    print(
+        f"{r['m']:2d}  {r['J']:8.4f}  {r['spent']:10.4f}  {r['V_m']:9.5f}  {r['c']:12.6f}"
+        f"  {r['tau']:4d}"
+    )
+print(f"best: m = {blk.m}, τ_multistep = {cert_rot.tau_multistep}; re-check {ms_check}")
+
+# %%
+assert all(ms_check.values()), ms_check
+for r in ms_rows:
+    assert r["J"] <= r["spent"] + SLACK * max(1.0, r["spent"]), r  # (2)-(3): below the loop's
+    assert r["V_m"] <= r["c"] + SLACK * max(1.0, float(cert_rot.V0_upper)), r  # V*(e[m]) <= c
+    assert r["tau"] >= run_rot.tau, r  # every length's bound holds
+assert cert_rot.tau_certified == cert_rot.tau_multistep == min(r["tau"] for r in ms_rows)
+assert cert_rot.tau_multistep <= 1.5 * run_rot.tau < 3 * run_rot.tau < lim_rot
 
 # %% [markdown]
 # ## A sweep over Θ_N: where the printed bound fails, and that the corrected one never does
@@ -1202,7 +1276,7 @@ for name in robots:
         assert r["ell"] >= r["g_rho"] - SLACK * max(1.0, r["ell"]), (name, r)  # F7
     assert ladder_descent(cert.V0_upper, cert.ladder) == cert.tau_ladder  # F9
     assert cert.min_steps <= run.tau <= cert.tau_ladder < cert.tau_theorem1, name
-    assert cert.tau_certified == cert.tau_ladder, name
+    assert cert.tau_certified == min(cert.tau_ladder, cert.tau_multistep or cert.tau_ladder), name
 # the literal reading is never certified
 assert not cert_lit.certified and cert_lit.tau_certified is None
 assert any("literal" in r for r in cert_lit.reasons)

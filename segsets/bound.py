@@ -107,6 +107,12 @@ F10. Value-shaped levels (:func:`value_ladder`, method ``"value_ladder"``). F4' 
     integrator (instance 189 of seed 0), so the issue's "max ratio <= 3" is out of reach for
     the whole kind; what is left needs costs over several steps of the dynamics.
 
+F11. Multi-step start block (:mod:`segsets.multistep`, method ``"multistep"``). At the start
+    the state is known: ``V*(e[m]) <= V_up − J_m(e0)``, with J_m the least cost of any m
+    admissible steps (a weak-dual bound evaluated exactly), and the ladder's descent runs
+    from there: ``τ <= m + ladder_descent(max(0, V_up − J_lower))``. On the kept rotation
+    it certifies the observed 7 steps (the one-step kind needs >= 24).
+
 Every number in it is exact: the witness plans' admissibility and costs (in ``Fraction``,
 :class:`PlanChecker`), D, δ², s, the interpolation and the descent (rational radii, each
 root rounded up and checked). :func:`recheck_ladder` re-verifies a ladder with no solver.
@@ -379,12 +385,17 @@ class BoundCertificate:
     reasons : tuple[str, ...]
         Why ``certified`` is False, if it is, and why a bound was not built.
     tau_bounds : dict[str, dict]
-        Per method (:data:`THEOREM1`, :data:`LADDER`, :data:`VALUE_LADDER`) a dict with
-        ``"tau"``, ``"certified"`` and, for ladders, ``"shape"``.
+        Per method (:data:`THEOREM1`, :data:`LADDER`, :data:`VALUE_LADDER`,
+        :data:`MULTISTEP`) a dict with ``"tau"``, ``"certified"`` and, for ladders, ``"shape"``
+        (for the start block: the ladder it descends on). The value ladder and the start block
+        appear only where built (the block: wherever a ladder is certified and V_up > 0).
     ladder : Ladder or None
         The certified ladder of the ladder bound, for :func:`recheck_ladder`.
     ladders : dict[str, Ladder]
         Per ladder method (``"ladder"``, ``"value_ladder"``) the certified Ladder.
+    start_block : StartBlock or None
+        The start block of the ``"multistep"`` bound (F11), for
+        :func:`segsets.multistep.recheck_start_block`.
     """
 
     e0: FloatArray
@@ -458,10 +469,11 @@ def certify(
 ) -> BoundCertificate:
     """Certified upper bounds on the closed-loop steps from ``e0`` into Ω.
 
-    Two bounds from the same proof, each from exactly re-checked quantities: the
-    corrected Theorem 1 (:func:`corrected_bound`) and the ladder bound
-    (:func:`ladder_descent`, proof in its docstring and in
-    ``notebooks/theorem1_proof_check.py``). ``tau_certified`` is the smaller certified one.
+    Bounds from the same proof, each from exactly re-checked quantities: the corrected
+    Theorem 1 (:func:`corrected_bound`), the ladder bound (:func:`ladder_descent`, proof in
+    its docstring and in ``notebooks/theorem1_proof_check.py``), where asked the value-shaped
+    ladder, and the multi-step start block (F11, :mod:`segsets.multistep`) on the best of
+    them. ``tau_certified`` is the smallest certified one.
 
     Parameters
     ----------
@@ -637,6 +649,8 @@ class RegionCertificate:
         The certified ladder of the ladder bound, for :func:`recheck_ladder`.
     ladders : dict[str, Ladder]
         Per ladder method (``"ladder"``, ``"value_ladder"``) the certified Ladder.
+    start_block : StartBlock or None
+        The start block of the ``"multistep"`` bound over the region (F11), or None.
     """
 
     vertices: FloatArray
@@ -1268,7 +1282,7 @@ def _bounds(
     )
     if want:
         out[VALUE_LADDER] = _value_bound(ctx, V_up, starts, sets, levels=levels)
-    if multistep and exact_starts:
+    if multistep and exact_starts and V_up > 0:  # V_up = 0: the ladder's τ <= 1 is final
         out[MULTISTEP] = _multistep_bound(ctx, V_up, exact_starts, out)
     return out
 
