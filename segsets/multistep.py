@@ -159,9 +159,11 @@ class _Data:
             eyp = [[Fraction(int(i == j)) for j in range(self.p)] for i in range(self.p)]
             cr = [_solve_exact(self.Rs, eyp[j]) for j in range(self.p)]
             self.Rinv = [[cr[j][i] for j in range(self.p)] for i in range(self.p)]
-        self.VO = _exact_pts(sets.Omega.minimal())
-        self.VP = _exact_pts(sets.phi.minimal())
-        self.VU = _exact_pts(system.U.minimal())
+        # exact vertices of the H-representations the MPC and PlanChecker use (not
+        # .minimal(), whose rows of a flat set are rebuilt from float vertices)
+        self.VO = _exact_pts(sets.Omega)
+        self.VP = _exact_pts(sets.phi)
+        self.VU = _exact_pts(system.U)
 
 
 def _positive_definite(M: list) -> bool:
