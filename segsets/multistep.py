@@ -341,8 +341,11 @@ def start_block(
     Sf = np.array([[float(c) for c in x] for x in starts])
     best: StartBlock | None = None
     for m in lengths or block_lengths(N):
-        got = _float_block(system, sets, np.asarray(Q, float), np.asarray(R, float), Sf, m)
-        if got is None:
+        try:
+            got = _float_block(system, sets, np.asarray(Q, float), np.asarray(R, float), Sf, m)
+        except (np.linalg.LinAlgError, ValueError):  # e.g. a float Cholesky of Q that fails
+            got = None
+        if got is None:  # this length proposes no multipliers: it only loses its bound
             continue
         mu, nu = got
         J = max(Fraction(0), j_lower(data, starts, mu, nu))

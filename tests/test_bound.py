@@ -370,3 +370,45 @@ def test_start_one_step_from_omega_certifies_one_step(leader):
     assert cert.certified and cert.V0_upper == 0
     mpc = FiniteTimeMPC(system, ds.Omega, ds.phi, Q, R, 10)
     assert nominal_run(mpc, e0, omega=ds.Omega).tau == 1 == cert.tau_certified
+
+
+def test_failed_start_block_solve_leaves_the_ladder(leader, monkeypatch):
+    """A float QP that fails for every block length (injected) costs the start block only:
+    it is reported as not certified, with its reason, and τ_certified is the ladder's."""
+    import segsets.multistep as ms
+
+    system, ds = leader
+    Q, R = 15 * np.eye(2), 10 * np.eye(2)
+    monkeypatch.setattr(ms, "_float_block", lambda *a, **k: None)
+    cert = certify(system, ds, Q, R, 10, [3.0, -2.0])
+    assert cert.certified and cert.start_block is None
+    assert not cert.tau_bounds["multistep"]["certified"]
+    assert any("multistep" in r for r in cert.reasons)
+    assert cert.tau_certified == min(cert.tau_ladder, cert.tau_bounds["value_ladder"]["tau"])
+
+
+def test_any_multipliers_give_a_sound_block(leader, monkeypatch):
+    """The float QP only proposes multipliers: replaced by poor ones (injected), the block is
+    looser or absent but never below the observed steps."""
+    import segsets.multistep as ms
+
+    system, ds = leader
+    Q, R = 15 * np.eye(2), 10 * np.eye(2)
+    real = ms._float_block
+    good = certify(system, ds, Q, R, 10, [3.0, -2.0]).start_block
+
+    def poor(*a, **k):
+        got = real(*a, **k)
+        if got is None:
+            return None
+        mu, nu = got
+        return tuple(tuple(0.5 * v for v in row) for row in mu), nu
+
+    monkeypatch.setattr(ms, "_float_block", poor)
+    cert = certify(system, ds, Q, R, 10, [3.0, -2.0])
+    run = nominal_run(
+        FiniteTimeMPC(system, ds.Omega, ds.phi, Q, R, 10), [3.0, -2.0], omega=ds.Omega
+    )
+    assert good is not None and cert.start_block is not None
+    assert cert.start_block.J_lower < good.J_lower  # the poor multipliers are visibly worse
+    assert run.tau <= good.tau <= cert.tau_multistep
