@@ -175,27 +175,30 @@ def _check(case: Case) -> None:
     event("claims L1-L3 checked")
 
 
-@given(cases())
-@example(
-    Case(
-        "rotation1",
-        LinearSystem(
-            1.02 * np.array([[np.cos(0.3), -np.sin(0.3)], [np.sin(0.3), np.cos(0.3)]]),
-            np.array([[0.0], [0.3]]),
-            Polytope.cube(1, 1.0),
-            Polytope.cube(2, 30.0),
-        ),
-        np.zeros(2),
-        0.3,
-        0.9,
-        np.array([[2.0, 0.5], [0.5, 1.0]]),
-        np.eye(1),
-        7,
-        6,
-        0.9,
-        np.array([1.0, 0.0]),
-    )
+#: The kept one-input rotation (``benchmarks/certify_limit.py``): no one-step descent
+#: certificate gets below 26 steps there, against τ_obs = 7.
+KEPT_ROTATION = Case(
+    "rotation1",
+    LinearSystem(
+        1.02 * np.array([[np.cos(0.3), -np.sin(0.3)], [np.sin(0.3), np.cos(0.3)]]),
+        np.array([[0.0], [0.3]]),
+        Polytope.cube(1, 1.0),
+        Polytope.cube(2, 30.0),
+    ),
+    np.zeros(2),
+    0.3,
+    0.9,
+    np.array([[2.0, 0.5], [0.5, 1.0]]),
+    np.eye(1),
+    7,
+    6,
+    0.9,
+    np.array([1.0, 0.0]),
 )
+
+
+@given(cases())
+@example(KEPT_ROTATION)
 def test_ladder_claims_general(case):
     _check(case)
 

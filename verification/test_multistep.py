@@ -28,9 +28,8 @@ from hypothesis import event, example, given
 from segsets.bound import certify, nominal_run, recheck_ladder
 from segsets.mpc import FiniteTimeMPC
 from segsets.multistep import _Data, j_lower, recheck_start_block
-from segsets.polytope import Polytope
-from segsets.sets import LinearSystem, desired_sets, min_steps
-from verification.test_ladder_bound import OPTS, SLACK, Case, _start, cases
+from segsets.sets import desired_sets, min_steps
+from verification.test_ladder_bound import KEPT_ROTATION, OPTS, SLACK, Case, _start, cases
 
 #: Required share of examples whose start is at least two layers out.
 MIN_OUTER_SHARE = 0.6
@@ -40,27 +39,6 @@ MIN_BUILT_SHARE = 0.8
 MIN_BETTER_SHARE = 0.2
 
 _SEEN: list[dict] = []
-
-#: The kept one-input rotation (``benchmarks/certify_limit.py``): no one-step descent
-#: certificate gets below 26 steps there (τ_obs = 7); the start block certifies 7.
-KEPT_ROTATION = Case(
-    "rotation1",
-    LinearSystem(
-        1.02 * np.array([[np.cos(0.3), -np.sin(0.3)], [np.sin(0.3), np.cos(0.3)]]),
-        np.array([[0.0], [0.3]]),
-        Polytope.cube(1, 1.0),
-        Polytope.cube(2, 30.0),
-    ),
-    np.zeros(2),
-    0.3,
-    0.9,
-    np.array([[2.0, 0.5], [0.5, 1.0]]),
-    np.eye(1),
-    7,
-    6,
-    0.9,
-    np.array([1.0, 0.0]),
-)
 
 
 def _stage_costs(case: Case, ds, run) -> list[float]:
