@@ -139,12 +139,18 @@ def _rho(lad, w: float) -> float:
     return float(np.interp(w, M, R)) if len(R) > 1 else 0.0
 
 
-def _check(case: Case) -> None:
+def certified_start(case: Case) -> tuple:
+    """``(ds, e0, k0, cert)``: the case's sets, its start, the start's layer (an event) and
+    its certificate."""
     ds = desired_sets(case.system, case.e_s, case.rho, case.lam)
     e0 = _start(case, ds)
     k0 = min_steps(case.system, ds.Omega, e0, K=200).steps
     event(f"{case.family}: start layer {min(k0, 5)}{'+' if k0 >= 5 else ''}")
-    cert = certify(case.system, ds, case.Q, case.R, case.N, e0, **OPTS)
+    return ds, e0, k0, certify(case.system, ds, case.Q, case.R, case.N, e0, **OPTS)
+
+
+def _check(case: Case) -> None:
+    ds, e0, k0, cert = certified_start(case)
     rec = {"family": case.family, "layer": k0, "certified": cert.tau_ladder is not None}
     _SEEN.append(rec)
     event(f"ladder certified: {rec['certified']}")

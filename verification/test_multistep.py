@@ -28,8 +28,15 @@ from hypothesis import event, example, given
 from segsets.bound import certify, nominal_run, recheck_ladder
 from segsets.mpc import FiniteTimeMPC
 from segsets.multistep import _Data, j_lower, recheck_start_block
-from segsets.sets import desired_sets, min_steps
-from verification.test_ladder_bound import KEPT_ROTATION, OPTS, SLACK, Case, _start, cases
+from segsets.sets import desired_sets
+from verification.test_ladder_bound import (
+    KEPT_ROTATION,
+    SLACK,
+    Case,
+    _start,
+    cases,
+    certified_start,
+)
 
 #: Required share of examples whose start is at least two layers out.
 MIN_OUTER_SHARE = 0.6
@@ -55,11 +62,7 @@ def _stage_costs(case: Case, ds, run) -> list[float]:
 
 
 def _check(case: Case) -> None:
-    ds = desired_sets(case.system, case.e_s, case.rho, case.lam)
-    e0 = _start(case, ds)
-    k0 = min_steps(case.system, ds.Omega, e0, K=200).steps
-    event(f"{case.family}: start layer {min(k0, 5)}{'+' if k0 >= 5 else ''}")
-    cert = certify(case.system, ds, case.Q, case.R, case.N, e0, **OPTS)
+    ds, e0, k0, cert = certified_start(case)
     blk = cert.start_block
     rec = {"family": case.family, "layer": k0, "built": blk is not None, "better": False}
     _SEEN.append(rec)
