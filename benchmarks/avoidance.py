@@ -3,6 +3,7 @@
     python benchmarks/avoidance.py [--count 200] [--min-robots 5] [--max-robots 200]
                                    [--seed 0] [--steps 120] [--json FILE]
                                    [--deadlock WINDOW,SIDESTEP,HOLD] [--layout reflect|uniform]
+                                   [--schemes off,paper,safe] [--stall WINDOW]
 
 For a seeded set of random dense formations (``count`` of them, sizes log-uniform in
 [min-robots, max-robots]; robots start at least 1.5 r_min apart in a square arena whose
@@ -155,7 +156,27 @@ def main(argv: list[str] | None = None) -> int:
         help="override segsets.sim's DEADLOCK_WINDOW, DEADLOCK_SIDESTEP and "
         "DEADLOCK_HOLD (to compare settings on the same formations)",
     )
+    ap.add_argument(
+        "--schemes",
+        default="off,paper,safe",
+        help="comma-separated schemes to run (off is always run: the ratios need it)",
+    )
+    ap.add_argument(
+        "--stall",
+        type=int,
+        default=None,
+        metavar="WINDOW",
+        help="override segsets.sim's STALL_WINDOW (0: escape only on a reported deadlock)",
+    )
     a = ap.parse_args(argv)
+    schemes = tuple(dict.fromkeys(["off", *(x.strip() for x in a.schemes.split(",") if x)]))
+    bad = [x for x in schemes if x not in ("off", "paper", "safe")]
+    if bad:
+        ap.error(f"--schemes: expected off, paper or safe, got {', '.join(bad)}")
+    if a.stall is not None:
+        import segsets.sim as sim
+
+        sim.STALL_WINDOW = a.stall
     if a.deadlock:
         import segsets.sim as sim
 
@@ -173,7 +194,7 @@ def main(argv: list[str] | None = None) -> int:
     for j, n in enumerate(sizes):
         fm, sets = random_formation(n, a.seed * 100003 + j, a.layout)
         rec = {"n": n, "horizon": fm.horizon}
-        for scheme in ("off", "paper", "safe"):
+        for scheme in schemes:
             rec[scheme] = run(fm, sets, scheme, a.steps)
         rows.append(rec)
         print(
@@ -181,7 +202,8 @@ def main(argv: list[str] | None = None) -> int:
             + ", ".join(
                 f"{s} {'VIOL' if rec[s]['violation'] else 'ok'}"
                 f"{' DEADLOCK' if rec[s]['deadlock'] else ''} fb {rec[s]['fallbacks']}"
-                for s in ("paper", "safe")
+                for s in schemes
+                if s != "off"
             )
             + f" [{time.perf_counter() - t_all:.0f} s]",
             file=sys.stderr,
@@ -197,7 +219,7 @@ def main(argv: list[str] | None = None) -> int:
         "(mean) | t_seg / off (median, max) | solve ms/step | step ms |"
     )
     print("|---|---|---|---|---|---|---|---|---|---|")
-    for scheme in ("off", "paper", "safe"):
+    for scheme in schemes:
         for b0, b1 in bands:
             sel = [r for r in rows if b0 <= r["n"] <= b1]
             if not sel:

@@ -198,6 +198,11 @@ DEADLOCK_TURN: float = 0.4
 DEADLOCK_SIDESTEP: float = 3.0
 DEADLOCK_HOLD: int = 15
 DEADLOCK_ESCAPE: bool = True
+#: Under the safe scheme, a robot stalled by the same test over this shorter window already
+#: heads for its escape point (no event: a stall that ends is not a deadlock). A deadlock is
+#: still reported after DEADLOCK_WINDOW stalled steps, escaping or not, once per
+#: DEADLOCK_HOLD steps. 0: escape only on a reported deadlock (the earlier rule).
+STALL_WINDOW: int = 2
 
 #: With ``steps=None``: stop once every robot has been in Ω_e for this many consecutive
 #: states after the last relocation ...
@@ -1422,6 +1427,7 @@ def simulate(
     vmax = float(max(np.linalg.norm(B @ v) for v in sys_.U.vertices))
     reach: FloatArray = 4.0 * vmax * np.arange(N + 1, dtype=float) * (1 + REACH_PAD) + REACH_PAD
     turn_until = np.full(n, -1)
+    reported_at = np.full(n, -(10**9))  # step of each robot's last deadlock event
     aside = np.full((n, n_dim), np.inf)  # a deadlocked robot's escape point (none: inf)
     # the run's state: positions, predictions, and each robot's Memory
     x = np.array([rb.x0 for rb in specs], dtype=float)
@@ -1496,7 +1502,7 @@ def simulate(
                     P[pos_of[p_.robot]] = x[pos_of[p_.robot]]
             if k >= DEADLOCK_WINDOW:
                 stuck = _deadlocked(X, Etrue, k, robots, es_arr, formation.r_min)
-                for i in map(int, np.flatnonzero(stuck & (turn_until < k))):
+                for i in map(int, np.flatnonzero(stuck & (reported_at + DEADLOCK_HOLD < k))):
                     events.append(
                         SimEvent(
                             k,
@@ -1506,10 +1512,18 @@ def simulate(
                             f"< {DEADLOCK_MOVE:g}·r_min closer in {DEADLOCK_WINDOW} steps",
                         )
                     )
+                    reported_at[i] = k
+                    if turn_until[i] < k:
+                        turn_until[i] = k + DEADLOCK_HOLD
+                        if DEADLOCK_ESCAPE and n_dim == 2:
+                            target = x[i] + e_true[i] - es_arr[i]
+                            aside[i] = _escape_point(x, i, target, formation.r_min)
+            if scheme == "safe" and 0 < STALL_WINDOW <= k and DEADLOCK_ESCAPE and n_dim == 2:
+                stall = _deadlocked(X, Etrue, k, robots, es_arr, formation.r_min, STALL_WINDOW)
+                for i in map(int, np.flatnonzero(stall & (turn_until < k))):
                     turn_until[i] = k + DEADLOCK_HOLD
-                    if DEADLOCK_ESCAPE and n_dim == 2:
-                        target = x[i] + e_true[i] - es_arr[i]
-                        aside[i] = _escape_point(x, i, target, formation.r_min)
+                    target = x[i] + e_true[i] - es_arr[i]
+                    aside[i] = _escape_point(x, i, target, formation.r_min)
             if DEADLOCK_ESCAPE:
                 reached = np.linalg.norm(x - aside, axis=1) < 0.5 * formation.r_min
                 turn_until[reached & (turn_until >= k)] = k - 1
@@ -1821,12 +1835,13 @@ def _deadlocked(
     robots: list[_Robot],
     es: FloatArray,
     r_min: float,
+    window: int = DEADLOCK_WINDOW,
 ) -> NDArray[np.bool_]:
     """Robots outside Ω_e that neither moved nor came closer to their steady error by
-    DEADLOCK_MOVE·r_min over the last DEADLOCK_WINDOW steps (a follower that waits while its
+    DEADLOCK_MOVE·r_min over the last ``window`` steps (a follower that waits while its
     leader closes the gap is progressing, not stuck)."""
-    moved = np.linalg.norm(X[k] - X[k - DEADLOCK_WINDOW], axis=1)
-    then = np.linalg.norm(Etrue[k - DEADLOCK_WINDOW] - es, axis=1)
+    moved = np.linalg.norm(X[k] - X[k - window], axis=1)
+    then = np.linalg.norm(Etrue[k - window] - es, axis=1)
     now = np.linalg.norm(Etrue[k] - es, axis=1)
     out = np.array([not r.sets.Omega.contains(Etrue[k][r.idx], tol=MEMBER_TOL) for r in robots])
     small = DEADLOCK_MOVE * r_min

@@ -105,3 +105,29 @@ def test_escape_point_boxed_in_falls_back_to_the_right_hand_side_step():
     q = sim._escape_point(x, 0, np.array([10.0, 0.0]), r)
     s = sim.DEADLOCK_SIDESTEP * r
     assert np.allclose(q, [-0.5 * s, -s])
+
+
+def test_an_early_escape_resolves_a_stall_before_it_is_a_deadlock(monkeypatch):
+    """Kept formation (benchmarks/avoidance.py --layout uniform, 19 robots, formation 8):
+    escaping only on a reported deadlock (STALL_WINDOW = 0) lets a robot stand 8 steps and
+    reports a deadlock; escaping after a 3-step stall resolves it first. Both runs stay
+    certified safe and converge."""
+    import sys
+    from pathlib import Path
+
+    from segsets.avoidance import certify_safety
+    from segsets.metrics import evaluate
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from avoidance import random_formation
+
+    fm, sets = random_formation(19, 8, "uniform")
+    out = {}
+    for stall in (0, sim.STALL_WINDOW):
+        monkeypatch.setattr(sim, "STALL_WINDOW", stall)
+        res = sim.simulate(fm, sets=sets, avoidance="safe", max_steps=120)
+        assert certify_safety(res.positions, res.ids, fm.r_min, res.obstacles).certified
+        assert evaluate(res).all_converged
+        out[stall] = sum(e.kind == "deadlock" for e in res.events)
+    assert sim.STALL_WINDOW > 0
+    assert out[0] >= 1 and out[sim.STALL_WINDOW] == 0, out
