@@ -582,6 +582,7 @@ def certify(
         value_levels=value_levels,
         min_steps=steps,
         exact_starts=[xf],
+        plan_costs=_stage_costs(system, x0, U_w, Y_w, Vp_w, Qm, Rm),
     )
     for name, b in bounds.items():
         if b.get("reason"):
@@ -1229,12 +1230,15 @@ def _bounds(
     min_steps: int | None = None,
     exact_starts: list | None = None,
     multistep: bool = True,
+    plan_costs: list | None = None,
 ) -> dict:
     """All bounds for every start with ``V* <= V_up`` (starts: to size the ladder).
 
     ``exact_starts``: the exact points whose convex hull holds every start (the start block
     of :mod:`segsets.multistep` minimises over it); without them, or with
-    ``multistep=False``, no start block is built.
+    ``multistep=False``, no start block is built. ``plan_costs``: a float plan's stage costs
+    from the single start, to order and prune the block lengths solved
+    (:func:`segsets.multistep.start_block`).
 
     ``value_levels`` as in :func:`certify`; ``"auto"`` without ``min_steps`` (regions,
     relocations) builds no value ladder.
@@ -1283,11 +1287,32 @@ def _bounds(
     if want:
         out[VALUE_LADDER] = _value_bound(ctx, V_up, starts, sets, levels=levels)
     if multistep and exact_starts and V_up > 0:  # V_up = 0: the ladder's τ <= 1 is final
-        out[MULTISTEP] = _multistep_bound(ctx, V_up, exact_starts, out)
+        out[MULTISTEP] = _multistep_bound(ctx, V_up, exact_starts, out, plan_costs)
     return out
 
 
-def _multistep_bound(ctx: _Context, V_up: Fraction, starts: list, out: dict) -> dict:
+def _stage_costs(
+    system: LinearSystem,
+    x0: FloatArray,
+    U: FloatArray | None,
+    Y: FloatArray | None,
+    Vp: FloatArray | None,
+    Q: FloatArray,
+    R: FloatArray,
+) -> list[float] | None:
+    """Float stage costs of the witness plan from ``x0`` (None without one): a hint only."""
+    if U is None or Y is None or Vp is None or len(U) == 0:
+        return None
+    e, out = np.asarray(x0, float), []
+    for u, y, v in zip(np.asarray(U), np.asarray(Y), np.asarray(Vp)):
+        e = system.A @ e + system.B @ u
+        out.append(float((e - y) @ Q @ (e - y) + (u - v) @ R @ (u - v)))
+    return out
+
+
+def _multistep_bound(
+    ctx: _Context, V_up: Fraction, starts: list, out: dict, plan_costs: list | None = None
+) -> dict:
     """The start-block bound (F11, :mod:`segsets.multistep`) as a ``tau_bounds`` entry."""
     from segsets.multistep import start_block
 
@@ -1303,6 +1328,7 @@ def _multistep_bound(ctx: _Context, V_up: Fraction, starts: list, out: dict) -> 
         starts=starts,
         V_upper=V_up,
         ladders=ladders,
+        plan_costs=plan_costs,
     )
     if blk is None:
         return {"tau": None, "certified": False, "reason": "no block length gave a bound"}

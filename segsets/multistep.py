@@ -303,6 +303,7 @@ def start_block(
     V_upper: Fraction,
     ladders: dict,
     lengths: list[int] | None = None,
+    plan_costs: list[float] | None = None,
 ) -> StartBlock | None:
     """The best start block over the block lengths and the certified ladders (F11).
 
@@ -324,6 +325,12 @@ def start_block(
         The certified ladders; the descent after the block uses each and keeps the best.
     lengths : list of int, keyword-only
         Block lengths to try (default :func:`block_lengths`).
+    plan_costs : list of float, keyword-only
+        The stage costs of a float plan from the start (a single start's witness plan), only
+        to save solves: J_m is at most that plan's first m costs, so ``V_up −`` their sum
+        bounds the block's c from below and the descent from it bounds the block's τ from
+        below (up to float rounding). The lengths are solved in that predicted order until
+        none can beat the best found. The bound itself does not depend on it.
 
     Returns
     -------
@@ -339,8 +346,21 @@ def start_block(
     except (exact.ExactCheckError, ValueError, np.linalg.LinAlgError):
         return None
     Sf = np.array([[float(c) for c in x] for x in starts])
+    todo = list(lengths or block_lengths(N))
+    bound_of: dict[int, int] = {}
+    if plan_costs is not None:
+        # J_m <= the plan's first m costs, so c >= V_up − those and the bound is at least the
+        # one predicted from them: solve in predicted order, stop when none can do better
+        cum = np.cumsum([0.0, *plan_costs])
+        for m in todo:
+            c_hat = max(0.0, float(V_upper) - float(cum[min(m, len(cum) - 1)]))
+            ts = [ladder_descent(Fraction(c_hat), lad) for lad in ladders.values()]
+            bound_of[m] = min((m + t for t in ts if t is not None), default=10**9)
+        todo.sort(key=lambda m: (bound_of[m], m))
     best: StartBlock | None = None
-    for m in lengths or block_lengths(N):
+    for m in todo:
+        if best is not None and bound_of.get(m, 0) >= best.tau:
+            break  # predicted order: no later length can beat the best one
         try:
             got = _float_block(system, sets, np.asarray(Q, float), np.asarray(R, float), Sf, m)
         except (np.linalg.LinAlgError, ValueError):  # e.g. a float Cholesky of Q that fails
