@@ -141,7 +141,7 @@ class _Data:
     """The exact data g needs: A, B, Q⁻¹, R⁻¹ (or None) and the exact vertices of Ω, Φ, U."""
 
     def __init__(self, system: LinearSystem, sets: DesiredSets, Q: FloatArray, R: FloatArray):
-        from segsets.bound import _exact_matrix, _exact_pts, _solve_exact
+        from segsets.bound import _exact_matrix, _exact_pts
 
         self.n, self.p = system.n, system.m
         self.A = _exact_matrix(system.A, name="A")
@@ -151,14 +151,9 @@ class _Data:
         self.Rs = [[(Rf[i][j] + Rf[j][i]) / 2 for j in range(self.p)] for i in range(self.p)]
         if not _positive_definite(self.Qs):
             raise exact.ExactCheckError("Q is not positive definite: no start block")
-        eye = [[Fraction(int(i == j)) for j in range(self.n)] for i in range(self.n)]
-        cols = [_solve_exact(self.Qs, eye[j]) for j in range(self.n)]
-        self.Qinv = [[cols[j][i] for j in range(self.n)] for i in range(self.n)]
-        self.Rinv: list | None = None  # R not ≻ 0: ν = 0 (the input term is dropped)
-        if _positive_definite(self.Rs):
-            eyp = [[Fraction(int(i == j)) for j in range(self.p)] for i in range(self.p)]
-            cr = [_solve_exact(self.Rs, eyp[j]) for j in range(self.p)]
-            self.Rinv = [[cr[j][i] for j in range(self.p)] for i in range(self.p)]
+        self.Qinv = _inverse(self.Qs)
+        # R not ≻ 0: ν = 0 (the input term is dropped)
+        self.Rinv: list | None = _inverse(self.Rs) if _positive_definite(self.Rs) else None
         # exact vertices of the H-representations the MPC and PlanChecker use (not
         # .minimal(), whose rows of a flat set are rebuilt from float vertices)
         self.VO = _exact_pts(sets.Omega)
@@ -180,13 +175,17 @@ def _positive_definite(M: list) -> bool:
     return True
 
 
+def _inverse(M: list) -> list:
+    """``M⁻¹`` exactly, column by column (:func:`segsets.bound._solve_exact`)."""
+    from segsets.bound import _solve_exact
+
+    k = len(M)
+    cols = [_solve_exact(M, [Fraction(int(i == j)) for i in range(k)]) for j in range(k)]
+    return [[cols[j][i] for j in range(k)] for i in range(k)]
+
+
 def _dot(a: list, b: tuple | list) -> Fraction:
     return sum((x * y for x, y in zip(a, b)), Fraction(0))
-
-
-def _form(x: list, M: list) -> Fraction:
-    k = len(x)
-    return sum((x[i] * M[i][j] * x[j] for i in range(k) for j in range(k) if M[i][j]), Fraction(0))
 
 
 def _matT_vec(M: list, v: list) -> list:
@@ -206,6 +205,8 @@ def j_lower(data: _Data, starts: list, mu: tuple, nu: tuple) -> Fraction:
     mu, nu : tuple of sequences of float
         The multipliers μ_1..μ_m and ν_0..ν_{m−1}, read exactly.
     """
+    from segsets.bound import _qform
+
     m = len(mu)
     M = [[Fraction(float(v)) for v in row] for row in mu]
     Nu = [[Fraction(float(v)) for v in row] for row in nu]
@@ -213,11 +214,11 @@ def j_lower(data: _Data, starts: list, mu: tuple, nu: tuple) -> Fraction:
         Nu = [[Fraction(0)] * data.p for _ in range(m)]
     g = Fraction(0)
     for mt in M:
-        g -= _form(mt, data.Qinv) / 4 + max(_dot(mt, v) for v in data.VO)
+        g -= _qform(mt, data.Qinv) / 4 + max(_dot(mt, v) for v in data.VO)
     for ns in Nu:
         if any(ns):
             assert data.Rinv is not None
-            g -= _form(ns, data.Rinv) / 4 + max(_dot(ns, v) for v in data.VP)
+            g -= _qform(ns, data.Rinv) / 4 + max(_dot(ns, v) for v in data.VP)
     lam = [Fraction(0)] * data.n  # λ_{m+1}
     lams: list[list[Fraction]] = [lam] * (m + 2)
     for t in range(m, 0, -1):  # λ_t = μ_t + Aᵀ λ_{t+1}
@@ -228,6 +229,14 @@ def j_lower(data: _Data, starts: list, mu: tuple, nu: tuple) -> Fraction:
     Al = _matT_vec(data.A, lams[1])  # (A x)ᵀ λ_1 = xᵀ (Aᵀ λ_1)
     g += min(_dot(Al, x) for x in starts)
     return g
+
+
+def _block_c(
+    data: _Data, starts: list, mu: tuple, nu: tuple, V_upper: Fraction
+) -> tuple[Fraction, Fraction]:
+    """``(J_lower, c)``: ``max(0, g(μ, ν))`` and ``max(0, V_upper − J_lower)``."""
+    J = max(Fraction(0), j_lower(data, starts, mu, nu))
+    return J, max(Fraction(0), V_upper - J)
 
 
 def _float_block(
@@ -253,14 +262,14 @@ def _float_block(
         Lr = None
     # stacked prediction: vec(e_1..e_m) = F x + G vec(u_0..u_{m-1})
     A, B = np.asarray(system.A, float), np.asarray(system.B, float)
-    F = np.zeros((m * n, n))
+    pw = [np.eye(n)]  # A^0 .. A^m
+    for _ in range(m):
+        pw.append(A @ pw[-1])
+    F = np.vstack(pw[1:])
     G = np.zeros((m * n, m * p))
-    Ak = np.eye(n)
     for t in range(m):
-        Ak = A @ Ak
-        F[t * n : (t + 1) * n] = Ak
         for s in range(t + 1):
-            G[t * n : (t + 1) * n, s * p : (s + 1) * p] = np.linalg.matrix_power(A, t - s) @ B
+            G[t * n : (t + 1) * n, s * p : (s + 1) * p] = pw[t - s] @ B
     th = cp.Variable(len(starts), nonneg=True)
     u, z, w = cp.Variable((m, p)), cp.Variable((m, n)), cp.Variable((m, p))
     es = F @ (starts.T @ th) + G @ cp.vec(u.T, order="F")
@@ -368,8 +377,7 @@ def start_block(
         if got is None:  # this length proposes no multipliers: it only loses its bound
             continue
         mu, nu = got
-        J = max(Fraction(0), j_lower(data, starts, mu, nu))
-        c = max(Fraction(0), V_upper - J)
+        J, c = _block_c(data, starts, mu, nu, V_upper)
         for name, lad in ladders.items():
             T = ladder_descent(c, lad)
             if T is None:
@@ -418,8 +426,7 @@ def recheck_start_block(
     from segsets.bound import ladder_descent
 
     data = _Data(system, sets, np.asarray(Q, float), np.asarray(R, float))
-    J = max(Fraction(0), j_lower(data, starts, block.mu, block.nu))
-    c = max(Fraction(0), block.V_upper - J)
+    J, c = _block_c(data, starts, block.mu, block.nu, block.V_upper)
     T = ladder_descent(c, ladder)
     return {
         "lengths": block.m >= 1 and len(block.mu) == block.m and len(block.nu) == block.m,

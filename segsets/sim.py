@@ -1500,6 +1500,7 @@ def simulate(
                 P = committed(paths_prev, x, N)
                 for p_ in by_step.get(k, ()):  # a relocated robot's old path is void
                     P[pos_of[p_.robot]] = x[pos_of[p_.robot]]
+            escape: set[int] = set()  # robots that start turning (and escaping) this step
             if k >= DEADLOCK_WINDOW:
                 stuck = _deadlocked(X, Etrue, k, robots, es_arr, formation.r_min)
                 for i in map(int, np.flatnonzero(stuck & (reported_at + DEADLOCK_HOLD < k))):
@@ -1514,14 +1515,13 @@ def simulate(
                     )
                     reported_at[i] = k
                     if turn_until[i] < k:
-                        turn_until[i] = k + DEADLOCK_HOLD
-                        if DEADLOCK_ESCAPE and n_dim == 2:
-                            target = x[i] + e_true[i] - es_arr[i]
-                            aside[i] = _escape_point(x, i, target, formation.r_min)
+                        escape.add(i)
             if scheme == "safe" and 0 < STALL_WINDOW <= k and DEADLOCK_ESCAPE and n_dim == 2:
                 stall = _deadlocked(X, Etrue, k, robots, es_arr, formation.r_min, STALL_WINDOW)
-                for i in map(int, np.flatnonzero(stall & (turn_until < k))):
-                    turn_until[i] = k + DEADLOCK_HOLD
+                escape.update(map(int, np.flatnonzero(stall & (turn_until < k))))
+            for i in sorted(escape):
+                turn_until[i] = k + DEADLOCK_HOLD
+                if DEADLOCK_ESCAPE and n_dim == 2:
                     target = x[i] + e_true[i] - es_arr[i]
                     aside[i] = _escape_point(x, i, target, formation.r_min)
             if DEADLOCK_ESCAPE:

@@ -160,7 +160,7 @@ def _robot_setup(ctx: CellContext, p: Mapping[str, Any]) -> tuple[Any, Any, Any]
 def certify_cell(ctx: CellContext, p: Mapping[str, Any]) -> dict[str, Any]:
     """``kind = "certify"``: both certified bounds for one robot at one cell.
 
-    The fields of ``segsets certify`` for that robot (``tau_certified`` the smaller certified
+    The fields of ``segsets certify`` for that robot (``tau_certified`` the smallest certified
     bound, ``tau_bounds`` per method), with ``tau_observed`` from a nominal closed loop when
     ``observe`` (and the start is in Θ_N). ``tau_theorem1``, ``tau_ladder`` and
     ``tau_multistep`` repeat those bounds as flat fields, so a heat map can show any of them
