@@ -250,7 +250,7 @@ def _float_block(
     """Multipliers (μ, ν) from the float QP of J_m over conv(starts), or None on failure."""
     import cvxpy as cp
 
-    from segsets.mpc import _clarabel_options
+    from segsets.mpc import _clarabel_options, stacked_prediction
     from segsets.tolerance import SOLVER_TOL
 
     n, p = system.n, system.m
@@ -261,15 +261,7 @@ def _float_block(
     except np.linalg.LinAlgError:
         Lr = None
     # stacked prediction: vec(e_1..e_m) = F x + G vec(u_0..u_{m-1})
-    A, B = np.asarray(system.A, float), np.asarray(system.B, float)
-    pw = [np.eye(n)]  # A^0 .. A^m
-    for _ in range(m):
-        pw.append(A @ pw[-1])
-    F = np.vstack(pw[1:])
-    G = np.zeros((m * n, m * p))
-    for t in range(m):
-        for s in range(t + 1):
-            G[t * n : (t + 1) * n, s * p : (s + 1) * p] = pw[t - s] @ B
+    F, G = stacked_prediction(system.A, system.B, m)
     th = cp.Variable(len(starts), nonneg=True)
     u, z, w = cp.Variable((m, p)), cp.Variable((m, n)), cp.Variable((m, p))
     es = F @ (starts.T @ th) + G @ cp.vec(u.T, order="F")
