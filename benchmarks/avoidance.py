@@ -39,18 +39,17 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from segsets.avoidance import certify_safety  # noqa: E402
-from segsets.formation import follower_slots, parse_formation  # noqa: E402
+from segsets.formation import follower_slots, parse_formation, target_gap  # noqa: E402
 from segsets.metrics import evaluate  # noqa: E402
 from segsets.sim import auto_horizon, formation_sets, simulate  # noqa: E402
 
 R_MIN = 0.4
 R_SLOT = 0.5  # the formations' r
 RHO = 0.1  # the formations' ρ
-#: Between target centres of different groups: a leader ends anywhere in a ρ-box around its
-#: goal and a follower anywhere in a ρ-box around its slot of the leader, so each robot ends
-#: within 2√2ρ of its target centre; with this gap every such final configuration keeps
-#: r_min across groups (1.5 r_min, used first, let converged robots stand on a target).
-TARGET_GAP = R_MIN + 4 * math.sqrt(2) * RHO
+#: Between target centres of different groups (:func:`segsets.formation.target_gap`): each
+#: robot ends within 2√2ρ of its target centre, so with this gap every final configuration
+#: keeps r_min across groups (1.5 r_min, used first, let converged robots stand on a target).
+TARGET_GAP = target_gap(R_MIN, RHO)
 
 
 LAYOUTS = ("reflect", "uniform")

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import sys
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
@@ -32,6 +33,19 @@ __all__ = [
     "reserve_output_dir",
     "umask",
 ]
+
+
+def one_line_warning(
+    message: Warning | str,
+    category: type[Warning],
+    filename: str,
+    lineno: int,
+    file: Any = None,
+    line: str | None = None,
+) -> None:
+    """Print a warning as one line, ``segsets: warning: ...`` (no source line); the CLI's
+    ``warnings.showwarning``."""
+    print(f"segsets: warning: {message}", file=sys.stderr if file is None else file)
 
 
 def umask() -> int:

@@ -26,6 +26,7 @@ import warnings
 from typing import Any
 
 from segsets._argtypes import nonneg_int, number, positive_int
+from segsets._io import one_line_warning
 
 __all__ = ["register"]
 
@@ -146,18 +147,6 @@ def _resume_command(args: argparse.Namespace) -> str:
     return " ".join(shlex.quote(w) for w in words)
 
 
-def _one_line_warning(
-    message: Warning | str,
-    category: type[Warning],
-    filename: str,
-    lineno: int,
-    file: Any = None,
-    line: str | None = None,
-) -> None:
-    """Print a warning as one line, ``segsets: warning: ...`` (no source line)."""
-    print(f"segsets: warning: {message}", file=sys.stderr if file is None else file)
-
-
 def _default_limit() -> int:
     from segsets.campaign import MAX_CELLS
 
@@ -244,7 +233,7 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("always", StoreVersionWarning)
-            warnings.showwarning = _one_line_warning
+            warnings.showwarning = one_line_warning
             res = run_campaign(
                 spec,
                 args.out,

@@ -730,12 +730,18 @@ def write_outputs(run: SimulateRun, directory: Path) -> None:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from segsets._io import install_dir, reserve_output_dir
+    import warnings
+
+    from segsets._io import install_dir, one_line_warning, reserve_output_dir
+    from segsets.formation import TargetConflictWarning
 
     out = Path(args.out)
     tmp = reserve_output_dir(args.out, force=args.force)  # checked before any work
     try:
-        run = run_simulate(args, progress=True, on_notice=lambda s: print(s, flush=True))
+        with warnings.catch_warnings():
+            warnings.simplefilter("always", TargetConflictWarning)
+            warnings.showwarning = one_line_warning
+            run = run_simulate(args, progress=True, on_notice=lambda s: print(s, flush=True))
         write_outputs(run, tmp)
         install_dir(tmp, out)
     finally:

@@ -67,7 +67,9 @@ The ``[robot]`` table is only read by ``segsets simulate --robot`` (and
 
 A start closer to an obstacle than its clearance, and a static obstacle that (with its
 clearance) covers a robot's whole target region (a leader's ``x_s − Ω_e``, a follower's
-``x_s − e_s ⊕ 2ρ-box``), are refused.
+``x_s − e_s ⊕ 2ρ-box``), are refused. Two groups whose target regions come closer than
+``r_min`` (:func:`target_conflicts`) are not refused, since the robots may still end apart,
+but ``simulate`` warns under the safe scheme, which keeps r_min and may then not converge.
 
 Follower slots
 --------------
@@ -97,7 +99,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import linear_sum_assignment
 
 from segsets._validate import as_choice, check_keys
@@ -122,9 +124,14 @@ __all__ = [
     "Formation",
     "FormationError",
     "RobotSpec",
+    "TargetConflict",
+    "TargetConflictWarning",
     "follower_slots",
     "load_formation",
     "parse_formation",
+    "target_conflicts",
+    "target_gap",
+    "target_region",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -750,6 +757,111 @@ def _obstacles(raw: Any, src: str, h: float | None) -> tuple[Any, ...]:
     return tuple(out)
 
 
+def target_region(
+    goal: ArrayLike, e_s: ArrayLike, role: str, rho: float
+) -> tuple[FloatArray, float]:
+    """A box that holds every position where a robot can end in Ω_e: ``(centre, half-width)``.
+
+    Ω̃_e lies in the ρ-box (Remark 1, :func:`segsets.sets.small_lambda_cis`), so a leader
+    ends in ``x_s − Ω_e``, within ρ of ``x_s`` per axis, and a follower, at ``x_leader − e``
+    with both errors in their Ω_e, within 2ρ of ``x_s − e_s`` per axis.
+
+    Parameters
+    ----------
+    goal : array_like (d,)
+        The group's goal ``x_s``.
+    e_s : array_like (d,)
+        The robot's steady error (0 for a leader).
+    role : {"leader", "follower"}
+    rho : float
+        The sets' ρ.
+    """
+    centre = np.asarray(goal, dtype=float) - np.asarray(e_s, dtype=float)
+    return centre, (rho if role == "leader" else 2.0 * rho)
+
+
+def target_gap(r_min: float, rho: float, *, d: int = 2) -> float:
+    """A distance between two robots' target centres that keeps every pair of their
+    possible final positions ``>= r_min`` apart, whatever their roles: ``r_min + 4√d ρ``
+    (each ends within ``2√d ρ`` of its centre, :func:`target_region`). Random formations
+    (``benchmarks/avoidance.py``, the robot tests) are drawn with it.
+
+    Parameters
+    ----------
+    r_min : float
+        The distance every pair keeps.
+    rho : float
+        The sets' ρ.
+    d : int, keyword-only
+        The position dimension.
+
+    Examples
+    --------
+    >>> round(target_gap(0.4, 0.1), 6)
+    0.965685
+    """
+    return r_min + 4.0 * math.sqrt(d) * rho
+
+
+class TargetConflictWarning(UserWarning):
+    """Warned by :func:`segsets.sim.simulate` under the safe scheme for a formation with a
+    :class:`TargetConflict` (the first one, and how many there are)."""
+
+
+@dataclass(frozen=True)
+class TargetConflict:
+    """Two robots of different groups whose target regions (:func:`target_region`) come
+    closer than r_min: some final configuration has them closer than r_min, so a scheme
+    that keeps r_min (``avoidance = "safe"``) need not converge.
+
+    Attributes
+    ----------
+    a, b : int
+        Robot ids.
+    gap : float
+        The distance between their target boxes (0 when they overlap).
+    """
+
+    a: int
+    b: int
+    gap: float
+
+    def describe(self, r_min: float) -> str:
+        return (
+            f"robots {self.a} and {self.b} (different groups) have target regions "
+            f"{self.gap:.3g} apart, closer than r_min = {r_min:g}: they may end closer than "
+            f"r_min, and a scheme that keeps r_min (safe) may not converge"
+        )
+
+
+def target_conflicts(formation: Formation) -> list[TargetConflict]:
+    """The pairs of robots of different groups whose target regions come closer than
+    ``r_min`` (box distance, :func:`target_region`), closest first."""
+    goal = {g.leader: np.asarray(g.goal, dtype=float) for g in formation.groups}
+    boxes = [
+        (rb, *target_region(goal[rb.leader], rb.e_s, rb.role, formation.rho))
+        for rb in formation.robots
+    ]
+    if not boxes:
+        return []
+    C = np.array([b[1] for b in boxes])
+    H = np.array([b[2] for b in boxes])
+    G = np.array([b[0].group for b in boxes])
+    from scipy.spatial import cKDTree
+
+    # two boxes closer than r_min have centres closer than r_min + the two half-diagonals
+    reach = formation.r_min + 2.0 * math.sqrt(C.shape[1]) * float(H.max())
+    out = []
+    for i, j in sorted(cKDTree(C).query_pairs(reach)):
+        if G[i] == G[j]:
+            continue
+        gap = float(np.linalg.norm(np.maximum(np.abs(C[i] - C[j]) - H[i] - H[j], 0.0)))
+        if gap < formation.r_min:
+            a, b = sorted((boxes[i][0].id, boxes[j][0].id))
+            out.append(TargetConflict(a, b, gap))
+    return sorted(out, key=lambda c: (c.gap, c.a, c.b))
+
+
 def _check_obstacles(
     obstacles: tuple[Any, ...], robots: list[RobotSpec], groups: list[Group], rho: float, src: str
 ) -> None:
@@ -765,9 +877,7 @@ def _check_obstacles(
         if ob.moving:
             continue
         for rb in robots:
-            goal = groups[rb.group].goal
-            centre = goal - rb.e_s
-            half = rho if rb.role == "leader" else 2 * rho
+            centre, half = target_region(groups[rb.group].goal, rb.e_s, rb.role, rho)
             corners = centre + half * np.array([[1, 1], [1, -1], [-1, -1], [-1, 1]])
             if all(ob.distance(c, 0.0) < ob.clearance for c in corners):
                 raise FormationError(

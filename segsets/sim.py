@@ -108,6 +108,7 @@ import io
 import math
 import os
 import time
+import warnings
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -128,7 +129,7 @@ from segsets.collision import (
     detect,
 )
 from segsets.errors import DimensionError, InfeasibleError, ParameterError, SegsetsError
-from segsets.formation import Formation
+from segsets.formation import Formation, TargetConflictWarning, target_conflicts
 from segsets.limits import MAX_HORIZON, MAX_STEPS, check_count, check_magnitude
 from segsets.mpc import FiniteTimeMPC
 from segsets.polytope import Polytope
@@ -1421,6 +1422,7 @@ def simulate(
                 "follow its committed path); use 'paper' or 'off'"
             )
         _check_separated(np.array([rb.x0 for rb in specs]), ids, formation.r_min)
+        _warn_target_conflicts(formation)
     # an upper bound on how far a new plan's position at j can stray from the committed one:
     # a leader moves at most vmax per step, a follower twice that (leader + error); rows
     # whose committed margin exceeds it cannot be violated (exact pruning)
@@ -1779,6 +1781,16 @@ def _committed_fallback(
     E[0] = e
     u_e = np.linalg.solve(B, E[1] - A @ e)
     return u_e, E
+
+
+def _warn_target_conflicts(formation: Formation) -> None:
+    """Warn (once per run) when two groups' target regions come closer than r_min."""
+    found = target_conflicts(formation)
+    if found:
+        more = f" ({len(found) - 1} more such pairs)" if len(found) > 1 else ""
+        warnings.warn(
+            TargetConflictWarning(f"{found[0].describe(formation.r_min)}{more}"), stacklevel=3
+        )
 
 
 def _check_separated(x0: FloatArray, ids: list[int], r_min: float) -> None:

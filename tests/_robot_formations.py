@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from segsets.formation import parse_formation
+from segsets.formation import parse_formation, target_gap
 
 #: A generic robot with short horizons (the Waffle Pi's 0.09 m/s folded U needs N > 100).
 FAST_ROBOT = {"model": "custom", "v_max": 1.0, "omega_max": 4.0, "radius": 0.1, "offset": 0.25}
@@ -41,7 +41,7 @@ def _targets_apart(fm) -> bool:
         for rs in ff.robots
     }
     grp = {rs.id: rs.group for rs in ff.robots}
-    gap = ff.r_min + 4 * np.sqrt(2) * ff.rho
+    gap = target_gap(ff.r_min, ff.rho)
     return all(
         np.linalg.norm(cent[a] - cent[b]) >= gap for a in cent for b in cent if grp[a] != grp[b]
     )

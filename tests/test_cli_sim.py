@@ -282,3 +282,19 @@ def test_animate_writes_a_gif(small, tmp_path, capsys):
     with Image.open(gif) as im:
         assert im.format == "GIF" and getattr(im, "n_frames", 1) >= 5
     assert "trajectory.gif" in capsys.readouterr().out
+
+
+def test_conflicting_targets_warn_in_one_line(tmp_path, capsys):
+    """Two groups' target regions closer than r_min: one warning line on stderr, and the
+    run goes on (the safe scheme may still converge)."""
+    text = SMALL.replace("followers = [2]", "followers = []").replace(
+        "[[robots]]\nid = 1",
+        "[[groups]]\nleader = 2\ngoal = [0.55, 0.0]\nfollowers = []\n[[robots]]\nid = 1",
+    )
+    path = tmp_path / "conflict.toml"
+    path.write_text(text)
+    out = tmp_path / "o"
+    assert main(["simulate", str(path), "--out", str(out), "--steps", "2"]) == 0
+    err = [ln for ln in capsys.readouterr().err.splitlines() if "warning" in ln]
+    assert len(err) == 1 and err[0].startswith("segsets: warning: robots 1 and 2")
+    assert (out / "metrics.json").exists()

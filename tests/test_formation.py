@@ -140,3 +140,83 @@ def test_robot_in_no_group(tmp_path):
 def test_parse_requires_tables():
     with pytest.raises(FormationError, match=r"missing table \[dynamics\]"):
         parse_formation({})
+
+
+def _two_leaders(goal2, *, scheme="safe", follower=False):
+    """Two groups, leaders at goals (0, 0) and ``goal2`` (rho 0.1, r_min 0.4)."""
+    data = {
+        "dynamics": {"h": 0.2},
+        "constraints": {"u_max": 2.5, "e_max": 20.0},
+        "sets": {"lam": 0.65, "rho": 0.1},
+        "mpc": {"horizon": 10},
+        "formation": {"r": 0.5, "r_min": 0.4},
+        "avoidance": {"scheme": scheme},
+        "groups": [
+            {"leader": 1, "goal": [0.0, 0.0], "followers": [3] if follower else []},
+            {"leader": 2, "goal": list(goal2), "followers": []},
+        ],
+        "robots": [
+            {"id": 1, "position": [0.0, 3.0], "Q": 15.0, "R": 10.0},
+            {"id": 2, "position": [3.0, 3.0], "Q": 15.0, "R": 10.0},
+        ]
+        + ([{"id": 3, "position": [1.0, 4.0], "Q": 15.0, "R": 10.0}] if follower else []),
+    }
+    return parse_formation(data)
+
+
+def test_target_conflicts_box_distance():
+    """Two ρ-boxes (ρ = 0.1) whose centres are 0.55 apart along x come 0.35 apart: a
+    conflict at r_min = 0.4; along the diagonal the same centre distance gives boxes
+    0.55 − 0.2√2 ≈ 0.267 apart per the Euclidean gap of the per-axis gaps."""
+    from segsets.formation import target_conflicts
+
+    (c,) = target_conflicts(_two_leaders([0.55, 0.0]))
+    assert (c.a, c.b) == (1, 2) and c.gap == pytest.approx(0.35)
+    assert target_conflicts(_two_leaders([0.61, 0.0])) == []  # 0.41 apart
+    d = 0.55 / math.sqrt(2)
+    (c,) = target_conflicts(_two_leaders([d, d]))
+    assert c.gap == pytest.approx(math.sqrt(2) * (d - 0.2))
+    assert "robots 1 and 2" in c.describe(0.4) and "\n" not in c.describe(0.4)
+
+
+def test_target_conflicts_follower_box_and_same_group():
+    """A follower's region is a 2ρ-box around goal − e_s; its own leader never conflicts."""
+    from segsets.formation import target_conflicts, target_region
+
+    fm = _two_leaders([5.0, 0.0], follower=True)
+    assert target_conflicts(fm) == []  # leader 1 and its follower 3 are 0.5 apart: one group
+    f = fm.robot(3)
+    centre, half = target_region(fm.groups[0].goal, f.e_s, "follower", fm.rho)
+    assert half == pytest.approx(0.2)
+    # put group 2's goal 0.5 from the follower's target centre: boxes 0.5 − 0.3 = 0.2 apart
+    away = centre - np.asarray(fm.groups[0].goal)  # from the leader's goal to the centre
+    fm2 = _two_leaders((centre + 0.5 * away / np.linalg.norm(away)).tolist(), follower=True)
+    found = target_conflicts(fm2)
+    assert [(c.a, c.b) for c in found] == [(2, 3)] and found[0].gap == pytest.approx(0.2)
+
+
+def test_target_gap_keeps_every_box_pair_apart():
+    """Centres target_gap apart in any direction give boxes >= r_min apart (both followers)."""
+    from segsets.formation import target_gap
+
+    g = target_gap(0.4, 0.1)
+    for a in np.linspace(0, 2 * math.pi, 73):
+        delta = g * np.array([math.cos(a), math.sin(a)])
+        gap = np.linalg.norm(np.maximum(np.abs(delta) - 0.4, 0.0))  # two 2ρ-boxes
+        assert gap >= 0.4 - 1e-12
+
+
+def test_simulate_warns_on_conflicting_targets():
+    """The safe scheme warns once (it keeps r_min, so it may not converge); off does not."""
+    import warnings
+
+    from segsets.formation import TargetConflictWarning
+    from segsets.sim import simulate
+
+    fm = _two_leaders([0.55, 0.0])
+    with pytest.warns(TargetConflictWarning, match="robots 1 and 2"):
+        simulate(fm, steps=1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", TargetConflictWarning)
+        simulate(fm, steps=1, avoidance="off")
+        simulate(_two_leaders([3.0, 0.0]), steps=1)
