@@ -4,6 +4,7 @@
                                    [--seed 0] [--steps 120] [--json FILE]
                                    [--deadlock WINDOW,SIDESTEP,HOLD] [--layout reflect|uniform]
                                    [--schemes off,paper,safe] [--stall WINDOW]
+                                   [--commit N_C] [--pass-right RAD]
 
 For a seeded set of random dense formations (``count`` of them, sizes log-uniform in
 [min-robots, max-robots]; robots start at least 1.5 r_min apart in a square arena whose
@@ -167,7 +168,31 @@ def main(argv: list[str] | None = None) -> int:
         metavar="WINDOW",
         help="override segsets.sim's STALL_WINDOW (0: escape only on a reported deadlock)",
     )
+    ap.add_argument(
+        "--commit",
+        type=int,
+        default=None,
+        metavar="N_C",
+        help="override segsets.sim's SAFE_COMMIT (the safe scheme's commitment horizon; "
+        "a value >= the horizon commits whole plans, the scheme before session 8)",
+    )
+    ap.add_argument(
+        "--pass-right",
+        type=float,
+        default=None,
+        metavar="RAD",
+        help="override segsets.sim's PASS_RIGHT (the right-hand rule's turn; 0: none)",
+    )
     a = ap.parse_args(argv)
+    if a.commit is not None or a.pass_right is not None:
+        import segsets.sim as sim
+
+        if a.commit is not None:
+            if a.commit < 1:
+                ap.error(f"--commit: expected a positive integer, got {a.commit}")
+            sim.SAFE_COMMIT = a.commit
+        if a.pass_right is not None:
+            sim.PASS_RIGHT = a.pass_right
     schemes = tuple(dict.fromkeys(["off", *(x.strip() for x in a.schemes.split(",") if x)]))
     bad = [x for x in schemes if x not in ("off", "paper", "safe")]
     if bad:

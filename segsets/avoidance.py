@@ -24,10 +24,21 @@ solved again: the positions its last step predicted, shifted by one,
 (:func:`committed`). At ``k = 0`` it is the start, held. Its first point is the robot's
 position now (nominal dynamics).
 
+Only the first ``N_c`` steps of a plan are committed (``[avoidance] commit``, default
+:data:`segsets.sim.SAFE_COMMIT` = 4, at most N): ``P_i(k+j) = x_i[min(j+1, N_c)|k−1]``, the
+plan up to ``N_c`` and then held (:func:`commitment`). The pair rows below constrain a new
+plan at ``j = 1 … N_c``; its later steps steer the robot toward its goal but reserve no room,
+and the row at ``N_c`` keeps the two held points apart ever after. Measured on
+``benchmarks/avoidance.py``'s formations (README), committing the whole horizon reserved so
+much room that robots were pinned to their old held points: every robot of a crowd planned
+tight around the others' reservations, each step, and a robot whose plan left its own held
+point was pushed back to it (3 of 12 development formations did not converge in 150 steps;
+all did with ``N_c = 4`` and the right-hand rule of :func:`safe_rows`, ``bias``).
+
 The half-spaces (for the single-integrator position model ``x⁺ = x + B u``, ``B``
 invertible)
 ---------------------------------------------------------------------------------------
-For every pair ``{i, l}`` and every ``j = 1 … N`` let ``d = P_i(k+j) − P_l(k+j)``,
+For every pair ``{i, l}`` and every ``j = 1 … N_c`` let ``d = P_i(k+j) − P_l(k+j)``,
 ``n = d/‖d‖`` and ``m`` the midpoint. Robot ``i`` must keep ``nᵀ(x_i[j|k] − m) >= r/2`` and
 robot ``l`` the mirror image, with ``r = r_min`` plus a tiny margin
 (:data:`~segsets.tolerance.SAFETY_MARGIN`, so that solver rounding never costs the exact
@@ -75,9 +86,12 @@ is ``>= sqrt(r² − δ²)`` apart throughout it (:func:`between_samples`; the c
 circle of radius ``r`` of length ``2δ``). Raising ``r`` to ``sqrt(r_min² + δ²)`` keeps
 ``r_min`` at all times.
 
-Leaders keep their finite-time convergence: the shifted plan with the held last point
-(``u_e = 0 ∈ Φ``) is feasible for the new half-spaces and the terminal set, so the
-argument of Theorem 1 goes through unchanged. A follower's positions depend on its
+With ``N_c = N`` leaders keep their finite-time convergence: the shifted plan with the
+held last point (``u_e = 0 ∈ Φ``) is feasible for the new half-spaces and the terminal
+set, so the argument of Theorem 1 goes through unchanged. With ``N_c < N`` that shifted
+plan's step ``N_c`` was not committed, so others may have planned through it, and a leader
+whose finite-time problem becomes infeasible plans with the relaxed MPC (below) or follows
+its committed trajectory; the collision guarantee is unchanged. A follower's positions depend on its
 leader's new plan, so its constrained problem can be infeasible; it then follows its
 committed trajectory, which is collision-free. **Deadlock** — robots that stop making
 progress outside Ω_e, each waiting for the other — is possible in every scheme of this
@@ -104,6 +118,7 @@ __all__ = [
     "SafetyCertificate",
     "between_samples",
     "certify_safety",
+    "commitment",
     "committed",
     "safe_rows",
 ]
@@ -317,11 +332,15 @@ def _waypoints(w: ArrayLike | None, ref: FloatArray) -> FloatArray:
 # ------------------------------------------------------------------- committed paths
 
 
-def committed(paths_prev: FloatArray | None, x_now: ArrayLike, N: int) -> FloatArray:
+def committed(
+    paths_prev: FloatArray | None, x_now: ArrayLike, N: int, *, commit: int | None = None
+) -> FloatArray:
     """Every robot's committed trajectory ``P[i, j] = P_i(k+j)``, ``j = 0 … N``.
 
     ``paths_prev[i, j]`` is the position robot ``i`` predicted at step ``k−1`` for time
     ``k−1+j`` (None at ``k = 0``: everybody holds its start). Row 0 is the position now.
+    With ``commit = N_c`` only the first ``N_c`` steps of a plan are committed:
+    ``P_i(k+j) = x_i[min(j+1, N_c)|k−1]`` (held from ``j = N_c − 1`` on).
 
     Parameters
     ----------
@@ -331,16 +350,24 @@ def committed(paths_prev: FloatArray | None, x_now: ArrayLike, N: int) -> FloatA
         The positions now.
     N : int
         Horizon.
+    commit : int, keyword-only, optional
+        The commitment horizon ``N_c`` (default N: the whole plan).
     """
     x = np.asarray(x_now, dtype=float)
     n, d = x.shape
     if paths_prev is None:
         return np.broadcast_to(x[:, None, :], (n, N + 1, d)).copy()
-    P = np.empty((n, N + 1, d))
-    P[:, :N] = paths_prev[:, 1 : N + 1]
-    P[:, N] = paths_prev[:, N]
+    Nc = N if commit is None else max(1, min(int(commit), N))
+    P = np.asarray(paths_prev, dtype=float)[:, np.minimum(np.arange(1, N + 2), Nc)].copy()
     P[:, 0] = x
     return P
+
+
+def commitment(plan: FloatArray, commit: int) -> FloatArray:
+    """What a plan commits its robot to: its positions ``plan[min(j, N_c)]``, ``j = 0 … N``
+    (the plan up to ``N_c``, then held). ``plan`` is (N+1, d) or (n, N+1, d)."""
+    N = plan.shape[-2] - 1
+    return plan[..., np.minimum(np.arange(N + 1), max(1, min(int(commit), N))), :]
 
 
 @dataclass(frozen=True, eq=False)
@@ -387,6 +414,8 @@ def safe_rows(
     turn: float = 0.0,
     pairs: bool = True,
     latest: FloatArray | None = None,
+    commit: int | None = None,
+    bias: float = 0.0,
 ) -> Rows:
     """Robot ``i``'s half-spaces of the safe scheme at step ``k`` (see the module docstring).
 
@@ -420,16 +449,27 @@ def safe_rows(
         has already planned at this step, else its committed one). Robot ``i`` then keeps
         the whole ``r`` from it, on the line through its point normal to
         ``P_i − latest_l``; None: the split rule from the committed trajectories.
+    bias : float
+        The right-hand rule for every pair: its line is turned counter-clockwise by
+        ``bias`` radians (``turn`` instead for a pair with a turning robot), limited like
+        the turn, so that two robots that meet both veer to their right
+        (:data:`segsets.sim.PASS_RIGHT`; 0: lines normal to the pair).
+    commit : int, optional
+        The commitment horizon ``N_c`` (default N). Pair rows constrain ``e[j]`` for
+        ``j = 1 … N_c`` only (the plan beyond is not committed; the row at ``N_c`` keeps the
+        two held points apart for every later step); a moving obstacle's rows for ``j > N_c``
+        constrain the held point ``e[N_c]`` against the obstacle at ``k + j``.
     """
     n, N1, d = P.shape
     N = N1 - 1
     r = r_min * (1.0 + SAFETY_MARGIN) + SAFETY_MARGIN
     gs, steps, cs, others, margins = [], [], [], [], []
     js = np.arange(1, N + 1)
+    M = N if commit is None else max(1, min(int(commit), N))
     if pairs and n > 1:
         mask = np.arange(n) != i
-        ref = P[mask, 1:] if latest is None else latest[mask, 1:]  # the other point
-        D = P[i, 1:][None] - ref  # (n−1, N, d)
+        ref = P[mask, 1 : M + 1] if latest is None else latest[mask, 1 : M + 1]  # the other
+        D = P[i, 1 : M + 1][None] - ref  # (n−1, M, d)
         dist = np.linalg.norm(D, axis=-1)
         # committed trajectories that meet (a relocation, or a start closer than r_min):
         # any line will do, the same for both robots (the pair cannot be kept apart)
@@ -437,26 +477,26 @@ def safe_rows(
         fixed = np.where(lower, 1.0, -1.0) * np.eye(d)[0]
         safe_dist = np.where(dist > 0, dist, 1.0)
         nrm = np.where((dist > 0)[..., None], D / safe_dist[..., None], fixed)
-        if turn and turning is not None and d == 2:
+        if d == 2 and (bias or (turn and turning is not None)):
             # R(θ)(−ν) = −R(θ)ν: turning both robots' own normals by +θ turns one line
             # turned only as far as the committed trajectory keeps the row
             lim = np.arccos(np.clip(r / safe_dist, -1.0, 1.0))
-            on = (turning[i] | turning[mask])[:, None]
-            th = np.where(on, np.minimum(turn, lim), 0.0)
+            on = (turning[i] | turning[mask])[:, None] if turning is not None else False
+            th = np.where(on, np.minimum(turn, lim), np.minimum(bias, lim))
             cth, sth = np.cos(th), np.sin(th)
             nrm = np.stack(
                 [cth * nrm[..., 0] - sth * nrm[..., 1], sth * nrm[..., 0] + cth * nrm[..., 1]],
                 axis=-1,
             )
         if latest is None:  # split: the midpoint and r/2
-            mid, half = 0.5 * (P[i, 1:][None] + ref), 0.5 * r
+            mid, half = 0.5 * (P[i, 1 : M + 1][None] + ref), 0.5 * r
         else:  # whole margin: the other's latest point and r
             mid, half = ref, r
         # n·x_i >= n·m + r/2 with x_i = xd − e  ⇔  n·e <= n·(xd − m) − r/2
-        c = np.einsum("lnd,lnd->ln", nrm, xd[1:][None] - mid) - half
-        marg = np.einsum("lnd,lnd->ln", nrm, P[i, 1:][None] - mid) - half
+        c = np.einsum("lnd,lnd->ln", nrm, xd[1 : M + 1][None] - mid) - half
+        marg = np.einsum("lnd,lnd->ln", nrm, P[i, 1 : M + 1][None] - mid) - half
         gs.append(nrm.reshape(-1, d))
-        steps.append(np.broadcast_to(js, dist.shape).reshape(-1))
+        steps.append(np.broadcast_to(js[:M], dist.shape).reshape(-1))
         cs.append(c.reshape(-1))
         others.append(np.broadcast_to(np.arange(n)[mask][:, None], dist.shape).reshape(-1))
         margins.append(marg.reshape(-1))
@@ -465,8 +505,12 @@ def safe_rows(
     for o, ob in enumerate(obstacles):
         g_o, c_o, m_o = [], [], []
         cl = ob.clearance * (1.0 + SAFETY_MARGIN) + SAFETY_MARGIN
-        for j in js:
+        # beyond N_c the plan is not committed: a static obstacle is kept clear of the held
+        # point by the row at N_c, a moving one by rows on e[N_c] at its later positions
+        ob_js = js if ob.moving else js[:M]
+        for j in ob_js:
             p = P[i, j]
+            jc = min(int(j), M)  # the step whose error the row constrains
             q = ob.closest_point(p, k + j)
             v = p - q
             nv = float(np.hypot(*v))
@@ -479,12 +523,12 @@ def safe_rows(
             # n·x >= h_O(n) + clearance  ⇒  dist(x, O) >= clearance;  x = xd − e
             hO = ob.support(nn, k + j)
             g_o.append(nn)
-            c_o.append(float(nn @ xd[j]) - hO - cl)
+            c_o.append(float(nn @ xd[jc]) - hO - cl)
             m_o.append(float(nn @ p) - hO - cl)
-        gs.append(np.array(g_o))
-        steps.append(js)
+        gs.append(np.array(g_o).reshape(-1, d))
+        steps.append(np.minimum(ob_js, M))
         cs.append(np.array(c_o))
-        others.append(np.full(N, -1 - o))
+        others.append(np.full(len(ob_js), -1 - o))
         margins.append(np.array(m_o))
     if not gs:
         return Rows(

@@ -45,6 +45,7 @@ silently)::
     scheme = "safe"                # "safe" (default), "paper" (Sec. III-C) or "off"
     slots = 16                     # optional: half-space slots per robot and step
     planning = "sequential"        # safe scheme: "sequential" (default) or "simultaneous"
+    commit = 4                     # safe scheme: steps of a plan a robot commits to
 
     [[obstacles]]                  # optional, any number: convex, with a clearance
     name = "block"
@@ -227,6 +228,10 @@ class Formation:
     avoidance_planning : {"sequential", "simultaneous"}
         ``[avoidance] planning``: how the safe scheme's robots share a pair's margin
         (:mod:`segsets.avoidance`); default "sequential".
+    avoidance_commit : int or None
+        ``[avoidance] commit``: the safe scheme's commitment horizon N_c, the steps of a
+        plan a robot commits to (:func:`segsets.avoidance.committed`); None: the default
+        :data:`segsets.sim.SAFE_COMMIT` (capped at the horizon).
     obstacles : tuple of segsets.avoidance.Obstacle
         The ``[[obstacles]]`` (default none).
     solver : {"clarabel", "daqp", "auto"}
@@ -254,6 +259,7 @@ class Formation:
     avoidance: str = "safe"
     avoidance_slots: int | None = None
     avoidance_planning: str = "sequential"
+    avoidance_commit: int | None = None
     obstacles: tuple[Any, ...] = ()
     solver: str = DEFAULT_SOLVER
     robot_model: Any = None  # segsets.robots.RobotModel of a [robot] table, or None
@@ -290,7 +296,7 @@ _KEYS = {
     "sets": {"lam", "rho"},
     "mpc": {"horizon", "cost", "solver"},
     "formation": {"r", "r_min", "slot_offset_deg"},
-    "avoidance": {"scheme", "slots", "planning"},
+    "avoidance": {"scheme", "slots", "planning", "commit"},
     "robot": {"model", "v_max", "omega_max", "radius", "offset"},
 }
 _OBSTACLE_KEYS = {"name", "polygon", "disc", "radius", "clearance", "velocity", "waypoints"}
@@ -642,6 +648,14 @@ def parse_formation(data: dict[str, Any], *, source: str = "<formation>") -> For
         ("sequential", "simultaneous"),
         error=FormationError,
     )
+    commit = av.get("commit")
+    if commit is not None and (
+        isinstance(commit, bool) or not isinstance(commit, int) or not 1 <= commit <= MAX_HORIZON
+    ):
+        raise FormationError(
+            f"{src}: avoidance.commit: expected an integer in [1, {MAX_HORIZON}] (steps of a "
+            f"plan a robot commits to), got {_short(commit)}"
+        )
     obstacles = _obstacles(data.get("obstacles", []), src, h)
     robot = _robot(data, src)
     _check_obstacles(obstacles, robots, groups, rho, src)
@@ -667,6 +681,7 @@ def parse_formation(data: dict[str, Any], *, source: str = "<formation>") -> For
         avoidance=str(scheme),
         avoidance_slots=n_slots,
         avoidance_planning=str(planning),
+        avoidance_commit=commit,
         obstacles=obstacles,
         robot_model=robot,
     )

@@ -118,7 +118,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from segsets._validate import as_int
-from segsets.avoidance import AVOIDANCE_SCHEMES, Rows, committed, safe_rows
+from segsets.avoidance import AVOIDANCE_SCHEMES, Rows, commitment, committed, safe_rows
 from segsets.backends import DEFAULT_SOLVER
 from segsets.collision import (
     CollisionConstraint,
@@ -151,6 +151,8 @@ __all__ = [
     "MEMBER_TOL",
     "OBSTACLE_SLOTS",
     "PAPER_PERTURBATION",
+    "PASS_RIGHT",
+    "SAFE_COMMIT",
     "SAFE_SLOTS",
     "SETTLE_STEPS",
     "AutoHorizon",
@@ -178,6 +180,15 @@ DEFAULT_SLOTS: int = 4
 #: horizon). Six neighbours or obstacles can bind at one step of a robot before it must
 #: fall back; a ring of six robots swapping sides needs that many (three were not enough).
 SAFE_SLOTS: int = 6
+
+#: The safe scheme's commitment horizon N_c (``[avoidance] commit``): a plan commits its
+#: robot to its first N_c steps, then to holding still (:func:`segsets.avoidance.committed`).
+SAFE_COMMIT: int = 4
+
+#: The safe scheme's right-hand rule: every pair's line is turned by this many radians, as
+#: far as the committed trajectories allow (:func:`segsets.avoidance.safe_rows`, ``bias``),
+#: so that robots that meet pass on their right instead of pressing head-on.
+PASS_RIGHT: float = 0.3
 
 #: Slots per prediction step for obstacles under the paper scheme.
 OBSTACLE_SLOTS: int = 2
@@ -1301,6 +1312,10 @@ def simulate(
         )
     S = as_int("collision_slots", collision_slots, low=0)
     sequential = formation.avoidance_planning == "sequential"
+    commit = formation.avoidance_commit if formation.avoidance_commit is not None else SAFE_COMMIT
+    # the safe scheme commits a plan's first N_c steps; the paper scheme's obstacle rows
+    # keep the whole horizon
+    Nc = min(commit, N) if scheme == "safe" else N
     obstacles = tuple(formation.obstacles) if scheme != "off" else ()
     # per-step slots: the safe scheme's rows, or the paper scheme's obstacle rows
     K = S if scheme == "safe" else (OBSTACLE_SLOTS if obstacles and scheme == "paper" else 0)
@@ -1499,7 +1514,7 @@ def simulate(
                     dets_by.setdefault(d.robot, []).append(d)
             P = None
             if scheme == "safe" or obstacles:
-                P = committed(paths_prev, x, N)
+                P = committed(paths_prev, x, N, commit=Nc)
                 for p_ in by_step.get(k, ()):  # a relocated robot's old path is void
                     P[pos_of[p_.robot]] = x[pos_of[p_.robot]]
             escape: set[int] = set()  # robots that start turning (and escaping) this step
@@ -1600,6 +1615,8 @@ def simulate(
                             turn=DEADLOCK_TURN,
                             pairs=scheme == "safe",
                             latest=latest,
+                            commit=Nc,
+                            bias=PASS_RIGHT if scheme == "safe" else 0.0,
                         )
                         out, nc[i] = _solve_with_rows(
                             ctrl, r.relaxed, rows, slots, e_i, memory[i], k, u_d, fb, S, reach
@@ -1619,7 +1636,7 @@ def simulate(
                 plans[i] = out.E if out.E is not None else _held_errors(A, xd_traj, e_fed[i], N)
                 ppos[i] = xd_traj - plans[i]
                 if latest is not None:
-                    latest[i] = ppos[i]
+                    latest[i] = commitment(ppos[i], Nc)
             e_pred = plans[:, 1, :].copy()
             paths_prev = ppos
             # 7. move

@@ -103,6 +103,9 @@ def test_too_many_followers(tmp_path):
         (("R = 10\n[[robots]]\nid = 2", "R = 0\n[[robots]]\nid = 2"), "positive definite"),
         (("[sets]", "[sets]\n[sets2]"), "unknown top-level"),
         (("[sets]", '[avoidance]\nplanning = "parallel"\n[sets]'), "avoidance.planning"),
+        (("[sets]", "[avoidance]\ncommit = 0\n[sets]"), "avoidance.commit"),
+        (("[sets]", "[avoidance]\ncommit = 2.5\n[sets]"), "avoidance.commit"),
+        (("[sets]", "[avoidance]\ncommit = true\n[sets]"), "avoidance.commit"),
     ],
 )
 def test_bad_files(tmp_path, edit, match):
@@ -119,6 +122,13 @@ def test_avoidance_planning_key(tmp_path):
     assert load_formation(_write(tmp_path, BASE)).avoidance_planning == "sequential"
     text = BASE.replace("[sets]", '[avoidance]\nplanning = "simultaneous"\n[sets]', 1)
     assert load_formation(_write(tmp_path, text)).avoidance_planning == "simultaneous"
+
+
+def test_avoidance_commit_key(tmp_path):
+    """``[avoidance] commit`` reaches the Formation; absent, the simulator's default."""
+    assert load_formation(_write(tmp_path, BASE)).avoidance_commit is None
+    text = BASE.replace("[sets]", "[avoidance]\ncommit = 6\n[sets]", 1)
+    assert load_formation(_write(tmp_path, text)).avoidance_commit == 6
 
 
 def test_malformed_toml(tmp_path):

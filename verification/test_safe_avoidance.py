@@ -40,6 +40,21 @@ S3. *Invariant.* Before each robot plans, the latest trajectories are pairwise >
    assumption.
 4. *Obstacles.* A row n·x >= h_O(n) + c bounds dist(x, O) >= c for convex O, for any unit n.
 
+*The right-hand rule* (``bias``, :data:`segsets.sim.PASS_RIGHT`). Every pair's line is
+turned counter-clockwise by the bias, limited like the deadlock turn (so the committed
+trajectories keep their rows, S2 and step 2). Both robots of a pair turn their own normals
+by the same angle, which turns one line (step 1), and S1 holds for any unit normal. The
+proof-step tests above run with it.
+
+*Commitment horizon* (``[avoidance] commit = N_c``, default 4). A plan commits its robot only
+to its first N_c steps, then to holding still (``commitment``); committed trajectories are
+the commitments shifted by one (held from N_c − 1 on), and rows constrain j = 1 … N_c.
+
+C1. Every latest trajectory is held from N_c on, so two of them are as far apart at every
+    j > N_c as at N_c, which the rows at N_c bound: S3 holds at every j = 1 … N with rows
+    only up to N_c (``test_sequential_step_keeps_the_latest_trajectories_apart`` with
+    ``commit``), and the closed-loop property runs with N_c < N and N_c = N.
+
 Between samples (straight segments, steps of length <= δ) a pair keeps
 sqrt(r² − δ²) (``test_between_samples_chord_bound``).
 
@@ -62,6 +77,7 @@ from segsets.avoidance import (
     Obstacle,
     between_samples,
     certify_safety,
+    commitment,
     committed,
     safe_rows,
 )
@@ -98,8 +114,8 @@ def test_rows_of_a_pair_separate_any_two_plans_that_keep_them(data, seed):
     rng = np.random.default_rng(seed)
     turning = np.array([turn > 0, False])
     X = []
-    for i in (0, 1):
-        rows = safe_rows(P, i, xd[i], R_MIN, (), turning=turning, turn=turn)
+    for i in (0, 1):  # both robots turn their own normals by the same bias: one line
+        rows = safe_rows(P, i, xd[i], R_MIN, (), turning=turning, turn=turn, bias=0.3)
         x = P[i] + rng.normal(0, 1.0, P[i].shape)  # a random plan in positions
         for r in range(len(rows)):  # pushed onto its rows
             j = rows.step[r]
@@ -123,9 +139,10 @@ def test_committed_trajectories_keep_their_rows(data):
     P, xd, turn = data
     turning = np.array([True, True]) if turn else None
     for i in (0, 1):
-        rows = safe_rows(P, i, xd[i], R_MIN, (), turning=turning, turn=turn)
-        assert rows.violation(xd[i] - P[i]).max() <= 1e-12
-        assert rows.margin.min() >= -1e-12
+        for bias in (0.0, 0.3):
+            rows = safe_rows(P, i, xd[i], R_MIN, (), turning=turning, turn=turn, bias=bias)
+            assert rows.violation(xd[i] - P[i]).max() <= 1e-12
+            assert rows.margin.min() >= -1e-12
 
 
 @st.composite
@@ -169,7 +186,7 @@ def test_sequential_rows_keep_the_whole_margin(data, seed):
     rng = np.random.default_rng(seed)
     turning = np.zeros(n, dtype=bool)
     turning[0] = turn > 0
-    rows = safe_rows(L, 0, xd, R_MIN, (), turning=turning, turn=turn, latest=L)
+    rows = safe_rows(L, 0, xd, R_MIN, (), turning=turning, turn=turn, latest=L, bias=turn / 2)
     assert len(rows) == (n - 1) * (L.shape[1] - 1)
     x = _pushed(rows, xd, L[0] + rng.normal(0, 1.0, L[0].shape))
     kept = rows.violation(xd - x).max() <= 1e-12
@@ -190,27 +207,40 @@ def test_sequential_committed_keeps_its_rows(data):
     rows = safe_rows(L, 0, xd, R_MIN, (), turning=np.ones(n, dtype=bool), turn=turn, latest=L)
     assert rows.violation(xd - L[0]).max() <= 1e-12
     assert rows.margin.min() >= -1e-12
+    rows = safe_rows(L, 0, xd, R_MIN, (), latest=L, bias=turn)  # the right-hand rule
+    assert rows.violation(xd - L[0]).max() <= 1e-12
+    assert rows.margin.min() >= -1e-12
 
 
-@given(st.integers(2, 6), st.integers(0, 2**32 - 1), st.sampled_from([0.0, 0.4]))
-def test_sequential_step_keeps_the_latest_trajectories_apart(n, seed, turn):
-    """S3, played: from committed trajectories pairwise >= r apart, robots plan in turn
-    (a random plan near the committed one, kept only if it keeps its rows, else the
-    committed one); after every robot, and so at the end, all are pairwise >= r_min apart."""
+@given(
+    st.integers(2, 6),
+    st.integers(0, 2**32 - 1),
+    st.sampled_from([0.0, 0.4]),
+    st.sampled_from([None, 1, 2]),
+)
+def test_sequential_step_keeps_the_latest_trajectories_apart(n, seed, turn, commit):
+    """S3 (and C1 with ``commit``), played: from committed trajectories pairwise >= r apart,
+    robots plan in turn (a random plan near the committed one, kept only if it keeps its
+    rows, else the committed one); after every robot, and so at the end, all are pairwise
+    >= r_min apart at every prediction step, also beyond N_c where no row was given."""
     rng = np.random.default_rng(seed)
     N = 4
+    Nc = N if commit is None else commit
     # committed trajectories: robots on a grid 2 r_min apart, drifting together
     base = np.array([[2 * R_MIN * (i % 3), 2 * R_MIN * (i // 3)] for i in range(n)])
     drift = np.cumsum(rng.normal(0, 0.1, (N + 1, 2)), axis=0)
-    L = base[:, None, :] + drift[None]
+    L = commitment(base[:, None, :] + drift[None], Nc)
     xd = L + rng.normal(0, 1.0, L.shape)  # desired positions somewhere else
     turning = rng.random(n) < 0.5
     planned = 0
     for i in rng.permutation(n):
-        rows = safe_rows(L, i, xd[i], R_MIN, (), turning=turning, turn=turn, latest=L)
+        rows = safe_rows(
+            L, i, xd[i], R_MIN, (), turning=turning, turn=turn, latest=L, commit=commit, bias=0.3
+        )
+        assert set(rows.step.tolist()) <= set(range(1, Nc + 1))
         x = _pushed(rows, xd[i], L[i] + rng.normal(0, 0.4, L[i].shape))
         if rows.violation(xd[i] - x).max() <= 1e-12:
-            L[i] = x
+            L[i] = commitment(x, Nc)
             planned += 1
         D = np.linalg.norm(L[:, None, 1:] - L[None, :, 1:], axis=-1)
         D[np.arange(n), np.arange(n)] = np.inf
@@ -305,7 +335,13 @@ def test_certificate_decides_obstacles_exactly():
 
 
 def _formation(
-    kind: str, n: int, seed: int, moving: bool, scheme: str, planning: str = "sequential"
+    kind: str,
+    n: int,
+    seed: int,
+    moving: bool,
+    scheme: str,
+    planning: str = "sequential",
+    commit: int | None = None,
 ):
     rng = np.random.default_rng(seed)
     starts, goals = [], []
@@ -349,7 +385,8 @@ def _formation(
             "sets": {"lam": 0.65, "rho": 0.1},
             "mpc": {"horizon": 12},
             "formation": {"r": 0.4, "r_min": R_MIN},
-            "avoidance": {"scheme": scheme, "planning": planning},
+            "avoidance": {"scheme": scheme, "planning": planning}
+            | ({} if commit is None else {"commit": commit}),
             "groups": [{"leader": i + 1, "goal": g.tolist()} for i, g in enumerate(goals)],
             "robots": [
                 {"id": i + 1, "position": s.tolist(), "Q": 15.0, "R": 10.0}
@@ -369,15 +406,18 @@ _COVERAGE: dict[str, int] = {"examples": 0, "active": 0}
     st.integers(0, 10**6),
     st.booleans(),
     st.sampled_from(["sequential", "simultaneous"]),
+    st.sampled_from([None, 2, 12]),
 )
-@example("head-on", 2, 0, False, "sequential")
-@example("ring", 6, 1, True, "sequential")
-@example("ring", 6, 1, True, "simultaneous")
-def test_safe_scheme_is_certified_collision_free(kind, n, seed, moving, planning):
+@example("head-on", 2, 0, False, "sequential", None)
+@example("ring", 6, 1, True, "sequential", None)
+@example("ring", 6, 1, True, "simultaneous", None)
+@example("ring", 6, 1, True, "sequential", 12)
+def test_safe_scheme_is_certified_collision_free(kind, n, seed, moving, planning, commit):
     """The claim, in closed loop: the exact certificate passes for every dense formation,
-    with and without a moving obstacle, under both ways of planning. (Premise reached:
-    rows were active in a stated share of the examples, checked by the next test.)"""
-    fm = _formation(kind, n, seed, moving, "safe", planning)
+    with and without a moving obstacle, under both ways of planning, committing 2 steps,
+    the default 4, or the whole horizon (12). (Premise reached: rows were active in a
+    stated share of the examples, checked by the next test.)"""
+    fm = _formation(kind, n, seed, moving, "safe", planning, commit)
     res = simulate(fm, steps=45)
     static = tuple(o for o in res.obstacles if not o.moving)
     cert = certify_safety(res.positions, res.ids, fm.r_min, static)
@@ -474,6 +514,49 @@ def test_obstacle_errors(extra, match):
                 "obstacles": [{"name": "o", **extra}],
             }
         )
+
+
+def test_commitment_horizon_shifts_and_holds():
+    """committed(commit=N_c): the previous plan's points min(j+1, N_c), row 0 now; a plan's
+    commitment is itself up to N_c, then held; N_c >= N is the whole plan."""
+    prev = np.arange(2 * 6 * 2, dtype=float).reshape(2, 6, 2)  # N = 5
+    x = np.array([[-1.0, -1.0], [-2.0, -2.0]])
+    P = committed(prev, x, 5, commit=3)
+    assert np.array_equal(P[:, 0], x)
+    assert np.array_equal(P[:, 1:3], prev[:, 2:4])
+    assert all(np.array_equal(P[:, j], prev[:, 3]) for j in range(2, 6))
+    assert np.array_equal(committed(prev, x, 5, commit=9), committed(prev, x, 5))
+    c = commitment(prev[0], 3)
+    assert np.array_equal(c[:4], prev[0, :4]) and np.array_equal(c[5], prev[0, 3])
+    # the shifted commitment is the commitment shifted
+    Pc = committed(commitment(prev, 3), x, 5)
+    assert np.array_equal(Pc, P)
+
+
+def test_commitment_horizon_obstacle_rows():
+    """With N_c < N a static obstacle has rows on e[1..N_c] only (the held point is kept
+    clear by the row at N_c); a moving one also has rows on e[N_c] at its later times."""
+    N, Nc = 6, 2
+    P = np.zeros((1, N + 1, 2))
+    xd = np.zeros((N + 1, 2))
+    still = Obstacle.disc([1.0, 0.0], 0.2, clearance=0.1)
+    cart = Obstacle.disc([1.0, 0.0], 0.2, clearance=0.1, waypoints=[[0, 1, 0], [10, -1, 0]])
+    rows = safe_rows(P, 0, xd, R_MIN, (still,), commit=Nc)
+    assert rows.step.tolist() == [1, 2]
+    rows = safe_rows(P, 0, xd, R_MIN, (cart,), commit=Nc)
+    assert rows.step.tolist() == [1, 2, 2, 2, 2, 2]
+    # each row on e[N_c] keeps a held point that keeps it clear of the cart at its time
+    rng = np.random.default_rng(0)
+    kept = 0
+    for x in rng.uniform(-2.0, 2.0, (400, 2)):
+        E = np.zeros((N + 1, 2))
+        E[Nc] = xd[Nc] - x
+        v = rows.violation(E)
+        for r, t in zip(range(2, 6), range(3, 7)):
+            if v[r] <= 0:
+                kept += 1
+                assert cart.distance(x, t) >= 0.1
+    assert kept >= 400  # the premise is reached for most points and rows
 
 
 def test_committed_shifts_and_holds():
