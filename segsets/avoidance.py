@@ -416,6 +416,7 @@ def safe_rows(
     latest: FloatArray | None = None,
     commit: int | None = None,
     bias: float = 0.0,
+    ahead: FloatArray | None = None,
 ) -> Rows:
     """Robot ``i``'s half-spaces of the safe scheme at step ``k`` (see the module docstring).
 
@@ -454,11 +455,17 @@ def safe_rows(
         ``bias`` radians (``turn`` instead for a pair with a turning robot), limited like
         the turn, so that two robots that meet both veer to their right
         (:data:`segsets.sim.PASS_RIGHT`; 0: lines normal to the pair).
+    ahead : ndarray (n, N+1, d), optional
+        With ``commit < N``: every robot's last plan shifted by one, whole
+        (:func:`committed` without ``commit``). An obstacle row at ``j > N_c`` is drawn at
+        its point (the held point would pin the plan to one face of the obstacle); its
+        margin is still the committed trajectory's, so the pruning stays exact.
     commit : int, optional
         The commitment horizon ``N_c`` (default N). Pair rows constrain ``e[j]`` for
         ``j = 1 … N_c`` only (the plan beyond is not committed; the row at ``N_c`` keeps the
-        two held points apart for every later step); a moving obstacle's rows for ``j > N_c``
-        constrain the held point ``e[N_c]`` against the obstacle at ``k + j``.
+        two held points apart for every later step). Obstacle rows constrain every step (they
+        steer the plan around the obstacle and reserve no room), and a moving obstacle has
+        rows on the held point ``e[N_c]`` against its positions at ``k + j``, ``j > N_c``.
     """
     n, N1, d = P.shape
     N = N1 - 1
@@ -505,16 +512,20 @@ def safe_rows(
     for o, ob in enumerate(obstacles):
         g_o, c_o, m_o = [], [], []
         cl = ob.clearance * (1.0 + SAFETY_MARGIN) + SAFETY_MARGIN
-        # beyond N_c the plan is not committed: a static obstacle is kept clear of the held
-        # point by the row at N_c, a moving one by rows on e[N_c] at its later positions
-        ob_js = js if ob.moving else js[:M]
-        for j in ob_js:
+        # every step of the plan keeps clear of the obstacle (beyond N_c that steers the plan
+        # around it, and costs no room: the committed trajectory keeps these rows); the held
+        # point e[N_c] is kept clear of a moving obstacle at its later positions too
+        ob_js = np.concatenate([js, js[M:] if ob.moving else js[:0]])
+        ob_at = np.concatenate([js, np.full(len(ob_js) - N, M)]).astype(np.int64)
+        for row, (j, jc) in enumerate(zip(ob_js.tolist(), ob_at.tolist())):
+            # jc: the step the row constrains; beyond N_c the line is drawn at the shifted
+            # whole plan (``ahead``), which goes on around the obstacle, not at the held point
             p = P[i, j]
-            jc = min(int(j), M)  # the step whose error the row constrains
-            q = ob.closest_point(p, k + j)
-            v = p - q
+            ref = ahead[i, j] if ahead is not None and j > M and row < N else p
+            q = ob.closest_point(ref, k + j)
+            v = ref - q
             nv = float(np.hypot(*v))
-            inside = _inside(ob, p, k + j)
+            inside = _inside(ob, ref, k + j)
             if nv <= 0:
                 v, nv = np.array([1.0, 0.0]), 1.0
             nn = v / nv * (-1.0 if inside else 1.0)
@@ -526,7 +537,7 @@ def safe_rows(
             c_o.append(float(nn @ xd[jc]) - hO - cl)
             m_o.append(float(nn @ p) - hO - cl)
         gs.append(np.array(g_o).reshape(-1, d))
-        steps.append(np.minimum(ob_js, M))
+        steps.append(ob_at)
         cs.append(np.array(c_o))
         others.append(np.full(len(ob_js), -1 - o))
         margins.append(np.array(m_o))

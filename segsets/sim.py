@@ -1512,11 +1512,15 @@ def simulate(
             if scheme == "paper" and S and paths_prev is not None:
                 for d in _detections(paths_prev, formation.r_min, detection, timing):
                     dets_by.setdefault(d.robot, []).append(d)
-            P = None
+            P = ahead = None
             if scheme == "safe" or obstacles:
                 P = committed(paths_prev, x, N, commit=Nc)
+                # obstacle rows beyond N_c are drawn along the whole shifted plans
+                ahead = committed(paths_prev, x, N) if obstacles and Nc < N else None
                 for p_ in by_step.get(k, ()):  # a relocated robot's old path is void
                     P[pos_of[p_.robot]] = x[pos_of[p_.robot]]
+                    if ahead is not None:
+                        ahead[pos_of[p_.robot]] = x[pos_of[p_.robot]]
             escape: set[int] = set()  # robots that start turning (and escaping) this step
             if k >= DEADLOCK_WINDOW:
                 stuck = _deadlocked(X, Etrue, k, robots, es_arr, formation.r_min)
@@ -1617,6 +1621,7 @@ def simulate(
                             latest=latest,
                             commit=Nc,
                             bias=PASS_RIGHT if scheme == "safe" else 0.0,
+                            ahead=ahead,
                         )
                         out, nc[i] = _solve_with_rows(
                             ctrl, r.relaxed, rows, slots, e_i, memory[i], k, u_d, fb, S, reach

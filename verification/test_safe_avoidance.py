@@ -534,17 +534,18 @@ def test_commitment_horizon_shifts_and_holds():
 
 
 def test_commitment_horizon_obstacle_rows():
-    """With N_c < N a static obstacle has rows on e[1..N_c] only (the held point is kept
-    clear by the row at N_c); a moving one also has rows on e[N_c] at its later times."""
+    """With N_c < N an obstacle keeps its rows on every e[j] (they steer the plan and
+    reserve no room); a moving one also has rows on the held point e[N_c] at its later
+    times."""
     N, Nc = 6, 2
     P = np.zeros((1, N + 1, 2))
     xd = np.zeros((N + 1, 2))
     still = Obstacle.disc([1.0, 0.0], 0.2, clearance=0.1)
     cart = Obstacle.disc([1.0, 0.0], 0.2, clearance=0.1, waypoints=[[0, 1, 0], [10, -1, 0]])
     rows = safe_rows(P, 0, xd, R_MIN, (still,), commit=Nc)
-    assert rows.step.tolist() == [1, 2]
+    assert rows.step.tolist() == [1, 2, 3, 4, 5, 6]
     rows = safe_rows(P, 0, xd, R_MIN, (cart,), commit=Nc)
-    assert rows.step.tolist() == [1, 2, 2, 2, 2, 2]
+    assert rows.step.tolist() == [1, 2, 3, 4, 5, 6, 2, 2, 2, 2]
     # each row on e[N_c] keeps a held point that keeps it clear of the cart at its time
     rng = np.random.default_rng(0)
     kept = 0
@@ -552,7 +553,7 @@ def test_commitment_horizon_obstacle_rows():
         E = np.zeros((N + 1, 2))
         E[Nc] = xd[Nc] - x
         v = rows.violation(E)
-        for r, t in zip(range(2, 6), range(3, 7)):
+        for r, t in zip(range(6, 10), range(3, 7)):
             if v[r] <= 0:
                 kept += 1
                 assert cart.distance(x, t) >= 0.1
