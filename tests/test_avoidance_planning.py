@@ -54,8 +54,9 @@ def test_commit_key_reaches_the_rows(monkeypatch):
     """``[avoidance] commit`` is the N_c of every safe row and committed trajectory (capped at
     the horizon), and the right-hand rule's bias is PASS_RIGHT; the default is
     segsets.sim.SAFE_COMMIT."""
+    from dataclasses import replace
+
     import segsets.sim as sim
-    from segsets.formation import parse_formation
 
     seen: list[tuple[int | None, float]] = []
     real = sim.safe_rows
@@ -65,26 +66,9 @@ def test_commit_key_reaches_the_rows(monkeypatch):
         return real(*a, **kw)
 
     monkeypatch.setattr(sim, "safe_rows", spy)
-
-    def fm(**av):
-        return parse_formation(
-            {
-                "dynamics": {"h": 0.2},
-                "constraints": {"u_max": 2.5, "e_max": 30.0},
-                "sets": {"lam": 0.65, "rho": 0.1},
-                "mpc": {"horizon": 10},
-                "formation": {"r": 0.4, "r_min": 0.4},
-                "avoidance": av,
-                "groups": [{"leader": 1, "goal": [2.0, 0.0]}, {"leader": 2, "goal": [-2.0, 0.0]}],
-                "robots": [
-                    {"id": 1, "position": [-2.0, 0.0], "Q": 15.0, "R": 10.0},
-                    {"id": 2, "position": [2.0, 0.05], "Q": 15.0, "R": 10.0},
-                ],
-            }
-        )
-
-    for av, want in (({}, sim.SAFE_COMMIT), ({"commit": 7}, 7), ({"commit": 99}, 10)):
+    fm = _tandem("sequential")  # horizon 12
+    for commit, want in ((None, sim.SAFE_COMMIT), (7, 7), (99, 12)):
         seen.clear()
-        sim.simulate(fm(scheme="safe", **av), steps=2)
-        assert {c for c, _ in seen} == {want}, av
+        sim.simulate(replace(fm, avoidance_commit=commit), steps=2)
+        assert {c for c, _ in seen} == {want}, commit
         assert {b for _, b in seen} == {sim.PASS_RIGHT}
