@@ -457,10 +457,13 @@ def test_paper_scheme_fails_the_certificate_on_a_kept_example():
 
 
 def test_leaders_keep_finite_time_convergence():
-    """A head-on pair of leaders under "safe" both reach Ω_e (the shifted plan with the held
-    last point is feasible for the new rows, so Theorem 1's argument goes through)."""
-    res = simulate(_formation("head-on", 2, 0, False, "safe"))
-    assert res.in_omega(res.steps).all()
+    """A head-on pair of leaders under "safe" both reach Ω_e. Committing whole plans
+    (``commit = N``), the shifted plan with the held last point is feasible for the new rows,
+    so Theorem 1's argument goes through; with the default N_c < N that argument is gone,
+    and the pair still converges here (it is not claimed in general)."""
+    for commit in (12, None):
+        res = simulate(_formation("head-on", 2, 0, False, "safe", commit=commit))
+        assert res.in_omega(res.steps).all(), commit
 
 
 def test_start_closer_than_r_min_is_refused():
