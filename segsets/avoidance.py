@@ -357,7 +357,7 @@ def committed(
     n, d = x.shape
     if paths_prev is None:
         return np.broadcast_to(x[:, None, :], (n, N + 1, d)).copy()
-    Nc = N if commit is None else max(1, min(int(commit), N))
+    Nc = _commit_steps(commit, N)
     P = np.asarray(paths_prev, dtype=float)[:, np.minimum(np.arange(1, N + 2), Nc)].copy()
     P[:, 0] = x
     return P
@@ -367,7 +367,12 @@ def commitment(plan: FloatArray, commit: int) -> FloatArray:
     """What a plan commits its robot to: its positions ``plan[min(j, N_c)]``, ``j = 0 … N``
     (the plan up to ``N_c``, then held). ``plan`` is (N+1, d) or (n, N+1, d)."""
     N = plan.shape[-2] - 1
-    return plan[..., np.minimum(np.arange(N + 1), max(1, min(int(commit), N))), :]
+    return plan[..., np.minimum(np.arange(N + 1), _commit_steps(commit, N)), :]
+
+
+def _commit_steps(commit: int | None, N: int) -> int:
+    """The commitment horizon in ``[1, N]`` (None: N, the whole plan)."""
+    return N if commit is None else max(1, min(int(commit), N))
 
 
 @dataclass(frozen=True, eq=False)
@@ -472,11 +477,12 @@ def safe_rows(
     r = r_min * (1.0 + SAFETY_MARGIN) + SAFETY_MARGIN
     gs, steps, cs, others, margins = [], [], [], [], []
     js = np.arange(1, N + 1)
-    M = N if commit is None else max(1, min(int(commit), N))
+    M = _commit_steps(commit, N)
     if pairs and n > 1:
         mask = np.arange(n) != i
+        own = P[i, 1 : M + 1][None]  # its committed points at j = 1 … N_c
         ref = P[mask, 1 : M + 1] if latest is None else latest[mask, 1 : M + 1]  # the other
-        D = P[i, 1 : M + 1][None] - ref  # (n−1, M, d)
+        D = own - ref  # (n−1, M, d)
         dist = np.linalg.norm(D, axis=-1)
         # committed trajectories that meet (a relocation, or a start closer than r_min):
         # any line will do, the same for both robots (the pair cannot be kept apart)
@@ -496,12 +502,12 @@ def safe_rows(
                 axis=-1,
             )
         if latest is None:  # split: the midpoint and r/2
-            mid, half = 0.5 * (P[i, 1 : M + 1][None] + ref), 0.5 * r
+            mid, half = 0.5 * (own + ref), 0.5 * r
         else:  # whole margin: the other's latest point and r
             mid, half = ref, r
         # n·x_i >= n·m + r/2 with x_i = xd − e  ⇔  n·e <= n·(xd − m) − r/2
         c = np.einsum("lnd,lnd->ln", nrm, xd[1 : M + 1][None] - mid) - half
-        marg = np.einsum("lnd,lnd->ln", nrm, P[i, 1 : M + 1][None] - mid) - half
+        marg = np.einsum("lnd,lnd->ln", nrm, own - mid) - half
         gs.append(nrm.reshape(-1, d))
         steps.append(np.broadcast_to(js[:M], dist.shape).reshape(-1))
         cs.append(c.reshape(-1))

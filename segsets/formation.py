@@ -635,27 +635,16 @@ def parse_formation(data: dict[str, Any], *, source: str = "<formation>") -> For
         raise FormationError(
             f"{src}: avoidance.scheme: expected 'safe', 'paper' or 'off', got {_short(scheme)}"
         )
-    n_slots = av.get("slots")
-    if n_slots is not None and (
-        isinstance(n_slots, bool) or not isinstance(n_slots, int) or not 0 <= n_slots <= 256
-    ):
-        raise FormationError(
-            f"{src}: avoidance.slots: expected an integer in [0, 256], got {_short(n_slots)}"
-        )
+    n_slots = _optional_int(av, "slots", 0, 256, f"{src}: avoidance")
     planning = as_choice(
         f"{src}: avoidance.planning",
         av.get("planning", "sequential"),
         ("sequential", "simultaneous"),
         error=FormationError,
     )
-    commit = av.get("commit")
-    if commit is not None and (
-        isinstance(commit, bool) or not isinstance(commit, int) or not 1 <= commit <= MAX_HORIZON
-    ):
-        raise FormationError(
-            f"{src}: avoidance.commit: expected an integer in [1, {MAX_HORIZON}] (steps of a "
-            f"plan a robot commits to), got {_short(commit)}"
-        )
+    commit = _optional_int(
+        av, "commit", 1, MAX_HORIZON, f"{src}: avoidance", " (steps of a plan a robot commits to)"
+    )
     obstacles = _obstacles(data.get("obstacles", []), src, h)
     robot = _robot(data, src)
     _check_obstacles(obstacles, robots, groups, rho, src)
@@ -901,6 +890,18 @@ def _check_obstacles(
                     f"region around {centre.round(6).tolist()}: Ω_e is "
                     f"unreachable"
                 )
+
+
+def _optional_int(
+    table: dict[str, Any], key: str, lo: int, hi: int, where: str, what: str = ""
+) -> int | None:
+    """``table[key]``: absent (None) or an integer in ``[lo, hi]`` (a bool is refused)."""
+    v = table.get(key)
+    if v is not None and (isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi):
+        raise FormationError(
+            f"{where}.{key}: expected an integer in [{lo}, {hi}]{what}, got {_short(v)}"
+        )
+    return v
 
 
 def _text(where: str, x: Any, limit: int) -> str:
