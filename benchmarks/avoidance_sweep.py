@@ -1,0 +1,82 @@
+"""The safe scheme's settings on the development formations the README's sweep used.
+
+    python benchmarks/avoidance_sweep.py [--commit N_C] [--pass-right RAD] [--jobs 2]
+                                         [--steps 150] [--first K]
+
+Twelve formations of ``benchmarks/avoidance.py``'s generator, seeds 101–106 (25, 33, 41, 48,
+55 and 60 robots) in both layouts, none of them in that script's seed-0 set, run with and
+without avoidance. ``--commit`` and ``--pass-right`` override ``segsets.sim.SAFE_COMMIT`` and
+``PASS_RIGHT`` (``--commit 1000 --pass-right 0``: the whole-plan scheme of session 7). Prints
+per run t_seg(safe) / t_seg(off), deadlock events and fallbacks, then per layout the median
+and maximum of the ratio and the runs that did not converge within ``--steps``. The
+session-8 table of the README comes from this script.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from multiprocessing import Pool
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+#: (robots, seed) per layout
+SET = [(25, 101), (33, 102), (41, 103), (48, 104), (55, 105), (60, 106)]
+LAYOUTS = ("uniform", "reflect")
+
+
+def _one(job: tuple[int, int, str, int | None, float | None, int]) -> tuple:
+    n, seed, layout, commit, bias, steps = job
+    import segsets.sim as sim
+
+    if commit is not None:
+        sim.SAFE_COMMIT = commit
+    if bias is not None:
+        sim.PASS_RIGHT = bias
+    from avoidance import random_formation, run
+
+    fm, sets = random_formation(n, seed, layout)
+    return n, layout, run(fm, sets, "off", steps), run(fm, sets, "safe", steps)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--commit", type=int, default=None, metavar="N_C")
+    ap.add_argument("--pass-right", type=float, default=None, metavar="RAD")
+    ap.add_argument("--steps", type=int, default=150, help="step cap per run")
+    ap.add_argument("--jobs", type=int, default=2, help="worker processes")
+    ap.add_argument("--first", type=int, default=len(SET), help="formations per layout")
+    a = ap.parse_args(argv)
+    if a.commit is not None and a.commit < 1:
+        ap.error(f"--commit: expected a positive integer, got {a.commit}")
+    jobs = [
+        (n, s, lay, a.commit, a.pass_right, a.steps) for lay in LAYOUTS for n, s in SET[: a.first]
+    ]
+    with Pool(max(1, a.jobs)) as pool:
+        out = pool.map(_one, jobs, chunksize=1)
+    ratio: dict[str, list[float]] = {lay: [] for lay in LAYOUTS}
+    fallbacks = 0
+    for n, lay, off, safe in out:
+        r = safe["t_seg"] / off["t_seg"] if safe["t_seg"] and off["t_seg"] else float("nan")
+        ratio[lay].append(r)
+        fallbacks += safe["fallbacks"]
+        print(
+            f"{lay:8s} n = {n:3d}: off {off['t_seg']}, safe {safe['t_seg']}, ratio {r:.2f}, "
+            f"deadlock {safe['deadlock']}, fallbacks {safe['fallbacks']}, "
+            f"violation {safe['violation']}"
+        )
+    for lay, v in ratio.items():
+        x = np.array(v)
+        print(
+            f"{lay}: median {np.nanmedian(x):.2f}, max {np.nanmax(x):.2f}, "
+            f"not converged {int(np.isnan(x).sum())}"
+        )
+    print(f"fallbacks {fallbacks}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
