@@ -5,6 +5,7 @@
                                    [--deadlock WINDOW,SIDESTEP,HOLD] [--layout reflect|uniform]
                                    [--schemes off,paper,safe] [--stall WINDOW]
                                    [--commit N_C] [--pass-right RAD]
+                                   [--jobs J] [--records FILE [--report]]
 
 For a seeded set of random dense formations (``count`` of them, sizes log-uniform in
 [min-robots, max-robots]; robots start at least 1.5 r_min apart in a square arena whose
@@ -23,6 +24,12 @@ prints, per scheme and size band:
 
 Ratios are against ``off`` run in the same process on the same formation. Numbers quoted
 in the README come from this script.
+
+The full set (200 formations of 5–200 robots) takes hours, so ``--jobs J`` runs J
+formations at once (largest first) and ``--records FILE`` appends one JSON line per
+formation as it finishes: run the same command again and the formations already in FILE
+(same seed, layout, step cap and settings) are not run again. ``--report`` prints the table
+from FILE without running anything, and says how many formations are still missing.
 """
 
 from __future__ import annotations
@@ -32,6 +39,7 @@ import json
 import math
 import sys
 import time
+from multiprocessing import Pool
 from pathlib import Path
 
 import numpy as np
@@ -134,6 +142,27 @@ def run(fm, sets, scheme: str, steps: int) -> dict:
     }
 
 
+def _override(overrides: dict) -> None:
+    """Set segsets.sim's module settings (in this process, and in each worker)."""
+    import segsets.sim as sim
+
+    for name in ("SAFE_COMMIT", "PASS_RIGHT", "STALL_WINDOW"):
+        if overrides.get(name) is not None:
+            setattr(sim, name, overrides[name])
+    if overrides.get("DEADLOCK") is not None:
+        sim.DEADLOCK_WINDOW, sim.DEADLOCK_SIDESTEP, sim.DEADLOCK_HOLD = overrides["DEADLOCK"]
+
+
+def _formation(job: tuple) -> dict:
+    """Formation ``index`` of the set, run under every scheme."""
+    j, n, seed, layout, schemes, steps = job
+    fm, sets = random_formation(n, seed * 100003 + j, layout)
+    rec: dict = {"index": j, "n": n, "horizon": fm.horizon}
+    for scheme in schemes:
+        rec[scheme] = run(fm, sets, scheme, steps)
+    return rec
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--count", type=int, default=200)
@@ -183,60 +212,109 @@ def main(argv: list[str] | None = None) -> int:
         metavar="RAD",
         help="override segsets.sim's PASS_RIGHT (the right-hand rule's turn; 0: none)",
     )
+    ap.add_argument("--jobs", type=int, default=1, help="formations run at once")
+    ap.add_argument(
+        "--records",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="append one JSON line per finished formation; formations already there "
+        "(same settings) are not run again",
+    )
+    ap.add_argument(
+        "--report",
+        action="store_true",
+        help="print the table from --records without running anything",
+    )
     a = ap.parse_args(argv)
-    if a.commit is not None or a.pass_right is not None:
-        import segsets.sim as sim
-
-        if a.commit is not None:
-            if a.commit < 1:
-                ap.error(f"--commit: expected a positive integer, got {a.commit}")
-            sim.SAFE_COMMIT = a.commit
-        if a.pass_right is not None:
-            sim.PASS_RIGHT = a.pass_right
+    if a.commit is not None and a.commit < 1:
+        ap.error(f"--commit: expected a positive integer, got {a.commit}")
+    if a.jobs < 1:
+        ap.error(f"--jobs: expected a positive integer, got {a.jobs}")
+    if a.report and a.records is None:
+        ap.error("--report needs --records FILE")
     schemes = tuple(dict.fromkeys(["off", *(x.strip() for x in a.schemes.split(",") if x)]))
     bad = [x for x in schemes if x not in ("off", "paper", "safe")]
     if bad:
         ap.error(f"--schemes: expected off, paper or safe, got {', '.join(bad)}")
-    if a.stall is not None:
-        import segsets.sim as sim
-
-        sim.STALL_WINDOW = a.stall
+    deadlock = None
     if a.deadlock:
-        import segsets.sim as sim
-
-        w, side, hold = a.deadlock.split(",")
-        sim.DEADLOCK_WINDOW, sim.DEADLOCK_SIDESTEP, sim.DEADLOCK_HOLD = (
-            int(w),
-            float(side),
-            int(hold),
-        )
+        try:
+            w, side, hold = a.deadlock.split(",")
+            deadlock = (int(w), float(side), int(hold))
+        except ValueError:
+            ap.error(f"--deadlock: expected WINDOW,SIDESTEP,HOLD, got {a.deadlock!r}")
+    overrides = {
+        "SAFE_COMMIT": a.commit,
+        "PASS_RIGHT": a.pass_right,
+        "STALL_WINDOW": a.stall,
+        "DEADLOCK": deadlock,
+    }
+    _override(overrides)
     rng = np.random.default_rng(a.seed)
     lo, hi = math.log(a.min_robots), math.log(a.max_robots)
     sizes = sorted(int(round(math.exp(rng.uniform(lo, hi)))) for _ in range(a.count))
-    rows = []
+    # what a record must match to be reused: everything that changes a run
+    key = {
+        "seed": a.seed,
+        "layout": a.layout,
+        "steps": a.steps,
+        "overrides": {k: v for k, v in overrides.items() if v is not None},
+    }
+    done: dict[int, dict] = {}
+    if a.records is not None and a.records.exists():
+        for line_no, line in enumerate(a.records.read_text().splitlines(), 1):
+            if not line.strip():
+                continue
+            try:
+                rec = json.loads(line)
+            except json.JSONDecodeError:
+                ap.error(f"--records: {a.records}:{line_no} is not a JSON line")
+            j = rec.get("index")
+            if (
+                rec.get("key") == key
+                and isinstance(j, int)
+                and 0 <= j < len(sizes)
+                and rec.get("n") == sizes[j]
+                and all(s in rec for s in schemes)
+            ):
+                done[j] = rec
+    todo = [] if a.report else [j for j in range(len(sizes)) if j not in done]
+    if done:
+        print(f"{len(done)} formations from {a.records}", file=sys.stderr)
     t_all = time.perf_counter()
-    for j, n in enumerate(sizes):
-        fm, sets = random_formation(n, a.seed * 100003 + j, a.layout)
-        rec = {"n": n, "horizon": fm.horizon}
-        for scheme in schemes:
-            rec[scheme] = run(fm, sets, scheme, a.steps)
-        rows.append(rec)
-        print(
-            f"[{j + 1}/{len(sizes)}] n = {n:3d}, N = {fm.horizon:2d}: "
-            + ", ".join(
-                f"{s} {'VIOL' if rec[s]['violation'] else 'ok'}"
-                f"{' DEADLOCK' if rec[s]['deadlock'] else ''} fb {rec[s]['fallbacks']}"
-                for s in schemes
-                if s != "off"
+    jobs = [(j, sizes[j], a.seed, a.layout, schemes, a.steps) for j in todo[::-1]]  # largest first
+    with Pool(min(a.jobs, max(1, len(jobs))), initializer=_override, initargs=(overrides,)) as pool:
+        for k, rec in enumerate(pool.imap_unordered(_formation, jobs, chunksize=1)):
+            rec["key"] = key
+            done[rec["index"]] = rec
+            if a.records is not None:
+                with a.records.open("a") as fh:  # one whole line per finished formation
+                    fh.write(json.dumps(rec) + "\n")
+            print(
+                f"[{k + 1}/{len(jobs)}] formation {rec['index']}, n = {rec['n']:3d}, "
+                f"N = {rec['horizon']:2d}: "
+                + ", ".join(
+                    f"{s} {'VIOL' if rec[s]['violation'] else 'ok'}"
+                    f"{' DEADLOCK' if rec[s]['deadlock'] else ''} fb {rec[s]['fallbacks']}"
+                    for s in schemes
+                    if s != "off"
+                )
+                + f" [{time.perf_counter() - t_all:.0f} s]",
+                file=sys.stderr,
+                flush=True,
             )
-            + f" [{time.perf_counter() - t_all:.0f} s]",
-            file=sys.stderr,
-            flush=True,
-        )
+    rows = [done[j] for j in sorted(done)]
+    if not rows:
+        print(f"no formations in {a.records} match these settings", file=sys.stderr)
+        return 1
+    missing = len(sizes) - len(rows)
     bands = [(a.min_robots, 20), (21, 60), (61, a.max_robots)]
     print(
-        f"\n{len(rows)} random formations ({a.layout} goals), sizes {sizes[0]}–{sizes[-1]} "
-        f"robots (seed {a.seed}, step cap {a.steps})\n"
+        f"\n{len(rows)} random formations ({a.layout} goals), sizes {rows[0]['n']}–"
+        f"{rows[-1]['n']} robots (seed {a.seed}, step cap {a.steps})"
+        + (f"; {missing} of the {len(sizes)} not run yet" if missing else "")
+        + "\n"
     )
     print(
         "| scheme | robots | runs | violations | deadlocks | not converged | fallbacks "
