@@ -5,6 +5,7 @@
                                    [--deadlock WINDOW,SIDESTEP,HOLD] [--layout reflect|uniform]
                                    [--schemes off,paper,safe] [--stall WINDOW]
                                    [--commit N_C] [--pass-right RAD]
+                                   [--roundabout [--kappa K]]
                                    [--jobs J] [--records FILE [--report]]
 
 For a seeded set of random dense formations (``count`` of them, sizes log-uniform in
@@ -35,6 +36,7 @@ from FILE without running anything, and says how many formations are still missi
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import sys
@@ -146,7 +148,7 @@ def _override(overrides: dict) -> None:
     """Set segsets.sim's module settings (in this process, and in each worker)."""
     import segsets.sim as sim
 
-    for name in ("SAFE_COMMIT", "PASS_RIGHT", "STALL_WINDOW"):
+    for name in ("SAFE_COMMIT", "PASS_RIGHT", "STALL_WINDOW", "ROUNDABOUT_KAPPA"):
         if overrides.get(name) is not None:
             setattr(sim, name, overrides[name])
     if overrides.get("DEADLOCK") is not None:
@@ -155,8 +157,10 @@ def _override(overrides: dict) -> None:
 
 def _formation(job: tuple) -> dict:
     """Formation ``index`` of the set, run under every scheme."""
-    j, n, seed, layout, schemes, steps = job
+    j, n, seed, layout, schemes, steps, roundabout = job
     fm, sets = random_formation(n, seed * 100003 + j, layout)
+    if roundabout:
+        fm = dataclasses.replace(fm, avoidance_roundabout="auto")
     rec: dict = {"index": j, "n": n, "horizon": fm.horizon}
     for scheme in schemes:
         rec[scheme] = run(fm, sets, scheme, steps)
@@ -212,6 +216,18 @@ def main(argv: list[str] | None = None) -> int:
         metavar="RAD",
         help="override segsets.sim's PASS_RIGHT (the right-hand rule's turn; 0: none)",
     )
+    ap.add_argument(
+        "--roundabout",
+        action="store_true",
+        help='[avoidance] roundabout = "auto" on every formation (safe scheme)',
+    )
+    ap.add_argument(
+        "--kappa",
+        type=float,
+        default=None,
+        metavar="K",
+        help="override segsets.sim's ROUNDABOUT_KAPPA (the roundabout disc's radius factor)",
+    )
     ap.add_argument("--jobs", type=int, default=1, help="formations run at once")
     ap.add_argument(
         "--records",
@@ -249,6 +265,7 @@ def main(argv: list[str] | None = None) -> int:
         "PASS_RIGHT": a.pass_right,
         "STALL_WINDOW": a.stall,
         "DEADLOCK": deadlock,
+        "ROUNDABOUT_KAPPA": a.kappa,
     }
     _override(overrides)
     rng = np.random.default_rng(a.seed)
@@ -261,6 +278,8 @@ def main(argv: list[str] | None = None) -> int:
         "steps": a.steps,
         "overrides": {k: v for k, v in overrides.items() if v is not None},
     }
+    if a.roundabout:
+        key["roundabout"] = True
     done: dict[int, dict] = {}
     if a.records is not None and a.records.exists():
         for line_no, line in enumerate(a.records.read_text().splitlines(), 1):
@@ -283,7 +302,9 @@ def main(argv: list[str] | None = None) -> int:
     if done:
         print(f"{len(done)} formations from {a.records}", file=sys.stderr)
     t_all = time.perf_counter()
-    jobs = [(j, sizes[j], a.seed, a.layout, schemes, a.steps) for j in todo[::-1]]  # largest first
+    jobs = [
+        (j, sizes[j], a.seed, a.layout, schemes, a.steps, a.roundabout) for j in todo[::-1]
+    ]  # largest first
     with Pool(min(a.jobs, max(1, len(jobs))), initializer=_override, initargs=(overrides,)) as pool:
         for k, rec in enumerate(pool.imap_unordered(_formation, jobs, chunksize=1)):
             rec["key"] = key

@@ -1,12 +1,15 @@
 """The safe scheme's settings on the development formations the README's sweep used.
 
-    python benchmarks/avoidance_sweep.py [--commit N_C] [--pass-right RAD] [--jobs 2]
+    python benchmarks/avoidance_sweep.py [--commit N_C] [--pass-right RAD] [--roundabout KAPPA]
+                                         [--layouts uniform,reflect] [--jobs 2]
                                          [--steps 150] [--first K]
 
 Twelve formations of ``benchmarks/avoidance.py``'s generator, seeds 101–106 (25, 33, 41, 48,
 55 and 60 robots) in both layouts, none of them in that script's seed-0 set, run with and
 without avoidance. ``--commit`` and ``--pass-right`` override ``segsets.sim.SAFE_COMMIT`` and
-``PASS_RIGHT`` (``--commit 1000 --pass-right 0``: the whole-plan scheme of session 7). Prints
+``PASS_RIGHT`` (``--commit 1000 --pass-right 0``: the whole-plan scheme of session 7), and
+``--roundabout KAPPA`` sets ``[avoidance] roundabout = "auto"`` with that
+``ROUNDABOUT_KAPPA``. Prints
 per run t_seg(safe) / t_seg(off), deadlock events and fallbacks, then per layout the median
 and maximum of the ratio and the runs that did not converge within ``--steps``. The
 session-8 table of the README comes from this script.
@@ -29,7 +32,9 @@ LAYOUTS = ("uniform", "reflect")
 
 
 def _one(job: tuple[int, int, str, int | None, float | None, int]) -> tuple:
-    n, seed, layout, commit, bias, steps = job
+    n, seed, layout, commit, bias, steps, kappa = job
+    import dataclasses
+
     import segsets.sim as sim
 
     if commit is not None:
@@ -39,6 +44,9 @@ def _one(job: tuple[int, int, str, int | None, float | None, int]) -> tuple:
     from avoidance import random_formation, run
 
     fm, sets = random_formation(n, seed, layout)
+    if kappa is not None:
+        sim.ROUNDABOUT_KAPPA = kappa
+        fm = dataclasses.replace(fm, avoidance_roundabout="auto")
     return n, layout, run(fm, sets, "off", steps), run(fm, sets, "safe", steps)
 
 
@@ -46,18 +54,31 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--commit", type=int, default=None, metavar="N_C")
     ap.add_argument("--pass-right", type=float, default=None, metavar="RAD")
+    ap.add_argument(
+        "--roundabout",
+        type=float,
+        default=None,
+        metavar="KAPPA",
+        help='[avoidance] roundabout = "auto" with segsets.sim.ROUNDABOUT_KAPPA = KAPPA',
+    )
+    ap.add_argument("--layouts", default=",".join(LAYOUTS), help="comma-separated layouts")
     ap.add_argument("--steps", type=int, default=150, help="step cap per run")
     ap.add_argument("--jobs", type=int, default=2, help="worker processes")
     ap.add_argument("--first", type=int, default=len(SET), help="formations per layout")
     a = ap.parse_args(argv)
     if a.commit is not None and a.commit < 1:
         ap.error(f"--commit: expected a positive integer, got {a.commit}")
+    layouts = [x.strip() for x in a.layouts.split(",") if x.strip()]
+    if not layouts or any(x not in LAYOUTS for x in layouts):
+        ap.error(f"--layouts: expected some of {', '.join(LAYOUTS)}, got {a.layouts!r}")
     jobs = [
-        (n, s, lay, a.commit, a.pass_right, a.steps) for lay in LAYOUTS for n, s in SET[: a.first]
+        (n, s, lay, a.commit, a.pass_right, a.steps, a.roundabout)
+        for lay in layouts
+        for n, s in SET[: a.first]
     ]
     with Pool(max(1, a.jobs)) as pool:
         out = pool.map(_one, jobs, chunksize=1)
-    ratio: dict[str, list[float]] = {lay: [] for lay in LAYOUTS}
+    ratio: dict[str, list[float]] = {lay: [] for lay in layouts}
     fallbacks = 0
     for n, lay, off, safe in out:
         r = safe["t_seg"] / off["t_seg"] if safe["t_seg"] and off["t_seg"] else float("nan")

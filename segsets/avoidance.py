@@ -35,6 +35,12 @@ tight around the others' reservations, each step, and a robot whose plan left it
 point was pushed back to it (3 of 12 development formations did not converge in 150 steps;
 all did with ``N_c = 4`` and the right-hand rule of :func:`safe_rows`, ``bias``).
 
+A **roundabout** (``[avoidance] roundabout``, off by default) is a traffic rule on top:
+a robot whose straight way passes near a centre heads for a point on its counter-clockwise
+way around it (:func:`roundabout_point`), so that robots swapping sides through one point
+circulate instead of meeting in the middle. It moves only the point the MPC aims at, never
+a half-space or a fallback, so the guarantee below holds with it as without it.
+
 The half-spaces (for the single-integrator position model ``x⁺ = x + B u``, ``B``
 invertible)
 ---------------------------------------------------------------------------------------
@@ -113,6 +119,7 @@ from segsets.tolerance import SAFETY_MARGIN
 
 __all__ = [
     "AVOIDANCE_SCHEMES",
+    "ROUNDABOUT_ENTER",
     "Obstacle",
     "Rows",
     "SafetyCertificate",
@@ -120,6 +127,7 @@ __all__ = [
     "certify_safety",
     "commitment",
     "committed",
+    "roundabout_point",
     "safe_rows",
 ]
 
@@ -580,6 +588,79 @@ def between_samples(r: float, delta: float) -> float:
     if delta >= r:
         return 0.0
     return math.sqrt(r * r - delta * delta)
+
+
+# --------------------------------------------------------------------- roundabout
+
+#: A robot is routed around its roundabout disc only while its straight way to its target
+#: passes within this fraction of the disc's radius of the centre, and not once it is
+#: this far inside the disc (so a robot on the circle, or just leaving it, does not switch
+#: between the two rules at every step).
+ROUNDABOUT_ENTER: float = 0.9
+
+
+def roundabout_point(
+    p: ArrayLike, target: ArrayLike, centre: ArrayLike, radius: float, lookahead: float
+) -> FloatArray | None:
+    """Where a robot at ``p`` heads for under the roundabout rule, or None (its target).
+
+    The way is the shortest one from ``p`` to ``target`` that goes **counter-clockwise**
+    around the disc of ``radius`` about ``centre``: the tangent from ``p``, the arc, the
+    tangent to ``target``. The point returned lies ``lookahead`` along it (a robot that
+    heads for it cuts the corner, as in pure pursuit, and the point moves on as the robot
+    does). None — head for the target — when the straight way passes the centre farther
+    than :data:`ROUNDABOUT_ENTER`·radius, when ``target`` is in the disc, when ``p`` is
+    that deep inside it, or when ``lookahead`` reaches ``target``. Every robot that uses the
+    rule turns the same way, so robots whose ways cross the centre (a swap through a point)
+    circulate instead of meeting head-on.
+
+    Parameters
+    ----------
+    p, target, centre : array_like, shape (2,)
+        The robot, its target point and the roundabout's centre.
+    radius : float
+        The disc the way goes around (>= 0; 0: no roundabout).
+    lookahead : float
+        How far along the way the returned point lies (> 0).
+
+    Examples
+    --------
+    A robot at (2, 0) whose target is across the centre goes up and around (anticlockwise):
+
+    >>> roundabout_point([2.0, 0.0], [-2.0, 0.0], [0.0, 0.0], 1.0, 0.5).round(3)
+    array([1.567, 0.25 ])
+    >>> roundabout_point([2.0, 3.0], [-2.0, 3.0], [0.0, 0.0], 1.0, 0.5) is None
+    True
+    """
+    P, G, C = (np.asarray(v, dtype=float) for v in (p, target, centre))
+    a = float(radius)
+    if not a > 0 or not lookahead > 0:
+        return None
+    d, dg = float(np.hypot(*(P - C))), float(np.hypot(*(G - C)))
+    if d < ROUNDABOUT_ENTER * a or dg <= a:
+        return None
+    seg = G - P
+    t = float(np.clip((C - P) @ seg / max(float(seg @ seg), np.finfo(float).tiny), 0.0, 1.0))
+    if float(np.hypot(*(P + t * seg - C))) >= ROUNDABOUT_ENTER * a:
+        return None
+    d = max(d, a)  # just inside the disc: on its circle
+    phi_t = math.atan2(P[1] - C[1], P[0] - C[0]) + math.acos(min(1.0, a / d))
+    tangent = math.sqrt(max(d * d - a * a, 0.0))
+    if lookahead <= tangent:
+        on = C + a * np.array([math.cos(phi_t), math.sin(phi_t)])
+        return P + (on - P) * (lookahead / tangent)
+    phi_x = math.atan2(G[1] - C[1], G[0] - C[0]) - math.acos(a / dg)
+    arc = (phi_x - phi_t) % (2 * math.pi)
+    rest = lookahead - tangent
+    if rest <= a * arc:
+        ang = phi_t + rest / a
+        return C + a * np.array([math.cos(ang), math.sin(ang)])
+    rest -= a * arc
+    last = math.sqrt(max(dg * dg - a * a, 0.0))
+    if rest >= last:
+        return None
+    leave = C + a * np.array([math.cos(phi_x), math.sin(phi_x)])
+    return leave + (G - leave) * (rest / last)
 
 
 # -------------------------------------------------------------------- certificate

@@ -66,7 +66,7 @@ import math
 import shutil
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -106,6 +106,15 @@ def _core_arguments(p: argparse.ArgumentParser) -> None:
         "corrected), 'safe' (whole-horizon separating half-spaces with a "
         "closed-loop guarantee; segsets.avoidance) or 'off'; default: the "
         "file's [avoidance] scheme ('safe' unless it says otherwise)",
+    )
+    p.add_argument(
+        "--roundabout",
+        metavar="auto|off|X,Y",
+        default=None,
+        help="safe scheme: robots whose straight way passes near this centre go round it "
+        "anticlockwise ('auto': the centroid of the starts and targets; "
+        "segsets.avoidance.roundabout_point); default: the file's [avoidance] roundabout "
+        "(off unless it says otherwise)",
     )
     p.add_argument(
         "--animate", action="store_true", help="also write trajectory.gif, an animation of the run"
@@ -254,6 +263,27 @@ def _settings(args: argparse.Namespace) -> dict[str, Any]:
     }
 
 
+def roundabout_arg(text: str, fm: Any) -> str | tuple[float, float] | None:
+    """``--roundabout``: "auto", "off" (None) or a centre "X,Y" (2-D formations only)."""
+    t = text.strip()
+    if t == "off":
+        return None
+    if t == "auto" and fm.system.n == 2:
+        return "auto"
+    parts = t.split(",")
+    if fm.system.n == 2 and len(parts) == 2:
+        try:
+            c = (float(parts[0]), float(parts[1]))
+        except ValueError:
+            c = (math.nan, math.nan)
+        if all(math.isfinite(v) for v in c):
+            return c
+    raise ParameterError(
+        f"--roundabout: expected auto, off or a centre X,Y"
+        f"{'' if fm.system.n == 2 else ' (2-D positions only)'}, got {text!r}"
+    )
+
+
 def run_simulate(
     args: argparse.Namespace,
     *,
@@ -313,6 +343,8 @@ def run_simulate(
 
         require_irsim()  # one clear error before any work
     fm = load_formation(args.formation)
+    if getattr(args, "roundabout", None) is not None:
+        fm = replace(fm, avoidance_roundabout=roundabout_arg(args.roundabout, fm))
     robot_fold = None
     if robot_name is not None:
         from segsets.robots import fold_formation, resolve_model
@@ -488,6 +520,11 @@ def run_simulate(
         "held": list(res.held),
         "metrics": met.to_dict(),
         "avoidance": res.avoidance,
+        "roundabout": (
+            list(fm.avoidance_roundabout)
+            if isinstance(fm.avoidance_roundabout, tuple)
+            else fm.avoidance_roundabout
+        ),
         "obstacles": [
             {"name": o.name, "kind": o.kind, "clearance": o.clearance, "moving": o.moving}
             for o in res.obstacles

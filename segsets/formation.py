@@ -232,6 +232,11 @@ class Formation:
         ``[avoidance] commit``: the safe scheme's commitment horizon N_c, the steps of a
         plan a robot commits to (:func:`segsets.avoidance.committed`); None: the default
         :data:`segsets.sim.SAFE_COMMIT` (capped at the horizon).
+    avoidance_roundabout : "auto", (float, float) or None
+        ``[avoidance] roundabout``: under the safe scheme, robots whose straight way passes
+        near this centre go around it counter-clockwise
+        (:func:`segsets.avoidance.roundabout_point`); "auto": the centroid of the starts
+        and final targets; None (the default, or ``false``): no roundabout.
     obstacles : tuple of segsets.avoidance.Obstacle
         The ``[[obstacles]]`` (default none).
     solver : {"clarabel", "daqp", "auto"}
@@ -260,6 +265,7 @@ class Formation:
     avoidance_slots: int | None = None
     avoidance_planning: str = "sequential"
     avoidance_commit: int | None = None
+    avoidance_roundabout: str | tuple[float, float] | None = None
     obstacles: tuple[Any, ...] = ()
     solver: str = DEFAULT_SOLVER
     robot_model: Any = None  # segsets.robots.RobotModel of a [robot] table, or None
@@ -296,7 +302,7 @@ _KEYS = {
     "sets": {"lam", "rho"},
     "mpc": {"horizon", "cost", "solver"},
     "formation": {"r", "r_min", "slot_offset_deg"},
-    "avoidance": {"scheme", "slots", "planning", "commit"},
+    "avoidance": {"scheme", "slots", "planning", "commit", "roundabout"},
     "robot": {"model", "v_max", "omega_max", "radius", "offset"},
 }
 _OBSTACLE_KEYS = {"name", "polygon", "disc", "radius", "clearance", "velocity", "waypoints"}
@@ -645,6 +651,7 @@ def parse_formation(data: dict[str, Any], *, source: str = "<formation>") -> For
     commit = _optional_int(
         av, "commit", 1, MAX_HORIZON, f"{src}: avoidance", " (steps of a plan a robot commits to)"
     )
+    roundabout = _roundabout(av.get("roundabout"), n, f"{src}: avoidance.roundabout")
     obstacles = _obstacles(data.get("obstacles", []), src, h)
     robot = _robot(data, src)
     _check_obstacles(obstacles, robots, groups, rho, src)
@@ -671,6 +678,7 @@ def parse_formation(data: dict[str, Any], *, source: str = "<formation>") -> For
         avoidance_slots=n_slots,
         avoidance_planning=str(planning),
         avoidance_commit=commit,
+        avoidance_roundabout=roundabout,
         obstacles=obstacles,
         robot_model=robot,
     )
@@ -902,6 +910,20 @@ def _optional_int(
             f"{where}.{key}: expected an integer in [{lo}, {hi}]{what}, got {_short(v)}"
         )
     return v
+
+
+def _roundabout(v: Any, n: int, where: str) -> str | tuple[float, float] | None:
+    """``[avoidance] roundabout``: absent or false (None), "auto", or a centre ``[x, y]``."""
+    if v is None or v is False:
+        return None
+    if n != 2:
+        raise FormationError(f"{where}: a roundabout needs 2-D positions (this system has {n})")
+    if v == "auto":
+        return "auto"
+    if isinstance(v, (list, tuple)) and not any(isinstance(t, bool) for t in v):
+        c = _arr(where, v, (2,))
+        return (float(c[0]), float(c[1]))
+    raise FormationError(f'{where}: expected "auto", false or a centre [x, y], got {_short(v)}')
 
 
 def _text(where: str, x: Any, limit: int) -> str:

@@ -118,7 +118,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from segsets._validate import as_int
-from segsets.avoidance import AVOIDANCE_SCHEMES, Rows, commitment, committed, safe_rows
+from segsets.avoidance import (
+    AVOIDANCE_SCHEMES,
+    Rows,
+    commitment,
+    committed,
+    roundabout_point,
+    safe_rows,
+)
 from segsets.backends import DEFAULT_SOLVER
 from segsets.collision import (
     CollisionConstraint,
@@ -152,6 +159,8 @@ __all__ = [
     "OBSTACLE_SLOTS",
     "PAPER_PERTURBATION",
     "PASS_RIGHT",
+    "ROUNDABOUT_KAPPA",
+    "ROUNDABOUT_LOOKAHEAD",
     "SAFE_COMMIT",
     "SAFE_SLOTS",
     "SETTLE_STEPS",
@@ -189,6 +198,16 @@ SAFE_COMMIT: int = 4
 #: far as the committed trajectories allow (:func:`segsets.avoidance.safe_rows`, ``bias``),
 #: so that robots that meet pass on their right instead of pressing head-on.
 PASS_RIGHT: float = 0.3
+
+#: The roundabout (``[avoidance] roundabout``, safe scheme, off by default): a robot whose
+#: straight way passes near the centre heads for the point ROUNDABOUT_LOOKAHEAD steps at
+#: full speed (at most the disc's radius) along its counter-clockwise way around a disc of
+#: ROUNDABOUT_KAPPA times its start's or final target's distance from the centre, whichever
+#: is less
+#: (:func:`segsets.avoidance.roundabout_point`; settings chosen on the development
+#: formations of ``benchmarks/avoidance_sweep.py``, numbers in the README).
+ROUNDABOUT_KAPPA: float = 0.5
+ROUNDABOUT_LOOKAHEAD: float = 6.0
 
 #: Slots per prediction step for obstacles under the paper scheme.
 OBSTACLE_SLOTS: int = 2
@@ -1443,6 +1462,20 @@ def simulate(
     # whose committed margin exceeds it cannot be violated (exact pruning)
     vmax = float(max(np.linalg.norm(B @ v) for v in sys_.U.vertices))
     reach: FloatArray = 4.0 * vmax * np.arange(N + 1, dtype=float) * (1 + REACH_PAD) + REACH_PAD
+    # the roundabout's centre, and the radius of each robot's disc around it
+    ring: tuple[FloatArray, FloatArray] | None = None
+    if scheme == "safe" and formation.avoidance_roundabout is not None and n_dim == 2:
+        starts = np.array([rb.x0 for rb in specs], dtype=float)
+        finals = goal_arr - es_arr  # where each robot ends (x_d − e_s)
+        centre = (
+            np.vstack([starts, finals]).mean(axis=0)
+            if formation.avoidance_roundabout == "auto"
+            else np.array(formation.avoidance_roundabout, dtype=float)
+        )
+        radius = ROUNDABOUT_KAPPA * np.minimum(
+            np.linalg.norm(starts - centre, axis=1), np.linalg.norm(finals - centre, axis=1)
+        )
+        ring = (centre, radius)
     turn_until = np.full(n, -1)
     reported_at = np.full(n, -(10**9))  # step of each robot's last deadlock event
     aside = np.full((n, n_dim), np.inf)  # a deadlocked robot's escape point (none: inf)
@@ -1550,6 +1583,19 @@ def simulate(
                 turn_until[reached & (turn_until >= k)] = k - 1
                 aside[reached] = np.inf
             turning = turn_until >= k
+            # the roundabout: a point to head for instead of the target (none: inf)
+            via = np.full((n, n_dim), np.inf)
+            if ring is not None:
+                for i in map(int, np.flatnonzero(~turning)):
+                    w = roundabout_point(
+                        x[i],
+                        x[i] + e_true[i] - es_arr[i],
+                        ring[0],
+                        float(ring[1][i]),
+                        min(ROUNDABOUT_LOOKAHEAD * vmax, float(ring[1][i])),
+                    )
+                    if w is not None:
+                        via[i] = w
             # sequential planning: the others' latest trajectories (new plans once made)
             latest = P.copy() if P is not None and scheme == "safe" and sequential else None
             # 5. solve (or fall back), leaders first; 6. predict
@@ -1599,13 +1645,15 @@ def simulate(
                             else None
                         )
                         e_i, xd_i, ctrl = e_fed[i], xd_traj, r.mpc
-                        if turning[i] and r.relaxed is not None:
-                            # aim at its escape point (or the right-hand side step): the
-                            # same error dynamics with a shifted goal
-                            if DEADLOCK_ESCAPE and np.isfinite(aside[i]).all():
-                                e_i = e_fed[i] + aside[i] - (xd_traj[0] - specs[i].e_s)
-                            else:
+                        if r.relaxed is not None and (turning[i] or np.isfinite(via[i]).all()):
+                            # aim at its escape point (or the right-hand side step), or at
+                            # its roundabout point: the same error dynamics with a shifted
+                            # goal, and no terminal set
+                            aim = aside[i] if turning[i] else via[i]
+                            if turning[i] and not (DEADLOCK_ESCAPE and np.isfinite(aim).all()):
                                 e_i = _sidestep(e_fed[i], specs[i].e_s, formation.r_min)
+                            else:
+                                e_i = e_fed[i] + aim - (xd_traj[0] - specs[i].e_s)
                             xd_i = xd_traj + (e_i - e_fed[i])
                             ctrl = r.relaxed
                         rows = safe_rows(

@@ -95,6 +95,8 @@ BAD = [
     (["--perturb", "steps=3"], "missing key 'size'"),
     (["--perturb", "robots=9;steps=1;size=0.5"], "no robot with id"),
     (["--perturb", "paper", "--steps", "5"], "not before the end of the run"),
+    (["--roundabout", "middle", "--steps", "2"], "--roundabout: expected auto, off or a centre"),
+    (["--roundabout", "1,nan", "--steps", "2"], "--roundabout: expected auto, off or a centre"),
 ]
 
 
@@ -298,3 +300,12 @@ def test_conflicting_targets_warn_in_one_line(tmp_path, capsys):
     err = [ln for ln in capsys.readouterr().err.splitlines() if "warning" in ln]
     assert len(err) == 1 and err[0].startswith("segsets: warning: robots 1 and 2")
     assert (out / "metrics.json").exists()
+
+
+def test_roundabout_option_reaches_the_run(small, tmp_path):
+    """``--roundabout`` overrides the file's key and is recorded in metrics.json."""
+    for value, want in (("auto", "auto"), ("1.5,-2", [1.5, -2.0]), ("off", None)):
+        out = tmp_path / f"o-{value}"
+        args = ["simulate", str(small), "--out", str(out), "--steps", "2"]
+        assert main([*args, "--avoidance", "safe", "--roundabout", value]) == 0
+        assert json.loads((out / "metrics.json").read_text())["roundabout"] == want

@@ -55,6 +55,11 @@ C1. Every latest trajectory is held from N_c on, so two of them are as far apart
     only up to N_c (``test_sequential_step_keeps_the_latest_trajectories_apart`` with
     ``commit``), and the closed-loop property runs with N_c < N and N_c = N.
 
+*The roundabout* (``[avoidance] roundabout``, off by default). It changes only the point a
+robot's MPC aims at (:func:`segsets.avoidance.roundabout_point`), never a row or a
+fallback, so nothing above depends on it; the closed-loop property runs with it on and off,
+and checks that it routed robots in a stated share of the examples.
+
 Between samples (straight segments, steps of length <= δ) a pair keeps
 sqrt(r² − δ²) (``test_between_samples_chord_bound``).
 
@@ -67,18 +72,21 @@ must pass for "safe" on every example; the paper's scheme fails it on a kept exa
 from __future__ import annotations
 
 import math
+from unittest import mock
 
 import numpy as np
 import pytest
 from hypothesis import event, example, given
 from hypothesis import strategies as st
 
+import segsets.sim as sim
 from segsets.avoidance import (
     Obstacle,
     between_samples,
     certify_safety,
     commitment,
     committed,
+    roundabout_point,
     safe_rows,
 )
 from segsets.formation import FormationError, parse_formation
@@ -342,6 +350,7 @@ def _formation(
     scheme: str,
     planning: str = "sequential",
     commit: int | None = None,
+    roundabout: bool = False,
 ):
     rng = np.random.default_rng(seed)
     starts, goals = [], []
@@ -386,7 +395,8 @@ def _formation(
             "mpc": {"horizon": 12},
             "formation": {"r": 0.4, "r_min": R_MIN},
             "avoidance": {"scheme": scheme, "planning": planning}
-            | ({} if commit is None else {"commit": commit}),
+            | ({} if commit is None else {"commit": commit})
+            | ({"roundabout": "auto"} if roundabout else {}),
             "groups": [{"leader": i + 1, "goal": g.tolist()} for i, g in enumerate(goals)],
             "robots": [
                 {"id": i + 1, "position": s.tolist(), "Q": 15.0, "R": 10.0}
@@ -397,7 +407,7 @@ def _formation(
     )
 
 
-_COVERAGE: dict[str, int] = {"examples": 0, "active": 0}
+_COVERAGE: dict[str, int] = {"examples": 0, "active": 0, "routed": 0}
 
 
 @given(
@@ -407,18 +417,35 @@ _COVERAGE: dict[str, int] = {"examples": 0, "active": 0}
     st.booleans(),
     st.sampled_from(["sequential", "simultaneous"]),
     st.sampled_from([None, 2, 12]),
+    st.booleans(),
 )
-@example("head-on", 2, 0, False, "sequential", None)
-@example("ring", 6, 1, True, "sequential", None)
-@example("ring", 6, 1, True, "simultaneous", None)
-@example("ring", 6, 1, True, "sequential", 12)
-def test_safe_scheme_is_certified_collision_free(kind, n, seed, moving, planning, commit):
+@example("head-on", 2, 0, False, "sequential", None, False)
+@example("ring", 6, 1, True, "sequential", None, False)
+@example("ring", 6, 1, True, "simultaneous", None, False)
+@example("ring", 6, 1, True, "sequential", 12, False)
+@example("ring", 6, 1, True, "sequential", None, True)
+def test_safe_scheme_is_certified_collision_free(
+    kind, n, seed, moving, planning, commit, roundabout
+):
     """The claim, in closed loop: the exact certificate passes for every dense formation,
     with and without a moving obstacle, under both ways of planning, committing 2 steps,
-    the default 4, or the whole horizon (12). (Premise reached: rows were active in a
-    stated share of the examples, checked by the next test.)"""
-    fm = _formation(kind, n, seed, moving, "safe", planning, commit)
-    res = simulate(fm, steps=45)
+    the default 4, or the whole horizon (12), with and without the roundabout (which moves
+    only the point a robot aims at, never a row). (Premise reached: rows were active in a
+    stated share of the examples, and the roundabout routed robots in some, checked by the
+    next test.)"""
+    fm = _formation(kind, n, seed, moving, "safe", planning, commit, roundabout)
+    points: list[object] = []  # what the roundabout returned, robot by robot and step by step
+
+    def spy(*args):
+        points.append(roundabout_point(*args))
+        return points[-1]
+
+    with mock.patch.object(sim, "roundabout_point", spy):
+        res = simulate(fm, steps=45)
+    assert roundabout or not points  # without the key the rule never runs
+    routed = any(w is not None for w in points)
+    _COVERAGE["routed"] += routed
+    event(f"roundabout on: {roundabout}, routed a robot: {routed}")
     static = tuple(o for o in res.obstacles if not o.moving)
     cert = certify_safety(res.positions, res.ids, fm.r_min, static)
     active = bool((res.n_constraints > 0).any())
@@ -439,10 +466,12 @@ def test_safe_scheme_is_certified_collision_free(kind, n, seed, moving, planning
 
 def test_safe_scheme_property_reached_its_premise():
     """At least 80 % of the closed-loop examples above had active half-spaces (a claim about
-    avoidance proves nothing on formations that never come close)."""
+    avoidance proves nothing on formations that never come close), and in at least 10 % the
+    roundabout was on and ran a robot in relaxed mode."""
     if _COVERAGE["examples"] == 0:
         test_safe_scheme_is_certified_collision_free()
     assert _COVERAGE["active"] >= 0.8 * _COVERAGE["examples"], _COVERAGE
+    assert _COVERAGE["routed"] >= 0.1 * _COVERAGE["examples"], _COVERAGE
 
 
 def test_paper_scheme_fails_the_certificate_on_a_kept_example():

@@ -1,0 +1,191 @@
+"""The roundabout rule (``[avoidance] roundabout``): its geometry, its scenario key, and what
+it does in closed loop on a ring swapping sides (the safety claim with it on is part of
+``verification/test_safe_avoidance.py``)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from hypothesis import event, given
+from hypothesis import strategies as st
+
+from segsets.avoidance import ROUNDABOUT_ENTER, certify_safety, roundabout_point
+from segsets.formation import FormationError, parse_formation
+from segsets.metrics import evaluate
+from segsets.sim import ROUNDABOUT_KAPPA, simulate
+
+_coord = st.floats(-5.0, 5.0, allow_nan=False)
+_COVERAGE = {"examples": 0, "routed": 0, "arc": 0}
+
+
+@st.composite
+def _ways(draw):
+    """A robot and its target: mostly across the centre (a scaled reflection plus noise),
+    sometimes anywhere."""
+    p = np.array([draw(_coord), draw(_coord)])
+    if draw(st.booleans()) or draw(st.booleans()):
+        g = -draw(st.floats(0.3, 2.0)) * p + np.array([draw(_noise), draw(_noise)])
+    else:
+        g = np.array([draw(_coord), draw(_coord)])
+    return p, g
+
+
+_noise = st.floats(-1.0, 1.0, allow_nan=False)
+
+
+@given(_ways(), st.floats(0.2, 3.0), st.floats(0.05, 8.0))
+def test_the_point_lies_on_the_anticlockwise_way_around_the_disc(way, a, L):
+    """Where the rule routes: the point is never inside the disc, it is ``L`` from the robot
+    when on the first tangent and on the circle otherwise, and it is reached turning
+    anticlockwise about the centre (premise: a stated share of examples is routed, and
+    some reach the arc; next test)."""
+    p, g = way
+    c = np.zeros(2)
+    w = roundabout_point(p, g, c, a, L)
+    _COVERAGE["examples"] += 1
+    seg = g - p
+    t = float(np.clip(-p @ seg / max(float(seg @ seg), 1e-300), 0.0, 1.0))
+    crosses = float(np.linalg.norm(p + t * seg)) < ROUNDABOUT_ENTER * a
+    outside = np.linalg.norm(p) >= ROUNDABOUT_ENTER * a and np.linalg.norm(g) > a
+    if not (crosses and outside):
+        assert w is None
+        event("not routed")
+        return
+    d = max(float(np.linalg.norm(p)), a)
+    tangent = math.sqrt(d * d - a * a)
+    if w is None:  # only when the lookahead reaches the target
+        event("routed: target within reach")
+        assert L > tangent
+        return
+    _COVERAGE["routed"] += 1
+    assert np.linalg.norm(w) >= a * (1 - 1e-9)
+    if L <= tangent:
+        event("routed: on the tangent")
+        assert np.linalg.norm(w - p) == pytest.approx(L, rel=1e-9)
+        # anticlockwise: the point is to the left of the ray from the centre through p
+        assert p[0] * w[1] - p[1] * w[0] > -1e-9
+    elif np.linalg.norm(w) <= a * (1 + 1e-9):
+        event("routed: on the arc")
+        _COVERAGE["arc"] += 1
+    else:  # on the last tangent: within L of p, and the target lies straight on from it
+        event("routed: on the last tangent")
+        assert np.linalg.norm(w - p) <= L * (1 + 1e-9)
+        assert np.linalg.norm(w - g) < np.linalg.norm(p - g) + L
+
+
+def test_geometry_property_reached_its_premise():
+    """At least 20 % of the examples were routed and some reached the arc."""
+    if _COVERAGE["examples"] == 0:
+        test_the_point_lies_on_the_anticlockwise_way_around_the_disc()
+    assert _COVERAGE["routed"] >= 0.2 * _COVERAGE["examples"], _COVERAGE
+    assert _COVERAGE["arc"] > 0, _COVERAGE
+
+
+def test_the_way_around_the_unit_disc():
+    """A robot at (2, 0) crossing to (−2, 0) around the unit disc: the tangent √3 to the
+    circle at 60°, the arc to 120°, the tangent √3 to the target; past the whole way
+    (2√3 + π/3) the point is None (head for the target)."""
+    p, g, c = [2.0, 0.0], [-2.0, 0.0], [0.0, 0.0]
+    s3 = math.sqrt(3)
+    top = roundabout_point(p, g, c, 1.0, s3 + math.pi / 6)  # half-way round the arc
+    assert top is not None
+    np.testing.assert_allclose(top, [0.0, 1.0], atol=1e-12)
+    leaving = roundabout_point(p, g, c, 1.0, s3 + math.pi / 3 + s3 / 2)
+    assert leaving is not None  # half-way down the last tangent
+    np.testing.assert_allclose(leaving, (np.array([-0.5, s3 / 2]) + g) / 2, atol=1e-12)
+    assert roundabout_point(p, g, c, 1.0, 2 * s3 + math.pi / 3 + 1e-6) is None
+    # a target inside the disc, a robot deep inside it, radius 0: no routing
+    assert roundabout_point(p, [0.1, 0.0], c, 1.0, 0.5) is None
+    assert roundabout_point([0.5, 0.0], g, c, 1.0, 0.5) is None
+    assert roundabout_point(p, g, c, 0.0, 0.5) is None
+
+
+def _ring_data(roundabout, n: int = 6) -> dict:
+    """Six robots on a circle of radius 2, each going to its antipode (through the centre)."""
+    ang = 2 * math.pi * np.arange(n) / n + 0.1
+    starts = [2.0 * np.array([math.cos(a), math.sin(a)]) for a in ang]
+    return {
+        "dynamics": {"h": 0.2},
+        "constraints": {"u_max": 2.5, "e_max": 30.0},
+        "sets": {"lam": 0.65, "rho": 0.1},
+        "mpc": {"horizon": 12},
+        "formation": {"r": 0.4, "r_min": 0.4},
+        "avoidance": {"scheme": "safe"}
+        | ({} if roundabout is None else {"roundabout": roundabout}),
+        "groups": [{"leader": i + 1, "goal": (-s).tolist()} for i, s in enumerate(starts)],
+        "robots": [
+            {"id": i + 1, "position": s.tolist(), "Q": 15.0, "R": 10.0}
+            for i, s in enumerate(starts)
+        ],
+    }
+
+
+def _ring(roundabout):
+    return parse_formation(_ring_data(roundabout))
+
+
+def _centroid() -> tuple[float, float]:
+    """The starts' and goals' centroid, computed as "auto" does (≈ 0, not exactly)."""
+    fm = _ring(None)
+    pts = [rb.x0 for rb in fm.robots] + [g.goal for g in fm.groups]
+    c = np.vstack(pts).mean(axis=0)
+    return (float(c[0]), float(c[1]))
+
+
+@pytest.fixture(scope="module")
+def ring_runs():
+    return {rb: simulate(_ring(rb), max_steps=150) for rb in (None, "auto", _centroid())}
+
+
+def test_a_ring_swapping_sides_goes_round_the_centre(ring_runs):
+    """Six robots crossing through the centre: with the roundabout every robot keeps clear
+    of the centre (its disc has radius ROUNDABOUT_KAPPA·2; a robot heads for its target again once
+    the straight way clears 0.9 of it, and pair rows press it inward), without it they pass
+    close by; both runs are certified and converge.
+    "auto" finds the centre the starts and goals share, so it equals the explicit one."""
+    auto, explicit = ring_runs["auto"], ring_runs[_centroid()]
+    np.testing.assert_array_equal(auto.positions, explicit.positions)
+    for rb, res in ring_runs.items():
+        assert certify_safety(res.positions, res.ids, 0.4, ()).certified, rb
+        assert evaluate(res).all_converged, rb
+    least = {
+        rb: float(np.linalg.norm(res.positions, axis=2).min()) for rb, res in ring_runs.items()
+    }
+    disc = ROUNDABOUT_KAPPA * 2.0  # every robot starts and ends 2 from the centre
+    assert least["auto"] >= 0.4 * disc, least
+    assert least[None] < 0.3, least
+
+
+def test_roundabout_acts_only_under_the_safe_scheme():
+    """Under "paper" or "off" the key changes nothing."""
+    for scheme in ("paper", "off"):
+        with_key = simulate(replace(_ring("auto"), avoidance=scheme), steps=20)
+        without = simulate(replace(_ring(None), avoidance=scheme), steps=20)
+        np.testing.assert_array_equal(with_key.positions, without.positions)
+
+
+@pytest.mark.parametrize(
+    ("value", "want"),
+    [(None, None), (False, None), ("auto", "auto"), ([1.0, -2.0], (1.0, -2.0))],
+)
+def test_roundabout_key(value, want):
+    assert _ring(value).avoidance_roundabout == want
+
+
+@pytest.mark.parametrize(
+    ("value", "match"),
+    [
+        ("yes", 'expected "auto", false or a centre'),
+        (True, 'expected "auto", false or a centre'),
+        ([1.0], r"expected shape \(2,\)"),
+        ([1.0, float("nan")], "finite"),
+        ([True, False], 'expected "auto", false or a centre'),
+        (3.0, 'expected "auto", false or a centre'),
+    ],
+)
+def test_bad_roundabout_key_is_one_clear_error(value, match):
+    with pytest.raises(FormationError, match=match):
+        _ring(value)
