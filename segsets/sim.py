@@ -202,9 +202,8 @@ PASS_RIGHT: float = 0.3
 #: The roundabout (``[avoidance] roundabout``, safe scheme, off by default): a robot whose
 #: straight way passes near the centre heads for the point ROUNDABOUT_LOOKAHEAD steps at
 #: full speed (at most the disc's radius) along its counter-clockwise way around a disc of
-#: ROUNDABOUT_KAPPA times its start's or final target's distance from the centre, whichever
-#: is less
-#: (:func:`segsets.avoidance.roundabout_point`; settings chosen on the development
+#: ROUNDABOUT_KAPPA times the lesser of its start's and final target's distances from the
+#: centre (:func:`segsets.avoidance.roundabout_point`; chosen on the development
 #: formations of ``benchmarks/avoidance_sweep.py``, numbers in the README).
 ROUNDABOUT_KAPPA: float = 0.5
 ROUNDABOUT_LOOKAHEAD: float = 6.0
