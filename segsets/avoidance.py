@@ -86,6 +86,11 @@ way of planning. A committed
 trajectory ends by holding still, so a **moving** obstacle is avoided while robots
 plan, but nothing can stop a moving obstacle from running into a robot that holds still.
 
+Outside the assumption, a pair that a relocation left closer than ``r_min`` gets rows that keep
+its committed distance instead of ``r`` (no plan could reach ``r`` in one step, and with
+``N_c < N`` falling back means holding still for good): the pair can then only move apart,
+until it is ``r_min`` apart again (``test_a_pair_relocated_below_r_min_moves_apart_...``).
+
 Between samples the robots move on straight segments, and the bound degrades gracefully:
 if every robot moves at most ``δ`` per step, a pair ``>= r`` apart at both ends of a step
 is ``>= sqrt(r² − δ²)`` apart throughout it (:func:`between_samples`; the chord of a
@@ -498,10 +503,15 @@ def safe_rows(
         fixed = np.where(lower, 1.0, -1.0) * np.eye(d)[0]
         safe_dist = np.where(dist > 0, dist, 1.0)
         nrm = np.where((dist > 0)[..., None], D / safe_dist[..., None], fixed)
+        # a pair whose committed points are already closer than r_min (a relocation put
+        # them there) keeps at least that distance instead: the committed trajectory keeps
+        # the row, so the robots can move apart, where a row at r would leave both on their
+        # committed trajectories for good (with N_c < N: holding still)
+        rp = np.where(dist < r_min, dist, r)
         if d == 2 and (bias or (turn and turning is not None)):
             # R(θ)(−ν) = −R(θ)ν: turning both robots' own normals by +θ turns one line
             # turned only as far as the committed trajectory keeps the row
-            lim = np.arccos(np.clip(r / safe_dist, -1.0, 1.0))
+            lim = np.arccos(np.clip(rp / safe_dist, -1.0, 1.0))
             on = (turning[i] | turning[mask])[:, None] if turning is not None else False
             th = np.where(on, np.minimum(turn, lim), np.minimum(bias, lim))
             cth, sth = np.cos(th), np.sin(th)
@@ -510,9 +520,9 @@ def safe_rows(
                 axis=-1,
             )
         if latest is None:  # split: the midpoint and r/2
-            mid, half = 0.5 * (own + ref), 0.5 * r
+            mid, half = 0.5 * (own + ref), 0.5 * rp
         else:  # whole margin: the other's latest point and r
-            mid, half = ref, r
+            mid, half = ref, rp
         # n·x_i >= n·m + r/2 with x_i = xd − e  ⇔  n·e <= n·(xd − m) − r/2
         c = np.einsum("lnd,lnd->ln", nrm, xd[1 : M + 1][None] - mid) - half
         marg = np.einsum("lnd,lnd->ln", nrm, own - mid) - half

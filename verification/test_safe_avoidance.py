@@ -90,7 +90,8 @@ from segsets.avoidance import (
     safe_rows,
 )
 from segsets.formation import FormationError, parse_formation
-from segsets.sim import simulate
+from segsets.metrics import evaluate
+from segsets.sim import Perturbation, simulate
 
 R_MIN = 0.4
 
@@ -606,7 +607,6 @@ def test_committed_shifts_and_holds():
 def test_remark3_check_covers_obstacles():
     """A relocation that puts a robot inside an obstacle's clearance is flagged by the
     Remark 3 check (with the obstacle's name); one that does not is clear."""
-    from segsets.sim import Perturbation
 
     fm = parse_formation(
         {
@@ -626,3 +626,51 @@ def test_remark3_check_covers_obstacles():
     first, second = res.remark3
     assert not first.clear_of_obstacles and first.obstacle == "post"
     assert second.clear_of_obstacles and second.obstacle is None
+
+
+def _relocated_pair(planning: str):
+    """Two slow leaders side by side, 1.0 apart, driving 1.5 m in parallel (u_max = 0.5: a
+    step moves at most 0.1 per axis, less than the 0.2 the relocation below takes away)."""
+    return parse_formation(
+        {
+            "dynamics": {"h": 0.2},
+            "constraints": {"u_max": 0.5, "e_max": 30.0},
+            "sets": {"lam": 0.65, "rho": 0.1},
+            "mpc": {"horizon": 20},
+            "formation": {"r": 0.4, "r_min": R_MIN},
+            "avoidance": {"scheme": "safe", "planning": planning},
+            "groups": [{"leader": 1, "goal": [1.5, 0.0]}, {"leader": 2, "goal": [1.5, 1.0]}],
+            "robots": [
+                {"id": 1, "position": [0.0, 0.0], "Q": 15.0, "R": 10.0},
+                {"id": 2, "position": [0.0, 1.0], "Q": 15.0, "R": 10.0},
+            ],
+        }
+    )
+
+
+@pytest.mark.parametrize("planning", ["sequential", "simultaneous"])
+def test_a_pair_relocated_below_r_min_moves_apart_and_converges(planning):
+    """Outside the assumption: a relocation leaves a pair closer than r_min. Its rows then
+    keep the committed distance instead of r_min (which no plan could reach at once), so the
+    pair never comes closer, separates to r_min, and both robots converge without falling
+    back. With rows at r_min no plan can keep them (a step moves too little), so both robots
+    followed their committed trajectories, which with N_c < N hold still: here for a few
+    steps under one of the two rules; in the perturbed Waffle Pi run of the README (robots 3
+    and 4) for the remaining 179 steps."""
+
+    fm = _relocated_pair(planning)
+    res0 = simulate(fm, steps=4)
+    k0 = 3
+    gap = res0.positions[k0 - 1, 1] - res0.positions[k0 - 1, 0]  # before the jump
+    jump = (0.2 * gap / np.linalg.norm(gap)) - gap  # to 0.2 from robot 1 (nominal motion)
+    res = simulate(fm, max_steps=200, perturbations=(Perturbation(k0, 2, tuple(jump)),))
+    d = np.linalg.norm(res.positions[:, 0] - res.positions[:, 1], axis=1)
+    assert d[k0] < R_MIN  # the premise of this test: the relocation broke r_min
+    below = np.flatnonzero(d < R_MIN)
+    assert below.min() == k0
+    after = d[k0:]
+    sep = int(np.argmax(after >= R_MIN))  # steps until the pair is r_min apart again
+    assert sep > 0 and np.all(np.diff(after[: sep + 1]) >= -1e-9), after[: sep + 1]
+    assert np.all(after[sep:] >= R_MIN)
+    assert evaluate(res).all_converged
+    assert not (res.mode == "committed").any()
