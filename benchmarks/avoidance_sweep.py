@@ -31,21 +31,15 @@ SET = [(25, 101), (33, 102), (41, 103), (48, 104), (55, 105), (60, 106)]
 LAYOUTS = ("uniform", "reflect")
 
 
-def _one(job: tuple[int, int, str, int | None, float | None, int]) -> tuple:
+def _one(job: tuple[int, int, str, int | None, float | None, int, float | None]) -> tuple:
     n, seed, layout, commit, bias, steps, kappa = job
     import dataclasses
 
-    import segsets.sim as sim
+    from avoidance import _override, random_formation, run
 
-    if commit is not None:
-        sim.SAFE_COMMIT = commit
-    if bias is not None:
-        sim.PASS_RIGHT = bias
-    from avoidance import random_formation, run
-
+    _override({"SAFE_COMMIT": commit, "PASS_RIGHT": bias, "ROUNDABOUT_KAPPA": kappa})
     fm, sets = random_formation(n, seed, layout)
     if kappa is not None:
-        sim.ROUNDABOUT_KAPPA = kappa
         fm = dataclasses.replace(fm, avoidance_roundabout="auto")
     return n, layout, run(fm, sets, "off", steps), run(fm, sets, "safe", steps)
 

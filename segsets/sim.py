@@ -1461,10 +1461,12 @@ def simulate(
     # whose committed margin exceeds it cannot be violated (exact pruning)
     vmax = float(max(np.linalg.norm(B @ v) for v in sys_.U.vertices))
     reach: FloatArray = 4.0 * vmax * np.arange(N + 1, dtype=float) * (1 + REACH_PAD) + REACH_PAD
+    # the run's state: positions, predictions, and each robot's Memory
+    x = np.array([rb.x0 for rb in specs], dtype=float)
     # the roundabout's centre, and the radius of each robot's disc around it
     ring: tuple[FloatArray, FloatArray] | None = None
     if scheme == "safe" and formation.avoidance_roundabout is not None and n_dim == 2:
-        starts = np.array([rb.x0 for rb in specs], dtype=float)
+        starts = x
         finals = goal_arr - es_arr  # where each robot ends (x_d − e_s)
         centre = (
             np.vstack([starts, finals]).mean(axis=0)
@@ -1478,8 +1480,6 @@ def simulate(
     turn_until = np.full(n, -1)
     reported_at = np.full(n, -(10**9))  # step of each robot's last deadlock event
     aside = np.full((n, n_dim), np.inf)  # a deadlocked robot's escape point (none: inf)
-    # the run's state: positions, predictions, and each robot's Memory
-    x = np.array([rb.x0 for rb in specs], dtype=float)
     memory = [Memory() for _ in robots]
     e_pred = np.zeros((n, n_dim))
     paths_prev: FloatArray | None = None

@@ -388,22 +388,38 @@ def _formation(
                 "velocity": [2.0, 0.0],
             }
         )
+    return _leaders(
+        starts,
+        goals,
+        {"scheme": scheme, "planning": planning}
+        | ({} if commit is None else {"commit": commit})
+        | ({"roundabout": "auto"} if roundabout else {}),
+        obstacles=obstacles,
+    )
+
+
+def _leaders(
+    starts, goals, avoidance: dict, *, u_max: float = 2.5, horizon: int = 12, obstacles=()
+):
+    """A formation of single leaders (robot i + 1 from ``starts[i]`` to ``goals[i]``), with
+    this ``[avoidance]`` table: the formations of the closed-loop claims below."""
     return parse_formation(
         {
             "dynamics": {"h": 0.2},
-            "constraints": {"u_max": 2.5, "e_max": 30.0},
+            "constraints": {"u_max": u_max, "e_max": 30.0},
             "sets": {"lam": 0.65, "rho": 0.1},
-            "mpc": {"horizon": 12},
+            "mpc": {"horizon": horizon},
             "formation": {"r": 0.4, "r_min": R_MIN},
-            "avoidance": {"scheme": scheme, "planning": planning}
-            | ({} if commit is None else {"commit": commit})
-            | ({"roundabout": "auto"} if roundabout else {}),
-            "groups": [{"leader": i + 1, "goal": g.tolist()} for i, g in enumerate(goals)],
+            "avoidance": avoidance,
+            "groups": [
+                {"leader": i + 1, "goal": np.asarray(g, dtype=float).tolist()}
+                for i, g in enumerate(goals)
+            ],
             "robots": [
-                {"id": i + 1, "position": s.tolist(), "Q": 15.0, "R": 10.0}
+                {"id": i + 1, "position": np.asarray(s, dtype=float).tolist(), "Q": 15.0, "R": 10.0}
                 for i, s in enumerate(starts)
             ],
-            "obstacles": obstacles,
+            "obstacles": list(obstacles),
         }
     )
 
@@ -631,20 +647,12 @@ def test_remark3_check_covers_obstacles():
 def _relocated_pair(planning: str):
     """Two slow leaders side by side, 1.0 apart, driving 1.5 m in parallel (u_max = 0.5: a
     step moves at most 0.1 per axis, less than the 0.2 the relocation below takes away)."""
-    return parse_formation(
-        {
-            "dynamics": {"h": 0.2},
-            "constraints": {"u_max": 0.5, "e_max": 30.0},
-            "sets": {"lam": 0.65, "rho": 0.1},
-            "mpc": {"horizon": 20},
-            "formation": {"r": 0.4, "r_min": R_MIN},
-            "avoidance": {"scheme": "safe", "planning": planning},
-            "groups": [{"leader": 1, "goal": [1.5, 0.0]}, {"leader": 2, "goal": [1.5, 1.0]}],
-            "robots": [
-                {"id": 1, "position": [0.0, 0.0], "Q": 15.0, "R": 10.0},
-                {"id": 2, "position": [0.0, 1.0], "Q": 15.0, "R": 10.0},
-            ],
-        }
+    return _leaders(
+        [(0.0, 0.0), (0.0, 1.0)],
+        [(1.5, 0.0), (1.5, 1.0)],
+        {"scheme": "safe", "planning": planning},
+        u_max=0.5,
+        horizon=20,
     )
 
 
