@@ -5,7 +5,7 @@
                                    [--deadlock WINDOW,SIDESTEP,HOLD] [--layout reflect|uniform]
                                    [--schemes off,paper,safe] [--stall WINDOW]
                                    [--commit N_C] [--pass-right RAD]
-                                   [--roundabout [--kappa K]]
+                                   [--roundabout off|auto|crowded] [--kappa K]
                                    [--jobs J] [--records FILE [--report]]
 
 For a seeded set of random dense formations (``count`` of them, sizes log-uniform in
@@ -141,6 +141,7 @@ def run(fm, sets, scheme: str, steps: int) -> dict:
         "step_ms": 1e3 * float(np.mean(res.step_time)),
         "steps": res.steps,
         "wall_s": wall,
+        "roundabout": res.roundabout is not None,
     }
 
 
@@ -159,8 +160,7 @@ def _formation(job: tuple) -> dict:
     """Formation ``index`` of the set, run under every scheme."""
     j, n, seed, layout, schemes, steps, roundabout = job
     fm, sets = random_formation(n, seed * 100003 + j, layout)
-    if roundabout:
-        fm = dataclasses.replace(fm, avoidance_roundabout="auto")
+    fm = dataclasses.replace(fm, avoidance_roundabout=None if roundabout == "off" else roundabout)
     rec: dict = {"index": j, "n": n, "horizon": fm.horizon}
     for scheme in schemes:
         rec[scheme] = run(fm, sets, scheme, steps)
@@ -218,8 +218,10 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument(
         "--roundabout",
-        action="store_true",
-        help='[avoidance] roundabout = "auto" on every formation (safe scheme)',
+        choices=("off", "auto", "crowded"),
+        default="crowded",
+        help="[avoidance] roundabout on every formation (safe scheme): 'crowded' (the "
+        "toolkit's default: open where many ways meet), 'auto' (always) or 'off'",
     )
     ap.add_argument(
         "--kappa",
@@ -278,8 +280,7 @@ def main(argv: list[str] | None = None) -> int:
         "steps": a.steps,
         "overrides": {k: v for k, v in overrides.items() if v is not None},
     }
-    if a.roundabout:
-        key["roundabout"] = True
+    key["roundabout"] = a.roundabout
     done: dict[int, dict] = {}
     if a.records is not None and a.records.exists():
         for line_no, line in enumerate(a.records.read_text().splitlines(), 1):

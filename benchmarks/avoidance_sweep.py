@@ -1,15 +1,18 @@
 """The safe scheme's settings on the development formations the README's sweep used.
 
-    python benchmarks/avoidance_sweep.py [--commit N_C] [--pass-right RAD] [--roundabout KAPPA]
+    python benchmarks/avoidance_sweep.py [--commit N_C] [--pass-right RAD]
+                                         [--roundabout off|auto|crowded] [--kappa K]
                                          [--layouts uniform,reflect] [--jobs 2]
-                                         [--steps 150] [--first K]
+                                         [--steps 150] [--first K] [--set large|small|all]
 
 Twelve formations of ``benchmarks/avoidance.py``'s generator, seeds 101–106 (25, 33, 41, 48,
-55 and 60 robots) in both layouts, none of them in that script's seed-0 set, run with and
-without avoidance. ``--commit`` and ``--pass-right`` override ``segsets.sim.SAFE_COMMIT`` and
-``PASS_RIGHT`` (``--commit 1000 --pass-right 0``: the whole-plan scheme of session 7), and
-``--roundabout KAPPA`` sets ``[avoidance] roundabout = "auto"`` with that
-``ROUNDABOUT_KAPPA``. Prints
+55 and 60 robots) in both layouts, none of them in that script's seed-0 or seed-1 sets, run
+with and without avoidance; ``--set small`` runs six smaller ones instead (seeds 107–112: 5,
+8, 11, 14, 17 and 20 robots), ``--set all`` both. ``--commit`` and ``--pass-right`` override
+``segsets.sim.SAFE_COMMIT`` and ``PASS_RIGHT`` (``--commit 1000 --pass-right 0``: the
+whole-plan scheme of session 7), ``--roundabout`` sets ``[avoidance] roundabout`` (default
+"crowded", the toolkit's; "off" reproduces the runs before session 10) and ``--kappa``
+``segsets.sim.ROUNDABOUT_KAPPA``. Prints
 per run t_seg(safe) / t_seg(off), deadlock events and fallbacks, then per layout the median
 and maximum of the ratio and the runs that did not converge within ``--steps``. The
 session-8 table of the README comes from this script.
@@ -28,19 +31,20 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 #: (robots, seed) per layout
 SET = [(25, 101), (33, 102), (41, 103), (48, 104), (55, 105), (60, 106)]
+SMALL = [(5, 107), (8, 108), (11, 109), (14, 110), (17, 111), (20, 112)]
+SETS = {"large": SET, "small": SMALL, "all": SMALL + SET}
 LAYOUTS = ("uniform", "reflect")
 
 
-def _one(job: tuple[int, int, str, int | None, float | None, int, float | None]) -> tuple:
-    n, seed, layout, commit, bias, steps, kappa = job
+def _one(job: tuple[int, int, str, int | None, float | None, int, float | None, str]) -> tuple:
+    n, seed, layout, commit, bias, steps, kappa, roundabout = job
     import dataclasses
 
     from avoidance import _override, random_formation, run
 
     _override({"SAFE_COMMIT": commit, "PASS_RIGHT": bias, "ROUNDABOUT_KAPPA": kappa})
     fm, sets = random_formation(n, seed, layout)
-    if kappa is not None:
-        fm = dataclasses.replace(fm, avoidance_roundabout="auto")
+    fm = dataclasses.replace(fm, avoidance_roundabout=None if roundabout == "off" else roundabout)
     return n, layout, run(fm, sets, "off", steps), run(fm, sets, "safe", steps)
 
 
@@ -50,15 +54,22 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--pass-right", type=float, default=None, metavar="RAD")
     ap.add_argument(
         "--roundabout",
+        choices=("off", "auto", "crowded"),
+        default="crowded",
+        help="[avoidance] roundabout: 'crowded' (the default), 'auto' (always) or 'off'",
+    )
+    ap.add_argument(
+        "--kappa",
         type=float,
         default=None,
-        metavar="KAPPA",
-        help='[avoidance] roundabout = "auto" with segsets.sim.ROUNDABOUT_KAPPA = KAPPA',
+        metavar="K",
+        help="override segsets.sim.ROUNDABOUT_KAPPA (the roundabout disc's radius factor)",
     )
     ap.add_argument("--layouts", default=",".join(LAYOUTS), help="comma-separated layouts")
     ap.add_argument("--steps", type=int, default=150, help="step cap per run")
     ap.add_argument("--jobs", type=int, default=2, help="worker processes")
-    ap.add_argument("--first", type=int, default=len(SET), help="formations per layout")
+    ap.add_argument("--first", type=int, default=None, help="formations per layout")
+    ap.add_argument("--set", choices=sorted(SETS), default="large", help="which formations")
     a = ap.parse_args(argv)
     if a.commit is not None and a.commit < 1:
         ap.error(f"--commit: expected a positive integer, got {a.commit}")
@@ -66,9 +77,18 @@ def main(argv: list[str] | None = None) -> int:
     if not layouts or any(x not in LAYOUTS for x in layouts):
         ap.error(f"--layouts: expected some of {', '.join(LAYOUTS)}, got {a.layouts!r}")
     jobs = [
-        (n, s, lay, a.commit, a.pass_right, a.steps, a.roundabout)
+        (
+            n,
+            s,
+            lay,
+            a.commit,
+            a.pass_right,
+            a.steps,
+            a.kappa,
+            a.roundabout,
+        )
         for lay in layouts
-        for n, s in SET[: a.first]
+        for n, s in SETS[a.set][: a.first]  # None: all
     ]
     with Pool(max(1, a.jobs)) as pool:
         out = pool.map(_one, jobs, chunksize=1)
@@ -81,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
         print(
             f"{lay:8s} n = {n:3d}: off {off['t_seg']}, safe {safe['t_seg']}, ratio {r:.2f}, "
             f"deadlock {safe['deadlock']}, fallbacks {safe['fallbacks']}, "
-            f"violation {safe['violation']}"
+            f"violation {safe['violation']}, roundabout open {safe['roundabout']}"
         )
     for lay, v in ratio.items():
         x = np.array(v)

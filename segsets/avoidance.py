@@ -132,6 +132,7 @@ __all__ = [
     "certify_safety",
     "commitment",
     "committed",
+    "crossing_count",
     "roundabout_point",
     "safe_rows",
 ]
@@ -671,6 +672,44 @@ def roundabout_point(
         return None
     leave = C + a * np.array([math.cos(phi_x), math.sin(phi_x)])
     return leave + (G - leave) * (rest / last)
+
+
+def crossing_count(starts: ArrayLike, targets: ArrayLike, centre: ArrayLike, within: float) -> int:
+    """How many of the straight ways ``starts[i] → targets[i]`` pass within ``within`` of
+    ``centre`` (closest point of the segment, not of its line).
+
+    The crowding test of ``[avoidance] roundabout = "crowded"``: the roundabout opens only
+    where many robots' ways meet (:data:`segsets.sim.ROUNDABOUT_CROWD`).
+
+    Parameters
+    ----------
+    starts, targets : array_like, shape (n, d)
+        Each robot's start and its final target.
+    centre : array_like, shape (d,)
+        The point the ways are measured from.
+    within : float
+        The distance (>= 0); a way at exactly ``within`` is not counted.
+
+    Examples
+    --------
+    >>> crossing_count([[-2, 0], [-2, 3], [1, 1]], [[2, 0], [2, 3], [3, 3]], [0, 0], 1.0)
+    1
+    """
+    S = np.atleast_2d(np.asarray(starts, dtype=float))
+    G = np.atleast_2d(np.asarray(targets, dtype=float))
+    C = np.asarray(centre, dtype=float)
+    if S.shape != G.shape or C.shape != S.shape[1:]:
+        raise ValueError(
+            f"crossing_count: starts {S.shape}, targets {G.shape} and centre {C.shape} do not match"
+        )
+    seg = G - S
+    t = np.clip(
+        np.einsum("ij,ij->i", C - S, seg)
+        / np.maximum(np.einsum("ij,ij->i", seg, seg), np.finfo(float).tiny),
+        0.0,
+        1.0,
+    )
+    return int(np.count_nonzero(np.linalg.norm(S + t[:, None] * seg - C, axis=1) < within))
 
 
 # -------------------------------------------------------------------- certificate

@@ -109,10 +109,11 @@ def _core_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--roundabout",
-        metavar="auto|off|X,Y",
+        metavar="auto|crowded|off|X,Y",
         default=None,
         help="safe scheme: robots whose straight way passes near this centre go round it "
-        "anticlockwise ('auto': the centroid of the starts and targets; "
+        "anticlockwise ('auto': the centroid of the starts and targets; 'crowded': "
+        "that centroid when many ways meet there (segsets.sim.ROUNDABOUT_CROWD); "
         "segsets.avoidance.roundabout_point); default: the file's [avoidance] roundabout "
         "(off unless it says otherwise)",
     )
@@ -264,12 +265,13 @@ def _settings(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def roundabout_arg(text: str, fm: Any) -> str | tuple[float, float] | None:
-    """``--roundabout``: "auto", "off" (None) or a centre "X,Y" (2-D formations only)."""
+    """``--roundabout``: "auto", "crowded", "off" (None) or a centre "X,Y" (2-D formations
+    only)."""
     t = text.strip()
     if t == "off":
         return None
-    if t == "auto" and fm.system.n == 2:
-        return "auto"
+    if t in ("auto", "crowded") and fm.system.n == 2:
+        return t
     parts = t.split(",")
     if fm.system.n == 2 and len(parts) == 2:
         try:
@@ -279,7 +281,7 @@ def roundabout_arg(text: str, fm: Any) -> str | tuple[float, float] | None:
         if all(math.isfinite(v) for v in c):
             return c
     raise ParameterError(
-        f"--roundabout: expected auto, off or a centre X,Y"
+        f"--roundabout: expected auto, crowded, off or a centre X,Y"
         f"{'' if fm.system.n == 2 else ' (2-D positions only)'}, got {text!r}"
     )
 
@@ -525,6 +527,7 @@ def run_simulate(
             if isinstance(fm.avoidance_roundabout, tuple)
             else fm.avoidance_roundabout
         ),
+        "roundabout_centre": None if res.roundabout is None else list(res.roundabout),
         "obstacles": [
             {"name": o.name, "kind": o.kind, "clearance": o.clearance, "moving": o.moving}
             for o in res.obstacles

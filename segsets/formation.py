@@ -232,11 +232,14 @@ class Formation:
         ``[avoidance] commit``: the safe scheme's commitment horizon N_c, the steps of a
         plan a robot commits to (:func:`segsets.avoidance.committed`); None: the default
         :data:`segsets.sim.SAFE_COMMIT` (capped at the horizon).
-    avoidance_roundabout : "auto", (float, float) or None
+    avoidance_roundabout : "auto", "crowded", (float, float) or None
         ``[avoidance] roundabout``: under the safe scheme, robots whose straight way passes
         near this centre go around it counter-clockwise
         (:func:`segsets.avoidance.roundabout_point`); "auto": the centroid of the starts
-        and final targets; None (the default, or ``false``): no roundabout.
+        and final targets; "crowded": that centroid, but only when at least
+        :data:`segsets.sim.ROUNDABOUT_CROWD` straight ways pass within
+        :data:`segsets.sim.ROUNDABOUT_NEAR`·r_min of it (the default for 2-D files without
+        the key); None (``false``, and always in 3-D): no roundabout.
     obstacles : tuple of segsets.avoidance.Obstacle
         The ``[[obstacles]]`` (default none).
     solver : {"clarabel", "daqp", "auto"}
@@ -651,7 +654,11 @@ def parse_formation(data: dict[str, Any], *, source: str = "<formation>") -> For
     commit = _optional_int(
         av, "commit", 1, MAX_HORIZON, f"{src}: avoidance", " (steps of a plan a robot commits to)"
     )
-    roundabout = _roundabout(av.get("roundabout"), n, f"{src}: avoidance.roundabout")
+    roundabout = (
+        _roundabout(av["roundabout"], n, f"{src}: avoidance.roundabout")
+        if "roundabout" in av
+        else ("crowded" if n == 2 else None)  # the default: open where many ways meet
+    )
     obstacles = _obstacles(data.get("obstacles", []), src, h)
     robot = _robot(data, src)
     _check_obstacles(obstacles, robots, groups, rho, src)
@@ -913,17 +920,20 @@ def _optional_int(
 
 
 def _roundabout(v: Any, n: int, where: str) -> str | tuple[float, float] | None:
-    """``[avoidance] roundabout``: absent or false (None), "auto", or a centre ``[x, y]``."""
+    """A given ``[avoidance] roundabout``: false (None), "auto", "crowded", or a centre
+    ``[x, y]``."""
     if v is None or v is False:
         return None
     if n != 2:
         raise FormationError(f"{where}: a roundabout needs 2-D positions (this system has {n})")
-    if v == "auto":
-        return "auto"
+    if v in ("auto", "crowded"):
+        return str(v)
     if isinstance(v, (list, tuple)) and not any(isinstance(t, bool) for t in v):
         c = _arr(where, v, (2,))
         return (float(c[0]), float(c[1]))
-    raise FormationError(f'{where}: expected "auto", false or a centre [x, y], got {_short(v)}')
+    raise FormationError(
+        f'{where}: expected "auto", "crowded", false or a centre [x, y], got {_short(v)}'
+    )
 
 
 def _text(where: str, x: Any, limit: int) -> str:

@@ -123,6 +123,7 @@ from segsets.avoidance import (
     Rows,
     commitment,
     committed,
+    crossing_count,
     roundabout_point,
     safe_rows,
 )
@@ -159,8 +160,10 @@ __all__ = [
     "OBSTACLE_SLOTS",
     "PAPER_PERTURBATION",
     "PASS_RIGHT",
+    "ROUNDABOUT_CROWD",
     "ROUNDABOUT_KAPPA",
     "ROUNDABOUT_LOOKAHEAD",
+    "ROUNDABOUT_NEAR",
     "SAFE_COMMIT",
     "SAFE_SLOTS",
     "SETTLE_STEPS",
@@ -207,6 +210,14 @@ PASS_RIGHT: float = 0.3
 #: formations of ``benchmarks/avoidance_sweep.py``, numbers in the README).
 ROUNDABOUT_KAPPA: float = 0.5
 ROUNDABOUT_LOOKAHEAD: float = 6.0
+#: ``roundabout = "crowded"``: the roundabout opens only when at least ROUNDABOUT_CROWD
+#: robots' straight ways (start to final target) pass within ROUNDABOUT_NEAR·r_min of the
+#: centroid (:func:`segsets.avoidance.crossing_count`), decided once from the formation.
+#: Where fewer meet, the right-hand rule lets them pass and the detour only costs time
+#: (chosen on the development formations of ``benchmarks/avoidance_sweep.py --set all``;
+#: numbers in the README).
+ROUNDABOUT_CROWD: int = 11
+ROUNDABOUT_NEAR: float = 2.0
 
 #: Slots per prediction step for obstacles under the paper scheme.
 OBSTACLE_SLOTS: int = 2
@@ -805,6 +816,9 @@ class SimResult:
         The collision-avoidance scheme (:mod:`segsets.avoidance`); default ``"paper"``.
     obstacles : tuple
         The formation's obstacles avoided in the run (empty when avoidance is off).
+    roundabout : (float, float) or None
+        The centre of the roundabout the run used (None: none, also when
+        ``roundabout = "crowded"`` found too few ways meeting there).
     """
 
     name: str
@@ -849,6 +863,7 @@ class SimResult:
     wall_time: float = 0.0
     avoidance: str = "paper"
     obstacles: tuple[Any, ...] = field(default=(), repr=False)
+    roundabout: tuple[float, float] | None = None
 
     @property
     def steps(self) -> int:
@@ -1470,13 +1485,17 @@ def simulate(
         finals = goal_arr - es_arr  # where each robot ends (x_d − e_s)
         centre = (
             np.vstack([starts, finals]).mean(axis=0)
-            if formation.avoidance_roundabout == "auto"
+            if formation.avoidance_roundabout in ("auto", "crowded")
             else np.array(formation.avoidance_roundabout, dtype=float)
         )
         radius = ROUNDABOUT_KAPPA * np.minimum(
             np.linalg.norm(starts - centre, axis=1), np.linalg.norm(finals - centre, axis=1)
         )
-        ring = (centre, radius)
+        if formation.avoidance_roundabout != "crowded" or (
+            crossing_count(starts, finals, centre, ROUNDABOUT_NEAR * formation.r_min)
+            >= ROUNDABOUT_CROWD
+        ):
+            ring = (centre, radius)
     turn_until = np.full(n, -1)
     reported_at = np.full(n, -(10**9))  # step of each robot's last deadlock event
     aside = np.full((n, n_dim), np.inf)  # a deadlocked robot's escape point (none: inf)
@@ -1757,6 +1776,7 @@ def simulate(
         wall_time=time.perf_counter() - t_run,
         avoidance=scheme,
         obstacles=obstacles,
+        roundabout=None if ring is None else (float(ring[0][0]), float(ring[0][1])),
     )
 
 

@@ -95,8 +95,8 @@ BAD = [
     (["--perturb", "steps=3"], "missing key 'size'"),
     (["--perturb", "robots=9;steps=1;size=0.5"], "no robot with id"),
     (["--perturb", "paper", "--steps", "5"], "not before the end of the run"),
-    (["--roundabout", "middle", "--steps", "2"], "--roundabout: expected auto, off or a centre"),
-    (["--roundabout", "1,nan", "--steps", "2"], "--roundabout: expected auto, off or a centre"),
+    (["--roundabout", "middle", "--steps", "2"], "--roundabout: expected auto, crowded, off or"),
+    (["--roundabout", "1,nan", "--steps", "2"], "--roundabout: expected auto, crowded, off or"),
 ]
 
 
@@ -303,9 +303,20 @@ def test_conflicting_targets_warn_in_one_line(tmp_path, capsys):
 
 
 def test_roundabout_option_reaches_the_run(small, tmp_path):
-    """``--roundabout`` overrides the file's key and is recorded in metrics.json."""
-    for value, want in (("auto", "auto"), ("1.5,-2", [1.5, -2.0]), ("off", None)):
+    """``--roundabout`` overrides the file's key and is recorded in metrics.json, with the
+    centre the run used ("crowded" on a formation this small: none)."""
+    for value, want, used in (
+        ("auto", "auto", True),
+        ("crowded", "crowded", False),
+        ("1.5,-2", [1.5, -2.0], True),
+        ("off", None, False),
+    ):
         out = tmp_path / f"o-{value}"
         args = ["simulate", str(small), "--out", str(out), "--steps", "2"]
         assert main([*args, "--avoidance", "safe", "--roundabout", value]) == 0
-        assert json.loads((out / "metrics.json").read_text())["roundabout"] == want
+        metrics = json.loads((out / "metrics.json").read_text())
+        assert metrics["roundabout"] == want
+        centre = metrics["roundabout_centre"]
+        assert (centre is not None) == used, (value, centre)
+        if isinstance(want, list):
+            assert centre == want

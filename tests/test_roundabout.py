@@ -9,10 +9,17 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from hypothesis import event, given
+from hypothesis import assume, event, given
 from hypothesis import strategies as st
+from shapely.geometry import LineString, Point
 
-from segsets.avoidance import ROUNDABOUT_ENTER, certify_safety, roundabout_point
+import segsets.sim
+from segsets.avoidance import (
+    ROUNDABOUT_ENTER,
+    certify_safety,
+    crossing_count,
+    roundabout_point,
+)
 from segsets.formation import FormationError, parse_formation
 from segsets.metrics import evaluate
 from segsets.sim import ROUNDABOUT_KAPPA, simulate
@@ -104,7 +111,8 @@ def test_the_way_around_the_unit_disc():
 
 
 def _ring_data(roundabout, n: int = 6) -> dict:
-    """Six robots on a circle of radius 2, each going to its antipode (through the centre)."""
+    """Six robots on a circle of radius 2, each going to its antipode (through the centre);
+    ``roundabout=None``: no key (the default)."""
     ang = 2 * math.pi * np.arange(n) / n + 0.1
     starts = [2.0 * np.array([math.cos(a), math.sin(a)]) for a in ang]
     return {
@@ -137,7 +145,7 @@ def _centroid() -> tuple[float, float]:
 
 @pytest.fixture(scope="module")
 def ring_runs():
-    return {rb: simulate(_ring(rb), max_steps=150) for rb in (None, "auto", _centroid())}
+    return {rb: simulate(_ring(rb), max_steps=150) for rb in (False, "auto", _centroid())}
 
 
 def test_a_ring_swapping_sides_goes_round_the_centre(ring_runs):
@@ -156,20 +164,26 @@ def test_a_ring_swapping_sides_goes_round_the_centre(ring_runs):
     }
     disc = ROUNDABOUT_KAPPA * 2.0  # every robot starts and ends 2 from the centre
     assert least["auto"] >= 0.4 * disc, least
-    assert least[None] < 0.3, least
+    assert least[False] < 0.3, least
 
 
 def test_roundabout_acts_only_under_the_safe_scheme():
     """Under "paper" or "off" the key changes nothing."""
     for scheme in ("paper", "off"):
         with_key = simulate(replace(_ring("auto"), avoidance=scheme), steps=20)
-        without = simulate(replace(_ring(None), avoidance=scheme), steps=20)
+        without = simulate(replace(_ring(False), avoidance=scheme), steps=20)
         np.testing.assert_array_equal(with_key.positions, without.positions)
 
 
 @pytest.mark.parametrize(
     ("value", "want"),
-    [(None, None), (False, None), ("auto", "auto"), ([1.0, -2.0], (1.0, -2.0))],
+    [
+        (None, "crowded"),  # no key: the default
+        (False, None),
+        ("auto", "auto"),
+        ("crowded", "crowded"),
+        ([1.0, -2.0], (1.0, -2.0)),
+    ],
 )
 def test_roundabout_key(value, want):
     assert _ring(value).avoidance_roundabout == want
@@ -178,14 +192,84 @@ def test_roundabout_key(value, want):
 @pytest.mark.parametrize(
     ("value", "match"),
     [
-        ("yes", 'expected "auto", false or a centre'),
-        (True, 'expected "auto", false or a centre'),
+        ("yes", 'expected "auto", "crowded", false or a centre'),
+        (True, 'expected "auto", "crowded", false or a centre'),
         ([1.0], r"expected shape \(2,\)"),
         ([1.0, float("nan")], "finite"),
-        ([True, False], 'expected "auto", false or a centre'),
-        (3.0, 'expected "auto", false or a centre'),
+        ([True, False], 'expected "auto", "crowded", false or a centre'),
+        (3.0, 'expected "auto", "crowded", false or a centre'),
     ],
 )
 def test_bad_roundabout_key_is_one_clear_error(value, match):
     with pytest.raises(FormationError, match=match):
         _ring(value)
+
+
+# ----------------------------------------------------------------- "crowded": when it opens
+
+_CROSSING = {"examples": 0, "some": 0, "not all": 0}
+
+
+@given(
+    st.lists(st.tuples(_coord, _coord, _coord, _coord), min_size=1, max_size=12),
+    st.tuples(_noise, _noise),
+    st.floats(0.1, 3.0),
+)
+def test_crossing_count_agrees_with_shapely(ways, centre, within):
+    """crossing_count counts the segments start→target that pass within ``within`` of the
+    centre: the same count as shapely's point–segment distance (away from ties; premise: a
+    stated share of examples counts some ways and leaves others out, next test)."""
+    starts = np.array([w[:2] for w in ways])
+    targets = np.array([w[2:] for w in ways])
+    dist = [
+        LineString([s, t]).distance(Point(centre))
+        if not np.array_equal(s, t)
+        else Point(s).distance(Point(centre))
+        for s, t in zip(starts, targets, strict=True)
+    ]
+    assume(all(abs(d - within) > 1e-9 for d in dist))
+    want = sum(d < within for d in dist)
+    _CROSSING["examples"] += 1
+    if 0 < want < len(ways):
+        _CROSSING["some"] += 1
+        event("some ways counted, some not")
+    if want < len(ways):
+        _CROSSING["not all"] += 1
+    assert crossing_count(starts, targets, centre, within) == want
+
+
+def test_crossing_property_reached_its_premise():
+    """At least 30 % of the examples counted some ways and left others out."""
+    if _CROSSING["examples"] == 0:
+        test_crossing_count_agrees_with_shapely()
+    assert _CROSSING["some"] >= 0.3 * _CROSSING["examples"], _CROSSING
+
+
+def test_crossing_count_refuses_mismatched_shapes():
+    with pytest.raises(ValueError, match="do not match"):
+        crossing_count(np.zeros((3, 2)), np.zeros((2, 2)), [0.0, 0.0], 1.0)
+
+
+def test_crowded_opens_the_roundabout_only_where_enough_ways_meet(ring_runs, monkeypatch):
+    """The six-robot ring: all six ways pass through the centre, fewer than
+    ROUNDABOUT_CROWD, so "crowded" runs exactly as without a roundabout; with the threshold
+    at six (injected) it runs exactly as "auto". The result says which centre was used."""
+    assert segsets.sim.ROUNDABOUT_CROWD > 6
+    assert (
+        crossing_count(
+            [rb.x0 for rb in _ring(None).robots],
+            [g.goal for g in _ring(None).groups],
+            _centroid(),
+            segsets.sim.ROUNDABOUT_NEAR * 0.4,
+        )
+        == 6
+    )
+    closed = simulate(_ring("crowded"), max_steps=150)
+    assert closed.roundabout is None and ring_runs[False].roundabout is None
+    np.testing.assert_array_equal(closed.positions, ring_runs[False].positions)
+    monkeypatch.setattr(segsets.sim, "ROUNDABOUT_CROWD", 6)
+    opened = simulate(_ring("crowded"), max_steps=150)
+    np.testing.assert_array_equal(opened.positions, ring_runs["auto"].positions)
+    assert opened.roundabout == pytest.approx(_centroid())
+    monkeypatch.setattr(segsets.sim, "ROUNDABOUT_CROWD", 7)
+    assert simulate(_ring("crowded"), steps=1).roundabout is None

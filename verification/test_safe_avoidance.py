@@ -55,7 +55,8 @@ C1. Every latest trajectory is held from N_c on, so two of them are as far apart
     only up to N_c (``test_sequential_step_keeps_the_latest_trajectories_apart`` with
     ``commit``), and the closed-loop property runs with N_c < N and N_c = N.
 
-*The roundabout* (``[avoidance] roundabout``, off by default). It changes only the point a
+*The roundabout* (``[avoidance] roundabout``; by default ``"crowded"``: open only where
+many robots' ways meet). It changes only the point a
 robot's MPC aims at (:func:`segsets.avoidance.roundabout_point`), never a row or a
 fallback, so nothing above depends on it; the closed-loop property runs with it on and off,
 and checks that it routed robots in a stated share of the examples.
@@ -393,7 +394,7 @@ def _formation(
         goals,
         {"scheme": scheme, "planning": planning}
         | ({} if commit is None else {"commit": commit})
-        | ({"roundabout": "auto"} if roundabout else {}),
+        | {"roundabout": "auto" if roundabout else False},
         obstacles=obstacles,
     )
 
@@ -459,7 +460,7 @@ def test_safe_scheme_is_certified_collision_free(
 
     with mock.patch.object(sim, "roundabout_point", spy):
         res = simulate(fm, steps=45)
-    assert roundabout or not points  # without the key the rule never runs
+    assert roundabout or not points  # with the roundabout off the rule never runs
     routed = any(w is not None for w in points)
     _COVERAGE["routed"] += routed
     event(f"roundabout on: {roundabout}, routed a robot: {routed}")
