@@ -115,7 +115,7 @@ def _core_arguments(p: argparse.ArgumentParser) -> None:
         "anticlockwise ('auto': the centroid of the starts and targets; 'crowded': "
         "that centroid when many ways meet there (segsets.sim.ROUNDABOUT_CROWD); "
         "segsets.avoidance.roundabout_point); default: the file's [avoidance] roundabout "
-        "(off unless it says otherwise)",
+        "('crowded' unless it says otherwise)",
     )
     p.add_argument(
         "--animate", action="store_true", help="also write trajectory.gif, an animation of the run"

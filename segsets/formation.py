@@ -46,6 +46,7 @@ silently)::
     slots = 16                     # optional: half-space slots per robot and step
     planning = "sequential"        # safe scheme: "sequential" (default) or "simultaneous"
     commit = 4                     # safe scheme: steps of a plan a robot commits to
+    roundabout = "crowded"         # safe scheme: "crowded" (default), "auto", [x, y], false
 
     [[obstacles]]                  # optional, any number: convex, with a clearance
     name = "block"
@@ -238,8 +239,8 @@ class Formation:
         (:func:`segsets.avoidance.roundabout_point`); "auto": the centroid of the starts
         and final targets; "crowded": that centroid, but only when at least
         :data:`segsets.sim.ROUNDABOUT_CROWD` straight ways pass within
-        :data:`segsets.sim.ROUNDABOUT_NEAR`·r_min of it (the default for 2-D files without
-        the key); None (``false``, and always in 3-D): no roundabout.
+        :data:`segsets.sim.ROUNDABOUT_NEAR`·r_min of it (the default, when the file has
+        no such key); None (``false``): no roundabout.
     obstacles : tuple of segsets.avoidance.Obstacle
         The ``[[obstacles]]`` (default none).
     solver : {"clarabel", "daqp", "auto"}
@@ -268,7 +269,7 @@ class Formation:
     avoidance_slots: int | None = None
     avoidance_planning: str = "sequential"
     avoidance_commit: int | None = None
-    avoidance_roundabout: str | tuple[float, float] | None = None
+    avoidance_roundabout: str | tuple[float, float] | None = "crowded"
     obstacles: tuple[Any, ...] = ()
     solver: str = DEFAULT_SOLVER
     robot_model: Any = None  # segsets.robots.RobotModel of a [robot] table, or None
@@ -657,7 +658,7 @@ def parse_formation(data: dict[str, Any], *, source: str = "<formation>") -> For
     roundabout = (
         _roundabout(av["roundabout"], n, f"{src}: avoidance.roundabout")
         if "roundabout" in av
-        else ("crowded" if n == 2 else None)  # the default: open where many ways meet
+        else "crowded"  # the default: open where many ways meet
     )
     obstacles = _obstacles(data.get("obstacles", []), src, h)
     robot = _robot(data, src)
