@@ -16,7 +16,12 @@ the starts through its centre), each scheme runs the same closed loop and the sc
 prints, per scheme and size band:
 
 * **violations**: runs whose exact safety certificate fails (any pair < r_min at any step);
-* **deadlocks**: runs in which a deadlock was detected (:data:`segsets.sim.DEADLOCK_WINDOW`);
+* **deadlocks**: runs in which the simulator reported a deadlock (a robot outside Ω_e that
+  neither moved nor came closer over :data:`segsets.sim.DEADLOCK_WINDOW` steps);
+* **no progress**: runs in which some robot outside Ω_e came less than 0.05 r_min closer
+  over that window, moving or not (:func:`segsets.metrics.no_progress`, the issue's
+  definition of a deadlock), and the median and largest, over the runs, of the run's
+  longest such stretch in steps;
 * **fallbacks**: (step, robot) without a plan of that step (tail, hold, committed);
 * **time to segregation / off**: steps until every robot stays in Ω_e, over the same run
   without avoidance (only runs where both converged);
@@ -51,7 +56,7 @@ sys.path.insert(0, str(ROOT))
 
 from segsets.avoidance import certify_safety  # noqa: E402
 from segsets.formation import follower_slots, parse_formation, target_gap  # noqa: E402
-from segsets.metrics import evaluate  # noqa: E402
+from segsets.metrics import evaluate, no_progress  # noqa: E402
 from segsets.sim import auto_horizon, formation_sets, simulate  # noqa: E402
 
 R_MIN = 0.4
@@ -130,6 +135,7 @@ def run(fm, sets, scheme: str, steps: int) -> dict:
     cert = certify_safety(res.positions, res.ids, fm.r_min, res.obstacles)
     met = evaluate(res)
     conv = [v for v in (met.leaders_omega, met.followers_omega) if v is not None]
+    stalls = no_progress(res)
     return {
         "violation": not cert.certified,
         "min_distance": cert.min_pair_distance,
@@ -142,6 +148,8 @@ def run(fm, sets, scheme: str, steps: int) -> dict:
         "steps": res.steps,
         "wall_s": wall,
         "roundabout": res.roundabout is not None,
+        "no_progress_robots": len({x.robot for x in stalls}),
+        "no_progress_longest": max((x.steps for x in stalls), default=0),
     }
 
 
@@ -339,10 +347,11 @@ def main(argv: list[str] | None = None) -> int:
         + "\n"
     )
     print(
-        "| scheme | robots | runs | violations | deadlocks | not converged | fallbacks "
-        "(mean) | t_seg / off (median, max) | solve ms/step | step ms |"
+        "| scheme | robots | runs | violations | deadlocks | no progress (runs; longest, "
+        "median, max) | not converged | fallbacks (mean) | t_seg / off (median, max) | "
+        "solve ms/step | step ms |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for scheme in schemes:
         for b0, b1 in bands:
             sel = [r for r in rows if b0 <= r["n"] <= b1]
@@ -355,9 +364,16 @@ def main(argv: list[str] | None = None) -> int:
                 if r[scheme]["t_seg"] and r["off"]["t_seg"]
             ]
             rt = f"{np.median(ratios):.2f}, {max(ratios):.2f}" if ratios else "–"
+            longest = [x["no_progress_longest"] for x in rs if "no_progress_longest" in x]
+            npg = (
+                f"{sum(v > 0 for v in longest)}; {np.median(longest):.0f}, {max(longest)}"
+                if longest
+                else "–"  # records from before the measure
+            )
             print(
                 f"| {scheme} | {b0}–{b1} | {len(rs)} | {sum(x['violation'] for x in rs)} | "
-                f"{sum(x['deadlock'] for x in rs)} | {sum(not x['converged'] for x in rs)} | "
+                f"{sum(x['deadlock'] for x in rs)} | {npg} | "
+                f"{sum(not x['converged'] for x in rs)} | "
                 f"{np.mean([x['fallbacks'] for x in rs]):.1f} | {rt} | "
                 f"{np.median([x['solve_ms_step'] for x in rs]):.1f} | "
                 f"{np.median([x['step_ms'] for x in rs]):.1f} |"

@@ -100,7 +100,8 @@ def main(argv: list[str] | None = None) -> int:
         fallbacks += safe["fallbacks"]
         print(
             f"{lay:8s} n = {n:3d}: off {off['t_seg']}, safe {safe['t_seg']}, ratio {r:.2f}, "
-            f"deadlock {safe['deadlock']}, fallbacks {safe['fallbacks']}, "
+            f"deadlock {safe['deadlock']}, no progress {safe['no_progress_longest']} steps, "
+            f"fallbacks {safe['fallbacks']}, "
             f"violation {safe['violation']}, roundabout open {safe['roundabout']}"
         )
     for lay, v in ratio.items():

@@ -264,6 +264,17 @@ def _settings(args: argparse.Namespace) -> dict[str, Any]:
     }
 
 
+def _no_progress_summary(stretches: Any) -> dict[str, Any]:
+    """metrics.json's ``no_progress``: how many robots had a stretch, the longest, and all."""
+    longest = max(stretches, key=lambda s: s.steps, default=None)
+    return {
+        "robots": len({s.robot for s in stretches}),
+        "longest": 0 if longest is None else longest.steps,
+        "longest_robot": None if longest is None else longest.robot,
+        "stretches": [{"robot": s.robot, "first": s.first, "last": s.last} for s in stretches],
+    }
+
+
 def roundabout_arg(text: str, fm: Any) -> str | tuple[float, float] | None:
     """``--roundabout``: "auto", "crowded", "off" (None) or a centre "X,Y" (2-D formations
     only)."""
@@ -319,7 +330,7 @@ def run_simulate(
         Bad arguments (one message naming the option).
     """
     from segsets.formation import load_formation
-    from segsets.metrics import evaluate
+    from segsets.metrics import evaluate, no_progress
     from segsets.sim import (
         DEFAULT_MAX_STEPS,
         auto_horizon,
@@ -534,6 +545,7 @@ def run_simulate(
         ],
         **_safety(res),
         "deadlocks": sum(1 for e in res.events if e.kind == "deadlock"),
+        "no_progress": _no_progress_summary(no_progress(res)),
         "timing": {
             "wall_s": wall,
             "step_ms_mean": 1e3 * float(np.mean(res.step_time)),
@@ -719,6 +731,15 @@ def summary_text(run: SimulateRun, out: Path) -> str:
     )
     if r["deadlocks"]:
         lines.append(f"  deadlock detected {r['deadlocks']} time(s) (see event_log)")
+    if r["no_progress"]["robots"]:
+        from segsets.sim import DEADLOCK_MOVE, DEADLOCK_WINDOW
+
+        npg = r["no_progress"]
+        lines.append(
+            f"  no progress (outside Ω_e, < {DEADLOCK_MOVE:g}·r_min closer in "
+            f"{DEADLOCK_WINDOW} steps): {npg['robots']} "
+            f"robot(s), longest {npg['longest']} consecutive steps (robot {npg['longest_robot']})"
+        )
     if r["fallback_steps"]:
         lines.append(
             f"  MPC without solution at {r['fallback_steps']} (step, robot): "

@@ -26,6 +26,15 @@ Collision-prone instances ``N_c`` (Table IV)
     prediction step ``j``; each pair counts at most once per step. ``tol`` defaults to
     :data:`~segsets.tolerance.NC_TOL` = 1e-6 so that a pair held at exactly ``r_min`` by an
     active constraint (to solver accuracy) is not counted.
+No progress (issue #13's deadlock: "no progress over a window while outside Ω")
+    Robot ``i`` makes no progress at state ``k >= W`` when ``e_i[k] ∉ Ω_e`` and
+    ``‖e_i[k−W] − e_s‖ − ‖e_i[k] − e_s‖ < g · r_min``: over the last ``W`` steps it came
+    less than ``g·r_min`` closer to its steady error (``W``, ``g``: the simulator's deadlock
+    test, :data:`segsets.sim.DEADLOCK_WINDOW` = 8 and :data:`~segsets.sim.DEADLOCK_MOVE` =
+    0.05). Windows that contain a relocation of the robot are skipped. Unlike that test,
+    which also asks that the robot did not move (and so reports only robots standing
+    still), a robot that jitters, backs off or detours without closing in counts here.
+    :func:`no_progress` returns the maximal stretches of consecutive such states.
 rms velocity and acceleration (Table IV)
     Per robot, over the ``T`` control steps: ``v_rms = sqrt(mean_k ‖u[k]‖²)`` of the
     applied velocity input ``u`` (not of position differences, which would count a
@@ -61,6 +70,7 @@ from segsets.tolerance import MEMBER_TOL, NC_TOL, ROUNDING_TOL
 
 __all__ = [
     "NC_TOL",
+    "NoProgress",
     "PairDistance",
     "RobotMetrics",
     "RunMetrics",
@@ -69,6 +79,7 @@ __all__ = [
     "evaluate",
     "first_stay",
     "min_pair_distance",
+    "no_progress",
     "predicted_collision_instances",
     "rms_profile",
 ]
@@ -234,6 +245,79 @@ def predicted_collision_instances(
             pairs |= _count_close(P[k, :, j], r_min - tol)
         total += len(pairs)
     return total
+
+
+@dataclass(frozen=True)
+class NoProgress:
+    """States ``first … last`` at each of which one robot made no progress (module
+    docstring: "No progress"); ``steps`` of them.
+
+    Attributes
+    ----------
+    robot : int
+        The robot's id.
+    first, last : int
+        The first and the last state of the stretch (each closes a window without progress).
+    """
+
+    robot: int
+    first: int
+    last: int
+
+    @property
+    def steps(self) -> int:
+        return self.last - self.first + 1
+
+
+def no_progress(
+    result: Any,
+    *,
+    window: int | None = None,
+    gain: float | None = None,
+    member_tol: float | None = None,
+) -> tuple[NoProgress, ...]:
+    """Every maximal stretch of states at which a robot outside Ω_e made no progress.
+
+    Parameters
+    ----------
+    result : SimResult
+        A closed-loop run (its ``errors``, ``e_s``, ``r_min``, ``ids``, ``perturbations``
+        and ``in_omega``).
+    window : int, keyword-only
+        ``W`` (>= 1); None: :data:`segsets.sim.DEADLOCK_WINDOW`.
+    gain : float, keyword-only
+        ``g``, in units of r_min (>= 0); None: :data:`segsets.sim.DEADLOCK_MOVE`.
+    member_tol : float, keyword-only
+        Membership tolerance for Ω_e; None: :data:`~segsets.tolerance.MEMBER_TOL`.
+
+    Returns
+    -------
+    tuple of NoProgress
+        Sorted by robot, then by first state.
+    """
+    import segsets.sim as sim
+
+    W = sim.DEADLOCK_WINDOW if window is None else int(window)
+    g = sim.DEADLOCK_MOVE if gain is None else float(gain)
+    if W < 1 or not g >= 0:
+        raise ParameterError(f"no_progress: expected window >= 1 and gain >= 0, got {W}, {g}")
+    tol = MEMBER_TOL if member_tol is None else float(member_tol)
+    d = np.linalg.norm(np.asarray(result.errors) - np.asarray(result.e_s)[None], axis=2)
+    T, n = d.shape[0] - 1, d.shape[1]
+    flag = np.zeros((T + 1, n), dtype=bool)
+    if T >= W:
+        out = ~np.array([result.in_omega(k, tol=tol) for k in range(W, T + 1)])
+        flag[W:] = out & (d[:-W] - d[W:] < g * float(result.r_min))
+    pos = {int(r): i for i, r in enumerate(result.ids)}
+    for p in result.perturbations:  # a jump is not a lack of progress
+        flag[p.step : p.step + W, pos[int(p.robot)]] = False
+    found = []
+    for i in range(n):
+        f = np.concatenate([[False], flag[:, i], [False]])
+        edges = np.flatnonzero(f[1:] != f[:-1])
+        for a, b in zip(edges[::2], edges[1::2], strict=True):
+            found.append(NoProgress(int(result.ids[i]), int(a), int(b) - 1))
+    return tuple(found)
 
 
 @dataclass(frozen=True)

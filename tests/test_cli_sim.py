@@ -320,3 +320,28 @@ def test_roundabout_option_reaches_the_run(small, tmp_path):
         assert (centre is not None) == used, (value, centre)
         if isinstance(want, list):
             assert centre == want
+
+
+def test_metrics_json_records_the_stretches_without_progress(small, tmp_path, monkeypatch, capsys):
+    """``no_progress`` in metrics.json and the printed summary: stretches injected (the small
+    run has none of its own), summed up per robot and by the longest."""
+    import segsets.metrics
+    from segsets.metrics import NoProgress
+
+    out = tmp_path / "o"
+    args = ["simulate", str(small), "--out", str(out), "--avoidance", "safe", "--steps", "3"]
+    assert main(args) == 0
+    assert json.loads((out / "metrics.json").read_text())["no_progress"] == {
+        "robots": 0,
+        "longest": 0,
+        "longest_robot": None,
+        "stretches": [],
+    }
+    fake = (NoProgress(2, 8, 10), NoProgress(2, 14, 20), NoProgress(1, 9, 9))
+    monkeypatch.setattr(segsets.metrics, "no_progress", lambda res: fake)
+    capsys.readouterr()
+    assert main([*args[:3], str(tmp_path / "p"), *args[4:]]) == 0
+    assert "no progress (outside Ω_e" in capsys.readouterr().out
+    npg = json.loads((tmp_path / "p" / "metrics.json").read_text())["no_progress"]
+    assert (npg["robots"], npg["longest"], npg["longest_robot"]) == (2, 7, 2)
+    assert npg["stretches"][1] == {"robot": 2, "first": 14, "last": 20}
