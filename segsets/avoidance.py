@@ -699,9 +699,13 @@ def crossing_count(starts: ArrayLike, targets: ArrayLike, centre: ArrayLike, wit
     G = np.atleast_2d(np.asarray(targets, dtype=float))
     C = np.asarray(centre, dtype=float)
     if S.shape != G.shape or C.shape != S.shape[1:]:
-        raise ValueError(
+        raise DimensionError(
             f"crossing_count: starts {S.shape}, targets {G.shape} and centre {C.shape} do not match"
         )
+    if not (np.isfinite(S).all() and np.isfinite(G).all() and np.isfinite(C).all()):
+        raise DimensionError("crossing_count: starts, targets and centre must be finite")
+    if not within >= 0 or not math.isfinite(within):
+        raise ParameterError(f"crossing_count: within must be finite and >= 0, got {within!r}")
     seg = G - S
     t = np.clip(
         np.einsum("ij,ij->i", C - S, seg)

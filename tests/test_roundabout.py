@@ -20,6 +20,7 @@ from segsets.avoidance import (
     crossing_count,
     roundabout_point,
 )
+from segsets.errors import DimensionError, ParameterError
 from segsets.formation import FormationError, parse_formation
 from segsets.metrics import evaluate
 from segsets.sim import ROUNDABOUT_KAPPA, simulate
@@ -245,9 +246,14 @@ def test_crossing_property_reached_its_premise():
     assert _CROSSING["some"] >= 0.3 * _CROSSING["examples"], _CROSSING
 
 
-def test_crossing_count_refuses_mismatched_shapes():
-    with pytest.raises(ValueError, match="do not match"):
+def test_crossing_count_refuses_bad_input():
+    with pytest.raises(DimensionError, match="do not match"):
         crossing_count(np.zeros((3, 2)), np.zeros((2, 2)), [0.0, 0.0], 1.0)
+    with pytest.raises(DimensionError, match="finite"):
+        crossing_count([[0.0, float("nan")]], [[1.0, 1.0]], [0.0, 0.0], 1.0)
+    for within in (-1.0, float("nan"), float("inf")):
+        with pytest.raises(ParameterError, match="within"):
+            crossing_count([[0.0, 0.0]], [[1.0, 1.0]], [0.0, 0.0], within)
 
 
 def test_crowded_opens_the_roundabout_only_where_enough_ways_meet(ring_runs, monkeypatch):
