@@ -208,7 +208,7 @@ def test_bad_roundabout_key_is_one_clear_error(value, match):
 
 # ----------------------------------------------------------------- "crowded": when it opens
 
-_CROSSING = {"examples": 0, "some": 0, "not all": 0}
+_CROSSING = {"examples": 0, "some": 0}
 
 
 @given(
@@ -234,8 +234,6 @@ def test_crossing_count_agrees_with_shapely(ways, centre, within):
     if 0 < want < len(ways):
         _CROSSING["some"] += 1
         event("some ways counted, some not")
-    if want < len(ways):
-        _CROSSING["not all"] += 1
     assert crossing_count(starts, targets, centre, within) == want
 
 
