@@ -56,7 +56,7 @@ sys.path.insert(0, str(ROOT))
 
 from segsets.avoidance import certify_safety  # noqa: E402
 from segsets.formation import follower_slots, parse_formation, target_gap  # noqa: E402
-from segsets.metrics import evaluate, no_progress  # noqa: E402
+from segsets.metrics import evaluate, no_progress, no_progress_summary  # noqa: E402
 from segsets.sim import auto_horizon, formation_sets, simulate  # noqa: E402
 
 R_MIN = 0.4
@@ -69,6 +69,13 @@ TARGET_GAP = target_gap(R_MIN, RHO)
 
 
 LAYOUTS = ("reflect", "uniform")
+#: ``--roundabout`` of the avoidance scripts: "crowded" is the toolkit's default
+ROUNDABOUT_MODES = ("off", "auto", "crowded")
+
+
+def with_roundabout(fm, mode: str):
+    """``fm`` with ``[avoidance] roundabout`` set to ``mode`` (one of ROUNDABOUT_MODES)."""
+    return dataclasses.replace(fm, avoidance_roundabout=None if mode == "off" else mode)
 
 
 def random_formation(n: int, seed: int, layout: str = "reflect"):
@@ -135,7 +142,7 @@ def run(fm, sets, scheme: str, steps: int) -> dict:
     cert = certify_safety(res.positions, res.ids, fm.r_min, res.obstacles)
     met = evaluate(res)
     conv = [v for v in (met.leaders_omega, met.followers_omega) if v is not None]
-    stalls = no_progress(res)
+    stalls = no_progress_summary(no_progress(res))
     return {
         "violation": not cert.certified,
         "min_distance": cert.min_pair_distance,
@@ -148,8 +155,8 @@ def run(fm, sets, scheme: str, steps: int) -> dict:
         "steps": res.steps,
         "wall_s": wall,
         "roundabout": res.roundabout is not None,
-        "no_progress_robots": len({x.robot for x in stalls}),
-        "no_progress_longest": max((x.steps for x in stalls), default=0),
+        "no_progress_robots": stalls["robots"],
+        "no_progress_longest": stalls["longest"],
     }
 
 
@@ -168,7 +175,7 @@ def _formation(job: tuple) -> dict:
     """Formation ``index`` of the set, run under every scheme."""
     j, n, seed, layout, schemes, steps, roundabout = job
     fm, sets = random_formation(n, seed * 100003 + j, layout)
-    fm = dataclasses.replace(fm, avoidance_roundabout=None if roundabout == "off" else roundabout)
+    fm = with_roundabout(fm, roundabout)
     rec: dict = {"index": j, "n": n, "horizon": fm.horizon}
     for scheme in schemes:
         rec[scheme] = run(fm, sets, scheme, steps)
@@ -226,7 +233,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument(
         "--roundabout",
-        choices=("off", "auto", "crowded"),
+        choices=ROUNDABOUT_MODES,
         default="crowded",
         help="[avoidance] roundabout on every formation (safe scheme): 'crowded' (the "
         "toolkit's default: open where many ways meet), 'auto' (always) or 'off'",

@@ -29,6 +29,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from avoidance import ROUNDABOUT_MODES
+
 #: (robots, seed) per layout
 SET = [(25, 101), (33, 102), (41, 103), (48, 104), (55, 105), (60, 106)]
 SMALL = [(5, 107), (8, 108), (11, 109), (14, 110), (17, 111), (20, 112)]
@@ -38,13 +40,11 @@ LAYOUTS = ("uniform", "reflect")
 
 def _one(job: tuple[int, int, str, int | None, float | None, int, float | None, str]) -> tuple:
     n, seed, layout, commit, bias, steps, kappa, roundabout = job
-    import dataclasses
-
-    from avoidance import _override, random_formation, run
+    from avoidance import _override, random_formation, run, with_roundabout
 
     _override({"SAFE_COMMIT": commit, "PASS_RIGHT": bias, "ROUNDABOUT_KAPPA": kappa})
     fm, sets = random_formation(n, seed, layout)
-    fm = dataclasses.replace(fm, avoidance_roundabout=None if roundabout == "off" else roundabout)
+    fm = with_roundabout(fm, roundabout)
     return n, layout, run(fm, sets, "off", steps), run(fm, sets, "safe", steps)
 
 
@@ -54,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--pass-right", type=float, default=None, metavar="RAD")
     ap.add_argument(
         "--roundabout",
-        choices=("off", "auto", "crowded"),
+        choices=ROUNDABOUT_MODES,
         default="crowded",
         help="[avoidance] roundabout: 'crowded' (the default), 'auto' (always) or 'off'",
     )

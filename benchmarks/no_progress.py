@@ -15,7 +15,6 @@ still outside its Ω_e. The README's session-10 breakdown comes from this script
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import sys
 from collections import Counter
 from multiprocessing import Pool
@@ -26,7 +25,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from avoidance import random_formation
+from avoidance import ROUNDABOUT_MODES, random_formation, with_roundabout
 from avoidance_sweep import LAYOUTS, SETS
 
 from segsets.metrics import no_progress
@@ -37,7 +36,7 @@ def _stretches(job: tuple[int, int, str, int, str]) -> list[dict]:
     """Every stretch of one formation's safe run, with where it begins."""
     n, seed, layout, steps, roundabout = job
     fm, sets = random_formation(n, seed, layout)
-    fm = dataclasses.replace(fm, avoidance_roundabout=None if roundabout == "off" else roundabout)
+    fm = with_roundabout(fm, roundabout)
     res = simulate(fm, sets=sets, avoidance="safe", max_steps=steps)
     pos = {int(r): i for i, r in enumerate(res.ids)}
     rows = []
@@ -68,7 +67,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--layouts", default=",".join(LAYOUTS), help="comma-separated layouts")
     ap.add_argument("--steps", type=int, default=150, help="step cap per run")
     ap.add_argument("--jobs", type=int, default=2, help="worker processes")
-    ap.add_argument("--roundabout", choices=("off", "auto", "crowded"), default="crowded")
+    ap.add_argument("--roundabout", choices=ROUNDABOUT_MODES, default="crowded")
     a = ap.parse_args(argv)
     layouts = [x.strip() for x in a.layouts.split(",") if x.strip()]
     if not layouts or any(x not in LAYOUTS for x in layouts):

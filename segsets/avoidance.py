@@ -35,7 +35,8 @@ tight around the others' reservations, each step, and a robot whose plan left it
 point was pushed back to it (3 of 12 development formations did not converge in 150 steps;
 all did with ``N_c = 4`` and the right-hand rule of :func:`safe_rows`, ``bias``).
 
-A **roundabout** (``[avoidance] roundabout``, off by default) is a traffic rule on top:
+A **roundabout** (``[avoidance] roundabout``; by default ``"crowded"``, open only where many
+robots' ways meet, :func:`crossing_count`) is a traffic rule on top:
 a robot whose straight way passes near a centre heads for a point on its counter-clockwise
 way around it (:func:`roundabout_point`), so that robots swapping sides through one point
 circulate instead of meeting in the middle. It moves only the point the MPC aims at, never

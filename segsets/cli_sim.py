@@ -264,17 +264,6 @@ def _settings(args: argparse.Namespace) -> dict[str, Any]:
     }
 
 
-def _no_progress_summary(stretches: Any) -> dict[str, Any]:
-    """metrics.json's ``no_progress``: how many robots had a stretch, the longest, and all."""
-    longest = max(stretches, key=lambda s: s.steps, default=None)
-    return {
-        "robots": len({s.robot for s in stretches}),
-        "longest": 0 if longest is None else longest.steps,
-        "longest_robot": None if longest is None else longest.robot,
-        "stretches": [{"robot": s.robot, "first": s.first, "last": s.last} for s in stretches],
-    }
-
-
 def roundabout_arg(text: str, fm: Any) -> str | tuple[float, float] | None:
     """``--roundabout``: "auto", "crowded", "off" (None) or a centre "X,Y" (2-D formations
     only)."""
@@ -330,7 +319,7 @@ def run_simulate(
         Bad arguments (one message naming the option).
     """
     from segsets.formation import load_formation
-    from segsets.metrics import evaluate, no_progress
+    from segsets.metrics import evaluate, no_progress, no_progress_summary
     from segsets.sim import (
         DEFAULT_MAX_STEPS,
         auto_horizon,
@@ -545,7 +534,7 @@ def run_simulate(
         ],
         **_safety(res),
         "deadlocks": sum(1 for e in res.events if e.kind == "deadlock"),
-        "no_progress": _no_progress_summary(no_progress(res)),
+        "no_progress": no_progress_summary(no_progress(res)),
         "timing": {
             "wall_s": wall,
             "step_ms_mean": 1e3 * float(np.mean(res.step_time)),

@@ -80,6 +80,7 @@ __all__ = [
     "first_stay",
     "min_pair_distance",
     "no_progress",
+    "no_progress_summary",
     "predicted_collision_instances",
     "rms_profile",
 ]
@@ -318,6 +319,25 @@ def no_progress(
         for a, b in zip(edges[::2], edges[1::2], strict=True):
             found.append(NoProgress(int(result.ids[i]), int(a), int(b) - 1))
     return tuple(found)
+
+
+def no_progress_summary(stretches: tuple[NoProgress, ...]) -> dict[str, Any]:
+    """JSON-ready summary of :func:`no_progress`: how many robots had a stretch, the
+    longest stretch (in states) and its robot, and every stretch.
+
+    Examples
+    --------
+    >>> s = no_progress_summary((NoProgress(2, 8, 10), NoProgress(1, 9, 9)))
+    >>> s["robots"], s["longest"], s["longest_robot"]
+    (2, 3, 2)
+    """
+    longest = max(stretches, key=lambda s: s.steps, default=None)
+    return {
+        "robots": len({s.robot for s in stretches}),
+        "longest": 0 if longest is None else longest.steps,
+        "longest_robot": None if longest is None else longest.robot,
+        "stretches": [{"robot": s.robot, "first": s.first, "last": s.last} for s in stretches],
+    }
 
 
 @dataclass(frozen=True)

@@ -202,12 +202,13 @@ SAFE_COMMIT: int = 4
 #: so that robots that meet pass on their right instead of pressing head-on.
 PASS_RIGHT: float = 0.3
 
-#: The roundabout (``[avoidance] roundabout``, safe scheme, off by default): a robot whose
-#: straight way passes near the centre heads for the point ROUNDABOUT_LOOKAHEAD steps at
-#: full speed (at most the disc's radius) along its counter-clockwise way around a disc of
-#: ROUNDABOUT_KAPPA times the lesser of its start's and final target's distances from the
-#: centre (:func:`segsets.avoidance.roundabout_point`; chosen on the development
-#: formations of ``benchmarks/avoidance_sweep.py``, numbers in the README).
+#: The roundabout (``[avoidance] roundabout``, safe scheme; by default ``"crowded"``,
+#: below): a robot whose straight way passes near the centre heads for the point
+#: ROUNDABOUT_LOOKAHEAD steps at full speed (at most the disc's radius) along its
+#: counter-clockwise way around a disc of ROUNDABOUT_KAPPA times the lesser of its start's
+#: and final target's distances from the centre (:func:`segsets.avoidance.roundabout_point`;
+#: chosen on the development formations of ``benchmarks/avoidance_sweep.py``, numbers in
+#: the README).
 ROUNDABOUT_KAPPA: float = 0.5
 ROUNDABOUT_LOOKAHEAD: float = 6.0
 #: ``roundabout = "crowded"``: the roundabout opens only when at least ROUNDABOUT_CROWD
