@@ -6,7 +6,7 @@
                                    [--schemes off,paper,safe] [--stall WINDOW]
                                    [--commit N_C] [--pass-right RAD]
                                    [--roundabout off|auto|crowded] [--kappa K]
-                                   [--jobs J] [--records FILE [--report]]
+                                   [--jobs J] [--records FILE [--report]] [--index J,...]
 
 For a seeded set of random dense formations (``count`` of them, sizes log-uniform in
 [min-robots, max-robots]; robots start at least 1.5 r_min apart in a square arena whose
@@ -36,6 +36,8 @@ formations at once (largest first) and ``--records FILE`` appends one JSON line 
 formation as it finishes: run the same command again and the formations already in FILE
 (same seed, layout, step cap and settings) are not run again. ``--report`` prints the table
 from FILE without running anything, and says how many formations are still missing.
+``--index J,...`` runs only those formations of the set (0 is the smallest), e.g. one run
+again with a larger ``--steps``.
 """
 
 from __future__ import annotations
@@ -247,6 +249,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--jobs", type=int, default=1, help="formations run at once")
     ap.add_argument(
+        "--index",
+        default=None,
+        metavar="J,...",
+        help="run only these formations of the set (0: the smallest)",
+    )
+    ap.add_argument(
         "--records",
         type=Path,
         default=None,
@@ -314,7 +322,16 @@ def main(argv: list[str] | None = None) -> int:
                 and all(s in rec for s in schemes)
             ):
                 done[j] = rec
-    todo = [] if a.report else [j for j in range(len(sizes)) if j not in done]
+    only = set(range(len(sizes)))
+    if a.index is not None:
+        try:
+            only = {int(t) for t in a.index.split(",") if t.strip()}
+        except ValueError:
+            ap.error(f"--index: expected comma-separated integers, got {a.index!r}")
+        if not only or not only <= set(range(len(sizes))):
+            ap.error(f"--index: expected integers in [0, {len(sizes) - 1}], got {a.index!r}")
+        done = {j: r for j, r in done.items() if j in only}
+    todo = [] if a.report else [j for j in sorted(only) if j not in done]
     if done:
         print(f"{len(done)} formations from {a.records}", file=sys.stderr)
     t_all = time.perf_counter()
