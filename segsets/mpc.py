@@ -1311,6 +1311,7 @@ class _FastPath:
     def __init__(self) -> None:
         self.solver: Any = None
         self.retry: Any = None
+        self.retry_stale = False
 
     # ---- construction
 
@@ -1431,8 +1432,17 @@ class _FastPath:
         Mq = np.column_stack([dq for dq, _, _ in deltas]) if deltas else np.zeros((len(q0), 0))
         Mb = np.column_stack([db for _, _, db in deltas]) if deltas else np.zeros((len(b0), 0))
         self.q0, self.b0 = q0.copy(), b0.copy()
-        self.Mq_f, self.Mq_c = Mq[:, : self.split].copy(), Mq[:, self.split :].copy()
-        self.Mb_f, self.Mb_c = Mb[:, : self.split].copy(), Mb[:, self.split :].copy()
+        # CSR: a row of these maps holds at most 3 entries (one with the set cost, so the
+        # product is then exactly the dense one); dense, the collision maps (zero for q)
+        # cost rows × 3·N·K multiplications at every change of the slots
+        self.Mq_f, self.Mq_c = (
+            sp.csr_matrix(Mq[:, : self.split]),
+            sp.csr_matrix(Mq[:, self.split :]),
+        )
+        self.Mb_f, self.Mb_c = (
+            sp.csr_matrix(Mb[:, : self.split]),
+            sp.csr_matrix(Mb[:, self.split :]),
+        )
         self.P = sp.triu(P0).tocsc()
         # offset of mpc's x in the solver's x (cvxpy internal: ParamConeProg.var_id_to_col);
         # x must be the only variable and come through with its size
@@ -1643,8 +1653,7 @@ class _FastPath:
             )
         else:
             self.solver.update(A=self.Avals)
-        if self.retry is not None:
-            self.retry.update(A=self.Avals)
+        self.retry_stale = self.retry is not None  # its A is pushed when it is next used
 
     def solve(
         self, mpc: FiniteTimeMPC, e0: FloatArray, ekd: FloatArray | None, ukd: FloatArray | None
@@ -1670,8 +1679,11 @@ class _FastPath:
         if self.retry is None:
             A = sp.csc_matrix((self.Avals, self.A_indices, self.A_indptr), shape=self.A_shape)
             self.retry = clarabel.DefaultSolver(self.P, q, A, b, self.cones, self.settings_retry)
+        elif self.retry_stale:
+            self.retry.update(q=q, A=self.Avals, b=b)
         else:
             self.retry.update(q=q, b=b)
+        self.retry_stale = False
         return self.retry.solve()
 
 

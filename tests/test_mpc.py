@@ -716,3 +716,52 @@ def test_fast_path_probes_slot_rows_together(monkeypatch):
     a = m.solve([3.0, 0.0], collision=(G, [-2.2, 1, 1, 1]), step_rows=rows)
     b = m.solve([3.0, 0.0], collision=(G, [-2.2, 1, 1, 1]), step_rows=rows, path="cvxpy")
     assert a.ok and b.ok and np.abs(a.u0 - b.u0).max() <= 1e-6
+
+
+def test_retry_solver_sees_the_current_slots(monkeypatch):
+    """A Clarabel solve that ends neither Solved nor PrimalInfeasible is solved again by a
+    second solver (refinement on). Its constraint matrix is pushed only when it is used, so
+    the failure is injected (Clarabel does not fail on these QPs): after the slots change,
+    the retry must answer for the new slots, as the first solver does."""
+    m = FiniteTimeMPC(
+        integrator(), Polytope.cube(2, 0.5), phi_closed_form(0.5), Q15, R10, N, step_slots=2
+    )
+    assert m.path == "fast" and m._fast is not None
+    fast = m._fast
+    e0 = np.array([3.0, 2.0])
+    first = (np.array([3]), np.array([[-1.0, 0.0]]), np.array([-2.2]))
+    second = (np.array([5]), np.array([[0.0, -1.0]]), np.array([-0.4]))
+    want = {id(r): m.solve(e0, step_rows=r) for r in (first, second)}
+    assert want[id(first)].ok and want[id(second)].ok
+    other = {id(first): second, id(second): first}
+    real = type(fast.solver)  # from here on, its every answer is a failure
+    calls = {"retry": 0}
+
+    class Failing:
+        def __init__(self, inner):
+            self.inner = inner
+
+        def update(self, **kw):
+            self.inner.update(**kw)
+
+        def solve(self):
+            return SimpleNamespace(status="MaxIterations", x=None, iterations=0)
+
+    retry = fast._retry
+
+    def counted(q, b):
+        calls["retry"] += 1
+        return retry(q, b)
+
+    monkeypatch.setattr(fast, "solver", Failing(fast.solver))
+    monkeypatch.setattr(fast, "_retry", counted)
+    assert isinstance(fast.solver.inner, real)
+    for rows in (first, second, first):  # the retry solver is created, then reused twice
+        got = m.solve(e0, step_rows=rows)
+        assert got.ok, got.status
+        # the optimal value is unique (the plan need not be: the set cost is flat in places)
+        assert got.V == pytest.approx(want[id(rows)].V, rel=1e-6)
+        assert got.V != pytest.approx(want[id(other[id(rows)])].V, rel=1e-3)
+        for st_, g, c in zip(*rows):
+            assert g @ got.E[st_] <= c + FEAS
+    assert calls["retry"] == 3 and fast.retry is not None
