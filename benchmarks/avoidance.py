@@ -80,10 +80,17 @@ def with_roundabout(fm, mode: str):
     return dataclasses.replace(fm, avoidance_roundabout=None if mode == "off" else mode)
 
 
-def random_formation(n: int, seed: int, layout: str = "reflect"):
+def random_formation(
+    n: int, seed: int, layout: str = "reflect", *, jitter: float = 0.0, jitter_seed: int = 0
+):
     """n robots in groups of 1–3, starts >= 1.5 r_min apart; goals across the arena
     (``"reflect"``: the leader's start reflected through the centre, so every path crosses
-    the middle) or anywhere in it (``"uniform"``)."""
+    the middle) or anywhere in it (``"uniform"``).
+
+    ``jitter > 0`` moves every start by an offset uniform in ``[−jitter, jitter]²`` (drawn
+    from ``jitter_seed``) after the goals are chosen: the same formation, perturbed by far
+    less than anything physical, to measure how much a run's outcome depends on chance
+    (``avoidance_sweep.py --jitter``)."""
     rng = np.random.default_rng(seed)
     side = 1.6 * math.sqrt(n) + 2.0
     pts: list[np.ndarray] = []
@@ -119,6 +126,9 @@ def random_formation(n: int, seed: int, layout: str = "reflect"):
             raise RuntimeError(f"no goal found for group {len(groups) + 1} of random-{n}-{seed}")
         targets.extend(mine)
         groups.append({"leader": lead, "goal": goal.tolist(), "followers": members[1:]})
+    if jitter > 0:
+        shake = np.random.default_rng([seed, jitter_seed]).uniform(-jitter, jitter, (n, 2))
+        pts = [p + dp for p, dp in zip(pts, shake)]
     for i in range(1, n + 1):
         robots.append({"id": i, "position": pts[i - 1].tolist(), "Q": 15.0, "R": 10.0})
     data = {

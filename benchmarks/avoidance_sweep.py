@@ -4,6 +4,7 @@
                                          [--roundabout off|auto|crowded] [--kappa K]
                                          [--layouts uniform,reflect] [--jobs 2]
                                          [--steps 150] [--first K] [--set large|small|all]
+                                         [--jitter EPS --jitter-seed S]
 
 Twelve formations of ``benchmarks/avoidance.py``'s generator, seeds 101–106 (25, 33, 41, 48,
 55 and 60 robots) in both layouts, none of them in that script's seed-0 or seed-1 sets, run
@@ -12,7 +13,9 @@ with and without avoidance; ``--set small`` runs six smaller ones instead (seeds
 ``segsets.sim.SAFE_COMMIT`` and ``PASS_RIGHT`` (``--commit 1000 --pass-right 0``: the
 whole-plan scheme of session 7), ``--roundabout`` sets ``[avoidance] roundabout`` (default
 "crowded", the toolkit's; "off" reproduces the runs before session 10) and ``--kappa``
-``segsets.sim.ROUNDABOUT_KAPPA``. Prints
+``segsets.sim.ROUNDABOUT_KAPPA``. ``--jitter EPS`` moves every start by up to EPS metres
+(uniform, from ``--jitter-seed``) after the goals are chosen; runs of one setting at a few
+jitter seeds show how much of a difference between two settings is chance. Prints
 per run t_seg(safe) / t_seg(off), deadlock events and fallbacks, then per layout the median
 and maximum of the ratio and the runs that did not converge within ``--steps``. The
 session-8 table of the README comes from this script.
@@ -38,12 +41,12 @@ SETS = {"large": SET, "small": SMALL, "all": SMALL + SET}
 LAYOUTS = ("uniform", "reflect")
 
 
-def _one(job: tuple[int, int, str, int | None, float | None, int, float | None, str]) -> tuple:
-    n, seed, layout, commit, bias, steps, kappa, roundabout = job
+def _one(job: tuple) -> tuple:
+    n, seed, layout, commit, bias, steps, kappa, roundabout, jitter, jitter_seed = job
     from avoidance import _override, random_formation, run, with_roundabout
 
     _override({"SAFE_COMMIT": commit, "PASS_RIGHT": bias, "ROUNDABOUT_KAPPA": kappa})
-    fm, sets = random_formation(n, seed, layout)
+    fm, sets = random_formation(n, seed, layout, jitter=jitter, jitter_seed=jitter_seed)
     fm = with_roundabout(fm, roundabout)
     return n, layout, run(fm, sets, "off", steps), run(fm, sets, "safe", steps)
 
@@ -70,7 +73,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=2, help="worker processes")
     ap.add_argument("--first", type=int, default=None, help="formations per layout")
     ap.add_argument("--set", choices=sorted(SETS), default="large", help="which formations")
+    ap.add_argument(
+        "--jitter",
+        type=float,
+        default=0.0,
+        metavar="EPS",
+        help="move every start by up to EPS metres (random, from --jitter-seed): how much "
+        "of a difference between settings is chance",
+    )
+    ap.add_argument("--jitter-seed", type=int, default=0, metavar="S")
     a = ap.parse_args(argv)
+    if not (a.jitter >= 0 and np.isfinite(a.jitter)):
+        ap.error(f"--jitter: expected a non-negative number, got {a.jitter}")
     if a.commit is not None and a.commit < 1:
         ap.error(f"--commit: expected a positive integer, got {a.commit}")
     layouts = [x.strip() for x in a.layouts.split(",") if x.strip()]
@@ -86,6 +100,8 @@ def main(argv: list[str] | None = None) -> int:
             a.steps,
             a.kappa,
             a.roundabout,
+            a.jitter,
+            a.jitter_seed,
         )
         for lay in layouts
         for n, s in SETS[a.set][: a.first]  # None: all
