@@ -4,7 +4,7 @@
                                          [--roundabout off|auto|crowded] [--kappa K]
                                          [--layouts uniform,reflect] [--jobs 2]
                                          [--steps 150] [--first K] [--set large|small|all]
-                                         [--jitter EPS --jitter-seed S]
+                                         [--jitter EPS --jitter-seed S [--repeats K]]
 
 Twelve formations of ``benchmarks/avoidance.py``'s generator, seeds 101–106 (25, 33, 41, 48,
 55 and 60 robots) in both layouts, none of them in that script's seed-0 or seed-1 sets, run
@@ -15,7 +15,9 @@ whole-plan scheme of session 7), ``--roundabout`` sets ``[avoidance] roundabout`
 "crowded", the toolkit's; "off" reproduces the runs before session 10) and ``--kappa``
 ``segsets.sim.ROUNDABOUT_KAPPA``. ``--jitter EPS`` moves every start by up to EPS metres
 (uniform, from ``--jitter-seed``) after the goals are chosen; runs of one setting at a few
-jitter seeds show how much of a difference between two settings is chance. Prints
+jitter seeds show how much of a difference between two settings is chance, and
+``--repeats K`` runs seeds S … S+K−1 in one go (the medians are then over all runs, and the
+range of the per-seed medians is printed). Prints
 per run t_seg(safe) / t_seg(off), deadlock events and fallbacks, then per layout the median
 and maximum of the ratio and the runs that did not converge within ``--steps``. The
 session-8 table of the README comes from this script.
@@ -48,7 +50,7 @@ def _one(job: tuple) -> tuple:
     _override({"SAFE_COMMIT": commit, "PASS_RIGHT": bias, "ROUNDABOUT_KAPPA": kappa})
     fm, sets = random_formation(n, seed, layout, jitter=jitter, jitter_seed=jitter_seed)
     fm = with_roundabout(fm, roundabout)
-    return n, layout, run(fm, sets, "off", steps), run(fm, sets, "safe", steps)
+    return n, layout, jitter_seed, run(fm, sets, "off", steps), run(fm, sets, "safe", steps)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -82,9 +84,19 @@ def main(argv: list[str] | None = None) -> int:
         "of a difference between settings is chance",
     )
     ap.add_argument("--jitter-seed", type=int, default=0, metavar="S")
+    ap.add_argument(
+        "--repeats",
+        type=int,
+        default=1,
+        metavar="K",
+        help="with --jitter: run every formation at jitter seeds S … S+K−1 and print the "
+        "median over all runs and the range of the per-seed medians",
+    )
     a = ap.parse_args(argv)
     if not (a.jitter >= 0 and np.isfinite(a.jitter)):
         ap.error(f"--jitter: expected a non-negative number, got {a.jitter}")
+    if a.repeats < 1 or (a.repeats > 1 and a.jitter == 0):
+        ap.error(f"--repeats: expected 1, or more with --jitter > 0, got {a.repeats}")
     if a.commit is not None and a.commit < 1:
         ap.error(f"--commit: expected a positive integer, got {a.commit}")
     layouts = [x.strip() for x in a.layouts.split(",") if x.strip()]
@@ -101,30 +113,38 @@ def main(argv: list[str] | None = None) -> int:
             a.kappa,
             a.roundabout,
             a.jitter,
-            a.jitter_seed,
+            a.jitter_seed + rep,
         )
         for lay in layouts
         for n, s in SETS[a.set][: a.first]  # None: all
+        for rep in range(a.repeats)
     ]
     with Pool(max(1, a.jobs)) as pool:
         out = pool.map(_one, jobs, chunksize=1)
     ratio: dict[str, list[float]] = {lay: [] for lay in layouts}
+    by_seed: dict[tuple[str, int], list[float]] = {}
     fallbacks = 0
-    for n, lay, off, safe in out:
+    for n, lay, js, off, safe in out:
         r = safe["t_seg"] / off["t_seg"] if safe["t_seg"] and off["t_seg"] else float("nan")
         ratio[lay].append(r)
+        by_seed.setdefault((lay, js), []).append(r)
         fallbacks += safe["fallbacks"]
+        tag = f" (jitter seed {js})" if a.repeats > 1 else ""
         print(
-            f"{lay:8s} n = {n:3d}: off {off['t_seg']}, safe {safe['t_seg']}, ratio {r:.2f}, "
+            f"{lay:8s} n = {n:3d}{tag}: off {off['t_seg']}, safe {safe['t_seg']}, ratio {r:.2f}, "
             f"deadlock {safe['deadlock']}, no progress {safe['no_progress_longest']} steps, "
             f"fallbacks {safe['fallbacks']}, "
             f"violation {safe['violation']}, roundabout open {safe['roundabout']}"
         )
     for lay, v in ratio.items():
         x = np.array(v)
+        seeds = ""
+        if a.repeats > 1:
+            med = [float(np.nanmedian(v)) for (ly, _), v in sorted(by_seed.items()) if ly == lay]
+            seeds = f", per-seed medians {min(med):.2f}–{max(med):.2f} ({a.repeats} seeds)"
         print(
             f"{lay}: median {np.nanmedian(x):.2f}, max {np.nanmax(x):.2f}, "
-            f"not converged {int(np.isnan(x).sum())}"
+            f"not converged {int(np.isnan(x).sum())}{seeds}"
         )
     print(f"fallbacks {fallbacks}")
     return 0

@@ -39,3 +39,34 @@ def test_jitter_moves_only_the_starts_and_only_by_eps(layout):
         assert [gr.followers for gr in fm.groups] == [gr.followers for gr in base.groups]
         assert 0 < np.abs(s - s0).max() <= eps
     assert not np.array_equal(_starts_goals(a)[0], _starts_goals(b)[0])  # seeds differ
+
+
+def _sweep():
+    _generator()
+    import avoidance_sweep
+
+    return avoidance_sweep
+
+
+def test_sweep_repeats_runs_every_formation_at_each_jitter_seed(capsys):
+    main = _sweep().main
+    argv = ["--set", "small", "--first", "1", "--layouts", "uniform", "--steps", "40"]
+    assert main([*argv, "--jobs", "1", "--jitter", "1e-3", "--repeats", "2"]) == 0
+    out = capsys.readouterr().out
+    assert "n =   5 (jitter seed 0)" in out and "n =   5 (jitter seed 1)" in out
+    assert "per-seed medians" in out and "(2 seeds)" in out
+
+
+@pytest.mark.parametrize(
+    ("extra", "said"),
+    [
+        (["--repeats", "2"], "--repeats: expected 1, or more with --jitter > 0, got 2"),
+        (["--repeats", "0", "--jitter", "1e-3"], "--repeats: expected 1"),
+        (["--jitter", "nan"], "--jitter: expected a non-negative number, got nan"),
+    ],
+)
+def test_sweep_refuses_repeats_without_jitter_and_bad_jitter(extra, said, capsys):
+    with pytest.raises(SystemExit) as err:
+        _sweep().main(["--set", "small", *extra])
+    assert err.value.code == 2
+    assert said in capsys.readouterr().err
