@@ -140,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
         x = np.array(v)
         seeds = ""
         if a.repeats > 1:
-            med = [float(np.nanmedian(v)) for (ly, _), v in sorted(by_seed.items()) if ly == lay]
+            med = [float(np.nanmedian(w)) for (ly, _), w in sorted(by_seed.items()) if ly == lay]
             seeds = f", per-seed medians {min(med):.2f}–{max(med):.2f} ({a.repeats} seeds)"
         print(
             f"{lay}: median {np.nanmedian(x):.2f}, max {np.nanmax(x):.2f}, "
