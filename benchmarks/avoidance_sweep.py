@@ -43,7 +43,9 @@ SETS = {"large": SET, "small": SMALL, "all": SMALL + SET}
 LAYOUTS = ("uniform", "reflect")
 
 
-def _one(job: tuple) -> tuple:
+def _one(
+    job: tuple[int, int, str, int | None, float | None, int, float | None, str, float, int],
+) -> tuple:
     n, seed, layout, commit, bias, steps, kappa, roundabout, jitter, jitter_seed = job
     from avoidance import _override, random_formation, run, with_roundabout
 
@@ -121,12 +123,10 @@ def main(argv: list[str] | None = None) -> int:
     ]
     with Pool(max(1, a.jobs)) as pool:
         out = pool.map(_one, jobs, chunksize=1)
-    ratio: dict[str, list[float]] = {lay: [] for lay in layouts}
-    by_seed: dict[tuple[str, int], list[float]] = {}
+    by_seed: dict[tuple[str, int], list[float]] = {}  # (layout, jitter seed) -> ratios
     fallbacks = 0
     for n, lay, js, off, safe in out:
         r = safe["t_seg"] / off["t_seg"] if safe["t_seg"] and off["t_seg"] else float("nan")
-        ratio[lay].append(r)
         by_seed.setdefault((lay, js), []).append(r)
         fallbacks += safe["fallbacks"]
         tag = f" (jitter seed {js})" if a.repeats > 1 else ""
@@ -136,11 +136,12 @@ def main(argv: list[str] | None = None) -> int:
             f"fallbacks {safe['fallbacks']}, "
             f"violation {safe['violation']}, roundabout open {safe['roundabout']}"
         )
-    for lay, v in ratio.items():
-        x = np.array(v)
+    for lay in layouts:
+        runs = [w for (ly, _), w in sorted(by_seed.items()) if ly == lay]
+        x = np.concatenate(runs)
         seeds = ""
         if a.repeats > 1:
-            med = [float(np.nanmedian(w)) for (ly, _), w in sorted(by_seed.items()) if ly == lay]
+            med = [float(np.nanmedian(w)) for w in runs]
             seeds = f", per-seed medians {min(med):.2f}–{max(med):.2f} ({a.repeats} seeds)"
         print(
             f"{lay}: median {np.nanmedian(x):.2f}, max {np.nanmax(x):.2f}, "
