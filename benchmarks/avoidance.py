@@ -7,6 +7,7 @@
                                    [--commit N_C] [--pass-right RAD]
                                    [--roundabout off|auto|crowded] [--kappa K]
                                    [--jobs J] [--records FILE [--report]] [--index J,...]
+                                   [--figure FILE.png]
 
 For a seeded set of random dense formations (``count`` of them, sizes log-uniform in
 [min-robots, max-robots]; robots start at least 1.5 r_min apart in a square arena whose
@@ -37,7 +38,10 @@ formation as it finishes: run the same command again and the formations already 
 (same seed, layout, step cap and settings) are not run again. ``--report`` prints the table
 from FILE without running anything, and says how many formations are still missing.
 ``--index J,...`` runs only those formations of the set (0 is the smallest), e.g. one run
-again with a larger ``--steps``.
+again with a larger ``--steps``. ``--figure FILE`` draws every formation's t_seg / off and
+its longest stretch without progress against its size, one colour per scheme (a run that
+did not converge is drawn at its lower bound, step cap / off, as an open triangle; a run
+that violates r_min is ringed), with or without ``--report``.
 """
 
 from __future__ import annotations
@@ -172,6 +176,102 @@ def run(fm, sets, scheme: str, steps: int) -> dict:
     }
 
 
+def figure(rows: list[dict], schemes: tuple[str, ...], path: Path, title: str) -> Path:
+    """Draw the records ``rows``: t_seg / off and the longest no-progress stretch against
+    the formation's size, per scheme (``--figure``); written whole or not at all."""
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from segsets.sim import atomic_write
+
+    fig, (ax_t, ax_p) = plt.subplots(1, 2, figsize=(11, 4.2), constrained_layout=True)
+    colours = {"paper": "tab:orange", "safe": "tab:blue", "off": "tab:gray"}
+    for scheme in schemes:
+        if scheme == "off":
+            continue
+        c = colours.get(scheme, "k")
+        done = [
+            (r["n"], r[scheme]["t_seg"] / r["off"]["t_seg"], r[scheme]["violation"])
+            for r in rows
+            if r[scheme]["t_seg"] and r["off"]["t_seg"]
+        ]
+        # not converged: the ratio is at least (steps run) / off
+        capped = [
+            (r["n"], r[scheme]["steps"] / r["off"]["t_seg"], r[scheme]["violation"])
+            for r in rows
+            if not r[scheme]["converged"] and r["off"]["t_seg"]
+        ]
+        for pts, mk, fill, lab in (
+            (done, "o", c, f"{scheme} ({len(done)} converged)"),
+            (capped, "^", "none", f"{scheme}, not converged: ≥ cap / off ({len(capped)})"),
+        ):
+            if not pts:
+                continue
+            n, y, viol = (np.array(v) for v in zip(*pts))
+            ax_t.scatter(n, y, marker=mk, s=22, facecolors=fill, edgecolors=c, label=lab)
+            if viol.any():
+                ax_t.scatter(
+                    n[viol],
+                    y[viol],
+                    marker="o",
+                    s=70,
+                    facecolors="none",
+                    edgecolors="k",
+                    linewidths=0.6,
+                )
+        np_rows = [r for r in rows if "no_progress_longest" in r[scheme]]
+        if np_rows:
+            ax_p.scatter(
+                [r["n"] for r in np_rows],
+                [r[scheme]["no_progress_longest"] for r in np_rows],
+                s=18,
+                color=c,
+                label=scheme,
+            )
+    if any(r[s]["violation"] for r in rows for s in schemes if s != "off"):
+        ax_t.scatter(
+            [],
+            [],
+            marker="o",
+            s=70,
+            facecolors="none",
+            edgecolors="k",
+            linewidths=0.6,
+            label="ringed: violates r_min",
+        )
+    ax_t.axhline(1.0, color="k", lw=0.6)
+    ax_t.axhline(1.3, color="k", lw=0.6, ls="--", label="1.3× off (#13's goal)")
+    ax_t.set(
+        xscale="log",
+        xlabel="robots",
+        ylabel="t_seg / t_seg(off)",
+        title="time to segregation against no avoidance",
+    )
+    ax_t.legend(fontsize=7)
+    ax_p.set(
+        xscale="log",
+        xlabel="robots",
+        ylabel="steps",
+        title="longest stretch without progress (0: none)",
+    )
+    ax_p.legend(fontsize=7)
+    sizes = [r["n"] for r in rows]
+    ticks = [t for t in (5, 10, 20, 50, 100, 200) if min(sizes) <= t <= max(sizes)]
+    for ax in (ax_t, ax_p):
+        if len(ticks) >= 2:  # a log axis spanning the set: label the round sizes
+            ax.set_xticks(ticks, [str(t) for t in ticks])
+            ax.minorticks_off()
+    fig.suptitle(title, fontsize=9)
+    buf = io.BytesIO()
+    fig.savefig(buf, format=path.suffix.lstrip(".") or "png", dpi=130)
+    plt.close(fig)
+    return atomic_write(path, lambda fh: fh.write(buf.getvalue()))
+
+
 def _override(overrides: dict) -> None:
     """Set segsets.sim's module settings (in this process, and in each worker)."""
     import segsets.sim as sim
@@ -277,6 +377,13 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="print the table from --records without running anything",
     )
+    ap.add_argument(
+        "--figure",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="draw t_seg / off and the longest no-progress stretch against size (png, pdf, svg)",
+    )
     a = ap.parse_args(argv)
     if a.commit is not None and a.commit < 1:
         ap.error(f"--commit: expected a positive integer, got {a.commit}")
@@ -284,6 +391,8 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--jobs: expected a positive integer, got {a.jobs}")
     if a.report and a.records is None:
         ap.error("--report needs --records FILE")
+    if a.figure is not None and a.figure.suffix.lower() not in (".png", ".pdf", ".svg"):
+        ap.error(f"--figure: expected a .png, .pdf or .svg file, got {str(a.figure)!r}")
     schemes = tuple(dict.fromkeys(["off", *(x.strip() for x in a.schemes.split(",") if x)]))
     bad = [x for x in schemes if x not in ("off", "paper", "safe")]
     if bad:
@@ -413,7 +522,18 @@ def main(argv: list[str] | None = None) -> int:
                 f"{np.median([x['step_ms'] for x in rs]):.1f} |"
             )
     if a.json:
-        a.json.write_text(json.dumps(rows, indent=1))
+        from segsets.sim import atomic_write
+
+        atomic_write(a.json, lambda fh: fh.write(json.dumps(rows, indent=1).encode()))
+    if a.figure is not None:
+        where = figure(
+            rows,
+            schemes,
+            a.figure,
+            f"{len(rows)} random formations ({a.layout} goals, seed {a.seed}, step cap "
+            f"{a.steps})" + (f"; {missing} of {len(sizes)} not run yet" if missing else ""),
+        )
+        print(f"figure: {where}", file=sys.stderr)
     return 0
 
 

@@ -1,0 +1,64 @@
+"""``benchmarks/avoidance.py`` as a script: records that resume, the report, the figure, and
+one clear error for a bad records file."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+ARGS = ["--count", "2", "--min-robots", "5", "--max-robots", "6", "--steps", "40"]
+
+
+def _main():
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from avoidance import main
+
+    return main
+
+
+def test_records_resume_report_and_figure(tmp_path, capsys):
+    main = _main()
+    rec = tmp_path / "runs.jsonl"
+    assert main([*ARGS, "--index", "1", "--records", str(rec)]) == 0
+    first = [json.loads(line) for line in rec.read_text().splitlines()]
+    assert [r["index"] for r in first] == [1]
+    assert {"off", "paper", "safe"} <= set(first[0])
+    out = capsys.readouterr()
+    assert "1 of the 2 not run yet" in out.out
+    # the same command again: formation 1 is not run again, formation 0 is
+    assert main([*ARGS, "--records", str(rec)]) == 0
+    lines = [json.loads(line) for line in rec.read_text().splitlines()]
+    assert sorted(r["index"] for r in lines) == [0, 1] and lines[0] == first[0]
+    out = capsys.readouterr()
+    assert "1 formations from" in out.err and "[1/1] formation 0" in out.err
+    assert "not run yet" not in out.out
+    # the report and the figure from the records alone
+    fig = tmp_path / "avoid.png"
+    assert main([*ARGS, "--records", str(rec), "--report", "--figure", str(fig)]) == 0
+    out = capsys.readouterr()
+    assert "| safe | 5–20 | 2 |" in out.out and "[1/" not in out.err
+    assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # other settings do not reuse these records
+    assert main([*ARGS, "--steps", "41", "--records", str(rec), "--report"]) == 1
+    assert "no formations" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("extra", "text", "message"),
+    [
+        (["--report"], "{not json\n", "is not a JSON line"),
+        (["--report", "--figure", "x.txt"], "", "--figure: expected a .png"),
+        (["--index", "7"], "", "--index: expected integers in [0, 1]"),
+    ],
+)
+def test_bad_input_is_one_clear_error(tmp_path, capsys, extra, text, message):
+    rec = tmp_path / "runs.jsonl"
+    rec.write_text(text)
+    with pytest.raises(SystemExit) as exc:
+        _main()([*ARGS, "--records", str(rec), *extra])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
