@@ -244,7 +244,7 @@ def figure(rows: list[dict], schemes: tuple[str, ...], path: Path, title: str) -
             label="ringed: violates r_min",
         )
     ax_t.axhline(1.0, color="k", lw=0.6)
-    ax_t.axhline(1.3, color="k", lw=0.6, ls="--", label="1.3× off (#13's goal)")
+    ax_t.axhline(1.3, color="k", lw=0.6, ls="--", label="1.3× off (the goal)")
     ax_t.set(
         xscale="log",
         xlabel="robots",
@@ -267,7 +267,7 @@ def figure(rows: list[dict], schemes: tuple[str, ...], path: Path, title: str) -
             ax.minorticks_off()
     fig.suptitle(title, fontsize=9)
     buf = io.BytesIO()
-    fig.savefig(buf, format=path.suffix.lstrip(".") or "png", dpi=130)
+    fig.savefig(buf, format=path.suffix.lstrip(".").lower(), dpi=130)
     plt.close(fig)
     return atomic_write(path, lambda fh: fh.write(buf.getvalue()))
 
@@ -393,6 +393,9 @@ def main(argv: list[str] | None = None) -> int:
         ap.error("--report needs --records FILE")
     if a.figure is not None and a.figure.suffix.lower() not in (".png", ".pdf", ".svg"):
         ap.error(f"--figure: expected a .png, .pdf or .svg file, got {str(a.figure)!r}")
+    for opt, out in (("--figure", a.figure), ("--json", a.json)):
+        if out is not None and not out.resolve().parent.is_dir():
+            ap.error(f"{opt}: no directory {str(out.resolve().parent)!r} to write {out.name} in")
     schemes = tuple(dict.fromkeys(["off", *(x.strip() for x in a.schemes.split(",") if x)]))
     bad = [x for x in schemes if x not in ("off", "paper", "safe")]
     if bad:

@@ -52,6 +52,7 @@ def test_records_resume_report_and_figure(tmp_path, capsys):
         (["--report"], "{not json\n", "is not a JSON line"),
         (["--report", "--figure", "x.txt"], "", "--figure: expected a .png"),
         (["--index", "7"], "", "--index: expected integers in [0, 1]"),
+        (["--report", "--figure", "no/such/dir/f.png"], "", "--figure: no directory"),
     ],
 )
 def test_bad_input_is_one_clear_error(tmp_path, capsys, extra, text, message):
