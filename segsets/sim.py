@@ -156,6 +156,7 @@ __all__ = [
     "DEADLOCK_WINDOW",
     "DEFAULT_MAX_STEPS",
     "DEFAULT_SLOTS",
+    "FOLLOWER_FAR",
     "MEMBER_TOL",
     "OBSTACLE_SLOTS",
     "PAPER_PERTURBATION",
@@ -177,6 +178,7 @@ __all__ = [
     "auto_horizon",
     "check_noise",
     "check_relocation_size",
+    "detached_followers",
     "formation_sets",
     "load_log",
     "parse_perturbation_spec",
@@ -219,6 +221,16 @@ ROUNDABOUT_LOOKAHEAD: float = 6.0
 #: numbers in the README).
 ROUNDABOUT_CROWD: int = 11
 ROUNDABOUT_NEAR: float = 2.0
+
+#: The safe scheme's detached followers: a follower farther than FOLLOWER_FAR·r_min from its
+#: slot (‖e − e_s‖, its distance from where its leader is now minus e_s) heads for its
+#: *final* slot (its leader's goal − e_s) instead, through the roundabout when that is open,
+#: and tracks its leader again once within that distance (:func:`detached_followers`). It
+#: moves only the point the follower's MPC aims at (the relaxed MPC plans those steps), never
+#: a half-space or a fallback, so the guarantee holds with it. Followers cut off from their
+#: leaders in a crowd otherwise head back across the stream to them (README, session 12).
+#: 0: followers always track their leader (the scheme before session 12).
+FOLLOWER_FAR: float = 4.0
 
 #: Slots per prediction step for obstacles under the paper scheme.
 OBSTACLE_SLOTS: int = 2
@@ -1481,9 +1493,9 @@ def simulate(
     x = np.array([rb.x0 for rb in specs], dtype=float)
     # the roundabout's centre, and the radius of each robot's disc around it
     ring: tuple[FloatArray, FloatArray] | None = None
+    finals = goal_arr - es_arr  # where each robot ends (x_d − e_s)
     if scheme == "safe" and formation.avoidance_roundabout is not None and n_dim == 2:
         starts = x
-        finals = goal_arr - es_arr  # where each robot ends (x_d − e_s)
         centre = (
             np.vstack([starts, finals]).mean(axis=0)
             if formation.avoidance_roundabout in ("auto", "crowded")
@@ -1602,13 +1614,19 @@ def simulate(
                 turn_until[reached & (turn_until >= k)] = k - 1
                 aside[reached] = np.inf
             turning = turn_until >= k
-            # the roundabout: a point to head for instead of the target (none: inf)
+            # a point to head for instead of the target (none: inf): a detached follower's
+            # final slot, and the roundabout's point on the way to the target
             via = np.full((n, n_dim), np.inf)
+            aim_at = x + e_true - es_arr  # each robot's target now
+            if scheme == "safe" and FOLLOWER_FAR > 0:
+                far = detached_followers(e_true, es_arr, is_lead, formation.r_min) & ~turning
+                aim_at[far] = finals[far]
+                via[far] = finals[far]
             if ring is not None:
                 for i in map(int, np.flatnonzero(~turning)):
                     w = roundabout_point(
                         x[i],
-                        x[i] + e_true[i] - es_arr[i],
+                        aim_at[i],
                         ring[0],
                         float(ring[1][i]),
                         min(ROUNDABOUT_LOOKAHEAD * vmax, float(ring[1][i])),
@@ -1881,6 +1899,31 @@ def _warn_target_conflicts(formation: Formation) -> None:
         warnings.warn(
             TargetConflictWarning(f"{found[0].describe(formation.r_min)}{more}"), stacklevel=3
         )
+
+
+def detached_followers(
+    e: FloatArray, e_s: FloatArray, leader: NDArray[np.bool_], r_min: float
+) -> NDArray[np.bool_]:
+    """The followers that head for their final slot (:data:`FOLLOWER_FAR`): those farther
+    than ``FOLLOWER_FAR · r_min`` from their slot, ``‖e − e_s‖``; never a leader.
+
+    Parameters
+    ----------
+    e, e_s : ndarray (n, d)
+        Each robot's error now and its steady error.
+    leader : bool array (n,)
+        Which robots lead their group.
+    r_min : float
+        The pair distance the threshold is counted in.
+
+    Examples
+    --------
+    >>> e = np.array([[5.0, 0.0], [1.0, 0.0], [5.0, 0.0]])
+    >>> detached_followers(e, np.zeros((3, 2)), np.array([False, False, True]), 0.4)
+    array([ True, False, False])
+    """
+    gap = np.linalg.norm(np.asarray(e, dtype=float) - np.asarray(e_s, dtype=float), axis=1)
+    return ~np.asarray(leader, dtype=bool) & (gap > FOLLOWER_FAR * r_min)
 
 
 def _check_separated(x0: FloatArray, ids: list[int], r_min: float) -> None:

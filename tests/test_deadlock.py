@@ -111,7 +111,9 @@ def test_an_early_escape_resolves_a_stall_before_it_is_a_deadlock(monkeypatch):
     """Kept formation (benchmarks/avoidance.py --layout uniform, 19 robots, formation 8):
     escaping only on a reported deadlock (STALL_WINDOW = 0) lets a robot stand 8 steps and
     reports a deadlock; escaping after a 3-step stall resolves it first. Both runs stay
-    certified safe and converge."""
+    certified safe and converge. Followers always track their leader here
+    (``FOLLOWER_FAR = 0``): with detached followers, the default since session 12, the
+    formation does not jam, so neither rule has a stall to resolve."""
     import sys
     from pathlib import Path
 
@@ -121,6 +123,7 @@ def test_an_early_escape_resolves_a_stall_before_it_is_a_deadlock(monkeypatch):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
     from avoidance import random_formation
 
+    monkeypatch.setattr(sim, "FOLLOWER_FAR", 0.0)
     fm, sets = random_formation(19, 8, "uniform")
     out = {}
     for stall in (0, sim.STALL_WINDOW):

@@ -80,11 +80,14 @@ def test_every_reported_deadlock_lies_in_a_stretch_without_progress(monkeypatch)
     this one (outside Ω_e, did not come closer), so every deadlock event of a run lies in a
     stretch that no_progress reports for that robot. Kept formation (benchmarks/
     avoidance.py --layout uniform, 19 robots, formation 8; tests/test_deadlock.py), escaping
-    only on reported deadlocks so that one is reported (premise)."""
+    only on reported deadlocks so that one is reported (premise), and with followers that
+    always track their leader (``FOLLOWER_FAR = 0``): with detached followers, the default
+    since session 12, this formation does not jam at all."""
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
     from avoidance import random_formation
 
     monkeypatch.setattr(sim, "STALL_WINDOW", 0)
+    monkeypatch.setattr(sim, "FOLLOWER_FAR", 0.0)
     fm, sets = random_formation(19, 8, "uniform")
     res = sim.simulate(fm, sets=sets, avoidance="safe", max_steps=120)
     events = [e for e in res.events if e.kind == "deadlock"]

@@ -9,7 +9,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from hypothesis import assume, event, given
+from hypothesis import assume, event, example, given
 from hypothesis import strategies as st
 from shapely.geometry import LineString, Point
 
@@ -45,6 +45,9 @@ _noise = st.floats(-1.0, 1.0, allow_nan=False)
 
 
 @given(_ways(), st.floats(0.2, 3.0), st.floats(0.05, 8.0))
+# on the arc (tangent √3 < L = 2): kept so the premise below does not rest on which examples
+# a hypothesis version happens to draw (6.155 drew none on the arc, 6.177 some)
+@example((np.array([2.0, 0.0]), np.array([-2.0, 0.0])), 1.0, 2.0)
 def test_the_point_lies_on_the_anticlockwise_way_around_the_disc(way, a, L):
     """Where the rule routes: the point is never inside the disc, it is ``L`` from the robot
     when on the first tangent and on the circle otherwise, and it is reached turning
