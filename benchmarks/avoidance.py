@@ -6,6 +6,7 @@
                                    [--schemes off,paper,safe] [--stall WINDOW]
                                    [--commit N_C] [--pass-right RAD]
                                    [--roundabout off|auto|crowded] [--kappa K]
+                                   [--follower-far R]
                                    [--jobs J] [--records FILE [--report]] [--index J,...]
                                    [--figure FILE.png]
 
@@ -276,7 +277,7 @@ def _override(overrides: dict) -> None:
     """Set segsets.sim's module settings (in this process, and in each worker)."""
     import segsets.sim as sim
 
-    for name in ("SAFE_COMMIT", "PASS_RIGHT", "STALL_WINDOW", "ROUNDABOUT_KAPPA"):
+    for name in ("SAFE_COMMIT", "PASS_RIGHT", "STALL_WINDOW", "ROUNDABOUT_KAPPA", "FOLLOWER_FAR"):
         if overrides.get(name) is not None:
             setattr(sim, name, overrides[name])
     if overrides.get("DEADLOCK") is not None:
@@ -357,6 +358,14 @@ def main(argv: list[str] | None = None) -> int:
         metavar="K",
         help="override segsets.sim's ROUNDABOUT_KAPPA (the roundabout disc's radius factor)",
     )
+    ap.add_argument(
+        "--follower-far",
+        type=float,
+        default=None,
+        metavar="R",
+        help="override segsets.sim's FOLLOWER_FAR (a follower this many r_min from its slot "
+        "heads for its final slot; 0: always track the leader, the scheme before session 12)",
+    )
     ap.add_argument("--jobs", type=int, default=1, help="formations run at once")
     ap.add_argument(
         "--index",
@@ -413,6 +422,7 @@ def main(argv: list[str] | None = None) -> int:
         "STALL_WINDOW": a.stall,
         "DEADLOCK": deadlock,
         "ROUNDABOUT_KAPPA": a.kappa,
+        "FOLLOWER_FAR": a.follower_far,
     }
     _override(overrides)
     rng = np.random.default_rng(a.seed)

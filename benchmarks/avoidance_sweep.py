@@ -2,6 +2,7 @@
 
     python benchmarks/avoidance_sweep.py [--commit N_C] [--pass-right RAD]
                                          [--roundabout off|auto|crowded] [--kappa K]
+                                         [--follower-far R]
                                          [--layouts uniform,reflect] [--jobs 2]
                                          [--steps 150] [--first K] [--set large|small|all]
                                          [--jitter EPS --jitter-seed S [--repeats K]]
@@ -12,8 +13,10 @@ with and without avoidance; ``--set small`` runs six smaller ones instead (seeds
 8, 11, 14, 17 and 20 robots), ``--set all`` both. ``--commit`` and ``--pass-right`` override
 ``segsets.sim.SAFE_COMMIT`` and ``PASS_RIGHT`` (``--commit 1000 --pass-right 0``: the
 whole-plan scheme of session 7), ``--roundabout`` sets ``[avoidance] roundabout`` (default
-"crowded", the toolkit's; "off" reproduces the runs before session 10) and ``--kappa``
-``segsets.sim.ROUNDABOUT_KAPPA``. ``--jitter EPS`` moves every start by up to EPS metres
+"crowded", the toolkit's; "off" reproduces the runs before session 10), ``--kappa``
+``segsets.sim.ROUNDABOUT_KAPPA`` and ``--follower-far`` ``segsets.sim.FOLLOWER_FAR`` (0:
+followers always track their leader, the runs before session 12). ``--jitter EPS`` moves
+every start by up to EPS metres
 (uniform, from ``--jitter-seed``) after the goals are chosen; runs of one setting at a few
 jitter seeds show how much of a difference between two settings is chance, and
 ``--repeats K`` runs seeds S … S+K−1 in one go (the medians are then over all runs, and the
@@ -44,12 +47,21 @@ LAYOUTS = ("uniform", "reflect")
 
 
 def _one(
-    job: tuple[int, int, str, int | None, float | None, int, float | None, str, float, int],
+    job: tuple[
+        int, int, str, int | None, float | None, int, float | None, str, float, int, float | None
+    ],
 ) -> tuple:
-    n, seed, layout, commit, bias, steps, kappa, roundabout, jitter, jitter_seed = job
+    n, seed, layout, commit, bias, steps, kappa, roundabout, jitter, jitter_seed, far = job
     from avoidance import _override, random_formation, run, with_roundabout
 
-    _override({"SAFE_COMMIT": commit, "PASS_RIGHT": bias, "ROUNDABOUT_KAPPA": kappa})
+    _override(
+        {
+            "SAFE_COMMIT": commit,
+            "PASS_RIGHT": bias,
+            "ROUNDABOUT_KAPPA": kappa,
+            "FOLLOWER_FAR": far,
+        }
+    )
     fm, sets = random_formation(n, seed, layout, jitter=jitter, jitter_seed=jitter_seed)
     fm = with_roundabout(fm, roundabout)
     return n, layout, jitter_seed, run(fm, sets, "off", steps), run(fm, sets, "safe", steps)
@@ -71,6 +83,14 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         metavar="K",
         help="override segsets.sim.ROUNDABOUT_KAPPA (the roundabout disc's radius factor)",
+    )
+    ap.add_argument(
+        "--follower-far",
+        type=float,
+        default=None,
+        metavar="R",
+        help="override segsets.sim.FOLLOWER_FAR (a follower this many r_min from its slot "
+        "heads for its final slot; 0: always track the leader)",
     )
     ap.add_argument("--layouts", default=",".join(LAYOUTS), help="comma-separated layouts")
     ap.add_argument("--steps", type=int, default=150, help="step cap per run")
@@ -116,6 +136,7 @@ def main(argv: list[str] | None = None) -> int:
             a.roundabout,
             a.jitter,
             a.jitter_seed + rep,
+            a.follower_far,
         )
         for lay in layouts
         for n, s in SETS[a.set][: a.first]  # None: all

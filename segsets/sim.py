@@ -1618,10 +1618,11 @@ def simulate(
             # final slot, and the roundabout's point on the way to the target
             via = np.full((n, n_dim), np.inf)
             aim_at = x + e_true - es_arr  # each robot's target now
+            detached = np.zeros(n, dtype=bool)
             if scheme == "safe" and FOLLOWER_FAR > 0:
-                far = detached_followers(e_true, es_arr, is_lead, formation.r_min) & ~turning
-                aim_at[far] = finals[far]
-                via[far] = finals[far]
+                detached = detached_followers(e_true, es_arr, is_lead, formation.r_min) & ~turning
+                aim_at[detached] = finals[detached]
+                via[detached] = finals[detached]
             if ring is not None:
                 for i in map(int, np.flatnonzero(~turning)):
                     w = roundabout_point(
@@ -1693,6 +1694,13 @@ def simulate(
                                 e_i = e_fed[i] + aim - (xd_traj[0] - specs[i].e_s)
                             xd_i = xd_traj + (e_i - e_fed[i])
                             ctrl = r.relaxed
+                            if detached[i]:
+                                # its aim stands still (it does not move on with the leader's
+                                # predicted path), held by the input that holds that point;
+                                # the committed trajectory's fallback in the same frame
+                                xd_i = np.broadcast_to(xd_i[0], xd_i.shape)
+                                u_d = _leader_hold_input(formation, xd_i[0])
+                                fb = _committed_fallback(P[i], xd_i.copy(), e_i, A, B)
                         rows = safe_rows(
                             P,
                             i,
@@ -1711,7 +1719,9 @@ def simulate(
                         out, nc[i] = _solve_with_rows(
                             ctrl, r.relaxed, rows, slots, e_i, memory[i], k, u_d, fb, S, reach
                         )
-                        if e_i is not e_fed[i] and out.E is not None and out.mode != "committed":
+                        if detached[i] and ctrl is r.relaxed and out.E is not None:
+                            out = replace(out, E=out.E - (xd_i - xd_traj))  # any mode
+                        elif e_i is not e_fed[i] and out.E is not None and out.mode != "committed":
                             out = replace(out, E=out.E - (e_i - e_fed[i]))
                 except InfeasibleError as exc:
                     raise InfeasibleError(f"robot {r.id} ({specs[i].role}): {exc}") from None

@@ -61,6 +61,11 @@ robot's MPC aims at (:func:`segsets.avoidance.roundabout_point`), never a row or
 fallback, so nothing above depends on it; the closed-loop property runs with it on and off,
 and checks that it routed robots in a stated share of the examples.
 
+*Detached followers* (:data:`segsets.sim.FOLLOWER_FAR`, session 12). A follower far from its
+slot aims at its final slot instead of its leader: again only the point its MPC aims at. The
+closed-loop property runs formations of leaders and of leader–follower pairs, and checks
+that followers were detached in a stated share of the examples.
+
 Between samples (straight segments, steps of length <= δ) a pair keeps
 sqrt(r² − δ²) (``test_between_samples_chord_bound``).
 
@@ -353,6 +358,7 @@ def _formation(
     planning: str = "sequential",
     commit: int | None = None,
     roundabout: bool = False,
+    grouped: bool = False,
 ):
     rng = np.random.default_rng(seed)
     starts, goals = [], []
@@ -396,14 +402,38 @@ def _formation(
         | ({} if commit is None else {"commit": commit})
         | {"roundabout": "auto" if roundabout else False},
         obstacles=obstacles,
+        grouped=grouped,
     )
 
 
 def _leaders(
-    starts, goals, avoidance: dict, *, u_max: float = 2.5, horizon: int = 12, obstacles=()
+    starts,
+    goals,
+    avoidance: dict,
+    *,
+    u_max: float = 2.5,
+    horizon: int = 12,
+    obstacles=(),
+    grouped: bool = False,
 ):
     """A formation of single leaders (robot i + 1 from ``starts[i]`` to ``goals[i]``), with
-    this ``[avoidance]`` table: the formations of the closed-loop claims below."""
+    this ``[avoidance]`` table: the formations of the closed-loop claims below. ``grouped``:
+    robot 2k + 2 follows robot 2k + 1 instead (its goal unused), starting where it was
+    drawn, which is mostly far from its slot."""
+    if grouped:
+        groups = [
+            {
+                "leader": i + 1,
+                "goal": np.asarray(goals[i], dtype=float).tolist(),
+                "followers": [i + 2] if i + 1 < len(goals) else [],
+            }
+            for i in range(0, len(goals), 2)
+        ]
+    else:
+        groups = [
+            {"leader": i + 1, "goal": np.asarray(g, dtype=float).tolist()}
+            for i, g in enumerate(goals)
+        ]
     return parse_formation(
         {
             "dynamics": {"h": 0.2},
@@ -412,10 +442,7 @@ def _leaders(
             "mpc": {"horizon": horizon},
             "formation": {"r": 0.4, "r_min": R_MIN},
             "avoidance": avoidance,
-            "groups": [
-                {"leader": i + 1, "goal": np.asarray(g, dtype=float).tolist()}
-                for i, g in enumerate(goals)
-            ],
+            "groups": groups,
             "robots": [
                 {"id": i + 1, "position": np.asarray(s, dtype=float).tolist(), "Q": 15.0, "R": 10.0}
                 for i, s in enumerate(starts)
@@ -425,7 +452,7 @@ def _leaders(
     )
 
 
-_COVERAGE: dict[str, int] = {"examples": 0, "active": 0, "routed": 0}
+_COVERAGE: dict[str, int] = {"examples": 0, "active": 0, "routed": 0, "detached": 0}
 
 
 @given(
@@ -436,30 +463,51 @@ _COVERAGE: dict[str, int] = {"examples": 0, "active": 0, "routed": 0}
     st.sampled_from(["sequential", "simultaneous"]),
     st.sampled_from([None, 2, 12]),
     st.booleans(),
+    st.booleans(),
 )
-@example("head-on", 2, 0, False, "sequential", None, False)
-@example("ring", 6, 1, True, "sequential", None, False)
-@example("ring", 6, 1, True, "simultaneous", None, False)
-@example("ring", 6, 1, True, "sequential", 12, False)
-@example("ring", 6, 1, True, "sequential", None, True)
+@example("head-on", 2, 0, False, "sequential", None, False, False)
+@example("ring", 6, 1, True, "sequential", None, False, False)
+@example("ring", 6, 1, True, "simultaneous", None, False, False)
+@example("ring", 6, 1, True, "sequential", 12, False, False)
+@example("ring", 6, 1, True, "sequential", None, True, False)
+@example("head-on", 4, 0, False, "sequential", None, False, True)
+@example("ring", 6, 1, True, "simultaneous", None, True, True)
+# pairs drawn this densely may have target regions closer than r_min (warned; the claim is
+# about collisions, not convergence)
+@pytest.mark.filterwarnings("ignore::segsets.formation.TargetConflictWarning")
 def test_safe_scheme_is_certified_collision_free(
-    kind, n, seed, moving, planning, commit, roundabout
+    kind, n, seed, moving, planning, commit, roundabout, grouped
 ):
     """The claim, in closed loop: the exact certificate passes for every dense formation,
     with and without a moving obstacle, under both ways of planning, committing 2 steps,
     the default 4, or the whole horizon (12), with and without the roundabout (which moves
-    only the point a robot aims at, never a row). (Premise reached: rows were active in a
-    stated share of the examples, and the roundabout routed robots in some, checked by the
-    next test.)"""
-    fm = _formation(kind, n, seed, moving, "safe", planning, commit, roundabout)
+    only the point a robot aims at, never a row), of leaders or of leader–follower pairs
+    (whose followers, far from their slots, aim at their final slots: again only an aim).
+    (Premise reached: rows were active in a stated share of the examples, the roundabout
+    routed robots in some and followers were detached in some, checked by the next test.)"""
+    fm = _formation(kind, n, seed, moving, "safe", planning, commit, roundabout, grouped)
     points: list[object] = []  # what the roundabout returned, robot by robot and step by step
+    detached: list[bool] = []  # whether any follower was detached, step by step
 
     def spy(*args):
         points.append(roundabout_point(*args))
         return points[-1]
 
-    with mock.patch.object(sim, "roundabout_point", spy):
+    real_far = sim.detached_followers
+
+    def spy_far(*args):
+        far = real_far(*args)
+        detached.append(bool(far.any()))
+        return far
+
+    with (
+        mock.patch.object(sim, "roundabout_point", spy),
+        mock.patch.object(sim, "detached_followers", spy_far),
+    ):
         res = simulate(fm, steps=45)
+    assert grouped or not any(detached)  # leaders only: nobody to detach
+    _COVERAGE["detached"] += any(detached)
+    event(f"grouped: {grouped}, a follower detached: {any(detached)}")
     assert roundabout or not points  # with the roundabout off the rule never runs
     routed = any(w is not None for w in points)
     _COVERAGE["routed"] += routed
@@ -484,12 +532,14 @@ def test_safe_scheme_is_certified_collision_free(
 
 def test_safe_scheme_property_reached_its_premise():
     """At least 80 % of the closed-loop examples above had active half-spaces (a claim about
-    avoidance proves nothing on formations that never come close), and in at least 10 % the
-    roundabout was on and ran a robot in relaxed mode."""
+    avoidance proves nothing on formations that never come close), in at least 10 % the
+    roundabout was on and ran a robot in relaxed mode, and in at least 10 % a follower was
+    detached."""
     if _COVERAGE["examples"] == 0:
         test_safe_scheme_is_certified_collision_free()
     assert _COVERAGE["active"] >= 0.8 * _COVERAGE["examples"], _COVERAGE
     assert _COVERAGE["routed"] >= 0.1 * _COVERAGE["examples"], _COVERAGE
+    assert _COVERAGE["detached"] >= 0.1 * _COVERAGE["examples"], _COVERAGE
 
 
 def test_paper_scheme_fails_the_certificate_on_a_kept_example():
