@@ -273,6 +273,29 @@ def figure(rows: list[dict], schemes: tuple[str, ...], path: Path, title: str) -
     return atomic_write(path, lambda fh: fh.write(buf.getvalue()))
 
 
+#: segsets.sim's settings a record depends on (its key holds their values)
+SETTINGS = (
+    "SAFE_COMMIT",
+    "PASS_RIGHT",
+    "STALL_WINDOW",
+    "ROUNDABOUT_KAPPA",
+    "ROUNDABOUT_LOOKAHEAD",
+    "ROUNDABOUT_CROWD",
+    "ROUNDABOUT_NEAR",
+    "FOLLOWER_FAR",
+    "DEADLOCK_WINDOW",
+    "DEADLOCK_SIDESTEP",
+    "DEADLOCK_HOLD",
+)
+
+
+def _settings() -> dict:
+    """The values of SETTINGS in segsets.sim now."""
+    import segsets.sim as sim
+
+    return {name: getattr(sim, name) for name in SETTINGS}
+
+
 def _override(overrides: dict) -> None:
     """Set segsets.sim's module settings (in this process, and in each worker)."""
     import segsets.sim as sim
@@ -296,6 +319,19 @@ def _formation(job: tuple) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """The script; segsets.sim's settings are as before when it returns (for callers in
+    the same process, such as the tests)."""
+    import segsets.sim as sim
+
+    saved = _settings()
+    try:
+        return _main(argv)
+    finally:
+        for name, value in saved.items():
+            setattr(sim, name, value)
+
+
+def _main(argv: list[str] | None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--count", type=int, default=200)
     ap.add_argument("--min-robots", type=int, default=5)
@@ -436,6 +472,9 @@ def main(argv: list[str] | None = None) -> int:
         "overrides": {k: v for k, v in overrides.items() if v is not None},
     }
     key["roundabout"] = a.roundabout
+    # and the scheme's settings in force (defaults or overridden): a record made before a
+    # default changed is not reused for, or reported with, runs under the new one
+    key["settings"] = _settings()
     done: dict[int, dict] = {}
     if a.records is not None and a.records.exists():
         for line_no, line in enumerate(a.records.read_text().splitlines(), 1):

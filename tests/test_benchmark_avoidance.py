@@ -19,7 +19,7 @@ def _main():
     return main
 
 
-def test_records_resume_report_and_figure(tmp_path, capsys):
+def test_records_resume_report_and_figure(tmp_path, capsys, monkeypatch):
     main = _main()
     rec = tmp_path / "runs.jsonl"
     assert main([*ARGS, "--index", "1", "--records", str(rec)]) == 0
@@ -41,8 +41,17 @@ def test_records_resume_report_and_figure(tmp_path, capsys):
     out = capsys.readouterr()
     assert "| safe | 5–20 | 2 |" in out.out and "[1/" not in out.err
     assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    # other settings do not reuse these records
+    # other settings do not reuse these records, nor does a changed default
     assert main([*ARGS, "--steps", "41", "--records", str(rec), "--report"]) == 1
+    assert "no formations" in capsys.readouterr().err
+    import segsets.sim as sim
+
+    far = sim.FOLLOWER_FAR
+    assert main([*ARGS, "--follower-far", "0", "--records", str(rec), "--report"]) == 1
+    assert sim.FOLLOWER_FAR == far  # the override is undone when main returns
+    capsys.readouterr()
+    monkeypatch.setattr(sim, "FOLLOWER_FAR", far + 1.0)  # as if the default had changed
+    assert main([*ARGS, "--records", str(rec), "--report"]) == 1
     assert "no formations" in capsys.readouterr().err
 
 
