@@ -1732,7 +1732,9 @@ def simulate(
                 st[i] = out.status
                 md[i] = out.mode
                 U_app[i] = np.asarray(u_d, dtype=float) - out.u_e
-                Ue_app[i] = out.u_e
+                # logged in the leader's frame, u = u_L − u_e (a detached follower planned in
+                # the frame of its still aim)
+                Ue_app[i] = U_app[r.leader_idx] - U_app[i] if detached[i] else out.u_e
                 plans[i] = out.E if out.E is not None else _held_errors(A, xd_traj, e_fed[i], N)
                 ppos[i] = xd_traj - plans[i]
                 if latest is not None:
