@@ -300,7 +300,7 @@ def _override(overrides: dict) -> None:
     """Set segsets.sim's module settings (in this process, and in each worker)."""
     import segsets.sim as sim
 
-    for name in ("SAFE_COMMIT", "PASS_RIGHT", "STALL_WINDOW", "ROUNDABOUT_KAPPA", "FOLLOWER_FAR"):
+    for name in SETTINGS:
         if overrides.get(name) is not None:
             setattr(sim, name, overrides[name])
     if overrides.get("DEADLOCK") is not None:

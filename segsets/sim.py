@@ -1619,7 +1619,7 @@ def simulate(
             via = np.full((n, n_dim), np.inf)
             aim_at = x + e_true - es_arr  # each robot's target now
             detached = np.zeros(n, dtype=bool)
-            if scheme == "safe" and FOLLOWER_FAR > 0:
+            if scheme == "safe":
                 detached = detached_followers(e_true, es_arr, is_lead, formation.r_min) & ~turning
                 aim_at[detached] = finals[detached]
                 via[detached] = finals[detached]
@@ -1677,11 +1677,6 @@ def simulate(
                             first=k == 0,
                         )
                     else:
-                        fb = (
-                            _committed_fallback(P[i], xd_traj, e_fed[i], A, B)
-                            if scheme == "safe"
-                            else None
-                        )
                         e_i, xd_i, ctrl = e_fed[i], xd_traj, r.mpc
                         if r.relaxed is not None and (turning[i] or np.isfinite(via[i]).all()):
                             # aim at its escape point (or the right-hand side step), or at
@@ -1696,11 +1691,18 @@ def simulate(
                             ctrl = r.relaxed
                             if detached[i]:
                                 # its aim stands still (it does not move on with the leader's
-                                # predicted path), held by the input that holds that point;
-                                # the committed trajectory's fallback in the same frame
+                                # predicted path), held by the input that holds that point
                                 xd_i = np.broadcast_to(xd_i[0], xd_i.shape)
                                 u_d = _leader_hold_input(formation, xd_i[0])
-                                fb = _committed_fallback(P[i], xd_i.copy(), e_i, A, B)
+                        # the committed trajectory's fallback: in the still aim's frame for a
+                        # detached follower, else in the leader's
+                        fb = None
+                        if scheme == "safe":
+                            fb = (
+                                _committed_fallback(P[i], xd_i, e_i, A, B)
+                                if detached[i]
+                                else _committed_fallback(P[i], xd_traj, e_fed[i], A, B)
+                            )
                         rows = safe_rows(
                             P,
                             i,
@@ -1719,7 +1721,7 @@ def simulate(
                         out, nc[i] = _solve_with_rows(
                             ctrl, r.relaxed, rows, slots, e_i, memory[i], k, u_d, fb, S, reach
                         )
-                        if detached[i] and ctrl is r.relaxed and out.E is not None:
+                        if detached[i] and out.E is not None:
                             out = replace(out, E=out.E - (xd_i - xd_traj))  # any mode
                         elif e_i is not e_fed[i] and out.E is not None and out.mode != "committed":
                             out = replace(out, E=out.E - (e_i - e_fed[i]))
@@ -1917,7 +1919,8 @@ def detached_followers(
     e: FloatArray, e_s: FloatArray, leader: NDArray[np.bool_], r_min: float
 ) -> NDArray[np.bool_]:
     """The followers that head for their final slot (:data:`FOLLOWER_FAR`): those farther
-    than ``FOLLOWER_FAR · r_min`` from their slot, ``‖e − e_s‖``; never a leader.
+    than ``FOLLOWER_FAR · r_min`` from their slot, ``‖e − e_s‖``; never a leader, and none
+    when ``FOLLOWER_FAR <= 0`` (the rule off).
 
     Parameters
     ----------
@@ -1935,7 +1938,7 @@ def detached_followers(
     array([ True, False, False])
     """
     gap = np.linalg.norm(np.asarray(e, dtype=float) - np.asarray(e_s, dtype=float), axis=1)
-    return ~np.asarray(leader, dtype=bool) & (gap > FOLLOWER_FAR * r_min)
+    return ~np.asarray(leader, dtype=bool) & (gap > FOLLOWER_FAR * r_min) & (FOLLOWER_FAR > 0)
 
 
 def _check_separated(x0: FloatArray, ids: list[int], r_min: float) -> None:

@@ -66,10 +66,8 @@ def test_detached_followers_counts_from_the_slot_in_r_min(monkeypatch):
     e = e_s + np.array([[1.6, 0.0], [1.61, 0.0], [9.0, 0.0]])
     lead = np.array([False, False, True])
     assert sim.detached_followers(e, e_s, lead, 0.4).tolist() == [False, True, False]
-    monkeypatch.setattr(sim, "FOLLOWER_FAR", 0.0)  # off: every follower tracks its leader,
-    # which simulate implements by not calling the rule at all; the rule itself then
-    # detaches any follower off its slot
-    assert sim.detached_followers(e, e_s, lead, 0.4).tolist() == [True, True, False]
+    monkeypatch.setattr(sim, "FOLLOWER_FAR", 0.0)  # the rule off: no follower is detached
+    assert sim.detached_followers(e, e_s, lead, 0.4).tolist() == [False, False, False]
 
 
 def test_the_paper_scheme_is_unchanged_by_the_rule(monkeypatch):
