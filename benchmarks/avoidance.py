@@ -6,7 +6,7 @@
                                    [--schemes off,paper,safe] [--stall WINDOW]
                                    [--commit N_C] [--pass-right RAD]
                                    [--roundabout off|auto|crowded] [--kappa K]
-                                   [--follower-far R]
+                                   [--follower-far R] [--give-way C]
                                    [--jobs J] [--records FILE [--report]] [--index J,...]
                                    [--figure FILE.png]
 
@@ -283,6 +283,9 @@ SETTINGS = (
     "ROUNDABOUT_CROWD",
     "ROUNDABOUT_NEAR",
     "FOLLOWER_FAR",
+    "GIVE_WAY",
+    "GIVE_WAY_NEAR",
+    "GIVE_WAY_MOST",
     "DEADLOCK_WINDOW",
     "DEADLOCK_SIDESTEP",
     "DEADLOCK_HOLD",
@@ -402,6 +405,14 @@ def _main(argv: list[str] | None) -> int:
         help="override segsets.sim's FOLLOWER_FAR (a follower this many r_min from its slot "
         "heads for its final slot; 0: always track the leader, the scheme before session 12)",
     )
+    ap.add_argument(
+        "--give-way",
+        type=float,
+        default=None,
+        metavar="C",
+        help="override segsets.sim's GIVE_WAY (a parked robot steps this many r_min off a "
+        "passing robot's way; 0: parked robots stay, the scheme before session 13)",
+    )
     ap.add_argument("--jobs", type=int, default=1, help="formations run at once")
     ap.add_argument(
         "--index",
@@ -434,6 +445,9 @@ def _main(argv: list[str] | None) -> int:
         ap.error(f"--commit: expected a positive integer, got {a.commit}")
     if a.jobs < 1:
         ap.error(f"--jobs: expected a positive integer, got {a.jobs}")
+    for opt, v in (("--follower-far", a.follower_far), ("--give-way", a.give_way)):
+        if v is not None and not (math.isfinite(v) and v >= 0):
+            ap.error(f"{opt}: expected a non-negative number, got {v}")
     if a.report and a.records is None:
         ap.error("--report needs --records FILE")
     if a.figure is not None and a.figure.suffix.lower() not in (".png", ".pdf", ".svg"):
@@ -459,6 +473,7 @@ def _main(argv: list[str] | None) -> int:
         "DEADLOCK": deadlock,
         "ROUNDABOUT_KAPPA": a.kappa,
         "FOLLOWER_FAR": a.follower_far,
+        "GIVE_WAY": a.give_way,
     }
     _override(overrides)
     rng = np.random.default_rng(a.seed)

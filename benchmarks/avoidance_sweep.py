@@ -2,7 +2,7 @@
 
     python benchmarks/avoidance_sweep.py [--commit N_C] [--pass-right RAD]
                                          [--roundabout off|auto|crowded] [--kappa K]
-                                         [--follower-far R]
+                                         [--follower-far R] [--give-way C]
                                          [--layouts uniform,reflect] [--jobs 2]
                                          [--steps 150] [--first K] [--set large|small|all]
                                          [--jitter EPS --jitter-seed S [--repeats K]]
@@ -15,7 +15,9 @@ with and without avoidance; ``--set small`` runs six smaller ones instead (seeds
 whole-plan scheme of session 7), ``--roundabout`` sets ``[avoidance] roundabout`` (default
 "crowded", the toolkit's; "off" reproduces the runs before session 10), ``--kappa``
 ``segsets.sim.ROUNDABOUT_KAPPA`` and ``--follower-far`` ``segsets.sim.FOLLOWER_FAR`` (0:
-followers always track their leader, the runs before session 12). ``--jitter EPS`` moves
+followers always track their leader, the runs before session 12), ``--give-way``
+``segsets.sim.GIVE_WAY`` (0: parked robots stay on their targets, the runs before session
+13). ``--jitter EPS`` moves
 every start by up to EPS metres
 (uniform, from ``--jitter-seed``) after the goals are chosen; runs of one setting at a few
 jitter seeds show how much of a difference between two settings is chance, and
@@ -48,10 +50,21 @@ LAYOUTS = ("uniform", "reflect")
 
 def _one(
     job: tuple[
-        int, int, str, int | None, float | None, int, float | None, str, float, int, float | None
+        int,
+        int,
+        str,
+        int | None,
+        float | None,
+        int,
+        float | None,
+        str,
+        float,
+        int,
+        float | None,
+        float | None,
     ],
 ) -> tuple:
-    n, seed, layout, commit, bias, steps, kappa, roundabout, jitter, jitter_seed, far = job
+    n, seed, layout, commit, bias, steps, kappa, roundabout, jitter, jitter_seed, far, way = job
     from avoidance import _override, random_formation, run, with_roundabout
 
     _override(
@@ -60,6 +73,7 @@ def _one(
             "PASS_RIGHT": bias,
             "ROUNDABOUT_KAPPA": kappa,
             "FOLLOWER_FAR": far,
+            "GIVE_WAY": way,
         }
     )
     fm, sets = random_formation(n, seed, layout, jitter=jitter, jitter_seed=jitter_seed)
@@ -91,6 +105,14 @@ def main(argv: list[str] | None = None) -> int:
         metavar="R",
         help="override segsets.sim.FOLLOWER_FAR (a follower this many r_min from its slot "
         "heads for its final slot; 0: always track the leader)",
+    )
+    ap.add_argument(
+        "--give-way",
+        type=float,
+        default=None,
+        metavar="C",
+        help="override segsets.sim.GIVE_WAY (a parked robot steps this many r_min off a "
+        "passing robot's way; 0: parked robots stay)",
     )
     ap.add_argument("--layouts", default=",".join(LAYOUTS), help="comma-separated layouts")
     ap.add_argument("--steps", type=int, default=150, help="step cap per run")
@@ -137,6 +159,7 @@ def main(argv: list[str] | None = None) -> int:
             a.jitter,
             a.jitter_seed + rep,
             a.follower_far,
+            a.give_way,
         )
         for lay in layouts
         for n, s in SETS[a.set][: a.first]  # None: all

@@ -40,7 +40,11 @@ robots' ways meet, :func:`crossing_count`) is a traffic rule on top:
 a robot whose straight way passes near a centre heads for a point on its counter-clockwise
 way around it (:func:`roundabout_point`), so that robots swapping sides through one point
 circulate instead of meeting in the middle. It moves only the point the MPC aims at, never
-a half-space or a fallback, so the guarantee below holds with it as without it.
+a half-space or a fallback, so the guarantee below holds with it as without it. So do two
+more rules of :func:`segsets.sim.simulate` that move only aims: a follower far from its slot
+heads for its final slot (:data:`segsets.sim.FOLLOWER_FAR`), and a robot parked on its
+target steps off the way of a robot passing it (:func:`give_way_points`,
+:data:`segsets.sim.GIVE_WAY`).
 
 The half-spaces (for the single-integrator position model ``x⁺ = x + B u``, ``B``
 invertible)
@@ -134,6 +138,7 @@ __all__ = [
     "commitment",
     "committed",
     "crossing_count",
+    "give_way_points",
     "roundabout_point",
     "safe_rows",
 ]
@@ -715,6 +720,99 @@ def crossing_count(starts: ArrayLike, targets: ArrayLike, centre: ArrayLike, wit
         1.0,
     )
     return int(np.count_nonzero(np.linalg.norm(S + t[:, None] * seg - C, axis=1) < within))
+
+
+def give_way_points(
+    x: ArrayLike,
+    targets: ArrayLike,
+    parked: ArrayLike,
+    moving: ArrayLike,
+    r_min: float,
+    *,
+    clear: float,
+    near: float,
+    most: float,
+) -> FloatArray:
+    """Where each parked robot steps aside to, so that moving robots pass (inf: stays).
+
+    The safe scheme's give-way rule (:data:`segsets.sim.GIVE_WAY`). Robot ``i`` is parked
+    (``parked[i]``: it and its leader are in Ω_e) and its target ``q_i = targets[i]`` lies
+    within ``clear·r_min`` of the straight way ``x_j → targets[j]`` of a moving robot ``j``
+    (``moving[j]``, not parked) within ``near·r_min`` of it, and ahead of ``j`` (the foot of
+    the perpendicular strictly between the way's ends). It then aims at ``q_i`` moved
+    perpendicularly off every such way to ``clear·r_min`` from it (the offsets of several
+    ways add up, their sum capped at ``most·r_min``); a target on the way itself steps to the
+    mover's left, because movers keep right (:func:`safe_rows`, ``bias``). The point
+    depends on the target, not on where the robot stands, so it holds still while the mover
+    passes and goes back to the target once no way is near. Like the roundabout it moves
+    only the point a robot aims at, never a half-space or a fallback, so the safe scheme's
+    guarantee holds with it.
+
+    Parameters
+    ----------
+    x, targets : array_like, shape (n, 2)
+        Each robot's position now and its target now (``x_d − e_s``).
+    parked, moving : array_like of bool, shape (n,)
+        The robots that may step aside, and those whose ways they clear.
+    r_min : float
+        The pair distance the lengths are counted in (> 0).
+    clear : float
+        How far from a way, in r_min, a parked target is moved to (0: the rule off).
+    near : float
+        How close, in r_min, a mover must be to be given way.
+    most : float
+        The longest step aside, in r_min.
+
+    Examples
+    --------
+    Robot 0 is parked at (0, 0.2), in the way of robot 1, which heads from (−1, 0) to
+    (3, 0): robot 0 steps up to 0.6 (1.5 r_min) off that way; robot 2, behind the mover, stays:
+
+    >>> x = np.array([[0.0, 0.2], [-1.0, 0.0], [-2.0, 0.0]])
+    >>> parked, moving = np.array([True, False, True]), np.array([False, True, False])
+    >>> give_way_points(x, [[0, 0.2], [3, 0], [-2, 0]], parked, moving, 0.4,
+    ...                 clear=1.5, near=3.0, most=2.0)
+    array([[0. , 0.6],
+           [inf, inf],
+           [inf, inf]])
+    """
+    X = np.atleast_2d(np.asarray(x, dtype=float))
+    T = np.atleast_2d(np.asarray(targets, dtype=float))
+    pk = np.asarray(parked, dtype=bool)
+    mv = np.asarray(moving, dtype=bool) & ~pk
+    n = len(X)
+    if X.shape != T.shape or X.shape[1:] != (2,) or pk.shape != (n,) or mv.shape != (n,):
+        raise DimensionError(
+            f"give_way_points: x {X.shape}, targets {T.shape}, parked {pk.shape} and moving "
+            f"{mv.shape} must be (n, 2), (n, 2), (n,) and (n,)"
+        )
+    if not (np.isfinite(X).all() and np.isfinite(T).all()):
+        raise DimensionError("give_way_points: positions and targets must be finite")
+    for name, v in (("r_min", r_min), ("clear", clear), ("near", near), ("most", most)):
+        if not (math.isfinite(v) and v >= 0) or (name == "r_min" and v == 0):
+            raise ParameterError(f"give_way_points: {name} must be finite and >= 0, got {v!r}")
+    out = np.full_like(X, np.inf)
+    P, M = np.flatnonzero(pk), np.flatnonzero(mv)
+    if clear == 0 or not len(P) or not len(M):
+        return out
+    q, a = T[P], X[M]
+    seg = T[M] - a
+    L2 = np.einsum("ij,ij->i", seg, seg)
+    long = L2 > 0
+    t = np.einsum("pmj,mj->pm", q[:, None, :] - a[None], seg) / np.where(long, L2, 1.0)
+    d = q[:, None, :] - (a[None] + t[..., None] * seg[None])  # (p, m, 2): way → target
+    nd = np.linalg.norm(d, axis=2)
+    left = np.column_stack([-seg[:, 1], seg[:, 0]]) / np.sqrt(np.where(long, L2, 1.0))[:, None]
+    unit = np.where((nd > 0)[..., None], d / np.where(nd > 0, nd, 1.0)[..., None], left[None])
+    close = np.linalg.norm(X[P][:, None, :] - a[None], axis=2) <= near * r_min
+    need = clear * r_min - nd
+    act = close & long[None] & (t > 0) & (t < 1) & (need > 0)
+    off = np.einsum("pm,pmj->pj", np.where(act, need, 0.0), unit)
+    size = np.linalg.norm(off, axis=1)
+    yes = size > 0
+    scale = np.minimum(1.0, most * r_min / np.where(yes, size, 1.0))
+    out[P[yes]] = q[yes] + off[yes] * scale[yes, None]
+    return out
 
 
 # -------------------------------------------------------------------- certificate

@@ -124,6 +124,7 @@ from segsets.avoidance import (
     commitment,
     committed,
     crossing_count,
+    give_way_points,
     roundabout_point,
     safe_rows,
 )
@@ -157,6 +158,9 @@ __all__ = [
     "DEFAULT_MAX_STEPS",
     "DEFAULT_SLOTS",
     "FOLLOWER_FAR",
+    "GIVE_WAY",
+    "GIVE_WAY_MOST",
+    "GIVE_WAY_NEAR",
     "MEMBER_TOL",
     "OBSTACLE_SLOTS",
     "PAPER_PERTURBATION",
@@ -231,6 +235,21 @@ ROUNDABOUT_NEAR: float = 2.0
 #: leaders in a crowd otherwise head back across the stream to them (README, session 12).
 #: 0: followers always track their leader (the scheme before session 12).
 FOLLOWER_FAR: float = 4.0
+
+#: The safe scheme's give-way rule: a parked robot (it and its leader in Ω_e) whose target
+#: lies within GIVE_WAY·r_min of the straight way of a robot outside Ω_e that is within
+#: GIVE_WAY_NEAR·r_min of it, and ahead of that robot, aims at its target moved off that way
+#: to GIVE_WAY·r_min (at most GIVE_WAY_MOST·r_min aside;
+#: :func:`segsets.avoidance.give_way_points`), and goes back once no such way is near. Its
+#: aim stands still, as a detached follower's does. It moves only the point the robot's MPC
+#: aims at, never a half-space or a fallback, so the guarantee holds with it. Groups whose
+#: reflected goals lie near the centre arrive first and otherwise stand in the others' way
+#: (README, session 13: GIVE_WAY 2 chosen over 1.5 and 2.5 on 15 paired formations;
+#: GIVE_WAY_NEAR 5 was worse than 3 in a scratch version; GIVE_WAY_MOST is not tuned).
+#: 0: parked robots stay on their targets (the scheme before session 13).
+GIVE_WAY: float = 2.0
+GIVE_WAY_NEAR: float = 3.0
+GIVE_WAY_MOST: float = 2.0
 
 #: Slots per prediction step for obstacles under the paper scheme.
 OBSTACLE_SLOTS: int = 2
@@ -1465,6 +1484,7 @@ def simulate(
     order = [r for r in robots if r.is_leader] + [r for r in robots if not r.is_leader]
     lidx = np.array([r.leader_idx for r in robots])
     is_lead = np.array([r.is_leader for r in robots])
+    leader_of = np.array([r.leader_idx for r in robots])  # a leader: itself
     goal_arr = np.array([r.goal for r in robots])
     es_arr = np.array([rb.e_s for rb in specs], dtype=float)
     followers_of: dict[int, list[int]] = {r.idx: [] for r in robots}
@@ -1623,6 +1643,25 @@ def simulate(
                 detached = detached_followers(e_true, es_arr, is_lead, formation.r_min) & ~turning
                 aim_at[detached] = finals[detached]
                 via[detached] = finals[detached]
+            still = detached.copy()  # robots whose aim stands still for this step
+            if scheme == "safe" and GIVE_WAY > 0 and n_dim == 2:
+                inside = np.array(
+                    [r.sets.Omega.contains(e_true[r.idx], tol=MEMBER_TOL) for r in robots]
+                )
+                parked = inside & inside[leader_of] & ~turning
+                aside_to = give_way_points(
+                    x,
+                    aim_at,
+                    parked,
+                    ~inside,
+                    formation.r_min,
+                    clear=GIVE_WAY,
+                    near=GIVE_WAY_NEAR,
+                    most=GIVE_WAY_MOST,
+                )
+                giving = np.isfinite(aside_to).all(axis=1)
+                aim_at[giving] = via[giving] = aside_to[giving]
+                still |= giving
             if ring is not None:
                 for i in map(int, np.flatnonzero(~turning)):
                     w = roundabout_point(
@@ -1689,18 +1728,18 @@ def simulate(
                                 e_i = e_fed[i] + aim - (xd_traj[0] - specs[i].e_s)
                             xd_i = xd_traj + (e_i - e_fed[i])
                             ctrl = r.relaxed
-                            if detached[i]:
+                            if still[i]:
                                 # its aim stands still (it does not move on with the leader's
                                 # predicted path), held by the input that holds that point
                                 xd_i = np.broadcast_to(xd_i[0], xd_i.shape)
                                 u_d = _leader_hold_input(formation, xd_i[0])
                         # the committed trajectory's fallback: in the still aim's frame for a
-                        # detached follower, else in the leader's
+                        # detached follower or a robot giving way, else in the leader's
                         fb = None
                         if scheme == "safe":
                             fb = (
                                 _committed_fallback(P[i], xd_i, e_i, A, B)
-                                if detached[i]
+                                if still[i]
                                 else _committed_fallback(P[i], xd_traj, e_fed[i], A, B)
                             )
                         rows = safe_rows(
@@ -1721,7 +1760,7 @@ def simulate(
                         out, nc[i] = _solve_with_rows(
                             ctrl, r.relaxed, rows, slots, e_i, memory[i], k, u_d, fb, S, reach
                         )
-                        if detached[i] and out.E is not None:
+                        if still[i] and out.E is not None:
                             out = replace(out, E=out.E - (xd_i - xd_traj))  # any mode
                         elif e_i is not e_fed[i] and out.E is not None and out.mode != "committed":
                             out = replace(out, E=out.E - (e_i - e_fed[i]))
@@ -1734,9 +1773,12 @@ def simulate(
                 st[i] = out.status
                 md[i] = out.mode
                 U_app[i] = np.asarray(u_d, dtype=float) - out.u_e
-                # logged in the leader's frame, u = u_L − u_e (a detached follower planned in
-                # the frame of its still aim)
-                Ue_app[i] = U_app[r.leader_idx] - U_app[i] if detached[i] else out.u_e
+                # logged in the leader's frame, u = u_L − u_e, or a leader's, u = u_d − u_e
+                # (a robot with a still aim planned in that aim's frame)
+                if still[i]:
+                    Ue_app[i] = (r.u_d_const if r.is_leader else U_app[r.leader_idx]) - U_app[i]
+                else:
+                    Ue_app[i] = out.u_e
                 plans[i] = out.E if out.E is not None else _held_errors(A, xd_traj, e_fed[i], N)
                 ppos[i] = xd_traj - plans[i]
                 if latest is not None:

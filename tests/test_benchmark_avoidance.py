@@ -49,6 +49,7 @@ def test_records_resume_report_and_figure(tmp_path, capsys, monkeypatch):
     far = sim.FOLLOWER_FAR
     assert main([*ARGS, "--follower-far", "0", "--records", str(rec), "--report"]) == 1
     assert sim.FOLLOWER_FAR == far  # the override is undone when main returns
+    assert main([*ARGS, "--give-way", "0", "--records", str(rec), "--report"]) == 1
     capsys.readouterr()
     monkeypatch.setattr(sim, "FOLLOWER_FAR", far + 1.0)  # as if the default had changed
     assert main([*ARGS, "--records", str(rec), "--report"]) == 1
@@ -62,6 +63,8 @@ def test_records_resume_report_and_figure(tmp_path, capsys, monkeypatch):
         (["--report", "--figure", "x.txt"], "", "--figure: expected a .png"),
         (["--index", "7"], "", "--index: expected integers in [0, 1]"),
         (["--report", "--figure", "no/such/dir/f.png"], "", "--figure: no directory"),
+        (["--report", "--give-way", "-1"], "", "--give-way: expected a non-negative"),
+        (["--report", "--follower-far", "nan"], "", "--follower-far: expected a non-negative"),
     ],
 )
 def test_bad_input_is_one_clear_error(tmp_path, capsys, extra, text, message):

@@ -112,8 +112,9 @@ def test_an_early_escape_resolves_a_stall_before_it_is_a_deadlock(monkeypatch):
     escaping only on a reported deadlock (STALL_WINDOW = 0) lets a robot stand 8 steps and
     reports a deadlock; escaping after a 3-step stall resolves it first. Both runs stay
     certified safe and converge. Followers always track their leader here
-    (``FOLLOWER_FAR = 0``): with detached followers, the default since session 12, the
-    formation does not jam, so neither rule has a stall to resolve."""
+    (``FOLLOWER_FAR = 0``) and parked robots stay (``GIVE_WAY = 0``): with detached
+    followers, the default since session 12, or with giving way, the default since session
+    13, the formation does not jam, so neither rule has a stall to resolve."""
     import sys
     from pathlib import Path
 
@@ -124,6 +125,7 @@ def test_an_early_escape_resolves_a_stall_before_it_is_a_deadlock(monkeypatch):
     from avoidance import random_formation
 
     monkeypatch.setattr(sim, "FOLLOWER_FAR", 0.0)
+    monkeypatch.setattr(sim, "GIVE_WAY", 0.0)
     fm, sets = random_formation(19, 8, "uniform")
     out = {}
     for stall in (0, sim.STALL_WINDOW):

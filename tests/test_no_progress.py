@@ -81,13 +81,15 @@ def test_every_reported_deadlock_lies_in_a_stretch_without_progress(monkeypatch)
     stretch that no_progress reports for that robot. Kept formation (benchmarks/
     avoidance.py --layout uniform, 19 robots, formation 8; tests/test_deadlock.py), escaping
     only on reported deadlocks so that one is reported (premise), and with followers that
-    always track their leader (``FOLLOWER_FAR = 0``): with detached followers, the default
-    since session 12, this formation does not jam at all."""
+    always track their leader (``FOLLOWER_FAR = 0``) and parked robots that stay
+    (``GIVE_WAY = 0``): with detached followers (the default since session 12) or giving
+    way (since session 13), this formation does not jam at all."""
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
     from avoidance import random_formation
 
     monkeypatch.setattr(sim, "STALL_WINDOW", 0)
     monkeypatch.setattr(sim, "FOLLOWER_FAR", 0.0)
+    monkeypatch.setattr(sim, "GIVE_WAY", 0.0)
     fm, sets = random_formation(19, 8, "uniform")
     res = sim.simulate(fm, sets=sets, avoidance="safe", max_steps=120)
     events = [e for e in res.events if e.kind == "deadlock"]

@@ -66,6 +66,12 @@ slot aims at its final slot instead of its leader: again only the point its MPC 
 closed-loop property runs formations of leaders and of leader–follower pairs, and checks
 that followers were detached in a stated share of the examples.
 
+*Giving way* (:data:`segsets.sim.GIVE_WAY`, session 13). A robot parked on its target steps
+off the straight way of a robot passing it (:func:`segsets.avoidance.give_way_points`): once
+more only the point its MPC aims at. The closed-loop property runs formations with robots
+parked across the others' way, and checks that a parked robot gave way in a stated share of
+the examples.
+
 Between samples (straight segments, steps of length <= δ) a pair keeps
 sqrt(r² − δ²) (``test_between_samples_chord_bound``).
 
@@ -375,6 +381,16 @@ def _formation(
             s = 2.0 if i % 2 else -2.0
             starts.append(np.array([s, y]))
             goals.append(np.array([-s, y + rng.uniform(-0.05, 0.05)]))
+    elif kind == "parked":  # robots parked on their targets across the others' way
+        for i in range(n):
+            if i % 2:
+                y = 0.55 * (i // 2) - 0.25 * (n // 2) + rng.uniform(-0.05, 0.05)
+                starts.append(np.array([0.0, y]))
+                goals.append(np.array([0.0, y]))
+            else:
+                y = 0.9 * (i // 2) - 0.45 * (n // 2) + rng.uniform(-0.2, 0.2)
+                starts.append(np.array([-2.2, y]))
+                goals.append(np.array([2.2, y + rng.uniform(-0.3, 0.3)]))
     else:  # crossing: two streams at right angles
         for i in range(n):
             off = 0.9 * (i // 2) - 0.45 * (n // 2)
@@ -452,11 +468,17 @@ def _leaders(
     )
 
 
-_COVERAGE: dict[str, int] = {"examples": 0, "active": 0, "routed": 0, "detached": 0}
+_COVERAGE: dict[str, int] = {
+    "examples": 0,
+    "active": 0,
+    "routed": 0,
+    "detached": 0,
+    "gave way": 0,
+}
 
 
 @given(
-    st.sampled_from(["ring", "head-on", "crossing"]),
+    st.sampled_from(["ring", "head-on", "crossing", "parked"]),
     st.integers(2, 6),
     st.integers(0, 10**6),
     st.booleans(),
@@ -472,6 +494,8 @@ _COVERAGE: dict[str, int] = {"examples": 0, "active": 0, "routed": 0, "detached"
 @example("ring", 6, 1, True, "sequential", None, True, False)
 @example("head-on", 4, 0, False, "sequential", None, False, True)
 @example("ring", 6, 1, True, "simultaneous", None, True, True)
+@example("parked", 5, 0, False, "sequential", None, False, False)
+@example("parked", 6, 2, True, "simultaneous", None, True, False)
 # pairs drawn this densely may have target regions closer than r_min (warned; the claim is
 # about collisions, not convergence)
 @pytest.mark.filterwarnings("ignore::segsets.formation.TargetConflictWarning")
@@ -482,9 +506,11 @@ def test_safe_scheme_is_certified_collision_free(
     with and without a moving obstacle, under both ways of planning, committing 2 steps,
     the default 4, or the whole horizon (12), with and without the roundabout (which moves
     only the point a robot aims at, never a row), of leaders or of leader–follower pairs
-    (whose followers, far from their slots, aim at their final slots: again only an aim).
+    (whose followers, far from their slots, aim at their final slots: again only an aim),
+    with robots parked across the others' way (which step aside: an aim too).
     (Premise reached: rows were active in a stated share of the examples, the roundabout
-    routed robots in some and followers were detached in some, checked by the next test.)"""
+    routed robots in some, followers were detached in some and parked robots gave way in
+    some, checked by the next test.)"""
     fm = _formation(kind, n, seed, moving, "safe", planning, commit, roundabout, grouped)
     points: list[object] = []  # what the roundabout returned, robot by robot and step by step
     detached: list[bool] = []  # whether any follower was detached, step by step
@@ -493,18 +519,27 @@ def test_safe_scheme_is_certified_collision_free(
         points.append(roundabout_point(*args))
         return points[-1]
 
-    real_far = sim.detached_followers
+    real_far, real_way = sim.detached_followers, sim.give_way_points
+    gave: list[bool] = []  # whether a parked robot stepped aside, step by step
 
     def spy_far(*args):
         far = real_far(*args)
         detached.append(bool(far.any()))
         return far
 
+    def spy_way(*args, **kw):
+        pts = real_way(*args, **kw)
+        gave.append(bool(np.isfinite(pts).all(axis=1).any()))
+        return pts
+
     with (
         mock.patch.object(sim, "roundabout_point", spy),
         mock.patch.object(sim, "detached_followers", spy_far),
+        mock.patch.object(sim, "give_way_points", spy_way),
     ):
         res = simulate(fm, steps=45)
+    _COVERAGE["gave way"] += any(gave)
+    event(f"{kind}: a parked robot gave way: {any(gave)}")
     assert grouped or not any(detached)  # leaders only: nobody to detach
     _COVERAGE["detached"] += any(detached)
     event(f"grouped: {grouped}, a follower detached: {any(detached)}")
@@ -533,13 +568,14 @@ def test_safe_scheme_is_certified_collision_free(
 def test_safe_scheme_property_reached_its_premise():
     """At least 80 % of the closed-loop examples above had active half-spaces (a claim about
     avoidance proves nothing on formations that never come close), in at least 10 % the
-    roundabout was on and ran a robot in relaxed mode, and in at least 10 % a follower was
-    detached."""
+    roundabout was on and ran a robot in relaxed mode, in at least 10 % a follower was
+    detached, and in at least 10 % a parked robot gave way."""
     if _COVERAGE["examples"] == 0:
         test_safe_scheme_is_certified_collision_free()
     assert _COVERAGE["active"] >= 0.8 * _COVERAGE["examples"], _COVERAGE
     assert _COVERAGE["routed"] >= 0.1 * _COVERAGE["examples"], _COVERAGE
     assert _COVERAGE["detached"] >= 0.1 * _COVERAGE["examples"], _COVERAGE
+    assert _COVERAGE["gave way"] >= 0.1 * _COVERAGE["examples"], _COVERAGE
 
 
 def test_paper_scheme_fails_the_certificate_on_a_kept_example():
