@@ -788,8 +788,10 @@ def give_way_points(
         )
     if not (np.isfinite(X).all() and np.isfinite(T).all()):
         raise DimensionError("give_way_points: positions and targets must be finite")
-    for name, v in (("r_min", r_min), ("clear", clear), ("near", near), ("most", most)):
-        if not (math.isfinite(v) and v >= 0) or (name == "r_min" and v == 0):
+    if not (math.isfinite(r_min) and r_min > 0):
+        raise ParameterError(f"give_way_points: r_min must be finite and > 0, got {r_min!r}")
+    for name, v in (("clear", clear), ("near", near), ("most", most)):
+        if not (math.isfinite(v) and v >= 0):
             raise ParameterError(f"give_way_points: {name} must be finite and >= 0, got {v!r}")
     out = np.full_like(X, np.inf)
     P, M = np.flatnonzero(pk), np.flatnonzero(mv)

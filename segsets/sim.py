@@ -1484,7 +1484,6 @@ def simulate(
     order = [r for r in robots if r.is_leader] + [r for r in robots if not r.is_leader]
     lidx = np.array([r.leader_idx for r in robots])
     is_lead = np.array([r.is_leader for r in robots])
-    leader_of = np.array([r.leader_idx for r in robots])  # a leader: itself
     goal_arr = np.array([r.goal for r in robots])
     es_arr = np.array([rb.e_s for rb in specs], dtype=float)
     followers_of: dict[int, list[int]] = {r.idx: [] for r in robots}
@@ -1648,7 +1647,7 @@ def simulate(
                 inside = np.array(
                     [r.sets.Omega.contains(e_true[r.idx], tol=MEMBER_TOL) for r in robots]
                 )
-                parked = inside & inside[leader_of] & ~turning
+                parked = inside & inside[lidx] & ~turning  # it and its leader
                 aside_to = give_way_points(
                     x,
                     aim_at,
