@@ -28,18 +28,33 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 from scipy.stats import binomtest
 
 
-def _label(key: dict) -> str:
-    """A setting's name from a record's key: its overrides, roundabout and step cap."""
-    parts = [f"{k.lower()} {v}" for k, v in sorted(key.get("overrides", {}).items())]
+def _label(key: dict, varying: Sequence[str] = ()) -> str:
+    """A setting's name from a record's key: its overrides, the defaults in force that differ
+    between the records compared (``varying``; "unset": the record predates that setting),
+    roundabout and step cap."""
+    overrides = key.get("overrides", {})
+    parts = [f"{k.lower()} {v}" for k, v in sorted(overrides.items())]
+    settings = key.get("settings", {})
+    parts += [f"{k.lower()} {settings.get(k, 'unset')}" for k in varying if k not in overrides]
     parts.append(f"roundabout {key.get('roundabout')}")
     parts.append(f"step cap {key.get('steps')}")
     return ", ".join(parts)
+
+
+def _varying(records: list[dict]) -> list[str]:
+    """The settings in force (``key["settings"]``, written since session 12) whose values
+    differ between ``records``, or that some records lack: records made under different
+    defaults are different settings even with the same overrides."""
+    all_settings = [(rec.get("key") or {}).get("settings", {}) for rec in records]
+    names = sorted(set().union(*all_settings)) if all_settings else []
+    return [n for n in names if len({repr(s.get(n)) for s in all_settings}) > 1]
 
 
 def _ratio(rec: dict, scheme: str) -> tuple[float, bool] | None:
@@ -58,11 +73,12 @@ def compare(records: list[dict], scheme: str = "safe", min_robots: int = 0) -> l
     """Every setting in ``records`` against the first: one dict per setting compared, with
     the paired rows, the two medians, the counts and the sign test's p-value."""
     settings: dict[str, dict] = {}
+    varying = _varying(records)
     for rec in records:
         key = rec.get("key") or {}
         if scheme not in rec or "off" not in rec or rec.get("n", 0) < min_robots:
             continue
-        label = _label(key)
+        label = _label(key, varying)
         where = (key.get("seed"), key.get("layout"), rec["index"], rec["n"])
         settings.setdefault(label, {})[where] = rec
     labels = list(settings)

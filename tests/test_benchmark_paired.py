@@ -49,6 +49,21 @@ def test_pairs_counts_and_sign_test():
     assert len(c["rows"]) == 2 and (c["sooner"], c["later"]) == (0, 2)
 
 
+def test_records_made_under_different_defaults_are_two_settings():
+    """Two files without overrides whose records carry different defaults in force (the
+    second made after GIVE_WAY was added): two settings, named by what differs."""
+    old = [_rec(j, 30 + j, 20, 40) for j in range(3)]
+    new = [_rec(j, 30 + j, 20, 30) for j in range(3)]
+    for r in old:
+        r["key"]["settings"] = {"FOLLOWER_FAR": 4.0}
+    for r in new:
+        r["key"]["settings"] = {"FOLLOWER_FAR": 4.0, "GIVE_WAY": 2.0}
+    (c,) = paired.compare(old + new)
+    assert (c["sooner"], c["later"], c["tied"]) == (3, 0, 0)
+    assert "give_way unset" in c["base"] and "give_way 2.0" in c["other"]
+    assert "follower_far" not in c["base"]  # the same in both: not part of the name
+
+
 def test_two_unconverged_runs_tie_and_one_setting_pairs_nothing(tmp_path, capsys):
     recs = [_rec(0, 30, 20, None), _rec(0, 30, 20, None, {"PASS_RIGHT": 0.0})]
     (c,) = paired.compare(recs)
