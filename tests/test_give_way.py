@@ -33,13 +33,17 @@ def test_a_parked_target_moves_off_the_way_to_the_clearance():
     ("mover", "target", "why"),
     [
         ((1.0, 0.0), (3.0, 0.0), "the mover has passed it (foot behind the way's start)"),
-        ((-2.0, 0.0), (-0.5, 0.0), "the way ends before it"),
+        ((-1.0, 0.0), (-0.3, 0.0), "the way ends before it"),
         ((-1.5, 0.0), (3.0, 0.0), "the mover is farther than near · r_min (1.2)"),
-        ((-1.0, 0.7), (3.0, 0.7), "the way passes 0.7 > 1.5 r_min from the target"),
+        ((-0.8, 0.7), (3.0, 0.7), "the way passes 0.7 > 1.5 r_min from the target"),
         ((-1.0, 0.0), (-1.0, 0.0), "the mover is on its target (no way)"),
     ],
 )
 def test_a_parked_robot_stays_when(mover, target, why):
+    """Each case fails exactly one condition: the movers but the far one are within
+    near · r_min of the parked robot."""
+    if "farther" not in why:
+        assert np.hypot(*mover) <= KW["near"] * R
     pts = _ways([[0.0, 0.0], mover], [[0.0, 0.0], target], [True, False])
     assert np.isinf(pts).all(), why
 
