@@ -143,6 +143,9 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--repeats: expected 1, or more with --jitter > 0, got {a.repeats}")
     if a.commit is not None and a.commit < 1:
         ap.error(f"--commit: expected a positive integer, got {a.commit}")
+    for opt, v in (("--follower-far", a.follower_far), ("--give-way", a.give_way)):
+        if v is not None and not (np.isfinite(v) and v >= 0):
+            ap.error(f"{opt}: expected a non-negative number, got {v}")
     layouts = [x.strip() for x in a.layouts.split(",") if x.strip()]
     if not layouts or any(x not in LAYOUTS for x in layouts):
         ap.error(f"--layouts: expected some of {', '.join(LAYOUTS)}, got {a.layouts!r}")

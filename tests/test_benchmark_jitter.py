@@ -63,6 +63,8 @@ def test_sweep_repeats_runs_every_formation_at_each_jitter_seed(capsys):
         (["--repeats", "2"], "--repeats: expected 1, or more with --jitter > 0, got 2"),
         (["--repeats", "0", "--jitter", "1e-3"], "--repeats: expected 1"),
         (["--jitter", "nan"], "--jitter: expected a non-negative number, got nan"),
+        (["--give-way", "-2"], "--give-way: expected a non-negative number, got -2.0"),
+        (["--follower-far", "inf"], "--follower-far: expected a non-negative number, got inf"),
     ],
 )
 def test_sweep_refuses_repeats_without_jitter_and_bad_jitter(extra, said, capsys):
