@@ -1567,6 +1567,10 @@ def simulate(
             X[-1] = x.copy()  # positions[k] is after the relocation
             e_true = desired_now(x) - x
             Etrue.append(e_true.copy())
+            # which robots are in Ω_e now (the deadlock tests and the give-way rule use it)
+            inside = np.array(
+                [r.sets.Omega.contains(e_true[r.idx], tol=MEMBER_TOL) for r in robots]
+            )
             for i in touched:
                 check = _remark3(robots[i], sys_, e_true[i], N, k)
                 hit = next(
@@ -1606,7 +1610,7 @@ def simulate(
                         ahead[pos_of[p_.robot]] = x[pos_of[p_.robot]]
             escape: set[int] = set()  # robots that start turning (and escaping) this step
             if k >= DEADLOCK_WINDOW:
-                stuck = _deadlocked(X, Etrue, k, robots, es_arr, formation.r_min)
+                stuck = _deadlocked(X, Etrue, k, robots, es_arr, formation.r_min, inside=inside)
                 for i in map(int, np.flatnonzero(stuck & (reported_at + DEADLOCK_HOLD < k))):
                     events.append(
                         SimEvent(
@@ -1621,7 +1625,9 @@ def simulate(
                     if turn_until[i] < k:
                         escape.add(i)
             if scheme == "safe" and 0 < STALL_WINDOW <= k and DEADLOCK_ESCAPE and n_dim == 2:
-                stall = _deadlocked(X, Etrue, k, robots, es_arr, formation.r_min, STALL_WINDOW)
+                stall = _deadlocked(
+                    X, Etrue, k, robots, es_arr, formation.r_min, STALL_WINDOW, inside=inside
+                )
                 escape.update(map(int, np.flatnonzero(stall & (turn_until < k))))
             for i in sorted(escape):
                 turn_until[i] = k + DEADLOCK_HOLD
@@ -1644,9 +1650,6 @@ def simulate(
                 via[detached] = finals[detached]
             still = detached.copy()  # robots whose aim stands still for this step
             if scheme == "safe" and GIVE_WAY > 0 and n_dim == 2:
-                inside = np.array(
-                    [r.sets.Omega.contains(e_true[r.idx], tol=MEMBER_TOL) for r in robots]
-                )
                 parked = inside & inside[lidx] & ~turning  # it and its leader
                 aside_to = give_way_points(
                     x,
@@ -2037,14 +2040,19 @@ def _deadlocked(
     es: FloatArray,
     r_min: float,
     window: int = DEADLOCK_WINDOW,
+    *,
+    inside: NDArray[np.bool_] | None = None,
 ) -> NDArray[np.bool_]:
     """Robots outside Ω_e that neither moved nor came closer to their steady error by
     DEADLOCK_MOVE·r_min over the last ``window`` steps (a follower that waits while its
-    leader closes the gap is progressing, not stuck)."""
+    leader closes the gap is progressing, not stuck). ``inside``: which robots are in Ω_e
+    at step ``k``, when the caller has it (else computed from ``Etrue[k]``)."""
     moved = np.linalg.norm(X[k] - X[k - window], axis=1)
     then = np.linalg.norm(Etrue[k - window] - es, axis=1)
     now = np.linalg.norm(Etrue[k] - es, axis=1)
-    out = np.array([not r.sets.Omega.contains(Etrue[k][r.idx], tol=MEMBER_TOL) for r in robots])
+    if inside is None:
+        inside = np.array([r.sets.Omega.contains(Etrue[k][r.idx], tol=MEMBER_TOL) for r in robots])
+    out = ~inside
     small = DEADLOCK_MOVE * r_min
     return out & (moved < small) & (then - now < small)
 
