@@ -289,6 +289,7 @@ SETTINGS = (
     "DEADLOCK_WINDOW",
     "DEADLOCK_SIDESTEP",
     "DEADLOCK_HOLD",
+    "ESCAPE_FROM_CONTACT",
 )
 
 
@@ -413,6 +414,15 @@ def _main(argv: list[str] | None) -> int:
         help="override segsets.sim's GIVE_WAY (a parked robot steps this many r_min off a "
         "passing robot's way; 0: parked robots stay, the scheme before session 13)",
     )
+    ap.add_argument(
+        "--escape-from-contact",
+        type=int,
+        choices=(0, 1),
+        default=None,
+        metavar="{0,1}",
+        help="override segsets.sim's ESCAPE_FROM_CONTACT (0: a stuck robot's way out must keep "
+        "1.1 r_min from every robot from its start on, the scheme before session 14)",
+    )
     ap.add_argument("--jobs", type=int, default=1, help="formations run at once")
     ap.add_argument(
         "--index",
@@ -474,6 +484,9 @@ def _main(argv: list[str] | None) -> int:
         "ROUNDABOUT_KAPPA": a.kappa,
         "FOLLOWER_FAR": a.follower_far,
         "GIVE_WAY": a.give_way,
+        "ESCAPE_FROM_CONTACT": (
+            None if a.escape_from_contact is None else bool(a.escape_from_contact)
+        ),
     }
     _override(overrides)
     rng = np.random.default_rng(a.seed)

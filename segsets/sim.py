@@ -157,6 +157,7 @@ __all__ = [
     "DEADLOCK_WINDOW",
     "DEFAULT_MAX_STEPS",
     "DEFAULT_SLOTS",
+    "ESCAPE_FROM_CONTACT",
     "FOLLOWER_FAR",
     "GIVE_WAY",
     "GIVE_WAY_MOST",
@@ -271,6 +272,13 @@ DEADLOCK_TURN: float = 0.4
 DEADLOCK_SIDESTEP: float = 3.0
 DEADLOCK_HOLD: int = 15
 DEADLOCK_ESCAPE: bool = True
+#: ... and that point's way out is judged from where the robot stands: it may come no
+#: nearer any robot than 1.1 r_min, or than that robot is now (a robot pressed against a
+#: neighbour may move off it), and near-ties go to the right (:func:`_escape_point`). False:
+#: the rule before session 14, under which a robot closer than 1.1 r_min to any other, as
+#: every robot stuck in a crowd is, had no way out and always took the side step (29 of the
+#: 41 escapes of a 187-robot run).
+ESCAPE_FROM_CONTACT: bool = True
 #: Under the safe scheme, a robot stalled by the same test over this shorter window already
 #: heads for its escape point (no event: a stall that ends is not a deadlock). A deadlock is
 #: still reported after DEADLOCK_WINDOW stalled steps, escaping or not, once per
@@ -1633,7 +1641,9 @@ def simulate(
                 turn_until[i] = k + DEADLOCK_HOLD
                 if DEADLOCK_ESCAPE and n_dim == 2:
                     target = x[i] + e_true[i] - es_arr[i]
-                    aside[i] = _escape_point(x, i, target, formation.r_min)
+                    aside[i] = _escape_point(
+                        x, i, target, formation.r_min, from_contact=ESCAPE_FROM_CONTACT
+                    )
             if DEADLOCK_ESCAPE:
                 reached = np.linalg.norm(x - aside, axis=1) < 0.5 * formation.r_min
                 turn_until[reached & (turn_until >= k)] = k - 1
@@ -1998,27 +2008,43 @@ def _check_separated(x0: FloatArray, ids: list[int], r_min: float) -> None:
         )
 
 
-def _escape_point(x: FloatArray, i: int, target: FloatArray, r_min: float) -> FloatArray:
-    """Where a deadlocked robot ``i`` heads for: of the points at 2, 4 and 6 r_min around it
-    (24 directions) whose straight way from it passes every other robot (now) by 1.1 r_min,
-    the one nearest its target; none: the right-hand side step."""
+def _escape_point(
+    x: FloatArray, i: int, target: FloatArray, r_min: float, *, from_contact: bool = True
+) -> FloatArray:
+    """Where a stuck robot ``i`` heads for: of the points at 2, 4 and 6 r_min around it
+    (24 directions) whose straight way from it comes no nearer to any other robot than
+    1.1 r_min, or than that robot is now if it is nearer, the one nearest its target; of
+    those within ``0.1·r_min`` of that, the one farthest to its right (two robots head on
+    both turn right, and pass). None: the right-hand side step.
+
+    ``from_contact=False`` (:data:`ESCAPE_FROM_CONTACT`): a way must keep 1.1 r_min from
+    every robot all along, and the first nearest point is taken. A robot pressed against a
+    neighbour (closer than 1.1 r_min, as robots stuck in a crowd are) then never has a way,
+    so it always took the side step."""
     p = x[i]
     others = np.delete(x, i, axis=0)
+    need = np.full(len(others), 1.1 * r_min)
+    if from_contact:
+        need = np.minimum(need, np.linalg.norm(others - p, axis=1))
     ang = 2 * np.pi * np.arange(24) / 24
     dirs = np.column_stack([np.cos(ang), np.sin(ang)])
-    best, best_d = None, np.inf
+    cands = []
     for rad in (2.0, 4.0, 6.0):
         for q in p + rad * r_min * dirs:
             seg = q - p
             t = np.clip(((others - p) @ seg) / float(seg @ seg), 0.0, 1.0)
-            clear = np.linalg.norm(others - (p + t[:, None] * seg), axis=1).min(initial=np.inf)
-            if clear >= 1.1 * r_min:
-                dq = float(np.linalg.norm(q - target))
-                if dq < best_d:
-                    best, best_d = q, dq
-    if best is None:  # the side step, as an offset from the robot (e − e_s = target − p)
+            if (np.linalg.norm(others - (p + t[:, None] * seg), axis=1) >= need).all():
+                cands.append(q)
+    if not cands:  # the side step, as an offset from the robot (e − e_s = target − p)
         return p + _sidestep(target - p, np.zeros_like(p), r_min)
-    return best
+    Q = np.array(cands)
+    dq = np.linalg.norm(Q - target, axis=1)
+    if not from_contact:
+        return Q[int(np.argmin(dq))]
+    g = target - p
+    right = np.array([g[1], -g[0]]) / max(float(np.linalg.norm(g)), np.finfo(float).tiny)
+    near = dq <= dq.min() + 0.1 * r_min
+    return Q[near][int(np.argmax((Q[near] - p) @ right))]
 
 
 def _sidestep(e: FloatArray, e_s: FloatArray, r_min: float) -> FloatArray:

@@ -50,6 +50,9 @@ def test_records_resume_report_and_figure(tmp_path, capsys, monkeypatch):
     assert main([*ARGS, "--follower-far", "0", "--records", str(rec), "--report"]) == 1
     assert sim.FOLLOWER_FAR == far  # the override is undone when main returns
     assert main([*ARGS, "--give-way", "0", "--records", str(rec), "--report"]) == 1
+    contact = sim.ESCAPE_FROM_CONTACT
+    assert main([*ARGS, "--escape-from-contact", "0", "--records", str(rec), "--report"]) == 1
+    assert sim.ESCAPE_FROM_CONTACT is contact
     capsys.readouterr()
     monkeypatch.setattr(sim, "FOLLOWER_FAR", far + 1.0)  # as if the default had changed
     assert main([*ARGS, "--records", str(rec), "--report"]) == 1
@@ -65,6 +68,7 @@ def test_records_resume_report_and_figure(tmp_path, capsys, monkeypatch):
         (["--report", "--figure", "no/such/dir/f.png"], "", "--figure: no directory"),
         (["--report", "--give-way", "-1"], "", "--give-way: expected a non-negative"),
         (["--report", "--follower-far", "nan"], "", "--follower-far: expected a non-negative"),
+        (["--report", "--escape-from-contact", "2"], "", "--escape-from-contact: invalid choice"),
     ],
 )
 def test_bad_input_is_one_clear_error(tmp_path, capsys, extra, text, message):

@@ -65,6 +65,7 @@ def test_sweep_repeats_runs_every_formation_at_each_jitter_seed(capsys):
         (["--jitter", "nan"], "--jitter: expected a non-negative number, got nan"),
         (["--give-way", "-2"], "--give-way: expected a non-negative number, got -2.0"),
         (["--follower-far", "inf"], "--follower-far: expected a non-negative number, got inf"),
+        (["--escape-from-contact", "2"], "--escape-from-contact: invalid choice"),
     ],
 )
 def test_sweep_refuses_repeats_without_jitter_and_bad_jitter(extra, said, capsys):

@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import math
 from types import SimpleNamespace
 
 import numpy as np
+from hypothesis import event, example, given
+from hypothesis import strategies as st
+from shapely.geometry import LineString, Point
 
 import segsets.sim as sim
 from segsets.polytope import Polytope
@@ -92,6 +96,111 @@ def test_escape_point_detours_around_a_wall_towards_the_target():
     cands = [rad * r * np.array([np.cos(a), np.sin(a)]) for rad in (2, 4, 6) for a in ang]
     best = min(np.linalg.norm(c - target) for c in cands if clear(c))
     assert np.linalg.norm(q - target) <= best + 1e-9
+
+
+def test_escape_point_pressed_against_a_neighbour_moves_off_it_to_the_right():
+    """A robot pressed at r_min against the robot ahead of it, its target beyond: every
+    way forward comes nearer that robot, every way sideways or back does not. The nearest
+    such point to the target is 2 r_min aside, on either side equally, and the tie goes to
+    the right. (Requiring 1.1 r_min from the way's start, as before, made every way of a
+    pressed robot blocked: it always took the side step back.)"""
+    r = 0.4
+    x = np.array([[0.0, 0.0], [r, 0.0]])
+    assert np.allclose(sim._escape_point(x, 0, np.array([10.0, 0.0]), r), [0.0, -2 * r])
+    # head on, each facing the other: both turn to their own right, so they do not meet
+    q1 = sim._escape_point(x, 1, np.array([-10.0, 0.0]), r)
+    assert np.allclose(q1, [r, 2 * r])
+    # the rule before session 14 (ESCAPE_FROM_CONTACT = False): no way out, the side step
+    q0 = sim._escape_point(x, 0, np.array([10.0, 0.0]), r, from_contact=False)
+    s = sim.DEADLOCK_SIDESTEP * r
+    assert np.allclose(q0, [-0.5 * s, -s])
+
+
+def test_escape_point_ties_within_a_tenth_of_r_min_go_right():
+    """Nothing in the way, the target far off between the 0° and 15° directions and a hair
+    nearer the 15° one: the 0° point, to the right, is taken, because it is farther by less
+    than 0.1 r_min."""
+    r = 0.4
+    x = np.array([[0.0, 0.0], [-5.0, -5.0]])
+    a = np.deg2rad(7.6)
+    target = 10.0 * np.array([np.cos(a), np.sin(a)])
+    left, right = 6 * r * np.array([np.cos(np.pi / 12), np.sin(np.pi / 12)]), [6 * r, 0.0]
+    gap = np.linalg.norm(right - target) - np.linalg.norm(left - target)
+    assert 0 < gap < 0.1 * r  # the premise: the left one is the nearer, by less than 0.1 r_min
+    assert np.allclose(sim._escape_point(x, 0, target, r), right)
+
+
+_ESC = {"examples": 0, "pressed, a way out": 0}
+_R = 0.4
+
+
+@st.composite
+def _crowds(draw):
+    """Robot 0 at the origin and 1–12 others at least r_min from it, often pressed against
+    it (within 1.1 r_min), with a target anywhere within 10 r_min."""
+    pts = []
+    for _ in range(draw(st.integers(1, 12))):
+        a = draw(st.floats(0.0, 2 * math.pi))
+        d = draw(st.one_of(st.floats(1.0, 1.1), st.floats(1.0, 6.0))) * _R
+        pts.append([d * math.cos(a), d * math.sin(a)])
+    target = [draw(st.floats(-10 * _R, 10 * _R)), draw(st.floats(-10 * _R, 10 * _R))]
+    return np.vstack([[0.0, 0.0], pts]), np.array(target)
+
+
+def _clearance(p, q, others):
+    """Each other robot's distance from the straight way p → q (shapely, not the rule's
+    own arithmetic)."""
+    way = LineString([p, q])
+    return np.array([way.distance(Point(o)) for o in others])
+
+
+@given(_crowds())
+# pressed head on against one robot: the way out is sideways (kept: the premise below must
+# not rest on which examples a hypothesis version draws)
+@example((np.array([[0.0, 0.0], [_R, 0.0]]), np.array([10 * _R, 0.0])))
+def test_escape_point_keeps_its_way_clear_and_is_near_the_target(crowd):
+    """The chosen point's way comes no nearer any robot than 1.1 r_min or than it is now;
+    no candidate with a way clear (by a hair more) is nearer the target by more than
+    0.1 r_min; with none clear, the side step (premise: a stated share of examples has
+    robot 0 pressed, closer than 1.1 r_min to some robot, and a way out; next test)."""
+    x, target = crowd
+    others = x[1:]
+    now = np.linalg.norm(others, axis=1)
+    need = np.minimum(1.1 * _R, now)
+    q = sim._escape_point(x, 0, target, _R)
+    ang = 2 * np.pi * np.arange(24) / 24
+    cands = [rad * _R * np.array([np.cos(a), np.sin(a)]) for rad in (2.0, 4.0, 6.0) for a in ang]
+    # clear by a hair more: each robot is passed 1.1 r_min + 1e-9 off, or is one it is
+    # pressed against and the way leads strictly away from it (then its nearest point is
+    # the start)
+
+    def strictly_clear(c):
+        away = (others - x[0]) @ (c - x[0]) < -1e-9
+        return ((_clearance(x[0], c, others) >= 1.1 * _R + 1e-9) | (away & (now < 1.1 * _R))).all()
+
+    clear = [c for c in cands if strictly_clear(c)]
+    _ESC["examples"] += 1
+    side = x[0] + sim._sidestep(target - x[0], np.zeros(2), _R)
+    if np.allclose(q, side) and not any(np.allclose(q, c) for c in cands):
+        assert not clear
+        event("no way out: the side step")
+        return
+    assert (_clearance(x[0], q, others) >= need - 1e-9).all()
+    if clear:
+        best = min(float(np.linalg.norm(c - target)) for c in clear)
+        assert np.linalg.norm(q - target) <= best + 0.1 * _R + 1e-9
+    if now.min() < 1.1 * _R:
+        _ESC["pressed, a way out"] += 1
+        event("pressed, a way out")
+    else:
+        event("free, a way out")
+
+
+def test_escape_point_property_reached_its_premise():
+    """At least 20 % of the examples had robot 0 pressed and a way out."""
+    if _ESC["examples"] == 0:
+        test_escape_point_keeps_its_way_clear_and_is_near_the_target()
+    assert _ESC["pressed, a way out"] >= 0.2 * _ESC["examples"], _ESC
 
 
 def test_escape_point_boxed_in_falls_back_to_the_right_hand_side_step():
