@@ -290,7 +290,46 @@ SETTINGS = (
     "DEADLOCK_SIDESTEP",
     "DEADLOCK_HOLD",
     "ESCAPE_FROM_CONTACT",
+    "GIVE_WAY_TRACKING",
 )
+
+
+#: segsets.sim's on/off rules the scripts can switch off: flag, setting, and what 0 gives
+SWITCHES = (
+    (
+        "--give-way-tracking",
+        "GIVE_WAY_TRACKING",
+        "a follower gives way only once its leader is in Ω_e too, the scheme before session 14",
+    ),
+    (
+        "--escape-from-contact",
+        "ESCAPE_FROM_CONTACT",
+        "a stuck robot's way out must keep 1.1 r_min from every robot from its start on, the "
+        "scheme before session 14",
+    ),
+)
+
+
+def add_switches(ap: argparse.ArgumentParser) -> None:
+    """Add a ``--flag {0,1}`` option per entry of SWITCHES (default: the setting as it is)."""
+    for flag, name, zero in SWITCHES:
+        ap.add_argument(
+            flag,
+            type=int,
+            choices=(0, 1),
+            default=None,
+            metavar="{0,1}",
+            help=f"override segsets.sim's {name} (0: {zero})",
+        )
+
+
+def switch_overrides(a: argparse.Namespace) -> dict:
+    """The SWITCHES given on the command line, as overrides (None: not given)."""
+    out = {}
+    for flag, name, _ in SWITCHES:
+        v = getattr(a, flag[2:].replace("-", "_"))
+        out[name] = None if v is None else bool(v)
+    return out
 
 
 def _settings() -> dict:
@@ -414,15 +453,7 @@ def _main(argv: list[str] | None) -> int:
         help="override segsets.sim's GIVE_WAY (a parked robot steps this many r_min off a "
         "passing robot's way; 0: parked robots stay, the scheme before session 13)",
     )
-    ap.add_argument(
-        "--escape-from-contact",
-        type=int,
-        choices=(0, 1),
-        default=None,
-        metavar="{0,1}",
-        help="override segsets.sim's ESCAPE_FROM_CONTACT (0: a stuck robot's way out must keep "
-        "1.1 r_min from every robot from its start on, the scheme before session 14)",
-    )
+    add_switches(ap)
     ap.add_argument("--jobs", type=int, default=1, help="formations run at once")
     ap.add_argument(
         "--index",
@@ -484,9 +515,7 @@ def _main(argv: list[str] | None) -> int:
         "ROUNDABOUT_KAPPA": a.kappa,
         "FOLLOWER_FAR": a.follower_far,
         "GIVE_WAY": a.give_way,
-        "ESCAPE_FROM_CONTACT": (
-            None if a.escape_from_contact is None else bool(a.escape_from_contact)
-        ),
+        **switch_overrides(a),
     }
     _override(overrides)
     rng = np.random.default_rng(a.seed)

@@ -3,7 +3,7 @@
     python benchmarks/avoidance_sweep.py [--commit N_C] [--pass-right RAD]
                                          [--roundabout off|auto|crowded] [--kappa K]
                                          [--follower-far R] [--give-way C]
-                                         [--escape-from-contact 0|1]
+                                         [--give-way-tracking 0|1] [--escape-from-contact 0|1]
                                          [--layouts uniform,reflect] [--jobs 2]
                                          [--steps 150] [--first K] [--set large|small|all]
                                          [--jitter EPS --jitter-seed S [--repeats K]]
@@ -18,9 +18,9 @@ whole-plan scheme of session 7), ``--roundabout`` sets ``[avoidance] roundabout`
 ``segsets.sim.ROUNDABOUT_KAPPA`` and ``--follower-far`` ``segsets.sim.FOLLOWER_FAR`` (0:
 followers always track their leader, the runs before session 12), ``--give-way``
 ``segsets.sim.GIVE_WAY`` (0: parked robots stay on their targets, the runs before session
-13), ``--escape-from-contact 0`` ``segsets.sim.ESCAPE_FROM_CONTACT`` (the runs before
-session 14). ``--jitter EPS`` moves
-every start by up to EPS metres
+13), ``--give-way-tracking 0`` ``segsets.sim.GIVE_WAY_TRACKING`` and
+``--escape-from-contact 0`` ``segsets.sim.ESCAPE_FROM_CONTACT`` (the runs before session
+14). ``--jitter EPS`` moves every start by up to EPS metres
 (uniform, from ``--jitter-seed``) after the goals are chosen; runs of one setting at a few
 jitter seeds show how much of a difference between two settings is chance, and
 ``--repeats K`` runs seeds S … S+K−1 in one go (the medians are then over all runs, and the
@@ -41,7 +41,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from avoidance import ROUNDABOUT_MODES
+from avoidance import ROUNDABOUT_MODES, add_switches, switch_overrides
 
 #: (robots, seed) per layout
 SET = [(25, 101), (33, 102), (41, 103), (48, 104), (55, 105), (60, 106)]
@@ -64,11 +64,11 @@ def _one(
         int,
         float | None,
         float | None,
-        bool | None,
+        dict,
     ],
 ) -> tuple:
     n, seed, layout, commit, bias, steps, kappa, roundabout, jitter, jitter_seed = job[:10]
-    far, way, contact = job[10:]
+    far, way, switches = job[10:]
     from avoidance import _override, random_formation, run, with_roundabout
 
     _override(
@@ -78,7 +78,7 @@ def _one(
             "ROUNDABOUT_KAPPA": kappa,
             "FOLLOWER_FAR": far,
             "GIVE_WAY": way,
-            "ESCAPE_FROM_CONTACT": contact,
+            **switches,
         }
     )
     fm, sets = random_formation(n, seed, layout, jitter=jitter, jitter_seed=jitter_seed)
@@ -119,15 +119,7 @@ def main(argv: list[str] | None = None) -> int:
         help="override segsets.sim.GIVE_WAY (a parked robot steps this many r_min off a "
         "passing robot's way; 0: parked robots stay)",
     )
-    ap.add_argument(
-        "--escape-from-contact",
-        type=int,
-        choices=(0, 1),
-        default=None,
-        metavar="{0,1}",
-        help="override segsets.sim.ESCAPE_FROM_CONTACT (0: a stuck robot's way out must keep "
-        "1.1 r_min from every robot from its start on)",
-    )
+    add_switches(ap)
     ap.add_argument("--layouts", default=",".join(LAYOUTS), help="comma-separated layouts")
     ap.add_argument("--steps", type=int, default=150, help="step cap per run")
     ap.add_argument("--jobs", type=int, default=2, help="worker processes")
@@ -177,7 +169,7 @@ def main(argv: list[str] | None = None) -> int:
             a.jitter_seed + rep,
             a.follower_far,
             a.give_way,
-            None if a.escape_from_contact is None else bool(a.escape_from_contact),
+            switch_overrides(a),
         )
         for lay in layouts
         for n, s in SETS[a.set][: a.first]  # None: all

@@ -736,13 +736,14 @@ def give_way_points(
     """Where each parked robot steps aside to, so that moving robots pass (inf: stays).
 
     The safe scheme's give-way rule (:data:`segsets.sim.GIVE_WAY`). Robot ``i`` is parked
-    (``parked[i]``: it and its leader are in Ω_e) and its target ``q_i = targets[i]`` lies
-    within ``clear·r_min`` of the straight way ``x_j → targets[j]`` of a moving robot ``j``
-    (``moving[j]``, not parked) within ``near·r_min`` of it, and ahead of ``j`` (the foot of
-    the perpendicular strictly between the way's ends). It then aims at ``q_i`` moved
-    perpendicularly off every such way to ``clear·r_min`` from it (the offsets of several
-    ways add up, their sum capped at ``most·r_min``); a target on the way itself steps to the
-    mover's left, because movers keep right (:func:`safe_rows`, ``bias``). The point
+    (``parked[i]``: the simulator parks a robot in Ω_e that is not escaping) and its target
+    ``q_i = targets[i]`` lies within ``clear·r_min`` of the straight way ``x_j → targets[j]``
+    of a moving robot ``j`` (``moving[j]``, not parked) within ``near·r_min`` of it, and
+    ahead of ``j`` (the foot of the perpendicular strictly between the way's ends). It then
+    aims at ``q_i`` moved perpendicularly off every such way to ``clear·r_min`` from it (the
+    offsets of several ways add up, their sum capped at ``most·r_min``); a target on the way
+    itself steps to the mover's left, because movers keep right (:func:`safe_rows`,
+    ``bias``). The point
     depends on the target, not on where the robot stands, so it holds still while the mover
     passes and goes back to the target once no way is near. Like the roundabout it moves
     only the point a robot aims at, never a half-space or a fallback, so the safe scheme's

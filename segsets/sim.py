@@ -162,6 +162,7 @@ __all__ = [
     "GIVE_WAY",
     "GIVE_WAY_MOST",
     "GIVE_WAY_NEAR",
+    "GIVE_WAY_TRACKING",
     "MEMBER_TOL",
     "OBSTACLE_SLOTS",
     "PAPER_PERTURBATION",
@@ -237,7 +238,7 @@ ROUNDABOUT_NEAR: float = 2.0
 #: 0: followers always track their leader (the scheme before session 12).
 FOLLOWER_FAR: float = 4.0
 
-#: The safe scheme's give-way rule: a parked robot (it and its leader in Ω_e) whose target
+#: The safe scheme's give-way rule: a parked robot (in Ω_e, not escaping) whose target
 #: lies within GIVE_WAY·r_min of the straight way of a robot outside Ω_e that is within
 #: GIVE_WAY_NEAR·r_min of it, and ahead of that robot, aims at its target moved off that way
 #: to GIVE_WAY·r_min (at most GIVE_WAY_MOST·r_min aside;
@@ -251,6 +252,13 @@ FOLLOWER_FAR: float = 4.0
 GIVE_WAY: float = 2.0
 GIVE_WAY_NEAR: float = 3.0
 GIVE_WAY_MOST: float = 2.0
+#: ... and a follower in Ω_e gives way while its leader is still arriving (its target, its
+#: slot beside the leader, moves on with the leader). False: only robots whose leader is in
+#: Ω_e too (session 13). Adjacent groups' target centres may be as close as
+#: r_min + 4√2 ρ: a follower settled beside its arriving leader can stand on the other
+#: group's leader's target while that group's follower stands in its own leader's way, and
+#: neither moves until its leader does (README, session 14).
+GIVE_WAY_TRACKING: bool = True
 
 #: Slots per prediction step for obstacles under the paper scheme.
 OBSTACLE_SLOTS: int = 2
@@ -1660,7 +1668,8 @@ def simulate(
                 via[detached] = finals[detached]
             still = detached.copy()  # robots whose aim stands still for this step
             if scheme == "safe" and GIVE_WAY > 0 and n_dim == 2:
-                parked = inside & inside[lidx] & ~turning  # it and its leader
+                # in Ω_e, and its leader too unless GIVE_WAY_TRACKING
+                parked = inside & (inside[lidx] | GIVE_WAY_TRACKING) & ~turning
                 aside_to = give_way_points(
                     x,
                     aim_at,

@@ -53,6 +53,8 @@ def test_records_resume_report_and_figure(tmp_path, capsys, monkeypatch):
     contact = sim.ESCAPE_FROM_CONTACT
     assert main([*ARGS, "--escape-from-contact", "0", "--records", str(rec), "--report"]) == 1
     assert sim.ESCAPE_FROM_CONTACT is contact
+    assert main([*ARGS, "--give-way-tracking", "0", "--records", str(rec), "--report"]) == 1
+    assert sim.GIVE_WAY_TRACKING is True
     capsys.readouterr()
     monkeypatch.setattr(sim, "FOLLOWER_FAR", far + 1.0)  # as if the default had changed
     assert main([*ARGS, "--records", str(rec), "--report"]) == 1

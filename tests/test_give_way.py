@@ -112,6 +112,11 @@ def _wall(y_mover):
     groups = [{"leader": i + 1, "goal": [0.0, y]} for i, y in enumerate(ys)]
     robots.append({"id": 4, "position": [-3.0, y_mover], "Q": 15.0, "R": 10.0})
     groups.append({"leader": 4, "goal": [3.0, y_mover]})
+    return _formation(groups, robots)
+
+
+def _formation(groups, robots):
+    """A safe-scheme formation of these groups and robots (no roundabout)."""
     return parse_formation(
         {
             "dynamics": {"h": 0.2},
@@ -154,6 +159,44 @@ def test_a_wall_of_parked_robots_opens_for_a_passer(monkeypatch, y_mover):
     assert done[default] + 5 <= done[0.0]
     assert away[default] > 0.5 * R and out[default] > 0  # one stepped out of Ω_e, aside
     assert out[0.0] == 0  # without the rule nobody leaves its target region
+
+
+def _tracking_follower():
+    """Leader 1 from (0.5, 0) to (0.5, −8), its follower 2 at its slot (0, 0), in Ω_e while
+    the leader is far from its goal; leader 3 from (0, −1) straight up through that slot to
+    (0, 3)."""
+    return _formation(
+        [
+            {"leader": 1, "goal": [0.5, -8.0], "followers": [2]},
+            {"leader": 3, "goal": [0.0, 3.0]},
+        ],
+        [
+            {"id": 1, "position": [0.5, 0.0], "Q": 15.0, "R": 10.0},
+            {"id": 2, "position": [0.0, 0.0], "Q": 15.0, "R": 10.0},
+            {"id": 3, "position": [0.0, -1.0], "Q": 15.0, "R": 10.0},
+        ],
+    )
+
+
+def test_a_follower_tracking_its_arriving_leader_gives_way_too(monkeypatch):
+    """Follower 2 stands in Ω_e at its slot, on leader 3's way, while its own leader is far
+    from its goal. By default (GIVE_WAY_TRACKING) it steps to the mover's left (−x) at once;
+    with the session-13 rule (only robots whose leader is in Ω_e too) it keeps tracking its
+    leader down into the mover. Both runs certified collision-free, every robot in Ω_e at
+    the end."""
+    assert sim.GIVE_WAY_TRACKING  # the default
+    fm = _tracking_follower()
+    first_dx = {}
+    for tracking in (True, False):
+        monkeypatch.setattr(sim, "GIVE_WAY_TRACKING", tracking)
+        res = sim.simulate(fm, max_steps=80)
+        assert certify_safety(res.positions, res.ids, fm.r_min, ()).certified, tracking
+        assert res.in_omega(0)[res.index(2)] and not res.in_omega(0)[res.index(1)]  # premise
+        assert res.in_omega(res.steps).all(), tracking
+        f = res.index(2)
+        first_dx[tracking] = float(res.positions[1, f, 0] - res.positions[0, f, 0])
+    assert first_dx[True] < -0.15  # aside, to the mover's left (0.22 m here)
+    assert abs(first_dx[False]) < 0.05  # straight down with its leader (0.02 m aside here)
 
 
 @pytest.mark.filterwarnings("ignore::segsets.formation.TargetConflictWarning")
