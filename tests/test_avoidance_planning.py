@@ -32,7 +32,26 @@ def _tandem(planning: str):
 
 @pytest.fixture(scope="module")
 def runs():
-    return {p: simulate(_tandem(p), max_steps=150) for p in ("sequential", "simultaneous")}
+    """Both planning rules, the follower not giving way to its arriving leader
+    (``GIVE_WAY_TRACKING = False``): with it the follower steps off its leader's way and
+    both rules take 14–16 steps, so the runs would no longer compare the rules alone."""
+    import segsets.sim as sim
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(sim, "GIVE_WAY_TRACKING", False)
+        return {p: simulate(_tandem(p), max_steps=150) for p in ("sequential", "simultaneous")}
+
+
+def test_a_follower_in_its_arriving_leaders_way_steps_aside(runs):
+    """By default (GIVE_WAY_TRACKING) the follower, in Ω_e at its slot ahead of its leader,
+    gives way: under the split rule the leader is then in Ω_e in under half the steps it
+    needs when the follower does not (measured: 16 against 70)."""
+    res = simulate(_tandem("simultaneous"), max_steps=150)
+    assert certify_safety(res.positions, res.ids, 0.4, ()).certified
+    default = evaluate(res).leaders_omega
+    pinned = evaluate(runs["simultaneous"]).leaders_omega
+    assert default is not None and pinned is not None
+    assert default <= 0.5 * pinned, (default, pinned)
 
 
 def test_both_rules_are_certified_and_converge(runs):
