@@ -294,6 +294,24 @@ SETTINGS = (
 )
 
 
+#: segsets.sim's rule sizes the scripts can override: flag, setting, metavar, and what it is
+RULE_SIZES = (
+    (
+        "--follower-far",
+        "FOLLOWER_FAR",
+        "R",
+        "a follower this many r_min from its slot heads for its final slot; 0: always track "
+        "the leader, the scheme before session 12",
+    ),
+    (
+        "--give-way",
+        "GIVE_WAY",
+        "C",
+        "a parked robot steps this many r_min off a passing robot's way; 0: parked robots "
+        "stay, the scheme before session 13",
+    ),
+)
+
 #: segsets.sim's on/off rules the scripts can switch off: flag, setting, and what 0 gives
 SWITCHES = (
     (
@@ -310,8 +328,21 @@ SWITCHES = (
 )
 
 
-def add_switches(ap: argparse.ArgumentParser) -> None:
-    """Add a ``--flag {0,1}`` option per entry of SWITCHES (default: the setting as it is)."""
+def _dest(flag: str) -> str:
+    return flag[2:].replace("-", "_")
+
+
+def add_rules(ap: argparse.ArgumentParser) -> None:
+    """Add an option per entry of RULE_SIZES (a number) and of SWITCHES (``{0,1}``); not
+    given: the setting as it is."""
+    for flag, name, metavar, what in RULE_SIZES:
+        ap.add_argument(
+            flag,
+            type=float,
+            default=None,
+            metavar=metavar,
+            help=f"override segsets.sim's {name} ({what})",
+        )
     for flag, name, zero in SWITCHES:
         ap.add_argument(
             flag,
@@ -323,11 +354,17 @@ def add_switches(ap: argparse.ArgumentParser) -> None:
         )
 
 
-def switch_overrides(a: argparse.Namespace) -> dict:
-    """The SWITCHES given on the command line, as overrides (None: not given)."""
-    out = {}
+def rule_overrides(ap: argparse.ArgumentParser, a: argparse.Namespace) -> dict:
+    """The options of :func:`add_rules` as overrides of segsets.sim (None: not given); a
+    negative or non-finite size is one clear error (``ap.error``)."""
+    out: dict = {}
+    for flag, name, _, _ in RULE_SIZES:
+        v = getattr(a, _dest(flag))
+        if v is not None and not (math.isfinite(v) and v >= 0):
+            ap.error(f"{flag}: expected a non-negative number, got {v}")
+        out[name] = v
     for flag, name, _ in SWITCHES:
-        v = getattr(a, flag[2:].replace("-", "_"))
+        v = getattr(a, _dest(flag))
         out[name] = None if v is None else bool(v)
     return out
 
@@ -437,23 +474,7 @@ def _main(argv: list[str] | None) -> int:
         metavar="K",
         help="override segsets.sim's ROUNDABOUT_KAPPA (the roundabout disc's radius factor)",
     )
-    ap.add_argument(
-        "--follower-far",
-        type=float,
-        default=None,
-        metavar="R",
-        help="override segsets.sim's FOLLOWER_FAR (a follower this many r_min from its slot "
-        "heads for its final slot; 0: always track the leader, the scheme before session 12)",
-    )
-    ap.add_argument(
-        "--give-way",
-        type=float,
-        default=None,
-        metavar="C",
-        help="override segsets.sim's GIVE_WAY (a parked robot steps this many r_min off a "
-        "passing robot's way; 0: parked robots stay, the scheme before session 13)",
-    )
-    add_switches(ap)
+    add_rules(ap)
     ap.add_argument("--jobs", type=int, default=1, help="formations run at once")
     ap.add_argument(
         "--index",
@@ -486,9 +507,7 @@ def _main(argv: list[str] | None) -> int:
         ap.error(f"--commit: expected a positive integer, got {a.commit}")
     if a.jobs < 1:
         ap.error(f"--jobs: expected a positive integer, got {a.jobs}")
-    for opt, v in (("--follower-far", a.follower_far), ("--give-way", a.give_way)):
-        if v is not None and not (math.isfinite(v) and v >= 0):
-            ap.error(f"{opt}: expected a non-negative number, got {v}")
+    rules = rule_overrides(ap, a)
     if a.report and a.records is None:
         ap.error("--report needs --records FILE")
     if a.figure is not None and a.figure.suffix.lower() not in (".png", ".pdf", ".svg"):
@@ -513,9 +532,7 @@ def _main(argv: list[str] | None) -> int:
         "STALL_WINDOW": a.stall,
         "DEADLOCK": deadlock,
         "ROUNDABOUT_KAPPA": a.kappa,
-        "FOLLOWER_FAR": a.follower_far,
-        "GIVE_WAY": a.give_way,
-        **switch_overrides(a),
+        **rules,
     }
     _override(overrides)
     rng = np.random.default_rng(a.seed)

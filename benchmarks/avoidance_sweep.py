@@ -41,7 +41,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from avoidance import ROUNDABOUT_MODES, add_switches, switch_overrides
+from avoidance import ROUNDABOUT_MODES, add_rules, rule_overrides
 
 #: (robots, seed) per layout
 SET = [(25, 101), (33, 102), (41, 103), (48, 104), (55, 105), (60, 106)]
@@ -62,13 +62,10 @@ def _one(
         str,
         float,
         int,
-        float | None,
-        float | None,
         dict,
     ],
 ) -> tuple:
-    n, seed, layout, commit, bias, steps, kappa, roundabout, jitter, jitter_seed = job[:10]
-    far, way, switches = job[10:]
+    n, seed, layout, commit, bias, steps, kappa, roundabout, jitter, jitter_seed, rules = job
     from avoidance import _override, random_formation, run, with_roundabout
 
     _override(
@@ -76,9 +73,7 @@ def _one(
             "SAFE_COMMIT": commit,
             "PASS_RIGHT": bias,
             "ROUNDABOUT_KAPPA": kappa,
-            "FOLLOWER_FAR": far,
-            "GIVE_WAY": way,
-            **switches,
+            **rules,
         }
     )
     fm, sets = random_formation(n, seed, layout, jitter=jitter, jitter_seed=jitter_seed)
@@ -103,23 +98,7 @@ def main(argv: list[str] | None = None) -> int:
         metavar="K",
         help="override segsets.sim.ROUNDABOUT_KAPPA (the roundabout disc's radius factor)",
     )
-    ap.add_argument(
-        "--follower-far",
-        type=float,
-        default=None,
-        metavar="R",
-        help="override segsets.sim.FOLLOWER_FAR (a follower this many r_min from its slot "
-        "heads for its final slot; 0: always track the leader)",
-    )
-    ap.add_argument(
-        "--give-way",
-        type=float,
-        default=None,
-        metavar="C",
-        help="override segsets.sim.GIVE_WAY (a parked robot steps this many r_min off a "
-        "passing robot's way; 0: parked robots stay)",
-    )
-    add_switches(ap)
+    add_rules(ap)
     ap.add_argument("--layouts", default=",".join(LAYOUTS), help="comma-separated layouts")
     ap.add_argument("--steps", type=int, default=150, help="step cap per run")
     ap.add_argument("--jobs", type=int, default=2, help="worker processes")
@@ -149,9 +128,7 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--repeats: expected 1, or more with --jitter > 0, got {a.repeats}")
     if a.commit is not None and a.commit < 1:
         ap.error(f"--commit: expected a positive integer, got {a.commit}")
-    for opt, v in (("--follower-far", a.follower_far), ("--give-way", a.give_way)):
-        if v is not None and not (np.isfinite(v) and v >= 0):
-            ap.error(f"{opt}: expected a non-negative number, got {v}")
+    rules = rule_overrides(ap, a)
     layouts = [x.strip() for x in a.layouts.split(",") if x.strip()]
     if not layouts or any(x not in LAYOUTS for x in layouts):
         ap.error(f"--layouts: expected some of {', '.join(LAYOUTS)}, got {a.layouts!r}")
@@ -167,9 +144,7 @@ def main(argv: list[str] | None = None) -> int:
             a.roundabout,
             a.jitter,
             a.jitter_seed + rep,
-            a.follower_far,
-            a.give_way,
-            switch_overrides(a),
+            rules,
         )
         for lay in layouts
         for n, s in SETS[a.set][: a.first]  # None: all
