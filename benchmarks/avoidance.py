@@ -291,6 +291,7 @@ SETTINGS = (
     "DEADLOCK_HOLD",
     "ESCAPE_FROM_CONTACT",
     "GIVE_WAY_TRACKING",
+    "DEADLOCK_WHOLE_WINDOW",
 )
 
 
@@ -324,6 +325,12 @@ SWITCHES = (
         "ESCAPE_FROM_CONTACT",
         "a stuck robot's way out must keep 1.1 r_min from every robot from its start on, the "
         "scheme before session 14",
+    ),
+    (
+        "--deadlock-whole-window",
+        "DEADLOCK_WHOLE_WINDOW",
+        "the deadlock and stall tests ask that a robot is outside Ω_e at the window's last "
+        "state only, the rule before session 15",
     ),
 )
 

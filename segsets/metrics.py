@@ -33,7 +33,8 @@ No progress (issue #13's deadlock: "no progress over a window while outside Ω")
     test, :data:`segsets.sim.DEADLOCK_WINDOW` = 8 and :data:`~segsets.sim.DEADLOCK_MOVE` =
     0.05). Windows that contain a relocation of the robot are skipped. Unlike that test,
     which also asks that the robot did not move (and so reports only robots standing
-    still), a robot that jitters, backs off or detours without closing in counts here.
+    still) and was outside Ω_e at every state of the window, a robot that jitters, backs
+    off, detours or steps out of Ω_e without closing in counts here.
     :func:`no_progress` returns the maximal stretches of consecutive such states.
 rms velocity and acceleration (Table IV)
     Per robot, over the ``T`` control steps: ``v_rms = sqrt(mean_k ‖u[k]‖²)`` of the

@@ -263,10 +263,10 @@ GIVE_WAY_TRACKING: bool = True
 #: Slots per prediction step for obstacles under the paper scheme.
 OBSTACLE_SLOTS: int = 2
 
-#: Deadlock: a robot outside Ω_e that neither moved nor came DEADLOCK_MOVE·r_min closer to
-#: its steady error over the last DEADLOCK_WINDOW steps is reported, and (safe scheme) the
-#: hyperplanes of its pairs are turned by DEADLOCK_TURN radians for the next DEADLOCK_HOLD
-#: steps (right-hand rule).
+#: Deadlock: a robot outside Ω_e (over the whole window: DEADLOCK_WHOLE_WINDOW) that neither
+#: moved nor came DEADLOCK_MOVE·r_min closer to its steady error over the last
+#: DEADLOCK_WINDOW steps is reported, and (safe scheme) the hyperplanes of its pairs are
+#: turned by DEADLOCK_TURN radians for the next DEADLOCK_HOLD steps (right-hand rule).
 DEADLOCK_WINDOW: int = 8
 DEADLOCK_MOVE: float = 0.05
 DEADLOCK_TURN: float = 0.4
@@ -292,6 +292,13 @@ ESCAPE_FROM_CONTACT: bool = True
 #: still reported after DEADLOCK_WINDOW stalled steps, escaping or not, once per
 #: DEADLOCK_HOLD steps. 0: escape only on a reported deadlock (the earlier rule).
 STALL_WINDOW: int = 2
+#: Both tests (the report and the stall) ask that the robot was outside Ω_e at every state
+#: of their window, as issue #13 words it ("no progress over a window while outside Ω").
+#: False: outside Ω_e at the window's last state only, the rule before session 15, which
+#: reported and sent off to an escape point a parked robot that had stepped aside for a
+#: passer-by and was back where it stood a window earlier (2 of the 6 runs with a deadlock
+#: event among the 150 smallest reflected formations of ``benchmarks/avoidance.py``).
+DEADLOCK_WHOLE_WINDOW: bool = True
 
 #: With ``steps=None``: stop once every robot has been in Ω_e for this many consecutive
 #: states after the last relocation ...
@@ -1554,6 +1561,7 @@ def simulate(
     log = _Log(n, N, n_dim, m, cap if T_fixed is not None else min(cap, 64))
     X = [x.copy()]
     Etrue: list[FloatArray] = []
+    was_inside: list[NDArray[np.bool_]] = []  # who is in Ω_e, at each state
     events: list[SimEvent] = []
     remark3: list[Remark3Check] = []
     coll_log: list[CollisionRecord] = []
@@ -1587,6 +1595,7 @@ def simulate(
             inside = np.array(
                 [r.sets.Omega.contains(e_true[r.idx], tol=MEMBER_TOL) for r in robots]
             )
+            was_inside.append(inside)
             for i in touched:
                 check = _remark3(robots[i], sys_, e_true[i], N, k)
                 hit = next(
@@ -1626,7 +1635,7 @@ def simulate(
                         ahead[pos_of[p_.robot]] = x[pos_of[p_.robot]]
             escape: set[int] = set()  # robots that start turning (and escaping) this step
             if k >= DEADLOCK_WINDOW:
-                stuck = _deadlocked(X, Etrue, k, robots, es_arr, formation.r_min, inside=inside)
+                stuck = _deadlocked(X, Etrue, k, robots, es_arr, formation.r_min, inside=was_inside)
                 for i in map(int, np.flatnonzero(stuck & (reported_at + DEADLOCK_HOLD < k))):
                     events.append(
                         SimEvent(
@@ -1642,7 +1651,7 @@ def simulate(
                         escape.add(i)
             if scheme == "safe" and 0 < STALL_WINDOW <= k and DEADLOCK_ESCAPE and n_dim == 2:
                 stall = _deadlocked(
-                    X, Etrue, k, robots, es_arr, formation.r_min, STALL_WINDOW, inside=inside
+                    X, Etrue, k, robots, es_arr, formation.r_min, STALL_WINDOW, inside=was_inside
                 )
                 escape.update(map(int, np.flatnonzero(stall & (turn_until < k))))
             for i in sorted(escape):
@@ -2076,18 +2085,25 @@ def _deadlocked(
     r_min: float,
     window: int = DEADLOCK_WINDOW,
     *,
-    inside: NDArray[np.bool_] | None = None,
+    inside: Sequence[NDArray[np.bool_]] | None = None,
 ) -> NDArray[np.bool_]:
-    """Robots outside Ω_e that neither moved nor came closer to their steady error by
-    DEADLOCK_MOVE·r_min over the last ``window`` steps (a follower that waits while its
-    leader closes the gap is progressing, not stuck). ``inside``: which robots are in Ω_e
-    at step ``k``, when the caller has it (else computed from ``Etrue[k]``)."""
+    """Robots outside Ω_e at every state of the last ``window`` steps (at the last one
+    only unless :data:`DEADLOCK_WHOLE_WINDOW`) that neither moved nor came closer to their
+    steady error by DEADLOCK_MOVE·r_min over them (a follower that waits while its leader
+    closes the gap is progressing, not stuck). ``inside``: which robots are in Ω_e at each
+    state ``0..k``, when the caller has it (else computed from ``Etrue``)."""
     moved = np.linalg.norm(X[k] - X[k - window], axis=1)
     then = np.linalg.norm(Etrue[k - window] - es, axis=1)
     now = np.linalg.norm(Etrue[k] - es, axis=1)
+    states = range(k - window, k + 1) if DEADLOCK_WHOLE_WINDOW else range(k, k + 1)
     if inside is None:
-        inside = np.array([r.sets.Omega.contains(Etrue[k][r.idx], tol=MEMBER_TOL) for r in robots])
-    out = ~inside
+        member = [
+            np.array([r.sets.Omega.contains(Etrue[t][r.idx], tol=MEMBER_TOL) for r in robots])
+            for t in states
+        ]
+    else:
+        member = [inside[t] for t in states]
+    out = ~np.any(member, axis=0)
     small = DEADLOCK_MOVE * r_min
     return out & (moved < small) & (then - now < small)
 

@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 from shapely.geometry import LineString, Point
 
 import segsets.sim as sim
+from segsets.formation import parse_formation
 from segsets.polytope import Polytope
 
 
@@ -43,6 +44,63 @@ def test_no_progress_outside_omega_is_a_deadlock_and_progress_is_not():
     # a robot that moves (a detour) without coming closer is not reported either
     X = [np.array([[0.1 * k, 0.0]] * 4) for k in range(W + 1)]
     assert not sim._deadlocked(X, E, W, robots, es, r_min=0.4).any()
+
+
+def test_a_robot_that_was_in_omega_during_the_window_is_not_stuck(monkeypatch):
+    """Issue #13's deadlock is "no progress over a window while outside Ω". Robot 0 stands
+    on its target in Ω_e, steps aside (out of Ω_e) and back to the same point outside it, as
+    a parked robot that gives way twice does; robot 1 is outside Ω_e all along. Both have
+    the same first and last state. Only robot 1 is stuck; with DEADLOCK_WHOLE_WINDOW off
+    (outside Ω_e at the last state only, the rule before session 15) both were."""
+    W = sim.DEADLOCK_WINDOW
+    robots = [_robot(0), _robot(1)]
+    es = np.zeros((2, 2))
+    E = _errors([[0.2] + [0.0] * (W - 1) + [0.2], [0.2] * (W + 1)])
+    X = [np.array([[-e[0, 0], 0.0], [-e[1, 0], 0.0]]) for e in E]  # the error is −position
+    box = Polytope.box([-0.1, -0.1], [0.1, 0.1])
+    inside = [np.array([box.contains(e[i]) for i in range(2)]) for e in E]
+    assert inside[W - 1][0] and not inside[0][0] and not inside[W][0]  # the premise
+    assert np.linalg.norm(X[W] - X[0], axis=1).max() == 0.0  # back where it stood
+    assert sim.DEADLOCK_WHOLE_WINDOW  # the default
+    for log in (None, inside):  # computed from E, or the caller's per-state record
+        assert sim._deadlocked(X, E, W, robots, es, 0.4, inside=log).tolist() == [False, True]
+    monkeypatch.setattr(sim, "DEADLOCK_WHOLE_WINDOW", False)
+    for log in (None, inside):
+        assert sim._deadlocked(X, E, W, robots, es, 0.4, inside=log).tolist() == [True, True]
+
+
+def test_simulate_gives_the_tests_omega_membership_at_every_state(monkeypatch):
+    """The closed loop passes the deadlock and stall tests its record of who was in Ω_e at
+    each state 0..k, the same as the run's own ``in_omega``."""
+    seen: list[tuple[int, list[np.ndarray]]] = []
+    real = sim._deadlocked
+
+    def spy(X, Etrue, k, *args, inside=None, **kw):
+        seen.append((k, [np.array(a) for a in inside]))
+        return real(X, Etrue, k, *args, inside=inside, **kw)
+
+    monkeypatch.setattr(sim, "_deadlocked", spy)
+    fm = parse_formation(
+        {
+            "dynamics": {"h": 0.2},
+            "constraints": {"u_max": 2.5, "e_max": 30.0},
+            "sets": {"lam": 0.65, "rho": 0.1},
+            "mpc": {"horizon": 20},
+            "formation": {"r": 0.5, "r_min": 0.4},
+            "avoidance": {"scheme": "safe", "roundabout": False},
+            "groups": [{"leader": 1, "goal": [2.0, 0.0]}, {"leader": 2, "goal": [-2.0, 0.3]}],
+            "robots": [
+                {"id": 1, "position": [-2.0, 0.0], "Q": 15.0, "R": 10.0},
+                {"id": 2, "position": [2.0, 0.3], "Q": 15.0, "R": 10.0},
+            ],
+        }
+    )
+    res = sim.simulate(fm, max_steps=40)
+    assert len(seen) > sim.DEADLOCK_WINDOW  # the premise: the tests ran at many steps
+    for k, log in seen:
+        assert len(log) == k + 1
+        for t, member in enumerate(log):
+            assert member.tolist() == res.in_omega(t).tolist(), (k, t)
 
 
 def test_a_waiting_follower_is_not_flagged_in_closed_loop():
