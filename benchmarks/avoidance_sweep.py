@@ -4,6 +4,7 @@
                                          [--roundabout off|auto|crowded] [--kappa K]
                                          [--follower-far R] [--give-way C]
                                          [--give-way-tracking 0|1] [--escape-from-contact 0|1]
+                                         [--deadlock-whole-window 0|1]
                                          [--layouts uniform,reflect] [--jobs 2]
                                          [--steps 150] [--first K] [--set large|small|all]
                                          [--jitter EPS --jitter-seed S [--repeats K]]
@@ -18,13 +19,13 @@ whole-plan scheme of session 7), ``--roundabout`` sets ``[avoidance] roundabout`
 ``segsets.sim.ROUNDABOUT_KAPPA`` and ``--follower-far`` ``segsets.sim.FOLLOWER_FAR`` (0:
 followers always track their leader, the runs before session 12), ``--give-way``
 ``segsets.sim.GIVE_WAY`` (0: parked robots stay on their targets, the runs before session
-13), ``--give-way-tracking 0`` ``segsets.sim.GIVE_WAY_TRACKING`` and
-``--escape-from-contact 0`` ``segsets.sim.ESCAPE_FROM_CONTACT`` (the runs before session
-14). ``--jitter EPS`` moves every start by up to EPS metres
-(uniform, from ``--jitter-seed``) after the goals are chosen; runs of one setting at a few
-jitter seeds show how much of a difference between two settings is chance, and
-``--repeats K`` runs seeds S … S+K−1 in one go (the medians are then over all runs, and the
-range of the per-seed medians is printed). Prints
+13), ``--give-way-tracking 0`` ``segsets.sim.GIVE_WAY_TRACKING`` and ``--escape-from-contact 0``
+``segsets.sim.ESCAPE_FROM_CONTACT`` (the runs before session 14), ``--deadlock-whole-window
+0`` ``segsets.sim.DEADLOCK_WHOLE_WINDOW`` (before session 15). ``--jitter EPS`` moves every
+start by up to EPS metres (uniform, from ``--jitter-seed``) after the goals are chosen; runs
+of one setting at a few jitter seeds show how much of a difference between two settings is
+chance, and ``--repeats K`` runs seeds S … S+K−1 in one go (the medians are then over all
+runs, and the range of the per-seed medians is printed). Prints
 per run t_seg(safe) / t_seg(off), deadlock events and fallbacks, then per layout the median
 and maximum of the ratio and the runs that did not converge within ``--steps``. The
 session-8 table of the README comes from this script.
@@ -34,6 +35,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import dataclass
 from multiprocessing import Pool
 from pathlib import Path
 
@@ -50,35 +52,45 @@ SETS = {"large": SET, "small": SMALL, "all": SMALL + SET}
 LAYOUTS = ("uniform", "reflect")
 
 
-def _one(
-    job: tuple[
-        int,
-        int,
-        str,
-        int | None,
-        float | None,
-        int,
-        float | None,
-        str,
-        float,
-        int,
-        dict,
-    ],
-) -> tuple:
-    n, seed, layout, commit, bias, steps, kappa, roundabout, jitter, jitter_seed, rules = job
+@dataclass(frozen=True)
+class Job:
+    """One development formation under one setting (what a worker runs)."""
+
+    n: int
+    seed: int
+    layout: str
+    commit: int | None  # SAFE_COMMIT (None: as it is)
+    bias: float | None  # PASS_RIGHT
+    steps: int
+    kappa: float | None  # ROUNDABOUT_KAPPA
+    roundabout: str
+    jitter: float
+    jitter_seed: int
+    rules: dict  # avoidance.rule_overrides
+
+
+def _one(job: Job) -> tuple:
     from avoidance import _override, random_formation, run, with_roundabout
 
     _override(
         {
-            "SAFE_COMMIT": commit,
-            "PASS_RIGHT": bias,
-            "ROUNDABOUT_KAPPA": kappa,
-            **rules,
+            "SAFE_COMMIT": job.commit,
+            "PASS_RIGHT": job.bias,
+            "ROUNDABOUT_KAPPA": job.kappa,
+            **job.rules,
         }
     )
-    fm, sets = random_formation(n, seed, layout, jitter=jitter, jitter_seed=jitter_seed)
-    fm = with_roundabout(fm, roundabout)
-    return n, layout, jitter_seed, run(fm, sets, "off", steps), run(fm, sets, "safe", steps)
+    fm, sets = random_formation(
+        job.n, job.seed, job.layout, jitter=job.jitter, jitter_seed=job.jitter_seed
+    )
+    fm = with_roundabout(fm, job.roundabout)
+    return (
+        job.n,
+        job.layout,
+        job.jitter_seed,
+        run(fm, sets, "off", job.steps),
+        run(fm, sets, "safe", job.steps),
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -133,18 +145,18 @@ def main(argv: list[str] | None = None) -> int:
     if not layouts or any(x not in LAYOUTS for x in layouts):
         ap.error(f"--layouts: expected some of {', '.join(LAYOUTS)}, got {a.layouts!r}")
     jobs = [
-        (
-            n,
-            s,
-            lay,
-            a.commit,
-            a.pass_right,
-            a.steps,
-            a.kappa,
-            a.roundabout,
-            a.jitter,
-            a.jitter_seed + rep,
-            rules,
+        Job(
+            n=n,
+            seed=s,
+            layout=lay,
+            commit=a.commit,
+            bias=a.pass_right,
+            steps=a.steps,
+            kappa=a.kappa,
+            roundabout=a.roundabout,
+            jitter=a.jitter,
+            jitter_seed=a.jitter_seed + rep,
+            rules=rules,
         )
         for lay in layouts
         for n, s in SETS[a.set][: a.first]  # None: all
