@@ -32,3 +32,24 @@ position = [3.0, 2.5]
 Q = 25.0
 R = 10.0
 """
+
+
+def spec(groups, positions, *, horizon, r=0.5, r_min=0.4, avoidance=None, h=0.2):
+    """The formation mapping the closed-loop tests share: single-integrator robots at
+    ``positions`` (``{id: [x, y]}``, Q = 15, R = 10, in that order), these ``groups``,
+    u_max = 2.5, e_max = 30, λ = 0.65, ρ = 0.1; ``avoidance``: the ``[avoidance]`` table
+    (None: none)."""
+    out = {
+        "dynamics": {"h": h},
+        "constraints": {"u_max": 2.5, "e_max": 30.0},
+        "sets": {"lam": 0.65, "rho": 0.1},
+        "mpc": {"horizon": horizon},
+        "formation": {"r": r, "r_min": r_min},
+        "groups": groups,
+        "robots": [
+            {"id": i, "position": list(p), "Q": 15.0, "R": 10.0} for i, p in positions.items()
+        ],
+    }
+    if avoidance is not None:
+        out["avoidance"] = avoidance
+    return out

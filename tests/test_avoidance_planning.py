@@ -4,6 +4,7 @@ own follower ahead of it (the follower's slot lies on the leader's way)."""
 from __future__ import annotations
 
 import pytest
+from _formations import spec
 
 from segsets.avoidance import certify_safety
 from segsets.formation import parse_formation
@@ -12,21 +13,14 @@ from segsets.sim import simulate
 
 
 def _tandem(planning: str):
+    # the slot e_s = (0.5, 0) puts the follower at x_leader − e_s: ahead, on the way
     return parse_formation(
-        {
-            "dynamics": {"h": 0.2},
-            "constraints": {"u_max": 2.5, "e_max": 30.0},
-            "sets": {"lam": 0.65, "rho": 0.1},
-            "mpc": {"horizon": 12},
-            "formation": {"r": 0.5, "r_min": 0.4},
-            "avoidance": {"scheme": "safe", "planning": planning},
-            # the slot e_s = (0.5, 0) puts the follower at x_leader − e_s: ahead, on the way
-            "groups": [{"leader": 1, "goal": [-5.0, 0.0], "followers": [2]}],
-            "robots": [
-                {"id": 1, "position": [0.0, 0.0], "Q": 15.0, "R": 10.0},
-                {"id": 2, "position": [-0.5, 0.0], "Q": 15.0, "R": 10.0},
-            ],
-        }
+        spec(
+            [{"leader": 1, "goal": [-5.0, 0.0], "followers": [2]}],
+            {1: [0.0, 0.0], 2: [-0.5, 0.0]},
+            horizon=12,
+            avoidance={"scheme": "safe", "planning": planning},
+        )
     )
 
 

@@ -6,6 +6,7 @@ import math
 from types import SimpleNamespace
 
 import numpy as np
+from _formations import spec
 from hypothesis import event, example, given
 from hypothesis import strategies as st
 from shapely.geometry import LineString, Point
@@ -81,19 +82,12 @@ def test_simulate_gives_the_tests_omega_membership_at_every_state(monkeypatch):
 
     monkeypatch.setattr(sim, "_deadlocked", spy)
     fm = parse_formation(
-        {
-            "dynamics": {"h": 0.2},
-            "constraints": {"u_max": 2.5, "e_max": 30.0},
-            "sets": {"lam": 0.65, "rho": 0.1},
-            "mpc": {"horizon": 20},
-            "formation": {"r": 0.5, "r_min": 0.4},
-            "avoidance": {"scheme": "safe", "roundabout": False},
-            "groups": [{"leader": 1, "goal": [2.0, 0.0]}, {"leader": 2, "goal": [-2.0, 0.3]}],
-            "robots": [
-                {"id": 1, "position": [-2.0, 0.0], "Q": 15.0, "R": 10.0},
-                {"id": 2, "position": [2.0, 0.3], "Q": 15.0, "R": 10.0},
-            ],
-        }
+        spec(
+            [{"leader": 1, "goal": [2.0, 0.0]}, {"leader": 2, "goal": [-2.0, 0.3]}],
+            {1: [-2.0, 0.0], 2: [2.0, 0.3]},
+            horizon=20,
+            avoidance={"scheme": "safe", "roundabout": False},
+        )
     )
     res = sim.simulate(fm, max_steps=40)
     assert len(seen) > sim.DEADLOCK_WINDOW  # the premise: the tests ran at many steps

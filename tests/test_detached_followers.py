@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _formations import spec
 
 import segsets.sim as sim
 from segsets.avoidance import certify_safety
@@ -14,19 +15,12 @@ from segsets.formation import parse_formation
 def _pair(follower_start):
     """Leader 1 from the origin to (6, 0); follower 2 starts at ``follower_start``."""
     return parse_formation(
-        {
-            "dynamics": {"h": 0.2},
-            "constraints": {"u_max": 2.5, "e_max": 30.0},
-            "sets": {"lam": 0.65, "rho": 0.1},
-            "mpc": {"horizon": 20},
-            "formation": {"r": 0.5, "r_min": 0.4},
-            "avoidance": {"scheme": "safe"},
-            "groups": [{"leader": 1, "goal": [6.0, 0.0], "followers": [2]}],
-            "robots": [
-                {"id": 1, "position": [0.0, 0.0], "Q": 15.0, "R": 10.0},
-                {"id": 2, "position": list(follower_start), "Q": 15.0, "R": 10.0},
-            ],
-        }
+        spec(
+            [{"leader": 1, "goal": [6.0, 0.0], "followers": [2]}],
+            {1: [0.0, 0.0], 2: follower_start},
+            horizon=20,
+            avoidance={"scheme": "safe"},
+        )
     )
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _formations import spec
 
 import segsets.sim as sim
 from segsets.avoidance import certify_safety, give_way_points
@@ -108,26 +109,22 @@ def _wall(y_mover):
     """Three single robots parked on their targets 0.55 apart across x = 0 (a wall: the gaps
     are narrower than 2 r_min), and robot 4 from (−3, y) to (3, y) straight through it."""
     ys = (-0.55, 0.0, 0.55)
-    robots = [{"id": i + 1, "position": [0.0, y], "Q": 15.0, "R": 10.0} for i, y in enumerate(ys)]
+    positions = {i + 1: [0.0, y] for i, y in enumerate(ys)} | {4: [-3.0, y_mover]}
     groups = [{"leader": i + 1, "goal": [0.0, y]} for i, y in enumerate(ys)]
-    robots.append({"id": 4, "position": [-3.0, y_mover], "Q": 15.0, "R": 10.0})
     groups.append({"leader": 4, "goal": [3.0, y_mover]})
-    return _formation(groups, robots)
+    return _formation(groups, positions)
 
 
-def _formation(groups, robots):
+def _formation(groups, positions):
     """A safe-scheme formation of these groups and robots (no roundabout)."""
     return parse_formation(
-        {
-            "dynamics": {"h": 0.2},
-            "constraints": {"u_max": 2.5, "e_max": 30.0},
-            "sets": {"lam": 0.65, "rho": 0.1},
-            "mpc": {"horizon": 20},
-            "formation": {"r": 0.5, "r_min": R},
-            "avoidance": {"scheme": "safe", "roundabout": False},
-            "groups": groups,
-            "robots": robots,
-        }
+        spec(
+            groups,
+            positions,
+            horizon=20,
+            r_min=R,
+            avoidance={"scheme": "safe", "roundabout": False},
+        )
     )
 
 
@@ -170,11 +167,7 @@ def _tracking_follower():
             {"leader": 1, "goal": [0.5, -8.0], "followers": [2]},
             {"leader": 3, "goal": [0.0, 3.0]},
         ],
-        [
-            {"id": 1, "position": [0.5, 0.0], "Q": 15.0, "R": 10.0},
-            {"id": 2, "position": [0.0, 0.0], "Q": 15.0, "R": 10.0},
-            {"id": 3, "position": [0.0, -1.0], "Q": 15.0, "R": 10.0},
-        ],
+        {1: [0.5, 0.0], 2: [0.0, 0.0], 3: [0.0, -1.0]},
     )
 
 

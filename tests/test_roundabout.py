@@ -9,6 +9,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from _formations import spec
 from hypothesis import assume, event, example, given
 from hypothesis import strategies as st
 from shapely.geometry import LineString, Point
@@ -119,20 +120,13 @@ def _ring_data(roundabout, n: int = 6) -> dict:
     ``roundabout=None``: no key (the default)."""
     ang = 2 * math.pi * np.arange(n) / n + 0.1
     starts = [2.0 * np.array([math.cos(a), math.sin(a)]) for a in ang]
-    return {
-        "dynamics": {"h": 0.2},
-        "constraints": {"u_max": 2.5, "e_max": 30.0},
-        "sets": {"lam": 0.65, "rho": 0.1},
-        "mpc": {"horizon": 12},
-        "formation": {"r": 0.4, "r_min": 0.4},
-        "avoidance": {"scheme": "safe"}
-        | ({} if roundabout is None else {"roundabout": roundabout}),
-        "groups": [{"leader": i + 1, "goal": (-s).tolist()} for i, s in enumerate(starts)],
-        "robots": [
-            {"id": i + 1, "position": s.tolist(), "Q": 15.0, "R": 10.0}
-            for i, s in enumerate(starts)
-        ],
-    }
+    return spec(
+        [{"leader": i + 1, "goal": (-s).tolist()} for i, s in enumerate(starts)],
+        {i + 1: s.tolist() for i, s in enumerate(starts)},
+        horizon=12,
+        r=0.4,
+        avoidance={"scheme": "safe"} | ({} if roundabout is None else {"roundabout": roundabout}),
+    )
 
 
 def _ring(roundabout):

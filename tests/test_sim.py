@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _formations import spec as formation_spec
 
 import segsets.sim as sim_module
 from segsets.errors import DimensionError, InfeasibleError, ParameterError
@@ -322,18 +323,13 @@ def test_tail_fallback_when_collision_slots_make_the_problem_infeasible():
     """Two leaders head-on with the minimal horizon: a constrained problem is infeasible;
     the robot follows the tail of its last plan (logged), never crashes, and converges."""
     fm = parse_formation(
-        {
-            "dynamics": {"h": H},
-            "constraints": {"u_max": 2.5, "e_max": 30.0},
-            "sets": {"lam": 0.65, "rho": 0.1},
-            "mpc": {"horizon": 12},
-            "formation": {"r": 0.4, "r_min": 0.4},
-            "groups": [{"leader": 1, "goal": [3.0, 0.0]}, {"leader": 2, "goal": [-3.0, 0.0]}],
-            "robots": [
-                {"id": 1, "position": [-3.0, 0.0], "Q": 15.0, "R": 10.0},
-                {"id": 2, "position": [3.0, 0.0], "Q": 15.0, "R": 10.0},
-            ],
-        }
+        formation_spec(
+            [{"leader": 1, "goal": [3.0, 0.0]}, {"leader": 2, "goal": [-3.0, 0.0]}],
+            {1: [-3.0, 0.0], 2: [3.0, 0.0]},
+            horizon=12,
+            r=0.4,
+            h=H,
+        )
     )
     res = simulate(fm, avoidance="paper")
     tails = np.argwhere(res.mode == "tail")
@@ -427,18 +423,13 @@ def test_save_is_atomic(run, tmp_path, monkeypatch):
 def test_collision_records_and_slots():
     """Detections become logged half-spaces; a solved plan satisfies each of them."""
     fm = parse_formation(
-        {
-            "dynamics": {"h": H},
-            "constraints": {"u_max": 2.5, "e_max": 30.0},
-            "sets": {"lam": 0.65, "rho": 0.1},
-            "mpc": {"horizon": 17},
-            "formation": {"r": 0.4, "r_min": 0.4},
-            "groups": [{"leader": 1, "goal": [3.0, 0.0]}, {"leader": 2, "goal": [0.2, 3.0]}],
-            "robots": [
-                {"id": 1, "position": [-3.0, 0.0], "Q": 15.0, "R": 10.0},
-                {"id": 2, "position": [0.2, -3.0], "Q": 15.0, "R": 10.0},
-            ],
-        }
+        formation_spec(
+            [{"leader": 1, "goal": [3.0, 0.0]}, {"leader": 2, "goal": [0.2, 3.0]}],
+            {1: [-3.0, 0.0], 2: [0.2, -3.0]},
+            horizon=17,
+            r=0.4,
+            h=H,
+        )
     )
     res = simulate(fm, avoidance="paper")
     assert res.collisions and (res.n_constraints > 0).any()
