@@ -10,7 +10,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 from _formations import spec
-from hypothesis import assume, event, example, given
+from hypothesis import assume, event, example, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import LineString, Point
 
@@ -32,29 +32,43 @@ _COVERAGE = {"examples": 0, "routed": 0, "arc": 0}
 
 @st.composite
 def _ways(draw):
-    """A robot and its target: mostly across the centre (a scaled reflection plus noise),
-    sometimes anywhere."""
+    """A robot, its target and the disc's radius. The target is mostly across the centre (a
+    scaled reflection plus noise), sometimes anywhere; the radius is mostly 0.3–0.95 times
+    the nearer of the robot's and the target's distances from the centre (both outside the
+    disc), sometimes any in [0.2, 3] (either may lie inside). With the radius always drawn
+    from [0.2, 3], independently of the ways, the premise below (a share routed) rested on
+    which examples a seed happened to draw: at 30 examples 19 of 80 random seeds fell
+    below it (the derandomised one passed)."""
     p = np.array([draw(_coord), draw(_coord)])
     if draw(st.booleans()) or draw(st.booleans()):
         g = -draw(st.floats(0.3, 2.0)) * p + np.array([draw(_noise), draw(_noise)])
     else:
         g = np.array([draw(_coord), draw(_coord)])
-    return p, g
+    near = min(float(np.linalg.norm(p)), float(np.linalg.norm(g)))
+    if near > 0.2 and (draw(st.booleans()) or draw(st.booleans())):
+        a = draw(st.floats(0.3, 0.95)) * near
+    else:
+        a = draw(st.floats(0.2, 3.0))
+    return p, g, a
 
 
 _noise = st.floats(-1.0, 1.0, allow_nan=False)
 
 
-@given(_ways(), st.floats(0.2, 3.0), st.floats(0.05, 8.0))
+# pure geometry, so it draws at least 200 examples whatever the profile: over 80 random
+# seeds the share routed fell to 0.10 at 30 examples (9 seeds below the premise's 0.2), and
+# to 0.24 at 200 (median 0.39)
+@settings(max_examples=max(200, settings.default.max_examples))
+@given(_ways(), st.floats(0.05, 8.0))
 # on the arc (tangent √3 < L = 2): kept so the premise below does not rest on which examples
 # a hypothesis version happens to draw (6.155 drew none on the arc, 6.177 some)
-@example((np.array([2.0, 0.0]), np.array([-2.0, 0.0])), 1.0, 2.0)
-def test_the_point_lies_on_the_anticlockwise_way_around_the_disc(way, a, L):
+@example((np.array([2.0, 0.0]), np.array([-2.0, 0.0]), 1.0), 2.0)
+def test_the_point_lies_on_the_anticlockwise_way_around_the_disc(way, L):
     """Where the rule routes: the point is never inside the disc, it is ``L`` from the robot
     when on the first tangent and on the circle otherwise, and it is reached turning
     anticlockwise about the centre (premise: a stated share of examples is routed, and
     some reach the arc; next test)."""
-    p, g = way
+    p, g, a = way
     c = np.zeros(2)
     w = roundabout_point(p, g, c, a, L)
     _COVERAGE["examples"] += 1
