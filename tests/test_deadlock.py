@@ -7,7 +7,7 @@ from types import SimpleNamespace
 
 import numpy as np
 from _formations import spec
-from hypothesis import event, example, given
+from hypothesis import event, example, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import LineString, Point
 
@@ -206,6 +206,9 @@ def _clearance(p, q, others):
     return np.array([way.distance(Point(o)) for o in others])
 
 
+# at least 60 examples whatever the profile: over 60 random seeds at 30 the share pressed
+# with a way out fell to 0.19 (1 seed below the premise's 0.2); over 40 at 60, to 0.25
+@settings(max_examples=max(60, settings.default.max_examples))
 @given(_crowds())
 # pressed head on against one robot: the way out is sideways (kept: the premise below must
 # not rest on which examples a hypothesis version draws)

@@ -222,20 +222,29 @@ def test_bad_roundabout_key_is_one_clear_error(value, match):
 _CROSSING = {"examples": 0, "some": 0}
 
 
+# cheap, so at least 200 examples whatever the profile: over 60 random seeds at 30 the share
+# with some ways counted and some not fell to 0.13 (6 seeds below the premise's 0.3); over
+# 40 at 200, to 0.33 (median 0.52)
+@settings(max_examples=max(200, settings.default.max_examples))
 @given(
     st.lists(st.tuples(_coord, _coord, _coord, _coord), min_size=1, max_size=12),
     st.tuples(_noise, _noise),
     st.floats(0.1, 3.0),
 )
+# found over random seeds (session 15): a way 2.3e-205 long through the centre, which
+# shapely measured at distance inf; crossing_count counts it (distance 0)
+@example([(0.0, 0.0, 0.0, 2.285649772088513e-205)], (0.0, 0.0), 1.0)
 def test_crossing_count_agrees_with_shapely(ways, centre, within):
     """crossing_count counts the segments start→target that pass within ``within`` of the
     centre: the same count as shapely's point–segment distance (away from ties; premise: a
     stated share of examples counts some ways and leaves others out, next test)."""
     starts = np.array([w[:2] for w in ways])
     targets = np.array([w[2:] for w in ways])
+    # a way of zero length (its squared length may underflow: GEOS then says inf) is its
+    # start point
     dist = [
         LineString([s, t]).distance(Point(centre))
-        if not np.array_equal(s, t)
+        if LineString([s, t]).length > 0
         else Point(s).distance(Point(centre))
         for s, t in zip(starts, targets, strict=True)
     ]
