@@ -68,7 +68,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import event, given
+from hypothesis import event, given, settings
 from hypothesis import strategies as st
 
 from segsets.ams import (
@@ -149,6 +149,9 @@ def _make(kind: str, rule: str, n: int, w: int, level: float, K_: int):
     return HeuristicTrigger(threshold=level, n_robots=n, rule=rule, max_predicted=K_)
 
 
+# cheap, so at least 120 examples whatever the profile: over 30 random seeds at 30 the
+# share with the cap used fell to 0.30 (2 seeds below the premise's third); at 120, to 0.37
+@settings(max_examples=max(120, settings.default.max_examples))
 @given(
     kind=st.sampled_from(["decentralised", "centralised", "hoeffding", "heuristic"]),
     n=st.integers(1, 3),
