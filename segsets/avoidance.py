@@ -264,8 +264,20 @@ class Obstacle:
 
     def closest_point(self, p: ArrayLike, t: float) -> FloatArray:
         """The point of the obstacle at step ``t`` closest to ``p``."""
-        p = np.asarray(p, dtype=float)
-        c = self.reference(t)
+        return self._closest_at(np.asarray(p, dtype=float), self.reference(t))
+
+    def support(self, n: ArrayLike, t: float) -> float:
+        """``max over y in the obstacle at step t of n · y``."""
+        return self._support_at(np.asarray(n, dtype=float), self.reference(t))
+
+    def distance(self, p: ArrayLike, t: float) -> float:
+        """Euclidean distance from ``p`` to the obstacle at step ``t`` (0 inside)."""
+        return self._distance_at(np.asarray(p, dtype=float), self.reference(t))
+
+    # the same three with the reference point ``c`` already known (safe_rows computes it
+    # once for all of an obstacle's rows)
+
+    def _closest_at(self, p: FloatArray, c: FloatArray) -> FloatArray:
         if self.kind == "disc":
             d = p - c
             nd = float(np.hypot(*d))
@@ -274,18 +286,12 @@ class Obstacle:
             return c + self.radius * d / nd
         return _closest_on_polygon(p, self.vertices + c)
 
-    def support(self, n: ArrayLike, t: float) -> float:
-        """``max over y in the obstacle at step t of n · y``."""
-        n = np.asarray(n, dtype=float)
-        c = self.reference(t)
+    def _support_at(self, n: FloatArray, c: FloatArray) -> float:
         if self.kind == "disc":
             return float(n @ c) + self.radius * float(np.hypot(*n))
         return float(np.max((self.vertices + c) @ n))
 
-    def distance(self, p: ArrayLike, t: float) -> float:
-        """Euclidean distance from ``p`` to the obstacle at step ``t`` (0 inside)."""
-        p = np.asarray(p, dtype=float)
-        c = self.reference(t)
+    def _distance_at(self, p: FloatArray, c: FloatArray) -> float:
         if self.kind == "disc":
             return max(0.0, float(np.hypot(*(p - c))) - self.radius)
         V = self.vertices + c
@@ -548,22 +554,23 @@ def safe_rows(
         # point e[N_c] is kept clear of a moving obstacle at its later positions too
         ob_js = np.concatenate([js, js[M:] if ob.moving else js[:0]])
         ob_at = np.concatenate([js, np.full(len(ob_js) - N, M)]).astype(np.int64)
+        at = ob.reference(k + ob_js)  # its reference point at each row's step k + j
         for row, (j, jc) in enumerate(zip(ob_js.tolist(), ob_at.tolist())):
             # jc: the step the row constrains; beyond N_c the line is drawn at the shifted
             # whole plan (``ahead``), which goes on around the obstacle, not at the held point
             p = P[i, j]
             ref = ahead[i, j] if ahead is not None and j > M and row < N else p
-            q = ob.closest_point(ref, k + j)
+            q = ob._closest_at(ref, at[row])
             v = ref - q
             nv = float(np.hypot(*v))
-            inside = _inside(ob, ref, k + j)
+            inside = ob._distance_at(ref, at[row]) <= 0.0
             if nv <= 0:
                 v, nv = np.array([1.0, 0.0]), 1.0
             nn = v / nv * (-1.0 if inside else 1.0)
             if spin:  # any supporting line keeps the obstacle behind it: turn it (no limit)
                 nn = rot @ nn
             # n·x >= h_O(n) + clearance  ⇒  dist(x, O) >= clearance;  x = xd − e
-            hO = ob.support(nn, k + j)
+            hO = ob._support_at(nn, at[row])
             g_o.append(nn)
             c_o.append(float(nn @ xd[jc]) - hO - cl)
             m_o.append(float(nn @ p) - hO - cl)
@@ -583,10 +590,6 @@ def safe_rows(
         np.concatenate(others).astype(np.int64),
         np.concatenate(margins),
     )
-
-
-def _inside(ob: Obstacle, p: FloatArray, t: float) -> bool:
-    return ob.distance(p, t) <= 0.0
 
 
 def between_samples(r: float, delta: float) -> float:
