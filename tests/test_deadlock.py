@@ -49,9 +49,9 @@ def test_no_progress_outside_omega_is_a_deadlock_and_progress_is_not():
 
 def test_a_robot_that_was_in_omega_during_the_window_is_not_stuck(monkeypatch):
     """Issue #13's deadlock is "no progress over a window while outside Ω". Robot 0 stands
-    on its target in Ω_e, steps aside (out of Ω_e) and back to the same point outside it, as
-    a parked robot that gives way twice does; robot 1 is outside Ω_e all along. Both have
-    the same first and last state. Only robot 1 is stuck; with DEADLOCK_WHOLE_WINDOW off
+    aside (outside Ω_e), goes back to its target in Ω_e, and steps aside to the same point
+    again, as a parked robot that gives way twice does; robot 1 is outside Ω_e all along.
+    Both have the same first and last state. Only robot 1 is stuck; with DEADLOCK_WHOLE_WINDOW off
     (outside Ω_e at the last state only, the rule before session 15) both were."""
     W = sim.DEADLOCK_WINDOW
     robots = [_robot(0), _robot(1)]
