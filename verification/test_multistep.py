@@ -40,8 +40,11 @@ from verification.test_ladder_bound import (
 
 #: Required share of examples whose start is at least two layers out.
 MIN_OUTER_SHARE = 0.6
-#: Required share of examples with a certified start block (so M1–M3 are exercised).
-MIN_BUILT_SHARE = 0.8
+#: Required share of examples with a certified start block (so M1–M3 are exercised). Over
+#: 12 random seeds (session 15; 30 examples each) a block was built exactly at the starts
+#: two or more layers out, in 61–97 % of examples, below 80 % (the bound before) on 4 of
+#: them: the derandomised seed had passed 0.8 by luck. Half stays below every share seen.
+MIN_BUILT_SHARE = 0.5
 #: Required share of examples where the block beats the ladder bound by at least one step.
 MIN_BETTER_SHARE = 0.2
 
