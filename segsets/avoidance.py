@@ -299,6 +299,40 @@ class Obstacle:
             return 0.0
         return float(np.hypot(*(p - _closest_on_polygon(p, V))))
 
+    def _away_at(self, p: FloatArray, c: FloatArray) -> FloatArray:
+        """Unit normals pointing from the obstacle (reference points ``c``, (r, 2)) to the
+        points ``p`` (r, 2): from the closest point to ``p``, reversed for a point inside,
+        ``(1, 0)`` for a point on the boundary. The arithmetic of :meth:`_closest_at` and
+        :meth:`_distance_at` (so the same bits), for all of safe_rows' rows at once."""
+        if self.kind == "disc":
+            d = p - c
+            nd = np.hypot(d[:, 0], d[:, 1])
+            at_c = nd == 0.0
+            q = np.where(
+                at_c[:, None],
+                c + np.array([self.radius, 0.0]),
+                c + self.radius * d / np.where(at_c, 1.0, nd)[:, None],
+            )
+            inside = nd - self.radius <= 0.0
+        else:
+            V = self.vertices[None] + c[:, None]  # (r, m, 2)
+            q = _closest_on_polygons(p, V)
+        v = p - q
+        nv = np.hypot(v[:, 0], v[:, 1])
+        if self.kind != "disc":  # inside, or on the boundary (distance 0)
+            inside = _inside_polygons(p, V) | (nv <= 0.0)
+        flat = nv <= 0
+        v = np.where(flat[:, None], np.array([1.0, 0.0]), v)
+        nv = np.where(flat, 1.0, nv)
+        return v / nv[:, None] * np.where(inside, -1.0, 1.0)[:, None]
+
+    def _supports_at(self, n: FloatArray, c: FloatArray) -> FloatArray:
+        """:meth:`_support_at` row by row: normals ``n`` and reference points ``c``, (r, 2)."""
+        if self.kind == "disc":
+            return _dots(n, c) + self.radius * np.hypot(n[:, 0], n[:, 1])
+        V = self.vertices[None] + c[:, None]
+        return np.max((V @ n[:, :, None])[..., 0], axis=1)  # ``V @ n`` per row, same bits
+
     def outline(self, t: float, *, n: int = 64) -> FloatArray:
         """Points of the boundary at step ``t`` (for figures)."""
         c = self.reference(t)
@@ -313,18 +347,45 @@ def _signed_area(V: FloatArray) -> float:
     return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
 
 
+def _dots(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Row-wise ``a · b`` of (r, 2) arrays."""
+    return a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1]
+
+
+def _inside_polygons(p: FloatArray, V: FloatArray) -> NDArray[np.bool_]:
+    """Each point ``p[k]`` (r, 2) in its counter-clockwise polygon ``V[k]`` (r, m, 2),
+    boundary included."""
+    e = np.roll(V, -1, axis=1) - V
+    w = p[:, None] - V
+    return np.all(e[..., 0] * w[..., 1] - e[..., 1] * w[..., 0] >= 0, axis=1)
+
+
+def _closest_on_polygons(p: FloatArray, V: FloatArray) -> FloatArray:
+    """The point of each polygon ``V[k]`` (r, m, 2) closest to ``p[k]`` (r, 2); written out
+    coordinate by coordinate (each sum is then of two products, in one order)."""
+    a, b = V, np.roll(V, -1, axis=1)
+    e = b - a
+    w = p[:, None] - a
+    t = np.clip(
+        (w[..., 0] * e[..., 0] + w[..., 1] * e[..., 1])
+        / (e[..., 0] * e[..., 0] + e[..., 1] * e[..., 1]),
+        0.0,
+        1.0,
+    )
+    q = a + t[..., None] * e
+    dq = q - p[:, None]
+    best = np.argmin(dq[..., 0] * dq[..., 0] + dq[..., 1] * dq[..., 1], axis=1)
+    return q[np.arange(len(p)), best]
+
+
 def _inside_polygon(p: FloatArray, V: FloatArray) -> bool:
-    e = np.roll(V, -1, axis=0) - V
-    w = p - V
-    return bool(np.all(e[:, 0] * w[:, 1] - e[:, 1] * w[:, 0] >= 0))
+    """``p`` (2,) in the counter-clockwise polygon ``V`` (m, 2), boundary included."""
+    return bool(_inside_polygons(p[None], V[None])[0])
 
 
 def _closest_on_polygon(p: FloatArray, V: FloatArray) -> FloatArray:
-    a, b = V, np.roll(V, -1, axis=0)
-    e = b - a
-    t = np.clip(np.einsum("ij,ij->i", p - a, e) / np.einsum("ij,ij->i", e, e), 0.0, 1.0)
-    q = a + t[:, None] * e
-    return q[int(np.argmin(np.einsum("ij,ij->i", q - p, q - p)))]
+    """The point of the polygon ``V`` (m, 2) closest to ``p`` (2,)."""
+    return _closest_on_polygons(p[None], V[None])[0]
 
 
 def _point(name: str, x: ArrayLike) -> FloatArray:
@@ -547,7 +608,6 @@ def safe_rows(
     spin = bool(turn and turning is not None and turning[i] and d == 2)
     rot = np.array([[math.cos(turn), -math.sin(turn)], [math.sin(turn), math.cos(turn)]])
     for o, ob in enumerate(obstacles):
-        g_o, c_o, m_o = [], [], []
         cl = ob.clearance * (1.0 + SAFETY_MARGIN) + SAFETY_MARGIN
         # every step of the plan keeps clear of the obstacle (beyond N_c that steers the plan
         # around it, and costs no room: the committed trajectory keeps these rows); the held
@@ -555,30 +615,23 @@ def safe_rows(
         ob_js = np.concatenate([js, js[M:] if ob.moving else js[:0]])
         ob_at = np.concatenate([js, np.full(len(ob_js) - N, M)]).astype(np.int64)
         at = ob.reference(k + ob_js)  # its reference point at each row's step k + j
-        for row, (j, jc) in enumerate(zip(ob_js.tolist(), ob_at.tolist())):
-            # jc: the step the row constrains; beyond N_c the line is drawn at the shifted
-            # whole plan (``ahead``), which goes on around the obstacle, not at the held point
-            p = P[i, j]
-            ref = ahead[i, j] if ahead is not None and j > M and row < N else p
-            q = ob._closest_at(ref, at[row])
-            v = ref - q
-            nv = float(np.hypot(*v))
-            inside = ob._distance_at(ref, at[row]) <= 0.0
-            if nv <= 0:
-                v, nv = np.array([1.0, 0.0]), 1.0
-            nn = v / nv * (-1.0 if inside else 1.0)
-            if spin:  # any supporting line keeps the obstacle behind it: turn it (no limit)
-                nn = rot @ nn
-            # n·x >= h_O(n) + clearance  ⇒  dist(x, O) >= clearance;  x = xd − e
-            hO = ob._support_at(nn, at[row])
-            g_o.append(nn)
-            c_o.append(float(nn @ xd[jc]) - hO - cl)
-            m_o.append(float(nn @ p) - hO - cl)
-        gs.append(np.array(g_o).reshape(-1, d))
+        p = P[i, ob_js]
+        # beyond N_c the line is drawn at the shifted whole plan (``ahead``), which goes on
+        # around the obstacle, not at the held point
+        ref = p
+        if ahead is not None:
+            far = (ob_js > M) & (np.arange(len(ob_js)) < N)
+            ref = np.where(far[:, None], ahead[i, ob_js], p)
+        nn = ob._away_at(ref, at)
+        if spin:  # any supporting line keeps the obstacle behind it: turn it (no limit)
+            nn = (rot[None] @ nn[:, :, None])[..., 0]  # ``rot @ nn`` row by row, same bits
+        # n·x >= h_O(n) + clearance  ⇒  dist(x, O) >= clearance;  x = xd − e
+        hO = ob._supports_at(nn, at)
+        gs.append(nn)
         steps.append(ob_at)
-        cs.append(np.array(c_o))
+        cs.append(_dots(nn, xd[ob_at]) - hO - cl)
         others.append(np.full(len(ob_js), -1 - o))
-        margins.append(np.array(m_o))
+        margins.append(_dots(nn, p) - hO - cl)
     if not gs:
         return Rows(
             np.zeros((0, d)), np.zeros(0, np.int64), np.zeros(0), np.zeros(0, np.int64), np.zeros(0)
