@@ -112,8 +112,10 @@ def test_walk_reaches_the_package() -> None:
     assert len([n for n, o in CALLABLES if len(_params(o)) >= 3]) > 50
 
 
+# ids are the qualified names alone: an object's repr holds its address, which differs between
+# processes (pytest-xdist's workers must collect the same ids)
 @pytest.mark.parametrize(
-    "name,obj", [(n, o) for n, o in CALLABLES if len(_params(o)) >= 3], ids=lambda v: str(v)
+    "name,obj", [pytest.param(n, o, id=n) for n, o in CALLABLES if len(_params(o)) >= 3]
 )
 def test_parameters_are_documented(name: str, obj: Any) -> None:
     doc = inspect.getdoc(obj) or ""
@@ -127,8 +129,11 @@ POSITIONAL_OK = {"segsets.cli.main"}
 
 @pytest.mark.parametrize(
     "name,obj",
-    [(n, o) for n, o in CALLABLES if inspect.isfunction(o) and n not in POSITIONAL_OK],
-    ids=lambda v: str(v),
+    [
+        pytest.param(n, o, id=n)
+        for n, o in CALLABLES
+        if inspect.isfunction(o) and n not in POSITIONAL_OK
+    ],
 )
 def test_options_are_keyword_only(name: str, obj: Any) -> None:
     sig = inspect.signature(obj)
