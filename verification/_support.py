@@ -411,12 +411,13 @@ def covered(*, top_layer: int = 1, **shares: float):
 
     Caveat, found while calibrating: hypothesis (>= 6.131) sometimes draws "local
     constants" collected from every non-library module in ``sys.modules``, so the
-    derandomised examples of a test depend on which modules pytest has imported. One
-    invocation (``pytest verification/``, or the whole suite) always draws the same
-    examples, but a single file run alone draws others, and a share moved by up to ~30
-    points between the two. The thresholds are set below the lowest share seen in solo,
-    ``verification/`` and whole-suite runs under ``ci`` and ``dev``: they are lower bounds,
-    not the typical coverage (the printed counts are).
+    derandomised examples of a test depended on which modules had been imported before it:
+    a single file run alone drew other examples than the whole suite, and a share moved by
+    up to ~30 points between the two. The root ``conftest.py`` now imports every project
+    module before the first test (and fails a test that imports another), so a test draws
+    the same examples however it is run. The thresholds were set below the lowest share seen
+    in solo, ``verification/`` and whole-suite runs under ``ci`` and ``dev``: they are lower
+    bounds, not the typical coverage (the printed counts are).
     """
 
     def deco(test):
