@@ -89,7 +89,8 @@ def _import_project() -> None:
     inside a test (``paper_figures.table2``, ``benchmarks/avoidance.py``) changed the
     derandomised examples of every test after it. So which tests had run before decided a
     test's examples, and with them the premise shares (``verification/_support.covered``)
-    and the run time (one certify property took 210 s instead of 15 s on an xdist worker).
+    and the run time (one certify property took 210 s instead of about 10 s on an xdist
+    worker).
     """
     import paper_figures
     import segsets
