@@ -170,6 +170,7 @@ __all__ = [
     "ROUNDABOUT_CROWD",
     "ROUNDABOUT_KAPPA",
     "ROUNDABOUT_LOOKAHEAD",
+    "ROUNDABOUT_MIN",
     "ROUNDABOUT_NEAR",
     "SAFE_COMMIT",
     "SAFE_SLOTS",
@@ -219,6 +220,14 @@ PASS_RIGHT: float = 0.3
 #: the README).
 ROUNDABOUT_KAPPA: float = 0.5
 ROUNDABOUT_LOOKAHEAD: float = 6.0
+#: ... except, with ROUNDABOUT_MIN > 0, a robot whose disc is smaller than
+#: ROUNDABOUT_MIN·r_min (its start or final target lies within 2·ROUNDABOUT_MIN r_min of the
+#: centre): it heads for its target. Routed, its lookahead is that disc's radius, so it aims
+#: that little ahead and crawls: in a 35-robot formation one aimed 0.15 m ahead and moved
+#: at a fifth of its speed for 30 steps (77 steps against 26 without avoidance; 29 with
+#: ROUNDABOUT_MIN = 1). Measured on 35 formations, not yet on the full set, so the default
+#: is still 0 (every robot whose way passes near the centre is routed; README, session 16).
+ROUNDABOUT_MIN: float = 0.0
 #: ``roundabout = "crowded"``: the roundabout opens only when at least ROUNDABOUT_CROWD
 #: robots' straight ways (start to final target) pass within ROUNDABOUT_NEAR·r_min of the
 #: centroid (:func:`segsets.avoidance.crossing_count`), decided once from the formation.
@@ -1693,7 +1702,8 @@ def simulate(
                 aim_at[giving] = via[giving] = aside_to[giving]
                 still |= giving
             if ring is not None:
-                for i in map(int, np.flatnonzero(~turning)):
+                routed = ~turning & (ring[1] >= ROUNDABOUT_MIN * formation.r_min)
+                for i in map(int, np.flatnonzero(routed)):
                     w = roundabout_point(
                         x[i],
                         aim_at[i],

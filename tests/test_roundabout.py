@@ -179,6 +179,53 @@ def test_a_ring_swapping_sides_goes_round_the_centre(ring_runs):
     assert least[False] < 0.3, least
 
 
+def _small_disc():
+    """Robot 1 from (3, 0.1) to (−0.5, 0.1), its way 0.1 from the roundabout's centre (0, 0)
+    and its target 0.51 from it: its disc has radius 0.25 < r_min. Robot 2 from (0.3, −3) to
+    (0, 3), its disc 1.5."""
+    return parse_formation(
+        spec(
+            [{"leader": 1, "goal": [-0.5, 0.1]}, {"leader": 2, "goal": [0.0, 3.0]}],
+            {1: [3.0, 0.1], 2: [0.3, -3.0]},
+            horizon=12,
+            r=0.4,
+            avoidance={"scheme": "safe", "roundabout": [0.0, 0.0]},
+        )
+    )
+
+
+@pytest.mark.parametrize("least", [1.0, 0.0])
+def test_a_robot_with_a_disc_below_r_min_heads_for_its_target(monkeypatch, least):
+    """ROUNDABOUT_MIN: a robot whose disc is smaller than ROUNDABOUT_MIN·r_min is not
+    routed. Its lookahead was the disc's radius, 0.25 m here, and routed it crawls: 0.6 m in
+    its first 4 steps against 1.9 m straight. Robot 2's disc is large: routed either way.
+    Both runs are certified and converge."""
+    assert segsets.sim.ROUNDABOUT_MIN == 0.0  # the default: off (README, session 16)
+    monkeypatch.setattr(segsets.sim, "ROUNDABOUT_MIN", least)
+    fm = _small_disc()
+    seen = []
+    routed = segsets.sim.roundabout_point
+
+    def spy(p, *args):
+        seen.append(np.array(p, dtype=float))
+        return routed(p, *args)
+
+    monkeypatch.setattr(segsets.sim, "roundabout_point", spy)
+    res = simulate(fm, max_steps=60)
+    assert certify_safety(res.positions, res.ids, 0.4, ()).certified
+    assert evaluate(res).all_converged
+    calls = {}
+    for rid in (1, 2):
+        trace = res.positions[: res.steps, res.index(rid)]
+        calls[rid] = sum(any(np.array_equal(q, t) for t in trace) for q in seen)
+    assert calls[2] > 0  # the premise: the roundabout is open and routes robot 2
+    moved = float(np.linalg.norm(res.positions[4, res.index(1)] - res.positions[0, res.index(1)]))
+    if least:
+        assert calls[1] == 0 and moved > 1.5
+    else:
+        assert calls[1] > 0 and moved < 1.0
+
+
 def test_roundabout_acts_only_under_the_safe_scheme():
     """Under "paper" or "off" the key changes nothing."""
     for scheme in ("paper", "off"):
