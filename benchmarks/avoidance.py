@@ -273,6 +273,19 @@ def figure(rows: list[dict], schemes: tuple[str, ...], path: Path, title: str) -
     return atomic_write(path, lambda fh: fh.write(buf.getvalue()))
 
 
+#: Settings added to SETTINGS after records were kept, with the value that is the scheme
+#: before them: a record whose key lacks one ran under that value (so records stay usable).
+ADDED_SETTINGS = {"ROUNDABOUT_MIN": 0.0}
+
+
+def record_key(rec: dict) -> dict:
+    """A record's key with the ADDED_SETTINGS it predates filled in (their old values)."""
+    key = rec.get("key")
+    if not isinstance(key, dict) or not isinstance(key.get("settings"), dict):
+        return key if isinstance(key, dict) else {}
+    return {**key, "settings": {**ADDED_SETTINGS, **key["settings"]}}
+
+
 #: segsets.sim's settings a record depends on (its key holds their values)
 SETTINGS = (
     "SAFE_COMMIT",
@@ -292,6 +305,7 @@ SETTINGS = (
     "ESCAPE_FROM_CONTACT",
     "GIVE_WAY_TRACKING",
     "DEADLOCK_WHOLE_WINDOW",
+    "ROUNDABOUT_MIN",
 )
 
 
@@ -310,6 +324,13 @@ RULE_SIZES = (
         "C",
         "a parked robot steps this many r_min off a passing robot's way; 0: parked robots "
         "stay, the scheme before session 13",
+    ),
+    (
+        "--roundabout-min",
+        "ROUNDABOUT_MIN",
+        "D",
+        "a robot whose roundabout disc is smaller than this many r_min heads for its target; "
+        "0 (the default): every robot whose way passes near the centre is routed",
     ),
 )
 
@@ -567,7 +588,7 @@ def _main(argv: list[str] | None) -> int:
                 ap.error(f"--records: {a.records}:{line_no} is not a JSON line")
             j = rec.get("index")
             if (
-                rec.get("key") == key
+                record_key(rec) == key
                 and isinstance(j, int)
                 and 0 <= j < len(sizes)
                 and rec.get("n") == sizes[j]

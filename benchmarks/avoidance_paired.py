@@ -32,6 +32,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+from avoidance import record_key  # benchmarks/ is on sys.path (the script's own directory)
 from scipy.stats import binomtest
 
 
@@ -52,7 +53,7 @@ def _varying(records: list[dict]) -> list[str]:
     """The settings in force (``key["settings"]``, written since session 12) whose values
     differ between ``records``, or that some records lack: records made under different
     defaults are different settings even with the same overrides."""
-    all_settings = [(rec.get("key") or {}).get("settings", {}) for rec in records]
+    all_settings = [record_key(rec).get("settings", {}) for rec in records]
     names = sorted(set().union(*all_settings)) if all_settings else []
     return [n for n in names if len({repr(s.get(n)) for s in all_settings}) > 1]
 
@@ -75,7 +76,7 @@ def compare(records: list[dict], scheme: str = "safe", min_robots: int = 0) -> l
     settings: dict[str, dict] = {}
     varying = _varying(records)
     for rec in records:
-        key = rec.get("key") or {}
+        key = record_key(rec)
         if scheme not in rec or "off" not in rec or rec.get("n", 0) < min_robots:
             continue
         label = _label(key, varying)

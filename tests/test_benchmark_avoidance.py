@@ -61,6 +61,27 @@ def test_records_resume_report_and_figure(tmp_path, capsys, monkeypatch):
     assert "no formations" in capsys.readouterr().err
 
 
+def test_records_from_before_an_added_setting_are_reused_at_its_old_value(tmp_path, capsys):
+    """A record whose key predates a setting of ADDED_SETTINGS (here ROUNDABOUT_MIN, added in
+    session 16) ran under that setting's old value: it is reused and reported while the
+    setting has that value, and not under another."""
+    main = _main()
+    from avoidance import ADDED_SETTINGS
+
+    rec = tmp_path / "runs.jsonl"
+    assert main([*ARGS, "--index", "1", "--records", str(rec)]) == 0
+    r = json.loads(rec.read_text())
+    assert r["key"]["settings"]["ROUNDABOUT_MIN"] == ADDED_SETTINGS["ROUNDABOUT_MIN"]
+    del r["key"]["settings"]["ROUNDABOUT_MIN"]  # as written before the setting existed
+    rec.write_text(json.dumps(r) + "\n")
+    capsys.readouterr()
+    assert main([*ARGS, "--index", "1", "--records", str(rec)]) == 0
+    err = capsys.readouterr().err
+    assert "1 formations from" in err and "[1/" not in err  # reused, not run again
+    assert main([*ARGS, "--roundabout-min", "1", "--records", str(rec), "--report"]) == 1
+    assert "no formations" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize(
     ("extra", "text", "message"),
     [
@@ -70,6 +91,7 @@ def test_records_resume_report_and_figure(tmp_path, capsys, monkeypatch):
         (["--report", "--figure", "no/such/dir/f.png"], "", "--figure: no directory"),
         (["--report", "--give-way", "-1"], "", "--give-way: expected a non-negative"),
         (["--report", "--follower-far", "nan"], "", "--follower-far: expected a non-negative"),
+        (["--report", "--roundabout-min", "-1"], "", "--roundabout-min: expected a non-negative"),
         (["--report", "--escape-from-contact", "2"], "", "--escape-from-contact: invalid choice"),
     ],
 )
