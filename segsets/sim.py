@@ -225,8 +225,9 @@ ROUNDABOUT_LOOKAHEAD: float = 6.0
 #: centre): it heads for its target. Routed, its lookahead is that disc's radius, so it aims
 #: that little ahead and crawls: in a 35-robot formation one aimed 0.15 m ahead and moved
 #: at a fifth of its speed for 30 steps (77 steps against 26 without avoidance; 29 with
-#: ROUNDABOUT_MIN = 1). Measured on 36 formations, not yet on the full set, so the default
-#: is still 0 (every robot whose way passes near the centre is routed; README, session 16).
+#: ROUNDABOUT_MIN = 1). On the 150 smallest formations of benchmarks/avoidance.py, paired,
+#: 1 was sooner in 15 and later in 10 (sign test p = 0.42), so the default is still 0
+#: (every robot whose way passes near the centre is routed; README, session 16).
 ROUNDABOUT_MIN: float = 0.0
 #: ``roundabout = "crowded"``: the roundabout opens only when at least ROUNDABOUT_CROWD
 #: robots' straight ways (start to final target) pass within ROUNDABOUT_NEAR·r_min of the
