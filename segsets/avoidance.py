@@ -264,34 +264,16 @@ class Obstacle:
 
     def closest_point(self, p: ArrayLike, t: float) -> FloatArray:
         """The point of the obstacle at step ``t`` closest to ``p``."""
-        return self._closest_at(np.asarray(p, dtype=float), self.reference(t))
+        return self._closest(np.asarray(p, dtype=float)[None], self.reference(t)[None])[0]
 
     def support(self, n: ArrayLike, t: float) -> float:
         """``max over y in the obstacle at step t of n · y``."""
-        return self._support_at(np.asarray(n, dtype=float), self.reference(t))
+        return float(self._support(np.asarray(n, dtype=float)[None], self.reference(t)[None])[0])
 
     def distance(self, p: ArrayLike, t: float) -> float:
         """Euclidean distance from ``p`` to the obstacle at step ``t`` (0 inside)."""
-        return self._distance_at(np.asarray(p, dtype=float), self.reference(t))
-
-    # the same three with the reference point ``c`` already known (safe_rows computes it
-    # once for all of an obstacle's rows)
-
-    def _closest_at(self, p: FloatArray, c: FloatArray) -> FloatArray:
-        if self.kind == "disc":
-            d = p - c
-            nd = float(np.hypot(*d))
-            if nd == 0.0:
-                return c + np.array([self.radius, 0.0])
-            return c + self.radius * d / nd
-        return _closest_on_polygon(p, self.vertices + c)
-
-    def _support_at(self, n: FloatArray, c: FloatArray) -> float:
-        if self.kind == "disc":
-            return float(n @ c) + self.radius * float(np.hypot(*n))
-        return float(np.max((self.vertices + c) @ n))
-
-    def _distance_at(self, p: FloatArray, c: FloatArray) -> float:
+        p = np.asarray(p, dtype=float)
+        c = self.reference(t)
         if self.kind == "disc":
             return max(0.0, float(np.hypot(*(p - c))) - self.radius)
         V = self.vertices + c
@@ -299,39 +281,44 @@ class Obstacle:
             return 0.0
         return float(np.hypot(*(p - _closest_on_polygon(p, V))))
 
-    def _away_at(self, p: FloatArray, c: FloatArray) -> FloatArray:
-        """Unit normals pointing from the obstacle (reference points ``c``, (r, 2)) to the
-        points ``p`` (r, 2): from the closest point to ``p``, reversed for a point inside,
-        ``(1, 0)`` for a point on the boundary. The arithmetic of :meth:`_closest_at` and
-        :meth:`_distance_at` (so the same bits), for all of safe_rows' rows at once."""
+    # row by row, with the reference points ``c`` (r, 2) known: safe_rows computes them once
+    # for all of an obstacle's rows, and the methods above are the case r = 1
+
+    def _closest(self, p: FloatArray, c: FloatArray) -> FloatArray:
+        """The point of the obstacle (reference ``c[k]``) closest to each ``p[k]``, (r, 2)."""
         if self.kind == "disc":
             d = p - c
             nd = np.hypot(d[:, 0], d[:, 1])
-            at_c = nd == 0.0
-            q = np.where(
+            at_c = nd == 0.0  # any boundary point will do: (radius, 0) from the centre
+            return np.where(
                 at_c[:, None],
                 c + np.array([self.radius, 0.0]),
                 c + self.radius * d / np.where(at_c, 1.0, nd)[:, None],
             )
-            inside = nd - self.radius <= 0.0
-        else:
-            V = self.vertices[None] + c[:, None]  # (r, m, 2)
-            q = _closest_on_polygons(p, V)
-        v = p - q
-        nv = np.hypot(v[:, 0], v[:, 1])
-        if self.kind != "disc":  # inside, or on the boundary (distance 0)
-            inside = _inside_polygons(p, V) | (nv <= 0.0)
-        flat = nv <= 0
-        v = np.where(flat[:, None], np.array([1.0, 0.0]), v)
-        nv = np.where(flat, 1.0, nv)
-        return v / nv[:, None] * np.where(inside, -1.0, 1.0)[:, None]
+        return _closest_on_polygons(p, self.vertices[None] + c[:, None])
 
-    def _supports_at(self, n: FloatArray, c: FloatArray) -> FloatArray:
-        """:meth:`_support_at` row by row: normals ``n`` and reference points ``c``, (r, 2)."""
+    def _support(self, n: FloatArray, c: FloatArray) -> FloatArray:
+        """``max over y in the obstacle (reference c[k]) of n[k] · y``, (r,)."""
         if self.kind == "disc":
             return _dots(n, c) + self.radius * np.hypot(n[:, 0], n[:, 1])
         V = self.vertices[None] + c[:, None]
         return np.max((V @ n[:, :, None])[..., 0], axis=1)  # ``V @ n`` per row, same bits
+
+    def _away(self, p: FloatArray, c: FloatArray) -> FloatArray:
+        """Unit normals pointing from the obstacle (reference ``c[k]``) to each ``p[k]``:
+        from the closest point to ``p``, reversed for a point inside, ``(1, 0)`` for a point
+        on the boundary."""
+        v = p - self._closest(p, c)
+        nv = np.hypot(v[:, 0], v[:, 1])
+        if self.kind == "disc":
+            d = p - c
+            inside = np.hypot(d[:, 0], d[:, 1]) - self.radius <= 0.0
+        else:  # inside, or on the boundary (distance 0)
+            inside = _inside_polygons(p, self.vertices[None] + c[:, None]) | (nv <= 0.0)
+        flat = nv <= 0
+        v = np.where(flat[:, None], np.array([1.0, 0.0]), v)
+        nv = np.where(flat, 1.0, nv)
+        return v / nv[:, None] * np.where(inside, -1.0, 1.0)[:, None]
 
     def outline(self, t: float, *, n: int = 64) -> FloatArray:
         """Points of the boundary at step ``t`` (for figures)."""
@@ -622,11 +609,11 @@ def safe_rows(
         if ahead is not None:
             far = (ob_js > M) & (np.arange(len(ob_js)) < N)
             ref = np.where(far[:, None], ahead[i, ob_js], p)
-        nn = ob._away_at(ref, at)
+        nn = ob._away(ref, at)
         if spin:  # any supporting line keeps the obstacle behind it: turn it (no limit)
             nn = (rot[None] @ nn[:, :, None])[..., 0]  # ``rot @ nn`` row by row, same bits
         # n·x >= h_O(n) + clearance  ⇒  dist(x, O) >= clearance;  x = xd − e
-        hO = ob._supports_at(nn, at)
+        hO = ob._support(nn, at)
         gs.append(nn)
         steps.append(ob_at)
         cs.append(_dots(nn, xd[ob_at]) - hO - cl)
